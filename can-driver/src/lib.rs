@@ -1,0 +1,1 @@
+//! CanBus trait, transports and the CANSimple codec.
