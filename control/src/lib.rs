@@ -1,6 +1,14 @@
 //! Pure maths of the hopper, no I/O: parameters, the analytic stance solution, energy bookkeeping,
 //! the feed-forward search and Extended Feedback Linearization.
 
+pub mod config;
+pub mod controller;
+pub mod efl;
+pub mod energy;
+pub mod ff;
+pub mod flight;
+pub mod gains;
 pub mod params;
+pub mod stance;
 
 pub use params::{CurrentLimits, EflParams, HopperConfig, ModelParams, RobustnessGrid, SimParams};

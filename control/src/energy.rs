@@ -1,0 +1,1 @@
+//! Energy bookkeeping of a stance: the AED of eqs. (7)-(8).

@@ -1,0 +1,1 @@
+//! Flight maps: apex to touchdown state, lift-off velocity to next apex.

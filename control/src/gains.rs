@@ -1,0 +1,1 @@
+//! EFL gains from (omega_n, zeta, p3, p4), eq. (15).

@@ -1,0 +1,1 @@
+//! The analytic, piecewise-exponential stance solution (MODEL.md §3).
