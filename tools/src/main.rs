@@ -7,6 +7,8 @@ mod bench_cmd;
 mod can_cmd;
 mod cli_error;
 mod model_cmd;
+mod plot;
+mod study;
 mod study_cmd;
 
 use clap::{Parser, Subcommand};

@@ -1,0 +1,471 @@
+//! PNG plots for the studies: line and marker series in one or several panels, and a heatmap with a
+//! colour bar and marked points.
+//!
+//! Text is drawn with plotters' `ttf` feature, which finds a system font ("sans-serif") through
+//! fontconfig: on Debian that needs `libfontconfig1-dev` (build) and a font such as `fonts-dejavu-core`.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Default figure size: legible at a glance.
+pub const FIGURE_PX: (u32, u32) = (1200, 800);
+
+/// Colours that stay apart from each other and from a white background.
+pub const BLUE: RGBColor = RGBColor(31, 119, 180);
+pub const RED: RGBColor = RGBColor(214, 39, 40);
+pub const GREEN: RGBColor = RGBColor(44, 160, 44);
+pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
+pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
+pub const CYAN: RGBColor = RGBColor(23, 190, 207);
+pub const GREY: RGBColor = RGBColor(110, 110, 110);
+
+const FONT: &str = "sans-serif";
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Style {
+    Line,
+    Dashed,
+    /// Markers only: an X at each point.
+    Cross,
+    /// Markers only: a filled circle at each point.
+    Dot,
+    /// A line with a small circle at each point.
+    LineDot,
+}
+
+/// One labelled series of (x, y) points.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    pub style: Style,
+    pub color: RGBColor,
+}
+
+impl Series {
+    pub fn new(label: &str, points: Vec<(f64, f64)>, style: Style, color: RGBColor) -> Self {
+        Series {
+            label: label.to_string(),
+            points,
+            style,
+            color,
+        }
+    }
+}
+
+/// One chart: a title, axis labels (with units) and its series.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub series: Vec<Series>,
+}
+
+/// A heatmap over a regular grid: `z[ix][iy]` is the value of the cell centred on (x[ix], y[iy]).
+#[derive(Debug, Clone)]
+pub struct Heatmap {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub z_label: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<Vec<f64>>,
+    /// Points drawn on top, with a legend entry each.
+    pub marks: Vec<Marked>,
+}
+
+/// A point marked on a heatmap.
+#[derive(Debug, Clone)]
+pub struct Marked {
+    pub label: String,
+    pub x: f64,
+    pub y: f64,
+    pub color: RGBColor,
+}
+
+/// A plotting failure, as text: drawing errors carry backend types that callers do not need.
+#[derive(Debug)]
+pub struct PlotError(pub String);
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "plot: {}", self.0)
+    }
+}
+
+fn err<E: std::fmt::Display>(e: E) -> PlotError {
+    PlotError(e.to_string())
+}
+
+/// One panel in a PNG of [`FIGURE_PX`].
+pub fn line_png(path: &Path, panel: &Panel) -> Result<(), PlotError> {
+    panels_png(path, "", std::slice::from_ref(panel), FIGURE_PX)
+}
+
+/// Several panels stacked vertically under an optional overall title.
+pub fn panels_png(
+    path: &Path,
+    title: &str,
+    panels: &[Panel],
+    size_px: (u32, u32),
+) -> Result<(), PlotError> {
+    if panels.is_empty() {
+        return Err(PlotError("no panel to draw".into()));
+    }
+    let root = BitMapBackend::new(path, size_px).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let body = if title.is_empty() {
+        root.clone()
+    } else {
+        root.titled(title, (FONT, 30)).map_err(err)?
+    };
+    let areas = body.split_evenly((panels.len(), 1));
+    for (area, panel) in areas.iter().zip(panels) {
+        draw_panel(area, panel)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The smallest range holding every finite value, padded by 5 % so nothing sits on the frame.
+fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let span = if hi > lo { hi - lo } else { lo.abs().max(1.0) };
+    (lo - 0.05 * span, hi + 0.05 * span)
+}
+
+fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel) -> Result<(), PlotError> {
+    let all = || panel.series.iter().flat_map(|s| s.points.iter().copied());
+    let (x0, x1) = padded_range(all().map(|p| p.0));
+    let (y0, y1) = padded_range(all().map(|p| p.1));
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FONT, 24))
+        .margin(12)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    for s in &panel.series {
+        draw_series(&mut chart, s)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+fn draw_series<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, s: &Series) -> Result<(), PlotError> {
+    let color = s.color;
+    let line = ShapeStyle::from(&color).stroke_width(2);
+    let pts = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite());
+    let ann = match s.style {
+        Style::Line => chart.draw_series(LineSeries::new(pts, line)),
+        Style::Dashed => chart.draw_series(DashedLineSeries::new(pts, 10, 6, line)),
+        Style::Cross => chart.draw_series(pts.map(|p| Cross::new(p, 6, color.stroke_width(2)))),
+        Style::Dot => chart.draw_series(pts.map(|p| Circle::new(p, 4, color.filled()))),
+        Style::LineDot => {
+            chart
+                .draw_series(LineSeries::new(pts.clone(), line))
+                .map_err(err)?;
+            chart.draw_series(pts.map(|p| Circle::new(p, 3, color.filled())))
+        }
+    }
+    .map_err(err)?;
+    if s.label.is_empty() {
+        return Ok(());
+    }
+    let ann = ann.label(&s.label);
+    match s.style {
+        Style::Cross => ann.legend(move |(x, y)| Cross::new((x + 10, y), 6, color.stroke_width(2))),
+        Style::Dot => ann.legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled())),
+        _ => ann.legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+        }),
+    };
+    Ok(())
+}
+
+/// A heatmap with a colour bar on the right and the marked points on top.
+pub fn heatmap_png(path: &Path, map: &Heatmap) -> Result<(), PlotError> {
+    check_grid(map)?;
+    let root = BitMapBackend::new(path, FIGURE_PX).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (main, bar) = root.split_horizontally(FIGURE_PX.0 - 170);
+    let (z0, z1) = z_range(map);
+    draw_cells(&main, map, z0, z1)?;
+    draw_colour_bar(&bar, &map.z_label, z0, z1)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+fn check_grid(map: &Heatmap) -> Result<(), PlotError> {
+    if map.x.len() < 2 || map.y.len() < 2 {
+        return Err(PlotError("heatmap needs at least 2×2 cells".into()));
+    }
+    if map.z.len() != map.x.len() || map.z.iter().any(|col| col.len() != map.y.len()) {
+        return Err(PlotError("heatmap z does not match the x/y grid".into()));
+    }
+    Ok(())
+}
+
+fn z_range(map: &Heatmap) -> (f64, f64) {
+    let (lo, hi) = map
+        .z
+        .iter()
+        .flatten()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    if !lo.is_finite() {
+        (0.0, 1.0)
+    } else if hi > lo {
+        (lo, hi)
+    } else {
+        (lo, lo + 1.0)
+    }
+}
+
+/// Half a cell on each side of the outer centres, so every cell is drawn whole.
+fn cell_edges(c: &[f64]) -> Vec<f64> {
+    let n = c.len();
+    let mut e = Vec::with_capacity(n + 1);
+    e.push(c[0] - 0.5 * (c[1] - c[0]));
+    for i in 0..n - 1 {
+        e.push(0.5 * (c[i] + c[i + 1]));
+    }
+    e.push(c[n - 1] + 0.5 * (c[n - 1] - c[n - 2]));
+    e
+}
+
+/// Viridis-like map from 0..1: dark blue through green to yellow, monotone in lightness.
+pub fn colour_of(t: f64) -> RGBColor {
+    const STOPS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let pos = t * (STOPS.len() - 1) as f64;
+    let i = (pos.floor() as usize).min(STOPS.len() - 2);
+    let f = pos - i as f64;
+    let (a, b) = (STOPS[i], STOPS[i + 1]);
+    let mix = |p: f64, q: f64| (p + f * (q - p)).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+fn draw_cells(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    map: &Heatmap,
+    z0: f64,
+    z1: f64,
+) -> Result<(), PlotError> {
+    let xe = cell_edges(&map.x);
+    let ye = cell_edges(&map.y);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&map.title, (FONT, 26))
+        .margin(15)
+        .x_label_area_size(55)
+        .y_label_area_size(80)
+        .build_cartesian_2d(xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1])
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(&map.x_label)
+        .y_desc(&map.y_label)
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(err)?;
+    let cells = (0..map.x.len()).flat_map(|ix| (0..map.y.len()).map(move |iy| (ix, iy)));
+    chart
+        .draw_series(cells.map(|(ix, iy)| {
+            let v = map.z[ix][iy];
+            let fill = if v.is_finite() {
+                colour_of((v - z0) / (z1 - z0)).filled()
+            } else {
+                GREY.filled()
+            };
+            Rectangle::new([(xe[ix], ye[iy]), (xe[ix + 1], ye[iy + 1])], fill)
+        }))
+        .map_err(err)?;
+    for m in &map.marks {
+        let color = m.color;
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (m.x, m.y),
+                9,
+                ShapeStyle::from(&color).filled(),
+            )))
+            .map_err(err)?
+            .label(&m.label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 6, color.filled()));
+        chart
+            .draw_series(std::iter::once(Circle::new((m.x, m.y), 9, WHITE.stroke_width(2))))
+            .map_err(err)?;
+    }
+    if !map.marks.is_empty() {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FONT, 16))
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+fn draw_colour_bar(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    label: &str,
+    z0: f64,
+    z1: f64,
+) -> Result<(), PlotError> {
+    const STEPS: usize = 200;
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(60)
+        .margin_bottom(70)
+        .margin_right(10)
+        .y_label_area_size(95)
+        .build_cartesian_2d(0.0..1.0, z0..z1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(label)
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(err)?;
+    let dz = (z1 - z0) / STEPS as f64;
+    chart
+        .draw_series((0..STEPS).map(|i| {
+            let lo = z0 + i as f64 * dz;
+            let colour = colour_of((i as f64 + 0.5) / STEPS as f64);
+            Rectangle::new([(0.0, lo), (1.0, lo + dz)], colour.filled())
+        }))
+        .map_err(err)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cell_edges_bracket_every_centre_by_half_a_step() {
+        let e = cell_edges(&[0.0, 1.0, 2.0]);
+        assert_eq!(e, vec![-0.5, 0.5, 1.5, 2.5]);
+    }
+
+    #[test]
+    fn colour_map_ends_are_its_first_and_last_stops() {
+        assert_eq!(colour_of(0.0), RGBColor(68, 1, 84));
+        assert_eq!(colour_of(1.0), RGBColor(253, 231, 37));
+        assert_eq!(colour_of(f64::NAN), colour_of(0.0));
+    }
+
+    #[test]
+    fn padded_range_ignores_non_finite_and_pads() {
+        let (lo, hi) = padded_range([1.0, f64::NAN, 3.0].into_iter());
+        assert!((lo - 0.9).abs() < 1e-12 && (hi - 3.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn mismatched_heatmap_is_refused() {
+        let map = Heatmap {
+            title: String::new(),
+            x_label: String::new(),
+            y_label: String::new(),
+            z_label: String::new(),
+            x: vec![0.0, 1.0],
+            y: vec![0.0, 1.0],
+            z: vec![vec![0.0, 1.0]],
+            marks: vec![],
+        };
+        assert!(check_grid(&map).is_err());
+    }
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("hopper-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d.join(name)
+    }
+
+    fn is_png(path: &Path) -> bool {
+        let bytes = std::fs::read(path).unwrap();
+        bytes.len() > 5_000 && bytes.starts_with(&[0x89, b'P', b'N', b'G'])
+    }
+
+    #[test]
+    fn panels_and_heatmap_write_png_files() {
+        let sine: Vec<_> = (0..50).map(|i| (i as f64 * 0.1, (i as f64 * 0.1).sin())).collect();
+        let panel = Panel {
+            title: "sine".into(),
+            x_label: "t (s)".into(),
+            y_label: "y (m)".into(),
+            series: vec![
+                Series::new("line", sine.clone(), Style::Line, BLUE),
+                Series::new("marks", sine.iter().step_by(5).copied().collect(), Style::Cross, RED),
+            ],
+        };
+        let lines = scratch("lines.png");
+        panels_png(&lines, "two panels", &[panel.clone(), panel], FIGURE_PX).unwrap();
+        assert!(is_png(&lines));
+        let map = Heatmap {
+            title: "z = x·y".into(),
+            x_label: "x (N)".into(),
+            y_label: "y (N·s/m)".into(),
+            z_label: "z".into(),
+            x: (0..4).map(f64::from).collect(),
+            y: (0..3).map(f64::from).collect(),
+            z: (0..4).map(|i| (0..3).map(|j| f64::from(i * j)).collect()).collect(),
+            marks: vec![Marked { label: "here".into(), x: 1.0, y: 1.0, color: RED }],
+        };
+        let heat = scratch("heat.png");
+        heatmap_png(&heat, &map).unwrap();
+        assert!(is_png(&heat));
+        if std::env::var_os("HOPPER_KEEP_PLOTS").is_none() {
+            std::fs::remove_dir_all(heat.parent().unwrap()).unwrap();
+        } else {
+            eprintln!("kept {}", heat.parent().unwrap().display());
+        }
+    }
+}

@@ -1,0 +1,24 @@
+//! The paper's simulation studies. Each module runs one study and writes its CSV and PNG files;
+//! `crate::study_cmd` parses the arguments.
+
+pub mod apex;
+pub mod output;
+pub mod progress;
+pub mod reach;
+pub mod robustness;
+pub mod tracking;
+
+use crate::CliError;
+use crate::study_cmd::CommonArgs;
+use control::HopperConfig;
+
+/// The config a study runs with: `--config FILE` or the built-in Hopper C values.
+pub fn load_config(common: &CommonArgs) -> Result<HopperConfig, CliError> {
+    let Some(path) = &common.config else {
+        return Ok(HopperConfig::HOPPER_C);
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::Input(format!("--config {}: {e}", path.display())))?;
+    toml::from_str(&text)
+        .map_err(|e| CliError::Input(format!("--config {}: {e}", path.display())))
+}

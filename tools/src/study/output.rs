@@ -1,0 +1,104 @@
+//! Where a study writes: its output directory, CSV files, PNGs and the one-line JSON summary.
+
+use crate::CliError;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The output directory: `--out` if given, else `out/study-<name>/`; created if missing.
+pub fn out_dir(out: Option<&Path>, name: &str) -> Result<PathBuf, CliError> {
+    let dir = match out {
+        Some(p) => p.to_path_buf(),
+        None => PathBuf::from(format!("out/study-{name}")),
+    };
+    if dir.exists() && !dir.is_dir() {
+        return Err(CliError::Input(format!(
+            "--out {}: exists and is not a directory",
+            dir.display()
+        )));
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| {
+        CliError::Input(format!("--out {}: cannot create it: {e}", dir.display()))
+    })?;
+    Ok(dir)
+}
+
+/// A CSV table built in memory and written at once.
+pub struct Csv {
+    text: String,
+    columns: usize,
+}
+
+impl Csv {
+    pub fn new(header: &[&str]) -> Self {
+        Csv {
+            text: header.join(",") + "\n",
+            columns: header.len(),
+        }
+    }
+
+    /// One row of numbers, written with enough digits to round-trip.
+    pub fn row(&mut self, values: &[f64]) {
+        debug_assert_eq!(values.len(), self.columns, "CSV row width");
+        for (i, v) in values.iter().enumerate() {
+            if i > 0 {
+                self.text.push(',');
+            }
+            let _ = write!(self.text, "{v}");
+        }
+        self.text.push('\n');
+    }
+
+    /// A row whose first cell is text (a name) and the rest numbers.
+    pub fn named_row(&mut self, name: &str, values: &[f64]) {
+        debug_assert_eq!(values.len() + 1, self.columns, "CSV row width");
+        self.text.push_str(name);
+        for v in values {
+            let _ = write!(self.text, ",{v}");
+        }
+        self.text.push('\n');
+    }
+
+    pub fn write(&self, path: &Path) -> Result<(), CliError> {
+        std::fs::write(path, &self.text)
+            .map_err(|e| CliError::Runtime(format!("cannot write {}: {e}", path.display())))
+    }
+}
+
+/// Map a plotting failure to a run-time error naming the file.
+pub fn plot_error(path: &Path, e: crate::plot::PlotError) -> CliError {
+    CliError::Runtime(format!("cannot draw {}: {e}", path.display()))
+}
+
+/// Print the JSON summary as the last line of stdout.
+pub fn print_json(value: &serde_json::Value) {
+    println!("{value}");
+}
+
+/// Say on stderr which files a study wrote, so stdout stays for the table and the JSON.
+pub fn report_files(files: &[PathBuf]) {
+    for f in files {
+        eprintln!("wrote {}", f.display());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_rows_follow_the_header() {
+        let mut c = Csv::new(&["a", "b"]);
+        c.row(&[1.0, 0.25]);
+        c.named_row("x", &[2.5]);
+        assert_eq!(c.text, "a,b\n1,0.25\nx,2.5\n");
+    }
+
+    #[test]
+    fn out_dir_refuses_a_file() {
+        let f = std::env::temp_dir().join(format!("hopper-out-file-{}", std::process::id()));
+        std::fs::write(&f, "x").unwrap();
+        let r = out_dir(Some(&f), "t");
+        std::fs::remove_file(&f).unwrap();
+        assert!(matches!(r, Err(CliError::Input(_))));
+    }
+}
