@@ -1,0 +1,535 @@
+//! The CAN layout: what both ends of the bus must agree on (`config/can.toml`).
+//!
+//! hopper-sim (emulating the drives) and hopperd (commanding them) read the same file: which bus,
+//! which node id plays which role, how each node's revolutions and newton-metres convert to the
+//! model's metres and amperes, and the drives' timing (watchdog, cyclic message periods).
+//!
+//! Parsing is `serde` with `deny_unknown_fields`; [`CanLayout::validate`] then checks every value
+//! and names the file, the key and the rule in its error.
+
+use crate::spec::BusSpec;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// ODrive CANSimple node ids are 6 bits (id = node_id << 5 | cmd_id).
+pub const NODE_ID_LIMIT: u8 = 64;
+/// ODrive reserves node id 0x3F as the broadcast address.
+pub const BROADCAST_NODE_ID: u8 = 0x3F;
+
+/// The embedded copy of `config/can.toml`, the default when no file is given.
+pub const DEFAULT_CAN_TOML: &str = include_str!("../../config/can.toml");
+/// How the embedded default names itself in errors.
+pub const DEFAULT_ORIGIN: &str = "<embedded config/can.toml>";
+
+/// Everything in `config/can.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CanLayout {
+    pub bus: BusSection,
+    pub timing: TimingSection,
+    /// The series-elastic actuator's drive: carriage position L_a, current commands.
+    pub actuator: AxisSection,
+    /// The leg encoder: rod compression L0 − L.
+    pub leg_encoder: EncoderSection,
+    /// The body encoder: hip height above the world's zero (rail or boom).
+    pub body_encoder: EncoderSection,
+    /// The hip motor of the 2D robot; absent in 1D.
+    #[serde(default)]
+    pub leg_angle: Option<RotaryAxisSection>,
+}
+
+/// Which bus the nodes share.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusSection {
+    /// `shm:hopper`, `vcan0`, `can0`; a command-line `--bus` overrides it.
+    pub spec: String,
+}
+
+/// The drives' timing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimingSection {
+    /// A drive that hears no command for this long stops (zero torque, watchdog error, idle).
+    pub watchdog_s: f64,
+    /// Period of the cyclic Get_Encoder_Estimates message of every node (the emulator's tick).
+    pub encoder_period_s: f64,
+    /// Period of every node's Heartbeat.
+    pub heartbeat_period_s: f64,
+    /// Period of the actuator's cyclic Get_Iq message (current setpoint and measurement).
+    pub iq_period_s: f64,
+}
+
+/// A linear axis driven through a screw: motor revolutions ↔ metres, newton-metres ↔ amperes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSection {
+    pub node_id: u8,
+    /// Screw lead: metres of travel per motor revolution.
+    pub lead_m_per_rev: f64,
+    /// Motor torque per ampere of (q-axis) current.
+    pub torque_constant_nm_per_a: f64,
+    /// The model position at encoder zero.
+    pub offset_m: f64,
+    /// +1 when positive revolutions are positive model motion, −1 otherwise.
+    pub sign: i8,
+}
+
+/// A position-only node (no torque): encoder revolutions ↔ metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncoderSection {
+    pub node_id: u8,
+    /// Metres of measured motion per encoder revolution.
+    pub lead_m_per_rev: f64,
+    /// The model position at encoder zero.
+    pub offset_m: f64,
+    /// +1 when positive revolutions are positive model motion, −1 otherwise.
+    pub sign: i8,
+}
+
+/// A rotary axis through a gear (the 2D leg-angle motor): motor revolutions ↔ joint radians.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotaryAxisSection {
+    pub node_id: u8,
+    /// Motor revolutions per joint revolution.
+    pub gear_ratio: f64,
+    pub torque_constant_nm_per_a: f64,
+    /// The joint angle at encoder zero.
+    pub offset_rad: f64,
+    pub sign: i8,
+}
+
+/// A linear conversion between a node's revolutions and a model coordinate:
+/// `model = sign · lead · rev + offset`, `model_rate = sign · lead · rev_per_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearUnits {
+    pub lead_m_per_rev: f64,
+    pub offset_m: f64,
+    pub sign: f64,
+}
+
+impl LinearUnits {
+    /// Encoder revolutions for a model position.
+    pub fn rev_from_m(&self, x_m: f64) -> f64 {
+        self.sign * (x_m - self.offset_m) / self.lead_m_per_rev
+    }
+
+    /// Encoder revolutions per second for a model velocity.
+    pub fn rev_per_s_from_m_per_s(&self, v_m_per_s: f64) -> f64 {
+        self.sign * v_m_per_s / self.lead_m_per_rev
+    }
+
+    /// Model position for encoder revolutions.
+    pub fn m_from_rev(&self, rev: f64) -> f64 {
+        self.sign * rev * self.lead_m_per_rev + self.offset_m
+    }
+
+    /// Model velocity for encoder revolutions per second.
+    pub fn m_per_s_from_rev_per_s(&self, rev_per_s: f64) -> f64 {
+        self.sign * rev_per_s * self.lead_m_per_rev
+    }
+}
+
+impl AxisSection {
+    pub fn linear_units(&self) -> LinearUnits {
+        LinearUnits {
+            lead_m_per_rev: self.lead_m_per_rev,
+            offset_m: self.offset_m,
+            sign: f64::from(self.sign),
+        }
+    }
+}
+
+impl EncoderSection {
+    pub fn linear_units(&self) -> LinearUnits {
+        LinearUnits {
+            lead_m_per_rev: self.lead_m_per_rev,
+            offset_m: self.offset_m,
+            sign: f64::from(self.sign),
+        }
+    }
+}
+
+/// Why a layout could not be loaded: which file, which key, which rule.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LayoutError {
+    /// The file could not be read.
+    Io { file: String, detail: String },
+    /// TOML syntax, an unknown or missing key, a wrong type.
+    Parse { file: String, detail: String },
+    /// A value breaks a rule.
+    Invalid {
+        file: String,
+        key: String,
+        rule: String,
+    },
+}
+
+impl fmt::Display for LayoutError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LayoutError::Io { file, detail } => {
+                write!(f, "{file}: cannot read the CAN layout: {detail}")
+            }
+            LayoutError::Parse { file, detail } => write!(f, "{file}: {detail}"),
+            LayoutError::Invalid { file, key, rule } => write!(f, "{file}: {key}: {rule}"),
+        }
+    }
+}
+
+impl std::error::Error for LayoutError {}
+
+impl CanLayout {
+    /// Read, parse and validate a layout file.
+    pub fn load(path: &Path) -> Result<Self, LayoutError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| LayoutError::Io {
+            file: file.clone(),
+            detail: e.to_string(),
+        })?;
+        Self::from_toml_str(&text, &file)
+    }
+
+    /// The embedded `config/can.toml`.
+    pub fn embedded() -> Result<Self, LayoutError> {
+        Self::from_toml_str(DEFAULT_CAN_TOML, DEFAULT_ORIGIN)
+    }
+
+    /// Parse and validate TOML text; `origin` names the file in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, LayoutError> {
+        let layout: CanLayout = toml::from_str(text).map_err(|e| LayoutError::Parse {
+            file: origin.to_string(),
+            detail: e.to_string().trim_end().to_string(),
+        })?;
+        layout.validate(origin)?;
+        Ok(layout)
+    }
+
+    /// Every (key prefix, node id) pair, in file order.
+    pub fn node_ids(&self) -> Vec<(&'static str, u8)> {
+        let mut ids = vec![
+            ("actuator", self.actuator.node_id),
+            ("leg_encoder", self.leg_encoder.node_id),
+            ("body_encoder", self.body_encoder.node_id),
+        ];
+        if let Some(axis) = &self.leg_angle {
+            ids.push(("leg_angle", axis.node_id));
+        }
+        ids
+    }
+
+    /// Check every value; the first broken rule is returned.
+    pub fn validate(&self, origin: &str) -> Result<(), LayoutError> {
+        let fail = |key: &str, rule: String| LayoutError::Invalid {
+            file: origin.to_string(),
+            key: key.to_string(),
+            rule,
+        };
+        if let Err(e) = self.bus.spec.parse::<BusSpec>() {
+            return Err(fail("bus.spec", e.to_string()));
+        }
+        self.timing
+            .validate()
+            .map_err(|(k, r)| fail(&format!("timing.{k}"), r))?;
+        self.actuator
+            .validate()
+            .map_err(|(k, r)| fail(&format!("actuator.{k}"), r))?;
+        self.leg_encoder
+            .validate()
+            .map_err(|(k, r)| fail(&format!("leg_encoder.{k}"), r))?;
+        self.body_encoder
+            .validate()
+            .map_err(|(k, r)| fail(&format!("body_encoder.{k}"), r))?;
+        if let Some(axis) = &self.leg_angle {
+            axis.validate()
+                .map_err(|(k, r)| fail(&format!("leg_angle.{k}"), r))?;
+        }
+        self.check_unique_ids().map_err(|(k, r)| fail(&k, r))
+    }
+
+    fn check_unique_ids(&self) -> Result<(), (String, String)> {
+        let ids = self.node_ids();
+        for (i, (name, id)) in ids.iter().enumerate() {
+            if let Some((other, _)) = ids[..i].iter().find(|(_, o)| o == id) {
+                return Err((
+                    format!("{name}.node_id"),
+                    format!("node ids must be unique; {id} is already {other}.node_id"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// (key, rule broken) from a section's own check.
+type SectionError = (&'static str, String);
+
+fn check_node_id(id: u8) -> Result<(), SectionError> {
+    if id >= NODE_ID_LIMIT {
+        return Err((
+            "node_id",
+            format!("must be < {NODE_ID_LIMIT} (6 bits of the CAN id), got {id}"),
+        ));
+    }
+    if id == BROADCAST_NODE_ID {
+        return Err((
+            "node_id",
+            format!("{id} (0x3F) is ODrive's broadcast address, choose 0..=62"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_positive(key: &'static str, v: f64) -> Result<(), SectionError> {
+    if !(v.is_finite() && v > 0.0) {
+        return Err((key, format!("must be finite and > 0, got {v}")));
+    }
+    Ok(())
+}
+
+fn check_finite(key: &'static str, v: f64) -> Result<(), SectionError> {
+    if !v.is_finite() {
+        return Err((key, format!("must be finite, got {v}")));
+    }
+    Ok(())
+}
+
+fn check_sign(sign: i8) -> Result<(), SectionError> {
+    if sign != 1 && sign != -1 {
+        return Err(("sign", format!("must be 1 or -1, got {sign}")));
+    }
+    Ok(())
+}
+
+/// Periods are whole numbers of encoder periods (the emulator's tick); this is how close is whole.
+const TICK_RATIO_TOLERANCE: f64 = 1e-9;
+
+impl TimingSection {
+    /// How many encoder periods make `period_s` (validated to be a whole number ≥ 1).
+    pub fn ticks(&self, period_s: f64) -> u64 {
+        (period_s / self.encoder_period_s).round().max(1.0) as u64
+    }
+
+    fn validate(&self) -> Result<(), SectionError> {
+        check_positive("encoder_period_s", self.encoder_period_s)?;
+        check_positive("heartbeat_period_s", self.heartbeat_period_s)?;
+        check_positive("iq_period_s", self.iq_period_s)?;
+        check_positive("watchdog_s", self.watchdog_s)?;
+        for (key, period) in [
+            ("heartbeat_period_s", self.heartbeat_period_s),
+            ("iq_period_s", self.iq_period_s),
+        ] {
+            let ratio = period / self.encoder_period_s;
+            if ratio < 1.0 - TICK_RATIO_TOLERANCE
+                || (ratio - ratio.round()).abs() > TICK_RATIO_TOLERANCE * ratio
+            {
+                return Err((
+                    key,
+                    format!(
+                        "must be a whole multiple (>= 1) of timing.encoder_period_s = {} s, got {period} s",
+                        self.encoder_period_s
+                    ),
+                ));
+            }
+        }
+        if self.watchdog_s < 2.0 * self.encoder_period_s {
+            return Err((
+                "watchdog_s",
+                format!(
+                    "must be at least two encoder periods ({} s) or every jitter trips it, got {} s",
+                    2.0 * self.encoder_period_s,
+                    self.watchdog_s
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl AxisSection {
+    fn validate(&self) -> Result<(), SectionError> {
+        check_node_id(self.node_id)?;
+        check_positive("lead_m_per_rev", self.lead_m_per_rev)?;
+        check_positive("torque_constant_nm_per_a", self.torque_constant_nm_per_a)?;
+        check_finite("offset_m", self.offset_m)?;
+        check_sign(self.sign)
+    }
+}
+
+impl EncoderSection {
+    fn validate(&self) -> Result<(), SectionError> {
+        check_node_id(self.node_id)?;
+        check_positive("lead_m_per_rev", self.lead_m_per_rev)?;
+        check_finite("offset_m", self.offset_m)?;
+        check_sign(self.sign)
+    }
+}
+
+impl RotaryAxisSection {
+    fn validate(&self) -> Result<(), SectionError> {
+        check_node_id(self.node_id)?;
+        check_positive("gear_ratio", self.gear_ratio)?;
+        check_positive("torque_constant_nm_per_a", self.torque_constant_nm_per_a)?;
+        check_finite("offset_rad", self.offset_rad)?;
+        check_sign(self.sign)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+mod tests {
+    use super::*;
+
+    fn with(edit: impl Fn(&mut String)) -> Result<CanLayout, LayoutError> {
+        let mut text = DEFAULT_CAN_TOML.to_string();
+        edit(&mut text);
+        CanLayout::from_toml_str(&text, "test.toml")
+    }
+
+    fn replace(from: &'static str, to: &'static str) -> impl Fn(&mut String) {
+        move |t: &mut String| {
+            assert!(t.contains(from), "{from:?} not in the default layout");
+            *t = t.replacen(from, to, 1);
+        }
+    }
+
+    fn invalid_key(r: Result<CanLayout, LayoutError>) -> String {
+        match r {
+            Err(LayoutError::Invalid { file, key, rule }) => {
+                assert_eq!(file, "test.toml");
+                assert!(!rule.is_empty());
+                key
+            }
+            other => panic!("expected an Invalid error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_embedded_default_is_valid_and_its_ids_are_distinct() {
+        let layout = CanLayout::embedded().unwrap();
+        assert_eq!(layout.bus.spec, "shm:hopper");
+        let mut ids: Vec<u8> = layout.node_ids().iter().map(|(_, id)| *id).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), layout.node_ids().len());
+        assert_eq!(layout.timing.ticks(layout.timing.heartbeat_period_s), 100);
+    }
+
+    #[test]
+    fn the_actuator_units_reproduce_the_models_force_per_ampere() {
+        // An ideal screw turns torque τ into force 2π·τ/lead; with τ = kt·u the model's
+        // γ = 2π·kt/lead must be Table I's 51.1 N/A (to the 4 digits kt is written with).
+        let a = CanLayout::embedded().unwrap().actuator;
+        let gamma = 2.0 * std::f64::consts::PI * a.torque_constant_nm_per_a / a.lead_m_per_rev;
+        assert!((gamma - 51.1).abs() / 51.1 < 1e-3, "γ = {gamma}");
+    }
+
+    #[test]
+    fn units_round_trip_and_honour_sign_and_offset() {
+        let u = LinearUnits {
+            lead_m_per_rev: 0.02,
+            offset_m: 0.5,
+            sign: -1.0,
+        };
+        assert_eq!(u.rev_from_m(0.5), 0.0);
+        assert!((u.rev_from_m(0.52) + 1.0).abs() < 1e-12);
+        for x in [-1.0, 0.0, 0.123, 3.0] {
+            assert!((u.m_from_rev(u.rev_from_m(x)) - x).abs() < 1e-12);
+            assert!((u.m_per_s_from_rev_per_s(u.rev_per_s_from_m_per_s(x)) - x).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn node_ids_must_fit_six_bits_avoid_broadcast_and_be_unique() {
+        let key = invalid_key(with(replace("node_id = 1", "node_id = 64")));
+        assert_eq!(key, "actuator.node_id");
+        let key = invalid_key(with(replace("node_id = 1", "node_id = 63")));
+        assert_eq!(key, "actuator.node_id");
+        let key = invalid_key(with(replace("node_id = 3", "node_id = 1")));
+        assert_eq!(key, "body_encoder.node_id");
+    }
+
+    #[test]
+    fn leads_and_torque_constants_must_be_positive_and_signs_unit() {
+        let key = invalid_key(with(replace(
+            "lead_m_per_rev = 0.01 ",
+            "lead_m_per_rev = 0.0 ",
+        )));
+        assert_eq!(key, "actuator.lead_m_per_rev");
+        let key = invalid_key(with(replace(
+            "torque_constant_nm_per_a = 0.0813",
+            "torque_constant_nm_per_a = -1.0",
+        )));
+        assert_eq!(key, "actuator.torque_constant_nm_per_a");
+        let key = invalid_key(with(replace("sign = -1", "sign = 2")));
+        assert_eq!(key, "body_encoder.sign");
+    }
+
+    #[test]
+    fn non_finite_values_are_refused() {
+        let key = invalid_key(with(replace("offset_m = 0.0 ", "offset_m = nan ")));
+        assert_eq!(key, "actuator.offset_m");
+        let key = invalid_key(with(replace("watchdog_s = 0.05", "watchdog_s = inf")));
+        assert_eq!(key, "timing.watchdog_s");
+    }
+
+    #[test]
+    fn periods_must_be_whole_multiples_of_the_encoder_period() {
+        let key = invalid_key(with(replace(
+            "heartbeat_period_s = 0.1",
+            "heartbeat_period_s = 0.0105",
+        )));
+        assert_eq!(key, "timing.heartbeat_period_s");
+        let key = invalid_key(with(replace("iq_period_s = 0.01", "iq_period_s = 0.0005")));
+        assert_eq!(key, "timing.iq_period_s");
+        let key = invalid_key(with(replace("watchdog_s = 0.05", "watchdog_s = 0.001")));
+        assert_eq!(key, "timing.watchdog_s");
+    }
+
+    #[test]
+    fn a_bad_bus_spec_names_the_key() {
+        let key = invalid_key(with(replace("spec = \"shm:hopper\"", "spec = \"tcp:x\"")));
+        assert_eq!(key, "bus.spec");
+    }
+
+    #[test]
+    fn unknown_and_missing_keys_are_parse_errors_naming_the_file() {
+        for edit in [
+            replace("watchdog_s = 0.05", "watchdog_s = 0.05\nwatchdog_ms = 50"),
+            replace("watchdog_s = 0.05", ""),
+        ] {
+            match with(edit) {
+                Err(e @ LayoutError::Parse { .. }) => {
+                    let text = e.to_string();
+                    assert!(text.starts_with("test.toml: "), "{text}");
+                    assert!(text.contains("watchdog"), "{text}");
+                }
+                other => panic!("expected a parse error, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn an_optional_leg_angle_axis_is_validated_too() {
+        let extra = "\n[leg_angle]\nnode_id = 4\ngear_ratio = 0.0\ntorque_constant_nm_per_a = 0.08\noffset_rad = 0.0\nsign = 1\n";
+        let mut text = DEFAULT_CAN_TOML.to_string();
+        text.push_str(extra);
+        let key = invalid_key(CanLayout::from_toml_str(&text, "test.toml"));
+        assert_eq!(key, "leg_angle.gear_ratio");
+        let ok = text.replace("gear_ratio = 0.0", "gear_ratio = 9.0");
+        assert_eq!(
+            CanLayout::from_toml_str(&ok, "x").unwrap().node_ids().len(),
+            4
+        );
+    }
+
+    #[test]
+    fn a_missing_file_is_an_io_error_naming_it() {
+        let e = CanLayout::load(Path::new("/nonexistent/can.toml")).unwrap_err();
+        assert!(matches!(e, LayoutError::Io { .. }));
+        assert!(e.to_string().starts_with("/nonexistent/can.toml: "));
+    }
+}
