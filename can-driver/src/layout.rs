@@ -7,7 +7,9 @@
 //! Parsing is `serde` with `deny_unknown_fields`; [`CanLayout::validate`] then checks every value
 //! and names the file, the key and the rule in its error.
 
+use crate::cansimple::{NodeMap, NodeMapError, NodeRole};
 use crate::spec::BusSpec;
+use crate::units::{AxisUnits, UnitsError};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
@@ -102,54 +104,30 @@ pub struct RotaryAxisSection {
     pub sign: i8,
 }
 
-/// A linear conversion between a node's revolutions and a model coordinate:
-/// `model = sign · lead · rev + offset`, `model_rate = sign · lead · rev_per_s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LinearUnits {
-    pub lead_m_per_rev: f64,
-    pub offset_m: f64,
-    pub sign: f64,
-}
-
-impl LinearUnits {
-    /// Encoder revolutions for a model position.
-    pub fn rev_from_m(&self, x_m: f64) -> f64 {
-        self.sign * (x_m - self.offset_m) / self.lead_m_per_rev
-    }
-
-    /// Encoder revolutions per second for a model velocity.
-    pub fn rev_per_s_from_m_per_s(&self, v_m_per_s: f64) -> f64 {
-        self.sign * v_m_per_s / self.lead_m_per_rev
-    }
-
-    /// Model position for encoder revolutions.
-    pub fn m_from_rev(&self, rev: f64) -> f64 {
-        self.sign * rev * self.lead_m_per_rev + self.offset_m
-    }
-
-    /// Model velocity for encoder revolutions per second.
-    pub fn m_per_s_from_rev_per_s(&self, rev_per_s: f64) -> f64 {
-        self.sign * rev_per_s * self.lead_m_per_rev
-    }
-}
+/// Torque constant handed to [`AxisUnits`] for position-only nodes, which never convert torque.
+const ENCODER_UNUSED_KT_NM_PER_A: f64 = 1.0;
 
 impl AxisSection {
-    pub fn linear_units(&self) -> LinearUnits {
-        LinearUnits {
-            lead_m_per_rev: self.lead_m_per_rev,
-            offset_m: self.offset_m,
-            sign: f64::from(self.sign),
-        }
+    /// The codec's conversion for this axis (validated: fails only on an unvalidated layout).
+    pub fn units(&self) -> Result<AxisUnits, UnitsError> {
+        AxisUnits::new(
+            self.lead_m_per_rev,
+            self.torque_constant_nm_per_a,
+            self.offset_m,
+            f64::from(self.sign),
+        )
     }
 }
 
 impl EncoderSection {
-    pub fn linear_units(&self) -> LinearUnits {
-        LinearUnits {
-            lead_m_per_rev: self.lead_m_per_rev,
-            offset_m: self.offset_m,
-            sign: f64::from(self.sign),
-        }
+    /// The codec's conversion for this encoder (its torque constant is a placeholder, unused).
+    pub fn units(&self) -> Result<AxisUnits, UnitsError> {
+        AxisUnits::new(
+            self.lead_m_per_rev,
+            ENCODER_UNUSED_KT_NM_PER_A,
+            self.offset_m,
+            f64::from(self.sign),
+        )
     }
 }
 
@@ -219,6 +197,19 @@ impl CanLayout {
             ids.push(("leg_angle", axis.node_id));
         }
         ids
+    }
+
+    /// The codec's node map for this layout.
+    pub fn node_map(&self) -> Result<NodeMap, NodeMapError> {
+        let mut entries = vec![
+            (self.actuator.node_id, NodeRole::Actuator),
+            (self.leg_encoder.node_id, NodeRole::LegEncoder),
+            (self.body_encoder.node_id, NodeRole::BodyEncoder),
+        ];
+        if let Some(axis) = &self.leg_angle {
+            entries.push((axis.node_id, NodeRole::LegAngle));
+        }
+        NodeMap::new(&entries)
     }
 
     /// Check every value; the first broken rule is returned.
@@ -428,18 +419,27 @@ mod tests {
     }
 
     #[test]
-    fn units_round_trip_and_honour_sign_and_offset() {
-        let u = LinearUnits {
-            lead_m_per_rev: 0.02,
-            offset_m: 0.5,
-            sign: -1.0,
-        };
-        assert_eq!(u.rev_from_m(0.5), 0.0);
-        assert!((u.rev_from_m(0.52) + 1.0).abs() < 1e-12);
-        for x in [-1.0, 0.0, 0.123, 3.0] {
-            assert!((u.m_from_rev(u.rev_from_m(x)) - x).abs() < 1e-12);
-            assert!((u.m_per_s_from_rev_per_s(u.rev_per_s_from_m_per_s(x)) - x).abs() < 1e-12);
-        }
+    fn the_layout_gives_the_codec_its_node_map_and_units() {
+        let layout = CanLayout::embedded().unwrap();
+        let map = layout.node_map().unwrap();
+        assert_eq!(
+            map.node_of(NodeRole::Actuator),
+            Some(layout.actuator.node_id)
+        );
+        assert_eq!(
+            map.node_of(NodeRole::BodyEncoder),
+            Some(layout.body_encoder.node_id)
+        );
+        assert_eq!(map.node_of(NodeRole::LegAngle), None);
+        // The body encoder counts up as the hip goes down from its 1 m zero.
+        let body = layout.body_encoder.units().unwrap();
+        let b = layout.body_encoder;
+        assert_eq!(body.m_from_rev(0.0), b.offset_m);
+        let one_rev_m = body.m_from_rev(1.0) - body.m_from_rev(0.0);
+        assert!((one_rev_m - f64::from(b.sign) * b.lead_m_per_rev).abs() < 1e-15);
+        let act = layout.actuator.units().unwrap();
+        let kt = layout.actuator.torque_constant_nm_per_a;
+        assert!((act.torque_nm_from_current_a(1.0) - kt).abs() < 1e-15);
     }
 
     #[test]
