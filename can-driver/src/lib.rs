@@ -1,1 +1,21 @@
 //! CanBus trait, transports and the CANSimple codec.
+//!
+//! - [`CanBus`]: one node on a CAN bus; [`open_bus`] opens `can0`/`vcan0` (SocketCAN) or
+//!   `shm:<name>` (shared memory between processes) from the name in config or on the command line.
+//! - [`cansimple`]: ODrive's CANSimple messages, unit conversion and the node map.
+//! - [`candump`]: can-utils' candump log format, both ways.
+
+pub mod bus;
+pub mod candump;
+pub mod cansimple;
+pub mod frame;
+pub mod layout;
+pub mod shm;
+#[cfg(target_os = "linux")]
+pub mod socketcan_bus;
+pub mod spec;
+pub mod units;
+
+pub use bus::{BusError, BusErrorKind, BusEvent, BusStats, CanBus};
+pub use frame::{CanFrame, FrameError};
+pub use spec::{BusSpec, open_bus};
