@@ -1,0 +1,52 @@
+#!/bin/sh
+# /init of the qemu guest built by tests/vcan/run-vm.sh. Loads the CAN modules, brings vcan0 up, runs
+# every test listed in /hopper/tests.list and the vcan benchmark, and reports over the serial console:
+#   HOPPER-VCAN-SETUP OK | FAIL <why>
+#   HOPPER-VCAN-BEGIN <test> ... (its output) ... HOPPER-VCAN-RESULT <test> PASS|FAIL rc=<code>
+#   HOPPER-VCAN-BENCH <key>=<value> ...
+#   HOPPER-VCAN-DONE
+# then powers the VM off. A test that runs past HOPPER_TEST_TIMEOUT_S seconds is killed and fails.
+export PATH=/bin:/sbin
+export HOPPER_REQUIRE_VCAN=1
+export HOPPER_SIM_BIN=/hopper/bin/hopper-sim
+HOPPER_TEST_TIMEOUT_S=120
+
+mount -t proc proc /proc
+mount -t sysfs sys /sys
+mount -t devtmpfs dev /dev
+mount -t tmpfs tmp /tmp
+ip link set lo up
+
+finish() {
+    echo "HOPPER-VCAN-DONE"
+    poweroff -f
+}
+
+setup() {
+    for m in $(cat /hopper/modules.list); do
+        insmod "/hopper/modules/$m" || { echo "HOPPER-VCAN-SETUP FAIL insmod $m"; return 1; }
+    done
+    ip link add dev vcan0 type vcan || { echo "HOPPER-VCAN-SETUP FAIL ip link add vcan0"; return 1; }
+    ip link set vcan0 up || { echo "HOPPER-VCAN-SETUP FAIL ip link set vcan0 up"; return 1; }
+    echo "HOPPER-VCAN-SETUP OK"
+}
+
+run_one() { # <name> <command...>
+    name=$1
+    shift
+    echo "HOPPER-VCAN-BEGIN $name"
+    timeout "$HOPPER_TEST_TIMEOUT_S" "$@" 2>&1
+    rc=$?
+    if [ "$rc" = 0 ]; then verdict=PASS; else verdict=FAIL; fi
+    echo "HOPPER-VCAN-RESULT $name $verdict rc=$rc"
+}
+
+setup || finish
+cd /tmp
+while read -r t; do
+    [ -n "$t" ] && run_one "$t" /hopper/bin/socketcan_vcan --exact "$t" --test-threads=1 --nocapture
+done </hopper/tests.list
+if [ -x /hopper/bin/vcan_client ]; then
+    run_one vcan_benchmark /hopper/bin/vcan_client bench --iface vcan0
+fi
+finish

@@ -1,0 +1,246 @@
+#!/usr/bin/env bash
+# Runs the SocketCAN tests (can-driver/tests/socketcan_vcan.rs, hopper-sim, the vcan benchmark) on vcan0
+# inside a qemu guest booted from Debian's kernel, because the host kernel may have no CAN support.
+# Prints a pass/fail summary; exits non-zero on a failed or missing test result or a VM timeout.
+# Environment: CARGO_TARGET_DIR (build dir, default <repo>/target), HOPPER_VCAN_CACHE (kernel and busybox
+# cache, default $CARGO_TARGET_DIR/vcan-vm), HOPPER_VCAN_TIMEOUT_S (VM wall-time limit, default 600).
+set -euo pipefail
+
+REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+TARGET_DIR=${CARGO_TARGET_DIR:-$REPO/target}
+CACHE=${HOPPER_VCAN_CACHE:-$TARGET_DIR/vcan-vm}
+TIMEOUT_S=${HOPPER_VCAN_TIMEOUT_S:-600}
+WORK=$CACHE/run
+MODULES=(kernel/net/can/can.ko kernel/net/can/can-raw.ko kernel/drivers/net/can/dev/can-dev.ko
+    kernel/drivers/net/can/vcan.ko)
+APT_UPDATED=0
+
+say() { printf '[vcan] %s\n' "$*" >&2; }
+die() { printf '[vcan] ERROR: %s\n' "$*" >&2; exit 1; }
+
+apt_update_once() {
+    if [ "$APT_UPDATED" = 0 ]; then
+        say "apt-get update"
+        apt-get update -qq >"$CACHE/apt-update.log" 2>&1 || die "apt-get update failed (see $CACHE/apt-update.log)"
+        APT_UPDATED=1
+    fi
+}
+
+# Installs the host tools (qemu, cpio) from Debian's packages when they are missing.
+ensure_host_tools() {
+    local missing=()
+    command -v qemu-system-x86_64 >/dev/null || missing+=(qemu-system-x86)
+    command -v cpio >/dev/null || missing+=(cpio)
+    [ ${#missing[@]} = 0 ] && return 0
+    apt_update_once
+    say "apt-get install ${missing[*]}"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" \
+        >"$CACHE/apt-install.log" 2>&1 || die "apt-get install ${missing[*]} failed (see $CACHE/apt-install.log)"
+}
+
+# Fetches a Debian package into the cache and unpacks it (dpkg -x): nothing is installed on the host.
+# Prints the directory it was unpacked into.
+fetch_and_unpack() {
+    local pkg=$1 dir=$CACHE/pkg/$1
+    if [ ! -f "$dir/.unpacked" ]; then
+        mkdir -p "$CACHE/debs" && rm -rf "$dir"
+        (cd "$CACHE/debs" && rm -f "${pkg}"_*.deb &&
+            { apt-get download -qq "$pkg" >/dev/null 2>&1 || { apt_update_once && apt-get download -qq "$pkg"; }; }) \
+            >"$CACHE/apt-download.log" 2>&1 || die "apt-get download $pkg failed (see $CACHE/apt-download.log)"
+        mkdir -p "$dir" && dpkg -x "$CACHE"/debs/"${pkg}"_*.deb "$dir" || die "dpkg -x $pkg failed"
+        touch "$dir/.unpacked"
+    fi
+    printf '%s\n' "$dir"
+}
+
+# The versioned kernel package the metapackage linux-image-amd64 points to, e.g. linux-image-6.1.0-48-amd64.
+kernel_package() {
+    local name
+    name=$(apt-cache depends linux-image-amd64 2>/dev/null | sed -n 's/^ *Depends: \(linux-image-[0-9].*-amd64\)$/\1/p' | head -n1)
+    if [ -z "$name" ]; then
+        apt_update_once
+        name=$(apt-cache depends linux-image-amd64 | sed -n 's/^ *Depends: \(linux-image-[0-9].*-amd64\)$/\1/p' | head -n1)
+    fi
+    [ -n "$name" ] || die "apt-cache depends linux-image-amd64 names no kernel package"
+    printf '%s\n' "$name"
+}
+
+mkdir -p "$CACHE"
+ensure_host_tools
+say "fetching the kernel and busybox-static (cached in $CACHE/pkg)"
+KPKG=$(kernel_package)
+KDIR=$(fetch_and_unpack "$KPKG")
+BBDIR=$(fetch_and_unpack busybox-static)
+
+# --- build -----------------------------------------------------------------------------------------
+# `cargo ... --message-format=json` prints one artifact per line; the executable of target $1 of kind $2.
+executable_of() {
+    grep -F "\"name\":\"$1\",\"src_path\"" | grep -F "\"kind\":[\"$2\"]" |
+        sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n1
+}
+
+cargo_json() { # <log name> <cargo args...>: JSON on stdout, diagnostics in the log
+    local log=$CACHE/$1.log
+    shift
+    (cd "$REPO" && cargo "$@" --release --message-format=json 2>"$log") || {
+        tail -n 40 "$log" >&2
+        die "cargo $* failed (full log: $log)"
+    }
+}
+
+say "building the tests (cargo test -p can-driver --test socketcan_vcan --no-run --release)"
+TEST_BIN=$(cargo_json build-tests test -p can-driver --test socketcan_vcan --no-run | executable_of socketcan_vcan test)
+[ -x "$TEST_BIN" ] || die "no socketcan_vcan test executable in cargo's output"
+say "building the benchmark client (cargo build -p can-driver --example vcan_client --release)"
+CLIENT_BIN=$(cargo_json build-client build -p can-driver --example vcan_client | executable_of vcan_client example)
+[ -x "$CLIENT_BIN" ] || die "no vcan_client executable in cargo's output"
+SIM_BIN=
+if grep -q '^name = "hopper-sim"' "$REPO/plant-sim/Cargo.toml" || [ -e "$REPO/plant-sim/src/bin/hopper-sim.rs" ] ||
+    [ -e "$REPO/plant-sim/src/bin/hopper-sim/main.rs" ]; then
+    say "building hopper-sim (cargo build -p plant-sim --bin hopper-sim --release)"
+    SIM_BIN=$(cargo_json build-sim build -p plant-sim --bin hopper-sim | executable_of hopper-sim bin)
+    [ -x "$SIM_BIN" ] || die "no hopper-sim executable in cargo's output"
+fi
+# The host can list the tests without vcan: these names are the results the guest must report.
+"$TEST_BIN" --list --format terse 2>/dev/null | sed -n 's/: test$//p' >"$CACHE/tests.list"
+[ -s "$CACHE/tests.list" ] || die "the socketcan_vcan test executable lists no tests"
+
+# --- initramfs -------------------------------------------------------------------------------------
+# The module files to load for vcan and can-raw, dependencies first, from each module's `depends=` field
+# (Debian's package ships no modules.dep: depmod runs at install time).
+module_load_order() {
+    local kmod=$1
+    declare -A path_of=() seen=()
+    local f base
+    while IFS= read -r f; do
+        base=${f##*/}
+        base=${base%%.ko*}
+        path_of[${base//-/_}]=$f
+    done < <(cd "$kmod" && find kernel -name '*.ko*')
+    visit() {
+        local name=${1//-/_} dep deps
+        [ -n "${seen[$name]:-}" ] && return 0
+        seen[$name]=1
+        [ -n "${path_of[$name]:-}" ] || die "kernel module $1 not in $KPKG"
+        deps=$(module_field "$kmod/${path_of[$name]}" depends)
+        for dep in ${deps//,/ }; do visit "$dep"; done
+        printf '%s\n' "${path_of[$name]}"
+    }
+    visit can_raw
+    visit vcan
+}
+
+# Prints a modinfo field of a (possibly compressed) module.
+module_field() {
+    decompress "$1" | tr '\0' '\n' | sed -n "s/^$2=//p" | head -n1
+}
+
+decompress() {
+    case $1 in
+    *.xz) xz -dc "$1" ;;
+    *.zst) zstd -qdc "$1" ;;
+    *.gz) gzip -dc "$1" ;;
+    *) cat "$1" ;;
+    esac
+}
+
+# Copies a binary and every shared library ldd names (the dynamic loader too) into the guest root.
+copy_with_libs() { # <binary> <guest path>
+    install -D -m 0755 "$1" "$ROOT$2"
+    strip --strip-debug "$ROOT$2" 2>/dev/null || true
+    local lib
+    for lib in $(ldd "$1" 2>/dev/null | grep -o '/[^ ]*'); do
+        [ -e "$ROOT$lib" ] || install -D -m 0755 "$(readlink -f "$lib")" "$ROOT$lib"
+    done
+}
+
+build_initramfs() {
+    local kmod m name
+    kmod=$(echo "$KDIR"/lib/modules/*)
+    [ -d "$kmod/kernel" ] || die "no modules in $KPKG"
+    rm -rf "$WORK" && ROOT=$WORK/root && mkdir -p "$ROOT"/{bin,sbin,proc,sys,dev,tmp,hopper/bin,hopper/modules}
+    install -m 0755 "$BBDIR/bin/busybox" "$ROOT/bin/busybox"
+    for name in $("$BBDIR/bin/busybox" --list); do
+        [ -e "$ROOT/bin/$name" ] || ln -s busybox "$ROOT/bin/$name"
+    done
+    : >"$ROOT/hopper/modules.list"
+    for m in $(module_load_order "$kmod"); do
+        name=${m##*/}
+        name=${name%%.ko*}.ko
+        decompress "$kmod/$m" >"$ROOT/hopper/modules/$name"
+        echo "$name" >>"$ROOT/hopper/modules.list"
+    done
+    install -m 0755 "$REPO/tests/vcan/guest-init.sh" "$ROOT/init"
+    cp "$CACHE/tests.list" "$ROOT/hopper/tests.list"
+    copy_with_libs "$TEST_BIN" /hopper/bin/socketcan_vcan
+    copy_with_libs "$CLIENT_BIN" /hopper/bin/vcan_client
+    [ -z "$SIM_BIN" ] || copy_with_libs "$SIM_BIN" /hopper/bin/hopper-sim
+    # Uncompressed: decompressing inside an emulated CPU would cost more than the larger image.
+    (cd "$ROOT" && find . | cpio -o -H newc --quiet) >"$WORK/initrd.cpio"
+}
+
+say "building the initramfs ($KPKG modules, busybox, test binaries)"
+build_initramfs
+
+# --- boot ------------------------------------------------------------------------------------------
+LOG=$WORK/console.log
+say "booting the VM (qemu TCG, software emulation; timeout ${TIMEOUT_S} s)"
+VM_START=$(date +%s)
+set +e
+timeout --kill-after=10 "$TIMEOUT_S" qemu-system-x86_64 -accel tcg -cpu max -smp 1 -m 512 -nographic \
+    -no-reboot -kernel "$KDIR"/boot/vmlinuz-* -initrd "$WORK/initrd.cpio" \
+    -append "console=ttyS0 quiet panic=-1" </dev/null 2>"$WORK/qemu.stderr" | tr -d '\r' | sed 's/^.*\(HOPPER-VCAN-[A-Z]*\)/\1/' >"$LOG"
+VM_RC=${PIPESTATUS[0]}
+set -e
+VM_S=$(($(date +%s) - VM_START))
+
+# --- report ----------------------------------------------------------------------------------------
+show_output_of() { # prints the console output of test $1
+    awk -v t="$1" '$0 == "HOPPER-VCAN-BEGIN " t {on=1; next} on && index($0, "HOPPER-VCAN-RESULT " t " ") == 1 {exit} on' "$LOG"
+}
+
+FAILED=0
+echo "vcan tests in qemu (software emulation, $KPKG), VM ${VM_S} s:"
+if [ "$VM_RC" = 124 ] || [ "$VM_RC" = 137 ]; then
+    echo "  VM TIMEOUT after ${TIMEOUT_S} s"
+    FAILED=1
+elif [ "$VM_RC" != 0 ]; then
+    echo "  qemu exited with status $VM_RC: $(tail -n 3 "$WORK/qemu.stderr")"
+    FAILED=1
+fi
+if ! grep -qx 'HOPPER-VCAN-SETUP OK' "$LOG"; then
+    echo "  guest setup failed: $(grep -m1 '^HOPPER-VCAN-SETUP' "$LOG" || echo 'no setup report')"
+    FAILED=1
+fi
+EXPECTED=$(cat "$CACHE/tests.list")
+EXPECTED+=$'\n'vcan_benchmark
+while IFS= read -r t; do
+    [ -n "$t" ] || continue
+    verdict=$(sed -n "s/^HOPPER-VCAN-RESULT $t \([A-Z]*\) rc=.*/\1/p" "$LOG" | head -n1)
+    case $verdict in
+    PASS) printf '  PASS     %s\n' "$t" ;;
+    FAIL)
+        printf '  FAIL     %s\n' "$t"
+        show_output_of "$t" | tail -n 30 | sed 's/^/           | /'
+        FAILED=1
+        ;;
+    *)
+        printf '  MISSING  %s (no result reported)\n' "$t"
+        FAILED=1
+        ;;
+    esac
+done <<<"$EXPECTED"
+BENCH=$(sed -n 's/^HOPPER-VCAN-BENCH //p' "$LOG" | head -n1)
+if [ -n "$BENCH" ]; then
+    echo "vcan0 benchmark (qemu TCG software emulation: not the speed of real hardware): $BENCH"
+fi
+if ! grep -qx 'HOPPER-VCAN-DONE' "$LOG"; then
+    echo "  the guest did not finish; last console lines:"
+    tail -n 20 "$LOG" | sed 's/^/           | /'
+    FAILED=1
+fi
+if [ "$FAILED" != 0 ]; then
+    echo "vcan: FAILED (console log: $LOG)"
+    exit 1
+fi
+echo "vcan: all $(grep -c . <<<"$EXPECTED") passed"
