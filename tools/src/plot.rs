@@ -62,6 +62,46 @@ pub struct Panel {
     pub x_label: String,
     pub y_label: String,
     pub series: Vec<Series>,
+    /// Where the legend goes: pick the corner the data leave empty.
+    pub legend: Legend,
+}
+
+/// A corner of a panel for its legend.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Legend {
+    UpperLeft,
+    UpperRight,
+    LowerLeft,
+    LowerRight,
+}
+
+impl Legend {
+    fn position(self) -> SeriesLabelPosition {
+        match self {
+            Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Legend::UpperRight => SeriesLabelPosition::UpperRight,
+            Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+            Legend::LowerRight => SeriesLabelPosition::LowerRight,
+        }
+    }
+}
+
+impl Panel {
+    /// A panel with its legend in the upper right corner.
+    pub fn new(title: &str, x_label: &str, y_label: &str, series: Vec<Series>) -> Self {
+        Panel {
+            title: title.to_string(),
+            x_label: x_label.to_string(),
+            y_label: y_label.to_string(),
+            series,
+            legend: Legend::UpperRight,
+        }
+    }
+
+    pub fn legend_at(mut self, corner: Legend) -> Self {
+        self.legend = corner;
+        self
+    }
 }
 
 /// A heatmap over a regular grid: `z[ix][iy]` is the value of the cell centred on (x[ix], y[iy]).
@@ -170,7 +210,7 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel) -> Result
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(panel.legend.position())
         .label_font((FONT, 16))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
@@ -437,15 +477,12 @@ mod tests {
     #[test]
     fn panels_and_heatmap_write_png_files() {
         let sine: Vec<_> = (0..50).map(|i| (i as f64 * 0.1, (i as f64 * 0.1).sin())).collect();
-        let panel = Panel {
-            title: "sine".into(),
-            x_label: "t (s)".into(),
-            y_label: "y (m)".into(),
-            series: vec![
-                Series::new("line", sine.clone(), Style::Line, BLUE),
-                Series::new("marks", sine.iter().step_by(5).copied().collect(), Style::Cross, RED),
-            ],
-        };
+        let marks = sine.iter().step_by(5).copied().collect();
+        let series = vec![
+            Series::new("line", sine.clone(), Style::Line, BLUE),
+            Series::new("marks", marks, Style::Cross, RED),
+        ];
+        let panel = Panel::new("sine", "t (s)", "y (m)", series);
         let lines = scratch("lines.png");
         panels_png(&lines, "two panels", &[panel.clone(), panel], FIGURE_PX).unwrap();
         assert!(is_png(&lines));

@@ -2,6 +2,7 @@
 //! `crate::study_cmd` parses the arguments.
 
 pub mod apex;
+pub mod schedule;
 pub mod output;
 pub mod progress;
 pub mod reach;
