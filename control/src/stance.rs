@@ -1,1 +1,477 @@
-//! The analytic, piecewise-exponential stance solution (MODEL.md §3).
+//! The analytic, piecewise-exponential stance solution (MODEL.md §2–§3).
+//!
+//! # Method
+//!
+//! In stance, with x = [La, L, dLa, dL] and a constant current u,
+//!
+//! ```text
+//! me·La'' = k(L − La − L0 − c) − b1·dLa + γu − f1·sgn(dLa)
+//! ms·L''  = k(La − L + L0 + c) − b2·dL  − ms·g − f2·sgn(dL)
+//! ```
+//!
+//! Between events the signs of the velocities are fixed (or a coordinate is held by a stop or by
+//! static friction), so each *mode* is linear time-invariant, x' = A x + b. The matrix A depends only
+//! on the parameters and the *kind* of mode, never on u or on the state:
+//!
+//! * carriage sliding and leg moving: 4-D. A·[1, 1, 0, 0]ᵀ = 0 (a translation of both masses does not
+//!   load the spring), so λ = 0 is an eigenvalue and the constant forcing produces the `A + B t` terms
+//!   of the paper's eqs. (3)–(6). The other three eigenvalues are the roots of
+//!   `me·ms·λ³ + (me·b2 + ms·b1)·λ² + (k(me + ms) + b1·b2)·λ + k(b1 + b2) = 0`, with eigenvectors
+//!   `[φ, λφ]`, `φ = (k, me·λ² + b1·λ + k)` in (La, L);
+//! * carriage held (stuck, at the home stop, at the travel stop): a 2-D oscillator in (L, dL);
+//! * leg held by static friction, carriage sliding: a 2-D oscillator in (La, dLa);
+//! * both held: static.
+//!
+//! [`StanceModel::new`] computes the eigen-decomposition A = V Λ V⁻¹ of each kind once. A piece then
+//! costs two complex matrix-vector products (modal coordinates of the start state and of the
+//! forcing), after which La(t) and L(t) are stored in real form
+//! `A + B t + Σ C_j e^{λ_j t} + e^{σt}(P cos ωt + Q sin ωt)`: one exp per real eigenvalue and one exp
+//! plus one sin/cos per complex pair per evaluation, derivatives of any order in closed form.
+//!
+//! # Events
+//!
+//! A piece ends at the first of its events: the carriage velocity reaches 0 (it then sticks if the
+//! net spring + actuator force is within ±f1, else slides back), the carriage reaches a stop
+//! (inelastic: dLa → 0, the lost ½·me·dLa² is booked in the [`EnergyLedger`]), a held carriage's net
+//! force leaves [−f1, f1] away from its stop, the leg velocity reaches 0 (it reverses, or sticks if the
+//! net leg force is within ±f2), a stuck leg's net force leaves [−f2, f2], and lift-off (L back to L0
+//! with dL > 0). Each event function is a linear combination of the same exponential basis; it is
+//! stepped with a step bounded by the fastest eigenvalue of the kind (1 rad of the fastest dynamics),
+//! a local minimum inside a step is checked so that a pair of close crossings is not missed, and the
+//! crossing is refined by safeguarded Newton with the analytic derivative, keeping a bracket, to
+//! [`EVENT_TOLERANCE_S`].
+//!
+//! [`StanceModel::solve`] allocates nothing: the solution has a fixed capacity of [`MAX_PIECES`].
+
+mod events;
+mod kinds;
+mod signal;
+mod solve;
+
+use crate::energy::EnergyLedger;
+use crate::flight;
+use crate::params::ModelParams;
+
+use kinds::Kinds;
+use signal::{Basis, Signal};
+
+/// Most pieces a stance may have before [`StanceError::TooManyPieces`].
+pub const MAX_PIECES: usize = 32;
+/// A stance that has not lifted off after this long gives [`StanceError::NoLiftoff`].
+pub const MAX_STANCE_TIME_S: f64 = 5.0;
+/// Width of the bracket every event time is refined to.
+pub const EVENT_TOLERANCE_S: f64 = 1e-12;
+
+/// The stance state x = [La, L, dLa, dL].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StanceState {
+    /// Carriage position from its home stop.
+    pub la_m: f64,
+    /// Hip height above the ground under the foot (leg length).
+    pub l_m: f64,
+    /// Carriage velocity.
+    pub dla_m_per_s: f64,
+    /// Leg velocity.
+    pub dl_m_per_s: f64,
+}
+
+/// What the carriage (actuator, La) is doing in a piece.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CarriageMode {
+    /// dLa > 0.
+    SlidingPositive,
+    /// dLa < 0.
+    SlidingNegative,
+    /// At rest between the stops, held by static friction (|net force| ≤ f1).
+    Stuck,
+    /// At rest against the home stop La = 0.
+    AtHomeStop,
+    /// At rest against the travel stop La = la_max.
+    AtTravelStop,
+}
+
+/// What the leg (L) is doing in a piece.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LegMode {
+    /// dL < 0.
+    Compressing,
+    /// dL > 0.
+    Extending,
+    /// At rest, held by static friction (|net force| ≤ f2).
+    Stuck,
+}
+
+/// The hybrid mode of one piece of a stance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Mode {
+    pub carriage: CarriageMode,
+    pub leg: LegMode,
+}
+
+impl CarriageMode {
+    /// Whether the carriage moves (its coordinate is a state of the piece's ODE).
+    pub fn is_moving(self) -> bool {
+        matches!(
+            self,
+            CarriageMode::SlidingPositive | CarriageMode::SlidingNegative
+        )
+    }
+}
+
+impl LegMode {
+    /// Whether the leg moves.
+    pub fn is_moving(self) -> bool {
+        !matches!(self, LegMode::Stuck)
+    }
+}
+
+impl Mode {
+    /// A short stable text for CSV files and logs: `"<carriage>/<leg>"` with carriage one of
+    /// `slide+`, `slide-`, `stuck`, `home`, `travel` and leg one of `compress`, `extend`, `stuck`.
+    pub fn label(&self) -> &'static str {
+        use CarriageMode as C;
+        use LegMode as L;
+        match (self.carriage, self.leg) {
+            (C::SlidingPositive, L::Compressing) => "slide+/compress",
+            (C::SlidingPositive, L::Extending) => "slide+/extend",
+            (C::SlidingPositive, L::Stuck) => "slide+/stuck",
+            (C::SlidingNegative, L::Compressing) => "slide-/compress",
+            (C::SlidingNegative, L::Extending) => "slide-/extend",
+            (C::SlidingNegative, L::Stuck) => "slide-/stuck",
+            (C::Stuck, L::Compressing) => "stuck/compress",
+            (C::Stuck, L::Extending) => "stuck/extend",
+            (C::Stuck, L::Stuck) => "stuck/stuck",
+            (C::AtHomeStop, L::Compressing) => "home/compress",
+            (C::AtHomeStop, L::Extending) => "home/extend",
+            (C::AtHomeStop, L::Stuck) => "home/stuck",
+            (C::AtTravelStop, L::Compressing) => "travel/compress",
+            (C::AtTravelStop, L::Extending) => "travel/extend",
+            (C::AtTravelStop, L::Stuck) => "travel/stuck",
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// Why a stance could not be solved. No variant allocates, so `solve` stays allocation-free.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum StanceError {
+    /// A model parameter is out of its valid range.
+    #[error("invalid model parameter {what} = {value}: {rule}")]
+    InvalidParams {
+        what: &'static str,
+        value: f64,
+        rule: &'static str,
+    },
+    /// The touchdown state or the current is out of range.
+    #[error("invalid stance input {what} = {value}: {rule}")]
+    InvalidInput {
+        what: &'static str,
+        value: f64,
+        rule: &'static str,
+    },
+    /// The parameters make a mode's state matrix defective (repeated eigenvalues) or ill-conditioned,
+    /// so the modal closed form does not exist.
+    #[error("degenerate dynamics: {what}")]
+    Degenerate { what: &'static str },
+    /// The leg did not return to L0 with dL > 0 within the time limit (or came to rest for good).
+    #[error("no lift-off: the stance has not ended by t = {t_s} s")]
+    NoLiftoff { t_s: f64 },
+    /// The stance needs more than [`MAX_PIECES`] pieces.
+    #[error("the stance needs more than {max} pieces")]
+    TooManyPieces { max: usize },
+}
+
+/// What ended a piece.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PieceEnd {
+    /// dLa reached 0.
+    CarriageReversal,
+    /// The carriage reached its home stop (La = 0) moving negative.
+    HomeStop,
+    /// The carriage reached its travel stop (La = la_max) moving positive.
+    TravelStop,
+    /// A held carriage's net force exceeded +f1 (it starts sliding positive).
+    CarriageBreakawayPositive,
+    /// A held carriage's net force fell below −f1 (it starts sliding negative).
+    CarriageBreakawayNegative,
+    /// dL reached 0.
+    LegReversal,
+    /// A stuck leg's net force exceeded +f2.
+    LegBreakawayPositive,
+    /// A stuck leg's net force fell below −f2.
+    LegBreakawayNegative,
+    /// L returned to L0 with dL > 0: the stance is over.
+    Liftoff,
+}
+
+/// One LTI piece of a stance, t in [t_start_s, t_end_s] (from touchdown).
+#[derive(Debug, Clone, Copy)]
+pub struct Piece {
+    pub t_start_s: f64,
+    pub t_end_s: f64,
+    pub mode: Mode,
+    /// The state at the start of the piece (after any stop impact or snap of the event quantity).
+    pub start: StanceState,
+    pub(crate) basis: Basis,
+    /// La(τ) and L(τ), τ = t − t_start_s.
+    pub(crate) la: Signal,
+    pub(crate) l: Signal,
+    pub(crate) end: PieceEnd,
+    pub(crate) bracket_s: (f64, f64),
+    /// ½·me·dLa² lost in a stop impact just before this piece starts (0 if none).
+    pub(crate) impact_loss_j: f64,
+}
+
+impl Piece {
+    /// What ended this piece.
+    pub fn end(&self) -> PieceEnd {
+        self.end
+    }
+
+    /// The bracket [lo, hi] (times from touchdown) the end event was located in: the event function
+    /// has not crossed at lo and has at hi; the piece ends at `t_end_s` inside it.
+    pub fn end_bracket_s(&self) -> (f64, f64) {
+        self.bracket_s
+    }
+
+    /// This piece's closed form evaluated at `t_s` (from touchdown), also outside its interval
+    /// (the extrapolation is the LTI solution of the piece's mode, useful to check events).
+    pub fn state_at(&self, t_s: f64) -> StanceState {
+        let v = self.basis.values(t_s - self.t_start_s);
+        StanceState {
+            la_m: self.la.at(&v),
+            l_m: self.l.at(&v),
+            dla_m_per_s: self.basis.derivative(&self.la).at(&v),
+            dl_m_per_s: self.basis.derivative(&self.l).at(&v),
+        }
+    }
+
+    /// ½·me·dLa² lost in the stop impact just before this piece started (0 if there was none).
+    pub fn impact_loss_j(&self) -> f64 {
+        self.impact_loss_j
+    }
+}
+
+/// The decomposed stance dynamics of one parameter set.
+#[derive(Debug, Clone)]
+pub struct StanceModel {
+    params: ModelParams,
+    kinds: Kinds,
+}
+
+/// A whole stance, touchdown to lift-off, as closed-form pieces. Fixed capacity, no heap.
+#[derive(Debug, Clone)]
+pub struct StanceSolution {
+    params: ModelParams,
+    u_a: f64,
+    touchdown: StanceState,
+    pieces: [Piece; MAX_PIECES],
+    n_pieces: usize,
+    liftoff: StanceState,
+    la_max_m: f64,
+}
+
+impl StanceModel {
+    /// Validates the parameters and decomposes the state matrix of every kind of mode once.
+    pub fn new(params: &ModelParams) -> Result<StanceModel, StanceError> {
+        validate_params(params)?;
+        let kinds = Kinds::new(params)?;
+        Ok(StanceModel {
+            params: *params,
+            kinds,
+        })
+    }
+
+    /// The parameters this model was built for.
+    pub fn params(&self) -> &ModelParams {
+        &self.params
+    }
+
+    /// The whole stance from a touchdown state and a constant current `u_a` to lift-off.
+    /// Allocates nothing.
+    pub fn solve(&self, touchdown: &StanceState, u_a: f64) -> Result<StanceSolution, StanceError> {
+        validate_input(&self.params, touchdown, u_a)?;
+        self.solve_pieces(touchdown, u_a)
+    }
+}
+
+impl StanceSolution {
+    /// The pieces, in time order; the last one ends at lift-off.
+    pub fn pieces(&self) -> &[Piece] {
+        &self.pieces[..self.n_pieces]
+    }
+
+    /// The current the stance was solved for.
+    pub fn current_a(&self) -> f64 {
+        self.u_a
+    }
+
+    /// The touchdown state the stance started from (before any initial stop impact).
+    pub fn touchdown(&self) -> StanceState {
+        self.touchdown
+    }
+
+    /// The state at lift-off (L = L0, dL > 0), before the rod drags the foot along.
+    pub fn liftoff(&self) -> StanceState {
+        self.liftoff
+    }
+
+    /// dL at lift-off.
+    pub fn liftoff_velocity_m_s(&self) -> f64 {
+        self.liftoff.dl_m_per_s
+    }
+
+    /// Time from touchdown to lift-off.
+    pub fn stance_time_s(&self) -> f64 {
+        self.pieces().last().map_or(0.0, |p| p.t_end_s)
+    }
+
+    /// The apex after this stance (world frame), via [`flight::apex_after_liftoff`].
+    pub fn next_apex_m(&self, ground_m: f64) -> f64 {
+        flight::apex_after_liftoff(&self.params, ground_m, self.liftoff_velocity_m_s())
+    }
+
+    /// The largest La over the stance.
+    pub fn la_max_m(&self) -> f64 {
+        self.la_max_m
+    }
+
+    fn piece_at(&self, t_s: f64) -> &Piece {
+        let pieces = self.pieces();
+        let i = pieces.partition_point(|p| p.t_end_s < t_s);
+        &pieces[i.min(pieces.len() - 1)]
+    }
+
+    fn clamp_time(&self, t_s: f64) -> f64 {
+        if t_s.is_nan() {
+            0.0
+        } else {
+            t_s.clamp(0.0, self.stance_time_s())
+        }
+    }
+
+    /// The state at `t_s` from touchdown, in closed form; t is clamped to [0, stance_time].
+    pub fn state_at(&self, t_s: f64) -> StanceState {
+        let t = self.clamp_time(t_s);
+        self.piece_at(t).state_at(t)
+    }
+
+    /// The mode at `t_s` from touchdown (clamped to [0, stance_time]).
+    pub fn mode_at(&self, t_s: f64) -> Mode {
+        self.piece_at(self.clamp_time(t_s)).mode
+    }
+
+    /// [L, L', L'', L''', L''''] at `t_s` from the closed form of the piece holding t (clamped): the
+    /// reference the EFL tracks.
+    pub fn leg_derivatives_at(&self, t_s: f64) -> [f64; 5] {
+        let t = self.clamp_time(t_s);
+        let piece = self.piece_at(t);
+        let v = piece.basis.values(t - piece.t_start_s);
+        let mut s = piece.l;
+        let mut out = [0.0; 5];
+        for d in out.iter_mut() {
+            *d = s.at(&v);
+            s = piece.basis.derivative(&s);
+        }
+        out
+    }
+
+    /// The energy ledger of the whole stance, computed exactly from the closed form.
+    pub fn energy(&self) -> EnergyLedger {
+        crate::energy::ledger_until(self, self.stance_time_s())
+    }
+
+    /// The energy ledger from touchdown to `t_s` (clamped to [0, stance_time]).
+    pub fn energy_until(&self, t_s: f64) -> EnergyLedger {
+        crate::energy::ledger_until(self, self.clamp_time(t_s))
+    }
+
+    pub(crate) fn params_ref(&self) -> &ModelParams {
+        &self.params
+    }
+}
+
+fn validate_params(p: &ModelParams) -> Result<(), StanceError> {
+    let positive: [(&'static str, f64); 8] = [
+        ("l0_m", p.l0_m),
+        ("me_kg", p.me_kg),
+        ("ms_kg", p.ms_kg),
+        ("mf_kg", p.mf_kg),
+        ("k_n_per_m", p.k_n_per_m),
+        ("gamma_n_per_a", p.gamma_n_per_a),
+        ("g_m_per_s2", p.g_m_per_s2),
+        ("la_max_m", p.la_max_m),
+    ];
+    for (what, value) in positive {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(StanceError::InvalidParams {
+                what,
+                value,
+                rule: "must be finite and > 0",
+            });
+        }
+    }
+    let non_negative: [(&'static str, f64); 5] = [
+        ("c_m", p.c_m),
+        ("b1_n_s_per_m", p.b1_n_s_per_m),
+        ("f1_n", p.f1_n),
+        ("b2_n_s_per_m", p.b2_n_s_per_m),
+        ("f2_n", p.f2_n),
+    ];
+    for (what, value) in non_negative {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(StanceError::InvalidParams {
+                what,
+                value,
+                rule: "must be finite and >= 0",
+            });
+        }
+    }
+    Ok(())
+}
+
+fn validate_input(p: &ModelParams, x: &StanceState, u_a: f64) -> Result<(), StanceError> {
+    let finite: [(&'static str, f64); 5] = [
+        ("la_m", x.la_m),
+        ("l_m", x.l_m),
+        ("dla_m_per_s", x.dla_m_per_s),
+        ("dl_m_per_s", x.dl_m_per_s),
+        ("u_a", u_a),
+    ];
+    for (what, value) in finite {
+        if !value.is_finite() {
+            return Err(StanceError::InvalidInput {
+                what,
+                value,
+                rule: "must be finite",
+            });
+        }
+    }
+    if x.l_m > p.l0_m {
+        return Err(StanceError::InvalidInput {
+            what: "l_m",
+            value: x.l_m,
+            rule: "leg length must be <= L0 in stance",
+        });
+    }
+    if x.l_m <= 0.0 {
+        return Err(StanceError::InvalidInput {
+            what: "l_m",
+            value: x.l_m,
+            rule: "must be > 0",
+        });
+    }
+    if x.la_m < 0.0 || x.la_m > p.la_max_m {
+        return Err(StanceError::InvalidInput {
+            what: "la_m",
+            value: x.la_m,
+            rule: "carriage must be inside [0, la_max_m]",
+        });
+    }
+    Ok(())
+}

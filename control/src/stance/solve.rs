@@ -1,0 +1,385 @@
+//! The stance loop: build a piece for the current mode, find its first event, apply the event's
+//! transition (stick/slip decision, stop impact, lift-off), repeat.
+
+use super::events::{EventFn, EventSet, Found};
+use super::kinds::Kind;
+use super::signal::{Basis, Signal, StepFactors};
+use super::{
+    CarriageMode, LegMode, MAX_PIECES, MAX_STANCE_TIME_S, Mode, Piece, PieceEnd, StanceError,
+    StanceModel, StanceSolution, StanceState,
+};
+use crate::params::ModelParams;
+
+/// A piece before its end is known.
+struct Draft {
+    basis: Basis,
+    step: StepFactors,
+    la: Signal,
+    l: Signal,
+    events: [EventFn; 4],
+    n_events: usize,
+}
+
+/// The state right after an event (or at touchdown), before the next piece starts.
+struct Next {
+    state: StanceState,
+    mode: Mode,
+    impact_loss_j: f64,
+}
+
+const EMPTY_PIECE: Piece = Piece {
+    t_start_s: 0.0,
+    t_end_s: 0.0,
+    mode: Mode {
+        carriage: CarriageMode::AtHomeStop,
+        leg: LegMode::Stuck,
+    },
+    start: StanceState {
+        la_m: 0.0,
+        l_m: 0.0,
+        dla_m_per_s: 0.0,
+        dl_m_per_s: 0.0,
+    },
+    basis: Basis::STATIC,
+    la: Signal([0.0; 7]),
+    l: Signal([0.0; 7]),
+    end: PieceEnd::Liftoff,
+    bracket_s: (0.0, 0.0),
+    impact_loss_j: 0.0,
+};
+
+const EMPTY_EVENT: EventFn = EventFn {
+    end: PieceEnd::Liftoff,
+    g: Signal([0.0; 7]),
+    dg: Signal([0.0; 7]),
+};
+
+/// Net carriage force without friction: k(L − La − L0 − c) + γu.
+fn carriage_force(p: &ModelParams, x: &StanceState, u_a: f64) -> f64 {
+    p.k_n_per_m * (x.l_m - x.la_m - p.l0_m - p.c_m) + p.gamma_n_per_a * u_a
+}
+
+/// Net leg force without friction: k(La − L + L0 + c) − ms·g.
+fn leg_force(p: &ModelParams, x: &StanceState) -> f64 {
+    p.k_n_per_m * (x.la_m - x.l_m + p.l0_m + p.c_m) - p.ms_kg * p.g_m_per_s2
+}
+
+/// The carriage mode of a carriage at rest at `la_m` under net force `force_n`.
+fn carriage_from_rest(p: &ModelParams, la_m: f64, force_n: f64) -> CarriageMode {
+    if force_n > p.f1_n && la_m < p.la_max_m {
+        CarriageMode::SlidingPositive
+    } else if force_n < -p.f1_n && la_m > 0.0 {
+        CarriageMode::SlidingNegative
+    } else if la_m <= 0.0 {
+        CarriageMode::AtHomeStop
+    } else if la_m >= p.la_max_m {
+        CarriageMode::AtTravelStop
+    } else {
+        CarriageMode::Stuck
+    }
+}
+
+/// The leg mode of a leg at rest under net force `force_n`.
+fn leg_from_rest(p: &ModelParams, force_n: f64) -> LegMode {
+    if force_n > p.f2_n {
+        LegMode::Extending
+    } else if force_n < -p.f2_n {
+        LegMode::Compressing
+    } else {
+        LegMode::Stuck
+    }
+}
+
+fn carriage_sign(c: CarriageMode) -> f64 {
+    match c {
+        CarriageMode::SlidingPositive => 1.0,
+        CarriageMode::SlidingNegative => -1.0,
+        _ => 0.0,
+    }
+}
+
+fn leg_sign(l: LegMode) -> f64 {
+    match l {
+        LegMode::Extending => 1.0,
+        LegMode::Compressing => -1.0,
+        LegMode::Stuck => 0.0,
+    }
+}
+
+/// Inelastic impact if the carriage is at a stop moving into it; returns the lost energy.
+fn stop_impact(p: &ModelParams, x: &mut StanceState) -> f64 {
+    let into_home = x.la_m <= 0.0 && x.dla_m_per_s < 0.0;
+    let into_travel = x.la_m >= p.la_max_m && x.dla_m_per_s > 0.0;
+    if into_home || into_travel {
+        let lost = 0.5 * p.me_kg * x.dla_m_per_s * x.dla_m_per_s;
+        x.dla_m_per_s = 0.0;
+        x.la_m = if into_home { 0.0 } else { p.la_max_m };
+        lost
+    } else {
+        0.0
+    }
+}
+
+/// The mode of a touchdown state.
+fn initial(p: &ModelParams, touchdown: &StanceState, u_a: f64) -> Next {
+    let mut x = *touchdown;
+    let impact_loss_j = stop_impact(p, &mut x);
+    let carriage = if x.dla_m_per_s > 0.0 {
+        CarriageMode::SlidingPositive
+    } else if x.dla_m_per_s < 0.0 {
+        CarriageMode::SlidingNegative
+    } else {
+        carriage_from_rest(p, x.la_m, carriage_force(p, &x, u_a))
+    };
+    let leg = if x.dl_m_per_s > 0.0 {
+        LegMode::Extending
+    } else if x.dl_m_per_s < 0.0 {
+        LegMode::Compressing
+    } else {
+        leg_from_rest(p, leg_force(p, &x))
+    };
+    Next {
+        state: x,
+        mode: Mode { carriage, leg },
+        impact_loss_j,
+    }
+}
+
+/// The state and mode right after `end` happened in state `x`.
+fn transition(p: &ModelParams, end: PieceEnd, mode: Mode, mut x: StanceState, u_a: f64) -> Next {
+    let mut next = mode;
+    let mut impact_loss_j = 0.0;
+    match end {
+        PieceEnd::CarriageReversal => {
+            x.dla_m_per_s = 0.0;
+            next.carriage = carriage_from_rest(p, x.la_m, carriage_force(p, &x, u_a));
+        }
+        PieceEnd::HomeStop | PieceEnd::TravelStop => {
+            x.la_m = if end == PieceEnd::HomeStop {
+                0.0
+            } else {
+                p.la_max_m
+            };
+            impact_loss_j = 0.5 * p.me_kg * x.dla_m_per_s * x.dla_m_per_s;
+            x.dla_m_per_s = 0.0;
+            next.carriage = carriage_from_rest(p, x.la_m, carriage_force(p, &x, u_a));
+        }
+        PieceEnd::CarriageBreakawayPositive => next.carriage = CarriageMode::SlidingPositive,
+        PieceEnd::CarriageBreakawayNegative => next.carriage = CarriageMode::SlidingNegative,
+        PieceEnd::LegReversal => {
+            x.dl_m_per_s = 0.0;
+            next.leg = leg_from_rest(p, leg_force(p, &x));
+        }
+        PieceEnd::LegBreakawayPositive => next.leg = LegMode::Extending,
+        PieceEnd::LegBreakawayNegative => next.leg = LegMode::Compressing,
+        PieceEnd::Liftoff => x.l_m = p.l0_m,
+    }
+    Next {
+        state: x,
+        mode: next,
+        impact_loss_j,
+    }
+}
+
+impl StanceModel {
+    /// The closed form of one piece and its event functions, or None when nothing moves.
+    fn draft(&self, mode: Mode, x: &StanceState, u_a: f64) -> Option<Draft> {
+        let p = &self.params;
+        let (k, l0c) = (p.k_n_per_m, p.l0_m + p.c_m);
+        let s1 = carriage_sign(mode.carriage);
+        let s2 = leg_sign(mode.leg);
+        // Constant parts of the accelerations of the carriage and the leg.
+        let acc_la = |l_term: f64| (l_term + p.gamma_n_per_a * u_a - p.f1_n * s1) / p.me_kg;
+        let acc_l = |la_term: f64| (la_term - p.ms_kg * p.g_m_per_s2 - p.f2_n * s2) / p.ms_kg;
+        let (kind, la, l): (&Kind, Signal, Signal) =
+            match (mode.carriage.is_moving(), mode.leg.is_moving()) {
+                (true, true) => {
+                    let kind = &self.kinds.free;
+                    let x0 = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s];
+                    let b = [0.0, 0.0, acc_la(-k * l0c), acc_l(k * l0c)];
+                    let [la, l] = kind.positions(&x0, &b);
+                    (kind, la, l)
+                }
+                (false, true) => {
+                    let kind = &self.kinds.carriage_held;
+                    let b = [0.0, acc_l(k * (x.la_m + l0c)), 0.0, 0.0];
+                    let [l, _] = kind.positions(&[x.l_m, x.dl_m_per_s, 0.0, 0.0], &b);
+                    (kind, Signal::constant(x.la_m), l)
+                }
+                (true, false) => {
+                    let kind = &self.kinds.leg_held;
+                    let b = [0.0, acc_la(k * (x.l_m - l0c)), 0.0, 0.0];
+                    let [la, _] = kind.positions(&[x.la_m, x.dla_m_per_s, 0.0, 0.0], &b);
+                    (kind, la, Signal::constant(x.l_m))
+                }
+                (false, false) => return None,
+            };
+        let mut draft = Draft {
+            basis: kind.basis,
+            step: kind.step,
+            la,
+            l,
+            events: [EMPTY_EVENT; 4],
+            n_events: 0,
+        };
+        self.add_carriage_events(&mut draft, mode.carriage, x, u_a);
+        self.add_leg_events(&mut draft, mode.leg, x);
+        Some(draft)
+    }
+
+    fn add_carriage_events(&self, d: &mut Draft, c: CarriageMode, x: &StanceState, u_a: f64) {
+        let p = &self.params;
+        let dla = d.basis.derivative(&d.la);
+        // Net force on a held carriage: k(L − La − L0 − c) + γu with La fixed.
+        let force = d.l.combine(
+            p.k_n_per_m,
+            &Signal::default(),
+            0.0,
+            p.k_n_per_m * (-x.la_m - p.l0_m - p.c_m) + p.gamma_n_per_a * u_a,
+        );
+        let basis = d.basis;
+        let mut add = |end, g: Signal| {
+            d.events[d.n_events] = EventFn::new(end, g, &basis);
+            d.n_events += 1;
+        };
+        match c {
+            CarriageMode::SlidingPositive => {
+                add(PieceEnd::CarriageReversal, dla);
+                add(
+                    PieceEnd::TravelStop,
+                    d.la.combine(-1.0, &Signal::default(), 0.0, p.la_max_m),
+                );
+            }
+            CarriageMode::SlidingNegative => {
+                add(PieceEnd::CarriageReversal, dla.scaled(-1.0));
+                add(PieceEnd::HomeStop, d.la);
+            }
+            CarriageMode::Stuck => {
+                add(
+                    PieceEnd::CarriageBreakawayPositive,
+                    force.combine(-1.0, &Signal::default(), 0.0, p.f1_n),
+                );
+                add(
+                    PieceEnd::CarriageBreakawayNegative,
+                    force.combine(1.0, &Signal::default(), 0.0, p.f1_n),
+                );
+            }
+            CarriageMode::AtHomeStop => {
+                add(
+                    PieceEnd::CarriageBreakawayPositive,
+                    force.combine(-1.0, &Signal::default(), 0.0, p.f1_n),
+                );
+            }
+            CarriageMode::AtTravelStop => {
+                add(
+                    PieceEnd::CarriageBreakawayNegative,
+                    force.combine(1.0, &Signal::default(), 0.0, p.f1_n),
+                );
+            }
+        }
+    }
+
+    fn add_leg_events(&self, d: &mut Draft, leg: LegMode, x: &StanceState) {
+        let p = &self.params;
+        let dl = d.basis.derivative(&d.l);
+        // Net force on a stuck leg: k(La − L + L0 + c) − ms·g with L fixed.
+        let force = d.la.combine(
+            p.k_n_per_m,
+            &Signal::default(),
+            0.0,
+            p.k_n_per_m * (-x.l_m + p.l0_m + p.c_m) - p.ms_kg * p.g_m_per_s2,
+        );
+        let basis = d.basis;
+        let mut add = |end, g: Signal| {
+            d.events[d.n_events] = EventFn::new(end, g, &basis);
+            d.n_events += 1;
+        };
+        match leg {
+            LegMode::Compressing => add(PieceEnd::LegReversal, dl.scaled(-1.0)),
+            LegMode::Extending => {
+                add(PieceEnd::LegReversal, dl);
+                add(
+                    PieceEnd::Liftoff,
+                    d.l.combine(-1.0, &Signal::default(), 0.0, p.l0_m),
+                );
+            }
+            LegMode::Stuck => {
+                add(
+                    PieceEnd::LegBreakawayPositive,
+                    force.combine(-1.0, &Signal::default(), 0.0, p.f2_n),
+                );
+                add(
+                    PieceEnd::LegBreakawayNegative,
+                    force.combine(1.0, &Signal::default(), 0.0, p.f2_n),
+                );
+            }
+        }
+    }
+
+    pub(super) fn solve_pieces(
+        &self,
+        touchdown: &StanceState,
+        u_a: f64,
+    ) -> Result<StanceSolution, StanceError> {
+        let p = &self.params;
+        let mut sol = StanceSolution {
+            params: *p,
+            u_a,
+            touchdown: *touchdown,
+            pieces: [EMPTY_PIECE; MAX_PIECES],
+            n_pieces: 0,
+            liftoff: *touchdown,
+            la_max_m: touchdown.la_m,
+        };
+        let mut next = initial(p, touchdown, u_a);
+        let mut t = 0.0;
+        loop {
+            if sol.n_pieces == MAX_PIECES {
+                return Err(StanceError::TooManyPieces { max: MAX_PIECES });
+            }
+            let x = next.state;
+            let draft = self
+                .draft(next.mode, &x, u_a)
+                .ok_or(StanceError::NoLiftoff { t_s: t })?;
+            let found = if next.mode.leg == LegMode::Extending && x.l_m >= p.l0_m {
+                Found {
+                    end: PieceEnd::Liftoff,
+                    tau_s: 0.0,
+                    bracket_s: (0.0, 0.0),
+                }
+            } else {
+                let set = EventSet {
+                    basis: &draft.basis,
+                    step: &draft.step,
+                    events: &draft.events[..draft.n_events],
+                };
+                set.first(MAX_STANCE_TIME_S - t)
+                    .ok_or(StanceError::NoLiftoff {
+                        t_s: MAX_STANCE_TIME_S,
+                    })?
+            };
+            let piece = Piece {
+                t_start_s: t,
+                t_end_s: t + found.tau_s,
+                mode: next.mode,
+                start: x,
+                basis: draft.basis,
+                la: draft.la,
+                l: draft.l,
+                end: found.end,
+                bracket_s: (t + found.bracket_s.0, t + found.bracket_s.1),
+                impact_loss_j: next.impact_loss_j,
+            };
+            sol.pieces[sol.n_pieces] = piece;
+            sol.n_pieces += 1;
+            let at_end = piece.state_at(piece.t_end_s);
+            sol.la_max_m = sol.la_max_m.max(at_end.la_m);
+            next = transition(p, found.end, next.mode, at_end, u_a);
+            t = piece.t_end_s;
+            if found.end == PieceEnd::Liftoff {
+                sol.liftoff = next.state;
+                return Ok(sol);
+            }
+        }
+    }
+}
