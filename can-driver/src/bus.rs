@@ -166,6 +166,7 @@ pub(crate) fn remaining(deadline: std::time::Instant) -> Option<Duration> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 mod tests {
     use super::*;
 

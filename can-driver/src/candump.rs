@@ -40,7 +40,7 @@ pub fn format_frame(frame: &CanFrame) -> String {
     }
     if frame.is_remote() {
         s.push('R');
-        if frame.len() > 0 {
+        if !frame.is_empty() {
             let _ = write!(s, "{:X}", frame.len());
         }
     } else {
@@ -115,7 +115,12 @@ fn parse_data(text: &str) -> Result<Vec<u8>, String> {
         return Err("a DLC suffix '_' (len8_dlc) is not supported".into());
     }
     let digits: String = text.chars().filter(|&c| c != '.').collect();
-    if digits.len() % 2 != 0 {
+    if let Some(bad) = digits.chars().find(|c| !c.is_ascii_hexdigit()) {
+        return Err(format!(
+            "data {text:?} holds {bad:?}, which is not a hex digit"
+        ));
+    }
+    if !digits.len().is_multiple_of(2) {
         return Err(format!("data {text:?} has an odd number of hex digits"));
     }
     if digits.len() / 2 > CAN_MAX_LEN {
@@ -123,14 +128,7 @@ fn parse_data(text: &str) -> Result<Vec<u8>, String> {
     }
     (0..digits.len())
         .step_by(2)
-        .map(|i| {
-            let pair = &digits[i..i + 2];
-            if pair.chars().all(|c| c.is_ascii_hexdigit()) {
-                u8::from_str_radix(pair, 16).map_err(|e| e.to_string())
-            } else {
-                Err(format!("data byte {pair:?} is not hex"))
-            }
-        })
+        .map(|i| u8::from_str_radix(&digits[i..i + 2], 16).map_err(|e| e.to_string()))
         .collect()
 }
 
@@ -170,12 +168,12 @@ pub fn parse_line(text: &str) -> Result<LogLine, String> {
     if !text.starts_with('(') {
         return Err("the line must start with the timestamp's '('".into());
     }
-    if let Some(extra) = fields.next() {
-        if !extra.starts_with(';') {
-            return Err(format!(
-                "unexpected {extra:?} after the frame (comments start with ';')"
-            ));
-        }
+    if let Some(extra) = fields.next()
+        && !extra.starts_with(';')
+    {
+        return Err(format!(
+            "unexpected {extra:?} after the frame (comments start with ';')"
+        ));
     }
     Ok(LogLine {
         t_us: parse_timestamp(ts)?,
@@ -199,6 +197,7 @@ pub fn parse_log(text: &str) -> Result<Vec<LogLine>, LogParseError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 mod tests {
     use super::*;
 
@@ -274,7 +273,8 @@ mod tests {
             ("(1.000000) vcan0 1234#00", "3 (standard) or 8"),
             ("(1.000000) vcan0 800#00", "11 bits"),
             ("(1.000000) vcan0 123#001122334455667788", "longer than 8"),
-            ("(1.000000) vcan0 123#GG", "not hex"),
+            ("(1.000000) vcan0 123#GG", "not a hex digit"),
+            ("(1.000000) vcan0 123#aé0", "not a hex digit"),
             ("(1.000000) vcan0 123##100", "CAN FD"),
             ("(1.000000) vcan0 123#R9", "at most 8"),
             ("(1.000000) vcan0 123#00 junk", "comments start with"),

@@ -109,6 +109,7 @@ pub fn open_bus(spec: &str) -> Result<Box<dyn CanBus>, BusError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 mod tests {
     use super::*;
 

@@ -1,6 +1,8 @@
 //! The shm bus's semantics: every other node sees every frame in order, no echo, loss counted,
 //! a second process on the same bus.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+
 use can_driver::{BusEvent, CanBus, CanFrame, open_bus};
 use std::process::Command;
 use std::time::Duration;
