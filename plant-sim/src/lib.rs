@@ -1,5 +1,32 @@
 //! The hopper plant, integrated numerically: hybrid dynamics with stick-slip friction, stops,
 //! touchdown and lift-off maps, flight, and terrain. It shares no solver code with
 //! `control::stance`, so that the two check each other.
+//!
+//! Each smooth mode is integrated with fixed-step RK4 (`DEFAULT_STEP_S`); mode switches are
+//! located by bisection on re-integration from the step start (to 1e-14 s) and the jump maps of
+//! MODEL.md §2 applied there. Results are deterministic: the same inputs give bit-identical output.
 
 pub mod closed_loop;
+mod dynamics;
+pub mod energy;
+pub mod error;
+mod hop;
+mod hybrid;
+mod integrator;
+pub mod modes;
+mod plant;
+mod stance_sim;
+pub mod terrain;
+
+pub use dynamics::validate_params;
+pub use energy::EnergyAccount;
+pub use error::PlantError;
+pub use hop::{HopResult, hop, hop_with_step};
+pub use hybrid::DEFAULT_STEP_S;
+pub use modes::{CarriageMode, LegMode, ModesSeen, Phase, stance_label};
+pub use plant::{MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantState, StepReport};
+pub use stance_sim::{
+    MIN_RECORD_DT_S, NumericStance, STANCE_TIME_LIMIT_S, StanceSample, simulate_stance,
+    simulate_stance_with_step,
+};
+pub use terrain::Terrain;

@@ -1,0 +1,140 @@
+//! The discrete modes of the hybrid plant and their labels (shared wording with the analytic
+//! solution in `control::stance`, so that the two can be compared piece by piece).
+
+/// Flight (foot off the ground, leg at its extension stop) or stance (foot on the ground).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Phase {
+    Flight,
+    Stance,
+}
+
+/// What the carriage L_a does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CarriageMode {
+    /// Moving towards the travel stop (L̇a > 0), friction −f1.
+    SlidePos,
+    /// Moving towards the home stop (L̇a < 0), friction +f1.
+    SlideNeg,
+    /// At rest between the stops, held by static friction (|net force| ≤ f1).
+    Stuck,
+    /// At rest on the home stop L_a = 0.
+    Home,
+    /// At rest on the travel stop L_a = la_max.
+    Travel,
+}
+
+/// What the leg L does in stance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LegMode {
+    /// L̇ < 0, friction +f2.
+    Compress,
+    /// L̇ > 0, friction −f2.
+    Extend,
+    /// L̇ = 0 held by static friction (|net force| ≤ f2).
+    Stuck,
+}
+
+impl CarriageMode {
+    pub const ALL: [CarriageMode; 5] = [
+        CarriageMode::SlidePos,
+        CarriageMode::SlideNeg,
+        CarriageMode::Stuck,
+        CarriageMode::Home,
+        CarriageMode::Travel,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            CarriageMode::SlidePos => "slide+",
+            CarriageMode::SlideNeg => "slide-",
+            CarriageMode::Stuck => "stuck",
+            CarriageMode::Home => "home",
+            CarriageMode::Travel => "travel",
+        }
+    }
+
+    /// True when the carriage velocity is held at zero (friction or a stop).
+    pub fn at_rest(self) -> bool {
+        !matches!(self, CarriageMode::SlidePos | CarriageMode::SlideNeg)
+    }
+
+    fn index(self) -> usize {
+        match self {
+            CarriageMode::SlidePos => 0,
+            CarriageMode::SlideNeg => 1,
+            CarriageMode::Stuck => 2,
+            CarriageMode::Home => 3,
+            CarriageMode::Travel => 4,
+        }
+    }
+}
+
+impl LegMode {
+    pub const ALL: [LegMode; 3] = [LegMode::Compress, LegMode::Extend, LegMode::Stuck];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            LegMode::Compress => "compress",
+            LegMode::Extend => "extend",
+            LegMode::Stuck => "stuck",
+        }
+    }
+
+    fn index(self) -> usize {
+        match self {
+            LegMode::Compress => 0,
+            LegMode::Extend => 1,
+            LegMode::Stuck => 2,
+        }
+    }
+}
+
+/// The label of a stance mode, e.g. "slide+/compress" (the analytic `Mode::label()` wording).
+pub fn stance_label(carriage: CarriageMode, leg: LegMode) -> &'static str {
+    const LABELS: [[&str; 3]; 5] = [
+        ["slide+/compress", "slide+/extend", "slide+/stuck"],
+        ["slide-/compress", "slide-/extend", "slide-/stuck"],
+        ["stuck/compress", "stuck/extend", "stuck/stuck"],
+        ["home/compress", "home/extend", "home/stuck"],
+        ["travel/compress", "travel/extend", "travel/stuck"],
+    ];
+    LABELS[carriage.index()][leg.index()]
+}
+
+/// Which modes occurred during a stance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ModesSeen {
+    carriage: [bool; 5],
+    leg: [bool; 3],
+}
+
+impl ModesSeen {
+    pub(crate) fn record(&mut self, carriage: CarriageMode, leg: LegMode) {
+        self.carriage[carriage.index()] = true;
+        self.leg[leg.index()] = true;
+    }
+
+    pub fn carriage(&self, mode: CarriageMode) -> bool {
+        self.carriage[mode.index()]
+    }
+
+    pub fn leg(&self, mode: LegMode) -> bool {
+        self.leg[mode.index()]
+    }
+
+    /// The labels of the carriage modes seen, in `CarriageMode::ALL` order.
+    pub fn carriage_labels(&self) -> impl Iterator<Item = &'static str> + '_ {
+        CarriageMode::ALL
+            .into_iter()
+            .filter(|m| self.carriage(*m))
+            .map(CarriageMode::label)
+    }
+
+    /// The labels of the leg modes seen, in `LegMode::ALL` order.
+    pub fn leg_labels(&self) -> impl Iterator<Item = &'static str> + '_ {
+        LegMode::ALL
+            .into_iter()
+            .filter(|m| self.leg(*m))
+            .map(LegMode::label)
+    }
+}
