@@ -134,7 +134,8 @@ impl Kind {
             lambda[j + 1] = l;
             slot[j + 1] = slots[j];
         }
-        Kind::assemble(4, lambda, slot, v)
+        // The slowest real eigenvalue (sorted first) goes into the ψ slot, see `signal`.
+        Kind::assemble(4, lambda, slot, v, true)
     }
 
     /// A 2-D kind m·x'' = −k·x − b·x' + F in (x, x').
@@ -176,7 +177,7 @@ impl Kind {
         // Padding so that the 4×4 inverse is well defined.
         v[2][2] = ONE;
         v[3][3] = ONE;
-        Kind::assemble(2, lambda, slot, v)
+        Kind::assemble(2, lambda, slot, v, false)
     }
 
     fn assemble(
@@ -184,6 +185,7 @@ impl Kind {
         lambda: [Complex64; 4],
         slot: [Slot; 4],
         v: [[Complex64; 4]; 4],
+        psi: bool,
     ) -> Result<Kind, StanceError> {
         let vm = Matrix4::from_fn(|i, j| v[i][j]);
         let inv = vm.try_inverse().ok_or(StanceError::Degenerate {
@@ -201,7 +203,10 @@ impl Kind {
                 *x = inv[(i, j)];
             }
         }
-        let mut basis = Basis::STATIC;
+        let mut basis = Basis {
+            psi,
+            ..Basis::STATIC
+        };
         let mut fastest: f64 = 0.0;
         for j in 0..dim {
             fastest = fastest.max(lambda[j].norm());
@@ -252,6 +257,13 @@ impl Kind {
                     Slot::Zero => {
                         s[0] += (vij * z0[j]).re;
                         s[1] += (vij * c[j]).re;
+                    }
+                    Slot::Real(0) if self.basis.psi => {
+                        // z(τ) = z0 e^{λτ} + c (e^{λτ} − 1)/λ = z0 + (λ z0 + c)(τ + λ ψ(τ)).
+                        let w = vij * (self.lambda[j] * z0[j] + c[j]);
+                        s[0] += (vij * z0[j]).re;
+                        s[1] += w.re;
+                        s[2] += (self.lambda[j] * w).re;
                     }
                     Slot::Real(r) => {
                         let p = c[j] / self.lambda[j];
@@ -308,7 +320,10 @@ fn classify(
     let mut slots = [Slot::Unused; 3];
     let mut n_real = 0;
     let mut k = 0;
-    for r in roots.iter() {
+    // Real roots slowest first: the slowest takes the ψ slot of the 4-D kind.
+    let mut sorted = *roots;
+    sorted.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+    for r in sorted.iter() {
         if r.im.abs() <= REAL_TOLERANCE * r.norm() {
             out[k] = Complex64::new(r.re, 0.0);
             slots[k] = Slot::Real(n_real);

@@ -5,6 +5,12 @@
 //! roots; the 2-D kinds a quadratic's). Coefficients live in a fixed `[f64; 7]` in the order
 //! `[1, τ, e^{λ0 τ}, e^{λ1 τ}, e^{λ2 τ}, e^{στ}cos ωτ, e^{στ}sin ωτ]`, so evaluating any signal is a dot
 //! product with the basis values, which cost one exp per real eigenvalue and one exp + sin/cos per pair.
+//!
+//! In the 4-D kind the slowest real eigenvalue λ0 sits next to the zero eigenvalue of the
+//! translation; in the plain exponential form their terms are large and cancel (the particular
+//! solution along that mode is ~ acceleration/λ0²). So that kind uses, in slot 2,
+//! ψ(τ) = (e^{λ0 τ} − 1 − λ0 τ)/λ0² ≈ τ²/2 instead of e^{λ0 τ}: the same function space with
+//! coefficients of physical size (`psi = true`). ψ' = τ + λ0 ψ and ψ(τ + h) = e^{λ0 h}ψ(τ) + ψ(h) + τ ψ'(h).
 
 use num_complex::Complex64;
 
@@ -22,6 +28,8 @@ pub(crate) struct Basis {
     pub has_pair: bool,
     pub sigma: f64,
     pub omega: f64,
+    /// Slot 2 holds ψ(λ0, τ) instead of e^{λ0 τ} (see the module docs).
+    pub psi: bool,
 }
 
 /// Coefficients on a [`Basis`].
@@ -36,6 +44,7 @@ impl Basis {
         has_pair: false,
         sigma: 0.0,
         omega: 0.0,
+        psi: false,
     };
 
     /// The basis functions at local time τ.
@@ -44,7 +53,13 @@ impl Basis {
         let mut v = [0.0; NB];
         v[0] = 1.0;
         v[1] = tau;
-        for j in 0..self.n_real {
+        let first_exp = if self.psi {
+            v[SLOT_REAL] = psi(self.real[0], tau);
+            1
+        } else {
+            0
+        };
+        for j in first_exp..self.n_real {
             v[SLOT_REAL + j] = (self.real[j] * tau).exp();
         }
         if self.has_pair {
@@ -65,11 +80,20 @@ impl Basis {
         }
         let e = (self.sigma * h).exp();
         let (s, c) = (self.omega * h).sin_cos();
+        let (psi_h, dpsi_h) = if self.psi {
+            let l = self.real[0];
+            (psi(l, h), h + l * psi(l, h))
+        } else {
+            (0.0, 0.0)
+        };
         StepFactors {
             h,
             real,
             cos: e * c,
             sin: e * s,
+            psi: self.psi,
+            psi_h,
+            dpsi_h,
         }
     }
 
@@ -82,6 +106,10 @@ impl Basis {
         for j in 0..self.n_real {
             d[SLOT_REAL + j] = self.real[j] * c[SLOT_REAL + j];
         }
+        if self.psi {
+            // (C ψ)' = C τ + λ0 C ψ.
+            d[1] = c[SLOT_REAL];
+        }
         if self.has_pair {
             let (p, q) = (c[SLOT_COS], c[SLOT_SIN]);
             d[SLOT_COS] = self.sigma * p + self.omega * q;
@@ -90,49 +118,58 @@ impl Basis {
         Signal(d)
     }
 
-    /// The signal as complex exponential terms `a · τ^n · e^{μ τ}`; at most 7 terms.
+    /// The signal as complex terms `a · τ^n · ψ^p · e^{μ τ}` (p ∈ {0, 1}); at most 7 terms.
     fn terms(&self, s: &Signal) -> ([Term; NB], usize) {
         let c = &s.0;
         let zero = Complex64::new(0.0, 0.0);
         let mut out = [Term {
             a: zero,
             n: 0,
+            psi: 0,
             mu: zero,
         }; NB];
         let mut k = 0;
-        let mut push = |a: Complex64, n: u32, mu: Complex64| {
+        let mut push = |a: Complex64, n: u32, psi: u32, mu: Complex64| {
             if a != zero {
-                out[k] = Term { a, n, mu };
+                out[k] = Term { a, n, psi, mu };
                 k += 1;
             }
         };
-        push(Complex64::new(c[0], 0.0), 0, zero);
-        push(Complex64::new(c[1], 0.0), 1, zero);
+        let re = |x: f64| Complex64::new(x, 0.0);
+        push(re(c[0]), 0, 0, zero);
+        push(re(c[1]), 1, 0, zero);
         for j in 0..self.n_real {
-            push(
-                Complex64::new(c[SLOT_REAL + j], 0.0),
-                0,
-                Complex64::new(self.real[j], 0.0),
-            );
+            if j == 0 && self.psi {
+                push(re(c[SLOT_REAL]), 0, 1, zero);
+            } else {
+                push(re(c[SLOT_REAL + j]), 0, 0, re(self.real[j]));
+            }
         }
         if self.has_pair {
             // e^{στ}(P cos ωτ + Q sin ωτ) = ½(P − iQ)e^{μτ} + ½(P + iQ)e^{μ̄τ}, μ = σ + iω.
             let (p, q) = (c[SLOT_COS], c[SLOT_SIN]);
             let mu = Complex64::new(self.sigma, self.omega);
-            push(Complex64::new(0.5 * p, -0.5 * q), 0, mu);
-            push(Complex64::new(0.5 * p, 0.5 * q), 0, mu.conj());
+            push(Complex64::new(0.5 * p, -0.5 * q), 0, 0, mu);
+            push(Complex64::new(0.5 * p, 0.5 * q), 0, 0, mu.conj());
         }
         (out, k)
     }
 
-    /// ∫₀ᵀ a(τ)·b(τ) dτ in closed form (products of exponentials integrate exactly).
+    /// ∫₀ᵀ a(τ)·b(τ) dτ in closed form (products of exponentials, powers and ψ integrate exactly).
     pub fn integral_of_product(&self, a: &Signal, b: &Signal, t: f64) -> f64 {
         let (ta, na) = self.terms(a);
         let (tb, nb) = self.terms(b);
+        let l0 = self.real[0];
         let mut sum = Complex64::new(0.0, 0.0);
         for x in &ta[..na] {
             for y in &tb[..nb] {
-                sum += x.a * y.a * integral_power_exp(x.n + y.n, x.mu + y.mu, t);
+                let (n, mu) = (x.n + y.n, x.mu + y.mu);
+                let integral = match x.psi + y.psi {
+                    0 => integral_power_exp(n, mu, t),
+                    1 => integral_power_psi_exp(n, l0, mu, t),
+                    _ => integral_power_psi2(n, l0, t),
+                };
+                sum += x.a * y.a * integral;
             }
         }
         sum.re
@@ -146,6 +183,9 @@ pub(crate) struct StepFactors {
     real: [f64; 3],
     cos: f64,
     sin: f64,
+    psi: bool,
+    psi_h: f64,
+    dpsi_h: f64,
 }
 
 impl StepFactors {
@@ -156,6 +196,9 @@ impl StepFactors {
         w[1] = v[1] + self.h;
         for j in 0..3 {
             w[SLOT_REAL + j] = v[SLOT_REAL + j] * self.real[j];
+        }
+        if self.psi {
+            w[SLOT_REAL] += self.psi_h + v[1] * self.dpsi_h;
         }
         // (c + i s)·(C + i S): rotation and decay of the pair.
         w[SLOT_COS] = v[SLOT_COS] * self.cos - v[SLOT_SIN] * self.sin;
@@ -205,23 +248,42 @@ impl Signal {
 struct Term {
     a: Complex64,
     n: u32,
+    psi: u32,
     mu: Complex64,
 }
 
-/// ∫₀ᵀ τⁿ e^{μτ} dτ for n ≤ 2 (any n works), without cancellation for small |μT|.
+/// ψ(λ, τ) = (e^{λτ} − 1 − λτ)/λ² = Σ_{m≥2} λ^{m−2} τ^m / m!, without cancellation.
+#[inline]
+pub(crate) fn psi(l: f64, tau: f64) -> f64 {
+    let x = l * tau;
+    if x.abs() < 0.1 {
+        // Σ_{m≥2} x^{m−2}/m!, Horner; 9 terms reach 1e-17 relative for |x| < 0.1.
+        let mut s = 1.0 / 3_628_800.0;
+        let mut fact = 3_628_800.0;
+        for m in (2..10).rev() {
+            fact /= f64::from(m + 1);
+            s = s * x + 1.0 / fact;
+        }
+        s * tau * tau
+    } else {
+        (x.exp_m1() - x) / (l * l)
+    }
+}
+
+/// ∫₀ᵀ τⁿ e^{μτ} dτ, by its entire series for |μT| ≤ 8 (cancellation ≤ e^8·ε) and by the stable
+/// forward recursion I_n = (Tⁿ e^{μT} − n I_{n−1}) / μ beyond.
 pub(crate) fn integral_power_exp(n: u32, mu: Complex64, t: f64) -> Complex64 {
     let z = mu * t;
-    if z.norm() < 1.0 {
-        // T^{n+1} Σ_m z^m / (m! (n + m + 1)): terms fall below 1e-17 relative by m = 20.
+    if z.norm() <= 8.0 {
+        // T^{n+1} Σ_k z^k / (k! (n + k + 1)); 8^k/k! < 1e-17 from k = 50.
         let mut sum = Complex64::new(0.0, 0.0);
-        let mut zm = Complex64::new(1.0, 0.0);
-        for m in 0..24u32 {
-            sum += zm / f64::from(n + m + 1);
-            zm = zm * z / f64::from(m + 1);
+        let mut zk = Complex64::new(1.0, 0.0);
+        for k in 0..64u32 {
+            sum += zk / f64::from(n + k + 1);
+            zk = zk * z / f64::from(k + 1);
         }
         sum * t.powi(n as i32 + 1)
     } else {
-        // I_n = (Tⁿ e^{μT} − n I_{n−1}) / μ, I_0 = (e^{μT} − 1)/μ.
         let e = z.exp();
         let mut i = (e - 1.0) / mu;
         let mut tn = 1.0;
@@ -230,6 +292,51 @@ pub(crate) fn integral_power_exp(n: u32, mu: Complex64, t: f64) -> Complex64 {
             i = (e * tn - f64::from(m) * i) / mu;
         }
         i
+    }
+}
+
+/// ∫₀ᵀ τⁿ ψ(λ, τ) e^{μτ} dτ. For small |λT| by ψ's series Σ_{m≥2} λ^{m−2}/m! ∫τ^{n+m}e^{μτ};
+/// otherwise by the divided difference [F_n(μ + λ) − F_n(μ) − λ F_{n+1}(μ)] / λ².
+pub(crate) fn integral_power_psi_exp(n: u32, l: f64, mu: Complex64, t: f64) -> Complex64 {
+    if (l * t).abs() < 0.5 && (mu * t).norm() <= 8.0 {
+        let mut sum = Complex64::new(0.0, 0.0);
+        let mut coef = 0.5; // λ^{m−2}/m! at m = 2
+        for m in 2..22u32 {
+            sum += integral_power_exp(n + m, mu, t) * coef;
+            coef *= l / f64::from(m + 1);
+        }
+        sum
+    } else {
+        let lc = Complex64::new(l, 0.0);
+        (integral_power_exp(n, mu + lc, t)
+            - integral_power_exp(n, mu, t)
+            - integral_power_exp(n + 1, mu, t) * l)
+            / (l * l)
+    }
+}
+
+/// ∫₀ᵀ τⁿ ψ(λ, τ)² dτ. ψ² = Σ_{m≥4} (2^m − 2m − 2)/m! λ^{m−4} τ^m, used for |λT| ≤ 2; beyond, the
+/// expansion of ψ² in exponentials (cancellation ≤ 1/(λT)⁴).
+pub(crate) fn integral_power_psi2(n: u32, l: f64, t: f64) -> Complex64 {
+    let x = l * t;
+    if x.abs() <= 2.0 {
+        let mut sum = 0.0;
+        let mut fact = 24.0; // m!
+        let mut xm = 1.0; // x^{m−4}
+        for m in 4..64u32 {
+            let c = (2f64.powi(m as i32) - 2.0 * f64::from(m) - 2.0) / fact;
+            sum += c * xm / f64::from(n + m + 1);
+            fact *= f64::from(m + 1);
+            xm *= x;
+        }
+        Complex64::new(sum * t.powi(n as i32 + 5), 0.0)
+    } else {
+        let f = |k: u32, m: f64| integral_power_exp(k, Complex64::new(m, 0.0), t);
+        (f(n, 2.0 * l) - f(n, l) * 2.0 - f(n + 1, l) * (2.0 * l)
+            + f(n, 0.0)
+            + f(n + 1, 0.0) * (2.0 * l)
+            + f(n + 2, 0.0) * (l * l))
+            / (l * l * l * l)
     }
 }
 
@@ -244,6 +351,84 @@ mod tests {
             has_pair: true,
             sigma: -0.2,
             omega: 25.0,
+            psi: false,
+        }
+    }
+
+    fn psi_basis() -> Basis {
+        Basis {
+            psi: true,
+            ..pair_basis()
+        }
+    }
+
+    fn simpson(f: impl Fn(f64) -> f64, t: f64) -> f64 {
+        let n = 20_000;
+        let h = t / n as f64;
+        let mut s = f(0.0) + f(t);
+        for i in 1..n {
+            s += f(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        s * h / 3.0
+    }
+
+    #[test]
+    fn psi_series_and_closed_form_agree_at_the_switch() {
+        for l in [-0.3f64, 2.0] {
+            let tau = 0.1 / l.abs() * (1.0 - 1e-9);
+            let below = psi(l, tau);
+            let direct = ((l * tau).exp_m1() - l * tau) / (l * l);
+            assert!(
+                (below - direct).abs() < 1e-12 * direct.abs(),
+                "{below} vs {direct}"
+            );
+        }
+    }
+
+    #[test]
+    fn psi_basis_derivative_and_step_are_exact() {
+        let b = psi_basis();
+        let s = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02]);
+        let d = b.derivative(&s);
+        let (t, h) = (0.17, 1e-6);
+        let fd = (s.at(&b.values(t + h)) - s.at(&b.values(t - h))) / (2.0 * h);
+        assert!(
+            (fd - d.at(&b.values(t))).abs() < 1e-7,
+            "fd {fd} vs {}",
+            d.at(&b.values(t))
+        );
+        let f = b.step_factors(0.013);
+        let mut v = b.values(0.0);
+        for _ in 0..20 {
+            v = f.advance(&v);
+        }
+        let w = b.values(20.0 * 0.013);
+        for i in 0..NB {
+            assert!(
+                (v[i] - w[i]).abs() < 1e-13,
+                "slot {i}: {} vs {}",
+                v[i],
+                w[i]
+            );
+        }
+    }
+
+    #[test]
+    fn psi_product_integrals_match_simpson() {
+        // Long and short intervals exercise both branches of each ψ integral.
+        for (l, t) in [(-0.3, 0.9), (-4.0, 0.9), (-0.3, 0.05)] {
+            let b = Basis {
+                real: [l, 0.0, 0.0],
+                ..psi_basis()
+            };
+            let x = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02]);
+            let y = Signal([-0.4, 0.5, 0.7, 0.0, 0.0, -0.1, 0.3]);
+            let exact = b.integral_of_product(&x, &y, t);
+            let num = simpson(|tau| x.at(&b.values(tau)) * y.at(&b.values(tau)), t);
+            assert!(
+                (exact - num).abs() < 1e-11 * (1.0 + num.abs()),
+                "λ {l} T {t}: {exact} vs {num}"
+            );
         }
     }
 
@@ -286,25 +471,21 @@ mod tests {
         let x = Signal([0.1, 0.2, -0.3, 0.0, 0.0, 0.05, -0.02]);
         let y = Signal([-0.4, 0.0, 0.7, 0.0, 0.0, -0.1, 0.3]);
         let t = 0.9;
-        let n = 20_000;
-        let h = t / n as f64;
-        let f = |tau: f64| x.at(&b.values(tau)) * y.at(&b.values(tau));
-        let mut simpson = f(0.0) + f(t);
-        for i in 1..n {
-            simpson += f(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
-        }
-        simpson *= h / 3.0;
+        let num = simpson(|tau| x.at(&b.values(tau)) * y.at(&b.values(tau)), t);
         let exact = b.integral_of_product(&x, &y, t);
-        assert!((exact - simpson).abs() < 1e-12, "{exact} vs {simpson}");
+        assert!((exact - num).abs() < 1e-12, "{exact} vs {num}");
     }
 
     #[test]
     fn power_exp_integral_is_continuous_across_series_switch() {
         for n in 0..3 {
             let t = 1.0;
-            let below = integral_power_exp(n, Complex64::new(0.999_999_9, 0.0), t);
-            let above = integral_power_exp(n, Complex64::new(1.000_000_1, 0.0), t);
-            assert!((below - above).norm() < 1e-6, "n={n}: {below} vs {above}");
+            let below = integral_power_exp(n, Complex64::new(7.999_999_9, 0.0), t);
+            let above = integral_power_exp(n, Complex64::new(8.000_000_1, 0.0), t);
+            assert!(
+                (below - above).norm() < 1e-6 * below.norm(),
+                "n={n}: {below} vs {above}"
+            );
         }
     }
 }
