@@ -1,0 +1,606 @@
+//! The robot's CAN nodes around the plant: the actuator drive, the leg encoder and the body
+//! encoder, frame in, frames out.
+//!
+//! No I/O and no clock: [`Emulator::handle`] takes one received bus event at the current
+//! simulated time, [`Emulator::step`] advances the plant one tick and writes the frames the nodes
+//! send into an [`Outbox`]. The binary decides when to call them (real time or lock-step).
+
+use can_driver::cansimple::{Decoder, Message, NodeRole};
+use can_driver::layout::CanLayout;
+use can_driver::units::AxisUnits;
+use can_driver::{BusEvent, CanFrame};
+use control::{CurrentLimits, ModelParams};
+
+use crate::emulator::drive::{AxisState, Drive, DriveRefusal};
+use crate::emulator::stats::EmulatorStats;
+use crate::{Plant, PlantState, StepReport};
+
+/// Most frames the nodes send in one tick: 3 estimates, 3 heartbeats, 1 Iq (and room to spare).
+pub const OUTBOX_CAPACITY: usize = 8;
+
+/// The frames of one tick, in a fixed array (the loop allocates nothing).
+#[derive(Debug, Clone, Copy)]
+pub struct Outbox {
+    frames: [Option<CanFrame>; OUTBOX_CAPACITY],
+    len: usize,
+}
+
+impl Default for Outbox {
+    fn default() -> Self {
+        Outbox {
+            frames: [None; OUTBOX_CAPACITY],
+            len: 0,
+        }
+    }
+}
+
+impl Outbox {
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    fn push(&mut self, f: CanFrame) -> bool {
+        if self.len == OUTBOX_CAPACITY {
+            return false;
+        }
+        self.frames[self.len] = Some(f);
+        self.len += 1;
+        true
+    }
+
+    pub fn frames(&self) -> impl Iterator<Item = &CanFrame> {
+        self.frames[..self.len].iter().flatten()
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// What became of one received event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Handled {
+    /// A command the emulated drive acted on.
+    Applied,
+    /// Not acted on (counted by reason in the stats).
+    Rejected,
+}
+
+/// What the emulator needs besides the plant.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    pub layout: CanLayout,
+    /// The plant's true parameters (L0 for the leg encoder).
+    pub params: ModelParams,
+    /// The drive's current limits: a commanded current outside is clamped (the hardware cannot
+    /// remove energy actively: u_min = 0 A for Hopper C).
+    pub limits: CurrentLimits,
+}
+
+/// Why an emulator could not be built (the layout was not validated, or does not fit the codec).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EmulatorError {
+    #[error("CAN layout: {0}")]
+    Layout(String),
+}
+
+/// Node ids and units of the three emulated nodes.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    id: u8,
+    units: AxisUnits,
+}
+
+/// The emulated nodes and the plant they sit on.
+#[derive(Debug, Clone)]
+pub struct Emulator {
+    plant: Plant,
+    decoder: Decoder,
+    actuator: Node,
+    leg: Node,
+    body: Node,
+    drive: Drive,
+    kt_nm_per_a: f64,
+    limits: CurrentLimits,
+    l0_m: f64,
+    dt_s: f64,
+    ticks_per_heartbeat: u64,
+    ticks_per_iq: u64,
+    stats: EmulatorStats,
+}
+
+impl Emulator {
+    pub fn new(plant: Plant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
+        let layout = &cfg.layout;
+        layout
+            .validate("CAN layout")
+            .map_err(|e| EmulatorError::Layout(e.to_string()))?;
+        let bad =
+            |what: &str, e: &dyn std::fmt::Display| EmulatorError::Layout(format!("{what}: {e}"));
+        let map = layout.node_map().map_err(|e| bad("node ids", &e))?;
+        let node = |id, units: Result<AxisUnits, _>| -> Result<Node, EmulatorError> {
+            let units = units.map_err(|e| bad("units", &e))?;
+            Ok(Node { id, units })
+        };
+        let t = &layout.timing;
+        Ok(Emulator {
+            plant,
+            decoder: Decoder::new(map),
+            actuator: node(layout.actuator.node_id, layout.actuator.units())?,
+            leg: node(layout.leg_encoder.node_id, layout.leg_encoder.units())?,
+            body: node(layout.body_encoder.node_id, layout.body_encoder.units())?,
+            drive: Drive::new(t.watchdog_s),
+            kt_nm_per_a: layout.actuator.torque_constant_nm_per_a,
+            limits: cfg.limits,
+            l0_m: cfg.params.l0_m,
+            dt_s: t.encoder_period_s,
+            ticks_per_heartbeat: t.ticks(t.heartbeat_period_s),
+            ticks_per_iq: t.ticks(t.iq_period_s),
+            stats: EmulatorStats::default(),
+        })
+    }
+
+    /// The tick: one encoder period.
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    pub fn plant_state(&self) -> PlantState {
+        self.plant.state()
+    }
+
+    pub fn drive(&self) -> &Drive {
+        &self.drive
+    }
+
+    pub fn stats(&self) -> EmulatorStats {
+        let mut s = self.stats;
+        s.rejected.set_decode(&self.decoder.stats());
+        s.watchdog_trips = self.drive.watchdog_trips();
+        s.sim_time_s = self.plant.state().t_s;
+        s
+    }
+
+    /// The binary adds what only it knows (sends, deadlines, bus losses).
+    pub fn stats_mut(&mut self) -> &mut EmulatorStats {
+        &mut self.stats
+    }
+
+    /// One received bus event at the current simulated time. Never fails: whatever is wrong
+    /// with the frame is counted and the frame dropped.
+    pub fn handle(&mut self, event: &BusEvent) -> Handled {
+        self.stats.rx_frames += 1;
+        if matches!(event, BusEvent::BusOff { .. }) {
+            self.stats.bus_off_events += 1;
+        }
+        let handled = match self.decoder.decode(event.frame()) {
+            Err(_) => Handled::Rejected, // counted by the decoder, by reason
+            Ok(d) => self.apply(d.role, d.message),
+        };
+        if handled == Handled::Applied {
+            self.stats.applied += 1;
+        }
+        handled
+    }
+
+    /// Whether `event` is a torque command to the actuator (lock-step advances on each one,
+    /// acted on or not). Decodes without counting: `handle` counts.
+    pub fn is_torque_command(&self, event: &BusEvent) -> bool {
+        let BusEvent::Frame(f) = event else {
+            return false;
+        };
+        matches!(
+            can_driver::cansimple::decode(f),
+            Ok((id, Message::SetInputTorque { .. })) if id == self.actuator.id
+        )
+    }
+
+    fn apply(&mut self, role: NodeRole, message: Message) -> Handled {
+        let t_s = self.plant.state().t_s;
+        let r = &mut self.stats.rejected;
+        let outcome = match (role, message) {
+            (
+                _,
+                Message::Heartbeat { .. } | Message::EncoderEstimates { .. } | Message::Iq { .. },
+            ) => {
+                r.node_to_host_messages += 1;
+                return Handled::Rejected;
+            }
+            (NodeRole::LegAngle, _) => {
+                r.not_emulated += 1;
+                return Handled::Rejected;
+            }
+            (NodeRole::LegEncoder | NodeRole::BodyEncoder, Message::ClearErrors { .. }) => Ok(()),
+            (NodeRole::LegEncoder | NodeRole::BodyEncoder, _) => {
+                r.not_an_axis += 1;
+                return Handled::Rejected;
+            }
+            (NodeRole::Actuator, Message::SetAxisState { state }) => {
+                self.drive.set_axis_state(state, t_s)
+            }
+            (NodeRole::Actuator, Message::SetInputTorque { torque_nm }) => {
+                self.drive.set_input_torque(f64::from(torque_nm), t_s)
+            }
+            (NodeRole::Actuator, Message::ClearErrors { .. }) => {
+                self.drive.clear_errors(t_s);
+                Ok(())
+            }
+        };
+        match outcome {
+            Ok(()) => Handled::Applied,
+            Err(refusal) => {
+                let r = &mut self.stats.rejected;
+                match refusal {
+                    DriveRefusal::UnsupportedState(_) => r.unsupported_state += 1,
+                    DriveRefusal::ErrorLatched => r.error_latched += 1,
+                    DriveRefusal::NotInClosedLoop => r.not_in_closed_loop += 1,
+                }
+                Handled::Rejected
+            }
+        }
+    }
+
+    /// The current the plant gets from the drive's torque, clamped to the current limits.
+    fn plant_current_a(&mut self) -> f64 {
+        let u_a = self
+            .actuator
+            .units
+            .current_a_from_torque_nm(self.drive.torque_nm());
+        let clamped = u_a.clamp(self.limits.u_min_a, self.limits.u_max_a);
+        if clamped != u_a {
+            self.stats.clamped_ticks += 1;
+        }
+        clamped
+    }
+
+    /// One tick: watchdog, the plant over one period, then the frames the nodes send.
+    pub fn step(&mut self, out: &mut Outbox) -> StepReport {
+        out.clear();
+        self.drive.check_watchdog(self.plant.state().t_s);
+        let u_a = self.plant_current_a();
+        let report = self.plant.advance(u_a, self.dt_s);
+        if report.rejected.is_some() {
+            self.stats.plant_rejections += 1;
+        }
+        self.stats.ticks += 1;
+        self.write_estimates(out);
+        if self.stats.ticks.is_multiple_of(self.ticks_per_iq) {
+            self.write_iq(out, u_a);
+        }
+        if self.stats.ticks.is_multiple_of(self.ticks_per_heartbeat) {
+            self.write_heartbeats(out);
+        }
+        report
+    }
+
+    /// Lock-step only: the controller has been silent for the watchdog time of wall-clock time
+    /// while simulated time stood still. The drive trips as a real one would.
+    pub fn trip_watchdog_now(&mut self) -> bool {
+        self.drive.trip_watchdog()
+    }
+
+    /// The current encoder estimates of all three nodes.
+    pub fn write_estimates(&mut self, out: &mut Outbox) {
+        let s = self.plant.state();
+        let estimates = [
+            (self.actuator, s.la_m, s.dla_m_per_s),
+            (self.leg, self.l0_m - s.l_m, -s.dl_m_per_s),
+            (self.body, s.hip_y_m, s.hip_dy_m_per_s),
+        ];
+        for (node, x_m, v_m_per_s) in estimates {
+            let msg = Message::EncoderEstimates {
+                pos_rev: node.units.rev_from_m(x_m) as f32,
+                vel_rev_s: node.units.rev_per_s_from_m_per_s(v_m_per_s) as f32,
+            };
+            self.send(out, node.id, msg);
+        }
+    }
+
+    /// Get_Iq: the setpoint the torque asks for and the (ideal current loop's) measured current
+    /// after clamping, both in the motor's sense.
+    fn write_iq(&mut self, out: &mut Outbox, applied_u_a: f64) {
+        let setpoint_a = self.drive.torque_nm() / self.kt_nm_per_a;
+        let applied_torque_nm = self.actuator.units.torque_nm_from_current_a(applied_u_a);
+        let msg = Message::Iq {
+            setpoint_a: setpoint_a as f32,
+            measured_a: (applied_torque_nm / self.kt_nm_per_a) as f32,
+        };
+        self.send(out, self.actuator.id, msg);
+    }
+
+    /// A Heartbeat from every node: the actuator's state and errors; the encoders are idle axes.
+    pub fn write_heartbeats(&mut self, out: &mut Outbox) {
+        let beat = |state: AxisState, axis_error: u32| Message::Heartbeat {
+            axis_error,
+            axis_state: state.code() as u8,
+            procedure_result: 0,
+            trajectory_done: 0,
+        };
+        let act = beat(self.drive.state(), self.drive.axis_error());
+        self.send(out, self.actuator.id, act);
+        for id in [self.leg.id, self.body.id] {
+            self.send(out, id, beat(AxisState::Idle, 0));
+        }
+    }
+
+    fn send(&mut self, out: &mut Outbox, node_id: u8, msg: Message) {
+        match msg.encode(node_id) {
+            Ok(f) if out.push(f) => {}
+            _ => self.stats.encode_errors += 1,
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+mod tests {
+    use super::*;
+    use crate::Terrain;
+    use can_driver::cansimple::{axis_state, decode};
+    use control::HopperConfig;
+
+    const APEX_M: f64 = 0.62;
+
+    fn plant() -> Plant {
+        Plant::new(
+            ModelParams::HOPPER_C,
+            Terrain::new(7, 0.01).unwrap(),
+            APEX_M,
+        )
+        .unwrap()
+    }
+
+    fn config() -> EmulatorConfig {
+        EmulatorConfig {
+            layout: CanLayout::embedded().unwrap(),
+            params: ModelParams::HOPPER_C,
+            limits: HopperConfig::HOPPER_C.limits,
+        }
+    }
+
+    fn emulator() -> Emulator {
+        Emulator::new(plant(), &config()).unwrap()
+    }
+
+    fn frame(node: u8, msg: Message) -> BusEvent {
+        BusEvent::Frame(msg.encode(node).unwrap())
+    }
+
+    fn arm(emu: &mut Emulator) {
+        let state = axis_state::CLOSED_LOOP_CONTROL;
+        assert_eq!(
+            emu.handle(&frame(1, Message::SetAxisState { state })),
+            Handled::Applied
+        );
+    }
+
+    /// (node, message) of every frame in the outbox.
+    fn decoded(out: &Outbox) -> Vec<(u8, Message)> {
+        out.frames().map(|f| decode(f).unwrap()).collect()
+    }
+
+    #[test]
+    fn the_plant_gets_torque_over_kt_in_closed_loop_only() {
+        let layout = CanLayout::embedded().unwrap();
+        let kt = layout.actuator.torque_constant_nm_per_a;
+        let torque_nm = 0.45f32;
+        let mut emu = emulator();
+        let mut reference = plant();
+        let mut out = Outbox::default();
+        // Idle: the torque is refused and the plant runs with zero current.
+        assert_eq!(
+            emu.handle(&frame(1, Message::SetInputTorque { torque_nm })),
+            Handled::Rejected
+        );
+        emu.step(&mut out);
+        reference.advance(0.0, 0.001);
+        arm(&mut emu);
+        for _ in 0..300 {
+            assert_eq!(
+                emu.handle(&frame(1, Message::SetInputTorque { torque_nm })),
+                Handled::Applied
+            );
+            emu.step(&mut out);
+            reference.advance(f64::from(torque_nm) / kt, 0.001);
+        }
+        assert_eq!(emu.plant_state(), reference.state());
+        assert!(
+            emu.plant_state().la_m > 0.0,
+            "the current moved the carriage"
+        );
+        assert_eq!(emu.stats().rejected.not_in_closed_loop, 1);
+    }
+
+    #[test]
+    fn estimates_decode_to_the_plant_state_through_the_units() {
+        let layout = CanLayout::embedded().unwrap();
+        let (act, leg, body) = (
+            layout.actuator.units().unwrap(),
+            layout.leg_encoder.units().unwrap(),
+            layout.body_encoder.units().unwrap(),
+        );
+        let mut emu = emulator();
+        let mut out = Outbox::default();
+        arm(&mut emu);
+        let mut stance_ticks = 0;
+        for _ in 0..600 {
+            emu.handle(&frame(1, Message::SetInputTorque { torque_nm: 0.4 }));
+            emu.step(&mut out);
+            let s = emu.plant_state();
+            stance_ticks += usize::from(s.l_m < ModelParams::HOPPER_C.l0_m);
+            for (node, msg) in decoded(&out) {
+                let Message::EncoderEstimates { pos_rev, vel_rev_s } = msg else {
+                    continue;
+                };
+                let (units, x_m, v) = match node {
+                    1 => (act, s.la_m, s.dla_m_per_s),
+                    2 => (leg, ModelParams::HOPPER_C.l0_m - s.l_m, -s.dl_m_per_s),
+                    3 => (body, s.hip_y_m, s.hip_dy_m_per_s),
+                    other => panic!("estimate from node {other}"),
+                };
+                // f32 on the wire: relative 2^-24 of the revolutions, in metres.
+                let tol = |x: f64| 1e-6 * (units.rev_from_m(x).abs() + 1.0) * 0.05;
+                assert!((units.m_from_rev(f64::from(pos_rev)) - x_m).abs() <= tol(x_m));
+                assert!((units.m_per_s_from_rev_per_s(f64::from(vel_rev_s)) - v).abs() <= tol(v));
+            }
+        }
+        assert!(
+            stance_ticks > 0,
+            "the run must include stance so the leg encoder moves"
+        );
+    }
+
+    #[test]
+    fn each_tick_sends_three_estimates_iq_every_10_and_heartbeats_every_100() {
+        let mut emu = emulator();
+        let mut out = Outbox::default();
+        let (mut estimates, mut iq, mut beats) = ([0u32; 4], 0, [0u32; 4]);
+        for _ in 0..1000 {
+            emu.step(&mut out);
+            for (node, msg) in decoded(&out) {
+                match msg {
+                    Message::EncoderEstimates { .. } => estimates[usize::from(node)] += 1,
+                    Message::Iq { .. } => iq += 1,
+                    Message::Heartbeat { .. } => beats[usize::from(node)] += 1,
+                    other => panic!("unexpected {other:?}"),
+                }
+            }
+        }
+        assert_eq!(estimates, [0, 1000, 1000, 1000]);
+        assert_eq!(iq, 100);
+        assert_eq!(beats, [0, 10, 10, 10]);
+    }
+
+    #[test]
+    fn the_watchdog_idles_the_drive_and_heartbeats_carry_its_error() {
+        let mut emu = emulator();
+        let mut out = Outbox::default();
+        arm(&mut emu);
+        emu.handle(&frame(1, Message::SetInputTorque { torque_nm: 0.5 }));
+        let watchdog_ticks = (0.05 / 0.001) as usize;
+        for _ in 0..watchdog_ticks {
+            emu.step(&mut out);
+            assert_eq!(emu.drive().state(), AxisState::ClosedLoopControl);
+        }
+        let mut last_beat = None;
+        let mut last_iq = None;
+        for _ in 0..100 {
+            emu.step(&mut out);
+            for (node, msg) in decoded(&out) {
+                match msg {
+                    Message::Heartbeat { .. } if node == 1 => last_beat = Some(msg),
+                    Message::Iq { .. } => last_iq = Some(msg),
+                    _ => {}
+                }
+            }
+        }
+        assert_eq!(emu.drive().torque_nm(), 0.0);
+        let Some(Message::Heartbeat {
+            axis_error,
+            axis_state,
+            ..
+        }) = last_beat
+        else {
+            panic!("no heartbeat");
+        };
+        assert_eq!(
+            (axis_error, u32::from(axis_state)),
+            (0x800, axis_state::IDLE)
+        );
+        assert_eq!(
+            last_iq,
+            Some(Message::Iq {
+                setpoint_a: 0.0,
+                measured_a: 0.0
+            })
+        );
+        assert_eq!(emu.stats().watchdog_trips, 1);
+        // Clear_Errors and re-arming bring it back.
+        assert_eq!(
+            emu.handle(&frame(1, Message::ClearErrors { identify: 0 })),
+            Handled::Applied
+        );
+        arm(&mut emu);
+        assert_eq!(emu.drive().axis_error(), 0);
+    }
+
+    #[test]
+    fn every_received_frame_is_applied_or_rejected_for_one_reason() {
+        let mut emu = emulator();
+        let raw = |id, d: &[u8]| BusEvent::Frame(CanFrame::new(id, d).unwrap());
+        let events = [
+            frame(1, Message::SetAxisState { state: 8 }), // applied
+            frame(1, Message::SetAxisState { state: 3 }), // unsupported state
+            frame(2, Message::SetInputTorque { torque_nm: 1.0 }), // not an axis
+            frame(3, Message::ClearErrors { identify: 0 }), // applied
+            frame(
+                1,
+                Message::EncoderEstimates {
+                    pos_rev: 0.0,
+                    vel_rev_s: 0.0,
+                },
+            ), // node to host
+            frame(9, Message::SetInputTorque { torque_nm: 1.0 }), // unknown node
+            raw(1 << 5 | 0x0E, &f32::NAN.to_le_bytes()),  // non-finite
+            raw(1 << 5 | 0x0E, &[0; 3]),                  // wrong DLC
+            raw(1 << 5 | 0x1F, &[]),                      // unknown command
+            BusEvent::Frame(CanFrame::new_extended(0x2E, &[0; 4]).unwrap()), // extended id
+            BusEvent::Frame(CanFrame::new_remote(0x29, false, 8).unwrap()), // remote request
+            BusEvent::BusOff {
+                frame: CanFrame::new_error(0x40, &[0; 8]).unwrap(),
+            }, // error frame
+        ];
+        for e in &events {
+            emu.handle(e);
+        }
+        let s = emu.stats();
+        let r = s.rejected;
+        assert_eq!(s.rx_frames, events.len() as u64);
+        assert_eq!(s.applied, 2);
+        assert_eq!(s.applied + r.total(), s.rx_frames);
+        let each = [
+            r.unsupported_state,
+            r.not_an_axis,
+            r.node_to_host_messages,
+            r.unknown_nodes,
+            r.non_finite,
+            r.wrong_lengths,
+            r.unknown_commands,
+            r.extended_ids,
+            r.remote_requests,
+            r.error_frames,
+        ];
+        assert_eq!(each, [1; 10]);
+        assert_eq!(s.bus_off_events, 1);
+    }
+
+    #[test]
+    fn currents_outside_the_limits_are_clamped() {
+        let mut emu = emulator();
+        let mut reference = plant();
+        let mut out = Outbox::default();
+        arm(&mut emu);
+        for _ in 0..50 {
+            // Negative torque asks for a negative current, which the hardware cannot give.
+            emu.handle(&frame(1, Message::SetInputTorque { torque_nm: -0.5 }));
+            emu.step(&mut out);
+            reference.advance(0.0, 0.001);
+        }
+        assert_eq!(emu.plant_state(), reference.state());
+        assert_eq!(emu.stats().clamped_ticks, 50);
+    }
+
+    #[test]
+    fn only_actuator_torque_commands_are_lock_step_ticks() {
+        let emu = emulator();
+        assert!(emu.is_torque_command(&frame(1, Message::SetInputTorque { torque_nm: 0.0 })));
+        assert!(!emu.is_torque_command(&frame(2, Message::SetInputTorque { torque_nm: 0.0 })));
+        assert!(!emu.is_torque_command(&frame(1, Message::SetAxisState { state: 8 })));
+        let nan = BusEvent::Frame(CanFrame::new(0x2E, &f32::NAN.to_le_bytes()).unwrap());
+        assert!(!emu.is_torque_command(&nan));
+    }
+}
