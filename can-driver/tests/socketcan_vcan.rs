@@ -6,7 +6,7 @@
 //! plain `cargo test` stays green on kernels without CAN support. See tests/vcan/README.md.
 #![cfg(target_os = "linux")]
 
-use std::io::ErrorKind;
+use std::io::{ErrorKind, Write};
 use std::time::Duration;
 
 use socketcan::{
@@ -37,9 +37,12 @@ fn open_or_skip(test: &str) -> Option<CanSocket> {
             panic!("HOPPER_REQUIRE_VCAN=1 but {IFACE} cannot be opened: {e}")
         }
         Err(e) => {
-            println!(
-                "SKIPPED: no {IFACE} here ({e}); {test} runs under tests/vcan/run-vm.sh or with vcan loaded"
+            // Straight to stderr, past libtest's output capture, so the skip is seen in a passing run.
+            // One write, so lines of tests running in parallel do not interleave.
+            let msg = format!(
+                "SKIPPED: no {IFACE} here ({e}); {test} runs under tests/vcan/run-vm.sh or with vcan loaded\n"
             );
+            let _ = std::io::stderr().write_all(msg.as_bytes());
             None
         }
     }
@@ -144,4 +147,150 @@ fn raw_error_frame_reaches_only_sockets_whose_error_filter_matches() {
         other => panic!("expected an error frame, got {other:?}"),
     }
     assert_nothing_arrives(&deaf, "a socket with error mask 0 received an error frame");
+}
+
+// ---- can_driver's SocketCAN backend (open_bus) on vcan0 ------------------------------------------
+
+mod bus {
+    use super::{CAN_ERR_CRTL, CAN_ERR_CRTL_RX_WARNING, RX_TIMEOUT, open_or_skip};
+    use can_driver::cansimple::{Decoder, Message, NodeRole};
+    use can_driver::layout::CanLayout;
+    use can_driver::{BusErrorKind, BusEvent, CanBus, CanFrame, open_bus};
+    use socketcan::{CanErrorFrame, Socket};
+    use std::time::Duration;
+
+    /// Linux `CAN_ERR_BUSOFF` (linux/can/error.h).
+    const CAN_ERR_BUSOFF: u32 = 0x0000_0040;
+
+    fn open_pair(test: &str) -> Option<(Box<dyn CanBus>, Box<dyn CanBus>)> {
+        open_or_skip(test)?;
+        Some((open_bus("vcan0").unwrap(), open_bus("vcan0").unwrap()))
+    }
+
+    fn next_frame(bus: &mut dyn CanBus) -> CanFrame {
+        match bus.recv_timeout(RX_TIMEOUT).unwrap() {
+            Some(BusEvent::Frame(f)) => f,
+            other => panic!("{}: expected a frame, got {other:?}", bus.name()),
+        }
+    }
+
+    #[test]
+    fn bus_frames_cross_vcan0_both_ways_and_are_counted() {
+        let Some((mut a, mut b)) = open_pair("bus_frames_cross_vcan0_both_ways") else {
+            return;
+        };
+        assert_eq!(a.name(), "vcan0");
+        let a_to_b = CanFrame::new(0x021, &[1, 2, 3]).unwrap();
+        let b_to_a = CanFrame::new(0x7e0, &[9; 8]).unwrap();
+        a.send(&a_to_b).unwrap();
+        assert_eq!(next_frame(b.as_mut()), a_to_b);
+        b.send(&b_to_a).unwrap();
+        assert_eq!(next_frame(a.as_mut()), b_to_a);
+        // Nothing more: in particular neither node hears its own frame.
+        assert_eq!(a.recv_timeout(Duration::from_millis(200)).unwrap(), None);
+        assert_eq!(b.try_recv().unwrap(), None);
+        for bus in [&a, &b] {
+            let s = bus.stats();
+            assert_eq!((s.tx_frames, s.rx_frames, s.error_frames), (1, 1, 0));
+        }
+    }
+
+    #[test]
+    fn bus_cansimple_messages_cross_vcan0_encoded_and_decoded_with_config_units() {
+        let Some((mut host, mut drives)) = open_pair("bus_cansimple_end_to_end") else {
+            return;
+        };
+        let layout = CanLayout::embedded().unwrap();
+        let (act, body) = (layout.actuator, layout.body_encoder);
+        let (act_units, body_units) = (act.units().unwrap(), body.units().unwrap());
+
+        // Host → actuator: a model current, converted to motor torque for Set_Input_Torque.
+        let current_a = 3.25;
+        let torque_nm = act_units.torque_nm_from_current_a(current_a) as f32;
+        let commands = [
+            Message::SetAxisState { state: 8 },
+            Message::SetInputTorque { torque_nm },
+            Message::ClearErrors { identify: 0 },
+        ];
+        // Body encoder → host: the hip height in revolutions (offset 1 m, sign −1 in the config).
+        let hip_m = 0.8125;
+        let reports = [
+            Message::EncoderEstimates {
+                pos_rev: body_units.rev_from_m(hip_m) as f32,
+                vel_rev_s: body_units.rev_per_s_from_m_per_s(-0.5) as f32,
+            },
+            Message::Heartbeat {
+                axis_error: 0,
+                axis_state: 8,
+                procedure_result: 0,
+                trajectory_done: 0,
+            },
+        ];
+        let mut at_drives = Decoder::new(layout.node_map().unwrap());
+        for m in commands {
+            host.send(&m.encode(act.node_id).unwrap()).unwrap();
+            let got = at_drives.decode(&next_frame(drives.as_mut())).unwrap();
+            assert_eq!(
+                (got.node_id, got.role, got.message),
+                (act.node_id, NodeRole::Actuator, m)
+            );
+        }
+        let mut at_host = Decoder::new(layout.node_map().unwrap());
+        for m in reports {
+            drives.send(&m.encode(body.node_id).unwrap()).unwrap();
+            let got = at_host.decode(&next_frame(host.as_mut())).unwrap();
+            assert_eq!(
+                (got.node_id, got.role, got.message),
+                (body.node_id, NodeRole::BodyEncoder, m)
+            );
+            if let Message::EncoderEstimates { pos_rev, vel_rev_s } = got.message {
+                assert!((body_units.m_from_rev(f64::from(pos_rev)) - hip_m).abs() < 1e-6);
+                assert!(
+                    (body_units.m_per_s_from_rev_per_s(f64::from(vel_rev_s)) + 0.5).abs() < 1e-6
+                );
+            }
+        }
+        let back_a = act_units.current_a_from_torque_nm(f64::from(torque_nm));
+        assert!(
+            (back_a - current_a).abs() < 1e-5,
+            "current {current_a} A came back as {back_a} A"
+        );
+
+        // A malformed frame (encoder estimates with 3 bytes) crosses the bus and is rejected, counted.
+        let short = CanFrame::new(u32::from(body.node_id) << 5 | 0x009, &[1, 2, 3]).unwrap();
+        drives.send(&short).unwrap();
+        assert!(at_host.decode(&next_frame(host.as_mut())).is_err());
+        assert_eq!(
+            (at_host.stats().decoded, at_host.stats().wrong_lengths),
+            (2, 1)
+        );
+    }
+
+    #[test]
+    fn bus_error_frames_written_to_vcan0_are_reported_as_error_and_bus_off_events() {
+        let Some(writer) = open_or_skip("bus_error_frames_reported") else {
+            return;
+        };
+        let mut bus = open_bus("vcan0").unwrap();
+        // vcan has no controller to raise bus errors, so a test node writes what a controller would.
+        let warning =
+            CanErrorFrame::new_error(CAN_ERR_CRTL, &[0, CAN_ERR_CRTL_RX_WARNING]).unwrap();
+        writer.write_frame(&warning).unwrap();
+        match bus.recv_timeout(RX_TIMEOUT).unwrap() {
+            Some(BusEvent::Error { kind, frame }) => {
+                assert_eq!(kind, BusErrorKind::Controller(CAN_ERR_CRTL_RX_WARNING));
+                assert!(frame.is_error());
+            }
+            other => panic!("expected BusEvent::Error, got {other:?}"),
+        }
+        writer
+            .write_frame(&CanErrorFrame::new_error(CAN_ERR_BUSOFF, &[]).unwrap())
+            .unwrap();
+        assert!(matches!(
+            bus.recv_timeout(RX_TIMEOUT).unwrap(),
+            Some(BusEvent::BusOff { .. })
+        ));
+        let s = bus.stats();
+        assert_eq!((s.error_frames, s.bus_off_events, s.rx_frames), (2, 1, 0));
+    }
 }

@@ -2,7 +2,7 @@
 # /init of the qemu guest built by tests/vcan/run-vm.sh. Loads the CAN modules, brings vcan0 up, runs
 # every test listed in /hopper/tests.list and the vcan benchmark, and reports over the serial console:
 #   HOPPER-VCAN-SETUP OK | FAIL <why>
-#   HOPPER-VCAN-BEGIN <test> ... (its output) ... HOPPER-VCAN-RESULT <test> PASS|FAIL rc=<code>
+#   HOPPER-VCAN-BEGIN <test> ... (its output) ... HOPPER-VCAN-RESULT <test> PASS|FAIL rc=<code> t_s=<secs>
 #   HOPPER-VCAN-BENCH <key>=<value> ...
 #   HOPPER-VCAN-DONE
 # then powers the VM off. A test that runs past HOPPER_TEST_TIMEOUT_S seconds is killed and fails.
@@ -18,7 +18,7 @@ mount -t tmpfs tmp /tmp
 ip link set lo up
 
 finish() {
-    echo "HOPPER-VCAN-DONE"
+    echo "HOPPER-VCAN-DONE uptime_s=$(uptime_s)"
     poweroff -f
 }
 
@@ -31,14 +31,19 @@ setup() {
     echo "HOPPER-VCAN-SETUP OK"
 }
 
+# Seconds since boot, to 10 ms (guest clock).
+uptime_s() { read -r up _ </proc/uptime && echo "$up"; }
+
 run_one() { # <name> <command...>
     name=$1
     shift
     echo "HOPPER-VCAN-BEGIN $name"
+    t0=$(uptime_s)
     timeout "$HOPPER_TEST_TIMEOUT_S" "$@" 2>&1
     rc=$?
+    t1=$(uptime_s)
     if [ "$rc" = 0 ]; then verdict=PASS; else verdict=FAIL; fi
-    echo "HOPPER-VCAN-RESULT $name $verdict rc=$rc"
+    echo "HOPPER-VCAN-RESULT $name $verdict rc=$rc t_s=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }')"
 }
 
 setup || finish

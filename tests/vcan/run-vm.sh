@@ -2,17 +2,28 @@
 # Runs the SocketCAN tests (can-driver/tests/socketcan_vcan.rs, hopper-sim, the vcan benchmark) on vcan0
 # inside a qemu guest booted from Debian's kernel, because the host kernel may have no CAN support.
 # Prints a pass/fail summary; exits non-zero on a failed or missing test result or a VM timeout.
-# Environment: CARGO_TARGET_DIR (build dir, default <repo>/target), HOPPER_VCAN_CACHE (kernel and busybox
-# cache, default $CARGO_TARGET_DIR/vcan-vm), HOPPER_VCAN_TIMEOUT_S (VM wall-time limit, default 600).
+# Environment (all optional):
+#   CARGO_TARGET_DIR       build dir (default <repo>/target); the VM's files go to its vcan-vm/
+#   HOPPER_VCAN_CACHE      where the kernel and busybox packages are kept between runs
+#                          (default /var/cache/hopper-vcan when writable, else $CARGO_TARGET_DIR/vcan-vm/cache)
+#   HOPPER_VCAN_PROFILE    cargo profile of the binaries: dev (default: reuses the test build) or release
+#   HOPPER_VCAN_TIMEOUT_S  wall-time limit of the VM in seconds (default 600)
 set -euo pipefail
 
 REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 TARGET_DIR=${CARGO_TARGET_DIR:-$REPO/target}
-CACHE=${HOPPER_VCAN_CACHE:-$TARGET_DIR/vcan-vm}
+WORK=$TARGET_DIR/vcan-vm
+if [ -n "${HOPPER_VCAN_CACHE:-}" ]; then
+    CACHE=$HOPPER_VCAN_CACHE
+elif mkdir -p /var/cache/hopper-vcan 2>/dev/null && [ -w /var/cache/hopper-vcan ]; then
+    CACHE=/var/cache/hopper-vcan
+else
+    CACHE=$WORK/cache
+fi
+PROFILE=${HOPPER_VCAN_PROFILE:-dev}
 TIMEOUT_S=${HOPPER_VCAN_TIMEOUT_S:-600}
-WORK=$CACHE/run
-MODULES=(kernel/net/can/can.ko kernel/net/can/can-raw.ko kernel/drivers/net/can/dev/can-dev.ko
-    kernel/drivers/net/can/vcan.ko)
+case $PROFILE in dev | release) ;; *) echo "HOPPER_VCAN_PROFILE must be dev or release, not '$PROFILE'" >&2; exit 2 ;; esac
+case $TIMEOUT_S in '' | *[!0-9]*) echo "HOPPER_VCAN_TIMEOUT_S must be a whole number of seconds, not '$TIMEOUT_S'" >&2; exit 2 ;; esac
 APT_UPDATED=0
 
 say() { printf '[vcan] %s\n' "$*" >&2; }
@@ -21,7 +32,7 @@ die() { printf '[vcan] ERROR: %s\n' "$*" >&2; exit 1; }
 apt_update_once() {
     if [ "$APT_UPDATED" = 0 ]; then
         say "apt-get update"
-        apt-get update -qq >"$CACHE/apt-update.log" 2>&1 || die "apt-get update failed (see $CACHE/apt-update.log)"
+        apt-get update -qq >"$WORK/apt-update.log" 2>&1 || die "apt-get update failed (see $WORK/apt-update.log)"
         APT_UPDATED=1
     fi
 }
@@ -35,19 +46,22 @@ ensure_host_tools() {
     apt_update_once
     say "apt-get install ${missing[*]}"
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" \
-        >"$CACHE/apt-install.log" 2>&1 || die "apt-get install ${missing[*]} failed (see $CACHE/apt-install.log)"
+        >"$WORK/apt-install.log" 2>&1 || die "apt-get install ${missing[*]} failed (see $WORK/apt-install.log)"
 }
 
-# Fetches a Debian package into the cache and unpacks it (dpkg -x): nothing is installed on the host.
-# Prints the directory it was unpacked into.
-fetch_and_unpack() {
-    local pkg=$1 dir=$CACHE/pkg/$1
+# Fetches a Debian package (apt-get download) and unpacks the paths matching the given tar patterns into
+# the cache: nothing is installed on the host. Prints the directory it was unpacked into.
+fetch_and_unpack() { # <package> <tar wildcard>...
+    local pkg=$1 dir=$CACHE/$1 tmp=$CACHE/download
+    shift
     if [ ! -f "$dir/.unpacked" ]; then
-        mkdir -p "$CACHE/debs" && rm -rf "$dir"
-        (cd "$CACHE/debs" && rm -f "${pkg}"_*.deb &&
-            { apt-get download -qq "$pkg" >/dev/null 2>&1 || { apt_update_once && apt-get download -qq "$pkg"; }; }) \
-            >"$CACHE/apt-download.log" 2>&1 || die "apt-get download $pkg failed (see $CACHE/apt-download.log)"
-        mkdir -p "$dir" && dpkg -x "$CACHE"/debs/"${pkg}"_*.deb "$dir" || die "dpkg -x $pkg failed"
+        say "downloading $pkg"
+        rm -rf "$dir" "$tmp" && mkdir -p "$dir" "$tmp"
+        (cd "$tmp" && { apt-get download -qq "$pkg" || { apt_update_once && apt-get download -qq "$pkg"; }; }) \
+            >"$WORK/apt-download.log" 2>&1 || die "apt-get download $pkg failed (see $WORK/apt-download.log)"
+        dpkg-deb --fsys-tarfile "$tmp"/*.deb | tar -x -C "$dir" --wildcards "$@" ||
+            die "unpacking $pkg failed"
+        rm -rf "$tmp"
         touch "$dir/.unpacked"
     fi
     printf '%s\n' "$dir"
@@ -65,12 +79,13 @@ kernel_package() {
     printf '%s\n' "$name"
 }
 
-mkdir -p "$CACHE"
+mkdir -p "$WORK" "$CACHE"
 ensure_host_tools
-say "fetching the kernel and busybox-static (cached in $CACHE/pkg)"
 KPKG=$(kernel_package)
-KDIR=$(fetch_and_unpack "$KPKG")
-BBDIR=$(fetch_and_unpack busybox-static)
+# Only the kernel image and the CAN modules: the whole package unpacks to ~400 MB.
+KDIR=$(fetch_and_unpack "$KPKG" './boot/vmlinuz-*' './lib/modules/*/kernel/net/can/*' \
+    './lib/modules/*/kernel/drivers/net/can/*')
+BBDIR=$(fetch_and_unpack busybox-static ./bin/busybox)
 
 # --- build -----------------------------------------------------------------------------------------
 # `cargo ... --message-format=json` prints one artifact per line; the executable of target $1 of kind $2.
@@ -80,30 +95,30 @@ executable_of() {
 }
 
 cargo_json() { # <log name> <cargo args...>: JSON on stdout, diagnostics in the log
-    local log=$CACHE/$1.log
+    local log=$WORK/$1.log
     shift
-    (cd "$REPO" && cargo "$@" --release --message-format=json 2>"$log") || {
+    (cd "$REPO" && cargo "$@" --profile "$PROFILE" --message-format=json 2>"$log") || {
         tail -n 40 "$log" >&2
         die "cargo $* failed (full log: $log)"
     }
 }
 
-say "building the tests (cargo test -p can-driver --test socketcan_vcan --no-run --release)"
+say "building the tests (cargo test -p can-driver --test socketcan_vcan --no-run --profile $PROFILE)"
 TEST_BIN=$(cargo_json build-tests test -p can-driver --test socketcan_vcan --no-run | executable_of socketcan_vcan test)
 [ -x "$TEST_BIN" ] || die "no socketcan_vcan test executable in cargo's output"
-say "building the benchmark client (cargo build -p can-driver --example vcan_client --release)"
+say "building the benchmark client (cargo build -p can-driver --example vcan_client --profile $PROFILE)"
 CLIENT_BIN=$(cargo_json build-client build -p can-driver --example vcan_client | executable_of vcan_client example)
 [ -x "$CLIENT_BIN" ] || die "no vcan_client executable in cargo's output"
 SIM_BIN=
 if grep -q '^name = "hopper-sim"' "$REPO/plant-sim/Cargo.toml" || [ -e "$REPO/plant-sim/src/bin/hopper-sim.rs" ] ||
     [ -e "$REPO/plant-sim/src/bin/hopper-sim/main.rs" ]; then
-    say "building hopper-sim (cargo build -p plant-sim --bin hopper-sim --release)"
+    say "building hopper-sim (cargo build -p plant-sim --bin hopper-sim --profile $PROFILE)"
     SIM_BIN=$(cargo_json build-sim build -p plant-sim --bin hopper-sim | executable_of hopper-sim bin)
     [ -x "$SIM_BIN" ] || die "no hopper-sim executable in cargo's output"
 fi
 # The host can list the tests without vcan: these names are the results the guest must report.
-"$TEST_BIN" --list --format terse 2>/dev/null | sed -n 's/: test$//p' >"$CACHE/tests.list"
-[ -s "$CACHE/tests.list" ] || die "the socketcan_vcan test executable lists no tests"
+"$TEST_BIN" --list --format terse 2>/dev/null | sed -n 's/: test$//p' >"$WORK/tests.list"
+[ -s "$WORK/tests.list" ] || die "the socketcan_vcan test executable lists no tests"
 
 # --- initramfs -------------------------------------------------------------------------------------
 # The module files to load for vcan and can-raw, dependencies first, from each module's `depends=` field
@@ -158,7 +173,7 @@ build_initramfs() {
     local kmod m name
     kmod=$(echo "$KDIR"/lib/modules/*)
     [ -d "$kmod/kernel" ] || die "no modules in $KPKG"
-    rm -rf "$WORK" && ROOT=$WORK/root && mkdir -p "$ROOT"/{bin,sbin,proc,sys,dev,tmp,hopper/bin,hopper/modules}
+    ROOT=$WORK/root && rm -rf "$ROOT" && mkdir -p "$ROOT"/{bin,sbin,proc,sys,dev,tmp,hopper/bin,hopper/modules}
     install -m 0755 "$BBDIR/bin/busybox" "$ROOT/bin/busybox"
     for name in $("$BBDIR/bin/busybox" --list); do
         [ -e "$ROOT/bin/$name" ] || ln -s busybox "$ROOT/bin/$name"
@@ -171,12 +186,12 @@ build_initramfs() {
         echo "$name" >>"$ROOT/hopper/modules.list"
     done
     install -m 0755 "$REPO/tests/vcan/guest-init.sh" "$ROOT/init"
-    cp "$CACHE/tests.list" "$ROOT/hopper/tests.list"
+    cp "$WORK/tests.list" "$ROOT/hopper/tests.list"
     copy_with_libs "$TEST_BIN" /hopper/bin/socketcan_vcan
     copy_with_libs "$CLIENT_BIN" /hopper/bin/vcan_client
     [ -z "$SIM_BIN" ] || copy_with_libs "$SIM_BIN" /hopper/bin/hopper-sim
     # Uncompressed: decompressing inside an emulated CPU would cost more than the larger image.
-    (cd "$ROOT" && find . | cpio -o -H newc --quiet) >"$WORK/initrd.cpio"
+    (cd "$ROOT" && find . | cpio -o -H newc --quiet) >"$WORK/initrd.cpio" || die "cpio failed"
 }
 
 say "building the initramfs ($KPKG modules, busybox, test binaries)"
@@ -200,7 +215,8 @@ show_output_of() { # prints the console output of test $1
 }
 
 FAILED=0
-echo "vcan tests in qemu (software emulation, $KPKG), VM ${VM_S} s:"
+GUEST_S=$(sed -n 's/^HOPPER-VCAN-DONE uptime_s=//p' "$LOG" | head -n1)
+echo "vcan tests in qemu (software emulation, $KPKG, $PROFILE build): VM ${VM_S} s wall, guest up ${GUEST_S:-?} s"
 if [ "$VM_RC" = 124 ] || [ "$VM_RC" = 137 ]; then
     echo "  VM TIMEOUT after ${TIMEOUT_S} s"
     FAILED=1
@@ -212,15 +228,17 @@ if ! grep -qx 'HOPPER-VCAN-SETUP OK' "$LOG"; then
     echo "  guest setup failed: $(grep -m1 '^HOPPER-VCAN-SETUP' "$LOG" || echo 'no setup report')"
     FAILED=1
 fi
-EXPECTED=$(cat "$CACHE/tests.list")
+EXPECTED=$(cat "$WORK/tests.list")
 EXPECTED+=$'\n'vcan_benchmark
 while IFS= read -r t; do
     [ -n "$t" ] || continue
-    verdict=$(sed -n "s/^HOPPER-VCAN-RESULT $t \([A-Z]*\) rc=.*/\1/p" "$LOG" | head -n1)
+    result=$(grep -F "HOPPER-VCAN-RESULT $t " "$LOG" | head -n1 || true)
+    verdict=$(echo "$result" | awk '{ print $3 }')
+    secs=$(echo "$result" | sed -n 's/.* t_s=\([0-9.]*\).*/\1/p')
     case $verdict in
-    PASS) printf '  PASS     %s\n' "$t" ;;
+    PASS) printf '  PASS     %6s s  %s\n' "$secs" "$t" ;;
     FAIL)
-        printf '  FAIL     %s\n' "$t"
+        printf '  FAIL     %6s s  %s\n' "$secs" "$t"
         show_output_of "$t" | tail -n 30 | sed 's/^/           | /'
         FAILED=1
         ;;
@@ -234,7 +252,7 @@ BENCH=$(sed -n 's/^HOPPER-VCAN-BENCH //p' "$LOG" | head -n1)
 if [ -n "$BENCH" ]; then
     echo "vcan0 benchmark (qemu TCG software emulation: not the speed of real hardware): $BENCH"
 fi
-if ! grep -qx 'HOPPER-VCAN-DONE' "$LOG"; then
+if ! grep -q '^HOPPER-VCAN-DONE' "$LOG"; then
     echo "  the guest did not finish; last console lines:"
     tail -n 20 "$LOG" | sed 's/^/           | /'
     FAILED=1
