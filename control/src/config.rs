@@ -529,7 +529,12 @@ fn line_of(text: &str, offset: usize) -> usize {
 
 fn toml_error(e: &toml::de::Error, text: &str, source: &str, key: &str) -> ConfigError {
     let line = e.span().map(|s| line_of(text, s.start));
-    let message = e.message().trim().to_string();
+    let mut message = e.message().trim().to_string();
+    // Quote the offending line: the toml crate's message alone ("invalid float") lacks context.
+    let quoted = line.and_then(|l| text.lines().nth(l - 1)).map(str::trim);
+    if let Some(q) = quoted.filter(|q| !q.is_empty()) {
+        message = format!("{message} (in `{q}`)");
+    }
     let kind = if key.is_empty() {
         ConfigErrorKind::Syntax { message }
     } else {

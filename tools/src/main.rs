@@ -6,6 +6,7 @@
 mod bench_cmd;
 mod can_cmd;
 mod cli_error;
+mod config_load;
 mod model_cmd;
 mod plot;
 mod study;
