@@ -4,6 +4,7 @@ use control::ModelParams;
 
 use crate::dynamics::Field;
 use crate::dynamics::{LA, validate_params};
+use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
 use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, StepTaken, reintegrate};
 use crate::modes::{LegMode, ModesSeen, Phase, stance_label};
@@ -42,6 +43,9 @@ pub struct NumericStance {
     pub modes_seen: ModesSeen,
     /// max |total energy − its touchdown value| over the stance (a measure of integration error).
     pub energy_drift_j: f64,
+    /// The plant's energy account just after lift-off (the lift-off loss booked), losses counted
+    /// from the start of the simulation (touchdown for `simulate_stance`, the apex for `hop`).
+    pub energy: EnergyAccount,
 }
 
 /// Integrates one stance with the default internal step (`DEFAULT_STEP_S`).
@@ -120,6 +124,7 @@ pub(crate) fn run_stance(
         samples: Vec::new(),
         modes_seen: ModesSeen::default(),
         energy_drift_j: 0.0,
+        energy: sim.energy(),
     };
     out.modes_seen.record(sim.field.carriage, sim.field.leg);
     let mut recorder = record_dt_s.map(|dt| Recorder { dt_s: dt, next: 0 });
@@ -151,6 +156,7 @@ pub(crate) fn run_stance(
                 liftoff[3] = dl_m_per_s;
                 out.liftoff = liftoff;
                 out.stance_time_s = sim.t_s - t_start;
+                out.energy = sim.energy();
                 if recorder.is_some() {
                     out.samples
                         .push(sample(out.stance_time_s, liftoff, &taken.field0));
