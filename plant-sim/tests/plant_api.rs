@@ -222,3 +222,40 @@ fn a_stance_that_comes_to_rest_is_an_error() {
     let err = simulate_stance(&P, [0.0, P.l0_m, 0.0, -0.02], 0.0, None).unwrap_err();
     assert!(matches!(err, PlantError::StanceAtRest { .. }), "{err}");
 }
+
+/// A hop too low to clear the next step lands on it at its apex: the touchdown reports the
+/// foot's height as the ground, the stance starts at L = L0, and the energy still closes.
+#[test]
+fn a_step_higher_than_the_hop_is_landed_on_at_the_apex() {
+    let amplitude = 0.2;
+    let seed = (0..1000)
+        .find(|s| {
+            let t = Terrain::new(*s, amplitude).unwrap();
+            t.ground_m(1) > t.ground_m(0) + 0.1
+        })
+        .unwrap();
+    let terrain = Terrain::new(seed, amplitude).unwrap();
+    // Start 5 cm above touchdown: with u = 0 the next apex is lower still, under the next step.
+    let mut plant = Plant::new(P, terrain, terrain.ground_m(0) + P.l0_m + 0.05).unwrap();
+    let e0 = plant.energy().total_j();
+    let mut landing = None;
+    for _ in 0..1500 {
+        let report = plant.advance(0.0, 1e-3);
+        let events: Vec<PlantEvent> = report.events().collect();
+        if let [
+            ..,
+            PlantEvent::Apex { height_m, .. },
+            PlantEvent::Touchdown { ground_m, .. },
+        ] = events[..]
+        {
+            landing = Some((height_m, ground_m));
+            break;
+        }
+    }
+    let (apex, ground) = landing.expect("no landing at an apex");
+    assert!(ground < terrain.ground_m(1));
+    assert!((ground - (apex - P.l0_m)).abs() < 1e-12);
+    let s = plant.state();
+    assert_eq!((s.phase, s.step, s.ground_m), (Phase::Stance, 1, ground));
+    assert!((plant.energy().total_j() - e0).abs() < 1e-6);
+}
