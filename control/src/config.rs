@@ -456,7 +456,7 @@ impl ConfigError {
                 f,
                 "`{key}` = {value} is greater than `{other}` = {other_value}: must be `{key}` <= `{other}`"
             ),
-            K::Invalid { message } => write!(f, "`{key}`: {message}"),
+            K::Invalid { message } => write!(f, "invalid config: {message}"),
         }
     }
 }
@@ -474,9 +474,11 @@ fn section_keys(key_or_section: &str) -> String {
 
 /// Parses and validates a config. `source` names the text in errors (usually the file path).
 pub fn parse_config(text: &str, source: &str) -> Result<HopperConfig, ConfigError> {
-    let doc = DeTable::parse(text).map_err(|e| toml_error(&e, text, source, ""))?;
+    let doc = DeTable::parse(text).map_err(|e| toml_error(&e, text, source, true))?;
     let lines = check_structure(doc.get_ref(), text, source)?;
-    let cfg: HopperConfig = toml::from_str(text).map_err(|e| toml_error(&e, text, source, ""))?;
+    // After the structure check this cannot fail on any input we know of; if it does, say so plainly.
+    let cfg: HopperConfig =
+        toml::from_str(text).map_err(|e| toml_error(&e, text, source, false))?;
     validate(&cfg, source).map_err(|mut e| {
         e.line = lines.iter().find(|(k, _)| *k == e.key).map(|(_, l)| *l);
         e
@@ -527,7 +529,7 @@ fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
-fn toml_error(e: &toml::de::Error, text: &str, source: &str, key: &str) -> ConfigError {
+fn toml_error(e: &toml::de::Error, text: &str, source: &str, syntax: bool) -> ConfigError {
     let line = e.span().map(|s| line_of(text, s.start));
     let mut message = e.message().trim().to_string();
     // Quote the offending line: the toml crate's message alone ("invalid float") lacks context.
@@ -535,12 +537,12 @@ fn toml_error(e: &toml::de::Error, text: &str, source: &str, key: &str) -> Confi
     if let Some(q) = quoted.filter(|q| !q.is_empty()) {
         message = format!("{message} (in `{q}`)");
     }
-    let kind = if key.is_empty() {
+    let kind = if syntax {
         ConfigErrorKind::Syntax { message }
     } else {
         ConfigErrorKind::Invalid { message }
     };
-    ConfigError::new(source, line, key, kind)
+    ConfigError::new(source, line, "", kind)
 }
 
 /// Dotted key → line, for every key found, so value errors can name the line.
