@@ -1,1 +1,214 @@
-//! The controllers as used in a loop: FF, EFL, FF+EFL (eq. 16), saturation.
+//! The stance controllers of the paper: FF (eq. 11), EFL (eqs. 13–14) and FF+EFL (eq. 16),
+//! saturated to [u_min, u_max], u = 0 in flight.
+//!
+//! A 1 kHz loop calls [`Controller::on_touchdown`] once per stance (it plans; no heap) and
+//! [`Controller::command`] every cycle (a few dozen flops, no heap).
+//!
+//! # The reading of eq. (16)
+//!
+//! u_EFL of (13) already inverts the whole (smoothed) model: along the planned trajectory it
+//! commands by itself about the current that produces it. Adding u_FF on top of that, literally,
+//! would count the nominal current twice. Here eq. (16) is read as *feed-forward plus the EFL's
+//! correction relative to the plan*:
+//!
+//! ```text
+//! u = u_FF + [v_fb − (ε(X) − ε(X_ref))] / β
+//!   = u_FF + u_EFL(X) − u_EFL(X_ref)      (u_EFL with the L''''_ref term, evaluated at X and X_ref)
+//! ```
+//!
+//! with v_fb = Σ K_i·(L_ref^(i) − L^(i)), X_ref the planned state and every derivative (of X and of
+//! X_ref) from the same smoothed model. On the plan (X = X_ref) it is
+//! exactly u_FF, the current the exact, unsmoothed model says produces the reference, so FF+EFL
+//! is as accurate as FF when the model is right; off the plan the EFL linearises and corrects the
+//! error dynamics, as in EFL alone. (The smoothed friction's error near L' = 0 and the stops the
+//! EFL model does not know cancel in ε(X) − ε(X_ref) instead of entering u.) The jounce
+//! feed-forward option does not change FF+EFL: L''''_ref cancels in the difference.
+
+use crate::efl::{Efl, EflError, EflState, LegReference};
+use crate::ff::{FfError, FfPlan, FfPlanner, SearchMethod};
+use crate::params::{CurrentLimits, EflParams, ModelParams};
+use crate::stance::StanceState;
+use thiserror::Error;
+
+/// Which stance control law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// Constant u_FF through the stance.
+    Ff,
+    /// u = (v − ε)/β tracking the FF plan's reference.
+    Efl,
+    /// u_FF plus the EFL's correction relative to the plan (see the module docs).
+    FfEfl,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 3] = [Self::Ff, Self::Efl, Self::FfEfl];
+
+    /// The name used on the command line and in files: `ff`, `efl`, `ffefl`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ff => "ff",
+            Self::Efl => "efl",
+            Self::FfEfl => "ffefl",
+        }
+    }
+
+    /// The inverse of [`ControllerKind::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// Why a controller could not be built or could not plan.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ControllerError {
+    #[error(transparent)]
+    Efl(#[from] EflError),
+    #[error(transparent)]
+    Ff(#[from] FfError),
+}
+
+/// One cycle's current and its parts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CurrentCommand {
+    /// The saturated current to send.
+    pub u_a: f64,
+    /// The feed-forward part (0 for EFL and in flight).
+    pub u_ff_a: f64,
+    /// The feedback part before saturation (0 for FF and in flight).
+    pub u_efl_a: f64,
+    /// u_ff_a + u_efl_a was outside [u_min, u_max] and was clamped.
+    pub saturated: bool,
+    /// The measured state was not finite: the command is u_min.
+    pub invalid_state: bool,
+}
+
+/// FF, EFL or FF+EFL on the parameters the controller believes.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    kind: ControllerKind,
+    planner: FfPlanner,
+    efl: Efl,
+    limits: CurrentLimits,
+}
+
+impl Controller {
+    /// `jounce_ff` adds L''''_ref to the EFL's v (the paper leaves it out); it only matters for
+    /// [`ControllerKind::Efl`].
+    pub fn new(
+        kind: ControllerKind,
+        believed: &ModelParams,
+        limits: CurrentLimits,
+        efl: &EflParams,
+        jounce_ff: bool,
+    ) -> Result<Self, ControllerError> {
+        Ok(Self {
+            kind,
+            planner: FfPlanner::new(believed, limits, SearchMethod::default())?,
+            efl: Efl::new(believed, efl, jounce_ff)?,
+            limits,
+        })
+    }
+
+    pub fn kind(&self) -> ControllerKind {
+        self.kind
+    }
+
+    pub fn planner(&self) -> &FfPlanner {
+        &self.planner
+    }
+
+    pub fn efl(&self) -> &Efl {
+        &self.efl
+    }
+
+    pub fn limits(&self) -> CurrentLimits {
+        self.limits
+    }
+
+    /// The plan for the stance that has just begun: from the measured state at detection, the
+    /// ground under the foot and the desired next apex (world frame).
+    pub fn on_touchdown(
+        &self,
+        td: &StanceState,
+        ground_m: f64,
+        h_des_m: f64,
+    ) -> Result<FfPlan, ControllerError> {
+        Ok(self.planner.plan(td, ground_m, h_des_m)?)
+    }
+
+    /// The command in flight: zero current (1D hopper, MODEL.md §4).
+    pub fn flight_command(&self) -> CurrentCommand {
+        let u_a = 0.0f64.clamp(self.limits.u_min_a, self.limits.u_max_a);
+        CurrentCommand {
+            u_a,
+            ..CurrentCommand::default()
+        }
+    }
+
+    /// The stance command `t_since_plan_s` after the plan was made, from the measured state.
+    pub fn command(&self, plan: &FfPlan, t_since_plan_s: f64, x: &StanceState) -> CurrentCommand {
+        let finite = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s, t_since_plan_s]
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite {
+            return CurrentCommand {
+                u_a: self.limits.u_min_a,
+                invalid_state: true,
+                ..CurrentCommand::default()
+            };
+        }
+        let (u_ff_a, u_efl_a) = match self.kind {
+            ControllerKind::Ff => (plan.u_ff_a, 0.0),
+            ControllerKind::Efl => (0.0, self.efl_full(plan, t_since_plan_s, x)),
+            ControllerKind::FfEfl => (plan.u_ff_a, self.efl_correction(plan, t_since_plan_s, x)),
+        };
+        self.saturate(u_ff_a, u_efl_a)
+    }
+
+    fn saturate(&self, u_ff_a: f64, u_efl_a: f64) -> CurrentCommand {
+        let raw = u_ff_a + u_efl_a;
+        let u_a = raw.clamp(self.limits.u_min_a, self.limits.u_max_a);
+        CurrentCommand {
+            u_a,
+            u_ff_a,
+            u_efl_a,
+            saturated: u_a != raw,
+            invalid_state: false,
+        }
+    }
+
+    /// u_EFL of (13) on the plan's reference.
+    fn efl_full(&self, plan: &FfPlan, t_s: f64, x: &StanceState) -> f64 {
+        self.efl.command(&efl_state(x), &plan.reference_at(t_s))
+    }
+
+    /// [v_fb − (ε(X) − ε(X_ref))]/β: the EFL's correction relative to the plan. The errors of L''
+    /// and L''' are taken against the smoothed model at X_ref (not the exact closed form), so that
+    /// the correction is exactly 0 on the plan also where the smoothing differs from sgn.
+    fn efl_correction(&self, plan: &FfPlan, t_s: f64, x: &StanceState) -> f64 {
+        let model = self.efl.model();
+        let d = model.derivatives(&efl_state(x));
+        let d_ref = model.derivatives(&efl_state(&plan.reference_state_at(t_s)));
+        let reference = LegReference {
+            derivatives: [
+                d_ref.l_m,
+                d_ref.dl_m_per_s,
+                d_ref.ddl_m_per_s2,
+                d_ref.dddl_m_per_s3,
+                0.0,
+            ],
+        };
+        let v_fb = self.efl.feedback(&d, &reference);
+        (v_fb - (d.epsilon_m_per_s4 - d_ref.epsilon_m_per_s4)) / d.beta_m_per_s4_per_a
+    }
+}
+
+fn efl_state(x: &StanceState) -> EflState {
+    EflState {
+        la_m: x.la_m,
+        l_m: x.l_m,
+        dla_m_per_s: x.dla_m_per_s,
+        dl_m_per_s: x.dl_m_per_s,
+    }
+}
