@@ -48,6 +48,8 @@ mod kinds;
 mod signal;
 mod solve;
 
+use std::mem::MaybeUninit;
+
 use crate::energy::EnergyLedger;
 use crate::flight;
 use crate::params::ModelParams;
@@ -265,15 +267,29 @@ pub struct StanceModel {
 }
 
 /// A whole stance, touchdown to lift-off, as closed-form pieces. Fixed capacity, no heap.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct StanceSolution {
     params: ModelParams,
     u_a: f64,
     touchdown: StanceState,
-    pieces: [Piece; MAX_PIECES],
+    /// The first `n_pieces` slots are initialised. Left uninitialised beyond so that a solve does
+    /// not pay for writing the whole capacity (8 KB) every time.
+    pieces: [MaybeUninit<Piece>; MAX_PIECES],
     n_pieces: usize,
     liftoff: StanceState,
     la_max_m: f64,
+}
+
+impl std::fmt::Debug for StanceSolution {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StanceSolution")
+            .field("u_a", &self.u_a)
+            .field("touchdown", &self.touchdown)
+            .field("liftoff", &self.liftoff)
+            .field("la_max_m", &self.la_max_m)
+            .field("pieces", &self.pieces())
+            .finish()
+    }
 }
 
 impl StanceModel {
@@ -295,15 +311,69 @@ impl StanceModel {
     /// The whole stance from a touchdown state and a constant current `u_a` to lift-off.
     /// Allocates nothing.
     pub fn solve(&self, touchdown: &StanceState, u_a: f64) -> Result<StanceSolution, StanceError> {
+        // One result value built in place (no 8 KB move on return).
+        let mut out = Ok(StanceSolution::empty(&self.params, touchdown, u_a));
+        if let Ok(sol) = &mut out
+            && let Err(e) = self.solve_into(touchdown, u_a, sol)
+        {
+            out = Err(e);
+        }
+        out
+    }
+
+    /// [`StanceModel::solve`] into an existing solution (reused storage, e.g. in a search over u).
+    /// On error `out` holds no pieces. Allocates nothing.
+    pub fn solve_into(
+        &self,
+        touchdown: &StanceState,
+        u_a: f64,
+        out: &mut StanceSolution,
+    ) -> Result<(), StanceError> {
+        out.reset(&self.params, touchdown, u_a);
         validate_input(&self.params, touchdown, u_a)?;
-        self.solve_pieces(touchdown, u_a)
+        let result = self.fill(touchdown, u_a, out);
+        if result.is_err() {
+            out.n_pieces = 0;
+        }
+        result
     }
 }
 
 impl StanceSolution {
+    fn empty(params: &ModelParams, touchdown: &StanceState, u_a: f64) -> StanceSolution {
+        StanceSolution {
+            params: *params,
+            u_a,
+            touchdown: *touchdown,
+            pieces: [const { MaybeUninit::uninit() }; MAX_PIECES],
+            n_pieces: 0,
+            liftoff: *touchdown,
+            la_max_m: touchdown.la_m,
+        }
+    }
+
+    fn reset(&mut self, params: &ModelParams, touchdown: &StanceState, u_a: f64) {
+        self.params = *params;
+        self.u_a = u_a;
+        self.touchdown = *touchdown;
+        self.n_pieces = 0;
+        self.liftoff = *touchdown;
+        self.la_max_m = touchdown.la_m;
+    }
+
+    /// Appends a piece; the caller checks the capacity first.
+    fn push(&mut self, piece: Piece) -> &Piece {
+        let slot = self.pieces[self.n_pieces].write(piece);
+        self.n_pieces += 1;
+        slot
+    }
+
     /// The pieces, in time order; the last one ends at lift-off.
     pub fn pieces(&self) -> &[Piece] {
-        &self.pieces[..self.n_pieces]
+        let n = self.n_pieces.min(MAX_PIECES);
+        // SAFETY: `push` is the only writer and initialises slot `n_pieces` before incrementing it,
+        // so the first `n_pieces` slots are initialised; MaybeUninit<Piece> has Piece's layout.
+        unsafe { std::slice::from_raw_parts(self.pieces.as_ptr().cast::<Piece>(), n) }
     }
 
     /// The current the stance was solved for.
@@ -341,10 +411,10 @@ impl StanceSolution {
         self.la_max_m
     }
 
-    fn piece_at(&self, t_s: f64) -> &Piece {
+    fn piece_at(&self, t_s: f64) -> Option<&Piece> {
         let pieces = self.pieces();
         let i = pieces.partition_point(|p| p.t_end_s < t_s);
-        &pieces[i.min(pieces.len() - 1)]
+        pieces.get(i.min(pieces.len().saturating_sub(1)))
     }
 
     fn clamp_time(&self, t_s: f64) -> f64 {
@@ -358,19 +428,27 @@ impl StanceSolution {
     /// The state at `t_s` from touchdown, in closed form; t is clamped to [0, stance_time].
     pub fn state_at(&self, t_s: f64) -> StanceState {
         let t = self.clamp_time(t_s);
-        self.piece_at(t).state_at(t)
+        self.piece_at(t).map_or(self.touchdown, |p| p.state_at(t))
     }
 
     /// The mode at `t_s` from touchdown (clamped to [0, stance_time]).
     pub fn mode_at(&self, t_s: f64) -> Mode {
-        self.piece_at(self.clamp_time(t_s)).mode
+        self.piece_at(self.clamp_time(t_s)).map_or(
+            Mode {
+                carriage: CarriageMode::AtHomeStop,
+                leg: LegMode::Compressing,
+            },
+            |p| p.mode,
+        )
     }
 
     /// [L, L', L'', L''', L''''] at `t_s` from the closed form of the piece holding t (clamped): the
     /// reference the EFL tracks.
     pub fn leg_derivatives_at(&self, t_s: f64) -> [f64; 5] {
         let t = self.clamp_time(t_s);
-        let piece = self.piece_at(t);
+        let Some(piece) = self.piece_at(t) else {
+            return [self.touchdown.l_m, self.touchdown.dl_m_per_s, 0.0, 0.0, 0.0];
+        };
         let v = piece.basis.values(t - piece.t_start_s);
         let mut s = piece.l;
         let mut out = [0.0; 5];
@@ -397,11 +475,10 @@ impl StanceSolution {
 }
 
 fn validate_params(p: &ModelParams) -> Result<(), StanceError> {
-    let positive: [(&'static str, f64); 8] = [
+    let positive: [(&'static str, f64); 7] = [
         ("l0_m", p.l0_m),
         ("me_kg", p.me_kg),
         ("ms_kg", p.ms_kg),
-        ("mf_kg", p.mf_kg),
         ("k_n_per_m", p.k_n_per_m),
         ("gamma_n_per_a", p.gamma_n_per_a),
         ("g_m_per_s2", p.g_m_per_s2),
@@ -416,7 +493,9 @@ fn validate_params(p: &ModelParams) -> Result<(), StanceError> {
             });
         }
     }
-    let non_negative: [(&'static str, f64); 5] = [
+    // A massless foot (m_f = 0) is a valid idealisation: no lift-off loss.
+    let non_negative: [(&'static str, f64); 6] = [
+        ("mf_kg", p.mf_kg),
         ("c_m", p.c_m),
         ("b1_n_s_per_m", p.b1_n_s_per_m),
         ("f1_n", p.f1_n),

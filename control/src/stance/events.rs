@@ -1,12 +1,20 @@
-//! Event location on the closed form: bracketing by fixed steps, then safeguarded Newton.
+//! Event location on the closed form: bracketing by fixed steps, then safeguarded Halley/Newton.
 //!
 //! Every event function g of a piece is a [`Signal`] on the piece's basis, oriented so that g > 0
 //! inside the mode and the event is the first τ > 0 with g(τ) ≤ 0. Bracketing steps by the kind's
-//! step h (1 rad of its fastest eigenvalue) and advances the basis values by multiplication, so a step
-//! costs a few multiplications. A step whose end points are both positive but which holds a local
-//! minimum (g' goes from − to +) is searched for that minimum, so a pair of close crossings (a near
-//! tangency) is not missed. A function that is zero at τ = 0 (the quantity whose event started the
-//! piece) is anchored at the first point where it is positive.
+//! step h (1 rad of its fastest eigenvalue) and advances the basis values by multiplication, so a
+//! step costs a few multiplications; g, g' and g'' at a step point are dot products.
+//!
+//! * A step whose end points are both positive but which holds a local minimum (g' goes from − to +)
+//!   is checked for a pair of close crossings (a near tangency): the cubic Hermite interpolant of g,
+//!   minus its rigorous error bound (b − a)⁴/384·max|g⁗|, clears most such steps without an
+//!   evaluation; the others have their minimum located and its sign read.
+//! * A function that is zero at τ = 0 (the quantity whose event started the piece) is anchored at the
+//!   first point where it is positive.
+//! * A crossing is refined from the root of the quintic Hermite interpolant (values, slopes and
+//!   curvatures at both ends, error O(h⁶)) by Halley steps kept inside the bracket, to
+//!   [`TOLERANCE_S`]. When several events cross in one step, only the earliest estimate is refined
+//!   first; the others are refined only if they have already crossed at that time.
 
 use super::PieceEnd;
 use super::signal::{Basis, NB, Signal, StepFactors};
@@ -19,21 +27,34 @@ const MINIMUM_TOLERANCE_S: f64 = 1e-9;
 const MAX_REFINE: usize = 100;
 /// Halvings of the first step when anchoring a function that starts at zero.
 const MAX_ANCHOR_HALVINGS: usize = 50;
+/// Most events a piece has (two for the carriage, two for the leg).
+pub(crate) const MAX_EVENTS: usize = 4;
 
-/// One event function of a piece.
+/// One event function of a piece with its first two derivatives.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct EventFn {
     pub end: PieceEnd,
     pub g: Signal,
     pub dg: Signal,
+    pub d2g: Signal,
 }
 
 impl EventFn {
     pub fn new(end: PieceEnd, g: Signal, basis: &Basis) -> EventFn {
+        let dg = basis.derivative(&g);
         EventFn {
             end,
             g,
-            dg: basis.derivative(&g),
+            dg,
+            d2g: basis.derivative(&dg),
+        }
+    }
+
+    fn sample(&self, v: &[f64; NB]) -> Sample {
+        Sample {
+            g: self.g.at(v),
+            dg: self.dg.at(v),
+            d2g: self.d2g.at(v),
         }
     }
 }
@@ -53,51 +74,52 @@ pub(crate) struct EventSet<'a> {
     pub events: &'a [EventFn],
 }
 
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Sample {
     g: f64,
     dg: f64,
+    d2g: f64,
+}
+
+/// A bracketed crossing not yet refined.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    event: usize,
+    lo: f64,
+    s_lo: Sample,
+    hi: f64,
+    s_hi: Sample,
+    estimate: f64,
 }
 
 impl EventSet<'_> {
     /// The first event in (0, limit_s], or None if none happens by then.
     pub fn first(&self, limit_s: f64) -> Option<Found> {
-        let n = self.events.len();
-        let mut prev = [Sample { g: 0.0, dg: 0.0 }; 4];
+        let n = self.events.len().min(MAX_EVENTS);
+        let mut prev = [Sample::default(); MAX_EVENTS];
         let v0 = self.basis.values(0.0);
-        let mut anchored = [true; 4];
-        for (i, e) in self.events.iter().enumerate() {
-            prev[i] = Sample {
-                g: e.g.at(&v0),
-                dg: e.dg.at(&v0),
-            };
+        let mut anchored = [true; MAX_EVENTS];
+        for (i, e) in self.events.iter().enumerate().take(n) {
+            prev[i] = e.sample(&v0);
             anchored[i] = prev[i].g > 0.0;
         }
         let mut a = 0.0;
         let mut va = v0;
         while a < limit_s {
             let (b, vb) = self.next_step(a, &va, limit_s);
-            let mut best: Option<Found> = None;
+            let mut candidates = [None; MAX_EVENTS];
             for (i, e) in self.events.iter().enumerate().take(n) {
-                let s = Sample {
-                    g: e.g.at(&vb),
-                    dg: e.dg.at(&vb),
-                };
-                let found = if anchored[i] {
-                    self.in_step(e, a, prev[i], b, s)
+                let s = e.sample(&vb);
+                candidates[i] = if anchored[i] {
+                    self.in_step(i, (a, &va, prev[i]), (b, &vb, s))
                 } else {
                     anchored[i] = true;
-                    self.zero_start_first_step(e, b, s)
+                    self.zero_start_first_step(i, b, s)
                 };
-                if let Some(f) = found
-                    && best.is_none_or(|x| f.tau_s < x.tau_s)
-                {
-                    best = Some(f);
-                }
                 prev[i] = s;
             }
-            if best.is_some() {
-                return best;
+            if let Some(found) = self.earliest(&mut candidates[..n]) {
+                return Some(found);
             }
             a = b;
             va = vb;
@@ -114,70 +136,140 @@ impl EventSet<'_> {
         }
     }
 
-    fn sample(&self, e: &EventFn, tau: f64) -> Sample {
-        let v = self.basis.values(tau);
-        Sample {
-            g: e.g.at(&v),
-            dg: e.dg.at(&v),
+    fn sample(&self, event: usize, tau: f64) -> Sample {
+        self.events[event].sample(&self.basis.values(tau))
+    }
+
+    fn candidate(&self, event: usize, lo: f64, s_lo: Sample, hi: f64, s_hi: Sample) -> Candidate {
+        let estimate = Quintic::new(lo, s_lo, hi, s_hi).root();
+        Candidate {
+            event,
+            lo,
+            s_lo,
+            hi,
+            s_hi,
+            estimate,
         }
     }
 
     /// A crossing in [a, b] where g(a) > 0.
-    fn in_step(&self, e: &EventFn, a: f64, sa: Sample, b: f64, sb: Sample) -> Option<Found> {
+    fn in_step(
+        &self,
+        event: usize,
+        (a, va, sa): (f64, &[f64; NB], Sample),
+        (b, vb, sb): (f64, &[f64; NB], Sample),
+    ) -> Option<Candidate> {
         if sb.g <= 0.0 {
-            return Some(self.refine(e, a, sa, b, sb));
+            return Some(self.candidate(event, a, sa, b, sb));
         }
         if sa.dg < 0.0 && sb.dg > 0.0 {
-            let m = self.minimum(e, a, sa, b, sb);
-            let sm = self.sample(e, m);
+            let e = &self.events[event];
+            let cubic_min = cubic_hermite_minimum(sa, sb, b - a);
+            let error = (b - a).powi(4) / 384.0 * self.basis.fourth_derivative_bound(&e.g, va, vb);
+            if cubic_min - error > 0.0 {
+                return None;
+            }
+            let m = self.minimum(event, a, sa, b, sb);
+            let sm = self.sample(event, m);
             if sm.g <= 0.0 {
-                return Some(self.refine(e, a, sa, m, sm));
+                return Some(self.candidate(event, a, sa, m, sm));
             }
         }
         None
     }
 
     /// The first step of a function that is zero (or, by rounding, slightly negative) at τ = 0.
-    fn zero_start_first_step(&self, e: &EventFn, b: f64, sb: Sample) -> Option<Found> {
+    fn zero_start_first_step(&self, event: usize, b: f64, sb: Sample) -> Option<Candidate> {
         if sb.g > 0.0 {
             return None;
         }
         let mut lo = b;
         for _ in 0..MAX_ANCHOR_HALVINGS {
             lo *= 0.5;
-            let s = self.sample(e, lo);
+            let s = self.sample(event, lo);
             if s.g > 0.0 {
-                return Some(self.refine(e, lo, s, b, sb));
+                return Some(self.candidate(event, lo, s, b, sb));
             }
         }
         // Never positive: the mode is inconsistent with its own event (a tie at a threshold), so
         // the event happens at once.
-        Some(Found {
-            end: e.end,
-            tau_s: 0.0,
-            bracket_s: (0.0, 0.0),
+        let zero = Sample::default();
+        Some(Candidate {
+            event,
+            lo: 0.0,
+            s_lo: zero,
+            hi: 0.0,
+            s_hi: zero,
+            estimate: 0.0,
         })
     }
 
-    /// The local minimum of g in [a, b] where g'(a) < 0 < g'(b).
-    fn minimum(&self, e: &EventFn, a: f64, sa: Sample, b: f64, sb: Sample) -> f64 {
+    /// The local minimum of g in [a, b] where g'(a) < 0 < g'(b): the root of −g'.
+    fn minimum(&self, event: usize, a: f64, sa: Sample, b: f64, sb: Sample) -> f64 {
+        let e = &self.events[event];
         let d = EventFn {
             end: e.end,
             g: e.dg.scaled(-1.0),
-            dg: self.basis.derivative(&e.dg).scaled(-1.0),
+            dg: e.d2g.scaled(-1.0),
+            d2g: self.basis.derivative(&e.d2g).scaled(-1.0),
         };
-        let (_, _, root) = refine_bracket(
-            self.basis,
-            &d,
-            (a, -sa.dg),
-            (b, -sb.dg),
-            MINIMUM_TOLERANCE_S,
-        );
-        root
+        let falsi = a + sa.dg * (b - a) / (sa.dg - sb.dg);
+        refine_bracket(self.basis, &d, a, b, falsi, MINIMUM_TOLERANCE_S).2
     }
 
-    fn refine(&self, e: &EventFn, a: f64, sa: Sample, b: f64, sb: Sample) -> Found {
-        let (lo, hi, root) = refine_bracket(self.basis, e, (a, sa.g), (b, sb.g), TOLERANCE_S);
+    /// Refines the candidate with the earliest estimate; a later candidate is refined only if it
+    /// has already crossed at that time (read from one evaluation).
+    fn earliest(&self, candidates: &mut [Option<Candidate>]) -> Option<Found> {
+        candidates.sort_by(|x, y| match (x, y) {
+            (Some(x), Some(y)) => x.estimate.total_cmp(&y.estimate),
+            (Some(_), None) => std::cmp::Ordering::Less,
+            (None, Some(_)) => std::cmp::Ordering::Greater,
+            (None, None) => std::cmp::Ordering::Equal,
+        });
+        let mut best: Option<Found> = None;
+        let mut v_best = [0.0; NB];
+        for c in candidates.iter().flatten() {
+            let c = match best {
+                None => *c,
+                Some(found) => {
+                    if c.lo >= found.tau_s {
+                        continue;
+                    }
+                    let s = self.events[c.event].sample(&v_best);
+                    if s.g > 0.0 {
+                        continue;
+                    }
+                    Candidate {
+                        hi: found.tau_s,
+                        s_hi: s,
+                        ..*c
+                    }
+                }
+            };
+            let f = self.refine(&c);
+            if best.is_none_or(|b| f.tau_s < b.tau_s) {
+                best = Some(f);
+                v_best = self.basis.values(f.tau_s);
+            }
+        }
+        best
+    }
+
+    fn refine(&self, c: &Candidate) -> Found {
+        let e = &self.events[c.event];
+        if c.hi <= c.lo {
+            return Found {
+                end: e.end,
+                tau_s: c.lo,
+                bracket_s: (c.lo, c.lo),
+            };
+        }
+        let start = if c.s_hi.g <= 0.0 && c.estimate > c.lo && c.estimate < c.hi {
+            c.estimate
+        } else {
+            Quintic::new(c.lo, c.s_lo, c.hi, c.s_hi).root()
+        };
+        let (lo, hi, root) = refine_bracket(self.basis, e, c.lo, c.hi, start, TOLERANCE_S);
         Found {
             end: e.end,
             tau_s: root,
@@ -186,34 +278,34 @@ impl EventSet<'_> {
     }
 }
 
-/// Shrinks [lo, hi] with g(lo) > 0 ≥ g(hi) to width ≤ `tol` by Newton steps kept inside the bracket
-/// (bisection when Newton leaves it). When Newton has converged but one side of the bracket is still
-/// far, the next point is put just past the predicted root so that the bracket closes.
+/// Shrinks [lo, hi] with g(lo) > 0 ≥ g(hi), from `start` inside, to width ≤ `tol` by Halley steps
+/// kept inside the bracket (bisection when a step leaves it). Once a step is below tol/4, the next
+/// point is put just past the predicted root so that the bracket closes. Returns the bracket and
+/// the root: the Newton estimate from the evaluation with the smallest |g|, so that the quantity
+/// snapped at the event (a velocity to 0, a position to a stop) moves by rounding only.
 fn refine_bracket(
     basis: &Basis,
     e: &EventFn,
-    (mut lo, g_lo): (f64, f64),
-    (mut hi, g_hi): (f64, f64),
+    mut lo: f64,
+    mut hi: f64,
+    start: f64,
     tol: f64,
 ) -> (f64, f64, f64) {
-    // Regula falsi start: the functions are smooth on a step, so this is already close.
-    let mut x = lo + g_lo * (hi - lo) / (g_lo - g_hi);
-    if !(x > lo && x < hi) {
-        x = 0.5 * (lo + hi);
-    }
-    // The Newton estimate from the evaluation with the smallest |g|: the root to rounding, so that
-    // the quantity snapped at the event (a velocity to 0, a position to a stop) moves by ~1e-16 only.
+    let mut x = if start > lo && start < hi {
+        start
+    } else {
+        0.5 * (lo + hi)
+    };
     let mut best = (f64::INFINITY, f64::NAN);
     for _ in 0..MAX_REFINE {
         if hi - lo <= tol {
             break;
         }
-        let v = basis.values(x);
-        let (gx, dgx) = (e.g.at(&v), e.dg.at(&v));
-        if gx.abs() < best.0 {
-            best = (gx.abs(), x - gx / dgx);
+        let s = e.sample(&basis.values(x));
+        if s.g.abs() < best.0 {
+            best = (s.g.abs(), x - s.g / s.dg);
         }
-        if gx > 0.0 {
+        if s.g > 0.0 {
             lo = x;
         } else {
             hi = x;
@@ -221,18 +313,22 @@ fn refine_bracket(
         if hi - lo <= tol {
             break;
         }
-        let newton = x - gx / dgx;
-        let mut xn = if newton > lo && newton < hi {
-            newton
+        // Halley: cubic convergence for the cost of one more dot product.
+        let denom = 2.0 * s.dg * s.dg - s.g * s.d2g;
+        let step = if denom != 0.0 {
+            -2.0 * s.g * s.dg / denom
+        } else {
+            -s.g / s.dg
+        };
+        x = if step.abs() < 0.25 * tol {
+            // g decreases through the root: it lies right of x if g(x) > 0.
+            let dir = if s.g > 0.0 { 1.0 } else { -1.0 };
+            (x + dir * 0.5 * tol).clamp(lo, hi)
+        } else if x + step > lo && x + step < hi {
+            x + step
         } else {
             0.5 * (lo + hi)
         };
-        if (xn - x).abs() < 0.25 * tol {
-            // g decreases through the root: it lies right of x if g(x) > 0.
-            let dir = if gx > 0.0 { 1.0 } else { -1.0 };
-            xn = (x + dir * 0.5 * tol).clamp(lo, hi);
-        }
-        x = xn;
     }
     let root = if best.1 >= lo && best.1 <= hi {
         best.1
@@ -240,4 +336,155 @@ fn refine_bracket(
         0.5 * (lo + hi)
     };
     (lo, hi, root)
+}
+
+/// The smallest value on [0, 1] of the cubic Hermite interpolant of g over a step of length h.
+fn cubic_hermite_minimum(sa: Sample, sb: Sample, h: f64) -> f64 {
+    let (ga, gb, da, db) = (sa.g, sb.g, h * sa.dg, h * sb.dg);
+    let c = [
+        ga,
+        da,
+        -3.0 * ga - 2.0 * da + 3.0 * gb - db,
+        2.0 * ga + da - 2.0 * gb + db,
+    ];
+    let value = |s: f64| ((c[3] * s + c[2]) * s + c[1]) * s + c[0];
+    let mut m = ga.min(gb);
+    let mut check = |s: f64| {
+        if (0.0..=1.0).contains(&s) {
+            m = m.min(value(s));
+        }
+    };
+    // H'(s) = 3c3 s² + 2c2 s + c1.
+    let (qa, qb, qc) = (3.0 * c[3], 2.0 * c[2], c[1]);
+    if qa == 0.0 {
+        if qb != 0.0 {
+            check(-qc / qb);
+        }
+    } else {
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc >= 0.0 {
+            let r = disc.sqrt();
+            check((-qb - r) / (2.0 * qa));
+            check((-qb + r) / (2.0 * qa));
+        }
+    }
+    m
+}
+
+/// The quintic Hermite interpolant of g on [a, b] from values, slopes and curvatures at both ends.
+struct Quintic {
+    a: f64,
+    h: f64,
+    /// H(s) = Σ c_k s^k, s = (τ − a)/h.
+    c: [f64; 6],
+}
+
+impl Quintic {
+    fn new(a: f64, sa: Sample, b: f64, sb: Sample) -> Quintic {
+        let h = b - a;
+        let (f0, d0, e0) = (sa.g, h * sa.dg, h * h * sa.d2g);
+        let (f1, d1, e1) = (sb.g, h * sb.dg, h * h * sb.d2g);
+        let c = [
+            f0,
+            d0,
+            0.5 * e0,
+            -10.0 * f0 - 6.0 * d0 - 1.5 * e0 + 10.0 * f1 - 4.0 * d1 + 0.5 * e1,
+            15.0 * f0 + 8.0 * d0 + 1.5 * e0 - 15.0 * f1 + 7.0 * d1 - e1,
+            -6.0 * f0 - 3.0 * d0 - 0.5 * e0 + 6.0 * f1 - 3.0 * d1 + 0.5 * e1,
+        ];
+        Quintic { a, h, c }
+    }
+
+    fn value_slope(&self, s: f64) -> (f64, f64) {
+        let c = &self.c;
+        let mut v = c[5];
+        let mut d = 0.0;
+        for k in (0..5).rev() {
+            d = d * s + v;
+            v = v * s + c[k];
+        }
+        (v, d)
+    }
+
+    /// A root of H in [a, b] (H(0) > 0 ≥ H(1)) by bisection-guarded Newton on the polynomial: no
+    /// evaluation of g, and close to g's root because the interpolant is accurate to O(h⁶).
+    fn root(&self) -> f64 {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        let f1 = self.c.iter().sum::<f64>();
+        let mut s = if self.c[0] > f1 {
+            self.c[0] / (self.c[0] - f1)
+        } else {
+            0.5
+        };
+        for _ in 0..16 {
+            let (v, d) = self.value_slope(s);
+            if v > 0.0 {
+                lo = s;
+            } else {
+                hi = s;
+            }
+            let next = s - v / d;
+            if (next - s).abs() < 1e-13 {
+                s = next.clamp(lo, hi);
+                break;
+            }
+            s = if next > lo && next < hi {
+                next
+            } else {
+                0.5 * (lo + hi)
+            };
+        }
+        self.a + s * self.h
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quintic_interpolates_values_slopes_and_curvatures() {
+        let sa = Sample {
+            g: 0.7,
+            dg: -1.3,
+            d2g: 2.1,
+        };
+        let sb = Sample {
+            g: -0.4,
+            dg: 0.9,
+            d2g: -3.3,
+        };
+        let (a, b) = (0.2, 0.5);
+        let q = Quintic::new(a, sa, b, sb);
+        let h = b - a;
+        let (v0, d0) = q.value_slope(0.0);
+        let (v1, d1) = q.value_slope(1.0);
+        assert!((v0 - sa.g).abs() < 1e-14 && (v1 - sb.g).abs() < 1e-14);
+        assert!((d0 / h - sa.dg).abs() < 1e-13 && (d1 / h - sb.dg).abs() < 1e-13);
+        let c = &q.c;
+        let end_curvature: f64 = (2..6).map(|k| (k * (k - 1)) as f64 * c[k]).sum();
+        assert!((2.0 * c[2] / (h * h) - sa.d2g).abs() < 1e-12);
+        assert!(
+            (end_curvature / (h * h) - sb.d2g).abs() < 1e-11,
+            "{end_curvature}"
+        );
+        let r = q.root();
+        assert!(r > a && r < b && q.value_slope((r - a) / h).0.abs() < 1e-12);
+    }
+
+    #[test]
+    fn cubic_minimum_finds_an_interior_dip() {
+        // g = (τ − 0.5)² − 0.01 on [0, 1]: minimum −0.01 at 0.5.
+        let sa = Sample {
+            g: 0.24,
+            dg: -1.0,
+            d2g: 2.0,
+        };
+        let sb = Sample {
+            g: 0.24,
+            dg: 1.0,
+            d2g: 2.0,
+        };
+        assert!((cubic_hermite_minimum(sa, sb, 1.0) + 0.01).abs() < 1e-12);
+    }
 }

@@ -48,6 +48,9 @@ pub(crate) struct Kind {
     vinv: [[Complex64; 4]; 4],
     pub basis: Basis,
     pub step: StepFactors,
+    /// The real linear map [x0, b] → [La or x coefficients, L coefficients] that
+    /// [`Kind::positions_complex`] computes, tabulated once so a piece costs 14×8 multiply-adds.
+    response: [[f64; 8]; 2 * NB],
 }
 
 /// The three kinds of moving modes of a parameter set.
@@ -224,7 +227,7 @@ impl Kind {
             }
         }
         let step = basis.step_factors(STEP_RADIANS / fastest);
-        Ok(Kind {
+        let mut kind = Kind {
             dim,
             lambda,
             slot,
@@ -232,13 +235,38 @@ impl Kind {
             vinv,
             basis,
             step,
-        })
+            response: [[0.0; 8]; 2 * NB],
+        };
+        for col in 0..8 {
+            let mut x0 = [0.0; 4];
+            let mut b = [0.0; 4];
+            if col < 4 {
+                x0[col] = 1.0;
+            } else {
+                b[col - 4] = 1.0;
+            }
+            let sig = kind.positions_complex(&x0, &b);
+            for row in 0..2 * NB {
+                kind.response[row][col] = sig[row / NB].0[row % NB];
+            }
+        }
+        Ok(kind)
     }
 
     /// The position signals of the kind's first `dim/2` coordinates (τ from the piece start) for a
     /// start state `x0` and a constant forcing `b` (both in this kind's coordinates; entries past `dim`
     /// are ignored). For the 2-D kinds only `[0]` is meaningful.
     pub fn positions(&self, x0: &[f64; 4], b: &[f64; 4]) -> [Signal; 2] {
+        let input = [x0[0], x0[1], x0[2], x0[3], b[0], b[1], b[2], b[3]];
+        let mut out = [Signal::default(); 2];
+        for (row, r) in self.response.iter().enumerate() {
+            out[row / NB].0[row % NB] = r.iter().zip(&input).map(|(m, x)| m * x).sum();
+        }
+        out
+    }
+
+    /// [`Kind::positions`] from the modal decomposition (complex arithmetic).
+    fn positions_complex(&self, x0: &[f64; 4], b: &[f64; 4]) -> [Signal; 2] {
         let n = self.dim;
         let mut z0 = [ZERO; 4];
         let mut c = [ZERO; 4];

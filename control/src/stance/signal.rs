@@ -118,6 +118,33 @@ impl Basis {
         Signal(d)
     }
 
+    /// An upper bound of |s⁗(τ)| over [a, b] from the basis values at both ends (every term is
+    /// an exponential, so its modulus is largest at one end). Bounds the error of cubic Hermite
+    /// interpolation: |s − H| ≤ (b − a)⁴/384 · max|s⁗|.
+    pub fn fourth_derivative_bound(&self, s: &Signal, va: &[f64; NB], vb: &[f64; NB]) -> f64 {
+        let c = &s.0;
+        let mut bound = 0.0;
+        for j in 0..self.n_real {
+            let l = self.real[j];
+            let (ea, eb) = if j == 0 && self.psi {
+                // e^{λτ} = 1 + λτ + λ²ψ; (Cψ)⁗ = C λ² e^{λτ} = C λ⁴ (e^{λτ}/λ²).
+                let e = |v: &[f64; NB]| 1.0 + l * v[1] + l * l * v[SLOT_REAL];
+                (e(va) / (l * l), e(vb) / (l * l))
+            } else {
+                (va[SLOT_REAL + j], vb[SLOT_REAL + j])
+            };
+            bound += c[SLOT_REAL + j].abs() * l.powi(4) * ea.abs().max(eb.abs());
+        }
+        if self.has_pair {
+            let amp = (c[SLOT_COS] * c[SLOT_COS] + c[SLOT_SIN] * c[SLOT_SIN]).sqrt();
+            let mu4 = (self.sigma * self.sigma + self.omega * self.omega).powi(2);
+            let ea = (va[SLOT_COS] * va[SLOT_COS] + va[SLOT_SIN] * va[SLOT_SIN]).sqrt();
+            let eb = (vb[SLOT_COS] * vb[SLOT_COS] + vb[SLOT_SIN] * vb[SLOT_SIN]).sqrt();
+            bound += amp * mu4 * ea.max(eb);
+        }
+        bound
+    }
+
     /// The signal as complex terms `a · τ^n · ψ^p · e^{μ τ}` (p ∈ {0, 1}); at most 7 terms.
     fn terms(&self, s: &Signal) -> ([Term; NB], usize) {
         let c = &s.0;

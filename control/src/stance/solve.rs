@@ -27,31 +27,11 @@ struct Next {
     impact_loss_j: f64,
 }
 
-const EMPTY_PIECE: Piece = Piece {
-    t_start_s: 0.0,
-    t_end_s: 0.0,
-    mode: Mode {
-        carriage: CarriageMode::AtHomeStop,
-        leg: LegMode::Stuck,
-    },
-    start: StanceState {
-        la_m: 0.0,
-        l_m: 0.0,
-        dla_m_per_s: 0.0,
-        dl_m_per_s: 0.0,
-    },
-    basis: Basis::STATIC,
-    la: Signal([0.0; 7]),
-    l: Signal([0.0; 7]),
-    end: PieceEnd::Liftoff,
-    bracket_s: (0.0, 0.0),
-    impact_loss_j: 0.0,
-};
-
 const EMPTY_EVENT: EventFn = EventFn {
     end: PieceEnd::Liftoff,
     g: Signal([0.0; 7]),
     dg: Signal([0.0; 7]),
+    d2g: Signal([0.0; 7]),
 };
 
 /// Net carriage force without friction: k(L − La − L0 − c) + γu.
@@ -316,21 +296,14 @@ impl StanceModel {
         }
     }
 
-    pub(super) fn solve_pieces(
+    /// Fills `sol` (already reset) with the pieces from `touchdown` to lift-off.
+    pub(super) fn fill(
         &self,
         touchdown: &StanceState,
         u_a: f64,
-    ) -> Result<StanceSolution, StanceError> {
+        sol: &mut StanceSolution,
+    ) -> Result<(), StanceError> {
         let p = &self.params;
-        let mut sol = StanceSolution {
-            params: *p,
-            u_a,
-            touchdown: *touchdown,
-            pieces: [EMPTY_PIECE; MAX_PIECES],
-            n_pieces: 0,
-            liftoff: *touchdown,
-            la_max_m: touchdown.la_m,
-        };
         let mut next = initial(p, touchdown, u_a);
         let mut t = 0.0;
         loop {
@@ -358,7 +331,7 @@ impl StanceModel {
                         t_s: MAX_STANCE_TIME_S,
                     })?
             };
-            let piece = Piece {
+            let piece = sol.push(Piece {
                 t_start_s: t,
                 t_end_s: t + found.tau_s,
                 mode: next.mode,
@@ -369,16 +342,14 @@ impl StanceModel {
                 end: found.end,
                 bracket_s: (t + found.bracket_s.0, t + found.bracket_s.1),
                 impact_loss_j: next.impact_loss_j,
-            };
-            sol.pieces[sol.n_pieces] = piece;
-            sol.n_pieces += 1;
+            });
             let at_end = piece.state_at(piece.t_end_s);
+            t = piece.t_end_s;
             sol.la_max_m = sol.la_max_m.max(at_end.la_m);
             next = transition(p, found.end, next.mode, at_end, u_a);
-            t = piece.t_end_s;
             if found.end == PieceEnd::Liftoff {
                 sol.liftoff = next.state;
-                return Ok(sol);
+                return Ok(());
             }
         }
     }
