@@ -174,6 +174,38 @@ impl Message {
     }
 }
 
+impl std::fmt::Display for Message {
+    /// One line for logs and `hopper can dump --decode`, in the drive's units.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Message::Heartbeat {
+                axis_error,
+                axis_state,
+                procedure_result,
+                trajectory_done,
+            } => write!(
+                f,
+                "Heartbeat axis_error=0x{axis_error:08X} axis_state={axis_state} procedure_result={procedure_result} trajectory_done={trajectory_done}"
+            ),
+            Message::SetAxisState { state } => write!(f, "Set_Axis_State state={state}"),
+            Message::EncoderEstimates { pos_rev, vel_rev_s } => {
+                write!(
+                    f,
+                    "Get_Encoder_Estimates pos_rev={pos_rev} vel_rev_s={vel_rev_s}"
+                )
+            }
+            Message::SetInputTorque { torque_nm } => {
+                write!(f, "Set_Input_Torque torque_nm={torque_nm}")
+            }
+            Message::Iq {
+                setpoint_a,
+                measured_a,
+            } => write!(f, "Get_Iq setpoint_a={setpoint_a} measured_a={measured_a}"),
+            Message::ClearErrors { identify } => write!(f, "Clear_Errors identify={identify}"),
+        }
+    }
+}
+
 /// Splits a frame into (node id, message), checking everything except the node map.
 pub fn decode(frame: &CanFrame) -> Result<(u8, Message), DecodeError> {
     if frame.is_error() {

@@ -27,6 +27,16 @@ pub const MAX_NODES: usize = 16;
 pub const QUEUE_FRAMES: usize = 256;
 /// Senders whose sequence numbers a node remembers (nodes come and go over a bus's life).
 const PEER_SLOTS: usize = 2 * MAX_NODES;
+/// How long a node that has just sent stays on the bus when closed, so that the other nodes'
+/// subscribers attach to its publisher before it goes: iceoryx2 0.10 drops samples of a publisher
+/// that vanished before a subscriber ever connected to it (iceoryx2 issue #39).
+pub const DEFAULT_LINGER: Duration = Duration::from_millis(100);
+
+/// Hides iceoryx2's warnings (e.g. "no config file was loaded", which is expected here) unless
+/// `IOX2_LOG_LEVEL` asks for them. Process-wide: for command-line tools, not for libraries.
+pub fn quiet_iceoryx2_logs() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
 
 /// One frame as it lies in shared memory.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -103,6 +113,8 @@ pub struct ShmBus {
     next_seq: u64,
     peers: PeerTable,
     stats: BusStats,
+    last_send: Option<Instant>,
+    linger: Duration,
     // Ports before the node: fields drop in order, and ports must go before their node.
     publisher: Publisher<Ipc, WireFrame, ()>,
     subscriber: Subscriber<Ipc, WireFrame, ()>,
@@ -167,18 +179,27 @@ impl ShmBus {
             .listener_builder()
             .create()
             .map_err(|e| shm_err(name, "creating the listener", &e))?;
+        // Wake the other nodes so their subscribers attach to our new publisher right away.
+        let _ = notifier.notify();
         Ok(Self {
             label: format!("shm:{name}"),
             sender_id: new_sender_id(),
             next_seq: 0,
             peers: PeerTable::new(),
             stats: BusStats::default(),
+            last_send: None,
+            linger: DEFAULT_LINGER,
             publisher,
             subscriber,
             notifier,
             listener,
             _node: node,
         })
+    }
+
+    /// How long to stay on the bus after the last send when closed (default [`DEFAULT_LINGER`]).
+    pub fn set_linger(&mut self, linger: Duration) {
+        self.linger = linger;
     }
 
     fn err(&self, op: &'static str, e: &dyn Debug) -> BusError {
@@ -256,6 +277,7 @@ impl CanBus for ShmBus {
             .map_err(|e| self.err("sending", &e))?;
         self.next_seq += 1;
         self.stats.tx_frames += 1;
+        self.last_send = Some(Instant::now());
         // The wake-up is only a hint (receivers also poll before sleeping), so a failed notify
         // loses no frame.
         let _ = self.notifier.notify();
@@ -299,6 +321,17 @@ impl CanBus for ShmBus {
 
     fn name(&self) -> &str {
         &self.label
+    }
+}
+
+impl Drop for ShmBus {
+    fn drop(&mut self) {
+        let Some(last) = self.last_send else {
+            return;
+        };
+        if let Some(left) = self.linger.checked_sub(last.elapsed()) {
+            std::thread::sleep(left);
+        }
     }
 }
 

@@ -196,3 +196,17 @@ fn a_second_process_sees_the_frames() {
     assert_eq!(echoed, expected);
     assert!(child.wait().unwrap().success());
 }
+
+#[test]
+fn frames_of_a_node_that_leaves_right_after_sending_still_arrive() {
+    let name = unique_bus("leave");
+    let mut rx = open_bus(&name).unwrap();
+    let reader = std::thread::spawn(move || recv_n(rx.as_mut(), 50));
+    let mut tx = open_bus(&name).unwrap();
+    let sent: Vec<CanFrame> = (0..50).map(frame).collect();
+    for f in &sent {
+        tx.send(f).unwrap();
+    }
+    drop(tx);
+    assert_eq!(reader.join().unwrap(), sent);
+}
