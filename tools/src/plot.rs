@@ -29,8 +29,6 @@ pub enum Style {
     Dashed,
     /// Markers only: an X at each point.
     Cross,
-    /// Markers only: a filled circle at each point.
-    Dot,
     /// A line with a small circle at each point.
     LineDot,
 }
@@ -141,11 +139,6 @@ fn err<E: std::fmt::Display>(e: E) -> PlotError {
     PlotError(e.to_string())
 }
 
-/// One panel in a PNG of [`FIGURE_PX`].
-pub fn line_png(path: &Path, panel: &Panel) -> Result<(), PlotError> {
-    panels_png(path, "", std::slice::from_ref(panel), FIGURE_PX)
-}
-
 /// Several panels stacked vertically under an optional overall title.
 pub fn panels_png(
     path: &Path,
@@ -228,12 +221,15 @@ type Chart<'a, 'b> = ChartContext<
 fn draw_series<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, s: &Series) -> Result<(), PlotError> {
     let color = s.color;
     let line = ShapeStyle::from(&color).stroke_width(2);
-    let pts = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite());
+    let pts = s
+        .points
+        .iter()
+        .copied()
+        .filter(|p| p.0.is_finite() && p.1.is_finite());
     let ann = match s.style {
         Style::Line => chart.draw_series(LineSeries::new(pts, line)),
         Style::Dashed => chart.draw_series(DashedLineSeries::new(pts, 10, 6, line)),
         Style::Cross => chart.draw_series(pts.map(|p| Cross::new(p, 6, color.stroke_width(2)))),
-        Style::Dot => chart.draw_series(pts.map(|p| Circle::new(p, 4, color.filled()))),
         Style::LineDot => {
             chart
                 .draw_series(LineSeries::new(pts.clone(), line))
@@ -248,7 +244,6 @@ fn draw_series<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, s: &Series) -> Result<(), 
     let ann = ann.label(&s.label);
     match s.style {
         Style::Cross => ann.legend(move |(x, y)| Cross::new((x + 10, y), 6, color.stroke_width(2))),
-        Style::Dot => ann.legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled())),
         _ => ann.legend(move |(x, y)| {
             PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
         }),
@@ -318,7 +313,11 @@ pub fn colour_of(t: f64) -> RGBColor {
         (94.0, 201.0, 98.0),
         (253.0, 231.0, 37.0),
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let pos = t * (STOPS.len() - 1) as f64;
     let i = (pos.floor() as usize).min(STOPS.len() - 2);
     let f = pos - i as f64;
@@ -375,7 +374,11 @@ fn draw_cells(
             .label(&m.label)
             .legend(move |(x, y)| Circle::new((x + 10, y), 6, color.filled()));
         chart
-            .draw_series(std::iter::once(Circle::new((m.x, m.y), 9, WHITE.stroke_width(2))))
+            .draw_series(std::iter::once(Circle::new(
+                (m.x, m.y),
+                9,
+                WHITE.stroke_width(2),
+            )))
             .map_err(err)?;
     }
     if !map.marks.is_empty() {
@@ -426,6 +429,7 @@ fn draw_colour_bar(
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
 
@@ -476,7 +480,9 @@ mod tests {
 
     #[test]
     fn panels_and_heatmap_write_png_files() {
-        let sine: Vec<_> = (0..50).map(|i| (i as f64 * 0.1, (i as f64 * 0.1).sin())).collect();
+        let sine: Vec<_> = (0..50)
+            .map(|i| (i as f64 * 0.1, (i as f64 * 0.1).sin()))
+            .collect();
         let marks = sine.iter().step_by(5).copied().collect();
         let series = vec![
             Series::new("line", sine.clone(), Style::Line, BLUE),
@@ -493,8 +499,15 @@ mod tests {
             z_label: "z".into(),
             x: (0..4).map(f64::from).collect(),
             y: (0..3).map(f64::from).collect(),
-            z: (0..4).map(|i| (0..3).map(|j| f64::from(i * j)).collect()).collect(),
-            marks: vec![Marked { label: "here".into(), x: 1.0, y: 1.0, color: RED }],
+            z: (0..4)
+                .map(|i| (0..3).map(|j| f64::from(i * j)).collect())
+                .collect(),
+            marks: vec![Marked {
+                label: "here".into(),
+                x: 1.0,
+                y: 1.0,
+                color: RED,
+            }],
         };
         let heat = scratch("heat.png");
         heatmap_png(&heat, &map).unwrap();

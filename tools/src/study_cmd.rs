@@ -145,7 +145,12 @@ pub struct TrackingArgs {
 fn parse_grid(s: &str) -> Result<(usize, usize), String> {
     let bad = || format!("grid {s:?}: expected <f1 points>x<b1 points>, e.g. 36x31, each 2..=500");
     let (a, b) = s.split_once(['x', 'X']).ok_or_else(bad)?;
-    let n = |t: &str| t.trim().parse::<usize>().ok().filter(|n| (2..=500).contains(n));
+    let n = |t: &str| {
+        t.trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|n| (2..=500).contains(n))
+    };
     Ok((n(a).ok_or_else(bad)?, n(b).ok_or_else(bad)?))
 }
 
@@ -159,6 +164,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
 

@@ -1,7 +1,171 @@
-//! `hopper study apex`.
+//! `hopper study apex`: one controller tracking the base apex schedule on seeded random terrain
+//! (the paper's Figs. 7–8), with the metrics of MODEL.md §5.
 
 use crate::CliError;
+use crate::plot::{self, Legend, Panel, Series, Style};
+use crate::study::closed_loop::{self, LoopSetup, RunResult};
+use crate::study::output::{self, Csv};
+use crate::study::schedule::Schedule;
+use crate::study_cmd::ApexArgs;
+use serde_json::json;
 
-pub fn run(_args: &crate::study_cmd::ApexArgs) -> Result<(), CliError> {
-    Err(CliError::Runtime("`hopper study apex` is not implemented yet".into()))
+pub fn run(args: &ApexArgs) -> Result<(), CliError> {
+    let cfg = super::load_config(&args.common)?;
+    let schedule = Schedule::load(
+        args.schedule.as_deref(),
+        cfg.model.l0_m,
+        cfg.sim.terrain_amplitude_m,
+    )?;
+    let dir = output::out_dir(args.common.out.as_deref(), "apex")?;
+    let setup = LoopSetup {
+        cfg,
+        believed: cfg.model,
+        kind: closed_loop::kind(args.controller),
+        jounce_ff: args.efl_jounce_ff,
+        seed: args.seed.unwrap_or(cfg.sim.seed),
+    };
+    let result = closed_loop::run(&setup, &schedule)?;
+    let name = args.controller.as_str();
+    if let Some(hop) = result.stalled_at {
+        eprintln!(
+            "warning: the hopper stopped hopping at hop {hop}; later hops count as ground + L0"
+        );
+    }
+
+    let csv_path = dir.join(format!("apex-{name}.csv"));
+    hops_csv(&result).write(&csv_path)?;
+    let png_path = dir.join(format!("apex-{name}.png"));
+    draw(&png_path, &result, name, cfg.model.l0_m)?;
+    print_table(&result, name);
+    output::report_files(&[csv_path, png_path]);
+    if args.json {
+        output::print_json(&json!({
+            "controller": name,
+            "hops": result.hops.len(),
+            "ae_pct": result.ae_pct(),
+            "sse": result.sse(),
+            "mean_current_a": result.mean_current_a(),
+            "max_current_a": result.max_current_a(),
+        }));
+    }
+    Ok(())
+}
+
+fn hops_csv(r: &RunResult) -> Csv {
+    let mut csv = Csv::new(&[
+        "hop",
+        "ground_m",
+        "desired_apex_m",
+        "achieved_apex_m",
+        "clearance_m",
+        "error_m",
+        "u_ff_a",
+        "mean_current_a",
+        "max_current_a",
+    ]);
+    for (i, h) in r.hops.iter().enumerate() {
+        csv.row(&[
+            i as f64,
+            h.ground_m,
+            h.desired_apex_m,
+            h.achieved_apex_m,
+            h.clearance_m,
+            h.achieved_apex_m - h.desired_apex_m,
+            h.u_ff_a,
+            h.mean_current_a,
+            h.max_current_a,
+        ]);
+    }
+    csv
+}
+
+fn print_table(r: &RunResult, name: &str) {
+    println!(" hop  ground_mm  desired_m  achieved_m  error_mm  err/clear_%  u_ff_a  mean_u_a");
+    for (i, h) in r.hops.iter().enumerate() {
+        println!(
+            "{i:4}  {:9.2}  {:9.4}  {:10.4}  {:8.2}  {:11.2}  {:6.3}  {:8.3}",
+            1e3 * h.ground_m,
+            h.desired_apex_m,
+            h.achieved_apex_m,
+            1e3 * (h.achieved_apex_m - h.desired_apex_m),
+            100.0 * (h.achieved_apex_m - h.desired_apex_m) / h.clearance_m,
+            h.u_ff_a,
+            h.mean_current_a
+        );
+    }
+    println!(
+        "{name}: {} hops, AE {:.3} %, SSE {:.4}, mean current {:.3} A, max current {:.3} A",
+        r.hops.len(),
+        r.ae_pct(),
+        r.sse(),
+        r.mean_current_a(),
+        r.max_current_a()
+    );
+}
+
+fn draw(path: &std::path::Path, r: &RunResult, name: &str, l0_m: f64) -> Result<(), CliError> {
+    let hop = |i: usize| (i + 1) as f64;
+    let desired = r
+        .hops
+        .iter()
+        .enumerate()
+        .map(|(i, h)| (hop(i), h.desired_apex_m))
+        .collect();
+    let achieved = r
+        .hops
+        .iter()
+        .enumerate()
+        .map(|(i, h)| (hop(i), h.achieved_apex_m))
+        .collect();
+    // The terrain under each stance, raised by L0: the hip height at touchdown, as in Figs. 7–8.
+    let ground: Vec<(f64, f64)> = r
+        .hops
+        .iter()
+        .enumerate()
+        .flat_map(|(i, h)| {
+            [
+                (hop(i) - 0.5, h.ground_m + l0_m),
+                (hop(i) + 0.5, h.ground_m + l0_m),
+            ]
+        })
+        .collect();
+    let label = match name {
+        "ff" => "FF",
+        "efl" => "EFL",
+        _ => "FF+EFL",
+    };
+    let apex = Panel::new(
+        &format!(
+            "{label}: apex tracking on ±1 cm terrain (AE {:.2} %, SSE {:.3})",
+            r.ae_pct(),
+            r.sse()
+        ),
+        "hop",
+        "hip height (m)",
+        vec![
+            Series::new("desired apex", desired, Style::LineDot, plot::CYAN),
+            Series::new("achieved apex", achieved, Style::Cross, plot::RED),
+            Series::new("terrain + L0", ground, Style::Line, plot::GREEN),
+        ],
+    )
+    .legend_at(Legend::UpperRight);
+    let err = r
+        .hops
+        .iter()
+        .enumerate()
+        .map(|(i, h)| {
+            (
+                hop(i),
+                100.0 * (h.achieved_apex_m - h.desired_apex_m) / h.clearance_m,
+            )
+        })
+        .collect();
+    let errors = Panel::new(
+        "Apex error relative to the clearance",
+        "hop",
+        "(achieved − desired) / clearance (%)",
+        vec![Series::new("error", err, Style::LineDot, plot::RED)],
+    );
+    plot::panels_png(path, "", &[apex, errors], (1200, 1000))
+        .map_err(|e| output::plot_error(path, e))
 }

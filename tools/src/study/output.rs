@@ -16,9 +16,8 @@ pub fn out_dir(out: Option<&Path>, name: &str) -> Result<PathBuf, CliError> {
             dir.display()
         )));
     }
-    std::fs::create_dir_all(&dir).map_err(|e| {
-        CliError::Input(format!("--out {}: cannot create it: {e}", dir.display()))
-    })?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| CliError::Input(format!("--out {}: cannot create it: {e}", dir.display())))?;
     Ok(dir)
 }
 
@@ -48,16 +47,6 @@ impl Csv {
         self.text.push('\n');
     }
 
-    /// A row whose first cell is text (a name) and the rest numbers.
-    pub fn named_row(&mut self, name: &str, values: &[f64]) {
-        debug_assert_eq!(values.len() + 1, self.columns, "CSV row width");
-        self.text.push_str(name);
-        for v in values {
-            let _ = write!(self.text, ",{v}");
-        }
-        self.text.push('\n');
-    }
-
     pub fn write(&self, path: &Path) -> Result<(), CliError> {
         std::fs::write(path, &self.text)
             .map_err(|e| CliError::Runtime(format!("cannot write {}: {e}", path.display())))
@@ -82,6 +71,7 @@ pub fn report_files(files: &[PathBuf]) {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
 
@@ -89,8 +79,7 @@ mod tests {
     fn csv_rows_follow_the_header() {
         let mut c = Csv::new(&["a", "b"]);
         c.row(&[1.0, 0.25]);
-        c.named_row("x", &[2.5]);
-        assert_eq!(c.text, "a,b\n1,0.25\nx,2.5\n");
+        assert_eq!(c.text, "a,b\n1,0.25\n");
     }
 
     #[test]

@@ -43,10 +43,6 @@ impl Progress {
         }
     }
 
-    pub fn elapsed(&self) -> Duration {
-        self.start.elapsed()
-    }
-
     fn line(&self, done: usize, elapsed: Duration) -> String {
         let el = elapsed.as_secs_f64();
         let eta = if done > 0 {
@@ -62,6 +58,7 @@ impl Progress {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
 

@@ -1,7 +1,358 @@
-//! `hopper study reach`.
+//! `hopper study reach`: the reachability map of the paper's Fig. 3, from the analytic stance model.
+//!
+//! For each current apex (hip height above flat ground at 0) the hopper falls, touches down with the
+//! carriage at home, holds a constant current through stance and flies to the next apex. Two bounds:
+//!
+//! - **lower**: u = 0 (the hardware does not remove energy actively);
+//! - **upper**: the *full-travel current* u_top, the smallest current whose stance brings the
+//!   carriage to its travel stop L_a,max (found by bisection on max L_a, which grows with u), or
+//!   u_max if even u_max does not reach the stop. Above u_top the carriage would slam into the stop;
+//!   the paper likewise stops a little short of bottoming out.
+//!
+//! The next apex is not monotone in u (MODEL.md §4): at small currents it dips below the u = 0
+//! apex. The map also reports that dip (the minimum over a scan of [0, u_top]), so the reachable
+//! next apexes from a given apex are [dip, upper].
 
 use crate::CliError;
+use crate::plot::{self, Legend, Panel, Series, Style};
+use crate::study::output::{self, Csv};
+use crate::study_cmd::ReachArgs;
+use control::ModelParams;
+use control::flight::touchdown_from_apex;
+use control::stance::StanceModel;
+use serde_json::json;
 
-pub fn run(_args: &crate::study_cmd::ReachArgs) -> Result<(), CliError> {
-    Err(CliError::Runtime("`hopper study reach` is not implemented yet".into()))
+/// Currents scanned between 0 and u_top to find the dip of the non-monotone apex map.
+const DIP_SCAN_POINTS: usize = 41;
+/// Bisection steps for u_top: 20 A / 2⁴⁰ ≈ 2e-11 A.
+const BISECTION_STEPS: usize = 40;
+
+/// One column of the map: what can follow a given apex.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReachPoint {
+    /// Current apex, world frame (ground at 0).
+    pub apex_m: f64,
+    /// Next apex with u = 0.
+    pub next_u0_m: f64,
+    /// The full-travel current.
+    pub u_top_a: f64,
+    /// Next apex with u = u_top.
+    pub next_top_m: f64,
+    /// Lowest next apex over currents in [0, u_top].
+    pub next_min_m: f64,
+}
+
+/// The analytic model with the current range it may use.
+pub struct ReachModel {
+    model: StanceModel,
+    params: ModelParams,
+    u_max_a: f64,
+}
+
+fn stance_err(e: impl std::fmt::Display) -> CliError {
+    CliError::Runtime(format!("stance model: {e}"))
+}
+
+impl ReachModel {
+    pub fn new(params: &ModelParams, u_max_a: f64) -> Result<Self, CliError> {
+        let model = StanceModel::new(params).map_err(|e| CliError::Input(format!("model: {e}")))?;
+        Ok(ReachModel {
+            model,
+            params: *params,
+            u_max_a,
+        })
+    }
+
+    /// (next apex, max L_a) after falling from `apex_m` onto `ground_m` with current `u_a`.
+    pub fn hop(&self, apex_m: f64, ground_m: f64, u_a: f64) -> Result<(f64, f64), CliError> {
+        let td = touchdown_from_apex(&self.params, apex_m, ground_m).map_err(stance_err)?;
+        let sol = self.model.solve(&td, u_a).map_err(stance_err)?;
+        Ok((sol.next_apex_m(ground_m), sol.la_max_m()))
+    }
+
+    /// The smallest current that brings the carriage to its travel stop, or u_max.
+    pub fn full_travel_current(&self, apex_m: f64, ground_m: f64) -> Result<f64, CliError> {
+        let reaches = |u: f64| -> Result<bool, CliError> {
+            Ok(self.hop(apex_m, ground_m, u)?.1 >= self.params.la_max_m - 1e-12)
+        };
+        if !reaches(self.u_max_a)? {
+            return Ok(self.u_max_a);
+        }
+        let (mut lo, mut hi) = (0.0, self.u_max_a);
+        for _ in 0..BISECTION_STEPS {
+            let mid = 0.5 * (lo + hi);
+            if reaches(mid)? {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Ok(lo)
+    }
+
+    /// One column of the map at `apex_m` over ground 0.
+    pub fn point(&self, apex_m: f64) -> Result<ReachPoint, CliError> {
+        let (next_u0_m, _) = self.hop(apex_m, 0.0, 0.0)?;
+        let u_top_a = self.full_travel_current(apex_m, 0.0)?;
+        let (next_top_m, _) = self.hop(apex_m, 0.0, u_top_a)?;
+        let mut next_min_m = next_u0_m.min(next_top_m);
+        for i in 1..DIP_SCAN_POINTS - 1 {
+            let u = u_top_a * i as f64 / (DIP_SCAN_POINTS - 1) as f64;
+            next_min_m = next_min_m.min(self.hop(apex_m, 0.0, u)?.0);
+        }
+        Ok(ReachPoint {
+            apex_m,
+            next_u0_m,
+            u_top_a,
+            next_top_m,
+            next_min_m,
+        })
+    }
+}
+
+/// The map over `points` apex clearances evenly spaced in [min, max] above ground 0.
+pub fn reach_map(
+    params: &ModelParams,
+    u_max_a: f64,
+    clearances_m: &[f64],
+) -> Result<Vec<ReachPoint>, CliError> {
+    let m = ReachModel::new(params, u_max_a)?;
+    clearances_m
+        .iter()
+        .map(|c| m.point(params.l0_m + c))
+        .collect()
+}
+
+fn check_args(a: &ReachArgs) -> Result<(), CliError> {
+    let ok = a.min_clearance_m.is_finite()
+        && a.max_clearance_m.is_finite()
+        && a.min_clearance_m > 0.0
+        && a.max_clearance_m > a.min_clearance_m;
+    if !ok {
+        return Err(CliError::Input(format!(
+            "--min-clearance-m {} / --max-clearance-m {}: need 0 < min < max",
+            a.min_clearance_m, a.max_clearance_m
+        )));
+    }
+    if !(2..=10_000).contains(&a.points) {
+        return Err(CliError::Input(format!(
+            "--points {}: need 2..=10000",
+            a.points
+        )));
+    }
+    Ok(())
+}
+
+/// The highest apex clearance the hopper can hold hop after hop: the last one whose upper bound
+/// is still at or above itself (the map crosses the diagonal there).
+pub fn max_sustainable_clearance_m(params: &ModelParams, map: &[ReachPoint]) -> Option<f64> {
+    map.iter()
+        .filter(|p| p.next_top_m >= p.apex_m)
+        .map(|p| p.apex_m - params.l0_m)
+        .fold(None, |acc: Option<f64>, c| {
+            Some(acc.map_or(c, |a| a.max(c)))
+        })
+}
+
+pub fn run(args: &ReachArgs) -> Result<(), CliError> {
+    check_args(args)?;
+    let cfg = super::load_config(&args.common)?;
+    let dir = output::out_dir(args.common.out.as_deref(), "reach")?;
+    let n = args.points;
+    let span = args.max_clearance_m - args.min_clearance_m;
+    let clearances: Vec<f64> = (0..n)
+        .map(|i| args.min_clearance_m + span * i as f64 / (n - 1) as f64)
+        .collect();
+    let map = reach_map(&cfg.model, cfg.limits.u_max_a, &clearances)?;
+    let l0 = cfg.model.l0_m;
+
+    let csv_path = dir.join("reach.csv");
+    let mut csv = Csv::new(&[
+        "apex_m",
+        "clearance_m",
+        "next_clearance_u0_m",
+        "u_top_a",
+        "next_clearance_top_m",
+        "next_clearance_min_m",
+    ]);
+    for p in &map {
+        csv.row(&[
+            p.apex_m,
+            p.apex_m - l0,
+            p.next_u0_m - l0,
+            p.u_top_a,
+            p.next_top_m - l0,
+            p.next_min_m - l0,
+        ]);
+    }
+    csv.write(&csv_path)?;
+    let png_path = dir.join("reach.png");
+    draw(&png_path, &map, l0)?;
+    print_table(&map, l0);
+    output::report_files(&[csv_path, png_path]);
+
+    if args.json {
+        let (u_lo, u_hi) = map.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
+            (lo.min(p.u_top_a), hi.max(p.u_top_a))
+        });
+        output::print_json(&json!({
+            "points": map.len(),
+            "clearance_min_m": args.min_clearance_m,
+            "clearance_max_m": args.max_clearance_m,
+            "max_sustainable_clearance_m": max_sustainable_clearance_m(&cfg.model, &map),
+            "u_top_min_a": u_lo,
+            "u_top_max_a": u_hi,
+        }));
+    }
+    Ok(())
+}
+
+fn print_table(map: &[ReachPoint], l0: f64) {
+    println!("clearance_m  next_u0_m  next_min_m  next_top_m  u_top_a");
+    let step = (map.len() / 15).max(1);
+    for p in map.iter().step_by(step) {
+        println!(
+            "{:11.4}  {:9.4}  {:10.4}  {:10.4}  {:7.3}",
+            p.apex_m - l0,
+            p.next_u0_m - l0,
+            p.next_min_m - l0,
+            p.next_top_m - l0,
+            p.u_top_a
+        );
+    }
+}
+
+fn draw(path: &std::path::Path, map: &[ReachPoint], l0: f64) -> Result<(), CliError> {
+    let cm = |v: f64| 100.0 * (v - l0);
+    let line = |f: &dyn Fn(&ReachPoint) -> f64| map.iter().map(|p| (cm(p.apex_m), f(p))).collect();
+    let lo = map.first().map_or(0.0, |p| cm(p.apex_m));
+    let hi = map.last().map_or(1.0, |p| cm(p.apex_m));
+    let u_top = "u = u_top (carriage just reaches its travel stop)";
+    let reach = Panel::new(
+        "Reachable next apex (analytic model, flat ground)",
+        "current apex above ground (cm)",
+        "next apex above ground (cm)",
+        vec![
+            Series::new(u_top, line(&|p| cm(p.next_top_m)), Style::Line, plot::RED),
+            Series::new(
+                "u = 0 (no actuation)",
+                line(&|p| cm(p.next_u0_m)),
+                Style::Line,
+                plot::BLUE,
+            ),
+            Series::new(
+                "lowest over u in [0, u_top]",
+                line(&|p| cm(p.next_min_m)),
+                Style::Dashed,
+                plot::CYAN,
+            ),
+            Series::new(
+                "next = current",
+                vec![(lo, lo), (hi, hi)],
+                Style::Dashed,
+                plot::GREY,
+            ),
+        ],
+    )
+    .legend_at(Legend::UpperLeft);
+    let current = Panel::new(
+        "Full-travel current u_top",
+        "current apex above ground (cm)",
+        "u_top (A)",
+        vec![Series::new(
+            "u_top",
+            line(&|p| p.u_top_a),
+            Style::LineDot,
+            plot::PURPLE,
+        )],
+    )
+    .legend_at(Legend::LowerRight);
+    plot::panels_png(path, "", &[reach, current], (1200, 1100))
+        .map_err(|e| output::plot_error(path, e))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+mod tests {
+    use super::*;
+
+    const P: ModelParams = ModelParams::HOPPER_C;
+
+    #[test]
+    fn u_top_just_reaches_the_travel_stop() {
+        let m = ReachModel::new(&P, 20.0).unwrap();
+        let apex = P.l0_m + 0.1;
+        let u = m.full_travel_current(apex, 0.0).unwrap();
+        if u < 20.0 {
+            let below = m.hop(apex, 0.0, u - 1e-6).unwrap().1;
+            let above = m.hop(apex, 0.0, u + 1e-6).unwrap().1;
+            assert!(
+                below < P.la_max_m && above >= P.la_max_m - 1e-12,
+                "{below} {above}"
+            );
+        } else {
+            assert!(m.hop(apex, 0.0, 20.0).unwrap().1 < P.la_max_m);
+        }
+    }
+
+    #[test]
+    fn bounds_are_ordered_and_u0_loses_energy() {
+        let map = reach_map(&P, 20.0, &[0.02, 0.1, 0.25]).unwrap();
+        for p in &map {
+            assert!(p.next_min_m <= p.next_u0_m + 1e-12);
+            assert!(
+                p.next_u0_m < p.apex_m,
+                "no actuation must lose height: {p:?}"
+            );
+            assert!(p.next_top_m > p.next_u0_m, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn analytic_map_agrees_with_the_numeric_plant() {
+        let m = ReachModel::new(&P, 20.0).unwrap();
+        for (clearance, u) in [(0.03, 0.0), (0.12, 4.0), (0.2, 9.0)] {
+            let apex = P.l0_m + clearance;
+            let (analytic, _) = m.hop(apex, 0.0, u).unwrap();
+            let numeric = plant_sim::hop(&P, apex, 0.0, u).unwrap().next_apex_m;
+            assert!(
+                (analytic - numeric).abs() < 1e-5,
+                "clearance {clearance} u {u}: analytic {analytic} numeric {numeric}"
+            );
+        }
+    }
+
+    /// The base schedule must be trackable: each target lies inside the reachable band from the
+    /// previous target (u = 0 curve .. full-travel curve) for the lowest, nominal and highest ground.
+    #[test]
+    fn base_schedule_targets_are_reachable_from_the_previous_apex() {
+        use crate::study::schedule::{BUILT_IN, Schedule};
+        let cfg = control::HopperConfig::HOPPER_C;
+        let a = cfg.sim.terrain_amplitude_m;
+        let s = Schedule::parse(BUILT_IN, "built-in", P.l0_m, a).unwrap();
+        let m = ReachModel::new(&P, cfg.limits.u_max_a).unwrap();
+        let margin_m = 0.004;
+        let mut prev = s.initial_apex_m;
+        for (i, &h) in s.apex_m.iter().enumerate() {
+            for g in [-a, 0.0, a] {
+                let low = m.hop(prev, g, 0.0).unwrap().0;
+                let top = m
+                    .hop(prev, g, m.full_travel_current(prev, g).unwrap())
+                    .unwrap()
+                    .0;
+                assert!(
+                    low + margin_m <= h && h <= top - margin_m,
+                    "hop {i}: {prev} -> {h} on ground {g}: reachable [{low}, {top}]"
+                );
+            }
+            prev = h;
+        }
+        let clearance = |h: &f64| h - P.l0_m;
+        let lo = s.apex_m.iter().map(clearance).fold(f64::INFINITY, f64::min);
+        let hi = s.apex_m.iter().map(clearance).fold(0.0, f64::max);
+        assert!(
+            lo < 0.05 && hi > 0.24,
+            "schedule spans only [{lo}, {hi}] m of clearance"
+        );
+    }
 }

@@ -27,15 +27,21 @@ impl Schedule {
     /// Parse and check against the leg length and the terrain: every apex must clear the highest
     /// ground + L0, or the hopper could not fall onto it.
     pub fn parse(text: &str, source: &str, l0_m: f64, terrain_m: f64) -> Result<Self, CliError> {
-        let s: Schedule = toml::from_str(text)
-            .map_err(|e| CliError::Input(format!("schedule {source}: {e}")))?;
+        let s: Schedule =
+            toml::from_str(text).map_err(|e| CliError::Input(format!("schedule {source}: {e}")))?;
         let bad = |what: String| Err(CliError::Input(format!("schedule {source}: {what}")));
         if s.apex_m.is_empty() || s.apex_m.len() > MAX_HOPS {
-            return bad(format!("apex_m needs 1..={MAX_HOPS} entries, has {}", s.apex_m.len()));
+            return bad(format!(
+                "apex_m needs 1..={MAX_HOPS} entries, has {}",
+                s.apex_m.len()
+            ));
         }
         let floor = l0_m + terrain_m;
         let all = std::iter::once(("initial_apex_m".to_string(), s.initial_apex_m)).chain(
-            s.apex_m.iter().enumerate().map(|(i, &a)| (format!("apex_m[{i}]"), a)),
+            s.apex_m
+                .iter()
+                .enumerate()
+                .map(|(i, &a)| (format!("apex_m[{i}]"), a)),
         );
         for (name, a) in all {
             if !(a.is_finite() && a > floor && a < 10.0) {
@@ -55,9 +61,8 @@ impl Schedule {
         };
         match path {
             Some(p) => {
-                let text = std::fs::read_to_string(&p).map_err(|e| {
-                    CliError::Input(format!("--schedule {}: {e}", p.display()))
-                })?;
+                let text = std::fs::read_to_string(&p)
+                    .map_err(|e| CliError::Input(format!("--schedule {}: {e}", p.display())))?;
                 Self::parse(&text, &p.display().to_string(), l0_m, terrain_m)
             }
             None => Self::parse(BUILT_IN, "(built-in)", l0_m, terrain_m),
@@ -66,6 +71,7 @@ impl Schedule {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
 
@@ -83,7 +89,10 @@ mod tests {
             ("initial_apex_m = 0.6\napex_m = []", "apex_m needs"),
             ("initial_apex_m = 0.6\napex_m = [0.54]", "apex_m[0]"),
             ("initial_apex_m = 0.3\napex_m = [0.6]", "initial_apex_m"),
-            ("initial_apex_m = 0.6\napex_m = [0.6]\nextra = 1", "unknown field"),
+            (
+                "initial_apex_m = 0.6\napex_m = [0.6]\nextra = 1",
+                "unknown field",
+            ),
             ("initial_apex_m = 0.6", "apex_m"),
         ];
         for (text, needle) in cases {
