@@ -48,18 +48,21 @@ pub const CURRENT_TOL_A: f64 = 1e-7;
 /// An apex this close to the target counts as met.
 pub const APEX_TOL_M: f64 = 1e-10;
 /// Points of the coarse scan, u_min and u_max included.
-pub const SCAN_POINTS: usize = 11;
+pub const SCAN_POINTS: usize = 41;
 /// Golden-section iterations that locate the nearest reachable apex of an unreachable target.
 const GOLDEN_ITERATIONS: usize = 40;
 
 /// How the bracket found by the scan is refined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SearchMethod {
-    /// The paper's binary search.
+    /// Scan, then the paper's binary search.
     Bisection,
-    /// Regula falsi with the Illinois modification.
-    #[default]
+    /// Scan, then regula falsi with the Illinois modification.
     Illinois,
+    /// Guess from the planner's apex table, then secant steps on the exact model; falls back to
+    /// [`SearchMethod::Illinois`] when the guess does not converge on the rising branch.
+    #[default]
+    Table,
 }
 
 /// Whether the target apex is reachable with a current in [u_min, u_max].
@@ -129,6 +132,8 @@ pub struct FfPlanner {
     model: StanceModel,
     limits: CurrentLimits,
     method: SearchMethod,
+    /// Built only for [`SearchMethod::Table`].
+    table: Option<ApexTable>,
 }
 
 impl FfPlanner {
@@ -150,8 +155,10 @@ impl FfPlanner {
         Ok(Self {
             model,
             limits,
-            method,
-        })
+            method: SearchMethod::Illinois,
+            table: None,
+        }
+        .with_method(method))
     }
 
     pub fn params(&self) -> &ModelParams {
@@ -166,8 +173,11 @@ impl FfPlanner {
         self.method
     }
 
-    /// The same planner with another refinement method.
+    /// The same planner with another search method (building the apex table if it needs it).
     pub fn with_method(mut self, method: SearchMethod) -> Self {
+        if method == SearchMethod::Table && self.table.is_none() {
+            self.table = Some(ApexTable::build(&self.model, self.limits));
+        }
         self.method = method;
         self
     }
@@ -195,6 +205,9 @@ impl FfPlanner {
             if !value.is_finite() {
                 return Err(FfError::NotFinite { what, value });
             }
+        }
+        if let Some(plan) = self.plan_from_table(start, ground_m, h_des_m)? {
+            return Ok(plan);
         }
         let mut solves = 0u32;
         let mut residual = |u_a: f64| {
@@ -227,6 +240,78 @@ impl FfPlanner {
             solves: solves + 1,
             solution,
         })
+    }
+
+    /// The table-guided search: a guess on the rising branch from the apex table, then secant
+    /// steps on the exact model, kept inside the table's bracket. `None` when there is no table,
+    /// the state is outside it, the table sees no rising crossing (unreachable or a dip target),
+    /// or the steps leave the bracket: the caller then scans.
+    fn plan_from_table(
+        &self,
+        start: &StanceState,
+        ground_m: f64,
+        h_des_m: f64,
+    ) -> Result<Option<FfPlan>, FfError> {
+        let Some(table) = self
+            .table
+            .as_ref()
+            .filter(|_| self.method == SearchMethod::Table)
+        else {
+            return Ok(None);
+        };
+        let fall_m = equivalent_fall_m(self.model.params(), start);
+        let Some((u0, slope, c)) = table.guess(fall_m, h_des_m - ground_m) else {
+            return Ok(None);
+        };
+        let lo_a = table.u_at(c.saturating_sub(2)).max(self.limits.u_min_a);
+        let hi_a = table.u_at(c + 1).min(self.limits.u_max_a);
+        let inside = |u: f64| u >= lo_a && u <= hi_a;
+        let mut a = (u0.clamp(lo_a, hi_a), 0.0);
+        let mut sol = self.solve(start, a.0)?;
+        a.1 = sol.next_apex_m(ground_m) - h_des_m;
+        let mut next = a.0 - a.1 / slope;
+        let mut solves = 1u32;
+        for _ in 0..MAX_SECANT_STEPS {
+            if a.1.abs() <= APEX_TOL_M {
+                return Ok(Some(self.reached(a.0, h_des_m, ground_m, solves, sol)));
+            }
+            if !inside(next) {
+                return Ok(None);
+            }
+            sol = self.solve(start, next)?;
+            solves += 1;
+            let b = (next, sol.next_apex_m(ground_m) - h_des_m);
+            let rise = (b.1 - a.1) / (b.0 - a.0);
+            if rise.is_nan() || rise <= 0.0 {
+                return Ok(None);
+            }
+            let step = -b.1 / rise;
+            if step.abs() <= CURRENT_TOL_A || b.1.abs() <= APEX_TOL_M {
+                return Ok(Some(self.reached(b.0, h_des_m, ground_m, solves, sol)));
+            }
+            next = b.0 + step;
+            a = b;
+        }
+        Ok(None)
+    }
+
+    fn reached(
+        &self,
+        u_ff_a: f64,
+        h_des_m: f64,
+        ground_m: f64,
+        solves: u32,
+        solution: StanceSolution,
+    ) -> FfPlan {
+        FfPlan {
+            u_ff_a,
+            h_des_m,
+            ground_m,
+            predicted_apex_m: solution.next_apex_m(ground_m),
+            reach: Reach::Reached,
+            solves,
+            solution,
+        }
     }
 }
 
@@ -352,7 +437,7 @@ fn refine<E>(
 ) -> Result<f64, E> {
     match method {
         SearchMethod::Bisection => bisection(f, b),
-        SearchMethod::Illinois => illinois(f, b),
+        SearchMethod::Illinois | SearchMethod::Table => illinois(f, b),
     }
 }
 
@@ -456,4 +541,92 @@ fn golden_minimum<E>(
     } else {
         (d, fd)
     })
+}
+
+/// Fall heights (equivalent, m) of the first and last row of the apex table.
+const TABLE_FALL_MIN_M: f64 = 0.01;
+const TABLE_FALL_STEP_M: f64 = 0.02;
+const TABLE_ROWS: usize = 21;
+/// Current columns of the apex table, u_min and u_max included.
+const TABLE_COLS: usize = 41;
+/// Secant steps the table-guided search may take before it falls back to scan + Illinois.
+const MAX_SECANT_STEPS: usize = 8;
+
+/// The believed model's next apex (above the ground) for touchdowns at rest-home carriage from a
+/// grid of fall heights, at a grid of currents: computed once per planner, it tells the
+/// table-guided search where the rising crossing is, so that only a few exact solves are needed.
+#[derive(Debug, Clone)]
+struct ApexTable {
+    u_min_a: f64,
+    du_a: f64,
+    /// Row-major [row][col]; NaN where the model does not lift off.
+    apex_rel_m: Box<[f64]>,
+}
+
+impl ApexTable {
+    fn build(model: &StanceModel, limits: CurrentLimits) -> Self {
+        let p = model.params();
+        let du_a = (limits.u_max_a - limits.u_min_a) / (TABLE_COLS - 1) as f64;
+        let mut apex_rel_m = vec![f64::NAN; TABLE_ROWS * TABLE_COLS].into_boxed_slice();
+        for r in 0..TABLE_ROWS {
+            let fall_m = TABLE_FALL_MIN_M + TABLE_FALL_STEP_M * r as f64;
+            let td = StanceState {
+                la_m: 0.0,
+                l_m: p.l0_m,
+                dla_m_per_s: 0.0,
+                dl_m_per_s: -(2.0 * p.g_m_per_s2 * fall_m).sqrt(),
+            };
+            for c in 0..TABLE_COLS {
+                let u_a = limits.u_min_a + du_a * c as f64;
+                if let Ok(s) = model.solve(&td, u_a) {
+                    apex_rel_m[r * TABLE_COLS + c] = s.next_apex_m(0.0);
+                }
+            }
+        }
+        Self {
+            u_min_a: limits.u_min_a,
+            du_a,
+            apex_rel_m,
+        }
+    }
+
+    /// The u grid value of column `c`.
+    fn u_at(&self, c: usize) -> f64 {
+        self.u_min_a + self.du_a * c as f64
+    }
+
+    /// From the interpolated row at `fall_m`: the first column pair that crosses `target_rel_m`
+    /// rising, as (guess u, slope dapex/du, the pair's columns). None outside the table.
+    fn guess(&self, fall_m: f64, target_rel_m: f64) -> Option<(f64, f64, usize)> {
+        let x = (fall_m - TABLE_FALL_MIN_M) / TABLE_FALL_STEP_M;
+        if !(0.0..=(TABLE_ROWS - 1) as f64).contains(&x) {
+            return None;
+        }
+        let r = (x.floor() as usize).min(TABLE_ROWS - 2);
+        let w = x - r as f64;
+        let row = |c: usize| {
+            let a = self.apex_rel_m[r * TABLE_COLS + c];
+            let b = self.apex_rel_m[(r + 1) * TABLE_COLS + c];
+            a + w * (b - a) - target_rel_m
+        };
+        let mut prev = row(0);
+        for c in 1..TABLE_COLS {
+            let cur = row(c);
+            if prev < 0.0 && cur >= 0.0 {
+                let slope = (cur - prev) / self.du_a;
+                return Some((self.u_at(c - 1) - prev / slope, slope, c));
+            }
+            prev = cur;
+        }
+        None
+    }
+}
+
+/// The stance energy of `x` as a touchdown fall height: the height a resting-carriage touchdown
+/// would have fallen from to carry the same kinetic + spring + gravity energy.
+fn equivalent_fall_m(p: &ModelParams, x: &StanceState) -> f64 {
+    let compression = p.c_m + x.la_m + p.l0_m - x.l_m;
+    let kinetic = 0.5 * p.ms_kg * x.dl_m_per_s.powi(2) + 0.5 * p.me_kg * x.dla_m_per_s.powi(2);
+    let spring = 0.5 * p.k_n_per_m * (compression * compression - p.c_m * p.c_m);
+    (kinetic + spring) / (p.ms_kg * p.g_m_per_s2) - (p.l0_m - x.l_m)
 }

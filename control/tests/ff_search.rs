@@ -58,16 +58,21 @@ fn target_above_the_flat_apex_takes_the_single_rising_root() {
 
 #[test]
 fn a_narrow_dip_between_scan_points_is_found() {
-    // Scan points are 2 A apart; the dip is 1 A wide around 2.3 A, 4 mm deep, and the scan point
-    // at 2 A sees only its edge (still above the target).
+    // Scan points are 0.5 A apart (2.0, 2.5, ...); the dip is 0.3 A wide around 2.25 A and 4 mm
+    // deep on a gentle V (so the scan's lowest points are its neighbours), rising after 4 A.
+    let (centre, half) = (2.25, 0.15);
     let narrow = |u: f64| {
-        let x: f64 = (u - 2.3) / 0.5;
-        0.7 - 0.004 * (1.0 - x * x).max(0.0) + if u > 4.0 { 0.01 * (u - 4.0) } else { 0.0 }
+        let x: f64 = (u - centre) / half;
+        0.7 + 0.0005 * (u - centre).abs() - 0.004 * (1.0 - x * x).max(0.0)
+            + if u > 4.0 { 0.01 * (u - 4.0) } else { 0.0 }
     };
-    let target = 0.697; // crossed rising at x = 0.5 → u = 2.55
-    let want = 2.55;
+    let target = 0.697;
+    // Rising side, u = centre + half·x, x > 0: 0.004x² + 0.0005·half·x − 0.001 = 0.
+    let b = 0.0005 * half;
+    let x = (-b + (b * b + 4.0 * 0.004 * 0.001).sqrt()) / (2.0 * 0.004);
+    let want = centre + half * x;
     for method in METHODS {
-        assert!(narrow(2.0) > target && narrow(4.0) > target);
+        assert!(narrow(2.0) > target && narrow(2.5) > target);
         let (u, reach) = search(|u| narrow(u) - target, method);
         assert_eq!(reach, RootReach::Reached, "{method:?}");
         assert!((u - want).abs() < 1e-6, "{method:?}: {u} vs {want}");
