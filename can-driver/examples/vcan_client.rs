@@ -1,17 +1,20 @@
 //! SocketCAN benchmark client for vcan0 (run by tests/vcan/run-vm.sh inside the qemu guest, or natively).
 //!
-//! `vcan_client bench [--iface vcan0] [--frames N] [--samples M]` prints one line
-//! `HOPPER-VCAN-BENCH frames=N frames_per_s=.. samples=M latency_p50_us=.. latency_p99_us=.. latency_max_us=..`
-//! - throughput: N frames from one socket to another on the same interface, at most WINDOW in flight
+//! `vcan_client bench [--iface vcan0] [--frames N] [--samples M]` prints one line per path,
+//! `HOPPER-VCAN-BENCH path=P frames=N frames_per_s=.. samples=M latency_p50_us=.. latency_p99_us=.. latency_max_us=..`,
+//! for P = `socketcan` (the socketcan crate's blocking sockets) and `canbus` (`can_driver::open_bus`, the
+//! `CanBus` trait the controller uses: non-blocking socket, poll, error frames enabled).
+//! - throughput: N frames from one node to another on the same interface, at most WINDOW in flight
 //!   (so the receiver's queue never overflows and no frame is lost), frames received per second;
-//! - one-way latency: M times, the time from just before `write` on one socket to the return of `read` on
-//!   the other (one frame in flight, sender and receiver in one thread).
+//! - one-way latency: M times, the time from just before the send on one node to the return of the
+//!   receive on the other (one frame in flight, sender and receiver in one thread).
 
 #[cfg(target_os = "linux")]
 mod bench {
     use std::time::{Duration, Instant};
 
-    use socketcan::{CanFrame, CanSocket, EmbeddedFrame, Socket, StandardId};
+    use can_driver::{BusEvent, CanBus, open_bus};
+    use socketcan::{CanSocket, EmbeddedFrame, Socket, StandardId};
 
     /// Frames in flight during the throughput run: well below the default socket receive queue.
     const WINDOW: u32 = 32;
@@ -55,45 +58,75 @@ mod bench {
         }
     }
 
-    fn frame(seq: u32) -> Result<CanFrame, String> {
-        let id = StandardId::new(BENCH_ID).ok_or("bench id out of range")?;
-        CanFrame::new(id, &seq.to_le_bytes())
-            .ok_or_else(|| "cannot build a bench frame".to_string())
+    /// One sending and one receiving node on the interface; frames carry a sequence number.
+    trait Pair {
+        fn send(&mut self, seq: u32) -> Result<(), String>;
+        fn recv(&mut self) -> Result<u32, String>;
     }
 
-    fn recv_seq(rx: &CanSocket) -> Result<u32, String> {
-        let got = rx
-            .read_frame_timeout(RX_TIMEOUT)
-            .map_err(|e| format!("receive: {e}"))?;
-        let bytes: [u8; 4] = got
-            .data()
+    fn seq_of(data: &[u8]) -> Result<u32, String> {
+        let bytes: [u8; 4] = data
             .try_into()
-            .map_err(|_| format!("unexpected frame {got:?}"))?;
+            .map_err(|_| format!("unexpected payload {data:02x?}"))?;
         Ok(u32::from_le_bytes(bytes))
     }
 
-    fn send(tx: &CanSocket, seq: u32) -> Result<(), String> {
-        tx.write_frame_insist(&frame(seq)?)
-            .map_err(|e| format!("send: {e}"))
+    struct Raw(CanSocket, CanSocket);
+
+    impl Pair for Raw {
+        fn send(&mut self, seq: u32) -> Result<(), String> {
+            let id = StandardId::new(BENCH_ID).ok_or("bench id out of range")?;
+            let frame = socketcan::CanFrame::new(id, &seq.to_le_bytes()).ok_or("bench frame")?;
+            self.0
+                .write_frame_insist(&frame)
+                .map_err(|e| format!("send: {e}"))
+        }
+
+        fn recv(&mut self) -> Result<u32, String> {
+            let got = self
+                .1
+                .read_frame_timeout(RX_TIMEOUT)
+                .map_err(|e| format!("receive: {e}"))?;
+            seq_of(got.data())
+        }
+    }
+
+    struct Bus(Box<dyn CanBus>, Box<dyn CanBus>);
+
+    impl Pair for Bus {
+        fn send(&mut self, seq: u32) -> Result<(), String> {
+            let frame = can_driver::CanFrame::new(u32::from(BENCH_ID), &seq.to_le_bytes())
+                .map_err(|e| format!("bench frame: {e}"))?;
+            self.0.send(&frame).map_err(|e| format!("send: {e}"))
+        }
+
+        fn recv(&mut self) -> Result<u32, String> {
+            match self.1.recv_timeout(RX_TIMEOUT) {
+                Ok(Some(BusEvent::Frame(f))) => seq_of(f.data()),
+                Ok(Some(other)) => Err(format!("unexpected bus event {other:?}")),
+                Ok(None) => Err(format!("no frame within {RX_TIMEOUT:?}")),
+                Err(e) => Err(format!("receive: {e}")),
+            }
+        }
     }
 
     /// Frames per second through the interface, checking every frame arrives in order.
-    fn throughput(tx: &CanSocket, rx: &CanSocket, frames: u32) -> Result<f64, String> {
+    fn throughput(pair: &mut dyn Pair, frames: u32) -> Result<f64, String> {
         let start = Instant::now();
         let mut sent = 0;
         while sent < frames.min(WINDOW) {
-            send(tx, sent)?;
+            pair.send(sent)?;
             sent += 1;
         }
         for expected in 0..frames {
-            let seq = recv_seq(rx)?;
+            let seq = pair.recv()?;
             if seq != expected {
                 return Err(format!(
                     "frame {expected} expected, {seq} received: lost or reordered"
                 ));
             }
             if sent < frames {
-                send(tx, sent)?;
+                pair.send(sent)?;
                 sent += 1;
             }
         }
@@ -101,12 +134,12 @@ mod bench {
     }
 
     /// One-way latencies in microseconds, sorted.
-    fn latencies_us(tx: &CanSocket, rx: &CanSocket, samples: u32) -> Result<Vec<f64>, String> {
+    fn latencies_us(pair: &mut dyn Pair, samples: u32) -> Result<Vec<f64>, String> {
         let mut out = Vec::with_capacity(samples as usize);
         for seq in 0..samples {
             let t0 = Instant::now();
-            send(tx, seq)?;
-            let got = recv_seq(rx)?;
+            pair.send(seq)?;
+            let got = pair.recv()?;
             out.push(t0.elapsed().as_secs_f64() * 1e6);
             if got != seq {
                 return Err(format!("latency frame {seq} expected, {got} received"));
@@ -122,16 +155,12 @@ mod bench {
         sorted[rank.clamp(1, sorted.len()) - 1]
     }
 
-    pub fn run(args: &Args) -> Result<String, String> {
-        let open = |role: &str| {
-            CanSocket::open(&args.iface).map_err(|e| format!("open {} ({role}): {e}", args.iface))
-        };
-        let (tx, rx) = (open("sender")?, open("receiver")?);
-        let fps = throughput(&tx, &rx, args.frames)?;
-        let lat = latencies_us(&tx, &rx, args.samples)?;
+    fn measure(path: &str, pair: &mut dyn Pair, args: &Args) -> Result<String, String> {
+        let fps = throughput(pair, args.frames)?;
+        let lat = latencies_us(pair, args.samples)?;
         Ok(format!(
-            "HOPPER-VCAN-BENCH frames={} frames_per_s={fps:.0} samples={} latency_p50_us={:.1} \
-             latency_p99_us={:.1} latency_max_us={:.1}",
+            "HOPPER-VCAN-BENCH path={path} frames={} frames_per_s={fps:.0} samples={} \
+             latency_p50_us={:.1} latency_p99_us={:.1} latency_max_us={:.1}",
             args.frames,
             args.samples,
             percentile(&lat, 0.50),
@@ -139,14 +168,28 @@ mod bench {
             percentile(&lat, 1.0),
         ))
     }
+
+    pub fn run(args: &Args) -> Result<Vec<String>, String> {
+        let raw_socket = |role: &str| {
+            CanSocket::open(&args.iface).map_err(|e| format!("open {} ({role}): {e}", args.iface))
+        };
+        let bus = |role: &str| open_bus(&args.iface).map_err(|e| format!("open_bus ({role}): {e}"));
+        let mut raw = Raw(raw_socket("sender")?, raw_socket("receiver")?);
+        let first = measure("socketcan", &mut raw, args)?;
+        drop(raw);
+        let mut trait_path = Bus(bus("sender")?, bus("receiver")?);
+        Ok(vec![first, measure("canbus", &mut trait_path, args)?])
+    }
 }
 
 #[cfg(target_os = "linux")]
 fn main() -> std::process::ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match bench::parse(&args).and_then(|a| bench::run(&a)) {
-        Ok(line) => {
-            println!("{line}");
+        Ok(lines) => {
+            for line in lines {
+                println!("{line}");
+            }
             std::process::ExitCode::SUCCESS
         }
         Err(msg) => {

@@ -162,7 +162,7 @@ decompress() {
 # Copies a binary and every shared library ldd names (the dynamic loader too) into the guest root.
 copy_with_libs() { # <binary> <guest path>
     install -D -m 0755 "$1" "$ROOT$2"
-    strip --strip-debug "$ROOT$2" 2>/dev/null || true
+    strip --strip-all "$ROOT$2" 2>/dev/null || true # smaller image, faster boot
     local lib
     for lib in $(ldd "$1" 2>/dev/null | grep -o '/[^ ]*'); do
         [ -e "$ROOT$lib" ] || install -D -m 0755 "$(readlink -f "$lib")" "$ROOT$lib"
@@ -248,9 +248,9 @@ while IFS= read -r t; do
         ;;
     esac
 done <<<"$EXPECTED"
-BENCH=$(sed -n 's/^HOPPER-VCAN-BENCH //p' "$LOG" | head -n1)
-if [ -n "$BENCH" ]; then
-    echo "vcan0 benchmark (qemu TCG software emulation: not the speed of real hardware): $BENCH"
+if grep -q '^HOPPER-VCAN-BENCH ' "$LOG"; then
+    echo "vcan0 benchmark ($PROFILE build in qemu TCG software emulation: not the speed of real hardware):"
+    sed -n 's/^HOPPER-VCAN-BENCH /  /p' "$LOG"
 fi
 if ! grep -q '^HOPPER-VCAN-DONE' "$LOG"; then
     echo "  the guest did not finish; last console lines:"
