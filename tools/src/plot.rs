@@ -114,6 +114,8 @@ pub struct Heatmap {
     pub z: Vec<Vec<f64>>,
     /// Points drawn on top, with a legend entry each.
     pub marks: Vec<Marked>,
+    /// Colour by log10(z) (values ≤ 0 are drawn grey): for surfaces spanning decades.
+    pub log_z: bool,
 }
 
 /// A point marked on a heatmap.
@@ -193,6 +195,8 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel) -> Result
         .configure_mesh()
         .x_desc(&panel.x_label)
         .y_desc(&panel.y_label)
+        .x_label_formatter(&|v| tick_label(*v))
+        .y_label_formatter(&|v| tick_label(*v))
         .label_style((FONT, 16))
         .axis_desc_style((FONT, 18))
         .light_line_style(RGBColor(235, 235, 235))
@@ -257,9 +261,25 @@ pub fn heatmap_png(path: &Path, map: &Heatmap) -> Result<(), PlotError> {
     let root = BitMapBackend::new(path, FIGURE_PX).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let (main, bar) = root.split_horizontally(FIGURE_PX.0 - 170);
-    let (z0, z1) = z_range(map);
-    draw_cells(&main, map, z0, z1)?;
-    draw_colour_bar(&bar, &map.z_label, z0, z1)?;
+    let z: Vec<Vec<f64>> = if map.log_z {
+        let log = |v: f64| if v > 0.0 { v.log10() } else { f64::NAN };
+        map.z
+            .iter()
+            .map(|col| col.iter().map(|&v| log(v)).collect())
+            .collect()
+    } else {
+        map.z.clone()
+    };
+    let (z0, z1) = z_range(&z);
+    draw_cells(&main, map, &z, z0, z1)?;
+    let fmt = |v: &f64| {
+        if map.log_z {
+            format!("{:.0e}", 10f64.powf(*v))
+        } else {
+            tick_label(*v)
+        }
+    };
+    draw_colour_bar(&bar, &map.z_label, z0, z1, &fmt)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -274,9 +294,23 @@ fn check_grid(map: &Heatmap) -> Result<(), PlotError> {
     Ok(())
 }
 
-fn z_range(map: &Heatmap) -> (f64, f64) {
-    let (lo, hi) = map
-        .z
+/// An axis tick: plain decimals in the usual range, scientific notation for tiny or huge values,
+/// and never "-0".
+pub fn tick_label(v: f64) -> String {
+    let a = v.abs();
+    if a < 1e-12 {
+        "0".into()
+    } else if !(1e-3..1e5).contains(&a) {
+        format!("{v:.1e}")
+    } else {
+        let s = format!("{v:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    }
+}
+
+fn z_range(z: &[Vec<f64>]) -> (f64, f64) {
+    let (lo, hi) = z
         .iter()
         .flatten()
         .filter(|v| v.is_finite())
@@ -329,6 +363,7 @@ pub fn colour_of(t: f64) -> RGBColor {
 fn draw_cells(
     area: &DrawingArea<BitMapBackend, Shift>,
     map: &Heatmap,
+    z: &[Vec<f64>],
     z0: f64,
     z1: f64,
 ) -> Result<(), PlotError> {
@@ -346,6 +381,8 @@ fn draw_cells(
         .disable_mesh()
         .x_desc(&map.x_label)
         .y_desc(&map.y_label)
+        .x_label_formatter(&|v| tick_label(*v))
+        .y_label_formatter(&|v| tick_label(*v))
         .label_style((FONT, 16))
         .axis_desc_style((FONT, 18))
         .draw()
@@ -353,7 +390,7 @@ fn draw_cells(
     let cells = (0..map.x.len()).flat_map(|ix| (0..map.y.len()).map(move |iy| (ix, iy)));
     chart
         .draw_series(cells.map(|(ix, iy)| {
-            let v = map.z[ix][iy];
+            let v = z[ix][iy];
             let fill = if v.is_finite() {
                 colour_of((v - z0) / (z1 - z0)).filled()
             } else {
@@ -399,6 +436,7 @@ fn draw_colour_bar(
     label: &str,
     z0: f64,
     z1: f64,
+    fmt: &dyn Fn(&f64) -> String,
 ) -> Result<(), PlotError> {
     const STEPS: usize = 200;
     let mut chart = ChartBuilder::on(area)
@@ -412,6 +450,7 @@ fn draw_colour_bar(
         .configure_mesh()
         .disable_mesh()
         .disable_x_axis()
+        .y_label_formatter(fmt)
         .y_desc(label)
         .label_style((FONT, 16))
         .axis_desc_style((FONT, 18))
@@ -447,6 +486,14 @@ mod tests {
     }
 
     #[test]
+    fn tick_labels_are_short_and_never_negative_zero() {
+        assert_eq!(tick_label(-0.0), "0");
+        assert_eq!(tick_label(0.25), "0.25");
+        assert_eq!(tick_label(30.0), "30");
+        assert_eq!(tick_label(0.00007), "7.0e-5");
+    }
+
+    #[test]
     fn padded_range_ignores_non_finite_and_pads() {
         let (lo, hi) = padded_range([1.0, f64::NAN, 3.0].into_iter());
         assert!((lo - 0.9).abs() < 1e-12 && (hi - 3.1).abs() < 1e-12);
@@ -463,6 +510,7 @@ mod tests {
             y: vec![0.0, 1.0],
             z: vec![vec![0.0, 1.0]],
             marks: vec![],
+            log_z: false,
         };
         assert!(check_grid(&map).is_err());
     }
@@ -508,6 +556,7 @@ mod tests {
                 y: 1.0,
                 color: RED,
             }],
+            log_z: true,
         };
         let heat = scratch("heat.png");
         heatmap_png(&heat, &map).unwrap();

@@ -238,6 +238,9 @@ fn draw(
                 .collect()
         })
         .collect();
+    // A surface spanning decades (FF's valley) shows only on a log colour scale.
+    let (lo, hi) = sse_range(cells);
+    let log_z = lo > 0.0 && hi / lo > 100.0;
     let label = match name {
         "ff" => "FF",
         "efl" => "EFL",
@@ -247,7 +250,12 @@ fn draw(
         title: format!("{label}: SSE over the actuator friction the controller assumes"),
         x_label: "assumed Coulomb friction f1 (N)".into(),
         y_label: "assumed viscous friction b1 (N·s/m)".into(),
-        z_label: "SSE (unitless)".into(),
+        z_label: if log_z {
+            "SSE (unitless, log scale)"
+        } else {
+            "SSE (unitless)"
+        }
+        .into(),
         x: f1,
         y: b1,
         z,
@@ -265,6 +273,7 @@ fn draw(
                 color: plot::ORANGE,
             },
         ],
+        log_z,
     };
     plot::heatmap_png(path, &map).map_err(|e| output::plot_error(path, e))
 }
