@@ -1,6 +1,8 @@
 //! The closed form of every piece against a brute-force RK4 integration of the same mode's ODE,
 //! and the located event times against their event functions.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+
 use control::ModelParams;
 use control::flight::touchdown_from_apex;
 use control::stance::{CarriageMode, LegMode, Mode, Piece, PieceEnd, StanceModel, StanceState};

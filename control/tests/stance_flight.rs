@@ -1,5 +1,7 @@
 //! Flight maps and input validation of the stance solver.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+
 use control::ModelParams;
 use control::flight::{
     FlightError, apex_after_liftoff, touchdown_from_apex, velocity_after_liftoff,

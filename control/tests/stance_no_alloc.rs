@@ -1,5 +1,7 @@
 //! `StanceModel::solve` must not touch the heap: it runs in the planner's hot path.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 

@@ -40,21 +40,29 @@ pub(crate) struct EventFn {
 }
 
 impl EventFn {
-    pub fn new(end: PieceEnd, g: Signal, basis: &Basis) -> EventFn {
-        let dg = basis.derivative(&g);
-        EventFn {
-            end,
-            g,
-            dg,
-            d2g: basis.derivative(&dg),
-        }
+    /// Overwrites this event function in place (no temporary to move).
+    pub fn set(&mut self, end: PieceEnd, g: Signal, basis: &Basis) {
+        self.end = end;
+        self.g = g;
+        self.dg = basis.derivative(&g);
+        self.d2g = basis.derivative(&self.dg);
     }
 
+    /// g, g' and g'' at the given basis values.
     fn sample(&self, v: &[f64; NB]) -> Sample {
         Sample {
             g: self.g.at(v),
             dg: self.dg.at(v),
             d2g: self.d2g.at(v),
+        }
+    }
+
+    /// g and g' only (the bracketing scan); g'' is filled in for a candidate.
+    fn sample_scan(&self, v: &[f64; NB]) -> Sample {
+        Sample {
+            g: self.g.at(v),
+            dg: self.dg.at(v),
+            d2g: f64::NAN,
         }
     }
 }
@@ -89,7 +97,13 @@ struct Candidate {
     s_lo: Sample,
     hi: f64,
     s_hi: Sample,
-    estimate: f64,
+}
+
+impl Candidate {
+    /// A cheap estimate of the crossing (regula falsi) to order several candidates.
+    fn falsi(&self) -> f64 {
+        self.lo + self.s_lo.g * (self.hi - self.lo) / (self.s_lo.g - self.s_hi.g)
+    }
 }
 
 impl EventSet<'_> {
@@ -97,10 +111,10 @@ impl EventSet<'_> {
     pub fn first(&self, limit_s: f64) -> Option<Found> {
         let n = self.events.len().min(MAX_EVENTS);
         let mut prev = [Sample::default(); MAX_EVENTS];
-        let v0 = self.basis.values(0.0);
+        let v0 = self.basis.values_at_zero();
         let mut anchored = [true; MAX_EVENTS];
         for (i, e) in self.events.iter().enumerate().take(n) {
-            prev[i] = e.sample(&v0);
+            prev[i] = e.sample_scan(&v0);
             anchored[i] = prev[i].g > 0.0;
         }
         let mut a = 0.0;
@@ -109,7 +123,7 @@ impl EventSet<'_> {
             let (b, vb) = self.next_step(a, &va, limit_s);
             let mut candidates = [None; MAX_EVENTS];
             for (i, e) in self.events.iter().enumerate().take(n) {
-                let s = e.sample(&vb);
+                let s = e.sample_scan(&vb);
                 candidates[i] = if anchored[i] {
                     self.in_step(i, (a, &va, prev[i]), (b, &vb, s))
                 } else {
@@ -140,18 +154,6 @@ impl EventSet<'_> {
         self.events[event].sample(&self.basis.values(tau))
     }
 
-    fn candidate(&self, event: usize, lo: f64, s_lo: Sample, hi: f64, s_hi: Sample) -> Candidate {
-        let estimate = Quintic::new(lo, s_lo, hi, s_hi).root();
-        Candidate {
-            event,
-            lo,
-            s_lo,
-            hi,
-            s_hi,
-            estimate,
-        }
-    }
-
     /// A crossing in [a, b] where g(a) > 0.
     fn in_step(
         &self,
@@ -160,7 +162,22 @@ impl EventSet<'_> {
         (b, vb, sb): (f64, &[f64; NB], Sample),
     ) -> Option<Candidate> {
         if sb.g <= 0.0 {
-            return Some(self.candidate(event, a, sa, b, sb));
+            let e = &self.events[event];
+            let sa = Sample {
+                d2g: e.d2g.at(va),
+                ..sa
+            };
+            let sb = Sample {
+                d2g: e.d2g.at(vb),
+                ..sb
+            };
+            return Some(Candidate {
+                event,
+                lo: a,
+                s_lo: sa,
+                hi: b,
+                s_hi: sb,
+            });
         }
         if sa.dg < 0.0 && sb.dg > 0.0 {
             let e = &self.events[event];
@@ -172,7 +189,17 @@ impl EventSet<'_> {
             let m = self.minimum(event, a, sa, b, sb);
             let sm = self.sample(event, m);
             if sm.g <= 0.0 {
-                return Some(self.candidate(event, a, sa, m, sm));
+                let sa = Sample {
+                    d2g: e.d2g.at(va),
+                    ..sa
+                };
+                return Some(Candidate {
+                    event,
+                    lo: a,
+                    s_lo: sa,
+                    hi: m,
+                    s_hi: sm,
+                });
             }
         }
         None
@@ -188,7 +215,14 @@ impl EventSet<'_> {
             lo *= 0.5;
             let s = self.sample(event, lo);
             if s.g > 0.0 {
-                return Some(self.candidate(event, lo, s, b, sb));
+                let sb = self.sample(event, b);
+                return Some(Candidate {
+                    event,
+                    lo,
+                    s_lo: s,
+                    hi: b,
+                    s_hi: sb,
+                });
             }
         }
         // Never positive: the mode is inconsistent with its own event (a tie at a threshold), so
@@ -200,7 +234,6 @@ impl EventSet<'_> {
             s_lo: zero,
             hi: 0.0,
             s_hi: zero,
-            estimate: 0.0,
         })
     }
 
@@ -220,39 +253,42 @@ impl EventSet<'_> {
     /// Refines the candidate with the earliest estimate; a later candidate is refined only if it
     /// has already crossed at that time (read from one evaluation).
     fn earliest(&self, candidates: &mut [Option<Candidate>]) -> Option<Found> {
-        candidates.sort_by(|x, y| match (x, y) {
-            (Some(x), Some(y)) => x.estimate.total_cmp(&y.estimate),
-            (Some(_), None) => std::cmp::Ordering::Less,
-            (None, Some(_)) => std::cmp::Ordering::Greater,
-            (None, None) => std::cmp::Ordering::Equal,
-        });
         let mut best: Option<Found> = None;
         let mut v_best = [0.0; NB];
-        for c in candidates.iter().flatten() {
-            let c = match best {
-                None => *c,
-                Some(found) => {
-                    if c.lo >= found.tau_s {
-                        continue;
-                    }
-                    let s = self.events[c.event].sample(&v_best);
-                    if s.g > 0.0 {
-                        continue;
-                    }
-                    Candidate {
-                        hi: found.tau_s,
-                        s_hi: s,
-                        ..*c
+        loop {
+            // The unrefined candidate with the earliest estimate.
+            let mut pick: Option<(usize, f64)> = None;
+            for (i, c) in candidates.iter().enumerate() {
+                if let Some(c) = c {
+                    let est = c.falsi();
+                    if pick.is_none_or(|(_, e)| est < e) {
+                        pick = Some((i, est));
                     }
                 }
+            }
+            let Some((i, _)) = pick else { return best };
+            let Some(mut c) = candidates[i].take() else {
+                return best;
             };
+            if let Some(found) = best {
+                if c.lo >= found.tau_s {
+                    continue;
+                }
+                let s = self.events[c.event].sample(&v_best);
+                if s.g > 0.0 {
+                    continue;
+                }
+                c.hi = found.tau_s;
+                c.s_hi = s;
+            }
             let f = self.refine(&c);
             if best.is_none_or(|b| f.tau_s < b.tau_s) {
                 best = Some(f);
-                v_best = self.basis.values(f.tau_s);
+                if candidates.iter().any(Option::is_some) {
+                    v_best = self.basis.values(f.tau_s);
+                }
             }
         }
-        best
     }
 
     fn refine(&self, c: &Candidate) -> Found {
@@ -264,11 +300,7 @@ impl EventSet<'_> {
                 bracket_s: (c.lo, c.lo),
             };
         }
-        let start = if c.s_hi.g <= 0.0 && c.estimate > c.lo && c.estimate < c.hi {
-            c.estimate
-        } else {
-            Quintic::new(c.lo, c.s_lo, c.hi, c.s_hi).root()
-        };
+        let start = Quintic::new(c.lo, c.s_lo, c.hi, c.s_hi).root();
         let (lo, hi, root) = refine_bracket(self.basis, e, c.lo, c.hi, start, TOLERANCE_S);
         Found {
             end: e.end,

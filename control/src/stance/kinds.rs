@@ -49,8 +49,9 @@ pub(crate) struct Kind {
     pub basis: Basis,
     pub step: StepFactors,
     /// The real linear map [x0, b] → [La or x coefficients, L coefficients] that
-    /// [`Kind::positions_complex`] computes, tabulated once so a piece costs 14×8 multiply-adds.
-    response: [[f64; 8]; 2 * NB],
+    /// [`Kind::positions_complex`] computes, tabulated once (column-major) so a piece costs at most
+    /// 14×6 multiply-adds.
+    response: [[f64; 2 * NB]; 8],
 }
 
 /// The three kinds of moving modes of a parameter set.
@@ -235,7 +236,7 @@ impl Kind {
             vinv,
             basis,
             step,
-            response: [[0.0; 8]; 2 * NB],
+            response: [[0.0; 2 * NB]; 8],
         };
         for col in 0..8 {
             let mut x0 = [0.0; 4];
@@ -247,7 +248,7 @@ impl Kind {
             }
             let sig = kind.positions_complex(&x0, &b);
             for row in 0..2 * NB {
-                kind.response[row][col] = sig[row / NB].0[row % NB];
+                kind.response[col][row] = sig[row / NB].0[row % NB];
             }
         }
         Ok(kind)
@@ -258,10 +259,18 @@ impl Kind {
     /// are ignored). For the 2-D kinds only `[0]` is meaningful.
     pub fn positions(&self, x0: &[f64; 4], b: &[f64; 4]) -> [Signal; 2] {
         let input = [x0[0], x0[1], x0[2], x0[3], b[0], b[1], b[2], b[3]];
-        let mut out = [Signal::default(); 2];
-        for (row, r) in self.response.iter().enumerate() {
-            out[row / NB].0[row % NB] = r.iter().zip(&input).map(|(m, x)| m * x).sum();
+        // Column-wise axpy over the non-zero inputs (a piece has at most six).
+        let mut acc = [0.0; 2 * NB];
+        for (col, x) in self.response.iter().zip(input) {
+            if x != 0.0 {
+                for (a, m) in acc.iter_mut().zip(col) {
+                    *a += m * x;
+                }
+            }
         }
+        let mut out = [Signal::default(); 2];
+        out[0].0.copy_from_slice(&acc[..NB]);
+        out[1].0.copy_from_slice(&acc[NB..]);
         out
     }
 

@@ -47,6 +47,18 @@ impl Basis {
         psi: false,
     };
 
+    /// `values(0.0)` without evaluating anything: ψ(0) = 0, every exponential 1 (unused slots
+    /// have zero coefficients, so their value does not matter).
+    pub fn values_at_zero(&self) -> [f64; NB] {
+        let mut v = [1.0; NB];
+        v[1] = 0.0;
+        v[SLOT_SIN] = 0.0;
+        if self.psi {
+            v[SLOT_REAL] = 0.0;
+        }
+        v
+    }
+
     /// The basis functions at local time τ.
     #[inline]
     pub fn values(&self, tau: f64) -> [f64; NB] {
@@ -284,12 +296,22 @@ struct Term {
 pub(crate) fn psi(l: f64, tau: f64) -> f64 {
     let x = l * tau;
     if x.abs() < 0.1 {
-        // Σ_{m≥2} x^{m−2}/m!, Horner; 9 terms reach 1e-17 relative for |x| < 0.1.
-        let mut s = 1.0 / 3_628_800.0;
-        let mut fact = 3_628_800.0;
-        for m in (2..10).rev() {
-            fact /= f64::from(m + 1);
-            s = s * x + 1.0 / fact;
+        // Σ_{m≥2} x^{m−2}/m!, Horner; terms to 1/11! reach 1e-17 relative for |x| < 0.1.
+        const INV_FACT: [f64; 10] = [
+            1.0 / 2.0,
+            1.0 / 6.0,
+            1.0 / 24.0,
+            1.0 / 120.0,
+            1.0 / 720.0,
+            1.0 / 5040.0,
+            1.0 / 40320.0,
+            1.0 / 362880.0,
+            1.0 / 3628800.0,
+            1.0 / 39916800.0,
+        ];
+        let mut s = 0.0;
+        for c in INV_FACT.iter().rev() {
+            s = s * x + c;
         }
         s * tau * tau
     } else {

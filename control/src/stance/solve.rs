@@ -163,7 +163,9 @@ fn transition(p: &ModelParams, end: PieceEnd, mode: Mode, mut x: StanceState, u_
 
 impl StanceModel {
     /// The closed form of one piece and its event functions, or None when nothing moves.
-    fn draft(&self, mode: Mode, x: &StanceState, u_a: f64) -> Option<Draft> {
+    /// Writes the closed form of one piece and its event functions into `d` (reused across the
+    /// pieces of a stance, so nothing large is moved); false when nothing moves.
+    fn draft(&self, d: &mut Draft, mode: Mode, x: &StanceState, u_a: f64) -> bool {
         let p = &self.params;
         let (k, l0c) = (p.k_n_per_m, p.l0_m + p.c_m);
         let s1 = carriage_sign(mode.carriage);
@@ -192,19 +194,16 @@ impl StanceModel {
                     let [la, _] = kind.positions(&[x.la_m, x.dla_m_per_s, 0.0, 0.0], &b);
                     (kind, la, Signal::constant(x.l_m))
                 }
-                (false, false) => return None,
+                (false, false) => return false,
             };
-        let mut draft = Draft {
-            basis: kind.basis,
-            step: kind.step,
-            la,
-            l,
-            events: [EMPTY_EVENT; 4],
-            n_events: 0,
-        };
-        self.add_carriage_events(&mut draft, mode.carriage, x, u_a);
-        self.add_leg_events(&mut draft, mode.leg, x);
-        Some(draft)
+        d.basis = kind.basis;
+        d.step = kind.step;
+        d.la = la;
+        d.l = l;
+        d.n_events = 0;
+        self.add_carriage_events(d, mode.carriage, x, u_a);
+        self.add_leg_events(d, mode.leg, x);
+        true
     }
 
     fn add_carriage_events(&self, d: &mut Draft, c: CarriageMode, x: &StanceState, u_a: f64) {
@@ -219,7 +218,7 @@ impl StanceModel {
         );
         let basis = d.basis;
         let mut add = |end, g: Signal| {
-            d.events[d.n_events] = EventFn::new(end, g, &basis);
+            d.events[d.n_events].set(end, g, &basis);
             d.n_events += 1;
         };
         match c {
@@ -271,7 +270,7 @@ impl StanceModel {
         );
         let basis = d.basis;
         let mut add = |end, g: Signal| {
-            d.events[d.n_events] = EventFn::new(end, g, &basis);
+            d.events[d.n_events].set(end, g, &basis);
             d.n_events += 1;
         };
         match leg {
@@ -306,14 +305,22 @@ impl StanceModel {
         let p = &self.params;
         let mut next = initial(p, touchdown, u_a);
         let mut t = 0.0;
+        let mut draft = Draft {
+            basis: Basis::STATIC,
+            step: self.kinds.free.step,
+            la: Signal::default(),
+            l: Signal::default(),
+            events: [EMPTY_EVENT; 4],
+            n_events: 0,
+        };
         loop {
             if sol.n_pieces == MAX_PIECES {
                 return Err(StanceError::TooManyPieces { max: MAX_PIECES });
             }
             let x = next.state;
-            let draft = self
-                .draft(next.mode, &x, u_a)
-                .ok_or(StanceError::NoLiftoff { t_s: t })?;
+            if !self.draft(&mut draft, next.mode, &x, u_a) {
+                return Err(StanceError::NoLiftoff { t_s: t });
+            }
             let found = if next.mode.leg == LegMode::Extending && x.l_m >= p.l0_m {
                 Found {
                     end: PieceEnd::Liftoff,
