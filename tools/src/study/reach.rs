@@ -143,8 +143,9 @@ fn check_args(a: &ReachArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// The highest apex clearance the hopper can hold hop after hop: the last one whose upper bound
-/// is still at or above itself (the map crosses the diagonal there).
+/// The highest apex clearance of the map the hopper can hold hop after hop: the last one whose
+/// upper bound is still at or above itself (the map crosses the diagonal there). If that is the
+/// map's last point the true limit lies beyond the range (`sustainable_at_max_clearance`).
 pub fn max_sustainable_clearance_m(params: &ModelParams, map: &[ReachPoint]) -> Option<f64> {
     map.iter()
         .filter(|p| p.next_top_m >= p.apex_m)
@@ -200,6 +201,7 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
             "clearance_min_m": args.min_clearance_m,
             "clearance_max_m": args.max_clearance_m,
             "max_sustainable_clearance_m": max_sustainable_clearance_m(&cfg.model, &map),
+            "sustainable_at_max_clearance": map.last().is_some_and(|p| p.next_top_m >= p.apex_m),
             "u_top_min_a": u_lo,
             "u_top_max_a": u_hi,
         }));

@@ -296,6 +296,7 @@ fn draw(
         "time since touchdown (ms)",
         "u (A)",
         vec![
+            Series::new(&ff_name, cur(ff), Style::Line, plot::GREEN),
             Series::new("EFL", cur(efl), Style::Line, plot::RED),
             Series::new(
                 &format!("EFL mean {mean:.2} A"),
@@ -303,7 +304,6 @@ fn draw(
                 Style::Dashed,
                 plot::ORANGE,
             ),
-            Series::new(&ff_name, cur(ff), Style::Line, plot::GREEN),
         ],
     );
     plot::panels_png(path, "", &[legs, errors, currents], (1200, 1300))
