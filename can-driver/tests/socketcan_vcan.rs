@@ -326,6 +326,7 @@ mod sim {
     use can_driver::layout::CanLayout;
     use can_driver::{BusEvent, CanBus, CanFrame, open_bus};
     use std::io::{Read, Write};
+    use std::os::unix::process::CommandExt;
     use std::path::PathBuf;
     use std::process::{Child, Command, Stdio};
     use std::time::{Duration, Instant};
@@ -337,7 +338,7 @@ mod sim {
     /// Upper bound on any wait for the simulator's progress: only a hung simulator reaches it.
     const PROGRESS_TIMEOUT: Duration = Duration::from_secs(40);
     /// hopper-sim's own limit of simulated time, so it can never outlive a broken test.
-    const SIM_SAFETY_DURATION_S: &str = "120";
+    const SIM_SAFETY_DURATION_S: &str = "60";
 
     /// hopper-sim: `$HOPPER_SIM_BIN` (the VM harness sets it), else next to this test's build dir
     /// (`target/<profile>/hopper-sim`, there after `cargo build -p plant-sim --bin hopper-sim`).
@@ -403,18 +404,27 @@ mod sim {
         let decoder = Decoder::new(layout.node_map().unwrap());
         // Open the test's node first so no frame of the run is missed.
         let bus = open_bus("vcan0").unwrap();
-        let child = Command::new(bin)
-            .args([
-                "--bus",
-                "vcan0",
-                "--realtime",
-                "--stats-json",
-                "--duration-s",
-            ])
-            .arg(SIM_SAFETY_DURATION_S)
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut cmd = Command::new(bin);
+        cmd.args([
+            "--bus",
+            "vcan0",
+            "--realtime",
+            "--stats-json",
+            "--duration-s",
+        ])
+        .arg(SIM_SAFETY_DURATION_S)
+        .stdout(Stdio::piped());
+        // SAFETY: prctl is async-signal-safe. The simulator dies with the test process even when
+        // that is killed (a test timeout), so it cannot keep flooding vcan0 for the next test.
+        unsafe {
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let child = cmd.spawn().unwrap();
         let mut rig = Rig {
             layout,
             bus,
