@@ -49,43 +49,69 @@ ensure_host_tools() {
         >"$WORK/apt-install.log" 2>&1 || die "apt-get install ${missing[*]} failed (see $WORK/apt-install.log)"
 }
 
-# Fetches a Debian package (apt-get download) and unpacks the paths matching the given tar patterns into
-# the cache: nothing is installed on the host. Prints the directory it was unpacked into.
-fetch_and_unpack() { # <package> <tar wildcard>...
-    local pkg=$1 dir=$CACHE/$1 tmp=$CACHE/download
+# Downloads a Debian package (apt-get download) into $CACHE/download; false when apt cannot get it.
+download() { # <package>
+    rm -rf "$CACHE/download" && mkdir -p "$CACHE/download"
+    (cd "$CACHE/download" && apt-get download -qq "$1") >>"$WORK/apt-download.log" 2>&1
+}
+
+# Unpacks the paths of the downloaded package that match the tar patterns into $CACHE/<package>:
+# nothing is installed on the host.
+unpack() { # <package> <tar wildcard>...
+    local dir=$CACHE/$1
     shift
-    if [ ! -f "$dir/.unpacked" ]; then
-        say "downloading $pkg"
-        rm -rf "$dir" "$tmp" && mkdir -p "$dir" "$tmp"
-        (cd "$tmp" && { apt-get download -qq "$pkg" || { apt_update_once && apt-get download -qq "$pkg"; }; }) \
-            >"$WORK/apt-download.log" 2>&1 || die "apt-get download $pkg failed (see $WORK/apt-download.log)"
-        dpkg-deb --fsys-tarfile "$tmp"/*.deb | tar -x -C "$dir" --wildcards "$@" ||
-            die "unpacking $pkg failed"
-        rm -rf "$tmp"
-        touch "$dir/.unpacked"
-    fi
-    printf '%s\n' "$dir"
+    rm -rf "$dir" && mkdir -p "$dir"
+    dpkg-deb --fsys-tarfile "$CACHE"/download/*.deb | tar -x -C "$dir" --wildcards "$@" ||
+        die "unpacking $(basename "$dir") failed"
+    rm -rf "$CACHE/download"
+    touch "$dir/.unpacked"
 }
 
 # The versioned kernel package the metapackage linux-image-amd64 points to, e.g. linux-image-6.1.0-48-amd64.
 kernel_package() {
-    local name
-    name=$(apt-cache depends linux-image-amd64 2>/dev/null | sed -n 's/^ *Depends: \(linux-image-[0-9].*-amd64\)$/\1/p' | head -n1)
-    if [ -z "$name" ]; then
-        apt_update_once
-        name=$(apt-cache depends linux-image-amd64 | sed -n 's/^ *Depends: \(linux-image-[0-9].*-amd64\)$/\1/p' | head -n1)
+    apt-cache depends linux-image-amd64 2>/dev/null |
+        sed -n 's/^ *Depends: \(linux-image-[0-9].*-amd64\)$/\1/p' | head -n1
+}
+
+# Sets KPKG and KDIR: the kernel image and its CAN modules, from the cache or fetched. With stale apt
+# lists (the named kernel gone from the mirror) it updates them once and asks again.
+fetch_kernel() {
+    KPKG=$(kernel_package)
+    if [ -n "$KPKG" ] && [ -f "$CACHE/$KPKG/.unpacked" ]; then
+        KDIR=$CACHE/$KPKG
+        return 0
     fi
-    [ -n "$name" ] || die "apt-cache depends linux-image-amd64 names no kernel package"
-    printf '%s\n' "$name"
+    if [ -z "$KPKG" ] || ! { say "downloading $KPKG" && download "$KPKG"; }; then
+        apt_update_once
+        KPKG=$(kernel_package)
+        [ -n "$KPKG" ] || die "apt-cache depends linux-image-amd64 names no kernel package"
+        [ -f "$CACHE/$KPKG/.unpacked" ] || { say "downloading $KPKG" && download "$KPKG"; } ||
+            die "apt-get download $KPKG failed (see $WORK/apt-download.log)"
+    fi
+    KDIR=$CACHE/$KPKG
+    if [ ! -f "$KDIR/.unpacked" ]; then
+        # Only the kernel image and the CAN modules: the whole package unpacks to ~400 MB.
+        unpack "$KPKG" './boot/vmlinuz-*' './lib/modules/*/kernel/net/can/*' './lib/modules/*/kernel/drivers/net/can/*'
+        # Kernels of earlier runs are of no more use.
+        find "$CACHE" -mindepth 1 -maxdepth 1 -name 'linux-image-*' ! -name "$KPKG" -exec rm -rf {} +
+    fi
+}
+
+# Sets BBDIR: busybox-static's busybox, from the cache or fetched (not installed: it conflicts with busybox).
+fetch_busybox() {
+    BBDIR=$CACHE/busybox-static
+    [ -f "$BBDIR/.unpacked" ] && return 0
+    say "downloading busybox-static"
+    download busybox-static || { apt_update_once && download busybox-static; } ||
+        die "apt-get download busybox-static failed (see $WORK/apt-download.log)"
+    unpack busybox-static ./bin/busybox
 }
 
 mkdir -p "$WORK" "$CACHE"
+: >"$WORK/apt-download.log"
 ensure_host_tools
-KPKG=$(kernel_package)
-# Only the kernel image and the CAN modules: the whole package unpacks to ~400 MB.
-KDIR=$(fetch_and_unpack "$KPKG" './boot/vmlinuz-*' './lib/modules/*/kernel/net/can/*' \
-    './lib/modules/*/kernel/drivers/net/can/*')
-BBDIR=$(fetch_and_unpack busybox-static ./bin/busybox)
+fetch_kernel
+fetch_busybox
 
 # --- build -----------------------------------------------------------------------------------------
 # `cargo ... --message-format=json` prints one artifact per line; the executable of target $1 of kind $2.
