@@ -1,0 +1,1 @@
+//! hopperd library (being built).

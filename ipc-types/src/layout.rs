@@ -1,0 +1,145 @@
+//! The layout version every payload carries, and the check a reader makes.
+
+use iceoryx2::prelude::ZeroCopySend;
+use thiserror::Error;
+
+/// Bumped whenever any payload of this crate changes field order, type, meaning or size.
+pub const LAYOUT_VERSION: u32 = 1;
+
+/// Which payload a sample claims to be (a second guard next to iceoryx2's type name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum PayloadKind {
+    State = 1,
+    Event = 2,
+    Plan = 3,
+    CommandRequest = 4,
+    CommandResponse = 5,
+    Stats = 6,
+}
+
+impl PayloadKind {
+    pub const ALL: [PayloadKind; 6] = [
+        Self::State,
+        Self::Event,
+        Self::Plan,
+        Self::CommandRequest,
+        Self::CommandResponse,
+        Self::Stats,
+    ];
+
+    pub fn code(self) -> u32 {
+        self as u32
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::State => "state sample",
+            Self::Event => "event",
+            Self::Plan => "plan",
+            Self::CommandRequest => "command request",
+            Self::CommandResponse => "command response",
+            Self::Stats => "stats",
+        }
+    }
+}
+
+/// The first field of every payload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_Header")]
+pub struct Header {
+    pub layout_version: u32,
+    /// A [`PayloadKind`] code.
+    pub kind: u32,
+}
+
+impl Header {
+    /// The header this build writes for `kind`.
+    pub const fn new(kind: PayloadKind) -> Self {
+        Self {
+            layout_version: LAYOUT_VERSION,
+            kind: kind as u32,
+        }
+    }
+}
+
+/// A sample written by a build with another layout, or of another payload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Error)]
+pub enum LayoutError {
+    #[error(
+        "{payload} has ipc-types layout version {found}, this process speaks version {expected}: \
+         rebuild and restart every hopper process from the same version"
+    )]
+    Version {
+        payload: &'static str,
+        found: u32,
+        expected: u32,
+    },
+    #[error("expected a {expected} sample, got payload kind code {found}")]
+    Kind { expected: &'static str, found: u32 },
+}
+
+/// Refuses a header from another layout version or of another payload than `expected`.
+pub fn check_layout(header: &Header, expected: PayloadKind) -> Result<(), LayoutError> {
+    if header.layout_version != LAYOUT_VERSION {
+        return Err(LayoutError::Version {
+            payload: expected.name(),
+            found: header.layout_version,
+            expected: LAYOUT_VERSION,
+        });
+    }
+    if header.kind != expected.code() {
+        return Err(LayoutError::Kind {
+            expected: expected.name(),
+            found: header.kind,
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_current_header_passes_and_another_version_is_refused_naming_both() {
+        for kind in PayloadKind::ALL {
+            assert_eq!(check_layout(&Header::new(kind), kind), Ok(()));
+        }
+        let old = Header {
+            layout_version: LAYOUT_VERSION + 1,
+            kind: PayloadKind::Plan.code(),
+        };
+        let e = check_layout(&old, PayloadKind::Plan);
+        assert_eq!(
+            e,
+            Err(LayoutError::Version {
+                payload: "plan",
+                found: LAYOUT_VERSION + 1,
+                expected: LAYOUT_VERSION
+            })
+        );
+        let text = e.err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(
+            text.contains(&format!("version {}", LAYOUT_VERSION + 1)),
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("version {LAYOUT_VERSION}")),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_sample_of_another_kind_is_refused() {
+        let e = check_layout(&Header::new(PayloadKind::Event), PayloadKind::State);
+        assert_eq!(
+            e,
+            Err(LayoutError::Kind {
+                expected: "state sample",
+                found: PayloadKind::Event.code()
+            })
+        );
+    }
+}

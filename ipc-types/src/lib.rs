@@ -1,0 +1,25 @@
+//! The payloads of hopper's iceoryx2 channels and the names of their services.
+//!
+//! Every payload is `#[repr(C)]`, `Copy`, holds no pointer and derives iceoryx2's `ZeroCopySend`
+//! with an explicit, stable `type_name` (iceoryx2 compares the type name, size and alignment when a
+//! port opens a service). Every payload starts with a [`Header`] carrying [`LAYOUT_VERSION`] and
+//! the payload's [`PayloadKind`]: a reader calls [`check_layout`] (or the payload's `validate`,
+//! which calls it first) on every sample, so a process built from another version of this crate is
+//! refused with a message naming both versions, also where the size happens to match.
+//!
+//! Enumerations travel as `u32` codes (an out-of-range code from another process must be a typed
+//! error, not undefined behaviour), converted by the `from_code`/`code` pairs in [`codes`].
+
+pub mod codes;
+pub mod layout;
+pub mod payloads;
+pub mod services;
+
+pub use codes::{
+    CommandKind, CommandStatus, EventKind, FaultReason, NodeCode, Phase, PlanValidity,
+};
+pub use layout::{Header, LAYOUT_VERSION, LayoutError, PayloadKind, check_layout};
+pub use payloads::{
+    CommandRequest, CommandResponse, Event, LATENCY_BIN_S, LATENCY_BINS, PLAN_SAMPLES,
+    PayloadError, Plan, RefSample, StateSample, Stats, state_flags,
+};

@@ -1,0 +1,517 @@
+//! The payload of every channel, with the checks a reader makes before using a sample.
+
+use crate::codes::{
+    CommandKind, CommandStatus, EventKind, FaultReason, NodeCode, Phase, PlanValidity, UnknownCode,
+};
+use crate::layout::{Header, LayoutError, PayloadKind, check_layout};
+use iceoryx2::prelude::ZeroCopySend;
+use thiserror::Error;
+
+/// Why a received sample must not be used.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum PayloadError {
+    #[error(transparent)]
+    Layout(#[from] LayoutError),
+    #[error(transparent)]
+    UnknownCode(#[from] UnknownCode),
+    #[error("{payload}: {field} must be finite, got {value}")]
+    NonFinite {
+        payload: &'static str,
+        field: &'static str,
+        value: f64,
+    },
+    #[error("{payload}: {field} = {value} breaks the rule {rule}")]
+    OutOfRange {
+        payload: &'static str,
+        field: &'static str,
+        value: f64,
+        rule: &'static str,
+    },
+}
+
+fn finite(payload: &'static str, fields: &[(&'static str, f64)]) -> Result<(), PayloadError> {
+    match fields.iter().find(|(_, v)| !v.is_finite()) {
+        Some(&(field, value)) => Err(PayloadError::NonFinite {
+            payload,
+            field,
+            value,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Bits of [`StateSample::flags`].
+pub mod state_flags {
+    /// The current was clamped to the limits.
+    pub const SATURATED: u32 = 1 << 0;
+    /// A plan made for this stance is being followed.
+    pub const PLAN_ACTIVE: u32 = 1 << 1;
+    /// No valid plan arrived in time for this stance: the fallback current is in effect.
+    pub const PLAN_FALLBACK: u32 = 1 << 2;
+    /// Every encoder has reported at least once (before that the estimate is zero).
+    pub const ESTIMATE_VALID: u32 = 1 << 3;
+    /// The previous cycle ended after this cycle's release time.
+    pub const DEADLINE_MISSED: u32 = 1 << 4;
+    /// Every defined bit.
+    pub const ALL: u32 = (1 << 5) - 1;
+}
+
+/// hopper/state: one sample per control cycle.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_StateSample")]
+pub struct StateSample {
+    pub header: Header,
+    /// Cycles since hopperd started.
+    pub cycle: u64,
+    /// Release time of this cycle, CLOCK_MONOTONIC.
+    pub t_s: f64,
+    /// A [`Phase`] code.
+    pub phase: u32,
+    /// [`state_flags`] bits.
+    pub flags: u32,
+    /// Touchdowns since start; the stance in progress (or the last one, in flight).
+    pub stance_id: u64,
+    pub la_m: f64,
+    pub l_m: f64,
+    /// Hip height, world frame.
+    pub y_m: f64,
+    pub dla_m_per_s: f64,
+    pub dl_m_per_s: f64,
+    pub dy_m_per_s: f64,
+    /// The current sent, after clamping.
+    pub u_a: f64,
+    pub u_ff_a: f64,
+    pub u_efl_a: f64,
+    /// How late this cycle woke after its release time.
+    pub wakeup_latency_s: f64,
+}
+
+impl StateSample {
+    pub const fn zeroed() -> Self {
+        Self {
+            header: Header::new(PayloadKind::State),
+            cycle: 0,
+            t_s: 0.0,
+            phase: Phase::Idle.code(),
+            flags: 0,
+            stance_id: 0,
+            la_m: 0.0,
+            l_m: 0.0,
+            y_m: 0.0,
+            dla_m_per_s: 0.0,
+            dl_m_per_s: 0.0,
+            dy_m_per_s: 0.0,
+            u_a: 0.0,
+            u_ff_a: 0.0,
+            u_efl_a: 0.0,
+            wakeup_latency_s: 0.0,
+        }
+    }
+
+    /// Layout, phase code, flag bits and finiteness; returns the phase.
+    pub fn validate(&self) -> Result<Phase, PayloadError> {
+        const P: &str = "state sample";
+        check_layout(&self.header, PayloadKind::State)?;
+        let phase = Phase::from_code(self.phase)?;
+        if self.flags & !state_flags::ALL != 0 {
+            return Err(PayloadError::OutOfRange {
+                payload: P,
+                field: "flags",
+                value: f64::from(self.flags),
+                rule: "only the bits of state_flags::ALL",
+            });
+        }
+        finite(
+            P,
+            &[
+                ("t_s", self.t_s),
+                ("la_m", self.la_m),
+                ("l_m", self.l_m),
+                ("y_m", self.y_m),
+                ("dla_m_per_s", self.dla_m_per_s),
+                ("dl_m_per_s", self.dl_m_per_s),
+                ("dy_m_per_s", self.dy_m_per_s),
+                ("u_a", self.u_a),
+                ("u_ff_a", self.u_ff_a),
+                ("u_efl_a", self.u_efl_a),
+                ("wakeup_latency_s", self.wakeup_latency_s),
+            ],
+        )?;
+        Ok(phase)
+    }
+}
+
+/// hopper/events: touchdown, lift-off, apex, fault.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_Event")]
+pub struct Event {
+    pub header: Header,
+    pub cycle: u64,
+    pub t_s: f64,
+    /// The stance that began (touchdown), ended (lift-off), preceded the apex, or was in progress.
+    pub stance_id: u64,
+    /// An [`EventKind`] code.
+    pub kind: u32,
+    /// A [`FaultReason`] code for faults, 0 otherwise.
+    pub reason: u32,
+    /// A [`NodeCode`]: the node a fault is about.
+    pub node: u32,
+    pub _pad: u32,
+    /// Apex: hip height (m). Fault: the offending value (La in m, the axis error code, …).
+    pub value: f64,
+}
+
+impl Event {
+    pub const fn new(kind: EventKind, cycle: u64, t_s: f64, stance_id: u64, value: f64) -> Self {
+        Self {
+            header: Header::new(PayloadKind::Event),
+            cycle,
+            t_s,
+            stance_id,
+            kind: kind.code(),
+            reason: 0,
+            node: NodeCode::None.code(),
+            _pad: 0,
+            value,
+        }
+    }
+
+    /// Layout, codes, finiteness; a fault must carry a reason, other events must not.
+    pub fn validate(&self) -> Result<(EventKind, Option<FaultReason>), PayloadError> {
+        const P: &str = "event";
+        check_layout(&self.header, PayloadKind::Event)?;
+        let kind = EventKind::from_code(self.kind)?;
+        NodeCode::from_code(self.node)?;
+        let reason = match (kind, self.reason) {
+            (EventKind::Fault, code) => Some(FaultReason::from_code(code)?),
+            (_, 0) => None,
+            (_, code) => {
+                return Err(PayloadError::OutOfRange {
+                    payload: P,
+                    field: "reason",
+                    value: f64::from(code),
+                    rule: "0 unless the event is a fault",
+                });
+            }
+        };
+        finite(P, &[("t_s", self.t_s), ("value", self.value)])?;
+        Ok((kind, reason))
+    }
+}
+
+/// Reference samples a plan carries: at a 1 ms period, 0.512 s of stance (Hopper C's stances last
+/// ≈ 0.2 s; a test in `daemon` checks the schedule's stances fit).
+pub const PLAN_SAMPLES: usize = 512;
+
+/// The planned stance state and leg derivatives at one instant (time from the planning state).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_RefSample")]
+pub struct RefSample {
+    pub la_m: f64,
+    pub l_m: f64,
+    pub dla_m_per_s: f64,
+    pub dl_m_per_s: f64,
+    pub ddl_m_per_s2: f64,
+    pub dddl_m_per_s3: f64,
+    pub ddddl_m_per_s4: f64,
+}
+
+impl RefSample {
+    pub const ZERO: RefSample = RefSample {
+        la_m: 0.0,
+        l_m: 0.0,
+        dla_m_per_s: 0.0,
+        dl_m_per_s: 0.0,
+        ddl_m_per_s2: 0.0,
+        dddl_m_per_s3: 0.0,
+        ddddl_m_per_s4: 0.0,
+    };
+
+    fn fields(&self) -> [(&'static str, f64); 7] {
+        [
+            ("samples.la_m", self.la_m),
+            ("samples.l_m", self.l_m),
+            ("samples.dla_m_per_s", self.dla_m_per_s),
+            ("samples.dl_m_per_s", self.dl_m_per_s),
+            ("samples.ddl_m_per_s2", self.ddl_m_per_s2),
+            ("samples.dddl_m_per_s3", self.dddl_m_per_s3),
+            ("samples.ddddl_m_per_s4", self.ddddl_m_per_s4),
+        ]
+    }
+}
+
+/// hopper/plan: the FF current and the reference for one stance.
+///
+/// The reference travels as a table sampled at `dt_s` (the daemon's control period), not as the
+/// analytic solution's coefficients: those are the stance solver's private modal form (complex
+/// exponentials per piece, up to dozens of pieces), which would tie this wire layout to the
+/// solver's internals and make every reader re-implement its evaluation; the table is exactly
+/// what the 1 kHz loop consumes (one lookup per cycle, no transcendental functions), is fixed in
+/// size (≈ 28 KB, nothing for iceoryx2) and is checked for finiteness once on receipt.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_Plan")]
+pub struct Plan {
+    pub header: Header,
+    /// The stance this plan was made for (hopperd applies it to no other).
+    pub stance_id: u64,
+    pub u_ff_a: f64,
+    /// The believed model's next apex at `u_ff_a`, world frame.
+    pub predicted_apex_m: f64,
+    pub h_des_m: f64,
+    pub ground_m: f64,
+    /// Period of `samples`; sample i is at i·dt_s after the planning state.
+    pub dt_s: f64,
+    /// Samples in use (≤ [`PLAN_SAMPLES`]); after the last, the reference holds the last one.
+    pub n_samples: u32,
+    /// A [`PlanValidity`] code.
+    pub validity: u32,
+    pub samples: [RefSample; PLAN_SAMPLES],
+}
+
+impl Plan {
+    pub const fn zeroed() -> Self {
+        Self {
+            header: Header::new(PayloadKind::Plan),
+            stance_id: 0,
+            u_ff_a: 0.0,
+            predicted_apex_m: 0.0,
+            h_des_m: 0.0,
+            ground_m: 0.0,
+            dt_s: 0.0,
+            n_samples: 0,
+            validity: PlanValidity::Invalid.code(),
+            samples: [RefSample::ZERO; PLAN_SAMPLES],
+        }
+    }
+
+    /// Layout, codes, sizes and finiteness of every used value. An `Invalid` plan needs no
+    /// samples (it only says the planner failed); a usable one needs at least one.
+    pub fn validate(&self) -> Result<PlanValidity, PayloadError> {
+        const P: &str = "plan";
+        check_layout(&self.header, PayloadKind::Plan)?;
+        let validity = PlanValidity::from_code(self.validity)?;
+        if validity == PlanValidity::Invalid {
+            return Ok(validity);
+        }
+        let n = self.n_samples as usize;
+        if n == 0 || n > PLAN_SAMPLES {
+            return Err(PayloadError::OutOfRange {
+                payload: P,
+                field: "n_samples",
+                value: n as f64,
+                rule: "1 ..= PLAN_SAMPLES (512) for a usable plan",
+            });
+        }
+        finite(
+            P,
+            &[
+                ("u_ff_a", self.u_ff_a),
+                ("predicted_apex_m", self.predicted_apex_m),
+                ("h_des_m", self.h_des_m),
+                ("ground_m", self.ground_m),
+                ("dt_s", self.dt_s),
+            ],
+        )?;
+        if self.dt_s <= 0.0 {
+            return Err(PayloadError::OutOfRange {
+                payload: P,
+                field: "dt_s",
+                value: self.dt_s,
+                rule: "> 0",
+            });
+        }
+        for s in &self.samples[..n] {
+            finite(P, &s.fields())?;
+        }
+        Ok(validity)
+    }
+}
+
+/// hopper/command request.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_CommandRequest")]
+pub struct CommandRequest {
+    pub header: Header,
+    /// Chosen by the sender; echoed in the response.
+    pub request_id: u64,
+    /// A [`CommandKind`] code.
+    pub kind: u32,
+    pub _pad: u32,
+    /// The desired apex height (world frame) for [`CommandKind::SetApex`], else 0.
+    pub apex_m: f64,
+}
+
+impl CommandRequest {
+    pub const fn new(request_id: u64, kind: CommandKind, apex_m: f64) -> Self {
+        Self {
+            header: Header::new(PayloadKind::CommandRequest),
+            request_id,
+            kind: kind.code(),
+            _pad: 0,
+            apex_m,
+        }
+    }
+
+    pub fn validate(&self) -> Result<CommandKind, PayloadError> {
+        check_layout(&self.header, PayloadKind::CommandRequest)?;
+        let kind = CommandKind::from_code(self.kind)?;
+        finite("command request", &[("apex_m", self.apex_m)])?;
+        Ok(kind)
+    }
+}
+
+/// hopper/command response.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_CommandResponse")]
+pub struct CommandResponse {
+    pub header: Header,
+    pub request_id: u64,
+    /// A [`CommandStatus`] code.
+    pub status: u32,
+    /// The [`Phase`] after the command.
+    pub phase: u32,
+    /// The latched [`FaultReason`] code, 0 if none.
+    pub fault_reason: u32,
+    pub _pad: u32,
+}
+
+impl CommandResponse {
+    pub const fn new(
+        request_id: u64,
+        status: CommandStatus,
+        phase: Phase,
+        fault: Option<FaultReason>,
+    ) -> Self {
+        Self {
+            header: Header::new(PayloadKind::CommandResponse),
+            request_id,
+            status: status.code(),
+            phase: phase.code(),
+            fault_reason: match fault {
+                Some(r) => r.code(),
+                None => 0,
+            },
+            _pad: 0,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(CommandStatus, Phase, Option<FaultReason>), PayloadError> {
+        check_layout(&self.header, PayloadKind::CommandResponse)?;
+        let status = CommandStatus::from_code(self.status)?;
+        let phase = Phase::from_code(self.phase)?;
+        let fault = match self.fault_reason {
+            0 => None,
+            code => Some(FaultReason::from_code(code)?),
+        };
+        Ok((status, phase, fault))
+    }
+}
+
+/// Width of one wake-up latency bin.
+pub const LATENCY_BIN_S: f64 = 1e-6;
+/// 1 µs bins covering [0, 1 ms); later wake-ups go to the overflow count.
+pub const LATENCY_BINS: usize = 1000;
+
+/// hopper/stats: cumulative counters since hopperd started, published every second.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hopper_ipc_Stats")]
+pub struct Stats {
+    pub header: Header,
+    pub t_s: f64,
+    pub cycles: u64,
+    pub deadline_misses: u64,
+    /// Bin i counts wake-ups late by [i, i+1) µs.
+    pub latency_bins: [u64; LATENCY_BINS],
+    /// Wake-ups late by 1 ms or more.
+    pub latency_overflow: u64,
+    pub latency_max_s: f64,
+    /// Time from wake-up to the end of the cycle's work.
+    pub compute_last_s: f64,
+    pub compute_max_s: f64,
+    pub compute_sum_s: f64,
+    pub can_rx_frames: u64,
+    pub can_tx_frames: u64,
+    pub can_error_frames: u64,
+    pub can_lost_frames: u64,
+    /// Frames the CANSimple decoder refused.
+    pub can_rejected_frames: u64,
+    pub plans_applied: u64,
+    /// Stances that ran on the fallback current (no valid plan in time).
+    pub plan_fallbacks: u64,
+}
+
+impl Stats {
+    pub const fn zeroed() -> Self {
+        Self {
+            header: Header::new(PayloadKind::Stats),
+            t_s: 0.0,
+            cycles: 0,
+            deadline_misses: 0,
+            latency_bins: [0; LATENCY_BINS],
+            latency_overflow: 0,
+            latency_max_s: 0.0,
+            compute_last_s: 0.0,
+            compute_max_s: 0.0,
+            compute_sum_s: 0.0,
+            can_rx_frames: 0,
+            can_tx_frames: 0,
+            can_error_frames: 0,
+            can_lost_frames: 0,
+            can_rejected_frames: 0,
+            plans_applied: 0,
+            plan_fallbacks: 0,
+        }
+    }
+
+    /// Counts one wake-up `latency_s` late (negative: early, counted in bin 0).
+    pub fn record_latency(&mut self, latency_s: f64) {
+        let bin = (latency_s.max(0.0) / LATENCY_BIN_S) as usize;
+        match self.latency_bins.get_mut(bin) {
+            Some(count) => *count += 1,
+            None => self.latency_overflow += 1,
+        }
+        self.latency_max_s = self.latency_max_s.max(latency_s);
+    }
+
+    pub fn validate(&self) -> Result<(), PayloadError> {
+        check_layout(&self.header, PayloadKind::Stats)?;
+        finite(
+            "stats",
+            &[
+                ("t_s", self.t_s),
+                ("latency_max_s", self.latency_max_s),
+                ("compute_last_s", self.compute_last_s),
+                ("compute_max_s", self.compute_max_s),
+                ("compute_sum_s", self.compute_sum_s),
+            ],
+        )
+    }
+}
+
+// The layout, fixed at compile time: a change here is a change of LAYOUT_VERSION. Each size is the
+// sum of its fields (no padding: every field is placed at a multiple of its own alignment).
+const _: () = {
+    use core::mem::{align_of, size_of};
+    // 2 × u32
+    assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
+    // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
+    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8);
+    // header + cycle + t + stance_id + 4 × u32 + value
+    assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
+    assert!(size_of::<RefSample>() == 7 * 8);
+    // header + stance_id + 5 f64 + 2 u32 + the table
+    assert!(size_of::<Plan>() == 8 + 8 + 5 * 8 + 2 * 4 + PLAN_SAMPLES * 7 * 8);
+    assert!(size_of::<CommandRequest>() == 8 + 8 + 2 * 4 + 8);
+    assert!(size_of::<CommandResponse>() == 8 + 8 + 4 * 4);
+    // header + t,cycles,misses + bins + overflow + max + 3 compute + 7 counters
+    assert!(size_of::<Stats>() == 8 + 3 * 8 + LATENCY_BINS * 8 + 8 + 8 + 3 * 8 + 7 * 8);
+    assert!(align_of::<StateSample>() == 8 && align_of::<Plan>() == 8 && align_of::<Stats>() == 8);
+    assert!(align_of::<Event>() == 8 && align_of::<CommandRequest>() == 8);
+};
