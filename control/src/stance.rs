@@ -22,11 +22,15 @@
 //! * leg held by static friction, carriage sliding: a 2-D oscillator in (La, dLa);
 //! * both held: static.
 //!
-//! [`StanceModel::new`] computes the eigen-decomposition A = V Λ V⁻¹ of each kind once. A piece then
-//! costs two complex matrix-vector products (modal coordinates of the start state and of the
-//! forcing), after which La(t) and L(t) are stored in real form
-//! `A + B t + Σ C_j e^{λ_j t} + e^{σt}(P cos ωt + Q sin ωt)`: one exp per real eigenvalue and one exp
-//! plus one sin/cos per complex pair per evaluation, derivatives of any order in closed form.
+//! [`StanceModel::new`] computes the eigen-decomposition A = V Λ V⁻¹ of each kind once (nalgebra:
+//! the cubic's companion matrix, roots polished by Newton, complex V⁻¹) and tabulates the real linear
+//! map from (start state, forcing) to the coefficients of La(t) and L(t) in real form
+//! `A + B t + Σ C_j e^{λ_j t} + e^{σt}(P cos ωt + Q sin ωt)`, so a piece costs at most 14×6
+//! multiply-adds to set up and an evaluation one exp per real eigenvalue and one exp + sin/cos per
+//! complex pair; derivatives of any order are exact coefficient maps. In the 4-D kind the slowest
+//! real mode sits next to the zero eigenvalue and, in plain exponentials, their terms are large and
+//! cancel; that mode is carried as ψ(t) = (e^{λt} − 1 − λt)/λ² instead (same function space,
+//! coefficients of physical size), see `signal`.
 //!
 //! # Events
 //!
@@ -35,13 +39,17 @@
 //! (inelastic: dLa → 0, the lost ½·me·dLa² is booked in the [`EnergyLedger`]), a held carriage's net
 //! force leaves [−f1, f1] away from its stop, the leg velocity reaches 0 (it reverses, or sticks if the
 //! net leg force is within ±f2), a stuck leg's net force leaves [−f2, f2], and lift-off (L back to L0
-//! with dL > 0). Each event function is a linear combination of the same exponential basis; it is
-//! stepped with a step bounded by the fastest eigenvalue of the kind (1 rad of the fastest dynamics),
-//! a local minimum inside a step is checked so that a pair of close crossings is not missed, and the
-//! crossing is refined by safeguarded Newton with the analytic derivative, keeping a bracket, to
-//! [`EVENT_TOLERANCE_S`].
+//! with dL > 0). Each event function is a linear combination of the same basis. It is stepped with a
+//! step of 1 rad of the kind's fastest eigenvalue (the basis values advance by multiplication); a
+//! step holding a local minimum is cleared by the cubic Hermite interpolant minus its rigorous
+//! error bound, or else its minimum is located, so a pair of close crossings is not missed; a
+//! crossing is refined from the root of the quintic Hermite interpolant by Halley steps kept inside
+//! a bracket, until the bracket is at most [`EVENT_TOLERANCE_S`] wide (see [`Piece::end_bracket_s`]).
+//! The event time is the Newton estimate at the smallest |g| seen, so the quantity snapped at the
+//! event (a velocity set to 0, a position set to a stop) moves by rounding only.
 //!
-//! [`StanceModel::solve`] allocates nothing: the solution has a fixed capacity of [`MAX_PIECES`].
+//! [`StanceModel::solve`] and [`StanceModel::solve_into`] allocate nothing: the solution has a fixed
+//! capacity of [`MAX_PIECES`] (the grid 0.55–0.80 m × 0–20 A needs at most 6).
 
 mod events;
 mod kinds;
