@@ -139,7 +139,8 @@ impl ShmBus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| shm_err(name, "creating the iceoryx2 node", &e))?;
-        // A process killed while on the bus leaves its ports behind; free them for us.
+        // A process killed while on the bus leaves its ports behind; free them for us. (iceoryx2
+        // also does this on node creation by default; a config file may turn that off.)
         node.try_cleanup_dead_nodes();
         let frames_name = service_name(name, "frames")?;
         let wake_name = service_name(name, "wake")?;

@@ -210,3 +210,41 @@ fn frames_of_a_node_that_leaves_right_after_sending_still_arrive() {
     drop(tx);
     assert_eq!(reader.join().unwrap(), sent);
 }
+
+const HOLD_ENV: &str = "HOPPER_SHM_HOLD_BUS";
+
+/// Run only as a child of `killed_nodes_do_not_use_up_the_bus`: joins the bus, sends, waits to die.
+#[test]
+#[ignore = "child-process helper; run by killed_nodes_do_not_use_up_the_bus"]
+fn child_hold_node() {
+    let name = std::env::var(HOLD_ENV).expect("run by the parent test");
+    let mut bus = open_bus(&name).unwrap();
+    bus.send(&CanFrame::new(0x7FF, b"up").unwrap()).unwrap();
+    std::thread::sleep(Duration::from_secs(60));
+}
+
+#[test]
+fn killed_nodes_do_not_use_up_the_bus() {
+    let name = unique_bus("killed");
+    let mut watcher = open_bus(&name).unwrap();
+    // More dead nodes than the bus has node slots: each open must clean up the dead before it.
+    for _ in 0..can_driver::shm::MAX_NODES + 2 {
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--ignored",
+                "--exact",
+                "child_hold_node",
+                "--test-threads=1",
+            ])
+            .env(HOLD_ENV, &name)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        assert_eq!(recv_n(watcher.as_mut(), 1)[0].data(), b"up");
+        child.kill().unwrap();
+        child.wait().unwrap();
+    }
+    let mut a = open_bus(&name).unwrap();
+    a.send(&frame(1)).unwrap();
+    assert_eq!(recv_n(watcher.as_mut(), 1), vec![frame(1)]);
+}
