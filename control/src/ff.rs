@@ -286,7 +286,7 @@ impl FfPlanner {
                 return Ok(None);
             }
             let step = -b.1 / rise;
-            if step.abs() <= CURRENT_TOL_A || b.1.abs() <= APEX_TOL_M {
+            if step.abs() <= SECANT_TOL_A || b.1.abs() <= APEX_TOL_M {
                 return Ok(Some(self.reached(b.0, h_des_m, ground_m, solves, sol)));
             }
             next = b.0 + step;
@@ -551,6 +551,10 @@ const TABLE_ROWS: usize = 21;
 const TABLE_COLS: usize = 41;
 /// Secant steps the table-guided search may take before it falls back to scan + Illinois.
 const MAX_SECANT_STEPS: usize = 8;
+/// The table-guided search stops once its next secant step is this small: the apex is then
+/// within ≈ 0.1 m/A × 1e-6 A = 1e-7 m of the target, far below what the plant resolves, and one
+/// exact solve cheaper than going on to [`CURRENT_TOL_A`].
+pub const SECANT_TOL_A: f64 = 1e-6;
 
 /// The believed model's next apex (above the ground) for touchdowns at rest-home carriage from a
 /// grid of fall heights, at a grid of currents: computed once per planner, it tells the
