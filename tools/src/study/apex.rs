@@ -94,13 +94,22 @@ fn print_table(r: &RunResult, name: &str) {
         );
     }
     println!(
-        "{name}: {} hops, AE {:.3} %, SSE {:.4}, mean current {:.3} A, max current {:.3} A",
+        "{name}: {} hops, AE {} %, SSE {}, mean current {:.3} A, max current {:.3} A",
         r.hops.len(),
-        r.ae_pct(),
-        r.sse(),
+        short(r.ae_pct()),
+        short(r.sse()),
         r.mean_current_a(),
         r.max_current_a()
     );
+}
+
+/// A metric for a title: 3 decimals, or scientific notation when that would print 0.
+fn short(v: f64) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:.1e}")
+    } else {
+        format!("{v:.3}")
+    }
 }
 
 fn draw(path: &std::path::Path, r: &RunResult, name: &str, l0_m: f64) -> Result<(), CliError> {
@@ -136,9 +145,9 @@ fn draw(path: &std::path::Path, r: &RunResult, name: &str, l0_m: f64) -> Result<
     };
     let apex = Panel::new(
         &format!(
-            "{label}: apex tracking on ±1 cm terrain (AE {:.2} %, SSE {:.3})",
-            r.ae_pct(),
-            r.sse()
+            "{label}: apex tracking on ±1 cm terrain (AE {} %, SSE {})",
+            short(r.ae_pct()),
+            short(r.sse())
         ),
         "hop",
         "hip height (m)",
