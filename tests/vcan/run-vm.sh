@@ -223,13 +223,36 @@ build_initramfs() {
 say "building the initramfs ($KPKG modules, busybox, test binaries)"
 build_initramfs
 
+# Sets KERNEL, what qemu boots. The bzImage's xz decompression costs the emulated CPU ~10 s, so the
+# ELF vmlinux inside it is unpacked here once and booted through its PVH entry note; vmlinuz when
+# that cannot be done (another compression, no PVH note, no readelf).
+choose_kernel() {
+    local vmlinuz out=$KDIR/vmlinux off
+    vmlinuz=$(echo "$KDIR"/boot/vmlinuz-*)
+    if [ ! -f "$out.checked" ]; then
+        rm -f "$out"
+        off=$(LC_ALL=C grep -a -b -o -m1 $'\xfd7zXZ\x00' "$vmlinuz" | head -n1 | cut -d: -f1 || true)
+        # xz stops at the end of its stream and tail may die of SIGPIPE: not an error (pipefail).
+        # Note type 0x12 is XEN_ELFNOTE_PHYS32_ENTRY, the PVH entry point qemu needs.
+        if [ -n "$off" ] && { tail -c +$((off + 1)) "$vmlinuz" || true; } | xz -dc --single-stream >"$out" 2>/dev/null &&
+            readelf -n "$out" 2>/dev/null | grep -c '(0x00000012)' >/dev/null; then
+            :
+        else
+            rm -f "$out"
+        fi
+        touch "$out.checked"
+    fi
+    if [ -f "$out" ]; then KERNEL=$out; else KERNEL=$vmlinuz; fi
+}
+
 # --- boot ------------------------------------------------------------------------------------------
+choose_kernel
 LOG=$WORK/console.log
 say "booting the VM (qemu TCG, software emulation; timeout ${TIMEOUT_S} s)"
 VM_START=$(date +%s)
 set +e
 timeout --kill-after=10 "$TIMEOUT_S" qemu-system-x86_64 -accel tcg -cpu max -smp 1 -m 512 -nographic \
-    -no-reboot -kernel "$KDIR"/boot/vmlinuz-* -initrd "$WORK/initrd.cpio" \
+    -no-reboot -kernel "$KERNEL" -initrd "$WORK/initrd.cpio" \
     -append "console=ttyS0 quiet panic=-1" </dev/null 2>"$WORK/qemu.stderr" | tr -d '\r' | sed 's/^.*\(HOPPER-VCAN-[A-Z]*\)/\1/' >"$LOG"
 VM_RC=${PIPESTATUS[0]}
 set -e
