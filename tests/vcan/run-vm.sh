@@ -196,16 +196,17 @@ copy_with_libs() { # <binary> <guest path>
 }
 
 build_initramfs() {
-    local kmod m name
+    local kmod m name order
     kmod=$(echo "$KDIR"/lib/modules/*)
     [ -d "$kmod/kernel" ] || die "no modules in $KPKG"
+    order=$(module_load_order "$kmod") || exit 1 # it said why
     ROOT=$WORK/root && rm -rf "$ROOT" && mkdir -p "$ROOT"/{bin,sbin,proc,sys,dev,tmp,hopper/bin,hopper/modules}
     install -m 0755 "$BBDIR/bin/busybox" "$ROOT/bin/busybox"
     for name in $("$BBDIR/bin/busybox" --list); do
         [ -e "$ROOT/bin/$name" ] || ln -s busybox "$ROOT/bin/$name"
     done
     : >"$ROOT/hopper/modules.list"
-    for m in $(module_load_order "$kmod"); do
+    for m in $order; do
         name=${m##*/}
         name=${name%%.ko*}.ko
         decompress "$kmod/$m" >"$ROOT/hopper/modules/$name"
