@@ -116,6 +116,8 @@ code_enum!(
         BadArgument = 2,
         /// The request itself is malformed (layout version, unknown command code).
         Malformed = 3,
+        /// The inputs are not ready: an encoder not yet heard, stale, or a drive reporting an error.
+        NotReady = 4,
     }
 );
 

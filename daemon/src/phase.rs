@@ -1,0 +1,450 @@
+//! The phase machine: idle, armed, flight, stance, fault. Pure: `step(inputs) → outputs`.
+//!
+//! - idle → armed on `Arm` when the inputs are ready (every encoder heard, none stale, no axis
+//!   error); `NotReady` otherwise.
+//! - armed → flight when the leg is extended (compression below the lift-off threshold): the
+//!   hopper is released in the air; standing on the ground it stays armed.
+//! - flight → stance when the compression exceeds the touchdown threshold: stance id + 1,
+//!   `Touchdown`. The apex of a flight (dy crosses from > 0 to ≤ 0) is reported once as `Apex`.
+//! - stance → flight when the compression falls below the lift-off threshold: `LiftOff`.
+//!   The two thresholds differ (hysteresis), so noise at one threshold cannot chatter.
+//! - armed/flight/stance → idle on `Disarm`.
+//! - any phase but idle → fault on a fault (reported once, the first reason is kept) and any
+//!   phase → fault on `Stop`; fault → idle only on `Reset`. Faults in idle are not raised: the
+//!   current is already zero and the drives idle, and `Arm` is refused while they persist.
+//!
+//! A command is handled before the sensor transitions; a cycle whose command changed the phase
+//! makes no sensor transition.
+
+use ipc_types::{CommandKind, CommandStatus, FaultReason, NodeCode, Phase};
+
+/// A reason to go to the safe state, with what it is about.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    pub reason: FaultReason,
+    pub node: NodeCode,
+    /// The offending value (La in m, the axis error code, the silent cycles, …).
+    pub value: f64,
+}
+
+/// What the phase machine reports for a cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PhaseEvent {
+    Touchdown,
+    LiftOff,
+    /// Hip height at the apex (m, world frame).
+    Apex {
+        y_m: f64,
+    },
+    Fault(Fault),
+}
+
+/// One cycle's inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PhaseInputs {
+    /// Rod compression L0 − L.
+    pub compression_m: f64,
+    pub y_m: f64,
+    pub dy_m_per_s: f64,
+    /// Every encoder heard, none stale, no axis error.
+    pub ready: bool,
+    /// A newly detected fault (the safety checker reports each once).
+    pub fault: Option<Fault>,
+    pub command: Option<CommandKind>,
+}
+
+/// One cycle's outputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseOutputs {
+    pub phase: Phase,
+    pub stance_id: u64,
+    pub event: Option<PhaseEvent>,
+    /// The answer to this cycle's command (None without one, or for `SetApex`, which the
+    /// phase machine does not handle).
+    pub response: Option<CommandStatus>,
+}
+
+/// Compression thresholds with hysteresis (validated by the config).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    pub touchdown_compression_m: f64,
+    pub liftoff_compression_m: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct PhaseMachine {
+    thresholds: Thresholds,
+    phase: Phase,
+    stance_id: u64,
+    fault: Option<Fault>,
+    /// dy of the previous flight cycle (None at the start of a flight).
+    prev_dy_m_per_s: Option<f64>,
+    apex_reported: bool,
+}
+
+impl PhaseMachine {
+    pub fn new(thresholds: Thresholds) -> Self {
+        Self {
+            thresholds,
+            phase: Phase::Idle,
+            stance_id: 0,
+            fault: None,
+            prev_dy_m_per_s: None,
+            apex_reported: false,
+        }
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn stance_id(&self) -> u64 {
+        self.stance_id
+    }
+
+    /// The latched fault (until reset).
+    pub fn fault(&self) -> Option<Fault> {
+        self.fault
+    }
+
+    pub fn step(&mut self, x: &PhaseInputs) -> PhaseOutputs {
+        let mut event = None;
+        if let Some(f) = x.fault
+            && !matches!(self.phase, Phase::Idle | Phase::Fault)
+        {
+            event = Some(self.enter_fault(f));
+        }
+        let before = self.phase;
+        let response = x.command.and_then(|c| self.command(c, x.ready, &mut event));
+        if event.is_none() && self.phase == before {
+            event = self.sense(x);
+        }
+        PhaseOutputs {
+            phase: self.phase,
+            stance_id: self.stance_id,
+            event,
+            response,
+        }
+    }
+
+    fn enter_fault(&mut self, f: Fault) -> PhaseEvent {
+        self.phase = Phase::Fault;
+        self.fault = Some(f);
+        PhaseEvent::Fault(f)
+    }
+
+    fn command(
+        &mut self,
+        c: CommandKind,
+        ready: bool,
+        event: &mut Option<PhaseEvent>,
+    ) -> Option<CommandStatus> {
+        use CommandStatus::{Accepted, NotReady, WrongPhase};
+        let status = match (c, self.phase) {
+            (CommandKind::SetApex, _) => return None,
+            (CommandKind::Stop, Phase::Fault) => Accepted,
+            (CommandKind::Stop, _) => {
+                let stop = Fault {
+                    reason: FaultReason::Stopped,
+                    node: NodeCode::None,
+                    value: 0.0,
+                };
+                *event = Some(self.enter_fault(stop));
+                Accepted
+            }
+            (CommandKind::Arm, Phase::Idle) if ready => {
+                self.phase = Phase::Armed;
+                Accepted
+            }
+            (CommandKind::Arm, Phase::Idle) => NotReady,
+            (CommandKind::Disarm, Phase::Idle) => Accepted,
+            (CommandKind::Disarm, Phase::Armed | Phase::Flight | Phase::Stance) => {
+                self.phase = Phase::Idle;
+                Accepted
+            }
+            (CommandKind::Reset, Phase::Fault) => {
+                self.phase = Phase::Idle;
+                self.fault = None;
+                Accepted
+            }
+            _ => WrongPhase,
+        };
+        Some(status)
+    }
+
+    fn sense(&mut self, x: &PhaseInputs) -> Option<PhaseEvent> {
+        let t = self.thresholds;
+        match self.phase {
+            Phase::Armed if x.compression_m < t.liftoff_compression_m => {
+                self.start_flight();
+                None
+            }
+            Phase::Flight if x.compression_m > t.touchdown_compression_m => {
+                self.phase = Phase::Stance;
+                self.stance_id += 1;
+                Some(PhaseEvent::Touchdown)
+            }
+            Phase::Flight => self.apex(x),
+            Phase::Stance if x.compression_m < t.liftoff_compression_m => {
+                self.start_flight();
+                Some(PhaseEvent::LiftOff)
+            }
+            _ => None,
+        }
+    }
+
+    fn start_flight(&mut self) {
+        self.phase = Phase::Flight;
+        self.prev_dy_m_per_s = None;
+        self.apex_reported = false;
+    }
+
+    fn apex(&mut self, x: &PhaseInputs) -> Option<PhaseEvent> {
+        let prev = self.prev_dy_m_per_s.replace(x.dy_m_per_s);
+        let crossed = prev.is_some_and(|p| p > 0.0) && x.dy_m_per_s <= 0.0;
+        if crossed && !self.apex_reported {
+            self.apex_reported = true;
+            return Some(PhaseEvent::Apex { y_m: x.y_m });
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+mod tests {
+    use super::*;
+
+    const T: Thresholds = Thresholds {
+        touchdown_compression_m: 0.002,
+        liftoff_compression_m: 0.0005,
+    };
+
+    fn input(compression_m: f64) -> PhaseInputs {
+        PhaseInputs {
+            compression_m,
+            ready: true,
+            ..PhaseInputs::default()
+        }
+    }
+
+    fn cmd(c: CommandKind) -> PhaseInputs {
+        PhaseInputs {
+            command: Some(c),
+            ..input(0.0)
+        }
+    }
+
+    fn fault(reason: FaultReason) -> Fault {
+        Fault {
+            reason,
+            node: NodeCode::Actuator,
+            value: 1.0,
+        }
+    }
+
+    /// Armed and in flight.
+    fn flying() -> PhaseMachine {
+        let mut m = PhaseMachine::new(T);
+        assert_eq!(
+            m.step(&cmd(CommandKind::Arm)).response,
+            Some(CommandStatus::Accepted)
+        );
+        assert_eq!(
+            m.phase(),
+            Phase::Armed,
+            "the arming cycle makes no sensor transition"
+        );
+        assert_eq!(m.step(&input(0.0)).phase, Phase::Flight);
+        m
+    }
+
+    #[test]
+    fn arming_needs_ready_inputs_and_the_idle_phase() {
+        let mut m = PhaseMachine::new(T);
+        let not_ready = PhaseInputs {
+            ready: false,
+            ..cmd(CommandKind::Arm)
+        };
+        assert_eq!(m.step(&not_ready).response, Some(CommandStatus::NotReady));
+        assert_eq!(m.phase(), Phase::Idle);
+        let mut m = flying();
+        assert_eq!(
+            m.step(&cmd(CommandKind::Arm)).response,
+            Some(CommandStatus::WrongPhase)
+        );
+    }
+
+    #[test]
+    fn armed_on_the_ground_waits_for_the_leg_to_extend() {
+        let mut m = PhaseMachine::new(T);
+        m.step(&cmd(CommandKind::Arm));
+        assert_eq!(m.step(&input(0.01)).phase, Phase::Armed);
+        assert_eq!(
+            m.step(&input(0.001)).phase,
+            Phase::Armed,
+            "between thresholds"
+        );
+        assert_eq!(m.step(&input(0.0001)).phase, Phase::Flight);
+    }
+
+    #[test]
+    fn touchdown_and_liftoff_use_hysteresis_and_number_the_stances() {
+        let mut m = flying();
+        assert_eq!(
+            m.step(&input(0.0019)).event,
+            None,
+            "below the touchdown threshold"
+        );
+        let o = m.step(&input(0.0021));
+        assert_eq!(
+            (o.phase, o.event, o.stance_id),
+            (Phase::Stance, Some(PhaseEvent::Touchdown), 1)
+        );
+        assert_eq!(
+            m.step(&input(0.001)).phase,
+            Phase::Stance,
+            "between thresholds stays in stance"
+        );
+        let o = m.step(&input(0.0004));
+        assert_eq!(
+            (o.phase, o.event, o.stance_id),
+            (Phase::Flight, Some(PhaseEvent::LiftOff), 1)
+        );
+        assert_eq!(
+            m.step(&input(0.001)).phase,
+            Phase::Flight,
+            "between thresholds stays in flight"
+        );
+        assert_eq!(m.step(&input(0.003)).stance_id, 2);
+    }
+
+    #[test]
+    fn the_apex_is_reported_once_per_flight_where_dy_turns() {
+        let mut m = flying();
+        let at = |dy: f64, y: f64| PhaseInputs {
+            dy_m_per_s: dy,
+            y_m: y,
+            ..input(0.0)
+        };
+        assert_eq!(m.step(&at(0.2, 0.70)).event, None);
+        assert_eq!(m.step(&at(0.01, 0.71)).event, None);
+        assert_eq!(
+            m.step(&at(-0.01, 0.712)).event,
+            Some(PhaseEvent::Apex { y_m: 0.712 })
+        );
+        assert_eq!(
+            m.step(&at(0.01, 0.712)).event,
+            None,
+            "jitter about the apex"
+        );
+        assert_eq!(m.step(&at(-0.02, 0.711)).event, None, "once per flight");
+        m.step(&input(0.01));
+        m.step(&input(0.0));
+        m.step(&at(0.1, 0.6));
+        assert!(
+            matches!(m.step(&at(-0.1, 0.61)).event, Some(PhaseEvent::Apex { .. })),
+            "next flight"
+        );
+    }
+
+    #[test]
+    fn a_fault_is_reported_once_latched_and_cleared_only_by_reset() {
+        for phase_setup in [0, 1, 2] {
+            let mut m = flying();
+            if phase_setup == 1 {
+                m.step(&input(0.01)); // stance
+            }
+            if phase_setup == 2 {
+                m = PhaseMachine::new(T);
+                m.step(&cmd(CommandKind::Arm));
+                m.step(&input(0.01)); // armed on the ground
+            }
+            let f = fault(FaultReason::LaOutOfLimits);
+            let o = m.step(&PhaseInputs {
+                fault: Some(f),
+                ..input(0.0)
+            });
+            assert_eq!(
+                (o.phase, o.event),
+                (Phase::Fault, Some(PhaseEvent::Fault(f)))
+            );
+            let other = fault(FaultReason::StaleEncoder);
+            let o = m.step(&PhaseInputs {
+                fault: Some(other),
+                ..input(0.01)
+            });
+            assert_eq!(
+                (o.phase, o.event),
+                (Phase::Fault, None),
+                "latched, reported once"
+            );
+            assert_eq!(m.fault(), Some(f), "the first reason is kept");
+            for c in [CommandKind::Arm, CommandKind::Disarm] {
+                assert_eq!(m.step(&cmd(c)).response, Some(CommandStatus::WrongPhase));
+            }
+            assert_eq!(
+                m.step(&cmd(CommandKind::Reset)).response,
+                Some(CommandStatus::Accepted)
+            );
+            assert_eq!((m.phase(), m.fault()), (Phase::Idle, None));
+        }
+    }
+
+    #[test]
+    fn faults_in_idle_are_not_raised_and_reset_outside_fault_is_refused() {
+        let mut m = PhaseMachine::new(T);
+        let o = m.step(&PhaseInputs {
+            fault: Some(fault(FaultReason::NonFinite)),
+            ..input(0.0)
+        });
+        assert_eq!((o.phase, o.event), (Phase::Idle, None));
+        assert_eq!(
+            m.step(&cmd(CommandKind::Reset)).response,
+            Some(CommandStatus::WrongPhase)
+        );
+        assert_eq!(
+            m.step(&cmd(CommandKind::Disarm)).response,
+            Some(CommandStatus::Accepted)
+        );
+    }
+
+    #[test]
+    fn disarm_returns_to_idle_and_stop_latches_from_any_phase() {
+        let mut m = flying();
+        m.step(&input(0.01));
+        assert_eq!(m.step(&cmd(CommandKind::Disarm)).phase, Phase::Idle);
+        for mut m in [PhaseMachine::new(T), flying()] {
+            let o = m.step(&cmd(CommandKind::Stop));
+            assert_eq!(o.phase, Phase::Fault);
+            assert!(matches!(
+                o.event,
+                Some(PhaseEvent::Fault(Fault {
+                    reason: FaultReason::Stopped,
+                    ..
+                }))
+            ));
+            assert_eq!(
+                m.step(&cmd(CommandKind::Stop)).event,
+                None,
+                "already stopped"
+            );
+        }
+        let mut m = flying();
+        assert_eq!(
+            m.step(&cmd(CommandKind::SetApex)).response,
+            None,
+            "not the phase machine's"
+        );
+    }
+
+    #[test]
+    fn a_command_that_changes_the_phase_suppresses_that_cycles_sensor_transition() {
+        let mut m = flying();
+        let o = m.step(&PhaseInputs {
+            command: Some(CommandKind::Disarm),
+            ..input(0.01)
+        });
+        assert_eq!((o.phase, o.event, o.stance_id), (Phase::Idle, None, 0));
+    }
+}
