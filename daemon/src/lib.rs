@@ -6,4 +6,5 @@
 pub mod config;
 pub mod estimator;
 pub mod phase;
+pub mod reference;
 pub mod safety;

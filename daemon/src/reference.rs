@@ -1,0 +1,282 @@
+//! The stance reference as it travels on hopper/plan (a table sampled at the control period),
+//! and the control laws of `control::controller` evaluated on it.
+//!
+//! [`fill_plan`] turns the planner's [`FfPlan`] into the table; [`command_on_table`] is
+//! `Controller::command` with the reference read from the table instead of the analytic solution:
+//! at the sample instants it gives the same current (a test checks it to 1e-9 A), between them the
+//! reference is interpolated linearly (the loop only asks at whole cycles, i.e. at samples, when
+//! the plan's period is the loop's).
+
+use control::controller::{Controller, ControllerKind, CurrentCommand};
+use control::efl::{EflState, LegReference};
+use control::ff::{FfPlan, Reach};
+use control::stance::StanceState;
+use ipc_types::{PLAN_SAMPLES, Plan, PlanValidity, RefSample};
+
+/// The planned stance does not fit the table at this period.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("the planned stance lasts {stance_s} s: more than {PLAN_SAMPLES} samples of {dt_s} s")]
+pub struct StanceTooLong {
+    pub stance_s: f64,
+    pub dt_s: f64,
+}
+
+/// Samples that cover a stance of `stance_s` at `dt_s`, both ends included.
+pub fn samples_for(stance_s: f64, dt_s: f64) -> usize {
+    (stance_s / dt_s).ceil() as usize + 1
+}
+
+/// Writes `ff` for stance `stance_id` into `out`, sampled every `dt_s` from the planning state.
+pub fn fill_plan(
+    ff: &FfPlan,
+    stance_id: u64,
+    dt_s: f64,
+    out: &mut Plan,
+) -> Result<(), StanceTooLong> {
+    let stance_s = ff.stance_time_s();
+    let n = samples_for(stance_s, dt_s);
+    if n > PLAN_SAMPLES {
+        return Err(StanceTooLong { stance_s, dt_s });
+    }
+    out.stance_id = stance_id;
+    out.u_ff_a = ff.u_ff_a;
+    out.predicted_apex_m = ff.predicted_apex_m;
+    out.h_des_m = ff.h_des_m;
+    out.ground_m = ff.ground_m;
+    out.dt_s = dt_s;
+    out.n_samples = n as u32;
+    out.validity = match ff.reach {
+        Reach::Reached => PlanValidity::Reached,
+        Reach::TooHigh { .. } => PlanValidity::TooHigh,
+        Reach::TooLow { .. } => PlanValidity::TooLow,
+    }
+    .code();
+    for (i, s) in out.samples[..n].iter_mut().enumerate() {
+        let t_s = i as f64 * dt_s;
+        let x = ff.reference_state_at(t_s);
+        let d = ff.reference_at(t_s).derivatives;
+        *s = RefSample {
+            la_m: x.la_m,
+            l_m: x.l_m,
+            dla_m_per_s: x.dla_m_per_s,
+            dl_m_per_s: x.dl_m_per_s,
+            ddl_m_per_s2: d[2],
+            dddl_m_per_s3: d[3],
+            ddddl_m_per_s4: d[4],
+        };
+    }
+    Ok(())
+}
+
+/// The reference at `t_s` after the planning state: linear between samples, held at the ends.
+/// `plan` must have been validated (n_samples ≥ 1, dt_s > 0).
+pub fn sample_at(plan: &Plan, t_s: f64) -> RefSample {
+    let n = (plan.n_samples as usize).clamp(1, PLAN_SAMPLES);
+    let pos = (t_s / plan.dt_s).max(0.0);
+    let i = (pos.floor() as usize).min(n - 1);
+    if i + 1 >= n {
+        return plan.samples[n - 1];
+    }
+    let w = pos - i as f64;
+    let (a, b) = (plan.samples[i], plan.samples[i + 1]);
+    let lerp = |p: f64, q: f64| p + w * (q - p);
+    RefSample {
+        la_m: lerp(a.la_m, b.la_m),
+        l_m: lerp(a.l_m, b.l_m),
+        dla_m_per_s: lerp(a.dla_m_per_s, b.dla_m_per_s),
+        dl_m_per_s: lerp(a.dl_m_per_s, b.dl_m_per_s),
+        ddl_m_per_s2: lerp(a.ddl_m_per_s2, b.ddl_m_per_s2),
+        dddl_m_per_s3: lerp(a.dddl_m_per_s3, b.dddl_m_per_s3),
+        ddddl_m_per_s4: lerp(a.ddddl_m_per_s4, b.ddddl_m_per_s4),
+    }
+}
+
+fn efl_state(x: &StanceState) -> EflState {
+    EflState {
+        la_m: x.la_m,
+        l_m: x.l_m,
+        dla_m_per_s: x.dla_m_per_s,
+        dl_m_per_s: x.dl_m_per_s,
+    }
+}
+
+/// `Controller::command` on the table: the same law, the same saturation (see control::controller
+/// for the reading of eq. 16). Allocation-free.
+pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) -> CurrentCommand {
+    let limits = c.limits();
+    let finite = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s, t_s]
+        .iter()
+        .all(|v| v.is_finite());
+    if !finite {
+        return CurrentCommand {
+            u_a: limits.u_min_a,
+            invalid_state: true,
+            ..CurrentCommand::default()
+        };
+    }
+    let r = sample_at(plan, t_s);
+    let (u_ff_a, u_efl_a) = match c.kind() {
+        ControllerKind::Ff => (plan.u_ff_a, 0.0),
+        ControllerKind::Efl => (0.0, efl_full(c, &r, x)),
+        ControllerKind::FfEfl => (plan.u_ff_a, efl_correction(c, &r, x)),
+    };
+    let raw = u_ff_a + u_efl_a;
+    let u_a = raw.clamp(limits.u_min_a, limits.u_max_a);
+    CurrentCommand {
+        u_a,
+        u_ff_a,
+        u_efl_a,
+        saturated: u_a != raw,
+        invalid_state: false,
+    }
+}
+
+fn efl_full(c: &Controller, r: &RefSample, x: &StanceState) -> f64 {
+    let reference = LegReference {
+        derivatives: [
+            r.l_m,
+            r.dl_m_per_s,
+            r.ddl_m_per_s2,
+            r.dddl_m_per_s3,
+            r.ddddl_m_per_s4,
+        ],
+    };
+    c.efl().command(&efl_state(x), &reference)
+}
+
+fn efl_correction(c: &Controller, r: &RefSample, x: &StanceState) -> f64 {
+    let efl = c.efl();
+    let model = efl.model();
+    let d = model.derivatives(&efl_state(x));
+    let x_ref = EflState {
+        la_m: r.la_m,
+        l_m: r.l_m,
+        dla_m_per_s: r.dla_m_per_s,
+        dl_m_per_s: r.dl_m_per_s,
+    };
+    let d_ref = model.derivatives(&x_ref);
+    let reference = LegReference {
+        derivatives: [
+            d_ref.l_m,
+            d_ref.dl_m_per_s,
+            d_ref.ddl_m_per_s2,
+            d_ref.dddl_m_per_s3,
+            0.0,
+        ],
+    };
+    let v_fb = efl.feedback(&d, &reference);
+    (v_fb - (d.epsilon_m_per_s4 - d_ref.epsilon_m_per_s4)) / d.beta_m_per_s4_per_a
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+mod tests {
+    use super::*;
+    use control::HopperConfig;
+
+    const DT_S: f64 = 0.001;
+
+    fn controller(kind: ControllerKind) -> Controller {
+        let c = HopperConfig::HOPPER_C;
+        Controller::new(kind, &c.model, c.limits, &c.efl, false).unwrap()
+    }
+
+    /// Touchdown after falling from `apex_m` onto ground 0 (carriage at home, leg at L0).
+    fn touchdown(apex_m: f64) -> StanceState {
+        let m = HopperConfig::HOPPER_C.model;
+        StanceState {
+            la_m: 0.0,
+            l_m: m.l0_m,
+            dla_m_per_s: 0.0,
+            dl_m_per_s: -(2.0 * m.g_m_per_s2 * (apex_m - m.l0_m)).sqrt(),
+        }
+    }
+
+    fn planned(c: &Controller, from_m: f64, to_m: f64) -> (FfPlan, Box<Plan>) {
+        let ff = c.on_touchdown(&touchdown(from_m), 0.0, to_m).unwrap();
+        let mut table = Box::new(Plan::zeroed());
+        fill_plan(&ff, 7, DT_S, &mut table).unwrap();
+        (ff, table)
+    }
+
+    #[test]
+    fn the_table_reproduces_the_controllers_current_at_every_sample() {
+        for kind in ControllerKind::ALL {
+            let c = controller(kind);
+            let (ff, table) = planned(&c, 0.634, 0.714);
+            assert_eq!(table.validate(), Ok(PlanValidity::Reached));
+            assert_eq!(table.stance_id, 7);
+            for i in 0..table.n_samples as usize {
+                let t = i as f64 * DT_S;
+                // Off the plan, so the EFL terms are not zero.
+                let mut x = ff.reference_state_at(t);
+                x.l_m -= 0.002;
+                x.dla_m_per_s += 0.05;
+                let want = c.command(&ff, t, &x);
+                let got = command_on_table(&c, &table, t, &x);
+                assert!(
+                    (got.u_a - want.u_a).abs() < 1e-9,
+                    "{kind:?} t={t}: {got:?} vs {want:?}"
+                );
+                assert!((got.u_efl_a - want.u_efl_a).abs() < 1e-9, "{kind:?} t={t}");
+                assert_eq!(got.u_ff_a, want.u_ff_a);
+                assert_eq!(got.saturated, want.saturated);
+            }
+        }
+    }
+
+    #[test]
+    fn the_schedules_stances_fit_the_table() {
+        // The study schedule spans apexes 0.576–0.784 m; the extreme transitions must fit.
+        let c = controller(ControllerKind::FfEfl);
+        for (from, to) in [
+            (0.576, 0.614),
+            (0.784, 0.739),
+            (0.754, 0.784),
+            (0.634, 0.576),
+        ] {
+            let ff = c.on_touchdown(&touchdown(from), 0.0, to).unwrap();
+            let n = samples_for(ff.stance_time_s(), DT_S);
+            assert!(n <= PLAN_SAMPLES, "{from}→{to}: {n} samples");
+        }
+    }
+
+    #[test]
+    fn between_samples_the_reference_is_linear_and_held_past_the_end() {
+        let mut p = Plan::zeroed();
+        p.dt_s = 0.002;
+        p.n_samples = 3;
+        for (i, s) in p.samples[..3].iter_mut().enumerate() {
+            s.l_m = i as f64;
+            s.ddddl_m_per_s4 = 10.0 * i as f64;
+        }
+        assert_eq!(sample_at(&p, 0.003).l_m, 1.5);
+        assert_eq!(sample_at(&p, 0.001).ddddl_m_per_s4, 5.0);
+        assert_eq!(sample_at(&p, 1.0).l_m, 2.0);
+        assert_eq!(sample_at(&p, -1.0).l_m, 0.0);
+    }
+
+    #[test]
+    fn a_stance_longer_than_the_table_is_refused() {
+        let c = controller(ControllerKind::Ff);
+        let ff = c.on_touchdown(&touchdown(0.634), 0.0, 0.714).unwrap();
+        let mut p = Box::new(Plan::zeroed());
+        let dt = ff.stance_time_s() / (PLAN_SAMPLES as f64 + 10.0);
+        assert!(fill_plan(&ff, 1, dt, &mut p).is_err());
+    }
+
+    #[test]
+    fn a_non_finite_state_commands_u_min() {
+        let c = controller(ControllerKind::FfEfl);
+        let (_, table) = planned(&c, 0.634, 0.714);
+        let x = StanceState {
+            la_m: f64::NAN,
+            l_m: 0.5,
+            dla_m_per_s: 0.0,
+            dl_m_per_s: 0.0,
+        };
+        let u = command_on_table(&c, &table, 0.0, &x);
+        assert!(u.invalid_state);
+        assert_eq!(u.u_a, HopperConfig::HOPPER_C.limits.u_min_a);
+    }
+}
