@@ -1,0 +1,368 @@
+//! hopper-sim: the robot's drives and encoders on a CAN bus, around the numerical plant.
+//!
+//! Real time (default): every encoder period (1 ms) on an absolute CLOCK_MONOTONIC deadline it
+//! takes the frames that arrived, steps the plant and sends the nodes' frames.
+//! Lock-step (`--lockstep`): it advances one period for each Set_Input_Torque to the actuator and
+//! answers with one set of estimates: deterministic and as fast as the controller.
+//!
+//! Exit codes: 0 after SIGINT/SIGTERM or `--duration-s`, 2 for bad input (arguments, config
+//! files), 1 for a failure while running (the bus).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use can_driver::layout::CanLayout;
+use can_driver::{BusEvent, CanBus, open_bus};
+use clap::Parser;
+use control::HopperConfig;
+use plant_sim::emulator::clock::{Deadlines, monotonic_ns};
+use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
+use plant_sim::{Plant, Terrain};
+
+/// Default starting apex: 6.6 cm of clearance over L0 = 0.534 m on flat ground (assumed).
+const DEFAULT_START_APEX_M: f64 = 0.60;
+/// Most frames taken from the bus in one real-time tick: a flood cannot stretch a tick beyond
+/// its period; what is left waits in the (bounded, loss-counting) receive queue.
+const MAX_RX_PER_TICK: usize = 512;
+/// Real time: a late loop catches up (steps back to back) so that simulated time stays locked
+/// to the wall clock, as the robot's physics would; only this many periods behind (a stall, not
+/// jitter) does it give up and restart its deadlines from now.
+const RESYNC_AFTER_PERIODS: u64 = 1000;
+/// Ticks in a row whose receive failed before the bus is declared broken.
+const MAX_FAILING_TICKS: u32 = 1000;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "hopper-sim",
+    about = "Emulates the hopper's drives and encoders (ODrive CANSimple) on a CAN bus"
+)]
+struct Args {
+    /// Bus: `shm:<name>`, `vcan0`, `can0` (default: bus.spec of the CAN layout).
+    #[arg(long)]
+    bus: Option<String>,
+    /// Model config (TOML, like config/hopper-c.toml); default: the embedded Hopper C values.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// CAN layout (TOML, like config/can.toml); default: the embedded config/can.toml.
+    #[arg(long)]
+    can_config: Option<PathBuf>,
+    /// Run on the wall clock with absolute 1 ms deadlines (the default).
+    #[arg(long, conflicts_with = "lockstep")]
+    realtime: bool,
+    /// Advance one period per torque command received (deterministic).
+    #[arg(long)]
+    lockstep: bool,
+    /// Terrain seed (default: sim.seed of the model config).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Ground height per step uniform in ±this (default: sim.terrain_amplitude_m).
+    #[arg(long)]
+    terrain_amplitude_m: Option<f64>,
+    /// Hip height of the starting apex, world frame.
+    #[arg(long, default_value_t = DEFAULT_START_APEX_M)]
+    start_apex_m: f64,
+    /// Stop after this much simulated time (default: run until SIGINT/SIGTERM).
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// Print the final counters as one JSON object on stdout.
+    #[arg(long)]
+    stats_json: bool,
+}
+
+/// A failure and the exit code it maps to.
+enum Failure {
+    /// Bad input: exit 2.
+    Input(String),
+    /// Failure while running: exit 1.
+    Runtime(String),
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+fn install_signal_handlers() -> Result<(), Failure> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        let previous = unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
+        if previous == libc::SIG_ERR {
+            return Err(Failure::Runtime(format!(
+                "cannot install the handler for signal {sig}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(msg)) => {
+            eprintln!("hopper-sim: error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(msg)) => {
+            eprintln!("hopper-sim: error: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Everything the loop needs, built from the arguments.
+struct Setup {
+    emulator: Emulator,
+    bus_spec: String,
+    layout: CanLayout,
+}
+
+fn load_model(path: Option<&Path>) -> Result<HopperConfig, Failure> {
+    let Some(path) = path else {
+        return Ok(HopperConfig::HOPPER_C);
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        Failure::Input(format!(
+            "{}: cannot read the model config: {e}",
+            path.display()
+        ))
+    })?;
+    control::config::parse_config(&text, &path.display().to_string())
+        .map_err(|e| Failure::Input(e.to_string()))
+}
+
+fn load_layout(path: Option<&Path>) -> Result<CanLayout, Failure> {
+    match path {
+        Some(p) => CanLayout::load(p),
+        None => CanLayout::embedded(),
+    }
+    .map_err(|e| Failure::Input(e.to_string()))
+}
+
+fn setup(args: &Args) -> Result<Setup, Failure> {
+    let model = load_model(args.config.as_deref())?;
+    let layout = load_layout(args.can_config.as_deref())?;
+    if let Some(d) = args.duration_s
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(Failure::Input(format!(
+            "--duration-s must be finite and > 0, got {d}"
+        )));
+    }
+    let seed = args.seed.unwrap_or(model.sim.seed);
+    let amplitude_m = args
+        .terrain_amplitude_m
+        .unwrap_or(model.sim.terrain_amplitude_m);
+    let terrain = Terrain::new(seed, amplitude_m)
+        .map_err(|e| Failure::Input(format!("--terrain-amplitude-m: {e}")))?;
+    let plant = Plant::new(model.model, terrain, args.start_apex_m)
+        .map_err(|e| Failure::Input(format!("plant (--config, --start-apex-m): {e}")))?;
+    let cfg = EmulatorConfig {
+        layout: layout.clone(),
+        params: model.model,
+        limits: model.limits,
+    };
+    let emulator = Emulator::new(plant, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
+    let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
+    Ok(Setup {
+        emulator,
+        bus_spec,
+        layout,
+    })
+}
+
+fn run(args: &Args) -> Result<(), Failure> {
+    let Setup {
+        mut emulator,
+        bus_spec,
+        layout,
+    } = setup(args)?;
+    let mut bus = open_bus(&bus_spec).map_err(|e| match e {
+        can_driver::BusError::BadSpec { .. } => Failure::Input(format!("--bus: {e}")),
+        other => Failure::Runtime(other.to_string()),
+    })?;
+    install_signal_handlers()?;
+    if layout.leg_angle.is_some() {
+        eprintln!("hopper-sim: note: the leg_angle node is configured but not emulated (1D plant)");
+    }
+    let mode = if args.lockstep {
+        "lock-step"
+    } else {
+        "real time"
+    };
+    eprintln!(
+        "hopper-sim: {mode} on {}: actuator node {}, leg encoder {}, body encoder {}",
+        bus.name(),
+        layout.actuator.node_id,
+        layout.leg_encoder.node_id,
+        layout.body_encoder.node_id
+    );
+    let end_ticks = args
+        .duration_s
+        .map(|d| (d / emulator.dt_s()).round() as u64);
+    let outcome = if args.lockstep {
+        run_lockstep(&mut emulator, bus.as_mut(), &layout, end_ticks)
+    } else {
+        run_realtime(&mut emulator, bus.as_mut(), end_ticks)
+    };
+    emulator.stats_mut().bus_lost_frames = bus.stats().lost_frames;
+    report(&emulator.stats(), args.stats_json);
+    outcome
+}
+
+fn report(stats: &EmulatorStats, json: bool) {
+    eprintln!("{}", stats.summary_line());
+    if json {
+        match serde_json::to_string(stats) {
+            Ok(line) => println!("{line}"),
+            Err(e) => eprintln!("hopper-sim: cannot format the stats as JSON: {e}"),
+        }
+    }
+}
+
+/// Send a tick's frames; a refused send is counted, never fatal (a real node loses the frame).
+fn send_all(emulator: &mut Emulator, bus: &mut dyn CanBus, out: &Outbox) {
+    let (mut sent, mut failed) = (0, 0);
+    for f in out.frames() {
+        match bus.send(f) {
+            Ok(()) => sent += 1,
+            Err(_) => failed += 1,
+        }
+    }
+    let s = emulator.stats_mut();
+    s.tx_frames += sent;
+    s.tx_errors += failed;
+}
+
+fn done(emulator: &Emulator, end_ticks: Option<u64>) -> bool {
+    STOP.load(Ordering::Relaxed) || end_ticks.is_some_and(|n| emulator.stats().ticks >= n)
+}
+
+/// Take what arrived, at most `MAX_RX_PER_TICK` frames. Returns false when the receive failed.
+fn drain(emulator: &mut Emulator, bus: &mut dyn CanBus) -> bool {
+    for _ in 0..MAX_RX_PER_TICK {
+        match bus.try_recv() {
+            Ok(Some(event)) => {
+                emulator.handle(&event);
+            }
+            Ok(None) => return true,
+            Err(_) => return false,
+        }
+    }
+    true
+}
+
+fn run_realtime(
+    emulator: &mut Emulator,
+    bus: &mut dyn CanBus,
+    end_ticks: Option<u64>,
+) -> Result<(), Failure> {
+    let mut deadlines = Deadlines::start(emulator.dt_s());
+    let mut out = Outbox::default();
+    let mut failing_ticks = 0u32;
+    while !done(emulator, end_ticks) {
+        deadlines
+            .wait(&STOP)
+            .map_err(|e| Failure::Runtime(format!("clock_nanosleep: {e}")))?;
+        if STOP.load(Ordering::Relaxed) {
+            break;
+        }
+        failing_ticks = if drain(emulator, bus) {
+            0
+        } else {
+            failing_ticks + 1
+        };
+        if failing_ticks >= MAX_FAILING_TICKS {
+            return Err(Failure::Runtime(format!(
+                "receiving from {} failed on {MAX_FAILING_TICKS} ticks in a row",
+                bus.name()
+            )));
+        }
+        emulator.step(&mut out);
+        send_all(emulator, bus, &out);
+        deadlines.advance();
+        account_deadline(emulator, &mut deadlines);
+    }
+    Ok(())
+}
+
+/// A tick whose work ended after the next release is an overrun; far behind, start afresh.
+fn account_deadline(emulator: &mut Emulator, deadlines: &mut Deadlines) {
+    let now = monotonic_ns();
+    if now <= deadlines.next_ns() {
+        return;
+    }
+    let stats = emulator.stats_mut();
+    stats.deadline_overruns += 1;
+    if deadlines.periods_late(now) >= RESYNC_AFTER_PERIODS {
+        stats.deadline_resyncs += 1;
+        deadlines.resync(now);
+    }
+}
+
+/// Lock-step: a torque command is the clock. While the controller is silent the wall clock
+/// stands in: heartbeats keep coming every heartbeat period, and after `watchdog_s` the drive
+/// trips as a real one would (otherwise a dead controller would leave the axis armed forever).
+fn run_lockstep(
+    emulator: &mut Emulator,
+    bus: &mut dyn CanBus,
+    layout: &CanLayout,
+    end_ticks: Option<u64>,
+) -> Result<(), Failure> {
+    let heartbeat = Duration::from_secs_f64(layout.timing.heartbeat_period_s);
+    let watchdog = Duration::from_secs_f64(layout.timing.watchdog_s);
+    let poll = heartbeat.min(watchdog) / 4;
+    let mut out = Outbox::default();
+    let mut last_command = Instant::now();
+    let mut last_beat = Instant::now();
+    while !done(emulator, end_ticks) {
+        let event = match bus.recv_timeout(poll) {
+            Ok(event) => event,
+            // SIGINT/SIGTERM interrupt the wait: that is the end, not a bus failure.
+            Err(_) if STOP.load(Ordering::Relaxed) => break,
+            Err(e) => {
+                return Err(Failure::Runtime(format!(
+                    "receiving from {}: {e}",
+                    bus.name()
+                )));
+            }
+        };
+        if let Some(event) = event {
+            lockstep_event(emulator, bus, &event, &mut out, &mut last_command);
+        }
+        let silent = last_command.elapsed();
+        if silent >= watchdog && emulator.trip_watchdog_now() {
+            beat(emulator, bus, &mut out, &mut last_beat);
+        }
+        if silent >= heartbeat && last_beat.elapsed() >= heartbeat {
+            beat(emulator, bus, &mut out, &mut last_beat);
+        }
+    }
+    Ok(())
+}
+
+fn lockstep_event(
+    emulator: &mut Emulator,
+    bus: &mut dyn CanBus,
+    event: &BusEvent,
+    out: &mut Outbox,
+    last_command: &mut Instant,
+) {
+    let tick = emulator.is_torque_command(event);
+    emulator.handle(event);
+    if tick {
+        *last_command = Instant::now();
+        emulator.step(out);
+        send_all(emulator, bus, out);
+    }
+}
+
+fn beat(emulator: &mut Emulator, bus: &mut dyn CanBus, out: &mut Outbox, last_beat: &mut Instant) {
+    out.clear();
+    emulator.write_heartbeats(out);
+    send_all(emulator, bus, out);
+    *last_beat = Instant::now();
+}
