@@ -5,10 +5,11 @@
 //! step h (1 rad of its fastest eigenvalue) and advances the basis values by multiplication, so a
 //! step costs a few multiplications; g, g' and g'' at a step point are dot products.
 //!
-//! * A step whose end points are both positive but which holds a local minimum (g' goes from − to +)
-//!   is checked for a pair of close crossings (a near tangency): the cubic Hermite interpolant of g,
-//!   minus its rigorous error bound (b − a)⁴/384·max|g⁗|, clears most such steps without an
-//!   evaluation; the others have their minimum located and its sign read.
+//! * A step whose end points are both positive but which may hold a local minimum (g' ≤ 0 at its
+//!   start and ≥ 0 at its end, up to rounding) is checked for a pair of close crossings (a near
+//!   tangency): the cubic Hermite interpolant of g minus its rigorous error bound
+//!   (b − a)⁴/384·max|g⁗| clears most such steps without an evaluation; the others are halved (one
+//!   evaluation each) and the halves checked the same way.
 //! * A function that is zero at τ = 0 (the quantity whose event started the piece) is anchored at the
 //!   first point where it is positive.
 //! * A crossing is refined from the root of the quintic Hermite interpolant (values, slopes and
@@ -21,8 +22,8 @@ use super::signal::{Basis, NB, Signal, StepFactors};
 
 /// Width every event bracket is refined to.
 pub(crate) const TOLERANCE_S: f64 = super::EVENT_TOLERANCE_S;
-/// A local minimum of an event function is located to this width before its sign is read.
-const MINIMUM_TOLERANCE_S: f64 = 1e-9;
+/// Halvings of a step that may hide a dip below zero before it is declared clear (h/2¹² ≈ 1e-5 s).
+const MAX_DIP_DEPTH: usize = 12;
 /// Bracket refinement gives up after this many evaluations (bisection alone needs < 60).
 const MAX_REFINE: usize = 100;
 /// Halvings of the first step when anchoring a function that starts at zero.
@@ -113,9 +114,12 @@ impl EventSet<'_> {
         let mut prev = [Sample::default(); MAX_EVENTS];
         let v0 = self.basis.values_at_zero();
         let mut anchored = [true; MAX_EVENTS];
+        // g(0) at rounding level: the quantity whose event started this piece.
+        let mut zero_start = [false; MAX_EVENTS];
         for (i, e) in self.events.iter().enumerate().take(n) {
             prev[i] = e.sample_scan(&v0);
             anchored[i] = prev[i].g > 0.0;
+            zero_start[i] = prev[i].g.abs() <= 1e-12 * e.g.magnitude();
         }
         let mut a = 0.0;
         let mut va = v0;
@@ -124,11 +128,15 @@ impl EventSet<'_> {
             let mut candidates = [None; MAX_EVENTS];
             for (i, e) in self.events.iter().enumerate().take(n) {
                 let s = e.sample_scan(&vb);
-                candidates[i] = if anchored[i] {
+                candidates[i] = if zero_start[i] && anchored[i] && s.g > 0.0 {
+                    zero_start[i] = false;
+                    self.zero_start_turn(i, b, &vb, s)
+                } else if anchored[i] {
+                    zero_start[i] = false;
                     self.in_step(i, (a, &va, prev[i]), (b, &vb, s))
                 } else {
                     anchored[i] = true;
-                    self.zero_start_first_step(i, b, s)
+                    self.zero_start_first_step(i, b, &vb, s)
                 };
                 prev[i] = s;
             }
@@ -162,53 +170,79 @@ impl EventSet<'_> {
         (b, vb, sb): (f64, &[f64; NB], Sample),
     ) -> Option<Candidate> {
         if sb.g <= 0.0 {
-            let e = &self.events[event];
-            let sa = Sample {
-                d2g: e.d2g.at(va),
-                ..sa
-            };
-            let sb = Sample {
-                d2g: e.d2g.at(vb),
-                ..sb
-            };
-            return Some(Candidate {
-                event,
-                lo: a,
-                s_lo: sa,
-                hi: b,
-                s_hi: sb,
-            });
+            return Some(self.crossing(event, (a, va, sa), (b, vb, sb)));
         }
-        if sa.dg < 0.0 && sb.dg > 0.0 {
-            let e = &self.events[event];
-            let cubic_min = cubic_hermite_minimum(sa, sb, b - a);
-            let error = (b - a).powi(4) / 384.0 * self.basis.fourth_derivative_bound(&e.g, va, vb);
-            if cubic_min - error > 0.0 {
-                return None;
-            }
-            let m = self.minimum(event, a, sa, b, sb);
-            let sm = self.sample(event, m);
-            if sm.g <= 0.0 {
-                let sa = Sample {
-                    d2g: e.d2g.at(va),
-                    ..sa
-                };
-                return Some(Candidate {
-                    event,
-                    lo: a,
-                    s_lo: sa,
-                    hi: m,
-                    s_hi: sm,
-                });
-            }
+        // Both ends positive. A dip below zero needs a local minimum inside: g' ≤ 0 at a and ≥ 0 at b
+        // (up to rounding; g' = 0 at a is the common case of a piece that starts at a velocity zero).
+        let e = &self.events[event];
+        let slack = 1e-9 * e.dg.magnitude();
+        if sa.dg <= slack && sb.dg >= -slack {
+            return self.dip(event, (a, va, sa), (b, vb, sb), 0);
         }
         None
     }
 
-    /// The first step of a function that is zero (or, by rounding, slightly negative) at τ = 0.
-    fn zero_start_first_step(&self, event: usize, b: f64, sb: Sample) -> Option<Candidate> {
-        if sb.g > 0.0 {
+    /// A candidate for a crossing in [a, b] with g(a) > 0 ≥ g(b): adds g'' at both ends.
+    fn crossing(
+        &self,
+        event: usize,
+        (a, va, sa): (f64, &[f64; NB], Sample),
+        (b, vb, sb): (f64, &[f64; NB], Sample),
+    ) -> Candidate {
+        let e = &self.events[event];
+        let s_lo = Sample {
+            d2g: e.d2g.at(va),
+            ..sa
+        };
+        let s_hi = Sample {
+            d2g: e.d2g.at(vb),
+            ..sb
+        };
+        Candidate {
+            event,
+            lo: a,
+            s_lo,
+            hi: b,
+            s_hi,
+        }
+    }
+
+    /// Whether g, positive at both ends of [a, b], dips to ≤ 0 inside. The cubic Hermite
+    /// interpolant minus its rigorous error bound clears the interval; otherwise it is halved (one
+    /// evaluation at the midpoint) and each half checked, down to [`MAX_DIP_DEPTH`] levels.
+    fn dip(
+        &self,
+        event: usize,
+        (a, va, sa): (f64, &[f64; NB], Sample),
+        (b, vb, sb): (f64, &[f64; NB], Sample),
+        depth: usize,
+    ) -> Option<Candidate> {
+        let e = &self.events[event];
+        let cubic_min = cubic_hermite_minimum(sa, sb, b - a);
+        let error = (b - a).powi(4) / 384.0 * self.basis.fourth_derivative_bound(&e.g, va, vb);
+        if cubic_min - error > 0.0 || depth >= MAX_DIP_DEPTH {
             return None;
+        }
+        let m = 0.5 * (a + b);
+        let vm = self.basis.values(m);
+        let sm = e.sample_scan(&vm);
+        if sm.g <= 0.0 {
+            return Some(self.crossing(event, (a, va, sa), (m, &vm, sm)));
+        }
+        self.dip(event, (a, va, sa), (m, &vm, sm), depth + 1)
+            .or_else(|| self.dip(event, (m, &vm, sm), (b, vb, sb), depth + 1))
+    }
+
+    /// The first step of a function that is zero (or, by rounding, slightly negative) at τ = 0.
+    fn zero_start_first_step(
+        &self,
+        event: usize,
+        b: f64,
+        vb: &[f64; NB],
+        sb: Sample,
+    ) -> Option<Candidate> {
+        if sb.g > 0.0 {
+            return self.zero_start_turn(event, b, vb, sb);
         }
         let mut lo = b;
         for _ in 0..MAX_ANCHOR_HALVINGS {
@@ -237,17 +271,33 @@ impl EventSet<'_> {
         })
     }
 
-    /// The local minimum of g in [a, b] where g'(a) < 0 < g'(b): the root of −g'.
-    fn minimum(&self, event: usize, a: f64, sa: Sample, b: f64, sb: Sample) -> f64 {
+    /// A function that starts at zero with a weak push (g' > 0 small, g'' < 0) turns back within
+    /// g ≈ g'τ + g''τ²/2, i.e. by τ* = −2g'/g''. If that is within the first step, the step is
+    /// checked for a dip from an anchor at τ*/4, where g is still clearly positive.
+    fn zero_start_turn(
+        &self,
+        event: usize,
+        b: f64,
+        vb: &[f64; NB],
+        sb: Sample,
+    ) -> Option<Candidate> {
         let e = &self.events[event];
-        let d = EventFn {
-            end: e.end,
-            g: e.dg.scaled(-1.0),
-            dg: e.d2g.scaled(-1.0),
-            d2g: self.basis.derivative(&e.d2g).scaled(-1.0),
-        };
-        let falsi = a + sa.dg * (b - a) / (sa.dg - sb.dg);
-        refine_bracket(self.basis, &d, a, b, falsi, MINIMUM_TOLERANCE_S).2
+        let s0 = e.sample(&self.basis.values_at_zero());
+        if !(s0.dg > 0.0 && s0.d2g < 0.0) {
+            return None;
+        }
+        let turn = -2.0 * s0.dg / s0.d2g;
+        if turn >= 2.0 * b {
+            return None;
+        }
+        let ta = 0.25 * turn.min(b);
+        let va = self.basis.values(ta);
+        let sa = e.sample_scan(&va);
+        if sa.g <= 0.0 {
+            // Crossed back already: the crossing lies in (0, ta]; anchor by halving.
+            return self.zero_start_first_step(event, ta, &va, sa);
+        }
+        self.dip(event, (ta, &va, sa), (b, vb, sb), 0)
     }
 
     /// Refines the candidate with the earliest estimate; a later candidate is refined only if it

@@ -277,6 +277,11 @@ impl Signal {
         Signal(s)
     }
 
+    /// Σ |coefficients|: the scale of the signal's terms (rounding of an evaluation is ~ε times it).
+    pub fn magnitude(&self) -> f64 {
+        self.0.iter().map(|c| c.abs()).sum()
+    }
+
     /// `self·a`.
     pub fn scaled(&self, a: f64) -> Signal {
         self.combine(a, &Signal::default(), 0.0, 0.0)
