@@ -254,3 +254,62 @@ fn bad_input_exits_2_naming_the_problem() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// Lock-step: simulated time stands still while the controller is silent, so the watchdog
+/// runs on the wall clock there: a silent controller still finds the drive tripped and idle.
+#[test]
+fn lockstep_watchdog_trips_on_wall_clock_silence() {
+    let bus = unique_bus("lockstep-wd");
+    let (path, _) = layout_file("lockstep-wd", 0.2);
+    let mut client = Client::open(&bus);
+    let sim = Sim::spawn(
+        &bus,
+        &["--lockstep", "--can-config", path.to_str().unwrap()],
+    );
+    client.wait_for("first heartbeat", WAIT, |n, m| {
+        n == ACTUATOR && matches!(m, Message::Heartbeat { .. })
+    });
+    client.send(
+        ACTUATOR,
+        Message::SetAxisState {
+            state: axis_state::CLOSED_LOOP_CONTROL,
+        },
+    );
+    for _ in 0..20 {
+        client.send(ACTUATOR, Message::SetInputTorque { torque_nm: 0.3 });
+        client.wait_for("estimate", WAIT, |n, m| {
+            n == BODY && matches!(m, Message::EncoderEstimates { .. })
+        });
+    }
+    client.wait_for("watchdog heartbeat", WAIT, |n, m| {
+        n == ACTUATOR
+            && matches!(m, Message::Heartbeat { axis_error, axis_state, .. }
+                if axis_error & AXIS_ERROR_WATCHDOG_TIMER_EXPIRED != 0
+                    && u32::from(*axis_state) == axis_state::IDLE)
+    });
+    let (code, stats, err) = sim.finish(true);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(
+        u64_at(&stats, &["ticks"]),
+        20,
+        "silence must not advance the plant"
+    );
+    assert_eq!(u64_at(&stats, &["watchdog_trips"]), 1, "{stats}");
+    let _ = std::fs::remove_file(path);
+}
+
+/// A model config with a mistake exits 2 and names the file.
+#[test]
+fn a_bad_model_config_exits_2_naming_the_file() {
+    let path =
+        std::env::temp_dir().join(format!("hopper-sim-badmodel-{}.toml", std::process::id()));
+    std::fs::write(&path, "[model]\nl0_m = \"long\"\n").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hopper-sim"))
+        .args(["--config", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains(path.to_str().unwrap()), "{err}");
+    let _ = std::fs::remove_file(path);
+}
