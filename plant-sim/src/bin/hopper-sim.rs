@@ -69,6 +69,9 @@ struct Args {
     /// Print the final counters as one JSON object on stdout.
     #[arg(long)]
     stats_json: bool,
+    /// Real time: run the loop SCHED_FIFO at this priority (1..=99), as hopperd does.
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
 }
 
 /// A failure and the exit code it maps to.
@@ -94,6 +97,24 @@ fn install_signal_handlers() -> Result<(), Failure> {
                 "cannot install the handler for signal {sig}"
             )));
         }
+    }
+    Ok(())
+}
+
+/// SCHED_FIFO for this (single-threaded) process, so that a loaded machine does not push the
+/// 1 ms ticks around. Refused (no CAP_SYS_NICE, no RT budget) is a runtime failure: the user
+/// asked for it explicitly.
+fn set_fifo_priority(priority: i32) -> Result<(), Failure> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: pid 0 is this process; `param` is a valid sched_param.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(Failure::Runtime(format!(
+            "--rt-priority {priority}: sched_setscheduler(SCHED_FIFO) failed: {e}"
+        )));
     }
     Ok(())
 }
@@ -185,6 +206,9 @@ fn run(args: &Args) -> Result<(), Failure> {
         other => Failure::Runtime(other.to_string()),
     })?;
     install_signal_handlers()?;
+    if let Some(priority) = args.rt_priority {
+        set_fifo_priority(priority)?;
+    }
     if layout.leg_angle.is_some() {
         eprintln!("hopper-sim: note: the leg_angle node is configured but not emulated (1D plant)");
     }
