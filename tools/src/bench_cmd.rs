@@ -31,7 +31,9 @@ enum Bench {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum Method {
-    /// Regula falsi with the Illinois modification (the planner's default).
+    /// A guess from the planner's apex table, then secant steps on the exact model (the default).
+    Table,
+    /// Coarse scan, then regula falsi with the Illinois modification.
     Illinois,
     /// The paper's bisection.
     Bisection,
@@ -43,7 +45,7 @@ struct FfArgs {
     #[arg(long, default_value_t = 5000)]
     solves: usize,
     /// How the planner refines the bracket.
-    #[arg(long, value_enum, default_value_t = Method::Illinois)]
+    #[arg(long, value_enum, default_value_t = Method::Table)]
     method: Method,
     /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
     #[arg(long, value_name = "FILE")]
@@ -109,6 +111,7 @@ fn bench_ff(a: &FfArgs) -> Result<(), CliError> {
         cfg.sim.terrain_amplitude_m,
     )?;
     let method = match a.method {
+        Method::Table => SearchMethod::Table,
         Method::Illinois => SearchMethod::Illinois,
         Method::Bisection => SearchMethod::Bisection,
     };
