@@ -4,6 +4,7 @@
 #![deny(clippy::unwrap_used, clippy::expect_used)]
 
 pub mod config;
+pub mod cycle;
 pub mod estimator;
 pub mod phase;
 pub mod reference;

@@ -1,0 +1,424 @@
+//! One control cycle: estimator → safety → phase machine → controller → clamp, as one function
+//! from the cycle's inputs to (current, state sample, optional event, optional command response).
+//!
+//! The caller feeds the cycle's received frames with [`Cycle::on_frame`], then calls
+//! [`Cycle::step`] once. Nothing here allocates (the plan table is allocated once in `new`), locks,
+//! or makes a system call; a test with a counting allocator checks it.
+//!
+//! # Plans and the fallback
+//!
+//! The reference time of a plan is the touchdown cycle (the planner plans from the state sample
+//! published in that cycle). A plan is applied only in stance and only to the stance it names;
+//! one naming another stance, or out of range, is a fault (see [`crate::safety`]). A plan for the
+//! current stance that arrives in the following flight, or for the next stance before its
+//! touchdown, is ignored and counted (`plans_ignored`). Until a plan is applied the current is
+//! zero; if none is applied within `plan_deadline_s` of touchdown (or the planner says `Invalid`),
+//! the stance runs on the **fallback**: FF only, at the u_FF of the last plan applied (0 A before
+//! any), counted in `plan_fallbacks`; a plan that arrives after that is ignored for that stance,
+//! so the current does not switch law mid-stance.
+
+use crate::config::DaemonConfig;
+use crate::estimator::{Estimate, Estimator, EstimatorError};
+use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
+use crate::reference::command_on_table;
+use crate::safety::{Safety, SafetyLimits};
+use can_driver::CanFrame;
+use can_driver::cansimple::DecodeError;
+use can_driver::layout::CanLayout;
+use control::HopperConfig;
+use control::controller::{Controller, ControllerError, CurrentCommand};
+use control::stance::StanceState;
+use ipc_types::{
+    CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, Phase, Plan,
+    PlanValidity, StateSample, state_flags,
+};
+
+/// Where the current stance stands with its plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PlanState {
+    /// Not in stance.
+    None,
+    /// In stance, no plan yet.
+    Waiting,
+    /// Following the stored plan.
+    Active,
+    /// No valid plan in time: FF at this current.
+    Fallback { u_a: f64 },
+}
+
+/// The counters a cycle keeps (published on hopper/stats by the caller).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CycleCounters {
+    pub cycles: u64,
+    pub plans_applied: u64,
+    pub plan_fallbacks: u64,
+    pub plans_ignored: u64,
+    /// Frames the decoder refused.
+    pub frames_rejected: u64,
+}
+
+/// One cycle's inputs besides the frames.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CycleInputs<'a> {
+    /// Release time of this cycle.
+    pub t_s: f64,
+    pub wakeup_latency_s: f64,
+    /// The previous cycle ended after this one's release time.
+    pub deadline_missed: bool,
+    pub command: Option<&'a CommandRequest>,
+    pub plan: Option<&'a Plan>,
+}
+
+/// What the caller sends and publishes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleOutput {
+    /// The current to command, clamped; exactly 0 unless armed, in flight or in stance.
+    pub u_a: f64,
+    /// Drives in closed-loop control (armed, flight, stance); otherwise they go idle.
+    pub drives_enabled: bool,
+    pub state: StateSample,
+    pub event: Option<Event>,
+    pub response: Option<CommandResponse>,
+}
+
+/// Why a cycle could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CycleError {
+    #[error(transparent)]
+    Estimator(#[from] EstimatorError),
+    #[error("controller: {0}")]
+    Controller(#[from] ControllerError),
+}
+
+/// The per-cycle state of hopperd.
+pub struct Cycle {
+    period_s: f64,
+    plan_deadline_s: f64,
+    estimator: Estimator,
+    phase: PhaseMachine,
+    safety: Safety,
+    controller: Controller,
+    apex_target_m: f64,
+    plan: Box<Plan>,
+    plan_state: PlanState,
+    last_u_ff_a: f64,
+    touchdown_cycle: u64,
+    counters: CycleCounters,
+}
+
+impl Cycle {
+    /// From the validated configs: the daemon's, the believed model's and the CAN layout.
+    pub fn new(
+        cfg: &DaemonConfig,
+        model: &HopperConfig,
+        layout: &CanLayout,
+    ) -> Result<Self, CycleError> {
+        let s = cfg.safety;
+        let limits = control::CurrentLimits {
+            u_min_a: s.u_min_a.max(model.limits.u_min_a),
+            u_max_a: s.u_max_a.min(model.limits.u_max_a),
+        };
+        let controller = Controller::new(
+            cfg.controller_kind(),
+            &model.model,
+            limits,
+            &model.efl,
+            false,
+        )?;
+        Ok(Self {
+            period_s: cfg.rt.period_s,
+            plan_deadline_s: cfg.controller.plan_deadline_s,
+            estimator: Estimator::new(layout, model.model.l0_m)?,
+            phase: PhaseMachine::new(Thresholds {
+                touchdown_compression_m: cfg.phase.touchdown_compression_m,
+                liftoff_compression_m: cfg.phase.liftoff_compression_m,
+            }),
+            safety: Safety::new(SafetyLimits {
+                stale_encoder_cycles: s.stale_encoder_cycles,
+                la_min_m: s.la_min_m,
+                la_max_m: s.la_max_m,
+                u_min_a: limits.u_min_a,
+                u_max_a: limits.u_max_a,
+            }),
+            controller,
+            apex_target_m: cfg.controller.initial_apex_m,
+            plan: Box::new(Plan::zeroed()),
+            plan_state: PlanState::None,
+            last_u_ff_a: 0.0,
+            touchdown_cycle: 0,
+            counters: CycleCounters::default(),
+        })
+    }
+
+    /// One received frame of this cycle.
+    pub fn on_frame(&mut self, frame: &CanFrame) -> Result<(), DecodeError> {
+        let r = self.estimator.on_frame(frame);
+        if r.is_err() {
+            self.counters.frames_rejected += 1;
+        }
+        r
+    }
+
+    pub fn counters(&self) -> CycleCounters {
+        self.counters
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase.phase()
+    }
+
+    pub fn latched_fault(&self) -> Option<Fault> {
+        self.phase.fault()
+    }
+
+    pub fn apex_target_m(&self) -> f64 {
+        self.apex_target_m
+    }
+
+    pub fn step(&mut self, inp: &CycleInputs<'_>) -> CycleOutput {
+        let x = self.estimator.estimate();
+        let input_fault = self.safety.check_inputs(&self.estimator, &x);
+        let active = matches!(
+            self.phase.phase(),
+            Phase::Armed | Phase::Flight | Phase::Stance
+        );
+        let (command, mut response) = self.decode_command(inp.command);
+        let mut fault = if active { input_fault } else { None };
+        if fault.is_none()
+            && let Some(plan) = inp.plan
+        {
+            fault = self.take_plan(plan);
+        }
+        let reported = fault.and_then(|f| self.safety.report(f));
+        let out = self.phase.step(&PhaseInputs {
+            compression_m: x.compression_m,
+            y_m: x.y_m,
+            dy_m_per_s: x.dy_m_per_s,
+            ready: self.estimator.all_heard() && input_fault.is_none(),
+            fault: reported,
+            command,
+        });
+        if out.response == Some(CommandStatus::Accepted) && command == Some(CommandKind::Reset) {
+            self.safety.reset();
+            self.estimator.clear_axis_errors();
+        }
+        let mut event = out.event;
+        self.track_stance(event);
+        let mut cmd = self.current(&x);
+        if let Some(f) = self
+            .safety
+            .check_current(cmd.u_a)
+            .and_then(|f| self.safety.report(f))
+        {
+            event = self
+                .phase
+                .step(&PhaseInputs {
+                    fault: Some(f),
+                    ..PhaseInputs::default()
+                })
+                .event;
+            self.plan_state = PlanState::None;
+            cmd = CurrentCommand::default();
+        }
+        if let (Some(r), Some(status)) = (inp.command, out.response) {
+            response = Some(self.respond(r.request_id, status));
+        }
+        let state = self.sample(inp, &x, &cmd);
+        let event = event.map(|e| self.event(e, inp.t_s));
+        self.estimator.end_cycle();
+        self.counters.cycles += 1;
+        CycleOutput {
+            u_a: cmd.u_a,
+            drives_enabled: matches!(
+                self.phase.phase(),
+                Phase::Armed | Phase::Flight | Phase::Stance
+            ),
+            state,
+            event,
+            response,
+        }
+    }
+
+    /// The phase machine's command, or the response to a command it does not see.
+    fn decode_command(
+        &mut self,
+        req: Option<&CommandRequest>,
+    ) -> (Option<CommandKind>, Option<CommandResponse>) {
+        let Some(req) = req else {
+            return (None, None);
+        };
+        match req.validate() {
+            Err(_) => (
+                None,
+                Some(self.respond(req.request_id, CommandStatus::Malformed)),
+            ),
+            Ok(CommandKind::SetApex) => {
+                let status = if req.apex_m > 0.0 {
+                    self.apex_target_m = req.apex_m;
+                    CommandStatus::Accepted
+                } else {
+                    CommandStatus::BadArgument
+                };
+                (None, Some(self.respond(req.request_id, status)))
+            }
+            Ok(kind) => (Some(kind), None),
+        }
+    }
+
+    fn respond(&self, request_id: u64, status: CommandStatus) -> CommandResponse {
+        let fault = self.phase.fault().map(|f| f.reason);
+        CommandResponse::new(request_id, status, self.phase.phase(), fault)
+    }
+
+    /// Checks and stores a received plan; the fault it causes, if any.
+    fn take_plan(&mut self, plan: &Plan) -> Option<Fault> {
+        let id = self.phase.stance_id();
+        match self.phase.phase() {
+            Phase::Stance => {}
+            Phase::Flight if plan.stance_id == id || plan.stance_id == id + 1 => {
+                self.counters.plans_ignored += 1;
+                return None;
+            }
+            Phase::Flight => return self.safety.check_plan(plan, id).err(),
+            _ => {
+                self.counters.plans_ignored += 1;
+                return None;
+            }
+        }
+        match self.safety.check_plan(plan, id) {
+            Err(f) => Some(f),
+            Ok(_) if self.plan_state != PlanState::Waiting => {
+                self.counters.plans_ignored += 1;
+                None
+            }
+            Ok(PlanValidity::Invalid) => {
+                self.fall_back();
+                None
+            }
+            Ok(_) => {
+                *self.plan = *plan;
+                self.plan_state = PlanState::Active;
+                self.last_u_ff_a = plan.u_ff_a;
+                self.counters.plans_applied += 1;
+                None
+            }
+        }
+    }
+
+    fn fall_back(&mut self) {
+        self.plan_state = PlanState::Fallback {
+            u_a: self.last_u_ff_a,
+        };
+        self.counters.plan_fallbacks += 1;
+    }
+
+    fn track_stance(&mut self, event: Option<PhaseEvent>) {
+        match event {
+            Some(PhaseEvent::Touchdown) => {
+                self.plan_state = PlanState::Waiting;
+                self.touchdown_cycle = self.counters.cycles;
+            }
+            Some(PhaseEvent::LiftOff | PhaseEvent::Fault(_)) => self.plan_state = PlanState::None,
+            _ => {}
+        }
+        if self.phase.phase() != Phase::Stance {
+            self.plan_state = PlanState::None;
+        }
+    }
+
+    fn since_touchdown_s(&self) -> f64 {
+        (self.counters.cycles - self.touchdown_cycle) as f64 * self.period_s
+    }
+
+    fn current(&mut self, x: &Estimate) -> CurrentCommand {
+        match self.phase.phase() {
+            Phase::Idle | Phase::Fault => return CurrentCommand::default(),
+            Phase::Armed | Phase::Flight => return self.controller.flight_command(),
+            Phase::Stance => {}
+        }
+        if self.plan_state == PlanState::Waiting
+            && self.since_touchdown_s() >= self.plan_deadline_s - 1e-12
+        {
+            self.fall_back();
+        }
+        let stance = StanceState {
+            la_m: x.la_m,
+            l_m: x.l_m,
+            dla_m_per_s: x.dla_m_per_s,
+            dl_m_per_s: x.dl_m_per_s,
+        };
+        match self.plan_state {
+            PlanState::Active => command_on_table(
+                &self.controller,
+                &self.plan,
+                self.since_touchdown_s(),
+                &stance,
+            ),
+            PlanState::Fallback { u_a } => {
+                let l = self.controller.limits();
+                let clamped = u_a.clamp(l.u_min_a, l.u_max_a);
+                CurrentCommand {
+                    u_a: clamped,
+                    u_ff_a: u_a,
+                    saturated: clamped != u_a,
+                    ..CurrentCommand::default()
+                }
+            }
+            PlanState::Waiting | PlanState::None => self.controller.flight_command(),
+        }
+    }
+
+    fn sample(&self, inp: &CycleInputs<'_>, x: &Estimate, cmd: &CurrentCommand) -> StateSample {
+        let mut flags = 0;
+        let set = |on: bool, bit: u32| if on { bit } else { 0 };
+        flags |= set(cmd.saturated, state_flags::SATURATED);
+        flags |= set(
+            self.plan_state == PlanState::Active,
+            state_flags::PLAN_ACTIVE,
+        );
+        flags |= set(
+            matches!(self.plan_state, PlanState::Fallback { .. }),
+            state_flags::PLAN_FALLBACK,
+        );
+        flags |= set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID);
+        flags |= set(inp.deadline_missed, state_flags::DEADLINE_MISSED);
+        // A non-finite estimate is published as 0 (the fault event says which node).
+        let f = |v: f64| if v.is_finite() { v } else { 0.0 };
+        StateSample {
+            cycle: self.counters.cycles,
+            t_s: f(inp.t_s),
+            phase: self.phase.phase().code(),
+            flags,
+            stance_id: self.phase.stance_id(),
+            la_m: f(x.la_m),
+            l_m: f(x.l_m),
+            y_m: f(x.y_m),
+            dla_m_per_s: f(x.dla_m_per_s),
+            dl_m_per_s: f(x.dl_m_per_s),
+            dy_m_per_s: f(x.dy_m_per_s),
+            u_a: cmd.u_a,
+            u_ff_a: f(cmd.u_ff_a),
+            u_efl_a: f(cmd.u_efl_a),
+            wakeup_latency_s: f(inp.wakeup_latency_s),
+            ..StateSample::zeroed()
+        }
+    }
+
+    fn event(&self, e: PhaseEvent, t_s: f64) -> Event {
+        let id = self.phase.stance_id();
+        let c = self.counters.cycles;
+        let t_s = if t_s.is_finite() { t_s } else { 0.0 };
+        match e {
+            PhaseEvent::Touchdown => Event::new(EventKind::Touchdown, c, t_s, id, 0.0),
+            PhaseEvent::LiftOff => Event::new(EventKind::LiftOff, c, t_s, id, 0.0),
+            PhaseEvent::Apex { y_m } => Event::new(EventKind::Apex, c, t_s, id, y_m),
+            PhaseEvent::Fault(f) => {
+                let value = if f.value.is_finite() { f.value } else { 0.0 };
+                let mut ev = Event::new(EventKind::Fault, c, t_s, id, value);
+                ev.reason = f.reason.code();
+                ev.node = f.node.code();
+                ev
+            }
+        }
+    }
+}

@@ -1,0 +1,356 @@
+//! The per-cycle step end to end on scripted encoder frames: phases, plans, fallback, faults.
+#![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+
+mod common;
+
+use common::{Rig, in_flight, in_stance};
+use control::HopperConfig;
+use control::controller::Controller;
+use control::stance::StanceState;
+use daemon::cycle::CycleInputs;
+use daemon::reference::{command_on_table, fill_plan};
+use ipc_types::*;
+
+fn command(kind: CommandKind, apex_m: f64) -> CommandRequest {
+    CommandRequest::new(11, kind, apex_m)
+}
+
+/// Armed and in flight.
+fn flying(rig: &mut Rig) {
+    let arm = command(CommandKind::Arm, 0.0);
+    let out = rig.step_with(
+        &in_flight(-1.0),
+        CycleInputs {
+            command: Some(&arm),
+            ..Default::default()
+        },
+    );
+    let r = out.response.unwrap();
+    assert_eq!(r.validate().unwrap().0, CommandStatus::Accepted);
+    assert_eq!(r.request_id, 11);
+    assert!(out.drives_enabled);
+    let out = rig.step(&in_flight(-1.0));
+    assert_eq!(out.state.validate(), Ok(Phase::Flight));
+    assert_eq!(out.u_a, 0.0);
+}
+
+fn plan_for(stance_id: u64, rig: &Rig) -> (Controller, Box<Plan>) {
+    let c = HopperConfig::HOPPER_C;
+    let ctl =
+        Controller::new(rig.cfg.controller_kind(), &c.model, c.limits, &c.efl, false).unwrap();
+    let td = StanceState {
+        la_m: 0.0,
+        l_m: c.model.l0_m,
+        dla_m_per_s: 0.0,
+        dl_m_per_s: -1.4,
+    };
+    let ff = ctl.on_touchdown(&td, 0.0, 0.7).unwrap();
+    let mut p = Box::new(Plan::zeroed());
+    fill_plan(&ff, stance_id, rig.cfg.rt.period_s, &mut p).unwrap();
+    (ctl, p)
+}
+
+#[test]
+fn idle_sends_nothing_and_arming_needs_every_encoder() {
+    let mut rig = Rig::new(|_| {});
+    rig.sending = [true, false, true];
+    let out = rig.step(&in_flight(0.0));
+    assert_eq!((out.u_a, out.drives_enabled), (0.0, false));
+    assert_eq!(out.state.flags & state_flags::ESTIMATE_VALID, 0);
+    let arm = command(CommandKind::Arm, 0.0);
+    let out = rig.step_with(
+        &in_flight(0.0),
+        CycleInputs {
+            command: Some(&arm),
+            ..Default::default()
+        },
+    );
+    assert_eq!(out.response.unwrap().status, CommandStatus::NotReady.code());
+    rig.sending = [true; 3];
+    let out = rig.step_with(
+        &in_flight(0.0),
+        CycleInputs {
+            command: Some(&arm),
+            ..Default::default()
+        },
+    );
+    assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
+    assert_eq!(
+        out.state.flags & state_flags::ESTIMATE_VALID,
+        state_flags::ESTIMATE_VALID
+    );
+}
+
+#[test]
+fn a_hop_touchdown_plan_liftoff_apex() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let out = rig.step(&in_stance(0.003));
+    let ev = out.event.unwrap();
+    assert_eq!(ev.validate(), Ok((EventKind::Touchdown, None)));
+    assert_eq!((ev.stance_id, out.state.stance_id), (1, 1));
+    assert_eq!(out.u_a, 0.0, "no plan yet");
+    let (ctl, plan) = plan_for(1, &rig);
+    // On the plan one cycle after touchdown (FF+EFL then commands about u_FF).
+    let r = plan.samples[1];
+    let x = common::Truth {
+        la_m: r.la_m,
+        dla_m_per_s: r.dla_m_per_s,
+        compression_m: 0.534 - r.l_m + 0.003,
+        dcompression_m_per_s: -r.dl_m_per_s,
+        y_m: 0.534,
+        dy_m_per_s: r.dl_m_per_s,
+    };
+    let out = rig.step_with(
+        &x,
+        CycleInputs {
+            plan: Some(&plan),
+            ..Default::default()
+        },
+    );
+    assert_eq!(
+        out.state.flags & state_flags::PLAN_ACTIVE,
+        state_flags::PLAN_ACTIVE
+    );
+    // One cycle after the touchdown cycle, from the estimate the frames carried.
+    let s = &out.state;
+    let est = StanceState {
+        la_m: s.la_m,
+        l_m: s.l_m,
+        dla_m_per_s: s.dla_m_per_s,
+        dl_m_per_s: s.dl_m_per_s,
+    };
+    let want = command_on_table(&ctl, &plan, rig.cfg.rt.period_s, &est);
+    assert_eq!(out.u_a, want.u_a);
+    assert_eq!(out.state.u_ff_a, plan.u_ff_a);
+    assert!(out.u_a > 0.0);
+    assert_eq!(rig.cycle.counters().plans_applied, 1);
+    let out = rig.step(&in_flight(0.5));
+    assert_eq!(
+        out.event.unwrap().validate(),
+        Ok((EventKind::LiftOff, None))
+    );
+    assert_eq!(out.u_a, 0.0);
+    rig.step(&in_flight(0.1));
+    let mut top = in_flight(-0.01);
+    top.y_m = 0.71;
+    let ev = rig.step(&top).event.unwrap();
+    assert_eq!(ev.validate(), Ok((EventKind::Apex, None)));
+    assert!((ev.value - 0.71).abs() < 1e-6, "{}", ev.value);
+}
+
+#[test]
+fn without_a_plan_by_the_deadline_the_stance_falls_back_to_the_last_u_ff() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    rig.step(&in_stance(0.003));
+    let (_, plan) = plan_for(1, &rig);
+    let out = rig.step_with(
+        &in_stance(0.004),
+        CycleInputs {
+            plan: Some(&plan),
+            ..Default::default()
+        },
+    );
+    assert_eq!(out.state.u_ff_a, plan.u_ff_a);
+    rig.step(&in_flight(0.5));
+    rig.step(&in_stance(0.003)); // stance 2, no plan
+    let deadline_cycles =
+        (rig.cfg.controller.plan_deadline_s / rig.cfg.rt.period_s).round() as usize;
+    for _ in 1..deadline_cycles {
+        let out = rig.step(&in_stance(0.004));
+        assert_eq!(out.u_a, 0.0, "before the deadline");
+    }
+    let out = rig.step(&in_stance(0.004));
+    assert_eq!(
+        out.u_a, plan.u_ff_a,
+        "fallback: FF at the last plan's current"
+    );
+    assert_eq!(
+        out.state.flags & state_flags::PLAN_FALLBACK,
+        state_flags::PLAN_FALLBACK
+    );
+    assert_eq!(rig.cycle.counters().plan_fallbacks, 1);
+    let (_, late) = plan_for(2, &rig);
+    let out = rig.step_with(
+        &in_stance(0.004),
+        CycleInputs {
+            plan: Some(&late),
+            ..Default::default()
+        },
+    );
+    assert_eq!(
+        out.u_a, plan.u_ff_a,
+        "a late plan does not switch the law mid-stance"
+    );
+    assert_eq!(rig.cycle.counters().plans_ignored, 1);
+}
+
+/// Runs until the fault event; checks it is reported once, the current is zero, the drives idle,
+/// and that reset brings the daemon back to idle.
+fn expect_fault(
+    rig: &mut Rig,
+    out: daemon::cycle::CycleOutput,
+    reason: FaultReason,
+    node: NodeCode,
+) {
+    let ev = out.event.unwrap();
+    assert_eq!(ev.validate(), Ok((EventKind::Fault, Some(reason))));
+    assert_eq!(ev.node, node.code());
+    assert_eq!((out.u_a, out.drives_enabled), (0.0, false));
+    assert_eq!(out.state.phase, Phase::Fault.code());
+    for _ in 0..5 {
+        let out = rig.step(&in_stance(0.004));
+        assert!(out.event.is_none(), "reported once");
+        assert_eq!(out.u_a, 0.0);
+    }
+    rig.sending = [true; 3];
+    let reset = command(CommandKind::Reset, 0.0);
+    let out = rig.step_with(
+        &in_flight(0.0),
+        CycleInputs {
+            command: Some(&reset),
+            ..Default::default()
+        },
+    );
+    assert_eq!(
+        out.response.unwrap().validate().unwrap(),
+        (CommandStatus::Accepted, Phase::Idle, None)
+    );
+}
+
+#[test]
+fn a_stale_encoder_is_a_fault() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    rig.sending = [true, true, false];
+    let n = rig.cfg.safety.stale_encoder_cycles;
+    for _ in 1..n {
+        assert!(rig.step(&in_flight(-1.0)).event.is_none());
+    }
+    let out = rig.step(&in_flight(-1.0));
+    expect_fault(
+        &mut rig,
+        out,
+        FaultReason::StaleEncoder,
+        NodeCode::BodyEncoder,
+    );
+}
+
+#[test]
+fn la_outside_the_soft_limits_is_a_fault() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let mut x = in_stance(0.004);
+    x.la_m = rig.cfg.safety.la_max_m + 0.002;
+    let out = rig.step(&x);
+    expect_fault(
+        &mut rig,
+        out,
+        FaultReason::LaOutOfLimits,
+        NodeCode::Actuator,
+    );
+}
+
+#[test]
+fn a_heartbeat_axis_error_is_a_fault() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let hb = can_driver::cansimple::Message::Heartbeat {
+        axis_error: can_driver::cansimple::AXIS_ERROR_WATCHDOG_TIMER_EXPIRED,
+        axis_state: 1,
+        procedure_result: 0,
+        trajectory_done: 0,
+    };
+    rig.cycle
+        .on_frame(&hb.encode(rig.layout.actuator.node_id).unwrap())
+        .unwrap();
+    let out = rig.step(&in_flight(-1.0));
+    assert_eq!(
+        out.event.unwrap().value,
+        f64::from(can_driver::cansimple::AXIS_ERROR_WATCHDOG_TIMER_EXPIRED)
+    );
+    expect_fault(&mut rig, out, FaultReason::AxisError, NodeCode::Actuator);
+}
+
+#[test]
+fn plans_for_another_stance_or_out_of_range_are_faults() {
+    for (stance_id, u_ff_a, reason) in [
+        (5, None, FaultReason::PlanWrongStance),
+        (1, Some(25.0), FaultReason::PlanOutOfRange),
+    ] {
+        let mut rig = Rig::new(|_| {});
+        flying(&mut rig);
+        rig.step(&in_stance(0.003));
+        let (_, mut plan) = plan_for(stance_id, &rig);
+        if let Some(u) = u_ff_a {
+            plan.u_ff_a = u;
+        }
+        let out = rig.step_with(
+            &in_stance(0.004),
+            CycleInputs {
+                plan: Some(&plan),
+                ..Default::default()
+            },
+        );
+        expect_fault(&mut rig, out, reason, NodeCode::None);
+    }
+}
+
+#[test]
+fn stop_latches_and_commands_are_answered() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let apex = command(CommandKind::SetApex, 0.7);
+    let out = rig.step_with(
+        &in_flight(-1.0),
+        CycleInputs {
+            command: Some(&apex),
+            ..Default::default()
+        },
+    );
+    assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
+    assert_eq!(rig.cycle.apex_target_m(), 0.7);
+    let bad = command(CommandKind::SetApex, -0.7);
+    let out = rig.step_with(
+        &in_flight(-1.0),
+        CycleInputs {
+            command: Some(&bad),
+            ..Default::default()
+        },
+    );
+    assert_eq!(
+        out.response.unwrap().status,
+        CommandStatus::BadArgument.code()
+    );
+    let mut old = command(CommandKind::Arm, 0.0);
+    old.header.layout_version += 1;
+    let out = rig.step_with(
+        &in_flight(-1.0),
+        CycleInputs {
+            command: Some(&old),
+            ..Default::default()
+        },
+    );
+    assert_eq!(
+        out.response.unwrap().status,
+        CommandStatus::Malformed.code()
+    );
+    let stop = command(CommandKind::Stop, 0.0);
+    let out = rig.step_with(
+        &in_flight(-1.0),
+        CycleInputs {
+            command: Some(&stop),
+            ..Default::default()
+        },
+    );
+    assert_eq!(
+        out.response.unwrap().validate().unwrap(),
+        (
+            CommandStatus::Accepted,
+            Phase::Fault,
+            Some(FaultReason::Stopped)
+        )
+    );
+    expect_fault(&mut rig, out, FaultReason::Stopped, NodeCode::None);
+}

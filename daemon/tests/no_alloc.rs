@@ -1,0 +1,144 @@
+//! The per-cycle step allocates nothing after warm-up: a counting global allocator over thousands
+//! of cycles of hopping (flight, touchdown, plan, stance, lift-off, apex), commands and a fault.
+#![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+
+mod common;
+
+use common::{Rig, Truth, in_flight};
+use control::HopperConfig;
+use control::controller::Controller;
+use control::stance::StanceState;
+use daemon::cycle::CycleInputs;
+use daemon::reference::fill_plan;
+use ipc_types::*;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// The leg's compression over one scripted hop of `n` cycles: flight, stance (a half sine), flight.
+fn truth_at(k: usize, plan: &Plan) -> Truth {
+    const HOP: usize = 400;
+    let i = k % HOP;
+    if (100..300).contains(&i) {
+        let s = plan.samples[(i - 100).min(plan.n_samples as usize - 1)];
+        let c = 0.03 * ((i - 100) as f64 * std::f64::consts::PI / 200.0).sin();
+        return Truth {
+            la_m: s.la_m,
+            dla_m_per_s: s.dla_m_per_s,
+            compression_m: c,
+            dcompression_m_per_s: 0.0,
+            y_m: 0.534 - c,
+            dy_m_per_s: 0.0,
+        };
+    }
+    // Rising after lift-off, falling before touchdown: an apex in between.
+    let dy = if i >= 300 {
+        1.0 - (i - 300) as f64 * 0.02
+    } else {
+        -(i as f64) * 0.01
+    };
+    in_flight(dy)
+}
+
+#[test]
+fn thousands_of_cycles_allocate_nothing_after_warm_up() {
+    let mut rig = Rig::new(|_| {});
+    let c = HopperConfig::HOPPER_C;
+    let ctl =
+        Controller::new(rig.cfg.controller_kind(), &c.model, c.limits, &c.efl, false).unwrap();
+    let td = StanceState {
+        la_m: 0.0,
+        l_m: c.model.l0_m,
+        dla_m_per_s: 0.0,
+        dl_m_per_s: -1.4,
+    };
+    let ff = ctl.on_touchdown(&td, 0.0, 0.7).unwrap();
+    // Touchdown is detected at i = 105 of each hop (0.03·sin(5π/200) > 2 mm); the plan comes next
+    // cycle. One plan per stance, prepared up front (the planner's work, not the loop's).
+    let mut plans: Vec<Box<Plan>> = Vec::new();
+    for id in 1..=40 {
+        let mut p = Box::new(Plan::zeroed());
+        fill_plan(&ff, id, rig.cfg.rt.period_s, &mut p).unwrap();
+        plans.push(p);
+    }
+    let arm = CommandRequest::new(1, CommandKind::Arm, 0.0);
+    let apex = CommandRequest::new(2, CommandKind::SetApex, 0.7);
+    let stop = CommandRequest::new(3, CommandKind::Stop, 0.0);
+    let reset = CommandRequest::new(4, CommandKind::Reset, 0.0);
+    rig.step_with(
+        &in_flight(0.0),
+        CycleInputs {
+            command: Some(&arm),
+            ..Default::default()
+        },
+    );
+    let mut events = [0u32; 5];
+    let run = |rig: &mut Rig, from: usize, to: usize, events: &mut [u32; 5]| {
+        for k in from..to {
+            let id = rig.cycle.counters().cycles;
+            let stance_id = (k / 400 + 1) as u64;
+            let plan = (k % 400 == 106).then(|| &*plans[(stance_id as usize - 1) % plans.len()]);
+            let command = match k {
+                _ if k % 1000 == 500 => Some(&apex),
+                6000 => Some(&stop),
+                6001 => Some(&reset),
+                6002 => Some(&arm),
+                _ => None,
+            };
+            let x = truth_at(k, &plans[0]);
+            let out = rig.step_with(
+                &x,
+                CycleInputs {
+                    t_s: id as f64,
+                    command,
+                    plan,
+                    ..Default::default()
+                },
+            );
+            if let Some(e) = out.event {
+                events[e.kind as usize] += 1;
+            }
+        }
+    };
+    run(&mut rig, 0, 800, &mut events); // warm-up: two hops
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    run(&mut rig, 800, 10_000, &mut events);
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert_eq!(
+        after - before,
+        0,
+        "allocations in 9200 cycles after warm-up"
+    );
+    // It really hopped: every kind of event occurred, and plans were applied.
+    let [_, td, lo, ap, fault] = events;
+    assert!(
+        td >= 20 && lo >= 20 && ap >= 20,
+        "touchdowns {td}, lift-offs {lo}, apexes {ap}"
+    );
+    assert_eq!(fault, 1, "the stop");
+    assert!(
+        rig.cycle.counters().plans_applied >= 20,
+        "{:?}",
+        rig.cycle.counters()
+    );
+}
