@@ -201,8 +201,9 @@ impl Event {
     }
 }
 
-/// Reference samples a plan carries: at a 1 ms period, 0.512 s of stance (Hopper C's stances last
-/// ≈ 0.2 s; a test in `daemon` checks the schedule's stances fit).
+/// Reference samples a plan carries: at a 1 ms period, 0.512 s of stance. Hopper C's stances over
+/// the study schedule last 0.156–0.197 s (158–199 samples), so this leaves a factor 2.5 for
+/// softer believed parameters; `daemon::reference` tests that the schedule's extremes fit.
 pub const PLAN_SAMPLES: usize = 512;
 
 /// The planned stance state and leg derivatives at one instant (time from the planning state).
