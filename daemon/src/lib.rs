@@ -8,4 +8,5 @@ pub mod cycle;
 pub mod estimator;
 pub mod phase;
 pub mod reference;
+pub mod rt;
 pub mod safety;
