@@ -67,6 +67,24 @@ pub enum RtError {
     StackTooSmall { requested: usize, available: usize },
     #[error("cannot read this thread's stack bounds (pthread_getattr_np): {errno}")]
     StackUnknown { errno: String },
+    #[error("cannot request zero CPU wake-up latency via /dev/cpu_dma_latency: {errno}")]
+    CpuLatency { errno: String },
+}
+
+/// Asks the kernel's PM QoS to keep every CPU out of idle states with a non-zero exit latency,
+/// as cyclictest does: the request holds while the returned file stays open. Without it, a
+/// sleeping loop pays the idle-state exit on every wake-up.
+pub fn request_zero_cpu_latency() -> Result<std::fs::File, RtError> {
+    use std::io::Write;
+    let fail = |e: std::io::Error| RtError::CpuLatency {
+        errno: e.to_string(),
+    };
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")
+        .map_err(fail)?;
+    file.write_all(&0_i32.to_ne_bytes()).map_err(fail)?;
+    Ok(file)
 }
 
 /// Puts the calling thread under the RT rules of `req`: validate, pin, lock memory, SCHED_FIFO,
