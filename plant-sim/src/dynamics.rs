@@ -133,7 +133,8 @@ impl Field {
                 let f2_sign = match self.leg {
                     LegMode::Extend => 1.0,
                     LegMode::Compress => -1.0,
-                    LegMode::Stuck => 0.0,
+                    // Friction or the rod stop holds L̇ = 0.
+                    LegMode::Stuck | LegMode::AtStop => 0.0,
                 };
                 if f2_sign != 0.0 {
                     let force = self.leg_force_n(x) - p.b2_n_s_per_m * dy - f2_sign * p.f2_n;
@@ -183,6 +184,8 @@ impl Field {
                 push(Guard::LegBreaksPos);
                 push(Guard::LegBreaksNeg);
             }
+            // The stop takes any extending force; only a compressing one beyond f2 frees the leg.
+            (Phase::Stance, LegMode::AtStop) => push(Guard::LegBreaksNeg),
         }
         (list, n)
     }
@@ -230,6 +233,16 @@ impl Field {
         }
     }
 
+    /// The leg mode just after the rod came to rest on its extension stop (L = L0, L̇ = 0): the
+    /// stop holds it unless the net force compresses the leg past static friction.
+    pub fn leg_at_stop(&self, x: &State) -> LegMode {
+        if self.leg_force_n(x) < -self.p.f2_n {
+            LegMode::Compress
+        } else {
+            LegMode::AtStop
+        }
+    }
+
     /// The leg mode at zero velocity in stance.
     pub fn leg_at_rest(&self, x: &State) -> LegMode {
         let force = self.leg_force_n(x);
@@ -257,7 +270,8 @@ pub(crate) enum Guard {
     LegVelocityZero,
     LegBreaksPos,
     LegBreaksNeg,
-    /// L returns to L0 while extending: the rod hits its stop.
+    /// L returns to L0 while extending: the rod hits its stop (a lift-off, or a rest on the
+    /// stop when too slow, see `hybrid::ROD_STOP_REST_RISE_M`).
     Liftoff,
     /// The foot reaches the ground.
     Touchdown,

@@ -27,6 +27,9 @@ pub struct EnergyAccount {
     pub touchdown_j: f64,
     /// Lost when the rod drags the foot off the ground, ½ ms mf/(ms+mf) L̇².
     pub liftoff_j: f64,
+    /// Lost when the rod reaches its stop too slowly to lift the foot and the sprung mass stops
+    /// dead on it (inelastic), ½ ms L̇².
+    pub rod_stop_j: f64,
     /// ∫ γ u L̇a dt.
     pub actuator_work_j: f64,
 }
@@ -44,6 +47,7 @@ impl EnergyAccount {
             + self.stop_impacts_j
             + self.touchdown_j
             + self.liftoff_j
+            + self.rod_stop_j
     }
 
     /// Mechanical energy + losses − actuator work: constant along a trajectory.

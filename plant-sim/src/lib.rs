@@ -23,9 +23,12 @@ pub use dynamics::validate_params;
 pub use energy::EnergyAccount;
 pub use error::PlantError;
 pub use hop::{HopResult, hop, hop_with_step};
-pub use hybrid::DEFAULT_STEP_S;
+pub use hybrid::{DEFAULT_STEP_S, ROD_STOP_REST_RISE_M};
 pub use modes::{CarriageMode, LegMode, ModesSeen, Phase, stance_label};
-pub use plant::{MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantState, StepReport};
+pub use plant::{
+    EVENT_BUDGET_PER_MS, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantState, StepReport,
+    event_budget,
+};
 pub use stance_sim::{
     MIN_RECORD_DT_S, NumericStance, STANCE_TIME_LIMIT_S, StanceSample, simulate_stance,
     simulate_stance_with_step,

@@ -32,6 +32,10 @@ pub enum LegMode {
     Extend,
     /// L̇ = 0 held by static friction (|net force| ≤ f2).
     Stuck,
+    /// L = L0, L̇ = 0: the rod rests on its extension stop with the foot on the ground, held there
+    /// while the net leg force does not compress the leg past static friction (≥ −f2). Reached
+    /// when a lift-off would be too slow to leave the ground (see `ROD_STOP_REST_RISE_M`).
+    AtStop,
 }
 
 impl CarriageMode {
@@ -70,13 +74,19 @@ impl CarriageMode {
 }
 
 impl LegMode {
-    pub const ALL: [LegMode; 3] = [LegMode::Compress, LegMode::Extend, LegMode::Stuck];
+    pub const ALL: [LegMode; 4] = [
+        LegMode::Compress,
+        LegMode::Extend,
+        LegMode::Stuck,
+        LegMode::AtStop,
+    ];
 
     pub fn label(self) -> &'static str {
         match self {
             LegMode::Compress => "compress",
             LegMode::Extend => "extend",
             LegMode::Stuck => "stuck",
+            LegMode::AtStop => "stop",
         }
     }
 
@@ -85,18 +95,40 @@ impl LegMode {
             LegMode::Compress => 0,
             LegMode::Extend => 1,
             LegMode::Stuck => 2,
+            LegMode::AtStop => 3,
         }
     }
 }
 
-/// The label of a stance mode, e.g. "slide+/compress" (the analytic `Mode::label()` wording).
+/// The label of a stance mode, e.g. "slide+/compress" (the analytic `Mode::label()` wording;
+/// the leg's "stop" mode has no analytic counterpart: the analytic stance ends at lift-off).
 pub fn stance_label(carriage: CarriageMode, leg: LegMode) -> &'static str {
-    const LABELS: [[&str; 3]; 5] = [
-        ["slide+/compress", "slide+/extend", "slide+/stuck"],
-        ["slide-/compress", "slide-/extend", "slide-/stuck"],
-        ["stuck/compress", "stuck/extend", "stuck/stuck"],
-        ["home/compress", "home/extend", "home/stuck"],
-        ["travel/compress", "travel/extend", "travel/stuck"],
+    const LABELS: [[&str; 4]; 5] = [
+        [
+            "slide+/compress",
+            "slide+/extend",
+            "slide+/stuck",
+            "slide+/stop",
+        ],
+        [
+            "slide-/compress",
+            "slide-/extend",
+            "slide-/stuck",
+            "slide-/stop",
+        ],
+        [
+            "stuck/compress",
+            "stuck/extend",
+            "stuck/stuck",
+            "stuck/stop",
+        ],
+        ["home/compress", "home/extend", "home/stuck", "home/stop"],
+        [
+            "travel/compress",
+            "travel/extend",
+            "travel/stuck",
+            "travel/stop",
+        ],
     ];
     LABELS[carriage.index()][leg.index()]
 }
@@ -105,7 +137,7 @@ pub fn stance_label(carriage: CarriageMode, leg: LegMode) -> &'static str {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ModesSeen {
     carriage: [bool; 5],
-    leg: [bool; 3],
+    leg: [bool; 4],
 }
 
 impl ModesSeen {

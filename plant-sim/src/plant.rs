@@ -6,7 +6,7 @@ use control::ModelParams;
 use crate::dynamics::{DLA, DY, LA, Y, validate_params};
 use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
-use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid};
+use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, ROD_STOP_REST_RISE_M};
 use crate::modes::{CarriageMode, LegMode, Phase};
 use crate::terrain::Terrain;
 
@@ -50,6 +50,20 @@ pub enum PlantEvent {
 /// Capacity of the event list of one `advance` (a control period holds at most a few events).
 pub const MAX_EVENTS_PER_STEP: usize = 8;
 
+/// Events (listed or not: mode changes count too) that one `advance` may locate per millisecond of
+/// its `dt_s`, and at least this many per call. A real 1 ms period holds at most about five
+/// (touchdown, a few stick/slip switches, lift-off) and a whole hop about a dozen, so this is far
+/// above any physical sequence, while it bounds the work of a call to about 64 × 80 RK4
+/// re-integrations (well under a millisecond) even if some state set off a cascade of events.
+pub const EVENT_BUDGET_PER_MS: usize = 64;
+
+/// The number of events one `advance` of `dt_s` may locate before it stops early.
+pub fn event_budget(dt_s: f64) -> usize {
+    // `as` saturates, so an absurd dt_s gives a large but finite budget.
+    let periods_ms = (dt_s / 1e-3).ceil().max(1.0) as usize;
+    EVENT_BUDGET_PER_MS.saturating_mul(periods_ms)
+}
+
 /// The events of one `advance`, in time order, in a fixed-capacity list (no allocation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepReport {
@@ -59,6 +73,14 @@ pub struct StepReport {
     pub dropped: usize,
     /// Set when the inputs of `advance` were rejected; the plant did not move.
     pub rejected: Option<PlantError>,
+    /// Events located in this call: the listed ones and every change of the carriage's or the
+    /// leg's mode. At most `event_budget(dt_s)`.
+    pub located_events: usize,
+    /// The call ran out of its work budget (`event_budget(dt_s)` events, or the RK4 steps the
+    /// period needs plus two per budgeted event): the plant stopped early, at `state().t_s` before the end of
+    /// the period, in a valid state, and the next call goes on from there. Never set along a
+    /// physical run; it guards against a state that would otherwise keep `advance` busy forever.
+    pub work_limit_hit: bool,
 }
 
 impl StepReport {
@@ -68,6 +90,8 @@ impl StepReport {
             len: 0,
             dropped: 0,
             rejected: None,
+            located_events: 0,
+            work_limit_hit: false,
         }
     }
 
@@ -129,7 +153,9 @@ impl Plant {
             clears,
             "must be above ground(0) + l0_m",
         )?;
-        let sim = Hybrid::at_apex(params, start_apex_m, ground, step_s);
+        let mut sim = Hybrid::at_apex(params, start_apex_m, ground, step_s);
+        // The plant runs on past each lift-off, so a dying hop must be able to come to rest.
+        sim.rest_rise_m = ROD_STOP_REST_RISE_M;
         Ok(Plant {
             sim,
             terrain,
@@ -139,6 +165,7 @@ impl Plant {
 
     /// Holds `u_a` for `dt_s` (zero-order hold) and integrates. Non-finite `u_a` or a `dt_s` that
     /// is not finite and > 0 is rejected (`StepReport::rejected`) and the plant does not move.
+    /// The work of a call is bounded (`StepReport::work_limit_hit`): it always returns promptly.
     pub fn advance(&mut self, u_a: f64, dt_s: f64) -> StepReport {
         let mut report = StepReport::empty();
         let checked = check_input("u_a", u_a, true, "must be finite")
@@ -149,8 +176,22 @@ impl Plant {
         }
         self.sim.set_current(u_a);
         let t_end = self.sim.t_s + dt_s;
+        let max_events = event_budget(dt_s);
+        // A period needs its own ceil(dt/h) RK4 steps plus, per event, the event's step and at
+        // most one extra partial step after it; this bound only ends a loop whose steps no longer
+        // move t in floating point (t ≫ 1e12 s), the event budget binds first otherwise.
+        let max_steps = ((dt_s / self.sim.step_s).ceil() as usize)
+            .saturating_add(max_events.saturating_mul(2))
+            .saturating_add(1);
+        let mut steps = 0usize;
         while self.sim.t_s < t_end {
+            if report.located_events >= max_events || steps >= max_steps {
+                report.work_limit_hit = true;
+                break;
+            }
+            steps += 1;
             let taken = self.sim.step_until(t_end);
+            report.located_events += usize::from(taken.fired.is_some());
             let t_s = self.sim.t_s;
             match taken.fired {
                 Some(Fired::Touchdown) => report.push(PlantEvent::Touchdown {
@@ -217,5 +258,53 @@ impl Plant {
 
     pub fn terrain(&self) -> &Terrain {
         &self.terrain
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_event_budget_scales_with_the_period_and_stays_finite() {
+        assert_eq!(event_budget(1e-3), EVENT_BUDGET_PER_MS);
+        assert_eq!(event_budget(1e-6), EVENT_BUDGET_PER_MS);
+        assert_eq!(event_budget(2.5e-3), 3 * EVENT_BUDGET_PER_MS);
+        assert_eq!(event_budget(1e300), usize::MAX);
+    }
+
+    /// The belt-and-braces bound on its own: with the rod-stop rest switched off, the repro of the
+    /// Zeno cascade (u = 2.46 A held, hops dying out) makes a call hit its budget; every call
+    /// still returns within it and the plant stays valid (time never passes the period's end,
+    /// state finite, energy closed).
+    #[test]
+    fn a_zeno_cascade_is_cut_off_by_the_work_budget() {
+        let terrain = Terrain::new(1, 0.01).unwrap();
+        let mut plant = Plant::new(ModelParams::HOPPER_C, terrain, 0.6).unwrap();
+        plant.sim.rest_rise_m = 0.0;
+        let e0 = plant.energy().total_j();
+        let mut hits = 0;
+        for _ in 0..6000 {
+            let t0 = plant.state().t_s;
+            let report = plant.advance(2.46, 1e-3);
+            assert!(report.located_events <= event_budget(1e-3));
+            let s = plant.state();
+            assert!(s.t_s >= t0 && s.t_s <= t0 + 1e-3);
+            assert!(
+                [s.hip_y_m, s.hip_dy_m_per_s, s.la_m, s.dla_m_per_s]
+                    .iter()
+                    .all(|v| v.is_finite())
+            );
+            assert!((plant.energy().total_j() - e0).abs() < 1e-6);
+            if report.work_limit_hit {
+                hits += 1;
+                assert_eq!(report.located_events, event_budget(1e-3));
+                if hits == 20 {
+                    return;
+                }
+            }
+        }
+        panic!("the cascade never hit the budget ({hits} hits)");
     }
 }

@@ -130,7 +130,8 @@ pub(crate) fn run_stance(
     let mut recorder = record_dt_s.map(|dt| Recorder { dt_s: dt, next: 0 });
     let t_limit = t_start + STANCE_TIME_LIMIT_S;
     loop {
-        if sim.field.carriage.at_rest() && sim.field.leg == LegMode::Stuck {
+        let leg_at_rest = matches!(sim.field.leg, LegMode::Stuck | LegMode::AtStop);
+        if sim.field.carriage.at_rest() && leg_at_rest {
             let (l_m, _) = sim.leg();
             return Err(PlantError::StanceAtRest {
                 t_s: sim.t_s - t_start,
