@@ -7,8 +7,8 @@
 //! MODEL.md §2 applied there. Results are deterministic: the same inputs give bit-identical output.
 
 pub mod closed_loop;
-pub mod emulator;
 mod dynamics;
+pub mod emulator;
 pub mod energy;
 pub mod error;
 mod hop;
