@@ -25,11 +25,14 @@ fi
 
 (cd "$ROOT" && cargo build --release -q -p daemon --example loop_latency)
 echo "== loop_latency (${SECONDS_RUN} s, core ${CORE}, SCHED_FIFO ${PRIO}) =="
-OURS_JSON="$("$TARGET/release/examples/loop_latency" --seconds "$SECONDS_RUN" --core "$CORE" \
-    --priority "$PRIO" | tee /dev/stderr | tail -n 1)"
+OURS="$("$TARGET/release/examples/loop_latency" --seconds "$SECONDS_RUN" --core "$CORE" \
+    --priority "$PRIO")"
+echo "$OURS"
+OURS_JSON="$(tail -n 1 <<<"$OURS")"
 
 echo "== cyclictest -m -p${PRIO} -a${CORE} -i1000 -l${LOOPS} -q -h1000 =="
 CT_OUT="$(cyclictest -m -p"$PRIO" -a"$CORE" -i1000 -l"$LOOPS" -q -h1000)"
+grep '^#' <<<"$CT_OUT" | grep -v -e 'Overflow at cycle' -e '^# Thread' || true
 # Histogram lines are "<usec> <count>"; the summary lines start with '#'.
 CT="$(awk '
     /^[0-9]+[ \t]+[0-9]+/ { bin[$1 + 0] = $2 + 0; if ($1 + 1 > nb) nb = $1 + 1 }
