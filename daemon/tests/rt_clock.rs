@@ -79,21 +79,49 @@ fn signals_interrupting_the_sleep_do_not_wake_it_early() {
     }
     let deadline = now_ns().unwrap() + 300_000_000;
     let (tx, rx) = std::sync::mpsc::channel();
+    let tx_raw = tx.clone();
     let sleeper = std::thread::spawn(move || {
         // SAFETY: pthread_self has no preconditions.
         tx.send(unsafe { libc::pthread_self() }).unwrap();
         sleep_until_ns(deadline).map(|()| now_ns().unwrap())
     });
-    let tid = rx.recv().unwrap();
-    let mut sent = 0;
+    // Control: the raw call under the same signals, counting how often it returns EINTR, so the
+    // test proves the signals really interrupt the sleep that sleep_until_ns retries.
+    let raw = std::thread::spawn(move || {
+        // SAFETY: pthread_self has no preconditions.
+        tx_raw.send(unsafe { libc::pthread_self() }).unwrap();
+        let ts = libc::timespec {
+            tv_sec: (deadline / 1_000_000_000) as libc::time_t,
+            tv_nsec: (deadline % 1_000_000_000) as libc::c_long,
+        };
+        let mut eintr = 0;
+        // SAFETY: valid timespec, null remainder with TIMER_ABSTIME.
+        while unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        } == libc::EINTR
+        {
+            eintr += 1;
+        }
+        eintr
+    });
+    let tids = [rx.recv().unwrap(), rx.recv().unwrap()];
     while now_ns().unwrap() + 50_000_000 < deadline {
-        // SAFETY: `tid` is alive until it is joined below.
-        assert_eq!(unsafe { libc::pthread_kill(tid, libc::SIGUSR1) }, 0);
-        sent += 1;
+        for tid in tids {
+            // SAFETY: both threads are alive until they are joined below.
+            assert_eq!(unsafe { libc::pthread_kill(tid, libc::SIGUSR1) }, 0);
+        }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let woke = sleeper.join().unwrap().unwrap();
-    assert!(sent >= 3, "the test must actually interrupt the sleep");
+    assert!(
+        raw.join().unwrap() >= 1,
+        "the signals must interrupt a raw clock_nanosleep"
+    );
     assert!(woke >= deadline, "woke {} ns early", deadline - woke);
 }
 
