@@ -252,12 +252,16 @@ impl Piece {
     /// This piece's closed form evaluated at `t_s` (from touchdown), also outside its interval
     /// (the extrapolation is the LTI solution of the piece's mode, useful to check events).
     pub fn state_at(&self, t_s: f64) -> StanceState {
-        let v = self.basis.values(t_s - self.t_start_s);
+        self.state_from_values(&self.basis.values(t_s - self.t_start_s))
+    }
+
+    /// The state from the basis values at some local time.
+    pub(crate) fn state_from_values(&self, v: &[f64; signal::NB]) -> StanceState {
         StanceState {
-            la_m: self.la.at(&v),
-            l_m: self.l.at(&v),
-            dla_m_per_s: self.basis.derivative(&self.la).at(&v),
-            dl_m_per_s: self.basis.derivative(&self.l).at(&v),
+            la_m: self.la.at(v),
+            l_m: self.l.at(v),
+            dla_m_per_s: self.basis.derivative(&self.la).at(v),
+            dl_m_per_s: self.basis.derivative(&self.l).at(v),
         }
     }
 

@@ -74,6 +74,9 @@ pub(crate) struct Found {
     pub end: PieceEnd,
     pub tau_s: f64,
     pub bracket_s: (f64, f64),
+    /// A local time near `tau_s` and the basis values there, from the refinement: the end state
+    /// is derived from them by [`Basis::values_near`].
+    pub anchor: Option<(f64, [f64; NB])>,
 }
 
 /// The events of one piece and the basis they live on.
@@ -348,14 +351,16 @@ impl EventSet<'_> {
                 end: e.end,
                 tau_s: c.lo,
                 bracket_s: (c.lo, c.lo),
+                anchor: None,
             };
         }
         let start = Quintic::new(c.lo, c.s_lo, c.hi, c.s_hi).root();
-        let (lo, hi, root) = refine_bracket(self.basis, e, c.lo, c.hi, start, TOLERANCE_S);
+        let (lo, hi, root, anchor) = refine_bracket(self.basis, e, c.lo, c.hi, start, TOLERANCE_S);
         Found {
             end: e.end,
             tau_s: root,
             bracket_s: (lo, hi),
+            anchor,
         }
     }
 }
@@ -364,7 +369,8 @@ impl EventSet<'_> {
 /// kept inside the bracket (bisection when a step leaves it). Once a step is below tol/4, the next
 /// point is put just past the predicted root so that the bracket closes. Returns the bracket and
 /// the root: the Newton estimate from the evaluation with the smallest |g|, so that the quantity
-/// snapped at the event (a velocity to 0, a position to a stop) moves by rounding only.
+/// snapped at the event (a velocity to 0, a position to a stop) moves by rounding only; and the
+/// last point whose basis values were computed afresh, with those values.
 fn refine_bracket(
     basis: &Basis,
     e: &EventFn,
@@ -372,18 +378,28 @@ fn refine_bracket(
     mut hi: f64,
     start: f64,
     tol: f64,
-) -> (f64, f64, f64) {
+) -> (f64, f64, f64, Option<(f64, [f64; NB])>) {
     let mut x = if start > lo && start < hi {
         start
     } else {
         0.5 * (lo + hi)
     };
     let mut best = (f64::INFINITY, f64::NAN);
+    // The last point evaluated afresh: later points, a tiny shift away, are derived from it.
+    let mut anchor: Option<(f64, [f64; NB])> = None;
     for _ in 0..MAX_REFINE {
         if hi - lo <= tol {
             break;
         }
-        let s = e.sample(&basis.values(x));
+        let v = match &anchor {
+            Some((x0, v0)) if basis.is_near(x - x0) => basis.values_near(v0, *x0, x - x0),
+            _ => {
+                let v = basis.values(x);
+                anchor = Some((x, v));
+                v
+            }
+        };
+        let s = e.sample(&v);
         if s.g.abs() < best.0 {
             best = (s.g.abs(), x - s.g / s.dg);
         }
@@ -417,7 +433,7 @@ fn refine_bracket(
     } else {
         0.5 * (lo + hi)
     };
-    (lo, hi, root)
+    (lo, hi, root, anchor)
 }
 
 /// The smallest value on [0, 1] of the cubic Hermite interpolant of g over a step of length h.

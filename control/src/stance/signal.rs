@@ -83,6 +83,63 @@ impl Basis {
         v
     }
 
+    /// The largest |λ|² of the basis (the squared rate of its fastest term).
+    #[inline]
+    fn fastest_rate_squared(&self) -> f64 {
+        let mut r: f64 = 0.0;
+        for l in &self.real[..self.n_real] {
+            r = r.max(l * l);
+        }
+        if self.has_pair {
+            r = r.max(self.sigma * self.sigma + self.omega * self.omega);
+        }
+        r
+    }
+
+    /// Whether [`Basis::values_near`] takes a shift of `delta` by series.
+    #[inline]
+    pub fn is_near(&self, delta: f64) -> bool {
+        delta * delta * self.fastest_rate_squared() <= SHIFT_MAX_RADIANS * SHIFT_MAX_RADIANS
+    }
+
+    /// `values(tau0 + delta)` from `v0 = values(tau0)` without exp or sin/cos when the shift is
+    /// tiny (|λ·δ| ≤ [`SHIFT_MAX_RADIANS`] for every eigenvalue), as in the last steps of an event
+    /// refinement: e^{λ(τ0+δ)} = e^{λτ0}(1 + expm1(λδ)) with expm1, sin and cos by their Taylor
+    /// series, which at that size are exact to rounding. Otherwise evaluates afresh.
+    #[inline]
+    pub fn values_near(&self, v0: &[f64; NB], tau0: f64, delta: f64) -> [f64; NB] {
+        if !self.is_near(delta) {
+            return self.values(tau0 + delta);
+        }
+        let tau = tau0 + delta;
+        let mut v = *v0;
+        v[1] = tau;
+        let first_exp = if self.psi {
+            // ψ(τ0 + δ) = e^{λδ}ψ(τ0) + ψ(δ) + τ0·ψ'(δ), ψ'(δ) = δ + λψ(δ).
+            let l = self.real[0];
+            let psi_d = small_psi(l, delta);
+            v[SLOT_REAL] = v0[SLOT_REAL]
+                + v0[SLOT_REAL] * small_expm1(l * delta)
+                + psi_d
+                + tau0 * (delta + l * psi_d);
+            1
+        } else {
+            0
+        };
+        for j in first_exp..self.n_real {
+            let i = SLOT_REAL + j;
+            v[i] = v0[i] + v0[i] * small_expm1(self.real[j] * delta);
+        }
+        if self.has_pair {
+            let e = 1.0 + small_expm1(self.sigma * delta);
+            let (s, c) = small_sin_cos(self.omega * delta);
+            let (ec, es) = (e * c, e * s);
+            v[SLOT_COS] = v0[SLOT_COS] * ec - v0[SLOT_SIN] * es;
+            v[SLOT_SIN] = v0[SLOT_SIN] * ec + v0[SLOT_COS] * es;
+        }
+        v
+    }
+
     /// Multipliers that advance basis values by a fixed step h: `values(τ + h)` equals
     /// `advance(values(τ), step)` up to rounding. Used to bracket events cheaply.
     pub fn step_factors(&self, h: f64) -> StepFactors {
@@ -294,6 +351,33 @@ struct Term {
     n: u32,
     psi: u32,
     mu: Complex64,
+}
+
+/// Largest |λ·δ| for which [`Basis::values_near`] uses its series.
+const SHIFT_MAX_RADIANS: f64 = 1e-3;
+
+/// e^z − 1 for |z| ≤ [`SHIFT_MAX_RADIANS`]: Taylor to z⁵/5! (remainder < z⁶/6! ≤ 1.4e-21).
+#[inline]
+fn small_expm1(z: f64) -> f64 {
+    z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0)))))
+}
+
+/// (sin z, cos z) for |z| ≤ [`SHIFT_MAX_RADIANS`]: Taylor to z⁵/5! and z⁶/6! (remainders < 1.4e-21).
+#[inline]
+fn small_sin_cos(z: f64) -> (f64, f64) {
+    let z2 = z * z;
+    let sin = z * (1.0 - z2 * (1.0 / 6.0 - z2 * (1.0 / 120.0)));
+    let cos = 1.0 - z2 * (0.5 - z2 * (1.0 / 24.0 - z2 * (1.0 / 720.0)));
+    (sin, cos)
+}
+
+/// ψ(λ, δ) for |λδ| ≤ [`SHIFT_MAX_RADIANS`]: δ² Σ_{m=2}^{6} (λδ)^{m−2}/m! (remainder < 2e-19
+/// relative).
+#[inline]
+fn small_psi(l: f64, delta: f64) -> f64 {
+    let x = l * delta;
+    let s = 0.5 + x * (1.0 / 6.0 + x * (1.0 / 24.0 + x * (1.0 / 120.0 + x * (1.0 / 720.0))));
+    s * delta * delta
 }
 
 /// ψ(λ, τ) = (e^{λτ} − 1 − λτ)/λ² = Σ_{m≥2} λ^{m−2} τ^m / m!, without cancellation.
@@ -516,6 +600,36 @@ mod tests {
                 v[i],
                 w[i]
             );
+        }
+    }
+
+    #[test]
+    fn values_near_matches_fresh_values() {
+        // Shifts from rounding size to past the series' range (where it evaluates afresh), both
+        // signs, on the ψ basis and on the plain one.
+        for b in [pair_basis(), psi_basis()] {
+            let tau0 = 0.137;
+            let v0 = b.values(tau0);
+            for delta in [1e-15, -3e-12, 5e-9, -2e-6, 3.9e-5, -4.1e-5, 1e-3] {
+                let near = b.values_near(&v0, tau0, delta);
+                let fresh = b.values(tau0 + delta);
+                // A rotating pair's components are exact to rounding of its amplitude.
+                let amplitude = fresh[SLOT_COS].hypot(fresh[SLOT_SIN]);
+                for i in 0..NB {
+                    let scale = if i >= SLOT_COS {
+                        amplitude
+                    } else {
+                        fresh[i].abs()
+                    };
+                    assert!(
+                        (near[i] - fresh[i]).abs() <= 4.0 * f64::EPSILON * scale,
+                        "ψ {} δ {delta} slot {i}: {} vs {}",
+                        b.psi,
+                        near[i],
+                        fresh[i]
+                    );
+                }
+            }
         }
     }
 

@@ -326,6 +326,7 @@ impl StanceModel {
                     end: PieceEnd::Liftoff,
                     tau_s: 0.0,
                     bracket_s: (0.0, 0.0),
+                    anchor: None,
                 }
             } else {
                 let set = EventSet {
@@ -350,7 +351,14 @@ impl StanceModel {
                 bracket_s: (t + found.bracket_s.0, t + found.bracket_s.1),
                 impact_loss_j: next.impact_loss_j,
             });
-            let at_end = piece.state_at(piece.t_end_s);
+            let tau_end = piece.t_end_s - piece.t_start_s;
+            let at_end = match &found.anchor {
+                // The refinement evaluated the basis a tiny shift from the end already.
+                Some((tau0, v0)) => {
+                    piece.state_from_values(&piece.basis.values_near(v0, *tau0, tau_end - tau0))
+                }
+                None => piece.state_at(piece.t_end_s),
+            };
             t = piece.t_end_s;
             sol.la_max_m = sol.la_max_m.max(at_end.la_m);
             next = transition(p, found.end, next.mode, at_end, u_a);
