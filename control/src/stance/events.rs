@@ -399,11 +399,14 @@ fn refine_bracket(
                 v
             }
         };
-        let s = e.sample(&v);
-        if s.g.abs() < best.0 {
-            best = (s.g.abs(), x - s.g / s.dg);
+        // g' and g'' only where they are used (the last point usually needs g alone).
+        let g = e.g.at(&v);
+        let mut dg = None;
+        if g.abs() < best.0 {
+            let d = *dg.insert(e.dg.at(&v));
+            best = (g.abs(), x - g / d);
         }
-        if s.g > 0.0 {
+        if g > 0.0 {
             lo = x;
         } else {
             hi = x;
@@ -411,16 +414,18 @@ fn refine_bracket(
         if hi - lo <= tol {
             break;
         }
+        let dg = dg.unwrap_or_else(|| e.dg.at(&v));
+        let d2g = e.d2g.at(&v);
         // Halley: cubic convergence for the cost of one more dot product.
-        let denom = 2.0 * s.dg * s.dg - s.g * s.d2g;
+        let denom = 2.0 * dg * dg - g * d2g;
         let step = if denom != 0.0 {
-            -2.0 * s.g * s.dg / denom
+            -2.0 * g * dg / denom
         } else {
-            -s.g / s.dg
+            -g / dg
         };
         x = if step.abs() < 0.25 * tol {
             // g decreases through the root: it lies right of x if g(x) > 0.
-            let dir = if s.g > 0.0 { 1.0 } else { -1.0 };
+            let dir = if g > 0.0 { 1.0 } else { -1.0 };
             (x + dir * 0.5 * tol).clamp(lo, hi)
         } else if x + step > lo && x + step < hi {
             x + step
