@@ -338,7 +338,10 @@ impl EventSet<'_> {
             if best.is_none_or(|b| f.tau_s < b.tau_s) {
                 best = Some(f);
                 if candidates.iter().any(Option::is_some) {
-                    v_best = self.basis.values(f.tau_s);
+                    v_best = match &f.anchor {
+                        Some((x0, v0)) => self.basis.values_near(v0, *x0, f.tau_s - x0),
+                        None => self.basis.values(f.tau_s),
+                    };
                 }
             }
         }
