@@ -9,45 +9,14 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
 use can_driver::{BusEvent, CanBus, CanFrame, open_bus};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
 use std::time::Duration;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-static LIVE_BYTES: AtomicI64 = AtomicI64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        LIVE_BYTES.fetch_add(layout.size() as i64, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        LIVE_BYTES.fetch_sub(layout.size() as i64, Ordering::Relaxed);
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        LIVE_BYTES.fetch_add(new_size as i64 - layout.size() as i64, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
 
 fn allocations_during(f: impl FnOnce()) -> (u64, i64) {
-    let (n0, b0) = (
-        ALLOCATIONS.load(Ordering::Relaxed),
-        LIVE_BYTES.load(Ordering::Relaxed),
-    );
-    f();
-    (
-        ALLOCATIONS.load(Ordering::Relaxed) - n0,
-        LIVE_BYTES.load(Ordering::Relaxed) - b0,
-    )
+    let ((), counts) = ALLOC.during(f);
+    (counts.allocations, counts.live_bytes)
 }
 
 const CYCLES: usize = 1000;

@@ -5,27 +5,9 @@
 use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use control::flight::touchdown_from_apex;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator, only counting calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same layout contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: ptr came from System.alloc with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
 
 #[test]
 fn planning_and_commanding_allocate_nothing() {
@@ -35,7 +17,7 @@ fn planning_and_commanding_allocate_nothing() {
         .map(|&k| Controller::new(k, &cfg.model, cfg.limits, &cfg.efl, true).unwrap())
         .collect();
     let td = touchdown_from_apex(&cfg.model, 0.70, 0.0).unwrap();
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = ALLOC.allocations();
     let mut total = 0.0;
     for c in &controllers {
         for target in [0.60, 0.72, 2.0] {
@@ -46,7 +28,7 @@ fn planning_and_commanding_allocate_nothing() {
             }
         }
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = ALLOC.allocations();
     assert!(total > 0.0);
     assert_eq!(after - before, 0, "allocations in plan/command");
 }

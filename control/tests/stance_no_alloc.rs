@@ -2,37 +2,12 @@
 
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use control::ModelParams;
 use control::flight::touchdown_from_apex;
 use control::stance::StanceModel;
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator unchanged; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
 
 #[test]
 fn solve_allocates_nothing() {
@@ -41,7 +16,7 @@ fn solve_allocates_nothing() {
     let touchdowns: Vec<_> = (0..6)
         .map(|i| touchdown_from_apex(&p, 0.55 + 0.05 * f64::from(i), 0.0).unwrap())
         .collect();
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = ALLOC.allocations();
     let mut solves = 0;
     let mut sum = 0.0;
     for td in &touchdowns {
@@ -55,7 +30,7 @@ fn solve_allocates_nothing() {
             solves += 2;
         }
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = ALLOC.allocations();
     assert!(sum.is_finite());
     assert_eq!(
         after - before,

@@ -11,29 +11,9 @@ use control::stance::StanceState;
 use daemon::cycle::CycleInputs;
 use daemon::reference::fill_plan;
 use ipc_types::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
 
 /// The leg's compression over one scripted hop of `n` cycles: flight, stance (a half sine), flight.
 fn truth_at(k: usize, plan: &Plan) -> Truth {
@@ -121,9 +101,9 @@ fn thousands_of_cycles_allocate_nothing_after_warm_up() {
         }
     };
     run(&mut rig, 0, 800, &mut events); // warm-up: two hops
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = ALLOC.allocations();
     run(&mut rig, 800, 10_000, &mut events);
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = ALLOC.allocations();
     assert_eq!(
         after - before,
         0,
