@@ -1,5 +1,8 @@
 //! One analytic stance solve from a typical touchdown (apex 0.65 m, ground 0) at 2, 6 and 18 A.
 //! Goal: ≤ 2 µs median.
+//!
+//! Two ways in: `solve` returns a fresh `StanceSolution` (an 8 KB value the caller receives), and
+//! `solve_into` fills one the caller keeps, as the FF search over u does in its hot path.
 
 use std::hint::black_box;
 
@@ -18,6 +21,19 @@ fn stance_solve(c: &mut Criterion) {
             b.iter(|| {
                 let sol = model
                     .solve(black_box(&td), black_box(u))
+                    .expect("typical stance lifts off");
+                black_box(sol.liftoff_velocity_m_s())
+            })
+        });
+    }
+    group.finish();
+    let mut group = c.benchmark_group("stance_solve_into_apex_0.65");
+    let mut sol = model.solve(&td, 6.0).expect("typical stance lifts off");
+    for u in [2.0, 6.0, 18.0] {
+        group.bench_function(format!("u_{u}A"), |b| {
+            b.iter(|| {
+                model
+                    .solve_into(black_box(&td), black_box(u), &mut sol)
                     .expect("typical stance lifts off");
                 black_box(sol.liftoff_velocity_m_s())
             })
