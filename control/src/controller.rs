@@ -148,22 +148,50 @@ impl Controller {
 
     /// The stance command `t_since_plan_s` after the plan was made, from the measured state.
     pub fn command(&self, plan: &FfPlan, t_since_plan_s: f64, x: &StanceState) -> CurrentCommand {
-        let finite = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s, t_since_plan_s]
+        if !t_since_plan_s.is_finite() {
+            return self.invalid_state_command();
+        }
+        // Evaluate only what this controller's law reads: the closed form is not free at 1 kHz.
+        let t = t_since_plan_s;
+        let reference = PlanReference {
+            u_ff_a: plan.u_ff_a,
+            state: match self.kind {
+                ControllerKind::FfEfl => plan.reference_state_at(t),
+                ControllerKind::Ff | ControllerKind::Efl => *x,
+            },
+            leg: match self.kind {
+                ControllerKind::Efl => plan.reference_at(t),
+                ControllerKind::Ff | ControllerKind::FfEfl => LegReference::default(),
+            },
+        };
+        self.command_on(&reference, x)
+    }
+
+    /// The stance command on a reference taken from anywhere (the plan's closed form, or the
+    /// sampled table the daemon receives): the one place the laws FF, EFL and FF+EFL and the
+    /// saturation are written.
+    pub fn command_on(&self, reference: &PlanReference, x: &StanceState) -> CurrentCommand {
+        let finite = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s]
             .iter()
             .all(|v| v.is_finite());
         if !finite {
-            return CurrentCommand {
-                u_a: self.limits.u_min_a,
-                invalid_state: true,
-                ..CurrentCommand::default()
-            };
+            return self.invalid_state_command();
         }
         let (u_ff_a, u_efl_a) = match self.kind {
-            ControllerKind::Ff => (plan.u_ff_a, 0.0),
-            ControllerKind::Efl => (0.0, self.efl_full(plan, t_since_plan_s, x)),
-            ControllerKind::FfEfl => (plan.u_ff_a, self.efl_correction(plan, t_since_plan_s, x)),
+            ControllerKind::Ff => (reference.u_ff_a, 0.0),
+            ControllerKind::Efl => (0.0, self.efl.command(&efl_state(x), &reference.leg)),
+            ControllerKind::FfEfl => (reference.u_ff_a, self.efl_correction(&reference.state, x)),
         };
         self.saturate(u_ff_a, u_efl_a)
+    }
+
+    /// The command for a state or time that is not finite: u_min, flagged.
+    pub fn invalid_state_command(&self) -> CurrentCommand {
+        CurrentCommand {
+            u_a: self.limits.u_min_a,
+            invalid_state: true,
+            ..CurrentCommand::default()
+        }
     }
 
     fn saturate(&self, u_ff_a: f64, u_efl_a: f64) -> CurrentCommand {
@@ -178,18 +206,13 @@ impl Controller {
         }
     }
 
-    /// u_EFL of (13) on the plan's reference.
-    fn efl_full(&self, plan: &FfPlan, t_s: f64, x: &StanceState) -> f64 {
-        self.efl.command(&efl_state(x), &plan.reference_at(t_s))
-    }
-
     /// [v_fb − (ε(X) − ε(X_ref))]/β: the EFL's correction relative to the plan. The errors of L''
     /// and L''' are taken against the smoothed model at X_ref (not the exact closed form), so that
     /// the correction is exactly 0 on the plan also where the smoothing differs from sgn.
-    fn efl_correction(&self, plan: &FfPlan, t_s: f64, x: &StanceState) -> f64 {
+    fn efl_correction(&self, x_ref: &StanceState, x: &StanceState) -> f64 {
         let model = self.efl.model();
         let d = model.derivatives(&efl_state(x));
-        let d_ref = model.derivatives(&efl_state(&plan.reference_state_at(t_s)));
+        let d_ref = model.derivatives(&efl_state(x_ref));
         let reference = LegReference {
             derivatives: [
                 d_ref.l_m,
@@ -202,6 +225,15 @@ impl Controller {
         let v_fb = self.efl.feedback(&d, &reference);
         (v_fb - (d.epsilon_m_per_s4 - d_ref.epsilon_m_per_s4)) / d.beta_m_per_s4_per_a
     }
+}
+
+/// What a stance command needs of the plan at one instant: its constant current, the reference
+/// state X_ref (for FF+EFL's correction) and L_ref … L''''_ref (for the EFL alone).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanReference {
+    pub u_ff_a: f64,
+    pub state: StanceState,
+    pub leg: LegReference,
 }
 
 fn efl_state(x: &StanceState) -> EflState {

@@ -7,8 +7,8 @@
 //! reference is interpolated linearly (the loop only asks at whole cycles, i.e. at samples, when
 //! the plan's period is the loop's).
 
-use control::controller::{Controller, ControllerKind, CurrentCommand};
-use control::efl::{EflState, LegReference};
+use control::controller::{Controller, CurrentCommand, PlanReference};
+use control::efl::LegReference;
 use control::ff::{FfPlan, Reach};
 use control::stance::StanceState;
 use ipc_types::{PLAN_SAMPLES, Plan, PlanValidity, RefSample};
@@ -91,81 +91,32 @@ pub fn sample_at(plan: &Plan, t_s: f64) -> RefSample {
     }
 }
 
-fn efl_state(x: &StanceState) -> EflState {
-    EflState {
-        la_m: x.la_m,
-        l_m: x.l_m,
-        dla_m_per_s: x.dla_m_per_s,
-        dl_m_per_s: x.dl_m_per_s,
-    }
-}
-
-/// `Controller::command` on the table: the same law, the same saturation (see control::controller
-/// for the reading of eq. 16). Allocation-free.
+/// `Controller::command` on the table: the same laws and saturation (control::controller, the
+/// one place they are written), on the table's reference instead of the closed form. Allocation-free.
 pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) -> CurrentCommand {
-    let limits = c.limits();
-    let finite = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s, t_s]
-        .iter()
-        .all(|v| v.is_finite());
-    if !finite {
-        return CurrentCommand {
-            u_a: limits.u_min_a,
-            invalid_state: true,
-            ..CurrentCommand::default()
-        };
+    if !t_s.is_finite() {
+        return c.invalid_state_command();
     }
     let r = sample_at(plan, t_s);
-    let (u_ff_a, u_efl_a) = match c.kind() {
-        ControllerKind::Ff => (plan.u_ff_a, 0.0),
-        ControllerKind::Efl => (0.0, efl_full(c, &r, x)),
-        ControllerKind::FfEfl => (plan.u_ff_a, efl_correction(c, &r, x)),
+    let reference = PlanReference {
+        u_ff_a: plan.u_ff_a,
+        state: StanceState {
+            la_m: r.la_m,
+            l_m: r.l_m,
+            dla_m_per_s: r.dla_m_per_s,
+            dl_m_per_s: r.dl_m_per_s,
+        },
+        leg: LegReference {
+            derivatives: [
+                r.l_m,
+                r.dl_m_per_s,
+                r.ddl_m_per_s2,
+                r.dddl_m_per_s3,
+                r.ddddl_m_per_s4,
+            ],
+        },
     };
-    let raw = u_ff_a + u_efl_a;
-    let u_a = raw.clamp(limits.u_min_a, limits.u_max_a);
-    CurrentCommand {
-        u_a,
-        u_ff_a,
-        u_efl_a,
-        saturated: u_a != raw,
-        invalid_state: false,
-    }
-}
-
-fn efl_full(c: &Controller, r: &RefSample, x: &StanceState) -> f64 {
-    let reference = LegReference {
-        derivatives: [
-            r.l_m,
-            r.dl_m_per_s,
-            r.ddl_m_per_s2,
-            r.dddl_m_per_s3,
-            r.ddddl_m_per_s4,
-        ],
-    };
-    c.efl().command(&efl_state(x), &reference)
-}
-
-fn efl_correction(c: &Controller, r: &RefSample, x: &StanceState) -> f64 {
-    let efl = c.efl();
-    let model = efl.model();
-    let d = model.derivatives(&efl_state(x));
-    let x_ref = EflState {
-        la_m: r.la_m,
-        l_m: r.l_m,
-        dla_m_per_s: r.dla_m_per_s,
-        dl_m_per_s: r.dl_m_per_s,
-    };
-    let d_ref = model.derivatives(&x_ref);
-    let reference = LegReference {
-        derivatives: [
-            d_ref.l_m,
-            d_ref.dl_m_per_s,
-            d_ref.ddl_m_per_s2,
-            d_ref.dddl_m_per_s3,
-            0.0,
-        ],
-    };
-    let v_fb = efl.feedback(&d, &reference);
-    (v_fb - (d.epsilon_m_per_s4 - d_ref.epsilon_m_per_s4)) / d.beta_m_per_s4_per_a
+    c.command_on(&reference, x)
 }
 
 #[cfg(test)]
@@ -173,6 +124,7 @@ fn efl_correction(c: &Controller, r: &RefSample, x: &StanceState) -> f64 {
 mod tests {
     use super::*;
     use control::HopperConfig;
+    use control::controller::ControllerKind;
 
     const DT_S: f64 = 0.001;
 
