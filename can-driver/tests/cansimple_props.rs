@@ -69,8 +69,14 @@ proptest! {
     fn arbitrary_bytes_as_payload_never_panic(id in 0u32..=0x7FF, data in proptest::collection::vec(any::<u8>(), 0..=8)) {
         let frame = CanFrame::new(id, &data).unwrap();
         if let Ok((node, msg)) = decode(&frame) {
-            // Whatever decodes re-encodes to a frame that decodes the same.
-            prop_assert_eq!(decode(&msg.encode(node).unwrap()), Ok((node, msg)));
+            if node == 63 {
+                // A captured broadcast frame decodes, but this host never sends to the broadcast
+                // address: encoding for node 63 is refused by design.
+                prop_assert!(msg.encode(node).is_err());
+            } else {
+                // Whatever decodes re-encodes to a frame that decodes the same.
+                prop_assert_eq!(decode(&msg.encode(node).unwrap()), Ok((node, msg)));
+            }
         }
     }
 
