@@ -62,8 +62,9 @@ pub struct CommonArgs {
     pub out: Option<PathBuf>,
 }
 
+/// What a closed-loop run on the apex schedule needs: `study apex` and `study robustness` share it.
 #[derive(Args)]
-pub struct ApexArgs {
+pub struct ScheduleRunArgs {
     #[arg(long, value_enum)]
     pub controller: ControllerName,
     /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
@@ -83,26 +84,18 @@ pub struct ApexArgs {
 }
 
 #[derive(Args)]
+pub struct ApexArgs {
+    #[command(flatten)]
+    pub run: ScheduleRunArgs,
+}
+
+#[derive(Args)]
 pub struct RobustnessArgs {
-    #[arg(long, value_enum)]
-    pub controller: ControllerName,
     /// Grid size as <f1 points>x<b1 points>, each at least 2.
     #[arg(long, default_value = "36x31", value_parser = parse_grid)]
     pub grid: (usize, usize),
-    /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
-    #[arg(long, value_name = "FILE")]
-    pub schedule: Option<PathBuf>,
-    /// Terrain seed [default: the config's sim.seed].
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// Add the L⁗_ref feed-forward term to the EFL law.
-    #[arg(long)]
-    pub efl_jounce_ff: bool,
-    /// Print a JSON summary as the last line of stdout.
-    #[arg(long)]
-    pub json: bool,
     #[command(flatten)]
-    pub common: CommonArgs,
+    pub run: ScheduleRunArgs,
 }
 
 #[derive(Args)]

@@ -5,25 +5,14 @@ use crate::CliError;
 use crate::plot::{self, Legend, Panel, Series, Style};
 use crate::study::closed_loop::{self, LoopSetup, RunResult};
 use crate::study::output::{self, Csv};
-use crate::study::schedule::Schedule;
 use crate::study_cmd::ApexArgs;
 use serde_json::json;
 
 pub fn run(args: &ApexArgs) -> Result<(), CliError> {
+    let args = &args.run;
     let cfg = super::load_config(&args.common)?;
-    let schedule = Schedule::load(
-        args.schedule.as_deref(),
-        cfg.model.l0_m,
-        cfg.sim.terrain_amplitude_m,
-    )?;
+    let (setup, schedule) = LoopSetup::from_args(args, cfg)?;
     let dir = output::out_dir(args.common.out.as_deref(), "apex")?;
-    let setup = LoopSetup {
-        cfg,
-        believed: cfg.model,
-        kind: closed_loop::kind(args.controller),
-        jounce_ff: args.efl_jounce_ff,
-        seed: args.seed.unwrap_or(cfg.sim.seed),
-    };
     let result = closed_loop::run(&setup, &schedule)?;
     let name = args.controller.as_str();
     if let Some(hop) = result.stalled_at {

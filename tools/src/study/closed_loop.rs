@@ -8,7 +8,7 @@
 
 use crate::CliError;
 use crate::study::schedule::Schedule;
-use crate::study_cmd::ControllerName;
+use crate::study_cmd::{ControllerName, ScheduleRunArgs};
 use control::HopperConfig;
 use control::ModelParams;
 use control::controller::{Controller, ControllerKind};
@@ -34,6 +34,29 @@ pub struct LoopSetup {
     pub kind: ControllerKind,
     pub jounce_ff: bool,
     pub seed: u64,
+}
+
+impl LoopSetup {
+    /// The setup and schedule a `study apex`/`study robustness` command asks for, controller
+    /// believing the true parameters (the robustness grid then changes `believed`).
+    pub fn from_args(
+        args: &ScheduleRunArgs,
+        cfg: HopperConfig,
+    ) -> Result<(LoopSetup, Schedule), CliError> {
+        let schedule = Schedule::load(
+            args.schedule.as_deref(),
+            cfg.model.l0_m,
+            cfg.sim.terrain_amplitude_m,
+        )?;
+        let setup = LoopSetup {
+            cfg,
+            believed: cfg.model,
+            kind: kind(args.controller),
+            jounce_ff: args.efl_jounce_ff,
+            seed: args.seed.unwrap_or(cfg.sim.seed),
+        };
+        Ok((setup, schedule))
+    }
 }
 
 /// Runs the whole schedule and returns one record per apex. A run in which the hopper stops

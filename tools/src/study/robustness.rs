@@ -129,24 +129,15 @@ fn sse_range(cells: &[Cell]) -> (f64, f64) {
 }
 
 pub fn run(args: &RobustnessArgs) -> Result<(), CliError> {
+    let grid_size = args.grid;
+    let args = &args.run;
     let cfg = super::load_config(&args.common)?;
     check_grid_range(&cfg.robustness)?;
-    let schedule = Schedule::load(
-        args.schedule.as_deref(),
-        cfg.model.l0_m,
-        cfg.sim.terrain_amplitude_m,
-    )?;
+    let (setup, schedule) = LoopSetup::from_args(args, cfg)?;
     let dir = output::out_dir(args.common.out.as_deref(), "robustness")?;
     let name = args.controller.as_str();
-    let setup = LoopSetup {
-        cfg,
-        believed: cfg.model,
-        kind: closed_loop::kind(args.controller),
-        jounce_ff: args.efl_jounce_ff,
-        seed: args.seed.unwrap_or(cfg.sim.seed),
-    };
     let started = std::time::Instant::now();
-    let cells = grid(&setup, &schedule, &cfg.robustness, args.grid);
+    let cells = grid(&setup, &schedule, &cfg.robustness, grid_size);
     let true_cell = cell(&setup, &schedule, cfg.model.f1_n, cfg.model.b1_n_s_per_m);
     let linear = cell(
         &setup,
@@ -181,14 +172,14 @@ pub fn run(args: &RobustnessArgs) -> Result<(), CliError> {
     }
     csv.write(&csv_path)?;
     let png_path = dir.join(format!("robustness-{name}.png"));
-    draw(&png_path, args, &cells, &cfg.model, name)?;
+    draw(&png_path, grid_size, &cells, &cfg.model, name)?;
 
     let (sse_min, sse_max) = sse_range(&cells);
     println!(
         "{name}: {} cells ({}x{} over f1 [{}, {}] N, b1 [{}, {}] N·s/m) in {elapsed_s:.1} s",
         cells.len(),
-        args.grid.0,
-        args.grid.1,
+        grid_size.0,
+        grid_size.1,
         cfg.robustness.f1_min_n,
         cfg.robustness.f1_max_n,
         cfg.robustness.b1_min_n_s_per_m,
@@ -222,12 +213,11 @@ pub fn run(args: &RobustnessArgs) -> Result<(), CliError> {
 
 fn draw(
     path: &std::path::Path,
-    args: &RobustnessArgs,
+    (n_f1, n_b1): (usize, usize),
     cells: &[Cell],
     truth: &ModelParams,
     name: &str,
 ) -> Result<(), CliError> {
-    let (n_f1, n_b1) = args.grid;
     let f1: Vec<f64> = cells.iter().step_by(n_b1).map(|c| c.f1_n).collect();
     let b1: Vec<f64> = cells[..n_b1].iter().map(|c| c.b1_n_s_per_m).collect();
     let z: Vec<Vec<f64>> = (0..n_f1)
