@@ -128,6 +128,20 @@ pub struct BusStats {
     pub malformed: u64,
 }
 
+impl BusStats {
+    /// Counts one received event: every backend classifies what it reads the same way.
+    pub fn count_received(&mut self, event: &BusEvent) {
+        match event {
+            BusEvent::Frame(_) => self.rx_frames += 1,
+            BusEvent::Error { .. } => self.error_frames += 1,
+            BusEvent::BusOff { .. } => {
+                self.error_frames += 1;
+                self.bus_off_events += 1;
+            }
+        }
+    }
+}
+
 /// Why a bus could not be opened or used.
 #[derive(Debug, Error)]
 pub enum BusError {

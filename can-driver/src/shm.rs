@@ -219,14 +219,7 @@ impl ShmBus {
             return None;
         };
         let event = classify(frame);
-        match event {
-            BusEvent::Frame(_) => self.stats.rx_frames += 1,
-            BusEvent::Error { .. } => self.stats.error_frames += 1,
-            BusEvent::BusOff { .. } => {
-                self.stats.error_frames += 1;
-                self.stats.bus_off_events += 1;
-            }
-        }
+        self.stats.count_received(&event);
         Some(event)
     }
 }
