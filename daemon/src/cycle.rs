@@ -400,6 +400,7 @@ impl Cycle {
             u_ff_a: f(cmd.u_ff_a),
             u_efl_a: f(cmd.u_efl_a),
             wakeup_latency_s: f(inp.wakeup_latency_s),
+            apex_target_m: self.apex_target_m,
             ..StateSample::zeroed()
         }
     }

@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
 /// Bumped whenever any payload of this crate changes field order, type, meaning or size.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
 /// Which payload a sample claims to be (a second guard next to iceoryx2's type name).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -85,6 +85,8 @@ pub struct StateSample {
     pub u_efl_a: f64,
     /// How late this cycle woke after its release time.
     pub wakeup_latency_s: f64,
+    /// The desired apex (world frame) hopperd holds now: the planner plans the stance to it.
+    pub apex_target_m: f64,
 }
 
 impl StateSample {
@@ -106,6 +108,7 @@ impl StateSample {
             u_ff_a: 0.0,
             u_efl_a: 0.0,
             wakeup_latency_s: 0.0,
+            apex_target_m: 0.0,
         }
     }
 
@@ -136,6 +139,7 @@ impl StateSample {
                 ("u_ff_a", self.u_ff_a),
                 ("u_efl_a", self.u_efl_a),
                 ("wakeup_latency_s", self.wakeup_latency_s),
+                ("apex_target_m", self.apex_target_m),
             ],
         )?;
         Ok(phase)
@@ -503,7 +507,7 @@ const _: () = {
     // 2 × u32
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
-    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8);
+    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8);
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);

@@ -1,0 +1,1 @@
+//! The multi-process tests live in this package's `tests/` folder; this library is empty.
