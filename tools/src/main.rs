@@ -6,11 +6,16 @@
 mod bench_cmd;
 mod can_cmd;
 mod cli_error;
+mod cmd_cmd;
 mod config_load;
+mod log_cmd;
 mod model_cmd;
 mod plot;
+mod replay_cmd;
+mod run_cmd;
 mod study;
 mod study_cmd;
+mod tap_cmd;
 
 use clap::{Parser, Subcommand};
 use cli_error::CliError;
@@ -37,6 +42,16 @@ enum Command {
     Study(study_cmd::StudyArgs),
     /// Benchmarks: the FF solve, the CAN transports, the loop.
     Bench(bench_cmd::BenchArgs),
+    /// Start the stack (hopper-sim, hopper-planner, hopperd), hop N times, print a summary.
+    Run(run_cmd::RunArgs),
+    /// Live view of hopperd's state: phase, L, La, u, apexes, latency, faults.
+    Tap(tap_cmd::TapArgs),
+    /// Record the stack's channels to MCAP; export or plot a recording.
+    Log(log_cmd::LogArgs),
+    /// Re-run the controller on a recording and check the currents are bit-identical.
+    Replay(replay_cmd::ReplayArgs),
+    /// Send hopperd a command (arm, disarm, reset, apex H) and print its answer.
+    Cmd(cmd_cmd::CmdArgs),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +61,11 @@ fn main() -> ExitCode {
         Command::Can(args) => can_cmd::run(args),
         Command::Study(args) => study_cmd::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::Run(args) => run_cmd::run(args),
+        Command::Tap(args) => tap_cmd::run(args),
+        Command::Log(args) => log_cmd::run(args),
+        Command::Replay(args) => replay_cmd::run(args),
+        Command::Cmd(args) => cmd_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
