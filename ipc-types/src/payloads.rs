@@ -450,6 +450,19 @@ pub struct Stats {
     pub plans_applied: u64,
     /// Stances that ran on the fallback current (no valid plan in time).
     pub plan_fallbacks: u64,
+    /// Plans received that were not for the stance in progress (late, early, duplicate).
+    pub plans_ignored: u64,
+    /// From touchdown to the cycle whose command first used the stance's plan (0 when the plan
+    /// was in effect in the touchdown cycle itself, as in lock-step), largest and sum over the
+    /// plans applied (mean = sum / plans_applied).
+    pub plan_latency_max_s: f64,
+    pub plan_latency_sum_s: f64,
+    /// Faults raised (each reported once on hopper/events).
+    pub faults: u64,
+    /// Releases skipped after deadline misses (see daemon::rt::clock's catch-up policy).
+    pub skipped_releases: u64,
+    /// Samples hopperd could not hand to its publishing thread (its queue was full).
+    pub publish_dropped: u64,
 }
 
 impl Stats {
@@ -472,6 +485,12 @@ impl Stats {
             can_rejected_frames: 0,
             plans_applied: 0,
             plan_fallbacks: 0,
+            plans_ignored: 0,
+            plan_latency_max_s: 0.0,
+            plan_latency_sum_s: 0.0,
+            faults: 0,
+            skipped_releases: 0,
+            publish_dropped: 0,
         }
     }
 
@@ -495,6 +514,8 @@ impl Stats {
                 ("compute_last_s", self.compute_last_s),
                 ("compute_max_s", self.compute_max_s),
                 ("compute_sum_s", self.compute_sum_s),
+                ("plan_latency_max_s", self.plan_latency_max_s),
+                ("plan_latency_sum_s", self.plan_latency_sum_s),
             ],
         )
     }
@@ -515,8 +536,12 @@ const _: () = {
     assert!(size_of::<Plan>() == 8 + 8 + 5 * 8 + 2 * 4 + PLAN_SAMPLES * 7 * 8);
     assert!(size_of::<CommandRequest>() == 8 + 8 + 2 * 4 + 8);
     assert!(size_of::<CommandResponse>() == 8 + 8 + 4 * 4);
-    // header + t,cycles,misses + bins + overflow + max + 3 compute + 7 counters
-    assert!(size_of::<Stats>() == 8 + 3 * 8 + LATENCY_BINS * 8 + 8 + 8 + 3 * 8 + 7 * 8);
+    // header + t,cycles,misses + bins + overflow + max + 3 compute + 7 counters + plans_ignored
+    // + 2 plan latencies + faults, skipped releases, dropped
+    assert!(
+        size_of::<Stats>()
+            == 8 + 3 * 8 + LATENCY_BINS * 8 + 8 + 8 + 3 * 8 + 7 * 8 + 8 + 2 * 8 + 3 * 8
+    );
     assert!(align_of::<StateSample>() == 8 && align_of::<Plan>() == 8 && align_of::<Stats>() == 8);
     assert!(align_of::<Event>() == 8 && align_of::<CommandRequest>() == 8);
 };
