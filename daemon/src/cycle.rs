@@ -90,6 +90,37 @@ pub enum CycleError {
     Controller(#[from] ControllerError),
 }
 
+/// The controller a [`Cycle`] runs: the config's kind, the believed model, and the narrower of
+/// the model's and the daemon's current limits. Public so that `hopper replay` re-runs the very
+/// same controller on a recording.
+pub fn controller_for(cfg: &DaemonConfig, model: &HopperConfig) -> Result<Controller, CycleError> {
+    let s = cfg.safety;
+    let limits = control::CurrentLimits {
+        u_min_a: s.u_min_a.max(model.limits.u_min_a),
+        u_max_a: s.u_max_a.min(model.limits.u_max_a),
+    };
+    Ok(Controller::new(
+        cfg.controller_kind(),
+        &model.model,
+        limits,
+        &model.efl,
+        false,
+    )?)
+}
+
+/// The fallback current of a stance without a valid plan in time: FF only at `u_ff_a` (the last
+/// applied plan's), clamped. Public for `hopper replay`, like [`controller_for`].
+pub fn fallback_command(controller: &Controller, u_ff_a: f64) -> CurrentCommand {
+    let l = controller.limits();
+    let clamped = u_ff_a.clamp(l.u_min_a, l.u_max_a);
+    CurrentCommand {
+        u_a: clamped,
+        u_ff_a,
+        saturated: clamped != u_ff_a,
+        ..CurrentCommand::default()
+    }
+}
+
 /// The per-cycle state of hopperd.
 pub struct Cycle {
     period_s: f64,
@@ -114,17 +145,8 @@ impl Cycle {
         layout: &CanLayout,
     ) -> Result<Self, CycleError> {
         let s = cfg.safety;
-        let limits = control::CurrentLimits {
-            u_min_a: s.u_min_a.max(model.limits.u_min_a),
-            u_max_a: s.u_max_a.min(model.limits.u_max_a),
-        };
-        let controller = Controller::new(
-            cfg.controller_kind(),
-            &model.model,
-            limits,
-            &model.efl,
-            false,
-        )?;
+        let controller = controller_for(cfg, model)?;
+        let limits = controller.limits();
         Ok(Self {
             period_s: cfg.rt.period_s,
             plan_deadline_s: cfg.controller.plan_deadline_s,
@@ -354,16 +376,7 @@ impl Cycle {
                 self.since_touchdown_s(),
                 &stance,
             ),
-            PlanState::Fallback { u_a } => {
-                let l = self.controller.limits();
-                let clamped = u_a.clamp(l.u_min_a, l.u_max_a);
-                CurrentCommand {
-                    u_a: clamped,
-                    u_ff_a: u_a,
-                    saturated: clamped != u_a,
-                    ..CurrentCommand::default()
-                }
-            }
+            PlanState::Fallback { u_a } => fallback_command(&self.controller, u_a),
             PlanState::Waiting | PlanState::None => self.controller.flight_command(),
         }
     }
