@@ -1,2 +1,15 @@
 //! hopper-planner: listens to hopper/state and hopper/events, solves the feed-forward for each
 //! stance with the analytic stance solution and publishes the plan on hopper/plan.
+//!
+//! The library is the planner without its ports, so it can be tested on scripts:
+//! - [`config`]: period and believed model from hopperd.toml;
+//! - [`tracker`]: which state sample is a touchdown to plan from;
+//! - [`solve`]: the FF solve and the plan table for one stance;
+//! - [`core`]: samples in, plans out, counted;
+//! - [`stats`]: the counters and the `--stats-json` line.
+
+pub mod config;
+pub mod core;
+pub mod solve;
+pub mod stats;
+pub mod tracker;

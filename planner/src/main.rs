@@ -1,4 +1,263 @@
-fn main() {
-    eprintln!("hopper-planner: not built yet");
-    std::process::exit(1);
+//! hopper-planner: plans every stance hopperd reports and publishes the plan.
+//!
+//! It subscribes to hopper/state and hopper/events and waits on hopper/events/wake (hopperd
+//! notifies it after each event; a short timeout also drains the state queue between events).
+//! For each touchdown (see planner::tracker) it solves the FF towards the touchdown sample's
+//! `apex_target_m` and publishes the plan on hopper/plan. Every sample is validated; one from
+//! another ipc-types layout is refused with a message naming both versions.
+//!
+//! It keeps no connection state: hopperd may stop and start again (its new run is recognised by
+//! the cycle counter going back), and a restarted planner (after SIGKILL) cleans up the dead
+//! one's ports when it creates its node and plans again from the next touchdown.
+//!
+//! Exit codes: 0 after SIGINT/SIGTERM, 2 bad input (arguments, config), 1 a failure while running.
+
+use clap::Parser;
+use iceoryx2::prelude::*;
+use ipc_types::services::{self, Ipc};
+use ipc_types::{Event, PayloadError, Plan, StateSample};
+use planner::config::PlannerConfig;
+use planner::core::{Outcome, PlannerCore};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Longest sleep between two drains of the queues when no event comes: short, so that the state
+/// queue never holds more than a few samples when a touchdown comes.
+const WAIT: Duration = Duration::from_millis(5);
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "hopper-planner",
+    about = "Plans each stance's feed-forward current and reference for hopperd (hopper/plan)"
+)]
+struct Args {
+    /// hopperd's config (period, model config); default: the embedded config/hopperd.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// On exit, print the counters as one JSON object on stdout.
+    #[arg(long)]
+    stats_json: bool,
+}
+
+enum Failure {
+    Input(String),
+    Runtime(String),
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+fn install_signal_handlers() -> Result<(), Failure> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        let previous = unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
+        if previous == libc::SIG_ERR {
+            return Err(Failure::Runtime(format!(
+                "cannot install the handler for signal {sig}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    set_log_level_from_env_or(LogLevel::Error);
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(msg)) => {
+            eprintln!("hopper-planner: error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(msg)) => {
+            eprintln!("hopper-planner: error: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The planner's iceoryx2 ports (fields drop in order: ports before their node).
+struct Ports {
+    state: iceoryx2::port::subscriber::Subscriber<Ipc, StateSample, ()>,
+    events: iceoryx2::port::subscriber::Subscriber<Ipc, Event, ()>,
+    wake: iceoryx2::port::listener::Listener<Ipc>,
+    plan: iceoryx2::port::publisher::Publisher<Ipc, Plan, ()>,
+    _node: Node<Ipc>,
+}
+
+fn rt(e: impl std::fmt::Display) -> Failure {
+    Failure::Runtime(e.to_string())
+}
+
+fn open_ports() -> Result<Ports, Failure> {
+    let node = services::node().map_err(rt)?;
+    let state = services::open_state(&node)
+        .map_err(rt)?
+        .subscriber_builder()
+        .buffer_size(services::STATE_QUEUE)
+        .create()
+        .map_err(|e| Failure::Runtime(format!("hopper/state subscriber: {e:?}")))?;
+    let events = services::open_events(&node)
+        .map_err(rt)?
+        .subscriber_builder()
+        .buffer_size(services::EVENTS_QUEUE)
+        .create()
+        .map_err(|e| Failure::Runtime(format!("hopper/events subscriber: {e:?}")))?;
+    let wake = services::open_events_wake(&node)
+        .map_err(rt)?
+        .listener_builder()
+        .create()
+        .map_err(|e| Failure::Runtime(format!("hopper/events/wake listener: {e:?}")))?;
+    let plan = services::open_plan(&node)
+        .map_err(rt)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| Failure::Runtime(format!("hopper/plan publisher: {e:?}")))?;
+    Ok(Ports {
+        state,
+        events,
+        wake,
+        plan,
+        _node: node,
+    })
+}
+
+fn now_ns() -> Result<u64, Failure> {
+    daemon::rt::clock::now_ns().map_err(rt)
+}
+
+/// Says once per channel that samples are refused, and why (the first reason).
+#[derive(Default)]
+struct Refusals {
+    state: bool,
+    events: bool,
+}
+
+impl Refusals {
+    fn report(&mut self, channel: &str, e: &PayloadError) {
+        let said = if channel == services::STATE {
+            &mut self.state
+        } else {
+            &mut self.events
+        };
+        if !*said {
+            *said = true;
+            eprintln!(
+                "hopper-planner: refusing samples on {channel}: {e} (further refusals are only counted)"
+            );
+        }
+    }
+}
+
+struct Planner {
+    core: PlannerCore,
+    ports: Ports,
+    refusals: Refusals,
+}
+
+impl Planner {
+    fn publish(&mut self, outcome: Outcome) -> Result<(), Failure> {
+        let Outcome::Publish { error } = outcome else {
+            return Ok(());
+        };
+        if let Some(e) = error {
+            eprintln!("hopper-planner: no plan, publishing Invalid: {e}");
+        }
+        let sample = self
+            .ports
+            .plan
+            .loan_uninit()
+            .map_err(|e| Failure::Runtime(format!("hopper/plan: loan failed: {e:?}")))?;
+        sample
+            .write_payload(*self.core.plan())
+            .send()
+            .map_err(|e| Failure::Runtime(format!("hopper/plan: send failed: {e:?}")))?;
+        self.core.published(now_ns()?);
+        Ok(())
+    }
+
+    fn drain_events(&mut self) -> Result<(), Failure> {
+        loop {
+            let received =
+                self.ports.events.receive().map_err(|e| {
+                    Failure::Runtime(format!("hopper/events: receive failed: {e:?}"))
+                })?;
+            let Some(sample) = received else {
+                return Ok(());
+            };
+            let event = *sample;
+            drop(sample);
+            match self.core.on_event(&event, now_ns()?) {
+                Ok(outcome) => self.publish(outcome)?,
+                Err(e) => self.refusals.report(services::EVENTS, &e),
+            }
+        }
+    }
+
+    /// Takes every queued state sample; the last one is the newest (its age is the latency).
+    fn drain_state(&mut self) -> Result<(), Failure> {
+        let mut held: Option<StateSample> = None;
+        loop {
+            let received =
+                self.ports.state.receive().map_err(|e| {
+                    Failure::Runtime(format!("hopper/state: receive failed: {e:?}"))
+                })?;
+            let next = received.map(|s| *s);
+            if let Some(s) = held.take() {
+                let newest = next.is_none();
+                match self.core.on_state(&s, now_ns()?, newest) {
+                    Ok(outcome) => self.publish(outcome)?,
+                    Err(e) => self.refusals.report(services::STATE, &e),
+                }
+            }
+            match next {
+                Some(s) => held = Some(s),
+                None => return Ok(()),
+            }
+        }
+    }
+
+    fn run(&mut self) -> Result<(), Failure> {
+        while !STOP.load(Ordering::Relaxed) {
+            self.drain_events()?;
+            self.drain_state()?;
+            self.drain_events()?;
+            // A signal interrupts the wait: the loop condition then ends the run.
+            let _ = self.ports.wake.timed_wait(|_| {}, WAIT);
+        }
+        Ok(())
+    }
+}
+
+fn run(args: &Args) -> Result<(), Failure> {
+    let cfg =
+        PlannerConfig::load(args.config.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
+    let core = PlannerCore::new(&cfg)
+        .map_err(|e| Failure::Input(format!("the believed model cannot be planned on: {e}")))?;
+    install_signal_handlers()?;
+    let ports = open_ports()?;
+    eprintln!(
+        "hopper-planner: planning on {} (period {} s, current {}..{} A)",
+        services::name(services::PLAN),
+        cfg.period_s,
+        cfg.limits.u_min_a,
+        cfg.limits.u_max_a
+    );
+    let mut planner = Planner {
+        core,
+        ports,
+        refusals: Refusals::default(),
+    };
+    let outcome = planner.run();
+    let stats = planner.core.stats();
+    eprintln!("{}", stats.summary_line());
+    if args.stats_json {
+        println!("{}", stats.to_json());
+    }
+    outcome
 }

@@ -1,0 +1,235 @@
+//! The planner without its ports: state samples and events in, plans out, everything counted.
+//! The binary feeds it what it receives and publishes what it returns; tests feed it scripts.
+
+use crate::config::PlannerConfig;
+use crate::solve::{PlanError, StancePlanner};
+use crate::stats::{PlannerStats, since_release_ns};
+use crate::tracker::TouchdownTracker;
+use control::controller::ControllerError;
+use ipc_types::{Event, EventKind, PayloadError, Plan, PlanValidity, StateSample};
+use std::time::Instant;
+
+/// What one received sample led to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// Nothing to publish.
+    Nothing,
+    /// A plan is ready in [`PlannerCore::plan`]; publish it, then call
+    /// [`PlannerCore::published`]. `error` says why it is `Invalid`, if it is.
+    Publish { error: Option<PlanError> },
+}
+
+/// Tracker, stance planner, the plan being published, and the counters.
+pub struct PlannerCore {
+    tracker: TouchdownTracker,
+    planner: StancePlanner,
+    plan: Box<Plan>,
+    stats: PlannerStats,
+    /// The touchdown sample the current plan was made from, and when it was received.
+    planned_from: Option<(StateSample, u64)>,
+}
+
+impl PlannerCore {
+    pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
+        Ok(Self {
+            tracker: TouchdownTracker::new(),
+            planner: StancePlanner::new(cfg)?,
+            plan: Box::new(Plan::zeroed()),
+            stats: PlannerStats::default(),
+            planned_from: None,
+        })
+    }
+
+    pub fn stats(&self) -> &PlannerStats {
+        &self.stats
+    }
+
+    /// The plan of the last [`Outcome::Publish`].
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// A received state sample, `now_ns` its CLOCK_MONOTONIC receive time. `newest`: it is the
+    /// last one of this drain of the queue (its age is the publish → receive latency).
+    pub fn on_state(
+        &mut self,
+        s: &StateSample,
+        now_ns: u64,
+        newest: bool,
+    ) -> Result<Outcome, PayloadError> {
+        let phase = s
+            .validate()
+            .inspect_err(|_| self.stats.rejected_samples += 1)?;
+        self.stats.state_samples += 1;
+        if newest && let Some(ns) = since_release_ns(now_ns, s.t_s) {
+            self.stats.state_latency.record(ns);
+        }
+        let touchdown = self.tracker.on_state(s, phase);
+        self.stats.hopperd_restarts = self.tracker.restarts();
+        Ok(self.plan_from(touchdown, now_ns))
+    }
+
+    /// A received event.
+    pub fn on_event(&mut self, e: &Event, now_ns: u64) -> Result<Outcome, PayloadError> {
+        let (kind, _) = e
+            .validate()
+            .inspect_err(|_| self.stats.rejected_samples += 1)?;
+        self.stats.events += 1;
+        if kind != EventKind::Touchdown {
+            return Ok(Outcome::Nothing);
+        }
+        let touchdown = self.tracker.on_touchdown(e.cycle, e.stance_id);
+        Ok(self.plan_from(touchdown, now_ns))
+    }
+
+    fn plan_from(&mut self, touchdown: Option<StateSample>, now_ns: u64) -> Outcome {
+        let Some(td) = touchdown else {
+            return Outcome::Nothing;
+        };
+        let start = Instant::now();
+        let result = self.planner.plan(&td, &mut self.plan);
+        self.stats
+            .solve
+            .record(start.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64);
+        self.planned_from = Some((td, now_ns));
+        match result {
+            Ok(PlanValidity::Reached) => Outcome::Publish { error: None },
+            Ok(_) => {
+                self.stats.unreachable_plans += 1;
+                Outcome::Publish { error: None }
+            }
+            Err(e) => {
+                self.stats.invalid_plans += 1;
+                Outcome::Publish { error: Some(e) }
+            }
+        }
+    }
+
+    /// The plan of the last [`Outcome::Publish`] went out at `now_ns`.
+    pub fn published(&mut self, now_ns: u64) {
+        self.stats.plans += 1;
+        if let Some((td, received_ns)) = self.planned_from.take() {
+            self.stats
+                .turnaround
+                .record(now_ns.saturating_sub(received_ns));
+            if let Some(ns) = since_release_ns(now_ns, td.t_s) {
+                self.stats.plan_latency.record(ns);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use control::HopperConfig;
+    use ipc_types::{Header, LAYOUT_VERSION, LayoutError, PayloadKind, Phase};
+
+    fn core() -> PlannerCore {
+        PlannerCore::new(&PlannerConfig::load(None).unwrap()).unwrap()
+    }
+
+    fn flight(cycle: u64) -> StateSample {
+        StateSample {
+            cycle,
+            t_s: cycle as f64 * 1e-3,
+            phase: Phase::Flight.code(),
+            y_m: 0.6,
+            l_m: HopperConfig::HOPPER_C.model.l0_m,
+            apex_target_m: 0.674,
+            ..StateSample::zeroed()
+        }
+    }
+
+    fn touchdown(cycle: u64, stance_id: u64) -> StateSample {
+        let l0 = HopperConfig::HOPPER_C.model.l0_m;
+        StateSample {
+            phase: Phase::Stance.code(),
+            stance_id,
+            l_m: l0 - 0.002,
+            y_m: l0 - 0.002 + 0.003,
+            dl_m_per_s: -1.2,
+            dy_m_per_s: -1.2,
+            ..flight(cycle)
+        }
+    }
+
+    #[test]
+    fn a_touchdown_gives_one_plan_for_its_stance_to_the_samples_target() {
+        let mut c = core();
+        assert_eq!(c.on_state(&flight(99), 0, true), Ok(Outcome::Nothing));
+        let out = c.on_state(&touchdown(100, 7), 0, true).unwrap();
+        assert_eq!(out, Outcome::Publish { error: None });
+        assert_eq!(c.plan().stance_id, 7);
+        assert_eq!(c.plan().h_des_m, 0.674);
+        assert!((c.plan().ground_m - 0.003).abs() < 1e-12);
+        c.published(1000);
+        let ev = Event::new(EventKind::Touchdown, 100, 0.1, 7, 0.0);
+        assert_eq!(c.on_event(&ev, 0), Ok(Outcome::Nothing), "already planned");
+        assert_eq!(c.stats().plans, 1);
+        assert_eq!(c.stats().turnaround.count(), 1);
+        assert_eq!(c.stats().solve.count(), 1);
+        // Lock-step times (0.1 s since "boot") give no real-time latency.
+        assert_eq!(c.stats().plan_latency.count(), 0);
+    }
+
+    #[test]
+    fn another_layout_is_refused_with_both_versions_named_and_counted() {
+        let mut c = core();
+        let mut s = flight(1);
+        s.header = Header {
+            layout_version: LAYOUT_VERSION + 1,
+            kind: PayloadKind::State.code(),
+        };
+        let e = c.on_state(&s, 0, true).unwrap_err();
+        assert_eq!(
+            e,
+            PayloadError::Layout(LayoutError::Version {
+                payload: "state sample",
+                found: LAYOUT_VERSION + 1,
+                expected: LAYOUT_VERSION
+            })
+        );
+        let mut ev = Event::new(EventKind::Touchdown, 1, 0.0, 1, 0.0);
+        ev.header.layout_version = 1;
+        assert!(c.on_event(&ev, 0).is_err());
+        assert_eq!(c.stats().rejected_samples, 2);
+        assert_eq!(c.stats().state_samples, 0);
+    }
+
+    #[test]
+    fn an_unplannable_touchdown_publishes_an_invalid_plan_and_counts_it() {
+        let mut c = core();
+        c.on_state(&flight(9), 0, true).unwrap();
+        let mut td = touchdown(10, 2);
+        td.apex_target_m = 0.1;
+        let out = c.on_state(&td, 0, true).unwrap();
+        assert!(
+            matches!(out, Outcome::Publish { error: Some(_) }),
+            "{out:?}"
+        );
+        assert_eq!(c.plan().validity, PlanValidity::Invalid.code());
+        assert_eq!(c.plan().stance_id, 2);
+        assert_eq!(c.stats().invalid_plans, 1);
+    }
+
+    #[test]
+    fn real_time_samples_measure_latency_from_their_release() {
+        let mut c = core();
+        let now_ns = 10_000_000_000u64;
+        let mut s = flight(5);
+        s.t_s = 9.999_95;
+        c.on_state(&s, now_ns, true).unwrap();
+        let mut old = flight(4);
+        old.t_s = 9.9;
+        c.on_state(&old, now_ns, false).unwrap();
+        assert_eq!(
+            c.stats().state_latency.count(),
+            1,
+            "only the newest of a drain"
+        );
+        let got = c.stats().state_latency.max_ns().unwrap();
+        assert!((49_000..51_000).contains(&got), "{got}");
+    }
+}

@@ -1,0 +1,214 @@
+//! The plan of one stance: the FF solve (control::controller::Controller::on_touchdown, the same
+//! call the in-process closed loop makes) from the touchdown state sample, written as the table
+//! hopper/plan carries (daemon::reference::fill_plan).
+
+use crate::config::PlannerConfig;
+use control::controller::{Controller, ControllerError, ControllerKind};
+use control::stance::StanceState;
+use daemon::reference::{StanceTooLong, fill_plan};
+use ipc_types::{PayloadError, Phase, Plan, PlanValidity, StateSample};
+
+/// Why a stance could not be planned (the planner then publishes an `Invalid` plan, so that
+/// hopperd falls back at once instead of at its deadline).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("stance {stance_id}: the sample of cycle {cycle} is not in stance")]
+    NotStance { stance_id: u64, cycle: u64 },
+    #[error("stance {stance_id}: apex target {apex_m} m is not above ground + L0 = {floor_m} m")]
+    TargetTooLow {
+        stance_id: u64,
+        apex_m: f64,
+        floor_m: f64,
+    },
+    #[error("stance {stance_id}: {source}")]
+    Solve {
+        stance_id: u64,
+        source: ControllerError,
+    },
+    #[error("stance {stance_id}: {source}")]
+    TooLong {
+        stance_id: u64,
+        source: StanceTooLong,
+    },
+    #[error("stance {stance_id}: the plan made is not valid: {source}")]
+    Unusable {
+        stance_id: u64,
+        source: PayloadError,
+    },
+}
+
+/// Plans stances on the believed model.
+pub struct StancePlanner {
+    controller: Controller,
+    period_s: f64,
+    l0_m: f64,
+}
+
+impl StancePlanner {
+    pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
+        // The kind does not matter: only the FF planner inside the controller is used; hopperd
+        // applies its own law to the plan's table.
+        let controller = Controller::new(
+            ControllerKind::Ff,
+            &cfg.model.model,
+            cfg.limits,
+            &cfg.model.efl,
+            false,
+        )?;
+        Ok(Self {
+            controller,
+            period_s: cfg.period_s,
+            l0_m: cfg.model.model.l0_m,
+        })
+    }
+
+    /// The ground under the foot at touchdown: the hip height less the leg length.
+    pub fn ground_m(td: &StateSample) -> f64 {
+        td.y_m - td.l_m
+    }
+
+    /// Plans the stance that `td` (its touchdown sample) begins towards `td.apex_target_m` and
+    /// writes the plan into `out`. On an error `out` holds an `Invalid` plan for that stance.
+    pub fn plan(&self, td: &StateSample, out: &mut Plan) -> Result<PlanValidity, PlanError> {
+        let r = self.try_plan(td, out);
+        if r.is_err() {
+            *out = invalid_plan(td.stance_id);
+        }
+        r
+    }
+
+    fn try_plan(&self, td: &StateSample, out: &mut Plan) -> Result<PlanValidity, PlanError> {
+        let stance_id = td.stance_id;
+        if td.phase != Phase::Stance.code() {
+            return Err(PlanError::NotStance {
+                stance_id,
+                cycle: td.cycle,
+            });
+        }
+        let ground_m = Self::ground_m(td);
+        let floor_m = ground_m + self.l0_m;
+        // NaN targets fail this too.
+        if td.apex_target_m.is_nan() || td.apex_target_m <= floor_m {
+            return Err(PlanError::TargetTooLow {
+                stance_id,
+                apex_m: td.apex_target_m,
+                floor_m,
+            });
+        }
+        let x = StanceState {
+            la_m: td.la_m,
+            l_m: td.l_m,
+            dla_m_per_s: td.dla_m_per_s,
+            dl_m_per_s: td.dl_m_per_s,
+        };
+        let ff = self
+            .controller
+            .on_touchdown(&x, ground_m, td.apex_target_m)
+            .map_err(|source| PlanError::Solve { stance_id, source })?;
+        fill_plan(&ff, stance_id, self.period_s, out)
+            .map_err(|source| PlanError::TooLong { stance_id, source })?;
+        out.validate()
+            .map_err(|source| PlanError::Unusable { stance_id, source })
+    }
+}
+
+/// The plan that says "no plan for this stance": hopperd falls back for it.
+pub fn invalid_plan(stance_id: u64) -> Plan {
+    Plan {
+        stance_id,
+        validity: PlanValidity::Invalid.code(),
+        ..Plan::zeroed()
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use control::HopperConfig;
+    use control::stance::StanceModel;
+
+    fn planner() -> StancePlanner {
+        StancePlanner::new(&PlannerConfig::load(None).unwrap()).unwrap()
+    }
+
+    /// The touchdown sample after falling from `apex_m` onto ground `ground_m`.
+    fn touchdown(apex_m: f64, ground_m: f64, target_m: f64) -> StateSample {
+        let m = HopperConfig::HOPPER_C.model;
+        StateSample {
+            cycle: 500,
+            phase: Phase::Stance.code(),
+            stance_id: 3,
+            la_m: 0.0,
+            l_m: m.l0_m,
+            y_m: ground_m + m.l0_m,
+            dl_m_per_s: -(2.0 * m.g_m_per_s2 * (apex_m - ground_m - m.l0_m)).sqrt(),
+            dy_m_per_s: -(2.0 * m.g_m_per_s2 * (apex_m - ground_m - m.l0_m)).sqrt(),
+            apex_target_m: target_m,
+            ..StateSample::zeroed()
+        }
+    }
+
+    #[test]
+    fn a_reachable_target_is_planned_for_its_stance_and_the_model_reaches_it() {
+        let p = planner();
+        let mut out = Box::new(Plan::zeroed());
+        let td = touchdown(0.634, 0.004, 0.674);
+        assert_eq!(p.plan(&td, &mut out), Ok(PlanValidity::Reached));
+        assert_eq!(out.stance_id, 3);
+        assert_eq!(out.h_des_m, 0.674);
+        assert!((out.ground_m - 0.004).abs() < 1e-12);
+        assert!(
+            (out.predicted_apex_m - 0.674).abs() < 1e-5,
+            "{}",
+            out.predicted_apex_m
+        );
+        // Independent check: the stance model at the plan's current from the same state.
+        let model = StanceModel::new(&HopperConfig::HOPPER_C.model).unwrap();
+        let x = StanceState {
+            la_m: td.la_m,
+            l_m: td.l_m,
+            dla_m_per_s: 0.0,
+            dl_m_per_s: td.dl_m_per_s,
+        };
+        let apex = model.solve(&x, out.u_ff_a).unwrap().next_apex_m(0.004);
+        assert!((apex - 0.674).abs() < 1e-5, "{apex}");
+        assert_eq!(out.dt_s, 0.001);
+        assert!((out.samples[0].l_m - td.l_m).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unreachable_targets_give_the_nearest_plan_with_its_code() {
+        let p = planner();
+        let mut out = Box::new(Plan::zeroed());
+        let high = p.plan(&touchdown(0.60, 0.0, 1.5), &mut out);
+        assert_eq!(high, Ok(PlanValidity::TooHigh));
+        assert!(out.predicted_apex_m < 1.0, "{}", out.predicted_apex_m);
+        let l = p.controller.limits();
+        assert!((l.u_min_a..=l.u_max_a).contains(&out.u_ff_a));
+        let low = p.plan(&touchdown(0.78, 0.0, 0.545), &mut out);
+        assert_eq!(low, Ok(PlanValidity::TooLow));
+        assert!(out.predicted_apex_m > 0.545, "{}", out.predicted_apex_m);
+        assert!((l.u_min_a..=l.u_max_a).contains(&out.u_ff_a));
+    }
+
+    #[test]
+    fn bad_samples_give_an_invalid_plan_for_that_stance() {
+        let p = planner();
+        let mut out = Box::new(Plan::zeroed());
+        let mut td = touchdown(0.634, 0.0, 0.53);
+        let e = p.plan(&td, &mut out).unwrap_err();
+        assert!(matches!(e, PlanError::TargetTooLow { .. }), "{e}");
+        assert_eq!(out.validity, PlanValidity::Invalid.code());
+        assert_eq!(out.stance_id, 3);
+        assert_eq!(out.validate(), Ok(PlanValidity::Invalid));
+        td.apex_target_m = 0.7;
+        td.phase = Phase::Flight.code();
+        let e = p.plan(&td, &mut out).unwrap_err();
+        assert!(matches!(e, PlanError::NotStance { .. }), "{e}");
+        td.phase = Phase::Stance.code();
+        td.apex_target_m = f64::NAN;
+        assert!(p.plan(&td, &mut out).is_err());
+        assert_eq!(out.validity, PlanValidity::Invalid.code());
+    }
+}
