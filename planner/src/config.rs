@@ -6,7 +6,7 @@
 //! runs on the parameters and limits hopperd checks plans against: a plan whose u_FF is outside
 //! hopperd's limits would be a fault there.
 
-use control::{CurrentLimits, HopperConfig};
+use control::HopperConfig;
 use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use std::path::Path;
 
@@ -22,15 +22,15 @@ pub enum ConfigError {
 }
 
 /// The planner's settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PlannerConfig {
     /// Period of the plan table (hopperd's control period).
     pub period_s: f64,
     /// The model the planner believes (the model config hopperd's controller uses).
     pub model: HopperConfig,
-    /// The narrower of the model's `[limits]` and hopperd's `[safety]` current range, as hopperd
-    /// clamps (daemon::cycle::Cycle::new).
-    pub limits: CurrentLimits,
+    /// hopperd's config: the planner's controller is built from it as hopperd builds its own
+    /// (daemon::cycle::controller_for), so the FF search runs within hopperd's current limits.
+    pub daemon: DaemonConfig,
 }
 
 impl PlannerConfig {
@@ -40,7 +40,7 @@ impl PlannerConfig {
         let Some(path) = path else {
             let daemon = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded hopperd.toml")
                 .map_err(|e| ConfigError::Daemon(e.to_string()))?;
-            return Ok(Self::from_parts(&daemon, HopperConfig::HOPPER_C));
+            return Ok(Self::from_parts(daemon, HopperConfig::HOPPER_C));
         };
         let daemon = DaemonConfig::load(path).map_err(|e| ConfigError::Daemon(e.to_string()))?;
         let model_path = daemon.resolve(path, &daemon.files.model_config);
@@ -51,19 +51,15 @@ impl PlannerConfig {
         })?;
         let model = control::config::parse_config(&text, &name)
             .map_err(|e| ConfigError::Model(e.to_string()))?;
-        Ok(Self::from_parts(&daemon, model))
+        Ok(Self::from_parts(daemon, model))
     }
 
     /// The planner's view of a validated daemon config and model config.
-    pub fn from_parts(daemon: &DaemonConfig, model: HopperConfig) -> Self {
-        let s = daemon.safety;
+    pub fn from_parts(daemon: DaemonConfig, model: HopperConfig) -> Self {
         Self {
             period_s: daemon.rt.period_s,
             model,
-            limits: CurrentLimits {
-                u_min_a: s.u_min_a.max(model.limits.u_min_a),
-                u_max_a: s.u_max_a.min(model.limits.u_max_a),
-            },
+            daemon,
         }
     }
 }
@@ -74,12 +70,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_embedded_config_gives_1_ms_hopper_c_and_the_narrower_limits() {
+    fn the_embedded_config_gives_1_ms_and_hopper_c() {
         let c = PlannerConfig::load(None).unwrap();
         assert_eq!(c.period_s, 0.001);
         assert_eq!(c.model, HopperConfig::HOPPER_C);
-        assert!(c.limits.u_max_a <= HopperConfig::HOPPER_C.limits.u_max_a);
-        assert!(c.limits.u_min_a >= HopperConfig::HOPPER_C.limits.u_min_a);
     }
 
     #[test]
@@ -99,7 +93,7 @@ mod tests {
         std::fs::write(dir.join("d.toml"), &daemon).unwrap();
         let c = PlannerConfig::load(Some(&dir.join("d.toml"))).unwrap();
         assert_eq!(c.period_s, 0.002);
-        assert_eq!(c.limits.u_max_a, 12.0);
+        assert_eq!(c.model.limits.u_max_a, 12.0);
 
         std::fs::write(
             dir.join("bad.toml"),

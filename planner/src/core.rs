@@ -5,7 +5,7 @@ use crate::config::PlannerConfig;
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
-use control::controller::ControllerError;
+use daemon::cycle::CycleError;
 use ipc_types::{Event, EventKind, PayloadError, Plan, PlanValidity, StateSample};
 use std::time::Instant;
 
@@ -30,7 +30,7 @@ pub struct PlannerCore {
 }
 
 impl PlannerCore {
-    pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
+    pub fn new(cfg: &PlannerConfig) -> Result<Self, CycleError> {
         Ok(Self {
             tracker: TouchdownTracker::new(),
             planner: StancePlanner::new(cfg)?,
@@ -38,6 +38,11 @@ impl PlannerCore {
             stats: PlannerStats::default(),
             planned_from: None,
         })
+    }
+
+    /// The current range the plans keep to.
+    pub fn limits(&self) -> control::CurrentLimits {
+        self.planner.limits()
     }
 
     pub fn stats(&self) -> &PlannerStats {

@@ -245,8 +245,8 @@ fn run(args: &Args) -> Result<(), Failure> {
         "hopper-planner: planning on {} (period {} s, current {}..{} A)",
         services::name(services::PLAN),
         cfg.period_s,
-        cfg.limits.u_min_a,
-        cfg.limits.u_max_a
+        core.limits().u_min_a,
+        core.limits().u_max_a
     );
     let mut planner = Planner {
         core,

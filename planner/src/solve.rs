@@ -3,8 +3,9 @@
 //! hopper/plan carries (daemon::reference::fill_plan).
 
 use crate::config::PlannerConfig;
-use control::controller::{Controller, ControllerError, ControllerKind};
+use control::controller::Controller;
 use control::stance::StanceState;
+use daemon::cycle::{CycleError, controller_for};
 use daemon::reference::{StanceTooLong, fill_plan};
 use ipc_types::{PayloadError, Phase, Plan, PlanValidity, StateSample};
 
@@ -23,7 +24,7 @@ pub enum PlanError {
     #[error("stance {stance_id}: {source}")]
     Solve {
         stance_id: u64,
-        source: ControllerError,
+        source: control::controller::ControllerError,
     },
     #[error("stance {stance_id}: {source}")]
     TooLong {
@@ -45,21 +46,20 @@ pub struct StancePlanner {
 }
 
 impl StancePlanner {
-    pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
-        // The kind does not matter: only the FF planner inside the controller is used; hopperd
-        // applies its own law to the plan's table.
-        let controller = Controller::new(
-            ControllerKind::Ff,
-            &cfg.model.model,
-            cfg.limits,
-            &cfg.model.efl,
-            false,
-        )?;
+    /// The controller is built as hopperd builds its own, so the plan's u_FF lies within the
+    /// limits hopperd checks it against. Only its FF planner is used (hopperd applies its law).
+    pub fn new(cfg: &PlannerConfig) -> Result<Self, CycleError> {
+        let controller = controller_for(&cfg.daemon, &cfg.model)?;
         Ok(Self {
             controller,
             period_s: cfg.period_s,
             l0_m: cfg.model.model.l0_m,
         })
+    }
+
+    /// The current range the plans keep to.
+    pub fn limits(&self) -> control::CurrentLimits {
+        self.controller.limits()
     }
 
     /// The ground under the foot at touchdown: the hip height less the leg length.
