@@ -47,7 +47,7 @@ pub struct PlannerStats {
 
 fn us(ns: Option<u64>) -> Value {
     match ns {
-        Some(ns) => json!(ns as f64 * 1e-3),
+        Some(ns) => json!(ns as f64 / 1000.0),
         None => Value::Null,
     }
 }

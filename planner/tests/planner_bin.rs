@@ -205,6 +205,7 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     let (code, out, err) = stop(planner);
     assert_eq!(code, 0, "stderr: {err}");
     let line = out.lines().last().unwrap();
+    eprintln!("{line}");
     let v: serde_json::Value = serde_json::from_str(line).unwrap();
     assert!(v["plans"].as_u64().unwrap() >= 1, "{line}");
     assert_eq!(v["invalid_plans"], 0, "{line}");

@@ -1,0 +1,137 @@
+//! The launcher's own iceoryx2 ports: it listens to hopper/state, hopper/events, hopper/plan and
+//! hopper/stats like any tool (in the namespace of this process's `HOPPER_IPC_PREFIX`, which the
+//! children inherit) and feeds a [`HopBook`].
+
+use crate::hops::HopBook;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use ipc_types::services::{self, Ipc, ServiceError};
+use ipc_types::{Event, Plan, StateSample, Stats};
+
+/// A receive on one of the channels failed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("receiving on {channel}: {detail}")]
+pub struct ReceiveError {
+    pub channel: &'static str,
+    pub detail: String,
+}
+
+/// Ports drop before their node (field order).
+pub struct Collector {
+    book: HopBook,
+    stats: Option<Box<Stats>>,
+    last_state: Option<StateSample>,
+    state_samples: u64,
+    rejected: u64,
+    state: Subscriber<Ipc, StateSample, ()>,
+    events: Subscriber<Ipc, Event, ()>,
+    plans: Subscriber<Ipc, Plan, ()>,
+    stats_sub: Subscriber<Ipc, Stats, ()>,
+    _node: Node<Ipc>,
+}
+
+fn sub_err(service: &str, e: &dyn std::fmt::Debug) -> ServiceError {
+    ServiceError {
+        service: services::name(service),
+        op: "creating a subscriber",
+        detail: format!("{e:?}"),
+    }
+}
+
+impl Collector {
+    /// Opens the four channels; `l0_m` is the model's rod length (for the clearance).
+    pub fn open(l0_m: f64) -> Result<Self, ServiceError> {
+        let node = services::node()?;
+        let state = services::open_state(&node)?
+            .subscriber_builder()
+            .buffer_size(services::STATE_QUEUE)
+            .create()
+            .map_err(|e| sub_err(services::STATE, &e))?;
+        let events = services::open_events(&node)?
+            .subscriber_builder()
+            .buffer_size(services::EVENTS_QUEUE)
+            .create()
+            .map_err(|e| sub_err(services::EVENTS, &e))?;
+        let plans = services::open_plan(&node)?
+            .subscriber_builder()
+            .buffer_size(services::PLAN_QUEUE)
+            .create()
+            .map_err(|e| sub_err(services::PLAN, &e))?;
+        let stats_sub = services::open_stats(&node)?
+            .subscriber_builder()
+            .buffer_size(services::STATS_QUEUE)
+            .create()
+            .map_err(|e| sub_err(services::STATS, &e))?;
+        Ok(Self {
+            book: HopBook::new(l0_m),
+            stats: None,
+            last_state: None,
+            state_samples: 0,
+            rejected: 0,
+            state,
+            events,
+            plans,
+            stats_sub,
+            _node: node,
+        })
+    }
+
+    pub fn book(&self) -> &HopBook {
+        &self.book
+    }
+
+    /// The newest hopper/stats sample.
+    pub fn stats(&self) -> Option<&Stats> {
+        self.stats.as_deref()
+    }
+
+    pub fn last_state(&self) -> Option<&StateSample> {
+        self.last_state.as_ref()
+    }
+
+    pub fn state_samples(&self) -> u64 {
+        self.state_samples
+    }
+
+    /// Samples refused by `validate` (another layout, a bad code).
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Takes everything queued on the four channels.
+    pub fn poll(&mut self) -> Result<(), ReceiveError> {
+        let err = |channel: &'static str| {
+            move |e: iceoryx2::port::ReceiveError| ReceiveError {
+                channel,
+                detail: format!("{e:?}"),
+            }
+        };
+        while let Some(p) = self.plans.receive().map_err(err(services::PLAN))? {
+            self.book.on_plan(&p);
+        }
+        while let Some(s) = self.state.receive().map_err(err(services::STATE))? {
+            let s = *s;
+            if s.validate().is_err() {
+                self.rejected += 1;
+                continue;
+            }
+            self.state_samples += 1;
+            self.book.on_state(&s);
+            self.last_state = Some(s);
+        }
+        while let Some(p) = self.plans.receive().map_err(err(services::PLAN))? {
+            self.book.on_plan(&p);
+        }
+        while let Some(e) = self.events.receive().map_err(err(services::EVENTS))? {
+            self.book.on_event(&e);
+        }
+        while let Some(s) = self.stats_sub.receive().map_err(err(services::STATS))? {
+            if s.validate().is_ok() {
+                self.stats = Some(Box::new(*s));
+            } else {
+                self.rejected += 1;
+            }
+        }
+        Ok(())
+    }
+}
