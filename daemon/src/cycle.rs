@@ -55,6 +55,12 @@ pub struct CycleCounters {
     pub plans_ignored: u64,
     /// Frames the decoder refused.
     pub frames_rejected: u64,
+    /// Fault events raised (a `Stop` is one).
+    pub faults: u64,
+    /// From touchdown to the cycle that first commanded with the stance's plan: the largest, and
+    /// the sum over `plans_applied`.
+    pub plan_latency_max_s: f64,
+    pub plan_latency_sum_s: f64,
 }
 
 /// One cycle's inputs besides the frames.
@@ -134,6 +140,13 @@ pub struct Cycle {
     plan_state: PlanState,
     last_u_ff_a: f64,
     touchdown_cycle: u64,
+    /// The apex schedule (`--schedule`): target of stance n is entry n − 1, the last one held.
+    /// Empty: the target only changes on `SetApex`.
+    schedule: Vec<f64>,
+    /// The estimate of the last step, for [`Cycle::take_touchdown_plan`].
+    last_x: Estimate,
+    /// The last step reported a touchdown and its plan may still be taken in that cycle.
+    touchdown_open: bool,
     counters: CycleCounters,
 }
 
@@ -168,6 +181,9 @@ impl Cycle {
             plan_state: PlanState::None,
             last_u_ff_a: 0.0,
             touchdown_cycle: 0,
+            schedule: Vec::new(),
+            last_x: Estimate::default(),
+            touchdown_open: false,
             counters: CycleCounters::default(),
         })
     }
@@ -197,8 +213,93 @@ impl Cycle {
         self.apex_target_m
     }
 
+    /// Follow an apex schedule as the in-process study does (plant_sim::closed_loop): the stance
+    /// that begins with touchdown n (stance id n) aims at `apex_m[n − 1]`, the apex after it;
+    /// after the list the last entry is held. The target before the first touchdown is
+    /// `apex_m[0]`. Set at touchdown, before that cycle's state sample is made, so the planner
+    /// reads the stance's target in the touchdown sample. Allocates (call before the loop).
+    pub fn set_apex_schedule(&mut self, apex_m: &[f64]) {
+        self.schedule = apex_m.to_vec();
+        if let Some(&first) = apex_m.first() {
+            self.apex_target_m = first;
+        }
+    }
+
+    /// Every encoder has reported since the last step (lock-step's condition for the next one).
+    pub fn estimates_fresh(&self) -> bool {
+        self.estimator.all_fresh()
+    }
+
+    /// Lock-step: the plan for the stance whose touchdown the last [`Cycle::step`] reported,
+    /// received before that cycle's command was sent. It is taken as if it had come with the
+    /// cycle's inputs and `out`'s command (u_a, drives_enabled, the state sample's currents and
+    /// flags) is made again from the same estimate, so the FF is in effect from the touchdown
+    /// sample, as in the in-process study. Returns the fault event when the plan is refused
+    /// (out of range, another stance): `out.event` keeps the touchdown. Outside the touchdown
+    /// cycle, or once a plan was taken, it does nothing and returns None.
+    pub fn take_touchdown_plan(&mut self, plan: &Plan, out: &mut CycleOutput) -> Option<Event> {
+        if !self.touchdown_open {
+            return None;
+        }
+        self.touchdown_open = false;
+        // Back in the touchdown cycle: the step already counted it.
+        self.counters.cycles -= 1;
+        let t_s = out.state.t_s;
+        let mut fault_event = None;
+        if let Some(f) = self.take_plan(plan).and_then(|f| self.safety.report(f)) {
+            fault_event = self.enter_fault(f);
+        }
+        let x = self.last_x;
+        let mut cmd = self.current(&x);
+        if let Some(f) = self
+            .safety
+            .check_current(cmd.u_a)
+            .and_then(|f| self.safety.report(f))
+        {
+            fault_event = self.enter_fault(f);
+            cmd = CurrentCommand::default();
+        }
+        let fault_event = fault_event.map(|e| self.event(e, t_s));
+        self.counters.cycles += 1;
+        out.u_a = cmd.u_a;
+        out.drives_enabled = self.drives_enabled();
+        let flags_kept =
+            out.state.flags & (state_flags::ESTIMATE_VALID | state_flags::DEADLINE_MISSED);
+        out.state.flags = flags_kept | self.plan_flags(&cmd);
+        out.state.phase = self.phase.phase().code();
+        out.state.u_a = cmd.u_a;
+        out.state.u_ff_a = finite_or_zero(cmd.u_ff_a);
+        out.state.u_efl_a = finite_or_zero(cmd.u_efl_a);
+        fault_event
+    }
+
+    /// Into the fault phase with `f` (already reported): the phase event, the plan dropped.
+    fn enter_fault(&mut self, f: Fault) -> Option<PhaseEvent> {
+        let e = self
+            .phase
+            .step(&PhaseInputs {
+                fault: Some(f),
+                ..PhaseInputs::default()
+            })
+            .event;
+        self.plan_state = PlanState::None;
+        if e.is_some() {
+            self.counters.faults += 1;
+        }
+        e
+    }
+
+    fn drives_enabled(&self) -> bool {
+        matches!(
+            self.phase.phase(),
+            Phase::Armed | Phase::Flight | Phase::Stance
+        )
+    }
+
     pub fn step(&mut self, inp: &CycleInputs<'_>) -> CycleOutput {
+        self.touchdown_open = false;
         let x = self.estimator.estimate();
+        self.last_x = x;
         let input_fault = self.safety.check_inputs(&self.estimator, &x);
         let active = matches!(
             self.phase.phase(),
@@ -225,6 +326,9 @@ impl Cycle {
             self.estimator.clear_axis_errors();
         }
         let mut event = out.event;
+        if matches!(event, Some(PhaseEvent::Fault(_))) {
+            self.counters.faults += 1;
+        }
         self.track_stance(event);
         let mut cmd = self.current(&x);
         if let Some(f) = self
@@ -232,16 +336,11 @@ impl Cycle {
             .check_current(cmd.u_a)
             .and_then(|f| self.safety.report(f))
         {
-            event = self
-                .phase
-                .step(&PhaseInputs {
-                    fault: Some(f),
-                    ..PhaseInputs::default()
-                })
-                .event;
-            self.plan_state = PlanState::None;
+            event = self.enter_fault(f);
             cmd = CurrentCommand::default();
         }
+        self.touchdown_open =
+            event == Some(PhaseEvent::Touchdown) && self.plan_state == PlanState::Waiting;
         if let (Some(r), Some(status)) = (inp.command, out.response) {
             response = Some(self.respond(r.request_id, status));
         }
@@ -251,10 +350,7 @@ impl Cycle {
         self.counters.cycles += 1;
         CycleOutput {
             u_a: cmd.u_a,
-            drives_enabled: matches!(
-                self.phase.phase(),
-                Phase::Armed | Phase::Flight | Phase::Stance
-            ),
+            drives_enabled: self.drives_enabled(),
             state,
             event,
             response,
@@ -321,7 +417,12 @@ impl Cycle {
                 *self.plan = *plan;
                 self.plan_state = PlanState::Active;
                 self.last_u_ff_a = plan.u_ff_a;
-                self.counters.plans_applied += 1;
+                let c = &mut self.counters;
+                c.plans_applied += 1;
+                let latency_s = self.since_touchdown_s();
+                let c = &mut self.counters;
+                c.plan_latency_max_s = c.plan_latency_max_s.max(latency_s);
+                c.plan_latency_sum_s += latency_s;
                 None
             }
         }
@@ -339,6 +440,14 @@ impl Cycle {
             Some(PhaseEvent::Touchdown) => {
                 self.plan_state = PlanState::Waiting;
                 self.touchdown_cycle = self.counters.cycles;
+                let n = self.phase.stance_id() as usize;
+                if let Some(&h) = self
+                    .schedule
+                    .get(n.saturating_sub(1))
+                    .or(self.schedule.last())
+                {
+                    self.apex_target_m = h;
+                }
             }
             Some(PhaseEvent::LiftOff | PhaseEvent::Fault(_)) => self.plan_state = PlanState::None,
             _ => {}
@@ -382,21 +491,12 @@ impl Cycle {
     }
 
     fn sample(&self, inp: &CycleInputs<'_>, x: &Estimate, cmd: &CurrentCommand) -> StateSample {
-        let mut flags = 0;
         let set = |on: bool, bit: u32| if on { bit } else { 0 };
-        flags |= set(cmd.saturated, state_flags::SATURATED);
-        flags |= set(
-            self.plan_state == PlanState::Active,
-            state_flags::PLAN_ACTIVE,
-        );
-        flags |= set(
-            matches!(self.plan_state, PlanState::Fallback { .. }),
-            state_flags::PLAN_FALLBACK,
-        );
+        let mut flags = self.plan_flags(cmd);
         flags |= set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID);
         flags |= set(inp.deadline_missed, state_flags::DEADLINE_MISSED);
         // A non-finite estimate is published as 0 (the fault event says which node).
-        let f = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let f = finite_or_zero;
         StateSample {
             cycle: self.counters.cycles,
             t_s: f(inp.t_s),
@@ -418,6 +518,20 @@ impl Cycle {
         }
     }
 
+    /// The saturation and plan bits of the state flags.
+    fn plan_flags(&self, cmd: &CurrentCommand) -> u32 {
+        let set = |on: bool, bit: u32| if on { bit } else { 0 };
+        set(cmd.saturated, state_flags::SATURATED)
+            | set(
+                self.plan_state == PlanState::Active,
+                state_flags::PLAN_ACTIVE,
+            )
+            | set(
+                matches!(self.plan_state, PlanState::Fallback { .. }),
+                state_flags::PLAN_FALLBACK,
+            )
+    }
+
     fn event(&self, e: PhaseEvent, t_s: f64) -> Event {
         let id = self.phase.stance_id();
         let c = self.counters.cycles;
@@ -435,4 +549,8 @@ impl Cycle {
             }
         }
     }
+}
+
+fn finite_or_zero(v: f64) -> f64 {
+    if v.is_finite() { v } else { 0.0 }
 }

@@ -127,6 +127,12 @@ impl Estimator {
         self.slots.iter().all(|s| s.heard)
     }
 
+    /// Every node has reported an estimate since the last [`Self::end_cycle`] (lock-step waits
+    /// for this before the next cycle).
+    pub fn all_fresh(&self) -> bool {
+        self.slots.iter().all(|s| s.heard && s.age_cycles == 0)
+    }
+
     /// The first node silent for `stale_cycles` cycles or more, with its silence.
     pub fn stale(&self, stale_cycles: u32) -> Option<(NodeRole, u32)> {
         ENCODER_ROLES

@@ -10,3 +10,4 @@ pub mod phase;
 pub mod reference;
 pub mod rt;
 pub mod safety;
+pub mod service;

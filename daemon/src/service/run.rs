@@ -1,0 +1,224 @@
+//! hopperd from the command line to the exit code.
+//!
+//! Exit codes: 0 after SIGINT/SIGTERM or `--max-cycles` (zero current sent, drives idle);
+//! 2 for bad input: arguments (clap), config and schedule files, and missing real-time rights
+//! without `--allow-non-rt` (the message lists each missing right); 1 for a failure while
+//! starting the bus or iceoryx2, or while running (the clock, the RT setup itself).
+
+use crate::cycle::Cycle;
+use crate::rt::setup::{RtGrant, RtRequest, check_rt_rights, enter_rt};
+use crate::service::drives::Drives;
+use crate::service::io_thread::{self, IoPorts, IoReport};
+use crate::service::options::Options;
+use crate::service::outlet::{self, Shared};
+use crate::service::rt_loop::{Loop, LoopParts};
+use crate::service::setup::{self, Setup};
+use crate::service::{signals, watchdog};
+use can_driver::{BusError, BusSpec, CanBus};
+use ipc_types::services;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Stack of the RT thread, and how much of it is pre-faulted under mlockall.
+const RT_STACK_BYTES: usize = 2 << 20;
+const PREFAULT_STACK_BYTES: usize = 256 << 10;
+/// Lock-step: the touchdown cycle waits for its plan at most this fraction of the drives'
+/// watchdog time (hopper-sim's lock-step drive trips on wall-clock silence).
+const PLAN_WAIT_OF_WATCHDOG: f64 = 0.8;
+
+/// A failure and its exit code.
+#[derive(Debug)]
+pub enum Failure {
+    /// Exit 2.
+    Input(String),
+    /// Exit 1.
+    Runtime(String),
+}
+
+pub fn main(opts: Options) -> ExitCode {
+    can_driver::shm::quiet_iceoryx2_logs();
+    match run(&opts) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(m)) => {
+            eprintln!("hopperd: error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(m)) => {
+            eprintln!("hopperd: error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The RT request of the config, or None to run without RT (with the warning printed).
+fn rt_request(s: &Setup, opts: &Options) -> Result<Option<RtRequest>, Failure> {
+    let req = RtRequest {
+        core: s.cfg.rt.core as usize,
+        priority: s.cfg.rt.priority as u8,
+        lock_memory: true,
+        prefault_stack_bytes: PREFAULT_STACK_BYTES,
+    };
+    let rights = check_rt_rights(&req);
+    if rights.sufficient() {
+        return Ok(Some(req));
+    }
+    if opts.allow_non_rt {
+        eprintln!(
+            "hopperd: warning: running without real-time setup (--allow-non-rt); missing:\n{rights}"
+        );
+        return Ok(None);
+    }
+    Err(Failure::Input(format!(
+        "the real-time loop needs rights this process lacks (rt.core = {}, rt.priority = {}):\n{rights}\n\
+         run as root, with CAP_SYS_NICE + CAP_IPC_LOCK, or under config/systemd/hopperd.service \
+         (LimitRTPRIO, LimitMEMLOCK=infinity); or pass --allow-non-rt to run without them",
+        req.core, req.priority
+    )))
+}
+
+fn open_bus(spec: &BusSpec) -> Result<Box<dyn CanBus>, Failure> {
+    spec.open().map_err(|e| match e {
+        BusError::BadSpec { .. } => Failure::Input(format!("--bus / bus.spec: {e}")),
+        other => Failure::Runtime(other.to_string()),
+    })
+}
+
+fn runtime(e: impl std::fmt::Display) -> Failure {
+    Failure::Runtime(e.to_string())
+}
+
+fn run(opts: &Options) -> Result<(), Failure> {
+    let s = setup::load(opts).map_err(Failure::Input)?;
+    let rt = rt_request(&s, opts)?;
+    let mut cycle =
+        Cycle::new(&s.cfg, &s.model, &s.layout).map_err(|e| Failure::Input(e.to_string()))?;
+    if !s.schedule.is_empty() {
+        cycle.set_apex_schedule(&s.schedule);
+    }
+    let drives = Drives::new(&s.layout).map_err(|e| Failure::Input(e.to_string()))?;
+    signals::install().map_err(Failure::Runtime)?;
+    let bus = open_bus(&s.bus)?;
+    // shm: iceoryx2's publisher allocates per frame, so a second node sends from the I/O thread.
+    let tx_bus = match &s.bus {
+        BusSpec::Shm(_) => Some(open_bus(&s.bus)?),
+        BusSpec::SocketCan(_) => None,
+    };
+    let node = services::node().map_err(runtime)?;
+    let plans = services::open_plan(&node)
+        .map_err(runtime)?
+        .subscriber_builder()
+        .buffer_size(services::PLAN_QUEUE)
+        .create()
+        .map_err(|e| Failure::Runtime(format!("hopper/plan: creating the subscriber: {e:?}")))?;
+    let io_ports = IoPorts::open(tx_bus).map_err(runtime)?;
+    let shared = Shared::new();
+    let (rt_side, io_side) = outlet::rings(&shared, io_ports_relay(&s.bus));
+    let lp = Loop::new(LoopParts {
+        cycle,
+        drives,
+        bus,
+        plans,
+        out: rt_side,
+        period_s: s.cfg.rt.period_s,
+        auto_arm: opts.arm,
+        lockstep_timeout: Duration::from_secs_f64(opts.lockstep_timeout_s),
+        plan_timeout: Duration::from_secs_f64(
+            opts.lockstep_timeout_s
+                .min(PLAN_WAIT_OF_WATCHDOG * s.layout.timing.watchdog_s),
+        ),
+    });
+    let io_rt = rt.map(|r| (r.core, r.priority.saturating_sub(1).max(1)));
+    let io = std::thread::Builder::new()
+        .name("hopperd-io".into())
+        .spawn(move || {
+            if let Some((core, prio)) = io_rt {
+                io_priority(core, prio);
+            }
+            io_thread::run(io_ports, io_side)
+        })
+        .map_err(runtime)?;
+    let dog = watchdog::spawn(shared.clone());
+    let (lockstep, max_cycles) = (opts.lockstep, opts.max_cycles);
+    let rt_thread = std::thread::Builder::new()
+        .name("hopperd-rt".into())
+        .stack_size(RT_STACK_BYTES)
+        .spawn(move || rt_main(lp, rt, lockstep, max_cycles))
+        .map_err(runtime)?;
+    let outcome = rt_thread
+        .join()
+        .map_err(|_| Failure::Runtime("the RT thread panicked".into()))?;
+    let io_report = io.join().unwrap_or_default();
+    if let Some(d) = dog {
+        let _ = d.join();
+    }
+    let (lp, grant) = outcome?;
+    report(&lp, &io_report, grant, opts.stats_json);
+    drop(node);
+    Ok(())
+}
+
+fn io_ports_relay(spec: &BusSpec) -> bool {
+    matches!(spec, BusSpec::Shm(_))
+}
+
+/// The I/O thread under the RT thread: same core, one priority lower (best effort).
+fn io_priority(core: usize, priority: u8) {
+    let _ = core_affinity::set_for_current(core_affinity::CoreId { id: core });
+    let param = libc::sched_param {
+        sched_priority: i32::from(priority),
+    };
+    // SAFETY: 0 = this thread; a valid sched_param. Failure leaves it SCHED_OTHER.
+    unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+    }
+}
+
+type RtOutcome = Result<(Loop, Option<RtGrant>), Failure>;
+
+fn rt_main(
+    mut lp: Loop,
+    rt: Option<RtRequest>,
+    lockstep: bool,
+    max_cycles: Option<u64>,
+) -> RtOutcome {
+    let grant = match rt.map(|r| enter_rt(&r)).transpose() {
+        Ok(g) => g,
+        Err(e) => {
+            lp.shut_down(0.0);
+            return Err(Failure::Runtime(format!(
+                "real-time setup of the loop thread: {e}"
+            )));
+        }
+    };
+    lp.acc.rt = grant.is_some();
+    let stop = &signals::STOP;
+    let r = if lockstep {
+        lp.run_lockstep(stop, max_cycles)
+    } else {
+        lp.run_realtime(stop, max_cycles)
+    };
+    r.map_err(runtime)?;
+    Ok((lp, grant))
+}
+
+fn report(lp: &Loop, io: &IoReport, grant: Option<RtGrant>, json: bool) {
+    let c = lp.cycle.counters();
+    let rt = match grant {
+        Some(g) => format!("SCHED_FIFO {} on core {}", g.priority, g.core),
+        None => "no RT setup".to_string(),
+    };
+    eprintln!(
+        "hopperd: {} cycles ({rt}), {} deadline misses, {} plans applied, {} fallbacks, {} faults, \
+         {} frames relayed ({} send errors)",
+        c.cycles,
+        lp.acc.deadline_misses,
+        c.plans_applied,
+        c.plan_fallbacks,
+        c.faults,
+        io.frames_sent,
+        io.frame_send_errors
+    );
+    if json {
+        println!("{}", lp.acc.json(&c, &lp.bus_stats(), lp.dropped()));
+    }
+}
