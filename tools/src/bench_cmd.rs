@@ -1,5 +1,8 @@
 //! `hopper bench`: timing of the pieces that must be fast.
 //!
+//! `hopper bench loop|ipc|can` are in `bench/` (the RT loop's wake-up latency, hopper/state
+//! publish → receive, the shm CAN bus); each prints medians and percentiles, `--json` one line.
+//!
 //! `hopper bench ff` times whole FF solves (coarse scan + refinement + the final stance solution
 //! that carries the reference), on the touchdowns and targets of the base apex schedule with seeded
 //! terrain, and prints the median and the 99th percentile. Build with `--release` for numbers that
@@ -17,6 +20,9 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
 
+#[path = "bench/mod.rs"]
+mod bench;
+
 #[derive(Args)]
 pub struct BenchArgs {
     #[command(subcommand)]
@@ -27,6 +33,12 @@ pub struct BenchArgs {
 enum Bench {
     /// Time FF solves (search + reference) on the base schedule's touchdowns.
     Ff(FfArgs),
+    /// Wake-up latency of hopperd's RT loop primitives (pinned, SCHED_FIFO, 1 kHz grid).
+    Loop(bench::rt_loop::LoopArgs),
+    /// hopper/state publish → receive latency between two threads (iceoryx2, ipc-types settings).
+    Ipc(bench::ipc::IpcArgs),
+    /// The shm CAN bus: one-way frame latency (paced 1 kHz and back to back) and throughput.
+    Can(bench::can::CanArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -58,6 +70,9 @@ struct FfArgs {
 pub fn run(args: BenchArgs) -> Result<(), CliError> {
     match args.bench {
         Bench::Ff(a) => bench_ff(&a),
+        Bench::Loop(a) => bench::rt_loop::run(&a),
+        Bench::Ipc(a) => bench::ipc::run(&a),
+        Bench::Can(a) => bench::can::run(&a),
     }
 }
 
@@ -89,7 +104,7 @@ fn cases(cfg: &HopperConfig, s: &Schedule) -> Result<Vec<Case>, CliError> {
 }
 
 /// The q-quantile (0..=1) of sorted values, nearest rank.
-fn quantile(sorted: &[u64], q: f64) -> u64 {
+pub(crate) fn quantile(sorted: &[u64], q: f64) -> u64 {
     if sorted.is_empty() {
         return 0;
     }

@@ -1,11 +1,144 @@
-//! `hopper cmd`: Commands to hopperd: arm, disarm, reset, apex H.
+//! `hopper cmd arm|disarm|stop|reset|apex H`: one request to hopperd over hopper/command
+//! (iceoryx2 request–response, `CommandRequest` → `CommandResponse`), and its answer printed:
+//! status, phase after the command, latched fault.
+//!
+//! Exit codes: 0 accepted; 1 refused by hopperd (wrong phase, not ready, malformed) or no answer
+//! within `--timeout-s` (no hopperd serving the channel); 2 bad input (an apex that is not a
+//! positive finite height, or hopperd answering BadArgument).
 
 use crate::cli_error::CliError;
-use clap::Args;
+use crate::diag::{ipc, json};
+use clap::{Args, Subcommand};
+use ipc_types::services;
+use ipc_types::{CommandKind, CommandRequest, CommandResponse, CommandStatus};
+use std::time::{Duration, Instant};
 
 #[derive(Debug, Args)]
-pub struct CmdArgs {}
+pub struct CmdArgs {
+    #[command(subcommand)]
+    command: Cmd,
+    /// Give up when hopperd has not answered within this many seconds.
+    #[arg(long, value_name = "S", default_value_t = 2.0, global = true)]
+    timeout_s: f64,
+    /// Print the answer as one JSON line.
+    #[arg(long, global = true)]
+    json: bool,
+}
 
-pub fn run(_args: CmdArgs) -> Result<(), CliError> {
-    Err(CliError::Runtime("hopper cmd: not built yet".into()))
+#[derive(Debug, Clone, Copy, Subcommand)]
+enum Cmd {
+    /// Idle → armed (drives in closed loop, hopping starts when the leg leaves the ground).
+    Arm,
+    /// Armed, flight or stance → idle.
+    Disarm,
+    /// Any phase → zero current, drives idle, latched like a fault.
+    Stop,
+    /// Clear a latched fault (fault → idle).
+    Reset,
+    /// Set the desired apex height (world frame, m) for the following stances.
+    Apex {
+        /// Hip height at apex, metres.
+        height_m: f64,
+    },
+}
+
+fn request(cmd: Cmd) -> Result<(CommandKind, f64), CliError> {
+    Ok(match cmd {
+        Cmd::Arm => (CommandKind::Arm, 0.0),
+        Cmd::Disarm => (CommandKind::Disarm, 0.0),
+        Cmd::Stop => (CommandKind::Stop, 0.0),
+        Cmd::Reset => (CommandKind::Reset, 0.0),
+        Cmd::Apex { height_m } if height_m.is_finite() && height_m > 0.0 => {
+            (CommandKind::SetApex, height_m)
+        }
+        Cmd::Apex { height_m } => {
+            return Err(CliError::Input(format!(
+                "apex {height_m}: must be a finite height > 0 m"
+            )));
+        }
+    })
+}
+
+/// A request id unlikely to repeat between tools: the pid and the time.
+fn request_id() -> u64 {
+    (u64::from(std::process::id()) << 32) ^ (ipc::wall_ns() & 0xFFFF_FFFF)
+}
+
+pub fn run(a: CmdArgs) -> Result<(), CliError> {
+    if !(a.timeout_s.is_finite() && a.timeout_s > 0.0 && a.timeout_s <= 3600.0) {
+        return Err(CliError::Input(format!(
+            "--timeout-s {}: must be in (0, 3600] seconds",
+            a.timeout_s
+        )));
+    }
+    let (kind, apex_m) = request(a.command)?;
+    let req = CommandRequest::new(request_id(), kind, apex_m);
+    let resp = send(&req, Duration::from_secs_f64(a.timeout_s))?;
+    let (status, phase, fault) = resp
+        .validate()
+        .map_err(|e| CliError::Runtime(format!("hopperd's answer is not usable: {e}")))?;
+    if a.json {
+        println!("{}", json::response(&resp));
+    } else {
+        let fault = fault.map_or("none".to_string(), |f| format!("{f:?}"));
+        println!("hopperd: {status:?} (phase {phase:?}, fault {fault})");
+    }
+    match status {
+        CommandStatus::Accepted => Ok(()),
+        CommandStatus::BadArgument => Err(CliError::Input(format!(
+            "hopperd refused the argument of {kind:?}"
+        ))),
+        other => Err(CliError::Runtime(format!(
+            "hopperd refused {kind:?}: {other:?} in phase {phase:?}"
+        ))),
+    }
+}
+
+/// Sends `req` once a server (hopperd) is connected and waits for its answer.
+fn send(req: &CommandRequest, timeout: Duration) -> Result<CommandResponse, CliError> {
+    let rt = CliError::Runtime;
+    let node = ipc::node().map_err(rt)?;
+    let service = services::open_command(&node).map_err(|e| rt(e.to_string()))?;
+    let client = service
+        .client_builder()
+        .create()
+        .map_err(|e| rt(format!("creating the command client: {e:?}")))?;
+    let start = Instant::now();
+    let no_answer = || {
+        rt(format!(
+            "no answer from hopperd on {} within {:.1} s: is hopperd running (with the same {} prefix)?",
+            services::name(services::COMMAND),
+            timeout.as_secs_f64(),
+            services::PREFIX_ENV
+        ))
+    };
+    // A request sent before a server is connected reaches nobody: wait for one.
+    let pending = loop {
+        let pending = client
+            .send_copy(*req)
+            .map_err(|e| rt(format!("sending the request: {e:?}")))?;
+        if pending.number_of_server_connections() > 0 {
+            break pending;
+        }
+        drop(pending);
+        if start.elapsed() >= timeout {
+            return Err(no_answer());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    loop {
+        if let Some(r) = pending
+            .receive()
+            .map_err(|e| rt(format!("receiving the answer: {e:?}")))?
+        {
+            let resp = *r.payload();
+            if resp.request_id == req.request_id {
+                return Ok(resp);
+            }
+        }
+        if start.elapsed() >= timeout {
+            return Err(no_answer());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
 }

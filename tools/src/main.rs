@@ -8,6 +8,7 @@ mod can_cmd;
 mod cli_error;
 mod cmd_cmd;
 mod config_load;
+mod diag;
 mod log_cmd;
 mod model_cmd;
 mod plot;

@@ -1,11 +1,109 @@
-//! `hopper replay`: Re-run the controller on a recording and check every current is bit-identical.
+//! `hopper replay FILE`: re-run hopperd's controller on a recording (`hopper log record`) with
+//! the recorded inputs and clock and check that every commanded current is bit-identical.
+//! What is re-run and what is taken from the recording: see `replay/check.rs`.
+//!
+//! Exit codes: 0 identical, 1 a difference (the first cycle, field and both values are
+//! printed) or a recording that cannot be checked, 2 bad input (unreadable file, bad arguments).
 
 use crate::cli_error::CliError;
+use crate::diag::daemon_config::ConfigTexts;
+use crate::diag::recording;
+use crate::diag::timeline::Timeline;
 use clap::Args;
+use serde_json::json;
+use std::path::PathBuf;
+
+#[path = "replay/check.rs"]
+mod check;
 
 #[derive(Debug, Args)]
-pub struct ReplayArgs {}
+pub struct ReplayArgs {
+    /// The recording (from `hopper log record`).
+    file: PathBuf,
+    /// hopperd's config [default: the copy in the recording, else the embedded one].
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// hopperd's controller [default: the recording's note of hopperd's --controller, else the
+    /// config's controller.kind].
+    #[arg(long, value_name = "ff|efl|ffefl")]
+    controller: Option<String>,
+    /// Print the outcome as one JSON line.
+    #[arg(long)]
+    json: bool,
+}
 
-pub fn run(_args: ReplayArgs) -> Result<(), CliError> {
-    Err(CliError::Runtime("hopper replay: not built yet".into()))
+pub fn run(a: ReplayArgs) -> Result<(), CliError> {
+    let rec = recording::read(&a.file).map_err(CliError::Input)?;
+    let texts = match &a.config {
+        Some(p) => ConfigTexts::from_file(Some(p)).map_err(CliError::Input)?,
+        None => ConfigTexts::from_metadata(&rec.metadata),
+    };
+    let (mut daemon_cfg, model) = texts.parse().map_err(CliError::Input)?;
+    if let Some(kind) = a.controller.as_ref().or(rec.metadata.get("controller")) {
+        if control::controller::ControllerKind::from_name(kind).is_none() {
+            return Err(CliError::Input(format!(
+                "controller {kind:?}: must be ff, efl or ffefl"
+            )));
+        }
+        daemon_cfg.controller.kind = kind.clone();
+    }
+    let controller = daemon::cycle::controller_for(&daemon_cfg, &model)
+        .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
+    let timeline = Timeline::from_recording(&rec)
+        .map_err(|e| CliError::Runtime(format!("{}: {e}", a.file.display())))?;
+    if timeline.states.is_empty() {
+        return Err(CliError::Runtime(format!(
+            "{}: no state sample recorded: nothing to replay",
+            a.file.display()
+        )));
+    }
+    let out = check::replay(&timeline, &controller, daemon_cfg.rt.period_s)
+        .map_err(|e| CliError::Runtime(format!("{}: {e}", a.file.display())))?;
+    report(&a, daemon_cfg.controller_kind().name(), &out)
+}
+
+fn report(a: &ReplayArgs, kind: &str, o: &check::Outcome) -> Result<(), CliError> {
+    if a.json {
+        let diff = o.first_difference.as_ref().map(|d| {
+            json!({"cycle": d.cycle, "t_s": d.t_s, "phase": d.phase, "stance_id": d.stance_id,
+                   "field": d.field, "recorded": d.recorded, "replayed": d.replayed})
+        });
+        println!(
+            "{}",
+            json!({"identical": o.first_difference.is_none(), "checked": o.checked,
+                   "on_plan": o.on_plan, "on_fallback": o.on_fallback,
+                   "unknown_fallback": o.unknown_fallback, "missing_cycles": o.missing_cycles,
+                   "controller": kind, "first_difference": diff})
+        );
+    }
+    match &o.first_difference {
+        None => {
+            if !a.json {
+                println!(
+                    "replay {}: identical: {} cycles re-run with the {kind} controller ({} in stance on a plan, {} on the fallback), every u_a, u_ff_a, u_efl_a bit-identical; {} fallback cycles not checkable, {} cycles missing from the recording",
+                    a.file.display(),
+                    o.checked,
+                    o.on_plan,
+                    o.on_fallback,
+                    o.unknown_fallback,
+                    o.missing_cycles
+                );
+            }
+            Ok(())
+        }
+        Some(d) => Err(CliError::Runtime(format!(
+            "replay {}: DIFFERENT at cycle {} (t = {} s, {}, stance {}): {} recorded {:e} ({:#018x}), replayed {:e} ({:#018x}); {} cycles before it identical",
+            a.file.display(),
+            d.cycle,
+            d.t_s,
+            d.phase,
+            d.stance_id,
+            d.field,
+            d.recorded,
+            d.recorded.to_bits(),
+            d.replayed,
+            d.replayed.to_bits(),
+            o.checked - 1
+        ))),
+    }
 }
