@@ -291,7 +291,7 @@ mod tests {
 
     #[test]
     fn output_is_collected_and_the_json_line_found() {
-        let mut c = sh("echo starting >&2; echo \"x $HOPPER_T\"; echo '{\"a\":1}'; sleep 30");
+        let mut c = sh("echo \"x $HOPPER_T\"; echo '{\"a\":1}'; echo starting >&2; sleep 30");
         c.wait_for_stderr("starting", Duration::from_secs(5))
             .unwrap();
         let out = c.stop(Duration::from_secs(2));
