@@ -98,8 +98,13 @@ pub fn prefixed(prefix: Option<&str>, base: &str) -> String {
     }
 }
 
-fn service_name(base: &str) -> Result<(String, ServiceName), ServiceError> {
-    let full = name(base);
+/// The prefix of [`PREFIX_ENV`], if set.
+pub fn env_prefix() -> Option<String> {
+    std::env::var(PREFIX_ENV).ok()
+}
+
+fn service_name(prefix: Option<&str>, base: &str) -> Result<(String, ServiceName), ServiceError> {
+    let full = prefixed(prefix, base);
     let sn = ServiceName::new(&full).map_err(|e| err(&full, "naming the service", &e))?;
     Ok((full, sn))
 }
@@ -117,6 +122,7 @@ pub fn node() -> Result<Node<Ipc>, ServiceError> {
 
 fn pub_sub<T>(
     node: &Node<Ipc>,
+    prefix: Option<&str>,
     base: &str,
     queue: usize,
     history: usize,
@@ -124,7 +130,7 @@ fn pub_sub<T>(
 where
     T: Debug + ZeroCopySend + 'static,
 {
-    let (full, sn) = service_name(base)?;
+    let (full, sn) = service_name(prefix, base)?;
     node.service_builder(&sn)
         .publish_subscribe::<T>()
         .max_publishers(MAX_PUBLISHERS)
@@ -137,24 +143,65 @@ where
         .map_err(|e| err(&full, "opening", &e))
 }
 
+/// The `open_*` functions use the prefix of [`PREFIX_ENV`]; the `open_*_in` ones take it
+/// explicitly (tests that run several systems in one process).
 pub fn open_state(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, StateSample, ()>, ServiceError> {
-    pub_sub(node, STATE, STATE_QUEUE, 0)
+    open_state_in(node, env_prefix().as_deref())
 }
 
 pub fn open_events(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Event, ()>, ServiceError> {
-    pub_sub(node, EVENTS, EVENTS_QUEUE, 0)
+    open_events_in(node, env_prefix().as_deref())
 }
 
 pub fn open_plan(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Plan, ()>, ServiceError> {
-    pub_sub(node, PLAN, PLAN_QUEUE, 0)
+    open_plan_in(node, env_prefix().as_deref())
 }
 
 pub fn open_stats(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Stats, ()>, ServiceError> {
-    pub_sub(node, STATS, STATS_QUEUE, 1)
+    open_stats_in(node, env_prefix().as_deref())
 }
 
 pub fn open_events_wake(node: &Node<Ipc>) -> Result<EventFactory<Ipc>, ServiceError> {
-    let (full, sn) = service_name(EVENTS_WAKE)?;
+    open_events_wake_in(node, env_prefix().as_deref())
+}
+
+pub fn open_command(node: &Node<Ipc>) -> Result<CommandFactory, ServiceError> {
+    open_command_in(node, env_prefix().as_deref())
+}
+
+pub fn open_state_in(
+    node: &Node<Ipc>,
+    prefix: Option<&str>,
+) -> Result<PubSubFactory<Ipc, StateSample, ()>, ServiceError> {
+    pub_sub(node, prefix, STATE, STATE_QUEUE, 0)
+}
+
+pub fn open_events_in(
+    node: &Node<Ipc>,
+    prefix: Option<&str>,
+) -> Result<PubSubFactory<Ipc, Event, ()>, ServiceError> {
+    pub_sub(node, prefix, EVENTS, EVENTS_QUEUE, 0)
+}
+
+pub fn open_plan_in(
+    node: &Node<Ipc>,
+    prefix: Option<&str>,
+) -> Result<PubSubFactory<Ipc, Plan, ()>, ServiceError> {
+    pub_sub(node, prefix, PLAN, PLAN_QUEUE, 0)
+}
+
+pub fn open_stats_in(
+    node: &Node<Ipc>,
+    prefix: Option<&str>,
+) -> Result<PubSubFactory<Ipc, Stats, ()>, ServiceError> {
+    pub_sub(node, prefix, STATS, STATS_QUEUE, 1)
+}
+
+pub fn open_events_wake_in(
+    node: &Node<Ipc>,
+    prefix: Option<&str>,
+) -> Result<EventFactory<Ipc>, ServiceError> {
+    let (full, sn) = service_name(prefix, EVENTS_WAKE)?;
     node.service_builder(&sn)
         .event()
         .max_notifiers(MAX_PUBLISHERS)
@@ -164,11 +211,14 @@ pub fn open_events_wake(node: &Node<Ipc>) -> Result<EventFactory<Ipc>, ServiceEr
         .map_err(|e| err(&full, "opening", &e))
 }
 
-/// The request type of hopper/command.
+/// The request-response type of hopper/command.
 pub type CommandFactory = ReqRespFactory<Ipc, CommandRequest, (), CommandResponse, ()>;
 
-pub fn open_command(node: &Node<Ipc>) -> Result<CommandFactory, ServiceError> {
-    let (full, sn) = service_name(COMMAND)?;
+pub fn open_command_in(
+    node: &Node<Ipc>,
+    prefix: Option<&str>,
+) -> Result<CommandFactory, ServiceError> {
+    let (full, sn) = service_name(prefix, COMMAND)?;
     node.service_builder(&sn)
         .request_response::<CommandRequest, CommandResponse>()
         .max_servers(MAX_PUBLISHERS)

@@ -48,25 +48,29 @@ fn port_err(service: &str, op: &'static str, e: &dyn std::fmt::Debug) -> Service
 }
 
 impl IoPorts {
-    pub fn open(tx_bus: Option<Box<dyn CanBus>>) -> Result<Self, ServiceError> {
+    /// The ports under `prefix` (see ipc_types::services; hopperd passes the environment's).
+    pub fn open(
+        tx_bus: Option<Box<dyn CanBus>>,
+        prefix: Option<&str>,
+    ) -> Result<Self, ServiceError> {
         let node = services::node()?;
-        let state = services::open_state(&node)?
+        let state = services::open_state_in(&node, prefix)?
             .publisher_builder()
             .create()
             .map_err(|e| port_err(services::STATE, "creating the publisher", &e))?;
-        let events = services::open_events(&node)?
+        let events = services::open_events_in(&node, prefix)?
             .publisher_builder()
             .create()
             .map_err(|e| port_err(services::EVENTS, "creating the publisher", &e))?;
-        let wake = services::open_events_wake(&node)?
+        let wake = services::open_events_wake_in(&node, prefix)?
             .notifier_builder()
             .create()
             .map_err(|e| port_err(services::EVENTS_WAKE, "creating the notifier", &e))?;
-        let stats = services::open_stats(&node)?
+        let stats = services::open_stats_in(&node, prefix)?
             .publisher_builder()
             .create()
             .map_err(|e| port_err(services::STATS, "creating the publisher", &e))?;
-        let server = services::open_command(&node)?
+        let server = services::open_command_in(&node, prefix)?
             .server_builder()
             .create()
             .map_err(|e| port_err(services::COMMAND, "creating the server", &e))?;

@@ -15,7 +15,7 @@
 //!   the touchdown sample (as in plant_sim::closed_loop). No deadline misses by construction.
 
 use crate::cycle::{Cycle, CycleInputs, CycleOutput};
-use crate::rt::clock::{ClockError, Periodic, now_ns};
+use crate::rt::clock::{ClockError, Periodic, Wake, now_ns};
 use crate::service::accounting::Accounting;
 use crate::service::drives::{Drives, Outgoing};
 use crate::service::outlet::{Notice, RtSide};
@@ -236,23 +236,29 @@ impl Loop {
         self.out.started();
         loop {
             let wake = clock.wait()?;
-            self.acc.deadline_misses = clock.deadline_misses();
-            self.acc.skipped_releases = clock.skipped_releases();
             if stop.load(Ordering::Relaxed)
                 || max_cycles.is_some_and(|n| self.cycle.counters().cycles >= n)
             {
                 break;
             }
-            self.acc.wake.record(wake.latency_ns);
-            t_s = wake.release_ns as f64 * 1e-9;
-            let out = self.step(t_s, wake.latency_ns as f64 * 1e-9, wake.previous_missed);
-            self.act(&out, None, false);
+            t_s = self.realtime_cycle(&wake, &clock)?;
             self.out.cycle_done();
-            let end = now_ns()?;
-            self.acc.compute_ns(end.saturating_sub(wake.woke_ns));
         }
         self.shut_down(t_s);
         Ok(())
+    }
+
+    /// One real-time cycle after `clock.wait()` returned `wake`; returns its t_s.
+    pub fn realtime_cycle(&mut self, wake: &Wake, clock: &Periodic) -> Result<f64, LoopError> {
+        self.acc.deadline_misses = clock.deadline_misses();
+        self.acc.skipped_releases = clock.skipped_releases();
+        self.acc.wake.record(wake.latency_ns);
+        let t_s = wake.release_ns as f64 * 1e-9;
+        let out = self.step(t_s, wake.latency_ns as f64 * 1e-9, wake.previous_missed);
+        self.act(&out, None, false);
+        let end = now_ns()?;
+        self.acc.compute_ns(end.saturating_sub(wake.woke_ns));
+        Ok(t_s)
     }
 
     /// Lock-step until `stop` or `max_cycles`.

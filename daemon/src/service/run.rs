@@ -104,13 +104,14 @@ fn run(opts: &Options) -> Result<(), Failure> {
         BusSpec::SocketCan(_) => None,
     };
     let node = services::node().map_err(runtime)?;
-    let plans = services::open_plan(&node)
+    let prefix = services::env_prefix();
+    let plans = services::open_plan_in(&node, prefix.as_deref())
         .map_err(runtime)?
         .subscriber_builder()
         .buffer_size(services::PLAN_QUEUE)
         .create()
         .map_err(|e| Failure::Runtime(format!("hopper/plan: creating the subscriber: {e:?}")))?;
-    let io_ports = IoPorts::open(tx_bus).map_err(runtime)?;
+    let io_ports = IoPorts::open(tx_bus, prefix.as_deref()).map_err(runtime)?;
     let shared = Shared::new();
     let (rt_side, io_side) = outlet::rings(&shared, io_ports_relay(&s.bus));
     let lp = Loop::new(LoopParts {
