@@ -16,3 +16,9 @@ pub mod stack;
 
 pub use binaries::Binaries;
 pub use stack::{Stack, StackReport, StackSpec, Timing};
+
+/// Hides iceoryx2's warnings (e.g. "no config file was loaded", expected here) unless
+/// `IOX2_LOG_LEVEL` asks for them. Process-wide: for programs and tests, not libraries.
+pub fn quiet_ipc_logs() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+}

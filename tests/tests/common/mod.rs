@@ -1,0 +1,84 @@
+//! What the multi-process tests share: their IPC namespace, the executables, the study's setup
+//! and the in-process reference run.
+//!
+//! **Executables.** Each test calls [`binaries`], which runs
+//! `cargo build -p plant-sim -p daemon -p planner --bins` (the test's own profile and target
+//! directory, through the `cargo` that runs the tests) and takes the result. Under
+//! `cargo test --workspace` they are already built and the call only checks they are up to date
+//! (≈ 1 s); under `cargo test -p stack-tests` it builds them, so a test never runs stale or
+//! missing binaries. `HOPPER_BIN_DIR` skips the build and uses the executables there.
+#![allow(dead_code, clippy::unwrap_used)]
+
+use control::HopperConfig;
+use control::controller::{Controller, ControllerKind};
+use launcher::Binaries;
+use plant_sim::Terrain;
+use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use std::path::PathBuf;
+use std::sync::Once;
+
+/// Hops of the study schedule every test compares (the 30).
+pub const HOPS: usize = 30;
+
+/// One HOPPER_IPC_PREFIX per test process, set before any thread is started by the test, so the
+/// children (which inherit it) and this process's collector meet only each other. Each test file
+/// holds one test, so each process runs one stack.
+pub fn namespace(test: &str) -> String {
+    static SET: Once = Once::new();
+    let prefix = format!("stack-{test}-{}", std::process::id());
+    SET.call_once(|| {
+        launcher::quiet_ipc_logs();
+        // SAFETY: called first thing in the test (its file's only one), before any thread of
+        // ours reads the environment.
+        unsafe { std::env::set_var(ipc_types::services::PREFIX_ENV, &prefix) };
+    });
+    prefix
+}
+
+/// A shm bus of this test's own.
+pub fn bus(test: &str) -> String {
+    format!("shm:stack-{test}-{}", std::process::id())
+}
+
+/// The executables (see the module docs).
+pub fn binaries() -> Binaries {
+    if std::env::var_os(launcher::binaries::BIN_DIR_ENV).is_some() {
+        return Binaries::find().unwrap();
+    }
+    // The test binary's profile: debug unless this test build is optimised.
+    let release = !cfg!(debug_assertions);
+    Binaries::build(release).unwrap()
+}
+
+pub fn workspace_file(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(rel)
+}
+
+/// config/study-apex.toml: (initial apex, targets).
+pub fn study_schedule() -> (f64, Vec<f64>) {
+    let text = std::fs::read_to_string(workspace_file("config/study-apex.toml")).unwrap();
+    let t: toml::Table = toml::from_str(&text).unwrap();
+    let initial = t["initial_apex_m"].as_float().unwrap();
+    let apex = t["apex_m"].as_array().unwrap();
+    (
+        initial,
+        apex.iter().map(|v| v.as_float().unwrap()).collect(),
+    )
+}
+
+/// `hopper study apex --controller <kind>` in process (its setup: Hopper C believed and true,
+/// seed sim.seed, terrain ±sim.terrain_amplitude_m, start at the schedule's initial apex), over
+/// the first `n` hops.
+pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
+    let cfg = HopperConfig::HOPPER_C;
+    let (initial_apex_m, apex_m) = study_schedule();
+    let controller = Controller::new(kind, &cfg.model, cfg.limits, &cfg.efl, false).unwrap();
+    let settings = LoopSettings {
+        control_period_s: cfg.sim.control_period_s,
+        start_apex_m: initial_apex_m,
+        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
+    };
+    run_apex_schedule(&cfg.model, &controller, &apex_m[..n], &settings).unwrap()
+}
