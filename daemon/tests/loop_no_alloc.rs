@@ -8,7 +8,7 @@
 mod proc;
 
 use can_driver::cansimple::Message;
-use can_driver::{BusEvent, CanBus, open_bus};
+use can_driver::{BusEvent, open_bus};
 use clap::Parser;
 use daemon::cycle::Cycle;
 use daemon::rt::clock::Periodic;
