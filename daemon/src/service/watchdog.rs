@@ -18,36 +18,55 @@ pub fn advanced(last: u64, now: u64) -> bool {
     now != last
 }
 
-/// Starts the notifier thread when systemd (or a test) gave a `NOTIFY_SOCKET`.
-pub fn spawn(shared: Arc<Shared>) -> Option<JoinHandle<()>> {
+/// What the notifier thread watches: a loop that has started, counts its iterations and ends.
+/// hopperd's RT loop implements it on [`Shared`]; hopper-planner can implement it on its own
+/// loop counter and use [`spawn`] the same way.
+pub trait Liveness: Send + Sync {
+    /// The loop is running (READY=1 may be sent).
+    fn started(&self) -> bool;
+    /// Iterations so far (must move between two pings).
+    fn progress(&self) -> u64;
+    /// The loop is over (STOPPING=1, the thread ends).
+    fn finished(&self) -> bool;
+}
+
+impl Liveness for Shared {
+    fn started(&self) -> bool {
+        self.started.load(Ordering::Acquire)
+    }
+    fn progress(&self) -> u64 {
+        self.cycles.load(Ordering::Relaxed)
+    }
+    fn finished(&self) -> bool {
+        self.rt_done.load(Ordering::Acquire)
+    }
+}
+
+/// Starts the notifier thread when systemd (or a test) gave a `NOTIFY_SOCKET`; pings every
+/// half `WATCHDOG_USEC`.
+pub fn spawn<L: Liveness + 'static>(live: Arc<L>) -> Option<JoinHandle<()>> {
     std::env::var_os("NOTIFY_SOCKET")?;
     let interval = sd_notify::watchdog_enabled().map(|d| d / 2);
     std::thread::Builder::new()
-        .name("hopperd-watchdog".into())
-        .spawn(move || run(&shared, interval))
+        .name("watchdog".into())
+        .spawn(move || run(live.as_ref(), interval))
         .ok()
 }
 
-fn done(s: &Shared) -> bool {
-    s.rt_done.load(Ordering::Acquire)
-}
-
-fn run(shared: &Shared, interval: Option<Duration>) {
-    while !shared.started.load(Ordering::Acquire) {
-        if done(shared) {
+fn run(live: &dyn Liveness, interval: Option<Duration>) {
+    while !live.started() {
+        if live.finished() {
             return;
         }
         std::thread::sleep(LOOK);
     }
     let _ = sd_notify::notify(&[NotifyState::Ready]);
-    let Some(interval) = interval.filter(|d| !d.is_zero()) else {
-        return;
-    };
-    let mut last = shared.cycles.load(Ordering::Relaxed);
-    while !done(shared) {
+    let interval = interval.filter(|d| !d.is_zero()).unwrap_or(LOOK);
+    let mut last = live.progress();
+    while !live.finished() {
         std::thread::sleep(interval);
-        let now = shared.cycles.load(Ordering::Relaxed);
-        if advanced(last, now) {
+        let now = live.progress();
+        if advanced(last, now) && sd_notify::watchdog_enabled().is_some() {
             let _ = sd_notify::notify(&[NotifyState::Watchdog]);
         }
         last = now;

@@ -74,6 +74,7 @@ pub struct Drives {
 
 impl Drives {
     pub fn open(bus: &str) -> Self {
+        can_driver::shm::quiet_iceoryx2_logs();
         Self {
             bus: open_bus(&format!("shm:{bus}")).unwrap(),
             layout: CanLayout::embedded().unwrap(),
@@ -86,7 +87,8 @@ impl Drives {
         }
     }
 
-    fn answer(&mut self) {
+    /// One set of estimates (and a heartbeat), as after a torque command.
+    pub fn answer(&mut self) {
         let l = &self.layout;
         let est = |units: can_driver::units::AxisUnits, x: f64| Message::EncoderEstimates {
             pos_rev: units.rev_from_m(x) as f32,
@@ -165,6 +167,7 @@ pub struct Ipcs {
 
 impl Ipcs {
     pub fn open(prefix: &str) -> Self {
+        can_driver::shm::quiet_iceoryx2_logs();
         let p = Some(prefix);
         let node = services::node().unwrap();
         let events = services::open_events_in(&node, p)
