@@ -772,6 +772,300 @@ fn edit_distance(a: &str, b: &str) -> usize {
     row[b.len()]
 }
 
+// ---------------------------------------------------------------------------------------------
+// The planar (2D) config, `config/hopper-2d.toml`: the 1D sections, checked by `parse_config` as
+// they are, plus `[leg]` and `[flight]`, checked against `PLANAR_KEYS` with the same rules and
+// messages (unknown key with a suggestion, wrong unit, missing key, wrong type, value rules).
+
+use crate::planar::params::PlanarConfig;
+
+/// The sections the planar config adds to [`SECTIONS`].
+pub const PLANAR_SECTIONS: [&str; 2] = ["leg", "flight"];
+
+/// One key of a planar section: like [`KeySpec`], reading a [`PlanarConfig`].
+#[derive(Debug, Clone, Copy)]
+pub struct PlanarKeySpec {
+    pub section: &'static str,
+    pub name: &'static str,
+    pub si_suffix: &'static str,
+    pub unit: &'static str,
+    pub meaning: &'static str,
+    pub rule: Rule,
+    pub get: fn(&PlanarConfig) -> f64,
+}
+
+impl PlanarKeySpec {
+    pub fn dotted(&self) -> String {
+        format!("{}.{}", self.section, self.name)
+    }
+
+    fn stem(&self) -> &'static str {
+        if self.si_suffix.is_empty() {
+            return self.name;
+        }
+        &self.name[..self.name.len() - self.si_suffix.len() - 1]
+    }
+}
+
+macro_rules! planar_key {
+    ($sec:ident . $name:ident, $suffix:expr, $unit:expr, $rule:ident, $meaning:expr) => {
+        PlanarKeySpec {
+            section: stringify!($sec),
+            name: stringify!($name),
+            si_suffix: $suffix,
+            unit: $unit,
+            meaning: $meaning,
+            rule: Rule::$rule,
+            get: |c: &PlanarConfig| c.$sec.$name,
+        }
+    };
+}
+
+/// Every key of `[leg]` and `[flight]`.
+pub const PLANAR_KEYS: &[PlanarKeySpec] = &[
+    planar_key!(
+        leg.com_from_hip_m,
+        "m",
+        "m",
+        NonNegative,
+        "leg centre of mass from the hip (rod on its stop)"
+    ),
+    planar_key!(
+        leg.inertia_hip_kg_m2,
+        "kg_m2",
+        "kg·m²",
+        Positive,
+        "leg inertia about the hip (rod on its stop)"
+    ),
+    planar_key!(
+        flight.theta0_rad,
+        "rad",
+        "rad",
+        Finite,
+        "touchdown angle θ0 of eq. (17)"
+    ),
+    planar_key!(
+        flight.k_rad_s_per_m,
+        "rad_s_per_m",
+        "rad·s/m",
+        NonNegative,
+        "gain K of eq. (17)"
+    ),
+    planar_key!(
+        flight.xdot_ref_m_per_s,
+        "m_per_s",
+        "m/s",
+        Finite,
+        "forward speed reference of eq. (17)"
+    ),
+    planar_key!(
+        flight.omega_rad_per_s,
+        "rad_per_s",
+        "rad/s",
+        Positive,
+        "leg-angle error dynamics natural frequency"
+    ),
+    planar_key!(
+        flight.zeta,
+        "",
+        "",
+        Positive,
+        "leg-angle error dynamics damping ratio"
+    ),
+    planar_key!(
+        flight.tau_max_n_m,
+        "n_m",
+        "N·m",
+        Positive,
+        "largest hip torque of the leg-angle actuator"
+    ),
+];
+
+/// Parses and validates a planar config. The 1D sections give exactly the errors of
+/// [`parse_config`] (same lines); the planar sections are checked against [`PLANAR_KEYS`].
+pub fn parse_planar_config(text: &str, source: &str) -> Result<PlanarConfig, ConfigError> {
+    let doc = DeTable::parse(text).map_err(|e| toml_error(&e, text, source, true))?;
+    parse_config(&without_planar_sections(text), source)?;
+    let lines = check_planar_structure(doc.get_ref(), text, source)?;
+    let cfg: PlanarConfig =
+        toml::from_str(text).map_err(|e| toml_error(&e, text, source, false))?;
+    for spec in PLANAR_KEYS {
+        let line = lines
+            .iter()
+            .find(|(k, _)| *k == spec.dotted())
+            .map(|(_, l)| *l);
+        check_value_rule(spec.rule, (spec.get)(&cfg))
+            .map_err(|kind| ConfigError::new(source, line, spec.dotted(), kind))?;
+    }
+    let leg_line = lines
+        .iter()
+        .find(|(k, _)| k.starts_with("leg."))
+        .map(|(_, l)| *l);
+    crate::planar::PlanarParams {
+        model: cfg.model,
+        leg: cfg.leg,
+    }
+    .check()
+    .map_err(|rule| {
+        let kind = ConfigErrorKind::Invalid {
+            message: rule.to_string(),
+        };
+        ConfigError::new(source, leg_line, "leg", kind)
+    })?;
+    Ok(cfg)
+}
+
+/// The text with the planar sections' lines blanked, so that line numbers stay those of the file.
+fn without_planar_sections(text: &str) -> String {
+    let mut one_d = String::new();
+    let mut in_planar = false;
+    for line in text.lines() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            let name = t
+                .trim_start_matches('[')
+                .split([']', '.'])
+                .next()
+                .unwrap_or("")
+                .trim();
+            in_planar = PLANAR_SECTIONS.contains(&name);
+        }
+        if !in_planar {
+            one_d.push_str(line);
+        }
+        one_d.push('\n');
+    }
+    one_d
+}
+
+fn check_planar_structure(
+    doc: &DeTable,
+    text: &str,
+    source: &str,
+) -> Result<KeyLines, ConfigError> {
+    let mut lines = KeyLines::new();
+    let mut section_lines = Vec::new();
+    for (name, value) in in_file_order(doc) {
+        let line = line_of(text, name.span().start);
+        let name = name.get_ref().as_ref();
+        if !PLANAR_SECTIONS.contains(&name) {
+            continue;
+        }
+        let DeValue::Table(table) = value.get_ref() else {
+            let kind = ConfigErrorKind::WrongType {
+                expected: "a table",
+                found: type_name(value.get_ref()),
+            };
+            return Err(ConfigError::new(source, Some(line), name, kind));
+        };
+        section_lines.push(name.to_string());
+        for (key, value) in in_file_order(table) {
+            let line = line_of(text, key.span().start);
+            let key = key.get_ref().as_ref();
+            let dotted = format!("{name}.{key}");
+            let Some(spec) = PLANAR_KEYS
+                .iter()
+                .find(|s| s.section == name && s.name == key)
+            else {
+                return Err(ConfigError::new(
+                    source,
+                    Some(line),
+                    dotted,
+                    classify_planar_unknown(name, key),
+                ));
+            };
+            if !matches!(value.get_ref(), DeValue::Float(_) | DeValue::Integer(_)) {
+                let kind = ConfigErrorKind::WrongType {
+                    expected: if spec.unit.is_empty() {
+                        "a number"
+                    } else {
+                        "a number (in the key's SI unit)"
+                    },
+                    found: type_name(value.get_ref()),
+                };
+                return Err(ConfigError::new(source, Some(line), dotted, kind));
+            }
+            lines.push((dotted, line));
+        }
+    }
+    for section in PLANAR_SECTIONS {
+        if !section_lines.iter().any(|s| s == section) {
+            let keys: Vec<&str> = PLANAR_KEYS
+                .iter()
+                .filter(|s| s.section == section)
+                .map(|s| s.name)
+                .collect();
+            let kind = ConfigErrorKind::Invalid {
+                message: format!("missing section `[{section}]` (keys: {})", keys.join(", ")),
+            };
+            return Err(ConfigError::new(source, None, section, kind));
+        }
+        for spec in PLANAR_KEYS.iter().filter(|s| s.section == section) {
+            if !lines.iter().any(|(k, _)| *k == spec.dotted()) {
+                let unit = if spec.unit.is_empty() {
+                    "dimensionless"
+                } else {
+                    spec.unit
+                };
+                let kind = ConfigErrorKind::Invalid {
+                    message: format!("missing key `{}` ({}, {unit})", spec.dotted(), spec.meaning),
+                };
+                return Err(ConfigError::new(source, None, spec.dotted(), kind));
+            }
+        }
+    }
+    Ok(lines)
+}
+
+/// An unknown planar key: the right quantity in a non-SI unit, or a typo of a known key.
+fn classify_planar_unknown(section: &str, name: &str) -> ConfigErrorKind {
+    let same = PLANAR_KEYS
+        .iter()
+        .filter(|s| s.section == section && !s.si_suffix.is_empty())
+        .filter(|s| {
+            name == s.stem()
+                || name
+                    .strip_prefix(s.stem())
+                    .and_then(|r| r.strip_prefix('_'))
+                    .is_some_and(looks_like_unit)
+        })
+        .max_by_key(|s| s.stem().len());
+    if let Some(spec) = same {
+        let found = name[spec.stem().len()..].trim_start_matches('_');
+        let message = if found.is_empty() {
+            format!(
+                "no unit in `{section}.{name}`: this project takes SI with the unit in the key; use `{}` ({})",
+                spec.dotted(),
+                spec.unit
+            )
+        } else {
+            format!(
+                "wrong unit in `{section}.{name}` (`{found}`): this project takes SI; use `{}` ({})",
+                spec.dotted(),
+                spec.unit
+            )
+        };
+        return ConfigErrorKind::Invalid { message };
+    }
+    let names = PLANAR_KEYS
+        .iter()
+        .filter(|s| s.section == section)
+        .map(|s| s.name);
+    let suggestion = closest(name, names).map(|n| format!("{section}.{n}"));
+    ConfigErrorKind::UnknownKey { suggestion }
+}
+
+fn check_value_rule(rule: Rule, value: f64) -> Result<(), ConfigErrorKind> {
+    if !value.is_finite() {
+        return Err(ConfigErrorKind::NotFinite { value });
+    }
+    match rule {
+        Rule::Positive if value <= 0.0 => Err(ConfigErrorKind::NotPositive { value }),
+        Rule::NonNegative if value < 0.0 => Err(ConfigErrorKind::Negative { value }),
+        _ => Ok(()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

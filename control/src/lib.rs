@@ -9,6 +9,7 @@ pub mod ff;
 pub mod flight;
 pub mod gains;
 pub mod params;
+pub mod planar;
 pub mod stance;
 
 pub use params::{CurrentLimits, EflParams, HopperConfig, ModelParams, RobustnessGrid, SimParams};

@@ -15,6 +15,7 @@ mod hop;
 mod hybrid;
 mod integrator;
 pub mod modes;
+pub mod planar;
 mod plant;
 mod stance_sim;
 pub mod terrain;

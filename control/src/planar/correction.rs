@@ -1,0 +1,76 @@
+//! The energy offset of a 2D stance, eqs. (18)–(20), and the FF target it corrects, eq. (21).
+//!
+//! The 1D planner plans the leg: a lift-off velocity L̇_TO whose 1D apex is the target. A leg
+//! that takes off inclined turns part of it into forward motion: the hip's vertical take-off
+//! velocity is (eq. 18)
+//! `ẏ_TO = (1 − ρ) L̇_TO cos θ_TO − θ̇_TO L0 sin θ_TO`,
+//! and the energy offset is `E_θ = ½ m_s ẏ_TO² − m_s g (h_des − y_g − L0)`. At touchdown the
+//! take-off state is estimated: (1 − ρ) L̇_TO = √(2 g (h_des − y_g − L0)) (eq. 19, the EFL holds
+//! the plan's L̇_TO), θ_TO ≈ −θ_TD and θ̇_TO ≈ θ̇_TD (eq. 20).
+//!
+//! Eq. (21) adds Ẽ_θ to the energy target of the FF cost. Here E_θ < 0 when the leg is inclined
+//! (the vertical motion gets less than the 1D plan), and the stance must make up for it: the
+//! target rises by −Ẽ_θ, i.e. the 1D planner aims at `h_des − Ẽ_θ/(m_s g)`, which is the
+//! equivalent of (21) in the apex form the planner solves (`crate::ff`). docs/model-2d.md §7
+//! says why the sign is read this way and how the ground height enters.
+
+use super::params::PlanarParams;
+
+/// The take-off estimates of eqs. (19)–(20) from the touchdown state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TakeoffEstimate {
+    /// (1 − ρ) L̇_TO of eq. (19).
+    pub leg_speed_m_per_s: f64,
+    pub theta_rad: f64,
+    pub dtheta_rad_per_s: f64,
+    /// ẏ_TO of eq. (18).
+    pub dy_m_per_s: f64,
+}
+
+/// Eqs. (19)–(20) and the ẏ_TO of (18), for the desired apex `h_des_m` over ground `ground_m`.
+pub fn takeoff_estimate(
+    p: &PlanarParams,
+    h_des_m: f64,
+    ground_m: f64,
+    theta_td_rad: f64,
+    dtheta_td_rad_per_s: f64,
+) -> TakeoffEstimate {
+    let m = &p.model;
+    let clearance = (h_des_m - ground_m - m.l0_m).max(0.0);
+    let v = (2.0 * m.g_m_per_s2 * clearance).sqrt();
+    let theta = -theta_td_rad;
+    let w = dtheta_td_rad_per_s;
+    TakeoffEstimate {
+        leg_speed_m_per_s: v,
+        theta_rad: theta,
+        dtheta_rad_per_s: w,
+        dy_m_per_s: v * theta.cos() - w * m.l0_m * theta.sin(),
+    }
+}
+
+/// Ẽ_θ of eq. (18) with the estimates (19)–(20), in joules (negative for an inclined leg).
+pub fn energy_offset_j(
+    p: &PlanarParams,
+    h_des_m: f64,
+    ground_m: f64,
+    theta_td_rad: f64,
+    dtheta_td_rad_per_s: f64,
+) -> f64 {
+    let m = &p.model;
+    let est = takeoff_estimate(p, h_des_m, ground_m, theta_td_rad, dtheta_td_rad_per_s);
+    let clearance = (h_des_m - ground_m - m.l0_m).max(0.0);
+    0.5 * m.ms_kg * est.dy_m_per_s * est.dy_m_per_s - m.ms_kg * m.g_m_per_s2 * clearance
+}
+
+/// The apex the 1D planner aims at so that the 2D apex is `h_des_m`: eq. (21) in apex form.
+pub fn corrected_target_m(
+    p: &PlanarParams,
+    h_des_m: f64,
+    ground_m: f64,
+    theta_td_rad: f64,
+    dtheta_td_rad_per_s: f64,
+) -> f64 {
+    let m = &p.model;
+    let e = energy_offset_j(p, h_des_m, ground_m, theta_td_rad, dtheta_td_rad_per_s);
+    h_des_m - e / (m.ms_kg * m.g_m_per_s2)
+}
