@@ -22,6 +22,8 @@ pub struct Hop {
     pub fallback: bool,
     /// Release time of the apex cycle.
     pub apex_t_s: f64,
+    /// The latest wake-up of hopperd's loop during the stance (real time; 0 in lock-step).
+    pub max_wakeup_latency_s: f64,
 }
 
 /// A fault hopperd reported.
@@ -41,6 +43,7 @@ struct StanceNotes {
     samples: usize,
     saturated: usize,
     fallback: bool,
+    max_wakeup_s: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -102,6 +105,7 @@ impl HopBook {
         n.samples += 1;
         n.saturated += usize::from(s.flags & state_flags::SATURATED != 0);
         n.fallback |= s.flags & state_flags::PLAN_FALLBACK != 0;
+        n.max_wakeup_s = n.max_wakeup_s.max(s.wakeup_latency_s);
         self.forget_before(s.stance_id);
     }
 
@@ -174,6 +178,7 @@ impl HopBook {
             planned: plan.is_some(),
             fallback: stance.fallback,
             apex_t_s: e.t_s,
+            max_wakeup_latency_s: stance.max_wakeup_s,
         });
     }
 

@@ -1,9 +1,11 @@
 //! The whole stack as child processes: start, watch the hops, stop.
 //!
-//! Start order: the launcher's own ports (so it sees hopperd's first samples), hopper-sim (the
-//! bus and the plant; waited for until it says it is on the bus), hopper-planner (waited for
-//! until its ports are open, so that it hears the first touchdown), then hopperd, which arms as
-//! soon as it hears every node (`--arm`). Stop order: hopperd first (it sends zero current and
+//! Start order: the launcher's own ports (so it sees hopperd's first samples), hopper-planner
+//! (waited for until its ports are open, so that it hears the first touchdown), then in lock-step
+//! hopper-sim (waited for until it is on the bus; its plant only moves on commands) and hopperd;
+//! in real time hopperd first (waited for until its first state sample arrives) and then
+//! hopper-sim, whose plant starts falling at once: hopperd, already running, arms on the first
+//! estimates (`--arm`) and so sees the first touchdown. Stop order: hopperd first (it sends zero current and
 //! idles the drives), then the planner, then the simulator; each gets SIGTERM, then SIGKILL after
 //! [`STOP_GRACE`].
 //!
@@ -56,8 +58,34 @@ pub struct StackSpec {
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,
     pub start_planner: bool,
-    /// Extra arguments for hopperd (e.g. `--allow-non-rt` is always given; add more here).
+    /// Extra arguments for hopperd (`--allow-non-rt` is always given; add more here).
     pub hopperd_args: Vec<String>,
+    /// SCHED_FIFO priorities for hopper-sim and hopper-planner (`--rt-priority`), for real-time
+    /// runs on a loaded machine; see [`rt_priorities_allowed`].
+    pub sim_rt_priority: Option<i32>,
+    pub planner_rt_priority: Option<i32>,
+}
+
+/// The priorities a real-time run gives the simulator and the planner: below hopperd's loop
+/// (config/hopperd.toml: 80) and its I/O thread (79), so they never delay the loop.
+pub const SIM_RT_PRIORITY: i32 = 70;
+pub const PLANNER_RT_PRIORITY: i32 = 60;
+
+/// Whether this process may use SCHED_FIFO at `priority` (root, or RLIMIT_RTPRIO high enough);
+/// the children inherit the right.
+pub fn rt_priorities_allowed(priority: i32) -> bool {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes into the valid `lim`; geteuid has no arguments.
+    let (rc, euid) = unsafe {
+        (
+            libc::getrlimit(libc::RLIMIT_RTPRIO, &mut lim),
+            libc::geteuid(),
+        )
+    };
+    euid == 0 || (rc == 0 && lim.rlim_cur >= priority as libc::rlim_t)
 }
 
 impl StackSpec {
@@ -74,6 +102,20 @@ impl StackSpec {
             start_sim: true,
             start_planner: true,
             hopperd_args: Vec::new(),
+            sim_rt_priority: None,
+            planner_rt_priority: None,
+        }
+    }
+
+    /// A real-time spec: the simulator and planner at [`SIM_RT_PRIORITY`] and
+    /// [`PLANNER_RT_PRIORITY`] when this process may, else at normal priority.
+    pub fn realtime(bus: &str) -> Self {
+        let allowed = rt_priorities_allowed(SIM_RT_PRIORITY.max(PLANNER_RT_PRIORITY));
+        Self {
+            timing: Timing::Realtime,
+            sim_rt_priority: allowed.then_some(SIM_RT_PRIORITY),
+            planner_rt_priority: allowed.then_some(PLANNER_RT_PRIORITY),
+            ..Self::new(bus)
         }
     }
 }
@@ -166,13 +208,26 @@ impl StackReport {
     }
 }
 
-/// The daemon config and the model file it names (both optional: embedded defaults).
-fn configs(spec: &StackSpec) -> Result<(f64, Option<PathBuf>, ControllerKind), LaunchError> {
+/// What the stack's configs say: L0, the model and CAN files the simulator shares with hopperd
+/// (None: the embedded ones), the controller.
+struct Configs {
+    l0_m: f64,
+    model: Option<PathBuf>,
+    can: Option<PathBuf>,
+    kind: ControllerKind,
+}
+
+/// The daemon config and the files it names (all optional: embedded defaults).
+fn configs(spec: &StackSpec) -> Result<Configs, LaunchError> {
     let Some(path) = &spec.config else {
         let d = DaemonConfig::from_toml_str(daemon::config::DEFAULT_HOPPERD_TOML, "embedded")
             .map_err(|e| LaunchError::Config(e.to_string()))?;
-        let kind = spec.controller.unwrap_or(d.controller_kind());
-        return Ok((control::HopperConfig::HOPPER_C.model.l0_m, None, kind));
+        return Ok(Configs {
+            l0_m: control::HopperConfig::HOPPER_C.model.l0_m,
+            model: None,
+            can: None,
+            kind: spec.controller.unwrap_or(d.controller_kind()),
+        });
     };
     let d = DaemonConfig::load(path).map_err(|e| LaunchError::Config(e.to_string()))?;
     let model_path = d.resolve(path, &d.files.model_config);
@@ -180,8 +235,12 @@ fn configs(spec: &StackSpec) -> Result<(f64, Option<PathBuf>, ControllerKind), L
         .map_err(|e| LaunchError::Config(format!("{}: cannot read: {e}", model_path.display())))?;
     let model = control::config::parse_config(&text, &model_path.display().to_string())
         .map_err(|e| LaunchError::Config(e.to_string()))?;
-    let kind = spec.controller.unwrap_or(d.controller_kind());
-    Ok((model.model.l0_m, Some(model_path), kind))
+    Ok(Configs {
+        l0_m: model.model.l0_m,
+        can: Some(d.resolve(path, &d.files.can_config)),
+        model: Some(model_path),
+        kind: spec.controller.unwrap_or(d.controller_kind()),
+    })
 }
 
 fn arg(v: &str) -> String {
@@ -191,31 +250,69 @@ fn arg(v: &str) -> String {
 impl Stack {
     /// Starts the stack of `spec` from `bins` (see the module docs).
     pub fn start(spec: &StackSpec, bins: &Binaries) -> Result<Self, LaunchError> {
-        let (l0_m, model_path, kind) = configs(spec)?;
-        let collector = Collector::open(l0_m)?;
+        let cfg = configs(spec)?;
+        let collector = Collector::open(cfg.l0_m)?;
         let mut stack = Stack {
             bins: bins.clone(),
             spec: spec.clone(),
             collector,
-            kind,
+            kind: cfg.kind,
             sim: None,
             planner: None,
             hopperd: None,
             old_planners: Vec::new(),
             started: Instant::now(),
         };
-        if spec.start_sim {
-            stack.sim = Some(stack.spawn_sim(model_path)?);
-        }
         if spec.start_planner {
             stack.planner = Some(stack.spawn_planner()?);
         }
-        stack.hopperd = Some(stack.spawn_hopperd()?);
+        match spec.timing {
+            // The simulator waits for hopperd's commands: it may go first.
+            Timing::Lockstep => {
+                if spec.start_sim {
+                    stack.sim = Some(stack.spawn_sim(&cfg)?);
+                }
+                stack.hopperd = Some(stack.spawn_hopperd()?);
+            }
+            // The plant falls from its start apex at once: hopperd must be running (and arm on
+            // the first estimates) before it, or it would miss the first touchdown.
+            Timing::Realtime => {
+                stack.hopperd = Some(stack.spawn_hopperd()?);
+                stack.wait_for_first_state()?;
+                if spec.start_sim {
+                    stack.sim = Some(stack.spawn_sim(&cfg)?);
+                }
+            }
+        }
         stack.started = Instant::now();
         Ok(stack)
     }
 
-    fn spawn_sim(&self, model_path: Option<PathBuf>) -> Result<StackChild, LaunchError> {
+    /// Until hopperd's first state sample arrives (its loop runs and publishes).
+    fn wait_for_first_state(&mut self) -> Result<(), LaunchError> {
+        let end = Instant::now() + START_TIMEOUT;
+        while self.collector.state_samples() == 0 {
+            self.poll()?;
+            if Instant::now() >= end {
+                return Err(LaunchError::Child(ChildError::Wait {
+                    name: "hopperd".into(),
+                    what: format!(
+                        "published no state sample within {START_TIMEOUT:?}; its stderr:\n{}",
+                        self.hopperd
+                            .as_ref()
+                            .map(StackChild::stderr_tail)
+                            .unwrap_or_default()
+                    ),
+                }));
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        Ok(())
+    }
+
+    /// hopper-sim on the plant and CAN layout hopperd's config names (the plant's true
+    /// parameters are the ones the controller believes).
+    fn spawn_sim(&self, cfg: &Configs) -> Result<StackChild, LaunchError> {
         let s = &self.spec;
         let mut args = vec![arg("--bus"), s.bus.clone(), arg("--stats-json")];
         args.push(arg(match s.timing {
@@ -228,8 +325,14 @@ impl Stack {
         if let Some(h) = s.start_apex_m {
             args.extend([arg("--start-apex-m"), h.to_string()]);
         }
-        if let Some(m) = model_path {
+        if let Some(m) = &cfg.model {
             args.extend([arg("--config"), m.display().to_string()]);
+        }
+        if let Some(c) = &cfg.can {
+            args.extend([arg("--can-config"), c.display().to_string()]);
+        }
+        if let Some(p) = s.sim_rt_priority {
+            args.extend([arg("--rt-priority"), p.to_string()]);
         }
         let mut sim = StackChild::spawn("hopper-sim", &self.bins.sim, &args, &[])?;
         sim.wait_for_stderr(SIM_READY, START_TIMEOUT)?;
@@ -240,6 +343,9 @@ impl Stack {
         let mut args = vec![arg("--stats-json")];
         if let Some(c) = &self.spec.config {
             args.extend([arg("--config"), c.display().to_string()]);
+        }
+        if let Some(p) = self.spec.planner_rt_priority {
+            args.extend([arg("--rt-priority"), p.to_string()]);
         }
         let mut planner = StackChild::spawn("hopper-planner", &self.bins.planner, &args, &[])?;
         planner.wait_for_stderr(PLANNER_READY, START_TIMEOUT)?;

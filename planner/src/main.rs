@@ -39,6 +39,10 @@ struct Args {
     /// On exit, print the counters as one JSON object on stdout.
     #[arg(long)]
     stats_json: bool,
+    /// Run SCHED_FIFO at this priority (1..=99, below hopperd's), so that a loaded machine does
+    /// not delay plans; refused rights are an error (the user asked for it).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
 }
 
 enum Failure {
@@ -61,6 +65,21 @@ fn install_signal_handlers() -> Result<(), Failure> {
                 "cannot install the handler for signal {sig}"
             )));
         }
+    }
+    Ok(())
+}
+
+fn set_fifo_priority(priority: i32) -> Result<(), Failure> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: pid 0 is this process; `param` is a valid sched_param.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(Failure::Runtime(format!(
+            "--rt-priority {priority}: sched_setscheduler(SCHED_FIFO) failed: {e}"
+        )));
     }
     Ok(())
 }
@@ -240,6 +259,9 @@ fn run(args: &Args) -> Result<(), Failure> {
     let core = PlannerCore::new(&cfg)
         .map_err(|e| Failure::Input(format!("the believed model cannot be planned on: {e}")))?;
     install_signal_handlers()?;
+    if let Some(priority) = args.rt_priority {
+        set_fifo_priority(priority)?;
+    }
     let ports = open_ports()?;
     eprintln!(
         "hopper-planner: planning on {} (period {} s, current {}..{} A)",

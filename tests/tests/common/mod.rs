@@ -11,11 +11,12 @@
 
 use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
-use launcher::Binaries;
+use launcher::{Binaries, Stack, StackReport, StackSpec};
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
 use std::path::PathBuf;
 use std::sync::Once;
+use std::time::{Duration, Instant};
 
 /// Hops of the study schedule every test compares (the 30).
 pub const HOPS: usize = 30;
@@ -81,4 +82,109 @@ pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
     };
     run_apex_schedule(&cfg.model, &controller, &apex_m[..n], &settings).unwrap()
+}
+
+/// A hopperd.toml for real-time runs on a shared VM: the embedded one with `stale_encoder_cycles`
+/// raised from 5 to `stale_cycles`, and its CAN layout's drive watchdog from 50 ms to
+/// `watchdog_s` (this machine's vCPUs stall for several, sometimes 50, ms now and then, which the
+/// staleness check and the drive watchdog rightly call faults). Model and CAN files are written
+/// next to it; the launcher hands the same files to hopper-sim.
+pub fn tolerant_config(test: &str, stale_cycles: u32, watchdog_s: f64) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("{test}-{}-config", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let daemon = include_str!("../../../config/hopperd.toml");
+    let stale = format!("stale_encoder_cycles = {stale_cycles} ");
+    let daemon = daemon.replace("stale_encoder_cycles = 5 ", &stale);
+    assert!(daemon.contains(&stale), "config/hopperd.toml changed");
+    let can = include_str!("../../../config/can.toml");
+    let watchdog = format!("watchdog_s = {watchdog_s} ");
+    let can = can.replace("watchdog_s = 0.05 ", &watchdog);
+    assert!(can.contains(&watchdog), "config/can.toml changed");
+    std::fs::write(dir.join("hopperd.toml"), daemon).unwrap();
+    std::fs::write(dir.join("can.toml"), can).unwrap();
+    std::fs::write(
+        dir.join("hopper-c.toml"),
+        include_str!("../../../config/hopper-c.toml"),
+    )
+    .unwrap();
+    dir.join("hopperd.toml")
+}
+
+/// `spec` set to the study: its schedule for hopperd, seed and start apex for hopper-sim.
+pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
+    spec.controller = Some(kind);
+    spec.schedule = Some(workspace_file("config/study-apex.toml"));
+    spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
+    spec.start_apex_m = Some(study_schedule().0);
+    spec
+}
+
+/// Starts `spec`, waits for [`HOPS`] hops (at most `timeout`), stops. Returns the report and
+/// the wall time, or what went wrong with every child's stderr.
+pub fn try_run_stack(
+    label: &str,
+    spec: &StackSpec,
+    bins: &Binaries,
+    timeout: Duration,
+) -> Result<(StackReport, Duration), String> {
+    let t = Instant::now();
+    let mut stack = Stack::start(spec, bins).map_err(|e| format!("{label}: {e}"))?;
+    let waited = stack.wait_for_hops(HOPS, timeout, Duration::from_secs(5), &mut |p| {
+        eprintln!(
+            "{label}: {} / {} hops after {:.1?}",
+            p.hops.len(),
+            p.want,
+            p.elapsed
+        )
+    });
+    let report = stack.stop();
+    match waited {
+        Ok(()) => Ok((report, t.elapsed())),
+        Err(e) => Err(format!("{label}: {e}\n{}", stderr_of(&report))),
+    }
+}
+
+/// [`try_run_stack`] that panics on failure.
+pub fn run_stack(
+    label: &str,
+    spec: &StackSpec,
+    bins: &Binaries,
+    timeout: Duration,
+) -> (StackReport, Duration) {
+    try_run_stack(label, spec, bins, timeout).unwrap_or_else(|e| panic!("{e}"))
+}
+
+pub fn stderr_of(r: &StackReport) -> String {
+    let mut out = String::new();
+    for c in [&r.hopperd, &r.planner, &r.sim]
+        .into_iter()
+        .flatten()
+        .chain(&r.old_planners)
+    {
+        out += &format!("--- {} stderr:\n{}", c.name, c.stderr_tail);
+    }
+    out
+}
+
+/// Each hop next to the in-process one.
+pub fn print_hops(report: &StackReport, reference: &RunResult) {
+    for (i, (h, r)) in report.hops.iter().zip(&reference.hops).enumerate() {
+        eprintln!(
+            "hop {i:2}: stance {:2} desired {:.4} / {:.4}  achieved {:.6} / {:.6}  ground {:+.5} / {:+.5}  u_ff {:.3} / {:.3}  max wake-up {:.2} ms{}{}",
+            h.stance_id,
+            h.record.desired_apex_m,
+            r.desired_apex_m,
+            h.record.achieved_apex_m,
+            r.achieved_apex_m,
+            h.record.ground_m,
+            r.ground_m,
+            h.record.u_ff_a,
+            r.u_ff_a,
+            1e3 * h.max_wakeup_latency_s,
+            if h.planned { "" } else { "  (no plan)" },
+            if h.fallback { "  (fallback)" } else { "" },
+        );
+    }
+    eprintln!("hopperd: {:?}", report.hopperd_stats());
+    eprintln!("planner: {:?}", report.planner_stats());
 }
