@@ -4,7 +4,7 @@
 //! *Naive* plans the 1D stance to h_des as in 1D (the paper's Fig. 13); *corrected* plans it to
 //! the target raised by the energy offset Ẽ_θ of eqs. (18)–(21) (Fig. 14). Nothing else differs.
 
-use super::correction::corrected_target_m;
+use super::correction::{corrected_target_m, predicted_apex_m};
 use super::dynamics::{FlightState, StanceState2d};
 use super::leg_angle::LegAngleLaw;
 use super::params::{FlightGains, PlanarParams};
@@ -18,14 +18,22 @@ use crate::stance::StanceState;
 pub enum EnergyTarget {
     /// The 1D target h_des (Fig. 13).
     Naive,
-    /// h_des raised by −Ẽ_θ/(m_s g) (eqs. 18–21, Fig. 14).
+    /// h_des raised by −Ẽ_θ/(m_s g), Ẽ_θ from the paper's estimates (19)–(20) (eq. 21).
+    Paper,
+    /// Eq. (21) with E_θ evaluated on the plan: the take-off angle and rate predicted along the
+    /// planned leg trajectory, the 2D lift-off map, the target refined until the predicted 2D
+    /// apex is h_des (Fig. 14; docs/model-2d.md §7).
     Corrected,
 }
+
+/// Refinements of the corrected target (each one FF plan); the 2nd changes it by < 1e-5 m.
+pub const CORRECTION_ITERATIONS: usize = 3;
 
 impl EnergyTarget {
     pub fn name(self) -> &'static str {
         match self {
             EnergyTarget::Naive => "naive",
+            EnergyTarget::Paper => "paper",
             EnergyTarget::Corrected => "corrected",
         }
     }
@@ -76,11 +84,11 @@ impl PlanarController {
         &self.stance
     }
 
-    /// The apex the 1D planner aims at for a stance that began in state `td`.
+    /// The apex the 1D planner aims at first, for a stance that began in state `td`.
     pub fn planned_target_m(&self, td: &StanceState2d, ground_m: f64, h_des_m: f64) -> f64 {
         match self.target {
             EnergyTarget::Naive => h_des_m,
-            EnergyTarget::Corrected => corrected_target_m(
+            EnergyTarget::Paper | EnergyTarget::Corrected => corrected_target_m(
                 &self.believed,
                 h_des_m,
                 ground_m,
@@ -97,10 +105,16 @@ impl PlanarController {
         ground_m: f64,
         h_des_m: f64,
     ) -> Result<PlanarPlan, ControllerError> {
-        let planned_target_m = self.planned_target_m(td, ground_m, h_des_m);
-        let plan = self
-            .stance
-            .on_touchdown(&leg_state(td), ground_m, planned_target_m)?;
+        let mut planned_target_m = self.planned_target_m(td, ground_m, h_des_m);
+        let x = leg_state(td);
+        let mut plan = self.stance.on_touchdown(&x, ground_m, planned_target_m)?;
+        if self.target == EnergyTarget::Corrected {
+            for _ in 0..CORRECTION_ITERATIONS {
+                let apex = predicted_apex_m(&self.believed, plan.solution(), td, ground_m);
+                planned_target_m += h_des_m - apex;
+                plan = self.stance.on_touchdown(&x, ground_m, planned_target_m)?;
+            }
+        }
         Ok(PlanarPlan {
             plan,
             planned_target_m,
@@ -116,8 +130,32 @@ impl PlanarController {
     ) -> (CurrentCommand, f64) {
         let c = self
             .stance
-            .command(&plan.plan, t_since_plan_s, &leg_state(x));
+            .command(&plan.plan, t_since_plan_s, &self.leg_state_seen(x));
         (c, 0.0)
+    }
+
+    /// The 1D state the stance law is given: the carriage shifted by m_s·a_θ/k, where
+    /// a_θ = L θ̇² + g (1 − cos θ) is the radial acceleration the inclined, turning leg adds to
+    /// the 1D leg equation (docs/model-2d.md §6). The 1D model then computes the true L̈ from it,
+    /// and the EFL's feedback on L̈ and L⃛ acts on the real leg acceleration instead of lagging
+    /// behind an unmodelled one.
+    pub fn leg_state_seen(&self, x: &StanceState2d) -> StanceState {
+        if self.target != EnergyTarget::Corrected {
+            return leg_state(x);
+        }
+        let m = &self.believed.model;
+        let a = x.l_m * x.dtheta_rad_per_s * x.dtheta_rad_per_s
+            + m.g_m_per_s2 * (1.0 - x.theta_rad.cos());
+        // ȧ_θ, with θ̈ of the passive stance: the shift's rate goes into L̇a so that L⃛ is right too.
+        let w = x.dtheta_rad_per_s;
+        let ddtheta = super::dynamics::stance_theta_accel(&self.believed, x, 0.0);
+        let da = x.dl_m_per_s * w * w
+            + 2.0 * x.l_m * w * ddtheta
+            + m.g_m_per_s2 * x.theta_rad.sin() * w;
+        let mut s = leg_state(x);
+        s.la_m += m.ms_kg * a / m.k_n_per_m;
+        s.dla_m_per_s += m.ms_kg * da / m.k_n_per_m;
+        s
     }
 
     /// The flight command: zero current, the leg-angle torque.

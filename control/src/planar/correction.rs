@@ -74,3 +74,76 @@ pub fn corrected_target_m(
     let e = energy_offset_j(p, h_des_m, ground_m, theta_td_rad, dtheta_td_rad_per_s);
     h_des_m - e / (m.ms_kg * m.g_m_per_s2)
 }
+
+/// Step of the take-off prediction's RK4 on the leg angle (the pendulum is ≈ 4 rad/s).
+const PREDICT_STEP_S: f64 = 5e-4;
+
+/// θ and θ̇ at the planned lift-off: the passive stance equation of θ
+/// (`dynamics::stance_theta_accel`, τ = 0) integrated from the touchdown state along the planned
+/// L(t), L̇(t) (the EFL holds the leg on the plan). A sharper estimate than eq. (20).
+pub fn takeoff_on_plan(
+    p: &PlanarParams,
+    plan: &crate::stance::StanceSolution,
+    td: &super::StanceState2d,
+) -> (f64, f64) {
+    let end = plan.stance_time_s();
+    let steps = (end / PREDICT_STEP_S).ceil().max(1.0) as usize;
+    let h = end / steps as f64;
+    let accel = |t: f64, th: f64, w: f64| {
+        let leg = plan.state_at(t);
+        let s = super::StanceState2d {
+            la_m: leg.la_m,
+            l_m: leg.l_m,
+            theta_rad: th,
+            dla_m_per_s: leg.dla_m_per_s,
+            dl_m_per_s: leg.dl_m_per_s,
+            dtheta_rad_per_s: w,
+        };
+        super::dynamics::stance_theta_accel(p, &s, 0.0)
+    };
+    let (mut th, mut w) = (td.theta_rad, td.dtheta_rad_per_s);
+    for i in 0..steps {
+        let t = i as f64 * h;
+        let (k1t, k1w) = (w, accel(t, th, w));
+        let (k2t, k2w) = (
+            w + 0.5 * h * k1w,
+            accel(t + 0.5 * h, th + 0.5 * h * k1t, w + 0.5 * h * k1w),
+        );
+        let (k3t, k3w) = (
+            w + 0.5 * h * k2w,
+            accel(t + 0.5 * h, th + 0.5 * h * k2t, w + 0.5 * h * k2w),
+        );
+        let (k4t, k4w) = (w + h * k3w, accel(t + h, th + h * k3t, w + h * k3w));
+        th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t);
+        w += h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w);
+    }
+    (th, w)
+}
+
+/// The 2D apex a plan leads to: the planned lift-off with the take-off angle of
+/// [`takeoff_on_plan`], the lift-off map (`dynamics::liftoff`), then the ballistic flight of the
+/// centre of mass, the hip back above it at the touchdown angle (the leg-angle law brings the
+/// leg back near it by the apex).
+pub fn predicted_apex_m(
+    p: &PlanarParams,
+    plan: &crate::stance::StanceSolution,
+    td: &super::StanceState2d,
+    ground_m: f64,
+) -> f64 {
+    let (th, w) = takeoff_on_plan(p, plan, td);
+    let lo = plan.liftoff();
+    let s = super::StanceState2d {
+        la_m: lo.la_m,
+        l_m: p.model.l0_m,
+        theta_rad: th,
+        dla_m_per_s: lo.dla_m_per_s,
+        dl_m_per_s: lo.dl_m_per_s,
+        dtheta_rad_per_s: w,
+    };
+    let f = super::dynamics::liftoff(p, &s, 0.0, ground_m).flight;
+    let md_over_m = p.leg_mass_kg() * p.leg.com_from_hip_m / p.total_mass_kg();
+    let y_com = f.y_m - md_over_m * f.theta_rad.cos();
+    let dy_com = f.dy_m_per_s + md_over_m * f.theta_rad.sin() * f.dtheta_rad_per_s;
+    let apex_com = y_com + dy_com.max(0.0).powi(2) / (2.0 * p.model.g_m_per_s2);
+    apex_com + md_over_m * td.theta_rad.cos()
+}

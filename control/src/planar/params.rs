@@ -68,7 +68,7 @@ impl FlightGains {
     /// choice (the paper does not give them), see docs/model-2d.md.
     pub const HOPPER_2D: FlightGains = FlightGains {
         theta0_rad: -4.5 * std::f64::consts::PI / 180.0,
-        k_rad_s_per_m: 0.25,
+        k_rad_s_per_m: 0.4,
         xdot_ref_m_per_s: 0.66,
         omega_rad_per_s: 30.0,
         zeta: 1.0,

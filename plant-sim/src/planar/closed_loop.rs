@@ -42,6 +42,9 @@ pub struct PlanarHop {
     pub takeoff_dtheta_rad_per_s: f64,
     /// Mean forward hip speed over the hop (from the previous apex to this one).
     pub mean_forward_speed_m_per_s: f64,
+    /// L̇ just before lift-off: planned (the 1D plan) and in the plant.
+    pub planned_liftoff_dl_m_per_s: f64,
+    pub liftoff_dl_m_per_s: f64,
 }
 
 impl PlanarHop {
@@ -163,6 +166,8 @@ struct HopStats {
     to_dtheta: f64,
     sum_dx: f64,
     dx_samples: usize,
+    planned_dl: f64,
+    liftoff_dl: f64,
 }
 
 struct Run<'a> {
@@ -227,6 +232,7 @@ impl Run<'_> {
             self.hop.u_ff_a = plan.plan.u_ff_a;
             self.hop.td_theta = s.theta_rad;
             self.hop.td_dtheta = s.dtheta_rad_per_s;
+            self.hop.planned_dl = plan.plan.solution().liftoff_velocity_m_s();
             self.plan = Some(plan);
             self.stage = Stage::Stance { t_plan_s: s.t_s };
         }
@@ -258,8 +264,9 @@ impl Run<'_> {
                 self.touched_down = true;
                 self.lifted_off = false;
             }
-            PlantEvent::Liftoff { t_s, .. } => {
+            PlantEvent::Liftoff { t_s, dl_m_per_s } => {
                 self.last_event_t_s = t_s;
+                self.hop.liftoff_dl = dl_m_per_s;
                 self.lifted_off = true;
             }
             PlantEvent::Apex { t_s, height_m } => {
@@ -292,6 +299,8 @@ impl Run<'_> {
             takeoff_theta_rad: h.to_theta,
             takeoff_dtheta_rad_per_s: h.to_dtheta,
             mean_forward_speed_m_per_s: mean(h.sum_dx, h.dx_samples),
+            planned_liftoff_dl_m_per_s: h.planned_dl,
+            liftoff_dl_m_per_s: h.liftoff_dl,
         });
         self.hop = HopStats::default();
     }

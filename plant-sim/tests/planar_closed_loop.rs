@@ -1,0 +1,111 @@
+//! The planar closed loop of Section V on the base apex schedule and the seeded terrain of the 1D
+//! study: the corrected FF+EFL tracks within 0.5 percentage point of the 1D FF+EFL's AE, the
+//! naive one shows a clearly larger steady offset (Figs. 13–14).
+
+#![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+
+use control::controller::{Controller, ControllerKind};
+use control::planar::controller::{EnergyTarget, PlanarController};
+use control::planar::params::PlanarConfig;
+use plant_sim::Terrain;
+use plant_sim::closed_loop::{LoopSettings, run_apex_schedule};
+use plant_sim::planar::PlanarStart;
+use plant_sim::planar::closed_loop::{PlanarLoopSettings, PlanarRun, run_planar_schedule};
+
+/// The base schedule of the 1D study (`config/study-apex.toml`): its initial apex and targets.
+fn schedule() -> (f64, Vec<f64>) {
+    let text = include_str!("../../config/study-apex.toml");
+    let numbers = |s: &str| -> Vec<f64> {
+        s.split(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .filter_map(|t| t.parse().ok())
+            .collect()
+    };
+    let code: String = text
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let (head, list) = code.split_once("\napex_m =").unwrap();
+    let initial = numbers(head.split_once("initial_apex_m =").unwrap().1)[0];
+    (initial, numbers(list))
+}
+
+fn run_2d(cfg: &PlanarConfig, target: EnergyTarget) -> PlanarRun {
+    let (initial, apexes) = schedule();
+    let p = cfg.planar();
+    let c = PlanarController::new(&p, cfg.limits, &cfg.efl, cfg.flight, target).unwrap();
+    let settings = PlanarLoopSettings {
+        control_period_s: cfg.sim.control_period_s,
+        start: PlanarStart {
+            apex_m: initial,
+            dx_m_per_s: cfg.flight.xdot_ref_m_per_s,
+            theta_rad: cfg.flight.theta0_rad,
+        },
+        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
+    };
+    run_planar_schedule(&p, &c, &apexes, &settings, &mut |_| {}).unwrap()
+}
+
+fn ae_1d(cfg: &PlanarConfig) -> f64 {
+    let (initial, apexes) = schedule();
+    let c = Controller::new(
+        ControllerKind::FfEfl,
+        &cfg.model,
+        cfg.limits,
+        &cfg.efl,
+        false,
+    )
+    .unwrap();
+    let settings = LoopSettings {
+        control_period_s: cfg.sim.control_period_s,
+        start_apex_m: initial,
+        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
+    };
+    run_apex_schedule(&cfg.model, &c, &apexes, &settings)
+        .unwrap()
+        .ae_pct()
+}
+
+#[test]
+fn corrected_tracks_like_1d_and_naive_shows_the_offset() {
+    let cfg = PlanarConfig::HOPPER_2D;
+    let one_d = ae_1d(&cfg);
+    let naive = run_2d(&cfg, EnergyTarget::Naive);
+    let corrected = run_2d(&cfg, EnergyTarget::Corrected);
+    let paper = run_2d(&cfg, EnergyTarget::Paper);
+    for (name, r) in [("naive", &naive), ("paper", &paper), ("corrected", &corrected)] {
+        eprintln!(
+            "{name}: AE {:.3} %, mean error {:+.3} %, mean current {:.3} A, speed {:.3} m/s, stopped {:?}",
+            r.ae_pct(),
+            r.mean_error_pct(),
+            r.mean_current_a(),
+            r.mean_forward_speed_m_per_s(),
+            r.stopped_at
+        );
+        for h in &r.hops {
+            eprintln!(
+                "  des {:.4} ach {:.4} err {:+.2} % td {:+.2}° to {:+.2}° w_td {:+.3} w_to {:+.3} v {:.3} u {:.2} dl {:.4}/{:.4}",
+                h.desired_apex_m,
+                h.achieved_apex_m,
+                100.0 * h.relative_error(),
+                h.touchdown_theta_rad.to_degrees(),
+                h.takeoff_theta_rad.to_degrees(),
+                h.touchdown_dtheta_rad_per_s,
+                h.takeoff_dtheta_rad_per_s,
+                h.mean_forward_speed_m_per_s,
+                h.mean_current_a,
+                h.planned_liftoff_dl_m_per_s,
+                h.liftoff_dl_m_per_s
+            );
+        }
+    }
+    eprintln!("1D FF+EFL AE {one_d:.3} %");
+    assert_eq!(naive.stopped_at, None);
+    assert_eq!(corrected.stopped_at, None);
+    assert!(
+        (corrected.ae_pct() - one_d).abs() <= 0.5,
+        "corrected {} vs 1D {one_d}",
+        corrected.ae_pct()
+    );
+    assert!(naive.mean_error_pct().abs() > 4.0 * corrected.mean_error_pct().abs().max(0.5));
+}
