@@ -10,6 +10,9 @@
 //! the cycle counter going back), and a restarted planner (after SIGKILL) cleans up the dead
 //! one's ports when it creates its node and plans again from the next touchdown.
 //!
+//! Under systemd (`NOTIFY_SOCKET`) it sends READY=1 once its ports are open and WATCHDOG=1 while
+//! its loop goes round (daemon::service::watchdog, as hopperd).
+//!
 //! Exit codes: 0 after SIGINT/SIGTERM, 2 bad input (arguments, config), 1 a failure while running.
 
 use clap::Parser;
@@ -20,7 +23,8 @@ use planner::config::PlannerConfig;
 use planner::core::{Outcome, PlannerCore};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 /// Longest sleep between two drains of the queues when no event comes: short, so that the state
@@ -173,10 +177,33 @@ impl Refusals {
     }
 }
 
+/// The loop's heartbeat for systemd's watchdog (config/systemd/hopper-planner.service is
+/// Type=notify with WatchdogSec): READY=1 once the ports are open, WATCHDOG=1 only while the
+/// loop goes round (it does at least every [`WAIT`]), STOPPING=1 at the end.
+#[derive(Default)]
+struct Alive {
+    started: AtomicBool,
+    rounds: AtomicU64,
+    finished: AtomicBool,
+}
+
+impl daemon::service::watchdog::Liveness for Alive {
+    fn started(&self) -> bool {
+        self.started.load(Ordering::Acquire)
+    }
+    fn progress(&self) -> u64 {
+        self.rounds.load(Ordering::Relaxed)
+    }
+    fn finished(&self) -> bool {
+        self.finished.load(Ordering::Acquire)
+    }
+}
+
 struct Planner {
     core: PlannerCore,
     ports: Ports,
     refusals: Refusals,
+    alive: Arc<Alive>,
 }
 
 impl Planner {
@@ -242,7 +269,9 @@ impl Planner {
     }
 
     fn run(&mut self) -> Result<(), Failure> {
+        self.alive.started.store(true, Ordering::Release);
         while !STOP.load(Ordering::Relaxed) {
+            self.alive.rounds.fetch_add(1, Ordering::Relaxed);
             self.drain_events()?;
             self.drain_state()?;
             self.drain_events()?;
@@ -270,12 +299,19 @@ fn run(args: &Args) -> Result<(), Failure> {
         core.limits().u_min_a,
         core.limits().u_max_a
     );
+    let alive = Arc::new(Alive::default());
+    let watchdog = daemon::service::watchdog::spawn(Arc::clone(&alive));
     let mut planner = Planner {
         core,
         ports,
         refusals: Refusals::default(),
+        alive: Arc::clone(&alive),
     };
     let outcome = planner.run();
+    alive.finished.store(true, Ordering::Release);
+    if let Some(w) = watchdog {
+        let _ = w.join();
+    }
     let stats = planner.core.stats();
     eprintln!("{}", stats.summary_line());
     if args.stats_json {
