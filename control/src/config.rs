@@ -388,7 +388,7 @@ impl ConfigError {
                 s.meaning,
                 s.unit_or_dimensionless()
             ),
-            None => String::new(),
+            None => planar_rule_text(key),
         };
         match &self.kind {
             K::Syntax { message } => write!(f, "TOML syntax error: {message}"),
@@ -1053,6 +1053,21 @@ fn classify_planar_unknown(section: &str, name: &str) -> ConfigErrorKind {
         .map(|s| s.name);
     let suggestion = closest(name, names).map(|n| format!("{section}.{n}"));
     ConfigErrorKind::UnknownKey { suggestion }
+}
+
+/// The rule of a planar key, as `rule_text` words it for the 1D keys.
+fn planar_rule_text(dotted: &str) -> String {
+    match PLANAR_KEYS.iter().find(|s| s.dotted() == dotted) {
+        Some(s) => {
+            let unit = if s.unit.is_empty() {
+                "dimensionless"
+            } else {
+                s.unit
+            };
+            format!("{} ({}, {unit})", s.rule.describe(), s.meaning)
+        }
+        None => String::new(),
+    }
 }
 
 fn check_value_rule(rule: Rule, value: f64) -> Result<(), ConfigErrorKind> {

@@ -73,7 +73,11 @@ fn corrected_tracks_like_1d_and_naive_shows_the_offset() {
     let naive = run_2d(&cfg, EnergyTarget::Naive);
     let corrected = run_2d(&cfg, EnergyTarget::Corrected);
     let paper = run_2d(&cfg, EnergyTarget::Paper);
-    for (name, r) in [("naive", &naive), ("paper", &paper), ("corrected", &corrected)] {
+    for (name, r) in [
+        ("naive", &naive),
+        ("paper", &paper),
+        ("corrected", &corrected),
+    ] {
         eprintln!(
             "{name}: AE {:.3} %, mean error {:+.3} %, mean current {:.3} A, speed {:.3} m/s, stopped {:?}",
             r.ae_pct(),

@@ -149,9 +149,8 @@ impl PlanarController {
         // ȧ_θ, with θ̈ of the passive stance: the shift's rate goes into L̇a so that L⃛ is right too.
         let w = x.dtheta_rad_per_s;
         let ddtheta = super::dynamics::stance_theta_accel(&self.believed, x, 0.0);
-        let da = x.dl_m_per_s * w * w
-            + 2.0 * x.l_m * w * ddtheta
-            + m.g_m_per_s2 * x.theta_rad.sin() * w;
+        let da =
+            x.dl_m_per_s * w * w + 2.0 * x.l_m * w * ddtheta + m.g_m_per_s2 * x.theta_rad.sin() * w;
         let mut s = leg_state(x);
         s.la_m += m.ms_kg * a / m.k_n_per_m;
         s.dla_m_per_s += m.ms_kg * da / m.k_n_per_m;

@@ -1,0 +1,119 @@
+//! The planar plant against physics and against the 1D plant: with friction off the energy
+//! account closes over hops; with θ ≡ 0 (started upright, no hip torque) it takes the 1D plant's
+//! steps exactly.
+
+#![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+
+use control::ModelParams;
+use control::planar::PlanarParams;
+use plant_sim::planar::{PlanarPlant, PlanarStart};
+use plant_sim::{Phase, Plant, PlantEvent, Terrain};
+
+/// A current profile that pumps energy in stance: u while the leg is in stance, 0 in flight.
+fn current(stance: bool, t_s: f64) -> f64 {
+    if stance {
+        4.0 + 2.0 * (7.0 * t_s).sin()
+    } else {
+        0.0
+    }
+}
+
+#[test]
+fn energy_closes_to_1e6_j_over_hops_with_friction_off() {
+    let model = ModelParams {
+        b1_n_s_per_m: 0.0,
+        f1_n: 0.0,
+        b2_n_s_per_m: 0.0,
+        f2_n: 0.0,
+        ..ModelParams::HOPPER_C
+    };
+    let p = PlanarParams {
+        model,
+        ..PlanarParams::HOPPER_2D
+    };
+    let start = PlanarStart {
+        apex_m: 0.65,
+        dx_m_per_s: 0.6,
+        theta_rad: -0.08,
+    };
+    let mut plant = PlanarPlant::new(p, Terrain::new(3, 0.01).unwrap(), start).unwrap();
+    let e0 = plant.energy().total_j();
+    let (mut apexes, mut worst) = (0, 0.0f64);
+    while apexes < 6 {
+        let s = plant.state();
+        assert!(s.t_s < 10.0, "no hops");
+        let stance = s.phase == Phase::Stance;
+        // A leg-swing torque in flight, passive in stance: both actuators do work.
+        let tau = if stance {
+            0.0
+        } else {
+            -3.0 * (s.theta_rad + 0.08) - 0.3 * s.dtheta_rad_per_s
+        };
+        let r = plant.advance(current(stance, s.t_s), tau, 1e-3);
+        assert!(!r.fallen && r.rejected.is_none());
+        apexes += r
+            .events()
+            .filter(|e| matches!(e, PlantEvent::Apex { .. }))
+            .count();
+        worst = worst.max((plant.energy().total_j() - e0).abs());
+    }
+    let e = plant.energy();
+    // The test means something: energy went in and out of every store.
+    assert!(e.actuator_work_j > 1.0 && e.leg_actuator_work_j.abs() > 1e-3);
+    assert!(e.touchdown_j > 0.1 && e.liftoff_j > 0.1);
+    eprintln!("energy drift over 6 hops: {worst:.3e} J");
+    assert!(worst < 1e-6, "energy drift {worst} J");
+}
+
+/// Lift-off velocities and apexes of the two plants under the same current, hop by hop.
+fn hops_1d(terrain: Terrain, n: usize) -> Vec<(f64, f64)> {
+    let mut plant = Plant::new(ModelParams::HOPPER_C, terrain, 0.65).unwrap();
+    let mut out = Vec::new();
+    let mut lo = f64::NAN;
+    while out.len() < n {
+        let s = plant.state();
+        let r = plant.advance(current(s.phase == Phase::Stance, s.t_s), 1e-3);
+        for e in r.events() {
+            match e {
+                PlantEvent::Liftoff { dl_m_per_s, .. } => lo = dl_m_per_s,
+                PlantEvent::Apex { height_m, .. } => out.push((lo, height_m)),
+                PlantEvent::Touchdown { .. } => {}
+            }
+        }
+    }
+    out
+}
+
+fn hops_2d(terrain: Terrain, n: usize) -> Vec<(f64, f64)> {
+    let start = PlanarStart {
+        apex_m: 0.65,
+        dx_m_per_s: 0.0,
+        theta_rad: 0.0,
+    };
+    let mut plant = PlanarPlant::new(PlanarParams::HOPPER_2D, terrain, start).unwrap();
+    let mut out = Vec::new();
+    let mut lo = f64::NAN;
+    while out.len() < n {
+        let s = plant.state();
+        assert_eq!(s.theta_rad, 0.0);
+        let r = plant.advance(current(s.phase == Phase::Stance, s.t_s), 0.0, 1e-3);
+        for e in r.events() {
+            match e {
+                PlantEvent::Liftoff { dl_m_per_s, .. } => lo = dl_m_per_s,
+                PlantEvent::Apex { height_m, .. } => out.push((lo, height_m)),
+                PlantEvent::Touchdown { .. } => {}
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn with_theta_zero_the_1d_plant_is_reproduced_bit_for_bit() {
+    let terrain = Terrain::new(5, 0.01).unwrap();
+    let one_d = hops_1d(terrain, 5);
+    let two_d = hops_2d(terrain, 5);
+    // The same arithmetic (see plant_sim::planar::field::R): equal to the last bit, not merely close.
+    assert_eq!(one_d, two_d);
+    assert!(one_d.iter().all(|(lo, apex)| *lo > 0.5 && *apex > 0.55));
+}
