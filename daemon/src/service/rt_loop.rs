@@ -282,14 +282,19 @@ impl Loop {
                 .event
                 .is_some_and(|e| e.kind == EventKind::Touchdown.code());
             let mut extra = None;
+            let mut waited_ns = 0;
             if touchdown {
                 self.publish(&out);
                 self.out.flush();
+                let w0 = now_ns()?;
                 extra = self.await_touchdown_plan(&mut out, stop);
+                waited_ns = now_ns()?.saturating_sub(w0);
             }
             self.act(&out, extra, touchdown);
             self.out.cycle_done();
-            self.acc.compute_ns(now_ns()?.saturating_sub(start));
+            // Compute time is the cycle's own work, not the wait for the planner.
+            let busy_ns = now_ns()?.saturating_sub(start).saturating_sub(waited_ns);
+            self.acc.compute_ns(busy_ns);
             self.await_estimates(stop);
         }
         self.shut_down(t_s);

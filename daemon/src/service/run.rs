@@ -6,7 +6,7 @@
 //! starting the bus or iceoryx2, or while running (the clock, the RT setup itself).
 
 use crate::cycle::Cycle;
-use crate::rt::setup::{RtGrant, RtRequest, check_rt_rights, enter_rt};
+use crate::rt::setup::{RtGrant, RtRequest, check_rt_rights, enter_rt, request_zero_cpu_latency};
 use crate::service::drives::Drives;
 use crate::service::io_thread::{self, IoPorts, IoReport};
 use crate::service::options::Options;
@@ -90,6 +90,25 @@ fn runtime(e: impl std::fmt::Display) -> Failure {
 fn run(opts: &Options) -> Result<(), Failure> {
     let s = setup::load(opts).map_err(Failure::Input)?;
     let rt = rt_request(&s, opts)?;
+    eprintln!(
+        "hopperd: {} on {}, controller {}, {}{}",
+        if opts.lockstep {
+            "lock-step"
+        } else {
+            "real time"
+        },
+        s.bus,
+        s.cfg.controller.kind,
+        match rt {
+            Some(r) => format!("SCHED_FIFO {} on core {}", r.priority, r.core),
+            None => "no RT setup".to_string(),
+        },
+        if s.schedule.is_empty() {
+            String::new()
+        } else {
+            format!(", apex schedule of {} entries", s.schedule.len())
+        }
+    );
     let mut cycle =
         Cycle::new(&s.cfg, &s.model, &s.layout).map_err(|e| Failure::Input(e.to_string()))?;
     if !s.schedule.is_empty() {
@@ -138,6 +157,8 @@ fn run(opts: &Options) -> Result<(), Failure> {
             io_thread::run(io_ports, io_side)
         })
         .map_err(runtime)?;
+    // As cyclictest does: keep the CPUs out of deep idle states while the RT loop runs.
+    let _cpu_latency = rt.and_then(|_| request_zero_cpu_latency().ok());
     let dog = watchdog::spawn(shared.clone());
     let (lockstep, max_cycles) = (opts.lockstep, opts.max_cycles);
     let rt_thread = std::thread::Builder::new()
