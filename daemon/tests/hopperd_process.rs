@@ -201,3 +201,101 @@ fn a_plan_of_another_layout_version_is_refused_with_a_clear_message() {
     );
     assert!(err.contains(&want), "{err}");
 }
+
+#[test]
+fn without_rt_rights_it_names_each_missing_one_and_refuses_with_exit_2() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: dropping to nobody with zero RT limits needs root");
+        return;
+    }
+    use std::os::unix::process::CommandExt;
+    const NOBODY: u32 = 65534;
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hopperd"));
+    cmd.args(["--bus", &format!("shm:{}", unique("norights"))]);
+    // SAFETY: only async-signal-safe system calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            let zero = libc::rlimit {
+                rlim_cur: 0,
+                rlim_max: 0,
+            };
+            let ok = libc::setrlimit(libc::RLIMIT_RTPRIO, &zero) == 0
+                && libc::setrlimit(libc::RLIMIT_MEMLOCK, &zero) == 0
+                && libc::setgroups(0, std::ptr::null()) == 0
+                && libc::setresgid(NOBODY, NOBODY, NOBODY) == 0
+                // Leaving uid 0 for good clears the capabilities.
+                && libc::setresuid(NOBODY, NOBODY, NOBODY) == 0;
+            if ok {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
+        });
+    }
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    for needle in [
+        "SCHED_FIFO",
+        "mlockall",
+        "--allow-non-rt",
+        "rt.priority = 80",
+    ] {
+        assert!(err.contains(needle), "{needle:?} not in {err}");
+    }
+}
+
+/// Armed, in flight, then the leg compressed: in stance 1.
+fn in_stance(drives: &mut Drives, ipc: &Ipcs) {
+    assert!(
+        drives.serve_until(T, |d| d.armed() && d.torques > 10),
+        "never armed"
+    );
+    drives.compression_m = 0.01;
+    let mut events = Vec::new();
+    assert!(
+        drives.serve_until(T, |_| {
+            events.extend(ipc.drain_events());
+            events.iter().any(|e| e.kind == EventKind::Touchdown.code())
+        }),
+        "no touchdown"
+    );
+}
+
+#[test]
+fn a_plan_out_of_range_and_la_outside_its_soft_limits_are_faults() {
+    for case in ["plan", "la"] {
+        let (bus, prefix) = (unique(case), unique(case));
+        let ipc = Ipcs::open(&prefix);
+        let mut drives = Drives::open(&bus);
+        let d = hopperd(&prefix, &lockstep_args(&format!("shm:{bus}"), &[]));
+        in_stance(&mut drives, &ipc);
+        let want = if case == "plan" {
+            let mut plan = Plan::zeroed();
+            plan.stance_id = 1;
+            plan.validity = PlanValidity::Reached.code();
+            plan.u_ff_a = 1e3; // far beyond the current limits
+            plan.dt_s = 0.001;
+            plan.n_samples = 10;
+            ipc.plans.send_copy(plan).unwrap();
+            (FaultReason::PlanOutOfRange, NodeCode::None)
+        } else {
+            drives.la_m = 0.2; // beyond la_max_m = 0.105
+            (FaultReason::LaOutOfLimits, NodeCode::Actuator)
+        };
+        let mut events = Vec::new();
+        drives.serve_until(T, |_| {
+            events.extend(ipc.drain_events());
+            !fault_reasons(&events).is_empty()
+        });
+        let n = drives.torques;
+        drives.serve_until(T, |d| d.torques > n + 20);
+        events.extend(ipc.drain_events());
+        assert_eq!(fault_reasons(&events), vec![want], "{case}");
+        assert_eq!(ipc.last_state().unwrap().u_a, 0.0, "{case}");
+        signal(&d, libc::SIGTERM);
+        drives.serve_until(Duration::from_secs(2), |_| false);
+        assert_eq!(finish(d, T).0, Some(0), "{case}");
+    }
+}

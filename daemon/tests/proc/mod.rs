@@ -62,7 +62,9 @@ pub struct Drives {
     pub layout: CanLayout,
     /// Every message received from hopperd, in order.
     pub seen: Vec<Message>,
-    /// Rod compression and hip height the encoders report (in flight by default).
+    /// Carriage position, rod compression and hip height the encoders report (in flight by
+    /// default).
+    pub la_m: f64,
     pub compression_m: f64,
     pub y_m: f64,
     /// Which of actuator, leg, body answer.
@@ -79,6 +81,7 @@ impl Drives {
             bus: open_bus(&format!("shm:{bus}")).unwrap(),
             layout: CanLayout::embedded().unwrap(),
             seen: Vec::new(),
+            la_m: 0.0,
             compression_m: 0.0,
             y_m: 0.6,
             answering: [true; 3],
@@ -95,7 +98,10 @@ impl Drives {
             vel_rev_s: 0.0,
         };
         let nodes = [
-            (l.actuator.node_id, est(l.actuator.units().unwrap(), 0.0)),
+            (
+                l.actuator.node_id,
+                est(l.actuator.units().unwrap(), self.la_m),
+            ),
             (
                 l.leg_encoder.node_id,
                 est(l.leg_encoder.units().unwrap(), self.compression_m),
