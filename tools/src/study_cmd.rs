@@ -28,6 +28,10 @@ enum Study {
     Reach(ReachArgs),
     /// EFL tracking a reference made without Coulomb friction at 6 A, against FF's constant 6 A (Figs. 5–6).
     Tracking(TrackingArgs),
+    /// The planar hopper hopping forward over the apex schedule on rough terrain: naive FF+EFL
+    /// (Fig. 13) or corrected by the energy offset of eqs. (18)–(21) (Fig. 14).
+    #[command(name = "2d")]
+    TwoD(TwoDArgs),
 }
 
 /// The controllers of MODEL.md §4.
@@ -134,6 +138,35 @@ pub struct TrackingArgs {
     pub common: CommonArgs,
 }
 
+#[derive(Args)]
+pub struct TwoDArgs {
+    /// The 1D FF target as in 1D: the steady apex offset of Fig. 13.
+    #[arg(long, conflicts_with_all = ["corrected", "paper"])]
+    pub naive: bool,
+    /// The FF target corrected by Ẽθ with the paper's take-off estimates (19)–(20) literally.
+    #[arg(long, conflicts_with = "corrected")]
+    pub paper: bool,
+    /// The FF target corrected by the energy offset Ẽθ of eqs. (18)–(21), evaluated on the plan,
+    /// and the EFL aware of the turning leg (Fig. 14; docs/model-2d.md §7) [default].
+    #[arg(long)]
+    pub corrected: bool,
+    /// Planar config (TOML like config/hopper-2d.toml); default: the built-in values of that file.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
+    #[arg(long, value_name = "FILE")]
+    pub schedule: Option<PathBuf>,
+    /// Terrain seed [default: the config's sim.seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Print a JSON summary as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Output directory for CSV and PNG files [default: out/study-2d/].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
 /// `36x31` → (36, 31): f1 points by b1 points.
 fn parse_grid(s: &str) -> Result<(usize, usize), String> {
     let bad = || format!("grid {s:?}: expected <f1 points>x<b1 points>, e.g. 36x31, each 2..=500");
@@ -153,6 +186,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
         Study::Robustness(a) => study::robustness::run(&a),
         Study::Reach(a) => study::reach::run(&a),
         Study::Tracking(a) => study::tracking::run(&a),
+        Study::TwoD(a) => study::twod::run(&a),
     }
 }
 

@@ -9,6 +9,7 @@ pub mod reach;
 pub mod robustness;
 pub mod schedule;
 pub mod tracking;
+pub mod twod;
 
 use crate::CliError;
 use crate::study_cmd::CommonArgs;

@@ -1,0 +1,344 @@
+//! `hopper study 2d`: the planar hopper of Section V hopping forward over the base apex schedule
+//! on the seeded rough terrain of `study apex`: leg angle placed in flight by eq. (17) with PFL,
+//! the 1D FF+EFL in stance, the FF target naive (Fig. 13) or corrected by Ẽ_θ (eqs. 18–21,
+//! Fig. 14). The 1D FF+EFL on the same schedule and terrain runs alongside as the yardstick.
+
+use crate::CliError;
+use crate::plot::{self, Legend, Panel, Series, Style};
+use crate::study::closed_loop::{self, LoopSetup};
+use crate::study::output::{self, Csv};
+use crate::study::progress::Progress;
+use crate::study::schedule::Schedule;
+use crate::study_cmd::TwoDArgs;
+use control::controller::ControllerKind;
+use control::planar::PlanarParams;
+use control::planar::controller::{EnergyTarget, PlanarController};
+use control::planar::params::PlanarConfig;
+use plant_sim::Terrain;
+use plant_sim::planar::PlanarStart;
+use plant_sim::planar::closed_loop::{
+    PlanarLoopSettings, PlanarRun, PlanarSample, run_planar_schedule,
+};
+use serde_json::json;
+
+/// A 2D run and its trace (every control sample, thinned for plotting).
+pub struct TwoDResult {
+    pub target: EnergyTarget,
+    pub run: PlanarRun,
+    /// (t, u, τ, θ) every `TRACE_EVERY` samples.
+    pub trace: Vec<[f64; 4]>,
+    /// AE of the 1D FF+EFL on the same schedule and terrain.
+    pub ae_1d_pct: f64,
+}
+
+const TRACE_EVERY: usize = 2;
+
+/// The config: `--config FILE` (a `config/hopper-2d.toml`-like file) or the built-in values.
+pub fn load_config(path: Option<&std::path::Path>) -> Result<PlanarConfig, CliError> {
+    let Some(path) = path else {
+        return Ok(PlanarConfig::HOPPER_2D);
+    };
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::Input(format!("cannot read config file {name}: {e}")))?;
+    control::config::parse_planar_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))
+}
+
+/// Runs the 2D study and the 1D yardstick (no files written).
+pub fn simulate(
+    cfg: &PlanarConfig,
+    schedule: &Schedule,
+    seed: u64,
+    target: EnergyTarget,
+    progress: Option<&Progress>,
+) -> Result<TwoDResult, CliError> {
+    let params: PlanarParams = cfg.planar();
+    let controller = PlanarController::new(&params, cfg.limits, &cfg.efl, cfg.flight, target)
+        .map_err(|e| CliError::Input(format!("controller: {e}")))?;
+    let terrain = Terrain::new(seed, cfg.sim.terrain_amplitude_m)
+        .map_err(|e| CliError::Input(format!("terrain: {e}")))?;
+    let settings = PlanarLoopSettings {
+        control_period_s: cfg.sim.control_period_s,
+        start: PlanarStart {
+            apex_m: schedule.initial_apex_m,
+            dx_m_per_s: cfg.flight.xdot_ref_m_per_s,
+            theta_rad: cfg.flight.theta0_rad,
+        },
+        terrain,
+    };
+    let mut trace = Vec::new();
+    let mut n = 0usize;
+    let mut hop = 0usize;
+    let mut record = |s: &PlanarSample| {
+        if n % TRACE_EVERY == 0 {
+            trace.push([s.state.t_s, s.command.u_a, s.tau_n_m, s.state.theta_rad]);
+        }
+        n += 1;
+        if s.hop > hop {
+            hop = s.hop;
+            if let Some(p) = progress {
+                p.tick();
+            }
+        }
+    };
+    let run = run_planar_schedule(
+        &params,
+        &controller,
+        &schedule.apex_m,
+        &settings,
+        &mut record,
+    )
+    .map_err(|e| CliError::Runtime(e.to_string()))?;
+    if let Some(p) = progress {
+        p.tick();
+    }
+    let setup = LoopSetup {
+        cfg: cfg.hopper(),
+        believed: cfg.model,
+        kind: ControllerKind::FfEfl,
+        jounce_ff: false,
+        seed,
+    };
+    let ae_1d_pct = closed_loop::run(&setup, schedule)?.ae_pct();
+    Ok(TwoDResult {
+        target,
+        run,
+        trace,
+        ae_1d_pct,
+    })
+}
+
+pub fn run(args: &TwoDArgs) -> Result<(), CliError> {
+    let cfg = load_config(args.config.as_deref())?;
+    let schedule = Schedule::load(
+        args.schedule.as_deref(),
+        cfg.model.l0_m,
+        cfg.sim.terrain_amplitude_m,
+    )?;
+    let target = if args.naive {
+        EnergyTarget::Naive
+    } else if args.paper {
+        EnergyTarget::Paper
+    } else {
+        EnergyTarget::Corrected
+    };
+    let dir = output::out_dir(args.out.as_deref(), "2d")?;
+    let progress = Progress::new("2d hops", schedule.apex_m.len());
+    let seed = args.seed.unwrap_or(cfg.sim.seed);
+    let r = simulate(&cfg, &schedule, seed, target, Some(&progress))?;
+    if let Some(hop) = r.run.stopped_at {
+        eprintln!("warning: the run ended early at hop {hop} (stopped hopping or fell)");
+    }
+    let name = target.name();
+    let csv_path = dir.join(format!("2d-{name}.csv"));
+    hops_csv(&r.run, cfg.model.l0_m).write(&csv_path)?;
+    let trace_path = dir.join(format!("2d-{name}-trace.csv"));
+    trace_csv(&r).write(&trace_path)?;
+    let png_path = dir.join(format!("2d-{name}.png"));
+    draw(&png_path, &r, cfg.model.l0_m)?;
+    print_table(&r);
+    output::report_files(&[csv_path, trace_path, png_path]);
+    if args.json {
+        output::print_json(&json!({
+            "mode": name,
+            "hops": r.run.hops.len(),
+            "ae_pct": r.run.ae_pct(),
+            "mean_current_a": r.run.mean_current_a(),
+            "mean_forward_speed_m_s": r.run.mean_forward_speed_m_per_s(),
+            "mean_error_pct": r.run.mean_error_pct(),
+            "ae_1d_ffefl_pct": r.ae_1d_pct,
+        }));
+    }
+    Ok(())
+}
+
+fn hops_csv(r: &PlanarRun, l0_m: f64) -> Csv {
+    let mut csv = Csv::new(&[
+        "hop",
+        "ground_m",
+        "desired_apex_m",
+        "achieved_apex_m",
+        "clearance_m",
+        "planned_target_m",
+        "u_ff_a",
+        "mean_current_a",
+        "touchdown_theta_rad",
+        "takeoff_theta_rad",
+        "touchdown_dtheta_rad_per_s",
+        "mean_forward_speed_m_per_s",
+    ]);
+    for (i, h) in r.hops.iter().enumerate() {
+        debug_assert!(h.clearance_m > 0.0 || l0_m > 0.0);
+        csv.row(&[
+            i as f64,
+            h.ground_m,
+            h.desired_apex_m,
+            h.achieved_apex_m,
+            h.clearance_m,
+            h.planned_target_m,
+            h.u_ff_a,
+            h.mean_current_a,
+            h.touchdown_theta_rad,
+            h.takeoff_theta_rad,
+            h.touchdown_dtheta_rad_per_s,
+            h.mean_forward_speed_m_per_s,
+        ]);
+    }
+    csv
+}
+
+fn trace_csv(r: &TwoDResult) -> Csv {
+    let mut csv = Csv::new(&["t_s", "u_a", "tau_n_m", "theta_rad"]);
+    for s in &r.trace {
+        csv.row(s);
+    }
+    csv
+}
+
+fn print_table(r: &TwoDResult) {
+    println!(
+        " hop  ground_mm  desired_m  achieved_m  err/clear_%  target_m  td_deg  to_deg  speed_m_s  mean_u_a"
+    );
+    for (i, h) in r.run.hops.iter().enumerate() {
+        println!(
+            "{i:4}  {:9.2}  {:9.4}  {:10.4}  {:11.2}  {:8.4}  {:6.2}  {:6.2}  {:9.3}  {:8.3}",
+            1e3 * h.ground_m,
+            h.desired_apex_m,
+            h.achieved_apex_m,
+            100.0 * h.relative_error(),
+            h.planned_target_m,
+            h.touchdown_theta_rad.to_degrees(),
+            h.takeoff_theta_rad.to_degrees(),
+            h.mean_forward_speed_m_per_s,
+            h.mean_current_a,
+        );
+    }
+    println!(
+        "2d {}: {} hops, AE {:.3} % (1D FF+EFL on the same schedule and terrain: {:.3} %), mean error {:+.3} %, mean current {:.3} A, mean forward speed {:.3} m/s",
+        r.target.name(),
+        r.run.hops.len(),
+        r.run.ae_pct(),
+        r.ae_1d_pct,
+        r.run.mean_error_pct(),
+        r.run.mean_current_a(),
+        r.run.mean_forward_speed_m_per_s(),
+    );
+}
+
+fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), CliError> {
+    let hops = &r.run.hops;
+    let hop = |i: usize| (i + 1) as f64;
+    let per_hop = |f: &dyn Fn(&plant_sim::planar::closed_loop::PlanarHop) -> f64| {
+        hops.iter()
+            .enumerate()
+            .map(|(i, h)| (hop(i), f(h)))
+            .collect::<Vec<_>>()
+    };
+    let ground: Vec<(f64, f64)> = hops
+        .iter()
+        .enumerate()
+        .flat_map(|(i, h)| {
+            [
+                (hop(i) - 0.5, h.ground_m + l0_m),
+                (hop(i) + 0.5, h.ground_m + l0_m),
+            ]
+        })
+        .collect();
+    let label = match r.target {
+        EnergyTarget::Naive => "2D, naive FF+EFL (Fig. 13)",
+        EnergyTarget::Paper => "2D, FF+EFL with the paper's Ẽθ (19)–(20)",
+        EnergyTarget::Corrected => "2D, FF+EFL corrected by Ẽθ (Fig. 14)",
+    };
+    let apex = Panel::new(
+        &format!(
+            "{label}: AE {:.2} % (1D FF+EFL {:.2} %), mean error {:+.2} %",
+            r.run.ae_pct(),
+            r.ae_1d_pct,
+            r.run.mean_error_pct()
+        ),
+        "hop",
+        "hip height (m)",
+        vec![
+            Series::new(
+                "desired apex",
+                per_hop(&|h| h.desired_apex_m),
+                Style::LineDot,
+                plot::CYAN,
+            ),
+            Series::new(
+                "achieved apex",
+                per_hop(&|h| h.achieved_apex_m),
+                Style::Cross,
+                plot::RED,
+            ),
+            Series::new("terrain + L0", ground, Style::Line, plot::GREEN),
+        ],
+    )
+    .legend_at(Legend::UpperRight);
+    let errors = Panel::new(
+        "Apex error relative to the clearance",
+        "hop",
+        "(achieved − desired) / clearance (%)",
+        vec![Series::new(
+            "error",
+            per_hop(&|h| 100.0 * h.relative_error()),
+            Style::LineDot,
+            plot::RED,
+        )],
+    );
+    let angles = Panel::new(
+        "Leg angle at touchdown and take-off",
+        "hop",
+        "θ (deg)",
+        vec![
+            Series::new(
+                "touchdown θ",
+                per_hop(&|h| h.touchdown_theta_rad.to_degrees()),
+                Style::LineDot,
+                plot::BLUE,
+            ),
+            Series::new(
+                "take-off θ",
+                per_hop(&|h| h.takeoff_theta_rad.to_degrees()),
+                Style::LineDot,
+                plot::ORANGE,
+            ),
+            Series::new(
+                "−(take-off θ)",
+                per_hop(&|h| -h.takeoff_theta_rad.to_degrees()),
+                Style::Dashed,
+                plot::GREY,
+            ),
+        ],
+    )
+    .legend_at(Legend::LowerRight);
+    let current = Panel::new(
+        &format!(
+            "Series-elastic actuator current (mean over stance {:.2} A)",
+            r.run.mean_current_a()
+        ),
+        "t (s)",
+        "u (A)",
+        vec![Series::new(
+            "u",
+            staircase(&r.trace),
+            Style::Line,
+            plot::PURPLE,
+        )],
+    );
+    plot::panels_png(path, "", &[apex, errors, angles, current], (1400, 1600))
+        .map_err(|e| output::plot_error(path, e))
+}
+
+/// The held current as a staircase (zero-order hold): exact vertical steps draw cleanly, where a
+/// line through the samples would draw near-vertical slivers.
+fn staircase(trace: &[[f64; 4]]) -> Vec<(f64, f64)> {
+    let mut pts = Vec::with_capacity(2 * trace.len());
+    for (i, s) in trace.iter().enumerate() {
+        if i > 0 {
+            pts.push((s[0], trace[i - 1][1]));
+        }
+        pts.push((s[0], s[1]));
+    }
+    pts
+}
