@@ -7,7 +7,8 @@
 #    SCHED_FIFO PRIORITY, mlockall, /dev/cpu_dma_latency 0) over shm for SECONDS at 1 kHz;
 #    hopper-planner too if it has been built. hopperd prints its --stats-json line: wake-up
 #    latency p50/p99/p99.9/max, cycle compute time p50/p99/max, deadline misses, plan latency.
-# 2. cyclictest -m -p<PRIORITY> -a<CORE> -i1000 for the same number of wake-ups.
+# 2. cyclictest -m -p<PRIORITY> -a<CORE> -i1000 for the same number of wake-ups, with hopper-sim
+#    (and the planner) still running, so both see the same background load.
 # Both percentiles are nearest rank on 1 µs bins, reported as the bin's upper edge.
 # Needs root (or CAP_SYS_NICE + CAP_IPC_LOCK); installs Debian's rt-tests if cyclictest is missing.
 set -euo pipefail
@@ -52,7 +53,8 @@ OURS="$("$BIN/hopperd" --config "$CFG/hopperd.toml" --bus "shm:$NAME" --arm --st
 cat "$CFG/hopperd.err" >&2
 echo "$OURS"
 
-echo "== cyclictest -m -p${PRIO} -a${CORE} -i1000 -l${LOOPS} -q -h1000 =="
+# hopper-sim (and the planner) keep running: cyclictest measures under the same background load.
+echo "== cyclictest -m -p${PRIO} -a${CORE} -i1000 -l${LOOPS} -q -h1000 (hopper-sim still running) =="
 CT_OUT="$(cyclictest -m -p"$PRIO" -a"$CORE" -i1000 -l"$LOOPS" -q -h1000)"
 CT="$(awk '
     /^[0-9]+[ \t]+[0-9]+/ { bin[$1 + 0] = $2 + 0; if ($1 + 1 > nb) nb = $1 + 1 }

@@ -299,3 +299,44 @@ fn a_plan_out_of_range_and_la_outside_its_soft_limits_are_faults() {
         assert_eq!(finish(d, T).0, Some(0), "{case}");
     }
 }
+
+#[test]
+fn stats_come_every_second_and_count_every_wake_up() {
+    use iceoryx2::prelude::*;
+    let (bus, prefix) = (unique("stats"), unique("stats"));
+    let node = ipc_types::services::node().unwrap();
+    let sub = ipc_types::services::open_stats_in(&node, Some(&prefix))
+        .unwrap()
+        .subscriber_builder()
+        .create()
+        .unwrap();
+    // Real time, no drives: the loop idles (no faults in idle) and accounts every cycle.
+    let d = hopperd(&prefix, &["--bus", &format!("shm:{bus}"), "--allow-non-rt"]);
+    let mut got: Vec<Stats> = Vec::new();
+    let start = std::time::Instant::now();
+    while got.len() < 3 && start.elapsed() < T {
+        while let Some(s) = sub.receive().unwrap() {
+            got.push(*s);
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    signal(&d, libc::SIGINT);
+    let (code, _, err) = finish(d, T);
+    assert_eq!(code, Some(0), "SIGINT ends like SIGTERM: {err}");
+    assert!(got.len() >= 3, "{} stats samples", got.len());
+    for w in got.windows(2) {
+        assert_eq!(
+            w[1].cycles - w[0].cycles,
+            1000,
+            "one sample per 1000 cycles at 1 kHz"
+        );
+        assert!(w[1].t_s > w[0].t_s);
+    }
+    for s in &got {
+        s.validate().unwrap();
+        let binned: u64 = s.latency_bins.iter().sum::<u64>() + s.latency_overflow;
+        assert_eq!(binned, s.cycles, "every wake-up is in the histogram");
+        assert_eq!(s.faults, 0);
+        assert!(s.compute_max_s > 0.0);
+    }
+}
