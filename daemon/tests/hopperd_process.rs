@@ -302,7 +302,6 @@ fn a_plan_out_of_range_and_la_outside_its_soft_limits_are_faults() {
 
 #[test]
 fn stats_come_every_second_and_count_every_wake_up() {
-    use iceoryx2::prelude::*;
     let (bus, prefix) = (unique("stats"), unique("stats"));
     let node = ipc_types::services::node().unwrap();
     let sub = ipc_types::services::open_stats_in(&node, Some(&prefix))
