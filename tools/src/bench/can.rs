@@ -121,6 +121,7 @@ pub fn run(a: &CanArgs) -> Result<(), CliError> {
         )));
     }
     warn_debug();
+    can_driver::shm::quiet_iceoryx2_logs();
     let spec = format!("shm:bench-can-{}", std::process::id());
     let mut bus = open_bus(&spec).map_err(|e| CliError::Runtime(e.to_string()))?;
     let s2 = spec.clone();

@@ -11,6 +11,7 @@ use ipc_types::{
     CommandResponse, Event, EventKind, FaultReason, NodeCode, PLAN_SAMPLES, Phase, Plan,
     PlanValidity, RefSample, StateSample, Stats,
 };
+use serde::Serialize;
 use serde_json::{Map, Value, json};
 
 /// Name of a code, or "unknown(N)".
@@ -22,29 +23,75 @@ fn name_of<T: std::fmt::Debug, E>(r: Result<T, E>, code: u32) -> String {
 }
 
 pub fn phase_name(code: u32) -> String {
-    name_of(Phase::from_code(code), code)
+    phase_str(code).to_string()
+}
+
+/// Lower-case name of a phase code ("unknown" for a code no variant has).
+pub fn phase_str(code: u32) -> &'static str {
+    match Phase::from_code(code) {
+        Ok(Phase::Idle) => "idle",
+        Ok(Phase::Armed) => "armed",
+        Ok(Phase::Flight) => "flight",
+        Ok(Phase::Stance) => "stance",
+        Ok(Phase::Fault) => "fault",
+        Err(_) => "unknown",
+    }
+}
+
+/// A state sample as JSON (serialised straight from this struct: the recorder writes one per
+/// cycle, so no intermediate `Value`).
+#[derive(Serialize)]
+struct StateJson {
+    cycle: u64,
+    t_s: f64,
+    phase: u32,
+    phase_name: &'static str,
+    flags: u32,
+    stance_id: u64,
+    la_m: f64,
+    l_m: f64,
+    y_m: f64,
+    dla_m_per_s: f64,
+    dl_m_per_s: f64,
+    dy_m_per_s: f64,
+    u_a: f64,
+    u_ff_a: f64,
+    u_efl_a: f64,
+    wakeup_latency_s: f64,
+    apex_target_m: f64,
+}
+
+impl From<&StateSample> for StateJson {
+    fn from(s: &StateSample) -> Self {
+        Self {
+            cycle: s.cycle,
+            t_s: s.t_s,
+            phase: s.phase,
+            phase_name: phase_str(s.phase),
+            flags: s.flags,
+            stance_id: s.stance_id,
+            la_m: s.la_m,
+            l_m: s.l_m,
+            y_m: s.y_m,
+            dla_m_per_s: s.dla_m_per_s,
+            dl_m_per_s: s.dl_m_per_s,
+            dy_m_per_s: s.dy_m_per_s,
+            u_a: s.u_a,
+            u_ff_a: s.u_ff_a,
+            u_efl_a: s.u_efl_a,
+            wakeup_latency_s: s.wakeup_latency_s,
+            apex_target_m: s.apex_target_m,
+        }
+    }
 }
 
 pub fn state(s: &StateSample) -> Value {
-    json!({
-        "cycle": s.cycle,
-        "t_s": s.t_s,
-        "phase": s.phase,
-        "phase_name": phase_name(s.phase),
-        "flags": s.flags,
-        "stance_id": s.stance_id,
-        "la_m": s.la_m,
-        "l_m": s.l_m,
-        "y_m": s.y_m,
-        "dla_m_per_s": s.dla_m_per_s,
-        "dl_m_per_s": s.dl_m_per_s,
-        "dy_m_per_s": s.dy_m_per_s,
-        "u_a": s.u_a,
-        "u_ff_a": s.u_ff_a,
-        "u_efl_a": s.u_efl_a,
-        "wakeup_latency_s": s.wakeup_latency_s,
-        "apex_target_m": s.apex_target_m,
-    })
+    serde_json::to_value(StateJson::from(s)).unwrap_or(Value::Null)
+}
+
+/// [`state`] appended to `out` as JSON text.
+pub fn write_state(out: &mut Vec<u8>, s: &StateSample) -> Result<(), String> {
+    serde_json::to_writer(out, &StateJson::from(s)).map_err(|e| e.to_string())
 }
 
 pub fn event(e: &Event) -> Value {
@@ -163,16 +210,38 @@ pub fn response(r: &CommandResponse) -> Value {
     })
 }
 
+#[derive(Serialize)]
+struct CanFrameJson<'a> {
+    t_s: f64,
+    id: u32,
+    extended: bool,
+    remote: bool,
+    error: bool,
+    len: usize,
+    data: &'a [u8],
+}
+
+impl<'a> CanFrameJson<'a> {
+    fn new(f: &'a CanFrame, t_s: f64) -> Self {
+        Self {
+            t_s,
+            id: f.id(),
+            extended: f.is_extended(),
+            remote: f.is_remote(),
+            error: f.is_error(),
+            len: f.len(),
+            data: f.data(),
+        }
+    }
+}
+
 pub fn can_frame(f: &CanFrame, t_s: f64) -> Value {
-    json!({
-        "t_s": t_s,
-        "id": f.id(),
-        "extended": f.is_extended(),
-        "remote": f.is_remote(),
-        "error": f.is_error(),
-        "len": f.len(),
-        "data": f.data(),
-    })
+    serde_json::to_value(CanFrameJson::new(f, t_s)).unwrap_or(Value::Null)
+}
+
+/// [`can_frame`] appended to `out` as JSON text.
+pub fn write_can_frame(out: &mut Vec<u8>, f: &CanFrame, t_s: f64) -> Result<(), String> {
+    serde_json::to_writer(out, &CanFrameJson::new(f, t_s)).map_err(|e| e.to_string())
 }
 
 /// A JSON Schema (draft 2020-12) describing `example`: every field with its JSON type.

@@ -72,7 +72,10 @@ impl RecordingWriter {
         meta: BTreeMap<String, String>,
     ) -> Result<Self, String> {
         let file = File::create(path).map_err(|e| mcap_err(path, e))?;
+        // LZ4 chunks: a third of the JSON's size at a small cost (zstd packs tighter but is
+        // several times slower, and the recorder must keep up with a lock-step run).
         let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Lz4))
             .profile("")
             .library(concat!("hopper ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -110,6 +113,22 @@ impl RecordingWriter {
         publish_time_ns: u64,
         msg: &Value,
     ) -> Result<(), String> {
+        self.write_bytes(
+            topic,
+            log_time_ns,
+            publish_time_ns,
+            msg.to_string().as_bytes(),
+        )
+    }
+
+    /// A message already serialised as JSON text.
+    pub fn write_bytes(
+        &mut self,
+        topic: &str,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        json: &[u8],
+    ) -> Result<(), String> {
         let &channel_id = self
             .channels
             .get(topic)
@@ -122,7 +141,7 @@ impl RecordingWriter {
             publish_time: publish_time_ns,
         };
         self.w
-            .write_to_known_channel(&header, msg.to_string().as_bytes())
+            .write_to_known_channel(&header, json)
             .map_err(|e| format!("writing a {topic} message: {e}"))?;
         *self.counts.entry(topic.to_string()).or_default() += 1;
         Ok(())

@@ -61,6 +61,10 @@ struct Tally {
     state_gaps: u64,
     state_lost: u64,
     rejected: u64,
+    /// Frames the bus dropped from our queue (we fell behind).
+    can_lost: u64,
+    /// The JSON text of the message being written (reused).
+    buf: Vec<u8>,
 }
 
 fn check(a: &RecordArgs) -> Result<(), CliError> {
@@ -129,6 +133,12 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
         bus,
     };
     let mut w = RecordingWriter::create(&a.out, &topics, meta).map_err(CliError::Runtime)?;
+    // Said once every port is attached: from here on nothing published is missed.
+    eprintln!(
+        "recording {} ({}); Ctrl-C stops",
+        a.out.display(),
+        topics.join(", ")
+    );
     let mut tally = Tally::default();
     let result = record_loop(a, &mut ports, &mut w, &mut tally);
     // Finish the file whatever happened, so what was recorded stays readable.
@@ -136,11 +146,12 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
     result?;
     let summary: Vec<String> = counts.iter().map(|(t, n)| format!("{t} {n}")).collect();
     eprintln!(
-        "\nrecorded {}: {}; state samples lost {} (in {} gaps), samples refused {}",
+        "\nrecorded {}: {}; state samples lost {} (in {} gaps), CAN frames lost {}, samples refused {}",
         a.out.display(),
         summary.join(", "),
         tally.state_lost,
         tally.state_gaps,
+        tally.can_lost,
         tally.rejected
     );
     Ok(())
@@ -175,7 +186,7 @@ fn record_loop(
 fn progress(a: &RecordArgs, w: &RecordingWriter, tally: &Tally, t: Duration, tty: bool) {
     let c = |topic: &str| w.counts().get(topic).copied().unwrap_or(0);
     let line = format!(
-        "recording {}: {:.0} s, state {}, events {}, plans {}, stats {}, can {}, lost {}",
+        "recording {}: {:.0} s, state {}, events {}, plans {}, stats {}, can {}, lost: state {} can {}",
         a.out.display(),
         t.as_secs_f64(),
         c(TOPIC_STATE),
@@ -183,7 +194,8 @@ fn progress(a: &RecordArgs, w: &RecordingWriter, tally: &Tally, t: Duration, tty
         c(TOPIC_PLAN),
         c(TOPIC_STATS),
         c(TOPIC_CAN),
-        tally.state_lost
+        tally.state_lost,
+        tally.can_lost
     );
     let mut err = std::io::stderr();
     let _ = if tty {
@@ -216,7 +228,9 @@ fn drain(ports: &mut Ports, w: &mut RecordingWriter, tally: &mut Tally) -> Resul
             tally.state_lost += p.cycle - last - 1;
         }
         tally.last_cycle = Some(p.cycle);
-        w.write(TOPIC_STATE, now(), ns_of_s(p.t_s), &json::state(p))?;
+        tally.buf.clear();
+        json::write_state(&mut tally.buf, p)?;
+        w.write_bytes(TOPIC_STATE, now(), ns_of_s(p.t_s), &tally.buf)?;
     }
     while let Some(s) = ports
         .events
@@ -253,13 +267,11 @@ fn drain(ports: &mut Ports, w: &mut RecordingWriter, tally: &mut Tally) -> Resul
         while let Some(ev) = bus.try_recv().map_err(|e| format!("the bus: {e}"))? {
             n += 1;
             let t_s = ipc::monotonic_s();
-            w.write(
-                TOPIC_CAN,
-                now(),
-                ns_of_s(t_s),
-                &json::can_frame(ev.frame(), t_s),
-            )?;
+            tally.buf.clear();
+            json::write_can_frame(&mut tally.buf, ev.frame(), t_s)?;
+            w.write_bytes(TOPIC_CAN, now(), ns_of_s(t_s), &tally.buf)?;
         }
+        tally.can_lost = bus.stats().lost_frames;
     }
     Ok(n)
 }
