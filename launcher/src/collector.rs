@@ -27,6 +27,8 @@ pub struct Collector {
     events: Subscriber<Ipc, Event, ()>,
     plans: Subscriber<Ipc, Plan, ()>,
     stats_sub: Subscriber<Ipc, Stats, ()>,
+    state_service:
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, StateSample, ()>,
     _node: Node<Ipc>,
 }
 
@@ -42,7 +44,8 @@ impl Collector {
     /// Opens the four channels; `l0_m` is the model's rod length (for the clearance).
     pub fn open(l0_m: f64) -> Result<Self, ServiceError> {
         let node = services::node()?;
-        let state = services::open_state(&node)?
+        let state_service = services::open_state(&node)?;
+        let state = state_service
             .subscriber_builder()
             .buffer_size(services::STATE_QUEUE)
             .create()
@@ -72,8 +75,15 @@ impl Collector {
             events,
             plans,
             stats_sub,
+            state_service,
             _node: node,
         })
+    }
+
+    /// Processes publishing on hopper/state in this namespace: a hopperd (dead ones were
+    /// cleaned up when this collector's node was made).
+    pub fn state_publishers(&self) -> usize {
+        self.state_service.dynamic_config().number_of_publishers()
     }
 
     pub fn book(&self) -> &HopBook {

@@ -6,11 +6,13 @@
 //! - [`child`]: one child process (own process group, PR_SET_PDEATHSIG, SIGTERM then SIGKILL);
 //! - [`hops`]: plans, stances and apexes joined into hop records, AE as the in-process study;
 //! - [`collector`]: the launcher's iceoryx2 subscribers feeding the hop book;
+//! - [`config`]: a relaxed daemon config for machines that stall;
 //! - [`stack`]: start the three, wait for hops, stop, and the run's report.
 
 pub mod binaries;
 pub mod child;
 pub mod collector;
+pub mod config;
 pub mod hops;
 pub mod stack;
 

@@ -89,8 +89,13 @@ pub fn rt_priorities_allowed(priority: i32) -> bool {
 }
 
 impl StackSpec {
-    /// The defaults on `bus`: lock-step, everything started, embedded configs.
+    /// The defaults on `bus`: lock-step, everything started, embedded configs; the planner at
+    /// [`PLANNER_RT_PRIORITY`] when this process may (in lock-step hopperd waits for the plan in
+    /// the touchdown cycle, and the simulated drive trips after 50 ms without a command: a
+    /// planner at normal priority on a loaded machine can take that long to be scheduled).
     pub fn new(bus: &str) -> Self {
+        let planner_rt_priority =
+            rt_priorities_allowed(PLANNER_RT_PRIORITY).then_some(PLANNER_RT_PRIORITY);
         Self {
             bus: bus.to_string(),
             timing: Timing::Lockstep,
@@ -103,7 +108,7 @@ impl StackSpec {
             start_planner: true,
             hopperd_args: Vec::new(),
             sim_rt_priority: None,
-            planner_rt_priority: None,
+            planner_rt_priority,
         }
     }
 
@@ -125,6 +130,11 @@ impl StackSpec {
 pub enum LaunchError {
     #[error("{0}")]
     Config(String),
+    #[error(
+        "a hopperd already publishes on {service} in this IPC namespace (HOPPER_IPC_PREFIX = {prefix:?}): \
+         stop it, or start this stack under another HOPPER_IPC_PREFIX"
+    )]
+    Busy { service: String, prefix: String },
     #[error(transparent)]
     Service(#[from] ServiceError),
     #[error(transparent)]
@@ -252,6 +262,12 @@ impl Stack {
     pub fn start(spec: &StackSpec, bins: &Binaries) -> Result<Self, LaunchError> {
         let cfg = configs(spec)?;
         let collector = Collector::open(cfg.l0_m)?;
+        if collector.state_publishers() > 0 {
+            return Err(LaunchError::Busy {
+                service: ipc_types::services::name(ipc_types::services::STATE),
+                prefix: std::env::var(ipc_types::services::PREFIX_ENV).unwrap_or_default(),
+            });
+        }
         let mut stack = Stack {
             bins: bins.clone(),
             spec: spec.clone(),

@@ -14,7 +14,11 @@ fn lockstep_ffefl_reproduces_the_in_process_study() {
     common::namespace("lockstep");
     let bins = common::binaries();
     let kind = ControllerKind::FfEfl;
-    let spec = common::study_spec(StackSpec::new(&common::bus("lockstep")), kind);
+    let mut spec = common::study_spec(StackSpec::new(&common::bus("lockstep")), kind);
+    // The embedded configs with the simulated drive watchdog at 0.5 s instead of 50 ms: lock-step
+    // stands still while hopperd is silent, but the watchdog runs on the wall clock, and this
+    // shared VM stalls processes for 50 ms at times. Nothing else changes.
+    spec.config = Some(common::tolerant_config("lockstep", 5, 0.5));
     let (report, wall) = common::run_stack("lockstep", &spec, &bins, Duration::from_secs(240));
 
     let reference = common::in_process(kind, common::HOPS);

@@ -1,11 +1,425 @@
-//! `hopper run`: Start hopper-sim, hopper-planner and hopperd, hop, and print a summary.
+//! `hopper run`: start hopper-sim, hopper-planner and hopperd, hop N times, print a summary.
+//!
+//! The stack is the launcher crate's: three child processes in their own process groups with
+//! PR_SET_PDEATHSIG, so none outlives this command even when it is killed; Ctrl-C (SIGINT) or
+//! SIGTERM stops them in order (hopperd first: zero current, drives idle) and prints what was
+//! made so far. The hops are the launcher's records (plan + apex event joined by stance id) and
+//! AE is the in-process study's metric (MODEL.md §5).
+//!
+//! Defaults make `cargo run --release -p tools --bin hopper -- run` work on a fresh clone with
+//! nothing installed: the shm bus `shm:hopper-run-<pid>` (no kernel CAN), lock-step (no
+//! real-time rights needed, deterministic: the study's hops exactly), FF+EFL, 30 hops of the
+//! study schedule (config/study-apex.toml, embedded) from its start apex on the config's seeded
+//! terrain; without `--config`, lock-step runs on the embedded configs with the simulated drive
+//! watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is silent, but the
+//! watchdog runs on the wall clock: a loaded machine's stall of 50 ms would trip it). Run from cargo (`CARGO` is set), it first runs
+//! `cargo build -p plant-sim -p daemon -p planner --bins` in the same profile so the three
+//! executables exist and are current (≈ 1 s when they are); otherwise it looks for them
+//! (launcher::binaries) and, when they are missing, says which command builds them.
 
 use crate::cli_error::CliError;
+use crate::study::schedule::{BUILT_IN, Schedule};
 use clap::Args;
+use control::HopperConfig;
+use control::controller::ControllerKind;
+use launcher::binaries::{BUILD_COMMAND, Binaries};
+use launcher::hops::{Hop, ae_pct};
+use launcher::stack::{LaunchError, Progress, Stack, StackReport, StackSpec, Timing};
+use serde_json::{Value, json};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 #[derive(Debug, Args)]
-pub struct RunArgs {}
+pub struct RunArgs {
+    /// Bus: `shm:<name>` (default `shm:hopper-run-<pid>`), `vcan0`, or `can0` (the robot: no
+    /// simulator is started, real time only).
+    #[arg(long)]
+    pub bus: Option<String>,
+    /// hopperd.toml for hopperd and the planner (the simulator takes the model and CAN files it
+    /// names); default: the embedded configs.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Stance controller.
+    #[arg(long, default_value = "ffefl", value_parser = ["ff", "efl", "ffefl"])]
+    pub controller: String,
+    /// Hops to make before stopping.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub hops: u32,
+    /// The simulator on the wall clock at 1 kHz (hopperd real time, SCHED_FIFO when allowed).
+    #[arg(long, conflicts_with = "lockstep")]
+    pub realtime: bool,
+    /// The simulator advances one period per command of hopperd (the default on shm and vcan).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Apex schedule (the format of config/study-apex.toml); default: the study's, embedded.
+    #[arg(long)]
+    pub schedule: Option<PathBuf>,
+    /// Terrain seed of the simulator (default: the model config's sim.seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Give up when the hops are not made within this many seconds (default: 60 + 2 per hop).
+    #[arg(long)]
+    pub timeout_s: Option<f64>,
+    /// Do not build the executables first, even when run from cargo.
+    #[arg(long)]
+    pub no_build: bool,
+    /// Print the summary's figures as one JSON object on the last line.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: RunArgs) -> Result<(), CliError> {
-    Err(CliError::Runtime("hopper run: not built yet".into()))
+/// The simulated drives' watchdog in a lock-step run without `--config` (the robot's is 50 ms).
+const LOCKSTEP_WATCHDOG_S: f64 = 0.5;
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    INTERRUPTED.store(true, Ordering::Relaxed);
+}
+
+fn install_signal_handlers() -> Result<(), CliError> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+        let previous = unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
+        if previous == libc::SIG_ERR {
+            return Err(CliError::Runtime(format!(
+                "cannot install the handler for signal {sig}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The model hopperd's config names (for the schedule's check), or Hopper C.
+fn model_of(config: Option<&Path>) -> Result<HopperConfig, CliError> {
+    let Some(path) = config else {
+        return Ok(HopperConfig::HOPPER_C);
+    };
+    let d = daemon::config::DaemonConfig::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+    let model_path = d.resolve(path, &d.files.model_config);
+    let text = std::fs::read_to_string(&model_path).map_err(|e| {
+        CliError::Input(format!(
+            "{}: cannot read the model config: {e}",
+            model_path.display()
+        ))
+    })?;
+    control::config::parse_config(&text, &model_path.display().to_string())
+        .map_err(|e| CliError::Input(e.to_string()))
+}
+
+/// The schedule file for hopperd and its start apex: the one given, or the embedded study
+/// schedule written to `scratch`.
+fn schedule(
+    args: &RunArgs,
+    model: &HopperConfig,
+    scratch: &Path,
+) -> Result<(PathBuf, f64), CliError> {
+    let (l0, terrain) = (model.model.l0_m, model.sim.terrain_amplitude_m);
+    if let Some(p) = &args.schedule {
+        let s = Schedule::load(Some(p), l0, terrain)?;
+        return Ok((p.clone(), s.initial_apex_m));
+    }
+    let s = Schedule::parse(BUILT_IN, "the embedded config/study-apex.toml", l0, terrain)?;
+    let path = scratch.join("study-apex.toml");
+    std::fs::write(&path, BUILT_IN)
+        .map_err(|e| CliError::Runtime(format!("cannot write {}: {e}", path.display())))?;
+    Ok((path, s.initial_apex_m))
+}
+
+fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
+    if on_robot && args.lockstep {
+        return Err(CliError::Input(
+            "--lockstep needs the simulator, which is never started on can0: use --realtime".into(),
+        ));
+    }
+    Ok(if args.realtime || on_robot {
+        Timing::Realtime
+    } else {
+        Timing::Lockstep
+    })
+}
+
+fn spec(args: &RunArgs, scratch: &Path) -> Result<StackSpec, CliError> {
+    let bus = args
+        .bus
+        .clone()
+        .unwrap_or_else(|| format!("shm:hopper-run-{}", std::process::id()));
+    bus.parse::<can_driver::BusSpec>()
+        .map_err(|e| CliError::Input(format!("--bus: {e}")))?;
+    let on_robot = bus == "can0";
+    let kind = ControllerKind::from_name(&args.controller).ok_or_else(|| {
+        CliError::Input(format!(
+            "--controller {}: not ff, efl or ffefl",
+            args.controller
+        ))
+    })?;
+    let model = model_of(args.config.as_deref())?;
+    let (schedule, start_apex_m) = schedule(args, &model, scratch)?;
+    let timing = timing(args, on_robot)?;
+    let mut spec = match timing {
+        Timing::Realtime => StackSpec::realtime(&bus),
+        Timing::Lockstep => StackSpec::new(&bus),
+    };
+    spec.controller = Some(kind);
+    spec.config = match (&args.config, timing) {
+        (Some(c), _) => Some(c.clone()),
+        // Lock-step stands still while hopperd is silent, but hopper-sim's drive watchdog runs on
+        // the wall clock (50 ms): a loaded machine's stall would trip it and end the run.
+        (None, Timing::Lockstep) => Some(
+            launcher::config::write_relaxed_config(scratch, 5, LOCKSTEP_WATCHDOG_S).map_err(
+                |e| CliError::Runtime(format!("cannot write the lock-step config: {e}")),
+            )?,
+        ),
+        (None, Timing::Realtime) => None,
+    };
+    spec.schedule = Some(schedule);
+    spec.start_apex_m = Some(start_apex_m);
+    spec.seed = Some(args.seed.unwrap_or(model.sim.seed));
+    spec.start_sim = !on_robot;
+    Ok(spec)
+}
+
+/// The executables: built first when run from cargo (unless --no-build), else found.
+fn binaries(no_build: bool) -> Result<Binaries, CliError> {
+    if !no_build && std::env::var_os("CARGO").is_some() {
+        let release = !cfg!(debug_assertions);
+        eprintln!(
+            "hopper run: building the stack: {BUILD_COMMAND}{}",
+            if release { " --release" } else { "" }
+        );
+        return Binaries::build(release).map_err(|e| CliError::Runtime(e.to_string()));
+    }
+    Binaries::find().map_err(|e| CliError::Runtime(e.to_string()))
+}
+
+/// One line of where the run stands.
+fn progress_line(p: &Progress<'_>) -> String {
+    let last = p.hops.last().map_or(String::new(), |h| {
+        format!(
+            "  apex {:.4} m (target {:.4})",
+            h.record.achieved_apex_m, h.record.desired_apex_m
+        )
+    });
+    let stats = p.stats.map_or(String::new(), |s| {
+        format!(
+            "  cycles {}  deadline misses {}",
+            s.cycles, s.deadline_misses
+        )
+    });
+    format!(
+        "hop {}/{}{last}  AE {:.4} %{stats}  {:.1} s",
+        p.hops.len(),
+        p.want,
+        ae_pct(p.hops),
+        p.elapsed.as_secs_f64()
+    )
+}
+
+enum Ending {
+    Done,
+    Interrupted,
+    Failed(LaunchError),
+}
+
+/// Polls until the hops are made, the time is up, something fails, or a signal comes.
+fn hop(stack: &mut Stack, want: usize, timeout: Duration) -> Ending {
+    let tty = std::io::stderr().is_terminal();
+    let every = if tty {
+        Duration::from_millis(250)
+    } else {
+        Duration::from_secs(5)
+    };
+    let start = Instant::now();
+    let mut next = start + every;
+    loop {
+        if INTERRUPTED.load(Ordering::Relaxed) {
+            return Ending::Interrupted;
+        }
+        if let Err(e) = stack.poll() {
+            return Ending::Failed(e);
+        }
+        let done = stack.hops().len() >= want;
+        if done || Instant::now() >= next {
+            next += every;
+            let line = progress_line(&Progress {
+                hops: stack.hops(),
+                want,
+                stats: stack.stats(),
+                elapsed: start.elapsed(),
+            });
+            if tty {
+                eprint!("\r\x1b[2K{line}");
+                if done {
+                    eprintln!();
+                }
+            } else {
+                eprintln!("{line}");
+            }
+        }
+        if done {
+            return Ending::Done;
+        }
+        if start.elapsed() >= timeout {
+            return Ending::Failed(LaunchError::Timeout {
+                got: stack.hops().len(),
+                want,
+                timeout,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Says which child did not stop on SIGTERM, or stopped with a failure.
+fn say_unclean_stops(report: &StackReport) {
+    for c in [&report.hopperd, &report.planner, &report.sim]
+        .into_iter()
+        .flatten()
+    {
+        if c.killed {
+            eprintln!(
+                "hopper run: {} did not stop on SIGTERM within {:?} and was killed",
+                c.name,
+                launcher::stack::STOP_GRACE
+            );
+        } else if let Some(status) = c.status.filter(|s| !s.success()) {
+            eprintln!("hopper run: {} exited with {status}", c.name);
+        }
+    }
+}
+
+fn print_table(hops: &[Hop]) {
+    println!(" hop  stance  ground_mm  desired_m  achieved_m  error_mm  err/clear_%  u_ff_a  plan");
+    for (i, h) in hops.iter().enumerate() {
+        let r = &h.record;
+        let plan = match (h.planned, h.fallback) {
+            (_, true) => "fallback",
+            (true, false) => "yes",
+            (false, false) => "none",
+        };
+        println!(
+            "{:4}  {:6}  {:9.2}  {:9.4}  {:10.4}  {:8.2}  {:11.3}  {:6.3}  {plan}",
+            i + 1,
+            h.stance_id,
+            1e3 * r.ground_m,
+            r.desired_apex_m,
+            r.achieved_apex_m,
+            1e3 * (r.achieved_apex_m - r.desired_apex_m),
+            100.0 * r.relative_error(),
+            r.u_ff_a,
+        );
+    }
+}
+
+/// The summary's figures: hops and AE from the records, the loop's from hopperd's stats line.
+fn figures(report: &StackReport, want: usize) -> Result<Value, CliError> {
+    let d = report.hopperd_stats().ok_or_else(|| {
+        CliError::Runtime(format!(
+            "hopperd left no --stats-json line; its stderr:\n{}",
+            report
+                .hopperd
+                .as_ref()
+                .map_or("(not started)", |c| c.stderr_tail.as_str())
+        ))
+    })?;
+    let n = want.min(report.hops.len());
+    Ok(json!({
+        "hops": n,
+        "ae_pct": report.ae_pct(n),
+        "deadline_misses": d["deadline_misses"],
+        "cycles": d["cycles"],
+        "wakeup_p99_us": d["wakeup_p99_us"],
+        "wakeup_max_us": d["wakeup_max_us"],
+        "plan_latency_max_ms": d["plan_latency_max_ms"],
+        "plan_fallbacks": d["plan_fallbacks"],
+        "controller": report.kind.name(),
+    }))
+}
+
+/// A figure for a person: the number, or "-" where nothing was measured (null).
+fn show(v: &Value) -> String {
+    match v.as_f64() {
+        Some(x) => format!("{}", (x * 1000.0).round() / 1000.0),
+        None => "-".to_string(),
+    }
+}
+
+fn print_summary(report: &StackReport, v: &Value) {
+    let p = report.planner_stats().unwrap_or(Value::Null);
+    println!(
+        "{}: {} hops, AE {:.4} %; hopperd: {} cycles, {} deadline misses, wake-up latency p99 {} µs \
+         max {} µs, plan latency max {} ms, {} fallbacks; planner: solve p50 {} µs p99 {} µs, \
+         touchdown→plan p99 {} µs, state publish→receive p50 {} µs p99 {} µs",
+        v["controller"].as_str().unwrap_or(""),
+        v["hops"],
+        v["ae_pct"].as_f64().unwrap_or(f64::NAN),
+        show(&v["cycles"]),
+        show(&v["deadline_misses"]),
+        show(&v["wakeup_p99_us"]),
+        show(&v["wakeup_max_us"]),
+        show(&v["plan_latency_max_ms"]),
+        show(&v["plan_fallbacks"]),
+        show(&p["solve_p50_us"]),
+        show(&p["solve_p99_us"]),
+        show(&p["plan_latency_p99_us"]),
+        show(&p["state_latency_p50_us"]),
+        show(&p["state_latency_p99_us"]),
+    );
+}
+
+pub fn run(args: RunArgs) -> Result<(), CliError> {
+    launcher::quiet_ipc_logs();
+    let scratch = std::env::temp_dir().join(format!("hopper-run-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch)
+        .map_err(|e| CliError::Runtime(format!("cannot create {}: {e}", scratch.display())))?;
+    let result = run_in(&args, &scratch);
+    let _ = std::fs::remove_dir_all(&scratch);
+    result
+}
+
+fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
+    let spec = spec(args, scratch)?;
+    let bins = binaries(args.no_build)?;
+    install_signal_handlers()?;
+    let want = args.hops as usize;
+    let timeout = Duration::from_secs_f64(
+        args.timeout_s
+            .filter(|t| t.is_finite() && *t > 0.0)
+            .unwrap_or(60.0 + 2.0 * want as f64),
+    );
+    eprintln!(
+        "hopper run: {} on {}, {} hops, controller {}",
+        match spec.timing {
+            Timing::Lockstep => "lock-step",
+            Timing::Realtime => "real time",
+        },
+        spec.bus,
+        want,
+        args.controller
+    );
+    let mut stack = Stack::start(&spec, &bins).map_err(|e| CliError::Runtime(e.to_string()))?;
+    let ending = hop(&mut stack, want, timeout);
+    let report = stack.stop();
+    say_unclean_stops(&report);
+    print_table(&report.hops[..want.min(report.hops.len())]);
+    let figures = figures(&report, want);
+    if let Ok(v) = &figures {
+        print_summary(&report, v);
+    }
+    match ending {
+        Ending::Done => {}
+        Ending::Interrupted => {
+            return Err(CliError::Runtime(
+                "interrupted; the stack was stopped".into(),
+            ));
+        }
+        Ending::Failed(e) => return Err(CliError::Runtime(e.to_string())),
+    }
+    let v = figures?;
+    if args.json {
+        println!("{v}");
+    }
+    Ok(())
 }

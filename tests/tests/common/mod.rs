@@ -84,30 +84,11 @@ pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
     run_apex_schedule(&cfg.model, &controller, &apex_m[..n], &settings).unwrap()
 }
 
-/// A hopperd.toml for real-time runs on a shared VM: the embedded one with `stale_encoder_cycles`
-/// raised from 5 to `stale_cycles`, and its CAN layout's drive watchdog from 50 ms to
-/// `watchdog_s` (this machine's vCPUs stall for several, sometimes 50, ms now and then, which the
-/// staleness check and the drive watchdog rightly call faults). Model and CAN files are written
-/// next to it; the launcher hands the same files to hopper-sim.
+/// launcher::config's relaxed config (staleness `stale_cycles`, drive watchdog `watchdog_s`) in
+/// a directory of this test's own.
 pub fn tolerant_config(test: &str, stale_cycles: u32, watchdog_s: f64) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("{test}-{}-config", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let daemon = include_str!("../../../config/hopperd.toml");
-    let stale = format!("stale_encoder_cycles = {stale_cycles} ");
-    let daemon = daemon.replace("stale_encoder_cycles = 5 ", &stale);
-    assert!(daemon.contains(&stale), "config/hopperd.toml changed");
-    let can = include_str!("../../../config/can.toml");
-    let watchdog = format!("watchdog_s = {watchdog_s} ");
-    let can = can.replace("watchdog_s = 0.05 ", &watchdog);
-    assert!(can.contains(&watchdog), "config/can.toml changed");
-    std::fs::write(dir.join("hopperd.toml"), daemon).unwrap();
-    std::fs::write(dir.join("can.toml"), can).unwrap();
-    std::fs::write(
-        dir.join("hopper-c.toml"),
-        include_str!("../../../config/hopper-c.toml"),
-    )
-    .unwrap();
-    dir.join("hopperd.toml")
+    launcher::config::write_relaxed_config(&dir, stale_cycles, watchdog_s).unwrap()
 }
 
 /// `spec` set to the study: its schedule for hopperd, seed and start apex for hopper-sim.

@@ -1,0 +1,63 @@
+//! A daemon config that rides out the stalls of a loaded (virtual) machine, for tests and runs
+//! where a few ms without CPU must not end the run.
+//!
+//! hopperd's defaults are right for the robot: an encoder silent for 5 cycles is a fault, and a
+//! drive that hears no command for 50 ms stops (config/can.toml `timing.watchdog_s`; hopper-sim
+//! emulates that, in lock-step too, on the wall clock). A shared VM stalls a process for tens of
+//! ms now and then (daemon/README-rt.md), which those checks rightly call faults. The relaxed
+//! config is the embedded one with both limits raised; everything else is unchanged.
+
+use std::path::{Path, PathBuf};
+
+const HOPPERD_TOML: &str = daemon::config::DEFAULT_HOPPERD_TOML;
+const CAN_TOML: &str = include_str!("../../config/can.toml");
+const MODEL_TOML: &str = include_str!("../../config/hopper-c.toml");
+
+/// Writes `hopperd.toml`, `can.toml` and `hopper-c.toml` into `dir`: the embedded configs with
+/// `safety.stale_encoder_cycles = stale_cycles` and `timing.watchdog_s = watchdog_s`. Returns
+/// the hopperd.toml to pass as `StackSpec::config` (the launcher gives hopper-sim the same CAN
+/// and model files).
+pub fn write_relaxed_config(
+    dir: &Path,
+    stale_cycles: u32,
+    watchdog_s: f64,
+) -> std::io::Result<PathBuf> {
+    let stale = format!("stale_encoder_cycles = {stale_cycles} ");
+    let daemon = HOPPERD_TOML.replace("stale_encoder_cycles = 5 ", &stale);
+    let watchdog = format!("watchdog_s = {watchdog_s} ");
+    let can = CAN_TOML.replace("watchdog_s = 0.05 ", &watchdog);
+    if !daemon.contains(&stale) || !can.contains(&watchdog) {
+        return Err(std::io::Error::other(
+            "config/hopperd.toml or config/can.toml no longer has the line write_relaxed_config changes",
+        ));
+    }
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(dir.join("hopperd.toml"), daemon)?;
+    std::fs::write(dir.join("can.toml"), can)?;
+    std::fs::write(dir.join("hopper-c.toml"), MODEL_TOML)?;
+    Ok(dir.join("hopperd.toml"))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use daemon::config::DaemonConfig;
+
+    #[test]
+    fn the_relaxed_config_loads_with_the_two_limits_raised() {
+        let dir = std::env::temp_dir().join(format!("launcher-relaxed-{}", std::process::id()));
+        let path = write_relaxed_config(&dir, 200, 0.5).unwrap();
+        let d = DaemonConfig::load(&path).unwrap();
+        assert_eq!(d.safety.stale_encoder_cycles, 200);
+        let can = can_driver_layout(&d.resolve(&path, &d.files.can_config));
+        assert!(can.contains("watchdog_s = 0.5 "), "{can}");
+        let model = d.resolve(&path, &d.files.model_config);
+        assert!(model.is_file());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn can_driver_layout(p: &Path) -> String {
+        std::fs::read_to_string(p).unwrap()
+    }
+}

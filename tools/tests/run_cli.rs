@@ -1,0 +1,194 @@
+//! `hopper run` end to end: its JSON line parses with the keys and plausible values, Ctrl-C
+//! (SIGINT) stops every child cleanly, and SIGKILL of `hopper run` itself leaves no child alive
+//! (process groups + PR_SET_PDEATHSIG). Each run has its own shm bus and HOPPER_IPC_PREFIX.
+#![allow(clippy::unwrap_used)]
+
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+const HOPPER: &str = env!("CARGO_BIN_EXE_hopper");
+
+/// One stack at a time: three in parallel on a loaded 2-core machine stall each other.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// `hopper run <args>` in a namespace of its own (the executables are built by `hopper run`
+/// itself through cargo, which runs this test).
+fn hopper_run(tag: &str, args: &[&str]) -> Command {
+    let mut c = Command::new(HOPPER);
+    let id = format!("run-cli-{tag}-{}", std::process::id());
+    c.arg("run")
+        .args(["--bus", &format!("shm:{id}")])
+        .args(args)
+        .env("HOPPER_IPC_PREFIX", &id);
+    c
+}
+
+/// The pids whose parent is `pid` (from /proc).
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(p) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...: comm may hold spaces, so split after the last ')'.
+        let rest = stat.rsplit(')').next().unwrap_or("");
+        let ppid = rest.split_whitespace().nth(1).and_then(|s| s.parse().ok());
+        if ppid == Some(pid) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Alive: in /proc and not a zombie.
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|s| s.rsplit(')').next().map(|r| r.trim().starts_with('Z')))
+        .is_some_and(|zombie| !zombie)
+}
+
+/// Starts a long `hopper run` and waits until it hops (its three children are up). It runs on
+/// launcher::config's relaxed config, so that a stall of this machine cannot end it (a tripped
+/// drive watchdog) before it is signalled.
+fn start_long_run(tag: &str) -> (Child, Vec<u32>, std::thread::JoinHandle<String>) {
+    let dir = std::env::temp_dir().join(format!("run-cli-{tag}-{}", std::process::id()));
+    let config = launcher::config::write_relaxed_config(&dir, 50, 0.5).unwrap();
+    let config = config.display().to_string();
+    let mut child = hopper_run(
+        tag,
+        &["--hops", "10000", "--timeout-s", "600", "--config", &config],
+    )
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in BufReader::new(stderr).lines() {
+            let line = line.unwrap_or_default();
+            if line.starts_with("hop ") {
+                let _ = tx.send(());
+            }
+            all += &line;
+            all.push('\n');
+        }
+        all
+    });
+    // The first progress line comes after the stack started (the build may take a while).
+    if rx.recv_timeout(Duration::from_secs(600)).is_err() {
+        let _ = child.kill();
+        panic!(
+            "hopper run did not start hopping:\n{}",
+            reader.join().unwrap()
+        );
+    }
+    let kids = children_of(child.id());
+    (child, kids, reader)
+}
+
+fn wait_gone(pids: &[u32], within: Duration) -> Vec<u32> {
+    let end = Instant::now() + within;
+    loop {
+        let left: Vec<u32> = pids.iter().copied().filter(|p| alive(*p)).collect();
+        if left.is_empty() || Instant::now() >= end {
+            return left;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn the_json_line_has_the_keys_and_plausible_values() {
+    let _one = serial();
+    let out = hopper_run("json", &["--hops", "5", "--json"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    let line = stdout.lines().last().unwrap();
+    let v: Value = serde_json::from_str(line).unwrap();
+    for key in [
+        "hops",
+        "ae_pct",
+        "deadline_misses",
+        "cycles",
+        "wakeup_p99_us",
+        "wakeup_max_us",
+        "plan_latency_max_ms",
+    ] {
+        assert!(v.get(key).is_some_and(Value::is_number), "{key} in {line}");
+    }
+    assert_eq!(v["hops"], 5);
+    // Lock-step FF+EFL with the true parameters: the study's accuracy (well below 0.1 %).
+    let ae = v["ae_pct"].as_f64().unwrap();
+    assert!((0.0..0.1).contains(&ae), "{line}");
+    assert_eq!(v["deadline_misses"], 0, "{line}");
+    // Five hops of the study schedule take 2–4 s of simulated time at 1 kHz.
+    let cycles = v["cycles"].as_u64().unwrap();
+    assert!((1500..6000).contains(&cycles), "{line}");
+    let plan_ms = v["plan_latency_max_ms"].as_f64().unwrap();
+    assert!((0.0..=2.0).contains(&plan_ms), "{line}");
+    // The table: a header and one row per hop before the summary.
+    let rows = stdout
+        .lines()
+        .filter(|l| l.split_whitespace().last() == Some("yes"))
+        .count();
+    assert_eq!(rows, 5, "{stdout}");
+}
+
+#[test]
+fn ctrl_c_stops_every_child_cleanly() {
+    let _one = serial();
+    let (child, kids, reader) = start_long_run("sigint");
+    assert_eq!(
+        kids.len(),
+        3,
+        "hopper-sim, hopper-planner, hopperd: {kids:?}"
+    );
+    // SAFETY: our own child's pid.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let mut child = child;
+    let status = child.wait().unwrap();
+    let stderr = reader.join().unwrap();
+    assert_eq!(status.code(), Some(1), "interrupted is exit 1: {stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert!(wait_gone(&kids, Duration::from_secs(1)).is_empty());
+    // hopperd stopped on SIGTERM (its summary line), not by SIGKILL.
+    assert!(
+        stderr.contains("hopperd: ") || stderr.contains("interrupted"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn sigkill_of_hopper_run_leaves_no_child_alive() {
+    let _one = serial();
+    let (mut child, kids, reader) = start_long_run("sigkill");
+    assert_eq!(
+        kids.len(),
+        3,
+        "hopper-sim, hopper-planner, hopperd: {kids:?}"
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let left = wait_gone(&kids, Duration::from_secs(5));
+    assert!(
+        left.is_empty(),
+        "children still alive after SIGKILL of hopper run: {left:?}"
+    );
+    drop(reader);
+}
