@@ -22,10 +22,33 @@ use std::time::Duration;
 
 /// Longest sleep between looks at the command server.
 const POLL: Duration = Duration::from_millis(1);
-/// Requests awaiting their response (more are answered `Malformed`-free by dropping them).
+/// Requests awaiting their response; more are dropped (the client sees no answer).
 const MAX_PENDING: usize = 32;
 
 type Request = ActiveRequest<Ipc, CommandRequest, (), CommandResponse, ()>;
+
+/// Requests handed to the RT thread, awaiting its response. Each gets an id of the I/O thread's
+/// own (two clients may choose the same `request_id`); the client's id is restored in the answer.
+#[derive(Default)]
+struct Pending {
+    next_id: u64,
+    waiting: Vec<(u64, u64, Request)>,
+}
+
+impl Pending {
+    /// The id under which the RT thread sees the request.
+    fn add(&mut self, client_id: u64, q: Request) -> u64 {
+        self.next_id += 1;
+        self.waiting.push((self.next_id, client_id, q));
+        self.next_id
+    }
+
+    fn take(&mut self, id: u64) -> Option<(u64, Request)> {
+        let i = self.waiting.iter().position(|(own, _, _)| *own == id)?;
+        let (_, client_id, q) = self.waiting.swap_remove(i);
+        Some((client_id, q))
+    }
+}
 
 /// The I/O thread's iceoryx2 ports (and, for shm, the bus node it sends on).
 pub struct IoPorts {
@@ -97,7 +120,7 @@ pub struct IoReport {
 
 /// Runs until the RT loop has finished and every ring is empty.
 pub fn run(mut ports: IoPorts, mut side: IoSide) -> IoReport {
-    let mut pending: Vec<Request> = Vec::with_capacity(MAX_PENDING);
+    let mut pending = Pending::default();
     let mut report = IoReport::default();
     loop {
         let ticket = side.shared.bell.ticket();
@@ -113,7 +136,7 @@ pub fn run(mut ports: IoPorts, mut side: IoSide) -> IoReport {
 }
 
 /// One pass over every ring; whether anything was done.
-fn pump(p: &mut IoPorts, s: &mut IoSide, pending: &mut Vec<Request>, r: &mut IoReport) -> bool {
+fn pump(p: &mut IoPorts, s: &mut IoSide, pending: &mut Pending, r: &mut IoReport) -> bool {
     let mut busy = false;
     if let (Some(ring), Some(bus)) = (&mut s.frames, &mut p.tx_bus) {
         while let Ok(f) = ring.pop() {
@@ -142,12 +165,12 @@ fn pump(p: &mut IoPorts, s: &mut IoSide, pending: &mut Vec<Request>, r: &mut IoR
     }
     while let Ok(resp) = s.responses.pop() {
         busy = true;
-        if let Some(i) = pending
-            .iter()
-            .position(|q| q.payload().request_id == resp.request_id)
-        {
-            let q = pending.swap_remove(i);
-            if q.send_copy(resp).is_err() {
+        if let Some((client_id, q)) = pending.take(resp.request_id) {
+            let answer = CommandResponse {
+                request_id: client_id,
+                ..resp
+            };
+            if q.send_copy(answer).is_err() {
                 r.publish_errors += 1;
             }
         }
@@ -165,22 +188,19 @@ fn pump(p: &mut IoPorts, s: &mut IoSide, pending: &mut Vec<Request>, r: &mut IoR
     busy | take_requests(p, s, pending, r)
 }
 
-fn take_requests(
-    p: &IoPorts,
-    s: &mut IoSide,
-    pending: &mut Vec<Request>,
-    r: &mut IoReport,
-) -> bool {
+fn take_requests(p: &IoPorts, s: &mut IoSide, pending: &mut Pending, r: &mut IoReport) -> bool {
     let mut busy = false;
     while let Ok(Some(q)) = p.server.receive() {
         busy = true;
         r.requests += 1;
-        let req = *q.payload();
-        if pending.len() >= MAX_PENDING || s.commands.push(req).is_err() {
+        if pending.waiting.len() >= MAX_PENDING || s.commands.slots() == 0 {
             // Dropping the request tells the client it will get no answer.
             continue;
         }
-        pending.push(q);
+        let mut req = *q.payload();
+        let client_id = req.request_id;
+        req.request_id = pending.add(client_id, q);
+        let _ = s.commands.push(req);
     }
     busy
 }

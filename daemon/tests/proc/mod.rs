@@ -231,6 +231,7 @@ impl Ipcs {
         let deadline = Instant::now() + Duration::from_secs(10);
         while Instant::now() < deadline {
             if let Some(r) = pending.receive().unwrap() {
+                assert_eq!(r.request_id, 7, "the client's request id comes back");
                 return *r.payload();
             }
             drives.round(Duration::from_millis(20));
