@@ -70,7 +70,7 @@ pub fn simulate(
     let mut n = 0usize;
     let mut hop = 0usize;
     let mut record = |s: &PlanarSample| {
-        if n % TRACE_EVERY == 0 {
+        if n.is_multiple_of(TRACE_EVERY) {
             trace.push([s.state.t_s, s.command.u_a, s.tau_n_m, s.state.theta_rad]);
         }
         n += 1;
