@@ -339,3 +339,40 @@ fn stats_come_every_second_and_count_every_wake_up() {
         assert!(s.compute_max_s > 0.0);
     }
 }
+
+#[test]
+fn a_nan_on_the_bus_is_refused_and_the_silent_node_faults() {
+    let (bus, prefix) = (unique("nan"), unique("nan"));
+    let ipc = Ipcs::open(&prefix);
+    let mut drives = Drives::open(&bus);
+    let d = hopperd(
+        &prefix,
+        &lockstep_args(
+            &format!("shm:{bus}"),
+            &["--lockstep-timeout-s", "0.02", "--stats-json"],
+        ),
+    );
+    assert!(
+        drives.serve_until(T, |d| d.armed() && d.torques > 10),
+        "never armed"
+    );
+    drives.nan_leg = true;
+    let mut events = Vec::new();
+    drives.serve_until(T, |_| {
+        events.extend(ipc.drain_events());
+        !fault_reasons(&events).is_empty()
+    });
+    // The NaN never reaches the estimator (the decoder refuses the frame), so the leg encoder
+    // is silent: a stale-encoder fault, and every NaN frame counted as rejected.
+    assert_eq!(
+        fault_reasons(&events),
+        vec![(FaultReason::StaleEncoder, NodeCode::LegEncoder)]
+    );
+    assert_eq!(ipc.last_state().unwrap().u_a, 0.0);
+    signal(&d, libc::SIGTERM);
+    drives.serve_until(Duration::from_secs(2), |_| false);
+    let (code, out, _) = finish(d, T);
+    assert_eq!(code, Some(0));
+    let json: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
+    assert!(json["can_rejected_frames"].as_u64().unwrap() >= 5, "{json}");
+}

@@ -71,6 +71,8 @@ pub struct Drives {
     pub answering: [bool; 3],
     /// The actuator's heartbeat axis error (a heartbeat goes with every answer).
     pub axis_error: u32,
+    /// The leg encoder reports a NaN position (raw bytes: the codec refuses to encode one).
+    pub nan_leg: bool,
     pub torques: u64,
 }
 
@@ -86,6 +88,7 @@ impl Drives {
             y_m: 0.6,
             answering: [true; 3],
             axis_error: 0,
+            nan_leg: false,
             torques: 0,
         }
     }
@@ -112,9 +115,16 @@ impl Drives {
             ),
         ];
         for (i, (id, m)) in nodes.into_iter().enumerate() {
-            if self.answering[i] {
-                self.bus.send(&m.encode(id).unwrap()).unwrap();
+            if !self.answering[i] {
+                continue;
             }
+            let mut f = m.encode(id).unwrap();
+            if i == 1 && self.nan_leg {
+                let mut data = *f.raw_data();
+                data[..4].copy_from_slice(&f32::NAN.to_le_bytes());
+                f = can_driver::CanFrame::new(f.id(), &data[..f.len()]).unwrap();
+            }
+            self.bus.send(&f).unwrap();
         }
         let hb = Message::Heartbeat {
             axis_error: self.axis_error,
