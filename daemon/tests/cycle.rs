@@ -354,3 +354,88 @@ fn stop_latches_and_commands_are_answered() {
     );
     expect_fault(&mut rig, out, FaultReason::Stopped, NodeCode::None);
 }
+
+#[test]
+fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let (ctl, plan) = plan_for(1, &rig);
+    // Not a touchdown cycle: nothing is taken.
+    let mut out = rig.step(&in_flight(-1.0));
+    let before = out;
+    assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
+    assert_eq!(out, before);
+    // At touchdown on the plan's first reference sample.
+    let r = plan.samples[0];
+    let x = common::Truth {
+        la_m: r.la_m,
+        dla_m_per_s: r.dla_m_per_s,
+        compression_m: 0.534 - r.l_m + 0.003,
+        dcompression_m_per_s: -r.dl_m_per_s,
+        y_m: 0.534,
+        dy_m_per_s: r.dl_m_per_s,
+    };
+    let mut out = rig.step(&x);
+    assert_eq!(out.event.unwrap().kind, EventKind::Touchdown.code());
+    assert_eq!(out.u_a, 0.0, "no plan with the cycle's inputs");
+    assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
+    // The command of the plan at t = 0 from the touchdown cycle's estimate.
+    let s = &out.state;
+    let est = StanceState {
+        la_m: s.la_m,
+        l_m: s.l_m,
+        dla_m_per_s: s.dla_m_per_s,
+        dl_m_per_s: s.dl_m_per_s,
+    };
+    let want = command_on_table(&ctl, &plan, 0.0, &est);
+    assert_eq!(out.u_a, want.u_a);
+    assert!(out.u_a > 0.0);
+    assert_eq!(out.state.u_a, want.u_a);
+    assert_eq!(out.state.u_ff_a, plan.u_ff_a);
+    assert_eq!(out.event.unwrap().kind, EventKind::Touchdown.code());
+    assert_ne!(out.state.flags & state_flags::PLAN_ACTIVE, 0);
+    let c = rig.cycle.counters();
+    assert_eq!((c.plans_applied, c.plan_latency_max_s), (1, 0.0));
+    assert_eq!(c.cycles, 4, "the touchdown cycle is counted once");
+    // Taken once: a second call does nothing.
+    let again = out;
+    assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
+    assert_eq!(out, again);
+}
+
+#[test]
+fn a_plan_for_another_stance_in_the_touchdown_cycle_is_a_fault_event() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let (_, plan) = plan_for(5, &rig);
+    let mut out = rig.step(&in_stance(0.003));
+    let ev = rig.cycle.take_touchdown_plan(&plan, &mut out).unwrap();
+    assert_eq!(
+        ev.validate(),
+        Ok((EventKind::Fault, Some(FaultReason::PlanWrongStance)))
+    );
+    assert_eq!((out.u_a, out.drives_enabled), (0.0, false));
+    assert_eq!(out.state.phase, Phase::Fault.code());
+    assert_eq!(rig.cycle.counters().faults, 1);
+}
+
+#[test]
+fn the_apex_schedule_sets_each_stances_target_at_its_touchdown() {
+    let mut rig = Rig::new(|_| {});
+    rig.cycle.set_apex_schedule(&[0.70, 0.65]);
+    flying(&mut rig);
+    assert_eq!(
+        rig.cycle.apex_target_m(),
+        0.70,
+        "the first entry before any touchdown"
+    );
+    let mut targets = Vec::new();
+    for _ in 0..3 {
+        let out = rig.step(&in_stance(0.003));
+        assert_eq!(out.event.unwrap().kind, EventKind::Touchdown.code());
+        targets.push((out.state.stance_id, out.state.apex_target_m));
+        rig.step(&in_flight(0.5));
+        rig.step(&in_flight(-0.5));
+    }
+    assert_eq!(targets, vec![(1, 0.70), (2, 0.65), (3, 0.65)]);
+}
