@@ -86,22 +86,6 @@ fn corrected_tracks_like_1d_and_naive_shows_the_offset() {
             r.mean_forward_speed_m_per_s(),
             r.stopped_at
         );
-        for h in &r.hops {
-            eprintln!(
-                "  des {:.4} ach {:.4} err {:+.2} % td {:+.2}° to {:+.2}° w_td {:+.3} w_to {:+.3} v {:.3} u {:.2} dl {:.4}/{:.4}",
-                h.desired_apex_m,
-                h.achieved_apex_m,
-                100.0 * h.relative_error(),
-                h.touchdown_theta_rad.to_degrees(),
-                h.takeoff_theta_rad.to_degrees(),
-                h.touchdown_dtheta_rad_per_s,
-                h.takeoff_dtheta_rad_per_s,
-                h.mean_forward_speed_m_per_s,
-                h.mean_current_a,
-                h.planned_liftoff_dl_m_per_s,
-                h.liftoff_dl_m_per_s
-            );
-        }
     }
     eprintln!("1D FF+EFL AE {one_d:.3} %");
     assert_eq!(naive.stopped_at, None);
@@ -111,5 +95,18 @@ fn corrected_tracks_like_1d_and_naive_shows_the_offset() {
         "corrected {} vs 1D {one_d}",
         corrected.ae_pct()
     );
-    assert!(naive.mean_error_pct().abs() > 4.0 * corrected.mean_error_pct().abs().max(0.5));
+    // Naive: a steady offset (Fig. 13): below the target at nearly every hop, its mean error
+    // several times the corrected run's AE.
+    let below = naive
+        .hops
+        .iter()
+        .filter(|h| h.relative_error() < 0.0)
+        .count();
+    assert!(
+        below as f64 >= 0.9 * naive.hops.len() as f64,
+        "{below} hops below"
+    );
+    assert!(-naive.mean_error_pct() > 4.0 * corrected.ae_pct().max(0.5));
+    // The paper's estimates (19)–(20) remove that offset on average (the scatter stays).
+    assert!(paper.mean_error_pct().abs() < 0.25 * naive.mean_error_pct().abs());
 }

@@ -5,7 +5,8 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
 use control::ModelParams;
-use control::planar::PlanarParams;
+use control::planar::leg_angle::LegAngleLaw;
+use control::planar::{FlightGains, PlanarParams};
 use plant_sim::planar::{PlanarPlant, PlanarStart};
 use plant_sim::{Phase, Plant, PlantEvent, Terrain};
 
@@ -62,6 +63,36 @@ fn energy_closes_to_1e6_j_over_hops_with_friction_off() {
     assert!(e.actuator_work_j > 1.0 && e.leg_actuator_work_j.abs() > 1e-3);
     assert!(e.touchdown_j > 0.1 && e.liftoff_j > 0.1);
     eprintln!("energy drift over 6 hops: {worst:.3e} J");
+    assert!(worst < 1e-6, "energy drift {worst} J");
+}
+
+/// With the true (stick–slip) friction the account closes too: every loss is booked.
+#[test]
+fn energy_closes_with_stick_slip_friction() {
+    let start = PlanarStart {
+        apex_m: 0.62,
+        dx_m_per_s: 0.7,
+        theta_rad: -0.08,
+    };
+    let p = PlanarParams::HOPPER_2D;
+    let law = LegAngleLaw::new(&p, FlightGains::HOPPER_2D);
+    let mut plant = PlanarPlant::new(p, Terrain::new(9, 0.01).unwrap(), start).unwrap();
+    let e0 = plant.energy().total_j();
+    let mut worst = 0.0f64;
+    while plant.state().t_s < 3.0 {
+        let s = plant.state();
+        let stance = s.phase == Phase::Stance;
+        let tau = if stance {
+            0.0
+        } else {
+            law.torque_n_m(s.theta_rad, s.dtheta_rad_per_s, s.hip_dx_m_per_s)
+        };
+        let r = plant.advance(current(stance, s.t_s), tau, 1e-3);
+        assert!(!r.fallen && r.rejected.is_none());
+        worst = worst.max((plant.energy().total_j() - e0).abs());
+    }
+    let e = plant.energy();
+    assert!(e.f1_j > 0.1 && e.f2_j > 0.01 && e.b1_j > 0.1, "{e:?}");
     assert!(worst < 1e-6, "energy drift {worst} J");
 }
 
