@@ -72,7 +72,8 @@ fn report(a: &ReplayArgs, kind: &str, o: &check::Outcome) -> Result<(), CliError
             "{}",
             json!({"identical": o.first_difference.is_none(), "checked": o.checked,
                    "on_plan": o.on_plan, "on_fallback": o.on_fallback,
-                   "unknown_fallback": o.unknown_fallback, "missing_cycles": o.missing_cycles,
+                   "unknown_fallback": o.unknown_fallback, "unknown_plan": o.unknown_plan,
+                   "missing_cycles": o.missing_cycles,
                    "controller": kind, "first_difference": diff})
         );
     }
@@ -80,12 +81,13 @@ fn report(a: &ReplayArgs, kind: &str, o: &check::Outcome) -> Result<(), CliError
         None => {
             if !a.json {
                 println!(
-                    "replay {}: identical: {} cycles re-run with the {kind} controller ({} in stance on a plan, {} on the fallback), every u_a, u_ff_a, u_efl_a bit-identical; {} fallback cycles not checkable, {} cycles missing from the recording",
+                    "replay {}: identical: {} cycles re-run with the {kind} controller ({} in stance on a plan, {} on the fallback), every u_a, u_ff_a, u_efl_a bit-identical; not checkable: {} fallback cycles (u_FF before the recording), {} stance cycles (plan before the recording); {} cycles missing from the recording",
                     a.file.display(),
                     o.checked,
                     o.on_plan,
                     o.on_fallback,
                     o.unknown_fallback,
+                    o.unknown_plan,
                     o.missing_cycles
                 );
             }

@@ -93,6 +93,7 @@ impl RecordingWriter {
                 .map_err(|e| mcap_err(path, e))?;
             channels.insert(topic.to_string(), id);
         }
+        let counts = topics.iter().map(|t| (t.to_string(), 0)).collect();
         w.write_metadata(&Metadata {
             name: META_NAME.into(),
             metadata: meta,
@@ -101,7 +102,7 @@ impl RecordingWriter {
         Ok(Self {
             w,
             channels,
-            counts: BTreeMap::new(),
+            counts,
             sequence: 0,
         })
     }

@@ -93,6 +93,9 @@ fn channel_csvs(dir: &Path, topic: &str, msgs: &[&Message]) -> Vec<(PathBuf, Str
     out
 }
 
+/// Keys of a message copied into its array rows (the plan's stance, a sample's cycle).
+const PARENT_KEYS: [&str; 2] = ["stance_id", "cycle"];
+
 /// One row per element of the array `field` of every message.
 fn array_csv(msgs: &[&Message], field: &str) -> String {
     let elements = |m: &&Message| {
@@ -115,7 +118,17 @@ fn array_csv(msgs: &[&Message], field: &str) -> String {
         }
     }
     keys.sort();
-    let mut text = String::from("log_time_ns,index");
+    // The parent's keys, so each element row says whose it is.
+    let parents: Vec<&str> = PARENT_KEYS
+        .iter()
+        .copied()
+        .filter(|k| msgs.iter().any(|m| m.value.get(*k).is_some()))
+        .collect();
+    let mut text = String::from("log_time_ns");
+    for k in &parents {
+        let _ = write!(text, ",{k}");
+    }
+    text.push_str(",index");
     if keys.is_empty() {
         text.push_str(",value");
     }
@@ -125,7 +138,11 @@ fn array_csv(msgs: &[&Message], field: &str) -> String {
     text.push('\n');
     for m in msgs {
         for (i, e) in elements(m).iter().enumerate() {
-            let _ = write!(text, "{},{i}", m.log_time_ns);
+            let _ = write!(text, "{}", m.log_time_ns);
+            for k in &parents {
+                let _ = write!(text, ",{}", m.value.get(*k).map(cell).unwrap_or_default());
+            }
+            let _ = write!(text, ",{i}");
             if keys.is_empty() {
                 let _ = write!(text, ",{}", cell(e));
             }
@@ -161,17 +178,23 @@ mod tests {
     fn scalars_become_columns_and_arrays_files_of_their_own() {
         let a = msg(
             5,
-            json!({"u": 1.5, "name": "a,b", "s": [{"l": 1}, {"l": 2}]}),
+            json!({"u": 1.5, "name": "a,b", "stance_id": 7, "s": [{"l": 1}, {"l": 2}]}),
         );
-        let b = msg(6, json!({"u": 2, "name": "c", "s": [{"l": 3}]}));
+        let b = msg(
+            6,
+            json!({"u": 2, "name": "c", "stance_id": 8, "s": [{"l": 3}]}),
+        );
         let files = channel_csvs(Path::new("/d"), "hopper/plan", &[&a, &b]);
         assert_eq!(files[0].0, Path::new("/d/hopper_plan.csv"));
         assert_eq!(
             files[0].1,
-            "log_time_ns,publish_time_ns,name,u\n5,0,\"a,b\",1.5\n6,0,c,2\n"
+            "log_time_ns,publish_time_ns,name,stance_id,u\n5,0,\"a,b\",7,1.5\n6,0,c,8,2\n"
         );
         assert_eq!(files[1].0, Path::new("/d/hopper_plan.s.csv"));
-        assert_eq!(files[1].1, "log_time_ns,index,l\n5,0,1\n5,1,2\n6,0,3\n");
+        assert_eq!(
+            files[1].1,
+            "log_time_ns,stance_id,index,l\n5,7,0,1\n5,7,1,2\n6,8,0,3\n"
+        );
     }
 
     #[test]

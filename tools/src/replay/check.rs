@@ -47,6 +47,8 @@ pub struct Outcome {
     /// Fallback cycles before any applied plan of a recording that began mid-run: hopperd's
     /// fallback current (the last applied plan's u_FF) is unknown there.
     pub unknown_fallback: u64,
+    /// Stance cycles on a plan that the recording does not hold (published before it began).
+    pub unknown_plan: u64,
     /// Cycles missing between the first and last recorded one.
     pub missing_cycles: u64,
     pub first_difference: Option<Difference>,
@@ -111,12 +113,10 @@ fn expected(
         Phase::Idle | Phase::Fault => CurrentCommand::default(),
         Phase::Armed | Phase::Flight => c.flight_command(),
         Phase::Stance if s.flags & state_flags::PLAN_ACTIVE != 0 => {
-            let plan = t.usable_plan(s.stance_id).ok_or_else(|| {
-                format!(
-                    "cycle {}: stance {} ran on a plan that is not in the recording",
-                    s.cycle, s.stance_id
-                )
-            })?;
+            let Some(plan) = t.usable_plan(s.stance_id) else {
+                out.unknown_plan += 1;
+                return Ok(None);
+            };
             let td = t.touchdowns.get(&s.stance_id).copied().ok_or_else(|| {
                 format!("cycle {}: stance {} has no touchdown", s.cycle, s.stance_id)
             })?;
@@ -179,4 +179,142 @@ fn compare(s: &StateSample, cmd: &CurrentCommand) -> Option<Difference> {
             recorded,
             replayed,
         })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use control::HopperConfig;
+    use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
+    use daemon::reference::fill_plan;
+    use ipc_types::{Plan, PlanValidity};
+
+    const DT_S: f64 = 0.001;
+
+    fn controller() -> Controller {
+        let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded").unwrap();
+        daemon::cycle::controller_for(&cfg, &HopperConfig::HOPPER_C).unwrap()
+    }
+
+    fn state(
+        cycle: u64,
+        phase: Phase,
+        stance_id: u64,
+        flags: u32,
+        cmd: &CurrentCommand,
+    ) -> StateSample {
+        StateSample {
+            cycle,
+            t_s: cycle as f64 * DT_S,
+            phase: phase.code(),
+            flags: flags
+                | if cmd.saturated {
+                    state_flags::SATURATED
+                } else {
+                    0
+                },
+            stance_id,
+            u_a: cmd.u_a,
+            u_ff_a: cmd.u_ff_a,
+            u_efl_a: cmd.u_efl_a,
+            ..StateSample::zeroed()
+        }
+    }
+
+    /// Idle, flight, stance 1 on its plan (touchdown at cycle 2), flight, stance 2 on the
+    /// fallback; the currents as hopperd's code makes them.
+    fn timeline(c: &Controller) -> Timeline {
+        let m = HopperConfig::HOPPER_C.model;
+        let td = StanceState {
+            la_m: 0.0,
+            l_m: m.l0_m,
+            dla_m_per_s: 0.0,
+            dl_m_per_s: -(2.0 * m.g_m_per_s2 * (0.65 - m.l0_m)).sqrt(),
+        };
+        let ff = c.on_touchdown(&td, 0.0, 0.7).unwrap();
+        let mut plan = Box::new(Plan::zeroed());
+        fill_plan(&ff, 1, DT_S, &mut plan).unwrap();
+        assert_ne!(plan.validity, PlanValidity::Invalid.code());
+        let mut t = Timeline::default();
+        t.states
+            .push(state(0, Phase::Idle, 0, 0, &CurrentCommand::default()));
+        t.states
+            .push(state(1, Phase::Flight, 0, 0, &c.flight_command()));
+        for cycle in 2..8 {
+            let mut x = ff.reference_state_at((cycle - 2) as f64 * DT_S);
+            x.l_m -= 0.001;
+            let cmd = command_on_table(c, &plan, (cycle - 2) as f64 * DT_S, &x);
+            let mut s = state(cycle, Phase::Stance, 1, state_flags::PLAN_ACTIVE, &cmd);
+            (s.la_m, s.l_m, s.dla_m_per_s, s.dl_m_per_s) =
+                (x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s);
+            t.states.push(s);
+        }
+        t.states
+            .push(state(8, Phase::Flight, 1, 0, &c.flight_command()));
+        let fb = fallback_command(c, plan.u_ff_a);
+        for cycle in 9..12 {
+            t.states.push(state(
+                cycle,
+                Phase::Stance,
+                2,
+                state_flags::PLAN_FALLBACK,
+                &fb,
+            ));
+        }
+        t.touchdowns.insert(1, 2);
+        t.touchdowns.insert(2, 9);
+        t.plans.insert(1, plan);
+        t
+    }
+
+    #[test]
+    fn hopperds_currents_replay_identical_on_plan_and_fallback() {
+        let c = controller();
+        let o = replay(&timeline(&c), &c, DT_S).unwrap();
+        assert_eq!(o.first_difference, None);
+        assert_eq!((o.checked, o.on_plan, o.on_fallback), (12, 6, 3));
+        assert_ne!(o.on_plan, 0);
+    }
+
+    #[test]
+    fn the_first_changed_field_is_reported_with_both_values() {
+        let c = controller();
+        let mut t = timeline(&c);
+        let s = &mut t.states[5];
+        let recorded = s.u_efl_a + 1e-9;
+        s.u_efl_a = recorded;
+        t.states[7].u_a += 1.0;
+        let d = replay(&t, &c, DT_S).unwrap().first_difference.unwrap();
+        assert_eq!((d.cycle, d.field, d.stance_id), (5, "u_efl_a", 1));
+        assert_eq!(d.recorded, recorded);
+        assert_ne!(d.replayed.to_bits(), recorded.to_bits());
+        // A touchdown one cycle earlier shifts the reference: found at the first stance sample;
+        // one later makes that sample precede its own touchdown, which is refused.
+        let mut t = timeline(&c);
+        t.touchdowns.insert(1, 1);
+        let d = replay(&t, &c, DT_S).unwrap().first_difference.unwrap();
+        assert_eq!(d.cycle, 2);
+        t.touchdowns.insert(1, 3);
+        assert!(
+            replay(&t, &c, DT_S)
+                .unwrap_err()
+                .contains("before its stance's touchdown")
+        );
+    }
+
+    #[test]
+    fn a_recording_begun_mid_run_skips_what_it_cannot_know() {
+        let c = controller();
+        let mut t = timeline(&c);
+        // Begins inside stance 1 without its plan: those cycles and the fallback (whose u_FF
+        // is the unrecorded plan's) cannot be checked; the flight can.
+        t.states.drain(..4);
+        t.plans.clear();
+        let o = replay(&t, &c, DT_S).unwrap();
+        assert_eq!(o.first_difference, None);
+        assert_eq!((o.unknown_plan, o.unknown_fallback, o.checked), (4, 3, 1));
+        t.states.remove(1);
+        assert_eq!(replay(&t, &c, DT_S).unwrap().missing_cycles, 1);
+    }
 }

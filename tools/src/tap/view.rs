@@ -189,8 +189,10 @@ pub fn draw(f: &mut Frame, m: &Model) {
     for (name, unit, get, color, area) in lines {
         let values = m.column_values(get, width);
         let (bars, lo, hi) = scaled(&values);
-        let last = values.last().copied().unwrap_or(0.0);
-        let title = format!("{name} = {last:.4} {unit}   (range {lo:.4} … {hi:.4} {unit})");
+        let title = match values.last() {
+            Some(last) => format!("{name} = {last:.4} {unit}   (range {lo:.4} … {hi:.4} {unit})"),
+            None => format!("{name} ({unit}): no sample yet"),
+        };
         f.render_widget(
             Sparkline::default()
                 .block(Block::default().borders(Borders::ALL).title(title))
