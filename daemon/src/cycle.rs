@@ -16,6 +16,18 @@
 //! the stance runs on the **fallback**: FF only, at the u_FF of the last plan applied (0 A before
 //! any), counted in `plan_fallbacks`; a plan that arrives after that is ignored for that stance,
 //! so the current does not switch law mid-stance.
+//!
+//! # Lock-step
+//!
+//! In lock-step the plan of a stance is awaited inside its touchdown cycle, after the state
+//! sample went out and before the torque is sent: [`Cycle::take_touchdown_plan`] takes it as if
+//! it had come with that cycle's inputs and makes the cycle's command again (plan latency 0), so
+//! the FF is in effect from the touchdown sample as in `plant_sim::closed_loop`.
+//!
+//! # Apex schedule
+//!
+//! With [`Cycle::set_apex_schedule`] the target of stance n is entry n − 1, set at its touchdown
+//! before that cycle's state sample is made (the planner reads it there); the last is held.
 
 use crate::config::DaemonConfig;
 use crate::estimator::{Estimate, Estimator, EstimatorError};
@@ -417,10 +429,9 @@ impl Cycle {
                 *self.plan = *plan;
                 self.plan_state = PlanState::Active;
                 self.last_u_ff_a = plan.u_ff_a;
-                let c = &mut self.counters;
-                c.plans_applied += 1;
                 let latency_s = self.since_touchdown_s();
                 let c = &mut self.counters;
+                c.plans_applied += 1;
                 c.plan_latency_max_s = c.plan_latency_max_s.max(latency_s);
                 c.plan_latency_sum_s += latency_s;
                 None
