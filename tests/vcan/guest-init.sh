@@ -1,20 +1,29 @@
 #!/bin/sh
 # /init of the qemu guest built by tests/vcan/run-vm.sh. Loads the CAN modules, brings vcan0 up, runs
-# every test listed in /hopper/tests.list and the vcan benchmark, and reports over the serial console:
+# every test listed in /hopper/tests.list, the vcan benchmark and the stack test (stack_lockstep_vcan:
+# the three hopper processes hopping over vcan0), and reports over the serial console:
 #   HOPPER-VCAN-SETUP OK | FAIL <why>
 #   HOPPER-VCAN-BEGIN <test> ... (its output) ... HOPPER-VCAN-RESULT <test> PASS|FAIL rc=<code> t_s=<secs>
 #   HOPPER-VCAN-BENCH <key>=<value> ...
 #   HOPPER-VCAN-DONE
-# then powers the VM off. A test that runs past HOPPER_TEST_TIMEOUT_S seconds is killed and fails.
+# then powers the VM off. A test that runs past HOPPER_TEST_TIMEOUT_S seconds (the stack test:
+# HOPPER_STACK_TIMEOUT_S) is killed and fails.
 export PATH=/bin:/sbin
 export HOPPER_REQUIRE_VCAN=1
 export HOPPER_SIM_BIN=/hopper/bin/hopper-sim
+# The stack test (vcan_stack) finds hopper-sim, hopperd and hopper-planner here.
+export HOPPER_BIN_DIR=/hopper/bin
 HOPPER_TEST_TIMEOUT_S=120
+# The stack test hops in emulated time: it gets longer.
+HOPPER_STACK_TIMEOUT_S=240
 
 mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
 mount -t tmpfs tmp /tmp
+# iceoryx2 (hopper's IPC and the stack test) keeps its shared memory in /dev/shm.
+mkdir -p /dev/shm
+mount -t tmpfs shm /dev/shm
 ip link set lo up
 
 finish() {
@@ -34,12 +43,13 @@ setup() {
 # Seconds since boot, to 10 ms (guest clock).
 uptime_s() { read -r up _ </proc/uptime && echo "$up"; }
 
-run_one() { # <name> <command...>
+run_one() { # <name> <timeout s> <command...>
     name=$1
-    shift
+    limit=$2
+    shift 2
     echo "HOPPER-VCAN-BEGIN $name"
     t0=$(uptime_s)
-    timeout "$HOPPER_TEST_TIMEOUT_S" "$@" 2>&1
+    timeout "$limit" "$@" 2>&1
     rc=$?
     t1=$(uptime_s)
     if [ "$rc" = 0 ]; then verdict=PASS; else verdict=FAIL; fi
@@ -49,9 +59,11 @@ run_one() { # <name> <command...>
 setup || finish
 cd /tmp
 while read -r t; do
-    [ -n "$t" ] && run_one "$t" /hopper/bin/socketcan_vcan --exact "$t" --test-threads=1 --nocapture
+    [ -n "$t" ] && run_one "$t" "$HOPPER_TEST_TIMEOUT_S" /hopper/bin/socketcan_vcan --exact "$t" --test-threads=1 --nocapture
 done </hopper/tests.list
 if [ -x /hopper/bin/vcan_client ]; then
-    run_one vcan_benchmark /hopper/bin/vcan_client bench --iface vcan0
+    run_one vcan_benchmark "$HOPPER_TEST_TIMEOUT_S" /hopper/bin/vcan_client bench --iface vcan0
 fi
+# hopper-sim + hopper-planner + hopperd lock-step over vcan0: it must hop.
+run_one stack_lockstep_vcan "$HOPPER_STACK_TIMEOUT_S" /hopper/bin/vcan_stack --exact lockstep_stack_hops_over_vcan0 --test-threads=1 --nocapture
 finish

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs the SocketCAN tests (can-driver/tests/socketcan_vcan.rs, hopper-sim, the vcan benchmark) on vcan0
+# Runs the SocketCAN tests (can-driver/tests/socketcan_vcan.rs, hopper-sim, the vcan benchmark, and the
+# whole stack hopping over vcan0: tests/tests/vcan_stack.rs) on vcan0
 # inside a qemu guest booted from Debian's kernel, because the host kernel may have no CAN support.
 # Prints a pass/fail summary; exits non-zero on a failed or missing test result or a VM timeout.
 # Environment (all optional):
@@ -142,6 +143,20 @@ if grep -q '^name = "hopper-sim"' "$REPO/plant-sim/Cargo.toml" || [ -e "$REPO/pl
     SIM_BIN=$(cargo_json build-sim build -p plant-sim --bin hopper-sim | executable_of hopper-sim bin)
     [ -x "$SIM_BIN" ] || die "no hopper-sim executable in cargo's output"
 fi
+# The whole stack over vcan0 (tests/tests/vcan_stack.rs): its test binary and the three executables it
+# starts (found in the guest through HOPPER_BIN_DIR).
+say "building the stack test (cargo test -p stack-tests --test vcan_stack --no-run --profile $PROFILE)"
+STACK_TEST_BIN=$(cargo_json build-stack-test test -p stack-tests --test vcan_stack --no-run | executable_of vcan_stack test)
+[ -x "$STACK_TEST_BIN" ] || die "no vcan_stack test executable in cargo's output"
+say "building hopperd and hopper-planner (cargo build -p daemon -p planner --bins --profile $PROFILE)"
+STACK_BINS_JSON=$(cargo_json build-stack build -p daemon -p planner --bins)
+HOPPERD_BIN=$(executable_of hopperd bin <<<"$STACK_BINS_JSON")
+PLANNER_BIN=$(executable_of hopper-planner bin <<<"$STACK_BINS_JSON")
+[ -x "$HOPPERD_BIN" ] || die "no hopperd executable in cargo's output"
+[ -x "$PLANNER_BIN" ] || die "no hopper-planner executable in cargo's output"
+[ -n "$SIM_BIN" ] || die "the stack test needs hopper-sim, which was not built"
+# The result the guest must report for it (next to the socketcan_vcan tests and the benchmark).
+STACK_TEST=stack_lockstep_vcan
 # The host can list the tests without vcan: these names are the results the guest must report.
 "$TEST_BIN" --list --format terse 2>/dev/null | sed -n 's/: test$//p' >"$WORK/tests.list"
 [ -s "$WORK/tests.list" ] || die "the socketcan_vcan test executable lists no tests"
@@ -217,6 +232,9 @@ build_initramfs() {
     copy_with_libs "$TEST_BIN" /hopper/bin/socketcan_vcan
     copy_with_libs "$CLIENT_BIN" /hopper/bin/vcan_client
     [ -z "$SIM_BIN" ] || copy_with_libs "$SIM_BIN" /hopper/bin/hopper-sim
+    copy_with_libs "$STACK_TEST_BIN" /hopper/bin/vcan_stack
+    copy_with_libs "$HOPPERD_BIN" /hopper/bin/hopperd
+    copy_with_libs "$PLANNER_BIN" /hopper/bin/hopper-planner
     # Uncompressed: decompressing inside an emulated CPU would cost more than the larger image.
     (cd "$ROOT" && find . | cpio -o -H newc --quiet) >"$WORK/initrd.cpio" || die "cpio failed"
 }
@@ -280,6 +298,7 @@ if ! grep -qx 'HOPPER-VCAN-SETUP OK' "$LOG"; then
 fi
 EXPECTED=$(cat "$WORK/tests.list")
 EXPECTED+=$'\n'vcan_benchmark
+EXPECTED+=$'\n'$STACK_TEST
 while IFS= read -r t; do
     [ -n "$t" ] || continue
     result=$(grep -F "HOPPER-VCAN-RESULT $t " "$LOG" | head -n1 || true)

@@ -6,7 +6,8 @@
 //! directory, through the `cargo` that runs the tests) and takes the result. Under
 //! `cargo test --workspace` they are already built and the call only checks they are up to date
 //! (≈ 1 s); under `cargo test -p stack-tests` it builds them, so a test never runs stale or
-//! missing binaries. `HOPPER_BIN_DIR` skips the build and uses the executables there.
+//! missing binaries. `HOPPER_BIN_DIR` skips the build and uses the executables there (the vcan
+//! VM does this: it has no cargo).
 #![allow(dead_code, clippy::unwrap_used)]
 
 use control::HopperConfig;
@@ -51,22 +52,27 @@ pub fn binaries() -> Binaries {
     Binaries::build(release).unwrap()
 }
 
-pub fn workspace_file(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(rel)
-}
+/// config/study-apex.toml, compiled in (the tests also run in the vcan VM, without the repository).
+pub const STUDY_SCHEDULE: &str = include_str!("../../../config/study-apex.toml");
 
-/// config/study-apex.toml: (initial apex, targets).
+/// The study schedule: (initial apex, targets).
 pub fn study_schedule() -> (f64, Vec<f64>) {
-    let text = std::fs::read_to_string(workspace_file("config/study-apex.toml")).unwrap();
-    let t: toml::Table = toml::from_str(&text).unwrap();
+    let t: toml::Table = toml::from_str(STUDY_SCHEDULE).unwrap();
     let initial = t["initial_apex_m"].as_float().unwrap();
     let apex = t["apex_m"].as_array().unwrap();
     (
         initial,
         apex.iter().map(|v| v.as_float().unwrap()).collect(),
     )
+}
+
+/// The study schedule as a file for hopperd's `--schedule`, in a directory of this test's own.
+pub fn study_schedule_file(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("{test}-{}-schedule", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("study-apex.toml");
+    std::fs::write(&path, STUDY_SCHEDULE).unwrap();
+    path
 }
 
 /// `hopper study apex --controller <kind>` in process (its setup: Hopper C believed and true,
@@ -94,7 +100,7 @@ pub fn tolerant_config(test: &str, stale_cycles: u32, watchdog_s: f64) -> PathBu
 /// `spec` set to the study: its schedule for hopperd, seed and start apex for hopper-sim.
 pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     spec.controller = Some(kind);
-    spec.schedule = Some(workspace_file("config/study-apex.toml"));
+    spec.schedule = Some(study_schedule_file("study"));
     spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
     spec.start_apex_m = Some(study_schedule().0);
     spec
@@ -108,9 +114,20 @@ pub fn try_run_stack(
     bins: &Binaries,
     timeout: Duration,
 ) -> Result<(StackReport, Duration), String> {
+    try_run_stack_n(label, spec, bins, HOPS, timeout)
+}
+
+/// [`try_run_stack`] for `hops` hops.
+pub fn try_run_stack_n(
+    label: &str,
+    spec: &StackSpec,
+    bins: &Binaries,
+    hops: usize,
+    timeout: Duration,
+) -> Result<(StackReport, Duration), String> {
     let t = Instant::now();
     let mut stack = Stack::start(spec, bins).map_err(|e| format!("{label}: {e}"))?;
-    let waited = stack.wait_for_hops(HOPS, timeout, Duration::from_secs(5), &mut |p| {
+    let waited = stack.wait_for_hops(hops, timeout, Duration::from_secs(5), &mut |p| {
         eprintln!(
             "{label}: {} / {} hops after {:.1?}",
             p.hops.len(),

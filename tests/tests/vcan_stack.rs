@@ -1,0 +1,72 @@
+//! The stack over SocketCAN: hopper-sim + hopper-planner + hopperd on vcan0, lock-step, the first
+//! hops of the study schedule. It must hop: every stance planned, each apex within 5 mm of its
+//! target, and (lock-step is deterministic on any bus) the AE within 0.1 pp of the in-process
+//! study's over the same hops.
+//!
+//! Needs vcan0 (tests/vcan/run-vm.sh runs it in a qemu guest with `HOPPER_REQUIRE_VCAN=1` and
+//! `HOPPER_BIN_DIR`); without vcan0 it prints `SKIPPED: ...` and passes, unless
+//! `HOPPER_REQUIRE_VCAN=1`. The guest's CPU is emulated, several times slower than real time: so
+//! only a few hops, and the relaxed config (drive watchdog 0.5 s) so that the emulation's pace
+//! cannot trip the simulated drive.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use control::controller::ControllerKind;
+use launcher::StackSpec;
+use std::time::Duration;
+
+const IFACE: &str = "vcan0";
+/// Hops made in the VM (each takes a few seconds of emulated time).
+const VCAN_HOPS: usize = 6;
+
+fn vcan_or_skip() -> bool {
+    let present = std::path::Path::new("/sys/class/net").join(IFACE).exists();
+    let required = std::env::var("HOPPER_REQUIRE_VCAN").is_ok_and(|v| v == "1");
+    match (present, required) {
+        (true, _) => true,
+        (false, true) => panic!("HOPPER_REQUIRE_VCAN=1 but there is no {IFACE}"),
+        (false, false) => {
+            eprintln!(
+                "SKIPPED: no {IFACE} here; the stack over vcan0 runs under tests/vcan/run-vm.sh"
+            );
+            false
+        }
+    }
+}
+
+#[test]
+fn lockstep_stack_hops_over_vcan0() {
+    if !vcan_or_skip() {
+        return;
+    }
+    common::namespace("vcan");
+    let bins = common::binaries();
+    let kind = ControllerKind::FfEfl;
+    let mut spec = common::study_spec(StackSpec::new(IFACE), kind);
+    spec.config = Some(common::tolerant_config("vcan", 5, 0.5));
+    let (report, wall) =
+        common::try_run_stack_n("vcan0", &spec, &bins, VCAN_HOPS, Duration::from_secs(200))
+            .unwrap_or_else(|e| panic!("{e}"));
+    let reference = common::in_process(kind, VCAN_HOPS);
+    common::print_hops(&report, &reference);
+    let multi = report.ae_pct(VCAN_HOPS);
+    let single = reference.ae_pct();
+    eprintln!("vcan0: {VCAN_HOPS} hops in {wall:.1?}, AE {multi:.6} % (in-process {single:.6} %)");
+    for h in &report.hops[..VCAN_HOPS] {
+        assert!(
+            h.planned && !h.fallback,
+            "stance {} without its plan",
+            h.stance_id
+        );
+        let err_m = (h.record.achieved_apex_m - h.record.desired_apex_m).abs();
+        assert!(
+            err_m < 0.005,
+            "stance {}: apex off by {err_m} m",
+            h.stance_id
+        );
+    }
+    assert!((multi - single).abs() <= 0.1, "AE {multi} % vs {single} %");
+    let hopperd = report.hopperd_stats().unwrap();
+    assert_eq!(hopperd["faults"], 0, "{hopperd}");
+}
