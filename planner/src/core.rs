@@ -55,7 +55,9 @@ impl PlannerCore {
     }
 
     /// A received state sample, `now_ns` its CLOCK_MONOTONIC receive time. `newest`: it is the
-    /// last one of this drain of the queue (its age is the publish → receive latency).
+    /// last one of a drain right after hopperd's wake-up notification, so its age is the
+    /// publish → receive latency (a drain on the wait's timeout would measure the time since the
+    /// last publish instead).
     pub fn on_state(
         &mut self,
         s: &StateSample,

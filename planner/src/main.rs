@@ -245,8 +245,9 @@ impl Planner {
         }
     }
 
-    /// Takes every queued state sample; the last one is the newest (its age is the latency).
-    fn drain_state(&mut self) -> Result<(), Failure> {
+    /// Takes every queued state sample. After a wake-up by hopperd's notification (`woken`) the
+    /// newest one was published just before it, so its age is the publish → receive latency.
+    fn drain_state(&mut self, woken: bool) -> Result<(), Failure> {
         let mut held: Option<StateSample> = None;
         loop {
             let received =
@@ -255,7 +256,7 @@ impl Planner {
                 })?;
             let next = received.map(|s| *s);
             if let Some(s) = held.take() {
-                let newest = next.is_none();
+                let newest = woken && next.is_none();
                 match self.core.on_state(&s, now_ns()?, newest) {
                     Ok(outcome) => self.publish(outcome)?,
                     Err(e) => self.refusals.report(services::STATE, &e),
@@ -270,13 +271,14 @@ impl Planner {
 
     fn run(&mut self) -> Result<(), Failure> {
         self.alive.started.store(true, Ordering::Release);
+        let mut woken = false;
         while !STOP.load(Ordering::Relaxed) {
             self.alive.rounds.fetch_add(1, Ordering::Relaxed);
             self.drain_events()?;
-            self.drain_state()?;
+            self.drain_state(woken)?;
             self.drain_events()?;
             // A signal interrupts the wait: the loop condition then ends the run.
-            let _ = self.ports.wake.timed_wait(|_| {}, WAIT);
+            woken = matches!(self.ports.wake.timed_wait(|_| {}, WAIT), Ok(n) if n > 0);
         }
         Ok(())
     }

@@ -37,7 +37,8 @@ pub struct PlannerStats {
     pub hopperd_restarts: u64,
     /// FF solve + table fill.
     pub solve: LatencyHistogram,
-    /// now − t_s of the newest state sample each time the queue is drained (real time only).
+    /// now − t_s of the newest state sample when hopperd's notification woke the planner (real
+    /// time only): release → publish → receive.
     pub state_latency: LatencyHistogram,
     /// Touchdown cycle's release time t_s → plan published (real time only).
     pub plan_latency: LatencyHistogram,
