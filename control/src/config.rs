@@ -338,6 +338,10 @@ pub enum ConfigErrorKind {
     Invalid {
         message: String,
     },
+    /// A mistake in a planar section (`[leg]`, `[flight]`), worded as for the 1D keys.
+    Planar {
+        message: String,
+    },
 }
 
 /// One config error: the file, the line where known, the dotted key, and what is wrong.
@@ -457,6 +461,7 @@ impl ConfigError {
                 "`{key}` = {value} is greater than `{other}` = {other_value}: must be `{key}` <= `{other}`"
             ),
             K::Invalid { message } => write!(f, "invalid config: {message}"),
+            K::Planar { message } => write!(f, "{message}"),
         }
     }
 }
@@ -907,7 +912,7 @@ pub fn parse_planar_config(text: &str, source: &str) -> Result<PlanarConfig, Con
     }
     .check()
     .map_err(|rule| {
-        let kind = ConfigErrorKind::Invalid {
+        let kind = ConfigErrorKind::Planar {
             message: rule.to_string(),
         };
         ConfigError::new(source, leg_line, "leg", kind)
@@ -995,7 +1000,7 @@ fn check_planar_structure(
                 .filter(|s| s.section == section)
                 .map(|s| s.name)
                 .collect();
-            let kind = ConfigErrorKind::Invalid {
+            let kind = ConfigErrorKind::Planar {
                 message: format!("missing section `[{section}]` (keys: {})", keys.join(", ")),
             };
             return Err(ConfigError::new(source, None, section, kind));
@@ -1007,7 +1012,7 @@ fn check_planar_structure(
                 } else {
                     spec.unit
                 };
-                let kind = ConfigErrorKind::Invalid {
+                let kind = ConfigErrorKind::Planar {
                     message: format!("missing key `{}` ({}, {unit})", spec.dotted(), spec.meaning),
                 };
                 return Err(ConfigError::new(source, None, spec.dotted(), kind));
@@ -1045,7 +1050,7 @@ fn classify_planar_unknown(section: &str, name: &str) -> ConfigErrorKind {
                 spec.unit
             )
         };
-        return ConfigErrorKind::Invalid { message };
+        return ConfigErrorKind::Planar { message };
     }
     let names = PLANAR_KEYS
         .iter()
