@@ -11,6 +11,7 @@
 //! matches the fields of [`HopperConfig`] exactly, so it cannot drift from `params.rs`.
 
 use crate::params::HopperConfig;
+use crate::planar::params::PlanarConfig;
 use std::fmt;
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
@@ -782,7 +783,6 @@ fn edit_distance(a: &str, b: &str) -> usize {
 // they are, plus `[leg]` and `[flight]`, checked against `PLANAR_KEYS` with the same rules and
 // messages (unknown key with a suggestion, wrong unit, missing key, wrong type, value rules).
 
-use crate::planar::params::PlanarConfig;
 
 /// The sections the planar config adds to [`SECTIONS`].
 pub const PLANAR_SECTIONS: [&str; 2] = ["leg", "flight"];

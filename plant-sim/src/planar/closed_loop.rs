@@ -62,7 +62,7 @@ pub struct PlanarRun {
 }
 
 impl PlanarRun {
-    /// AE of MODEL.md §5 in percent, over `hops` (all when `skip` = 0).
+    /// AE of MODEL.md §5 in percent.
     pub fn ae_pct(&self) -> f64 {
         ae_pct(self.hops.iter().map(PlanarHop::relative_error))
     }

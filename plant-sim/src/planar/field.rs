@@ -126,7 +126,7 @@ impl Field {
         let m = &self.p.model;
         let mut d = [0.0; N];
         let f1_sign = self.carriage_sign();
-        let (ddla, ddr, ddth) = match self.phase {
+        let (ddla, ddth) = match self.phase {
             Phase::Stance => {
                 let f2c = self.leg_sign() * m.f2_n;
                 let a = stance_accel(
@@ -144,7 +144,7 @@ impl Field {
                     d[E_B2] = m.b2_n_s_per_m * dl * dl;
                     d[E_F2] = f2c * dl;
                 }
-                (a.ddla_m_per_s2, d[DR], a.ddtheta_rad_per_s2)
+                (a.ddla_m_per_s2, a.ddtheta_rad_per_s2)
             }
             Phase::Flight => {
                 let f = self.flight_state(x);
@@ -153,10 +153,9 @@ impl Field {
                 d[DX] = a.ddx_m_per_s2;
                 d[R] = x[DR];
                 d[DR] = a.ddy_m_per_s2;
-                (a.ddla_m_per_s2, d[DR], a.ddtheta_rad_per_s2)
+                (a.ddla_m_per_s2, a.ddtheta_rad_per_s2)
             }
         };
-        let _ = ddr;
         if f1_sign != 0.0 {
             let dla = x[DLA];
             d[LA] = dla;
