@@ -783,7 +783,6 @@ fn edit_distance(a: &str, b: &str) -> usize {
 // they are, plus `[leg]` and `[flight]`, checked against `PLANAR_KEYS` with the same rules and
 // messages (unknown key with a suggestion, wrong unit, missing key, wrong type, value rules).
 
-
 /// The sections the planar config adds to [`SECTIONS`].
 pub const PLANAR_SECTIONS: [&str; 2] = ["leg", "flight"];
 
