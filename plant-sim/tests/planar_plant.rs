@@ -139,6 +139,52 @@ fn hops_2d(terrain: Terrain, n: usize) -> Vec<(f64, f64)> {
     out
 }
 
+/// Every control sample of both plants over `n_s`: time, hip height and velocity, carriage, L, L̇.
+fn samples(n_s: f64, terrain: Terrain) -> (Vec<[f64; 7]>, Vec<[f64; 7]>) {
+    let mut one = Plant::new(ModelParams::HOPPER_C, terrain, 0.65).unwrap();
+    let start = PlanarStart {
+        apex_m: 0.65,
+        dx_m_per_s: 0.0,
+        theta_rad: 0.0,
+    };
+    let mut two = PlanarPlant::new(PlanarParams::HOPPER_2D, terrain, start).unwrap();
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    while one.state().t_s < n_s {
+        let s = one.state();
+        let q = two.state();
+        a.push([
+            s.t_s,
+            s.hip_y_m,
+            s.hip_dy_m_per_s,
+            s.la_m,
+            s.dla_m_per_s,
+            s.l_m,
+            s.dl_m_per_s,
+        ]);
+        b.push([
+            q.t_s,
+            q.hip_y_m,
+            q.hip_dy_m_per_s,
+            q.la_m,
+            q.dla_m_per_s,
+            q.l_m,
+            q.dl_m_per_s,
+        ]);
+        let u = current(s.phase == Phase::Stance, s.t_s);
+        one.advance(u, 1e-3);
+        two.advance(u, 0.0, 1e-3);
+    }
+    (a, b)
+}
+
+#[test]
+fn with_theta_zero_every_sample_of_the_1d_plant_is_reproduced_bit_for_bit() {
+    let (one_d, two_d) = samples(2.5, Terrain::new(7, 0.01).unwrap());
+    assert!(one_d.len() >= 2500);
+    let first_diff = one_d.iter().zip(&two_d).position(|(a, b)| a != b);
+    assert_eq!(first_diff, None, "first differing sample");
+}
+
 #[test]
 fn with_theta_zero_the_1d_plant_is_reproduced_bit_for_bit() {
     let terrain = Terrain::new(5, 0.01).unwrap();

@@ -262,7 +262,9 @@ impl PlanarPlant {
             Phase::Flight => (x[X], x[R], x[DX], x[DR], f.p.model.l0_m, 0.0),
             Phase::Stance => {
                 let s = f.stance_state(x);
-                let (hx, hy, dx, dy) = stance_hip(&s, f.foot_x_m, f.ground_m);
+                let (hx, _, dx, dy) = stance_hip(&s, f.foot_x_m, f.ground_m);
+                // y_g + L cos θ, written from R (= y_g + L) so that at θ = 0 it is R itself.
+                let hy = x[R] + s.l_m * (s.theta_rad.cos() - 1.0);
                 (hx, hy, dx, dy, s.l_m, s.dl_m_per_s)
             }
         };
