@@ -138,6 +138,9 @@ fn the_real_loop_body_allocates_nothing_after_warm_up() {
     let mut s = setup::load(&opts).unwrap();
     // The drive thread is not real time: allow it a late answer without a stale-encoder fault.
     s.cfg.safety.stale_encoder_cycles = 100;
+    // Nor the planner thread a late plan (CI machines are loaded): the allocation count is the
+    // point here, not the 2 ms deadline.
+    s.cfg.controller.plan_deadline_s = 0.05;
     let cycle = Cycle::new(&s.cfg, &s.model, &s.layout).unwrap();
     let node = services::node().unwrap();
     let plans = services::open_plan_in(&node, Some(&prefix))
