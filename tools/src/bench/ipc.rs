@@ -1,9 +1,11 @@
 //! `hopper bench ipc`: hopper/state publish → receive latency between two threads, on a
 //! private service with hopper/state's settings (ipc-types' queue size, safe overflow), paced
 //! like hopperd (default 1 kHz). The publisher stamps each sample with CLOCK_MONOTONIC at send;
-//! the subscriber busy-polls and takes now − stamp on receipt, so the figure is iceoryx2's
-//! transport (shared memory) without a wake-up; a reader that sleeps between polls adds its
-//! sleep granularity.
+//! the subscriber takes now − stamp on receipt. It polls every `--poll-us` (default 50 µs,
+//! sleeping between polls as a non-RT reader such as the planner or a tool does: the figure
+//! includes that sleep's granularity and the reader's wake-up), or with `--spin` busy-polls
+//! (iceoryx2's transport alone, on an idle core; on a busy machine a spinning reader is
+//! preempted and its tail grows instead).
 
 use super::{Summary, now_ns, warn_debug};
 use crate::cli_error::CliError;
@@ -25,6 +27,12 @@ pub struct IpcArgs {
     /// Publish rate.
     #[arg(long, default_value_t = 1000.0)]
     rate_hz: f64,
+    /// Sleep between the reader's polls.
+    #[arg(long, default_value_t = 50)]
+    poll_us: u64,
+    /// Busy-poll instead of sleeping.
+    #[arg(long)]
+    spin: bool,
     /// One JSON line.
     #[arg(long)]
     json: bool,
@@ -49,7 +57,12 @@ fn open(
         .map_err(|e| format!("opening {name}: {e:?}"))
 }
 
-fn subscriber_side(name: String, ready: Arc<AtomicBool>, n: usize) -> Result<Vec<u64>, String> {
+fn subscriber_side(
+    name: String,
+    ready: Arc<AtomicBool>,
+    n: usize,
+    poll: Option<Duration>,
+) -> Result<Vec<u64>, String> {
     let node = ipc::node()?;
     let sub = ipc::subscriber(&open(&node, &name)?, &name)?;
     ready.store(true, Ordering::SeqCst);
@@ -61,7 +74,10 @@ fn subscriber_side(name: String, ready: Arc<AtomicBool>, n: usize) -> Result<Vec
                 let t = now_ns();
                 out.push(t.saturating_sub(s.payload().cycle));
             }
-            None => std::hint::spin_loop(),
+            None => match poll {
+                Some(p) => std::thread::sleep(p),
+                None => std::hint::spin_loop(),
+            },
         }
     }
     Ok(out)
@@ -69,9 +85,9 @@ fn subscriber_side(name: String, ready: Arc<AtomicBool>, n: usize) -> Result<Vec
 
 pub fn run(a: &IpcArgs) -> Result<(), CliError> {
     let rate_ok = a.rate_hz > 0.0 && a.rate_hz <= 100_000.0;
-    if !(1..=10_000_000).contains(&a.samples) || !rate_ok {
+    if !(1..=10_000_000).contains(&a.samples) || !rate_ok || !(1..=100_000).contains(&a.poll_us) {
         return Err(CliError::Input(
-            "--samples must be 1..=10000000 and --rate-hz in (0, 100000]".into(),
+            "--samples must be 1..=10000000, --rate-hz in (0, 100000], --poll-us 1..=100000".into(),
         ));
     }
     warn_debug();
@@ -88,7 +104,8 @@ pub fn run(a: &IpcArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Runtime(format!("publisher: {e:?}")))?;
     let ready = Arc::new(AtomicBool::new(false));
     let (r2, n2, name2) = (Arc::clone(&ready), a.samples, name.clone());
-    let reader = std::thread::spawn(move || subscriber_side(name2, r2, n2));
+    let poll = (!a.spin).then(|| Duration::from_micros(a.poll_us));
+    let reader = std::thread::spawn(move || subscriber_side(name2, r2, n2, poll));
     while !ready.load(Ordering::SeqCst) && !reader.is_finished() {
         std::thread::sleep(Duration::from_millis(1));
     }
@@ -114,14 +131,21 @@ pub fn run(a: &IpcArgs) -> Result<(), CliError> {
     let lost = a.samples - lat.len();
     let s = Summary::of(lat).ok_or_else(|| CliError::Runtime("no sample received".into()))?;
     println!(
-        "hopper/state publish → receive (threads, {:.0} Hz): {}; lost {lost}",
+        "hopper/state publish → receive (threads, {:.0} Hz, reader {}): {}; lost {lost}",
         a.rate_hz,
+        if a.spin {
+            "spinning".to_string()
+        } else {
+            format!("polling every {} µs", a.poll_us)
+        },
         s.line()
     );
     if a.json {
         let mut v = s.json();
         v["bench"] = json!("ipc");
         v["lost"] = json!(lost);
+        v["reader"] = json!(if a.spin { "spin" } else { "poll" });
+        v["poll_us"] = json!(a.poll_us);
         println!("{v}");
     }
     Ok(())
