@@ -286,6 +286,10 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     let last_attach_cycle = churn.join().unwrap();
     assert!(last_attach_cycle > 0);
     let tap = tap.wait_with_output().unwrap();
+    eprintln!(
+        "diag_cli: stack hopped, 100 attaches, tap done at {:.1?}",
+        t0.elapsed()
+    );
 
     // hopperd's answers while it hops.
     let ok = hopper(&["cmd", "apex", "0.70"]);
@@ -326,6 +330,10 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     let hopperd = report.hopperd_stats().expect("hopperd's --stats-json line");
     assert_eq!(hopperd["deadline_misses"], 0, "{hopperd}");
 
+    eprintln!(
+        "diag_cli: stack stopped at {:.1?}; {recorder_log}",
+        t0.elapsed()
+    );
     // The recording.
     let counts = check_mcap(&rec);
     for topic in [
@@ -419,6 +427,10 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     assert_eq!(lonely.status.code(), Some(1));
     assert!(text(&lonely.stderr).contains("no answer from hopperd"));
 
+    eprintln!(
+        "diag_cli: replay, export, plot, cmd done at {:.1?}",
+        t0.elapsed()
+    );
     // The benchmarks, after the stack (they measure this machine).
     for (args, key) in [
         (

@@ -90,6 +90,7 @@ fn check(a: &RecordArgs) -> Result<(), CliError> {
 
 pub fn run(a: &RecordArgs) -> Result<(), CliError> {
     check(a)?;
+    can_driver::shm::quiet_iceoryx2_logs();
     let texts = ConfigTexts::from_file(a.config.as_deref()).map_err(CliError::Input)?;
     let (daemon_cfg, _) = texts.parse().map_err(CliError::Input)?;
     let mut meta = BTreeMap::from([
