@@ -10,9 +10,12 @@
 //! nothing installed: the shm bus `shm:hopper-run-<pid>` (no kernel CAN), lock-step (no
 //! real-time rights needed, deterministic: the study's hops exactly), FF+EFL, 30 hops of the
 //! study schedule (config/study-apex.toml, embedded) from its start apex on the config's seeded
-//! terrain; without `--config`, lock-step runs on the embedded configs with the simulated drive
-//! watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is silent, but the
-//! watchdog runs on the wall clock: a loaded machine's stall of 50 ms would trip it). Run from cargo (`CARGO` is set), it first runs
+//! terrain. Without `--config`, runs against the simulator use the embedded configs with the
+//! simulated drive watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is
+//! silent, but the watchdog runs on the wall clock: a loaded machine's stall of 50 ms would trip
+//! it) and, in real time, an encoder staleness of 50 cycles instead of 5 (a stall is then seen in
+//! the wake-up latency and deadline misses instead of ending the run); on can0 the configs are
+//! used as they are. Run from cargo (`CARGO` is set), it first runs
 //! `cargo build -p plant-sim -p daemon -p planner --bins` in the same profile so the three
 //! executables exist and are current (≈ 1 s when they are); otherwise it looks for them
 //! (launcher::binaries) and, when they are missing, says which command builds them.
@@ -70,8 +73,15 @@ pub struct RunArgs {
     pub json: bool,
 }
 
-/// The simulated drives' watchdog in a lock-step run without `--config` (the robot's is 50 ms).
-const LOCKSTEP_WATCHDOG_S: f64 = 0.5;
+/// Against the simulator without `--config`: the simulated drives' watchdog (the robot's is
+/// 50 ms) and, in real time, the encoder staleness in cycles (the robot's is 5).
+const SIM_WATCHDOG_S: f64 = 0.5;
+const SIM_STALE_CYCLES: u32 = 50;
+
+fn relaxed(dir: &Path, stale_cycles: u32, watchdog_s: f64) -> Result<PathBuf, CliError> {
+    launcher::config::write_relaxed_config(dir, stale_cycles, watchdog_s)
+        .map_err(|e| CliError::Runtime(format!("cannot write the simulation config: {e}")))
+}
 
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
@@ -165,14 +175,14 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<StackSpec, CliError> {
     spec.controller = Some(kind);
     spec.config = match (&args.config, timing) {
         (Some(c), _) => Some(c.clone()),
+        // The robot: its own limits, untouched.
+        (None, _) if on_robot => None,
         // Lock-step stands still while hopperd is silent, but hopper-sim's drive watchdog runs on
         // the wall clock (50 ms): a loaded machine's stall would trip it and end the run.
-        (None, Timing::Lockstep) => Some(
-            launcher::config::write_relaxed_config(scratch, 5, LOCKSTEP_WATCHDOG_S).map_err(
-                |e| CliError::Runtime(format!("cannot write the lock-step config: {e}")),
-            )?,
-        ),
-        (None, Timing::Realtime) => None,
+        (None, Timing::Lockstep) => Some(relaxed(scratch, 5, SIM_WATCHDOG_S)?),
+        // Real time against the simulator: a stall of a few ms is reported (wake-up latency,
+        // deadline misses), not made a stale-encoder fault that ends the run.
+        (None, Timing::Realtime) => Some(relaxed(scratch, SIM_STALE_CYCLES, SIM_WATCHDOG_S)?),
     };
     spec.schedule = Some(schedule);
     spec.start_apex_m = Some(start_apex_m);
