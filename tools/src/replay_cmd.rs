@@ -59,7 +59,39 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
     }
     let out = check::replay(&timeline, &controller, daemon_cfg.rt.period_s)
         .map_err(|e| CliError::Runtime(format!("{}: {e}", a.file.display())))?;
-    report(&a, daemon_cfg.controller_kind().name(), &out)
+    let hint = if out.first_difference.is_some() {
+        other_controller(&timeline, &daemon_cfg, &model)
+    } else {
+        None
+    };
+    report(&a, daemon_cfg.controller_kind().name(), &out).map_err(|e| match (e, hint) {
+        (CliError::Runtime(m), Some(kind)) => CliError::Runtime(format!(
+            "{m}\nnote: the recording replays identical with --controller {kind}: was hopperd \
+             run with it? (`hopper log record --controller` notes it in the recording)"
+        )),
+        (e, _) => e,
+    })
+}
+
+/// Another controller kind under which the whole recording replays identical, if one does (a
+/// recording made without noting hopperd's `--controller`).
+fn other_controller(
+    t: &Timeline,
+    cfg: &daemon::config::DaemonConfig,
+    model: &control::HopperConfig,
+) -> Option<&'static str> {
+    control::controller::ControllerKind::ALL
+        .into_iter()
+        .filter(|k| *k != cfg.controller_kind())
+        .find(|k| {
+            let mut c = cfg.clone();
+            c.controller.kind = k.name().to_string();
+            daemon::cycle::controller_for(&c, model)
+                .ok()
+                .and_then(|ctl| check::replay(t, &ctl, c.rt.period_s).ok())
+                .is_some_and(|o| o.first_difference.is_none() && o.on_plan > 0)
+        })
+        .map(|k| k.name())
 }
 
 fn report(a: &ReplayArgs, kind: &str, o: &check::Outcome) -> Result<(), CliError> {
@@ -94,7 +126,7 @@ fn report(a: &ReplayArgs, kind: &str, o: &check::Outcome) -> Result<(), CliError
             Ok(())
         }
         Some(d) => Err(CliError::Runtime(format!(
-            "replay {}: DIFFERENT at cycle {} (t = {} s, {}, stance {}): {} recorded {:e} ({:#018x}), replayed {:e} ({:#018x}); {} cycles before it identical",
+            "replay {}: DIFFERENT at cycle {} (t = {} s, {}, stance {}): {} recorded {} ({:#018x}), replayed {} ({:#018x}); {} cycles before it identical",
             a.file.display(),
             d.cycle,
             d.t_s,
