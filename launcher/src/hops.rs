@@ -95,6 +95,9 @@ impl HopBook {
         if s.validate() != Ok(Phase::Stance) || s.stance_id == 0 {
             return;
         }
+        if !self.stances.contains_key(&s.stance_id) {
+            self.forget_before(s.stance_id);
+        }
         let n = self.stances.entry(s.stance_id).or_insert(StanceNotes {
             target_m: s.apex_target_m,
             ground_m: s.y_m - s.l_m,
@@ -106,7 +109,6 @@ impl HopBook {
         n.saturated += usize::from(s.flags & state_flags::SATURATED != 0);
         n.fallback |= s.flags & state_flags::PLAN_FALLBACK != 0;
         n.max_wakeup_s = n.max_wakeup_s.max(s.wakeup_latency_s);
-        self.forget_before(s.stance_id);
     }
 
     /// A plan (`Invalid` ones only say the planner failed: the stance then has no plan).
