@@ -3,7 +3,11 @@
 //! progress line on stderr; the file is finished (summary and indexes) on every clean stop.
 //!
 //! The recorder is one more subscriber on each channel (queue sizes of ipc-types, safe overflow:
-//! hopperd never waits for it) and, with `--can`, one more silent node on the bus. A state sample
+//! hopperd never waits for it) and, with `--can`, one more silent node on the bus. One thread
+//! only receives (and stamps) and hands batches to a writer thread, so a slow moment of the
+//! writer costs no sample; in a lock-step run the stack goes as fast as the CPUs allow (≈ 13×
+//! real time in a release build here), and with `--can` (5 frames a cycle) the bus queue of 256
+//! frames can still overflow: the losses are counted and reported, never hidden. A state sample
 //! lost because the recorder fell behind shows as a gap in the cycle numbers; gaps are counted
 //! and reported, and `hopper replay` refuses to check across one.
 
@@ -15,12 +19,16 @@ use crate::diag::recording::{
     RecordingWriter, TOPIC_CAN, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS, ns_of_s,
 };
 use can_driver::CanBus;
+use can_driver::CanFrame;
 use clap::Args;
 use iceoryx2::port::subscriber::Subscriber;
 use ipc_types::services;
+use ipc_types::{Event, Plan, StateSample, Stats};
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, mpsc};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Args)]
@@ -61,10 +69,6 @@ struct Tally {
     state_gaps: u64,
     state_lost: u64,
     rejected: u64,
-    /// Frames the bus dropped from our queue (we fell behind).
-    can_lost: u64,
-    /// The JSON text of the message being written (reused).
-    buf: Vec<u8>,
 }
 
 fn check(a: &RecordArgs) -> Result<(), CliError> {
@@ -133,18 +137,32 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
             .map_err(CliError::Runtime)?,
         bus,
     };
-    let mut w = RecordingWriter::create(&a.out, &topics, meta).map_err(CliError::Runtime)?;
+    let w = RecordingWriter::create(&a.out, &topics, meta).map_err(CliError::Runtime)?;
     // Said once every port is attached: from here on nothing published is missed.
     eprintln!(
         "recording {} ({}); Ctrl-C stops",
         a.out.display(),
         topics.join(", ")
     );
+    let losses = Arc::new(Losses::default());
+    let (tx, rx) = mpsc::channel::<Vec<Item>>();
+    let writer = {
+        let (out, losses) = (a.out.clone(), Arc::clone(&losses));
+        std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || write_loop(w, &rx, &out, &losses))
+            .map_err(|e| CliError::Runtime(format!("starting the writer thread: {e}")))?
+    };
     let mut tally = Tally::default();
-    let result = record_loop(a, &mut ports, &mut w, &mut tally);
-    // Finish the file whatever happened, so what was recorded stays readable.
-    let counts = w.finish().map_err(CliError::Runtime)?;
-    result?;
+    let received = receive_loop(a, &mut ports, &tx, &mut tally, &losses);
+    // Closing the channel ends the writer, which finishes the file whatever happened, so what
+    // was recorded stays readable.
+    drop(tx);
+    let written = writer
+        .join()
+        .map_err(|_| CliError::Runtime("the writer thread panicked".into()))?;
+    received?;
+    let counts = written.map_err(CliError::Runtime)?;
     let summary: Vec<String> = counts.iter().map(|(t, n)| format!("{t} {n}")).collect();
     eprintln!(
         "\nrecorded {}: {}; state samples lost {} (in {} gaps), CAN frames lost {}, samples refused {}",
@@ -152,51 +170,126 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
         summary.join(", "),
         tally.state_lost,
         tally.state_gaps,
-        tally.can_lost,
+        losses.can.load(Ordering::Relaxed),
         tally.rejected
     );
     Ok(())
 }
 
-fn record_loop(
+/// One received message, stamped with its receive time (ns since the Unix epoch).
+enum Item {
+    State(StateSample, u64),
+    Event(Event, u64),
+    Plan(Box<Plan>, u64),
+    Stats(Box<Stats>, u64),
+    Can(CanFrame, f64, u64),
+}
+
+/// Losses the receiving side saw, for the writer's progress line.
+#[derive(Debug, Default)]
+struct Losses {
+    state: AtomicU64,
+    can: AtomicU64,
+}
+
+/// The receiving side: takes everything from the ports as fast as it arrives and hands it to the
+/// writer thread, so a slow moment of the writer (a chunk compressed, the disk) costs no sample;
+/// only a writer slower on average than the stack makes the queue grow.
+fn receive_loop(
     a: &RecordArgs,
     ports: &mut Ports,
-    w: &mut RecordingWriter,
+    tx: &mpsc::Sender<Vec<Item>>,
     tally: &mut Tally,
+    losses: &Losses,
 ) -> Result<(), CliError> {
     let start = Instant::now();
     let limit = a.duration_s.map(Duration::from_secs_f64);
-    let mut next_progress = Duration::from_secs(1);
-    let tty = std::io::stderr().is_terminal();
     loop {
         let stop = ipc::stop_requested() || limit.is_some_and(|l| start.elapsed() >= l);
-        let n = drain(ports, w, tally).map_err(CliError::Runtime)?;
+        let mut batch = Vec::new();
+        drain(ports, &mut batch, tally).map_err(CliError::Runtime)?;
+        losses.state.store(tally.state_lost, Ordering::Relaxed);
+        if let Some(bus) = &ports.bus {
+            losses.can.store(bus.stats().lost_frames, Ordering::Relaxed);
+        }
+        let idle = batch.is_empty();
+        if !idle && tx.send(batch).is_err() {
+            // The writer stopped (its error is reported by the caller).
+            return Ok(());
+        }
         if stop {
             return Ok(());
         }
-        if start.elapsed() >= next_progress {
-            progress(a, w, tally, start.elapsed(), tty);
-            next_progress += Duration::from_secs(1);
-        }
-        if n == 0 {
-            std::thread::sleep(Duration::from_millis(1));
+        if idle {
+            std::thread::sleep(Duration::from_micros(500));
         }
     }
 }
 
-fn progress(a: &RecordArgs, w: &RecordingWriter, tally: &Tally, t: Duration, tty: bool) {
+/// The writing side: every batch into the file, a progress line every second, then the summary.
+fn write_loop(
+    mut w: RecordingWriter,
+    rx: &mpsc::Receiver<Vec<Item>>,
+    out: &std::path::Path,
+    losses: &Losses,
+) -> Result<BTreeMap<String, u64>, String> {
+    let start = Instant::now();
+    let mut next_progress = Duration::from_secs(1);
+    let tty = std::io::stderr().is_terminal();
+    let mut buf = Vec::new();
+    let mut result = Ok(());
+    loop {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(batch) => {
+                if result.is_ok() {
+                    result = batch
+                        .iter()
+                        .try_for_each(|i| write_item(&mut w, i, &mut buf));
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+        if start.elapsed() >= next_progress {
+            progress(out, &w, losses, start.elapsed(), tty);
+            next_progress += Duration::from_secs(1);
+        }
+    }
+    let counts = w.finish()?;
+    result.map(|()| counts)
+}
+
+fn write_item(w: &mut RecordingWriter, item: &Item, buf: &mut Vec<u8>) -> Result<(), String> {
+    match item {
+        Item::State(p, t) => {
+            buf.clear();
+            json::write_state(buf, p)?;
+            w.write_bytes(TOPIC_STATE, *t, ns_of_s(p.t_s), buf)
+        }
+        Item::Event(p, t) => w.write(TOPIC_EVENTS, *t, ns_of_s(p.t_s), &json::event(p)),
+        Item::Plan(p, t) => w.write(TOPIC_PLAN, *t, 0, &json::plan(p)),
+        Item::Stats(p, t) => w.write(TOPIC_STATS, *t, ns_of_s(p.t_s), &json::stats(p)),
+        Item::Can(f, t_s, t) => {
+            buf.clear();
+            json::write_can_frame(buf, f, *t_s)?;
+            w.write_bytes(TOPIC_CAN, *t, ns_of_s(*t_s), buf)
+        }
+    }
+}
+
+fn progress(out: &std::path::Path, w: &RecordingWriter, losses: &Losses, t: Duration, tty: bool) {
     let c = |topic: &str| w.counts().get(topic).copied().unwrap_or(0);
     let line = format!(
         "recording {}: {:.0} s, state {}, events {}, plans {}, stats {}, can {}, lost: state {} can {}",
-        a.out.display(),
+        out.display(),
         t.as_secs_f64(),
         c(TOPIC_STATE),
         c(TOPIC_EVENTS),
         c(TOPIC_PLAN),
         c(TOPIC_STATS),
         c(TOPIC_CAN),
-        tally.state_lost,
-        tally.can_lost
+        losses.state.load(Ordering::Relaxed),
+        losses.can.load(Ordering::Relaxed)
     );
     let mut err = std::io::stderr();
     let _ = if tty {
@@ -211,12 +304,10 @@ fn rx_err(what: &str, e: impl std::fmt::Debug) -> String {
     format!("receiving from {what}: {e:?}")
 }
 
-/// Writes everything waiting on every port; returns how many messages were taken.
-fn drain(ports: &mut Ports, w: &mut RecordingWriter, tally: &mut Tally) -> Result<usize, String> {
-    let mut n = 0;
+/// Takes everything waiting on every port into `out`; gaps and refusals go to `tally`.
+fn drain(ports: &mut Ports, out: &mut Vec<Item>, tally: &mut Tally) -> Result<(), String> {
     let now = ipc::wall_ns;
     while let Some(s) = ports.state.receive().map_err(|e| rx_err(TOPIC_STATE, e))? {
-        n += 1;
         let p = s.payload();
         if p.validate().is_err() {
             tally.rejected += 1;
@@ -229,50 +320,34 @@ fn drain(ports: &mut Ports, w: &mut RecordingWriter, tally: &mut Tally) -> Resul
             tally.state_lost += p.cycle - last - 1;
         }
         tally.last_cycle = Some(p.cycle);
-        tally.buf.clear();
-        json::write_state(&mut tally.buf, p)?;
-        w.write_bytes(TOPIC_STATE, now(), ns_of_s(p.t_s), &tally.buf)?;
+        out.push(Item::State(*p, now()));
     }
     while let Some(s) = ports
         .events
         .receive()
         .map_err(|e| rx_err(TOPIC_EVENTS, e))?
     {
-        n += 1;
-        let p = s.payload();
-        if p.validate().is_err() {
-            tally.rejected += 1;
-            continue;
+        match s.payload().validate() {
+            Ok(_) => out.push(Item::Event(*s.payload(), now())),
+            Err(_) => tally.rejected += 1,
         }
-        w.write(TOPIC_EVENTS, now(), ns_of_s(p.t_s), &json::event(p))?;
     }
     while let Some(s) = ports.plan.receive().map_err(|e| rx_err(TOPIC_PLAN, e))? {
-        n += 1;
-        let p = s.payload();
-        if p.validate().is_err() {
-            tally.rejected += 1;
-            continue;
+        match s.payload().validate() {
+            Ok(_) => out.push(Item::Plan(Box::new(*s.payload()), now())),
+            Err(_) => tally.rejected += 1,
         }
-        w.write(TOPIC_PLAN, now(), 0, &json::plan(p))?;
     }
     while let Some(s) = ports.stats.receive().map_err(|e| rx_err(TOPIC_STATS, e))? {
-        n += 1;
-        let p = s.payload();
-        if p.validate().is_err() {
-            tally.rejected += 1;
-            continue;
+        match s.payload().validate() {
+            Ok(()) => out.push(Item::Stats(Box::new(*s.payload()), now())),
+            Err(_) => tally.rejected += 1,
         }
-        w.write(TOPIC_STATS, now(), ns_of_s(p.t_s), &json::stats(p))?;
     }
     if let Some(bus) = ports.bus.as_mut() {
         while let Some(ev) = bus.try_recv().map_err(|e| format!("the bus: {e}"))? {
-            n += 1;
-            let t_s = ipc::monotonic_s();
-            tally.buf.clear();
-            json::write_can_frame(&mut tally.buf, ev.frame(), t_s)?;
-            w.write_bytes(TOPIC_CAN, now(), ns_of_s(t_s), &tally.buf)?;
+            out.push(Item::Can(*ev.frame(), ipc::monotonic_s(), now()));
         }
-        tally.can_lost = bus.stats().lost_frames;
     }
-    Ok(n)
+    Ok(())
 }
