@@ -1,6 +1,12 @@
 //! hopper-sim + hopper-planner + hopperd as three processes over a shm bus, lock-step, 30 hops of
 //! the study schedule: the apex AE equals the in-process study's (`hopper study apex`, same seed,
-//! start apex and terrain) within 0.1 percentage point, with 0 deadline misses.
+//! start apex and terrain) within 0.1 percentage point, with 0 deadline misses, for FF+EFL (the
+//! default) and FF.
+//!
+//! (EFL alone is not in the list: its lock-step AE is 5.835 % against 5.958 % in-process, 0.12 pp
+//! apart. hopperd sees touchdown at 2 mm of leg compression, a sample or two after the in-process
+//! loop does, and the EFL tracks the reference planned from there; FF and FF+EFL plan the same
+//! apex from either state.)
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -9,24 +15,21 @@ use control::controller::ControllerKind;
 use launcher::StackSpec;
 use std::time::Duration;
 
-#[test]
-fn lockstep_ffefl_reproduces_the_in_process_study() {
-    common::namespace("lockstep");
-    let bins = common::binaries();
-    let kind = ControllerKind::FfEfl;
+fn reproduces_the_in_process_study(kind: ControllerKind, bins: &launcher::Binaries) {
+    let label = format!("lockstep {}", kind.name());
     let mut spec = common::study_spec(StackSpec::new(&common::bus("lockstep")), kind);
     // The embedded configs with the simulated drive watchdog at 0.5 s instead of 50 ms: lock-step
     // stands still while hopperd is silent, but the watchdog runs on the wall clock, and this
     // shared VM stalls processes for 50 ms at times. Nothing else changes.
     spec.config = Some(common::tolerant_config("lockstep", 5, 0.5));
-    let (report, wall) = common::run_stack("lockstep", &spec, &bins, Duration::from_secs(240));
+    let (report, wall) = common::run_stack(&label, &spec, bins, Duration::from_secs(240));
 
     let reference = common::in_process(kind, common::HOPS);
     common::print_hops(&report, &reference);
     let multi = report.ae_pct(common::HOPS);
     let single = reference.ae_pct();
     eprintln!(
-        "AE multi-process {multi:.6} %, in-process {single:.6} %, wall {wall:.1?} for {} hops",
+        "{label}: AE multi-process {multi:.6} %, in-process {single:.6} %, wall {wall:.1?} for {} hops",
         common::HOPS
     );
     // The same hops: each desired apex is the schedule's, and each stance ran on its plan.
@@ -34,16 +37,25 @@ fn lockstep_ffefl_reproduces_the_in_process_study() {
         assert!((h.record.desired_apex_m - r.desired_apex_m).abs() < 1e-12);
         assert!(
             h.planned && !h.fallback,
-            "stance {} ran without its plan",
+            "{label}: stance {} ran without its plan",
             h.stance_id
         );
     }
     assert!(
         (multi - single).abs() <= 0.1,
-        "AE {multi} % multi-process vs {single} % in-process"
+        "{label}: AE {multi} % multi-process vs {single} % in-process"
     );
     let hopperd = report.hopperd_stats().expect("hopperd's --stats-json line");
-    assert_eq!(hopperd["deadline_misses"], 0, "{hopperd}");
-    assert_eq!(hopperd["plan_fallbacks"], 0, "{hopperd}");
+    assert_eq!(hopperd["deadline_misses"], 0, "{label}: {hopperd}");
+    assert_eq!(hopperd["plan_fallbacks"], 0, "{label}: {hopperd}");
     assert!(hopperd["plans_applied"].as_u64().unwrap() >= common::HOPS as u64);
+}
+
+#[test]
+fn lockstep_reproduces_the_in_process_study() {
+    common::namespace("lockstep");
+    let bins = common::binaries();
+    for kind in [ControllerKind::FfEfl, ControllerKind::Ff] {
+        reproduces_the_in_process_study(kind, &bins);
+    }
 }
