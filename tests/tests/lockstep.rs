@@ -4,10 +4,10 @@
 //! default) and FF.
 //!
 //! (EFL alone is not in the list: its lock-step AE is 5.835 % against 5.958 % in-process, 0.12 pp
-//! apart. Most likely because hopperd sees touchdown at 2 mm of leg compression (its u_FF differs
-//! from the in-process one by 0.02 A for the same hop: it plans from a later state), a sample or two after the in-process
-//! loop does, and the EFL tracks the reference planned from there; FF and FF+EFL plan the same
-//! apex from either state.)
+//! apart. Most likely because hopperd sees touchdown at 2 mm of leg compression, a sample or two
+//! after the in-process loop does (its u_FF differs from the in-process one by 0.02–0.04 A for the
+//! same hop: it plans from a later state), and the EFL tracks the reference planned from there;
+//! FF and FF+EFL plan the same apex from either state.)
 #![allow(clippy::unwrap_used)]
 
 mod common;
