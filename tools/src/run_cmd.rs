@@ -391,14 +391,18 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 
 fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
     let spec = spec(args, scratch)?;
+    let want = args.hops as usize;
+    let timeout = match args.timeout_s {
+        Some(t) if t.is_finite() && t > 0.0 && t < 1e7 => Duration::from_secs_f64(t),
+        Some(t) => {
+            return Err(CliError::Input(format!(
+                "--timeout-s must be > 0 s and finite, got {t}"
+            )));
+        }
+        None => Duration::from_secs_f64(60.0 + 2.0 * want as f64),
+    };
     let bins = binaries(args.no_build)?;
     install_signal_handlers()?;
-    let want = args.hops as usize;
-    let timeout = Duration::from_secs_f64(
-        args.timeout_s
-            .filter(|t| t.is_finite() && *t > 0.0)
-            .unwrap_or(60.0 + 2.0 * want as f64),
-    );
     eprintln!(
         "hopper run: {} on {}, {} hops, controller {}",
         match spec.timing {

@@ -192,3 +192,29 @@ fn sigkill_of_hopper_run_leaves_no_child_alive() {
     );
     drop(reader);
 }
+
+#[test]
+fn bad_input_is_refused_with_exit_2_before_anything_starts() {
+    for (args, says) in [
+        (&["--timeout-s=-3"][..], "--timeout-s must be > 0"),
+        (
+            &["--bus", "can0", "--lockstep"][..],
+            "never started on can0",
+        ),
+        (&["--controller", "pid"][..], "possible values"),
+        (
+            &["--schedule", "/nonexistent/s.toml"][..],
+            "/nonexistent/s.toml",
+        ),
+    ] {
+        let out = Command::new(HOPPER)
+            .arg("run")
+            .arg("--no-build")
+            .args(args)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+}
