@@ -1,14 +1,18 @@
-//! `hopper bench can`: the shm CAN bus (`shm:`), as `can-driver/examples/bench_shm.rs` measures
-//! it but between two threads of one process: the sender stamps each frame with
-//! CLOCK_MONOTONIC, the receiver (blocked in `recv_timeout`, as hopperd's bus reader) takes
-//! now − stamp. Paced at 1 kHz (the control loop's rate: includes the receiver's wake-up) and
-//! back to back (one frame in flight, acknowledged), plus a throughput run.
+//! `hopper bench can`: the shm CAN bus (`shm:`) between two processes: this one and a peer (this
+//! executable again, `hopper bench can --peer BUS`) on a fresh bus `shm:bench-can-<pid>`.
+//! - One-way latency: pings, one in flight, each carrying its CLOCK_MONOTONIC send time; the peer
+//!   (blocked in `recv_timeout`, as hopperd's bus reader) takes now − stamp on receipt (both
+//!   processes read the same system-wide clock) and sends it back. Paced at 1 kHz like the
+//!   control loop (so the figure includes the peer's wake-up), and back to back.
+//! - Throughput: frames to the peer with at most WINDOW in flight (the peer acknowledges every
+//!   ACK_EVERY frames), so its queue never overflows; frames/s, and the peer's lost-frame count.
 
 use super::{Summary, now_ns, warn_debug};
 use crate::cli_error::CliError;
 use can_driver::{BusEvent, CanBus, CanFrame, open_bus};
 use clap::Args;
 use serde_json::json;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Args)]
@@ -22,12 +26,19 @@ pub struct CanArgs {
     /// One JSON line.
     #[arg(long)]
     json: bool,
+    /// Internal: be the peer process on this bus.
+    #[arg(long, hide = true, value_name = "BUS")]
+    peer: Option<String>,
 }
 
-const ID_STAMP: u32 = 0x200;
-const ID_ACK: u32 = 0x201;
+const ID_DATA: u32 = 0x100;
+const ID_ACK: u32 = 0x101;
+const ID_PING: u32 = 0x200;
+const ID_PONG: u32 = 0x201;
+const ID_READY: u32 = 0x7F0;
 const ID_QUIT: u32 = 0x7FE;
 const WINDOW: u64 = 128;
+const ACK_EVERY: u64 = 32;
 const TIMEOUT: Duration = Duration::from_secs(5);
 
 fn frame(id: u32, w: u64) -> Result<CanFrame, String> {
@@ -40,6 +51,11 @@ fn word(f: &CanFrame) -> u64 {
     u64::from_le_bytes(b)
 }
 
+fn send(bus: &mut dyn CanBus, id: u32, w: u64) -> Result<(), String> {
+    bus.send(&frame(id, w)?).map_err(|e| e.to_string())
+}
+
+/// The next frame, or an error after TIMEOUT.
 fn next(bus: &mut dyn CanBus) -> Result<CanFrame, String> {
     match bus.recv_timeout(TIMEOUT).map_err(|e| e.to_string())? {
         Some(BusEvent::Frame(f)) => Ok(f),
@@ -48,100 +64,148 @@ fn next(bus: &mut dyn CanBus) -> Result<CanFrame, String> {
     }
 }
 
-/// The receiving node: records one-way latencies, acknowledges each stamped frame whose word has
-/// the high bit set (back to back) and every WINDOW/4 frames of the throughput run.
-fn receiver(spec: String) -> Result<(Vec<u64>, Vec<u64>, u64), String> {
-    let mut bus = open_bus(&spec).map_err(|e| e.to_string())?;
-    bus.send(&frame(ID_ACK, 0)?).map_err(|e| e.to_string())?;
-    let (mut paced, mut b2b, mut count) = (Vec::new(), Vec::new(), 0u64);
+/// The peer process: answers each ping with its one-way latency, and acknowledges data frames
+/// (low 32 bits: frames received so far; high 32: frames lost so far).
+fn peer(spec: &str) -> Result<(), String> {
+    let mut bus = open_bus(spec).map_err(|e| e.to_string())?;
+    send(bus.as_mut(), ID_READY, 0)?;
+    let mut count = 0u64;
     loop {
         let f = next(bus.as_mut())?;
         match f.id() {
-            ID_STAMP => {
-                let w = word(&f);
-                let lat = now_ns().saturating_sub(w & !(3 << 62));
-                match w >> 62 {
-                    0 => paced.push(lat),
-                    1 => {
-                        b2b.push(lat);
-                        bus.send(&frame(ID_ACK, 0)?).map_err(|e| e.to_string())?;
-                    }
-                    _ => {
-                        count += 1;
-                        if count.is_multiple_of(WINDOW / 4) {
-                            bus.send(&frame(ID_ACK, count)?)
-                                .map_err(|e| e.to_string())?;
-                        }
-                    }
+            ID_DATA => {
+                count += 1;
+                if count.is_multiple_of(ACK_EVERY) || word(&f) == u64::MAX {
+                    let lost = bus.stats().lost_frames.min(u64::from(u32::MAX));
+                    send(bus.as_mut(), ID_ACK, (lost << 32) | (count & 0xFFFF_FFFF))?;
                 }
             }
-            ID_QUIT => return Ok((paced, b2b, bus.stats().lost_frames)),
+            ID_PING => send(bus.as_mut(), ID_PONG, now_ns().saturating_sub(word(&f)))?,
+            ID_QUIT => return Ok(()),
             other => return Err(format!("unexpected id 0x{other:X}")),
         }
     }
 }
 
-fn sender(bus: &mut dyn CanBus, a: &CanArgs) -> Result<f64, String> {
-    // The receiver says it is there.
-    next(bus)?;
+fn latencies(bus: &mut dyn CanBus, n: usize, pace: Option<Duration>) -> Result<Vec<u64>, String> {
+    let mut out = Vec::with_capacity(n);
     let mut due = Instant::now();
-    for _ in 0..a.samples {
-        due += Duration::from_millis(1);
-        if let Some(w) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(w);
+    for _ in 0..n {
+        if let Some(p) = pace {
+            due += p;
+            if let Some(w) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(w);
+            }
         }
-        bus.send(&frame(ID_STAMP, now_ns())?)
-            .map_err(|e| e.to_string())?;
+        send(bus, ID_PING, now_ns())?;
+        let f = next(bus)?;
+        if f.id() != ID_PONG {
+            return Err(format!("expected a pong, got 0x{:X}", f.id()));
+        }
+        out.push(word(&f));
     }
-    for _ in 0..a.samples {
-        bus.send(&frame(ID_STAMP, now_ns() | 1 << 62)?)
-            .map_err(|e| e.to_string())?;
-        next(bus)?;
-    }
+    Ok(out)
+}
+
+/// Frames/s of `n` frames with at most WINDOW in flight, and the peer's lost-frame count.
+fn throughput(bus: &mut dyn CanBus, n: u64) -> Result<(f64, u64), String> {
     let start = Instant::now();
-    let (mut sent, mut acked) = (0u64, 0u64);
-    let target = a.frames - a.frames % (WINDOW / 4);
-    while acked < target {
-        while sent < target && sent - acked < WINDOW {
+    let (mut sent, mut acked, mut lost) = (0u64, 0u64, 0u64);
+    while acked < n {
+        while sent < n && sent - acked < WINDOW {
             sent += 1;
-            bus.send(&frame(ID_STAMP, 2 << 62)?)
-                .map_err(|e| e.to_string())?;
+            send(bus, ID_DATA, if sent == n { u64::MAX } else { sent })?;
         }
-        acked = word(&next(bus)?);
+        let f = next(bus)?;
+        if f.id() == ID_ACK {
+            let w = word(&f);
+            (acked, lost) = (w & 0xFFFF_FFFF, w >> 32);
+        }
     }
-    let fps = target as f64 / start.elapsed().as_secs_f64();
-    bus.send(&frame(ID_QUIT, 0)?).map_err(|e| e.to_string())?;
-    Ok(fps)
+    Ok((n as f64 / start.elapsed().as_secs_f64(), lost))
+}
+
+struct Figures {
+    paced: Vec<u64>,
+    b2b: Vec<u64>,
+    fps: f64,
+    lost: u64,
+}
+
+fn host(bus: &mut dyn CanBus, a: &CanArgs) -> Result<Figures, String> {
+    if next(bus)?.id() != ID_READY {
+        return Err("the peer did not say ready".into());
+    }
+    let paced = latencies(bus, a.samples, Some(Duration::from_millis(1)))?;
+    let b2b = latencies(bus, a.samples, None)?;
+    let (fps, lost) = throughput(bus, a.frames)?;
+    send(bus, ID_QUIT, 0)?;
+    Ok(Figures {
+        paced,
+        b2b,
+        fps,
+        lost,
+    })
+}
+
+fn spawn_peer(spec: &str) -> Result<Child, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("this executable: {e}"))?;
+    Command::new(exe)
+        .args(["bench", "can", "--peer", spec])
+        .stdout(Stdio::null())
+        .spawn()
+        .map_err(|e| format!("starting the peer: {e}"))
+}
+
+/// Both processes' outcome: the host's figures if the peer ended well too.
+fn measure(a: &CanArgs) -> Result<Figures, String> {
+    let spec = format!("shm:bench-can-{}", std::process::id());
+    let mut bus = open_bus(&spec).map_err(|e| e.to_string())?;
+    let mut child = spawn_peer(&spec)?;
+    let figures = host(bus.as_mut(), a);
+    if figures.is_err() {
+        let _ = child.kill();
+    }
+    let status = child.wait().map_err(|e| e.to_string())?;
+    let figures = figures?;
+    if !status.success() {
+        return Err(format!("the peer failed: {status}"));
+    }
+    Ok(figures)
 }
 
 pub fn run(a: &CanArgs) -> Result<(), CliError> {
+    can_driver::shm::quiet_iceoryx2_logs();
+    if let Some(spec) = &a.peer {
+        return peer(spec).map_err(CliError::Runtime);
+    }
     if !(1..=1_000_000).contains(&a.samples) || !(WINDOW..=100_000_000).contains(&a.frames) {
         return Err(CliError::Input(format!(
             "--samples must be 1..=1000000 and --frames {WINDOW}..=100000000"
         )));
     }
     warn_debug();
-    can_driver::shm::quiet_iceoryx2_logs();
-    let spec = format!("shm:bench-can-{}", std::process::id());
-    let mut bus = open_bus(&spec).map_err(|e| CliError::Runtime(e.to_string()))?;
-    let s2 = spec.clone();
-    let rx = std::thread::spawn(move || receiver(s2));
-    let fps = sender(bus.as_mut(), a).map_err(CliError::Runtime)?;
-    let (paced, b2b, lost) = rx
-        .join()
-        .map_err(|_| CliError::Runtime("the receiver panicked".into()))?
-        .map_err(CliError::Runtime)?;
+    let f = measure(a).map_err(CliError::Runtime)?;
     let none = || CliError::Runtime("no latency sample".into());
-    let paced = Summary::of(paced).ok_or_else(none)?;
-    let b2b = Summary::of(b2b).ok_or_else(none)?;
-    println!("shm CAN one-way latency, paced 1 kHz: {}", paced.line());
-    println!("shm CAN one-way latency, back to back: {}", b2b.line());
-    println!("shm CAN throughput: {fps:.0} frames/s (window {WINDOW}), receiver lost {lost}");
+    let paced = Summary::of(f.paced).ok_or_else(none)?;
+    let b2b = Summary::of(f.b2b).ok_or_else(none)?;
+    println!(
+        "shm CAN one-way latency, two processes, paced 1 kHz: {}",
+        paced.line()
+    );
+    println!(
+        "shm CAN one-way latency, two processes, back to back: {}",
+        b2b.line()
+    );
+    println!(
+        "shm CAN throughput: {:.0} frames/s (window {WINDOW}), peer lost {}",
+        f.fps, f.lost
+    );
     if a.json {
         println!(
             "{}",
             json!({"bench": "can", "paced": paced.json(), "back_to_back": b2b.json(),
-                   "frames_per_s": fps, "lost_frames": lost})
+                   "frames_per_s": f.fps, "lost_frames": f.lost})
         );
     }
     Ok(())
