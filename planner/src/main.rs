@@ -16,6 +16,9 @@
 //! Exit codes: 0 after SIGINT/SIGTERM, 2 bad input (arguments, config), 1 a failure while running.
 
 use clap::Parser;
+use daemon::service::run::{Failure, exit_code};
+use daemon::service::signals;
+use daemon::service::watchdog::{self, Heartbeat};
 use iceoryx2::prelude::*;
 use ipc_types::services::{self, Ipc};
 use ipc_types::{Event, PayloadError, Plan, StateSample};
@@ -24,7 +27,6 @@ use planner::core::{Outcome, PlannerCore};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 /// Longest sleep between two drains of the queues when no event comes: short, so that the state
@@ -45,63 +47,14 @@ struct Args {
     stats_json: bool,
     /// Run SCHED_FIFO at this priority (1..=99, below hopperd's), so that a loaded machine does
     /// not delay plans; refused rights are an error (the user asked for it).
-    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
-    rt_priority: Option<i32>,
-}
-
-enum Failure {
-    Input(String),
-    Runtime(String),
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::Relaxed);
-}
-
-fn install_signal_handlers() -> Result<(), Failure> {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-        let previous = unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
-        if previous == libc::SIG_ERR {
-            return Err(Failure::Runtime(format!(
-                "cannot install the handler for signal {sig}"
-            )));
-        }
-    }
-    Ok(())
-}
-
-fn set_fifo_priority(priority: i32) -> Result<(), Failure> {
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: pid 0 is this process; `param` is a valid sched_param.
-    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if rc != 0 {
-        let e = std::io::Error::last_os_error();
-        return Err(Failure::Runtime(format!(
-            "--rt-priority {priority}: sched_setscheduler(SCHED_FIFO) failed: {e}"
-        )));
-    }
-    Ok(())
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
 }
 
 fn main() -> ExitCode {
     let args = Args::parse();
     set_log_level_from_env_or(LogLevel::Error);
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Input(msg)) => {
-            eprintln!("hopper-planner: error: {msg}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(msg)) => {
-            eprintln!("hopper-planner: error: {msg}");
-            ExitCode::from(1)
-        }
-    }
+    exit_code("hopper-planner", run(&args))
 }
 
 /// The planner's iceoryx2 ports (fields drop in order: ports before their node).
@@ -177,33 +130,14 @@ impl Refusals {
     }
 }
 
-/// The loop's heartbeat for systemd's watchdog (config/systemd/hopper-planner.service is
-/// Type=notify with WatchdogSec): READY=1 once the ports are open, WATCHDOG=1 only while the
-/// loop goes round (it does at least every [`WAIT`]), STOPPING=1 at the end.
-#[derive(Default)]
-struct Alive {
-    started: AtomicBool,
-    rounds: AtomicU64,
-    finished: AtomicBool,
-}
-
-impl daemon::service::watchdog::Liveness for Alive {
-    fn started(&self) -> bool {
-        self.started.load(Ordering::Acquire)
-    }
-    fn progress(&self) -> u64 {
-        self.rounds.load(Ordering::Relaxed)
-    }
-    fn finished(&self) -> bool {
-        self.finished.load(Ordering::Acquire)
-    }
-}
-
 struct Planner {
     core: PlannerCore,
     ports: Ports,
     refusals: Refusals,
-    alive: Arc<Alive>,
+    /// The loop's heartbeat for systemd's watchdog (config/systemd/hopper-planner.service is
+    /// Type=notify with WatchdogSec): READY=1 once the ports are open, WATCHDOG=1 only while the
+    /// loop goes round (it does at least every [`WAIT`]), STOPPING=1 at the end.
+    alive: Arc<Heartbeat>,
 }
 
 impl Planner {
@@ -270,10 +204,10 @@ impl Planner {
     }
 
     fn run(&mut self) -> Result<(), Failure> {
-        self.alive.started.store(true, Ordering::Release);
+        self.alive.start();
         let mut woken = false;
-        while !STOP.load(Ordering::Relaxed) {
-            self.alive.rounds.fetch_add(1, Ordering::Relaxed);
+        while !signals::stop_requested() {
+            self.alive.beat();
             self.drain_events()?;
             self.drain_state(woken)?;
             self.drain_events()?;
@@ -289,9 +223,10 @@ fn run(args: &Args) -> Result<(), Failure> {
         PlannerConfig::load(args.config.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
     let core = PlannerCore::new(&cfg)
         .map_err(|e| Failure::Input(format!("the believed model cannot be planned on: {e}")))?;
-    install_signal_handlers()?;
+    signals::install().map_err(Failure::Runtime)?;
     if let Some(priority) = args.rt_priority {
-        set_fifo_priority(priority)?;
+        daemon::rt::setup::set_fifo(priority)
+            .map_err(|e| Failure::Runtime(format!("--rt-priority {priority}: {e}")))?;
     }
     let ports = open_ports()?;
     eprintln!(
@@ -301,8 +236,8 @@ fn run(args: &Args) -> Result<(), Failure> {
         core.limits().u_min_a,
         core.limits().u_max_a
     );
-    let alive = Arc::new(Alive::default());
-    let watchdog = daemon::service::watchdog::spawn(Arc::clone(&alive));
+    let alive = Arc::new(Heartbeat::default());
+    let watchdog = watchdog::spawn(Arc::clone(&alive));
     let mut planner = Planner {
         core,
         ports,
@@ -310,7 +245,7 @@ fn run(args: &Args) -> Result<(), Failure> {
         alive: Arc::clone(&alive),
     };
     let outcome = planner.run();
-    alive.finished.store(true, Ordering::Release);
+    alive.finish();
     if let Some(w) = watchdog {
         let _ = w.join();
     }

@@ -25,13 +25,13 @@ use crate::study::schedule::{BUILT_IN, Schedule};
 use clap::Args;
 use control::HopperConfig;
 use control::controller::ControllerKind;
+use daemon::service::signals;
 use launcher::binaries::{BUILD_COMMAND, Binaries};
 use launcher::hops::{Hop, ae_pct};
 use launcher::stack::{LaunchError, Progress, Stack, StackReport, StackSpec, Timing};
 use serde_json::{Value, json};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Args)]
@@ -81,25 +81,6 @@ const SIM_STALE_CYCLES: u32 = 50;
 fn relaxed(dir: &Path, stale_cycles: u32, watchdog_s: f64) -> Result<PathBuf, CliError> {
     launcher::config::write_relaxed_config(dir, stale_cycles, watchdog_s)
         .map_err(|e| CliError::Runtime(format!("cannot write the simulation config: {e}")))
-}
-
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    INTERRUPTED.store(true, Ordering::Relaxed);
-}
-
-fn install_signal_handlers() -> Result<(), CliError> {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-        let previous = unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
-        if previous == libc::SIG_ERR {
-            return Err(CliError::Runtime(format!(
-                "cannot install the handler for signal {sig}"
-            )));
-        }
-    }
-    Ok(())
 }
 
 /// The model hopperd's config names (for the schedule's check), or Hopper C.
@@ -244,7 +225,7 @@ fn hop(stack: &mut Stack, want: usize, timeout: Duration) -> Ending {
     let start = Instant::now();
     let mut next = start + every;
     loop {
-        if INTERRUPTED.load(Ordering::Relaxed) {
+        if signals::stop_requested() {
             return Ending::Interrupted;
         }
         if let Err(e) = stack.poll() {
@@ -402,7 +383,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
         None => Duration::from_secs_f64(60.0 + 2.0 * want as f64),
     };
     let bins = binaries(args.no_build)?;
-    install_signal_handlers()?;
+    signals::install().map_err(CliError::Runtime)?;
     eprintln!(
         "hopper run: {} on {}, {} hops, controller {}",
         match spec.timing {

@@ -155,7 +155,10 @@ fn lock_all_memory() -> Result<(), RtError> {
     }
 }
 
-fn set_fifo(priority: u8) -> Result<(), RtError> {
+/// SCHED_FIFO at `priority` for the calling thread (threads it starts later inherit it): the part
+/// of [`enter_rt`] a helper process (hopper-planner, hopper-sim) takes without pinning or locking.
+pub fn set_fifo(priority: u8) -> Result<(), RtError> {
+    validate_priority(priority)?;
     let schedule = |reason: String| RtError::Schedule { priority, reason };
     let value = ThreadPriorityValue::try_from(priority).map_err(schedule)?;
     let policy = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);

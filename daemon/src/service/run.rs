@@ -35,19 +35,21 @@ pub enum Failure {
     Runtime(String),
 }
 
+/// The exit code of an outcome (0, 2 for [`Failure::Input`], 1 for [`Failure::Runtime`]), the
+/// failure printed as `PROGRAM: error: ...` (hopperd and hopper-planner).
+pub fn exit_code(program: &str, outcome: Result<(), Failure>) -> ExitCode {
+    let (code, m) = match outcome {
+        Ok(()) => return ExitCode::SUCCESS,
+        Err(Failure::Input(m)) => (2, m),
+        Err(Failure::Runtime(m)) => (1, m),
+    };
+    eprintln!("{program}: error: {m}");
+    ExitCode::from(code)
+}
+
 pub fn main(opts: Options) -> ExitCode {
     can_driver::shm::quiet_iceoryx2_logs();
-    match run(&opts) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Input(m)) => {
-            eprintln!("hopperd: error: {m}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(m)) => {
-            eprintln!("hopperd: error: {m}");
-            ExitCode::from(1)
-        }
-    }
+    exit_code("hopperd", run(&opts))
 }
 
 /// The RT request of the config, or None to run without RT (with the warning printed).

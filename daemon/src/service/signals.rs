@@ -1,4 +1,5 @@
 //! SIGINT/SIGTERM → a flag the loop reads each cycle (the handler only stores to an atomic).
+//! hopperd, hopper-planner and the `hopper` tools share it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -19,4 +20,9 @@ pub fn install() -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// A SIGINT or SIGTERM arrived since [`install`].
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
 }

@@ -6,7 +6,7 @@
 use crate::service::outlet::Shared;
 use sd_notify::NotifyState;
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -19,8 +19,8 @@ pub fn advanced(last: u64, now: u64) -> bool {
 }
 
 /// What the notifier thread watches: a loop that has started, counts its iterations and ends.
-/// hopperd's RT loop implements it on [`Shared`]; hopper-planner can implement it on its own
-/// loop counter and use [`spawn`] the same way.
+/// hopperd's RT loop implements it on [`Shared`]; a loop with nothing else to share (the
+/// planner's) uses a [`Heartbeat`].
 pub trait Liveness: Send + Sync {
     /// The loop is running (READY=1 may be sent).
     fn started(&self) -> bool;
@@ -39,6 +39,39 @@ impl Liveness for Shared {
     }
     fn finished(&self) -> bool {
         self.rt_done.load(Ordering::Acquire)
+    }
+}
+
+/// A [`Liveness`] of its own: [`start`](Self::start) once the loop runs, [`beat`](Self::beat)
+/// every round, [`finish`](Self::finish) at the end.
+#[derive(Debug, Default)]
+pub struct Heartbeat {
+    started: AtomicBool,
+    rounds: AtomicU64,
+    finished: AtomicBool,
+}
+
+impl Heartbeat {
+    pub fn start(&self) {
+        self.started.store(true, Ordering::Release);
+    }
+    pub fn beat(&self) {
+        self.rounds.fetch_add(1, Ordering::Relaxed);
+    }
+    pub fn finish(&self) {
+        self.finished.store(true, Ordering::Release);
+    }
+}
+
+impl Liveness for Heartbeat {
+    fn started(&self) -> bool {
+        self.started.load(Ordering::Acquire)
+    }
+    fn progress(&self) -> u64 {
+        self.rounds.load(Ordering::Relaxed)
+    }
+    fn finished(&self) -> bool {
+        self.finished.load(Ordering::Acquire)
     }
 }
 

@@ -11,7 +11,6 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use std::fmt::Debug;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 pub use ipc_types::services::Ipc;
 
@@ -41,28 +40,9 @@ pub fn subscriber<P: Debug + ZeroCopySend + 'static>(
         .map_err(|e| format!("subscribing to {name}: {e:?}"))
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-/// SIGINT and SIGTERM set a flag that [`stop_requested`] reads (the tools stop cleanly on it).
-pub fn install_stop_handler() -> Result<(), String> {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-        let previous = unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
-        if previous == libc::SIG_ERR {
-            return Err(format!("cannot install the handler for signal {sig}"));
-        }
-    }
-    Ok(())
-}
-
-/// A SIGINT or SIGTERM arrived since [`install_stop_handler`].
-pub fn stop_requested() -> bool {
-    STOP.load(Ordering::SeqCst)
-}
+/// SIGINT and SIGTERM set a flag that `stop_requested` reads (the tools stop cleanly on it):
+/// hopperd's handler, daemon::service::signals.
+pub use daemon::service::signals::{install as install_stop_handler, stop_requested};
 
 /// Seconds on CLOCK_MONOTONIC (the clock hopperd stamps its samples with).
 pub fn monotonic_s() -> f64 {
