@@ -296,6 +296,8 @@ pub enum NodeRole {
     BodyEncoder,
     /// The 2D robot's hip motor.
     LegAngle,
+    /// The 2D robot's boom encoder: forward hip travel x.
+    BoomEncoder,
 }
 
 /// A node map that cannot be used.

@@ -39,6 +39,10 @@ pub struct CanLayout {
     /// The hip motor of the 2D robot; absent in 1D.
     #[serde(default)]
     pub leg_angle: Option<RotaryAxisSection>,
+    /// The 2D robot's boom encoder: forward hip travel x (the boom's yaw times its radius);
+    /// absent in 1D.
+    #[serde(default)]
+    pub boom_encoder: Option<EncoderSection>,
 }
 
 /// Which bus the nodes share.
@@ -119,6 +123,31 @@ impl AxisSection {
     }
 }
 
+impl RotaryAxisSection {
+    /// The codec's conversion, in joint radians per motor revolution (2π / gear ratio) as the
+    /// "lead": positions in rad, rates in rad/s, and a joint torque τ is the motor torque
+    /// τ_m · 2π / lead = τ_m · gear ratio (an ideal gear), so
+    /// [`Self::motor_torque_nm_from_joint_n_m`] is exact.
+    pub fn units(&self) -> Result<AxisUnits, UnitsError> {
+        AxisUnits::new(
+            std::f64::consts::TAU / self.gear_ratio,
+            self.torque_constant_nm_per_a,
+            self.offset_rad,
+            f64::from(self.sign),
+        )
+    }
+
+    /// The motor torque that gives the joint torque `tau_n_m` (in the joint angle's sense).
+    pub fn motor_torque_nm_from_joint_n_m(&self, tau_n_m: f64) -> f64 {
+        f64::from(self.sign) * tau_n_m / self.gear_ratio
+    }
+
+    /// The joint torque of a motor torque (the emulator's side of the same gear).
+    pub fn joint_torque_n_m_from_motor_nm(&self, torque_nm: f64) -> f64 {
+        f64::from(self.sign) * torque_nm * self.gear_ratio
+    }
+}
+
 impl EncoderSection {
     /// The codec's conversion for this encoder (its torque constant is a placeholder, unused).
     pub fn units(&self) -> Result<AxisUnits, UnitsError> {
@@ -196,6 +225,9 @@ impl CanLayout {
         if let Some(axis) = &self.leg_angle {
             ids.push(("leg_angle", axis.node_id));
         }
+        if let Some(boom) = &self.boom_encoder {
+            ids.push(("boom_encoder", boom.node_id));
+        }
         ids
     }
 
@@ -208,6 +240,9 @@ impl CanLayout {
         ];
         if let Some(axis) = &self.leg_angle {
             entries.push((axis.node_id, NodeRole::LegAngle));
+        }
+        if let Some(boom) = &self.boom_encoder {
+            entries.push((boom.node_id, NodeRole::BoomEncoder));
         }
         NodeMap::new(&entries)
     }
@@ -237,6 +272,10 @@ impl CanLayout {
         if let Some(axis) = &self.leg_angle {
             axis.validate()
                 .map_err(|(k, r)| fail(&format!("leg_angle.{k}"), r))?;
+        }
+        if let Some(boom) = &self.boom_encoder {
+            boom.validate()
+                .map_err(|(k, r)| fail(&format!("boom_encoder.{k}"), r))?;
         }
         self.check_unique_ids().map_err(|(k, r)| fail(&k, r))
     }
@@ -531,5 +570,41 @@ mod tests {
         let e = CanLayout::load(Path::new("/nonexistent/can.toml")).unwrap_err();
         assert!(matches!(e, LayoutError::Io { .. }));
         assert!(e.to_string().starts_with("/nonexistent/can.toml: "));
+    }
+
+    #[test]
+    fn the_planar_layout_adds_the_leg_angle_axis_and_the_boom_to_the_1d_one() {
+        let text = include_str!("../../config/can-2d.toml");
+        let l = CanLayout::from_toml_str(text, "can-2d.toml").unwrap();
+        let one_d = CanLayout::embedded().unwrap();
+        assert_eq!(
+            (l.actuator, l.leg_encoder, l.body_encoder, l.timing),
+            (
+                one_d.actuator,
+                one_d.leg_encoder,
+                one_d.body_encoder,
+                one_d.timing
+            )
+        );
+        let map = l.node_map().unwrap();
+        let axis = l.leg_angle.unwrap();
+        assert_eq!(map.node_of(NodeRole::LegAngle), Some(axis.node_id));
+        let boom = l.boom_encoder.unwrap();
+        assert_eq!(map.node_of(NodeRole::BoomEncoder), Some(boom.node_id));
+        // gear_ratio motor revolutions make one leg revolution; torque goes the other way.
+        let u = axis.units().unwrap();
+        let turn = u.m_from_rev(axis.gear_ratio) - u.m_from_rev(0.0);
+        assert!((turn - std::f64::consts::TAU).abs() < 1e-12, "{turn}");
+        let tau = 3.0;
+        let motor = axis.motor_torque_nm_from_joint_n_m(tau);
+        assert!((motor - tau / axis.gear_ratio).abs() < 1e-15);
+        assert!((axis.joint_torque_n_m_from_motor_nm(motor) - tau).abs() < 1e-12);
+        // A bad boom section names its key.
+        let bad = text.replace(
+            "lead_m_per_rev = 12.566370614359172",
+            "lead_m_per_rev = -1.0",
+        );
+        let key = invalid_key(CanLayout::from_toml_str(&bad, "test.toml"));
+        assert_eq!(key, "boom_encoder.lead_m_per_rev");
     }
 }

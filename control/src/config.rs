@@ -920,6 +920,49 @@ pub fn parse_planar_config(text: &str, source: &str) -> Result<PlanarConfig, Con
 }
 
 /// The text with the planar sections' lines blanked, so that line numbers stay those of the file.
+/// A model config of either robot: the 1D one (`config/hopper-c.toml`) or the planar one
+/// (`config/hopper-2d.toml`: the same sections plus `[leg]` and `[flight]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ModelConfig {
+    OneD(HopperConfig),
+    Planar(PlanarConfig),
+}
+
+impl ModelConfig {
+    /// The 1D part (all of it for the 1D robot).
+    pub fn hopper(&self) -> HopperConfig {
+        match self {
+            ModelConfig::OneD(c) => *c,
+            ModelConfig::Planar(p) => p.hopper(),
+        }
+    }
+
+    /// The planar config, for the planar robot.
+    pub fn planar(&self) -> Option<&PlanarConfig> {
+        match self {
+            ModelConfig::OneD(_) => None,
+            ModelConfig::Planar(p) => Some(p),
+        }
+    }
+}
+
+/// Parses a model config of either robot: planar when it has a `[leg]` or `[flight]` section
+/// ([`parse_planar_config`]), else 1D ([`parse_config`], with exactly its errors).
+pub fn parse_model_config(text: &str, source: &str) -> Result<ModelConfig, ConfigError> {
+    let planar = DeTable::parse(text)
+        .map(|doc| {
+            PLANAR_SECTIONS
+                .iter()
+                .any(|s| doc.get_ref().contains_key(*s))
+        })
+        .unwrap_or(false);
+    if planar {
+        parse_planar_config(text, source).map(ModelConfig::Planar)
+    } else {
+        parse_config(text, source).map(ModelConfig::OneD)
+    }
+}
+
 fn without_planar_sections(text: &str) -> String {
     let mut one_d = String::new();
     let mut in_planar = false;
@@ -1114,5 +1157,31 @@ mod tests {
                 assert!(looks_like_unit(spec.si_suffix), "{}", spec.si_suffix);
             }
         }
+    }
+
+    #[test]
+    fn a_model_config_is_planar_exactly_when_it_has_the_planar_sections() {
+        let one_d = include_str!("../../config/hopper-c.toml");
+        let two_d = include_str!("../../config/hopper-2d.toml");
+        let m = parse_model_config(one_d, "c").map_err(|e| e.to_string());
+        assert!(matches!(m, Ok(ModelConfig::OneD(_))), "{m:?}");
+        let p = parse_model_config(two_d, "2d").map_err(|e| e.to_string());
+        let Ok(ModelConfig::Planar(planar)) = p else {
+            panic!("{p:?}")
+        };
+        assert_eq!(planar, PlanarConfig::HOPPER_2D);
+        assert_eq!(ModelConfig::Planar(planar).hopper(), planar.hopper());
+        // A planar file's errors are the planar parser's; a broken file's the 1D parser's.
+        let bad = two_d.replace("k_rad_s_per_m = 0.4", "k_rad_s_per_m = nan");
+        assert!(parse_model_config(&bad, "x").is_err());
+        let e = parse_model_config("[model", "y")
+            .map(|_| ())
+            .map_err(|e| e.to_string());
+        assert_eq!(
+            e,
+            parse_config("[model", "y")
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        );
     }
 }

@@ -2,6 +2,8 @@
 //!
 //! The actuator reports the carriage (La, La'), the leg encoder the rod compression L0 − L, the
 //! body encoder the hip height y; each converts through its `AxisUnits` from `config/can.toml`.
+//! The planar robot ([`Estimator::new_planar`], `config/can-2d.toml`) adds the leg-angle axis
+//! (θ, θ̇ through the gear) and the boom encoder (hip x, ẋ); the 1D estimator ignores them.
 
 use can_driver::CanFrame;
 use can_driver::cansimple::{DecodeError, DecodeStats, Decoded, Decoder, Message, NodeRole};
@@ -16,6 +18,15 @@ pub const ENCODER_ROLES: [NodeRole; 3] = [
     NodeRole::BodyEncoder,
 ];
 
+/// The planar hopper's encoder nodes: the 1D ones, then the leg-angle axis and the boom.
+pub const PLANAR_ENCODER_ROLES: [NodeRole; 5] = [
+    NodeRole::Actuator,
+    NodeRole::LegEncoder,
+    NodeRole::BodyEncoder,
+    NodeRole::LegAngle,
+    NodeRole::BoomEncoder,
+];
+
 /// The estimated state, SI.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Estimate {
@@ -28,6 +39,11 @@ pub struct Estimate {
     /// Rod compression L0 − L (what touchdown and lift-off are detected on).
     pub compression_m: f64,
     pub dcompression_m_per_s: f64,
+    /// Planar robot: leg angle (rad), its rate, forward hip position and speed; 0 in 1D.
+    pub theta_rad: f64,
+    pub dtheta_rad_per_s: f64,
+    pub x_m: f64,
+    pub dx_m_per_s: f64,
 }
 
 /// What the estimator knows of one node.
@@ -49,14 +65,18 @@ pub enum EstimatorError {
     Units(#[from] can_driver::units::UnitsError),
     #[error("CAN layout: {0}")]
     NodeMap(#[from] can_driver::cansimple::NodeMapError),
+    #[error("CAN layout: the planar robot needs a [{0}] section (see config/can-2d.toml)")]
+    MissingPlanarNode(&'static str),
 }
 
 /// Decodes frames and keeps the latest estimate of every node. Allocation-free after `new`.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     decoder: Decoder,
-    units: [AxisUnits; 3],
-    slots: [NodeSlot; 3],
+    units: [AxisUnits; 5],
+    slots: [NodeSlot; 5],
+    /// Slots in use: 3 (1D) or 5 (planar).
+    n: usize,
     l0_m: f64,
 }
 
@@ -66,26 +86,55 @@ pub fn node_code(role: NodeRole) -> NodeCode {
         NodeRole::LegEncoder => NodeCode::LegEncoder,
         NodeRole::BodyEncoder => NodeCode::BodyEncoder,
         NodeRole::LegAngle => NodeCode::LegAngle,
+        NodeRole::BoomEncoder => NodeCode::BoomEncoder,
     }
 }
 
-fn slot_of(role: NodeRole) -> Option<usize> {
-    ENCODER_ROLES.iter().position(|r| *r == role)
-}
-
 impl Estimator {
-    /// For the layout's nodes and the natural leg length L0 the compression is measured from.
+    /// The 1D robot: the layout's actuator, leg and body encoders, and the natural leg length
+    /// L0 the compression is measured from. Other nodes (a leg-angle axis, a boom) are ignored.
     pub fn new(layout: &CanLayout, l0_m: f64) -> Result<Self, EstimatorError> {
+        let a = layout.actuator.units()?;
         Ok(Self {
             decoder: Decoder::new(layout.node_map()?),
             units: [
-                layout.actuator.units()?,
+                a,
                 layout.leg_encoder.units()?,
                 layout.body_encoder.units()?,
+                a,
+                a,
             ],
-            slots: [NodeSlot::default(); 3],
+            slots: [NodeSlot::default(); 5],
+            n: 3,
             l0_m,
         })
+    }
+
+    /// The planar robot: also the leg-angle axis and the boom encoder, which the layout must have.
+    pub fn new_planar(layout: &CanLayout, l0_m: f64) -> Result<Self, EstimatorError> {
+        let leg_angle = layout
+            .leg_angle
+            .ok_or(EstimatorError::MissingPlanarNode("leg_angle"))?;
+        let boom = layout
+            .boom_encoder
+            .ok_or(EstimatorError::MissingPlanarNode("boom_encoder"))?;
+        let mut e = Self::new(layout, l0_m)?;
+        e.units[3] = leg_angle.units()?;
+        e.units[4] = boom.units()?;
+        e.n = 5;
+        Ok(e)
+    }
+
+    fn slot_of(&self, role: NodeRole) -> Option<usize> {
+        PLANAR_ENCODER_ROLES[..self.n]
+            .iter()
+            .position(|r| *r == role)
+    }
+
+    fn roles_slots(&self) -> impl Iterator<Item = (&NodeRole, &NodeSlot)> {
+        PLANAR_ENCODER_ROLES[..self.n]
+            .iter()
+            .zip(&self.slots[..self.n])
     }
 
     /// One received frame. Frames of no interest here (our own commands echoed, Get_Iq) are
@@ -98,7 +147,7 @@ impl Estimator {
 
     /// One decoded message.
     pub fn on_decoded(&mut self, d: &Decoded) {
-        let Some(i) = slot_of(d.role) else {
+        let Some(i) = self.slot_of(d.role) else {
             return;
         };
         match d.message {
@@ -117,36 +166,34 @@ impl Estimator {
 
     /// Call once at the end of every cycle: every node's silence grows by one cycle.
     pub fn end_cycle(&mut self) {
-        for s in &mut self.slots {
+        for s in &mut self.slots[..self.n] {
             s.age_cycles = s.age_cycles.saturating_add(1);
         }
     }
 
     /// Every node has reported at least one estimate.
     pub fn all_heard(&self) -> bool {
-        self.slots.iter().all(|s| s.heard)
+        self.slots[..self.n].iter().all(|s| s.heard)
     }
 
     /// Every node has reported an estimate since the last [`Self::end_cycle`] (lock-step waits
     /// for this before the next cycle).
     pub fn all_fresh(&self) -> bool {
-        self.slots.iter().all(|s| s.heard && s.age_cycles == 0)
+        self.slots[..self.n]
+            .iter()
+            .all(|s| s.heard && s.age_cycles == 0)
     }
 
     /// The first node silent for `stale_cycles` cycles or more, with its silence.
     pub fn stale(&self, stale_cycles: u32) -> Option<(NodeRole, u32)> {
-        ENCODER_ROLES
-            .iter()
-            .zip(&self.slots)
+        self.roles_slots()
             .find(|(_, s)| s.age_cycles >= stale_cycles)
             .map(|(r, s)| (*r, s.age_cycles))
     }
 
     /// The first node whose last heartbeat reported an axis error, with the error code.
     pub fn axis_error(&self) -> Option<(NodeRole, u32)> {
-        ENCODER_ROLES
-            .iter()
-            .zip(&self.slots)
+        self.roles_slots()
             .find(|(_, s)| s.axis_error != 0)
             .map(|(r, s)| (*r, s.axis_error))
     }
@@ -164,8 +211,12 @@ impl Estimator {
 
     /// The state from the latest estimates (zeros for nodes never heard; see [`Self::all_heard`]).
     pub fn estimate(&self) -> Estimate {
-        let [act, leg, body] = self.slots;
+        let [act, leg, body, angle, boom] = self.slots;
         Estimate {
+            theta_rad: angle.pos_m,
+            dtheta_rad_per_s: angle.vel_m_per_s,
+            x_m: boom.pos_m,
+            dx_m_per_s: boom.vel_m_per_s,
             la_m: act.pos_m,
             dla_m_per_s: act.vel_m_per_s,
             l_m: self.l0_m - leg.pos_m,
@@ -265,7 +316,58 @@ mod tests {
         e.clear_axis_errors();
         assert_eq!(e.axis_error(), None);
         let unknown_node = estimate_frame(20, 0.0, 0.0);
+        // The 1D estimator ignores nodes it does not track (none in this layout).
         assert_eq!(e.on_frame(&unknown_node), Err(DecodeError::UnknownNode(20)));
         assert_eq!(e.decode_stats().unknown_nodes, 1);
+    }
+
+    fn planar_layout() -> CanLayout {
+        let text = include_str!("../../config/can-2d.toml");
+        CanLayout::from_toml_str(text, "can-2d.toml").unwrap()
+    }
+
+    #[test]
+    fn the_planar_estimator_reads_the_leg_angle_through_the_gear_and_x_from_the_boom() {
+        let l = planar_layout();
+        let (angle, boom) = (l.leg_angle.unwrap(), l.boom_encoder.unwrap());
+        let mut e = Estimator::new_planar(&l, 0.534).unwrap();
+        for id in [1, 2, 3] {
+            e.on_frame(&estimate_frame(id, 0.0, 0.0)).unwrap();
+        }
+        assert!(
+            !e.all_heard(),
+            "the leg angle and the boom are not heard yet"
+        );
+        // One leg revolution is gear_ratio motor revolutions.
+        let rev = angle.gear_ratio as f32 / 8.0;
+        e.on_frame(&estimate_frame(angle.node_id, rev, -2.0 * rev))
+            .unwrap();
+        e.on_frame(&estimate_frame(boom.node_id, 0.5, 0.25))
+            .unwrap();
+        assert!(e.all_fresh());
+        let x = e.estimate();
+        let eighth = std::f64::consts::TAU / 8.0;
+        assert!((x.theta_rad - eighth).abs() < 1e-6, "{}", x.theta_rad);
+        assert!((x.dtheta_rad_per_s + 2.0 * eighth).abs() < 1e-6);
+        assert!((x.x_m - 0.5 * boom.lead_m_per_rev).abs() < 1e-9);
+        assert!((x.dx_m_per_s - 0.25 * boom.lead_m_per_rev).abs() < 1e-9);
+        e.end_cycle();
+        for id in [1, 2, 3, angle.node_id] {
+            e.on_frame(&estimate_frame(id, 0.0, 0.0)).unwrap();
+        }
+        assert_eq!(e.stale(1), Some((NodeRole::BoomEncoder, 1)));
+        // The 1D estimator on the same layout ignores the two nodes.
+        let mut one_d = Estimator::new(&l, 0.534).unwrap();
+        for id in [1, 2, 3] {
+            one_d.on_frame(&estimate_frame(id, 0.0, 0.0)).unwrap();
+        }
+        one_d
+            .on_frame(&estimate_frame(angle.node_id, 1.0, 1.0))
+            .unwrap();
+        assert!(one_d.all_fresh());
+        assert_eq!(one_d.estimate().theta_rad, 0.0);
+        // Without the sections the planar estimator is refused, naming the missing one.
+        let e = Estimator::new_planar(&layout(), 0.534).unwrap_err();
+        assert!(e.to_string().contains("leg_angle"), "{e}");
     }
 }

@@ -69,6 +69,10 @@ impl Safety {
             (NodeCode::LegEncoder, x.dl_m_per_s),
             (NodeCode::BodyEncoder, x.y_m),
             (NodeCode::BodyEncoder, x.dy_m_per_s),
+            (NodeCode::LegAngle, x.theta_rad),
+            (NodeCode::LegAngle, x.dtheta_rad_per_s),
+            (NodeCode::BoomEncoder, x.x_m),
+            (NodeCode::BoomEncoder, x.dx_m_per_s),
         ];
         if let Some(&(node, v)) = values.iter().find(|(_, v)| !v.is_finite()) {
             return Some(fault(FaultReason::NonFinite, node, v));

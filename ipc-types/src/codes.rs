@@ -87,6 +87,7 @@ code_enum!(
         LegEncoder = 2,
         BodyEncoder = 3,
         LegAngle = 4,
+        BoomEncoder = 5,
     }
 );
 

@@ -87,6 +87,15 @@ pub struct StateSample {
     pub wakeup_latency_s: f64,
     /// The desired apex (world frame) hopperd holds now: the planner plans the stance to it.
     pub apex_target_m: f64,
+    /// The planar (2D) robot's leg angle θ from the vertical (positive: hip ahead of the foot)
+    /// and its rate; 0 on the 1D robot.
+    pub theta_rad: f64,
+    pub dtheta_rad_per_s: f64,
+    /// The planar robot's forward hip position (boom) and speed; 0 on the 1D robot.
+    pub x_m: f64,
+    pub dx_m_per_s: f64,
+    /// The hip torque sent to the leg-angle axis; 0 on the 1D robot and in stance.
+    pub tau_n_m: f64,
 }
 
 impl StateSample {
@@ -109,6 +118,11 @@ impl StateSample {
             u_efl_a: 0.0,
             wakeup_latency_s: 0.0,
             apex_target_m: 0.0,
+            theta_rad: 0.0,
+            dtheta_rad_per_s: 0.0,
+            x_m: 0.0,
+            dx_m_per_s: 0.0,
+            tau_n_m: 0.0,
         }
     }
 
@@ -140,6 +154,11 @@ impl StateSample {
                 ("u_efl_a", self.u_efl_a),
                 ("wakeup_latency_s", self.wakeup_latency_s),
                 ("apex_target_m", self.apex_target_m),
+                ("theta_rad", self.theta_rad),
+                ("dtheta_rad_per_s", self.dtheta_rad_per_s),
+                ("x_m", self.x_m),
+                ("dx_m_per_s", self.dx_m_per_s),
+                ("tau_n_m", self.tau_n_m),
             ],
         )?;
         Ok(phase)
@@ -528,7 +547,8 @@ const _: () = {
     // 2 × u32
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
-    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8);
+    // + apex target + the planar θ, θ̇, x, ẋ and hip torque
+    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8);
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);

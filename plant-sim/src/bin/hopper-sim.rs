@@ -5,6 +5,10 @@
 //! Lock-step (`--lockstep`): it advances one period for each Set_Input_Torque to the actuator and
 //! answers with one set of estimates: deterministic and as fast as the controller.
 //!
+//! A planar model config (config/hopper-2d.toml: `[leg]` and `[flight]`) runs the planar plant,
+//! started at the apex at the flight law's ẋ_r and θ0 as `hopper study 2d` does, and emulates the
+//! layout's leg-angle drive and boom encoder too (config/can-2d.toml).
+//!
 //! Exit codes: 0 after SIGINT/SIGTERM or `--duration-s`, 2 for bad input (arguments, config
 //! files), 1 for a failure while running (the bus).
 
@@ -17,8 +21,10 @@ use can_driver::layout::CanLayout;
 use can_driver::{BusEvent, CanBus, open_bus};
 use clap::Parser;
 use control::HopperConfig;
+use control::config::ModelConfig;
 use plant_sim::emulator::clock::{Deadlines, monotonic_ns};
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
+use plant_sim::planar::{PlanarPlant, PlanarStart};
 use plant_sim::{Plant, Terrain};
 
 /// Default starting apex: 6.6 cm of clearance over L0 = 0.534 m on flat ground (assumed).
@@ -42,7 +48,8 @@ struct Args {
     /// Bus: `shm:<name>`, `vcan0`, `can0` (default: bus.spec of the CAN layout).
     #[arg(long)]
     bus: Option<String>,
-    /// Model config (TOML, like config/hopper-c.toml); default: the embedded Hopper C values.
+    /// Model config (TOML, like config/hopper-c.toml, or config/hopper-2d.toml for the planar
+    /// plant); default: the embedded Hopper C values.
     #[arg(long)]
     config: Option<PathBuf>,
     /// CAN layout (TOML, like config/can.toml); default: the embedded config/can.toml.
@@ -141,9 +148,9 @@ struct Setup {
     layout: CanLayout,
 }
 
-fn load_model(path: Option<&Path>) -> Result<HopperConfig, Failure> {
+fn load_model(path: Option<&Path>) -> Result<ModelConfig, Failure> {
     let Some(path) = path else {
-        return Ok(HopperConfig::HOPPER_C);
+        return Ok(ModelConfig::OneD(HopperConfig::HOPPER_C));
     };
     let text = std::fs::read_to_string(path).map_err(|e| {
         Failure::Input(format!(
@@ -151,7 +158,7 @@ fn load_model(path: Option<&Path>) -> Result<HopperConfig, Failure> {
             path.display()
         ))
     })?;
-    control::config::parse_config(&text, &path.display().to_string())
+    control::config::parse_model_config(&text, &path.display().to_string())
         .map_err(|e| Failure::Input(e.to_string()))
 }
 
@@ -164,7 +171,8 @@ fn load_layout(path: Option<&Path>) -> Result<CanLayout, Failure> {
 }
 
 fn setup(args: &Args) -> Result<Setup, Failure> {
-    let model = load_model(args.config.as_deref())?;
+    let config = load_model(args.config.as_deref())?;
+    let model = config.hopper();
     let layout = load_layout(args.can_config.as_deref())?;
     if let Some(d) = args.duration_s
         && !(d.is_finite() && d > 0.0)
@@ -179,14 +187,29 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
         .unwrap_or(model.sim.terrain_amplitude_m);
     let terrain = Terrain::new(seed, amplitude_m)
         .map_err(|e| Failure::Input(format!("--terrain-amplitude-m: {e}")))?;
-    let plant = Plant::new(model.model, terrain, args.start_apex_m)
-        .map_err(|e| Failure::Input(format!("plant (--config, --start-apex-m): {e}")))?;
     let cfg = EmulatorConfig {
         layout: layout.clone(),
         params: model.model,
         limits: model.limits,
     };
-    let emulator = Emulator::new(plant, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
+    let bad_plant =
+        |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
+    let emulator = match config.planar() {
+        None => {
+            let plant = Plant::new(model.model, terrain, args.start_apex_m).map_err(bad_plant)?;
+            Emulator::new(plant, &cfg)
+        }
+        Some(p) => {
+            let start = PlanarStart {
+                apex_m: args.start_apex_m,
+                dx_m_per_s: p.flight.xdot_ref_m_per_s,
+                theta_rad: p.flight.theta0_rad,
+            };
+            let plant = PlanarPlant::new(p.planar(), terrain, start).map_err(bad_plant)?;
+            Emulator::new_planar(plant, &cfg)
+        }
+    }
+    .map_err(|e| Failure::Input(e.to_string()))?;
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
     Ok(Setup {
         emulator,
@@ -209,8 +232,11 @@ fn run(args: &Args) -> Result<(), Failure> {
     if let Some(priority) = args.rt_priority {
         set_fifo_priority(priority)?;
     }
-    if layout.leg_angle.is_some() {
-        eprintln!("hopper-sim: note: the leg_angle node is configured but not emulated (1D plant)");
+    let planar = emulator.planar_state().is_some();
+    if !planar && (layout.leg_angle.is_some() || layout.boom_encoder.is_some()) {
+        eprintln!(
+            "hopper-sim: note: the leg_angle / boom_encoder nodes are configured but not emulated (1D plant)"
+        );
     }
     let mode = if args.lockstep {
         "lock-step"
@@ -218,11 +244,18 @@ fn run(args: &Args) -> Result<(), Failure> {
         "real time"
     };
     eprintln!(
-        "hopper-sim: {mode} on {}: actuator node {}, leg encoder {}, body encoder {}",
+        "hopper-sim: {mode} on {}: actuator node {}, leg encoder {}, body encoder {}{}",
         bus.name(),
         layout.actuator.node_id,
         layout.leg_encoder.node_id,
-        layout.body_encoder.node_id
+        layout.body_encoder.node_id,
+        match (planar, layout.leg_angle, layout.boom_encoder) {
+            (true, Some(a), Some(b)) => format!(
+                ", leg angle {}, boom {} (planar plant)",
+                a.node_id, b.node_id
+            ),
+            _ => String::new(),
+        }
     );
     let end_ticks = args
         .duration_s

@@ -1,22 +1,25 @@
 //! The robot's CAN nodes around the plant: the actuator drive, the leg encoder and the body
-//! encoder, frame in, frames out.
+//! encoder, frame in, frames out. Around the planar plant ([`Emulator::new_planar`]) also the
+//! leg-angle drive (its torque through the gear is the hip torque; its encoder the leg angle) and
+//! the boom encoder (forward hip travel).
 //!
 //! No I/O and no clock: [`Emulator::handle`] takes one received bus event at the current
 //! simulated time, [`Emulator::step`] advances the plant one tick and writes the frames the nodes
 //! send into an [`Outbox`]. The binary decides when to call them (real time or lock-step).
 
 use can_driver::cansimple::{Decoder, Message, NodeRole};
-use can_driver::layout::CanLayout;
+use can_driver::layout::{CanLayout, RotaryAxisSection};
 use can_driver::units::AxisUnits;
 use can_driver::{BusEvent, CanFrame};
 use control::{CurrentLimits, ModelParams};
 
 use crate::emulator::drive::{AxisState, Drive, DriveRefusal};
 use crate::emulator::stats::EmulatorStats;
-use crate::{Plant, PlantState, StepReport};
+use crate::planar::PlanarPlant;
+use crate::{Plant, PlantState};
 
-/// Most frames the nodes send in one tick: 3 estimates, 3 heartbeats, 1 Iq (and room to spare).
-pub const OUTBOX_CAPACITY: usize = 8;
+/// Most frames the nodes send in one tick: 5 estimates, 5 heartbeats, 1 Iq (and room to spare).
+pub const OUTBOX_CAPACITY: usize = 12;
 
 /// The frames of one tick, in a fixed array (the loop allocates nothing).
 #[derive(Debug, Clone, Copy)]
@@ -95,15 +98,41 @@ struct Node {
     units: AxisUnits,
 }
 
+/// The plant the nodes sit on.
+#[derive(Debug, Clone)]
+enum SimPlant {
+    OneD(Plant),
+    Planar(PlanarPlant),
+}
+
+/// The planar robot's extra nodes: the leg-angle drive and the boom encoder.
+#[derive(Debug, Clone, Copy)]
+struct PlanarNodes {
+    angle: Node,
+    angle_axis: RotaryAxisSection,
+    angle_drive: Drive,
+    boom: Node,
+}
+
+/// What one tick of the plant did (the binary only counts it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Ticked {
+    /// The plant refused the inputs (a non-finite current or torque).
+    pub rejected: bool,
+    /// The planar plant's stance leg fell over: it stopped.
+    pub fallen: bool,
+}
+
 /// The emulated nodes and the plant they sit on.
 #[derive(Debug, Clone)]
 pub struct Emulator {
-    plant: Plant,
+    plant: SimPlant,
     decoder: Decoder,
     actuator: Node,
     leg: Node,
     body: Node,
     drive: Drive,
+    planar: Option<PlanarNodes>,
     kt_nm_per_a: f64,
     limits: CurrentLimits,
     l0_m: f64,
@@ -114,7 +143,12 @@ pub struct Emulator {
 }
 
 impl Emulator {
+    /// Around the 1D plant (a leg-angle or boom node in the layout is not emulated).
     pub fn new(plant: Plant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
+        Emulator::build(SimPlant::OneD(plant), cfg)
+    }
+
+    fn build(plant: SimPlant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
         let layout = &cfg.layout;
         layout
             .validate("CAN layout")
@@ -134,6 +168,7 @@ impl Emulator {
             leg: node(layout.leg_encoder.node_id, layout.leg_encoder.units())?,
             body: node(layout.body_encoder.node_id, layout.body_encoder.units())?,
             drive: Drive::new(t.watchdog_s),
+            planar: None,
             kt_nm_per_a: layout.actuator.torque_constant_nm_per_a,
             limits: cfg.limits,
             l0_m: cfg.params.l0_m,
@@ -144,13 +179,84 @@ impl Emulator {
         })
     }
 
+    /// Around the planar plant: the layout must have the `leg_angle` and `boom_encoder` nodes.
+    pub fn new_planar(plant: PlanarPlant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
+        let layout = &cfg.layout;
+        let missing = |s: &str| {
+            EmulatorError::Layout(format!(
+                "the planar plant needs a [{s}] section (see config/can-2d.toml)"
+            ))
+        };
+        let angle_axis = layout.leg_angle.ok_or_else(|| missing("leg_angle"))?;
+        let boom = layout.boom_encoder.ok_or_else(|| missing("boom_encoder"))?;
+        let mut emu = Emulator::build(SimPlant::Planar(plant), cfg)?;
+        let units = |u: Result<AxisUnits, _>| {
+            u.map_err(|e: can_driver::units::UnitsError| {
+                EmulatorError::Layout(format!("units: {e}"))
+            })
+        };
+        emu.planar = Some(PlanarNodes {
+            angle: Node {
+                id: angle_axis.node_id,
+                units: units(angle_axis.units())?,
+            },
+            angle_axis,
+            angle_drive: Drive::new(layout.timing.watchdog_s),
+            boom: Node {
+                id: boom.node_id,
+                units: units(boom.units())?,
+            },
+        });
+        Ok(emu)
+    }
+
+    /// The planar plant's state (None around the 1D plant).
+    pub fn planar_state(&self) -> Option<crate::planar::PlanarState> {
+        match &self.plant {
+            SimPlant::OneD(_) => None,
+            SimPlant::Planar(p) => Some(p.state()),
+        }
+    }
+
+    /// The leg-angle drive of the planar robot.
+    pub fn leg_angle_drive(&self) -> Option<&Drive> {
+        self.planar.as_ref().map(|p| &p.angle_drive)
+    }
+
+    fn t_s(&self) -> f64 {
+        match &self.plant {
+            SimPlant::OneD(p) => p.state().t_s,
+            SimPlant::Planar(p) => p.state().t_s,
+        }
+    }
+
     /// The tick: one encoder period.
     pub fn dt_s(&self) -> f64 {
         self.dt_s
     }
 
+    /// The plant's state; around the planar plant its vertical part (hip height, leg, carriage).
     pub fn plant_state(&self) -> PlantState {
-        self.plant.state()
+        match &self.plant {
+            SimPlant::OneD(p) => p.state(),
+            SimPlant::Planar(p) => {
+                let s = p.state();
+                PlantState {
+                    t_s: s.t_s,
+                    phase: s.phase,
+                    hip_y_m: s.hip_y_m,
+                    hip_dy_m_per_s: s.hip_dy_m_per_s,
+                    la_m: s.la_m,
+                    dla_m_per_s: s.dla_m_per_s,
+                    l_m: s.l_m,
+                    dl_m_per_s: s.dl_m_per_s,
+                    ground_m: s.ground_m,
+                    step: s.step,
+                    carriage: s.carriage,
+                    leg: s.leg,
+                }
+            }
+        }
     }
 
     pub fn drive(&self) -> &Drive {
@@ -160,8 +266,9 @@ impl Emulator {
     pub fn stats(&self) -> EmulatorStats {
         let mut s = self.stats;
         s.rejected.set_decode(&self.decoder.stats());
-        s.watchdog_trips = self.drive.watchdog_trips();
-        s.sim_time_s = self.plant.state().t_s;
+        s.watchdog_trips =
+            self.drive.watchdog_trips() + self.planar.map_or(0, |p| p.angle_drive.watchdog_trips());
+        s.sim_time_s = self.t_s();
         s
     }
 
@@ -200,7 +307,7 @@ impl Emulator {
     }
 
     fn apply(&mut self, role: NodeRole, message: Message) -> Handled {
-        let t_s = self.plant.state().t_s;
+        let t_s = self.t_s();
         let r = &mut self.stats.rejected;
         let outcome = match (role, message) {
             (
@@ -210,25 +317,26 @@ impl Emulator {
                 r.node_to_host_messages += 1;
                 return Handled::Rejected;
             }
-            (NodeRole::LegAngle, _) => {
+            (NodeRole::LegAngle, m) => match self.planar.as_mut() {
+                Some(p) => apply_to_drive(&mut p.angle_drive, m, t_s),
+                None => {
+                    r.not_emulated += 1;
+                    return Handled::Rejected;
+                }
+            },
+            (NodeRole::BoomEncoder, _) if self.planar.is_none() => {
                 r.not_emulated += 1;
                 return Handled::Rejected;
             }
-            (NodeRole::LegEncoder | NodeRole::BodyEncoder, Message::ClearErrors { .. }) => Ok(()),
-            (NodeRole::LegEncoder | NodeRole::BodyEncoder, _) => {
+            (
+                NodeRole::LegEncoder | NodeRole::BodyEncoder | NodeRole::BoomEncoder,
+                Message::ClearErrors { .. },
+            ) => Ok(()),
+            (NodeRole::LegEncoder | NodeRole::BodyEncoder | NodeRole::BoomEncoder, _) => {
                 r.not_an_axis += 1;
                 return Handled::Rejected;
             }
-            (NodeRole::Actuator, Message::SetAxisState { state }) => {
-                self.drive.set_axis_state(state, t_s)
-            }
-            (NodeRole::Actuator, Message::SetInputTorque { torque_nm }) => {
-                self.drive.set_input_torque(f64::from(torque_nm), t_s)
-            }
-            (NodeRole::Actuator, Message::ClearErrors { .. }) => {
-                self.drive.clear_errors(t_s);
-                Ok(())
-            }
+            (NodeRole::Actuator, m) => apply_to_drive(&mut self.drive, m, t_s),
         };
         match outcome {
             Ok(()) => Handled::Applied,
@@ -257,13 +365,38 @@ impl Emulator {
         clamped
     }
 
-    /// One tick: watchdog, the plant over one period, then the frames the nodes send.
-    pub fn step(&mut self, out: &mut Outbox) -> StepReport {
+    /// The hip torque the leg-angle drive gives the planar plant (0 around the 1D plant).
+    fn hip_torque_n_m(&self) -> f64 {
+        self.planar.map_or(0.0, |p| {
+            p.angle_axis
+                .joint_torque_n_m_from_motor_nm(p.angle_drive.torque_nm())
+        })
+    }
+
+    /// One tick: watchdogs, the plant over one period, then the frames the nodes send.
+    pub fn step(&mut self, out: &mut Outbox) -> Ticked {
         out.clear();
-        self.drive.check_watchdog(self.plant.state().t_s);
+        let t_s = self.t_s();
+        self.drive.check_watchdog(t_s);
+        if let Some(p) = self.planar.as_mut() {
+            p.angle_drive.check_watchdog(t_s);
+        }
         let u_a = self.plant_current_a();
-        let report = self.plant.advance(u_a, self.dt_s);
-        if report.rejected.is_some() {
+        let tau_n_m = self.hip_torque_n_m();
+        let ticked = match &mut self.plant {
+            SimPlant::OneD(p) => Ticked {
+                rejected: p.advance(u_a, self.dt_s).rejected.is_some(),
+                fallen: false,
+            },
+            SimPlant::Planar(p) => {
+                let r = p.advance(u_a, tau_n_m, self.dt_s);
+                Ticked {
+                    rejected: r.rejected.is_some(),
+                    fallen: r.fallen,
+                }
+            }
+        };
+        if ticked.rejected {
             self.stats.plant_rejections += 1;
         }
         self.stats.ticks += 1;
@@ -274,24 +407,38 @@ impl Emulator {
         if self.stats.ticks.is_multiple_of(self.ticks_per_heartbeat) {
             self.write_heartbeats(out);
         }
-        report
+        ticked
     }
 
     /// Lock-step only: the controller has been silent for the watchdog time of wall-clock time
     /// while simulated time stood still. The drive trips as a real one would.
     pub fn trip_watchdog_now(&mut self) -> bool {
-        self.drive.trip_watchdog()
+        let angle = self
+            .planar
+            .as_mut()
+            .is_some_and(|p| p.angle_drive.trip_watchdog());
+        self.drive.trip_watchdog() | angle
     }
 
-    /// The current encoder estimates of all three nodes.
+    /// The current encoder estimates of every node.
     pub fn write_estimates(&mut self, out: &mut Outbox) {
-        let s = self.plant.state();
+        let s = self.plant_state();
         let estimates = [
             (self.actuator, s.la_m, s.dla_m_per_s),
             (self.leg, self.l0_m - s.l_m, -s.dl_m_per_s),
             (self.body, s.hip_y_m, s.hip_dy_m_per_s),
         ];
-        for (node, x_m, v_m_per_s) in estimates {
+        let planar = match (&self.plant, self.planar) {
+            (SimPlant::Planar(p), Some(n)) => {
+                let s = p.state();
+                Some([
+                    (n.angle, s.theta_rad, s.dtheta_rad_per_s),
+                    (n.boom, s.hip_x_m, s.hip_dx_m_per_s),
+                ])
+            }
+            _ => None,
+        };
+        for (node, x_m, v_m_per_s) in estimates.into_iter().chain(planar.into_iter().flatten()) {
             let msg = Message::EncoderEstimates {
                 pos_rev: node.units.rev_from_m(x_m) as f32,
                 vel_rev_s: node.units.rev_per_s_from_m_per_s(v_m_per_s) as f32,
@@ -322,7 +469,15 @@ impl Emulator {
         };
         let act = beat(self.drive.state(), self.drive.axis_error());
         self.send(out, self.actuator.id, act);
-        for id in [self.leg.id, self.body.id] {
+        if let Some(p) = self.planar {
+            let d = p.angle_drive;
+            self.send(out, p.angle.id, beat(d.state(), d.axis_error()));
+        }
+        let boom = self.planar.map(|p| p.boom.id);
+        for id in [Some(self.leg.id), Some(self.body.id), boom]
+            .into_iter()
+            .flatten()
+        {
             self.send(out, id, beat(AxisState::Idle, 0));
         }
     }
@@ -332,6 +487,20 @@ impl Emulator {
             Ok(f) if out.push(f) => {}
             _ => self.stats.encode_errors += 1,
         }
+    }
+}
+
+/// An axis command for a drive (the actuator, or the planar robot's leg-angle axis).
+fn apply_to_drive(drive: &mut Drive, message: Message, t_s: f64) -> Result<(), DriveRefusal> {
+    match message {
+        Message::SetAxisState { state } => drive.set_axis_state(state, t_s),
+        Message::SetInputTorque { torque_nm } => drive.set_input_torque(f64::from(torque_nm), t_s),
+        Message::ClearErrors { .. } => {
+            drive.clear_errors(t_s);
+            Ok(())
+        }
+        // Node-to-host messages were refused before.
+        _ => Ok(()),
     }
 }
 
@@ -602,5 +771,89 @@ mod tests {
         assert!(!emu.is_torque_command(&frame(1, Message::SetAxisState { state: 8 })));
         let nan = BusEvent::Frame(CanFrame::new(0x2E, &f32::NAN.to_le_bytes()).unwrap());
         assert!(!emu.is_torque_command(&nan));
+    }
+
+    fn planar_layout() -> CanLayout {
+        CanLayout::from_toml_str(include_str!("../../../config/can-2d.toml"), "can-2d").unwrap()
+    }
+
+    fn planar_plant() -> PlanarPlant {
+        use crate::planar::PlanarStart;
+        let start = PlanarStart {
+            apex_m: APEX_M,
+            dx_m_per_s: 0.66,
+            theta_rad: -0.08,
+        };
+        let params = control::planar::PlanarParams::HOPPER_2D;
+        PlanarPlant::new(params, Terrain::new(7, 0.01).unwrap(), start).unwrap()
+    }
+
+    #[test]
+    fn the_planar_emulator_gives_the_leg_angle_torque_through_the_gear_and_reports_five_nodes() {
+        let layout = planar_layout();
+        let axis = layout.leg_angle.unwrap();
+        let cfg = EmulatorConfig {
+            layout: layout.clone(),
+            ..config()
+        };
+        let mut emu = Emulator::new_planar(planar_plant(), &cfg).unwrap();
+        let mut reference = planar_plant();
+        let mut out = Outbox::default();
+        arm(&mut emu);
+        let state = axis_state::CLOSED_LOOP_CONTROL;
+        let angle = |m| frame(axis.node_id, m);
+        assert_eq!(
+            emu.handle(&angle(Message::SetAxisState { state })),
+            Handled::Applied
+        );
+        let motor_nm = 0.05f32;
+        let kt = layout.actuator.torque_constant_nm_per_a;
+        let mut estimates = [0u32; 6];
+        for _ in 0..400 {
+            emu.handle(&angle(Message::SetInputTorque {
+                torque_nm: motor_nm,
+            }));
+            emu.handle(&frame(1, Message::SetInputTorque { torque_nm: 0.3 }));
+            emu.step(&mut out);
+            let tau = f64::from(motor_nm) * axis.gear_ratio;
+            reference.advance(0.3f32 as f64 / kt, tau, 0.001);
+            for (node, msg) in decoded(&out) {
+                if let Message::EncoderEstimates { pos_rev, .. } = msg {
+                    estimates[usize::from(node)] += 1;
+                    if node == axis.node_id {
+                        let u = axis.units().unwrap();
+                        let theta = u.m_from_rev(f64::from(pos_rev));
+                        let want = emu.planar_state().unwrap().theta_rad;
+                        assert!((theta - want).abs() < 1e-6, "{theta} vs {want}");
+                    }
+                }
+            }
+        }
+        assert_eq!(emu.planar_state().unwrap(), reference.state());
+        assert_eq!(estimates, [0, 400, 400, 400, 400, 400]);
+        // The hip torque swung the leg: θ moved away from its start.
+        assert!((emu.planar_state().unwrap().theta_rad + 0.08).abs() > 0.01);
+        // A 1D layout cannot carry the planar plant.
+        assert!(Emulator::new_planar(planar_plant(), &config()).is_err());
+    }
+
+    #[test]
+    fn the_leg_angle_drive_has_its_own_watchdog() {
+        let layout = planar_layout();
+        let id = layout.leg_angle.unwrap().node_id;
+        let cfg = EmulatorConfig { layout, ..config() };
+        let mut emu = Emulator::new_planar(planar_plant(), &cfg).unwrap();
+        let mut out = Outbox::default();
+        let state = axis_state::CLOSED_LOOP_CONTROL;
+        emu.handle(&frame(id, Message::SetAxisState { state }));
+        for _ in 0..100 {
+            // Only the actuator is fed.
+            emu.handle(&frame(1, Message::SetInputTorque { torque_nm: 0.0 }));
+            emu.step(&mut out);
+        }
+        let d = emu.leg_angle_drive().unwrap();
+        assert_eq!(d.state(), AxisState::Idle);
+        assert_ne!(d.axis_error(), 0);
+        assert_eq!(emu.stats().watchdog_trips, 1);
     }
 }
