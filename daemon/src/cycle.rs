@@ -24,6 +24,15 @@
 //! it had come with that cycle's inputs and makes the cycle's command again (plan latency 0), so
 //! the FF is in effect from the touchdown sample as in `plant_sim::closed_loop`.
 //!
+//! # The planar robot
+//!
+//! [`Cycle::new_planar`] (a planar model config, `config/hopper-2d.toml`) also reads the leg angle
+//! θ and the boom's x (estimator), and commands the hip torque: in flight the leg-angle law of
+//! eq. (17) with PFL (`control::planar::leg_angle`), in stance and every other phase 0 (the leg
+//! is passive). The stance law is the 1D one on the plan's table, given
+//! `PlanarController::leg_state_seen` of the 2D state (the corrected controller of
+//! `hopper study 2d --corrected`); the planner plans with the corrected target.
+//!
 //! # Apex schedule
 //!
 //! With [`Cycle::set_apex_schedule`] the target of stance n is entry n − 1, set at its touchdown
@@ -39,6 +48,9 @@ use can_driver::cansimple::DecodeError;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand};
+use control::planar::StanceState2d;
+use control::planar::controller::{EnergyTarget, PlanarController};
+use control::planar::params::PlanarConfig;
 use control::stance::StanceState;
 use ipc_types::{
     CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, Phase, Plan,
@@ -92,6 +104,8 @@ pub struct CycleInputs<'a> {
 pub struct CycleOutput {
     /// The current to command, clamped; exactly 0 unless armed, in flight or in stance.
     pub u_a: f64,
+    /// The planar robot's hip torque (leg-angle axis); 0 outside flight and on the 1D robot.
+    pub tau_n_m: f64,
     /// Drives in closed-loop control (armed, flight, stance); otherwise they go idle.
     pub drives_enabled: bool,
     pub state: StateSample,
@@ -126,6 +140,23 @@ pub fn controller_for(cfg: &DaemonConfig, model: &HopperConfig) -> Result<Contro
     )?)
 }
 
+/// The planar controller a [`Cycle::new_planar`] runs: the corrected FF+EFL in stance and the
+/// flight leg-angle law, on the believed planar model and the limits of [`controller_for`].
+/// Public for the planner, which plans with the same one.
+pub fn planar_controller_for(
+    cfg: &DaemonConfig,
+    planar: &PlanarConfig,
+) -> Result<PlanarController, CycleError> {
+    let limits = controller_for(cfg, &planar.hopper())?.limits();
+    Ok(PlanarController::new(
+        &planar.planar(),
+        limits,
+        &planar.efl,
+        planar.flight,
+        EnergyTarget::Corrected,
+    )?)
+}
+
 /// The fallback current of a stance without a valid plan in time: FF only at `u_ff_a` (the last
 /// applied plan's), clamped. Public for `hopper replay`, like [`controller_for`].
 pub fn fallback_command(controller: &Controller, u_ff_a: f64) -> CurrentCommand {
@@ -147,6 +178,8 @@ pub struct Cycle {
     phase: PhaseMachine,
     safety: Safety,
     controller: Controller,
+    /// The planar robot's controller (its flight law and the stance state it sees).
+    planar: Option<PlanarController>,
     apex_target_m: f64,
     plan: Box<Plan>,
     plan_state: PlanState,
@@ -169,13 +202,35 @@ impl Cycle {
         model: &HopperConfig,
         layout: &CanLayout,
     ) -> Result<Self, CycleError> {
+        let estimator = Estimator::new(layout, model.model.l0_m)?;
+        Self::build(cfg, model, estimator, None)
+    }
+
+    /// The planar robot: the layout must have the leg-angle axis and the boom encoder.
+    pub fn new_planar(
+        cfg: &DaemonConfig,
+        planar: &PlanarConfig,
+        layout: &CanLayout,
+    ) -> Result<Self, CycleError> {
+        let model = planar.hopper();
+        let estimator = Estimator::new_planar(layout, model.model.l0_m)?;
+        let pc = planar_controller_for(cfg, planar)?;
+        Self::build(cfg, &model, estimator, Some(pc))
+    }
+
+    fn build(
+        cfg: &DaemonConfig,
+        model: &HopperConfig,
+        estimator: Estimator,
+        planar: Option<PlanarController>,
+    ) -> Result<Self, CycleError> {
         let s = cfg.safety;
         let controller = controller_for(cfg, model)?;
         let limits = controller.limits();
         Ok(Self {
             period_s: cfg.rt.period_s,
             plan_deadline_s: cfg.controller.plan_deadline_s,
-            estimator: Estimator::new(layout, model.model.l0_m)?,
+            estimator,
             phase: PhaseMachine::new(Thresholds {
                 touchdown_compression_m: cfg.phase.touchdown_compression_m,
                 liftoff_compression_m: cfg.phase.liftoff_compression_m,
@@ -188,6 +243,7 @@ impl Cycle {
                 u_max_a: limits.u_max_a,
             }),
             controller,
+            planar,
             apex_target_m: cfg.controller.initial_apex_m,
             plan: Box::new(Plan::zeroed()),
             plan_state: PlanState::None,
@@ -274,6 +330,8 @@ impl Cycle {
         let fault_event = fault_event.map(|e| self.event(e, t_s));
         self.counters.cycles += 1;
         out.u_a = cmd.u_a;
+        out.tau_n_m = self.hip_torque_n_m(&x);
+        out.state.tau_n_m = out.tau_n_m;
         out.drives_enabled = self.drives_enabled();
         let flags_kept =
             out.state.flags & (state_flags::ESTIMATE_VALID | state_flags::DEADLINE_MISSED);
@@ -356,12 +414,14 @@ impl Cycle {
         if let (Some(r), Some(status)) = (inp.command, out.response) {
             response = Some(self.respond(r.request_id, status));
         }
-        let state = self.sample(inp, &x, &cmd);
+        let tau_n_m = self.hip_torque_n_m(&x);
+        let state = self.sample(inp, &x, &cmd, tau_n_m);
         let event = event.map(|e| self.event(e, inp.t_s));
         self.estimator.end_cycle();
         self.counters.cycles += 1;
         CycleOutput {
             u_a: cmd.u_a,
+            tau_n_m,
             drives_enabled: self.drives_enabled(),
             state,
             event,
@@ -483,12 +543,7 @@ impl Cycle {
         {
             self.fall_back();
         }
-        let stance = StanceState {
-            la_m: x.la_m,
-            l_m: x.l_m,
-            dla_m_per_s: x.dla_m_per_s,
-            dl_m_per_s: x.dl_m_per_s,
-        };
+        let stance = self.stance_state(x);
         match self.plan_state {
             PlanState::Active => command_on_table(
                 &self.controller,
@@ -501,7 +556,45 @@ impl Cycle {
         }
     }
 
-    fn sample(&self, inp: &CycleInputs<'_>, x: &Estimate, cmd: &CurrentCommand) -> StateSample {
+    /// What the stance law is given: the 1D state, or on the planar robot the 2D state as the
+    /// corrected controller sees it.
+    fn stance_state(&self, x: &Estimate) -> StanceState {
+        match &self.planar {
+            None => StanceState {
+                la_m: x.la_m,
+                l_m: x.l_m,
+                dla_m_per_s: x.dla_m_per_s,
+                dl_m_per_s: x.dl_m_per_s,
+            },
+            Some(p) => p.leg_state_seen(&StanceState2d {
+                la_m: x.la_m,
+                l_m: x.l_m,
+                theta_rad: x.theta_rad,
+                dla_m_per_s: x.dla_m_per_s,
+                dl_m_per_s: x.dl_m_per_s,
+                dtheta_rad_per_s: x.dtheta_rad_per_s,
+            }),
+        }
+    }
+
+    /// The hip torque: the flight leg-angle law in flight on the planar robot, else 0.
+    fn hip_torque_n_m(&self, x: &Estimate) -> f64 {
+        match (&self.planar, self.phase.phase()) {
+            (Some(p), Phase::Flight) => {
+                p.leg_law()
+                    .torque_n_m(x.theta_rad, x.dtheta_rad_per_s, x.dx_m_per_s)
+            }
+            _ => 0.0,
+        }
+    }
+
+    fn sample(
+        &self,
+        inp: &CycleInputs<'_>,
+        x: &Estimate,
+        cmd: &CurrentCommand,
+        tau_n_m: f64,
+    ) -> StateSample {
         let set = |on: bool, bit: u32| if on { bit } else { 0 };
         let mut flags = self.plan_flags(cmd);
         flags |= set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID);
@@ -525,6 +618,11 @@ impl Cycle {
             u_efl_a: f(cmd.u_efl_a),
             wakeup_latency_s: f(inp.wakeup_latency_s),
             apex_target_m: self.apex_target_m,
+            theta_rad: f(x.theta_rad),
+            dtheta_rad_per_s: f(x.dtheta_rad_per_s),
+            x_m: f(x.x_m),
+            dx_m_per_s: f(x.dx_m_per_s),
+            tau_n_m,
             ..StateSample::zeroed()
         }
     }

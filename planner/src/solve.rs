@@ -1,11 +1,19 @@
 //! The plan of one stance: the FF solve (control::controller::Controller::on_touchdown, the same
 //! call the in-process closed loop makes) from the touchdown state sample, written as the table
 //! hopper/plan carries (daemon::reference::fill_plan).
+//!
+//! The planar robot (a planar model config): `PlanarController::on_touchdown` from the touchdown
+//! sample's 2D state (θ, θ̇ too), which plans the 1D stance to the corrected target (eqs. 18–21,
+//! `hopper study 2d --corrected`); the plan's `h_des_m` is the stance's desired apex, not that
+//! target, so the hop records compare the achieved apex with what was asked.
 
 use crate::config::PlannerConfig;
 use control::controller::Controller;
+use control::ff::FfPlan;
+use control::planar::StanceState2d;
+use control::planar::controller::PlanarController;
 use control::stance::StanceState;
-use daemon::cycle::{CycleError, controller_for};
+use daemon::cycle::{CycleError, controller_for, planar_controller_for};
 use daemon::reference::{StanceTooLong, fill_plan};
 use ipc_types::{PayloadError, Phase, Plan, PlanValidity, StateSample};
 
@@ -41,6 +49,8 @@ pub enum PlanError {
 /// Plans stances on the believed model.
 pub struct StancePlanner {
     controller: Controller,
+    /// The planar robot's controller (plans with the corrected target).
+    planar: Option<PlanarController>,
     period_s: f64,
     l0_m: f64,
 }
@@ -50,8 +60,13 @@ impl StancePlanner {
     /// limits hopperd checks it against. Only its FF planner is used (hopperd applies its law).
     pub fn new(cfg: &PlannerConfig) -> Result<Self, CycleError> {
         let controller = controller_for(&cfg.daemon, &cfg.model)?;
+        let planar = match &cfg.planar {
+            Some(p) => Some(planar_controller_for(&cfg.daemon, p)?),
+            None => None,
+        };
         Ok(Self {
             controller,
+            planar,
             period_s: cfg.period_s,
             l0_m: cfg.model.model.l0_m,
         })
@@ -62,9 +77,10 @@ impl StancePlanner {
         self.controller.limits()
     }
 
-    /// The ground under the foot at touchdown: the hip height less the leg length.
+    /// The ground under the foot at touchdown: the hip height less the leg's vertical extent
+    /// L·cos θ (θ = 0 on the 1D robot: y − L exactly).
     pub fn ground_m(td: &StateSample) -> f64 {
-        td.y_m - td.l_m
+        td.y_m - td.l_m * td.theta_rad.cos()
     }
 
     /// Plans the stance that `td` (its touchdown sample) begins towards `td.apex_target_m` and
@@ -95,20 +111,44 @@ impl StancePlanner {
                 floor_m,
             });
         }
-        let x = StanceState {
-            la_m: td.la_m,
-            l_m: td.l_m,
-            dla_m_per_s: td.dla_m_per_s,
-            dl_m_per_s: td.dl_m_per_s,
-        };
         let ff = self
-            .controller
-            .on_touchdown(&x, ground_m, td.apex_target_m)
+            .solve(td, ground_m)
             .map_err(|source| PlanError::Solve { stance_id, source })?;
         fill_plan(&ff, stance_id, self.period_s, out)
             .map_err(|source| PlanError::TooLong { stance_id, source })?;
+        // The planar plan aimed the 1D stance at the corrected target; the stance's own target
+        // is the desired apex.
+        out.h_des_m = td.apex_target_m;
         out.validate()
             .map_err(|source| PlanError::Unusable { stance_id, source })
+    }
+}
+
+impl StancePlanner {
+    /// The FF plan of the stance: the 1D solve, or the planar controller's corrected one.
+    fn solve(
+        &self,
+        td: &StateSample,
+        ground_m: f64,
+    ) -> Result<FfPlan, control::controller::ControllerError> {
+        let Some(planar) = &self.planar else {
+            let x = StanceState {
+                la_m: td.la_m,
+                l_m: td.l_m,
+                dla_m_per_s: td.dla_m_per_s,
+                dl_m_per_s: td.dl_m_per_s,
+            };
+            return self.controller.on_touchdown(&x, ground_m, td.apex_target_m);
+        };
+        let x = StanceState2d {
+            la_m: td.la_m,
+            l_m: td.l_m,
+            theta_rad: td.theta_rad,
+            dla_m_per_s: td.dla_m_per_s,
+            dl_m_per_s: td.dl_m_per_s,
+            dtheta_rad_per_s: td.dtheta_rad_per_s,
+        };
+        Ok(planar.on_touchdown(&x, ground_m, td.apex_target_m)?.plan)
     }
 }
 
@@ -210,5 +250,57 @@ mod tests {
         td.apex_target_m = f64::NAN;
         assert!(p.plan(&td, &mut out).is_err());
         assert_eq!(out.validity, PlanValidity::Invalid.code());
+    }
+
+    #[test]
+    fn a_planar_config_plans_with_the_corrected_target_from_the_2d_touchdown_state() {
+        use control::planar::params::PlanarConfig;
+        let mut cfg = PlannerConfig::load(None).unwrap();
+        cfg.planar = Some(PlanarConfig::HOPPER_2D);
+        let p = StancePlanner::new(&cfg).unwrap();
+        let theta = -0.07;
+        let mut td = touchdown(0.634, 0.004, 0.674);
+        td.theta_rad = theta;
+        td.dtheta_rad_per_s = 1.1;
+        td.y_m = 0.004 + td.l_m * theta.cos();
+        td.x_m = 2.0;
+        td.dx_m_per_s = 0.6;
+        let mut out = Box::new(Plan::zeroed());
+        assert_eq!(p.plan(&td, &mut out), Ok(PlanValidity::Reached));
+        assert!((out.ground_m - 0.004).abs() < 1e-12, "{}", out.ground_m);
+        assert_eq!(
+            out.h_des_m, 0.674,
+            "the stance's target, not the corrected one"
+        );
+        // The same plan as the in-process planar controller's from the same state.
+        let pc =
+            daemon::cycle::planar_controller_for(&cfg.daemon, &PlanarConfig::HOPPER_2D).unwrap();
+        let x = StanceState2d {
+            la_m: td.la_m,
+            l_m: td.l_m,
+            theta_rad: theta,
+            dla_m_per_s: td.dla_m_per_s,
+            dl_m_per_s: td.dl_m_per_s,
+            dtheta_rad_per_s: 1.1,
+        };
+        let want = pc.on_touchdown(&x, 0.004, 0.674).unwrap();
+        assert_eq!(out.u_ff_a, want.plan.u_ff_a);
+        assert!(
+            want.planned_target_m > 0.674,
+            "the correction raises the target"
+        );
+        // And it differs from the 1D plan of the same leg state (which ignores θ).
+        let mut one_d = Box::new(Plan::zeroed());
+        let mut td1 = td;
+        td1.theta_rad = 0.0;
+        td1.dtheta_rad_per_s = 0.0;
+        td1.y_m = 0.004 + td.l_m;
+        planner().plan(&td1, &mut one_d).unwrap();
+        assert!(
+            out.u_ff_a > one_d.u_ff_a,
+            "{} vs {}",
+            out.u_ff_a,
+            one_d.u_ff_a
+        );
     }
 }

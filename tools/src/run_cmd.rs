@@ -115,7 +115,8 @@ fn model_of(config: Option<&Path>) -> Result<HopperConfig, CliError> {
             model_path.display()
         ))
     })?;
-    control::config::parse_config(&text, &model_path.display().to_string())
+    control::config::parse_model_config(&text, &model_path.display().to_string())
+        .map(|m| m.hopper())
         .map_err(|e| CliError::Input(e.to_string()))
 }
 

@@ -1,16 +1,20 @@
 //! The frames hopperd sends the drives: Set_Input_Torque every cycle (it is lock-step's clock
 //! and feeds the drive's watchdog), Set_Axis_State when the drives are enabled or disabled,
 //! Clear_Errors to every node after an accepted reset. Built without allocation.
+//!
+//! The planar robot's leg-angle axis ([`Drives::new_planar`]) gets the same: its axis state with
+//! the actuator's, and its hip torque every cycle, sent *before* the actuator's torque (lock-step
+//! hopper-sim advances on the actuator's, so the hip torque of the cycle is in place by then).
 
 use can_driver::CanFrame;
 use can_driver::cansimple::{Message, axis_state};
-use can_driver::layout::CanLayout;
+use can_driver::layout::{CanLayout, RotaryAxisSection};
 use can_driver::units::{AxisUnits, UnitsError};
 
-/// Frames of one cycle, in sending order (at most: axis state, torque, 3 × Clear_Errors).
+/// Frames of one cycle, in sending order (at most: 5 × Clear_Errors, 2 × axis state, 2 × torque).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Outgoing {
-    frames: [Option<CanFrame>; 6],
+    frames: [Option<CanFrame>; 10],
     len: usize,
 }
 
@@ -39,23 +43,59 @@ impl Outgoing {
 #[derive(Debug, Clone, Copy)]
 pub struct Drives {
     actuator_id: u8,
-    all_ids: [u8; 3],
+    all_ids: [u8; 5],
+    /// Nodes in `all_ids`: 3 (1D) or 5 (planar).
+    n_ids: usize,
     units: AxisUnits,
+    /// The planar robot's leg-angle axis.
+    leg_angle: Option<RotaryAxisSection>,
     enabled: bool,
 }
 
+/// Why the drives could not be set up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DrivesError {
+    #[error("CAN layout: {0}")]
+    Units(#[from] UnitsError),
+    #[error("CAN layout: the planar robot needs a [{0}] section (see config/can-2d.toml)")]
+    MissingPlanarNode(&'static str),
+}
+
 impl Drives {
+    /// The 1D robot: the actuator (a leg-angle axis in the layout is left alone).
     pub fn new(layout: &CanLayout) -> Result<Self, UnitsError> {
+        let a = layout.actuator.node_id;
         Ok(Self {
-            actuator_id: layout.actuator.node_id,
+            actuator_id: a,
             all_ids: [
-                layout.actuator.node_id,
+                a,
                 layout.leg_encoder.node_id,
                 layout.body_encoder.node_id,
+                a,
+                a,
             ],
+            n_ids: 3,
             units: layout.actuator.units()?,
+            leg_angle: None,
             enabled: false,
         })
+    }
+
+    /// The planar robot: also the leg-angle axis; Clear_Errors goes to the boom encoder too.
+    pub fn new_planar(layout: &CanLayout) -> Result<Self, DrivesError> {
+        let axis = layout
+            .leg_angle
+            .ok_or(DrivesError::MissingPlanarNode("leg_angle"))?;
+        let boom = layout
+            .boom_encoder
+            .ok_or(DrivesError::MissingPlanarNode("boom_encoder"))?;
+        axis.units()?;
+        let mut d = Self::new(layout)?;
+        d.all_ids[3] = axis.node_id;
+        d.all_ids[4] = boom.node_id;
+        d.n_ids = 5;
+        d.leg_angle = Some(axis);
+        Ok(d)
     }
 
     pub fn enabled(&self) -> bool {
@@ -74,32 +114,58 @@ impl Drives {
             .ok()
     }
 
-    fn axis_state(&self, enabled: bool) -> Option<CanFrame> {
+    /// The leg-angle axis's Set_Input_Torque for hip torque `tau_n_m` (None on the 1D robot).
+    fn hip_torque(&self, tau_n_m: f64) -> Option<CanFrame> {
+        let axis = self.leg_angle?;
+        let torque_nm = axis.motor_torque_nm_from_joint_n_m(tau_n_m) as f32;
+        let torque_nm = if torque_nm.is_finite() {
+            torque_nm
+        } else {
+            0.0
+        };
+        Message::SetInputTorque { torque_nm }
+            .encode(axis.node_id)
+            .ok()
+    }
+
+    fn axis_state_of(node_id: u8, enabled: bool) -> Option<CanFrame> {
         let state = if enabled {
             axis_state::CLOSED_LOOP_CONTROL
         } else {
             axis_state::IDLE
         };
-        Message::SetAxisState { state }
-            .encode(self.actuator_id)
-            .ok()
+        Message::SetAxisState { state }.encode(node_id).ok()
     }
 
-    /// This cycle's frames: enabling puts the axis in closed loop before the first torque;
-    /// disabling sends zero torque, then idle. `clear_errors` after an accepted reset.
-    pub fn cycle(&mut self, u_a: f64, enabled: bool, clear_errors: bool) -> Outgoing {
+    fn axis_state(&self, enabled: bool) -> Option<CanFrame> {
+        Self::axis_state_of(self.actuator_id, enabled)
+    }
+
+    fn hip_axis_state(&self, enabled: bool) -> Option<CanFrame> {
+        self.leg_angle
+            .and_then(|a| Self::axis_state_of(a.node_id, enabled))
+    }
+
+    /// This cycle's frames: enabling puts the axes in closed loop before the first torque;
+    /// disabling sends zero torque, then idle. `clear_errors` after an accepted reset. The hip
+    /// torque `tau_n_m` goes to the planar robot's leg-angle axis (ignored on the 1D robot),
+    /// before the actuator's torque.
+    pub fn cycle(&mut self, u_a: f64, tau_n_m: f64, enabled: bool, clear_errors: bool) -> Outgoing {
         let mut out = Outgoing::default();
         if clear_errors {
-            for id in self.all_ids {
+            for &id in &self.all_ids[..self.n_ids] {
                 out.push(Message::ClearErrors { identify: 0 }.encode(id).ok());
             }
         }
-        let u_a = if enabled { u_a } else { 0.0 };
+        let (u_a, tau_n_m) = if enabled { (u_a, tau_n_m) } else { (0.0, 0.0) };
         if enabled && !self.enabled {
+            out.push(self.hip_axis_state(true));
             out.push(self.axis_state(true));
         }
+        out.push(self.hip_torque(tau_n_m));
         out.push(self.torque(u_a));
         if !enabled && self.enabled {
+            out.push(self.hip_axis_state(false));
             out.push(self.axis_state(false));
         }
         self.enabled = enabled;
@@ -109,7 +175,9 @@ impl Drives {
     /// The safe state, unconditionally: zero torque, then idle (shutdown).
     pub fn safe(&mut self) -> Outgoing {
         let mut out = Outgoing::default();
+        out.push(self.hip_torque(0.0));
         out.push(self.torque(0.0));
+        out.push(self.hip_axis_state(false));
         out.push(self.axis_state(false));
         self.enabled = false;
         out
@@ -132,10 +200,10 @@ mod tests {
         let mut d = Drives::new(&layout).unwrap();
         let closed = axis_state::CLOSED_LOOP_CONTROL;
         assert_eq!(
-            msgs(&d.cycle(1.0, false, false)),
+            msgs(&d.cycle(1.0, 0.0, false, false)),
             vec![Message::SetInputTorque { torque_nm: 0.0 }]
         );
-        let on = msgs(&d.cycle(2.0, true, false));
+        let on = msgs(&d.cycle(2.0, 0.0, true, false));
         assert_eq!(on[0], Message::SetAxisState { state: closed });
         let Message::SetInputTorque { torque_nm } = on[1] else {
             panic!("{on:?}")
@@ -144,8 +212,8 @@ mod tests {
         let lead = layout.actuator.lead_m_per_rev;
         // The units give the model current's torque; it is proportional to the current.
         assert!(torque_nm > 0.0, "{torque_nm} (kt {kt}, lead {lead})");
-        assert_eq!(msgs(&d.cycle(2.0, true, false)).len(), 1);
-        let off = msgs(&d.cycle(2.0, false, true));
+        assert_eq!(msgs(&d.cycle(2.0, 0.0, true, false)).len(), 1);
+        let off = msgs(&d.cycle(2.0, 0.0, false, true));
         assert_eq!(off.len(), 5);
         assert!(matches!(off[0], Message::ClearErrors { .. }));
         assert_eq!(off[3], Message::SetInputTorque { torque_nm: 0.0 });
@@ -156,11 +224,52 @@ mod tests {
             }
         );
         let ids: Vec<u8> = d
-            .cycle(0.0, false, true)
+            .cycle(0.0, 0.0, false, true)
             .frames()
             .take(3)
             .map(|f| decode(f).unwrap().0)
             .collect();
         assert_eq!(ids, vec![1, 2, 3]);
+    }
+
+    #[test]
+    fn the_planar_robot_gets_the_hip_torque_first_and_its_axis_with_the_actuators() {
+        let text = include_str!("../../../config/can-2d.toml");
+        let layout = CanLayout::from_toml_str(text, "can-2d").unwrap();
+        let axis = layout.leg_angle.unwrap();
+        let mut d = Drives::new_planar(&layout).unwrap();
+        let closed = axis_state::CLOSED_LOOP_CONTROL;
+        let on: Vec<(u8, Message)> = d
+            .cycle(2.0, 4.5, true, false)
+            .frames()
+            .map(|f| decode(f).unwrap())
+            .collect();
+        assert_eq!(on[0], (4, Message::SetAxisState { state: closed }));
+        assert_eq!(on[1], (1, Message::SetAxisState { state: closed }));
+        let want = (4.5 / axis.gear_ratio) as f32;
+        assert_eq!(on[2], (4, Message::SetInputTorque { torque_nm: want }));
+        assert!(matches!(on[3], (1, Message::SetInputTorque { .. })));
+        assert_eq!(on.len(), 4);
+        // Disabled: zero hip torque too; a reset clears all five nodes.
+        let off: Vec<(u8, Message)> = d
+            .cycle(2.0, 4.5, false, true)
+            .frames()
+            .map(|f| decode(f).unwrap())
+            .collect();
+        let cleared: Vec<u8> = off[..5].iter().map(|(id, _)| *id).collect();
+        assert_eq!(cleared, vec![1, 2, 3, 4, 5]);
+        assert_eq!(off[5], (4, Message::SetInputTorque { torque_nm: 0.0 }));
+        assert_eq!(off.len(), 5 + 2 + 2);
+        let safe: Vec<(u8, Message)> = d.safe().frames().map(|f| decode(f).unwrap()).collect();
+        assert_eq!(safe.len(), 4);
+        // The 1D drives on the same layout never command the leg-angle axis.
+        let mut one_d = Drives::new(&layout).unwrap();
+        let ids: Vec<u8> = one_d
+            .cycle(1.0, 4.5, true, true)
+            .frames()
+            .map(|f| decode(f).unwrap().0)
+            .collect();
+        assert_eq!(ids, vec![1, 2, 3, 1, 1]);
+        assert!(Drives::new_planar(&CanLayout::embedded().unwrap()).is_err());
     }
 }

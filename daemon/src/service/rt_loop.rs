@@ -182,7 +182,9 @@ impl Loop {
         let phase = self.cycle.phase();
         let reset = self.prev_phase == Phase::Fault && phase == Phase::Idle;
         self.prev_phase = phase;
-        let frames = self.drives.cycle(out.u_a, out.drives_enabled, reset);
+        let frames = self
+            .drives
+            .cycle(out.u_a, out.tau_n_m, out.drives_enabled, reset);
         self.send(&frames);
         if !published {
             self.publish(out);

@@ -91,7 +91,7 @@ fn run(opts: &Options) -> Result<(), Failure> {
     let s = setup::load(opts).map_err(Failure::Input)?;
     let rt = rt_request(&s, opts)?;
     eprintln!(
-        "hopperd: {} on {}, controller {}, {}{}",
+        "hopperd: {} on {}, controller {}{}, {}{}",
         if opts.lockstep {
             "lock-step"
         } else {
@@ -99,6 +99,11 @@ fn run(opts: &Options) -> Result<(), Failure> {
         },
         s.bus,
         s.cfg.controller.kind,
+        if s.planar.is_some() {
+            " (planar robot: leg-angle law in flight, corrected FF+EFL in stance)"
+        } else {
+            ""
+        },
         match rt {
             Some(r) => format!("SCHED_FIFO {} on core {}", r.priority, r.core),
             None => "no RT setup".to_string(),
@@ -109,12 +114,19 @@ fn run(opts: &Options) -> Result<(), Failure> {
             format!(", apex schedule of {} entries", s.schedule.len())
         }
     );
-    let mut cycle =
-        Cycle::new(&s.cfg, &s.model, &s.layout).map_err(|e| Failure::Input(e.to_string()))?;
+    let mut cycle = match &s.planar {
+        None => Cycle::new(&s.cfg, &s.model, &s.layout),
+        Some(p) => Cycle::new_planar(&s.cfg, p, &s.layout),
+    }
+    .map_err(|e| Failure::Input(e.to_string()))?;
     if !s.schedule.is_empty() {
         cycle.set_apex_schedule(&s.schedule);
     }
-    let drives = Drives::new(&s.layout).map_err(|e| Failure::Input(e.to_string()))?;
+    let drives = match &s.planar {
+        None => Drives::new(&s.layout).map_err(|e| e.to_string()),
+        Some(_) => Drives::new_planar(&s.layout).map_err(|e| e.to_string()),
+    }
+    .map_err(Failure::Input)?;
     signals::install().map_err(Failure::Runtime)?;
     let bus = open_bus(&s.bus)?;
     // shm: iceoryx2's publisher allocates per frame, so a second node sends from the I/O thread.
