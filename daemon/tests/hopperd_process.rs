@@ -17,6 +17,20 @@ fn lockstep_args<'a>(bus: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     v
 }
 
+/// hopperd in lock-step (`--arm`, `extra` added) on a bus and IPC prefix of its own named after
+/// `name`, the test being its drives and IPC peer; returns once it is armed and commanding.
+fn armed_lockstep(name: &str, extra: &[&str]) -> (Ipcs, Drives, std::process::Child) {
+    let (bus, prefix) = (unique(name), unique(name));
+    let ipc = Ipcs::open(&prefix);
+    let mut drives = Drives::open(&bus);
+    let d = hopperd(&prefix, &lockstep_args(&format!("shm:{bus}"), extra));
+    assert!(
+        drives.serve_until(T, |d| d.armed() && d.torques > 10),
+        "never armed"
+    );
+    (ipc, drives, d)
+}
+
 #[test]
 fn bad_input_exits_2_naming_the_option_or_key() {
     let dir = std::env::temp_dir().join(unique("badcfg"));
@@ -85,14 +99,7 @@ fn sigterm_sends_zero_torque_then_idle_and_exits_0() {
 
 #[test]
 fn an_axis_error_faults_once_and_stays_latched_until_reset() {
-    let (bus, prefix) = (unique("axerr"), unique("axerr"));
-    let ipc = Ipcs::open(&prefix);
-    let mut drives = Drives::open(&bus);
-    let d = hopperd(&prefix, &lockstep_args(&format!("shm:{bus}"), &[]));
-    assert!(
-        drives.serve_until(T, |d| d.armed() && d.torques > 10),
-        "never armed"
-    );
+    let (ipc, mut drives, d) = armed_lockstep("axerr", &[]);
     drives.axis_error = 0x40;
     let mut events = Vec::new();
     drives.serve_until(Duration::from_secs(5), |_| {
@@ -143,17 +150,7 @@ fn an_axis_error_faults_once_and_stays_latched_until_reset() {
 
 #[test]
 fn a_silent_encoder_is_a_stale_encoder_fault() {
-    let (bus, prefix) = (unique("stale"), unique("stale"));
-    let ipc = Ipcs::open(&prefix);
-    let mut drives = Drives::open(&bus);
-    let d = hopperd(
-        &prefix,
-        &lockstep_args(&format!("shm:{bus}"), &["--lockstep-timeout-s", "0.02"]),
-    );
-    assert!(
-        drives.serve_until(T, |d| d.armed() && d.torques > 10),
-        "never armed"
-    );
+    let (ipc, mut drives, d) = armed_lockstep("stale", &["--lockstep-timeout-s", "0.02"]);
     drives.answering[1] = false; // the leg encoder goes silent
     let mut events = Vec::new();
     drives.serve_until(T, |_| {
@@ -178,14 +175,7 @@ fn a_silent_encoder_is_a_stale_encoder_fault() {
 
 #[test]
 fn a_plan_of_another_layout_version_is_refused_with_a_clear_message() {
-    let (bus, prefix) = (unique("layout"), unique("layout"));
-    let ipc = Ipcs::open(&prefix);
-    let mut drives = Drives::open(&bus);
-    let d = hopperd(&prefix, &lockstep_args(&format!("shm:{bus}"), &[]));
-    assert!(
-        drives.serve_until(T, |d| d.armed() && d.torques > 10),
-        "never armed"
-    );
+    let (ipc, mut drives, d) = armed_lockstep("layout", &[]);
     let mut plan = Plan::zeroed();
     plan.header.layout_version = LAYOUT_VERSION + 1;
     ipc.plans.send_copy(plan).unwrap();
@@ -209,30 +199,9 @@ fn without_rt_rights_it_names_each_missing_one_and_refuses_with_exit_2() {
         eprintln!("skipped: dropping to nobody with zero RT limits needs root");
         return;
     }
-    use std::os::unix::process::CommandExt;
-    const NOBODY: u32 = 65534;
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hopperd"));
     cmd.args(["--bus", &format!("shm:{}", unique("norights"))]);
-    // SAFETY: only async-signal-safe system calls between fork and exec.
-    unsafe {
-        cmd.pre_exec(|| {
-            let zero = libc::rlimit {
-                rlim_cur: 0,
-                rlim_max: 0,
-            };
-            let ok = libc::setrlimit(libc::RLIMIT_RTPRIO, &zero) == 0
-                && libc::setrlimit(libc::RLIMIT_MEMLOCK, &zero) == 0
-                && libc::setgroups(0, std::ptr::null()) == 0
-                && libc::setresgid(NOBODY, NOBODY, NOBODY) == 0
-                // Leaving uid 0 for good clears the capabilities.
-                && libc::setresuid(NOBODY, NOBODY, NOBODY) == 0;
-            if ok {
-                Ok(())
-            } else {
-                Err(std::io::Error::last_os_error())
-            }
-        });
-    }
+    as_nobody_without_rt_rights(&mut cmd);
     let out = cmd.output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -246,12 +215,8 @@ fn without_rt_rights_it_names_each_missing_one_and_refuses_with_exit_2() {
     }
 }
 
-/// Armed, in flight, then the leg compressed: in stance 1.
+/// Armed and in flight, then the leg compressed: in stance 1.
 fn in_stance(drives: &mut Drives, ipc: &Ipcs) {
-    assert!(
-        drives.serve_until(T, |d| d.armed() && d.torques > 10),
-        "never armed"
-    );
     drives.compression_m = 0.01;
     let mut events = Vec::new();
     assert!(
@@ -266,10 +231,7 @@ fn in_stance(drives: &mut Drives, ipc: &Ipcs) {
 #[test]
 fn a_plan_out_of_range_and_la_outside_its_soft_limits_are_faults() {
     for case in ["plan", "la"] {
-        let (bus, prefix) = (unique(case), unique(case));
-        let ipc = Ipcs::open(&prefix);
-        let mut drives = Drives::open(&bus);
-        let d = hopperd(&prefix, &lockstep_args(&format!("shm:{bus}"), &[]));
+        let (ipc, mut drives, d) = armed_lockstep(case, &[]);
         in_stance(&mut drives, &ipc);
         let want = if case == "plan" {
             let mut plan = Plan::zeroed();
@@ -342,20 +304,8 @@ fn stats_come_every_second_and_count_every_wake_up() {
 
 #[test]
 fn a_nan_on_the_bus_is_refused_and_the_silent_node_faults() {
-    let (bus, prefix) = (unique("nan"), unique("nan"));
-    let ipc = Ipcs::open(&prefix);
-    let mut drives = Drives::open(&bus);
-    let d = hopperd(
-        &prefix,
-        &lockstep_args(
-            &format!("shm:{bus}"),
-            &["--lockstep-timeout-s", "0.02", "--stats-json"],
-        ),
-    );
-    assert!(
-        drives.serve_until(T, |d| d.armed() && d.torques > 10),
-        "never armed"
-    );
+    let (ipc, mut drives, d) =
+        armed_lockstep("nan", &["--lockstep-timeout-s", "0.02", "--stats-json"]);
     drives.nan_leg = true;
     let mut events = Vec::new();
     drives.serve_until(T, |_| {

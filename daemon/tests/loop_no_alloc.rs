@@ -83,23 +83,8 @@ fn drive_thread(bus_name: String, stop: Arc<AtomicBool>) -> std::thread::JoinHan
 /// Publishes a valid plan for every touchdown, and a SetApex command at the third.
 fn planner_thread(prefix: String, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<u64> {
     std::thread::spawn(move || {
-        let p = Some(prefix.as_str());
-        let node = services::node().unwrap();
-        let events = services::open_events_in(&node, p)
-            .unwrap()
-            .subscriber_builder()
-            .create()
-            .unwrap();
-        let plans = services::open_plan_in(&node, p)
-            .unwrap()
-            .publisher_builder()
-            .create()
-            .unwrap();
-        let client = services::open_command_in(&node, p)
-            .unwrap()
-            .client_builder()
-            .create()
-            .unwrap();
+        let ipc = proc::Ipcs::open(&prefix);
+        let (events, plans, client) = (&ipc.events, &ipc.plans, &ipc.client);
         let mut pending = Vec::new();
         let mut sent = 0;
         while !stop.load(Ordering::Relaxed) {

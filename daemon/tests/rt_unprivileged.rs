@@ -3,13 +3,13 @@
 //! right and that enter_rt fails at the step the kernel refuses, with the errno text.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-use std::os::unix::process::CommandExt;
+mod proc;
+
 use std::process::Command;
 
 use daemon::rt::setup::{MissingRight, RtError, RtRequest, check_rt_rights, enter_rt};
 
 const CHILD_ENV: &str = "HOPPER_RT_UNPRIVILEGED_CHILD";
-const NOBODY: u32 = 65534;
 const TEST_NAME: &str = "as_nobody_every_missing_right_is_named_and_enter_rt_refuses";
 
 fn request(lock_memory: bool) -> RtRequest {
@@ -56,26 +56,7 @@ fn as_nobody_every_missing_right_is_named_and_enter_rt_refuses() {
     let mut cmd = Command::new(std::env::current_exe().unwrap());
     cmd.args(["--exact", TEST_NAME, "--nocapture", "--test-threads=1"])
         .env(CHILD_ENV, "1");
-    // SAFETY: only async-signal-safe system calls between fork and exec.
-    unsafe {
-        cmd.pre_exec(|| {
-            let zero = libc::rlimit {
-                rlim_cur: 0,
-                rlim_max: 0,
-            };
-            let ok = libc::setrlimit(libc::RLIMIT_RTPRIO, &zero) == 0
-                && libc::setrlimit(libc::RLIMIT_MEMLOCK, &zero) == 0
-                && libc::setgroups(0, std::ptr::null()) == 0
-                && libc::setresgid(NOBODY, NOBODY, NOBODY) == 0
-                // Leaving uid 0 for good clears the permitted and effective capabilities.
-                && libc::setresuid(NOBODY, NOBODY, NOBODY) == 0;
-            if ok {
-                Ok(())
-            } else {
-                Err(std::io::Error::last_os_error())
-            }
-        });
-    }
+    proc::as_nobody_without_rt_rights(&mut cmd);
     let out = cmd.output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(

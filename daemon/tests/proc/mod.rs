@@ -262,3 +262,31 @@ pub fn fault_reasons(events: &[Event]) -> Vec<(FaultReason, NodeCode)> {
         })
         .collect()
 }
+
+/// Makes `cmd`'s child user `nobody` (uid/gid 65534, no groups, no capabilities: uid 0 is left for
+/// good) with RLIMIT_RTPRIO = 0 and RLIMIT_MEMLOCK = 0: a process without any real-time right.
+/// Only root can drop to another user; callers skip otherwise.
+pub fn as_nobody_without_rt_rights(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    const NOBODY: u32 = 65534;
+    // SAFETY: only async-signal-safe system calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            let zero = libc::rlimit {
+                rlim_cur: 0,
+                rlim_max: 0,
+            };
+            let ok = libc::setrlimit(libc::RLIMIT_RTPRIO, &zero) == 0
+                && libc::setrlimit(libc::RLIMIT_MEMLOCK, &zero) == 0
+                && libc::setgroups(0, std::ptr::null()) == 0
+                && libc::setresgid(NOBODY, NOBODY, NOBODY) == 0
+                // Leaving uid 0 for good clears the permitted and effective capabilities.
+                && libc::setresuid(NOBODY, NOBODY, NOBODY) == 0;
+            if ok {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
+        });
+    }
+}
