@@ -59,6 +59,12 @@ struct StateJson {
     u_efl_a: f64,
     wakeup_latency_s: f64,
     apex_target_m: f64,
+    // The planar robot's leg angle, hip position and hip torque (0 on the 1D robot).
+    theta_rad: f64,
+    dtheta_rad_per_s: f64,
+    x_m: f64,
+    dx_m_per_s: f64,
+    tau_n_m: f64,
 }
 
 impl From<&StateSample> for StateJson {
@@ -81,6 +87,11 @@ impl From<&StateSample> for StateJson {
             u_efl_a: s.u_efl_a,
             wakeup_latency_s: s.wakeup_latency_s,
             apex_target_m: s.apex_target_m,
+            theta_rad: s.theta_rad,
+            dtheta_rad_per_s: s.dtheta_rad_per_s,
+            x_m: s.x_m,
+            dx_m_per_s: s.dx_m_per_s,
+            tau_n_m: s.tau_n_m,
         }
     }
 }
@@ -333,6 +344,11 @@ pub fn state_from(v: &Value) -> Result<StateSample, String> {
         u_efl_a: f("u_efl_a")?,
         wakeup_latency_s: f("wakeup_latency_s")?,
         apex_target_m: f("apex_target_m")?,
+        theta_rad: f("theta_rad")?,
+        dtheta_rad_per_s: f("dtheta_rad_per_s")?,
+        x_m: f("x_m")?,
+        dx_m_per_s: f("dx_m_per_s")?,
+        tau_n_m: f("tau_n_m")?,
         ..StateSample::zeroed()
     };
     s.validate().map_err(|e| e.to_string())?;
@@ -410,6 +426,9 @@ mod tests {
             s.u_a = x;
             s.la_m = -x;
             s.dl_m_per_s = x * 1e10;
+            s.theta_rad = -x;
+            s.dx_m_per_s = x * 3.0;
+            s.tau_n_m = x;
             let text = serde_json::to_string(&state(&s)).unwrap();
             let back = state_from(&serde_json::from_str(&text).unwrap()).unwrap();
             assert_eq!(back.u_a.to_bits(), s.u_a.to_bits(), "{text}");
