@@ -88,7 +88,7 @@ fn model_of(config: Option<&Path>) -> Result<HopperConfig, CliError> {
     let Some(path) = config else {
         return Ok(HopperConfig::HOPPER_C);
     };
-    let d = daemon::config::DaemonConfig::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+    let d = daemon::config::DaemonConfig::load(path).map_err(|e| not_a_daemon_config(path, e))?;
     let model_path = d.resolve(path, &d.files.model_config);
     let text = std::fs::read_to_string(&model_path).map_err(|e| {
         CliError::Input(format!(
@@ -99,6 +99,24 @@ fn model_of(config: Option<&Path>) -> Result<HopperConfig, CliError> {
     control::config::parse_model_config(&text, &model_path.display().to_string())
         .map(|m| m.hopper())
         .map_err(|e| CliError::Input(e.to_string()))
+}
+
+/// hopperd's config error, or — when the file is a model config (it has `[model]`), the
+/// likeliest mix-up — which file to pass instead.
+fn not_a_daemon_config(path: &Path, e: impl std::fmt::Display) -> CliError {
+    let is_model = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("model"));
+    if is_model {
+        return CliError::Input(format!(
+            "{}: this is a model config (it has [model]); --config takes a hopperd config, which \
+             names the model and CAN files: config/hopperd.toml for config/hopper-c.toml, \
+             config/hopperd-2d.toml for config/hopper-2d.toml",
+            path.display()
+        ));
+    }
+    CliError::Input(e.to_string())
 }
 
 /// The schedule file for hopperd and its start apex: the one given, or the embedded study

@@ -206,6 +206,13 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
             &["--schedule", "/nonexistent/s.toml"][..],
             "/nonexistent/s.toml",
         ),
+        (
+            &[
+                "--config",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/../config/hopper-2d.toml"),
+            ][..],
+            "config/hopperd-2d.toml for config/hopper-2d.toml",
+        ),
     ] {
         let out = Command::new(HOPPER)
             .arg("run")
