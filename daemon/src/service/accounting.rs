@@ -8,12 +8,49 @@ use crate::rt::histogram::LatencyHistogram;
 use can_driver::BusStats;
 use ipc_types::{LATENCY_BINS, Stats};
 
+/// The parts of a real-time cycle timed separately (see [`Accounting::part_ns`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CyclePart {
+    /// Bus receives into the estimator.
+    Drain,
+    /// The command ring and the plan subscriber.
+    Plan,
+    /// `Cycle::step`.
+    Step,
+    /// The drive frames and the samples into the rings.
+    Send,
+    /// Waking the I/O thread.
+    Flush,
+}
+
+impl CyclePart {
+    pub const ALL: [CyclePart; 5] = [
+        CyclePart::Drain,
+        CyclePart::Plan,
+        CyclePart::Step,
+        CyclePart::Send,
+        CyclePart::Flush,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            CyclePart::Drain => "drain",
+            CyclePart::Plan => "plan",
+            CyclePart::Step => "step",
+            CyclePart::Send => "send",
+            CyclePart::Flush => "flush",
+        }
+    }
+}
+
 /// Counters of the loop besides the cycle's own.
 #[derive(Debug, Clone, Default)]
 pub struct Accounting {
     pub wake: LatencyHistogram,
     pub compute: LatencyHistogram,
     pub compute_last_ns: u64,
+    /// Real-time cycles only: the compute time split by [`CyclePart`] (index = `part as usize`).
+    pub parts: [LatencyHistogram; 5],
     pub deadline_misses: u64,
     pub skipped_releases: u64,
     /// Frames the RT thread could not send (bus refused or the relay ring was full).
@@ -34,6 +71,11 @@ impl Accounting {
     pub fn compute_ns(&mut self, ns: u64) {
         self.compute.record(ns);
         self.compute_last_ns = ns;
+    }
+
+    /// Counts `ns` for one part of a real-time cycle.
+    pub fn part_ns(&mut self, part: CyclePart, ns: u64) {
+        self.parts[part as usize].record(ns);
     }
 
     /// The hopper/stats sample at `t_s` (no allocation; `out` is reused).
@@ -80,6 +122,20 @@ impl Accounting {
         let us = |ns: Option<u64>| ns.map_or(0.0, |v| v as f64 / 1e3);
         let w = self.wake.summary();
         let k = self.compute.summary();
+        let part = |q: Option<f64>| {
+            let m: serde_json::Map<String, serde_json::Value> = CyclePart::ALL
+                .iter()
+                .filter_map(|p| {
+                    let h = &self.parts[*p as usize];
+                    let ns = match q {
+                        Some(q) => h.percentile_ns(q)?,
+                        None => h.summary()?.mean_ns,
+                    };
+                    Some((p.name().to_string(), serde_json::json!(ns as f64 / 1e3)))
+                })
+                .collect();
+            serde_json::Value::Object(m)
+        };
         let mean_ms = if c.plans_applied > 0 {
             c.plan_latency_sum_s / c.plans_applied as f64 * 1e3
         } else {
@@ -98,6 +154,10 @@ impl Accounting {
             "compute_p99_us": us(k.map(|s| s.p99_ns)),
             "compute_p999_us": us(k.map(|s| s.p999_ns)),
             "compute_max_us": us(k.map(|s| s.max_ns)),
+            "compute_phase_mean_us": part(None),
+            "compute_phase_p50_us": part(Some(0.5)),
+            "compute_phase_p99_us": part(Some(0.99)),
+            "compute_phase_p999_us": part(Some(0.999)),
             "plans_applied": c.plans_applied,
             "plan_fallbacks": c.plan_fallbacks,
             "plans_ignored": c.plans_ignored,
@@ -116,5 +176,27 @@ impl Accounting {
             "rt": self.rt,
         })
         .to_string()
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_part_of_the_cycle_is_reported_under_its_own_name() {
+        let mut acc = Accounting::new();
+        for _ in 0..10 {
+            acc.part_ns(CyclePart::Drain, 4_200);
+            acc.part_ns(CyclePart::Flush, 700);
+        }
+        let line = acc.json(&CycleCounters::default(), &BusStats::default(), 0);
+        let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+        let p99 = &v["compute_phase_p99_us"];
+        assert_eq!(p99["drain"], 4.2, "{line}");
+        assert_eq!(p99["flush"], 0.7, "{line}");
+        assert!(p99.get("step").is_none(), "a part never timed: {line}");
+        assert_eq!(v["compute_phase_mean_us"]["drain"], 4.2, "{line}");
     }
 }

@@ -16,7 +16,7 @@
 
 use crate::cycle::{Cycle, CycleInputs, CycleOutput};
 use crate::rt::clock::{ClockError, Periodic, Wake, now_ns};
-use crate::service::accounting::Accounting;
+use crate::service::accounting::{Accounting, CyclePart};
 use crate::service::drives::{Drives, Outgoing};
 use crate::service::outlet::{Notice, RtSide};
 use can_driver::{BusEvent, CanBus};
@@ -39,6 +39,39 @@ const PLAN_POLL: Duration = Duration::from_micros(50);
 pub enum LoopError {
     #[error("clock: {0}")]
     Clock(#[from] ClockError),
+}
+
+/// Times the parts of a real-time cycle into [`Accounting::parts`]; off in lock-step.
+struct PartClock {
+    last_ns: u64,
+    on: bool,
+}
+
+impl PartClock {
+    fn off() -> Self {
+        Self {
+            last_ns: 0,
+            on: false,
+        }
+    }
+
+    fn starting_at(ns: u64) -> Self {
+        Self {
+            last_ns: ns,
+            on: true,
+        }
+    }
+
+    /// Counts the time since the last mark as `part` (a clock read that fails is skipped).
+    fn mark(&mut self, acc: &mut Accounting, part: CyclePart) {
+        if !self.on {
+            return;
+        }
+        if let Ok(now) = now_ns() {
+            acc.part_ns(part, now.saturating_sub(self.last_ns));
+            self.last_ns = now;
+        }
+    }
 }
 
 /// The RT thread's state.
@@ -143,7 +176,18 @@ impl Loop {
 
     /// Drain, command, plan, step: the cycle's decision (nothing sent yet).
     pub fn step(&mut self, t_s: f64, latency_s: f64, missed: bool) -> CycleOutput {
+        self.step_timed(t_s, latency_s, missed, &mut PartClock::off())
+    }
+
+    fn step_timed(
+        &mut self,
+        t_s: f64,
+        latency_s: f64,
+        missed: bool,
+        parts: &mut PartClock,
+    ) -> CycleOutput {
         self.drain_bus();
+        parts.mark(&mut self.acc, CyclePart::Drain);
         let command = self.command();
         let sample = self.plans.receive().ok().flatten();
         if let Some(p) = &sample
@@ -152,13 +196,16 @@ impl Loop {
             self.out.notice(Notice::PlanRefused(e));
         }
         let plan: Option<&Plan> = sample.as_deref();
-        self.cycle.step(&CycleInputs {
+        parts.mark(&mut self.acc, CyclePart::Plan);
+        let out = self.cycle.step(&CycleInputs {
             t_s,
             wakeup_latency_s: latency_s,
             deadline_missed: missed,
             command: command.as_ref(),
             plan,
-        })
+        });
+        parts.mark(&mut self.acc, CyclePart::Step);
+        out
     }
 
     fn send(&mut self, frames: &Outgoing) {
@@ -179,6 +226,16 @@ impl Loop {
     /// Sends the cycle's frames and queues its samples; `published` when the state and the
     /// event already went out (lock-step touchdown).
     pub fn act(&mut self, out: &CycleOutput, extra: Option<ipc_types::Event>, published: bool) {
+        self.act_timed(out, extra, published, &mut PartClock::off());
+    }
+
+    fn act_timed(
+        &mut self,
+        out: &CycleOutput,
+        extra: Option<ipc_types::Event>,
+        published: bool,
+        parts: &mut PartClock,
+    ) {
         let phase = self.cycle.phase();
         let reset = self.prev_phase == Phase::Fault && phase == Phase::Idle;
         self.prev_phase = phase;
@@ -201,7 +258,9 @@ impl Loop {
         if c.cycles.is_multiple_of(self.cycles_per_stats) {
             self.push_stats(out.state.t_s);
         }
+        parts.mark(&mut self.acc, CyclePart::Send);
         self.out.flush();
+        parts.mark(&mut self.acc, CyclePart::Flush);
     }
 
     fn publish(&mut self, out: &CycleOutput) {
@@ -256,8 +315,14 @@ impl Loop {
         self.acc.skipped_releases = clock.skipped_releases();
         self.acc.wake.record(wake.latency_ns);
         let t_s = wake.release_ns as f64 * 1e-9;
-        let out = self.step(t_s, wake.latency_ns as f64 * 1e-9, wake.previous_missed);
-        self.act(&out, None, false);
+        let mut parts = PartClock::starting_at(wake.woke_ns);
+        let out = self.step_timed(
+            t_s,
+            wake.latency_ns as f64 * 1e-9,
+            wake.previous_missed,
+            &mut parts,
+        );
+        self.act_timed(&out, None, false, &mut parts);
         let end = now_ns()?;
         self.acc.compute_ns(end.saturating_sub(wake.woke_ns));
         Ok(t_s)
