@@ -150,44 +150,7 @@ impl Field {
 
     /// The guards active in this mode (at most two for the carriage and two for the leg/flight).
     pub fn guards(&self) -> ([Guard; 4], usize) {
-        let mut list = [Guard::Apex; 4];
-        let mut n = 0;
-        let mut push = |g: Guard| {
-            list[n] = g;
-            n += 1;
-        };
-        match self.carriage {
-            CarriageMode::SlidePos => {
-                push(Guard::CarriageVelocityZero);
-                push(Guard::CarriageHitsTravel);
-            }
-            CarriageMode::SlideNeg => {
-                push(Guard::CarriageVelocityZero);
-                push(Guard::CarriageHitsHome);
-            }
-            CarriageMode::Stuck => {
-                push(Guard::CarriageBreaksPos);
-                push(Guard::CarriageBreaksNeg);
-            }
-            CarriageMode::Home => push(Guard::CarriageBreaksPos),
-            CarriageMode::Travel => push(Guard::CarriageBreaksNeg),
-        }
-        match (self.phase, self.leg) {
-            (Phase::Flight, _) if self.apex_pending => push(Guard::Apex),
-            (Phase::Flight, _) => push(Guard::Touchdown),
-            (Phase::Stance, LegMode::Compress) => push(Guard::LegVelocityZero),
-            (Phase::Stance, LegMode::Extend) => {
-                push(Guard::LegVelocityZero);
-                push(Guard::Liftoff);
-            }
-            (Phase::Stance, LegMode::Stuck) => {
-                push(Guard::LegBreaksPos);
-                push(Guard::LegBreaksNeg);
-            }
-            // The stop takes any extending force; only a compressing one beyond f2 frees the leg.
-            (Phase::Stance, LegMode::AtStop) => push(Guard::LegBreaksNeg),
-        }
-        (list, n)
+        mode_guards(self.phase, self.carriage, self.leg, self.apex_pending)
     }
 
     /// The guard function: ≤ 0 while the mode holds, > 0 once its event has happened.
@@ -254,6 +217,54 @@ impl Field {
             LegMode::Stuck
         }
     }
+}
+
+/// The guards active in a mode (at most two for the carriage and two for the leg/flight); the
+/// 1D and the planar plant share the modes and so this list.
+pub(crate) fn mode_guards(
+    phase: Phase,
+    carriage: CarriageMode,
+    leg: LegMode,
+    apex_pending: bool,
+) -> ([Guard; 4], usize) {
+    let mut list = [Guard::Apex; 4];
+    let mut n = 0;
+    let mut push = |g: Guard| {
+        list[n] = g;
+        n += 1;
+    };
+    match carriage {
+        CarriageMode::SlidePos => {
+            push(Guard::CarriageVelocityZero);
+            push(Guard::CarriageHitsTravel);
+        }
+        CarriageMode::SlideNeg => {
+            push(Guard::CarriageVelocityZero);
+            push(Guard::CarriageHitsHome);
+        }
+        CarriageMode::Stuck => {
+            push(Guard::CarriageBreaksPos);
+            push(Guard::CarriageBreaksNeg);
+        }
+        CarriageMode::Home => push(Guard::CarriageBreaksPos),
+        CarriageMode::Travel => push(Guard::CarriageBreaksNeg),
+    }
+    match (phase, leg) {
+        (Phase::Flight, _) if apex_pending => push(Guard::Apex),
+        (Phase::Flight, _) => push(Guard::Touchdown),
+        (Phase::Stance, LegMode::Compress) => push(Guard::LegVelocityZero),
+        (Phase::Stance, LegMode::Extend) => {
+            push(Guard::LegVelocityZero);
+            push(Guard::Liftoff);
+        }
+        (Phase::Stance, LegMode::Stuck) => {
+            push(Guard::LegBreaksPos);
+            push(Guard::LegBreaksNeg);
+        }
+        // The stop takes any extending force; only a compressing one beyond f2 frees the leg.
+        (Phase::Stance, LegMode::AtStop) => push(Guard::LegBreaksNeg),
+    }
+    (list, n)
 }
 
 /// The switching surfaces of the hybrid system.

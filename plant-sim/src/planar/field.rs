@@ -7,6 +7,8 @@ use control::planar::dynamics::{
     FlightState, StanceState2d, carriage_force_n, flight_accel, stance_accel, stance_leg_force_n,
 };
 
+pub(crate) use crate::dynamics::Guard;
+use crate::dynamics::mode_guards;
 use crate::modes::{CarriageMode, LegMode, Phase};
 
 /// Flight: hip x. Stance: unused (the foot's x is in the field).
@@ -33,22 +35,6 @@ pub(crate) const E_F2: usize = 13;
 pub(crate) const N: usize = 14;
 
 pub(crate) type State = [f64; N];
-
-/// The switching surfaces (the 1D plant's, with the planar guard functions).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Guard {
-    CarriageVelocityZero,
-    CarriageHitsTravel,
-    CarriageHitsHome,
-    CarriageBreaksPos,
-    CarriageBreaksNeg,
-    LegVelocityZero,
-    LegBreaksPos,
-    LegBreaksNeg,
-    Liftoff,
-    Touchdown,
-    Apex,
-}
 
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Field {
@@ -170,45 +156,9 @@ impl Field {
         d
     }
 
-    /// The guards of this mode, in the 1D plant's order.
+    /// The guards of this mode: the 1D plant's, since the modes are the same.
     pub fn guards(&self) -> ([Guard; 4], usize) {
-        let mut list = [Guard::Apex; 4];
-        let mut n = 0;
-        let mut push = |g: Guard| {
-            list[n] = g;
-            n += 1;
-        };
-        match self.carriage {
-            CarriageMode::SlidePos => {
-                push(Guard::CarriageVelocityZero);
-                push(Guard::CarriageHitsTravel);
-            }
-            CarriageMode::SlideNeg => {
-                push(Guard::CarriageVelocityZero);
-                push(Guard::CarriageHitsHome);
-            }
-            CarriageMode::Stuck => {
-                push(Guard::CarriageBreaksPos);
-                push(Guard::CarriageBreaksNeg);
-            }
-            CarriageMode::Home => push(Guard::CarriageBreaksPos),
-            CarriageMode::Travel => push(Guard::CarriageBreaksNeg),
-        }
-        match (self.phase, self.leg) {
-            (Phase::Flight, _) if self.apex_pending => push(Guard::Apex),
-            (Phase::Flight, _) => push(Guard::Touchdown),
-            (Phase::Stance, LegMode::Compress) => push(Guard::LegVelocityZero),
-            (Phase::Stance, LegMode::Extend) => {
-                push(Guard::LegVelocityZero);
-                push(Guard::Liftoff);
-            }
-            (Phase::Stance, LegMode::Stuck) => {
-                push(Guard::LegBreaksPos);
-                push(Guard::LegBreaksNeg);
-            }
-            (Phase::Stance, LegMode::AtStop) => push(Guard::LegBreaksNeg),
-        }
-        (list, n)
+        mode_guards(self.phase, self.carriage, self.leg, self.apex_pending)
     }
 
     /// ≤ 0 while the mode holds, > 0 once its event has happened.
