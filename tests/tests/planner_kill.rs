@@ -38,6 +38,26 @@ fn counters_after(stack: &mut Stack, hops: usize) -> (u64, u64, u64) {
     }
 }
 
+/// The index of the first hop at or after `from` that ran on a plan (the restarted planner's
+/// first), waiting for it at most 60 s.
+fn first_planned_hop_from(stack: &mut Stack, from: usize) -> usize {
+    let end = Instant::now() + Duration::from_secs(60);
+    loop {
+        stack.poll().unwrap();
+        if let Some(i) = stack.hops()[from.min(stack.hops().len())..]
+            .iter()
+            .position(|h| h.planned && !h.fallback)
+        {
+            return from + i;
+        }
+        assert!(
+            Instant::now() < end,
+            "the restarted planner planned no hop within 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
 #[test]
 fn hopperd_outlives_a_killed_planner_and_a_restarted_one_plans_again() {
     common::namespace("planner-kill");
@@ -80,7 +100,12 @@ fn hopperd_outlives_a_killed_planner_and_a_restarted_one_plans_again() {
     );
 
     stack.restart_planner().unwrap();
-    let at_restart = stack.hops().len();
+    // The new planner's ports are open, but iceoryx2 connects them to hopperd's on the next
+    // connection update of each side; under load (lock-step makes a hop in ≈ 40 ms) the first
+    // touchdown or two after the restart can still run on the fallback. Count from the first
+    // hop the restarted planner planned.
+    let restarted_at = stack.hops().len();
+    let at_restart = first_planned_hop_from(&mut stack, restarted_at);
     let (c3, applied3, _) = counters_after(&mut stack, at_restart + 4);
     assert!(c3 > c2);
     assert!(
@@ -93,9 +118,9 @@ fn hopperd_outlives_a_killed_planner_and_a_restarted_one_plans_again() {
             h.stance_id, h.planned, h.fallback, h.record.achieved_apex_m, h.record.desired_apex_m
         );
     }
-    // The hop in progress at the restart may have missed its touchdown; every later one is planned.
+    // From the first planned hop after the restart, every one is planned.
     assert!(
-        stack.hops()[at_restart + 1..]
+        stack.hops()[at_restart..]
             .iter()
             .all(|h| h.planned && !h.fallback),
         "hops after the restart (from {at_restart}) must run on plans"
