@@ -1,5 +1,5 @@
 //! Every derivative of L the EFL computes equals the finite difference of the previous one
-//! along the smoothed ODE (relative error ≤ 1e-6).
+//! along the smoothed ODE (relative error ≤ 1e-6 beyond the finite difference's rounding).
 
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
@@ -32,7 +32,14 @@ fn rk4(m: &SmoothedModel, x: &EflState, u: f64, h: f64) -> EflState {
 }
 
 /// Time derivative of `f` along the flow, by Richardson-extrapolated central differences.
-fn flow_derivative(m: &SmoothedModel, x: &EflState, u: f64, f: &dyn Fn(&EflState) -> f64) -> f64 {
+/// Returns the estimate and a bound on its rounding error: f is known to a few ulps of |f(x)|,
+/// and a central difference divides that by h (the bound takes 100 ulps).
+fn flow_derivative(
+    m: &SmoothedModel,
+    x: &EflState,
+    u: f64,
+    f: &dyn Fn(&EflState) -> f64,
+) -> (f64, f64) {
     let central = |h: f64| {
         let mut fwd = *x;
         let mut back = *x;
@@ -43,15 +50,20 @@ fn flow_derivative(m: &SmoothedModel, x: &EflState, u: f64, f: &dyn Fn(&EflState
         }
         (f(&fwd) - f(&back)) / (2.0 * h)
     };
-    // h is well below the fastest time scale of the smoothed friction (μ/|L''| ≈ 2 ms).
-    let h = 2e-5;
-    (4.0 * central(h / 2.0) - central(h)) / 3.0
+    // h stays well below the fastest time scale of the smoothed friction, μ over the larger of
+    // the two accelerations (a velocity crosses the band μ in that time); a fixed h of 2e-5 s
+    // was too coarse at L'' ≈ 50 m/s² with L' inside the band (Richardson error 9e-6).
+    let dx = m.state_derivative(x, u);
+    let accel_m_per_s2 = dx.dla_m_per_s.abs().max(dx.dl_m_per_s.abs());
+    let h = (MU_M_PER_S / accel_m_per_s2 / 400.0).min(2e-5);
+    let rounding = 100.0 * f64::EPSILON * f(x).abs() / h;
+    ((4.0 * central(h / 2.0) - central(h)) / 3.0, rounding)
 }
 
-/// Relative error; a derivative that is itself below 1e-3 (SI) is compared against 1e-3, so an
-/// exactly-zero value is held to an absolute 1e-9.
-fn rel_err(exact: f64, approx: f64) -> f64 {
-    (exact - approx).abs() / exact.abs().max(1e-3)
+/// Relative error beyond what rounding explains; a derivative that is itself below 1e-3 (SI) is
+/// compared against 1e-3, so an exactly-zero value is held to an absolute 1e-9.
+fn rel_err(exact: f64, approx: f64, rounding: f64) -> f64 {
+    ((exact - approx).abs() - rounding).max(0.0) / exact.abs().max(1e-3)
 }
 
 /// A scalar function of the state, differentiated along the flow.
@@ -74,11 +86,12 @@ fn check_state(m: &SmoothedModel, x: &EflState, u: f64) {
         ),
     ];
     for (name, exact, f) in pairs {
-        let fd = flow_derivative(m, x, u, &*f);
-        let e = rel_err(exact, fd);
+        let (fd, rounding) = flow_derivative(m, x, u, &*f);
+        let e = rel_err(exact, fd, rounding);
         assert!(
             e <= 1e-6,
-            "{name}: exact {exact}, finite difference {fd}, rel err {e:e} at {x:?}, u {u}"
+            "{name}: exact {exact}, finite difference {fd} (rounding {rounding:e}), rel err {e:e} \
+             at {x:?}, u {u}"
         );
     }
 }
@@ -123,8 +136,16 @@ fn derivatives_match_finite_differences_at_touchdown_and_near_zero_leg_velocity(
     }
 }
 
+/// 200 cases by default; `EFL_PROPTEST_CASES` runs more (a soak before changing the EFL).
+fn cases() -> u32 {
+    std::env::var("EFL_PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200)
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig::with_cases(cases()))]
     #[test]
     fn derivatives_match_finite_differences_anywhere_in_stance(
         la in 0.0..0.1f64,
