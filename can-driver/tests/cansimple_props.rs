@@ -5,7 +5,7 @@
 
 use can_driver::candump::{LogLine, format_line, parse_line};
 use can_driver::cansimple::{Decoder, Message, NodeMap, NodeRole, decode};
-use can_driver::frame::CanFrame;
+use can_driver::frame::{CAN_EFF_FLAG, CAN_ERR_FLAG, CAN_RTR_FLAG, CanFrame};
 use proptest::prelude::*;
 
 fn finite() -> impl Strategy<Value = f32> {
@@ -36,11 +36,19 @@ fn message() -> impl Strategy<Value = Message> {
     ]
 }
 
+/// Any frame the kernel could hand us: standard, extended, remote and error frames, each valid
+/// by construction. (Filtering random 32-bit words instead rejects about a third of the draws,
+/// and a long run with PROPTEST_CASES aborts on "too many local rejects".)
 fn any_frame() -> impl Strategy<Value = CanFrame> {
-    (any::<u32>(), 0usize..=8, any::<[u8; 8]>())
-        .prop_filter_map("valid frame", |(word, len, data)| {
-            CanFrame::from_raw(word, len, &data).ok()
-        })
+    let word = prop_oneof![
+        (0u32..=0x7FF),
+        (0u32..=0x1FFF_FFFF).prop_map(|id| id | CAN_EFF_FLAG),
+        (0u32..=0x7FF).prop_map(|id| id | CAN_RTR_FLAG),
+        (0u32..=0x1FFF_FFFF).prop_map(|id| id | CAN_EFF_FLAG | CAN_RTR_FLAG),
+        (0u32..=0x1FFF_FFFF).prop_map(|class| class | CAN_ERR_FLAG),
+    ];
+    (word, 0usize..=8, any::<[u8; 8]>())
+        .prop_map(|(word, len, data)| CanFrame::from_raw(word, len, &data).unwrap())
 }
 
 proptest! {
