@@ -11,7 +11,17 @@ use std::path::{Path, PathBuf};
 
 const HOPPERD_TOML: &str = daemon::config::DEFAULT_HOPPERD_TOML;
 const CAN_TOML: &str = include_str!("../../config/can.toml");
+const CAN_2D_TOML: &str = include_str!("../../config/can-2d.toml");
 const MODEL_TOML: &str = include_str!("../../config/hopper-c.toml");
+
+/// The model file the relaxed config names, as text.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelText<'a> {
+    pub toml: &'a str,
+    /// A planar model (config/hopper-2d.toml): the CAN layout gets the leg-angle axis and the
+    /// boom encoder (config/can-2d.toml).
+    pub planar: bool,
+}
 
 /// Writes `hopperd.toml`, `can.toml` and `hopper-c.toml` into `dir`: the embedded configs with
 /// `safety.stale_encoder_cycles = stale_cycles` and `timing.watchdog_s = watchdog_s`. Returns
@@ -22,19 +32,35 @@ pub fn write_relaxed_config(
     stale_cycles: u32,
     watchdog_s: f64,
 ) -> std::io::Result<PathBuf> {
+    let model = ModelText {
+        toml: MODEL_TOML,
+        planar: false,
+    };
+    write_relaxed_config_with_model(dir, stale_cycles, watchdog_s, model)
+}
+
+/// As [`write_relaxed_config`], with `model` as the model file (written as `hopper-c.toml`, the
+/// name the embedded hopperd.toml gives) and, for a planar model, config/can-2d.toml's layout.
+pub fn write_relaxed_config_with_model(
+    dir: &Path,
+    stale_cycles: u32,
+    watchdog_s: f64,
+    model: ModelText<'_>,
+) -> std::io::Result<PathBuf> {
     let stale = format!("stale_encoder_cycles = {stale_cycles} ");
     let daemon = HOPPERD_TOML.replace("stale_encoder_cycles = 5 ", &stale);
     let watchdog = format!("watchdog_s = {watchdog_s} ");
-    let can = CAN_TOML.replace("watchdog_s = 0.05 ", &watchdog);
+    let can_toml = if model.planar { CAN_2D_TOML } else { CAN_TOML };
+    let can = can_toml.replace("watchdog_s = 0.05 ", &watchdog);
     if !daemon.contains(&stale) || !can.contains(&watchdog) {
         return Err(std::io::Error::other(
-            "config/hopperd.toml or config/can.toml no longer has the line write_relaxed_config changes",
+            "config/hopperd.toml or config/can*.toml no longer has the line write_relaxed_config changes",
         ));
     }
     std::fs::create_dir_all(dir)?;
     std::fs::write(dir.join("hopperd.toml"), daemon)?;
     std::fs::write(dir.join("can.toml"), can)?;
-    std::fs::write(dir.join("hopper-c.toml"), MODEL_TOML)?;
+    std::fs::write(dir.join("hopper-c.toml"), model.toml)?;
     Ok(dir.join("hopperd.toml"))
 }
 
@@ -54,6 +80,26 @@ mod tests {
         assert!(can.contains("watchdog_s = 0.5 "), "{can}");
         let model = d.resolve(&path, &d.files.model_config);
         assert!(model.is_file());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_planar_model_gets_the_planar_can_layout() {
+        let dir = std::env::temp_dir().join(format!("launcher-relaxed-2d-{}", std::process::id()));
+        let model = ModelText {
+            toml: include_str!("../../config/hopper-2d.toml"),
+            planar: true,
+        };
+        let path = write_relaxed_config_with_model(&dir, 5, 0.5, model).unwrap();
+        let d = DaemonConfig::load(&path).unwrap();
+        let can = can_driver_layout(&d.resolve(&path, &d.files.can_config));
+        // (config/can.toml has [leg_angle] commented out: a section line must start with it.)
+        let section = |name: &str| can.lines().any(|l| l.starts_with(name));
+        assert!(section("[leg_angle]") && section("[boom_encoder]"), "{can}");
+        assert!(can.contains("watchdog_s = 0.5 "), "{can}");
+        let text = std::fs::read_to_string(d.resolve(&path, &d.files.model_config)).unwrap();
+        let m = control::config::parse_model_config(&text, "relaxed model").unwrap();
+        assert!(m.planar().is_some());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
