@@ -21,6 +21,8 @@ pub struct Collector {
     book: HopBook,
     stats: Option<Box<Stats>>,
     last_state: Option<StateSample>,
+    /// The first sample of the first stance, where the hops' forward travel is counted from.
+    first_stance_state: Option<StateSample>,
     state_samples: u64,
     rejected: u64,
     state: Subscriber<Ipc, StateSample, ()>,
@@ -69,6 +71,7 @@ impl Collector {
             book: HopBook::new(l0_m),
             stats: None,
             last_state: None,
+            first_stance_state: None,
             state_samples: 0,
             rejected: 0,
             state,
@@ -99,6 +102,14 @@ impl Collector {
         self.last_state.as_ref()
     }
 
+    /// The hip's mean forward speed from the first touchdown to the newest sample (the planar
+    /// robot's boom x; 0 for the 1D robot), or None before there is a time span.
+    pub fn forward_speed_m_per_s(&self) -> Option<f64> {
+        let (first, last) = (self.first_stance_state?, self.last_state?);
+        let dt_s = last.t_s - first.t_s;
+        (dt_s > 0.0).then(|| (last.x_m - first.x_m) / dt_s)
+    }
+
     pub fn state_samples(&self) -> u64 {
         self.state_samples
     }
@@ -127,6 +138,9 @@ impl Collector {
             }
             self.state_samples += 1;
             self.book.on_state(&s);
+            if s.stance_id >= 1 && self.first_stance_state.is_none() {
+                self.first_stance_state = Some(s);
+            }
             self.last_state = Some(s);
         }
         while let Some(p) = self.plans.receive().map_err(err(services::PLAN))? {

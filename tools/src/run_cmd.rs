@@ -10,8 +10,11 @@
 //! nothing installed: the shm bus `shm:hopper-run-<pid>` (no kernel CAN), lock-step (no
 //! real-time rights needed, deterministic: the study's hops exactly), FF+EFL, 30 hops of the
 //! study schedule (config/study-apex.toml, embedded) from its start apex on the config's seeded
-//! terrain. Without `--config`, runs against the simulator use the embedded configs with the
-//! simulated drive watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is
+//! terrain. `--config` takes a hopperd config (used as it is) or a model config (the embedded
+//! hopperd and CAN configs with that model: `--config config/hopper-2d.toml` runs the planar
+//! robot, which hops forward; the summary then gives its mean forward speed). Without
+//! `--config` or with a model config, runs against the simulator use the embedded configs with
+//! the simulated drive watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is
 //! silent, but the watchdog runs on the wall clock: a loaded machine's stall of 50 ms would trip
 //! it) and, in real time, an encoder staleness of 50 cycles instead of 5 (a stall is then seen in
 //! the wake-up latency and deadline misses instead of ending the run); on can0 the configs are
@@ -24,9 +27,11 @@ use crate::cli_error::CliError;
 use crate::study::schedule::{BUILT_IN, Schedule};
 use clap::Args;
 use control::HopperConfig;
+use control::config::ModelConfig;
 use control::controller::ControllerKind;
 use daemon::service::signals;
 use launcher::binaries::{BUILD_COMMAND, Binaries};
+use launcher::config::{ModelText, write_relaxed_config_with_model};
 use launcher::hops::{Hop, ae_pct};
 use launcher::stack::{LaunchError, Progress, Stack, StackReport, StackSpec, Timing};
 use serde_json::{Value, json};
@@ -40,8 +45,10 @@ pub struct RunArgs {
     /// simulator is started, real time only).
     #[arg(long)]
     pub bus: Option<String>,
-    /// hopperd.toml for hopperd and the planner (the simulator takes the model and CAN files it
-    /// names); default: the embedded configs.
+    /// A hopperd config (config/hopperd.toml, config/hopperd-2d.toml: used as it is, the
+    /// simulator takes the model and CAN files it names) or a model config (config/hopper-c.toml,
+    /// config/hopper-2d.toml: run on the embedded hopperd and CAN configs, the planar layout for
+    /// a planar model); default: the embedded configs.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Stance controller.
@@ -73,50 +80,108 @@ pub struct RunArgs {
     pub json: bool,
 }
 
-/// Against the simulator without `--config`: the simulated drives' watchdog (the robot's is
-/// 50 ms) and, in real time, the encoder staleness in cycles (the robot's is 5).
+/// Against the simulator on the embedded configs: the simulated drives' watchdog and, in real
+/// time, the encoder staleness in cycles; and the robot's (config/can.toml, config/hopperd.toml).
 const SIM_WATCHDOG_S: f64 = 0.5;
 const SIM_STALE_CYCLES: u32 = 50;
+const ROBOT_WATCHDOG_S: f64 = 0.05;
+const ROBOT_STALE_CYCLES: u32 = 5;
 
-fn relaxed(dir: &Path, stale_cycles: u32, watchdog_s: f64) -> Result<PathBuf, CliError> {
-    launcher::config::write_relaxed_config(dir, stale_cycles, watchdog_s)
-        .map_err(|e| CliError::Runtime(format!("cannot write the simulation config: {e}")))
+/// What `--config` named.
+enum Chosen {
+    /// No `--config`: the embedded configs (Hopper C).
+    Embedded,
+    /// A hopperd config, used as it is (with the model and CAN files it names).
+    Daemon(PathBuf),
+    /// A model file (config/hopper-c.toml, config/hopper-2d.toml): run on the embedded hopperd
+    /// and CAN configs with this model, as without `--config` (the planar CAN layout for a
+    /// planar model).
+    Model(String),
 }
 
-/// The model hopperd's config names (for the schedule's check), or Hopper C.
-fn model_of(config: Option<&Path>) -> Result<HopperConfig, CliError> {
-    let Some(path) = config else {
-        return Ok(HopperConfig::HOPPER_C);
-    };
-    let d = daemon::config::DaemonConfig::load(path).map_err(|e| not_a_daemon_config(path, e))?;
-    let model_path = d.resolve(path, &d.files.model_config);
-    let text = std::fs::read_to_string(&model_path).map_err(|e| {
-        CliError::Input(format!(
-            "{}: cannot read the model config: {e}",
-            model_path.display()
-        ))
-    })?;
-    control::config::parse_model_config(&text, &model_path.display().to_string())
-        .map(|m| m.hopper())
-        .map_err(|e| CliError::Input(e.to_string()))
+/// The `--config` file and the model it comes to.
+struct Configs {
+    chosen: Chosen,
+    model: ModelConfig,
 }
 
-/// hopperd's config error, or — when the file is a model config (it has `[model]`), the
-/// likeliest mix-up — which file to pass instead.
-fn not_a_daemon_config(path: &Path, e: impl std::fmt::Display) -> CliError {
-    let is_model = std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| t.parse::<toml::Table>().ok())
-        .is_some_and(|t| t.contains_key("model"));
-    if is_model {
-        return CliError::Input(format!(
-            "{}: this is a model config (it has [model]); --config takes a hopperd config, which \
-             names the model and CAN files: config/hopperd.toml for config/hopper-c.toml, \
-             config/hopperd-2d.toml for config/hopper-2d.toml",
-            path.display()
-        ));
+impl Configs {
+    fn read(path: Option<&Path>) -> Result<Self, CliError> {
+        let Some(path) = path else {
+            return Ok(Self {
+                chosen: Chosen::Embedded,
+                model: ModelConfig::OneD(HopperConfig::HOPPER_C),
+            });
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CliError::Input(format!("--config {}: {e}", path.display())))?;
+        if is_model_config(&text) {
+            let model = control::config::parse_model_config(&text, &path.display().to_string())
+                .map_err(|e| CliError::Input(e.to_string()))?;
+            return Ok(Self {
+                chosen: Chosen::Model(text),
+                model,
+            });
+        }
+        let d =
+            daemon::config::DaemonConfig::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+        let model_path = d.resolve(path, &d.files.model_config);
+        let text = std::fs::read_to_string(&model_path).map_err(|e| {
+            CliError::Input(format!(
+                "{}: cannot read the model config: {e}",
+                model_path.display()
+            ))
+        })?;
+        let model = control::config::parse_model_config(&text, &model_path.display().to_string())
+            .map_err(|e| CliError::Input(e.to_string()))?;
+        Ok(Self {
+            chosen: Chosen::Daemon(path.to_path_buf()),
+            model,
+        })
     }
-    CliError::Input(e.to_string())
+
+    /// hopperd's config for the stack: the one given, or one written to `scratch`.
+    fn daemon_config(
+        &self,
+        scratch: &Path,
+        timing: Timing,
+        on_robot: bool,
+    ) -> Result<Option<PathBuf>, CliError> {
+        let (stale_cycles, watchdog_s) = match (on_robot, timing) {
+            // The robot: its own limits, untouched.
+            (true, _) => (ROBOT_STALE_CYCLES, ROBOT_WATCHDOG_S),
+            // Lock-step stands still while hopperd is silent, but hopper-sim's drive watchdog
+            // runs on the wall clock (50 ms): a loaded machine's stall would trip it.
+            (false, Timing::Lockstep) => (ROBOT_STALE_CYCLES, SIM_WATCHDOG_S),
+            // Real time against the simulator: a stall of a few ms is reported (wake-up
+            // latency, deadline misses), not made a stale-encoder fault that ends the run.
+            (false, Timing::Realtime) => (SIM_STALE_CYCLES, SIM_WATCHDOG_S),
+        };
+        let written = match &self.chosen {
+            Chosen::Daemon(path) => return Ok(Some(path.clone())),
+            Chosen::Embedded if on_robot => return Ok(None),
+            Chosen::Embedded => {
+                launcher::config::write_relaxed_config(scratch, stale_cycles, watchdog_s)
+            }
+            Chosen::Model(text) => {
+                let model = ModelText {
+                    toml: text,
+                    planar: self.model.planar().is_some(),
+                };
+                write_relaxed_config_with_model(scratch, stale_cycles, watchdog_s, model)
+            }
+        };
+        written
+            .map(Some)
+            .map_err(|e| CliError::Runtime(format!("cannot write the simulation config: {e}")))
+    }
+}
+
+/// A model config has `[model]` and no `[rt]` (hopperd's configs have `[rt]` and name a model
+/// file); anything else is read as a hopperd config, whose errors then say what is wrong.
+fn is_model_config(text: &str) -> bool {
+    text.parse::<toml::Table>()
+        .is_ok_and(|t| t.contains_key("model") && !t.contains_key("rt"))
 }
 
 /// The schedule file for hopperd and its start apex: the one given, or the embedded study
@@ -151,7 +216,8 @@ fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
     })
 }
 
-fn spec(args: &RunArgs, scratch: &Path) -> Result<StackSpec, CliError> {
+/// The stack to start, and the model it runs (for the summary).
+fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, ModelConfig), CliError> {
     let bus = args
         .bus
         .clone()
@@ -165,7 +231,8 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<StackSpec, CliError> {
             args.controller
         ))
     })?;
-    let model = model_of(args.config.as_deref())?;
+    let configs = Configs::read(args.config.as_deref())?;
+    let model = configs.model.hopper();
     let (schedule, start_apex_m) = schedule(args, &model, scratch)?;
     let timing = timing(args, on_robot)?;
     let mut spec = match timing {
@@ -173,22 +240,12 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<StackSpec, CliError> {
         Timing::Lockstep => StackSpec::new(&bus),
     };
     spec.controller = Some(kind);
-    spec.config = match (&args.config, timing) {
-        (Some(c), _) => Some(c.clone()),
-        // The robot: its own limits, untouched.
-        (None, _) if on_robot => None,
-        // Lock-step stands still while hopperd is silent, but hopper-sim's drive watchdog runs on
-        // the wall clock (50 ms): a loaded machine's stall would trip it and end the run.
-        (None, Timing::Lockstep) => Some(relaxed(scratch, 5, SIM_WATCHDOG_S)?),
-        // Real time against the simulator: a stall of a few ms is reported (wake-up latency,
-        // deadline misses), not made a stale-encoder fault that ends the run.
-        (None, Timing::Realtime) => Some(relaxed(scratch, SIM_STALE_CYCLES, SIM_WATCHDOG_S)?),
-    };
+    spec.config = configs.daemon_config(scratch, timing, on_robot)?;
     spec.schedule = Some(schedule);
     spec.start_apex_m = Some(start_apex_m);
     spec.seed = Some(args.seed.unwrap_or(model.sim.seed));
     spec.start_sim = !on_robot;
-    Ok(spec)
+    Ok((spec, configs.model))
 }
 
 /// The executables: built first when run from cargo (unless --no-build), else found.
@@ -324,7 +381,12 @@ fn print_table(hops: &[Hop]) {
 }
 
 /// The summary's figures: hops and AE from the records, the loop's from hopperd's stats line.
-fn figures(report: &StackReport, want: usize) -> Result<Value, CliError> {
+/// `forward_m_per_s` is the planar robot's mean forward speed (None for the 1D robot: no key).
+fn figures(
+    report: &StackReport,
+    want: usize,
+    forward_m_per_s: Option<Option<f64>>,
+) -> Result<Value, CliError> {
     let d = report.hopperd_stats().ok_or_else(|| {
         CliError::Runtime(format!(
             "hopperd left no --stats-json line; its stderr:\n{}",
@@ -335,7 +397,7 @@ fn figures(report: &StackReport, want: usize) -> Result<Value, CliError> {
         ))
     })?;
     let n = want.min(report.hops.len());
-    Ok(json!({
+    let mut v = json!({
         "hops": n,
         "ae_pct": report.ae_pct(n),
         "deadline_misses": d["deadline_misses"],
@@ -345,7 +407,11 @@ fn figures(report: &StackReport, want: usize) -> Result<Value, CliError> {
         "plan_latency_max_ms": d["plan_latency_max_ms"],
         "plan_fallbacks": d["plan_fallbacks"],
         "controller": report.kind.name(),
-    }))
+    });
+    if let Some(speed) = forward_m_per_s {
+        v["mean_forward_speed_m_s"] = json!(speed);
+    }
+    Ok(v)
 }
 
 /// A figure for a person: the number, or "-" where nothing was measured (null).
@@ -390,7 +456,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 }
 
 fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
-    let spec = spec(args, scratch)?;
+    let (spec, model) = spec(args, scratch)?;
     let want = args.hops as usize;
     let timeout = match args.timeout_s {
         Some(t) if t.is_finite() && t > 0.0 && t < 1e7 => Duration::from_secs_f64(t),
@@ -415,12 +481,24 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
     );
     let mut stack = Stack::start(&spec, &bins).map_err(|e| CliError::Runtime(e.to_string()))?;
     let ending = hop(&mut stack, want, timeout);
+    let forward = model.planar().map(|p| {
+        (
+            stack.collector().forward_speed_m_per_s(),
+            p.flight.xdot_ref_m_per_s,
+        )
+    });
     let report = stack.stop();
     say_unclean_stops(&report);
     print_table(&report.hops[..want.min(report.hops.len())]);
-    let figures = figures(&report, want);
+    let figures = figures(&report, want, forward.map(|f| f.0));
     if let Ok(v) = &figures {
         print_summary(&report, v);
+        if let Some((speed, xdot_ref)) = forward {
+            println!(
+                "forward: mean hip speed {} m/s from the first touchdown (reference ẋ_r {xdot_ref} m/s)",
+                show(&json!(speed))
+            );
+        }
     }
     match ending {
         Ending::Done => {}
