@@ -110,17 +110,21 @@ fn wait_gone(pids: &[u32], within: Duration) -> Vec<u32> {
     }
 }
 
+/// `hopper run <args>` to its end: its stdout and its last line as JSON (it must succeed).
+fn run_json(tag: &str, args: &[&str]) -> (String, Value) {
+    let out = hopper_run(tag, args).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    let v = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    (stdout, v)
+}
+
 #[test]
 fn the_json_line_has_the_keys_and_plausible_values() {
     let _one = serial();
-    let out = hopper_run("json", &["--hops", "5", "--json"])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stdout}\n{stderr}");
+    let (stdout, v) = run_json("json", &["--hops", "5", "--json"]);
     let line = stdout.lines().last().unwrap();
-    let v: Value = serde_json::from_str(line).unwrap();
     for key in [
         "hops",
         "ae_pct",
@@ -158,14 +162,8 @@ fn the_json_line_has_the_keys_and_plausible_values() {
 fn the_planar_model_as_config_hops_forward() {
     let _one = serial();
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/hopper-2d.toml");
-    let out = hopper_run("planar", &["--config", model, "--hops", "6", "--json"])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stdout}\n{stderr}");
+    let (stdout, v) = run_json("planar", &["--config", model, "--hops", "6", "--json"]);
     let line = stdout.lines().last().unwrap();
-    let v: Value = serde_json::from_str(line).unwrap();
     assert_eq!(v["hops"], 6, "{line}");
     assert_eq!(v["deadline_misses"], 0, "{line}");
     assert_eq!(v["plan_fallbacks"], 0, "{line}");
