@@ -123,8 +123,12 @@ impl Configs {
                 model,
             });
         }
-        let d =
-            daemon::config::DaemonConfig::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+        let d = daemon::config::DaemonConfig::load(path).map_err(|e| {
+            CliError::Input(format!(
+                "{e}\n(--config takes a hopperd config, like config/hopperd.toml, or a model \
+                     config with [model], like config/hopper-c.toml)"
+            ))
+        })?;
         let model_path = d.resolve(path, &d.files.model_config);
         let text = std::fs::read_to_string(&model_path).map_err(|e| {
             CliError::Input(format!(

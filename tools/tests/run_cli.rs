@@ -241,6 +241,13 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
         (
             &[
                 "--config",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/../config/can.toml"),
+            ][..],
+            "--config takes a hopperd config",
+        ),
+        (
+            &[
+                "--config",
                 concat!(
                     env!("CARGO_MANIFEST_DIR"),
                     "/tests/fixtures/nonpositive_mass.toml"
