@@ -7,7 +7,8 @@ use control::ModelParams;
 
 use crate::dynamics::{DLA, DY, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, N, State, W_ACT, Y};
 use crate::energy::EnergyAccount;
-use crate::integrator::rk4_step;
+pub(crate) use crate::integrator::reintegrate;
+use crate::integrator::{MAX_INSTANT_EVENTS, locate_event};
 use crate::modes::{CarriageMode, LegMode, Phase};
 
 /// The default internal step: RK4 at 1e-4 s resolves the ≈ 20 rad/s stance dynamics to ≈ 1e-11
@@ -22,14 +23,6 @@ pub const DEFAULT_STEP_S: f64 = 1e-4;
 /// the 1e-6 m apex tolerance of the cross-checks, and three orders below the terrain's mm scale;
 /// the normal hops of the cross-check grid lift off at ≥ 0.1 m/s and never meet it.
 pub const ROD_STOP_REST_RISE_M: f64 = 1e-6;
-
-/// Event times are bisected down to this bracket width.
-const EVENT_TIME_TOL_S: f64 = 1e-14;
-/// Bisection from a 1e-4 s step to 1e-14 s takes ≈ 33 halvings; the cap only guards odd steps.
-const MAX_BISECTIONS: usize = 80;
-/// After this many events in a row at zero elapsed time, one step is taken without the
-/// immediate-event check, so that a degenerate state can never hang the simulation.
-const MAX_INSTANT_EVENTS: usize = 16;
 
 /// What happened at the end of a step, if anything.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -71,14 +64,6 @@ pub(crate) struct Hybrid {
     /// `simulate_stance` and `hop`, which end at the rod's first arrival at its stop anyway and
     /// so stay the same map as the analytic solution).
     pub rest_rise_m: f64,
-}
-
-/// The state after re-integrating one step of length `h` from `x0` in `field`.
-pub(crate) fn reintegrate(field: &Field, x0: &State, h: f64) -> State {
-    if h == 0.0 {
-        return *x0;
-    }
-    rk4_step(|x| field.deriv(x), x0, h)
 }
 
 impl Hybrid {
@@ -172,7 +157,12 @@ impl Hybrid {
         let field0 = self.field;
         let remaining = t_end_s - t0_s;
         let h = remaining.min(self.step_s);
-        let fired = match self.locate(&x0, h) {
+        let fired = match locate_event(
+            &self.field,
+            &x0,
+            h,
+            self.instant_events < MAX_INSTANT_EVENTS,
+        ) {
             Some((guard, tau, x)) => {
                 self.instant_events = if tau == 0.0 {
                     self.instant_events + 1
@@ -196,39 +186,6 @@ impl Hybrid {
             field0,
             fired,
         }
-    }
-
-    /// The first guard to fire within the step of length `h` from `x0`, its time from the step
-    /// start and the state there (just past the switching surface).
-    fn locate(&self, x0: &State, h: f64) -> Option<(Guard, f64, State)> {
-        let (guards, n) = self.field.guards();
-        let guards = &guards[..n];
-        let fires = |g: &Guard, x: &State| self.field.guard_value(*g, x) > 0.0;
-        if self.instant_events < MAX_INSTANT_EVENTS
-            && let Some(g) = guards.iter().find(|g| fires(g, x0))
-        {
-            return Some((*g, 0.0, *x0));
-        }
-        let x1 = reintegrate(&self.field, x0, h);
-        if !guards.iter().any(|g| fires(g, &x1)) {
-            return None;
-        }
-        // Bisect for the earliest time at which any guard has fired.
-        let (mut lo, mut hi, mut x_hi) = (0.0, h, x1);
-        for _ in 0..MAX_BISECTIONS {
-            if hi - lo <= EVENT_TIME_TOL_S {
-                break;
-            }
-            let mid = 0.5 * (lo + hi);
-            let x_mid = reintegrate(&self.field, x0, mid);
-            if guards.iter().any(|g| fires(g, &x_mid)) {
-                (hi, x_hi) = (mid, x_mid);
-            } else {
-                lo = mid;
-            }
-        }
-        let guard = guards.iter().find(|g| fires(g, &x_hi))?;
-        Some((*guard, hi, x_hi))
     }
 
     /// The jump map and the next mode of a fired guard.

@@ -3,8 +3,10 @@
 //! The hybrid plant integrates one smooth mode at a time, so a single-step method of order 4
 //! with a small step is accurate to far below the cross-check tolerances (a test halves the step
 //! and checks the lift-off velocity moves by < 1e-9 m/s). Event times are found by re-integrating
-//! one step of shorter length from the step start (see `hybrid`), so the same function serves as
+//! one step of shorter length from the step start (`locate_event`), so the same function serves as
 //! the dense output.
+
+use crate::dynamics::Guard;
 
 /// One RK4 step of length `h` from `x` for `ẋ = f(x)` (autonomous: the input is held constant).
 pub(crate) fn rk4_step<const N: usize>(
@@ -21,6 +23,73 @@ pub(crate) fn rk4_step<const N: usize>(
         out[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
     out
+}
+
+/// Event times are bisected down to this bracket width.
+pub(crate) const EVENT_TIME_TOL_S: f64 = 1e-14;
+/// Bisection from a 1e-4 s step to 1e-14 s takes ≈ 33 halvings; the cap only guards odd steps.
+const MAX_BISECTIONS: usize = 80;
+/// After this many events in a row at zero elapsed time, one step is taken without the
+/// immediate-event check, so that a degenerate state can never hang the simulation.
+pub(crate) const MAX_INSTANT_EVENTS: usize = 16;
+
+/// A smooth mode's vector field and its switching guards: the 1D plant's and the planar plant's
+/// `Field`, so that both share one event search (and with θ ≡ 0 take the same steps).
+pub(crate) trait GuardedField<const N: usize> {
+    fn deriv(&self, x: &[f64; N]) -> [f64; N];
+    /// The guards of the current mode (the first `n` of the array).
+    fn guards(&self) -> ([Guard; 4], usize);
+    /// Positive once `guard` has fired in `x`.
+    fn guard_value(&self, guard: Guard, x: &[f64; N]) -> f64;
+}
+
+/// The state after re-integrating one step of length `h` from `x0` in `field` (the dense output).
+pub(crate) fn reintegrate<const N: usize>(
+    field: &impl GuardedField<N>,
+    x0: &[f64; N],
+    h: f64,
+) -> [f64; N] {
+    if h == 0.0 {
+        return *x0;
+    }
+    rk4_step(|x| field.deriv(x), x0, h)
+}
+
+/// The first guard of `field` to fire within a step of length `h` from `x0`, its time from the
+/// step start and the state there (just past the switching surface). `check_now` looks for a
+/// guard already fired at `x0` first (off after [`MAX_INSTANT_EVENTS`] instant events in a row).
+pub(crate) fn locate_event<const N: usize>(
+    field: &impl GuardedField<N>,
+    x0: &[f64; N],
+    h: f64,
+    check_now: bool,
+) -> Option<(Guard, f64, [f64; N])> {
+    let (guards, n) = field.guards();
+    let guards = &guards[..n];
+    let fires = |g: &Guard, x: &[f64; N]| field.guard_value(*g, x) > 0.0;
+    if check_now && let Some(g) = guards.iter().find(|g| fires(g, x0)) {
+        return Some((*g, 0.0, *x0));
+    }
+    let x1 = reintegrate(field, x0, h);
+    if !guards.iter().any(|g| fires(g, &x1)) {
+        return None;
+    }
+    // Bisect for the earliest time at which any guard has fired.
+    let (mut lo, mut hi, mut x_hi) = (0.0, h, x1);
+    for _ in 0..MAX_BISECTIONS {
+        if hi - lo <= EVENT_TIME_TOL_S {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        let x_mid = reintegrate(field, x0, mid);
+        if guards.iter().any(|g| fires(g, &x_mid)) {
+            (hi, x_hi) = (mid, x_mid);
+        } else {
+            lo = mid;
+        }
+    }
+    let guard = guards.iter().find(|g| fires(g, &x_hi))?;
+    Some((*guard, hi, x_hi))
 }
 
 /// x + a·y.

@@ -223,3 +223,15 @@ impl Field {
         }
     }
 }
+
+impl crate::integrator::GuardedField<N> for Field {
+    fn deriv(&self, x: &State) -> State {
+        Field::deriv(self, x)
+    }
+    fn guards(&self) -> ([Guard; 4], usize) {
+        Field::guards(self)
+    }
+    fn guard_value(&self, guard: Guard, x: &State) -> f64 {
+        Field::guard_value(self, guard, x)
+    }
+}

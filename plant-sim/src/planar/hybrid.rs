@@ -1,7 +1,7 @@
 //! The planar hybrid integrator: the 1D plant's scheme (RK4 inside one smooth mode with the
 //! shared `integrator::rk4_step`, events bisected on re-integration from the step start to
-//! 1e-14 s, then the jump map) on the planar field. The constants are the 1D plant's so that with
-//! θ ≡ 0 both plants take the same steps.
+//! 1e-14 s, then the jump map) on the planar field. The event search is the 1D plant's
+//! (`integrator::locate_event`), so that with θ ≡ 0 both plants take the same steps.
 
 use control::planar::PlanarParams;
 use control::planar::dynamics::{liftoff, touchdown};
@@ -9,12 +9,8 @@ use control::planar::dynamics::{liftoff, touchdown};
 use super::field::{
     DLA, DR, DTH, DX, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, N, R, State, TH, W_ACT, W_TAU, X,
 };
-use crate::integrator::rk4_step;
+use crate::integrator::{MAX_INSTANT_EVENTS, locate_event, reintegrate};
 use crate::modes::{CarriageMode, LegMode, Phase};
-
-const EVENT_TIME_TOL_S: f64 = 1e-14;
-const MAX_BISECTIONS: usize = 80;
-const MAX_INSTANT_EVENTS: usize = 16;
 
 /// What happened at the end of a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,13 +41,6 @@ pub(crate) struct Hybrid {
     /// As in the 1D plant (`ROD_STOP_REST_RISE_M`): a lift-off slower than this rise rests on the
     /// rod stop instead.
     pub rest_rise_m: f64,
-}
-
-fn reintegrate(field: &Field, x0: &State, h: f64) -> State {
-    if h == 0.0 {
-        return *x0;
-    }
-    rk4_step(|x| field.deriv(x), x0, h)
 }
 
 impl Hybrid {
@@ -114,7 +103,12 @@ impl Hybrid {
         let x0 = self.x;
         let remaining = t_end_s - t0_s;
         let h = remaining.min(self.step_s);
-        match self.locate(&x0, h) {
+        match locate_event(
+            &self.field,
+            &x0,
+            h,
+            self.instant_events < MAX_INSTANT_EVENTS,
+        ) {
             Some((guard, tau, x)) => {
                 self.instant_events = if tau == 0.0 {
                     self.instant_events + 1
@@ -132,36 +126,6 @@ impl Hybrid {
                 None
             }
         }
-    }
-
-    fn locate(&self, x0: &State, h: f64) -> Option<(Guard, f64, State)> {
-        let (guards, n) = self.field.guards();
-        let guards = &guards[..n];
-        let fires = |g: &Guard, x: &State| self.field.guard_value(*g, x) > 0.0;
-        if self.instant_events < MAX_INSTANT_EVENTS
-            && let Some(g) = guards.iter().find(|g| fires(g, x0))
-        {
-            return Some((*g, 0.0, *x0));
-        }
-        let x1 = reintegrate(&self.field, x0, h);
-        if !guards.iter().any(|g| fires(g, &x1)) {
-            return None;
-        }
-        let (mut lo, mut hi, mut x_hi) = (0.0, h, x1);
-        for _ in 0..MAX_BISECTIONS {
-            if hi - lo <= EVENT_TIME_TOL_S {
-                break;
-            }
-            let mid = 0.5 * (lo + hi);
-            let x_mid = reintegrate(&self.field, x0, mid);
-            if guards.iter().any(|g| fires(g, &x_mid)) {
-                (hi, x_hi) = (mid, x_mid);
-            } else {
-                lo = mid;
-            }
-        }
-        let guard = guards.iter().find(|g| fires(g, &x_hi))?;
-        Some((*guard, hi, x_hi))
     }
 
     fn apply(&mut self, guard: Guard) -> Option<Fired> {
