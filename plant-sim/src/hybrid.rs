@@ -8,7 +8,7 @@ use control::ModelParams;
 use crate::dynamics::{DLA, DY, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, N, State, W_ACT, Y};
 use crate::energy::EnergyAccount;
 pub(crate) use crate::integrator::reintegrate;
-use crate::integrator::{MAX_INSTANT_EVENTS, locate_event};
+use crate::integrator::step_to_event;
 use crate::modes::{CarriageMode, LegMode, Phase};
 
 /// The default internal step: RK4 at 1e-4 s resolves the ≈ 20 rad/s stance dynamics to ≈ 1e-11
@@ -155,31 +155,15 @@ impl Hybrid {
         let t0_s = self.t_s;
         let x0 = self.x;
         let field0 = self.field;
-        let remaining = t_end_s - t0_s;
-        let h = remaining.min(self.step_s);
-        let fired = match locate_event(
+        let fired = step_to_event(
             &self.field,
-            &x0,
-            h,
-            self.instant_events < MAX_INSTANT_EVENTS,
-        ) {
-            Some((guard, tau, x)) => {
-                self.instant_events = if tau == 0.0 {
-                    self.instant_events + 1
-                } else {
-                    0
-                };
-                self.x = x;
-                self.t_s = t0_s + tau;
-                self.apply(guard)
-            }
-            None => {
-                self.instant_events = 0;
-                self.x = reintegrate(&field0, &x0, h);
-                self.t_s = if h == remaining { t_end_s } else { t0_s + h };
-                None
-            }
-        };
+            &mut self.x,
+            &mut self.t_s,
+            &mut self.instant_events,
+            self.step_s,
+            t_end_s,
+        )
+        .and_then(|guard| self.apply(guard));
         StepTaken {
             t0_s,
             x0,

@@ -31,7 +31,7 @@ pub(crate) const EVENT_TIME_TOL_S: f64 = 1e-14;
 const MAX_BISECTIONS: usize = 80;
 /// After this many events in a row at zero elapsed time, one step is taken without the
 /// immediate-event check, so that a degenerate state can never hang the simulation.
-pub(crate) const MAX_INSTANT_EVENTS: usize = 16;
+const MAX_INSTANT_EVENTS: usize = 16;
 
 /// A smooth mode's vector field and its switching guards: the 1D plant's and the planar plant's
 /// `Field`, so that both share one event search (and with θ ≡ 0 take the same steps).
@@ -58,7 +58,7 @@ pub(crate) fn reintegrate<const N: usize>(
 /// The first guard of `field` to fire within a step of length `h` from `x0`, its time from the
 /// step start and the state there (just past the switching surface). `check_now` looks for a
 /// guard already fired at `x0` first (off after [`MAX_INSTANT_EVENTS`] instant events in a row).
-pub(crate) fn locate_event<const N: usize>(
+fn locate_event<const N: usize>(
     field: &impl GuardedField<N>,
     x0: &[f64; N],
     h: f64,
@@ -90,6 +90,37 @@ pub(crate) fn locate_event<const N: usize>(
     }
     let guard = guards.iter().find(|g| fires(g, &x_hi))?;
     Some((*guard, hi, x_hi))
+}
+
+/// The smooth part of one hybrid step, the same for both plants: from (`t_s`, `x`) at most
+/// `step_s` and not past `t_end_s`, cut at the first event of `field`; returns the fired guard,
+/// whose jump map the caller applies. `instant_events` counts events at zero elapsed time in a
+/// row (see [`MAX_INSTANT_EVENTS`]).
+pub(crate) fn step_to_event<const N: usize>(
+    field: &impl GuardedField<N>,
+    x: &mut [f64; N],
+    t_s: &mut f64,
+    instant_events: &mut usize,
+    step_s: f64,
+    t_end_s: f64,
+) -> Option<Guard> {
+    let (t0_s, x0) = (*t_s, *x);
+    let remaining = t_end_s - t0_s;
+    let h = remaining.min(step_s);
+    match locate_event(field, &x0, h, *instant_events < MAX_INSTANT_EVENTS) {
+        Some((guard, tau, x_event)) => {
+            *instant_events = if tau == 0.0 { *instant_events + 1 } else { 0 };
+            *x = x_event;
+            *t_s = t0_s + tau;
+            Some(guard)
+        }
+        None => {
+            *instant_events = 0;
+            *x = reintegrate(field, &x0, h);
+            *t_s = if h == remaining { t_end_s } else { t0_s + h };
+            None
+        }
+    }
 }
 
 /// x + a·y.

@@ -9,7 +9,7 @@ use control::planar::dynamics::{liftoff, touchdown};
 use super::field::{
     DLA, DR, DTH, DX, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, N, R, State, TH, W_ACT, W_TAU, X,
 };
-use crate::integrator::{MAX_INSTANT_EVENTS, locate_event, reintegrate};
+use crate::integrator::step_to_event;
 use crate::modes::{CarriageMode, LegMode, Phase};
 
 /// What happened at the end of a step.
@@ -99,33 +99,15 @@ impl Hybrid {
 
     /// One step of at most `step_s`, ending at `t_end_s` at the latest, cut at the first event.
     pub fn step_until(&mut self, t_end_s: f64) -> Option<Fired> {
-        let t0_s = self.t_s;
-        let x0 = self.x;
-        let remaining = t_end_s - t0_s;
-        let h = remaining.min(self.step_s);
-        match locate_event(
+        step_to_event(
             &self.field,
-            &x0,
-            h,
-            self.instant_events < MAX_INSTANT_EVENTS,
-        ) {
-            Some((guard, tau, x)) => {
-                self.instant_events = if tau == 0.0 {
-                    self.instant_events + 1
-                } else {
-                    0
-                };
-                self.x = x;
-                self.t_s = t0_s + tau;
-                self.apply(guard)
-            }
-            None => {
-                self.instant_events = 0;
-                self.x = reintegrate(&self.field, &x0, h);
-                self.t_s = if h == remaining { t_end_s } else { t0_s + h };
-                None
-            }
-        }
+            &mut self.x,
+            &mut self.t_s,
+            &mut self.instant_events,
+            self.step_s,
+            t_end_s,
+        )
+        .and_then(|guard| self.apply(guard))
     }
 
     fn apply(&mut self, guard: Guard) -> Option<Fired> {
