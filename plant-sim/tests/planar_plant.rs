@@ -60,8 +60,8 @@ fn energy_closes_to_1e6_j_over_hops_with_friction_off() {
     }
     let e = plant.energy();
     // The test means something: energy went in and out of every store.
-    assert!(e.actuator_work_j > 1.0 && e.leg_actuator_work_j.abs() > 1e-3);
-    assert!(e.touchdown_j > 0.1 && e.liftoff_j > 0.1);
+    assert!(e.account.actuator_work_j > 1.0 && e.leg_actuator_work_j.abs() > 1e-3);
+    assert!(e.account.touchdown_j > 0.1 && e.account.liftoff_j > 0.1);
     eprintln!("energy drift over 6 hops: {worst:.3e} J");
     assert!(worst < 1e-6, "energy drift {worst} J");
 }
@@ -92,7 +92,8 @@ fn energy_closes_with_stick_slip_friction() {
         worst = worst.max((plant.energy().total_j() - e0).abs());
     }
     let e = plant.energy();
-    assert!(e.f1_j > 0.1 && e.f2_j > 0.01 && e.b1_j > 0.1, "{e:?}");
+    let a = &e.account;
+    assert!(a.f1_j > 0.1 && a.f2_j > 0.01 && a.b1_j > 0.1, "{e:?}");
     assert!(worst < 1e-6, "energy drift {worst} J");
 }
 

@@ -8,6 +8,7 @@ use control::planar::dynamics::{flight_energy, stance_energy, stance_hip};
 use super::field::{DLA, DR, DTH, DX, LA, R, TH, X};
 use super::hybrid::{Fired, Hybrid};
 use crate::dynamics::validate_params;
+use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
 use crate::hybrid::{DEFAULT_STEP_S, ROD_STOP_REST_RISE_M};
 use crate::modes::{CarriageMode, LegMode, Phase};
@@ -42,45 +43,20 @@ pub struct PlanarState {
     pub leg: Option<LegMode>,
 }
 
-/// The energy account of the planar plant, in joules. `total_j()` is a constant of the motion.
+/// The energy account of the planar plant, in joules: the 1D plant's ledger (its actuator work
+/// is the series-elastic actuator's; its kinetic and potential terms include the leg's swing)
+/// and the leg-angle actuator's work. `total_j()` is a constant of the motion.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PlanarEnergy {
-    pub kinetic_j: f64,
-    pub potential_j: f64,
-    pub spring_j: f64,
-    pub b1_j: f64,
-    pub f1_j: f64,
-    pub b2_j: f64,
-    pub f2_j: f64,
-    pub stop_impacts_j: f64,
-    pub touchdown_j: f64,
-    pub liftoff_j: f64,
-    pub rod_stop_j: f64,
-    /// ∫ γ u L̇a dt.
-    pub actuator_work_j: f64,
+    pub account: EnergyAccount,
     /// ∫ τ θ̇ dt, the leg-angle actuator.
     pub leg_actuator_work_j: f64,
 }
 
 impl PlanarEnergy {
-    pub fn mechanical_j(&self) -> f64 {
-        self.kinetic_j + self.potential_j + self.spring_j
-    }
-
-    pub fn losses_j(&self) -> f64 {
-        self.b1_j
-            + self.f1_j
-            + self.b2_j
-            + self.f2_j
-            + self.stop_impacts_j
-            + self.touchdown_j
-            + self.liftoff_j
-            + self.rod_stop_j
-    }
-
     /// Mechanical energy + losses − work of both actuators.
     pub fn total_j(&self) -> f64 {
-        self.mechanical_j() + self.losses_j() - self.actuator_work_j - self.leg_actuator_work_j
+        self.account.total_j() - self.leg_actuator_work_j
     }
 }
 
@@ -299,18 +275,20 @@ impl PlanarPlant {
         let [w_act, w_tau, b1, f1, b2, f2] = self.sim.flows();
         let i = &self.sim.impacts;
         PlanarEnergy {
-            kinetic_j: mech.kinetic_j,
-            potential_j: mech.potential_j,
-            spring_j: mech.spring_j,
-            b1_j: b1,
-            f1_j: f1,
-            b2_j: b2,
-            f2_j: f2,
-            stop_impacts_j: i.stop_impacts_j,
-            touchdown_j: i.touchdown_j,
-            liftoff_j: i.liftoff_j,
-            rod_stop_j: i.rod_stop_j,
-            actuator_work_j: w_act,
+            account: EnergyAccount {
+                kinetic_j: mech.kinetic_j,
+                potential_j: mech.potential_j,
+                spring_j: mech.spring_j,
+                b1_j: b1,
+                f1_j: f1,
+                b2_j: b2,
+                f2_j: f2,
+                stop_impacts_j: i.stop_impacts_j,
+                touchdown_j: i.touchdown_j,
+                liftoff_j: i.liftoff_j,
+                rod_stop_j: i.rod_stop_j,
+                actuator_work_j: w_act,
+            },
             leg_actuator_work_j: w_tau,
         }
     }
