@@ -147,45 +147,74 @@ impl Field {
         }
         d
     }
+}
+
+/// The mode rules the 1D and the planar plant share: their modes, guards and rest rules are
+/// the same, only the state layout and the leg geometry differ. Each plant's `Field` says what
+/// those are; the rules are the default methods, written once.
+pub(crate) trait ModeField<const N: usize> {
+    /// ẋ in this mode.
+    fn deriv(&self, x: &[f64; N]) -> [f64; N];
+    fn model(&self) -> &ModelParams;
+    /// Phase, carriage mode, leg mode and the apex-pending flag of this mode.
+    fn modes(&self) -> (Phase, CarriageMode, LegMode, bool);
+    /// Carriage position La and velocity L̇a.
+    fn carriage_m(&self, x: &[f64; N]) -> (f64, f64);
+    /// L̇ in stance, the hip's vertical velocity in flight.
+    fn leg_rate_m_per_s(&self, x: &[f64; N]) -> f64;
+    /// L: the leg length in stance, L0 in flight.
+    fn leg_length(&self, x: &[f64; N]) -> f64;
+    /// Net force on the carriage other than friction.
+    fn carriage_force(&self, x: &[f64; N]) -> f64;
+    /// Net force along the leg in stance other than friction.
+    fn leg_force(&self, x: &[f64; N]) -> f64;
+    /// The touchdown guard: > 0 once the foot has reached the ground.
+    fn touchdown_value(&self, x: &[f64; N]) -> f64;
 
     /// The guards active in this mode (at most two for the carriage and two for the leg/flight).
-    pub fn guards(&self) -> ([Guard; 4], usize) {
-        mode_guards(self.phase, self.carriage, self.leg, self.apex_pending)
+    fn guards(&self) -> ([Guard; 4], usize) {
+        let (phase, carriage, leg, apex_pending) = self.modes();
+        mode_guards(phase, carriage, leg, apex_pending)
     }
 
     /// The guard function: ≤ 0 while the mode holds, > 0 once its event has happened.
-    pub fn guard_value(&self, guard: Guard, x: &State) -> f64 {
-        let p = &self.p;
+    fn guard_value(&self, guard: Guard, x: &[f64; N]) -> f64 {
+        let p = self.model();
+        let (_, carriage, leg, _) = self.modes();
+        let (la, dla) = self.carriage_m(x);
+        let dl = self.leg_rate_m_per_s(x);
         match guard {
-            Guard::CarriageVelocityZero => match self.carriage {
-                CarriageMode::SlideNeg => x[DLA],
-                _ => -x[DLA],
+            Guard::CarriageVelocityZero => match carriage {
+                CarriageMode::SlideNeg => dla,
+                _ => -dla,
             },
-            Guard::CarriageHitsTravel => x[LA] - p.la_max_m,
-            Guard::CarriageHitsHome => -x[LA],
-            Guard::CarriageBreaksPos => self.carriage_force_n(x) - p.f1_n,
-            Guard::CarriageBreaksNeg => -(self.carriage_force_n(x) + p.f1_n),
-            Guard::LegVelocityZero => match self.leg {
-                LegMode::Compress => x[DY],
-                _ => -x[DY],
+            Guard::CarriageHitsTravel => la - p.la_max_m,
+            Guard::CarriageHitsHome => -la,
+            Guard::CarriageBreaksPos => self.carriage_force(x) - p.f1_n,
+            Guard::CarriageBreaksNeg => -(self.carriage_force(x) + p.f1_n),
+            Guard::LegVelocityZero => match leg {
+                LegMode::Compress => dl,
+                _ => -dl,
             },
-            Guard::LegBreaksPos => self.leg_force_n(x) - p.f2_n,
-            Guard::LegBreaksNeg => -(self.leg_force_n(x) + p.f2_n),
-            Guard::Liftoff => self.leg_length_m(x) - p.l0_m,
-            Guard::Touchdown => self.ground_m + p.l0_m - x[Y],
-            Guard::Apex => -x[DY],
+            Guard::LegBreaksPos => self.leg_force(x) - p.f2_n,
+            Guard::LegBreaksNeg => -(self.leg_force(x) + p.f2_n),
+            Guard::Liftoff => self.leg_length(x) - p.l0_m,
+            Guard::Touchdown => self.touchdown_value(x),
+            Guard::Apex => -dl,
         }
     }
 
     /// The carriage mode at zero velocity: it slides if the net force beats static friction
     /// (unless a stop is in the way), otherwise it stays where it is.
-    pub fn carriage_at_rest(&self, x: &State) -> CarriageMode {
-        let at_home = x[LA] <= 0.0;
-        let at_travel = x[LA] >= self.p.la_max_m;
-        let force = self.carriage_force_n(x);
-        if force > self.p.f1_n && !at_travel {
+    fn carriage_at_rest(&self, x: &[f64; N]) -> CarriageMode {
+        let p = self.model();
+        let (la, _) = self.carriage_m(x);
+        let at_home = la <= 0.0;
+        let at_travel = la >= p.la_max_m;
+        let force = self.carriage_force(x);
+        if force > p.f1_n && !at_travel {
             CarriageMode::SlidePos
-        } else if force < -self.p.f1_n && !at_home {
+        } else if force < -p.f1_n && !at_home {
             CarriageMode::SlideNeg
         } else if at_home {
             CarriageMode::Home
@@ -198,8 +227,8 @@ impl Field {
 
     /// The leg mode just after the rod came to rest on its extension stop (L = L0, L̇ = 0): the
     /// stop holds it unless the net force compresses the leg past static friction.
-    pub fn leg_at_stop(&self, x: &State) -> LegMode {
-        if self.leg_force_n(x) < -self.p.f2_n {
+    fn leg_at_stop(&self, x: &[f64; N]) -> LegMode {
+        if self.leg_force(x) < -self.model().f2_n {
             LegMode::Compress
         } else {
             LegMode::AtStop
@@ -207,15 +236,46 @@ impl Field {
     }
 
     /// The leg mode at zero velocity in stance.
-    pub fn leg_at_rest(&self, x: &State) -> LegMode {
-        let force = self.leg_force_n(x);
-        if force > self.p.f2_n {
+    fn leg_at_rest(&self, x: &[f64; N]) -> LegMode {
+        let force = self.leg_force(x);
+        let f2_n = self.model().f2_n;
+        if force > f2_n {
             LegMode::Extend
-        } else if force < -self.p.f2_n {
+        } else if force < -f2_n {
             LegMode::Compress
         } else {
             LegMode::Stuck
         }
+    }
+}
+
+impl ModeField<N> for Field {
+    fn deriv(&self, x: &State) -> State {
+        Field::deriv(self, x)
+    }
+    fn model(&self) -> &ModelParams {
+        &self.p
+    }
+    fn modes(&self) -> (Phase, CarriageMode, LegMode, bool) {
+        (self.phase, self.carriage, self.leg, self.apex_pending)
+    }
+    fn carriage_m(&self, x: &State) -> (f64, f64) {
+        (x[LA], x[DLA])
+    }
+    fn leg_rate_m_per_s(&self, x: &State) -> f64 {
+        x[DY]
+    }
+    fn leg_length(&self, x: &State) -> f64 {
+        self.leg_length_m(x)
+    }
+    fn carriage_force(&self, x: &State) -> f64 {
+        self.carriage_force_n(x)
+    }
+    fn leg_force(&self, x: &State) -> f64 {
+        self.leg_force_n(x)
+    }
+    fn touchdown_value(&self, x: &State) -> f64 {
+        self.ground_m + self.p.l0_m - x[Y]
     }
 }
 
@@ -288,16 +348,4 @@ pub(crate) enum Guard {
     Touchdown,
     /// Top of flight: ẏ reaches 0.
     Apex,
-}
-
-impl crate::integrator::GuardedField<N> for Field {
-    fn deriv(&self, x: &State) -> State {
-        Field::deriv(self, x)
-    }
-    fn guards(&self) -> ([Guard; 4], usize) {
-        Field::guards(self)
-    }
-    fn guard_value(&self, guard: Guard, x: &State) -> f64 {
-        Field::guard_value(self, guard, x)
-    }
 }

@@ -5,7 +5,9 @@
 
 use control::ModelParams;
 
-use crate::dynamics::{DLA, DY, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, N, State, W_ACT, Y};
+use crate::dynamics::{
+    DLA, DY, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, ModeField, N, State, W_ACT, Y,
+};
 use crate::energy::EnergyAccount;
 pub(crate) use crate::integrator::reintegrate;
 use crate::integrator::step_to_event;

@@ -6,7 +6,7 @@
 //! one step of shorter length from the step start (`locate_event`), so the same function serves as
 //! the dense output.
 
-use crate::dynamics::Guard;
+use crate::dynamics::{Guard, ModeField};
 
 /// One RK4 step of length `h` from `x` for `ẋ = f(x)` (autonomous: the input is held constant).
 pub(crate) fn rk4_step<const N: usize>(
@@ -33,19 +33,9 @@ const MAX_BISECTIONS: usize = 80;
 /// immediate-event check, so that a degenerate state can never hang the simulation.
 const MAX_INSTANT_EVENTS: usize = 16;
 
-/// A smooth mode's vector field and its switching guards: the 1D plant's and the planar plant's
-/// `Field`, so that both share one event search (and with θ ≡ 0 take the same steps).
-pub(crate) trait GuardedField<const N: usize> {
-    fn deriv(&self, x: &[f64; N]) -> [f64; N];
-    /// The guards of the current mode (the first `n` of the array).
-    fn guards(&self) -> ([Guard; 4], usize);
-    /// Positive once `guard` has fired in `x`.
-    fn guard_value(&self, guard: Guard, x: &[f64; N]) -> f64;
-}
-
 /// The state after re-integrating one step of length `h` from `x0` in `field` (the dense output).
 pub(crate) fn reintegrate<const N: usize>(
-    field: &impl GuardedField<N>,
+    field: &impl ModeField<N>,
     x0: &[f64; N],
     h: f64,
 ) -> [f64; N] {
@@ -59,7 +49,7 @@ pub(crate) fn reintegrate<const N: usize>(
 /// step start and the state there (just past the switching surface). `check_now` looks for a
 /// guard already fired at `x0` first (off after [`MAX_INSTANT_EVENTS`] instant events in a row).
 fn locate_event<const N: usize>(
-    field: &impl GuardedField<N>,
+    field: &impl ModeField<N>,
     x0: &[f64; N],
     h: f64,
     check_now: bool,
@@ -97,7 +87,7 @@ fn locate_event<const N: usize>(
 /// whose jump map the caller applies. `instant_events` counts events at zero elapsed time in a
 /// row (see [`MAX_INSTANT_EVENTS`]).
 pub(crate) fn step_to_event<const N: usize>(
-    field: &impl GuardedField<N>,
+    field: &impl ModeField<N>,
     x: &mut [f64; N],
     t_s: &mut f64,
     instant_events: &mut usize,

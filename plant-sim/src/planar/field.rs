@@ -8,8 +8,9 @@ use control::planar::dynamics::{
 };
 
 pub(crate) use crate::dynamics::Guard;
-use crate::dynamics::mode_guards;
+use crate::dynamics::ModeField;
 use crate::modes::{CarriageMode, LegMode, Phase};
+use control::ModelParams;
 
 /// Flight: hip x. Stance: unused (the foot's x is in the field).
 pub(crate) const X: usize = 0;
@@ -155,83 +156,35 @@ impl Field {
         d[W_TAU] = self.tau_n_m * x[DTH];
         d
     }
-
-    /// The guards of this mode: the 1D plant's, since the modes are the same.
-    pub fn guards(&self) -> ([Guard; 4], usize) {
-        mode_guards(self.phase, self.carriage, self.leg, self.apex_pending)
-    }
-
-    /// ≤ 0 while the mode holds, > 0 once its event has happened.
-    pub fn guard_value(&self, guard: Guard, x: &State) -> f64 {
-        let m = &self.p.model;
-        match guard {
-            Guard::CarriageVelocityZero => match self.carriage {
-                CarriageMode::SlideNeg => x[DLA],
-                _ => -x[DLA],
-            },
-            Guard::CarriageHitsTravel => x[LA] - m.la_max_m,
-            Guard::CarriageHitsHome => -x[LA],
-            Guard::CarriageBreaksPos => self.carriage_force_n(x) - m.f1_n,
-            Guard::CarriageBreaksNeg => -(self.carriage_force_n(x) + m.f1_n),
-            Guard::LegVelocityZero => match self.leg {
-                LegMode::Compress => x[DR],
-                _ => -x[DR],
-            },
-            Guard::LegBreaksPos => self.leg_force_n(x) - m.f2_n,
-            Guard::LegBreaksNeg => -(self.leg_force_n(x) + m.f2_n),
-            Guard::Liftoff => self.leg_length_m(x) - m.l0_m,
-            // The foot reaches the ground: y − L0 cos θ ≤ y_g.
-            Guard::Touchdown => self.ground_m + m.l0_m * x[TH].cos() - x[R],
-            Guard::Apex => -x[DR],
-        }
-    }
-
-    pub fn carriage_at_rest(&self, x: &State) -> CarriageMode {
-        let m = &self.p.model;
-        let at_home = x[LA] <= 0.0;
-        let at_travel = x[LA] >= m.la_max_m;
-        let force = self.carriage_force_n(x);
-        if force > m.f1_n && !at_travel {
-            CarriageMode::SlidePos
-        } else if force < -m.f1_n && !at_home {
-            CarriageMode::SlideNeg
-        } else if at_home {
-            CarriageMode::Home
-        } else if at_travel {
-            CarriageMode::Travel
-        } else {
-            CarriageMode::Stuck
-        }
-    }
-
-    pub fn leg_at_rest(&self, x: &State) -> LegMode {
-        let force = self.leg_force_n(x);
-        if force > self.p.model.f2_n {
-            LegMode::Extend
-        } else if force < -self.p.model.f2_n {
-            LegMode::Compress
-        } else {
-            LegMode::Stuck
-        }
-    }
-
-    pub fn leg_at_stop(&self, x: &State) -> LegMode {
-        if self.leg_force_n(x) < -self.p.model.f2_n {
-            LegMode::Compress
-        } else {
-            LegMode::AtStop
-        }
-    }
 }
 
-impl crate::integrator::GuardedField<N> for Field {
+impl ModeField<N> for Field {
     fn deriv(&self, x: &State) -> State {
         Field::deriv(self, x)
     }
-    fn guards(&self) -> ([Guard; 4], usize) {
-        Field::guards(self)
+    fn model(&self) -> &ModelParams {
+        &self.p.model
     }
-    fn guard_value(&self, guard: Guard, x: &State) -> f64 {
-        Field::guard_value(self, guard, x)
+    fn modes(&self) -> (Phase, CarriageMode, LegMode, bool) {
+        (self.phase, self.carriage, self.leg, self.apex_pending)
+    }
+    fn carriage_m(&self, x: &State) -> (f64, f64) {
+        (x[LA], x[DLA])
+    }
+    fn leg_rate_m_per_s(&self, x: &State) -> f64 {
+        x[DR]
+    }
+    fn leg_length(&self, x: &State) -> f64 {
+        self.leg_length_m(x)
+    }
+    fn carriage_force(&self, x: &State) -> f64 {
+        self.carriage_force_n(x)
+    }
+    fn leg_force(&self, x: &State) -> f64 {
+        self.leg_force_n(x)
+    }
+    // The foot reaches the ground: y − L0 cos θ ≤ y_g.
+    fn touchdown_value(&self, x: &State) -> f64 {
+        self.ground_m + self.p.model.l0_m * x[TH].cos() - x[R]
     }
 }

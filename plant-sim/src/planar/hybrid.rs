@@ -9,6 +9,7 @@ use control::planar::dynamics::{liftoff, touchdown};
 use super::field::{
     DLA, DR, DTH, DX, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, N, R, State, TH, W_ACT, W_TAU, X,
 };
+use crate::dynamics::ModeField;
 use crate::integrator::step_to_event;
 use crate::modes::{CarriageMode, LegMode, Phase};
 
