@@ -49,19 +49,34 @@ pub fn write_relaxed_config_with_model(
 ) -> std::io::Result<PathBuf> {
     let stale = format!("stale_encoder_cycles = {stale_cycles} ");
     let daemon = HOPPERD_TOML.replace("stale_encoder_cycles = 5 ", &stale);
-    let watchdog = format!("watchdog_s = {watchdog_s} ");
-    let can_toml = if model.planar { CAN_2D_TOML } else { CAN_TOML };
-    let can = can_toml.replace("watchdog_s = 0.05 ", &watchdog);
-    if !daemon.contains(&stale) || !can.contains(&watchdog) {
+    if !daemon.contains(&stale) {
         return Err(std::io::Error::other(
-            "config/hopperd.toml or config/can*.toml no longer has the line write_relaxed_config changes",
+            "config/hopperd.toml no longer has the line write_relaxed_config changes",
         ));
     }
+    let can = relaxed_can(
+        if model.planar { CAN_2D_TOML } else { CAN_TOML },
+        watchdog_s,
+    )?;
     std::fs::create_dir_all(dir)?;
     std::fs::write(dir.join("hopperd.toml"), daemon)?;
     std::fs::write(dir.join("can.toml"), can)?;
     std::fs::write(dir.join("hopper-c.toml"), model.toml)?;
     Ok(dir.join("hopperd.toml"))
+}
+
+/// A CAN layout's text (config/can.toml or config/can-2d.toml) with the drives' watchdog at
+/// `watchdog_s` instead of the robot's 50 ms; an error if the line is no longer there.
+pub fn relaxed_can(can_toml: &str, watchdog_s: f64) -> std::io::Result<String> {
+    let watchdog = format!("watchdog_s = {watchdog_s} ");
+    let can = can_toml.replace("watchdog_s = 0.05 ", &watchdog);
+    if can.contains(&watchdog) {
+        Ok(can)
+    } else {
+        Err(std::io::Error::other(
+            "the CAN layout no longer has the `watchdog_s = 0.05 ` line relaxed_can changes",
+        ))
+    }
 }
 
 #[cfg(test)]

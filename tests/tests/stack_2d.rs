@@ -30,8 +30,7 @@ const CAN_2D: &str = include_str!("../../config/can-2d.toml");
 fn tolerant_2d_config() -> PathBuf {
     let dir = std::env::temp_dir().join(format!("stack-2d-{}-config", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let can = CAN_2D.replace("watchdog_s = 0.05 ", "watchdog_s = 0.5 ");
-    assert_ne!(can, CAN_2D, "config/can-2d.toml lost its watchdog line");
+    let can = launcher::config::relaxed_can(CAN_2D, 0.5).unwrap();
     std::fs::write(dir.join("hopperd-2d.toml"), HOPPERD_2D).unwrap();
     std::fs::write(dir.join("hopper-2d.toml"), MODEL_2D).unwrap();
     std::fs::write(dir.join("can-2d.toml"), can).unwrap();
