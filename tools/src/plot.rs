@@ -294,6 +294,18 @@ fn check_grid(map: &Heatmap) -> Result<(), PlotError> {
     Ok(())
 }
 
+/// The terrain under each hop as a step line over the hop axis (hop i at x = i, 1-based), raised
+/// by L0: the hip height at touchdown, as the paper's apex figures draw it.
+pub fn terrain_steps(ground_m: impl Iterator<Item = f64>, l0_m: f64) -> Vec<(f64, f64)> {
+    ground_m
+        .enumerate()
+        .flat_map(|(i, g)| {
+            let hop = (i + 1) as f64;
+            [(hop - 0.5, g + l0_m), (hop + 0.5, g + l0_m)]
+        })
+        .collect()
+}
+
 /// An axis tick: plain decimals in the usual range, scientific notation for tiny or huge values,
 /// and never "-0".
 pub fn tick_label(v: f64) -> String {
@@ -471,6 +483,12 @@ fn draw_colour_bar(
 #[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
+
+    #[test]
+    fn terrain_steps_span_each_hop_at_its_ground_plus_l0() {
+        let steps = terrain_steps([0.01, -0.02].into_iter(), 0.5);
+        assert_eq!(steps, [(0.5, 0.51), (1.5, 0.51), (1.5, 0.48), (2.5, 0.48)]);
+    }
 
     #[test]
     fn cell_edges_bracket_every_centre_by_half_a_step() {

@@ -116,17 +116,7 @@ fn draw(path: &std::path::Path, r: &RunResult, name: &str, l0_m: f64) -> Result<
         .map(|(i, h)| (hop(i), h.achieved_apex_m))
         .collect();
     // The terrain under each stance, raised by L0: the hip height at touchdown, as in Figs. 7–8.
-    let ground: Vec<(f64, f64)> = r
-        .hops
-        .iter()
-        .enumerate()
-        .flat_map(|(i, h)| {
-            [
-                (hop(i) - 0.5, h.ground_m + l0_m),
-                (hop(i) + 0.5, h.ground_m + l0_m),
-            ]
-        })
-        .collect();
+    let ground = plot::terrain_steps(r.hops.iter().map(|h| h.ground_m), l0_m);
     let label = match name {
         "ff" => "FF",
         "efl" => "EFL",

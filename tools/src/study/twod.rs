@@ -234,16 +234,7 @@ fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), CliErro
             .map(|(i, h)| (hop(i), f(h)))
             .collect::<Vec<_>>()
     };
-    let ground: Vec<(f64, f64)> = hops
-        .iter()
-        .enumerate()
-        .flat_map(|(i, h)| {
-            [
-                (hop(i) - 0.5, h.ground_m + l0_m),
-                (hop(i) + 0.5, h.ground_m + l0_m),
-            ]
-        })
-        .collect();
+    let ground = plot::terrain_steps(hops.iter().map(|h| h.ground_m), l0_m);
     let label = match r.target {
         EnergyTarget::Naive => "2D, naive FF+EFL (Fig. 13)",
         EnergyTarget::Paper => "2D, FF+EFL with the paper's Ẽθ (19)–(20)",
