@@ -191,10 +191,68 @@ impl CanFrame {
     }
 }
 
+/// Up to `N` frames in sending order (one control cycle's or one emulator tick's), in a fixed
+/// array: building and sending a batch allocates nothing.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameBatch<const N: usize> {
+    frames: [Option<CanFrame>; N],
+    len: usize,
+}
+
+impl<const N: usize> Default for FrameBatch<N> {
+    fn default() -> Self {
+        FrameBatch {
+            frames: [None; N],
+            len: 0,
+        }
+    }
+}
+
+impl<const N: usize> FrameBatch<N> {
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// Appends `f`; false (and `f` not kept) when the batch is full.
+    pub fn push(&mut self, f: CanFrame) -> bool {
+        let Some(slot) = self.frames.get_mut(self.len) else {
+            return false;
+        };
+        *slot = Some(f);
+        self.len += 1;
+        true
+    }
+
+    pub fn frames(&self) -> impl Iterator<Item = &CanFrame> {
+        self.frames[..self.len].iter().flatten()
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_frame_batch_keeps_its_order_and_refuses_past_its_capacity() {
+        let mut b = FrameBatch::<2>::default();
+        assert!(b.is_empty());
+        let f = |id| CanFrame::new(id, &[]).unwrap();
+        assert!(b.push(f(1)) && b.push(f(2)));
+        assert!(!b.push(f(3)), "a third frame in a batch of two");
+        let ids: Vec<u32> = b.frames().map(|x| x.id()).collect();
+        assert_eq!((ids, b.len()), (vec![1, 2], 2));
+        b.clear();
+        assert!(b.is_empty() && b.frames().next().is_none());
+    }
 
     #[test]
     fn constructors_enforce_the_id_width_and_length() {

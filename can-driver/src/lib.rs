@@ -17,5 +17,5 @@ pub mod spec;
 pub mod units;
 
 pub use bus::{BusError, BusErrorKind, BusEvent, BusStats, CanBus};
-pub use frame::{CanFrame, FrameError};
+pub use frame::{CanFrame, FrameBatch, FrameError};
 pub use spec::{BusSpec, open_bus};

@@ -12,30 +12,13 @@ use can_driver::layout::{CanLayout, RotaryAxisSection};
 use can_driver::units::{AxisUnits, UnitsError};
 
 /// Frames of one cycle, in sending order (at most: 5 × Clear_Errors, 2 × axis state, 2 × torque).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Outgoing {
-    frames: [Option<CanFrame>; 10],
-    len: usize,
-}
+pub type Outgoing = can_driver::FrameBatch<10>;
 
-impl Outgoing {
-    fn push(&mut self, f: Option<CanFrame>) {
-        if let (Some(f), Some(slot)) = (f, self.frames.get_mut(self.len)) {
-            *slot = Some(f);
-            self.len += 1;
-        }
-    }
-
-    pub fn frames(&self) -> impl Iterator<Item = &CanFrame> {
-        self.frames[..self.len].iter().flatten()
-    }
-
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
+/// Appends a frame that was built (a frame that could not be encoded, or the hip axis of the 1D
+/// robot, is `None` and skipped). Ten frames are the most a cycle sends, so it always fits.
+fn push(out: &mut Outgoing, f: Option<CanFrame>) {
+    if let Some(f) = f {
+        out.push(f);
     }
 }
 
@@ -154,19 +137,22 @@ impl Drives {
         let mut out = Outgoing::default();
         if clear_errors {
             for &id in &self.all_ids[..self.n_ids] {
-                out.push(Message::ClearErrors { identify: 0 }.encode(id).ok());
+                push(
+                    &mut out,
+                    Message::ClearErrors { identify: 0 }.encode(id).ok(),
+                );
             }
         }
         let (u_a, tau_n_m) = if enabled { (u_a, tau_n_m) } else { (0.0, 0.0) };
         if enabled && !self.enabled {
-            out.push(self.hip_axis_state(true));
-            out.push(self.axis_state(true));
+            push(&mut out, self.hip_axis_state(true));
+            push(&mut out, self.axis_state(true));
         }
-        out.push(self.hip_torque(tau_n_m));
-        out.push(self.torque(u_a));
+        push(&mut out, self.hip_torque(tau_n_m));
+        push(&mut out, self.torque(u_a));
         if !enabled && self.enabled {
-            out.push(self.hip_axis_state(false));
-            out.push(self.axis_state(false));
+            push(&mut out, self.hip_axis_state(false));
+            push(&mut out, self.axis_state(false));
         }
         self.enabled = enabled;
         out
@@ -175,10 +161,10 @@ impl Drives {
     /// The safe state, unconditionally: zero torque, then idle (shutdown).
     pub fn safe(&mut self) -> Outgoing {
         let mut out = Outgoing::default();
-        out.push(self.hip_torque(0.0));
-        out.push(self.torque(0.0));
-        out.push(self.hip_axis_state(false));
-        out.push(self.axis_state(false));
+        push(&mut out, self.hip_torque(0.0));
+        push(&mut out, self.torque(0.0));
+        push(&mut out, self.hip_axis_state(false));
+        push(&mut out, self.axis_state(false));
         self.enabled = false;
         out
     }

@@ -7,10 +7,10 @@
 //! simulated time, [`Emulator::step`] advances the plant one tick and writes the frames the nodes
 //! send into an [`Outbox`]. The binary decides when to call them (real time or lock-step).
 
+use can_driver::BusEvent;
 use can_driver::cansimple::{Decoder, Message, NodeRole};
 use can_driver::layout::{CanLayout, RotaryAxisSection};
 use can_driver::units::AxisUnits;
-use can_driver::{BusEvent, CanFrame};
 use control::{CurrentLimits, ModelParams};
 
 use crate::emulator::drive::{AxisState, Drive, DriveRefusal};
@@ -22,47 +22,7 @@ use crate::{Plant, PlantState};
 pub const OUTBOX_CAPACITY: usize = 12;
 
 /// The frames of one tick, in a fixed array (the loop allocates nothing).
-#[derive(Debug, Clone, Copy)]
-pub struct Outbox {
-    frames: [Option<CanFrame>; OUTBOX_CAPACITY],
-    len: usize,
-}
-
-impl Default for Outbox {
-    fn default() -> Self {
-        Outbox {
-            frames: [None; OUTBOX_CAPACITY],
-            len: 0,
-        }
-    }
-}
-
-impl Outbox {
-    pub fn clear(&mut self) {
-        self.len = 0;
-    }
-
-    fn push(&mut self, f: CanFrame) -> bool {
-        if self.len == OUTBOX_CAPACITY {
-            return false;
-        }
-        self.frames[self.len] = Some(f);
-        self.len += 1;
-        true
-    }
-
-    pub fn frames(&self) -> impl Iterator<Item = &CanFrame> {
-        self.frames[..self.len].iter().flatten()
-    }
-
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-}
+pub type Outbox = can_driver::FrameBatch<OUTBOX_CAPACITY>;
 
 /// What became of one received event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -509,6 +469,7 @@ fn apply_to_drive(drive: &mut Drive, message: Message, t_s: f64) -> Result<(), D
 mod tests {
     use super::*;
     use crate::Terrain;
+    use can_driver::CanFrame;
     use can_driver::cansimple::{axis_state, decode};
     use control::HopperConfig;
 
