@@ -200,13 +200,8 @@ fn io_ports_relay(spec: &BusSpec) -> bool {
 /// The I/O thread under the RT thread: same core, one priority lower (best effort).
 fn io_priority(core: usize, priority: u8) {
     let _ = core_affinity::set_for_current(core_affinity::CoreId { id: core });
-    let param = libc::sched_param {
-        sched_priority: i32::from(priority),
-    };
-    // SAFETY: 0 = this thread; a valid sched_param. Failure leaves it SCHED_OTHER.
-    unsafe {
-        libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
-    }
+    // Failure leaves it SCHED_OTHER.
+    let _ = crate::rt::setup::set_fifo(priority);
 }
 
 type RtOutcome = Result<(Loop, Option<RtGrant>), Failure>;
