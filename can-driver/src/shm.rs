@@ -2,7 +2,8 @@
 //!
 //! Every node has one publisher and one subscriber on the service `hopper/can/<name>/frames`, so
 //! every node sees every frame; a node drops its own frames by the sender id each record carries.
-//! Queues are bounded (`QUEUE_FRAMES` per subscriber) with iceoryx2's safe overflow: a slow reader
+//! Queues are bounded (`QUEUE_FRAMES` per subscriber, up to `MAX_QUEUE_FRAMES` for a node that
+//! asks) with iceoryx2's safe overflow: a slow reader
 //! loses its oldest frames and the sender never blocks, as on a real bus where a node that does
 //! not read its mailbox in time loses frames. Each sender numbers its frames; a receiver that sees
 //! a gap in a sender's numbers adds the gap to `lost_frames`, so no loss goes uncounted.
@@ -25,6 +26,11 @@ pub const MAX_NODES: usize = 16;
 /// Frames a node's receive queue holds before the oldest is overwritten (≈ 64 ms of a 1 kHz,
 /// 4-frame cycle).
 pub const QUEUE_FRAMES: usize = 256;
+/// The longest receive queue a node may ask for ([`ShmBus::open_with_queue`]): a recorder beside
+/// a lock-step run, which goes ≈ 13× real time at 5 frames a cycle, fills 256 frames in 4 ms,
+/// less than one time slice of a loaded 2-core machine; 4096 hold ≈ 60 ms of it. iceoryx2 sizes
+/// every publisher's shared memory for this queue length in each subscriber.
+pub const MAX_QUEUE_FRAMES: usize = 4096;
 /// Senders whose sequence numbers a node remembers (nodes come and go over a bus's life).
 const PEER_SLOTS: usize = 2 * MAX_NODES;
 /// How long a node that has just sent stays on the bus when closed, so that the other nodes'
@@ -132,8 +138,22 @@ fn shm_err(name: &str, op: &'static str, e: &dyn Debug) -> BusError {
 }
 
 impl ShmBus {
-    /// Joins (creating if needed) the bus `name` as a new node.
+    /// Joins (creating if needed) the bus `name` as a new node with a receive queue of
+    /// [`QUEUE_FRAMES`].
     pub fn open(name: &str) -> Result<Self, BusError> {
+        Self::open_with_queue(name, QUEUE_FRAMES)
+    }
+
+    /// As [`ShmBus::open`] with a receive queue of `queue_frames` (1..=[`MAX_QUEUE_FRAMES`]),
+    /// for a listener that must not lose frames while it is not scheduled (a recorder).
+    pub fn open_with_queue(name: &str, queue_frames: usize) -> Result<Self, BusError> {
+        if !(1..=MAX_QUEUE_FRAMES).contains(&queue_frames) {
+            return Err(BusError::Shm {
+                name: name.to_string(),
+                op: "sizing the receive queue",
+                detail: format!("{queue_frames} frames is not in 1..={MAX_QUEUE_FRAMES}"),
+            });
+        }
         let node = NodeBuilder::new()
             // Leave SIGINT/SIGTERM to the application; dead nodes are cleaned up below instead.
             .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -150,7 +170,7 @@ impl ShmBus {
             .max_publishers(MAX_NODES)
             .max_subscribers(MAX_NODES)
             .max_nodes(MAX_NODES)
-            .subscriber_max_buffer_size(QUEUE_FRAMES)
+            .subscriber_max_buffer_size(MAX_QUEUE_FRAMES)
             .history_size(0)
             .enable_safe_overflow(true)
             .open_or_create()
@@ -169,7 +189,7 @@ impl ShmBus {
             .map_err(|e| shm_err(name, "creating the publisher", &e))?;
         let subscriber = frames
             .subscriber_builder()
-            .buffer_size(QUEUE_FRAMES)
+            .buffer_size(queue_frames)
             .create()
             .map_err(|e| shm_err(name, "creating the subscriber", &e))?;
         let notifier = wake

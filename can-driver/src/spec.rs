@@ -91,6 +91,21 @@ impl BusSpec {
             BusSpec::SocketCan(iface) => open_socketcan(iface),
         }
     }
+
+    /// As [`BusSpec::open`], for a node that only listens and must not lose frames while it is
+    /// not scheduled (a recorder): on `shm:` a receive queue of
+    /// [`MAX_QUEUE_FRAMES`](crate::shm::MAX_QUEUE_FRAMES) frames instead of
+    /// [`QUEUE_FRAMES`](crate::shm::QUEUE_FRAMES); SocketCAN's queue is the kernel's socket
+    /// buffer, as for every node.
+    pub fn open_listener(&self) -> Result<Box<dyn CanBus>, BusError> {
+        match self {
+            BusSpec::Shm(name) => Ok(Box::new(crate::shm::ShmBus::open_with_queue(
+                name,
+                crate::shm::MAX_QUEUE_FRAMES,
+            )?)),
+            BusSpec::SocketCan(iface) => open_socketcan(iface),
+        }
+    }
 }
 
 #[cfg(target_os = "linux")]

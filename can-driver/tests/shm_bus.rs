@@ -124,6 +124,57 @@ fn a_stalled_reader_counts_every_frame_it_lost() {
     assert_eq!(stats.rx_frames + stats.lost_frames, n as u64 + 1 - first);
 }
 
+/// A listener opened for recording keeps [`MAX_QUEUE_FRAMES`] through a stall in which a default
+/// node, beside it on the same bus, keeps only [`QUEUE_FRAMES`].
+#[test]
+fn a_listener_keeps_its_long_queue_through_a_stall() {
+    use can_driver::shm::{MAX_QUEUE_FRAMES, QUEUE_FRAMES};
+    let name = unique_bus("listener");
+    let spec: can_driver::BusSpec = name.parse().unwrap();
+    let mut tx = open_bus(&name).unwrap();
+    let mut plain = open_bus(&name).unwrap();
+    let mut listener = spec.open_listener().unwrap();
+    let n = MAX_QUEUE_FRAMES as u32;
+    for i in 0..n {
+        tx.send(&frame(i)).unwrap();
+    }
+    let drain = |bus: &mut dyn CanBus| {
+        let mut ids = Vec::new();
+        while let Some(ev) = bus.try_recv().unwrap() {
+            if let BusEvent::Frame(f) = ev {
+                ids.push(u32::from_le_bytes(f.data().try_into().unwrap()));
+            }
+        }
+        ids
+    };
+    let heard = drain(listener.as_mut());
+    assert_eq!(heard, (0..n).collect::<Vec<_>>(), "every frame, in order");
+    assert_eq!(listener.stats().lost_frames, 0);
+    let plain_heard = drain(plain.as_mut());
+    assert!(
+        plain_heard.len() <= QUEUE_FRAMES + 1,
+        "{}",
+        plain_heard.len()
+    );
+}
+
+#[test]
+fn a_queue_outside_its_range_is_refused() {
+    use can_driver::shm::{MAX_QUEUE_FRAMES, ShmBus};
+    for frames in [0, MAX_QUEUE_FRAMES + 1] {
+        let name = unique_bus("queue-range");
+        let name = name.trim_start_matches("shm:");
+        let err = ShmBus::open_with_queue(name, frames)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            err.contains(&format!("{frames} frames is not in 1..={MAX_QUEUE_FRAMES}")),
+            "{err}"
+        );
+    }
+}
+
 #[test]
 fn frames_with_flags_survive_the_bus() {
     let name = unique_bus("flags");

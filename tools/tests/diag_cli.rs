@@ -326,6 +326,19 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
         recorder_log.contains("state samples lost 0"),
         "{recorder_log}"
     );
+    // The recorder's bus queue (can_driver::shm::MAX_QUEUE_FRAMES) rides out ≈ 60 ms without CPU
+    // beside lock-step: 0 lost in 5 runs here (2 of them with two busy loops alongside), where
+    // the default 256-frame queue lost 1–5 %. A stall beyond that loses frames, counted; the
+    // bound leaves room for one.
+    let (recorded, lost) = (
+        number_after(&recorder_log, "hopper/can "),
+        number_after(&recorder_log, "CAN frames lost "),
+    );
+    assert!(
+        recorded > 1000 && lost * 200 <= recorded + lost,
+        "{lost} of {} CAN frames lost: {recorder_log}",
+        recorded + lost
+    );
     let report = stack.stop();
     let hopperd = report.hopperd_stats().expect("hopperd's --stats-json line");
     assert_eq!(hopperd["deadline_misses"], 0, "{hopperd}");
@@ -478,4 +491,11 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     }
     let _ = std::fs::remove_dir_all(&dir);
     eprintln!("diag_cli: {:.1} s", t0.elapsed().as_secs_f64());
+}
+
+/// The number right after the last `label` in `text`.
+fn number_after(text: &str, label: &str) -> u64 {
+    let rest = &text[text.rfind(label).unwrap() + label.len()..];
+    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    digits.parse().unwrap()
 }

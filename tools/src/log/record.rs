@@ -6,8 +6,10 @@
 //! hopperd never waits for it) and, with `--can`, one more silent node on the bus. One thread
 //! only receives (and stamps) and hands batches to a writer thread, so a slow moment of the
 //! writer costs no sample; in a lock-step run the stack goes as fast as the CPUs allow (≈ 13×
-//! real time in a release build here), and with `--can` (5 frames a cycle) the bus queue of 256
-//! frames can still overflow: the losses are counted and reported, never hidden. A state sample
+//! real time in a release build here), and with `--can` (5 frames a cycle) a bus queue of 256
+//! frames overflowed in 4 ms without CPU: the recorder's node has the longest queue the shm bus
+//! allows (`BusSpec::open_listener`, 4096 frames, ≈ 60 ms of lock-step); losses beyond that are
+//! counted and reported, never hidden. A state sample
 //! lost because the recorder fell behind shows as a gap in the cycle numbers; gaps are counted
 //! and reported, and `hopper replay` refuses to check across one.
 
@@ -115,7 +117,10 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
     let mut topics = vec![TOPIC_STATE, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATS];
     let bus = if a.can {
         let spec = a.bus.clone().unwrap_or(daemon_cfg.bus.spec.clone());
-        let bus = can_driver::open_bus(&spec)
+        // The long receive queue: the recorder thread is one of several on a loaded machine.
+        let bus = spec
+            .parse::<can_driver::BusSpec>()
+            .and_then(|b| b.open_listener())
             .map_err(|e| CliError::Runtime(format!("--can: opening the bus {spec}: {e}")))?;
         meta.insert("bus".into(), spec);
         topics.push(TOPIC_CAN);
