@@ -5,8 +5,10 @@
 #   tools/scripts/figures.sh OUT_DIR [HOPPER_BIN_DIR]
 #
 # HOPPER_BIN_DIR (default target/release) holds hopper, hopperd, hopper-planner and hopper-sim, built
-# with `cargo build --release -p tools -p daemon -p planner -p plant-sim --bins`. The stack's JSON
-# lines keep only the fields that do not depend on the wall clock (hops, AE, forward speed, apexes).
+# with `cargo build --release -p tools -p daemon -p planner -p plant-sim --bins`. FIGURES_STACK_ONLY=1
+# runs only the two lock-step stack runs. The stack's JSON
+# lines keep only the fields that do not depend on when the run stops (hops, AE, fallbacks; the cycle
+# count and the mean forward speed do, by a cycle or so) and the per-hop table.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 out=${1:?usage: figures.sh OUT_DIR [HOPPER_BIN_DIR]}
@@ -18,8 +20,16 @@ out=$(cd "$out" && pwd)
 
 step() { printf '[figures] %s\n' "$*" >&2; }
 # The last line of a command's stdout (its JSON summary), into a file.
-last_json() { local f=$1; shift; "$@" | tail -n 1 >"$out/$f"; }
+# Wall-clock fields (elapsed_s) are dropped: they differ from run to run.
+last_json() {
+    local f=$1; shift
+    "$@" | tail -n 1 | python3 -c "
+import json, sys
+d = json.loads(sys.stdin.read())
+print(json.dumps({k: v for k, v in d.items() if k != 'elapsed_s'}, sort_keys=True))" >"$out/$f"
+}
 
+if [[ -z ${FIGURES_STACK_ONLY:-} ]]; then
 for c in ff efl ffefl; do
     step "study apex --controller $c"
     last_json "apex-$c.json" "$hopper" study apex --controller "$c" --json --out "$out/apex-$c"
@@ -38,7 +48,10 @@ for m in naive paper corrected; do
 done
 step "model stance / trajectory"
 "$hopper" model stance --json >"$out/model-stance.txt"
-"$hopper" model trajectory --out "$out/model-trajectory.csv" >/dev/null
+"$hopper" model stance --solver numeric --json >"$out/model-stance-numeric.txt"
+"$hopper" model trajectory --csv "$out/model-trajectory.csv" >/dev/null
+"$hopper" model trajectory --solver numeric --csv "$out/model-trajectory-numeric.csv" >/dev/null
+fi
 
 # The stack in lock-step: only what does not depend on the wall clock.
 run_stack() {
@@ -48,7 +61,7 @@ run_stack() {
     tail -n 1 "$out/$name.txt" | python3 -c "
 import json, sys
 d = json.loads(sys.stdin.read())
-keep = ['hops', 'ae_pct', 'mean_forward_speed_m_s', 'plan_fallbacks', 'cycles', 'controller']
+keep = ['hops', 'ae_pct', 'plan_fallbacks', 'controller']
 print(json.dumps({k: d[k] for k in keep if k in d}, sort_keys=True))" >"$out/$name.json"
     # The per-hop table: every line with a hop number first.
     grep -E '^ *[0-9]+ ' "$out/$name.txt" >"$out/$name-hops.txt" || true
