@@ -160,9 +160,9 @@ impl EncoderSection {
     }
 }
 
-/// Why a layout could not be loaded: which file, which key, which rule.
+/// Why a CAN layout file (`can.toml`) could not be loaded: which file, which key, which rule.
 #[derive(Debug, Clone, PartialEq)]
-pub enum LayoutError {
+pub enum CanLayoutError {
     /// The file could not be read.
     Io { file: String, detail: String },
     /// TOML syntax, an unknown or missing key, a wrong type.
@@ -175,25 +175,25 @@ pub enum LayoutError {
     },
 }
 
-impl fmt::Display for LayoutError {
+impl fmt::Display for CanLayoutError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            LayoutError::Io { file, detail } => {
+            CanLayoutError::Io { file, detail } => {
                 write!(f, "{file}: cannot read the CAN layout: {detail}")
             }
-            LayoutError::Parse { file, detail } => write!(f, "{file}: {detail}"),
-            LayoutError::Invalid { file, key, rule } => write!(f, "{file}: {key}: {rule}"),
+            CanLayoutError::Parse { file, detail } => write!(f, "{file}: {detail}"),
+            CanLayoutError::Invalid { file, key, rule } => write!(f, "{file}: {key}: {rule}"),
         }
     }
 }
 
-impl std::error::Error for LayoutError {}
+impl std::error::Error for CanLayoutError {}
 
 impl CanLayout {
     /// Read, parse and validate a layout file.
-    pub fn load(path: &Path) -> Result<Self, LayoutError> {
+    pub fn load(path: &Path) -> Result<Self, CanLayoutError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| LayoutError::Io {
+        let text = std::fs::read_to_string(path).map_err(|e| CanLayoutError::Io {
             file: file.clone(),
             detail: e.to_string(),
         })?;
@@ -201,13 +201,13 @@ impl CanLayout {
     }
 
     /// The embedded `config/can.toml`.
-    pub fn embedded() -> Result<Self, LayoutError> {
+    pub fn embedded() -> Result<Self, CanLayoutError> {
         Self::from_toml_str(DEFAULT_CAN_TOML, DEFAULT_ORIGIN)
     }
 
     /// Parse and validate TOML text; `origin` names the file in errors.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, LayoutError> {
-        let layout: CanLayout = toml::from_str(text).map_err(|e| LayoutError::Parse {
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, CanLayoutError> {
+        let layout: CanLayout = toml::from_str(text).map_err(|e| CanLayoutError::Parse {
             file: origin.to_string(),
             detail: e.to_string().trim_end().to_string(),
         })?;
@@ -248,8 +248,8 @@ impl CanLayout {
     }
 
     /// Check every value; the first broken rule is returned.
-    pub fn validate(&self, origin: &str) -> Result<(), LayoutError> {
-        let fail = |key: &str, rule: String| LayoutError::Invalid {
+    pub fn validate(&self, origin: &str) -> Result<(), CanLayoutError> {
+        let fail = |key: &str, rule: String| CanLayoutError::Invalid {
             file: origin.to_string(),
             key: key.to_string(),
             rule,
@@ -413,7 +413,7 @@ impl RotaryAxisSection {
 mod tests {
     use super::*;
 
-    fn with(edit: impl Fn(&mut String)) -> Result<CanLayout, LayoutError> {
+    fn with(edit: impl Fn(&mut String)) -> Result<CanLayout, CanLayoutError> {
         let mut text = DEFAULT_CAN_TOML.to_string();
         edit(&mut text);
         CanLayout::from_toml_str(&text, "test.toml")
@@ -426,9 +426,9 @@ mod tests {
         }
     }
 
-    fn invalid_key(r: Result<CanLayout, LayoutError>) -> String {
+    fn invalid_key(r: Result<CanLayout, CanLayoutError>) -> String {
         match r {
-            Err(LayoutError::Invalid { file, key, rule }) => {
+            Err(CanLayoutError::Invalid { file, key, rule }) => {
                 assert_eq!(file, "test.toml");
                 assert!(!rule.is_empty());
                 key
@@ -541,7 +541,7 @@ mod tests {
             replace("watchdog_s = 0.05", ""),
         ] {
             match with(edit) {
-                Err(e @ LayoutError::Parse { .. }) => {
+                Err(e @ CanLayoutError::Parse { .. }) => {
                     let text = e.to_string();
                     assert!(text.starts_with("test.toml: "), "{text}");
                     assert!(text.contains("watchdog"), "{text}");
@@ -568,7 +568,7 @@ mod tests {
     #[test]
     fn a_missing_file_is_an_io_error_naming_it() {
         let e = CanLayout::load(Path::new("/nonexistent/can.toml")).unwrap_err();
-        assert!(matches!(e, LayoutError::Io { .. }));
+        assert!(matches!(e, CanLayoutError::Io { .. }));
         assert!(e.to_string().starts_with("/nonexistent/can.toml: "));
     }
 

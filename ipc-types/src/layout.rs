@@ -64,9 +64,10 @@ impl Header {
     }
 }
 
-/// A sample written by a build with another layout, or of another payload.
+/// A sample's header does not match this build: written with another `LAYOUT_VERSION`, or of another
+/// payload kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Error)]
-pub enum LayoutError {
+pub enum LayoutMismatch {
     #[error(
         "{payload} has ipc-types layout version {found}, this process speaks version {expected}: \
          rebuild and restart every hopper process from the same version"
@@ -81,16 +82,16 @@ pub enum LayoutError {
 }
 
 /// Refuses a header from another layout version or of another payload than `expected`.
-pub fn check_layout(header: &Header, expected: PayloadKind) -> Result<(), LayoutError> {
+pub fn check_layout(header: &Header, expected: PayloadKind) -> Result<(), LayoutMismatch> {
     if header.layout_version != LAYOUT_VERSION {
-        return Err(LayoutError::Version {
+        return Err(LayoutMismatch::Version {
             payload: expected.name(),
             found: header.layout_version,
             expected: LAYOUT_VERSION,
         });
     }
     if header.kind != expected.code() {
-        return Err(LayoutError::Kind {
+        return Err(LayoutMismatch::Kind {
             expected: expected.name(),
             found: header.kind,
         });
@@ -114,7 +115,7 @@ mod tests {
         let e = check_layout(&old, PayloadKind::Plan);
         assert_eq!(
             e,
-            Err(LayoutError::Version {
+            Err(LayoutMismatch::Version {
                 payload: "plan",
                 found: LAYOUT_VERSION + 1,
                 expected: LAYOUT_VERSION
@@ -136,7 +137,7 @@ mod tests {
         let e = check_layout(&Header::new(PayloadKind::Event), PayloadKind::State);
         assert_eq!(
             e,
-            Err(LayoutError::Kind {
+            Err(LayoutMismatch::Kind {
                 expected: "state sample",
                 found: PayloadKind::Event.code()
             })

@@ -18,7 +18,7 @@ pub mod services;
 pub use codes::{
     CommandKind, CommandStatus, EventKind, FaultReason, NodeCode, Phase, PlanValidity,
 };
-pub use layout::{Header, LAYOUT_VERSION, LayoutError, PayloadKind, check_layout};
+pub use layout::{Header, LAYOUT_VERSION, LayoutMismatch, PayloadKind, check_layout};
 pub use payloads::{
     CommandRequest, CommandResponse, Event, LATENCY_BIN_S, LATENCY_BINS, PLAN_SAMPLES,
     PayloadError, Plan, RefSample, StateSample, Stats, state_flags,

@@ -3,7 +3,7 @@
 use crate::codes::{
     CommandKind, CommandStatus, EventKind, FaultReason, NodeCode, Phase, PlanValidity, UnknownCode,
 };
-use crate::layout::{Header, LayoutError, PayloadKind, check_layout};
+use crate::layout::{Header, LayoutMismatch, PayloadKind, check_layout};
 use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
@@ -11,7 +11,7 @@ use thiserror::Error;
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
 pub enum PayloadError {
     #[error(transparent)]
-    Layout(#[from] LayoutError),
+    Layout(#[from] LayoutMismatch),
     #[error(transparent)]
     UnknownCode(#[from] UnknownCode),
     #[error("{payload}: {field} must be finite, got {value}")]

@@ -8,7 +8,7 @@ use ipc_types::*;
 fn a_sample_from_another_layout_version_is_refused_by_every_validate() {
     let other = LAYOUT_VERSION + 3;
     let version_error = |e: PayloadError| match e {
-        PayloadError::Layout(LayoutError::Version {
+        PayloadError::Layout(LayoutMismatch::Version {
             found, expected, ..
         }) => (found, expected),
         other => panic!("expected a version error, got {other:?}"),

@@ -131,7 +131,7 @@ impl PlannerCore {
 mod tests {
     use super::*;
     use control::HopperConfig;
-    use ipc_types::{Header, LAYOUT_VERSION, LayoutError, PayloadKind, Phase};
+    use ipc_types::{Header, LAYOUT_VERSION, LayoutMismatch, PayloadKind, Phase};
 
     fn core() -> PlannerCore {
         PlannerCore::new(&PlannerConfig::load(None).unwrap()).unwrap()
@@ -192,7 +192,7 @@ mod tests {
         let e = c.on_state(&s, 0, true).unwrap_err();
         assert_eq!(
             e,
-            PayloadError::Layout(LayoutError::Version {
+            PayloadError::Layout(LayoutMismatch::Version {
                 payload: "state sample",
                 found: LAYOUT_VERSION + 1,
                 expected: LAYOUT_VERSION
