@@ -10,8 +10,7 @@
 //! [`KEYS`] is the one list of every key with its unit, meaning and rule; a test checks that it
 //! matches the fields of [`HopperConfig`] exactly, so it cannot drift from `params.rs`.
 
-use crate::params::HopperConfig;
-use crate::planar::params::PlanarConfig;
+use crate::params::{HopperConfig, PlanarParts};
 use std::fmt;
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
@@ -478,8 +477,24 @@ fn section_keys(key_or_section: &str) -> String {
     names.join(", ")
 }
 
-/// Parses and validates a config. `source` names the text in errors (usually the file path).
+/// Parses and validates a config of either robot: `config/hopper-c.toml`, or the planar
+/// `config/hopper-2d.toml` (the same sections plus `[leg]` and `[flight]`, which make
+/// [`HopperConfig::planar`] `Some`). `source` names the text in errors (usually the file path).
 pub fn parse_config(text: &str, source: &str) -> Result<HopperConfig, ConfigError> {
+    let doc = DeTable::parse(text).map_err(|e| toml_error(&e, text, source, true))?;
+    let planar = PLANAR_SECTIONS
+        .iter()
+        .any(|s| doc.get_ref().contains_key(*s));
+    if planar {
+        parse_planar(text, source, doc.get_ref())
+    } else {
+        parse_1d_config(text, source)
+    }
+}
+
+/// Parses and validates a 1D config only: the planar sections are refused as unknown, for the
+/// commands that have no use for them (the 1D studies, `hopper model`).
+pub fn parse_1d_config(text: &str, source: &str) -> Result<HopperConfig, ConfigError> {
     let doc = DeTable::parse(text).map_err(|e| toml_error(&e, text, source, true))?;
     let lines = check_structure(doc.get_ref(), text, source)?;
     // After the structure check this cannot fail on any input we know of; if it does, say so plainly.
@@ -786,7 +801,7 @@ fn edit_distance(a: &str, b: &str) -> usize {
 /// The sections the planar config adds to [`SECTIONS`].
 pub const PLANAR_SECTIONS: [&str; 2] = ["leg", "flight"];
 
-/// One key of a planar section: like [`KeySpec`], reading a [`PlanarConfig`].
+/// One key of a planar section: like [`KeySpec`], reading the [`PlanarParts`].
 #[derive(Debug, Clone, Copy)]
 pub struct PlanarKeySpec {
     pub section: &'static str,
@@ -795,7 +810,7 @@ pub struct PlanarKeySpec {
     pub unit: &'static str,
     pub meaning: &'static str,
     pub rule: Rule,
-    pub get: fn(&PlanarConfig) -> f64,
+    pub get: fn(&PlanarParts) -> f64,
 }
 
 impl PlanarKeySpec {
@@ -820,7 +835,7 @@ macro_rules! planar_key {
             unit: $unit,
             meaning: $meaning,
             rule: Rule::$rule,
-            get: |c: &PlanarConfig| c.$sec.$name,
+            get: |c: &PlanarParts| c.$sec.$name,
         }
     };
 }
@@ -885,32 +900,56 @@ pub const PLANAR_KEYS: &[PlanarKeySpec] = &[
     ),
 ];
 
-/// Parses and validates a planar config. The 1D sections give exactly the errors of
-/// [`parse_config`] (same lines); the planar sections are checked against [`PLANAR_KEYS`].
-pub fn parse_planar_config(text: &str, source: &str) -> Result<PlanarConfig, ConfigError> {
-    let doc = DeTable::parse(text).map_err(|e| toml_error(&e, text, source, true))?;
-    parse_config(&without_planar_sections(text), source)?;
-    let lines = check_planar_structure(doc.get_ref(), text, source)?;
-    let cfg: PlanarConfig =
+/// The planar parts of a parsed config, for what runs the planar robot only (`hopper study 2d`):
+/// a 1D config is refused as a file without `[leg]` is.
+pub fn require_planar(cfg: &HopperConfig, source: &str) -> Result<PlanarParts, ConfigError> {
+    cfg.planar.ok_or_else(|| {
+        let message = format!(
+            "missing section `[leg]` (keys: {})",
+            planar_section_keys("leg")
+        );
+        ConfigError::new(source, None, "leg", ConfigErrorKind::Planar { message })
+    })
+}
+
+fn planar_section_keys(section: &str) -> String {
+    let keys: Vec<&str> = PLANAR_KEYS
+        .iter()
+        .filter(|s| s.section == section)
+        .map(|s| s.name)
+        .collect();
+    keys.join(", ")
+}
+
+/// A planar config: the 1D sections give exactly the errors of [`parse_1d_config`] (same
+/// lines); the planar sections are checked against [`PLANAR_KEYS`].
+fn parse_planar(text: &str, source: &str, doc: &DeTable) -> Result<HopperConfig, ConfigError> {
+    parse_1d_config(&without_planar_sections(text), source)?;
+    let lines = check_planar_structure(doc, text, source)?;
+    let cfg: HopperConfig =
         toml::from_str(text).map_err(|e| toml_error(&e, text, source, false))?;
+    let (Some(parts), Some(params)) = (cfg.planar, cfg.planar_params()) else {
+        // check_planar_structure has required both sections.
+        return Err(ConfigError::new(
+            source,
+            None,
+            "leg",
+            ConfigErrorKind::MissingSection,
+        ));
+    };
     for spec in PLANAR_KEYS {
         let line = lines
             .iter()
             .find(|(k, _)| *k == spec.dotted())
             .map(|(_, l)| *l);
-        check_value_rule(spec.rule, (spec.get)(&cfg))
+        check_value_rule(spec.rule, (spec.get)(&parts))
             .map_err(|kind| ConfigError::new(source, line, spec.dotted(), kind))?;
     }
     let leg_line = lines
         .iter()
         .find(|(k, _)| k.starts_with("leg."))
         .map(|(_, l)| *l);
-    crate::planar::PlanarParams {
-        model: cfg.model,
-        leg: cfg.leg,
-    }
-    .check()
-    .map_err(|rule| {
+    params.check().map_err(|rule| {
         let kind = ConfigErrorKind::Planar {
             message: rule.to_string(),
         };
@@ -920,49 +959,6 @@ pub fn parse_planar_config(text: &str, source: &str) -> Result<PlanarConfig, Con
 }
 
 /// The text with the planar sections' lines blanked, so that line numbers stay those of the file.
-/// A model config of either robot: the 1D one (`config/hopper-c.toml`) or the planar one
-/// (`config/hopper-2d.toml`: the same sections plus `[leg]` and `[flight]`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ModelConfig {
-    OneD(HopperConfig),
-    Planar(PlanarConfig),
-}
-
-impl ModelConfig {
-    /// The 1D part (all of it for the 1D robot).
-    pub fn hopper(&self) -> HopperConfig {
-        match self {
-            ModelConfig::OneD(c) => *c,
-            ModelConfig::Planar(p) => p.hopper(),
-        }
-    }
-
-    /// The planar config, for the planar robot.
-    pub fn planar(&self) -> Option<&PlanarConfig> {
-        match self {
-            ModelConfig::OneD(_) => None,
-            ModelConfig::Planar(p) => Some(p),
-        }
-    }
-}
-
-/// Parses a model config of either robot: planar when it has a `[leg]` or `[flight]` section
-/// ([`parse_planar_config`]), else 1D ([`parse_config`], with exactly its errors).
-pub fn parse_model_config(text: &str, source: &str) -> Result<ModelConfig, ConfigError> {
-    let planar = DeTable::parse(text)
-        .map(|doc| {
-            PLANAR_SECTIONS
-                .iter()
-                .any(|s| doc.get_ref().contains_key(*s))
-        })
-        .unwrap_or(false);
-    if planar {
-        parse_planar_config(text, source).map(ModelConfig::Planar)
-    } else {
-        parse_config(text, source).map(ModelConfig::OneD)
-    }
-}
-
 fn without_planar_sections(text: &str) -> String {
     let mut one_d = String::new();
     let mut in_planar = false;
@@ -1037,13 +1033,11 @@ fn check_planar_structure(
     }
     for section in PLANAR_SECTIONS {
         if !section_lines.iter().any(|s| s == section) {
-            let keys: Vec<&str> = PLANAR_KEYS
-                .iter()
-                .filter(|s| s.section == section)
-                .map(|s| s.name)
-                .collect();
             let kind = ConfigErrorKind::Planar {
-                message: format!("missing section `[{section}]` (keys: {})", keys.join(", ")),
+                message: format!(
+                    "missing section `[{section}]` (keys: {})",
+                    planar_section_keys(section)
+                ),
             };
             return Err(ConfigError::new(source, None, section, kind));
         }
@@ -1160,28 +1154,31 @@ mod tests {
     }
 
     #[test]
-    fn a_model_config_is_planar_exactly_when_it_has_the_planar_sections() {
+    fn a_config_is_planar_exactly_when_it_has_the_planar_sections() {
         let one_d = include_str!("../../config/hopper-c.toml");
         let two_d = include_str!("../../config/hopper-2d.toml");
-        let m = parse_model_config(one_d, "c").map_err(|e| e.to_string());
-        assert!(matches!(m, Ok(ModelConfig::OneD(_))), "{m:?}");
-        let p = parse_model_config(two_d, "2d").map_err(|e| e.to_string());
-        let Ok(ModelConfig::Planar(planar)) = p else {
-            panic!("{p:?}")
-        };
-        assert_eq!(planar, PlanarConfig::HOPPER_2D);
-        assert_eq!(ModelConfig::Planar(planar).hopper(), planar.hopper());
-        // A planar file's errors are the planar parser's; a broken file's the 1D parser's.
+        let m = parse_config(one_d, "c").map_err(|e| e.to_string());
+        assert_eq!(m, Ok(HopperConfig::HOPPER_C));
+        let p = parse_config(two_d, "2d").map_err(|e| e.to_string());
+        assert_eq!(p, Ok(HopperConfig::HOPPER_2D));
+        // A planar file's errors are the planar checks'; a broken file's the 1D parser's.
         let bad = two_d.replace("k_rad_s_per_m = 0.4", "k_rad_s_per_m = nan");
-        assert!(parse_model_config(&bad, "x").is_err());
-        let e = parse_model_config("[model", "y")
+        assert!(parse_config(&bad, "x").is_err());
+        let e = parse_config("[model", "y")
             .map(|_| ())
             .map_err(|e| e.to_string());
         assert_eq!(
             e,
-            parse_config("[model", "y")
+            parse_1d_config("[model", "y")
                 .map(|_| ())
                 .map_err(|e| e.to_string())
+        );
+        // The 1D-only parser refuses the planar sections as unknown.
+        let e = parse_1d_config(two_d, "2d").map_err(|e| e.to_string());
+        assert!(
+            e.as_ref()
+                .is_err_and(|m| m.contains("unknown section `[leg]`")),
+            "{e:?}"
         );
     }
 }

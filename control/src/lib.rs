@@ -12,4 +12,6 @@ pub mod params;
 pub mod planar;
 pub mod stance;
 
-pub use params::{CurrentLimits, EflParams, HopperConfig, ModelParams, RobustnessGrid, SimParams};
+pub use params::{
+    CurrentLimits, EflParams, HopperConfig, ModelParams, PlanarParts, RobustnessGrid, SimParams,
+};

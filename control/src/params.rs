@@ -2,6 +2,7 @@
 //!
 //! These are plain data. Loading them from TOML and validating them is `crate::config`.
 
+use crate::planar::{FlightGains, LegParams, PlanarParams};
 use serde::{Deserialize, Serialize};
 
 /// The physical parameters of the 1D hopper (Table I of the paper plus the assumed carriage travel).
@@ -83,15 +84,75 @@ pub struct RobustnessGrid {
     pub b1_max_n_s_per_m: f64,
 }
 
-/// Everything in `config/hopper-c.toml`.
+/// What the planar robot adds to the 1D one: the `[leg]` and `[flight]` sections of
+/// `config/hopper-2d.toml`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarParts {
+    pub leg: LegParams,
+    pub flight: FlightGains,
+}
+
+/// One robot's config: everything in `config/hopper-c.toml`, and for the planar robot
+/// (`config/hopper-2d.toml`) the planar parts too.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "ConfigFile", into = "ConfigFile")]
 pub struct HopperConfig {
     pub model: ModelParams,
     pub limits: CurrentLimits,
     pub efl: EflParams,
     pub sim: SimParams,
     pub robustness: RobustnessGrid,
+    /// `Some` for the planar robot.
+    pub planar: Option<PlanarParts>,
+}
+
+/// The file's layout: the planar sections are two optional top-level tables, both or neither.
+#[derive(Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigFile {
+    model: ModelParams,
+    limits: CurrentLimits,
+    efl: EflParams,
+    sim: SimParams,
+    robustness: RobustnessGrid,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    leg: Option<LegParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    flight: Option<FlightGains>,
+}
+
+impl TryFrom<ConfigFile> for HopperConfig {
+    type Error = &'static str;
+
+    fn try_from(f: ConfigFile) -> Result<Self, Self::Error> {
+        let planar = match (f.leg, f.flight) {
+            (Some(leg), Some(flight)) => Some(PlanarParts { leg, flight }),
+            (None, None) => None,
+            _ => return Err("a planar config has both `[leg]` and `[flight]`"),
+        };
+        Ok(HopperConfig {
+            model: f.model,
+            limits: f.limits,
+            efl: f.efl,
+            sim: f.sim,
+            robustness: f.robustness,
+            planar,
+        })
+    }
+}
+
+impl From<HopperConfig> for ConfigFile {
+    fn from(c: HopperConfig) -> Self {
+        ConfigFile {
+            model: c.model,
+            limits: c.limits,
+            efl: c.efl,
+            sim: c.sim,
+            robustness: c.robustness,
+            leg: c.planar.map(|p| p.leg),
+            flight: c.planar.map(|p| p.flight),
+        }
+    }
 }
 
 impl ModelParams {
@@ -144,5 +205,24 @@ impl HopperConfig {
             b1_min_n_s_per_m: 0.0,
             b1_max_n_s_per_m: 30.0,
         },
+        planar: None,
     };
+
+    /// The planar robot: Hopper C with the leg and the flight law of MODEL.md §6.
+    /// `config/hopper-2d.toml` holds the same values (a test checks it).
+    pub const HOPPER_2D: HopperConfig = HopperConfig {
+        planar: Some(PlanarParts {
+            leg: LegParams::HOPPER_2D,
+            flight: FlightGains::HOPPER_2D,
+        }),
+        ..HopperConfig::HOPPER_C
+    };
+
+    /// The planar dynamics' parameters (the model and the leg), for the planar robot.
+    pub fn planar_params(&self) -> Option<PlanarParams> {
+        self.planar.map(|p| PlanarParams {
+            model: self.model,
+            leg: p.leg,
+        })
+    }
 }

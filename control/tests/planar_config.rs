@@ -1,16 +1,16 @@
-//! `config/hopper-2d.toml` parses to exactly `PlanarConfig::HOPPER_2D`, its 1D sections are checked
+//! `config/hopper-2d.toml` parses to exactly `HopperConfig::HOPPER_2D`, its 1D sections are checked
 //! as `config/hopper-c.toml` is (same messages, same lines), and the planar sections get the same
 //! kinds of errors: unknown key with a suggestion, wrong unit, missing key, wrong type, rules.
 
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
-use control::config::{PLANAR_KEYS, parse_planar_config};
-use control::planar::params::PlanarConfig;
+use control::HopperConfig;
+use control::config::{PLANAR_KEYS, parse_config};
 
 const TEXT: &str = include_str!("../../config/hopper-2d.toml");
 
 fn err(text: &str) -> String {
-    parse_planar_config(text, "t.toml").unwrap_err().to_string()
+    parse_config(text, "t.toml").unwrap_err().to_string()
 }
 
 fn line_of(needle: &str) -> usize {
@@ -23,13 +23,14 @@ fn line_of(needle: &str) -> usize {
 #[test]
 fn the_shipped_file_is_the_built_in_config() {
     assert_eq!(
-        parse_planar_config(TEXT, "t.toml").unwrap(),
-        PlanarConfig::HOPPER_2D
+        parse_config(TEXT, "t.toml").unwrap(),
+        HopperConfig::HOPPER_2D
     );
+    let parts = HopperConfig::HOPPER_2D.planar.unwrap();
     let table: toml::Table = toml::from_str(TEXT).unwrap();
     for spec in PLANAR_KEYS {
         let v = table[spec.section][spec.name].as_float().unwrap();
-        assert_eq!(v, (spec.get)(&PlanarConfig::HOPPER_2D), "{}", spec.dotted());
+        assert_eq!(v, (spec.get)(&parts), "{}", spec.dotted());
     }
 }
 

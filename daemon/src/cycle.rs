@@ -50,7 +50,6 @@ use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand};
 use control::planar::StanceState2d;
 use control::planar::controller::{EnergyTarget, PlanarController};
-use control::planar::params::PlanarConfig;
 use control::stance::StanceState;
 use ipc_types::{
     CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, Phase, Plan,
@@ -120,6 +119,8 @@ pub enum CycleError {
     Estimator(#[from] EstimatorError),
     #[error("controller: {0}")]
     Controller(#[from] ControllerError),
+    #[error("the planar robot needs a planar model config (with [leg] and [flight])")]
+    NotPlanar,
 }
 
 /// The controller a [`Cycle`] runs: the config's kind, the believed model, and the narrower of
@@ -145,14 +146,17 @@ pub fn controller_for(cfg: &DaemonConfig, model: &HopperConfig) -> Result<Contro
 /// Public for the planner, which plans with the same one.
 pub fn planar_controller_for(
     cfg: &DaemonConfig,
-    planar: &PlanarConfig,
+    model: &HopperConfig,
 ) -> Result<PlanarController, CycleError> {
-    let limits = controller_for(cfg, &planar.hopper())?.limits();
+    let (Some(parts), Some(params)) = (model.planar, model.planar_params()) else {
+        return Err(CycleError::NotPlanar);
+    };
+    let limits = controller_for(cfg, model)?.limits();
     Ok(PlanarController::new(
-        &planar.planar(),
+        &params,
         limits,
-        &planar.efl,
-        planar.flight,
+        &model.efl,
+        parts.flight,
         EnergyTarget::Corrected,
     )?)
 }
@@ -209,13 +213,12 @@ impl Cycle {
     /// The planar robot: the layout must have the leg-angle axis and the boom encoder.
     pub fn new_planar(
         cfg: &DaemonConfig,
-        planar: &PlanarConfig,
+        model: &HopperConfig,
         layout: &CanLayout,
     ) -> Result<Self, CycleError> {
-        let model = planar.hopper();
         let estimator = Estimator::new_planar(layout, model.model.l0_m)?;
-        let pc = planar_controller_for(cfg, planar)?;
-        Self::build(cfg, &model, estimator, Some(pc))
+        let pc = planar_controller_for(cfg, model)?;
+        Self::build(cfg, model, estimator, Some(pc))
     }
 
     fn build(

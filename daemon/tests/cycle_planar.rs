@@ -6,8 +6,8 @@
 
 mod planar_rig;
 
+use control::HopperConfig;
 use control::planar::StanceState2d;
-use control::planar::params::PlanarConfig;
 use daemon::cycle::{CycleInputs, planar_controller_for};
 use daemon::reference::{command_on_table, fill_plan};
 use ipc_types::{CommandStatus, Phase, Plan};
@@ -16,7 +16,7 @@ use planar_rig::{Rig2d, Truth2d, arm, flight, with_command};
 #[test]
 fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_state() {
     let mut rig = Rig2d::new();
-    let pc = planar_controller_for(&rig.cfg, &PlanarConfig::HOPPER_2D).unwrap();
+    let pc = planar_controller_for(&rig.cfg, &HopperConfig::HOPPER_2D).unwrap();
     // Not ready while the leg angle and the boom are silent.
     rig.planar_nodes_send = false;
     let a = arm();

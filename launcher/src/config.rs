@@ -113,8 +113,8 @@ mod tests {
         assert!(section("[leg_angle]") && section("[boom_encoder]"), "{can}");
         assert!(can.contains("watchdog_s = 0.5 "), "{can}");
         let text = std::fs::read_to_string(d.resolve(&path, &d.files.model_config)).unwrap();
-        let m = control::config::parse_model_config(&text, "relaxed model").unwrap();
-        assert!(m.planar().is_some());
+        let m = control::config::parse_config(&text, "relaxed model").unwrap();
+        assert!(m.planar.is_some());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

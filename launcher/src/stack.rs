@@ -244,9 +244,8 @@ fn configs(spec: &StackSpec) -> Result<Configs, LaunchError> {
     let text = std::fs::read_to_string(&model_path)
         .map_err(|e| LaunchError::Config(format!("{}: cannot read: {e}", model_path.display())))?;
     // 1D or planar (config/hopper-2d.toml): hopper-sim and hopperd tell them apart themselves.
-    let model = control::config::parse_model_config(&text, &model_path.display().to_string())
-        .map_err(|e| LaunchError::Config(e.to_string()))?
-        .hopper();
+    let model = control::config::parse_config(&text, &model_path.display().to_string())
+        .map_err(|e| LaunchError::Config(e.to_string()))?;
     Ok(Configs {
         l0_m: model.model.l0_m,
         can: Some(d.resolve(path, &d.files.can_config)),

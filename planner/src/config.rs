@@ -7,7 +7,6 @@
 //! hopperd's limits would be a fault there.
 
 use control::HopperConfig;
-use control::planar::params::PlanarConfig;
 use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use std::path::Path;
 
@@ -27,11 +26,10 @@ pub enum ConfigError {
 pub struct PlannerConfig {
     /// Period of the plan table (hopperd's control period).
     pub period_s: f64,
-    /// The model the planner believes (the model config hopperd's controller uses).
+    /// The model the planner believes (the model config hopperd's controller uses). When it is
+    /// planar (config/hopper-2d.toml) the stances are planned with the corrected target
+    /// (eqs. 18–21).
     pub model: HopperConfig,
-    /// The planar robot's config when the model config is planar (config/hopper-2d.toml): the
-    /// stances are then planned with the corrected target (eqs. 18–21).
-    pub planar: Option<PlanarConfig>,
     /// hopperd's config: the planner's controller is built from it as hopperd builds its own
     /// (daemon::cycle::controller_for), so the FF search runs within hopperd's current limits.
     pub daemon: DaemonConfig,
@@ -53,11 +51,9 @@ impl PlannerConfig {
             file: name.clone(),
             detail: e.to_string(),
         })?;
-        let model = control::config::parse_model_config(&text, &name)
+        let model = control::config::parse_config(&text, &name)
             .map_err(|e| ConfigError::Model(e.to_string()))?;
-        let mut cfg = Self::from_parts(daemon, model.hopper());
-        cfg.planar = model.planar().copied();
-        Ok(cfg)
+        Ok(Self::from_parts(daemon, model))
     }
 
     /// The planner's view of a validated daemon config and model config.
@@ -65,7 +61,6 @@ impl PlannerConfig {
         Self {
             period_s: daemon.rt.period_s,
             model,
-            planar: None,
             daemon,
         }
     }

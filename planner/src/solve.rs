@@ -60,8 +60,8 @@ impl StancePlanner {
     /// limits hopperd checks it against. Only its FF planner is used (hopperd applies its law).
     pub fn new(cfg: &PlannerConfig) -> Result<Self, CycleError> {
         let controller = controller_for(&cfg.daemon, &cfg.model)?;
-        let planar = match &cfg.planar {
-            Some(p) => Some(planar_controller_for(&cfg.daemon, p)?),
+        let planar = match &cfg.model.planar {
+            Some(_) => Some(planar_controller_for(&cfg.daemon, &cfg.model)?),
             None => None,
         };
         Ok(Self {
@@ -254,9 +254,8 @@ mod tests {
 
     #[test]
     fn a_planar_config_plans_with_the_corrected_target_from_the_2d_touchdown_state() {
-        use control::planar::params::PlanarConfig;
         let mut cfg = PlannerConfig::load(None).unwrap();
-        cfg.planar = Some(PlanarConfig::HOPPER_2D);
+        cfg.model = HopperConfig::HOPPER_2D;
         let p = StancePlanner::new(&cfg).unwrap();
         let theta = -0.07;
         let mut td = touchdown(0.634, 0.004, 0.674);
@@ -274,7 +273,7 @@ mod tests {
         );
         // The same plan as the in-process planar controller's from the same state.
         let pc =
-            daemon::cycle::planar_controller_for(&cfg.daemon, &PlanarConfig::HOPPER_2D).unwrap();
+            daemon::cycle::planar_controller_for(&cfg.daemon, &HopperConfig::HOPPER_2D).unwrap();
         let x = StanceState2d {
             la_m: td.la_m,
             l_m: td.l_m,

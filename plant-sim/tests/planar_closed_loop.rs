@@ -4,9 +4,9 @@
 
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
+use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use control::planar::controller::{EnergyTarget, PlanarController};
-use control::planar::params::PlanarConfig;
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{LoopSettings, run_apex_schedule};
 use plant_sim::planar::PlanarStart;
@@ -30,23 +30,24 @@ fn schedule() -> (f64, Vec<f64>) {
     (initial, numbers(list))
 }
 
-fn run_2d(cfg: &PlanarConfig, target: EnergyTarget) -> PlanarRun {
+fn run_2d(cfg: &HopperConfig, target: EnergyTarget) -> PlanarRun {
     let (initial, apexes) = schedule();
-    let p = cfg.planar();
-    let c = PlanarController::new(&p, cfg.limits, &cfg.efl, cfg.flight, target).unwrap();
+    let p = cfg.planar_params().unwrap();
+    let flight = cfg.planar.unwrap().flight;
+    let c = PlanarController::new(&p, cfg.limits, &cfg.efl, flight, target).unwrap();
     let settings = PlanarLoopSettings {
         control_period_s: cfg.sim.control_period_s,
         start: PlanarStart {
             apex_m: initial,
-            dx_m_per_s: cfg.flight.xdot_ref_m_per_s,
-            theta_rad: cfg.flight.theta0_rad,
+            dx_m_per_s: flight.xdot_ref_m_per_s,
+            theta_rad: flight.theta0_rad,
         },
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
     };
     run_planar_schedule(&p, &c, &apexes, &settings, &mut |_| {}).unwrap()
 }
 
-fn ae_1d(cfg: &PlanarConfig) -> f64 {
+fn ae_1d(cfg: &HopperConfig) -> f64 {
     let (initial, apexes) = schedule();
     let c = Controller::new(
         ControllerKind::FfEfl,
@@ -68,7 +69,7 @@ fn ae_1d(cfg: &PlanarConfig) -> f64 {
 
 #[test]
 fn corrected_tracks_like_1d_and_naive_shows_the_offset() {
-    let cfg = PlanarConfig::HOPPER_2D;
+    let cfg = HopperConfig::HOPPER_2D;
     let one_d = ae_1d(&cfg);
     let naive = run_2d(&cfg, EnergyTarget::Naive);
     let corrected = run_2d(&cfg, EnergyTarget::Corrected);

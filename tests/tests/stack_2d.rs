@@ -7,8 +7,8 @@
 
 mod common;
 
+use control::HopperConfig;
 use control::planar::controller::{EnergyTarget, PlanarController};
-use control::planar::params::PlanarConfig;
 use launcher::{Stack, StackSpec};
 use plant_sim::Terrain;
 use plant_sim::planar::PlanarStart;
@@ -38,13 +38,14 @@ fn tolerant_2d_config() -> PathBuf {
 }
 
 /// `hopper study 2d --corrected` in process over the first `n` hops of the study schedule.
-fn in_process(cfg: &PlanarConfig, n: usize) -> PlanarRun {
+fn in_process(cfg: &HopperConfig, n: usize) -> PlanarRun {
     let (initial_apex_m, apex_m) = common::study_schedule();
+    let (params, flight) = (cfg.planar_params().unwrap(), cfg.planar.unwrap().flight);
     let controller = PlanarController::new(
-        &cfg.planar(),
+        &params,
         cfg.limits,
         &cfg.efl,
-        cfg.flight,
+        flight,
         EnergyTarget::Corrected,
     )
     .unwrap();
@@ -52,26 +53,19 @@ fn in_process(cfg: &PlanarConfig, n: usize) -> PlanarRun {
         control_period_s: cfg.sim.control_period_s,
         start: PlanarStart {
             apex_m: initial_apex_m,
-            dx_m_per_s: cfg.flight.xdot_ref_m_per_s,
-            theta_rad: cfg.flight.theta0_rad,
+            dx_m_per_s: flight.xdot_ref_m_per_s,
+            theta_rad: flight.theta0_rad,
         },
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
     };
-    run_planar_schedule(
-        &cfg.planar(),
-        &controller,
-        &apex_m[..n],
-        &settings,
-        &mut |_| {},
-    )
-    .unwrap()
+    run_planar_schedule(&params, &controller, &apex_m[..n], &settings, &mut |_| {}).unwrap()
 }
 
 #[test]
 fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     common::namespace("stack2d");
     let bins = common::binaries();
-    let cfg = control::config::parse_planar_config(MODEL_2D, "config/hopper-2d.toml").unwrap();
+    let cfg = control::config::parse_config(MODEL_2D, "config/hopper-2d.toml").unwrap();
     let mut spec = StackSpec::new(&common::bus("stack2d"));
     spec.config = Some(tolerant_2d_config());
     spec.schedule = Some(common::study_schedule_file("stack2d"));
@@ -140,7 +134,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     // Forward: the boom's x over hopperd's time since its first cycle (x = 0 there).
     let speed = last.x_m / last.t_s;
     let speed_ref = reference.mean_forward_speed_m_per_s();
-    let xdot_r = cfg.flight.xdot_ref_m_per_s;
+    let xdot_r = cfg.planar.unwrap().flight.xdot_ref_m_per_s;
     eprintln!(
         "AE stack {multi:.4} %, in-process {single:.4} %; largest apex difference {:.3} mm; \
          forward speed {speed:.4} m/s (x {:.3} m at t {:.3} s), in-process {speed_ref:.4} m/s, ẋ_r {xdot_r} m/s",

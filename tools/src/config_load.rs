@@ -5,7 +5,7 @@
 
 use crate::CliError;
 use control::HopperConfig;
-use control::config::parse_config;
+use control::config::parse_1d_config;
 use std::path::Path;
 
 /// The shipped config, compiled in so that `hopper model stance` works from any directory.
@@ -17,13 +17,13 @@ pub const DEFAULT_SOURCE: &str = "config/hopper-c.toml (embedded default)";
 /// The config in `path`, or the embedded default with no path. Never panics on bad input.
 pub fn load(path: Option<&Path>) -> Result<HopperConfig, CliError> {
     let Some(path) = path else {
-        return parse_config(DEFAULT_TEXT, DEFAULT_SOURCE)
+        return parse_1d_config(DEFAULT_TEXT, DEFAULT_SOURCE)
             .map_err(|e| CliError::Input(e.to_string()));
     };
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path)
         .map_err(|e| CliError::Input(format!("cannot read config file {name}: {e}")))?;
-    parse_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))
+    parse_1d_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))
 }
 
 /// How a summary names where the config came from.

@@ -27,7 +27,6 @@ use crate::cli_error::CliError;
 use crate::study::schedule::{BUILT_IN, Schedule};
 use clap::Args;
 use control::HopperConfig;
-use control::config::ModelConfig;
 use control::controller::ControllerKind;
 use daemon::service::signals;
 use launcher::binaries::{BUILD_COMMAND, Binaries};
@@ -102,7 +101,7 @@ enum Chosen {
 /// The `--config` file and the model it comes to.
 struct Configs {
     chosen: Chosen,
-    model: ModelConfig,
+    model: HopperConfig,
 }
 
 impl Configs {
@@ -110,13 +109,13 @@ impl Configs {
         let Some(path) = path else {
             return Ok(Self {
                 chosen: Chosen::Embedded,
-                model: ModelConfig::OneD(HopperConfig::HOPPER_C),
+                model: HopperConfig::HOPPER_C,
             });
         };
         let text = std::fs::read_to_string(path)
             .map_err(|e| CliError::Input(format!("--config {}: {e}", path.display())))?;
         if is_model_config(&text) {
-            let model = control::config::parse_model_config(&text, &path.display().to_string())
+            let model = control::config::parse_config(&text, &path.display().to_string())
                 .map_err(|e| CliError::Input(e.to_string()))?;
             return Ok(Self {
                 chosen: Chosen::Model(text),
@@ -136,7 +135,7 @@ impl Configs {
                 model_path.display()
             ))
         })?;
-        let model = control::config::parse_model_config(&text, &model_path.display().to_string())
+        let model = control::config::parse_config(&text, &model_path.display().to_string())
             .map_err(|e| CliError::Input(e.to_string()))?;
         Ok(Self {
             chosen: Chosen::Daemon(path.to_path_buf()),
@@ -170,7 +169,7 @@ impl Configs {
             Chosen::Model(text) => {
                 let model = ModelText {
                     toml: text,
-                    planar: self.model.planar().is_some(),
+                    planar: self.model.planar.is_some(),
                 };
                 write_relaxed_config_with_model(scratch, stale_cycles, watchdog_s, model)
             }
@@ -221,7 +220,7 @@ fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
 }
 
 /// The stack to start, and the model it runs (for the summary).
-fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, ModelConfig), CliError> {
+fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), CliError> {
     let bus = args
         .bus
         .clone()
@@ -236,7 +235,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, ModelConfig), CliE
         ))
     })?;
     let configs = Configs::read(args.config.as_deref())?;
-    let model = configs.model.hopper();
+    let model = configs.model;
     let (schedule, start_apex_m) = schedule(args, &model, scratch)?;
     let timing = timing(args, on_robot)?;
     let mut spec = match timing {
@@ -485,7 +484,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
     );
     let mut stack = Stack::start(&spec, &bins).map_err(|e| CliError::Runtime(e.to_string()))?;
     let ending = hop(&mut stack, want, timeout);
-    let forward = model.planar().map(|p| {
+    let forward = model.planar.map(|p| {
         (
             stack.collector().forward_speed_m_per_s(),
             p.flight.xdot_ref_m_per_s,

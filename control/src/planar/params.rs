@@ -1,7 +1,8 @@
 //! Parameters of the planar hopper: the 1D model plus the leg's mass distribution, and the
-//! flight leg-angle law (eq. 17). Plain data; loading is `crate::config::parse_planar_config`.
+//! flight leg-angle law (eq. 17). Plain data; the config's planar
+//! parts are `crate::params::PlanarParts`, loaded by `crate::config::parse_config`.
 
-use crate::params::{HopperConfig, ModelParams};
+use crate::params::ModelParams;
 use serde::{Deserialize, Serialize};
 
 /// How the leg (rod and foot, the unsprung mass `m_f` of the 1D model) is built. MODEL.md §6:
@@ -42,19 +43,6 @@ pub struct PlanarParams {
     pub leg: LegParams,
 }
 
-/// Everything in `config/hopper-2d.toml`: the 1D config plus `[leg]` and `[flight]`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlanarConfig {
-    pub model: ModelParams,
-    pub limits: crate::params::CurrentLimits,
-    pub efl: crate::params::EflParams,
-    pub sim: crate::params::SimParams,
-    pub robustness: crate::params::RobustnessGrid,
-    pub leg: LegParams,
-    pub flight: FlightGains,
-}
-
 impl LegParams {
     /// MODEL.md §6 for Hopper C: centre of mass at L0/2, inertia m_f (L0/2)² about the hip.
     pub const HOPPER_2D: LegParams = LegParams {
@@ -74,37 +62,6 @@ impl FlightGains {
         zeta: 1.0,
         tau_max_n_m: 20.0,
     };
-}
-
-impl PlanarConfig {
-    /// The embedded default; `config/hopper-2d.toml` holds the same values (a test checks it).
-    pub const HOPPER_2D: PlanarConfig = PlanarConfig {
-        model: HopperConfig::HOPPER_C.model,
-        limits: HopperConfig::HOPPER_C.limits,
-        efl: HopperConfig::HOPPER_C.efl,
-        sim: HopperConfig::HOPPER_C.sim,
-        robustness: HopperConfig::HOPPER_C.robustness,
-        leg: LegParams::HOPPER_2D,
-        flight: FlightGains::HOPPER_2D,
-    };
-
-    /// The 1D part.
-    pub fn hopper(&self) -> HopperConfig {
-        HopperConfig {
-            model: self.model,
-            limits: self.limits,
-            efl: self.efl,
-            sim: self.sim,
-            robustness: self.robustness,
-        }
-    }
-
-    pub fn planar(&self) -> PlanarParams {
-        PlanarParams {
-            model: self.model,
-            leg: self.leg,
-        }
-    }
 }
 
 impl PlanarParams {

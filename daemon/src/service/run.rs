@@ -101,7 +101,7 @@ fn run(opts: &Options) -> Result<(), Failure> {
         },
         s.bus,
         s.cfg.controller.kind,
-        if s.planar.is_some() {
+        if s.model.planar.is_some() {
             " (planar robot: leg-angle law in flight, corrected FF+EFL in stance)"
         } else {
             ""
@@ -116,15 +116,15 @@ fn run(opts: &Options) -> Result<(), Failure> {
             format!(", apex schedule of {} entries", s.schedule.len())
         }
     );
-    let mut cycle = match &s.planar {
+    let mut cycle = match &s.model.planar {
         None => Cycle::new(&s.cfg, &s.model, &s.layout),
-        Some(p) => Cycle::new_planar(&s.cfg, p, &s.layout),
+        Some(_) => Cycle::new_planar(&s.cfg, &s.model, &s.layout),
     }
     .map_err(|e| Failure::Input(e.to_string()))?;
     if !s.schedule.is_empty() {
         cycle.set_apex_schedule(&s.schedule);
     }
-    let drives = match &s.planar {
+    let drives = match &s.model.planar {
         None => Drives::new(&s.layout).map_err(|e| e.to_string()),
         Some(_) => Drives::new_planar(&s.layout).map_err(|e| e.to_string()),
     }

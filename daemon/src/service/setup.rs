@@ -7,9 +7,7 @@ use crate::service::options::{Options, load_schedule};
 use can_driver::BusSpec;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
-use control::config::ModelConfig;
 use control::controller::ControllerKind;
-use control::planar::params::PlanarConfig;
 use std::path::Path;
 
 /// The embedded copy of config/hopper-c.toml (the default config's `files.model_config`).
@@ -20,9 +18,8 @@ const EMBEDDED: &str = "(embedded) config/hopperd.toml";
 #[derive(Debug, Clone)]
 pub struct Setup {
     pub cfg: DaemonConfig,
+    /// The believed model; planar when `files.model_config` is (config/hopper-2d.toml).
     pub model: HopperConfig,
-    /// The planar robot's config when `files.model_config` is planar (config/hopper-2d.toml).
-    pub planar: Option<PlanarConfig>,
     pub layout: CanLayout,
     pub bus: BusSpec,
     /// The `--schedule` entries (empty without one).
@@ -31,7 +28,7 @@ pub struct Setup {
 
 /// Reads and checks everything the options name. The error is the message for exit code 2.
 pub fn load(opts: &Options) -> Result<Setup, String> {
-    let (mut cfg, config, layout) = match &opts.config {
+    let (mut cfg, model, layout) = match &opts.config {
         Some(path) => from_file(path)?,
         None => embedded()?,
     };
@@ -59,25 +56,24 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
     };
     Ok(Setup {
         cfg,
-        model: config.hopper(),
-        planar: config.planar().copied(),
+        model,
         layout,
         bus,
         schedule,
     })
 }
 
-fn embedded() -> Result<(DaemonConfig, ModelConfig, CanLayout), String> {
+fn embedded() -> Result<(DaemonConfig, HopperConfig, CanLayout), String> {
     let cfg =
         DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, EMBEDDED).map_err(|e| e.to_string())?;
     let model =
         control::config::parse_config(DEFAULT_MODEL_TOML, "(embedded) config/hopper-c.toml")
             .map_err(|e| e.to_string())?;
     let layout = CanLayout::embedded().map_err(|e| e.to_string())?;
-    Ok((cfg, ModelConfig::OneD(model), layout))
+    Ok((cfg, model, layout))
 }
 
-fn from_file(path: &Path) -> Result<(DaemonConfig, ModelConfig, CanLayout), String> {
+fn from_file(path: &Path) -> Result<(DaemonConfig, HopperConfig, CanLayout), String> {
     let cfg = DaemonConfig::load(path).map_err(|e| e.to_string())?;
     let model_path = cfg.resolve(path, &cfg.files.model_config);
     let text = std::fs::read_to_string(&model_path).map_err(|e| {
@@ -87,7 +83,7 @@ fn from_file(path: &Path) -> Result<(DaemonConfig, ModelConfig, CanLayout), Stri
             model_path.display()
         )
     })?;
-    let model = control::config::parse_model_config(&text, &model_path.display().to_string())
+    let model = control::config::parse_config(&text, &model_path.display().to_string())
         .map_err(|e| e.to_string())?;
     let can_path = cfg.resolve(path, &cfg.files.can_config);
     let layout = CanLayout::load(&can_path).map_err(|e| e.to_string())?;

@@ -6,7 +6,7 @@ use can_driver::CanFrame;
 use can_driver::cansimple::Message;
 use can_driver::layout::CanLayout;
 use can_driver::units::AxisUnits;
-use control::planar::params::PlanarConfig;
+use control::HopperConfig;
 use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use daemon::cycle::{Cycle, CycleInputs, CycleOutput};
 use ipc_types::{CommandKind, CommandRequest};
@@ -49,7 +49,7 @@ impl Rig2d {
     pub fn new() -> Self {
         let layout = CanLayout::from_toml_str(CAN_2D, "can-2d").unwrap();
         let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "test").unwrap();
-        let cycle = Cycle::new_planar(&cfg, &PlanarConfig::HOPPER_2D, &layout).unwrap();
+        let cycle = Cycle::new_planar(&cfg, &HopperConfig::HOPPER_2D, &layout).unwrap();
         Self {
             layout,
             cfg,

@@ -21,7 +21,6 @@ use can_driver::layout::CanLayout;
 use can_driver::{BusEvent, CanBus, open_bus};
 use clap::Parser;
 use control::HopperConfig;
-use control::config::ModelConfig;
 use plant_sim::emulator::clock::{Deadlines, monotonic_ns};
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
 use plant_sim::planar::{PlanarPlant, PlanarStart};
@@ -148,9 +147,9 @@ struct Setup {
     layout: CanLayout,
 }
 
-fn load_model(path: Option<&Path>) -> Result<ModelConfig, Failure> {
+fn load_model(path: Option<&Path>) -> Result<HopperConfig, Failure> {
     let Some(path) = path else {
-        return Ok(ModelConfig::OneD(HopperConfig::HOPPER_C));
+        return Ok(HopperConfig::HOPPER_C);
     };
     let text = std::fs::read_to_string(path).map_err(|e| {
         Failure::Input(format!(
@@ -158,7 +157,7 @@ fn load_model(path: Option<&Path>) -> Result<ModelConfig, Failure> {
             path.display()
         ))
     })?;
-    control::config::parse_model_config(&text, &path.display().to_string())
+    control::config::parse_config(&text, &path.display().to_string())
         .map_err(|e| Failure::Input(e.to_string()))
 }
 
@@ -171,8 +170,7 @@ fn load_layout(path: Option<&Path>) -> Result<CanLayout, Failure> {
 }
 
 fn setup(args: &Args) -> Result<Setup, Failure> {
-    let config = load_model(args.config.as_deref())?;
-    let model = config.hopper();
+    let model = load_model(args.config.as_deref())?;
     let layout = load_layout(args.can_config.as_deref())?;
     if let Some(d) = args.duration_s
         && !(d.is_finite() && d > 0.0)
@@ -194,19 +192,19 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     };
     let bad_plant =
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
-    let emulator = match config.planar() {
-        None => {
-            let plant = Plant::new(model.model, terrain, args.start_apex_m).map_err(bad_plant)?;
-            Emulator::new(plant, &cfg)
-        }
-        Some(p) => {
+    let emulator = match (model.planar, model.planar_params()) {
+        (Some(p), Some(params)) => {
             let start = PlanarStart {
                 apex_m: args.start_apex_m,
                 dx_m_per_s: p.flight.xdot_ref_m_per_s,
                 theta_rad: p.flight.theta0_rad,
             };
-            let plant = PlanarPlant::new(p.planar(), terrain, start).map_err(bad_plant)?;
+            let plant = PlanarPlant::new(params, terrain, start).map_err(bad_plant)?;
             Emulator::new_planar(plant, &cfg)
+        }
+        _ => {
+            let plant = Plant::new(model.model, terrain, args.start_apex_m).map_err(bad_plant)?;
+            Emulator::new(plant, &cfg)
         }
     }
     .map_err(|e| Failure::Input(e.to_string()))?;

@@ -24,5 +24,5 @@ pub fn load_config(common: &CommonArgs) -> Result<HopperConfig, CliError> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path)
         .map_err(|e| CliError::Input(format!("cannot read config file {name}: {e}")))?;
-    control::config::parse_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))
+    control::config::parse_1d_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))
 }

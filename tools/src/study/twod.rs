@@ -10,10 +10,9 @@ use crate::study::output::{self, Csv};
 use crate::study::progress::Progress;
 use crate::study::schedule::Schedule;
 use crate::study_cmd::TwoDArgs;
+use control::HopperConfig;
 use control::controller::ControllerKind;
-use control::planar::PlanarParams;
 use control::planar::controller::{EnergyTarget, PlanarController};
-use control::planar::params::PlanarConfig;
 use plant_sim::Terrain;
 use plant_sim::planar::PlanarStart;
 use plant_sim::planar::closed_loop::{
@@ -34,26 +33,31 @@ pub struct TwoDResult {
 const TRACE_EVERY: usize = 2;
 
 /// The config: `--config FILE` (a `config/hopper-2d.toml`-like file) or the built-in values.
-pub fn load_config(path: Option<&std::path::Path>) -> Result<PlanarConfig, CliError> {
+pub fn load_config(path: Option<&std::path::Path>) -> Result<HopperConfig, CliError> {
     let Some(path) = path else {
-        return Ok(PlanarConfig::HOPPER_2D);
+        return Ok(HopperConfig::HOPPER_2D);
     };
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path)
         .map_err(|e| CliError::Input(format!("cannot read config file {name}: {e}")))?;
-    control::config::parse_planar_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))
+    let cfg =
+        control::config::parse_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))?;
+    control::config::require_planar(&cfg, &name).map_err(|e| CliError::Input(e.to_string()))?;
+    Ok(cfg)
 }
 
 /// Runs the 2D study and the 1D yardstick (no files written).
 pub fn simulate(
-    cfg: &PlanarConfig,
+    cfg: &HopperConfig,
     schedule: &Schedule,
     seed: u64,
     target: EnergyTarget,
     progress: Option<&Progress>,
 ) -> Result<TwoDResult, CliError> {
-    let params: PlanarParams = cfg.planar();
-    let controller = PlanarController::new(&params, cfg.limits, &cfg.efl, cfg.flight, target)
+    let (Some(parts), Some(params)) = (cfg.planar, cfg.planar_params()) else {
+        return Err(CliError::Input("the 2D study needs a planar config".into()));
+    };
+    let controller = PlanarController::new(&params, cfg.limits, &cfg.efl, parts.flight, target)
         .map_err(|e| CliError::Input(format!("controller: {e}")))?;
     let terrain = Terrain::new(seed, cfg.sim.terrain_amplitude_m)
         .map_err(|e| CliError::Input(format!("terrain: {e}")))?;
@@ -61,8 +65,8 @@ pub fn simulate(
         control_period_s: cfg.sim.control_period_s,
         start: PlanarStart {
             apex_m: schedule.initial_apex_m,
-            dx_m_per_s: cfg.flight.xdot_ref_m_per_s,
-            theta_rad: cfg.flight.theta0_rad,
+            dx_m_per_s: parts.flight.xdot_ref_m_per_s,
+            theta_rad: parts.flight.theta0_rad,
         },
         terrain,
     };
@@ -93,7 +97,10 @@ pub fn simulate(
         p.tick();
     }
     let setup = LoopSetup {
-        cfg: cfg.hopper(),
+        cfg: HopperConfig {
+            planar: None,
+            ..*cfg
+        },
         believed: cfg.model,
         kind: ControllerKind::FfEfl,
         jounce_ff: false,
