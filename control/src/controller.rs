@@ -30,14 +30,19 @@ use crate::params::{CurrentLimits, EflParams, ModelParams};
 use crate::stance::StanceState;
 use thiserror::Error;
 
-/// Which stance control law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which stance control law: the one type for the command line (`--controller`, through the
+/// `clap` feature), the config files (`controller.kind`, through serde) and the code. Its names
+/// are `ff`, `efl` and `ffefl` everywhere. (The variants' doc lines are the CLI's help text.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum ControllerKind {
-    /// Constant u_FF through the stance.
+    /// Feed-forward constant current (eqs. 9–11).
     Ff,
-    /// u = (v − ε)/β tracking the FF plan's reference.
+    /// Extended Feedback Linearization (eqs. 12–15).
     Efl,
-    /// u_FF plus the EFL's correction relative to the plan (see the module docs).
+    /// FF + EFL (eq. 16).
+    #[cfg_attr(feature = "clap", value(name = "ffefl"))]
     FfEfl,
 }
 
@@ -56,6 +61,25 @@ impl ControllerKind {
     /// The inverse of [`ControllerKind::name`].
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// A name that is none of `ff`, `efl`, `ffefl`.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("{0:?} is not a controller: one of ff, efl, ffefl")]
+pub struct UnknownController(pub String);
+
+impl std::str::FromStr for ControllerKind {
+    type Err = UnknownController;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::from_name(s).ok_or_else(|| UnknownController(s.to_string()))
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -179,7 +203,7 @@ impl Controller {
         }
         let (u_ff_a, u_efl_a) = match self.kind {
             ControllerKind::Ff => (reference.u_ff_a, 0.0),
-            ControllerKind::Efl => (0.0, self.efl.command(&efl_state(x), &reference.leg)),
+            ControllerKind::Efl => (0.0, self.efl.command(&EflState::from(x), &reference.leg)),
             ControllerKind::FfEfl => (reference.u_ff_a, self.efl_correction(&reference.state, x)),
         };
         self.saturate(u_ff_a, u_efl_a)
@@ -211,8 +235,8 @@ impl Controller {
     /// the correction is exactly 0 on the plan also where the smoothing differs from sgn.
     fn efl_correction(&self, x_ref: &StanceState, x: &StanceState) -> f64 {
         let model = self.efl.model();
-        let d = model.derivatives(&efl_state(x));
-        let d_ref = model.derivatives(&efl_state(x_ref));
+        let d = model.derivatives(&EflState::from(x));
+        let d_ref = model.derivatives(&EflState::from(x_ref));
         let reference = LegReference {
             derivatives: [
                 d_ref.l_m,
@@ -234,13 +258,4 @@ pub struct PlanReference {
     pub u_ff_a: f64,
     pub state: StanceState,
     pub leg: LegReference,
-}
-
-fn efl_state(x: &StanceState) -> EflState {
-    EflState {
-        la_m: x.la_m,
-        l_m: x.l_m,
-        dla_m_per_s: x.dla_m_per_s,
-        dl_m_per_s: x.dl_m_per_s,
-    }
 }

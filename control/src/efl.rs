@@ -22,6 +22,7 @@
 
 use crate::gains::{EflGains, GainError};
 use crate::params::{EflParams, ModelParams};
+use crate::stance_state::StanceState;
 use std::f64::consts::FRAC_2_PI;
 use thiserror::Error;
 
@@ -43,6 +44,18 @@ pub struct EflState {
     pub l_m: f64,
     pub dla_m_per_s: f64,
     pub dl_m_per_s: f64,
+}
+
+/// The stance solution's state is the EFL's X.
+impl From<&StanceState> for EflState {
+    fn from(x: &StanceState) -> Self {
+        EflState {
+            la_m: x.la_m,
+            l_m: x.l_m,
+            dla_m_per_s: x.dla_m_per_s,
+            dl_m_per_s: x.dl_m_per_s,
+        }
+    }
 }
 
 /// L and its first three derivatives from the state, and the affine jounce L'''' = β·u + ε.

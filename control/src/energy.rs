@@ -2,7 +2,8 @@
 //!
 //! Everything is computed from the closed form of the stance pieces, integrals in closed form
 //! (products of exponentials integrate exactly), not as differences of energies, so that the closure
-//! `E(touchdown) + actuator work − losses − E(end) = 0` is a real check of the solution.
+//! `E(touchdown) + actuator work − losses − E(end) = 0` is a real check of the solution (that
+//! integration over the pieces is `stance::ledger`, which reads their closed forms).
 //!
 //! Definitions (state x = [La, L, dLa, dL]):
 //! * kinetic `½·ms·dL² + ½·me·dLa²`, potential `ms·g·L`, spring `½·k·(c + La + L0 − L)²`;
@@ -18,7 +19,7 @@
 //! apex, `½·ms·v_lo²` with `v_lo = sqrt(2g(h_des − ground − L0)) / (1 − ρ)` (see [`required_e_delta_j`]).
 
 use crate::params::ModelParams;
-use crate::stance::{CarriageMode, LegMode, StanceSolution, StanceState};
+use crate::stance_state::StanceState;
 
 /// The energy ledger of a stance from touchdown to some time t. All values in joules.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -95,57 +96,11 @@ pub fn required_e_delta_j(p: &ModelParams, e_td_j: f64, apex_des_m: f64, ground_
     0.5 * p.ms_kg * v_lo * v_lo - e_td_j
 }
 
-fn kinetic(p: &ModelParams, x: &StanceState) -> f64 {
+pub(crate) fn kinetic(p: &ModelParams, x: &StanceState) -> f64 {
     0.5 * p.ms_kg * x.dl_m_per_s * x.dl_m_per_s + 0.5 * p.me_kg * x.dla_m_per_s * x.dla_m_per_s
 }
 
-fn spring(p: &ModelParams, x: &StanceState) -> f64 {
+pub(crate) fn spring(p: &ModelParams, x: &StanceState) -> f64 {
     let d = p.c_m + x.la_m + p.l0_m - x.l_m;
     0.5 * p.k_n_per_m * d * d
-}
-
-/// The ledger of `sol` from touchdown to `t_s` (already clamped to the stance).
-pub(crate) fn ledger_until(sol: &StanceSolution, t_s: f64) -> EnergyLedger {
-    let p = sol.params_ref();
-    let td = sol.touchdown();
-    let end = sol.state_at(t_s);
-    let mut e = EnergyLedger {
-        kinetic_td_j: kinetic(p, &td),
-        potential_td_j: p.ms_kg * p.g_m_per_s2 * td.l_m,
-        spring_td_j: spring(p, &td),
-        kinetic_j: kinetic(p, &end),
-        potential_j: p.ms_kg * p.g_m_per_s2 * end.l_m,
-        spring_j: spring(p, &end),
-        actuator_work_j: p.gamma_n_per_a * sol.current_a() * (end.la_m - td.la_m),
-        ..EnergyLedger::default()
-    };
-    for piece in sol.pieces() {
-        if piece.t_start_s > t_s {
-            break;
-        }
-        e.loss_stop_impact_j += piece.impact_loss_j();
-        let tau = t_s.min(piece.t_end_s) - piece.t_start_s;
-        let b = &piece.basis;
-        let (dla, dl) = (b.derivative(&piece.la), b.derivative(&piece.l));
-        let s0 = piece.state_at(piece.t_start_s);
-        let s1 = piece.state_at(piece.t_start_s + tau);
-        let carriage_dir = match piece.mode.carriage {
-            CarriageMode::SlidingPositive => 1.0,
-            CarriageMode::SlidingNegative => -1.0,
-            _ => 0.0,
-        };
-        let leg_dir = match piece.mode.leg {
-            LegMode::Extending => 1.0,
-            LegMode::Compressing => -1.0,
-            LegMode::Stuck => 0.0,
-        };
-        e.loss_b1_j += p.b1_n_s_per_m * b.integral_of_product(&dla, &dla, tau);
-        e.loss_b2_j += p.b2_n_s_per_m * b.integral_of_product(&dl, &dl, tau);
-        // Within a piece the velocity keeps its sign, so ∫|v| is the signed displacement.
-        e.loss_f1_j += p.f1_n * carriage_dir * (s1.la_m - s0.la_m);
-        e.loss_f2_j += p.f2_n * leg_dir * (s1.l_m - s0.l_m);
-        e.carriage_on_leg_work_j += p.k_n_per_m * b.integral_of_product(&piece.la, &dl, tau);
-    }
-    e.aed_j = e.carriage_on_leg_work_j - e.loss_b2_j - e.loss_f2_j;
-    e
 }

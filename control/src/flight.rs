@@ -6,7 +6,7 @@
 //! the rod drags the foot along and momentum is conserved: v+ = m_s v− / (m_s + m_f).
 
 use crate::params::ModelParams;
-use crate::stance::StanceState;
+use crate::stance_state::StanceState;
 
 /// Why a flight map refused its input.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]

@@ -11,6 +11,7 @@ pub mod gains;
 pub mod params;
 pub mod planar;
 pub mod stance;
+pub mod stance_state;
 
 pub use params::{
     CurrentLimits, EflParams, HopperConfig, ModelParams, PlanarParts, RobustnessGrid, SimParams,

@@ -53,6 +53,7 @@
 
 mod events;
 mod kinds;
+mod ledger;
 mod signal;
 mod solve;
 
@@ -61,6 +62,7 @@ use std::mem::MaybeUninit;
 use crate::energy::EnergyLedger;
 use crate::flight;
 use crate::params::ModelParams;
+pub use crate::stance_state::{CarriageMode, LegMode, Mode, StanceState};
 
 use kinds::Kinds;
 use signal::{Basis, Signal};
@@ -71,101 +73,6 @@ pub const MAX_PIECES: usize = 32;
 pub const MAX_STANCE_TIME_S: f64 = 5.0;
 /// Width of the bracket every event time is refined to.
 pub const EVENT_TOLERANCE_S: f64 = 1e-12;
-
-/// The stance state x = [La, L, dLa, dL].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StanceState {
-    /// Carriage position from its home stop.
-    pub la_m: f64,
-    /// Hip height above the ground under the foot (leg length).
-    pub l_m: f64,
-    /// Carriage velocity.
-    pub dla_m_per_s: f64,
-    /// Leg velocity.
-    pub dl_m_per_s: f64,
-}
-
-/// What the carriage (actuator, La) is doing in a piece.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum CarriageMode {
-    /// dLa > 0.
-    SlidingPositive,
-    /// dLa < 0.
-    SlidingNegative,
-    /// At rest between the stops, held by static friction (|net force| ≤ f1).
-    Stuck,
-    /// At rest against the home stop La = 0.
-    AtHomeStop,
-    /// At rest against the travel stop La = la_max.
-    AtTravelStop,
-}
-
-/// What the leg (L) is doing in a piece.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum LegMode {
-    /// dL < 0.
-    Compressing,
-    /// dL > 0.
-    Extending,
-    /// At rest, held by static friction (|net force| ≤ f2).
-    Stuck,
-}
-
-/// The hybrid mode of one piece of a stance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub struct Mode {
-    pub carriage: CarriageMode,
-    pub leg: LegMode,
-}
-
-impl CarriageMode {
-    /// Whether the carriage moves (its coordinate is a state of the piece's ODE).
-    pub fn is_moving(self) -> bool {
-        matches!(
-            self,
-            CarriageMode::SlidingPositive | CarriageMode::SlidingNegative
-        )
-    }
-}
-
-impl LegMode {
-    /// Whether the leg moves.
-    pub fn is_moving(self) -> bool {
-        !matches!(self, LegMode::Stuck)
-    }
-}
-
-impl Mode {
-    /// A short stable text for CSV files and logs: `"<carriage>/<leg>"` with carriage one of
-    /// `slide+`, `slide-`, `stuck`, `home`, `travel` and leg one of `compress`, `extend`, `stuck`.
-    pub fn label(&self) -> &'static str {
-        use CarriageMode as C;
-        use LegMode as L;
-        match (self.carriage, self.leg) {
-            (C::SlidingPositive, L::Compressing) => "slide+/compress",
-            (C::SlidingPositive, L::Extending) => "slide+/extend",
-            (C::SlidingPositive, L::Stuck) => "slide+/stuck",
-            (C::SlidingNegative, L::Compressing) => "slide-/compress",
-            (C::SlidingNegative, L::Extending) => "slide-/extend",
-            (C::SlidingNegative, L::Stuck) => "slide-/stuck",
-            (C::Stuck, L::Compressing) => "stuck/compress",
-            (C::Stuck, L::Extending) => "stuck/extend",
-            (C::Stuck, L::Stuck) => "stuck/stuck",
-            (C::AtHomeStop, L::Compressing) => "home/compress",
-            (C::AtHomeStop, L::Extending) => "home/extend",
-            (C::AtHomeStop, L::Stuck) => "home/stuck",
-            (C::AtTravelStop, L::Compressing) => "travel/compress",
-            (C::AtTravelStop, L::Extending) => "travel/extend",
-            (C::AtTravelStop, L::Stuck) => "travel/stuck",
-        }
-    }
-}
-
-impl std::fmt::Display for Mode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.label())
-    }
-}
 
 /// Why a stance could not be solved. No variant allocates, so `solve` stays allocation-free.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -473,12 +380,12 @@ impl StanceSolution {
 
     /// The energy ledger of the whole stance, computed exactly from the closed form.
     pub fn energy(&self) -> EnergyLedger {
-        crate::energy::ledger_until(self, self.stance_time_s())
+        ledger::ledger_until(self, self.stance_time_s())
     }
 
     /// The energy ledger from touchdown to `t_s` (clamped to [0, stance_time]).
     pub fn energy_until(&self, t_s: f64) -> EnergyLedger {
-        crate::energy::ledger_until(self, self.clamp_time(t_s))
+        ledger::ledger_until(self, self.clamp_time(t_s))
     }
 
     pub(crate) fn params_ref(&self) -> &ModelParams {
@@ -487,7 +394,7 @@ impl StanceSolution {
 }
 
 fn validate_params(p: &ModelParams) -> Result<(), StanceError> {
-    let positive: [(&'static str, f64); 7] = [
+    let positive = [
         ("l0_m", p.l0_m),
         ("me_kg", p.me_kg),
         ("ms_kg", p.ms_kg),
@@ -496,17 +403,9 @@ fn validate_params(p: &ModelParams) -> Result<(), StanceError> {
         ("g_m_per_s2", p.g_m_per_s2),
         ("la_max_m", p.la_max_m),
     ];
-    for (what, value) in positive {
-        if !(value.is_finite() && value > 0.0) {
-            return Err(StanceError::InvalidParams {
-                what,
-                value,
-                rule: "must be finite and > 0",
-            });
-        }
-    }
+    require(&positive, |v| v > 0.0, "must be finite and > 0")?;
     // A massless foot (m_f = 0) is a valid idealisation: no lift-off loss.
-    let non_negative: [(&'static str, f64); 6] = [
+    let non_negative = [
         ("mf_kg", p.mf_kg),
         ("c_m", p.c_m),
         ("b1_n_s_per_m", p.b1_n_s_per_m),
@@ -514,16 +413,19 @@ fn validate_params(p: &ModelParams) -> Result<(), StanceError> {
         ("b2_n_s_per_m", p.b2_n_s_per_m),
         ("f2_n", p.f2_n),
     ];
-    for (what, value) in non_negative {
-        if !(value.is_finite() && value >= 0.0) {
-            return Err(StanceError::InvalidParams {
-                what,
-                value,
-                rule: "must be finite and >= 0",
-            });
-        }
+    require(&non_negative, |v| v >= 0.0, "must be finite and >= 0")
+}
+
+/// The first parameter that is not finite or breaks `ok`, as [`StanceError::InvalidParams`].
+fn require(
+    params: &[(&'static str, f64)],
+    ok: impl Fn(f64) -> bool,
+    rule: &'static str,
+) -> Result<(), StanceError> {
+    match params.iter().find(|(_, v)| !(v.is_finite() && ok(*v))) {
+        Some(&(what, value)) => Err(StanceError::InvalidParams { what, value, rule }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 fn validate_input(p: &ModelParams, x: &StanceState, u_a: f64) -> Result<(), StanceError> {

@@ -59,15 +59,6 @@ fn ff_efl_is_exactly_ff_on_the_plan() {
     }
 }
 
-fn efl_state(x: &StanceState) -> EflState {
-    EflState {
-        la_m: x.la_m,
-        l_m: x.l_m,
-        dla_m_per_s: x.dla_m_per_s,
-        dl_m_per_s: x.dl_m_per_s,
-    }
-}
-
 #[test]
 fn ff_efl_off_the_plan_adds_the_efl_correction_relative_to_the_plan() {
     let c = controller(ControllerKind::FfEfl, false);
@@ -85,8 +76,8 @@ fn ff_efl_off_the_plan_adds_the_efl_correction_relative_to_the_plan() {
             let cmd = c.command(&p, t, &x);
             // u = u_FF + u_EFL(X) − u_EFL(X_ref), both with the reference taken from the smoothed
             // model at X_ref (module docs of control::controller).
-            let d = model.derivatives(&efl_state(&x));
-            let d_ref = model.derivatives(&efl_state(&on));
+            let d = model.derivatives(&EflState::from(&x));
+            let d_ref = model.derivatives(&EflState::from(&on));
             let g = c.efl().gains();
             let v_fb = g.kp * (d_ref.l_m - d.l_m)
                 + g.kd * (d_ref.dl_m_per_s - d.dl_m_per_s)

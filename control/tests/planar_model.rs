@@ -161,16 +161,20 @@ fn momentum(p: &PlanarParams, b: &Bodies) -> [f64; 2] {
     ]
 }
 
-#[test]
-fn touchdown_conserves_the_angular_momentum_about_the_foot() {
-    // A leg with inertia about its own centre too, so that every term counts.
-    let p = PlanarParams {
+/// A leg with inertia about its own centre too, so that every term of the impact maps counts.
+fn with_leg_inertia() -> PlanarParams {
+    PlanarParams {
         leg: control::planar::LegParams {
             com_from_hip_m: 0.2,
             inertia_hip_kg_m2: 0.06,
         },
         ..PlanarParams::HOPPER_2D
-    };
+    }
+}
+
+#[test]
+fn touchdown_conserves_the_angular_momentum_about_the_foot() {
+    let p = with_leg_inertia();
     for i in 0..40 {
         let mut f = flight(i);
         f.dy_m_per_s = -f.dy_m_per_s.abs() - 0.1;
@@ -192,13 +196,7 @@ fn touchdown_conserves_the_angular_momentum_about_the_foot() {
 
 #[test]
 fn liftoff_conserves_momentum_and_the_legs_angular_momentum_about_the_hip() {
-    let p = PlanarParams {
-        leg: control::planar::LegParams {
-            com_from_hip_m: 0.2,
-            inertia_hip_kg_m2: 0.06,
-        },
-        ..PlanarParams::HOPPER_2D
-    };
+    let p = with_leg_inertia();
     for i in 0..40 {
         let mut s = stance(i);
         s.l_m = p.model.l0_m;

@@ -5,7 +5,9 @@
 
 use control::ModelParams;
 use control::flight::touchdown_from_apex;
-use control::stance::{CarriageMode, LegMode, Mode, Piece, PieceEnd, StanceModel, StanceState};
+use control::stance::{
+    CarriageMode, LegMode, Mode, Piece, PieceEnd, StanceModel, StanceSolution, StanceState,
+};
 
 const P: ModelParams = ModelParams::HOPPER_C;
 
@@ -54,6 +56,16 @@ fn arr(s: StanceState) -> [f64; 4] {
     [s.la_m, s.l_m, s.dla_m_per_s, s.dl_m_per_s]
 }
 
+/// Every case with its solved stance (from the apex, onto flat ground).
+fn solved_cases() -> impl Iterator<Item = (f64, f64, StanceSolution)> {
+    let model = StanceModel::new(&P).unwrap();
+    cases().into_iter().map(move |(apex, u)| {
+        let td = touchdown_from_apex(&P, apex, 0.0).unwrap();
+        let sol = model.solve(&td, u).unwrap();
+        (apex, u, sol)
+    })
+}
+
 fn cases() -> Vec<(f64, f64)> {
     let mut v = Vec::new();
     for apex in [0.55, 0.65, 0.8] {
@@ -66,11 +78,8 @@ fn cases() -> Vec<(f64, f64)> {
 
 #[test]
 fn every_piece_matches_rk4_of_its_mode() {
-    let model = StanceModel::new(&P).unwrap();
     let mut checked = 0;
-    for (apex, u) in cases() {
-        let td = touchdown_from_apex(&P, apex, 0.0).unwrap();
-        let sol = model.solve(&td, u).unwrap();
+    for (apex, u, sol) in solved_cases() {
         for (i, piece) in sol.pieces().iter().enumerate() {
             let dur = piece.t_end_s - piece.t_start_s;
             if dur <= 0.0 {
@@ -123,11 +132,8 @@ fn event_value(p: &ModelParams, piece: &Piece, u: f64, t: f64) -> f64 {
 
 #[test]
 fn event_times_are_roots_inside_tight_brackets() {
-    let model = StanceModel::new(&P).unwrap();
     let mut checked = 0;
-    for (apex, u) in cases() {
-        let td = touchdown_from_apex(&P, apex, 0.0).unwrap();
-        let sol = model.solve(&td, u).unwrap();
+    for (apex, u, sol) in solved_cases() {
         for piece in sol.pieces() {
             let (lo, hi) = piece.end_bracket_s();
             let ctx = format!(

@@ -152,26 +152,19 @@ fn leg_derivatives_agree_with_finite_differences_of_the_state() {
     let dl = |t: f64| sol.state_at(t).dl_m_per_s;
     assert!((d[0] - l(t)).abs() < 1e-15);
     assert!((d[1] - dl(t)).abs() < 1e-15);
-    let d2 = (dl(t + h) - dl(t - h)) / (2.0 * h);
-    assert!(
-        (d[2] - d2).abs() < 1e-6 * (1.0 + d2.abs()),
-        "L'' {} vs {d2}",
-        d[2]
-    );
-    let d3 = |t: f64| sol.leg_derivatives_at(t)[2];
-    let fd3 = (d3(t + h) - d3(t - h)) / (2.0 * h);
-    assert!(
-        (d[3] - fd3).abs() < 1e-5 * (1.0 + fd3.abs()),
-        "L''' {} vs {fd3}",
-        d[3]
-    );
-    let d4 = |t: f64| sol.leg_derivatives_at(t)[3];
-    let fd4 = (d4(t + h) - d4(t - h)) / (2.0 * h);
-    assert!(
-        (d[4] - fd4).abs() < 1e-4 * (1.0 + fd4.abs()),
-        "L'''' {} vs {fd4}",
-        d[4]
-    );
+    // Derivative `order` of L against the central difference of `lower`, relative tolerance `tol`.
+    let check = |order: usize, lower: &dyn Fn(f64) -> f64, tol: f64| {
+        let fd = (lower(t + h) - lower(t - h)) / (2.0 * h);
+        assert!(
+            (d[order] - fd).abs() < tol * (1.0 + fd.abs()),
+            "L{} {} vs {fd}",
+            "'".repeat(order),
+            d[order]
+        );
+    };
+    check(2, &dl, 1e-6);
+    check(3, &|t| sol.leg_derivatives_at(t)[2], 1e-5);
+    check(4, &|t| sol.leg_derivatives_at(t)[3], 1e-4);
     // The ODE itself: ms L'' = k(La − L + L0 + c) − b2 L' − ms g − f2 sgn(L').
     let x = sol.state_at(t);
     let rhs = P.k_n_per_m * (x.la_m - x.l_m + P.l0_m + P.c_m)

@@ -191,12 +191,7 @@ pub fn stance_energy(p: &PlanarParams, s: &StanceState2d, ground_m: f64) -> Mech
     let potential = m.g_m_per_s2
         * (m.ms_kg * (ground_m + s.l_m * cos)
             + p.leg_mass_kg() * (ground_m + p.com_from_foot_m() * cos));
-    let sc = spring_compression_m(p, s.la_m, s.l_m);
-    MechanicalEnergy {
-        kinetic_j: kinetic,
-        potential_j: potential,
-        spring_j: 0.5 * m.k_n_per_m * sc * sc,
-    }
+    with_spring(p, kinetic, potential, s.la_m, s.l_m)
 }
 
 /// Energy in flight (the leg turns about the hip, the rod on its stop).
@@ -210,11 +205,22 @@ pub fn flight_energy(p: &PlanarParams, f: &FlightState) -> MechanicalEnergy {
         + 0.5 * p.leg.inertia_hip_kg_m2 * w * w
         + 0.5 * m.me_kg * f.dla_m_per_s * f.dla_m_per_s;
     let potential = m.g_m_per_s2 * (p.total_mass_kg() * f.y_m - md * cos);
-    let sc = spring_compression_m(p, f.la_m, m.l0_m);
+    with_spring(p, kinetic, potential, f.la_m, m.l0_m)
+}
+
+/// The energies with the spring's ½·k·(compression)² at carriage `la_m` and leg length `l_m`.
+fn with_spring(
+    p: &PlanarParams,
+    kinetic_j: f64,
+    potential_j: f64,
+    la_m: f64,
+    l_m: f64,
+) -> MechanicalEnergy {
+    let sc = spring_compression_m(p, la_m, l_m);
     MechanicalEnergy {
-        kinetic_j: kinetic,
-        potential_j: potential,
-        spring_j: 0.5 * m.k_n_per_m * sc * sc,
+        kinetic_j,
+        potential_j,
+        spring_j: 0.5 * p.model.k_n_per_m * sc * sc,
     }
 }
 

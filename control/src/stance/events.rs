@@ -548,18 +548,14 @@ impl Quintic {
 mod tests {
     use super::*;
 
+    fn sample(g: f64, dg: f64, d2g: f64) -> Sample {
+        Sample { g, dg, d2g }
+    }
+
     #[test]
     fn quintic_interpolates_values_slopes_and_curvatures() {
-        let sa = Sample {
-            g: 0.7,
-            dg: -1.3,
-            d2g: 2.1,
-        };
-        let sb = Sample {
-            g: -0.4,
-            dg: 0.9,
-            d2g: -3.3,
-        };
+        let sa = sample(0.7, -1.3, 2.1);
+        let sb = sample(-0.4, 0.9, -3.3);
         let (a, b) = (0.2, 0.5);
         let q = Quintic::new(a, sa, b, sb);
         let h = b - a;
@@ -581,16 +577,8 @@ mod tests {
     #[test]
     fn cubic_minimum_finds_an_interior_dip() {
         // g = (τ − 0.5)² − 0.01 on [0, 1]: minimum −0.01 at 0.5.
-        let sa = Sample {
-            g: 0.24,
-            dg: -1.0,
-            d2g: 2.0,
-        };
-        let sb = Sample {
-            g: 0.24,
-            dg: 1.0,
-            d2g: 2.0,
-        };
+        let sa = sample(0.24, -1.0, 2.0);
+        let sb = sample(0.24, 1.0, 2.0);
         assert!((cubic_hermite_minimum(sa, sb, 1.0) + 0.01).abs() < 1e-12);
     }
 }

@@ -334,6 +334,11 @@ impl Signal {
         Signal(s)
     }
 
+    /// a·self + c (the [`Signal::combine`] with no second signal).
+    pub fn affine(&self, a: f64, c: f64) -> Signal {
+        self.combine(a, &Signal::default(), 0.0, c)
+    }
+
     /// Σ |coefficients|: the scale of the signal's terms (rounding of an evaluation is ~ε times it).
     pub fn magnitude(&self) -> f64 {
         self.0.iter().map(|c| c.abs()).sum()
@@ -523,11 +528,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn psi_basis_derivative_and_step_are_exact() {
-        let b = psi_basis();
-        let s = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02]);
-        let d = b.derivative(&s);
+    /// The basis' derivative of `s` against a central finite difference at t = 0.17.
+    fn assert_derivative_matches_finite_difference(b: &Basis, s: &Signal) {
+        let d = b.derivative(s);
         let (t, h) = (0.17, 1e-6);
         let fd = (s.at(&b.values(t + h)) - s.at(&b.values(t - h))) / (2.0 * h);
         assert!(
@@ -535,6 +538,10 @@ mod tests {
             "fd {fd} vs {}",
             d.at(&b.values(t))
         );
+    }
+
+    /// 20 steps of 13 ms by the step factors against the values computed afresh.
+    fn assert_steps_match_fresh_values(b: &Basis) {
         let f = b.step_factors(0.013);
         let mut v = b.values(0.0);
         for _ in 0..20 {
@@ -549,6 +556,14 @@ mod tests {
                 w[i]
             );
         }
+    }
+
+    #[test]
+    fn psi_basis_derivative_and_step_are_exact() {
+        let b = psi_basis();
+        let s = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02]);
+        assert_derivative_matches_finite_difference(&b, &s);
+        assert_steps_match_fresh_values(&b);
     }
 
     #[test]
@@ -572,35 +587,13 @@ mod tests {
 
     #[test]
     fn derivative_matches_finite_difference() {
-        let b = pair_basis();
         let s = Signal([0.1, 0.2, -0.3, 0.0, 0.0, 0.05, -0.02]);
-        let d = b.derivative(&s);
-        let (t, h) = (0.17, 1e-6);
-        let fd = (s.at(&b.values(t + h)) - s.at(&b.values(t - h))) / (2.0 * h);
-        assert!(
-            (fd - d.at(&b.values(t))).abs() < 1e-7,
-            "fd {fd} vs {}",
-            d.at(&b.values(t))
-        );
+        assert_derivative_matches_finite_difference(&pair_basis(), &s);
     }
 
     #[test]
     fn step_factors_advance_like_fresh_values() {
-        let b = pair_basis();
-        let f = b.step_factors(0.013);
-        let mut v = b.values(0.0);
-        for _ in 0..20 {
-            v = f.advance(&v);
-        }
-        let w = b.values(20.0 * 0.013);
-        for i in 0..NB {
-            assert!(
-                (v[i] - w[i]).abs() < 1e-13,
-                "slot {i}: {} vs {}",
-                v[i],
-                w[i]
-            );
-        }
+        assert_steps_match_fresh_values(&pair_basis());
     }
 
     #[test]

@@ -20,6 +20,14 @@ struct Draft {
     n_events: usize,
 }
 
+impl Draft {
+    /// One more event function for the piece being built.
+    fn add_event(&mut self, end: PieceEnd, g: Signal) {
+        self.events[self.n_events].set(end, g, &self.basis);
+        self.n_events += 1;
+    }
+}
+
 /// The state right after an event (or at touchdown), before the next piece starts.
 struct Next {
     state: StanceState,
@@ -210,49 +218,39 @@ impl StanceModel {
         let p = &self.params;
         let dla = d.basis.derivative(&d.la);
         // Net force on a held carriage: k(L − La − L0 − c) + γu with La fixed.
-        let force = d.l.combine(
+        let force = d.l.affine(
             p.k_n_per_m,
-            &Signal::default(),
-            0.0,
             p.k_n_per_m * (-x.la_m - p.l0_m - p.c_m) + p.gamma_n_per_a * u_a,
         );
-        let basis = d.basis;
-        let mut add = |end, g: Signal| {
-            d.events[d.n_events].set(end, g, &basis);
-            d.n_events += 1;
-        };
         match c {
             CarriageMode::SlidingPositive => {
-                add(PieceEnd::CarriageReversal, dla);
-                add(
-                    PieceEnd::TravelStop,
-                    d.la.combine(-1.0, &Signal::default(), 0.0, p.la_max_m),
-                );
+                d.add_event(PieceEnd::CarriageReversal, dla);
+                d.add_event(PieceEnd::TravelStop, d.la.affine(-1.0, p.la_max_m));
             }
             CarriageMode::SlidingNegative => {
-                add(PieceEnd::CarriageReversal, dla.scaled(-1.0));
-                add(PieceEnd::HomeStop, d.la);
+                d.add_event(PieceEnd::CarriageReversal, dla.scaled(-1.0));
+                d.add_event(PieceEnd::HomeStop, d.la);
             }
             CarriageMode::Stuck => {
-                add(
+                d.add_event(
                     PieceEnd::CarriageBreakawayPositive,
-                    force.combine(-1.0, &Signal::default(), 0.0, p.f1_n),
+                    force.affine(-1.0, p.f1_n),
                 );
-                add(
+                d.add_event(
                     PieceEnd::CarriageBreakawayNegative,
-                    force.combine(1.0, &Signal::default(), 0.0, p.f1_n),
+                    force.affine(1.0, p.f1_n),
                 );
             }
             CarriageMode::AtHomeStop => {
-                add(
+                d.add_event(
                     PieceEnd::CarriageBreakawayPositive,
-                    force.combine(-1.0, &Signal::default(), 0.0, p.f1_n),
+                    force.affine(-1.0, p.f1_n),
                 );
             }
             CarriageMode::AtTravelStop => {
-                add(
+                d.add_event(
                     PieceEnd::CarriageBreakawayNegative,
-                    force.combine(1.0, &Signal::default(), 0.0, p.f1_n),
+                    force.affine(1.0, p.f1_n),
                 );
             }
         }
@@ -262,35 +260,19 @@ impl StanceModel {
         let p = &self.params;
         let dl = d.basis.derivative(&d.l);
         // Net force on a stuck leg: k(La − L + L0 + c) − ms·g with L fixed.
-        let force = d.la.combine(
+        let force = d.la.affine(
             p.k_n_per_m,
-            &Signal::default(),
-            0.0,
             p.k_n_per_m * (-x.l_m + p.l0_m + p.c_m) - p.ms_kg * p.g_m_per_s2,
         );
-        let basis = d.basis;
-        let mut add = |end, g: Signal| {
-            d.events[d.n_events].set(end, g, &basis);
-            d.n_events += 1;
-        };
         match leg {
-            LegMode::Compressing => add(PieceEnd::LegReversal, dl.scaled(-1.0)),
+            LegMode::Compressing => d.add_event(PieceEnd::LegReversal, dl.scaled(-1.0)),
             LegMode::Extending => {
-                add(PieceEnd::LegReversal, dl);
-                add(
-                    PieceEnd::Liftoff,
-                    d.l.combine(-1.0, &Signal::default(), 0.0, p.l0_m),
-                );
+                d.add_event(PieceEnd::LegReversal, dl);
+                d.add_event(PieceEnd::Liftoff, d.l.affine(-1.0, p.l0_m));
             }
             LegMode::Stuck => {
-                add(
-                    PieceEnd::LegBreakawayPositive,
-                    force.combine(-1.0, &Signal::default(), 0.0, p.f2_n),
-                );
-                add(
-                    PieceEnd::LegBreakawayNegative,
-                    force.combine(1.0, &Signal::default(), 0.0, p.f2_n),
-                );
+                d.add_event(PieceEnd::LegBreakawayPositive, force.affine(-1.0, p.f2_n));
+                d.add_event(PieceEnd::LegBreakawayNegative, force.affine(1.0, p.f2_n));
             }
         }
     }
