@@ -1,20 +1,19 @@
 //! `hopper study apex`: one controller tracking the base apex schedule on seeded random terrain
 //! (the paper's Figs. 7–8), with the metrics of MODEL.md §5.
 
-use crate::CliError;
+use crate::StudyError;
+use crate::closed_loop::{self, LoopSetup, RunResult, ScheduleRun};
+use crate::output::{self, Csv};
 use crate::plot::{self, Legend, Panel, Series, Style};
-use crate::study::closed_loop::{self, LoopSetup, RunResult};
-use crate::study::output::{self, Csv};
-use crate::study_cmd::ApexArgs;
 use serde_json::json;
 
-pub fn run(args: &ApexArgs) -> Result<(), CliError> {
-    let args = &args.run;
+/// Runs the apex study `args` asks for.
+pub fn run(args: &ScheduleRun) -> Result<(), StudyError> {
     let cfg = super::load_config(&args.common)?;
-    let (setup, schedule) = LoopSetup::from_args(args, cfg)?;
+    let (setup, schedule) = LoopSetup::from_options(args, cfg)?;
     let dir = output::out_dir(args.common.out.as_deref(), "apex")?;
     let result = closed_loop::run(&setup, &schedule)?;
-    let name = args.controller.as_str();
+    let name = args.controller.name();
     if let Some(hop) = result.stalled_at {
         eprintln!(
             "warning: the hopper stopped hopping at hop {hop}; later hops count as ground + L0"
@@ -27,7 +26,7 @@ pub fn run(args: &ApexArgs) -> Result<(), CliError> {
     draw(&png_path, &result, name, cfg.model.l0_m)?;
     print_table(&result, name);
     output::report_files(&[csv_path, png_path]);
-    if args.json {
+    if args.common.json {
         output::print_json(&json!({
             "controller": name,
             "hops": result.hops.len(),
@@ -101,20 +100,9 @@ fn short(v: f64) -> String {
     }
 }
 
-fn draw(path: &std::path::Path, r: &RunResult, name: &str, l0_m: f64) -> Result<(), CliError> {
-    let hop = |i: usize| (i + 1) as f64;
-    let desired = r
-        .hops
-        .iter()
-        .enumerate()
-        .map(|(i, h)| (hop(i), h.desired_apex_m))
-        .collect();
-    let achieved = r
-        .hops
-        .iter()
-        .enumerate()
-        .map(|(i, h)| (hop(i), h.achieved_apex_m))
-        .collect();
+fn draw(path: &std::path::Path, r: &RunResult, name: &str, l0_m: f64) -> Result<(), StudyError> {
+    let desired = plot::per_hop(&r.hops, |h| h.desired_apex_m);
+    let achieved = plot::per_hop(&r.hops, |h| h.achieved_apex_m);
     // The terrain under each stance, raised by L0: the hip height at touchdown, as in Figs. 7–8.
     let ground = plot::terrain_steps(r.hops.iter().map(|h| h.ground_m), l0_m);
     let label = match name {
@@ -137,17 +125,9 @@ fn draw(path: &std::path::Path, r: &RunResult, name: &str, l0_m: f64) -> Result<
         ],
     )
     .legend_at(Legend::UpperRight);
-    let err = r
-        .hops
-        .iter()
-        .enumerate()
-        .map(|(i, h)| {
-            (
-                hop(i),
-                100.0 * (h.achieved_apex_m - h.desired_apex_m) / h.clearance_m,
-            )
-        })
-        .collect();
+    let err = plot::per_hop(&r.hops, |h| {
+        100.0 * (h.achieved_apex_m - h.desired_apex_m) / h.clearance_m
+    });
     let errors = Panel::new(
         "Apex error relative to the clearance",
         "hop",

@@ -6,22 +6,27 @@
 //! The controller sees touchdown at the first sample in stance and plans from the state measured
 //! there (full state estimation, as in the paper); the reference time starts at that sample.
 
-use crate::CliError;
-use crate::study::schedule::Schedule;
-use crate::study_cmd::{ControllerName, ScheduleRunArgs};
+use crate::schedule::Schedule;
+use crate::{Common, StudyError};
 use control::HopperConfig;
 use control::ModelParams;
 use control::controller::{Controller, ControllerKind};
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
 use plant_sim::closed_loop::{LoopSettings, run_apex_schedule};
+use std::path::PathBuf;
 
-pub fn kind(name: ControllerName) -> ControllerKind {
-    match name {
-        ControllerName::Ff => ControllerKind::Ff,
-        ControllerName::Efl => ControllerKind::Efl,
-        ControllerName::Ffefl => ControllerKind::FfEfl,
-    }
+/// What a closed-loop run on the apex schedule needs: `apex` and `robustness` share it.
+#[derive(Debug, Clone)]
+pub struct ScheduleRun {
+    pub controller: ControllerKind,
+    /// Apex schedule (TOML); `None`: config/study-apex.toml if present, else the built-in copy.
+    pub schedule: Option<PathBuf>,
+    /// Terrain seed; `None`: the config's sim.seed.
+    pub seed: Option<u64>,
+    /// Add the L⁗_ref feed-forward term to the EFL law (the paper leaves it out).
+    pub efl_jounce_ff: bool,
+    pub common: Common,
 }
 
 /// Everything one run needs.
@@ -37,12 +42,12 @@ pub struct LoopSetup {
 }
 
 impl LoopSetup {
-    /// The setup and schedule a `study apex`/`study robustness` command asks for, controller
-    /// believing the true parameters (the robustness grid then changes `believed`).
-    pub fn from_args(
-        args: &ScheduleRunArgs,
+    /// The setup and schedule an apex or robustness study asks for, controller believing the
+    /// true parameters (the robustness grid then changes `believed`).
+    pub fn from_options(
+        args: &ScheduleRun,
         cfg: HopperConfig,
-    ) -> Result<(LoopSetup, Schedule), CliError> {
+    ) -> Result<(LoopSetup, Schedule), StudyError> {
         let schedule = Schedule::load(
             args.schedule.as_deref(),
             cfg.model.l0_m,
@@ -51,7 +56,7 @@ impl LoopSetup {
         let setup = LoopSetup {
             cfg,
             believed: cfg.model,
-            kind: kind(args.controller),
+            kind: args.controller,
             jounce_ff: args.efl_jounce_ff,
             seed: args.seed.unwrap_or(cfg.sim.seed),
         };
@@ -61,7 +66,7 @@ impl LoopSetup {
 
 /// Runs the whole schedule and returns one record per apex. A run in which the hopper stops
 /// hopping is not an error: its remaining hops count as reaching only ground + L0.
-pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, CliError> {
+pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyError> {
     let cfg = &setup.cfg;
     let controller = Controller::new(
         setup.kind,
@@ -70,16 +75,16 @@ pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, CliError
         &cfg.efl,
         setup.jounce_ff,
     )
-    .map_err(|e| CliError::Input(format!("controller: {e}")))?;
+    .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
     let terrain = Terrain::new(setup.seed, cfg.sim.terrain_amplitude_m)
-        .map_err(|e| CliError::Input(format!("terrain: {e}")))?;
+        .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
     let settings = LoopSettings {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule.initial_apex_m,
         terrain,
     };
     run_apex_schedule(&cfg.model, &controller, &schedule.apex_m, &settings)
-        .map_err(|e| CliError::Runtime(e.to_string()))
+        .map_err(|e| StudyError::Runtime(e.to_string()))
 }
 
 #[cfg(test)]

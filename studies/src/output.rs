@@ -1,23 +1,24 @@
 //! Where a study writes: its output directory, CSV files, PNGs and the one-line JSON summary.
 
-use crate::CliError;
+use crate::StudyError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The output directory: `--out` if given, else `out/study-<name>/`; created if missing.
-pub fn out_dir(out: Option<&Path>, name: &str) -> Result<PathBuf, CliError> {
+pub fn out_dir(out: Option<&Path>, name: &str) -> Result<PathBuf, StudyError> {
     let dir = match out {
         Some(p) => p.to_path_buf(),
         None => PathBuf::from(format!("out/study-{name}")),
     };
     if dir.exists() && !dir.is_dir() {
-        return Err(CliError::Input(format!(
+        return Err(StudyError::Input(format!(
             "--out {}: exists and is not a directory",
             dir.display()
         )));
     }
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| CliError::Input(format!("--out {}: cannot create it: {e}", dir.display())))?;
+    std::fs::create_dir_all(&dir).map_err(|e| {
+        StudyError::Input(format!("--out {}: cannot create it: {e}", dir.display()))
+    })?;
     Ok(dir)
 }
 
@@ -47,15 +48,15 @@ impl Csv {
         self.text.push('\n');
     }
 
-    pub fn write(&self, path: &Path) -> Result<(), CliError> {
+    pub fn write(&self, path: &Path) -> Result<(), StudyError> {
         std::fs::write(path, &self.text)
-            .map_err(|e| CliError::Runtime(format!("cannot write {}: {e}", path.display())))
+            .map_err(|e| StudyError::Runtime(format!("cannot write {}: {e}", path.display())))
     }
 }
 
 /// Map a plotting failure to a run-time error naming the file.
-pub fn plot_error(path: &Path, e: crate::plot::PlotError) -> CliError {
-    CliError::Runtime(format!("cannot draw {}: {e}", path.display()))
+pub fn plot_error(path: &Path, e: crate::plot::PlotError) -> StudyError {
+    StudyError::Runtime(format!("cannot draw {}: {e}", path.display()))
 }
 
 /// Print the JSON summary as the last line of stdout.
@@ -88,6 +89,6 @@ mod tests {
         std::fs::write(&f, "x").unwrap();
         let r = out_dir(Some(&f), "t");
         std::fs::remove_file(&f).unwrap();
-        assert!(matches!(r, Err(CliError::Input(_))));
+        assert!(matches!(r, Err(StudyError::Input(_))));
     }
 }

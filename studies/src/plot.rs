@@ -294,6 +294,14 @@ fn check_grid(map: &Heatmap) -> Result<(), PlotError> {
     Ok(())
 }
 
+/// One point per hop on the hop axis (hop i at x = i, 1-based), y from the hop's record.
+pub fn per_hop<T>(hops: &[T], y: impl Fn(&T) -> f64) -> Vec<(f64, f64)> {
+    hops.iter()
+        .enumerate()
+        .map(|(i, h)| ((i + 1) as f64, y(h)))
+        .collect()
+}
+
 /// The terrain under each hop as a step line over the hop axis (hop i at x = i, 1-based), raised
 /// by L0: the hip height at touchdown, as the paper's apex figures draw it.
 pub fn terrain_steps(ground_m: impl Iterator<Item = f64>, l0_m: f64) -> Vec<(f64, f64)> {

@@ -13,14 +13,25 @@
 //! apex. The map also reports that dip (the minimum over a scan of [0, u_top]), so the reachable
 //! next apexes from a given apex are [dip, upper].
 
-use crate::CliError;
+use crate::output::{self, Csv};
 use crate::plot::{self, Legend, Panel, Series, Style};
-use crate::study::output::{self, Csv};
-use crate::study_cmd::ReachArgs;
+use crate::{Common, StudyError};
 use control::ModelParams;
 use control::flight::touchdown_from_apex;
 use control::stance::StanceModel;
 use serde_json::json;
+
+/// What `reach::run` takes (the messages name the `hopper study reach` flags they come from).
+#[derive(Debug, Clone)]
+pub struct ReachOptions {
+    /// Lowest current apex above the ground, m.
+    pub min_clearance_m: f64,
+    /// Highest current apex above the ground, m.
+    pub max_clearance_m: f64,
+    /// Number of current apexes.
+    pub points: usize,
+    pub common: Common,
+}
 
 /// Currents scanned between 0 and u_top to find the dip of the non-monotone apex map.
 const DIP_SCAN_POINTS: usize = 41;
@@ -49,13 +60,14 @@ pub struct ReachModel {
     u_max_a: f64,
 }
 
-fn stance_err(e: impl std::fmt::Display) -> CliError {
-    CliError::Runtime(format!("stance model: {e}"))
+fn stance_err(e: impl std::fmt::Display) -> StudyError {
+    StudyError::Runtime(format!("stance model: {e}"))
 }
 
 impl ReachModel {
-    pub fn new(params: &ModelParams, u_max_a: f64) -> Result<Self, CliError> {
-        let model = StanceModel::new(params).map_err(|e| CliError::Input(format!("model: {e}")))?;
+    pub fn new(params: &ModelParams, u_max_a: f64) -> Result<Self, StudyError> {
+        let model =
+            StanceModel::new(params).map_err(|e| StudyError::Input(format!("model: {e}")))?;
         Ok(ReachModel {
             model,
             params: *params,
@@ -64,15 +76,15 @@ impl ReachModel {
     }
 
     /// (next apex, max L_a) after falling from `apex_m` onto `ground_m` with current `u_a`.
-    pub fn hop(&self, apex_m: f64, ground_m: f64, u_a: f64) -> Result<(f64, f64), CliError> {
+    pub fn hop(&self, apex_m: f64, ground_m: f64, u_a: f64) -> Result<(f64, f64), StudyError> {
         let td = touchdown_from_apex(&self.params, apex_m, ground_m).map_err(stance_err)?;
         let sol = self.model.solve(&td, u_a).map_err(stance_err)?;
         Ok((sol.next_apex_m(ground_m), sol.la_max_m()))
     }
 
     /// The smallest current that brings the carriage to its travel stop, or u_max.
-    pub fn full_travel_current(&self, apex_m: f64, ground_m: f64) -> Result<f64, CliError> {
-        let reaches = |u: f64| -> Result<bool, CliError> {
+    pub fn full_travel_current(&self, apex_m: f64, ground_m: f64) -> Result<f64, StudyError> {
+        let reaches = |u: f64| -> Result<bool, StudyError> {
             Ok(self.hop(apex_m, ground_m, u)?.1 >= self.params.la_max_m - 1e-12)
         };
         if !reaches(self.u_max_a)? {
@@ -91,7 +103,7 @@ impl ReachModel {
     }
 
     /// One column of the map at `apex_m` over ground 0.
-    pub fn point(&self, apex_m: f64) -> Result<ReachPoint, CliError> {
+    pub fn point(&self, apex_m: f64) -> Result<ReachPoint, StudyError> {
         let (next_u0_m, _) = self.hop(apex_m, 0.0, 0.0)?;
         let u_top_a = self.full_travel_current(apex_m, 0.0)?;
         let (next_top_m, _) = self.hop(apex_m, 0.0, u_top_a)?;
@@ -115,7 +127,7 @@ pub fn reach_map(
     params: &ModelParams,
     u_max_a: f64,
     clearances_m: &[f64],
-) -> Result<Vec<ReachPoint>, CliError> {
+) -> Result<Vec<ReachPoint>, StudyError> {
     let m = ReachModel::new(params, u_max_a)?;
     clearances_m
         .iter()
@@ -123,19 +135,19 @@ pub fn reach_map(
         .collect()
 }
 
-fn check_args(a: &ReachArgs) -> Result<(), CliError> {
+fn check_args(a: &ReachOptions) -> Result<(), StudyError> {
     let ok = a.min_clearance_m.is_finite()
         && a.max_clearance_m.is_finite()
         && a.min_clearance_m > 0.0
         && a.max_clearance_m > a.min_clearance_m;
     if !ok {
-        return Err(CliError::Input(format!(
+        return Err(StudyError::Input(format!(
             "--min-clearance-m {} / --max-clearance-m {}: need 0 < min < max",
             a.min_clearance_m, a.max_clearance_m
         )));
     }
     if !(2..=10_000).contains(&a.points) {
-        return Err(CliError::Input(format!(
+        return Err(StudyError::Input(format!(
             "--points {}: need 2..=10000",
             a.points
         )));
@@ -155,9 +167,10 @@ pub fn max_sustainable_clearance_m(params: &ModelParams, map: &[ReachPoint]) -> 
         })
 }
 
-pub fn run(args: &ReachArgs) -> Result<(), CliError> {
+/// Draws the map `args` asks for.
+pub fn run(args: &ReachOptions) -> Result<(), StudyError> {
     check_args(args)?;
-    let cfg = super::load_config(&args.common)?;
+    let cfg = crate::load_config(&args.common)?;
     let dir = output::out_dir(args.common.out.as_deref(), "reach")?;
     let n = args.points;
     let span = args.max_clearance_m - args.min_clearance_m;
@@ -192,7 +205,7 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
     print_table(&map, l0);
     output::report_files(&[csv_path, png_path]);
 
-    if args.json {
+    if args.common.json {
         let (u_lo, u_hi) = map.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
             (lo.min(p.u_top_a), hi.max(p.u_top_a))
         });
@@ -224,7 +237,7 @@ fn print_table(map: &[ReachPoint], l0: f64) {
     }
 }
 
-fn draw(path: &std::path::Path, map: &[ReachPoint], l0: f64) -> Result<(), CliError> {
+fn draw(path: &std::path::Path, map: &[ReachPoint], l0: f64) -> Result<(), StudyError> {
     let cm = |v: f64| 100.0 * (v - l0);
     let line = |f: &dyn Fn(&ReachPoint) -> f64| map.iter().map(|p| (cm(p.apex_m), f(p))).collect();
     let lo = map.first().map_or(0.0, |p| cm(p.apex_m));
@@ -328,7 +341,7 @@ mod tests {
     /// previous target (u = 0 curve .. full-travel curve) for the lowest, nominal and highest ground.
     #[test]
     fn base_schedule_targets_are_reachable_from_the_previous_apex() {
-        use crate::study::schedule::{BUILT_IN, Schedule};
+        use crate::schedule::{BUILT_IN, Schedule};
         let cfg = control::HopperConfig::HOPPER_C;
         let a = cfg.sim.terrain_amplitude_m;
         let s = Schedule::parse(BUILT_IN, "built-in", P.l0_m, a).unwrap();

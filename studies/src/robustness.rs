@@ -5,13 +5,12 @@
 //! (rayon, one worker per core). Besides the grid, two single runs: the true parameters and the
 //! paper's linear-friction-only point (f1 = 0, b1 = 7.346 N·s/m), which are generally not on the grid.
 
-use crate::CliError;
+use crate::StudyError;
+use crate::closed_loop::{self, LoopSetup, ScheduleRun};
+use crate::output::{self, Csv};
 use crate::plot::{self, Heatmap, Marked};
-use crate::study::closed_loop::{self, LoopSetup};
-use crate::study::output::{self, Csv};
-use crate::study::progress::Progress;
-use crate::study::schedule::Schedule;
-use crate::study_cmd::RobustnessArgs;
+use crate::progress::Progress;
+use crate::schedule::Schedule;
 use control::{ModelParams, RobustnessGrid};
 use rayon::prelude::*;
 use serde_json::json;
@@ -97,7 +96,7 @@ pub fn grid(
         .collect()
 }
 
-fn check_grid_range(g: &RobustnessGrid) -> Result<(), CliError> {
+fn check_grid_range(g: &RobustnessGrid) -> Result<(), StudyError> {
     let ok = [
         g.f1_min_n,
         g.f1_max_n,
@@ -111,7 +110,7 @@ fn check_grid_range(g: &RobustnessGrid) -> Result<(), CliError> {
     if ok {
         Ok(())
     } else {
-        Err(CliError::Input(format!(
+        Err(StudyError::Input(format!(
             "config [robustness]: need 0 <= f1_min_n < f1_max_n and 0 <= b1_min < b1_max, got {g:?}"
         )))
     }
@@ -128,14 +127,23 @@ fn sse_range(cells: &[Cell]) -> (f64, f64) {
         })
 }
 
-pub fn run(args: &RobustnessArgs) -> Result<(), CliError> {
+/// What `robustness::run` takes: the grid size and the closed-loop run every cell makes.
+#[derive(Debug, Clone)]
+pub struct RobustnessOptions {
+    /// f1 points by b1 points, each at least 2.
+    pub grid: (usize, usize),
+    pub run: ScheduleRun,
+}
+
+/// Runs the robustness study `args` asks for.
+pub fn run(args: &RobustnessOptions) -> Result<(), StudyError> {
     let grid_size = args.grid;
     let args = &args.run;
     let cfg = super::load_config(&args.common)?;
     check_grid_range(&cfg.robustness)?;
-    let (setup, schedule) = LoopSetup::from_args(args, cfg)?;
+    let (setup, schedule) = LoopSetup::from_options(args, cfg)?;
     let dir = output::out_dir(args.common.out.as_deref(), "robustness")?;
-    let name = args.controller.as_str();
+    let name = args.controller.name();
     let started = std::time::Instant::now();
     let cells = grid(&setup, &schedule, &cfg.robustness, grid_size);
     let true_cell = cell(&setup, &schedule, cfg.model.f1_n, cfg.model.b1_n_s_per_m);
@@ -195,7 +203,7 @@ pub fn run(args: &RobustnessArgs) -> Result<(), CliError> {
         linear.sse, linear.ae_pct
     );
     output::report_files(&[csv_path, png_path]);
-    if args.json {
+    if args.common.json {
         output::print_json(&json!({
             "controller": name,
             "cells": cells.len(),
@@ -217,7 +225,7 @@ fn draw(
     cells: &[Cell],
     truth: &ModelParams,
     name: &str,
-) -> Result<(), CliError> {
+) -> Result<(), StudyError> {
     let f1: Vec<f64> = cells.iter().step_by(n_b1).map(|c| c.f1_n).collect();
     let b1: Vec<f64> = cells[..n_b1].iter().map(|c| c.b1_n_s_per_m).collect();
     let z: Vec<Vec<f64>> = (0..n_f1)

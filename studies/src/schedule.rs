@@ -5,13 +5,13 @@
 //! apex_m = [0.65, 0.68, ...]  # desired apex h_des of hop 1, 2, ... (world frame, m)
 //! ```
 
-use crate::CliError;
+use crate::StudyError;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The schedule shipped with the project, used when no file is named and `config/study-apex.toml`
 /// is not found from the working directory.
-pub const BUILT_IN: &str = include_str!("../../../config/study-apex.toml");
+pub const BUILT_IN: &str = include_str!("../../config/study-apex.toml");
 const DEFAULT_PATH: &str = "config/study-apex.toml";
 /// More hops than any study needs: a bound so a bad file cannot ask for hours of simulation.
 const MAX_HOPS: usize = 10_000;
@@ -26,10 +26,10 @@ pub struct Schedule {
 impl Schedule {
     /// Parse and check against the leg length and the terrain: every apex must clear the highest
     /// ground + L0, or the hopper could not fall onto it.
-    pub fn parse(text: &str, source: &str, l0_m: f64, terrain_m: f64) -> Result<Self, CliError> {
-        let s: Schedule =
-            toml::from_str(text).map_err(|e| CliError::Input(format!("schedule {source}: {e}")))?;
-        let bad = |what: String| Err(CliError::Input(format!("schedule {source}: {what}")));
+    pub fn parse(text: &str, source: &str, l0_m: f64, terrain_m: f64) -> Result<Self, StudyError> {
+        let s: Schedule = toml::from_str(text)
+            .map_err(|e| StudyError::Input(format!("schedule {source}: {e}")))?;
+        let bad = |what: String| Err(StudyError::Input(format!("schedule {source}: {what}")));
         if s.apex_m.is_empty() || s.apex_m.len() > MAX_HOPS {
             return bad(format!(
                 "apex_m needs 1..={MAX_HOPS} entries, has {}",
@@ -54,7 +54,7 @@ impl Schedule {
     }
 
     /// `--schedule FILE`, else `config/study-apex.toml` if it exists, else the built-in copy.
-    pub fn load(path: Option<&Path>, l0_m: f64, terrain_m: f64) -> Result<Self, CliError> {
+    pub fn load(path: Option<&Path>, l0_m: f64, terrain_m: f64) -> Result<Self, StudyError> {
         let path: Option<PathBuf> = match path {
             Some(p) => Some(p.to_path_buf()),
             None => Some(PathBuf::from(DEFAULT_PATH)).filter(|p| p.is_file()),
@@ -62,7 +62,7 @@ impl Schedule {
         match path {
             Some(p) => {
                 let text = std::fs::read_to_string(&p)
-                    .map_err(|e| CliError::Input(format!("--schedule {}: {e}", p.display())))?;
+                    .map_err(|e| StudyError::Input(format!("--schedule {}: {e}", p.display())))?;
                 Self::parse(&text, &p.display().to_string(), l0_m, terrain_m)
             }
             None => Self::parse(BUILT_IN, "(built-in)", l0_m, terrain_m),
@@ -97,7 +97,7 @@ mod tests {
         ];
         for (text, needle) in cases {
             match Schedule::parse(text, "t", L0, 0.01) {
-                Err(CliError::Input(m)) => assert!(m.contains(needle), "{m}"),
+                Err(StudyError::Input(m)) => assert!(m.contains(needle), "{m}"),
                 other => panic!("{text:?} gave {other:?}"),
             }
         }

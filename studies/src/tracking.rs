@@ -6,16 +6,27 @@
 //! parameters, stick–slip friction), sampled every control period with zero-order hold. For
 //! comparison, the FF strategy on the same plant holds the constant 6 A through stance.
 
-use crate::CliError;
+use crate::output::{self, Csv};
 use crate::plot::{self, Legend, Panel, Series, Style};
-use crate::study::output::{self, Csv};
-use crate::study_cmd::TrackingArgs;
+use crate::{Common, StudyError};
 use control::efl::{Efl, EflState, LegReference};
 use control::flight::touchdown_from_apex;
 use control::stance::{StanceModel, StanceSolution};
 use control::{HopperConfig, ModelParams};
 use plant_sim::{Phase, Plant, PlantEvent, Terrain};
 use serde_json::json;
+
+/// What `tracking::run` takes (the messages name the `hopper study tracking` flags).
+#[derive(Debug, Clone)]
+pub struct TrackingOptions {
+    /// Constant current of the friction-free reference, A.
+    pub current_a: f64,
+    /// Apex the hop starts from, above the ground, m.
+    pub clearance_m: f64,
+    /// Add the L⁗_ref feed-forward term to the EFL law.
+    pub efl_jounce_ff: bool,
+    pub common: Common,
+}
 
 /// A stance longer than this (from the start apex) means something went wrong.
 const MAX_RUN_S: f64 = 10.0;
@@ -61,18 +72,18 @@ impl StanceRun {
 }
 
 /// The friction-free reference: the analytic stance without Coulomb terms at `u_a`.
-pub fn reference(p: &ModelParams, apex_m: f64, u_a: f64) -> Result<StanceSolution, CliError> {
+pub fn reference(p: &ModelParams, apex_m: f64, u_a: f64) -> Result<StanceSolution, StudyError> {
     let smooth = ModelParams {
         f1_n: 0.0,
         f2_n: 0.0,
         ..*p
     };
-    let model = StanceModel::new(&smooth).map_err(|e| CliError::Input(format!("model: {e}")))?;
+    let model = StanceModel::new(&smooth).map_err(|e| StudyError::Input(format!("model: {e}")))?;
     let td = touchdown_from_apex(&smooth, apex_m, 0.0)
-        .map_err(|e| CliError::Input(format!("apex: {e}")))?;
+        .map_err(|e| StudyError::Input(format!("apex: {e}")))?;
     model
         .solve(&td, u_a)
-        .map_err(|e| CliError::Runtime(format!("reference stance: {e}")))
+        .map_err(|e| StudyError::Runtime(format!("reference stance: {e}")))
 }
 
 /// What commands the current during stance.
@@ -87,8 +98,8 @@ fn run_stance(
     apex_m: f64,
     reference: &StanceSolution,
     law: StanceLaw,
-) -> Result<StanceRun, CliError> {
-    let plant_err = |e: plant_sim::PlantError| CliError::Runtime(format!("plant: {e}"));
+) -> Result<StanceRun, StudyError> {
+    let plant_err = |e: plant_sim::PlantError| StudyError::Runtime(format!("plant: {e}"));
     let mut plant = Plant::new(cfg.model, Terrain::flat(), apex_m).map_err(plant_err)?;
     let dt = cfg.sim.control_period_s;
     let (u_min, u_max) = (cfg.limits.u_min_a, cfg.limits.u_max_a);
@@ -137,7 +148,7 @@ fn run_stance(
             }
         }
     }
-    Err(CliError::Runtime(format!(
+    Err(StudyError::Runtime(format!(
         "no apex after the stance within {MAX_RUN_S} s"
     )))
 }
@@ -157,25 +168,25 @@ pub fn tracking(
     apex_m: f64,
     current_a: f64,
     jounce_ff: bool,
-) -> Result<(StanceSolution, StanceRun, StanceRun), CliError> {
+) -> Result<(StanceSolution, StanceRun, StanceRun), StudyError> {
     let reference = reference(&cfg.model, apex_m, current_a)?;
     let efl = Efl::new(&cfg.model, &cfg.efl, jounce_ff)
-        .map_err(|e| CliError::Input(format!("EFL: {e}")))?;
+        .map_err(|e| StudyError::Input(format!("EFL: {e}")))?;
     let efl_run = run_stance(cfg, apex_m, &reference, StanceLaw::Efl(&efl))?;
     let ff_run = run_stance(cfg, apex_m, &reference, StanceLaw::Constant(current_a))?;
     Ok((reference, efl_run, ff_run))
 }
 
-fn check_args(a: &TrackingArgs, cfg: &HopperConfig) -> Result<(), CliError> {
+fn check_args(a: &TrackingOptions, cfg: &HopperConfig) -> Result<(), StudyError> {
     let (lo, hi) = (cfg.limits.u_min_a, cfg.limits.u_max_a);
     if !(a.current_a.is_finite() && a.current_a >= lo && a.current_a <= hi) {
-        return Err(CliError::Input(format!(
+        return Err(StudyError::Input(format!(
             "--current-a {}: must lie in the current limits [{lo}, {hi}] A",
             a.current_a
         )));
     }
     if !(a.clearance_m.is_finite() && a.clearance_m > 0.0 && a.clearance_m <= 2.0) {
-        return Err(CliError::Input(format!(
+        return Err(StudyError::Input(format!(
             "--clearance-m {}: must be in (0, 2] m",
             a.clearance_m
         )));
@@ -183,8 +194,9 @@ fn check_args(a: &TrackingArgs, cfg: &HopperConfig) -> Result<(), CliError> {
     Ok(())
 }
 
-pub fn run(args: &TrackingArgs) -> Result<(), CliError> {
-    let cfg = super::load_config(&args.common)?;
+/// Runs the tracking experiment `args` asks for.
+pub fn run(args: &TrackingOptions) -> Result<(), StudyError> {
+    let cfg = crate::load_config(&args.common)?;
     check_args(args, &cfg)?;
     let dir = output::out_dir(args.common.out.as_deref(), "tracking")?;
     let apex_m = cfg.model.l0_m + args.clearance_m;
@@ -223,7 +235,7 @@ pub fn run(args: &TrackingArgs) -> Result<(), CliError> {
             r.next_apex_m
         );
     }
-    if args.json {
+    if args.common.json {
         output::print_json(&json!({
             "ff_current_a": args.current_a,
             "efl_mean_current_a": efl.mean_current_a(),
@@ -244,7 +256,7 @@ fn draw(
     efl: &StanceRun,
     ff: &StanceRun,
     current_a: f64,
-) -> Result<(), CliError> {
+) -> Result<(), StudyError> {
     let ms = |t: f64| 1e3 * t;
     let t_end = reference.stance_time_s();
     let fine: Vec<(f64, f64)> = (0..=400)

@@ -3,13 +3,12 @@
 //! the 1D FF+EFL in stance, the FF target naive (Fig. 13) or corrected by Ẽ_θ (eqs. 18–21,
 //! Fig. 14). The 1D FF+EFL on the same schedule and terrain runs alongside as the yardstick.
 
-use crate::CliError;
+use crate::StudyError;
+use crate::closed_loop::{self, LoopSetup};
+use crate::output::{self, Csv};
 use crate::plot::{self, Legend, Panel, Series, Style};
-use crate::study::closed_loop::{self, LoopSetup};
-use crate::study::output::{self, Csv};
-use crate::study::progress::Progress;
-use crate::study::schedule::Schedule;
-use crate::study_cmd::TwoDArgs;
+use crate::progress::Progress;
+use crate::schedule::Schedule;
 use control::HopperConfig;
 use control::controller::ControllerKind;
 use control::planar::controller::{EnergyTarget, PlanarController};
@@ -19,6 +18,24 @@ use plant_sim::planar::closed_loop::{
     PlanarLoopSettings, PlanarRun, PlanarSample, run_planar_schedule,
 };
 use serde_json::json;
+use std::path::PathBuf;
+
+/// What `twod::run` takes.
+#[derive(Debug, Clone)]
+pub struct TwoDOptions {
+    /// The FF target: naive (Fig. 13), the paper's take-off estimates, or corrected (Fig. 14).
+    pub target: EnergyTarget,
+    /// Planar config (TOML like config/hopper-2d.toml); `None`: the built-in values of that file.
+    pub config: Option<PathBuf>,
+    /// Apex schedule (TOML); `None`: config/study-apex.toml if present, else the built-in copy.
+    pub schedule: Option<PathBuf>,
+    /// Terrain seed; `None`: the config's sim.seed.
+    pub seed: Option<u64>,
+    /// Print a JSON summary as the last line of stdout.
+    pub json: bool,
+    /// Output directory for CSV and PNG files; `None`: out/study-2d/.
+    pub out: Option<PathBuf>,
+}
 
 /// A 2D run and its trace (every control sample, thinned for plotting).
 pub struct TwoDResult {
@@ -32,17 +49,17 @@ pub struct TwoDResult {
 
 const TRACE_EVERY: usize = 2;
 
-/// The config: `--config FILE` (a `config/hopper-2d.toml`-like file) or the built-in values.
-pub fn load_config(path: Option<&std::path::Path>) -> Result<HopperConfig, CliError> {
+/// The config: a file (a `config/hopper-2d.toml`-like file) or the built-in values.
+pub fn load_config(path: Option<&std::path::Path>) -> Result<HopperConfig, StudyError> {
     let Some(path) = path else {
         return Ok(HopperConfig::HOPPER_2D);
     };
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::Input(format!("cannot read config file {name}: {e}")))?;
-    let cfg =
-        control::config::parse_config(&text, &name).map_err(|e| CliError::Input(e.to_string()))?;
-    control::config::require_planar(&cfg, &name).map_err(|e| CliError::Input(e.to_string()))?;
+        .map_err(|e| StudyError::Input(format!("cannot read config file {name}: {e}")))?;
+    let cfg = control::config::parse_config(&text, &name)
+        .map_err(|e| StudyError::Input(e.to_string()))?;
+    control::config::require_planar(&cfg, &name).map_err(|e| StudyError::Input(e.to_string()))?;
     Ok(cfg)
 }
 
@@ -53,14 +70,16 @@ pub fn simulate(
     seed: u64,
     target: EnergyTarget,
     progress: Option<&Progress>,
-) -> Result<TwoDResult, CliError> {
+) -> Result<TwoDResult, StudyError> {
     let (Some(parts), Some(params)) = (cfg.planar, cfg.planar_params()) else {
-        return Err(CliError::Input("the 2D study needs a planar config".into()));
+        return Err(StudyError::Input(
+            "the 2D study needs a planar config".into(),
+        ));
     };
     let controller = PlanarController::new(&params, cfg.limits, &cfg.efl, parts.flight, target)
-        .map_err(|e| CliError::Input(format!("controller: {e}")))?;
+        .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
     let terrain = Terrain::new(seed, cfg.sim.terrain_amplitude_m)
-        .map_err(|e| CliError::Input(format!("terrain: {e}")))?;
+        .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
     let settings = PlanarLoopSettings {
         control_period_s: cfg.sim.control_period_s,
         start: PlanarStart {
@@ -92,7 +111,7 @@ pub fn simulate(
         &settings,
         &mut record,
     )
-    .map_err(|e| CliError::Runtime(e.to_string()))?;
+    .map_err(|e| StudyError::Runtime(e.to_string()))?;
     if let Some(p) = progress {
         p.tick();
     }
@@ -115,20 +134,15 @@ pub fn simulate(
     })
 }
 
-pub fn run(args: &TwoDArgs) -> Result<(), CliError> {
+/// Runs the 2D study `args` asks for.
+pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
     let cfg = load_config(args.config.as_deref())?;
     let schedule = Schedule::load(
         args.schedule.as_deref(),
         cfg.model.l0_m,
         cfg.sim.terrain_amplitude_m,
     )?;
-    let target = if args.naive {
-        EnergyTarget::Naive
-    } else if args.paper {
-        EnergyTarget::Paper
-    } else {
-        EnergyTarget::Corrected
-    };
+    let target = args.target;
     let dir = output::out_dir(args.out.as_deref(), "2d")?;
     let progress = Progress::new("2d hops", schedule.apex_m.len());
     let seed = args.seed.unwrap_or(cfg.sim.seed);
@@ -232,15 +246,10 @@ fn print_table(r: &TwoDResult) {
     );
 }
 
-fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), CliError> {
+fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), StudyError> {
     let hops = &r.run.hops;
-    let hop = |i: usize| (i + 1) as f64;
-    let per_hop = |f: &dyn Fn(&plant_sim::planar::closed_loop::PlanarHop) -> f64| {
-        hops.iter()
-            .enumerate()
-            .map(|(i, h)| (hop(i), f(h)))
-            .collect::<Vec<_>>()
-    };
+    let per_hop =
+        |f: &dyn Fn(&plant_sim::planar::closed_loop::PlanarHop) -> f64| plot::per_hop(hops, f);
     let ground = plot::terrain_steps(hops.iter().map(|h| h.ground_m), l0_m);
     let label = match r.target {
         EnergyTarget::Naive => "2D, naive FF+EFL (Fig. 13)",

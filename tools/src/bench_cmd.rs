@@ -9,7 +9,6 @@
 //! mean anything.
 
 use crate::CliError;
-use crate::study::schedule::Schedule;
 use clap::{Args, Subcommand, ValueEnum};
 use control::HopperConfig;
 use control::ff::{FfPlanner, SearchMethod};
@@ -19,6 +18,7 @@ use serde_json::json;
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
+use studies::schedule::Schedule;
 
 #[path = "bench/mod.rs"]
 mod bench;

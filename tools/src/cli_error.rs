@@ -28,3 +28,13 @@ impl fmt::Display for CliError {
 }
 
 impl std::error::Error for CliError {}
+
+/// A study's input and run-time failures keep their exit codes.
+impl From<studies::StudyError> for CliError {
+    fn from(e: studies::StudyError) -> Self {
+        match e {
+            studies::StudyError::Input(m) => CliError::Input(m),
+            studies::StudyError::Runtime(m) => CliError::Runtime(m),
+        }
+    }
+}

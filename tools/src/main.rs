@@ -11,10 +11,8 @@ mod config_load;
 mod diag;
 mod log_cmd;
 mod model_cmd;
-mod plot;
 mod replay_cmd;
 mod run_cmd;
-mod study;
 mod study_cmd;
 mod tap_cmd;
 

@@ -24,7 +24,6 @@
 //! (launcher::binaries) and, when they are missing, says which command builds them.
 
 use crate::cli_error::CliError;
-use crate::study::schedule::{BUILT_IN, Schedule};
 use clap::Args;
 use control::HopperConfig;
 use control::controller::ControllerKind;
@@ -37,6 +36,7 @@ use serde_json::{Value, json};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use studies::schedule::{BUILT_IN, Schedule};
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
@@ -51,8 +51,8 @@ pub struct RunArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Stance controller.
-    #[arg(long, default_value = "ffefl", value_parser = ["ff", "efl", "ffefl"])]
-    pub controller: String,
+    #[arg(long, value_enum, default_value_t = ControllerKind::FfEfl)]
+    pub controller: ControllerKind,
     /// Hops to make before stopping.
     #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     pub hops: u32,
@@ -228,12 +228,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), Cli
     bus.parse::<can_driver::BusSpec>()
         .map_err(|e| CliError::Input(format!("--bus: {e}")))?;
     let on_robot = bus == "can0";
-    let kind = ControllerKind::from_name(&args.controller).ok_or_else(|| {
-        CliError::Input(format!(
-            "--controller {}: not ff, efl or ffefl",
-            args.controller
-        ))
-    })?;
+    let kind = args.controller;
     let configs = Configs::read(args.config.as_deref())?;
     let model = configs.model;
     let (schedule, start_apex_m) = schedule(args, &model, scratch)?;

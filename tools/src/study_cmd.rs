@@ -3,14 +3,20 @@
 //! - `reach`: the reachability map of Fig. 3;
 //! - `apex`: one controller tracking the base apex schedule on seeded terrain (Figs. 7–8);
 //! - `robustness`: the SSE surface over the friction the controller assumes (Figs. 9–11);
-//! - `tracking`: EFL tracking a friction-free 6 A reference (Figs. 5–6).
+//! - `tracking`: EFL tracking a friction-free 6 A reference (Figs. 5–6);
+//! - `2d`: the planar hopper hopping forward over the apex schedule, naive or corrected
+//!   (Figs. 13–14).
 //!
-//! The arguments are parsed and checked here; the studies themselves live in `crate::study`.
+//! The arguments are parsed here and mapped onto the option structs of the `studies` crate, which
+//! runs the studies.
 
 use crate::CliError;
-use crate::study;
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Subcommand};
+use control::controller::ControllerKind;
+use control::planar::controller::EnergyTarget;
 use std::path::PathBuf;
+use studies::closed_loop::ScheduleRun;
+use studies::{Common, apex, reach, robustness, tracking, twod};
 
 #[derive(Args)]
 pub struct StudyArgs {
@@ -34,28 +40,7 @@ enum Study {
     TwoD(TwoDArgs),
 }
 
-/// The controllers of MODEL.md §4.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ControllerName {
-    /// Feed-forward constant current (eqs. 9–11).
-    Ff,
-    /// Extended Feedback Linearization (eqs. 12–15).
-    Efl,
-    /// FF + EFL (eq. 16).
-    Ffefl,
-}
-
-impl ControllerName {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ControllerName::Ff => "ff",
-            ControllerName::Efl => "efl",
-            ControllerName::Ffefl => "ffefl",
-        }
-    }
-}
-
-/// What every study shares: the model config and where to write.
+/// What every 1D study shares: the model config, where to write, whether to print JSON.
 #[derive(Args, Clone)]
 pub struct CommonArgs {
     /// Model/controller config (TOML like config/hopper-c.toml); default: the built-in Hopper C values.
@@ -64,25 +49,33 @@ pub struct CommonArgs {
     /// Output directory for CSV and PNG files [default: out/study-<name>/].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Print a JSON summary as the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
-/// What a closed-loop run on the apex schedule needs: `study apex` and `study robustness` share it.
+/// The apex schedule and the terrain a closed-loop study runs on.
 #[derive(Args)]
-pub struct ScheduleRunArgs {
-    #[arg(long, value_enum)]
-    pub controller: ControllerName,
+pub struct ScheduleArgs {
     /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
     #[arg(long, value_name = "FILE")]
     pub schedule: Option<PathBuf>,
     /// Terrain seed [default: the config's sim.seed].
     #[arg(long)]
     pub seed: Option<u64>,
+}
+
+/// What a closed-loop run on the apex schedule needs: `study apex` and `study robustness` share it.
+#[derive(Args)]
+pub struct ScheduleRunArgs {
+    /// Stance controller.
+    #[arg(long, value_enum)]
+    pub controller: ControllerKind,
+    #[command(flatten)]
+    pub schedule: ScheduleArgs,
     /// Add the L⁗_ref feed-forward term to the EFL law (the paper leaves it out).
     #[arg(long)]
     pub efl_jounce_ff: bool,
-    /// Print a JSON summary as the last line of stdout.
-    #[arg(long)]
-    pub json: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -113,9 +106,6 @@ pub struct ReachArgs {
     /// Number of current apexes.
     #[arg(long, default_value_t = 60)]
     pub points: usize,
-    /// Print a JSON summary as the last line of stdout.
-    #[arg(long)]
-    pub json: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -131,9 +121,6 @@ pub struct TrackingArgs {
     /// Add the L⁗_ref feed-forward term to the EFL law.
     #[arg(long)]
     pub efl_jounce_ff: bool,
-    /// Print a JSON summary as the last line of stdout.
-    #[arg(long)]
-    pub json: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -153,12 +140,8 @@ pub struct TwoDArgs {
     /// Planar config (TOML like config/hopper-2d.toml); default: the built-in values of that file.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
-    #[arg(long, value_name = "FILE")]
-    pub schedule: Option<PathBuf>,
-    /// Terrain seed [default: the config's sim.seed].
-    #[arg(long)]
-    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub schedule: ScheduleArgs,
     /// Print a JSON summary as the last line of stdout.
     #[arg(long)]
     pub json: bool,
@@ -180,14 +163,70 @@ fn parse_grid(s: &str) -> Result<(usize, usize), String> {
     Ok((n(a).ok_or_else(bad)?, n(b).ok_or_else(bad)?))
 }
 
+impl From<CommonArgs> for Common {
+    fn from(a: CommonArgs) -> Self {
+        Common {
+            config: a.config,
+            out: a.out,
+            json: a.json,
+        }
+    }
+}
+
+impl From<ScheduleRunArgs> for ScheduleRun {
+    fn from(a: ScheduleRunArgs) -> Self {
+        ScheduleRun {
+            controller: a.controller,
+            schedule: a.schedule.schedule,
+            seed: a.schedule.seed,
+            efl_jounce_ff: a.efl_jounce_ff,
+            common: a.common.into(),
+        }
+    }
+}
+
+impl TwoDArgs {
+    /// `--naive`, `--paper` or `--corrected` (the default); clap refuses two at once.
+    fn target(&self) -> EnergyTarget {
+        if self.naive {
+            EnergyTarget::Naive
+        } else if self.paper {
+            EnergyTarget::Paper
+        } else {
+            EnergyTarget::Corrected
+        }
+    }
+}
+
 pub fn run(args: StudyArgs) -> Result<(), CliError> {
     match args.study {
-        Study::Apex(a) => study::apex::run(&a),
-        Study::Robustness(a) => study::robustness::run(&a),
-        Study::Reach(a) => study::reach::run(&a),
-        Study::Tracking(a) => study::tracking::run(&a),
-        Study::TwoD(a) => study::twod::run(&a),
+        Study::Apex(a) => apex::run(&a.run.into()),
+        Study::Robustness(a) => robustness::run(&robustness::RobustnessOptions {
+            grid: a.grid,
+            run: a.run.into(),
+        }),
+        Study::Reach(a) => reach::run(&reach::ReachOptions {
+            min_clearance_m: a.min_clearance_m,
+            max_clearance_m: a.max_clearance_m,
+            points: a.points,
+            common: a.common.into(),
+        }),
+        Study::Tracking(a) => tracking::run(&tracking::TrackingOptions {
+            current_a: a.current_a,
+            clearance_m: a.clearance_m,
+            efl_jounce_ff: a.efl_jounce_ff,
+            common: a.common.into(),
+        }),
+        Study::TwoD(a) => twod::run(&twod::TwoDOptions {
+            target: a.target(),
+            config: a.config,
+            schedule: a.schedule.schedule,
+            seed: a.schedule.seed,
+            json: a.json,
+            out: a.out,
+        }),
     }
+    .map_err(CliError::from)
 }
 
 #[cfg(test)]

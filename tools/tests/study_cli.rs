@@ -29,6 +29,20 @@ fn short_schedule(dir: &Path) -> PathBuf {
     p
 }
 
+/// `hopper study <args> --schedule <the short schedule> --json --out <dir>` in a fresh scratch
+/// directory `name`: the directory, the output and its JSON last line.
+fn study_on_short_schedule(name: &str, args: &[&str]) -> (PathBuf, Output, Value) {
+    let dir = scratch(name);
+    let sched = short_schedule(&dir);
+    let mut all = vec!["study"];
+    all.extend_from_slice(args);
+    all.extend(["--schedule", sched.to_str().unwrap()]);
+    all.extend(["--json", "--out", dir.to_str().unwrap()]);
+    let out = hopper(&all);
+    let v = last_json(&out);
+    (dir, out, v)
+}
+
 fn last_json(out: &Output) -> Value {
     assert!(
         out.status.success(),
@@ -101,22 +115,8 @@ fn reach_writes_its_map_and_a_json_summary() {
 
 #[test]
 fn apex_ff_with_true_parameters_meets_the_paper_goal() {
-    let d = scratch("apex-ff");
-    let sched = short_schedule(&d);
-    let out = hopper(&[
-        "study",
-        "apex",
-        "--controller",
-        "ff",
-        "--schedule",
-        sched.to_str().unwrap(),
-        "--seed",
-        "5",
-        "--json",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    let v = last_json(&out);
+    let (d, _, v) =
+        study_on_short_schedule("apex-ff", &["apex", "--controller", "ff", "--seed", "5"]);
     assert_eq!(v["controller"], "ff");
     assert_eq!(v["hops"], 3);
     assert!(num(&v, "ae_pct") <= 0.7, "{v}");
@@ -131,22 +131,9 @@ fn apex_ff_with_true_parameters_meets_the_paper_goal() {
 
 #[test]
 fn apex_efl_and_ffefl_report_their_metrics() {
-    let d = scratch("apex-efl");
-    let sched = short_schedule(&d);
     for c in ["efl", "ffefl"] {
-        let out = hopper(&[
-            "study",
-            "apex",
-            "--controller",
-            c,
-            "--schedule",
-            sched.to_str().unwrap(),
-            "--efl-jounce-ff",
-            "--json",
-            "--out",
-            d.to_str().unwrap(),
-        ]);
-        let v = last_json(&out);
+        let (d, _, v) =
+            study_on_short_schedule("apex-efl", &["apex", "--controller", c, "--efl-jounce-ff"]);
         assert_eq!(v["controller"], c);
         assert_eq!(v["hops"], 3);
         let ae = num(&v, "ae_pct");
@@ -158,22 +145,10 @@ fn apex_efl_and_ffefl_report_their_metrics() {
 
 #[test]
 fn robustness_small_grid_summarises_every_cell() {
-    let d = scratch("robust");
-    let sched = short_schedule(&d);
-    let out = hopper(&[
-        "study",
-        "robustness",
-        "--controller",
-        "ff",
-        "--grid",
-        "3x3",
-        "--schedule",
-        sched.to_str().unwrap(),
-        "--json",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    let v = last_json(&out);
+    let (d, out, v) = study_on_short_schedule(
+        "robust",
+        &["robustness", "--controller", "ff", "--grid", "3x3"],
+    );
     assert_eq!(v["controller"], "ff");
     assert_eq!(v["cells"], 9);
     let (lo, hi) = (num(&v, "sse_min"), num(&v, "sse_max"));

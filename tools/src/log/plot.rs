@@ -7,9 +7,9 @@
 use crate::cli_error::CliError;
 use crate::diag::recording;
 use crate::diag::timeline::Timeline;
-use crate::plot::{self, Legend, Panel, Series, Style};
 use ipc_types::state_flags;
 use std::path::Path;
+use studies::plot::{self, Legend, Panel, Series, Style};
 
 pub fn run(file: &Path, out: &Path) -> Result<(), CliError> {
     let rec = recording::read(file).map_err(CliError::Input)?;
@@ -82,28 +82,23 @@ fn panels(t: &Timeline) -> Vec<Panel> {
     let achieved: Vec<(f64, f64)> = apexes.iter().map(|a| (a.0 as f64, a.2)).collect();
     let desired: Vec<(f64, f64)> = apexes.iter().map(|a| (a.0 as f64, a.3)).collect();
     let refs = references(t, t0);
-    let l_ref: Vec<Vec<(f64, f64)>> = refs
-        .iter()
-        .map(|r| r.iter().map(|p| (p.0, p.1)).collect())
-        .collect();
-    let la_ref: Vec<Vec<(f64, f64)>> = refs
-        .iter()
-        .map(|r| r.iter().map(|p| (p.0, p.2)).collect())
-        .collect();
-    let mut l_series = vec![Series::new(
-        "L measured",
-        series(|s| s.l_m),
-        Style::Line,
-        plot::BLUE,
-    )];
-    l_series.extend(per_stance("L_ref (plan)", &l_ref, plot::RED));
-    let mut la_series = vec![Series::new(
-        "La measured",
-        series(|s| s.la_m),
-        Style::Line,
-        plot::BLUE,
-    )];
-    la_series.extend(per_stance("La_ref (plan)", &la_ref, plot::RED));
+    // The measured coordinate and, one series per stance, the plan's reference for it.
+    let with_plan = |name: &str, measured, planned: fn(&RefPoint) -> f64| {
+        let runs: Vec<Vec<(f64, f64)>> = refs
+            .iter()
+            .map(|r| r.iter().map(|p| (p.0, planned(p))).collect())
+            .collect();
+        let mut s = vec![Series::new(
+            &format!("{name} measured"),
+            measured,
+            Style::Line,
+            plot::BLUE,
+        )];
+        s.extend(per_stance(&format!("{name}_ref (plan)"), &runs, plot::RED));
+        s
+    };
+    let l_series = with_plan("L", series(|s| s.l_m), |p| p.1);
+    let la_series = with_plan("La", series(|s| s.la_m), |p| p.2);
     vec![
         Panel::new(
             "Apex height per hop",

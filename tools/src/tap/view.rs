@@ -161,17 +161,26 @@ fn latency_groups(s: &Stats) -> Vec<(String, u64)> {
 /// A sparkline: name, unit, the field, colour, where.
 type SparkSpec<'a> = (&'a str, &'a str, fn(&StateSample) -> f64, Color, Rect);
 
+/// `area` cut into `parts` along `direction`.
+fn split(direction: Direction, parts: &[Constraint], area: Rect) -> std::rc::Rc<[Rect]> {
+    Layout::default()
+        .direction(direction)
+        .constraints(parts)
+        .split(area)
+}
+
 pub fn draw(f: &mut Frame, m: &Model) {
-    let rows = Layout::default()
-        .direction(Direction::Vertical)
-        .constraints([
+    let rows = split(
+        Direction::Vertical,
+        &[
             Constraint::Length(3),
             Constraint::Length(5),
             Constraint::Length(5),
             Constraint::Length(5),
             Constraint::Min(8),
-        ])
-        .split(f.area());
+        ],
+        f.area(),
+    );
     f.render_widget(
         Paragraph::new(m.header()).block(
             Block::default()
@@ -202,14 +211,15 @@ pub fn draw(f: &mut Frame, m: &Model) {
             area,
         );
     }
-    let bottom = Layout::default()
-        .direction(Direction::Horizontal)
-        .constraints([
+    let bottom = split(
+        Direction::Horizontal,
+        &[
             Constraint::Percentage(34),
             Constraint::Percentage(33),
             Constraint::Percentage(33),
-        ])
-        .split(rows[4]);
+        ],
+        rows[4],
+    );
     draw_apexes(f, m, bottom[0]);
     draw_latency(f, m, bottom[1]);
     let faults: Vec<Line> = if m.faults.is_empty() {
