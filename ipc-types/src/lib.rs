@@ -9,10 +9,15 @@
 //!
 //! Enumerations travel as `u32` codes (an out-of-range code from another process must be a typed
 //! error, not undefined behaviour), converted by the `from_code`/`code` pairs in [`codes`].
+//!
+//! With the feature `serde`, every payload derives Serialize and Deserialize: its fields under
+//! their own names, codes as numbers, no header or padding (see `serde_fields` for the two arrays).
 
 pub mod codes;
 pub mod layout;
 pub mod payloads;
+#[cfg(feature = "serde")]
+mod serde_fields;
 pub mod services;
 
 pub use codes::{

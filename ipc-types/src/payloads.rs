@@ -4,6 +4,8 @@ use crate::codes::{
     CommandKind, CommandStatus, EventKind, FaultReason, NodeCode, Phase, PlanValidity, UnknownCode,
 };
 use crate::layout::{Header, LayoutMismatch, PayloadKind, check_layout};
+#[cfg(feature = "serde")]
+use crate::serde_fields::header;
 use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
@@ -59,8 +61,10 @@ pub mod state_flags {
 /// hopper/state: one sample per control cycle.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[type_name("hopper_ipc_StateSample")]
 pub struct StateSample {
+    #[cfg_attr(feature = "serde", serde(skip, default = "header::<StateSample>"))]
     pub header: Header,
     /// Cycles since hopperd started.
     pub cycle: u64,
@@ -168,8 +172,10 @@ impl StateSample {
 /// hopper/events: touchdown, lift-off, apex, fault.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[type_name("hopper_ipc_Event")]
 pub struct Event {
+    #[cfg_attr(feature = "serde", serde(skip, default = "header::<Event>"))]
     pub header: Header,
     pub cycle: u64,
     pub t_s: f64,
@@ -181,6 +187,7 @@ pub struct Event {
     pub reason: u32,
     /// A [`NodeCode`]: the node a fault is about.
     pub node: u32,
+    #[cfg_attr(feature = "serde", serde(skip))]
     pub _pad: u32,
     /// Apex: hip height (m). Fault: the offending value (La in m, the axis error code, …).
     pub value: f64,
@@ -232,6 +239,7 @@ pub const PLAN_SAMPLES: usize = 512;
 /// The planned stance state and leg derivatives at one instant (time from the planning state).
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[type_name("hopper_ipc_RefSample")]
 pub struct RefSample {
     pub la_m: f64,
@@ -277,8 +285,10 @@ impl RefSample {
 /// size (≈ 28 KB, nothing for iceoryx2) and is checked for finiteness once on receipt.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[type_name("hopper_ipc_Plan")]
 pub struct Plan {
+    #[cfg_attr(feature = "serde", serde(skip, default = "header::<Plan>"))]
     pub header: Header,
     /// The stance this plan was made for (hopperd applies it to no other).
     pub stance_id: u64,
@@ -293,6 +303,11 @@ pub struct Plan {
     pub n_samples: u32,
     /// A [`PlanValidity`] code.
     pub validity: u32,
+    /// Left out of the derived serde form (see `serde_fields`): a writer adds the used samples.
+    #[cfg_attr(
+        feature = "serde",
+        serde(skip, default = "crate::serde_fields::zero_samples")
+    )]
     pub samples: [RefSample; PLAN_SAMPLES],
 }
 
@@ -358,13 +373,16 @@ impl Plan {
 /// hopper/command request.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[type_name("hopper_ipc_CommandRequest")]
 pub struct CommandRequest {
+    #[cfg_attr(feature = "serde", serde(skip, default = "header::<CommandRequest>"))]
     pub header: Header,
     /// Chosen by the sender; echoed in the response.
     pub request_id: u64,
     /// A [`CommandKind`] code.
     pub kind: u32,
+    #[cfg_attr(feature = "serde", serde(skip))]
     pub _pad: u32,
     /// The desired apex height (world frame) for [`CommandKind::SetApex`], else 0.
     pub apex_m: f64,
@@ -392,8 +410,10 @@ impl CommandRequest {
 /// hopper/command response.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[type_name("hopper_ipc_CommandResponse")]
 pub struct CommandResponse {
+    #[cfg_attr(feature = "serde", serde(skip, default = "header::<CommandResponse>"))]
     pub header: Header,
     pub request_id: u64,
     /// A [`CommandStatus`] code.
@@ -402,6 +422,7 @@ pub struct CommandResponse {
     pub phase: u32,
     /// The latched [`FaultReason`] code, 0 if none.
     pub fault_reason: u32,
+    #[cfg_attr(feature = "serde", serde(skip))]
     pub _pad: u32,
 }
 
@@ -445,13 +466,16 @@ pub const LATENCY_BINS: usize = 1000;
 /// hopper/stats: cumulative counters since hopperd started, published every second.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[type_name("hopper_ipc_Stats")]
 pub struct Stats {
+    #[cfg_attr(feature = "serde", serde(skip, default = "header::<Stats>"))]
     pub header: Header,
     pub t_s: f64,
     pub cycles: u64,
     pub deadline_misses: u64,
     /// Bin i counts wake-ups late by [i, i+1) µs.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_fields::used_prefix"))]
     pub latency_bins: [u64; LATENCY_BINS],
     /// Wake-ups late by 1 ms or more.
     pub latency_overflow: u64,

@@ -93,13 +93,13 @@ fn a_sample_written_with_another_version_is_refused_after_transport() {
     let mut s = StateSample::zeroed();
     s.header.layout_version = LAYOUT_VERSION + 1;
     let got = round_trip("old-state", s);
-    let text = got.validate().unwrap_err().to_string();
-    assert!(
-        text.contains(&format!("version {}", LAYOUT_VERSION + 1)),
-        "{text}"
-    );
-    assert!(
-        text.contains(&format!("speaks version {LAYOUT_VERSION}")),
-        "{text}"
+    // The error whose message names both versions (its text is layout.rs's test).
+    assert_eq!(
+        got.validate(),
+        Err(PayloadError::Layout(LayoutMismatch::Version {
+            payload: "state sample",
+            found: LAYOUT_VERSION + 1,
+            expected: LAYOUT_VERSION,
+        }))
     );
 }

@@ -13,42 +13,30 @@ fn a_sample_from_another_layout_version_is_refused_by_every_validate() {
         }) => (found, expected),
         other => panic!("expected a version error, got {other:?}"),
     };
-    let mut s = StateSample::zeroed();
-    s.header.layout_version = other;
-    assert_eq!(
-        version_error(s.validate().unwrap_err()),
-        (other, LAYOUT_VERSION)
-    );
-    let mut e = Event::new(EventKind::Apex, 1, 0.1, 1, 0.8);
-    e.header.layout_version = other;
-    assert_eq!(
-        version_error(e.validate().unwrap_err()),
-        (other, LAYOUT_VERSION)
-    );
-    let mut p = Plan::zeroed();
-    p.header.layout_version = other;
-    assert_eq!(
-        version_error(p.validate().unwrap_err()),
-        (other, LAYOUT_VERSION)
-    );
-    let mut c = CommandRequest::new(1, CommandKind::Arm, 0.0);
-    c.header.layout_version = other;
-    assert_eq!(
-        version_error(c.validate().unwrap_err()),
-        (other, LAYOUT_VERSION)
-    );
-    let mut r = CommandResponse::new(1, CommandStatus::Accepted, Phase::Idle, None);
-    r.header.layout_version = other;
-    assert_eq!(
-        version_error(r.validate().unwrap_err()),
-        (other, LAYOUT_VERSION)
-    );
-    let mut st = Stats::zeroed();
-    st.header.layout_version = other;
-    assert_eq!(
-        version_error(st.validate().unwrap_err()),
-        (other, LAYOUT_VERSION)
-    );
+    // Each payload with the other version in its header: (found, expected) from its validate().
+    macro_rules! refused {
+        ($payload:expr) => {{
+            let mut p = $payload;
+            p.header.layout_version = other;
+            version_error(p.validate().map(|_| ()).unwrap_err())
+        }};
+    }
+    let refusals = [
+        refused!(StateSample::zeroed()),
+        refused!(Event::new(EventKind::Apex, 1, 0.1, 1, 0.8)),
+        refused!(Plan::zeroed()),
+        refused!(CommandRequest::new(1, CommandKind::Arm, 0.0)),
+        refused!(CommandResponse::new(
+            1,
+            CommandStatus::Accepted,
+            Phase::Idle,
+            None
+        )),
+        refused!(Stats::zeroed()),
+    ];
+    for r in refusals {
+        assert_eq!(r, (other, LAYOUT_VERSION));
+    }
 }
 
 #[test]

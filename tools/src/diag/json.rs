@@ -12,6 +12,7 @@ use ipc_types::{
     PlanValidity, RefSample, StateSample, Stats,
 };
 use serde::Serialize;
+use serde::de::DeserializeOwned;
 use serde_json::{Map, Value, json};
 
 /// Name of a code, or "unknown(N)".
@@ -38,60 +39,20 @@ pub fn phase_str(code: u32) -> &'static str {
     }
 }
 
-/// A state sample as JSON (serialised straight from this struct: the recorder writes one per
-/// cycle, so no intermediate `Value`).
+/// A state sample's JSON: its derived fields and the phase by name. The recorder writes one per
+/// cycle, serialised straight from this struct (no intermediate `Value`).
 #[derive(Serialize)]
-struct StateJson {
-    cycle: u64,
-    t_s: f64,
-    phase: u32,
+struct StateJson<'a> {
+    #[serde(flatten)]
+    sample: &'a StateSample,
     phase_name: &'static str,
-    flags: u32,
-    stance_id: u64,
-    la_m: f64,
-    l_m: f64,
-    y_m: f64,
-    dla_m_per_s: f64,
-    dl_m_per_s: f64,
-    dy_m_per_s: f64,
-    u_a: f64,
-    u_ff_a: f64,
-    u_efl_a: f64,
-    wakeup_latency_s: f64,
-    apex_target_m: f64,
-    // The planar robot's leg angle, hip position and hip torque (0 on the 1D robot).
-    theta_rad: f64,
-    dtheta_rad_per_s: f64,
-    x_m: f64,
-    dx_m_per_s: f64,
-    tau_n_m: f64,
 }
 
-impl From<&StateSample> for StateJson {
-    fn from(s: &StateSample) -> Self {
+impl<'a> From<&'a StateSample> for StateJson<'a> {
+    fn from(sample: &'a StateSample) -> Self {
         Self {
-            cycle: s.cycle,
-            t_s: s.t_s,
-            phase: s.phase,
-            phase_name: phase_str(s.phase),
-            flags: s.flags,
-            stance_id: s.stance_id,
-            la_m: s.la_m,
-            l_m: s.l_m,
-            y_m: s.y_m,
-            dla_m_per_s: s.dla_m_per_s,
-            dl_m_per_s: s.dl_m_per_s,
-            dy_m_per_s: s.dy_m_per_s,
-            u_a: s.u_a,
-            u_ff_a: s.u_ff_a,
-            u_efl_a: s.u_efl_a,
-            wakeup_latency_s: s.wakeup_latency_s,
-            apex_target_m: s.apex_target_m,
-            theta_rad: s.theta_rad,
-            dtheta_rad_per_s: s.dtheta_rad_per_s,
-            x_m: s.x_m,
-            dx_m_per_s: s.dx_m_per_s,
-            tau_n_m: s.tau_n_m,
+            sample,
+            phase_name: phase_str(sample.phase),
         }
     }
 }
@@ -105,52 +66,51 @@ pub fn write_state(out: &mut Vec<u8>, s: &StateSample) -> Result<(), String> {
     serde_json::to_writer(out, &StateJson::from(s)).map_err(|e| e.to_string())
 }
 
-pub fn event(e: &Event) -> Value {
-    let reason = if e.reason == 0 {
+/// A fault reason's name, "none" for 0.
+fn reason_name(code: u32) -> String {
+    if code == 0 {
         "none".to_string()
     } else {
-        name_of(FaultReason::from_code(e.reason), e.reason)
-    };
-    json!({
-        "cycle": e.cycle,
-        "t_s": e.t_s,
-        "stance_id": e.stance_id,
-        "kind": e.kind,
-        "kind_name": name_of(EventKind::from_code(e.kind), e.kind),
-        "reason": e.reason,
-        "reason_name": reason,
-        "node": e.node,
-        "node_name": name_of(NodeCode::from_code(e.node), e.node),
-        "value": e.value,
-    })
+        name_of(FaultReason::from_code(code), code)
+    }
 }
 
-fn ref_sample(r: &RefSample) -> Value {
-    json!({
-        "la_m": r.la_m,
-        "l_m": r.l_m,
-        "dla_m_per_s": r.dla_m_per_s,
-        "dl_m_per_s": r.dl_m_per_s,
-        "ddl_m_per_s2": r.ddl_m_per_s2,
-        "dddl_m_per_s3": r.dddl_m_per_s3,
-        "ddddl_m_per_s4": r.ddddl_m_per_s4,
-    })
+#[derive(Serialize)]
+struct EventJson<'a> {
+    #[serde(flatten)]
+    event: &'a Event,
+    kind_name: String,
+    reason_name: String,
+    node_name: String,
+}
+
+pub fn event(e: &Event) -> Value {
+    let named = EventJson {
+        event: e,
+        kind_name: name_of(EventKind::from_code(e.kind), e.kind),
+        reason_name: reason_name(e.reason),
+        node_name: name_of(NodeCode::from_code(e.node), e.node),
+    };
+    serde_json::to_value(named).unwrap_or(Value::Null)
+}
+
+/// A plan's JSON: its derived fields, the validity by name and only the `n_samples` used samples.
+#[derive(Serialize)]
+struct PlanJson<'a> {
+    #[serde(flatten)]
+    plan: &'a Plan,
+    validity_name: String,
+    samples: &'a [RefSample],
 }
 
 pub fn plan(p: &Plan) -> Value {
     let n = (p.n_samples as usize).min(PLAN_SAMPLES);
-    json!({
-        "stance_id": p.stance_id,
-        "u_ff_a": p.u_ff_a,
-        "predicted_apex_m": p.predicted_apex_m,
-        "h_des_m": p.h_des_m,
-        "ground_m": p.ground_m,
-        "dt_s": p.dt_s,
-        "n_samples": p.n_samples,
-        "validity": p.validity,
-        "validity_name": name_of(PlanValidity::from_code(p.validity), p.validity),
-        "samples": p.samples[..n].iter().map(ref_sample).collect::<Vec<_>>(),
-    })
+    let named = PlanJson {
+        plan: p,
+        validity_name: name_of(PlanValidity::from_code(p.validity), p.validity),
+        samples: &p.samples[..n],
+    };
+    serde_json::to_value(named).unwrap_or(Value::Null)
 }
 
 /// Wake-up latency percentiles (µs, upper edge of the nearest-rank 1 µs bin) from the histogram.
@@ -171,53 +131,35 @@ pub fn latency_percentile_us(s: &Stats, q: f64) -> Option<f64> {
     Some(s.latency_max_s * 1e6)
 }
 
-pub fn stats(s: &Stats) -> Value {
-    let used = s
-        .latency_bins
-        .iter()
-        .rposition(|&c| c != 0)
-        .map_or(0, |i| i + 1);
-    let p = |q| latency_percentile_us(s, q).unwrap_or(0.0);
-    json!({
-        "t_s": s.t_s,
-        "cycles": s.cycles,
-        "deadline_misses": s.deadline_misses,
-        "latency_p50_us": p(0.5),
-        "latency_p99_us": p(0.99),
-        "latency_p999_us": p(0.999),
-        "latency_max_s": s.latency_max_s,
-        "latency_overflow": s.latency_overflow,
-        "compute_last_s": s.compute_last_s,
-        "compute_max_s": s.compute_max_s,
-        "compute_sum_s": s.compute_sum_s,
-        "can_rx_frames": s.can_rx_frames,
-        "can_tx_frames": s.can_tx_frames,
-        "can_error_frames": s.can_error_frames,
-        "can_lost_frames": s.can_lost_frames,
-        "can_rejected_frames": s.can_rejected_frames,
-        "plans_applied": s.plans_applied,
-        "plan_fallbacks": s.plan_fallbacks,
-        "plans_ignored": s.plans_ignored,
-        "plan_latency_max_s": s.plan_latency_max_s,
-        "plan_latency_sum_s": s.plan_latency_sum_s,
-        "faults": s.faults,
-        "skipped_releases": s.skipped_releases,
-        "publish_dropped": s.publish_dropped,
-        "latency_bins": &s.latency_bins[..used],
-    })
+/// Stats' JSON: the derived fields (the wake-up bins up to the last used one) and the p50, p99
+/// and p99.9 wake-up latencies.
+#[derive(Serialize)]
+struct StatsJson<'a> {
+    #[serde(flatten)]
+    stats: &'a Stats,
+    latency_p50_us: f64,
+    latency_p99_us: f64,
+    latency_p999_us: f64,
 }
 
-pub fn response(r: &CommandResponse) -> Value {
-    let fault = if r.fault_reason == 0 {
-        "none".to_string()
-    } else {
-        name_of(FaultReason::from_code(r.fault_reason), r.fault_reason)
+pub fn stats(s: &Stats) -> Value {
+    let p = |q| latency_percentile_us(s, q).unwrap_or(0.0);
+    let named = StatsJson {
+        stats: s,
+        latency_p50_us: p(0.5),
+        latency_p99_us: p(0.99),
+        latency_p999_us: p(0.999),
     };
+    serde_json::to_value(named).unwrap_or(Value::Null)
+}
+
+/// A command's answer as `hopper cmd` prints it: every code by name (not the derived form).
+pub fn response(r: &CommandResponse) -> Value {
     json!({
         "request_id": r.request_id,
         "status": name_of(ipc_types::CommandStatus::from_code(r.status), r.status),
         "phase": phase_name(r.phase),
-        "fault": fault,
+        "fault": reason_name(r.fault_reason),
     })
 }
 
@@ -301,91 +243,31 @@ pub fn example_stats() -> Value {
     stats(&s)
 }
 
-/// Reading payloads back: every field must be present with the right type.
-fn field<'a>(v: &'a Value, what: &str, key: &str) -> Result<&'a Value, String> {
-    v.get(key)
-        .ok_or_else(|| format!("{what}: field `{key}` is missing"))
-}
-
-fn f64_of(v: &Value, what: &str, key: &str) -> Result<f64, String> {
-    field(v, what, key)?
-        .as_f64()
-        .ok_or_else(|| format!("{what}: field `{key}` is not a number"))
-}
-
-fn u64_of(v: &Value, what: &str, key: &str) -> Result<u64, String> {
-    field(v, what, key)?
-        .as_u64()
-        .ok_or_else(|| format!("{what}: field `{key}` is not an unsigned integer"))
-}
-
-fn u32_of(v: &Value, what: &str, key: &str) -> Result<u32, String> {
-    u32::try_from(u64_of(v, what, key)?)
-        .map_err(|_| format!("{what}: field `{key}` does not fit 32 bits"))
+/// A payload from its JSON: every derived field must be present with the right type (the names
+/// are ignored), then the payload's own checks.
+fn from_json<T: DeserializeOwned>(v: &Value, what: &str) -> Result<T, String> {
+    T::deserialize(v).map_err(|e| format!("{what}: {e}"))
 }
 
 pub fn state_from(v: &Value) -> Result<StateSample, String> {
-    const W: &str = "state sample";
-    let f = |k| f64_of(v, W, k);
-    let s = StateSample {
-        cycle: u64_of(v, W, "cycle")?,
-        t_s: f("t_s")?,
-        phase: u32_of(v, W, "phase")?,
-        flags: u32_of(v, W, "flags")?,
-        stance_id: u64_of(v, W, "stance_id")?,
-        la_m: f("la_m")?,
-        l_m: f("l_m")?,
-        y_m: f("y_m")?,
-        dla_m_per_s: f("dla_m_per_s")?,
-        dl_m_per_s: f("dl_m_per_s")?,
-        dy_m_per_s: f("dy_m_per_s")?,
-        u_a: f("u_a")?,
-        u_ff_a: f("u_ff_a")?,
-        u_efl_a: f("u_efl_a")?,
-        wakeup_latency_s: f("wakeup_latency_s")?,
-        apex_target_m: f("apex_target_m")?,
-        theta_rad: f("theta_rad")?,
-        dtheta_rad_per_s: f("dtheta_rad_per_s")?,
-        x_m: f("x_m")?,
-        dx_m_per_s: f("dx_m_per_s")?,
-        tau_n_m: f("tau_n_m")?,
-        ..StateSample::zeroed()
-    };
+    let s: StateSample = from_json(v, "state sample")?;
     s.validate().map_err(|e| e.to_string())?;
     Ok(s)
 }
 
 pub fn event_from(v: &Value) -> Result<Event, String> {
-    const W: &str = "event";
-    let mut e = Event::new(
-        EventKind::Apex,
-        u64_of(v, W, "cycle")?,
-        f64_of(v, W, "t_s")?,
-        u64_of(v, W, "stance_id")?,
-        f64_of(v, W, "value")?,
-    );
-    e.kind = u32_of(v, W, "kind")?;
-    e.reason = u32_of(v, W, "reason")?;
-    e.node = u32_of(v, W, "node")?;
+    let e: Event = from_json(v, "event")?;
     e.validate().map_err(|e| e.to_string())?;
     Ok(e)
 }
 
 /// A plan from its JSON (boxed: 28 KB).
 pub fn plan_from(v: &Value) -> Result<Box<Plan>, String> {
-    const W: &str = "plan";
-    let mut p = Box::new(Plan::zeroed());
-    p.stance_id = u64_of(v, W, "stance_id")?;
-    p.u_ff_a = f64_of(v, W, "u_ff_a")?;
-    p.predicted_apex_m = f64_of(v, W, "predicted_apex_m")?;
-    p.h_des_m = f64_of(v, W, "h_des_m")?;
-    p.ground_m = f64_of(v, W, "ground_m")?;
-    p.dt_s = f64_of(v, W, "dt_s")?;
-    p.n_samples = u32_of(v, W, "n_samples")?;
-    p.validity = u32_of(v, W, "validity")?;
-    let samples = field(v, W, "samples")?
-        .as_array()
-        .ok_or("plan: field `samples` is not an array")?;
+    let mut p: Box<Plan> = Box::new(from_json(v, "plan")?);
+    let samples: Vec<RefSample> = from_json(
+        v.get("samples").ok_or("plan: missing field `samples`")?,
+        "plan samples",
+    )?;
     if samples.len() != p.n_samples as usize || samples.len() > PLAN_SAMPLES {
         return Err(format!(
             "plan: {} samples recorded but n_samples = {} (at most {PLAN_SAMPLES})",
@@ -393,18 +275,7 @@ pub fn plan_from(v: &Value) -> Result<Box<Plan>, String> {
             p.n_samples
         ));
     }
-    const S: &str = "plan sample";
-    for (out, s) in p.samples.iter_mut().zip(samples) {
-        *out = RefSample {
-            la_m: f64_of(s, S, "la_m")?,
-            l_m: f64_of(s, S, "l_m")?,
-            dla_m_per_s: f64_of(s, S, "dla_m_per_s")?,
-            dl_m_per_s: f64_of(s, S, "dl_m_per_s")?,
-            ddl_m_per_s2: f64_of(s, S, "ddl_m_per_s2")?,
-            dddl_m_per_s3: f64_of(s, S, "dddl_m_per_s3")?,
-            ddddl_m_per_s4: f64_of(s, S, "ddddl_m_per_s4")?,
-        };
-    }
+    p.samples[..samples.len()].copy_from_slice(&samples);
     p.validate().map_err(|e| e.to_string())?;
     Ok(p)
 }
@@ -457,8 +328,12 @@ mod tests {
         v.as_object_mut().unwrap().remove("l_m");
         assert_eq!(
             state_from(&v).unwrap_err(),
-            "state sample: field `l_m` is missing"
+            "state sample: missing field `l_m`"
         );
+        let mut v = state(&StateSample::zeroed());
+        v["cycle"] = json!("seven");
+        let e = state_from(&v).unwrap_err();
+        assert!(e.starts_with("state sample: invalid type: string"), "{e}");
         let mut v = state(&StateSample::zeroed());
         v["phase"] = json!(99);
         assert!(state_from(&v).unwrap_err().contains("phase code 99"));
@@ -475,6 +350,131 @@ mod tests {
             p["properties"]["samples"]["items"]["properties"]["l_m"]["type"],
             "number"
         );
+    }
+
+    fn keys(v: &Value) -> Vec<String> {
+        let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+        k.sort();
+        k
+    }
+
+    fn sorted(names: &[&str]) -> Vec<String> {
+        let mut k: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+        k.sort();
+        k
+    }
+
+    /// The derived JSON has exactly the keys the hand-written one had (recordings stay readable).
+    #[test]
+    fn every_payload_keeps_its_json_keys() {
+        let state_keys = [
+            "cycle",
+            "t_s",
+            "phase",
+            "phase_name",
+            "flags",
+            "stance_id",
+            "la_m",
+            "l_m",
+            "y_m",
+            "dla_m_per_s",
+            "dl_m_per_s",
+            "dy_m_per_s",
+            "u_a",
+            "u_ff_a",
+            "u_efl_a",
+            "wakeup_latency_s",
+            "apex_target_m",
+            "theta_rad",
+            "dtheta_rad_per_s",
+            "x_m",
+            "dx_m_per_s",
+            "tau_n_m",
+        ];
+        assert_eq!(keys(&state(&StateSample::zeroed())), sorted(&state_keys));
+        let event_keys = [
+            "cycle",
+            "t_s",
+            "stance_id",
+            "kind",
+            "kind_name",
+            "reason",
+            "reason_name",
+            "node",
+            "node_name",
+            "value",
+        ];
+        let e = Event::new(EventKind::Apex, 1, 0.5, 2, 0.7);
+        assert_eq!(keys(&event(&e)), sorted(&event_keys));
+        let plan_keys = [
+            "stance_id",
+            "u_ff_a",
+            "predicted_apex_m",
+            "h_des_m",
+            "ground_m",
+            "dt_s",
+            "n_samples",
+            "validity",
+            "validity_name",
+            "samples",
+        ];
+        assert_eq!(keys(&example_plan()), sorted(&plan_keys));
+        let sample_keys = [
+            "la_m",
+            "l_m",
+            "dla_m_per_s",
+            "dl_m_per_s",
+            "ddl_m_per_s2",
+            "dddl_m_per_s3",
+            "ddddl_m_per_s4",
+        ];
+        assert_eq!(keys(&example_plan()["samples"][0]), sorted(&sample_keys));
+        let stats_keys = [
+            "t_s",
+            "cycles",
+            "deadline_misses",
+            "latency_p50_us",
+            "latency_p99_us",
+            "latency_p999_us",
+            "latency_max_s",
+            "latency_overflow",
+            "compute_last_s",
+            "compute_max_s",
+            "compute_sum_s",
+            "can_rx_frames",
+            "can_tx_frames",
+            "can_error_frames",
+            "can_lost_frames",
+            "can_rejected_frames",
+            "plans_applied",
+            "plan_fallbacks",
+            "plans_ignored",
+            "plan_latency_max_s",
+            "plan_latency_sum_s",
+            "faults",
+            "skipped_releases",
+            "publish_dropped",
+            "latency_bins",
+        ];
+        assert_eq!(keys(&example_stats()), sorted(&stats_keys));
+    }
+
+    #[test]
+    fn stats_carry_the_wake_up_bins_up_to_the_last_used_one() {
+        let mut s = Stats::zeroed();
+        s.latency_bins[0] = 5;
+        s.latency_bins[3] = 2;
+        assert_eq!(stats(&s)["latency_bins"], json!([5, 0, 0, 2]));
+        assert_eq!(stats(&Stats::zeroed())["latency_bins"], json!([]));
+    }
+
+    #[test]
+    fn an_event_survives_json_with_its_names() {
+        let mut e = Event::new(EventKind::Fault, 4, 1.0 / 3.0, 2, 0.1 + 0.2);
+        e.reason = FaultReason::StaleEncoder.code();
+        let v = event(&e);
+        assert_eq!(v["kind_name"], "fault");
+        assert_eq!(event_from(&v).unwrap(), e);
     }
 
     #[test]
