@@ -1,6 +1,8 @@
 //! hopperd's library: the daemon config, the estimator, the phase machine, the safety checks, the
-//! plan reference and the per-cycle step that ties them together. No I/O here: the real-time
-//! thread (a later step) drains the bus, calls [`cycle::Cycle::step`] and sends what it returns.
+//! plan reference and the per-cycle step that ties them together, and [`service`], the process
+//! around them (its RT thread drains the bus, calls [`cycle::Cycle::step`] and sends what it
+//! returns; its I/O thread publishes). The process plumbing shared with the other hopper
+//! programs (RT setup, clock, signals, watchdog, exit codes) is in the `proc-rt` crate.
 #![deny(clippy::unwrap_used, clippy::expect_used)]
 
 pub mod config;
@@ -8,6 +10,5 @@ pub mod cycle;
 pub mod estimator;
 pub mod phase;
 pub mod reference;
-pub mod rt;
 pub mod safety;
 pub mod service;

@@ -19,7 +19,7 @@ fn lockstep_args<'a>(bus: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
 
 /// hopperd in lock-step (`--arm`, `extra` added) on a bus and IPC prefix of its own named after
 /// `name`, the test being its drives and IPC peer; returns once it is armed and commanding.
-fn armed_lockstep(name: &str, extra: &[&str]) -> (Ipcs, Drives, std::process::Child) {
+fn armed_lockstep(name: &str, extra: &[&str]) -> (Ipcs, Drives, ChildProcess) {
     let (bus, prefix) = (unique(name), unique(name));
     let ipc = Ipcs::open(&prefix);
     let mut drives = Drives::open(&bus);
@@ -202,9 +202,9 @@ fn without_rt_rights_it_names_each_missing_one_and_refuses_with_exit_2() {
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_hopperd"));
     cmd.args(["--bus", &format!("shm:{}", unique("norights"))]);
     as_nobody_without_rt_rights(&mut cmd);
-    let out = cmd.output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let out = ChildProcess::spawn_command("hopperd", cmd).unwrap().wait(T);
+    let err = out.stderr_tail;
+    assert_eq!(out.code(), Some(2), "{err}");
     for needle in [
         "SCHED_FIFO",
         "mlockall",

@@ -6,52 +6,29 @@
 mod proc;
 
 use proc::*;
-use std::os::unix::net::UnixDatagram;
-use std::process::{Command, Stdio};
+use proc_rt::testing::{FakeSystemd, count};
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// Datagrams received within `d`, one string each.
-fn collect(sock: &UnixDatagram, d: Duration) -> Vec<String> {
-    let mut v = Vec::new();
-    let deadline = Instant::now() + d;
-    let mut buf = [0u8; 256];
-    while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-        sock.set_read_timeout(Some(left.max(Duration::from_millis(1))))
-            .unwrap();
-        if let Ok(n) = sock.recv(&mut buf) {
-            v.push(String::from_utf8_lossy(&buf[..n]).trim().to_string());
-        }
-    }
-    v
-}
-
-fn count(msgs: &[String], what: &str) -> usize {
-    msgs.iter().filter(|m| m.as_str() == what).count()
-}
 
 #[test]
 fn watchdog_pings_only_while_the_loop_advances() {
     let (bus, prefix) = (unique("wdog"), unique("wdog"));
-    let path = std::env::temp_dir().join(format!("{}.notify", unique("wdog")));
-    let _ = std::fs::remove_file(&path);
-    let sock = UnixDatagram::bind(&path).unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_hopperd"))
-        .args([
+    let systemd = FakeSystemd::bind("wdog").unwrap();
+    let bus_arg = format!("shm:{bus}");
+    let child = hopperd_with(
+        &prefix,
+        &[
             "--bus",
-            &format!("shm:{bus}"),
+            &bus_arg,
             "--lockstep",
             "--allow-non-rt",
-        ])
-        .args(["--lockstep-timeout-s", "30"])
-        .env(ipc_types::services::PREFIX_ENV, &prefix)
-        .env("NOTIFY_SOCKET", &path)
-        .env("WATCHDOG_USEC", "100000")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+            "--lockstep-timeout-s",
+            "30",
+        ],
+        systemd.env(100_000),
+    );
     // No drives: the first cycle sends its torque and waits for estimates that never come.
-    let stalled = collect(&sock, Duration::from_millis(1500));
+    let stalled = systemd.collect(Duration::from_millis(1500));
     assert_eq!(count(&stalled, "READY=1"), 1, "{stalled:?}");
     assert!(
         count(&stalled, "WATCHDOG=1") <= 1,
@@ -66,7 +43,7 @@ fn watchdog_pings_only_while_the_loop_advances() {
     let mut running = Vec::new();
     while start.elapsed() < Duration::from_millis(1500) {
         drives.round(Duration::from_millis(5));
-        running.extend(collect(&sock, Duration::from_millis(1)));
+        running.extend(systemd.collect(Duration::from_millis(1)));
     }
     assert!(
         drives.torques > 100,
@@ -80,10 +57,9 @@ fn watchdog_pings_only_while_the_loop_advances() {
     signal(&child, libc::SIGTERM);
     drives.serve_until(Duration::from_millis(500), |_| false);
     let (code, _, err) = finish(child, Duration::from_secs(10));
-    let last = collect(&sock, Duration::from_millis(200));
+    let last = systemd.collect(Duration::from_millis(200));
     assert_eq!(code, Some(0), "{err}");
     assert!(last.iter().any(|m| m == "STOPPING=1"), "{last:?}");
-    let _ = std::fs::remove_file(&path);
 }
 
 #[test]

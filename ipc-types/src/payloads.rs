@@ -502,7 +502,7 @@ pub struct Stats {
     pub plan_latency_sum_s: f64,
     /// Faults raised (each reported once on hopper/events).
     pub faults: u64,
-    /// Releases skipped after deadline misses (see daemon::rt::clock's catch-up policy).
+    /// Releases skipped after deadline misses (see proc_rt::rt::clock's catch-up policy).
     pub skipped_releases: u64,
     /// Samples hopperd could not hand to its publishing thread (its queue was full).
     pub publish_dropped: u64,

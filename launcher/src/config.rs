@@ -4,7 +4,7 @@
 //! hopperd's defaults are right for the robot: an encoder silent for 5 cycles is a fault, and a
 //! drive that hears no command for 50 ms stops (config/can.toml `timing.watchdog_s`; hopper-sim
 //! emulates that, in lock-step too, on the wall clock). A shared VM stalls a process for tens of
-//! ms now and then (daemon/README-rt.md), which those checks rightly call faults. The relaxed
+//! ms now and then (proc-rt/README-rt.md), which those checks rightly call faults. The relaxed
 //! config is the embedded one with both limits raised; everything else is unchanged.
 
 use std::path::{Path, PathBuf};

@@ -1,16 +1,15 @@
 //! Starts the stack (hopper-sim, hopper-planner, hopperd) as child processes that cannot outlive
 //! their parent, and collects the hops they make over iceoryx2. Used by `hopper run` and by the
-//! multi-process tests in `tests/`.
+//! multi-process tests in `tests/`. Each child is a `proc_rt::child::ChildProcess` (own process
+//! group, PR_SET_PDEATHSIG, SIGTERM then SIGKILL, output collected).
 //!
 //! - [`binaries`]: where the executables are found, and the command that builds them;
-//! - [`child`]: one child process (own process group, PR_SET_PDEATHSIG, SIGTERM then SIGKILL);
 //! - [`hops`]: plans, stances and apexes joined into hop records, AE as the in-process study;
 //! - [`collector`]: the launcher's iceoryx2 subscribers feeding the hop book;
 //! - [`config`]: a relaxed daemon config for machines that stall;
 //! - [`stack`]: start the three, wait for hops, stop, and the run's report.
 
 pub mod binaries;
-pub mod child;
 pub mod collector;
 pub mod config;
 pub mod hops;

@@ -13,13 +13,13 @@
 //! namespace; give the bus a name of its own (`shm:<unique>`) for runs side by side.
 
 use crate::binaries::Binaries;
-use crate::child::{ChildError, ChildOutput, StackChild};
 use crate::collector::{Collector, ReceiveError};
 use crate::hops::{Hop, ae_pct};
 use control::controller::ControllerKind;
 use daemon::config::DaemonConfig;
 use ipc_types::Stats;
 use ipc_types::services::ServiceError;
+use proc_rt::child::{ChildError, ChildOutput, ChildProcess};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -71,21 +71,10 @@ pub struct StackSpec {
 pub const SIM_RT_PRIORITY: i32 = 70;
 pub const PLANNER_RT_PRIORITY: i32 = 60;
 
-/// Whether this process may use SCHED_FIFO at `priority` (root, or RLIMIT_RTPRIO high enough);
-/// the children inherit the right.
+/// Whether this process may use SCHED_FIFO at `priority` (CAP_SYS_NICE, or RLIMIT_RTPRIO high
+/// enough); the children inherit the right.
 pub fn rt_priorities_allowed(priority: i32) -> bool {
-    let mut lim = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: getrlimit writes into the valid `lim`; geteuid has no arguments.
-    let (rc, euid) = unsafe {
-        (
-            libc::getrlimit(libc::RLIMIT_RTPRIO, &mut lim),
-            libc::geteuid(),
-        )
-    };
-    euid == 0 || (rc == 0 && lim.rlim_cur >= priority as libc::rlim_t)
+    u8::try_from(priority).is_ok_and(proc_rt::rt::setup::may_use_fifo)
 }
 
 impl StackSpec {
@@ -176,9 +165,9 @@ pub struct Stack {
     spec: StackSpec,
     collector: Collector,
     kind: ControllerKind,
-    sim: Option<StackChild>,
-    planner: Option<StackChild>,
-    hopperd: Option<StackChild>,
+    sim: Option<ChildProcess>,
+    planner: Option<ChildProcess>,
+    hopperd: Option<ChildProcess>,
     /// Outputs of planners killed or stopped during the run (restarts).
     old_planners: Vec<ChildOutput>,
     started: Instant,
@@ -317,7 +306,7 @@ impl Stack {
                         "published no state sample within {START_TIMEOUT:?}; its stderr:\n{}",
                         self.hopperd
                             .as_ref()
-                            .map(StackChild::stderr_tail)
+                            .map(ChildProcess::stderr_tail)
                             .unwrap_or_default()
                     ),
                 }));
@@ -329,7 +318,7 @@ impl Stack {
 
     /// hopper-sim on the plant and CAN layout hopperd's config names (the plant's true
     /// parameters are the ones the controller believes).
-    fn spawn_sim(&self, cfg: &Configs) -> Result<StackChild, LaunchError> {
+    fn spawn_sim(&self, cfg: &Configs) -> Result<ChildProcess, LaunchError> {
         let s = &self.spec;
         let mut args = vec![arg("--bus"), s.bus.clone(), arg("--stats-json")];
         args.push(arg(match s.timing {
@@ -351,12 +340,12 @@ impl Stack {
         if let Some(p) = s.sim_rt_priority {
             args.extend([arg("--rt-priority"), p.to_string()]);
         }
-        let mut sim = StackChild::spawn("hopper-sim", &self.bins.sim, &args, &[])?;
+        let mut sim = ChildProcess::spawn("hopper-sim", &self.bins.sim, &args, &[])?;
         sim.wait_for_stderr(SIM_READY, START_TIMEOUT)?;
         Ok(sim)
     }
 
-    fn spawn_planner(&self) -> Result<StackChild, LaunchError> {
+    fn spawn_planner(&self) -> Result<ChildProcess, LaunchError> {
         let mut args = vec![arg("--stats-json")];
         if let Some(c) = &self.spec.config {
             args.extend([arg("--config"), c.display().to_string()]);
@@ -364,12 +353,12 @@ impl Stack {
         if let Some(p) = self.spec.planner_rt_priority {
             args.extend([arg("--rt-priority"), p.to_string()]);
         }
-        let mut planner = StackChild::spawn("hopper-planner", &self.bins.planner, &args, &[])?;
+        let mut planner = ChildProcess::spawn("hopper-planner", &self.bins.planner, &args, &[])?;
         planner.wait_for_stderr(PLANNER_READY, START_TIMEOUT)?;
         Ok(planner)
     }
 
-    fn spawn_hopperd(&self) -> Result<StackChild, LaunchError> {
+    fn spawn_hopperd(&self) -> Result<ChildProcess, LaunchError> {
         let s = &self.spec;
         let mut args = vec![
             arg("--bus"),
@@ -390,7 +379,7 @@ impl Stack {
             args.extend([arg("--schedule"), f.display().to_string()]);
         }
         args.extend(s.hopperd_args.iter().cloned());
-        Ok(StackChild::spawn(
+        Ok(ChildProcess::spawn(
             "hopperd",
             &self.bins.hopperd,
             &args,

@@ -11,19 +11,20 @@
 //! one's ports when it creates its node and plans again from the next touchdown.
 //!
 //! Under systemd (`NOTIFY_SOCKET`) it sends READY=1 once its ports are open and WATCHDOG=1 while
-//! its loop goes round (daemon::service::watchdog, as hopperd).
+//! its loop goes round (proc_rt::watchdog, as hopperd).
 //!
 //! Exit codes: 0 after SIGINT/SIGTERM, 2 bad input (arguments, config), 1 a failure while running.
 
 use clap::Parser;
-use daemon::service::run::{Failure, exit_code};
-use daemon::service::signals;
-use daemon::service::watchdog::{self, Heartbeat};
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use ipc_types::services::{self, Ipc};
 use ipc_types::{Event, PayloadError, Plan, StateSample};
 use planner::config::PlannerConfig;
 use planner::core::{Outcome, PlannerCore};
+use proc_rt::exit::{Failure, exit_code};
+use proc_rt::signals;
+use proc_rt::watchdog::{self, Heartbeat};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -66,34 +67,42 @@ struct Ports {
     _node: Node<Ipc>,
 }
 
-fn rt(e: impl std::fmt::Display) -> Failure {
-    Failure::Runtime(e.to_string())
+/// A subscriber keeping `queue` samples of the service `factory` opened.
+fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
+    factory: Result<PubSubFactory<Ipc, T, ()>, services::ServiceError>,
+    queue: usize,
+    what: &str,
+) -> Result<iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>, Failure> {
+    factory
+        .map_err(Failure::runtime)?
+        .subscriber_builder()
+        .buffer_size(queue)
+        .create()
+        .map_err(Failure::runtime_debug(what))
 }
 
 fn open_ports() -> Result<Ports, Failure> {
-    let node = services::node().map_err(rt)?;
-    let state = services::open_state(&node)
-        .map_err(rt)?
-        .subscriber_builder()
-        .buffer_size(services::STATE_QUEUE)
-        .create()
-        .map_err(|e| Failure::Runtime(format!("hopper/state subscriber: {e:?}")))?;
-    let events = services::open_events(&node)
-        .map_err(rt)?
-        .subscriber_builder()
-        .buffer_size(services::EVENTS_QUEUE)
-        .create()
-        .map_err(|e| Failure::Runtime(format!("hopper/events subscriber: {e:?}")))?;
+    let node = services::node().map_err(Failure::runtime)?;
+    let state = subscriber(
+        services::open_state(&node),
+        services::STATE_QUEUE,
+        "hopper/state subscriber",
+    )?;
+    let events = subscriber(
+        services::open_events(&node),
+        services::EVENTS_QUEUE,
+        "hopper/events subscriber",
+    )?;
     let wake = services::open_events_wake(&node)
-        .map_err(rt)?
+        .map_err(Failure::runtime)?
         .listener_builder()
         .create()
-        .map_err(|e| Failure::Runtime(format!("hopper/events/wake listener: {e:?}")))?;
+        .map_err(Failure::runtime_debug("hopper/events/wake listener"))?;
     let plan = services::open_plan(&node)
-        .map_err(rt)?
+        .map_err(Failure::runtime)?
         .publisher_builder()
         .create()
-        .map_err(|e| Failure::Runtime(format!("hopper/plan publisher: {e:?}")))?;
+        .map_err(Failure::runtime_debug("hopper/plan publisher"))?;
     Ok(Ports {
         state,
         events,
@@ -104,7 +113,7 @@ fn open_ports() -> Result<Ports, Failure> {
 }
 
 fn now_ns() -> Result<u64, Failure> {
-    daemon::rt::clock::now_ns().map_err(rt)
+    proc_rt::rt::clock::now_ns().map_err(Failure::runtime)
 }
 
 /// Says once per channel that samples are refused, and why (the first reason).
@@ -152,21 +161,22 @@ impl Planner {
             .ports
             .plan
             .loan_uninit()
-            .map_err(|e| Failure::Runtime(format!("hopper/plan: loan failed: {e:?}")))?;
+            .map_err(Failure::runtime_debug("hopper/plan: loan failed"))?;
         sample
             .write_payload(*self.core.plan())
             .send()
-            .map_err(|e| Failure::Runtime(format!("hopper/plan: send failed: {e:?}")))?;
+            .map_err(Failure::runtime_debug("hopper/plan: send failed"))?;
         self.core.published(now_ns()?);
         Ok(())
     }
 
     fn drain_events(&mut self) -> Result<(), Failure> {
         loop {
-            let received =
-                self.ports.events.receive().map_err(|e| {
-                    Failure::Runtime(format!("hopper/events: receive failed: {e:?}"))
-                })?;
+            let received = self
+                .ports
+                .events
+                .receive()
+                .map_err(Failure::runtime_debug("hopper/events: receive failed"))?;
             let Some(sample) = received else {
                 return Ok(());
             };
@@ -184,10 +194,11 @@ impl Planner {
     fn drain_state(&mut self, woken: bool) -> Result<(), Failure> {
         let mut held: Option<StateSample> = None;
         loop {
-            let received =
-                self.ports.state.receive().map_err(|e| {
-                    Failure::Runtime(format!("hopper/state: receive failed: {e:?}"))
-                })?;
+            let received = self
+                .ports
+                .state
+                .receive()
+                .map_err(Failure::runtime_debug("hopper/state: receive failed"))?;
             let next = received.map(|s| *s);
             if let Some(s) = held.take() {
                 let newest = woken && next.is_none();
@@ -225,7 +236,7 @@ fn run(args: &Args) -> Result<(), Failure> {
         .map_err(|e| Failure::Input(format!("the believed model cannot be planned on: {e}")))?;
     signals::install().map_err(Failure::Runtime)?;
     if let Some(priority) = args.rt_priority {
-        daemon::rt::setup::set_fifo(priority)
+        proc_rt::rt::setup::set_fifo(priority)
             .map_err(|e| Failure::Runtime(format!("--rt-priority {priority}: {e}")))?;
     }
     let ports = open_ports()?;

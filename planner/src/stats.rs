@@ -1,10 +1,10 @@
 //! What the planner counts and reports with `--stats-json`.
 //!
-//! Times are histograms of daemon::rt::histogram (1 µs bins to 1 ms, exact max above), so
+//! Times are histograms of proc_rt::rt::histogram (1 µs bins to 1 ms, exact max above), so
 //! recording never allocates and the percentiles follow the daemon's convention (nearest rank,
 //! upper bin edge).
 
-use daemon::rt::histogram::LatencyHistogram;
+use proc_rt::rt::histogram::LatencyHistogram;
 use serde_json::{Value, json};
 
 /// A release time `t_s` is taken for CLOCK_MONOTONIC (a real-time run) when it lies this close

@@ -11,8 +11,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use ipc_types::services::{self, Ipc};
 use ipc_types::{Event, EventKind, LAYOUT_VERSION, Phase, Plan, PlanValidity, StateSample};
-use std::io::Read;
-use std::process::{Child, Command, Stdio};
+use proc_rt::child::{ChildOutput, ChildProcess};
 use std::time::{Duration, Instant};
 
 /// hopperd as far as the planner can tell.
@@ -101,14 +100,14 @@ fn plan_subscriber(node: &Node<Ipc>) -> Subscriber<Ipc, Plan, ()> {
         .unwrap()
 }
 
-fn spawn_planner(prefix: &str) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_hopper-planner"))
-        .arg("--stats-json")
-        .env(services::PREFIX_ENV, prefix)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+fn spawn_planner(prefix: &str) -> ChildProcess {
+    ChildProcess::spawn(
+        "hopper-planner",
+        env!("CARGO_BIN_EXE_hopper-planner").as_ref(),
+        &["--stats-json".to_string()],
+        &[(services::PREFIX_ENV.to_string(), prefix.to_string())],
+    )
+    .unwrap()
 }
 
 /// Touchdowns of stances `first..` (a new one every 50 ms, the planner may still be starting)
@@ -139,24 +138,19 @@ fn plan_for_next_touchdown(
     panic!("no plan for stances {first}..{id} within 20 s");
 }
 
-fn stop(mut child: Child) -> (i32, String, String) {
-    // SAFETY: the pid is our own child's.
-    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-    let status = child.wait().unwrap();
-    let (mut out, mut err) = (String::new(), String::new());
-    child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut out)
-        .unwrap();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
-    (status.code().unwrap_or(-1), out, err)
+/// SIGTERM, and its exit (killed after 20 s): the code, stdout and stderr.
+fn stop(child: ChildProcess) -> (i32, String, String) {
+    let ChildOutput {
+        status,
+        stdout,
+        stderr_tail,
+        ..
+    } = child.stop(Duration::from_secs(20));
+    (
+        status.and_then(|s| s.code()).unwrap_or(-1),
+        stdout,
+        stderr_tail,
+    )
 }
 
 #[test]
@@ -195,9 +189,7 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     assert_eq!(p.h_des_m, 0.66);
 
     // 4. SIGKILL: the planner's ports are left behind; a new one cleans them up and plans.
-    let mut planner = planner;
-    planner.kill().unwrap();
-    planner.wait().unwrap();
+    planner.kill();
     let planner = spawn_planner(&prefix);
     let p = plan_for_next_touchdown(&hopperd, &plans, &mut cycle, 5000, 0.68);
     assert_eq!(p.h_des_m, 0.68);
@@ -218,10 +210,7 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     let _ = plan_for_next_touchdown(&hopperd, &plans, &mut cycle, 9000, 0.67);
     hopperd.state.send_copy(alien).unwrap();
     std::thread::sleep(Duration::from_millis(100));
-    assert!(
-        planner.try_wait().unwrap().is_none(),
-        "the planner must keep running"
-    );
+    assert!(planner.exited().is_none(), "the planner must keep running");
     let (code, out, err) = stop(planner);
     assert_eq!(code, 0);
     assert!(

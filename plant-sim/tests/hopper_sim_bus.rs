@@ -19,15 +19,11 @@ const WAIT: Duration = Duration::from_secs(20);
 /// currents (torque / kt) from the same start.
 #[test]
 fn lockstep_answers_each_command_with_one_estimate_set_of_the_plants_state() {
-    let bus = unique_bus("lockstep");
-    let (path, layout) = layout_file("lockstep", 0.5);
-    let mut client = Client::open(&bus);
-    let sim = Sim::spawn(
-        &bus,
+    let mut s = Session::start(
+        "lockstep",
+        0.5,
         &[
             "--lockstep",
-            "--can-config",
-            path.to_str().unwrap(),
             "--seed",
             "5",
             "--terrain-amplitude-m",
@@ -37,15 +33,10 @@ fn lockstep_answers_each_command_with_one_estimate_set_of_the_plants_state() {
         ],
     );
     // Silent controller: lock-step still sends heartbeats on the wall clock, so we know it is up.
-    client.wait_for("first heartbeat", WAIT, |n, m| {
+    s.arm_after("first heartbeat", |n, m| {
         n == ACTUATOR && matches!(m, Message::Heartbeat { .. })
     });
-    client.send(
-        ACTUATOR,
-        Message::SetAxisState {
-            state: axis_state::CLOSED_LOOP_CONTROL,
-        },
-    );
+    let (layout, client) = (s.layout.clone(), &mut s.client);
 
     let kt = layout.actuator.torque_constant_nm_per_a;
     let units = [
@@ -131,36 +122,24 @@ fn lockstep_answers_each_command_with_one_estimate_set_of_the_plants_state() {
             );
         }
     }
-    let (code, stats, err) = sim.finish(true);
+    let (code, stats, err) = s.finish(true);
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(u64_at(&stats, &["ticks"]), commands);
     assert_eq!(u64_at(&stats, &["applied"]), commands + 1, "{stats}");
     assert_eq!(u64_at(&stats, &["rejected", "not_in_closed_loop"]), 0);
-    let _ = std::fs::remove_file(path);
 }
 
 /// Real time: a controller that stops commanding trips the watchdog: zero torque (Iq), the
 /// watchdog bit in the heartbeat, idle; Clear_Errors and closed loop re-arm it.
 #[test]
 fn realtime_watchdog_fires_when_commands_stop_and_clears_on_request() {
-    let bus = unique_bus("watchdog");
     // Long enough that a loaded test machine's scheduling gaps do not trip it while commanding.
     let watchdog_s = 0.3;
-    let (path, _) = layout_file("watchdog", watchdog_s);
-    let mut client = Client::open(&bus);
-    let sim = Sim::spawn(
-        &bus,
-        &["--realtime", "--can-config", path.to_str().unwrap()],
-    );
-    client.wait_for("first estimate", WAIT, |n, m| {
+    let mut s = Session::start("watchdog", watchdog_s, &["--realtime"]);
+    s.arm_after("first estimate", |n, m| {
         n == BODY && matches!(m, Message::EncoderEstimates { .. })
     });
-    client.send(
-        ACTUATOR,
-        Message::SetAxisState {
-            state: axis_state::CLOSED_LOOP_CONTROL,
-        },
-    );
+    let client = &mut s.client;
     // Command for a while; the heartbeat shows closed loop without error.
     let start = Instant::now();
     let mut armed_seen = false;
@@ -197,19 +176,9 @@ fn realtime_watchdog_fires_when_commands_stop_and_clears_on_request() {
     });
     client.wait_for("zero Iq", WAIT, |_, m| matches!(m, Message::Iq { setpoint_a, measured_a } if *setpoint_a == 0.0 && *measured_a == 0.0));
     // Closed loop is refused while the error is latched; Clear_Errors first.
-    client.send(
-        ACTUATOR,
-        Message::SetAxisState {
-            state: axis_state::CLOSED_LOOP_CONTROL,
-        },
-    );
+    client.arm();
     client.send(ACTUATOR, Message::ClearErrors { identify: 0 });
-    client.send(
-        ACTUATOR,
-        Message::SetAxisState {
-            state: axis_state::CLOSED_LOOP_CONTROL,
-        },
-    );
+    client.arm();
     client.wait_for("re-armed heartbeat", WAIT, |n, m| {
         n == ACTUATOR
             && matches!(
@@ -221,7 +190,7 @@ fn realtime_watchdog_fires_when_commands_stop_and_clears_on_request() {
                 }
             )
     });
-    let (code, stats, err) = sim.finish(true);
+    let (code, stats, err) = s.finish(true);
     assert_eq!(code, Some(0), "{err}");
     assert!(
         err.contains("watchdog trips"),
@@ -229,7 +198,6 @@ fn realtime_watchdog_fires_when_commands_stop_and_clears_on_request() {
     );
     assert!(u64_at(&stats, &["watchdog_trips"]) >= 1, "{stats}");
     assert_eq!(u64_at(&stats, &["rejected", "error_latched"]), 1, "{stats}");
-    let _ = std::fs::remove_file(path);
 }
 
 /// Bad input exits 2 with a message naming what is wrong.
@@ -245,12 +213,8 @@ fn bad_input_exits_2_naming_the_problem() {
         (&["--duration-s=-1"], "--duration-s"),
     ];
     for (args, needle) in cases {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_hopper-sim"))
-            .args(args)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        let (code, err) = exit_of(args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
@@ -259,22 +223,11 @@ fn bad_input_exits_2_naming_the_problem() {
 /// runs on the wall clock there: a silent controller still finds the drive tripped and idle.
 #[test]
 fn lockstep_watchdog_trips_on_wall_clock_silence() {
-    let bus = unique_bus("lockstep-wd");
-    let (path, _) = layout_file("lockstep-wd", 0.2);
-    let mut client = Client::open(&bus);
-    let sim = Sim::spawn(
-        &bus,
-        &["--lockstep", "--can-config", path.to_str().unwrap()],
-    );
-    client.wait_for("first heartbeat", WAIT, |n, m| {
+    let mut s = Session::start("lockstep-wd", 0.2, &["--lockstep"]);
+    s.arm_after("first heartbeat", |n, m| {
         n == ACTUATOR && matches!(m, Message::Heartbeat { .. })
     });
-    client.send(
-        ACTUATOR,
-        Message::SetAxisState {
-            state: axis_state::CLOSED_LOOP_CONTROL,
-        },
-    );
+    let client = &mut s.client;
     for _ in 0..20 {
         client.send(ACTUATOR, Message::SetInputTorque { torque_nm: 0.3 });
         client.wait_for("estimate", WAIT, |n, m| {
@@ -287,7 +240,7 @@ fn lockstep_watchdog_trips_on_wall_clock_silence() {
                 if axis_error & AXIS_ERROR_WATCHDOG_TIMER_EXPIRED != 0
                     && u32::from(*axis_state) == axis_state::IDLE)
     });
-    let (code, stats, err) = sim.finish(true);
+    let (code, stats, err) = s.finish(true);
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(
         u64_at(&stats, &["ticks"]),
@@ -295,7 +248,6 @@ fn lockstep_watchdog_trips_on_wall_clock_silence() {
         "silence must not advance the plant"
     );
     assert_eq!(u64_at(&stats, &["watchdog_trips"]), 1, "{stats}");
-    let _ = std::fs::remove_file(path);
 }
 
 /// A model config with a mistake exits 2 and names the file.
@@ -304,12 +256,8 @@ fn a_bad_model_config_exits_2_naming_the_file() {
     let path =
         std::env::temp_dir().join(format!("hopper-sim-badmodel-{}.toml", std::process::id()));
     std::fs::write(&path, "[model]\nl0_m = \"long\"\n").unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hopper-sim"))
-        .args(["--config", path.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let (code, err) = exit_of(&["--config", path.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
     assert!(err.contains(path.to_str().unwrap()), "{err}");
     let _ = std::fs::remove_file(path);
 }

@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use can_driver::cansimple::{DecodeError, Message, axis_state, cmd, decode};
+use can_driver::cansimple::{DecodeError, Message, cmd, decode};
 use can_driver::layout::CanLayout;
 use can_driver::{CanBus, CanFrame, open_bus};
 use rand::{Rng, SeedableRng};
@@ -163,12 +163,7 @@ fn control_and_listen(
         estimates_s: Default::default(),
         lost_frames: 0,
     };
-    client.send(
-        ACTUATOR,
-        Message::SetAxisState {
-            state: axis_state::CLOSED_LOOP_CONTROL,
-        },
-    );
+    client.arm();
     let mut next_command = Instant::now();
     while Instant::now() < listen_until {
         let now = Instant::now();
@@ -203,32 +198,22 @@ fn gap_percentiles_ms(t_s: &[f64]) -> (f64, f64, f64) {
 
 #[test]
 fn a_flood_of_random_frames_neither_stops_hopper_sim_nor_breaks_its_rhythm() {
-    let bus = unique_bus("flood");
     // A watchdog longer than the quiet tail: the run ends armed, nothing is refused for it.
-    let (path, layout) = layout_file("flood", 2.0);
-    let mut client = Client::open(&bus);
-    let flooder = open_bus(&bus).unwrap();
     let duration = DURATION_S.to_string();
-    let sim = Sim::spawn(
-        &bus,
-        &[
-            "--realtime",
-            "--can-config",
-            path.to_str().unwrap(),
-            "--duration-s",
-            &duration,
-        ],
-    );
-    client.wait_for("first estimate", Duration::from_secs(20), |n, m| {
-        n == BODY && matches!(m, Message::EncoderEstimates { .. })
-    });
+    let mut s = Session::start("flood", 2.0, &["--realtime", "--duration-s", &duration]);
+    let flooder = open_bus(&s.bus).unwrap();
+    s.client
+        .wait_for("first estimate", Duration::from_secs(20), |n, m| {
+            n == BODY && matches!(m, Message::EncoderEstimates { .. })
+        });
     let t0 = Instant::now();
     let quiet_from = t0 + Duration::from_secs_f64(DURATION_S - QUIET_TAIL_S);
     let flood_thread = thread::spawn(move || flood(flooder, quiet_from, 0xF100D));
     let listen_until = t0 + Duration::from_secs_f64(DURATION_S + 1.0);
-    let heard = control_and_listen(&mut client, &layout, quiet_from, listen_until);
+    let layout = s.layout.clone();
+    let heard = control_and_listen(&mut s.client, &layout, quiet_from, listen_until);
     let flooded = flood_thread.join().unwrap();
-    let (code, stats, err) = sim.finish(false);
+    let (code, stats, err) = s.finish(false);
     eprintln!("{err}");
 
     // It stayed up and ran its whole duration.

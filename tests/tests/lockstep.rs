@@ -42,13 +42,8 @@ fn reproduces_the_in_process_study(kind: ControllerKind, bins: &launcher::Binari
             h.stance_id
         );
     }
-    assert!(
-        (multi - single).abs() <= 0.1,
-        "{label}: AE {multi} % multi-process vs {single} % in-process"
-    );
-    let hopperd = report.hopperd_stats().expect("hopperd's --stats-json line");
-    assert_eq!(hopperd["deadline_misses"], 0, "{label}: {hopperd}");
-    assert_eq!(hopperd["plan_fallbacks"], 0, "{label}: {hopperd}");
+    common::assert_ae_within(&label, multi, single, 0.1);
+    let hopperd = common::clean_hopperd_stats(&report, &label);
     assert!(hopperd["plans_applied"].as_u64().unwrap() >= common::HOPS as u64);
 }
 

@@ -3,7 +3,7 @@
 //! the in-process study's (same seed, start apex and terrain).
 //!
 //! A stall of the machine (a vCPU not running for several ms, which this shared VM does even to
-//! SCHED_FIFO threads: cyclictest sees it too, daemon/README-rt.md) leaves the leg uncontrolled,
+//! SCHED_FIFO threads: cyclictest sees it too, proc-rt/README-rt.md) leaves the leg uncontrolled,
 //! or the simulated plant stepping on a stale command, and spoils that hop. So:
 //! - the run uses a config that rides out stalls (encoder staleness 200 cycles, drive watchdog
 //!   0.5 s) and runs the simulator and planner SCHED_FIFO below hopperd when allowed;

@@ -160,12 +160,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     // vs 0.433 %; the limits leave 5× and 20× of margin and still catch a wrong hip torque,
     // ground or target (the naive target alone makes AE 10 %, docs/model-2d.md §8).
     assert!(max_apex_diff_m < 0.5e-3, "{max_apex_diff_m} m");
-    assert!(
-        (multi - single).abs() <= 0.05,
-        "AE {multi} % on the stack vs {single} % in process"
-    );
-    let hopperd = report.hopperd_stats().expect("hopperd's --stats-json line");
-    assert_eq!(hopperd["deadline_misses"], 0, "{hopperd}");
-    assert_eq!(hopperd["plan_fallbacks"], 0, "{hopperd}");
+    common::assert_ae_within("stack_2d", multi, single, 0.05);
+    let hopperd = common::clean_hopperd_stats(&report, "stack_2d");
     assert_eq!(hopperd["faults"], 0, "{hopperd}");
 }

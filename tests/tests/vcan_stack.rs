@@ -66,7 +66,7 @@ fn lockstep_stack_hops_over_vcan0() {
             h.stance_id
         );
     }
-    assert!((multi - single).abs() <= 0.1, "AE {multi} % vs {single} %");
+    common::assert_ae_within("vcan0", multi, single, 0.1);
     let hopperd = report.hopperd_stats().unwrap();
     assert_eq!(hopperd["faults"], 0, "{hopperd}");
 }

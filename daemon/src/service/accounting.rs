@@ -4,9 +4,9 @@
 //! Recording and building `Stats` allocate nothing; the JSON line (exit only) does.
 
 use crate::cycle::CycleCounters;
-use crate::rt::histogram::LatencyHistogram;
 use can_driver::BusStats;
 use ipc_types::{LATENCY_BINS, Stats};
+use proc_rt::rt::histogram::LatencyHistogram;
 
 /// The parts of a real-time cycle timed separately (see [`Accounting::part_ns`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

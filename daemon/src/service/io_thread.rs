@@ -17,7 +17,6 @@ use ipc_types::services::{self, Ipc, ServiceError};
 use ipc_types::{
     CommandRequest, CommandResponse, Event, EventKind, FaultReason, NodeCode, StateSample, Stats,
 };
-use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// Longest sleep between looks at the command server.
@@ -124,7 +123,7 @@ pub fn run(mut ports: IoPorts, mut side: IoSide) -> IoReport {
     let mut report = IoReport::default();
     loop {
         let ticket = side.shared.bell.ticket();
-        let done = side.shared.rt_done.load(Ordering::Acquire);
+        let done = side.shared.live.finished();
         let busy = pump(&mut ports, &mut side, &mut pending, &mut report);
         if done && !busy {
             return report;

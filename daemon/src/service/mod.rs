@@ -1,5 +1,6 @@
 //! The hopperd process around the library: command line, setup, the RT thread's loop, the I/O
-//! thread that publishes for it, systemd notification, signals. `src/bin/hopperd.rs` calls
+//! thread that publishes for it. The plumbing every hopper process shares (RT setup, clock,
+//! signals, systemd watchdog, exit codes) is the `proc-rt` crate's. `src/bin/hopperd.rs` calls
 //! [`run::main`].
 
 pub mod accounting;
@@ -11,5 +12,3 @@ pub mod outlet;
 pub mod rt_loop;
 pub mod run;
 pub mod setup;
-pub mod signals;
-pub mod watchdog;

@@ -8,9 +8,9 @@
 use crate::service::doorbell::Doorbell;
 use can_driver::CanFrame;
 use ipc_types::{CommandRequest, CommandResponse, Event, PayloadError, StateSample, Stats};
+use proc_rt::watchdog::{Heartbeat, Liveness};
 use rtrb::{Consumer, Producer, RingBuffer};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// 2 s of state samples at 1 kHz: the I/O thread may be late by that much before one is lost.
 pub const STATE_RING: usize = 2048;
@@ -35,12 +35,15 @@ pub enum Notice {
 #[derive(Debug, Default)]
 pub struct Shared {
     pub bell: Doorbell,
-    /// Cycles the RT loop has completed (the systemd watchdog checks that it advances).
-    pub cycles: AtomicU64,
-    /// The RT loop has entered its first cycle (systemd READY=1).
-    pub started: AtomicBool,
-    /// The RT loop has finished (its last frames are queued): the I/O thread drains and exits.
-    pub rt_done: AtomicBool,
+    /// The RT loop's start, completed cycles and end: the systemd watchdog checks that the
+    /// cycles advance; once finished (its last frames queued) the I/O thread drains and exits.
+    pub live: Heartbeat,
+}
+
+impl Liveness for Shared {
+    fn heartbeat(&self) -> &Heartbeat {
+        &self.live
+    }
 }
 
 impl Shared {
@@ -166,17 +169,17 @@ impl RtSide {
 
     /// The loop is running (systemd may be told READY=1).
     pub fn started(&self) {
-        self.shared.started.store(true, Ordering::Release);
+        self.shared.live.start();
     }
 
     /// Counts a completed cycle for the watchdog.
     pub fn cycle_done(&self) {
-        self.shared.cycles.fetch_add(1, Ordering::Relaxed);
+        self.shared.live.beat();
     }
 
     /// The loop is over: the I/O thread sends what is queued and exits.
     pub fn finish(&self) {
-        self.shared.rt_done.store(true, Ordering::Release);
+        self.shared.live.finish();
         self.shared.bell.ring();
     }
 }

@@ -15,7 +15,6 @@
 //!   the touchdown sample (as in plant_sim::closed_loop). No deadline misses by construction.
 
 use crate::cycle::{Cycle, CycleInputs, CycleOutput};
-use crate::rt::clock::{ClockError, Periodic, Wake, now_ns};
 use crate::service::accounting::{Accounting, CyclePart};
 use crate::service::drives::{Drives, Outgoing};
 use crate::service::outlet::{Notice, RtSide};
@@ -23,6 +22,7 @@ use can_driver::{BusEvent, CanBus};
 use iceoryx2::port::subscriber::Subscriber;
 use ipc_types::services::Ipc;
 use ipc_types::{CommandKind, CommandRequest, EventKind, Phase, Plan, Stats};
+use proc_rt::rt::clock::{ClockError, Periodic, Wake, now_ns};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 

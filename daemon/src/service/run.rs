@@ -6,16 +6,17 @@
 //! starting the bus or iceoryx2, or while running (the clock, the RT setup itself).
 
 use crate::cycle::Cycle;
-use crate::rt::setup::{RtGrant, RtRequest, check_rt_rights, enter_rt, request_zero_cpu_latency};
 use crate::service::drives::Drives;
 use crate::service::io_thread::{self, IoPorts, IoReport};
 use crate::service::options::Options;
 use crate::service::outlet::{self, Shared};
 use crate::service::rt_loop::{Loop, LoopParts};
 use crate::service::setup::{self, Setup};
-use crate::service::{signals, watchdog};
 use can_driver::{BusError, BusSpec, CanBus};
 use ipc_types::services;
+use proc_rt::exit::{Failure, exit_code};
+use proc_rt::rt::setup::{RtGrant, RtRequest, check_rt_rights, enter_rt, request_zero_cpu_latency};
+use proc_rt::{signals, watchdog};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -25,27 +26,6 @@ const PREFAULT_STACK_BYTES: usize = 256 << 10;
 /// Lock-step: the touchdown cycle waits for its plan at most this fraction of the drives'
 /// watchdog time (hopper-sim's lock-step drive trips on wall-clock silence).
 const PLAN_WAIT_OF_WATCHDOG: f64 = 0.8;
-
-/// A failure and its exit code.
-#[derive(Debug)]
-pub enum Failure {
-    /// Exit 2.
-    Input(String),
-    /// Exit 1.
-    Runtime(String),
-}
-
-/// The exit code of an outcome (0, 2 for [`Failure::Input`], 1 for [`Failure::Runtime`]), the
-/// failure printed as `PROGRAM: error: ...` (hopperd and hopper-planner).
-pub fn exit_code(program: &str, outcome: Result<(), Failure>) -> ExitCode {
-    let (code, m) = match outcome {
-        Ok(()) => return ExitCode::SUCCESS,
-        Err(Failure::Input(m)) => (2, m),
-        Err(Failure::Runtime(m)) => (1, m),
-    };
-    eprintln!("{program}: error: {m}");
-    ExitCode::from(code)
-}
 
 pub fn main(opts: Options) -> ExitCode {
     can_driver::shm::quiet_iceoryx2_logs();
@@ -83,10 +63,6 @@ fn open_bus(spec: &BusSpec) -> Result<Box<dyn CanBus>, Failure> {
         BusError::BadSpec { .. } => Failure::Input(format!("--bus / bus.spec: {e}")),
         other => Failure::Runtime(other.to_string()),
     })
-}
-
-fn runtime(e: impl std::fmt::Display) -> Failure {
-    Failure::Runtime(e.to_string())
 }
 
 fn run(opts: &Options) -> Result<(), Failure> {
@@ -136,15 +112,17 @@ fn run(opts: &Options) -> Result<(), Failure> {
         BusSpec::Shm(_) => Some(open_bus(&s.bus)?),
         BusSpec::SocketCan(_) => None,
     };
-    let node = services::node().map_err(runtime)?;
+    let node = services::node().map_err(Failure::runtime)?;
     let prefix = services::env_prefix();
     let plans = services::open_plan_in(&node, prefix.as_deref())
-        .map_err(runtime)?
+        .map_err(Failure::runtime)?
         .subscriber_builder()
         .buffer_size(services::PLAN_QUEUE)
         .create()
-        .map_err(|e| Failure::Runtime(format!("hopper/plan: creating the subscriber: {e:?}")))?;
-    let io_ports = IoPorts::open(tx_bus, prefix.as_deref()).map_err(runtime)?;
+        .map_err(Failure::runtime_debug(
+            "hopper/plan: creating the subscriber",
+        ))?;
+    let io_ports = IoPorts::open(tx_bus, prefix.as_deref()).map_err(Failure::runtime)?;
     let shared = Shared::new();
     let (rt_side, io_side) = outlet::rings(&shared, io_ports_relay(&s.bus));
     let lp = Loop::new(LoopParts {
@@ -170,7 +148,7 @@ fn run(opts: &Options) -> Result<(), Failure> {
             }
             io_thread::run(io_ports, io_side)
         })
-        .map_err(runtime)?;
+        .map_err(Failure::runtime)?;
     // As cyclictest does: keep the CPUs out of deep idle states while the RT loop runs.
     let _cpu_latency = rt.and_then(|_| request_zero_cpu_latency().ok());
     let dog = watchdog::spawn(shared.clone());
@@ -179,7 +157,7 @@ fn run(opts: &Options) -> Result<(), Failure> {
         .name("hopperd-rt".into())
         .stack_size(RT_STACK_BYTES)
         .spawn(move || rt_main(lp, rt, lockstep, max_cycles))
-        .map_err(runtime)?;
+        .map_err(Failure::runtime)?;
     let outcome = rt_thread
         .join()
         .map_err(|_| Failure::Runtime("the RT thread panicked".into()))?;
@@ -201,7 +179,7 @@ fn io_ports_relay(spec: &BusSpec) -> bool {
 fn io_priority(core: usize, priority: u8) {
     let _ = core_affinity::set_for_current(core_affinity::CoreId { id: core });
     // Failure leaves it SCHED_OTHER.
-    let _ = crate::rt::setup::set_fifo(priority);
+    let _ = proc_rt::rt::setup::set_fifo(priority);
 }
 
 type RtOutcome = Result<(Loop, Option<RtGrant>), Failure>;
@@ -228,7 +206,7 @@ fn rt_main(
     } else {
         lp.run_realtime(stop, max_cycles)
     };
-    r.map_err(runtime)?;
+    r.map_err(Failure::runtime)?;
     Ok((lp, grant))
 }
 

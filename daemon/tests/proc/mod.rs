@@ -10,50 +10,40 @@ use iceoryx2::port::client::Client;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use ipc_types::services::{self, Ipc};
 use ipc_types::*;
-use std::process::{Child, Command, Stdio};
+use proc_rt::child::ChildProcess;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// A name unique to this test process and `what` (shm bus and IPC prefix).
 pub fn unique(what: &str) -> String {
-    format!("t{}{what}", std::process::id())
+    proc_rt::testing::unique_name(what)
 }
 
-pub fn hopperd(prefix: &str, args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_hopperd"))
-        .args(args)
-        .env(services::PREFIX_ENV, prefix)
-        .env("IOX2_LOG_LEVEL", "Error")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+pub fn hopperd(prefix: &str, args: &[&str]) -> ChildProcess {
+    hopperd_with(prefix, args, Vec::new())
 }
 
-/// Waits for the child's exit (at most `timeout`), returns (code, stdout, stderr).
-pub fn finish(mut child: Child, timeout: Duration) -> (Option<i32>, String, String) {
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > timeout {
-            let _ = child.kill();
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let out = child.wait_with_output().unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+/// [`hopperd`] with more environment.
+pub fn hopperd_with(prefix: &str, args: &[&str], mut env: Vec<(String, String)>) -> ChildProcess {
+    env.push((services::PREFIX_ENV.into(), prefix.into()));
+    env.push(("IOX2_LOG_LEVEL".into(), "Error".into()));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_hopperd"));
+    cmd.args(args).envs(env);
+    ChildProcess::spawn_command("hopperd", cmd).unwrap()
 }
 
-pub fn signal(child: &Child, sig: i32) {
-    // SAFETY: kill(2) on our own child's pid.
-    unsafe {
-        libc::kill(child.id() as i32, sig);
-    }
+/// Waits for the child's exit (at most `timeout`, then it is killed), returns (code, stdout,
+/// stderr).
+pub fn finish(child: ChildProcess, timeout: Duration) -> (Option<i32>, String, String) {
+    let out = child.wait(timeout);
+    (out.code(), out.stdout, out.stderr_tail)
+}
+
+pub fn signal(child: &ChildProcess, sig: i32) {
+    child.signal(sig);
 }
 
 /// The three encoder nodes and the actuator drive, scripted by the test.
@@ -172,6 +162,13 @@ impl Drives {
     }
 }
 
+/// A subscriber of the service `factory` opened, with iceoryx2's default queue.
+fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
+    factory: Result<PubSubFactory<Ipc, T, ()>, services::ServiceError>,
+) -> Subscriber<Ipc, T, ()> {
+    factory.unwrap().subscriber_builder().create().unwrap()
+}
+
 /// The test's side of the IPC channels.
 pub struct Ipcs {
     pub events: Subscriber<Ipc, Event, ()>,
@@ -186,16 +183,8 @@ impl Ipcs {
         can_driver::shm::quiet_iceoryx2_logs();
         let p = Some(prefix);
         let node = services::node().unwrap();
-        let events = services::open_events_in(&node, p)
-            .unwrap()
-            .subscriber_builder()
-            .create()
-            .unwrap();
-        let state = services::open_state_in(&node, p)
-            .unwrap()
-            .subscriber_builder()
-            .create()
-            .unwrap();
+        let events = subscriber(services::open_events_in(&node, p));
+        let state = subscriber(services::open_state_in(&node, p));
         let plans = services::open_plan_in(&node, p)
             .unwrap()
             .publisher_builder()
@@ -263,30 +252,4 @@ pub fn fault_reasons(events: &[Event]) -> Vec<(FaultReason, NodeCode)> {
         .collect()
 }
 
-/// Makes `cmd`'s child user `nobody` (uid/gid 65534, no groups, no capabilities: uid 0 is left for
-/// good) with RLIMIT_RTPRIO = 0 and RLIMIT_MEMLOCK = 0: a process without any real-time right.
-/// Only root can drop to another user; callers skip otherwise.
-pub fn as_nobody_without_rt_rights(cmd: &mut Command) {
-    use std::os::unix::process::CommandExt;
-    const NOBODY: u32 = 65534;
-    // SAFETY: only async-signal-safe system calls between fork and exec.
-    unsafe {
-        cmd.pre_exec(|| {
-            let zero = libc::rlimit {
-                rlim_cur: 0,
-                rlim_max: 0,
-            };
-            let ok = libc::setrlimit(libc::RLIMIT_RTPRIO, &zero) == 0
-                && libc::setrlimit(libc::RLIMIT_MEMLOCK, &zero) == 0
-                && libc::setgroups(0, std::ptr::null()) == 0
-                && libc::setresgid(NOBODY, NOBODY, NOBODY) == 0
-                // Leaving uid 0 for good clears the permitted and effective capabilities.
-                && libc::setresuid(NOBODY, NOBODY, NOBODY) == 0;
-            if ok {
-                Ok(())
-            } else {
-                Err(std::io::Error::last_os_error())
-            }
-        });
-    }
-}
+pub use proc_rt::testing::as_nobody_without_rt_rights;

@@ -14,17 +14,18 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use can_driver::layout::CanLayout;
 use can_driver::{BusEvent, CanBus, open_bus};
 use clap::Parser;
 use control::HopperConfig;
-use plant_sim::emulator::clock::{Deadlines, monotonic_ns};
+use plant_sim::emulator::clock::Deadlines;
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
 use plant_sim::planar::{PlanarPlant, PlanarStart};
 use plant_sim::{Plant, Terrain};
+use proc_rt::exit::{Failure, exit_code};
+use proc_rt::signals;
 
 /// Default starting apex: 6.6 cm of clearance over L0 = 0.534 m on flat ground (assumed).
 const DEFAULT_START_APEX_M: f64 = 0.60;
@@ -76,68 +77,20 @@ struct Args {
     #[arg(long)]
     stats_json: bool,
     /// Real time: run the loop SCHED_FIFO at this priority (1..=99), as hopperd does.
-    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
-    rt_priority: Option<i32>,
-}
-
-/// A failure and the exit code it maps to.
-enum Failure {
-    /// Bad input: exit 2.
-    Input(String),
-    /// Failure while running: exit 1.
-    Runtime(String),
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::Relaxed);
-}
-
-fn install_signal_handlers() -> Result<(), Failure> {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-        let previous = unsafe { libc::signal(sig, on_signal as *const () as libc::sighandler_t) };
-        if previous == libc::SIG_ERR {
-            return Err(Failure::Runtime(format!(
-                "cannot install the handler for signal {sig}"
-            )));
-        }
-    }
-    Ok(())
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
 }
 
 /// SCHED_FIFO for this (single-threaded) process, so that a loaded machine does not push the
 /// 1 ms ticks around. Refused (no CAP_SYS_NICE, no RT budget) is a runtime failure: the user
 /// asked for it explicitly.
-fn set_fifo_priority(priority: i32) -> Result<(), Failure> {
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: pid 0 is this process; `param` is a valid sched_param.
-    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if rc != 0 {
-        let e = std::io::Error::last_os_error();
-        return Err(Failure::Runtime(format!(
-            "--rt-priority {priority}: sched_setscheduler(SCHED_FIFO) failed: {e}"
-        )));
-    }
-    Ok(())
+fn set_fifo_priority(priority: u8) -> Result<(), Failure> {
+    proc_rt::rt::setup::set_fifo(priority)
+        .map_err(|e| Failure::Runtime(format!("--rt-priority {priority}: {e}")))
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
-    match run(&args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Input(msg)) => {
-            eprintln!("hopper-sim: error: {msg}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Runtime(msg)) => {
-            eprintln!("hopper-sim: error: {msg}");
-            ExitCode::from(1)
-        }
-    }
+    exit_code("hopper-sim", run(&Args::parse()))
 }
 
 /// Everything the loop needs, built from the arguments.
@@ -226,7 +179,7 @@ fn run(args: &Args) -> Result<(), Failure> {
         can_driver::BusError::BadSpec { .. } => Failure::Input(format!("--bus: {e}")),
         other => Failure::Runtime(other.to_string()),
     })?;
-    install_signal_handlers()?;
+    signals::install().map_err(Failure::Runtime)?;
     if let Some(priority) = args.rt_priority {
         set_fifo_priority(priority)?;
     }
@@ -293,7 +246,7 @@ fn send_all(emulator: &mut Emulator, bus: &mut dyn CanBus, out: &Outbox) {
 }
 
 fn done(emulator: &Emulator, end_ticks: Option<u64>) -> bool {
-    STOP.load(Ordering::Relaxed) || end_ticks.is_some_and(|n| emulator.stats().ticks >= n)
+    signals::stop_requested() || end_ticks.is_some_and(|n| emulator.stats().ticks >= n)
 }
 
 /// Take what arrived, at most `MAX_RX_PER_TICK` frames. Returns false when the receive failed.
@@ -315,14 +268,12 @@ fn run_realtime(
     bus: &mut dyn CanBus,
     end_ticks: Option<u64>,
 ) -> Result<(), Failure> {
-    let mut deadlines = Deadlines::start(emulator.dt_s());
+    let mut deadlines = Deadlines::start(emulator.dt_s()).map_err(Failure::runtime)?;
     let mut out = Outbox::default();
     let mut failing_ticks = 0u32;
     while !done(emulator, end_ticks) {
-        deadlines
-            .wait(&STOP)
-            .map_err(|e| Failure::Runtime(format!("clock_nanosleep: {e}")))?;
-        if STOP.load(Ordering::Relaxed) {
+        deadlines.wait(&signals::STOP).map_err(Failure::runtime)?;
+        if signals::stop_requested() {
             break;
         }
         failing_ticks = if drain(emulator, bus) {
@@ -339,16 +290,16 @@ fn run_realtime(
         emulator.step(&mut out);
         send_all(emulator, bus, &out);
         deadlines.advance();
-        account_deadline(emulator, &mut deadlines);
+        account_deadline(emulator, &mut deadlines)?;
     }
     Ok(())
 }
 
 /// A tick whose work ended after the next release is an overrun; far behind, start afresh.
-fn account_deadline(emulator: &mut Emulator, deadlines: &mut Deadlines) {
-    let now = monotonic_ns();
+fn account_deadline(emulator: &mut Emulator, deadlines: &mut Deadlines) -> Result<(), Failure> {
+    let now = proc_rt::rt::clock::now_ns().map_err(Failure::runtime)?;
     if now <= deadlines.next_ns() {
-        return;
+        return Ok(());
     }
     let stats = emulator.stats_mut();
     stats.deadline_overruns += 1;
@@ -356,6 +307,7 @@ fn account_deadline(emulator: &mut Emulator, deadlines: &mut Deadlines) {
         stats.deadline_resyncs += 1;
         deadlines.resync(now);
     }
+    Ok(())
 }
 
 /// Lock-step: a torque command is the clock. While the controller is silent the wall clock
@@ -377,7 +329,7 @@ fn run_lockstep(
         let event = match bus.recv_timeout(poll) {
             Ok(event) => event,
             // SIGINT/SIGTERM interrupt the wait: that is the end, not a bus failure.
-            Err(_) if STOP.load(Ordering::Relaxed) => break,
+            Err(_) if signals::stop_requested() => break,
             Err(e) => {
                 return Err(Failure::Runtime(format!(
                     "receiving from {}: {e}",

@@ -1,27 +1,19 @@
-//! Real-time pacing: absolute periodic deadlines on CLOCK_MONOTONIC.
+//! Real-time pacing: absolute periodic deadlines on CLOCK_MONOTONIC, with hopper-sim's catch-up
+//! policy.
 //!
-//! The wait is `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, deadline)`, the primitive hopperd
-//! uses too. Absolute deadlines do not drift with the work done in a tick, and unlike
-//! `std::thread::sleep(deadline - now)` the sleep cannot be stretched by a preemption between
-//! reading the clock and going to sleep: the kernel compares against the deadline itself.
+//! The wait is proc-rt's `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, deadline)`, the
+//! primitive hopperd uses too. Absolute deadlines do not drift with the work done in a tick, and
+//! unlike `std::thread::sleep(deadline - now)` the sleep cannot be stretched by a preemption
+//! between reading the clock and going to sleep: the kernel compares against the deadline itself.
+//!
+//! Unlike hopperd's `Periodic` (which skips the releases it missed), a late simulator runs the
+//! missed ticks back to back, so simulated time stays locked to the wall clock as the robot's
+//! physics would; the caller gives up ([`Deadlines::resync`]) only when far behind.
 
-use std::io;
-use std::sync::atomic::{AtomicBool, Ordering};
+use proc_rt::rt::clock::{ClockError, now_ns, sleep_until_ns_or_stop};
+use std::sync::atomic::AtomicBool;
 
 const NS_PER_S: u64 = 1_000_000_000;
-
-/// CLOCK_MONOTONIC now, in nanoseconds.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
-    }
-    ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
-}
 
 /// Periodic absolute deadlines.
 #[derive(Debug, Clone, Copy)]
@@ -32,12 +24,12 @@ pub struct Deadlines {
 
 impl Deadlines {
     /// The first deadline is one period from now. `period_s` comes from the validated layout.
-    pub fn start(period_s: f64) -> Deadlines {
+    pub fn start(period_s: f64) -> Result<Deadlines, ClockError> {
         let period_ns = ((period_s * NS_PER_S as f64).round() as u64).max(1);
-        Deadlines {
-            next_ns: monotonic_ns() + period_ns,
+        Ok(Deadlines {
+            next_ns: now_ns()? + period_ns,
             period_ns,
-        }
+        })
     }
 
     pub fn next_ns(&self) -> u64 {
@@ -46,28 +38,8 @@ impl Deadlines {
 
     /// Sleep until the current deadline. A signal wakes it early only when `stop` is set (the
     /// caller then ends); any other interruption goes back to sleep.
-    pub fn wait(&self, stop: &AtomicBool) -> io::Result<()> {
-        let ts = libc::timespec {
-            tv_sec: (self.next_ns / NS_PER_S) as libc::time_t,
-            tv_nsec: (self.next_ns % NS_PER_S) as libc::c_long,
-        };
-        loop {
-            // SAFETY: `ts` is a valid timespec; the remainder pointer may be null with TIMER_ABSTIME.
-            let rc = unsafe {
-                libc::clock_nanosleep(
-                    libc::CLOCK_MONOTONIC,
-                    libc::TIMER_ABSTIME,
-                    &ts,
-                    std::ptr::null_mut(),
-                )
-            };
-            match rc {
-                0 => return Ok(()),
-                libc::EINTR if stop.load(Ordering::Relaxed) => return Ok(()),
-                libc::EINTR => continue,
-                err => return Err(io::Error::from_raw_os_error(err)),
-            }
-        }
+    pub fn wait(&self, stop: &AtomicBool) -> Result<(), ClockError> {
+        sleep_until_ns_or_stop(self.next_ns, stop)
     }
 
     /// Move to the next deadline.
@@ -108,8 +80,8 @@ mod tests {
 
     #[test]
     fn a_wait_does_not_return_before_its_deadline() {
-        let d = Deadlines::start(0.002);
+        let d = Deadlines::start(0.002).unwrap();
         d.wait(&AtomicBool::new(false)).unwrap();
-        assert!(monotonic_ns() >= d.next_ns());
+        assert!(now_ns().unwrap() >= d.next_ns());
     }
 }

@@ -152,6 +152,23 @@ pub fn run_stack(
     try_run_stack(label, spec, bins, timeout).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The stack's AE is the in-process study's within `pp` percentage points.
+pub fn assert_ae_within(label: &str, stack_pct: f64, in_process_pct: f64, pp: f64) {
+    assert!(
+        (stack_pct - in_process_pct).abs() <= pp,
+        "{label}: AE {stack_pct} % on the stack vs {in_process_pct} % in process (limit {pp} pp)"
+    );
+}
+
+/// hopperd's `--stats-json` line of a lock-step run, checked to have kept every deadline and run
+/// every stance on its plan (0 deadline misses, 0 plan fallbacks); the caller checks the rest.
+pub fn clean_hopperd_stats(report: &StackReport, label: &str) -> serde_json::Value {
+    let hopperd = report.hopperd_stats().expect("hopperd's --stats-json line");
+    assert_eq!(hopperd["deadline_misses"], 0, "{label}: {hopperd}");
+    assert_eq!(hopperd["plan_fallbacks"], 0, "{label}: {hopperd}");
+    hopperd
+}
+
 pub fn stderr_of(r: &StackReport) -> String {
     let mut out = String::new();
     for c in [&r.hopperd, &r.planner, &r.sim]

@@ -51,7 +51,7 @@ impl Summary {
 
 /// CLOCK_MONOTONIC in ns (the clock both ends of a latency read; system-wide).
 pub fn now_ns() -> u64 {
-    daemon::rt::clock::now_ns().unwrap_or(0)
+    proc_rt::rt::clock::now_ns().unwrap_or(0)
 }
 
 /// A debug build's timings mean little.

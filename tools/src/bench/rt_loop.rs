@@ -1,6 +1,6 @@
 //! `hopper bench loop`: the wake-up latency of hopperd's loop primitives: a thread under
 //! `enter_rt` (pinned, SCHED_FIFO, mlockall, pre-faulted stack) sleeps on an absolute-deadline
-//! grid (`Periodic`), recording now − release into the 1 µs histogram of `daemon::rt`. Like
+//! grid (`Periodic`), recording now − release into the 1 µs histogram of `proc_rt::rt`. Like
 //! cyclictest, it holds /dev/cpu_dma_latency at 0 during the run unless `--no-cpu-latency`.
 //! Without RT rights it refuses and names them, unless `--allow-non-rt`. (hopperd's real loop
 //! next to cyclictest is `daemon/scripts/bench-loop.sh`.)
@@ -8,9 +8,9 @@
 use super::warn_debug;
 use crate::cli_error::CliError;
 use clap::Args;
-use daemon::rt::clock::Periodic;
-use daemon::rt::histogram::{LatencyHistogram, LatencySummary};
-use daemon::rt::setup::{
+use proc_rt::rt::clock::Periodic;
+use proc_rt::rt::histogram::{LatencyHistogram, LatencySummary};
+use proc_rt::rt::setup::{
     RtRequest, allowed_cores, check_rt_rights, enter_rt, request_zero_cpu_latency,
 };
 use serde_json::json;
@@ -71,7 +71,7 @@ fn measure(a: &LoopArgs, core: usize) -> Result<Outcome, String> {
         hist.record(wake.latency_ns);
     }
     // Account the last cycle's end too, so a final overrun is not lost.
-    let _ = periodic.end_work_at(daemon::rt::clock::now_ns().map_err(|e| e.to_string())?);
+    let _ = periodic.end_work_at(proc_rt::rt::clock::now_ns().map_err(|e| e.to_string())?);
     Ok(Outcome {
         rt,
         hist,

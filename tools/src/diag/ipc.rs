@@ -41,8 +41,8 @@ pub fn subscriber<P: Debug + ZeroCopySend + 'static>(
 }
 
 /// SIGINT and SIGTERM set a flag that `stop_requested` reads (the tools stop cleanly on it):
-/// hopperd's handler, daemon::service::signals.
-pub use daemon::service::signals::{install as install_stop_handler, stop_requested};
+/// the handler every hopper process uses, proc_rt::signals.
+pub use proc_rt::signals::{install as install_stop_handler, stop_requested};
 
 /// Seconds on CLOCK_MONOTONIC (the clock hopperd stamps its samples with).
 pub fn monotonic_s() -> f64 {

@@ -3,7 +3,6 @@
 //! loop (a wedged bus wait, a livelock) therefore stops the pings and systemd restarts the
 //! service (`WatchdogSec=`, `Restart=on-failure`). Nothing happens without `NOTIFY_SOCKET`.
 
-use crate::service::outlet::Shared;
 use sd_notify::NotifyState;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -19,31 +18,7 @@ pub fn advanced(last: u64, now: u64) -> bool {
 }
 
 /// What the notifier thread watches: a loop that has started, counts its iterations and ends.
-/// hopperd's RT loop implements it on [`Shared`]; a loop with nothing else to share (the
-/// planner's) uses a [`Heartbeat`].
-pub trait Liveness: Send + Sync {
-    /// The loop is running (READY=1 may be sent).
-    fn started(&self) -> bool;
-    /// Iterations so far (must move between two pings).
-    fn progress(&self) -> u64;
-    /// The loop is over (STOPPING=1, the thread ends).
-    fn finished(&self) -> bool;
-}
-
-impl Liveness for Shared {
-    fn started(&self) -> bool {
-        self.started.load(Ordering::Acquire)
-    }
-    fn progress(&self) -> u64 {
-        self.cycles.load(Ordering::Relaxed)
-    }
-    fn finished(&self) -> bool {
-        self.rt_done.load(Ordering::Acquire)
-    }
-}
-
-/// A [`Liveness`] of its own: [`start`](Self::start) once the loop runs, [`beat`](Self::beat)
-/// every round, [`finish`](Self::finish) at the end.
+/// Set by the loop's thread, read by the notifier (atomics only: the RT thread may beat it).
 #[derive(Debug, Default)]
 pub struct Heartbeat {
     started: AtomicBool,
@@ -52,26 +27,38 @@ pub struct Heartbeat {
 }
 
 impl Heartbeat {
+    /// The loop is running (READY=1 may be sent).
     pub fn start(&self) {
         self.started.store(true, Ordering::Release);
     }
+    /// One more iteration (must happen between two pings).
     pub fn beat(&self) {
         self.rounds.fetch_add(1, Ordering::Relaxed);
     }
+    /// The loop is over (STOPPING=1, the notifier ends).
     pub fn finish(&self) {
         self.finished.store(true, Ordering::Release);
     }
+    pub fn started(&self) -> bool {
+        self.started.load(Ordering::Acquire)
+    }
+    pub fn rounds(&self) -> u64 {
+        self.rounds.load(Ordering::Relaxed)
+    }
+    pub fn finished(&self) -> bool {
+        self.finished.load(Ordering::Acquire)
+    }
+}
+
+/// Whatever holds the loop's [`Heartbeat`]: hopperd shares it with its I/O thread inside a larger
+/// struct; the planner's loop has nothing else to share and gives the heartbeat itself.
+pub trait Liveness: Send + Sync {
+    fn heartbeat(&self) -> &Heartbeat;
 }
 
 impl Liveness for Heartbeat {
-    fn started(&self) -> bool {
-        self.started.load(Ordering::Acquire)
-    }
-    fn progress(&self) -> u64 {
-        self.rounds.load(Ordering::Relaxed)
-    }
-    fn finished(&self) -> bool {
-        self.finished.load(Ordering::Acquire)
+    fn heartbeat(&self) -> &Heartbeat {
+        self
     }
 }
 
@@ -82,11 +69,11 @@ pub fn spawn<L: Liveness + 'static>(live: Arc<L>) -> Option<JoinHandle<()>> {
     let interval = sd_notify::watchdog_enabled().map(|d| d / 2);
     std::thread::Builder::new()
         .name("watchdog".into())
-        .spawn(move || run(live.as_ref(), interval))
+        .spawn(move || run(live.heartbeat(), interval))
         .ok()
 }
 
-fn run(live: &dyn Liveness, interval: Option<Duration>) {
+fn run(live: &Heartbeat, interval: Option<Duration>) {
     while !live.started() {
         if live.finished() {
             return;
@@ -95,10 +82,10 @@ fn run(live: &dyn Liveness, interval: Option<Duration>) {
     }
     let _ = sd_notify::notify(&[NotifyState::Ready]);
     let interval = interval.filter(|d| !d.is_zero()).unwrap_or(LOOK);
-    let mut last = live.progress();
+    let mut last = live.rounds();
     while !live.finished() {
         std::thread::sleep(interval);
-        let now = live.progress();
+        let now = live.rounds();
         if advanced(last, now) && sd_notify::watchdog_enabled().is_some() {
             let _ = sd_notify::notify(&[NotifyState::Watchdog]);
         }

@@ -2,8 +2,8 @@
 //! cycle: a counting global allocator sees zero allocations over many cycles after warm-up.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-use daemon::rt::clock::{Periodic, now_ns};
-use daemon::rt::histogram::LatencyHistogram;
+use proc_rt::rt::clock::{Periodic, now_ns};
+use proc_rt::rt::histogram::LatencyHistogram;
 
 #[global_allocator]
 static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();

@@ -283,11 +283,7 @@ pub fn missing_rights(facts: &RtFacts, req: &RtRequest) -> Vec<MissingRight> {
     let mut missing = Vec::new();
     if validate_priority(req.priority).is_err() {
         missing.push(MissingRight::BadPriority(req.priority));
-    } else if !facts.cap_sys_nice
-        && facts
-            .rlimit_rtprio
-            .is_some_and(|l| l < u64::from(req.priority))
-    {
+    } else if !fifo_granted(facts, req.priority) {
         let rlimit_rtprio = facts.rlimit_rtprio.unwrap_or(0);
         missing.push(MissingRight::FifoPriority {
             priority: req.priority,
@@ -313,6 +309,17 @@ pub fn missing_rights(facts: &RtFacts, req: &RtRequest) -> Vec<MissingRight> {
         });
     }
     missing
+}
+
+/// SCHED_FIFO at `priority` is allowed by CAP_SYS_NICE or RLIMIT_RTPRIO ≥ priority.
+fn fifo_granted(facts: &RtFacts, priority: u8) -> bool {
+    facts.cap_sys_nice || facts.rlimit_rtprio.is_none_or(|l| l >= u64::from(priority))
+}
+
+/// Whether this process may take SCHED_FIFO at `priority` (threads and children it starts
+/// inherit the right): what a launcher asks before giving its children `--rt-priority`.
+pub fn may_use_fifo(priority: u8) -> bool {
+    validate_priority(priority).is_ok() && fifo_granted(&current_facts(), priority)
 }
 
 fn current_facts() -> RtFacts {

@@ -2,7 +2,7 @@
 //! at the requested priority on the requested core; check_rt_rights agrees with the kernel.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-use daemon::rt::setup::{
+use proc_rt::rt::setup::{
     MissingRight, RtError, RtFacts, RtRequest, allowed_cores, check_rt_rights, enter_rt,
     missing_rights,
 };
@@ -228,7 +228,7 @@ fn an_unprivileged_process_is_told_every_missing_right() {
             },
         ]
     );
-    let text = daemon::rt::setup::RtRights {
+    let text = proc_rt::rt::setup::RtRights {
         facts: unprivileged(),
         missing,
     }

@@ -7,7 +7,12 @@
 //! they should (the main thread, or the test's thread).
 //!
 //! stdout and stderr are read by one thread each into memory (stderr keeps its last
-//! [`STDERR_KEEP`] bytes), and stderr lines can be watched for a readiness message.
+//! [`STDERR_KEEP`] bytes), and stderr lines can be watched for a readiness message. A child is
+//! stopped with SIGTERM and a grace time ([`ChildProcess::stop`]), waited for with a timeout
+//! ([`ChildProcess::wait`]) or killed ([`ChildProcess::kill`]); dropped, it is killed.
+//!
+//! The launcher starts the stack's processes with it, and the test crates their binaries under
+//! test (hopperd, hopper-planner, hopper-sim, a test binary re-run as a child).
 
 use std::io::{BufRead, BufReader, Read};
 use std::os::unix::process::CommandExt;
@@ -35,7 +40,7 @@ pub enum ChildError {
 }
 
 /// A running child.
-pub struct StackChild {
+pub struct ChildProcess {
     name: String,
     child: Child,
     stdout: Option<JoinHandle<String>>,
@@ -57,6 +62,11 @@ pub struct ChildOutput {
 }
 
 impl ChildOutput {
+    /// The exit code; `None` when a signal ended it (or it could not be waited for).
+    pub fn code(&self) -> Option<i32> {
+        self.status.and_then(|s| s.code())
+    }
+
     /// The last stdout line that parses as a JSON object (a `--stats-json` line).
     pub fn stats_json(&self) -> Option<serde_json::Value> {
         self.stdout.lines().rev().find_map(|l| {
@@ -88,7 +98,7 @@ fn pre_exec_setup(parent_pid: libc::pid_t) -> std::io::Result<()> {
     Ok(())
 }
 
-impl StackChild {
+impl ChildProcess {
     /// Starts `path` with `args` and extra environment `env`, as described in the module docs.
     pub fn spawn(
         name: &str,
@@ -97,9 +107,14 @@ impl StackChild {
         env: &[(String, String)],
     ) -> Result<Self, ChildError> {
         let mut cmd = Command::new(path);
-        cmd.args(args)
-            .envs(env.iter().map(|(k, v)| (k, v)))
-            .stdin(Stdio::null())
+        cmd.args(args).envs(env.iter().map(|(k, v)| (k, v)));
+        Self::spawn_command(name, cmd)
+    }
+
+    /// Starts a command the caller prepared (arguments, environment, its own `pre_exec`), as
+    /// described in the module docs: stdin empty, stdout and stderr collected.
+    pub fn spawn_command(name: &str, mut cmd: Command) -> Result<Self, ChildError> {
+        cmd.stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .process_group(0);
@@ -110,7 +125,7 @@ impl StackChild {
         }
         let mut child = cmd.spawn().map_err(|source| ChildError::Spawn {
             name: name.to_string(),
-            path: path.display().to_string(),
+            path: Path::new(cmd.get_program()).display().to_string(),
             source,
         })?;
         let stdout = child.stdout.take().map(|mut out| {
@@ -218,20 +233,29 @@ impl StackChild {
         }
     }
 
+    /// SIGTERM to its process group: asks it to stop, without waiting.
+    pub fn terminate(&self) {
+        self.signal(libc::SIGTERM);
+    }
+
     /// SIGTERM, up to `grace` for it to exit, then SIGKILL; collects its output.
     pub fn stop(mut self, grace: Duration) -> ChildOutput {
-        let mut killed = false;
         if self.exited().is_none() {
-            self.signal(libc::SIGTERM);
-            let end = Instant::now() + grace;
-            while self.exited().is_none() && Instant::now() < end {
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            if self.exited().is_none() {
-                self.signal(libc::SIGKILL);
-                killed = true;
-                self.status = self.child.wait().ok();
-            }
+            self.terminate();
+        }
+        self.wait(grace)
+    }
+
+    /// Up to `timeout` for it to exit by itself, then SIGKILL; collects its output.
+    pub fn wait(mut self, timeout: Duration) -> ChildOutput {
+        let end = Instant::now() + timeout;
+        while self.exited().is_none() && Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let killed = self.exited().is_none();
+        if killed {
+            self.signal(libc::SIGKILL);
+            self.status = self.child.wait().ok();
         }
         self.finish(killed)
     }
@@ -264,7 +288,7 @@ impl StackChild {
     }
 }
 
-impl Drop for StackChild {
+impl Drop for ChildProcess {
     /// A child not stopped explicitly (an early return, a panic) is killed, not left running.
     fn drop(&mut self) {
         if self.status.is_none() && self.child.try_wait().ok().flatten().is_none() {
@@ -279,8 +303,8 @@ impl Drop for StackChild {
 mod tests {
     use super::*;
 
-    fn sh(script: &str) -> StackChild {
-        StackChild::spawn(
+    fn sh(script: &str) -> ChildProcess {
+        ChildProcess::spawn(
             "sh",
             Path::new("/bin/sh"),
             &["-c".to_string(), script.to_string()],
@@ -310,6 +334,29 @@ mod tests {
         assert!(out.killed);
         assert!(t.elapsed() >= Duration::from_millis(300));
         assert!(out.status.is_some());
+    }
+
+    #[test]
+    fn wait_takes_the_exit_code_or_kills_at_the_timeout() {
+        let out = sh("echo bye; exit 3").wait(Duration::from_secs(5));
+        assert_eq!(
+            (out.code(), out.killed, out.stdout.as_str()),
+            (Some(3), false, "bye\n")
+        );
+        let t = Instant::now();
+        let out = sh("sleep 30").wait(Duration::from_millis(200));
+        assert!(out.killed && out.code().is_none(), "{out:?}");
+        assert!(t.elapsed() < Duration::from_secs(10));
+    }
+
+    #[test]
+    fn a_prepared_command_keeps_its_environment() {
+        let mut cmd = Command::new("/bin/sh");
+        cmd.args(["-c", "echo $HOPPER_U"]).env("HOPPER_U", "7");
+        let out = ChildProcess::spawn_command("sh", cmd)
+            .unwrap()
+            .wait(Duration::from_secs(5));
+        assert_eq!(out.stdout, "7\n");
     }
 
     #[test]

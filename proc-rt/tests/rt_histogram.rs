@@ -1,7 +1,7 @@
 //! The latency histogram against exact nearest-rank percentiles of data built in the test.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-use daemon::rt::histogram::{BIN_WIDTH_NS, LatencyHistogram, OVERFLOW_FROM_NS};
+use proc_rt::rt::histogram::{BIN_WIDTH_NS, LatencyHistogram, OVERFLOW_FROM_NS};
 
 /// Deterministic pseudo-random samples (64-bit LCG, Knuth's constants) below `max_ns`.
 fn samples(n: usize, seed: u64, max_ns: u64) -> Vec<u64> {

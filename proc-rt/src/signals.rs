@@ -1,5 +1,5 @@
 //! SIGINT/SIGTERM → a flag the loop reads each cycle (the handler only stores to an atomic).
-//! hopperd, hopper-planner and the `hopper` tools share it.
+//! hopperd, hopper-planner, hopper-sim and the `hopper` tools share it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

@@ -8,6 +8,7 @@
 //! ahead, so the grid's phase is kept and the next cycle gets a full period. Nothing here
 //! allocates or prints; the only system calls are `clock_gettime` and `clock_nanosleep`.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// Nanoseconds in a second.
@@ -44,6 +45,15 @@ pub fn now_ns() -> Result<u64, ClockError> {
 /// Sleeps until CLOCK_MONOTONIC reaches `deadline_ns` (returns at once if it already has).
 /// A signal interrupting the sleep (EINTR) restarts it towards the same absolute deadline.
 pub fn sleep_until_ns(deadline_ns: u64) -> Result<(), ClockError> {
+    sleep_until_ns_or_stop(deadline_ns, &NEVER)
+}
+
+/// A stop flag nobody sets: [`sleep_until_ns`] never returns before its deadline.
+static NEVER: AtomicBool = AtomicBool::new(false);
+
+/// [`sleep_until_ns`] that a signal ends early when `stop` is set (the flag of
+/// [`crate::signals`]: SIGTERM then ends a long sleep at once); any other interruption sleeps on.
+pub fn sleep_until_ns_or_stop(deadline_ns: u64, stop: &AtomicBool) -> Result<(), ClockError> {
     let ts = libc::timespec {
         tv_sec: (deadline_ns / NS_PER_S) as libc::time_t,
         tv_nsec: (deadline_ns % NS_PER_S) as libc::c_long,
@@ -61,6 +71,7 @@ pub fn sleep_until_ns(deadline_ns: u64) -> Result<(), ClockError> {
         // clock_nanosleep returns the error number itself rather than setting errno.
         match rc {
             0 => return Ok(()),
+            libc::EINTR if stop.load(Ordering::Relaxed) => return Ok(()),
             libc::EINTR => continue,
             e => return Err(ClockError::Sleep(e)),
         }

@@ -3,11 +3,12 @@
 //! right and that enter_rt fails at the step the kernel refuses, with the errno text.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-mod proc;
-
+use proc_rt::child::ChildProcess;
+use proc_rt::testing::as_nobody_without_rt_rights;
 use std::process::Command;
+use std::time::Duration;
 
-use daemon::rt::setup::{MissingRight, RtError, RtRequest, check_rt_rights, enter_rt};
+use proc_rt::rt::setup::{MissingRight, RtError, RtRequest, check_rt_rights, enter_rt};
 
 const CHILD_ENV: &str = "HOPPER_RT_UNPRIVILEGED_CHILD";
 const TEST_NAME: &str = "as_nobody_every_missing_right_is_named_and_enter_rt_refuses";
@@ -56,16 +57,19 @@ fn as_nobody_every_missing_right_is_named_and_enter_rt_refuses() {
     let mut cmd = Command::new(std::env::current_exe().unwrap());
     cmd.args(["--exact", TEST_NAME, "--nocapture", "--test-threads=1"])
         .env(CHILD_ENV, "1");
-    proc::as_nobody_without_rt_rights(&mut cmd);
-    let out = cmd.output().unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
+    as_nobody_without_rt_rights(&mut cmd);
+    let out = ChildProcess::spawn_command("rt_unprivileged child", cmd)
+        .unwrap()
+        .wait(Duration::from_secs(60));
+    let stdout = &out.stdout;
+    assert_eq!(
+        out.code(),
+        Some(0),
         "child failed: {stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+        out.stderr_tail
     );
 
-    let allowed = daemon::rt::setup::allowed_cores().unwrap();
+    let allowed = proc_rt::rt::setup::allowed_cores().unwrap();
     let want_missing = vec![
         MissingRight::FifoPriority {
             priority: 80,

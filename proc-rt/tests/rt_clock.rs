@@ -2,7 +2,7 @@
 //! early (also when signals interrupt them), and wake-ups on the release grid.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-use daemon::rt::clock::{ClockError, Periodic, now_ns, sleep_until_ns};
+use proc_rt::rt::clock::{ClockError, Periodic, now_ns, sleep_until_ns};
 
 const P: u64 = 1_000_000;
 
