@@ -158,7 +158,9 @@ PLANNER_BIN=$(executable_of hopper-planner bin <<<"$STACK_BINS_JSON")
 # The result the guest must report for it (next to the socketcan_vcan tests and the benchmark).
 STACK_TEST=stack_lockstep_vcan
 # The host can list the tests without vcan: these names are the results the guest must report.
-"$TEST_BIN" --list --format terse 2>/dev/null | sed -n 's/: test$//p' >"$WORK/tests.list"
+# Ignored tests (the conformance suite's child-process helper, started by its parent) are left out.
+"$TEST_BIN" --list --format terse --ignored 2>/dev/null | sed -n 's/: test$//p' >"$WORK/ignored.list"
+"$TEST_BIN" --list --format terse 2>/dev/null | sed -n 's/: test$//p' | grep -vxF -f "$WORK/ignored.list" >"$WORK/tests.list"
 [ -s "$WORK/tests.list" ] || die "the socketcan_vcan test executable lists no tests"
 
 # --- initramfs -------------------------------------------------------------------------------------
