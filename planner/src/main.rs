@@ -22,6 +22,7 @@ use ipc_types::services::{self, Ipc};
 use ipc_types::{Event, PayloadError, Plan, StateSample};
 use planner::config::PlannerConfig;
 use planner::core::{Outcome, PlannerCore};
+use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
 use proc_rt::signals;
 use proc_rt::watchdog::{self, Heartbeat};
@@ -43,13 +44,8 @@ struct Args {
     /// hopperd's config (period, model config); default: the embedded config/hopperd.toml.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// On exit, print the counters as one JSON object on stdout.
-    #[arg(long)]
-    stats_json: bool,
-    /// Run SCHED_FIFO at this priority (1..=99, below hopperd's), so that a loaded machine does
-    /// not delay plans; refused rights are an error (the user asked for it).
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
-    rt_priority: Option<u8>,
+    #[command(flatten)]
+    helper: HelperArgs,
 }
 
 fn main() -> ExitCode {
@@ -235,10 +231,7 @@ fn run(args: &Args) -> Result<(), Failure> {
     let core = PlannerCore::new(&cfg)
         .map_err(|e| Failure::Input(format!("the believed model cannot be planned on: {e}")))?;
     signals::install().map_err(Failure::Runtime)?;
-    if let Some(priority) = args.rt_priority {
-        proc_rt::rt::setup::set_fifo(priority)
-            .map_err(|e| Failure::Runtime(format!("--rt-priority {priority}: {e}")))?;
-    }
+    args.helper.enter_fifo()?;
     let ports = open_ports()?;
     eprintln!(
         "hopper-planner: planning on {} (period {} s, current {}..{} A)",
@@ -262,7 +255,7 @@ fn run(args: &Args) -> Result<(), Failure> {
     }
     let stats = planner.core.stats();
     eprintln!("{}", stats.summary_line());
-    if args.stats_json {
+    if args.helper.stats_json {
         println!("{}", stats.to_json());
     }
     outcome

@@ -32,6 +32,7 @@ impl Heartbeat {
         self.started.store(true, Ordering::Release);
     }
     /// One more iteration (must happen between two pings).
+    #[inline]
     pub fn beat(&self) {
         self.rounds.fetch_add(1, Ordering::Relaxed);
     }

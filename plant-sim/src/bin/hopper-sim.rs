@@ -24,6 +24,7 @@ use plant_sim::emulator::clock::Deadlines;
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
 use plant_sim::planar::{PlanarPlant, PlanarStart};
 use plant_sim::{Plant, Terrain};
+use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
 use proc_rt::signals;
 
@@ -73,20 +74,10 @@ struct Args {
     /// Stop after this much simulated time (default: run until SIGINT/SIGTERM).
     #[arg(long)]
     duration_s: Option<f64>,
-    /// Print the final counters as one JSON object on stdout.
-    #[arg(long)]
-    stats_json: bool,
-    /// Real time: run the loop SCHED_FIFO at this priority (1..=99), as hopperd does.
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
-    rt_priority: Option<u8>,
-}
-
-/// SCHED_FIFO for this (single-threaded) process, so that a loaded machine does not push the
-/// 1 ms ticks around. Refused (no CAP_SYS_NICE, no RT budget) is a runtime failure: the user
-/// asked for it explicitly.
-fn set_fifo_priority(priority: u8) -> Result<(), Failure> {
-    proc_rt::rt::setup::set_fifo(priority)
-        .map_err(|e| Failure::Runtime(format!("--rt-priority {priority}: {e}")))
+    // `--stats-json` (the final counters) and `--rt-priority` (real time: the loop under
+    // SCHED_FIFO, as hopperd's).
+    #[command(flatten)]
+    helper: HelperArgs,
 }
 
 fn main() -> ExitCode {
@@ -180,9 +171,9 @@ fn run(args: &Args) -> Result<(), Failure> {
         other => Failure::Runtime(other.to_string()),
     })?;
     signals::install().map_err(Failure::Runtime)?;
-    if let Some(priority) = args.rt_priority {
-        set_fifo_priority(priority)?;
-    }
+    // SCHED_FIFO for this (single-threaded) process, so that a loaded machine does not push
+    // the 1 ms ticks around.
+    args.helper.enter_fifo()?;
     let planar = emulator.planar_state().is_some();
     if !planar && (layout.leg_angle.is_some() || layout.boom_encoder.is_some()) {
         eprintln!(
@@ -217,7 +208,7 @@ fn run(args: &Args) -> Result<(), Failure> {
         run_realtime(&mut emulator, bus.as_mut(), end_ticks)
     };
     emulator.stats_mut().bus_lost_frames = bus.stats().lost_frames;
-    report(&emulator.stats(), args.stats_json);
+    report(&emulator.stats(), args.helper.stats_json);
     outcome
 }
 

@@ -26,6 +26,7 @@ pub enum ClockError {
 }
 
 /// Current CLOCK_MONOTONIC time in nanoseconds.
+#[inline]
 pub fn now_ns() -> Result<u64, ClockError> {
     let mut ts = libc::timespec {
         tv_sec: 0,

@@ -54,6 +54,7 @@ impl LatencyHistogram {
     }
 
     /// Counts one sample of `latency_ns` nanoseconds.
+    #[inline]
     pub fn record(&mut self, latency_ns: u64) {
         match usize::try_from(latency_ns / BIN_WIDTH_NS) {
             Ok(i) if i < BINS => self.bins[i] += 1,
