@@ -17,7 +17,7 @@ use std::io::{ErrorKind, Write};
 use std::time::Duration;
 
 use conformance::{CAN_ERR_CRTL, CAN_ERR_CRTL_RX_WARNING, Transport};
-use socketcan::{CanErrorFrame, CanFrame, CanSocket, EmbeddedFrame, Frame, Socket, SocketOptions};
+use socketcan::{CanErrorFrame, CanFrame, CanSocket, EmbeddedFrame, Socket, SocketOptions};
 
 const IFACE: &str = "vcan0";
 /// Long enough for a frame to cross vcan0 even in a slow emulated guest.

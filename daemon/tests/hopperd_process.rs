@@ -7,6 +7,8 @@ mod proc;
 use can_driver::cansimple::Message;
 use ipc_types::*;
 use proc::*;
+use proc_rt::child::ChildProcess;
+use proc_rt::testing::as_nobody_without_rt_rights;
 use std::time::Duration;
 
 const T: Duration = Duration::from_secs(20);
@@ -203,8 +205,8 @@ fn without_rt_rights_it_names_each_missing_one_and_refuses_with_exit_2() {
     cmd.args(["--bus", &format!("shm:{}", unique("norights"))]);
     as_nobody_without_rt_rights(&mut cmd);
     let out = ChildProcess::spawn_command("hopperd", cmd).unwrap().wait(T);
-    let err = out.stderr_tail;
-    assert_eq!(out.code(), Some(2), "{err}");
+    let (code, err) = (out.code(), out.stderr_tail);
+    assert_eq!(code, Some(2), "{err}");
     for needle in [
         "SCHED_FIFO",
         "mlockall",

@@ -286,5 +286,4 @@ fn a_flood_of_random_frames_neither_stops_hopper_sim_nor_breaks_its_rhythm() {
         (900.0..=1100.0).contains(&rate_hz),
         "estimate rate {rate_hz:.1}/s"
     );
-    let _ = std::fs::remove_file(path);
 }

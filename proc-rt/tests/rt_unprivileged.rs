@@ -80,8 +80,8 @@ fn as_nobody_every_missing_right_is_named_and_enter_rt_refuses() {
         },
     ];
     assert!(allowed.contains(&0));
-    assert_eq!(line(&stdout, "@MISSING="), format!("{want_missing:?}"));
-    let text = line(&stdout, "@TEXT=");
+    assert_eq!(line(stdout, "@MISSING="), format!("{want_missing:?}"));
+    let text = line(stdout, "@TEXT=");
     for needle in [
         "not root",
         "CAP_SYS_NICE",
@@ -95,10 +95,10 @@ fn as_nobody_every_missing_right_is_named_and_enter_rt_refuses() {
     let lock_err: Result<(), RtError> = Err(RtError::LockMemory {
         errno: eperm.clone(),
     });
-    assert_eq!(line(&stdout, "@LOCK="), format!("{lock_err:?}"));
+    assert_eq!(line(stdout, "@LOCK="), format!("{lock_err:?}"));
     let fifo_err: Result<(), RtError> = Err(RtError::Schedule {
         priority: 80,
         reason: eperm,
     });
-    assert_eq!(line(&stdout, "@FIFO="), format!("{fifo_err:?}"));
+    assert_eq!(line(stdout, "@FIFO="), format!("{fifo_err:?}"));
 }

@@ -64,7 +64,7 @@ macro_rules! conformance_tests {
             fn $case() {
                 conformance::run::<$transport>(
                     stringify!($case),
-                    conformance::cases::$case::<$transport>,
+                    conformance::cases::$case,
                 );
             }
         )+

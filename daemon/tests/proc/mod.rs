@@ -251,5 +251,3 @@ pub fn fault_reasons(events: &[Event]) -> Vec<(FaultReason, NodeCode)> {
         })
         .collect()
 }
-
-pub use proc_rt::testing::as_nobody_without_rt_rights;
