@@ -147,10 +147,9 @@ mod sim {
     use can_driver::cansimple::{Decoded, Decoder, Message, axis_state};
     use can_driver::layout::CanLayout;
     use can_driver::{BusEvent, CanBus, CanFrame, open_bus};
-    use std::io::{Read, Write};
-    use std::os::unix::process::CommandExt;
+    use proc_rt::child::ChildProcess;
+    use std::io::Write;
     use std::path::PathBuf;
-    use std::process::{Child, Command, Stdio};
     use std::time::{Duration, Instant};
 
     /// ODrive `AXIS_ERROR_WATCHDOG_TIMER_EXPIRED`.
@@ -173,44 +172,34 @@ mod sim {
         bin.is_file().then_some(bin)
     }
 
-    /// A running hopper-sim, killed if the test ends early.
-    struct Sim(Child);
-
-    impl Drop for Sim {
-        fn drop(&mut self) {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
+    /// Stops hopper-sim with SIGTERM (a clean exit is required) and returns its `--stats-json`
+    /// line; its stderr is printed.
+    fn finish(sim: ChildProcess) -> String {
+        let out = sim.stop(PROGRESS_TIMEOUT);
+        eprint!("{}", out.stderr_tail);
+        assert_eq!(
+            out.code(),
+            Some(0),
+            "hopper-sim exited with {:?}",
+            out.status
+        );
+        out.stdout
     }
 
-    impl Sim {
-        /// Stops it with SIGTERM (a clean exit) and returns its `--stats-json` line.
-        fn finish(mut self) -> String {
-            let pid = libc::pid_t::try_from(self.0.id()).unwrap();
-            // SAFETY: kill(2) on our own child's pid, which we have not reaped yet.
-            assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
-            let status = self.0.wait().unwrap();
-            let mut out = String::new();
-            self.0
-                .stdout
-                .take()
-                .unwrap()
-                .read_to_string(&mut out)
-                .unwrap();
-            assert!(status.success(), "hopper-sim exited with {status}");
-            out
-        }
-    }
-
-    /// Everything a sim test needs: the layout, the test's node on vcan0, a running hopper-sim.
+    /// Everything a sim test needs: vcan0 to itself, the layout, the test's node on vcan0, a
+    /// running hopper-sim (a `ChildProcess`: it dies with the test process even when that is
+    /// killed, so it cannot keep flooding vcan0 for the next test).
     struct Rig {
         layout: CanLayout,
         bus: Box<dyn CanBus>,
         decoder: Decoder,
-        sim: Sim,
+        sim: ChildProcess,
+        /// Last, so it is released after hopper-sim is gone.
+        _serial: std::sync::MutexGuard<'static, ()>,
     }
 
     fn rig(test: &str) -> Option<Rig> {
+        let serial = super::serial();
         open_or_skip(test)?;
         let Some(bin) = sim_bin() else {
             assert!(
@@ -226,32 +215,22 @@ mod sim {
         let decoder = Decoder::new(layout.node_map().unwrap());
         // Open the test's node first so no frame of the run is missed.
         let bus = open_bus("vcan0").unwrap();
-        let mut cmd = Command::new(bin);
-        cmd.args([
+        let args = [
             "--bus",
             "vcan0",
             "--realtime",
             "--stats-json",
             "--duration-s",
-        ])
-        .arg(SIM_SAFETY_DURATION_S)
-        .stdout(Stdio::piped());
-        // SAFETY: prctl is async-signal-safe. The simulator dies with the test process even when
-        // that is killed (a test timeout), so it cannot keep flooding vcan0 for the next test.
-        unsafe {
-            cmd.pre_exec(|| {
-                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
-        let child = cmd.spawn().unwrap();
+            SIM_SAFETY_DURATION_S,
+        ]
+        .map(String::from);
+        let sim = ChildProcess::spawn("hopper-sim", &bin, &args, &[]).unwrap();
         let mut rig = Rig {
             layout,
             bus,
             decoder,
-            sim: Sim(child),
+            sim,
+            _serial: serial,
         };
         assert!(
             rig.next(FIRST_FRAME_TIMEOUT).is_some(),
@@ -364,7 +343,6 @@ mod sim {
 
     #[test]
     fn sim_sends_estimates_every_tick_and_a_heartbeat_every_heartbeat_period() {
-        let _serial = super::serial();
         let Some(mut rig) = rig("sim_sends_estimates_and_heartbeats") else {
             return;
         };
@@ -388,7 +366,7 @@ mod sim {
         }
         let period_ms = mean_estimate_period_ms(&frames, l.actuator.node_id);
         println!("actuator estimates: mean wall-clock period {period_ms:.3} ms");
-        let stats = rig.sim.finish();
+        let stats = finish(rig.sim);
         println!("hopper-sim: {stats}");
         assert_eq!(stat(&stats, "tx_errors"), 0, "{stats}");
         assert_eq!(rig.decoder.stats().rejected(), 0);
@@ -396,7 +374,6 @@ mod sim {
 
     #[test]
     fn sim_takes_torque_commands_and_its_watchdog_idles_the_drive_when_they_stop() {
-        let _serial = super::serial();
         let Some(mut rig) = rig("sim_torque_and_watchdog") else {
             return;
         };
@@ -459,7 +436,7 @@ mod sim {
             _ => None,
         });
         assert_eq!(iq_after, Some(0.0), "torque after the watchdog tripped");
-        let stats = rig.sim.finish();
+        let stats = finish(rig.sim);
         assert_eq!(stat(&stats, "watchdog_trips"), 1, "{stats}");
         assert_eq!(stat(&stats, "not_in_closed_loop"), 0, "{stats}");
     }
@@ -501,7 +478,6 @@ mod sim {
 
     #[test]
     fn sim_keeps_its_rhythm_and_counts_every_frame_of_a_flood_of_bad_frames() {
-        let _serial = super::serial();
         let Some(mut rig) = rig("sim_flood_of_bad_frames") else {
             return;
         };
@@ -527,7 +503,7 @@ mod sim {
         let period_ms = mean_estimate_period_ms(&frames, rig.layout.actuator.node_id);
         // Let it drain what is queued before it is stopped.
         rig.collect(Duration::from_millis(300));
-        let stats = rig.sim.finish();
+        let stats = finish(rig.sim);
         println!(
             "flood: {sent} bad frames sent, estimates every {period_ms:.3} ms; hopper-sim: {stats}"
         );

@@ -108,6 +108,17 @@ fn open_ports() -> Result<Ports, Failure> {
     })
 }
 
+/// The next sample of `sub`, copied out (the sample goes back to iceoryx2 at once).
+fn receive<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    sub: &iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    what: &str,
+) -> Result<Option<T>, Failure> {
+    let received = sub
+        .receive()
+        .map_err(|e| Failure::Runtime(format!("{what}: receive failed: {e:?}")))?;
+    Ok(received.map(|s| *s))
+}
+
 fn now_ns() -> Result<u64, Failure> {
     proc_rt::rt::clock::now_ns().map_err(Failure::runtime)
 }
@@ -168,16 +179,9 @@ impl Planner {
 
     fn drain_events(&mut self) -> Result<(), Failure> {
         loop {
-            let received = self
-                .ports
-                .events
-                .receive()
-                .map_err(Failure::runtime_debug("hopper/events: receive failed"))?;
-            let Some(sample) = received else {
+            let Some(event) = receive(&self.ports.events, "hopper/events")? else {
                 return Ok(());
             };
-            let event = *sample;
-            drop(sample);
             match self.core.on_event(&event, now_ns()?) {
                 Ok(outcome) => self.publish(outcome)?,
                 Err(e) => self.refusals.report(services::EVENTS, &e),
@@ -190,12 +194,7 @@ impl Planner {
     fn drain_state(&mut self, woken: bool) -> Result<(), Failure> {
         let mut held: Option<StateSample> = None;
         loop {
-            let received = self
-                .ports
-                .state
-                .receive()
-                .map_err(Failure::runtime_debug("hopper/state: receive failed"))?;
-            let next = received.map(|s| *s);
+            let next = receive(&self.ports.state, "hopper/state")?;
             if let Some(s) = held.take() {
                 let newest = woken && next.is_none();
                 match self.core.on_state(&s, now_ns()?, newest) {

@@ -268,27 +268,27 @@ pub mod cases {
             },
         ];
         let mut at_drives = Decoder::new(layout.node_map().unwrap());
-        for m in commands {
-            host.send(&m.encode(act.node_id).unwrap()).unwrap();
-            let got = at_drives.decode(&recv_n(drives.as_mut(), 1)[0]).unwrap();
-            assert_eq!(
-                (got.node_id, got.role, got.message),
-                (act.node_id, NodeRole::Actuator, m)
-            );
-        }
+        let got = cross(
+            &mut *host,
+            &mut *drives,
+            &mut at_drives,
+            act.node_id,
+            &commands,
+        );
+        assert_eq!(got, vec![NodeRole::Actuator; commands.len()]);
         let mut at_host = Decoder::new(layout.node_map().unwrap());
-        for m in reports {
-            drives.send(&m.encode(body.node_id).unwrap()).unwrap();
-            let got = at_host.decode(&recv_n(host.as_mut(), 1)[0]).unwrap();
-            assert_eq!(
-                (got.node_id, got.role, got.message),
-                (body.node_id, NodeRole::BodyEncoder, m)
-            );
-            if let Message::EncoderEstimates { pos_rev, vel_rev_s } = got.message {
-                assert!((body_units.m_from_rev(f64::from(pos_rev)) - hip_m).abs() < 1e-6);
-                let v = body_units.m_per_s_from_rev_per_s(f64::from(vel_rev_s));
-                assert!((v + 0.5).abs() < 1e-6);
-            }
+        let got = cross(
+            &mut *drives,
+            &mut *host,
+            &mut at_host,
+            body.node_id,
+            &reports,
+        );
+        assert_eq!(got, vec![NodeRole::BodyEncoder; reports.len()]);
+        if let Message::EncoderEstimates { pos_rev, vel_rev_s } = reports[0] {
+            assert!((body_units.m_from_rev(f64::from(pos_rev)) - hip_m).abs() < 1e-6);
+            let v = body_units.m_per_s_from_rev_per_s(f64::from(vel_rev_s));
+            assert!((v + 0.5).abs() < 1e-6);
         }
         let back_a = act_units.current_a_from_torque_nm(f64::from(torque_nm));
         assert!(
@@ -303,6 +303,25 @@ pub mod cases {
             (at_host.stats().decoded, at_host.stats().wrong_lengths),
             (2, 1)
         );
+    }
+
+    /// Sends each of `msgs` as `node_id` on `from`; each must come out of `to`'s decoder as sent,
+    /// from that node. Returns the role the decoder gave each.
+    fn cross(
+        from: &mut dyn CanBus,
+        to: &mut dyn CanBus,
+        decoder: &mut Decoder,
+        node_id: u8,
+        msgs: &[Message],
+    ) -> Vec<NodeRole> {
+        let mut roles = Vec::new();
+        for m in msgs {
+            from.send(&m.encode(node_id).unwrap()).unwrap();
+            let got = decoder.decode(&recv_n(to, 1)[0]).unwrap();
+            assert_eq!((got.node_id, got.message), (node_id, *m));
+            roles.push(got.role);
+        }
+        roles
     }
 
     pub fn conformance_frames_of_a_node_that_leaves_right_after_sending_still_arrive(spec: &str) {
