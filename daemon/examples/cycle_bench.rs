@@ -8,10 +8,10 @@ use can_driver::layout::CanLayout;
 use control::HopperConfig;
 use control::controller::Controller;
 use control::stance::StanceState;
-use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use daemon::cycle::{Cycle, CycleInputs};
 use daemon::reference::fill_plan;
 use ipc_types::{CommandKind, CommandRequest, Plan};
+use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use std::time::Instant;
 
 const HOP: u64 = 400;

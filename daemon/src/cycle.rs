@@ -38,7 +38,6 @@
 //! With [`Cycle::set_apex_schedule`] the target of stance n is entry n − 1, set at its touchdown
 //! before that cycle's state sample is made (the planner reads it there); the last is held.
 
-use crate::config::DaemonConfig;
 use crate::estimator::{Estimate, Estimator, EstimatorError};
 use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
 use crate::reference::command_on_table;
@@ -55,6 +54,7 @@ use ipc_types::{
     CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, Phase, Plan,
     PlanValidity, StateSample, state_flags,
 };
+use stack_config::DaemonConfig;
 
 /// Where the current stance stands with its plan.
 #[derive(Debug, Clone, Copy, PartialEq)]

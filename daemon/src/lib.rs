@@ -5,7 +5,6 @@
 //! programs (RT setup, clock, signals, watchdog, exit codes) is in the `proc-rt` crate.
 #![deny(clippy::unwrap_used, clippy::expect_used)]
 
-pub mod config;
 pub mod cycle;
 pub mod estimator;
 pub mod phase;

@@ -38,7 +38,7 @@ fn bad_input_exits_2_naming_the_option_or_key() {
     let dir = std::env::temp_dir().join(unique("badcfg"));
     std::fs::create_dir_all(&dir).unwrap();
     let cfg = dir.join("hopperd.toml");
-    let text = daemon::config::DEFAULT_HOPPERD_TOML.replace("priority = 80", "priority = 0");
+    let text = stack_config::DEFAULT_HOPPERD_TOML.replace("priority = 80", "priority = 0");
     std::fs::write(&cfg, text).unwrap();
     let sched = dir.join("sched.toml");
     std::fs::write(&sched, "apex_m = [0.7, nan]").unwrap();

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-const HOPPERD_TOML: &str = daemon::config::DEFAULT_HOPPERD_TOML;
+const HOPPERD_TOML: &str = stack_config::DEFAULT_HOPPERD_TOML;
 const CAN_TOML: &str = include_str!("../../config/can.toml");
 const CAN_2D_TOML: &str = include_str!("../../config/can-2d.toml");
 const MODEL_TOML: &str = include_str!("../../config/hopper-c.toml");
@@ -83,7 +83,7 @@ pub fn relaxed_can(can_toml: &str, watchdog_s: f64) -> std::io::Result<String> {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use daemon::config::DaemonConfig;
+    use stack_config::DaemonConfig;
 
     #[test]
     fn the_relaxed_config_loads_with_the_two_limits_raised() {

@@ -16,7 +16,6 @@ use crate::binaries::Binaries;
 use crate::collector::{Collector, ReceiveError};
 use crate::hops::{Hop, ae_pct};
 use control::controller::ControllerKind;
-use daemon::config::DaemonConfig;
 use ipc_types::Stats;
 use ipc_types::services::ServiceError;
 use proc_rt::child::{ChildError, ChildOutput, ChildProcess};
@@ -216,30 +215,17 @@ struct Configs {
     kind: ControllerKind,
 }
 
-/// The daemon config and the files it names (all optional: embedded defaults).
+/// The daemon config and the files it names (all optional: embedded defaults), read by the
+/// stack's one loader.
 fn configs(spec: &StackSpec) -> Result<Configs, LaunchError> {
-    let Some(path) = &spec.config else {
-        let d = DaemonConfig::from_toml_str(daemon::config::DEFAULT_HOPPERD_TOML, "embedded")
-            .map_err(|e| LaunchError::Config(e.to_string()))?;
-        return Ok(Configs {
-            l0_m: control::HopperConfig::HOPPER_C.model.l0_m,
-            model: None,
-            can: None,
-            kind: spec.controller.unwrap_or(d.controller_kind()),
-        });
-    };
-    let d = DaemonConfig::load(path).map_err(|e| LaunchError::Config(e.to_string()))?;
-    let model_path = d.resolve(path, &d.files.model_config);
-    let text = std::fs::read_to_string(&model_path)
-        .map_err(|e| LaunchError::Config(format!("{}: cannot read: {e}", model_path.display())))?;
     // 1D or planar (config/hopper-2d.toml): hopper-sim and hopperd tell them apart themselves.
-    let model = control::config::parse_config(&text, &model_path.display().to_string())
+    let s = stack_config::load(spec.config.as_deref())
         .map_err(|e| LaunchError::Config(e.to_string()))?;
     Ok(Configs {
-        l0_m: model.model.l0_m,
-        can: Some(d.resolve(path, &d.files.can_config)),
-        model: Some(model_path),
-        kind: spec.controller.unwrap_or(d.controller_kind()),
+        l0_m: s.model.model.l0_m,
+        model: s.paths.as_ref().map(|p| p.model.clone()),
+        can: s.paths.as_ref().map(|p| p.can.clone()),
+        kind: spec.controller.unwrap_or(s.daemon.controller_kind()),
     })
 }
 

@@ -1,25 +1,20 @@
 //! What the planner takes from hopperd's config: the control period (the plan table's sample
 //! period) and the believed model with the current limits hopperd clamps to.
 //!
-//! The planner reads the same `hopperd.toml` as hopperd (default: the embedded
-//! `config/hopperd.toml`, whose model is the embedded Hopper C config), so that the FF search
+//! The planner reads the same `hopperd.toml` as hopperd, with the same loader
+//! (`stack_config::load`; default: the embedded `config/hopperd.toml`, whose model is the embedded
+//! Hopper C config), so that the FF search
 //! runs on the parameters and limits hopperd checks plans against: a plan whose u_FF is outside
 //! hopperd's limits would be a fault there.
 
 use control::HopperConfig;
-use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
+use stack_config::DaemonConfig;
 use std::path::Path;
 
 /// The config could not be used; the message names the file and what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ConfigError {
-    #[error("{0}")]
-    Daemon(String),
-    #[error("{file}: cannot read the model config: {detail}")]
-    ModelIo { file: String, detail: String },
-    #[error("{0}")]
-    Model(String),
-}
+#[error(transparent)]
+pub struct ConfigError(#[from] pub stack_config::LoadError);
 
 /// The planner's settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,21 +34,8 @@ impl PlannerConfig {
     /// From `path` (a hopperd.toml, its `files.model_config` relative to it), or the embedded
     /// defaults when `None`.
     pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
-        let Some(path) = path else {
-            let daemon = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded hopperd.toml")
-                .map_err(|e| ConfigError::Daemon(e.to_string()))?;
-            return Ok(Self::from_parts(daemon, HopperConfig::HOPPER_C));
-        };
-        let daemon = DaemonConfig::load(path).map_err(|e| ConfigError::Daemon(e.to_string()))?;
-        let model_path = daemon.resolve(path, &daemon.files.model_config);
-        let name = model_path.display().to_string();
-        let text = std::fs::read_to_string(&model_path).map_err(|e| ConfigError::ModelIo {
-            file: name.clone(),
-            detail: e.to_string(),
-        })?;
-        let model = control::config::parse_config(&text, &name)
-            .map_err(|e| ConfigError::Model(e.to_string()))?;
-        Ok(Self::from_parts(daemon, model))
+        let stack = stack_config::load(path)?;
+        Ok(Self::from_parts(stack.daemon, stack.model))
     }
 
     /// The planner's view of a validated daemon config and model config.
@@ -89,7 +71,9 @@ mod tests {
             "the model config changed its u_max_a line"
         );
         std::fs::write(dir.join("m.toml"), model).unwrap();
-        let daemon = DEFAULT_HOPPERD_TOML
+        // The stack config's CAN layout, as hopperd reads it.
+        std::fs::write(dir.join("can.toml"), include_str!("../../config/can.toml")).unwrap();
+        let daemon = stack_config::DEFAULT_HOPPERD_TOML
             .replace("hopper-c.toml", "m.toml")
             .replace("period_s = 0.001", "period_s = 0.002");
         std::fs::write(dir.join("d.toml"), &daemon).unwrap();

@@ -49,6 +49,17 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
     }
     let controller = daemon::cycle::controller_for(&daemon_cfg, &model)
         .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
+    let planar = match model.planar {
+        Some(_) => Some(
+            daemon::cycle::planar_controller_for(&daemon_cfg, &model)
+                .map_err(|e| CliError::Input(format!("building the planar controller: {e}")))?,
+        ),
+        None => None,
+    };
+    let laws = check::Laws {
+        controller: &controller,
+        planar: planar.as_ref(),
+    };
     let timeline = Timeline::from_recording(&rec)
         .map_err(|e| CliError::Runtime(format!("{}: {e}", a.file.display())))?;
     if timeline.states.is_empty() {
@@ -57,10 +68,10 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
             a.file.display()
         )));
     }
-    let out = check::replay(&timeline, &controller, daemon_cfg.rt.period_s)
+    let out = check::replay(&timeline, laws, daemon_cfg.rt.period_s)
         .map_err(|e| CliError::Runtime(format!("{}: {e}", a.file.display())))?;
     let hint = if out.first_difference.is_some() {
-        other_controller(&timeline, &daemon_cfg, &model)
+        other_controller(&timeline, &daemon_cfg, &model, planar.as_ref())
     } else {
         None
     };
@@ -77,8 +88,9 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
 /// recording made without noting hopperd's `--controller`).
 fn other_controller(
     t: &Timeline,
-    cfg: &daemon::config::DaemonConfig,
+    cfg: &stack_config::DaemonConfig,
     model: &control::HopperConfig,
+    planar: Option<&control::planar::controller::PlanarController>,
 ) -> Option<&'static str> {
     control::controller::ControllerKind::ALL
         .into_iter()
@@ -88,7 +100,13 @@ fn other_controller(
             c.controller.kind = k.name().to_string();
             daemon::cycle::controller_for(&c, model)
                 .ok()
-                .and_then(|ctl| check::replay(t, &ctl, c.rt.period_s).ok())
+                .and_then(|ctl| {
+                    let laws = check::Laws {
+                        controller: &ctl,
+                        planar,
+                    };
+                    check::replay(t, laws, c.rt.period_s).ok()
+                })
                 .is_some_and(|o| o.first_difference.is_none() && o.on_plan > 0)
         })
         .map(|k| k.name())

@@ -122,21 +122,14 @@ impl Configs {
                 model,
             });
         }
-        let d = daemon::config::DaemonConfig::load(path).map_err(|e| {
-            CliError::Input(format!(
+        let stack = stack_config::load(Some(path)).map_err(|e| match e {
+            stack_config::LoadError::Daemon(e) => CliError::Input(format!(
                 "{e}\n(--config takes a hopperd config, like config/hopperd.toml, or a model \
                      config with [model], like config/hopper-c.toml)"
-            ))
+            )),
+            e => CliError::Input(e.to_string()),
         })?;
-        let model_path = d.resolve(path, &d.files.model_config);
-        let text = std::fs::read_to_string(&model_path).map_err(|e| {
-            CliError::Input(format!(
-                "{}: cannot read the model config: {e}",
-                model_path.display()
-            ))
-        })?;
-        let model = control::config::parse_config(&text, &model_path.display().to_string())
-            .map_err(|e| CliError::Input(e.to_string()))?;
+        let model = stack.model;
         Ok(Self {
             chosen: Chosen::Daemon(path.to_path_buf()),
             model,

@@ -14,66 +14,16 @@
 //! - `bench ff|ipc|can|loop --json` each print a JSON line with ordered percentiles.
 #![allow(clippy::unwrap_used)]
 
-use launcher::{Binaries, Stack, StackSpec};
+use launcher::{Stack, StackSpec};
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const HOPPER: &str = env!("CARGO_BIN_EXE_hopper");
+mod support;
 
-fn hopper(args: &[&str]) -> Output {
-    Command::new(HOPPER).args(args).output().unwrap()
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-fn last_json(out: &Output) -> Value {
-    let stdout = text(&out.stdout);
-    let line = stdout.lines().last().unwrap_or_default();
-    serde_json::from_str(line).unwrap_or_else(|e| panic!("not JSON: {line:?}: {e}"))
-}
-
-/// The stack's executables, built by cargo in this test's profile so they are never stale
-/// (HOPPER_BIN_DIR: taken from there), as the stack tests do.
-fn binaries() -> Binaries {
-    if std::env::var_os(launcher::binaries::BIN_DIR_ENV).is_some() {
-        return Binaries::find().unwrap();
-    }
-    Binaries::build(!cfg!(debug_assertions)).unwrap()
-}
-
-/// Waits for `needle` on the child's stderr (which is then drained into `log` by a thread).
-fn wait_stderr(
-    child: &mut Child,
-    needle: &str,
-    timeout: Duration,
-) -> std::thread::JoinHandle<String> {
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    let wanted = needle.to_string();
-    let h = std::thread::spawn(move || {
-        let mut all = String::new();
-        let mut told = false;
-        for line in BufReader::new(stderr).lines() {
-            let line = line.unwrap_or_default();
-            if !told && line.contains(&wanted) {
-                let _ = tx.send(());
-                told = true;
-            }
-            all.push_str(&line);
-            all.push('\n');
-        }
-        all
-    });
-    rx.recv_timeout(timeout)
-        .unwrap_or_else(|_| panic!("no {needle:?} on stderr within {timeout:?}"));
-    h
-}
+use support::{HOPPER, KillOnDrop, binaries, hopper, last_json, text, wait_stderr};
 
 /// 100 times: a subscriber on hopper/state attached, one sample taken, detached (one node:
 /// what tap does to the daemon's service is the subscriber's connect and disconnect).
@@ -180,16 +130,6 @@ fn csv_rows(path: &Path) -> (String, usize) {
     let mut lines = t.lines();
     let header = lines.next().unwrap_or_default().to_string();
     (header, lines.count())
-}
-
-/// A child process killed when dropped (a failing test leaves nothing running).
-struct KillOnDrop(Child);
-
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 /// config/hopperd.toml with its model and CAN files copied into `dir`, the drives' watchdog

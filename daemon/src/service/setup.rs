@@ -1,18 +1,13 @@
-//! Everything hopperd reads before the loop: the daemon config (a file or the embedded default
-//! with the embedded files it names), the believed model, the CAN layout, the command-line
+//! Everything hopperd reads before the loop: the stack config (`stack_config::load`: a
+//! hopperd.toml and the model and CAN files it names, or the embedded ones), the command-line
 //! overrides and the apex schedule. Every error names the file or the option and the rule.
 
-use crate::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use crate::service::options::{Options, load_schedule};
 use can_driver::BusSpec;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
 use control::controller::ControllerKind;
-use std::path::Path;
-
-/// The embedded copy of config/hopper-c.toml (the default config's `files.model_config`).
-pub const DEFAULT_MODEL_TOML: &str = include_str!("../../../config/hopper-c.toml");
-const EMBEDDED: &str = "(embedded) config/hopperd.toml";
+use stack_config::DaemonConfig;
 
 /// The validated inputs of one hopperd run.
 #[derive(Debug, Clone)]
@@ -28,10 +23,8 @@ pub struct Setup {
 
 /// Reads and checks everything the options name. The error is the message for exit code 2.
 pub fn load(opts: &Options) -> Result<Setup, String> {
-    let (mut cfg, model, layout) = match &opts.config {
-        Some(path) => from_file(path)?,
-        None => embedded()?,
-    };
+    let stack = stack_config::load(opts.config.as_deref()).map_err(|e| e.to_string())?;
+    let (mut cfg, model, layout) = (stack.daemon, stack.model, stack.can);
     if let Some(kind) = &opts.controller {
         if ControllerKind::from_name(kind).is_none() {
             return Err(format!(
@@ -61,31 +54,4 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
         bus,
         schedule,
     })
-}
-
-fn embedded() -> Result<(DaemonConfig, HopperConfig, CanLayout), String> {
-    let cfg =
-        DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, EMBEDDED).map_err(|e| e.to_string())?;
-    let model =
-        control::config::parse_config(DEFAULT_MODEL_TOML, "(embedded) config/hopper-c.toml")
-            .map_err(|e| e.to_string())?;
-    let layout = CanLayout::embedded().map_err(|e| e.to_string())?;
-    Ok((cfg, model, layout))
-}
-
-fn from_file(path: &Path) -> Result<(DaemonConfig, HopperConfig, CanLayout), String> {
-    let cfg = DaemonConfig::load(path).map_err(|e| e.to_string())?;
-    let model_path = cfg.resolve(path, &cfg.files.model_config);
-    let text = std::fs::read_to_string(&model_path).map_err(|e| {
-        format!(
-            "{}: files.model_config: cannot read {}: {e}",
-            path.display(),
-            model_path.display()
-        )
-    })?;
-    let model = control::config::parse_config(&text, &model_path.display().to_string())
-        .map_err(|e| e.to_string())?;
-    let can_path = cfg.resolve(path, &cfg.files.can_config);
-    let layout = CanLayout::load(&can_path).map_err(|e| e.to_string())?;
-    Ok((cfg, model, layout))
 }

@@ -5,8 +5,8 @@ use can_driver::CanFrame;
 use can_driver::cansimple::Message;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
-use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use daemon::cycle::{Cycle, CycleInputs, CycleOutput};
+use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
 /// The measured state in model units.
 #[derive(Debug, Clone, Copy, Default)]

@@ -7,9 +7,9 @@ use can_driver::cansimple::Message;
 use can_driver::layout::CanLayout;
 use can_driver::units::AxisUnits;
 use control::HopperConfig;
-use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use daemon::cycle::{Cycle, CycleInputs, CycleOutput};
 use ipc_types::{CommandKind, CommandRequest};
+use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
 const CAN_2D: &str = include_str!("../../../config/can-2d.toml");
 

@@ -10,15 +10,19 @@
 //! stance. **Taken from the daemon config** (the recording's copy, or `--config`): the period,
 //! the controller kind (or `--controller`), the believed model and the current limits.
 //! **Re-run**: the controller, built by `daemon::cycle::controller_for` exactly as hopperd builds
-//! it, and per cycle the law hopperd applies in that phase: zero current (idle, fault),
+//! it (and on the planar robot `daemon::cycle::planar_controller_for`'s, which gives the stance
+//! law the leg state it sees and the flight hip torque), and per cycle the law hopperd applies in
+//! that phase: zero current (idle, fault),
 //! `Controller::flight_command` (armed, flight, stance before its plan), `command_on_table` on
 //! the stance's plan (stance with a plan), `daemon::cycle::fallback_command` at the last applied
-//! plan's u_FF (fallback). Compared: `u_a`, `u_ff_a`, `u_efl_a` bit for bit, and the SATURATED
-//! flag. Not re-run: the estimator and the phase machine themselves (they need the raw CAN
+//! plan's u_FF (fallback). Compared: `u_a`, `u_ff_a`, `u_efl_a`, the hip torque `tau_n_m` (0 on
+//! the 1D robot) bit for bit, and the SATURATED flag. Not re-run: the estimator and the phase machine themselves (they need the raw CAN
 //! frames), and the safety checks.
 
 use crate::diag::timeline::Timeline;
 use control::controller::{Controller, CurrentCommand};
+use control::planar::StanceState2d;
+use control::planar::controller::PlanarController;
 use control::stance::StanceState;
 use daemon::cycle::fallback_command;
 use daemon::reference::command_on_table;
@@ -54,8 +58,15 @@ pub struct Outcome {
     pub first_difference: Option<Difference>,
 }
 
+/// hopperd's laws as its cycle builds them: the controller, and the planar robot's.
+#[derive(Clone, Copy)]
+pub struct Laws<'a> {
+    pub controller: &'a Controller,
+    pub planar: Option<&'a PlanarController>,
+}
+
 /// Recomputes the currents of every sample of `t` (stopping at the first difference).
-pub fn replay(t: &Timeline, controller: &Controller, period_s: f64) -> Result<Outcome, String> {
+pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, String> {
     let mut out = Outcome::default();
     // hopperd's last applied u_FF: 0 before any plan, known only when the recording starts
     // before the first touchdown.
@@ -80,11 +91,11 @@ pub fn replay(t: &Timeline, controller: &Controller, period_s: f64) -> Result<Ou
             }
             prev_stance = Some(s.stance_id);
         }
-        let Some(cmd) = expected(t, controller, period_s, s, last_u_ff, &mut out)? else {
+        let Some(cmd) = expected(t, laws, period_s, s, last_u_ff, &mut out)? else {
             continue;
         };
         out.checked += 1;
-        if let Some(d) = compare(s, &cmd) {
+        if let Some(d) = compare(s, &cmd, hip_torque_n_m(laws, s)) {
             out.first_difference = Some(d);
             return Ok(out);
         }
@@ -102,12 +113,13 @@ fn stance_had_plan(t: &Timeline, id: u64) -> bool {
 /// The command hopperd's code gives for sample `s`; None when it cannot be known.
 fn expected(
     t: &Timeline,
-    c: &Controller,
+    laws: Laws<'_>,
     period_s: f64,
     s: &StateSample,
     last_u_ff: Option<f64>,
     out: &mut Outcome,
 ) -> Result<Option<CurrentCommand>, String> {
+    let c = laws.controller;
     let phase = Phase::from_code(s.phase).map_err(|e| e.to_string())?;
     let cmd = match phase {
         Phase::Idle | Phase::Fault => CurrentCommand::default(),
@@ -129,7 +141,7 @@ fn expected(
             out.on_plan += 1;
             // As daemon::cycle::Cycle::since_touchdown_s.
             let t_s = since_td as f64 * period_s;
-            command_on_table(c, plan, t_s, &stance_state(s))
+            command_on_table(c, plan, t_s, &stance_state(laws, s))
         }
         Phase::Stance if s.flags & state_flags::PLAN_FALLBACK != 0 => {
             let Some(u) = last_u_ff else {
@@ -144,23 +156,47 @@ fn expected(
     Ok(Some(cmd))
 }
 
-fn stance_state(s: &StateSample) -> StanceState {
-    StanceState {
-        la_m: s.la_m,
-        l_m: s.l_m,
-        dla_m_per_s: s.dla_m_per_s,
-        dl_m_per_s: s.dl_m_per_s,
+/// As daemon::cycle::Cycle::stance_state: the 1D state, or the planar state as the corrected
+/// controller sees it.
+fn stance_state(laws: Laws<'_>, s: &StateSample) -> StanceState {
+    match laws.planar {
+        None => StanceState {
+            la_m: s.la_m,
+            l_m: s.l_m,
+            dla_m_per_s: s.dla_m_per_s,
+            dl_m_per_s: s.dl_m_per_s,
+        },
+        Some(p) => p.leg_state_seen(&StanceState2d {
+            la_m: s.la_m,
+            l_m: s.l_m,
+            theta_rad: s.theta_rad,
+            dla_m_per_s: s.dla_m_per_s,
+            dl_m_per_s: s.dl_m_per_s,
+            dtheta_rad_per_s: s.dtheta_rad_per_s,
+        }),
+    }
+}
+
+/// As daemon::cycle::Cycle::hip_torque_n_m: the flight leg-angle law on the planar robot, else 0.
+fn hip_torque_n_m(laws: Laws<'_>, s: &StateSample) -> f64 {
+    match (laws.planar, Phase::from_code(s.phase)) {
+        (Some(p), Ok(Phase::Flight)) => {
+            p.leg_law()
+                .torque_n_m(s.theta_rad, s.dtheta_rad_per_s, s.dx_m_per_s)
+        }
+        _ => 0.0,
     }
 }
 
 /// The first field where `s` and `cmd` differ (as hopperd publishes: non-finite parts as 0).
-fn compare(s: &StateSample, cmd: &CurrentCommand) -> Option<Difference> {
+fn compare(s: &StateSample, cmd: &CurrentCommand, tau_n_m: f64) -> Option<Difference> {
     let f = |v: f64| if v.is_finite() { v } else { 0.0 };
     let saturated = |on: bool| if on { 1.0 } else { 0.0 };
     let fields = [
         ("u_a", s.u_a, cmd.u_a),
         ("u_ff_a", s.u_ff_a, f(cmd.u_ff_a)),
         ("u_efl_a", s.u_efl_a, f(cmd.u_efl_a)),
+        ("tau_n_m", s.tau_n_m, tau_n_m),
         (
             "saturated",
             saturated(s.flags & state_flags::SATURATED != 0),
@@ -186,11 +222,18 @@ fn compare(s: &StateSample, cmd: &CurrentCommand) -> Option<Difference> {
 mod tests {
     use super::*;
     use control::HopperConfig;
-    use daemon::config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
     use daemon::reference::fill_plan;
     use ipc_types::{Plan, PlanValidity};
+    use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
     const DT_S: f64 = 0.001;
+
+    fn laws(c: &Controller) -> Laws<'_> {
+        Laws {
+            controller: c,
+            planar: None,
+        }
+    }
 
     fn controller() -> Controller {
         let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded").unwrap();
@@ -271,7 +314,7 @@ mod tests {
     #[test]
     fn hopperds_currents_replay_identical_on_plan_and_fallback() {
         let c = controller();
-        let o = replay(&timeline(&c), &c, DT_S).unwrap();
+        let o = replay(&timeline(&c), laws(&c), DT_S).unwrap();
         assert_eq!(o.first_difference, None);
         assert_eq!((o.checked, o.on_plan, o.on_fallback), (12, 6, 3));
         assert_ne!(o.on_plan, 0);
@@ -285,7 +328,10 @@ mod tests {
         let recorded = s.u_efl_a + 1e-9;
         s.u_efl_a = recorded;
         t.states[7].u_a += 1.0;
-        let d = replay(&t, &c, DT_S).unwrap().first_difference.unwrap();
+        let d = replay(&t, laws(&c), DT_S)
+            .unwrap()
+            .first_difference
+            .unwrap();
         assert_eq!((d.cycle, d.field, d.stance_id), (5, "u_efl_a", 1));
         assert_eq!(d.recorded, recorded);
         assert_ne!(d.replayed.to_bits(), recorded.to_bits());
@@ -293,11 +339,14 @@ mod tests {
         // one later makes that sample precede its own touchdown, which is refused.
         let mut t = timeline(&c);
         t.touchdowns.insert(1, 1);
-        let d = replay(&t, &c, DT_S).unwrap().first_difference.unwrap();
+        let d = replay(&t, laws(&c), DT_S)
+            .unwrap()
+            .first_difference
+            .unwrap();
         assert_eq!(d.cycle, 2);
         t.touchdowns.insert(1, 3);
         assert!(
-            replay(&t, &c, DT_S)
+            replay(&t, laws(&c), DT_S)
                 .unwrap_err()
                 .contains("before its stance's touchdown")
         );
@@ -311,10 +360,10 @@ mod tests {
         // is the unrecorded plan's) cannot be checked; the flight can.
         t.states.drain(..4);
         t.plans.clear();
-        let o = replay(&t, &c, DT_S).unwrap();
+        let o = replay(&t, laws(&c), DT_S).unwrap();
         assert_eq!(o.first_difference, None);
         assert_eq!((o.unknown_plan, o.unknown_fallback, o.checked), (4, 3, 1));
         t.states.remove(1);
-        assert_eq!(replay(&t, &c, DT_S).unwrap().missing_cycles, 1);
+        assert_eq!(replay(&t, laws(&c), DT_S).unwrap().missing_cycles, 1);
     }
 }

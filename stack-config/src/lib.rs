@@ -1,0 +1,213 @@
+//! The stack's configuration, loaded the same way by every process: hopperd, hopper-planner, the
+//! launcher (for hopper-sim), `hopper run`, `hopper log record` and `hopper replay`.
+//!
+//! A stack config is a `hopperd.toml` ([`DaemonConfig`]) and the two files it names relative to
+//! itself: `files.model_config`, the robot ([`HopperConfig`]: `config/hopper-c.toml`, or the
+//! planar `config/hopper-2d.toml`), and `files.can_config`, the CAN layout ([`CanLayout`]). With
+//! no file, the embedded `config/hopperd.toml` with the embedded `config/hopper-c.toml` and
+//! `config/can.toml`. [`Sources`] are the three texts read but not parsed (what a recording
+//! keeps); [`Sources::parse`] checks each with its own parser, whose errors name file:line, the
+//! dotted key and the rule.
+
+pub mod daemon;
+
+pub use daemon::{DEFAULT_HOPPERD_TOML, DaemonConfig};
+
+use can_driver::layout::CanLayout;
+use control::HopperConfig;
+use std::path::{Path, PathBuf};
+
+/// The embedded copy of `config/hopper-c.toml` (the embedded hopperd.toml's `files.model_config`).
+pub const DEFAULT_MODEL_TOML: &str = include_str!("../../config/hopper-c.toml");
+
+/// How errors name the embedded files.
+pub const EMBEDDED_DAEMON: &str = "(embedded) config/hopperd.toml";
+pub const EMBEDDED_MODEL: &str = "(embedded) config/hopper-c.toml";
+pub const EMBEDDED_CAN: &str = can_driver::layout::DEFAULT_ORIGIN;
+
+/// One config text and the name its errors give it (the path, or what embedded it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Source {
+    pub name: String,
+    pub text: String,
+}
+
+impl Source {
+    fn embedded(name: &str, text: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            text: text.to_string(),
+        }
+    }
+}
+
+/// The three texts of a stack config, read but not parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sources {
+    pub daemon: Source,
+    pub model: Source,
+    pub can: Source,
+    /// Where they were read from; None for the embedded ones.
+    pub paths: Option<Paths>,
+}
+
+/// The files of a stack config: the hopperd.toml and the two files it names, resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Paths {
+    pub daemon: PathBuf,
+    pub model: PathBuf,
+    pub can: PathBuf,
+}
+
+/// A parsed and validated stack config.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StackConfig {
+    pub daemon: DaemonConfig,
+    /// The believed model; planar when the model config is (`model.planar` is `Some`).
+    pub model: HopperConfig,
+    pub can: CanLayout,
+    /// Where it was read from; None for the embedded configs.
+    pub paths: Option<Paths>,
+}
+
+/// Why a stack config could not be loaded; each message names the file and what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LoadError {
+    /// The hopperd.toml itself: unreadable, or a mistake in it.
+    #[error("{0}")]
+    Daemon(String),
+    /// A file it names cannot be read.
+    #[error("{0}")]
+    File(String),
+    /// A mistake in the model config or the CAN layout.
+    #[error("{0}")]
+    Config(String),
+}
+
+/// The stack config at `path` (a hopperd.toml), or the embedded one.
+pub fn load(path: Option<&Path>) -> Result<StackConfig, LoadError> {
+    match path {
+        Some(p) => Sources::read(p)?.parse(),
+        None => Sources::embedded().parse(),
+    }
+}
+
+impl Sources {
+    /// The embedded configs.
+    pub fn embedded() -> Self {
+        Self {
+            daemon: Source::embedded(EMBEDDED_DAEMON, DEFAULT_HOPPERD_TOML),
+            model: Source::embedded(EMBEDDED_MODEL, DEFAULT_MODEL_TOML),
+            can: Source::embedded(EMBEDDED_CAN, can_driver::layout::DEFAULT_CAN_TOML),
+            paths: None,
+        }
+    }
+
+    /// `path` (a hopperd.toml) and the two files its `files` section names, relative to it.
+    pub fn read(path: &Path) -> Result<Self, LoadError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            LoadError::Daemon(format!("{name}: cannot read the daemon config: {e}"))
+        })?;
+        let d = DaemonConfig::from_toml_str(&text, &name)
+            .map_err(|e| LoadError::Daemon(e.to_string()))?;
+        let paths = Paths {
+            daemon: path.to_path_buf(),
+            model: d.resolve(path, &d.files.model_config),
+            can: d.resolve(path, &d.files.can_config),
+        };
+        let file = |key: &str, p: &Path| -> Result<Source, LoadError> {
+            let text = std::fs::read_to_string(p).map_err(|e| {
+                LoadError::File(format!(
+                    "{name}: files.{key}: cannot read {}: {e}",
+                    p.display()
+                ))
+            })?;
+            Ok(Source {
+                name: p.display().to_string(),
+                text,
+            })
+        };
+        Ok(Self {
+            model: file("model_config", &paths.model)?,
+            can: file("can_config", &paths.can)?,
+            daemon: Source { name, text },
+            paths: Some(paths),
+        })
+    }
+
+    /// Each text parsed and validated by its own parser.
+    pub fn parse(&self) -> Result<StackConfig, LoadError> {
+        let err = |e: &dyn std::fmt::Display| LoadError::Config(e.to_string());
+        let daemon = DaemonConfig::from_toml_str(&self.daemon.text, &self.daemon.name)
+            .map_err(|e| LoadError::Daemon(e.to_string()))?;
+        let model = control::config::parse_config(&self.model.text, &self.model.name)
+            .map_err(|e| err(&e))?;
+        let can = CanLayout::from_toml_str(&self.can.text, &self.can.name).map_err(|e| err(&e))?;
+        Ok(StackConfig {
+            daemon,
+            model,
+            can,
+            paths: self.paths.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+mod tests {
+    use super::*;
+
+    fn config(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../config")
+            .join(name)
+    }
+
+    #[test]
+    fn the_embedded_stack_is_hopper_c_on_the_1d_layout() {
+        let s = load(None).unwrap();
+        assert_eq!(s.model, HopperConfig::HOPPER_C);
+        assert!(s.can.leg_angle.is_none());
+        assert_eq!(s.paths, None);
+        assert_eq!(load(Some(&config("hopperd.toml"))).unwrap().model, s.model);
+    }
+
+    #[test]
+    fn the_planar_stack_gets_the_planar_model_and_layout_relative_to_its_file() {
+        let s = load(Some(&config("hopperd-2d.toml"))).unwrap();
+        assert_eq!(s.model, HopperConfig::HOPPER_2D);
+        assert!(s.can.leg_angle.is_some() && s.can.boom_encoder.is_some());
+        let paths = s.paths.unwrap();
+        assert!(paths.model.ends_with("hopper-2d.toml") && paths.model.is_file());
+        assert!(paths.can.ends_with("can-2d.toml") && paths.can.is_file());
+    }
+
+    #[test]
+    fn every_failure_names_its_file() {
+        let dir = std::env::temp_dir().join(format!("stack-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let d = dir.join("hopperd.toml");
+        std::fs::write(&d, DEFAULT_HOPPERD_TOML).unwrap();
+        let e = load(Some(&d)).unwrap_err();
+        assert!(matches!(e, LoadError::File(_)), "{e}");
+        assert!(
+            e.to_string().contains("files.model_config") && e.to_string().contains("hopper-c.toml"),
+            "{e}"
+        );
+        std::fs::write(dir.join("hopper-c.toml"), "[model]\n").unwrap();
+        std::fs::write(dir.join("can.toml"), can_driver::layout::DEFAULT_CAN_TOML).unwrap();
+        let e = load(Some(&d)).unwrap_err();
+        assert!(matches!(e, LoadError::Config(_)), "{e}");
+        assert!(
+            e.to_string().contains("hopper-c.toml") && e.to_string().contains("missing key"),
+            "{e}"
+        );
+        let e = load(Some(&dir.join("nope.toml"))).unwrap_err();
+        assert!(
+            matches!(e, LoadError::Daemon(_)) && e.to_string().contains("nope.toml"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

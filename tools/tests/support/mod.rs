@@ -1,0 +1,72 @@
+//! What the CLI tests that run the stack share: the `hopper` binary, its output, the stack's
+//! executables, and waiting for a line of a child's stderr.
+#![allow(dead_code, clippy::unwrap_used)] // each test binary uses part of it; tests may unwrap
+
+use launcher::Binaries;
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Output};
+use std::time::Duration;
+
+pub const HOPPER: &str = env!("CARGO_BIN_EXE_hopper");
+
+pub fn hopper(args: &[&str]) -> Output {
+    Command::new(HOPPER).args(args).output().unwrap()
+}
+
+pub fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+pub fn last_json(out: &Output) -> Value {
+    let stdout = text(&out.stdout);
+    let line = stdout.lines().last().unwrap_or_default();
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("not JSON: {line:?}: {e}"))
+}
+
+/// The stack's executables, built by cargo in this test's profile so they are never stale
+/// (HOPPER_BIN_DIR: taken from there), as the stack tests do.
+pub fn binaries() -> Binaries {
+    if std::env::var_os(launcher::binaries::BIN_DIR_ENV).is_some() {
+        return Binaries::find().unwrap();
+    }
+    Binaries::build(!cfg!(debug_assertions)).unwrap()
+}
+
+/// Waits for `needle` on the child's stderr (which is then drained into `log` by a thread).
+pub fn wait_stderr(
+    child: &mut Child,
+    needle: &str,
+    timeout: Duration,
+) -> std::thread::JoinHandle<String> {
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let wanted = needle.to_string();
+    let h = std::thread::spawn(move || {
+        let mut all = String::new();
+        let mut told = false;
+        for line in BufReader::new(stderr).lines() {
+            let line = line.unwrap_or_default();
+            if !told && line.contains(&wanted) {
+                let _ = tx.send(());
+                told = true;
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    rx.recv_timeout(timeout)
+        .unwrap_or_else(|_| panic!("no {needle:?} on stderr within {timeout:?}"));
+    h
+}
+
+/// Kills and reaps the child when dropped (a failed assertion leaves no process behind).
+pub struct KillOnDrop(pub Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
