@@ -1,8 +1,9 @@
-//! hopperd's library: the daemon config, the estimator, the phase machine, the safety checks, the
-//! plan reference and the per-cycle step that ties them together, and [`service`], the process
-//! around them (its RT thread drains the bus, calls [`cycle::Cycle::step`] and sends what it
-//! returns; its I/O thread publishes). The process plumbing shared with the other hopper
-//! programs (RT setup, clock, signals, watchdog, exit codes) is in the `proc-rt` crate.
+//! hopperd's library: the estimator, the phase machine, the safety checks, the plan reference
+//! and the per-cycle step that ties them together, and [`service`], the process around them (its
+//! RT thread drains the bus, calls [`cycle::Cycle::step`] and sends what it returns; its I/O
+//! thread publishes). Its config is the `stack-config` crate's (one loader for every process);
+//! the process plumbing shared with the other hopper programs (RT setup, clock, signals,
+//! watchdog, exit codes) is in the `proc-rt` crate.
 #![deny(clippy::unwrap_used, clippy::expect_used)]
 
 pub mod cycle;
