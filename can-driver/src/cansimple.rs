@@ -347,9 +347,11 @@ impl NodeMap {
     }
 }
 
-/// Counters of what a [`Decoder`] accepted and rejected, by reason.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// Counters of what a [`Decoder`] accepted and rejected, by reason. Serialized as the rejections
+/// alone (hopper-sim's stats report them by reason).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct DecodeStats {
+    #[serde(skip)]
     pub decoded: u64,
     pub error_frames: u64,
     pub extended_ids: u64,

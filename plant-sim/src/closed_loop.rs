@@ -1,14 +1,22 @@
-//! The in-process closed loop: the numeric plant at its own fine step, a [`Controller`] sampled
+//! The in-process closed loop: the numeric plant at its own fine step, a controller sampled
 //! every control period with zero-order hold, and the apex metrics of MODEL.md §5.
+//!
+//! One loop for both robots. The robot is the config's ([`HopperConfig::planar`] picks the
+//! planar one, started at its flight law's θ0 and forward speed reference); its controller is
+//! a [`Controller`] (FF, EFL or FF+EFL) for the 1D robot and a [`PlanarController`] (the
+//! leg-angle law in flight, the 1D FF+EFL on the leg in stance, the hip torque held with the
+//! current) for the planar one. A planar hop records its angles and forward speed too.
 //!
 //! The controller only sees what a real one would: the measured state at each sample. A
 //! touchdown (or lift-off) inside a period is acted on at the next sample, where the controller
 //! plans from the state measured there. The controller's parameters are its own (inside the
-//! [`Controller`]); the plant's are given separately.
+//! controller); the plant's are the config's.
 
-use control::ModelParams;
+use control::HopperConfig;
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
-use control::ff::{FfPlan, Reach};
+use control::ff::Reach;
+use control::planar::controller::{PlanarController, PlanarPlan};
+use control::planar::{FlightState, StanceState2d};
 use control::stance::StanceState;
 use thiserror::Error;
 
@@ -30,13 +38,18 @@ pub enum ClosedLoopError {
     },
     #[error("closed loop: the apex schedule is empty")]
     EmptySchedule,
+    #[error("closed loop: the {robot} robot needs the {controller} controller")]
+    Robot {
+        robot: &'static str,
+        controller: &'static str,
+    },
     #[error("closed loop: plant: {0}")]
     Plant(#[from] PlantError),
     #[error("closed loop: hop {hop}: the controller could not plan: {source}")]
     Plan { hop: usize, source: ControllerError },
 }
 
-/// How the loop runs, apart from the two parameter sets.
+/// How the loop runs, apart from the robot and the controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopSettings {
     /// Controller sample period (zero-order hold), normally 1 ms.
@@ -44,6 +57,25 @@ pub struct LoopSettings {
     /// World-frame hip height of the apex the run starts from.
     pub start_apex_m: f64,
     pub terrain: Terrain,
+}
+
+/// The controller a loop samples: the 1D robot's or the planar robot's.
+#[derive(Debug, Clone, Copy)]
+pub enum LoopController<'a> {
+    OneD(&'a Controller),
+    Planar(&'a PlanarController),
+}
+
+impl<'a> From<&'a Controller> for LoopController<'a> {
+    fn from(c: &'a Controller) -> Self {
+        LoopController::OneD(c)
+    }
+}
+
+impl<'a> From<&'a PlanarController> for LoopController<'a> {
+    fn from(c: &'a PlanarController) -> Self {
+        LoopController::Planar(c)
+    }
 }
 
 /// One hop: the stance on ground i and the apex after it.
@@ -65,6 +97,26 @@ pub struct HopRecord {
     /// Samples whose command was clamped to the limits.
     pub saturated_samples: usize,
     pub stance_samples: usize,
+    /// What the planar robot's hop adds; `None` for the 1D robot.
+    pub planar: Option<PlanarHop>,
+}
+
+/// The planar robot's part of a hop.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlanarHop {
+    /// The apex the 1D planner aimed at (h_des, or the corrected target).
+    pub planned_target_m: f64,
+    /// Leg angle and its rate at the first stance sample (what the controller planned from).
+    pub touchdown_theta_rad: f64,
+    pub touchdown_dtheta_rad_per_s: f64,
+    /// Leg angle and rate at lift-off (the last stance sample).
+    pub takeoff_theta_rad: f64,
+    pub takeoff_dtheta_rad_per_s: f64,
+    /// Mean forward hip speed over the hop (from the previous apex to this one).
+    pub mean_forward_speed_m_per_s: f64,
+    /// L̇ just before lift-off: planned (the 1D plan) and in the plant.
+    pub planned_liftoff_dl_m_per_s: f64,
+    pub liftoff_dl_m_per_s: f64,
 }
 
 impl HopRecord {
@@ -79,8 +131,9 @@ impl HopRecord {
 pub struct RunResult {
     pub kind: ControllerKind,
     pub hops: Vec<HopRecord>,
-    /// Set if the hopper stopped hopping (no lift-off) at this hop: that hop and every later one
-    /// are recorded with the hip at ground + L0 as the achieved apex and no current.
+    /// Set if the hopper stopped hopping (no lift-off, the planar leg fell, or the plant no
+    /// longer advanced) at this hop: that hop and every later one are recorded with the hip at
+    /// ground + L0 as the achieved apex and no current.
     pub stalled_at: Option<usize>,
 }
 
@@ -99,6 +152,12 @@ impl RunResult {
         self.hops.iter().map(|h| h.relative_error().powi(2)).sum()
     }
 
+    /// Mean of the signed relative errors, in percent: the steady offset of Fig. 13.
+    pub fn mean_error_pct(&self) -> f64 {
+        let n = self.hops.len().max(1) as f64;
+        100.0 * self.hops.iter().map(HopRecord::relative_error).sum::<f64>() / n
+    }
+
     /// Mean of the per-hop mean stance currents.
     pub fn mean_current_a(&self) -> f64 {
         if self.hops.is_empty() {
@@ -113,6 +172,13 @@ impl RunResult {
             .map(|h| h.max_current_a)
             .fold(0.0, f64::max)
     }
+
+    /// Mean forward hip speed over the run (0 for the 1D robot).
+    pub fn mean_forward_speed_m_per_s(&self) -> f64 {
+        let n = self.hops.len().max(1) as f64;
+        let speed = |h: &HopRecord| h.planar.map_or(0.0, |p| p.mean_forward_speed_m_per_s);
+        self.hops.iter().map(speed).sum::<f64>() / n
+    }
 }
 
 /// One control sample, for traces (tracking plots).
@@ -124,6 +190,8 @@ pub struct Sample {
     /// The plan's reference, in stance.
     pub reference: Option<SampleReference>,
     pub command: CurrentCommand,
+    /// The hip torque held with the current (0 for the 1D robot).
+    pub tau_n_m: f64,
 }
 
 /// The reference a stance sample was commanded against.
@@ -136,27 +204,28 @@ pub struct SampleReference {
     pub state: StanceState,
 }
 
-/// The apex-tracking run: the plant on `plant_params`, `controller` (with its believed
-/// parameters) aiming at `schedule[i]` for the apex after stance i.
-pub fn run_apex_schedule(
-    plant_params: &ModelParams,
-    controller: &Controller,
+/// The apex-tracking run: the robot of `cfg` (its true parameters), `controller` (with its
+/// believed parameters) aiming at `schedule[i]` for the apex after stance i.
+pub fn run_apex_schedule<'a>(
+    cfg: &HopperConfig,
+    controller: impl Into<LoopController<'a>>,
     schedule: &[f64],
     settings: &LoopSettings,
 ) -> Result<RunResult, ClosedLoopError> {
-    run_apex_schedule_traced(plant_params, controller, schedule, settings, &mut |_| {})
+    run_apex_schedule_traced(cfg, controller, schedule, settings, &mut |_| {})
 }
 
 /// [`run_apex_schedule`] that also hands every control sample to `trace`.
-pub fn run_apex_schedule_traced(
-    plant_params: &ModelParams,
-    controller: &Controller,
+pub fn run_apex_schedule_traced<'a>(
+    cfg: &HopperConfig,
+    controller: impl Into<LoopController<'a>>,
     schedule: &[f64],
     settings: &LoopSettings,
     trace: &mut dyn FnMut(&Sample),
 ) -> Result<RunResult, ClosedLoopError> {
-    validate(schedule, settings)?;
-    let plant = Plant::new(*plant_params, settings.terrain, settings.start_apex_m)?;
+    let controller = controller.into();
+    validate(cfg, controller, schedule, settings)?;
+    let plant = Plant::from_config(cfg, settings.terrain, settings.start_apex_m)?;
     let mut run = Run {
         plant,
         controller,
@@ -168,6 +237,7 @@ pub fn run_apex_schedule_traced(
         plan: None,
         hops: Vec::with_capacity(schedule.len()),
         stance: StanceStats::default(),
+        since_apex: SinceApex::default(),
         last_event_t_s: 0.0,
     };
     let stalled_at = run.run(trace)?;
@@ -178,7 +248,12 @@ pub fn run_apex_schedule_traced(
     })
 }
 
-fn validate(schedule: &[f64], s: &LoopSettings) -> Result<(), ClosedLoopError> {
+fn validate(
+    cfg: &HopperConfig,
+    controller: LoopController,
+    schedule: &[f64],
+    s: &LoopSettings,
+) -> Result<(), ClosedLoopError> {
     let period_ok = s.control_period_s.is_finite() && s.control_period_s > 0.0;
     if !period_ok {
         return Err(ClosedLoopError::Input {
@@ -197,7 +272,52 @@ fn validate(schedule: &[f64], s: &LoopSettings) -> Result<(), ClosedLoopError> {
             rule: "finite",
         });
     }
-    Ok(())
+    match (cfg.planar.is_some(), controller) {
+        (false, LoopController::Planar(_)) => Err(ClosedLoopError::Robot {
+            robot: "1D",
+            controller: "1D",
+        }),
+        (true, LoopController::OneD(_)) => Err(ClosedLoopError::Robot {
+            robot: "planar",
+            controller: "planar",
+        }),
+        _ => Ok(()),
+    }
+}
+
+impl LoopController<'_> {
+    fn kind(self) -> ControllerKind {
+        match self {
+            LoopController::OneD(c) => c.kind(),
+            LoopController::Planar(c) => c.stance_controller().kind(),
+        }
+    }
+
+    /// The plan for the stance that has just begun in `s`, aiming at `h_des_m`.
+    fn plan(self, s: &PlantState, h_des_m: f64) -> Result<PlanarPlan, ControllerError> {
+        match self {
+            LoopController::OneD(c) => Ok(PlanarPlan {
+                plan: c.on_touchdown(&leg_state(s), s.ground_m, h_des_m)?,
+                planned_target_m: h_des_m,
+            }),
+            LoopController::Planar(c) => c.on_touchdown(&stance_state_2d(s), s.ground_m, h_des_m),
+        }
+    }
+
+    /// The stance command and hip torque `t_s` after the plan was made.
+    fn stance_command(self, plan: &PlanarPlan, t_s: f64, s: &PlantState) -> (CurrentCommand, f64) {
+        match self {
+            LoopController::OneD(c) => (c.command(&plan.plan, t_s, &leg_state(s)), 0.0),
+            LoopController::Planar(c) => c.stance_command(plan, t_s, &stance_state_2d(s)),
+        }
+    }
+
+    fn flight_command(self, s: &PlantState) -> (CurrentCommand, f64) {
+        match self {
+            LoopController::OneD(c) => (c.flight_command(), 0.0),
+            LoopController::Planar(c) => c.flight_command(&flight_state(s)),
+        }
+    }
 }
 
 /// Where the controller thinks the hopper is.
@@ -210,29 +330,43 @@ enum Stage {
     Rising,
 }
 
-/// Current statistics of the stance in progress and what the hop record needs from it.
+/// What the hop record needs from the stance in progress (from its plan on).
 #[derive(Debug, Clone, Copy, Default)]
 struct StanceStats {
     ground_m: f64,
+    planned_target_m: f64,
     u_ff_a: f64,
     predicted_apex_m: f64,
     reach: Option<Reach>,
+    planned_liftoff_dl_m_per_s: f64,
     sum_a: f64,
     max_a: f64,
     samples: usize,
     saturated: usize,
+    /// θ, θ̇ at the plan and at the last stance sample.
+    touchdown_theta: [f64; 2],
+    takeoff_theta: [f64; 2],
+}
+
+/// What the hop record needs from the whole hop (from the previous apex on).
+#[derive(Debug, Clone, Copy, Default)]
+struct SinceApex {
+    sum_dx_m_per_s: f64,
+    samples: usize,
+    liftoff_dl_m_per_s: f64,
 }
 
 struct Run<'a> {
     plant: Plant,
-    controller: &'a Controller,
+    controller: LoopController<'a>,
     schedule: &'a [f64],
     dt_s: f64,
     stage: Stage,
     /// The plan of the stance in progress (kept out of `Stage`: it is large).
-    plan: Option<FfPlan>,
+    plan: Option<PlanarPlan>,
     hops: Vec<HopRecord>,
     stance: StanceStats,
+    since_apex: SinceApex,
     last_event_t_s: f64,
 }
 
@@ -242,52 +376,43 @@ impl Run<'_> {
         while self.hops.len() < self.schedule.len() {
             let state = self.plant.state();
             if state.t_s - self.last_event_t_s > MAX_PHASE_TIME_S {
-                let hop = self.hops.len();
-                self.fill_stalled(state.ground_m);
-                return Ok(Some(hop));
+                return Ok(Some(self.stall(state.ground_m)));
             }
-            let (command, reference) = self.sample(&state)?;
+            let (command, tau_n_m, reference) = self.sample(&state)?;
             trace(&Sample {
                 hop: self.hops.len(),
                 state,
                 reference,
                 command,
+                tau_n_m,
             });
-            let report = self.plant.advance(command.u_a, self.dt_s);
+            let report = self
+                .plant
+                .advance_with_hip_torque(command.u_a, tau_n_m, self.dt_s);
             if let Some(e) = report.rejected {
                 return Err(e.into());
             }
             for event in report.events() {
                 self.on_event(event);
             }
+            // A fallen leg, or a plant that no longer advances (a Zeno cascade cut by the
+            // work budget every period), ends the run too.
+            let after = self.plant.state();
+            if report.fallen || after.t_s <= state.t_s {
+                return Ok(Some(self.stall(after.ground_m)));
+            }
         }
         Ok(None)
     }
 
     /// The controller's work at one sample: act on a detected touchdown or lift-off, command.
+    /// Returns the current command, the hip torque and the stance reference.
     fn sample(
         &mut self,
         state: &PlantState,
-    ) -> Result<(CurrentCommand, Option<SampleReference>), ClosedLoopError> {
-        let hop = self.hops.len();
+    ) -> Result<(CurrentCommand, f64, Option<SampleReference>), ClosedLoopError> {
         if let Stage::Flight { touched_down: true } = self.stage {
-            let x = stance_state(state);
-            let plan = self
-                .controller
-                .on_touchdown(&x, state.ground_m, self.schedule[hop])
-                .map_err(|source| ClosedLoopError::Plan { hop, source })?;
-            self.stance = StanceStats {
-                ground_m: state.ground_m,
-                u_ff_a: plan.u_ff_a,
-                predicted_apex_m: plan.predicted_apex_m,
-                reach: Some(plan.reach),
-                ..StanceStats::default()
-            };
-            self.plan = Some(plan);
-            self.stage = Stage::Stance {
-                t_plan_s: state.t_s,
-                lifted_off: false,
-            };
+            self.plan_stance(state)?;
         }
         if let Stage::Stance {
             lifted_off: true, ..
@@ -295,28 +420,60 @@ impl Run<'_> {
         {
             self.stage = Stage::Rising;
         }
+        self.since_apex.sum_dx_m_per_s += state.hip_dx_m_per_s;
+        self.since_apex.samples += 1;
         match (&self.stage, &self.plan) {
             (Stage::Stance { t_plan_s, .. }, Some(plan)) => {
                 let t_s = state.t_s - t_plan_s;
-                let c = self.controller.command(plan, t_s, &stance_state(state));
+                let (c, tau_n_m) = self.controller.stance_command(plan, t_s, state);
                 let reference = SampleReference {
-                    derivatives: plan.reference_at(t_s).derivatives,
+                    derivatives: plan.plan.reference_at(t_s).derivatives,
                     t_since_plan_s: t_s,
-                    state: plan.reference_state_at(t_s),
+                    state: plan.plan.reference_state_at(t_s),
                 };
-                self.count(&c);
-                Ok((c, Some(reference)))
+                self.count(&c, state);
+                Ok((c, tau_n_m, Some(reference)))
             }
-            _ => Ok((self.controller.flight_command(), None)),
+            _ => {
+                let (c, tau_n_m) = self.controller.flight_command(state);
+                Ok((c, tau_n_m, None))
+            }
         }
     }
 
-    fn count(&mut self, c: &CurrentCommand) {
+    /// Plans the stance the plant reported a touchdown for, from the state measured now.
+    fn plan_stance(&mut self, state: &PlantState) -> Result<(), ClosedLoopError> {
+        let hop = self.hops.len();
+        let plan = self
+            .controller
+            .plan(state, self.schedule[hop])
+            .map_err(|source| ClosedLoopError::Plan { hop, source })?;
+        let p = &plan.plan;
+        self.stance = StanceStats {
+            ground_m: state.ground_m,
+            planned_target_m: plan.planned_target_m,
+            u_ff_a: p.u_ff_a,
+            predicted_apex_m: p.predicted_apex_m,
+            reach: Some(p.reach),
+            planned_liftoff_dl_m_per_s: p.solution().liftoff_velocity_m_s(),
+            touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
+            ..StanceStats::default()
+        };
+        self.plan = Some(plan);
+        self.stage = Stage::Stance {
+            t_plan_s: state.t_s,
+            lifted_off: false,
+        };
+        Ok(())
+    }
+
+    fn count(&mut self, c: &CurrentCommand, state: &PlantState) {
         let s = &mut self.stance;
         s.sum_a += c.u_a;
         s.max_a = s.max_a.max(c.u_a);
         s.samples += 1;
         s.saturated += usize::from(c.saturated);
+        s.takeoff_theta = [state.theta_rad, state.dtheta_rad_per_s];
     }
 
     fn on_event(&mut self, event: PlantEvent) {
@@ -327,8 +484,9 @@ impl Run<'_> {
                     *touched_down = true;
                 }
             }
-            PlantEvent::Liftoff { t_s, .. } => {
+            PlantEvent::Liftoff { t_s, dl_m_per_s } => {
                 self.last_event_t_s = t_s;
+                self.since_apex.liftoff_dl_m_per_s = dl_m_per_s;
                 if let Stage::Stance { lifted_off, .. } = &mut self.stage {
                     *lifted_off = true;
                 }
@@ -347,9 +505,20 @@ impl Run<'_> {
     }
 
     fn record(&mut self, achieved_apex_m: f64) {
-        let s = self.stance;
+        let (s, h) = (self.stance, self.since_apex);
         let desired_apex_m = self.schedule[self.hops.len()];
         let l0_m = self.plant.params().l0_m;
+        let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
+        let planar = self.plant.is_planar().then_some(PlanarHop {
+            planned_target_m: s.planned_target_m,
+            touchdown_theta_rad: s.touchdown_theta[0],
+            touchdown_dtheta_rad_per_s: s.touchdown_theta[1],
+            takeoff_theta_rad: s.takeoff_theta[0],
+            takeoff_dtheta_rad_per_s: s.takeoff_theta[1],
+            mean_forward_speed_m_per_s: mean(h.sum_dx_m_per_s, h.samples),
+            planned_liftoff_dl_m_per_s: s.planned_liftoff_dl_m_per_s,
+            liftoff_dl_m_per_s: h.liftoff_dl_m_per_s,
+        });
         self.hops.push(HopRecord {
             desired_apex_m,
             achieved_apex_m,
@@ -358,19 +527,19 @@ impl Run<'_> {
             u_ff_a: s.u_ff_a,
             predicted_apex_m: s.predicted_apex_m,
             reach: s.reach.unwrap_or(Reach::Reached),
-            mean_current_a: if s.samples > 0 {
-                s.sum_a / s.samples as f64
-            } else {
-                0.0
-            },
+            mean_current_a: mean(s.sum_a, s.samples),
             max_current_a: s.max_a,
             saturated_samples: s.saturated,
             stance_samples: s.samples,
+            planar,
         });
+        self.since_apex = SinceApex::default();
     }
 
-    /// The hopper no longer hops: this and every later hop "reach" ground + L0.
-    fn fill_stalled(&mut self, ground_m: f64) {
+    /// The hopper no longer hops: this and every later hop "reach" ground + L0. Returns the hop
+    /// it stalled at.
+    fn stall(&mut self, ground_m: f64) -> usize {
+        let stalled_at = self.hops.len();
         let l0_m = self.plant.params().l0_m;
         while self.hops.len() < self.schedule.len() {
             self.stance.ground_m = ground_m;
@@ -380,14 +549,40 @@ impl Run<'_> {
                 h.max_current_a = 0.0;
             }
         }
+        stalled_at
     }
 }
 
-fn stance_state(s: &PlantState) -> StanceState {
+/// [La, L, L̇a, L̇]: what the 1D controller measures.
+fn leg_state(s: &PlantState) -> StanceState {
     StanceState {
         la_m: s.la_m,
         l_m: s.l_m,
         dla_m_per_s: s.dla_m_per_s,
         dl_m_per_s: s.dl_m_per_s,
+    }
+}
+
+fn stance_state_2d(s: &PlantState) -> StanceState2d {
+    StanceState2d {
+        la_m: s.la_m,
+        l_m: s.l_m,
+        theta_rad: s.theta_rad,
+        dla_m_per_s: s.dla_m_per_s,
+        dl_m_per_s: s.dl_m_per_s,
+        dtheta_rad_per_s: s.dtheta_rad_per_s,
+    }
+}
+
+fn flight_state(s: &PlantState) -> FlightState {
+    FlightState {
+        x_m: s.hip_x_m,
+        y_m: s.hip_y_m,
+        theta_rad: s.theta_rad,
+        la_m: s.la_m,
+        dx_m_per_s: s.hip_dx_m_per_s,
+        dy_m_per_s: s.hip_dy_m_per_s,
+        dtheta_rad_per_s: s.dtheta_rad_per_s,
+        dla_m_per_s: s.dla_m_per_s,
     }
 }

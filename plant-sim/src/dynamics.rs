@@ -1,13 +1,17 @@
-//! The equations of motion of MODEL.md §2 for one smooth mode, the switching surfaces (guards)
-//! of that mode, and the rules that pick the next mode at a switch.
+//! The equations of motion of MODEL.md §2 for one smooth mode of the 1D robot, its jump maps and
+//! what it reports; the switching surfaces (guards) of a mode and the rules that pick the next
+//! mode at a switch, which the planar robot shares ([`ModeField`]).
 //!
 //! Written from MODEL.md directly and independently of `control::stance` (which solves the same
 //! model in closed form), so that each checks the other.
 
 use control::ModelParams;
 
+use crate::energy::EnergyAccount;
 use crate::error::PlantError;
-use crate::modes::{CarriageMode, LegMode, Phase};
+use crate::hybrid::{HybridField, Impacts};
+use crate::modes::{CarriageMode, LegMode, Mode, Phase};
+use crate::plant::PlantState;
 
 /// Layout of the integrated state. The hip height is in the world frame in both phases; in stance
 /// L = y − ground. The last five entries are the integrated energy flows of the bookkeeping.
@@ -31,92 +35,79 @@ pub(crate) type State = [f64; N];
 
 /// Checks that the parameters describe a physical hopper (the plant divides by the masses).
 pub fn validate_params(p: &ModelParams) -> Result<(), PlantError> {
-    let positive = [
-        ("l0_m", p.l0_m),
-        ("me_kg", p.me_kg),
-        ("ms_kg", p.ms_kg),
-        ("mf_kg", p.mf_kg),
-        ("k_n_per_m", p.k_n_per_m),
-        ("gamma_n_per_a", p.gamma_n_per_a),
-        ("g_m_per_s2", p.g_m_per_s2),
-        ("la_max_m", p.la_max_m),
+    // (name, value, whether 0 is allowed), the strictly positive ones first.
+    let rules = [
+        ("l0_m", p.l0_m, false),
+        ("me_kg", p.me_kg, false),
+        ("ms_kg", p.ms_kg, false),
+        ("mf_kg", p.mf_kg, false),
+        ("k_n_per_m", p.k_n_per_m, false),
+        ("gamma_n_per_a", p.gamma_n_per_a, false),
+        ("g_m_per_s2", p.g_m_per_s2, false),
+        ("la_max_m", p.la_max_m, false),
+        ("c_m", p.c_m, true),
+        ("b1_n_s_per_m", p.b1_n_s_per_m, true),
+        ("f1_n", p.f1_n, true),
+        ("b2_n_s_per_m", p.b2_n_s_per_m, true),
+        ("f2_n", p.f2_n, true),
     ];
-    for (name, value) in positive {
-        if !(value.is_finite() && value > 0.0) {
-            let rule = "must be finite and > 0";
-            return Err(PlantError::InvalidParam { name, value, rule });
-        }
-    }
-    let non_negative = [
-        ("c_m", p.c_m),
-        ("b1_n_s_per_m", p.b1_n_s_per_m),
-        ("f1_n", p.f1_n),
-        ("b2_n_s_per_m", p.b2_n_s_per_m),
-        ("f2_n", p.f2_n),
-    ];
-    for (name, value) in non_negative {
-        if !(value.is_finite() && value >= 0.0) {
-            let rule = "must be finite and >= 0";
+    for (name, value, zero_ok) in rules {
+        let ok = value.is_finite() && (value > 0.0 || (zero_ok && value == 0.0));
+        if !ok {
+            let rule = if zero_ok {
+                "must be finite and >= 0"
+            } else {
+                "must be finite and > 0"
+            };
             return Err(PlantError::InvalidParam { name, value, rule });
         }
     }
     Ok(())
 }
 
-/// One smooth mode of the hybrid system with its constant input: everything the right-hand side
-/// and the guards depend on.
+/// One smooth mode of the 1D hybrid system with its constant input: everything the right-hand
+/// side and the guards depend on.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Field {
     pub p: ModelParams,
-    pub phase: Phase,
-    pub carriage: CarriageMode,
-    /// Meaningful in stance only (in flight the rod is at its extension stop).
-    pub leg: LegMode,
-    pub ground_m: f64,
+    pub mode: Mode,
     pub u_a: f64,
-    /// In flight: the apex is still ahead (guards the apex event, and keeps the touchdown guard off
-    /// while the hopper rises).
-    pub apex_pending: bool,
 }
 
 impl Field {
-    /// L: hip height above the ground under the foot in stance, L0 in flight.
-    pub fn leg_length_m(&self, x: &State) -> f64 {
-        match self.phase {
-            Phase::Stance => x[Y] - self.ground_m,
-            Phase::Flight => self.p.l0_m,
+    /// L, L̇ (L0 and 0 in flight).
+    pub fn leg_m(&self, x: &State) -> (f64, f64) {
+        match self.mode.phase {
+            Phase::Stance => (x[Y] - self.mode.ground_m, x[DY]),
+            Phase::Flight => (self.p.l0_m, 0.0),
         }
     }
 
     /// Spring compression c + La + L0 − L.
     pub fn spring_compression_m(&self, x: &State) -> f64 {
-        self.p.c_m + x[LA] + self.p.l0_m - self.leg_length_m(x)
+        self.p.c_m + x[LA] + self.p.l0_m - self.leg_length(x)
     }
+}
 
-    /// Net force on the carriage other than friction: spring and actuator.
-    pub fn carriage_force_n(&self, x: &State) -> f64 {
-        -self.p.k_n_per_m * self.spring_compression_m(x) + self.p.gamma_n_per_a * self.u_a
-    }
+impl ModeField<N> for Field {
+    const CARRIAGE: usize = LA;
+    const CARRIAGE_RATE: usize = DLA;
+    const LEG: usize = Y;
+    const LEG_RATE: usize = DY;
 
-    /// Net force on the sprung mass in stance other than friction: spring and gravity.
-    pub fn leg_force_n(&self, x: &State) -> f64 {
-        self.p.k_n_per_m * self.spring_compression_m(x) - self.p.ms_kg * self.p.g_m_per_s2
-    }
-
-    /// ẋ in this mode.
-    pub fn deriv(&self, x: &State) -> State {
+    fn deriv(&self, x: &State) -> State {
         let p = &self.p;
         let mut d = [0.0; N];
         let dla = x[DLA];
         // Carriage: sliding modes feel kinetic friction against the motion; the rest modes hold
         // L̇a = 0 exactly (the mode itself is the stick constraint).
-        let f1_sign = match self.carriage {
+        let f1_sign = match self.mode.carriage {
             CarriageMode::SlidePos => 1.0,
             CarriageMode::SlideNeg => -1.0,
             _ => 0.0,
         };
         if f1_sign != 0.0 {
-            let force = self.carriage_force_n(x) - p.b1_n_s_per_m * dla - f1_sign * p.f1_n;
+            let force = self.carriage_force(x) - p.b1_n_s_per_m * dla - f1_sign * p.f1_n;
             d[LA] = dla;
             d[DLA] = force / p.me_kg;
             d[W_ACT] = p.gamma_n_per_a * self.u_a * dla;
@@ -124,20 +115,20 @@ impl Field {
             d[E_F1] = f1_sign * p.f1_n * dla;
         }
         let dy = x[DY];
-        match self.phase {
+        match self.mode.phase {
             Phase::Flight => {
                 d[Y] = dy;
                 d[DY] = -p.g_m_per_s2;
             }
             Phase::Stance => {
-                let f2_sign = match self.leg {
+                let f2_sign = match self.mode.leg {
                     LegMode::Extend => 1.0,
                     LegMode::Compress => -1.0,
                     // Friction or the rod stop holds L̇ = 0.
                     LegMode::Stuck | LegMode::AtStop => 0.0,
                 };
                 if f2_sign != 0.0 {
-                    let force = self.leg_force_n(x) - p.b2_n_s_per_m * dy - f2_sign * p.f2_n;
+                    let force = self.leg_force(x) - p.b2_n_s_per_m * dy - f2_sign * p.f2_n;
                     d[Y] = dy;
                     d[DY] = force / p.ms_kg;
                     d[E_B2] = p.b2_n_s_per_m * dy * dy;
@@ -147,21 +138,135 @@ impl Field {
         }
         d
     }
+
+    fn model(&self) -> &ModelParams {
+        &self.p
+    }
+
+    fn mode(&self) -> &Mode {
+        &self.mode
+    }
+
+    /// L: hip height above the ground under the foot in stance, L0 in flight.
+    fn leg_length(&self, x: &State) -> f64 {
+        match self.mode.phase {
+            Phase::Stance => x[Y] - self.mode.ground_m,
+            Phase::Flight => self.p.l0_m,
+        }
+    }
+
+    /// Spring and actuator.
+    fn carriage_force(&self, x: &State) -> f64 {
+        -self.p.k_n_per_m * self.spring_compression_m(x) + self.p.gamma_n_per_a * self.u_a
+    }
+
+    /// Spring and gravity on the sprung mass.
+    fn leg_force(&self, x: &State) -> f64 {
+        self.p.k_n_per_m * self.spring_compression_m(x) - self.p.ms_kg * self.p.g_m_per_s2
+    }
+
+    fn touchdown_value(&self, x: &State) -> f64 {
+        self.mode.ground_m + self.p.l0_m - x[Y]
+    }
+}
+
+impl HybridField<N> for Field {
+    fn mode_mut(&mut self) -> &mut Mode {
+        &mut self.mode
+    }
+
+    fn hold(&mut self, u_a: f64, _tau_n_m: f64) {
+        self.u_a = u_a;
+    }
+
+    /// The foot stops dead; the sprung mass keeps its velocity.
+    fn touchdown_map(&mut self, x: &mut State) -> f64 {
+        0.5 * self.p.mf_kg * x[DY] * x[DY]
+    }
+
+    /// Momentum is conserved: the hip keeps ms/(ms+mf) of L̇.
+    fn liftoff_map(&self, x: &mut State) -> (f64, f64) {
+        let p = &self.p;
+        let v = x[DY];
+        let m = p.ms_kg + p.mf_kg;
+        let loss_j = 0.5 * p.ms_kg * p.mf_kg / m * v * v;
+        x[DY] = p.ms_kg * v / m;
+        (v, loss_j)
+    }
+
+    fn foot_height_m(&self, x: &State) -> f64 {
+        x[Y] - self.p.l0_m
+    }
+
+    /// The 1D robot hops in place with its leg upright: x, ẋ, θ, θ̇ and the foot's x are 0.
+    fn state(&self, x: &State, t_s: f64, step: usize) -> PlantState {
+        let m = &self.mode;
+        let (l_m, dl_m_per_s) = self.leg_m(x);
+        PlantState {
+            t_s,
+            phase: m.phase,
+            hip_x_m: 0.0,
+            hip_y_m: x[Y],
+            hip_dx_m_per_s: 0.0,
+            hip_dy_m_per_s: x[DY],
+            theta_rad: 0.0,
+            dtheta_rad_per_s: 0.0,
+            la_m: x[LA],
+            dla_m_per_s: x[DLA],
+            l_m,
+            dl_m_per_s,
+            ground_m: m.ground_m,
+            foot_x_m: 0.0,
+            step,
+            carriage: m.carriage,
+            leg: (m.phase == Phase::Stance).then_some(m.leg),
+        }
+    }
+
+    fn energy(&self, x: &State, impacts: &Impacts) -> EnergyAccount {
+        let p = &self.p;
+        let (y_foot, dy_foot) = match self.mode.phase {
+            Phase::Stance => (self.mode.ground_m, 0.0),
+            Phase::Flight => (x[Y] - p.l0_m, x[DY]),
+        };
+        let s = self.spring_compression_m(x);
+        EnergyAccount {
+            kinetic_j: 0.5
+                * (p.ms_kg * x[DY] * x[DY]
+                    + p.mf_kg * dy_foot * dy_foot
+                    + p.me_kg * x[DLA] * x[DLA]),
+            potential_j: p.g_m_per_s2 * (p.ms_kg * x[Y] + p.mf_kg * y_foot),
+            spring_j: 0.5 * p.k_n_per_m * s * s,
+            b1_j: x[E_B1],
+            f1_j: x[E_F1],
+            b2_j: x[E_B2],
+            f2_j: x[E_F2],
+            stop_impacts_j: impacts.stop_impacts_j,
+            touchdown_j: impacts.touchdown_j,
+            liftoff_j: impacts.liftoff_j,
+            rod_stop_j: impacts.rod_stop_j,
+            actuator_work_j: x[W_ACT],
+            leg_actuator_work_j: 0.0,
+        }
+    }
 }
 
 /// The mode rules the 1D and the planar plant share: their modes, guards and rest rules are
-/// the same, only the state layout and the leg geometry differ. Each plant's `Field` says what
+/// the same, only the state layout and the leg geometry differ. Each plant's field says what
 /// those are; the rules are the default methods, written once.
 pub(crate) trait ModeField<const N: usize> {
+    /// Where the carriage La and its rate L̇a sit in the state.
+    const CARRIAGE: usize;
+    const CARRIAGE_RATE: usize;
+    /// Where the leg coordinate (the hip height, or R = y_g + L in the planar stance) and its
+    /// rate (L̇ in stance, the hip's vertical velocity in flight) sit in the state.
+    const LEG: usize;
+    const LEG_RATE: usize;
+
     /// ẋ in this mode.
     fn deriv(&self, x: &[f64; N]) -> [f64; N];
     fn model(&self) -> &ModelParams;
-    /// Phase, carriage mode, leg mode and the apex-pending flag of this mode.
-    fn modes(&self) -> (Phase, CarriageMode, LegMode, bool);
-    /// Carriage position La and velocity L̇a.
-    fn carriage_m(&self, x: &[f64; N]) -> (f64, f64);
-    /// L̇ in stance, the hip's vertical velocity in flight.
-    fn leg_rate_m_per_s(&self, x: &[f64; N]) -> f64;
+    fn mode(&self) -> &Mode;
     /// L: the leg length in stance, L0 in flight.
     fn leg_length(&self, x: &[f64; N]) -> f64;
     /// Net force on the carriage other than friction.
@@ -173,18 +278,17 @@ pub(crate) trait ModeField<const N: usize> {
 
     /// The guards active in this mode (at most two for the carriage and two for the leg/flight).
     fn guards(&self) -> ([Guard; 4], usize) {
-        let (phase, carriage, leg, apex_pending) = self.modes();
-        mode_guards(phase, carriage, leg, apex_pending)
+        mode_guards(self.mode())
     }
 
     /// The guard function: ≤ 0 while the mode holds, > 0 once its event has happened.
     fn guard_value(&self, guard: Guard, x: &[f64; N]) -> f64 {
         let p = self.model();
-        let (_, carriage, leg, _) = self.modes();
-        let (la, dla) = self.carriage_m(x);
-        let dl = self.leg_rate_m_per_s(x);
+        let mode = self.mode();
+        let (la, dla) = (x[Self::CARRIAGE], x[Self::CARRIAGE_RATE]);
+        let dl = x[Self::LEG_RATE];
         match guard {
-            Guard::CarriageVelocityZero => match carriage {
+            Guard::CarriageVelocityZero => match mode.carriage {
                 CarriageMode::SlideNeg => dla,
                 _ => -dla,
             },
@@ -192,7 +296,7 @@ pub(crate) trait ModeField<const N: usize> {
             Guard::CarriageHitsHome => -la,
             Guard::CarriageBreaksPos => self.carriage_force(x) - p.f1_n,
             Guard::CarriageBreaksNeg => -(self.carriage_force(x) + p.f1_n),
-            Guard::LegVelocityZero => match leg {
+            Guard::LegVelocityZero => match mode.leg {
                 LegMode::Compress => dl,
                 _ => -dl,
             },
@@ -208,7 +312,7 @@ pub(crate) trait ModeField<const N: usize> {
     /// (unless a stop is in the way), otherwise it stays where it is.
     fn carriage_at_rest(&self, x: &[f64; N]) -> CarriageMode {
         let p = self.model();
-        let (la, _) = self.carriage_m(x);
+        let la = x[Self::CARRIAGE];
         let at_home = la <= 0.0;
         let at_travel = la >= p.la_max_m;
         let force = self.carriage_force(x);
@@ -249,51 +353,16 @@ pub(crate) trait ModeField<const N: usize> {
     }
 }
 
-impl ModeField<N> for Field {
-    fn deriv(&self, x: &State) -> State {
-        Field::deriv(self, x)
-    }
-    fn model(&self) -> &ModelParams {
-        &self.p
-    }
-    fn modes(&self) -> (Phase, CarriageMode, LegMode, bool) {
-        (self.phase, self.carriage, self.leg, self.apex_pending)
-    }
-    fn carriage_m(&self, x: &State) -> (f64, f64) {
-        (x[LA], x[DLA])
-    }
-    fn leg_rate_m_per_s(&self, x: &State) -> f64 {
-        x[DY]
-    }
-    fn leg_length(&self, x: &State) -> f64 {
-        self.leg_length_m(x)
-    }
-    fn carriage_force(&self, x: &State) -> f64 {
-        self.carriage_force_n(x)
-    }
-    fn leg_force(&self, x: &State) -> f64 {
-        self.leg_force_n(x)
-    }
-    fn touchdown_value(&self, x: &State) -> f64 {
-        self.ground_m + self.p.l0_m - x[Y]
-    }
-}
-
 /// The guards active in a mode (at most two for the carriage and two for the leg/flight); the
 /// 1D and the planar plant share the modes and so this list.
-pub(crate) fn mode_guards(
-    phase: Phase,
-    carriage: CarriageMode,
-    leg: LegMode,
-    apex_pending: bool,
-) -> ([Guard; 4], usize) {
+fn mode_guards(mode: &Mode) -> ([Guard; 4], usize) {
     let mut list = [Guard::Apex; 4];
     let mut n = 0;
     let mut push = |g: Guard| {
         list[n] = g;
         n += 1;
     };
-    match carriage {
+    match mode.carriage {
         CarriageMode::SlidePos => {
             push(Guard::CarriageVelocityZero);
             push(Guard::CarriageHitsTravel);
@@ -309,8 +378,8 @@ pub(crate) fn mode_guards(
         CarriageMode::Home => push(Guard::CarriageBreaksPos),
         CarriageMode::Travel => push(Guard::CarriageBreaksNeg),
     }
-    match (phase, leg) {
-        (Phase::Flight, _) if apex_pending => push(Guard::Apex),
+    match (mode.phase, mode.leg) {
+        (Phase::Flight, _) if mode.apex_pending => push(Guard::Apex),
         (Phase::Flight, _) => push(Guard::Touchdown),
         (Phase::Stance, LegMode::Compress) => push(Guard::LegVelocityZero),
         (Phase::Stance, LegMode::Extend) => {

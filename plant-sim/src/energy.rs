@@ -7,7 +7,8 @@
 /// their events, so the numerical drift of `total_j()` measures the integration error.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EnergyAccount {
-    /// ½ms ẏ² + ½mf ẏf² + ½me L̇a² (the foot moves with the body in flight, rests in stance).
+    /// ½ms ẏ² + ½mf ẏf² + ½me L̇a² (the foot moves with the body in flight, rests in stance); for
+    /// the planar robot with the leg's swing.
     pub kinetic_j: f64,
     /// ms g y + mf g y_foot.
     pub potential_j: f64,
@@ -32,6 +33,8 @@ pub struct EnergyAccount {
     pub rod_stop_j: f64,
     /// ∫ γ u L̇a dt.
     pub actuator_work_j: f64,
+    /// ∫ τ θ̇ dt, the planar robot's leg-angle actuator (0 for the 1D robot).
+    pub leg_actuator_work_j: f64,
 }
 
 impl EnergyAccount {
@@ -50,8 +53,8 @@ impl EnergyAccount {
             + self.rod_stop_j
     }
 
-    /// Mechanical energy + losses − actuator work: constant along a trajectory.
+    /// Mechanical energy + losses − the work of both actuators: constant along a trajectory.
     pub fn total_j(&self) -> f64 {
-        self.mechanical_j() + self.losses_j() - self.actuator_work_j
+        self.mechanical_j() + self.losses_j() - self.actuator_work_j - self.leg_actuator_work_j
     }
 }

@@ -5,7 +5,7 @@ use control::ModelParams;
 
 use crate::dynamics::validate_params;
 use crate::error::{PlantError, check_input};
-use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid};
+use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid1d};
 use crate::modes::Phase;
 use crate::stance_sim::{NumericStance, run_stance};
 
@@ -53,17 +53,17 @@ pub fn hop_with_step(
     check_input("u_a", u_a, true, "must be finite")?;
     check_input("step_s", step_s, step_s > 0.0, "must be finite and > 0")?;
 
-    let mut sim = Hybrid::at_apex(*params, apex_m, ground_m, step_s);
+    let mut sim = Hybrid1d::at_apex(*params, apex_m, ground_m, step_s);
     let e0 = sim.energy().total_j();
     let mut drift = 0.0f64;
     // Falling takes sqrt(2h/g); twice that plus a second is a safe bound for the loop.
     let fall_limit_s = 2.0 * (2.0 * (apex_m - ground_m) / params.g_m_per_s2).sqrt() + 1.0;
-    while sim.field.phase == Phase::Flight && sim.t_s < fall_limit_s {
+    while sim.field.mode.phase == Phase::Flight && sim.t_s < fall_limit_s {
         sim.step_until(fall_limit_s);
         drift = drift.max((sim.energy().total_j() - e0).abs());
     }
     sim.set_current(u_a);
-    let touchdown = Hybrid::stance_vector(&sim.field, &sim.x);
+    let touchdown = Hybrid1d::stance_vector(&sim.field, &sim.x);
     let stance = run_stance(&mut sim, None, e0)?;
     sim.set_current(0.0);
     let next_apex_m = fly_to_apex(&mut sim, e0, &mut drift);
@@ -80,7 +80,7 @@ pub fn hop_with_step(
 }
 
 /// Flies from just after lift-off to the apex; returns its height.
-fn fly_to_apex(sim: &mut Hybrid, e0: f64, drift: &mut f64) -> f64 {
+fn fly_to_apex(sim: &mut Hybrid1d, e0: f64, drift: &mut f64) -> f64 {
     // Rising at v takes v/g; the loop ends at the apex event well before this bound.
     let v = sim.x[crate::dynamics::DY].max(0.0);
     let t_limit = sim.t_s + 2.0 * v / sim.field.p.g_m_per_s2 + 1.0;

@@ -1,17 +1,18 @@
 //! The hybrid integrator: RK4 inside one smooth mode, events located by bisection on
 //! re-integration from the step start, then the jump map of the event and the next mode.
 //!
-//! Shared by the closed-loop `Plant`, `simulate_stance` and `hop`. Nothing here allocates.
+//! One integrator for both robots, generic over the robot's field ([`HybridField`]): the 1D
+//! field of `dynamics` and the planar field of `planar`. Shared by the closed-loop `Plant`,
+//! `simulate_stance` and `hop`. Nothing here allocates.
 
 use control::ModelParams;
 
-use crate::dynamics::{
-    DLA, DY, E_B1, E_B2, E_F1, E_F2, Field, Guard, LA, ModeField, N, State, W_ACT, Y,
-};
+use crate::dynamics::{DLA, DY, Field, Guard, LA, ModeField, N, State, Y};
 use crate::energy::EnergyAccount;
 pub(crate) use crate::integrator::reintegrate;
 use crate::integrator::step_to_event;
-use crate::modes::{CarriageMode, LegMode, Phase};
+use crate::modes::{CarriageMode, LegMode, Mode, Phase};
+use crate::plant::PlantState;
 
 /// The default internal step: RK4 at 1e-4 s resolves the ≈ 20 rad/s stance dynamics to ≈ 1e-11
 /// (the convergence test halves it).
@@ -43,23 +44,54 @@ pub(crate) enum Fired {
 
 /// One step taken: where it started (for dense output by re-integration) and its event.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct StepTaken {
+pub(crate) struct StepTaken<F, const N: usize> {
     pub t0_s: f64,
-    pub x0: State,
-    pub field0: Field,
+    pub x0: [f64; N],
+    pub field0: F,
     pub fired: Option<Fired>,
 }
 
+/// Impulsive losses booked at events (the continuous ones are integrated in the state).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Impacts {
+    pub stop_impacts_j: f64,
+    pub touchdown_j: f64,
+    pub liftoff_j: f64,
+    pub rod_stop_j: f64,
+}
+
+/// A robot's field as the hybrid integrator sees it: the mode rules of [`ModeField`] plus the
+/// robot's inputs, its touchdown and lift-off maps, and what it reports. The 1D field
+/// (`dynamics::Field`) and the planar one (`planar::Field`) implement it; everything else about
+/// an event (the stops, stick–slip, the rest on the rod stop) is [`Hybrid`]'s, written once.
+pub(crate) trait HybridField<const N: usize>: ModeField<N> + Copy {
+    fn mode_mut(&mut self) -> &mut Mode;
+    /// Holds the actuator current and the hip torque (the 1D robot has no hip actuator).
+    fn hold(&mut self, u_a: f64, tau_n_m: f64);
+    /// The touchdown map on the state (the foot stops dead); returns the energy it loses.
+    fn touchdown_map(&mut self, x: &mut [f64; N]) -> f64;
+    /// The lift-off map on the state (the rod drags the foot along); returns L̇ just before it
+    /// and the energy it loses.
+    fn liftoff_map(&self, x: &mut [f64; N]) -> (f64, f64);
+    /// The foot's height in flight (where a step too high for the hop lands it).
+    fn foot_height_m(&self, x: &[f64; N]) -> f64;
+    /// The stance leg has fallen over (never, for the 1D robot).
+    fn fallen(&self, _x: &[f64; N]) -> bool {
+        false
+    }
+    /// What the plant reports, at time `t_s` on terrain step `step`.
+    fn state(&self, x: &[f64; N], t_s: f64, step: usize) -> PlantState;
+    fn energy(&self, x: &[f64; N], impacts: &Impacts) -> EnergyAccount;
+}
+
+/// The hybrid integrator on one robot's field `F` with its state of `N` numbers.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Hybrid {
-    pub field: Field,
+pub(crate) struct Hybrid<F, const N: usize> {
+    pub field: F,
     pub t_s: f64,
-    pub x: State,
+    pub x: [f64; N],
     pub step_s: f64,
-    stop_impacts_j: f64,
-    touchdown_j: f64,
-    liftoff_j: f64,
-    rod_stop_j: f64,
+    pub impacts: Impacts,
     instant_events: usize,
     /// A lift-off whose flight would rise less than this comes to rest on the rod stop instead
     /// (`ROD_STOP_REST_RISE_M` in the closed-loop plant; 0, never, in the one-stance maps
@@ -68,92 +100,41 @@ pub(crate) struct Hybrid {
     pub rest_rise_m: f64,
 }
 
-impl Hybrid {
-    /// In flight at rest at height `y_m` (an apex), carriage at its home stop, current zero.
-    pub fn at_apex(p: ModelParams, y_m: f64, ground_m: f64, step_s: f64) -> Hybrid {
-        let mut x = [0.0; N];
-        x[Y] = y_m;
-        let field = Field {
-            p,
-            phase: Phase::Flight,
-            carriage: CarriageMode::Home,
-            leg: LegMode::Extend,
-            ground_m,
-            u_a: 0.0,
-            apex_pending: false,
-        };
-        let mut h = Hybrid::new(field, x, step_s);
-        h.field.carriage = h.field.carriage_at_rest(&h.x);
-        h
-    }
-
-    /// In stance on ground 0 from [La, L, L̇a, L̇]; the caller has checked the state is inside the
-    /// stops and does not move into one.
-    pub fn in_stance(p: ModelParams, s: [f64; 4], u_a: f64, step_s: f64) -> Hybrid {
-        let mut x = [0.0; N];
-        x[LA] = s[0];
-        x[Y] = s[1];
-        x[DLA] = s[2];
-        x[DY] = s[3];
-        let field = Field {
-            p,
-            phase: Phase::Stance,
-            carriage: CarriageMode::Stuck,
-            leg: LegMode::Stuck,
-            ground_m: 0.0,
-            u_a,
-            apex_pending: false,
-        };
-        let mut h = Hybrid::new(field, x, step_s);
-        h.field.carriage = if s[2] > 0.0 {
-            CarriageMode::SlidePos
-        } else if s[2] < 0.0 {
-            CarriageMode::SlideNeg
-        } else {
-            h.field.carriage_at_rest(&h.x)
-        };
-        h.field.leg = if s[3] > 0.0 {
-            LegMode::Extend
-        } else if s[3] < 0.0 {
-            LegMode::Compress
-        } else {
-            h.field.leg_at_rest(&h.x)
-        };
-        h
-    }
-
-    fn new(field: Field, x: State, step_s: f64) -> Hybrid {
-        Hybrid {
+impl<F: HybridField<N>, const N: usize> Hybrid<F, N> {
+    /// At time 0 in `field`'s mode at `x`; a carriage at rest takes the mode its net force gives.
+    pub fn new(field: F, x: [f64; N], step_s: f64) -> Self {
+        let mut h = Hybrid {
             field,
             t_s: 0.0,
             x,
             step_s,
-            stop_impacts_j: 0.0,
-            touchdown_j: 0.0,
-            liftoff_j: 0.0,
-            rod_stop_j: 0.0,
+            impacts: Impacts::default(),
             instant_events: 0,
             rest_rise_m: 0.0,
+        };
+        if h.field.mode().carriage.at_rest() {
+            h.field.mode_mut().carriage = h.field.carriage_at_rest(&h.x);
         }
+        h
     }
 
-    /// Holds a new current from now on. A resting carriage may break away under it.
-    pub fn set_current(&mut self, u_a: f64) {
-        self.field.u_a = u_a;
-        if self.field.carriage.at_rest() {
-            self.field.carriage = self.field.carriage_at_rest(&self.x);
+    /// Holds new inputs from now on. A resting carriage may break away under them.
+    pub fn hold(&mut self, u_a: f64, tau_n_m: f64) {
+        self.field.hold(u_a, tau_n_m);
+        if self.field.mode().carriage.at_rest() {
+            self.field.mode_mut().carriage = self.field.carriage_at_rest(&self.x);
         }
     }
 
     /// Lands now on ground `ground_m` (used when a hop cannot clear the next step).
     pub fn touch_down_now(&mut self, ground_m: f64) {
-        self.field.ground_m = ground_m;
+        self.field.mode_mut().ground_m = ground_m;
         self.apply(Guard::Touchdown);
     }
 
     /// One step of at most `step_s`, ending at `t_end_s` at the latest, cut short at the first
     /// event (whose jump map is then applied).
-    pub fn step_until(&mut self, t_end_s: f64) -> StepTaken {
+    pub fn step_until(&mut self, t_end_s: f64) -> StepTaken<F, N> {
         let t0_s = self.t_s;
         let x0 = self.x;
         let field0 = self.field;
@@ -176,38 +157,38 @@ impl Hybrid {
 
     /// The jump map and the next mode of a fired guard.
     fn apply(&mut self, guard: Guard) -> Option<Fired> {
-        let p = self.field.p;
+        let p = *self.field.model();
         let x = &mut self.x;
         match guard {
             Guard::CarriageVelocityZero => {
-                x[DLA] = 0.0;
-                self.field.carriage = self.field.carriage_at_rest(x);
+                x[F::CARRIAGE_RATE] = 0.0;
+                self.field.mode_mut().carriage = self.field.carriage_at_rest(x);
             }
             Guard::CarriageHitsTravel | Guard::CarriageHitsHome => {
                 // Inelastic contact: the carriage's kinetic energy is lost.
-                self.stop_impacts_j += 0.5 * p.me_kg * x[DLA] * x[DLA];
-                x[DLA] = 0.0;
-                x[LA] = if guard == Guard::CarriageHitsHome {
+                let v = x[F::CARRIAGE_RATE];
+                self.impacts.stop_impacts_j += 0.5 * p.me_kg * v * v;
+                x[F::CARRIAGE_RATE] = 0.0;
+                x[F::CARRIAGE] = if guard == Guard::CarriageHitsHome {
                     0.0
                 } else {
                     p.la_max_m
                 };
-                self.field.carriage = self.field.carriage_at_rest(x);
+                self.field.mode_mut().carriage = self.field.carriage_at_rest(x);
             }
-            Guard::CarriageBreaksPos => self.field.carriage = CarriageMode::SlidePos,
-            Guard::CarriageBreaksNeg => self.field.carriage = CarriageMode::SlideNeg,
+            Guard::CarriageBreaksPos => self.field.mode_mut().carriage = CarriageMode::SlidePos,
+            Guard::CarriageBreaksNeg => self.field.mode_mut().carriage = CarriageMode::SlideNeg,
             Guard::LegVelocityZero => {
-                x[DY] = 0.0;
-                self.field.leg = self.field.leg_at_rest(x);
+                x[F::LEG_RATE] = 0.0;
+                self.field.mode_mut().leg = self.field.leg_at_rest(x);
             }
-            Guard::LegBreaksPos => self.field.leg = LegMode::Extend,
-            Guard::LegBreaksNeg => self.field.leg = LegMode::Compress,
+            Guard::LegBreaksPos => self.field.mode_mut().leg = LegMode::Extend,
+            Guard::LegBreaksNeg => self.field.mode_mut().leg = LegMode::Compress,
             Guard::Liftoff => return Some(self.reach_rod_stop()),
             Guard::Touchdown => {
-                // The foot stops dead; the sprung mass keeps its velocity.
-                self.touchdown_j += 0.5 * p.mf_kg * x[DY] * x[DY];
-                self.field.phase = Phase::Stance;
-                self.field.leg = if x[DY] < 0.0 {
+                self.impacts.touchdown_j += self.field.touchdown_map(x);
+                self.field.mode_mut().phase = Phase::Stance;
+                self.field.mode_mut().leg = if x[F::LEG_RATE] < 0.0 {
                     LegMode::Compress
                 } else {
                     self.field.leg_at_rest(x)
@@ -215,8 +196,10 @@ impl Hybrid {
                 return Some(Fired::Touchdown);
             }
             Guard::Apex => {
-                self.field.apex_pending = false;
-                return Some(Fired::Apex { height_m: x[Y] });
+                self.field.mode_mut().apex_pending = false;
+                return Some(Fired::Apex {
+                    height_m: x[F::LEG],
+                });
             }
         }
         Some(Fired::Mode)
@@ -229,14 +212,19 @@ impl Hybrid {
             self.rest_on_rod_stop();
             Fired::Mode
         } else {
-            self.lift_off()
+            let (dl_m_per_s, loss_j) = self.field.liftoff_map(&mut self.x);
+            self.impacts.liftoff_j += loss_j;
+            let mode = self.field.mode_mut();
+            mode.phase = Phase::Flight;
+            mode.apex_pending = true;
+            Fired::Liftoff { dl_m_per_s }
         }
     }
 
     /// Whether the flight after this lift-off would rise less than `rest_rise_m`.
     fn too_slow_to_lift_off(&self) -> bool {
-        let p = &self.field.p;
-        let v_plus = p.ms_kg * self.x[DY] / (p.ms_kg + p.mf_kg);
+        let p = self.field.model();
+        let v_plus = p.ms_kg * self.x[F::LEG_RATE] / (p.ms_kg + p.mf_kg);
         v_plus * v_plus < 2.0 * p.g_m_per_s2 * self.rest_rise_m
     }
 
@@ -245,64 +233,75 @@ impl Hybrid {
     /// lost) and the foot stays down; the stop then holds the leg while the net leg force pushes
     /// into it, since internal forces cannot lift the robot.
     fn rest_on_rod_stop(&mut self) {
-        let p = self.field.p;
-        let v = self.x[DY];
-        self.rod_stop_j += 0.5 * p.ms_kg * v * v;
-        self.x[DY] = 0.0;
-        self.x[Y] = self.field.ground_m + p.l0_m;
-        self.field.leg = self.field.leg_at_stop(&self.x);
+        let p = *self.field.model();
+        let v = self.x[F::LEG_RATE];
+        self.impacts.rod_stop_j += 0.5 * p.ms_kg * v * v;
+        self.x[F::LEG_RATE] = 0.0;
+        self.x[F::LEG] = self.field.mode().ground_m + p.l0_m;
+        self.field.mode_mut().leg = self.field.leg_at_stop(&self.x);
     }
 
-    /// The rod hits its stop and drags the foot along: momentum is conserved.
-    fn lift_off(&mut self) -> Fired {
-        let p = self.field.p;
-        let v = self.x[DY];
-        let m = p.ms_kg + p.mf_kg;
-        self.liftoff_j += 0.5 * p.ms_kg * p.mf_kg / m * v * v;
-        self.x[DY] = p.ms_kg * v / m;
-        self.field.phase = Phase::Flight;
-        self.field.apex_pending = true;
-        Fired::Liftoff { dl_m_per_s: v }
+    pub fn energy(&self) -> EnergyAccount {
+        self.field.energy(&self.x, &self.impacts)
+    }
+}
+
+/// The 1D robot's integrator.
+pub(crate) type Hybrid1d = Hybrid<Field, N>;
+
+impl Hybrid1d {
+    /// In flight at rest at height `y_m` (an apex), carriage at its home stop, current zero.
+    pub fn at_apex(p: ModelParams, y_m: f64, ground_m: f64, step_s: f64) -> Hybrid1d {
+        let mut x = [0.0; N];
+        x[Y] = y_m;
+        let field = Field {
+            p,
+            mode: Mode::flight(ground_m),
+            u_a: 0.0,
+        };
+        Hybrid::new(field, x, step_s)
+    }
+
+    /// In stance on ground 0 from [La, L, L̇a, L̇]; the caller has checked the state is inside the
+    /// stops and does not move into one.
+    pub fn in_stance(p: ModelParams, s: [f64; 4], u_a: f64, step_s: f64) -> Hybrid1d {
+        let mut x = [0.0; N];
+        x[LA] = s[0];
+        x[Y] = s[1];
+        x[DLA] = s[2];
+        x[DY] = s[3];
+        let mode = Mode {
+            phase: Phase::Stance,
+            leg: LegMode::Stuck,
+            carriage: match s[2] {
+                v if v > 0.0 => CarriageMode::SlidePos,
+                v if v < 0.0 => CarriageMode::SlideNeg,
+                _ => CarriageMode::Stuck,
+            },
+            ..Mode::flight(0.0)
+        };
+        let mut h = Hybrid::new(Field { p, mode, u_a }, x, step_s);
+        h.field.mode.leg = match s[3] {
+            v if v > 0.0 => LegMode::Extend,
+            v if v < 0.0 => LegMode::Compress,
+            _ => h.field.leg_at_rest(&h.x),
+        };
+        h
+    }
+
+    /// Holds a new current from now on.
+    pub fn set_current(&mut self, u_a: f64) {
+        self.hold(u_a, 0.0);
     }
 
     /// L, L̇ (L0 and 0 in flight).
     pub fn leg(&self) -> (f64, f64) {
-        match self.field.phase {
-            Phase::Stance => (self.x[Y] - self.field.ground_m, self.x[DY]),
-            Phase::Flight => (self.field.p.l0_m, 0.0),
-        }
+        self.field.leg_m(&self.x)
     }
 
     /// [La, L, L̇a, L̇] of a state in a mode.
     pub fn stance_vector(field: &Field, x: &State) -> [f64; 4] {
-        [x[LA], field.leg_length_m(x), x[DLA], x[DY]]
-    }
-
-    pub fn energy(&self) -> EnergyAccount {
-        let p = &self.field.p;
-        let x = &self.x;
-        let (y_foot, dy_foot) = match self.field.phase {
-            Phase::Stance => (self.field.ground_m, 0.0),
-            Phase::Flight => (x[Y] - p.l0_m, x[DY]),
-        };
-        let s = self.field.spring_compression_m(x);
-        EnergyAccount {
-            kinetic_j: 0.5
-                * (p.ms_kg * x[DY] * x[DY]
-                    + p.mf_kg * dy_foot * dy_foot
-                    + p.me_kg * x[DLA] * x[DLA]),
-            potential_j: p.g_m_per_s2 * (p.ms_kg * x[Y] + p.mf_kg * y_foot),
-            spring_j: 0.5 * p.k_n_per_m * s * s,
-            b1_j: x[E_B1],
-            f1_j: x[E_F1],
-            b2_j: x[E_B2],
-            f2_j: x[E_F2],
-            stop_impacts_j: self.stop_impacts_j,
-            touchdown_j: self.touchdown_j,
-            liftoff_j: self.liftoff_j,
-            rod_stop_j: self.rod_stop_j,
-            actuator_work_j: x[W_ACT],
-        }
+        [x[LA], field.leg_length(x), x[DLA], x[DY]]
     }
 }
 
@@ -319,19 +318,19 @@ mod tests {
 
     /// In stance on ground 0, 1 nm below the rod stop, extending at `dl_m_per_s` (the 86 N leg
     /// force adds only 2 a·1 nm ≈ 2e-8 m²/s² to L̇² on the way).
-    fn near_the_stop(dl_m_per_s: f64) -> Hybrid {
+    fn near_the_stop(dl_m_per_s: f64) -> Hybrid1d {
         let s = [LA_M, P.l0_m - 1e-9, 0.0, dl_m_per_s];
-        let mut h = Hybrid::in_stance(P, s, U_A, DEFAULT_STEP_S);
+        let mut h = Hybrid1d::in_stance(P, s, U_A, DEFAULT_STEP_S);
         h.rest_rise_m = ROD_STOP_REST_RISE_M;
         h
     }
 
     /// Steps until the rod reaches its stop; returns L̇ just before and what fired.
-    fn to_the_stop(h: &mut Hybrid) -> (f64, Option<Fired>) {
+    fn to_the_stop(h: &mut Hybrid1d) -> (f64, Option<Fired>) {
         for _ in 0..1000 {
             let taken = h.step_until(h.t_s + 1.0);
             if taken.fired.is_some()
-                && (h.field.leg == LegMode::AtStop || h.field.phase == Phase::Flight)
+                && (h.field.mode.leg == LegMode::AtStop || h.field.mode.phase == Phase::Flight)
             {
                 return (taken.x0[DY], taken.fired);
             }
@@ -353,7 +352,7 @@ mod tests {
         let (v_before, fired) = to_the_stop(&mut h);
         assert_eq!(fired, Some(Fired::Mode));
         assert_eq!(
-            (h.field.phase, h.field.leg),
+            (h.field.mode.phase, h.field.mode.leg),
             (Phase::Stance, LegMode::AtStop)
         );
         assert_eq!(h.x[DY], 0.0);
@@ -378,7 +377,7 @@ mod tests {
         let mut h = near_the_stop(v0);
         let (_, fired) = to_the_stop(&mut h);
         assert!(matches!(fired, Some(Fired::Liftoff { .. })), "{fired:?}");
-        assert_eq!(h.field.phase, Phase::Flight);
+        assert_eq!(h.field.mode.phase, Phase::Flight);
         assert_eq!(h.energy().rod_stop_j, 0.0);
     }
 
@@ -403,8 +402,8 @@ mod tests {
         let mut left = false;
         while h.t_s < 2.0 {
             h.step_until(2.0);
-            left |= h.field.leg == LegMode::Compress;
-            assert_eq!(h.field.phase, Phase::Stance);
+            left |= h.field.mode.leg == LegMode::Compress;
+            assert_eq!(h.field.mode.phase, Phase::Stance);
         }
         assert!(left);
         assert!(h.leg().0 < P.l0_m);

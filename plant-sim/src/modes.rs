@@ -38,6 +38,33 @@ pub enum LegMode {
     AtStop,
 }
 
+/// The discrete state both robots share: which smooth mode holds, and the ground under the foot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Mode {
+    pub phase: Phase,
+    pub carriage: CarriageMode,
+    /// Meaningful in stance only (in flight the rod is at its extension stop).
+    pub leg: LegMode,
+    pub ground_m: f64,
+    /// In flight: the apex is still ahead (guards the apex event, and keeps the touchdown guard off
+    /// while the hopper rises).
+    pub apex_pending: bool,
+}
+
+impl Mode {
+    /// In flight with the carriage at its home stop (a start at an apex; the caller then lets
+    /// the carriage rule pick its real mode).
+    pub fn flight(ground_m: f64) -> Mode {
+        Mode {
+            phase: Phase::Flight,
+            carriage: CarriageMode::Home,
+            leg: LegMode::Extend,
+            ground_m,
+            apex_pending: false,
+        }
+    }
+}
+
 impl CarriageMode {
     pub const ALL: [CarriageMode; 5] = [
         CarriageMode::SlidePos,

@@ -1,30 +1,48 @@
-//! The hybrid plant for closed-loop use: the controller holds a current for one control period,
-//! the plant integrates it with its internal fine step and reports the events of the period.
+//! The hybrid plant for closed-loop use: the controller holds its inputs for one control period,
+//! the plant integrates them with its internal fine step and reports the events of the period.
+//!
+//! One plant for both robots: the 1D hopper ([`Plant::new`]) or the planar one
+//! ([`Plant::planar`]: the 1D robot plus the leg angle θ and the forward travel x, see
+//! `crate::planar`). Both step through the one loop below, generic over the robot's field, so the
+//! 1D robot keeps its own small state and its fast path.
 
-use control::ModelParams;
+use control::planar::PlanarParams;
+use control::{HopperConfig, ModelParams};
 
-use crate::dynamics::{DLA, DY, LA, Y, validate_params};
+use crate::dynamics::validate_params;
 use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
-use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, ROD_STOP_REST_RISE_M};
+use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, Hybrid1d, HybridField, ROD_STOP_REST_RISE_M};
 use crate::modes::{CarriageMode, LegMode, Phase};
+use crate::planar::{FALLEN_LEG_RAD, Hybrid2d, PlanarStart};
 use crate::terrain::Terrain;
 
-/// What the plant reports about its state (all SI, world frame where not said otherwise).
+/// What the plant reports about its state (all SI, world frame where not said otherwise). The
+/// planar robot's horizontal and angular part (x, ẋ, θ, θ̇, the foot's x) is 0 for the 1D robot,
+/// which hops in place with its leg upright.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantState {
     pub t_s: f64,
     pub phase: Phase,
+    /// Forward hip travel (planar robot).
+    pub hip_x_m: f64,
     pub hip_y_m: f64,
+    pub hip_dx_m_per_s: f64,
     pub hip_dy_m_per_s: f64,
+    /// Leg angle from the vertical (planar robot).
+    pub theta_rad: f64,
+    pub dtheta_rad_per_s: f64,
     pub la_m: f64,
     pub dla_m_per_s: f64,
-    /// Hip height above the ground under the foot in stance; L0 in flight.
+    /// Foot to hip in stance (the hip height above the ground under the foot for the 1D
+    /// robot); L0 in flight.
     pub l_m: f64,
     /// L̇ in stance; 0 in flight.
     pub dl_m_per_s: f64,
     /// Ground of the current step (see `step`).
     pub ground_m: f64,
+    /// Where the foot is pinned (stance) or was last pinned (planar robot).
+    pub foot_x_m: f64,
     /// Step `i` is the descent onto ground i, stance i and the rise to the following apex; the
     /// step index advances at each apex after a stance.
     pub step: usize,
@@ -81,6 +99,9 @@ pub struct StepReport {
     /// the period, in a valid state, and the next call goes on from there. Never set along a
     /// physical run; it guards against a state that would otherwise keep `advance` busy forever.
     pub work_limit_hit: bool,
+    /// The planar robot's stance leg fell over (|θ| > [`FALLEN_LEG_RAD`]): the plant stopped
+    /// and refuses to go on. Never set for the 1D robot.
+    pub fallen: bool,
 }
 
 impl StepReport {
@@ -92,6 +113,7 @@ impl StepReport {
             rejected: None,
             located_events: 0,
             work_limit_hit: false,
+            fallen: false,
         }
     }
 
@@ -117,17 +139,35 @@ impl StepReport {
     }
 }
 
-/// The 1D hopper plant on terrain, started at an apex in flight with the carriage home.
+/// The robot the plant integrates.
+#[derive(Debug, Clone)]
+enum Robot {
+    OneD(Hybrid1d),
+    Planar(Hybrid2d),
+}
+
+/// `$body` on the robot's integrator `$sim`, whichever robot it is (the two integrators are of
+/// different types; the code on them is the same).
+macro_rules! on_either {
+    ($robot:expr, $sim:ident => $body:expr) => {
+        match $robot {
+            Robot::OneD($sim) => $body,
+            Robot::Planar($sim) => $body,
+        }
+    };
+}
+
+/// The hopper plant on terrain, started at an apex in flight with the carriage home.
 #[derive(Debug, Clone)]
 pub struct Plant {
-    sim: Hybrid,
+    robot: Robot,
     terrain: Terrain,
     step: usize,
 }
 
 impl Plant {
-    /// `start_apex_m` is the world-frame hip height of the starting apex; it must lie above the
-    /// first step's ground + L0.
+    /// The 1D robot. `start_apex_m` is the world-frame hip height of the starting apex; it must
+    /// lie above the first step's ground + L0.
     pub fn new(
         params: ModelParams,
         terrain: Terrain,
@@ -153,111 +193,209 @@ impl Plant {
             clears,
             "must be above ground(0) + l0_m",
         )?;
-        let mut sim = Hybrid::at_apex(params, start_apex_m, ground, step_s);
+        let sim = Hybrid1d::at_apex(params, start_apex_m, ground, step_s);
+        Ok(Plant::on(Robot::OneD(sim), terrain))
+    }
+
+    /// The planar robot, started at the apex `start` (the foot above the first step's ground,
+    /// the leg inside ±[`FALLEN_LEG_RAD`]).
+    pub fn planar(
+        params: PlanarParams,
+        terrain: Terrain,
+        start: PlanarStart,
+    ) -> Result<Plant, PlantError> {
+        validate_params(&params.model)?;
+        params.check().map_err(|rule| PlantError::InvalidParam {
+            name: "leg",
+            value: params.leg.inertia_hip_kg_m2,
+            rule,
+        })?;
+        let ground = terrain.ground_m(0);
+        let th = start.theta_rad;
+        check_input(
+            "theta_rad",
+            th,
+            th.abs() < FALLEN_LEG_RAD,
+            "must be finite and inside ±FALLEN_LEG_RAD",
+        )?;
+        check_input("dx_m_per_s", start.dx_m_per_s, true, "must be finite")?;
+        let clears = start.apex_m > ground + params.model.l0_m * th.cos();
+        check_input(
+            "apex_m",
+            start.apex_m,
+            clears,
+            "must put the foot above ground(0)",
+        )?;
+        let sim = Hybrid2d::at_apex(params, start, ground, DEFAULT_STEP_S);
+        Ok(Plant::on(Robot::Planar(sim), terrain))
+    }
+
+    /// The robot `cfg` describes (its true parameters), started at the apex `start_apex_m`: the
+    /// planar robot when `cfg.planar` is set, its leg at the flight law's θ0 and moving at its
+    /// forward speed reference.
+    pub fn from_config(
+        cfg: &HopperConfig,
+        terrain: Terrain,
+        start_apex_m: f64,
+    ) -> Result<Plant, PlantError> {
+        match (cfg.planar, cfg.planar_params()) {
+            (Some(parts), Some(params)) => {
+                let start = PlanarStart {
+                    apex_m: start_apex_m,
+                    dx_m_per_s: parts.flight.xdot_ref_m_per_s,
+                    theta_rad: parts.flight.theta0_rad,
+                };
+                Plant::planar(params, terrain, start)
+            }
+            _ => Plant::new(cfg.model, terrain, start_apex_m),
+        }
+    }
+
+    fn on(mut robot: Robot, terrain: Terrain) -> Plant {
         // The plant runs on past each lift-off, so a dying hop must be able to come to rest.
-        sim.rest_rise_m = ROD_STOP_REST_RISE_M;
-        Ok(Plant {
-            sim,
+        on_either!(&mut robot, sim => sim.rest_rise_m = ROD_STOP_REST_RISE_M);
+        Plant {
+            robot,
             terrain,
             step: 0,
-        })
+        }
     }
 
     /// Holds `u_a` for `dt_s` (zero-order hold) and integrates. Non-finite `u_a` or a `dt_s` that
     /// is not finite and > 0 is rejected (`StepReport::rejected`) and the plant does not move.
     /// The work of a call is bounded (`StepReport::work_limit_hit`): it always returns promptly.
+    /// The planar robot's hip torque is 0.
     pub fn advance(&mut self, u_a: f64, dt_s: f64) -> StepReport {
+        self.advance_with_hip_torque(u_a, 0.0, dt_s)
+    }
+
+    /// `advance` holding the hip torque `tau_n_m` too (it must be finite). The 1D robot has no
+    /// hip actuator: it ignores the torque.
+    pub fn advance_with_hip_torque(&mut self, u_a: f64, tau_n_m: f64, dt_s: f64) -> StepReport {
         let mut report = StepReport::empty();
         let checked = check_input("u_a", u_a, true, "must be finite")
+            .and_then(|()| check_input("tau_n_m", tau_n_m, true, "must be finite"))
             .and_then(|()| check_input("dt_s", dt_s, dt_s > 0.0, "must be finite and > 0"));
         if let Err(e) = checked {
             report.rejected = Some(e);
             return report;
         }
-        self.sim.set_current(u_a);
-        let t_end = self.sim.t_s + dt_s;
-        let max_events = event_budget(dt_s);
-        // A period needs its own ceil(dt/h) RK4 steps plus, per event, the event's step and at
-        // most one extra partial step after it; this bound only ends a loop whose steps no longer
-        // move t in floating point (t ≫ 1e12 s), the event budget binds first otherwise.
-        let max_steps = ((dt_s / self.sim.step_s).ceil() as usize)
-            .saturating_add(max_events.saturating_mul(2))
-            .saturating_add(1);
-        let mut steps = 0usize;
-        while self.sim.t_s < t_end {
-            if report.located_events >= max_events || steps >= max_steps {
-                report.work_limit_hit = true;
-                break;
-            }
-            steps += 1;
-            let taken = self.sim.step_until(t_end);
-            report.located_events += usize::from(taken.fired.is_some());
-            let t_s = self.sim.t_s;
-            match taken.fired {
-                Some(Fired::Touchdown) => report.push(PlantEvent::Touchdown {
-                    t_s,
-                    ground_m: self.sim.field.ground_m,
-                }),
-                Some(Fired::Liftoff { dl_m_per_s }) => {
-                    report.push(PlantEvent::Liftoff { t_s, dl_m_per_s })
-                }
-                Some(Fired::Apex { height_m }) => {
-                    report.push(PlantEvent::Apex { t_s, height_m });
-                    self.next_step(&mut report);
-                }
-                Some(Fired::Mode) | None => {}
-            }
-        }
+        let mut period = Period {
+            terrain: &self.terrain,
+            step: &mut self.step,
+            report: &mut report,
+        };
+        on_either!(&mut self.robot, sim => period.run(sim, u_a, tau_n_m, dt_s));
         report
     }
 
-    /// At an apex the foot moves over the next step. A hop too low to clear it lands on it at
-    /// once, the step's top taken at the foot's height (reported in the touchdown event).
-    fn next_step(&mut self, report: &mut StepReport) {
-        self.step += 1;
-        let ground = self.terrain.ground_m(self.step);
-        let foot_m = self.sim.x[Y] - self.sim.field.p.l0_m;
-        if ground < foot_m {
-            self.sim.field.ground_m = ground;
-        } else {
-            self.sim.touch_down_now(foot_m);
-            report.push(PlantEvent::Touchdown {
-                t_s: self.sim.t_s,
-                ground_m: foot_m,
-            });
-        }
-    }
-
     pub fn state(&self) -> PlantState {
-        let x = &self.sim.x;
-        let (l_m, dl_m_per_s) = self.sim.leg();
-        let f = &self.sim.field;
-        PlantState {
-            t_s: self.sim.t_s,
-            phase: f.phase,
-            hip_y_m: x[Y],
-            hip_dy_m_per_s: x[DY],
-            la_m: x[LA],
-            dla_m_per_s: x[DLA],
-            l_m,
-            dl_m_per_s,
-            ground_m: f.ground_m,
-            step: self.step,
-            carriage: f.carriage,
-            leg: (f.phase == Phase::Stance).then_some(f.leg),
-        }
+        on_either!(&self.robot, sim => sim.field.state(&sim.x, sim.t_s, self.step))
     }
 
     pub fn energy(&self) -> EnergyAccount {
-        self.sim.energy()
+        on_either!(&self.robot, sim => sim.energy())
     }
 
+    /// The 1D model (of the planar robot: its leg and carriage).
     pub fn params(&self) -> &ModelParams {
-        &self.sim.field.p
+        match &self.robot {
+            Robot::OneD(sim) => &sim.field.p,
+            Robot::Planar(sim) => &sim.field.p.model,
+        }
+    }
+
+    /// The planar robot's parameters; `None` for the 1D robot.
+    pub fn planar_params(&self) -> Option<&PlanarParams> {
+        match &self.robot {
+            Robot::OneD(_) => None,
+            Robot::Planar(sim) => Some(&sim.field.p),
+        }
+    }
+
+    pub fn is_planar(&self) -> bool {
+        matches!(self.robot, Robot::Planar(_))
     }
 
     pub fn terrain(&self) -> &Terrain {
         &self.terrain
+    }
+}
+
+/// One `advance`: the stepping loop, the same for both robots.
+struct Period<'a> {
+    terrain: &'a Terrain,
+    step: &'a mut usize,
+    report: &'a mut StepReport,
+}
+
+impl Period<'_> {
+    fn run<F: HybridField<N>, const N: usize>(
+        &mut self,
+        sim: &mut Hybrid<F, N>,
+        u_a: f64,
+        tau_n_m: f64,
+        dt_s: f64,
+    ) {
+        if sim.field.fallen(&sim.x) {
+            self.report.fallen = true;
+            return;
+        }
+        sim.hold(u_a, tau_n_m);
+        let t_end = sim.t_s + dt_s;
+        let max_events = event_budget(dt_s);
+        // A period needs its own ceil(dt/h) RK4 steps plus, per event, the event's step and at
+        // most one extra partial step after it; this bound only ends a loop whose steps no longer
+        // move t in floating point (t ≫ 1e12 s), the event budget binds first otherwise.
+        let max_steps = ((dt_s / sim.step_s).ceil() as usize)
+            .saturating_add(max_events.saturating_mul(2))
+            .saturating_add(1);
+        let mut steps = 0usize;
+        while sim.t_s < t_end {
+            if self.report.located_events >= max_events || steps >= max_steps {
+                self.report.work_limit_hit = true;
+                break;
+            }
+            steps += 1;
+            let taken = sim.step_until(t_end);
+            self.report.located_events += usize::from(taken.fired.is_some());
+            let t_s = sim.t_s;
+            match taken.fired {
+                Some(Fired::Touchdown) => self.report.push(PlantEvent::Touchdown {
+                    t_s,
+                    ground_m: sim.field.mode().ground_m,
+                }),
+                Some(Fired::Liftoff { dl_m_per_s }) => {
+                    self.report.push(PlantEvent::Liftoff { t_s, dl_m_per_s })
+                }
+                Some(Fired::Apex { height_m }) => {
+                    self.report.push(PlantEvent::Apex { t_s, height_m });
+                    self.next_step(sim);
+                }
+                Some(Fired::Mode) | None => {}
+            }
+            if sim.field.fallen(&sim.x) {
+                self.report.fallen = true;
+                break;
+            }
+        }
+    }
+
+    /// At an apex the foot moves over the next step. A hop too low to clear it lands on it at
+    /// once, the step's top taken at the foot's height (reported in the touchdown event).
+    fn next_step<F: HybridField<N>, const N: usize>(&mut self, sim: &mut Hybrid<F, N>) {
+        *self.step += 1;
+        let ground = self.terrain.ground_m(*self.step);
+        let foot_m = sim.field.foot_height_m(&sim.x);
+        if ground < foot_m {
+            sim.field.mode_mut().ground_m = ground;
+        } else {
+            sim.touch_down_now(foot_m);
+            self.report.push(PlantEvent::Touchdown {
+                t_s: sim.t_s,
+                ground_m: foot_m,
+            });
+        }
     }
 }
 
@@ -282,7 +420,10 @@ mod tests {
     fn a_zeno_cascade_is_cut_off_by_the_work_budget() {
         let terrain = Terrain::new(1, 0.01).unwrap();
         let mut plant = Plant::new(ModelParams::HOPPER_C, terrain, 0.6).unwrap();
-        plant.sim.rest_rise_m = 0.0;
+        let Robot::OneD(sim) = &mut plant.robot else {
+            unreachable!("a 1D plant")
+        };
+        sim.rest_rise_m = 0.0;
         let e0 = plant.energy().total_j();
         let mut hits = 0;
         for _ in 0..6000 {

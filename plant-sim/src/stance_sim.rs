@@ -3,10 +3,10 @@
 use control::ModelParams;
 
 use crate::dynamics::Field;
-use crate::dynamics::{LA, validate_params};
+use crate::dynamics::{LA, N, validate_params};
 use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
-use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, StepTaken, reintegrate};
+use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid1d, StepTaken, reintegrate};
 use crate::modes::{LegMode, ModesSeen, Phase, stance_label};
 
 /// A stance that has not lifted off after this long is reported as an error.
@@ -18,10 +18,8 @@ pub const MIN_RECORD_DT_S: f64 = 1e-6;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StanceSample {
     pub t_s: f64,
-    pub la_m: f64,
-    pub l_m: f64,
-    pub dla_m_per_s: f64,
-    pub dl_m_per_s: f64,
+    /// [La, L, L̇a, L̇].
+    pub x: [f64; 4],
     /// The stance mode label, e.g. "slide+/compress".
     pub mode: &'static str,
 }
@@ -82,7 +80,7 @@ pub fn simulate_stance_with_step(
             "must be >= 1e-6 s",
         )?;
     }
-    let mut sim = Hybrid::in_stance(*params, touchdown, u_a, step_s);
+    let mut sim = Hybrid1d::in_stance(*params, touchdown, u_a, step_s);
     let e_ref = sim.energy().total_j();
     run_stance(&mut sim, record_dt_s, e_ref)
 }
@@ -109,14 +107,14 @@ fn validate_touchdown(p: &ModelParams, s: [f64; 4]) -> Result<(), PlantError> {
 /// Steps a stance simulation until lift-off (leaving `sim` just after it, in flight), recording
 /// as asked; the energy drift is measured against `e_ref_j`.
 pub(crate) fn run_stance(
-    sim: &mut Hybrid,
+    sim: &mut Hybrid1d,
     record_dt_s: Option<f64>,
     e_ref_j: f64,
 ) -> Result<NumericStance, PlantError> {
     let t_start = sim.t_s;
-    let label = stance_label(sim.field.carriage, sim.field.leg);
+    let label = stance_label(sim.field.mode.carriage, sim.field.mode.leg);
     let mut out = NumericStance {
-        liftoff: Hybrid::stance_vector(&sim.field, &sim.x),
+        liftoff: Hybrid1d::stance_vector(&sim.field, &sim.x),
         stance_time_s: 0.0,
         la_max_m: sim.x[LA],
         mode_changes: 0,
@@ -126,12 +124,13 @@ pub(crate) fn run_stance(
         energy_drift_j: 0.0,
         energy: sim.energy(),
     };
-    out.modes_seen.record(sim.field.carriage, sim.field.leg);
+    out.modes_seen
+        .record(sim.field.mode.carriage, sim.field.mode.leg);
     let mut recorder = record_dt_s.map(|dt| Recorder { dt_s: dt, next: 0 });
     let t_limit = t_start + STANCE_TIME_LIMIT_S;
     loop {
-        let leg_at_rest = matches!(sim.field.leg, LegMode::Stuck | LegMode::AtStop);
-        if sim.field.carriage.at_rest() && leg_at_rest {
+        let leg_at_rest = matches!(sim.field.mode.leg, LegMode::Stuck | LegMode::AtStop);
+        if sim.field.mode.carriage.at_rest() && leg_at_rest {
             let (l_m, _) = sim.leg();
             return Err(PlantError::StanceAtRest {
                 t_s: sim.t_s - t_start,
@@ -153,7 +152,7 @@ pub(crate) fn run_stance(
             .max((sim.energy().total_j() - e_ref_j).abs());
         match taken.fired {
             Some(Fired::Liftoff { dl_m_per_s }) => {
-                let mut liftoff = Hybrid::stance_vector(&taken.field0, &sim.x);
+                let mut liftoff = Hybrid1d::stance_vector(&taken.field0, &sim.x);
                 liftoff[3] = dl_m_per_s;
                 out.liftoff = liftoff;
                 out.stance_time_s = sim.t_s - t_start;
@@ -166,9 +165,10 @@ pub(crate) fn run_stance(
             }
             Some(Fired::Mode) => {
                 out.mode_changes += 1;
-                out.modes_seen.record(sim.field.carriage, sim.field.leg);
+                out.modes_seen
+                    .record(sim.field.mode.carriage, sim.field.mode.leg);
                 out.mode_sequence
-                    .push(stance_label(sim.field.carriage, sim.field.leg));
+                    .push(stance_label(sim.field.mode.carriage, sim.field.mode.leg));
             }
             _ => {}
         }
@@ -186,7 +186,7 @@ impl Recorder {
     /// re-integrating from the step start in the mode of the step.
     fn record(
         &mut self,
-        step: &StepTaken,
+        step: &StepTaken<Field, N>,
         t_end_s: f64,
         t_start_s: f64,
         out: &mut Vec<StanceSample>,
@@ -200,7 +200,7 @@ impl Recorder {
             let x = reintegrate(&step.field0, &step.x0, (t - step.t0_s).max(0.0));
             out.push(sample(
                 t_rel,
-                Hybrid::stance_vector(&step.field0, &x),
+                Hybrid1d::stance_vector(&step.field0, &x),
                 &step.field0,
             ));
             self.next += 1;
@@ -208,14 +208,11 @@ impl Recorder {
     }
 }
 
-fn sample(t_s: f64, s: [f64; 4], field: &Field) -> StanceSample {
-    debug_assert_eq!(field.phase, Phase::Stance);
+fn sample(t_s: f64, x: [f64; 4], field: &Field) -> StanceSample {
+    debug_assert_eq!(field.mode.phase, Phase::Stance);
     StanceSample {
         t_s,
-        la_m: s[0],
-        l_m: s[1],
-        dla_m_per_s: s[2],
-        dl_m_per_s: s[3],
-        mode: stance_label(field.carriage, field.leg),
+        x,
+        mode: stance_label(field.mode.carriage, field.mode.leg),
     }
 }

@@ -29,7 +29,7 @@ fn controller(kind: ControllerKind, believed: &ModelParams, jounce_ff: bool) -> 
 
 fn run(kind: ControllerKind, believed: &ModelParams, amplitude_m: f64) -> RunResult {
     let c = controller(kind, believed, false);
-    run_apex_schedule(&CFG.model, &c, &SCHEDULE, &settings(amplitude_m)).unwrap()
+    run_apex_schedule(&CFG, &c, &SCHEDULE, &settings(amplitude_m)).unwrap()
 }
 
 fn max_miss_m(r: &RunResult) -> f64 {
@@ -68,7 +68,7 @@ fn efl_tracks_its_reference_and_the_jounce_feed_forward_tightens_it() {
     for (i, jounce_ff) in [false, true].into_iter().enumerate() {
         let c = controller(ControllerKind::Efl, &CFG.model, jounce_ff);
         let mut stance_samples = 0;
-        let r = run_apex_schedule_traced(&CFG.model, &c, &SCHEDULE, &settings(0.0), &mut |s| {
+        let r = run_apex_schedule_traced(&CFG, &c, &SCHEDULE, &settings(0.0), &mut |s| {
             if let Some(reference) = s.reference {
                 stance_samples += 1;
                 let e = (s.state.l_m - reference.derivatives[0]).abs();

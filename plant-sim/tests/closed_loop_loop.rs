@@ -6,6 +6,7 @@
 use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use control::ff::Reach;
+use control::planar::controller::{EnergyTarget, PlanarController};
 use plant_sim::closed_loop::{
     ClosedLoopError, HopRecord, LoopSettings, RunResult, Sample, run_apex_schedule,
     run_apex_schedule_traced,
@@ -26,10 +27,8 @@ fn settings() -> LoopSettings {
 fn trace(kind: ControllerKind) -> (RunResult, Vec<Sample>) {
     let c = Controller::new(kind, &CFG.model, CFG.limits, &CFG.efl, false).unwrap();
     let mut samples = Vec::new();
-    let r = run_apex_schedule_traced(&CFG.model, &c, &SCHEDULE, &settings(), &mut |s| {
-        samples.push(*s)
-    })
-    .unwrap();
+    let r = run_apex_schedule_traced(&CFG, &c, &SCHEDULE, &settings(), &mut |s| samples.push(*s))
+        .unwrap();
     (r, samples)
 }
 
@@ -97,6 +96,7 @@ fn hop(desired: f64, achieved: f64, ground: f64) -> HopRecord {
         max_current_a: 2.0,
         saturated_samples: 0,
         stance_samples: 1,
+        planar: None,
     }
 }
 
@@ -122,12 +122,12 @@ fn ae_and_sse_follow_model_section_5() {
 fn bad_inputs_are_refused() {
     let c = Controller::new(ControllerKind::Ff, &CFG.model, CFG.limits, &CFG.efl, false).unwrap();
     assert!(matches!(
-        run_apex_schedule(&CFG.model, &c, &[], &settings()),
+        run_apex_schedule(&CFG, &c, &[], &settings()),
         Err(ClosedLoopError::EmptySchedule)
     ));
     let nan = [0.7, f64::NAN];
     assert!(matches!(
-        run_apex_schedule(&CFG.model, &c, &nan, &settings()),
+        run_apex_schedule(&CFG, &c, &nan, &settings()),
         Err(ClosedLoopError::Input { .. })
     ));
     let zero_period = LoopSettings {
@@ -135,7 +135,7 @@ fn bad_inputs_are_refused() {
         ..settings()
     };
     assert!(matches!(
-        run_apex_schedule(&CFG.model, &c, &SCHEDULE, &zero_period),
+        run_apex_schedule(&CFG, &c, &SCHEDULE, &zero_period),
         Err(ClosedLoopError::Input {
             what: "control_period_s",
             ..
@@ -146,7 +146,25 @@ fn bad_inputs_are_refused() {
         ..settings()
     };
     assert!(matches!(
-        run_apex_schedule(&CFG.model, &c, &SCHEDULE, &underground),
+        run_apex_schedule(&CFG, &c, &SCHEDULE, &underground),
         Err(ClosedLoopError::Plant(_))
+    ));
+    // Each robot needs its own controller.
+    assert!(matches!(
+        run_apex_schedule(&HopperConfig::HOPPER_2D, &c, &SCHEDULE, &settings()),
+        Err(ClosedLoopError::Robot { .. })
+    ));
+    let planar = HopperConfig::HOPPER_2D;
+    let pc = PlanarController::new(
+        &planar.planar_params().unwrap(),
+        planar.limits,
+        &planar.efl,
+        planar.planar.unwrap().flight,
+        EnergyTarget::Naive,
+    )
+    .unwrap();
+    assert!(matches!(
+        run_apex_schedule(&CFG, &pc, &SCHEDULE, &settings()),
+        Err(ClosedLoopError::Robot { .. })
     ));
 }

@@ -8,9 +8,7 @@ use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use control::planar::controller::{EnergyTarget, PlanarController};
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, run_apex_schedule};
-use plant_sim::planar::PlanarStart;
-use plant_sim::planar::closed_loop::{PlanarLoopSettings, PlanarRun, run_planar_schedule};
+use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
 
 /// The base schedule of the 1D study (`config/study-apex.toml`): its initial apex and targets.
 fn schedule() -> (f64, Vec<f64>) {
@@ -30,39 +28,36 @@ fn schedule() -> (f64, Vec<f64>) {
     (initial, numbers(list))
 }
 
-fn run_2d(cfg: &HopperConfig, target: EnergyTarget) -> PlanarRun {
-    let (initial, apexes) = schedule();
+fn settings(cfg: &HopperConfig) -> LoopSettings {
+    LoopSettings {
+        control_period_s: cfg.sim.control_period_s,
+        start_apex_m: schedule().0,
+        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
+    }
+}
+
+fn run_2d(cfg: &HopperConfig, target: EnergyTarget) -> RunResult {
     let p = cfg.planar_params().unwrap();
     let flight = cfg.planar.unwrap().flight;
     let c = PlanarController::new(&p, cfg.limits, &cfg.efl, flight, target).unwrap();
-    let settings = PlanarLoopSettings {
-        control_period_s: cfg.sim.control_period_s,
-        start: PlanarStart {
-            apex_m: initial,
-            dx_m_per_s: flight.xdot_ref_m_per_s,
-            theta_rad: flight.theta0_rad,
-        },
-        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-    };
-    run_planar_schedule(&p, &c, &apexes, &settings, &mut |_| {}).unwrap()
+    run_apex_schedule(cfg, &c, &schedule().1, &settings(cfg)).unwrap()
 }
 
+/// The 1D FF+EFL on the 1D part of `cfg`.
 fn ae_1d(cfg: &HopperConfig) -> f64 {
-    let (initial, apexes) = schedule();
+    let one_d = HopperConfig {
+        planar: None,
+        ..*cfg
+    };
     let c = Controller::new(
         ControllerKind::FfEfl,
-        &cfg.model,
-        cfg.limits,
-        &cfg.efl,
+        &one_d.model,
+        one_d.limits,
+        &one_d.efl,
         false,
     )
     .unwrap();
-    let settings = LoopSettings {
-        control_period_s: cfg.sim.control_period_s,
-        start_apex_m: initial,
-        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-    };
-    run_apex_schedule(&cfg.model, &c, &apexes, &settings)
+    run_apex_schedule(&one_d, &c, &schedule().1, &settings(&one_d))
         .unwrap()
         .ae_pct()
 }
@@ -80,17 +75,17 @@ fn corrected_tracks_like_1d_and_naive_shows_the_offset() {
         ("corrected", &corrected),
     ] {
         eprintln!(
-            "{name}: AE {:.3} %, mean error {:+.3} %, mean current {:.3} A, speed {:.3} m/s, stopped {:?}",
+            "{name}: AE {:.3} %, mean error {:+.3} %, mean current {:.3} A, speed {:.3} m/s, stalled at {:?}",
             r.ae_pct(),
             r.mean_error_pct(),
             r.mean_current_a(),
             r.mean_forward_speed_m_per_s(),
-            r.stopped_at
+            r.stalled_at
         );
     }
     eprintln!("1D FF+EFL AE {one_d:.3} %");
-    assert_eq!(naive.stopped_at, None);
-    assert_eq!(corrected.stopped_at, None);
+    assert_eq!(naive.stalled_at, None);
+    assert_eq!(corrected.stalled_at, None);
     assert!(
         (corrected.ae_pct() - one_d).abs() <= 0.5,
         "corrected {} vs 1D {one_d}",

@@ -7,8 +7,7 @@
 use control::ModelParams;
 use control::planar::leg_angle::LegAngleLaw;
 use control::planar::{FlightGains, PlanarParams};
-use plant_sim::planar::{PlanarPlant, PlanarStart};
-use plant_sim::{Phase, Plant, PlantEvent, Terrain};
+use plant_sim::{Phase, PlanarStart, Plant, PlantEvent, Terrain};
 
 /// A current profile that pumps energy in stance: u while the leg is in stance, 0 in flight.
 fn current(stance: bool, t_s: f64) -> f64 {
@@ -37,7 +36,7 @@ fn energy_closes_to_1e6_j_over_hops_with_friction_off() {
         dx_m_per_s: 0.6,
         theta_rad: -0.08,
     };
-    let mut plant = PlanarPlant::new(p, Terrain::new(3, 0.01).unwrap(), start).unwrap();
+    let mut plant = Plant::planar(p, Terrain::new(3, 0.01).unwrap(), start).unwrap();
     let e0 = plant.energy().total_j();
     let (mut apexes, mut worst) = (0, 0.0f64);
     while apexes < 6 {
@@ -50,7 +49,7 @@ fn energy_closes_to_1e6_j_over_hops_with_friction_off() {
         } else {
             -3.0 * (s.theta_rad + 0.08) - 0.3 * s.dtheta_rad_per_s
         };
-        let r = plant.advance(current(stance, s.t_s), tau, 1e-3);
+        let r = plant.advance_with_hip_torque(current(stance, s.t_s), tau, 1e-3);
         assert!(!r.fallen && r.rejected.is_none());
         apexes += r
             .events()
@@ -60,8 +59,8 @@ fn energy_closes_to_1e6_j_over_hops_with_friction_off() {
     }
     let e = plant.energy();
     // The test means something: energy went in and out of every store.
-    assert!(e.account.actuator_work_j > 1.0 && e.leg_actuator_work_j.abs() > 1e-3);
-    assert!(e.account.touchdown_j > 0.1 && e.account.liftoff_j > 0.1);
+    assert!(e.actuator_work_j > 1.0 && e.leg_actuator_work_j.abs() > 1e-3);
+    assert!(e.touchdown_j > 0.1 && e.liftoff_j > 0.1);
     eprintln!("energy drift over 6 hops: {worst:.3e} J");
     assert!(worst < 1e-6, "energy drift {worst} J");
 }
@@ -76,7 +75,7 @@ fn energy_closes_with_stick_slip_friction() {
     };
     let p = PlanarParams::HOPPER_2D;
     let law = LegAngleLaw::new(&p, FlightGains::HOPPER_2D);
-    let mut plant = PlanarPlant::new(p, Terrain::new(9, 0.01).unwrap(), start).unwrap();
+    let mut plant = Plant::planar(p, Terrain::new(9, 0.01).unwrap(), start).unwrap();
     let e0 = plant.energy().total_j();
     let mut worst = 0.0f64;
     while plant.state().t_s < 3.0 {
@@ -87,23 +86,32 @@ fn energy_closes_with_stick_slip_friction() {
         } else {
             law.torque_n_m(s.theta_rad, s.dtheta_rad_per_s, s.hip_dx_m_per_s)
         };
-        let r = plant.advance(current(stance, s.t_s), tau, 1e-3);
+        let r = plant.advance_with_hip_torque(current(stance, s.t_s), tau, 1e-3);
         assert!(!r.fallen && r.rejected.is_none());
         worst = worst.max((plant.energy().total_j() - e0).abs());
     }
     let e = plant.energy();
-    let a = &e.account;
-    assert!(a.f1_j > 0.1 && a.f2_j > 0.01 && a.b1_j > 0.1, "{e:?}");
+    assert!(e.f1_j > 0.1 && e.f2_j > 0.01 && e.b1_j > 0.1, "{e:?}");
     assert!(worst < 1e-6, "energy drift {worst} J");
 }
 
-/// Lift-off velocities and apexes of the two plants under the same current, hop by hop.
-fn hops_1d(terrain: Terrain, n: usize) -> Vec<(f64, f64)> {
-    let mut plant = Plant::new(ModelParams::HOPPER_C, terrain, 0.65).unwrap();
+/// The planar robot started upright at rest over `terrain`: with no hip torque θ stays 0.
+fn upright(terrain: Terrain) -> Plant {
+    let start = PlanarStart {
+        apex_m: 0.65,
+        dx_m_per_s: 0.0,
+        theta_rad: 0.0,
+    };
+    Plant::planar(PlanarParams::HOPPER_2D, terrain, start).unwrap()
+}
+
+/// Lift-off velocities and apexes of `plant` under the stance current, hop by hop.
+fn hops(mut plant: Plant, n: usize) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let mut lo = f64::NAN;
     while out.len() < n {
         let s = plant.state();
+        assert_eq!(s.theta_rad, 0.0);
         let r = plant.advance(current(s.phase == Phase::Stance, s.t_s), 1e-3);
         for e in r.events() {
             match e {
@@ -116,82 +124,37 @@ fn hops_1d(terrain: Terrain, n: usize) -> Vec<(f64, f64)> {
     out
 }
 
-fn hops_2d(terrain: Terrain, n: usize) -> Vec<(f64, f64)> {
-    let start = PlanarStart {
-        apex_m: 0.65,
-        dx_m_per_s: 0.0,
-        theta_rad: 0.0,
-    };
-    let mut plant = PlanarPlant::new(PlanarParams::HOPPER_2D, terrain, start).unwrap();
+/// Every control sample's state of both robots over `n_s`.
+fn samples(n_s: f64, terrain: Terrain) -> Vec<(plant_sim::PlantState, plant_sim::PlantState)> {
+    let mut one = Plant::new(ModelParams::HOPPER_C, terrain, 0.65).unwrap();
+    let mut two = upright(terrain);
     let mut out = Vec::new();
-    let mut lo = f64::NAN;
-    while out.len() < n {
-        let s = plant.state();
-        assert_eq!(s.theta_rad, 0.0);
-        let r = plant.advance(current(s.phase == Phase::Stance, s.t_s), 0.0, 1e-3);
-        for e in r.events() {
-            match e {
-                PlantEvent::Liftoff { dl_m_per_s, .. } => lo = dl_m_per_s,
-                PlantEvent::Apex { height_m, .. } => out.push((lo, height_m)),
-                PlantEvent::Touchdown { .. } => {}
-            }
-        }
+    while one.state().t_s < n_s {
+        let s = one.state();
+        out.push((s, two.state()));
+        let u = current(s.phase == Phase::Stance, s.t_s);
+        one.advance(u, 1e-3);
+        two.advance(u, 1e-3);
     }
     out
 }
 
-/// Every control sample of both plants over `n_s`: time, hip height and velocity, carriage, L, L̇.
-fn samples(n_s: f64, terrain: Terrain) -> (Vec<[f64; 7]>, Vec<[f64; 7]>) {
-    let mut one = Plant::new(ModelParams::HOPPER_C, terrain, 0.65).unwrap();
-    let start = PlanarStart {
-        apex_m: 0.65,
-        dx_m_per_s: 0.0,
-        theta_rad: 0.0,
-    };
-    let mut two = PlanarPlant::new(PlanarParams::HOPPER_2D, terrain, start).unwrap();
-    let (mut a, mut b) = (Vec::new(), Vec::new());
-    while one.state().t_s < n_s {
-        let s = one.state();
-        let q = two.state();
-        a.push([
-            s.t_s,
-            s.hip_y_m,
-            s.hip_dy_m_per_s,
-            s.la_m,
-            s.dla_m_per_s,
-            s.l_m,
-            s.dl_m_per_s,
-        ]);
-        b.push([
-            q.t_s,
-            q.hip_y_m,
-            q.hip_dy_m_per_s,
-            q.la_m,
-            q.dla_m_per_s,
-            q.l_m,
-            q.dl_m_per_s,
-        ]);
-        let u = current(s.phase == Phase::Stance, s.t_s);
-        one.advance(u, 1e-3);
-        two.advance(u, 0.0, 1e-3);
-    }
-    (a, b)
-}
-
 #[test]
 fn with_theta_zero_every_sample_of_the_1d_plant_is_reproduced_bit_for_bit() {
-    let (one_d, two_d) = samples(2.5, Terrain::new(7, 0.01).unwrap());
-    assert!(one_d.len() >= 2500);
-    let first_diff = one_d.iter().zip(&two_d).position(|(a, b)| a != b);
+    let both = samples(2.5, Terrain::new(7, 0.01).unwrap());
+    assert!(both.len() >= 2500);
+    // The whole state: the 1D robot's x, ẋ, θ, θ̇ are 0 and so are the upright planar robot's.
+    let first_diff = both.iter().position(|(a, b)| a != b);
     assert_eq!(first_diff, None, "first differing sample");
+    assert!(both.iter().any(|(a, _)| a.phase == Phase::Stance));
 }
 
 #[test]
 fn with_theta_zero_the_1d_plant_is_reproduced_bit_for_bit() {
     let terrain = Terrain::new(5, 0.01).unwrap();
-    let one_d = hops_1d(terrain, 5);
-    let two_d = hops_2d(terrain, 5);
-    // The same arithmetic (see plant_sim::planar::field::R): equal to the last bit, not merely close.
+    let one_d = hops(Plant::new(ModelParams::HOPPER_C, terrain, 0.65).unwrap(), 5);
+    let two_d = hops(upright(terrain), 5);
+    // The same arithmetic (see plant_sim::planar's R): equal to the last bit, not merely close.
     assert_eq!(one_d, two_d);
     assert!(one_d.iter().all(|(lo, apex)| *lo > 0.5 && *apex > 0.55));
 }

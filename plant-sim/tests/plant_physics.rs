@@ -258,19 +258,14 @@ fn recording_does_not_change_the_result() {
     assert!(plain.samples.is_empty());
     let first = rec.samples.first().unwrap();
     let last = rec.samples.last().unwrap();
-    assert_eq!(
-        [first.la_m, first.l_m, first.dla_m_per_s, first.dl_m_per_s],
-        td
-    );
-    assert_eq!(
-        [last.la_m, last.l_m, last.dla_m_per_s, last.dl_m_per_s],
-        rec.liftoff
-    );
+    assert_eq!(first.x, td);
+    assert_eq!(last.x, rec.liftoff);
     assert_eq!(last.t_s, rec.stance_time_s);
     let n_periodic = rec.samples.len() - 1;
     assert_eq!(n_periodic, (rec.stance_time_s / 1e-3).floor() as usize + 1);
     for (i, s) in rec.samples[..n_periodic].iter().enumerate() {
         assert!((s.t_s - i as f64 * 1e-3).abs() < 1e-15);
-        assert!(s.l_m <= P.l0_m && s.la_m >= 0.0 && s.la_m <= P.la_max_m);
+        let [la_m, l_m, _, _] = s.x;
+        assert!(l_m <= P.l0_m && la_m >= 0.0 && la_m <= P.la_max_m);
     }
 }

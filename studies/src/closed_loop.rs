@@ -83,7 +83,7 @@ pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyErr
         start_apex_m: schedule.initial_apex_m,
         terrain,
     };
-    run_apex_schedule(&cfg.model, &controller, &schedule.apex_m, &settings)
+    run_apex_schedule(cfg, &controller, &schedule.apex_m, &settings)
         .map_err(|e| StudyError::Runtime(e.to_string()))
 }
 

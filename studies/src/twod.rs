@@ -13,9 +13,8 @@ use control::HopperConfig;
 use control::controller::ControllerKind;
 use control::planar::controller::{EnergyTarget, PlanarController};
 use plant_sim::Terrain;
-use plant_sim::planar::PlanarStart;
-use plant_sim::planar::closed_loop::{
-    PlanarLoopSettings, PlanarRun, PlanarSample, run_planar_schedule,
+use plant_sim::closed_loop::{
+    HopRecord, LoopSettings, PlanarHop, RunResult, Sample, run_apex_schedule_traced,
 };
 use serde_json::json;
 use std::path::PathBuf;
@@ -40,7 +39,7 @@ pub struct TwoDOptions {
 /// A 2D run and its trace (every control sample, thinned for plotting).
 pub struct TwoDResult {
     pub target: EnergyTarget,
-    pub run: PlanarRun,
+    pub run: RunResult,
     /// (t, u, τ, θ) every `TRACE_EVERY` samples.
     pub trace: Vec<[f64; 4]>,
     /// AE of the 1D FF+EFL on the same schedule and terrain.
@@ -80,19 +79,15 @@ pub fn simulate(
         .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
     let terrain = Terrain::new(seed, cfg.sim.terrain_amplitude_m)
         .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
-    let settings = PlanarLoopSettings {
+    let settings = LoopSettings {
         control_period_s: cfg.sim.control_period_s,
-        start: PlanarStart {
-            apex_m: schedule.initial_apex_m,
-            dx_m_per_s: parts.flight.xdot_ref_m_per_s,
-            theta_rad: parts.flight.theta0_rad,
-        },
+        start_apex_m: schedule.initial_apex_m,
         terrain,
     };
     let mut trace = Vec::new();
     let mut n = 0usize;
     let mut hop = 0usize;
-    let mut record = |s: &PlanarSample| {
+    let mut record = |s: &Sample| {
         if n.is_multiple_of(TRACE_EVERY) {
             trace.push([s.state.t_s, s.command.u_a, s.tau_n_m, s.state.theta_rad]);
         }
@@ -104,8 +99,8 @@ pub fn simulate(
             }
         }
     };
-    let run = run_planar_schedule(
-        &params,
+    let run = run_apex_schedule_traced(
+        cfg,
         &controller,
         &schedule.apex_m,
         &settings,
@@ -147,8 +142,10 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
     let progress = Progress::new("2d hops", schedule.apex_m.len());
     let seed = args.seed.unwrap_or(cfg.sim.seed);
     let r = simulate(&cfg, &schedule, seed, target, Some(&progress))?;
-    if let Some(hop) = r.run.stopped_at {
-        eprintln!("warning: the run ended early at hop {hop} (stopped hopping or fell)");
+    if let Some(hop) = r.run.stalled_at {
+        eprintln!(
+            "warning: the hopper stopped hopping (or fell) at hop {hop}: the hops from there count as ground + L0"
+        );
     }
     let name = target.name();
     let csv_path = dir.join(format!("2d-{name}.csv"));
@@ -173,7 +170,12 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
     Ok(())
 }
 
-fn hops_csv(r: &PlanarRun, l0_m: f64) -> Csv {
+/// The planar part of a hop of the 2D run.
+fn planar(h: &HopRecord) -> PlanarHop {
+    h.planar.unwrap_or_default()
+}
+
+fn hops_csv(r: &RunResult, l0_m: f64) -> Csv {
     let mut csv = Csv::new(&[
         "hop",
         "ground_m",
@@ -190,19 +192,20 @@ fn hops_csv(r: &PlanarRun, l0_m: f64) -> Csv {
     ]);
     for (i, h) in r.hops.iter().enumerate() {
         debug_assert!(h.clearance_m > 0.0 || l0_m > 0.0);
+        let p = planar(h);
         csv.row(&[
             i as f64,
             h.ground_m,
             h.desired_apex_m,
             h.achieved_apex_m,
             h.clearance_m,
-            h.planned_target_m,
+            p.planned_target_m,
             h.u_ff_a,
             h.mean_current_a,
-            h.touchdown_theta_rad,
-            h.takeoff_theta_rad,
-            h.touchdown_dtheta_rad_per_s,
-            h.mean_forward_speed_m_per_s,
+            p.touchdown_theta_rad,
+            p.takeoff_theta_rad,
+            p.touchdown_dtheta_rad_per_s,
+            p.mean_forward_speed_m_per_s,
         ]);
     }
     csv
@@ -221,16 +224,17 @@ fn print_table(r: &TwoDResult) {
         " hop  ground_mm  desired_m  achieved_m  err/clear_%  target_m  td_deg  to_deg  speed_m_s  mean_u_a"
     );
     for (i, h) in r.run.hops.iter().enumerate() {
+        let p = planar(h);
         println!(
             "{i:4}  {:9.2}  {:9.4}  {:10.4}  {:11.2}  {:8.4}  {:6.2}  {:6.2}  {:9.3}  {:8.3}",
             1e3 * h.ground_m,
             h.desired_apex_m,
             h.achieved_apex_m,
             100.0 * h.relative_error(),
-            h.planned_target_m,
-            h.touchdown_theta_rad.to_degrees(),
-            h.takeoff_theta_rad.to_degrees(),
-            h.mean_forward_speed_m_per_s,
+            p.planned_target_m,
+            p.touchdown_theta_rad.to_degrees(),
+            p.takeoff_theta_rad.to_degrees(),
+            p.mean_forward_speed_m_per_s,
             h.mean_current_a,
         );
     }
@@ -248,8 +252,7 @@ fn print_table(r: &TwoDResult) {
 
 fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), StudyError> {
     let hops = &r.run.hops;
-    let per_hop =
-        |f: &dyn Fn(&plant_sim::planar::closed_loop::PlanarHop) -> f64| plot::per_hop(hops, f);
+    let per_hop = |f: &dyn Fn(&HopRecord) -> f64| plot::per_hop(hops, f);
     let ground = plot::terrain_steps(hops.iter().map(|h| h.ground_m), l0_m);
     let label = match r.target {
         EnergyTarget::Naive => "2D, naive FF+EFL (Fig. 13)",
@@ -300,19 +303,19 @@ fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), StudyEr
         vec![
             Series::new(
                 "touchdown θ",
-                per_hop(&|h| h.touchdown_theta_rad.to_degrees()),
+                per_hop(&|h| planar(h).touchdown_theta_rad.to_degrees()),
                 Style::LineDot,
                 plot::BLUE,
             ),
             Series::new(
                 "take-off θ",
-                per_hop(&|h| h.takeoff_theta_rad.to_degrees()),
+                per_hop(&|h| planar(h).takeoff_theta_rad.to_degrees()),
                 Style::LineDot,
                 plot::ORANGE,
             ),
             Series::new(
                 "−(take-off θ)",
-                per_hop(&|h| -h.takeoff_theta_rad.to_degrees()),
+                per_hop(&|h| -planar(h).takeoff_theta_rad.to_degrees()),
                 Style::Dashed,
                 plot::GREY,
             ),

@@ -11,8 +11,7 @@ use control::HopperConfig;
 use control::planar::controller::{EnergyTarget, PlanarController};
 use launcher::{Stack, StackSpec};
 use plant_sim::Terrain;
-use plant_sim::planar::PlanarStart;
-use plant_sim::planar::closed_loop::{PlanarLoopSettings, PlanarRun, run_planar_schedule};
+use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -38,7 +37,7 @@ fn tolerant_2d_config() -> PathBuf {
 }
 
 /// `hopper study 2d --corrected` in process over the first `n` hops of the study schedule.
-fn in_process(cfg: &HopperConfig, n: usize) -> PlanarRun {
+fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
     let (initial_apex_m, apex_m) = common::study_schedule();
     let (params, flight) = (cfg.planar_params().unwrap(), cfg.planar.unwrap().flight);
     let controller = PlanarController::new(
@@ -49,16 +48,12 @@ fn in_process(cfg: &HopperConfig, n: usize) -> PlanarRun {
         EnergyTarget::Corrected,
     )
     .unwrap();
-    let settings = PlanarLoopSettings {
+    let settings = LoopSettings {
         control_period_s: cfg.sim.control_period_s,
-        start: PlanarStart {
-            apex_m: initial_apex_m,
-            dx_m_per_s: flight.xdot_ref_m_per_s,
-            theta_rad: flight.theta0_rad,
-        },
+        start_apex_m: initial_apex_m,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
     };
-    run_planar_schedule(&params, &controller, &apex_m[..n], &settings, &mut |_| {}).unwrap()
+    run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
 
 #[test]
@@ -94,8 +89,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     let last = last.expect("a state sample");
     let reference = in_process(&cfg, HOPS);
     assert_eq!(
-        reference.hops.len(),
-        HOPS,
+        reference.stalled_at, None,
         "the in-process run made every hop"
     );
 

@@ -412,7 +412,7 @@ fn numeric_rows(h: &HopArgs, cfg: &HopperConfig, dt_s: f64) -> Result<Vec<Row>, 
         .iter()
         .map(|s| Row {
             t_s: s.t_s,
-            x: [s.la_m, s.l_m, s.dla_m_per_s, s.dl_m_per_s],
+            x: s.x,
             mode: s.mode,
         })
         .collect();

@@ -22,7 +22,6 @@ use clap::Parser;
 use control::HopperConfig;
 use plant_sim::emulator::clock::Deadlines;
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
-use plant_sim::planar::{PlanarPlant, PlanarStart};
 use plant_sim::{Plant, Terrain};
 use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
@@ -136,22 +135,8 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     };
     let bad_plant =
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
-    let emulator = match (model.planar, model.planar_params()) {
-        (Some(p), Some(params)) => {
-            let start = PlanarStart {
-                apex_m: args.start_apex_m,
-                dx_m_per_s: p.flight.xdot_ref_m_per_s,
-                theta_rad: p.flight.theta0_rad,
-            };
-            let plant = PlanarPlant::new(params, terrain, start).map_err(bad_plant)?;
-            Emulator::new_planar(plant, &cfg)
-        }
-        _ => {
-            let plant = Plant::new(model.model, terrain, args.start_apex_m).map_err(bad_plant)?;
-            Emulator::new(plant, &cfg)
-        }
-    }
-    .map_err(|e| Failure::Input(e.to_string()))?;
+    let plant = Plant::from_config(&model, terrain, args.start_apex_m).map_err(bad_plant)?;
+    let emulator = Emulator::new(plant, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
     Ok(Setup {
         emulator,
@@ -174,7 +159,7 @@ fn run(args: &Args) -> Result<(), Failure> {
     // SCHED_FIFO for this (single-threaded) process, so that a loaded machine does not push
     // the 1 ms ticks around.
     args.helper.enter_fifo()?;
-    let planar = emulator.planar_state().is_some();
+    let planar = emulator.is_planar();
     if !planar && (layout.leg_angle.is_some() || layout.boom_encoder.is_some()) {
         eprintln!(
             "hopper-sim: note: the leg_angle / boom_encoder nodes are configured but not emulated (1D plant)"

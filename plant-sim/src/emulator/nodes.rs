@@ -1,7 +1,7 @@
-//! The robot's CAN nodes around the plant: the actuator drive, the leg encoder and the body
-//! encoder, frame in, frames out. Around the planar plant ([`Emulator::new_planar`]) also the
-//! leg-angle drive (its torque through the gear is the hip torque; its encoder the leg angle) and
-//! the boom encoder (forward hip travel).
+//! The robot's CAN nodes around the plant and what they receive: the actuator drive, the leg
+//! encoder and the body encoder. Around the planar robot also the leg-angle drive (its torque
+//! through the gear is the hip torque; its encoder the leg angle) and the boom encoder (forward
+//! hip travel). What the nodes send is [`super::send`]'s.
 //!
 //! No I/O and no clock: [`Emulator::handle`] takes one received bus event at the current
 //! simulated time, [`Emulator::step`] advances the plant one tick and writes the frames the nodes
@@ -13,16 +13,10 @@ use can_driver::layout::{CanLayout, RotaryAxisSection};
 use can_driver::units::AxisUnits;
 use control::{CurrentLimits, ModelParams};
 
-use crate::emulator::drive::{AxisState, Drive, DriveRefusal};
+use crate::emulator::drive::{Drive, DriveRefusal};
+use crate::emulator::send::Outbox;
 use crate::emulator::stats::EmulatorStats;
-use crate::planar::PlanarPlant;
 use crate::{Plant, PlantState};
-
-/// Most frames the nodes send in one tick: 5 estimates, 5 heartbeats, 1 Iq (and room to spare).
-pub const OUTBOX_CAPACITY: usize = 12;
-
-/// The frames of one tick, in a fixed array (the loop allocates nothing).
-pub type Outbox = can_driver::FrameBatch<OUTBOX_CAPACITY>;
 
 /// What became of one received event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,27 +45,20 @@ pub enum EmulatorError {
     Layout(String),
 }
 
-/// Node ids and units of the three emulated nodes.
+/// Node id and units of one emulated node.
 #[derive(Debug, Clone, Copy)]
-struct Node {
-    id: u8,
-    units: AxisUnits,
-}
-
-/// The plant the nodes sit on.
-#[derive(Debug, Clone)]
-enum SimPlant {
-    OneD(Plant),
-    Planar(PlanarPlant),
+pub(super) struct Node {
+    pub id: u8,
+    pub units: AxisUnits,
 }
 
 /// The planar robot's extra nodes: the leg-angle drive and the boom encoder.
 #[derive(Debug, Clone, Copy)]
-struct PlanarNodes {
-    angle: Node,
-    angle_axis: RotaryAxisSection,
-    angle_drive: Drive,
-    boom: Node,
+pub(super) struct PlanarNodes {
+    pub angle: Node,
+    pub angle_axis: RotaryAxisSection,
+    pub angle_drive: Drive,
+    pub boom: Node,
 }
 
 /// What one tick of the plant did (the binary only counts it).
@@ -86,29 +73,35 @@ pub struct Ticked {
 /// The emulated nodes and the plant they sit on.
 #[derive(Debug, Clone)]
 pub struct Emulator {
-    plant: SimPlant,
+    plant: Plant,
     decoder: Decoder,
-    actuator: Node,
-    leg: Node,
-    body: Node,
-    drive: Drive,
-    planar: Option<PlanarNodes>,
-    kt_nm_per_a: f64,
+    pub(super) actuator: Node,
+    pub(super) leg: Node,
+    pub(super) body: Node,
+    pub(super) drive: Drive,
+    pub(super) planar: Option<PlanarNodes>,
+    pub(super) kt_nm_per_a: f64,
     limits: CurrentLimits,
-    l0_m: f64,
+    pub(super) l0_m: f64,
     dt_s: f64,
     ticks_per_heartbeat: u64,
     ticks_per_iq: u64,
-    stats: EmulatorStats,
+    pub(super) stats: EmulatorStats,
 }
 
 impl Emulator {
-    /// Around the 1D plant (a leg-angle or boom node in the layout is not emulated).
+    /// Around the plant. Around the 1D robot a leg-angle or boom node in the layout is not
+    /// emulated; the planar robot needs both (`leg_angle` and `boom_encoder`).
     pub fn new(plant: Plant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
-        Emulator::build(SimPlant::OneD(plant), cfg)
+        let planar = plant.is_planar();
+        let mut emu = Emulator::build(plant, cfg)?;
+        if planar {
+            emu.planar = Some(planar_nodes(&cfg.layout)?);
+        }
+        Ok(emu)
     }
 
-    fn build(plant: SimPlant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
+    fn build(plant: Plant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
         let layout = &cfg.layout;
         layout
             .validate("CAN layout")
@@ -139,43 +132,9 @@ impl Emulator {
         })
     }
 
-    /// Around the planar plant: the layout must have the `leg_angle` and `boom_encoder` nodes.
-    pub fn new_planar(plant: PlanarPlant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
-        let layout = &cfg.layout;
-        let missing = |s: &str| {
-            EmulatorError::Layout(format!(
-                "the planar plant needs a [{s}] section (see config/can-2d.toml)"
-            ))
-        };
-        let angle_axis = layout.leg_angle.ok_or_else(|| missing("leg_angle"))?;
-        let boom = layout.boom_encoder.ok_or_else(|| missing("boom_encoder"))?;
-        let mut emu = Emulator::build(SimPlant::Planar(plant), cfg)?;
-        let units = |u: Result<AxisUnits, _>| {
-            u.map_err(|e: can_driver::units::UnitsError| {
-                EmulatorError::Layout(format!("units: {e}"))
-            })
-        };
-        emu.planar = Some(PlanarNodes {
-            angle: Node {
-                id: angle_axis.node_id,
-                units: units(angle_axis.units())?,
-            },
-            angle_axis,
-            angle_drive: Drive::new(layout.timing.watchdog_s),
-            boom: Node {
-                id: boom.node_id,
-                units: units(boom.units())?,
-            },
-        });
-        Ok(emu)
-    }
-
-    /// The planar plant's state (None around the 1D plant).
-    pub fn planar_state(&self) -> Option<crate::planar::PlanarState> {
-        match &self.plant {
-            SimPlant::OneD(_) => None,
-            SimPlant::Planar(p) => Some(p.state()),
-        }
+    /// Whether the plant is the planar robot (with the leg-angle drive and the boom encoder).
+    pub fn is_planar(&self) -> bool {
+        self.planar.is_some()
     }
 
     /// The leg-angle drive of the planar robot.
@@ -184,10 +143,7 @@ impl Emulator {
     }
 
     fn t_s(&self) -> f64 {
-        match &self.plant {
-            SimPlant::OneD(p) => p.state().t_s,
-            SimPlant::Planar(p) => p.state().t_s,
-        }
+        self.plant.state().t_s
     }
 
     /// The tick: one encoder period.
@@ -195,28 +151,8 @@ impl Emulator {
         self.dt_s
     }
 
-    /// The plant's state; around the planar plant its vertical part (hip height, leg, carriage).
     pub fn plant_state(&self) -> PlantState {
-        match &self.plant {
-            SimPlant::OneD(p) => p.state(),
-            SimPlant::Planar(p) => {
-                let s = p.state();
-                PlantState {
-                    t_s: s.t_s,
-                    phase: s.phase,
-                    hip_y_m: s.hip_y_m,
-                    hip_dy_m_per_s: s.hip_dy_m_per_s,
-                    la_m: s.la_m,
-                    dla_m_per_s: s.dla_m_per_s,
-                    l_m: s.l_m,
-                    dl_m_per_s: s.dl_m_per_s,
-                    ground_m: s.ground_m,
-                    step: s.step,
-                    carriage: s.carriage,
-                    leg: s.leg,
-                }
-            }
-        }
+        self.plant.state()
     }
 
     pub fn drive(&self) -> &Drive {
@@ -225,7 +161,7 @@ impl Emulator {
 
     pub fn stats(&self) -> EmulatorStats {
         let mut s = self.stats;
-        s.rejected.set_decode(&self.decoder.stats());
+        s.rejected.codec = self.decoder.stats();
         s.watchdog_trips =
             self.drive.watchdog_trips() + self.planar.map_or(0, |p| p.angle_drive.watchdog_trips());
         s.sim_time_s = self.t_s();
@@ -343,18 +279,10 @@ impl Emulator {
         }
         let u_a = self.plant_current_a();
         let tau_n_m = self.hip_torque_n_m();
-        let ticked = match &mut self.plant {
-            SimPlant::OneD(p) => Ticked {
-                rejected: p.advance(u_a, self.dt_s).rejected.is_some(),
-                fallen: false,
-            },
-            SimPlant::Planar(p) => {
-                let r = p.advance(u_a, tau_n_m, self.dt_s);
-                Ticked {
-                    rejected: r.rejected.is_some(),
-                    fallen: r.fallen,
-                }
-            }
+        let report = self.plant.advance_with_hip_torque(u_a, tau_n_m, self.dt_s);
+        let ticked = Ticked {
+            rejected: report.rejected.is_some(),
+            fallen: report.fallen,
         };
         if ticked.rejected {
             self.stats.plant_rejections += 1;
@@ -379,75 +307,27 @@ impl Emulator {
             .is_some_and(|p| p.angle_drive.trip_watchdog());
         self.drive.trip_watchdog() | angle
     }
+}
 
-    /// The current encoder estimates of every node.
-    pub fn write_estimates(&mut self, out: &mut Outbox) {
-        let s = self.plant_state();
-        let estimates = [
-            (self.actuator, s.la_m, s.dla_m_per_s),
-            (self.leg, self.l0_m - s.l_m, -s.dl_m_per_s),
-            (self.body, s.hip_y_m, s.hip_dy_m_per_s),
-        ];
-        let planar = match (&self.plant, self.planar) {
-            (SimPlant::Planar(p), Some(n)) => {
-                let s = p.state();
-                Some([
-                    (n.angle, s.theta_rad, s.dtheta_rad_per_s),
-                    (n.boom, s.hip_x_m, s.hip_dx_m_per_s),
-                ])
-            }
-            _ => None,
-        };
-        for (node, x_m, v_m_per_s) in estimates.into_iter().chain(planar.into_iter().flatten()) {
-            let msg = Message::EncoderEstimates {
-                pos_rev: node.units.rev_from_m(x_m) as f32,
-                vel_rev_s: node.units.rev_per_s_from_m_per_s(v_m_per_s) as f32,
-            };
-            self.send(out, node.id, msg);
-        }
-    }
-
-    /// Get_Iq: the setpoint the torque asks for and the (ideal current loop's) measured current
-    /// after clamping, both in the motor's sense.
-    fn write_iq(&mut self, out: &mut Outbox, applied_u_a: f64) {
-        let setpoint_a = self.drive.torque_nm() / self.kt_nm_per_a;
-        let applied_torque_nm = self.actuator.units.torque_nm_from_current_a(applied_u_a);
-        let msg = Message::Iq {
-            setpoint_a: setpoint_a as f32,
-            measured_a: (applied_torque_nm / self.kt_nm_per_a) as f32,
-        };
-        self.send(out, self.actuator.id, msg);
-    }
-
-    /// A Heartbeat from every node: the actuator's state and errors; the encoders are idle axes.
-    pub fn write_heartbeats(&mut self, out: &mut Outbox) {
-        let beat = |state: AxisState, axis_error: u32| Message::Heartbeat {
-            axis_error,
-            axis_state: state.code() as u8,
-            procedure_result: 0,
-            trajectory_done: 0,
-        };
-        let act = beat(self.drive.state(), self.drive.axis_error());
-        self.send(out, self.actuator.id, act);
-        if let Some(p) = self.planar {
-            let d = p.angle_drive;
-            self.send(out, p.angle.id, beat(d.state(), d.axis_error()));
-        }
-        let boom = self.planar.map(|p| p.boom.id);
-        for id in [Some(self.leg.id), Some(self.body.id), boom]
-            .into_iter()
-            .flatten()
-        {
-            self.send(out, id, beat(AxisState::Idle, 0));
-        }
-    }
-
-    fn send(&mut self, out: &mut Outbox, node_id: u8, msg: Message) {
-        match msg.encode(node_id) {
-            Ok(f) if out.push(f) => {}
-            _ => self.stats.encode_errors += 1,
-        }
-    }
+/// The planar robot's nodes of `layout`: it must have the `leg_angle` and `boom_encoder` nodes.
+fn planar_nodes(layout: &CanLayout) -> Result<PlanarNodes, EmulatorError> {
+    let missing = |s: &str| {
+        EmulatorError::Layout(format!(
+            "the planar plant needs a [{s}] section (see config/can-2d.toml)"
+        ))
+    };
+    let angle_axis = layout.leg_angle.ok_or_else(|| missing("leg_angle"))?;
+    let boom = layout.boom_encoder.ok_or_else(|| missing("boom_encoder"))?;
+    let node = |id, u: Result<AxisUnits, can_driver::units::UnitsError>| {
+        let units = u.map_err(|e| EmulatorError::Layout(format!("units: {e}")))?;
+        Ok(Node { id, units })
+    };
+    Ok(PlanarNodes {
+        angle: node(angle_axis.node_id, angle_axis.units())?,
+        angle_axis,
+        angle_drive: Drive::new(layout.timing.watchdog_s),
+        boom: node(boom.node_id, boom.units())?,
+    })
 }
 
 /// An axis command for a drive (the actuator, or the planar robot's leg-angle axis).
@@ -468,50 +348,12 @@ fn apply_to_drive(drive: &mut Drive, message: Message, t_s: f64) -> Result<(), D
 #[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
-    use crate::Terrain;
+    use crate::emulator::drive::AxisState;
+    use crate::emulator::test_rig::{
+        arm, config, decoded, emulator, frame, planar_layout, planar_plant, plant,
+    };
     use can_driver::CanFrame;
-    use can_driver::cansimple::{axis_state, decode};
-    use control::HopperConfig;
-
-    const APEX_M: f64 = 0.62;
-
-    fn plant() -> Plant {
-        Plant::new(
-            ModelParams::HOPPER_C,
-            Terrain::new(7, 0.01).unwrap(),
-            APEX_M,
-        )
-        .unwrap()
-    }
-
-    fn config() -> EmulatorConfig {
-        EmulatorConfig {
-            layout: CanLayout::embedded().unwrap(),
-            params: ModelParams::HOPPER_C,
-            limits: HopperConfig::HOPPER_C.limits,
-        }
-    }
-
-    fn emulator() -> Emulator {
-        Emulator::new(plant(), &config()).unwrap()
-    }
-
-    fn frame(node: u8, msg: Message) -> BusEvent {
-        BusEvent::Frame(msg.encode(node).unwrap())
-    }
-
-    fn arm(emu: &mut Emulator) {
-        let state = axis_state::CLOSED_LOOP_CONTROL;
-        assert_eq!(
-            emu.handle(&frame(1, Message::SetAxisState { state })),
-            Handled::Applied
-        );
-    }
-
-    /// (node, message) of every frame in the outbox.
-    fn decoded(out: &Outbox) -> Vec<(u8, Message)> {
-        out.frames().map(|f| decode(f).unwrap()).collect()
-    }
+    use can_driver::cansimple::axis_state;
 
     #[test]
     fn the_plant_gets_torque_over_kt_in_closed_loop_only() {
@@ -543,119 +385,6 @@ mod tests {
             "the current moved the carriage"
         );
         assert_eq!(emu.stats().rejected.not_in_closed_loop, 1);
-    }
-
-    #[test]
-    fn estimates_decode_to_the_plant_state_through_the_units() {
-        let layout = CanLayout::embedded().unwrap();
-        let (act, leg, body) = (
-            layout.actuator.units().unwrap(),
-            layout.leg_encoder.units().unwrap(),
-            layout.body_encoder.units().unwrap(),
-        );
-        let mut emu = emulator();
-        let mut out = Outbox::default();
-        arm(&mut emu);
-        let mut stance_ticks = 0;
-        for _ in 0..600 {
-            emu.handle(&frame(1, Message::SetInputTorque { torque_nm: 0.4 }));
-            emu.step(&mut out);
-            let s = emu.plant_state();
-            stance_ticks += usize::from(s.l_m < ModelParams::HOPPER_C.l0_m);
-            for (node, msg) in decoded(&out) {
-                let Message::EncoderEstimates { pos_rev, vel_rev_s } = msg else {
-                    continue;
-                };
-                let (units, x_m, v) = match node {
-                    1 => (act, s.la_m, s.dla_m_per_s),
-                    2 => (leg, ModelParams::HOPPER_C.l0_m - s.l_m, -s.dl_m_per_s),
-                    3 => (body, s.hip_y_m, s.hip_dy_m_per_s),
-                    other => panic!("estimate from node {other}"),
-                };
-                // f32 on the wire: relative 2^-24 of the revolutions, in metres.
-                let tol = |x: f64| 1e-6 * (units.rev_from_m(x).abs() + 1.0) * 0.05;
-                assert!((units.m_from_rev(f64::from(pos_rev)) - x_m).abs() <= tol(x_m));
-                assert!((units.m_per_s_from_rev_per_s(f64::from(vel_rev_s)) - v).abs() <= tol(v));
-            }
-        }
-        assert!(
-            stance_ticks > 0,
-            "the run must include stance so the leg encoder moves"
-        );
-    }
-
-    #[test]
-    fn each_tick_sends_three_estimates_iq_every_10_and_heartbeats_every_100() {
-        let mut emu = emulator();
-        let mut out = Outbox::default();
-        let (mut estimates, mut iq, mut beats) = ([0u32; 4], 0, [0u32; 4]);
-        for _ in 0..1000 {
-            emu.step(&mut out);
-            for (node, msg) in decoded(&out) {
-                match msg {
-                    Message::EncoderEstimates { .. } => estimates[usize::from(node)] += 1,
-                    Message::Iq { .. } => iq += 1,
-                    Message::Heartbeat { .. } => beats[usize::from(node)] += 1,
-                    other => panic!("unexpected {other:?}"),
-                }
-            }
-        }
-        assert_eq!(estimates, [0, 1000, 1000, 1000]);
-        assert_eq!(iq, 100);
-        assert_eq!(beats, [0, 10, 10, 10]);
-    }
-
-    #[test]
-    fn the_watchdog_idles_the_drive_and_heartbeats_carry_its_error() {
-        let mut emu = emulator();
-        let mut out = Outbox::default();
-        arm(&mut emu);
-        emu.handle(&frame(1, Message::SetInputTorque { torque_nm: 0.5 }));
-        let watchdog_ticks = (0.05 / 0.001) as usize;
-        for _ in 0..watchdog_ticks {
-            emu.step(&mut out);
-            assert_eq!(emu.drive().state(), AxisState::ClosedLoopControl);
-        }
-        let mut last_beat = None;
-        let mut last_iq = None;
-        for _ in 0..100 {
-            emu.step(&mut out);
-            for (node, msg) in decoded(&out) {
-                match msg {
-                    Message::Heartbeat { .. } if node == 1 => last_beat = Some(msg),
-                    Message::Iq { .. } => last_iq = Some(msg),
-                    _ => {}
-                }
-            }
-        }
-        assert_eq!(emu.drive().torque_nm(), 0.0);
-        let Some(Message::Heartbeat {
-            axis_error,
-            axis_state,
-            ..
-        }) = last_beat
-        else {
-            panic!("no heartbeat");
-        };
-        assert_eq!(
-            (axis_error, u32::from(axis_state)),
-            (0x800, axis_state::IDLE)
-        );
-        assert_eq!(
-            last_iq,
-            Some(Message::Iq {
-                setpoint_a: 0.0,
-                measured_a: 0.0
-            })
-        );
-        assert_eq!(emu.stats().watchdog_trips, 1);
-        // Clear_Errors and re-arming bring it back.
-        assert_eq!(
-            emu.handle(&frame(1, Message::ClearErrors { identify: 0 })),
-            Handled::Applied
-        );
-        arm(&mut emu);
-        assert_eq!(emu.drive().axis_error(), 0);
     }
 
     #[test]
@@ -696,13 +425,13 @@ mod tests {
             r.unsupported_state,
             r.not_an_axis,
             r.node_to_host_messages,
-            r.unknown_nodes,
-            r.non_finite,
-            r.wrong_lengths,
-            r.unknown_commands,
-            r.extended_ids,
-            r.remote_requests,
-            r.error_frames,
+            r.codec.unknown_nodes,
+            r.codec.non_finite,
+            r.codec.wrong_lengths,
+            r.codec.unknown_commands,
+            r.codec.extended_ids,
+            r.codec.remote_requests,
+            r.codec.error_frames,
         ];
         assert_eq!(each, [1; 10]);
         assert_eq!(s.bus_off_events, 1);
@@ -734,21 +463,6 @@ mod tests {
         assert!(!emu.is_torque_command(&nan));
     }
 
-    fn planar_layout() -> CanLayout {
-        CanLayout::from_toml_str(include_str!("../../../config/can-2d.toml"), "can-2d").unwrap()
-    }
-
-    fn planar_plant() -> PlanarPlant {
-        use crate::planar::PlanarStart;
-        let start = PlanarStart {
-            apex_m: APEX_M,
-            dx_m_per_s: 0.66,
-            theta_rad: -0.08,
-        };
-        let params = control::planar::PlanarParams::HOPPER_2D;
-        PlanarPlant::new(params, Terrain::new(7, 0.01).unwrap(), start).unwrap()
-    }
-
     #[test]
     fn the_planar_emulator_gives_the_leg_angle_torque_through_the_gear_and_reports_five_nodes() {
         let layout = planar_layout();
@@ -757,7 +471,7 @@ mod tests {
             layout: layout.clone(),
             ..config()
         };
-        let mut emu = Emulator::new_planar(planar_plant(), &cfg).unwrap();
+        let mut emu = Emulator::new(planar_plant(), &cfg).unwrap();
         let mut reference = planar_plant();
         let mut out = Outbox::default();
         arm(&mut emu);
@@ -777,25 +491,25 @@ mod tests {
             emu.handle(&frame(1, Message::SetInputTorque { torque_nm: 0.3 }));
             emu.step(&mut out);
             let tau = f64::from(motor_nm) * axis.gear_ratio;
-            reference.advance(0.3f32 as f64 / kt, tau, 0.001);
+            reference.advance_with_hip_torque(0.3f32 as f64 / kt, tau, 0.001);
             for (node, msg) in decoded(&out) {
                 if let Message::EncoderEstimates { pos_rev, .. } = msg {
                     estimates[usize::from(node)] += 1;
                     if node == axis.node_id {
                         let u = axis.units().unwrap();
                         let theta = u.m_from_rev(f64::from(pos_rev));
-                        let want = emu.planar_state().unwrap().theta_rad;
+                        let want = emu.plant_state().theta_rad;
                         assert!((theta - want).abs() < 1e-6, "{theta} vs {want}");
                     }
                 }
             }
         }
-        assert_eq!(emu.planar_state().unwrap(), reference.state());
+        assert_eq!(emu.plant_state(), reference.state());
         assert_eq!(estimates, [0, 400, 400, 400, 400, 400]);
         // The hip torque swung the leg: θ moved away from its start.
-        assert!((emu.planar_state().unwrap().theta_rad + 0.08).abs() > 0.01);
+        assert!((emu.plant_state().theta_rad + 0.08).abs() > 0.01);
         // A 1D layout cannot carry the planar plant.
-        assert!(Emulator::new_planar(planar_plant(), &config()).is_err());
+        assert!(Emulator::new(planar_plant(), &config()).is_err());
     }
 
     #[test]
@@ -803,7 +517,7 @@ mod tests {
         let layout = planar_layout();
         let id = layout.leg_angle.unwrap().node_id;
         let cfg = EmulatorConfig { layout, ..config() };
-        let mut emu = Emulator::new_planar(planar_plant(), &cfg).unwrap();
+        let mut emu = Emulator::new(planar_plant(), &cfg).unwrap();
         let mut out = Outbox::default();
         let state = axis_state::CLOSED_LOOP_CONTROL;
         emu.handle(&frame(id, Message::SetAxisState { state }));

@@ -4,17 +4,14 @@
 use can_driver::cansimple::DecodeStats;
 use serde::Serialize;
 
-/// Frames not acted on, by reason. The first block mirrors the codec's [`DecodeStats`]; the
-/// second holds well-formed messages the emulated drives do not act on.
+/// Frames not acted on, by reason: the codec's rejections ([`DecodeStats`], counted by the
+/// decoder, the one place they are counted), then well-formed messages the emulated drives do
+/// not act on.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct Rejections {
-    pub error_frames: u64,
-    pub extended_ids: u64,
-    pub remote_requests: u64,
-    pub unknown_commands: u64,
-    pub wrong_lengths: u64,
-    pub non_finite: u64,
-    pub unknown_nodes: u64,
+    /// Malformed frames, or frames for a node not in the layout.
+    #[serde(flatten)]
+    pub codec: DecodeStats,
     /// A message only a node sends (Heartbeat, encoder estimates, Iq) arrived at the node.
     pub node_to_host_messages: u64,
     /// Set_Axis_State or Set_Input_Torque for an encoder, which has no motor.
@@ -31,35 +28,13 @@ pub struct Rejections {
 
 impl Rejections {
     pub fn total(&self) -> u64 {
-        self.decode_total()
+        self.codec.rejected()
             + self.node_to_host_messages
             + self.not_an_axis
             + self.not_emulated
             + self.unsupported_state
             + self.error_latched
             + self.not_in_closed_loop
-    }
-
-    /// Rejections by the codec (malformed, or for a node not in the layout).
-    pub fn decode_total(&self) -> u64 {
-        self.error_frames
-            + self.extended_ids
-            + self.remote_requests
-            + self.unknown_commands
-            + self.wrong_lengths
-            + self.non_finite
-            + self.unknown_nodes
-    }
-
-    /// Takes the codec's counters (the decoder is the one place they are counted).
-    pub fn set_decode(&mut self, d: &DecodeStats) {
-        self.error_frames = d.error_frames;
-        self.extended_ids = d.extended_ids;
-        self.remote_requests = d.remote_requests;
-        self.unknown_commands = d.unknown_commands;
-        self.wrong_lengths = d.wrong_lengths;
-        self.non_finite = d.non_finite;
-        self.unknown_nodes = d.unknown_nodes;
     }
 }
 
@@ -100,6 +75,7 @@ impl EmulatorStats {
     /// One human-readable line for the end of a run.
     pub fn summary_line(&self) -> String {
         let r = &self.rejected;
+        let c = &r.codec;
         format!(
             "hopper-sim: ticks {} (sim {:.3} s), rx {} (applied {}, rejected {}: error_frames {} extended {} remote {} \
              unknown_cmd {} wrong_dlc {} non_finite {} unknown_node {} node_to_host {} not_an_axis {} not_emulated {} \
@@ -110,13 +86,13 @@ impl EmulatorStats {
             self.rx_frames,
             self.applied,
             r.total(),
-            r.error_frames,
-            r.extended_ids,
-            r.remote_requests,
-            r.unknown_commands,
-            r.wrong_lengths,
-            r.non_finite,
-            r.unknown_nodes,
+            c.error_frames,
+            c.extended_ids,
+            c.remote_requests,
+            c.unknown_commands,
+            c.wrong_lengths,
+            c.non_finite,
+            c.unknown_nodes,
             r.node_to_host_messages,
             r.not_an_axis,
             r.not_emulated,

@@ -87,7 +87,7 @@ pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
         start_apex_m: initial_apex_m,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
     };
-    run_apex_schedule(&cfg.model, &controller, &apex_m[..n], &settings).unwrap()
+    run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
 
 /// launcher::config's relaxed config (staleness `stale_cycles`, drive watchdog `watchdog_s`) in
