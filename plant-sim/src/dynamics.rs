@@ -230,24 +230,12 @@ impl HybridField<N> for Field {
             Phase::Flight => (x[Y] - p.l0_m, x[DY]),
         };
         let s = self.spring_compression_m(x);
-        EnergyAccount {
-            kinetic_j: 0.5
-                * (p.ms_kg * x[DY] * x[DY]
-                    + p.mf_kg * dy_foot * dy_foot
-                    + p.me_kg * x[DLA] * x[DLA]),
-            potential_j: p.g_m_per_s2 * (p.ms_kg * x[Y] + p.mf_kg * y_foot),
-            spring_j: 0.5 * p.k_n_per_m * s * s,
-            b1_j: x[E_B1],
-            f1_j: x[E_F1],
-            b2_j: x[E_B2],
-            f2_j: x[E_F2],
-            stop_impacts_j: impacts.stop_impacts_j,
-            touchdown_j: impacts.touchdown_j,
-            liftoff_j: impacts.liftoff_j,
-            rod_stop_j: impacts.rod_stop_j,
-            actuator_work_j: x[W_ACT],
-            leg_actuator_work_j: 0.0,
-        }
+        let kinetic_j = 0.5
+            * (p.ms_kg * x[DY] * x[DY] + p.mf_kg * dy_foot * dy_foot + p.me_kg * x[DLA] * x[DLA]);
+        let potential_j = p.g_m_per_s2 * (p.ms_kg * x[Y] + p.mf_kg * y_foot);
+        let spring_j = 0.5 * p.k_n_per_m * s * s;
+        let flows = [x[W_ACT], 0.0, x[E_B1], x[E_F1], x[E_B2], x[E_F2]];
+        impacts.ledger([kinetic_j, potential_j, spring_j], flows)
     }
 }
 

@@ -60,6 +60,31 @@ pub(crate) struct Impacts {
     pub rod_stop_j: f64,
 }
 
+impl Impacts {
+    /// The energy account from the mechanical energy [kinetic, potential, spring], the flows a
+    /// field integrates in its state [∫ γ u L̇a, ∫ τ θ̇, ∫ b1 L̇a², ∫ f1 |L̇a|, ∫ b2 L̇², ∫ f2 |L̇|]
+    /// and these impacts.
+    pub fn ledger(&self, mech: [f64; 3], flows: [f64; 6]) -> EnergyAccount {
+        let [kinetic_j, potential_j, spring_j] = mech;
+        let [actuator_work_j, leg_actuator_work_j, b1_j, f1_j, b2_j, f2_j] = flows;
+        EnergyAccount {
+            kinetic_j,
+            potential_j,
+            spring_j,
+            b1_j,
+            f1_j,
+            b2_j,
+            f2_j,
+            stop_impacts_j: self.stop_impacts_j,
+            touchdown_j: self.touchdown_j,
+            liftoff_j: self.liftoff_j,
+            rod_stop_j: self.rod_stop_j,
+            actuator_work_j,
+            leg_actuator_work_j,
+        }
+    }
+}
+
 /// A robot's field as the hybrid integrator sees it: the mode rules of [`ModeField`] plus the
 /// robot's inputs, its touchdown and lift-off maps, and what it reports. The 1D field
 /// (`dynamics::Field`) and the planar one (`planar::Field`) implement it; everything else about

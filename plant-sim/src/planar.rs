@@ -289,21 +289,8 @@ impl HybridField<N> for Field {
             Phase::Flight => flight_energy(&self.p, &self.flight_state(x)),
             Phase::Stance => stance_energy(&self.p, &self.stance_state(x), self.mode.ground_m),
         };
-        EnergyAccount {
-            kinetic_j: mech.kinetic_j,
-            potential_j: mech.potential_j,
-            spring_j: mech.spring_j,
-            b1_j: x[E_B1],
-            f1_j: x[E_F1],
-            b2_j: x[E_B2],
-            f2_j: x[E_F2],
-            stop_impacts_j: impacts.stop_impacts_j,
-            touchdown_j: impacts.touchdown_j,
-            liftoff_j: impacts.liftoff_j,
-            rod_stop_j: impacts.rod_stop_j,
-            actuator_work_j: x[W_ACT],
-            leg_actuator_work_j: x[W_TAU],
-        }
+        let flows = [x[W_ACT], x[W_TAU], x[E_B1], x[E_F1], x[E_B2], x[E_F2]];
+        impacts.ledger([mech.kinetic_j, mech.potential_j, mech.spring_j], flows)
     }
 }
 

@@ -186,13 +186,9 @@ impl Plant {
         validate_params(&params)?;
         check_input("step_s", step_s, step_s > 0.0, "must be finite and > 0")?;
         let ground = terrain.ground_m(0);
+        let rule = "must be above ground(0) + l0_m";
         let clears = start_apex_m > ground + params.l0_m;
-        check_input(
-            "start_apex_m",
-            start_apex_m,
-            clears,
-            "must be above ground(0) + l0_m",
-        )?;
+        check_input("start_apex_m", start_apex_m, clears, rule)?;
         let sim = Hybrid1d::at_apex(params, start_apex_m, ground, step_s);
         Ok(Plant::on(Robot::OneD(sim), terrain))
     }
@@ -219,13 +215,9 @@ impl Plant {
             "must be finite and inside ±FALLEN_LEG_RAD",
         )?;
         check_input("dx_m_per_s", start.dx_m_per_s, true, "must be finite")?;
+        let rule = "must put the foot above ground(0)";
         let clears = start.apex_m > ground + params.model.l0_m * th.cos();
-        check_input(
-            "apex_m",
-            start.apex_m,
-            clears,
-            "must put the foot above ground(0)",
-        )?;
+        check_input("apex_m", start.apex_m, clears, rule)?;
         let sim = Hybrid2d::at_apex(params, start, ground, DEFAULT_STEP_S);
         Ok(Plant::on(Robot::Planar(sim), terrain))
     }
