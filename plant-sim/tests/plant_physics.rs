@@ -266,6 +266,6 @@ fn recording_does_not_change_the_result() {
     for (i, s) in rec.samples[..n_periodic].iter().enumerate() {
         assert!((s.t_s - i as f64 * 1e-3).abs() < 1e-15);
         let [la_m, l_m, _, _] = s.x;
-        assert!(l_m <= P.l0_m && la_m >= 0.0 && la_m <= P.la_max_m);
+        assert!(l_m <= P.l0_m && (0.0..=P.la_max_m).contains(&la_m));
     }
 }
