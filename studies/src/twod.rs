@@ -99,14 +99,8 @@ pub fn simulate(
             }
         }
     };
-    let run = run_apex_schedule_traced(
-        cfg,
-        &controller,
-        &schedule.apex_m,
-        &settings,
-        &mut record,
-    )
-    .map_err(|e| StudyError::Runtime(e.to_string()))?;
+    let run = run_apex_schedule_traced(cfg, &controller, &schedule.apex_m, &settings, &mut record)
+        .map_err(|e| StudyError::Runtime(e.to_string()))?;
     if let Some(p) = progress {
         p.tick();
     }
