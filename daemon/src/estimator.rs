@@ -7,7 +7,7 @@
 
 use can_driver::CanFrame;
 use can_driver::cansimple::{DecodeError, DecodeStats, Decoded, Decoder, Message, NodeRole};
-use can_driver::layout::CanLayout;
+use can_driver::layout::{CanLayout, EncoderSection, RotaryAxisSection};
 use can_driver::units::AxisUnits;
 use ipc_types::NodeCode;
 
@@ -65,8 +65,24 @@ pub enum EstimatorError {
     Units(#[from] can_driver::units::UnitsError),
     #[error("CAN layout: {0}")]
     NodeMap(#[from] can_driver::cansimple::NodeMapError),
-    #[error("CAN layout: the planar robot needs a [{0}] section (see config/can-2d.toml)")]
-    MissingPlanarNode(&'static str),
+    #[error(transparent)]
+    MissingPlanarNode(#[from] MissingPlanarNode),
+}
+
+/// A CAN layout without a section the planar robot needs.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("CAN layout: the planar robot needs a [{0}] section (see config/can-2d.toml)")]
+pub struct MissingPlanarNode(pub &'static str);
+
+/// The planar robot's nodes beyond the 1D ones: the leg-angle axis and the boom encoder.
+pub fn planar_nodes(
+    layout: &CanLayout,
+) -> Result<(RotaryAxisSection, EncoderSection), MissingPlanarNode> {
+    let leg_angle = layout.leg_angle.ok_or(MissingPlanarNode("leg_angle"))?;
+    let boom = layout
+        .boom_encoder
+        .ok_or(MissingPlanarNode("boom_encoder"))?;
+    Ok((leg_angle, boom))
 }
 
 /// Decodes frames and keeps the latest estimate of every node. Allocation-free after `new`.
@@ -112,12 +128,7 @@ impl Estimator {
 
     /// The planar robot: also the leg-angle axis and the boom encoder, which the layout must have.
     pub fn new_planar(layout: &CanLayout, l0_m: f64) -> Result<Self, EstimatorError> {
-        let leg_angle = layout
-            .leg_angle
-            .ok_or(EstimatorError::MissingPlanarNode("leg_angle"))?;
-        let boom = layout
-            .boom_encoder
-            .ok_or(EstimatorError::MissingPlanarNode("boom_encoder"))?;
+        let (leg_angle, boom) = planar_nodes(layout)?;
         let mut e = Self::new(layout, l0_m)?;
         e.units[3] = leg_angle.units()?;
         e.units[4] = boom.units()?;

@@ -6,6 +6,7 @@
 //! the actuator's, and its hip torque every cycle, sent *before* the actuator's torque (lock-step
 //! hopper-sim advances on the actuator's, so the hip torque of the cycle is in place by then).
 
+use crate::estimator::{MissingPlanarNode, planar_nodes};
 use can_driver::CanFrame;
 use can_driver::cansimple::{Message, axis_state};
 use can_driver::layout::{CanLayout, RotaryAxisSection};
@@ -20,6 +21,18 @@ fn push(out: &mut Outgoing, f: Option<CanFrame>) {
     if let Some(f) = f {
         out.push(f);
     }
+}
+
+/// Set_Input_Torque of the motor torque `torque_nm` to `node_id`; one that is not finite (as an
+/// f32) is sent as 0.
+fn torque_frame(node_id: u8, torque_nm: f64) -> Option<CanFrame> {
+    let torque_nm = torque_nm as f32;
+    let torque_nm = if torque_nm.is_finite() {
+        torque_nm
+    } else {
+        0.0
+    };
+    Message::SetInputTorque { torque_nm }.encode(node_id).ok()
 }
 
 /// What the drives were last told.
@@ -40,8 +53,8 @@ pub struct Drives {
 pub enum DrivesError {
     #[error("CAN layout: {0}")]
     Units(#[from] UnitsError),
-    #[error("CAN layout: the planar robot needs a [{0}] section (see config/can-2d.toml)")]
-    MissingPlanarNode(&'static str),
+    #[error(transparent)]
+    MissingPlanarNode(#[from] MissingPlanarNode),
 }
 
 impl Drives {
@@ -66,12 +79,7 @@ impl Drives {
 
     /// The planar robot: also the leg-angle axis; Clear_Errors goes to the boom encoder too.
     pub fn new_planar(layout: &CanLayout) -> Result<Self, DrivesError> {
-        let axis = layout
-            .leg_angle
-            .ok_or(DrivesError::MissingPlanarNode("leg_angle"))?;
-        let boom = layout
-            .boom_encoder
-            .ok_or(DrivesError::MissingPlanarNode("boom_encoder"))?;
+        let (axis, boom) = planar_nodes(layout)?;
         axis.units()?;
         let mut d = Self::new(layout)?;
         d.all_ids[3] = axis.node_id;
@@ -86,29 +94,13 @@ impl Drives {
     }
 
     fn torque(&self, u_a: f64) -> Option<CanFrame> {
-        let torque_nm = self.units.torque_nm_from_current_a(u_a) as f32;
-        let torque_nm = if torque_nm.is_finite() {
-            torque_nm
-        } else {
-            0.0
-        };
-        Message::SetInputTorque { torque_nm }
-            .encode(self.actuator_id)
-            .ok()
+        torque_frame(self.actuator_id, self.units.torque_nm_from_current_a(u_a))
     }
 
     /// The leg-angle axis's Set_Input_Torque for hip torque `tau_n_m` (None on the 1D robot).
     fn hip_torque(&self, tau_n_m: f64) -> Option<CanFrame> {
         let axis = self.leg_angle?;
-        let torque_nm = axis.motor_torque_nm_from_joint_n_m(tau_n_m) as f32;
-        let torque_nm = if torque_nm.is_finite() {
-            torque_nm
-        } else {
-            0.0
-        };
-        Message::SetInputTorque { torque_nm }
-            .encode(axis.node_id)
-            .ok()
+        torque_frame(axis.node_id, axis.motor_torque_nm_from_joint_n_m(tau_n_m))
     }
 
     fn axis_state_of(node_id: u8, enabled: bool) -> Option<CanFrame> {
