@@ -26,7 +26,7 @@
 
 use crate::efl::{Efl, EflError, EflState, LegReference};
 use crate::ff::{FfError, FfPlan, FfPlanner, SearchMethod};
-use crate::params::{CurrentLimits, EflParams, ModelParams};
+use crate::params::{CurrentLimits, EflParams, HopperConfig, ModelParams};
 use crate::stance::StanceState;
 use thiserror::Error;
 
@@ -105,6 +105,22 @@ pub struct CurrentCommand {
     pub saturated: bool,
     /// The measured state was not finite: the command is u_min.
     pub invalid_state: bool,
+}
+
+/// The controller a process runs on the believed robot `model`: law `kind` on its parameters and
+/// EFL gains, within the narrower of the model's current limits and the process's own `limits`
+/// (hopperd's `[safety]`). hopperd's cycle, the planner and `hopper replay` each build theirs
+/// with it, so a plan's u_FF lies within the limits hopperd checks it against.
+pub fn controller_for(
+    kind: ControllerKind,
+    model: &HopperConfig,
+    limits: CurrentLimits,
+) -> Result<Controller, ControllerError> {
+    let limits = CurrentLimits {
+        u_min_a: limits.u_min_a.max(model.limits.u_min_a),
+        u_max_a: limits.u_max_a.min(model.limits.u_max_a),
+    };
+    Controller::new(kind, &model.model, limits, &model.efl, false)
 }
 
 /// FF, EFL or FF+EFL on the parameters the controller believes.
@@ -207,6 +223,18 @@ impl Controller {
             ControllerKind::FfEfl => (reference.u_ff_a, self.efl_correction(&reference.state, x)),
         };
         self.saturate(u_ff_a, u_efl_a)
+    }
+
+    /// The current of a stance without a valid plan in time: FF only at `u_ff_a` (hopperd takes
+    /// the last applied plan's), clamped to the limits.
+    pub fn fallback_command(&self, u_ff_a: f64) -> CurrentCommand {
+        let clamped = u_ff_a.clamp(self.limits.u_min_a, self.limits.u_max_a);
+        CurrentCommand {
+            u_a: clamped,
+            u_ff_a,
+            saturated: clamped != u_ff_a,
+            ..CurrentCommand::default()
+        }
     }
 
     /// The command for a state or time that is not finite: u_min, flagged.

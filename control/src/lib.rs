@@ -1,5 +1,6 @@
 //! Pure maths of the hopper, no I/O: parameters, the analytic stance solution, energy bookkeeping,
-//! the feed-forward search and Extended Feedback Linearization.
+//! the feed-forward search and Extended Feedback Linearization, and the stance reference as the
+//! table hopper/plan carries (`plan_table`: the payload type only, no channel).
 
 pub mod config;
 pub mod controller;
@@ -9,6 +10,7 @@ pub mod ff;
 pub mod flight;
 pub mod gains;
 pub mod params;
+pub mod plan_table;
 pub mod planar;
 pub mod stance;
 pub mod stance_state;

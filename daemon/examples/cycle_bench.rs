@@ -6,10 +6,10 @@
 use can_driver::cansimple::Message;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
-use control::controller::Controller;
+use control::controller::controller_for;
 use control::stance::StanceState;
 use daemon::cycle::{Cycle, CycleInputs};
-use daemon::reference::fill_plan;
+use control::plan_table::fill_plan;
 use ipc_types::{CommandKind, CommandRequest, Plan};
 use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 use std::time::Instant;
@@ -27,13 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded hopperd.toml")?;
     let model = HopperConfig::HOPPER_C;
     let mut cycle = Cycle::new(&cfg, &model, &layout)?;
-    let ctl = Controller::new(
-        cfg.controller_kind(),
-        &model.model,
-        model.limits,
-        &model.efl,
-        false,
-    )?;
+    let ctl = controller_for(cfg.controller_kind(), &model, cfg.current_limits())?;
     let td = StanceState {
         la_m: 0.0,
         l_m: model.model.l0_m,

@@ -40,13 +40,13 @@
 
 use crate::estimator::{Estimate, Estimator, EstimatorError};
 use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
-use crate::reference::command_on_table;
 use crate::safety::{Safety, SafetyLimits};
 use can_driver::CanFrame;
 use can_driver::cansimple::DecodeError;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
-use control::controller::{Controller, ControllerError, CurrentCommand};
+use control::plan_table::command_on_table;
+use control::controller::{Controller, ControllerError, CurrentCommand, controller_for};
 use control::planar::StanceState2d;
 use control::planar::controller::{EnergyTarget, PlanarController};
 use control::stance::StanceState;
@@ -123,26 +123,8 @@ pub enum CycleError {
     NotPlanar,
 }
 
-/// The controller a [`Cycle`] runs: the config's kind, the believed model, and the narrower of
-/// the model's and the daemon's current limits. Public so that `hopper replay` re-runs the very
-/// same controller on a recording.
-pub fn controller_for(cfg: &DaemonConfig, model: &HopperConfig) -> Result<Controller, CycleError> {
-    let s = cfg.safety;
-    let limits = control::CurrentLimits {
-        u_min_a: s.u_min_a.max(model.limits.u_min_a),
-        u_max_a: s.u_max_a.min(model.limits.u_max_a),
-    };
-    Ok(Controller::new(
-        cfg.controller_kind(),
-        &model.model,
-        limits,
-        &model.efl,
-        false,
-    )?)
-}
-
 /// The planar controller a [`Cycle::new_planar`] runs: the corrected FF+EFL in stance and the
-/// flight leg-angle law, on the believed planar model and the limits of [`controller_for`].
+/// flight leg-angle law, on the believed planar model and the limits of the 1D controller.
 /// Public for the planner, which plans with the same one.
 pub fn planar_controller_for(
     cfg: &DaemonConfig,
@@ -151,7 +133,7 @@ pub fn planar_controller_for(
     let (Some(parts), Some(params)) = (model.planar, model.planar_params()) else {
         return Err(CycleError::NotPlanar);
     };
-    let limits = controller_for(cfg, model)?.limits();
+    let limits = controller_for(cfg.controller_kind(), model, cfg.current_limits())?.limits();
     Ok(PlanarController::new(
         &params,
         limits,
@@ -161,17 +143,12 @@ pub fn planar_controller_for(
     )?)
 }
 
-/// The fallback current of a stance without a valid plan in time: FF only at `u_ff_a` (the last
-/// applied plan's), clamped. Public for `hopper replay`, like [`controller_for`].
-pub fn fallback_command(controller: &Controller, u_ff_a: f64) -> CurrentCommand {
-    let l = controller.limits();
-    let clamped = u_ff_a.clamp(l.u_min_a, l.u_max_a);
-    CurrentCommand {
-        u_a: clamped,
-        u_ff_a,
-        saturated: clamped != u_ff_a,
-        ..CurrentCommand::default()
-    }
+/// What one cycle commands, and the state-sample fields that follow from it.
+#[derive(Debug, Clone, Copy)]
+struct Command {
+    current: CurrentCommand,
+    tau_n_m: f64,
+    drives_enabled: bool,
 }
 
 /// The per-cycle state of hopperd.
@@ -188,6 +165,9 @@ pub struct Cycle {
     plan: Box<Plan>,
     plan_state: PlanState,
     last_u_ff_a: f64,
+    /// The index of the cycle being stepped (the last one stepped, until the next step): what
+    /// samples, events and the time since touchdown count in.
+    now: u64,
     touchdown_cycle: u64,
     /// The apex schedule (`--schedule`): target of stance n is entry n − 1, the last one held.
     /// Empty: the target only changes on `SetApex`.
@@ -228,7 +208,7 @@ impl Cycle {
         planar: Option<PlanarController>,
     ) -> Result<Self, CycleError> {
         let s = cfg.safety;
-        let controller = controller_for(cfg, model)?;
+        let controller = controller_for(cfg.controller_kind(), model, cfg.current_limits())?;
         let limits = controller.limits();
         Ok(Self {
             period_s: cfg.rt.period_s,
@@ -251,6 +231,7 @@ impl Cycle {
             plan: Box::new(Plan::zeroed()),
             plan_state: PlanState::None,
             last_u_ff_a: 0.0,
+            now: 0,
             touchdown_cycle: 0,
             schedule: Vec::new(),
             last_x: Estimate::default(),
@@ -313,37 +294,14 @@ impl Cycle {
             return None;
         }
         self.touchdown_open = false;
-        // Back in the touchdown cycle: the step already counted it.
-        self.counters.cycles -= 1;
-        let t_s = out.state.t_s;
-        let mut fault_event = None;
+        let mut fault = None;
         if let Some(f) = self.take_plan(plan).and_then(|f| self.safety.report(f)) {
-            fault_event = self.enter_fault(f);
+            fault = self.enter_fault(f);
         }
         let x = self.last_x;
-        let mut cmd = self.current(&x);
-        if let Some(f) = self
-            .safety
-            .check_current(cmd.u_a)
-            .and_then(|f| self.safety.report(f))
-        {
-            fault_event = self.enter_fault(f);
-            cmd = CurrentCommand::default();
-        }
-        let fault_event = fault_event.map(|e| self.event(e, t_s));
-        self.counters.cycles += 1;
-        out.u_a = cmd.u_a;
-        out.tau_n_m = self.hip_torque_n_m(&x);
-        out.state.tau_n_m = out.tau_n_m;
-        out.drives_enabled = self.drives_enabled();
-        let flags_kept =
-            out.state.flags & (state_flags::ESTIMATE_VALID | state_flags::DEADLINE_MISSED);
-        out.state.flags = flags_kept | self.plan_flags(&cmd);
-        out.state.phase = self.phase.phase().code();
-        out.state.u_a = cmd.u_a;
-        out.state.u_ff_a = finite_or_zero(cmd.u_ff_a);
-        out.state.u_efl_a = finite_or_zero(cmd.u_efl_a);
-        fault_event
+        let command = self.command(&x, &mut fault);
+        self.write_command(&command, out);
+        fault.map(|e| self.event(e, out.state.t_s))
     }
 
     /// Into the fault phase with `f` (already reported): the phase event, the plan dropped.
@@ -370,16 +328,17 @@ impl Cycle {
     }
 
     pub fn step(&mut self, inp: &CycleInputs<'_>) -> CycleOutput {
+        self.now = self.counters.cycles;
         self.touchdown_open = false;
         let x = self.estimator.estimate();
         self.last_x = x;
         let input_fault = self.safety.check_inputs(&self.estimator, &x);
-        let active = matches!(
-            self.phase.phase(),
-            Phase::Armed | Phase::Flight | Phase::Stance
-        );
         let (command, mut response) = self.decode_command(inp.command);
-        let mut fault = if active { input_fault } else { None };
+        let mut fault = if self.drives_enabled() {
+            input_fault
+        } else {
+            None
+        };
         if fault.is_none()
             && let Some(plan) = inp.plan
         {
@@ -403,33 +362,62 @@ impl Cycle {
             self.counters.faults += 1;
         }
         self.track_stance(event);
-        let mut cmd = self.current(&x);
-        if let Some(f) = self
-            .safety
-            .check_current(cmd.u_a)
-            .and_then(|f| self.safety.report(f))
-        {
-            event = self.enter_fault(f);
-            cmd = CurrentCommand::default();
-        }
+        let cmd = self.command(&x, &mut event);
         self.touchdown_open =
             event == Some(PhaseEvent::Touchdown) && self.plan_state == PlanState::Waiting;
         if let (Some(r), Some(status)) = (inp.command, out.response) {
             response = Some(self.respond(r.request_id, status));
         }
-        let tau_n_m = self.hip_torque_n_m(&x);
-        let state = self.sample(inp, &x, &cmd, tau_n_m);
-        let event = event.map(|e| self.event(e, inp.t_s));
+        let mut out = CycleOutput {
+            u_a: 0.0,
+            tau_n_m: 0.0,
+            drives_enabled: false,
+            state: self.sample(inp, &x),
+            event: event.map(|e| self.event(e, inp.t_s)),
+            response,
+        };
+        self.write_command(&cmd, &mut out);
         self.estimator.end_cycle();
         self.counters.cycles += 1;
-        CycleOutput {
-            u_a: cmd.u_a,
-            tau_n_m,
-            drives_enabled: self.drives_enabled(),
-            state,
-            event,
-            response,
+        out
+    }
+
+    /// The command tail of a cycle (of [`Cycle::step`], and again of the touchdown cycle in
+    /// [`Cycle::take_touchdown_plan`]): the current for `x` in the phase and plan state as they
+    /// now are, checked against the limits (out of them: the fault is entered, the current is 0
+    /// and the fault's event replaces `event`), the hip torque and the drives' state.
+    fn command(&mut self, x: &Estimate, event: &mut Option<PhaseEvent>) -> Command {
+        let mut current = self.current(x);
+        if let Some(f) = self
+            .safety
+            .check_current(current.u_a)
+            .and_then(|f| self.safety.report(f))
+        {
+            *event = self.enter_fault(f);
+            current = CurrentCommand::default();
         }
+        Command {
+            current,
+            tau_n_m: self.hip_torque_n_m(x),
+            drives_enabled: self.drives_enabled(),
+        }
+    }
+
+    /// Writes `c` into `out`: what is sent, and the state sample's command fields (phase, current
+    /// parts, saturation and plan flags, hip torque); its other flags are kept.
+    fn write_command(&self, c: &Command, out: &mut CycleOutput) {
+        let cmd = &c.current;
+        out.u_a = cmd.u_a;
+        out.tau_n_m = c.tau_n_m;
+        out.drives_enabled = c.drives_enabled;
+        let s = &mut out.state;
+        let kept = s.flags & (state_flags::ESTIMATE_VALID | state_flags::DEADLINE_MISSED);
+        s.flags = kept | self.plan_flags(cmd);
+        s.phase = self.phase.phase().code();
+        s.u_a = cmd.u_a;
+        s.u_ff_a = finite_or_zero(cmd.u_ff_a);
+        s.u_efl_a = finite_or_zero(cmd.u_efl_a);
+        s.tau_n_m = c.tau_n_m;
     }
 
     /// The phase machine's command, or the response to a command it does not see.
@@ -513,7 +501,7 @@ impl Cycle {
         match event {
             Some(PhaseEvent::Touchdown) => {
                 self.plan_state = PlanState::Waiting;
-                self.touchdown_cycle = self.counters.cycles;
+                self.touchdown_cycle = self.now;
                 let n = self.phase.stance_id() as usize;
                 if let Some(&h) = self
                     .schedule
@@ -532,7 +520,7 @@ impl Cycle {
     }
 
     fn since_touchdown_s(&self) -> f64 {
-        (self.counters.cycles - self.touchdown_cycle) as f64 * self.period_s
+        (self.now - self.touchdown_cycle) as f64 * self.period_s
     }
 
     fn current(&mut self, x: &Estimate) -> CurrentCommand {
@@ -554,7 +542,7 @@ impl Cycle {
                 self.since_touchdown_s(),
                 &stance,
             ),
-            PlanState::Fallback { u_a } => fallback_command(&self.controller, u_a),
+            PlanState::Fallback { u_a } => self.controller.fallback_command(u_a),
             PlanState::Waiting | PlanState::None => self.controller.flight_command(),
         }
     }
@@ -591,23 +579,16 @@ impl Cycle {
         }
     }
 
-    fn sample(
-        &self,
-        inp: &CycleInputs<'_>,
-        x: &Estimate,
-        cmd: &CurrentCommand,
-        tau_n_m: f64,
-    ) -> StateSample {
+    /// The cycle's state sample but for the command fields ([`Cycle::write_command`] adds them).
+    fn sample(&self, inp: &CycleInputs<'_>, x: &Estimate) -> StateSample {
         let set = |on: bool, bit: u32| if on { bit } else { 0 };
-        let mut flags = self.plan_flags(cmd);
-        flags |= set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID);
-        flags |= set(inp.deadline_missed, state_flags::DEADLINE_MISSED);
+        let flags = set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID)
+            | set(inp.deadline_missed, state_flags::DEADLINE_MISSED);
         // A non-finite estimate is published as 0 (the fault event says which node).
         let f = finite_or_zero;
         StateSample {
-            cycle: self.counters.cycles,
+            cycle: self.now,
             t_s: f(inp.t_s),
-            phase: self.phase.phase().code(),
             flags,
             stance_id: self.phase.stance_id(),
             la_m: f(x.la_m),
@@ -616,16 +597,12 @@ impl Cycle {
             dla_m_per_s: f(x.dla_m_per_s),
             dl_m_per_s: f(x.dl_m_per_s),
             dy_m_per_s: f(x.dy_m_per_s),
-            u_a: cmd.u_a,
-            u_ff_a: f(cmd.u_ff_a),
-            u_efl_a: f(cmd.u_efl_a),
             wakeup_latency_s: f(inp.wakeup_latency_s),
             apex_target_m: self.apex_target_m,
             theta_rad: f(x.theta_rad),
             dtheta_rad_per_s: f(x.dtheta_rad_per_s),
             x_m: f(x.x_m),
             dx_m_per_s: f(x.dx_m_per_s),
-            tau_n_m,
             ..StateSample::zeroed()
         }
     }
@@ -646,7 +623,7 @@ impl Cycle {
 
     fn event(&self, e: PhaseEvent, t_s: f64) -> Event {
         let id = self.phase.stance_id();
-        let c = self.counters.cycles;
+        let c = self.now;
         let t_s = if t_s.is_finite() { t_s } else { 0.0 };
         match e {
             PhaseEvent::Touchdown => Event::new(EventKind::Touchdown, c, t_s, id, 0.0),

@@ -3,28 +3,30 @@
 
 mod common;
 
-use common::{Rig, in_flight, in_stance};
-use control::HopperConfig;
-use control::controller::Controller;
-use control::stance::StanceState;
-use daemon::cycle::CycleInputs;
-use daemon::reference::{command_on_table, fill_plan};
+use common::{Rig, Truth, in_flight, in_stance, stance_state};
+use control::plan_table::command_on_table;
 use ipc_types::*;
 
 fn command(kind: CommandKind, apex_m: f64) -> CommandRequest {
     CommandRequest::new(11, kind, apex_m)
 }
 
+/// The leg on the plan's reference sample `r`, 3 mm into stance.
+fn on_plan(r: &RefSample) -> Truth {
+    Truth {
+        la_m: r.la_m,
+        dla_m_per_s: r.dla_m_per_s,
+        compression_m: 0.534 - r.l_m + 0.003,
+        dcompression_m_per_s: -r.dl_m_per_s,
+        y_m: 0.534,
+        dy_m_per_s: r.dl_m_per_s,
+    }
+}
+
 /// Armed and in flight.
 fn flying(rig: &mut Rig) {
     let arm = command(CommandKind::Arm, 0.0);
-    let out = rig.step_with(
-        &in_flight(-1.0),
-        CycleInputs {
-            command: Some(&arm),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(-1.0), &arm);
     let r = out.response.unwrap();
     assert_eq!(r.validate().unwrap().0, CommandStatus::Accepted);
     assert_eq!(r.request_id, 11);
@@ -32,22 +34,6 @@ fn flying(rig: &mut Rig) {
     let out = rig.step(&in_flight(-1.0));
     assert_eq!(out.state.validate(), Ok(Phase::Flight));
     assert_eq!(out.u_a, 0.0);
-}
-
-fn plan_for(stance_id: u64, rig: &Rig) -> (Controller, Box<Plan>) {
-    let c = HopperConfig::HOPPER_C;
-    let ctl =
-        Controller::new(rig.cfg.controller_kind(), &c.model, c.limits, &c.efl, false).unwrap();
-    let td = StanceState {
-        la_m: 0.0,
-        l_m: c.model.l0_m,
-        dla_m_per_s: 0.0,
-        dl_m_per_s: -1.4,
-    };
-    let ff = ctl.on_touchdown(&td, 0.0, 0.7).unwrap();
-    let mut p = Box::new(Plan::zeroed());
-    fill_plan(&ff, stance_id, rig.cfg.rt.period_s, &mut p).unwrap();
-    (ctl, p)
 }
 
 #[test]
@@ -58,22 +44,10 @@ fn idle_sends_nothing_and_arming_needs_every_encoder() {
     assert_eq!((out.u_a, out.drives_enabled), (0.0, false));
     assert_eq!(out.state.flags & state_flags::ESTIMATE_VALID, 0);
     let arm = command(CommandKind::Arm, 0.0);
-    let out = rig.step_with(
-        &in_flight(0.0),
-        CycleInputs {
-            command: Some(&arm),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(0.0), &arm);
     assert_eq!(out.response.unwrap().status, CommandStatus::NotReady.code());
     rig.sending = [true; 3];
-    let out = rig.step_with(
-        &in_flight(0.0),
-        CycleInputs {
-            command: Some(&arm),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(0.0), &arm);
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
     assert_eq!(
         out.state.flags & state_flags::ESTIMATE_VALID,
@@ -90,36 +64,16 @@ fn a_hop_touchdown_plan_liftoff_apex() {
     assert_eq!(ev.validate(), Ok((EventKind::Touchdown, None)));
     assert_eq!((ev.stance_id, out.state.stance_id), (1, 1));
     assert_eq!(out.u_a, 0.0, "no plan yet");
-    let (ctl, plan) = plan_for(1, &rig);
+    let (ctl, plan) = rig.plan(1);
     // On the plan one cycle after touchdown (FF+EFL then commands about u_FF).
-    let r = plan.samples[1];
-    let x = common::Truth {
-        la_m: r.la_m,
-        dla_m_per_s: r.dla_m_per_s,
-        compression_m: 0.534 - r.l_m + 0.003,
-        dcompression_m_per_s: -r.dl_m_per_s,
-        y_m: 0.534,
-        dy_m_per_s: r.dl_m_per_s,
-    };
-    let out = rig.step_with(
-        &x,
-        CycleInputs {
-            plan: Some(&plan),
-            ..Default::default()
-        },
-    );
+    let x = on_plan(&plan.samples[1]);
+    let out = rig.step_planned(&x, &plan);
     assert_eq!(
         out.state.flags & state_flags::PLAN_ACTIVE,
         state_flags::PLAN_ACTIVE
     );
     // One cycle after the touchdown cycle, from the estimate the frames carried.
-    let s = &out.state;
-    let est = StanceState {
-        la_m: s.la_m,
-        l_m: s.l_m,
-        dla_m_per_s: s.dla_m_per_s,
-        dl_m_per_s: s.dl_m_per_s,
-    };
+    let est = stance_state(&out.state);
     let want = command_on_table(&ctl, &plan, rig.cfg.rt.period_s, &est);
     assert_eq!(out.u_a, want.u_a);
     assert_eq!(out.state.u_ff_a, plan.u_ff_a);
@@ -144,14 +98,8 @@ fn without_a_plan_by_the_deadline_the_stance_falls_back_to_the_last_u_ff() {
     let mut rig = Rig::new(|_| {});
     flying(&mut rig);
     rig.step(&in_stance(0.003));
-    let (_, plan) = plan_for(1, &rig);
-    let out = rig.step_with(
-        &in_stance(0.004),
-        CycleInputs {
-            plan: Some(&plan),
-            ..Default::default()
-        },
-    );
+    let (_, plan) = rig.plan(1);
+    let out = rig.step_planned(&in_stance(0.004), &plan);
     assert_eq!(out.state.u_ff_a, plan.u_ff_a);
     rig.step(&in_flight(0.5));
     rig.step(&in_stance(0.003)); // stance 2, no plan
@@ -171,14 +119,8 @@ fn without_a_plan_by_the_deadline_the_stance_falls_back_to_the_last_u_ff() {
         state_flags::PLAN_FALLBACK
     );
     assert_eq!(rig.cycle.counters().plan_fallbacks, 1);
-    let (_, late) = plan_for(2, &rig);
-    let out = rig.step_with(
-        &in_stance(0.004),
-        CycleInputs {
-            plan: Some(&late),
-            ..Default::default()
-        },
-    );
+    let (_, late) = rig.plan(2);
+    let out = rig.step_planned(&in_stance(0.004), &late);
     assert_eq!(
         out.u_a, plan.u_ff_a,
         "a late plan does not switch the law mid-stance"
@@ -206,13 +148,7 @@ fn expect_fault(
     }
     rig.sending = [true; 3];
     let reset = command(CommandKind::Reset, 0.0);
-    let out = rig.step_with(
-        &in_flight(0.0),
-        CycleInputs {
-            command: Some(&reset),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(0.0), &reset);
     assert_eq!(
         out.response.unwrap().validate().unwrap(),
         (CommandStatus::Accepted, Phase::Idle, None)
@@ -282,17 +218,11 @@ fn plans_for_another_stance_or_out_of_range_are_faults() {
         let mut rig = Rig::new(|_| {});
         flying(&mut rig);
         rig.step(&in_stance(0.003));
-        let (_, mut plan) = plan_for(stance_id, &rig);
+        let (_, mut plan) = rig.plan(stance_id);
         if let Some(u) = u_ff_a {
             plan.u_ff_a = u;
         }
-        let out = rig.step_with(
-            &in_stance(0.004),
-            CycleInputs {
-                plan: Some(&plan),
-                ..Default::default()
-            },
-        );
+        let out = rig.step_planned(&in_stance(0.004), &plan);
         expect_fault(&mut rig, out, reason, NodeCode::None);
     }
 }
@@ -302,48 +232,24 @@ fn stop_latches_and_commands_are_answered() {
     let mut rig = Rig::new(|_| {});
     flying(&mut rig);
     let apex = command(CommandKind::SetApex, 0.7);
-    let out = rig.step_with(
-        &in_flight(-1.0),
-        CycleInputs {
-            command: Some(&apex),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(-1.0), &apex);
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
     assert_eq!(rig.cycle.apex_target_m(), 0.7);
     let bad = command(CommandKind::SetApex, -0.7);
-    let out = rig.step_with(
-        &in_flight(-1.0),
-        CycleInputs {
-            command: Some(&bad),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(-1.0), &bad);
     assert_eq!(
         out.response.unwrap().status,
         CommandStatus::BadArgument.code()
     );
     let mut old = command(CommandKind::Arm, 0.0);
     old.header.layout_version += 1;
-    let out = rig.step_with(
-        &in_flight(-1.0),
-        CycleInputs {
-            command: Some(&old),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(-1.0), &old);
     assert_eq!(
         out.response.unwrap().status,
         CommandStatus::Malformed.code()
     );
     let stop = command(CommandKind::Stop, 0.0);
-    let out = rig.step_with(
-        &in_flight(-1.0),
-        CycleInputs {
-            command: Some(&stop),
-            ..Default::default()
-        },
-    );
+    let out = rig.step_commanded(&in_flight(-1.0), &stop);
     assert_eq!(
         out.response.unwrap().validate().unwrap(),
         (
@@ -359,34 +265,20 @@ fn stop_latches_and_commands_are_answered() {
 fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     let mut rig = Rig::new(|_| {});
     flying(&mut rig);
-    let (ctl, plan) = plan_for(1, &rig);
+    let (ctl, plan) = rig.plan(1);
     // Not a touchdown cycle: nothing is taken.
     let mut out = rig.step(&in_flight(-1.0));
     let before = out;
     assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
     assert_eq!(out, before);
     // At touchdown on the plan's first reference sample.
-    let r = plan.samples[0];
-    let x = common::Truth {
-        la_m: r.la_m,
-        dla_m_per_s: r.dla_m_per_s,
-        compression_m: 0.534 - r.l_m + 0.003,
-        dcompression_m_per_s: -r.dl_m_per_s,
-        y_m: 0.534,
-        dy_m_per_s: r.dl_m_per_s,
-    };
+    let x = on_plan(&plan.samples[0]);
     let mut out = rig.step(&x);
     assert_eq!(out.event.unwrap().kind, EventKind::Touchdown.code());
     assert_eq!(out.u_a, 0.0, "no plan with the cycle's inputs");
     assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
     // The command of the plan at t = 0 from the touchdown cycle's estimate.
-    let s = &out.state;
-    let est = StanceState {
-        la_m: s.la_m,
-        l_m: s.l_m,
-        dla_m_per_s: s.dla_m_per_s,
-        dl_m_per_s: s.dl_m_per_s,
-    };
+    let est = stance_state(&out.state);
     let want = command_on_table(&ctl, &plan, 0.0, &est);
     assert_eq!(out.u_a, want.u_a);
     assert!(out.u_a > 0.0);
@@ -407,7 +299,7 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
 fn a_plan_for_another_stance_in_the_touchdown_cycle_is_a_fault_event() {
     let mut rig = Rig::new(|_| {});
     flying(&mut rig);
-    let (_, plan) = plan_for(5, &rig);
+    let (_, plan) = rig.plan(5);
     let mut out = rig.step(&in_stance(0.003));
     let ev = rig.cycle.take_touchdown_plan(&plan, &mut out).unwrap();
     assert_eq!(

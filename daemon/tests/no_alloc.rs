@@ -5,11 +5,7 @@
 mod common;
 
 use common::{Rig, Truth, in_flight};
-use control::HopperConfig;
-use control::controller::Controller;
-use control::stance::StanceState;
 use daemon::cycle::CycleInputs;
-use daemon::reference::fill_plan;
 use ipc_types::*;
 
 #[global_allocator]
@@ -43,35 +39,14 @@ fn truth_at(k: usize, plan: &Plan) -> Truth {
 #[test]
 fn thousands_of_cycles_allocate_nothing_after_warm_up() {
     let mut rig = Rig::new(|_| {});
-    let c = HopperConfig::HOPPER_C;
-    let ctl =
-        Controller::new(rig.cfg.controller_kind(), &c.model, c.limits, &c.efl, false).unwrap();
-    let td = StanceState {
-        la_m: 0.0,
-        l_m: c.model.l0_m,
-        dla_m_per_s: 0.0,
-        dl_m_per_s: -1.4,
-    };
-    let ff = ctl.on_touchdown(&td, 0.0, 0.7).unwrap();
     // Touchdown is detected at i = 105 of each hop (0.03·sin(5π/200) > 2 mm); the plan comes next
     // cycle. One plan per stance, prepared up front (the planner's work, not the loop's).
-    let mut plans: Vec<Box<Plan>> = Vec::new();
-    for id in 1..=40 {
-        let mut p = Box::new(Plan::zeroed());
-        fill_plan(&ff, id, rig.cfg.rt.period_s, &mut p).unwrap();
-        plans.push(p);
-    }
+    let plans: Vec<Box<Plan>> = (1..=40).map(|id| rig.plan(id).1).collect();
     let arm = CommandRequest::new(1, CommandKind::Arm, 0.0);
     let apex = CommandRequest::new(2, CommandKind::SetApex, 0.7);
     let stop = CommandRequest::new(3, CommandKind::Stop, 0.0);
     let reset = CommandRequest::new(4, CommandKind::Reset, 0.0);
-    rig.step_with(
-        &in_flight(0.0),
-        CycleInputs {
-            command: Some(&arm),
-            ..Default::default()
-        },
-    );
+    rig.step_commanded(&in_flight(0.0), &arm);
     let mut events = [0u32; 5];
     let run = |rig: &mut Rig, from: usize, to: usize, events: &mut [u32; 5]| {
         for k in from..to {

@@ -1,5 +1,6 @@
 //! The layout version every payload carries, and the check a reader makes.
 
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
@@ -45,9 +46,9 @@ impl PayloadKind {
 }
 
 /// The first field of every payload.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Header"))]
 #[repr(C)]
-#[type_name("hopper_ipc_Header")]
 pub struct Header {
     pub layout_version: u32,
     /// A [`PayloadKind`] code.

@@ -7,6 +7,9 @@
 //! which calls it first) on every sample, so a process built from another version of this crate is
 //! refused with a message naming both versions, also where the size happens to match.
 //!
+//! Without the default feature `iceoryx2` the crate is the plain payload types and their checks
+//! (no `services`, no `ZeroCopySend`): what `control` builds on to fill and read a plan.
+//!
 //! Enumerations travel as `u32` codes (an out-of-range code from another process must be a typed
 //! error, not undefined behaviour), converted by the `from_code`/`code` pairs in [`codes`].
 //!
@@ -18,6 +21,7 @@ pub mod layout;
 pub mod payloads;
 #[cfg(feature = "serde")]
 mod serde_fields;
+#[cfg(feature = "iceoryx2")]
 pub mod services;
 
 pub use codes::{

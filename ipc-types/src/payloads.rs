@@ -6,6 +6,7 @@ use crate::codes::{
 use crate::layout::{Header, LayoutMismatch, PayloadKind, check_layout};
 #[cfg(feature = "serde")]
 use crate::serde_fields::header;
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
@@ -59,10 +60,10 @@ pub mod state_flags {
 }
 
 /// hopper/state: one sample per control cycle.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_StateSample"))]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[type_name("hopper_ipc_StateSample")]
 pub struct StateSample {
     #[cfg_attr(feature = "serde", serde(skip, default = "header::<StateSample>"))]
     pub header: Header,
@@ -170,10 +171,10 @@ impl StateSample {
 }
 
 /// hopper/events: touchdown, lift-off, apex, fault.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Event"))]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[type_name("hopper_ipc_Event")]
 pub struct Event {
     #[cfg_attr(feature = "serde", serde(skip, default = "header::<Event>"))]
     pub header: Header,
@@ -233,14 +234,14 @@ impl Event {
 
 /// Reference samples a plan carries: at a 1 ms period, 0.512 s of stance. Hopper C's stances over
 /// the study schedule last 0.156–0.197 s (158–199 samples), so this leaves a factor 2.5 for
-/// softer believed parameters; `daemon::reference` tests that the schedule's extremes fit.
+/// softer believed parameters; `control::plan_table` tests that the schedule's extremes fit.
 pub const PLAN_SAMPLES: usize = 512;
 
 /// The planned stance state and leg derivatives at one instant (time from the planning state).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_RefSample"))]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[type_name("hopper_ipc_RefSample")]
 pub struct RefSample {
     pub la_m: f64,
     pub l_m: f64,
@@ -283,10 +284,10 @@ impl RefSample {
 /// solver's internals and make every reader re-implement its evaluation; the table is exactly
 /// what the 1 kHz loop consumes (one lookup per cycle, no transcendental functions), is fixed in
 /// size (≈ 28 KB, nothing for iceoryx2) and is checked for finiteness once on receipt.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Plan"))]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[type_name("hopper_ipc_Plan")]
 pub struct Plan {
     #[cfg_attr(feature = "serde", serde(skip, default = "header::<Plan>"))]
     pub header: Header,
@@ -371,10 +372,10 @@ impl Plan {
 }
 
 /// hopper/command request.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_CommandRequest"))]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[type_name("hopper_ipc_CommandRequest")]
 pub struct CommandRequest {
     #[cfg_attr(feature = "serde", serde(skip, default = "header::<CommandRequest>"))]
     pub header: Header,
@@ -408,10 +409,10 @@ impl CommandRequest {
 }
 
 /// hopper/command response.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_CommandResponse"))]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[type_name("hopper_ipc_CommandResponse")]
 pub struct CommandResponse {
     #[cfg_attr(feature = "serde", serde(skip, default = "header::<CommandResponse>"))]
     pub header: Header,
@@ -464,10 +465,10 @@ pub const LATENCY_BIN_S: f64 = 1e-6;
 pub const LATENCY_BINS: usize = 1000;
 
 /// hopper/stats: cumulative counters since hopperd started, published every second.
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Stats"))]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[type_name("hopper_ipc_Stats")]
 pub struct Stats {
     #[cfg_attr(feature = "serde", serde(skip, default = "header::<Stats>"))]
     pub header: Header,

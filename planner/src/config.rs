@@ -26,7 +26,7 @@ pub struct PlannerConfig {
     /// (eqs. 18–21).
     pub model: HopperConfig,
     /// hopperd's config: the planner's controller is built from it as hopperd builds its own
-    /// (daemon::cycle::controller_for), so the FF search runs within hopperd's current limits.
+    /// (control::controller::controller_for), so the FF search runs within hopperd's current limits.
     pub daemon: DaemonConfig,
 }
 

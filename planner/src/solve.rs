@@ -1,6 +1,6 @@
 //! The plan of one stance: the FF solve (control::controller::Controller::on_touchdown, the same
 //! call the in-process closed loop makes) from the touchdown state sample, written as the table
-//! hopper/plan carries (daemon::reference::fill_plan).
+//! hopper/plan carries (control::plan_table::fill_plan).
 //!
 //! The planar robot (a planar model config): `PlanarController::on_touchdown` from the touchdown
 //! sample's 2D state (θ, θ̇ too), which plans the 1D stance to the corrected target (eqs. 18–21,
@@ -13,8 +13,9 @@ use control::ff::FfPlan;
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
 use control::stance::StanceState;
-use daemon::cycle::{CycleError, controller_for, planar_controller_for};
-use daemon::reference::{StanceTooLong, fill_plan};
+use control::controller::controller_for;
+use daemon::cycle::{CycleError, planar_controller_for};
+use control::plan_table::{StanceTooLong, fill_plan};
 use ipc_types::{PayloadError, Phase, Plan, PlanValidity, StateSample};
 
 /// Why a stance could not be planned (the planner then publishes an `Invalid` plan, so that
@@ -59,7 +60,11 @@ impl StancePlanner {
     /// The controller is built as hopperd builds its own, so the plan's u_FF lies within the
     /// limits hopperd checks it against. Only its FF planner is used (hopperd applies its law).
     pub fn new(cfg: &PlannerConfig) -> Result<Self, CycleError> {
-        let controller = controller_for(&cfg.daemon, &cfg.model)?;
+        let controller = controller_for(
+            cfg.daemon.controller_kind(),
+            &cfg.model,
+            cfg.daemon.current_limits(),
+        )?;
         let planar = match &cfg.model.planar {
             Some(_) => Some(planar_controller_for(&cfg.daemon, &cfg.model)?),
             None => None,

@@ -2,6 +2,7 @@
 //! rule by rule; every error names the file, the dotted key and the rule.
 
 use can_driver::BusSpec;
+use control::CurrentLimits;
 use control::controller::ControllerKind;
 use serde::Deserialize;
 use std::fmt;
@@ -155,6 +156,15 @@ impl DaemonConfig {
     /// The controller kind (validated).
     pub fn controller_kind(&self) -> ControllerKind {
         ControllerKind::from_name(&self.controller.kind).unwrap_or(ControllerKind::FfEfl)
+    }
+
+    /// hopperd's own current limits (`[safety]`); `control::controller::controller_for` narrows
+    /// them with the model's.
+    pub fn current_limits(&self) -> CurrentLimits {
+        CurrentLimits {
+            u_min_a: self.safety.u_min_a,
+            u_max_a: self.safety.u_max_a,
+        }
     }
 
     /// The bus (validated).

@@ -10,6 +10,7 @@ use crate::diag::daemon_config::ConfigTexts;
 use crate::diag::recording;
 use crate::diag::timeline::Timeline;
 use clap::Args;
+use control::controller::controller_for;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -47,7 +48,11 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
         }
         daemon_cfg.controller.kind = kind.clone();
     }
-    let controller = daemon::cycle::controller_for(&daemon_cfg, &model)
+    let controller = controller_for(
+        daemon_cfg.controller_kind(),
+        &model,
+        daemon_cfg.current_limits(),
+    )
         .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
     let planar = match model.planar {
         Some(_) => Some(
@@ -98,7 +103,7 @@ fn other_controller(
         .find(|k| {
             let mut c = cfg.clone();
             c.controller.kind = k.name().to_string();
-            daemon::cycle::controller_for(&c, model)
+            controller_for(c.controller_kind(), model, c.current_limits())
                 .ok()
                 .and_then(|ctl| {
                     let laws = check::Laws {

@@ -5,7 +5,11 @@ use can_driver::CanFrame;
 use can_driver::cansimple::Message;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
+use control::controller::{Controller, controller_for};
+use control::plan_table::fill_plan;
+use control::stance::StanceState;
 use daemon::cycle::{Cycle, CycleInputs, CycleOutput};
+use ipc_types::{CommandRequest, Plan, StateSample};
 use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
 /// The measured state in model units.
@@ -22,6 +26,7 @@ pub struct Truth {
 pub struct Rig {
     pub layout: CanLayout,
     pub cfg: DaemonConfig,
+    pub model: HopperConfig,
     pub cycle: Cycle,
     pub frames: [CanFrame; 3],
     /// Which of actuator, leg, body send this cycle.
@@ -43,11 +48,13 @@ impl Rig {
         let layout = CanLayout::embedded().unwrap();
         let mut cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "test").unwrap();
         edit(&mut cfg);
-        let cycle = Cycle::new(&cfg, &HopperConfig::HOPPER_C, &layout).unwrap();
+        let model = HopperConfig::HOPPER_C;
+        let cycle = Cycle::new(&cfg, &model, &layout).unwrap();
         let zero = CanFrame::new(0, &[]).unwrap();
         Self {
             layout,
             cfg,
+            model,
             cycle,
             frames: [zero; 3],
             sending: [true; 3],
@@ -98,6 +105,59 @@ impl Rig {
 
     pub fn step(&mut self, x: &Truth) -> CycleOutput {
         self.step_with(x, CycleInputs::default())
+    }
+
+    /// One cycle with the command `c`.
+    pub fn step_commanded(&mut self, x: &Truth, c: &CommandRequest) -> CycleOutput {
+        self.step_with(
+            x,
+            CycleInputs {
+                command: Some(c),
+                ..CycleInputs::default()
+            },
+        )
+    }
+
+    /// One cycle with the plan `p`.
+    pub fn step_planned(&mut self, x: &Truth, p: &Plan) -> CycleOutput {
+        self.step_with(
+            x,
+            CycleInputs {
+                plan: Some(p),
+                ..CycleInputs::default()
+            },
+        )
+    }
+
+    /// The stance controller hopperd runs, and a plan for stance `stance_id` made with it: from
+    /// a touchdown at L0 falling at 1.4 m/s, towards a 0.7 m apex.
+    pub fn plan(&self, stance_id: u64) -> (Controller, Box<Plan>) {
+        let ctl = controller_for(
+            self.cfg.controller_kind(),
+            &self.model,
+            self.cfg.current_limits(),
+        )
+        .unwrap();
+        let td = StanceState {
+            la_m: 0.0,
+            l_m: self.model.model.l0_m,
+            dla_m_per_s: 0.0,
+            dl_m_per_s: -1.4,
+        };
+        let ff = ctl.on_touchdown(&td, 0.0, 0.7).unwrap();
+        let mut p = Box::new(Plan::zeroed());
+        fill_plan(&ff, stance_id, self.cfg.rt.period_s, &mut p).unwrap();
+        (ctl, p)
+    }
+}
+
+/// The stance state a sample carries.
+pub fn stance_state(s: &StateSample) -> StanceState {
+    StanceState {
+        la_m: s.la_m,
+        l_m: s.l_m,
+        dla_m_per_s: s.dla_m_per_s,
+        dl_m_per_s: s.dl_m_per_s,
     }
 }
 

@@ -1,7 +1,7 @@
 //! `hopper log plot FILE --out fig.png`: a recording drawn like the paper's Figs. 5–7 — the
 //! apexes achieved against their targets per hop, the leg length L against the plan's L_ref in
 //! each stance, the carriage La against its reference, and the current (u, and its FF part).
-//! L_ref is the plan's table at hopperd's time since touchdown (`daemon::reference::sample_at`),
+//! L_ref is the plan's table at hopperd's time since touchdown (`control::plan_table::sample_at`),
 //! drawn only where hopperd followed the plan.
 
 use crate::cli_error::CliError;
@@ -48,7 +48,7 @@ fn references(t: &Timeline, t0: f64) -> Vec<Vec<RefPoint>> {
             continue;
         };
         let since_s = s.cycle.saturating_sub(td) as f64 * plan.dt_s;
-        let r = daemon::reference::sample_at(plan, since_s);
+        let r = control::plan_table::sample_at(plan, since_s);
         let point = (s.t_s - t0, r.l_m, r.la_m);
         match runs.last_mut() {
             Some((id, run)) if *id == s.stance_id => run.push(point),

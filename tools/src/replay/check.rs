@@ -9,12 +9,12 @@
 //! stance (its Touchdown event, else its first stance sample); the first plan recorded for each
 //! stance. **Taken from the daemon config** (the recording's copy, or `--config`): the period,
 //! the controller kind (or `--controller`), the believed model and the current limits.
-//! **Re-run**: the controller, built by `daemon::cycle::controller_for` exactly as hopperd builds
+//! **Re-run**: the controller, built by `control::controller::controller_for` exactly as hopperd builds
 //! it (and on the planar robot `daemon::cycle::planar_controller_for`'s, which gives the stance
 //! law the leg state it sees and the flight hip torque), and per cycle the law hopperd applies in
 //! that phase: zero current (idle, fault),
 //! `Controller::flight_command` (armed, flight, stance before its plan), `command_on_table` on
-//! the stance's plan (stance with a plan), `daemon::cycle::fallback_command` at the last applied
+//! the stance's plan (stance with a plan), `Controller::fallback_command` at the last applied
 //! plan's u_FF (fallback). Compared: `u_a`, `u_ff_a`, `u_efl_a`, the hip torque `tau_n_m` (0 on
 //! the 1D robot) bit for bit, and the SATURATED flag. Not re-run: the estimator and the phase machine themselves (they need the raw CAN
 //! frames), and the safety checks.
@@ -24,8 +24,7 @@ use control::controller::{Controller, CurrentCommand};
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
 use control::stance::StanceState;
-use daemon::cycle::fallback_command;
-use daemon::reference::command_on_table;
+use control::plan_table::command_on_table;
 use ipc_types::{Phase, StateSample, state_flags};
 
 /// The first difference found.
@@ -149,7 +148,7 @@ fn expected(
                 return Ok(None);
             };
             out.on_fallback += 1;
-            fallback_command(c, u)
+            c.fallback_command(u)
         }
         Phase::Stance => c.flight_command(),
     };
@@ -222,7 +221,8 @@ fn compare(s: &StateSample, cmd: &CurrentCommand, tau_n_m: f64) -> Option<Differ
 mod tests {
     use super::*;
     use control::HopperConfig;
-    use daemon::reference::fill_plan;
+    use control::controller::controller_for;
+    use control::plan_table::fill_plan;
     use ipc_types::{Plan, PlanValidity};
     use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
@@ -237,7 +237,12 @@ mod tests {
 
     fn controller() -> Controller {
         let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded").unwrap();
-        daemon::cycle::controller_for(&cfg, &HopperConfig::HOPPER_C).unwrap()
+        controller_for(
+            cfg.controller_kind(),
+            &HopperConfig::HOPPER_C,
+            cfg.current_limits(),
+        )
+        .unwrap()
     }
 
     fn state(
@@ -295,7 +300,7 @@ mod tests {
         }
         t.states
             .push(state(8, Phase::Flight, 1, 0, &c.flight_command()));
-        let fb = fallback_command(c, plan.u_ff_a);
+        let fb = c.fallback_command(plan.u_ff_a);
         for cycle in 9..12 {
             t.states.push(state(
                 cycle,

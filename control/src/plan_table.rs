@@ -1,5 +1,6 @@
 //! The stance reference as it travels on hopper/plan (a table sampled at the control period),
-//! and the control laws of `control::controller` evaluated on it.
+//! and the control laws of [`crate::controller`] evaluated on it: the planner fills the table,
+//! hopperd's cycle and `hopper replay` command on it. Pure and allocation-free.
 //!
 //! [`fill_plan`] turns the planner's [`FfPlan`] into the table; [`command_on_table`] is
 //! `Controller::command` with the reference read from the table instead of the analytic solution:
@@ -7,10 +8,10 @@
 //! reference is interpolated linearly (the loop only asks at whole cycles, i.e. at samples, when
 //! the plan's period is the loop's).
 
-use control::controller::{Controller, CurrentCommand, PlanReference};
-use control::efl::LegReference;
-use control::ff::{FfPlan, Reach};
-use control::stance::StanceState;
+use crate::controller::{Controller, CurrentCommand, PlanReference};
+use crate::efl::LegReference;
+use crate::ff::{FfPlan, Reach};
+use crate::stance::StanceState;
 use ipc_types::{PLAN_SAMPLES, Plan, PlanValidity, RefSample};
 
 /// The planned stance does not fit the table at this period.
@@ -91,7 +92,7 @@ pub fn sample_at(plan: &Plan, t_s: f64) -> RefSample {
     }
 }
 
-/// `Controller::command` on the table: the same laws and saturation (control::controller, the
+/// `Controller::command` on the table: the same laws and saturation ([`crate::controller`], the
 /// one place they are written), on the table's reference instead of the closed form. Allocation-free.
 pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) -> CurrentCommand {
     if !t_s.is_finite() {
@@ -123,8 +124,8 @@ pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) 
 #[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 mod tests {
     use super::*;
-    use control::HopperConfig;
-    use control::controller::ControllerKind;
+    use crate::HopperConfig;
+    use crate::controller::ControllerKind;
 
     const DT_S: f64 = 0.001;
 
