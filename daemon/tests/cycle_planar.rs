@@ -7,9 +7,9 @@
 mod planar_rig;
 
 use control::HopperConfig;
+use control::plan_table::{command_on_table, fill_plan};
 use control::planar::StanceState2d;
 use daemon::cycle::{CycleInputs, planar_controller_for};
-use control::plan_table::{command_on_table, fill_plan};
 use ipc_types::{CommandStatus, Phase, Plan};
 use planar_rig::{Rig2d, Truth2d, arm, flight, with_command};
 

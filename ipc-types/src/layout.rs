@@ -47,7 +47,11 @@ impl PayloadKind {
 
 /// The first field of every payload.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Header"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_Header")
+)]
 #[repr(C)]
 pub struct Header {
     pub layout_version: u32,

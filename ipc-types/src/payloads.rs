@@ -61,7 +61,11 @@ pub mod state_flags {
 
 /// hopper/state: one sample per control cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_StateSample"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_StateSample")
+)]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct StateSample {
@@ -172,7 +176,11 @@ impl StateSample {
 
 /// hopper/events: touchdown, lift-off, apex, fault.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Event"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_Event")
+)]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Event {
@@ -239,7 +247,11 @@ pub const PLAN_SAMPLES: usize = 512;
 
 /// The planned stance state and leg derivatives at one instant (time from the planning state).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_RefSample"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_RefSample")
+)]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct RefSample {
@@ -285,7 +297,11 @@ impl RefSample {
 /// what the 1 kHz loop consumes (one lookup per cycle, no transcendental functions), is fixed in
 /// size (≈ 28 KB, nothing for iceoryx2) and is checked for finiteness once on receipt.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Plan"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_Plan")
+)]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Plan {
@@ -373,7 +389,11 @@ impl Plan {
 
 /// hopper/command request.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_CommandRequest"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_CommandRequest")
+)]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CommandRequest {
@@ -410,7 +430,11 @@ impl CommandRequest {
 
 /// hopper/command response.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_CommandResponse"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_CommandResponse")
+)]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CommandResponse {
@@ -466,7 +490,11 @@ pub const LATENCY_BINS: usize = 1000;
 
 /// hopper/stats: cumulative counters since hopperd started, published every second.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend), type_name("hopper_ipc_Stats"))]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_Stats")
+)]
 #[repr(C)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Stats {

@@ -9,13 +9,13 @@
 
 use crate::config::PlannerConfig;
 use control::controller::Controller;
+use control::controller::controller_for;
 use control::ff::FfPlan;
+use control::plan_table::{StanceTooLong, fill_plan};
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
 use control::stance::StanceState;
-use control::controller::controller_for;
 use daemon::cycle::{CycleError, planar_controller_for};
-use control::plan_table::{StanceTooLong, fill_plan};
 use ipc_types::{PayloadError, Phase, Plan, PlanValidity, StateSample};
 
 /// Why a stance could not be planned (the planner then publishes an `Invalid` plan, so that

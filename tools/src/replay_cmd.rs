@@ -53,7 +53,7 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
         &model,
         daemon_cfg.current_limits(),
     )
-        .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
+    .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
     let planar = match model.planar {
         Some(_) => Some(
             daemon::cycle::planar_controller_for(&daemon_cfg, &model)

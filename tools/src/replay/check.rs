@@ -21,10 +21,10 @@
 
 use crate::diag::timeline::Timeline;
 use control::controller::{Controller, CurrentCommand};
+use control::plan_table::command_on_table;
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
 use control::stance::StanceState;
-use control::plan_table::command_on_table;
 use ipc_types::{Phase, StateSample, state_flags};
 
 /// The first difference found.
