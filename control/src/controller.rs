@@ -116,11 +116,22 @@ pub fn controller_for(
     model: &HopperConfig,
     limits: CurrentLimits,
 ) -> Result<Controller, ControllerError> {
-    let limits = CurrentLimits {
+    Controller::new(
+        kind,
+        &model.model,
+        believed_limits(model, limits),
+        &model.efl,
+        false,
+    )
+}
+
+/// `limits` (the daemon's) narrowed to the model's own current limits: what a controller may
+/// command.
+pub fn believed_limits(model: &HopperConfig, limits: CurrentLimits) -> CurrentLimits {
+    CurrentLimits {
         u_min_a: limits.u_min_a.max(model.limits.u_min_a),
         u_max_a: limits.u_max_a.min(model.limits.u_max_a),
-    };
-    Controller::new(kind, &model.model, limits, &model.efl, false)
+    }
 }
 
 /// FF, EFL or FF+EFL on the parameters the controller believes.
@@ -177,7 +188,7 @@ impl Controller {
         Ok(self.planner.plan(td, ground_m, h_des_m)?)
     }
 
-    /// The command in flight: zero current (1D hopper, MODEL.md §4).
+    /// The command in flight: zero current (1D hopper, docs/hopper-model.md §4).
     pub fn flight_command(&self) -> CurrentCommand {
         let u_a = 0.0f64.clamp(self.limits.u_min_a, self.limits.u_max_a);
         CurrentCommand {

@@ -283,10 +283,16 @@ fn the_flight_pfl_torque_gives_the_linear_error_dynamics() {
 #[test]
 fn the_energy_offset_vanishes_for_an_upright_leg_and_is_a_deficit_when_inclined() {
     let p = PlanarParams::HOPPER_2D;
-    let (h, g) = (0.66, 0.004);
-    assert!(correction::energy_offset_j(&p, h, g, 0.0, 0.0).abs() < 1e-12);
-    assert_eq!(correction::corrected_target_m(&p, h, g, 0.0, 0.0), h);
-    let e = correction::energy_offset_j(&p, h, g, -0.08, 1.2);
+    let h = 0.66;
+    let aim = |theta_td_rad, dtheta_td_rad_per_s| correction::Aim {
+        h_des_m: h,
+        ground_m: 0.004,
+        theta_td_rad,
+        dtheta_td_rad_per_s,
+    };
+    assert!(correction::energy_offset_j(&p, &aim(0.0, 0.0)).abs() < 1e-12);
+    assert_eq!(correction::corrected_target_m(&p, &aim(0.0, 0.0)), h);
+    let e = correction::energy_offset_j(&p, &aim(-0.08, 1.2));
     assert!(e < 0.0);
-    assert!(correction::corrected_target_m(&p, h, g, -0.08, 1.2) > h);
+    assert!(correction::corrected_target_m(&p, &aim(-0.08, 1.2)) > h);
 }

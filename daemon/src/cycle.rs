@@ -26,7 +26,7 @@
 //!
 //! # The planar robot
 //!
-//! [`Cycle::new_planar`] (a planar model config, `config/hopper-2d.toml`) also reads the leg angle
+//! [`Cycle::new`] with a planar model config (`config/hopper-2d.toml`) also reads the leg angle
 //! θ and the boom's x (estimator), and commands the hip torque: in flight the leg-angle law of
 //! eq. (17) with PFL (`control::planar::leg_angle`), in stance and every other phase 0 (the leg
 //! is passive). The stance law is the 1D one on the plan's table, given
@@ -48,7 +48,7 @@ use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_for};
 use control::plan_table::command_on_table;
 use control::planar::StanceState2d;
-use control::planar::controller::{EnergyTarget, PlanarController};
+use control::planar::controller::{PlanarController, planar_controller_for};
 use control::stance::StanceState;
 use ipc_types::{
     CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, Phase, Plan,
@@ -119,28 +119,6 @@ pub enum CycleError {
     Estimator(#[from] EstimatorError),
     #[error("controller: {0}")]
     Controller(#[from] ControllerError),
-    #[error("the planar robot needs a planar model config (with [leg] and [flight])")]
-    NotPlanar,
-}
-
-/// The planar controller a [`Cycle::new_planar`] runs: the corrected FF+EFL in stance and the
-/// flight leg-angle law, on the believed planar model and the limits of the 1D controller.
-/// Public for the planner, which plans with the same one.
-pub fn planar_controller_for(
-    cfg: &DaemonConfig,
-    model: &HopperConfig,
-) -> Result<PlanarController, CycleError> {
-    let (Some(parts), Some(params)) = (model.planar, model.planar_params()) else {
-        return Err(CycleError::NotPlanar);
-    };
-    let limits = controller_for(cfg.controller_kind(), model, cfg.current_limits())?.limits();
-    Ok(PlanarController::new(
-        &params,
-        limits,
-        &model.efl,
-        parts.flight,
-        EnergyTarget::Corrected,
-    )?)
 }
 
 /// What one cycle commands, and the state-sample fields that follow from it.
@@ -180,25 +158,21 @@ pub struct Cycle {
 }
 
 impl Cycle {
-    /// From the validated configs: the daemon's, the believed model's and the CAN layout.
+    /// From the validated configs: the daemon's, the believed model's and the CAN layout. A model
+    /// with planar parts (`config/hopper-2d.toml`) makes the planar robot's cycle: the layout must
+    /// then have the leg-angle axis and the boom encoder.
     pub fn new(
         cfg: &DaemonConfig,
         model: &HopperConfig,
         layout: &CanLayout,
     ) -> Result<Self, CycleError> {
-        let estimator = Estimator::new(layout, model.model.l0_m)?;
-        Self::build(cfg, model, estimator, None)
-    }
-
-    /// The planar robot: the layout must have the leg-angle axis and the boom encoder.
-    pub fn new_planar(
-        cfg: &DaemonConfig,
-        model: &HopperConfig,
-        layout: &CanLayout,
-    ) -> Result<Self, CycleError> {
-        let estimator = Estimator::new_planar(layout, model.model.l0_m)?;
-        let pc = planar_controller_for(cfg, model)?;
-        Self::build(cfg, model, estimator, Some(pc))
+        let l0_m = model.model.l0_m;
+        let planar = planar_controller_for(model, cfg.current_limits())?;
+        let estimator = match planar {
+            None => Estimator::new(layout, l0_m)?,
+            Some(_) => Estimator::new_planar(layout, l0_m)?,
+        };
+        Self::build(cfg, model, estimator, planar)
     }
 
     fn build(

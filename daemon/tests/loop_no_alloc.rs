@@ -139,7 +139,7 @@ fn the_real_loop_body_allocates_nothing_after_warm_up() {
     let (rt_side, io_side) = outlet::rings(&shared, true);
     let mut lp = Loop::new(LoopParts {
         cycle,
-        drives: Drives::new(&s.layout).unwrap(),
+        drives: Drives::new(&s.layout, false).unwrap(),
         bus: open_bus(&bus_name).unwrap(),
         plans,
         out: rt_side,

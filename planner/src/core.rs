@@ -5,7 +5,7 @@ use crate::config::PlannerConfig;
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
-use daemon::cycle::CycleError;
+use control::controller::ControllerError;
 use ipc_types::{Event, EventKind, PayloadError, Plan, PlanValidity, StateSample};
 use std::time::Instant;
 
@@ -30,7 +30,7 @@ pub struct PlannerCore {
 }
 
 impl PlannerCore {
-    pub fn new(cfg: &PlannerConfig) -> Result<Self, CycleError> {
+    pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
         Ok(Self {
             tracker: TouchdownTracker::new(),
             planner: StancePlanner::new(cfg)?,

@@ -11,6 +11,7 @@ use crate::diag::recording;
 use crate::diag::timeline::Timeline;
 use clap::Args;
 use control::controller::controller_for;
+use control::planar::controller::planar_controller_for;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -54,13 +55,8 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
         daemon_cfg.current_limits(),
     )
     .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
-    let planar = match model.planar {
-        Some(_) => Some(
-            daemon::cycle::planar_controller_for(&daemon_cfg, &model)
-                .map_err(|e| CliError::Input(format!("building the planar controller: {e}")))?,
-        ),
-        None => None,
-    };
+    let planar = planar_controller_for(&model, daemon_cfg.current_limits())
+        .map_err(|e| CliError::Input(format!("building the planar controller: {e}")))?;
     let laws = check::Laws {
         controller: &controller,
         planar: planar.as_ref(),

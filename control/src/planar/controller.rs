@@ -4,11 +4,14 @@
 //! *Naive* plans the 1D stance to h_des as in 1D (the paper's Fig. 13); *corrected* plans it to
 //! the target raised by the energy offset Ẽ_θ of eqs. (18)–(21) (Fig. 14). Nothing else differs.
 
-use super::correction::{corrected_target_m, predicted_apex_m};
+use super::correction::{Aim, corrected_target_m, predicted_apex_m};
 use super::dynamics::{FlightState, StanceState2d};
 use super::leg_angle::LegAngleLaw;
 use super::params::{FlightGains, PlanarParams};
-use crate::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
+use crate::HopperConfig;
+use crate::controller::{
+    Controller, ControllerError, ControllerKind, CurrentCommand, believed_limits,
+};
 use crate::ff::FfPlan;
 use crate::params::{CurrentLimits, EflParams};
 use crate::stance::StanceState;
@@ -24,6 +27,27 @@ pub enum EnergyTarget {
     /// planned leg trajectory, the 2D lift-off map, the target refined until the predicted 2D
     /// apex is h_des (Fig. 14; docs/model-2d.md §7).
     Corrected,
+}
+
+/// The planar controller hopperd, the planner and replay run for a model with planar parts (None
+/// for the 1D robot): the corrected FF+EFL in stance and the flight leg-angle law, on the believed
+/// planar model, within `limits` narrowed to the model's (as [`crate::controller::controller_for`]).
+pub fn planar_controller_for(
+    model: &HopperConfig,
+    limits: CurrentLimits,
+) -> Result<Option<PlanarController>, ControllerError> {
+    let (Some(parts), Some(params)) = (model.planar, model.planar_params()) else {
+        return Ok(None);
+    };
+    let limits = believed_limits(model, limits);
+    let pc = PlanarController::new(
+        &params,
+        limits,
+        &model.efl,
+        parts.flight,
+        EnergyTarget::Corrected,
+    )?;
+    Ok(Some(pc))
 }
 
 /// Refinements of the corrected target (each one FF plan); the 2nd changes it by < 1e-5 m.
@@ -90,10 +114,12 @@ impl PlanarController {
             EnergyTarget::Naive => h_des_m,
             EnergyTarget::Paper | EnergyTarget::Corrected => corrected_target_m(
                 &self.believed,
-                h_des_m,
-                ground_m,
-                td.theta_rad,
-                td.dtheta_rad_per_s,
+                &Aim {
+                    h_des_m,
+                    ground_m,
+                    theta_td_rad: td.theta_rad,
+                    dtheta_td_rad_per_s: td.dtheta_rad_per_s,
+                },
             ),
         }
     }

@@ -27,19 +27,23 @@ pub struct TakeoffEstimate {
     pub dy_m_per_s: f64,
 }
 
-/// Eqs. (19)–(20) and the ẏ_TO of (18), for the desired apex `h_des_m` over ground `ground_m`.
-pub fn takeoff_estimate(
-    p: &PlanarParams,
-    h_des_m: f64,
-    ground_m: f64,
-    theta_td_rad: f64,
-    dtheta_td_rad_per_s: f64,
-) -> TakeoffEstimate {
+/// What the paper's estimates (19)–(21) start from: the desired apex over the stance's ground and
+/// the leg's angle and rate at touchdown.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aim {
+    pub h_des_m: f64,
+    pub ground_m: f64,
+    pub theta_td_rad: f64,
+    pub dtheta_td_rad_per_s: f64,
+}
+
+/// Eqs. (19)–(20) and the ẏ_TO of (18), for the desired apex `aim.h_des_m` over `aim.ground_m`.
+pub fn takeoff_estimate(p: &PlanarParams, aim: &Aim) -> TakeoffEstimate {
     let m = &p.model;
-    let clearance = (h_des_m - ground_m - m.l0_m).max(0.0);
+    let clearance = (aim.h_des_m - aim.ground_m - m.l0_m).max(0.0);
     let v = (2.0 * m.g_m_per_s2 * clearance).sqrt();
-    let theta = -theta_td_rad;
-    let w = dtheta_td_rad_per_s;
+    let theta = -aim.theta_td_rad;
+    let w = aim.dtheta_td_rad_per_s;
     TakeoffEstimate {
         leg_speed_m_per_s: v,
         theta_rad: theta,
@@ -49,30 +53,18 @@ pub fn takeoff_estimate(
 }
 
 /// Ẽ_θ of eq. (18) with the estimates (19)–(20), in joules (negative for an inclined leg).
-pub fn energy_offset_j(
-    p: &PlanarParams,
-    h_des_m: f64,
-    ground_m: f64,
-    theta_td_rad: f64,
-    dtheta_td_rad_per_s: f64,
-) -> f64 {
+pub fn energy_offset_j(p: &PlanarParams, aim: &Aim) -> f64 {
     let m = &p.model;
-    let est = takeoff_estimate(p, h_des_m, ground_m, theta_td_rad, dtheta_td_rad_per_s);
-    let clearance = (h_des_m - ground_m - m.l0_m).max(0.0);
+    let est = takeoff_estimate(p, aim);
+    let clearance = (aim.h_des_m - aim.ground_m - m.l0_m).max(0.0);
     0.5 * m.ms_kg * est.dy_m_per_s * est.dy_m_per_s - m.ms_kg * m.g_m_per_s2 * clearance
 }
 
-/// The apex the 1D planner aims at so that the 2D apex is `h_des_m`: eq. (21) in apex form.
-pub fn corrected_target_m(
-    p: &PlanarParams,
-    h_des_m: f64,
-    ground_m: f64,
-    theta_td_rad: f64,
-    dtheta_td_rad_per_s: f64,
-) -> f64 {
+/// The apex the 1D planner aims at so that the 2D apex is `aim.h_des_m`: eq. (21) in apex form.
+pub fn corrected_target_m(p: &PlanarParams, aim: &Aim) -> f64 {
     let m = &p.model;
-    let e = energy_offset_j(p, h_des_m, ground_m, theta_td_rad, dtheta_td_rad_per_s);
-    h_des_m - e / (m.ms_kg * m.g_m_per_s2)
+    let e = energy_offset_j(p, aim);
+    aim.h_des_m - e / (m.ms_kg * m.g_m_per_s2)
 }
 
 /// Step of the take-off prediction's RK4 on the leg angle (the pendulum is ≈ 4 rad/s).

@@ -2,7 +2,7 @@
 //! and feeds the drive's watchdog), Set_Axis_State when the drives are enabled or disabled,
 //! Clear_Errors to every node after an accepted reset. Built without allocation.
 //!
-//! The planar robot's leg-angle axis ([`Drives::new_planar`]) gets the same: its axis state with
+//! The planar robot's leg-angle axis ([`Drives::new`] with `planar`) gets the same: its axis state with
 //! the actuator's, and its hip torque every cycle, sent *before* the actuator's torque (lock-step
 //! hopper-sim advances on the actuator's, so the hip torque of the cycle is in place by then).
 
@@ -58,10 +58,11 @@ pub enum DrivesError {
 }
 
 impl Drives {
-    /// The 1D robot: the actuator (a leg-angle axis in the layout is left alone).
-    pub fn new(layout: &CanLayout) -> Result<Self, UnitsError> {
+    /// The actuator; for the planar robot (`planar`) also the leg-angle axis, and Clear_Errors
+    /// goes to the boom encoder too. On the 1D robot a leg-angle axis in the layout is left alone.
+    pub fn new(layout: &CanLayout, planar: bool) -> Result<Self, DrivesError> {
         let a = layout.actuator.node_id;
-        Ok(Self {
+        let mut d = Self {
             actuator_id: a,
             all_ids: [
                 a,
@@ -74,18 +75,15 @@ impl Drives {
             units: layout.actuator.units()?,
             leg_angle: None,
             enabled: false,
-        })
-    }
-
-    /// The planar robot: also the leg-angle axis; Clear_Errors goes to the boom encoder too.
-    pub fn new_planar(layout: &CanLayout) -> Result<Self, DrivesError> {
-        let (axis, boom) = planar_nodes(layout)?;
-        axis.units()?;
-        let mut d = Self::new(layout)?;
-        d.all_ids[3] = axis.node_id;
-        d.all_ids[4] = boom.node_id;
-        d.n_ids = 5;
-        d.leg_angle = Some(axis);
+        };
+        if planar {
+            let (axis, boom) = planar_nodes(layout)?;
+            axis.units()?;
+            d.all_ids[3] = axis.node_id;
+            d.all_ids[4] = boom.node_id;
+            d.n_ids = 5;
+            d.leg_angle = Some(axis);
+        }
         Ok(d)
     }
 
@@ -175,7 +173,7 @@ mod tests {
     #[test]
     fn enabling_precedes_the_torque_and_disabling_follows_a_zero_torque() {
         let layout = CanLayout::embedded().unwrap();
-        let mut d = Drives::new(&layout).unwrap();
+        let mut d = Drives::new(&layout, false).unwrap();
         let closed = axis_state::CLOSED_LOOP_CONTROL;
         assert_eq!(
             msgs(&d.cycle(1.0, 0.0, false, false)),
@@ -215,7 +213,7 @@ mod tests {
         let text = include_str!("../../../config/can-2d.toml");
         let layout = CanLayout::from_toml_str(text, "can-2d").unwrap();
         let axis = layout.leg_angle.unwrap();
-        let mut d = Drives::new_planar(&layout).unwrap();
+        let mut d = Drives::new(&layout, true).unwrap();
         let closed = axis_state::CLOSED_LOOP_CONTROL;
         let on: Vec<(u8, Message)> = d
             .cycle(2.0, 4.5, true, false)
@@ -241,13 +239,13 @@ mod tests {
         let safe: Vec<(u8, Message)> = d.safe().frames().map(|f| decode(f).unwrap()).collect();
         assert_eq!(safe.len(), 4);
         // The 1D drives on the same layout never command the leg-angle axis.
-        let mut one_d = Drives::new(&layout).unwrap();
+        let mut one_d = Drives::new(&layout, false).unwrap();
         let ids: Vec<u8> = one_d
             .cycle(1.0, 4.5, true, true)
             .frames()
             .map(|f| decode(f).unwrap().0)
             .collect();
         assert_eq!(ids, vec![1, 2, 3, 1, 1]);
-        assert!(Drives::new_planar(&CanLayout::embedded().unwrap()).is_err());
+        assert!(Drives::new(&CanLayout::embedded().unwrap(), true).is_err());
     }
 }

@@ -92,19 +92,13 @@ fn run(opts: &Options) -> Result<(), Failure> {
             format!(", apex schedule of {} entries", s.schedule.len())
         }
     );
-    let mut cycle = match &s.model.planar {
-        None => Cycle::new(&s.cfg, &s.model, &s.layout),
-        Some(_) => Cycle::new_planar(&s.cfg, &s.model, &s.layout),
-    }
-    .map_err(|e| Failure::Input(e.to_string()))?;
+    let mut cycle =
+        Cycle::new(&s.cfg, &s.model, &s.layout).map_err(|e| Failure::Input(e.to_string()))?;
     if !s.schedule.is_empty() {
         cycle.set_apex_schedule(&s.schedule);
     }
-    let drives = match &s.model.planar {
-        None => Drives::new(&s.layout).map_err(|e| e.to_string()),
-        Some(_) => Drives::new_planar(&s.layout).map_err(|e| e.to_string()),
-    }
-    .map_err(Failure::Input)?;
+    let drives = Drives::new(&s.layout, s.model.planar.is_some())
+        .map_err(|e| Failure::Input(e.to_string()))?;
     signals::install().map_err(Failure::Runtime)?;
     let bus = open_bus(&s.bus)?;
     // shm: iceoryx2's publisher allocates per frame, so a second node sends from the I/O thread.
