@@ -16,6 +16,19 @@ pub struct StanceState {
     pub dl_m_per_s: f64,
 }
 
+/// The stance state hopperd publishes in a state sample (hopper/state), as the planner, replay
+/// and the tests read it.
+impl From<&ipc_types::StateSample> for StanceState {
+    fn from(s: &ipc_types::StateSample) -> Self {
+        StanceState {
+            la_m: s.la_m,
+            l_m: s.l_m,
+            dla_m_per_s: s.dla_m_per_s,
+            dl_m_per_s: s.dl_m_per_s,
+        }
+    }
+}
+
 /// What the carriage (actuator, La) is doing in a piece.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum CarriageMode {

@@ -3,8 +3,9 @@
 
 mod common;
 
-use common::{Rig, Truth, in_flight, in_stance, stance_state};
+use common::{Rig, Truth, in_flight, in_stance};
 use control::plan_table::command_on_table;
+use control::stance::StanceState;
 use ipc_types::*;
 
 fn command(kind: CommandKind, apex_m: f64) -> CommandRequest {
@@ -20,6 +21,7 @@ fn on_plan(r: &RefSample) -> Truth {
         dcompression_m_per_s: -r.dl_m_per_s,
         y_m: 0.534,
         dy_m_per_s: r.dl_m_per_s,
+        ..Truth::default()
     }
 }
 
@@ -39,14 +41,14 @@ fn flying(rig: &mut Rig) {
 #[test]
 fn idle_sends_nothing_and_arming_needs_every_encoder() {
     let mut rig = Rig::new(|_| {});
-    rig.sending = [true, false, true];
+    rig.sending[..3].copy_from_slice(&[true, false, true]);
     let out = rig.step(&in_flight(0.0));
     assert_eq!((out.u_a, out.drives_enabled), (0.0, false));
     assert_eq!(out.state.flags & state_flags::ESTIMATE_VALID, 0);
     let arm = command(CommandKind::Arm, 0.0);
     let out = rig.step_commanded(&in_flight(0.0), &arm);
     assert_eq!(out.response.unwrap().status, CommandStatus::NotReady.code());
-    rig.sending = [true; 3];
+    rig.sending = [true; 5];
     let out = rig.step_commanded(&in_flight(0.0), &arm);
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
     assert_eq!(
@@ -73,7 +75,7 @@ fn a_hop_touchdown_plan_liftoff_apex() {
         state_flags::PLAN_ACTIVE
     );
     // One cycle after the touchdown cycle, from the estimate the frames carried.
-    let est = stance_state(&out.state);
+    let est = StanceState::from(&out.state);
     let want = command_on_table(&ctl, &plan, rig.cfg.rt.period_s, &est);
     assert_eq!(out.u_a, want.u_a);
     assert_eq!(out.state.u_ff_a, plan.u_ff_a);
@@ -146,7 +148,7 @@ fn expect_fault(
         assert!(out.event.is_none(), "reported once");
         assert_eq!(out.u_a, 0.0);
     }
-    rig.sending = [true; 3];
+    rig.sending = [true; 5];
     let reset = command(CommandKind::Reset, 0.0);
     let out = rig.step_commanded(&in_flight(0.0), &reset);
     assert_eq!(
@@ -159,7 +161,7 @@ fn expect_fault(
 fn a_stale_encoder_is_a_fault() {
     let mut rig = Rig::new(|_| {});
     flying(&mut rig);
-    rig.sending = [true, true, false];
+    rig.sending[..3].copy_from_slice(&[true, true, false]);
     let n = rig.cfg.safety.stale_encoder_cycles;
     for _ in 1..n {
         assert!(rig.step(&in_flight(-1.0)).event.is_none());
@@ -278,7 +280,7 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     assert_eq!(out.u_a, 0.0, "no plan with the cycle's inputs");
     assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
     // The command of the plan at t = 0 from the touchdown cycle's estimate.
-    let est = stance_state(&out.state);
+    let est = StanceState::from(&out.state);
     let want = command_on_table(&ctl, &plan, 0.0, &est);
     assert_eq!(out.u_a, want.u_a);
     assert!(out.u_a > 0.0);

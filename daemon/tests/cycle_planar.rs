@@ -4,33 +4,36 @@
 //! publishes θ, θ̇, x, ẋ and the hip torque.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-mod planar_rig;
+mod common;
 
+use common::{Rig, Truth, arm, planar_flight, with_command};
 use control::HopperConfig;
 use control::plan_table::{command_on_table, fill_plan};
 use control::planar::StanceState2d;
-use daemon::cycle::{CycleInputs, planar_controller_for};
+use control::planar::controller::planar_controller_for;
+use daemon::cycle::CycleInputs;
 use ipc_types::{CommandStatus, Phase, Plan};
-use planar_rig::{Rig2d, Truth2d, arm, flight, with_command};
 
 #[test]
 fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_state() {
-    let mut rig = Rig2d::new();
-    let pc = planar_controller_for(&rig.cfg, &HopperConfig::HOPPER_2D).unwrap();
+    let mut rig = Rig::planar();
+    let pc = planar_controller_for(&HopperConfig::HOPPER_2D, rig.cfg.current_limits())
+        .unwrap()
+        .unwrap();
     // Not ready while the leg angle and the boom are silent.
-    rig.planar_nodes_send = false;
+    rig.planar_nodes_send(false);
     let a = arm();
-    let out = rig.step(&flight(-0.05, 0.5), with_command(&a));
+    let out = rig.step_with(&planar_flight(-0.05, 0.5), with_command(&a));
     assert_eq!(out.response.unwrap().status, CommandStatus::NotReady.code());
-    rig.planar_nodes_send = true;
-    let out = rig.step(&flight(-0.05, 0.5), with_command(&a));
+    rig.planar_nodes_send(true);
+    let out = rig.step_with(&planar_flight(-0.05, 0.5), with_command(&a));
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
     assert_eq!(out.tau_n_m, 0.0, "armed: no hip torque yet");
     // In flight: the law on the decoded estimates, which the sample carries.
     let mut torques = Vec::new();
     for k in 0..20 {
-        let x = flight(-0.05 + 0.002 * f64::from(k), 0.5);
-        let out = rig.step(&x, CycleInputs::default());
+        let x = planar_flight(-0.05 + 0.002 * f64::from(k), 0.5);
+        let out = rig.step_with(&x, CycleInputs::default());
         assert_eq!(rig.cycle.phase(), Phase::Flight);
         let s = out.state;
         assert!((s.theta_rad - x.theta_rad).abs() < 1e-6, "{}", s.theta_rad);
@@ -45,25 +48,18 @@ fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_sta
     }
     assert!(torques.iter().all(|t| *t != 0.0), "{torques:?}");
     // Touchdown, then the plan: no hip torque, and the stance law on leg_state_seen.
-    let td = Truth2d {
+    let td = Truth {
         compression_m: 0.003,
         dcompression_m_per_s: 1.2,
         y_m: 0.534 * (-0.06f64).cos() - 0.003,
         theta_rad: -0.06,
         dtheta_rad_per_s: 0.9,
-        ..flight(-0.06, 0.6)
+        ..planar_flight(-0.06, 0.6)
     };
-    let out = rig.step(&td, CycleInputs::default());
+    let out = rig.step_with(&td, CycleInputs::default());
     assert_eq!(rig.cycle.phase(), Phase::Stance);
     assert_eq!(out.tau_n_m, 0.0);
-    let stance = StanceState2d {
-        la_m: out.state.la_m,
-        l_m: out.state.l_m,
-        theta_rad: out.state.theta_rad,
-        dla_m_per_s: out.state.dla_m_per_s,
-        dl_m_per_s: out.state.dl_m_per_s,
-        dtheta_rad_per_s: out.state.dtheta_rad_per_s,
-    };
+    let stance = StanceState2d::from(&out.state);
     let pp = pc.on_touchdown(&stance, 0.0, 0.68).unwrap();
     let mut plan = Box::new(Plan::zeroed());
     fill_plan(
@@ -73,22 +69,9 @@ fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_sta
         &mut plan,
     )
     .unwrap();
-    let out = rig.step(
-        &td,
-        CycleInputs {
-            plan: Some(&plan),
-            ..CycleInputs::default()
-        },
-    );
+    let out = rig.step_planned(&td, &plan);
     assert_eq!(out.tau_n_m, 0.0);
-    let seen = pc.leg_state_seen(&StanceState2d {
-        la_m: out.state.la_m,
-        l_m: out.state.l_m,
-        theta_rad: out.state.theta_rad,
-        dla_m_per_s: out.state.dla_m_per_s,
-        dl_m_per_s: out.state.dl_m_per_s,
-        dtheta_rad_per_s: out.state.dtheta_rad_per_s,
-    });
+    let seen = pc.leg_state_seen(&StanceState2d::from(&out.state));
     let want = command_on_table(pc.stance_controller(), &plan, rig.cfg.rt.period_s, &seen);
     assert!(
         (out.u_a - want.u_a).abs() < 1e-9,

@@ -103,11 +103,7 @@ fn sigterm_sends_zero_torque_then_idle_and_exits_0() {
 fn an_axis_error_faults_once_and_stays_latched_until_reset() {
     let (ipc, mut drives, d) = armed_lockstep("axerr", &[]);
     drives.axis_error = 0x40;
-    let mut events = Vec::new();
-    drives.serve_until(Duration::from_secs(5), |_| {
-        events.extend(ipc.drain_events());
-        !fault_reasons(&events).is_empty()
-    });
+    let mut events = events_until_fault(&ipc, &mut drives, Duration::from_secs(5));
     // Many more cycles with the error still reported: still one fault event.
     let n = drives.torques;
     drives.serve_until(T, |d| d.torques > n + 50);
@@ -154,11 +150,7 @@ fn an_axis_error_faults_once_and_stays_latched_until_reset() {
 fn a_silent_encoder_is_a_stale_encoder_fault() {
     let (ipc, mut drives, d) = armed_lockstep("stale", &["--lockstep-timeout-s", "0.02"]);
     drives.answering[1] = false; // the leg encoder goes silent
-    let mut events = Vec::new();
-    drives.serve_until(T, |_| {
-        events.extend(ipc.drain_events());
-        !fault_reasons(&events).is_empty()
-    });
+    let events = events_until_fault(&ipc, &mut drives, T);
     assert_eq!(
         fault_reasons(&events),
         vec![(FaultReason::StaleEncoder, NodeCode::LegEncoder)]
@@ -248,11 +240,7 @@ fn a_plan_out_of_range_and_la_outside_its_soft_limits_are_faults() {
             drives.la_m = 0.2; // beyond la_max_m = 0.105
             (FaultReason::LaOutOfLimits, NodeCode::Actuator)
         };
-        let mut events = Vec::new();
-        drives.serve_until(T, |_| {
-            events.extend(ipc.drain_events());
-            !fault_reasons(&events).is_empty()
-        });
+        let mut events = events_until_fault(&ipc, &mut drives, T);
         let n = drives.torques;
         drives.serve_until(T, |d| d.torques > n + 20);
         events.extend(ipc.drain_events());
@@ -309,11 +297,7 @@ fn a_nan_on_the_bus_is_refused_and_the_silent_node_faults() {
     let (ipc, mut drives, d) =
         armed_lockstep("nan", &["--lockstep-timeout-s", "0.02", "--stats-json"]);
     drives.nan_leg = true;
-    let mut events = Vec::new();
-    drives.serve_until(T, |_| {
-        events.extend(ipc.drain_events());
-        !fault_reasons(&events).is_empty()
-    });
+    let events = events_until_fault(&ipc, &mut drives, T);
     // The NaN never reaches the estimator (the decoder refuses the frame), so the leg encoder
     // is silent: a stale-encoder fault, and every NaN frame counted as rejected.
     assert_eq!(

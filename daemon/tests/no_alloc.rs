@@ -25,6 +25,7 @@ fn truth_at(k: usize, plan: &Plan) -> Truth {
             dcompression_m_per_s: 0.0,
             y_m: 0.534 - c,
             dy_m_per_s: 0.0,
+            ..Truth::default()
         };
     }
     // Rising after lift-off, falling before touchdown: an apex in between.

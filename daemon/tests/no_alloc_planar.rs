@@ -3,27 +3,27 @@
 //! fallback, lift-off, apex).
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-mod planar_rig;
+mod common;
 
+use common::{Rig, Truth, arm, planar_flight, with_command};
 use daemon::cycle::CycleInputs;
-use planar_rig::{Rig2d, Truth2d, arm, flight, with_command};
 
 #[global_allocator]
 static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
 
 #[test]
 fn the_planar_cycle_allocates_nothing_after_warm_up() {
-    let mut rig = Rig2d::new();
+    let mut rig = Rig::planar();
     let a = arm();
-    rig.step(&flight(-0.05, 0.5), with_command(&a));
-    let hop = |rig: &mut Rig2d, k: usize| {
+    rig.step_with(&planar_flight(-0.05, 0.5), with_command(&a));
+    let hop = |rig: &mut Rig, k: usize| {
         let i = k % 300;
         let x = if (100..200).contains(&i) {
             let c = 0.02 * ((i - 100) as f64 * std::f64::consts::PI / 100.0).sin();
-            Truth2d {
+            Truth {
                 compression_m: c,
                 y_m: 0.534 - c,
-                ..flight(-0.05 + 0.001 * (i - 100) as f64, 0.6)
+                ..planar_flight(-0.05 + 0.001 * (i - 100) as f64, 0.6)
             }
         } else {
             let dy = if i >= 200 {
@@ -31,12 +31,12 @@ fn the_planar_cycle_allocates_nothing_after_warm_up() {
             } else {
                 -0.01 * i as f64
             };
-            Truth2d {
+            Truth {
                 dy_m_per_s: dy,
-                ..flight(-0.05, 0.6)
+                ..planar_flight(-0.05, 0.6)
             }
         };
-        rig.step(&x, CycleInputs::default())
+        rig.step_with(&x, CycleInputs::default())
     };
     for k in 0..600 {
         hop(&mut rig, k);

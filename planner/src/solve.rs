@@ -9,13 +9,14 @@
 
 use crate::config::PlannerConfig;
 use control::controller::Controller;
+use control::controller::ControllerError;
 use control::controller::controller_for;
 use control::ff::FfPlan;
 use control::plan_table::{StanceTooLong, fill_plan};
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
+use control::planar::controller::planar_controller_for;
 use control::stance::StanceState;
-use daemon::cycle::{CycleError, planar_controller_for};
 use ipc_types::{PayloadError, Phase, Plan, PlanValidity, StateSample};
 
 /// Why a stance could not be planned (the planner then publishes an `Invalid` plan, so that
@@ -59,16 +60,13 @@ pub struct StancePlanner {
 impl StancePlanner {
     /// The controller is built as hopperd builds its own, so the plan's u_FF lies within the
     /// limits hopperd checks it against. Only its FF planner is used (hopperd applies its law).
-    pub fn new(cfg: &PlannerConfig) -> Result<Self, CycleError> {
+    pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
         let controller = controller_for(
             cfg.daemon.controller_kind(),
             &cfg.model,
             cfg.daemon.current_limits(),
         )?;
-        let planar = match &cfg.model.planar {
-            Some(_) => Some(planar_controller_for(&cfg.daemon, &cfg.model)?),
-            None => None,
-        };
+        let planar = planar_controller_for(&cfg.model, cfg.daemon.current_limits())?;
         Ok(Self {
             controller,
             planar,
@@ -137,22 +135,10 @@ impl StancePlanner {
         ground_m: f64,
     ) -> Result<FfPlan, control::controller::ControllerError> {
         let Some(planar) = &self.planar else {
-            let x = StanceState {
-                la_m: td.la_m,
-                l_m: td.l_m,
-                dla_m_per_s: td.dla_m_per_s,
-                dl_m_per_s: td.dl_m_per_s,
-            };
+            let x = StanceState::from(td);
             return self.controller.on_touchdown(&x, ground_m, td.apex_target_m);
         };
-        let x = StanceState2d {
-            la_m: td.la_m,
-            l_m: td.l_m,
-            theta_rad: td.theta_rad,
-            dla_m_per_s: td.dla_m_per_s,
-            dl_m_per_s: td.dl_m_per_s,
-            dtheta_rad_per_s: td.dtheta_rad_per_s,
-        };
+        let x = StanceState2d::from(td);
         Ok(planar.on_touchdown(&x, ground_m, td.apex_target_m)?.plan)
     }
 }
@@ -277,8 +263,9 @@ mod tests {
             "the stance's target, not the corrected one"
         );
         // The same plan as the in-process planar controller's from the same state.
-        let pc =
-            daemon::cycle::planar_controller_for(&cfg.daemon, &HopperConfig::HOPPER_2D).unwrap();
+        let pc = planar_controller_for(&HopperConfig::HOPPER_2D, cfg.daemon.current_limits())
+            .unwrap()
+            .unwrap();
         let x = StanceState2d {
             la_m: td.la_m,
             l_m: td.l_m,

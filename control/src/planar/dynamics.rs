@@ -29,6 +29,20 @@ pub struct StanceState2d {
     pub dtheta_rad_per_s: f64,
 }
 
+/// The planar stance state of a state sample (hopper/state).
+impl From<&ipc_types::StateSample> for StanceState2d {
+    fn from(s: &ipc_types::StateSample) -> Self {
+        StanceState2d {
+            la_m: s.la_m,
+            l_m: s.l_m,
+            theta_rad: s.theta_rad,
+            dla_m_per_s: s.dla_m_per_s,
+            dl_m_per_s: s.dl_m_per_s,
+            dtheta_rad_per_s: s.dtheta_rad_per_s,
+        }
+    }
+}
+
 /// The flight state: hip position and velocity, leg angle, carriage; the rod on its stop (L = L0).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FlightState {

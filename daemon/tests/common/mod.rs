@@ -1,4 +1,5 @@
-//! A scripted bus for the cycle tests: the frames the three encoder nodes would send for a state.
+//! A scripted bus for the cycle tests: the frames the encoder nodes would send for a state (the
+//! three of config/can.toml for the 1D robot, the five of config/can-2d.toml for the planar one).
 #![allow(dead_code, clippy::unwrap_used)] // shared by several test binaries; tests may unwrap
 
 use can_driver::CanFrame;
@@ -9,10 +10,12 @@ use control::controller::{Controller, controller_for};
 use control::plan_table::fill_plan;
 use control::stance::StanceState;
 use daemon::cycle::{Cycle, CycleInputs, CycleOutput};
-use ipc_types::{CommandRequest, Plan, StateSample};
+use ipc_types::{CommandKind, CommandRequest, Plan};
 use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
-/// The measured state in model units.
+const CAN_2D: &str = include_str!("../../../config/can-2d.toml");
+
+/// The measured state in model units (the leg angle and the boom's x only on the planar robot).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Truth {
     pub la_m: f64,
@@ -21,6 +24,10 @@ pub struct Truth {
     pub dcompression_m_per_s: f64,
     pub y_m: f64,
     pub dy_m_per_s: f64,
+    pub theta_rad: f64,
+    pub dtheta_rad_per_s: f64,
+    pub x_m: f64,
+    pub dx_m_per_s: f64,
 }
 
 pub struct Rig {
@@ -28,9 +35,11 @@ pub struct Rig {
     pub cfg: DaemonConfig,
     pub model: HopperConfig,
     pub cycle: Cycle,
-    pub frames: [CanFrame; 3],
-    /// Which of actuator, leg, body send this cycle.
-    pub sending: [bool; 3],
+    pub frames: [CanFrame; 5],
+    /// How many nodes the robot has: 3 (1D) or 5 (planar: also the leg-angle axis and the boom).
+    pub nodes: usize,
+    /// Which of actuator, leg, body, leg-angle axis, boom send this cycle.
+    pub sending: [bool; 5],
     pub t_s: f64,
 }
 
@@ -44,53 +53,69 @@ fn frame(units: can_driver::units::AxisUnits, node: u8, x_m: f64, v: f64) -> Can
 }
 
 impl Rig {
+    /// The 1D robot (config/can.toml, config/hopper-c.toml), with `edit` applied to the default
+    /// hopperd config.
     pub fn new(edit: impl Fn(&mut DaemonConfig)) -> Self {
         let layout = CanLayout::embedded().unwrap();
+        Self::build(layout, HopperConfig::HOPPER_C, edit)
+    }
+
+    /// The planar robot (config/can-2d.toml, config/hopper-2d.toml) on the default hopperd config.
+    pub fn planar() -> Self {
+        let layout = CanLayout::from_toml_str(CAN_2D, "can-2d").unwrap();
+        Self::build(layout, HopperConfig::HOPPER_2D, |_| {})
+    }
+
+    fn build(layout: CanLayout, model: HopperConfig, edit: impl Fn(&mut DaemonConfig)) -> Self {
         let mut cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "test").unwrap();
         edit(&mut cfg);
-        let model = HopperConfig::HOPPER_C;
         let cycle = Cycle::new(&cfg, &model, &layout).unwrap();
         let zero = CanFrame::new(0, &[]).unwrap();
         Self {
             layout,
             cfg,
+            nodes: if model.planar.is_some() { 5 } else { 3 },
             model,
             cycle,
-            frames: [zero; 3],
-            sending: [true; 3],
+            frames: [zero; 5],
+            sending: [true; 5],
             t_s: 0.0,
         }
+    }
+
+    /// Whether the planar robot's leg-angle axis and boom send.
+    pub fn planar_nodes_send(&mut self, send: bool) {
+        self.sending[3] = send;
+        self.sending[4] = send;
     }
 
     /// Writes the frames for `x` (no allocation).
     pub fn measure(&mut self, x: &Truth) {
         let l = &self.layout;
-        self.frames = [
-            frame(
-                l.actuator.units().unwrap(),
-                l.actuator.node_id,
-                x.la_m,
-                x.dla_m_per_s,
-            ),
-            frame(
-                l.leg_encoder.units().unwrap(),
-                l.leg_encoder.node_id,
-                x.compression_m,
-                x.dcompression_m_per_s,
-            ),
-            frame(
-                l.body_encoder.units().unwrap(),
-                l.body_encoder.node_id,
-                x.y_m,
-                x.dy_m_per_s,
-            ),
-        ];
+        let (act, leg, body) = (&l.actuator, &l.leg_encoder, &l.body_encoder);
+        self.frames[0] = frame(act.units().unwrap(), act.node_id, x.la_m, x.dla_m_per_s);
+        self.frames[1] = frame(
+            leg.units().unwrap(),
+            leg.node_id,
+            x.compression_m,
+            x.dcompression_m_per_s,
+        );
+        self.frames[2] = frame(body.units().unwrap(), body.node_id, x.y_m, x.dy_m_per_s);
+        if let (Some(a), Some(b)) = (&l.leg_angle, &l.boom_encoder) {
+            self.frames[3] = frame(
+                a.units().unwrap(),
+                a.node_id,
+                x.theta_rad,
+                x.dtheta_rad_per_s,
+            );
+            self.frames[4] = frame(b.units().unwrap(), b.node_id, x.x_m, x.dx_m_per_s);
+        }
     }
 
     /// One cycle: the frames of `x` (from the nodes that are sending), then the step.
     pub fn step_with(&mut self, x: &Truth, inputs: CycleInputs<'_>) -> CycleOutput {
         self.measure(x);
-        for i in 0..3 {
+        for i in 0..self.nodes {
             if self.sending[i] {
                 let f = self.frames[i];
                 self.cycle.on_frame(&f).unwrap();
@@ -151,16 +176,6 @@ impl Rig {
     }
 }
 
-/// The stance state a sample carries.
-pub fn stance_state(s: &StateSample) -> StanceState {
-    StanceState {
-        la_m: s.la_m,
-        l_m: s.l_m,
-        dla_m_per_s: s.dla_m_per_s,
-        dl_m_per_s: s.dl_m_per_s,
-    }
-}
-
 /// In the air, 10 cm above the ground, falling at `dy`.
 pub fn in_flight(dy_m_per_s: f64) -> Truth {
     Truth {
@@ -177,5 +192,30 @@ pub fn in_stance(c: f64) -> Truth {
         y_m: 0.534 - c,
         la_m: 0.01,
         ..Truth::default()
+    }
+}
+
+/// The planar robot in flight, 10 cm up and falling at 0.5 m/s, at leg angle `theta_rad` (turning
+/// at 0.3 rad/s) and moving forward at `dx_m_per_s`.
+pub fn planar_flight(theta_rad: f64, dx_m_per_s: f64) -> Truth {
+    Truth {
+        y_m: 0.634,
+        dy_m_per_s: -0.5,
+        theta_rad,
+        dtheta_rad_per_s: 0.3,
+        x_m: 1.25,
+        dx_m_per_s,
+        ..Truth::default()
+    }
+}
+
+pub fn arm() -> CommandRequest {
+    CommandRequest::new(1, CommandKind::Arm, 0.0)
+}
+
+pub fn with_command(c: &CommandRequest) -> CycleInputs<'_> {
+    CycleInputs {
+        command: Some(c),
+        ..CycleInputs::default()
     }
 }

@@ -239,6 +239,16 @@ impl Ipcs {
     }
 }
 
+/// Serves the drives until hopperd reports a fault (or `timeout`): the events seen by then.
+pub fn events_until_fault(ipc: &Ipcs, drives: &mut Drives, timeout: Duration) -> Vec<Event> {
+    let mut events = Vec::new();
+    drives.serve_until(timeout, |_| {
+        events.extend(ipc.drain_events());
+        !fault_reasons(&events).is_empty()
+    });
+    events
+}
+
 pub fn fault_reasons(events: &[Event]) -> Vec<(FaultReason, NodeCode)> {
     events
         .iter()

@@ -10,7 +10,7 @@
 //! stance. **Taken from the daemon config** (the recording's copy, or `--config`): the period,
 //! the controller kind (or `--controller`), the believed model and the current limits.
 //! **Re-run**: the controller, built by `control::controller::controller_for` exactly as hopperd builds
-//! it (and on the planar robot `daemon::cycle::planar_controller_for`'s, which gives the stance
+//! it (and on the planar robot `control::planar::controller::planar_controller_for`'s, which gives the stance
 //! law the leg state it sees and the flight hip torque), and per cycle the law hopperd applies in
 //! that phase: zero current (idle, fault),
 //! `Controller::flight_command` (armed, flight, stance before its plan), `command_on_table` on
@@ -159,20 +159,8 @@ fn expected(
 /// controller sees it.
 fn stance_state(laws: Laws<'_>, s: &StateSample) -> StanceState {
     match laws.planar {
-        None => StanceState {
-            la_m: s.la_m,
-            l_m: s.l_m,
-            dla_m_per_s: s.dla_m_per_s,
-            dl_m_per_s: s.dl_m_per_s,
-        },
-        Some(p) => p.leg_state_seen(&StanceState2d {
-            la_m: s.la_m,
-            l_m: s.l_m,
-            theta_rad: s.theta_rad,
-            dla_m_per_s: s.dla_m_per_s,
-            dl_m_per_s: s.dl_m_per_s,
-            dtheta_rad_per_s: s.dtheta_rad_per_s,
-        }),
+        None => StanceState::from(s),
+        Some(p) => p.leg_state_seen(&StanceState2d::from(s)),
     }
 }
 
