@@ -25,10 +25,10 @@ macro_rules! code_enum {
                 self as u32
             }
 
-            pub fn from_code(code: u32) -> Result<Self, UnknownCode> {
+            pub fn from_code(code: u32) -> Result<Self, $crate::codes::UnknownCode> {
                 match code {
                     $($code => Ok($name::$variant),)+
-                    _ => Err(UnknownCode { what: $what, code }),
+                    _ => Err($crate::codes::UnknownCode { what: $what, code }),
                 }
             }
         }

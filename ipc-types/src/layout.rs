@@ -7,32 +7,19 @@ use thiserror::Error;
 /// Bumped whenever any payload of this crate changes field order, type, meaning or size.
 pub const LAYOUT_VERSION: u32 = 2;
 
-/// Which payload a sample claims to be (a second guard next to iceoryx2's type name).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum PayloadKind {
-    State = 1,
-    Event = 2,
-    Plan = 3,
-    CommandRequest = 4,
-    CommandResponse = 5,
-    Stats = 6,
-}
+code_enum!(
+    /// Which payload a sample claims to be (a second guard next to iceoryx2's type name).
+    PayloadKind, "payload kind" {
+        State = 1,
+        Event = 2,
+        Plan = 3,
+        CommandRequest = 4,
+        CommandResponse = 5,
+        Stats = 6,
+    }
+);
 
 impl PayloadKind {
-    pub const ALL: [PayloadKind; 6] = [
-        Self::State,
-        Self::Event,
-        Self::Plan,
-        Self::CommandRequest,
-        Self::CommandResponse,
-        Self::Stats,
-    ];
-
-    pub fn code(self) -> u32 {
-        self as u32
-    }
-
     pub fn name(self) -> &'static str {
         match self {
             Self::State => "state sample",
@@ -110,7 +97,7 @@ mod tests {
 
     #[test]
     fn the_current_header_passes_and_another_version_is_refused_naming_both() {
-        for kind in PayloadKind::ALL {
+        for &kind in PayloadKind::ALL {
             assert_eq!(check_layout(&Header::new(kind), kind), Ok(()));
         }
         let old = Header {

@@ -16,6 +16,8 @@
 //! With the feature `serde`, every payload derives Serialize and Deserialize: its fields under
 //! their own names, codes as numbers, no header or padding (see `serde_fields` for the two arrays).
 
+// Its code_enum! macro also makes layout's PayloadKind.
+#[macro_use]
 pub mod codes;
 pub mod layout;
 pub mod payloads;

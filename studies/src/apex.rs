@@ -1,5 +1,5 @@
 //! `hopper study apex`: one controller tracking the base apex schedule on seeded random terrain
-//! (the paper's Figs. 7–8), with the metrics of MODEL.md §5.
+//! (the paper's Figs. 7–8), with the metrics of docs/hopper-model.md §5.
 
 use crate::StudyError;
 use crate::closed_loop::{self, LoopSetup, RunResult, ScheduleRun};
@@ -40,31 +40,15 @@ pub fn run(args: &ScheduleRun) -> Result<(), StudyError> {
 }
 
 fn hops_csv(r: &RunResult) -> Csv {
-    let mut csv = Csv::new(&[
-        "hop",
-        "ground_m",
-        "desired_apex_m",
-        "achieved_apex_m",
-        "clearance_m",
-        "error_m",
-        "u_ff_a",
-        "mean_current_a",
-        "max_current_a",
-    ]);
-    for (i, h) in r.hops.iter().enumerate() {
-        csv.row(&[
-            i as f64,
-            h.ground_m,
-            h.desired_apex_m,
-            h.achieved_apex_m,
-            h.clearance_m,
+    let extra = ["error_m", "u_ff_a", "mean_current_a", "max_current_a"];
+    output::hops_csv(&r.hops, extra, |h| {
+        [
             h.achieved_apex_m - h.desired_apex_m,
             h.u_ff_a,
             h.mean_current_a,
             h.max_current_a,
-        ]);
-    }
-    csv
+        ]
+    })
 }
 
 fn print_table(r: &RunResult, name: &str) {

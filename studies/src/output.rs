@@ -1,6 +1,7 @@
 //! Where a study writes: its output directory, CSV files, PNGs and the one-line JSON summary.
 
 use crate::StudyError;
+use plant_sim::closed_loop::HopRecord;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -52,6 +53,34 @@ impl Csv {
         std::fs::write(path, &self.text)
             .map_err(|e| StudyError::Runtime(format!("cannot write {}: {e}", path.display())))
     }
+}
+
+/// A per-hop CSV table: hop, ground, desired and achieved apex, clearance, then the `extra`
+/// columns, whose values `row` gives for each hop.
+pub fn hops_csv<const N: usize>(
+    hops: &[HopRecord],
+    extra: [&str; N],
+    row: impl Fn(&HopRecord) -> [f64; N],
+) -> Csv {
+    let first = [
+        "hop",
+        "ground_m",
+        "desired_apex_m",
+        "achieved_apex_m",
+        "clearance_m",
+    ];
+    let mut csv = Csv::new(&[&first[..], &extra[..]].concat());
+    for (i, h) in hops.iter().enumerate() {
+        let common = [
+            i as f64,
+            h.ground_m,
+            h.desired_apex_m,
+            h.achieved_apex_m,
+            h.clearance_m,
+        ];
+        csv.row(&[&common[..], &row(h)[..]].concat());
+    }
+    csv
 }
 
 /// Map a plotting failure to a run-time error naming the file.

@@ -170,12 +170,7 @@ fn planar(h: &HopRecord) -> PlanarHop {
 }
 
 fn hops_csv(r: &RunResult, l0_m: f64) -> Csv {
-    let mut csv = Csv::new(&[
-        "hop",
-        "ground_m",
-        "desired_apex_m",
-        "achieved_apex_m",
-        "clearance_m",
+    let extra = [
         "planned_target_m",
         "u_ff_a",
         "mean_current_a",
@@ -183,16 +178,11 @@ fn hops_csv(r: &RunResult, l0_m: f64) -> Csv {
         "takeoff_theta_rad",
         "touchdown_dtheta_rad_per_s",
         "mean_forward_speed_m_per_s",
-    ]);
-    for (i, h) in r.hops.iter().enumerate() {
+    ];
+    output::hops_csv(&r.hops, extra, |h| {
         debug_assert!(h.clearance_m > 0.0 || l0_m > 0.0);
         let p = planar(h);
-        csv.row(&[
-            i as f64,
-            h.ground_m,
-            h.desired_apex_m,
-            h.achieved_apex_m,
-            h.clearance_m,
+        [
             p.planned_target_m,
             h.u_ff_a,
             h.mean_current_a,
@@ -200,9 +190,8 @@ fn hops_csv(r: &RunResult, l0_m: f64) -> Csv {
             p.takeoff_theta_rad,
             p.touchdown_dtheta_rad_per_s,
             p.mean_forward_speed_m_per_s,
-        ]);
-    }
-    csv
+        ]
+    })
 }
 
 fn trace_csv(r: &TwoDResult) -> Csv {

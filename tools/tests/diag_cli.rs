@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 mod support;
 
-use support::{HOPPER, KillOnDrop, binaries, hopper, last_json, text, wait_stderr};
+use support::{HOPPER, Recorder, binaries, hopper, last_json, text};
 
 /// 100 times: a subscriber on hopper/state attached, one sample taken, detached (one node:
 /// what tap does to the daemon's service is the subscriber's connect and disconnect).
@@ -173,29 +173,19 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     let bins = binaries();
     let config = configs(&dir);
 
-    let mut recorder = KillOnDrop(
-        Command::new(HOPPER)
-            .args([
-                "log",
-                "record",
-                "--out",
-                rec.to_str().unwrap(),
-                "--can",
-                "--bus",
-                &bus,
-            ])
-            .args([
-                "--controller",
-                "ffefl",
-                "--config",
-                config.to_str().unwrap(),
-            ])
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
+    let config_arg = config.to_str().unwrap();
+    let recorder = Recorder::start(
+        &rec,
+        &[
+            "--can",
+            "--bus",
+            &bus,
+            "--controller",
+            "ffefl",
+            "--config",
+            config_arg,
+        ],
     );
-    let recorder_log = wait_stderr(&mut recorder.0, "Ctrl-C stops", Duration::from_secs(20));
-
     let mut spec = StackSpec::new(&bus);
     spec.config = Some(config.clone());
     spec.schedule = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/study-apex.toml"));
@@ -257,11 +247,7 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     assert_eq!(arm.status.code(), Some(0), "{}", text(&arm.stdout));
     stack.run_for(Duration::from_millis(300)).unwrap();
 
-    // SAFETY: plain signal to our own child.
-    unsafe { libc::kill(recorder.0.id() as i32, libc::SIGTERM) };
-    let status = recorder.0.wait().unwrap();
-    let recorder_log = recorder_log.join().unwrap();
-    assert!(status.success(), "log record: {status}\n{recorder_log}");
+    let recorder_log = recorder.stop();
     assert!(
         recorder_log.contains("state samples lost 0"),
         "{recorder_log}"

@@ -11,9 +11,8 @@ mod support;
 
 use launcher::{Stack, StackSpec};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::time::Duration;
-use support::{HOPPER, KillOnDrop, binaries, hopper, last_json, text, wait_stderr};
+use support::{Recorder, binaries, hopper, last_json, text};
 
 fn config_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config")
@@ -47,15 +46,7 @@ fn a_planar_recording_replays_identical_and_not_as_1d() {
     let config = planar_configs(&dir);
     let bins = binaries();
 
-    let mut recorder = KillOnDrop(
-        Command::new(HOPPER)
-            .args(["log", "record", "--out", rec.to_str().unwrap()])
-            .args(["--config", config.to_str().unwrap()])
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    );
-    let recorder_log = wait_stderr(&mut recorder.0, "Ctrl-C stops", Duration::from_secs(20));
+    let recorder = Recorder::start(&rec, &["--config", config.to_str().unwrap()]);
     let mut spec = StackSpec::new(&bus);
     spec.config = Some(config.clone());
     spec.schedule = Some(config_dir().join("study-apex.toml"));
@@ -68,11 +59,7 @@ fn a_planar_recording_replays_identical_and_not_as_1d() {
             &mut |_| {},
         )
         .unwrap();
-    // SAFETY: plain signal to our own child.
-    unsafe { libc::kill(recorder.0.id() as i32, libc::SIGTERM) };
-    let status = recorder.0.wait().unwrap();
-    let recorder_log = recorder_log.join().unwrap();
-    assert!(status.success(), "log record: {status}\n{recorder_log}");
+    recorder.stop();
     let _ = stack.stop();
 
     // From the recording alone: its copies of hopperd-2d.toml and hopper-2d.toml.

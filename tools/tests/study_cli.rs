@@ -213,32 +213,20 @@ fn bad_arguments_exit_2_and_say_what_is_wrong() {
     );
     assert_input_error(&["study", "apex", "--controller", "pid"], "pid");
     assert_input_error(&["study", "apex"], "--controller");
-    assert_input_error(
-        &[
+    for (schedule, names) in [
+        ("/nonexistent/s.toml", "/nonexistent/s.toml"),
+        (bad_sched.to_str().unwrap(), "apex_m[0]"),
+    ] {
+        let args = [
             "study",
             "apex",
             "--controller",
             "ff",
             "--schedule",
-            "/nonexistent/s.toml",
-            "--out",
-            out,
-        ],
-        "/nonexistent/s.toml",
-    );
-    assert_input_error(
-        &[
-            "study",
-            "apex",
-            "--controller",
-            "ff",
-            "--schedule",
-            bad_sched.to_str().unwrap(),
-            "--out",
-            out,
-        ],
-        "apex_m[0]",
-    );
+            schedule,
+        ];
+        assert_input_error(&[&args[..], &["--out", out]].concat(), names);
+    }
     assert_input_error(
         &["study", "reach", "--out", file.to_str().unwrap()],
         "not a directory",

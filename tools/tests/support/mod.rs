@@ -70,3 +70,34 @@ impl Drop for KillOnDrop {
         let _ = self.0.wait();
     }
 }
+
+/// A running `hopper log record --out <out> <args>`, started once it is recording.
+pub struct Recorder {
+    child: KillOnDrop,
+    log: std::thread::JoinHandle<String>,
+}
+
+impl Recorder {
+    pub fn start(out: &std::path::Path, args: &[&str]) -> Self {
+        let mut child = KillOnDrop(
+            Command::new(HOPPER)
+                .args(["log", "record", "--out", out.to_str().unwrap()])
+                .args(args)
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap(),
+        );
+        let log = wait_stderr(&mut child.0, "Ctrl-C stops", Duration::from_secs(20));
+        Recorder { child, log }
+    }
+
+    /// Stops it as Ctrl-C would (SIGTERM); asserts it exits 0 and returns its stderr.
+    pub fn stop(mut self) -> String {
+        // SAFETY: plain signal to our own child.
+        unsafe { libc::kill(self.child.0.id() as i32, libc::SIGTERM) };
+        let status = self.child.0.wait().unwrap();
+        let log = self.log.join().unwrap();
+        assert!(status.success(), "log record: {status}\n{log}");
+        log
+    }
+}
