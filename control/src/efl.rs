@@ -1,6 +1,6 @@
 //! Extended Feedback Linearization (eqs. 12–14), derived here for the smoothed stance model.
 //!
-//! The model the EFL believes is MODEL.md §2 with sgn(v) replaced by s(v) = (2/π)·atan(v/μ) in
+//! The model the EFL believes is docs/hopper-model.md §2 with sgn(v) replaced by s(v) = (2/π)·atan(v/μ) in
 //! both friction terms (and without stops):
 //!
 //! ```text

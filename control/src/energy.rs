@@ -87,7 +87,7 @@ pub fn touchdown_energy_j(p: &ModelParams, touchdown: &StanceState) -> f64 {
 }
 
 /// The `E_delta` a stance must produce so that the next apex is `apex_des_m` above a ground at
-/// `ground_m` (exact counterpart of the bracket in eq. (11), with the lift-off loss ρ of MODEL.md §2.7):
+/// `ground_m` (exact counterpart of the bracket in eq. (11), with the lift-off loss ρ of docs/hopper-model.md §2.7):
 /// `½·ms·v_lo² − E_td` with `v_lo = sqrt(2g·(apex_des − ground − L0)) / (1 − ρ)`. A target below
 /// `ground + L0` is treated as `ground + L0` (zero lift-off velocity).
 pub fn required_e_delta_j(p: &ModelParams, e_td_j: f64, apex_des_m: f64, ground_m: f64) -> f64 {

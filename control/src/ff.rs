@@ -1,4 +1,4 @@
-//! The feed-forward planner (eqs. 9–11, MODEL.md §4): the constant stance current whose model
+//! The feed-forward planner (eqs. 9–11, docs/hopper-model.md §4): the constant stance current whose model
 //! next apex equals the desired apex, and the stance reference that current produces.
 //!
 //! # Equivalence with the energy cost (11)

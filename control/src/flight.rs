@@ -1,7 +1,7 @@
-//! Flight maps: apex to touchdown state, lift-off velocity to next apex (MODEL.md §2.6–§2.9).
+//! Flight maps: apex to touchdown state, lift-off velocity to next apex (docs/hopper-model.md §2.6–§2.9).
 //!
 //! Flight is ballistic for the whole robot (m_s + m_f). With u = 0 in flight the spring pushes the
-//! carriage back to its home stop (MODEL.md §2.8), so every touchdown starts with the carriage at home
+//! carriage back to its home stop (docs/hopper-model.md §2.8), so every touchdown starts with the carriage at home
 //! and at rest. Touchdown is inelastic for the foot; the sprung mass keeps its velocity. At lift-off
 //! the rod drags the foot along and momentum is conserved: v+ = m_s v− / (m_s + m_f).
 
@@ -62,7 +62,7 @@ pub fn touchdown_from_apex(
     })
 }
 
-/// The lift-off velocity of the whole robot after the rod has dragged the foot along (MODEL.md §2.7):
+/// The lift-off velocity of the whole robot after the rod has dragged the foot along (docs/hopper-model.md §2.7):
 /// v+ = m_s v / (m_s + m_f) = (1 − ρ) v.
 pub fn velocity_after_liftoff(p: &ModelParams, liftoff_dl_m_per_s: f64) -> f64 {
     p.ms_kg * liftoff_dl_m_per_s / (p.ms_kg + p.mf_kg)

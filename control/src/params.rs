@@ -62,7 +62,7 @@ pub struct EflParams {
     pub mu_m_per_s: f64,
 }
 
-/// Simulation settings that are not in the paper (MODEL.md §1, assumed).
+/// Simulation settings that are not in the paper (docs/hopper-model.md §1, assumed).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimParams {
@@ -156,7 +156,7 @@ impl From<HopperConfig> for ConfigFile {
 }
 
 impl ModelParams {
-    /// Table I of the paper with the carriage travel assumed in MODEL.md §1.
+    /// Table I of the paper with the carriage travel assumed in docs/hopper-model.md §1.
     pub const HOPPER_C: ModelParams = ModelParams {
         l0_m: 0.534,
         me_kg: 7.11,
@@ -208,7 +208,7 @@ impl HopperConfig {
         planar: None,
     };
 
-    /// The planar robot: Hopper C with the leg and the flight law of MODEL.md §6.
+    /// The planar robot: Hopper C with the leg and the flight law of docs/hopper-model.md §6.
     /// `config/hopper-2d.toml` holds the same values (a test checks it).
     pub const HOPPER_2D: HopperConfig = HopperConfig {
         planar: Some(PlanarParts {

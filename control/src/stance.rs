@@ -1,4 +1,4 @@
-//! The analytic, piecewise-exponential stance solution (MODEL.md §2–§3).
+//! The analytic, piecewise-exponential stance solution (docs/hopper-model.md §2–§3).
 //!
 //! # Method
 //!

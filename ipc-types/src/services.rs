@@ -1,4 +1,4 @@
-//! iceoryx2 service names of DESIGN.md's channels, the service type, and the one place where
+//! iceoryx2 service names of docs/design.md's channels, the service type, and the one place where
 //! every service's settings are chosen.
 //!
 //! Every process opens the channels with the `open_*` functions below, so that the settings

@@ -1,7 +1,7 @@
 //! The hops of a run, from what hopperd and the planner publish: each stance's touchdown sample
 //! (its target and ground) and currents from hopper/state, its plan from hopper/plan, and the
 //! apex after it from the Apex event on hopper/events, joined by stance id. The records are
-//! plant_sim's [`HopRecord`], so AE is the in-process study's own metric (MODEL.md §5).
+//! plant_sim's [`HopRecord`], so AE is the in-process study's own metric (docs/hopper-model.md §5).
 
 use control::controller::ControllerKind;
 use control::ff::Reach;
@@ -202,7 +202,7 @@ impl HopBook {
     }
 }
 
-/// AE of MODEL.md §5 over `hops`, in percent (plant_sim's [`RunResult::ae_pct`]).
+/// AE of docs/hopper-model.md §5 over `hops`, in percent (plant_sim's [`RunResult::ae_pct`]).
 pub fn ae_pct(hops: &[Hop]) -> f64 {
     RunResult {
         kind: ControllerKind::FfEfl,

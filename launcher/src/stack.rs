@@ -187,7 +187,7 @@ pub struct StackReport {
 }
 
 impl StackReport {
-    /// AE over the first `n` hops (MODEL.md §5).
+    /// AE over the first `n` hops (docs/hopper-model.md §5).
     pub fn ae_pct(&self, n: usize) -> f64 {
         ae_pct(&self.hops[..n.min(self.hops.len())])
     }

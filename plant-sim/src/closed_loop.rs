@@ -1,5 +1,5 @@
 //! The in-process closed loop: the numeric plant at its own fine step, a controller sampled
-//! every control period with zero-order hold, and the apex metrics of MODEL.md §5.
+//! every control period with zero-order hold, and the apex metrics of docs/hopper-model.md §5.
 //!
 //! One loop for both robots. The robot is the config's ([`HopperConfig::planar`] picks the
 //! planar one, started at its flight law's θ0 and forward speed reference); its controller is
@@ -138,7 +138,7 @@ pub struct RunResult {
 }
 
 impl RunResult {
-    /// AE of MODEL.md §5: mean |h − h_des|/clearance, in percent.
+    /// AE of docs/hopper-model.md §5: mean |h − h_des|/clearance, in percent.
     pub fn ae_pct(&self) -> f64 {
         if self.hops.is_empty() {
             return 0.0;
@@ -147,7 +147,7 @@ impl RunResult {
         100.0 * sum / self.hops.len() as f64
     }
 
-    /// SSE of MODEL.md §5: Σ ((h − h_des)/clearance)².
+    /// SSE of docs/hopper-model.md §5: Σ ((h − h_des)/clearance)².
     pub fn sse(&self) -> f64 {
         self.hops.iter().map(|h| h.relative_error().powi(2)).sum()
     }

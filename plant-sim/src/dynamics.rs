@@ -1,8 +1,8 @@
-//! The equations of motion of MODEL.md §2 for one smooth mode of the 1D robot, its jump maps and
+//! The equations of motion of docs/hopper-model.md §2 for one smooth mode of the 1D robot, its jump maps and
 //! what it reports; the switching surfaces (guards) of a mode and the rules that pick the next
 //! mode at a switch, which the planar robot shares ([`ModeField`]).
 //!
-//! Written from MODEL.md directly and independently of `control::stance` (which solves the same
+//! Written from docs/hopper-model.md directly and independently of `control::stance` (which solves the same
 //! model in closed form), so that each checks the other.
 
 use control::ModelParams;

@@ -13,7 +13,7 @@
 //!
 //! Each smooth mode is integrated with fixed-step RK4 (`DEFAULT_STEP_S`); mode switches are
 //! located by bisection on re-integration from the step start (to 1e-14 s) and the jump maps of
-//! MODEL.md §2 applied there. Results are deterministic: the same inputs give bit-identical output.
+//! docs/hopper-model.md §2 applied there. Results are deterministic: the same inputs give bit-identical output.
 
 pub mod closed_loop;
 mod dynamics;

@@ -60,7 +60,7 @@ pub enum PlantEvent {
     Liftoff { t_s: f64, dl_m_per_s: f64 },
     /// Top of flight, hip height in the world frame. Reported after a stance only (not for the
     /// starting apex). At this event the foot moves over the next step: `state().ground_m` is
-    /// already the next step's ground, so the apex clearance (MODEL.md §2.9) must use the ground of
+    /// already the next step's ground, so the apex clearance (docs/hopper-model.md §2.9) must use the ground of
     /// the preceding `Touchdown`.
     Apex { t_s: f64, height_m: f64 },
 }

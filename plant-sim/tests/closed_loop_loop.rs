@@ -1,5 +1,5 @@
 //! The loop's mechanics: sampling and zero-order hold, touchdown seen at the next sample, zero
-//! current in flight, the metrics of MODEL.md §5, input validation.
+//! current in flight, the metrics of docs/hopper-model.md §5, input validation.
 
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 

@@ -1,7 +1,7 @@
 //! The closed loop the apex and robustness studies run, as `plant_sim::closed_loop` builds it:
 //! the numeric plant with the true parameters at its own fine step, the controller (believing its
 //! own parameters) sampled every control period with zero-order hold, over an apex schedule on
-//! seeded terrain; and the metrics of MODEL.md §5 (`RunResult::ae_pct`, `RunResult::sse`).
+//! seeded terrain; and the metrics of docs/hopper-model.md §5 (`RunResult::ae_pct`, `RunResult::sse`).
 //!
 //! The controller sees touchdown at the first sample in stance and plans from the state measured
 //! there (full state estimation, as in the paper); the reference time starts at that sample.

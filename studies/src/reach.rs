@@ -9,7 +9,7 @@
 //!   u_max if even u_max does not reach the stop. Above u_top the carriage would slam into the stop;
 //!   the paper likewise stops a little short of bottoming out.
 //!
-//! The next apex is not monotone in u (MODEL.md §4): at small currents it dips below the u = 0
+//! The next apex is not monotone in u (docs/hopper-model.md §4): at small currents it dips below the u = 0
 //! apex. The map also reports that dip (the minimum over a scan of [0, u_top]), so the reachable
 //! next apexes from a given apex are [dip, upper].
 

@@ -4,7 +4,7 @@
 //! PR_SET_PDEATHSIG, so none outlives this command even when it is killed; Ctrl-C (SIGINT) or
 //! SIGTERM stops them in order (hopperd first: zero current, drives idle) and prints what was
 //! made so far. The hops are the launcher's records (plan + apex event joined by stance id) and
-//! AE is the in-process study's metric (MODEL.md §5).
+//! AE is the in-process study's metric (docs/hopper-model.md §5).
 //!
 //! Defaults make `cargo run --release -p tools --bin hopper -- run` work on a fresh clone with
 //! nothing installed: the shm bus `shm:hopper-run-<pid>` (no kernel CAN), lock-step (no

@@ -6,7 +6,7 @@
 //! Coordinates (SI, world frame, x forward, y up): the hip (x, y); the leg angle θ of the
 //! foot→hip vector from the vertical, positive when the hip is ahead of the foot, so that the
 //! hip is at `foot + L·(sin θ, cos θ)`; the leg length L (foot to hip) and the carriage La of the
-//! 1D model. With θ ≡ 0 every equation here is the 1D equation of MODEL.md §2.
+//! 1D model. With θ ≡ 0 every equation here is the 1D equation of docs/hopper-model.md §2.
 
 pub mod controller;
 pub mod correction;

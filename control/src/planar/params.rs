@@ -5,7 +5,7 @@
 use crate::params::ModelParams;
 use serde::{Deserialize, Serialize};
 
-/// How the leg (rod and foot, the unsprung mass `m_f` of the 1D model) is built. MODEL.md §6:
+/// How the leg (rod and foot, the unsprung mass `m_f` of the 1D model) is built. docs/hopper-model.md §6:
 /// the leg mass is m_f and its inertia about the hip m_f·(L0/2)² unless better figures are known;
 /// with the centre of mass at L0/2 from the hip that is a point mass at mid-leg.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -44,7 +44,7 @@ pub struct PlanarParams {
 }
 
 impl LegParams {
-    /// MODEL.md §6 for Hopper C: centre of mass at L0/2, inertia m_f (L0/2)² about the hip.
+    /// docs/hopper-model.md §6 for Hopper C: centre of mass at L0/2, inertia m_f (L0/2)² about the hip.
     pub const HOPPER_2D: LegParams = LegParams {
         com_from_hip_m: 0.267,
         inertia_hip_kg_m2: 0.95 * 0.267 * 0.267,
