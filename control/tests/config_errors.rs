@@ -218,7 +218,7 @@ fn a_wrong_unit_says_si_and_the_key_to_use() {
                 si_key: s,
             } => {
                 assert_eq!(u, unit);
-                assert_eq!(s.dotted(), si_key);
+                assert_eq!(s, si_key);
             }
             other => panic!("{line}: {other:?}"),
         }

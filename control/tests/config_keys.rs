@@ -4,16 +4,17 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
 use control::HopperConfig;
-use control::config::{KEYS, Kind, ORDERED_PAIRS, SECTIONS, key_spec};
+use control::config::{KEYS, Kind, ORDERED_PAIRS, PLANAR_SECTIONS, SECTIONS, key_spec};
 
 #[test]
 fn keys_are_exactly_the_serialized_fields_of_hopper_config() {
-    let cfg = HopperConfig::HOPPER_C;
+    // The planar robot's config has every section.
+    let cfg = HopperConfig::HOPPER_2D;
     let table = toml::Table::try_from(cfg).unwrap();
     let mut serialized = Vec::new();
     for (section, value) in &table {
         assert!(
-            SECTIONS.contains(&section.as_str()),
+            SECTIONS.contains(&section.as_str()) || PLANAR_SECTIONS.contains(&section.as_str()),
             "section {section} not in SECTIONS"
         );
         for (name, v) in value.as_table().unwrap() {
@@ -21,9 +22,9 @@ fn keys_are_exactly_the_serialized_fields_of_hopper_config() {
             let spec = key_spec(&format!("{section}.{name}"))
                 .unwrap_or_else(|| panic!("{section}.{name} not in KEYS"));
             match spec.kind {
-                Kind::Float => assert_eq!(v.as_float(), Some((spec.get)(&cfg)), "{section}.{name}"),
+                Kind::Float => assert_eq!(v.as_float(), (spec.get)(&cfg), "{section}.{name}"),
                 Kind::Integer => {
-                    assert_eq!(v.as_integer().map(|i| i as f64), Some((spec.get)(&cfg)))
+                    assert_eq!(v.as_integer().map(|i| i as f64), (spec.get)(&cfg))
                 }
             }
         }

@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
 use control::HopperConfig;
-use control::config::{PLANAR_KEYS, parse_config};
+use control::config::{KEYS, PLANAR_SECTIONS, parse_config};
 
 const TEXT: &str = include_str!("../../config/hopper-2d.toml");
 
@@ -26,11 +26,10 @@ fn the_shipped_file_is_the_built_in_config() {
         parse_config(TEXT, "t.toml").unwrap(),
         HopperConfig::HOPPER_2D
     );
-    let parts = HopperConfig::HOPPER_2D.planar.unwrap();
     let table: toml::Table = toml::from_str(TEXT).unwrap();
-    for spec in PLANAR_KEYS {
-        let v = table[spec.section][spec.name].as_float().unwrap();
-        assert_eq!(v, (spec.get)(&parts), "{}", spec.dotted());
+    for spec in KEYS.iter().filter(|s| PLANAR_SECTIONS.contains(&s.section)) {
+        let v = table[spec.section][spec.name].as_float();
+        assert_eq!(v, (spec.get)(&HopperConfig::HOPPER_2D), "{}", spec.dotted());
     }
 }
 
@@ -110,5 +109,6 @@ fn a_missing_planar_key_or_section_is_named() {
 fn an_unphysical_leg_is_refused() {
     // Inertia about the hip below m_l d² would be a negative inertia about the centre of mass.
     let m = err(&TEXT.replace("inertia_hip_kg_m2 = 0.06772455", "inertia_hip_kg_m2 = 0.01"));
-    assert!(m.contains("leg.inertia_hip_kg_m2 must be >="), "{m}");
+    // Named as every other rule: the key (on its line) and what it must be.
+    assert!(m.contains("`leg.inertia_hip_kg_m2`: must be >="), "{m}");
 }

@@ -301,7 +301,7 @@ fn summary(h: &HopArgs, cfg: &HopperConfig, o: &Outcome) -> String {
             let _ = writeln!(
                 s,
                 "  {dotted:<24} = {:<8} {:<6} {}",
-                (spec.get)(cfg),
+                (spec.get)(cfg).unwrap_or(f64::NAN),
                 spec.unit,
                 spec.meaning
             );

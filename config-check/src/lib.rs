@@ -1,0 +1,19 @@
+//! The config checking every config file of the project shares (`config/hopper-c.toml`,
+//! `config/hopperd.toml`, `config/can.toml`): the key tables read from the types' own serde
+//! impls, the structure check with "did you mean" (strsim) and the unit-suffix hint, the value
+//! rules, and the one error type naming file:line, the dotted key and the rule.
+
+// The one error carries what its message needs (file, line, key, context): returned once per
+// file read, never on a hot path, so its size does not matter.
+#![allow(clippy::result_large_err)]
+
+pub mod check;
+pub mod error;
+pub mod names;
+pub mod rules;
+pub mod schema;
+
+pub use check::{Lines, parse};
+pub use error::{ConfigError, ConfigErrorKind};
+pub use rules::{Broken, Rule};
+pub use schema::{Field, Schema, ValueKind};
