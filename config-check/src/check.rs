@@ -26,7 +26,10 @@ pub struct Lines {
 impl Lines {
     /// The line of `dotted`, if the file has it.
     pub fn line(&self, dotted: &str) -> Option<usize> {
-        self.lines.iter().find(|(k, _)| k == dotted).map(|(_, l)| *l)
+        self.lines
+            .iter()
+            .find(|(k, _)| k == dotted)
+            .map(|(_, l)| *l)
     }
 
     /// Whether the file has `dotted`.
@@ -35,9 +38,9 @@ impl Lines {
     }
 
     /// `e` with the line of its key (a value error is found after parsing).
-    pub fn locate(&self, mut e: ConfigError) -> ConfigError {
-        e.line = e.line.or_else(|| self.line(&e.key));
-        e
+    pub fn locate(&self, e: ConfigError) -> ConfigError {
+        let line = self.line(&e.key);
+        e.or_at(line)
     }
 
     /// The name of the file, for errors.
@@ -98,7 +101,11 @@ pub fn read(path: &std::path::Path) -> Result<(String, String), ConfigError> {
 /// 1-based line of a byte offset.
 pub fn line_of(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
-    text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 fn toml_error(e: &toml::de::Error, text: &str, source: &str, syntax: bool) -> ConfigError {
@@ -150,7 +157,7 @@ impl Check<'_> {
                 return Err(self.unknown(prefix, name, line));
             };
             self.value_type(field, value.get_ref())
-                .map_err(|e| e.located(line))?;
+                .map_err(|e| e.at(line))?;
             self.lines.lines.push((dotted, line));
             if let DeValue::Table(t) = value.get_ref() {
                 self.table(&path, t)?;
@@ -190,7 +197,9 @@ impl Check<'_> {
             .schema
             .fields
             .iter()
-            .filter(|f| f.path.len() >= 2 && f.name() == name && f.path[..f.path.len() - 1] != *prefix)
+            .filter(|f| {
+                f.path.len() >= 2 && f.name() == name && f.path[..f.path.len() - 1] != *prefix
+            })
             .collect();
         if let [f] = elsewhere[..] {
             let kind = K::WrongSection {
@@ -333,12 +342,5 @@ fn type_name(value: &DeValue) -> &'static str {
         DeValue::Datetime(_) => "a date-time",
         DeValue::Array(_) => "an array",
         DeValue::Table(_) => "a table",
-    }
-}
-
-impl ConfigError {
-    fn located(mut self, line: usize) -> Self {
-        self.line = Some(line);
-        self
     }
 }

@@ -7,12 +7,22 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq)]
 pub enum ConfigErrorKind {
     /// The file could not be read.
-    Io { detail: String },
-    Syntax { message: String },
-    UnknownSection { suggestion: Option<String> },
-    UnknownKey { suggestion: Option<String> },
+    Io {
+        detail: String,
+    },
+    Syntax {
+        message: String,
+    },
+    UnknownSection {
+        suggestion: Option<String>,
+    },
+    UnknownKey {
+        suggestion: Option<String>,
+    },
     /// A known key placed under another section.
-    WrongSection { belongs_in: &'static str },
+    WrongSection {
+        belongs_in: &'static str,
+    },
     /// A known quantity written with a non-SI unit suffix (`l0_mm`) or none (`l0`);
     /// `si_key` is the dotted key to use.
     WrongUnit {
@@ -30,9 +40,15 @@ pub enum ConfigErrorKind {
         found: String,
         suggestion: Option<&'static str>,
     },
-    NotFinite { value: f64 },
-    NotPositive { value: f64 },
-    Negative { value: f64 },
+    NotFinite {
+        value: f64,
+    },
+    NotPositive {
+        value: f64,
+    },
+    Negative {
+        value: f64,
+    },
     /// `key` > `other` where key <= other is required.
     OutOfOrder {
         value: f64,
@@ -40,14 +56,23 @@ pub enum ConfigErrorKind {
         other_value: f64,
     },
     /// Any other rule a value breaks, in words (`must be 1 or -1, got 2`).
-    Rule { rule: String },
+    Rule {
+        rule: String,
+    },
     /// Any other refusal by the deserializer (should not occur after the structure check).
-    Invalid { message: String },
+    Invalid {
+        message: String,
+    },
 }
 
-/// One config error: the file, the line where known, the dotted key, and what is wrong.
+/// One config error: the file, the line where known, the dotted key, and what is wrong. Boxed
+/// (one pointer in a `Result`); its fields are read through `Deref` ([`Details`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError {
+pub struct ConfigError(Box<Details>);
+
+/// What a [`ConfigError`] says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Details {
     pub source: String,
     pub line: Option<usize>,
     /// The dotted key (`model.k_n_per_m`), a section name, or empty for a syntax error.
@@ -56,6 +81,14 @@ pub struct ConfigError {
     /// What the message adds about the key: its meaning and unit (`spring constant, N/m`), or the
     /// names it could have been (`model, limits, efl`), or the unit of `WrongUnit`'s key.
     pub about: String,
+}
+
+impl std::ops::Deref for ConfigError {
+    type Target = Details;
+
+    fn deref(&self) -> &Details {
+        &self.0
+    }
 }
 
 impl std::error::Error for ConfigError {}
@@ -67,17 +100,29 @@ impl ConfigError {
         key: impl Into<String>,
         kind: ConfigErrorKind,
     ) -> Self {
-        ConfigError {
+        ConfigError(Box::new(Details {
             source: source.to_string(),
             line,
             key: key.into(),
             kind,
             about: String::new(),
-        }
+        }))
     }
 
     pub fn about(mut self, about: impl Into<String>) -> Self {
-        self.about = about.into();
+        self.0.about = about.into();
+        self
+    }
+
+    /// The error at `line`.
+    pub fn at(mut self, line: usize) -> Self {
+        self.0.line = Some(line);
+        self
+    }
+
+    /// The error at `line` unless it already has one.
+    pub fn or_at(mut self, line: Option<usize>) -> Self {
+        self.0.line = self.0.line.or(line);
         self
     }
 

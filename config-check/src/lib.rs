@@ -3,10 +3,6 @@
 //! impls, the structure check with "did you mean" (strsim) and the unit-suffix hint, the value
 //! rules, and the one error type naming file:line, the dotted key and the rule.
 
-// The one error carries what its message needs (file, line, key, context): returned once per
-// file read, never on a hot path, so its size does not matter.
-#![allow(clippy::result_large_err)]
-
 pub mod check;
 pub mod error;
 pub mod names;
@@ -14,6 +10,6 @@ pub mod rules;
 pub mod schema;
 
 pub use check::{Lines, parse};
-pub use error::{ConfigError, ConfigErrorKind};
+pub use error::{ConfigError, ConfigErrorKind, Details};
 pub use rules::{Broken, Rule};
 pub use schema::{Field, Schema, ValueKind};

@@ -138,7 +138,10 @@ mod tests {
 
     #[test]
     fn typos_and_units_are_told_apart() {
-        assert_eq!(closest("gama_n_per_a", ["gamma_n_per_a", "k_n_per_m"]), Some("gamma_n_per_a"));
+        assert_eq!(
+            closest("gama_n_per_a", ["gamma_n_per_a", "k_n_per_m"]),
+            Some("gamma_n_per_a")
+        );
         assert_eq!(closest("wobble_factor", ["zeta", "mu_m_per_s"]), None);
         assert_eq!(unit_of_same_quantity("l0_mm", "l0"), Some("mm"));
         assert_eq!(unit_of_same_quantity("l0", "l0"), Some(""));

@@ -13,7 +13,9 @@ pub enum ValueKind {
     /// A number; a TOML integer is accepted too (`k_n_per_m = 2389`).
     Float,
     /// An integer; `unsigned` refuses a negative one.
-    Integer { unsigned: bool },
+    Integer {
+        unsigned: bool,
+    },
     String,
     Bool,
     /// One of these names (a unit-variant enum).
@@ -72,7 +74,12 @@ impl Schema {
 
     /// Gives the key `dotted` its unit suffix and meaning (for a name whose suffix reading is
     /// ambiguous, `omega_n_rad_per_s`, and for messages); false when there is no such key.
-    pub fn describe(&mut self, dotted: &str, si_suffix: &'static str, meaning: &'static str) -> bool {
+    pub fn describe(
+        &mut self,
+        dotted: &str,
+        si_suffix: &'static str,
+        meaning: &'static str,
+    ) -> bool {
         let Some(f) = self.fields.iter_mut().find(|f| f.dotted() == dotted) else {
             return false;
         };
@@ -144,7 +151,10 @@ impl Probe<'_> {
     }
 
     fn unsupported<T>(&self, what: &str) -> Result<T, ProbeError> {
-        Err(ProbeError(format!("{}: {what} is not a config value", self.path.join("."))))
+        Err(ProbeError(format!(
+            "{}: {what} is not a config value",
+            self.path.join(".")
+        )))
     }
 }
 
@@ -308,7 +318,10 @@ impl<'de> MapAccess<'de> for Fields<'_> {
         seed.deserialize(name.into_deserializer()).map(Some)
     }
 
-    fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, ProbeError> {
+    fn next_value_seed<V: DeserializeSeed<'de>>(
+        &mut self,
+        seed: V,
+    ) -> Result<V::Value, ProbeError> {
         let name = self.fields[self.next];
         self.next += 1;
         let mut path = self.path.clone();

@@ -250,8 +250,7 @@ pub const KEYS: &[KeySpec] = &[
         NonNegative,
         "highest b1 the controller assumes"
     ),
-
-        key!(
+    key!(
         planar leg.com_from_hip_m,
         "m",
         "m",
@@ -308,7 +307,6 @@ pub const KEYS: &[KeySpec] = &[
         "largest hip torque of the leg-angle actuator"
     ),
 ];
-
 
 /// Pairs (low, high) that must satisfy low <= high.
 pub const ORDERED_PAIRS: [(&str, &str); 3] = [

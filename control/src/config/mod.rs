@@ -14,7 +14,7 @@
 mod keys;
 
 pub use config_check::{ConfigError, ConfigErrorKind, Rule};
-pub use keys::{KEYS, Kind, KeySpec, ORDERED_PAIRS, PLANAR_SECTIONS, SECTIONS, key_spec};
+pub use keys::{KEYS, KeySpec, Kind, ORDERED_PAIRS, PLANAR_SECTIONS, SECTIONS, key_spec};
 
 use crate::params::{HopperConfig, PlanarParts};
 use config_check::check;
@@ -70,9 +70,9 @@ pub fn validate(cfg: &HopperConfig, source: &str) -> Result<(), ConfigError> {
         let Some(value) = (spec.get)(cfg) else {
             continue;
         };
-        spec.rule
-            .check(value)
-            .map_err(|kind| error(&spec.dotted(), kind).about(check::about(spec.meaning, spec.si_suffix)))?;
+        spec.rule.check(value).map_err(|kind| {
+            error(&spec.dotted(), kind).about(check::about(spec.meaning, spec.si_suffix))
+        })?;
     }
     for (lo, hi) in ORDERED_PAIRS {
         let value = |key| key_spec(key).and_then(|s| (s.get)(cfg));
@@ -131,7 +131,11 @@ mod tests {
     fn every_key_is_described_by_the_table() {
         let schema = schema();
         for f in schema.fields.iter().filter(|f| f.path.len() == 2) {
-            assert!(key_spec(&f.dotted()).is_some(), "{} not in KEYS", f.dotted());
+            assert!(
+                key_spec(&f.dotted()).is_some(),
+                "{} not in KEYS",
+                f.dotted()
+            );
             assert!(!f.meaning.is_empty(), "{}", f.dotted());
         }
     }
@@ -158,12 +162,14 @@ mod tests {
         let cut = two_d.find("[flight]").unwrap_or(two_d.len());
         let e = parse_config(&two_d[..cut], "x").map_err(|e| e.to_string());
         assert!(
-            e.as_ref().is_err_and(|m| m.contains("missing section `[flight]`")),
+            e.as_ref()
+                .is_err_and(|m| m.contains("missing section `[flight]`")),
             "{e:?}"
         );
         let e = require_planar(&HopperConfig::HOPPER_C, "c").map_err(|e| e.to_string());
         assert!(
-            e.as_ref().is_err_and(|m| m.contains("missing section `[leg]`")),
+            e.as_ref()
+                .is_err_and(|m| m.contains("missing section `[leg]`")),
             "{e:?}"
         );
     }
