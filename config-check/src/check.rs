@@ -6,10 +6,12 @@
 //!    wrong types;
 //! 3. serde into the type (`deny_unknown_fields` behind the structure check).
 //!
-//! The values are the caller's to check (pass 4); [`Lines`] gives its errors their line.
+//! 4. the values, by the caller's rules ([`crate::rules`]); [`parse_valid`] runs all four, and
+//!    [`Lines`] gives a rule's error its key's line.
 
 use crate::error::{ConfigError, ConfigErrorKind as K};
 use crate::names::{closest, stem, unit_of_same_quantity, unit_text};
+use crate::rules::Broken;
 use crate::schema::{Field, Schema, ValueKind};
 use serde::de::DeserializeOwned;
 use std::borrow::Cow;
@@ -43,10 +45,34 @@ impl Lines {
         e.or_at(line)
     }
 
+    /// The error for a broken rule: at its key's line, with the key's unit and meaning.
+    pub fn broken(&self, schema: &Schema, (key, kind): Broken) -> ConfigError {
+        let about = schema
+            .fields
+            .iter()
+            .find(|f| f.dotted() == key)
+            .map(describe)
+            .unwrap_or_default();
+        self.locate(ConfigError::new(&self.source, None, key, kind).about(about))
+    }
+
     /// The name of the file, for errors.
     pub fn source(&self) -> &str {
         &self.source
     }
+}
+
+/// Passes 1–4 for a type whose values `rules` checks: the first rule broken is named at its key's
+/// line, with the key's unit and meaning from `schema`.
+pub fn parse_valid<T: DeserializeOwned>(
+    text: &str,
+    source: &str,
+    schema: &Schema,
+    rules: impl FnOnce(&T) -> Result<(), Broken>,
+) -> Result<T, ConfigError> {
+    let (cfg, lines) = parse(text, source, schema)?;
+    rules(&cfg).map_err(|b| lines.broken(schema, b))?;
+    Ok(cfg)
 }
 
 /// Passes 1–3: `text` as a `T`, and where each key is. `source` names the text in errors.

@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded hopperd.toml")?;
     let model = HopperConfig::HOPPER_C;
     let mut cycle = Cycle::new(&cfg, &model, &layout)?;
-    let ctl = controller_for(cfg.controller_kind(), &model, cfg.current_limits())?;
+    let ctl = controller_for(cfg.controller.kind, &model, cfg.current_limits())?;
     let td = StanceState {
         la_m: 0.0,
         l_m: model.model.l0_m,

@@ -182,7 +182,7 @@ impl Cycle {
         planar: Option<PlanarController>,
     ) -> Result<Self, CycleError> {
         let s = cfg.safety;
-        let controller = controller_for(cfg.controller_kind(), model, cfg.current_limits())?;
+        let controller = controller_for(cfg.controller.kind, model, cfg.current_limits())?;
         let limits = controller.limits();
         Ok(Self {
             period_s: cfg.rt.period_s,

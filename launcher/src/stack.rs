@@ -225,7 +225,7 @@ fn configs(spec: &StackSpec) -> Result<Configs, LaunchError> {
         l0_m: s.model.model.l0_m,
         model: s.paths.as_ref().map(|p| p.model.clone()),
         can: s.paths.as_ref().map(|p| p.can.clone()),
-        kind: spec.controller.unwrap_or(s.daemon.controller_kind()),
+        kind: spec.controller.unwrap_or(s.daemon.controller.kind),
     })
 }
 

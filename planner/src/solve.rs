@@ -62,7 +62,7 @@ impl StancePlanner {
     /// limits hopperd checks it against. Only its FF planner is used (hopperd applies its law).
     pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
         let controller = controller_for(
-            cfg.daemon.controller_kind(),
+            cfg.daemon.controller.kind,
             &cfg.model,
             cfg.daemon.current_limits(),
         )?;

@@ -1,11 +1,13 @@
-//! `config/hopperd.toml`: the daemon's own settings, parsed with `deny_unknown_fields` and checked
-//! rule by rule; every error names the file, the dotted key and the rule.
+//! `config/hopperd.toml`: the daemon's own settings, read by [`config_check`] (the structure from
+//! these types' serde impls, then [`DaemonConfig`]'s value rules); every error is one
+//! [`ConfigError`] naming file:line, the dotted key and the rule.
 
 use can_driver::BusSpec;
+use config_check::rules::{Broken, broken, number, require};
+use config_check::{ConfigError, Rule, Schema, check};
 use control::CurrentLimits;
 use control::controller::ControllerKind;
 use serde::Deserialize;
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 /// The embedded copy of `config/hopperd.toml`.
@@ -51,7 +53,8 @@ pub struct FilesSection {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSection {
-    pub kind: String,
+    /// `ff`, `efl` or `ffefl`.
+    pub kind: ControllerKind,
     pub initial_apex_m: f64,
     pub plan_deadline_s: f64,
 }
@@ -73,89 +76,16 @@ pub struct SafetySection {
     pub u_max_a: f64,
 }
 
-/// Why the daemon config could not be loaded.
-#[derive(Debug, Clone, PartialEq)]
-pub enum DaemonConfigError {
-    Io {
-        file: String,
-        detail: String,
-    },
-    /// TOML syntax, an unknown or missing key, a wrong type.
-    Parse {
-        file: String,
-        detail: String,
-    },
-    /// A value breaks a rule.
-    Invalid {
-        file: String,
-        key: String,
-        rule: String,
-    },
-}
-
-impl fmt::Display for DaemonConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Io { file, detail } => {
-                write!(f, "{file}: cannot read the daemon config: {detail}")
-            }
-            Self::Parse { file, detail } => write!(f, "{file}: {detail}"),
-            Self::Invalid { file, key, rule } => write!(f, "{file}: {key}: {rule}"),
-        }
-    }
-}
-
-impl std::error::Error for DaemonConfigError {}
-
-/// (dotted key, rule broken).
-type Broken = (&'static str, String);
-
-fn finite(key: &'static str, v: f64) -> Result<(), Broken> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err((key, format!("must be finite, got {v}")))
-    }
-}
-
-fn positive(key: &'static str, v: f64) -> Result<(), Broken> {
-    finite(key, v)?;
-    if v > 0.0 {
-        Ok(())
-    } else {
-        Err((key, format!("must be > 0, got {v}")))
-    }
-}
-
 impl DaemonConfig {
     /// Read, parse and validate a file.
-    pub fn load(path: &Path) -> Result<Self, DaemonConfigError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| DaemonConfigError::Io {
-            file: file.clone(),
-            detail: e.to_string(),
-        })?;
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let (text, file) = check::read(path)?;
         Self::from_toml_str(&text, &file)
     }
 
     /// Parse and validate TOML text; `origin` names the file in errors.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, DaemonConfigError> {
-        let cfg: DaemonConfig = toml::from_str(text).map_err(|e| DaemonConfigError::Parse {
-            file: origin.to_string(),
-            detail: e.to_string().trim_end().to_string(),
-        })?;
-        cfg.validate()
-            .map_err(|(key, rule)| DaemonConfigError::Invalid {
-                file: origin.to_string(),
-                key: key.to_string(),
-                rule,
-            })?;
-        Ok(cfg)
-    }
-
-    /// The controller kind (validated).
-    pub fn controller_kind(&self) -> ControllerKind {
-        ControllerKind::from_name(&self.controller.kind).unwrap_or(ControllerKind::FfEfl)
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        check::parse_valid(text, origin, &Schema::of::<DaemonConfig>(), Self::rules)
     }
 
     /// hopperd's own current limits (`[safety]`); `control::controller::controller_for` narrows
@@ -185,118 +115,103 @@ impl DaemonConfig {
         f64::from(self.safety.stale_encoder_cycles) * self.rt.period_s
     }
 
-    fn validate(&self) -> Result<(), Broken> {
-        self.validate_rt()?;
+    /// Every value rule; the first broken one.
+    fn rules(&self) -> Result<(), Broken> {
+        self.rt_rules()?;
         if let Err(e) = self.bus.spec.parse::<BusSpec>() {
-            return Err(("bus.spec", e.to_string()));
+            return Err(broken("bus.spec", e.to_string()));
         }
         for (key, p) in [
             ("files.model_config", &self.files.model_config),
             ("files.can_config", &self.files.can_config),
         ] {
-            if p.as_os_str().is_empty() {
-                return Err((key, "must name a file, got an empty path".to_string()));
-            }
+            require(key, !p.as_os_str().is_empty(), || {
+                "must name a file, got an empty path".to_string()
+            })?;
         }
-        self.validate_controller()?;
-        self.validate_phase()?;
-        self.validate_safety()
+        self.controller_rules()?;
+        self.phase_rules()?;
+        self.safety_rules()
     }
 
-    fn validate_rt(&self) -> Result<(), Broken> {
+    fn rt_rules(&self) -> Result<(), Broken> {
         let rt = &self.rt;
-        if rt.core >= MAX_CORES {
-            return Err((
-                "rt.core",
-                format!("must be < {MAX_CORES} (CPU_SETSIZE), got {}", rt.core),
-            ));
-        }
-        if !(1..=99).contains(&rt.priority) {
-            return Err((
-                "rt.priority",
-                format!("SCHED_FIFO priorities are 1..=99, got {}", rt.priority),
-            ));
-        }
-        finite("rt.period_s", rt.period_s)?;
+        require("rt.core", rt.core < MAX_CORES, || {
+            format!("must be < {MAX_CORES} (CPU_SETSIZE), got {}", rt.core)
+        })?;
+        require("rt.priority", (1..=99).contains(&rt.priority), || {
+            format!("SCHED_FIFO priorities are 1..=99, got {}", rt.priority)
+        })?;
+        number("rt.period_s", rt.period_s, Rule::Finite)?;
         let (lo, hi) = PERIOD_RANGE_S;
-        if !(lo..=hi).contains(&rt.period_s) {
-            return Err((
-                "rt.period_s",
-                format!("must be in [{lo}, {hi}] s, got {}", rt.period_s),
-            ));
-        }
-        Ok(())
+        require("rt.period_s", (lo..=hi).contains(&rt.period_s), || {
+            format!("must be in [{lo}, {hi}] s, got {}", rt.period_s)
+        })
     }
 
-    fn validate_controller(&self) -> Result<(), Broken> {
+    fn controller_rules(&self) -> Result<(), Broken> {
         let c = &self.controller;
-        if ControllerKind::from_name(&c.kind).is_none() {
-            return Err((
-                "controller.kind",
-                format!("must be ff, efl or ffefl, got {:?}", c.kind),
-            ));
-        }
-        positive("controller.initial_apex_m", c.initial_apex_m)?;
-        positive("controller.plan_deadline_s", c.plan_deadline_s)?;
-        if c.plan_deadline_s < self.rt.period_s {
-            return Err((
-                "controller.plan_deadline_s",
+        number(
+            "controller.initial_apex_m",
+            c.initial_apex_m,
+            Rule::Positive,
+        )?;
+        number(
+            "controller.plan_deadline_s",
+            c.plan_deadline_s,
+            Rule::Positive,
+        )?;
+        require(
+            "controller.plan_deadline_s",
+            c.plan_deadline_s >= self.rt.period_s,
+            || {
                 format!(
                     "must be at least one control period (rt.period_s = {} s), got {} s",
                     self.rt.period_s, c.plan_deadline_s
-                ),
-            ));
-        }
-        Ok(())
+                )
+            },
+        )
     }
 
-    fn validate_phase(&self) -> Result<(), Broken> {
+    fn phase_rules(&self) -> Result<(), Broken> {
         let p = &self.phase;
-        positive("phase.touchdown_compression_m", p.touchdown_compression_m)?;
-        finite("phase.liftoff_compression_m", p.liftoff_compression_m)?;
-        if p.liftoff_compression_m < 0.0 || p.liftoff_compression_m >= p.touchdown_compression_m {
-            return Err((
-                "phase.liftoff_compression_m",
+        let (td, lo) = (p.touchdown_compression_m, p.liftoff_compression_m);
+        number("phase.touchdown_compression_m", td, Rule::Positive)?;
+        number("phase.liftoff_compression_m", lo, Rule::Finite)?;
+        require(
+            "phase.liftoff_compression_m",
+            (0.0..td).contains(&lo),
+            || {
                 format!(
-                    "must be in [0, phase.touchdown_compression_m = {}) for hysteresis, got {}",
-                    p.touchdown_compression_m, p.liftoff_compression_m
-                ),
-            ));
-        }
-        Ok(())
+                    "must be in [0, phase.touchdown_compression_m = {td}) for hysteresis, got {lo}"
+                )
+            },
+        )
     }
 
-    fn validate_safety(&self) -> Result<(), Broken> {
+    fn safety_rules(&self) -> Result<(), Broken> {
         let s = &self.safety;
-        if s.stale_encoder_cycles == 0 {
-            return Err((
-                "safety.stale_encoder_cycles",
-                "must be >= 1, got 0".to_string(),
-            ));
-        }
-        finite("safety.la_min_m", s.la_min_m)?;
-        finite("safety.la_max_m", s.la_max_m)?;
-        if s.la_min_m >= s.la_max_m {
-            return Err((
-                "safety.la_max_m",
-                format!(
-                    "must be > safety.la_min_m = {}, got {}",
-                    s.la_min_m, s.la_max_m
-                ),
-            ));
-        }
-        finite("safety.u_min_a", s.u_min_a)?;
-        finite("safety.u_max_a", s.u_max_a)?;
-        if s.u_min_a > s.u_max_a {
-            return Err((
-                "safety.u_max_a",
-                format!(
-                    "must be >= safety.u_min_a = {}, got {}",
-                    s.u_min_a, s.u_max_a
-                ),
-            ));
-        }
-        Ok(())
+        require(
+            "safety.stale_encoder_cycles",
+            s.stale_encoder_cycles >= 1,
+            || "must be >= 1, got 0".to_string(),
+        )?;
+        number("safety.la_min_m", s.la_min_m, Rule::Finite)?;
+        number("safety.la_max_m", s.la_max_m, Rule::Finite)?;
+        require("safety.la_max_m", s.la_min_m < s.la_max_m, || {
+            format!(
+                "must be > safety.la_min_m = {}, got {}",
+                s.la_min_m, s.la_max_m
+            )
+        })?;
+        number("safety.u_min_a", s.u_min_a, Rule::Finite)?;
+        number("safety.u_max_a", s.u_max_a, Rule::Finite)?;
+        require("safety.u_max_a", s.u_min_a <= s.u_max_a, || {
+            format!(
+                "must be >= safety.u_min_a = {}, got {}",
+                s.u_min_a, s.u_max_a
+            )
+        })
     }
 }
 
@@ -304,8 +219,9 @@ impl DaemonConfig {
 #[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 mod tests {
     use super::*;
+    use config_check::ConfigErrorKind as K;
 
-    fn with(from: &str, to: &str) -> Result<DaemonConfig, DaemonConfigError> {
+    fn with(from: &str, to: &str) -> Result<DaemonConfig, ConfigError> {
         assert!(
             DEFAULT_HOPPERD_TOML.contains(from),
             "{from:?} not in the default"
@@ -313,25 +229,27 @@ mod tests {
         DaemonConfig::from_toml_str(&DEFAULT_HOPPERD_TOML.replacen(from, to, 1), "t.toml")
     }
 
-    fn key_of(r: Result<DaemonConfig, DaemonConfigError>) -> String {
-        match r {
-            Err(e @ DaemonConfigError::Invalid { .. }) => {
-                let text = e.to_string();
-                let DaemonConfigError::Invalid { key, rule, .. } = e else {
-                    unreachable!()
-                };
-                assert!(text.starts_with(&format!("t.toml: {key}: ")), "{text}");
-                assert!(!rule.is_empty());
-                key
-            }
-            other => panic!("expected an Invalid error, got {other:?}"),
-        }
+    /// The key of a value rule's error, checking that the message names file:line and the key.
+    fn key_of(r: Result<DaemonConfig, ConfigError>) -> String {
+        let e = r.expect_err("a broken rule");
+        let text = e.to_string();
+        let line = e.line.expect("a line");
+        assert!(
+            text.starts_with(&format!("t.toml:{line}: `{}`", e.key)),
+            "{text}"
+        );
+        let value_rule = matches!(
+            e.kind,
+            K::Rule { .. } | K::NotFinite { .. } | K::NotPositive { .. } | K::UnknownChoice { .. }
+        );
+        assert!(value_rule, "{e:?}");
+        e.key.clone()
     }
 
     #[test]
     fn the_default_is_valid() {
         let c = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "d").unwrap();
-        assert_eq!(c.controller_kind(), ControllerKind::FfEfl);
+        assert_eq!(c.controller.kind, ControllerKind::FfEfl);
         assert_eq!(c.rt.period_s, 0.001);
         assert_eq!(
             c.resolve(Path::new("/etc/hopper/hopperd.toml"), &c.files.can_config),
@@ -359,10 +277,8 @@ mod tests {
             key_of(with("period_s = 0.001", "period_s = nan")),
             "rt.period_s"
         );
-        assert!(matches!(
-            with("priority = 80", "priority = -1"),
-            Err(DaemonConfigError::Parse { .. })
-        ));
+        let e = with("priority = 80", "priority = -1").unwrap_err();
+        assert!(matches!(e.kind, K::Negative { .. }), "{e:?}");
     }
 
     #[test]
@@ -389,8 +305,14 @@ mod tests {
         );
         for (name, kind) in [("ff", ControllerKind::Ff), ("efl", ControllerKind::Efl)] {
             let c = with("kind = \"ffefl\"", &format!("kind = \"{name}\"")).unwrap();
-            assert_eq!(c.controller_kind(), kind);
+            assert_eq!(c.controller.kind, kind);
         }
+        // The kind is the one enum, its names checked where the file is read, with a guess.
+        let e = with("kind = \"ffefl\"", "kind = \"ffef\"").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.toml:17: `controller.kind` = \"ffef\": must be one of ff, efl, ffefl; did you mean \"ffefl\"?"
+        );
     }
 
     #[test]
@@ -443,17 +365,17 @@ mod tests {
     }
 
     #[test]
-    fn unknown_and_missing_keys_are_parse_errors_naming_the_file_and_key() {
-        for (from, to) in [("core = 1", "core = 1\ncpu = 2"), ("period_s = 0.001", "")] {
-            match with(from, to) {
-                Err(e @ DaemonConfigError::Parse { .. }) => {
-                    let text = e.to_string();
-                    assert!(text.starts_with("t.toml: "), "{text}");
-                    assert!(text.contains("cpu") || text.contains("period_s"), "{text}");
-                }
-                other => panic!("expected a parse error, got {other:?}"),
-            }
-        }
+    fn unknown_and_missing_keys_name_the_file_line_and_key() {
+        let e = with("core = 1", "core = 1\ncores = 2").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "t.toml:6: unknown key `rt.cores`; did you mean `rt.core`?"
+        );
+        let e = with("period_s = 0.001", "period_ms = 1").unwrap_err();
+        assert!(matches!(e.kind, K::WrongUnit { .. }), "{e:?}");
+        assert!(e.to_string().contains("use `rt.period_s` (s)"), "{e}");
+        let e = with("period_s = 0.001", "").unwrap_err();
+        assert_eq!(e.to_string(), "t.toml:4: missing key `rt.period_s` (s)");
         let e = DaemonConfig::load(Path::new("/nonexistent/hopperd.toml")).unwrap_err();
         assert!(e.to_string().starts_with("/nonexistent/hopperd.toml: "));
     }

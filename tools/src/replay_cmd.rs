@@ -42,15 +42,12 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
     };
     let (mut daemon_cfg, model) = texts.parse().map_err(CliError::Input)?;
     if let Some(kind) = a.controller.as_ref().or(rec.metadata.get("controller")) {
-        if control::controller::ControllerKind::from_name(kind).is_none() {
-            return Err(CliError::Input(format!(
-                "controller {kind:?}: must be ff, efl or ffefl"
-            )));
-        }
-        daemon_cfg.controller.kind = kind.clone();
+        daemon_cfg.controller.kind = kind.parse().map_err(|_| {
+            CliError::Input(format!("controller {kind:?}: must be ff, efl or ffefl"))
+        })?;
     }
     let controller = controller_for(
-        daemon_cfg.controller_kind(),
+        daemon_cfg.controller.kind,
         &model,
         daemon_cfg.current_limits(),
     )
@@ -76,7 +73,7 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
     } else {
         None
     };
-    report(&a, daemon_cfg.controller_kind().name(), &out).map_err(|e| match (e, hint) {
+    report(&a, daemon_cfg.controller.kind.name(), &out).map_err(|e| match (e, hint) {
         (CliError::Runtime(m), Some(kind)) => CliError::Runtime(format!(
             "{m}\nnote: the recording replays identical with --controller {kind}: was hopperd \
              run with it? (`hopper log record --controller` notes it in the recording)"
@@ -95,11 +92,11 @@ fn other_controller(
 ) -> Option<&'static str> {
     control::controller::ControllerKind::ALL
         .into_iter()
-        .filter(|k| *k != cfg.controller_kind())
+        .filter(|k| *k != cfg.controller.kind)
         .find(|k| {
             let mut c = cfg.clone();
-            c.controller.kind = k.name().to_string();
-            controller_for(c.controller_kind(), model, c.current_limits())
+            c.controller.kind = *k;
+            controller_for(c.controller.kind, model, c.current_limits())
                 .ok()
                 .and_then(|ctl| {
                     let laws = check::Laws {

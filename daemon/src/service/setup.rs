@@ -26,12 +26,9 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
     let stack = stack_config::load(opts.config.as_deref()).map_err(|e| e.to_string())?;
     let (mut cfg, model, layout) = (stack.daemon, stack.model, stack.can);
     if let Some(kind) = &opts.controller {
-        if ControllerKind::from_name(kind).is_none() {
-            return Err(format!(
-                "--controller: must be ff, efl or ffefl, got {kind:?}"
-            ));
-        }
-        cfg.controller.kind = kind.clone();
+        cfg.controller.kind = kind
+            .parse::<ControllerKind>()
+            .map_err(|_| format!("--controller: must be ff, efl or ffefl, got {kind:?}"))?;
     }
     let bus = match &opts.bus {
         Some(spec) => spec.parse().map_err(|e| format!("--bus: {e}"))?,

@@ -158,7 +158,7 @@ impl Rig {
     /// a touchdown at L0 falling at 1.4 m/s, towards a 0.7 m apex.
     pub fn plan(&self, stance_id: u64) -> (Controller, Box<Plan>) {
         let ctl = controller_for(
-            self.cfg.controller_kind(),
+            self.cfg.controller.kind,
             &self.model,
             self.cfg.current_limits(),
         )

@@ -226,7 +226,7 @@ mod tests {
     fn controller() -> Controller {
         let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded").unwrap();
         controller_for(
-            cfg.controller_kind(),
+            cfg.controller.kind,
             &HopperConfig::HOPPER_C,
             cfg.current_limits(),
         )
