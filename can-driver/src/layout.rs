@@ -4,14 +4,16 @@
 //! which node id plays which role, how each node's revolutions and newton-metres convert to the
 //! model's metres and amperes, and the drives' timing (watchdog, cyclic message periods).
 //!
-//! Parsing is `serde` with `deny_unknown_fields`; [`CanLayout::validate`] then checks every value
-//! and names the file, the key and the rule in its error.
+//! Read by [`config_check`]: the structure from these types' serde impls (unknown keys with a
+//! did-you-mean, a wrong unit suffix, missing keys), then every value's rule; each error is one
+//! [`ConfigError`] naming file:line, the dotted key and the rule.
 
 use crate::cansimple::{NodeMap, NodeMapError, NodeRole};
 use crate::spec::BusSpec;
 use crate::units::{AxisUnits, UnitsError};
+use config_check::rules::{Broken, broken, number, require};
+use config_check::{ConfigError, Rule, Schema, check};
 use serde::{Deserialize, Serialize};
-use std::fmt;
 use std::path::Path;
 
 /// ODrive CANSimple node ids are 6 bits (id = node_id << 5 | cmd_id).
@@ -160,59 +162,21 @@ impl EncoderSection {
     }
 }
 
-/// Why a CAN layout file (`can.toml`) could not be loaded: which file, which key, which rule.
-#[derive(Debug, Clone, PartialEq)]
-pub enum CanLayoutError {
-    /// The file could not be read.
-    Io { file: String, detail: String },
-    /// TOML syntax, an unknown or missing key, a wrong type.
-    Parse { file: String, detail: String },
-    /// A value breaks a rule.
-    Invalid {
-        file: String,
-        key: String,
-        rule: String,
-    },
-}
-
-impl fmt::Display for CanLayoutError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CanLayoutError::Io { file, detail } => {
-                write!(f, "{file}: cannot read the CAN layout: {detail}")
-            }
-            CanLayoutError::Parse { file, detail } => write!(f, "{file}: {detail}"),
-            CanLayoutError::Invalid { file, key, rule } => write!(f, "{file}: {key}: {rule}"),
-        }
-    }
-}
-
-impl std::error::Error for CanLayoutError {}
-
 impl CanLayout {
     /// Read, parse and validate a layout file.
-    pub fn load(path: &Path) -> Result<Self, CanLayoutError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| CanLayoutError::Io {
-            file: file.clone(),
-            detail: e.to_string(),
-        })?;
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let (text, file) = check::read(path)?;
         Self::from_toml_str(&text, &file)
     }
 
     /// The embedded `config/can.toml`.
-    pub fn embedded() -> Result<Self, CanLayoutError> {
+    pub fn embedded() -> Result<Self, ConfigError> {
         Self::from_toml_str(DEFAULT_CAN_TOML, DEFAULT_ORIGIN)
     }
 
     /// Parse and validate TOML text; `origin` names the file in errors.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, CanLayoutError> {
-        let layout: CanLayout = toml::from_str(text).map_err(|e| CanLayoutError::Parse {
-            file: origin.to_string(),
-            detail: e.to_string().trim_end().to_string(),
-        })?;
-        layout.validate(origin)?;
-        Ok(layout)
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        check::parse_valid(text, origin, &Schema::of::<CanLayout>(), Self::rules)
     }
 
     /// Every (key prefix, node id) pair, in file order.
@@ -247,45 +211,37 @@ impl CanLayout {
         NodeMap::new(&entries)
     }
 
-    /// Check every value; the first broken rule is returned.
-    pub fn validate(&self, origin: &str) -> Result<(), CanLayoutError> {
-        let fail = |key: &str, rule: String| CanLayoutError::Invalid {
-            file: origin.to_string(),
-            key: key.to_string(),
-            rule,
-        };
-        if let Err(e) = self.bus.spec.parse::<BusSpec>() {
-            return Err(fail("bus.spec", e.to_string()));
-        }
-        self.timing
-            .validate()
-            .map_err(|(k, r)| fail(&format!("timing.{k}"), r))?;
-        self.actuator
-            .validate()
-            .map_err(|(k, r)| fail(&format!("actuator.{k}"), r))?;
-        self.leg_encoder
-            .validate()
-            .map_err(|(k, r)| fail(&format!("leg_encoder.{k}"), r))?;
-        self.body_encoder
-            .validate()
-            .map_err(|(k, r)| fail(&format!("body_encoder.{k}"), r))?;
-        if let Some(axis) = &self.leg_angle {
-            axis.validate()
-                .map_err(|(k, r)| fail(&format!("leg_angle.{k}"), r))?;
-        }
-        if let Some(boom) = &self.boom_encoder {
-            boom.validate()
-                .map_err(|(k, r)| fail(&format!("boom_encoder.{k}"), r))?;
-        }
-        self.check_unique_ids().map_err(|(k, r)| fail(&k, r))
+    /// Check every value of a layout built in code (a file's are checked as it is read); the
+    /// first broken rule, naming `origin`.
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        self.rules()
+            .map_err(|b| check::rule_error(&Schema::of::<CanLayout>(), origin, b))
     }
 
-    fn check_unique_ids(&self) -> Result<(), (String, String)> {
+    /// Every value rule; the first broken one.
+    fn rules(&self) -> Result<(), Broken> {
+        if let Err(e) = self.bus.spec.parse::<BusSpec>() {
+            return Err(broken("bus.spec", e.to_string()));
+        }
+        self.timing.rules()?;
+        self.actuator.rules("actuator")?;
+        self.leg_encoder.rules("leg_encoder")?;
+        self.body_encoder.rules("body_encoder")?;
+        if let Some(axis) = &self.leg_angle {
+            axis.rules("leg_angle")?;
+        }
+        if let Some(boom) = &self.boom_encoder {
+            boom.rules("boom_encoder")?;
+        }
+        self.unique_ids()
+    }
+
+    fn unique_ids(&self) -> Result<(), Broken> {
         let ids = self.node_ids();
         for (i, (name, id)) in ids.iter().enumerate() {
             if let Some((other, _)) = ids[..i].iter().find(|(_, o)| o == id) {
-                return Err((
-                    format!("{name}.node_id"),
+                return Err(broken(
+                    &format!("{name}.node_id"),
                     format!("node ids must be unique; {id} is already {other}.node_id"),
                 ));
             }
@@ -294,44 +250,27 @@ impl CanLayout {
     }
 }
 
-/// (key, rule broken) from a section's own check.
-type SectionError = (&'static str, String);
-
-fn check_node_id(id: u8) -> Result<(), SectionError> {
-    if id >= NODE_ID_LIMIT {
-        return Err((
-            "node_id",
-            format!("must be < {NODE_ID_LIMIT} (6 bits of the CAN id), got {id}"),
-        ));
-    }
-    if id == BROADCAST_NODE_ID {
-        return Err((
-            "node_id",
-            format!("{id} (0x3F) is ODrive's broadcast address, choose 0..=62"),
-        ));
-    }
-    Ok(())
+/// `section.node_id` fits the CAN id and is not the broadcast address.
+fn node_id_rule(section: &str, id: u8) -> Result<(), Broken> {
+    let key = format!("{section}.node_id");
+    require(&key, id < NODE_ID_LIMIT, || {
+        format!("must be < {NODE_ID_LIMIT} (6 bits of the CAN id), got {id}")
+    })?;
+    require(&key, id != BROADCAST_NODE_ID, || {
+        format!("{id} (0x3F) is ODrive's broadcast address, choose 0..=62")
+    })
 }
 
-fn check_positive(key: &'static str, v: f64) -> Result<(), SectionError> {
-    if !(v.is_finite() && v > 0.0) {
-        return Err((key, format!("must be finite and > 0, got {v}")));
-    }
-    Ok(())
+/// `section.sign` is 1 or -1.
+fn sign_rule(section: &str, sign: i8) -> Result<(), Broken> {
+    require(&format!("{section}.sign"), sign == 1 || sign == -1, || {
+        format!("must be 1 or -1, got {sign}")
+    })
 }
 
-fn check_finite(key: &'static str, v: f64) -> Result<(), SectionError> {
-    if !v.is_finite() {
-        return Err((key, format!("must be finite, got {v}")));
-    }
-    Ok(())
-}
-
-fn check_sign(sign: i8) -> Result<(), SectionError> {
-    if sign != 1 && sign != -1 {
-        return Err(("sign", format!("must be 1 or -1, got {sign}")));
-    }
-    Ok(())
+/// `section.name` obeys `rule`.
+fn value(section: &str, name: &str, v: f64, rule: Rule) -> Result<(), Broken> {
+    number(&format!("{section}.{name}"), v, rule)
 }
 
 /// Periods are whole numbers of encoder periods (the emulator's tick); this is how close is whole.
@@ -343,68 +282,81 @@ impl TimingSection {
         (period_s / self.encoder_period_s).round().max(1.0) as u64
     }
 
-    fn validate(&self) -> Result<(), SectionError> {
-        check_positive("encoder_period_s", self.encoder_period_s)?;
-        check_positive("heartbeat_period_s", self.heartbeat_period_s)?;
-        check_positive("iq_period_s", self.iq_period_s)?;
-        check_positive("watchdog_s", self.watchdog_s)?;
-        for (key, period) in [
+    fn rules(&self) -> Result<(), Broken> {
+        let encoder_s = self.encoder_period_s;
+        for (name, v) in [
+            ("encoder_period_s", encoder_s),
             ("heartbeat_period_s", self.heartbeat_period_s),
             ("iq_period_s", self.iq_period_s),
+            ("watchdog_s", self.watchdog_s),
         ] {
-            let ratio = period / self.encoder_period_s;
-            if ratio < 1.0 - TICK_RATIO_TOLERANCE
-                || (ratio - ratio.round()).abs() > TICK_RATIO_TOLERANCE * ratio
-            {
-                return Err((
-                    key,
-                    format!(
-                        "must be a whole multiple (>= 1) of timing.encoder_period_s = {} s, got {period} s",
-                        self.encoder_period_s
-                    ),
-                ));
-            }
+            value("timing", name, v, Rule::Positive)?;
         }
-        if self.watchdog_s < 2.0 * self.encoder_period_s {
-            return Err((
-                "watchdog_s",
+        for (key, period) in [
+            ("timing.heartbeat_period_s", self.heartbeat_period_s),
+            ("timing.iq_period_s", self.iq_period_s),
+        ] {
+            let ratio = period / encoder_s;
+            let whole = ratio >= 1.0 - TICK_RATIO_TOLERANCE
+                && (ratio - ratio.round()).abs() <= TICK_RATIO_TOLERANCE * ratio;
+            require(key, whole, || {
+                format!(
+                    "must be a whole multiple (>= 1) of timing.encoder_period_s = {encoder_s} s, got {period} s"
+                )
+            })?;
+        }
+        require(
+            "timing.watchdog_s",
+            self.watchdog_s >= 2.0 * encoder_s,
+            || {
                 format!(
                     "must be at least two encoder periods ({} s) or every jitter trips it, got {} s",
-                    2.0 * self.encoder_period_s,
+                    2.0 * encoder_s,
                     self.watchdog_s
-                ),
-            ));
-        }
-        Ok(())
+                )
+            },
+        )
     }
 }
 
 impl AxisSection {
-    fn validate(&self) -> Result<(), SectionError> {
-        check_node_id(self.node_id)?;
-        check_positive("lead_m_per_rev", self.lead_m_per_rev)?;
-        check_positive("torque_constant_nm_per_a", self.torque_constant_nm_per_a)?;
-        check_finite("offset_m", self.offset_m)?;
-        check_sign(self.sign)
+    fn rules(&self, section: &str) -> Result<(), Broken> {
+        node_id_rule(section, self.node_id)?;
+        value(
+            section,
+            "lead_m_per_rev",
+            self.lead_m_per_rev,
+            Rule::Positive,
+        )?;
+        let kt = self.torque_constant_nm_per_a;
+        value(section, "torque_constant_nm_per_a", kt, Rule::Positive)?;
+        value(section, "offset_m", self.offset_m, Rule::Finite)?;
+        sign_rule(section, self.sign)
     }
 }
 
 impl EncoderSection {
-    fn validate(&self) -> Result<(), SectionError> {
-        check_node_id(self.node_id)?;
-        check_positive("lead_m_per_rev", self.lead_m_per_rev)?;
-        check_finite("offset_m", self.offset_m)?;
-        check_sign(self.sign)
+    fn rules(&self, section: &str) -> Result<(), Broken> {
+        node_id_rule(section, self.node_id)?;
+        value(
+            section,
+            "lead_m_per_rev",
+            self.lead_m_per_rev,
+            Rule::Positive,
+        )?;
+        value(section, "offset_m", self.offset_m, Rule::Finite)?;
+        sign_rule(section, self.sign)
     }
 }
 
 impl RotaryAxisSection {
-    fn validate(&self) -> Result<(), SectionError> {
-        check_node_id(self.node_id)?;
-        check_positive("gear_ratio", self.gear_ratio)?;
-        check_positive("torque_constant_nm_per_a", self.torque_constant_nm_per_a)?;
-        check_finite("offset_rad", self.offset_rad)?;
-        check_sign(self.sign)
+    fn rules(&self, section: &str) -> Result<(), Broken> {
+        node_id_rule(section, self.node_id)?;
+        value(section, "gear_ratio", self.gear_ratio, Rule::Positive)?;
+        let kt = self.torque_constant_nm_per_a;
+        value(section, "torque_constant_nm_per_a", kt, Rule::Positive)?;
+        value(section, "offset_rad", self.offset_rad, Rule::Finite)?;
+        sign_rule(section, self.sign)
     }
 }
 
@@ -412,8 +364,9 @@ impl RotaryAxisSection {
 #[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
+    use config_check::ConfigErrorKind as K;
 
-    fn with(edit: impl Fn(&mut String)) -> Result<CanLayout, CanLayoutError> {
+    fn with(edit: impl Fn(&mut String)) -> Result<CanLayout, ConfigError> {
         let mut text = DEFAULT_CAN_TOML.to_string();
         edit(&mut text);
         CanLayout::from_toml_str(&text, "test.toml")
@@ -426,15 +379,21 @@ mod tests {
         }
     }
 
-    fn invalid_key(r: Result<CanLayout, CanLayoutError>) -> String {
-        match r {
-            Err(CanLayoutError::Invalid { file, key, rule }) => {
-                assert_eq!(file, "test.toml");
-                assert!(!rule.is_empty());
-                key
-            }
-            other => panic!("expected an Invalid error, got {other:?}"),
-        }
+    /// The key of a value rule's error, checking that the message names file:line and the key.
+    fn invalid_key(r: Result<CanLayout, ConfigError>) -> String {
+        let e = r.expect_err("a broken rule");
+        let text = e.to_string();
+        let line = e.line.expect("a line");
+        assert!(
+            text.starts_with(&format!("test.toml:{line}: `{}`", e.key)),
+            "{text}"
+        );
+        let value_rule = matches!(
+            e.kind,
+            K::Rule { .. } | K::NotFinite { .. } | K::NotPositive { .. }
+        );
+        assert!(value_rule, "{e:?}");
+        e.key.clone()
     }
 
     #[test]
@@ -535,20 +494,42 @@ mod tests {
     }
 
     #[test]
-    fn unknown_and_missing_keys_are_parse_errors_naming_the_file() {
-        for edit in [
-            replace("watchdog_s = 0.05", "watchdog_s = 0.05\nwatchdog_ms = 50"),
-            replace("watchdog_s = 0.05", ""),
-        ] {
-            match with(edit) {
-                Err(e @ CanLayoutError::Parse { .. }) => {
-                    let text = e.to_string();
-                    assert!(text.starts_with("test.toml: "), "{text}");
-                    assert!(text.contains("watchdog"), "{text}");
-                }
-                other => panic!("expected a parse error, got {other:?}"),
-            }
-        }
+    fn unknown_and_missing_keys_and_wrong_units_name_the_file_line_and_key() {
+        let e = with(replace(
+            "watchdog_s = 0.05",
+            "watchdog_s = 0.05\nwatchdog_ms = 50",
+        ))
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "test.toml:12: wrong unit in `timing.watchdog_ms` (`ms`): this project takes SI; use `timing.watchdog_s` (s)"
+        );
+        let e = with(replace("watchdog_s = 0.05", "")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "test.toml:10: missing key `timing.watchdog_s` (s)"
+        );
+        let e = with(replace("sign = -1", "sgin = -1")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "test.toml:34: unknown key `body_encoder.sgin`; did you mean `body_encoder.sign`?"
+        );
+        let e = with(replace("[leg_encoder]", "[leg_encoders]")).unwrap_err();
+        assert!(
+            matches!(&e.kind, K::UnknownSection { suggestion: Some(s) } if s == "leg_encoder"),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn a_layout_built_in_code_is_checked_by_the_same_rules() {
+        let mut l = CanLayout::embedded().unwrap();
+        l.timing.watchdog_s = -1.0;
+        let e = l.validate("CAN layout").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "CAN layout: `timing.watchdog_s` = -1: must be > 0 (s)"
+        );
     }
 
     #[test]
@@ -568,7 +549,7 @@ mod tests {
     #[test]
     fn a_missing_file_is_an_io_error_naming_it() {
         let e = CanLayout::load(Path::new("/nonexistent/can.toml")).unwrap_err();
-        assert!(matches!(e, CanLayoutError::Io { .. }));
+        assert!(matches!(e.kind, K::Io { .. }), "{e:?}");
         assert!(e.to_string().starts_with("/nonexistent/can.toml: "));
     }
 

@@ -46,14 +46,8 @@ impl Lines {
     }
 
     /// The error for a broken rule: at its key's line, with the key's unit and meaning.
-    pub fn broken(&self, schema: &Schema, (key, kind): Broken) -> ConfigError {
-        let about = schema
-            .fields
-            .iter()
-            .find(|f| f.dotted() == key)
-            .map(describe)
-            .unwrap_or_default();
-        self.locate(ConfigError::new(&self.source, None, key, kind).about(about))
+    pub fn broken(&self, schema: &Schema, broken: Broken) -> ConfigError {
+        self.locate(rule_error(schema, &self.source, broken))
     }
 
     /// The name of the file, for errors.
@@ -328,6 +322,18 @@ impl Check<'_> {
         self.error(self.lines.line(&parent), f.dotted(), K::MissingKey)
             .about(describe(f))
     }
+}
+
+/// The error for a broken rule, without a line (a value built in code, not read from a file):
+/// with the key's unit and meaning from `schema`.
+pub fn rule_error(schema: &Schema, source: &str, (key, kind): Broken) -> ConfigError {
+    let about = schema
+        .fields
+        .iter()
+        .find(|f| f.dotted() == key)
+        .map(describe)
+        .unwrap_or_default();
+    ConfigError::new(source, None, key, kind).about(about)
 }
 
 /// A missing section's error, for a caller whose own rule requires it (`[flight]` with `[leg]`).
