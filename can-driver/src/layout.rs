@@ -321,32 +321,33 @@ impl TimingSection {
 
 impl AxisSection {
     fn rules(&self, section: &str) -> Result<(), Broken> {
-        node_id_rule(section, self.node_id)?;
-        value(
-            section,
-            "lead_m_per_rev",
-            self.lead_m_per_rev,
-            Rule::Positive,
-        )?;
+        let (lead, offset) = (self.lead_m_per_rev, self.offset_m);
+        linear_node_rules(section, self.node_id, lead, offset, self.sign)?;
         let kt = self.torque_constant_nm_per_a;
-        value(section, "torque_constant_nm_per_a", kt, Rule::Positive)?;
-        value(section, "offset_m", self.offset_m, Rule::Finite)?;
-        sign_rule(section, self.sign)
+        value(section, "torque_constant_nm_per_a", kt, Rule::Positive)
     }
 }
 
 impl EncoderSection {
     fn rules(&self, section: &str) -> Result<(), Broken> {
-        node_id_rule(section, self.node_id)?;
-        value(
-            section,
-            "lead_m_per_rev",
-            self.lead_m_per_rev,
-            Rule::Positive,
-        )?;
-        value(section, "offset_m", self.offset_m, Rule::Finite)?;
-        sign_rule(section, self.sign)
+        let (lead, offset) = (self.lead_m_per_rev, self.offset_m);
+        linear_node_rules(section, self.node_id, lead, offset, self.sign)
     }
+}
+
+/// What every node on a linear axis (the actuator, the leg and body encoders) must hold: its
+/// id, a positive lead, a finite zero offset and a unit sign.
+fn linear_node_rules(
+    section: &str,
+    node_id: u8,
+    lead_m_per_rev: f64,
+    offset_m: f64,
+    sign: i8,
+) -> Result<(), Broken> {
+    node_id_rule(section, node_id)?;
+    value(section, "lead_m_per_rev", lead_m_per_rev, Rule::Positive)?;
+    value(section, "offset_m", offset_m, Rule::Finite)?;
+    sign_rule(section, sign)
 }
 
 impl RotaryAxisSection {
@@ -441,50 +442,27 @@ mod tests {
     }
 
     #[test]
-    fn node_ids_must_fit_six_bits_avoid_broadcast_and_be_unique() {
-        let key = invalid_key(with(replace("node_id = 1", "node_id = 64")));
-        assert_eq!(key, "actuator.node_id");
-        let key = invalid_key(with(replace("node_id = 1", "node_id = 63")));
-        assert_eq!(key, "actuator.node_id");
-        let key = invalid_key(with(replace("node_id = 3", "node_id = 1")));
-        assert_eq!(key, "body_encoder.node_id");
-    }
-
-    #[test]
-    fn leads_and_torque_constants_must_be_positive_and_signs_unit() {
-        let key = invalid_key(with(replace(
-            "lead_m_per_rev = 0.01 ",
-            "lead_m_per_rev = 0.0 ",
-        )));
-        assert_eq!(key, "actuator.lead_m_per_rev");
-        let key = invalid_key(with(replace(
-            "torque_constant_nm_per_a = 0.0813",
-            "torque_constant_nm_per_a = -1.0",
-        )));
-        assert_eq!(key, "actuator.torque_constant_nm_per_a");
-        let key = invalid_key(with(replace("sign = -1", "sign = 2")));
-        assert_eq!(key, "body_encoder.sign");
-    }
-
-    #[test]
-    fn non_finite_values_are_refused() {
-        let key = invalid_key(with(replace("offset_m = 0.0 ", "offset_m = nan ")));
-        assert_eq!(key, "actuator.offset_m");
-        let key = invalid_key(with(replace("watchdog_s = 0.05", "watchdog_s = inf")));
-        assert_eq!(key, "timing.watchdog_s");
-    }
-
-    #[test]
-    fn periods_must_be_whole_multiples_of_the_encoder_period() {
-        let key = invalid_key(with(replace(
-            "heartbeat_period_s = 0.1",
-            "heartbeat_period_s = 0.0105",
-        )));
-        assert_eq!(key, "timing.heartbeat_period_s");
-        let key = invalid_key(with(replace("iq_period_s = 0.01", "iq_period_s = 0.0005")));
-        assert_eq!(key, "timing.iq_period_s");
-        let key = invalid_key(with(replace("watchdog_s = 0.05", "watchdog_s = 0.001")));
-        assert_eq!(key, "timing.watchdog_s");
+    #[rustfmt::skip] // one rule a line
+    fn each_value_rule_names_its_key() {
+        for (from, to, key) in [
+            // Node ids fit six bits, avoid the broadcast id and are unique.
+            ("node_id = 1", "node_id = 64", "actuator.node_id"),
+            ("node_id = 1", "node_id = 63", "actuator.node_id"),
+            ("node_id = 3", "node_id = 1", "body_encoder.node_id"),
+            // Leads and torque constants are positive, signs ±1.
+            ("lead_m_per_rev = 0.01 ", "lead_m_per_rev = 0.0 ", "actuator.lead_m_per_rev"),
+            ("torque_constant_nm_per_a = 0.0813", "torque_constant_nm_per_a = -1.0", "actuator.torque_constant_nm_per_a"),
+            ("sign = -1", "sign = 2", "body_encoder.sign"),
+            // No NaN or infinity.
+            ("offset_m = 0.0 ", "offset_m = nan ", "actuator.offset_m"),
+            ("watchdog_s = 0.05", "watchdog_s = inf", "timing.watchdog_s"),
+            // Periods are whole multiples of the encoder period.
+            ("heartbeat_period_s = 0.1", "heartbeat_period_s = 0.0105", "timing.heartbeat_period_s"),
+            ("iq_period_s = 0.01", "iq_period_s = 0.0005", "timing.iq_period_s"),
+            ("watchdog_s = 0.05", "watchdog_s = 0.001", "timing.watchdog_s"),
+        ] {
+            assert_eq!(invalid_key(with(replace(from, to))), key, "{to}");
+        }
     }
 
     #[test]

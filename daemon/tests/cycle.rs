@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Rig, Truth, in_flight, in_stance};
+use common::{Rig, Truth, in_flight, in_stance, with_command, with_plan};
 use control::plan_table::command_on_table;
 use control::stance::StanceState;
 use ipc_types::*;
@@ -28,7 +28,7 @@ fn on_plan(r: &RefSample) -> Truth {
 /// Armed and in flight.
 fn flying(rig: &mut Rig) {
     let arm = command(CommandKind::Arm, 0.0);
-    let out = rig.step_commanded(&in_flight(-1.0), &arm);
+    let out = rig.step_with(&in_flight(-1.0), with_command(&arm));
     let r = out.response.unwrap();
     assert_eq!(r.validate().unwrap().0, CommandStatus::Accepted);
     assert_eq!(r.request_id, 11);
@@ -46,10 +46,10 @@ fn idle_sends_nothing_and_arming_needs_every_encoder() {
     assert_eq!((out.u_a, out.drives_enabled), (0.0, false));
     assert_eq!(out.state.flags & state_flags::ESTIMATE_VALID, 0);
     let arm = command(CommandKind::Arm, 0.0);
-    let out = rig.step_commanded(&in_flight(0.0), &arm);
+    let out = rig.step_with(&in_flight(0.0), with_command(&arm));
     assert_eq!(out.response.unwrap().status, CommandStatus::NotReady.code());
     rig.sending = [true; 5];
-    let out = rig.step_commanded(&in_flight(0.0), &arm);
+    let out = rig.step_with(&in_flight(0.0), with_command(&arm));
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
     assert_eq!(
         out.state.flags & state_flags::ESTIMATE_VALID,
@@ -69,7 +69,7 @@ fn a_hop_touchdown_plan_liftoff_apex() {
     let (ctl, plan) = rig.plan(1);
     // On the plan one cycle after touchdown (FF+EFL then commands about u_FF).
     let x = on_plan(&plan.samples[1]);
-    let out = rig.step_planned(&x, &plan);
+    let out = rig.step_with(&x, with_plan(&plan));
     assert_eq!(
         out.state.flags & state_flags::PLAN_ACTIVE,
         state_flags::PLAN_ACTIVE
@@ -101,7 +101,7 @@ fn without_a_plan_by_the_deadline_the_stance_falls_back_to_the_last_u_ff() {
     flying(&mut rig);
     rig.step(&in_stance(0.003));
     let (_, plan) = rig.plan(1);
-    let out = rig.step_planned(&in_stance(0.004), &plan);
+    let out = rig.step_with(&in_stance(0.004), with_plan(&plan));
     assert_eq!(out.state.u_ff_a, plan.u_ff_a);
     rig.step(&in_flight(0.5));
     rig.step(&in_stance(0.003)); // stance 2, no plan
@@ -122,7 +122,7 @@ fn without_a_plan_by_the_deadline_the_stance_falls_back_to_the_last_u_ff() {
     );
     assert_eq!(rig.cycle.counters().plan_fallbacks, 1);
     let (_, late) = rig.plan(2);
-    let out = rig.step_planned(&in_stance(0.004), &late);
+    let out = rig.step_with(&in_stance(0.004), with_plan(&late));
     assert_eq!(
         out.u_a, plan.u_ff_a,
         "a late plan does not switch the law mid-stance"
@@ -150,7 +150,7 @@ fn expect_fault(
     }
     rig.sending = [true; 5];
     let reset = command(CommandKind::Reset, 0.0);
-    let out = rig.step_commanded(&in_flight(0.0), &reset);
+    let out = rig.step_with(&in_flight(0.0), with_command(&reset));
     assert_eq!(
         out.response.unwrap().validate().unwrap(),
         (CommandStatus::Accepted, Phase::Idle, None)
@@ -224,7 +224,7 @@ fn plans_for_another_stance_or_out_of_range_are_faults() {
         if let Some(u) = u_ff_a {
             plan.u_ff_a = u;
         }
-        let out = rig.step_planned(&in_stance(0.004), &plan);
+        let out = rig.step_with(&in_stance(0.004), with_plan(&plan));
         expect_fault(&mut rig, out, reason, NodeCode::None);
     }
 }
@@ -234,24 +234,24 @@ fn stop_latches_and_commands_are_answered() {
     let mut rig = Rig::new(|_| {});
     flying(&mut rig);
     let apex = command(CommandKind::SetApex, 0.7);
-    let out = rig.step_commanded(&in_flight(-1.0), &apex);
+    let out = rig.step_with(&in_flight(-1.0), with_command(&apex));
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
     assert_eq!(rig.cycle.apex_target_m(), 0.7);
     let bad = command(CommandKind::SetApex, -0.7);
-    let out = rig.step_commanded(&in_flight(-1.0), &bad);
+    let out = rig.step_with(&in_flight(-1.0), with_command(&bad));
     assert_eq!(
         out.response.unwrap().status,
         CommandStatus::BadArgument.code()
     );
     let mut old = command(CommandKind::Arm, 0.0);
     old.header.layout_version += 1;
-    let out = rig.step_commanded(&in_flight(-1.0), &old);
+    let out = rig.step_with(&in_flight(-1.0), with_command(&old));
     assert_eq!(
         out.response.unwrap().status,
         CommandStatus::Malformed.code()
     );
     let stop = command(CommandKind::Stop, 0.0);
-    let out = rig.step_commanded(&in_flight(-1.0), &stop);
+    let out = rig.step_with(&in_flight(-1.0), with_command(&stop));
     assert_eq!(
         out.response.unwrap().validate().unwrap(),
         (

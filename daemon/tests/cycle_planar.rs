@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{Rig, Truth, arm, planar_flight, with_command};
+use common::{Rig, Truth, arm, planar_flight, with_command, with_plan};
 use control::HopperConfig;
 use control::plan_table::{command_on_table, fill_plan};
 use control::planar::StanceState2d;
@@ -69,7 +69,7 @@ fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_sta
         &mut plan,
     )
     .unwrap();
-    let out = rig.step_planned(&td, &plan);
+    let out = rig.step_with(&td, with_plan(&plan));
     assert_eq!(out.tau_n_m, 0.0);
     let seen = pc.leg_state_seen(&StanceState2d::from(&out.state));
     let want = command_on_table(pc.stance_controller(), &plan, rig.cfg.rt.period_s, &seen);

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{Rig, Truth, in_flight};
+use common::{Rig, Truth, in_flight, with_command};
 use daemon::cycle::CycleInputs;
 use ipc_types::*;
 
@@ -47,7 +47,7 @@ fn thousands_of_cycles_allocate_nothing_after_warm_up() {
     let apex = CommandRequest::new(2, CommandKind::SetApex, 0.7);
     let stop = CommandRequest::new(3, CommandKind::Stop, 0.0);
     let reset = CommandRequest::new(4, CommandKind::Reset, 0.0);
-    rig.step_commanded(&in_flight(0.0), &arm);
+    rig.step_with(&in_flight(0.0), with_command(&arm));
     let mut events = [0u32; 5];
     let run = |rig: &mut Rig, from: usize, to: usize, events: &mut [u32; 5]| {
         for k in from..to {

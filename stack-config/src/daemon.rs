@@ -283,26 +283,27 @@ mod tests {
 
     #[test]
     fn bus_files_and_controller_rules() {
-        assert_eq!(
-            key_of(with("spec = \"shm:hopper\"", "spec = \"shm:\"")),
-            "bus.spec"
-        );
-        assert_eq!(
-            key_of(with("can_config = \"can.toml\"", "can_config = \"\"")),
-            "files.can_config"
-        );
-        assert_eq!(
-            key_of(with("kind = \"ffefl\"", "kind = \"pid\"")),
-            "controller.kind"
-        );
-        assert_eq!(
-            key_of(with("initial_apex_m = 0.634", "initial_apex_m = -1.0")),
-            "controller.initial_apex_m"
-        );
-        assert_eq!(
-            key_of(with("plan_deadline_s = 0.002", "plan_deadline_s = 0.0005")),
-            "controller.plan_deadline_s"
-        );
+        for (from, to, key) in [
+            ("spec = \"shm:hopper\"", "spec = \"shm:\"", "bus.spec"),
+            (
+                "can_config = \"can.toml\"",
+                "can_config = \"\"",
+                "files.can_config",
+            ),
+            ("kind = \"ffefl\"", "kind = \"pid\"", "controller.kind"),
+            (
+                "initial_apex_m = 0.634",
+                "initial_apex_m = -1.0",
+                "controller.initial_apex_m",
+            ),
+            (
+                "plan_deadline_s = 0.002",
+                "plan_deadline_s = 0.0005",
+                "controller.plan_deadline_s",
+            ),
+        ] {
+            assert_eq!(key_of(with(from, to)), key, "{to}");
+        }
         for (name, kind) in [("ff", ControllerKind::Ff), ("efl", ControllerKind::Efl)] {
             let c = with("kind = \"ffefl\"", &format!("kind = \"{name}\"")).unwrap();
             assert_eq!(c.controller.kind, kind);
@@ -317,51 +318,42 @@ mod tests {
 
     #[test]
     fn phase_thresholds_need_hysteresis() {
-        assert_eq!(
-            key_of(with(
+        for (from, to, key) in [
+            (
                 "liftoff_compression_m = 0.0005",
-                "liftoff_compression_m = 0.002"
-            )),
-            "phase.liftoff_compression_m"
-        );
-        assert_eq!(
-            key_of(with(
+                "liftoff_compression_m = 0.002",
+                "phase.liftoff_compression_m",
+            ),
+            (
                 "liftoff_compression_m = 0.0005",
-                "liftoff_compression_m = -0.001"
-            )),
-            "phase.liftoff_compression_m"
-        );
-        assert_eq!(
-            key_of(with(
+                "liftoff_compression_m = -0.001",
+                "phase.liftoff_compression_m",
+            ),
+            (
                 "touchdown_compression_m = 0.002",
-                "touchdown_compression_m = 0.0"
-            )),
-            "phase.touchdown_compression_m"
-        );
+                "touchdown_compression_m = 0.0",
+                "phase.touchdown_compression_m",
+            ),
+        ] {
+            assert_eq!(key_of(with(from, to)), key, "{to}");
+        }
     }
 
     #[test]
     fn safety_rules() {
-        assert_eq!(
-            key_of(with("stale_encoder_cycles = 5", "stale_encoder_cycles = 0")),
-            "safety.stale_encoder_cycles"
-        );
-        assert_eq!(
-            key_of(with("la_max_m = 0.105", "la_max_m = -0.01")),
-            "safety.la_max_m"
-        );
-        assert_eq!(
-            key_of(with("la_min_m = -0.005", "la_min_m = inf")),
-            "safety.la_min_m"
-        );
-        assert_eq!(
-            key_of(with("u_max_a = 20.0", "u_max_a = -1.0")),
-            "safety.u_max_a"
-        );
-        assert_eq!(
-            key_of(with("u_min_a = 0.0", "u_min_a = nan")),
-            "safety.u_min_a"
-        );
+        for (from, to, key) in [
+            (
+                "stale_encoder_cycles = 5",
+                "stale_encoder_cycles = 0",
+                "safety.stale_encoder_cycles",
+            ),
+            ("la_max_m = 0.105", "la_max_m = -0.01", "safety.la_max_m"),
+            ("la_min_m = -0.005", "la_min_m = inf", "safety.la_min_m"),
+            ("u_max_a = 20.0", "u_max_a = -1.0", "safety.u_max_a"),
+            ("u_min_a = 0.0", "u_min_a = nan", "safety.u_min_a"),
+        ] {
+            assert_eq!(key_of(with(from, to)), key, "{to}");
+        }
     }
 
     #[test]

@@ -14,7 +14,6 @@
 //! - `bench ff|ipc|can|loop --json` each print a JSON line with ordered percentiles.
 #![allow(clippy::unwrap_used)]
 
-use launcher::{Stack, StackSpec};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -23,7 +22,7 @@ use std::time::{Duration, Instant};
 
 mod support;
 
-use support::{HOPPER, Recorder, binaries, hopper, last_json, text};
+use support::{HOPPER, Recorder, binaries, hopper, last_json, start_stack, text, wait_hops};
 
 /// 100 times: a subscriber on hopper/state attached, one sample taken, detached (one node:
 /// what tap does to the daemon's service is the subscriber's connect and disconnect).
@@ -186,10 +185,7 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
             config_arg,
         ],
     );
-    let mut spec = StackSpec::new(&bus);
-    spec.config = Some(config.clone());
-    spec.schedule = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/study-apex.toml"));
-    let mut stack = Stack::start(&spec, &bins).unwrap();
+    let mut stack = start_stack(&bus, &config, &bins);
     let tap = Command::new(HOPPER)
         .args([
             "tap",
@@ -205,14 +201,7 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
         .spawn()
         .unwrap();
     let churn = std::thread::spawn(attach_detach_100);
-    stack
-        .wait_for_hops(
-            6,
-            Duration::from_secs(240),
-            Duration::from_secs(5),
-            &mut |_| {},
-        )
-        .unwrap();
+    wait_hops(&mut stack, 6);
     let last_attach_cycle = churn.join().unwrap();
     assert!(last_attach_cycle > 0);
     let tap = tap.wait_with_output().unwrap();
@@ -327,15 +316,12 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     );
 
     // export and plot.
-    let csv = dir.join("csv");
-    let ex = hopper(&[
-        "log",
-        "export",
-        rec.to_str().unwrap(),
-        "--csv",
-        csv.to_str().unwrap(),
-    ]);
-    assert!(ex.status.success(), "{}", text(&ex.stderr));
+    let (csv, rec_path) = (dir.join("csv"), rec.to_str().unwrap());
+    let log = |args: &[&str]| {
+        let out = hopper(&[&["log"], args].concat());
+        assert!(out.status.success(), "log {args:?}: {}", text(&out.stderr));
+    };
+    log(&["export", rec_path, "--csv", csv.to_str().unwrap()]);
     let (header, rows) = csv_rows(&csv.join("hopper_state.csv"));
     assert!(header.starts_with("log_time_ns,publish_time_ns,") && header.contains(",l_m,"));
     assert_eq!(rows, counts["hopper/state"]);
@@ -346,14 +332,7 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
     );
     assert!(csv_rows(&csv.join("hopper_can.csv")).1 > 0);
     let png = dir.join("fig.png");
-    let pl = hopper(&[
-        "log",
-        "plot",
-        rec.to_str().unwrap(),
-        "--out",
-        png.to_str().unwrap(),
-    ]);
-    assert!(pl.status.success(), "{}", text(&pl.stderr));
+    log(&["plot", rec_path, "--out", png.to_str().unwrap()]);
     let bytes = std::fs::read(&png).unwrap();
     assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 20_000);
 

@@ -9,10 +9,8 @@
 
 mod support;
 
-use launcher::{Stack, StackSpec};
 use std::path::{Path, PathBuf};
-use std::time::Duration;
-use support::{Recorder, binaries, hopper, last_json, text};
+use support::{Recorder, binaries, hopper, last_json, start_stack, text, wait_hops};
 
 fn config_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config")
@@ -47,18 +45,8 @@ fn a_planar_recording_replays_identical_and_not_as_1d() {
     let bins = binaries();
 
     let recorder = Recorder::start(&rec, &["--config", config.to_str().unwrap()]);
-    let mut spec = StackSpec::new(&bus);
-    spec.config = Some(config.clone());
-    spec.schedule = Some(config_dir().join("study-apex.toml"));
-    let mut stack = Stack::start(&spec, &bins).unwrap();
-    stack
-        .wait_for_hops(
-            4,
-            Duration::from_secs(240),
-            Duration::from_secs(5),
-            &mut |_| {},
-        )
-        .unwrap();
+    let mut stack = start_stack(&bus, &config, &bins);
+    wait_hops(&mut stack, 4);
     recorder.stop();
     let _ = stack.stop();
 

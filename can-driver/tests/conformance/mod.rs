@@ -267,24 +267,27 @@ pub mod cases {
                 trajectory_done: 0,
             },
         ];
-        let mut at_drives = Decoder::new(layout.node_map().unwrap());
-        let got = cross(
+        // Commands from the host reach the actuator; reports from the drives reach the host.
+        // Returns the receiving side's decoder.
+        let check = |from: &mut dyn CanBus, to: &mut dyn CanBus, node, msgs: &[Message], role| {
+            let mut at = Decoder::new(layout.node_map().unwrap());
+            assert_eq!(cross(from, to, &mut at, node, msgs), vec![role; msgs.len()]);
+            at
+        };
+        check(
             &mut *host,
             &mut *drives,
-            &mut at_drives,
             act.node_id,
             &commands,
+            NodeRole::Actuator,
         );
-        assert_eq!(got, vec![NodeRole::Actuator; commands.len()]);
-        let mut at_host = Decoder::new(layout.node_map().unwrap());
-        let got = cross(
+        let mut at_host = check(
             &mut *drives,
             &mut *host,
-            &mut at_host,
             body.node_id,
             &reports,
+            NodeRole::BodyEncoder,
         );
-        assert_eq!(got, vec![NodeRole::BodyEncoder; reports.len()]);
         if let Message::EncoderEstimates { pos_rev, vel_rev_s } = reports[0] {
             assert!((body_units.m_from_rev(f64::from(pos_rev)) - hip_m).abs() < 1e-6);
             let v = body_units.m_per_s_from_rev_per_s(f64::from(vel_rev_s));

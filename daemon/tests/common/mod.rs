@@ -132,28 +132,6 @@ impl Rig {
         self.step_with(x, CycleInputs::default())
     }
 
-    /// One cycle with the command `c`.
-    pub fn step_commanded(&mut self, x: &Truth, c: &CommandRequest) -> CycleOutput {
-        self.step_with(
-            x,
-            CycleInputs {
-                command: Some(c),
-                ..CycleInputs::default()
-            },
-        )
-    }
-
-    /// One cycle with the plan `p`.
-    pub fn step_planned(&mut self, x: &Truth, p: &Plan) -> CycleOutput {
-        self.step_with(
-            x,
-            CycleInputs {
-                plan: Some(p),
-                ..CycleInputs::default()
-            },
-        )
-    }
-
     /// The stance controller hopperd runs, and a plan for stance `stance_id` made with it: from
     /// a touchdown at L0 falling at 1.4 m/s, towards a 0.7 m apex.
     pub fn plan(&self, stance_id: u64) -> (Controller, Box<Plan>) {
@@ -213,9 +191,18 @@ pub fn arm() -> CommandRequest {
     CommandRequest::new(1, CommandKind::Arm, 0.0)
 }
 
+/// A cycle's inputs with the command `c`.
 pub fn with_command(c: &CommandRequest) -> CycleInputs<'_> {
     CycleInputs {
         command: Some(c),
+        ..CycleInputs::default()
+    }
+}
+
+/// A cycle's inputs with the plan `p`.
+pub fn with_plan(p: &Plan) -> CycleInputs<'_> {
+    CycleInputs {
+        plan: Some(p),
         ..CycleInputs::default()
     }
 }

@@ -101,3 +101,24 @@ impl Recorder {
         log
     }
 }
+
+/// The stack in lock-step on `bus` with the hopperd config `config` and the study schedule.
+pub fn start_stack(bus: &str, config: &std::path::Path, bins: &Binaries) -> launcher::Stack {
+    let mut spec = launcher::StackSpec::new(bus);
+    spec.config = Some(config.to_path_buf());
+    spec.schedule =
+        Some(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/study-apex.toml"));
+    launcher::Stack::start(&spec, bins).unwrap()
+}
+
+/// Waits (up to 240 s) until the stack has made `hops` hops.
+pub fn wait_hops(stack: &mut launcher::Stack, hops: usize) {
+    stack
+        .wait_for_hops(
+            hops,
+            Duration::from_secs(240),
+            Duration::from_secs(5),
+            &mut |_| {},
+        )
+        .unwrap();
+}
