@@ -165,8 +165,7 @@ impl EncoderSection {
 impl CanLayout {
     /// Read, parse and validate a layout file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let (text, file) = check::read(path)?;
-        Self::from_toml_str(&text, &file)
+        check::load_valid(path, &Schema::of::<CanLayout>(), Self::rules)
     }
 
     /// The embedded `config/can.toml`.

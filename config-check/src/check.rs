@@ -69,6 +69,16 @@ pub fn parse_valid<T: DeserializeOwned>(
     Ok(cfg)
 }
 
+/// [`parse_valid`] on the file at `path` (an unreadable file is an error naming it).
+pub fn load_valid<T: DeserializeOwned>(
+    path: &std::path::Path,
+    schema: &Schema,
+    rules: impl FnOnce(&T) -> Result<(), Broken>,
+) -> Result<T, ConfigError> {
+    let (text, name) = read(path)?;
+    parse_valid(&text, &name, schema, rules)
+}
+
 /// Passes 1–3: `text` as a `T`, and where each key is. `source` names the text in errors.
 pub fn parse<T: DeserializeOwned>(
     text: &str,
@@ -179,7 +189,7 @@ impl Check<'_> {
             self.value_type(field, value.get_ref())
                 .map_err(|e| e.at(line))?;
             self.lines.lines.push((dotted, line));
-            if let DeValue::Table(t) = value.get_ref() {
+            if let (DeValue::Table(t), ValueKind::Table) = (value.get_ref(), field.kind) {
                 self.table(&path, t)?;
             }
         }
@@ -293,6 +303,9 @@ impl Check<'_> {
             (ValueKind::Choice(_), _) => wrong("a string"),
             (ValueKind::Table, DeValue::Table(_)) => Ok(()),
             (ValueKind::Table, _) => wrong("a table"),
+            (ValueKind::Ranged, DeValue::Float(_) | DeValue::Integer(_)) => Ok(()),
+            (ValueKind::Ranged, DeValue::Table(t)) if ranged_table(t) => Ok(()),
+            (ValueKind::Ranged, _) => wrong(crate::ranged::RANGED_FORM),
         }
     }
 
@@ -340,6 +353,18 @@ pub fn rule_error(schema: &Schema, source: &str, (key, kind): Broken) -> ConfigE
 pub fn missing_section(schema: &Schema, source: &str, section: &str) -> ConfigError {
     let keys: Vec<&str> = schema.children(&[section]).map(|c| c.name()).collect();
     ConfigError::new(source, None, section, K::MissingSection).about(keys.join(", "))
+}
+
+/// `{ nominal = <number>, range = [<number>, <number>] }`, the range optional.
+fn ranged_table(t: &DeTable) -> bool {
+    let number = |v: &DeValue| matches!(v, DeValue::Float(_) | DeValue::Integer(_));
+    t.iter()
+        .all(|(k, v)| match (k.get_ref().as_ref(), v.get_ref()) {
+            ("nominal", v) => number(v),
+            ("range", DeValue::Array(a)) => a.len() == 2 && a.iter().all(|x| number(x.get_ref())),
+            _ => false,
+        })
+        && t.iter().any(|(k, _)| k.get_ref().as_ref() == "nominal")
 }
 
 fn integer(unsigned: bool) -> &'static str {

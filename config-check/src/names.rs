@@ -38,6 +38,7 @@ const SI_WORDS: &[(&str, &str)] = &[
     ("nm", "N·m"),
     ("s2", "s²"),
     ("m2", "m²"),
+    ("hz", "Hz"),
 ];
 
 /// `_`-separated words that all name units: a unit suffix, SI or not.

@@ -22,6 +22,8 @@ pub enum ValueKind {
     Choice(&'static [&'static str]),
     /// A section (or sub-table) of keys.
     Table,
+    /// A number, or `{ nominal = .., range = [lo, hi] }` ([`crate::Ranged`]).
+    Ranged,
 }
 
 /// One key of a config type.
@@ -235,9 +237,13 @@ impl<'de> de::Deserializer<'de> for Probe<'_> {
 
     fn deserialize_newtype_struct<V: Visitor<'de>>(
         self,
-        _name: &'static str,
+        name: &'static str,
         v: V,
     ) -> Result<V::Value, ProbeError> {
+        if name == crate::ranged::RANGED {
+            self.record(ValueKind::Ranged);
+            return v.visit_f64(1.0);
+        }
         v.visit_newtype_struct(self)
     }
 

@@ -79,8 +79,7 @@ pub struct SafetySection {
 impl DaemonConfig {
     /// Read, parse and validate a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let (text, file) = check::read(path)?;
-        Self::from_toml_str(&text, &file)
+        check::load_valid(path, &Schema::of::<DaemonConfig>(), Self::rules)
     }
 
     /// Parse and validate TOML text; `origin` names the file in errors.
