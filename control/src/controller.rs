@@ -134,6 +134,27 @@ pub fn believed_limits(model: &HopperConfig, limits: CurrentLimits) -> CurrentLi
     }
 }
 
+/// How far outside the stance model's domain (the carriage between its stops, the leg no longer
+/// than L0) a measured touchdown state may lie and still be planned from, moved onto its edge: a
+/// few encoder counts, or a PLL's settling at the home stop. A state farther out is refused.
+pub const MEASUREMENT_SLACK_M: f64 = 1e-4;
+
+/// `x` with La and L moved onto the edge of the stance domain where they are outside it by at
+/// most [`MEASUREMENT_SLACK_M`] (a state inside is returned unchanged, bit for bit).
+pub fn onto_stance_domain(x: &StanceState, p: &ModelParams) -> StanceState {
+    let near = |v: f64, edge: f64| (v - edge).abs() <= MEASUREMENT_SLACK_M;
+    let mut y = *x;
+    if y.la_m < 0.0 && near(y.la_m, 0.0) {
+        y.la_m = 0.0;
+    } else if y.la_m > p.la_max_m && near(y.la_m, p.la_max_m) {
+        y.la_m = p.la_max_m;
+    }
+    if y.l_m > p.l0_m && near(y.l_m, p.l0_m) {
+        y.l_m = p.l0_m;
+    }
+    y
+}
+
 /// FF, EFL or FF+EFL on the parameters the controller believes.
 #[derive(Debug, Clone)]
 pub struct Controller {
@@ -185,7 +206,8 @@ impl Controller {
         ground_m: f64,
         h_des_m: f64,
     ) -> Result<FfPlan, ControllerError> {
-        Ok(self.planner.plan(td, ground_m, h_des_m)?)
+        let x = onto_stance_domain(td, self.planner.params());
+        Ok(self.planner.plan(&x, ground_m, h_des_m)?)
     }
 
     /// The command in flight: zero current (1D hopper, docs/hopper-model.md §4).

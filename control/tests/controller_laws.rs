@@ -178,3 +178,39 @@ fn kinds_round_trip_through_their_names() {
     }
     assert_eq!(ControllerKind::from_name("pid"), None);
 }
+
+#[test]
+fn a_touchdown_state_a_count_outside_the_stance_domain_is_planned_from_its_edge() {
+    use control::controller::{MEASUREMENT_SLACK_M, onto_stance_domain};
+    let p = HopperConfig::HOPPER_C.model;
+    let td = StanceState {
+        la_m: -1e-6,
+        l_m: p.l0_m + 1e-6,
+        dla_m_per_s: 0.0,
+        dl_m_per_s: -1.4,
+    };
+    let on = onto_stance_domain(&td, &p);
+    assert_eq!((on.la_m, on.l_m, on.dl_m_per_s), (0.0, p.l0_m, -1.4));
+    // Inside: unchanged to the bit. Far outside: left for the planner to refuse.
+    let inside = StanceState {
+        la_m: 0.01,
+        l_m: p.l0_m - 0.001,
+        ..td
+    };
+    assert_eq!(onto_stance_domain(&inside, &p), inside);
+    let far = StanceState {
+        la_m: -2.0 * MEASUREMENT_SLACK_M,
+        ..td
+    };
+    assert_eq!(onto_stance_domain(&far, &p).la_m, far.la_m);
+    let c = Controller::new(
+        ControllerKind::Ff,
+        &p,
+        HopperConfig::HOPPER_C.limits,
+        &HopperConfig::HOPPER_C.efl,
+        false,
+    )
+    .unwrap();
+    assert!(c.on_touchdown(&td, 0.0, 0.7).is_ok());
+    assert!(c.on_touchdown(&far, 0.0, 0.7).is_err());
+}
