@@ -8,6 +8,8 @@
 //! - `dynamics` (the 1D robot's field) and [`planar`] (the planar robot's), each a
 //!   `hybrid::HybridField`: the equations of one smooth mode and the jump maps; the mode rules
 //!   they share are `dynamics::ModeField`'s, the event search `integrator`'s;
+//! - [`realism`]: the robot as it is around the plant (the drive's current loop, sensing, the
+//!   bus's timing, the mechanics off nominal), from a profile file;
 //! - [`simulate_stance`] and [`hop`]: one-stance and one-hop maps of the 1D robot, to compare with
 //!   the analytic solution; [`emulator`]: hopper-sim's CAN nodes around the plant.
 //!
@@ -26,6 +28,7 @@ mod integrator;
 pub mod modes;
 pub mod planar;
 mod plant;
+pub mod realism;
 mod stance_sim;
 pub mod terrain;
 

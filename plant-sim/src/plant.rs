@@ -105,7 +105,7 @@ pub struct StepReport {
 }
 
 impl StepReport {
-    fn empty() -> StepReport {
+    pub(crate) fn empty() -> StepReport {
         StepReport {
             events: [None; MAX_EVENTS_PER_STEP],
             len: 0,
@@ -124,6 +124,19 @@ impl StepReport {
         } else {
             self.dropped += 1;
         }
+    }
+
+    /// Adds the report of a later `advance` of the same period (the realism layer steps the
+    /// plant several times a period).
+    pub(crate) fn merge(&mut self, later: &StepReport) {
+        for e in later.events() {
+            self.push(e);
+        }
+        self.dropped += later.dropped;
+        self.rejected = self.rejected.or(later.rejected);
+        self.located_events += later.located_events;
+        self.work_limit_hit |= later.work_limit_hit;
+        self.fallen |= later.fallen;
     }
 
     pub fn events(&self) -> impl Iterator<Item = PlantEvent> + '_ {

@@ -1,0 +1,96 @@
+//! The robot as it is, around the plant: the drive's current loop, sensing as the drive does it,
+//! the bus's timing, and the robot's own parameters off the ones the controller believes.
+//!
+//! [`Realism`] is one robot's effects, as numbers (a profile file gives them, a range draws
+//! them: [`profile`]). [`RealRobot`] wraps the [`crate::Plant`] with them: the controller
+//! commands it and reads its [`RealRobot::measured`] state; the apex metrics keep reading the
+//! true one. With every effect off ([`Realism::IDEAL`]) it is the plant itself, stepped and read
+//! exactly as before, so the idealised study's figures stay bit for bit.
+//!
+//! Each effect has its own section and can be switched off alone (`enabled = false`), so the
+//! ablation is measured. Everything random is drawn from one seeded generator: the same
+//! profile and seed give the same run.
+
+pub mod drive;
+pub mod profile;
+mod robot;
+pub mod sensing;
+pub mod timing;
+
+pub use drive::{CurrentLoop, DriveEffects};
+pub use profile::{Drawn, Profile, ProfileError};
+pub use robot::RealRobot;
+pub use sensing::{Pll, SensingEffects};
+pub use timing::TimingEffects;
+
+use control::HopperConfig;
+
+/// One robot's effects, drawn (every range resolved to a number).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Realism {
+    pub drive: DriveEffects,
+    pub sensing: SensingEffects,
+    pub timing: TimingEffects,
+    pub plant: TruePlant,
+    /// The drive's own loop rate: the current loop and the encoder PLL run at it, and the plant
+    /// is stepped at it (ODrive v3: 8 kHz).
+    pub drive_rate_hz: f64,
+    /// Seed of the noise, jitter and frame losses.
+    pub seed: u64,
+}
+
+/// The robot's mechanics off the nominal values the controller believes (`config/hopper-c.toml`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruePlant {
+    pub enabled: bool,
+    /// Actual / nominal leg spring stiffness k.
+    pub spring_k_ratio: f64,
+    /// Actual − nominal rest length L0 of the leg, metres.
+    pub rest_length_offset_m: f64,
+    /// Actual / nominal foot (unsprung) mass m_f.
+    pub foot_mass_ratio: f64,
+}
+
+impl TruePlant {
+    pub const IDEAL: TruePlant = TruePlant {
+        enabled: false,
+        spring_k_ratio: 1.0,
+        rest_length_offset_m: 0.0,
+        foot_mass_ratio: 1.0,
+    };
+}
+
+impl Realism {
+    /// Every effect off: the plant is the controller's own model.
+    pub const IDEAL: Realism = Realism {
+        drive: DriveEffects::IDEAL,
+        sensing: SensingEffects::IDEAL,
+        timing: TimingEffects::IDEAL,
+        plant: TruePlant::IDEAL,
+        drive_rate_hz: 8000.0,
+        seed: 1,
+    };
+
+    /// No effect is on.
+    pub fn is_ideal(&self) -> bool {
+        !(self.drive.enabled || self.sensing.enabled || self.timing.enabled || self.plant.enabled)
+    }
+
+    /// The robot the plant integrates: `believed` with the true mechanics of [`TruePlant`].
+    pub fn true_config(&self, believed: &HopperConfig) -> HopperConfig {
+        let mut cfg = *believed;
+        let p = &self.plant;
+        if p.enabled {
+            cfg.model.k_n_per_m *= p.spring_k_ratio;
+            cfg.model.l0_m += p.rest_length_offset_m;
+            cfg.model.mf_kg *= p.foot_mass_ratio;
+        }
+        cfg
+    }
+
+    /// Drive-loop steps in one control period of `period_s` (at least one).
+    pub fn substeps(&self, period_s: f64) -> usize {
+        // `as` saturates; the profile's checks keep both factors finite and positive.
+        ((self.drive_rate_hz * period_s).round() as usize).max(1)
+    }
+}

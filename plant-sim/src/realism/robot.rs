@@ -1,0 +1,173 @@
+//! [`RealRobot`]: the plant with the drives' current loop, their sensing and the bus's timing
+//! around it, stepped at the drive's rate.
+
+use super::Realism;
+use super::drive::CurrentLoop;
+use super::sensing::{Estimates, Sensors};
+use super::timing::{Command, CommandLine, TimingEffects};
+use crate::error::PlantError;
+use crate::plant::{Plant, PlantState, StepReport};
+use crate::terrain::Terrain;
+use control::HopperConfig;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// The robot as it is: the plant of the true mechanics, commanded through the bus and the
+/// drive's current loop, read through the encoders' PLLs. With [`Realism::IDEAL`] it is the
+/// plant itself (one `advance` a period, the true state as the measured one).
+#[derive(Debug, Clone)]
+pub struct RealRobot {
+    plant: Plant,
+    realism: Realism,
+    /// The rod length the controller believes: a compression reading becomes L = L0 − c.
+    l0_believed_m: f64,
+    drive: CurrentLoop,
+    sensors: Sensors,
+    commands: CommandLine,
+    rng: ChaCha8Rng,
+    /// What the controller last received from each encoder.
+    received: Estimates,
+    /// Drive steps since the start.
+    step: u64,
+}
+
+impl RealRobot {
+    /// The robot `believed` describes, with `realism`'s effects, on `terrain`, started at the
+    /// apex `start_apex_m`.
+    pub fn new(
+        believed: &HopperConfig,
+        realism: &Realism,
+        terrain: Terrain,
+        start_apex_m: f64,
+    ) -> Result<RealRobot, PlantError> {
+        let plant = Plant::from_config(&realism.true_config(believed), terrain, start_apex_m)?;
+        Ok(RealRobot::around(plant, realism, believed.model.l0_m))
+    }
+
+    /// `plant` (of the true mechanics already) with the drive, sensing and timing effects of
+    /// `realism`; `l0_believed_m` is the rod length a compression reading is taken from.
+    pub fn around(plant: Plant, realism: &Realism, l0_believed_m: f64) -> RealRobot {
+        let x0 = readings(&plant.state(), plant.params().l0_m);
+        let age_steps = (realism.sensing.estimate_age_s * realism.drive_rate_hz).round() as usize;
+        let sensors = Sensors::new(&realism.sensing, x0, age_steps);
+        let received = sensors.reported();
+        RealRobot {
+            plant,
+            realism: *realism,
+            l0_believed_m,
+            drive: CurrentLoop::new(realism.drive),
+            sensors,
+            commands: CommandLine::default(),
+            rng: ChaCha8Rng::seed_from_u64(realism.seed),
+            received,
+            step: 0,
+        }
+    }
+
+    /// Some effect is on (not the idealised robot).
+    pub fn is_realistic(&self) -> bool {
+        !self.realism.is_ideal()
+    }
+
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The true state.
+    pub fn state(&self) -> PlantState {
+        self.plant.state()
+    }
+
+    /// The actual current in the actuator now: the current loop's, or `commanded_a` itself
+    /// without a drive effect.
+    pub fn actual_current_a(&self, commanded_a: f64) -> f64 {
+        if self.realism.drive.enabled {
+            self.drive.current_a()
+        } else {
+            commanded_a
+        }
+    }
+
+    /// Sends the command (`u_a`, `tau_n_m`) and runs one control period of `period_s`.
+    pub fn advance(&mut self, u_a: f64, tau_n_m: f64, period_s: f64) -> StepReport {
+        if self.realism.is_ideal() {
+            return self.plant.advance_with_hip_torque(u_a, tau_n_m, period_s);
+        }
+        let n = self.realism.substeps(period_s);
+        let h = period_s / n as f64;
+        self.send(Command { u_a, tau_n_m }, h);
+        let mut report = StepReport::empty();
+        for _ in 0..n {
+            let c = self.commands.at(self.step);
+            let i_a = self.drive.hold(c.u_a, h);
+            let r = self.plant.advance_with_hip_torque(i_a, c.tau_n_m, h);
+            report.merge(&r);
+            self.step += 1;
+            if r.rejected.is_some() || r.fallen {
+                break;
+            }
+            if self.realism.sensing.enabled {
+                let x = readings(&self.plant.state(), self.plant.params().l0_m);
+                self.sensors.update(x, h, &mut self.rng);
+            }
+        }
+        if self.realism.sensing.enabled {
+            self.receive();
+        }
+        report
+    }
+
+    /// The command into the line to the drives (or lost on the way).
+    fn send(&mut self, c: Command, step_s: f64) {
+        let t = &self.realism.timing;
+        if !t.enabled {
+            self.commands.send(c, self.step, 0);
+            return;
+        }
+        if TimingEffects::lost(t.command_loss_probability, &mut self.rng) {
+            return;
+        }
+        let delay = t.delay_steps(step_s, &mut self.rng);
+        self.commands.send(c, self.step, delay);
+    }
+
+    /// This cycle's estimate frames, each encoder's kept from before when its frame is lost.
+    fn receive(&mut self) {
+        let reported = self.sensors.reported();
+        let t = &self.realism.timing;
+        for (got, new) in self.received.iter_mut().zip(reported) {
+            let p = if t.enabled {
+                t.estimate_loss_probability
+            } else {
+                0.0
+            };
+            if !TimingEffects::lost(p, &mut self.rng) {
+                *got = new;
+            }
+        }
+    }
+
+    /// The state as the controller measures it: the true state with the carriage, the leg and
+    /// the body read from the encoders' estimates (the leg angle and the boom are read exactly).
+    pub fn measured(&self) -> PlantState {
+        let mut s = self.plant.state();
+        if !self.realism.sensing.enabled {
+            return s;
+        }
+        let [carriage, leg, body] = self.received;
+        s.la_m = carriage.pos_m;
+        s.dla_m_per_s = carriage.vel_m_per_s;
+        s.l_m = self.l0_believed_m - leg.pos_m;
+        s.dl_m_per_s = -leg.vel_m_per_s;
+        s.hip_y_m = body.pos_m;
+        s.hip_dy_m_per_s = body.vel_m_per_s;
+        s
+    }
+}
+
+/// What the three encoders read in state `s`: the carriage La, the rod's compression L0 − L
+/// (0 in flight, the rod on its stop) and the hip height.
+fn readings(s: &PlantState, l0_m: f64) -> [f64; 3] {
+    let compression = if s.leg.is_some() { l0_m - s.l_m } else { 0.0 };
+    [s.la_m, compression, s.hip_y_m]
+}
