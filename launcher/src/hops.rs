@@ -173,6 +173,7 @@ impl HopBook {
             max_current_a: stance.max_u_a,
             saturated_samples: stance.saturated,
             stance_samples: stance.samples,
+            fallback: stance.fallback,
             // The stack's samples do not carry the planar hop's angles per stance.
             planar: None,
         };

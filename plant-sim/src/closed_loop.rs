@@ -21,7 +21,8 @@ use control::stance::StanceState;
 use thiserror::Error;
 
 use crate::error::PlantError;
-use crate::plant::{Plant, PlantEvent, PlantState};
+use crate::plant::{PlantEvent, PlantState};
+use crate::realism::{RealRobot, Realism};
 use crate::terrain::Terrain;
 
 /// A run gives up on a hop that has shown no touchdown, lift-off or apex for this long.
@@ -57,6 +58,8 @@ pub struct LoopSettings {
     /// World-frame hip height of the apex the run starts from.
     pub start_apex_m: f64,
     pub terrain: Terrain,
+    /// The robot's effects beyond the controller's model ([`Realism::IDEAL`]: none).
+    pub realism: Realism,
 }
 
 /// The controller a loop samples: the 1D robot's or the planar robot's.
@@ -97,6 +100,9 @@ pub struct HopRecord {
     /// Samples whose command was clamped to the limits.
     pub saturated_samples: usize,
     pub stance_samples: usize,
+    /// The stance could not be planned from the measured state and ran on the fallback (only
+    /// with a realism profile; see [`run_apex_schedule`]).
+    pub fallback: bool,
     /// What the planar robot's hop adds; `None` for the 1D robot.
     pub planar: Option<PlanarHop>,
 }
@@ -138,6 +144,11 @@ pub struct RunResult {
 }
 
 impl RunResult {
+    /// Stances that ran on the fallback (a plan could not be made from the measured state).
+    pub fn fallbacks(&self) -> usize {
+        self.hops.iter().filter(|h| h.fallback).count()
+    }
+
     /// AE of docs/hopper-model.md §5: mean |h − h_des|/clearance, in percent.
     pub fn ae_pct(&self) -> f64 {
         if self.hops.is_empty() {
@@ -206,6 +217,11 @@ pub struct SampleReference {
 
 /// The apex-tracking run: the robot of `cfg` (its true parameters), `controller` (with its
 /// believed parameters) aiming at `schedule[i]` for the apex after stance i.
+///
+/// A stance the controller cannot plan (its FF finds no current for the state it measured) ends
+/// the idealised run with [`ClosedLoopError::Plan`], as in the paper's study. With a realism
+/// profile the loop does what hopperd does instead: the stance runs on the fallback, the u_FF of
+/// the last plan (0 A before any), and the hop is marked ([`HopRecord::fallback`]).
 pub fn run_apex_schedule<'a>(
     cfg: &HopperConfig,
     controller: impl Into<LoopController<'a>>,
@@ -225,9 +241,14 @@ pub fn run_apex_schedule_traced<'a>(
 ) -> Result<RunResult, ClosedLoopError> {
     let controller = controller.into();
     validate(cfg, controller, schedule, settings)?;
-    let plant = Plant::from_config(cfg, settings.terrain, settings.start_apex_m)?;
+    let robot = RealRobot::new(
+        cfg,
+        &settings.realism,
+        settings.terrain,
+        settings.start_apex_m,
+    )?;
     let mut run = Run {
-        plant,
+        robot,
         controller,
         schedule,
         dt_s: settings.control_period_s,
@@ -239,6 +260,7 @@ pub fn run_apex_schedule_traced<'a>(
         stance: StanceStats::default(),
         since_apex: SinceApex::default(),
         last_event_t_s: 0.0,
+        last_u_ff_a: 0.0,
     };
     let stalled_at = run.run(trace)?;
     Ok(RunResult {
@@ -312,6 +334,21 @@ impl LoopController<'_> {
         }
     }
 
+    /// The fallback's command: `u_ff_a` within the stance controller's limits, FF only.
+    fn fallback_command(self, u_ff_a: f64) -> CurrentCommand {
+        let limits = match self {
+            LoopController::OneD(c) => c.limits(),
+            LoopController::Planar(c) => c.stance_controller().limits(),
+        };
+        let u_a = u_ff_a.clamp(limits.u_min_a, limits.u_max_a);
+        CurrentCommand {
+            u_a,
+            u_ff_a,
+            saturated: u_a != u_ff_a,
+            ..CurrentCommand::default()
+        }
+    }
+
     fn flight_command(self, s: &PlantState) -> (CurrentCommand, f64) {
         match self {
             LoopController::OneD(c) => (c.flight_command(), 0.0),
@@ -343,6 +380,7 @@ struct StanceStats {
     max_a: f64,
     samples: usize,
     saturated: usize,
+    fallback: bool,
     /// θ, θ̇ at the plan and at the last stance sample.
     touchdown_theta: [f64; 2],
     takeoff_theta: [f64; 2],
@@ -357,7 +395,9 @@ struct SinceApex {
 }
 
 struct Run<'a> {
-    plant: Plant,
+    /// The plant with the profile's effects around it: commanded through them, read through
+    /// them by the controller; the metrics read the true state.
+    robot: RealRobot,
     controller: LoopController<'a>,
     schedule: &'a [f64],
     dt_s: f64,
@@ -368,17 +408,20 @@ struct Run<'a> {
     stance: StanceStats,
     since_apex: SinceApex,
     last_event_t_s: f64,
+    /// The u_FF of the last stance planned: the fallback's current.
+    last_u_ff_a: f64,
 }
 
 impl Run<'_> {
     /// Runs until every hop of the schedule is recorded; returns the hop it stalled at, if any.
     fn run(&mut self, trace: &mut dyn FnMut(&Sample)) -> Result<Option<usize>, ClosedLoopError> {
         while self.hops.len() < self.schedule.len() {
-            let state = self.plant.state();
+            let state = self.robot.state();
             if state.t_s - self.last_event_t_s > MAX_PHASE_TIME_S {
                 return Ok(Some(self.stall(state.ground_m)));
             }
-            let (command, tau_n_m, reference) = self.sample(&state)?;
+            let measured = self.robot.measured();
+            let (command, tau_n_m, reference) = self.sample(&state, &measured)?;
             trace(&Sample {
                 hop: self.hops.len(),
                 state,
@@ -386,9 +429,7 @@ impl Run<'_> {
                 command,
                 tau_n_m,
             });
-            let report = self
-                .plant
-                .advance_with_hip_torque(command.u_a, tau_n_m, self.dt_s);
+            let report = self.robot.advance(command.u_a, tau_n_m, self.dt_s);
             if let Some(e) = report.rejected {
                 return Err(e.into());
             }
@@ -397,7 +438,7 @@ impl Run<'_> {
             }
             // A fallen leg, or a plant that no longer advances (a Zeno cascade cut by the
             // work budget every period), ends the run too.
-            let after = self.plant.state();
+            let after = self.robot.state();
             if report.fallen || after.t_s <= state.t_s {
                 return Ok(Some(self.stall(after.ground_m)));
             }
@@ -405,14 +446,16 @@ impl Run<'_> {
         Ok(None)
     }
 
-    /// The controller's work at one sample: act on a detected touchdown or lift-off, command.
-    /// Returns the current command, the hip torque and the stance reference.
+    /// The controller's work at one sample: act on a detected touchdown or lift-off, command
+    /// from the `measured` state. Returns the current command, the hip torque and the stance
+    /// reference.
     fn sample(
         &mut self,
         state: &PlantState,
+        measured: &PlantState,
     ) -> Result<(CurrentCommand, f64, Option<SampleReference>), ClosedLoopError> {
         if let Stage::Flight { touched_down: true } = self.stage {
-            self.plan_stance(state)?;
+            self.plan_stance(measured)?;
         }
         if let Stage::Stance {
             lifted_off: true, ..
@@ -425,7 +468,7 @@ impl Run<'_> {
         match (&self.stage, &self.plan) {
             (Stage::Stance { t_plan_s, .. }, Some(plan)) => {
                 let t_s = state.t_s - t_plan_s;
-                let (c, tau_n_m) = self.controller.stance_command(plan, t_s, state);
+                let (c, tau_n_m) = self.controller.stance_command(plan, t_s, measured);
                 let reference = SampleReference {
                     derivatives: plan.plan.reference_at(t_s).derivatives,
                     t_since_plan_s: t_s,
@@ -434,21 +477,33 @@ impl Run<'_> {
                 self.count(&c, state);
                 Ok((c, tau_n_m, Some(reference)))
             }
+            (Stage::Stance { .. }, None) => {
+                let c = self.controller.fallback_command(self.last_u_ff_a);
+                self.count(&c, state);
+                Ok((c, 0.0, None))
+            }
             _ => {
-                let (c, tau_n_m) = self.controller.flight_command(state);
+                let (c, tau_n_m) = self.controller.flight_command(measured);
                 Ok((c, tau_n_m, None))
             }
         }
     }
 
-    /// Plans the stance the plant reported a touchdown for, from the state measured now.
+    /// Plans the stance the plant reported a touchdown for, from the state measured now (its
+    /// ground is the true one: the foot's, as the planner estimates it). With a realism profile
+    /// a stance that cannot be planned runs on the fallback.
     fn plan_stance(&mut self, state: &PlantState) -> Result<(), ClosedLoopError> {
         let hop = self.hops.len();
-        let plan = self
-            .controller
-            .plan(state, self.schedule[hop])
-            .map_err(|source| ClosedLoopError::Plan { hop, source })?;
+        let plan = match self.controller.plan(state, self.schedule[hop]) {
+            Ok(plan) => plan,
+            Err(_) if self.robot.is_realistic() => {
+                self.fall_back(state);
+                return Ok(());
+            }
+            Err(source) => return Err(ClosedLoopError::Plan { hop, source }),
+        };
         let p = &plan.plan;
+        self.last_u_ff_a = p.u_ff_a;
         self.stance = StanceStats {
             ground_m: state.ground_m,
             planned_target_m: plan.planned_target_m,
@@ -465,6 +520,24 @@ impl Run<'_> {
             lifted_off: false,
         };
         Ok(())
+    }
+
+    /// The stance without a plan: hopperd's fallback, the last plan's u_FF held.
+    fn fall_back(&mut self, state: &PlantState) {
+        self.stance = StanceStats {
+            ground_m: state.ground_m,
+            planned_target_m: self.schedule[self.hops.len()],
+            u_ff_a: self.last_u_ff_a,
+            predicted_apex_m: f64::NAN,
+            fallback: true,
+            touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
+            ..StanceStats::default()
+        };
+        self.plan = None;
+        self.stage = Stage::Stance {
+            t_plan_s: state.t_s,
+            lifted_off: false,
+        };
     }
 
     fn count(&mut self, c: &CurrentCommand, state: &PlantState) {
@@ -507,9 +580,9 @@ impl Run<'_> {
     fn record(&mut self, achieved_apex_m: f64) {
         let (s, h) = (self.stance, self.since_apex);
         let desired_apex_m = self.schedule[self.hops.len()];
-        let l0_m = self.plant.params().l0_m;
+        let l0_m = self.robot.plant().params().l0_m;
         let mean = |sum: f64, n: usize| if n > 0 { sum / n as f64 } else { 0.0 };
-        let planar = self.plant.is_planar().then_some(PlanarHop {
+        let planar = self.robot.plant().is_planar().then_some(PlanarHop {
             planned_target_m: s.planned_target_m,
             touchdown_theta_rad: s.touchdown_theta[0],
             touchdown_dtheta_rad_per_s: s.touchdown_theta[1],
@@ -531,6 +604,7 @@ impl Run<'_> {
             max_current_a: s.max_a,
             saturated_samples: s.saturated,
             stance_samples: s.samples,
+            fallback: s.fallback,
             planar,
         });
         self.since_apex = SinceApex::default();
@@ -540,7 +614,7 @@ impl Run<'_> {
     /// it stalled at.
     fn stall(&mut self, ground_m: f64) -> usize {
         let stalled_at = self.hops.len();
-        let l0_m = self.plant.params().l0_m;
+        let l0_m = self.robot.plant().params().l0_m;
         while self.hops.len() < self.schedule.len() {
             self.stance.ground_m = ground_m;
             self.record(ground_m + l0_m);

@@ -20,6 +20,7 @@ fn settings(amplitude_m: f64) -> LoopSettings {
         control_period_s: CFG.sim.control_period_s,
         start_apex_m: START_APEX_M,
         terrain: Terrain::new(7, amplitude_m).unwrap(),
+        realism: plant_sim::realism::Realism::IDEAL,
     }
 }
 

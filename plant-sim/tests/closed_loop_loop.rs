@@ -21,6 +21,7 @@ fn settings() -> LoopSettings {
         control_period_s: 0.001,
         start_apex_m: 0.634,
         terrain: Terrain::new(3, 0.01).unwrap(),
+        realism: plant_sim::realism::Realism::IDEAL,
     }
 }
 
@@ -96,6 +97,7 @@ fn hop(desired: f64, achieved: f64, ground: f64) -> HopRecord {
         max_current_a: 2.0,
         saturated_samples: 0,
         stance_samples: 1,
+        fallback: false,
         planar: None,
     }
 }

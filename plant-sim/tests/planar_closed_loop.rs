@@ -33,6 +33,7 @@ fn settings(cfg: &HopperConfig) -> LoopSettings {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule().0,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
+        realism: plant_sim::realism::Realism::IDEAL,
     }
 }
 

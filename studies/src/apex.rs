@@ -26,15 +26,29 @@ pub fn run(args: &ScheduleRun) -> Result<(), StudyError> {
     draw(&png_path, &result, name, cfg.model.l0_m)?;
     print_table(&result, name);
     output::report_files(&[csv_path, png_path]);
+    if result.fallbacks() > 0 {
+        eprintln!(
+            "{} of {} stances ran on the fallback (no plan from the measured state)",
+            result.fallbacks(),
+            result.hops.len()
+        );
+    }
     if args.common.json {
-        output::print_json(&json!({
+        let mut summary = json!({
             "controller": name,
             "hops": result.hops.len(),
             "ae_pct": result.ae_pct(),
             "sse": result.sse(),
             "mean_current_a": result.mean_current_a(),
             "max_current_a": result.max_current_a(),
-        }));
+        });
+        // Only a run with a realism profile says which and how often it fell back, so the
+        // idealised study's summary stays as it was.
+        if let Some(path) = &args.realism {
+            summary["realism"] = json!(path.display().to_string());
+            summary["plan_fallbacks"] = json!(result.fallbacks());
+        }
+        output::print_json(&summary);
     }
     Ok(())
 }

@@ -14,7 +14,8 @@ use control::controller::{Controller, ControllerKind};
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
 use plant_sim::closed_loop::{LoopSettings, run_apex_schedule};
-use std::path::PathBuf;
+use plant_sim::realism::{Profile, Realism};
+use std::path::{Path, PathBuf};
 
 /// What a closed-loop run on the apex schedule needs: `apex` and `robustness` share it.
 #[derive(Debug, Clone)]
@@ -26,6 +27,8 @@ pub struct ScheduleRun {
     pub seed: Option<u64>,
     /// Add the L⁗_ref feed-forward term to the EFL law (the paper leaves it out).
     pub efl_jounce_ff: bool,
+    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot.
+    pub realism: Option<PathBuf>,
     pub common: Common,
 }
 
@@ -39,9 +42,23 @@ pub struct LoopSetup {
     pub kind: ControllerKind,
     pub jounce_ff: bool,
     pub seed: u64,
+    /// The robot's effects beyond its model (nominal values of the profile).
+    pub realism: Realism,
 }
 
 impl LoopSetup {
+    /// `kind` believing `cfg`'s own model, on the idealised robot, terrain seed `seed`.
+    pub fn exact(cfg: HopperConfig, kind: ControllerKind, seed: u64) -> LoopSetup {
+        LoopSetup {
+            cfg,
+            believed: cfg.model,
+            kind,
+            jounce_ff: false,
+            seed,
+            realism: Realism::IDEAL,
+        }
+    }
+
     /// The setup and schedule an apex or robustness study asks for, controller believing the
     /// true parameters (the robustness grid then changes `believed`).
     pub fn from_options(
@@ -59,9 +76,19 @@ impl LoopSetup {
             kind: args.controller,
             jounce_ff: args.efl_jounce_ff,
             seed: args.seed.unwrap_or(cfg.sim.seed),
+            realism: load_realism(args.realism.as_deref())?,
         };
         Ok((setup, schedule))
     }
+}
+
+/// The nominal robot of the realism profile at `path`; the idealised robot without one.
+pub fn load_realism(path: Option<&Path>) -> Result<Realism, StudyError> {
+    let Some(path) = path else {
+        return Ok(Realism::IDEAL);
+    };
+    let profile = Profile::load(path).map_err(|e| StudyError::Input(e.to_string()))?;
+    Ok(profile.nominal())
 }
 
 /// Runs the whole schedule and returns one record per apex. A run in which the hopper stops
@@ -82,6 +109,7 @@ pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyErr
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule.initial_apex_m,
         terrain,
+        realism: setup.realism,
     };
     run_apex_schedule(cfg, &controller, &schedule.apex_m, &settings)
         .map_err(|e| StudyError::Runtime(e.to_string()))
@@ -95,13 +123,7 @@ mod tests {
     #[test]
     fn ff_with_true_parameters_tracks_a_short_schedule_closely() {
         let cfg = HopperConfig::HOPPER_C;
-        let setup = LoopSetup {
-            cfg,
-            believed: cfg.model,
-            kind: ControllerKind::Ff,
-            jounce_ff: false,
-            seed: 3,
-        };
+        let setup = LoopSetup::exact(cfg, ControllerKind::Ff, 3);
         let schedule = Schedule {
             initial_apex_m: 0.634,
             apex_m: vec![0.66, 0.70, 0.68],

@@ -13,6 +13,7 @@
 
 pub mod apex;
 pub mod closed_loop;
+pub mod montecarlo;
 pub mod output;
 pub mod plot;
 pub mod progress;

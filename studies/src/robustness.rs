@@ -304,13 +304,7 @@ mod tests {
     #[test]
     fn ff_is_best_near_the_true_friction() {
         let cfg = control::HopperConfig::HOPPER_C;
-        let setup = LoopSetup {
-            cfg,
-            believed: cfg.model,
-            kind: control::controller::ControllerKind::Ff,
-            jounce_ff: false,
-            seed: 1,
-        };
+        let setup = LoopSetup::exact(cfg, control::controller::ControllerKind::Ff, 1);
         let s = Schedule {
             initial_apex_m: 0.634,
             apex_m: vec![0.66, 0.70, 0.68],

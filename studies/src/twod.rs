@@ -83,6 +83,7 @@ pub fn simulate(
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule.initial_apex_m,
         terrain,
+        realism: plant_sim::realism::Realism::IDEAL,
     };
     let mut trace = Vec::new();
     let mut n = 0usize;
@@ -104,16 +105,11 @@ pub fn simulate(
     if let Some(p) = progress {
         p.tick();
     }
-    let setup = LoopSetup {
-        cfg: HopperConfig {
-            planar: None,
-            ..*cfg
-        },
-        believed: cfg.model,
-        kind: ControllerKind::FfEfl,
-        jounce_ff: false,
-        seed,
+    let one_d = HopperConfig {
+        planar: None,
+        ..*cfg
     };
+    let setup = LoopSetup::exact(one_d, ControllerKind::FfEfl, seed);
     let ae_1d_pct = closed_loop::run(&setup, schedule)?.ae_pct();
     Ok(TwoDResult {
         target,

@@ -5,7 +5,9 @@
 //! - `robustness`: the SSE surface over the friction the controller assumes (Figs. 9–11);
 //! - `tracking`: EFL tracking a friction-free 6 A reference (Figs. 5–6);
 //! - `2d`: the planar hopper hopping forward over the apex schedule, naive or corrected
-//!   (Figs. 13–14).
+//!   (Figs. 13–14);
+//! - `montecarlo`: robots drawn from a realism profile's ranges, each on the apex schedule
+//!   (`--shard K/N` and `montecarlo merge` spread a large sweep over a batch scheduler).
 //!
 //! The arguments are parsed here and mapped onto the option structs of the `studies` crate, which
 //! runs the studies.
@@ -16,7 +18,7 @@ use control::controller::ControllerKind;
 use control::planar::controller::EnergyTarget;
 use std::path::PathBuf;
 use studies::closed_loop::ScheduleRun;
-use studies::{Common, apex, reach, robustness, tracking, twod};
+use studies::{Common, apex, montecarlo, reach, robustness, tracking, twod};
 
 #[derive(Args)]
 pub struct StudyArgs {
@@ -38,6 +40,57 @@ enum Study {
     /// (Fig. 13) or corrected by the energy offset of eqs. (18)–(21) (Fig. 14).
     #[command(name = "2d")]
     TwoD(TwoDArgs),
+    /// Robots drawn from a realism profile's ranges, each run on the apex schedule: the median,
+    /// p95 and worst AE and SSE per controller, a CDF plot, and what the worst robots drew.
+    #[command(args_conflicts_with_subcommands = true)]
+    Montecarlo(MonteCarloArgs),
+}
+
+#[derive(Args)]
+pub struct MonteCarloArgs {
+    #[command(subcommand)]
+    merge: Option<MonteCarloStep>,
+    /// How many robots to draw.
+    #[arg(long, default_value_t = 200)]
+    robots: usize,
+    /// One stance controller [default: all three].
+    #[arg(long, value_enum)]
+    controller: Option<ControllerKind>,
+    /// Realism profile the robots are drawn from [default: config/realism/robot.toml].
+    #[arg(long, value_name = "FILE")]
+    realism: Option<PathBuf>,
+    /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
+    /// with `hopper study montecarlo merge`. For an array job: one shard per task.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    #[command(flatten)]
+    schedule: ScheduleArgs,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+#[derive(Subcommand)]
+enum MonteCarloStep {
+    /// Join the CSVs of `--shard` runs (files, or folders holding them) into one summary.
+    Merge {
+        /// The shards' montecarlo-<controller>-shard-K-of-N.csv files, or folders with them.
+        #[arg(required = true, value_name = "PATH")]
+        inputs: Vec<PathBuf>,
+        #[command(flatten)]
+        common: CommonArgs,
+    },
+}
+
+/// `3/8` → (3, 8).
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("shard {s:?}: expected K/N with 1 <= K <= N, e.g. 3/8");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let k: usize = k.trim().parse().map_err(|_| bad())?;
+    let n: usize = n.trim().parse().map_err(|_| bad())?;
+    if k == 0 || k > n {
+        return Err(bad());
+    }
+    Ok((k, n))
 }
 
 /// What every 1D study shares: the model config, where to write, whether to print JSON.
@@ -76,6 +129,11 @@ pub struct ScheduleRunArgs {
     /// Add the L⁗_ref feed-forward term to the EFL law (the paper leaves it out).
     #[arg(long)]
     pub efl_jounce_ff: bool,
+    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml: the
+    /// drive's current loop, sensing, timing, the mechanics off nominal) [default: none, the
+    /// idealised robot of config/realism/ideal.toml].
+    #[arg(long, value_name = "FILE")]
+    pub realism: Option<PathBuf>,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -180,6 +238,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             schedule: a.schedule.schedule,
             seed: a.schedule.seed,
             efl_jounce_ff: a.efl_jounce_ff,
+            realism: a.realism,
             common: a.common.into(),
         }
     }
@@ -225,8 +284,32 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
             json: a.json,
             out: a.out,
         }),
+        Study::Montecarlo(a) => montecarlo_run(a),
     }
     .map_err(CliError::from)
+}
+
+fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
+    if let Some(MonteCarloStep::Merge { inputs, common }) = a.merge {
+        return montecarlo::merge(&montecarlo::MergeOptions {
+            inputs,
+            common: common.into(),
+        });
+    }
+    montecarlo::run(&montecarlo::MonteCarloOptions {
+        robots: a.robots,
+        controller: a.controller,
+        shard: a.shard,
+        run: ScheduleRun {
+            // Replaced by each controller in turn.
+            controller: ControllerKind::FfEfl,
+            schedule: a.schedule.schedule,
+            seed: a.schedule.seed,
+            efl_jounce_ff: false,
+            realism: a.realism,
+            common: a.common.into(),
+        },
+    })
 }
 
 #[cfg(test)]
@@ -238,6 +321,14 @@ mod tests {
     fn grid_parses_both_counts() {
         assert_eq!(parse_grid("36x31"), Ok((36, 31)));
         assert_eq!(parse_grid("3X4"), Ok((3, 4)));
+    }
+
+    #[test]
+    fn shards_parse_as_k_of_n() {
+        assert_eq!(parse_shard("3/8"), Ok((3, 8)));
+        for s in ["0/3", "4/3", "3", "a/b", "-1/3"] {
+            assert!(parse_shard(s).is_err(), "{s} accepted");
+        }
     }
 
     #[test]

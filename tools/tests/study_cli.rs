@@ -245,3 +245,157 @@ fn bad_arguments_exit_2_and_say_what_is_wrong() {
     );
     assert_input_error(&["bench", "ff", "--solves", "0"], "--solves");
 }
+
+fn realism_file(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../config/realism")
+        .join(name)
+        .to_str()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn study_apex_on_a_realism_profile_ideal_is_the_paper_robot_and_robot_degrades_ff() {
+    let args = ["apex", "--controller", "ff", "--seed", "5"];
+    let (_, _, plain) = study_on_short_schedule("realism-none", &args);
+    let ideal = realism_file("ideal.toml");
+    let (_, _, with_ideal) = study_on_short_schedule(
+        "realism-ideal",
+        &[&args[..], &["--realism", &ideal]].concat(),
+    );
+    for key in ["ae_pct", "sse", "mean_current_a", "max_current_a", "hops"] {
+        assert_eq!(
+            plain[key], with_ideal[key],
+            "{key}: {plain} vs {with_ideal}"
+        );
+    }
+    assert_eq!(with_ideal["plan_fallbacks"], 0);
+    assert!(plain.get("realism").is_none(), "{plain}");
+    let robot = realism_file("robot.toml");
+    let (_, _, real) = study_on_short_schedule(
+        "realism-robot",
+        &[&args[..], &["--realism", &robot]].concat(),
+    );
+    assert!(
+        num(&real, "ae_pct") > 100.0 * num(&plain, "ae_pct"),
+        "{real}"
+    );
+    assert!(
+        real["realism"].as_str().unwrap().ends_with("robot.toml"),
+        "{real}"
+    );
+}
+
+#[test]
+fn a_bad_realism_profile_exits_2_naming_the_line_and_the_key() {
+    let d = scratch("bad-realism");
+    let text = std::fs::read_to_string(realism_file("robot.toml")).unwrap();
+    let bad = d.join("bad.toml");
+    std::fs::write(
+        &bad,
+        text.replace("leg_count_m = 1e-6", "leg_count_m = -1e-6"),
+    )
+    .unwrap();
+    let bad = bad.to_str().unwrap();
+    assert_input_error(
+        &["study", "apex", "--controller", "ff", "--realism", bad],
+        "`sensing.leg_count_m`",
+    );
+    assert_input_error(
+        &[
+            "study",
+            "apex",
+            "--controller",
+            "ff",
+            "--realism",
+            "/nonexistent/r.toml",
+        ],
+        "/nonexistent/r.toml",
+    );
+}
+
+#[test]
+fn montecarlo_shards_merge_to_the_single_run() {
+    let d = scratch("montecarlo");
+    let sched = short_schedule(&d);
+    let base = [
+        "study",
+        "montecarlo",
+        "--robots",
+        "4",
+        "--controller",
+        "ffefl",
+        "--schedule",
+        sched.to_str().unwrap(),
+        "--json",
+    ];
+    let whole = d.join("whole");
+    let one = last_json(&hopper(
+        &[&base[..], &["--out", whole.to_str().unwrap()]].concat(),
+    ));
+    assert_eq!(one["robots"], 4);
+    assert_eq!(one["controller"], "ffefl");
+    let (median, p95, max) = (
+        num(&one, "ae_median_pct"),
+        num(&one, "ae_p95_pct"),
+        num(&one, "ae_max_pct"),
+    );
+    assert!(median <= p95 && p95 <= max, "{one}");
+    let shards = d.join("shards");
+    for k in ["1/2", "2/2"] {
+        let out = hopper(
+            &[
+                &base[..],
+                &["--shard", k, "--out", shards.to_str().unwrap()],
+            ]
+            .concat(),
+        );
+        assert_eq!(last_json(&out)["robots"], 2, "shard {k}");
+    }
+    let merged_dir = d.join("merged");
+    let merged = last_json(&hopper(&[
+        "study",
+        "montecarlo",
+        "merge",
+        shards.to_str().unwrap(),
+        "--json",
+        "--out",
+        merged_dir.to_str().unwrap(),
+    ]));
+    for key in [
+        "robots",
+        "ae_median_pct",
+        "ae_p95_pct",
+        "ae_max_pct",
+        "sse_p95",
+    ] {
+        assert_eq!(merged[key], one[key], "{key}: {merged} vs {one}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(merged_dir.join("montecarlo-ffefl.csv")).unwrap(),
+        std::fs::read_to_string(whole.join("montecarlo-ffefl.csv")).unwrap()
+    );
+    assert_png(&merged_dir.join("montecarlo-ffefl.png"));
+    assert_input_error(&["study", "montecarlo", "--shard", "3/2"], "shard");
+    assert_input_error(
+        &[
+            "study",
+            "montecarlo",
+            "--robots",
+            "0",
+            "--out",
+            d.to_str().unwrap(),
+        ],
+        "--robots",
+    );
+    assert_input_error(
+        &[
+            "study",
+            "montecarlo",
+            "merge",
+            d.join("nothing").to_str().unwrap(),
+        ],
+        "nothing",
+    );
+}

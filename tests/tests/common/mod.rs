@@ -86,6 +86,7 @@ pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: initial_apex_m,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
+        realism: plant_sim::realism::Realism::IDEAL,
     };
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
