@@ -54,6 +54,8 @@ pub struct StackSpec {
     pub seed: Option<u64>,
     /// The simulator's starting apex (default: its own).
     pub start_apex_m: Option<f64>,
+    /// The simulator's realism profile (`--realism`; default: none, the model itself).
+    pub realism: Option<PathBuf>,
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,
     pub start_planner: bool,
@@ -92,6 +94,7 @@ impl StackSpec {
             schedule: None,
             seed: None,
             start_apex_m: None,
+            realism: None,
             start_sim: true,
             start_planner: true,
             hopperd_args: Vec::new(),
@@ -316,6 +319,9 @@ impl Stack {
         }
         if let Some(h) = s.start_apex_m {
             args.extend([arg("--start-apex-m"), h.to_string()]);
+        }
+        if let Some(r) = &s.realism {
+            args.extend([arg("--realism"), r.display().to_string()]);
         }
         if let Some(m) = &cfg.model {
             args.extend([arg("--config"), m.display().to_string()]);

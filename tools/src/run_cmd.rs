@@ -68,6 +68,11 @@ pub struct RunArgs {
     /// Terrain seed of the simulator (default: the model config's sim.seed).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// The simulated robot's realism profile (config/realism/robot.toml: current loop, encoder
+    /// counts and PLL, bus latency and losses, mechanics off nominal), checked here and given to
+    /// hopper-sim; default: none, the model itself. Not with can0 (the robot is real).
+    #[arg(long, value_name = "FILE")]
+    pub realism: Option<PathBuf>,
     /// Give up when the hops are not made within this many seconds (default: 60 + 2 per hop).
     #[arg(long)]
     pub timeout_s: Option<f64>,
@@ -236,7 +241,22 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), Cli
     spec.start_apex_m = Some(start_apex_m);
     spec.seed = Some(args.seed.unwrap_or(model.sim.seed));
     spec.start_sim = !on_robot;
+    spec.realism = realism(args, on_robot)?;
     Ok((spec, configs.model))
+}
+
+/// `--realism`, read and checked before anything starts (hopper-sim reads it again).
+fn realism(args: &RunArgs, on_robot: bool) -> Result<Option<PathBuf>, CliError> {
+    let Some(path) = &args.realism else {
+        return Ok(None);
+    };
+    if on_robot {
+        return Err(CliError::Input(
+            "--realism: a realism profile is for the simulated robot; can0 is the real one".into(),
+        ));
+    }
+    plant_sim::realism::Profile::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+    Ok(Some(path.clone()))
 }
 
 /// The executables: built first when run from cargo (unless --no-build), else found.

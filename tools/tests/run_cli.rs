@@ -267,3 +267,54 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
         assert!(stderr.contains(says), "{args:?}: {stderr}");
     }
 }
+
+/// `--realism` reaches hopper-sim: the idealised profile is the model itself (the same AE to the
+/// bit, lock-step being deterministic), the robot profile a different robot; a bad profile is
+/// refused before anything starts, and no profile goes with can0.
+#[test]
+fn a_realism_profile_reaches_the_simulated_robot() {
+    let _one = serial();
+    let realism = |name: &str| format!("{}/../config/realism/{name}", env!("CARGO_MANIFEST_DIR"));
+    let (_, plain) = run_json("realism-none", &["--hops", "4", "--json"]);
+    let ideal = realism("ideal.toml");
+    let (_, with_ideal) = run_json(
+        "realism-ideal",
+        &["--hops", "4", "--json", "--realism", &ideal],
+    );
+    assert_eq!(
+        plain["ae_pct"], with_ideal["ae_pct"],
+        "{plain} vs {with_ideal}"
+    );
+    let robot = realism("robot.toml");
+    let (_, real) = run_json(
+        "realism-robot",
+        &["--hops", "4", "--json", "--realism", &robot],
+    );
+    assert_ne!(plain["ae_pct"], real["ae_pct"], "{real}");
+    let dir = std::env::temp_dir().join(format!("run-cli-bad-realism-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    let text = std::fs::read_to_string(&robot).unwrap();
+    std::fs::write(
+        &bad,
+        text.replace("drive_rate_hz = 8000.0", "drive_rate_hz = -1.0"),
+    )
+    .unwrap();
+    let cases = [
+        (
+            vec!["run", "--realism", bad.to_str().unwrap()],
+            "`drive_rate_hz`",
+        ),
+        (
+            vec!["run", "--realism", &robot, "--bus", "can0"],
+            "can0 is the real one",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = Command::new(HOPPER).args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

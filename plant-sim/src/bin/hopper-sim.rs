@@ -20,9 +20,10 @@ use can_driver::layout::CanLayout;
 use can_driver::{BusEvent, CanBus, open_bus};
 use clap::Parser;
 use control::HopperConfig;
+use plant_sim::Terrain;
 use plant_sim::emulator::clock::Deadlines;
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
-use plant_sim::{Plant, Terrain};
+use plant_sim::realism::{Profile, RealRobot, Realism};
 use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
 use proc_rt::signals;
@@ -73,6 +74,11 @@ struct Args {
     /// Stop after this much simulated time (default: run until SIGINT/SIGTERM).
     #[arg(long)]
     duration_s: Option<f64>,
+    /// Realism profile (TOML, like config/realism/robot.toml): the drives' current loop, their
+    /// encoders' counts and PLL estimates, the bus's latency and losses, the mechanics off the
+    /// model's values, at its nominal values (default: none, the model itself).
+    #[arg(long, value_name = "FILE")]
+    realism: Option<PathBuf>,
     // `--stats-json` (the final counters) and `--rt-priority` (real time: the loop under
     // SCHED_FIFO, as hopperd's).
     #[command(flatten)]
@@ -135,8 +141,14 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     };
     let bad_plant =
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
-    let plant = Plant::from_config(&model, terrain, args.start_apex_m).map_err(bad_plant)?;
-    let emulator = Emulator::new(plant, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
+    let realism = match &args.realism {
+        Some(path) => Profile::load(path)
+            .map_err(|e| Failure::Input(e.to_string()))?
+            .nominal(),
+        None => Realism::IDEAL,
+    };
+    let robot = RealRobot::new(&model, &realism, terrain, args.start_apex_m).map_err(bad_plant)?;
+    let emulator = Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
     Ok(Setup {
         emulator,

@@ -16,6 +16,7 @@ use control::{CurrentLimits, ModelParams};
 use crate::emulator::drive::{Drive, DriveRefusal};
 use crate::emulator::send::Outbox;
 use crate::emulator::stats::EmulatorStats;
+use crate::realism::{RealRobot, Realism};
 use crate::{Plant, PlantState};
 
 /// What became of one received event.
@@ -73,7 +74,9 @@ pub struct Ticked {
 /// The emulated nodes and the plant they sit on.
 #[derive(Debug, Clone)]
 pub struct Emulator {
-    plant: Plant,
+    /// The plant with a realism profile's effects around it (none: the plant itself): the nodes
+    /// report its measured state and drive it through its current loop.
+    robot: RealRobot,
     decoder: Decoder,
     pub(super) actuator: Node,
     pub(super) leg: Node,
@@ -93,15 +96,23 @@ impl Emulator {
     /// Around the plant. Around the 1D robot a leg-angle or boom node in the layout is not
     /// emulated; the planar robot needs both (`leg_angle` and `boom_encoder`).
     pub fn new(plant: Plant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
-        let planar = plant.is_planar();
-        let mut emu = Emulator::build(plant, cfg)?;
+        let robot = RealRobot::around(plant, &Realism::IDEAL, cfg.params.l0_m);
+        Emulator::with_robot(robot, cfg)
+    }
+
+    /// Around a plant with a realism profile's effects (`RealRobot::new` from the believed model,
+    /// whose L0 `cfg.params` must hold): the estimates sent are the drives' PLL estimates of the
+    /// counted positions, the torque goes through the current loop and the bus's latency.
+    pub fn with_robot(robot: RealRobot, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
+        let planar = robot.plant().is_planar();
+        let mut emu = Emulator::build(robot, cfg)?;
         if planar {
             emu.planar = Some(planar_nodes(&cfg.layout)?);
         }
         Ok(emu)
     }
 
-    fn build(plant: Plant, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
+    fn build(robot: RealRobot, cfg: &EmulatorConfig) -> Result<Emulator, EmulatorError> {
         let layout = &cfg.layout;
         layout
             .validate("CAN layout")
@@ -115,7 +126,7 @@ impl Emulator {
         };
         let t = &layout.timing;
         Ok(Emulator {
-            plant,
+            robot,
             decoder: Decoder::new(map),
             actuator: node(layout.actuator.node_id, layout.actuator.units())?,
             leg: node(layout.leg_encoder.node_id, layout.leg_encoder.units())?,
@@ -143,7 +154,7 @@ impl Emulator {
     }
 
     fn t_s(&self) -> f64 {
-        self.plant.state().t_s
+        self.robot.state().t_s
     }
 
     /// The tick: one encoder period.
@@ -151,8 +162,20 @@ impl Emulator {
         self.dt_s
     }
 
+    /// The true state.
     pub fn plant_state(&self) -> PlantState {
-        self.plant.state()
+        self.robot.state()
+    }
+
+    /// The state as the drives measure it (the true one without a realism profile).
+    pub fn measured_state(&self) -> PlantState {
+        self.robot.measured()
+    }
+
+    /// The actuator's actual current: the drive's current loop's (the command, clamped, without
+    /// a realism profile's drive).
+    pub fn actual_current_a(&self, commanded_a: f64) -> f64 {
+        self.robot.actual_current_a(commanded_a)
     }
 
     pub fn drive(&self) -> &Drive {
@@ -279,7 +302,7 @@ impl Emulator {
         }
         let u_a = self.plant_current_a();
         let tau_n_m = self.hip_torque_n_m();
-        let report = self.plant.advance_with_hip_torque(u_a, tau_n_m, self.dt_s);
+        let report = self.robot.advance(u_a, tau_n_m, self.dt_s);
         let ticked = Ticked {
             rejected: report.rejected.is_some(),
             fallen: report.fallen,
@@ -354,6 +377,66 @@ mod tests {
     };
     use can_driver::CanFrame;
     use can_driver::cansimple::axis_state;
+    use control::HopperConfig;
+
+    #[test]
+    fn with_a_realism_profile_the_nodes_send_the_drives_estimates_and_currents() {
+        use crate::realism::{Profile, RealRobot};
+        let mut r = Profile::robot().nominal();
+        r.timing.enabled = false; // every command acts from the tick it arrives in
+        r.sensing.estimate_age_s = 0.0;
+        let cfg = HopperConfig::HOPPER_C;
+        let terrain = crate::Terrain::new(7, 0.01).unwrap();
+        let robot = RealRobot::new(&cfg, &r, terrain, 0.62).unwrap();
+        let mut emu = Emulator::with_robot(robot, &config()).unwrap();
+        let layout = CanLayout::embedded().unwrap();
+        let kt = layout.actuator.torque_constant_nm_per_a;
+        let setpoint_a = layout
+            .actuator
+            .units()
+            .unwrap()
+            .current_a_from_torque_nm(0.45);
+        arm(&mut emu);
+        let mut out = Outbox::default();
+        let torque = Message::SetInputTorque { torque_nm: 0.45 };
+        emu.handle(&frame(1, torque));
+        emu.step(&mut out);
+        // One 1 ms tick at 1000 rad/s: 1 − 1/e of the step.
+        let after_one = emu.actual_current_a(setpoint_a) / setpoint_a;
+        assert!(
+            (after_one - (1.0 - (-1.0f64).exp())).abs() < 1e-6,
+            "{after_one}"
+        );
+        let mut iq = None;
+        for _ in 1..60 {
+            emu.handle(&frame(1, torque));
+            emu.step(&mut out);
+            iq = decoded(&out).into_iter().find_map(|(_, m)| match m {
+                Message::Iq {
+                    setpoint_a,
+                    measured_a,
+                } => Some((setpoint_a, measured_a)),
+                _ => iq,
+            });
+        }
+        let (set, measured) = iq.expect("a Get_Iq frame");
+        assert!((f64::from(set) * kt - 0.45).abs() < 1e-6);
+        assert!(
+            measured <= set && measured > 0.999 * set,
+            "{measured} of {set}"
+        );
+        // The body encoder's frame carries the PLL's estimate, not the true velocity.
+        let body = layout.body_encoder;
+        let sent = decoded(&out).into_iter().find_map(|(node, m)| match m {
+            Message::EncoderEstimates { vel_rev_s, .. } if node == body.node_id => Some(vel_rev_s),
+            _ => None,
+        });
+        let units = body.units().unwrap();
+        let sent = units.m_per_s_from_rev_per_s(f64::from(sent.expect("a body estimate")));
+        let (measured, truth) = (emu.measured_state(), emu.plant_state());
+        assert!((sent - measured.hip_dy_m_per_s).abs() < 1e-5);
+        assert!((measured.hip_dy_m_per_s - truth.hip_dy_m_per_s).abs() > 1e-3);
+    }
 
     #[test]
     fn the_plant_gets_torque_over_kt_in_closed_loop_only() {

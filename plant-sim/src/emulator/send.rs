@@ -16,7 +16,7 @@ pub type Outbox = can_driver::FrameBatch<OUTBOX_CAPACITY>;
 impl Emulator {
     /// The current encoder estimates of every node.
     pub fn write_estimates(&mut self, out: &mut Outbox) {
-        let s = self.plant_state();
+        let s = self.measured_state();
         let estimates = [
             (self.actuator, s.la_m, s.dla_m_per_s),
             (self.leg, self.l0_m - s.l_m, -s.dl_m_per_s),
@@ -37,11 +37,13 @@ impl Emulator {
         }
     }
 
-    /// Get_Iq: the setpoint the torque asks for and the (ideal current loop's) measured current
-    /// after clamping, both in the motor's sense.
+    /// Get_Iq: the setpoint the torque asks for and the measured current after clamping (the
+    /// realism profile's current loop's, or the ideal loop's: the clamped command), both in the
+    /// motor's sense.
     pub(super) fn write_iq(&mut self, out: &mut Outbox, applied_u_a: f64) {
         let setpoint_a = self.drive.torque_nm() / self.kt_nm_per_a;
-        let applied_torque_nm = self.actuator.units.torque_nm_from_current_a(applied_u_a);
+        let actual_a = self.actual_current_a(applied_u_a);
+        let applied_torque_nm = self.actuator.units.torque_nm_from_current_a(actual_a);
         let msg = Message::Iq {
             setpoint_a: setpoint_a as f32,
             measured_a: (applied_torque_nm / self.kt_nm_per_a) as f32,
