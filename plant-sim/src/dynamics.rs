@@ -10,7 +10,7 @@ use control::ModelParams;
 use crate::energy::EnergyAccount;
 use crate::error::PlantError;
 use crate::hybrid::{HybridField, Impacts};
-use crate::modes::{CarriageMode, LegMode, Mode, Phase};
+use crate::modes::{CarriageFriction, CarriageMode, LegMode, Mode, Phase};
 use crate::plant::PlantState;
 
 /// Layout of the integrated state. The hip height is in the world frame in both phases; in stance
@@ -72,6 +72,8 @@ pub(crate) struct Field {
     pub p: ModelParams,
     pub mode: Mode,
     pub u_a: f64,
+    /// The carriage's friction when it is not the model's Coulomb f1 (realism).
+    pub friction: Option<CarriageFriction>,
 }
 
 impl Field {
@@ -107,12 +109,13 @@ impl ModeField<N> for Field {
             _ => 0.0,
         };
         if f1_sign != 0.0 {
-            let force = self.carriage_force(x) - p.b1_n_s_per_m * dla - f1_sign * p.f1_n;
+            let f1 = self.sliding_friction_n(f1_sign, dla);
+            let force = self.carriage_force(x) - p.b1_n_s_per_m * dla - f1_sign * f1;
             d[LA] = dla;
             d[DLA] = force / p.me_kg;
             d[W_ACT] = p.gamma_n_per_a * self.u_a * dla;
             d[E_B1] = p.b1_n_s_per_m * dla * dla;
-            d[E_F1] = f1_sign * p.f1_n * dla;
+            d[E_F1] = f1_sign * f1 * dla;
         }
         let dy = x[DY];
         match self.mode.phase {
@@ -145,6 +148,10 @@ impl ModeField<N> for Field {
 
     fn mode(&self) -> &Mode {
         &self.mode
+    }
+
+    fn friction(&self) -> Option<&CarriageFriction> {
+        self.friction.as_ref()
     }
 
     /// L: hip height above the ground under the foot in stance, L0 in flight.
@@ -259,6 +266,25 @@ pub(crate) trait ModeField<const N: usize> {
     fn leg_length(&self, x: &[f64; N]) -> f64;
     /// Net force on the carriage other than friction.
     fn carriage_force(&self, x: &[f64; N]) -> f64;
+    /// The carriage's friction when it is not the model's Coulomb f1.
+    fn friction(&self) -> Option<&CarriageFriction>;
+
+    /// The carriage's friction magnitude sliding at `dla` in the direction `sign` (±1): the
+    /// model's f1, or the realism profile's Stribeck curve.
+    fn sliding_friction_n(&self, sign: f64, dla: f64) -> f64 {
+        match self.friction() {
+            None => self.model().f1_n,
+            Some(f) => f.sliding_n(sign, dla),
+        }
+    }
+
+    /// The force the resting carriage must beat to slide in the direction `sign` (±1).
+    fn breakaway_n(&self, sign: f64) -> f64 {
+        match self.friction() {
+            None => self.model().f1_n,
+            Some(f) => f.breakaway_n(sign),
+        }
+    }
     /// Net force along the leg in stance other than friction.
     fn leg_force(&self, x: &[f64; N]) -> f64;
     /// The touchdown guard: > 0 once the foot has reached the ground.
@@ -282,8 +308,8 @@ pub(crate) trait ModeField<const N: usize> {
             },
             Guard::CarriageHitsTravel => la - p.la_max_m,
             Guard::CarriageHitsHome => -la,
-            Guard::CarriageBreaksPos => self.carriage_force(x) - p.f1_n,
-            Guard::CarriageBreaksNeg => -(self.carriage_force(x) + p.f1_n),
+            Guard::CarriageBreaksPos => self.carriage_force(x) - self.breakaway_n(1.0),
+            Guard::CarriageBreaksNeg => -(self.carriage_force(x) + self.breakaway_n(-1.0)),
             Guard::LegVelocityZero => match mode.leg {
                 LegMode::Compress => dl,
                 _ => -dl,
@@ -304,9 +330,9 @@ pub(crate) trait ModeField<const N: usize> {
         let at_home = la <= 0.0;
         let at_travel = la >= p.la_max_m;
         let force = self.carriage_force(x);
-        if force > p.f1_n && !at_travel {
+        if force > self.breakaway_n(1.0) && !at_travel {
             CarriageMode::SlidePos
-        } else if force < -p.f1_n && !at_home {
+        } else if force < -self.breakaway_n(-1.0) && !at_home {
             CarriageMode::SlideNeg
         } else if at_home {
             CarriageMode::Home

@@ -283,6 +283,7 @@ impl Hybrid1d {
             p,
             mode: Mode::flight(ground_m),
             u_a: 0.0,
+            friction: None,
         };
         Hybrid::new(field, x, step_s)
     }
@@ -305,7 +306,13 @@ impl Hybrid1d {
             },
             ..Mode::flight(0.0)
         };
-        let mut h = Hybrid::new(Field { p, mode, u_a }, x, step_s);
+        let field = Field {
+            p,
+            mode,
+            u_a,
+            friction: None,
+        };
+        let mut h = Hybrid::new(field, x, step_s);
         h.field.mode.leg = match s[3] {
             v if v > 0.0 => LegMode::Extend,
             v if v < 0.0 => LegMode::Compress,

@@ -37,7 +37,7 @@ pub use energy::EnergyAccount;
 pub use error::PlantError;
 pub use hop::{HopResult, hop, hop_with_step};
 pub use hybrid::{DEFAULT_STEP_S, ROD_STOP_REST_RISE_M};
-pub use modes::{CarriageMode, LegMode, ModesSeen, Phase, stance_label};
+pub use modes::{CarriageFriction, CarriageMode, LegMode, ModesSeen, Phase, stance_label};
 pub use planar::{FALLEN_LEG_RAD, PlanarStart};
 pub use plant::{
     EVENT_BUDGET_PER_MS, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantState, StepReport,

@@ -197,3 +197,41 @@ impl ModesSeen {
             .map(LegMode::label)
     }
 }
+
+/// The carriage's friction beyond the model's symmetric Coulomb f1 (a realism profile's): static
+/// (breakaway) friction above the kinetic one, a Stribeck curve between them, and a level of its
+/// own in each direction. Sliding at L̇a towards ±La the friction is
+/// f = f_k± + (f_s± − f_k±)·exp(−(L̇a/v_s)²); at rest the carriage breaks away above f_s±.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarriageFriction {
+    /// Kinetic friction moving towards +La (away from home) and towards −La, newtons.
+    pub kinetic_pos_n: f64,
+    pub kinetic_neg_n: f64,
+    /// Static friction in each direction (at least the kinetic one), newtons.
+    pub static_pos_n: f64,
+    pub static_neg_n: f64,
+    /// Stribeck velocity v_s (> 0), m/s.
+    pub stribeck_velocity_m_per_s: f64,
+}
+
+impl CarriageFriction {
+    /// The friction's magnitude sliding at `dla_m_per_s` in the direction `sign` (±1).
+    pub fn sliding_n(&self, sign: f64, dla_m_per_s: f64) -> f64 {
+        let (kinetic, stat) = self.levels(sign);
+        let r = dla_m_per_s / self.stribeck_velocity_m_per_s;
+        kinetic + (stat - kinetic) * (-(r * r)).exp()
+    }
+
+    /// The force a resting carriage must beat to slide in the direction `sign` (±1).
+    pub fn breakaway_n(&self, sign: f64) -> f64 {
+        self.levels(sign).1
+    }
+
+    fn levels(&self, sign: f64) -> (f64, f64) {
+        if sign > 0.0 {
+            (self.kinetic_pos_n, self.static_pos_n)
+        } else {
+            (self.kinetic_neg_n, self.static_neg_n)
+        }
+    }
+}

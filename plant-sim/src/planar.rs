@@ -15,7 +15,7 @@ use control::planar::dynamics::{
 use crate::dynamics::ModeField;
 use crate::energy::EnergyAccount;
 use crate::hybrid::{Hybrid, HybridField, Impacts};
-use crate::modes::{CarriageMode, LegMode, Mode, Phase};
+use crate::modes::{CarriageFriction, CarriageMode, LegMode, Mode, Phase};
 use crate::plant::PlantState;
 
 /// A stance leg inclined beyond this has fallen over: the plant refuses to go on.
@@ -66,6 +66,8 @@ pub(crate) struct Field {
     pub foot_x_m: f64,
     pub u_a: f64,
     pub tau_n_m: f64,
+    /// The carriage's friction when it is not the model's Coulomb f1 (realism).
+    pub friction: Option<CarriageFriction>,
 }
 
 impl Field {
@@ -135,6 +137,7 @@ impl ModeField<N> for Field {
         let m = &self.p.model;
         let mut d = [0.0; N];
         let f1_sign = self.carriage_sign();
+        let f1 = self.sliding_friction_n(f1_sign, x[DLA]);
         let (ddla, ddth) = match self.mode.phase {
             Phase::Stance => {
                 let f2c = self.leg_sign() * m.f2_n;
@@ -143,7 +146,7 @@ impl ModeField<N> for Field {
                     &self.stance_state(x),
                     self.u_a,
                     self.tau_n_m,
-                    f1_sign * m.f1_n,
+                    f1_sign * f1,
                     f2c,
                 );
                 if self.leg_sign() != 0.0 {
@@ -157,7 +160,7 @@ impl ModeField<N> for Field {
             }
             Phase::Flight => {
                 let f = self.flight_state(x);
-                let a = flight_accel(&self.p, &f, self.u_a, self.tau_n_m, f1_sign * m.f1_n);
+                let a = flight_accel(&self.p, &f, self.u_a, self.tau_n_m, f1_sign * f1);
                 d[X] = x[DX];
                 d[DX] = a.ddx_m_per_s2;
                 d[R] = x[DR];
@@ -171,7 +174,7 @@ impl ModeField<N> for Field {
             d[DLA] = ddla;
             d[W_ACT] = m.gamma_n_per_a * self.u_a * dla;
             d[E_B1] = m.b1_n_s_per_m * dla * dla;
-            d[E_F1] = f1_sign * m.f1_n * dla;
+            d[E_F1] = f1_sign * f1 * dla;
         }
         d[TH] = x[DTH];
         d[DTH] = ddth;
@@ -185,6 +188,10 @@ impl ModeField<N> for Field {
 
     fn mode(&self) -> &Mode {
         &self.mode
+    }
+
+    fn friction(&self) -> Option<&CarriageFriction> {
+        self.friction.as_ref()
     }
 
     /// L: foot to hip in stance, L0 in flight.
@@ -311,6 +318,7 @@ impl Hybrid2d {
             foot_x_m: 0.0,
             u_a: 0.0,
             tau_n_m: 0.0,
+            friction: None,
         };
         Hybrid::new(field, x, step_s)
     }

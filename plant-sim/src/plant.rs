@@ -13,7 +13,7 @@ use crate::dynamics::validate_params;
 use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
 use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, Hybrid1d, HybridField, ROD_STOP_REST_RISE_M};
-use crate::modes::{CarriageMode, LegMode, Phase};
+use crate::modes::{CarriageFriction, CarriageMode, LegMode, Phase};
 use crate::planar::{FALLEN_LEG_RAD, Hybrid2d, PlanarStart};
 use crate::terrain::Terrain;
 
@@ -292,6 +292,12 @@ impl Plant {
         };
         on_either!(&mut self.robot, sim => period.run(sim, u_a, tau_n_m, dt_s));
         report
+    }
+
+    /// The carriage's friction from now on: `Some` replaces the model's Coulomb f1 (a realism
+    /// profile's static, kinetic and Stribeck friction), `None` restores it.
+    pub fn set_carriage_friction(&mut self, friction: Option<CarriageFriction>) {
+        on_either!(&mut self.robot, sim => sim.field.friction = friction);
     }
 
     pub fn state(&self) -> PlantState {

@@ -95,9 +95,11 @@ fn latency_and_lost_frames_leave_ffefl_close_and_the_nominal_mechanics_change_no
     let ideal = run(ControllerKind::FfEfl, Realism::IDEAL);
     assert_ne!(timing, ideal);
     assert!(timing.ae_pct() < 0.1, "{} %", timing.ae_pct());
-    // The plant section's nominal values are the believed ones: only its ranges matter.
+    // The plant section's nominal mechanics are the believed ones but for the carriage's static
+    // friction (1.3 × f1), which only delays its breakaway from home: a small effect.
     let plant = run(ControllerKind::Ff, only("plant"));
-    assert!(plant.ae_pct() < 1e-3, "{} %", plant.ae_pct());
+    let ideal_ff = run(ControllerKind::Ff, Realism::IDEAL);
+    assert!(plant.ae_pct() > ideal_ff.ae_pct() && plant.ae_pct() < 0.01, "{} %", plant.ae_pct());
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! The robot as it is, around the plant: the drive's current loop, sensing as the drive does it,
-//! the bus's timing, and the robot's own parameters off the ones the controller believes.
+//! the bus's timing, and the robot's own mechanics off the ones the controller believes (spring,
+//! rest length, foot mass, and the carriage's static, Stribeck and asymmetric friction).
 //!
 //! [`Realism`] is one robot's effects, as numbers (a profile file gives them, a range draws
 //! them: [`profile`]). [`RealRobot`] wraps the [`crate::Plant`] with them: the controller
@@ -23,6 +24,7 @@ pub use robot::RealRobot;
 pub use sensing::{Pll, SensingEffects};
 pub use timing::TimingEffects;
 
+use crate::modes::CarriageFriction;
 use control::HopperConfig;
 
 /// One robot's effects, drawn (every range resolved to a number).
@@ -49,6 +51,12 @@ pub struct TruePlant {
     pub rest_length_offset_m: f64,
     /// Actual / nominal foot (unsprung) mass m_f.
     pub foot_mass_ratio: f64,
+    /// The carriage's static (breakaway) friction over its kinetic one (≥ 1).
+    pub static_friction_ratio: f64,
+    /// Stribeck velocity: the friction falls from static to kinetic over about this speed.
+    pub stribeck_velocity_m_per_s: f64,
+    /// Kinetic friction moving towards the home stop over moving away from it.
+    pub coulomb_asymmetry_ratio: f64,
 }
 
 impl TruePlant {
@@ -57,7 +65,27 @@ impl TruePlant {
         spring_k_ratio: 1.0,
         rest_length_offset_m: 0.0,
         foot_mass_ratio: 1.0,
+        static_friction_ratio: 1.0,
+        stribeck_velocity_m_per_s: 0.005,
+        coulomb_asymmetry_ratio: 1.0,
     };
+
+    /// The carriage's friction on the robot whose kinetic friction away from home is `f1_n`:
+    /// `None` when it is the model's symmetric Coulomb friction.
+    pub fn carriage_friction(&self, f1_n: f64) -> Option<CarriageFriction> {
+        let coulomb = self.static_friction_ratio == 1.0 && self.coulomb_asymmetry_ratio == 1.0;
+        if !self.enabled || coulomb {
+            return None;
+        }
+        let neg_n = f1_n * self.coulomb_asymmetry_ratio;
+        Some(CarriageFriction {
+            kinetic_pos_n: f1_n,
+            kinetic_neg_n: neg_n,
+            static_pos_n: f1_n * self.static_friction_ratio,
+            static_neg_n: neg_n * self.static_friction_ratio,
+            stribeck_velocity_m_per_s: self.stribeck_velocity_m_per_s,
+        })
+    }
 }
 
 impl Realism {

@@ -74,7 +74,8 @@ section!(TimingSection => TimingEffects, "timing" {
     command_latency_s, latency_jitter_s, estimate_loss_probability, command_loss_probability,
 });
 section!(PlantSection => TruePlant, "plant" {
-    spring_k_ratio, rest_length_offset_m, foot_mass_ratio,
+    spring_k_ratio, rest_length_offset_m, foot_mass_ratio, static_friction_ratio,
+    stribeck_velocity_m_per_s, coulomb_asymmetry_ratio,
 });
 
 /// Longest command latency with its jitter, in control periods of 1 ms at 8 kHz: the command
@@ -171,6 +172,11 @@ impl Profile {
             ),
             ("plant.spring_k_ratio", &p.spring_k_ratio),
             ("plant.foot_mass_ratio", &p.foot_mass_ratio),
+            (
+                "plant.stribeck_velocity_m_per_s",
+                &p.stribeck_velocity_m_per_s,
+            ),
+            ("plant.coulomb_asymmetry_ratio", &p.coulomb_asymmetry_ratio),
         ];
         let non_negative = [
             ("sensing.carriage_count_m", &s.carriage_count_m),

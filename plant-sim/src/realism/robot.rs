@@ -40,7 +40,9 @@ impl RealRobot {
         terrain: Terrain,
         start_apex_m: f64,
     ) -> Result<RealRobot, PlantError> {
-        let plant = Plant::from_config(&realism.true_config(believed), terrain, start_apex_m)?;
+        let truth = realism.true_config(believed);
+        let mut plant = Plant::from_config(&truth, terrain, start_apex_m)?;
+        plant.set_carriage_friction(realism.plant.carriage_friction(truth.model.f1_n));
         Ok(RealRobot::around(plant, realism, believed.model.l0_m))
     }
 
