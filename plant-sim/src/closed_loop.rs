@@ -60,6 +60,19 @@ pub struct LoopSettings {
     pub terrain: Terrain,
     /// The robot's effects beyond the controller's model ([`Realism::IDEAL`]: none).
     pub realism: Realism,
+    /// How the controller knows touchdown and lift-off.
+    pub detection: Detection,
+}
+
+/// How the loop's controller knows that the foot is on the ground.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Detection {
+    /// The plant's own touchdown and lift-off events, acted on at the next sample: the paper's
+    /// full knowledge of the state.
+    PlantEvents,
+    /// As hopperd does (config/hopperd.toml's `[phase]`): the measured rod compression L0 − L
+    /// above `touchdown_m` in flight is touchdown, below `liftoff_m` in stance is lift-off.
+    Compression { touchdown_m: f64, liftoff_m: f64 },
 }
 
 /// The controller a loop samples: the 1D robot's or the planar robot's.
@@ -261,6 +274,7 @@ pub fn run_apex_schedule_traced<'a>(
         since_apex: SinceApex::default(),
         last_event_t_s: 0.0,
         last_u_ff_a: 0.0,
+        detection: settings.detection,
     };
     let stalled_at = run.run(trace)?;
     Ok(RunResult {
@@ -410,6 +424,7 @@ struct Run<'a> {
     last_event_t_s: f64,
     /// The u_FF of the last stance planned: the fallback's current.
     last_u_ff_a: f64,
+    detection: Detection,
 }
 
 impl Run<'_> {
@@ -454,6 +469,7 @@ impl Run<'_> {
         state: &PlantState,
         measured: &PlantState,
     ) -> Result<(CurrentCommand, f64, Option<SampleReference>), ClosedLoopError> {
+        self.detect();
         if let Stage::Flight { touched_down: true } = self.stage {
             self.plan_stance(measured)?;
         }
@@ -549,18 +565,37 @@ impl Run<'_> {
         s.takeoff_theta = [state.theta_rad, state.dtheta_rad_per_s];
     }
 
+    /// With [`Detection::Compression`]: touchdown and lift-off from the compression measured at
+    /// this sample, as hopperd's phase machine decides them.
+    fn detect(&mut self) {
+        let Detection::Compression {
+            touchdown_m,
+            liftoff_m,
+        } = self.detection
+        else {
+            return;
+        };
+        let c = self.robot.measured_compression_m();
+        match &mut self.stage {
+            Stage::Flight { touched_down } => *touched_down = c > touchdown_m,
+            Stage::Stance { lifted_off, .. } => *lifted_off |= c < liftoff_m,
+            Stage::Rising => {}
+        }
+    }
+
     fn on_event(&mut self, event: PlantEvent) {
+        let by_events = self.detection == Detection::PlantEvents;
         match event {
             PlantEvent::Touchdown { t_s, .. } => {
                 self.last_event_t_s = t_s;
-                if let Stage::Flight { touched_down } = &mut self.stage {
+                if let (Stage::Flight { touched_down }, true) = (&mut self.stage, by_events) {
                     *touched_down = true;
                 }
             }
             PlantEvent::Liftoff { t_s, dl_m_per_s } => {
                 self.last_event_t_s = t_s;
                 self.since_apex.liftoff_dl_m_per_s = dl_m_per_s;
-                if let Stage::Stance { lifted_off, .. } = &mut self.stage {
+                if let (Stage::Stance { lifted_off, .. }, true) = (&mut self.stage, by_events) {
                     *lifted_off = true;
                 }
             }

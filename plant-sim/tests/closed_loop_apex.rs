@@ -21,6 +21,7 @@ fn settings(amplitude_m: f64) -> LoopSettings {
         start_apex_m: START_APEX_M,
         terrain: Terrain::new(7, amplitude_m).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
+        detection: plant_sim::closed_loop::Detection::PlantEvents,
     }
 }
 

@@ -22,6 +22,7 @@ fn settings() -> LoopSettings {
         start_apex_m: 0.634,
         terrain: Terrain::new(3, 0.01).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
+        detection: plant_sim::closed_loop::Detection::PlantEvents,
     }
 }
 

@@ -34,6 +34,7 @@ fn settings(cfg: &HopperConfig) -> LoopSettings {
         start_apex_m: schedule().0,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
+        detection: plant_sim::closed_loop::Detection::PlantEvents,
     }
 }
 

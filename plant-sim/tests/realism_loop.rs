@@ -6,7 +6,7 @@
 use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::closed_loop::{Detection, LoopSettings, RunResult, run_apex_schedule};
 use plant_sim::realism::{Profile, RealRobot, Realism};
 
 const CFG: HopperConfig = HopperConfig::HOPPER_C;
@@ -20,6 +20,7 @@ fn run(kind: ControllerKind, realism: Realism) -> RunResult {
         start_apex_m: 0.634,
         terrain: Terrain::new(7, 0.01).unwrap(),
         realism,
+        detection: Detection::PlantEvents,
     };
     run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()
 }
@@ -99,7 +100,11 @@ fn latency_and_lost_frames_leave_ffefl_close_and_the_nominal_mechanics_change_no
     // friction (1.3 × f1), which only delays its breakaway from home: a small effect.
     let plant = run(ControllerKind::Ff, only("plant"));
     let ideal_ff = run(ControllerKind::Ff, Realism::IDEAL);
-    assert!(plant.ae_pct() > ideal_ff.ae_pct() && plant.ae_pct() < 0.01, "{} %", plant.ae_pct());
+    assert!(
+        plant.ae_pct() > ideal_ff.ae_pct() && plant.ae_pct() < 0.01,
+        "{} %",
+        plant.ae_pct()
+    );
 }
 
 #[test]

@@ -13,7 +13,7 @@ use control::ModelParams;
 use control::controller::{Controller, ControllerKind};
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
-use plant_sim::closed_loop::{LoopSettings, run_apex_schedule};
+use plant_sim::closed_loop::{Detection, LoopSettings, run_apex_schedule};
 use plant_sim::realism::{Profile, Realism};
 use std::path::{Path, PathBuf};
 
@@ -91,6 +91,24 @@ pub fn load_realism(path: Option<&Path>) -> Result<Realism, StudyError> {
     Ok(profile.nominal())
 }
 
+/// How the controller knows touchdown: the plant's events on the idealised robot (the paper's
+/// study), and on a realistic one as hopperd does, from the measured compression with the
+/// thresholds of the embedded config/hopperd.toml, so that the study and the stack agree.
+pub fn detection(realism: &Realism) -> Detection {
+    if realism.is_ideal() {
+        return Detection::PlantEvents;
+    }
+    Detection::Compression {
+        touchdown_m: HOPPERD_TOUCHDOWN_COMPRESSION_M,
+        liftoff_m: HOPPERD_LIFTOFF_COMPRESSION_M,
+    }
+}
+
+/// config/hopperd.toml's `phase.touchdown_compression_m` and `phase.liftoff_compression_m`
+/// (a test checks that they are the file's).
+pub const HOPPERD_TOUCHDOWN_COMPRESSION_M: f64 = 0.002;
+pub const HOPPERD_LIFTOFF_COMPRESSION_M: f64 = 0.0005;
+
 /// Runs the whole schedule and returns one record per apex. A run in which the hopper stops
 /// hopping is not an error: its remaining hops count as reaching only ground + L0.
 pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyError> {
@@ -110,6 +128,7 @@ pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyErr
         start_apex_m: schedule.initial_apex_m,
         terrain,
         realism: setup.realism,
+        detection: detection(&setup.realism),
     };
     run_apex_schedule(cfg, &controller, &schedule.apex_m, &settings)
         .map_err(|e| StudyError::Runtime(e.to_string()))

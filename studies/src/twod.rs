@@ -84,6 +84,7 @@ pub fn simulate(
         start_apex_m: schedule.initial_apex_m,
         terrain,
         realism: plant_sim::realism::Realism::IDEAL,
+        detection: plant_sim::closed_loop::Detection::PlantEvents,
     };
     let mut trace = Vec::new();
     let mut n = 0usize;

@@ -324,6 +324,24 @@ mod tests {
     }
 
     #[test]
+    fn the_studies_detect_touchdown_with_hopperds_thresholds() {
+        use studies::closed_loop::{
+            HOPPERD_LIFTOFF_COMPRESSION_M, HOPPERD_TOUCHDOWN_COMPRESSION_M,
+        };
+        let cfg =
+            stack_config::DaemonConfig::from_toml_str(stack_config::DEFAULT_HOPPERD_TOML, "t")
+                .unwrap();
+        assert_eq!(
+            cfg.phase.touchdown_compression_m,
+            HOPPERD_TOUCHDOWN_COMPRESSION_M
+        );
+        assert_eq!(
+            cfg.phase.liftoff_compression_m,
+            HOPPERD_LIFTOFF_COMPRESSION_M
+        );
+    }
+
+    #[test]
     fn shards_parse_as_k_of_n() {
         assert_eq!(parse_shard("3/8"), Ok((3, 8)));
         for s in ["0/3", "4/3", "3", "a/b", "-1/3"] {

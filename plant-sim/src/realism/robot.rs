@@ -149,6 +149,15 @@ impl RealRobot {
         }
     }
 
+    /// The rod compression L0 − L the leg encoder reports (the true one without sensing).
+    pub fn measured_compression_m(&self) -> f64 {
+        if self.realism.sensing.enabled {
+            self.received[1].pos_m
+        } else {
+            readings(&self.plant.state(), self.plant.params().l0_m)[1]
+        }
+    }
+
     /// The state as the controller measures it: the true state with the carriage, the leg and
     /// the body read from the encoders' estimates (the leg angle and the boom are read exactly).
     pub fn measured(&self) -> PlantState {

@@ -87,6 +87,7 @@ pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
         start_apex_m: initial_apex_m,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
+        detection: plant_sim::closed_loop::Detection::PlantEvents,
     };
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
