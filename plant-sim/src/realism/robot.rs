@@ -159,7 +159,8 @@ impl RealRobot {
     }
 
     /// The state as the controller measures it: the true state with the carriage, the leg and
-    /// the body read from the encoders' estimates (the leg angle and the boom are read exactly).
+    /// the body read from the encoders' estimates (the leg angle and the boom are read exactly),
+    /// and in stance the ground estimated from them.
     pub fn measured(&self) -> PlantState {
         let mut s = self.plant.state();
         if !self.realism.sensing.enabled {
@@ -172,6 +173,11 @@ impl RealRobot {
         s.dl_m_per_s = -leg.vel_m_per_s;
         s.hip_y_m = body.pos_m;
         s.hip_dy_m_per_s = body.vel_m_per_s;
+        // In stance the ground under the foot is what the planner estimates it to be, y − L cos θ
+        // from the same readings (hopper-planner's `ground_m`), not the terrain's true height.
+        if s.leg.is_some() {
+            s.ground_m = s.hip_y_m - s.l_m * s.theta_rad.cos();
+        }
         s
     }
 }

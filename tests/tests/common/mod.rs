@@ -79,6 +79,16 @@ pub fn study_schedule_file(test: &str) -> PathBuf {
 /// seed sim.seed, terrain ±sim.terrain_amplitude_m, start at the schedule's initial apex), over
 /// the first `n` hops.
 pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
+    in_process_on(kind, n, plant_sim::realism::Realism::IDEAL)
+}
+
+/// [`in_process`] on the robot `realism` describes, detecting touchdown as `hopper study apex
+/// --realism` does (as hopperd does, on a realistic robot).
+pub fn in_process_on(
+    kind: ControllerKind,
+    n: usize,
+    realism: plant_sim::realism::Realism,
+) -> RunResult {
     let cfg = HopperConfig::HOPPER_C;
     let (initial_apex_m, apex_m) = study_schedule();
     let controller = Controller::new(kind, &cfg.model, cfg.limits, &cfg.efl, false).unwrap();
@@ -86,8 +96,8 @@ pub fn in_process(kind: ControllerKind, n: usize) -> RunResult {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: initial_apex_m,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-        realism: plant_sim::realism::Realism::IDEAL,
-        detection: plant_sim::closed_loop::Detection::PlantEvents,
+        realism,
+        detection: studies::closed_loop::detection(&realism),
     };
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
