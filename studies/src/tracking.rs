@@ -13,8 +13,10 @@ use control::efl::{Efl, EflState, LegReference};
 use control::flight::touchdown_from_apex;
 use control::stance::{StanceModel, StanceSolution};
 use control::{HopperConfig, ModelParams};
-use plant_sim::{Phase, Plant, PlantEvent, Terrain};
+use plant_sim::realism::{RealRobot, Realism};
+use plant_sim::{Phase, PlantEvent, Terrain};
 use serde_json::json;
+use std::path::PathBuf;
 
 /// What `tracking::run` takes (the messages name the `hopper study tracking` flags).
 #[derive(Debug, Clone)]
@@ -25,6 +27,8 @@ pub struct TrackingOptions {
     pub clearance_m: f64,
     /// Add the L⁗_ref feed-forward term to the EFL law.
     pub efl_jounce_ff: bool,
+    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot.
+    pub realism: Option<PathBuf>,
     pub common: Common,
 }
 
@@ -98,9 +102,10 @@ fn run_stance(
     apex_m: f64,
     reference: &StanceSolution,
     law: StanceLaw,
+    realism: &Realism,
 ) -> Result<StanceRun, StudyError> {
     let plant_err = |e: plant_sim::PlantError| StudyError::Runtime(format!("plant: {e}"));
-    let mut plant = Plant::new(cfg.model, Terrain::flat(), apex_m).map_err(plant_err)?;
+    let mut plant = RealRobot::new(cfg, realism, Terrain::flat(), apex_m).map_err(plant_err)?;
     let dt = cfg.sim.control_period_s;
     let (u_min, u_max) = (cfg.limits.u_min_a, cfg.limits.u_max_a);
     let mut touchdown_s: Option<f64> = None;
@@ -113,7 +118,7 @@ fn run_stance(
                     derivatives: reference.leg_derivatives_at(x.t_s - t0),
                 };
                 let u = match law {
-                    StanceLaw::Efl(efl) => efl.command(&efl_state(&x), &r),
+                    StanceLaw::Efl(efl) => efl.command(&efl_state(&plant.measured()), &r),
                     StanceLaw::Constant(u) => u,
                 };
                 let u = if u.is_finite() {
@@ -131,7 +136,7 @@ fn run_stance(
             }
             _ => 0.0,
         };
-        let report = plant.advance(u, dt);
+        let report = plant.advance(u, 0.0, dt);
         if let Some(e) = report.rejected {
             return Err(plant_err(e));
         }
@@ -162,18 +167,26 @@ fn efl_state(x: &plant_sim::PlantState) -> EflState {
     }
 }
 
-/// The EFL run and the constant-current (FF) run on the same plant and reference.
+/// The EFL run and the constant-current (FF) run on the same plant and reference, the plant with
+/// `realism`'s effects around it (the EFL reads the measured state).
 pub fn tracking(
     cfg: &HopperConfig,
     apex_m: f64,
     current_a: f64,
     jounce_ff: bool,
+    realism: &Realism,
 ) -> Result<(StanceSolution, StanceRun, StanceRun), StudyError> {
     let reference = reference(&cfg.model, apex_m, current_a)?;
     let efl = Efl::new(&cfg.model, &cfg.efl, jounce_ff)
         .map_err(|e| StudyError::Input(format!("EFL: {e}")))?;
-    let efl_run = run_stance(cfg, apex_m, &reference, StanceLaw::Efl(&efl))?;
-    let ff_run = run_stance(cfg, apex_m, &reference, StanceLaw::Constant(current_a))?;
+    let efl_run = run_stance(cfg, apex_m, &reference, StanceLaw::Efl(&efl), realism)?;
+    let ff_run = run_stance(
+        cfg,
+        apex_m,
+        &reference,
+        StanceLaw::Constant(current_a),
+        realism,
+    )?;
     Ok((reference, efl_run, ff_run))
 }
 
@@ -200,7 +213,9 @@ pub fn run(args: &TrackingOptions) -> Result<(), StudyError> {
     check_args(args, &cfg)?;
     let dir = output::out_dir(args.common.out.as_deref(), "tracking")?;
     let apex_m = cfg.model.l0_m + args.clearance_m;
-    let (reference, efl, ff) = tracking(&cfg, apex_m, args.current_a, args.efl_jounce_ff)?;
+    let realism = crate::closed_loop::load_realism(args.realism.as_deref())?;
+    let (reference, efl, ff) =
+        tracking(&cfg, apex_m, args.current_a, args.efl_jounce_ff, &realism)?;
 
     let csv_path = dir.join("tracking.csv");
     let mut csv = Csv::new(&["t_s", "l_ref_m", "l_efl_m", "u_efl_a", "l_ff_m", "u_ff_a"]);
@@ -236,7 +251,7 @@ pub fn run(args: &TrackingOptions) -> Result<(), StudyError> {
         );
     }
     if args.common.json {
-        output::print_json(&json!({
+        let mut summary = json!({
             "ff_current_a": args.current_a,
             "efl_mean_current_a": efl.mean_current_a(),
             "efl_max_current_a": efl.max_current_a(),
@@ -245,7 +260,12 @@ pub fn run(args: &TrackingOptions) -> Result<(), StudyError> {
             "reference_next_apex_m": ref_apex,
             "efl_next_apex_m": efl.next_apex_m,
             "ff_next_apex_m": ff.next_apex_m,
-        }));
+        });
+        // Only a run on a realism profile names it, so the idealised summary stays as it was.
+        if let Some(path) = &args.realism {
+            summary["realism"] = json!(path.display().to_string());
+        }
+        output::print_json(&summary);
     }
     Ok(())
 }
@@ -333,7 +353,7 @@ mod tests {
     fn efl_with_jounce_ff_tracks_better_than_the_constant_current() {
         let cfg = HopperConfig::HOPPER_C;
         let apex = cfg.model.l0_m + 0.1;
-        let (reference, efl, ff) = tracking(&cfg, apex, 6.0, true).unwrap();
+        let (reference, efl, ff) = tracking(&cfg, apex, 6.0, true, &Realism::IDEAL).unwrap();
         assert!(efl.samples.len() > 50);
         assert!(ff.samples.iter().all(|s| s.u_a == 6.0));
         assert!(

@@ -16,6 +16,7 @@ use plant_sim::Terrain;
 use plant_sim::closed_loop::{
     HopRecord, LoopSettings, PlanarHop, RunResult, Sample, run_apex_schedule_traced,
 };
+use plant_sim::realism::Realism;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -34,6 +35,9 @@ pub struct TwoDOptions {
     pub json: bool,
     /// Output directory for CSV and PNG files; `None`: out/study-2d/.
     pub out: Option<PathBuf>,
+    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot. The
+    /// leg angle and the boom are read exactly.
+    pub realism: Option<PathBuf>,
 }
 
 /// A 2D run and its trace (every control sample, thinned for plotting).
@@ -62,12 +66,14 @@ pub fn load_config(path: Option<&std::path::Path>) -> Result<HopperConfig, Study
     Ok(cfg)
 }
 
-/// Runs the 2D study and the 1D yardstick (no files written).
+/// Runs the 2D study and the 1D yardstick (no files written), both on the robot `realism`
+/// describes.
 pub fn simulate(
     cfg: &HopperConfig,
     schedule: &Schedule,
     seed: u64,
     target: EnergyTarget,
+    realism: &Realism,
     progress: Option<&Progress>,
 ) -> Result<TwoDResult, StudyError> {
     let (Some(parts), Some(params)) = (cfg.planar, cfg.planar_params()) else {
@@ -83,8 +89,8 @@ pub fn simulate(
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule.initial_apex_m,
         terrain,
-        realism: plant_sim::realism::Realism::IDEAL,
-        detection: plant_sim::closed_loop::Detection::PlantEvents,
+        realism: *realism,
+        detection: closed_loop::detection(realism),
     };
     let mut trace = Vec::new();
     let mut n = 0usize;
@@ -110,7 +116,10 @@ pub fn simulate(
         planar: None,
         ..*cfg
     };
-    let setup = LoopSetup::exact(one_d, ControllerKind::FfEfl, seed);
+    let setup = LoopSetup {
+        realism: *realism,
+        ..LoopSetup::exact(one_d, ControllerKind::FfEfl, seed)
+    };
     let ae_1d_pct = closed_loop::run(&setup, schedule)?.ae_pct();
     Ok(TwoDResult {
         target,
@@ -132,7 +141,8 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
     let dir = output::out_dir(args.out.as_deref(), "2d")?;
     let progress = Progress::new("2d hops", schedule.apex_m.len());
     let seed = args.seed.unwrap_or(cfg.sim.seed);
-    let r = simulate(&cfg, &schedule, seed, target, Some(&progress))?;
+    let realism = closed_loop::load_realism(args.realism.as_deref())?;
+    let r = simulate(&cfg, &schedule, seed, target, &realism, Some(&progress))?;
     if let Some(hop) = r.run.stalled_at {
         eprintln!(
             "warning: the hopper stopped hopping (or fell) at hop {hop}: the hops from there count as ground + L0"
@@ -148,7 +158,7 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
     print_table(&r);
     output::report_files(&[csv_path, trace_path, png_path]);
     if args.json {
-        output::print_json(&json!({
+        let mut summary = json!({
             "mode": name,
             "hops": r.run.hops.len(),
             "ae_pct": r.run.ae_pct(),
@@ -156,7 +166,13 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
             "mean_forward_speed_m_s": r.run.mean_forward_speed_m_per_s(),
             "mean_error_pct": r.run.mean_error_pct(),
             "ae_1d_ffefl_pct": r.ae_1d_pct,
-        }));
+        });
+        // Only a run on a realism profile names it and its fallbacks.
+        if let Some(path) = &args.realism {
+            summary["realism"] = json!(path.display().to_string());
+            summary["plan_fallbacks"] = json!(r.run.fallbacks());
+        }
+        output::print_json(&summary);
     }
     Ok(())
 }

@@ -179,6 +179,10 @@ pub struct TrackingArgs {
     /// Add the L⁗_ref feed-forward term to the EFL law.
     #[arg(long)]
     pub efl_jounce_ff: bool,
+    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml)
+    /// [default: none]; the EFL reads the measured state.
+    #[arg(long, value_name = "FILE")]
+    pub realism: Option<PathBuf>,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -206,6 +210,10 @@ pub struct TwoDArgs {
     /// Output directory for CSV and PNG files [default: out/study-2d/].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml)
+    /// [default: none]; the leg angle and the boom are read exactly.
+    #[arg(long, value_name = "FILE")]
+    pub realism: Option<PathBuf>,
 }
 
 /// `36x31` → (36, 31): f1 points by b1 points.
@@ -274,6 +282,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
             current_a: a.current_a,
             clearance_m: a.clearance_m,
             efl_jounce_ff: a.efl_jounce_ff,
+            realism: a.realism,
             common: a.common.into(),
         }),
         Study::TwoD(a) => twod::run(&twod::TwoDOptions {
@@ -283,6 +292,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
             seed: a.schedule.seed,
             json: a.json,
             out: a.out,
+            realism: a.realism,
         }),
         Study::Montecarlo(a) => montecarlo_run(a),
     }

@@ -66,3 +66,41 @@ fn a_bad_config_is_refused_with_exit_code_2() {
     assert!(stderr.contains("flight.zeta"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--realism`: the idealised profile is the planar study itself; on the robot profile the
+/// planar hopper does far worse (it nearly stops: the leg drive's lagged velocity).
+#[test]
+fn the_planar_study_on_a_realism_profile() {
+    let run = |name: &str, realism: Option<&str>| -> serde_json::Value {
+        let dir = out_dir(name);
+        let mut c = hopper();
+        c.args(["study", "2d", "--json", "--out"]).arg(&dir);
+        if let Some(r) = realism {
+            c.args([
+                "--realism",
+                &format!("{}/../config/realism/{r}", env!("CARGO_MANIFEST_DIR")),
+            ]);
+        }
+        let out = c.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+        let stdout = String::from_utf8(out.stdout).unwrap();
+        serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+    };
+    let plain = run("plain", None);
+    let ideal = run("ideal", Some("ideal.toml"));
+    assert_eq!(plain["ae_pct"], ideal["ae_pct"], "{plain} vs {ideal}");
+    assert_eq!(
+        plain["mean_forward_speed_m_s"],
+        ideal["mean_forward_speed_m_s"]
+    );
+    let robot = run("robot", Some("robot.toml"));
+    assert!(
+        robot["ae_pct"].as_f64().unwrap() > 10.0 * plain["ae_pct"].as_f64().unwrap(),
+        "{robot}"
+    );
+}

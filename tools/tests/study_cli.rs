@@ -399,3 +399,30 @@ fn montecarlo_shards_merge_to_the_single_run() {
         "nothing",
     );
 }
+
+#[test]
+fn study_tracking_on_a_realism_profile() {
+    let d = scratch("tracking-realism");
+    let run = |extra: &[&str]| {
+        let out = d.to_str().unwrap();
+        last_json(&hopper(
+            &[&["study", "tracking", "--json", "--out", out][..], extra].concat(),
+        ))
+    };
+    let plain = run(&[]);
+    let ideal = realism_file("ideal.toml");
+    let with_ideal = run(&["--realism", &ideal]);
+    assert_eq!(plain["efl_rms_error_m"], with_ideal["efl_rms_error_m"]);
+    assert_eq!(plain["ff_next_apex_m"], with_ideal["ff_next_apex_m"]);
+    let robot = realism_file("robot.toml");
+    let real = run(&["--realism", &robot]);
+    // The constant 6 A makes less force through a 0.9-efficient screw: a lower next apex.
+    assert!(
+        num(&real, "ff_next_apex_m") < num(&plain, "ff_next_apex_m") - 0.01,
+        "{real}"
+    );
+    assert!(
+        num(&real, "efl_rms_error_m") > num(&plain, "efl_rms_error_m"),
+        "{real}"
+    );
+}
