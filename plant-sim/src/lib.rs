@@ -29,6 +29,7 @@ pub mod modes;
 pub mod planar;
 mod plant;
 pub mod realism;
+mod run_result;
 mod stance_sim;
 pub mod terrain;
 

@@ -190,16 +190,16 @@ impl ModeField<N> for Field {
         &self.mode
     }
 
-    fn friction(&self) -> Option<&CarriageFriction> {
-        self.friction.as_ref()
-    }
-
     /// L: foot to hip in stance, L0 in flight.
     fn leg_length(&self, x: &State) -> f64 {
         match self.mode.phase {
             Phase::Stance => x[R] - self.mode.ground_m,
             Phase::Flight => self.p.model.l0_m,
         }
+    }
+
+    fn friction(&self) -> Option<&CarriageFriction> {
+        self.friction.as_ref()
     }
 
     fn carriage_force(&self, x: &State) -> f64 {

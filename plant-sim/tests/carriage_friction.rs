@@ -66,12 +66,9 @@ fn the_energy_account_closes_with_stribeck_friction() {
         let e0 = plant.energy().total_j();
         let (mut worst, mut liftoffs) = (0.0f64, 0);
         for _ in 0..3000 {
-            let u = if plant.state().phase == Phase::Stance {
-                8.0
-            } else {
-                0.0
-            };
-            let r = plant.advance(u, 1e-3);
+            // 8 A in stance, nothing in flight.
+            let in_stance = plant.state().phase == Phase::Stance;
+            let r = plant.advance(8.0 * f64::from(u8::from(in_stance)), 1e-3);
             liftoffs += r
                 .events()
                 .filter(|e| matches!(e, PlantEvent::Liftoff { .. }))

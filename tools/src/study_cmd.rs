@@ -107,6 +107,16 @@ pub struct CommonArgs {
     pub json: bool,
 }
 
+/// `--realism FILE`: the robot's effects beyond the model (a realism profile).
+#[derive(Args)]
+pub struct RealismArg {
+    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml: the
+    /// drive's current loop, sensing, timing, the mechanics off nominal) [default: none, the
+    /// idealised robot of config/realism/ideal.toml].
+    #[arg(long, value_name = "FILE")]
+    pub realism: Option<PathBuf>,
+}
+
 /// The apex schedule and the terrain a closed-loop study runs on.
 #[derive(Args)]
 pub struct ScheduleArgs {
@@ -129,11 +139,8 @@ pub struct ScheduleRunArgs {
     /// Add the L⁗_ref feed-forward term to the EFL law (the paper leaves it out).
     #[arg(long)]
     pub efl_jounce_ff: bool,
-    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml: the
-    /// drive's current loop, sensing, timing, the mechanics off nominal) [default: none, the
-    /// idealised robot of config/realism/ideal.toml].
-    #[arg(long, value_name = "FILE")]
-    pub realism: Option<PathBuf>,
+    #[command(flatten)]
+    pub realism: RealismArg,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -176,13 +183,11 @@ pub struct TrackingArgs {
     /// Apex the hop starts from, above the ground, m.
     #[arg(long, default_value_t = 0.10)]
     pub clearance_m: f64,
+    #[command(flatten)]
+    pub realism: RealismArg,
     /// Add the L⁗_ref feed-forward term to the EFL law.
     #[arg(long)]
     pub efl_jounce_ff: bool,
-    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml)
-    /// [default: none]; the EFL reads the measured state.
-    #[arg(long, value_name = "FILE")]
-    pub realism: Option<PathBuf>,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -210,10 +215,8 @@ pub struct TwoDArgs {
     /// Output directory for CSV and PNG files [default: out/study-2d/].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml)
-    /// [default: none]; the leg angle and the boom are read exactly.
-    #[arg(long, value_name = "FILE")]
-    pub realism: Option<PathBuf>,
+    #[command(flatten)]
+    pub realism: RealismArg,
 }
 
 /// `36x31` → (36, 31): f1 points by b1 points.
@@ -246,7 +249,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             schedule: a.schedule.schedule,
             seed: a.schedule.seed,
             efl_jounce_ff: a.efl_jounce_ff,
-            realism: a.realism,
+            realism: a.realism.realism,
             common: a.common.into(),
         }
     }
@@ -282,7 +285,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
             current_a: a.current_a,
             clearance_m: a.clearance_m,
             efl_jounce_ff: a.efl_jounce_ff,
-            realism: a.realism,
+            realism: a.realism.realism,
             common: a.common.into(),
         }),
         Study::TwoD(a) => twod::run(&twod::TwoDOptions {
@@ -292,7 +295,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
             seed: a.schedule.seed,
             json: a.json,
             out: a.out,
-            realism: a.realism,
+            realism: a.realism.realism,
         }),
         Study::Montecarlo(a) => montecarlo_run(a),
     }

@@ -17,6 +17,7 @@
 //! I_f the leg's inertia about the foot and I_eff = I_hip − (m_l d_l)²/M.
 
 use super::params::PlanarParams;
+use crate::stance_state::StanceState;
 
 /// The stance state: foot on the ground, leg free to turn about it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -29,17 +30,24 @@ pub struct StanceState2d {
     pub dtheta_rad_per_s: f64,
 }
 
+impl StanceState2d {
+    /// The leg's state (La, L and their rates) with the leg angle θ and its rate.
+    pub fn from_leg(leg: &StanceState, theta_rad: f64, dtheta_rad_per_s: f64) -> Self {
+        StanceState2d {
+            la_m: leg.la_m,
+            l_m: leg.l_m,
+            theta_rad,
+            dla_m_per_s: leg.dla_m_per_s,
+            dl_m_per_s: leg.dl_m_per_s,
+            dtheta_rad_per_s,
+        }
+    }
+}
+
 /// The planar stance state of a state sample (hopper/state).
 impl From<&ipc_types::StateSample> for StanceState2d {
     fn from(s: &ipc_types::StateSample) -> Self {
-        StanceState2d {
-            la_m: s.la_m,
-            l_m: s.l_m,
-            theta_rad: s.theta_rad,
-            dla_m_per_s: s.dla_m_per_s,
-            dl_m_per_s: s.dl_m_per_s,
-            dtheta_rad_per_s: s.dtheta_rad_per_s,
-        }
+        StanceState2d::from_leg(&StanceState::from(s), s.theta_rad, s.dtheta_rad_per_s)
     }
 }
 
