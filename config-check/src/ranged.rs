@@ -50,6 +50,12 @@ impl Ranged {
         Ok(())
     }
 
+    /// The lowest and the highest value it may take (the nominal one twice without a range).
+    pub fn bounds(&self) -> (f64, f64) {
+        self.range
+            .map_or((self.nominal, self.nominal), |[lo, hi]| (lo, hi))
+    }
+
     /// The value drawn by `uniform01` (a number in [0, 1)): lo + u·(hi − lo); the nominal value
     /// when there is no range.
     pub fn draw(&self, uniform01: f64) -> f64 {
@@ -131,5 +137,7 @@ mod tests {
         assert!(r(f64::NAN, None).check("k", Rule::Finite).is_err());
         assert_eq!(r(1.0, Some([0.0, 2.0])).draw(0.25), 0.5);
         assert_eq!(Ranged::fixed(3.0).draw(0.25), 3.0);
+        assert_eq!(r(1.0, Some([0.5, 2.0])).bounds(), (0.5, 2.0));
+        assert_eq!(Ranged::fixed(3.0).bounds(), (3.0, 3.0));
     }
 }

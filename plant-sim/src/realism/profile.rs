@@ -177,6 +177,7 @@ impl Profile {
                 &p.stribeck_velocity_m_per_s,
             ),
             ("plant.coulomb_asymmetry_ratio", &p.coulomb_asymmetry_ratio),
+            ("plant.static_friction_ratio", &p.static_friction_ratio),
         ];
         let non_negative = [
             ("sensing.carriage_count_m", &s.carriage_count_m),
@@ -205,6 +206,10 @@ impl Profile {
         }
         p.rest_length_offset_m
             .check("plant.rest_length_offset_m", Rule::Finite)?;
+        let lowest = p.static_friction_ratio.bounds().0;
+        require("plant.static_friction_ratio", lowest >= 1.0, || {
+            format!("must be at least 1 (static friction is not below kinetic), got {lowest}")
+        })?;
         at_most(
             d.screw_efficiency,
             "drive.screw_efficiency",
@@ -235,7 +240,7 @@ impl Profile {
             age_max_s,
             "the drive's buffer of estimates",
         )?;
-        let latency = highest(t.command_latency_s) + highest(t.latency_jitter_s);
+        let latency = t.command_latency_s.bounds().1 + t.latency_jitter_s.bounds().1;
         let max = max_latency_s(self.drive_rate_hz);
         require("timing.command_latency_s", latency <= max, || {
             format!(
@@ -245,14 +250,9 @@ impl Profile {
     }
 }
 
-/// The largest value a ranged key may take.
-fn highest(r: Ranged) -> f64 {
-    r.range.map_or(r.nominal, |[_, hi]| hi)
-}
-
 /// Every value `r` may take is at most `max` (`why` says what the bound is).
 fn at_most(r: Ranged, key: &str, max: f64, why: &str) -> Result<(), Broken> {
-    let v = highest(r);
+    let v = r.bounds().1;
     require(key, v <= max, || format!("must be at most {why}, got {v}"))
 }
 
@@ -329,6 +329,11 @@ mod tests {
                 "leg_count_m = 1e-6",
                 "leg_count_m = nan",
                 "`sensing.leg_count_m`",
+            ),
+            (
+                "range = [1.1, 1.5]",
+                "range = [0.9, 1.5]",
+                "`plant.static_friction_ratio`",
             ),
             (
                 "screw_efficiency = { nominal = 0.9",
