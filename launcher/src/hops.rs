@@ -16,10 +16,9 @@ use std::collections::BTreeMap;
 pub struct Hop {
     pub stance_id: u64,
     pub record: HopRecord,
-    /// A valid plan for this stance was published.
+    /// A valid plan for this stance was published. (Whether hopperd ran it on its fallback
+    /// current is `record.fallback`.)
     pub planned: bool,
-    /// hopperd flagged the stance as running on its fallback current.
-    pub fallback: bool,
     /// Release time of the apex cycle.
     pub apex_t_s: f64,
     /// The latest wake-up of hopperd's loop during the stance (real time; 0 in lock-step).
@@ -181,7 +180,6 @@ impl HopBook {
             stance_id: e.stance_id,
             record,
             planned: plan.is_some(),
-            fallback: stance.fallback,
             apex_t_s: e.t_s,
             max_wakeup_latency_s: stance.max_wakeup_s,
         });
@@ -263,7 +261,7 @@ mod tests {
         b.on_event(&apex(1, 0.684)); // a repeat is not a second hop
         assert_eq!(b.hops().len(), 1);
         let h = b.hops()[0];
-        assert!(h.planned && !h.fallback);
+        assert!(h.planned && !h.record.fallback);
         assert_eq!(
             h.record.desired_apex_m, 0.674,
             "the plan's h_des, not the sample's"
@@ -289,7 +287,7 @@ mod tests {
         b.on_plan(&invalid);
         b.on_event(&apex(2, 0.64));
         let h = b.hops()[0];
-        assert!(!h.planned && h.fallback);
+        assert!(!h.planned && h.record.fallback);
         assert_eq!(h.record.desired_apex_m, 0.65);
         assert!((h.record.ground_m - 0.01).abs() < 1e-12);
     }

@@ -23,8 +23,9 @@ pub struct HopRecord {
     /// Samples whose command was clamped to the limits.
     pub saturated_samples: usize,
     pub stance_samples: usize,
-    /// The stance could not be planned from the measured state and ran on the fallback (only
-    /// with a realism profile; see [`run_apex_schedule`]).
+    /// The stance ran on hopperd's fallback (the last plan's u_FF): in the in-process loop because
+    /// it could not be planned from the measured state (only with a realism profile; see
+    /// [`crate::closed_loop::run_apex_schedule`]), on the stack because hopperd flagged it.
     pub fallback: bool,
     /// What the planar robot's hop adds; `None` for the 1D robot.
     pub planar: Option<PlanarHop>,

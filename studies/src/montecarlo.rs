@@ -78,13 +78,14 @@ pub fn run(args: &MonteCarloOptions) -> Result<(), StudyError> {
     let progress = Progress::new("montecarlo runs", robots.len() * kinds.len());
     let mut files = Vec::new();
     let mut lines = Vec::new();
+    // The schedule and the setup once; each robot brings its own realism, each pass its kind.
+    let scheduled = ScheduleRun {
+        realism: None,
+        ..args.run.clone()
+    };
+    let (base, schedule) = LoopSetup::from_options(&scheduled, cfg)?;
     for &kind in &kinds {
-        let scheduled = ScheduleRun {
-            controller: kind,
-            realism: None,
-            ..args.run.clone()
-        };
-        let (setup, schedule) = LoopSetup::from_options(&scheduled, cfg)?;
+        let setup = LoopSetup { kind, ..base };
         let runs: Vec<RobotRun> = robots
             .par_iter()
             .map(|&i| {

@@ -37,7 +37,7 @@ fn reproduces_the_in_process_study(kind: ControllerKind, bins: &launcher::Binari
     for (h, r) in report.hops.iter().zip(&reference.hops) {
         assert!((h.record.desired_apex_m - r.desired_apex_m).abs() < 1e-12);
         assert!(
-            h.planned && !h.fallback,
+            h.planned && !h.record.fallback,
             "{label}: stance {} ran without its plan",
             h.stance_id
         );

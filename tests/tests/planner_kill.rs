@@ -46,7 +46,7 @@ fn first_planned_hop_from(stack: &mut Stack, from: usize) -> usize {
         stack.poll().unwrap();
         if let Some(i) = stack.hops()[from.min(stack.hops().len())..]
             .iter()
-            .position(|h| h.planned && !h.fallback)
+            .position(|h| h.planned && !h.record.fallback)
         {
             return from + i;
         }
@@ -92,7 +92,7 @@ fn hopperd_outlives_a_killed_planner_and_a_restarted_one_plans_again() {
     );
     let unplanned = stack.hops()[at_kill + 1..]
         .iter()
-        .filter(|h| !h.planned && h.fallback)
+        .filter(|h| !h.planned && h.record.fallback)
         .count();
     assert!(
         unplanned >= 3,
@@ -115,14 +115,18 @@ fn hopperd_outlives_a_killed_planner_and_a_restarted_one_plans_again() {
     for h in stack.hops() {
         eprintln!(
             "stance {:2}: planned {:5} fallback {:5} apex {:.4} target {:.4}",
-            h.stance_id, h.planned, h.fallback, h.record.achieved_apex_m, h.record.desired_apex_m
+            h.stance_id,
+            h.planned,
+            h.record.fallback,
+            h.record.achieved_apex_m,
+            h.record.desired_apex_m
         );
     }
     // From the first planned hop after the restart, every one is planned.
     assert!(
         stack.hops()[at_restart..]
             .iter()
-            .all(|h| h.planned && !h.fallback),
+            .all(|h| h.planned && !h.record.fallback),
         "hops after the restart (from {at_restart}) must run on plans"
     );
 

@@ -120,7 +120,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
             "hop {i}: another step"
         );
         assert!(
-            h.planned && !h.fallback,
+            h.planned && !h.record.fallback,
             "stance {} ran without its plan",
             h.stance_id
         );

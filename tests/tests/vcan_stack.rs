@@ -55,7 +55,7 @@ fn lockstep_stack_hops_over_vcan0() {
     eprintln!("vcan0: {VCAN_HOPS} hops in {wall:.1?}, AE {multi:.6} % (in-process {single:.6} %)");
     for h in &report.hops[..VCAN_HOPS] {
         assert!(
-            h.planned && !h.fallback,
+            h.planned && !h.record.fallback,
             "stance {} without its plan",
             h.stance_id
         );

@@ -372,7 +372,7 @@ fn print_table(hops: &[Hop]) {
     println!(" hop  stance  ground_mm  desired_m  achieved_m  error_mm  err/clear_%  u_ff_a  plan");
     for (i, h) in hops.iter().enumerate() {
         let r = &h.record;
-        let plan = match (h.planned, h.fallback) {
+        let plan = match (h.planned, h.record.fallback) {
             (_, true) => "fallback",
             (true, false) => "yes",
             (false, false) => "none",

@@ -172,10 +172,10 @@ impl Emulator {
         self.robot.measured()
     }
 
-    /// The actuator's actual current: the drive's current loop's (the command, clamped, without
-    /// a realism profile's drive).
-    pub fn actual_current_a(&self, commanded_a: f64) -> f64 {
-        self.robot.actual_current_a(commanded_a)
+    /// The actuator's actual current: the drive's current loop's (the clamped command in effect,
+    /// without a realism profile's drive).
+    pub fn actual_current_a(&self) -> f64 {
+        self.robot.actual_current_a()
     }
 
     pub fn drive(&self) -> &Drive {
@@ -313,7 +313,7 @@ impl Emulator {
         self.stats.ticks += 1;
         self.write_estimates(out);
         if self.stats.ticks.is_multiple_of(self.ticks_per_iq) {
-            self.write_iq(out, u_a);
+            self.write_iq(out);
         }
         if self.stats.ticks.is_multiple_of(self.ticks_per_heartbeat) {
             self.write_heartbeats(out);
@@ -402,7 +402,7 @@ mod tests {
         emu.handle(&frame(1, torque));
         emu.step(&mut out);
         // One 1 ms tick at 1000 rad/s: 1 − 1/e of the step.
-        let after_one = emu.actual_current_a(setpoint_a) / setpoint_a;
+        let after_one = emu.actual_current_a() / setpoint_a;
         assert!(
             (after_one - (1.0 - (-1.0f64).exp())).abs() < 1e-6,
             "{after_one}"

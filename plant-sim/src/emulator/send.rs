@@ -40,10 +40,12 @@ impl Emulator {
     /// Get_Iq: the setpoint the torque asks for and the measured current after clamping (the
     /// realism profile's current loop's, or the ideal loop's: the clamped command), both in the
     /// motor's sense.
-    pub(super) fn write_iq(&mut self, out: &mut Outbox, applied_u_a: f64) {
+    pub(super) fn write_iq(&mut self, out: &mut Outbox) {
         let setpoint_a = self.drive.torque_nm() / self.kt_nm_per_a;
-        let actual_a = self.actual_current_a(applied_u_a);
-        let applied_torque_nm = self.actuator.units.torque_nm_from_current_a(actual_a);
+        let applied_torque_nm = self
+            .actuator
+            .units
+            .torque_nm_from_current_a(self.actual_current_a());
         let msg = Message::Iq {
             setpoint_a: setpoint_a as f32,
             measured_a: (applied_torque_nm / self.kt_nm_per_a) as f32,

@@ -52,10 +52,13 @@ impl CurrentLoop {
     /// Holds the command `u_a` for `h_s` and returns the current the believed model must be given
     /// for the same mean force over the step: the force ratio times the mean actual current.
     /// The lag is integrated exactly, i(t) = u + (i₀ − u)·e^{−ωt}, so the step size only sets
-    /// how finely the force is held, not the current's path. Off: `u_a` itself.
+    /// how finely the force is held, not the current's path. Off: `u_a` itself, which is then
+    /// the actual current.
     pub fn hold(&mut self, u_a: f64, h_s: f64) -> f64 {
         let e = &self.effects;
         if !e.enabled {
+            // An ideal loop: the current is the command, at once.
+            self.i_a = u_a;
             return u_a;
         }
         let u = u_a.clamp(-e.current_limit_a, e.current_limit_a);
@@ -133,5 +136,6 @@ mod tests {
         assert_eq!(c.hold(-20.0, 1e-4), -15.0);
         let mut off = CurrentLoop::new(DriveEffects::IDEAL);
         assert_eq!(off.hold(123.0, 1e-4), 123.0);
+        assert_eq!(off.current_a(), 123.0);
     }
 }

@@ -80,20 +80,18 @@ impl RealRobot {
         self.plant.state()
     }
 
-    /// The actual current in the actuator now: the current loop's, or `commanded_a` itself
-    /// without a drive effect.
-    pub fn actual_current_a(&self, commanded_a: f64) -> f64 {
-        if self.realism.drive.enabled {
-            self.drive.current_a()
-        } else {
-            commanded_a
-        }
+    /// The actual current in the actuator now: the current loop's (without a drive effect, the
+    /// command in effect).
+    pub fn actual_current_a(&self) -> f64 {
+        self.drive.current_a()
     }
 
     /// Sends the command (`u_a`, `tau_n_m`) and runs one control period of `period_s`.
     pub fn advance(&mut self, u_a: f64, tau_n_m: f64, period_s: f64) -> StepReport {
         if self.realism.is_ideal() {
-            return self.plant.advance_with_hip_torque(u_a, tau_n_m, period_s);
+            // The ideal loop passes the command through (and keeps it as the actual current).
+            let i_a = self.drive.hold(u_a, period_s);
+            return self.plant.advance_with_hip_torque(i_a, tau_n_m, period_s);
         }
         let n = self.realism.substeps(period_s);
         let h = period_s / n as f64;

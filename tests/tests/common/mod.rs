@@ -209,7 +209,11 @@ pub fn print_hops(report: &StackReport, reference: &RunResult) {
             r.u_ff_a,
             1e3 * h.max_wakeup_latency_s,
             if h.planned { "" } else { "  (no plan)" },
-            if h.fallback { "  (fallback)" } else { "" },
+            if h.record.fallback {
+                "  (fallback)"
+            } else {
+                ""
+            },
         );
     }
     eprintln!("hopperd: {:?}", report.hopperd_stats());
