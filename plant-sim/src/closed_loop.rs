@@ -238,18 +238,11 @@ impl LoopController<'_> {
         }
     }
 
-    /// The fallback's command: `u_ff_a` within the stance controller's limits, FF only.
+    /// The fallback's command, hopperd's: FF only at `u_ff_a`, clamped to the limits.
     fn fallback_command(self, u_ff_a: f64) -> CurrentCommand {
-        let limits = match self {
-            LoopController::OneD(c) => c.limits(),
-            LoopController::Planar(c) => c.stance_controller().limits(),
-        };
-        let u_a = u_ff_a.clamp(limits.u_min_a, limits.u_max_a);
-        CurrentCommand {
-            u_a,
-            u_ff_a,
-            saturated: u_a != u_ff_a,
-            ..CurrentCommand::default()
+        match self {
+            LoopController::OneD(c) => c.fallback_command(u_ff_a),
+            LoopController::Planar(c) => c.stance_controller().fallback_command(u_ff_a),
         }
     }
 
@@ -395,51 +388,50 @@ impl Run<'_> {
         }
     }
 
-    /// Plans the stance the plant reported a touchdown for, from the state measured now (its
-    /// ground is the true one: the foot's, as the planner estimates it). With a realism profile
-    /// a stance that cannot be planned runs on the fallback.
+    /// Plans the stance the plant reported a touchdown for, from the state measured now (on a
+    /// realistic robot its ground is the planner's estimate from the readings, see
+    /// [`RealRobot::measured`]). With a realism profile a stance that cannot be planned runs on
+    /// the fallback: hopperd's, the last plan's u_FF held.
     fn plan_stance(&mut self, state: &PlantState) -> Result<(), ClosedLoopError> {
         let hop = self.hops.len();
+        let at_touchdown = StanceStats {
+            ground_m: state.ground_m,
+            touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
+            ..StanceStats::default()
+        };
         let plan = match self.controller.plan(state, self.schedule[hop]) {
             Ok(plan) => plan,
             Err(_) if self.robot.is_realistic() => {
-                self.fall_back(state);
+                let stats = StanceStats {
+                    planned_target_m: self.schedule[hop],
+                    u_ff_a: self.last_u_ff_a,
+                    predicted_apex_m: f64::NAN,
+                    fallback: true,
+                    ..at_touchdown
+                };
+                self.begin_stance(state, stats, None);
                 return Ok(());
             }
             Err(source) => return Err(ClosedLoopError::Plan { hop, source }),
         };
         let p = &plan.plan;
         self.last_u_ff_a = p.u_ff_a;
-        self.stance = StanceStats {
-            ground_m: state.ground_m,
+        let stats = StanceStats {
             planned_target_m: plan.planned_target_m,
             u_ff_a: p.u_ff_a,
             predicted_apex_m: p.predicted_apex_m,
             reach: Some(p.reach),
             planned_liftoff_dl_m_per_s: p.solution().liftoff_velocity_m_s(),
-            touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
-            ..StanceStats::default()
+            ..at_touchdown
         };
-        self.plan = Some(plan);
-        self.stage = Stage::Stance {
-            t_plan_s: state.t_s,
-            lifted_off: false,
-        };
+        self.begin_stance(state, stats, Some(plan));
         Ok(())
     }
 
-    /// The stance without a plan: hopperd's fallback, the last plan's u_FF held.
-    fn fall_back(&mut self, state: &PlantState) {
-        self.stance = StanceStats {
-            ground_m: state.ground_m,
-            planned_target_m: self.schedule[self.hops.len()],
-            u_ff_a: self.last_u_ff_a,
-            predicted_apex_m: f64::NAN,
-            fallback: true,
-            touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
-            ..StanceStats::default()
-        };
-        self.plan = None;
+    /// Into stance at `state` under `plan` (`None`: the fallback), the stance's record begun.
+    fn begin_stance(&mut self, state: &PlantState, stats: StanceStats, plan: Option<PlanarPlan>) {
+        self.stance = stats;
+        self.plan = plan;
         self.stage = Stage::Stance {
             t_plan_s: state.t_s,
             lifted_off: false,
