@@ -125,6 +125,7 @@ mod tests {
         assert_eq!(si_suffix("zeta"), "");
         assert_eq!(si_suffix("node_id"), "");
         assert_eq!(si_suffix("m"), "");
+        assert_eq!(si_suffix("drive_rate_hz"), "hz");
     }
 
     #[test]
@@ -135,6 +136,7 @@ mod tests {
         assert_eq!(unit_text("rad_s_per_m"), "rad·s/m");
         assert_eq!(unit_text("nm_per_a"), "N·m/A");
         assert_eq!(unit_text("n_m"), "N·m");
+        assert_eq!(unit_text("hz"), "Hz");
     }
 
     #[test]

@@ -42,12 +42,11 @@ pub fn run(args: &ScheduleRun) -> Result<(), StudyError> {
             "mean_current_a": result.mean_current_a(),
             "max_current_a": result.max_current_a(),
         });
-        // Only a run with a realism profile says which and how often it fell back, so the
-        // idealised study's summary stays as it was.
-        if let Some(path) = &args.realism {
-            summary["realism"] = json!(path.display().to_string());
-            summary["plan_fallbacks"] = json!(result.fallbacks());
-        }
+        output::note_realism(
+            &mut summary,
+            args.realism.as_deref(),
+            Some(result.fallbacks()),
+        );
         output::print_json(&summary);
     }
     Ok(())

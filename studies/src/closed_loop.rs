@@ -84,11 +84,7 @@ impl LoopSetup {
 
 /// The nominal robot of the realism profile at `path`; the idealised robot without one.
 pub fn load_realism(path: Option<&Path>) -> Result<Realism, StudyError> {
-    let Some(path) = path else {
-        return Ok(Realism::IDEAL);
-    };
-    let profile = Profile::load(path).map_err(|e| StudyError::Input(e.to_string()))?;
-    Ok(profile.nominal())
+    Profile::nominal_at(path).map_err(|e| StudyError::Input(e.to_string()))
 }
 
 /// How the controller knows touchdown: the plant's events on the idealised robot (the paper's

@@ -83,6 +83,22 @@ pub fn hops_csv<const N: usize>(
     csv
 }
 
+/// Adds to a study's JSON summary the realism profile it ran on and, for a closed-loop study, how
+/// many stances fell back; nothing without a profile, so the idealised summary stays as it was.
+pub fn note_realism(
+    summary: &mut serde_json::Value,
+    realism: Option<&Path>,
+    plan_fallbacks: Option<usize>,
+) {
+    let Some(path) = realism else {
+        return;
+    };
+    summary["realism"] = serde_json::json!(path.display().to_string());
+    if let Some(n) = plan_fallbacks {
+        summary["plan_fallbacks"] = serde_json::json!(n);
+    }
+}
+
 /// Map a plotting failure to a run-time error naming the file.
 pub fn plot_error(path: &Path, e: crate::plot::PlotError) -> StudyError {
     StudyError::Runtime(format!("cannot draw {}: {e}", path.display()))

@@ -261,10 +261,7 @@ pub fn run(args: &TrackingOptions) -> Result<(), StudyError> {
             "efl_next_apex_m": efl.next_apex_m,
             "ff_next_apex_m": ff.next_apex_m,
         });
-        // Only a run on a realism profile names it, so the idealised summary stays as it was.
-        if let Some(path) = &args.realism {
-            summary["realism"] = json!(path.display().to_string());
-        }
+        output::note_realism(&mut summary, args.realism.as_deref(), None);
         output::print_json(&summary);
     }
     Ok(())

@@ -167,11 +167,11 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
             "mean_error_pct": r.run.mean_error_pct(),
             "ae_1d_ffefl_pct": r.ae_1d_pct,
         });
-        // Only a run on a realism profile names it and its fallbacks.
-        if let Some(path) = &args.realism {
-            summary["realism"] = json!(path.display().to_string());
-            summary["plan_fallbacks"] = json!(r.run.fallbacks());
-        }
+        output::note_realism(
+            &mut summary,
+            args.realism.as_deref(),
+            Some(r.run.fallbacks()),
+        );
         output::print_json(&summary);
     }
     Ok(())

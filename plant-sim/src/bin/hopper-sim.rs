@@ -23,7 +23,7 @@ use control::HopperConfig;
 use plant_sim::Terrain;
 use plant_sim::emulator::clock::Deadlines;
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
-use plant_sim::realism::{Profile, RealRobot, Realism};
+use plant_sim::realism::{Profile, RealRobot};
 use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
 use proc_rt::signals;
@@ -141,12 +141,8 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     };
     let bad_plant =
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
-    let realism = match &args.realism {
-        Some(path) => Profile::load(path)
-            .map_err(|e| Failure::Input(e.to_string()))?
-            .nominal(),
-        None => Realism::IDEAL,
-    };
+    let realism =
+        Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
     let robot = RealRobot::new(&model, &realism, terrain, args.start_apex_m).map_err(bad_plant)?;
     let emulator = Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());

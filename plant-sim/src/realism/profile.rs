@@ -111,6 +111,15 @@ impl Profile {
         }
     }
 
+    /// The nominal robot of the profile at `path` (`--realism FILE`); the idealised robot
+    /// without one.
+    pub fn nominal_at(path: Option<&Path>) -> Result<Realism, ProfileError> {
+        match path {
+            Some(p) => Ok(Profile::load(p)?.nominal()),
+            None => Ok(Realism::IDEAL),
+        }
+    }
+
     /// The nominal robot (single runs: `study apex`, `hopper run`).
     pub fn nominal(&self) -> Realism {
         self.resolve(&mut |_, r| r.nominal)
