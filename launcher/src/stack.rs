@@ -54,7 +54,8 @@ pub struct StackSpec {
     pub seed: Option<u64>,
     /// The simulator's starting apex (default: its own).
     pub start_apex_m: Option<f64>,
-    /// The simulator's realism profile (`--realism`; default: none, the model itself).
+    /// The simulator's realism profile (`--realism`: a file, `robot` or `ideal`; `None`: hopper-sim's
+    /// default, `robot`).
     pub realism: Option<PathBuf>,
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,

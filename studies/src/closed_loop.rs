@@ -27,7 +27,8 @@ pub struct ScheduleRun {
     pub seed: Option<u64>,
     /// Add the L⁗_ref feed-forward term to the EFL law (the paper leaves it out).
     pub efl_jounce_ff: bool,
-    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot.
+    /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
+    /// copies); `None`: `robot` ([`plant_sim::realism::DEFAULT_PROFILE`]).
     pub realism: Option<PathBuf>,
     pub common: Common,
 }
@@ -82,7 +83,8 @@ impl LoopSetup {
     }
 }
 
-/// The nominal robot of the realism profile at `path`; the idealised robot without one.
+/// The nominal robot of the realism profile `path` names ([`Profile::named`]; the robot as it is
+/// without one).
 pub fn load_realism(path: Option<&Path>) -> Result<Realism, StudyError> {
     Profile::nominal_at(path).map_err(|e| StudyError::Input(e.to_string()))
 }

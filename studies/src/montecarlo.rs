@@ -64,10 +64,8 @@ const KINDS: [ControllerKind; 3] = [
 pub fn run(args: &MonteCarloOptions) -> Result<(), StudyError> {
     check(args)?;
     let cfg = super::load_config(&args.run.common)?;
-    let profile = match &args.run.realism {
-        Some(path) => Profile::load(path).map_err(|e| StudyError::Input(e.to_string()))?,
-        None => Profile::robot(),
-    };
+    let profile = Profile::named(args.run.realism.as_deref())
+        .map_err(|e| StudyError::Input(e.to_string()))?;
     let kinds: Vec<ControllerKind> = args.controller.map_or(KINDS.to_vec(), |k| vec![k]);
     let robots: Vec<usize> = (0..args.robots)
         .filter(|i| args.shard.is_none_or(|(k, n)| i % n == k - 1))

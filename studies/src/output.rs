@@ -2,6 +2,7 @@
 
 use crate::StudyError;
 use plant_sim::closed_loop::HopRecord;
+use plant_sim::realism::DEFAULT_PROFILE;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -83,17 +84,19 @@ pub fn hops_csv<const N: usize>(
     csv
 }
 
-/// Adds to a study's JSON summary the realism profile it ran on and, for a closed-loop study, how
-/// many stances fell back; nothing without a profile, so the idealised summary stays as it was.
+/// Adds to a study's JSON summary the realism profile it ran on (`robot` without `--realism`)
+/// and, for a closed-loop study, how many stances fell back; nothing on `--realism ideal`, so the
+/// idealised summary stays as it was before profiles existed.
 pub fn note_realism(
     summary: &mut serde_json::Value,
     realism: Option<&Path>,
     plan_fallbacks: Option<usize>,
 ) {
-    let Some(path) = realism else {
+    let name = realism.map_or(DEFAULT_PROFILE.into(), |p| p.display().to_string());
+    if name == "ideal" {
         return;
-    };
-    summary["realism"] = serde_json::json!(path.display().to_string());
+    }
+    summary["realism"] = serde_json::json!(name);
     if let Some(n) = plan_fallbacks {
         summary["plan_fallbacks"] = serde_json::json!(n);
     }

@@ -27,7 +27,8 @@ pub struct TrackingOptions {
     pub clearance_m: f64,
     /// Add the L⁗_ref feed-forward term to the EFL law.
     pub efl_jounce_ff: bool,
-    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot.
+    /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
+    /// copies); `None`: `robot` ([`plant_sim::realism::DEFAULT_PROFILE`]).
     pub realism: Option<PathBuf>,
     pub common: Common,
 }

@@ -35,8 +35,8 @@ pub struct TwoDOptions {
     pub json: bool,
     /// Output directory for CSV and PNG files; `None`: out/study-2d/.
     pub out: Option<PathBuf>,
-    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot. The
-    /// leg angle and the boom are read exactly.
+    /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
+    /// copies); `None`: `robot`. The leg angle and the boom are read exactly.
     pub realism: Option<PathBuf>,
 }
 

@@ -68,6 +68,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     spec.schedule = Some(common::study_schedule_file("stack2d"));
     spec.seed = Some(cfg.sim.seed);
     spec.start_apex_m = Some(common::study_schedule().0);
+    spec.realism = Some("ideal".into());
 
     let mut stack = Stack::start(&spec, &bins).unwrap();
     let waited = stack.wait_for_hops(

@@ -9,11 +9,15 @@
 # runs only the two lock-step stack runs. The stack's JSON
 # lines keep only the fields that do not depend on when the run stops (hops, AE, fallbacks; the cycle
 # count and the mean forward speed do, by a cycle or so) and the per-hop table.
+#
+# Every run is on REALISM (default `ideal`, the paper's idealised robot, whose figures must not
+# change; FIGURES_REALISM=robot writes the realistic ones, the default of every command).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 out=${1:?usage: figures.sh OUT_DIR [HOPPER_BIN_DIR]}
 bin=${2:-target/release}
 hopper="$bin/hopper"
+realism=${FIGURES_REALISM:-ideal}
 [[ -x $hopper ]] || { echo "figures.sh: no $hopper (build it first)" >&2; exit 2; }
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
@@ -32,19 +36,19 @@ print(json.dumps({k: v for k, v in d.items() if k != 'elapsed_s'}, sort_keys=Tru
 if [[ -z ${FIGURES_STACK_ONLY:-} ]]; then
 for c in ff efl ffefl; do
     step "study apex --controller $c"
-    last_json "apex-$c.json" "$hopper" study apex --controller "$c" --json --out "$out/apex-$c"
+    last_json "apex-$c.json" "$hopper" study apex --controller "$c" --realism "$realism" --json --out "$out/apex-$c"
     step "study robustness --controller $c"
-    last_json "robustness-$c.json" "$hopper" study robustness --controller "$c" --json --out "$out/robustness-$c"
+    last_json "robustness-$c.json" "$hopper" study robustness --controller "$c" --realism "$realism" --json --out "$out/robustness-$c"
 done
 step "study apex --controller efl --efl-jounce-ff"
-last_json apex-efl-jounce.json "$hopper" study apex --controller efl --efl-jounce-ff --json --out "$out/apex-efl-jounce"
+last_json apex-efl-jounce.json "$hopper" study apex --controller efl --efl-jounce-ff --realism "$realism" --json --out "$out/apex-efl-jounce"
 step "study reach"
 last_json reach.json "$hopper" study reach --json --out "$out/reach"
 step "study tracking"
-last_json tracking.json "$hopper" study tracking --json --out "$out/tracking"
+last_json tracking.json "$hopper" study tracking --realism "$realism" --json --out "$out/tracking"
 for m in naive paper corrected; do
     step "study 2d --$m"
-    last_json "2d-$m.json" "$hopper" study 2d "--$m" --json --out "$out/2d-$m"
+    last_json "2d-$m.json" "$hopper" study 2d "--$m" --realism "$realism" --json --out "$out/2d-$m"
 done
 step "model stance / trajectory"
 "$hopper" model stance --json >"$out/model-stance.txt"
@@ -57,7 +61,7 @@ fi
 run_stack() {
     local name=$1; shift
     step "hopper run $*"
-    HOPPER_BIN_DIR=$bin "$hopper" run --no-build --json "$@" >"$out/$name.txt"
+    HOPPER_BIN_DIR=$bin "$hopper" run --no-build --realism "$realism" --json "$@" >"$out/$name.txt"
     tail -n 1 "$out/$name.txt" | python3 -c "
 import json, sys
 d = json.loads(sys.stdin.read())

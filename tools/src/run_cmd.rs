@@ -68,10 +68,11 @@ pub struct RunArgs {
     /// Terrain seed of the simulator (default: the model config's sim.seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// The simulated robot's realism profile (config/realism/robot.toml: current loop, encoder
-    /// counts and PLL, bus latency and losses, mechanics off nominal), checked here and given to
-    /// hopper-sim; default: none, the model itself. Not with can0 (the robot is real).
-    #[arg(long, value_name = "FILE")]
+    /// The simulated robot's realism profile, checked here and given to hopper-sim: a file like
+    /// config/realism/robot.toml (current loop, encoder counts and PLL, bus latency and losses,
+    /// mechanics off nominal) or `robot` / `ideal`, the embedded copies [default: robot; `ideal`
+    /// is the model itself, the paper's idealised robot]. Not with can0 (the robot is real).
+    #[arg(long, value_name = "FILE|robot|ideal")]
     pub realism: Option<PathBuf>,
     /// Give up when the hops are not made within this many seconds (default: 60 + 2 per hop).
     #[arg(long)]
@@ -245,6 +246,20 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), Cli
     Ok((spec, configs.model))
 }
 
+/// Which robot the run drives: the simulated one with its realism profile, or the real one.
+fn robot_line(spec: &StackSpec) -> String {
+    if !spec.start_sim {
+        return "the real robot".into();
+    }
+    let profile = spec
+        .realism
+        .as_deref()
+        .map_or(plant_sim::realism::DEFAULT_PROFILE.into(), |p| {
+            p.display().to_string()
+        });
+    format!("simulated robot, realism profile {profile}")
+}
+
 /// `--realism`, read and checked before anything starts (hopper-sim reads it again).
 fn realism(args: &RunArgs, on_robot: bool) -> Result<Option<PathBuf>, CliError> {
     let Some(path) = &args.realism else {
@@ -255,7 +270,7 @@ fn realism(args: &RunArgs, on_robot: bool) -> Result<Option<PathBuf>, CliError> 
             "--realism: a realism profile is for the simulated robot; can0 is the real one".into(),
         ));
     }
-    plant_sim::realism::Profile::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+    plant_sim::realism::Profile::named(Some(path)).map_err(|e| CliError::Input(e.to_string()))?;
     Ok(Some(path.clone()))
 }
 
@@ -481,14 +496,15 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
     let bins = binaries(args.no_build)?;
     signals::install().map_err(CliError::Runtime)?;
     eprintln!(
-        "hopper run: {} on {}, {} hops, controller {}",
+        "hopper run: {} on {}, {} hops, controller {}, {}",
         match spec.timing {
             Timing::Lockstep => "lock-step",
             Timing::Realtime => "real time",
         },
         spec.bus,
         want,
-        args.controller
+        args.controller,
+        robot_line(&spec)
     );
     let mut stack = Stack::start(&spec, &bins).map_err(|e| CliError::Runtime(e.to_string()))?;
     let ending = hop(&mut stack, want, timeout);

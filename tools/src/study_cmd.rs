@@ -56,8 +56,9 @@ pub struct MonteCarloArgs {
     /// One stance controller [default: all three].
     #[arg(long, value_enum)]
     controller: Option<ControllerKind>,
-    /// Realism profile the robots are drawn from [default: config/realism/robot.toml].
-    #[arg(long, value_name = "FILE")]
+    /// Realism profile the robots are drawn from: a file, or `robot` (the embedded
+    /// config/realism/robot.toml) [default: robot].
+    #[arg(long, value_name = "FILE|robot")]
     realism: Option<PathBuf>,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
@@ -110,10 +111,11 @@ pub struct CommonArgs {
 /// `--realism FILE`: the robot's effects beyond the model (a realism profile).
 #[derive(Args)]
 pub struct RealismArg {
-    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml: the
-    /// drive's current loop, sensing, timing, the mechanics off nominal) [default: none, the
-    /// idealised robot of config/realism/ideal.toml].
-    #[arg(long, value_name = "FILE")]
+    /// The robot's effects beyond the model: a realism profile file (like
+    /// config/realism/robot.toml: the drive's current loop, sensing, timing, the mechanics off
+    /// nominal) or `robot` / `ideal`, the embedded copies [default: robot; `ideal` is the paper's
+    /// idealised robot, the controller's own model].
+    #[arg(long, value_name = "FILE|robot|ideal")]
     pub realism: Option<PathBuf>,
 }
 

@@ -123,7 +123,7 @@ fn run_json(tag: &str, args: &[&str]) -> (String, Value) {
 #[test]
 fn the_json_line_has_the_keys_and_plausible_values() {
     let _one = serial();
-    let (stdout, v) = run_json("json", &["--hops", "5", "--json"]);
+    let (stdout, v) = run_json("json", &["--hops", "5", "--json", "--realism", "ideal"]);
     let line = stdout.lines().last().unwrap();
     for key in [
         "hops",
@@ -137,7 +137,8 @@ fn the_json_line_has_the_keys_and_plausible_values() {
         assert!(v.get(key).is_some_and(Value::is_number), "{key} in {line}");
     }
     assert_eq!(v["hops"], 5);
-    // Lock-step FF+EFL with the true parameters: the study's accuracy (well below 0.1 %).
+    // Lock-step FF+EFL with the true parameters on the idealised robot: the study's accuracy
+    // (well below 0.1 %).
     let ae = v["ae_pct"].as_f64().unwrap();
     assert!((0.0..0.1).contains(&ae), "{line}");
     assert_eq!(v["deadline_misses"], 0, "{line}");
@@ -162,7 +163,18 @@ fn the_json_line_has_the_keys_and_plausible_values() {
 fn the_planar_model_as_config_hops_forward() {
     let _one = serial();
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/hopper-2d.toml");
-    let (stdout, v) = run_json("planar", &["--config", model, "--hops", "6", "--json"]);
+    let (stdout, v) = run_json(
+        "planar",
+        &[
+            "--config",
+            model,
+            "--hops",
+            "6",
+            "--json",
+            "--realism",
+            "ideal",
+        ],
+    );
     let line = stdout.lines().last().unwrap();
     assert_eq!(v["hops"], 6, "{line}");
     assert_eq!(v["deadline_misses"], 0, "{line}");
@@ -268,29 +280,35 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
     }
 }
 
-/// `--realism` reaches hopper-sim: the idealised profile is the model itself (the same AE to the
-/// bit, lock-step being deterministic), the robot profile a different robot; a bad profile is
-/// refused before anything starts, and no profile goes with can0.
+/// `--realism` reaches hopper-sim: the embedded `ideal` is the file (the same AE to the bit,
+/// lock-step being deterministic), the default is the robot profile (its file's twin), a
+/// different robot; a bad profile is refused before anything starts, and no profile goes with
+/// can0.
 #[test]
 fn a_realism_profile_reaches_the_simulated_robot() {
     let _one = serial();
     let realism = |name: &str| format!("{}/../config/realism/{name}", env!("CARGO_MANIFEST_DIR"));
-    let (_, plain) = run_json("realism-none", &["--hops", "4", "--json"]);
+    let (_, embedded) = run_json(
+        "realism-named",
+        &["--hops", "4", "--json", "--realism", "ideal"],
+    );
     let ideal = realism("ideal.toml");
     let (_, with_ideal) = run_json(
         "realism-ideal",
         &["--hops", "4", "--json", "--realism", &ideal],
     );
     assert_eq!(
-        plain["ae_pct"], with_ideal["ae_pct"],
-        "{plain} vs {with_ideal}"
+        embedded["ae_pct"], with_ideal["ae_pct"],
+        "{embedded} vs {with_ideal}"
     );
+    let (_, plain) = run_json("realism-none", &["--hops", "4", "--json"]);
     let robot = realism("robot.toml");
     let (_, real) = run_json(
         "realism-robot",
         &["--hops", "4", "--json", "--realism", &robot],
     );
-    assert_ne!(plain["ae_pct"], real["ae_pct"], "{real}");
+    assert_eq!(plain["ae_pct"], real["ae_pct"], "{plain} vs {real}");
+    assert_ne!(with_ideal["ae_pct"], real["ae_pct"], "{real}");
     let dir = std::env::temp_dir().join(format!("run-cli-bad-realism-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.toml");

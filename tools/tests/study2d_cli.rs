@@ -19,7 +19,15 @@ fn out_dir(name: &str) -> std::path::PathBuf {
 fn naive_run_prints_its_summary_and_writes_its_files() {
     let dir = out_dir("naive");
     let out = hopper()
-        .args(["study", "2d", "--naive", "--json", "--out"])
+        .args([
+            "study",
+            "2d",
+            "--naive",
+            "--realism",
+            "ideal",
+            "--json",
+            "--out",
+        ])
         .arg(&dir)
         .output()
         .unwrap();
@@ -67,19 +75,22 @@ fn a_bad_config_is_refused_with_exit_code_2() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `--realism`: the idealised profile is the planar study itself; on the robot profile the
-/// planar hopper does far worse (it nearly stops: the leg drive's lagged velocity).
+/// `--realism`: the embedded `ideal` is the file config/realism/ideal.toml; the default is the
+/// robot profile, on which the planar hopper does far worse (it nearly stops: the leg drive's
+/// lagged velocity).
 #[test]
 fn the_planar_study_on_a_realism_profile() {
     let run = |name: &str, realism: Option<&str>| -> serde_json::Value {
         let dir = out_dir(name);
         let mut c = hopper();
         c.args(["study", "2d", "--json", "--out"]).arg(&dir);
+        // A name with ".toml" is a file of config/realism/, any other a profile's name.
         if let Some(r) = realism {
-            c.args([
-                "--realism",
-                &format!("{}/../config/realism/{r}", env!("CARGO_MANIFEST_DIR")),
-            ]);
+            let arg = match r.ends_with(".toml") {
+                true => format!("{}/../config/realism/{r}", env!("CARGO_MANIFEST_DIR")),
+                false => r.to_string(),
+            };
+            c.args(["--realism", &arg]);
         }
         let out = c.output().unwrap();
         assert!(
@@ -91,16 +102,17 @@ fn the_planar_study_on_a_realism_profile() {
         let stdout = String::from_utf8(out.stdout).unwrap();
         serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
     };
-    let plain = run("plain", None);
+    let embedded = run("embedded-ideal", Some("ideal"));
     let ideal = run("ideal", Some("ideal.toml"));
-    assert_eq!(plain["ae_pct"], ideal["ae_pct"], "{plain} vs {ideal}");
+    assert_eq!(embedded["ae_pct"], ideal["ae_pct"], "{embedded} vs {ideal}");
     assert_eq!(
-        plain["mean_forward_speed_m_s"],
+        embedded["mean_forward_speed_m_s"],
         ideal["mean_forward_speed_m_s"]
     );
-    let robot = run("robot", Some("robot.toml"));
+    let robot = run("robot", None);
+    assert_eq!(robot["realism"], "robot", "{robot}");
     assert!(
-        robot["ae_pct"].as_f64().unwrap() > 10.0 * plain["ae_pct"].as_f64().unwrap(),
+        robot["ae_pct"].as_f64().unwrap() > 10.0 * ideal["ae_pct"].as_f64().unwrap(),
         "{robot}"
     );
 }

@@ -115,8 +115,19 @@ fn reach_writes_its_map_and_a_json_summary() {
 
 #[test]
 fn apex_ff_with_true_parameters_meets_the_paper_goal() {
-    let (d, _, v) =
-        study_on_short_schedule("apex-ff", &["apex", "--controller", "ff", "--seed", "5"]);
+    // The paper's goal is for its idealised robot: `--realism ideal`.
+    let (d, _, v) = study_on_short_schedule(
+        "apex-ff",
+        &[
+            "apex",
+            "--controller",
+            "ff",
+            "--seed",
+            "5",
+            "--realism",
+            "ideal",
+        ],
+    );
     assert_eq!(v["controller"], "ff");
     assert_eq!(v["hops"], 3);
     assert!(num(&v, "ae_pct") <= 0.7, "{v}");
@@ -147,7 +158,15 @@ fn apex_efl_and_ffefl_report_their_metrics() {
 fn robustness_small_grid_summarises_every_cell() {
     let (d, out, v) = study_on_short_schedule(
         "robust",
-        &["robustness", "--controller", "ff", "--grid", "3x3"],
+        &[
+            "robustness",
+            "--controller",
+            "ff",
+            "--grid",
+            "3x3",
+            "--realism",
+            "ideal",
+        ],
     );
     assert_eq!(v["controller"], "ff");
     assert_eq!(v["cells"], 9);
@@ -256,34 +275,42 @@ fn realism_file(name: &str) -> String {
 }
 
 #[test]
-fn study_apex_on_a_realism_profile_ideal_is_the_paper_robot_and_robot_degrades_ff() {
+fn study_apex_runs_on_the_robot_by_default_and_ideal_is_the_paper_robot() {
     let args = ["apex", "--controller", "ff", "--seed", "5"];
-    let (_, _, plain) = study_on_short_schedule("realism-none", &args);
-    let ideal = realism_file("ideal.toml");
-    let (_, _, with_ideal) = study_on_short_schedule(
-        "realism-ideal",
-        &[&args[..], &["--realism", &ideal]].concat(),
+    let study =
+        |name: &str, extra: &[&str]| study_on_short_schedule(name, &[&args[..], extra].concat()).2;
+    let keys = ["ae_pct", "sse", "mean_current_a", "max_current_a", "hops"];
+    // `--realism ideal` (the embedded copy) is the file config/realism/ideal.toml, and the
+    // summary of the idealised robot carries no profile, as before profiles existed.
+    let ideal = study("realism-ideal", &["--realism", "ideal"]);
+    let ideal_file = study(
+        "realism-ideal-file",
+        &["--realism", &realism_file("ideal.toml")],
     );
-    for key in ["ae_pct", "sse", "mean_current_a", "max_current_a", "hops"] {
+    for key in keys {
         assert_eq!(
-            plain[key], with_ideal[key],
-            "{key}: {plain} vs {with_ideal}"
+            ideal[key], ideal_file[key],
+            "{key}: {ideal} vs {ideal_file}"
         );
     }
-    assert_eq!(with_ideal["plan_fallbacks"], 0);
-    assert!(plain.get("realism").is_none(), "{plain}");
-    let robot = realism_file("robot.toml");
-    let (_, _, real) = study_on_short_schedule(
-        "realism-robot",
-        &[&args[..], &["--realism", &robot]].concat(),
+    assert!(ideal.get("realism").is_none(), "{ideal}");
+    assert_eq!(ideal_file["plan_fallbacks"], 0);
+    // Without `--realism` the robot as it is: the embedded robot.toml, the file's twin.
+    let plain = study("realism-none", &[]);
+    let robot_file = study(
+        "realism-robot-file",
+        &["--realism", &realism_file("robot.toml")],
     );
+    for key in keys {
+        assert_eq!(
+            plain[key], robot_file[key],
+            "{key}: {plain} vs {robot_file}"
+        );
+    }
+    assert_eq!(plain["realism"], "robot", "{plain}");
     assert!(
-        num(&real, "ae_pct") > 100.0 * num(&plain, "ae_pct"),
-        "{real}"
-    );
-    assert!(
-        real["realism"].as_str().unwrap().ends_with("robot.toml"),
-        "{real}"
+        num(&plain, "ae_pct") > 100.0 * num(&ideal, "ae_pct"),
+        "{plain} vs {ideal}"
     );
 }
 
@@ -409,13 +436,14 @@ fn study_tracking_on_a_realism_profile() {
             &[&["study", "tracking", "--json", "--out", out][..], extra].concat(),
         ))
     };
-    let plain = run(&[]);
+    let plain = run(&["--realism", "ideal"]);
     let ideal = realism_file("ideal.toml");
     let with_ideal = run(&["--realism", &ideal]);
     assert_eq!(plain["efl_rms_error_m"], with_ideal["efl_rms_error_m"]);
     assert_eq!(plain["ff_next_apex_m"], with_ideal["ff_next_apex_m"]);
-    let robot = realism_file("robot.toml");
-    let real = run(&["--realism", &robot]);
+    // The default is the robot profile.
+    let real = run(&[]);
+    assert_eq!(real["realism"], "robot", "{real}");
     // The constant 6 A makes less force through a 0.9-efficient screw: a lower next apex.
     assert!(
         num(&real, "ff_next_apex_m") < num(&plain, "ff_next_apex_m") - 0.01,

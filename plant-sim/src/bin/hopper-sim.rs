@@ -74,10 +74,11 @@ struct Args {
     /// Stop after this much simulated time (default: run until SIGINT/SIGTERM).
     #[arg(long)]
     duration_s: Option<f64>,
-    /// Realism profile (TOML, like config/realism/robot.toml): the drives' current loop, their
-    /// encoders' counts and PLL estimates, the bus's latency and losses, the mechanics off the
-    /// model's values, at its nominal values (default: none, the model itself).
-    #[arg(long, value_name = "FILE")]
+    /// Realism profile at its nominal values: a file like config/realism/robot.toml (the drives'
+    /// current loop, their encoders' counts and PLL estimates, the bus's latency and losses, the
+    /// mechanics off the model's values), or `robot` / `ideal`, the embedded copies of
+    /// config/realism/ [default: robot; `ideal` is the model itself].
+    #[arg(long, value_name = "FILE|robot|ideal")]
     realism: Option<PathBuf>,
     // `--stats-json` (the final counters) and `--rt-priority` (real time: the loop under
     // SCHED_FIFO, as hopperd's).

@@ -19,7 +19,7 @@ pub mod sensing;
 pub mod timing;
 
 pub use drive::{CurrentLoop, DriveEffects};
-pub use profile::{Drawn, Profile, ProfileError};
+pub use profile::{DEFAULT_PROFILE, Drawn, Profile, ProfileError};
 pub use robot::RealRobot;
 pub use sensing::{Pll, SensingEffects};
 pub use timing::TimingEffects;

@@ -20,6 +20,10 @@ pub const ROBOT_TOML: &str = include_str!("../../../config/realism/robot.toml");
 
 pub type ProfileError = ConfigError;
 
+/// The profile every simulated run uses unless told otherwise (`--realism`): the embedded
+/// config/realism/robot.toml. `--realism ideal` is the paper's idealised robot.
+pub const DEFAULT_PROFILE: &str = "robot";
+
 /// A robot drawn from a profile: its effects, and the value each ranged key drew.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Drawn {
@@ -111,13 +115,23 @@ impl Profile {
         }
     }
 
-    /// The nominal robot of the profile at `path` (`--realism FILE`); the idealised robot
-    /// without one.
-    pub fn nominal_at(path: Option<&Path>) -> Result<Realism, ProfileError> {
-        match path {
-            Some(p) => Ok(Profile::load(p)?.nominal()),
-            None => Ok(Realism::IDEAL),
+    /// The profile `--realism` names: `ideal` or `robot` (the embedded copies of
+    /// config/realism/), any other value a file; without one the robot as it is
+    /// ([`DEFAULT_PROFILE`]), the default everywhere.
+    pub fn named(path: Option<&Path>) -> Result<Profile, ProfileError> {
+        let Some(path) = path else {
+            return Ok(Profile::robot());
+        };
+        match path.to_str() {
+            Some("ideal") => Ok(Profile::ideal()),
+            Some("robot") => Ok(Profile::robot()),
+            _ => Profile::load(path),
         }
+    }
+
+    /// The nominal robot of the profile `path` names ([`Profile::named`]).
+    pub fn nominal_at(path: Option<&Path>) -> Result<Realism, ProfileError> {
+        Ok(Profile::named(path)?.nominal())
     }
 
     /// The nominal robot (single runs: `study apex`, `hopper run`).

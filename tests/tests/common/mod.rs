@@ -112,6 +112,9 @@ pub fn tolerant_config(test: &str, stale_cycles: u32, watchdog_s: f64) -> PathBu
 /// `spec` set to the study: its schedule for hopperd, seed and start apex for hopper-sim.
 pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     spec.controller = Some(kind);
+    // The paper's idealised robot, which the in-process reference runs on (hopper-sim's default
+    // is the robot profile; a test that wants it says so).
+    spec.realism = Some("ideal".into());
     spec.schedule = Some(study_schedule_file("study"));
     spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
     spec.start_apex_m = Some(study_schedule().0);
