@@ -295,6 +295,32 @@ mod tests {
     }
 
     #[test]
+    fn the_robot_is_the_default_and_names_pick_the_embedded_profiles() {
+        assert_eq!(Profile::named(None).unwrap(), Profile::robot());
+        assert_eq!(
+            Profile::named(Some(Path::new("robot"))).unwrap(),
+            Profile::robot()
+        );
+        assert_eq!(
+            Profile::named(Some(Path::new("ideal"))).unwrap(),
+            Profile::ideal()
+        );
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/realism/ideal.toml");
+        assert_eq!(
+            Profile::named(Some(Path::new(file))).unwrap(),
+            Profile::ideal()
+        );
+        assert!(
+            Profile::nominal_at(Some(Path::new("ideal")))
+                .unwrap()
+                .is_ideal()
+        );
+        // Any other name is a file, and a missing one is named in the error.
+        let e = Profile::named(Some(Path::new("robots"))).unwrap_err();
+        assert!(e.to_string().contains("robots"), "{e}");
+    }
+
+    #[test]
     fn a_drawn_robot_lies_inside_its_ranges() {
         let p = Profile::robot();
         let mut rng = ChaCha8Rng::seed_from_u64(11);
