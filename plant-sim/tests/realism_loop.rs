@@ -137,3 +137,49 @@ fn the_body_velocity_lags_the_fall_by_the_pll_and_positions_are_counts() {
         m.la_m
     );
 }
+
+#[test]
+fn the_planar_robot_reads_its_leg_angle_and_boom_through_counts_and_plls() {
+    // The planar robot's leg angle comes from the hip motor's encoder through its gear, and the
+    // hip's forward position from the boom's: both counted and estimated like the other axes.
+    let cfg = HopperConfig::HOPPER_2D;
+    let mut r = only("sensing");
+    r.sensing.estimate_age_s = 0.0;
+    let s = r.sensing;
+    let mut robot = RealRobot::new(&cfg, &r, Terrain::new(7, 0.0).unwrap(), 0.9).unwrap();
+    for _ in 0..60 {
+        robot.advance(0.0, 0.05, 1e-3);
+    }
+    let (m, t) = (robot.measured(), robot.state());
+    assert!(
+        t.leg.is_none() && t.hip_dx_m_per_s > 0.1,
+        "in flight, moving: {t:?}"
+    );
+    // Moving forward at constant speed the boom's PLL tracks the ramp: within a count, and its
+    // velocity within the count's worth of one step.
+    assert!(m.hip_x_m != t.hip_x_m, "the boom is read, not copied");
+    assert!(
+        (m.hip_x_m - t.hip_x_m).abs() <= s.boom_count_m,
+        "{} vs {}",
+        m.hip_x_m,
+        t.hip_x_m
+    );
+    assert!((m.hip_dx_m_per_s - t.hip_dx_m_per_s).abs() < 1e-3, "{m:?}");
+    // The hip torque turns the leg: its angle is read within the PLL's lag of a few counts.
+    assert!(
+        m.theta_rad != t.theta_rad,
+        "the leg angle is read, not copied"
+    );
+    assert!(
+        (m.theta_rad - t.theta_rad).abs() < 20.0 * s.leg_angle_count_rad,
+        "{m:?} vs {t:?}"
+    );
+    // The 1D robot has no such axes: its θ and x stay exactly 0.
+    let mut one_d = RealRobot::new(&CFG, &r, Terrain::new(7, 0.0).unwrap(), 0.9).unwrap();
+    one_d.advance(0.0, 0.0, 1e-3);
+    let m1 = one_d.measured();
+    assert_eq!(
+        (m1.theta_rad, m1.hip_x_m, m1.hip_dx_m_per_s),
+        (0.0, 0.0, 0.0)
+    );
+}

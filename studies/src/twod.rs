@@ -36,7 +36,8 @@ pub struct TwoDOptions {
     /// Output directory for CSV and PNG files; `None`: out/study-2d/.
     pub out: Option<PathBuf>,
     /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
-    /// copies); `None`: `robot`. The leg angle and the boom are read exactly.
+    /// copies); `None`: `robot`. The leg angle and the boom are read through their
+    /// encoders' counts and PLLs too.
     pub realism: Option<PathBuf>,
 }
 

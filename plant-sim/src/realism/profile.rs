@@ -71,7 +71,8 @@ section!(DriveSection => DriveEffects, "drive" {
     current_bandwidth_rad_per_s, current_limit_a, torque_constant_ratio, screw_efficiency,
 });
 section!(SensingSection => SensingEffects, "sensing" {
-    carriage_count_m, leg_count_m, body_count_m, carriage_noise_m, leg_noise_m, body_noise_m,
+    carriage_count_m, leg_count_m, body_count_m, leg_angle_count_rad, boom_count_m,
+    carriage_noise_m, leg_noise_m, body_noise_m, leg_angle_noise_rad, boom_noise_m,
     pll_bandwidth_rad_per_s, estimate_age_s,
 });
 section!(TimingSection => TimingEffects, "timing" {
@@ -209,6 +210,10 @@ impl Profile {
             ("sensing.carriage_noise_m", &s.carriage_noise_m),
             ("sensing.leg_noise_m", &s.leg_noise_m),
             ("sensing.body_noise_m", &s.body_noise_m),
+            ("sensing.leg_angle_count_rad", &s.leg_angle_count_rad),
+            ("sensing.boom_count_m", &s.boom_count_m),
+            ("sensing.leg_angle_noise_rad", &s.leg_angle_noise_rad),
+            ("sensing.boom_noise_m", &s.boom_noise_m),
             ("sensing.estimate_age_s", &s.estimate_age_s),
             ("timing.command_latency_s", &t.command_latency_s),
             ("timing.latency_jitter_s", &t.latency_jitter_s),

@@ -3,7 +3,7 @@
 
 use super::Realism;
 use super::drive::CurrentLoop;
-use super::sensing::{Estimates, Sensors};
+use super::sensing::{AXES, AXES_1D, Estimates, Sensors};
 use super::timing::{Command, CommandLine, TimingEffects};
 use crate::error::PlantError;
 use crate::plant::{Plant, PlantState, StepReport};
@@ -51,7 +51,8 @@ impl RealRobot {
     pub fn around(plant: Plant, realism: &Realism, l0_believed_m: f64) -> RealRobot {
         let x0 = readings(&plant.state(), plant.params().l0_m);
         let age_steps = (realism.sensing.estimate_age_s * realism.drive_rate_hz).round() as usize;
-        let sensors = Sensors::new(&realism.sensing, x0, age_steps);
+        let used = if plant.is_planar() { AXES } else { AXES_1D };
+        let sensors = Sensors::new(&realism.sensing, x0, used, age_steps);
         let received = sensors.reported();
         RealRobot {
             plant,
@@ -135,7 +136,8 @@ impl RealRobot {
     fn receive(&mut self) {
         let reported = self.sensors.reported();
         let t = &self.realism.timing;
-        for (got, new) in self.received.iter_mut().zip(reported) {
+        let used = self.sensors.used();
+        for (got, new) in self.received.iter_mut().zip(reported).take(used) {
             let p = if t.enabled {
                 t.estimate_loss_probability
             } else {
@@ -156,15 +158,21 @@ impl RealRobot {
         }
     }
 
-    /// The state as the controller measures it: the true state with the carriage, the leg and
-    /// the body read from the encoders' estimates (the leg angle and the boom are read exactly),
-    /// and in stance the ground estimated from them.
+    /// The state as the controller measures it: the true state with the carriage, the leg, the
+    /// body and (on the planar robot) the leg angle and the hip's forward position read from the
+    /// encoders' estimates, and in stance the ground estimated from them.
     pub fn measured(&self) -> PlantState {
         let mut s = self.plant.state();
         if !self.realism.sensing.enabled {
             return s;
         }
-        let [carriage, leg, body] = self.received;
+        let [carriage, leg, body, angle, boom] = self.received;
+        if self.plant.is_planar() {
+            s.theta_rad = angle.pos_m;
+            s.dtheta_rad_per_s = angle.vel_m_per_s;
+            s.hip_x_m = boom.pos_m;
+            s.hip_dx_m_per_s = boom.vel_m_per_s;
+        }
         s.la_m = carriage.pos_m;
         s.dla_m_per_s = carriage.vel_m_per_s;
         s.l_m = self.l0_believed_m - leg.pos_m;
@@ -180,9 +188,10 @@ impl RealRobot {
     }
 }
 
-/// What the three encoders read in state `s`: the carriage La, the rod's compression L0 − L
-/// (0 in flight, the rod on its stop) and the hip height.
-fn readings(s: &PlantState, l0_m: f64) -> [f64; 3] {
+/// What the encoders read in state `s`: the carriage La, the rod's compression L0 − L (0 in
+/// flight, the rod on its stop), the hip height, the leg angle θ and the hip's forward position
+/// (both 0 on the 1D robot, whose sensors do not read them).
+fn readings(s: &PlantState, l0_m: f64) -> [f64; AXES] {
     let compression = if s.leg.is_some() { l0_m - s.l_m } else { 0.0 };
-    [s.la_m, compression, s.hip_y_m]
+    [s.la_m, compression, s.hip_y_m, s.theta_rad, s.hip_x_m]
 }

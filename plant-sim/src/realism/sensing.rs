@@ -5,7 +5,9 @@
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
-/// How the robot's three encoders (carriage, leg compression, body height) are read.
+/// How the robot's encoders are read: carriage, leg compression and body height, and on the
+/// planar robot the leg angle (the hip motor's encoder through its gear) and the boom's forward
+/// position.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensingEffects {
     pub enabled: bool,
@@ -15,10 +17,16 @@ pub struct SensingEffects {
     pub leg_count_m: f64,
     /// Travel per count of the body-height (boom) encoder, metres.
     pub body_count_m: f64,
+    /// Leg-angle change per count of the hip motor's encoder through its gear, radians.
+    pub leg_angle_count_rad: f64,
+    /// Travel per count of the boom's forward (hip x) encoder, metres.
+    pub boom_count_m: f64,
     /// Standard deviation of the additive noise on each reading, metres (0: none).
     pub carriage_noise_m: f64,
     pub leg_noise_m: f64,
     pub body_noise_m: f64,
+    pub leg_angle_noise_rad: f64,
+    pub boom_noise_m: f64,
     /// Bandwidth of the drives' encoder PLL, rad/s (ODrive: `encoder.config.bandwidth`).
     pub pll_bandwidth_rad_per_s: f64,
     /// How old an estimate is when its frame leaves the drive, seconds.
@@ -31,9 +39,13 @@ impl SensingEffects {
         carriage_count_m: 0.0,
         leg_count_m: 0.0,
         body_count_m: 0.0,
+        leg_angle_count_rad: 0.0,
+        boom_count_m: 0.0,
         carriage_noise_m: 0.0,
         leg_noise_m: 0.0,
         body_noise_m: 0.0,
+        leg_angle_noise_rad: 0.0,
+        boom_noise_m: 0.0,
         pll_bandwidth_rad_per_s: f64::INFINITY,
         estimate_age_s: 0.0,
     };
@@ -84,7 +96,9 @@ impl Pll {
     }
 }
 
-/// One axis: its reading and its drive's PLL.
+/// One axis: its reading and its drive's PLL. Positions are in the axis's own unit (metres, or
+/// radians for the leg angle); the `_m` names of [`Pll`] and [`AxisEstimate`] are the linear
+/// axes'.
 #[derive(Debug, Clone, Copy)]
 struct Axis {
     count_m: f64,
@@ -116,30 +130,42 @@ pub struct AxisEstimate {
     pub vel_m_per_s: f64,
 }
 
-/// The three encoders' estimates at one drive step: carriage La, leg compression, body height.
-pub type Estimates = [AxisEstimate; 3];
+/// How many encoders the planar robot has; the 1D robot reads the first [`AXES_1D`].
+pub const AXES: usize = 5;
+pub const AXES_1D: usize = 3;
+
+/// The encoders' estimates at one drive step: carriage La, leg compression, body height, leg
+/// angle θ (radians: an axis's position is in its own unit) and the boom's hip x.
+pub type Estimates = [AxisEstimate; AXES];
 
 /// Most drive steps an estimate may age (a ring of this many past estimates).
 pub const MAX_AGE_STEPS: usize = 64;
 
-/// The three encoders with their PLLs, and the estimates of the last [`MAX_AGE_STEPS`] steps.
+/// The encoders with their PLLs, and the estimates of the last [`MAX_AGE_STEPS`] steps.
 #[derive(Debug, Clone)]
 pub struct Sensors {
-    axes: [Axis; 3],
+    axes: [Axis; AXES],
+    /// How many of the axes the robot has ([`AXES_1D`] or [`AXES`]): the others are not read,
+    /// so that a 1D robot's noise and losses draw the same random numbers as before there were
+    /// planar axes.
+    used: usize,
     history: [Estimates; MAX_AGE_STEPS],
     next: usize,
     age_steps: usize,
 }
 
 impl Sensors {
-    /// Started at the true readings `x0` (carriage, compression, body), the PLLs at rest there.
-    /// `age_steps` < [`MAX_AGE_STEPS`] (the profile's check).
-    pub fn new(e: &SensingEffects, x0: [f64; 3], age_steps: usize) -> Self {
+    /// Started at the true readings `x0` (carriage, compression, body, leg angle, hip x), the
+    /// PLLs at rest there; the first `used` axes are read. `age_steps` < [`MAX_AGE_STEPS`] (the
+    /// profile's check).
+    pub fn new(e: &SensingEffects, x0: [f64; AXES], used: usize, age_steps: usize) -> Self {
         let bw = e.pll_bandwidth_rad_per_s;
         let axes = [
             Axis::new(e.carriage_count_m, e.carriage_noise_m, bw, x0[0]),
             Axis::new(e.leg_count_m, e.leg_noise_m, bw, x0[1]),
             Axis::new(e.body_count_m, e.body_noise_m, bw, x0[2]),
+            Axis::new(e.leg_angle_count_rad, e.leg_angle_noise_rad, bw, x0[3]),
+            Axis::new(e.boom_count_m, e.boom_noise_m, bw, x0[4]),
         ];
         let first = axes.map(|a| AxisEstimate {
             pos_m: a.pll.pos_m,
@@ -147,15 +173,21 @@ impl Sensors {
         });
         Sensors {
             axes,
+            used: used.min(AXES),
             history: [first; MAX_AGE_STEPS],
             next: 0,
             age_steps: age_steps.min(MAX_AGE_STEPS - 1),
         }
     }
 
+    /// How many axes the robot has.
+    pub fn used(&self) -> usize {
+        self.used
+    }
+
     /// One drive step on the true readings `x`.
-    pub fn update(&mut self, x: [f64; 3], dt_s: f64, rng: &mut impl Rng) {
-        for (a, x_m) in self.axes.iter_mut().zip(x) {
+    pub fn update(&mut self, x: [f64; AXES], dt_s: f64, rng: &mut impl Rng) {
+        for (a, x_m) in self.axes.iter_mut().zip(x).take(self.used) {
             a.update(x_m, dt_s, rng);
         }
         self.history[self.next] = self.axes.map(|a| AxisEstimate {
@@ -240,13 +272,13 @@ mod tests {
             ..SensingEffects::IDEAL
         };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let mut s = Sensors::new(&e, [0.0; 3], 3);
+        let mut s = Sensors::new(&e, [0.0; AXES], AXES_1D, 3);
         for k in 1..=10 {
-            s.update([k as f64, 0.0, 0.0], dt, &mut rng);
+            s.update([k as f64, 0.0, 0.0, 0.0, 0.0], dt, &mut rng);
         }
         assert!((s.reported()[0].pos_m - 7.0).abs() < 1e-9);
-        let mut fresh = Sensors::new(&e, [0.0; 3], 0);
-        fresh.update([2.5, 0.0, 0.0], dt, &mut rng);
+        let mut fresh = Sensors::new(&e, [0.0; AXES], AXES_1D, 0);
+        fresh.update([2.5, 0.0, 0.0, 0.0, 0.0], dt, &mut rng);
         assert!((fresh.reported()[0].pos_m - 2.5).abs() < 1e-9);
     }
 }
