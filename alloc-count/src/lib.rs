@@ -21,6 +21,9 @@ use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
 thread_local! {
     // const-initialised: reading it never allocates, so the allocator may use it.
     static THREAD_ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+    // Bytes allocated minus bytes freed on this thread (a block freed by another thread than
+    // the one that made it counts there).
+    static THREAD_LIVE_BYTES: Cell<i64> = const { Cell::new(0) };
 }
 
 /// Forwards to the system allocator and counts allocations (alloc and realloc) and live bytes.
@@ -38,6 +41,9 @@ pub struct Counts {
     pub thread_allocations: u64,
     /// Change of the bytes allocated and not yet freed, process-wide.
     pub live_bytes: i64,
+    /// Bytes allocated minus bytes freed on the calling thread (what the test harness's other
+    /// threads do at the same time does not show here).
+    pub thread_live_bytes: i64,
 }
 
 impl CountingAllocator {
@@ -63,18 +69,25 @@ impl CountingAllocator {
         self.live_bytes.load(Ordering::SeqCst)
     }
 
+    /// Bytes allocated minus bytes freed so far on the calling thread.
+    pub fn thread_live_bytes(&self) -> i64 {
+        THREAD_LIVE_BYTES.with(Cell::get)
+    }
+
     /// Runs `f` and returns its result with the counts it caused.
     pub fn during<R>(&self, f: impl FnOnce() -> R) -> (R, Counts) {
-        let (a0, t0, b0) = (
+        let (a0, t0, b0, tb0) = (
             self.allocations(),
             self.thread_allocations(),
             self.live_bytes(),
+            self.thread_live_bytes(),
         );
         let r = f();
         let counts = Counts {
             allocations: self.allocations() - a0,
             thread_allocations: self.thread_allocations() - t0,
             live_bytes: self.live_bytes() - b0,
+            thread_live_bytes: self.thread_live_bytes() - tb0,
         };
         (r, counts)
     }
@@ -85,7 +98,13 @@ impl CountingAllocator {
         // try_with: during thread teardown the slot may be gone; such allocations still count
         // process-wide.
         let _ = THREAD_ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        thread_bytes(bytes);
     }
+}
+
+/// Adds `bytes` to the calling thread's live bytes (try_with: see `count`).
+fn thread_bytes(bytes: i64) {
+    let _ = THREAD_LIVE_BYTES.try_with(|c| c.set(c.get() + bytes));
 }
 
 impl Default for CountingAllocator {
@@ -112,6 +131,7 @@ unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         self.live_bytes
             .fetch_sub(layout.size() as i64, Ordering::SeqCst);
+        thread_bytes(-(layout.size() as i64));
         // SAFETY: same contract as the caller's.
         unsafe { System.dealloc(ptr, layout) }
     }

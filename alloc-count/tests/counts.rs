@@ -13,7 +13,9 @@ fn a_box_counts_one_allocation_and_its_bytes_until_dropped() {
     assert!(counts.allocations >= 1);
     let ((), freed) = ALLOC.during(|| drop(b));
     assert_eq!(freed.thread_allocations, 0);
-    assert!(freed.live_bytes <= -64, "{freed:?}");
+    // The harness's other threads allocate meanwhile: the process-wide change is theirs too,
+    // the thread's own is exactly the box.
+    assert_eq!(freed.thread_live_bytes, -64, "{freed:?}");
 }
 
 #[test]

@@ -102,7 +102,14 @@ impl Session {
         let bus = unique_bus(tag);
         let (layout_path, layout) = layout_file(tag, watchdog_s);
         let client = Client::open(&bus);
-        let can_config = ["--can-config", layout_path.to_str().unwrap()];
+        // The idealised robot, whose estimates are a reference plant's state (hopper-sim's
+        // default is the robot profile).
+        let can_config = [
+            "--can-config",
+            layout_path.to_str().unwrap(),
+            "--realism",
+            "ideal",
+        ];
         let sim = Sim::spawn(&bus, &[&can_config[..], args].concat());
         Session {
             bus,
