@@ -24,18 +24,28 @@ field() { python3 -c "import json,sys; d=json.loads(sys.argv[1]); print(d$2)" "$
 
 echo "## Realism profile: $profile"
 echo
-echo "| study | AE % | SSE | fallbacks |"
-echo "|---|---|---|---|"
+# Hops of an apex CSV whose stance reached the 20 A current limit, "n of N".
+saturated() {
+    python3 -c "
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+print(f\"{sum(float(r['max_current_a']) >= 19.999 for r in rows)} of {len(rows)}\")" "$1"
+}
+
+echo "| study | AE % | SSE | fallbacks | hops at the 20 A limit |"
+echo "|---|---|---|---|---|"
 for c in ff efl ffefl; do
     j=$(last "$hopper" study apex --controller "$c" --realism "$profile" --json --out "$tmp/apex")
-    printf '| apex %s | %.3g | %.3g | %s |\n' "$c" "$(field "$j" "['ae_pct']")" \
-        "$(field "$j" "['sse']")" "$(field "$j" "['plan_fallbacks']")"
+    printf '| apex %s | %.3g | %.3g | %s | %s |\n' "$c" "$(field "$j" "['ae_pct']")" \
+        "$(field "$j" "['sse']")" "$(field "$j" "['plan_fallbacks']")" \
+        "$(saturated "$tmp/apex/apex-$c.csv")"
 done
 j=$(last "$hopper" study apex --controller efl --efl-jounce-ff --realism "$profile" --json --out "$tmp/apex")
-printf '| apex efl --efl-jounce-ff | %.3g | %.3g | %s |\n' "$(field "$j" "['ae_pct']")" \
-    "$(field "$j" "['sse']")" "$(field "$j" "['plan_fallbacks']")"
+printf '| apex efl --efl-jounce-ff | %.3g | %.3g | %s | %s |\n' "$(field "$j" "['ae_pct']")" \
+    "$(field "$j" "['sse']")" "$(field "$j" "['plan_fallbacks']")" \
+    "$(saturated "$tmp/apex/apex-efl.csv")"
 j=$(last "$hopper" study 2d --realism "$profile" --json --out "$tmp/2d")
-printf '| 2d corrected (forward %.2f m/s) | %.3g | | %s |\n' \
+printf '| 2d corrected (forward %.2f m/s) | %.3g | | %s | |\n' \
     "$(field "$j" "['mean_forward_speed_m_s']")" "$(field "$j" "['ae_pct']")" \
     "$(field "$j" ".get('plan_fallbacks', 0)")"
 j=$(last "$hopper" study tracking --realism "$profile" --json --out "$tmp/tracking")
