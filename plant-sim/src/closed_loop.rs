@@ -15,6 +15,7 @@
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
 use control::ff::Reach;
+use control::observer::{Observer, ObserverParams, Reading};
 use control::planar::controller::{PlanarController, PlanarPlan};
 use control::planar::{FlightState, StanceState2d};
 use control::stance::StanceState;
@@ -47,6 +48,8 @@ pub enum ClosedLoopError {
     },
     #[error("closed loop: plant: {0}")]
     Plant(#[from] PlantError),
+    #[error("closed loop: {0}")]
+    Observer(String),
     #[error("closed loop: hop {hop}: the controller could not plan: {source}")]
     Plan { hop: usize, source: ControllerError },
 }
@@ -63,6 +66,9 @@ pub struct LoopSettings {
     pub realism: Realism,
     /// How the controller knows touchdown and lift-off.
     pub detection: Detection,
+    /// A state observer between the readings and the 1D controller (`None`: the controller
+    /// reads the drives' estimates as they come).
+    pub observer: Option<ObserverParams>,
 }
 
 /// How the loop's controller knows that the foot is on the ground.
@@ -150,6 +156,7 @@ pub fn run_apex_schedule_traced<'a>(
         settings.terrain,
         settings.start_apex_m,
     )?;
+    let observer = observer_for(controller, settings, &robot)?;
     let mut run = Run {
         robot,
         controller,
@@ -165,6 +172,8 @@ pub fn run_apex_schedule_traced<'a>(
         last_event_t_s: 0.0,
         last_u_ff_a: 0.0,
         detection: settings.detection,
+        observer,
+        last_u_a: 0.0,
     };
     let stalled_at = run.run(trace)?;
     Ok(RunResult {
@@ -172,6 +181,35 @@ pub fn run_apex_schedule_traced<'a>(
         hops: run.hops,
         stalled_at,
     })
+}
+
+/// The observer `settings` ask for, started at the robot's first reading (the 1D robot only:
+/// the planar one has none yet).
+fn observer_for(
+    controller: LoopController,
+    settings: &LoopSettings,
+    robot: &RealRobot,
+) -> Result<Option<Observer>, ClosedLoopError> {
+    let Some(params) = settings.observer else {
+        return Ok(None);
+    };
+    let LoopController::OneD(c) = controller else {
+        return Err(ClosedLoopError::Robot {
+            robot: "planar",
+            controller: "observer-less",
+        });
+    };
+    let m = robot.measured();
+    let model = *c.efl().model();
+    Observer::new(
+        model,
+        params,
+        settings.control_period_s,
+        &reading(&m),
+        false,
+    )
+    .map(Some)
+    .map_err(|e| ClosedLoopError::Observer(e.to_string()))
 }
 
 fn validate(
@@ -308,6 +346,9 @@ struct Run<'a> {
     /// The u_FF of the last stance planned: the fallback's current.
     last_u_ff_a: f64,
     detection: Detection,
+    observer: Option<Observer>,
+    /// The current commanded at the last sample (what the observer's prediction drives with).
+    last_u_a: f64,
 }
 
 impl Run<'_> {
@@ -319,7 +360,8 @@ impl Run<'_> {
                 return Ok(Some(self.stall(state.ground_m)));
             }
             let measured = self.robot.measured();
-            let (command, tau_n_m, reference) = self.sample(&state, &measured)?;
+            let (command, tau_n_m, reference) = self.sample(&state, measured)?;
+            self.last_u_a = command.u_a;
             trace(&Sample {
                 hop: self.hops.len(),
                 state,
@@ -350,9 +392,10 @@ impl Run<'_> {
     fn sample(
         &mut self,
         state: &PlantState,
-        measured: &PlantState,
+        measured: PlantState,
     ) -> Result<(CurrentCommand, f64, Option<SampleReference>), ClosedLoopError> {
         self.detect();
+        let measured = &self.observe(measured);
         if let Stage::Flight { touched_down: true } = self.stage {
             self.plan_stance(measured)?;
         }
@@ -445,6 +488,29 @@ impl Run<'_> {
         s.samples += 1;
         s.saturated += usize::from(c.saturated);
         s.takeoff_theta = [state.theta_rad, state.dtheta_rad_per_s];
+    }
+
+    /// The measured state with La, L, their rates and the hip's from the observer, if there is
+    /// one, in the phase the controller has just decided on.
+    fn observe(&mut self, measured: PlantState) -> PlantState {
+        let Some(o) = self.observer.as_mut() else {
+            return measured;
+        };
+        let stance = match self.stage {
+            Stage::Flight { touched_down } => touched_down,
+            Stage::Stance { lifted_off, .. } => !lifted_off,
+            Stage::Rising => false,
+        };
+        let seen = o.update(&reading(&measured), self.last_u_a, stance);
+        PlantState {
+            la_m: seen.leg.la_m,
+            dla_m_per_s: seen.leg.dla_m_per_s,
+            l_m: seen.leg.l_m,
+            dl_m_per_s: seen.leg.dl_m_per_s,
+            hip_y_m: seen.hip_y_m,
+            hip_dy_m_per_s: seen.hip_dy_m_per_s,
+            ..measured
+        }
     }
 
     /// With [`Detection::Compression`]: touchdown and lift-off from the compression measured at
@@ -541,6 +607,15 @@ impl Run<'_> {
             }
         }
         stalled_at
+    }
+}
+
+/// The encoders' positions in a measured state (L = L0 in flight).
+fn reading(s: &PlantState) -> Reading {
+    Reading {
+        la_m: s.la_m,
+        l_m: s.l_m,
+        hip_y_m: s.hip_y_m,
     }
 }
 

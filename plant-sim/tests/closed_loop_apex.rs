@@ -22,6 +22,7 @@ fn settings(amplitude_m: f64) -> LoopSettings {
         terrain: Terrain::new(7, amplitude_m).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
+        observer: None,
     }
 }
 

@@ -23,6 +23,7 @@ fn settings() -> LoopSettings {
         terrain: Terrain::new(3, 0.01).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
+        observer: None,
     }
 }
 

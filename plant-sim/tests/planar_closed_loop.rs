@@ -35,6 +35,7 @@ fn settings(cfg: &HopperConfig) -> LoopSettings {
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
+        observer: None,
     }
 }
 

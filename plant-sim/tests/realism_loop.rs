@@ -5,6 +5,7 @@
 
 use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
+use control::observer::ObserverParams;
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{Detection, LoopSettings, RunResult, run_apex_schedule};
 use plant_sim::realism::{Profile, RealRobot, Realism};
@@ -14,6 +15,14 @@ const CFG: HopperConfig = HopperConfig::HOPPER_C;
 const SCHEDULE: [f64; 8] = [0.674, 0.714, 0.754, 0.784, 0.784, 0.739, 0.704, 0.674];
 
 fn run(kind: ControllerKind, realism: Realism) -> RunResult {
+    run_observed(kind, realism, None)
+}
+
+fn run_observed(
+    kind: ControllerKind,
+    realism: Realism,
+    observer: Option<ObserverParams>,
+) -> RunResult {
     let c = Controller::new(kind, &CFG.model, CFG.limits, &CFG.efl, false).unwrap();
     let settings = LoopSettings {
         control_period_s: CFG.sim.control_period_s,
@@ -21,6 +30,7 @@ fn run(kind: ControllerKind, realism: Realism) -> RunResult {
         terrain: Terrain::new(7, 0.01).unwrap(),
         realism,
         detection: Detection::PlantEvents,
+        observer,
     };
     run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()
 }
@@ -182,4 +192,20 @@ fn the_planar_robot_reads_its_leg_angle_and_boom_through_counts_and_plls() {
         (m1.theta_rad, m1.hip_x_m, m1.hip_dx_m_per_s),
         (0.0, 0.0, 0.0)
     );
+}
+
+#[test]
+fn the_observer_takes_the_pll_lag_out_of_ffefl() {
+    // The drives' PLL velocities lag the rod's compression rate: FF+EFL reading them is far
+    // off on the sensing alone; the observer's model-based rates bring it back.
+    let sensing = only("sensing");
+    let plain = run(ControllerKind::FfEfl, sensing).ae_pct();
+    let observed = run_observed(
+        ControllerKind::FfEfl,
+        sensing,
+        Some(ObserverParams::DEFAULT),
+    )
+    .ae_pct();
+    assert!(plain > 10.0, "without the observer: {plain} %");
+    assert!(observed < 0.1 * plain, "{observed} % against {plain} %");
 }

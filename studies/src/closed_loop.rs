@@ -11,6 +11,7 @@ use crate::{Common, StudyError};
 use control::HopperConfig;
 use control::ModelParams;
 use control::controller::{Controller, ControllerKind};
+use control::observer::ObserverParams;
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
 use plant_sim::closed_loop::{Detection, LoopSettings, run_apex_schedule};
@@ -30,6 +31,9 @@ pub struct ScheduleRun {
     /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
     /// copies); `None`: `robot` ([`plant_sim::realism::DEFAULT_PROFILE`]).
     pub realism: Option<PathBuf>,
+    /// Put the model-based state observer between the readings and the controller
+    /// (`control::observer`; the 1D robot).
+    pub observer: bool,
     pub common: Common,
 }
 
@@ -45,6 +49,8 @@ pub struct LoopSetup {
     pub seed: u64,
     /// The robot's effects beyond its model (nominal values of the profile).
     pub realism: Realism,
+    /// The state observer between the readings and the controller, if any.
+    pub observer: Option<ObserverParams>,
 }
 
 impl LoopSetup {
@@ -57,6 +63,7 @@ impl LoopSetup {
             jounce_ff: false,
             seed,
             realism: Realism::IDEAL,
+            observer: None,
         }
     }
 
@@ -78,6 +85,7 @@ impl LoopSetup {
             jounce_ff: args.efl_jounce_ff,
             seed: args.seed.unwrap_or(cfg.sim.seed),
             realism: load_realism(args.realism.as_deref())?,
+            observer: args.observer.then_some(ObserverParams::DEFAULT),
         };
         Ok((setup, schedule))
     }
@@ -127,6 +135,7 @@ pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyErr
         terrain,
         realism: setup.realism,
         detection: detection(&setup.realism),
+        observer: setup.observer,
     };
     run_apex_schedule(cfg, &controller, &schedule.apex_m, &settings)
         .map_err(|e| StudyError::Runtime(e.to_string()))

@@ -92,6 +92,7 @@ pub fn simulate(
         terrain,
         realism: *realism,
         detection: closed_loop::detection(realism),
+        observer: None,
     };
     let mut trace = Vec::new();
     let mut n = 0usize;

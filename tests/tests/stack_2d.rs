@@ -54,6 +54,7 @@ fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
+        observer: None,
     };
     run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
 }

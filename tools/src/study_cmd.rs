@@ -60,6 +60,9 @@ pub struct MonteCarloArgs {
     /// config/realism/robot.toml) [default: robot].
     #[arg(long, value_name = "FILE|robot")]
     realism: Option<PathBuf>,
+    /// Run each robot with the model-based state observer (see `study apex --observer`).
+    #[arg(long)]
+    observer: bool,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
@@ -143,6 +146,10 @@ pub struct ScheduleRunArgs {
     pub efl_jounce_ff: bool,
     #[command(flatten)]
     pub realism: RealismArg,
+    /// Put the model-based state observer between the readings and the controller (the
+    /// drives' PLL velocities are not used; in process only, hopperd has no observer yet).
+    #[arg(long)]
+    pub observer: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -252,6 +259,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             seed: a.schedule.seed,
             efl_jounce_ff: a.efl_jounce_ff,
             realism: a.realism.realism,
+            observer: a.observer,
             common: a.common.into(),
         }
     }
@@ -322,6 +330,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             seed: a.schedule.seed,
             efl_jounce_ff: false,
             realism: a.realism,
+            observer: a.observer,
             common: a.common.into(),
         },
     })

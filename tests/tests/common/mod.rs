@@ -98,6 +98,7 @@ pub fn in_process_on(
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism,
         detection: studies::closed_loop::detection(&realism),
+        observer: None,
     };
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }

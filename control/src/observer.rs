@@ -1,0 +1,269 @@
+//! A model-based state observer for the 1D robot: La, L, their rates and the hip's height and
+//! rate from the positions the encoders report and the current the controller commanded.
+//!
+//! Why: the drives report velocities from their encoder PLLs, which lag an accelerating axis by
+//! 2a/bandwidth and the rod's compression rate at touchdown, where it jumps from 0 to the fall
+//! speed, by milliseconds. The FF plans from that rate and the EFL feeds it back, so on a robot
+//! that reads its state as the drives do both are far off (docs/realism.md). The observer
+//! predicts each sample with the controller's own model — ballistic flight, the smoothed stance
+//! model of the EFL ([`SmoothedModel`]) driven by a first-order model of the drive's current —
+//! and corrects the prediction with the reported positions only (an α–β correction: the
+//! position by `position_gain` of the residual, the rate by `rate_gain_per_s` of it). At
+//! touchdown the leg's rate is taken over from the hip's fall (the foot stops, the sprung mass
+//! keeps its speed); at lift-off the hip's from the leg's, with the momentum map.
+//!
+//! Pure and allocation-free: one `update` per control sample.
+
+use crate::efl::{EflState, SmoothedModel};
+use crate::stance_state::StanceState;
+use thiserror::Error;
+
+/// How the observer weighs its prediction against the reported positions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverParams {
+    /// Fraction of a position residual added to the position each sample, in (0, 1].
+    pub position_gain: f64,
+    /// Rate correction per metre of position residual, 1/s (≥ 0).
+    pub rate_gain_per_s: f64,
+    /// Bandwidth of the drive's current loop the prediction assumes, rad/s (> 0; infinite: the
+    /// command acts at once).
+    pub current_bandwidth_rad_per_s: f64,
+}
+
+impl ObserverParams {
+    /// Gains for FF+EFL on config/realism/robot.toml (a sweep, docs/realism.md: the FF+EFL
+    /// wants the positions followed closely, the EFL alone the model trusted more), for
+    /// ODrive's default current bandwidth.
+    pub const DEFAULT: ObserverParams = ObserverParams {
+        position_gain: 0.8,
+        rate_gain_per_s: 400.0,
+        current_bandwidth_rad_per_s: 1000.0,
+    };
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ObserverError {
+    #[error("observer: {name} must be {rule}, got {value}")]
+    Param {
+        name: &'static str,
+        value: f64,
+        rule: &'static str,
+    },
+}
+
+/// The encoders' positions at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reading {
+    pub la_m: f64,
+    /// The leg length L0 − compression (L0 in flight).
+    pub l_m: f64,
+    pub hip_y_m: f64,
+}
+
+/// What the observer believes at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observed {
+    /// La, L, L̇a, L̇ (in flight L = L0, L̇ = 0).
+    pub leg: StanceState,
+    pub hip_y_m: f64,
+    pub hip_dy_m_per_s: f64,
+}
+
+/// The observer's state between samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observer {
+    model: SmoothedModel,
+    params: ObserverParams,
+    dt_s: f64,
+    stance: bool,
+    x: EflState,
+    hip_y_m: f64,
+    hip_dy_m_per_s: f64,
+    /// The drive's current as the prediction models it.
+    current_a: f64,
+}
+
+/// RK4 substeps of a prediction over one sample (the stance model's fastest mode, the carriage
+/// on the spring, has a period of ≈ 10 ms: a quarter-millisecond step resolves it).
+const SUBSTEPS: usize = 4;
+
+impl Observer {
+    /// An observer on `model` (the controller's belief) sampled every `dt_s`, started at
+    /// `reading` at rest (in flight unless `stance`).
+    pub fn new(
+        model: SmoothedModel,
+        params: ObserverParams,
+        dt_s: f64,
+        reading: &Reading,
+        stance: bool,
+    ) -> Result<Observer, ObserverError> {
+        let bad = |name, value, rule| Err(ObserverError::Param { name, value, rule });
+        let ObserverParams {
+            position_gain: a,
+            rate_gain_per_s: b,
+            current_bandwidth_rad_per_s: w,
+        } = params;
+        if !(a > 0.0 && a <= 1.0) {
+            return bad("position_gain", a, "in (0, 1]");
+        }
+        if !(b.is_finite() && b >= 0.0) {
+            return bad("rate_gain_per_s", b, "finite and >= 0");
+        }
+        if w.is_nan() || w <= 0.0 {
+            return bad("current_bandwidth_rad_per_s", w, "> 0");
+        }
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return bad("dt_s", dt_s, "finite and > 0");
+        }
+        let x = EflState {
+            la_m: reading.la_m,
+            l_m: reading.l_m,
+            dla_m_per_s: 0.0,
+            dl_m_per_s: 0.0,
+        };
+        Ok(Observer {
+            model,
+            params,
+            dt_s,
+            stance,
+            x,
+            hip_y_m: reading.hip_y_m,
+            hip_dy_m_per_s: 0.0,
+            current_a: 0.0,
+        })
+    }
+
+    /// One sample: predicts from the last estimate over a period in which the drive followed
+    /// `commanded_a` (the command sent at the last sample), hands the state over if the phase
+    /// changed (`stance`: the controller's phase now), corrects with `reading`.
+    pub fn update(&mut self, reading: &Reading, commanded_a: f64, stance: bool) -> Observed {
+        self.predict(commanded_a);
+        if stance != self.stance {
+            self.hand_over(reading, stance);
+        }
+        self.correct(reading);
+        self.observed()
+    }
+
+    pub fn observed(&self) -> Observed {
+        Observed {
+            leg: StanceState {
+                la_m: self.x.la_m,
+                l_m: self.x.l_m,
+                dla_m_per_s: self.x.dla_m_per_s,
+                dl_m_per_s: self.x.dl_m_per_s,
+            },
+            hip_y_m: self.hip_y_m,
+            hip_dy_m_per_s: self.hip_dy_m_per_s,
+        }
+    }
+
+    fn predict(&mut self, commanded_a: f64) {
+        let h = self.dt_s / SUBSTEPS as f64;
+        let g = self.model.params().g_m_per_s2;
+        for _ in 0..SUBSTEPS {
+            self.current_a = self.next_current(commanded_a, h);
+            self.x = self.rk4(self.x, self.current_a, h);
+            self.hold_at_stops();
+            if !self.stance {
+                self.hip_y_m += h * self.hip_dy_m_per_s - 0.5 * g * h * h;
+                self.hip_dy_m_per_s -= g * h;
+            }
+        }
+        if self.stance {
+            // The foot is on the ground: the hip moves with the leg.
+            self.hip_dy_m_per_s = self.x.dl_m_per_s;
+        }
+    }
+
+    /// The current after `h` of a first-order loop towards `commanded_a`, exact over the step.
+    fn next_current(&self, commanded_a: f64, h: f64) -> f64 {
+        let w = self.params.current_bandwidth_rad_per_s;
+        let k = if w.is_infinite() {
+            1.0
+        } else {
+            1.0 - (-w * h).exp()
+        };
+        self.current_a + k * (commanded_a - self.current_a)
+    }
+
+    fn rk4(&self, x: EflState, u_a: f64, h: f64) -> EflState {
+        let f = |x: &EflState| self.derivative(x, u_a);
+        let k1 = f(&x);
+        let k2 = f(&axpy(&x, 0.5 * h, &k1));
+        let k3 = f(&axpy(&x, 0.5 * h, &k2));
+        let k4 = f(&axpy(&x, h, &k3));
+        let mut sum = axpy(&k1, 2.0, &k2);
+        sum = axpy(&sum, 2.0, &k3);
+        sum = axpy(&sum, 1.0, &k4);
+        axpy(&x, h / 6.0, &sum)
+    }
+
+    /// dX/dt: the smoothed stance model; in flight the rod rests on its stop (L = L0).
+    fn derivative(&self, x: &EflState, u_a: f64) -> EflState {
+        let mut d = self.model.state_derivative(x, u_a);
+        if !self.stance {
+            d.l_m = 0.0;
+            d.dl_m_per_s = 0.0;
+        }
+        d
+    }
+
+    /// The carriage stops at its home and travel stops.
+    fn hold_at_stops(&mut self) {
+        let la_max = self.model.params().la_max_m;
+        let x = &mut self.x;
+        if x.la_m <= 0.0 && x.dla_m_per_s <= 0.0 {
+            x.la_m = 0.0;
+            x.dla_m_per_s = 0.0;
+        } else if x.la_m >= la_max && x.dla_m_per_s >= 0.0 {
+            x.la_m = la_max;
+            x.dla_m_per_s = 0.0;
+        }
+    }
+
+    /// Touchdown: the foot stops and the sprung mass keeps its speed, so L̇ is the hip's rate.
+    /// Lift-off: the rod's stop takes the foot along, the hip keeps ms/(ms+mf) of L̇.
+    fn hand_over(&mut self, reading: &Reading, stance: bool) {
+        let p = *self.model.params();
+        if stance {
+            self.x.l_m = reading.l_m;
+            self.x.dl_m_per_s = self.hip_dy_m_per_s;
+        } else {
+            self.hip_y_m = reading.hip_y_m;
+            self.hip_dy_m_per_s = p.ms_kg * self.x.dl_m_per_s / (p.ms_kg + p.mf_kg);
+            self.x.l_m = p.l0_m;
+            self.x.dl_m_per_s = 0.0;
+        }
+        self.stance = stance;
+    }
+
+    /// α–β correction with the reported positions: the carriage always, the leg in stance,
+    /// the hip in flight (in stance it is the leg's).
+    fn correct(&mut self, r: &Reading) {
+        let (a, b) = (self.params.position_gain, self.params.rate_gain_per_s);
+        let fix = |pos: &mut f64, rate: &mut f64, meas: f64| {
+            let e = meas - *pos;
+            *pos += a * e;
+            *rate += b * e;
+        };
+        fix(&mut self.x.la_m, &mut self.x.dla_m_per_s, r.la_m);
+        if self.stance {
+            fix(&mut self.x.l_m, &mut self.x.dl_m_per_s, r.l_m);
+            self.hip_y_m = r.hip_y_m;
+            self.hip_dy_m_per_s = self.x.dl_m_per_s;
+        } else {
+            fix(&mut self.hip_y_m, &mut self.hip_dy_m_per_s, r.hip_y_m);
+        }
+    }
+}
+
+/// x + s·d, component by component.
+fn axpy(x: &EflState, s: f64, d: &EflState) -> EflState {
+    EflState {
+        la_m: x.la_m + s * d.la_m,
+        l_m: x.l_m + s * d.l_m,
+        dla_m_per_s: x.dla_m_per_s + s * d.dla_m_per_s,
+        dl_m_per_s: x.dl_m_per_s + s * d.dl_m_per_s,
+    }
+}

@@ -1,0 +1,161 @@
+//! The state observer: exact on its own model's motion, converging from a wrong start, handing
+//! the hip's fall over to the leg at touchdown, allocation-free, refusing bad gains.
+
+#![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+
+use control::efl::SmoothedModel;
+use control::observer::{Observer, ObserverError, ObserverParams, Reading};
+use control::{HopperConfig, ModelParams};
+
+#[global_allocator]
+static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
+
+const P: ModelParams = HopperConfig::HOPPER_C.model;
+const DT_S: f64 = 1e-3;
+
+fn observer(params: ObserverParams, y0_m: f64) -> Observer {
+    let model = SmoothedModel::new(&P, HopperConfig::HOPPER_C.efl.mu_m_per_s).unwrap();
+    let r = reading(y0_m);
+    Observer::new(model, params, DT_S, &r, false).unwrap()
+}
+
+/// In flight: the carriage on its home stop, the rod on its stop, the hip at `y_m`.
+fn reading(y_m: f64) -> Reading {
+    Reading {
+        la_m: 0.0,
+        l_m: P.l0_m,
+        hip_y_m: y_m,
+    }
+}
+
+#[test]
+fn a_ballistic_fall_from_the_apex_is_followed_exactly() {
+    let mut o = observer(ObserverParams::DEFAULT, 0.8);
+    let g = P.g_m_per_s2;
+    for k in 1..=200 {
+        let t = k as f64 * DT_S;
+        let seen = o.update(&reading(0.8 - 0.5 * g * t * t), 0.0, false);
+        assert!(
+            (seen.hip_dy_m_per_s + g * t).abs() < 1e-9,
+            "at {t} s: {seen:?}"
+        );
+        assert_eq!((seen.leg.la_m, seen.leg.dla_m_per_s), (0.0, 0.0));
+    }
+}
+
+#[test]
+fn a_wrong_start_converges_to_the_fall() {
+    // Started at rest while the hip already falls at 1 m/s: the positions pull the rate in.
+    let mut o = observer(ObserverParams::DEFAULT, 0.8);
+    let g = P.g_m_per_s2;
+    let (mut first, mut last) = (0.0, 0.0);
+    for k in 1..=100 {
+        let t = k as f64 * DT_S;
+        let y = 0.8 - t - 0.5 * g * t * t;
+        let e = (o.update(&reading(y), 0.0, false).hip_dy_m_per_s - (-1.0 - g * t)).abs();
+        if k == 1 {
+            first = e;
+        }
+        last = e;
+    }
+    assert!(first > 0.1, "{first}");
+    assert!(last < 1e-3, "rate error after 0.1 s: {last} m/s");
+}
+
+#[test]
+fn at_touchdown_the_leg_takes_the_hips_rate() {
+    let mut o = observer(ObserverParams::DEFAULT, 0.8);
+    let g = P.g_m_per_s2;
+    let mut t = 0.0;
+    let mut y = 0.8;
+    while y > P.l0_m + 0.05 {
+        t += DT_S;
+        y = 0.8 - 0.5 * g * t * t;
+        o.update(&reading(y), 0.0, false);
+    }
+    let falling = o.observed().hip_dy_m_per_s;
+    // The first stance sample: the rod 2 mm in, the hip a step further down.
+    let td = Reading {
+        la_m: 0.0,
+        l_m: P.l0_m - 0.002,
+        hip_y_m: y - 0.002,
+    };
+    let seen = o.update(&td, 0.0, true);
+    assert!(falling < -0.9, "{falling}");
+    // One sample of the stance model after the hand-over, then the correction: within a few
+    // percent of the fall speed (not the 0 a PLL starts the compression rate from).
+    assert!(
+        (seen.leg.dl_m_per_s - falling).abs() < 0.1 * falling.abs(),
+        "{seen:?} vs {falling}"
+    );
+    assert!((seen.leg.l_m - td.l_m).abs() < 1e-3);
+}
+
+#[test]
+fn an_update_allocates_nothing() {
+    let mut o = observer(ObserverParams::DEFAULT, 0.8);
+    // This thread's allocations: the harness's other threads allocate meanwhile.
+    let (sum, counts) = ALLOC.during(|| {
+        let mut sum = 0.0;
+        for k in 0..1000 {
+            let stance = (k / 100) % 2 == 1;
+            let l = if stance { P.l0_m - 0.01 } else { P.l0_m };
+            let r = Reading {
+                la_m: 0.01,
+                l_m: l,
+                hip_y_m: 0.7,
+            };
+            sum += o.update(&r, 5.0, stance).leg.dl_m_per_s;
+        }
+        sum
+    });
+    assert!(sum.is_finite());
+    assert_eq!(counts.thread_allocations, 0);
+}
+
+#[test]
+fn bad_gains_are_refused_by_name() {
+    let model = SmoothedModel::new(&P, 0.01).unwrap();
+    let d = ObserverParams::DEFAULT;
+    for (params, name) in [
+        (
+            ObserverParams {
+                position_gain: 0.0,
+                ..d
+            },
+            "position_gain",
+        ),
+        (
+            ObserverParams {
+                position_gain: 1.5,
+                ..d
+            },
+            "position_gain",
+        ),
+        (
+            ObserverParams {
+                rate_gain_per_s: f64::NAN,
+                ..d
+            },
+            "rate_gain_per_s",
+        ),
+        (
+            ObserverParams {
+                rate_gain_per_s: -1.0,
+                ..d
+            },
+            "rate_gain_per_s",
+        ),
+        (
+            ObserverParams {
+                current_bandwidth_rad_per_s: 0.0,
+                ..d
+            },
+            "current_bandwidth_rad_per_s",
+        ),
+    ] {
+        let e = Observer::new(model, params, DT_S, &reading(0.8), false).unwrap_err();
+        let ObserverError::Param { name: got, .. } = e;
+        assert_eq!(got, name);
+    }
+}
