@@ -231,19 +231,33 @@ impl HybridField<N> for Field {
     }
 
     fn energy(&self, x: &State, impacts: &Impacts) -> EnergyAccount {
-        let p = &self.p;
-        let (y_foot, dy_foot) = match self.mode.phase {
-            Phase::Stance => (self.mode.ground_m, 0.0),
-            Phase::Flight => (x[Y] - p.l0_m, x[DY]),
+        let foot = match self.mode.phase {
+            Phase::Stance => [self.mode.ground_m, 0.0],
+            Phase::Flight => [x[Y] - self.p.l0_m, x[DY]],
         };
-        let s = self.spring_compression_m(x);
-        let kinetic_j = 0.5
-            * (p.ms_kg * x[DY] * x[DY] + p.mf_kg * dy_foot * dy_foot + p.me_kg * x[DLA] * x[DLA]);
-        let potential_j = p.g_m_per_s2 * (p.ms_kg * x[Y] + p.mf_kg * y_foot);
-        let spring_j = 0.5 * p.k_n_per_m * s * s;
-        let flows = [x[W_ACT], 0.0, x[E_B1], x[E_F1], x[E_B2], x[E_F2]];
-        impacts.ledger([kinetic_j, potential_j, spring_j], flows)
+        let mech = self.mechanical_j(x, [x[Y], x[DY]], foot);
+        impacts.ledger(mech, flows(x))
     }
+}
+
+impl Field {
+    /// [kinetic, potential, spring] energy with the hip and the foot at `hip`, `foot` (height
+    /// and vertical velocity each) and the carriage and the spring of `x`.
+    pub(crate) fn mechanical_j(&self, x: &State, hip: [f64; 2], foot: [f64; 2]) -> [f64; 3] {
+        let p = &self.p;
+        let ([y, dy], [y_foot, dy_foot]) = (hip, foot);
+        let s = self.spring_compression_m(x);
+        let kinetic_j =
+            0.5 * (p.ms_kg * dy * dy + p.mf_kg * dy_foot * dy_foot + p.me_kg * x[DLA] * x[DLA]);
+        let potential_j = p.g_m_per_s2 * (p.ms_kg * y + p.mf_kg * y_foot);
+        let spring_j = 0.5 * p.k_n_per_m * s * s;
+        [kinetic_j, potential_j, spring_j]
+    }
+}
+
+/// The energy flows the 1D state integrates, in the order of [`Impacts::ledger`].
+pub(crate) fn flows(x: &State) -> [f64; 6] {
+    [x[W_ACT], 0.0, x[E_B1], x[E_F1], x[E_B2], x[E_F2]]
 }
 
 /// The mode rules the 1D and the planar plant share: their modes, guards and rest rules are
@@ -290,8 +304,9 @@ pub(crate) trait ModeField<const N: usize> {
     /// The touchdown guard: > 0 once the foot has reached the ground.
     fn touchdown_value(&self, x: &[f64; N]) -> f64;
 
-    /// The guards active in this mode (at most two for the carriage and two for the leg/flight).
-    fn guards(&self) -> ([Guard; 4], usize) {
+    /// The guards active in this mode (at most two for the carriage and two for the leg/flight,
+    /// and the compliant floor's one).
+    fn guards(&self) -> ([Guard; MAX_GUARDS], usize) {
         mode_guards(self.mode())
     }
 
@@ -319,7 +334,14 @@ pub(crate) trait ModeField<const N: usize> {
             Guard::Liftoff => self.leg_length(x) - p.l0_m,
             Guard::Touchdown => self.touchdown_value(x),
             Guard::Apex => -dl,
+            Guard::FloorRelease | Guard::FloorContact => self.floor_value(guard, x),
         }
+    }
+
+    /// The compliant floor's guards (`ground::GroundField`); a rigid ground has none, so they
+    /// never fire.
+    fn floor_value(&self, _guard: Guard, _x: &[f64; N]) -> f64 {
+        -1.0
     }
 
     /// The carriage mode at zero velocity: it slides if the net force beats static friction
@@ -367,10 +389,14 @@ pub(crate) trait ModeField<const N: usize> {
     }
 }
 
+/// Room for the guards of one mode: two for the carriage, two for the leg or the flight, one for
+/// the compliant floor.
+pub(crate) const MAX_GUARDS: usize = 5;
+
 /// The guards active in a mode (at most two for the carriage and two for the leg/flight); the
 /// 1D and the planar plant share the modes and so this list.
-fn mode_guards(mode: &Mode) -> ([Guard; 4], usize) {
-    let mut list = [Guard::Apex; 4];
+pub(crate) fn mode_guards(mode: &Mode) -> ([Guard; MAX_GUARDS], usize) {
+    let mut list = [Guard::Apex; MAX_GUARDS];
     let mut n = 0;
     let mut push = |g: Guard| {
         list[n] = g;
@@ -431,4 +457,8 @@ pub(crate) enum Guard {
     Touchdown,
     /// Top of flight: ẏ reaches 0.
     Apex,
+    /// The compliant floor's normal force reaches 0: the foot leaves the floor.
+    FloorRelease,
+    /// The foot in the air in stance reaches the floor's surface again.
+    FloorContact,
 }

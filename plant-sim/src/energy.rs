@@ -7,13 +7,17 @@
 /// their events, so the numerical drift of `total_j()` measures the integration error.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EnergyAccount {
-    /// ½ms ẏ² + ½mf ẏf² + ½me L̇a² (the foot moves with the body in flight, rests in stance); for
+    /// ½ms ẏ² + ½mf ẏf² + ½me L̇a² (the foot moves with the body in flight, rests in stance on a
+    /// rigid ground and moves on a compliant one); for
     /// the planar robot with the leg's swing.
     pub kinetic_j: f64,
     /// ms g y + mf g y_foot.
     pub potential_j: f64,
     /// ½k (c + La + L0 − L)².
     pub spring_j: f64,
+    /// The compliant floor's spring, ½kg p² (p its compression: the foot's penetration, or
+    /// the surface's own while it recovers after the foot left it); 0 on a rigid ground.
+    pub ground_spring_j: f64,
     /// ∫ b1 L̇a² dt.
     pub b1_j: f64,
     /// ∫ f1 |L̇a| dt.
@@ -22,6 +26,8 @@ pub struct EnergyAccount {
     pub b2_j: f64,
     /// ∫ f2 |L̇| dt.
     pub f2_j: f64,
+    /// Dissipated in the compliant floor's damper, ∫ cg ṗ² dt; 0 on a rigid ground.
+    pub ground_damping_j: f64,
     /// Carriage velocity lost in inelastic stop contacts, ½me L̇a².
     pub stop_impacts_j: f64,
     /// Foot kinetic energy lost at touchdowns, ½mf ẏ².
@@ -39,7 +45,7 @@ pub struct EnergyAccount {
 
 impl EnergyAccount {
     pub fn mechanical_j(&self) -> f64 {
-        self.kinetic_j + self.potential_j + self.spring_j
+        self.kinetic_j + self.potential_j + self.spring_j + self.ground_spring_j
     }
 
     pub fn losses_j(&self) -> f64 {
@@ -51,6 +57,7 @@ impl EnergyAccount {
             + self.touchdown_j
             + self.liftoff_j
             + self.rod_stop_j
+            + self.ground_damping_j
     }
 
     /// Mechanical energy + losses − the work of both actuators: constant along a trajectory.

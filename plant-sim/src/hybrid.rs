@@ -71,10 +71,12 @@ impl Impacts {
             kinetic_j,
             potential_j,
             spring_j,
+            ground_spring_j: 0.0,
             b1_j,
             f1_j,
             b2_j,
             f2_j,
+            ground_damping_j: 0.0,
             stop_impacts_j: self.stop_impacts_j,
             touchdown_j: self.touchdown_j,
             liftoff_j: self.liftoff_j,
@@ -107,6 +109,17 @@ pub(crate) trait HybridField<const N: usize>: ModeField<N> + Copy {
     /// What the plant reports, at time `t_s` on terrain step `step`.
     fn state(&self, x: &[f64; N], t_s: f64, step: usize) -> PlantState;
     fn energy(&self, x: &[f64; N], impacts: &Impacts) -> EnergyAccount;
+    /// The rod reaches its extension stop on a compliant floor (`ground::GroundField`): its own
+    /// map, the event it makes. `None` (a rigid ground): [`Hybrid`]'s lift-off or rest on the
+    /// stop.
+    fn rod_stop_map(&mut self, _x: &mut [f64; N], _impacts: &mut Impacts) -> Option<Fired> {
+        None
+    }
+    /// The jump map of a compliant floor's guard (the foot leaving or meeting the floor); a
+    /// rigid ground has no such guard.
+    fn floor_map(&mut self, _guard: Guard, _x: &mut [f64; N]) -> Fired {
+        Fired::Mode
+    }
 }
 
 /// The hybrid integrator on one robot's field `F` with its state of `N` numbers.
@@ -226,6 +239,9 @@ impl<F: HybridField<N>, const N: usize> Hybrid<F, N> {
                     height_m: x[F::LEG],
                 });
             }
+            Guard::FloorRelease | Guard::FloorContact => {
+                return Some(self.field.floor_map(guard, x));
+            }
         }
         Some(Fired::Mode)
     }
@@ -233,6 +249,9 @@ impl<F: HybridField<N>, const N: usize> Hybrid<F, N> {
     /// The rod reaches its extension stop while the leg extends: a lift-off, or a rest on the
     /// stop when the flight would rise less than `rest_rise_m`.
     fn reach_rod_stop(&mut self) -> Fired {
+        if let Some(fired) = self.field.rod_stop_map(&mut self.x, &mut self.impacts) {
+            return fired;
+        }
         if self.too_slow_to_lift_off() {
             self.rest_on_rod_stop();
             Fired::Mode
@@ -268,6 +287,24 @@ impl<F: HybridField<N>, const N: usize> Hybrid<F, N> {
 
     pub fn energy(&self) -> EnergyAccount {
         self.field.energy(&self.x, &self.impacts)
+    }
+
+    /// The same run on another field and state layout (`map` gives the new field and state
+    /// from the old ones), at the same time, with the same booked impacts and rules.
+    pub fn remapped<G: HybridField<M>, const M: usize>(
+        &self,
+        map: impl FnOnce(F, &[f64; N]) -> (G, [f64; M]),
+    ) -> Hybrid<G, M> {
+        let (field, x) = map(self.field, &self.x);
+        Hybrid {
+            field,
+            t_s: self.t_s,
+            x,
+            step_s: self.step_s,
+            impacts: self.impacts,
+            instant_events: self.instant_events,
+            rest_rise_m: self.rest_rise_m,
+        }
     }
 }
 

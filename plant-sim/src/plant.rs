@@ -12,6 +12,7 @@ use control::{HopperConfig, ModelParams};
 use crate::dynamics::validate_params;
 use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
+use crate::ground::{FloorState, GroundContact, HybridGround, onto_floor};
 use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, Hybrid1d, HybridField, ROD_STOP_REST_RISE_M};
 use crate::modes::{CarriageFriction, CarriageMode, LegMode, Phase};
 use crate::planar::{FALLEN_LEG_RAD, Hybrid2d, PlanarStart};
@@ -157,6 +158,8 @@ impl StepReport {
 enum Robot {
     OneD(Hybrid1d),
     Planar(Hybrid2d),
+    /// The 1D robot on a compliant floor (`ground`).
+    OnFloor(HybridGround),
 }
 
 /// `$body` on the robot's integrator `$sim`, whichever robot it is (the two integrators are of
@@ -166,6 +169,7 @@ macro_rules! on_either {
         match $robot {
             Robot::OneD($sim) => $body,
             Robot::Planar($sim) => $body,
+            Robot::OnFloor($sim) => $body,
         }
     };
 }
@@ -297,7 +301,46 @@ impl Plant {
     /// The carriage's friction from now on: `Some` replaces the model's Coulomb f1 (a realism
     /// profile's static, kinetic and Stribeck friction), `None` restores it.
     pub fn set_carriage_friction(&mut self, friction: Option<CarriageFriction>) {
-        on_either!(&mut self.robot, sim => sim.field.friction = friction);
+        match &mut self.robot {
+            Robot::OneD(sim) => sim.field.friction = friction,
+            Robot::Planar(sim) => sim.field.friction = friction,
+            Robot::OnFloor(sim) => sim.field.rigid.friction = friction,
+        }
+    }
+
+    /// Puts the robot on a compliant floor (a realism profile's `[ground]`): the foot keeps
+    /// its own height and velocity in stance on a Kelvin–Voigt floor (docs/realism.md). Only
+    /// before the first touchdown, and only the 1D robot: the planar plant keeps the rigid
+    /// contact (its touchdown and lift-off maps pin the foot), so it is refused.
+    pub fn set_ground_contact(&mut self, contact: GroundContact) -> Result<(), PlantError> {
+        let on_floor = match &self.robot {
+            Robot::OneD(sim) => onto_floor(sim, contact)?,
+            Robot::Planar(_) => {
+                return Err(PlantError::InvalidParam {
+                    name: "ground",
+                    value: contact.stiffness_n_per_m,
+                    rule: "the planar plant has the rigid ground contact only (no compliant \
+                           floor for the planar robot yet): switch the profile's [ground] off",
+                });
+            }
+            Robot::OnFloor(_) => {
+                return Err(PlantError::InvalidParam {
+                    name: "ground",
+                    value: contact.stiffness_n_per_m,
+                    rule: "the plant is on a compliant floor already",
+                });
+            }
+        };
+        self.robot = Robot::OnFloor(on_floor);
+        Ok(())
+    }
+
+    /// The compliant floor now; `None` on a rigid ground.
+    pub fn floor(&self) -> Option<FloorState> {
+        match &self.robot {
+            Robot::OnFloor(sim) => Some(sim.field.floor_state(&sim.x)),
+            _ => None,
+        }
     }
 
     pub fn state(&self) -> PlantState {
@@ -313,13 +356,14 @@ impl Plant {
         match &self.robot {
             Robot::OneD(sim) => &sim.field.p,
             Robot::Planar(sim) => &sim.field.p.model,
+            Robot::OnFloor(sim) => &sim.field.rigid.p,
         }
     }
 
     /// The planar robot's parameters; `None` for the 1D robot.
     pub fn planar_params(&self) -> Option<&PlanarParams> {
         match &self.robot {
-            Robot::OneD(_) => None,
+            Robot::OneD(_) | Robot::OnFloor(_) => None,
             Robot::Planar(sim) => Some(&sim.field.p),
         }
     }

@@ -32,6 +32,7 @@ fn only(section: &str) -> Realism {
     r.sensing.enabled = section == "sensing";
     r.timing.enabled = section == "timing";
     r.plant.enabled = section == "plant";
+    r.ground.enabled = section == "ground";
     r
 }
 
@@ -136,4 +137,35 @@ fn the_body_velocity_lags_the_fall_by_the_pll_and_positions_are_counts() {
         "{}",
         m.la_m
     );
+}
+
+/// On the compliant floor alone, with touchdown and lift-off known as hopperd knows them (from
+/// the rod's compression), every hop of the schedule is detected and flown; the floor takes the
+/// foot's impact instead of the model's instant stop, which the FF does not know of.
+#[test]
+fn on_the_compliant_floor_every_hop_is_detected_from_the_compression() {
+    let c = Controller::new(
+        ControllerKind::FfEfl,
+        &CFG.model,
+        CFG.limits,
+        &CFG.efl,
+        false,
+    )
+    .unwrap();
+    let settings = LoopSettings {
+        control_period_s: CFG.sim.control_period_s,
+        start_apex_m: 0.634,
+        terrain: Terrain::new(7, 0.01).unwrap(),
+        realism: only("ground"),
+        detection: Detection::Compression {
+            touchdown_m: 0.002,
+            liftoff_m: 0.0005,
+        },
+    };
+    let r = run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap();
+    assert_eq!(r.hops.len(), SCHEDULE.len());
+    assert_eq!((r.stalled_at, r.fallbacks()), (None, 0), "{r:?}");
+    let ideal = run(ControllerKind::FfEfl, Realism::IDEAL);
+    assert_ne!(r.ae_pct(), ideal.ae_pct());
+    assert!(r.ae_pct() < 5.0, "{} %", r.ae_pct());
 }

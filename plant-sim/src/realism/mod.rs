@@ -1,6 +1,7 @@
 //! The robot as it is, around the plant: the drive's current loop, sensing as the drive does it,
 //! the bus's timing, and the robot's own mechanics off the ones the controller believes (spring,
-//! rest length, foot mass, and the carriage's static, Stribeck and asymmetric friction).
+//! rest length, foot mass, and the carriage's static, Stribeck and asymmetric friction) and the
+//! compliant floor under the foot.
 //!
 //! [`Realism`] is one robot's effects, as numbers (a profile file gives them, a range draws
 //! them: [`profile`]). [`RealRobot`] wraps the [`crate::Plant`] with them: the controller
@@ -18,6 +19,7 @@ mod robot;
 pub mod sensing;
 pub mod timing;
 
+pub use crate::ground::GroundContact;
 pub use drive::{CurrentLoop, DriveEffects};
 pub use profile::{Drawn, Profile, ProfileError};
 pub use robot::RealRobot;
@@ -34,6 +36,7 @@ pub struct Realism {
     pub sensing: SensingEffects,
     pub timing: TimingEffects,
     pub plant: TruePlant,
+    pub ground: GroundEffects,
     /// The drive's own loop rate: the current loop and the encoder PLL run at it, and the plant
     /// is stepped at it (ODrive v3: 8 kHz).
     pub drive_rate_hz: f64,
@@ -88,6 +91,34 @@ impl TruePlant {
     }
 }
 
+/// The floor under the foot: compliant (a Kelvin–Voigt spring and damper, the foot with its own
+/// mass on it) or, off, the model's rigid ground (the foot stops dead at touchdown).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundEffects {
+    pub enabled: bool,
+    /// The foot pad on the floor: normal force per metre of penetration.
+    pub stiffness_n_per_m: f64,
+    /// Normal force per m/s of penetration rate.
+    pub damping_n_s_per_m: f64,
+}
+
+impl GroundEffects {
+    /// The rigid ground (also what a profile without `[ground]` gives).
+    pub const RIGID: GroundEffects = GroundEffects {
+        enabled: false,
+        stiffness_n_per_m: 1e5,
+        damping_n_s_per_m: 0.0,
+    };
+
+    /// The compliant floor, `None` when the ground is rigid.
+    pub fn contact(&self) -> Option<GroundContact> {
+        self.enabled.then_some(GroundContact {
+            stiffness_n_per_m: self.stiffness_n_per_m,
+            damping_n_s_per_m: self.damping_n_s_per_m,
+        })
+    }
+}
+
 impl Realism {
     /// Every effect off: the plant is the controller's own model.
     pub const IDEAL: Realism = Realism {
@@ -95,13 +126,21 @@ impl Realism {
         sensing: SensingEffects::IDEAL,
         timing: TimingEffects::IDEAL,
         plant: TruePlant::IDEAL,
+        ground: GroundEffects::RIGID,
         drive_rate_hz: 8000.0,
         seed: 1,
     };
 
     /// No effect is on.
     pub fn is_ideal(&self) -> bool {
-        !(self.drive.enabled || self.sensing.enabled || self.timing.enabled || self.plant.enabled)
+        let on = [
+            self.drive.enabled,
+            self.sensing.enabled,
+            self.timing.enabled,
+            self.plant.enabled,
+            self.ground.enabled,
+        ];
+        !on.contains(&true)
     }
 
     /// The robot the plant integrates: `believed` with the true mechanics of [`TruePlant`].

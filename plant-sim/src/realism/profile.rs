@@ -6,7 +6,7 @@
 use super::drive::DriveEffects;
 use super::sensing::{MAX_AGE_STEPS, SensingEffects};
 use super::timing::{MAX_IN_FLIGHT, TimingEffects};
-use super::{Realism, TruePlant};
+use super::{GroundEffects, Realism, TruePlant};
 use config_check::rules::{number, require};
 use config_check::{Broken, ConfigError, Ranged, Rule, Schema, check};
 use rand::Rng;
@@ -38,6 +38,8 @@ pub struct Profile {
     pub sensing: SensingSection,
     pub timing: TimingSection,
     pub plant: PlantSection,
+    /// The floor under the foot; without the section the model's rigid ground.
+    pub ground: Option<GroundSection>,
 }
 
 /// A profile section: `enabled` and one ranged number per field of its effects (`$effects`, whose
@@ -76,6 +78,10 @@ section!(TimingSection => TimingEffects, "timing" {
 section!(PlantSection => TruePlant, "plant" {
     spring_k_ratio, rest_length_offset_m, foot_mass_ratio, static_friction_ratio,
     stribeck_velocity_m_per_s, coulomb_asymmetry_ratio,
+});
+
+section!(GroundSection => GroundEffects, "ground" {
+    stiffness_n_per_m, damping_n_s_per_m,
 });
 
 /// Longest command latency with its jitter, in control periods of 1 ms at 8 kHz: the command
@@ -159,6 +165,9 @@ impl Profile {
             sensing: self.sensing.resolve(pick),
             timing: self.timing.resolve(pick),
             plant: self.plant.resolve(pick),
+            ground: self
+                .ground
+                .map_or(GroundEffects::RIGID, |g| g.resolve(pick)),
             drive_rate_hz: self.drive_rate_hz,
             seed: self.seed,
         }
@@ -209,6 +218,12 @@ impl Profile {
         ];
         for (key, r) in positive {
             r.check(key, Rule::Positive)?;
+        }
+        if let Some(g) = &self.ground {
+            g.stiffness_n_per_m
+                .check("ground.stiffness_n_per_m", Rule::Positive)?;
+            g.damping_n_s_per_m
+                .check("ground.damping_n_s_per_m", Rule::NonNegative)?;
         }
         for (key, r) in non_negative {
             r.check(key, Rule::NonNegative)?;
@@ -277,7 +292,26 @@ mod tests {
         assert!(Profile::ideal().nominal().is_ideal());
         let robot = Profile::robot().nominal();
         assert!(robot.drive.enabled && robot.sensing.enabled && robot.timing.enabled);
-        assert!(robot.plant.enabled);
+        assert!(robot.plant.enabled && robot.ground.enabled);
+        assert!(!Profile::ideal().nominal().ground.enabled);
+    }
+
+    /// A profile written before the floor was modelled, without `[ground]`, reads as the rigid
+    /// ground.
+    #[test]
+    fn a_profile_without_a_ground_section_has_the_rigid_ground() {
+        let start = ROBOT_TOML.find("\n[ground]").unwrap();
+        let p = Profile::from_toml_str(&ROBOT_TOML[..start], "robot.toml").unwrap();
+        let r = p.nominal();
+        assert_eq!(r.ground, GroundEffects::RIGID);
+        assert_eq!(r.ground.contact(), None);
+        assert_eq!(
+            Realism {
+                ground: Profile::robot().nominal().ground,
+                ..r
+            },
+            Profile::robot().nominal()
+        );
     }
 
     #[test]
@@ -348,6 +382,26 @@ mod tests {
                 "screw_efficiency = { nominal = 0.9",
                 "screw_efficiency = { nominal = [0.9]",
                 "`drive.screw_efficiency`",
+            ),
+            (
+                "stiffness_n_per_m = { nominal = 1.5e5",
+                "stiffness_n_per_m = { nominal = -1.5e5",
+                "`ground.stiffness_n_per_m`",
+            ),
+            (
+                "damping_n_s_per_m = { nominal = 150.0",
+                "damping_n_s_per_m = { nominal = nan",
+                "`ground.damping_n_s_per_m`",
+            ),
+            (
+                "damping_n_s_per_m",
+                "damping_n_per_m",
+                "`ground.damping_n_s_per_m`",
+            ),
+            (
+                "[ground]\nenabled = true",
+                "[ground]\nenabled = 1",
+                "`ground.enabled`",
             ),
         ] {
             let e = error_of(from, to);

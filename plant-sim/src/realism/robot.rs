@@ -43,6 +43,9 @@ impl RealRobot {
         let truth = realism.true_config(believed);
         let mut plant = Plant::from_config(&truth, terrain, start_apex_m)?;
         plant.set_carriage_friction(realism.plant.carriage_friction(truth.model.f1_n));
+        if let Some(floor) = realism.ground.contact() {
+            plant.set_ground_contact(floor)?;
+        }
         Ok(RealRobot::around(plant, realism, believed.model.l0_m))
     }
 
