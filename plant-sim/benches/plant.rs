@@ -1,5 +1,6 @@
 //! Speed of the numerical plant: one 1 ms control period of `Plant::advance` (10 RK4 steps plus
-//! events), one numerical stance, one whole numerical hop.
+//! events), on the rigid ground and on a compliant floor, one numerical stance, one whole
+//! numerical hop.
 
 #![allow(clippy::unwrap_used)] // benchmarks may unwrap: a panic is the failure report
 
@@ -7,7 +8,7 @@ use std::hint::black_box;
 
 use control::ModelParams;
 use criterion::{Criterion, criterion_group, criterion_main};
-use plant_sim::{Phase, Plant, Terrain, hop, simulate_stance};
+use plant_sim::{GroundContact, Phase, Plant, Terrain, hop, simulate_stance};
 
 const P: ModelParams = ModelParams::HOPPER_C;
 
@@ -21,6 +22,24 @@ fn bench_plant(c: &mut Criterion) {
                 0.0
             };
             black_box(plant.advance(black_box(u), 1e-3))
+        })
+    });
+    // The same on robot.toml's compliant floor (kg 1.5e5 N/m, cg 150 N·s/m).
+    let mut on_floor = Plant::new(P, Terrain::new(1, 0.01).unwrap(), 0.7).unwrap();
+    on_floor
+        .set_ground_contact(GroundContact {
+            stiffness_n_per_m: 1.5e5,
+            damping_n_s_per_m: 150.0,
+        })
+        .unwrap();
+    c.bench_function("plant_advance_1ms_ground", |b| {
+        b.iter(|| {
+            let u = if on_floor.state().phase == Phase::Stance {
+                6.0
+            } else {
+                0.0
+            };
+            black_box(on_floor.advance(black_box(u), 1e-3))
         })
     });
     let td = [0.0, P.l0_m, 0.0, -1.7];

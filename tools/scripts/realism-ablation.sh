@@ -45,7 +45,9 @@ print(f'{d[\"ae_pct\"]:.3g} / {d[\"sse\"]:.3g}{fb}')"
 
 echo "| effects on | FF: AE % / SSE | EFL: AE % / SSE | FF+EFL: AE % / SSE |"
 echo "|---|---|---|---|"
-for row in "none:" "drive:drive" "sensing:sensing" "timing:timing" "plant:plant" "all:drive sensing timing plant"; do
+rows=("none:" "drive:drive" "sensing:sensing" "timing:timing" "plant:plant" "ground:ground"
+    "all:drive sensing timing plant ground")
+for row in "${rows[@]}"; do
     name=${row%%:*}
     only "$tmp/p.toml" "${row#*:}"
     printf '| %s |' "$name"

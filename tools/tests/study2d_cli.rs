@@ -67,38 +67,53 @@ fn a_bad_config_is_refused_with_exit_code_2() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `--realism`: the idealised profile is the planar study itself; on the robot profile the
-/// planar hopper does far worse (it nearly stops: the leg drive's lagged velocity).
+/// `--realism`: the idealised profile is the planar study itself; the robot profile is refused
+/// while its compliant floor is on (the planar plant has the rigid contact only, and says so);
+/// with the floor off the planar hopper does far worse (it nearly stops: the leg drive's lagged
+/// velocity).
 #[test]
 fn the_planar_study_on_a_realism_profile() {
-    let run = |name: &str, realism: Option<&str>| -> serde_json::Value {
+    let profile = |r: &str| format!("{}/../config/realism/{r}", env!("CARGO_MANIFEST_DIR"));
+    let study = |name: &str, realism: Option<&str>| {
         let dir = out_dir(name);
         let mut c = hopper();
         c.args(["study", "2d", "--json", "--out"]).arg(&dir);
         if let Some(r) = realism {
-            c.args([
-                "--realism",
-                &format!("{}/../config/realism/{r}", env!("CARGO_MANIFEST_DIR")),
-            ]);
+            c.args(["--realism", r]);
         }
         let out = c.output().unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        out
+    };
+    let run = |name: &str, realism: Option<&str>| -> serde_json::Value {
+        let out = study(name, realism);
         assert!(
             out.status.success(),
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let _ = std::fs::remove_dir_all(&dir);
         let stdout = String::from_utf8(out.stdout).unwrap();
         serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
     };
+    let refused = study("floor", Some(&profile("robot.toml")));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(stderr.contains("rigid ground contact only"), "{stderr}");
+    let text = std::fs::read_to_string(profile("robot.toml")).unwrap();
+    let floor_on = "[ground]\nenabled = true";
+    assert!(text.contains(floor_on));
+    let rigid = out_dir("rigid-floor.toml");
+    std::fs::write(&rigid, text.replace(floor_on, "[ground]\nenabled = false")).unwrap();
+
     let plain = run("plain", None);
-    let ideal = run("ideal", Some("ideal.toml"));
+    let ideal = run("ideal", Some(&profile("ideal.toml")));
     assert_eq!(plain["ae_pct"], ideal["ae_pct"], "{plain} vs {ideal}");
     assert_eq!(
         plain["mean_forward_speed_m_s"],
         ideal["mean_forward_speed_m_s"]
     );
-    let robot = run("robot", Some("robot.toml"));
+    let robot = run("robot", rigid.to_str());
+    let _ = std::fs::remove_file(&rigid);
     assert!(
         robot["ae_pct"].as_f64().unwrap() > 10.0 * plain["ae_pct"].as_f64().unwrap(),
         "{robot}"
