@@ -147,11 +147,7 @@ impl GroundField {
         let p = &self.rigid.p;
         let (ms, mf, m) = self.masses();
         let n = self.normal_n(x);
-        let f2_sign = match self.rigid.mode.leg {
-            LegMode::Extend => 1.0,
-            LegMode::Compress => -1.0,
-            LegMode::Stuck | LegMode::AtStop => 0.0,
-        };
+        let f2_sign = self.rigid.mode.leg.sliding_sign();
         if f2_sign != 0.0 {
             // Friction on the body (its reaction on the foot): the rigid field's flows.
             let friction = -p.b2_n_s_per_m * x[DY] - f2_sign * p.f2_n;

@@ -101,6 +101,16 @@ impl CarriageMode {
 }
 
 impl LegMode {
+    /// The direction the leg slides in (+1 extending, −1 compressing), 0 while it is held
+    /// (stuck, or on its stop).
+    pub(crate) fn sliding_sign(self) -> f64 {
+        match self {
+            LegMode::Extend => 1.0,
+            LegMode::Compress => -1.0,
+            LegMode::Stuck | LegMode::AtStop => 0.0,
+        }
+    }
+
     pub const ALL: [LegMode; 4] = [
         LegMode::Compress,
         LegMode::Extend,
