@@ -197,3 +197,39 @@ fn a_bad_floor_or_the_planar_robot_is_refused() {
         "{e}"
     );
 }
+
+/// Without damping the floor dissipates nothing: the foot bounces on it elastically, the robot
+/// pushes off it with the rod on its stop (the floor's spring still pressed when the rod arrives)
+/// and leaves it at zero compression; the floor's account stays at 0 and the ledger closes.
+#[test]
+fn an_undamped_floor_dissipates_nothing_and_pushes_the_robot_off() {
+    let mut plant = on_floor(0.7, floor(1e5, 0.0));
+    let e0 = plant.energy().total_j();
+    let (mut pushed_off, mut liftoffs, mut worst_j) = (false, 0, 0.0f64);
+    run(&mut plant, 6.0, 2.0, 1e-4, |pl, events| {
+        let (s, f) = (pl.state(), pl.floor().unwrap());
+        pushed_off |= s.leg == Some(plant_sim::LegMode::AtStop) && f.normal_n > 0.0;
+        if events
+            .iter()
+            .any(|e| matches!(e, PlantEvent::Liftoff { .. }))
+        {
+            liftoffs += 1;
+            assert!(
+                f.compression_m.abs() < 1e-12,
+                "left at {} m",
+                f.compression_m
+            );
+        }
+        worst_j = worst_j.max((pl.energy().total_j() - e0).abs());
+    });
+    assert!(
+        pushed_off && liftoffs >= 2,
+        "pushed off {pushed_off}, {liftoffs} lift-offs"
+    );
+    assert!(
+        plant.energy().ground_damping_j.abs() < 1e-9,
+        "{:?}",
+        plant.energy()
+    );
+    assert!(worst_j < 1e-5, "the ledger drifts {worst_j} J");
+}
