@@ -32,7 +32,8 @@ pub(crate) const NG: usize = N + 4;
 pub(crate) type GroundState = [f64; NG];
 
 /// The internal step is cut so that ω·h stays at most this, ω = √(kg/mf) + cg/mf the foot's
-/// fastest rate on the floor (RK4 resolves it to far below the ledger's 1e-6 J there).
+/// fastest rate on the floor, so that RK4 resolves the foot on the floor as well as the
+/// default step resolves the stance (robot.toml's floor needs no cut: ω·1e-4 s ≈ 0.06).
 const MAX_FLOOR_RATE_STEP: f64 = 0.1;
 
 /// A Kelvin–Voigt floor under the foot.
@@ -57,9 +58,8 @@ impl GroundContact {
         Ok(())
     }
 
-    /// The surface's recovery rate kg/cg once the foot has left it (infinite without damping:
-    /// the surface is back at once, and it is never left pressed, since N = kg·p reaches 0 at
-    /// p = 0).
+    /// ṡ = −(kg/cg)·s: the surface at depth `s_m` recovering once the foot has left it. Without
+    /// damping it is never left pressed (N = kg·p reaches 0 at p = 0), so s stays 0.
     fn recovery(&self, s_m: f64) -> f64 {
         if self.damping_n_s_per_m > 0.0 {
             -self.stiffness_n_per_m / self.damping_n_s_per_m * s_m
@@ -149,7 +149,8 @@ impl GroundField {
         let n = self.normal_n(x);
         let f2_sign = self.rigid.mode.leg.sliding_sign();
         if f2_sign != 0.0 {
-            // Friction on the body (its reaction on the foot): the rigid field's flows.
+            // The leg's friction on the body, its reaction on the foot; its work on L̇ is the
+            // rigid field's b2 and f2 flows.
             let friction = -p.b2_n_s_per_m * x[DY] - f2_sign * p.f2_n;
             let spring = self.spring_n(x);
             d[DY] = (spring - ms / m * n + friction) * m / (ms * mf);
