@@ -10,10 +10,11 @@ use launcher::StackSpec;
 use std::time::Duration;
 
 /// The stack with hopper-sim on config/realism/robot.toml (the drives' current loop, their PLL
-/// estimates of counted positions, the bus's latency and losses, the carriage's static friction)
+/// estimates of counted positions, the bus's latency and losses, the carriage's static friction,
+/// the compliant floor)
 /// against the in-process study on the same profile: the same robot and the same pipeline, so
 /// the first hops agree to a tenth of a millimetre. The AE over 30 hops does not agree within the
-/// 0.1 pp the realism issue asks for (measured 44.8 % against 37.7 %; docs/realism.md): on this
+/// 0.1 pp the realism issue asks for (measured 62.9 % against 58.5 %; docs/realism.md): on this
 /// robot FF+EFL feeds back a lagged velocity and amplifies each hop's small difference (f32
 /// frames, the plan's table) instead of damping it, so the runs drift apart after a few hops.
 #[test]
