@@ -246,8 +246,9 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), Cli
     Ok((spec, configs.model))
 }
 
-/// Which robot the run drives: the simulated one with its realism profile, or the real one.
-fn robot_line(spec: &StackSpec) -> String {
+/// Which robot the run drives: the simulated one with its realism profile (a planar one on the
+/// rigid ground, said), or the real one.
+fn robot_line(spec: &StackSpec, planar: bool) -> String {
     if !spec.start_sim {
         return "the real robot".into();
     }
@@ -257,7 +258,15 @@ fn robot_line(spec: &StackSpec) -> String {
         .map_or(plant_sim::realism::DEFAULT_PROFILE.into(), |p| {
             p.display().to_string()
         });
-    format!("simulated robot, realism profile {profile}")
+    let rigid = planar
+        && plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
+            .is_ok_and(|r| r.for_planar().1.is_some());
+    let ground = if rigid {
+        format!(" ({})", plant_sim::realism::PLANAR_RIGID_GROUND)
+    } else {
+        String::new()
+    };
+    format!("simulated robot, realism profile {profile}{ground}")
 }
 
 /// `--realism`, read and checked before anything starts (hopper-sim reads it again).
@@ -504,7 +513,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
         spec.bus,
         want,
         args.controller,
-        robot_line(&spec)
+        robot_line(&spec, model.planar.is_some())
     );
     let mut stack = Stack::start(&spec, &bins).map_err(|e| CliError::Runtime(e.to_string()))?;
     let ending = hop(&mut stack, want, timeout);

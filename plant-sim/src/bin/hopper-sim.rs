@@ -142,8 +142,15 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     };
     let bad_plant =
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
-    let realism =
+    let mut realism =
         Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
+    if model.planar.is_some() {
+        let (rigid, notice) = realism.for_planar();
+        if let Some(notice) = notice {
+            eprintln!("hopper-sim: {notice}");
+        }
+        realism = rigid;
+    }
     let robot = RealRobot::new(&model, &realism, terrain, args.start_apex_m).map_err(bad_plant)?;
     let emulator = Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
