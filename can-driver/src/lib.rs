@@ -4,12 +4,15 @@
 //!   `shm:<name>` (shared memory between processes) from the name in config or on the command line.
 //! - [`cansimple`]: ODrive's CANSimple messages, unit conversion and the node map.
 //! - [`candump`]: can-utils' candump log format, both ways.
+//! - [`link_kind`]: what kind of interface a SocketCAN name is (`vcan`, `can`, …), asked of the
+//!   kernel.
 
 pub mod bus;
 pub mod candump;
 pub mod cansimple;
 pub mod frame;
 pub mod layout;
+pub mod link_kind;
 pub mod shm;
 #[cfg(target_os = "linux")]
 pub mod socketcan_bus;

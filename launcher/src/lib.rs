@@ -3,12 +3,15 @@
 //! multi-process tests in `tests/`. Each child is a `proc_rt::child::ChildProcess` (own process
 //! group, PR_SET_PDEATHSIG, SIGTERM then SIGKILL, output collected).
 //!
+//! - [`arming`]: what the kernel says a bus is, and what a real bus may get (no simulator, no
+//!   `--allow-non-rt`, `--arm` only on a person's intent);
 //! - [`binaries`]: where the executables are found, and the command that builds them;
 //! - [`hops`]: plans, stances and apexes joined into hop records, AE as the in-process study;
 //! - [`collector`]: the launcher's iceoryx2 subscribers feeding the hop book;
 //! - [`config`]: a relaxed daemon config for machines that stall;
 //! - [`stack`]: start the three, wait for hops, stop, and the run's report.
 
+pub mod arming;
 pub mod binaries;
 pub mod collector;
 pub mod config;

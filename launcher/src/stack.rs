@@ -5,13 +5,16 @@
 //! hopper-sim (waited for until it is on the bus; its plant only moves on commands) and hopperd;
 //! in real time hopperd first (waited for until its first state sample arrives) and then
 //! hopper-sim, whose plant starts falling at once: hopperd, already running, arms on the first
-//! estimates (`--arm`) and so sees the first touchdown. Stop order: hopperd first (it sends zero current and
+//! estimates (`--arm`) and so sees the first touchdown. On a real bus (asked of the kernel,
+//! [`crate::arming`]) there is no simulator, hopperd keeps its real-time checks, and it gets
+//! `--arm` only on a person's intent. Stop order: hopperd first (it sends zero current and
 //! idles the drives), then the planner, then the simulator; each gets SIGTERM, then SIGKILL after
 //! [`STOP_GRACE`].
 //!
 //! The children inherit this process's environment, so they share its `HOPPER_IPC_PREFIX`
 //! namespace; give the bus a name of its own (`shm:<unique>`) for runs side by side.
 
+use crate::arming::{Arming, BusKindError, HopperdRights, Refusal};
 use crate::binaries::Binaries;
 use crate::collector::{Collector, ReceiveError};
 use crate::hops::{Hop, ae_pct};
@@ -59,7 +62,14 @@ pub struct StackSpec {
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,
     pub start_planner: bool,
-    /// Extra arguments for hopperd (`--allow-non-rt` is always given; add more here).
+    /// How hopperd is armed: [`Arming::Auto`] (it arms itself once every node is heard) on
+    /// simulated buses; on a real bus only [`Arming::Off`] or a person's [`Arming::Operator`]
+    /// (see [`crate::arming`]).
+    pub arming: Arming,
+    /// hopperd's `--allow-non-rt` (run without SCHED_FIFO/mlockall when the rights are missing):
+    /// for simulations on machines without the rights; refused on a real bus.
+    pub allow_non_rt: bool,
+    /// Extra arguments for hopperd.
     pub hopperd_args: Vec<String>,
     /// SCHED_FIFO priorities for hopper-sim and hopper-planner (`--rt-priority`), for real-time
     /// runs on a loaded machine; see [`rt_priorities_allowed`].
@@ -97,6 +107,8 @@ impl StackSpec {
             realism: None,
             start_sim: true,
             start_planner: true,
+            arming: Arming::Auto,
+            allow_non_rt: true,
             hopperd_args: Vec::new(),
             sim_rt_priority: None,
             planner_rt_priority,
@@ -121,6 +133,10 @@ impl StackSpec {
 pub enum LaunchError {
     #[error("{0}")]
     Config(String),
+    #[error(transparent)]
+    BusKind(#[from] BusKindError),
+    #[error(transparent)]
+    Refused(#[from] Refusal),
     #[error(
         "a hopperd already publishes on {service} in this IPC namespace (HOPPER_IPC_PREFIX = {prefix:?}): \
          stop it, or start this stack under another HOPPER_IPC_PREFIX"
@@ -167,6 +183,7 @@ pub struct Stack {
     spec: StackSpec,
     collector: Collector,
     kind: ControllerKind,
+    rights: HopperdRights,
     sim: Option<ChildProcess>,
     planner: Option<ChildProcess>,
     hopperd: Option<ChildProcess>,
@@ -238,7 +255,17 @@ fn arg(v: &str) -> String {
 
 impl Stack {
     /// Starts the stack of `spec` from `bins` (see the module docs).
+    /// A real bus (asked of the kernel) gets no simulator, no `--allow-non-rt` and no `--arm`
+    /// without a person's intent ([`crate::arming::decide`]): refused before anything starts.
     pub fn start(spec: &StackSpec, bins: &Binaries) -> Result<Self, LaunchError> {
+        let bus_kind = crate::arming::kernel_bus_kind(&spec.bus)?;
+        let rights = crate::arming::decide(
+            &spec.bus,
+            &bus_kind,
+            spec.start_sim,
+            spec.allow_non_rt,
+            spec.arming,
+        )?;
         let cfg = configs(spec)?;
         let collector = Collector::open(cfg.l0_m)?;
         if collector.state_publishers() > 0 {
@@ -252,6 +279,7 @@ impl Stack {
             spec: spec.clone(),
             collector,
             kind: cfg.kind,
+            rights,
             sim: None,
             planner: None,
             hopperd: None,
@@ -355,12 +383,16 @@ impl Stack {
         let mut args = vec![
             arg("--bus"),
             s.bus.clone(),
-            arg("--arm"),
-            arg("--allow-non-rt"),
             arg("--stats-json"),
             arg("--controller"),
             arg(self.kind.name()),
         ];
+        if self.rights.arm {
+            args.push(arg("--arm"));
+        }
+        if self.rights.allow_non_rt {
+            args.push(arg("--allow-non-rt"));
+        }
         if s.timing == Timing::Lockstep {
             args.push(arg("--lockstep"));
         }
