@@ -9,6 +9,7 @@ mod cli_error;
 mod cmd_cmd;
 mod config_load;
 mod diag;
+mod hw_cmd;
 mod log_cmd;
 mod model_cmd;
 mod replay_cmd;
@@ -51,6 +52,8 @@ enum Command {
     Replay(replay_cmd::ReplayArgs),
     /// Send hopperd a command (arm, disarm, reset, apex H) and print its answer.
     Cmd(cmd_cmd::CmdArgs),
+    /// The drives on the bus: `hw check` lists each configured node, PASS or FAIL, before arming.
+    Hw(hw_cmd::HwArgs),
 }
 
 fn main() -> ExitCode {
@@ -65,6 +68,7 @@ fn main() -> ExitCode {
         Command::Log(args) => log_cmd::run(args),
         Command::Replay(args) => replay_cmd::run(args),
         Command::Cmd(args) => cmd_cmd::run(args),
+        Command::Hw(args) => hw_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

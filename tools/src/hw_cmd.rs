@@ -1,0 +1,110 @@
+//! `hopper hw check`: listen to the bus and say, node by node, whether each configured drive is
+//! there, healthy and idle, before anything is armed (see [`check`] for the rules). It sends
+//! nothing. Exit 0 when every node passes, 1 when one fails, 2 for bad input.
+
+use crate::cli_error::CliError;
+use can_driver::layout::CanLayout;
+use clap::{Args, Subcommand};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[path = "hw/check.rs"]
+pub mod check;
+
+#[derive(Debug, Args)]
+pub struct HwArgs {
+    #[command(subcommand)]
+    command: HwCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum HwCommand {
+    /// Listen to each configured drive (heartbeat, axis state, errors, encoder rate) and print
+    /// PASS/FAIL per node; sends nothing.
+    Check(CheckArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// Bus: `can0`, `vcan0`, `shm:<name>` (default: bus.spec of the hopperd config).
+    #[arg(long)]
+    pub bus: Option<String>,
+    /// A hopperd config (config/hopperd.toml): its CAN layout names the nodes and rates;
+    /// default: the embedded configs.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// How long to listen, in seconds (at least two heartbeat periods).
+    #[arg(long, default_value_t = 1.0)]
+    pub listen_s: f64,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: HwArgs) -> Result<(), CliError> {
+    match args.command {
+        HwCommand::Check(a) => run_check(&a),
+    }
+}
+
+/// The layout and bus `--config`/`--bus` name.
+fn layout_and_bus(args: &CheckArgs) -> Result<(CanLayout, String), CliError> {
+    let s =
+        stack_config::load(args.config.as_deref()).map_err(|e| CliError::Input(e.to_string()))?;
+    let bus = args.bus.clone().unwrap_or(s.daemon.bus.spec.clone());
+    bus.parse::<can_driver::BusSpec>()
+        .map_err(|e| CliError::Input(format!("--bus: {e}")))?;
+    Ok((s.can, bus))
+}
+
+/// `--listen-s`, checked against the layout's heartbeat period.
+fn window(listen_s: f64, layout: &CanLayout) -> Result<Duration, CliError> {
+    let least = 2.0 * layout.timing.heartbeat_period_s;
+    if !(listen_s.is_finite() && (least..=600.0).contains(&listen_s)) {
+        return Err(CliError::Input(format!(
+            "--listen-s must be between {least} s (two heartbeat periods) and 600 s, got {listen_s}"
+        )));
+    }
+    Ok(Duration::from_secs_f64(listen_s))
+}
+
+/// Listens on `bus` for `window` as one more node and tallies what the layout's nodes sent.
+pub fn listen(bus: &str, layout: &CanLayout, window: Duration) -> Result<check::Heard, CliError> {
+    let mut node = can_driver::open_bus(bus).map_err(|e| CliError::Runtime(e.to_string()))?;
+    check::listen(node.as_mut(), layout, window).map_err(|e| CliError::Runtime(e.to_string()))
+}
+
+fn run_check(args: &CheckArgs) -> Result<(), CliError> {
+    launcher::quiet_ipc_logs();
+    let (layout, bus) = layout_and_bus(args)?;
+    let window = window(args.listen_s, &layout)?;
+    if !args.json {
+        eprintln!(
+            "hopper hw check: listening on {bus} for {:.1} s (nothing is sent)",
+            window.as_secs_f64()
+        );
+    }
+    let heard = listen(&bus, &layout, window)?;
+    let want = check::Expected::of(&layout);
+    if args.json {
+        println!("{}", heard.to_json(want));
+    } else {
+        for line in heard.lines(want) {
+            println!("{line}");
+        }
+        println!("firmware version: not queried (Get_Version is not in the codec yet)");
+    }
+    if heard.passed(want) {
+        Ok(())
+    } else {
+        Err(CliError::Runtime(format!(
+            "hw check on {bus}: {} of {} nodes failed",
+            heard
+                .nodes
+                .iter()
+                .filter(|n| !n.problems(heard.window_s, want).is_empty())
+                .count(),
+            heard.nodes.len()
+        )))
+    }
+}
