@@ -17,14 +17,17 @@
 //! the simulated drive watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is
 //! silent, but the watchdog runs on the wall clock: a loaded machine's stall of 50 ms would trip
 //! it) and, in real time, an encoder staleness of 50 cycles instead of 5 (a stall is then seen in
-//! the wake-up latency and deadline misses instead of ending the run); on can0 the configs are
-//! used as they are. Run from cargo (`CARGO` is set), it first runs
+//! the wake-up latency and deadline misses instead of ending the run); on a real bus the configs
+//! are used as they are. A real bus is any SocketCAN interface the kernel does not call vcan
+//! (launcher::arming): no simulator, no `--allow-non-rt`, the drives checked first and armed
+//! only with `--arm` or `arm` typed at the terminal (run/robot.rs). Run from cargo (`CARGO` is set), it first runs
 //! `cargo build -p plant-sim -p daemon -p planner --bins` in the same profile so the three
 //! executables exist and are current (≈ 1 s when they are); otherwise it looks for them
 //! (launcher::binaries) and, when they are missing, says which command builds them.
 
 use crate::cli_error::CliError;
 use clap::Args;
+use launcher::arming::{Arming, BusKind};
 use control::HopperConfig;
 use control::controller::ControllerKind;
 use launcher::binaries::{BUILD_COMMAND, Binaries};
@@ -38,12 +41,21 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use studies::schedule::{BUILT_IN, Schedule};
 
+#[path = "run/robot.rs"]
+mod robot;
+
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Bus: `shm:<name>` (default `shm:hopper-run-<pid>`), `vcan0`, or `can0` (the robot: no
-    /// simulator is started, real time only).
+    /// Bus: `shm:<name>` (default `shm:hopper-run-<pid>`), a vcan interface (the simulator on
+    /// SocketCAN), or a real CAN interface (any the kernel does not call vcan: the robot; no
+    /// simulator, real time only, the drives checked first and armed only with --arm or a
+    /// confirmation typed at the terminal).
     #[arg(long)]
     pub bus: Option<String>,
+    /// On a real bus: arm the drives once they passed the hw check, without asking. Without it
+    /// hopper run asks at a terminal, and refuses when there is none.
+    #[arg(long)]
+    pub arm: bool,
     /// A hopperd config (config/hopperd.toml, config/hopperd-2d.toml: used as it is, the
     /// simulator takes the model and CAN files it names) or a model config (config/hopper-c.toml,
     /// config/hopper-2d.toml: run on the embedded hopperd and CAN configs, the planar layout for
@@ -70,7 +82,7 @@ pub struct RunArgs {
     pub seed: Option<u64>,
     /// The simulated robot's realism profile (config/realism/robot.toml: current loop, encoder
     /// counts and PLL, bus latency and losses, mechanics off nominal), checked here and given to
-    /// hopper-sim; default: none, the model itself. Not with can0 (the robot is real).
+    /// hopper-sim; default: none, the model itself. Not on a real bus (the robot is real).
     #[arg(long, value_name = "FILE")]
     pub realism: Option<PathBuf>,
     /// Give up when the hops are not made within this many seconds (default: 60 + 2 per hop).
@@ -185,29 +197,30 @@ fn is_model_config(text: &str) -> bool {
         .is_ok_and(|t| t.contains_key("model") && !t.contains_key("rt"))
 }
 
-/// The schedule file for hopperd and its start apex: the one given, or the embedded study
+/// The schedule file for hopperd and the schedule: the one given, or the embedded study
 /// schedule written to `scratch`.
 fn schedule(
     args: &RunArgs,
     model: &HopperConfig,
     scratch: &Path,
-) -> Result<(PathBuf, f64), CliError> {
+) -> Result<(PathBuf, Schedule), CliError> {
     let (l0, terrain) = (model.model.l0_m, model.sim.terrain_amplitude_m);
     if let Some(p) = &args.schedule {
         let s = Schedule::load(Some(p), l0, terrain)?;
-        return Ok((p.clone(), s.initial_apex_m));
+        return Ok((p.clone(), s));
     }
     let s = Schedule::parse(BUILT_IN, "the embedded config/study-apex.toml", l0, terrain)?;
     let path = scratch.join("study-apex.toml");
     std::fs::write(&path, BUILT_IN)
         .map_err(|e| CliError::Runtime(format!("cannot write {}: {e}", path.display())))?;
-    Ok((path, s.initial_apex_m))
+    Ok((path, s))
 }
 
 fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
     if on_robot && args.lockstep {
         return Err(CliError::Input(
-            "--lockstep needs the simulator, which is never started on can0: use --realtime".into(),
+            "--lockstep needs the simulator, which is never started on a real bus: use --realtime"
+                .into(),
         ));
     }
     Ok(if args.realtime || on_robot {
@@ -217,19 +230,40 @@ fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
     })
 }
 
-/// The stack to start, and the model it runs (for the summary).
-fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), CliError> {
+/// The stack to start, the model it runs (for the summary), the schedule's targets and what
+/// the kernel says the bus is.
+struct Plan {
+    spec: StackSpec,
+    model: HopperConfig,
+    targets_m: Vec<f64>,
+    bus_kind: BusKind,
+}
+
+fn spec(args: &RunArgs, scratch: &Path) -> Result<Plan, CliError> {
     let bus = args
         .bus
         .clone()
         .unwrap_or_else(|| format!("shm:hopper-run-{}", std::process::id()));
-    bus.parse::<can_driver::BusSpec>()
-        .map_err(|e| CliError::Input(format!("--bus: {e}")))?;
-    let on_robot = bus == "can0";
+    // Asked of the kernel, never read from the name (launcher::arming).
+    let bus_kind =
+        launcher::arming::kernel_bus_kind(&bus).map_err(|e| CliError::Input(e.to_string()))?;
+    let on_robot = bus_kind.is_real();
+    match &bus_kind {
+        BusKind::Real { why } if !args.arm && !robot::at_terminal() => {
+            return Err(robot::no_intent(&bus, why));
+        }
+        BusKind::SharedMemory | BusKind::Virtual if args.arm => {
+            return Err(CliError::Input(format!(
+                "--arm is for a real bus; on {bus} (simulated) hopperd arms itself"
+            )));
+        }
+        _ => {}
+    }
     let kind = args.controller;
     let configs = Configs::read(args.config.as_deref())?;
     let model = configs.model;
-    let (schedule, start_apex_m) = schedule(args, &model, scratch)?;
+    let (schedule, sched) = schedule(args, &model, scratch)?;
+    let start_apex_m = sched.initial_apex_m;
     let timing = timing(args, on_robot)?;
     let mut spec = match timing {
         Timing::Realtime => StackSpec::realtime(&bus),
@@ -241,8 +275,53 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), Cli
     spec.start_apex_m = Some(start_apex_m);
     spec.seed = Some(args.seed.unwrap_or(model.sim.seed));
     spec.start_sim = !on_robot;
+    // On a real bus hopperd keeps its real-time checks and starts disarmed until a person
+    // says otherwise (robot::operator_arming).
+    spec.allow_non_rt = !on_robot;
+    if on_robot {
+        spec.arming = Arming::Off;
+    }
     spec.realism = realism(args, on_robot)?;
-    Ok((spec, configs.model))
+    let mut targets_m = sched.apex_m;
+    targets_m.truncate(args.hops as usize);
+    Ok(Plan {
+        spec,
+        model: configs.model,
+        targets_m,
+        bus_kind,
+    })
+}
+
+/// On a real bus: the drives checked (a failing node ends the run) and a person's intent to
+/// arm (robot.rs); elsewhere nothing to do.
+fn arm_on_real_bus(args: &RunArgs, plan: &mut Plan) -> Result<(), CliError> {
+    let BusKind::Real { why } = &plan.bus_kind else {
+        return Ok(());
+    };
+    let bus = plan.spec.bus.clone();
+    let layout = stack_config::load(plan.spec.config.as_deref())
+        .map_err(|e| CliError::Input(e.to_string()))?
+        .can;
+    eprintln!("hopper run: {bus} is a real CAN bus ({why}); checking the drives (nothing is sent)");
+    let heard = crate::hw_cmd::listen(&bus, &layout, std::time::Duration::from_secs(1))?;
+    let expected = crate::hw_cmd::check::Expected::of(&layout);
+    robot::require_healthy(&bus, &heard, expected)?;
+    let briefing = robot::Briefing {
+        bus: &bus,
+        why,
+        heard: &heard,
+        expected,
+        hops: args.hops as usize,
+        targets_m: &plan.targets_m,
+    };
+    let tty = robot::at_terminal();
+    let (mut input, mut output) = (std::io::stdin().lock(), std::io::stderr());
+    let terminal = tty.then_some((
+        &mut input as &mut dyn std::io::BufRead,
+        &mut output as &mut dyn std::io::Write,
+    ));
+    plan.spec.arming = robot::operator_arming(&briefing, args.arm, terminal)?;
+    Ok(())
 }
 
 /// `--realism`, read and checked before anything starts (hopper-sim reads it again).
@@ -252,7 +331,8 @@ fn realism(args: &RunArgs, on_robot: bool) -> Result<Option<PathBuf>, CliError> 
     };
     if on_robot {
         return Err(CliError::Input(
-            "--realism: a realism profile is for the simulated robot; can0 is the real one".into(),
+            "--realism: a realism profile is for the simulated robot; a real bus has the real one"
+                .into(),
         ));
     }
     plant_sim::realism::Profile::load(path).map_err(|e| CliError::Input(e.to_string()))?;
@@ -467,7 +547,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 }
 
 fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
-    let (spec, model) = spec(args, scratch)?;
+    let mut plan = spec(args, scratch)?;
     let want = args.hops as usize;
     let timeout = match args.timeout_s {
         Some(t) if t.is_finite() && t > 0.0 && t < 1e7 => Duration::from_secs_f64(t),
@@ -479,6 +559,8 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
         None => Duration::from_secs_f64(60.0 + 2.0 * want as f64),
     };
     let bins = binaries(args.no_build)?;
+    arm_on_real_bus(args, &mut plan)?;
+    let Plan { spec, model, .. } = plan;
     signals::install().map_err(CliError::Runtime)?;
     eprintln!(
         "hopper run: {} on {}, {} hops, controller {}",
