@@ -70,3 +70,40 @@ fn lockstep_stack_hops_over_vcan0() {
     let hopperd = report.hopperd_stats().unwrap();
     assert_eq!(hopperd["faults"], 0, "{hopperd}");
 }
+
+/// The arming rule on a real kernel (the VM's): vcan0 is virtual, vxcan0 (set up by
+/// tests/vcan/guest-init.sh) is a CAN interface of another kind and so a real bus: the launcher
+/// refuses hopper-sim there, then `--allow-non-rt`, then arming without a person, before it
+/// starts any process.
+#[test]
+fn a_non_vcan_interface_gets_no_simulator_and_no_arming() {
+    if !vcan_or_skip() {
+        return;
+    }
+    use launcher::arming::{Arming, BusKind, Refusal, kernel_bus_kind};
+    use launcher::stack::LaunchError;
+    assert_eq!(kernel_bus_kind(IFACE).unwrap(), BusKind::Virtual);
+    let real = "vxcan0";
+    if !std::path::Path::new("/sys/class/net").join(real).exists() {
+        eprintln!("SKIPPED: no {real} here (tests/vcan/guest-init.sh makes one)");
+        return;
+    }
+    let BusKind::Real { why } = kernel_bus_kind(real).unwrap() else {
+        panic!("{real} taken for a virtual bus");
+    };
+    assert!(why.contains("\"vxcan\""), "{why}");
+    common::namespace("arming");
+    let bins = common::binaries();
+    let refused = |spec: &StackSpec| match launcher::Stack::start(spec, &bins) {
+        Err(LaunchError::Refused(r)) => r,
+        Err(e) => panic!("refused for another reason: {e}"),
+        Ok(_) => panic!("a stack started on {real} with {spec:?}"),
+    };
+    let mut spec = StackSpec::realtime(real);
+    assert!(matches!(refused(&spec), Refusal::SimulatorOnRealBus { .. }));
+    spec.start_sim = false;
+    assert!(matches!(refused(&spec), Refusal::NonRtOnRealBus { .. }));
+    spec.allow_non_rt = false;
+    assert_eq!(spec.arming, Arming::Auto);
+    assert!(matches!(refused(&spec), Refusal::NoArmIntent { .. }));
+}

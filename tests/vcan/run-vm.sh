@@ -157,6 +157,8 @@ PLANNER_BIN=$(executable_of hopper-planner bin <<<"$STACK_BINS_JSON")
 [ -n "$SIM_BIN" ] || die "the stack test needs hopper-sim, which was not built"
 # The result the guest must report for it (next to the socketcan_vcan tests and the benchmark).
 STACK_TEST=stack_lockstep_vcan
+# ... and the arming rule on the guest's kernel: vcan0 virtual, vxcan0 a real bus.
+ARMING_TEST=stack_arming_vxcan
 # The host can list the tests without vcan: these names are the results the guest must report.
 # Ignored tests (the conformance suite's child-process helper, started by its parent) are left out.
 "$TEST_BIN" --list --format terse --ignored 2>/dev/null | sed -n 's/: test$//p' >"$WORK/ignored.list"
@@ -186,6 +188,8 @@ module_load_order() {
     }
     visit can_raw
     visit vcan
+    # vxcan: a CAN interface that is not vcan, which the launcher must treat as a real bus.
+    visit vxcan
 }
 
 # Prints a modinfo field of a (possibly compressed) module.
@@ -301,6 +305,7 @@ fi
 EXPECTED=$(cat "$WORK/tests.list")
 EXPECTED+=$'\n'vcan_benchmark
 EXPECTED+=$'\n'$STACK_TEST
+EXPECTED+=$'\n'$ARMING_TEST
 while IFS= read -r t; do
     [ -n "$t" ] || continue
     result=$(grep -F "HOPPER-VCAN-RESULT $t " "$LOG" | head -n1 || true)
