@@ -71,8 +71,8 @@ fn lockstep_stack_hops_over_vcan0() {
     assert_eq!(hopperd["faults"], 0, "{hopperd}");
 }
 
-/// The arming rule on a real kernel (the VM's): vcan0 is virtual, vxcan0 (set up by
-/// tests/vcan/guest-init.sh) is a CAN interface of another kind and so a real bus: the launcher
+/// The arming rule on a real kernel (the VM's): vcan0 is virtual, rcan0 (a vxcan set up by
+/// tests/vcan/guest-init.sh, named like neither) is a CAN interface of another kind and so a real bus: the launcher
 /// refuses hopper-sim there, then `--allow-non-rt`, then arming without a person, before it
 /// starts any process.
 #[test]
@@ -83,7 +83,7 @@ fn a_non_vcan_interface_gets_no_simulator_and_no_arming() {
     use launcher::arming::{Arming, BusKind, Refusal, kernel_bus_kind};
     use launcher::stack::LaunchError;
     assert_eq!(kernel_bus_kind(IFACE).unwrap(), BusKind::Virtual);
-    let real = "vxcan0";
+    let real = "rcan0";
     if !std::path::Path::new("/sys/class/net").join(real).exists() {
         eprintln!("SKIPPED: no {real} here (tests/vcan/guest-init.sh makes one)");
         return;

@@ -37,9 +37,10 @@ setup() {
     done
     ip link add dev vcan0 type vcan || { echo "HOPPER-VCAN-SETUP FAIL ip link add vcan0"; return 1; }
     ip link set vcan0 up || { echo "HOPPER-VCAN-SETUP FAIL ip link set vcan0 up"; return 1; }
-    # A CAN interface of another kind (its peer is named by the kernel): the arming test's real bus.
-    ip link add dev vxcan0 type vxcan || { echo "HOPPER-VCAN-SETUP FAIL ip link add vxcan0"; return 1; }
-    ip link set vxcan0 up || { echo "HOPPER-VCAN-SETUP FAIL ip link set vxcan0 up"; return 1; }
+    # A CAN interface of another kind, named like neither (the kernel names its peer vxcan0): the
+    # arming test's real bus.
+    ip link add dev rcan0 type vxcan || { echo "HOPPER-VCAN-SETUP FAIL ip link add rcan0"; return 1; }
+    ip link set rcan0 up || { echo "HOPPER-VCAN-SETUP FAIL ip link set rcan0 up"; return 1; }
     echo "HOPPER-VCAN-SETUP OK"
 }
 
@@ -69,6 +70,6 @@ if [ -x /hopper/bin/vcan_client ]; then
 fi
 # hopper-sim + hopper-planner + hopperd lock-step over vcan0: it must hop.
 run_one stack_lockstep_vcan "$HOPPER_STACK_TIMEOUT_S" /hopper/bin/vcan_stack --exact lockstep_stack_hops_over_vcan0 --test-threads=1 --nocapture
-# The kernel says vcan0 is virtual and vxcan0 is not: the launcher refuses the simulator there.
+# The kernel says vcan0 is virtual and rcan0 (a vxcan) is not: the launcher refuses the simulator there.
 run_one stack_arming_vxcan "$HOPPER_TEST_TIMEOUT_S" /hopper/bin/vcan_stack --exact a_non_vcan_interface_gets_no_simulator_and_no_arming --test-threads=1 --nocapture
 finish

@@ -157,7 +157,7 @@ PLANNER_BIN=$(executable_of hopper-planner bin <<<"$STACK_BINS_JSON")
 [ -n "$SIM_BIN" ] || die "the stack test needs hopper-sim, which was not built"
 # The result the guest must report for it (next to the socketcan_vcan tests and the benchmark).
 STACK_TEST=stack_lockstep_vcan
-# ... and the arming rule on the guest's kernel: vcan0 virtual, vxcan0 a real bus.
+# ... and the arming rule on the guest's kernel: vcan0 virtual, rcan0 (a vxcan) a real bus.
 ARMING_TEST=stack_arming_vxcan
 # The host can list the tests without vcan: these names are the results the guest must report.
 # Ignored tests (the conformance suite's child-process helper, started by its parent) are left out.

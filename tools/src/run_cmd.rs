@@ -75,8 +75,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub lockstep: bool,
     /// Apex schedule (the format of config/study-apex.toml); default: the study's, embedded.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "no_schedule")]
     pub schedule: Option<PathBuf>,
+    /// No schedule: hopperd holds its config's controller.initial_apex_m (the simulator starts
+    /// there) and `hopper cmd apex H` changes the target.
+    #[arg(long)]
+    pub no_schedule: bool,
     /// Terrain seed of the simulator (default: the model config's sim.seed).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -262,8 +266,6 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<Plan, CliError> {
     let kind = args.controller;
     let configs = Configs::read(args.config.as_deref())?;
     let model = configs.model;
-    let (schedule, sched) = schedule(args, &model, scratch)?;
-    let start_apex_m = sched.initial_apex_m;
     let timing = timing(args, on_robot)?;
     let mut spec = match timing {
         Timing::Realtime => StackSpec::realtime(&bus),
@@ -271,7 +273,18 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<Plan, CliError> {
     };
     spec.controller = Some(kind);
     spec.config = configs.daemon_config(scratch, timing, on_robot)?;
-    spec.schedule = Some(schedule);
+    let (schedule, mut targets_m, start_apex_m) = if args.no_schedule {
+        let held = stack_config::load(spec.config.as_deref())
+            .map_err(|e| CliError::Input(e.to_string()))?
+            .daemon
+            .controller
+            .initial_apex_m;
+        (None, vec![held], held)
+    } else {
+        let (path, sched) = schedule(args, &model, scratch)?;
+        (Some(path), sched.apex_m, sched.initial_apex_m)
+    };
+    spec.schedule = schedule;
     spec.start_apex_m = Some(start_apex_m);
     spec.seed = Some(args.seed.unwrap_or(model.sim.seed));
     spec.start_sim = !on_robot;
@@ -282,7 +295,6 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<Plan, CliError> {
         spec.arming = Arming::Off;
     }
     spec.realism = realism(args, on_robot)?;
-    let mut targets_m = sched.apex_m;
     targets_m.truncate(args.hops as usize);
     Ok(Plan {
         spec,
@@ -473,9 +485,12 @@ fn print_table(hops: &[Hop]) {
 
 /// The summary's figures: hops and AE from the records, the loop's from hopperd's stats line.
 /// `forward_m_per_s` is the planar robot's mean forward speed (None for the 1D robot: no key).
+/// Lock-step has no wake-up latency (hopperd waits for the simulator, not the clock) and no plan
+/// latency (the touchdown cycle waits for its plan): those are null, not hopperd's zeros.
 fn figures(
     report: &StackReport,
     want: usize,
+    timing: Timing,
     forward_m_per_s: Option<Option<f64>>,
 ) -> Result<Value, CliError> {
     let d = report.hopperd_stats().ok_or_else(|| {
@@ -499,40 +514,56 @@ fn figures(
         "plan_fallbacks": d["plan_fallbacks"],
         "controller": report.kind.name(),
     });
+    if timing == Timing::Lockstep {
+        for key in LOCKSTEP_HAS_NO {
+            v[key] = Value::Null;
+        }
+    }
     if let Some(speed) = forward_m_per_s {
         v["mean_forward_speed_m_s"] = json!(speed);
     }
     Ok(v)
 }
 
-/// A figure for a person: the number, or "-" where nothing was measured (null).
+/// The figures a lock-step run cannot have (see [`figures`]).
+const LOCKSTEP_HAS_NO: [&str; 3] = ["wakeup_p99_us", "wakeup_max_us", "plan_latency_max_ms"];
+
+/// A figure for a person: the number, or "n/a" where there is none (null).
 fn show(v: &Value) -> String {
     match v.as_f64() {
         Some(x) => format!("{}", (x * 1000.0).round() / 1000.0),
-        None => "-".to_string(),
+        None => "n/a".to_string(),
+    }
+}
+
+/// A figure and its unit, or "n/a" alone.
+fn show_in(v: &Value, unit: &str) -> String {
+    match v.as_f64() {
+        Some(_) => format!("{} {unit}", show(v)),
+        None => show(v),
     }
 }
 
 fn print_summary(report: &StackReport, v: &Value) {
     let p = report.planner_stats().unwrap_or(Value::Null);
     println!(
-        "{}: {} hops, AE {:.4} %; hopperd: {} cycles, {} deadline misses, wake-up latency p99 {} µs \
-         max {} µs, plan latency max {} ms, {} fallbacks; planner: solve p50 {} µs p99 {} µs, \
-         touchdown→plan p99 {} µs, state publish→receive p50 {} µs p99 {} µs",
+        "{}: {} hops, AE {:.4} %; hopperd: {} cycles, {} deadline misses, wake-up latency p99 {} \
+         max {}, plan latency max {}, {} fallbacks; planner: solve p50 {} p99 {}, \
+         touchdown→plan p99 {}, state publish→receive p50 {} p99 {}",
         v["controller"].as_str().unwrap_or(""),
         v["hops"],
         v["ae_pct"].as_f64().unwrap_or(f64::NAN),
         show(&v["cycles"]),
         show(&v["deadline_misses"]),
-        show(&v["wakeup_p99_us"]),
-        show(&v["wakeup_max_us"]),
-        show(&v["plan_latency_max_ms"]),
+        show_in(&v["wakeup_p99_us"], "µs"),
+        show_in(&v["wakeup_max_us"], "µs"),
+        show_in(&v["plan_latency_max_ms"], "ms"),
         show(&v["plan_fallbacks"]),
-        show(&p["solve_p50_us"]),
-        show(&p["solve_p99_us"]),
-        show(&p["plan_latency_p99_us"]),
-        show(&p["state_latency_p50_us"]),
-        show(&p["state_latency_p99_us"]),
+        show_in(&p["solve_p50_us"], "µs"),
+        show_in(&p["solve_p99_us"], "µs"),
+        show_in(&p["plan_latency_p99_us"], "µs"),
+        show_in(&p["state_latency_p50_us"], "µs"),
+        show_in(&p["state_latency_p99_us"], "µs"),
     );
 }
 
@@ -583,7 +614,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
     let report = stack.stop();
     say_unclean_stops(&report);
     print_table(&report.hops[..want.min(report.hops.len())]);
-    let figures = figures(&report, want, forward.map(|f| f.0));
+    let figures = figures(&report, want, spec.timing, forward.map(|f| f.0));
     if let Ok(v) = &figures {
         print_summary(&report, v);
         if let Some((speed, xdot_ref)) = forward {

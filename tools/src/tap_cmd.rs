@@ -136,8 +136,13 @@ fn typed(kind: &str, value: Value) -> Value {
     Value::Object(m)
 }
 
+/// With --json and nothing received for this long, say on stderr that the tap is waiting (stdout
+/// stays JSON only).
+const SAY_WAITING_AFTER: Duration = Duration::from_secs(1);
+
 fn json_lines(a: &TapArgs, ports: &Ports, limit: Option<Duration>) -> Result<(), CliError> {
     let start = Instant::now();
+    let mut said_waiting = false;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let (mut seen, mut printed, mut refused) = (0u64, 0u64, 0u64);
@@ -148,6 +153,14 @@ fn json_lines(a: &TapArgs, ports: &Ports, limit: Option<Duration>) -> Result<(),
         }
         batch.clear();
         drain(ports, &mut batch, &mut refused)?;
+        if !said_waiting && seen == 0 && batch.is_empty() && start.elapsed() >= SAY_WAITING_AFTER {
+            said_waiting = true;
+            eprintln!(
+                "hopper tap: waiting for hopperd: no sample on {} yet (is the stack running, under \
+                 this HOPPER_IPC_PREFIX?)",
+                services::name(services::STATE)
+            );
+        }
         for r in batch.drain(..) {
             let line = match r {
                 Received::State(s) => {

@@ -125,17 +125,17 @@ fn the_json_line_has_the_keys_and_plausible_values() {
     let _one = serial();
     let (stdout, v) = run_json("json", &["--hops", "5", "--json"]);
     let line = stdout.lines().last().unwrap();
-    for key in [
-        "hops",
-        "ae_pct",
-        "deadline_misses",
-        "cycles",
-        "wakeup_p99_us",
-        "wakeup_max_us",
-        "plan_latency_max_ms",
-    ] {
+    for key in ["hops", "ae_pct", "deadline_misses", "cycles"] {
         assert!(v.get(key).is_some_and(Value::is_number), "{key} in {line}");
     }
+    // Lock-step has no wake-up or plan latency: null in the JSON, "n/a" in the summary.
+    for key in ["wakeup_p99_us", "wakeup_max_us", "plan_latency_max_ms"] {
+        assert!(v.get(key).is_some_and(Value::is_null), "{key} in {line}");
+    }
+    assert!(
+        stdout.contains("wake-up latency p99 n/a max n/a, plan latency max n/a,"),
+        "{stdout}"
+    );
     assert_eq!(v["hops"], 5);
     // Lock-step FF+EFL with the true parameters: the study's accuracy (well below 0.1 %).
     let ae = v["ae_pct"].as_f64().unwrap();
@@ -144,8 +144,6 @@ fn the_json_line_has_the_keys_and_plausible_values() {
     // Five hops of the study schedule take 2–4 s of simulated time at 1 kHz.
     let cycles = v["cycles"].as_u64().unwrap();
     assert!((1500..6000).contains(&cycles), "{line}");
-    let plan_ms = v["plan_latency_max_ms"].as_f64().unwrap();
-    assert!((0.0..=2.0).contains(&plan_ms), "{line}");
     // The table: a header and one row per hop before the summary.
     let rows = stdout
         .lines()

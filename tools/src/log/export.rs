@@ -4,6 +4,9 @@
 //! element with the message's `log_time_ns` and the element's `index` in front (e.g. each plan's
 //! reference samples in `hopper_plan.samples.csv`, keyed by log time and also by `stance_id`
 //! through the parent row). A channel without messages gets a file with the header only.
+//! `hopper/can` is one row per frame with the id and the data in hex (`id` `0x029`, 8 digits for
+//! an extended id; `data` `0000803F00000000`, candump's byte order), not a decimal id and a file
+//! of bytes.
 
 use crate::cli_error::CliError;
 use crate::diag::recording::{self, Message};
@@ -17,7 +20,12 @@ pub fn run(file: &Path, dir: &Path) -> Result<(), CliError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| CliError::Runtime(format!("cannot create {}: {e}", dir.display())))?;
     for topic in rec.channels.keys() {
-        let msgs: Vec<&Message> = rec.topic(topic).collect();
+        let hex: Vec<Message>;
+        let mut msgs: Vec<&Message> = rec.topic(topic).collect();
+        if topic == CAN_TOPIC {
+            hex = msgs.iter().map(|m| can_in_hex(m)).collect();
+            msgs = hex.iter().collect();
+        }
         for (path, text) in channel_csvs(dir, topic, &msgs) {
             std::fs::write(&path, text)
                 .map_err(|e| CliError::Runtime(format!("cannot write {}: {e}", path.display())))?;
@@ -25,6 +33,33 @@ pub fn run(file: &Path, dir: &Path) -> Result<(), CliError> {
         }
     }
     Ok(())
+}
+
+const CAN_TOPIC: &str = "hopper/can";
+
+/// A hopper/can message with `id` and `data` in hex (strings).
+fn can_in_hex(m: &Message) -> Message {
+    let mut value = m.value.clone();
+    let extended = value.get("extended").and_then(Value::as_bool) == Some(true);
+    if let Some(id) = value.get("id").and_then(Value::as_u64) {
+        value["id"] = Value::from(if extended {
+            format!("0x{id:08X}")
+        } else {
+            format!("0x{id:03X}")
+        });
+    }
+    if let Some(bytes) = value.get("data").and_then(Value::as_array) {
+        let hex: String = bytes
+            .iter()
+            .filter_map(Value::as_u64)
+            .map(|b| format!("{b:02X}"))
+            .collect();
+        value["data"] = Value::from(hex);
+    }
+    Message {
+        value,
+        ..m.clone()
+    }
 }
 
 /// `hopper/state` → `hopper_state`.
@@ -172,6 +207,23 @@ mod tests {
             publish_time_ns: 0,
             value,
         }
+    }
+
+    #[test]
+    fn can_frames_are_one_row_each_with_hex_id_and_data() {
+        let frame = |id: u64, extended: bool| Message {
+            topic: CAN_TOPIC.into(),
+            log_time_ns: 1,
+            publish_time_ns: 0,
+            value: json!({"id": id, "extended": extended, "len": 2, "data": [0, 255]}),
+        };
+        let (a, b) = (can_in_hex(&frame(0x29, false)), can_in_hex(&frame(0x1234, true)));
+        let files = channel_csvs(Path::new("/d"), CAN_TOPIC, &[&a, &b]);
+        assert_eq!(files.len(), 1, "no file of bytes");
+        assert_eq!(
+            files[0].1,
+            "log_time_ns,publish_time_ns,data,extended,id,len\n1,0,00FF,false,0x029,2\n1,0,00FF,true,0x00001234,2\n"
+        );
     }
 
     #[test]
