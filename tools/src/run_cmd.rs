@@ -27,9 +27,9 @@
 
 use crate::cli_error::CliError;
 use clap::Args;
-use launcher::arming::{Arming, BusKind};
 use control::HopperConfig;
 use control::controller::ControllerKind;
+use launcher::arming::{Arming, BusKind};
 use launcher::binaries::{BUILD_COMMAND, Binaries};
 use launcher::config::{ModelText, write_relaxed_config_with_model};
 use launcher::hops::{Hop, ae_pct};

@@ -26,7 +26,13 @@ fn a_non_vcan_interface_is_a_real_bus_and_is_not_armed_without_a_person() {
     assert!(e.contains("--arm"), "{e}");
     let e = run_refused(&["--bus", "lo", "--arm", "--lockstep"]);
     assert!(e.contains("--lockstep needs the simulator"), "{e}");
-    let e = run_refused(&["--bus", "lo", "--arm", "--realism", "config/realism/robot.toml"]);
+    let e = run_refused(&[
+        "--bus",
+        "lo",
+        "--arm",
+        "--realism",
+        "config/realism/robot.toml",
+    ]);
     assert!(e.contains("--realism"), "{e}");
 }
 

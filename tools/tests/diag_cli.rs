@@ -331,11 +331,27 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
         "{header} {rows}"
     );
     let (header, rows) = csv_rows(&csv.join("hopper_can.csv"));
-    assert!(rows > 0 && header.ends_with(",data,error,extended,id,len,remote,t_s"), "{header}");
+    assert!(
+        rows > 0 && header.ends_with(",data,error,extended,id,len,remote,t_s"),
+        "{header}"
+    );
     let first = std::fs::read_to_string(csv.join("hopper_can.csv")).unwrap();
-    let id = first.lines().nth(1).unwrap().split(',').nth(5).unwrap().to_string();
-    assert!(id.starts_with("0x") && id.len() == 5, "CAN id {id:?} not in hex");
-    assert!(!csv.join("hopper_can.data.csv").exists(), "bytes in a file of their own");
+    let id = first
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(5)
+        .unwrap()
+        .to_string();
+    assert!(
+        id.starts_with("0x") && id.len() == 5,
+        "CAN id {id:?} not in hex"
+    );
+    assert!(
+        !csv.join("hopper_can.data.csv").exists(),
+        "bytes in a file of their own"
+    );
     let png = dir.join("fig.png");
     log(&["plot", rec_path, "--out", png.to_str().unwrap()]);
     let bytes = std::fs::read(&png).unwrap();

@@ -56,10 +56,7 @@ fn can_in_hex(m: &Message) -> Message {
             .collect();
         value["data"] = Value::from(hex);
     }
-    Message {
-        value,
-        ..m.clone()
-    }
+    Message { value, ..m.clone() }
 }
 
 /// `hopper/state` → `hopper_state`.
@@ -217,7 +214,10 @@ mod tests {
             publish_time_ns: 0,
             value: json!({"id": id, "extended": extended, "len": 2, "data": [0, 255]}),
         };
-        let (a, b) = (can_in_hex(&frame(0x29, false)), can_in_hex(&frame(0x1234, true)));
+        let (a, b) = (
+            can_in_hex(&frame(0x29, false)),
+            can_in_hex(&frame(0x1234, true)),
+        );
         let files = channel_csvs(Path::new("/d"), CAN_TOPIC, &[&a, &b]);
         assert_eq!(files.len(), 1, "no file of bytes");
         assert_eq!(

@@ -23,20 +23,34 @@ pub struct Briefing<'a> {
 impl Briefing<'_> {
     /// The drives found, then the targets: the first few, the range, how many hops.
     pub fn text(&self) -> String {
-        let mut t = format!("{} is a real CAN bus ({}).\nDrives found:\n", self.bus, self.why);
+        let mut t = format!(
+            "{} is a real CAN bus ({}).\nDrives found:\n",
+            self.bus, self.why
+        );
         for line in self.heard.lines(self.expected) {
             t += &format!("  {line}\n");
         }
-        let shown: Vec<String> = self.targets_m.iter().take(5).map(|h| format!("{h:.3}")).collect();
+        let shown: Vec<String> = self
+            .targets_m
+            .iter()
+            .take(5)
+            .map(|h| format!("{h:.3}"))
+            .collect();
         let (lo, hi) = self
             .targets_m
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), h| (lo.min(*h), hi.max(*h)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), h| {
+                (lo.min(*h), hi.max(*h))
+            });
         t += &format!(
             "Targets: {} hops, apex {} m{} (range {lo:.3}–{hi:.3} m)\n",
             self.hops,
             shown.join(", "),
-            if self.targets_m.len() > 5 { ", …" } else { "" }
+            if self.targets_m.len() > 5 {
+                ", …"
+            } else {
+                ""
+            }
         );
         t
     }

@@ -1,0 +1,60 @@
+//! The command line as people expect it: `tap --json` says on stderr that it is waiting when no
+//! stack answers (stdout stays JSON only); `run --no-schedule` holds hopperd's configured apex
+//! and conflicts with `--schedule`; lock-step summaries give null / "n/a" for the figures
+//! lock-step cannot have (in run_cli.rs).
+#![allow(clippy::unwrap_used)]
+
+mod support;
+
+use std::process::Command;
+use support::{HOPPER, last_json, text};
+
+#[test]
+fn tap_json_says_on_stderr_that_it_waits_for_a_stack() {
+    let prefix = format!("cli-polish-tap-{}", std::process::id());
+    let out = Command::new(HOPPER)
+        .args(["tap", "--json", "--duration-s", "1.5"])
+        .env("HOPPER_IPC_PREFIX", &prefix)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(out.stdout.is_empty(), "stdout: {}", text(&out.stdout));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains(&format!(
+            "waiting for hopperd: no sample on {prefix}/hopper/state"
+        )),
+        "{err}"
+    );
+}
+
+#[test]
+fn run_without_a_schedule_holds_the_configured_apex() {
+    let id = format!("cli-polish-run-{}", std::process::id());
+    let out = Command::new(HOPPER)
+        .args(["run", "--no-schedule", "--hops", "3", "--json"])
+        .args(["--bus", &format!("shm:{id}")])
+        .env("HOPPER_IPC_PREFIX", &id)
+        .output()
+        .unwrap();
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", text(&out.stderr));
+    assert_eq!(last_json(&out)["hops"], 3);
+    // config/hopperd.toml: controller.initial_apex_m = 0.634, held for every hop.
+    let desired: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.split_whitespace().last() == Some("yes"))
+        .map(|l| l.split_whitespace().nth(3).unwrap())
+        .collect();
+    assert_eq!(desired, ["0.6340"; 3], "{stdout}");
+    let both = Command::new(HOPPER)
+        .args([
+            "run",
+            "--no-schedule",
+            "--schedule",
+            "config/study-apex.toml",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(both.status.code(), Some(2));
+}
