@@ -7,6 +7,7 @@ mod bench_cmd;
 mod can_cmd;
 mod cli_error;
 mod cmd_cmd;
+mod config_cmd;
 mod config_load;
 mod diag;
 mod hw_cmd;
@@ -54,6 +55,8 @@ enum Command {
     Cmd(cmd_cmd::CmdArgs),
     /// The drives on the bus: `hw check` lists each configured node, PASS or FAIL, before arming.
     Hw(hw_cmd::HwArgs),
+    /// Config files: `config check FILE` names its kind and checks it.
+    Config(config_cmd::ConfigArgs),
 }
 
 fn main() -> ExitCode {
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay_cmd::run(args),
         Command::Cmd(args) => cmd_cmd::run(args),
         Command::Hw(args) => hw_cmd::run(args),
+        Command::Config(args) => config_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
