@@ -15,10 +15,11 @@ mod log_cmd;
 mod model_cmd;
 mod replay_cmd;
 mod run_cmd;
+mod shell_cmd;
 mod study_cmd;
 mod tap_cmd;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use cli_error::CliError;
 use std::process::ExitCode;
 
@@ -57,6 +58,10 @@ enum Command {
     Hw(hw_cmd::HwArgs),
     /// Config files: `config check FILE` names its kind and checks it.
     Config(config_cmd::ConfigArgs),
+    /// Print the shell completion script for SHELL (bash, zsh, fish, elvish, powershell).
+    Completions(shell_cmd::CompletionsArgs),
+    /// Write the man pages (one per command and subcommand) into a directory.
+    Man(shell_cmd::ManArgs),
 }
 
 fn main() -> ExitCode {
@@ -73,6 +78,8 @@ fn main() -> ExitCode {
         Command::Cmd(args) => cmd_cmd::run(args),
         Command::Hw(args) => hw_cmd::run(args),
         Command::Config(args) => config_cmd::run(args),
+        Command::Completions(args) => shell_cmd::completions(&args, Cli::command()),
+        Command::Man(args) => shell_cmd::man(&args, Cli::command()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

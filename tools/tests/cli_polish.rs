@@ -58,3 +58,42 @@ fn run_without_a_schedule_holds_the_configured_apex() {
         .unwrap();
     assert_eq!(both.status.code(), Some(2));
 }
+
+#[test]
+fn completions_and_man_pages_come_from_the_command_itself() {
+    let bash = support::hopper(&["completions", "bash"]);
+    assert!(bash.status.success());
+    let bash = text(&bash.stdout);
+    assert!(
+        bash.contains("hopper__subcmd__hw__subcmd__check"),
+        "no hw check in the script"
+    );
+    assert!(
+        bash.contains("--no-schedule"),
+        "no run --no-schedule in the script"
+    );
+    let zsh = text(&support::hopper(&["completions", "zsh"]).stdout);
+    assert!(
+        zsh.starts_with("#compdef hopper"),
+        "{}",
+        &zsh[..40.min(zsh.len())]
+    );
+    assert_eq!(
+        support::hopper(&["completions", "tcsh"]).status.code(),
+        Some(2)
+    );
+
+    let dir = std::env::temp_dir().join(format!("cli-polish-man-{}", std::process::id()));
+    let out = support::hopper(&["man", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let run = std::fs::read_to_string(dir.join("hopper-run.1")).unwrap();
+    assert!(
+        run.starts_with(".ie") && run.contains(".TH hopper-run 1"),
+        "not roff"
+    );
+    assert!(run.contains(r"[\fB\-\-arm\fR]"), "hopper-run.1 lacks --arm");
+    for page in ["hopper.1", "hopper-hw-check.1", "hopper-config-check.1"] {
+        assert!(dir.join(page).is_file(), "{page}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
