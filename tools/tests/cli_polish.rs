@@ -97,3 +97,28 @@ fn completions_and_man_pages_come_from_the_command_itself() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn log_record_can_warns_when_its_bus_is_silent() {
+    let id = format!("cli-polish-rec-{}", std::process::id());
+    let out_file = std::env::temp_dir().join(format!("{id}.mcap"));
+    let out = Command::new(HOPPER)
+        .args([
+            "log",
+            "record",
+            "--out",
+            out_file.to_str().unwrap(),
+            "--can",
+        ])
+        .args(["--bus", &format!("shm:{id}"), "--duration-s", "3"])
+        .env("HOPPER_IPC_PREFIX", &id)
+        .output()
+        .unwrap();
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("warning: no CAN frame on shm:{id} in 2 s")),
+        "{err}"
+    );
+    let _ = std::fs::remove_file(&out_file);
+}

@@ -181,6 +181,19 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// With `--can`, a bus that carried no frame for this long is said to be silent (once).
+const SILENT_BUS_WARNING: Duration = Duration::from_secs(2);
+
+/// What to say when the bus `--can` joined carries nothing: most likely not the stack's bus.
+fn silent_bus_warning(bus: &str, after: Duration) -> String {
+    format!(
+        "hopper log record: warning: no CAN frame on {bus} in {:.0} s: is it the stack's bus? \
+         (`hopper run` makes its own, shm:hopper-run-<pid>: start it with --bus shm:NAME and \
+         record with --can --bus shm:NAME)",
+        after.as_secs_f64()
+    )
+}
+
 /// One received message, stamped with its receive time (ns since the Unix epoch).
 enum Item {
     State(StateSample, u64),
@@ -209,13 +222,19 @@ fn receive_loop(
 ) -> Result<(), CliError> {
     let start = Instant::now();
     let limit = a.duration_s.map(Duration::from_secs_f64);
+    let mut warned_silent = false;
     loop {
         let stop = ipc::stop_requested() || limit.is_some_and(|l| start.elapsed() >= l);
         let mut batch = Vec::new();
         drain(ports, &mut batch, tally).map_err(CliError::Runtime)?;
         losses.state.store(tally.state_lost, Ordering::Relaxed);
         if let Some(bus) = &ports.bus {
-            losses.can.store(bus.stats().lost_frames, Ordering::Relaxed);
+            let stats = bus.stats();
+            losses.can.store(stats.lost_frames, Ordering::Relaxed);
+            if !warned_silent && stats.rx_frames == 0 && start.elapsed() >= SILENT_BUS_WARNING {
+                warned_silent = true;
+                eprintln!("{}", silent_bus_warning(bus.name(), SILENT_BUS_WARNING));
+            }
         }
         let idle = batch.is_empty();
         if !idle && tx.send(batch).is_err() {
