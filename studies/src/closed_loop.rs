@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone)]
 pub struct ScheduleRun {
     pub controller: ControllerKind,
-    /// Apex schedule (TOML); `None`: config/study-apex.toml if present, else the built-in copy.
+    /// Apex schedule (TOML); `None`: the built-in copy of config/study-apex.toml.
     pub schedule: Option<PathBuf>,
     /// Terrain seed; `None`: the config's sim.seed.
     pub seed: Option<u64>,

@@ -7,12 +7,12 @@
 
 use crate::StudyError;
 use serde::Deserialize;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// The schedule shipped with the project, used when no file is named and `config/study-apex.toml`
-/// is not found from the working directory.
+/// The schedule shipped with the project (config/study-apex.toml), used when no file is named.
 pub const BUILT_IN: &str = include_str!("../../config/study-apex.toml");
-const DEFAULT_PATH: &str = "config/study-apex.toml";
+/// How errors name [`BUILT_IN`].
+const BUILT_IN_NAME: &str = "the built-in config/study-apex.toml";
 /// More hops than any study needs: a bound so a bad file cannot ask for hours of simulation.
 const MAX_HOPS: usize = 10_000;
 
@@ -53,19 +53,17 @@ impl Schedule {
         Ok(s)
     }
 
-    /// `--schedule FILE`, else `config/study-apex.toml` if it exists, else the built-in copy.
+    /// `--schedule FILE`, else the built-in copy.
     pub fn load(path: Option<&Path>, l0_m: f64, terrain_m: f64) -> Result<Self, StudyError> {
-        let path: Option<PathBuf> = match path {
-            Some(p) => Some(p.to_path_buf()),
-            None => Some(PathBuf::from(DEFAULT_PATH)).filter(|p| p.is_file()),
-        };
+        // Never a file of the current directory unless named: the built-in copy is
+        // config/study-apex.toml as shipped.
         match path {
             Some(p) => {
-                let text = std::fs::read_to_string(&p)
+                let text = std::fs::read_to_string(p)
                     .map_err(|e| StudyError::Input(format!("--schedule {}: {e}", p.display())))?;
                 Self::parse(&text, &p.display().to_string(), l0_m, terrain_m)
             }
-            None => Self::parse(BUILT_IN, "(built-in)", l0_m, terrain_m),
+            None => Self::parse(BUILT_IN, BUILT_IN_NAME, l0_m, terrain_m),
         }
     }
 }

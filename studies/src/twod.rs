@@ -27,7 +27,7 @@ pub struct TwoDOptions {
     pub target: EnergyTarget,
     /// Planar config (TOML like config/hopper-2d.toml); `None`: the built-in values of that file.
     pub config: Option<PathBuf>,
-    /// Apex schedule (TOML); `None`: config/study-apex.toml if present, else the built-in copy.
+    /// Apex schedule (TOML); `None`: the built-in copy of config/study-apex.toml.
     pub schedule: Option<PathBuf>,
     /// Terrain seed; `None`: the config's sim.seed.
     pub seed: Option<u64>,

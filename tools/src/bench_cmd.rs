@@ -59,7 +59,7 @@ struct FfArgs {
     /// How the planner refines the bracket.
     #[arg(long, value_enum, default_value_t = Method::Table)]
     method: Method,
-    /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
+    /// Apex schedule (TOML) [default: the built-in copy of config/study-apex.toml].
     #[arg(long, value_name = "FILE")]
     schedule: Option<PathBuf>,
     /// Print a JSON summary as the last line of stdout.

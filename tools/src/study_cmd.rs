@@ -120,7 +120,8 @@ pub struct RealismArg {
 /// The apex schedule and the terrain a closed-loop study runs on.
 #[derive(Args)]
 pub struct ScheduleArgs {
-    /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
+    /// Apex schedule (TOML) [default: the built-in copy of config/study-apex.toml; a file in
+    /// the current directory is used only when named here].
     #[arg(long, value_name = "FILE")]
     pub schedule: Option<PathBuf>,
     /// Terrain seed [default: the config's sim.seed].
@@ -268,7 +269,54 @@ impl TwoDArgs {
     }
 }
 
+/// The config and schedule a study reads (None: the built-in one; the outer None: no schedule).
+fn inputs(study: &Study) -> (Option<&PathBuf>, &'static str, Option<Option<&PathBuf>>) {
+    const HOPPER_C: &str = "config/hopper-c.toml";
+    match study {
+        Study::Apex(a) => (
+            a.run.common.config.as_ref(),
+            HOPPER_C,
+            Some(a.run.schedule.schedule.as_ref()),
+        ),
+        Study::Robustness(a) => (
+            a.run.common.config.as_ref(),
+            HOPPER_C,
+            Some(a.run.schedule.schedule.as_ref()),
+        ),
+        Study::Reach(a) => (a.common.config.as_ref(), HOPPER_C, None),
+        Study::Tracking(a) => (a.common.config.as_ref(), HOPPER_C, None),
+        Study::TwoD(a) => (
+            a.config.as_ref(),
+            "config/hopper-2d.toml",
+            Some(a.schedule.schedule.as_ref()),
+        ),
+        Study::Montecarlo(a) => (
+            a.common.config.as_ref(),
+            HOPPER_C,
+            Some(a.schedule.schedule.as_ref()),
+        ),
+    }
+}
+
+/// One line on stderr naming the config and schedule the study runs on, so that nothing is
+/// picked up unannounced.
+fn announce(study: &Study) {
+    let (config, built_in, schedule) = inputs(study);
+    let config = config.map_or(format!("the built-in {built_in}"), |p| {
+        p.display().to_string()
+    });
+    let schedule = match schedule {
+        None => String::new(),
+        Some(None) => ", schedule: the built-in config/study-apex.toml".to_string(),
+        Some(Some(p)) => format!(", schedule: {}", p.display()),
+    };
+    eprintln!("hopper study: config: {config}{schedule}");
+}
+
 pub fn run(args: StudyArgs) -> Result<(), CliError> {
+    if !matches!(&args.study, Study::Montecarlo(a) if a.merge.is_some()) {
+        announce(&args.study);
+    }
     match args.study {
         Study::Apex(a) => apex::run(&a.run.into()),
         Study::Robustness(a) => robustness::run(&robustness::RobustnessOptions {

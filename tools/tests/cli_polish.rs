@@ -122,3 +122,38 @@ fn log_record_can_warns_when_its_bus_is_silent() {
     );
     let _ = std::fs::remove_file(&out_file);
 }
+
+#[test]
+fn a_study_names_its_inputs_and_ignores_a_schedule_in_the_current_directory() {
+    let dir = std::env::temp_dir().join(format!("cli-polish-study-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("config")).unwrap();
+    // A schedule a careless run would pick up from here: two hops instead of the study's 37.
+    std::fs::write(
+        dir.join("config/study-apex.toml"),
+        "initial_apex_m = 0.634\napex_m = [0.65, 0.66]\n",
+    )
+    .unwrap();
+    let out = Command::new(HOPPER)
+        .args([
+            "study",
+            "apex",
+            "--controller",
+            "ff",
+            "--json",
+            "--out",
+            "out",
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "config: the built-in config/hopper-c.toml, schedule: the built-in config/study-apex.toml"
+        ),
+        "{err}"
+    );
+    assert_eq!(last_json(&out)["hops"], 37);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
