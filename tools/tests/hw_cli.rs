@@ -26,7 +26,7 @@ fn hw_check(bus: &str, prefix: &str, config: Option<&std::path::Path>) -> (i32, 
     (out.status.code().unwrap(), v, text(&out.stderr))
 }
 
-fn node<'a>(v: &'a Value, id: u64) -> &'a Value {
+fn node(v: &Value, id: u64) -> &Value {
     v["nodes"]
         .as_array()
         .unwrap()
