@@ -346,11 +346,13 @@ fn z_range(z: &[Vec<f64>]) -> (f64, f64) {
     }
 }
 
-/// Half a cell on each side of the outer centres, so every cell is drawn whole.
+/// Half a cell on each side of the outer centres, so every cell is drawn whole; an axis whose
+/// centres are all ≥ 0 (a friction) does not run below 0, its first cell is then half as wide.
 fn cell_edges(c: &[f64]) -> Vec<f64> {
     let n = c.len();
     let mut e = Vec::with_capacity(n + 1);
-    e.push(c[0] - 0.5 * (c[1] - c[0]));
+    let first = c[0] - 0.5 * (c[1] - c[0]);
+    e.push(if c[0] >= 0.0 { first.max(0.0) } else { first });
     for i in 0..n - 1 {
         e.push(0.5 * (c[i] + c[i + 1]));
     }
@@ -500,8 +502,17 @@ mod tests {
 
     #[test]
     fn cell_edges_bracket_every_centre_by_half_a_step() {
+        let e = cell_edges(&[1.0, 2.0, 3.0]);
+        assert_eq!(e, vec![0.5, 1.5, 2.5, 3.5]);
+        let e = cell_edges(&[-1.0, 0.0, 1.0]);
+        assert_eq!(e, vec![-1.5, -0.5, 0.5, 1.5]);
+    }
+
+    #[test]
+    fn a_non_negative_axis_does_not_run_below_zero() {
+        // The robustness map's b1 starts at 0: its axis starts there too.
         let e = cell_edges(&[0.0, 1.0, 2.0]);
-        assert_eq!(e, vec![-0.5, 0.5, 1.5, 2.5]);
+        assert_eq!(e, vec![0.0, 0.5, 1.5, 2.5]);
     }
 
     #[test]

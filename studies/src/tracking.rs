@@ -319,7 +319,11 @@ fn draw(
     .legend_at(Legend::UpperLeft);
     let mean = efl.mean_current_a();
     let span = efl.samples.last().map_or(1.0, |s| ms(s.t_s));
-    let mean_line = vec![(0.0, mean), (span, mean)];
+    // Dots every ~10 ms: the mean lies within a few hundredths of an ampere of FF's constant
+    // current, so a second plain or dashed line there could not be told from it.
+    let mean_line: Vec<(f64, f64)> = (0..=15)
+        .map(|i| (span * f64::from(i) / 15.0, mean))
+        .collect();
     let currents = Panel::new(
         &format!("Current: EFL mean {mean:.2} A against FF's constant {current_a} A"),
         "time since touchdown (ms)",
@@ -330,8 +334,8 @@ fn draw(
             Series::new(
                 &format!("EFL mean {mean:.2} A"),
                 mean_line,
-                Style::Dashed,
-                plot::ORANGE,
+                Style::LineDot,
+                plot::PURPLE,
             ),
         ],
     );

@@ -257,9 +257,10 @@ fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), StudyEr
     };
     let apex = Panel::new(
         &format!(
-            "{label}: AE {:.2} % (1D FF+EFL {:.2} %), mean error {:+.2} %",
-            r.run.ae_pct(),
-            r.ae_1d_pct,
+            "{label}: AE {} % (1D FF+EFL {} %), mean error {:+.2} %",
+            // tick_label, not {:.2}: the 1D AE is ~6e-6 % and printed as 0.00 % otherwise.
+            plot::tick_label(r.run.ae_pct()),
+            plot::tick_label(r.ae_1d_pct),
             r.run.mean_error_pct()
         ),
         "hop",
