@@ -32,7 +32,15 @@ fn tap_json_says_on_stderr_that_it_waits_for_a_stack() {
 fn run_without_a_schedule_holds_the_configured_apex() {
     let id = format!("cli-polish-run-{}", std::process::id());
     let out = Command::new(HOPPER)
-        .args(["run", "--no-schedule", "--hops", "3", "--json"])
+        .args([
+            "run",
+            "--no-schedule",
+            "--hops",
+            "3",
+            "--json",
+            "--realism",
+            "ideal",
+        ])
         .args(["--bus", &format!("shm:{id}")])
         .env("HOPPER_IPC_PREFIX", &id)
         .output()
