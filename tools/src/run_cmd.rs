@@ -237,14 +237,14 @@ fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
 
 /// The stack to start, the model it runs (for the summary), the schedule's targets and what
 /// the kernel says the bus is.
-struct Plan {
+struct RunPlan {
     spec: StackSpec,
     model: HopperConfig,
     targets_m: Vec<f64>,
     bus_kind: BusKind,
 }
 
-fn spec(args: &RunArgs, scratch: &Path) -> Result<Plan, CliError> {
+fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     let bus = args
         .bus
         .clone()
@@ -297,7 +297,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<Plan, CliError> {
     }
     spec.realism = realism(args, on_robot)?;
     targets_m.truncate(args.hops as usize);
-    Ok(Plan {
+    Ok(RunPlan {
         spec,
         model: configs.model,
         targets_m,
@@ -307,7 +307,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<Plan, CliError> {
 
 /// On a real bus: the drives checked (a failing node ends the run) and a person's intent to
 /// arm (robot.rs); elsewhere nothing to do.
-fn arm_on_real_bus(args: &RunArgs, plan: &mut Plan) -> Result<(), CliError> {
+fn arm_on_real_bus(args: &RunArgs, plan: &mut RunPlan) -> Result<(), CliError> {
     let BusKind::Real { why } = &plan.bus_kind else {
         return Ok(());
     };
@@ -606,7 +606,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
     };
     let bins = binaries(args.no_build)?;
     arm_on_real_bus(args, &mut plan)?;
-    let Plan { spec, model, .. } = plan;
+    let RunPlan { spec, model, .. } = plan;
     signals::install().map_err(CliError::Runtime)?;
     eprintln!(
         "hopper run: {} on {}, {} hops, controller {}, {}",
