@@ -5,7 +5,7 @@
 //! - [`cansimple`]: ODrive's CANSimple messages, unit conversion and the node map.
 //! - [`candump`]: can-utils' candump log format, both ways.
 //! - [`link_kind`]: what kind of interface a SocketCAN name is (`vcan`, `can`, …), asked of the
-//!   kernel.
+//!   kernel; [`link_settings`]: its bitrate, restart-ms and controller state.
 
 pub mod bus;
 pub mod candump;
@@ -13,6 +13,7 @@ pub mod cansimple;
 pub mod frame;
 pub mod layout;
 pub mod link_kind;
+pub mod link_settings;
 pub mod shm;
 #[cfg(target_os = "linux")]
 pub mod socketcan_bus;

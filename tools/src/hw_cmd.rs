@@ -36,6 +36,10 @@ pub struct CheckArgs {
     /// How long to listen, in seconds (at least two heartbeat periods).
     #[arg(long, default_value_t = 1.0)]
     pub listen_s: f64,
+    /// The bitrate the drives use (docs/hardware.md: 1 Mbit/s); a real interface at another
+    /// one fails.
+    #[arg(long, default_value_t = BITRATE_BPS)]
+    pub bitrate: u32,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -74,6 +78,59 @@ pub fn listen(bus: &str, layout: &CanLayout, window: Duration) -> Result<check::
     check::listen(node.as_mut(), layout, window).map_err(|e| CliError::Runtime(e.to_string()))
 }
 
+/// The interface itself (SocketCAN buses that are not vcan): up, bitrate, controller state.
+pub struct Interface {
+    pub lines: Vec<String>,
+    pub pass: bool,
+    json: serde_json::Value,
+}
+
+/// The drives' bitrate (docs/hardware.md).
+pub const BITRATE_BPS: u32 = 1_000_000;
+
+pub fn interface_check(bus: &str, bitrate_bps: u32) -> Result<Option<Interface>, CliError> {
+    let Ok(can_driver::BusSpec::SocketCan(iface)) = bus.parse::<can_driver::BusSpec>() else {
+        return Ok(None);
+    };
+    let kind = can_driver::link_kind::link_kind(&iface)
+        .map_err(|e| CliError::Runtime(format!("{iface}: {e}")))?;
+    if kind.as_deref() == Some("vcan") {
+        return Ok(Some(Interface {
+            lines: vec![format!(
+                "note: {iface} is a vcan (virtual): no bitrate or controller to check"
+            )],
+            pass: true,
+            json: serde_json::json!({"name": iface, "kind": "vcan"}),
+        }));
+    }
+    let s = can_driver::link_settings::link_settings(&iface)
+        .map_err(|e| CliError::Runtime(e.to_string()))?;
+    let problems = s.problems(bitrate_bps);
+    let mut lines = vec![format!(
+        "{} interface {iface} ({})  {}  bitrate {}  restart-ms {}  state {}{}",
+        if problems.is_empty() { "PASS" } else { "FAIL" },
+        kind.as_deref().unwrap_or("no kind"),
+        if s.up { "up" } else { "down" },
+        s.bitrate_bps.map_or("-".into(), |b| b.to_string()),
+        s.restart_ms.map_or("-".into(), |m| m.to_string()),
+        s.state.unwrap_or("-"),
+        if problems.is_empty() {
+            String::new()
+        } else {
+            format!("  — {}", problems.join("; "))
+        }
+    )];
+    lines.extend(s.notes().into_iter().map(|n| format!("note: {n}")));
+    Ok(Some(Interface {
+        pass: problems.is_empty(),
+        json: serde_json::json!({
+            "name": iface, "kind": kind, "up": s.up, "bitrate_bps": s.bitrate_bps,
+            "restart_ms": s.restart_ms, "state": s.state, "problems": problems,
+        }),
+        lines,
+    }))
+}
+
 fn run_check(args: &CheckArgs) -> Result<(), CliError> {
     launcher::quiet_ipc_logs();
     let (layout, bus) = layout_and_bus(args)?;
@@ -84,15 +141,31 @@ fn run_check(args: &CheckArgs) -> Result<(), CliError> {
             window.as_secs_f64()
         );
     }
+    let interface = interface_check(&bus, args.bitrate)?;
+    if !args.json {
+        // Before listening: a bus that cannot be opened still shows what is wrong with it.
+        for line in interface.iter().flat_map(|i| &i.lines) {
+            println!("{line}");
+        }
+    }
     let heard = listen(&bus, &layout, window)?;
     let want = check::Expected::of(&layout);
+    let link_ok = interface.as_ref().is_none_or(|i| i.pass);
     if args.json {
-        println!("{}", heard.to_json(want));
+        let mut v = heard.to_json(want);
+        v["pass"] = (heard.passed(want) && link_ok).into();
+        v["interface"] = interface.map_or(serde_json::Value::Null, |i| i.json);
+        println!("{v}");
     } else {
         for line in heard.lines(want) {
             println!("{line}");
         }
         println!("firmware version: not queried (Get_Version is not in the codec yet)");
+    }
+    if !link_ok {
+        return Err(CliError::Runtime(format!(
+            "hw check on {bus}: the interface's settings are wrong (above)"
+        )));
     }
     if heard.passed(want) {
         Ok(())

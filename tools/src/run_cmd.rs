@@ -316,6 +316,16 @@ fn arm_on_real_bus(args: &RunArgs, plan: &mut RunPlan) -> Result<(), CliError> {
         .map_err(|e| CliError::Input(e.to_string()))?
         .can;
     eprintln!("hopper run: {bus} is a real CAN bus ({why}); checking the drives (nothing is sent)");
+    if let Some(link) = crate::hw_cmd::interface_check(&bus, crate::hw_cmd::BITRATE_BPS)? {
+        for line in &link.lines {
+            eprintln!("  {line}");
+        }
+        if !link.pass {
+            return Err(CliError::Runtime(format!(
+                "{bus}: the interface's settings are wrong (above); nothing was started or armed"
+            )));
+        }
+    }
     let heard = crate::hw_cmd::listen(&bus, &layout, std::time::Duration::from_secs(1))?;
     let expected = crate::hw_cmd::check::Expected::of(&layout);
     robot::require_healthy(&bus, &heard, expected)?;

@@ -43,3 +43,23 @@ fn a_missing_interface_and_arm_on_a_simulated_bus_are_bad_input() {
     let e = run_refused(&["--bus", "shm:arming-cli", "--arm"]);
     assert!(e.contains("--arm is for a real bus"), "{e}");
 }
+
+/// With `--arm` the real-bus path goes on to check the interface before anything starts: `lo`
+/// has no bitrate, so it fails there and nothing is started or armed; `hw check` says the same.
+#[test]
+fn with_arm_a_real_bus_is_checked_first_and_a_bad_interface_ends_the_run() {
+    let out = hopper(&["run", "--no-build", "--bus", "lo", "--arm"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("FAIL interface lo"), "{err}");
+    assert!(err.contains("no bitrate set"), "{err}");
+    assert!(err.contains("nothing was started or armed"), "{err}");
+    assert!(!err.contains("real time on"), "{err}");
+    let check = hopper(&["hw", "check", "--bus", "lo"]);
+    assert_eq!(check.status.code(), Some(1));
+    assert!(
+        text(&check.stdout).starts_with("FAIL interface lo (no kind)  up"),
+        "{}",
+        text(&check.stdout)
+    );
+}
