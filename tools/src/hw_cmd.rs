@@ -10,6 +10,8 @@ use std::time::Duration;
 
 #[path = "hw/check.rs"]
 pub mod check;
+#[path = "hw/positions.rs"]
+pub mod positions;
 
 #[derive(Debug, Args)]
 pub struct HwArgs {
@@ -51,14 +53,15 @@ pub fn run(args: HwArgs) -> Result<(), CliError> {
     }
 }
 
-/// The layout and bus `--config`/`--bus` name.
-fn layout_and_bus(args: &CheckArgs) -> Result<(CanLayout, String), CliError> {
+/// The layout, the bounds of the positions, and the bus `--config`/`--bus` name.
+fn layout_and_bus(args: &CheckArgs) -> Result<(CanLayout, positions::Bounds, String), CliError> {
     let s =
         stack_config::load(args.config.as_deref()).map_err(|e| CliError::Input(e.to_string()))?;
     let bus = args.bus.clone().unwrap_or(s.daemon.bus.spec.clone());
     bus.parse::<can_driver::BusSpec>()
         .map_err(|e| CliError::Input(format!("--bus: {e}")))?;
-    Ok((s.can, bus))
+    let bounds = positions::Bounds::of(&s);
+    Ok((s.can, bounds, bus))
 }
 
 /// `--listen-s`, checked against the layout's heartbeat period.
@@ -133,7 +136,7 @@ pub fn interface_check(bus: &str, bitrate_bps: u32) -> Result<Option<Interface>,
 
 fn run_check(args: &CheckArgs) -> Result<(), CliError> {
     launcher::quiet_ipc_logs();
-    let (layout, bus) = layout_and_bus(args)?;
+    let (layout, bounds, bus) = layout_and_bus(args)?;
     let window = window(args.listen_s, &layout)?;
     if !args.json {
         eprintln!(
@@ -151,20 +154,29 @@ fn run_check(args: &CheckArgs) -> Result<(), CliError> {
     let heard = listen(&bus, &layout, window)?;
     let want = check::Expected::of(&layout);
     let link_ok = interface.as_ref().is_none_or(|i| i.pass);
+    let at = positions::Positions::read(&heard, &layout, bounds.l0_m);
+    let placed = at.problems(bounds).is_empty();
     if args.json {
         let mut v = heard.to_json(want);
-        v["pass"] = (heard.passed(want) && link_ok).into();
+        v["pass"] = (heard.passed(want) && link_ok && placed).into();
         v["interface"] = interface.map_or(serde_json::Value::Null, |i| i.json);
+        v["positions"] = at.to_json(bounds);
         println!("{v}");
     } else {
         for line in heard.lines(want) {
             println!("{line}");
         }
+        println!("{}", at.line(bounds));
         println!("firmware version: not queried (Get_Version is not in the codec yet)");
     }
     if !link_ok {
         return Err(CliError::Runtime(format!(
             "hw check on {bus}: the interface's settings are wrong (above)"
+        )));
+    }
+    if !placed {
+        return Err(CliError::Runtime(format!(
+            "hw check on {bus}: the positions say an offset or a sign is wrong (above)"
         )));
     }
     if heard.passed(want) {

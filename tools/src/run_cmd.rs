@@ -305,45 +305,20 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     })
 }
 
-/// On a real bus: the drives checked (a failing node ends the run) and a person's intent to
-/// arm (robot.rs); elsewhere nothing to do.
+/// On a real bus: the interface and the drives checked, then a person's intent to arm
+/// (run/robot.rs); elsewhere nothing to do.
 fn arm_on_real_bus(args: &RunArgs, plan: &mut RunPlan) -> Result<(), CliError> {
     let BusKind::Real { why } = &plan.bus_kind else {
         return Ok(());
     };
-    let bus = plan.spec.bus.clone();
-    let layout = stack_config::load(plan.spec.config.as_deref())
-        .map_err(|e| CliError::Input(e.to_string()))?
-        .can;
-    eprintln!("hopper run: {bus} is a real CAN bus ({why}); checking the drives (nothing is sent)");
-    if let Some(link) = crate::hw_cmd::interface_check(&bus, crate::hw_cmd::BITRATE_BPS)? {
-        for line in &link.lines {
-            eprintln!("  {line}");
-        }
-        if !link.pass {
-            return Err(CliError::Runtime(format!(
-                "{bus}: the interface's settings are wrong (above); nothing was started or armed"
-            )));
-        }
-    }
-    let heard = crate::hw_cmd::listen(&bus, &layout, std::time::Duration::from_secs(1))?;
-    let expected = crate::hw_cmd::check::Expected::of(&layout);
-    robot::require_healthy(&bus, &heard, expected)?;
-    let briefing = robot::Briefing {
-        bus: &bus,
+    let run = robot::RealRun {
+        bus: &plan.spec.bus,
         why,
-        heard: &heard,
-        expected,
+        config: plan.spec.config.as_deref(),
         hops: args.hops as usize,
         targets_m: &plan.targets_m,
     };
-    let tty = robot::at_terminal();
-    let (mut input, mut output) = (std::io::stdin().lock(), std::io::stderr());
-    let terminal = tty.then_some((
-        &mut input as &mut dyn std::io::BufRead,
-        &mut output as &mut dyn std::io::Write,
-    ));
-    plan.spec.arming = robot::operator_arming(&briefing, args.arm, terminal)?;
+    plan.spec.arming = robot::check_and_ask(&run, args.arm)?;
     Ok(())
 }
 

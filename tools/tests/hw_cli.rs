@@ -1,7 +1,8 @@
 //! `hopper hw check` against hopper-sim (real time) on an shm bus: the three emulated drives
-//! pass; a layout that names a node id nobody answers on fails that node (and notes the one it
-//! does not name); an actuator whose watchdog tripped fails with its axis error. One simulator,
-//! one test (the checks share it, in order).
+//! pass, and their positions; a layout that names a node id nobody answers on fails that node
+//! (and notes the one it does not name); a layout whose actuator zero is 5 cm off fails on La;
+//! an actuator whose watchdog tripped fails with its axis error. One simulator, one test (the
+//! checks share it, in order).
 #![allow(clippy::unwrap_used)]
 
 mod support;
@@ -35,15 +36,12 @@ fn node(v: &Value, id: u64) -> &Value {
         .unwrap_or_else(|| panic!("no node {id} in {v}"))
 }
 
-/// A hopperd config whose CAN layout names the body encoder as node 9 (the simulator has 3).
-fn config_with_body_encoder_9(dir: &std::path::Path) -> std::path::PathBuf {
+/// A hopperd config in `dir` whose CAN layout has `to` in place of `from`.
+fn config_with(dir: &std::path::Path, from: &str, to: &str) -> std::path::PathBuf {
     let cfg = launcher::config::write_relaxed_config(dir, 5, 0.05).unwrap();
     let can = dir.join("can.toml");
     let t = std::fs::read_to_string(&can).unwrap();
-    let changed = t.replace(
-        "[body_encoder]              # hip height on the rail / boom\nnode_id = 3",
-        "[body_encoder]\nnode_id = 9",
-    );
+    let changed = t.replace(from, to);
     assert_ne!(changed, t, "config/can.toml changed shape");
     std::fs::write(&can, changed).unwrap();
     cfg
@@ -79,7 +77,12 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
 
     // A layout naming node 9: it fails with no heartbeat; node 3 is noted as unnamed.
     let dir = std::env::temp_dir().join(format!("{prefix}-cfg"));
-    let cfg = config_with_body_encoder_9(&dir);
+    // (the body encoder named as node 9: the simulator has 3)
+    let cfg = config_with(
+        &dir,
+        "[body_encoder]              # hip height on the rail / boom\nnode_id = 3",
+        "[body_encoder]\nnode_id = 9",
+    );
     let (code, v, _) = hw_check(&bus, &prefix, Some(&cfg));
     assert_eq!(code, 1, "{v}");
     let n9 = node(&v, 9);
@@ -99,6 +102,27 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
             .iter()
             .any(|u| u["node_id"] == 3),
         "{v}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // The positions pass as the simulator sends them (the carriage home, the leg within L0)...
+    let (_, v, _) = hw_check(&bus, &prefix, None);
+    assert_eq!(v["positions"]["problems"], serde_json::json!([]), "{v}");
+    let la = v["positions"]["la_m"].as_f64().unwrap();
+    assert!(la.abs() < 0.001, "{v}");
+    // ... and a layout whose actuator zero is 5 cm off reads La = -0.05 m: it fails, named.
+    let cfg = config_with(
+        &dir,
+        "offset_m = 0.0              # encoder zero at the home stop (La = 0)",
+        "offset_m = -0.05",
+    );
+    let (code, v, _) = hw_check(&bus, &prefix, Some(&cfg));
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(v["pass"], false);
+    let p = v["positions"]["problems"][0].as_str().unwrap();
+    assert!(
+        p.starts_with("La reads -0.05") && p.contains("actuator offset_m or sign"),
+        "{p}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
 

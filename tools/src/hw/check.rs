@@ -34,6 +34,8 @@ pub struct NodeReport {
     pub axis_state: Option<u8>,
     /// Every axis error bit seen in the window.
     pub axis_error: u32,
+    /// The last encoder estimate's position (encoder revolutions).
+    pub last_pos_rev: Option<f32>,
 }
 
 /// What the whole window heard.
@@ -189,6 +191,7 @@ impl Tally {
                 estimates: 0,
                 axis_state: None,
                 axis_error: 0,
+                last_pos_rev: None,
             })
             .collect();
         Self {
@@ -224,7 +227,10 @@ impl Tally {
                 node.axis_state = Some(axis_state);
                 node.axis_error |= axis_error;
             }
-            Message::EncoderEstimates { .. } => node.estimates += 1,
+            Message::EncoderEstimates { pos_rev, .. } => {
+                node.estimates += 1;
+                node.last_pos_rev = Some(pos_rev);
+            }
             _ => {}
         }
     }

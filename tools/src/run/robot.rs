@@ -1,13 +1,75 @@
 //! `hopper run` on a real bus (one the kernel does not call vcan, `launcher::arming`): before
-//! anything starts, the drives are checked (`hopper hw check`'s rules; a failing node ends the
-//! run, nothing armed), and hopperd gets `--arm` only on a person's intent: `--arm`, or `arm`
+//! anything starts, the interface, the drives and their positions are checked (`hopper hw
+//! check`'s rules; any failure ends the run, nothing armed), and hopperd gets `--arm` only on a person's intent: `--arm`, or `arm`
 //! typed at the terminal after the bus, the drives found and the targets are shown. Without a
 //! terminal and without `--arm` the run is refused (exit 2).
 
 use crate::cli_error::CliError;
 use crate::hw_cmd::check::{Expected, Heard};
+use crate::hw_cmd::positions::{Bounds, Positions};
 use launcher::arming::{Arming, Intent};
 use std::io::{BufRead, Write};
+use std::path::Path;
+
+/// A run on a real bus, as `hopper run` will start it.
+pub struct RealRun<'a> {
+    pub bus: &'a str,
+    /// Why the bus is real (the kernel's answer).
+    pub why: &'a str,
+    /// The hopperd config (None: the embedded one).
+    pub config: Option<&'a Path>,
+    pub hops: usize,
+    pub targets_m: &'a [f64],
+}
+
+/// The interface, the drives and their positions checked as `hopper hw check` does (any
+/// failure ends the run before anything starts), then a person's intent to arm
+/// ([`operator_arming`]; `flag`: `--arm`).
+pub fn check_and_ask(run: &RealRun<'_>, flag: bool) -> Result<Arming, CliError> {
+    let bus = run.bus;
+    let stack = stack_config::load(run.config).map_err(|e| CliError::Input(e.to_string()))?;
+    let bounds = Bounds::of(&stack);
+    let layout = stack.can;
+    eprintln!(
+        "hopper run: {bus} is a real CAN bus ({}); checking it (nothing is sent)",
+        run.why
+    );
+    if let Some(link) = crate::hw_cmd::interface_check(bus, crate::hw_cmd::BITRATE_BPS)? {
+        for line in &link.lines {
+            eprintln!("  {line}");
+        }
+        if !link.pass {
+            return Err(CliError::Runtime(format!(
+                "{bus}: the interface's settings are wrong (above); nothing was started or armed"
+            )));
+        }
+    }
+    let heard = crate::hw_cmd::listen(bus, &layout, std::time::Duration::from_secs(1))?;
+    let expected = Expected::of(&layout);
+    require_healthy(bus, &heard, expected)?;
+    let at = Positions::read(&heard, &layout, bounds.l0_m);
+    if !at.problems(bounds).is_empty() {
+        return Err(CliError::Runtime(format!(
+            "the encoders on {bus} say an offset or a sign is wrong; nothing was started or \
+             armed:\n{}",
+            at.line(bounds)
+        )));
+    }
+    let briefing = Briefing {
+        bus,
+        why: run.why,
+        heard: &heard,
+        expected,
+        hops: run.hops,
+        targets_m: run.targets_m,
+    };
+    let (mut input, mut output) = (std::io::stdin().lock(), std::io::stderr());
+    let terminal = at_terminal().then_some((
+        &mut input as &mut dyn BufRead,
+        &mut output as &mut dyn Write,
+    ));
+    operator_arming(&briefing, flag, terminal)
+}
 
 /// What the person is shown before being asked.
 pub struct Briefing<'a> {
@@ -131,6 +193,7 @@ mod tests {
             estimates: 1000,
             axis_state: Some(1),
             axis_error: if id == 1 { error } else { 0 },
+            last_pos_rev: Some(0.0),
         };
         Heard {
             nodes: vec![node("actuator", 1), node("leg_encoder", 2)],
