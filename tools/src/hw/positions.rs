@@ -104,7 +104,7 @@ impl Positions {
         )
     }
 
-    pub fn to_json(&self, b: Bounds) -> Value {
+    pub fn to_json(self, b: Bounds) -> Value {
         json!({"la_m": self.la_m, "l_m": self.l_m, "y_m": self.y_m, "problems": self.problems(b)})
     }
 }
