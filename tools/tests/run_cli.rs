@@ -236,8 +236,9 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
     for (args, says) in [
         (&["--timeout-s=-3"][..], "--timeout-s must be > 0"),
         (
-            &["--bus", "can0", "--lockstep"][..],
-            "never started on can0",
+            // `lo` is a real bus to the kernel (no link kind) on every Linux machine.
+            &["--bus", "lo", "--arm", "--lockstep"][..],
+            "never started on a real bus",
         ),
         (&["--controller", "pid"][..], "possible values"),
         (
@@ -281,7 +282,7 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
 /// `--realism` reaches hopper-sim: the embedded `ideal` is the file (the same AE to the bit,
 /// lock-step being deterministic), the default is the robot profile (its file's twin), a
 /// different robot; a bad profile is refused before anything starts, and no profile goes with
-/// can0.
+/// a real bus (`lo`: the kernel gives it no link kind, so it is not a vcan).
 #[test]
 fn a_realism_profile_reaches_the_simulated_robot() {
     let _one = serial();
@@ -322,8 +323,8 @@ fn a_realism_profile_reaches_the_simulated_robot() {
             "`drive_rate_hz`",
         ),
         (
-            vec!["run", "--realism", &robot, "--bus", "can0"],
-            "can0 is the real one",
+            vec!["run", "--realism", &robot, "--bus", "lo", "--arm"],
+            "a real bus has the real one",
         ),
     ];
     for (args, needle) in cases {
