@@ -1,6 +1,7 @@
 //! `hopper hw check` against hopper-sim (real time) on an shm bus: the three emulated drives
 //! pass, and their positions; a layout that names a node id nobody answers on fails that node
-//! (and notes the one it does not name); a layout whose actuator zero is 5 cm off fails on La;
+//! (and notes the one it does not name); a layout whose actuator zero is 5 cm off fails on La,
+//! one with the leg encoder's sign flipped on L (the robot resting on its foot);
 //! an actuator whose watchdog tripped fails with its axis error. One simulator, one test (the
 //! checks share it, in order).
 #![allow(clippy::unwrap_used)]
@@ -124,6 +125,20 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
         p.starts_with("La reads -0.05") && p.contains("actuator offset_m or sign"),
         "{p}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+    // A flipped leg-encoder sign: the simulated robot, dropped at the start, now rests on its
+    // foot (13.8 mm of static compression), which the flipped sign reads as a leg longer than L0.
+    let cfg = config_with(
+        &dir,
+        "offset_m = 0.0              # zero at the extension stop (L = L0)\nsign = 1",
+        "offset_m = 0.0\nsign = -1",
+    );
+    let (code, v, _) = hw_check(&bus, &prefix, Some(&cfg));
+    assert_eq!(code, 1, "{v}");
+    let p = v["positions"]["problems"][0].as_str().unwrap();
+    assert!(p.contains("leg_encoder offset_m or sign"), "{p}");
+    let l = v["positions"]["l_m"].as_f64().unwrap();
+    assert!((l - (0.534 + 0.0138)).abs() < 0.002, "{v}");
     std::fs::remove_dir_all(&dir).unwrap();
 
     // Arm the emulated actuator and go silent: its 50 ms watchdog trips and latches 0x800.
