@@ -9,6 +9,7 @@ pub mod energy;
 pub mod ff;
 pub mod flight;
 pub mod gains;
+pub mod launch;
 pub mod params;
 pub mod plan_table;
 pub mod planar;

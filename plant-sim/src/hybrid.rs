@@ -321,6 +321,30 @@ impl Hybrid1d {
         h
     }
 
+    /// At rest on its foot on `ground_m`: carriage on its home stop, the leg compressed by the
+    /// body's weight beyond the pre-load (`static_compression_m` of control::launch), nothing
+    /// moving, current zero. Without a current the state stays as it is.
+    pub fn at_rest(p: ModelParams, ground_m: f64, step_s: f64) -> Hybrid1d {
+        let compression_m = control::launch::static_compression_m(&p);
+        let mut x = [0.0; N];
+        x[Y] = ground_m + p.l0_m - compression_m;
+        let mode = Mode {
+            phase: Phase::Stance,
+            carriage: CarriageMode::Home,
+            leg: LegMode::Stuck,
+            ..Mode::flight(ground_m)
+        };
+        let field = Field {
+            p,
+            mode,
+            u_a: 0.0,
+            friction: None,
+        };
+        let mut h = Hybrid::new(field, x, step_s);
+        h.field.mode.leg = h.field.leg_at_rest(&h.x);
+        h
+    }
+
     /// Holds a new current from now on.
     pub fn set_current(&mut self, u_a: f64) {
         self.hold(u_a, 0.0);

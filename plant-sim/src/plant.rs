@@ -206,6 +206,15 @@ impl Plant {
         Ok(Plant::on(Robot::OneD(sim), terrain))
     }
 
+    /// The 1D robot at rest on its foot on the first step's ground (carriage home, the spring
+    /// compressed by the body's weight), for a start from standstill; the first apex it reports
+    /// is after its first lift-off.
+    pub fn at_rest(params: ModelParams, terrain: Terrain) -> Result<Plant, PlantError> {
+        validate_params(&params)?;
+        let sim = Hybrid1d::at_rest(params, terrain.ground_m(0), DEFAULT_STEP_S);
+        Ok(Plant::on(Robot::OneD(sim), terrain))
+    }
+
     /// The planar robot, started at the apex `start` (the foot above the first step's ground,
     /// the leg inside ±[`FALLEN_LEG_RAD`]).
     pub fn planar(
