@@ -37,15 +37,21 @@ fn node(v: &Value, id: u64) -> &Value {
         .unwrap_or_else(|| panic!("no node {id} in {v}"))
 }
 
-/// A hopperd config in `dir` whose CAN layout has `to` in place of `from`.
-fn config_with(dir: &std::path::Path, from: &str, to: &str) -> std::path::PathBuf {
-    let cfg = launcher::config::write_relaxed_config(dir, 5, 0.05).unwrap();
+/// `hw check` on a hopperd config whose CAN layout has `to` in place of `from` (written to a
+/// scratch directory, removed after): it must fail (exit 1); its JSON.
+fn failing_check(bus: &str, prefix: &str, from: &str, to: &str) -> Value {
+    let dir = std::env::temp_dir().join(format!("{prefix}-cfg"));
+    let cfg = launcher::config::write_relaxed_config(&dir, 5, 0.05).unwrap();
     let can = dir.join("can.toml");
     let t = std::fs::read_to_string(&can).unwrap();
     let changed = t.replace(from, to);
     assert_ne!(changed, t, "config/can.toml changed shape");
     std::fs::write(&can, changed).unwrap();
-    cfg
+    let (code, v, _) = hw_check(bus, prefix, Some(&cfg));
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(v["pass"], false, "{v}");
+    v
 }
 
 #[test]
@@ -77,15 +83,12 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
     }
 
     // A layout naming node 9: it fails with no heartbeat; node 3 is noted as unnamed.
-    let dir = std::env::temp_dir().join(format!("{prefix}-cfg"));
-    // (the body encoder named as node 9: the simulator has 3)
-    let cfg = config_with(
-        &dir,
+    let v = failing_check(
+        &bus,
+        &prefix,
         "[body_encoder]              # hip height on the rail / boom\nnode_id = 3",
         "[body_encoder]\nnode_id = 9",
     );
-    let (code, v, _) = hw_check(&bus, &prefix, Some(&cfg));
-    assert_eq!(code, 1, "{v}");
     let n9 = node(&v, 9);
     assert_eq!(n9["pass"], false);
     assert!(
@@ -104,7 +107,6 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
             .any(|u| u["node_id"] == 3),
         "{v}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
 
     // The positions pass as the simulator sends them (the carriage home, the leg within L0)...
     let (_, v, _) = hw_check(&bus, &prefix, None);
@@ -112,34 +114,29 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
     let la = v["positions"]["la_m"].as_f64().unwrap();
     assert!(la.abs() < 0.001, "{v}");
     // ... and a layout whose actuator zero is 5 cm off reads La = -0.05 m: it fails, named.
-    let cfg = config_with(
-        &dir,
+    let v = failing_check(
+        &bus,
+        &prefix,
         "offset_m = 0.0              # encoder zero at the home stop (La = 0)",
         "offset_m = -0.05",
     );
-    let (code, v, _) = hw_check(&bus, &prefix, Some(&cfg));
-    assert_eq!(code, 1, "{v}");
-    assert_eq!(v["pass"], false);
     let p = v["positions"]["problems"][0].as_str().unwrap();
     assert!(
         p.starts_with("La reads -0.05") && p.contains("actuator offset_m or sign"),
         "{p}"
     );
-    std::fs::remove_dir_all(&dir).unwrap();
     // A flipped leg-encoder sign: the simulated robot, dropped at the start, now rests on its
     // foot (13.8 mm of static compression), which the flipped sign reads as a leg longer than L0.
-    let cfg = config_with(
-        &dir,
+    let v = failing_check(
+        &bus,
+        &prefix,
         "offset_m = 0.0              # zero at the extension stop (L = L0)\nsign = 1",
         "offset_m = 0.0\nsign = -1",
     );
-    let (code, v, _) = hw_check(&bus, &prefix, Some(&cfg));
-    assert_eq!(code, 1, "{v}");
     let p = v["positions"]["problems"][0].as_str().unwrap();
     assert!(p.contains("leg_encoder offset_m or sign"), "{p}");
     let l = v["positions"]["l_m"].as_f64().unwrap();
     assert!((l - (0.534 + 0.0138)).abs() < 0.002, "{v}");
-    std::fs::remove_dir_all(&dir).unwrap();
 
     // Arm the emulated actuator and go silent: its 50 ms watchdog trips and latches 0x800.
     let mut host = can_driver::open_bus(&bus).unwrap();
