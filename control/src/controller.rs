@@ -27,7 +27,7 @@
 use crate::efl::{Efl, EflError, EflState, LegReference};
 use crate::ff::{FfError, FfPlan, FfPlanner, SearchMethod};
 use crate::params::{CurrentLimits, EflParams, HopperConfig, ModelParams};
-use crate::stance::StanceState;
+use crate::stance::{StanceError, StanceState};
 use thiserror::Error;
 
 /// Which stance control law: the one type for the command line (`--controller`, through the
@@ -207,7 +207,22 @@ impl Controller {
         h_des_m: f64,
     ) -> Result<FfPlan, ControllerError> {
         let x = onto_stance_domain(td, self.planner.params());
-        Ok(self.planner.plan(&x, ground_m, h_des_m)?)
+        match self.planner.plan(&x, ground_m, h_des_m) {
+            // A stance that begins at rest (a launch from standstill) does not lift off at the
+            // lower current limit: planned from the lowest current that does (control::launch).
+            Err(FfError::Stance {
+                u_a,
+                source: StanceError::NoLiftoff { .. } | StanceError::TooManyPieces { .. },
+            }) if u_a == self.planner.limits().u_min_a => Ok(crate::launch::plan_launch(
+                self.planner.params(),
+                self.planner.limits(),
+                self.planner.method(),
+                &x,
+                ground_m,
+                h_des_m,
+            )?),
+            r => Ok(r?),
+        }
     }
 
     /// The command in flight: zero current (1D hopper, docs/hopper-model.md §4).

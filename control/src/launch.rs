@@ -146,3 +146,30 @@ mod tests {
         assert!((plan.u_ff_a - C.limits.u_max_a).abs() < 1e-6);
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod controller_tests {
+    use super::*;
+    use crate::HopperConfig;
+    use crate::controller::ControllerKind;
+
+    /// The controller's touchdown plan (what hopper-planner calls) plans a stance that begins
+    /// at rest as a launch, and the same as `plan_launch`.
+    #[test]
+    fn the_controllers_plan_of_a_stance_at_rest_is_the_launch() {
+        let c = HopperConfig::HOPPER_C;
+        let ctl = crate::controller::controller_for(ControllerKind::FfEfl, &c, c.limits).unwrap();
+        let rest = rest_state(&c.model);
+        let plan = ctl.on_touchdown(&rest, 0.0, 0.55).unwrap();
+        let direct =
+            plan_launch(&c.model, c.limits, SearchMethod::Table, &rest, 0.0, 0.55).unwrap();
+        assert!(
+            (plan.u_ff_a - direct.u_ff_a).abs() < 1e-9,
+            "{} {}",
+            plan.u_ff_a,
+            direct.u_ff_a
+        );
+        assert!((plan.predicted_apex_m - 0.55).abs() < 1e-9);
+    }
+}

@@ -71,6 +71,10 @@ struct Args {
     /// Hip height of the starting apex, world frame.
     #[arg(long, default_value_t = DEFAULT_START_APEX_M)]
     start_apex_m: f64,
+    /// Start standing at rest on the foot (carriage home, the spring compressed by the body's
+    /// weight) instead of at an apex (1D robot only).
+    #[arg(long, conflicts_with = "start_apex_m")]
+    from_rest: bool,
     /// Stop after this much simulated time (default: run until SIGINT/SIGTERM).
     #[arg(long)]
     duration_s: Option<f64>,
@@ -144,7 +148,12 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
     let realism =
         Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
-    let robot = RealRobot::new(&model, &realism, terrain, args.start_apex_m).map_err(bad_plant)?;
+    let robot = if args.from_rest {
+        RealRobot::at_rest(&model, &realism, terrain)
+    } else {
+        RealRobot::new(&model, &realism, terrain, args.start_apex_m)
+    }
+    .map_err(bad_plant)?;
     let emulator = Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
     Ok(Setup {

@@ -46,6 +46,26 @@ impl RealRobot {
         Ok(RealRobot::around(plant, realism, believed.model.l0_m))
     }
 
+    /// As [`RealRobot::new`], standing at rest on its foot instead ([`Plant::at_rest`]); the
+    /// 1D robot only.
+    pub fn at_rest(
+        believed: &HopperConfig,
+        realism: &Realism,
+        terrain: Terrain,
+    ) -> Result<RealRobot, PlantError> {
+        if believed.planar.is_some() {
+            return Err(PlantError::InvalidInput {
+                name: "from_rest",
+                value: 1.0,
+                rule: "a start from rest is built for the 1D robot only",
+            });
+        }
+        let truth = realism.true_config(believed);
+        let mut plant = Plant::at_rest(truth.model, terrain)?;
+        plant.set_carriage_friction(realism.plant.carriage_friction(truth.model.f1_n));
+        Ok(RealRobot::around(plant, realism, believed.model.l0_m))
+    }
+
     /// `plant` (of the true mechanics already) with the drive, sensing and timing effects of
     /// `realism`; `l0_believed_m` is the rod length a compression reading is taken from.
     pub fn around(plant: Plant, realism: &Realism, l0_believed_m: f64) -> RealRobot {
