@@ -213,10 +213,11 @@ impl Controller {
             Err(FfError::Stance {
                 u_a,
                 source: StanceError::NoLiftoff { .. } | StanceError::TooManyPieces { .. },
+                // By scan and Illinois: a table would be built for each launch (tens of ms).
             }) if u_a == self.planner.limits().u_min_a => Ok(crate::launch::plan_launch(
                 self.planner.params(),
                 self.planner.limits(),
-                self.planner.method(),
+                SearchMethod::Illinois,
                 &x,
                 ground_m,
                 h_des_m,

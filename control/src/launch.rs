@@ -15,6 +15,7 @@
 //! [`Reach::TooHigh`]: crate::ff::Reach::TooHigh
 
 use crate::ff::{FfError, FfPlan, FfPlanner, SearchMethod};
+use crate::flight::touchdown_from_apex;
 use crate::params::{CurrentLimits, ModelParams};
 use crate::stance::{StanceError, StanceState};
 
@@ -93,6 +94,80 @@ pub fn plan_launch(
     FfPlanner::new(believed, narrowed, method)?.plan(start, ground_m, h_des_m)
 }
 
+/// Share of the highest reachable clearance a pump-up aims at, so that the model's best is not
+/// needed to the last millimetre.
+pub const PUMP_UP_SHARE: f64 = 0.9;
+/// More pump-up stances than any reachable first target needs.
+const MAX_PUMP_UP_STANCES: usize = 10;
+
+/// Why no pump-up reaches the first target.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum PumpUpError {
+    #[error(transparent)]
+    Plan(#[from] FfError),
+    #[error(
+        "from rest, {stances} stances do not reach the first target {target_m} m (last apex {apex_m} m)"
+    )]
+    Unreachable {
+        stances: usize,
+        target_m: f64,
+        apex_m: f64,
+    },
+}
+
+/// The highest apex one stance reaches from `start` on ground 0 (the FF's nearest apex to a
+/// target above reach).
+fn highest_apex_m(
+    believed: &ModelParams,
+    limits: CurrentLimits,
+    start: &StanceState,
+) -> Result<f64, FfError> {
+    let above_reach_m = 10.0;
+    let plan = plan_launch(
+        believed,
+        limits,
+        SearchMethod::Illinois,
+        start,
+        0.0,
+        above_reach_m,
+    )?;
+    Ok(plan.predicted_apex_m)
+}
+
+/// The apexes of a start from rest into `first_target_m` (world frame, nominal ground 0): each
+/// at [`PUMP_UP_SHARE`] of the highest clearance reachable from the one before (the first from
+/// rest), less `terrain_m` (the steps' amplitude, which the plan cannot know in advance), until
+/// the highest next apex is above the first target. Empty when one launch reaches it.
+pub fn pump_up_m(
+    believed: &ModelParams,
+    limits: CurrentLimits,
+    first_target_m: f64,
+    terrain_m: f64,
+) -> Result<Vec<f64>, PumpUpError> {
+    let l0 = believed.l0_m;
+    let mut start = rest_state(believed);
+    let mut apexes = Vec::new();
+    for _ in 0..MAX_PUMP_UP_STANCES {
+        let highest_m = highest_apex_m(believed, limits, &start)?;
+        if highest_m - terrain_m >= first_target_m {
+            return Ok(apexes);
+        }
+        let apex_m = l0 + PUMP_UP_SHARE * (highest_m - l0) - terrain_m;
+        apexes.push(apex_m);
+        start =
+            touchdown_from_apex(believed, apex_m, 0.0).map_err(|_| PumpUpError::Unreachable {
+                stances: apexes.len(),
+                target_m: first_target_m,
+                apex_m,
+            })?;
+    }
+    Err(PumpUpError::Unreachable {
+        stances: MAX_PUMP_UP_STANCES,
+        target_m: first_target_m,
+        apex_m: apexes.last().copied().unwrap_or(l0),
+    })
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
@@ -125,6 +200,30 @@ mod tests {
             assert!((plan.predicted_apex_m - 0.55).abs() < 1e-9, "{method:?}");
             assert!(plan.u_ff_a > u_lo && plan.u_ff_a < C.limits.u_max_a);
         }
+    }
+
+    #[test]
+    fn a_pump_up_climbs_to_the_first_target_each_apex_within_reach() {
+        let (p, limits) = (C.model, C.limits);
+        let ramp = pump_up_m(&p, limits, 0.674, 0.01).unwrap();
+        assert!(!ramp.is_empty() && ramp.len() <= 4, "{ramp:?}");
+        // Rising, the first within one launch (0.561 m at most), each below the highest from
+        // the one before.
+        assert!(ramp.windows(2).all(|w| w[1] > w[0]), "{ramp:?}");
+        assert!(ramp[0] < 0.5608, "{ramp:?}");
+        let mut start = rest_state(&p);
+        for h in &ramp {
+            assert!(
+                highest_apex_m(&p, limits, &start).unwrap() > *h + 0.009,
+                "{ramp:?}"
+            );
+            start = touchdown_from_apex(&p, *h, 0.0).unwrap();
+        }
+        assert!(highest_apex_m(&p, limits, &start).unwrap() > 0.684);
+        assert!(
+            pump_up_m(&p, limits, 0.55, 0.0).unwrap().is_empty(),
+            "one launch reaches 0.55"
+        );
     }
 
     #[test]

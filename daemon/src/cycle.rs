@@ -244,6 +244,12 @@ impl Cycle {
     /// after the list the last entry is held. The target before the first touchdown is
     /// `apex_m[0]`. Set at touchdown, before that cycle's state sample is made, so the planner
     /// reads the stance's target in the touchdown sample. Allocates (call before the loop).
+    /// `hopperd --launch-from-rest`: armed standing still on the foot begins a launch stance
+    /// (phase.rs).
+    pub fn set_launch_from_rest(&mut self, on: bool) {
+        self.phase.set_launch_from_rest(on);
+    }
+
     pub fn set_apex_schedule(&mut self, apex_m: &[f64]) {
         self.schedule = apex_m.to_vec();
         if let Some(&first) = apex_m.first() {

@@ -3,7 +3,10 @@
 //! - idle → armed on `Arm` when the inputs are ready (every encoder heard, none stale, no axis
 //!   error); `NotReady` otherwise.
 //! - armed → flight when the leg is extended (compression below the lift-off threshold): the
-//!   hopper is released in the air; standing on the ground it stays armed.
+//!   hopper is released in the air; standing on the ground it stays armed, unless a launch from
+//!   rest is on ([`PhaseMachine::set_launch_from_rest`]): then, the foot on the ground and the hip
+//!   still for [`LAUNCH_AFTER_REST_CYCLES`], armed → stance (stance id + 1, `Touchdown`), a
+//!   stance that begins at rest, which the planner plans as a launch.
 //! - flight → stance when the compression exceeds the touchdown threshold: stance id + 1,
 //!   `Touchdown`. The apex of a flight (dy crosses from > 0 to ≤ 0) is reported once as `Apex`.
 //! - stance → flight when the compression falls below the lift-off threshold: `LiftOff`.
@@ -17,6 +20,12 @@
 //! makes no sensor transition.
 
 use ipc_types::{CommandKind, CommandStatus, FaultReason, NodeCode, Phase};
+
+/// Cycles armed, the foot on the ground and the hip still, before a launch from rest begins
+/// (0.2 s at 1 kHz: the person who armed it has stepped back, the estimate has settled).
+pub const LAUNCH_AFTER_REST_CYCLES: u32 = 200;
+/// |ẏ| below which the hip counts as still (m/s).
+pub const REST_SPEED_M_PER_S: f64 = 0.01;
 
 /// A reason to go to the safe state, with what it is about.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,6 +89,10 @@ pub struct PhaseMachine {
     /// dy of the previous flight cycle (None at the start of a flight).
     prev_dy_m_per_s: Option<f64>,
     apex_reported: bool,
+    /// Whether an armed robot standing still launches ([`Self::set_launch_from_rest`]).
+    launch_from_rest: bool,
+    /// Cycles armed and still so far.
+    rest_cycles: u32,
 }
 
 impl PhaseMachine {
@@ -91,7 +104,15 @@ impl PhaseMachine {
             fault: None,
             prev_dy_m_per_s: None,
             apex_reported: false,
+            launch_from_rest: false,
+            rest_cycles: 0,
         }
+    }
+
+    /// With `on`, armed at rest on the foot begins a launch stance (module docs); off by
+    /// default, so that a robot armed standing on the ground stays as it is.
+    pub fn set_launch_from_rest(&mut self, on: bool) {
+        self.launch_from_rest = on;
     }
 
     pub fn phase(&self) -> Phase {
@@ -154,6 +175,7 @@ impl PhaseMachine {
             }
             (CommandKind::Arm, Phase::Idle) if ready => {
                 self.phase = Phase::Armed;
+                self.rest_cycles = 0;
                 Accepted
             }
             (CommandKind::Arm, Phase::Idle) => NotReady,
@@ -179,6 +201,7 @@ impl PhaseMachine {
                 self.start_flight();
                 None
             }
+            Phase::Armed => self.launch(x),
             Phase::Flight if x.compression_m > t.touchdown_compression_m => {
                 self.phase = Phase::Stance;
                 self.stance_id += 1;
@@ -191,6 +214,21 @@ impl PhaseMachine {
             }
             _ => None,
         }
+    }
+
+    /// Armed on the ground: a launch stance once still long enough, when launches are on.
+    fn launch(&mut self, x: &PhaseInputs) -> Option<PhaseEvent> {
+        let still = self.launch_from_rest
+            && x.compression_m > self.thresholds.touchdown_compression_m
+            && x.dy_m_per_s.abs() < REST_SPEED_M_PER_S;
+        self.rest_cycles = if still { self.rest_cycles + 1 } else { 0 };
+        if self.rest_cycles < LAUNCH_AFTER_REST_CYCLES {
+            return None;
+        }
+        self.rest_cycles = 0;
+        self.phase = Phase::Stance;
+        self.stance_id += 1;
+        Some(PhaseEvent::Touchdown)
     }
 
     fn start_flight(&mut self) {
@@ -273,6 +311,39 @@ mod tests {
             m.step(&cmd(CommandKind::Arm)).response,
             Some(CommandStatus::WrongPhase)
         );
+    }
+
+    #[test]
+    fn armed_at_rest_stays_armed_unless_a_launch_is_on_then_launches_once_still() {
+        let rest = input(0.0138); // Hopper C's static compression
+        let mut off = PhaseMachine::new(T);
+        off.step(&cmd(CommandKind::Arm));
+        for _ in 0..2 * LAUNCH_AFTER_REST_CYCLES {
+            assert_eq!(
+                off.step(&rest).phase,
+                Phase::Armed,
+                "launch is off by default"
+            );
+        }
+        let mut m = PhaseMachine::new(T);
+        m.set_launch_from_rest(true);
+        m.step(&cmd(CommandKind::Arm));
+        for _ in 1..LAUNCH_AFTER_REST_CYCLES {
+            assert_eq!(m.step(&rest).event, None);
+        }
+        // A moving hip restarts the count.
+        let moving = PhaseInputs {
+            dy_m_per_s: 0.05,
+            ..rest
+        };
+        assert_eq!(m.step(&moving).phase, Phase::Armed);
+        for _ in 1..LAUNCH_AFTER_REST_CYCLES {
+            assert_eq!(m.step(&rest).phase, Phase::Armed);
+        }
+        let out = m.step(&rest);
+        assert_eq!((out.phase, out.stance_id), (Phase::Stance, 1));
+        assert_eq!(out.event, Some(PhaseEvent::Touchdown));
+        assert_eq!(m.step(&input(0.0001)).event, Some(PhaseEvent::LiftOff));
     }
 
     #[test]

@@ -57,6 +57,10 @@ pub struct StackSpec {
     pub seed: Option<u64>,
     /// The simulator's starting apex (default: its own).
     pub start_apex_m: Option<f64>,
+    /// Start standing at rest on the foot (`hopper-sim --from-rest`, `hopperd
+    /// --launch-from-rest`: armed and still, hopperd begins a launch stance); overrides
+    /// `start_apex_m`.
+    pub from_rest: bool,
     /// The simulator's realism profile (`--realism`: a file, `robot` or `ideal`; `None`: hopper-sim's
     /// default, `robot`).
     pub realism: Option<PathBuf>,
@@ -105,6 +109,7 @@ impl StackSpec {
             schedule: None,
             seed: None,
             start_apex_m: None,
+            from_rest: false,
             realism: None,
             start_sim: true,
             start_planner: true,
@@ -346,8 +351,10 @@ impl Stack {
         if let Some(seed) = s.seed {
             args.extend([arg("--seed"), seed.to_string()]);
         }
-        if let Some(h) = s.start_apex_m {
-            args.extend([arg("--start-apex-m"), h.to_string()]);
+        match s.start_apex_m {
+            _ if s.from_rest => args.push(arg("--from-rest")),
+            Some(h) => args.extend([arg("--start-apex-m"), h.to_string()]),
+            None => {}
         }
         if let Some(r) = &s.realism {
             args.extend([arg("--realism"), r.display().to_string()]);
@@ -396,6 +403,9 @@ impl Stack {
         }
         if s.timing == Timing::Lockstep {
             args.push(arg("--lockstep"));
+        }
+        if s.from_rest {
+            args.push(arg("--launch-from-rest"));
         }
         if let Some(c) = &s.config {
             args.extend([arg("--config"), c.display().to_string()]);

@@ -81,6 +81,11 @@ pub struct RunArgs {
     /// there) and `hopper cmd apex H` changes the target.
     #[arg(long)]
     pub no_schedule: bool,
+    /// Start from standstill: the simulated robot stands at rest on its foot, and hopperd,
+    /// armed and still, begins a launch stance planned from the resting state
+    /// (`hopperd --launch-from-rest`); hops count from the first flight.
+    #[arg(long)]
+    pub from_rest: bool,
     /// Terrain seed of the simulator (default: the model config's sim.seed).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -287,6 +292,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     };
     spec.schedule = schedule;
     spec.start_apex_m = Some(start_apex_m);
+    spec.from_rest = args.from_rest;
     spec.seed = Some(args.seed.unwrap_or(model.sim.seed));
     spec.start_sim = !on_robot;
     // On a real bus hopperd keeps its real-time checks and starts disarmed until a person

@@ -33,6 +33,11 @@ pub struct Options {
     /// Arm as soon as every node has been heard (simulation runs and tests).
     #[arg(long)]
     pub arm: bool,
+    /// Armed while standing still on the foot, begin a launch stance after 0.2 s, planned by
+    /// hopper-planner from the resting state (a start from standstill); without it an armed
+    /// robot on the ground stays armed until its leg extends.
+    #[arg(long)]
+    pub launch_from_rest: bool,
     /// Run the loop without SCHED_FIFO / mlockall / pinning when the rights are missing
     /// (a warning names them) instead of refusing to start.
     #[arg(long)]

@@ -97,6 +97,7 @@ fn run(opts: &Options) -> Result<(), Failure> {
     if !s.schedule.is_empty() {
         cycle.set_apex_schedule(&s.schedule);
     }
+    cycle.set_launch_from_rest(opts.launch_from_rest);
     let drives = Drives::new(&s.layout, s.model.planar.is_some())
         .map_err(|e| Failure::Input(e.to_string()))?;
     signals::install().map_err(Failure::Runtime)?;
