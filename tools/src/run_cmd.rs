@@ -41,6 +41,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use studies::schedule::{BUILT_IN, Schedule};
 
+#[path = "run/from_rest.rs"]
+mod from_rest;
 #[path = "run/robot.rs"]
 mod robot;
 
@@ -289,6 +291,13 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     } else {
         let (path, sched) = schedule(args, &model, scratch)?;
         (Some(path), sched.apex_m, sched.initial_apex_m)
+    };
+    let schedule = if args.from_rest {
+        let (path, all) = from_rest::schedule(&model, &targets_m, scratch)?;
+        targets_m = all;
+        Some(path)
+    } else {
+        schedule
     };
     spec.schedule = schedule;
     spec.start_apex_m = Some(start_apex_m);
