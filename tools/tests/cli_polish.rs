@@ -1,7 +1,8 @@
 //! The command line as people expect it: `tap --json` says on stderr that it is waiting when no
 //! stack answers (stdout stays JSON only); `run --no-schedule` holds hopperd's configured apex
 //! and conflicts with `--schedule`; lock-step summaries give null / "n/a" for the figures
-//! lock-step cannot have (in run_cli.rs).
+//! lock-step cannot have (in run_cli.rs); `run --from-rest` launches the standing robot into the
+//! schedule.
 #![allow(clippy::unwrap_used)]
 
 mod support;
@@ -164,4 +165,22 @@ fn a_study_names_its_inputs_and_ignores_a_schedule_in_the_current_directory() {
     );
     assert_eq!(last_json(&out)["hops"], 37);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn run_from_rest_pumps_up_into_the_schedule() {
+    let id = format!("cli-polish-rest-{}", std::process::id());
+    let out = Command::new(HOPPER)
+        .args(["run", "--from-rest", "--hops", "6", "--json", "--realism", "ideal"])
+        .args(["--bus", &format!("shm:{id}")])
+        .env("HOPPER_IPC_PREFIX", &id)
+        .output()
+        .unwrap();
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{}\n{err}", text(&out.stdout));
+    assert!(err.contains("from rest: a launch and a pump-up over 3 stance(s)"), "{err}");
+    let v = last_json(&out);
+    assert_eq!(v["hops"], 6);
+    assert!(v["ae_pct"].as_f64().unwrap() < 1.0, "{v}");
+    assert_eq!(v["plan_fallbacks"], 0, "{v}");
 }
