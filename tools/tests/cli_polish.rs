@@ -171,14 +171,25 @@ fn a_study_names_its_inputs_and_ignores_a_schedule_in_the_current_directory() {
 fn run_from_rest_pumps_up_into_the_schedule() {
     let id = format!("cli-polish-rest-{}", std::process::id());
     let out = Command::new(HOPPER)
-        .args(["run", "--from-rest", "--hops", "6", "--json", "--realism", "ideal"])
+        .args([
+            "run",
+            "--from-rest",
+            "--hops",
+            "6",
+            "--json",
+            "--realism",
+            "ideal",
+        ])
         .args(["--bus", &format!("shm:{id}")])
         .env("HOPPER_IPC_PREFIX", &id)
         .output()
         .unwrap();
     let err = text(&out.stderr);
     assert!(out.status.success(), "{}\n{err}", text(&out.stdout));
-    assert!(err.contains("from rest: a launch and a pump-up over 3 stance(s)"), "{err}");
+    assert!(
+        err.contains("from rest: a launch and a pump-up over 3 stance(s)"),
+        "{err}"
+    );
     let v = last_json(&out);
     assert_eq!(v["hops"], 6);
     assert!(v["ae_pct"].as_f64().unwrap() < 1.0, "{v}");
