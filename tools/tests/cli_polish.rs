@@ -29,26 +29,27 @@ fn tap_json_says_on_stderr_that_it_waits_for_a_stack() {
     );
 }
 
-#[test]
-fn run_without_a_schedule_holds_the_configured_apex() {
-    let id = format!("cli-polish-run-{}", std::process::id());
+/// `hopper run --json --realism ideal --hops <hops> <args>` on a bus and IPC namespace of its
+/// own, which must succeed; its output.
+fn run_ideal(tag: &str, hops: &str, args: &[&str]) -> std::process::Output {
+    let id = format!("cli-polish-{tag}-{}", std::process::id());
     let out = Command::new(HOPPER)
-        .args([
-            "run",
-            "--no-schedule",
-            "--hops",
-            "3",
-            "--json",
-            "--realism",
-            "ideal",
-        ])
+        .args(["run", "--json", "--realism", "ideal", "--hops", hops])
+        .args(args)
         .args(["--bus", &format!("shm:{id}")])
         .env("HOPPER_IPC_PREFIX", &id)
         .output()
         .unwrap();
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    assert_eq!(last_json(&out)["hops"].to_string(), hops, "{stdout}");
+    out
+}
+
+#[test]
+fn run_without_a_schedule_holds_the_configured_apex() {
+    let out = run_ideal("run", "3", &["--no-schedule"]);
     let stdout = text(&out.stdout);
-    assert!(out.status.success(), "{stdout}\n{}", text(&out.stderr));
-    assert_eq!(last_json(&out)["hops"], 3);
     // config/hopperd.toml: controller.initial_apex_m = 0.634, held for every hop.
     let desired: Vec<&str> = stdout
         .lines()
@@ -169,29 +170,13 @@ fn a_study_names_its_inputs_and_ignores_a_schedule_in_the_current_directory() {
 
 #[test]
 fn run_from_rest_pumps_up_into_the_schedule() {
-    let id = format!("cli-polish-rest-{}", std::process::id());
-    let out = Command::new(HOPPER)
-        .args([
-            "run",
-            "--from-rest",
-            "--hops",
-            "6",
-            "--json",
-            "--realism",
-            "ideal",
-        ])
-        .args(["--bus", &format!("shm:{id}")])
-        .env("HOPPER_IPC_PREFIX", &id)
-        .output()
-        .unwrap();
+    let out = run_ideal("rest", "6", &["--from-rest"]);
     let err = text(&out.stderr);
-    assert!(out.status.success(), "{}\n{err}", text(&out.stdout));
     assert!(
         err.contains("from rest: a launch and a pump-up over 3 stance(s)"),
         "{err}"
     );
     let v = last_json(&out);
-    assert_eq!(v["hops"], 6);
     assert!(v["ae_pct"].as_f64().unwrap() < 1.0, "{v}");
     assert_eq!(v["plan_fallbacks"], 0, "{v}");
 }
