@@ -27,7 +27,7 @@ pub struct TwoDOptions {
     pub target: EnergyTarget,
     /// Planar config (TOML like config/hopper-2d.toml); `None`: the built-in values of that file.
     pub config: Option<PathBuf>,
-    /// Apex schedule (TOML); `None`: config/study-apex.toml if present, else the built-in copy.
+    /// Apex schedule (TOML); `None`: the built-in copy of config/study-apex.toml.
     pub schedule: Option<PathBuf>,
     /// Terrain seed; `None`: the config's sim.seed.
     pub seed: Option<u64>,
@@ -267,9 +267,10 @@ fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), StudyEr
     };
     let apex = Panel::new(
         &format!(
-            "{label}: AE {:.2} % (1D FF+EFL {:.2} %), mean error {:+.2} %",
-            r.run.ae_pct(),
-            r.ae_1d_pct,
+            "{label}: AE {} % (1D FF+EFL {} %), mean error {:+.2} %",
+            // tick_label, not {:.2}: the 1D AE is ~6e-6 % and printed as 0.00 % otherwise.
+            plot::tick_label(r.run.ae_pct()),
+            plot::tick_label(r.ae_1d_pct),
             r.run.mean_error_pct()
         ),
         "hop",

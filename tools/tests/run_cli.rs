@@ -125,17 +125,17 @@ fn the_json_line_has_the_keys_and_plausible_values() {
     let _one = serial();
     let (stdout, v) = run_json("json", &["--hops", "5", "--json", "--realism", "ideal"]);
     let line = stdout.lines().last().unwrap();
-    for key in [
-        "hops",
-        "ae_pct",
-        "deadline_misses",
-        "cycles",
-        "wakeup_p99_us",
-        "wakeup_max_us",
-        "plan_latency_max_ms",
-    ] {
+    for key in ["hops", "ae_pct", "deadline_misses", "cycles"] {
         assert!(v.get(key).is_some_and(Value::is_number), "{key} in {line}");
     }
+    // Lock-step has no wake-up or plan latency: null in the JSON, "n/a" in the summary.
+    for key in ["wakeup_p99_us", "wakeup_max_us", "plan_latency_max_ms"] {
+        assert!(v.get(key).is_some_and(Value::is_null), "{key} in {line}");
+    }
+    assert!(
+        stdout.contains("wake-up latency p99 n/a max n/a, plan latency max n/a,"),
+        "{stdout}"
+    );
     assert_eq!(v["hops"], 5);
     // Lock-step FF+EFL with the true parameters on the idealised robot: the study's accuracy
     // (well below 0.1 %).
@@ -145,8 +145,6 @@ fn the_json_line_has_the_keys_and_plausible_values() {
     // Five hops of the study schedule take 2–4 s of simulated time at 1 kHz.
     let cycles = v["cycles"].as_u64().unwrap();
     assert!((1500..6000).contains(&cycles), "{line}");
-    let plan_ms = v["plan_latency_max_ms"].as_f64().unwrap();
-    assert!((0.0..=2.0).contains(&plan_ms), "{line}");
     // The table: a header and one row per hop before the summary.
     let rows = stdout
         .lines()
@@ -238,8 +236,9 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
     for (args, says) in [
         (&["--timeout-s=-3"][..], "--timeout-s must be > 0"),
         (
-            &["--bus", "can0", "--lockstep"][..],
-            "never started on can0",
+            // `lo` is a real bus to the kernel (no link kind) on every Linux machine.
+            &["--bus", "lo", "--arm", "--lockstep"][..],
+            "never started on a real bus",
         ),
         (&["--controller", "pid"][..], "possible values"),
         (
@@ -283,7 +282,7 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
 /// `--realism` reaches hopper-sim: the embedded `ideal` is the file (the same AE to the bit,
 /// lock-step being deterministic), the default is the robot profile (its file's twin), a
 /// different robot; a bad profile is refused before anything starts, and no profile goes with
-/// can0.
+/// a real bus (`lo`: the kernel gives it no link kind, so it is not a vcan).
 #[test]
 fn a_realism_profile_reaches_the_simulated_robot() {
     let _one = serial();
@@ -324,8 +323,8 @@ fn a_realism_profile_reaches_the_simulated_robot() {
             "`drive_rate_hz`",
         ),
         (
-            vec!["run", "--realism", &robot, "--bus", "can0"],
-            "can0 is the real one",
+            vec!["run", "--realism", &robot, "--bus", "lo", "--arm"],
+            "a real bus has the real one",
         ),
     ];
     for (args, needle) in cases {

@@ -71,6 +71,10 @@ struct Args {
     /// Hip height of the starting apex, world frame.
     #[arg(long, default_value_t = DEFAULT_START_APEX_M)]
     start_apex_m: f64,
+    /// Start standing at rest on the foot (carriage home, the spring compressed by the body's
+    /// weight) instead of at an apex (1D robot only).
+    #[arg(long, conflicts_with = "start_apex_m")]
+    from_rest: bool,
     /// Stop after this much simulated time (default: run until SIGINT/SIGTERM).
     #[arg(long)]
     duration_s: Option<f64>,
@@ -144,14 +148,22 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
     let mut realism =
         Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
-    if model.planar.is_some() {
-        let (rigid, notice) = realism.for_planar();
-        if let Some(notice) = notice {
-            eprintln!("hopper-sim: {notice}");
-        }
-        realism = rigid;
+    // The plants that have the rigid ground only take the profile's other effects, and say so.
+    let (rigid, notice) = match (model.planar.is_some(), args.from_rest) {
+        (true, _) => realism.for_planar(),
+        (false, true) => realism.for_start_at_rest(),
+        (false, false) => (realism, None),
+    };
+    if let Some(notice) = notice {
+        eprintln!("hopper-sim: {notice}");
     }
-    let robot = RealRobot::new(&model, &realism, terrain, args.start_apex_m).map_err(bad_plant)?;
+    realism = rigid;
+    let robot = if args.from_rest {
+        RealRobot::at_rest(&model, &realism, terrain)
+    } else {
+        RealRobot::new(&model, &realism, terrain, args.start_apex_m)
+    }
+    .map_err(bad_plant)?;
     let emulator = Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
     Ok(Setup {

@@ -123,6 +123,10 @@ impl GroundEffects {
 pub const PLANAR_RIGID_GROUND: &str = "the planar plant has the rigid ground contact only (no \
     compliant floor for the planar robot yet): the profile's [ground] is not applied";
 
+/// What a start from rest on a profile with the compliant floor says.
+pub const AT_REST_RIGID_GROUND: &str = "a start from rest stands on the rigid ground (the \
+    compliant floor under a resting robot is not built yet): the profile's [ground] is not applied";
+
 impl Realism {
     /// Every effect off: the plant is the controller's own model.
     pub const IDEAL: Realism = Realism {
@@ -151,12 +155,23 @@ impl Realism {
     /// only: with the profile's `[ground]` on, the same effects on the rigid ground and the
     /// notice a caller must show ([`PLANAR_RIGID_GROUND`]); unchanged otherwise.
     pub fn for_planar(&self) -> (Realism, Option<&'static str>) {
+        self.on_rigid_ground(PLANAR_RIGID_GROUND)
+    }
+
+    /// The effects for a start from rest, which stands on the rigid ground (the floor's static
+    /// compression under a resting robot is not built): as [`Realism::for_planar`], with
+    /// [`AT_REST_RIGID_GROUND`].
+    pub fn for_start_at_rest(&self) -> (Realism, Option<&'static str>) {
+        self.on_rigid_ground(AT_REST_RIGID_GROUND)
+    }
+
+    fn on_rigid_ground(&self, why: &'static str) -> (Realism, Option<&'static str>) {
         if !self.ground.enabled {
             return (*self, None);
         }
         let mut rigid = *self;
         rigid.ground = GroundEffects::RIGID;
-        (rigid, Some(PLANAR_RIGID_GROUND))
+        (rigid, Some(why))
     }
 
     /// The robot the plant integrates: `believed` with the true mechanics of [`TruePlant`].
