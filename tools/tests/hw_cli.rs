@@ -61,7 +61,8 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
     let bins = binaries();
     let mut sim = KillOnDrop(
         Command::new(&bins.sim)
-            .args(["--bus", &bus, "--realtime"])
+            // The model's robot (its static compression is the figure checked below).
+            .args(["--bus", &bus, "--realtime", "--realism", "ideal"])
             .env("HOPPER_IPC_PREFIX", &prefix)
             .stderr(Stdio::piped())
             .spawn()
