@@ -5,11 +5,16 @@
 //! | cmd | message | DLC | bytes |
 //! |---|---|---|---|
 //! | 0x001 | Heartbeat | 8 | axis_error u32 @0, axis_state u8 @4, procedure_result u8 @5, trajectory_done u8 @6, reserved @7 |
+//! | 0x003 | Get_Error | RTR (request) / 8 (answer) | active_errors u32 @0, disarm_reason u32 @4 |
 //! | 0x007 | Set_Axis_State | 4 | axis_requested_state u32 @0 |
 //! | 0x009 | Get_Encoder_Estimates | 8 | pos_estimate f32 @0 [rev], vel_estimate f32 @4 [rev/s] |
 //! | 0x00E | Set_Input_Torque | 4 | input_torque f32 @0 [N·m] |
 //! | 0x014 | Get_Iq | 8 | iq_setpoint f32 @0 [A], iq_measured f32 @4 [A] |
 //! | 0x018 | Clear_Errors | 1 (0 accepted) | identify u8 @0 |
+//!
+//! Get_Error (ODrive firmware 0.6) is not sent cyclically: the host asks with a remote frame of
+//! the command ([`Message::GetError`], DLC 8) and the drive answers with a data frame
+//! ([`Message::Error`]). A remote frame of any other command is refused.
 //!
 //! Everything malformed is a typed [`DecodeError`], and a [`Decoder`] counts each kind.
 
@@ -19,6 +24,7 @@ use thiserror::Error;
 /// Command ids (the low 5 bits of the CAN id).
 pub mod cmd {
     pub const HEARTBEAT: u8 = 0x001;
+    pub const GET_ERROR: u8 = 0x003;
     pub const SET_AXIS_STATE: u8 = 0x007;
     pub const GET_ENCODER_ESTIMATES: u8 = 0x009;
     pub const SET_INPUT_TORQUE: u8 = 0x00E;
@@ -47,6 +53,13 @@ pub enum Message {
         axis_state: u8,
         procedure_result: u8,
         trajectory_done: u8,
+    },
+    /// The host's request for a [`Message::Error`] (a remote frame).
+    GetError,
+    /// The drive's answer to Get_Error: its active error bits and why it last disarmed.
+    Error {
+        active_errors: u32,
+        disarm_reason: u32,
     },
     SetAxisState {
         state: u32,
@@ -89,8 +102,8 @@ pub enum DecodeError {
     UnknownCommand { node_id: u8, cmd: u8 },
     #[error("command 0x{cmd:02X} needs DLC {expected}, got {got}")]
     WrongLength { cmd: u8, expected: u8, got: u8 },
-    #[error("command 0x{cmd:02X} carries a NaN or infinite float")]
-    NonFinite { cmd: u8 },
+    #[error("command 0x{cmd:02X} of node {node_id} carries a NaN or infinite float")]
+    NonFinite { node_id: u8, cmd: u8 },
     #[error("node {0} is not in the configured node map")]
     UnknownNode(u8),
 }
@@ -107,6 +120,7 @@ impl Message {
     pub fn cmd_id(&self) -> u8 {
         match self {
             Message::Heartbeat { .. } => cmd::HEARTBEAT,
+            Message::GetError | Message::Error { .. } => cmd::GET_ERROR,
             Message::SetAxisState { .. } => cmd::SET_AXIS_STATE,
             Message::EncoderEstimates { .. } => cmd::GET_ENCODER_ESTIMATES,
             Message::SetInputTorque { .. } => cmd::SET_INPUT_TORQUE,
@@ -120,9 +134,14 @@ impl Message {
         if node_id > MAX_NODE_ID {
             return Err(EncodeError::NodeId(node_id));
         }
+        let id = u32::from(node_id) << 5 | u32::from(self.cmd_id());
+        if *self == Message::GetError {
+            // A request: a remote frame with the answer's length.
+            return CanFrame::new_remote(id & CAN_SFF_MASK, false, 8)
+                .map_err(|_| EncodeError::NodeId(node_id));
+        }
         let mut buf = [0u8; 8];
         let len = self.write_payload(&mut buf)?;
-        let id = u32::from(node_id) << 5 | u32::from(self.cmd_id());
         // id < 0x7FF and len <= 8 by construction, so this cannot fail.
         CanFrame::new(id & CAN_SFF_MASK, &buf[..len]).map_err(|_| EncodeError::NodeId(node_id))
     }
@@ -151,6 +170,16 @@ impl Message {
                 buf[4] = axis_state;
                 buf[5] = procedure_result;
                 buf[6] = trajectory_done;
+                Ok(8)
+            }
+            // Sent as a remote frame by `encode`.
+            Message::GetError => Ok(0),
+            Message::Error {
+                active_errors,
+                disarm_reason,
+            } => {
+                buf[..4].copy_from_slice(&active_errors.to_le_bytes());
+                buf[4..].copy_from_slice(&disarm_reason.to_le_bytes());
                 Ok(8)
             }
             Message::SetAxisState { state } => {
@@ -187,6 +216,14 @@ impl std::fmt::Display for Message {
                 f,
                 "Heartbeat axis_error=0x{axis_error:08X} axis_state={axis_state} procedure_result={procedure_result} trajectory_done={trajectory_done}"
             ),
+            Message::GetError => write!(f, "Get_Error (request)"),
+            Message::Error {
+                active_errors,
+                disarm_reason,
+            } => write!(
+                f,
+                "Get_Error active_errors=0x{active_errors:08X} disarm_reason=0x{disarm_reason:08X}"
+            ),
             Message::SetAxisState { state } => write!(f, "Set_Axis_State state={state}"),
             Message::EncoderEstimates { pos_rev, vel_rev_s } => {
                 write!(
@@ -217,7 +254,10 @@ pub fn decode(frame: &CanFrame) -> Result<(u8, Message), DecodeError> {
     let node_id = (frame.id() >> 5) as u8;
     let cmd = (frame.id() & 0x1F) as u8;
     if frame.is_remote() {
-        return Err(DecodeError::RemoteRequest { node_id, cmd });
+        return match cmd {
+            cmd::GET_ERROR => Ok((node_id, Message::GetError)),
+            _ => Err(DecodeError::RemoteRequest { node_id, cmd }),
+        };
     }
     let d = frame.data();
     let need = |expected: u8| {
@@ -235,7 +275,7 @@ pub fn decode(frame: &CanFrame) -> Result<(u8, Message), DecodeError> {
         if x.is_finite() {
             Ok(x)
         } else {
-            Err(DecodeError::NonFinite { cmd })
+            Err(DecodeError::NonFinite { node_id, cmd })
         }
     };
     let msg = match cmd {
@@ -246,6 +286,13 @@ pub fn decode(frame: &CanFrame) -> Result<(u8, Message), DecodeError> {
                 axis_state: d[4],
                 procedure_result: d[5],
                 trajectory_done: d[6],
+            }
+        }
+        cmd::GET_ERROR => {
+            need(8)?;
+            Message::Error {
+                active_errors: u32_at(d, 0),
+                disarm_reason: u32_at(d, 4),
             }
         }
         cmd::SET_AXIS_STATE => {
@@ -472,6 +519,28 @@ mod tests {
     }
 
     #[test]
+    fn get_error_is_a_remote_request_answered_by_a_data_frame() {
+        let req = Message::GetError.encode(1).unwrap();
+        assert!(req.is_remote());
+        assert_eq!((req.id(), req.len()), (1 << 5 | 0x03, 8));
+        assert_eq!(decode(&req), Ok((1, Message::GetError)));
+        let answer = Message::Error {
+            active_errors: 0x800,
+            disarm_reason: 0x40,
+        };
+        let f = answer.encode(4).unwrap();
+        assert!(!f.is_remote());
+        assert_eq!(f.data(), [0, 8, 0, 0, 0x40, 0, 0, 0]);
+        assert_eq!(decode(&f), Ok((4, answer)));
+        // Only Get_Error may be asked for with a remote frame.
+        let rtr = CanFrame::new_remote(1 << 5 | 0x09, false, 8).unwrap();
+        assert_eq!(
+            decode(&rtr),
+            Err(DecodeError::RemoteRequest { node_id: 1, cmd: 9 })
+        );
+    }
+
+    #[test]
     fn malformed_frames_are_typed_errors() {
         let f = |id, d: &[u8]| CanFrame::new(id, d).unwrap();
         assert_eq!(
@@ -483,20 +552,26 @@ mod tests {
             })
         );
         assert_eq!(
-            decode(&f(0x23, &[])),
-            Err(DecodeError::UnknownCommand { node_id: 1, cmd: 3 })
+            decode(&f(0x24, &[])),
+            Err(DecodeError::UnknownCommand { node_id: 1, cmd: 4 })
         );
         let nan = f32::NAN.to_le_bytes();
         assert_eq!(
             decode(&f(0x2E, &nan)),
-            Err(DecodeError::NonFinite { cmd: 0x0E })
+            Err(DecodeError::NonFinite {
+                node_id: 1,
+                cmd: 0x0E
+            })
         );
         let inf = f32::INFINITY.to_le_bytes();
         let mut d = [0u8; 8];
         d[4..].copy_from_slice(&inf);
         assert_eq!(
             decode(&f(0x34, &d)),
-            Err(DecodeError::NonFinite { cmd: 0x14 })
+            Err(DecodeError::NonFinite {
+                node_id: 1,
+                cmd: 0x14
+            })
         );
         let rtr = CanFrame::new_remote(0x29, false, 8).unwrap();
         assert_eq!(

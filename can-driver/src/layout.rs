@@ -11,7 +11,9 @@
 use crate::cansimple::{NodeMap, NodeMapError, NodeRole};
 use crate::spec::BusSpec;
 use crate::units::{AxisUnits, UnitsError};
-use config_check::rules::{Broken, broken, number, require};
+use config_check::rules::{
+    Broken, CONTROL_PERIOD_RANGE_S, PHYSICAL_CURRENT_MAX_A, broken, number, require, within,
+};
 use config_check::{ConfigError, Rule, Schema, check};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -78,6 +80,9 @@ pub struct AxisSection {
     pub lead_m_per_rev: f64,
     /// Motor torque per ampere of (q-axis) current.
     pub torque_constant_nm_per_a: f64,
+    /// The current the drive is configured to deliver at most (ODrive `motor.config.current_lim`):
+    /// hopperd's and the model's current limits must lie within it.
+    pub current_limit_a: f64,
     /// The model position at encoder zero.
     pub offset_m: f64,
     /// +1 when positive revolutions are positive model motion, −1 otherwise.
@@ -291,6 +296,12 @@ impl TimingSection {
         ] {
             value("timing", name, v, Rule::Positive)?;
         }
+        within(
+            "timing.encoder_period_s",
+            encoder_s,
+            CONTROL_PERIOD_RANGE_S,
+            "s",
+        )?;
         for (key, period) in [
             ("timing.heartbeat_period_s", self.heartbeat_period_s),
             ("timing.iq_period_s", self.iq_period_s),
@@ -323,7 +334,15 @@ impl AxisSection {
         let (lead, offset) = (self.lead_m_per_rev, self.offset_m);
         linear_node_rules(section, self.node_id, lead, offset, self.sign)?;
         let kt = self.torque_constant_nm_per_a;
-        value(section, "torque_constant_nm_per_a", kt, Rule::Positive)
+        value(section, "torque_constant_nm_per_a", kt, Rule::Positive)?;
+        let key = format!("{section}.current_limit_a");
+        number(&key, self.current_limit_a, Rule::Positive)?;
+        within(
+            &key,
+            self.current_limit_a,
+            (0.0, PHYSICAL_CURRENT_MAX_A),
+            "A",
+        )
     }
 }
 
@@ -404,7 +423,7 @@ mod tests {
         ids.sort_unstable();
         ids.dedup();
         assert_eq!(ids.len(), layout.node_ids().len());
-        assert_eq!(layout.timing.ticks(layout.timing.heartbeat_period_s), 100);
+        assert_eq!(layout.timing.ticks(layout.timing.heartbeat_period_s), 10);
     }
 
     #[test]
@@ -456,9 +475,13 @@ mod tests {
             ("offset_m = 0.0 ", "offset_m = nan ", "actuator.offset_m"),
             ("watchdog_s = 0.05", "watchdog_s = inf", "timing.watchdog_s"),
             // Periods are whole multiples of the encoder period.
-            ("heartbeat_period_s = 0.1", "heartbeat_period_s = 0.0105", "timing.heartbeat_period_s"),
+            ("heartbeat_period_s = 0.01 ", "heartbeat_period_s = 0.0105 ", "timing.heartbeat_period_s"),
             ("iq_period_s = 0.01", "iq_period_s = 0.0005", "timing.iq_period_s"),
             ("watchdog_s = 0.05", "watchdog_s = 0.001", "timing.watchdog_s"),
+            // Issue 15: physical bounds.
+            ("current_limit_a = 20.0", "current_limit_a = 1e12", "actuator.current_limit_a"),
+            ("current_limit_a = 20.0", "current_limit_a = 0.0", "actuator.current_limit_a"),
+            ("encoder_period_s = 0.001", "encoder_period_s = 0.05", "timing.encoder_period_s"),
         ] {
             assert_eq!(invalid_key(with(replace(from, to))), key, "{to}");
         }
@@ -489,7 +512,7 @@ mod tests {
         let e = with(replace("sign = -1", "sgin = -1")).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "test.toml:34: unknown key `body_encoder.sgin`; did you mean `body_encoder.sign`?"
+            "test.toml:35: unknown key `body_encoder.sgin`; did you mean `body_encoder.sign`?"
         );
         let e = with(replace("[leg_encoder]", "[leg_encoders]")).unwrap_err();
         assert!(

@@ -116,6 +116,8 @@ impl PeerTable {
 pub struct ShmBus {
     label: String,
     sender_id: u64,
+    /// Another node of this process whose frames this one drops as its own ([`ShmBus::pair`]).
+    sibling_id: Option<u64>,
     next_seq: u64,
     peers: PeerTable,
     stats: BusStats,
@@ -205,6 +207,7 @@ impl ShmBus {
         Ok(Self {
             label: format!("shm:{name}"),
             sender_id: new_sender_id(),
+            sibling_id: None,
             next_seq: 0,
             peers: PeerTable::new(),
             stats: BusStats::default(),
@@ -216,6 +219,19 @@ impl ShmBus {
             listener,
             _node: node,
         })
+    }
+
+    /// Two nodes of one station on the bus `name`, each of which drops the other's frames as its
+    /// own: one receives, the other sends (hopperd's RT thread and its I/O thread), and neither
+    /// sees the station's own commands come back, as on SocketCAN, where a socket does not
+    /// receive what it sent. So a command for our drives that is received was sent by someone
+    /// else.
+    pub fn pair(name: &str) -> Result<(ShmBus, ShmBus), BusError> {
+        let mut a = ShmBus::open(name)?;
+        let mut b = ShmBus::open(name)?;
+        a.sibling_id = Some(b.sender_id);
+        b.sibling_id = Some(a.sender_id);
+        Ok((a, b))
     }
 
     /// How long to stay on the bus after the last send when closed (default [`DEFAULT_LINGER`]).
@@ -305,7 +321,7 @@ impl CanBus for ShmBus {
                 Ok(None) => return Ok(None),
                 Err(e) => return Err(self.err("receiving", &e)),
             };
-            if wire.sender == self.sender_id {
+            if wire.sender == self.sender_id || Some(wire.sender) == self.sibling_id {
                 continue;
             }
             if let Some(event) = self.accept(&wire) {

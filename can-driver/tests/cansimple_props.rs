@@ -33,6 +33,11 @@ fn message() -> impl Strategy<Value = Message> {
             measured_a: m
         }),
         any::<u8>().prop_map(|identify| Message::ClearErrors { identify }),
+        Just(Message::GetError),
+        (any::<u32>(), any::<u32>()).prop_map(|(e, r)| Message::Error {
+            active_errors: e,
+            disarm_reason: r
+        }),
     ]
 }
 

@@ -418,15 +418,17 @@ mod sim {
         );
 
         // Silence: an actuator heartbeat must report the watchdog error and the idle state, and the
-        // next Get_Iq a zero setpoint.
-        let after = rig.until_heartbeats(3, |_| {});
+        // next Get_Iq a zero setpoint, within the heartbeats that cover the watchdog time and two.
+        let t = rig.layout.timing;
+        let beats = (t.watchdog_s / t.heartbeat_period_s).ceil() as usize + 2;
+        let after = rig.until_heartbeats(beats, |_| {});
         let trip = after
             .iter()
             .position(|(_, d)| {
                 matches!(d.message, Message::Heartbeat { axis_error, .. } if axis_error & WATCHDOG_ERROR != 0)
                     && d.node_id == node
             })
-            .expect("no heartbeat with the watchdog error within three heartbeat periods of silence");
+            .expect("no heartbeat with the watchdog error within the watchdog time of silence");
         let Message::Heartbeat { axis_state, .. } = after[trip].1.message else {
             unreachable!()
         };

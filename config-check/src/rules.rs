@@ -32,6 +32,15 @@ impl Rule {
     }
 }
 
+/// The most current a drive of this project's robots may be configured for, in amperes (ODrive
+/// Pro's peak is 120 A): a config asking for more is a typo (`u_max_a = 1e12`), not a robot.
+pub const PHYSICAL_CURRENT_MAX_A: f64 = 120.0;
+
+/// The control periods a config may give (10 kHz … 100 Hz, in seconds): hopperd's loop, the
+/// in-process studies' sample period and the drives' encoder period. Slower than 10 ms, a
+/// touchdown is seen too late to plan the stance.
+pub const CONTROL_PERIOD_RANGE_S: (f64, f64) = (1e-4, 1e-2);
+
 /// `(dotted key, what is wrong)`: a value check's verdict, before it is given a file and a line.
 pub type Broken = (String, ConfigErrorKind);
 
@@ -48,4 +57,11 @@ pub fn broken(key: &str, rule: String) -> Broken {
 /// `ok`, else `key` breaks the rule worded by `rule`.
 pub fn require(key: &str, ok: bool, rule: impl FnOnce() -> String) -> Result<(), Broken> {
     if ok { Ok(()) } else { Err(broken(key, rule())) }
+}
+
+/// `value` of `key` lies in `[lo, hi]` (both ends included; `unit` for the message).
+pub fn within(key: &str, value: f64, (lo, hi): (f64, f64), unit: &str) -> Result<(), Broken> {
+    require(key, (lo..=hi).contains(&value), || {
+        format!("must be in [{lo}, {hi}] {unit}, got {value}")
+    })
 }

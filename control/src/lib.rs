@@ -12,6 +12,7 @@ pub mod gains;
 pub mod params;
 pub mod plan_table;
 pub mod planar;
+pub mod reach;
 pub mod stance;
 pub mod stance_state;
 

@@ -299,6 +299,29 @@ fn a_negative_friction_or_amplitude_is_refused() {
     assert!(parse_config(&edit("f1_n", Some("f1_n = 0.0")), SOURCE).is_ok());
 }
 
+/// Issue 15, finding 7: `u_max_a = 1e12` and `sim.control_period_s = 10` were accepted (a study
+/// then failed naming no key). Currents beyond any drive and periods beyond 10 ms are refused.
+#[test]
+fn currents_and_periods_beyond_physics_are_refused_naming_the_key() {
+    for (name, line, key, range) in [
+        (
+            "u_max_a",
+            "u_max_a = 1e12",
+            "limits.u_max_a",
+            "[-120, 120] A",
+        ),
+        (
+            "control_period_s",
+            "control_period_s = 10.0",
+            "sim.control_period_s",
+            "[0.0001, 0.01] s",
+        ),
+    ] {
+        let e = err_on_line(name, line, key, &[range]);
+        assert!(matches!(e.kind, K::Rule { .. }), "{e:?}");
+    }
+}
+
 #[test]
 fn u_min_above_u_max_is_refused() {
     let e = err_on_line(

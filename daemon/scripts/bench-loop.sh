@@ -31,10 +31,12 @@ fi
 NAME="bench$$"
 CFG="$(mktemp -d)"
 trap 'kill $SIM ${PLANNER:-} 2>/dev/null || true; rm -rf "$CFG"' EXIT
-# The config with the requested core and priority; stale_encoder_cycles raised so that a VM stall
-# of the simulator does not end the hopping (this measures the loop, not the safety checks).
+# The config with the requested core and priority; stale_encoder_cycles and the heartbeat limit
+# raised so that a VM stall of the simulator does not end the hopping (this measures the loop, not
+# the safety checks).
 sed -e "s/^core = .*/core = $CORE/" -e "s/^priority = .*/priority = $PRIO/" \
     -e "s/^stale_encoder_cycles = .*/stale_encoder_cycles = 1000/" \
+    -e "s/^stale_heartbeat_periods = .*/stale_heartbeat_periods = 100/" \
     "$ROOT/config/hopperd.toml" >"$CFG/hopperd.toml"
 cp "$ROOT/config/hopper-c.toml" "$ROOT/config/can.toml" "$CFG/"
 export HOPPER_IPC_PREFIX="$NAME" IOX2_LOG_LEVEL=Error

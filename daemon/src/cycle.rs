@@ -38,23 +38,26 @@
 //! With [`Cycle::set_apex_schedule`] the target of stance n is entry n − 1, set at its touchdown
 //! before that cycle's state sample is made (the planner reads it there); the last is held.
 
-use crate::estimator::{Estimate, Estimator, EstimatorError};
+use crate::estimator::{Estimate, Estimator, EstimatorError, Plausibility};
 use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
 use crate::safety::{Safety, SafetyLimits};
-use can_driver::CanFrame;
+use crate::supervision::{DriveWatch, WatchLimits};
 use can_driver::cansimple::DecodeError;
 use can_driver::layout::CanLayout;
+use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_for};
 use control::plan_table::command_on_table;
 use control::planar::StanceState2d;
 use control::planar::controller::{PlanarController, planar_controller_for};
+use control::reach::{ReachBands, ReachError};
 use control::stance::StanceState;
 use ipc_types::{
-    CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, Phase, Plan,
-    PlanValidity, StateSample, state_flags,
+    CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, FaultReason,
+    NodeCode, Phase, Plan, PlanValidity, StateSample, state_flags,
 };
 use stack_config::DaemonConfig;
+use stack_config::daemon::ERROR_FRAME_WINDOW_S;
 
 /// Where the current stance stands with its plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -107,6 +110,12 @@ pub struct CycleOutput {
     pub tau_n_m: f64,
     /// Drives in closed-loop control (armed, flight, stance); otherwise they go idle.
     pub drives_enabled: bool,
+    /// Send Set_Axis_State CLOSED_LOOP again (armed, a drive has not confirmed it yet).
+    pub closed_loop_again: bool,
+    /// Ask the drives for Get_Error this cycle.
+    pub ask_errors: bool,
+    /// A reset was accepted: send Clear_Errors to every node.
+    pub clear_errors: bool,
     pub state: StateSample,
     pub event: Option<Event>,
     pub response: Option<CommandResponse>,
@@ -119,6 +128,10 @@ pub enum CycleError {
     Estimator(#[from] EstimatorError),
     #[error("controller: {0}")]
     Controller(#[from] ControllerError),
+    #[error("{0}")]
+    Supervision(String),
+    #[error("the reach map of the believed model: {0}")]
+    Reach(#[from] ReachError),
 }
 
 /// What one cycle commands, and the state-sample fields that follow from it.
@@ -136,10 +149,21 @@ pub struct Cycle {
     estimator: Estimator,
     phase: PhaseMachine,
     safety: Safety,
+    watch: DriveWatch,
+    /// Why `Arm` would be refused now (the answer's fault), computed each step.
+    not_ready: Option<Fault>,
+    /// Stances in a row on the fallback, and how many stop the robot.
+    fallbacks_in_a_row: u32,
+    max_fallback_hops: u32,
     controller: Controller,
     /// The planar robot's controller (its flight law and the stance state it sees).
     planar: Option<PlanarController>,
     apex_target_m: f64,
+    /// What apex can follow which (the believed model's), for bounding `SetApex`.
+    reach: ReachBands,
+    /// The last apex measured and the ground under the last touchdown (world frame).
+    last_apex_m: Option<f64>,
+    last_ground_m: f64,
     plan: Box<Plan>,
     plan_state: PlanState,
     last_u_ff_a: f64,
@@ -168,22 +192,33 @@ impl Cycle {
     ) -> Result<Self, CycleError> {
         let l0_m = model.model.l0_m;
         let planar = planar_controller_for(model, cfg.current_limits())?;
-        let estimator = match planar {
+        let mut estimator = match planar {
             None => Estimator::new(layout, l0_m)?,
             Some(_) => Estimator::new_planar(layout, l0_m)?,
         };
-        Self::build(cfg, model, estimator, planar)
+        let s = cfg.safety;
+        estimator.set_plausibility(Plausibility::from_geometry(
+            l0_m,
+            model.model.la_max_m,
+            model.model.g_m_per_s2,
+            (s.y_min_m, s.y_max_m),
+        ));
+        let watch = DriveWatch::new(layout, planar.is_some(), watch_limits(cfg, layout))
+            .map_err(CycleError::Supervision)?;
+        Self::build(cfg, model, estimator, watch, planar)
     }
 
     fn build(
         cfg: &DaemonConfig,
         model: &HopperConfig,
         estimator: Estimator,
+        watch: DriveWatch,
         planar: Option<PlanarController>,
     ) -> Result<Self, CycleError> {
         let s = cfg.safety;
         let controller = controller_for(cfg.controller.kind, model, cfg.current_limits())?;
         let limits = controller.limits();
+        let reach = ReachBands::new(&model.model, limits.u_max_a)?;
         Ok(Self {
             period_s: cfg.rt.period_s,
             plan_deadline_s: cfg.controller.plan_deadline_s,
@@ -198,10 +233,18 @@ impl Cycle {
                 la_max_m: s.la_max_m,
                 u_min_a: limits.u_min_a,
                 u_max_a: limits.u_max_a,
+                rejected_estimates_max: s.rejected_estimates_max,
             }),
+            watch,
+            not_ready: None,
+            fallbacks_in_a_row: 0,
+            max_fallback_hops: cfg.controller.max_fallback_hops,
             controller,
             planar,
             apex_target_m: cfg.controller.initial_apex_m,
+            reach,
+            last_apex_m: None,
+            last_ground_m: 0.0,
             plan: Box::new(Plan::zeroed()),
             plan_state: PlanState::None,
             last_u_ff_a: 0.0,
@@ -216,11 +259,27 @@ impl Cycle {
 
     /// One received frame of this cycle.
     pub fn on_frame(&mut self, frame: &CanFrame) -> Result<(), DecodeError> {
-        let r = self.estimator.on_frame(frame);
-        if r.is_err() {
-            self.counters.frames_rejected += 1;
+        match self.estimator.decode(frame) {
+            Ok(d) => {
+                self.estimator.on_decoded(&d);
+                self.watch.on_decoded(&d);
+                Ok(())
+            }
+            Err(e) => {
+                self.counters.frames_rejected += 1;
+                Err(e)
+            }
         }
-        r
+    }
+
+    /// The bus went off (the controller said so): a fault, also when idle.
+    pub fn on_bus_off(&mut self) {
+        self.watch.on_bus_off();
+    }
+
+    /// An error frame of this cycle (a "restarted" one ends a bus-off).
+    pub fn on_bus_error(&mut self, kind: BusErrorKind) {
+        self.watch.on_bus_error(kind);
     }
 
     pub fn counters(&self) -> CycleCounters {
@@ -307,9 +366,17 @@ impl Cycle {
         let x = self.estimator.estimate();
         self.last_x = x;
         let input_fault = self.safety.check_inputs(&self.estimator, &x);
+        let not_heard = (!self.estimator.all_heard()).then(|| Fault {
+            reason: FaultReason::StaleEncoder,
+            node: NodeCode::None,
+            value: -1.0,
+        });
+        self.not_ready = input_fault.or(not_heard).or_else(|| self.watch.not_ready());
         let (command, mut response) = self.decode_command(inp.command);
-        let mut fault = if self.drives_enabled() {
-            input_fault
+        let enabled_before = self.drives_enabled();
+        let new_bus_off = self.watch.take_new_bus_off();
+        let mut fault = if enabled_before {
+            input_fault.or_else(|| self.watch.check())
         } else {
             None
         };
@@ -319,23 +386,43 @@ impl Cycle {
             fault = self.take_plan(plan);
         }
         let reported = fault.and_then(|f| self.safety.report(f));
+        // A bus-off is latched in every phase, so that running again needs a reset.
+        let latched = match (reported, new_bus_off) {
+            (None, Some(f)) if !enabled_before => {
+                self.safety.report(f).and_then(|f| self.phase.latch(f))
+            }
+            _ => None,
+        };
         let out = self.phase.step(&PhaseInputs {
             compression_m: x.compression_m,
             y_m: x.y_m,
             dy_m_per_s: x.dy_m_per_s,
-            ready: self.estimator.all_heard() && input_fault.is_none(),
+            ready: self.not_ready.is_none(),
+            closed_loop: self.watch.confirmed(),
             fault: reported,
             command,
         });
-        if out.response == Some(CommandStatus::Accepted) && command == Some(CommandKind::Reset) {
+        let reset =
+            out.response == Some(CommandStatus::Accepted) && command == Some(CommandKind::Reset);
+        if reset {
             self.safety.reset();
             self.estimator.clear_axis_errors();
+            self.watch.reset();
         }
-        let mut event = out.event;
+        match (enabled_before, self.drives_enabled()) {
+            (false, true) => {
+                self.watch.start_arming();
+                // A new run: the fallback count starts again (after a FallbackLimit, too).
+                self.fallbacks_in_a_row = 0;
+            }
+            (true, false) => self.watch.stop(),
+            _ => {}
+        }
+        let mut event = out.event.or(latched);
         if matches!(event, Some(PhaseEvent::Fault(_))) {
             self.counters.faults += 1;
         }
-        self.track_stance(event);
+        self.track_stance(event, &x);
         let cmd = self.command(&x, &mut event);
         self.touchdown_open =
             event == Some(PhaseEvent::Touchdown) && self.plan_state == PlanState::Waiting;
@@ -346,11 +433,18 @@ impl Cycle {
             u_a: 0.0,
             tau_n_m: 0.0,
             drives_enabled: false,
+            closed_loop_again: false,
+            ask_errors: self.watch.poll_errors(),
+            clear_errors: reset,
             state: self.sample(inp, &x),
             event: event.map(|e| self.event(e, inp.t_s)),
             response,
         };
         self.write_command(&cmd, &mut out);
+        out.closed_loop_again = out.drives_enabled && self.watch.resend_closed_loop();
+        let active = matches!(self.phase.phase(), Phase::Flight | Phase::Stance)
+            || (out.drives_enabled && self.watch.confirmed());
+        self.watch.end_cycle(out.u_a, active);
         self.estimator.end_cycle();
         self.counters.cycles += 1;
         out
@@ -362,9 +456,17 @@ impl Cycle {
     /// and the fault's event replaces `event`), the hip torque and the drives' state.
     fn command(&mut self, x: &Estimate, event: &mut Option<PhaseEvent>) -> Command {
         let mut current = self.current(x);
+        let fallback_limit = (self.fallbacks_in_a_row >= self.max_fallback_hops
+            && self.phase.phase() == Phase::Stance)
+            .then(|| Fault {
+                reason: FaultReason::FallbackLimit,
+                node: NodeCode::None,
+                value: f64::from(self.fallbacks_in_a_row),
+            });
         if let Some(f) = self
             .safety
             .check_current(current.u_a)
+            .or(fallback_limit)
             .and_then(|f| self.safety.report(f))
         {
             *event = self.enter_fault(f);
@@ -408,21 +510,45 @@ impl Cycle {
                 Some(self.respond(req.request_id, CommandStatus::Malformed)),
             ),
             Ok(CommandKind::SetApex) => {
-                let status = if req.apex_m > 0.0 {
+                let (lo, hi) = self.apex_band();
+                let status = if !self.schedule.is_empty() {
+                    CommandStatus::ScheduleRunning
+                } else if (lo..=hi).contains(&req.apex_m) {
                     self.apex_target_m = req.apex_m;
                     CommandStatus::Accepted
                 } else {
                     CommandStatus::BadArgument
                 };
-                (None, Some(self.respond(req.request_id, status)))
+                let r = self.respond(req.request_id, status).with_band(lo, hi);
+                (None, Some(r))
             }
             Ok(kind) => (Some(kind), None),
         }
     }
 
+    /// The answer: the phase after the command and the latched fault, or for `NotReady` why the
+    /// inputs are not ready.
+    /// The apexes the hop after the current one can reach (the believed model's reach map):
+    /// from the last apex measured, or before one the target held, over the ground of the last
+    /// touchdown (0 before one). [0, 0] (nothing) if it cannot be known.
+    pub fn apex_band(&self) -> (f64, f64) {
+        let apex = self.last_apex_m.unwrap_or(self.apex_target_m);
+        self.reach
+            .band(apex, self.last_ground_m)
+            .unwrap_or((0.0, 0.0))
+    }
+
     fn respond(&self, request_id: u64, status: CommandStatus) -> CommandResponse {
-        let fault = self.phase.fault().map(|f| f.reason);
-        CommandResponse::new(request_id, status, self.phase.phase(), fault)
+        let fault = match status {
+            CommandStatus::NotReady => self.not_ready,
+            _ => self.phase.fault(),
+        };
+        CommandResponse::new(
+            request_id,
+            status,
+            self.phase.phase(),
+            fault.map(|f| f.reason),
+        )
     }
 
     /// Checks and stores a received plan; the fault it causes, if any.
@@ -454,6 +580,7 @@ impl Cycle {
                 *self.plan = *plan;
                 self.plan_state = PlanState::Active;
                 self.last_u_ff_a = plan.u_ff_a;
+                self.fallbacks_in_a_row = 0;
                 let latency_s = self.since_touchdown_s();
                 let c = &mut self.counters;
                 c.plans_applied += 1;
@@ -469,11 +596,17 @@ impl Cycle {
             u_a: self.last_u_ff_a,
         };
         self.counters.plan_fallbacks += 1;
+        self.fallbacks_in_a_row = self.fallbacks_in_a_row.saturating_add(1);
     }
 
-    fn track_stance(&mut self, event: Option<PhaseEvent>) {
+    fn track_stance(&mut self, event: Option<PhaseEvent>, x: &Estimate) {
         match event {
+            Some(PhaseEvent::Apex { y_m }) => self.last_apex_m = Some(y_m),
             Some(PhaseEvent::Touchdown) => {
+                let ground = x.y_m - x.l_m * x.theta_rad.cos();
+                if ground.is_finite() {
+                    self.last_ground_m = ground;
+                }
                 self.plan_state = PlanState::Waiting;
                 self.touchdown_cycle = self.now;
                 let n = self.phase.stance_id() as usize;
@@ -616,4 +749,22 @@ impl Cycle {
 
 fn finite_or_zero(v: f64) -> f64 {
     if v.is_finite() { v } else { 0.0 }
+}
+
+/// The supervisor's limits in cycles, from the daemon config and the CAN layout's heartbeat.
+pub fn watch_limits(cfg: &DaemonConfig, layout: &CanLayout) -> WatchLimits {
+    let s = &cfg.safety;
+    let heartbeat_cycles = cfg.cycles(layout.timing.heartbeat_period_s);
+    let window_cycles = cfg.cycles(ERROR_FRAME_WINDOW_S);
+    let errors_max = (s.error_frame_rate_max_hz * ERROR_FRAME_WINDOW_S).floor();
+    WatchLimits {
+        stale_heartbeat_cycles: heartbeat_cycles.saturating_mul(s.stale_heartbeat_periods),
+        heartbeat_cycles,
+        closed_loop_timeout_cycles: cfg.cycles(s.closed_loop_timeout_s),
+        get_error_cycles: cfg.cycles(s.get_error_period_s),
+        iq_tolerance_a: s.iq_tolerance_a,
+        iq_mismatch_cycles: cfg.cycles(s.iq_mismatch_s),
+        error_window_cycles: window_cycles,
+        error_frames_max: errors_max.clamp(0.0, f64::from(u32::MAX)) as u32,
+    }
 }

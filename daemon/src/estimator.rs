@@ -4,6 +4,14 @@
 //! body encoder the hip height y; each converts through its `AxisUnits` from `config/can.toml`.
 //! The planar robot ([`Estimator::new_planar`], `config/can-2d.toml`) adds the leg-angle axis
 //! (θ, θ̇ through the gear) and the boom encoder (hip x, ẋ); the 1D estimator ignores them.
+//!
+//! **Plausibility.** An estimate that is not finite (the codec refuses the frame), outside its
+//! axis's range or faster than its speed limit ([`Plausibility`], from the geometry) is
+//! *rejected*: the node keeps its last value, the frame still counts as the node's answer for
+//! the cycle (lock-step goes on), and the rejections in a row are counted per node; the safety
+//! checks make K of them in a row a fault. (Distances between consecutive estimates are not
+//! checked: the loop counts cycles, not time, and a stall of the machine would make a
+//! plausible motion look like a jump.)
 
 use can_driver::CanFrame;
 use can_driver::cansimple::{DecodeError, DecodeStats, Decoded, Decoder, Message, NodeRole};
@@ -46,14 +54,88 @@ pub struct Estimate {
     pub dx_m_per_s: f64,
 }
 
+/// What one axis's estimates may be: a position range and a speed limit (SI: m and m/s, or
+/// rad and rad/s for the leg angle).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisBounds {
+    pub min: f64,
+    pub max: f64,
+    pub speed_max: f64,
+}
+
+impl AxisBounds {
+    /// Anything finite.
+    pub const ANY: AxisBounds = AxisBounds {
+        min: f64::MIN,
+        max: f64::MAX,
+        speed_max: f64::MAX,
+    };
+
+    fn holds(&self, pos: f64, vel: f64) -> bool {
+        (self.min..=self.max).contains(&pos) && vel.abs() <= self.speed_max
+    }
+}
+
+/// The bounds of every slot: actuator La, leg compression, hip y, leg angle θ, boom x.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plausibility {
+    pub axes: [AxisBounds; 5],
+}
+
+impl Plausibility {
+    /// Anything finite is plausible (tests of other things).
+    pub const ANY: Plausibility = Plausibility {
+        axes: [AxisBounds::ANY; 5],
+    };
+
+    /// From the robot's geometry: the carriage between −la_max and 2·la_max (its stops are at
+    /// 0 and la_max), the rod compression between −0.1·L0 and L0 (its stop is 0, and it cannot
+    /// be shorter than nothing), the hip within `y_range_m` (its rail), the leg within ±90° of
+    /// the vertical, the boom within ±1 km; every linear speed under twice the speed of a fall
+    /// over the whole rail, 2·√(2 g Δy), the leg's angular speed under that over L0/4.
+    pub fn from_geometry(
+        l0_m: f64,
+        la_max_m: f64,
+        g_m_per_s2: f64,
+        y_range_m: (f64, f64),
+    ) -> Plausibility {
+        let (y_min, y_max) = y_range_m;
+        let v = 2.0 * (2.0 * g_m_per_s2 * (y_max - y_min)).sqrt();
+        let linear = |min: f64, max: f64| AxisBounds {
+            min,
+            max,
+            speed_max: v,
+        };
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        Plausibility {
+            axes: [
+                linear(-la_max_m, 2.0 * la_max_m),
+                linear(-0.1 * l0_m, l0_m),
+                linear(y_min, y_max),
+                AxisBounds {
+                    min: -half_pi,
+                    max: half_pi,
+                    speed_max: v / (0.25 * l0_m),
+                },
+                linear(-1e3, 1e3),
+            ],
+        }
+    }
+}
+
 /// What the estimator knows of one node.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct NodeSlot {
     pos_m: f64,
     vel_m_per_s: f64,
     heard: bool,
-    /// Cycles since the last estimate (or since start if never heard).
+    /// Cycles since the last accepted estimate (or since start if never heard).
     age_cycles: u32,
+    /// An estimate frame came this cycle (accepted or rejected): the node answered.
+    answered: bool,
+    /// Estimates rejected in a row, and the last one's value (position, or 0 for a NaN).
+    rejected_in_a_row: u32,
+    rejected_value: f64,
     /// The last heartbeat's axis error (0 = none).
     axis_error: u32,
 }
@@ -94,6 +176,7 @@ pub struct Estimator {
     /// Slots in use: 3 (1D) or 5 (planar).
     n: usize,
     l0_m: f64,
+    plausibility: Plausibility,
 }
 
 pub fn node_code(role: NodeRole) -> NodeCode {
@@ -123,7 +206,13 @@ impl Estimator {
             slots: [NodeSlot::default(); 5],
             n: 3,
             l0_m,
+            plausibility: Plausibility::ANY,
         })
+    }
+
+    /// Estimates outside `p` are rejected (see the module docs); the default takes any finite one.
+    pub fn set_plausibility(&mut self, p: Plausibility) {
+        self.plausibility = p;
     }
 
     /// The planar robot: also the leg-angle axis and the boom encoder, which the layout must have.
@@ -151,9 +240,33 @@ impl Estimator {
     /// One received frame. Frames of no interest here (our own commands echoed, Get_Iq) are
     /// accepted and ignored; malformed ones are counted by the decoder and returned as errors.
     pub fn on_frame(&mut self, frame: &CanFrame) -> Result<(), DecodeError> {
-        let d = self.decoder.decode(frame)?;
+        let d = self.decode(frame)?;
         self.on_decoded(&d);
         Ok(())
+    }
+
+    /// Decodes `frame` against the node map (counted); an estimate whose floats are not finite
+    /// is a rejected estimate of its node besides the error.
+    pub fn decode(&mut self, frame: &CanFrame) -> Result<Decoded, DecodeError> {
+        let r = self.decoder.decode(frame);
+        if let Err(DecodeError::NonFinite { node_id, cmd }) = r
+            && cmd == can_driver::cansimple::cmd::GET_ENCODER_ESTIMATES
+            && let Some(i) = self
+                .decoder
+                .node_map()
+                .role_of(node_id)
+                .and_then(|role| self.slot_of(role))
+        {
+            self.reject(i, 0.0);
+        }
+        r
+    }
+
+    fn reject(&mut self, i: usize, value: f64) {
+        let slot = &mut self.slots[i];
+        slot.answered = true;
+        slot.rejected_in_a_row = slot.rejected_in_a_row.saturating_add(1);
+        slot.rejected_value = value;
     }
 
     /// One decoded message.
@@ -164,11 +277,19 @@ impl Estimator {
         match d.message {
             Message::EncoderEstimates { pos_rev, vel_rev_s } => {
                 let u = &self.units[i];
+                let pos = u.m_from_rev(f64::from(pos_rev));
+                let vel = u.m_per_s_from_rev_per_s(f64::from(vel_rev_s));
+                if !self.plausibility.axes[i].holds(pos, vel) {
+                    self.reject(i, pos);
+                    return;
+                }
                 let slot = &mut self.slots[i];
-                slot.pos_m = u.m_from_rev(f64::from(pos_rev));
-                slot.vel_m_per_s = u.m_per_s_from_rev_per_s(f64::from(vel_rev_s));
+                slot.pos_m = pos;
+                slot.vel_m_per_s = vel;
                 slot.heard = true;
+                slot.answered = true;
                 slot.age_cycles = 0;
+                slot.rejected_in_a_row = 0;
             }
             Message::Heartbeat { axis_error, .. } => self.slots[i].axis_error = axis_error,
             _ => {}
@@ -179,6 +300,7 @@ impl Estimator {
     pub fn end_cycle(&mut self) {
         for s in &mut self.slots[..self.n] {
             s.age_cycles = s.age_cycles.saturating_add(1);
+            s.answered = false;
         }
     }
 
@@ -187,12 +309,27 @@ impl Estimator {
         self.slots[..self.n].iter().all(|s| s.heard)
     }
 
-    /// Every node has reported an estimate since the last [`Self::end_cycle`] (lock-step waits
-    /// for this before the next cycle).
+    /// Every node has answered with an estimate since the last [`Self::end_cycle`], accepted or
+    /// rejected (lock-step waits for this before the next cycle).
     pub fn all_fresh(&self) -> bool {
+        self.slots[..self.n].iter().all(|s| s.heard && s.answered)
+    }
+
+    /// The first node whose last `k` estimates or more were all rejected: its role, and the
+    /// last rejected value (0 for a NaN).
+    pub fn implausible(&self, k: u32) -> Option<(NodeRole, f64)> {
+        self.roles_slots()
+            .find(|(_, s)| s.rejected_in_a_row >= k)
+            .map(|(r, s)| (*r, s.rejected_value))
+    }
+
+    /// Estimates rejected in a row by node, the largest (for the state of the run).
+    pub fn rejected_in_a_row(&self) -> u32 {
         self.slots[..self.n]
             .iter()
-            .all(|s| s.heard && s.age_cycles == 0)
+            .map(|s| s.rejected_in_a_row)
+            .max()
+            .unwrap_or(0)
     }
 
     /// The first node silent for `stale_cycles` cycles or more, with its silence.
@@ -330,6 +467,56 @@ mod tests {
         // The 1D estimator ignores nodes it does not track (none in this layout).
         assert_eq!(e.on_frame(&unknown_node), Err(DecodeError::UnknownNode(20)));
         assert_eq!(e.decode_stats().unknown_nodes, 1);
+    }
+
+    #[test]
+    fn implausible_estimates_are_rejected_counted_in_a_row_and_keep_the_last_value() {
+        let l = layout();
+        let mut e = Estimator::new(&l, 0.534).unwrap();
+        e.set_plausibility(Plausibility::from_geometry(0.534, 0.1, 9.81, (-0.5, 3.0)));
+        let body = l.body_encoder.node_id;
+        let all = |e: &mut Estimator, y: f64, dy: f64| {
+            e.on_frame(&estimate_frame(1, 0.0, 0.0)).unwrap();
+            e.on_frame(&estimate_frame(2, 0.0, 0.0)).unwrap();
+            let u = l.body_encoder.units().unwrap();
+            let f = estimate_frame(
+                body,
+                u.rev_from_m(y) as f32,
+                u.rev_per_s_from_m_per_s(dy) as f32,
+            );
+            e.on_frame(&f).unwrap();
+        };
+        all(&mut e, 0.6, -1.0);
+        assert!((e.estimate().y_m - 0.6).abs() < 1e-6);
+        e.end_cycle();
+        // The issue's −5e28 m, a hip above its rail, a speed no fall reaches: each rejected.
+        for (k, (y, dy)) in [(-5e28, 0.0), (3.5, 0.0), (0.6, 40.0)]
+            .into_iter()
+            .enumerate()
+        {
+            all(&mut e, y, dy);
+            assert!(
+                e.all_fresh(),
+                "a rejected estimate is still the node's answer"
+            );
+            assert!(
+                (e.estimate().y_m - 0.6).abs() < 1e-6,
+                "the last value is kept"
+            );
+            let got = e.implausible(k as u32 + 1).unwrap();
+            assert_eq!(got.0, NodeRole::BodyEncoder);
+            assert!(e.implausible(k as u32 + 2).is_none());
+            e.end_cycle();
+        }
+        assert_eq!(e.rejected_in_a_row(), 3);
+        all(&mut e, 0.59, -1.0);
+        assert_eq!(e.implausible(1), None, "a good estimate ends the run");
+        // A NaN: the codec refuses the frame, the estimator counts it against the node.
+        let mut data = *estimate_frame(body, 0.0, 0.0).raw_data();
+        data[..4].copy_from_slice(&f32::NAN.to_le_bytes());
+        let nan = CanFrame::new(u32::from(body) << 5 | 0x09, &data).unwrap();
+        assert!(e.on_frame(&nan).is_err());
+        assert_eq!(e.implausible(1), Some((NodeRole::BodyEncoder, 0.0)));
     }
 
     fn planar_layout() -> CanLayout {

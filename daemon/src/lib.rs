@@ -12,3 +12,4 @@ pub mod estimator;
 pub mod phase;
 pub mod safety;
 pub mod service;
+pub mod supervision;

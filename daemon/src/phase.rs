@@ -1,17 +1,20 @@
 //! The phase machine: idle, armed, flight, stance, fault. Pure: `step(inputs) → outputs`.
 //!
 //! - idle → armed on `Arm` when the inputs are ready (every encoder heard, none stale, no axis
-//!   error); `NotReady` otherwise.
-//! - armed → flight when the leg is extended (compression below the lift-off threshold): the
-//!   hopper is released in the air; standing on the ground it stays armed.
+//!   error, every drive's heartbeat fresh: see [`crate::supervision`]); `NotReady` otherwise.
+//! - armed → flight when the drives have confirmed closed loop and the leg is extended
+//!   (compression below the lift-off threshold): the hopper is released in the air; standing on
+//!   the ground it stays armed.
 //! - flight → stance when the compression exceeds the touchdown threshold: stance id + 1,
 //!   `Touchdown`. The apex of a flight (dy crosses from > 0 to ≤ 0) is reported once as `Apex`.
 //! - stance → flight when the compression falls below the lift-off threshold: `LiftOff`.
 //!   The two thresholds differ (hysteresis), so noise at one threshold cannot chatter.
 //! - armed/flight/stance → idle on `Disarm`.
 //! - any phase but idle → fault on a fault (reported once, the first reason is kept) and any
-//!   phase → fault on `Stop`; fault → idle only on `Reset`. Faults in idle are not raised: the
-//!   current is already zero and the drives idle, and `Arm` is refused while they persist.
+//!   phase → fault on `Stop` or a latched fault ([`PhaseMachine::latch`]: a bus-off); fault →
+//!   idle only on `Reset`. Faults in idle are not raised: the current is already zero and the
+//!   drives idle, and `Arm` is refused while they persist. `Reset` in idle is accepted too (it
+//!   clears the drives' latched errors, e.g. a watchdog trip left by a hopperd before this one).
 //!
 //! A command is handled before the sensor transitions; a cycle whose command changed the phase
 //! makes no sensor transition.
@@ -46,8 +49,10 @@ pub struct PhaseInputs {
     pub compression_m: f64,
     pub y_m: f64,
     pub dy_m_per_s: f64,
-    /// Every encoder heard, none stale, no axis error.
+    /// Every encoder heard, none stale, no axis error, the drives' heartbeats fresh.
     pub ready: bool,
+    /// Every drive's heartbeat has confirmed closed loop since the arming.
+    pub closed_loop: bool,
     /// A newly detected fault (the safety checker reports each once).
     pub fault: Option<Fault>,
     pub command: Option<CommandKind>,
@@ -133,6 +138,13 @@ impl PhaseMachine {
         PhaseEvent::Fault(f)
     }
 
+    /// Into the fault phase from any phase but fault, idle included (as `Stop` does): for what
+    /// must be reset even when nothing was running (a bus-off). The event, or None if already
+    /// in fault.
+    pub fn latch(&mut self, f: Fault) -> Option<PhaseEvent> {
+        (self.phase != Phase::Fault).then(|| self.enter_fault(f))
+    }
+
     fn command(
         &mut self,
         c: CommandKind,
@@ -167,6 +179,7 @@ impl PhaseMachine {
                 self.fault = None;
                 Accepted
             }
+            (CommandKind::Reset, Phase::Idle) => Accepted,
             _ => WrongPhase,
         };
         Some(status)
@@ -175,7 +188,7 @@ impl PhaseMachine {
     fn sense(&mut self, x: &PhaseInputs) -> Option<PhaseEvent> {
         let t = self.thresholds;
         match self.phase {
-            Phase::Armed if x.compression_m < t.liftoff_compression_m => {
+            Phase::Armed if x.closed_loop && x.compression_m < t.liftoff_compression_m => {
                 self.start_flight();
                 None
             }
@@ -224,6 +237,7 @@ mod tests {
         PhaseInputs {
             compression_m,
             ready: true,
+            closed_loop: true,
             ..PhaseInputs::default()
         }
     }
@@ -273,6 +287,34 @@ mod tests {
             m.step(&cmd(CommandKind::Arm)).response,
             Some(CommandStatus::WrongPhase)
         );
+    }
+
+    #[test]
+    fn armed_waits_for_the_drives_to_confirm_closed_loop() {
+        let mut m = PhaseMachine::new(T);
+        m.step(&cmd(CommandKind::Arm));
+        let unconfirmed = PhaseInputs {
+            closed_loop: false,
+            ..input(0.0)
+        };
+        for _ in 0..3 {
+            assert_eq!(m.step(&unconfirmed).phase, Phase::Armed);
+        }
+        assert_eq!(m.step(&input(0.0)).phase, Phase::Flight);
+    }
+
+    #[test]
+    fn a_latched_fault_enters_the_fault_phase_from_idle_too() {
+        let mut m = PhaseMachine::new(T);
+        let f = fault(FaultReason::BusOff);
+        assert_eq!(m.latch(f), Some(PhaseEvent::Fault(f)));
+        assert_eq!((m.phase(), m.fault()), (Phase::Fault, Some(f)));
+        assert_eq!(m.latch(f), None, "once");
+        assert_eq!(
+            m.step(&cmd(CommandKind::Reset)).response,
+            Some(CommandStatus::Accepted)
+        );
+        assert_eq!(m.phase(), Phase::Idle);
     }
 
     #[test]
@@ -392,17 +434,24 @@ mod tests {
     }
 
     #[test]
-    fn faults_in_idle_are_not_raised_and_reset_outside_fault_is_refused() {
+    fn faults_in_idle_are_not_raised_and_reset_in_idle_only_clears_the_drives() {
         let mut m = PhaseMachine::new(T);
         let o = m.step(&PhaseInputs {
             fault: Some(fault(FaultReason::NonFinite)),
             ..input(0.0)
         });
         assert_eq!((o.phase, o.event), (Phase::Idle, None));
+        let o = m.step(&cmd(CommandKind::Reset));
+        assert_eq!(
+            (o.response, o.phase),
+            (Some(CommandStatus::Accepted), Phase::Idle)
+        );
+        let mut m = flying();
         assert_eq!(
             m.step(&cmd(CommandKind::Reset)).response,
             Some(CommandStatus::WrongPhase)
         );
+        let mut m = PhaseMachine::new(T);
         assert_eq!(
             m.step(&cmd(CommandKind::Disarm)).response,
             Some(CommandStatus::Accepted)

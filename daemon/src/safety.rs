@@ -17,6 +17,8 @@ pub struct SafetyLimits {
     pub la_max_m: f64,
     pub u_min_a: f64,
     pub u_max_a: f64,
+    /// Estimates rejected in a row (implausible) that make a fault.
+    pub rejected_estimates_max: u32,
 }
 
 fn fault(reason: FaultReason, node: NodeCode, value: f64) -> Fault {
@@ -46,7 +48,8 @@ impl Safety {
         self.limits
     }
 
-    /// The first broken input rule, if any (in the order: stale, axis error, NaN, La limits).
+    /// The first broken input rule, if any (in the order: stale, axis error, implausible
+    /// estimates, NaN, La limits).
     pub fn check_inputs(&self, est: &Estimator, x: &Estimate) -> Option<Fault> {
         if let Some((role, age)) = est.stale(self.limits.stale_encoder_cycles) {
             return Some(fault(
@@ -60,6 +63,13 @@ impl Safety {
                 FaultReason::AxisError,
                 node_code(role),
                 f64::from(code),
+            ));
+        }
+        if let Some((role, value)) = est.implausible(self.limits.rejected_estimates_max) {
+            return Some(fault(
+                FaultReason::ImplausibleEstimate,
+                node_code(role),
+                value,
             ));
         }
         let values = [
@@ -152,6 +162,7 @@ mod tests {
         la_max_m: 0.105,
         u_min_a: 0.0,
         u_max_a: 20.0,
+        rejected_estimates_max: 3,
     };
 
     fn heard_estimator() -> (CanLayout, Estimator) {

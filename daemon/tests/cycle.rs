@@ -33,6 +33,9 @@ fn flying(rig: &mut Rig) {
     assert_eq!(r.validate().unwrap().0, CommandStatus::Accepted);
     assert_eq!(r.request_id, 11);
     assert!(out.drives_enabled);
+    // The actuator's next heartbeat confirms closed loop; flight starts in the cycle after it.
+    let out = rig.step(&in_flight(-1.0));
+    assert_eq!(out.state.validate(), Ok(Phase::Armed));
     let out = rig.step(&in_flight(-1.0));
     assert_eq!(out.state.validate(), Ok(Phase::Flight));
     assert_eq!(out.u_a, 0.0);
@@ -130,6 +133,62 @@ fn without_a_plan_by_the_deadline_the_stance_falls_back_to_the_last_u_ff() {
     assert_eq!(rig.cycle.counters().plans_ignored, 1);
 }
 
+/// Issue 15, finding 5: with the planner stopped, hopping went on on the fallback forever (23
+/// fallbacks, AE 83 %). Now the `controller.max_fallback_hops`-th stance in a row on the fallback
+/// is a fault (zero current, drives idle: the hopping dies out); a planned stance resets the count.
+#[test]
+fn too_many_fallback_stances_in_a_row_stop_the_robot() {
+    let mut rig = Rig::new(|c| c.controller.max_fallback_hops = 3);
+    flying(&mut rig);
+    let deadline = (rig.cfg.controller.plan_deadline_s / rig.cfg.rt.period_s).round() as usize;
+    let unplanned_stance = |rig: &mut Rig| {
+        let mut last = rig.step(&in_stance(0.003));
+        for _ in 0..=deadline {
+            last = rig.step(&in_stance(0.004));
+        }
+        last
+    };
+    for n in 1..=2 {
+        let out = unplanned_stance(&mut rig);
+        assert_ne!(
+            out.state.flags & state_flags::PLAN_FALLBACK,
+            0,
+            "stance {n}"
+        );
+        rig.step(&in_flight(0.5));
+    }
+    // A planned stance in between starts the count again.
+    rig.step(&in_stance(0.003));
+    let (_, plan) = rig.plan(3);
+    rig.step_with(&in_stance(0.004), with_plan(&plan));
+    rig.step(&in_flight(0.5));
+    for n in 4..=5 {
+        let out = unplanned_stance(&mut rig);
+        assert_eq!(out.state.phase, Phase::Stance.code(), "stance {n}");
+        rig.step(&in_flight(0.5));
+    }
+    rig.step(&in_stance(0.003));
+    let mut fault = None;
+    for _ in 0..=deadline {
+        let out = rig.step(&in_stance(0.004));
+        if out.event.is_some_and(|e| e.kind == EventKind::Fault.code()) {
+            fault = Some(out);
+            break;
+        }
+    }
+    let out = fault.expect("the third fallback stance in a row is a fault");
+    assert_eq!(out.event.unwrap().value, 3.0);
+    expect_fault(&mut rig, out, FaultReason::FallbackLimit, NodeCode::None);
+    // Reset and armed again: the count starts from zero.
+    rig.arm_and_fly(&in_flight(-1.0));
+    let out = unplanned_stance(&mut rig);
+    assert_eq!(
+        out.state.phase,
+        Phase::Stance.code(),
+        "one fallback after re-arming"
+    );
+}
+
 /// Runs until the fault event; checks it is reported once, the current is zero, the drives idle,
 /// and that reset brings the daemon back to idle.
 fn expect_fault(
@@ -194,16 +253,9 @@ fn la_outside_the_soft_limits_is_a_fault() {
 fn a_heartbeat_axis_error_is_a_fault() {
     let mut rig = Rig::new(|_| {});
     flying(&mut rig);
-    let hb = can_driver::cansimple::Message::Heartbeat {
-        axis_error: can_driver::cansimple::AXIS_ERROR_WATCHDOG_TIMER_EXPIRED,
-        axis_state: 1,
-        procedure_result: 0,
-        trajectory_done: 0,
-    };
-    rig.cycle
-        .on_frame(&hb.encode(rig.layout.actuator.node_id).unwrap())
-        .unwrap();
+    rig.heartbeat_error = can_driver::cansimple::AXIS_ERROR_WATCHDOG_TIMER_EXPIRED;
     let out = rig.step(&in_flight(-1.0));
+    rig.heartbeat_error = 0;
     assert_eq!(
         out.event.unwrap().value,
         f64::from(can_driver::cansimple::AXIS_ERROR_WATCHDOG_TIMER_EXPIRED)
@@ -263,6 +315,55 @@ fn stop_latches_and_commands_are_answered() {
     expect_fault(&mut rig, out, FaultReason::Stopped, NodeCode::None);
 }
 
+/// Issue 15, finding 4: `cmd apex 5` (or 1000) was accepted and the planner planned 20 A into the
+/// travel stop every stance; `apex 0.3` (below L0) hopped on at the fallback current; with a
+/// schedule an accepted `cmd apex` was dropped at the next touchdown. Now a target outside the
+/// band the next hop can reach is refused with the band, and with a schedule every one is.
+#[test]
+fn set_apex_outside_the_reachable_band_or_under_a_schedule_is_refused_with_the_band() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let (lo, hi) = rig.cycle.apex_band();
+    // From the initial target 0.634 m (a 10 cm clearance): about 0.62 … 0.72 m.
+    assert!(
+        lo > 0.55 && lo < 0.634 && hi > 0.634 && hi < 0.8,
+        "{lo} … {hi}"
+    );
+    for h in [5.0, 1000.0, 0.3, hi + 0.001, lo - 0.001] {
+        let out = rig.step_with(
+            &in_flight(-1.0),
+            with_command(&command(CommandKind::SetApex, h)),
+        );
+        let r = out.response.unwrap();
+        assert_eq!(r.status, CommandStatus::BadArgument.code(), "{h}");
+        assert_eq!((r.band_min_m, r.band_max_m), (lo, hi), "{h}");
+        assert_eq!(
+            rig.cycle.apex_target_m(),
+            0.634,
+            "{h}: the target is unchanged"
+        );
+    }
+    let mid = 0.5 * (lo + hi);
+    let out = rig.step_with(
+        &in_flight(-1.0),
+        with_command(&command(CommandKind::SetApex, mid)),
+    );
+    assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
+    assert_eq!(rig.cycle.apex_target_m(), mid);
+    // With a schedule, the schedule sets every target.
+    let mut rig = Rig::new(|_| {});
+    rig.cycle.set_apex_schedule(&[0.65, 0.66]);
+    flying(&mut rig);
+    let out = rig.step_with(
+        &in_flight(-1.0),
+        with_command(&command(CommandKind::SetApex, 0.65)),
+    );
+    let r = out.response.unwrap();
+    assert_eq!(r.status, CommandStatus::ScheduleRunning.code());
+    assert!(r.band_max_m > r.band_min_m);
+    assert_eq!(rig.cycle.apex_target_m(), 0.65);
+}
+
 #[test]
 fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     let mut rig = Rig::new(|_| {});
@@ -290,7 +391,7 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     assert_ne!(out.state.flags & state_flags::PLAN_ACTIVE, 0);
     let c = rig.cycle.counters();
     assert_eq!((c.plans_applied, c.plan_latency_max_s), (1, 0.0));
-    assert_eq!(c.cycles, 4, "the touchdown cycle is counted once");
+    assert_eq!(c.cycles, 5, "the touchdown cycle is counted once");
     // Taken once: a second call does nothing.
     let again = out;
     assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);

@@ -29,6 +29,9 @@ fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_sta
     let out = rig.step_with(&planar_flight(-0.05, 0.5), with_command(&a));
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
     assert_eq!(out.tau_n_m, 0.0, "armed: no hip torque yet");
+    // Both drives' heartbeats confirm closed loop in the next cycle; flight starts after it.
+    let out = rig.step_with(&planar_flight(-0.05, 0.5), CycleInputs::default());
+    assert_eq!((rig.cycle.phase(), out.tau_n_m), (Phase::Armed, 0.0));
     // In flight: the law on the decoded estimates, which the sample carries.
     let mut torques = Vec::new();
     for k in 0..20 {

@@ -42,10 +42,33 @@ fn bad_input_exits_2_naming_the_option_or_key() {
     std::fs::write(&cfg, text).unwrap();
     let sched = dir.join("sched.toml");
     std::fs::write(&sched, "apex_m = [0.7, nan]").unwrap();
+    // Issue 15, finding 7: `rt.core = 99` with --allow-non-rt ran with no RT setup at all.
+    let cores = dir.join("cores");
+    std::fs::create_dir_all(&cores).unwrap();
+    let core99 = cores.join("hopperd.toml");
+    std::fs::write(
+        &core99,
+        stack_config::DEFAULT_HOPPERD_TOML.replace("core = 1 ", "core = 99 "),
+    )
+    .unwrap();
+    let config = |f: &str| {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../config")
+            .join(f)
+    };
+    for f in ["hopper-c.toml", "can.toml"] {
+        std::fs::copy(config(f), cores.join(f)).unwrap();
+    }
     let cfg_s = cfg.to_str().unwrap();
     let sched_s = sched.to_str().unwrap();
-    let cases: [(&[&str], &str); 6] = [
+    let core99_s = core99.to_str().unwrap();
+    let cases: [(&[&str], &str); 8] = [
         (&["--config", cfg_s], "rt.priority"),
+        (&["--config", core99_s, "--allow-non-rt"], "`rt.core` = 99"),
+        (
+            &["--lockstep-timeout-s", "-1"],
+            "--lockstep-timeout-s: must be finite and > 0",
+        ),
         (&["--controller", "pid"], "--controller"),
         (&["--bus", "shm:"], "--bus"),
         (&["--schedule", sched_s], "apex_m[1]"),
@@ -237,7 +260,7 @@ fn a_plan_out_of_range_and_la_outside_its_soft_limits_are_faults() {
             ipc.plans.send_copy(plan).unwrap();
             (FaultReason::PlanOutOfRange, NodeCode::None)
         } else {
-            drives.la_m = 0.2; // beyond la_max_m = 0.105
+            drives.la_m = 0.15; // beyond la_max_m = 0.105, within the geometry (2 × 0.1 m)
             (FaultReason::LaOutOfLimits, NodeCode::Actuator)
         };
         let mut events = events_until_fault(&ipc, &mut drives, T);
@@ -292,17 +315,19 @@ fn stats_come_every_second_and_count_every_wake_up() {
     }
 }
 
+/// Issue 15, finding 6: NaN estimates were dropped and counted but never a fault, however many
+/// in a row. Now three in a row (safety.rejected_estimates_max) are.
 #[test]
-fn a_nan_on_the_bus_is_refused_and_the_silent_node_faults() {
+fn nan_estimates_in_a_row_are_an_implausible_estimate_fault() {
     let (ipc, mut drives, d) =
         armed_lockstep("nan", &["--lockstep-timeout-s", "0.02", "--stats-json"]);
     drives.nan_leg = true;
     let events = events_until_fault(&ipc, &mut drives, T);
-    // The NaN never reaches the estimator (the decoder refuses the frame), so the leg encoder
-    // is silent: a stale-encoder fault, and every NaN frame counted as rejected.
+    // The NaN never reaches the estimate (the decoder refuses the frame, the leg keeps its last
+    // value); three in a row are a fault, and every NaN frame is counted as rejected.
     assert_eq!(
         fault_reasons(&events),
-        vec![(FaultReason::StaleEncoder, NodeCode::LegEncoder)]
+        vec![(FaultReason::ImplausibleEstimate, NodeCode::LegEncoder)]
     );
     assert_eq!(ipc.last_state().unwrap().u_a, 0.0);
     signal(&d, libc::SIGTERM);
@@ -310,5 +335,68 @@ fn a_nan_on_the_bus_is_refused_and_the_silent_node_faults() {
     let (code, out, _) = finish(d, T);
     assert_eq!(code, Some(0));
     let json: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
-    assert!(json["can_rejected_frames"].as_u64().unwrap() >= 5, "{json}");
+    assert!(json["can_rejected_frames"].as_u64().unwrap() >= 3, "{json}");
+}
+
+/// Issue 15, finding 3: "a second hopperd on the same IPC prefix and bus starts without error;
+/// both drive node 1". Now the second refuses to start, naming the first (an flock per bus and
+/// per IPC namespace); and one that got past the lock (another lock directory) is seen by the
+/// first as a foreign commander of its drives: a fault.
+#[test]
+fn a_second_hopperd_on_the_bus_or_namespace_is_refused_or_faults_the_first() {
+    let (bus_name, prefix) = (unique("second"), unique("second"));
+    let bus = format!("shm:{bus_name}");
+    let ipc = Ipcs::open(&prefix);
+    let mut drives = Drives::open(&bus_name);
+    let first = hopperd(&prefix, &lockstep_args(&bus, &[]));
+    assert!(
+        drives.serve_until(T, |d| d.armed() && d.torques > 10),
+        "never armed"
+    );
+    for (label, bus, prefix, what) in [
+        ("same bus", bus.clone(), unique("other"), "the bus"),
+        (
+            "same namespace",
+            format!("shm:{}", unique("other")),
+            prefix.clone(),
+            "the IPC namespace",
+        ),
+    ] {
+        let (code, _, err) = finish(
+            hopperd(
+                &prefix,
+                &["--bus", &bus, "--lockstep", "--arm", "--allow-non-rt"],
+            ),
+            T,
+        );
+        assert_eq!(code, Some(1), "{label}: {err}");
+        assert!(
+            err.contains(what) && err.contains("is held by another process"),
+            "{label}: {err}"
+        );
+        assert!(
+            err.contains(&format!("hopperd pid {}", first.pid())),
+            "{label}: the holder is named: {err}"
+        );
+    }
+    // One that ignores the lock: its torque commands are foreign to the first.
+    let dir = std::env::temp_dir().join(unique("locks"));
+    let rogue = hopperd_with(
+        &unique("rogue"),
+        &["--bus", &bus, "--allow-non-rt"],
+        vec![(
+            proc_rt::lock::LOCK_DIR_ENV.to_string(),
+            dir.display().to_string(),
+        )],
+    );
+    let events = events_until_fault(&ipc, &mut drives, T);
+    assert_eq!(
+        fault_reasons(&events),
+        vec![(FaultReason::ForeignCommand, NodeCode::Actuator)]
+    );
+    signal(&rogue, libc::SIGTERM);
+    let _ = finish(rogue, T);
+    signal(&first, libc::SIGTERM);
+    drives.serve_until(Duration::from_secs(2), |_| false);
+    assert_eq!(finish(first, T).0, Some(0));
 }

@@ -52,17 +52,29 @@ fn drive_thread(bus_name: String, stop: Arc<AtomicBool>) -> std::thread::JoinHan
         let mut bus = open_bus(&bus_name).unwrap();
         let (act, leg, body) = (layout.actuator, layout.leg_encoder, layout.body_encoder);
         let mut k = 0u64;
+        let mut state = 1u8;
         while !stop.load(Ordering::Relaxed) {
             let Ok(Some(BusEvent::Frame(f))) = bus.recv_timeout(Duration::from_millis(20)) else {
                 continue;
             };
-            if !matches!(
-                can_driver::cansimple::decode(&f),
-                Ok((_, Message::SetInputTorque { .. }))
-            ) {
-                continue;
+            match can_driver::cansimple::decode(&f) {
+                Ok((_, Message::SetInputTorque { .. })) => {}
+                Ok((_, Message::SetAxisState { state: s })) => {
+                    state = s as u8;
+                    continue;
+                }
+                _ => continue,
             }
             k += 1;
+            if k % 10 == 1 {
+                let hb = Message::Heartbeat {
+                    axis_error: 0,
+                    axis_state: state,
+                    procedure_result: 0,
+                    trajectory_done: 0,
+                };
+                let _ = bus.send(&hb.encode(act.node_id).unwrap());
+            }
             let (c, y, dy) = hop(k);
             let est = |u: can_driver::units::AxisUnits, x: f64, v: f64| Message::EncoderEstimates {
                 pos_rev: u.rev_from_m(x) as f32,
@@ -134,13 +146,15 @@ fn the_real_loop_body_allocates_nothing_after_warm_up() {
         .buffer_size(services::PLAN_QUEUE)
         .create()
         .unwrap();
-    let io_ports = IoPorts::open(Some(open_bus(&bus_name).unwrap()), Some(&prefix)).unwrap();
+    // hopperd's two nodes: the RT thread's receives, the I/O thread's sends (see service::run).
+    let (rx, tx) = can_driver::shm::ShmBus::pair(bus_name.trim_start_matches("shm:")).unwrap();
+    let io_ports = IoPorts::open(Some(Box::new(tx)), Some(&prefix)).unwrap();
     let shared = Shared::new();
     let (rt_side, io_side) = outlet::rings(&shared, true);
     let mut lp = Loop::new(LoopParts {
         cycle,
         drives: Drives::new(&s.layout, false).unwrap(),
-        bus: open_bus(&bus_name).unwrap(),
+        bus: Box::new(rx),
         plans,
         out: rt_side,
         period_s: s.cfg.rt.period_s,

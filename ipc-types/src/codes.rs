@@ -76,8 +76,59 @@ code_enum!(
         PlanWrongStance = 6,
         /// The operator sent stop.
         Stopped = 7,
+        /// A drive's heartbeat is older than the limit (value: its age in cycles, −1 never heard).
+        StaleHeartbeat = 8,
+        /// Armed, a drive's heartbeat reports an axis state other than closed loop (value: it).
+        AxisNotClosedLoop = 9,
+        /// A drive's Get_Error answer has active error bits (value: them).
+        DriveError = 10,
+        /// The measured current (Get_Iq) stayed far from the command (value: measured − commanded).
+        CurrentMismatch = 11,
+        /// The drives did not confirm closed loop in time after arming (value: the axis state).
+        ArmTimeout = 12,
+        /// The CAN controller went bus-off.
+        BusOff = 13,
+        /// Error frames came faster than the limit (value: the count in the window).
+        BusErrors = 14,
+        /// A torque or axis-state command for one of our drives that this hopperd did not send
+        /// (another controller on the bus; value: the node id).
+        ForeignCommand = 15,
+        /// Too many stances in a row ran on the fallback (no plan in time; value: the count).
+        FallbackLimit = 16,
+        /// A node's estimates were implausible (NaN, out of range, too fast) too many times in a
+        /// row (value: the last one, 0 for a NaN).
+        ImplausibleEstimate = 17,
     }
 );
+
+impl FaultReason {
+    /// What the fault means for an operator, in a few words.
+    pub fn describe(self) -> &'static str {
+        match self {
+            FaultReason::StaleEncoder => "a node's encoder estimates stopped coming",
+            FaultReason::AxisError => "a node's heartbeat reported an axis error",
+            FaultReason::NonFinite => "a NaN or infinity in the state or the current",
+            FaultReason::LaOutOfLimits => "the carriage left its soft limits",
+            FaultReason::PlanOutOfRange => "a plan's current or reference was out of range",
+            FaultReason::PlanWrongStance => "a plan came for another stance",
+            FaultReason::Stopped => "the operator sent stop",
+            FaultReason::StaleHeartbeat => "a drive's heartbeat stopped coming",
+            FaultReason::AxisNotClosedLoop => "a drive left closed loop (another node idled it?)",
+            FaultReason::DriveError => "a drive reported an error in Get_Error",
+            FaultReason::CurrentMismatch => "the measured current stayed far from the command",
+            FaultReason::ArmTimeout => "the drives did not confirm closed loop after arming",
+            FaultReason::BusOff => "the CAN bus went off",
+            FaultReason::BusErrors => "too many CAN error frames",
+            FaultReason::ForeignCommand => {
+                "another node commands our drives (a second controller on the bus?)"
+            }
+            FaultReason::FallbackLimit => {
+                "too many hops in a row without a plan (is hopper-planner running?)"
+            }
+            FaultReason::ImplausibleEstimate => "a node's estimates were implausible",
+        }
+    }
+}
 
 code_enum!(
     /// The bus node an event or a fault is about.
@@ -117,8 +168,11 @@ code_enum!(
         BadArgument = 2,
         /// The request itself is malformed (layout version, unknown command code).
         Malformed = 3,
-        /// The inputs are not ready: an encoder not yet heard, stale, or a drive reporting an error.
+        /// The inputs are not ready: an encoder not yet heard, stale, a drive's heartbeat not
+        /// heard or reporting an error, the bus off (the response's fault says why).
         NotReady = 4,
+        /// A `--schedule` is running: it sets every target, so `SetApex` is refused.
+        ScheduleRunning = 5,
     }
 );
 

@@ -445,10 +445,14 @@ pub struct CommandResponse {
     pub status: u32,
     /// The [`Phase`] after the command.
     pub phase: u32,
-    /// The latched [`FaultReason`] code, 0 if none.
+    /// The latched [`FaultReason`] code, 0 if none; for `NotReady`, why the inputs are not ready.
     pub fault_reason: u32,
     #[cfg_attr(feature = "serde", serde(skip))]
     pub _pad: u32,
+    /// `SetApex`: the band of apex heights (world frame) reachable from the current apex, which
+    /// the target must lie in (a refusal names it); 0 and 0 for other commands.
+    pub band_min_m: f64,
+    pub band_max_m: f64,
 }
 
 impl CommandResponse {
@@ -468,11 +472,27 @@ impl CommandResponse {
                 None => 0,
             },
             _pad: 0,
+            band_min_m: 0.0,
+            band_max_m: 0.0,
         }
+    }
+
+    /// The response with the reachable band `[min, max]` (m) of a `SetApex`.
+    pub const fn with_band(mut self, min_m: f64, max_m: f64) -> Self {
+        self.band_min_m = min_m;
+        self.band_max_m = max_m;
+        self
     }
 
     pub fn validate(&self) -> Result<(CommandStatus, Phase, Option<FaultReason>), PayloadError> {
         check_layout(&self.header, PayloadKind::CommandResponse)?;
+        finite(
+            "command response",
+            &[
+                ("band_min_m", self.band_min_m),
+                ("band_max_m", self.band_max_m),
+            ],
+        )?;
         let status = CommandStatus::from_code(self.status)?;
         let phase = Phase::from_code(self.phase)?;
         let fault = match self.fault_reason {
@@ -608,7 +628,8 @@ const _: () = {
     // header + stance_id + 5 f64 + 2 u32 + the table
     assert!(size_of::<Plan>() == 8 + 8 + 5 * 8 + 2 * 4 + PLAN_SAMPLES * 7 * 8);
     assert!(size_of::<CommandRequest>() == 8 + 8 + 2 * 4 + 8);
-    assert!(size_of::<CommandResponse>() == 8 + 8 + 4 * 4);
+    // header + request id + 4 × u32 + the band
+    assert!(size_of::<CommandResponse>() == 8 + 8 + 4 * 4 + 2 * 8);
     // header + t,cycles,misses + bins + overflow + max + 3 compute + 7 counters + plans_ignored
     // + 2 plan latencies + faults, skipped releases, dropped
     assert!(
@@ -617,4 +638,5 @@ const _: () = {
     );
     assert!(align_of::<StateSample>() == 8 && align_of::<Plan>() == 8 && align_of::<Stats>() == 8);
     assert!(align_of::<Event>() == 8 && align_of::<CommandRequest>() == 8);
+    assert!(align_of::<CommandResponse>() == 8);
 };

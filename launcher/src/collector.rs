@@ -24,6 +24,8 @@ pub struct Collector {
     /// The first sample of the first stance, where the hops' forward travel is counted from.
     first_stance_state: Option<StateSample>,
     state_samples: u64,
+    /// Cycles missing between consecutive state samples (samples this collector lost).
+    lost_state_samples: u64,
     rejected: u64,
     state: Subscriber<Ipc, StateSample, ()>,
     events: Subscriber<Ipc, Event, ()>,
@@ -43,26 +45,32 @@ fn sub_err(service: &str, e: &dyn std::fmt::Debug) -> ServiceError {
 }
 
 impl Collector {
-    /// Opens the four channels; `l0_m` is the model's rod length (for the clearance).
+    /// Opens the four channels in this process's `HOPPER_IPC_PREFIX` namespace; `l0_m` is the
+    /// model's rod length (for the clearance).
     pub fn open(l0_m: f64) -> Result<Self, ServiceError> {
+        Self::open_in(l0_m, services::env_prefix().as_deref())
+    }
+
+    /// [`Collector::open`] in the namespace `prefix`.
+    pub fn open_in(l0_m: f64, prefix: Option<&str>) -> Result<Self, ServiceError> {
         let node = services::node()?;
-        let state_service = services::open_state(&node)?;
+        let state_service = services::open_state_in(&node, prefix)?;
         let state = state_service
             .subscriber_builder()
             .buffer_size(services::STATE_QUEUE)
             .create()
             .map_err(|e| sub_err(services::STATE, &e))?;
-        let events = services::open_events(&node)?
+        let events = services::open_events_in(&node, prefix)?
             .subscriber_builder()
             .buffer_size(services::EVENTS_QUEUE)
             .create()
             .map_err(|e| sub_err(services::EVENTS, &e))?;
-        let plans = services::open_plan(&node)?
+        let plans = services::open_plan_in(&node, prefix)?
             .subscriber_builder()
             .buffer_size(services::PLAN_QUEUE)
             .create()
             .map_err(|e| sub_err(services::PLAN, &e))?;
-        let stats_sub = services::open_stats(&node)?
+        let stats_sub = services::open_stats_in(&node, prefix)?
             .subscriber_builder()
             .buffer_size(services::STATS_QUEUE)
             .create()
@@ -73,6 +81,7 @@ impl Collector {
             last_state: None,
             first_stance_state: None,
             state_samples: 0,
+            lost_state_samples: 0,
             rejected: 0,
             state,
             events,
@@ -114,6 +123,11 @@ impl Collector {
         self.state_samples
     }
 
+    /// State samples lost: cycles missing between consecutive samples received.
+    pub fn lost_state_samples(&self) -> u64 {
+        self.lost_state_samples
+    }
+
     /// Samples refused by `validate` (another layout, a bad code).
     pub fn rejected(&self) -> u64 {
         self.rejected
@@ -137,6 +151,9 @@ impl Collector {
                 continue;
             }
             self.state_samples += 1;
+            if let Some(last) = &self.last_state {
+                self.lost_state_samples += s.cycle.saturating_sub(last.cycle + 1);
+            }
             self.book.on_state(&s);
             if s.stance_id >= 1 && self.first_stance_state.is_none() {
                 self.first_stance_state = Some(s);

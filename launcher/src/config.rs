@@ -5,7 +5,9 @@
 //! drive that hears no command for 50 ms stops (config/can.toml `timing.watchdog_s`; hopper-sim
 //! emulates that, in lock-step too, on the wall clock). A shared VM stalls a process for tens of
 //! ms now and then (proc-rt/README-rt.md), which those checks rightly call faults. The relaxed
-//! config is the embedded one with both limits raised; everything else is unchanged.
+//! config is the embedded one with both limits raised (and the drives' heartbeat limit with the
+//! encoders'), `rt.core` on a CPU this machine has (hopperd refuses one it has not: a 1-CPU VM
+//! has no core 1); everything else is unchanged.
 
 use std::path::{Path, PathBuf};
 
@@ -48,10 +50,21 @@ pub fn write_relaxed_config_with_model(
     model: ModelText<'_>,
 ) -> std::io::Result<PathBuf> {
     let stale = format!("stale_encoder_cycles = {stale_cycles} ");
-    let daemon = HOPPERD_TOML.replace("stale_encoder_cycles = 5 ", &stale);
-    if !daemon.contains(&stale) {
+    // The drives' heartbeats (every 10 ms) may be as late as the estimates, plus one period.
+    let beats = format!(
+        "stale_heartbeat_periods = {} ",
+        heartbeat_periods_for(stale_cycles)
+    );
+    // The loop's core must be one this machine has (hopperd refuses another): the robot's 1, or
+    // on a smaller machine (a 1-CPU VM) its last.
+    let core = format!("core = {} ", rt_core_here(1));
+    let daemon = HOPPERD_TOML
+        .replace("stale_encoder_cycles = 5 ", &stale)
+        .replace("stale_heartbeat_periods = 3 ", &beats)
+        .replace("core = 1 ", &core);
+    if !(daemon.contains(&stale) && daemon.contains(&beats) && daemon.contains(&core)) {
         return Err(std::io::Error::other(
-            "config/hopperd.toml no longer has the line write_relaxed_config changes",
+            "config/hopperd.toml no longer has the lines write_relaxed_config changes",
         ));
     }
     let can = relaxed_can(
@@ -63,6 +76,22 @@ pub fn write_relaxed_config_with_model(
     std::fs::write(dir.join("can.toml"), can)?;
     std::fs::write(dir.join("hopper-c.toml"), model.toml)?;
     Ok(dir.join("hopperd.toml"))
+}
+
+/// `wanted` if this process may run on that CPU, else the highest one it may (a machine with
+/// fewer cores than the robot), or `wanted` when the affinity mask cannot be read.
+pub fn rt_core_here(wanted: usize) -> usize {
+    match proc_rt::rt::setup::allowed_cores() {
+        Some(cores) if !cores.contains(&wanted) => cores.into_iter().max().unwrap_or(wanted),
+        _ => wanted,
+    }
+}
+
+/// The heartbeat limit (in heartbeat periods of config/can.toml, 10 ms) that lets a heartbeat be
+/// as late as `stale_cycles` cycles (1 ms) of silent estimates, plus one period; at least the
+/// robot's 3.
+pub fn heartbeat_periods_for(stale_cycles: u32) -> u32 {
+    (stale_cycles.div_ceil(10) + 1).max(3)
 }
 
 /// A CAN layout's text (config/can.toml or config/can-2d.toml) with the drives' watchdog at
@@ -91,6 +120,8 @@ mod tests {
         let path = write_relaxed_config(&dir, 200, 0.5).unwrap();
         let d = DaemonConfig::load(&path).unwrap();
         assert_eq!(d.safety.stale_encoder_cycles, 200);
+        assert_eq!(d.safety.stale_heartbeat_periods, 21);
+        assert_eq!(heartbeat_periods_for(5), 3);
         let can = can_driver_layout(&d.resolve(&path, &d.files.can_config));
         assert!(can.contains("watchdog_s = 0.5 "), "{can}");
         let model = d.resolve(&path, &d.files.model_config);

@@ -10,7 +10,9 @@
 //! [`STOP_GRACE`].
 //!
 //! The children inherit this process's environment, so they share its `HOPPER_IPC_PREFIX`
-//! namespace; give the bus a name of its own (`shm:<unique>`) for runs side by side.
+//! namespace, unless [`StackSpec::ipc_prefix`] gives the stack one of its own (then several
+//! stacks can run in one process, as the fault campaign's tests do); give the bus a name of its
+//! own (`shm:<unique>`) for runs side by side.
 
 use crate::binaries::Binaries;
 use crate::collector::{Collector, ReceiveError};
@@ -65,6 +67,11 @@ pub struct StackSpec {
     /// runs on a loaded machine; see [`rt_priorities_allowed`].
     pub sim_rt_priority: Option<i32>,
     pub planner_rt_priority: Option<i32>,
+    /// The stack's IPC namespace (`HOPPER_IPC_PREFIX` of the children and the launcher's own
+    /// ports); None: this process's.
+    pub ipc_prefix: Option<String>,
+    /// Extra arguments for hopper-sim (e.g. `--inject KIND@SECONDS`).
+    pub sim_args: Vec<String>,
 }
 
 /// The priorities a real-time run gives the simulator and the planner: below hopperd's loop
@@ -100,6 +107,8 @@ impl StackSpec {
             hopperd_args: Vec::new(),
             sim_rt_priority: None,
             planner_rt_priority,
+            ipc_prefix: None,
+            sim_args: Vec::new(),
         }
     }
 
@@ -136,9 +145,15 @@ pub enum LaunchError {
     Exited {
         name: String,
         status: String,
+        /// Its exit code (2: it refused its input, a config error).
+        code: Option<i32>,
         stderr: String,
     },
-    #[error("hopperd reported a fault: {reason:?} (value {value}) in cycle {cycle}")]
+    #[error(
+        "hopperd reported a fault: {reason:?}, {} (value {value}) in cycle {cycle}: zero current, \
+         drives idle",
+        reason.describe()
+    )]
     Fault {
         reason: ipc_types::FaultReason,
         cycle: u64,
@@ -150,6 +165,19 @@ pub enum LaunchError {
         want: usize,
         timeout: Duration,
     },
+}
+
+impl LaunchError {
+    /// A config or argument the stack refused (the launcher's own reading, or a child that
+    /// exited with code 2): bad input, not a failure while running.
+    pub fn is_input(&self) -> bool {
+        match self {
+            LaunchError::Config(_) => true,
+            LaunchError::Exited { code, .. } => *code == Some(2),
+            LaunchError::Child(e) => e.is_input(),
+            _ => false,
+        }
+    }
 }
 
 /// Where a run stands, for a progress line.
@@ -172,7 +200,41 @@ pub struct Stack {
     hopperd: Option<ChildProcess>,
     /// Outputs of planners killed or stopped during the run (restarts).
     old_planners: Vec<ChildOutput>,
+    /// hopperd's warnings (its stderr), for the launcher's own output.
+    warnings: Warnings,
+    /// Outputs of hopper-sim or hopperd killed during the run ([`Stack::kill_child`]).
+    killed: Vec<ChildOutput>,
     started: Instant,
+}
+
+/// The warnings in a child's stderr: a line with `warning:` and the indented lines after it
+/// (hopperd's "running without real-time setup" lists each missing right on its own line).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Warnings {
+    lines: Vec<String>,
+    taken: usize,
+    in_warning: bool,
+}
+
+impl Warnings {
+    pub fn feed(&mut self, line: &str) {
+        let continued = self.in_warning && line.starts_with(char::is_whitespace);
+        self.in_warning = continued || line.contains("warning:");
+        if self.in_warning {
+            self.lines.push(line.to_string());
+        }
+    }
+
+    /// The warning lines not handed out before.
+    pub fn take_new(&mut self) -> &[String] {
+        let from = self.taken;
+        self.taken = self.lines.len();
+        &self.lines[from..]
+    }
+
+    pub fn all(&self) -> &[String] {
+        &self.lines
+    }
 }
 
 /// What a finished run left.
@@ -186,6 +248,8 @@ pub struct StackReport {
     pub planner: Option<ChildOutput>,
     pub old_planners: Vec<ChildOutput>,
     pub sim: Option<ChildOutput>,
+    /// hopper-sim or hopperd killed during the run.
+    pub killed: Vec<ChildOutput>,
     pub elapsed: Duration,
 }
 
@@ -240,11 +304,15 @@ impl Stack {
     /// Starts the stack of `spec` from `bins` (see the module docs).
     pub fn start(spec: &StackSpec, bins: &Binaries) -> Result<Self, LaunchError> {
         let cfg = configs(spec)?;
-        let collector = Collector::open(cfg.l0_m)?;
+        let prefix = spec
+            .ipc_prefix
+            .clone()
+            .or_else(ipc_types::services::env_prefix);
+        let collector = Collector::open_in(cfg.l0_m, prefix.as_deref())?;
         if collector.state_publishers() > 0 {
             return Err(LaunchError::Busy {
                 service: ipc_types::services::name(ipc_types::services::STATE),
-                prefix: std::env::var(ipc_types::services::PREFIX_ENV).unwrap_or_default(),
+                prefix: prefix.unwrap_or_default(),
             });
         }
         let mut stack = Stack {
@@ -256,6 +324,8 @@ impl Stack {
             planner: None,
             hopperd: None,
             old_planners: Vec::new(),
+            warnings: Warnings::default(),
+            killed: Vec::new(),
             started: Instant::now(),
         };
         if spec.start_planner {
@@ -290,6 +360,11 @@ impl Stack {
             self.poll()?;
             if Instant::now() >= end {
                 return Err(LaunchError::Child(ChildError::Wait {
+                    exit_code: self
+                        .hopperd
+                        .as_mut()
+                        .and_then(|h| h.exited())
+                        .and_then(|s| s.code()),
                     name: "hopperd".into(),
                     what: format!(
                         "published no state sample within {START_TIMEOUT:?}; its stderr:\n{}",
@@ -332,7 +407,8 @@ impl Stack {
         if let Some(p) = s.sim_rt_priority {
             args.extend([arg("--rt-priority"), p.to_string()]);
         }
-        let mut sim = ChildProcess::spawn("hopper-sim", &self.bins.sim, &args, &[])?;
+        args.extend(s.sim_args.iter().cloned());
+        let mut sim = ChildProcess::spawn("hopper-sim", &self.bins.sim, &args, &self.env())?;
         sim.wait_for_stderr(SIM_READY, START_TIMEOUT)?;
         Ok(sim)
     }
@@ -345,7 +421,8 @@ impl Stack {
         if let Some(p) = self.spec.planner_rt_priority {
             args.extend([arg("--rt-priority"), p.to_string()]);
         }
-        let mut planner = ChildProcess::spawn("hopper-planner", &self.bins.planner, &args, &[])?;
+        let mut planner =
+            ChildProcess::spawn("hopper-planner", &self.bins.planner, &args, &self.env())?;
         planner.wait_for_stderr(PLANNER_READY, START_TIMEOUT)?;
         Ok(planner)
     }
@@ -375,8 +452,50 @@ impl Stack {
             "hopperd",
             &self.bins.hopperd,
             &args,
-            &[],
+            &self.env(),
         )?)
+    }
+
+    /// The children's environment beyond this process's: the stack's own IPC namespace.
+    fn env(&self) -> Vec<(String, String)> {
+        self.spec
+            .ipc_prefix
+            .iter()
+            .map(|p| (ipc_types::services::PREFIX_ENV.to_string(), p.clone()))
+            .collect()
+    }
+
+    /// The children's process ids (hopper-sim, hopper-planner, hopperd), those running.
+    pub fn pids(&self) -> [Option<u32>; 3] {
+        [&self.sim, &self.planner, &self.hopperd].map(|c| c.as_ref().map(ChildProcess::pid))
+    }
+
+    /// Sends `sig` to hopper-sim, hopper-planner or hopperd (by name).
+    pub fn signal(&self, child: &str, sig: i32) -> bool {
+        let c = match child {
+            "hopper-sim" => &self.sim,
+            "hopper-planner" => &self.planner,
+            "hopperd" => &self.hopperd,
+            _ => &None,
+        };
+        c.as_ref().map(|c| c.signal(sig)).is_some()
+    }
+
+    /// SIGKILLs a child by name (a crash); its output is kept in the report.
+    pub fn kill_child(&mut self, child: &str) -> bool {
+        let out = match child {
+            "hopper-sim" => self.sim.take(),
+            "hopperd" => self.hopperd.take(),
+            "hopper-planner" => return self.kill_planner().is_some(),
+            _ => None,
+        }
+        .map(ChildProcess::kill);
+        match (child, out) {
+            ("hopper-sim", Some(o)) => self.killed.push(o),
+            ("hopperd", Some(o)) => self.killed.push(o),
+            _ => return false,
+        }
+        true
     }
 
     pub fn kind(&self) -> ControllerKind {
@@ -396,8 +515,24 @@ impl Stack {
         &self.collector
     }
 
+    /// hopperd's warnings (e.g. running without real-time setup) not handed out before: a run
+    /// shows them in its own output instead of leaving them in hopperd's stderr.
+    pub fn new_warnings(&mut self) -> Vec<String> {
+        self.read_warnings();
+        self.warnings.take_new().to_vec()
+    }
+
+    fn read_warnings(&mut self) {
+        if let Some(h) = &mut self.hopperd {
+            for line in h.new_stderr_lines() {
+                self.warnings.feed(&line);
+            }
+        }
+    }
+
     /// Takes what arrived; fails if a child has exited or hopperd reported a fault.
     pub fn poll(&mut self) -> Result<(), LaunchError> {
+        self.read_warnings();
         self.collector.poll()?;
         if let Some(f) = self.collector.book().faults().first() {
             return Err(LaunchError::Fault {
@@ -414,6 +549,7 @@ impl Stack {
                 return Err(LaunchError::Exited {
                     name: child.name().to_string(),
                     status: status.to_string(),
+                    code: status.code(),
                     stderr: child.stderr_tail(),
                 });
             }
@@ -498,7 +634,45 @@ impl Stack {
             planner,
             old_planners: std::mem::take(&mut self.old_planners),
             sim,
+            killed: std::mem::take(&mut self.killed),
             elapsed: self.started.elapsed(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_warning_and_its_indented_lines_are_collected_once() {
+        let mut w = Warnings::default();
+        for line in [
+            "hopperd: lock-step on shm:x, controller ffefl, no RT setup",
+            "hopperd: warning: running without real-time setup (--allow-non-rt); missing:",
+            "missing RT rights (euid 65534, not root):",
+            "  - SCHED_FIFO priority 80 needs CAP_SYS_NICE",
+            "  - mlockall needs CAP_IPC_LOCK",
+            "hopperd: 100 cycles",
+        ] {
+            w.feed(line);
+        }
+        assert_eq!(
+            w.take_new().len(),
+            1,
+            "the unindented line after it ends it"
+        );
+        let mut w = Warnings::default();
+        w.feed("hopperd: warning: x; missing:");
+        w.feed("  - a");
+        w.feed("  - b");
+        assert_eq!(
+            w.take_new(),
+            ["hopperd: warning: x; missing:", "  - a", "  - b"]
+        );
+        assert!(w.take_new().is_empty(), "handed out once");
+        w.feed("hopperd: FAULT StaleEncoder");
+        assert!(w.take_new().is_empty());
+        assert_eq!(w.all().len(), 3);
     }
 }

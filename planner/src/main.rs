@@ -49,7 +49,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args: Args = proc_rt::args::parse_allowing_negative_numbers();
     set_log_level_from_env_or(LogLevel::Error);
     exit_code("hopper-planner", run(&args))
 }

@@ -43,9 +43,13 @@ fn expected_reason(f: &CanFrame) -> Option<&'static str> {
         // What the nodes themselves send: the client counts these, so the flood avoids them.
         Ok((
             _,
-            Message::Heartbeat { .. } | Message::EncoderEstimates { .. } | Message::Iq { .. },
+            Message::Heartbeat { .. }
+            | Message::EncoderEstimates { .. }
+            | Message::Iq { .. }
+            | Message::Error { .. },
         )) => return None,
-        Ok((_, Message::ClearErrors { .. })) => return None,
+        // A drive answers Get_Error; the answer is not what the client counts, but avoid it.
+        Ok((_, Message::ClearErrors { .. } | Message::GetError)) => return None,
         Ok((ACTUATOR, Message::SetInputTorque { .. })) => return None,
         Ok((ACTUATOR, Message::SetAxisState { state })) if state == 1 || state == 8 => return None,
         Ok((ACTUATOR, Message::SetAxisState { .. })) => "unsupported_state",

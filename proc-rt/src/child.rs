@@ -36,7 +36,25 @@ pub enum ChildError {
         source: std::io::Error,
     },
     #[error("{name}: {what}")]
-    Wait { name: String, what: String },
+    Wait {
+        name: String,
+        what: String,
+        /// The child's exit code, if it exited (2: it refused its input).
+        exit_code: Option<i32>,
+    },
+}
+
+impl ChildError {
+    /// The child refused its input (exit code 2: arguments, config files).
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            ChildError::Wait {
+                exit_code: Some(2),
+                ..
+            }
+        )
+    }
 }
 
 /// A running child.
@@ -190,6 +208,12 @@ impl ChildProcess {
             .unwrap_or_default()
     }
 
+    /// The stderr lines that came since the last call (or since [`Self::wait_for_stderr`] last
+    /// looked), without waiting.
+    pub fn new_stderr_lines(&mut self) -> Vec<String> {
+        self.stderr_lines.try_iter().collect()
+    }
+
     /// Waits until a stderr line contains `needle`; fails if the child exits or `timeout` passes.
     pub fn wait_for_stderr(&mut self, needle: &str, timeout: Duration) -> Result<(), ChildError> {
         let end = Instant::now() + timeout;
@@ -222,6 +246,7 @@ impl ChildProcess {
         ChildError::Wait {
             name: self.name.clone(),
             what: format!("{what}; its stderr:\n{}", self.stderr_tail()),
+            exit_code: self.status.and_then(|s| s.code()),
         }
     }
 

@@ -19,6 +19,7 @@
 pub mod args;
 pub mod child;
 pub mod exit;
+pub mod lock;
 pub mod rt;
 pub mod signals;
 pub mod testing;

@@ -3,7 +3,7 @@
 //! [`ConfigError`] naming file:line, the dotted key and the rule.
 
 use can_driver::BusSpec;
-use config_check::rules::{Broken, broken, number, require};
+use config_check::rules::{Broken, PHYSICAL_CURRENT_MAX_A, broken, number, require, within};
 use config_check::{ConfigError, Rule, Schema, check};
 use control::CurrentLimits;
 use control::controller::ControllerKind;
@@ -14,8 +14,11 @@ use std::path::{Path, PathBuf};
 pub const DEFAULT_HOPPERD_TOML: &str = include_str!("../../config/hopperd.toml");
 /// Linux's CPU_SETSIZE: the highest core a cpu_set_t can name, plus one.
 pub const MAX_CORES: u32 = 1024;
-/// Shortest and longest control periods the loop supports (10 kHz … 10 Hz).
-pub const PERIOD_RANGE_S: (f64, f64) = (1e-4, 0.1);
+/// Shortest and longest control periods the loop supports (10 kHz … 100 Hz; config-check's
+/// [`config_check::rules::CONTROL_PERIOD_RANGE_S`], shared with the model and CAN configs).
+pub const PERIOD_RANGE_S: (f64, f64) = config_check::rules::CONTROL_PERIOD_RANGE_S;
+/// The window error frames are counted over.
+pub const ERROR_FRAME_WINDOW_S: f64 = 0.1;
 
 /// Everything in `config/hopperd.toml`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -57,6 +60,8 @@ pub struct ControllerSection {
     pub kind: ControllerKind,
     pub initial_apex_m: f64,
     pub plan_deadline_s: f64,
+    /// Stances in a row on the fallback that stop the robot (a `FallbackLimit` fault).
+    pub max_fallback_hops: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -74,6 +79,17 @@ pub struct SafetySection {
     pub la_max_m: f64,
     pub u_min_a: f64,
     pub u_max_a: f64,
+    /// The hip's travel (world frame): estimates outside are implausible.
+    pub y_min_m: f64,
+    pub y_max_m: f64,
+    pub rejected_estimates_max: u32,
+    /// In heartbeat periods of the CAN layout.
+    pub stale_heartbeat_periods: u32,
+    pub closed_loop_timeout_s: f64,
+    pub get_error_period_s: f64,
+    pub iq_tolerance_a: f64,
+    pub iq_mismatch_s: f64,
+    pub error_frame_rate_max_hz: f64,
 }
 
 impl DaemonConfig {
@@ -85,6 +101,48 @@ impl DaemonConfig {
     /// Parse and validate TOML text; `origin` names the file in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
         check::parse_valid(text, origin, &Schema::of::<DaemonConfig>(), Self::rules)
+    }
+
+    /// The rules between this config (its `text`, named `origin` in errors) and the CAN layout it
+    /// names: the current limits within the drive's (`actuator.current_limit_a`), and the
+    /// closed-loop timeout at least two of the drives' heartbeat periods.
+    pub fn check_with_layout(
+        &self,
+        text: &str,
+        origin: &str,
+        can: &can_driver::layout::CanLayout,
+    ) -> Result<(), ConfigError> {
+        let schema = Schema::of::<DaemonConfig>();
+        let broken = self.layout_rules(can).err();
+        match broken {
+            None => Ok(()),
+            Some(b) => Err(check::structure(text, origin, &schema)?.broken(&schema, b)),
+        }
+    }
+
+    fn layout_rules(&self, can: &can_driver::layout::CanLayout) -> Result<(), Broken> {
+        let s = &self.safety;
+        let limit = can.actuator.current_limit_a;
+        let within_drive = |key: &str, v: f64| {
+            require(key, v.abs() <= limit, || {
+                format!(
+                    "must be within the drive's current limit (the CAN layout's                      actuator.current_limit_a = {limit} A), got {v}"
+                )
+            })
+        };
+        within_drive("safety.u_min_a", s.u_min_a)?;
+        within_drive("safety.u_max_a", s.u_max_a)?;
+        let beat = can.timing.heartbeat_period_s;
+        require(
+            "safety.closed_loop_timeout_s",
+            s.closed_loop_timeout_s >= 2.0 * beat,
+            || {
+                format!(
+                    "must be at least two of the drives' heartbeat periods (the CAN layout's                      timing.heartbeat_period_s = {beat} s), got {} s",
+                    s.closed_loop_timeout_s
+                )
+            },
+        )
     }
 
     /// hopperd's own current limits (`[safety]`); `control::controller::controller_for` narrows
@@ -112,6 +170,16 @@ impl DaemonConfig {
     /// Stale-encoder threshold in seconds.
     pub fn stale_encoder_s(&self) -> f64 {
         f64::from(self.safety.stale_encoder_cycles) * self.rt.period_s
+    }
+
+    /// `s` seconds in control cycles, rounded up (at least 1).
+    pub fn cycles(&self, s: f64) -> u32 {
+        let n = (s / self.rt.period_s - 1e-9).ceil();
+        if n.is_finite() && n >= 1.0 {
+            n.min(f64::from(u32::MAX)) as u32
+        } else {
+            1
+        }
     }
 
     /// Every value rule; the first broken one.
@@ -161,6 +229,11 @@ impl DaemonConfig {
             Rule::Positive,
         )?;
         require(
+            "controller.max_fallback_hops",
+            c.max_fallback_hops >= 1,
+            || "must be >= 1, got 0".to_string(),
+        )?;
+        require(
             "controller.plan_deadline_s",
             c.plan_deadline_s >= self.rt.period_s,
             || {
@@ -205,12 +278,44 @@ impl DaemonConfig {
         })?;
         number("safety.u_min_a", s.u_min_a, Rule::Finite)?;
         number("safety.u_max_a", s.u_max_a, Rule::Finite)?;
+        let i = PHYSICAL_CURRENT_MAX_A;
+        within("safety.u_min_a", s.u_min_a, (-i, i), "A")?;
+        within("safety.u_max_a", s.u_max_a, (-i, i), "A")?;
         require("safety.u_max_a", s.u_min_a <= s.u_max_a, || {
             format!(
                 "must be >= safety.u_min_a = {}, got {}",
                 s.u_min_a, s.u_max_a
             )
-        })
+        })?;
+        number("safety.y_min_m", s.y_min_m, Rule::Finite)?;
+        number("safety.y_max_m", s.y_max_m, Rule::Finite)?;
+        require("safety.y_max_m", s.y_min_m < s.y_max_m, || {
+            format!(
+                "must be > safety.y_min_m = {}, got {}",
+                s.y_min_m, s.y_max_m
+            )
+        })?;
+        for (key, n) in [
+            ("safety.rejected_estimates_max", s.rejected_estimates_max),
+            ("safety.stale_heartbeat_periods", s.stale_heartbeat_periods),
+        ] {
+            require(key, n >= 1, || "must be >= 1, got 0".to_string())?;
+        }
+        let period = self.rt.period_s;
+        for (key, v) in [
+            ("safety.closed_loop_timeout_s", s.closed_loop_timeout_s),
+            ("safety.get_error_period_s", s.get_error_period_s),
+            ("safety.iq_mismatch_s", s.iq_mismatch_s),
+        ] {
+            number(key, v, Rule::Positive)?;
+            within(key, v, (period, 10.0), "s")?;
+        }
+        number("safety.iq_tolerance_a", s.iq_tolerance_a, Rule::Positive)?;
+        number(
+            "safety.error_frame_rate_max_hz",
+            s.error_frame_rate_max_hz,
+            Rule::Positive,
+        )
     }
 }
 
@@ -276,6 +381,11 @@ mod tests {
             key_of(with("period_s = 0.001", "period_s = nan")),
             "rt.period_s"
         );
+        // Issue 15: no period slower than 10 ms.
+        assert_eq!(
+            key_of(with("period_s = 0.001", "period_s = 0.02")),
+            "rt.period_s"
+        );
         let e = with("priority = 80", "priority = -1").unwrap_err();
         assert!(matches!(e.kind, K::Negative { .. }), "{e:?}");
     }
@@ -299,6 +409,11 @@ mod tests {
                 "plan_deadline_s = 0.002",
                 "plan_deadline_s = 0.0005",
                 "controller.plan_deadline_s",
+            ),
+            (
+                "max_fallback_hops = 10",
+                "max_fallback_hops = 0",
+                "controller.max_fallback_hops",
             ),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
@@ -339,6 +454,27 @@ mod tests {
     }
 
     #[test]
+    fn the_layout_bounds_the_currents_and_the_closed_loop_timeout() {
+        let text = DEFAULT_HOPPERD_TOML;
+        let c = DaemonConfig::from_toml_str(text, "t.toml").unwrap();
+        let mut can = can_driver::layout::CanLayout::embedded().unwrap();
+        c.check_with_layout(text, "t.toml", &can).unwrap();
+        can.actuator.current_limit_a = 15.0;
+        let e = c.check_with_layout(text, "t.toml", &can).unwrap_err();
+        assert_eq!(e.key, "safety.u_max_a");
+        assert!(
+            e.to_string().contains("actuator.current_limit_a = 15 A"),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("t.toml:"), "{e}");
+        let mut can = can_driver::layout::CanLayout::embedded().unwrap();
+        can.timing.heartbeat_period_s = 0.1;
+        let e = c.check_with_layout(text, "t.toml", &can).unwrap_err();
+        assert_eq!(e.key, "safety.closed_loop_timeout_s");
+    }
+
+    #[test]
+    #[rustfmt::skip] // one rule a line
     fn safety_rules() {
         for (from, to, key) in [
             (
@@ -350,6 +486,16 @@ mod tests {
             ("la_min_m = -0.005", "la_min_m = inf", "safety.la_min_m"),
             ("u_max_a = 20.0", "u_max_a = -1.0", "safety.u_max_a"),
             ("u_min_a = 0.0", "u_min_a = nan", "safety.u_min_a"),
+            // Issue 15: physical bounds, and the supervision's own limits.
+            ("u_max_a = 20.0", "u_max_a = 1e12", "safety.u_max_a"),
+            ("y_max_m = 3.0", "y_max_m = -1.0", "safety.y_max_m"),
+            ("rejected_estimates_max = 3", "rejected_estimates_max = 0", "safety.rejected_estimates_max"),
+            ("stale_heartbeat_periods = 3", "stale_heartbeat_periods = 0", "safety.stale_heartbeat_periods"),
+            ("closed_loop_timeout_s = 0.1", "closed_loop_timeout_s = 0.0", "safety.closed_loop_timeout_s"),
+            ("get_error_period_s = 0.1", "get_error_period_s = 60.0", "safety.get_error_period_s"),
+            ("iq_tolerance_a = 3.0", "iq_tolerance_a = -3.0", "safety.iq_tolerance_a"),
+            ("iq_mismatch_s = 0.05", "iq_mismatch_s = 0.0001", "safety.iq_mismatch_s"),
+            ("error_frame_rate_max_hz = 100.0", "error_frame_rate_max_hz = nan", "safety.error_frame_rate_max_hz"),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }

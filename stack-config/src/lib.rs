@@ -144,6 +144,10 @@ impl Sources {
         let model = control::config::parse_config(&self.model.text, &self.model.name)
             .map_err(|e| err(&e))?;
         let can = CanLayout::from_toml_str(&self.can.text, &self.can.name).map_err(|e| err(&e))?;
+        daemon
+            .check_with_layout(&self.daemon.text, &self.daemon.name, &can)
+            .map_err(|e| LoadError::Daemon(e.to_string()))?;
+        check_model_with_layout(&model, &self.model, &can).map_err(|e| err(&e))?;
         Ok(StackConfig {
             daemon,
             model,
@@ -151,6 +155,30 @@ impl Sources {
             paths: self.paths.clone(),
         })
     }
+}
+
+/// The model's current limits within the drive's (`actuator.current_limit_a` of the CAN layout),
+/// named at the model file's line.
+fn check_model_with_layout(
+    model: &HopperConfig,
+    source: &Source,
+    can: &CanLayout,
+) -> Result<(), config_check::ConfigError> {
+    let limit = can.actuator.current_limit_a;
+    for (key, v) in [
+        ("limits.u_min_a", model.limits.u_min_a),
+        ("limits.u_max_a", model.limits.u_max_a),
+    ] {
+        if v.abs() > limit {
+            let schema = control::config::schema();
+            let lines = config_check::check::structure(&source.text, &source.name, &schema)?;
+            let rule = format!(
+                "must be within the drive's current limit (the CAN layout's                  actuator.current_limit_a = {limit} A), got {v}"
+            );
+            return Err(lines.broken(&schema, config_check::rules::broken(key, rule)));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -1,24 +1,14 @@
 //! `hopper study reach`: the reachability map of the paper's Fig. 3, from the analytic stance model.
 //!
-//! For each current apex (hip height above flat ground at 0) the hopper falls, touches down with the
-//! carriage at home, holds a constant current through stance and flies to the next apex. Two bounds:
-//!
-//! - **lower**: u = 0 (the hardware does not remove energy actively);
-//! - **upper**: the *full-travel current* u_top, the smallest current whose stance brings the
-//!   carriage to its travel stop L_a,max (found by bisection on max L_a, which grows with u), or
-//!   u_max if even u_max does not reach the stop. Above u_top the carriage would slam into the stop;
-//!   the paper likewise stops a little short of bottoming out.
-//!
-//! The next apex is not monotone in u (docs/hopper-model.md §4): at small currents it dips below the u = 0
-//! apex. The map also reports that dip (the minimum over a scan of [0, u_top]), so the reachable
-//! next apexes from a given apex are [dip, upper].
+//! The model (the two bounds, u = 0 and the full-travel current u_top, and the dip of the
+//! non-monotone apex map between them) is `control::reach`'s, which hopperd also uses to bound
+//! `SetApex`; this module draws it, writes its CSV and prints its table.
 
 use crate::output::{self, Csv};
 use crate::plot::{self, Legend, Panel, Series, Style};
 use crate::{Common, StudyError};
 use control::ModelParams;
-use control::flight::touchdown_from_apex;
-use control::stance::StanceModel;
+pub use control::reach::{ReachModel, ReachPoint};
 use serde_json::json;
 
 /// What `reach::run` takes (the messages name the `hopper study reach` flags they come from).
@@ -33,106 +23,15 @@ pub struct ReachOptions {
     pub common: Common,
 }
 
-/// Currents scanned between 0 and u_top to find the dip of the non-monotone apex map.
-const DIP_SCAN_POINTS: usize = 41;
-/// Bisection steps for u_top: 20 A / 2⁴⁰ ≈ 2e-11 A.
-const BISECTION_STEPS: usize = 40;
-
-/// One column of the map: what can follow a given apex.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ReachPoint {
-    /// Current apex, world frame (ground at 0).
-    pub apex_m: f64,
-    /// Next apex with u = 0.
-    pub next_u0_m: f64,
-    /// The full-travel current.
-    pub u_top_a: f64,
-    /// Next apex with u = u_top.
-    pub next_top_m: f64,
-    /// Lowest next apex over currents in [0, u_top].
-    pub next_min_m: f64,
-}
-
-/// The analytic model with the current range it may use.
-pub struct ReachModel {
-    model: StanceModel,
-    params: ModelParams,
-    u_max_a: f64,
-}
-
-fn stance_err(e: impl std::fmt::Display) -> StudyError {
-    StudyError::Runtime(format!("stance model: {e}"))
-}
-
-impl ReachModel {
-    pub fn new(params: &ModelParams, u_max_a: f64) -> Result<Self, StudyError> {
-        let model =
-            StanceModel::new(params).map_err(|e| StudyError::Input(format!("model: {e}")))?;
-        Ok(ReachModel {
-            model,
-            params: *params,
-            u_max_a,
-        })
-    }
-
-    /// (next apex, max L_a) after falling from `apex_m` onto `ground_m` with current `u_a`.
-    pub fn hop(&self, apex_m: f64, ground_m: f64, u_a: f64) -> Result<(f64, f64), StudyError> {
-        let td = touchdown_from_apex(&self.params, apex_m, ground_m).map_err(stance_err)?;
-        let sol = self.model.solve(&td, u_a).map_err(stance_err)?;
-        Ok((sol.next_apex_m(ground_m), sol.la_max_m()))
-    }
-
-    /// The smallest current that brings the carriage to its travel stop, or u_max.
-    pub fn full_travel_current(&self, apex_m: f64, ground_m: f64) -> Result<f64, StudyError> {
-        let reaches = |u: f64| -> Result<bool, StudyError> {
-            Ok(self.hop(apex_m, ground_m, u)?.1 >= self.params.la_max_m - 1e-12)
-        };
-        if !reaches(self.u_max_a)? {
-            return Ok(self.u_max_a);
-        }
-        let (mut lo, mut hi) = (0.0, self.u_max_a);
-        for _ in 0..BISECTION_STEPS {
-            let mid = 0.5 * (lo + hi);
-            if reaches(mid)? {
-                hi = mid;
-            } else {
-                lo = mid;
-            }
-        }
-        Ok(lo)
-    }
-
-    /// One column of the map at `apex_m` over ground 0.
-    pub fn point(&self, apex_m: f64) -> Result<ReachPoint, StudyError> {
-        let (next_u0_m, _) = self.hop(apex_m, 0.0, 0.0)?;
-        let u_top_a = self.full_travel_current(apex_m, 0.0)?;
-        let (next_top_m, _) = self.hop(apex_m, 0.0, u_top_a)?;
-        let mut next_min_m = next_u0_m.min(next_top_m);
-        for i in 1..DIP_SCAN_POINTS - 1 {
-            let u = u_top_a * i as f64 / (DIP_SCAN_POINTS - 1) as f64;
-            next_min_m = next_min_m.min(self.hop(apex_m, 0.0, u)?.0);
-        }
-        Ok(ReachPoint {
-            apex_m,
-            next_u0_m,
-            u_top_a,
-            next_top_m,
-            next_min_m,
-        })
-    }
-}
-
-/// The map over `points` apex clearances evenly spaced in [min, max] above ground 0.
+/// The map over `points` apex clearances evenly spaced in [min, max] above ground 0
+/// (control::reach's, its errors as a study's).
 pub fn reach_map(
     params: &ModelParams,
     u_max_a: f64,
     clearances_m: &[f64],
 ) -> Result<Vec<ReachPoint>, StudyError> {
-    let m = ReachModel::new(params, u_max_a)?;
-    clearances_m
-        .iter()
-        .map(|c| m.point(params.l0_m + c))
-        .collect()
+    control::reach::reach_map(params, u_max_a, clearances_m)
+        .map_err(|e| StudyError::Runtime(e.to_string()))
 }
 
 fn check_args(a: &ReachOptions) -> Result<(), StudyError> {

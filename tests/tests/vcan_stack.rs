@@ -70,3 +70,54 @@ fn lockstep_stack_hops_over_vcan0() {
     let hopperd = report.hopperd_stats().unwrap();
     assert_eq!(hopperd["faults"], 0, "{hopperd}");
 }
+
+/// Issue 15, finding 2, on SocketCAN: a bus-off error frame on vcan0 (CAN_ERR_BUSOFF, as a CAN
+/// controller reports it; vcan has no controller, so the test writes it) is a fault of the
+/// hopping stack: the launcher sees the fault event, the current is zero from then on.
+#[test]
+fn a_bus_off_on_vcan0_faults_the_hopping_stack() {
+    if !vcan_or_skip() {
+        return;
+    }
+    common::namespace("vcan-busoff");
+    let bins = common::binaries();
+    let mut spec = common::study_spec(StackSpec::new(IFACE), ControllerKind::FfEfl);
+    spec.config = Some(common::tolerant_config("vcan-busoff", 5, 0.5));
+    let mut stack = launcher::Stack::start(&spec, &bins).unwrap();
+    stack
+        .wait_for_hops(
+            2,
+            Duration::from_secs(200),
+            Duration::from_secs(10),
+            &mut |p| eprintln!("vcan0 bus-off: {} / {} hops", p.hops.len(), p.want),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut controller = can_driver::open_bus(IFACE).unwrap();
+    let bus_off = can_driver::CanFrame::new_error(0x040, &[0; 8]).unwrap();
+    controller.send(&bus_off).unwrap();
+    let end = std::time::Instant::now() + Duration::from_secs(60);
+    let fault = loop {
+        match stack.poll() {
+            Err(launcher::stack::LaunchError::Fault { reason, cycle, .. }) => {
+                break (reason, cycle);
+            }
+            Err(e) => panic!("{e}"),
+            Ok(()) => {}
+        }
+        assert!(
+            std::time::Instant::now() < end,
+            "no fault within 60 s of the bus-off"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert_eq!(fault.0, ipc_types::FaultReason::BusOff);
+    let _ = stack.run_for(Duration::from_millis(500));
+    let last = stack.collector().last_state().unwrap();
+    assert!(last.cycle > fault.1);
+    assert_eq!(last.u_a, 0.0);
+    assert_eq!(last.phase, ipc_types::Phase::Fault.code());
+    let report = stack.stop();
+    let hopperd = report.hopperd_stats().unwrap();
+    assert_eq!(hopperd["faults"], 1, "{hopperd}");
+    eprintln!("vcan0 bus-off: fault {fault:?}, hopperd {hopperd}");
+}

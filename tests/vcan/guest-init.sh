@@ -1,7 +1,8 @@
 #!/bin/sh
 # /init of the qemu guest built by tests/vcan/run-vm.sh. Loads the CAN modules, brings vcan0 up, runs
-# every test listed in /hopper/tests.list, the vcan benchmark and the stack test (stack_lockstep_vcan:
-# the three hopper processes hopping over vcan0), and reports over the serial console:
+# every test listed in /hopper/tests.list, the vcan benchmark and the stack tests (stack_lockstep_vcan:
+# the three hopper processes hopping over vcan0; stack_busoff_vcan: a bus-off faults them), and reports
+# over the serial console:
 #   HOPPER-VCAN-SETUP OK | FAIL <why>
 #   HOPPER-VCAN-BEGIN <test> ... (its output) ... HOPPER-VCAN-RESULT <test> PASS|FAIL rc=<code> t_s=<secs>
 #   HOPPER-VCAN-BENCH <key>=<value> ...
@@ -66,4 +67,6 @@ if [ -x /hopper/bin/vcan_client ]; then
 fi
 # hopper-sim + hopper-planner + hopperd lock-step over vcan0: it must hop.
 run_one stack_lockstep_vcan "$HOPPER_STACK_TIMEOUT_S" /hopper/bin/vcan_stack --exact lockstep_stack_hops_over_vcan0 --test-threads=1 --nocapture
+# ... and a bus-off error frame on vcan0 faults it (issue 15).
+run_one stack_busoff_vcan "$HOPPER_STACK_TIMEOUT_S" /hopper/bin/vcan_stack --exact a_bus_off_on_vcan0_faults_the_hopping_stack --test-threads=1 --nocapture
 finish

@@ -8,7 +8,7 @@
 #   HOPPER_VCAN_CACHE      where the kernel and busybox packages are kept between runs
 #                          (default /var/cache/hopper-vcan when writable, else $CARGO_TARGET_DIR/vcan-vm/cache)
 #   HOPPER_VCAN_PROFILE    cargo profile of the binaries: dev (default: reuses the test build) or release
-#   HOPPER_VCAN_TIMEOUT_S  wall-time limit of the VM in seconds (default 300; a run takes about 1 min)
+#   HOPPER_VCAN_TIMEOUT_S  wall-time limit of the VM in seconds (default 420; a run takes 2–4 min)
 set -euo pipefail
 
 REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -22,7 +22,7 @@ else
     CACHE=$WORK/cache
 fi
 PROFILE=${HOPPER_VCAN_PROFILE:-dev}
-TIMEOUT_S=${HOPPER_VCAN_TIMEOUT_S:-300}
+TIMEOUT_S=${HOPPER_VCAN_TIMEOUT_S:-420}
 case $PROFILE in dev | release) ;; *) echo "HOPPER_VCAN_PROFILE must be dev or release, not '$PROFILE'" >&2; exit 2 ;; esac
 case $TIMEOUT_S in '' | *[!0-9]*) echo "HOPPER_VCAN_TIMEOUT_S must be a whole number of seconds, not '$TIMEOUT_S'" >&2; exit 2 ;; esac
 APT_UPDATED=0
@@ -301,6 +301,7 @@ fi
 EXPECTED=$(cat "$WORK/tests.list")
 EXPECTED+=$'\n'vcan_benchmark
 EXPECTED+=$'\n'$STACK_TEST
+EXPECTED+=$'\n'stack_busoff_vcan
 while IFS= read -r t; do
     [ -n "$t" ] || continue
     result=$(grep -F "HOPPER-VCAN-RESULT $t " "$LOG" | head -n1 || true)

@@ -2,9 +2,10 @@
 //! (iceoryx2 request–response, `CommandRequest` → `CommandResponse`), and its answer printed:
 //! status, phase after the command, latched fault.
 //!
-//! Exit codes: 0 accepted; 1 refused by hopperd (wrong phase, not ready, malformed) or no answer
-//! within `--timeout-s` (no hopperd serving the channel); 2 bad input (an apex that is not a
-//! positive finite height, or hopperd answering BadArgument).
+//! Exit codes: 0 accepted; 1 refused by hopperd (wrong phase, not ready, a schedule running,
+//! malformed) or no answer within `--timeout-s` (no hopperd serving the channel); 2 bad input (an
+//! apex that is not a positive finite height, or one outside the band the next hop can reach,
+//! which hopperd's answer gives and this prints).
 
 use crate::cli_error::CliError;
 use crate::diag::{ipc, json};
@@ -35,9 +36,12 @@ enum Cmd {
     Stop,
     /// Clear a latched fault (fault → idle).
     Reset,
-    /// Set the desired apex height (world frame, m) for the following stances.
+    /// Set the desired apex height (world frame, m) for the following stances; hopperd refuses
+    /// one outside the band the next hop can reach (its answer gives the band), and any while a
+    /// --schedule runs.
     Apex {
-        /// Hip height at apex, metres.
+        /// Hip height at apex, metres (> 0; within the reachable band).
+        #[arg(allow_negative_numbers = true)]
         height_m: f64,
     },
 }
@@ -53,7 +57,8 @@ fn request(cmd: Cmd) -> Result<(CommandKind, f64), CliError> {
         }
         Cmd::Apex { height_m } => {
             return Err(CliError::Input(format!(
-                "apex {height_m}: must be a finite height > 0 m"
+                "apex HEIGHT_M = {height_m}: must be a finite height > 0 m (hopperd's answer then \
+                 gives the band of apexes the next hop can reach)"
             )));
         }
     })
@@ -77,16 +82,41 @@ pub fn run(a: CmdArgs) -> Result<(), CliError> {
     let (status, phase, fault) = resp
         .validate()
         .map_err(|e| CliError::Runtime(format!("hopperd's answer is not usable: {e}")))?;
+    let band = if kind == CommandKind::SetApex {
+        format!(
+            ", reachable band {:.4} … {:.4} m",
+            resp.band_min_m, resp.band_max_m
+        )
+    } else {
+        String::new()
+    };
     if a.json {
         println!("{}", json::response(&resp));
     } else {
         let fault = fault.map_or("none".to_string(), |f| format!("{f:?}"));
-        println!("hopperd: {status:?} (phase {phase:?}, fault {fault})");
+        println!("hopperd: {status:?} (phase {phase:?}, fault {fault}{band})");
     }
     match status {
         CommandStatus::Accepted => Ok(()),
+        CommandStatus::BadArgument if kind == CommandKind::SetApex => {
+            Err(CliError::Input(format!(
+                "hopperd refused apex {apex_m} m: the next hop can reach {:.4} … {:.4} m from the \
+             current apex (the believed model's reach map); step the target there",
+                resp.band_min_m, resp.band_max_m
+            )))
+        }
         CommandStatus::BadArgument => Err(CliError::Input(format!(
             "hopperd refused the argument of {kind:?}"
+        ))),
+        CommandStatus::ScheduleRunning => Err(CliError::Runtime(
+            "hopperd refused apex: a --schedule is running and sets every target".into(),
+        )),
+        CommandStatus::NotReady => Err(CliError::Runtime(format!(
+            "hopperd refused {kind:?}: not ready ({})",
+            fault.map_or("inputs not ready".to_string(), |f| format!(
+                "{f:?}: {}",
+                f.describe()
+            ))
         ))),
         other => Err(CliError::Runtime(format!(
             "hopperd refused {kind:?}: {other:?} in phase {phase:?}"

@@ -54,7 +54,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = proc_rt::args::parse_allowing_negative_numbers();
     let result = match cli.command {
         Command::Model(args) => model_cmd::run(args),
         Command::Can(args) => can_cmd::run(args),

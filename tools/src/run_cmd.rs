@@ -315,7 +315,9 @@ fn hop(stack: &mut Stack, want: usize, timeout: Duration) -> Ending {
         if signals::stop_requested() {
             return Ending::Interrupted;
         }
-        if let Err(e) = stack.poll() {
+        let polled = stack.poll();
+        say_warnings(stack, tty);
+        if let Err(e) = polled {
             return Ending::Failed(e);
         }
         let done = stack.hops().len() >= want;
@@ -347,6 +349,31 @@ fn hop(stack: &mut Stack, want: usize, timeout: Duration) -> Ending {
             });
         }
         std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// A stack that refused its input (a config error of the launcher or of a child, which exited
+/// with 2) is bad input, exit 2; anything else a failure while running, exit 1.
+fn launch_error(e: LaunchError) -> CliError {
+    if e.is_input() {
+        CliError::Input(e.to_string())
+    } else {
+        CliError::Runtime(e.to_string())
+    }
+}
+
+/// hopperd's warnings (running without real-time setup, …) in this command's own output: they
+/// would otherwise stay in hopperd's stderr, which nobody sees.
+fn say_warnings(stack: &mut Stack, tty: bool) {
+    let lines = stack.new_warnings();
+    if lines.is_empty() {
+        return;
+    }
+    if tty {
+        eprint!("\r\x1b[2K");
+    }
+    for l in lines {
+        eprintln!("hopper run: {l}");
     }
 }
 
@@ -490,7 +517,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
         want,
         args.controller
     );
-    let mut stack = Stack::start(&spec, &bins).map_err(|e| CliError::Runtime(e.to_string()))?;
+    let mut stack = Stack::start(&spec, &bins).map_err(launch_error)?;
     let ending = hop(&mut stack, want, timeout);
     let forward = model.planar.map(|p| {
         (
@@ -518,7 +545,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
                 "interrupted; the stack was stopped".into(),
             ));
         }
-        Ending::Failed(e) => return Err(CliError::Runtime(e.to_string())),
+        Ending::Failed(e) => return Err(launch_error(e)),
     }
     let v = figures?;
     if args.json {

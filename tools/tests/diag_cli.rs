@@ -6,7 +6,8 @@
 //!   channels (JSON messages, JSON-schema schemas) with messages, and no state sample was lost;
 //! - `tap --json` lines parse; 100 attach/detach cycles of a subscriber during the run leave
 //!   hopperd with 0 deadline misses and the recording without a gap;
-//! - `cmd apex/reset/disarm/arm` get hopperd's answers with the documented exit codes, and
+//! - `cmd apex/reset/disarm/arm` get hopperd's answers with the documented exit codes (an apex
+//!   is refused while the schedule runs, with the reachable band), and
 //!   `cmd` without a hopperd times out with exit 1;
 //! - `replay` reports identical; one recorded current changed by one ulp is reported with its
 //!   cycle and field and exit 1;
@@ -210,13 +211,23 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
         t0.elapsed()
     );
 
-    // hopperd's answers while it hops.
-    let ok = hopper(&["cmd", "apex", "0.70"]);
-    assert_eq!(ok.status.code(), Some(0), "{}", text(&ok.stderr));
-    assert!(
-        text(&ok.stdout).contains("Accepted"),
+    // hopperd's answers while it hops. The study schedule runs: it sets every target, so an
+    // apex is refused (issue 15, finding 4: it used to be accepted and dropped), with the band
+    // the next hop can reach in the answer.
+    let scheduled = hopper(&["cmd", "--json", "apex", "0.70"]);
+    assert_eq!(
+        scheduled.status.code(),
+        Some(1),
         "{}",
-        text(&ok.stdout)
+        text(&scheduled.stderr)
+    );
+    let answer = last_json(&scheduled);
+    assert_eq!(answer["status"], "schedulerunning", "{answer}");
+    assert!(answer["band_max_m"].as_f64().unwrap() > answer["band_min_m"].as_f64().unwrap());
+    assert!(
+        text(&scheduled.stderr).contains("--schedule"),
+        "{}",
+        text(&scheduled.stderr)
     );
     let refused = hopper(&["cmd", "--json", "reset"]);
     assert_eq!(
@@ -227,8 +238,14 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
         text(&refused.stderr)
     );
     assert_eq!(last_json(&refused)["status"], "wrongphase");
+    // A negative number is an apex (not an unknown option), refused naming the argument.
     let bad = hopper(&["cmd", "apex", "-1"]);
     assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        text(&bad.stderr).contains("HEIGHT_M = -1"),
+        "{}",
+        text(&bad.stderr)
+    );
     let disarm = hopper(&["cmd", "--json", "disarm"]);
     assert_eq!(disarm.status.code(), Some(0), "{}", text(&disarm.stderr));
     assert_eq!(last_json(&disarm)["phase"], "idle");

@@ -318,3 +318,184 @@ fn a_realism_profile_reaches_the_simulated_robot() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A directory for HOPPER_BIN_DIR with the stack's three executables (built now, in this test's
+/// profile), `replace` swapping one of them for a shell script.
+fn bin_dir(tag: &str, replace: Option<(&str, &str)>) -> std::path::PathBuf {
+    let bins = launcher::Binaries::build(!cfg!(debug_assertions)).unwrap();
+    let dir = std::env::temp_dir().join(format!("run-cli-bins-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, path) in [
+        ("hopper-sim", &bins.sim),
+        ("hopperd", &bins.hopperd),
+        ("hopper-planner", &bins.planner),
+    ] {
+        let at = dir.join(name);
+        match replace {
+            Some((n, script)) if n == name => {
+                use std::os::unix::fs::PermissionsExt;
+                let real = path.display().to_string();
+                std::fs::write(&at, script.replace("REAL", &real)).unwrap();
+                std::fs::set_permissions(&at, std::fs::Permissions::from_mode(0o755)).unwrap();
+            }
+            _ => std::os::unix::fs::symlink(path, &at).unwrap(),
+        }
+    }
+    dir
+}
+
+/// Issue 15, finding 5: "with hopper-planner stopped, `hopper run` exits 0 after 23 fallbacks
+/// with AE 83 %". The planner stops (SIGSTOP, from a wrapper around it) after a few seconds of
+/// planning: after `controller.max_fallback_hops` (10) stances in a row on the fallback hopperd
+/// stops the robot, and `hopper run` exits 1 naming why. (The wrapper's process group is the
+/// planner's: the launcher's SIGTERM and SIGKILL reach both.)
+#[test]
+fn a_stopped_planner_ends_the_run_with_a_fault_naming_why() {
+    let _one = serial();
+    let stops = "#!/bin/sh\nREAL \"$@\" &\nsleep 4\nkill -STOP $!\nwait\n";
+    let dir = bin_dir("noplan", Some(("hopper-planner", stops)));
+    let out = hopper_run(
+        "noplan",
+        &["--no-build", "--hops", "300", "--timeout-s", "600"],
+    )
+    .env(launcher::binaries::BIN_DIR_ENV, &dir)
+    .output()
+    .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(stderr.contains("FallbackLimit"), "{stderr}");
+    assert!(stderr.contains("hopper-planner running?"), "{stderr}");
+    // The table: planned hops, then the fallback ones (the 10th stops in its stance).
+    let fallbacks = stdout.lines().filter(|l| l.ends_with("fallback")).count();
+    assert!(
+        (9..=10).contains(&fallbacks),
+        "{fallbacks} fallback hops:\n{stdout}"
+    );
+    assert!(
+        stdout.lines().any(|l| l.ends_with("yes")),
+        "planned first:\n{stdout}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Issue 15, finding 3: "two `hopper run` started together: 2 of 3 tries both exit 0". Two at
+/// once in one IPC namespace: one hops, the other is refused (its hopperd finds the namespace
+/// held and names the holder, or the launcher finds a hopperd already publishing).
+#[test]
+fn two_runs_at_once_in_one_namespace_one_is_refused() {
+    let _one = serial();
+    let dir = bin_dir("twice", None);
+    let prefix = format!("run-cli-twice-{}", std::process::id());
+    let start = |n: u32| {
+        Command::new(HOPPER)
+            .args(["run", "--no-build", "--hops", "4"])
+            .args(["--bus", &format!("shm:{prefix}-{n}")])
+            .env("HOPPER_IPC_PREFIX", &prefix)
+            .env(launcher::binaries::BIN_DIR_ENV, &dir)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (start(1), start(2));
+    let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
+    let codes: Vec<_> = outs.iter().map(|o| o.status.code()).collect();
+    let err = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(
+        codes.contains(&Some(0)),
+        "{codes:?}: {}\n{}",
+        err(&outs[0]),
+        err(&outs[1])
+    );
+    let refused = outs
+        .iter()
+        .find(|o| !o.status.success())
+        .unwrap_or_else(|| panic!("both ran: {}\n{}", err(&outs[0]), err(&outs[1])));
+    let e = err(refused);
+    assert_eq!(refused.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("is held by another process: hopperd pid")
+            || e.contains("a hopperd already publishes"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Issue 15, finding 7: hopperd's warning that it runs without real-time setup stayed in its
+/// hidden stderr, and a config error only hopperd finds (rt.core on a CPU this machine does not
+/// have) was not exit 2. A hopperd that warns (a wrapper that prints hopperd's warning, then runs
+/// hopperd) has the warning in `hopper run`'s output; `rt.core = 99` ends `hopper run` with 2.
+#[test]
+fn hopperds_warnings_are_shown_and_its_config_errors_are_exit_2() {
+    let _one = serial();
+    let warns = "#!/bin/sh\necho 'hopperd: warning: running without real-time setup (--allow-non-rt); missing:' >&2\necho '  - SCHED_FIFO priority 80 needs CAP_SYS_NICE' >&2\nexec REAL \"$@\"\n";
+    let dir = bin_dir("warn", Some(("hopperd", warns)));
+    let out = hopper_run("warn", &["--no-build", "--hops", "2"])
+        .env(launcher::binaries::BIN_DIR_ENV, &dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains("hopper run: hopperd: warning: running without real-time setup")
+            && stderr.contains("hopper run:   - SCHED_FIFO priority 80"),
+        "{stderr}"
+    );
+    let plain = bin_dir("core", None);
+    let cfg = std::env::temp_dir().join(format!("run-cli-core-{}", std::process::id()));
+    std::fs::create_dir_all(&cfg).unwrap();
+    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/../config");
+    for f in ["hopper-c.toml", "can.toml"] {
+        std::fs::copy(format!("{src}/{f}"), cfg.join(f)).unwrap();
+    }
+    let text = std::fs::read_to_string(format!("{src}/hopperd.toml")).unwrap();
+    std::fs::write(
+        cfg.join("hopperd.toml"),
+        text.replace("core = 1 ", "core = 99 "),
+    )
+    .unwrap();
+    let config = cfg.join("hopperd.toml").display().to_string();
+    let out = hopper_run("core", &["--no-build", "--hops", "2", "--config", &config])
+        .env(launcher::binaries::BIN_DIR_ENV, &plain)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("`rt.core` = 99"), "{stderr}");
+    for d in [dir, plain, cfg] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+/// Issue 15, finding 7: "negative numbers on the command line get clap's unexpected argument
+/// '-1'". Now each is taken as the argument's value and refused naming it and its range.
+#[test]
+fn negative_numbers_are_refused_naming_the_argument_and_its_range() {
+    for (args, says) in [
+        (
+            &["run", "--no-build", "--hops", "-1"][..],
+            "'--hops <HOPS>': -1 is not in 1..=10000",
+        ),
+        (
+            &["run", "--no-build", "--seed", "-1"][..],
+            "'--seed <SEED>': must be a whole number >= 0",
+        ),
+        (
+            &["run", "--no-build", "--timeout-s", "-3"][..],
+            "--timeout-s must be > 0",
+        ),
+        (&["cmd", "apex", "-1"][..], "HEIGHT_M = -1"),
+        (&["model", "stance", "--apex", "-1"][..], "--apex"),
+    ] {
+        let out = Command::new(HOPPER).args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(
+            !stderr.contains("unexpected argument"),
+            "{args:?}: {stderr}"
+        );
+    }
+}

@@ -308,6 +308,17 @@ pub const KEYS: &[KeySpec] = &[
     ),
 ];
 
+/// Keys bounded by physics (key, lowest, highest, unit): a current no drive gives, a control
+/// period no hopping robot runs at (config-check's shared bounds).
+pub const BOUNDED: [(&str, f64, f64, &str); 3] = {
+    use config_check::rules::{CONTROL_PERIOD_RANGE_S as P, PHYSICAL_CURRENT_MAX_A as I};
+    [
+        ("limits.u_min_a", -I, I, "A"),
+        ("limits.u_max_a", -I, I, "A"),
+        ("sim.control_period_s", P.0, P.1, "s"),
+    ]
+};
+
 /// Pairs (low, high) that must satisfy low <= high.
 pub const ORDERED_PAIRS: [(&str, &str); 3] = [
     ("limits.u_min_a", "limits.u_max_a"),

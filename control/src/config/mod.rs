@@ -8,13 +8,14 @@
 //! 1. TOML syntax, 2. structure, 3. serde: [`config_check`] against the keys serde gives of
 //!    [`HopperConfig`], each given its unit suffix and meaning by [`KEYS`] (unknown keys with the
 //!    closest known one, a known quantity in a non-SI unit, missing keys, wrong types);
-//! 4. values ([`validate`]): each key's rule in [`KEYS`], the ordered ranges, both planar
-//!    sections or neither, a physical leg.
+//! 4. values ([`validate`]): each key's rule in [`KEYS`], the physical bounds of [`BOUNDED`]
+//!    (currents, the control period), the ordered ranges, both planar sections or neither, a
+//!    physical leg.
 
 mod keys;
 
 pub use config_check::{ConfigError, ConfigErrorKind, Rule};
-pub use keys::{KEYS, KeySpec, Kind, ORDERED_PAIRS, PLANAR_SECTIONS, SECTIONS, key_spec};
+pub use keys::{BOUNDED, KEYS, KeySpec, Kind, ORDERED_PAIRS, PLANAR_SECTIONS, SECTIONS, key_spec};
 
 use crate::params::{HopperConfig, PlanarParts};
 use config_check::check;
@@ -73,6 +74,13 @@ pub fn validate(cfg: &HopperConfig, source: &str) -> Result<(), ConfigError> {
         spec.rule.check(value).map_err(|kind| {
             error(&spec.dotted(), kind).about(check::about(spec.meaning, spec.si_suffix))
         })?;
+    }
+    for (key, lo, hi, unit) in BOUNDED {
+        let Some(value) = key_spec(key).and_then(|s| (s.get)(cfg)) else {
+            continue;
+        };
+        config_check::rules::within(key, value, (lo, hi), unit)
+            .map_err(|(key, kind)| error(&key, kind))?;
     }
     for (lo, hi) in ORDERED_PAIRS {
         let value = |key| key_spec(key).and_then(|s| (s.get)(cfg));

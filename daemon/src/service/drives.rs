@@ -1,5 +1,6 @@
 //! The frames hopperd sends the drives: Set_Input_Torque every cycle (it is lock-step's clock
-//! and feeds the drive's watchdog), Set_Axis_State when the drives are enabled or disabled,
+//! and feeds the drive's watchdog), Set_Axis_State when the drives are enabled or disabled (and
+//! CLOSED_LOOP again while a drive has not confirmed it), Get_Error requests at the poll rate,
 //! Clear_Errors to every node after an accepted reset. Built without allocation.
 //!
 //! The planar robot's leg-angle axis ([`Drives::new`] with `planar`) gets the same: its axis state with
@@ -12,11 +13,39 @@ use can_driver::cansimple::{Message, axis_state};
 use can_driver::layout::{CanLayout, RotaryAxisSection};
 use can_driver::units::{AxisUnits, UnitsError};
 
-/// Frames of one cycle, in sending order (at most: 5 × Clear_Errors, 2 × axis state, 2 × torque).
-pub type Outgoing = can_driver::FrameBatch<10>;
+/// Frames of one cycle, in sending order (at most: 5 × Clear_Errors, 2 × Get_Error, 2 × axis
+/// state, 2 × torque).
+pub type Outgoing = can_driver::FrameBatch<12>;
+
+/// What one cycle tells the drives (from [`crate::cycle::CycleOutput`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DriveCommand {
+    pub u_a: f64,
+    pub tau_n_m: f64,
+    pub enabled: bool,
+    /// Set_Axis_State CLOSED_LOOP again (the drives have not confirmed it).
+    pub closed_loop_again: bool,
+    /// Get_Error requests to the drives.
+    pub ask_errors: bool,
+    /// Clear_Errors to every node (an accepted reset).
+    pub clear_errors: bool,
+}
+
+impl DriveCommand {
+    pub fn of(out: &crate::cycle::CycleOutput) -> Self {
+        Self {
+            u_a: out.u_a,
+            tau_n_m: out.tau_n_m,
+            enabled: out.drives_enabled,
+            closed_loop_again: out.closed_loop_again,
+            ask_errors: out.ask_errors,
+            clear_errors: out.clear_errors,
+        }
+    }
+}
 
 /// Appends a frame that was built (a frame that could not be encoded, or the hip axis of the 1D
-/// robot, is `None` and skipped). Ten frames are the most a cycle sends, so it always fits.
+/// robot, is `None` and skipped). Eleven frames are the most a cycle sends, so it always fits.
 fn push(out: &mut Outgoing, f: Option<CanFrame>) {
     if let Some(f) = f {
         out.push(f);
@@ -119,13 +148,13 @@ impl Drives {
             .and_then(|a| Self::axis_state_of(a.node_id, enabled))
     }
 
-    /// This cycle's frames: enabling puts the axes in closed loop before the first torque;
-    /// disabling sends zero torque, then idle. `clear_errors` after an accepted reset. The hip
-    /// torque `tau_n_m` goes to the planar robot's leg-angle axis (ignored on the 1D robot),
-    /// before the actuator's torque.
-    pub fn cycle(&mut self, u_a: f64, tau_n_m: f64, enabled: bool, clear_errors: bool) -> Outgoing {
+    /// This cycle's frames: Clear_Errors after an accepted reset; the Get_Error requests;
+    /// enabling (or `closed_loop_again`) puts the axes in closed loop before the torque;
+    /// disabling sends zero torque, then idle. The hip torque goes to the planar robot's
+    /// leg-angle axis (ignored on the 1D robot), before the actuator's torque.
+    pub fn cycle(&mut self, c: &DriveCommand) -> Outgoing {
         let mut out = Outgoing::default();
-        if clear_errors {
+        if c.clear_errors {
             for &id in &self.all_ids[..self.n_ids] {
                 push(
                     &mut out,
@@ -133,8 +162,19 @@ impl Drives {
                 );
             }
         }
-        let (u_a, tau_n_m) = if enabled { (u_a, tau_n_m) } else { (0.0, 0.0) };
-        if enabled && !self.enabled {
+        if c.ask_errors {
+            push(&mut out, Message::GetError.encode(self.actuator_id).ok());
+            if let Some(axis) = self.leg_angle {
+                push(&mut out, Message::GetError.encode(axis.node_id).ok());
+            }
+        }
+        let enabled = c.enabled;
+        let (u_a, tau_n_m) = if enabled {
+            (c.u_a, c.tau_n_m)
+        } else {
+            (0.0, 0.0)
+        };
+        if enabled && (!self.enabled || c.closed_loop_again) {
             push(&mut out, self.hip_axis_state(true));
             push(&mut out, self.axis_state(true));
         }
@@ -170,16 +210,61 @@ mod tests {
         o.frames().map(|f| decode(f).unwrap().1).collect()
     }
 
+    fn cmd(u_a: f64, tau_n_m: f64, enabled: bool, clear_errors: bool) -> DriveCommand {
+        DriveCommand {
+            u_a,
+            tau_n_m,
+            enabled,
+            clear_errors,
+            ..DriveCommand::default()
+        }
+    }
+
+    #[test]
+    fn get_error_goes_to_the_drives_and_closed_loop_is_asked_again_on_request() {
+        let text = include_str!("../../../config/can-2d.toml");
+        let layout = CanLayout::from_toml_str(text, "can-2d").unwrap();
+        let mut d = Drives::new(&layout, true).unwrap();
+        let ask = DriveCommand {
+            ask_errors: true,
+            ..cmd(0.0, 0.0, false, false)
+        };
+        let sent: Vec<(u8, Message)> = d.cycle(&ask).frames().map(|f| decode(f).unwrap()).collect();
+        assert_eq!(sent[0], (1, Message::GetError));
+        assert_eq!(sent[1], (4, Message::GetError));
+        d.cycle(&cmd(1.0, 0.0, true, false));
+        assert_eq!(
+            d.cycle(&cmd(1.0, 0.0, true, false)).len(),
+            2,
+            "torques only"
+        );
+        let again = DriveCommand {
+            closed_loop_again: true,
+            ..cmd(1.0, 0.0, true, false)
+        };
+        let m = msgs(&d.cycle(&again));
+        let closed = Message::SetAxisState {
+            state: axis_state::CLOSED_LOOP_CONTROL,
+        };
+        assert_eq!((m[0], m[1], m.len()), (closed, closed, 4));
+        let full = DriveCommand {
+            ask_errors: true,
+            closed_loop_again: true,
+            ..cmd(1.0, 0.0, false, true)
+        };
+        assert!(d.cycle(&full).len() <= 11);
+    }
+
     #[test]
     fn enabling_precedes_the_torque_and_disabling_follows_a_zero_torque() {
         let layout = CanLayout::embedded().unwrap();
         let mut d = Drives::new(&layout, false).unwrap();
         let closed = axis_state::CLOSED_LOOP_CONTROL;
         assert_eq!(
-            msgs(&d.cycle(1.0, 0.0, false, false)),
+            msgs(&d.cycle(&cmd(1.0, 0.0, false, false))),
             vec![Message::SetInputTorque { torque_nm: 0.0 }]
         );
-        let on = msgs(&d.cycle(2.0, 0.0, true, false));
+        let on = msgs(&d.cycle(&cmd(2.0, 0.0, true, false)));
         assert_eq!(on[0], Message::SetAxisState { state: closed });
         let Message::SetInputTorque { torque_nm } = on[1] else {
             panic!("{on:?}")
@@ -188,8 +273,8 @@ mod tests {
         let lead = layout.actuator.lead_m_per_rev;
         // The units give the model current's torque; it is proportional to the current.
         assert!(torque_nm > 0.0, "{torque_nm} (kt {kt}, lead {lead})");
-        assert_eq!(msgs(&d.cycle(2.0, 0.0, true, false)).len(), 1);
-        let off = msgs(&d.cycle(2.0, 0.0, false, true));
+        assert_eq!(msgs(&d.cycle(&cmd(2.0, 0.0, true, false))).len(), 1);
+        let off = msgs(&d.cycle(&cmd(2.0, 0.0, false, true)));
         assert_eq!(off.len(), 5);
         assert!(matches!(off[0], Message::ClearErrors { .. }));
         assert_eq!(off[3], Message::SetInputTorque { torque_nm: 0.0 });
@@ -200,7 +285,7 @@ mod tests {
             }
         );
         let ids: Vec<u8> = d
-            .cycle(0.0, 0.0, false, true)
+            .cycle(&cmd(0.0, 0.0, false, true))
             .frames()
             .take(3)
             .map(|f| decode(f).unwrap().0)
@@ -216,7 +301,7 @@ mod tests {
         let mut d = Drives::new(&layout, true).unwrap();
         let closed = axis_state::CLOSED_LOOP_CONTROL;
         let on: Vec<(u8, Message)> = d
-            .cycle(2.0, 4.5, true, false)
+            .cycle(&cmd(2.0, 4.5, true, false))
             .frames()
             .map(|f| decode(f).unwrap())
             .collect();
@@ -228,7 +313,7 @@ mod tests {
         assert_eq!(on.len(), 4);
         // Disabled: zero hip torque too; a reset clears all five nodes.
         let off: Vec<(u8, Message)> = d
-            .cycle(2.0, 4.5, false, true)
+            .cycle(&cmd(2.0, 4.5, false, true))
             .frames()
             .map(|f| decode(f).unwrap())
             .collect();
@@ -241,7 +326,7 @@ mod tests {
         // The 1D drives on the same layout never command the leg-angle axis.
         let mut one_d = Drives::new(&layout, false).unwrap();
         let ids: Vec<u8> = one_d
-            .cycle(1.0, 4.5, true, true)
+            .cycle(&cmd(1.0, 4.5, true, true))
             .frames()
             .map(|f| decode(f).unwrap().0)
             .collect();

@@ -113,6 +113,8 @@ impl IoPorts {
 pub struct IoReport {
     pub frames_sent: u64,
     pub frame_send_errors: u64,
+    /// Frames queued before a bus-off, not sent.
+    pub frames_dropped: u64,
     pub publish_errors: u64,
     pub requests: u64,
 }
@@ -137,13 +139,15 @@ pub fn run(mut ports: IoPorts, mut side: IoSide) -> IoReport {
 /// One pass over every ring; whether anything was done.
 fn pump(p: &mut IoPorts, s: &mut IoSide, pending: &mut Pending, r: &mut IoReport) -> bool {
     let mut busy = false;
-    if let (Some(ring), Some(bus)) = (&mut s.frames, &mut p.tx_bus) {
-        while let Ok(f) = ring.pop() {
-            busy = true;
-            match bus.send(&f) {
-                Ok(()) => r.frames_sent += 1,
-                Err(_) => r.frame_send_errors += 1,
-            }
+    while let (Some(Ok(q)), Some(bus)) = (s.frames.as_mut().map(|r| r.pop()), &mut p.tx_bus) {
+        busy = true;
+        if !s.current(&q) {
+            r.frames_dropped += 1;
+            continue;
+        }
+        match bus.send(&q.frame) {
+            Ok(()) => r.frames_sent += 1,
+            Err(_) => r.frame_send_errors += 1,
         }
     }
     while let Ok(x) = s.state.pop() {

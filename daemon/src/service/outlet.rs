@@ -11,6 +11,7 @@ use ipc_types::{CommandRequest, CommandResponse, Event, PayloadError, StateSampl
 use proc_rt::watchdog::{Heartbeat, Liveness};
 use rtrb::{Consumer, Producer, RingBuffer};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 /// 2 s of state samples at 1 kHz: the I/O thread may be late by that much before one is lost.
 pub const STATE_RING: usize = 2048;
@@ -38,6 +39,23 @@ pub struct Shared {
     /// The RT loop's start, completed cycles and end: the systemd watchdog checks that the
     /// cycles advance; once finished (its last frames queued) the I/O thread drains and exits.
     pub live: Heartbeat,
+    /// Frames queued with an older epoch are dropped, not sent (a bus-off: frames queued before
+    /// it must not go out after it).
+    pub frame_epoch: AtomicU32,
+}
+
+/// A frame for the I/O thread's bus, with the epoch it was queued in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct QueuedFrame {
+    pub epoch: u32,
+    pub frame: CanFrame,
+}
+
+impl IoSide {
+    /// Whether `q` may still be sent (it was queued in the current epoch).
+    pub fn current(&self, q: &QueuedFrame) -> bool {
+        q.epoch == self.shared.frame_epoch.load(Ordering::Acquire)
+    }
 }
 
 impl Liveness for Shared {
@@ -61,7 +79,8 @@ pub struct RtSide {
     stats: Producer<Stats>,
     notices: Producer<Notice>,
     /// `Some` when the bus is sent to by the I/O thread (shm: its publisher allocates).
-    frames: Option<Producer<CanFrame>>,
+    frames: Option<Producer<QueuedFrame>>,
+    epoch: u32,
     commands: Consumer<CommandRequest>,
     /// Items that found their ring full (never blocks, never allocates).
     pub dropped: u64,
@@ -75,7 +94,7 @@ pub struct IoSide {
     pub responses: Consumer<CommandResponse>,
     pub stats: Consumer<Stats>,
     pub notices: Consumer<Notice>,
-    pub frames: Option<Consumer<CanFrame>>,
+    pub frames: Option<Consumer<QueuedFrame>>,
     pub commands: Producer<CommandRequest>,
 }
 
@@ -102,6 +121,7 @@ pub fn rings(shared: &Arc<Shared>, relay_frames: bool) -> (RtSide, IoSide) {
             stats: tp,
             notices: np,
             frames: fp,
+            epoch: 0,
             commands: cc,
             dropped: 0,
         },
@@ -130,11 +150,18 @@ impl RtSide {
     }
 
     /// Queues a frame for the I/O thread's bus; false if the ring is full (or there is none).
-    pub fn send_frame(&mut self, f: CanFrame) -> bool {
+    pub fn send_frame(&mut self, frame: CanFrame) -> bool {
+        let epoch = self.epoch;
         match &mut self.frames {
-            Some(ring) => ring.push(f).is_ok(),
+            Some(ring) => ring.push(QueuedFrame { epoch, frame }).is_ok(),
             None => false,
         }
+    }
+
+    /// The frames queued so far are not to be sent (the bus went off).
+    pub fn drop_queued_frames(&mut self) {
+        self.epoch = self.epoch.wrapping_add(1);
+        self.shared.frame_epoch.store(self.epoch, Ordering::Release);
     }
 
     pub fn state(&mut self, s: StateSample) {

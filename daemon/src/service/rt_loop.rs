@@ -16,7 +16,7 @@
 
 use crate::cycle::{Cycle, CycleInputs, CycleOutput};
 use crate::service::accounting::{Accounting, CyclePart};
-use crate::service::drives::{Drives, Outgoing};
+use crate::service::drives::{DriveCommand, Drives, Outgoing};
 use crate::service::outlet::{Notice, RtSide};
 use can_driver::{BusEvent, CanBus};
 use iceoryx2::port::subscriber::Subscriber;
@@ -84,7 +84,6 @@ pub struct Loop {
     pub acc: Accounting,
     period_s: f64,
     auto_arm: bool,
-    prev_phase: Phase,
     stats: Box<Stats>,
     cycles_per_stats: u64,
     lockstep_timeout: Duration,
@@ -119,7 +118,6 @@ impl Loop {
             acc: Accounting::new(),
             period_s: p.period_s,
             auto_arm: p.auto_arm,
-            prev_phase: Phase::Idle,
             stats: Box::new(Stats::zeroed()),
             cycles_per_stats,
             lockstep_timeout: p.lockstep_timeout,
@@ -136,9 +134,17 @@ impl Loop {
     }
 
     fn on_bus_event(&mut self, ev: &BusEvent) {
-        if let BusEvent::Frame(f) = ev {
+        match ev {
             // Refusals are counted by the cycle (frames_rejected).
-            let _ = self.cycle.on_frame(f);
+            BusEvent::Frame(f) => {
+                let _ = self.cycle.on_frame(f);
+            }
+            // Nothing queued before the bus-off may go out after it.
+            BusEvent::BusOff { .. } => {
+                self.out.drop_queued_frames();
+                self.cycle.on_bus_off();
+            }
+            BusEvent::Error { kind, .. } => self.cycle.on_bus_error(*kind),
         }
     }
 
@@ -236,12 +242,7 @@ impl Loop {
         published: bool,
         parts: &mut PartClock,
     ) {
-        let phase = self.cycle.phase();
-        let reset = self.prev_phase == Phase::Fault && phase == Phase::Idle;
-        self.prev_phase = phase;
-        let frames = self
-            .drives
-            .cycle(out.u_a, out.tau_n_m, out.drives_enabled, reset);
+        let frames = self.drives.cycle(&DriveCommand::of(out));
         self.send(&frames);
         if !published {
             self.publish(out);

@@ -15,6 +15,7 @@ use crate::service::setup::{self, Setup};
 use can_driver::{BusError, BusSpec, CanBus};
 use ipc_types::services;
 use proc_rt::exit::{Failure, exit_code};
+use proc_rt::lock::{HolderLock, LockError};
 use proc_rt::rt::setup::{RtGrant, RtRequest, check_rt_rights, enter_rt, request_zero_cpu_latency};
 use proc_rt::{signals, watchdog};
 use std::process::ExitCode;
@@ -32,8 +33,30 @@ pub fn main(opts: Options) -> ExitCode {
     exit_code("hopperd", run(&opts))
 }
 
+/// `rt.core` must be a CPU this process may run on, with or without the RT rights: otherwise
+/// the loop could not be pinned and would run with no RT setup at all (issue 15: `rt.core = 99`
+/// with `--allow-non-rt` did, its warning hidden). A config error, exit 2.
+fn check_core(s: &Setup, opts: &Options) -> Result<(), Failure> {
+    let core = s.cfg.rt.core as usize;
+    let Some(allowed) = proc_rt::rt::setup::allowed_cores() else {
+        return Ok(()); // unreadable: check_rt_rights names it
+    };
+    if allowed.contains(&core) {
+        return Ok(());
+    }
+    let file = opts.config.as_ref().map_or_else(
+        || stack_config::EMBEDDED_DAEMON.to_string(),
+        |p| p.display().to_string(),
+    );
+    Err(Failure::Input(format!(
+        "{file}: `rt.core` = {core}: not a CPU this process may run on (allowed: {allowed:?}); \
+         choose one of them"
+    )))
+}
+
 /// The RT request of the config, or None to run without RT (with the warning printed).
 fn rt_request(s: &Setup, opts: &Options) -> Result<Option<RtRequest>, Failure> {
+    check_core(s, opts)?;
     let req = RtRequest {
         core: s.cfg.rt.core as usize,
         priority: s.cfg.rt.priority as u8,
@@ -58,11 +81,28 @@ fn rt_request(s: &Setup, opts: &Options) -> Result<Option<RtRequest>, Failure> {
     )))
 }
 
-fn open_bus(spec: &BusSpec) -> Result<Box<dyn CanBus>, Failure> {
-    spec.open().map_err(|e| match e {
+fn bus_failure(e: BusError) -> Failure {
+    match e {
         BusError::BadSpec { .. } => Failure::Input(format!("--bus / bus.spec: {e}")),
         other => Failure::Runtime(other.to_string()),
-    })
+    }
+}
+
+/// The bus the RT thread receives (and on SocketCAN sends) on, and on shm a second node the I/O
+/// thread sends on (iceoryx2's publisher allocates per frame). The two shm nodes drop each
+/// other's frames, so hopperd never receives its own commands (as on SocketCAN): a command for
+/// our drives that comes in is another node's.
+/// The RT thread's bus and, on shm, the I/O thread's.
+type Buses = (Box<dyn CanBus>, Option<Box<dyn CanBus>>);
+
+fn open_buses(spec: &BusSpec) -> Result<Buses, Failure> {
+    match spec {
+        BusSpec::Shm(name) => {
+            let (rx, tx) = can_driver::shm::ShmBus::pair(name).map_err(bus_failure)?;
+            Ok((Box::new(rx), Some(Box::new(tx))))
+        }
+        BusSpec::SocketCan(_) => Ok((spec.open().map_err(bus_failure)?, None)),
+    }
 }
 
 fn run(opts: &Options) -> Result<(), Failure> {
@@ -99,15 +139,12 @@ fn run(opts: &Options) -> Result<(), Failure> {
     }
     let drives = Drives::new(&s.layout, s.model.planar.is_some())
         .map_err(|e| Failure::Input(e.to_string()))?;
-    signals::install().map_err(Failure::Runtime)?;
-    let bus = open_bus(&s.bus)?;
-    // shm: iceoryx2's publisher allocates per frame, so a second node sends from the I/O thread.
-    let tx_bus = match &s.bus {
-        BusSpec::Shm(_) => Some(open_bus(&s.bus)?),
-        BusSpec::SocketCan(_) => None,
-    };
-    let node = services::node().map_err(Failure::runtime)?;
     let prefix = services::env_prefix();
+    // Held until the process ends (the kernel lets go of them if it is killed).
+    let _locks = one_controller(&s.bus, prefix.as_deref())?;
+    signals::install().map_err(Failure::Runtime)?;
+    let (bus, tx_bus) = open_buses(&s.bus)?;
+    let node = services::node().map_err(Failure::runtime)?;
     let plans = services::open_plan_in(&node, prefix.as_deref())
         .map_err(Failure::runtime)?
         .subscriber_builder()
@@ -163,6 +200,38 @@ fn run(opts: &Options) -> Result<(), Failure> {
     report(&lp, &io_report, grant, opts.stats_json);
     drop(node);
     Ok(())
+}
+
+/// One controller per bus and per IPC namespace: an OS-level lock on each (proc_rt::lock), taken
+/// before anything is opened. A second hopperd is refused, naming the first.
+fn one_controller(bus: &BusSpec, prefix: Option<&str>) -> Result<[HolderLock; 2], Failure> {
+    let dir = proc_rt::lock::lock_dir();
+    let started = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let holder = format!(
+        "hopperd pid {} on bus {bus}, HOPPER_IPC_PREFIX {}, started at Unix time {started}",
+        std::process::id(),
+        prefix.map_or("unset".to_string(), |p| format!("{p:?}"))
+    );
+    let take = |name: String, what: String| {
+        HolderLock::acquire(&dir, &name, &what, &holder).map_err(|e| match e {
+            LockError::Held { .. } => Failure::Runtime(format!(
+                "{e}
+one controller per bus and per IPC namespace: stop that hopperd, or give                  this one another --bus and HOPPER_IPC_PREFIX"
+            )),
+            other => Failure::Runtime(other.to_string()),
+        })
+    };
+    let bus_lock = take(format!("bus-{bus}"), format!("the bus {bus}"))?;
+    let ipc_lock = take(
+        format!("ipc-{}", prefix.unwrap_or("")),
+        format!(
+            "the IPC namespace {}",
+            prefix.map_or("(no HOPPER_IPC_PREFIX)".to_string(), |p| format!("{p:?}"))
+        ),
+    )?;
+    Ok([bus_lock, ipc_lock])
 }
 
 fn io_ports_relay(spec: &BusSpec) -> bool {

@@ -40,6 +40,12 @@ pub struct Rig {
     pub nodes: usize,
     /// Which of actuator, leg, body, leg-angle axis, boom send this cycle.
     pub sending: [bool; 5],
+    /// The drives (the actuator, the planar robot's leg-angle axis) send a heartbeat every
+    /// cycle, reporting closed loop when the last cycle enabled them and idle otherwise, and
+    /// `heartbeat_error`.
+    pub heartbeats: bool,
+    pub heartbeat_error: u32,
+    drives_on: bool,
     pub t_s: f64,
 }
 
@@ -79,7 +85,32 @@ impl Rig {
             cycle,
             frames: [zero; 5],
             sending: [true; 5],
+            heartbeats: true,
+            heartbeat_error: 0,
+            drives_on: false,
             t_s: 0.0,
+        }
+    }
+
+    /// The drives' heartbeats of this cycle (no allocation).
+    fn feed_heartbeats(&mut self) {
+        let state = if self.drives_on { 8 } else { 1 };
+        let hb = Message::Heartbeat {
+            axis_error: self.heartbeat_error,
+            axis_state: state,
+            procedure_result: 0,
+            trajectory_done: 0,
+        };
+        let ids = [
+            Some(self.layout.actuator.node_id),
+            self.layout.leg_angle.map(|a| a.node_id),
+        ];
+        for id in ids
+            .into_iter()
+            .flatten()
+            .take(if self.nodes == 5 { 2 } else { 1 })
+        {
+            self.cycle.on_frame(&hb.encode(id).unwrap()).unwrap();
         }
     }
 
@@ -112,7 +143,8 @@ impl Rig {
         }
     }
 
-    /// One cycle: the frames of `x` (from the nodes that are sending), then the step.
+    /// One cycle: the frames of `x` (from the nodes that are sending) and the heartbeats, then
+    /// the step.
     pub fn step_with(&mut self, x: &Truth, inputs: CycleInputs<'_>) -> CycleOutput {
         self.measure(x);
         for i in 0..self.nodes {
@@ -121,11 +153,28 @@ impl Rig {
                 self.cycle.on_frame(&f).unwrap();
             }
         }
+        if self.heartbeats {
+            self.feed_heartbeats();
+        }
         self.t_s += self.cfg.rt.period_s;
-        self.cycle.step(&CycleInputs {
+        let out = self.cycle.step(&CycleInputs {
             t_s: self.t_s,
             ..inputs
-        })
+        });
+        self.drives_on = out.drives_enabled;
+        out
+    }
+
+    /// Arms (the command in the first cycle) and steps in flight at `x` until the drives have
+    /// confirmed closed loop and the phase is flight; the outputs of those cycles.
+    pub fn arm_and_fly(&mut self, x: &Truth) -> Vec<CycleOutput> {
+        let arm = arm();
+        let mut outs = vec![self.step_with(x, with_command(&arm))];
+        while outs.len() < 10 && outs.last().unwrap().state.phase != ipc_types::Phase::Flight.code()
+        {
+            outs.push(self.step(x));
+        }
+        outs
     }
 
     pub fn step(&mut self, x: &Truth) -> CycleOutput {

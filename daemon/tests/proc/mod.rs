@@ -61,6 +61,10 @@ pub struct Drives {
     pub answering: [bool; 3],
     /// The actuator's heartbeat axis error (a heartbeat goes with every answer).
     pub axis_error: u32,
+    /// The actuator's axis state, as the last Set_Axis_State set it (its heartbeat reports it).
+    pub axis_state: u8,
+    /// Whether the actuator sends its heartbeat.
+    pub heartbeats: bool,
     /// The leg encoder reports a NaN position (raw bytes: the codec refuses to encode one).
     pub nan_leg: bool,
     pub torques: u64,
@@ -78,6 +82,8 @@ impl Drives {
             y_m: 0.6,
             answering: [true; 3],
             axis_error: 0,
+            axis_state: 1,
+            heartbeats: true,
             nan_leg: false,
             torques: 0,
         }
@@ -116,9 +122,12 @@ impl Drives {
             }
             self.bus.send(&f).unwrap();
         }
+        if !self.heartbeats {
+            return;
+        }
         let hb = Message::Heartbeat {
             axis_error: self.axis_error,
-            axis_state: 8,
+            axis_state: self.axis_state,
             procedure_result: 0,
             trajectory_done: 0,
         };
@@ -136,6 +145,12 @@ impl Drives {
             };
             let Ok((_, m)) = decode(&f) else { continue };
             self.seen.push(m);
+            // A drive with an error latched refuses closed loop, as ODrive does.
+            if let Message::SetAxisState { state } = m
+                && (state != 8 || self.axis_error == 0)
+            {
+                self.axis_state = state as u8;
+            }
             if matches!(m, Message::SetInputTorque { .. }) {
                 self.torques += 1;
                 self.answer();

@@ -22,7 +22,7 @@ use clap::Parser;
 use control::HopperConfig;
 use plant_sim::Terrain;
 use plant_sim::emulator::clock::Deadlines;
-use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Outbox};
+use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Injection, Outbox};
 use plant_sim::realism::{Profile, RealRobot};
 use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
@@ -79,6 +79,11 @@ struct Args {
     /// model's values, at its nominal values (default: none, the model itself).
     #[arg(long, value_name = "FILE")]
     realism: Option<PathBuf>,
+    /// Inject a fault at a simulated time, `KIND@SECONDS` (repeatable): axis-error, axis-idle,
+    /// foreign-idle, motor-lost, heartbeat-stop, estimates-stop, nan-estimate, absurd-estimate, bus-off,
+    /// bus-restart, error-frames (plant-sim/src/emulator/inject.rs says what each does).
+    #[arg(long, value_name = "KIND@SECONDS")]
+    inject: Vec<Injection>,
     // `--stats-json` (the final counters) and `--rt-priority` (real time: the loop under
     // SCHED_FIFO, as hopperd's).
     #[command(flatten)]
@@ -86,7 +91,8 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    exit_code("hopper-sim", run(&Args::parse()))
+    let args: Args = proc_rt::args::parse_allowing_negative_numbers();
+    exit_code("hopper-sim", run(&args))
 }
 
 /// Everything the loop needs, built from the arguments.
@@ -144,7 +150,9 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     let realism =
         Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
     let robot = RealRobot::new(&model, &realism, terrain, args.start_apex_m).map_err(bad_plant)?;
-    let emulator = Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
+    let mut emulator =
+        Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
+    emulator.inject(&args.inject);
     let bus_spec = args.bus.clone().unwrap_or_else(|| layout.bus.spec.clone());
     Ok(Setup {
         emulator,
@@ -178,6 +186,12 @@ fn run(args: &Args) -> Result<(), Failure> {
     } else {
         "real time"
     };
+    for i in &args.inject {
+        eprintln!(
+            "hopper-sim: will inject {} at {} s (simulated)",
+            i.kind, i.at_s
+        );
+    }
     eprintln!(
         "hopper-sim: {mode} on {}: actuator node {}, leg encoder {}, body encoder {}{}",
         bus.name(),

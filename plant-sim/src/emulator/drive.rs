@@ -15,6 +15,9 @@ pub const AXIS_STATE_IDLE: u32 = 1;
 pub const AXIS_STATE_CLOSED_LOOP_CONTROL: u32 = 8;
 /// ODrive's `AXIS_ERROR_WATCHDOG_TIMER_EXPIRED`.
 pub const AXIS_ERROR_WATCHDOG_TIMER_EXPIRED: u32 = 0x800;
+/// ODrive 0.6's `ODRIVE_ERROR_DRV_FAULT`: the gate driver (or the motor behind it) failed. The
+/// emulator's injected drive faults report it.
+pub const ERROR_DRV_FAULT: u32 = 0x20;
 
 impl AxisState {
     /// The code a Heartbeat carries.
@@ -47,6 +50,12 @@ pub struct Drive {
     last_fed_t_s: f64,
     watchdog_s: f64,
     watchdog_trips: u64,
+    /// Why the axis last left closed loop by itself (Get_Error's disarm reason), 0 if never.
+    disarm_reason: u32,
+    /// The motor is disconnected (an injected fault): the axis believes it is in closed loop,
+    /// its heartbeat says so without an error (as ODrive's has been seen doing), but it produces
+    /// no torque and Get_Error reports [`ERROR_DRV_FAULT`].
+    motor_lost: bool,
 }
 
 impl Drive {
@@ -59,6 +68,8 @@ impl Drive {
             last_fed_t_s: 0.0,
             watchdog_s,
             watchdog_trips: 0,
+            disarm_reason: 0,
+            motor_lost: false,
         }
     }
 
@@ -74,12 +85,47 @@ impl Drive {
         self.watchdog_trips
     }
 
-    /// The torque the motor produces now: the setpoint in closed loop, zero otherwise.
+    /// The torque the motor produces now: the setpoint in closed loop, zero otherwise (and zero
+    /// with the motor lost).
     pub fn torque_nm(&self) -> f64 {
+        match self.state {
+            AxisState::ClosedLoopControl if !self.motor_lost => self.torque_setpoint_nm,
+            _ => 0.0,
+        }
+    }
+
+    /// The torque setpoint the axis holds (what Get_Iq's setpoint reports).
+    pub fn setpoint_nm(&self) -> f64 {
         match self.state {
             AxisState::ClosedLoopControl => self.torque_setpoint_nm,
             AxisState::Idle => 0.0,
         }
+    }
+
+    /// Get_Error's answer: (active errors, disarm reason). The active errors are the latched
+    /// axis error and, with the motor lost, [`ERROR_DRV_FAULT`], which the heartbeat does not show.
+    pub fn get_error(&self) -> (u32, u32) {
+        let lost = if self.motor_lost { ERROR_DRV_FAULT } else { 0 };
+        (self.axis_error | lost, self.disarm_reason)
+    }
+
+    /// An injected fault: the drive latches `error` and goes idle, as ODrive does on an axis
+    /// error (closed loop is refused until Clear_Errors).
+    pub fn fail(&mut self, error: u32) {
+        self.axis_error |= error;
+        self.disarm_reason = error;
+        self.enter_idle();
+    }
+
+    /// An injected fault: the axis goes idle by itself, with no error (as if another node had
+    /// sent Set_Axis_State IDLE).
+    pub fn go_idle(&mut self) {
+        self.enter_idle();
+    }
+
+    /// An injected fault: the motor is disconnected (see the field's docs).
+    pub fn lose_motor(&mut self) {
+        self.motor_lost = true;
     }
 
     /// Set_Axis_State. Every command for the axis feeds the watchdog, as ODrive's CAN handler does.
@@ -135,8 +181,7 @@ impl Drive {
         if self.state != AxisState::ClosedLoopControl {
             return false;
         }
-        self.axis_error |= AXIS_ERROR_WATCHDOG_TIMER_EXPIRED;
-        self.enter_idle();
+        self.fail(AXIS_ERROR_WATCHDOG_TIMER_EXPIRED);
         self.watchdog_trips += 1;
         true
     }
@@ -228,6 +273,27 @@ mod tests {
         let mut idle = Drive::new(WD_S);
         assert!(!idle.check_watchdog(100.0));
         assert_eq!(idle.axis_error(), 0);
+    }
+
+    #[test]
+    fn get_error_reports_what_the_heartbeat_hides_when_the_motor_is_lost() {
+        let mut d = armed();
+        d.set_input_torque(0.4, 0.0).unwrap();
+        assert_eq!(d.get_error(), (0, 0));
+        d.lose_motor();
+        assert_eq!(
+            (d.state(), d.axis_error()),
+            (AxisState::ClosedLoopControl, 0)
+        );
+        assert_eq!((d.torque_nm(), d.setpoint_nm()), (0.0, 0.4));
+        assert_eq!(d.get_error(), (ERROR_DRV_FAULT, 0));
+        let mut d = armed();
+        d.fail(ERROR_DRV_FAULT);
+        assert_eq!(
+            (d.state(), d.axis_error()),
+            (AxisState::Idle, ERROR_DRV_FAULT)
+        );
+        assert_eq!(d.get_error(), (ERROR_DRV_FAULT, ERROR_DRV_FAULT));
     }
 
     #[test]

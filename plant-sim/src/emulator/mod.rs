@@ -4,11 +4,13 @@
 //! - [`drive`]: one axis's state machine (axis state, errors, torque, watchdog);
 //! - [`nodes`]: all nodes and the plant, frame in, the plant's tick, on simulated time;
 //! - [`send`]: what the nodes send each tick (estimates, Iq, heartbeats) into an [`Outbox`];
+//! - [`inject`]: faults the robot can be told to have at a simulated time (`--inject`);
 //! - [`stats`]: what a run counts (every received frame applied or rejected for one reason);
 //! - [`clock`]: the real-time pacing (absolute 1 ms deadlines).
 
 pub mod clock;
 pub mod drive;
+pub mod inject;
 pub mod nodes;
 pub mod send;
 pub mod stats;
@@ -16,6 +18,7 @@ pub mod stats;
 mod test_rig;
 
 pub use drive::{AxisState, Drive, DriveRefusal};
+pub use inject::{InjectKind, Injection};
 pub use nodes::{Emulator, EmulatorConfig, EmulatorError, Handled};
 pub use send::{OUTBOX_CAPACITY, Outbox};
 pub use stats::{EmulatorStats, Rejections};

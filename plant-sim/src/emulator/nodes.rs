@@ -13,7 +13,8 @@ use can_driver::layout::{CanLayout, RotaryAxisSection};
 use can_driver::units::AxisUnits;
 use control::{CurrentLimits, ModelParams};
 
-use crate::emulator::drive::{Drive, DriveRefusal};
+use crate::emulator::drive::{Drive, DriveRefusal, ERROR_DRV_FAULT};
+use crate::emulator::inject::{InjectKind, Injected, Injection};
 use crate::emulator::send::Outbox;
 use crate::emulator::stats::EmulatorStats;
 use crate::realism::{RealRobot, Realism};
@@ -90,6 +91,13 @@ pub struct Emulator {
     ticks_per_heartbeat: u64,
     ticks_per_iq: u64,
     pub(super) stats: EmulatorStats,
+    /// Faults to inject, by time ([`Emulator::inject`]); `next_injection` is the first not yet
+    /// in effect.
+    injections: Vec<Injection>,
+    next_injection: usize,
+    pub(super) injected: Injected,
+    /// Get_Error requests to answer in the next tick: the actuator's, the leg-angle drive's.
+    pub(super) error_requests: [bool; 2],
 }
 
 impl Emulator {
@@ -140,7 +148,47 @@ impl Emulator {
             ticks_per_heartbeat: t.ticks(t.heartbeat_period_s),
             ticks_per_iq: t.ticks(t.iq_period_s),
             stats: EmulatorStats::default(),
+            injections: Vec::new(),
+            next_injection: 0,
+            injected: Injected::default(),
+            error_requests: [false; 2],
         })
+    }
+
+    /// Faults to inject at their simulated times (see [`crate::emulator::inject`]); replaces
+    /// any given before. Allocates: call before the loop.
+    pub fn inject(&mut self, injections: &[Injection]) {
+        self.injections = injections.to_vec();
+        self.injections.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        self.next_injection = 0;
+    }
+
+    /// Puts every injection due at `t_s` into effect.
+    fn apply_injections(&mut self, t_s: f64) {
+        while let Some(i) = self.injections.get(self.next_injection).copied() {
+            if i.at_s > t_s {
+                return;
+            }
+            self.next_injection += 1;
+            self.stats.injections += 1;
+            let f = &mut self.injected;
+            match i.kind {
+                InjectKind::AxisError => self.drive.fail(ERROR_DRV_FAULT),
+                InjectKind::AxisIdle => self.drive.go_idle(),
+                InjectKind::ForeignIdle => {
+                    f.foreign_idle_pending = true;
+                    self.drive.go_idle();
+                }
+                InjectKind::MotorLost => self.drive.lose_motor(),
+                InjectKind::HeartbeatStop => f.heartbeat_stopped = true,
+                InjectKind::EstimatesStop => f.estimates_stopped = true,
+                InjectKind::NanEstimate => f.nan_leg = true,
+                InjectKind::AbsurdEstimate => f.absurd_body = true,
+                InjectKind::BusOff => f.bus_off_pending = true,
+                InjectKind::BusRestart => f.restart_pending = true,
+                InjectKind::ErrorFrames => f.error_frames = true,
+            }
+        }
     }
 
     /// Whether the plant is the planar robot (with the leg-angle drive and the boom encoder).
@@ -231,10 +279,22 @@ impl Emulator {
         let outcome = match (role, message) {
             (
                 _,
-                Message::Heartbeat { .. } | Message::EncoderEstimates { .. } | Message::Iq { .. },
+                Message::Heartbeat { .. }
+                | Message::EncoderEstimates { .. }
+                | Message::Iq { .. }
+                | Message::Error { .. },
             ) => {
                 r.node_to_host_messages += 1;
                 return Handled::Rejected;
+            }
+            // A drive answers Get_Error in the next tick.
+            (NodeRole::Actuator, Message::GetError) => {
+                self.error_requests[0] = true;
+                Ok(())
+            }
+            (NodeRole::LegAngle, Message::GetError) if self.planar.is_some() => {
+                self.error_requests[1] = true;
+                Ok(())
             }
             (NodeRole::LegAngle, m) => match self.planar.as_mut() {
                 Some(p) => apply_to_drive(&mut p.angle_drive, m, t_s),
@@ -296,6 +356,7 @@ impl Emulator {
     pub fn step(&mut self, out: &mut Outbox) -> Ticked {
         out.clear();
         let t_s = self.t_s();
+        self.apply_injections(t_s);
         self.drive.check_watchdog(t_s);
         if let Some(p) = self.planar.as_mut() {
             p.angle_drive.check_watchdog(t_s);
@@ -311,13 +372,17 @@ impl Emulator {
             self.stats.plant_rejections += 1;
         }
         self.stats.ticks += 1;
-        self.write_estimates(out);
+        if !self.injected.estimates_stopped {
+            self.write_estimates(out);
+        }
         if self.stats.ticks.is_multiple_of(self.ticks_per_iq) {
             self.write_iq(out);
         }
         if self.stats.ticks.is_multiple_of(self.ticks_per_heartbeat) {
             self.write_heartbeats(out);
         }
+        self.write_error_answers(out);
+        self.write_error_frames(out);
         ticked
     }
 
@@ -518,6 +583,73 @@ mod tests {
         ];
         assert_eq!(each, [1; 10]);
         assert_eq!(s.bus_off_events, 1);
+    }
+
+    #[test]
+    fn get_error_is_answered_in_the_next_tick_and_injected_faults_come_at_their_time() {
+        use crate::emulator::inject::{ABSURD_HEIGHT_M, InjectKind, Injection};
+        let mut emu = emulator();
+        let mut out = Outbox::default();
+        arm(&mut emu);
+        let at = |kind, at_s| Injection { kind, at_s };
+        emu.inject(&[
+            at(InjectKind::MotorLost, 0.0105),
+            at(InjectKind::BusOff, 0.0205),
+            at(InjectKind::AbsurdEstimate, 0.0205),
+        ]);
+        let torque = Message::SetInputTorque { torque_nm: 0.4 };
+        let mut sent = Vec::new();
+        for tick in 0..30 {
+            emu.handle(&frame(1, torque));
+            if tick % 10 == 5 {
+                assert_eq!(emu.handle(&frame(1, Message::GetError)), Handled::Applied);
+            }
+            emu.step(&mut out);
+            sent.push((tick, decoded_or_error(&out)));
+        }
+        let errors: Vec<(u32, Message)> = sent
+            .iter()
+            .flat_map(|(t, m)| {
+                m.iter().filter_map(move |x| match x {
+                    Ok((1, e @ Message::Error { .. })) => Some((*t, *e)),
+                    _ => None,
+                })
+            })
+            .collect();
+        let e = |active_errors| Message::Error {
+            active_errors,
+            disarm_reason: 0,
+        };
+        // Ticks 5, 15, 25 asked; from 10.5 ms on the motor is lost (the heartbeat hides it).
+        assert_eq!(errors, vec![(5, e(0)), (15, e(0x20)), (25, e(0x20))]);
+        assert_eq!(
+            emu.drive().state(),
+            crate::emulator::AxisState::ClosedLoopControl
+        );
+        assert_eq!(emu.actual_current_a(), 0.0, "no torque without the motor");
+        let bus_off = sent
+            .iter()
+            .filter(|(_, m)| m.iter().any(|x| x.is_err()))
+            .map(|(t, _)| *t)
+            .collect::<Vec<_>>();
+        assert_eq!(bus_off, vec![21], "one bus-off error frame");
+        let body = emu.body;
+        let last_body = sent.last().unwrap().1.iter().find_map(|x| match x {
+            Ok((id, Message::EncoderEstimates { pos_rev, .. })) if *id == body.id => {
+                Some(body.units.m_from_rev(f64::from(*pos_rev)))
+            }
+            _ => None,
+        });
+        let y = last_body.unwrap();
+        assert!((y / ABSURD_HEIGHT_M - 1.0).abs() < 1e-6, "{y}");
+        assert_eq!(emu.stats().injections, 3);
+    }
+
+    /// (node, message) of each frame, or the error of one that is not a CANSimple message.
+    fn decoded_or_error(
+        out: &Outbox,
+    ) -> Vec<Result<(u8, Message), can_driver::cansimple::DecodeError>> {
+        out.frames().map(can_driver::cansimple::decode).collect()
     }
 
     #[test]

@@ -1,14 +1,25 @@
 //! What the emulated nodes send each tick: the encoder estimates of every node, the actuator's
-//! Get_Iq, and a Heartbeat from every node (the drives' states and errors; the encoders are idle
-//! axes). Written into an [`Outbox`], a fixed array: the loop allocates nothing.
+//! Get_Iq, a Heartbeat from every node (the drives' states and errors; the encoders are idle
+//! axes), the drives' answers to Get_Error, and the error frames of injected bus faults. Written
+//! into an [`Outbox`], a fixed array: the loop allocates nothing.
 
+use can_driver::CanFrame;
 use can_driver::cansimple::Message;
 
 use crate::emulator::drive::AxisState;
+use crate::emulator::inject::ABSURD_HEIGHT_M;
 use crate::emulator::nodes::Emulator;
 
-/// Most frames the nodes send in one tick: 5 estimates, 5 heartbeats, 1 Iq (and room to spare).
-pub const OUTBOX_CAPACITY: usize = 12;
+/// Most frames the nodes send in one tick: 5 estimates, 5 heartbeats, 1 Iq, 2 Get_Error answers,
+/// 3 error frames, 1 foreign command.
+pub const OUTBOX_CAPACITY: usize = 17;
+
+/// Linux error classes of the error frames an injected bus fault sends (linux/can/error.h).
+const CAN_ERR_PROT: u32 = 0x008;
+const CAN_ERR_BUSOFF: u32 = 0x040;
+const CAN_ERR_RESTARTED: u32 = 0x100;
+/// CAN_ERR_PROT_FORM in data[2]: a form error.
+const CAN_ERR_PROT_FORM: u8 = 0x02;
 
 /// The frames of one tick, in a fixed array (the loop allocates nothing).
 pub type Outbox = can_driver::FrameBatch<OUTBOX_CAPACITY>;
@@ -17,10 +28,15 @@ impl Emulator {
     /// The current encoder estimates of every node.
     pub fn write_estimates(&mut self, out: &mut Outbox) {
         let s = self.measured_state();
+        let body_y_m = if self.injected.absurd_body {
+            ABSURD_HEIGHT_M
+        } else {
+            s.hip_y_m
+        };
         let estimates = [
             (self.actuator, s.la_m, s.dla_m_per_s),
             (self.leg, self.l0_m - s.l_m, -s.dl_m_per_s),
-            (self.body, s.hip_y_m, s.hip_dy_m_per_s),
+            (self.body, body_y_m, s.hip_dy_m_per_s),
         ];
         let planar = self.planar.map(|n| {
             [
@@ -33,7 +49,75 @@ impl Emulator {
                 pos_rev: node.units.rev_from_m(x_m) as f32,
                 vel_rev_s: node.units.rev_per_s_from_m_per_s(v_m_per_s) as f32,
             };
-            self.send(out, node.id, msg);
+            if node.id == self.leg.id && self.injected.nan_leg {
+                self.send_nan_position(out, node.id, msg);
+            } else {
+                self.send(out, node.id, msg);
+            }
+        }
+    }
+
+    /// `msg` (an estimate) with its position replaced by a NaN, which the codec refuses to encode.
+    fn send_nan_position(&mut self, out: &mut Outbox, node_id: u8, msg: Message) {
+        let Ok(f) = msg.encode(node_id) else {
+            self.stats.encode_errors += 1;
+            return;
+        };
+        let mut data = *f.raw_data();
+        data[..4].copy_from_slice(&f32::NAN.to_le_bytes());
+        match CanFrame::new(f.id(), &data[..f.len()]) {
+            Ok(f) if out.push(f) => {}
+            _ => self.stats.encode_errors += 1,
+        }
+    }
+
+    /// The drives' answers to the Get_Error requests of the last tick.
+    pub(super) fn write_error_answers(&mut self, out: &mut Outbox) {
+        let requests = std::mem::take(&mut self.error_requests);
+        if requests[0] {
+            let (active_errors, disarm_reason) = self.drive.get_error();
+            let msg = Message::Error {
+                active_errors,
+                disarm_reason,
+            };
+            self.send(out, self.actuator.id, msg);
+        }
+        if let (true, Some(p)) = (requests[1], self.planar) {
+            let (active_errors, disarm_reason) = p.angle_drive.get_error();
+            let msg = Message::Error {
+                active_errors,
+                disarm_reason,
+            };
+            self.send(out, p.angle.id, msg);
+        }
+    }
+
+    /// The frames of the injected bus faults: one bus-off, one restart, a protocol error every
+    /// tick, a foreign Set_Axis_State IDLE for the actuator.
+    pub(super) fn write_error_frames(&mut self, out: &mut Outbox) {
+        if std::mem::take(&mut self.injected.foreign_idle_pending) {
+            let idle = Message::SetAxisState {
+                state: crate::emulator::drive::AXIS_STATE_IDLE,
+            };
+            self.send(out, self.actuator.id, idle);
+        }
+        let f = &mut self.injected;
+        let mut classes = [None; 3];
+        if std::mem::take(&mut f.bus_off_pending) {
+            classes[0] = Some((CAN_ERR_BUSOFF, 0));
+        }
+        if std::mem::take(&mut f.restart_pending) {
+            classes[1] = Some((CAN_ERR_RESTARTED, 0));
+        }
+        if f.error_frames {
+            classes[2] = Some((CAN_ERR_PROT, CAN_ERR_PROT_FORM));
+        }
+        for (class, prot) in classes.into_iter().flatten() {
+            let data = [0, 0, prot, 0, 0, 0, 0, 0];
+            match CanFrame::new_error(class, &data) {
+                Ok(frame) if out.push(frame) => {}
+                _ => self.stats.encode_errors += 1,
+            }
         }
     }
 
@@ -41,7 +125,7 @@ impl Emulator {
     /// realism profile's current loop's, or the ideal loop's: the clamped command), both in the
     /// motor's sense.
     pub(super) fn write_iq(&mut self, out: &mut Outbox) {
-        let setpoint_a = self.drive.torque_nm() / self.kt_nm_per_a;
+        let setpoint_a = self.drive.setpoint_nm() / self.kt_nm_per_a;
         let applied_torque_nm = self
             .actuator
             .units
@@ -55,6 +139,9 @@ impl Emulator {
 
     /// A Heartbeat from every node: the actuator's state and errors; the encoders are idle axes.
     pub fn write_heartbeats(&mut self, out: &mut Outbox) {
+        if self.injected.heartbeat_stopped {
+            return;
+        }
         let beat = |state: AxisState, axis_error: u32| Message::Heartbeat {
             axis_error,
             axis_state: state.code() as u8,
@@ -134,7 +221,7 @@ mod tests {
     }
 
     #[test]
-    fn each_tick_sends_three_estimates_iq_every_10_and_heartbeats_every_100() {
+    fn each_tick_sends_three_estimates_iq_and_heartbeats_every_10() {
         let mut emu = emulator();
         let mut out = Outbox::default();
         let (mut estimates, mut iq, mut beats) = ([0u32; 4], 0, [0u32; 4]);
@@ -151,7 +238,7 @@ mod tests {
         }
         assert_eq!(estimates, [0, 1000, 1000, 1000]);
         assert_eq!(iq, 100);
-        assert_eq!(beats, [0, 10, 10, 10]);
+        assert_eq!(beats, [0, 100, 100, 100]);
     }
 
     #[test]

@@ -63,6 +63,8 @@ pub struct EmulatorStats {
     pub plant_rejections: u64,
     /// Bus-off events seen.
     pub bus_off_events: u64,
+    /// Faults injected (`--inject`) that came into effect.
+    pub injections: u64,
     /// Real time only: ticks whose work ended after the next deadline.
     pub deadline_overruns: u64,
     /// Real time only: times the loop fell so far behind it restarted its deadlines from now.

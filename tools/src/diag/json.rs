@@ -160,6 +160,8 @@ pub fn response(r: &CommandResponse) -> Value {
         "status": name_of(ipc_types::CommandStatus::from_code(r.status), r.status),
         "phase": phase_name(r.phase),
         "fault": reason_name(r.fault_reason),
+        "band_min_m": r.band_min_m,
+        "band_max_m": r.band_max_m,
     })
 }
 
