@@ -5,6 +5,7 @@
 
 use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
+use control::observer::ObserverParams;
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{Detection, LoopSettings, RunResult, run_apex_schedule};
 use plant_sim::realism::{Profile, RealRobot, Realism};
@@ -14,6 +15,14 @@ const CFG: HopperConfig = HopperConfig::HOPPER_C;
 const SCHEDULE: [f64; 8] = [0.674, 0.714, 0.754, 0.784, 0.784, 0.739, 0.704, 0.674];
 
 fn run(kind: ControllerKind, realism: Realism) -> RunResult {
+    run_observed(kind, realism, None)
+}
+
+fn run_observed(
+    kind: ControllerKind,
+    realism: Realism,
+    observer: Option<ObserverParams>,
+) -> RunResult {
     let c = Controller::new(kind, &CFG.model, CFG.limits, &CFG.efl, false).unwrap();
     let settings = LoopSettings {
         control_period_s: CFG.sim.control_period_s,
@@ -21,6 +30,7 @@ fn run(kind: ControllerKind, realism: Realism) -> RunResult {
         terrain: Terrain::new(7, 0.01).unwrap(),
         realism,
         detection: Detection::PlantEvents,
+        observer,
     };
     run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()
 }
@@ -32,6 +42,7 @@ fn only(section: &str) -> Realism {
     r.sensing.enabled = section == "sensing";
     r.timing.enabled = section == "timing";
     r.plant.enabled = section == "plant";
+    r.ground.enabled = section == "ground";
     r
 }
 
@@ -136,4 +147,98 @@ fn the_body_velocity_lags_the_fall_by_the_pll_and_positions_are_counts() {
         "{}",
         m.la_m
     );
+}
+
+#[test]
+fn the_planar_robot_reads_its_leg_angle_and_boom_through_counts_and_plls() {
+    // The planar robot's leg angle comes from the hip motor's encoder through its gear, and the
+    // hip's forward position from the boom's: both counted and estimated like the other axes.
+    let cfg = HopperConfig::HOPPER_2D;
+    let mut r = only("sensing");
+    r.sensing.estimate_age_s = 0.0;
+    let s = r.sensing;
+    let mut robot = RealRobot::new(&cfg, &r, Terrain::new(7, 0.0).unwrap(), 0.9).unwrap();
+    for _ in 0..60 {
+        robot.advance(0.0, 0.05, 1e-3);
+    }
+    let (m, t) = (robot.measured(), robot.state());
+    assert!(
+        t.leg.is_none() && t.hip_dx_m_per_s > 0.1,
+        "in flight, moving: {t:?}"
+    );
+    // Moving forward at constant speed the boom's PLL tracks the ramp: within a count, and its
+    // velocity within the count's worth of one step.
+    assert!(m.hip_x_m != t.hip_x_m, "the boom is read, not copied");
+    assert!(
+        (m.hip_x_m - t.hip_x_m).abs() <= s.boom_count_m,
+        "{} vs {}",
+        m.hip_x_m,
+        t.hip_x_m
+    );
+    assert!((m.hip_dx_m_per_s - t.hip_dx_m_per_s).abs() < 1e-3, "{m:?}");
+    // The hip torque turns the leg: its angle is read within the PLL's lag of a few counts.
+    assert!(
+        m.theta_rad != t.theta_rad,
+        "the leg angle is read, not copied"
+    );
+    assert!(
+        (m.theta_rad - t.theta_rad).abs() < 20.0 * s.leg_angle_count_rad,
+        "{m:?} vs {t:?}"
+    );
+    // The 1D robot has no such axes: its θ and x stay exactly 0.
+    let mut one_d = RealRobot::new(&CFG, &r, Terrain::new(7, 0.0).unwrap(), 0.9).unwrap();
+    one_d.advance(0.0, 0.0, 1e-3);
+    let m1 = one_d.measured();
+    assert_eq!(
+        (m1.theta_rad, m1.hip_x_m, m1.hip_dx_m_per_s),
+        (0.0, 0.0, 0.0)
+    );
+}
+
+#[test]
+fn the_observer_takes_the_pll_lag_out_of_ffefl() {
+    // The drives' PLL velocities lag the rod's compression rate: FF+EFL reading them is far
+    // off on the sensing alone; the observer's model-based rates bring it back.
+    let sensing = only("sensing");
+    let plain = run(ControllerKind::FfEfl, sensing).ae_pct();
+    let observed = run_observed(
+        ControllerKind::FfEfl,
+        sensing,
+        Some(ObserverParams::DEFAULT),
+    )
+    .ae_pct();
+    assert!(plain > 10.0, "without the observer: {plain} %");
+    assert!(observed < 0.1 * plain, "{observed} % against {plain} %");
+}
+
+/// On the compliant floor alone, with touchdown and lift-off known as hopperd knows them (from
+/// the rod's compression), every hop of the schedule is detected and flown; the floor takes the
+/// foot's impact instead of the model's instant stop, which the FF does not know of.
+#[test]
+fn on_the_compliant_floor_every_hop_is_detected_from_the_compression() {
+    let c = Controller::new(
+        ControllerKind::FfEfl,
+        &CFG.model,
+        CFG.limits,
+        &CFG.efl,
+        false,
+    )
+    .unwrap();
+    let settings = LoopSettings {
+        control_period_s: CFG.sim.control_period_s,
+        start_apex_m: 0.634,
+        terrain: Terrain::new(7, 0.01).unwrap(),
+        realism: only("ground"),
+        detection: Detection::Compression {
+            touchdown_m: 0.002,
+            liftoff_m: 0.0005,
+        },
+        observer: None,
+    };
+    let r = run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap();
+    assert_eq!(r.hops.len(), SCHEDULE.len());
+    assert_eq!((r.stalled_at, r.fallbacks()), (None, 0), "{r:?}");
+    let ideal = run(ControllerKind::FfEfl, Realism::IDEAL);
+    assert_ne!(r.ae_pct(), ideal.ae_pct());
+    assert!(r.ae_pct() < 5.0, "{} %", r.ae_pct());
 }

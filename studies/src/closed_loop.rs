@@ -11,6 +11,7 @@ use crate::{Common, StudyError};
 use control::HopperConfig;
 use control::ModelParams;
 use control::controller::{Controller, ControllerKind};
+use control::observer::ObserverParams;
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
 use plant_sim::closed_loop::{Detection, LoopSettings, run_apex_schedule};
@@ -21,14 +22,18 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone)]
 pub struct ScheduleRun {
     pub controller: ControllerKind,
-    /// Apex schedule (TOML); `None`: config/study-apex.toml if present, else the built-in copy.
+    /// Apex schedule (TOML); `None`: the built-in copy of config/study-apex.toml.
     pub schedule: Option<PathBuf>,
     /// Terrain seed; `None`: the config's sim.seed.
     pub seed: Option<u64>,
     /// Add the L⁗_ref feed-forward term to the EFL law (the paper leaves it out).
     pub efl_jounce_ff: bool,
-    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot.
+    /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
+    /// copies); `None`: `robot` ([`plant_sim::realism::DEFAULT_PROFILE`]).
     pub realism: Option<PathBuf>,
+    /// Put the model-based state observer between the readings and the controller
+    /// (`control::observer`; the 1D robot).
+    pub observer: bool,
     pub common: Common,
 }
 
@@ -44,6 +49,8 @@ pub struct LoopSetup {
     pub seed: u64,
     /// The robot's effects beyond its model (nominal values of the profile).
     pub realism: Realism,
+    /// The state observer between the readings and the controller, if any.
+    pub observer: Option<ObserverParams>,
 }
 
 impl LoopSetup {
@@ -56,6 +63,7 @@ impl LoopSetup {
             jounce_ff: false,
             seed,
             realism: Realism::IDEAL,
+            observer: None,
         }
     }
 
@@ -77,12 +85,14 @@ impl LoopSetup {
             jounce_ff: args.efl_jounce_ff,
             seed: args.seed.unwrap_or(cfg.sim.seed),
             realism: load_realism(args.realism.as_deref())?,
+            observer: args.observer.then_some(ObserverParams::DEFAULT),
         };
         Ok((setup, schedule))
     }
 }
 
-/// The nominal robot of the realism profile at `path`; the idealised robot without one.
+/// The nominal robot of the realism profile `path` names ([`Profile::named`]; the robot as it is
+/// without one).
 pub fn load_realism(path: Option<&Path>) -> Result<Realism, StudyError> {
     Profile::nominal_at(path).map_err(|e| StudyError::Input(e.to_string()))
 }
@@ -125,6 +135,7 @@ pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyErr
         terrain,
         realism: setup.realism,
         detection: detection(&setup.realism),
+        observer: setup.observer,
     };
     run_apex_schedule(cfg, &controller, &schedule.apex_m, &settings)
         .map_err(|e| StudyError::Runtime(e.to_string()))

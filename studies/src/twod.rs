@@ -27,7 +27,7 @@ pub struct TwoDOptions {
     pub target: EnergyTarget,
     /// Planar config (TOML like config/hopper-2d.toml); `None`: the built-in values of that file.
     pub config: Option<PathBuf>,
-    /// Apex schedule (TOML); `None`: config/study-apex.toml if present, else the built-in copy.
+    /// Apex schedule (TOML); `None`: the built-in copy of config/study-apex.toml.
     pub schedule: Option<PathBuf>,
     /// Terrain seed; `None`: the config's sim.seed.
     pub seed: Option<u64>,
@@ -35,8 +35,9 @@ pub struct TwoDOptions {
     pub json: bool,
     /// Output directory for CSV and PNG files; `None`: out/study-2d/.
     pub out: Option<PathBuf>,
-    /// Realism profile (TOML like config/realism/robot.toml); `None`: the idealised robot. The
-    /// leg angle and the boom are read exactly.
+    /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
+    /// copies); `None`: `robot`. The leg angle and the boom are read through their
+    /// encoders' counts and PLLs too.
     pub realism: Option<PathBuf>,
 }
 
@@ -67,7 +68,7 @@ pub fn load_config(path: Option<&std::path::Path>) -> Result<HopperConfig, Study
 }
 
 /// Runs the 2D study and the 1D yardstick (no files written), both on the robot `realism`
-/// describes.
+/// describes (the planar one on the rigid ground: [`Realism::for_planar`]).
 pub fn simulate(
     cfg: &HopperConfig,
     schedule: &Schedule,
@@ -85,12 +86,14 @@ pub fn simulate(
         .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
     let terrain = Terrain::new(seed, cfg.sim.terrain_amplitude_m)
         .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
+    let (planar_realism, _) = realism.for_planar();
     let settings = LoopSettings {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule.initial_apex_m,
         terrain,
-        realism: *realism,
-        detection: closed_loop::detection(realism),
+        realism: planar_realism,
+        detection: closed_loop::detection(&planar_realism),
+        observer: None,
     };
     let mut trace = Vec::new();
     let mut n = 0usize;
@@ -142,6 +145,10 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
     let progress = Progress::new("2d hops", schedule.apex_m.len());
     let seed = args.seed.unwrap_or(cfg.sim.seed);
     let realism = closed_loop::load_realism(args.realism.as_deref())?;
+    let rigid_notice = realism.for_planar().1;
+    if let Some(notice) = rigid_notice {
+        eprintln!("study 2d: {notice}");
+    }
     let r = simulate(&cfg, &schedule, seed, target, &realism, Some(&progress))?;
     if let Some(hop) = r.run.stalled_at {
         eprintln!(
@@ -172,6 +179,9 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
             args.realism.as_deref(),
             Some(r.run.fallbacks()),
         );
+        if rigid_notice.is_some() {
+            summary["ground"] = json!("rigid");
+        }
         output::print_json(&summary);
     }
     Ok(())
@@ -257,9 +267,10 @@ fn draw(path: &std::path::Path, r: &TwoDResult, l0_m: f64) -> Result<(), StudyEr
     };
     let apex = Panel::new(
         &format!(
-            "{label}: AE {:.2} % (1D FF+EFL {:.2} %), mean error {:+.2} %",
-            r.run.ae_pct(),
-            r.ae_1d_pct,
+            "{label}: AE {} % (1D FF+EFL {} %), mean error {:+.2} %",
+            // tick_label, not {:.2}: the 1D AE is ~6e-6 % and printed as 0.00 % otherwise.
+            plot::tick_label(r.run.ae_pct()),
+            plot::tick_label(r.ae_1d_pct),
             r.run.mean_error_pct()
         ),
         "hop",

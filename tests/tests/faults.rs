@@ -21,6 +21,8 @@ use ipc_types::{CommandKind, CommandRequest, CommandStatus, Event, EventKind, Fa
 use ipc_types::{Phase, StateSample};
 use launcher::stack::LaunchError;
 use launcher::{Stack, StackReport, StackSpec};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The simulated time faults are injected at: the second flight of the study schedule.
@@ -29,64 +31,119 @@ const INJECT_AT_S: f64 = 0.6;
 const PERIOD_S: f64 = 0.001;
 const WAIT: Duration = Duration::from_secs(120);
 
-/// hopperd's state samples and events in the stack's namespace, each kept.
-struct Watch {
-    state: Subscriber<Ipc, StateSample, ()>,
-    events: Subscriber<Ipc, Event, ()>,
+/// What the watcher has taken: every state sample and event, and the cycles missing between
+/// consecutive samples.
+#[derive(Default)]
+struct Seen {
     samples: Vec<StateSample>,
-    events_seen: Vec<Event>,
+    events: Vec<Event>,
     lost: u64,
-    _node: iceoryx2::node::Node<Ipc>,
+}
+
+/// hopperd's state samples and events in the stack's namespace, each kept, taken by a thread of
+/// its own that only drains (the test's thread starts processes and waits: the subscriber's 1024
+/// samples are ≈ 80 ms of lock-step).
+struct Watch {
+    seen: Arc<Mutex<Seen>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+fn drain(
+    state: &Subscriber<Ipc, StateSample, ()>,
+    events: &Subscriber<Ipc, Event, ()>,
+    seen: &Mutex<Seen>,
+) {
+    let mut got = Vec::new();
+    while let Some(s) = state.receive().unwrap() {
+        got.push(*s);
+    }
+    let mut evs = Vec::new();
+    while let Some(e) = events.receive().unwrap() {
+        evs.push(*e);
+    }
+    let mut seen = seen.lock().unwrap();
+    for s in got {
+        if let Some(last) = seen.samples.last() {
+            seen.lost += s.cycle.saturating_sub(last.cycle + 1);
+        }
+        seen.samples.push(s);
+    }
+    seen.events.extend(evs);
 }
 
 impl Watch {
     fn open(prefix: &str) -> Self {
-        let node = services::node().unwrap();
-        let p = Some(prefix);
-        let state = services::open_state_in(&node, p)
-            .unwrap()
-            .subscriber_builder()
-            .buffer_size(services::STATE_QUEUE)
-            .create()
-            .unwrap();
-        let events = services::open_events_in(&node, p)
-            .unwrap()
-            .subscriber_builder()
-            .buffer_size(services::EVENTS_QUEUE)
-            .create()
-            .unwrap();
+        let seen = Arc::new(Mutex::new(Seen::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let (p, s2, st) = (prefix.to_string(), seen.clone(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let node = services::node().unwrap();
+            let state = services::open_state_in(&node, Some(&p))
+                .unwrap()
+                .subscriber_builder()
+                .buffer_size(services::STATE_QUEUE)
+                .create()
+                .unwrap();
+            let events = services::open_events_in(&node, Some(&p))
+                .unwrap()
+                .subscriber_builder()
+                .buffer_size(services::EVENTS_QUEUE)
+                .create()
+                .unwrap();
+            ready_tx.send(()).unwrap();
+            while !st.load(Ordering::Relaxed) {
+                drain(&state, &events, &s2);
+                std::thread::sleep(Duration::from_micros(200));
+            }
+            drain(&state, &events, &s2);
+        });
+        ready_rx.recv().unwrap();
         Self {
-            state,
-            events,
-            samples: Vec::new(),
-            events_seen: Vec::new(),
-            lost: 0,
-            _node: node,
+            seen,
+            stop,
+            thread: Some(thread),
         }
     }
 
-    fn poll(&mut self) {
-        while let Some(s) = self.state.receive().unwrap() {
-            let s = *s;
-            if let Some(last) = self.samples.last() {
-                self.lost += s.cycle.saturating_sub(last.cycle + 1);
-            }
-            self.samples.push(s);
+    /// Stops the thread (after a last drain); what it saw stays.
+    fn close(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            t.join().unwrap();
         }
-        while let Some(e) = self.events.receive().unwrap() {
-            self.events_seen.push(*e);
-        }
+    }
+
+    fn seen(&self) -> std::sync::MutexGuard<'_, Seen> {
+        self.seen.lock().unwrap()
     }
 
     fn last_cycle(&self) -> u64 {
-        self.samples.last().map_or(0, |s| s.cycle)
+        self.seen().samples.last().map_or(0, |s| s.cycle)
     }
 
-    fn faults(&self) -> Vec<&Event> {
-        self.events_seen
+    fn last_sample(&self) -> Option<StateSample> {
+        self.seen().samples.last().copied()
+    }
+
+    fn lost(&self) -> u64 {
+        self.seen().lost
+    }
+
+    fn faults(&self) -> Vec<Event> {
+        self.seen()
+            .events
             .iter()
             .filter(|e| e.kind == EventKind::Fault.code())
+            .copied()
             .collect()
+    }
+}
+
+impl Drop for Watch {
+    fn drop(&mut self) {
+        self.close();
     }
 }
 
@@ -145,7 +202,6 @@ impl Run {
         let end = Instant::now() + timeout;
         while Instant::now() < end {
             let polled = self.stack.poll();
-            self.watch.poll();
             if done(self) {
                 return true;
             }
@@ -180,7 +236,7 @@ impl Run {
         // A few more cycles, to see that the current stays zero and no second fault comes.
         let at = self.watch.last_cycle();
         self.until(Duration::from_secs(5), |r| r.watch.last_cycle() > at + 20);
-        *self.watch.faults()[0]
+        self.watch.faults()[0]
     }
 
     /// Stops the stack and checks what every case must leave: no panic, no process of the stack
@@ -191,8 +247,8 @@ impl Run {
 
     /// [`Run::finish`], keeping what was watched.
     fn finish_watched(mut self) -> (StackReport, Watch) {
-        self.watch.poll();
         let report = self.stack.stop();
+        self.watch.close();
         let children: Vec<_> = [&report.hopperd, &report.planner, &report.sim]
             .into_iter()
             .flatten()
@@ -226,7 +282,7 @@ impl Run {
             .collect();
         assert!(left.is_empty(), "{}: processes left: {left:?}", self.name);
         if self.all_samples {
-            assert_eq!(self.watch.lost, 0, "{}: state samples lost", self.name);
+            assert_eq!(self.watch.lost(), 0, "{}: state samples lost", self.name);
         }
         assert!(
             self.watch.faults().len() <= 1,
@@ -275,7 +331,12 @@ fn row_of(
         "{name}: fault before the injection"
     );
     let cycles = fault.cycle - injected;
-    for s in watch.samples.iter().filter(|s| s.cycle >= fault.cycle) {
+    for s in watch
+        .seen()
+        .samples
+        .iter()
+        .filter(|s| s.cycle >= fault.cycle)
+    {
         assert_eq!(s.u_a, 0.0, "{name}: current at cycle {}", s.cycle);
         assert_eq!(s.phase, Phase::Fault.code(), "{name}: cycle {}", s.cycle);
     }
@@ -463,7 +524,8 @@ fn a_second_controller() {
         "CAMPAIGN | second controller (locked) | none | refused at start, exit 1, holder named; the first rides through |"
     );
     assert_eq!(
-        run.watch.lost, 0,
+        run.watch.lost(),
+        0,
         "state samples lost before the second controller"
     );
     // From here two controllers clock the lock-step hopper-sim (the rogue at 1 kHz of wall
@@ -529,7 +591,7 @@ fn unbounded_apex_is_refused() {
     }
     let hops = run.hops();
     assert!(run.until(WAIT, |r| r.hops() >= hops + 2));
-    let target = run.watch.samples.last().unwrap().apex_target_m;
+    let target = run.watch.last_sample().unwrap().apex_target_m;
     assert_eq!(target, 0.634, "the target stays the config's");
     assert!(run.watch.faults().is_empty());
     run.finish();
@@ -604,8 +666,9 @@ fn absurd_estimates() {
 fn sim_sigkill() {
     let mut run = Run::start("sim-kill", Setup::default());
     run.wait_hops(2);
-    let at = run.watch.last_cycle();
     assert!(run.stack.kill_child("hopper-sim"));
+    // Counted from the cycle hopperd is in once the simulator is gone (reaped).
+    let at = run.watch.last_cycle();
     let fault = run.wait_fault();
     row(&run, &fault, FaultReason::StaleEncoder, at, 7);
     run.finish();
@@ -616,8 +679,11 @@ fn sim_sigkill() {
 fn sim_sigstop() {
     let mut run = Run::start("sim-stop", Setup::default());
     run.wait_hops(2);
-    let at = run.watch.last_cycle();
     assert!(run.stack.signal("hopper-sim", libc::SIGSTOP));
+    // The signal lands a little later (lock-step makes ≈ 13 cycles a ms): counted from a cycle
+    // after it, when hopperd waits for estimates that do not come (50 ms each).
+    std::thread::sleep(Duration::from_millis(20));
+    let at = run.watch.last_cycle();
     let fault = run.wait_fault();
     run.stack.signal("hopper-sim", libc::SIGCONT);
     row(&run, &fault, FaultReason::StaleEncoder, at, 7);

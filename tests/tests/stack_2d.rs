@@ -54,6 +54,7 @@ fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
+        observer: None,
     };
     run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
@@ -68,6 +69,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     spec.schedule = Some(common::study_schedule_file("stack2d"));
     spec.seed = Some(cfg.sim.seed);
     spec.start_apex_m = Some(common::study_schedule().0);
+    spec.realism = Some("ideal".into());
 
     let mut stack = Stack::start(&spec, &bins).unwrap();
     let waited = stack.wait_for_hops(

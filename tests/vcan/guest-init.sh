@@ -38,6 +38,10 @@ setup() {
     done
     ip link add dev vcan0 type vcan || { echo "HOPPER-VCAN-SETUP FAIL ip link add vcan0"; return 1; }
     ip link set vcan0 up || { echo "HOPPER-VCAN-SETUP FAIL ip link set vcan0 up"; return 1; }
+    # A CAN interface of another kind, named like neither (the kernel names its peer vxcan0): the
+    # arming test's real bus.
+    ip link add dev rcan0 type vxcan || { echo "HOPPER-VCAN-SETUP FAIL ip link add rcan0"; return 1; }
+    ip link set rcan0 up || { echo "HOPPER-VCAN-SETUP FAIL ip link set rcan0 up"; return 1; }
     echo "HOPPER-VCAN-SETUP OK"
 }
 
@@ -69,4 +73,6 @@ fi
 run_one stack_lockstep_vcan "$HOPPER_STACK_TIMEOUT_S" /hopper/bin/vcan_stack --exact lockstep_stack_hops_over_vcan0 --test-threads=1 --nocapture
 # ... and a bus-off error frame on vcan0 faults it (issue 15).
 run_one stack_busoff_vcan "$HOPPER_STACK_TIMEOUT_S" /hopper/bin/vcan_stack --exact a_bus_off_on_vcan0_faults_the_hopping_stack --test-threads=1 --nocapture
+# The kernel says vcan0 is virtual and rcan0 (a vxcan) is not: the launcher refuses the simulator there.
+run_one stack_arming_vxcan "$HOPPER_TEST_TIMEOUT_S" /hopper/bin/vcan_stack --exact a_non_vcan_interface_gets_no_simulator_and_no_arming --test-threads=1 --nocapture
 finish

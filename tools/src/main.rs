@@ -7,16 +7,19 @@ mod bench_cmd;
 mod can_cmd;
 mod cli_error;
 mod cmd_cmd;
+mod config_cmd;
 mod config_load;
 mod diag;
+mod hw_cmd;
 mod log_cmd;
 mod model_cmd;
 mod replay_cmd;
 mod run_cmd;
+mod shell_cmd;
 mod study_cmd;
 mod tap_cmd;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use cli_error::CliError;
 use std::process::ExitCode;
 
@@ -51,6 +54,14 @@ enum Command {
     Replay(replay_cmd::ReplayArgs),
     /// Send hopperd a command (arm, disarm, reset, apex H) and print its answer.
     Cmd(cmd_cmd::CmdArgs),
+    /// The drives on the bus: `hw check` lists each configured node, PASS or FAIL, before arming.
+    Hw(hw_cmd::HwArgs),
+    /// Config files: `config check FILE` names its kind and checks it.
+    Config(config_cmd::ConfigArgs),
+    /// Print the shell completion script for SHELL (bash, zsh, fish, elvish, powershell).
+    Completions(shell_cmd::CompletionsArgs),
+    /// Write the man pages (one per command and subcommand) into a directory.
+    Man(shell_cmd::ManArgs),
 }
 
 fn main() -> ExitCode {
@@ -65,6 +76,10 @@ fn main() -> ExitCode {
         Command::Log(args) => log_cmd::run(args),
         Command::Replay(args) => replay_cmd::run(args),
         Command::Cmd(args) => cmd_cmd::run(args),
+        Command::Hw(args) => hw_cmd::run(args),
+        Command::Config(args) => config_cmd::run(args),
+        Command::Completions(args) => shell_cmd::completions(&args, Cli::command()),
+        Command::Man(args) => shell_cmd::man(&args, Cli::command()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

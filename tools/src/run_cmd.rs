@@ -17,8 +17,10 @@
 //! the simulated drive watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is
 //! silent, but the watchdog runs on the wall clock: a loaded machine's stall of 50 ms would trip
 //! it) and, in real time, an encoder staleness of 50 cycles instead of 5 (a stall is then seen in
-//! the wake-up latency and deadline misses instead of ending the run); on can0 the configs are
-//! used as they are. Run from cargo (`CARGO` is set), it first runs
+//! the wake-up latency and deadline misses instead of ending the run); on a real bus the configs
+//! are used as they are. A real bus is any SocketCAN interface the kernel does not call vcan
+//! (launcher::arming): no simulator, no `--allow-non-rt`, the drives checked first and armed
+//! only with `--arm` or `arm` typed at the terminal (run/robot.rs). Run from cargo (`CARGO` is set), it first runs
 //! `cargo build -p plant-sim -p daemon -p planner --bins` in the same profile so the three
 //! executables exist and are current (≈ 1 s when they are); otherwise it looks for them
 //! (launcher::binaries) and, when they are missing, says which command builds them.
@@ -27,23 +29,38 @@ use crate::cli_error::CliError;
 use clap::Args;
 use control::HopperConfig;
 use control::controller::ControllerKind;
+use launcher::arming::{Arming, BusKind};
 use launcher::binaries::{BUILD_COMMAND, Binaries};
 use launcher::config::{ModelText, write_relaxed_config_with_model};
 use launcher::hops::{Hop, ae_pct};
 use launcher::stack::{LaunchError, Progress, Stack, StackReport, StackSpec, Timing};
 use proc_rt::signals;
-use serde_json::{Value, json};
+use serde_json::json;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use studies::schedule::{BUILT_IN, Schedule};
 
+#[path = "run/from_rest.rs"]
+mod from_rest;
+#[path = "run/robot.rs"]
+mod robot;
+#[path = "run/summary.rs"]
+mod summary;
+use summary::{figures, print_summary, show};
+
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Bus: `shm:<name>` (default `shm:hopper-run-<pid>`), `vcan0`, or `can0` (the robot: no
-    /// simulator is started, real time only).
+    /// Bus: `shm:<name>` (default `shm:hopper-run-<pid>`), a vcan interface (the simulator on
+    /// SocketCAN), or a real CAN interface (any the kernel does not call vcan: the robot; no
+    /// simulator, real time only, the drives checked first and armed only with --arm or a
+    /// confirmation typed at the terminal).
     #[arg(long)]
     pub bus: Option<String>,
+    /// On a real bus: arm the drives once they passed the hw check, without asking. Without it
+    /// hopper run asks at a terminal, and refuses when there is none.
+    #[arg(long)]
+    pub arm: bool,
     /// A hopperd config (config/hopperd.toml, config/hopperd-2d.toml: used as it is, the
     /// simulator takes the model and CAN files it names) or a model config (config/hopper-c.toml,
     /// config/hopper-2d.toml: run on the embedded hopperd and CAN configs, the planar layout for
@@ -63,15 +80,25 @@ pub struct RunArgs {
     #[arg(long)]
     pub lockstep: bool,
     /// Apex schedule (the format of config/study-apex.toml); default: the study's, embedded.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "no_schedule")]
     pub schedule: Option<PathBuf>,
+    /// No schedule: hopperd holds its config's controller.initial_apex_m (the simulator starts
+    /// there) and `hopper cmd apex H` changes the target.
+    #[arg(long)]
+    pub no_schedule: bool,
+    /// Start from standstill: the simulated robot stands at rest on its foot, and hopperd,
+    /// armed and still, begins a launch stance planned from the resting state
+    /// (`hopperd --launch-from-rest`); hops count from the first flight.
+    #[arg(long)]
+    pub from_rest: bool,
     /// Terrain seed of the simulator (default: the model config's sim.seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// The simulated robot's realism profile (config/realism/robot.toml: current loop, encoder
-    /// counts and PLL, bus latency and losses, mechanics off nominal), checked here and given to
-    /// hopper-sim; default: none, the model itself. Not with can0 (the robot is real).
-    #[arg(long, value_name = "FILE")]
+    /// The simulated robot's realism profile, checked here and given to hopper-sim: a file like
+    /// config/realism/robot.toml (current loop, encoder counts and PLL, bus latency and losses,
+    /// mechanics off nominal) or `robot` / `ideal`, the embedded copies [default: robot; `ideal`
+    /// is the model itself, the paper's idealised robot]. Not on a real bus (the robot is real).
+    #[arg(long, value_name = "FILE|robot|ideal")]
     pub realism: Option<PathBuf>,
     /// Give up when the hops are not made within this many seconds (default: 60 + 2 per hop).
     #[arg(long)]
@@ -185,29 +212,30 @@ fn is_model_config(text: &str) -> bool {
         .is_ok_and(|t| t.contains_key("model") && !t.contains_key("rt"))
 }
 
-/// The schedule file for hopperd and its start apex: the one given, or the embedded study
+/// The schedule file for hopperd and the schedule: the one given, or the embedded study
 /// schedule written to `scratch`.
 fn schedule(
     args: &RunArgs,
     model: &HopperConfig,
     scratch: &Path,
-) -> Result<(PathBuf, f64), CliError> {
+) -> Result<(PathBuf, Schedule), CliError> {
     let (l0, terrain) = (model.model.l0_m, model.sim.terrain_amplitude_m);
     if let Some(p) = &args.schedule {
         let s = Schedule::load(Some(p), l0, terrain)?;
-        return Ok((p.clone(), s.initial_apex_m));
+        return Ok((p.clone(), s));
     }
     let s = Schedule::parse(BUILT_IN, "the embedded config/study-apex.toml", l0, terrain)?;
     let path = scratch.join("study-apex.toml");
     std::fs::write(&path, BUILT_IN)
         .map_err(|e| CliError::Runtime(format!("cannot write {}: {e}", path.display())))?;
-    Ok((path, s.initial_apex_m))
+    Ok((path, s))
 }
 
 fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
     if on_robot && args.lockstep {
         return Err(CliError::Input(
-            "--lockstep needs the simulator, which is never started on can0: use --realtime".into(),
+            "--lockstep needs the simulator, which is never started on a real bus: use --realtime"
+                .into(),
         ));
     }
     Ok(if args.realtime || on_robot {
@@ -217,19 +245,38 @@ fn timing(args: &RunArgs, on_robot: bool) -> Result<Timing, CliError> {
     })
 }
 
-/// The stack to start, and the model it runs (for the summary).
-fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), CliError> {
+/// The stack to start, the model it runs (for the summary), the schedule's targets and what
+/// the kernel says the bus is.
+struct RunPlan {
+    spec: StackSpec,
+    model: HopperConfig,
+    targets_m: Vec<f64>,
+    bus_kind: BusKind,
+}
+
+fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     let bus = args
         .bus
         .clone()
         .unwrap_or_else(|| format!("shm:hopper-run-{}", std::process::id()));
-    bus.parse::<can_driver::BusSpec>()
-        .map_err(|e| CliError::Input(format!("--bus: {e}")))?;
-    let on_robot = bus == "can0";
+    // Asked of the kernel, never read from the name (launcher::arming).
+    let bus_kind =
+        launcher::arming::kernel_bus_kind(&bus).map_err(|e| CliError::Input(e.to_string()))?;
+    let on_robot = bus_kind.is_real();
+    match &bus_kind {
+        BusKind::Real { why } if !args.arm && !robot::at_terminal() => {
+            return Err(robot::no_intent(&bus, why));
+        }
+        BusKind::SharedMemory | BusKind::Virtual if args.arm => {
+            return Err(CliError::Input(format!(
+                "--arm is for a real bus; on {bus} (simulated) hopperd arms itself"
+            )));
+        }
+        _ => {}
+    }
     let kind = args.controller;
     let configs = Configs::read(args.config.as_deref())?;
     let model = configs.model;
-    let (schedule, start_apex_m) = schedule(args, &model, scratch)?;
     let timing = timing(args, on_robot)?;
     let mut spec = match timing {
         Timing::Realtime => StackSpec::realtime(&bus),
@@ -237,12 +284,85 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<(StackSpec, HopperConfig), Cli
     };
     spec.controller = Some(kind);
     spec.config = configs.daemon_config(scratch, timing, on_robot)?;
-    spec.schedule = Some(schedule);
+    let (schedule, mut targets_m, start_apex_m) = if args.no_schedule {
+        let held = stack_config::load(spec.config.as_deref())
+            .map_err(|e| CliError::Input(e.to_string()))?
+            .daemon
+            .controller
+            .initial_apex_m;
+        (None, vec![held], held)
+    } else {
+        let (path, sched) = schedule(args, &model, scratch)?;
+        (Some(path), sched.apex_m, sched.initial_apex_m)
+    };
+    let schedule = if args.from_rest {
+        let (path, all) = from_rest::schedule(&model, &targets_m, scratch)?;
+        targets_m = all;
+        Some(path)
+    } else {
+        schedule
+    };
+    spec.schedule = schedule;
     spec.start_apex_m = Some(start_apex_m);
+    spec.from_rest = args.from_rest;
     spec.seed = Some(args.seed.unwrap_or(model.sim.seed));
     spec.start_sim = !on_robot;
+    // On a real bus hopperd keeps its real-time checks and starts disarmed until a person
+    // says otherwise (robot::operator_arming).
+    spec.allow_non_rt = !on_robot;
+    if on_robot {
+        spec.arming = Arming::Off;
+    }
     spec.realism = realism(args, on_robot)?;
-    Ok((spec, configs.model))
+    targets_m.truncate(args.hops as usize);
+    Ok(RunPlan {
+        spec,
+        model: configs.model,
+        targets_m,
+        bus_kind,
+    })
+}
+
+/// On a real bus: the interface and the drives checked, then a person's intent to arm
+/// (run/robot.rs); elsewhere nothing to do.
+fn arm_on_real_bus(args: &RunArgs, plan: &mut RunPlan) -> Result<(), CliError> {
+    let BusKind::Real { why } = &plan.bus_kind else {
+        return Ok(());
+    };
+    let run = robot::RealRun {
+        bus: &plan.spec.bus,
+        why,
+        config: plan.spec.config.as_deref(),
+        hops: args.hops as usize,
+        targets_m: &plan.targets_m,
+    };
+    plan.spec.arming = robot::check_and_ask(&run, args.arm)?;
+    Ok(())
+}
+
+/// Which robot the run drives: the simulated one with its realism profile (a planar one on the
+/// rigid ground, said), or the real one.
+fn robot_line(spec: &StackSpec, planar: bool) -> String {
+    if !spec.start_sim {
+        return "the real robot".into();
+    }
+    let profile = spec
+        .realism
+        .as_deref()
+        .map_or(plant_sim::realism::DEFAULT_PROFILE.into(), |p| {
+            p.display().to_string()
+        });
+    // hopper-sim's own choice (its stderr is not shown): the rigid ground where its plant has
+    // no compliant floor.
+    let notice = plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
+        .ok()
+        .and_then(|r| match (planar, spec.from_rest) {
+            (true, _) => r.for_planar().1,
+            (false, true) => r.for_start_at_rest().1,
+            (false, false) => None,
+        });
+    let ground = notice.map_or(String::new(), |n| format!(" ({n})"));
+    format!("simulated robot, realism profile {profile}{ground}")
 }
 
 /// `--realism`, read and checked before anything starts (hopper-sim reads it again).
@@ -252,10 +372,11 @@ fn realism(args: &RunArgs, on_robot: bool) -> Result<Option<PathBuf>, CliError> 
     };
     if on_robot {
         return Err(CliError::Input(
-            "--realism: a realism profile is for the simulated robot; can0 is the real one".into(),
+            "--realism: a realism profile is for the simulated robot; a real bus has the real one"
+                .into(),
         ));
     }
-    plant_sim::realism::Profile::load(path).map_err(|e| CliError::Input(e.to_string()))?;
+    plant_sim::realism::Profile::named(Some(path)).map_err(|e| CliError::Input(e.to_string()))?;
     Ok(Some(path.clone()))
 }
 
@@ -418,71 +539,6 @@ fn print_table(hops: &[Hop]) {
     }
 }
 
-/// The summary's figures: hops and AE from the records, the loop's from hopperd's stats line.
-/// `forward_m_per_s` is the planar robot's mean forward speed (None for the 1D robot: no key).
-fn figures(
-    report: &StackReport,
-    want: usize,
-    forward_m_per_s: Option<Option<f64>>,
-) -> Result<Value, CliError> {
-    let d = report.hopperd_stats().ok_or_else(|| {
-        CliError::Runtime(format!(
-            "hopperd left no --stats-json line; its stderr:\n{}",
-            report
-                .hopperd
-                .as_ref()
-                .map_or("(not started)", |c| c.stderr_tail.as_str())
-        ))
-    })?;
-    let n = want.min(report.hops.len());
-    let mut v = json!({
-        "hops": n,
-        "ae_pct": report.ae_pct(n),
-        "deadline_misses": d["deadline_misses"],
-        "cycles": d["cycles"],
-        "wakeup_p99_us": d["wakeup_p99_us"],
-        "wakeup_max_us": d["wakeup_max_us"],
-        "plan_latency_max_ms": d["plan_latency_max_ms"],
-        "plan_fallbacks": d["plan_fallbacks"],
-        "controller": report.kind.name(),
-    });
-    if let Some(speed) = forward_m_per_s {
-        v["mean_forward_speed_m_s"] = json!(speed);
-    }
-    Ok(v)
-}
-
-/// A figure for a person: the number, or "-" where nothing was measured (null).
-fn show(v: &Value) -> String {
-    match v.as_f64() {
-        Some(x) => format!("{}", (x * 1000.0).round() / 1000.0),
-        None => "-".to_string(),
-    }
-}
-
-fn print_summary(report: &StackReport, v: &Value) {
-    let p = report.planner_stats().unwrap_or(Value::Null);
-    println!(
-        "{}: {} hops, AE {:.4} %; hopperd: {} cycles, {} deadline misses, wake-up latency p99 {} µs \
-         max {} µs, plan latency max {} ms, {} fallbacks; planner: solve p50 {} µs p99 {} µs, \
-         touchdown→plan p99 {} µs, state publish→receive p50 {} µs p99 {} µs",
-        v["controller"].as_str().unwrap_or(""),
-        v["hops"],
-        v["ae_pct"].as_f64().unwrap_or(f64::NAN),
-        show(&v["cycles"]),
-        show(&v["deadline_misses"]),
-        show(&v["wakeup_p99_us"]),
-        show(&v["wakeup_max_us"]),
-        show(&v["plan_latency_max_ms"]),
-        show(&v["plan_fallbacks"]),
-        show(&p["solve_p50_us"]),
-        show(&p["solve_p99_us"]),
-        show(&p["plan_latency_p99_us"]),
-        show(&p["state_latency_p50_us"]),
-        show(&p["state_latency_p99_us"]),
-    );
-}
-
 pub fn run(args: RunArgs) -> Result<(), CliError> {
     launcher::quiet_ipc_logs();
     let scratch = std::env::temp_dir().join(format!("hopper-run-{}", std::process::id()));
@@ -494,7 +550,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 }
 
 fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
-    let (spec, model) = spec(args, scratch)?;
+    let mut plan = spec(args, scratch)?;
     let want = args.hops as usize;
     let timeout = match args.timeout_s {
         Some(t) if t.is_finite() && t > 0.0 && t < 1e7 => Duration::from_secs_f64(t),
@@ -506,16 +562,19 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
         None => Duration::from_secs_f64(60.0 + 2.0 * want as f64),
     };
     let bins = binaries(args.no_build)?;
+    arm_on_real_bus(args, &mut plan)?;
+    let RunPlan { spec, model, .. } = plan;
     signals::install().map_err(CliError::Runtime)?;
     eprintln!(
-        "hopper run: {} on {}, {} hops, controller {}",
+        "hopper run: {} on {}, {} hops, controller {}, {}",
         match spec.timing {
             Timing::Lockstep => "lock-step",
             Timing::Realtime => "real time",
         },
         spec.bus,
         want,
-        args.controller
+        args.controller,
+        robot_line(&spec, model.planar.is_some())
     );
     let mut stack = Stack::start(&spec, &bins).map_err(launch_error)?;
     let ending = hop(&mut stack, want, timeout);
@@ -528,7 +587,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
     let report = stack.stop();
     say_unclean_stops(&report);
     print_table(&report.hops[..want.min(report.hops.len())]);
-    let figures = figures(&report, want, forward.map(|f| f.0));
+    let figures = figures(&report, want, spec.timing, forward.map(|f| f.0));
     if let Ok(v) = &figures {
         print_summary(&report, v);
         if let Some((speed, xdot_ref)) = forward {

@@ -56,9 +56,13 @@ pub struct MonteCarloArgs {
     /// One stance controller [default: all three].
     #[arg(long, value_enum)]
     controller: Option<ControllerKind>,
-    /// Realism profile the robots are drawn from [default: config/realism/robot.toml].
-    #[arg(long, value_name = "FILE")]
+    /// Realism profile the robots are drawn from: a file, or `robot` (the embedded
+    /// config/realism/robot.toml) [default: robot].
+    #[arg(long, value_name = "FILE|robot")]
     realism: Option<PathBuf>,
+    /// Run each robot with the model-based state observer (see `study apex --observer`).
+    #[arg(long)]
+    observer: bool,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
@@ -110,17 +114,19 @@ pub struct CommonArgs {
 /// `--realism FILE`: the robot's effects beyond the model (a realism profile).
 #[derive(Args)]
 pub struct RealismArg {
-    /// The robot's effects beyond the model: a realism profile (config/realism/robot.toml: the
-    /// drive's current loop, sensing, timing, the mechanics off nominal) [default: none, the
-    /// idealised robot of config/realism/ideal.toml].
-    #[arg(long, value_name = "FILE")]
+    /// The robot's effects beyond the model: a realism profile file (like
+    /// config/realism/robot.toml: the drive's current loop, sensing, timing, the mechanics off
+    /// nominal) or `robot` / `ideal`, the embedded copies [default: robot; `ideal` is the paper's
+    /// idealised robot, the controller's own model].
+    #[arg(long, value_name = "FILE|robot|ideal")]
     pub realism: Option<PathBuf>,
 }
 
 /// The apex schedule and the terrain a closed-loop study runs on.
 #[derive(Args)]
 pub struct ScheduleArgs {
-    /// Apex schedule (TOML) [default: config/study-apex.toml if present, else the built-in copy].
+    /// Apex schedule (TOML) [default: the built-in copy of config/study-apex.toml; a file in
+    /// the current directory is used only when named here].
     #[arg(long, value_name = "FILE")]
     pub schedule: Option<PathBuf>,
     /// Terrain seed [default: the config's sim.seed].
@@ -141,6 +147,10 @@ pub struct ScheduleRunArgs {
     pub efl_jounce_ff: bool,
     #[command(flatten)]
     pub realism: RealismArg,
+    /// Put the model-based state observer between the readings and the controller (the
+    /// drives' PLL velocities are not used; in process only, hopperd has no observer yet).
+    #[arg(long)]
+    pub observer: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -250,6 +260,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             seed: a.schedule.seed,
             efl_jounce_ff: a.efl_jounce_ff,
             realism: a.realism.realism,
+            observer: a.observer,
             common: a.common.into(),
         }
     }
@@ -268,7 +279,54 @@ impl TwoDArgs {
     }
 }
 
+/// The config and schedule a study reads (None: the built-in one; the outer None: no schedule).
+fn inputs(study: &Study) -> (Option<&PathBuf>, &'static str, Option<Option<&PathBuf>>) {
+    const HOPPER_C: &str = "config/hopper-c.toml";
+    match study {
+        Study::Apex(a) => (
+            a.run.common.config.as_ref(),
+            HOPPER_C,
+            Some(a.run.schedule.schedule.as_ref()),
+        ),
+        Study::Robustness(a) => (
+            a.run.common.config.as_ref(),
+            HOPPER_C,
+            Some(a.run.schedule.schedule.as_ref()),
+        ),
+        Study::Reach(a) => (a.common.config.as_ref(), HOPPER_C, None),
+        Study::Tracking(a) => (a.common.config.as_ref(), HOPPER_C, None),
+        Study::TwoD(a) => (
+            a.config.as_ref(),
+            "config/hopper-2d.toml",
+            Some(a.schedule.schedule.as_ref()),
+        ),
+        Study::Montecarlo(a) => (
+            a.common.config.as_ref(),
+            HOPPER_C,
+            Some(a.schedule.schedule.as_ref()),
+        ),
+    }
+}
+
+/// One line on stderr naming the config and schedule the study runs on, so that nothing is
+/// picked up unannounced.
+fn announce(study: &Study) {
+    let (config, built_in, schedule) = inputs(study);
+    let config = config.map_or(format!("the built-in {built_in}"), |p| {
+        p.display().to_string()
+    });
+    let schedule = match schedule {
+        None => String::new(),
+        Some(None) => ", schedule: the built-in config/study-apex.toml".to_string(),
+        Some(Some(p)) => format!(", schedule: {}", p.display()),
+    };
+    eprintln!("hopper study: config: {config}{schedule}");
+}
+
 pub fn run(args: StudyArgs) -> Result<(), CliError> {
+    if !matches!(&args.study, Study::Montecarlo(a) if a.merge.is_some()) {
+        announce(&args.study);
+    }
     match args.study {
         Study::Apex(a) => apex::run(&a.run.into()),
         Study::Robustness(a) => robustness::run(&robustness::RobustnessOptions {
@@ -320,6 +378,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             seed: a.schedule.seed,
             efl_jounce_ff: false,
             realism: a.realism,
+            observer: a.observer,
             common: a.common.into(),
         },
     })

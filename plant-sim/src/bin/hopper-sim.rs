@@ -71,13 +71,18 @@ struct Args {
     /// Hip height of the starting apex, world frame.
     #[arg(long, default_value_t = DEFAULT_START_APEX_M)]
     start_apex_m: f64,
+    /// Start standing at rest on the foot (carriage home, the spring compressed by the body's
+    /// weight) instead of at an apex (1D robot only).
+    #[arg(long, conflicts_with = "start_apex_m")]
+    from_rest: bool,
     /// Stop after this much simulated time (default: run until SIGINT/SIGTERM).
     #[arg(long)]
     duration_s: Option<f64>,
-    /// Realism profile (TOML, like config/realism/robot.toml): the drives' current loop, their
-    /// encoders' counts and PLL estimates, the bus's latency and losses, the mechanics off the
-    /// model's values, at its nominal values (default: none, the model itself).
-    #[arg(long, value_name = "FILE")]
+    /// Realism profile at its nominal values: a file like config/realism/robot.toml (the drives'
+    /// current loop, their encoders' counts and PLL estimates, the bus's latency and losses, the
+    /// mechanics off the model's values), or `robot` / `ideal`, the embedded copies of
+    /// config/realism/ [default: robot; `ideal` is the model itself].
+    #[arg(long, value_name = "FILE|robot|ideal")]
     realism: Option<PathBuf>,
     /// Inject a fault at a simulated time, `KIND@SECONDS` (repeatable): axis-error, axis-idle,
     /// foreign-idle, motor-lost, heartbeat-stop, estimates-stop, nan-estimate, absurd-estimate, bus-off,
@@ -147,9 +152,24 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     };
     let bad_plant =
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
-    let realism =
+    let mut realism =
         Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
-    let robot = RealRobot::new(&model, &realism, terrain, args.start_apex_m).map_err(bad_plant)?;
+    // The plants that have the rigid ground only take the profile's other effects, and say so.
+    let (rigid, notice) = match (model.planar.is_some(), args.from_rest) {
+        (true, _) => realism.for_planar(),
+        (false, true) => realism.for_start_at_rest(),
+        (false, false) => (realism, None),
+    };
+    if let Some(notice) = notice {
+        eprintln!("hopper-sim: {notice}");
+    }
+    realism = rigid;
+    let robot = if args.from_rest {
+        RealRobot::at_rest(&model, &realism, terrain)
+    } else {
+        RealRobot::new(&model, &realism, terrain, args.start_apex_m)
+    }
+    .map_err(bad_plant)?;
     let mut emulator =
         Emulator::with_robot(robot, &cfg).map_err(|e| Failure::Input(e.to_string()))?;
     emulator.inject(&args.inject);

@@ -6,7 +6,7 @@
 use super::drive::DriveEffects;
 use super::sensing::{MAX_AGE_STEPS, SensingEffects};
 use super::timing::{MAX_IN_FLIGHT, TimingEffects};
-use super::{Realism, TruePlant};
+use super::{GroundEffects, Realism, TruePlant};
 use config_check::rules::{number, require};
 use config_check::{Broken, ConfigError, Ranged, Rule, Schema, check};
 use rand::Rng;
@@ -19,6 +19,10 @@ pub const IDEAL_TOML: &str = include_str!("../../../config/realism/ideal.toml");
 pub const ROBOT_TOML: &str = include_str!("../../../config/realism/robot.toml");
 
 pub type ProfileError = ConfigError;
+
+/// The profile every simulated run uses unless told otherwise (`--realism`): the embedded
+/// config/realism/robot.toml. `--realism ideal` is the paper's idealised robot.
+pub const DEFAULT_PROFILE: &str = "robot";
 
 /// A robot drawn from a profile: its effects, and the value each ranged key drew.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,6 +42,8 @@ pub struct Profile {
     pub sensing: SensingSection,
     pub timing: TimingSection,
     pub plant: PlantSection,
+    /// The floor under the foot; without the section the model's rigid ground.
+    pub ground: Option<GroundSection>,
 }
 
 /// A profile section: `enabled` and one ranged number per field of its effects (`$effects`, whose
@@ -67,7 +73,8 @@ section!(DriveSection => DriveEffects, "drive" {
     current_bandwidth_rad_per_s, current_limit_a, torque_constant_ratio, screw_efficiency,
 });
 section!(SensingSection => SensingEffects, "sensing" {
-    carriage_count_m, leg_count_m, body_count_m, carriage_noise_m, leg_noise_m, body_noise_m,
+    carriage_count_m, leg_count_m, body_count_m, leg_angle_count_rad, boom_count_m,
+    carriage_noise_m, leg_noise_m, body_noise_m, leg_angle_noise_rad, boom_noise_m,
     pll_bandwidth_rad_per_s, estimate_age_s,
 });
 section!(TimingSection => TimingEffects, "timing" {
@@ -76,6 +83,10 @@ section!(TimingSection => TimingEffects, "timing" {
 section!(PlantSection => TruePlant, "plant" {
     spring_k_ratio, rest_length_offset_m, foot_mass_ratio, static_friction_ratio,
     stribeck_velocity_m_per_s, coulomb_asymmetry_ratio,
+});
+
+section!(GroundSection => GroundEffects, "ground" {
+    stiffness_n_per_m, damping_n_s_per_m,
 });
 
 /// Longest command latency with its jitter, in control periods of 1 ms at 8 kHz: the command
@@ -111,13 +122,23 @@ impl Profile {
         }
     }
 
-    /// The nominal robot of the profile at `path` (`--realism FILE`); the idealised robot
-    /// without one.
-    pub fn nominal_at(path: Option<&Path>) -> Result<Realism, ProfileError> {
-        match path {
-            Some(p) => Ok(Profile::load(p)?.nominal()),
-            None => Ok(Realism::IDEAL),
+    /// The profile `--realism` names: `ideal` or `robot` (the embedded copies of
+    /// config/realism/), any other value a file; without one the robot as it is
+    /// ([`DEFAULT_PROFILE`]), the default everywhere.
+    pub fn named(path: Option<&Path>) -> Result<Profile, ProfileError> {
+        let Some(path) = path else {
+            return Ok(Profile::robot());
+        };
+        match path.to_str() {
+            Some("ideal") => Ok(Profile::ideal()),
+            Some("robot") => Ok(Profile::robot()),
+            _ => Profile::load(path),
         }
+    }
+
+    /// The nominal robot of the profile `path` names ([`Profile::named`]).
+    pub fn nominal_at(path: Option<&Path>) -> Result<Realism, ProfileError> {
+        Ok(Profile::named(path)?.nominal())
     }
 
     /// The nominal robot (single runs: `study apex`, `hopper run`).
@@ -159,6 +180,9 @@ impl Profile {
             sensing: self.sensing.resolve(pick),
             timing: self.timing.resolve(pick),
             plant: self.plant.resolve(pick),
+            ground: self
+                .ground
+                .map_or(GroundEffects::RIGID, |g| g.resolve(pick)),
             drive_rate_hz: self.drive_rate_hz,
             seed: self.seed,
         }
@@ -195,6 +219,10 @@ impl Profile {
             ("sensing.carriage_noise_m", &s.carriage_noise_m),
             ("sensing.leg_noise_m", &s.leg_noise_m),
             ("sensing.body_noise_m", &s.body_noise_m),
+            ("sensing.leg_angle_count_rad", &s.leg_angle_count_rad),
+            ("sensing.boom_count_m", &s.boom_count_m),
+            ("sensing.leg_angle_noise_rad", &s.leg_angle_noise_rad),
+            ("sensing.boom_noise_m", &s.boom_noise_m),
             ("sensing.estimate_age_s", &s.estimate_age_s),
             ("timing.command_latency_s", &t.command_latency_s),
             ("timing.latency_jitter_s", &t.latency_jitter_s),
@@ -209,6 +237,12 @@ impl Profile {
         ];
         for (key, r) in positive {
             r.check(key, Rule::Positive)?;
+        }
+        if let Some(g) = &self.ground {
+            g.stiffness_n_per_m
+                .check("ground.stiffness_n_per_m", Rule::Positive)?;
+            g.damping_n_s_per_m
+                .check("ground.damping_n_s_per_m", Rule::NonNegative)?;
         }
         for (key, r) in non_negative {
             r.check(key, Rule::NonNegative)?;
@@ -277,7 +311,52 @@ mod tests {
         assert!(Profile::ideal().nominal().is_ideal());
         let robot = Profile::robot().nominal();
         assert!(robot.drive.enabled && robot.sensing.enabled && robot.timing.enabled);
-        assert!(robot.plant.enabled);
+        assert!(robot.plant.enabled && robot.ground.enabled);
+        assert!(!Profile::ideal().nominal().ground.enabled);
+    }
+
+    /// A profile written before the floor was modelled, without `[ground]`, reads as the rigid
+    /// ground.
+    #[test]
+    fn a_profile_without_a_ground_section_has_the_rigid_ground() {
+        let start = ROBOT_TOML.find("\n[ground]").unwrap();
+        let p = Profile::from_toml_str(&ROBOT_TOML[..start], "robot.toml").unwrap();
+        let r = p.nominal();
+        assert_eq!(r.ground, GroundEffects::RIGID);
+        assert_eq!(r.ground.contact(), None);
+        assert_eq!(
+            Realism {
+                ground: Profile::robot().nominal().ground,
+                ..r
+            },
+            Profile::robot().nominal()
+        );
+    }
+
+    #[test]
+    fn the_robot_is_the_default_and_names_pick_the_embedded_profiles() {
+        assert_eq!(Profile::named(None).unwrap(), Profile::robot());
+        assert_eq!(
+            Profile::named(Some(Path::new("robot"))).unwrap(),
+            Profile::robot()
+        );
+        assert_eq!(
+            Profile::named(Some(Path::new("ideal"))).unwrap(),
+            Profile::ideal()
+        );
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/realism/ideal.toml");
+        assert_eq!(
+            Profile::named(Some(Path::new(file))).unwrap(),
+            Profile::ideal()
+        );
+        assert!(
+            Profile::nominal_at(Some(Path::new("ideal")))
+                .unwrap()
+                .is_ideal()
+        );
+        // Any other name is a file, and a missing one is named in the error.
+        let e = Profile::named(Some(Path::new("robots"))).unwrap_err();
+        assert!(e.to_string().contains("robots"), "{e}");
     }
 
     #[test]
@@ -348,6 +427,26 @@ mod tests {
                 "screw_efficiency = { nominal = 0.9",
                 "screw_efficiency = { nominal = [0.9]",
                 "`drive.screw_efficiency`",
+            ),
+            (
+                "stiffness_n_per_m = { nominal = 1.5e5",
+                "stiffness_n_per_m = { nominal = -1.5e5",
+                "`ground.stiffness_n_per_m`",
+            ),
+            (
+                "damping_n_s_per_m = { nominal = 150.0",
+                "damping_n_s_per_m = { nominal = nan",
+                "`ground.damping_n_s_per_m`",
+            ),
+            (
+                "damping_n_s_per_m",
+                "damping_n_per_m",
+                "`ground.damping_n_s_per_m`",
+            ),
+            (
+                "[ground]\nenabled = true",
+                "[ground]\nenabled = 1",
+                "`ground.enabled`",
             ),
         ] {
             let e = error_of(from, to);
