@@ -14,6 +14,7 @@ pub mod observer;
 pub mod params;
 pub mod plan_table;
 pub mod planar;
+pub mod reach;
 pub mod stance;
 pub mod stance_state;
 

@@ -78,8 +78,9 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
         let n = node(&v, id);
         assert_eq!(n["pass"], true, "{n}");
         assert_eq!(n["axis_state"], 1, "{n}");
+        // config/can.toml: a heartbeat every 10 ms.
         let hb = n["heartbeat_hz"].as_f64().unwrap();
-        assert!((5.0..=12.0).contains(&hb), "{n}");
+        assert!((50.0..=120.0).contains(&hb), "{n}");
         assert!(n["encoder_hz"].as_f64().unwrap() > 500.0, "{n}");
     }
 

@@ -296,13 +296,18 @@ mod tests {
         BusEvent::Frame(m.encode(node).unwrap())
     }
 
+    /// Encoder ticks (1 ms) between two heartbeats of the layout.
+    fn beat_every() -> usize {
+        (layout().timing.heartbeat_period_s * 1000.0).round() as usize
+    }
+
     /// One second of a healthy bus for nodes 1–3, node 3 in error, node 9 unknown.
     fn second() -> Heard {
         let mut t = Tally::new(&layout());
         for tick in 0..1000 {
             for node in [1, 2, 3] {
                 t.count(&estimate(node));
-                if tick % 100 == 0 {
+                if tick % beat_every() == 0 {
                     t.count(&beat(node, 1, if node == 3 { 0x800 } else { 0 }));
                 }
             }
@@ -320,7 +325,7 @@ mod tests {
         assert_eq!(want.encoder_hz, 1000.0);
         let by_id = |id| heard.nodes.iter().find(|n| n.node_id == id).unwrap();
         assert!(by_id(1).problems(1.0, want).is_empty());
-        assert_eq!(by_id(1).heartbeats, 10);
+        assert_eq!(by_id(1).heartbeats, (1000 / beat_every()) as u64);
         assert_eq!(by_id(2).estimates, 1000);
         let p = by_id(3).problems(1.0, want);
         assert_eq!(p, vec!["axis error 0x800".to_string()]);
