@@ -6,8 +6,8 @@
 //! Needs vcan0 (tests/vcan/run-vm.sh runs it in a qemu guest with `HOPPER_REQUIRE_VCAN=1` and
 //! `HOPPER_BIN_DIR`); without vcan0 it prints `SKIPPED: ...` and passes, unless
 //! `HOPPER_REQUIRE_VCAN=1`. The guest's CPU is emulated, several times slower than real time: so
-//! only a few hops, and the relaxed config (drive watchdog 0.5 s) so that the emulation's pace
-//! cannot trip the simulated drive.
+//! only a few hops, and the relaxed config (drive watchdog [`VCAN_WATCHDOG_S`]) so that the
+//! emulation's pace cannot trip the simulated drive.
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -17,6 +17,10 @@ use launcher::StackSpec;
 use std::time::Duration;
 
 const IFACE: &str = "vcan0";
+/// The simulated drive's watchdog in the guest, wall time: lock-step stands still while a process
+/// waits, and under qemu's software CPU a debug hopperd waiting for the first plan was seen to
+/// leave the drive silent longer than 0.5 s (AxisError 0x800 at the first touchdown).
+const VCAN_WATCHDOG_S: f64 = 2.0;
 /// Hops made in the VM (each takes a few seconds of emulated time).
 const VCAN_HOPS: usize = 6;
 
@@ -44,7 +48,7 @@ fn lockstep_stack_hops_over_vcan0() {
     let bins = common::binaries();
     let kind = ControllerKind::FfEfl;
     let mut spec = common::study_spec(StackSpec::new(IFACE), kind);
-    spec.config = Some(common::tolerant_config("vcan", 5, 0.5));
+    spec.config = Some(common::tolerant_config("vcan", 5, VCAN_WATCHDOG_S));
     let (report, wall) =
         common::try_run_stack_n("vcan0", &spec, &bins, VCAN_HOPS, Duration::from_secs(200))
             .unwrap_or_else(|e| panic!("{e}"));
@@ -82,7 +86,7 @@ fn a_bus_off_on_vcan0_faults_the_hopping_stack() {
     common::namespace("vcan-busoff");
     let bins = common::binaries();
     let mut spec = common::study_spec(StackSpec::new(IFACE), ControllerKind::FfEfl);
-    spec.config = Some(common::tolerant_config("vcan-busoff", 5, 0.5));
+    spec.config = Some(common::tolerant_config("vcan-busoff", 5, VCAN_WATCHDOG_S));
     let mut stack = launcher::Stack::start(&spec, &bins).unwrap();
     stack
         .wait_for_hops(
@@ -111,9 +115,22 @@ fn a_bus_off_on_vcan0_faults_the_hopping_stack() {
         std::thread::sleep(Duration::from_millis(5));
     };
     assert_eq!(fault.0, ipc_types::FaultReason::BusOff);
-    let _ = stack.run_for(Duration::from_millis(500));
-    let last = stack.collector().last_state().unwrap();
-    assert!(last.cycle > fault.1);
+    // The fault cycle's own sample (or a later one): on the guest's emulated CPU it can take a
+    // while to arrive, and in lock-step no cycle follows it unless hopper-sim answers again.
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    let last = loop {
+        let _ = stack.run_for(Duration::from_millis(100));
+        let s = stack.collector().last_state().unwrap();
+        if s.cycle >= fault.1 || std::time::Instant::now() > deadline {
+            break s;
+        }
+    };
+    assert!(
+        last.cycle >= fault.1,
+        "no sample of the fault's cycle {} within 10 s (the last is of cycle {})",
+        fault.1,
+        last.cycle
+    );
     assert_eq!(last.u_a, 0.0);
     assert_eq!(last.phase, ipc_types::Phase::Fault.code());
     let report = stack.stop();
