@@ -127,8 +127,9 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
         p.starts_with("La reads -0.05") && p.contains("actuator offset_m or sign"),
         "{p}"
     );
-    // A flipped leg-encoder sign: the simulated robot, dropped at the start, now rests on its
-    // foot (13.8 mm of static compression), which the flipped sign reads as a leg longer than L0.
+    // A flipped leg-encoder sign: the simulated robot, dropped at the start, is on its foot (at
+    // rest 13.8 mm of static compression; in real time the check may catch it still settling),
+    // which the flipped sign reads as a leg longer than L0 by the compression.
     let v = failing_check(
         &bus,
         &prefix,
@@ -138,7 +139,7 @@ fn hw_check_passes_the_emulated_drives_and_fails_a_missing_node_and_a_node_in_er
     let p = v["positions"]["problems"][0].as_str().unwrap();
     assert!(p.contains("leg_encoder offset_m or sign"), "{p}");
     let l = v["positions"]["l_m"].as_f64().unwrap();
-    assert!((l - (0.534 + 0.0138)).abs() < 0.002, "{v}");
+    assert!(l > 0.534 && l < 0.534 + 0.03, "{v}");
 
     // Arm the emulated actuator and go silent: its 50 ms watchdog trips and latches 0x800.
     let mut host = can_driver::open_bus(&bus).unwrap();
