@@ -356,11 +356,7 @@ fn robot_line(spec: &StackSpec, planar: bool) -> String {
     // no compliant floor.
     let notice = plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
         .ok()
-        .and_then(|r| match (planar, spec.from_rest) {
-            (true, _) => r.for_planar().1,
-            (false, true) => r.for_start_at_rest().1,
-            (false, false) => None,
-        });
+        .and_then(|r| r.for_start(planar, spec.from_rest).1);
     let ground = notice.map_or(String::new(), |n| format!(" ({n})"));
     format!("simulated robot, realism profile {profile}{ground}")
 }

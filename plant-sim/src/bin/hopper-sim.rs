@@ -155,11 +155,7 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
     let mut realism =
         Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
     // The plants that have the rigid ground only take the profile's other effects, and say so.
-    let (rigid, notice) = match (model.planar.is_some(), args.from_rest) {
-        (true, _) => realism.for_planar(),
-        (false, true) => realism.for_start_at_rest(),
-        (false, false) => (realism, None),
-    };
+    let (rigid, notice) = realism.for_start(model.planar.is_some(), args.from_rest);
     if let Some(notice) = notice {
         eprintln!("hopper-sim: {notice}");
     }

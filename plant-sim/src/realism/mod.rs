@@ -165,6 +165,17 @@ impl Realism {
         self.on_rigid_ground(AT_REST_RIGID_GROUND)
     }
 
+    /// The effects for the plant a run starts (the planar one, or the 1D robot from rest or from
+    /// an apex), with the notice to show when the profile's floor is not applied: the one
+    /// decision hopper-sim makes and `hopper run` reports.
+    pub fn for_start(&self, planar: bool, from_rest: bool) -> (Realism, Option<&'static str>) {
+        match (planar, from_rest) {
+            (true, _) => self.for_planar(),
+            (false, true) => self.for_start_at_rest(),
+            (false, false) => (*self, None),
+        }
+    }
+
     fn on_rigid_ground(&self, why: &'static str) -> (Realism, Option<&'static str>) {
         if !self.ground.enabled {
             return (*self, None);
