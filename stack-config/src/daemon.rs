@@ -268,33 +268,26 @@ impl DaemonConfig {
             s.stale_encoder_cycles >= 1,
             || "must be >= 1, got 0".to_string(),
         )?;
-        number("safety.la_min_m", s.la_min_m, Rule::Finite)?;
-        number("safety.la_max_m", s.la_max_m, Rule::Finite)?;
-        require("safety.la_max_m", s.la_min_m < s.la_max_m, || {
-            format!(
-                "must be > safety.la_min_m = {}, got {}",
-                s.la_min_m, s.la_max_m
-            )
-        })?;
+        finite_range(
+            ("safety.la_min_m", s.la_min_m),
+            ("safety.la_max_m", s.la_max_m),
+            true,
+        )?;
         number("safety.u_min_a", s.u_min_a, Rule::Finite)?;
         number("safety.u_max_a", s.u_max_a, Rule::Finite)?;
         let i = PHYSICAL_CURRENT_MAX_A;
         within("safety.u_min_a", s.u_min_a, (-i, i), "A")?;
         within("safety.u_max_a", s.u_max_a, (-i, i), "A")?;
-        require("safety.u_max_a", s.u_min_a <= s.u_max_a, || {
-            format!(
-                "must be >= safety.u_min_a = {}, got {}",
-                s.u_min_a, s.u_max_a
-            )
-        })?;
-        number("safety.y_min_m", s.y_min_m, Rule::Finite)?;
-        number("safety.y_max_m", s.y_max_m, Rule::Finite)?;
-        require("safety.y_max_m", s.y_min_m < s.y_max_m, || {
-            format!(
-                "must be > safety.y_min_m = {}, got {}",
-                s.y_min_m, s.y_max_m
-            )
-        })?;
+        finite_range(
+            ("safety.u_min_a", s.u_min_a),
+            ("safety.u_max_a", s.u_max_a),
+            false,
+        )?;
+        finite_range(
+            ("safety.y_min_m", s.y_min_m),
+            ("safety.y_max_m", s.y_max_m),
+            true,
+        )?;
         for (key, n) in [
             ("safety.rejected_estimates_max", s.rejected_estimates_max),
             ("safety.stale_heartbeat_periods", s.stale_heartbeat_periods),
@@ -317,6 +310,21 @@ impl DaemonConfig {
             Rule::Positive,
         )
     }
+}
+
+/// `lo` and `hi` (key, value) finite, and `hi` above `lo` (`strict`) or at least `lo`: the one
+/// check of a configured range's two ends.
+fn finite_range(lo: (&str, f64), hi: (&str, f64), strict: bool) -> Result<(), Broken> {
+    number(lo.0, lo.1, Rule::Finite)?;
+    number(hi.0, hi.1, Rule::Finite)?;
+    let (ok, op) = if strict {
+        (lo.1 < hi.1, ">")
+    } else {
+        (lo.1 <= hi.1, ">=")
+    };
+    require(hi.0, ok, || {
+        format!("must be {op} {} = {}, got {}", lo.0, lo.1, hi.1)
+    })
 }
 
 #[cfg(test)]
