@@ -31,9 +31,10 @@ pub struct ObserverParams {
 }
 
 impl ObserverParams {
-    /// Gains for FF+EFL on config/realism/robot.toml (a sweep, docs/realism.md: the FF+EFL
-    /// wants the positions followed closely, the EFL alone the model trusted more), for
-    /// ODrive's default current bandwidth.
+    /// config/hopperd.toml's `[observer]` (a test checks that they agree): gains for FF+EFL on
+    /// config/realism/robot.toml (a sweep, docs/realism.md: the FF+EFL wants the positions
+    /// followed closely, the EFL alone the model trusted more), for ODrive's default current
+    /// bandwidth.
     pub const DEFAULT: ObserverParams = ObserverParams {
         position_gain: 0.8,
         rate_gain_per_s: 400.0,
@@ -81,6 +82,9 @@ pub struct Observer {
     hip_dy_m_per_s: f64,
     /// The drive's current as the prediction models it.
     current_a: f64,
+    /// The largest position residual (reading − prediction) of the last correction, m: how far
+    /// the readings are from what the model predicted one sample ahead.
+    residual_m: f64,
 }
 
 /// RK4 substeps of a prediction over one sample (the stance model's fastest mode, the carriage
@@ -130,6 +134,7 @@ impl Observer {
             hip_y_m: reading.hip_y_m,
             hip_dy_m_per_s: 0.0,
             current_a: 0.0,
+            residual_m: 0.0,
         })
     }
 
@@ -242,8 +247,15 @@ impl Observer {
     /// the hip in flight (in stance it is the leg's).
     fn correct(&mut self, r: &Reading) {
         let (a, b) = (self.params.position_gain, self.params.rate_gain_per_s);
-        let fix = |pos: &mut f64, rate: &mut f64, meas: f64| {
+        let mut residual_m: f64 = 0.0;
+        let mut fix = |pos: &mut f64, rate: &mut f64, meas: f64| {
             let e = meas - *pos;
+            // f64::max drops a NaN: keep it, so that a NaN reading is seen.
+            residual_m = if e.is_nan() || residual_m.is_nan() {
+                f64::NAN
+            } else {
+                residual_m.max(e.abs())
+            };
             *pos += a * e;
             *rate += b * e;
         };
@@ -254,6 +266,35 @@ impl Observer {
             self.hip_dy_m_per_s = self.x.dl_m_per_s;
         } else {
             fix(&mut self.hip_y_m, &mut self.hip_dy_m_per_s, r.hip_y_m);
+        }
+        self.residual_m = residual_m;
+    }
+
+    /// The largest position residual of the last update, m (NaN if a reading or the state was
+    /// not finite).
+    pub fn residual_m(&self) -> f64 {
+        self.residual_m
+    }
+
+    /// Whether the observer has lost the robot: a non-finite state, or a last residual above
+    /// `bound_m` (a reading the model did not predict within it one sample ahead). Returns
+    /// the residual then (NaN for a non-finite state).
+    pub fn diverged(&self, bound_m: f64) -> Option<f64> {
+        let o = self.observed();
+        let finite = [
+            o.leg.la_m,
+            o.leg.l_m,
+            o.leg.dla_m_per_s,
+            o.leg.dl_m_per_s,
+            o.hip_y_m,
+            o.hip_dy_m_per_s,
+        ]
+        .iter()
+        .all(|v| v.is_finite());
+        match (finite, self.residual_m) {
+            (false, _) => Some(f64::NAN),
+            (true, r) if r.is_nan() || r > bound_m => Some(r),
+            _ => None,
         }
     }
 }

@@ -159,3 +159,20 @@ fn bad_gains_are_refused_by_name() {
         assert_eq!(got, name);
     }
 }
+
+#[test]
+fn a_reading_the_model_cannot_have_is_divergence() {
+    let mut o = observer(ObserverParams::DEFAULT, 0.8);
+    o.update(&reading(0.8), 0.0, false);
+    assert_eq!(o.diverged(0.01), None, "at rest: {}", o.residual_m());
+    // The hip jumps 5 cm between two samples.
+    o.update(&reading(0.85), 0.0, false);
+    let r = o.diverged(0.01).unwrap();
+    assert!((r - 0.05).abs() < 1e-3, "{r}");
+    // A NaN reading: diverged, and the state is no longer finite.
+    let mut o = observer(ObserverParams::DEFAULT, 0.8);
+    let mut bad = reading(0.8);
+    bad.la_m = f64::NAN;
+    o.update(&bad, 0.0, false);
+    assert!(o.diverged(0.01).unwrap().is_nan());
+}

@@ -39,6 +39,7 @@
 //! before that cycle's state sample is made (the planner reads it there); the last is held.
 
 use crate::estimator::{Estimate, Estimator, EstimatorError, Plausibility};
+use crate::observing::CycleObserver;
 use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
 use crate::safety::{Safety, SafetyLimits};
 use crate::supervision::{DriveWatch, WatchLimits};
@@ -87,6 +88,9 @@ pub struct CycleCounters {
     /// the sum over `plans_applied`.
     pub plan_latency_max_s: f64,
     pub plan_latency_sum_s: f64,
+    /// The largest residual of the state observer while the drives were enabled, m: how close
+    /// the run came to `observer.innovation_max_m`.
+    pub observer_residual_max_m: f64,
 }
 
 /// One cycle's inputs besides the frames.
@@ -132,6 +136,8 @@ pub enum CycleError {
     Supervision(String),
     #[error("the reach map of the believed model: {0}")]
     Reach(#[from] ReachError),
+    #[error("[observer]: {0}")]
+    Observer(String),
 }
 
 /// What one cycle commands, and the state-sample fields that follow from it.
@@ -178,6 +184,12 @@ pub struct Cycle {
     last_x: Estimate,
     /// The last step reported a touchdown and its plan may still be taken in that cycle.
     touchdown_open: bool,
+    /// The state observer (`[observer]`), if enabled, and the current sent in the last cycle
+    /// (what its prediction drives with).
+    observer: Option<CycleObserver>,
+    last_u_a: f64,
+    /// `phase.touchdown_compression_m`: the observer's contact outside the hopping phases.
+    contact_compression_m: f64,
     counters: CycleCounters,
 }
 
@@ -218,6 +230,17 @@ impl Cycle {
         let s = cfg.safety;
         let controller = controller_for(cfg.controller.kind, model, cfg.current_limits())?;
         let limits = controller.limits();
+        let observer = match (&planar, cfg.observer.enabled) {
+            (Some(_), true) => {
+                return Err(CycleError::Observer(
+                    "the state observer is the 1D robot's: set observer.enabled = false for \
+                     the planar robot"
+                        .into(),
+                ));
+            }
+            _ => CycleObserver::new(&cfg.observer, *controller.efl().model(), cfg.rt.period_s)
+                .map_err(CycleError::Observer)?,
+        };
         let reach = ReachBands::new(&model.model, limits.u_max_a)?;
         Ok(Self {
             period_s: cfg.rt.period_s,
@@ -253,6 +276,9 @@ impl Cycle {
             schedule: Vec::new(),
             last_x: Estimate::default(),
             touchdown_open: false,
+            observer,
+            last_u_a: 0.0,
+            contact_compression_m: cfg.phase.touchdown_compression_m,
             counters: CycleCounters::default(),
         })
     }
@@ -338,8 +364,9 @@ impl Cycle {
             fault = self.enter_fault(f);
         }
         let x = self.last_x;
-        let command = self.command(&x, &mut fault);
+        let command = self.command(&x, None, &mut fault);
         self.write_command(&command, out);
+        self.last_u_a = out.u_a;
         fault.map(|e| self.event(e, out.state.t_s))
     }
 
@@ -370,7 +397,6 @@ impl Cycle {
         self.now = self.counters.cycles;
         self.touchdown_open = false;
         let x = self.estimator.estimate();
-        self.last_x = x;
         let input_fault = self.safety.check_inputs(&self.estimator, &x);
         let not_heard = (!self.estimator.all_heard()).then(|| Fault {
             reason: FaultReason::StaleEncoder,
@@ -414,7 +440,12 @@ impl Cycle {
             self.safety.reset();
             self.estimator.clear_axis_errors();
             self.watch.reset();
+            if let Some(o) = self.observer.as_mut() {
+                o.restart();
+            }
         }
+        let (x, diverged) = self.observe(&x);
+        self.last_x = x;
         match (enabled_before, self.drives_enabled()) {
             (false, true) => {
                 self.watch.start_arming();
@@ -429,7 +460,7 @@ impl Cycle {
             self.counters.faults += 1;
         }
         self.track_stance(event, &x);
-        let cmd = self.command(&x, &mut event);
+        let cmd = self.command(&x, diverged, &mut event);
         self.touchdown_open =
             event == Some(PhaseEvent::Touchdown) && self.plan_state == PlanState::Waiting;
         if let (Some(r), Some(status)) = (inp.command, out.response) {
@@ -447,6 +478,7 @@ impl Cycle {
             response,
         };
         self.write_command(&cmd, &mut out);
+        self.last_u_a = out.u_a;
         out.closed_loop_again = out.drives_enabled && self.watch.resend_closed_loop();
         let active = matches!(self.phase.phase(), Phase::Flight | Phase::Stance)
             || (out.drives_enabled && self.watch.confirmed());
@@ -458,10 +490,21 @@ impl Cycle {
 
     /// The command tail of a cycle (of [`Cycle::step`], and again of the touchdown cycle in
     /// [`Cycle::take_touchdown_plan`]): the current for `x` in the phase and plan state as they
-    /// now are, checked against the limits (out of them: the fault is entered, the current is 0
-    /// and the fault's event replaces `event`), the hip torque and the drives' state.
-    fn command(&mut self, x: &Estimate, event: &mut Option<PhaseEvent>) -> Command {
+    /// now are, checked against the limits (out of them, or with the observer `diverged` by
+    /// that residual: the fault is entered, the current is 0 and the fault's event replaces
+    /// `event`), the hip torque and the drives' state.
+    fn command(
+        &mut self,
+        x: &Estimate,
+        diverged: Option<f64>,
+        event: &mut Option<PhaseEvent>,
+    ) -> Command {
         let mut current = self.current(x);
+        let observer_fault = diverged.filter(|_| self.drives_enabled()).map(|r| Fault {
+            reason: FaultReason::ObserverDiverged,
+            node: NodeCode::None,
+            value: r,
+        });
         let fallback_limit = (self.fallbacks_in_a_row >= self.max_fallback_hops
             && self.phase.phase() == Phase::Stance)
             .then(|| Fault {
@@ -469,9 +512,8 @@ impl Cycle {
                 node: NodeCode::None,
                 value: f64::from(self.fallbacks_in_a_row),
             });
-        if let Some(f) = self
-            .safety
-            .check_current(current.u_a)
+        if let Some(f) = observer_fault
+            .or_else(|| self.safety.check_current(current.u_a))
             .or(fallback_limit)
             .and_then(|f| self.safety.report(f))
         {
@@ -493,7 +535,8 @@ impl Cycle {
         out.tau_n_m = c.tau_n_m;
         out.drives_enabled = c.drives_enabled;
         let s = &mut out.state;
-        let kept = s.flags & (state_flags::ESTIMATE_VALID | state_flags::DEADLINE_MISSED);
+        let kept = s.flags
+            & (state_flags::ESTIMATE_VALID | state_flags::DEADLINE_MISSED | state_flags::OBSERVED);
         s.flags = kept | self.plan_flags(cmd);
         s.phase = self.phase.phase().code();
         s.u_a = cmd.u_a;
@@ -681,6 +724,30 @@ impl Cycle {
         }
     }
 
+    /// The estimate the controller and the state sample get: the observer's, if there is one
+    /// (in the phase just decided on), and its residual if it diverged.
+    fn observe(&mut self, x: &Estimate) -> (Estimate, Option<f64>) {
+        let enabled = self.drives_enabled();
+        let stance = match self.phase.phase() {
+            Phase::Stance => true,
+            Phase::Flight => false,
+            // Not hopping (idle, armed, a fault): the foot is down if the rod is compressed, so
+            // that the observer of a robot standing on its foot models it standing, and a
+            // launch from rest begins from the stance it has been observing.
+            _ => x.compression_m > self.contact_compression_m,
+        };
+        let complete = self.estimator.all_heard();
+        let Some(o) = self.observer.as_mut() else {
+            return (*x, None);
+        };
+        let seen = o.observe(x, complete, stance, self.last_u_a);
+        if enabled {
+            let c = &mut self.counters;
+            c.observer_residual_max_m = c.observer_residual_max_m.max(o.residual_m());
+        }
+        seen
+    }
+
     /// The hip torque: the flight leg-angle law in flight on the planar robot, else 0.
     fn hip_torque_n_m(&self, x: &Estimate) -> f64 {
         match (&self.planar, self.phase.phase()) {
@@ -695,8 +762,10 @@ impl Cycle {
     /// The cycle's state sample but for the command fields ([`Cycle::write_command`] adds them).
     fn sample(&self, inp: &CycleInputs<'_>, x: &Estimate) -> StateSample {
         let set = |on: bool, bit: u32| if on { bit } else { 0 };
+        let observed = self.observer.as_ref().is_some_and(|o| o.running());
         let flags = set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID)
-            | set(inp.deadline_missed, state_flags::DEADLINE_MISSED);
+            | set(inp.deadline_missed, state_flags::DEADLINE_MISSED)
+            | set(observed, state_flags::OBSERVED);
         // A non-finite estimate is published as 0 (the fault event says which node).
         let f = finite_or_zero;
         StateSample {

@@ -131,7 +131,9 @@ fn planner_thread(prefix: String, stop: Arc<AtomicBool>) -> std::thread::JoinHan
 fn the_real_loop_body_allocates_nothing_after_warm_up() {
     let bus_name = format!("shm:{}", proc::unique("noalloc"));
     let prefix = proc::unique("noalloc");
-    let opts = Options::parse_from(["hopperd", "--bus", &bus_name, "--arm"]);
+    // The scripted hops jump, as no robot moves: without the observer, which would take them for
+    // divergence (tests/no_alloc.rs runs the cycle with it).
+    let opts = Options::parse_from(["hopperd", "--bus", &bus_name, "--arm", "--observer", "off"]);
     let mut s = setup::load(&opts).unwrap();
     // The drive thread is not real time: allow it a late answer without a stale-encoder fault.
     s.cfg.safety.stale_encoder_cycles = 100;

@@ -39,7 +39,11 @@ fn truth_at(k: usize, plan: &Plan) -> Truth {
 
 #[test]
 fn thousands_of_cycles_allocate_nothing_after_warm_up() {
-    let mut rig = Rig::new(|_| {});
+    // With the state observer, its bound out of reach: the scripted hops jump as no robot does.
+    let mut rig = Rig::new(|c| {
+        c.observer.enabled = true;
+        c.observer.innovation_max_m = 1e3;
+    });
     // Touchdown is detected at i = 105 of each hop (0.03·sin(5π/200) > 2 mm); the plan comes next
     // cycle. One plan per stance, prepared up front (the planner's work, not the loop's).
     let plans: Vec<Box<Plan>> = (1..=40).map(|id| rig.plan(id).1).collect();

@@ -98,6 +98,9 @@ code_enum!(
         /// A node's estimates were implausible (NaN, out of range, too fast) too many times in a
         /// row (value: the last one, 0 for a NaN).
         ImplausibleEstimate = 17,
+        /// The state observer lost the robot: a reading it did not predict within
+        /// `observer.innovation_max_m`, or a non-finite state (value: the residual, m).
+        ObserverDiverged = 18,
     }
 );
 
@@ -126,6 +129,9 @@ impl FaultReason {
                 "too many hops in a row without a plan (is hopper-planner running?)"
             }
             FaultReason::ImplausibleEstimate => "a node's estimates were implausible",
+            FaultReason::ObserverDiverged => {
+                "the state observer lost the robot (a reading far from its prediction)"
+            }
         }
     }
 }

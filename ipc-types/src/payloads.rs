@@ -55,8 +55,11 @@ pub mod state_flags {
     pub const ESTIMATE_VALID: u32 = 1 << 3;
     /// The previous cycle ended after this cycle's release time.
     pub const DEADLINE_MISSED: u32 = 1 << 4;
+    /// La, L, the hip's height and their rates are the state observer's (hopperd.toml's
+    /// `[observer]`), not the drives' estimates as they came.
+    pub const OBSERVED: u32 = 1 << 5;
     /// Every defined bit.
-    pub const ALL: u32 = (1 << 5) - 1;
+    pub const ALL: u32 = (1 << 6) - 1;
 }
 
 /// hopper/state: one sample per control cycle.

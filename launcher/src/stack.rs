@@ -66,6 +66,9 @@ pub struct StackSpec {
     /// The simulator's realism profile (`--realism`: a file, `robot` or `ideal`; `None`: hopper-sim's
     /// default, `robot`).
     pub realism: Option<PathBuf>,
+    /// hopperd's state observer on or off (`--observer`; `None`: its config's
+    /// `observer.enabled`).
+    pub observer: Option<bool>,
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,
     pub start_planner: bool,
@@ -118,6 +121,7 @@ impl StackSpec {
             start_apex_m: None,
             from_rest: false,
             realism: None,
+            observer: None,
             start_sim: true,
             start_planner: true,
             arming: Arming::Auto,
@@ -483,6 +487,9 @@ impl Stack {
         }
         if s.from_rest {
             args.push(arg("--launch-from-rest"));
+        }
+        if let Some(on) = s.observer {
+            args.extend([arg("--observer"), arg(if on { "on" } else { "off" })]);
         }
         if let Some(c) = &s.config {
             args.extend([arg("--config"), c.display().to_string()]);

@@ -30,6 +30,7 @@ pub struct DaemonConfig {
     pub controller: ControllerSection,
     pub phase: PhaseSection,
     pub safety: SafetySection,
+    pub observer: ObserverSection,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -90,6 +91,31 @@ pub struct SafetySection {
     pub iq_tolerance_a: f64,
     pub iq_mismatch_s: f64,
     pub error_frame_rate_max_hz: f64,
+}
+
+/// The state observer between the drives' estimates and the controller (`control::observer`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverSection {
+    /// Off: the controller and the planner get the drives' estimates as they come.
+    pub enabled: bool,
+    pub position_gain: f64,
+    pub rate_gain_per_s: f64,
+    /// The drives' current loop bandwidth the prediction assumes.
+    pub current_bandwidth_rad_per_s: f64,
+    /// A position residual above this is the observer losing the robot: a fault while armed.
+    pub innovation_max_m: f64,
+}
+
+impl ObserverSection {
+    /// The observer's parameters.
+    pub fn params(&self) -> control::observer::ObserverParams {
+        control::observer::ObserverParams {
+            position_gain: self.position_gain,
+            rate_gain_per_s: self.rate_gain_per_s,
+            current_bandwidth_rad_per_s: self.current_bandwidth_rad_per_s,
+        }
+    }
 }
 
 impl DaemonConfig {
@@ -198,7 +224,31 @@ impl DaemonConfig {
         }
         self.controller_rules()?;
         self.phase_rules()?;
-        self.safety_rules()
+        self.safety_rules()?;
+        self.observer_rules()
+    }
+
+    fn observer_rules(&self) -> Result<(), Broken> {
+        let o = &self.observer;
+        number("observer.position_gain", o.position_gain, Rule::Positive)?;
+        require("observer.position_gain", o.position_gain <= 1.0, || {
+            format!("must be in (0, 1], got {}", o.position_gain)
+        })?;
+        number(
+            "observer.rate_gain_per_s",
+            o.rate_gain_per_s,
+            Rule::NonNegative,
+        )?;
+        number(
+            "observer.current_bandwidth_rad_per_s",
+            o.current_bandwidth_rad_per_s,
+            Rule::Positive,
+        )?;
+        number(
+            "observer.innovation_max_m",
+            o.innovation_max_m,
+            Rule::Positive,
+        )
     }
 
     fn rt_rules(&self) -> Result<(), Broken> {
@@ -371,6 +421,39 @@ mod tests {
             c.resolve(Path::new("x/hopperd.toml"), Path::new("/abs.toml")),
             PathBuf::from("/abs.toml")
         );
+    }
+
+    #[test]
+    fn observer_rules() {
+        for (from, to, key) in [
+            (
+                "position_gain = 0.8",
+                "position_gain = 0.0",
+                "observer.position_gain",
+            ),
+            (
+                "position_gain = 0.8",
+                "position_gain = 1.5",
+                "observer.position_gain",
+            ),
+            (
+                "rate_gain_per_s = 400.0",
+                "rate_gain_per_s = nan",
+                "observer.rate_gain_per_s",
+            ),
+            (
+                "current_bandwidth_rad_per_s = 1000.0",
+                "current_bandwidth_rad_per_s = 0.0",
+                "observer.current_bandwidth_rad_per_s",
+            ),
+            (
+                "innovation_max_m = 0.01",
+                "innovation_max_m = 0.0",
+                "observer.innovation_max_m",
+            ),
+        ] {
+            assert_eq!(key_of(with(from, to)), key, "{to}");
+        }
     }
 
     #[test]

@@ -31,8 +31,8 @@ pub struct ScheduleRun {
     /// Realism profile: a file like config/realism/robot.toml, or `robot` / `ideal` (the embedded
     /// copies); `None`: `robot` ([`plant_sim::realism::DEFAULT_PROFILE`]).
     pub realism: Option<PathBuf>,
-    /// Put the model-based state observer between the readings and the controller
-    /// (`control::observer`; the 1D robot).
+    /// Put the model-based state observer between the readings and the controller, as hopperd
+    /// does (`control::observer`; the 1D robot on a realistic profile: see [`observer_for`]).
     pub observer: bool,
     pub common: Common,
 }
@@ -78,17 +78,25 @@ impl LoopSetup {
             cfg.model.l0_m,
             cfg.sim.terrain_amplitude_m,
         )?;
+        let realism = load_realism(args.realism.as_deref())?;
         let setup = LoopSetup {
             cfg,
             believed: cfg.model,
             kind: args.controller,
             jounce_ff: args.efl_jounce_ff,
             seed: args.seed.unwrap_or(cfg.sim.seed),
-            realism: load_realism(args.realism.as_deref())?,
-            observer: args.observer.then_some(ObserverParams::DEFAULT),
+            realism,
+            observer: observer_for(&realism, args.observer),
         };
         Ok((setup, schedule))
     }
+}
+
+/// The observer a run on `realism` gets unless it is switched off (`wanted` false): hopperd's
+/// ([`ObserverParams::DEFAULT`], config/hopperd.toml's `[observer]`) on a realistic robot; none
+/// on the idealised one, whose readings are its state (the paper's figures stay exact).
+pub fn observer_for(realism: &Realism, wanted: bool) -> Option<ObserverParams> {
+    (wanted && !realism.is_ideal()).then_some(ObserverParams::DEFAULT)
 }
 
 /// The nominal robot of the realism profile `path` names ([`Profile::named`]; the robot as it is

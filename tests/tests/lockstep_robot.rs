@@ -11,14 +11,13 @@ use std::time::Duration;
 
 /// The stack with hopper-sim on config/realism/robot.toml (the drives' current loop, their PLL
 /// estimates of counted positions, the bus's latency and losses, the carriage's static friction,
-/// the compliant floor)
-/// against the in-process study on the same profile: the same robot and the same pipeline, so
-/// the first hops agree to a tenth of a millimetre. The AE over 30 hops does not agree within the
-/// 0.1 pp the realism issue asks for (measured 62.9 % against 58.5 %; docs/realism.md): on this
-/// robot FF+EFL feeds back a lagged velocity and amplifies each hop's small difference (f32
-/// frames, the plan's table) instead of damping it, so the runs drift apart after a few hops.
+/// the compliant floor) against the in-process study on the same profile, both with the state
+/// observer of hopperd.toml: the same robot and the same pipeline, so the hops agree to a tenth
+/// of a millimetre and the AE over 30 hops within the 0.1 pp the realism issue asks for. (Without
+/// the observer they did not: FF+EFL fed back the drives' lagged velocity and amplified each
+/// hop's small difference — f32 frames, the plan's table — 62.9 % against 58.5 %.)
 #[test]
-fn lockstep_on_the_robot_profile_starts_as_the_in_process_study() {
+fn lockstep_on_the_robot_profile_matches_the_in_process_study() {
     common::namespace("lockstep-robot");
     let bins = common::binaries();
     let kind = ControllerKind::FfEfl;
@@ -27,6 +26,8 @@ fn lockstep_on_the_robot_profile_starts_as_the_in_process_study() {
     spec.config = Some(common::tolerant_config("lockstep-robot", 5, 0.5));
     let profile = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/realism/robot.toml");
     spec.realism = Some(profile.into());
+    // hopperd's own observer setting (on), as the in-process study has it on this profile.
+    spec.observer = None;
     let (report, _) = common::run_stack(label, &spec, &bins, Duration::from_secs(240));
     let realism = plant_sim::realism::Profile::load(std::path::Path::new(profile))
         .unwrap()
@@ -35,18 +36,26 @@ fn lockstep_on_the_robot_profile_starts_as_the_in_process_study() {
     common::print_hops(&report, &reference);
     let (multi, single) = (report.ae_pct(common::HOPS), reference.ae_pct());
     eprintln!("{label}: AE multi-process {multi:.6} %, in-process {single:.6} %");
-    for (h, r) in report.hops.iter().zip(&reference.hops).take(3) {
+    // The first hops to a tenth of a millimetre; later ones within a millimetre (measured: 0.31
+    // mm at most, where a lost frame or f32 rounding moved a touchdown by a sample).
+    for (i, (h, r)) in report.hops.iter().zip(&reference.hops).enumerate() {
+        let (apex_m, ground_m) = if i < 3 { (1e-4, 1e-5) } else { (1e-3, 5e-4) };
         let (a, b) = (h.record.achieved_apex_m, r.achieved_apex_m);
         assert!(
-            (a - b).abs() < 1e-4,
+            (a - b).abs() < apex_m,
             "{label}: stance {}: {a} vs {b}",
             h.stance_id
         );
         assert!(
-            (h.record.ground_m - r.ground_m).abs() < 1e-5,
-            "the planner's ground estimate"
+            (h.record.ground_m - r.ground_m).abs() < ground_m,
+            "the planner's ground estimate, stance {}",
+            h.stance_id
         );
     }
-    // A robot the controller does poorly on, on both sides.
-    assert!(single > 10.0 && multi > 10.0, "{multi} % vs {single} %");
+    common::assert_ae_within(label, multi, single, 0.1);
+    let hopperd = common::clean_hopperd_stats(&report, label);
+    assert!(
+        hopperd["observer_residual_max_mm"].as_f64().unwrap() > 0.0,
+        "the observer ran"
+    );
 }

@@ -100,6 +100,11 @@ pub struct RunArgs {
     /// is the model itself, the paper's idealised robot]. Not on a real bus (the robot is real).
     #[arg(long, value_name = "FILE|robot|ideal")]
     pub realism: Option<PathBuf>,
+    /// hopperd without its state observer: the controller and the planner get the drives'
+    /// estimates as they come (an ablation; on the `ideal` robot it is off anyway, its readings
+    /// are its state).
+    #[arg(long)]
+    pub no_observer: bool,
     /// Give up when the hops are not made within this many seconds (default: 60 + 2 per hop).
     #[arg(long)]
     pub timeout_s: Option<f64>,
@@ -314,6 +319,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
         spec.arming = Arming::Off;
     }
     spec.realism = realism(args, on_robot)?;
+    spec.observer = observer(args, &spec);
     targets_m.truncate(args.hops as usize);
     Ok(RunPlan {
         spec,
@@ -359,6 +365,15 @@ fn robot_line(spec: &StackSpec, planar: bool) -> String {
         .and_then(|r| r.for_start(planar, spec.from_rest).1);
     let ground = notice.map_or(String::new(), |n| format!(" ({n})"));
     format!("simulated robot, realism profile {profile}{ground}")
+}
+
+/// hopperd's observer: off with `--no-observer` and on the idealised simulated robot (whose
+/// readings are its state, as the in-process study has it), else hopperd.toml's.
+fn observer(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
+    let ideal = spec.start_sim
+        && plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
+            .is_ok_and(|r| r.is_ideal());
+    (args.no_observer || ideal).then_some(false)
 }
 
 /// `--realism`, read and checked before anything starts (hopper-sim reads it again).

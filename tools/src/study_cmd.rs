@@ -60,9 +60,9 @@ pub struct MonteCarloArgs {
     /// config/realism/robot.toml) [default: robot].
     #[arg(long, value_name = "FILE|robot")]
     realism: Option<PathBuf>,
-    /// Run each robot with the model-based state observer (see `study apex --observer`).
+    /// Run each robot without the model-based state observer (see `study apex --no-observer`).
     #[arg(long)]
-    observer: bool,
+    no_observer: bool,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
@@ -147,10 +147,12 @@ pub struct ScheduleRunArgs {
     pub efl_jounce_ff: bool,
     #[command(flatten)]
     pub realism: RealismArg,
-    /// Put the model-based state observer between the readings and the controller (the
-    /// drives' PLL velocities are not used; in process only, hopperd has no observer yet).
+    /// Feed the controller the drives' estimates as they come, without the model-based state
+    /// observer that hopperd runs ([observer] of config/hopperd.toml) between the readings and
+    /// the controller (an ablation; on the `ideal` robot there is none: its readings are its
+    /// state).
     #[arg(long)]
-    pub observer: bool,
+    pub no_observer: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -260,7 +262,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             seed: a.schedule.seed,
             efl_jounce_ff: a.efl_jounce_ff,
             realism: a.realism.realism,
-            observer: a.observer,
+            observer: !a.no_observer,
             common: a.common.into(),
         }
     }
@@ -378,7 +380,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             seed: a.schedule.seed,
             efl_jounce_ff: false,
             realism: a.realism,
-            observer: a.observer,
+            observer: !a.no_observer,
             common: a.common.into(),
         },
     })
@@ -393,6 +395,18 @@ mod tests {
     fn grid_parses_both_counts() {
         assert_eq!(parse_grid("36x31"), Ok((36, 31)));
         assert_eq!(parse_grid("3X4"), Ok((3, 4)));
+    }
+
+    #[test]
+    fn the_studies_observe_with_hopperds_observer() {
+        let cfg =
+            stack_config::DaemonConfig::from_toml_str(stack_config::DEFAULT_HOPPERD_TOML, "t")
+                .unwrap();
+        assert!(cfg.observer.enabled);
+        assert_eq!(
+            cfg.observer.params(),
+            control::observer::ObserverParams::DEFAULT
+        );
     }
 
     #[test]

@@ -164,6 +164,7 @@ impl Accounting {
             "plan_latency_max_ms": c.plan_latency_max_s * 1e3,
             "plan_latency_mean_ms": mean_ms,
             "faults": c.faults,
+            "observer_residual_max_mm": c.observer_residual_max_m * 1e3,
             "can_rx_frames": bus.rx_frames,
             "can_tx_frames": self.tx_frames,
             "can_tx_errors": self.tx_errors,

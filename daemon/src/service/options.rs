@@ -22,6 +22,11 @@ pub struct Options {
     /// Controller law in stance: ff, efl or ffefl (default: controller.kind of the config).
     #[arg(long, value_name = "KIND")]
     pub controller: Option<String>,
+    /// The state observer between the drives' estimates and the controller: on or off
+    /// (default: observer.enabled of the config; off for the paper's idealised robot, whose
+    /// readings are its state).
+    #[arg(long, value_name = "on|off")]
+    pub observer: Option<String>,
     /// Lock-step with `hopper-sim --lockstep`: after each torque command wait for one fresh
     /// estimate of every node; time is cycle × period; the touchdown cycle waits for its plan.
     #[arg(long)]

@@ -30,6 +30,13 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
             .parse::<ControllerKind>()
             .map_err(|_| format!("--controller: must be ff, efl or ffefl, got {kind:?}"))?;
     }
+    if let Some(on) = &opts.observer {
+        cfg.observer.enabled = match on.as_str() {
+            "on" => true,
+            "off" => false,
+            _ => return Err(format!("--observer: must be on or off, got {on:?}")),
+        };
+    }
     let bus = match &opts.bus {
         Some(spec) => spec.parse().map_err(|e| format!("--bus: {e}"))?,
         None => cfg.bus_spec().map_err(|e| format!("bus.spec: {e}"))?,

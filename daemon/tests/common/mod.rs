@@ -60,7 +60,7 @@ fn frame(units: can_driver::units::AxisUnits, node: u8, x_m: f64, v: f64) -> Can
 
 impl Rig {
     /// The 1D robot (config/can.toml, config/hopper-c.toml), with `edit` applied to the default
-    /// hopperd config.
+    /// hopperd config with its observer off.
     pub fn new(edit: impl Fn(&mut DaemonConfig)) -> Self {
         let layout = CanLayout::embedded().unwrap();
         Self::build(layout, HopperConfig::HOPPER_C, edit)
@@ -74,6 +74,9 @@ impl Rig {
 
     fn build(layout: CanLayout, model: HopperConfig, edit: impl Fn(&mut DaemonConfig)) -> Self {
         let mut cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "test").unwrap();
+        // The scripted states jump from one cycle to the next, as no robot moves: the state
+        // observer would take them for divergence. Its own tests switch it on.
+        cfg.observer.enabled = false;
         edit(&mut cfg);
         let cycle = Cycle::new(&cfg, &model, &layout).unwrap();
         let zero = CanFrame::new(0, &[]).unwrap();

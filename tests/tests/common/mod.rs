@@ -98,7 +98,7 @@ pub fn in_process_on(
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism,
         detection: studies::closed_loop::detection(&realism),
-        observer: None,
+        observer: studies::closed_loop::observer_for(&realism, true),
     };
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
@@ -116,6 +116,8 @@ pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     // The paper's idealised robot, which the in-process reference runs on (hopper-sim's default
     // is the robot profile; a test that wants it says so).
     spec.realism = Some("ideal".into());
+    // ... whose readings are its state: no observer, as in the in-process study.
+    spec.observer = Some(false);
     spec.schedule = Some(study_schedule_file("study"));
     spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
     spec.start_apex_m = Some(study_schedule().0);

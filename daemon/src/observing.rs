@@ -1,0 +1,116 @@
+//! The state observer in hopperd's cycle (`control::observer`, hopperd.toml's `[observer]`):
+//! started at the first complete, finite estimate, updated once a cycle after the phase machine
+//! (in the phase it has just decided on, with the current sent in the last cycle, as
+//! `plant_sim::closed_loop` does), and its La, L, hip height and their rates put in place of the
+//! drives' estimates for the controller and the state sample (so the planner plans from them).
+//! The rod compression, which touchdown and lift-off are detected on, stays the reading.
+//!
+//! A reading the observer did not predict within `innovation_max_m`, or a non-finite state, is
+//! divergence: the cycle makes it an `ObserverDiverged` fault while the drives are enabled; the
+//! observer then starts again from the next reading, so what is published stays the robot's.
+
+use crate::estimator::Estimate;
+use control::efl::SmoothedModel;
+use control::observer::{Observer, ObserverParams, Reading};
+use stack_config::daemon::ObserverSection;
+
+/// The observer of a cycle and what it needs to (re)start.
+#[derive(Debug, Clone, Copy)]
+pub struct CycleObserver {
+    model: SmoothedModel,
+    params: ObserverParams,
+    period_s: f64,
+    innovation_max_m: f64,
+    /// `None` until the first complete estimate, and after a divergence or a reset.
+    observer: Option<Observer>,
+}
+
+impl CycleObserver {
+    /// The observer `section` configures on the believed `model`, sampled every `period_s`;
+    /// `None` if it is disabled. The parameters are checked here, once (an error names them).
+    pub fn new(
+        section: &ObserverSection,
+        model: SmoothedModel,
+        period_s: f64,
+    ) -> Result<Option<CycleObserver>, String> {
+        if !section.enabled {
+            return Ok(None);
+        }
+        let params = section.params();
+        let probe = Reading {
+            la_m: 0.0,
+            l_m: model.params().l0_m,
+            hip_y_m: 1.0,
+        };
+        Observer::new(model, params, period_s, &probe, false).map_err(|e| e.to_string())?;
+        Ok(Some(CycleObserver {
+            model,
+            params,
+            period_s,
+            innovation_max_m: section.innovation_max_m,
+            observer: None,
+        }))
+    }
+
+    /// Forget the state: the next [`CycleObserver::observe`] starts from its reading.
+    pub fn restart(&mut self) {
+        self.observer = None;
+    }
+
+    /// This cycle's estimate `x` as the observer sees it (`complete`: every node has reported;
+    /// `stance`: the phase is stance; `last_u_a`: the current sent in the last cycle), and the
+    /// residual if the observer diverged (it restarts at the next call). Before the observer
+    /// has started, `x` as it is.
+    pub fn observe(
+        &mut self,
+        x: &Estimate,
+        complete: bool,
+        stance: bool,
+        last_u_a: f64,
+    ) -> (Estimate, Option<f64>) {
+        let reading = Reading {
+            la_m: x.la_m,
+            l_m: x.l_m,
+            hip_y_m: x.y_m,
+        };
+        let Some(o) = self.observer.as_mut() else {
+            self.start(&reading, complete, stance);
+            return (*x, None);
+        };
+        let seen = o.update(&reading, last_u_a, stance);
+        if let Some(r) = o.diverged(self.innovation_max_m) {
+            self.observer = None;
+            return (*x, Some(r));
+        }
+        let observed = Estimate {
+            la_m: seen.leg.la_m,
+            l_m: seen.leg.l_m,
+            dla_m_per_s: seen.leg.dla_m_per_s,
+            dl_m_per_s: seen.leg.dl_m_per_s,
+            y_m: seen.hip_y_m,
+            dy_m_per_s: seen.hip_dy_m_per_s,
+            ..*x
+        };
+        (observed, None)
+    }
+
+    /// The last update's residual, m (0 when not running; NaN once diverged on a NaN).
+    pub fn residual_m(&self) -> f64 {
+        self.observer.map_or(0.0, |o| o.residual_m())
+    }
+
+    /// Whether the observer is running (the state sample's `OBSERVED` flag).
+    pub fn running(&self) -> bool {
+        self.observer.is_some()
+    }
+
+    fn start(&mut self, reading: &Reading, complete: bool, stance: bool) {
+        let finite = [reading.la_m, reading.l_m, reading.hip_y_m]
+            .iter()
+            .all(|v| v.is_finite());
+        if complete && finite {
+            self.observer =
+                Observer::new(self.model, self.params, self.period_s, reading, stance).ok();
+        }
+    }
+}

@@ -1,0 +1,130 @@
+//! The state observer in the cycle (`[observer]`): what the controller and the state sample get
+//! in place of the drives' lagging velocities, and its divergence as a latched fault.
+#![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
+
+mod common;
+
+use common::{Rig, Truth, with_command};
+use ipc_types::*;
+
+const G: f64 = 9.81;
+/// How late the scripted drives' velocity is (a PLL lags a constant acceleration a by 2a/ω:
+/// 2 ms at ODrive's default 1000 rad/s).
+const LAG_S: f64 = 0.002;
+
+/// Falling from rest at 0.8 m since t = 0, the drives reporting the rate of `LAG_S` ago.
+fn fall(t_s: f64) -> Truth {
+    Truth {
+        y_m: 0.8 - 0.5 * G * t_s * t_s,
+        dy_m_per_s: -G * (t_s - LAG_S).max(0.0),
+        ..Truth::default()
+    }
+}
+
+fn observed_rig(on: bool) -> Rig {
+    Rig::new(|c| c.observer.enabled = on)
+}
+
+/// Arms at rest, then lets go: `cycles` cycles of the fall; the last output.
+fn arm_and_drop(rig: &mut Rig, cycles: usize) -> CycleOutput {
+    let arm = CommandRequest::new(1, CommandKind::Arm, 0.0);
+    let mut out = rig.step_with(&fall(0.0), with_command(&arm));
+    assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
+    for k in 1..=cycles {
+        out = rig.step(&fall(k as f64 * rig.cfg.rt.period_s));
+    }
+    out
+}
+
+use daemon::cycle::CycleOutput;
+
+#[test]
+fn the_observed_fall_rate_replaces_the_drives_lagging_one() {
+    let dt = observed_rig(true).cfg.rt.period_s;
+    let n = 100;
+    let t = n as f64 * dt;
+    let truth = -G * t;
+    let mut seen = [0.0; 2];
+    for (i, on) in [false, true].into_iter().enumerate() {
+        let mut rig = observed_rig(on);
+        let out = arm_and_drop(&mut rig, n);
+        assert_eq!(out.state.validate(), Ok(Phase::Flight));
+        assert_eq!(
+            out.state.flags & state_flags::OBSERVED != 0,
+            on,
+            "the OBSERVED flag with the observer {on}"
+        );
+        seen[i] = out.state.dy_m_per_s;
+    }
+    // Off: the drives' rate, G·LAG_S slow; on: the fall's own.
+    assert!((seen[0] - (truth + G * LAG_S)).abs() < 1e-4, "{seen:?}");
+    assert!((seen[1] - truth).abs() < 2e-3, "{seen:?} vs {truth}");
+    assert!((seen[1] - truth).abs() < 0.2 * G * LAG_S);
+}
+
+#[test]
+fn a_reading_the_observer_cannot_have_is_a_latched_fault() {
+    let mut rig = observed_rig(true);
+    let dt = rig.cfg.rt.period_s;
+    let out = arm_and_drop(&mut rig, 50);
+    assert_eq!(out.state.validate(), Ok(Phase::Flight));
+    assert!(rig.cycle.counters().observer_residual_max_m < 1e-4);
+    // The hip reads 5 cm off the fall for one cycle (a slipped encoder, a bad offset).
+    let mut jump = fall(51.0 * dt);
+    jump.y_m += 0.05;
+    let out = rig.step(&jump);
+    let ev = out.event.unwrap();
+    assert_eq!(
+        ev.validate(),
+        Ok((EventKind::Fault, Some(FaultReason::ObserverDiverged)))
+    );
+    assert!((ev.value - 0.05).abs() < 5e-3, "the residual: {}", ev.value);
+    assert_eq!((out.u_a, out.drives_enabled), (0.0, false));
+    // Latched: the fall goes on, the phase stays Fault; the observer has started again.
+    for k in 52..60 {
+        let out = rig.step(&fall(k as f64 * dt));
+        assert_eq!(out.state.validate(), Ok(Phase::Fault));
+        assert!(out.event.is_none());
+        assert_eq!(
+            rig.cycle.latched_fault().unwrap().reason,
+            FaultReason::ObserverDiverged
+        );
+    }
+    let out = rig.step(&fall(60.0 * dt));
+    assert_ne!(out.state.flags & state_flags::OBSERVED, 0);
+}
+
+#[test]
+fn disarmed_a_divergence_only_restarts_the_observer() {
+    let mut rig = observed_rig(true);
+    let dt = rig.cfg.rt.period_s;
+    for k in 0..20 {
+        rig.step(&fall(k as f64 * dt));
+    }
+    let mut jump = fall(20.0 * dt);
+    jump.y_m += 0.05;
+    let out = rig.step(&jump);
+    assert!(out.event.is_none(), "{:?}", out.event);
+    assert_eq!(out.state.validate(), Ok(Phase::Idle));
+    assert_eq!(out.state.flags & state_flags::OBSERVED, 0, "restarting");
+    let out = rig.step(&fall(21.0 * dt));
+    assert_ne!(out.state.flags & state_flags::OBSERVED, 0);
+}
+
+#[test]
+fn the_planar_robot_refuses_the_observer_by_name() {
+    let layout =
+        can_driver::layout::CanLayout::from_toml_str(include_str!("../../config/can-2d.toml"), "c")
+            .unwrap();
+    let mut cfg = stack_config::DaemonConfig::from_toml_str(
+        include_str!("../../config/hopperd-2d.toml"),
+        "d",
+    )
+    .unwrap();
+    assert!(!cfg.observer.enabled, "hopperd-2d.toml has it off");
+    cfg.observer.enabled = true;
+    let e = daemon::cycle::Cycle::new(&cfg, &control::HopperConfig::HOPPER_2D, &layout)
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("observer.enabled = false"), "{e}");
+}
