@@ -1,5 +1,7 @@
 //! Benchmark of one control cycle's compute (frames in → `Cycle::step` → output), FF+EFL, over
-//! scripted hops. Prints the median and tail percentiles; not a test (COMMON.md: no timed tests).
+//! scripted hops, without and with the state observer (`[observer]`; its divergence bound out of
+//! reach, the scripted hops jump as no robot does), in the same run. Prints the median and tail
+//! percentiles; not a test (COMMON.md: no timed tests).
 //!
 //! `cargo run --release -p daemon --example cycle_bench [cycles]`
 
@@ -24,9 +26,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => 200_000,
     };
     let layout = CanLayout::embedded()?;
-    let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded hopperd.toml")?;
+    let mut cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded hopperd.toml")?;
+    cfg.observer.innovation_max_m = 1e3;
+    for on in [false, true] {
+        cfg.observer.enabled = on;
+        println!("observer {}:", if on { "on" } else { "off" });
+        bench(&cfg, &layout, cycles)?;
+    }
+    Ok(())
+}
+
+fn bench(
+    cfg: &DaemonConfig,
+    layout: &CanLayout,
+    cycles: u64,
+) -> Result<(), Box<dyn std::error::Error>> {
     let model = HopperConfig::HOPPER_C;
-    let mut cycle = Cycle::new(&cfg, &model, &layout)?;
+    let mut cycle = Cycle::new(cfg, &model, layout)?;
     let ctl = controller_for(cfg.controller.kind, &model, cfg.current_limits())?;
     let td = StanceState {
         la_m: 0.0,
@@ -47,6 +63,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         layout.body_encoder.node_id,
     ];
     let arm = CommandRequest::new(1, CommandKind::Arm, 0.0);
+    // The actuator's heartbeat every cycle, closed loop once enabled (hopperd arms on it).
+    let mut drives_on = false;
     let mut times_s = Vec::with_capacity(cycles as usize);
     let mut stance_s = Vec::with_capacity(cycles as usize);
     for k in 0..cycles {
@@ -90,11 +108,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             plan: with_plan.then_some(&*plan),
             ..CycleInputs::default()
         };
+        let heartbeat = Message::Heartbeat {
+            axis_error: 0,
+            axis_state: if drives_on { 8 } else { 1 },
+            procedure_result: 0,
+            trajectory_done: 0,
+        }
+        .encode(layout.actuator.node_id)?;
         let start = Instant::now();
         for f in frames.iter().flatten() {
             let _ = cycle.on_frame(f);
         }
+        let _ = cycle.on_frame(&heartbeat);
         let out = cycle.step(&inputs);
+        drives_on = out.drives_enabled;
         let dt_s = start.elapsed().as_secs_f64();
         times_s.push(dt_s);
         if out.state.phase == ipc_types::Phase::Stance.code() {
@@ -105,13 +132,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let c = cycle.counters();
     for (what, mut t) in [("all cycles", times_s), ("stance cycles", stance_s)] {
         if t.is_empty() {
-            println!("cycle compute, {what}: none");
+            println!("  cycle compute, {what}: none");
             continue;
         }
         t.sort_by(f64::total_cmp);
         let q = |p: f64| t[((t.len() - 1) as f64 * p) as usize] * 1e6;
         println!(
-            "cycle compute, {what} ({}): p50 {:.2} µs, p99 {:.2} µs, p99.9 {:.2} µs, max {:.2} µs",
+            "  cycle compute, {what} ({}): p50 {:.2} µs, p99 {:.2} µs, p99.9 {:.2} µs, max {:.2} µs",
             t.len(),
             q(0.5),
             q(0.99),
@@ -120,7 +147,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     println!(
-        "{} cycles, {} plans applied, {} fallbacks",
+        "  {} cycles, {} plans applied, {} fallbacks",
         c.cycles, c.plans_applied, c.plan_fallbacks
     );
     Ok(())
