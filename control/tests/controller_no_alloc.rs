@@ -17,7 +17,7 @@ fn planning_and_commanding_allocate_nothing() {
         .map(|&k| Controller::new(k, &cfg.model, cfg.limits, &cfg.efl, true).unwrap())
         .collect();
     let td = touchdown_from_apex(&cfg.model, 0.70, 0.0).unwrap();
-    let before = ALLOC.allocations();
+    let before = ALLOC.thread_allocations();
     let mut total = 0.0;
     for c in &controllers {
         for target in [0.60, 0.72, 2.0] {
@@ -28,7 +28,7 @@ fn planning_and_commanding_allocate_nothing() {
             }
         }
     }
-    let after = ALLOC.allocations();
+    let after = ALLOC.thread_allocations();
     assert!(total > 0.0);
     assert_eq!(after - before, 0, "allocations in plan/command");
 }

@@ -16,7 +16,8 @@ fn solve_allocates_nothing() {
     let touchdowns: Vec<_> = (0..6)
         .map(|i| touchdown_from_apex(&p, 0.55 + 0.05 * f64::from(i), 0.0).unwrap())
         .collect();
-    let before = ALLOC.allocations();
+    // This thread's own count: the test harness's other threads allocate as they please.
+    let before = ALLOC.thread_allocations();
     let mut solves = 0;
     let mut sum = 0.0;
     for td in &touchdowns {
@@ -30,7 +31,7 @@ fn solve_allocates_nothing() {
             solves += 2;
         }
     }
-    let after = ALLOC.allocations();
+    let after = ALLOC.thread_allocations();
     assert!(sum.is_finite());
     assert_eq!(
         after - before,

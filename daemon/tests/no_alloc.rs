@@ -81,9 +81,9 @@ fn thousands_of_cycles_allocate_nothing_after_warm_up() {
         }
     };
     run(&mut rig, 0, 800, &mut events); // warm-up: two hops
-    let before = ALLOC.allocations();
+    let before = ALLOC.thread_allocations();
     run(&mut rig, 800, 10_000, &mut events);
-    let after = ALLOC.allocations();
+    let after = ALLOC.thread_allocations();
     assert_eq!(
         after - before,
         0,

@@ -27,11 +27,11 @@ fn the_accounting_loop_allocates_nothing_after_warm_up() {
     for _ in 0..100 {
         cycle(&mut p, &mut hist, &mut total);
     }
-    let before = ALLOC.allocations();
+    let before = ALLOC.thread_allocations();
     for _ in 0..2_000 {
         cycle(&mut p, &mut hist, &mut total);
     }
-    let after = ALLOC.allocations();
+    let after = ALLOC.thread_allocations();
     assert_eq!(after - before, 0, "allocations in 2000 cycles");
     // The loop really ran: every cycle was recorded.
     assert_eq!(total.count(), 2_100);
