@@ -46,7 +46,11 @@ fn the_planar_cycle_allocates_nothing_after_warm_up() {
     for k in 600..6000 {
         nonzero_tau += usize::from(hop(&mut rig, k).tau_n_m != 0.0);
     }
-    assert_eq!(ALLOC.thread_allocations() - before, 0, "allocations after warm-up");
+    assert_eq!(
+        ALLOC.thread_allocations() - before,
+        0,
+        "allocations after warm-up"
+    );
     assert!(
         nonzero_tau > 1000,
         "{nonzero_tau} flight cycles with hip torque"

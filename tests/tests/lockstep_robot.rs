@@ -54,8 +54,8 @@ fn lockstep_on_the_robot_profile_matches_the_in_process_study() {
     }
     common::assert_ae_within(label, multi, single, 0.1);
     let hopperd = common::clean_hopperd_stats(&report, label);
-    assert!(
-        hopperd["observer_residual_max_mm"].as_f64().unwrap() > 0.0,
-        "the observer ran"
-    );
+    let residual_mm = hopperd["observer_residual_max_mm"].as_f64().unwrap();
+    eprintln!("{label}: the observer's largest residual {residual_mm:.3} mm");
+    // It ran, and stayed within half its divergence bound (measured: 2.2 mm of 10).
+    assert!(residual_mm > 0.0 && residual_mm < 5.0, "{residual_mm} mm");
 }

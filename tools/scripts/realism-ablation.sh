@@ -7,7 +7,8 @@
 #   tools/scripts/realism-ablation.sh [PROFILE] [HOPPER]
 #
 # PROFILE defaults to config/realism/robot.toml, HOPPER to target/release/hopper (build it with
-# `cargo build --release -p tools --bin hopper`).
+# `cargo build --release -p tools --bin hopper`). STUDY_ARGS adds arguments to every `study apex`
+# (e.g. STUDY_ARGS=--no-observer: the controllers on the drives' estimates as they come).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 profile=${1:-config/realism/robot.toml}
@@ -35,7 +36,8 @@ PY
 }
 
 cell() { # <profile> <controller>: "AE / SSE (fallbacks)"
-    "$hopper" study apex --controller "$2" --realism "$1" --json --out "$tmp/out" 2>/dev/null |
+    # shellcheck disable=SC2086 # STUDY_ARGS is a list of words
+    "$hopper" study apex --controller "$2" --realism "$1" ${STUDY_ARGS:-} --json --out "$tmp/out" 2>/dev/null |
         tail -n 1 | python3 -c "
 import json, sys
 d = json.loads(sys.stdin.read())
