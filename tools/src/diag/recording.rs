@@ -52,6 +52,18 @@ fn channel_spec(topic: &str) -> Option<(&'static str, Value)> {
     })
 }
 
+/// The schema of a topic's channel: its name (e.g. `hopper.StateSample`) and its JSON Schema
+/// text (encoding "jsonschema"), the same for a recording and for `hopper foxglove`'s live
+/// channels; `None` for a topic hopper has no channel for.
+pub fn channel_schema(topic: &str) -> Option<(&'static str, String)> {
+    let (title, example) = channel_spec(topic)?;
+    Some((title, json::schema_of(title, &example).to_string()))
+}
+
+/// The schema encoding and message encoding of every channel.
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+pub const MESSAGE_ENCODING: &str = "json";
+
 /// Writes a recording; [`RecordingWriter::finish`] writes the summary and index.
 pub struct RecordingWriter {
     w: mcap::Writer<BufWriter<File>>,
@@ -82,14 +94,13 @@ impl RecordingWriter {
             .map_err(|e| mcap_err(path, e))?;
         let mut channels = HashMap::new();
         for &topic in topics {
-            let (title, example) =
-                channel_spec(topic).ok_or_else(|| format!("no channel spec for {topic}"))?;
-            let schema = json::schema_of(title, &example).to_string();
+            let (title, schema) =
+                channel_schema(topic).ok_or_else(|| format!("no channel spec for {topic}"))?;
             let schema_id = w
-                .add_schema(title, "jsonschema", schema.as_bytes())
+                .add_schema(title, SCHEMA_ENCODING, schema.as_bytes())
                 .map_err(|e| mcap_err(path, e))?;
             let id = w
-                .add_channel(schema_id, topic, "json", &BTreeMap::new())
+                .add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())
                 .map_err(|e| mcap_err(path, e))?;
             channels.insert(topic.to_string(), id);
         }
@@ -107,6 +118,8 @@ impl RecordingWriter {
         })
     }
 
+    /// A message as a JSON value (the tests' way; the tools write pre-serialised bytes).
+    #[cfg(test)]
     pub fn write(
         &mut self,
         topic: &str,

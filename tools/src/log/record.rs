@@ -15,17 +15,12 @@
 
 use crate::cli_error::CliError;
 use crate::diag::daemon_config::ConfigTexts;
-use crate::diag::ipc::{self, Ipc};
-use crate::diag::json;
+use crate::diag::feed::{self, Item, Ports, Tally};
+use crate::diag::ipc;
 use crate::diag::recording::{
-    RecordingWriter, TOPIC_CAN, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS, ns_of_s,
+    RecordingWriter, TOPIC_CAN, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS,
 };
-use can_driver::CanBus;
-use can_driver::CanFrame;
 use clap::Args;
-use iceoryx2::port::subscriber::Subscriber;
-use ipc_types::services;
-use ipc_types::{Event, Plan, StateSample, Stats};
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -53,24 +48,6 @@ pub struct RecordArgs {
     /// hopperd's --controller, if it was given one (noted for `hopper replay`).
     #[arg(long, value_name = "ff|efl|ffefl")]
     controller: Option<String>,
-}
-
-/// The channel subscribers.
-struct Ports {
-    state: Subscriber<Ipc, ipc_types::StateSample, ()>,
-    events: Subscriber<Ipc, ipc_types::Event, ()>,
-    plan: Subscriber<Ipc, ipc_types::Plan, ()>,
-    stats: Subscriber<Ipc, ipc_types::Stats, ()>,
-    bus: Option<Box<dyn CanBus>>,
-}
-
-/// What was recorded and lost so far.
-#[derive(Debug, Default)]
-struct Tally {
-    last_cycle: Option<u64>,
-    state_gaps: u64,
-    state_lost: u64,
-    rejected: u64,
 }
 
 fn check(a: &RecordArgs) -> Result<(), CliError> {
@@ -130,18 +107,7 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
     };
     ipc::install_stop_handler().map_err(CliError::Runtime)?;
     let node = ipc::node().map_err(CliError::Runtime)?;
-    let rt = |e: ipc_types::services::ServiceError| CliError::Runtime(e.to_string());
-    let mut ports = Ports {
-        state: ipc::subscriber(&services::open_state(&node).map_err(rt)?, services::STATE)
-            .map_err(CliError::Runtime)?,
-        events: ipc::subscriber(&services::open_events(&node).map_err(rt)?, services::EVENTS)
-            .map_err(CliError::Runtime)?,
-        plan: ipc::subscriber(&services::open_plan(&node).map_err(rt)?, services::PLAN)
-            .map_err(CliError::Runtime)?,
-        stats: ipc::subscriber(&services::open_stats(&node).map_err(rt)?, services::STATS)
-            .map_err(CliError::Runtime)?,
-        bus,
-    };
+    let mut ports = Ports::attach(&node, bus).map_err(CliError::Runtime)?;
     let w = RecordingWriter::create(&a.out, &topics, meta).map_err(CliError::Runtime)?;
     // Said once every port is attached: from here on nothing published is missed.
     eprintln!(
@@ -194,15 +160,6 @@ fn silent_bus_warning(bus: &str, after: Duration) -> String {
     )
 }
 
-/// One received message, stamped with its receive time (ns since the Unix epoch).
-enum Item {
-    State(StateSample, u64),
-    Event(Event, u64),
-    Plan(Box<Plan>, u64),
-    Stats(Box<Stats>, u64),
-    Can(CanFrame, f64, u64),
-}
-
 /// Losses the receiving side saw, for the writer's progress line.
 #[derive(Debug, Default)]
 struct Losses {
@@ -226,7 +183,7 @@ fn receive_loop(
     loop {
         let stop = ipc::stop_requested() || limit.is_some_and(|l| start.elapsed() >= l);
         let mut batch = Vec::new();
-        drain(ports, &mut batch, tally).map_err(CliError::Runtime)?;
+        feed::drain(ports, &mut batch, tally).map_err(CliError::Runtime)?;
         losses.state.store(tally.state_lost, Ordering::Relaxed);
         if let Some(bus) = &ports.bus {
             let stats = bus.stats();
@@ -284,21 +241,8 @@ fn write_loop(
 }
 
 fn write_item(w: &mut RecordingWriter, item: &Item, buf: &mut Vec<u8>) -> Result<(), String> {
-    match item {
-        Item::State(p, t) => {
-            buf.clear();
-            json::write_state(buf, p)?;
-            w.write_bytes(TOPIC_STATE, *t, ns_of_s(p.t_s), buf)
-        }
-        Item::Event(p, t) => w.write(TOPIC_EVENTS, *t, ns_of_s(p.t_s), &json::event(p)),
-        Item::Plan(p, t) => w.write(TOPIC_PLAN, *t, 0, &json::plan(p)),
-        Item::Stats(p, t) => w.write(TOPIC_STATS, *t, ns_of_s(p.t_s), &json::stats(p)),
-        Item::Can(f, t_s, t) => {
-            buf.clear();
-            json::write_can_frame(buf, f, *t_s)?;
-            w.write_bytes(TOPIC_CAN, *t, ns_of_s(*t_s), buf)
-        }
-    }
+    let stamp = item.encode(buf)?;
+    w.write_bytes(stamp.topic, stamp.log_time_ns, stamp.publish_time_ns, buf)
 }
 
 fn progress(out: &std::path::Path, w: &RecordingWriter, losses: &Losses, t: Duration, tty: bool) {
@@ -322,56 +266,4 @@ fn progress(out: &std::path::Path, w: &RecordingWriter, losses: &Losses, t: Dura
         writeln!(err, "{line}")
     };
     let _ = err.flush();
-}
-
-fn rx_err(what: &str, e: impl std::fmt::Debug) -> String {
-    format!("receiving from {what}: {e:?}")
-}
-
-/// Takes everything waiting on every port into `out`; gaps and refusals go to `tally`.
-fn drain(ports: &mut Ports, out: &mut Vec<Item>, tally: &mut Tally) -> Result<(), String> {
-    let now = ipc::wall_ns;
-    while let Some(s) = ports.state.receive().map_err(|e| rx_err(TOPIC_STATE, e))? {
-        let p = s.payload();
-        if p.validate().is_err() {
-            tally.rejected += 1;
-            continue;
-        }
-        if let Some(last) = tally.last_cycle
-            && p.cycle > last + 1
-        {
-            tally.state_gaps += 1;
-            tally.state_lost += p.cycle - last - 1;
-        }
-        tally.last_cycle = Some(p.cycle);
-        out.push(Item::State(*p, now()));
-    }
-    while let Some(s) = ports
-        .events
-        .receive()
-        .map_err(|e| rx_err(TOPIC_EVENTS, e))?
-    {
-        match s.payload().validate() {
-            Ok(_) => out.push(Item::Event(*s.payload(), now())),
-            Err(_) => tally.rejected += 1,
-        }
-    }
-    while let Some(s) = ports.plan.receive().map_err(|e| rx_err(TOPIC_PLAN, e))? {
-        match s.payload().validate() {
-            Ok(_) => out.push(Item::Plan(Box::new(*s.payload()), now())),
-            Err(_) => tally.rejected += 1,
-        }
-    }
-    while let Some(s) = ports.stats.receive().map_err(|e| rx_err(TOPIC_STATS, e))? {
-        match s.payload().validate() {
-            Ok(()) => out.push(Item::Stats(Box::new(*s.payload()), now())),
-            Err(_) => tally.rejected += 1,
-        }
-    }
-    if let Some(bus) = ports.bus.as_mut() {
-        while let Some(ev) = bus.try_recv().map_err(|e| format!("the bus: {e}"))? {
-            out.push(Item::Can(*ev.frame(), ipc::monotonic_s(), now()));
-        }
-    }
-    Ok(())
 }
