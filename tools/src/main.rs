@@ -10,6 +10,7 @@ mod cmd_cmd;
 mod config_cmd;
 mod config_load;
 mod diag;
+mod foxglove_cmd;
 mod hw_cmd;
 mod log_cmd;
 mod model_cmd;
@@ -48,6 +49,8 @@ enum Command {
     Run(run_cmd::RunArgs),
     /// Live view of hopperd's state: phase, L, La, u, apexes, latency, faults.
     Tap(tap_cmd::TapArgs),
+    /// Serve hopperd's channels live to Foxglove over its WebSocket protocol.
+    Foxglove(foxglove_cmd::FoxgloveArgs),
     /// Record the stack's channels to MCAP; export or plot a recording.
     Log(log_cmd::LogArgs),
     /// Re-run the controller on a recording and check the currents are bit-identical.
@@ -73,6 +76,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Tap(args) => tap_cmd::run(args),
+        Command::Foxglove(args) => foxglove_cmd::run(args),
         Command::Log(args) => log_cmd::run(args),
         Command::Replay(args) => replay_cmd::run(args),
         Command::Cmd(args) => cmd_cmd::run(args),
