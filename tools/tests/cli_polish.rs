@@ -2,7 +2,7 @@
 //! stack answers (stdout stays JSON only); `run --no-schedule` holds hopperd's configured apex
 //! and conflicts with `--schedule`; lock-step summaries give null / "n/a" for the figures
 //! lock-step cannot have (in run_cli.rs); `run --from-rest` launches the standing robot into the
-//! schedule.
+//! schedule; `foxglove` refuses a port it cannot have with exit 2 and what to do.
 #![allow(clippy::unwrap_used)]
 
 mod support;
@@ -179,4 +179,40 @@ fn run_from_rest_pumps_up_into_the_schedule() {
     let v = last_json(&out);
     assert!(v["ae_pct"].as_f64().unwrap() < 1.0, "{v}");
     assert_eq!(v["plan_fallbacks"], 0, "{v}");
+}
+
+/// `hopper foxglove` with a port out of range, not a number, or taken: exit 2, naming the port,
+/// before it attaches to anything.
+#[test]
+fn foxglove_refuses_a_bad_port_with_exit_2() {
+    let prefix = format!("cli-polish-foxglove-{}", std::process::id());
+    let foxglove = |args: &[&str]| {
+        Command::new(HOPPER)
+            .arg("foxglove")
+            .args(args)
+            .env("HOPPER_IPC_PREFIX", &prefix)
+            .output()
+            .unwrap()
+    };
+    for (port, says) in [("70000", "70000"), ("http", "http"), ("-1", "-1")] {
+        let out = foxglove(&["--port", port]);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "--port {port}: {err}");
+        assert!(err.contains("--port") && err.contains(says), "{err}");
+    }
+    let out = foxglove(&["--host", "robot.local"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("--host"));
+    // Taken (on every interface, where hopper foxglove listens by default).
+    let taken = std::net::TcpListener::bind("0.0.0.0:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let out = foxglove(&["--port", &port, "--duration-s", "5"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("--port {port}: cannot listen on 0.0.0.0:{port}"))
+            && err.contains("choose another --port"),
+        "{err}"
+    );
+    assert!(!err.contains("serving"), "nothing served: {err}");
 }
