@@ -129,7 +129,12 @@ fn the_json_line_has_the_keys_and_plausible_values() {
         assert!(v.get(key).is_some_and(Value::is_number), "{key} in {line}");
     }
     // Lock-step has no wake-up or plan latency: null in the JSON, "n/a" in the summary.
-    for key in ["wakeup_p99_us", "wakeup_max_us", "plan_latency_max_ms"] {
+    for key in [
+        "wakeup_p50_us",
+        "wakeup_p99_us",
+        "wakeup_max_us",
+        "plan_latency_max_ms",
+    ] {
         assert!(v.get(key).is_some_and(Value::is_null), "{key} in {line}");
     }
     assert!(

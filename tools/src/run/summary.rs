@@ -31,6 +31,7 @@ pub fn figures(
         "ae_pct": report.ae_pct(n),
         "deadline_misses": d["deadline_misses"],
         "cycles": d["cycles"],
+        "wakeup_p50_us": d["wakeup_p50_us"],
         "wakeup_p99_us": d["wakeup_p99_us"],
         "wakeup_max_us": d["wakeup_max_us"],
         "plan_latency_max_ms": d["plan_latency_max_ms"],
@@ -49,7 +50,12 @@ pub fn figures(
 }
 
 /// The figures a lock-step run cannot have (see [`figures`]).
-const LOCKSTEP_HAS_NO: [&str; 3] = ["wakeup_p99_us", "wakeup_max_us", "plan_latency_max_ms"];
+const LOCKSTEP_HAS_NO: [&str; 4] = [
+    "wakeup_p50_us",
+    "wakeup_p99_us",
+    "wakeup_max_us",
+    "plan_latency_max_ms",
+];
 
 /// A figure for a person: the number, or "n/a" where there is none (null).
 pub fn show(v: &Value) -> String {
