@@ -5,7 +5,9 @@
 //! fontconfig: on Debian that needs `libfontconfig1-dev` (build) and a font such as `fonts-dejavu-core`.
 
 use plotters::coord::Shift;
+use plotters::element::{Drawable, PointCollection};
 use plotters::prelude::*;
+use plotters_backend::{BackendCoord, DrawingErrorKind};
 use std::path::Path;
 
 /// Default figure size: legible at a glance.
@@ -152,6 +154,28 @@ pub fn panels_png(
         return Err(PlotError("no panel to draw".into()));
     }
     let root = BitMapBackend::new(path, size_px).into_drawing_area();
+    draw_panels(&root, title, panels)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// [`panels_png`] into an RGB buffer, for the tests that look at the pixels.
+#[cfg(test)]
+fn panels_rgb(panels: &[Panel], size_px: (u32, u32)) -> Result<Vec<u8>, PlotError> {
+    let mut buf = vec![0u8; size_px.0 as usize * size_px.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, size_px).into_drawing_area();
+        draw_panels(&root, "", panels)?;
+        root.present().map_err(err)?;
+    }
+    Ok(buf)
+}
+
+fn draw_panels(
+    root: &DrawingArea<BitMapBackend, Shift>,
+    title: &str,
+    panels: &[Panel],
+) -> Result<(), PlotError> {
     root.fill(&WHITE).map_err(err)?;
     let body = if title.is_empty() {
         root.clone()
@@ -162,7 +186,6 @@ pub fn panels_png(
     for (area, panel) in areas.iter().zip(panels) {
         draw_panel(area, panel)?;
     }
-    root.present().map_err(err)?;
     Ok(())
 }
 
@@ -222,6 +245,100 @@ type Chart<'a, 'b> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
+/// A line through data points, stroked one straight piece at a time.
+///
+/// plotters strokes a wide polyline (`LineSeries`, `DashedLineSeries`) as one polygon with mitred
+/// joins, and at a near-reversal of a dense series (a chattering current: many samples per
+/// pixel) the inner mitre point lands far from the data: the polygon then reached across the
+/// panel and beyond it, and its self-overlaps left gaps (the "u commanded" dip that was not in
+/// the recording). A two-point path has no join, so each piece is drawn exactly where its data
+/// are; the pieces' ends overlap by the line's width, which hides the missing joins.
+struct Stroke {
+    points: Vec<(f64, f64)>,
+    style: ShapeStyle,
+    /// (on, off) lengths in pixels for a dashed line, along the whole line.
+    dash_px: Option<(f64, f64)>,
+}
+
+impl<'a> PointCollection<'a, (f64, f64)> for &'a Stroke {
+    type Point = &'a (f64, f64);
+    type IntoIter = &'a [(f64, f64)];
+    fn point_iter(self) -> Self::IntoIter {
+        &self.points
+    }
+}
+
+impl<DB: DrawingBackend> Drawable<DB> for Stroke {
+    fn draw<I: Iterator<Item = BackendCoord>>(
+        &self,
+        pos: I,
+        backend: &mut DB,
+        _: (u32, u32),
+    ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+        let mut dash = DashWalker::new(self.dash_px);
+        let mut last: Option<BackendCoord> = None;
+        for p in pos {
+            if let Some(a) = last.filter(|a| *a != p) {
+                for (from, to) in dash.pieces(a, p) {
+                    backend.draw_path([from, to], &self.style)?;
+                }
+            }
+            if last != Some(p) {
+                last = Some(p);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where a dash pattern is along a line: splits each straight piece into its drawn parts.
+struct DashWalker {
+    pattern: Option<(f64, f64)>,
+    /// Distance into the current period (on, then off), in pixels.
+    phase: f64,
+}
+
+impl DashWalker {
+    fn new(pattern: Option<(f64, f64)>) -> Self {
+        Self {
+            pattern,
+            phase: 0.0,
+        }
+    }
+
+    /// The drawn parts of the piece from `a` to `b` (all of it without a pattern).
+    fn pieces(&mut self, a: BackendCoord, b: BackendCoord) -> Vec<(BackendCoord, BackendCoord)> {
+        let Some((on, off)) = self.pattern else {
+            return vec![(a, b)];
+        };
+        let (dx, dy) = (f64::from(b.0 - a.0), f64::from(b.1 - a.1));
+        let len = dx.hypot(dy);
+        let at = |d: f64| {
+            let t = d / len;
+            (a.0 + (dx * t).round() as i32, a.1 + (dy * t).round() as i32)
+        };
+        let mut out = Vec::new();
+        let mut d = 0.0;
+        while d < len {
+            let (edge, drawn) = if self.phase < on {
+                (on, true)
+            } else {
+                (on + off, false)
+            };
+            let step = (edge - self.phase).min(len - d);
+            if drawn {
+                out.push((at(d), at(d + step)));
+            }
+            d += step;
+            self.phase += step;
+            if self.phase >= on + off {
+                self.phase = 0.0;
+            }
+        }
+        out
+    }
+}
+
 fn draw_series<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, s: &Series) -> Result<(), PlotError> {
     let color = s.color;
     let line = ShapeStyle::from(&color).stroke_width(2);
@@ -230,13 +347,18 @@ fn draw_series<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, s: &Series) -> Result<(), 
         .iter()
         .copied()
         .filter(|p| p.0.is_finite() && p.1.is_finite());
+    let stroke = |dash_px| Stroke {
+        points: pts.clone().collect(),
+        style: line,
+        dash_px,
+    };
     let ann = match s.style {
-        Style::Line => chart.draw_series(LineSeries::new(pts, line)),
-        Style::Dashed => chart.draw_series(DashedLineSeries::new(pts, 10, 6, line)),
+        Style::Line => chart.draw_series(std::iter::once(stroke(None))),
+        Style::Dashed => chart.draw_series(std::iter::once(stroke(Some((10.0, 6.0))))),
         Style::Cross => chart.draw_series(pts.map(|p| Cross::new(p, 6, color.stroke_width(2)))),
         Style::LineDot => {
             chart
-                .draw_series(LineSeries::new(pts.clone(), line))
+                .draw_series(std::iter::once(stroke(None)))
                 .map_err(err)?;
             chart.draw_series(pts.map(|p| Circle::new(p, 3, color.filled())))
         }
@@ -561,6 +683,91 @@ mod tests {
     fn is_png(path: &Path) -> bool {
         let bytes = std::fs::read(path).unwrap();
         bytes.len() > 5_000 && bytes.starts_with(&[0x89, b'P', b'N', b'G'])
+    }
+
+    /// Rows of the `(w, h)` RGB image `buf` holding pixels of exactly `c`: (first, last, count).
+    fn rows_of(buf: &[u8], (w, h): (u32, u32), c: RGBColor) -> Vec<(usize, usize)> {
+        let mut rows = Vec::new();
+        for y in 0..h as usize {
+            let row = &buf[y * w as usize * 3..(y + 1) * w as usize * 3];
+            let n = row
+                .chunks(3)
+                .filter(|p| (p[0], p[1], p[2]) == (c.0, c.1, c.2))
+                .count();
+            if n > 0 {
+                rows.push((y, n));
+            }
+        }
+        rows
+    }
+
+    /// The row where most pixels have colour `c` (a horizontal reference line).
+    fn line_row(buf: &[u8], size: (u32, u32), c: RGBColor) -> usize {
+        rows_of(buf, size, c)
+            .into_iter()
+            .max_by_key(|&(_, n)| n)
+            .unwrap()
+            .0
+    }
+
+    #[test]
+    fn a_dash_pattern_runs_on_across_pieces() {
+        let mut w = DashWalker::new(Some((10.0, 6.0)));
+        assert_eq!(
+            w.pieces((0, 0), (40, 0)),
+            [((0, 0), (10, 0)), ((16, 0), (26, 0)), ((32, 0), (40, 0))]
+        );
+        // The next piece goes on with the dash begun at 32: 2 px more, then a gap.
+        assert_eq!(
+            w.pieces((40, 0), (40, 20)),
+            [((40, 0), (40, 2)), ((40, 8), (40, 18))]
+        );
+        assert_eq!(
+            DashWalker::new(None).pieces((1, 2), (3, 4)),
+            [((1, 2), (3, 4))]
+        );
+    }
+
+    /// A long recording's current: 20 000 samples on a 1400 px wide figure, jumping between 5
+    /// and 15 from one sample to the next (a saturating, chattering current), between two
+    /// reference lines at 4 and 16. Nothing of the series may be drawn beyond them (plotters
+    /// joins a wide polyline's segments with mitres; at a near-reversal the inner mitre point
+    /// lies far from the data, which drew a "u commanded" dip that was not in the recording).
+    #[test]
+    fn a_chattering_series_is_drawn_within_its_values() {
+        let mut state = 1u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pts: Vec<(f64, f64)> = (0..20_000)
+            .map(|i| (f64::from(i) * 1e-3, 5.0 + 10.0 * next()))
+            .collect();
+        let flat = |y: f64| vec![(0.0, y), (20.0, y)];
+        let panel = Panel::new(
+            "current",
+            "t (s)",
+            "u (A)",
+            vec![
+                Series::new("u", pts, Style::Line, BLUE),
+                Series::new("", flat(4.0), Style::Line, GREEN),
+                Series::new("", flat(16.0), Style::Line, GREY),
+            ],
+        );
+        let size = (1400, 400);
+        let buf = panels_rgb(&[panel], size).unwrap();
+        let (below, above) = (line_row(&buf, size, GREEN), line_row(&buf, size, GREY));
+        assert!(above + 50 < below, "the reference lines: {above} {below}");
+        let outside: Vec<(usize, usize)> = rows_of(&buf, size, BLUE)
+            .into_iter()
+            .filter(|&(y, _)| y > below + 1 || y + 1 < above)
+            .collect();
+        assert!(
+            outside.is_empty(),
+            "series pixels beyond its values (rows {above}..{below}): {outside:?}"
+        );
     }
 
     #[test]
