@@ -8,7 +8,9 @@
 #   tools/scripts/foxglove-rt.sh [PAIRS (3)] [HOPS (15)] [PORT (8765)]
 #
 # The alone and watched runs alternate, so a stall of this shared VM hits either kind. Needs
-# root for SCHED_FIFO (hopperd says which rights it lacks otherwise).
+# root for SCHED_FIFO (hopperd says which rights it lacks otherwise). FOXGLOVE_CPUS=0 runs the
+# server and the client on CPU 0 only (taskset), away from hopperd's core 1, as on the robot
+# where the RT core is isolated (isolcpus) and nothing else runs there.
 set -euo pipefail
 
 PAIRS="${1:-3}"
@@ -22,6 +24,8 @@ TARGET="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 OUT="$(mktemp -d)"
 trap 'rm -rf "$OUT"' EXIT
 SERVER=""
+PIN=()
+if [[ -n ${FOXGLOVE_CPUS:-} ]]; then PIN=(taskset -c "$FOXGLOVE_CPUS"); fi
 
 # fail WHAT FILE...: says what failed with the files' tails, stops a server this run started.
 fail() {
@@ -40,9 +44,9 @@ one_run() {
     local tag="$1" watched="$2" states="-" client=""
     export HOPPER_IPC_PREFIX="foxglovert-$$-$tag"
     if [[ $watched == 1 ]]; then
-        "$TARGET/hopper" foxglove --host 127.0.0.1 --port "$PORT" 2>"$OUT/$tag.server" &
+        "${PIN[@]}" "$TARGET/hopper" foxglove --host 127.0.0.1 --port "$PORT" 2>"$OUT/$tag.server" &
         SERVER=$!
-        "$TARGET/examples/foxglove_watch" "$PORT" >"$OUT/$tag.client" 2>"$OUT/$tag.client.err" &
+        "${PIN[@]}" "$TARGET/examples/foxglove_watch" "$PORT" >"$OUT/$tag.client" 2>"$OUT/$tag.client.err" &
         client=$!
         # Connected and subscribed before the stack starts.
         for _ in $(seq 100); do
@@ -75,4 +79,4 @@ for ((i = 1; i <= PAIRS; i++)); do
         misses[$kind]=$((misses[$kind] + m))
     done
 done
-echo "deadline misses over $PAIRS runs of $HOPS hops each: alone ${misses[alone]}, watched by Foxglove ${misses[watched]}"
+echo "deadline misses over $PAIRS runs of $HOPS hops each: alone ${misses[alone]}, watched by Foxglove ${misses[watched]}${FOXGLOVE_CPUS:+ (server and client on CPUs $FOXGLOVE_CPUS)}"

@@ -196,7 +196,7 @@ fn serve(
         }
         let now = server.client_count();
         if now != clients {
-            eprintln!("hopper foxglove: {now} client(s) connected");
+            eprintln!("hopper foxglove: {}", clients_text(now));
             clients = now;
         }
         if batch.is_empty() {
@@ -204,6 +204,15 @@ fn serve(
         }
     }
     Ok(())
+}
+
+/// How many clients are connected, in words.
+fn clients_text(n: usize) -> String {
+    match n {
+        0 => "no client connected".to_string(),
+        1 => "1 client connected".to_string(),
+        n => format!("{n} clients connected"),
+    }
 }
 
 /// One message to its channel, encoded only when a client subscribes to it.
@@ -361,6 +370,13 @@ mod tests {
             ("hopper/state", vec!["l_m"])
         );
         assert_eq!(split_path("hopper/events"), ("hopper/events", vec![]));
+    }
+
+    #[test]
+    fn client_counts_read_as_words() {
+        assert_eq!(clients_text(0), "no client connected");
+        assert_eq!(clients_text(1), "1 client connected");
+        assert_eq!(clients_text(3), "3 clients connected");
     }
 
     #[test]
