@@ -255,7 +255,7 @@ impl CanLayout {
 }
 
 /// `section.node_id` fits the CAN id and is not the broadcast address.
-fn node_id_rule(section: &str, id: u8) -> Result<(), Broken> {
+pub(crate) fn node_id_rule(section: &str, id: u8) -> Result<(), Broken> {
     let key = format!("{section}.node_id");
     require(&key, id < NODE_ID_LIMIT, || {
         format!("must be < {NODE_ID_LIMIT} (6 bits of the CAN id), got {id}")
@@ -266,7 +266,7 @@ fn node_id_rule(section: &str, id: u8) -> Result<(), Broken> {
 }
 
 /// `section.sign` is 1 or -1.
-fn sign_rule(section: &str, sign: i8) -> Result<(), Broken> {
+pub(crate) fn sign_rule(section: &str, sign: i8) -> Result<(), Broken> {
     require(&format!("{section}.sign"), sign == 1 || sign == -1, || {
         format!("must be 1 or -1, got {sign}")
     })

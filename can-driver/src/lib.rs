@@ -5,9 +5,13 @@
 //! - [`cansimple`]: ODrive's CANSimple messages, unit conversion and the node map.
 //! - [`candump`]: can-utils' candump log format, both ways.
 //! - [`link_kind`]: what kind of interface a SocketCAN name is (`vcan`, `can`, …), asked of the
-//!   kernel; [`link_settings`]: its bitrate, restart-ms and controller state.
+//!   kernel; [`link_settings`]: its bitrate, restart-ms and controller state; [`bus_kind`]:
+//!   whether a bus is a real one (drives on it) or a simulated one.
+//! - [`calibration`]: the robot's encoder offsets and signs as `hopper calibrate` measured them.
 
 pub mod bus;
+pub mod bus_kind;
+pub mod calibration;
 pub mod candump;
 pub mod cansimple;
 pub mod frame;

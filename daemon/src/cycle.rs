@@ -152,6 +152,8 @@ pub struct Cycle {
     watch: DriveWatch,
     /// Why `Arm` would be refused now (the answer's fault), computed each step.
     not_ready: Option<Fault>,
+    /// A real bus and no calibration file: `Arm` is refused (NotCalibrated) whatever else holds.
+    needs_calibration: bool,
     /// Stances in a row on the fallback, and how many stop the robot.
     fallbacks_in_a_row: u32,
     max_fallback_hops: u32,
@@ -237,6 +239,7 @@ impl Cycle {
             }),
             watch,
             not_ready: None,
+            needs_calibration: false,
             fallbacks_in_a_row: 0,
             max_fallback_hops: cfg.controller.max_fallback_hops,
             controller,
@@ -309,6 +312,11 @@ impl Cycle {
         self.phase.set_launch_from_rest(on);
     }
 
+    /// Refuse `Arm` (NotReady, reason NotCalibrated): hopperd on a real bus without a calibration.
+    pub fn set_needs_calibration(&mut self, on: bool) {
+        self.needs_calibration = on;
+    }
+
     pub fn set_apex_schedule(&mut self, apex_m: &[f64]) {
         self.schedule = apex_m.to_vec();
         if let Some(&first) = apex_m.first() {
@@ -377,7 +385,15 @@ impl Cycle {
             node: NodeCode::None,
             value: -1.0,
         });
-        self.not_ready = input_fault.or(not_heard).or_else(|| self.watch.not_ready());
+        let uncalibrated = self.needs_calibration.then_some(Fault {
+            reason: FaultReason::NotCalibrated,
+            node: NodeCode::None,
+            value: 0.0,
+        });
+        self.not_ready = uncalibrated
+            .or(input_fault)
+            .or(not_heard)
+            .or_else(|| self.watch.not_ready());
         let (command, mut response) = self.decode_command(inp.command);
         let enabled_before = self.drives_enabled();
         let new_bus_off = self.watch.take_new_bus_off();

@@ -98,6 +98,9 @@ code_enum!(
         /// A node's estimates were implausible (NaN, out of range, too fast) too many times in a
         /// row (value: the last one, 0 for a NaN).
         ImplausibleEstimate = 17,
+        /// `Arm` on a real bus without a calibration file (`hopper calibrate` takes one); only
+        /// an answer's reason, never a latched fault.
+        NotCalibrated = 18,
     }
 );
 
@@ -126,6 +129,9 @@ impl FaultReason {
                 "too many hops in a row without a plan (is hopper-planner running?)"
             }
             FaultReason::ImplausibleEstimate => "a node's estimates were implausible",
+            FaultReason::NotCalibrated => {
+                "no calibration file: hopperd arms a real bus only calibrated (hopper calibrate)"
+            }
         }
     }
 }

@@ -13,75 +13,7 @@
 //! [`decide`] is the rule, with the kernel's answer passed in so that it is tested without
 //! one; [`Stack::start`](crate::Stack::start) applies it to every stack it starts.
 
-use std::io;
-
-/// What the kernel says the bus is.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum BusKind {
-    /// `shm:<name>`: processes on this machine.
-    SharedMemory,
-    /// A `vcan` interface.
-    Virtual,
-    /// Any other SocketCAN interface; `why` says what the kernel answered.
-    Real { why: String },
-}
-
-impl BusKind {
-    pub fn is_real(&self) -> bool {
-        matches!(self, BusKind::Real { .. })
-    }
-}
-
-/// Why a bus could not be classified (the interface does not exist, or the name is bad).
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum BusKindError {
-    #[error("--bus {spec}: {reason}")]
-    BadSpec { spec: String, reason: String },
-    #[error("--bus {iface}: there is no such network interface (`ip link show` lists them)")]
-    NoInterface { iface: String },
-}
-
-/// The kind of bus `spec` names, from `query` (the kernel's link kind of an interface).
-/// A query that fails for another reason than a missing interface makes the bus real: when the
-/// kernel cannot say, the bus is treated as the one with drives on it.
-pub fn bus_kind(
-    spec: &str,
-    query: &dyn Fn(&str) -> io::Result<Option<String>>,
-) -> Result<BusKind, BusKindError> {
-    let parsed = spec
-        .parse::<can_driver::BusSpec>()
-        .map_err(|e| BusKindError::BadSpec {
-            spec: spec.to_string(),
-            reason: e.to_string(),
-        })?;
-    let iface = match parsed {
-        can_driver::BusSpec::Shm(_) => return Ok(BusKind::SharedMemory),
-        can_driver::BusSpec::SocketCan(iface) => iface,
-    };
-    match query(&iface) {
-        Ok(Some(k)) if k == "vcan" => Ok(BusKind::Virtual),
-        Ok(Some(k)) => Ok(BusKind::Real {
-            why: format!("the kernel reports {iface} as a {k:?} interface, not vcan"),
-        }),
-        Ok(None) => Ok(BusKind::Real {
-            why: format!("the kernel reports no link kind for {iface}"),
-        }),
-        Err(e) if e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(ENODEV) => {
-            Err(BusKindError::NoInterface { iface })
-        }
-        Err(e) => Ok(BusKind::Real {
-            why: format!("the kernel could not be asked what {iface} is ({e})"),
-        }),
-    }
-}
-
-/// Linux's ENODEV (asm-generic/errno-base.h), the errno rtnetlink gives for a vanished index.
-const ENODEV: i32 = 19;
-
-/// The kind of bus `spec` names, asked of this machine's kernel.
-pub fn kernel_bus_kind(spec: &str) -> Result<BusKind, BusKindError> {
-    bus_kind(spec, &can_driver::link_kind::link_kind)
-}
+pub use can_driver::bus_kind::{BusKind, BusKindError, bus_kind, kernel_bus_kind};
 
 /// How hopperd is to be armed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -169,6 +101,7 @@ pub fn decide(
 #[allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 mod tests {
     use super::*;
+    use std::io;
 
     /// A kernel that knows vcan0 (vcan), can0 and can1 (can), vxcan0, eth0 (no kind), and
     /// fails to answer for `weird0`.

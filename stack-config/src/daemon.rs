@@ -51,6 +51,10 @@ pub struct BusSection {
 pub struct FilesSection {
     pub model_config: PathBuf,
     pub can_config: PathBuf,
+    /// The robot's calibration (`hopper calibrate` writes it): the encoder offsets and signs that
+    /// replace the CAN layout's. Optional; hopperd arms a real bus only with one.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -188,10 +192,14 @@ impl DaemonConfig {
         if let Err(e) = self.bus.spec.parse::<BusSpec>() {
             return Err(broken("bus.spec", e.to_string()));
         }
+        let calibration = self.files.calibration.as_ref();
         for (key, p) in [
             ("files.model_config", &self.files.model_config),
             ("files.can_config", &self.files.can_config),
-        ] {
+        ]
+        .into_iter()
+        .chain(calibration.map(|p| ("files.calibration", p)))
+        {
             require(key, !p.as_os_str().is_empty(), || {
                 "must name a file, got an empty path".to_string()
             })?;

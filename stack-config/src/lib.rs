@@ -8,11 +8,16 @@
 //! `config/can.toml`. [`Sources`] are the three texts read but not parsed (what a recording
 //! keeps); [`Sources::parse`] checks each with its own parser, whose errors name file:line, the
 //! dotted key and the rule.
+//!
+//! A hopperd.toml may also name `files.calibration`, the robot's calibration (`hopper calibrate`
+//! writes it): its offsets and signs replace the CAN layout's, so every process that reads the
+//! stack config sees the robot's positions the same way.
 
 pub mod daemon;
 
 pub use daemon::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
+use can_driver::calibration::Calibration;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
 use std::path::{Path, PathBuf};
@@ -47,6 +52,8 @@ pub struct Sources {
     pub daemon: Source,
     pub model: Source,
     pub can: Source,
+    /// The calibration `files.calibration` names (None: none named, or not read).
+    pub calibration: Option<Source>,
     /// Where they were read from; None for the embedded ones.
     pub paths: Option<Paths>,
 }
@@ -57,6 +64,7 @@ pub struct Paths {
     pub daemon: PathBuf,
     pub model: PathBuf,
     pub can: PathBuf,
+    pub calibration: Option<PathBuf>,
 }
 
 /// A parsed and validated stack config.
@@ -65,7 +73,10 @@ pub struct StackConfig {
     pub daemon: DaemonConfig,
     /// The believed model; planar when the model config is (`model.planar` is `Some`).
     pub model: HopperConfig,
+    /// The CAN layout, with the calibration's offsets and signs when there is one.
     pub can: CanLayout,
+    /// The robot's calibration, already applied to `can`.
+    pub calibration: Option<Calibration>,
     /// Where it was read from; None for the embedded configs.
     pub paths: Option<Paths>,
 }
@@ -92,6 +103,15 @@ pub fn load(path: Option<&Path>) -> Result<StackConfig, LoadError> {
     }
 }
 
+/// As [`load`] without reading `files.calibration` (the layout's own offsets and signs): what
+/// `hopper calibrate` starts from, when the calibration file does not exist yet.
+pub fn load_uncalibrated(path: Option<&Path>) -> Result<StackConfig, LoadError> {
+    match path {
+        Some(p) => Sources::read_with(p, false)?.parse(),
+        None => Sources::embedded().parse(),
+    }
+}
+
 impl Sources {
     /// The embedded configs.
     pub fn embedded() -> Self {
@@ -99,12 +119,18 @@ impl Sources {
             daemon: Source::embedded(EMBEDDED_DAEMON, DEFAULT_HOPPERD_TOML),
             model: Source::embedded(EMBEDDED_MODEL, DEFAULT_MODEL_TOML),
             can: Source::embedded(EMBEDDED_CAN, can_driver::layout::DEFAULT_CAN_TOML),
+            calibration: None,
             paths: None,
         }
     }
 
-    /// `path` (a hopperd.toml) and the two files its `files` section names, relative to it.
+    /// `path` (a hopperd.toml) and the files its `files` section names, relative to it.
     pub fn read(path: &Path) -> Result<Self, LoadError> {
+        Self::read_with(path, true)
+    }
+
+    /// As [`Sources::read`]; the calibration file is read only with `calibration`.
+    fn read_with(path: &Path, calibration: bool) -> Result<Self, LoadError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| {
             LoadError::Daemon(format!("{name}: cannot read the daemon config: {e}"))
@@ -115,6 +141,7 @@ impl Sources {
             daemon: path.to_path_buf(),
             model: d.resolve(path, &d.files.model_config),
             can: d.resolve(path, &d.files.can_config),
+            calibration: d.files.calibration.as_ref().map(|c| d.resolve(path, c)),
         };
         let file = |key: &str, p: &Path| -> Result<Source, LoadError> {
             let text = std::fs::read_to_string(p).map_err(|e| {
@@ -128,9 +155,17 @@ impl Sources {
                 text,
             })
         };
+        let calibration = match &paths.calibration {
+            Some(p) if calibration => Some(
+                file("calibration", p)
+                    .map_err(|e| LoadError::File(format!("{e} (`hopper calibrate` takes one)")))?,
+            ),
+            _ => None,
+        };
         Ok(Self {
             model: file("model_config", &paths.model)?,
             can: file("can_config", &paths.can)?,
+            calibration,
             daemon: Source { name, text },
             paths: Some(paths),
         })
@@ -143,7 +178,14 @@ impl Sources {
             .map_err(|e| LoadError::Daemon(e.to_string()))?;
         let model = control::config::parse_config(&self.model.text, &self.model.name)
             .map_err(|e| err(&e))?;
-        let can = CanLayout::from_toml_str(&self.can.text, &self.can.name).map_err(|e| err(&e))?;
+        let raw = CanLayout::from_toml_str(&self.can.text, &self.can.name).map_err(|e| err(&e))?;
+        let (can, calibration) = match &self.calibration {
+            None => (raw, None),
+            Some(src) => {
+                let c = Calibration::from_toml_str(&src.text, &src.name).map_err(|e| err(&e))?;
+                (c.apply(&raw, &src.name).map_err(|e| err(&e))?, Some(c))
+            }
+        };
         daemon
             .check_with_layout(&self.daemon.text, &self.daemon.name, &can)
             .map_err(|e| LoadError::Daemon(e.to_string()))?;
@@ -152,6 +194,7 @@ impl Sources {
             daemon,
             model,
             can,
+            calibration,
             paths: self.paths.clone(),
         })
     }
@@ -238,4 +281,56 @@ mod tests {
         );
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    #[test]
+    fn a_named_calibration_replaces_the_layouts_offsets_and_signs() {
+        let dir = std::env::temp_dir().join(format!("stack-config-cal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let d = dir.join("hopperd.toml");
+        let named = DEFAULT_HOPPERD_TOML.replace(
+            "can_config = \"can.toml\"",
+            "can_config = \"can.toml\"\ncalibration = \"cal.toml\"",
+        );
+        assert_ne!(named, DEFAULT_HOPPERD_TOML);
+        std::fs::write(&d, named).unwrap();
+        std::fs::write(dir.join("hopper-c.toml"), DEFAULT_MODEL_TOML).unwrap();
+        std::fs::write(dir.join("can.toml"), can_driver::layout::DEFAULT_CAN_TOML).unwrap();
+        // Named but not there: the error names the key and what takes one.
+        let e = load(Some(&d)).unwrap_err();
+        assert!(matches!(e, LoadError::File(_)), "{e}");
+        assert!(
+            e.to_string().contains("files.calibration")
+                && e.to_string().contains("hopper calibrate"),
+            "{e}"
+        );
+        let raw = load_uncalibrated(Some(&d)).unwrap();
+        assert!(raw.calibration.is_none());
+        let mut cal =
+            can_driver::calibration::Calibration::from_toml_str(CALIBRATION_SAMPLE, "sample")
+                .unwrap();
+        cal.actuator.offset_m = -0.25;
+        cal.leg_encoder.sign = -1;
+        std::fs::write(dir.join("cal.toml"), cal.to_toml()).unwrap();
+        let s = load(Some(&d)).unwrap();
+        assert_eq!(s.calibration.as_ref(), Some(&cal));
+        assert_eq!(
+            (s.can.actuator.offset_m, s.can.leg_encoder.sign),
+            (-0.25, -1)
+        );
+        assert_eq!(s.can.actuator.node_id, raw.can.actuator.node_id);
+        // Another robot's node ids are refused, naming the file.
+        cal.body_encoder.node_id = 9;
+        std::fs::write(dir.join("cal.toml"), cal.to_toml()).unwrap();
+        let e = load(Some(&d)).unwrap_err();
+        assert!(
+            e.to_string().contains("cal.toml") && e.to_string().contains("body_encoder"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    const CALIBRATION_SAMPLE: &str = "[taken]\ndate_utc = \"2026-12-20T18:40:53Z\"\nbus = \"can0\"\n\
+        current_a = 2.5\nground_m = 0.0\n[actuator]\nnode_id = 1\noffset_m = 0.0\nsign = 1\n\
+        [leg_encoder]\nnode_id = 2\noffset_m = 0.0\nsign = 1\n\
+        [body_encoder]\nnode_id = 3\noffset_m = 1.0\nsign = -1\n";
 }

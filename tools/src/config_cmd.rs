@@ -35,6 +35,8 @@ pub enum Kind {
     Realism,
     /// `apex_m = [...]`: config/study-apex.toml.
     Schedule,
+    /// `[taken]`: a calibration file (`hopper calibrate`).
+    Calibration,
 }
 
 impl Kind {
@@ -45,6 +47,7 @@ impl Kind {
             Kind::CanLayout => "a CAN layout",
             Kind::Realism => "a realism profile",
             Kind::Schedule => "an apex schedule",
+            Kind::Calibration => "a calibration",
         }
     }
 }
@@ -58,6 +61,8 @@ pub fn kind_of(text: &str, origin: &str) -> Result<Kind, CliError> {
     let kind = [
         (has("rt"), Kind::Daemon),
         (has("model"), Kind::Model),
+        // Before the CAN layout: a calibration has an [actuator] too.
+        (has("taken"), Kind::Calibration),
         (has("actuator"), Kind::CanLayout),
         (has("drive") || has("sensing"), Kind::Realism),
         (has("apex_m"), Kind::Schedule),
@@ -68,7 +73,8 @@ pub fn kind_of(text: &str, origin: &str) -> Result<Kind, CliError> {
         let keys: Vec<&str> = table.keys().map(String::as_str).collect();
         CliError::Input(format!(
             "{origin}: not a hopper config: a hopperd config has [rt], a model [model], a CAN \
-             layout [actuator], a realism profile [drive]/[sensing], a schedule apex_m; this file \
+             layout [actuator], a realism profile [drive]/[sensing], a schedule apex_m, a \
+             calibration [taken]; this file \
              has [{}]",
             keys.join(", ")
         ))
@@ -106,6 +112,10 @@ fn check(path: &Path, kind: Kind, text: &str) -> Result<String, CliError> {
         Kind::Realism => {
             plant_sim::realism::Profile::load(path).map_err(|e| input(&e))?;
             Ok(String::new())
+        }
+        Kind::Calibration => {
+            let c = can_driver::calibration::Calibration::load(path).map_err(|e| input(&e))?;
+            Ok(format!(" (taken {} on {})", c.taken.date_utc, c.taken.bus))
         }
         Kind::Schedule => {
             // Checked against the embedded Hopper C (every apex must clear L0 + terrain).
@@ -188,6 +198,16 @@ mod tests {
         let e = check(&can, kind_of(&text, "can.toml").unwrap(), &text).unwrap_err();
         assert_eq!(e.exit_code(), 2);
         assert!(e.to_string().contains("watchdog_s"), "{e}");
+        // A calibration is told from the CAN layout by its [taken] and checked by its loader.
+        let cal = dir.join("calibration.toml");
+        let text = "[taken]\ndate_utc = \"2026-12-20T18:40:53Z\"\nbus = \"can0\"\ncurrent_a = 2.5\n\
+                    ground_m = 0.0\n[actuator]\nnode_id = 1\noffset_m = 0.0\nsign = 3\n\
+                    [leg_encoder]\nnode_id = 2\noffset_m = 0.0\nsign = 1\n\
+                    [body_encoder]\nnode_id = 3\noffset_m = 1.0\nsign = -1\n";
+        std::fs::write(&cal, text).unwrap();
+        assert_eq!(kind_of(text, "c").unwrap(), Kind::Calibration);
+        let e = check(&cal, Kind::Calibration, text).unwrap_err();
+        assert!(e.to_string().contains("actuator.sign"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -4,6 +4,7 @@
 //! exit codes: 0 success, 1 a failure at run time, 2 bad input (arguments, config files).
 
 mod bench_cmd;
+mod calibrate_cmd;
 mod can_cmd;
 mod cli_error;
 mod cmd_cmd;
@@ -56,6 +57,9 @@ enum Command {
     Cmd(cmd_cmd::CmdArgs),
     /// The drives on the bus: `hw check` lists each configured node, PASS or FAIL, before arming.
     Hw(hw_cmd::HwArgs),
+    /// Find the encoders' zeros and directions (robot at rest on its foot) and write the
+    /// calibration file hopperd loads; moves the robot at a low, bounded current.
+    Calibrate(calibrate_cmd::CalibrateArgs),
     /// Config files: `config check FILE` names its kind and checks it.
     Config(config_cmd::ConfigArgs),
     /// Print the shell completion script for SHELL (bash, zsh, fish, elvish, powershell).
@@ -77,6 +81,7 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay_cmd::run(args),
         Command::Cmd(args) => cmd_cmd::run(args),
         Command::Hw(args) => hw_cmd::run(args),
+        Command::Calibrate(args) => calibrate_cmd::run(args),
         Command::Config(args) => config_cmd::run(args),
         Command::Completions(args) => shell_cmd::completions(&args, Cli::command()),
         Command::Man(args) => shell_cmd::man(&args, Cli::command()),

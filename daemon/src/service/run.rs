@@ -138,6 +138,16 @@ fn run(opts: &Options) -> Result<(), Failure> {
         cycle.set_apex_schedule(&s.schedule);
     }
     cycle.set_launch_from_rest(opts.launch_from_rest);
+    cycle.set_needs_calibration(s.needs_calibration);
+    match &s.calibration {
+        Some(c) => eprintln!("hopperd: {}", setup::calibration_note(c, &s.bus)),
+        None if s.needs_calibration => eprintln!(
+            "hopperd: no calibration file (files.calibration): {} is a real bus, arming is \
+             refused until `hopper calibrate` has taken one",
+            s.bus
+        ),
+        None => {}
+    }
     let drives = Drives::new(&s.layout, s.model.planar.is_some())
         .map_err(|e| Failure::Input(e.to_string()))?;
     let prefix = services::env_prefix();

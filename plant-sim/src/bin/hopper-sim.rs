@@ -22,6 +22,7 @@ use clap::Parser;
 use control::HopperConfig;
 use plant_sim::Terrain;
 use plant_sim::emulator::clock::Deadlines;
+use plant_sim::emulator::mounting::{self, MountedNode, OffsetError};
 use plant_sim::emulator::{Emulator, EmulatorConfig, EmulatorStats, Injection, Outbox};
 use plant_sim::realism::{Profile, RealRobot};
 use proc_rt::args::HelperArgs;
@@ -89,6 +90,15 @@ struct Args {
     /// bus-restart, error-frames (plant-sim/src/emulator/inject.rs says what each does).
     #[arg(long, value_name = "KIND@SECONDS")]
     inject: Vec<Injection>,
+    /// Emulate a robot whose ROLE (actuator, leg_encoder, body_encoder) encoder reads zero
+    /// METRES (model units) away from the CAN layout's offset_m: `ROLE=METRES`, repeatable.
+    /// What `hopper calibrate` finds; hopperd and the tools read the layout as written.
+    #[arg(long, value_name = "ROLE=METRES")]
+    offset_error_m: Vec<OffsetError>,
+    /// Emulate a robot whose ROLE counts the other way from the CAN layout's sign (for the
+    /// actuator its motor turns the other way too), repeatable.
+    #[arg(long, value_name = "ROLE")]
+    flip_sign: Vec<MountedNode>,
     // `--stats-json` (the final counters) and `--rt-priority` (real time: the loop under
     // SCHED_FIFO, as hopperd's).
     #[command(flatten)]
@@ -145,8 +155,20 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
         .unwrap_or(model.sim.terrain_amplitude_m);
     let terrain = Terrain::new(seed, amplitude_m)
         .map_err(|e| Failure::Input(format!("--terrain-amplitude-m: {e}")))?;
+    let is_mounted = !(args.offset_error_m.is_empty() && args.flip_sign.is_empty());
+    if is_mounted {
+        eprintln!(
+            "hopper-sim: the robot's encoders are mounted otherwise than the CAN layout says: \
+             offset errors {:?}, flipped {:?}",
+            args.offset_error_m
+                .iter()
+                .map(|o| format!("{}={} m", o.node, o.error_m))
+                .collect::<Vec<_>>(),
+            args.flip_sign.iter().map(|n| n.name()).collect::<Vec<_>>()
+        );
+    }
     let cfg = EmulatorConfig {
-        layout: layout.clone(),
+        layout: mounting::mounted(&layout, &args.offset_error_m, &args.flip_sign),
         params: model.model,
         limits: model.limits,
     };
