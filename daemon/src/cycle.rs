@@ -39,6 +39,7 @@
 //! before that cycle's state sample is made (the planner reads it there); the last is held.
 
 use crate::estimator::{Estimate, Estimator, EstimatorError, Plausibility};
+use crate::landing::Brake;
 use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
 use crate::safety::{Safety, SafetyLimits};
 use crate::supervision::{DriveWatch, WatchLimits};
@@ -154,6 +155,8 @@ pub struct Cycle {
     not_ready: Option<Fault>,
     /// A real bus and no calibration file: `Arm` is refused (NotCalibrated) whatever else holds.
     needs_calibration: bool,
+    /// The current law of a landing after `Stop` (crate::landing).
+    brake: Brake,
     /// Stances in a row on the fallback, and how many stop the robot.
     fallbacks_in_a_row: u32,
     max_fallback_hops: u32,
@@ -225,10 +228,7 @@ impl Cycle {
             period_s: cfg.rt.period_s,
             plan_deadline_s: cfg.controller.plan_deadline_s,
             estimator,
-            phase: PhaseMachine::new(Thresholds {
-                touchdown_compression_m: cfg.phase.touchdown_compression_m,
-                liftoff_compression_m: cfg.phase.liftoff_compression_m,
-            }),
+            phase: phase_machine(cfg),
             safety: Safety::new(SafetyLimits {
                 stale_encoder_cycles: s.stale_encoder_cycles,
                 la_min_m: s.la_min_m,
@@ -240,6 +240,7 @@ impl Cycle {
             watch,
             not_ready: None,
             needs_calibration: false,
+            brake: Brake::new(model.model.gamma_n_per_a, limits.u_max_a),
             fallbacks_in_a_row: 0,
             max_fallback_hops: cfg.controller.max_fallback_hops,
             controller,
@@ -479,12 +480,13 @@ impl Cycle {
     fn command(&mut self, x: &Estimate, event: &mut Option<PhaseEvent>) -> Command {
         let mut current = self.current(x);
         let fallback_limit = (self.fallbacks_in_a_row >= self.max_fallback_hops
-            && self.phase.phase() == Phase::Stance)
-            .then(|| Fault {
-                reason: FaultReason::FallbackLimit,
-                node: NodeCode::None,
-                value: f64::from(self.fallbacks_in_a_row),
-            });
+            && self.phase.phase() == Phase::Stance
+            && !self.phase.landing())
+        .then(|| Fault {
+            reason: FaultReason::FallbackLimit,
+            node: NodeCode::None,
+            value: f64::from(self.fallbacks_in_a_row),
+        });
         if let Some(f) = self
             .safety
             .check_current(current.u_a)
@@ -653,6 +655,10 @@ impl Cycle {
     }
 
     fn current(&mut self, x: &Estimate) -> CurrentCommand {
+        let hopping = matches!(self.phase.phase(), Phase::Flight | Phase::Stance);
+        if hopping && self.phase.landing() {
+            return self.brake.command(x.dla_m_per_s);
+        }
         match self.phase.phase() {
             Phase::Idle | Phase::Fault => return CurrentCommand::default(),
             Phase::Armed | Phase::Flight => return self.controller.flight_command(),
@@ -758,6 +764,7 @@ impl Cycle {
             PhaseEvent::Touchdown => Event::new(EventKind::Touchdown, c, t_s, id, 0.0),
             PhaseEvent::LiftOff => Event::new(EventKind::LiftOff, c, t_s, id, 0.0),
             PhaseEvent::Apex { y_m } => Event::new(EventKind::Apex, c, t_s, id, y_m),
+            PhaseEvent::Landing => Event::new(EventKind::Landing, c, t_s, id, 0.0),
             PhaseEvent::Fault(f) => {
                 let value = if f.value.is_finite() { f.value } else { 0.0 };
                 let mut ev = Event::new(EventKind::Fault, c, t_s, id, value);
@@ -767,6 +774,23 @@ impl Cycle {
             }
         }
     }
+}
+
+/// The phase machine of `cfg`: its thresholds, and the landing `Stop` begins (none for a
+/// `safety.landing_timeout_s` of 0).
+fn phase_machine(cfg: &DaemonConfig) -> PhaseMachine {
+    let mut m = PhaseMachine::new(Thresholds {
+        touchdown_compression_m: cfg.phase.touchdown_compression_m,
+        liftoff_compression_m: cfg.phase.liftoff_compression_m,
+    });
+    let timeout_s = cfg.landing_timeout_s();
+    let limit = if timeout_s > 0.0 {
+        cfg.cycles(timeout_s)
+    } else {
+        0
+    };
+    m.set_landing(limit, cfg.rt.period_s);
+    m
 }
 
 fn finite_or_zero(v: f64) -> f64 {

@@ -9,6 +9,7 @@
 
 pub mod cycle;
 pub mod estimator;
+pub mod landing;
 pub mod phase;
 pub mod safety;
 pub mod service;

@@ -12,6 +12,11 @@
 //!   `Touchdown`. The apex of a flight (dy crosses from > 0 to ≤ 0) is reported once as `Apex`.
 //! - stance → flight when the compression falls below the lift-off threshold: `LiftOff`.
 //!   The two thresholds differ (hysteresis), so noise at one threshold cannot chatter.
+//! - flight/stance: `Stop` begins a controlled landing when one is configured
+//!   ([`PhaseMachine::set_landing`], [`crate::landing`]): `Landing`, the phases go on as the robot
+//!   hops down; standing in stance and still for [`LAUNCH_AFTER_REST_CYCLES`] it enters fault
+//!   `Stopped` (value: the landing's seconds), after the timeout fault `LandingTimeout`. A second
+//!   `Stop`, a fault, `Disarm` end it at once.
 //! - armed/flight/stance → idle on `Disarm`.
 //! - any phase but idle → fault on a fault (reported once, the first reason is kept) and any
 //!   phase → fault on `Stop` or a latched fault ([`PhaseMachine::latch`]: a bus-off); fault →
@@ -49,6 +54,8 @@ pub enum PhaseEvent {
         y_m: f64,
     },
     Fault(Fault),
+    /// `Stop` began a controlled landing.
+    Landing,
 }
 
 /// One cycle's inputs.
@@ -98,6 +105,11 @@ pub struct PhaseMachine {
     launch_from_rest: bool,
     /// Cycles armed and still so far.
     rest_cycles: u32,
+    /// The longest landing in cycles (0: `Stop` stops at once) and the cycle period.
+    landing_limit_cycles: u32,
+    period_s: f64,
+    /// A landing under way: its cycles so far.
+    landing: Option<u32>,
 }
 
 impl PhaseMachine {
@@ -111,7 +123,22 @@ impl PhaseMachine {
             apex_reported: false,
             launch_from_rest: false,
             rest_cycles: 0,
+            landing_limit_cycles: 0,
+            period_s: 0.0,
+            landing: None,
         }
+    }
+
+    /// `Stop` in flight or stance lands the robot for at most `limit_cycles` cycles of
+    /// `period_s` (module docs); 0 (the default): `Stop` stops at once.
+    pub fn set_landing(&mut self, limit_cycles: u32, period_s: f64) {
+        self.landing_limit_cycles = limit_cycles;
+        self.period_s = period_s;
+    }
+
+    /// Whether a landing is under way.
+    pub fn landing(&self) -> bool {
+        self.landing.is_some()
     }
 
     /// With `on`, armed at rest on the foot begins a launch stance (module docs); off by
@@ -145,6 +172,12 @@ impl PhaseMachine {
         if event.is_none() && self.phase == before {
             event = self.sense(x);
         }
+        // One event a cycle: a landing's end waits for a cycle without another.
+        if event.is_none() {
+            event = self.land(x);
+        } else if let Some(n) = self.landing.as_mut() {
+            *n = n.saturating_add(1);
+        }
         PhaseOutputs {
             phase: self.phase,
             stance_id: self.stance_id,
@@ -156,6 +189,7 @@ impl PhaseMachine {
     fn enter_fault(&mut self, f: Fault) -> PhaseEvent {
         self.phase = Phase::Fault;
         self.fault = Some(f);
+        self.landing = None;
         PhaseEvent::Fault(f)
     }
 
@@ -176,6 +210,14 @@ impl PhaseMachine {
         let status = match (c, self.phase) {
             (CommandKind::SetApex, _) => return None,
             (CommandKind::Stop, Phase::Fault) => Accepted,
+            (CommandKind::Stop, Phase::Flight | Phase::Stance)
+                if self.landing.is_none() && self.landing_limit_cycles > 0 =>
+            {
+                self.landing = Some(0);
+                self.rest_cycles = 0;
+                *event = Some(PhaseEvent::Landing);
+                Accepted
+            }
             (CommandKind::Stop, _) => {
                 let stop = Fault {
                     reason: FaultReason::Stopped,
@@ -194,6 +236,7 @@ impl PhaseMachine {
             (CommandKind::Disarm, Phase::Idle) => Accepted,
             (CommandKind::Disarm, Phase::Armed | Phase::Flight | Phase::Stance) => {
                 self.phase = Phase::Idle;
+                self.landing = None;
                 Accepted
             }
             (CommandKind::Reset, Phase::Fault) => {
@@ -243,6 +286,30 @@ impl PhaseMachine {
         self.phase = Phase::Stance;
         self.stance_id += 1;
         Some(PhaseEvent::Touchdown)
+    }
+
+    /// A landing's progress: at rest in stance long enough, `Stopped`; past its limit,
+    /// `LandingTimeout`. The event (which may wait a cycle for another event to go out).
+    fn land(&mut self, x: &PhaseInputs) -> Option<PhaseEvent> {
+        let cycles = self.landing.as_mut()?;
+        *cycles = cycles.saturating_add(1);
+        let n = *cycles;
+        let still = self.phase == Phase::Stance && x.dy_m_per_s.abs() < REST_SPEED_M_PER_S;
+        self.rest_cycles = if still { self.rest_cycles + 1 } else { 0 };
+        let (reason, value) = if self.rest_cycles >= LAUNCH_AFTER_REST_CYCLES {
+            (FaultReason::Stopped, f64::from(n) * self.period_s)
+        } else if n >= self.landing_limit_cycles {
+            let limit_s = f64::from(self.landing_limit_cycles) * self.period_s;
+            (FaultReason::LandingTimeout, limit_s)
+        } else {
+            return None;
+        };
+        self.rest_cycles = 0;
+        Some(self.enter_fault(Fault {
+            reason,
+            node: NodeCode::None,
+            value,
+        }))
     }
 
     fn start_flight(&mut self) {
@@ -297,6 +364,87 @@ mod tests {
     }
 
     /// Armed and in flight.
+    /// Stance (compression 0.01 m) with the hip at `dy_m_per_s`.
+    fn standing(dy_m_per_s: f64) -> PhaseInputs {
+        PhaseInputs {
+            dy_m_per_s,
+            ..input(0.01)
+        }
+    }
+
+    #[test]
+    fn stop_mid_hop_lands_then_stops_once_at_rest_on_the_foot() {
+        let mut m = flying();
+        m.set_landing(1000, 0.001);
+        m.step(&input(0.01));
+        assert_eq!(m.phase(), Phase::Stance);
+        let out = m.step(&PhaseInputs {
+            command: Some(CommandKind::Stop),
+            ..standing(-0.5)
+        });
+        assert_eq!(out.event, Some(PhaseEvent::Landing));
+        assert_eq!(out.phase, Phase::Stance, "the hop goes on, landing");
+        assert!(m.landing());
+        // Lift-off and touchdown as it hops down: not at rest in flight.
+        assert_eq!(m.step(&input(0.0)).event, Some(PhaseEvent::LiftOff));
+        for _ in 0..300 {
+            assert_eq!(m.step(&input(0.0)).phase, Phase::Flight);
+        }
+        assert_eq!(m.step(&standing(-0.3)).event, Some(PhaseEvent::Touchdown));
+        // Standing, still: stopped after LAUNCH_AFTER_REST_CYCLES, its value the seconds.
+        let mut last = None;
+        for _ in 0..LAUNCH_AFTER_REST_CYCLES {
+            last = m.step(&standing(0.001)).event;
+        }
+        let Some(PhaseEvent::Fault(f)) = last else {
+            panic!("{last:?}")
+        };
+        assert_eq!(f.reason, FaultReason::Stopped);
+        assert!((f.value - 0.503).abs() < 1e-9, "{}", f.value);
+        assert_eq!(m.phase(), Phase::Fault);
+        assert!(!m.landing());
+    }
+
+    #[test]
+    fn a_landing_is_bounded_and_a_fault_a_second_stop_or_no_landing_stop_at_once() {
+        let stop = PhaseInputs {
+            command: Some(CommandKind::Stop),
+            ..input(0.0)
+        };
+        // Hanging in flight forever: the timeout stops it.
+        let mut m = flying();
+        m.set_landing(50, 0.001);
+        m.step(&stop);
+        let events: Vec<_> = (0..50).filter_map(|_| m.step(&input(0.0)).event).collect();
+        let [PhaseEvent::Fault(f)] = events[..] else {
+            panic!("{events:?}")
+        };
+        assert_eq!(f.reason, FaultReason::LandingTimeout);
+        assert!((f.value - 0.05).abs() < 1e-12);
+        // A fault while landing: at once.
+        let mut m = flying();
+        m.set_landing(1000, 0.001);
+        m.step(&stop);
+        let out = m.step(&PhaseInputs {
+            fault: Some(fault(FaultReason::AxisError)),
+            ..input(0.0)
+        });
+        assert_eq!(out.phase, Phase::Fault);
+        assert!(!m.landing());
+        // A second stop: at once.
+        let mut m = flying();
+        m.set_landing(1000, 0.001);
+        m.step(&stop);
+        let Some(PhaseEvent::Fault(f)) = m.step(&stop).event else {
+            panic!()
+        };
+        assert_eq!(f.reason, FaultReason::Stopped);
+        // No landing configured: at once, as before.
+        let mut m = flying();
+        let out = m.step(&stop);
+        assert_eq!(out.phase, Phase::Fault);
+    }
+
     fn flying() -> PhaseMachine {
         let mut m = PhaseMachine::new(T);
         assert_eq!(

@@ -302,7 +302,20 @@ fn stop_latches_and_commands_are_answered() {
         out.response.unwrap().status,
         CommandStatus::Malformed.code()
     );
+    // Stop in flight begins a landing: the drives stay armed on the brake's current.
     let stop = command(CommandKind::Stop, 0.0);
+    let out = rig.step_with(&in_flight(-1.0), with_command(&stop));
+    assert_eq!(
+        out.response.unwrap().validate().unwrap(),
+        (CommandStatus::Accepted, Phase::Flight, None)
+    );
+    assert_eq!(
+        out.event.unwrap().validate(),
+        Ok((EventKind::Landing, None))
+    );
+    assert!(out.drives_enabled);
+    assert!((0.0..=daemon::landing::BRAKE_CURRENT_MAX_A).contains(&out.u_a));
+    // A second stop stops at once.
     let out = rig.step_with(&in_flight(-1.0), with_command(&stop));
     assert_eq!(
         out.response.unwrap().validate().unwrap(),
@@ -312,6 +325,15 @@ fn stop_latches_and_commands_are_answered() {
             Some(FaultReason::Stopped)
         )
     );
+    expect_fault(&mut rig, out, FaultReason::Stopped, NodeCode::None);
+}
+
+#[test]
+fn without_a_landing_stop_stops_at_once() {
+    let mut rig = Rig::new(|c| c.safety.landing_timeout_s = Some(0.0));
+    flying(&mut rig);
+    let stop = command(CommandKind::Stop, 0.0);
+    let out = rig.step_with(&in_flight(-1.0), with_command(&stop));
     expect_fault(&mut rig, out, FaultReason::Stopped, NodeCode::None);
 }
 

@@ -48,17 +48,18 @@ fn thousands_of_cycles_allocate_nothing_after_warm_up() {
     let stop = CommandRequest::new(3, CommandKind::Stop, 0.0);
     let reset = CommandRequest::new(4, CommandKind::Reset, 0.0);
     rig.step_with(&in_flight(0.0), with_command(&arm));
-    let mut events = [0u32; 5];
-    let run = |rig: &mut Rig, from: usize, to: usize, events: &mut [u32; 5]| {
+    let mut events = [0u32; 6];
+    let run = |rig: &mut Rig, from: usize, to: usize, events: &mut [u32; 6]| {
         for k in from..to {
             let id = rig.cycle.counters().cycles;
             let stance_id = (k / 400 + 1) as u64;
             let plan = (k % 400 == 106).then(|| &*plans[(stance_id as usize - 1) % plans.len()]);
+            // The first stop begins a landing (the brake's current), the second stops at once.
             let command = match k {
+                9000 | 9500 => Some(&stop),
                 _ if k % 1000 == 500 => Some(&apex),
-                6000 => Some(&stop),
-                6001 => Some(&reset),
-                6002 => Some(&arm),
+                9501 => Some(&reset),
+                9502 => Some(&arm),
                 _ => None,
             };
             let x = truth_at(k, &plans[0]);
@@ -86,12 +87,12 @@ fn thousands_of_cycles_allocate_nothing_after_warm_up() {
         "allocations in 9200 cycles after warm-up"
     );
     // It really hopped: every kind of event occurred, and plans were applied.
-    let [_, td, lo, ap, fault] = events;
+    let [_, td, lo, ap, fault, landing] = events;
     assert!(
         td >= 20 && lo >= 20 && ap >= 20,
         "touchdowns {td}, lift-offs {lo}, apexes {ap}"
     );
-    assert_eq!(fault, 1, "the stop");
+    assert_eq!((landing, fault), (1, 1), "the landing, then the stop");
     assert!(
         rig.cycle.counters().plans_applied >= 20,
         "{:?}",

@@ -56,6 +56,9 @@ code_enum!(
         LiftOff = 2,
         Apex = 3,
         Fault = 4,
+        /// `Stop` began a controlled landing (value 0); it ends in a Fault
+        /// event, `Stopped` once at rest (value: its duration, s) or `LandingTimeout`.
+        Landing = 5,
     }
 );
 
@@ -101,6 +104,9 @@ code_enum!(
         /// `Arm` on a real bus without a calibration file (`hopper calibrate` takes one); only
         /// an answer's reason, never a latched fault.
         NotCalibrated = 18,
+        /// A landing after `Stop` did not come to rest within safety.landing_timeout_s: stopped
+        /// at once (value: the timeout, s).
+        LandingTimeout = 19,
     }
 );
 
@@ -129,6 +135,9 @@ impl FaultReason {
                 "too many hops in a row without a plan (is hopper-planner running?)"
             }
             FaultReason::ImplausibleEstimate => "a node's estimates were implausible",
+            FaultReason::LandingTimeout => {
+                "the landing after stop did not come to rest in time: stopped at once"
+            }
             FaultReason::NotCalibrated => {
                 "no calibration file: hopperd arms a real bus only calibrated (hopper calibrate)"
             }

@@ -63,6 +63,8 @@ pub struct HopBook {
     hops: Vec<Hop>,
     faults: Vec<FaultNote>,
     last_apex_stance: Option<u64>,
+    /// A landing after `Stop` began: its apexes are no hops of the schedule.
+    landing: bool,
 }
 
 /// Stances older than this many behind the newest are forgotten (bounded memory).
@@ -78,6 +80,7 @@ impl HopBook {
             hops: Vec::new(),
             faults: Vec::new(),
             last_apex_stance: None,
+            landing: false,
         }
     }
 
@@ -137,7 +140,8 @@ impl HopBook {
     /// An event: an Apex after a stance we saw closes a hop; faults are noted.
     pub fn on_event(&mut self, e: &Event) {
         match e.validate() {
-            Ok((EventKind::Apex, _)) => self.on_apex(e),
+            Ok((EventKind::Apex, _)) if !self.landing => self.on_apex(e),
+            Ok((EventKind::Landing, _)) => self.landing = true,
             Ok((EventKind::Fault, Some(reason))) => self.faults.push(FaultNote {
                 reason,
                 cycle: e.cycle,
@@ -302,6 +306,17 @@ mod tests {
         f.reason = FaultReason::LaOutOfLimits.code();
         b.on_event(&f);
         assert_eq!(b.faults()[0].reason, FaultReason::LaOutOfLimits);
+    }
+
+    #[test]
+    fn apexes_of_a_landing_after_stop_are_no_hops() {
+        let mut b = HopBook::new(L0);
+        b.on_state(&stance(10, 2, 3.0, 0.65));
+        b.on_event(&apex(2, 0.64));
+        b.on_event(&Event::new(EventKind::Landing, 20, 0.02, 3, 0.0));
+        b.on_state(&stance(30, 3, 1.0, 0.65));
+        b.on_event(&apex(3, 0.6));
+        assert_eq!(b.hops().len(), 1);
     }
 
     #[test]

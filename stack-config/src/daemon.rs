@@ -17,6 +17,11 @@ pub const MAX_CORES: u32 = 1024;
 /// Shortest and longest control periods the loop supports (10 kHz … 100 Hz; config-check's
 /// [`config_check::rules::CONTROL_PERIOD_RANGE_S`], shared with the model and CAN configs).
 pub const PERIOD_RANGE_S: (f64, f64) = config_check::rules::CONTROL_PERIOD_RANGE_S;
+/// The longest controlled landing after `Stop` when the config does not say (s).
+pub const DEFAULT_LANDING_TIMEOUT_S: f64 = 15.0;
+/// What `safety.landing_timeout_s` may be: 0 (no landing) to a minute.
+pub const LANDING_TIMEOUT_RANGE_S: (f64, f64) = (0.0, 60.0);
+
 /// The window error frames are counted over.
 pub const ERROR_FRAME_WINDOW_S: f64 = 0.1;
 
@@ -94,6 +99,10 @@ pub struct SafetySection {
     pub iq_tolerance_a: f64,
     pub iq_mismatch_s: f64,
     pub error_frame_rate_max_hz: f64,
+    /// The longest controlled landing after `Stop` before the robot is stopped at once; 0: no
+    /// landing (stop at once, as for a fault). Optional (default 15 s).
+    #[serde(default)]
+    pub landing_timeout_s: Option<f64>,
 }
 
 impl DaemonConfig {
@@ -312,11 +321,22 @@ impl DaemonConfig {
             within(key, v, (period, 10.0), "s")?;
         }
         number("safety.iq_tolerance_a", s.iq_tolerance_a, Rule::Positive)?;
+        if let Some(t) = s.landing_timeout_s {
+            number("safety.landing_timeout_s", t, Rule::NonNegative)?;
+            within("safety.landing_timeout_s", t, LANDING_TIMEOUT_RANGE_S, "s")?;
+        }
         number(
             "safety.error_frame_rate_max_hz",
             s.error_frame_rate_max_hz,
             Rule::Positive,
         )
+    }
+
+    /// `safety.landing_timeout_s`, or its default.
+    pub fn landing_timeout_s(&self) -> f64 {
+        self.safety
+            .landing_timeout_s
+            .unwrap_or(DEFAULT_LANDING_TIMEOUT_S)
     }
 }
 
@@ -512,6 +532,8 @@ mod tests {
             ("iq_tolerance_a = 3.0", "iq_tolerance_a = -3.0", "safety.iq_tolerance_a"),
             ("iq_mismatch_s = 0.05", "iq_mismatch_s = 0.0001", "safety.iq_mismatch_s"),
             ("error_frame_rate_max_hz = 100.0", "error_frame_rate_max_hz = nan", "safety.error_frame_rate_max_hz"),
+            ("landing_timeout_s = 15.0", "landing_timeout_s = -1.0", "safety.landing_timeout_s"),
+            ("landing_timeout_s = 15.0", "landing_timeout_s = 600.0", "safety.landing_timeout_s"),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }

@@ -32,7 +32,9 @@ enum Cmd {
     Arm,
     /// Armed, flight or stance → idle.
     Disarm,
-    /// Any phase → zero current, drives idle, latched like a fault.
+    /// Flight or stance: land (a brake on the carriage, the apex decays), then, standing still on
+    /// the foot, zero current and drives idle, latched like a fault; any other phase, or a second
+    /// stop while landing: at once.
     Stop,
     /// Clear a latched fault (fault → idle).
     Reset,

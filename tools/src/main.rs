@@ -46,6 +46,12 @@ enum Command {
     /// Benchmarks: the FF solve, the CAN transports, the loop.
     Bench(bench_cmd::BenchArgs),
     /// Start the stack (hopper-sim, hopper-planner, hopperd), hop N times, print a summary.
+    ///
+    /// `hopper cmd stop` during a run lands the robot: the drives stay armed on a brake that
+    /// never pushes the carriage out, the apex decays over the next hops, and once it stands
+    /// still on its foot hopperd idles the drives (fault Stopped; the run ends, exit 1 naming
+    /// it). The landing's hops are not counted. A second stop, a fault or
+    /// safety.landing_timeout_s (15 s) stop at once.
     Run(run_cmd::RunArgs),
     /// Live view of hopperd's state: phase, L, La, u, apexes, latency, faults.
     Tap(tap_cmd::TapArgs),
