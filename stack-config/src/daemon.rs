@@ -532,7 +532,7 @@ mod tests {
             ("iq_tolerance_a = 3.0", "iq_tolerance_a = -3.0", "safety.iq_tolerance_a"),
             ("iq_mismatch_s = 0.05", "iq_mismatch_s = 0.0001", "safety.iq_mismatch_s"),
             ("error_frame_rate_max_hz = 100.0", "error_frame_rate_max_hz = nan", "safety.error_frame_rate_max_hz"),
-            ("landing_timeout_s = 15.0", "landing_timeout_s = -1.0", "safety.landing_timeout_s"),
+            ("landing_timeout_s = 15.0", "landing_timeout_s = nan", "safety.landing_timeout_s"),
             ("landing_timeout_s = 15.0", "landing_timeout_s = 600.0", "safety.landing_timeout_s"),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
