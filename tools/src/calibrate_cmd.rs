@@ -2,7 +2,7 @@
 //! its foot, and write them to the calibration file hopperd loads (`files.calibration`).
 //! [`procedure`] has the steps and the arithmetic, [`link`] the bus side.
 //!
-//! It moves the robot: the actuator is armed at a low, bounded current for ≈ 3 s. On a real bus
+//! It moves the robot: the actuator is armed at a low, bounded current for ≈ 4–8 s. On a real bus
 //! it asks first (type `calibrate`), or takes `--yes`. It refuses a robot that is not at rest, a
 //! drive that reports an error or is not idle, another controller on the bus (and takes
 //! hopperd's bus lock, so that neither starts while the other runs), and leaves the drive idle
@@ -134,7 +134,12 @@ fn plan(args: &CalibrateArgs) -> Result<Plan, CliError> {
     }
     let out = out_path(args, &s)?;
     Ok(Plan {
-        geometry: Geometry::of(&s.can, s.model.model.l0_m, args.ground_m),
+        geometry: Geometry::of(
+            &s.can,
+            s.model.model.l0_m,
+            args.ground_m,
+            s.model.model.gamma_n_per_a,
+        ),
         torque_nm: s.can.actuator.torque_constant_nm_per_a * args.current_a,
         layout: s.can,
         bus,
@@ -165,7 +170,7 @@ fn confirm(plan: &Plan) -> Result<(), CliError> {
         )));
     }
     eprintln!(
-        "hopper calibrate on {}: arms the actuator (node {}) at up to {:.3} N·m for ≈ 3 s; the \
+        "hopper calibrate on {}: arms the actuator (node {}) at up to {:.3} N·m for ≈ 4–8 s; the \
          carriage leaves its home stop and the robot rises ≈ 2 cm on its foot.\n\
          Stand the robot on its foot, hands and tools clear, the emergency stop at hand.\n\
          Type `calibrate` to go on:",

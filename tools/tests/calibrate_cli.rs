@@ -1,6 +1,7 @@
 //! `hopper calibrate` end to end against hopper-sim in lock-step on an shm bus: a robot whose
 //! encoders are mounted otherwise than the CAN layout says (offsets off, the actuator's and the
-//! leg encoder's signs flipped) is calibrated back to its true zeros and signs, and the file
+//! leg encoder's signs flipped), on the idealised robot and on the robot profile, is calibrated
+//! back to its true zeros and signs within 0.1 mm, and the file
 //! loads into the stack config; a robot that is not at rest is refused before anything is
 //! armed; a current too low to move the carriage and encoders that stop mid-move end the
 //! procedure with the drive idle and without a watchdog error (it was disarmed, not abandoned).
@@ -27,12 +28,23 @@ fn configs(tag: &str) -> (PathBuf, PathBuf) {
     (dir, cfg)
 }
 
-/// hopper-sim in lock-step on `bus` with the CAN layout of `dir` and `extra` arguments.
+/// hopper-sim in lock-step on `bus` with the CAN layout of `dir` and `extra` arguments, on the
+/// idealised robot.
 fn sim(bus: &str, dir: &Path, extra: &[&str]) -> (KillOnDrop, std::thread::JoinHandle<String>) {
+    sim_on("ideal", bus, dir, extra)
+}
+
+/// [`sim`] on the realism profile `realism` (`ideal`, `robot`).
+fn sim_on(
+    realism: &str,
+    bus: &str,
+    dir: &Path,
+    extra: &[&str],
+) -> (KillOnDrop, std::thread::JoinHandle<String>) {
     let bins = binaries();
     let mut child = KillOnDrop(
         Command::new(&bins.sim)
-            .args(["--bus", bus, "--lockstep", "--realism", "ideal"])
+            .args(["--bus", bus, "--lockstep", "--realism", realism])
             .args(["--terrain-amplitude-m", "0"])
             .arg("--can-config")
             .arg(dir.join("can.toml"))
@@ -84,8 +96,16 @@ fn actuator_after(bus: &str, wait: Duration, window: Duration) -> (Option<u8>, u
 
 #[test]
 fn a_mis_mounted_robot_is_calibrated_back_to_its_true_zeros_and_signs() {
-    let (dir, cfg) = configs("e2e");
-    let bus = format!("shm:calibrate-{}-e2e", std::process::id());
+    // The idealised robot, and the robot as it is (its drive's current loop, its encoders' PLL,
+    // its mechanics off the model's values).
+    for realism in ["ideal", "robot"] {
+        calibrated_back_on(realism);
+    }
+}
+
+fn calibrated_back_on(realism: &str) {
+    let (dir, cfg) = configs(realism);
+    let bus = format!("shm:calibrate-{}-{realism}", std::process::id());
     let mounting = [
         "--from-rest",
         "--offset-error-m",
@@ -99,7 +119,7 @@ fn a_mis_mounted_robot_is_calibrated_back_to_its_true_zeros_and_signs() {
         "--flip-sign",
         "leg_encoder",
     ];
-    let (_sim, _log) = sim(&bus, &dir, &mounting);
+    let (_sim, _log) = sim_on(realism, &bus, &dir, &mounting);
     let out = dir.join("calibration.toml");
     let run = calibrate(&bus, &cfg, &out, &[]);
     let err = text(&run.stderr);

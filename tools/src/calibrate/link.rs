@@ -2,6 +2,10 @@
 //! a cycle (zero while idle: an idle ODrive ignores it, and a lock-step hopper-sim takes it as its
 //! clock, as it takes hopperd's) and keeps the last estimate, heartbeat and error of each node.
 //!
+//! Armed, the torque sent is the procedure's plus a viscous damper on the actuator's own speed
+//! ([`Link::set_damping`]): the carriage on its spring rings for seconds otherwise (ζ ≈ 0.01 on
+//! Hopper C), and a ringing robot has no zero to read.
+//!
 //! Every cycle checks what must stop the procedure at once: an axis error, a node's estimates
 //! silent for [`STALE_CYCLES`], a command for our actuator that we did not send (a second
 //! controller: hopperd?), SIGINT/SIGTERM. [`Link::disarm`] idles the drive and waits for its
@@ -41,6 +45,9 @@ pub struct Link {
     bus: Box<dyn CanBus>,
     pub nodes: [Seen; 3],
     torque_nm: f64,
+    /// N·m per rev/s of the actuator's speed, and the most torque sent either way.
+    damping_nm_per_rev_s: f64,
+    max_torque_nm: f64,
     armed: bool,
     pub cycle: u64,
     next: Instant,
@@ -62,6 +69,8 @@ impl Link {
                 seen(layout.body_encoder.node_id),
             ],
             torque_nm: 0.0,
+            damping_nm_per_rev_s: 0.0,
+            max_torque_nm: 0.0,
             armed: false,
             cycle: 0,
             next: Instant::now(),
@@ -74,6 +83,26 @@ impl Link {
         self.torque_nm = torque_nm;
     }
 
+    /// The damper on the actuator's speed (N·m per rev/s, ≥ 0) and the bound of the torque sent.
+    pub fn set_damping(&mut self, nm_per_rev_s: f64, max_torque_nm: f64) {
+        self.damping_nm_per_rev_s = nm_per_rev_s.max(0.0);
+        self.max_torque_nm = max_torque_nm.abs();
+    }
+
+    /// What goes out this cycle: zero unless armed; armed, the procedure's torque and the damper.
+    fn torque_out_nm(&self) -> f64 {
+        if !self.armed {
+            return 0.0;
+        }
+        let damped = self.torque_nm - self.damping_nm_per_rev_s * self.nodes[ACTUATOR].vel_rev_s;
+        let limit = self.max_torque_nm.max(self.torque_nm.abs());
+        if damped.is_finite() {
+            damped.clamp(-limit, limit)
+        } else {
+            0.0
+        }
+    }
+
     /// One cycle: the torque command out, what came in until the next deadline, the checks.
     pub fn tick(&mut self) -> Result<(), String> {
         self.step()?;
@@ -83,7 +112,7 @@ impl Link {
     /// One cycle without the checks (the way out: disarming must go on through them).
     fn step(&mut self) -> Result<(), String> {
         let cmd = Message::SetInputTorque {
-            torque_nm: self.torque_nm as f32,
+            torque_nm: self.torque_out_nm() as f32,
         };
         self.send(cmd)?;
         self.cycle += 1;

@@ -36,12 +36,17 @@ pub const MIN_MOVE_M: f64 = 0.003;
 pub const HOME_REPEAT_M: f64 = 0.001;
 /// The leg's extension and the hip's rise may differ by this much (or 20 % of the rise).
 pub const RISE_TOLERANCE_M: f64 = 0.002;
+/// The damper on the carriage while armed, N·s/m: about critical for the carriage on its spring
+/// (2·√(k·m_e) ≈ 260 N·s/m on Hopper C).
+pub const CARRIAGE_DAMPING_N_S_PER_M: f64 = 250.0;
+/// At the hold the leg must be this still (its spread over the averaging window).
+pub const HOLD_SPREAD_M: f64 = 0.002;
 
 /// Phase lengths, in cycles of 1 ms.
 const LISTEN_CYCLES: u64 = 500;
 const SETTLE_CYCLES: u64 = 400;
-const RAMP_CYCLES: u64 = 800;
-const HOLD_CYCLES: u64 = 400;
+const RAMP_CYCLES: u64 = 1200;
+const HOLD_CYCLES: u64 = 800;
 /// The last cycles of a phase its readings are averaged over.
 const AVERAGE_CYCLES: u64 = 100;
 
@@ -54,24 +59,33 @@ pub struct Window {
     pub max_speed_rev_s: f64,
 }
 
-/// The leads of the three nodes (m per rev), the model's L0 and the floor's height.
+/// The leads of the three nodes (m per rev), the model's L0 and the floor's height, and the
+/// carriage damper in the motor's units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
     pub lead_m_per_rev: [f64; 3],
     pub l0_m: f64,
     pub ground_m: f64,
+    /// [`CARRIAGE_DAMPING_N_S_PER_M`] as N·m per rev/s of the motor: b·lead·kt/γ (the sign of
+    /// the axis cancels: it turns both the speed and the torque).
+    pub damping_nm_per_rev_s: f64,
 }
 
 impl Geometry {
-    pub fn of(layout: &CanLayout, l0_m: f64, ground_m: f64) -> Self {
+    pub fn of(layout: &CanLayout, l0_m: f64, ground_m: f64, gamma_n_per_a: f64) -> Self {
+        let a = &layout.actuator;
         Self {
             lead_m_per_rev: [
-                layout.actuator.lead_m_per_rev,
+                a.lead_m_per_rev,
                 layout.leg_encoder.lead_m_per_rev,
                 layout.body_encoder.lead_m_per_rev,
             ],
             l0_m,
             ground_m,
+            damping_nm_per_rev_s: CARRIAGE_DAMPING_N_S_PER_M
+                * a.lead_m_per_rev
+                * a.torque_constant_nm_per_a
+                / gamma_n_per_a,
         }
     }
 }
@@ -99,7 +113,8 @@ pub struct Result3 {
 /// Progress lines go here (stderr for a person, nowhere in tests).
 pub type Say<'a> = &'a mut dyn FnMut(&str);
 
-/// Averages and spreads of the three nodes over `n` cycles.
+/// Averages and spreads of the three nodes over `n` cycles (each node's cycles since its first
+/// estimate; none yet: an error).
 fn window(link: &mut Link, n: u64) -> Result<[Window; 3], String> {
     let mut w = [Window {
         mean_rev: 0.0,
@@ -107,20 +122,51 @@ fn window(link: &mut Link, n: u64) -> Result<[Window; 3], String> {
         max_rev: f64::NEG_INFINITY,
         max_speed_rev_s: 0.0,
     }; 3];
+    let mut sum = [0.0; 3];
+    let mut count = [0u64; 3];
     for _ in 0..n {
         link.tick()?;
-        for (w, seen) in w.iter_mut().zip(link.nodes) {
-            w.mean_rev += seen.pos_rev / n as f64;
+        for (i, seen) in link.nodes.iter().enumerate() {
+            if seen.estimate_cycle.is_none() {
+                continue;
+            }
+            let w = &mut w[i];
+            (sum[i], count[i]) = (sum[i] + seen.pos_rev, count[i] + 1);
             w.min_rev = w.min_rev.min(seen.pos_rev);
             w.max_rev = w.max_rev.max(seen.pos_rev);
             w.max_speed_rev_s = w.max_speed_rev_s.max(seen.vel_rev_s.abs());
         }
     }
+    for (i, seen) in link.nodes.iter().enumerate() {
+        if count[i] == 0 {
+            return Err(format!("no encoder estimate from node {}", seen.node_id));
+        }
+        w[i].mean_rev = sum[i] / count[i] as f64;
+    }
     Ok(w)
+}
+
+/// Cycles to wait for every node's first estimate and heartbeat before looking at them.
+const FIRST_HEARD_CYCLES: u64 = 200;
+
+/// Runs until every node has sent an estimate and a heartbeat (at most `FIRST_HEARD_CYCLES`).
+fn until_heard(link: &mut Link) -> Result<(), String> {
+    for _ in 0..FIRST_HEARD_CYCLES {
+        let heard = link
+            .nodes
+            .iter()
+            .all(|n| n.estimate_cycle.is_some() && n.axis_state.is_some());
+        if heard {
+            return Ok(());
+        }
+        link.tick()?;
+    }
+    Ok(()) // check_at_rest names what is missing
 }
 
 /// Step 1: every node healthy and idle, every encoder still. Sends only zero torque.
 pub fn check_at_rest(link: &mut Link, g: &Geometry, say: Say) -> Result<[Window; 3], String> {
+    until_heard(link)?;
     let w = window(link, LISTEN_CYCLES)?;
     for (i, seen) in link.nodes.iter().enumerate() {
         if seen.axis_state.is_none() {
@@ -169,6 +215,7 @@ pub fn measure(
     say: Say,
 ) -> Result<Observed, String> {
     link.set_torque_nm(0.0);
+    link.set_damping(g.damping_nm_per_rev_s, max_torque_nm);
     let home = window(link, SETTLE_CYCLES)?[ACTUATOR];
     say("2/5 armed at 0 A: the pre-load holds the carriage on its home stop");
     let lead = g.lead_m_per_rev[ACTUATOR];
@@ -196,6 +243,16 @@ pub fn measure(
             g.lead_m_per_rev[LEG] * (hold[LEG].mean_rev - rest[LEG].mean_rev).abs() * 1e3,
             g.lead_m_per_rev[BODY] * (hold[BODY].mean_rev - rest[BODY].mean_rev).abs() * 1e3,
         ));
+        let leg_spread_m = g.lead_m_per_rev[LEG] * (hold[LEG].max_rev - hold[LEG].min_rev);
+        if leg_spread_m > HOLD_SPREAD_M {
+            return Err(format!(
+                "the robot did not settle at {:.2} N·m: the leg moved {:.2} mm over the last {AVERAGE_CYCLES} ms \
+                 of the hold (allowed {} mm); is the floor firm, the robot free on its rail?",
+                sense * max_torque_nm,
+                leg_spread_m * 1e3,
+                HOLD_SPREAD_M * 1e3
+            ));
+        }
         let repeat_m = lead * (back.mean_rev - home.mean_rev);
         if repeat_m.abs() > HOME_REPEAT_M {
             return Err(format!(
@@ -314,6 +371,7 @@ mod tests {
         lead_m_per_rev: [0.01, 0.005, 0.05],
         l0_m: 0.534,
         ground_m: 0.0,
+        damping_nm_per_rev_s: 0.004,
     };
 
     fn at(rev: f64) -> Window {
