@@ -1,6 +1,7 @@
 //! `hopper cmd stop` mid-stance lands the robot (daemon/src/landing.rs), three processes over a
 //! shm bus in lock-step on the idealised robot: after the stop the apexes decay, the current
-//! stays within the brake's bound and never drops the hop into free fall with the drives idle:
+//! stays within the brake's bound, the carriage reaches its home stop slower than unbraked, and
+//! the hop never drops into free fall with the drives idle:
 //! hopperd stops (zero current, drives idle, `Stopped` latched, its value the landing's seconds)
 //! only once the robot stands still on its foot, and the actuator's heartbeat then says idle.
 //! The events say so: `Landing` at the stop, then one `Fault` `Stopped`, no `LandingTimeout`.
@@ -131,6 +132,7 @@ fn stop_mid_stance_lands_the_robot_on_its_foot_then_idles_the_drives() {
                 .find(|e| e.kind == EventKind::Touchdown.code())
                 .is_some_and(|e| s.samples.last().unwrap().cycle >= e.cycle + 30)
     });
+    let stop_cycle = w.seen.samples.last().unwrap().cycle;
     let client = services::open_command_in(&node, Some(&prefix))
         .unwrap()
         .client_builder()
@@ -157,6 +159,18 @@ fn stop_mid_stance_lands_the_robot_on_its_foot_then_idles_the_drives() {
     let report = stack.stop();
     w.drain();
     let (samples, events) = (&w.seen.samples, &w.seen.events);
+    // The carriage's speed as it reaches its home stop after the stop (the brake's work).
+    let into_stop = samples
+        .iter()
+        .filter(|s| s.cycle > stop_cycle && s.cycle < stop_cycle + 300 && s.la_m < 0.002)
+        .map(|s| -s.dla_m_per_s)
+        .fold(0.0f64, f64::max);
+    eprintln!("landing: the carriage reached its home stop at {into_stop:.3} m/s after the stop");
+    // Measured: 1.19 m/s braked; 1.98 m/s with the drives idled at once (landing_timeout_s = 0).
+    assert!(
+        into_stop < 1.8,
+        "the brake slows the carriage: {into_stop} m/s"
+    );
 
     let landing = events
         .iter()
