@@ -1,6 +1,7 @@
 //! `hopper run` on a real bus (one the kernel does not call vcan, `launcher::arming`): before
 //! anything starts, the interface, the drives and their positions are checked (`hopper hw
-//! check`'s rules; any failure ends the run, nothing armed), and hopperd gets `--arm` only on a person's intent: `--arm`, or `arm`
+//! check`'s rules; any failure ends the run, nothing armed), the config must name a calibration
+//! (`files.calibration`: hopperd arms a real bus only with one), and hopperd gets `--arm` only on a person's intent: `--arm`, or `arm`
 //! typed at the terminal after the bus, the drives found and the targets are shown. Without a
 //! terminal and without `--arm` the run is refused (exit 2).
 
@@ -55,6 +56,17 @@ pub fn check_and_ask(run: &RealRun<'_>, flag: bool) -> Result<Arming, CliError> 
             at.line(bounds)
         )));
     }
+    let Some(calibration) = &stack.calibration else {
+        return Err(CliError::Input(format!(
+            "{bus} is a real CAN bus and the config names no calibration (files.calibration): \
+             hopperd arms the robot only calibrated; take one with `hopper calibrate --bus {bus} \
+             --config <hopperd.toml>` (docs/hardware.md, Calibration); nothing was started or armed"
+        )));
+    };
+    eprintln!(
+        "hopper run: calibration of {} on {}",
+        calibration.taken.date_utc, calibration.taken.bus
+    );
     let briefing = Briefing {
         bus,
         why: run.why,
