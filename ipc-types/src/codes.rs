@@ -56,6 +56,9 @@ code_enum!(
         LiftOff = 2,
         Apex = 3,
         Fault = 4,
+        /// `Stop` began a controlled landing (value 0); it ends in a Fault
+        /// event, `Stopped` once at rest (value: its duration, s) or `LandingTimeout`.
+        Landing = 5,
     }
 );
 
@@ -98,9 +101,15 @@ code_enum!(
         /// A node's estimates were implausible (NaN, out of range, too fast) too many times in a
         /// row (value: the last one, 0 for a NaN).
         ImplausibleEstimate = 17,
+        /// `Arm` on a real bus without a calibration file (`hopper calibrate` takes one); only
+        /// an answer's reason, never a latched fault.
+        NotCalibrated = 18,
+        /// A landing after `Stop` did not come to rest within safety.landing_timeout_s: stopped
+        /// at once (value: the timeout, s).
+        LandingTimeout = 19,
         /// The state observer lost the robot: a reading it did not predict within
         /// `observer.innovation_max_m`, or a non-finite state (value: the residual, m).
-        ObserverDiverged = 18,
+        ObserverDiverged = 20,
     }
 );
 
@@ -129,6 +138,12 @@ impl FaultReason {
                 "too many hops in a row without a plan (is hopper-planner running?)"
             }
             FaultReason::ImplausibleEstimate => "a node's estimates were implausible",
+            FaultReason::LandingTimeout => {
+                "the landing after stop did not come to rest in time: stopped at once"
+            }
+            FaultReason::NotCalibrated => {
+                "no calibration file: hopperd arms a real bus only calibrated (hopper calibrate)"
+            }
             FaultReason::ObserverDiverged => {
                 "the state observer lost the robot (a reading far from its prediction)"
             }

@@ -17,6 +17,11 @@ pub const MAX_CORES: u32 = 1024;
 /// Shortest and longest control periods the loop supports (10 kHz … 100 Hz; config-check's
 /// [`config_check::rules::CONTROL_PERIOD_RANGE_S`], shared with the model and CAN configs).
 pub const PERIOD_RANGE_S: (f64, f64) = config_check::rules::CONTROL_PERIOD_RANGE_S;
+/// The longest controlled landing after `Stop` when the config does not say (s).
+pub const DEFAULT_LANDING_TIMEOUT_S: f64 = 15.0;
+/// What `safety.landing_timeout_s` may be: 0 (no landing) to a minute.
+pub const LANDING_TIMEOUT_RANGE_S: (f64, f64) = (0.0, 60.0);
+
 /// The window error frames are counted over.
 pub const ERROR_FRAME_WINDOW_S: f64 = 0.1;
 
@@ -52,6 +57,10 @@ pub struct BusSection {
 pub struct FilesSection {
     pub model_config: PathBuf,
     pub can_config: PathBuf,
+    /// The robot's calibration (`hopper calibrate` writes it): the encoder offsets and signs that
+    /// replace the CAN layout's. Optional; hopperd arms a real bus only with one.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -91,6 +100,10 @@ pub struct SafetySection {
     pub iq_tolerance_a: f64,
     pub iq_mismatch_s: f64,
     pub error_frame_rate_max_hz: f64,
+    /// The longest controlled landing after `Stop` before the robot is stopped at once; 0: no
+    /// landing (stop at once, as for a fault). Optional (default 15 s).
+    #[serde(default)]
+    pub landing_timeout_s: Option<f64>,
 }
 
 /// The state observer between the drives' estimates and the controller (`control::observer`).
@@ -214,10 +227,14 @@ impl DaemonConfig {
         if let Err(e) = self.bus.spec.parse::<BusSpec>() {
             return Err(broken("bus.spec", e.to_string()));
         }
+        let calibration = self.files.calibration.as_ref();
         for (key, p) in [
             ("files.model_config", &self.files.model_config),
             ("files.can_config", &self.files.can_config),
-        ] {
+        ]
+        .into_iter()
+        .chain(calibration.map(|p| ("files.calibration", p)))
+        {
             require(key, !p.as_os_str().is_empty(), || {
                 "must name a file, got an empty path".to_string()
             })?;
@@ -354,11 +371,22 @@ impl DaemonConfig {
             within(key, v, (period, 10.0), "s")?;
         }
         number("safety.iq_tolerance_a", s.iq_tolerance_a, Rule::Positive)?;
+        if let Some(t) = s.landing_timeout_s {
+            number("safety.landing_timeout_s", t, Rule::NonNegative)?;
+            within("safety.landing_timeout_s", t, LANDING_TIMEOUT_RANGE_S, "s")?;
+        }
         number(
             "safety.error_frame_rate_max_hz",
             s.error_frame_rate_max_hz,
             Rule::Positive,
         )
+    }
+
+    /// `safety.landing_timeout_s`, or its default.
+    pub fn landing_timeout_s(&self) -> f64 {
+        self.safety
+            .landing_timeout_s
+            .unwrap_or(DEFAULT_LANDING_TIMEOUT_S)
     }
 }
 
@@ -587,6 +615,8 @@ mod tests {
             ("iq_tolerance_a = 3.0", "iq_tolerance_a = -3.0", "safety.iq_tolerance_a"),
             ("iq_mismatch_s = 0.05", "iq_mismatch_s = 0.0001", "safety.iq_mismatch_s"),
             ("error_frame_rate_max_hz = 100.0", "error_frame_rate_max_hz = nan", "safety.error_frame_rate_max_hz"),
+            ("landing_timeout_s = 15.0", "landing_timeout_s = nan", "safety.landing_timeout_s"),
+            ("landing_timeout_s = 15.0", "landing_timeout_s = 600.0", "safety.landing_timeout_s"),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }
