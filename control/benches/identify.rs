@@ -1,0 +1,41 @@
+//! One estimator update per sample (`control::identify`), on a carriage sliding back and forth
+//! under a varying current, so that most samples are regressed and windows are folded in.
+//! Criterion prints the median.
+
+use control::ModelParams;
+use control::identify::{Estimator, EstimatorParams, IdentSample};
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+
+/// A second of samples: the carriage on a sinusoid with reversals, the leg compressing.
+fn samples() -> Vec<IdentSample> {
+    let p = ModelParams::HOPPER_C;
+    (0..1000)
+        .map(|k| {
+            let t = k as f64 * 0.001;
+            IdentSample {
+                la_m: 0.05 + 0.02 * (9.0 * t).sin(),
+                dla_m_per_s: 0.18 * (9.0 * t).cos(),
+                l_m: p.l0_m - 0.01 * (1.0 - (5.0 * t).cos()),
+                current_a: 4.5 + 0.8 * (7.0 * t).sin(),
+            }
+        })
+        .collect()
+}
+
+fn bench_update(c: &mut Criterion) {
+    let Ok(mut e) = Estimator::new(&ModelParams::HOPPER_C, EstimatorParams::DEFAULT, 0.001) else {
+        return;
+    };
+    let data = samples();
+    let mut k = 0;
+    c.bench_function("identify_update", |b| {
+        b.iter(|| {
+            k = (k + 1) % data.len();
+            black_box(e.update(black_box(&data[k])))
+        })
+    });
+}
+
+criterion_group!(benches, bench_update);
+criterion_main!(benches);

@@ -1,0 +1,568 @@
+//! Online identification of the actuator: the force constant γ, the viscous friction b1 and the
+//! Coulomb friction f1 of the carriage equation, from what the robot measures.
+//!
+//! The regression (docs/model.md §4): the carriage equation
+//!
+//! ```text
+//! me·La'' − k(L − La − L0 − c) = γ·i − b1·La' − f1·sgn(La')
+//! ```
+//!
+//! is linear in θ = [γ, b1, f1]. Both sides go through the same stable low-pass
+//! H(s) = λ²/(s + λ)², so that La'' and La' are never differentiated numerically: H·La'' is
+//! s²H applied to the position, a filter output. The equation holds only while the carriage
+//! slides between its stops (at a stop the stop's force enters, at rest the friction is
+//! anything up to breakaway), so the filters run over *segments*: from a sample where the
+//! carriage slides, off the stops, to the first where it no longer does. Each segment starts
+//! the filters from zero on the position's change since the segment began (the initial speed
+//! enters as a known term), which makes the filtered equation exact for that segment.
+//!
+//! The least squares are kept in information form. A *window* of segments sums φφᵀ and φ·y;
+//! once the window alone determines every direction of θ (the excitation check: the smallest
+//! eigenvalue of its scaled information matrix above a bound), it is folded into the estimate
+//! with forgetting, and the window starts again. A window that cannot separate the parameters
+//! (a stroke out under a constant current: γ·i and f1 collinear) is never folded in alone, so
+//! forgetting never winds the covariance up in a direction the data do not see. The result is
+//! projected onto the physical bounds; an estimate far outside them or a covariance that is
+//! no longer finite and positive definite resets the estimate to the config's values, with the
+//! reason kept.
+//!
+//! Pure and allocation-free: one [`Estimator::update`] per control sample.
+
+use crate::params::ModelParams;
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use thiserror::Error;
+
+/// The identified parameters, in the order of θ.
+pub const PARAM_NAMES: [&str; 3] = ["gamma_n_per_a", "b1_n_s_per_m", "f1_n"];
+
+/// How the estimator filters, gates and weighs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorParams {
+    /// The low-pass H(s) = λ²/(s + λ)² both sides of the regression go through, λ in rad/s.
+    pub filter_rad_per_s: f64,
+    /// Fraction of the estimate's information kept when an excited window is folded in, (0, 1].
+    pub forgetting: f64,
+    /// Prior standard deviation of each parameter around the config's value (γ, b1, f1).
+    pub prior_std: [f64; 3],
+    /// The equation error's scale in N: weighs the data against the prior.
+    pub equation_noise_n: f64,
+    /// Excitation check: a window is folded in when its information alone gives every
+    /// parameter, in units of `scale`, a standard deviation below this.
+    pub max_window_rel_std: f64,
+    /// The carriage slides when |La'| exceeds this (below it the friction is stick or Stribeck).
+    pub sliding_speed_m_per_s: f64,
+    /// Samples within this of a stop are not used (the stop's force is not in the equation).
+    pub stop_margin_m: f64,
+    /// Samples of each segment not regressed while the filters fill.
+    pub settle_samples: u32,
+    /// A window not excited after this many samples is dropped.
+    pub max_window_samples: u32,
+    /// Physical bounds [min, max] of each parameter; the estimate is projected onto them.
+    pub bounds: [[f64; 2]; 3],
+    /// An unprojected estimate outside its bounds by more than this fraction of their width
+    /// resets the estimate.
+    pub reset_margin: f64,
+    /// Samples beyond these are skipped as out of range: |current|, |La'|.
+    pub max_current_a: f64,
+    pub max_speed_m_per_s: f64,
+}
+
+impl EstimatorParams {
+    /// Settings for Hopper C's 1 kHz loop (docs/model.md §4 gives the reasons).
+    pub const DEFAULT: EstimatorParams = EstimatorParams {
+        filter_rad_per_s: 40.0,
+        forgetting: 0.5,
+        prior_std: [10.0, 10.0, 2.0],
+        equation_noise_n: 2.0,
+        max_window_rel_std: 0.05,
+        sliding_speed_m_per_s: 0.02,
+        stop_margin_m: 0.0005,
+        settle_samples: 5,
+        max_window_samples: 5000,
+        bounds: [[10.0, 100.0], [0.0, 40.0], [0.0, 10.0]],
+        reset_margin: 0.5,
+        max_current_a: 120.0,
+        max_speed_m_per_s: 20.0,
+    };
+
+    fn check(&self) -> Result<(), IdentError> {
+        let p = self;
+        let positive = |name, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(IdentError::Param {
+                    name,
+                    value: v,
+                    rule: "finite and > 0",
+                })
+            }
+        };
+        positive("filter_rad_per_s", p.filter_rad_per_s)?;
+        positive("equation_noise_n", p.equation_noise_n)?;
+        positive("max_window_rel_std", p.max_window_rel_std)?;
+        positive("sliding_speed_m_per_s", p.sliding_speed_m_per_s)?;
+        positive("max_current_a", p.max_current_a)?;
+        positive("max_speed_m_per_s", p.max_speed_m_per_s)?;
+        for s in p.prior_std {
+            positive("prior_std", s)?;
+        }
+        if !(p.forgetting > 0.0 && p.forgetting <= 1.0) {
+            return Err(IdentError::Param {
+                name: "forgetting",
+                value: p.forgetting,
+                rule: "in (0, 1]",
+            });
+        }
+        if !(p.stop_margin_m.is_finite() && p.stop_margin_m >= 0.0) {
+            return Err(IdentError::Param {
+                name: "stop_margin_m",
+                value: p.stop_margin_m,
+                rule: "finite and >= 0",
+            });
+        }
+        if !(p.reset_margin.is_finite() && p.reset_margin >= 0.0) {
+            return Err(IdentError::Param {
+                name: "reset_margin",
+                value: p.reset_margin,
+                rule: "finite and >= 0",
+            });
+        }
+        for [lo, hi] in p.bounds {
+            if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
+                return Err(IdentError::Param {
+                    name: "bounds",
+                    value: lo,
+                    rule: "finite, 0 <= min < max",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum IdentError {
+    #[error("estimator: {name} must be {rule}, got {value}")]
+    Param {
+        name: &'static str,
+        value: f64,
+        rule: &'static str,
+    },
+    #[error(
+        "estimator: the config's {name} = {value} is outside the estimator's bounds [{min}, {max}]"
+    )]
+    StartOutOfBounds {
+        name: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    #[error("estimator: control period must be finite and in (0, 0.1] s, got {0}")]
+    Period(f64),
+}
+
+/// One control sample as the estimator reads it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentSample {
+    /// Carriage position and rate (the rate only for the friction's sign and the gating).
+    pub la_m: f64,
+    pub dla_m_per_s: f64,
+    /// Leg length L (L0 in flight).
+    pub l_m: f64,
+    /// The current in the actuator (the drive's measured Iq, or a model of the command's).
+    pub current_a: f64,
+}
+
+/// Why the estimate went back to the config's values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ResetReason {
+    /// The unprojected estimate of parameter `param` (index into [`PARAM_NAMES`]) was `value`,
+    /// outside its bounds by more than the reset margin.
+    OutOfBounds { param: usize, value: f64 },
+    /// The covariance was no longer finite and positive definite.
+    Covariance,
+}
+
+impl std::fmt::Display for ResetReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ResetReason::OutOfBounds { param, value } => write!(
+                f,
+                "{} estimated at {value}, far outside its bounds",
+                PARAM_NAMES.get(*param).copied().unwrap_or("?")
+            ),
+            ResetReason::Covariance => f.write_str("covariance not finite and positive definite"),
+        }
+    }
+}
+
+/// The estimate and how far to trust it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    pub gamma_n_per_a: f64,
+    pub b1_n_s_per_m: f64,
+    pub f1_n: f64,
+    /// Standard deviation of each, from the covariance (same order).
+    pub std: [f64; 3],
+    /// Windows folded in since the start (or the last reset).
+    pub windows: u64,
+    /// Samples regressed, skipped as bad (NaN, out of range), and windows dropped unexcited.
+    pub samples_used: u64,
+    pub samples_skipped: u64,
+    pub windows_dropped: u64,
+    pub resets: u64,
+    pub last_reset: Option<ResetReason>,
+}
+
+impl Estimate {
+    /// `believed` with γ, b1 and f1 replaced by the estimate.
+    pub fn apply_to(&self, believed: &ModelParams) -> ModelParams {
+        ModelParams {
+            gamma_n_per_a: self.gamma_n_per_a,
+            b1_n_s_per_m: self.b1_n_s_per_m,
+            f1_n: self.f1_n,
+            ..*believed
+        }
+    }
+}
+
+/// H(s) = λ²/(s + λ)² as a Tustin-discretised state-variable filter: x = [H·v, d/dt H·v].
+#[derive(Debug, Clone, Copy)]
+struct Svf {
+    x: Vector2<f64>,
+    last_v: f64,
+}
+
+/// The discrete filter's matrices, shared by every input.
+#[derive(Debug, Clone, Copy)]
+struct SvfCoeffs {
+    a: Matrix2<f64>,
+    b: Vector2<f64>,
+    lambda: f64,
+}
+
+impl SvfCoeffs {
+    fn new(lambda: f64, dt_s: f64) -> Option<Self> {
+        let ac = Matrix2::new(0.0, 1.0, -lambda * lambda, -2.0 * lambda);
+        let bc = Vector2::new(0.0, lambda * lambda);
+        let i = Matrix2::identity();
+        let inv = (i - ac * (dt_s / 2.0)).try_inverse()?;
+        Some(Self {
+            a: inv * (i + ac * (dt_s / 2.0)),
+            b: inv * bc * (dt_s / 2.0),
+            lambda,
+        })
+    }
+}
+
+impl Svf {
+    const ZERO: Svf = Svf {
+        x: Vector2::new(0.0, 0.0),
+        last_v: 0.0,
+    };
+
+    fn step(&mut self, c: &SvfCoeffs, v: f64) {
+        self.x = c.a * self.x + c.b * (self.last_v + v);
+        self.last_v = v;
+    }
+
+    /// H·v, s·H·v and s²·H·v at the last input.
+    fn h(&self) -> f64 {
+        self.x[0]
+    }
+    fn sh(&self) -> f64 {
+        self.x[1]
+    }
+    fn s2h(&self, c: &SvfCoeffs) -> f64 {
+        c.lambda * c.lambda * (self.last_v - self.x[0]) - 2.0 * c.lambda * self.x[1]
+    }
+}
+
+/// The filters of one segment.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    /// La at the segment's start and its rate there.
+    la0_m: f64,
+    dla0_m_per_s: f64,
+    /// On La − La0, the spring force, the current, sgn(La'), and a unit step (whose rate is the
+    /// impulse response the initial speed enters through).
+    dla: Svf,
+    spring: Svf,
+    current: Svf,
+    sign: Svf,
+    step: Svf,
+    samples: u32,
+}
+
+/// The online estimator of γ, b1 and f1.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    p: EstimatorParams,
+    model: ModelParams,
+    coeffs: SvfCoeffs,
+    /// The config's values: the start and what a reset returns to.
+    start: Vector3<f64>,
+    theta: Vector3<f64>,
+    /// Information matrix of θ (inverse covariance).
+    info: Matrix3<f64>,
+    /// The open window: Σ φφᵀ/σ², Σ φ·y/σ².
+    window_info: Matrix3<f64>,
+    window_rhs: Vector3<f64>,
+    window_samples: u32,
+    segment: Option<Segment>,
+    scale: Vector3<f64>,
+    est: Estimate,
+}
+
+impl Estimator {
+    /// Starts at the believed `model`'s γ, b1 and f1 (which must lie within `p.bounds`), for
+    /// samples `dt_s` apart.
+    pub fn new(model: &ModelParams, p: EstimatorParams, dt_s: f64) -> Result<Self, IdentError> {
+        p.check()?;
+        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= 0.1) {
+            return Err(IdentError::Period(dt_s));
+        }
+        let start = Vector3::new(model.gamma_n_per_a, model.b1_n_s_per_m, model.f1_n);
+        for (i, [lo, hi]) in p.bounds.iter().enumerate() {
+            if !(start[i] >= *lo && start[i] <= *hi) {
+                return Err(IdentError::StartOutOfBounds {
+                    name: PARAM_NAMES[i],
+                    value: start[i],
+                    min: *lo,
+                    max: *hi,
+                });
+            }
+        }
+        let coeffs = SvfCoeffs::new(p.filter_rad_per_s, dt_s).ok_or(IdentError::Param {
+            name: "filter_rad_per_s",
+            value: p.filter_rad_per_s,
+            rule: "a filter the period can discretise",
+        })?;
+        let prior = prior_info(&p);
+        let mut e = Self {
+            p,
+            model: *model,
+            coeffs,
+            start,
+            theta: start,
+            info: prior,
+            window_info: Matrix3::zeros(),
+            window_rhs: Vector3::zeros(),
+            window_samples: 0,
+            segment: None,
+            scale: Vector3::new(p.bounds[0][1], p.bounds[1][1], p.bounds[2][1]),
+            est: Estimate {
+                gamma_n_per_a: start[0],
+                b1_n_s_per_m: start[1],
+                f1_n: start[2],
+                std: [0.0; 3],
+                windows: 0,
+                samples_used: 0,
+                samples_skipped: 0,
+                windows_dropped: 0,
+                resets: 0,
+                last_reset: None,
+            },
+        };
+        e.publish();
+        Ok(e)
+    }
+
+    pub fn params(&self) -> &EstimatorParams {
+        &self.p
+    }
+
+    /// The current estimate.
+    pub fn estimate(&self) -> &Estimate {
+        &self.est
+    }
+
+    /// One control sample. Returns whether it was regressed.
+    pub fn update(&mut self, s: &IdentSample) -> bool {
+        if !self.plausible(s) {
+            self.est.samples_skipped += 1;
+            self.end_segment();
+            return false;
+        }
+        if !self.sliding(s) {
+            self.end_segment();
+            return false;
+        }
+        let coeffs = self.coeffs;
+        let spring_n = self.spring_force_n(s);
+        let seg = self.segment.get_or_insert_with(|| Segment {
+            la0_m: s.la_m,
+            dla0_m_per_s: s.dla_m_per_s,
+            dla: Svf::ZERO,
+            spring: Svf::ZERO,
+            current: Svf::ZERO,
+            sign: Svf::ZERO,
+            step: Svf::ZERO,
+            samples: 0,
+        });
+        seg.dla.step(&coeffs, s.la_m - seg.la0_m);
+        seg.spring.step(&coeffs, spring_n);
+        seg.current.step(&coeffs, s.current_a);
+        seg.sign.step(&coeffs, s.dla_m_per_s.signum());
+        seg.step.step(&coeffs, 1.0);
+        seg.samples += 1;
+        if seg.samples <= self.p.settle_samples {
+            return false;
+        }
+        // me·H[La''] − H[spring] = γ·H[i] − b1·H[La'] − f1·H[sgn La'].
+        let me = self.model.me_kg;
+        let h_acc = seg.dla.s2h(&coeffs) - seg.dla0_m_per_s * seg.step.sh();
+        let y = me * h_acc - seg.spring.h();
+        let phi = Vector3::new(seg.current.h(), -seg.dla.sh(), -seg.sign.h());
+        let w = 1.0 / (self.p.equation_noise_n * self.p.equation_noise_n);
+        self.window_info += phi * phi.transpose() * w;
+        self.window_rhs += phi * (y * w);
+        self.window_samples += 1;
+        self.est.samples_used += 1;
+        if self.window_samples > self.p.max_window_samples {
+            self.drop_window();
+        }
+        true
+    }
+
+    fn plausible(&self, s: &IdentSample) -> bool {
+        let m = &self.model;
+        let slack = 0.01;
+        let finite = s.la_m.is_finite()
+            && s.dla_m_per_s.is_finite()
+            && s.l_m.is_finite()
+            && s.current_a.is_finite();
+        finite
+            && s.la_m > -slack
+            && s.la_m < m.la_max_m + slack
+            && s.l_m > 0.0
+            && s.l_m < m.l0_m + slack
+            && s.current_a.abs() <= self.p.max_current_a
+            && s.dla_m_per_s.abs() <= self.p.max_speed_m_per_s
+    }
+
+    /// Sliding off both stops: where the carriage equation holds.
+    fn sliding(&self, s: &IdentSample) -> bool {
+        let margin = self.p.stop_margin_m;
+        s.dla_m_per_s.abs() > self.p.sliding_speed_m_per_s
+            && s.la_m > margin
+            && s.la_m < self.model.la_max_m - margin
+    }
+
+    fn spring_force_n(&self, s: &IdentSample) -> f64 {
+        let m = &self.model;
+        m.k_n_per_m * (s.l_m - s.la_m - m.l0_m - m.c_m)
+    }
+
+    /// The segment ends; its samples stay in the window, which is folded in if excited.
+    fn end_segment(&mut self) {
+        if self.segment.take().is_none() {
+            return;
+        }
+        if self.window_samples > 0 && self.excited() {
+            self.fold_window();
+        }
+    }
+
+    /// Whether the window alone gives every scaled parameter a small enough deviation.
+    fn excited(&self) -> bool {
+        let s = Matrix3::from_diagonal(&self.scale);
+        let scaled = s * self.window_info * s;
+        let min_eig = scaled.symmetric_eigenvalues().min();
+        let need = 1.0 / (self.p.max_window_rel_std * self.p.max_window_rel_std);
+        min_eig.is_finite() && min_eig >= need
+    }
+
+    /// Information-form least squares with forgetting: the estimate's information decays by
+    /// `forgetting`, the window's is added.
+    fn fold_window(&mut self) {
+        let old = self.info * self.p.forgetting;
+        let info = old + self.window_info;
+        let rhs = old * self.theta + self.window_rhs;
+        self.window_info = Matrix3::zeros();
+        self.window_rhs = Vector3::zeros();
+        self.window_samples = 0;
+        let Some(chol) = info.cholesky() else {
+            self.reset(ResetReason::Covariance);
+            return;
+        };
+        let raw = chol.solve(&rhs);
+        if !raw.iter().all(|v| v.is_finite()) {
+            self.reset(ResetReason::Covariance);
+            return;
+        }
+        for (i, [lo, hi]) in self.p.bounds.iter().enumerate() {
+            let margin = self.p.reset_margin * (hi - lo);
+            if raw[i] < lo - margin || raw[i] > hi + margin {
+                self.reset(ResetReason::OutOfBounds {
+                    param: i,
+                    value: raw[i],
+                });
+                return;
+            }
+        }
+        self.info = info;
+        self.theta = self.project(raw);
+        self.est.windows += 1;
+        self.publish();
+        if !self.covariance_bounded() {
+            self.reset(ResetReason::Covariance);
+        }
+    }
+
+    /// Every standard deviation finite and below its bounds' width.
+    fn covariance_bounded(&self) -> bool {
+        (0..3).all(|i| {
+            let [lo, hi] = self.p.bounds[i];
+            self.est.std[i].is_finite() && self.est.std[i] <= hi - lo
+        })
+    }
+
+    fn project(&self, raw: Vector3<f64>) -> Vector3<f64> {
+        let mut t = raw;
+        for (i, [lo, hi]) in self.p.bounds.iter().enumerate() {
+            t[i] = t[i].clamp(*lo, *hi);
+        }
+        t
+    }
+
+    fn drop_window(&mut self) {
+        self.window_info = Matrix3::zeros();
+        self.window_rhs = Vector3::zeros();
+        self.window_samples = 0;
+        self.est.windows_dropped += 1;
+    }
+
+    /// Back to the config's values and the prior; the reason is kept in the estimate.
+    pub fn reset(&mut self, why: ResetReason) {
+        self.theta = self.start;
+        self.info = prior_info(&self.p);
+        self.window_info = Matrix3::zeros();
+        self.window_rhs = Vector3::zeros();
+        self.window_samples = 0;
+        self.segment = None;
+        self.est.windows = 0;
+        self.est.resets += 1;
+        self.est.last_reset = Some(why);
+        self.publish();
+    }
+
+    fn publish(&mut self) {
+        self.est.gamma_n_per_a = self.theta[0];
+        self.est.b1_n_s_per_m = self.theta[1];
+        self.est.f1_n = self.theta[2];
+        let cov = self
+            .info
+            .try_inverse()
+            .unwrap_or_else(|| Matrix3::from_element(f64::NAN));
+        for i in 0..3 {
+            self.est.std[i] = cov[(i, i)].max(0.0).sqrt();
+        }
+    }
+}
+
+fn prior_info(p: &EstimatorParams) -> Matrix3<f64> {
+    let d = Vector3::from_fn(|i, _| 1.0 / (p.prior_std[i] * p.prior_std[i]));
+    Matrix3::from_diagonal(&d)
+}

@@ -1,0 +1,246 @@
+//! The online estimator on synthetic data: the carriage equation integrated with known γ, b1
+//! and f1 under a prescribed leg and current, sampled at 1 kHz. It converges to them from a
+//! wrong start, skips and counts bad samples, does not update on data that cannot separate the
+//! parameters, resets on an estimate far out of bounds, and allocates nothing.
+
+#![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+
+use control::ModelParams;
+use control::identify::{Estimator, EstimatorParams, IdentSample, ResetReason};
+
+#[global_allocator]
+static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
+
+const DT_S: f64 = 0.001;
+const TRUE: [f64; 3] = [45.99, 3.333, 1.52];
+
+/// The model with γ, b1, f1 = `theta`.
+fn model(theta: [f64; 3]) -> ModelParams {
+    ModelParams {
+        gamma_n_per_a: theta[0],
+        b1_n_s_per_m: theta[1],
+        f1_n: theta[2],
+        ..ModelParams::HOPPER_C
+    }
+}
+
+/// Leg length and current at time t: the leg compresses and extends, the current wanders, so
+/// that the carriage slides back and forth under a varying current.
+fn leg_and_current(t: f64) -> (f64, f64) {
+    let p = ModelParams::HOPPER_C;
+    let l = p.l0_m - 0.01 * (1.0 - (5.0 * t).cos());
+    let i = 4.5 + 0.8 * (7.0 * t).sin() + 0.4 * (2.3 * t).sin();
+    (l, i)
+}
+
+/// me·La'' of the carriage equation with parameters `m`.
+fn carriage_force(m: &ModelParams, la: f64, dla: f64, l: f64, i: f64) -> f64 {
+    m.k_n_per_m * (l - la - m.l0_m - m.c_m) - m.b1_n_s_per_m * dla + m.gamma_n_per_a * i
+        - m.f1_n * dla.signum()
+}
+
+/// `seconds` of samples of the carriage of true parameters `truth`, RK4 at 10 µs.
+fn synthetic(truth: [f64; 3], seconds: f64) -> Vec<IdentSample> {
+    let m = model(truth);
+    let h = 1e-5;
+    let per_sample = (DT_S / h).round() as usize;
+    let (mut la, mut dla) = (0.066, 0.0);
+    let mut t = 0.0;
+    let mut out = Vec::new();
+    let accel = |t: f64, la: f64, dla: f64| {
+        let (l, i) = leg_and_current(t);
+        carriage_force(&m, la, dla, l, i) / m.me_kg
+    };
+    for _ in 0..(seconds / DT_S) as usize {
+        let (l, i) = leg_and_current(t);
+        out.push(IdentSample {
+            la_m: la,
+            dla_m_per_s: dla,
+            l_m: l,
+            current_a: i,
+        });
+        for _ in 0..per_sample {
+            let k1 = (dla, accel(t, la, dla));
+            let k2 = (
+                dla + h / 2.0 * k1.1,
+                accel(t + h / 2.0, la + h / 2.0 * k1.0, dla + h / 2.0 * k1.1),
+            );
+            let k3 = (
+                dla + h / 2.0 * k2.1,
+                accel(t + h / 2.0, la + h / 2.0 * k2.0, dla + h / 2.0 * k2.1),
+            );
+            let k4 = (dla + h * k3.1, accel(t + h, la + h * k3.0, dla + h * k3.1));
+            la += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+            dla += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+            t += h;
+        }
+    }
+    out
+}
+
+fn estimator_from(start: [f64; 3]) -> Estimator {
+    Estimator::new(&model(start), EstimatorParams::DEFAULT, DT_S).unwrap()
+}
+
+fn theta(e: &Estimator) -> [f64; 3] {
+    let x = e.estimate();
+    [x.gamma_n_per_a, x.b1_n_s_per_m, x.f1_n]
+}
+
+#[test]
+fn the_data_move_the_carriage_over_its_range_with_reversals() {
+    let s = synthetic(TRUE, 10.0);
+    let la_min = s.iter().map(|x| x.la_m).fold(f64::INFINITY, f64::min);
+    let la_max = s.iter().map(|x| x.la_m).fold(0.0, f64::max);
+    assert!(la_min > 0.001 && la_max < 0.099, "{la_min} {la_max}");
+    let reversals = s
+        .windows(2)
+        .filter(|w| w[0].dla_m_per_s.signum() != w[1].dla_m_per_s.signum())
+        .count();
+    assert!(reversals > 20, "{reversals}");
+}
+
+#[test]
+fn converges_to_the_true_parameters_from_a_wrong_start() {
+    let data = synthetic(TRUE, 20.0);
+    let mut e = estimator_from([60.0, 15.0, 0.3]);
+    for s in &data {
+        e.update(s);
+    }
+    let got = theta(&e);
+    let est = e.estimate();
+    assert!(est.windows >= 3, "{est:?}");
+    assert_eq!(est.resets, 0, "{est:?}");
+    for (i, tol) in [0.005, 0.03, 0.03].iter().enumerate() {
+        let rel = (got[i] - TRUE[i]).abs() / TRUE[i];
+        assert!(
+            rel < *tol,
+            "parameter {i}: {} against {} ({est:?})",
+            got[i],
+            TRUE[i]
+        );
+    }
+    // The confidence is honest (the truth within 3 std) and has shrunk below the prior's.
+    for i in 0..3 {
+        assert!((got[i] - TRUE[i]).abs() <= 3.0 * est.std[i], "{est:?}");
+        assert!(
+            est.std[i] < EstimatorParams::DEFAULT.prior_std[i],
+            "{est:?}"
+        );
+    }
+}
+
+#[test]
+fn bad_samples_are_skipped_and_counted() {
+    let data = synthetic(TRUE, 20.0);
+    let mut clean = estimator_from([60.0, 15.0, 0.3]);
+    let mut dirty = estimator_from([60.0, 15.0, 0.3]);
+    let mut bad = 0;
+    for (k, s) in data.iter().enumerate() {
+        clean.update(s);
+        dirty.update(s);
+        if k % 997 == 0 {
+            let mut b = *s;
+            match (k / 997) % 4 {
+                0 => b.la_m = f64::NAN,
+                1 => b.current_a = f64::INFINITY,
+                2 => b.current_a = 1e6,
+                _ => b.l_m = -1.0,
+            }
+            assert!(!dirty.update(&b));
+            bad += 1;
+        }
+    }
+    let d = dirty.estimate();
+    assert_eq!(d.samples_skipped, bad);
+    assert_eq!(clean.estimate().samples_skipped, 0);
+    assert!(theta(&dirty).iter().all(|v| v.is_finite()));
+    // A skipped sample only cuts a segment: the estimate still converges.
+    let got = theta(&dirty);
+    for i in 0..3 {
+        assert!((got[i] - TRUE[i]).abs() / TRUE[i] < 0.05, "{d:?}");
+    }
+}
+
+#[test]
+fn no_update_when_the_data_cannot_separate_the_parameters() {
+    // The carriage driven out at a constant speed under a constant current: γ·i, b1·La' and
+    // f1 all act as one constant force.
+    let p = ModelParams::HOPPER_C;
+    let mut e = estimator_from([60.0, 15.0, 0.3]);
+    for _ in 0..50 {
+        for k in 0..80 {
+            let s = IdentSample {
+                la_m: 0.01 + 0.001 * k as f64,
+                dla_m_per_s: 1.0,
+                l_m: p.l0_m,
+                current_a: 6.0,
+            };
+            e.update(&s);
+        }
+        // Back at the stop: the segment ends.
+        e.update(&IdentSample {
+            la_m: 0.0,
+            dla_m_per_s: 0.0,
+            l_m: p.l0_m,
+            current_a: 0.0,
+        });
+    }
+    let est = e.estimate();
+    assert!(est.samples_used > 1000, "{est:?}");
+    assert_eq!(est.windows, 0, "{est:?}");
+    assert_eq!(theta(&e), [60.0, 15.0, 0.3]);
+}
+
+#[test]
+fn an_estimate_far_out_of_bounds_resets_to_the_config_values() {
+    // The drive reports a current 6.5 times too small: the data say γ ≈ 300 N/A, far beyond
+    // the bounds' 100.
+    let data = synthetic(TRUE, 10.0);
+    let start = [51.1, 3.333, 1.52];
+    let mut e = estimator_from(start);
+    let mut reset_seen = false;
+    for s in &data {
+        let scaled = IdentSample {
+            current_a: s.current_a * TRUE[0] / 300.0,
+            ..*s
+        };
+        e.update(&scaled);
+        reset_seen |= e.estimate().resets > 0;
+    }
+    let est = e.estimate();
+    assert!(reset_seen, "{est:?}");
+    assert!(matches!(
+        est.last_reset,
+        Some(ResetReason::OutOfBounds { param: 0, .. })
+    ));
+    // Each reset went back to the config's values; whatever was folded in since stays in bounds.
+    let got = theta(&e);
+    assert!(got[0] <= EstimatorParams::DEFAULT.bounds[0][1], "{got:?}");
+}
+
+#[test]
+fn a_wrong_start_is_refused_with_its_name() {
+    let err = Estimator::new(&model([51.1, 3.3, 50.0]), EstimatorParams::DEFAULT, DT_S)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("f1_n"), "{err}");
+    let bad = EstimatorParams {
+        forgetting: 0.0,
+        ..EstimatorParams::DEFAULT
+    };
+    let err = Estimator::new(&model(TRUE), bad, DT_S)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("forgetting"), "{err}");
+    assert!(Estimator::new(&model(TRUE), EstimatorParams::DEFAULT, f64::NAN).is_err());
+}
+
+#[test]
+fn an_update_allocates_nothing() {
+    let data = synthetic(TRUE, 3.0);
+    let mut e = estimator_from([60.0, 15.0, 0.3]);
+    let (n, counts) = ALLOC.during(|| data.iter().filter(|s| e.update(s)).count());
+    assert!(n > 100);
+    assert_eq!(counts.thread_allocations, 0);
+}
