@@ -15,7 +15,6 @@ fn samples() -> Vec<IdentSample> {
             let t = k as f64 * 0.001;
             IdentSample {
                 la_m: 0.05 + 0.02 * (9.0 * t).sin(),
-                dla_m_per_s: 0.18 * (9.0 * t).cos(),
                 l_m: p.l0_m - 0.01 * (1.0 - (5.0 * t).cos()),
                 current_a: 4.5 + 0.8 * (7.0 * t).sin(),
             }

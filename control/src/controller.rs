@@ -186,6 +186,17 @@ impl Controller {
         self.kind
     }
 
+    /// The same controller (law, limits, gains, search) believing `believed` instead: what the
+    /// loop builds when the identified parameters change between hops.
+    pub fn with_params(&self, believed: &ModelParams) -> Result<Self, ControllerError> {
+        Ok(Self {
+            kind: self.kind,
+            planner: FfPlanner::new(believed, self.limits, self.planner.method())?,
+            efl: self.efl.with_params(believed)?,
+            limits: self.limits,
+        })
+    }
+
     pub fn planner(&self) -> &FfPlanner {
         &self.planner
     }

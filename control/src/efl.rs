@@ -233,6 +233,15 @@ impl Efl {
         &self.model
     }
 
+    /// The same law (gains, smoothing, jounce option) on other believed parameters: what an
+    /// identified model changes.
+    pub fn with_params(&self, believed: &ModelParams) -> Result<Self, EflError> {
+        Ok(Self {
+            model: SmoothedModel::new(believed, self.model.mu_m_per_s)?,
+            ..*self
+        })
+    }
+
     pub fn gains(&self) -> &EflGains {
         &self.gains
     }

@@ -62,7 +62,7 @@ pub struct EstimatorParams {
     /// An unprojected estimate outside its bounds by more than this fraction of their width
     /// resets the estimate.
     pub reset_margin: f64,
-    /// Samples beyond these are skipped as out of range: |current|, |La'|.
+    /// Samples beyond these are skipped as out of range: |current|, |La'| (from the positions).
     pub max_current_a: f64,
     pub max_speed_m_per_s: f64,
 }
@@ -165,9 +165,11 @@ pub enum IdentError {
 /// One control sample as the estimator reads it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdentSample {
-    /// Carriage position and rate (the rate only for the friction's sign and the gating).
+    /// Carriage position. Its rate (for the friction's sign and whether it slides) is the
+    /// positions' difference over the period, not the drive's PLL velocity: that lags an
+    /// accelerating carriage by 2a/bandwidth (≈ 0.08 m/s on Hopper C), which would give the
+    /// friction the wrong sign for a millisecond after every reversal.
     pub la_m: f64,
-    pub dla_m_per_s: f64,
     /// Leg length L (L0 in flight).
     pub l_m: f64,
     /// The current in the actuator (the drive's measured Iq, or a model of the command's).
@@ -257,10 +259,17 @@ impl SvfCoeffs {
 }
 
 impl Svf {
-    const ZERO: Svf = Svf {
-        x: Vector2::new(0.0, 0.0),
-        last_v: 0.0,
-    };
+    /// Starts from rest on an input that is `v` at the segment's first sample: the restricted
+    /// signal begins exactly there (a step to `v`, then linear between samples), so the first
+    /// sample adds no area. Starting from 0 instead would put half a sample of every term's
+    /// value before the segment, which the equation's two sides do not share (the carriage's
+    /// acceleration at the start, me·La''·dt/2, is missing from the left).
+    fn start(v: f64) -> Svf {
+        Svf {
+            x: Vector2::zeros(),
+            last_v: v,
+        }
+    }
 
     fn step(&mut self, c: &SvfCoeffs, v: f64) {
         self.x = c.a * self.x + c.b * (self.last_v + v);
@@ -311,6 +320,10 @@ pub struct Estimator {
     window_rhs: Vector3<f64>,
     window_samples: u32,
     segment: Option<Segment>,
+    /// The last two plausible samples' La, newest first (`None` after a bad one): the rate's
+    /// backward difference.
+    last_la_m: Option<[f64; 2]>,
+    dt_s: f64,
     scale: Vector3<f64>,
     est: Estimate,
 }
@@ -351,6 +364,8 @@ impl Estimator {
             window_rhs: Vector3::zeros(),
             window_samples: 0,
             segment: None,
+            last_la_m: None,
+            dt_s,
             scale: Vector3::new(p.bounds[0][1], p.bounds[1][1], p.bounds[2][1]),
             est: Estimate {
                 gamma_n_per_a: start[0],
@@ -382,29 +397,43 @@ impl Estimator {
     pub fn update(&mut self, s: &IdentSample) -> bool {
         if !self.plausible(s) {
             self.est.samples_skipped += 1;
+            self.last_la_m = None;
             self.end_segment();
             return false;
         }
-        if !self.sliding(s) {
+        // The second-order backward difference: the rate at this sample, not half a period
+        // before it (that half period's a·dt/2 would enter through the segment's initial rate).
+        let rate = self
+            .last_la_m
+            .map(|[l1, l2]| (3.0 * s.la_m - 4.0 * l1 + l2) / (2.0 * self.dt_s));
+        self.last_la_m = Some(match self.last_la_m {
+            Some([l1, _]) => [s.la_m, l1],
+            None => [s.la_m, s.la_m],
+        });
+        let Some(dla_m_per_s) = rate.filter(|v| self.sliding(s, *v)) else {
             self.end_segment();
             return false;
-        }
+        };
         let coeffs = self.coeffs;
         let spring_n = self.spring_force_n(s);
-        let seg = self.segment.get_or_insert_with(|| Segment {
-            la0_m: s.la_m,
-            dla0_m_per_s: s.dla_m_per_s,
-            dla: Svf::ZERO,
-            spring: Svf::ZERO,
-            current: Svf::ZERO,
-            sign: Svf::ZERO,
-            step: Svf::ZERO,
-            samples: 0,
-        });
+        let sign = dla_m_per_s.signum();
+        let Some(seg) = self.segment.as_mut() else {
+            self.segment = Some(Segment {
+                la0_m: s.la_m,
+                dla0_m_per_s: dla_m_per_s,
+                dla: Svf::start(0.0),
+                spring: Svf::start(spring_n),
+                current: Svf::start(s.current_a),
+                sign: Svf::start(sign),
+                step: Svf::start(1.0),
+                samples: 0,
+            });
+            return false;
+        };
         seg.dla.step(&coeffs, s.la_m - seg.la0_m);
         seg.spring.step(&coeffs, spring_n);
         seg.current.step(&coeffs, s.current_a);
-        seg.sign.step(&coeffs, s.dla_m_per_s.signum());
+        seg.sign.step(&coeffs, sign);
         seg.step.step(&coeffs, 1.0);
         seg.samples += 1;
         if seg.samples <= self.p.settle_samples {
@@ -429,23 +458,22 @@ impl Estimator {
     fn plausible(&self, s: &IdentSample) -> bool {
         let m = &self.model;
         let slack = 0.01;
-        let finite = s.la_m.is_finite()
-            && s.dla_m_per_s.is_finite()
-            && s.l_m.is_finite()
-            && s.current_a.is_finite();
+        let finite = s.la_m.is_finite() && s.l_m.is_finite() && s.current_a.is_finite();
         finite
             && s.la_m > -slack
             && s.la_m < m.la_max_m + slack
             && s.l_m > 0.0
             && s.l_m < m.l0_m + slack
             && s.current_a.abs() <= self.p.max_current_a
-            && s.dla_m_per_s.abs() <= self.p.max_speed_m_per_s
+            && self.last_la_m.is_none_or(|[last, _]| {
+                (s.la_m - last).abs() <= self.p.max_speed_m_per_s * self.dt_s
+            })
     }
 
     /// Sliding off both stops: where the carriage equation holds.
-    fn sliding(&self, s: &IdentSample) -> bool {
+    fn sliding(&self, s: &IdentSample, dla_m_per_s: f64) -> bool {
         let margin = self.p.stop_margin_m;
-        s.dla_m_per_s.abs() > self.p.sliding_speed_m_per_s
+        dla_m_per_s.abs() > self.p.sliding_speed_m_per_s
             && s.la_m > margin
             && s.la_m < self.model.la_max_m - margin
     }

@@ -145,6 +145,11 @@ impl Observer {
         self.observed()
     }
 
+    /// The model the prediction runs on, replaced (an identified belief), the state kept.
+    pub fn set_model(&mut self, model: SmoothedModel) {
+        self.model = model;
+    }
+
     pub fn observed(&self) -> Observed {
         Observed {
             leg: StanceState {

@@ -55,7 +55,6 @@ fn synthetic(truth: [f64; 3], seconds: f64) -> Vec<IdentSample> {
         let (l, i) = leg_and_current(t);
         out.push(IdentSample {
             la_m: la,
-            dla_m_per_s: dla,
             l_m: l,
             current_a: i,
         });
@@ -94,8 +93,8 @@ fn the_data_move_the_carriage_over_its_range_with_reversals() {
     let la_max = s.iter().map(|x| x.la_m).fold(0.0, f64::max);
     assert!(la_min > 0.001 && la_max < 0.099, "{la_min} {la_max}");
     let reversals = s
-        .windows(2)
-        .filter(|w| w[0].dla_m_per_s.signum() != w[1].dla_m_per_s.signum())
+        .windows(3)
+        .filter(|w| (w[2].la_m - w[1].la_m).signum() != (w[1].la_m - w[0].la_m).signum())
         .count();
     assert!(reversals > 20, "{reversals}");
 }
@@ -172,7 +171,6 @@ fn no_update_when_the_data_cannot_separate_the_parameters() {
         for k in 0..80 {
             let s = IdentSample {
                 la_m: 0.01 + 0.001 * k as f64,
-                dla_m_per_s: 1.0,
                 l_m: p.l0_m,
                 current_a: 6.0,
             };
@@ -181,7 +179,6 @@ fn no_update_when_the_data_cannot_separate_the_parameters() {
         // Back at the stop: the segment ends.
         e.update(&IdentSample {
             la_m: 0.0,
-            dla_m_per_s: 0.0,
             l_m: p.l0_m,
             current_a: 0.0,
         });

@@ -15,6 +15,7 @@
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
 use control::ff::Reach;
+use control::identify::{Estimate, Estimator, IdentSample};
 use control::observer::{Observer, ObserverParams, Reading};
 use control::planar::controller::{PlanarController, PlanarPlan};
 use control::planar::{FlightState, StanceState2d};
@@ -148,7 +149,80 @@ pub fn run_apex_schedule_traced<'a>(
     settings: &LoopSettings,
     trace: &mut dyn FnMut(&Sample),
 ) -> Result<RunResult, ClosedLoopError> {
-    let controller = controller.into();
+    run_loop(cfg, controller.into(), None, schedule, settings, trace).map(|(r, _)| r)
+}
+
+/// A run whose controller learns its actuator: the estimate after each hop (the belief the
+/// next hop's plan is made on) beside the hops.
+#[derive(Debug, Clone)]
+pub struct IdentifiedRun {
+    pub result: RunResult,
+    /// `estimates[i]`: the estimate at the apex that ended hop i.
+    pub estimates: Vec<Estimate>,
+    /// Hops after which the controller could not be built on the estimate (it kept the last).
+    pub rebuild_failures: usize,
+}
+
+/// [`run_apex_schedule`] with online identification (the 1D robot): `estimator` reads every
+/// sample (the measured carriage and leg, the drive's actual current: what the drive's Iq
+/// reports), and at each apex the controller is rebuilt believing its estimate of γ, b1 and f1,
+/// so that the next stance is planned and tracked on it. `controller` is the starting belief.
+pub fn run_apex_schedule_identifying(
+    cfg: &HopperConfig,
+    controller: &Controller,
+    estimator: Estimator,
+    schedule: &[f64],
+    settings: &LoopSettings,
+) -> Result<IdentifiedRun, ClosedLoopError> {
+    let ident = Ident {
+        estimator,
+        current: None,
+        estimates: Vec::with_capacity(schedule.len()),
+        seen: (0, 0),
+        rebuild_failures: 0,
+    };
+    let (result, ident) = run_loop(
+        cfg,
+        controller.into(),
+        Some(ident),
+        schedule,
+        settings,
+        &mut |_| {},
+    )?;
+    let (estimates, rebuild_failures) =
+        ident.map_or((Vec::new(), 0), |i| (i.estimates, i.rebuild_failures));
+    Ok(IdentifiedRun {
+        result,
+        estimates,
+        rebuild_failures,
+    })
+}
+
+/// The identification a run carries: the estimator and the controller built on its estimate.
+struct Ident {
+    estimator: Estimator,
+    /// The controller believing the latest estimate (`None`: the run's own, until the first).
+    current: Option<Controller>,
+    estimates: Vec<Estimate>,
+    /// The estimate's (folds, resets) the controller in charge was built on.
+    seen: (u64, u64),
+    rebuild_failures: usize,
+}
+
+fn run_loop<'a>(
+    cfg: &HopperConfig,
+    controller: LoopController<'a>,
+    ident: Option<Ident>,
+    schedule: &[f64],
+    settings: &LoopSettings,
+    trace: &mut dyn FnMut(&Sample),
+) -> Result<(RunResult, Option<Ident>), ClosedLoopError> {
+    if ident.is_some() && matches!(controller, LoopController::Planar(_)) {
+        return Err(ClosedLoopError::Robot {
+            robot: "planar",
+            controller: "non-identifying",
+        });
+    }
     validate(cfg, controller, schedule, settings)?;
     let robot = RealRobot::new(
         cfg,
@@ -174,13 +248,17 @@ pub fn run_apex_schedule_traced<'a>(
         detection: settings.detection,
         observer,
         last_u_a: 0.0,
+        ident,
     };
     let stalled_at = run.run(trace)?;
-    Ok(RunResult {
-        kind: controller.kind(),
-        hops: run.hops,
-        stalled_at,
-    })
+    Ok((
+        RunResult {
+            kind: controller.kind(),
+            hops: run.hops,
+            stalled_at,
+        },
+        run.ident,
+    ))
 }
 
 /// The observer `settings` ask for, started at the robot's first reading (the 1D robot only:
@@ -349,9 +427,55 @@ struct Run<'a> {
     observer: Option<Observer>,
     /// The current commanded at the last sample (what the observer's prediction drives with).
     last_u_a: f64,
+    ident: Option<Ident>,
 }
 
 impl Run<'_> {
+    /// The controller in charge: the one believing the latest estimate, if any.
+    fn ctl(&self) -> LoopController<'_> {
+        match self.ident.as_ref().and_then(|i| i.current.as_ref()) {
+            Some(c) => LoopController::OneD(c),
+            None => self.controller,
+        }
+    }
+
+    /// The estimator reads the sample (the 1D robot's carriage and leg as measured, the
+    /// drive's actual current).
+    fn identify(&mut self, measured: &PlantState) {
+        let current_a = self.robot.actual_current_a();
+        if let Some(i) = self.ident.as_mut() {
+            i.estimator.update(&IdentSample {
+                la_m: measured.la_m,
+                l_m: measured.l_m,
+                current_a,
+            });
+        }
+    }
+
+    /// At an apex: the estimate recorded, and the controller rebuilt on it when it changed.
+    fn adopt_estimate(&mut self) {
+        let LoopController::OneD(start) = self.controller else {
+            return;
+        };
+        let Some(i) = self.ident.as_mut() else {
+            return;
+        };
+        let est = *i.estimator.estimate();
+        i.estimates.push(est);
+        if (est.windows, est.resets) == i.seen {
+            return;
+        }
+        i.seen = (est.windows, est.resets);
+        match start.with_params(&est.apply_to(start.planner().params())) {
+            Ok(c) => {
+                if let Some(o) = self.observer.as_mut() {
+                    o.set_model(*c.efl().model());
+                }
+                i.current = Some(c);
+            }
+            Err(_) => i.rebuild_failures += 1,
+        }
+    }
     /// Runs until every hop of the schedule is recorded; returns the hop it stalled at, if any.
     fn run(&mut self, trace: &mut dyn FnMut(&Sample)) -> Result<Option<usize>, ClosedLoopError> {
         while self.hops.len() < self.schedule.len() {
@@ -360,6 +484,7 @@ impl Run<'_> {
                 return Ok(Some(self.stall(state.ground_m)));
             }
             let measured = self.robot.measured();
+            self.identify(&measured);
             let (command, tau_n_m, reference) = self.sample(&state, measured)?;
             self.last_u_a = command.u_a;
             trace(&Sample {
@@ -410,7 +535,7 @@ impl Run<'_> {
         match (&self.stage, &self.plan) {
             (Stage::Stance { t_plan_s, .. }, Some(plan)) => {
                 let t_s = state.t_s - t_plan_s;
-                let (c, tau_n_m) = self.controller.stance_command(plan, t_s, measured);
+                let (c, tau_n_m) = self.ctl().stance_command(plan, t_s, measured);
                 let reference = SampleReference {
                     derivatives: plan.plan.reference_at(t_s).derivatives,
                     t_since_plan_s: t_s,
@@ -420,12 +545,12 @@ impl Run<'_> {
                 Ok((c, tau_n_m, Some(reference)))
             }
             (Stage::Stance { .. }, None) => {
-                let c = self.controller.fallback_command(self.last_u_ff_a);
+                let c = self.ctl().fallback_command(self.last_u_ff_a);
                 self.count(&c, state);
                 Ok((c, 0.0, None))
             }
             _ => {
-                let (c, tau_n_m) = self.controller.flight_command(measured);
+                let (c, tau_n_m) = self.ctl().flight_command(measured);
                 Ok((c, tau_n_m, None))
             }
         }
@@ -442,7 +567,7 @@ impl Run<'_> {
             touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
             ..StanceStats::default()
         };
-        let plan = match self.controller.plan(state, self.schedule[hop]) {
+        let plan = match self.ctl().plan(state, self.schedule[hop]) {
             Ok(plan) => plan,
             Err(_) if self.robot.is_realistic() => {
                 let stats = StanceStats {
@@ -552,6 +677,7 @@ impl Run<'_> {
                 // A lift-off and its apex inside one period leave the stage at Stance.
                 if matches!(self.stage, Stage::Rising | Stage::Stance { .. }) {
                     self.record(height_m);
+                    self.adopt_estimate();
                     self.stage = Stage::Flight {
                         touched_down: false,
                     };

@@ -5,6 +5,7 @@
 //! - [`reach`]: the reachability map of Fig. 3;
 //! - [`apex`]: one controller tracking the base apex schedule on seeded terrain (Figs. 7–8);
 //! - [`robustness`]: the SSE surface over the friction the controller assumes (Figs. 9–11);
+//! - [`identify`]: the controller learning its actuator online from a wrong belief (issue 14);
 //! - [`tracking`]: EFL tracking a friction-free 6 A reference (Figs. 5–6);
 //! - [`twod`]: the planar hopper over the apex schedule, naive or corrected (Figs. 13–14).
 //!
@@ -13,6 +14,7 @@
 
 pub mod apex;
 pub mod closed_loop;
+pub mod identify;
 pub mod montecarlo;
 pub mod output;
 pub mod plot;

@@ -18,7 +18,7 @@ use control::controller::ControllerKind;
 use control::planar::controller::EnergyTarget;
 use std::path::PathBuf;
 use studies::closed_loop::ScheduleRun;
-use studies::{Common, apex, montecarlo, reach, robustness, tracking, twod};
+use studies::{Common, apex, identify, montecarlo, reach, robustness, tracking, twod};
 
 #[derive(Args)]
 pub struct StudyArgs {
@@ -32,6 +32,10 @@ enum Study {
     Apex(ApexArgs),
     /// SSE over the actuator friction (f1, b1) the controller assumes; the plant keeps the true one (Figs. 9–11).
     Robustness(RobustnessArgs),
+    /// FF and FF+EFL learning the actuator's γ, b1 and f1 online from a wrong belief: per hop the
+    /// estimates against the truth and the apex error; `--grid`: from every cell of the
+    /// robustness grid, the hops until the apex error stays within 1 % (FF) / 0.5 % (FF+EFL).
+    Identify(IdentifyArgs),
     /// Reachability map: next apex against current apex, unactuated and at full carriage travel (Fig. 3).
     Reach(ReachArgs),
     /// EFL tracking a reference made without Coulomb friction at 6 A, against FF's constant 6 A (Figs. 5–6).
@@ -171,6 +175,38 @@ pub struct RobustnessArgs {
 }
 
 #[derive(Args)]
+pub struct IdentifyArgs {
+    /// The starting belief as <f1 N>,<b1 N·s/m> [default: the robustness grid's far corner].
+    #[arg(long, value_name = "F1,B1", value_parser = parse_pair, conflicts_with = "grid")]
+    pub from: Option<(f64, f64)>,
+    /// Start from every cell of a <f1 points>x<b1 points> grid over the robustness range.
+    #[arg(long, num_args = 0..=1, default_missing_value = "9x8", value_parser = parse_grid)]
+    pub grid: Option<(usize, usize)>,
+    #[command(flatten)]
+    pub schedule: ScheduleArgs,
+    #[command(flatten)]
+    pub realism: RealismArg,
+    /// Put the model-based state observer between the readings and the controller.
+    #[arg(long)]
+    pub observer: bool,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// "F1,B1": two finite, non-negative numbers.
+fn parse_pair(s: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("{s:?}: expected <f1 N>,<b1 N·s/m>, e.g. 0.5,15, both finite and >= 0");
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let v = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+    };
+    Ok((v(a).ok_or_else(bad)?, v(b).ok_or_else(bad)?))
+}
+
+#[derive(Args)]
 pub struct ReachArgs {
     /// Lowest current apex above the ground, m [default: 0.005].
     #[arg(long, default_value_t = 0.005)]
@@ -293,6 +329,11 @@ fn inputs(study: &Study) -> (Option<&PathBuf>, &'static str, Option<Option<&Path
             HOPPER_C,
             Some(a.run.schedule.schedule.as_ref()),
         ),
+        Study::Identify(a) => (
+            a.common.config.as_ref(),
+            HOPPER_C,
+            Some(a.schedule.schedule.as_ref()),
+        ),
         Study::Reach(a) => (a.common.config.as_ref(), HOPPER_C, None),
         Study::Tracking(a) => (a.common.config.as_ref(), HOPPER_C, None),
         Study::TwoD(a) => (
@@ -332,6 +373,19 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
         Study::Robustness(a) => robustness::run(&robustness::RobustnessOptions {
             grid: a.grid,
             run: a.run.into(),
+        }),
+        Study::Identify(a) => identify::run(&identify::IdentifyOptions {
+            from: a.from,
+            grid: a.grid,
+            run: ScheduleRun {
+                controller: ControllerKind::FfEfl,
+                schedule: a.schedule.schedule,
+                seed: a.schedule.seed,
+                efl_jounce_ff: false,
+                realism: a.realism.realism,
+                observer: a.observer,
+                common: a.common.into(),
+            },
         }),
         Study::Reach(a) => reach::run(&reach::ReachOptions {
             min_clearance_m: a.min_clearance_m,

@@ -1,0 +1,609 @@
+//! `hopper study identify`: the controller starts from a wrong belief of the actuator's friction
+//! and learns γ, b1 and f1 online (`control::identify`), the closed loop rebuilding its FF and
+//! EFL on the estimate at every apex. Per hop: the estimates against the truth and the apex
+//! error; with `--grid`, from every cell of the robustness grid, how many hops until the apex
+//! error stays within its bound. Both FF and FF+EFL run, each against the same controller
+//! believing the true parameters (the best identification can reach on this robot).
+
+use crate::StudyError;
+use crate::closed_loop::{self, LoopSetup, ScheduleRun};
+use crate::output::{self, Csv};
+use crate::plot::{self, Legend, Panel, Series, Style};
+use crate::progress::Progress;
+use crate::schedule::Schedule;
+use control::ModelParams;
+use control::controller::{Controller, ControllerKind};
+use control::identify::{Estimate, Estimator, EstimatorParams};
+use plant_sim::Terrain;
+use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule_identifying};
+use plant_sim::realism::Realism;
+use rayon::prelude::*;
+use serde_json::json;
+
+/// The apex-error bounds of issue 14: FF within 1 %, FF+EFL within 0.5 % of the clearance.
+pub const FF_BOUND_PCT: f64 = 1.0;
+pub const FFEFL_BOUND_PCT: f64 = 0.5;
+/// The hop (1-based) after which the parameter error is reported.
+pub const PARAM_HOP: usize = 10;
+
+/// What `identify::run` takes.
+#[derive(Debug, Clone)]
+pub struct IdentifyOptions {
+    /// The starting belief (f1 N, b1 N·s/m); `None`: the robustness grid's far corner.
+    pub from: Option<(f64, f64)>,
+    /// Start from every cell of an `(f1 points, b1 points)` grid over the robustness range.
+    pub grid: Option<(usize, usize)>,
+    /// The closed loop (its `controller` is not used: FF and FF+EFL both run).
+    pub run: ScheduleRun,
+}
+
+/// The parameters the robot really has: the config's friction (the profile's kinetic level),
+/// its γ times the drive's force ratio.
+pub fn truth(cfg: &ModelParams, realism: &Realism) -> ModelParams {
+    let ratio = if realism.drive.enabled {
+        realism.drive.force_ratio()
+    } else {
+        1.0
+    };
+    ModelParams {
+        gamma_n_per_a: cfg.gamma_n_per_a * ratio,
+        ..*cfg
+    }
+}
+
+/// One identifying run's outcome.
+#[derive(Debug, Clone)]
+pub struct Learned {
+    pub result: RunResult,
+    /// The estimate after each hop.
+    pub estimates: Vec<Estimate>,
+    pub rebuild_failures: usize,
+}
+
+impl Learned {
+    /// Stalled, resets of the estimator, or a controller that could not be rebuilt.
+    pub fn diverged(&self) -> bool {
+        self.result.stalled_at.is_some()
+            || self.rebuild_failures > 0
+            || self.estimates.last().is_some_and(|e| e.resets > 0)
+    }
+}
+
+/// The 1-based hop from which every later hop's |apex error| stays within `bound_pct` of its
+/// clearance; `None` if the last hop is outside it.
+pub fn hop_within(r: &RunResult, bound_pct: f64) -> Option<usize> {
+    let within = |i: usize| 100.0 * r.hops[i].relative_error().abs() <= bound_pct;
+    let n = r.hops.len();
+    let mut first = n;
+    while first > 0 && within(first - 1) {
+        first -= 1;
+    }
+    (first < n).then_some(first + 1)
+}
+
+/// The worst relative error of f1 and b1 (percent) in `e` against `truth`.
+pub fn friction_error_pct(e: &Estimate, truth: &ModelParams) -> f64 {
+    let f1 = (e.f1_n - truth.f1_n).abs() / truth.f1_n;
+    let b1 = (e.b1_n_s_per_m - truth.b1_n_s_per_m).abs() / truth.b1_n_s_per_m;
+    100.0 * f1.max(b1)
+}
+
+fn believing(setup: &LoopSetup, kind: ControllerKind, believed: ModelParams) -> LoopSetup {
+    LoopSetup {
+        kind,
+        believed,
+        ..*setup
+    }
+}
+
+/// One run of `kind` from the belief `believed`, learning.
+pub fn learn(
+    setup: &LoopSetup,
+    schedule: &Schedule,
+    kind: ControllerKind,
+    believed: ModelParams,
+) -> Result<Learned, StudyError> {
+    let cfg = &setup.cfg;
+    let controller = Controller::new(kind, &believed, cfg.limits, &cfg.efl, setup.jounce_ff)
+        .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
+    let estimator = Estimator::new(
+        &believed,
+        EstimatorParams::DEFAULT,
+        cfg.sim.control_period_s,
+    )
+    .map_err(|e| StudyError::Input(e.to_string()))?;
+    let terrain = Terrain::new(setup.seed, cfg.sim.terrain_amplitude_m)
+        .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
+    let settings = LoopSettings {
+        control_period_s: cfg.sim.control_period_s,
+        start_apex_m: schedule.initial_apex_m,
+        terrain,
+        realism: setup.realism,
+        detection: closed_loop::detection(&setup.realism),
+        observer: setup.observer,
+    };
+    let run =
+        run_apex_schedule_identifying(cfg, &controller, estimator, &schedule.apex_m, &settings)
+            .map_err(|e| StudyError::Runtime(e.to_string()))?;
+    Ok(Learned {
+        result: run.result,
+        estimates: run.estimates,
+        rebuild_failures: run.rebuild_failures,
+    })
+}
+
+/// One start cell: FF and FF+EFL learning from (f1, b1).
+#[derive(Debug, Clone)]
+pub struct CellOutcome {
+    pub f1_n: f64,
+    pub b1_n_s_per_m: f64,
+    pub ff: Result<Learned, String>,
+    pub ffefl: Result<Learned, String>,
+}
+
+impl CellOutcome {
+    fn diverged(&self) -> bool {
+        [&self.ff, &self.ffefl]
+            .iter()
+            .any(|r| r.as_ref().map_or(true, Learned::diverged))
+    }
+}
+
+fn start_belief(setup: &LoopSetup, f1_n: f64, b1_n_s_per_m: f64) -> ModelParams {
+    ModelParams {
+        f1_n,
+        b1_n_s_per_m,
+        ..setup.cfg.model
+    }
+}
+
+fn cell(setup: &LoopSetup, schedule: &Schedule, f1_n: f64, b1_n_s_per_m: f64) -> CellOutcome {
+    let b = start_belief(setup, f1_n, b1_n_s_per_m);
+    let go = |k| learn(setup, schedule, k, b).map_err(|e| e.to_string());
+    CellOutcome {
+        f1_n,
+        b1_n_s_per_m,
+        ff: go(ControllerKind::Ff),
+        ffefl: go(ControllerKind::FfEfl),
+    }
+}
+
+/// `n` evenly spaced values from `lo` to `hi` inclusive (n ≥ 2).
+fn axis(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+        .collect()
+}
+
+/// Runs the identification study `args` asks for.
+pub fn run(args: &IdentifyOptions) -> Result<(), StudyError> {
+    let cfg = super::load_config(&args.run.common)?;
+    let (setup, schedule) = LoopSetup::from_options(&args.run, cfg)?;
+    let truth = truth(&cfg.model, &setup.realism);
+    let dir = output::out_dir(args.run.common.out.as_deref(), "identify")?;
+    let baseline = |k| {
+        closed_loop::run(&believing(&setup, k, truth), &schedule)
+            .map_err(|e| StudyError::Runtime(format!("baseline {}: {e}", k.name())))
+    };
+    let base_ff = baseline(ControllerKind::Ff)?;
+    let base_ffefl = baseline(ControllerKind::FfEfl)?;
+    print_baseline(&base_ff, &base_ffefl, &truth);
+    match args.grid {
+        Some(size) => run_grid(args, &setup, &schedule, &truth, size, &dir),
+        None => run_single(args, &setup, &schedule, &truth, &dir),
+    }
+}
+
+fn print_baseline(ff: &RunResult, ffefl: &RunResult, truth: &ModelParams) {
+    println!(
+        "baseline (believing the truth: γ {:.2} N/A, b1 {:.3} N·s/m, f1 {:.3} N, no learning): \
+         FF AE {:.2} % (within {FF_BOUND_PCT} % from hop {}), FF+EFL AE {:.2} % (within \
+         {FFEFL_BOUND_PCT} % from hop {})",
+        truth.gamma_n_per_a,
+        truth.b1_n_s_per_m,
+        truth.f1_n,
+        ff.ae_pct(),
+        show_hop(hop_within(ff, FF_BOUND_PCT)),
+        ffefl.ae_pct(),
+        show_hop(hop_within(ffefl, FFEFL_BOUND_PCT)),
+    );
+}
+
+fn show_hop(h: Option<usize>) -> String {
+    h.map_or("never".into(), |h| h.to_string())
+}
+
+fn run_single(
+    args: &IdentifyOptions,
+    setup: &LoopSetup,
+    schedule: &Schedule,
+    truth: &ModelParams,
+    dir: &std::path::Path,
+) -> Result<(), StudyError> {
+    let g = &setup.cfg.robustness;
+    let (f1, b1) = args.from.unwrap_or((g.f1_max_n, g.b1_max_n_s_per_m));
+    let c = cell(setup, schedule, f1, b1);
+    let ff = c.ff.map_err(StudyError::Runtime)?;
+    let ffefl = c.ffefl.map_err(StudyError::Runtime)?;
+    let csv_path = dir.join("identify.csv");
+    hops_csv(&ff, &ffefl).write(&csv_path)?;
+    let png_path = dir.join("identify.png");
+    draw(&png_path, &ff, &ffefl, truth, (f1, b1))?;
+    print_table(&ff, &ffefl, truth);
+    output::report_files(&[csv_path, png_path]);
+    if args.run.common.json {
+        let cells = [CellOutcome {
+            f1_n: f1,
+            b1_n_s_per_m: b1,
+            ff: Ok(ff),
+            ffefl: Ok(ffefl),
+        }];
+        output::print_json(&summary(&cells, truth, args));
+    }
+    Ok(())
+}
+
+fn run_grid(
+    args: &IdentifyOptions,
+    setup: &LoopSetup,
+    schedule: &Schedule,
+    truth: &ModelParams,
+    (n_f1, n_b1): (usize, usize),
+    dir: &std::path::Path,
+) -> Result<(), StudyError> {
+    if n_f1 < 2 || n_b1 < 2 {
+        return Err(StudyError::Input(format!(
+            "--grid needs at least 2x2 points, got {n_f1}x{n_b1}"
+        )));
+    }
+    let g = &setup.cfg.robustness;
+    let points: Vec<(f64, f64)> = axis(g.f1_min_n, g.f1_max_n, n_f1)
+        .into_iter()
+        .flat_map(|f| {
+            axis(g.b1_min_n_s_per_m, g.b1_max_n_s_per_m, n_b1)
+                .into_iter()
+                .map(move |b| (f, b))
+        })
+        .collect();
+    let started = std::time::Instant::now();
+    let progress = Progress::new("identify cells", points.len());
+    let cells: Vec<CellOutcome> = points
+        .par_iter()
+        .map(|&(f, b)| {
+            let c = cell(setup, schedule, f, b);
+            progress.tick();
+            c
+        })
+        .collect();
+    let elapsed_s = started.elapsed().as_secs_f64();
+    let csv_path = dir.join("identify-grid.csv");
+    grid_csv(&cells, truth).write(&csv_path)?;
+    print_grid(&cells, truth, elapsed_s);
+    output::report_files(&[csv_path]);
+    if args.run.common.json {
+        let mut s = summary(&cells, truth, args);
+        s["elapsed_s"] = json!(elapsed_s);
+        output::print_json(&s);
+    }
+    Ok(())
+}
+
+/// Per cell: hops until FF within 1 %, FF+EFL within 0.5 %, parameter errors at hop 10
+/// (`NaN` where a run failed or never got within).
+fn grid_csv(cells: &[CellOutcome], truth: &ModelParams) -> Csv {
+    let mut csv = Csv::new(&[
+        "f1_start_n",
+        "b1_start_n_s_per_m",
+        "ff_hop_within_1pct",
+        "ffefl_hop_within_0p5pct",
+        "ff_ae_pct",
+        "ffefl_ae_pct",
+        "ff_friction_error_pct_hop10",
+        "ffefl_friction_error_pct_hop10",
+        "diverged",
+    ]);
+    for c in cells {
+        let hop = |r: &Result<Learned, String>, b| {
+            r.as_ref()
+                .ok()
+                .and_then(|l| hop_within(&l.result, b))
+                .map_or(f64::NAN, |h| h as f64)
+        };
+        let ae = |r: &Result<Learned, String>| r.as_ref().map_or(f64::NAN, |l| l.result.ae_pct());
+        let perr = |r: &Result<Learned, String>| {
+            r.as_ref()
+                .ok()
+                .and_then(|l| l.estimates.get(PARAM_HOP - 1))
+                .map_or(f64::NAN, |e| friction_error_pct(e, truth))
+        };
+        csv.row(&[
+            c.f1_n,
+            c.b1_n_s_per_m,
+            hop(&c.ff, FF_BOUND_PCT),
+            hop(&c.ffefl, FFEFL_BOUND_PCT),
+            ae(&c.ff),
+            ae(&c.ffefl),
+            perr(&c.ff),
+            perr(&c.ffefl),
+            f64::from(u8::from(c.diverged())),
+        ]);
+    }
+    csv
+}
+
+/// Worst over the cells of the hop from which a controller stays within its bound: `None`
+/// (JSON null) if some cell never does.
+fn worst_hop(cells: &[CellOutcome], ff: bool) -> Option<usize> {
+    let mut worst = 0;
+    for c in cells {
+        let (r, bound) = if ff {
+            (&c.ff, FF_BOUND_PCT)
+        } else {
+            (&c.ffefl, FFEFL_BOUND_PCT)
+        };
+        let h = r.as_ref().ok().and_then(|l| hop_within(&l.result, bound))?;
+        worst = worst.max(h);
+    }
+    Some(worst)
+}
+
+/// Worst friction error (f1 or b1, either controller) at hop 10, percent.
+fn worst_param_error(cells: &[CellOutcome], truth: &ModelParams) -> f64 {
+    cells
+        .iter()
+        .flat_map(|c| [&c.ff, &c.ffefl])
+        .map(|r| {
+            r.as_ref()
+                .ok()
+                .and_then(|l| l.estimates.get(PARAM_HOP - 1))
+                .map_or(f64::INFINITY, |e| friction_error_pct(e, truth))
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Worst γ error (either controller) at hop 10, percent.
+fn worst_gamma_error(cells: &[CellOutcome], truth: &ModelParams) -> f64 {
+    cells
+        .iter()
+        .flat_map(|c| [&c.ff, &c.ffefl])
+        .map(|r| {
+            r.as_ref()
+                .ok()
+                .and_then(|l| l.estimates.get(PARAM_HOP - 1))
+                .map_or(f64::INFINITY, |e| {
+                    100.0 * (e.gamma_n_per_a - truth.gamma_n_per_a).abs() / truth.gamma_n_per_a
+                })
+        })
+        .fold(0.0, f64::max)
+}
+
+fn worst_ae(cells: &[CellOutcome], ff: bool) -> f64 {
+    cells
+        .iter()
+        .map(|c| if ff { &c.ff } else { &c.ffefl })
+        .map(|r| r.as_ref().map_or(f64::INFINITY, |l| l.result.ae_pct()))
+        .fold(0.0, f64::max)
+}
+
+fn summary(
+    cells: &[CellOutcome],
+    truth: &ModelParams,
+    args: &IdentifyOptions,
+) -> serde_json::Value {
+    let mut s = json!({
+        "cells": cells.len(),
+        "diverged_cells": cells.iter().filter(|c| c.diverged()).count(),
+        "ff_worst_hop_within_1pct": worst_hop(cells, true),
+        "ffefl_worst_hop_within_0p5pct": worst_hop(cells, false),
+        "worst_param_error_pct_at_hop_10": finite_or_null(worst_param_error(cells, truth)),
+        "worst_gamma_error_pct_at_hop_10": finite_or_null(worst_gamma_error(cells, truth)),
+        "ff_worst_ae_pct": finite_or_null(worst_ae(cells, true)),
+        "ffefl_worst_ae_pct": finite_or_null(worst_ae(cells, false)),
+        "observer": args.run.observer,
+    });
+    output::note_realism(&mut s, args.run.realism.as_deref(), None);
+    s
+}
+
+fn finite_or_null(v: f64) -> serde_json::Value {
+    if v.is_finite() { json!(v) } else { json!(null) }
+}
+
+fn print_grid(cells: &[CellOutcome], truth: &ModelParams, elapsed_s: f64) {
+    println!(
+        "{} start cells in {elapsed_s:.1} s: {} diverged",
+        cells.len(),
+        cells.iter().filter(|c| c.diverged()).count()
+    );
+    println!(
+        "  FF: within {FF_BOUND_PCT} % from hop {} at worst (AE worst {:.2} %); FF+EFL: within \
+         {FFEFL_BOUND_PCT} % from hop {} at worst (AE worst {:.2} %)",
+        show_hop(worst_hop(cells, true)),
+        worst_ae(cells, true),
+        show_hop(worst_hop(cells, false)),
+        worst_ae(cells, false),
+    );
+    println!(
+        "  at hop {PARAM_HOP}: f1/b1 worst error {:.1} %, γ worst error {:.1} %",
+        worst_param_error(cells, truth),
+        worst_gamma_error(cells, truth)
+    );
+}
+
+fn hops_csv(ff: &Learned, ffefl: &Learned) -> Csv {
+    let mut csv = Csv::new(&[
+        "hop",
+        "ff_error_pct",
+        "ff_gamma_n_per_a",
+        "ff_b1_n_s_per_m",
+        "ff_f1_n",
+        "ffefl_error_pct",
+        "ffefl_gamma_n_per_a",
+        "ffefl_b1_n_s_per_m",
+        "ffefl_f1_n",
+    ]);
+    for (i, (a, b)) in ff.result.hops.iter().zip(&ffefl.result.hops).enumerate() {
+        let (ea, eb) = (
+            &ff.estimates[i.min(ff.estimates.len().saturating_sub(1))],
+            &ffefl.estimates[i.min(ffefl.estimates.len().saturating_sub(1))],
+        );
+        csv.row(&[
+            (i + 1) as f64,
+            100.0 * a.relative_error(),
+            ea.gamma_n_per_a,
+            ea.b1_n_s_per_m,
+            ea.f1_n,
+            100.0 * b.relative_error(),
+            eb.gamma_n_per_a,
+            eb.b1_n_s_per_m,
+            eb.f1_n,
+        ]);
+    }
+    csv
+}
+
+fn print_table(ff: &Learned, ffefl: &Learned, truth: &ModelParams) {
+    println!(
+        " hop   FF err%  γ N/A   b1      f1     | FF+EFL err%  γ N/A   b1      f1    (truth γ {:.2}, b1 {:.3}, f1 {:.3})",
+        truth.gamma_n_per_a, truth.b1_n_s_per_m, truth.f1_n
+    );
+    for (i, (a, b)) in ff.result.hops.iter().zip(&ffefl.result.hops).enumerate() {
+        let (Some(ea), Some(eb)) = (ff.estimates.get(i), ffefl.estimates.get(i)) else {
+            continue;
+        };
+        println!(
+            "{:4}  {:8.2}  {:6.2}  {:6.3}  {:6.3} | {:10.2}  {:6.2}  {:6.3}  {:6.3}",
+            i + 1,
+            100.0 * a.relative_error(),
+            ea.gamma_n_per_a,
+            ea.b1_n_s_per_m,
+            ea.f1_n,
+            100.0 * b.relative_error(),
+            eb.gamma_n_per_a,
+            eb.b1_n_s_per_m,
+            eb.f1_n,
+        );
+    }
+    for (name, l, bound) in [("FF", ff, FF_BOUND_PCT), ("FF+EFL", ffefl, FFEFL_BOUND_PCT)] {
+        let e = l.estimates.last();
+        println!(
+            "{name}: AE {:.2} %, within {bound} % from hop {}; estimator: {} windows, {} samples \
+             used, {} skipped, {} resets{}",
+            l.result.ae_pct(),
+            show_hop(hop_within(&l.result, bound)),
+            e.map_or(0, |e| e.windows),
+            e.map_or(0, |e| e.samples_used),
+            e.map_or(0, |e| e.samples_skipped),
+            e.map_or(0, |e| e.resets),
+            e.and_then(|e| e.last_reset)
+                .map_or(String::new(), |r| format!(" (last: {r})")),
+        );
+    }
+}
+
+fn draw(
+    path: &std::path::Path,
+    ff: &Learned,
+    ffefl: &Learned,
+    truth: &ModelParams,
+    (f1, b1): (f64, f64),
+) -> Result<(), StudyError> {
+    let est = |l: &Learned, f: fn(&Estimate, &ModelParams) -> f64| {
+        plot::per_hop(&l.estimates, |e| f(e, truth))
+    };
+    let rel_f1: fn(&Estimate, &ModelParams) -> f64 = |e, t| e.f1_n / t.f1_n;
+    let rel_b1: fn(&Estimate, &ModelParams) -> f64 = |e, t| e.b1_n_s_per_m / t.b1_n_s_per_m;
+    let rel_g: fn(&Estimate, &ModelParams) -> f64 = |e, t| e.gamma_n_per_a / t.gamma_n_per_a;
+    let n = ff.estimates.len().max(1) as f64;
+    let params = Panel::new(
+        &format!("Estimates over the truth, from f1 = {f1} N, b1 = {b1} N·s/m"),
+        "hop",
+        "estimate / truth",
+        vec![
+            Series::new("f1 (FF)", est(ff, rel_f1), Style::LineDot, plot::RED),
+            Series::new("b1 (FF)", est(ff, rel_b1), Style::LineDot, plot::ORANGE),
+            Series::new("γ (FF)", est(ff, rel_g), Style::LineDot, plot::CYAN),
+            Series::new("f1 (FF+EFL)", est(ffefl, rel_f1), Style::Cross, plot::RED),
+            Series::new(
+                "b1 (FF+EFL)",
+                est(ffefl, rel_b1),
+                Style::Cross,
+                plot::ORANGE,
+            ),
+            Series::new("γ (FF+EFL)", est(ffefl, rel_g), Style::Cross, plot::CYAN),
+            Series::new(
+                "truth",
+                vec![(0.0, 1.0), (n, 1.0)],
+                Style::Line,
+                plot::GREEN,
+            ),
+        ],
+    )
+    .legend_at(Legend::UpperRight);
+    let err = |l: &Learned| plot::per_hop(&l.result.hops, |h| 100.0 * h.relative_error());
+    let errors = Panel::new(
+        "Apex error relative to the clearance",
+        "hop",
+        "(achieved − desired) / clearance (%)",
+        vec![
+            Series::new("FF", err(ff), Style::LineDot, plot::RED),
+            Series::new("FF+EFL", err(ffefl), Style::LineDot, plot::CYAN),
+        ],
+    )
+    .legend_at(Legend::UpperRight);
+    plot::panels_png(path, "", &[params, errors], (1200, 1000))
+        .map_err(|e| output::plot_error(path, e))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+mod tests {
+    use super::*;
+    use plant_sim::closed_loop::HopRecord;
+
+    fn result(errors_pct: &[f64]) -> RunResult {
+        let hops = errors_pct
+            .iter()
+            .map(|e| HopRecord {
+                desired_apex_m: 0.7,
+                achieved_apex_m: 0.7 + 0.1 * e / 100.0,
+                clearance_m: 0.1,
+                ground_m: 0.0,
+                u_ff_a: 0.0,
+                predicted_apex_m: 0.0,
+                reach: control::ff::Reach::Reached,
+                mean_current_a: 0.0,
+                max_current_a: 0.0,
+                saturated_samples: 0,
+                stance_samples: 0,
+                fallback: false,
+                planar: None,
+            })
+            .collect();
+        RunResult {
+            kind: ControllerKind::Ff,
+            hops,
+            stalled_at: None,
+        }
+    }
+
+    #[test]
+    fn hop_within_is_the_first_hop_of_the_last_run_inside() {
+        assert_eq!(
+            hop_within(&result(&[5.0, 0.5, 2.0, 0.5, -0.9]), 1.0),
+            Some(4)
+        );
+        assert_eq!(hop_within(&result(&[0.1, 0.2]), 1.0), Some(1));
+        assert_eq!(hop_within(&result(&[0.1, 3.0]), 1.0), None);
+    }
+
+    #[test]
+    fn the_truth_has_the_drive_s_force_ratio() {
+        let p = ModelParams::HOPPER_C;
+        let robot = crate::closed_loop::load_realism(None).unwrap();
+        let t = truth(&p, &robot);
+        assert!((t.gamma_n_per_a / p.gamma_n_per_a - robot.drive.force_ratio()).abs() < 1e-12);
+        assert!(robot.drive.force_ratio() < 1.0);
+        assert_eq!(truth(&p, &Realism::IDEAL), p);
+    }
+}
