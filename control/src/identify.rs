@@ -320,9 +320,10 @@ pub struct Estimator {
     window_rhs: Vector3<f64>,
     window_samples: u32,
     segment: Option<Segment>,
-    /// The last two plausible samples' La, newest first (`None` after a bad one): the rate's
-    /// backward difference.
-    last_la_m: Option<[f64; 2]>,
+    /// The last two plausible samples' La, newest first, and how many of them there are (0
+    /// after a bad sample): the rate's backward difference.
+    last_la_m: [f64; 2],
+    history: u8,
     dt_s: f64,
     scale: Vector3<f64>,
     est: Estimate,
@@ -364,7 +365,8 @@ impl Estimator {
             window_rhs: Vector3::zeros(),
             window_samples: 0,
             segment: None,
-            last_la_m: None,
+            last_la_m: [0.0; 2],
+            history: 0,
             dt_s,
             scale: Vector3::new(p.bounds[0][1], p.bounds[1][1], p.bounds[2][1]),
             est: Estimate {
@@ -397,19 +399,16 @@ impl Estimator {
     pub fn update(&mut self, s: &IdentSample) -> bool {
         if !self.plausible(s) {
             self.est.samples_skipped += 1;
-            self.last_la_m = None;
+            self.history = 0;
             self.end_segment();
             return false;
         }
         // The second-order backward difference: the rate at this sample, not half a period
         // before it (that half period's a·dt/2 would enter through the segment's initial rate).
-        let rate = self
-            .last_la_m
-            .map(|[l1, l2]| (3.0 * s.la_m - 4.0 * l1 + l2) / (2.0 * self.dt_s));
-        self.last_la_m = Some(match self.last_la_m {
-            Some([l1, _]) => [s.la_m, l1],
-            None => [s.la_m, s.la_m],
-        });
+        let [l1, l2] = self.last_la_m;
+        let rate = (self.history >= 2).then(|| (3.0 * s.la_m - 4.0 * l1 + l2) / (2.0 * self.dt_s));
+        self.last_la_m = [s.la_m, l1];
+        self.history = (self.history + 1).min(2);
         let Some(dla_m_per_s) = rate.filter(|v| self.sliding(s, *v)) else {
             self.end_segment();
             return false;
@@ -465,9 +464,8 @@ impl Estimator {
             && s.l_m > 0.0
             && s.l_m < m.l0_m + slack
             && s.current_a.abs() <= self.p.max_current_a
-            && self.last_la_m.is_none_or(|[last, _]| {
-                (s.la_m - last).abs() <= self.p.max_speed_m_per_s * self.dt_s
-            })
+            && (self.history == 0
+                || (s.la_m - self.last_la_m[0]).abs() <= self.p.max_speed_m_per_s * self.dt_s)
     }
 
     /// Sliding off both stops: where the carriage equation holds.
