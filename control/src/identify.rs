@@ -55,6 +55,11 @@ pub struct EstimatorParams {
     pub stop_margin_m: f64,
     /// Samples of each segment not regressed while the filters fill.
     pub settle_samples: u32,
+    /// How much older the positions are than the current (the drives' estimate frames carry a
+    /// state this old, the current is the loop's now): the current is taken this far back,
+    /// linearly between samples, so that both sides of the equation are at one time. In
+    /// [0, period].
+    pub position_age_s: f64,
     /// A window not excited after this many samples is dropped.
     pub max_window_samples: u32,
     /// Physical bounds [min, max] of each parameter; the estimate is projected onto them.
@@ -78,6 +83,7 @@ impl EstimatorParams {
         sliding_speed_m_per_s: 0.02,
         stop_margin_m: 0.0005,
         settle_samples: 5,
+        position_age_s: 0.0,
         max_window_samples: 5000,
         bounds: [[10.0, 100.0], [0.0, 40.0], [0.0, 10.0]],
         reset_margin: 0.5,
@@ -324,6 +330,8 @@ pub struct Estimator {
     /// after a bad sample): the rate's backward difference.
     last_la_m: [f64; 2],
     history: u8,
+    /// The last plausible sample's current (`NaN` before one).
+    last_current_a: f64,
     dt_s: f64,
     scale: Vector3<f64>,
     est: Estimate,
@@ -336,6 +344,13 @@ impl Estimator {
         p.check()?;
         if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= 0.1) {
             return Err(IdentError::Period(dt_s));
+        }
+        if !(p.position_age_s >= 0.0 && p.position_age_s <= dt_s) {
+            return Err(IdentError::Param {
+                name: "position_age_s",
+                value: p.position_age_s,
+                rule: "in [0, the control period]",
+            });
         }
         let start = Vector3::new(model.gamma_n_per_a, model.b1_n_s_per_m, model.f1_n);
         for (i, [lo, hi]) in p.bounds.iter().enumerate() {
@@ -367,6 +382,7 @@ impl Estimator {
             segment: None,
             last_la_m: [0.0; 2],
             history: 0,
+            last_current_a: f64::NAN,
             dt_s,
             scale: Vector3::new(p.bounds[0][1], p.bounds[1][1], p.bounds[2][1]),
             est: Estimate {
@@ -400,6 +416,7 @@ impl Estimator {
         if !self.plausible(s) {
             self.est.samples_skipped += 1;
             self.history = 0;
+            self.last_current_a = f64::NAN;
             self.end_segment();
             return false;
         }
@@ -409,6 +426,7 @@ impl Estimator {
         let rate = (self.history >= 2).then(|| (3.0 * s.la_m - 4.0 * l1 + l2) / (2.0 * self.dt_s));
         self.last_la_m = [s.la_m, l1];
         self.history = (self.history + 1).min(2);
+        let current_a = self.aligned_current(s.current_a);
         let Some(dla_m_per_s) = rate.filter(|v| self.sliding(s, *v)) else {
             self.end_segment();
             return false;
@@ -422,7 +440,7 @@ impl Estimator {
                 dla0_m_per_s: dla_m_per_s,
                 dla: Svf::start(0.0),
                 spring: Svf::start(spring_n),
-                current: Svf::start(s.current_a),
+                current: Svf::start(current_a),
                 sign: Svf::start(sign),
                 step: Svf::start(1.0),
                 samples: 0,
@@ -431,7 +449,7 @@ impl Estimator {
         };
         seg.dla.step(&coeffs, s.la_m - seg.la0_m);
         seg.spring.step(&coeffs, spring_n);
-        seg.current.step(&coeffs, s.current_a);
+        seg.current.step(&coeffs, current_a);
         seg.sign.step(&coeffs, sign);
         seg.step.step(&coeffs, 1.0);
         seg.samples += 1;
@@ -452,6 +470,16 @@ impl Estimator {
             self.drop_window();
         }
         true
+    }
+
+    /// The current at the positions' time, `position_age_s` before this sample.
+    fn aligned_current(&mut self, now_a: f64) -> f64 {
+        let last = self.last_current_a;
+        self.last_current_a = now_a;
+        if last.is_nan() {
+            return now_a;
+        }
+        now_a - (now_a - last) * self.p.position_age_s / self.dt_s
     }
 
     fn plausible(&self, s: &IdentSample) -> bool {

@@ -96,6 +96,19 @@ fn believing(setup: &LoopSetup, kind: ControllerKind, believed: ModelParams) -> 
     }
 }
 
+/// The estimator's settings on this robot: the positions as old as the drives' estimates.
+pub fn estimator_params(realism: &Realism) -> EstimatorParams {
+    let age_s = if realism.sensing.enabled {
+        realism.sensing.estimate_age_s
+    } else {
+        0.0
+    };
+    EstimatorParams {
+        position_age_s: age_s,
+        ..EstimatorParams::DEFAULT
+    }
+}
+
 /// One run of `kind` from the belief `believed`, learning.
 pub fn learn(
     setup: &LoopSetup,
@@ -108,7 +121,7 @@ pub fn learn(
         .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
     let estimator = Estimator::new(
         &believed,
-        EstimatorParams::DEFAULT,
+        estimator_params(&setup.realism),
         cfg.sim.control_period_s,
     )
     .map_err(|e| StudyError::Input(e.to_string()))?;
