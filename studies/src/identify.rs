@@ -81,6 +81,26 @@ pub fn hop_within(r: &RunResult, bound_pct: f64) -> Option<usize> {
     (first < n).then_some(first + 1)
 }
 
+/// The hops from which the issue's bounds apply: FF from hop 11, FF+EFL from hop 6.
+pub const FF_FROM_HOP: usize = 11;
+pub const FFEFL_FROM_HOP: usize = 6;
+
+/// Mean |apex error| / clearance (percent) over the hops from `from_hop` (1-based) on.
+pub fn ae_from_pct(r: &RunResult, from_hop: usize) -> f64 {
+    let tail = r.hops.get(from_hop.saturating_sub(1)..).unwrap_or(&[]);
+    if tail.is_empty() {
+        return f64::NAN;
+    }
+    100.0 * tail.iter().map(|h| h.relative_error().abs()).sum::<f64>() / tail.len() as f64
+}
+
+/// What the same controllers reach believing the truth, without learning.
+#[derive(Debug, Clone)]
+pub struct Baseline {
+    pub ff: RunResult,
+    pub ffefl: RunResult,
+}
+
 /// The worst relative error of f1 and b1 (percent) in `e` against `truth`.
 pub fn friction_error_pct(e: &Estimate, truth: &ModelParams) -> f64 {
     let f1 = (e.f1_n - truth.f1_n).abs() / truth.f1_n;
@@ -198,26 +218,31 @@ pub fn run(args: &IdentifyOptions) -> Result<(), StudyError> {
         closed_loop::run(&believing(&setup, k, truth), &schedule)
             .map_err(|e| StudyError::Runtime(format!("baseline {}: {e}", k.name())))
     };
-    let base_ff = baseline(ControllerKind::Ff)?;
-    let base_ffefl = baseline(ControllerKind::FfEfl)?;
-    print_baseline(&base_ff, &base_ffefl, &truth);
+    let base = Baseline {
+        ff: baseline(ControllerKind::Ff)?,
+        ffefl: baseline(ControllerKind::FfEfl)?,
+    };
+    print_baseline(&base.ff, &base.ffefl, &truth);
     match args.grid {
-        Some(size) => run_grid(args, &setup, &schedule, &truth, size, &dir),
-        None => run_single(args, &setup, &schedule, &truth, &dir),
+        Some(size) => run_grid(args, &setup, &schedule, &truth, size, &dir, &base),
+        None => run_single(args, &setup, &schedule, &truth, &dir, &base),
     }
 }
 
 fn print_baseline(ff: &RunResult, ffefl: &RunResult, truth: &ModelParams) {
     println!(
         "baseline (believing the truth: γ {:.2} N/A, b1 {:.3} N·s/m, f1 {:.3} N, no learning): \
-         FF AE {:.2} % (within {FF_BOUND_PCT} % from hop {}), FF+EFL AE {:.2} % (within \
-         {FFEFL_BOUND_PCT} % from hop {})",
+         FF AE {:.2} % ({:.2} % from hop {FF_FROM_HOP}, within {FF_BOUND_PCT} % from hop {}), \
+         FF+EFL AE {:.2} % ({:.2} % from hop {FFEFL_FROM_HOP}, within {FFEFL_BOUND_PCT} % from \
+         hop {})",
         truth.gamma_n_per_a,
         truth.b1_n_s_per_m,
         truth.f1_n,
         ff.ae_pct(),
+        ae_from_pct(ff, FF_FROM_HOP),
         show_hop(hop_within(ff, FF_BOUND_PCT)),
         ffefl.ae_pct(),
+        ae_from_pct(ffefl, FFEFL_FROM_HOP),
         show_hop(hop_within(ffefl, FFEFL_BOUND_PCT)),
     );
 }
@@ -232,6 +257,7 @@ fn run_single(
     schedule: &Schedule,
     truth: &ModelParams,
     dir: &std::path::Path,
+    base: &Baseline,
 ) -> Result<(), StudyError> {
     let g = &setup.cfg.robustness;
     let (f1, b1) = args.from.unwrap_or((g.f1_max_n, g.b1_max_n_s_per_m));
@@ -251,7 +277,7 @@ fn run_single(
             ff: Ok(ff),
             ffefl: Ok(ffefl),
         }];
-        output::print_json(&summary(&cells, truth, args));
+        output::print_json(&summary(&cells, truth, args, base));
     }
     Ok(())
 }
@@ -263,6 +289,7 @@ fn run_grid(
     truth: &ModelParams,
     (n_f1, n_b1): (usize, usize),
     dir: &std::path::Path,
+    base: &Baseline,
 ) -> Result<(), StudyError> {
     if n_f1 < 2 || n_b1 < 2 {
         return Err(StudyError::Input(format!(
@@ -294,7 +321,7 @@ fn run_grid(
     print_grid(&cells, truth, elapsed_s);
     output::report_files(&[csv_path]);
     if args.run.common.json {
-        let mut s = summary(&cells, truth, args);
+        let mut s = summary(&cells, truth, args, base);
         s["elapsed_s"] = json!(elapsed_s);
         output::print_json(&s);
     }
@@ -361,10 +388,26 @@ fn worst_hop(cells: &[CellOutcome], ff: bool) -> Option<usize> {
 }
 
 /// Worst friction error (f1 or b1, either controller) at hop 10, percent.
-fn worst_param_error(cells: &[CellOutcome], truth: &ModelParams) -> f64 {
-    cells
-        .iter()
-        .flat_map(|c| [&c.ff, &c.ffefl])
+/// The runs of `kind` (`None`: both) over the cells.
+fn runs(
+    cells: &[CellOutcome],
+    kind: Option<ControllerKind>,
+) -> impl Iterator<Item = &Result<Learned, String>> {
+    cells.iter().flat_map(move |c| {
+        let ff = kind != Some(ControllerKind::FfEfl);
+        let ffefl = kind != Some(ControllerKind::Ff);
+        [ff.then_some(&c.ff), ffefl.then_some(&c.ffefl)]
+            .into_iter()
+            .flatten()
+    })
+}
+
+fn worst_param_error(
+    cells: &[CellOutcome],
+    truth: &ModelParams,
+    kind: Option<ControllerKind>,
+) -> f64 {
+    runs(cells, kind)
         .map(|r| {
             r.as_ref()
                 .ok()
@@ -398,20 +441,43 @@ fn worst_ae(cells: &[CellOutcome], ff: bool) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Worst over the cells of the AE from the issue's hop on (FF 11, FF+EFL 6).
+fn worst_ae_from(cells: &[CellOutcome], ff: bool) -> f64 {
+    let from = if ff { FF_FROM_HOP } else { FFEFL_FROM_HOP };
+    cells
+        .iter()
+        .map(|c| if ff { &c.ff } else { &c.ffefl })
+        .map(|r| {
+            r.as_ref()
+                .map_or(f64::INFINITY, |l| ae_from_pct(&l.result, from))
+        })
+        .fold(0.0, f64::max)
+}
+
 fn summary(
     cells: &[CellOutcome],
     truth: &ModelParams,
     args: &IdentifyOptions,
+    base: &Baseline,
 ) -> serde_json::Value {
     let mut s = json!({
         "cells": cells.len(),
         "diverged_cells": cells.iter().filter(|c| c.diverged()).count(),
         "ff_worst_hop_within_1pct": worst_hop(cells, true),
         "ffefl_worst_hop_within_0p5pct": worst_hop(cells, false),
-        "worst_param_error_pct_at_hop_10": finite_or_null(worst_param_error(cells, truth)),
+        "worst_param_error_pct_at_hop_10": finite_or_null(worst_param_error(cells, truth, None)),
         "worst_gamma_error_pct_at_hop_10": finite_or_null(worst_gamma_error(cells, truth)),
         "ff_worst_ae_pct": finite_or_null(worst_ae(cells, true)),
         "ffefl_worst_ae_pct": finite_or_null(worst_ae(cells, false)),
+        "ff_worst_ae_from_hop_11_pct": finite_or_null(worst_ae_from(cells, true)),
+        "ffefl_worst_ae_from_hop_6_pct": finite_or_null(worst_ae_from(cells, false)),
+        "baseline_ff_ae_from_hop_11_pct": finite_or_null(ae_from_pct(&base.ff, FF_FROM_HOP)),
+        "baseline_ffefl_ae_from_hop_6_pct":
+            finite_or_null(ae_from_pct(&base.ffefl, FFEFL_FROM_HOP)),
+        "ff_worst_param_error_pct_at_hop_10":
+            finite_or_null(worst_param_error(cells, truth, Some(ControllerKind::Ff))),
+        "ffefl_worst_param_error_pct_at_hop_10":
+            finite_or_null(worst_param_error(cells, truth, Some(ControllerKind::FfEfl))),
         "observer": args.run.observer,
     });
     output::note_realism(&mut s, args.run.realism.as_deref(), None);
@@ -437,8 +503,13 @@ fn print_grid(cells: &[CellOutcome], truth: &ModelParams, elapsed_s: f64) {
         worst_ae(cells, false),
     );
     println!(
+        "  AE from hop {FF_FROM_HOP} (FF) / {FFEFL_FROM_HOP} (FF+EFL) on, worst cell: {:.2} % / {:.2} %",
+        worst_ae_from(cells, true),
+        worst_ae_from(cells, false)
+    );
+    println!(
         "  at hop {PARAM_HOP}: f1/b1 worst error {:.1} %, γ worst error {:.1} %",
-        worst_param_error(cells, truth),
+        worst_param_error(cells, truth, None),
         worst_gamma_error(cells, truth)
     );
 }
