@@ -79,7 +79,7 @@ impl EstimatorParams {
         forgetting: 0.5,
         prior_std: [10.0, 10.0, 2.0],
         equation_noise_n: 2.0,
-        max_window_rel_std: 0.05,
+        max_window_rel_std: 0.1,
         sliding_speed_m_per_s: 0.02,
         stop_margin_m: 0.0005,
         settle_samples: 5,
