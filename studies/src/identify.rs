@@ -681,6 +681,30 @@ mod tests {
         assert_eq!(hop_within(&result(&[0.1, 3.0]), 1.0), None);
     }
 
+    /// On the idealised robot, FF from a wrong friction learns it, and its apexes come within
+    /// 1 % where the same start without learning stays off.
+    #[test]
+    fn ff_learns_the_friction_on_the_ideal_robot() {
+        let cfg = control::HopperConfig::HOPPER_C;
+        let setup = LoopSetup::exact(cfg, ControllerKind::Ff, 1);
+        let schedule = Schedule::load(None, cfg.model.l0_m, cfg.sim.terrain_amplitude_m).unwrap();
+        let wrong = start_belief(&setup, 0.5, 15.0);
+        let learned = learn(&setup, &schedule, ControllerKind::Ff, wrong).unwrap();
+        assert!(!learned.diverged());
+        let last = learned.estimates.last().unwrap();
+        assert!(friction_error_pct(last, &cfg.model) < 5.0, "{last:?}");
+        let fixed =
+            closed_loop::run(&believing(&setup, ControllerKind::Ff, wrong), &schedule).unwrap();
+        let (with, without) = (
+            ae_from_pct(&learned.result, FF_FROM_HOP),
+            ae_from_pct(&fixed, FF_FROM_HOP),
+        );
+        assert!(
+            with < FF_BOUND_PCT && without > 2.0 * FF_BOUND_PCT,
+            "{with} {without}"
+        );
+    }
+
     #[test]
     fn the_truth_has_the_drive_s_force_ratio() {
         let p = ModelParams::HOPPER_C;
