@@ -9,6 +9,7 @@ pub mod energy;
 pub mod ff;
 pub mod flight;
 pub mod gains;
+pub mod identified;
 pub mod identify;
 pub mod launch;
 pub mod observer;

@@ -33,6 +33,9 @@ pub struct IdentifyOptions {
     pub from: Option<(f64, f64)>,
     /// Start from every cell of an `(f1 points, b1 points)` grid over the robustness range.
     pub grid: Option<(usize, usize)>,
+    /// A state directory: start from the identified.toml saved there (the config's values if
+    /// there is none or it is refused), and save FF's final estimate there.
+    pub state_dir: Option<std::path::PathBuf>,
     /// The closed loop (its `controller` is not used: FF and FF+EFL both run).
     pub run: ScheduleRun,
 }
@@ -191,14 +194,51 @@ fn start_belief(setup: &LoopSetup, f1_n: f64, b1_n_s_per_m: f64) -> ModelParams 
 }
 
 fn cell(setup: &LoopSetup, schedule: &Schedule, f1_n: f64, b1_n_s_per_m: f64) -> CellOutcome {
-    let b = start_belief(setup, f1_n, b1_n_s_per_m);
+    cell_from(setup, schedule, start_belief(setup, f1_n, b1_n_s_per_m))
+}
+
+fn cell_from(setup: &LoopSetup, schedule: &Schedule, b: ModelParams) -> CellOutcome {
     let go = |k| learn(setup, schedule, k, b).map_err(|e| e.to_string());
     CellOutcome {
-        f1_n,
-        b1_n_s_per_m,
+        f1_n: b.f1_n,
+        b1_n_s_per_m: b.b1_n_s_per_m,
         ff: go(ControllerKind::Ff),
         ffefl: go(ControllerKind::FfEfl),
     }
+}
+
+/// The belief saved in `dir` (the config's if there is no file or it is refused, saying why).
+fn saved_belief(dir: &std::path::Path, config: &ModelParams) -> Result<ModelParams, StudyError> {
+    let path = dir.join(control::identified::FILE_NAME);
+    let name = path.display().to_string();
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => Some(t),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(StudyError::Input(format!("cannot read {name}: {e}"))),
+    };
+    let (belief, refused) = control::identified::starting_belief(config, text.as_deref(), &name);
+    match (&refused, &text) {
+        (Some(why), _) => eprintln!("{why}; starting from the config's values"),
+        (None, None) => eprintln!("no {name}: starting from the config's values"),
+        (None, Some(_)) => eprintln!(
+            "starting from {name}: γ {} N/A, b1 {} N·s/m, f1 {} N",
+            belief.gamma_n_per_a, belief.b1_n_s_per_m, belief.f1_n
+        ),
+    }
+    Ok(belief)
+}
+
+/// `e` saved as `dir`/identified.toml.
+fn save(dir: &std::path::Path, e: &Estimate) -> Result<std::path::PathBuf, StudyError> {
+    let now_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64());
+    let path = dir.join(control::identified::FILE_NAME);
+    let text = control::identified::Identified::from_estimate(e, now_s).to_toml();
+    std::fs::create_dir_all(dir)
+        .and_then(|()| std::fs::write(&path, text))
+        .map_err(|err| StudyError::Runtime(format!("cannot write {}: {err}", path.display())))?;
+    Ok(path)
 }
 
 /// `n` evenly spaced values from `lo` to `hi` inclusive (n ≥ 2).
@@ -260,10 +300,20 @@ fn run_single(
     base: &Baseline,
 ) -> Result<(), StudyError> {
     let g = &setup.cfg.robustness;
-    let (f1, b1) = args.from.unwrap_or((g.f1_max_n, g.b1_max_n_s_per_m));
-    let c = cell(setup, schedule, f1, b1);
+    let c = match &args.state_dir {
+        Some(dir) => cell_from(setup, schedule, saved_belief(dir, &setup.cfg.model)?),
+        None => {
+            let (f1, b1) = args.from.unwrap_or((g.f1_max_n, g.b1_max_n_s_per_m));
+            cell(setup, schedule, f1, b1)
+        }
+    };
+    let (f1, b1) = (c.f1_n, c.b1_n_s_per_m);
     let ff = c.ff.map_err(StudyError::Runtime)?;
     let ffefl = c.ffefl.map_err(StudyError::Runtime)?;
+    if let (Some(dir), Some(last)) = (&args.state_dir, ff.estimates.last()) {
+        let path = save(dir, last)?;
+        eprintln!("saved FF's final estimate to {}", path.display());
+    }
     let csv_path = dir.join("identify.csv");
     hops_csv(&ff, &ffefl).write(&csv_path)?;
     let png_path = dir.join("identify.png");

@@ -23,6 +23,43 @@ enum ModelCommand {
     Stance(StanceArgs),
     /// Write one stance trajectory (t, La, L, dLa, dL, mode) to a CSV file.
     Trajectory(TrajectoryArgs),
+    /// Print the identified actuator parameters saved in the state directory (identified.toml:
+    /// γ, b1, f1, their deviations) and their age.
+    ShowIdentified(ShowIdentifiedArgs),
+}
+
+#[derive(Args)]
+pub struct ShowIdentifiedArgs {
+    #[command(flatten)]
+    pub state: StateDirArg,
+    /// Print one JSON line instead.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `--state-dir DIR`: where the identified parameters are kept.
+#[derive(Args, Clone)]
+pub struct StateDirArg {
+    /// Directory of identified.toml [default: $STATE_DIRECTORY (systemd's StateDirectory=),
+    /// else /var/lib/hopper].
+    #[arg(long = "state-dir", value_name = "DIR")]
+    pub dir: Option<PathBuf>,
+}
+
+impl StateDirArg {
+    /// The directory: the option, systemd's `$STATE_DIRECTORY`, or /var/lib/hopper.
+    pub fn resolve(&self) -> PathBuf {
+        self.dir.clone().unwrap_or_else(|| {
+            std::env::var_os("STATE_DIRECTORY")
+                .map(PathBuf::from)
+                .unwrap_or_else(|| PathBuf::from("/var/lib/hopper"))
+        })
+    }
+
+    /// The identified-parameters file in it.
+    pub fn file(&self) -> PathBuf {
+        self.resolve().join(control::identified::FILE_NAME)
+    }
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -113,6 +150,71 @@ pub fn run(args: ModelArgs) -> Result<(), CliError> {
     match args.command {
         ModelCommand::Stance(a) => run_stance(&a),
         ModelCommand::Trajectory(a) => run_trajectory(&a),
+        ModelCommand::ShowIdentified(a) => show_identified(&a),
+    }
+}
+
+fn now_unix_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn show_identified(a: &ShowIdentifiedArgs) -> Result<(), CliError> {
+    use control::identified::Identified;
+    let path = a.state.file();
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        CliError::Input(format!(
+            "no identified parameters at {name}: {e} (the config's values are the belief)"
+        ))
+    })?;
+    let bounds = control::identify::EstimatorParams::DEFAULT.bounds;
+    let id = Identified::parse(&text, &name, &bounds)
+        .map_err(|e| CliError::Input(format!("{e}; the config's values are used instead")))?;
+    let age_s = id.age_s(now_unix_s());
+    if a.json {
+        let v = serde_json::json!({
+            "file": name,
+            "gamma_n_per_a": id.gamma_n_per_a,
+            "b1_n_s_per_m": id.b1_n_s_per_m,
+            "f1_n": id.f1_n,
+            "gamma_std_n_per_a": id.gamma_std_n_per_a,
+            "b1_std_n_s_per_m": id.b1_std_n_s_per_m,
+            "f1_std_n": id.f1_std_n,
+            "windows": id.windows,
+            "age_s": age_s,
+        });
+        println!("{v}");
+        return Ok(());
+    }
+    println!(
+        "identified parameters ({name}, saved {} ago):",
+        age_text(age_s)
+    );
+    println!(
+        "  gamma_n_per_a = {:.4} ± {:.4}",
+        id.gamma_n_per_a, id.gamma_std_n_per_a
+    );
+    println!(
+        "  b1_n_s_per_m  = {:.4} ± {:.4}",
+        id.b1_n_s_per_m, id.b1_std_n_s_per_m
+    );
+    println!("  f1_n          = {:.4} ± {:.4}", id.f1_n, id.f1_std_n);
+    println!("  from {} excited windows", id.windows);
+    Ok(())
+}
+
+/// An age as the largest whole unit: "42 s", "3 min", "5 h", "2 d".
+fn age_text(age_s: f64) -> String {
+    if age_s < 0.0 {
+        return format!("{:.0} s in the future", -age_s);
+    }
+    match age_s {
+        a if a < 120.0 => format!("{a:.0} s"),
+        a if a < 7200.0 => format!("{:.0} min", a / 60.0),
+        a if a < 172_800.0 => format!("{:.0} h", a / 3600.0),
+        a => format!("{:.0} d", a / 86_400.0),
     }
 }
 

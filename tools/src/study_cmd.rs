@@ -182,6 +182,10 @@ pub struct IdentifyArgs {
     /// Start from every cell of a <f1 points>x<b1 points> grid over the robustness range.
     #[arg(long, num_args = 0..=1, default_missing_value = "9x8", value_parser = parse_grid)]
     pub grid: Option<(usize, usize)>,
+    /// Start from the identified.toml saved in DIR (the config's values if there is none or it
+    /// is refused) and save FF's final estimate there.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["from", "grid"])]
+    pub state_dir: Option<PathBuf>,
     #[command(flatten)]
     pub schedule: ScheduleArgs,
     #[command(flatten)]
@@ -377,6 +381,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
         Study::Identify(a) => identify::run(&identify::IdentifyOptions {
             from: a.from,
             grid: a.grid,
+            state_dir: a.state_dir,
             run: ScheduleRun {
                 controller: ControllerKind::FfEfl,
                 schedule: a.schedule.schedule,
