@@ -476,6 +476,7 @@ impl Run<'_> {
             Err(_) => i.rebuild_failures += 1,
         }
     }
+
     /// Runs until every hop of the schedule is recorded; returns the hop it stalled at, if any.
     fn run(&mut self, trace: &mut dyn FnMut(&Sample)) -> Result<Option<usize>, ClosedLoopError> {
         while self.hops.len() < self.schedule.len() {
