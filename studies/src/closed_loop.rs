@@ -92,6 +92,22 @@ impl LoopSetup {
     }
 }
 
+/// How the loop of `setup` runs `schedule`: its control period, the schedule's start apex, the
+/// seeded terrain, the robot's realism, touchdown detected as hopperd does on it, the observer.
+pub fn loop_settings(setup: &LoopSetup, schedule: &Schedule) -> Result<LoopSettings, StudyError> {
+    let cfg = &setup.cfg;
+    let terrain = Terrain::new(setup.seed, cfg.sim.terrain_amplitude_m)
+        .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
+    Ok(LoopSettings {
+        control_period_s: cfg.sim.control_period_s,
+        start_apex_m: schedule.initial_apex_m,
+        terrain,
+        realism: setup.realism,
+        detection: detection(&setup.realism),
+        observer: setup.observer,
+    })
+}
+
 /// The observer a run on `realism` gets unless it is switched off (`wanted` false): hopperd's
 /// ([`ObserverParams::DEFAULT`], config/hopperd.toml's `[observer]`) on a realistic robot; none
 /// on the idealised one, whose readings are its state (the paper's figures stay exact).
@@ -135,16 +151,7 @@ pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyErr
         setup.jounce_ff,
     )
     .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
-    let terrain = Terrain::new(setup.seed, cfg.sim.terrain_amplitude_m)
-        .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
-    let settings = LoopSettings {
-        control_period_s: cfg.sim.control_period_s,
-        start_apex_m: schedule.initial_apex_m,
-        terrain,
-        realism: setup.realism,
-        detection: detection(&setup.realism),
-        observer: setup.observer,
-    };
+    let settings = loop_settings(setup, schedule)?;
     run_apex_schedule(cfg, &controller, &schedule.apex_m, &settings)
         .map_err(|e| StudyError::Runtime(e.to_string()))
 }

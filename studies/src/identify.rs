@@ -14,8 +14,7 @@ use crate::schedule::Schedule;
 use control::ModelParams;
 use control::controller::{Controller, ControllerKind};
 use control::identify::{Estimate, Estimator, EstimatorParams};
-use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule_identifying};
+use plant_sim::closed_loop::{RunResult, run_apex_schedule_identifying};
 use plant_sim::realism::Realism;
 use rayon::prelude::*;
 use serde_json::json;
@@ -148,16 +147,7 @@ pub fn learn(
         cfg.sim.control_period_s,
     )
     .map_err(|e| StudyError::Input(e.to_string()))?;
-    let terrain = Terrain::new(setup.seed, cfg.sim.terrain_amplitude_m)
-        .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
-    let settings = LoopSettings {
-        control_period_s: cfg.sim.control_period_s,
-        start_apex_m: schedule.initial_apex_m,
-        terrain,
-        realism: setup.realism,
-        detection: closed_loop::detection(&setup.realism),
-        observer: setup.observer,
-    };
+    let settings = closed_loop::loop_settings(setup, schedule)?;
     let run =
         run_apex_schedule_identifying(cfg, &controller, estimator, &schedule.apex_m, &settings)
             .map_err(|e| StudyError::Runtime(e.to_string()))?;
