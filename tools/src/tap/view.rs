@@ -95,6 +95,7 @@ impl Model {
             (state_flags::PLAN_FALLBACK, "FALLBACK"),
             (state_flags::SATURATED, "saturated"),
             (state_flags::DEADLINE_MISSED, "DEADLINE-MISS"),
+            (state_flags::OBSERVED, "observed"),
         ] {
             if s.flags & bit != 0 {
                 flags.push(name);
@@ -343,6 +344,18 @@ mod tests {
             apex_target_m: 0.7,
             ..StateSample::zeroed()
         }
+    }
+
+    #[test]
+    fn the_header_says_whether_the_state_is_the_observers() {
+        let mut m = Model::default();
+        let mut s = sample(1, Phase::Flight, 1, 0.5);
+        m.take(Received::State(s));
+        assert!(!m.header().contains("observed"), "{}", m.header());
+        s.cycle = 2;
+        s.flags = state_flags::OBSERVED;
+        m.take(Received::State(s));
+        assert!(m.header().contains("observed"), "{}", m.header());
     }
 
     #[test]
