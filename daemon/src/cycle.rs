@@ -193,8 +193,6 @@ pub struct Cycle {
     /// (what its prediction drives with).
     observer: Option<CycleObserver>,
     last_u_a: f64,
-    /// `phase.touchdown_compression_m`: the observer's contact outside the hopping phases.
-    contact_compression_m: f64,
     counters: CycleCounters,
 }
 
@@ -282,7 +280,6 @@ impl Cycle {
             touchdown_open: false,
             observer,
             last_u_a: 0.0,
-            contact_compression_m: cfg.phase.touchdown_compression_m,
             counters: CycleCounters::default(),
         })
     }
@@ -750,14 +747,9 @@ impl Cycle {
     /// (in the phase just decided on), and its residual if it diverged.
     fn observe(&mut self, x: &Estimate) -> (Estimate, Option<f64>) {
         let enabled = self.drives_enabled();
-        let stance = match self.phase.phase() {
-            Phase::Stance => true,
-            Phase::Flight => false,
-            // Not hopping (idle, armed, a fault): the foot is down if the rod is compressed, so
-            // that the observer of a robot standing on its foot models it standing, and a
-            // launch from rest begins from the stance it has been observing.
-            _ => x.compression_m > self.contact_compression_m,
-        };
+        // Not hopping, the rod's compression says: the observer of a robot standing on its foot
+        // models it standing, and a launch from rest begins from the stance it has observed.
+        let stance = self.phase.on_ground(x.compression_m);
         let complete = self.estimator.all_heard();
         let Some(o) = self.observer.as_mut() else {
             return (*x, None);

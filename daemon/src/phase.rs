@@ -151,6 +151,17 @@ impl PhaseMachine {
         self.phase
     }
 
+    /// Whether the foot is on the ground at rod compression `compression_m`: in stance and in
+    /// flight as the phase says; in the other phases (idle, armed, a fault: not hopping) when
+    /// the rod is compressed beyond the touchdown threshold.
+    pub fn on_ground(&self, compression_m: f64) -> bool {
+        match self.phase {
+            Phase::Stance => true,
+            Phase::Flight => false,
+            _ => compression_m > self.thresholds.touchdown_compression_m,
+        }
+    }
+
     pub fn stance_id(&self) -> u64 {
         self.stance_id
     }
@@ -370,6 +381,24 @@ mod tests {
             dy_m_per_s,
             ..input(0.01)
         }
+    }
+
+    #[test]
+    fn on_the_ground_is_the_phase_when_hopping_and_the_compression_otherwise() {
+        let idle = PhaseMachine::new(T);
+        assert!(
+            !idle.on_ground(0.001),
+            "idle, below the touchdown threshold"
+        );
+        assert!(idle.on_ground(0.01), "idle, standing on the foot");
+        let mut m = flying();
+        assert!(
+            !m.on_ground(0.01),
+            "flight is flight, whatever one reading says"
+        );
+        m.step(&input(0.003));
+        assert_eq!(m.phase(), Phase::Stance);
+        assert!(m.on_ground(0.0), "stance until lift-off is detected");
     }
 
     #[test]
