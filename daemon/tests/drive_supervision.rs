@@ -36,8 +36,7 @@ fn start(name: &str) -> (Ipcs, Drives, proc_rt::child::ChildProcess, String) {
 /// Serves the drives until hopperd flies (asked of hopperd: an Arm is answered with its phase).
 fn until_flight(ipc: &Ipcs, drives: &mut Drives) {
     for _ in 0..50 {
-        let n = drives.torques;
-        drives.serve_until(T, |d| d.torques > n + 10);
+        drives.serve_torques(T, 10);
         if ipc.command(drives, CommandKind::Arm).phase == Phase::Flight.code() {
             return;
         }
@@ -121,14 +120,8 @@ fn a_restarted_hopperd_waits_for_a_heartbeat_and_never_closes_the_loop_on_a_driv
     // The operator's reset clears the drive (Clear_Errors), then --arm arms.
     let r = ipc.command(&mut drives, CommandKind::Reset);
     assert_eq!(r.status, CommandStatus::Accepted.code());
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 3);
-    assert!(
-        drives
-            .seen
-            .iter()
-            .any(|m| matches!(m, Message::ClearErrors { .. }))
-    );
+    drives.serve_torques(T, 3);
+    assert!(drives.saw_clear_errors());
     drives.axis_error = 0;
     assert!(
         drives.serve_until(T, |d| closed_loop_requests(d) > 0),
@@ -136,8 +129,7 @@ fn a_restarted_hopperd_waits_for_a_heartbeat_and_never_closes_the_loop_on_a_driv
     );
     // Flight begins once the heartbeat has confirmed closed loop (asked of hopperd itself: an
     // Arm in flight is answered WrongPhase with the phase).
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 30);
+    drives.serve_torques(T, 30);
     let r = ipc.command(&mut drives, CommandKind::Arm);
     assert_eq!(
         r.validate().unwrap(),
@@ -163,8 +155,7 @@ fn a_foreign_set_axis_state_idle_is_a_fault_in_the_next_cycle() {
         fault_reasons(&events),
         vec![(FaultReason::ForeignCommand, NodeCode::Actuator)]
     );
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 20);
+    drives.serve_torques(T, 20);
     // Detected in the next cycle's drain; its torque is already the zero before idle.
     let cycles = cycles_to_idle(&drives, at);
     assert!(cycles <= 2, "{cycles} cycles");
@@ -203,8 +194,7 @@ fn a_drive_that_idles_by_itself_or_falls_silent_is_a_fault() {
             vec![(want, NodeCode::Actuator)],
             "{case}"
         );
-        let n = drives.torques;
-        drives.serve_until(T, |d| d.torques > n + 10);
+        drives.serve_torques(T, 10);
         // The test's drive beats every cycle, after its estimates (which lock-step waits for):
         // the idle state reaches hopperd one or two cycles later; silence is a fault after 3
         // heartbeat periods of 10 cycles.
@@ -233,8 +223,7 @@ fn a_bus_off_is_a_fault_and_running_again_needs_the_bus_back_a_reset_and_an_arm(
         fault_reasons(&events),
         vec![(FaultReason::BusOff, NodeCode::None)]
     );
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 20);
+    drives.serve_torques(T, 20);
     let cycles = cycles_to_idle(&drives, at);
     assert!(cycles <= 2, "{cycles} cycles");
     assert!(no_torque_after_idle(&drives));
@@ -252,8 +241,7 @@ fn a_bus_off_is_a_fault_and_running_again_needs_the_bus_back_a_reset_and_an_arm(
     );
     let armings = closed_loop_requests(&drives);
     controller.send(&error_frame(0x100)).unwrap(); // CAN_ERR_RESTARTED
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 20);
+    drives.serve_torques(T, 20);
     assert_eq!(
         closed_loop_requests(&drives),
         armings,
@@ -276,8 +264,7 @@ fn a_burst_of_error_frames_is_a_fault() {
     for _ in 0..10 {
         noisy.send(&prot).unwrap();
     }
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 5);
+    drives.serve_torques(T, 5);
     assert!(
         fault_reasons(&ipc.drain_events()).is_empty(),
         "10 in a window are tolerated"

@@ -128,8 +128,7 @@ fn an_axis_error_faults_once_and_stays_latched_until_reset() {
     drives.axis_error = 0x40;
     let mut events = events_until_fault(&ipc, &mut drives, Duration::from_secs(5));
     // Many more cycles with the error still reported: still one fault event.
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 50);
+    drives.serve_torques(T, 50);
     events.extend(ipc.drain_events());
     assert_eq!(
         fault_reasons(&events),
@@ -150,19 +149,12 @@ fn an_axis_error_faults_once_and_stays_latched_until_reset() {
     assert_eq!(r.status, CommandStatus::WrongPhase.code());
     assert_eq!(r.fault_reason, FaultReason::AxisError.code());
     drives.axis_error = 0;
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 3);
+    drives.serve_torques(T, 3);
     let r = ipc.command(&mut drives, CommandKind::Reset);
     assert_eq!(r.status, CommandStatus::Accepted.code());
     assert_eq!(r.phase, Phase::Idle.code());
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 3);
-    assert!(
-        drives
-            .seen
-            .iter()
-            .any(|m| matches!(m, Message::ClearErrors { .. }))
-    );
+    drives.serve_torques(T, 3);
+    assert!(drives.saw_clear_errors());
     assert_eq!(ipc.last_state().unwrap().phase, Phase::Idle.code());
     signal(&d, libc::SIGTERM);
     drives.serve_until(Duration::from_secs(2), |_| false);
@@ -196,8 +188,7 @@ fn a_plan_of_another_layout_version_is_refused_with_a_clear_message() {
     let mut plan = Plan::zeroed();
     plan.header.layout_version = LAYOUT_VERSION + 1;
     ipc.plans.send_copy(plan).unwrap();
-    let n = drives.torques;
-    drives.serve_until(T, |d| d.torques > n + 20);
+    drives.serve_torques(T, 20);
     signal(&d, libc::SIGTERM);
     drives.serve_until(Duration::from_secs(2), |_| false);
     let (code, _, err) = finish(d, T);
@@ -264,8 +255,7 @@ fn a_plan_out_of_range_and_la_outside_its_soft_limits_are_faults() {
             (FaultReason::LaOutOfLimits, NodeCode::Actuator)
         };
         let mut events = events_until_fault(&ipc, &mut drives, T);
-        let n = drives.torques;
-        drives.serve_until(T, |d| d.torques > n + 20);
+        drives.serve_torques(T, 20);
         events.extend(ipc.drain_events());
         assert_eq!(fault_reasons(&events), vec![want], "{case}");
         assert_eq!(ipc.last_state().unwrap().u_a, 0.0, "{case}");

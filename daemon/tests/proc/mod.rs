@@ -172,6 +172,20 @@ impl Drives {
         false
     }
 
+    /// Rounds until hopperd has sent more than `n` torque commands beyond those seen so far (its
+    /// cycles), at most `timeout`.
+    pub fn serve_torques(&mut self, timeout: Duration, n: u64) -> bool {
+        let from = self.torques;
+        self.serve_until(timeout, |d| d.torques > from + n)
+    }
+
+    /// Whether hopperd has sent Clear_Errors (after an accepted reset).
+    pub fn saw_clear_errors(&self) -> bool {
+        self.seen
+            .iter()
+            .any(|m| matches!(m, Message::ClearErrors { .. }))
+    }
+
     pub fn armed(&self) -> bool {
         self.seen.contains(&Message::SetAxisState { state: 8 })
     }
