@@ -571,19 +571,21 @@ fn hops_csv(ff: &Learned, ffefl: &Learned) -> Csv {
             &ff.estimates[i.min(ff.estimates.len().saturating_sub(1))],
             &ffefl.estimates[i.min(ffefl.estimates.len().saturating_sub(1))],
         );
-        csv.row(&[
-            (i + 1) as f64,
-            100.0 * a.relative_error(),
-            ea.gamma_n_per_a,
-            ea.b1_n_s_per_m,
-            ea.f1_n,
-            100.0 * b.relative_error(),
-            eb.gamma_n_per_a,
-            eb.b1_n_s_per_m,
-            eb.f1_n,
-        ]);
+        let ([a0, a1, a2, a3], [b0, b1, b2, b3]) = (hop_columns(a, ea), hop_columns(b, eb));
+        csv.row(&[(i + 1) as f64, a0, a1, a2, a3, b0, b1, b2, b3]);
     }
     csv
+}
+
+/// One controller's columns of a hop in the table and the CSV: the apex error (% of the
+/// clearance), then the estimate after the hop (γ, b1, f1).
+fn hop_columns(hop: &plant_sim::closed_loop::HopRecord, e: &Estimate) -> [f64; 4] {
+    [
+        100.0 * hop.relative_error(),
+        e.gamma_n_per_a,
+        e.b1_n_s_per_m,
+        e.f1_n,
+    ]
 }
 
 fn print_table(ff: &Learned, ffefl: &Learned, truth: &ModelParams) {
@@ -595,17 +597,10 @@ fn print_table(ff: &Learned, ffefl: &Learned, truth: &ModelParams) {
         let (Some(ea), Some(eb)) = (ff.estimates.get(i), ffefl.estimates.get(i)) else {
             continue;
         };
+        let ([a0, a1, a2, a3], [b0, b1, b2, b3]) = (hop_columns(a, ea), hop_columns(b, eb));
         println!(
-            "{:4}  {:8.2}  {:6.2}  {:6.3}  {:6.3} | {:10.2}  {:6.2}  {:6.3}  {:6.3}",
-            i + 1,
-            100.0 * a.relative_error(),
-            ea.gamma_n_per_a,
-            ea.b1_n_s_per_m,
-            ea.f1_n,
-            100.0 * b.relative_error(),
-            eb.gamma_n_per_a,
-            eb.b1_n_s_per_m,
-            eb.f1_n,
+            "{:4}  {a0:8.2}  {a1:6.2}  {a2:6.3}  {a3:6.3} | {b0:10.2}  {b1:6.2}  {b2:6.3}  {b3:6.3}",
+            i + 1
         );
     }
     for (name, l, bound) in [("FF", ff, FF_BOUND_PCT), ("FF+EFL", ffefl, FFEFL_BOUND_PCT)] {
