@@ -8,6 +8,7 @@ pub mod efl;
 pub mod energy;
 pub mod ff;
 pub mod flight;
+pub mod footing;
 pub mod gains;
 pub mod identified;
 pub mod identify;

@@ -15,6 +15,7 @@
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
 use control::ff::Reach;
+use control::footing::PadSink;
 use control::identify::{Estimate, Estimator, IdentSample};
 use control::observer::{Observer, ObserverParams, Reading};
 use control::planar::controller::{PlanarController, PlanarPlan};
@@ -70,6 +71,29 @@ pub struct LoopSettings {
     /// A state observer between the readings and the 1D controller (`None`: the controller
     /// reads the drives' estimates as they come).
     pub observer: Option<ObserverParams>,
+    /// Whether the 1D controller re-solves its FF during the stance.
+    pub replan: Replan,
+    /// Learn the foot's sink into a compliant floor and plan on the ground raised by it
+    /// ([`PadSink`], the weight of each stance's measurement); `None`: plan on the ground as read
+    /// at touchdown.
+    pub sink_weight: Option<f64>,
+}
+
+/// The receding-horizon FF (docs/realism.md): during a stance the 1D controller re-solves its
+/// FF from the state it observes, so that an error at touchdown (the foot's impact on a
+/// compliant floor, a late detection) is corrected within the stance rather than at the next
+/// hop. Each new plan starts at the sample it was solved from; the EFL then tracks it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Replan {
+    /// The paper's one-shot FF: one plan, at touchdown.
+    Off,
+    /// A new plan every `every_s` from `after_s` after touchdown on, while the current plan
+    /// leaves more than `until_remaining_s` of stance.
+    Receding {
+        after_s: f64,
+        every_s: f64,
+        until_remaining_s: f64,
+    },
 }
 
 /// How the loop's controller knows that the foot is on the ground.
@@ -249,6 +273,16 @@ fn run_loop<'a>(
         observer,
         last_u_a: 0.0,
         ident,
+        replan: settings.replan,
+        footing: settings
+            .sink_weight
+            .map(PadSink::new)
+            .transpose()
+            .map_err(|e| ClosedLoopError::Input {
+                what: "sink_weight",
+                value: e.0,
+                rule: "in (0, 1]",
+            })?,
     };
     let stalled_at = run.run(trace)?;
     Ok((
@@ -375,7 +409,12 @@ enum Stage {
     /// In flight; `touched_down` once the plant reported a touchdown not yet acted on.
     Flight { touched_down: bool },
     /// In stance under the run's plan (made at `t_plan_s`); `lifted_off` once the plant reported it.
-    Stance { t_plan_s: f64, lifted_off: bool },
+    Stance {
+        t_plan_s: f64,
+        /// When the stance began (its first plan): the receding FF's clock.
+        t_touchdown_s: f64,
+        lifted_off: bool,
+    },
     /// Lifted off, waiting for the apex that ends the hop.
     Rising,
 }
@@ -384,6 +423,10 @@ enum Stage {
 #[derive(Debug, Clone, Copy, Default)]
 struct StanceStats {
     ground_m: f64,
+    /// hip − L read at the touchdown detection (before the learned sink).
+    detected_ground_m: f64,
+    /// hip − L read at the stance's last sample so far: the foot's height as it lifts off.
+    last_foot_m: f64,
     planned_target_m: f64,
     u_ff_a: f64,
     predicted_apex_m: f64,
@@ -428,6 +471,8 @@ struct Run<'a> {
     /// The current commanded at the last sample (what the observer's prediction drives with).
     last_u_a: f64,
     ident: Option<Ident>,
+    replan: Replan,
+    footing: Option<PadSink>,
 }
 
 impl Run<'_> {
@@ -529,10 +574,19 @@ impl Run<'_> {
             lifted_off: true, ..
         } = self.stage
         {
+            if let Some(f) = self.footing.as_mut() {
+                // The foot's height at the stance's last sample: on the floor still, and on a
+                // pad nearly unloaded (the sample after lift-off has the foot in the air).
+                f.on_liftoff(self.stance.detected_ground_m, self.stance.last_foot_m);
+            }
             self.stage = Stage::Rising;
         }
         self.since_apex.sum_dx_m_per_s += state.hip_dx_m_per_s;
         self.since_apex.samples += 1;
+        self.replan(state.t_s, measured);
+        if let Stage::Stance { .. } = self.stage {
+            self.stance.last_foot_m = measured.hip_y_m - measured.l_m;
+        }
         match (&self.stage, &self.plan) {
             (Stage::Stance { t_plan_s, .. }, Some(plan)) => {
                 let t_s = state.t_s - t_plan_s;
@@ -563,8 +617,17 @@ impl Run<'_> {
     /// the fallback: hopperd's, the last plan's u_FF held.
     fn plan_stance(&mut self, state: &PlantState) -> Result<(), ClosedLoopError> {
         let hop = self.hops.len();
+        // The ground under the foot: as read, raised by the pad's sink learned so far.
+        let detected_ground_m = state.ground_m;
+        let state = &PlantState {
+            ground_m: self
+                .footing
+                .map_or(state.ground_m, |f| f.ground_m(state.ground_m)),
+            ..*state
+        };
         let at_touchdown = StanceStats {
             ground_m: state.ground_m,
+            detected_ground_m,
             touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
             ..StanceStats::default()
         };
@@ -597,12 +660,71 @@ impl Run<'_> {
         Ok(())
     }
 
+    /// The receding FF's re-solve, when one is due at `t_s`: from the `measured` state, on the
+    /// ground and towards the target of the stance's first plan. A re-solve that fails keeps
+    /// the plan in force (hopperd keeps the last valid plan too).
+    fn replan(&mut self, t_s: f64, measured: &PlantState) {
+        let Some((ground_m, target_m)) = self.replan_due(t_s) else {
+            return;
+        };
+        let LoopController::OneD(c) = self.ctl() else {
+            return;
+        };
+        let s = PlantState {
+            ground_m,
+            ..*measured
+        };
+        let Ok(p) = c.on_touchdown(&leg_state(&s), ground_m, target_m) else {
+            return;
+        };
+        if let (Stage::Stance { t_plan_s, .. }, Some(plan)) = (&mut self.stage, &mut self.plan) {
+            *t_plan_s = t_s;
+            self.last_u_ff_a = p.u_ff_a;
+            self.stance.u_ff_a = p.u_ff_a;
+            plan.plan = p;
+        }
+    }
+
+    /// The ground and target of the plan in force when a receding re-solve is due at `t_s`.
+    fn replan_due(&self, t_s: f64) -> Option<(f64, f64)> {
+        let Replan::Receding {
+            after_s,
+            every_s,
+            until_remaining_s,
+        } = self.replan
+        else {
+            return None;
+        };
+        let (
+            Stage::Stance {
+                t_plan_s,
+                t_touchdown_s,
+                lifted_off: false,
+            },
+            Some(plan),
+        ) = (&self.stage, &self.plan)
+        else {
+            return None;
+        };
+        let samples = |d_s: f64| (d_s / self.dt_s).round() as i64;
+        let (since, after, every) = (
+            samples(t_s - t_touchdown_s),
+            samples(after_s),
+            samples(every_s),
+        );
+        let remaining_s = plan.plan.stance_time_s() - (t_s - t_plan_s);
+        let due = since >= after && (since - after) % every.max(1) == 0;
+        (due && remaining_s > until_remaining_s)
+            .then_some((plan.plan.ground_m, plan.planned_target_m))
+    }
+
     /// Into stance at `state` under `plan` (`None`: the fallback), the stance's record begun.
     fn begin_stance(&mut self, state: &PlantState, stats: StanceStats, plan: Option<PlanarPlan>) {
         self.stance = stats;
         self.plan = plan;
         self.stage = Stage::Stance {
             t_plan_s: state.t_s,
+            t_touchdown_s: state.t_s,
             lifted_off: false,
         };
     }

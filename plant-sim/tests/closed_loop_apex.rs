@@ -7,7 +7,7 @@ use control::controller::{Controller, ControllerKind};
 use control::{HopperConfig, ModelParams};
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{
-    LoopSettings, RunResult, run_apex_schedule, run_apex_schedule_traced,
+    LoopSettings, Replan, RunResult, run_apex_schedule, run_apex_schedule_traced,
 };
 
 const CFG: HopperConfig = HopperConfig::HOPPER_C;
@@ -23,6 +23,8 @@ fn settings(amplitude_m: f64) -> LoopSettings {
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
         observer: None,
+        replan: Replan::Off,
+        sink_weight: None,
     }
 }
 

@@ -8,7 +8,7 @@ use control::controller::{Controller, ControllerKind};
 use control::ff::Reach;
 use control::planar::controller::{EnergyTarget, PlanarController};
 use plant_sim::closed_loop::{
-    ClosedLoopError, HopRecord, LoopSettings, RunResult, Sample, run_apex_schedule,
+    ClosedLoopError, HopRecord, LoopSettings, Replan, RunResult, Sample, run_apex_schedule,
     run_apex_schedule_traced,
 };
 use plant_sim::{Phase, Terrain};
@@ -24,6 +24,8 @@ fn settings() -> LoopSettings {
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
         observer: None,
+        replan: Replan::Off,
+        sink_weight: None,
     }
 }
 

@@ -8,7 +8,7 @@ use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use control::planar::controller::{EnergyTarget, PlanarController};
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::closed_loop::{LoopSettings, Replan, RunResult, run_apex_schedule};
 
 /// The base schedule of the 1D study (`config/study-apex.toml`): its initial apex and targets.
 fn schedule() -> (f64, Vec<f64>) {
@@ -36,6 +36,8 @@ fn settings(cfg: &HopperConfig) -> LoopSettings {
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
         observer: None,
+        replan: Replan::Off,
+        sink_weight: None,
     }
 }
 

@@ -7,7 +7,7 @@ use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use control::observer::ObserverParams;
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{Detection, LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::closed_loop::{Detection, LoopSettings, Replan, RunResult, run_apex_schedule};
 use plant_sim::realism::{Profile, RealRobot, Realism};
 
 const CFG: HopperConfig = HopperConfig::HOPPER_C;
@@ -31,6 +31,8 @@ fn run_observed(
         realism,
         detection: Detection::PlantEvents,
         observer,
+        replan: Replan::Off,
+        sink_weight: None,
     };
     run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()
 }
@@ -234,6 +236,8 @@ fn on_the_compliant_floor_every_hop_is_detected_from_the_compression() {
             liftoff_m: 0.0005,
         },
         observer: None,
+        replan: Replan::Off,
+        sink_weight: None,
     };
     let r = run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap();
     assert_eq!(r.hops.len(), SCHEDULE.len());

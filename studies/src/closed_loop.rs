@@ -11,10 +11,11 @@ use crate::{Common, StudyError};
 use control::HopperConfig;
 use control::ModelParams;
 use control::controller::{Controller, ControllerKind};
+use control::footing::PadSink;
 use control::observer::ObserverParams;
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
-use plant_sim::closed_loop::{Detection, LoopSettings, run_apex_schedule};
+use plant_sim::closed_loop::{Detection, LoopSettings, Replan, run_apex_schedule};
 use plant_sim::realism::{Profile, Realism};
 use std::path::{Path, PathBuf};
 
@@ -34,7 +35,33 @@ pub struct ScheduleRun {
     /// Put the model-based state observer between the readings and the controller, as hopperd
     /// does (`control::observer`; the 1D robot on a realistic profile: see [`observer_for`]).
     pub observer: bool,
+    /// Re-solve the FF during the stance (the receding FF) or not (the paper's one-shot FF).
+    pub replan: ReplanChoice,
+    /// Learn the foot's sink into a compliant floor and plan on the ground raised by it, as
+    /// hopper-planner does (a realistic robot only: see [`sink_weight_for`]).
+    pub learn_sink: bool,
     pub common: Common,
+}
+
+/// Whether the FF is re-solved during the stance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReplanChoice {
+    /// The same for every controller.
+    Always(Replan),
+    /// This receding FF for the FF alone, the one-shot FF under the EFL: the EFL corrects the
+    /// stance itself, and re-basing its reference at every re-solve throws that correction away
+    /// (docs/realism.md, "The receding FF").
+    Auto(Replan),
+}
+
+impl ReplanChoice {
+    /// What `kind` runs with.
+    pub fn for_kind(self, kind: ControllerKind) -> Replan {
+        match (self, kind) {
+            (ReplanChoice::Always(r), _) | (ReplanChoice::Auto(r), ControllerKind::Ff) => r,
+            (ReplanChoice::Auto(_), ControllerKind::Efl | ControllerKind::FfEfl) => Replan::Off,
+        }
+    }
 }
 
 /// Everything one run needs.
@@ -51,6 +78,10 @@ pub struct LoopSetup {
     pub realism: Realism,
     /// The state observer between the readings and the controller, if any.
     pub observer: Option<ObserverParams>,
+    /// The one-shot FF of the paper, or the receding FF re-solved during the stance.
+    pub replan: ReplanChoice,
+    /// The weight of the learned foot sink ([`control::footing::PadSink`]), if it is learned.
+    pub sink_weight: Option<f64>,
 }
 
 impl LoopSetup {
@@ -64,6 +95,8 @@ impl LoopSetup {
             seed,
             realism: Realism::IDEAL,
             observer: None,
+            replan: ReplanChoice::Always(Replan::Off),
+            sink_weight: None,
         }
     }
 
@@ -87,6 +120,8 @@ impl LoopSetup {
             seed: args.seed.unwrap_or(cfg.sim.seed),
             realism,
             observer: observer_for(&realism, args.observer),
+            replan: args.replan,
+            sink_weight: sink_weight_for(&realism, args.learn_sink),
         };
         Ok((setup, schedule))
     }
@@ -105,6 +140,8 @@ pub fn loop_settings(setup: &LoopSetup, schedule: &Schedule) -> Result<LoopSetti
         realism: setup.realism,
         detection: detection(&setup.realism),
         observer: setup.observer,
+        replan: setup.replan.for_kind(setup.kind),
+        sink_weight: setup.sink_weight,
     })
 }
 
@@ -113,6 +150,13 @@ pub fn loop_settings(setup: &LoopSetup, schedule: &Schedule) -> Result<LoopSetti
 /// on the idealised one, whose readings are its state (the paper's figures stay exact).
 pub fn observer_for(realism: &Realism, wanted: bool) -> Option<ObserverParams> {
     (wanted && !realism.is_ideal()).then_some(ObserverParams::DEFAULT)
+}
+
+/// The learned foot sink a run on `realism` gets unless it is switched off (`wanted` false):
+/// hopper-planner's ([`PadSink::DEFAULT_WEIGHT`]) on a realistic robot; none on the idealised
+/// one, whose touchdown is detected on the floor itself (the paper's figures stay exact).
+pub fn sink_weight_for(realism: &Realism, wanted: bool) -> Option<f64> {
+    (wanted && !realism.is_ideal()).then_some(PadSink::DEFAULT_WEIGHT)
 }
 
 /// The nominal robot of the realism profile `path` names ([`Profile::named`]; the robot as it is

@@ -14,7 +14,7 @@ use control::controller::ControllerKind;
 use control::planar::controller::{EnergyTarget, PlanarController};
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{
-    HopRecord, LoopSettings, PlanarHop, RunResult, Sample, run_apex_schedule_traced,
+    HopRecord, LoopSettings, PlanarHop, Replan, RunResult, Sample, run_apex_schedule_traced,
 };
 use plant_sim::realism::Realism;
 use serde_json::json;
@@ -94,6 +94,8 @@ pub fn simulate(
         realism: planar_realism,
         detection: closed_loop::detection(&planar_realism),
         observer: None,
+        replan: Replan::Off,
+        sink_weight: None,
     };
     let mut trace = Vec::new();
     let mut n = 0usize;

@@ -11,7 +11,7 @@ use control::HopperConfig;
 use control::planar::controller::{EnergyTarget, PlanarController};
 use launcher::{Stack, StackSpec};
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::closed_loop::{LoopSettings, Replan, RunResult, run_apex_schedule};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -55,6 +55,8 @@ fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
         realism: plant_sim::realism::Realism::IDEAL,
         detection: plant_sim::closed_loop::Detection::PlantEvents,
         observer: None,
+        replan: Replan::Off,
+        sink_weight: None,
     };
     run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
 }

@@ -16,8 +16,9 @@ use crate::CliError;
 use clap::{Args, Subcommand};
 use control::controller::ControllerKind;
 use control::planar::controller::EnergyTarget;
+use plant_sim::closed_loop::Replan;
 use std::path::PathBuf;
-use studies::closed_loop::ScheduleRun;
+use studies::closed_loop::{ReplanChoice, ScheduleRun};
 use studies::{Common, apex, identify, montecarlo, reach, robustness, tracking, twod};
 
 #[derive(Args)]
@@ -67,6 +68,11 @@ pub struct MonteCarloArgs {
     /// Run each robot without the model-based state observer (see `study apex --no-observer`).
     #[arg(long)]
     no_observer: bool,
+    /// Run each robot without the learned foot sink (see `study apex --no-learn-sink`).
+    #[arg(long)]
+    no_learn_sink: bool,
+    #[command(flatten)]
+    replan: ReplanArgs,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
@@ -157,8 +163,65 @@ pub struct ScheduleRunArgs {
     /// state).
     #[arg(long)]
     pub no_observer: bool,
+    /// Plan each stance on the ground as read at touchdown, without the foot's sink into the
+    /// floor learned from the stances before (an ablation; on the `ideal` robot nothing is
+    /// learned: its touchdown is detected on the floor itself).
+    #[arg(long)]
+    pub no_learn_sink: bool,
+    #[command(flatten)]
+    pub replan: ReplanArgs,
     #[command(flatten)]
     pub common: CommonArgs,
+}
+
+/// The receding-horizon FF: re-solving the stance's FF from the observed state.
+#[derive(Args, Clone, Copy)]
+pub struct ReplanArgs {
+    /// How the FF plans a stance: `one-shot` (the paper: once, at touchdown), `receding`
+    /// (re-solved during the stance from the observed state, so an error at touchdown is
+    /// corrected within the stance), or `auto`: receding for the FF alone, one-shot under the
+    /// EFL (which corrects within the stance itself; docs/realism.md has the measurements).
+    #[arg(long, value_enum, default_value_t = FfHorizon::Auto)]
+    pub ff: FfHorizon,
+    /// Receding FF: the first re-solve this long after touchdown, ms (once the foot has settled).
+    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_positive_ms)]
+    pub replan_after_ms: f64,
+    /// Receding FF: a re-solve every this long, ms.
+    #[arg(long, value_name = "MS", default_value_t = 5.0, value_parser = parse_positive_ms)]
+    pub replan_every_ms: f64,
+    /// Receding FF: no re-solve once the plan leaves less stance than this, ms.
+    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_positive_ms)]
+    pub replan_until_ms: f64,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FfHorizon {
+    Auto,
+    OneShot,
+    Receding,
+}
+
+impl From<ReplanArgs> for ReplanChoice {
+    fn from(a: ReplanArgs) -> Self {
+        let receding = Replan::Receding {
+            after_s: a.replan_after_ms * 1e-3,
+            every_s: a.replan_every_ms * 1e-3,
+            until_remaining_s: a.replan_until_ms * 1e-3,
+        };
+        match a.ff {
+            FfHorizon::Auto => ReplanChoice::Auto(receding),
+            FfHorizon::OneShot => ReplanChoice::Always(Replan::Off),
+            FfHorizon::Receding => ReplanChoice::Always(receding),
+        }
+    }
+}
+
+/// A duration in ms: finite and ≥ 0.
+fn parse_positive_ms(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("{s:?}: expected a duration in ms, finite and >= 0")),
+    }
 }
 
 #[derive(Args)]
@@ -195,6 +258,9 @@ pub struct IdentifyArgs {
     /// Without the state observer hopperd runs (see `study apex --no-observer`).
     #[arg(long)]
     pub no_observer: bool,
+    /// Without the learned foot sink (see `study apex --no-learn-sink`).
+    #[arg(long)]
+    pub no_learn_sink: bool,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -303,6 +369,8 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             efl_jounce_ff: a.efl_jounce_ff,
             realism: a.realism.realism,
             observer: !a.no_observer,
+            replan: a.replan.into(),
+            learn_sink: !a.no_learn_sink,
             common: a.common.into(),
         }
     }
@@ -391,6 +459,8 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 efl_jounce_ff: false,
                 realism: a.realism.realism,
                 observer: !a.no_observer,
+                replan: ReplanChoice::Always(Replan::Off),
+                learn_sink: !a.no_learn_sink,
                 common: a.common.into(),
             },
         }),
@@ -440,6 +510,8 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             efl_jounce_ff: false,
             realism: a.realism,
             observer: !a.no_observer,
+            replan: a.replan.into(),
+            learn_sink: !a.no_learn_sink,
             common: a.common.into(),
         },
     })

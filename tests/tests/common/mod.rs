@@ -14,7 +14,7 @@ use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use launcher::{Binaries, Stack, StackReport, StackSpec};
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::closed_loop::{LoopSettings, Replan, RunResult, run_apex_schedule};
 use std::path::PathBuf;
 use std::sync::Once;
 use std::time::{Duration, Instant};
@@ -99,6 +99,8 @@ pub fn in_process_on(
         realism,
         detection: studies::closed_loop::detection(&realism),
         observer: studies::closed_loop::observer_for(&realism, true),
+        replan: Replan::Off,
+        sink_weight: None,
     };
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
