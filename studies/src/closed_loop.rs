@@ -46,7 +46,7 @@ pub struct ScheduleRun {
 /// Whether the FF is re-solved during the stance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ReplanChoice {
-    /// The same for every controller.
+    /// This for the controllers with an FF current (FF, FF+EFL).
     Always(Replan),
     /// This receding FF for the FF alone, the one-shot FF under the EFL: the EFL corrects the
     /// stance itself, and re-basing its reference at every re-solve throws that correction away
@@ -55,11 +55,14 @@ pub enum ReplanChoice {
 }
 
 impl ReplanChoice {
-    /// What `kind` runs with.
+    /// What `kind` runs with. The EFL alone has no FF current and always tracks the touchdown
+    /// plan: the paper's law has no L⁗_ref term, so a reference re-based every few ms leaves
+    /// it tracking the jounce it never feeds forward (the hopper climbs without bound).
     pub fn for_kind(self, kind: ControllerKind) -> Replan {
         match (self, kind) {
+            (_, ControllerKind::Efl) => Replan::Off,
             (ReplanChoice::Always(r), _) | (ReplanChoice::Auto(r), ControllerKind::Ff) => r,
-            (ReplanChoice::Auto(_), ControllerKind::Efl | ControllerKind::FfEfl) => Replan::Off,
+            (ReplanChoice::Auto(_), ControllerKind::FfEfl) => Replan::Off,
         }
     }
 }
@@ -220,5 +223,29 @@ mod tests {
             assert!(h.ground_m.abs() <= cfg.sim.terrain_amplitude_m);
             assert!((h.achieved_apex_m - h.desired_apex_m).abs() < 1e-3, "{h:?}");
         }
+    }
+
+    #[test]
+    fn auto_re_solves_the_ff_alone_and_nothing_re_solves_the_efl_alone() {
+        let r = Replan::Receding {
+            after_s: 0.02,
+            every_s: 0.005,
+            until_remaining_s: 0.02,
+        };
+        let auto = ReplanChoice::Auto(r);
+        assert_eq!(auto.for_kind(ControllerKind::Ff), r);
+        assert_eq!(auto.for_kind(ControllerKind::FfEfl), Replan::Off);
+        assert_eq!(auto.for_kind(ControllerKind::Efl), Replan::Off);
+        let always = ReplanChoice::Always(r);
+        assert_eq!(always.for_kind(ControllerKind::FfEfl), r);
+        assert_eq!(always.for_kind(ControllerKind::Efl), Replan::Off);
+    }
+
+    #[test]
+    fn the_idealised_robot_learns_no_sink_and_a_realistic_one_does_unless_told() {
+        let robot = Profile::robot().nominal();
+        assert_eq!(sink_weight_for(&Realism::IDEAL, true), None);
+        assert_eq!(sink_weight_for(&robot, true), Some(PadSink::DEFAULT_WEIGHT));
+        assert_eq!(sink_weight_for(&robot, false), None);
     }
 }

@@ -181,6 +181,7 @@ pub struct ReplanArgs {
     /// (re-solved during the stance from the observed state, so an error at touchdown is
     /// corrected within the stance), or `auto`: receding for the FF alone, one-shot under the
     /// EFL (which corrects within the stance itself; docs/realism.md has the measurements).
+    /// The EFL alone always tracks the touchdown plan.
     #[arg(long, value_enum, default_value_t = FfHorizon::Auto)]
     pub ff: FfHorizon,
     /// Receding FF: the first re-solve this long after touchdown, ms (once the foot has settled).
