@@ -211,6 +211,30 @@ code_enum!(
     }
 );
 
+code_enum!(
+    /// Why hopper-planner's estimator last went back to the config's parameters
+    /// ([`crate::ModelEstimate::reset_reason`]).
+    ModelResetReason, "model reset reason" {
+        /// No reset since the planner started.
+        None = 0,
+        /// An unprojected estimate (the parameter `reset_param` names, at `reset_value`) left
+        /// its physical bounds by more than the estimator's reset margin.
+        OutOfBounds = 1,
+        /// The covariance was no longer finite and positive definite.
+        Covariance = 2,
+    }
+);
+
+code_enum!(
+    /// Where hopper-planner's starting belief of γ, b1 and f1 came from.
+    BeliefSource, "belief source" {
+        /// The model config (no saved file, or the file was refused).
+        Config = 1,
+        /// The saved `identified.toml` of the state directory.
+        SavedFile = 2,
+    }
+);
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,5 +260,10 @@ mod tests {
         );
         assert!(FaultReason::from_code(0).is_err(), "0 is no reason");
         assert!(EventKind::from_code(u32::MAX).is_err());
+        for r in ModelResetReason::ALL {
+            assert_eq!(ModelResetReason::from_code(r.code()), Ok(*r));
+        }
+        assert!(ModelResetReason::from_code(3).is_err());
+        assert!(BeliefSource::from_code(0).is_err(), "0 is no source");
     }
 }

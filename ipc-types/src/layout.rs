@@ -5,7 +5,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
 /// Bumped whenever any payload of this crate changes field order, type, meaning or size.
-pub const LAYOUT_VERSION: u32 = 3;
+pub const LAYOUT_VERSION: u32 = 4;
 
 code_enum!(
     /// Which payload a sample claims to be (a second guard next to iceoryx2's type name).
@@ -16,6 +16,7 @@ code_enum!(
         CommandRequest = 4,
         CommandResponse = 5,
         Stats = 6,
+        Model = 7,
     }
 );
 
@@ -28,6 +29,7 @@ impl PayloadKind {
             Self::CommandRequest => "command request",
             Self::CommandResponse => "command response",
             Self::Stats => "stats",
+            Self::Model => "model estimate",
         }
     }
 }

@@ -27,10 +27,11 @@ mod serde_fields;
 pub mod services;
 
 pub use codes::{
-    CommandKind, CommandStatus, EventKind, FaultReason, NodeCode, Phase, PlanValidity,
+    BeliefSource, CommandKind, CommandStatus, EventKind, FaultReason, ModelResetReason, NodeCode,
+    Phase, PlanValidity,
 };
 pub use layout::{Header, LAYOUT_VERSION, LayoutMismatch, PayloadKind, check_layout};
 pub use payloads::{
-    CommandRequest, CommandResponse, Event, LATENCY_BIN_S, LATENCY_BINS, PLAN_SAMPLES,
-    PayloadError, Plan, RefSample, StateSample, Stats, state_flags,
+    CommandRequest, CommandResponse, Event, LATENCY_BIN_S, LATENCY_BINS, ModelEstimate,
+    PLAN_SAMPLES, PayloadError, Plan, RefSample, StateSample, Stats, state_flags,
 };

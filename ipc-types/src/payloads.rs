@@ -1,7 +1,8 @@
 //! The payload of every channel, with the checks a reader makes before using a sample.
 
 use crate::codes::{
-    CommandKind, CommandStatus, EventKind, FaultReason, NodeCode, Phase, PlanValidity, UnknownCode,
+    BeliefSource, CommandKind, CommandStatus, EventKind, FaultReason, ModelResetReason, NodeCode,
+    Phase, PlanValidity, UnknownCode,
 };
 use crate::layout::{Header, LayoutMismatch, PayloadKind, check_layout};
 #[cfg(feature = "serde")]
@@ -323,6 +324,16 @@ pub struct Plan {
     pub n_samples: u32,
     /// A [`PlanValidity`] code.
     pub validity: u32,
+    /// The `cycle` of the hopper/state sample the plan was solved from (the touchdown sample).
+    /// hopperd does not use it yet: it is for a receding-horizon FF that re-plans during the
+    /// stance and must know which state each plan started from.
+    pub from_cycle: u64,
+    /// The actuator parameters the plan was solved with (the planner's belief: the config's, or
+    /// its online estimate). hopperd's EFL follows this stance on them; hopperd refuses a plan
+    /// whose parameters are not finite or outside the physical bounds.
+    pub gamma_n_per_a: f64,
+    pub b1_n_s_per_m: f64,
+    pub f1_n: f64,
     /// Left out of the derived serde form (see `serde_fields`): a writer adds the used samples.
     #[cfg_attr(
         feature = "serde",
@@ -343,6 +354,10 @@ impl Plan {
             dt_s: 0.0,
             n_samples: 0,
             validity: PlanValidity::Invalid.code(),
+            from_cycle: 0,
+            gamma_n_per_a: 0.0,
+            b1_n_s_per_m: 0.0,
+            f1_n: 0.0,
             samples: [RefSample::ZERO; PLAN_SAMPLES],
         }
     }
@@ -373,6 +388,9 @@ impl Plan {
                 ("h_des_m", self.h_des_m),
                 ("ground_m", self.ground_m),
                 ("dt_s", self.dt_s),
+                ("gamma_n_per_a", self.gamma_n_per_a),
+                ("b1_n_s_per_m", self.b1_n_s_per_m),
+                ("f1_n", self.f1_n),
             ],
         )?;
         if self.dt_s <= 0.0 {
@@ -616,6 +634,129 @@ impl Stats {
     }
 }
 
+/// hopper/model: hopper-planner's online estimate of the actuator (γ, b1, f1), published after
+/// every hop and whenever the estimate resets. The planner cannot publish on hopper/events
+/// (hopperd's alone, and what its phase machine counts), so a reset's reason and count travel
+/// here.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("hopper_ipc_ModelEstimate")
+)]
+#[repr(C)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ModelEstimate {
+    #[cfg_attr(feature = "serde", serde(skip, default = "header::<ModelEstimate>"))]
+    pub header: Header,
+    /// The newest hopper/state sample the estimate has read: its release time and cycle.
+    pub t_s: f64,
+    pub cycle: u64,
+    /// Hops (apexes after a stance) seen since the planner started.
+    pub hops: u64,
+    pub gamma_n_per_a: f64,
+    pub b1_n_s_per_m: f64,
+    pub f1_n: f64,
+    /// Their standard deviations, from the estimate's covariance (the confidence).
+    pub gamma_std_n_per_a: f64,
+    pub b1_std_n_s_per_m: f64,
+    pub f1_std_n: f64,
+    /// State samples regressed, and skipped as bad (refused by `validate`, NaN, out of range).
+    pub samples_used: u64,
+    pub samples_skipped: u64,
+    /// Windows of samples folded into the estimate since the last reset, and dropped unexcited.
+    pub windows: u64,
+    pub windows_dropped: u64,
+    /// Times the estimate went back to the config's values, and why the last time.
+    pub resets: u64,
+    /// A [`ModelResetReason`] code.
+    pub reset_reason: u32,
+    /// For `OutOfBounds`: which parameter (0 γ, 1 b1, 2 f1); else 0.
+    pub reset_param: u32,
+    /// For `OutOfBounds`: the unprojected estimate that left the bounds; else 0.
+    pub reset_value: f64,
+    /// A [`BeliefSource`] code: where the starting belief came from.
+    pub source: u32,
+    /// 1 when the estimator runs (`hopper-planner --identify on`), 0 when the belief is fixed.
+    pub identifying: u32,
+}
+
+impl ModelEstimate {
+    pub const fn zeroed() -> Self {
+        Self {
+            header: Header::new(PayloadKind::Model),
+            t_s: 0.0,
+            cycle: 0,
+            hops: 0,
+            gamma_n_per_a: 0.0,
+            b1_n_s_per_m: 0.0,
+            f1_n: 0.0,
+            gamma_std_n_per_a: 0.0,
+            b1_std_n_s_per_m: 0.0,
+            f1_std_n: 0.0,
+            samples_used: 0,
+            samples_skipped: 0,
+            windows: 0,
+            windows_dropped: 0,
+            resets: 0,
+            reset_reason: ModelResetReason::None.code(),
+            reset_param: 0,
+            reset_value: 0.0,
+            source: BeliefSource::Config.code(),
+            identifying: 0,
+        }
+    }
+
+    /// Layout, codes, finiteness; deviations non-negative. Returns the reset reason (None: no
+    /// reset yet) and the belief's source.
+    pub fn validate(&self) -> Result<(Option<ModelResetReason>, BeliefSource), PayloadError> {
+        const P: &str = "model estimate";
+        check_layout(&self.header, PayloadKind::Model)?;
+        let reason = ModelResetReason::from_code(self.reset_reason)?;
+        let source = BeliefSource::from_code(self.source)?;
+        finite(
+            P,
+            &[
+                ("t_s", self.t_s),
+                ("gamma_n_per_a", self.gamma_n_per_a),
+                ("b1_n_s_per_m", self.b1_n_s_per_m),
+                ("f1_n", self.f1_n),
+                ("gamma_std_n_per_a", self.gamma_std_n_per_a),
+                ("b1_std_n_s_per_m", self.b1_std_n_s_per_m),
+                ("f1_std_n", self.f1_std_n),
+                ("reset_value", self.reset_value),
+            ],
+        )?;
+        let stds = [
+            ("gamma_std_n_per_a", self.gamma_std_n_per_a),
+            ("b1_std_n_s_per_m", self.b1_std_n_s_per_m),
+            ("f1_std_n", self.f1_std_n),
+        ];
+        if let Some(&(field, value)) = stds.iter().find(|(_, v)| *v < 0.0) {
+            return Err(PayloadError::OutOfRange {
+                payload: P,
+                field,
+                value,
+                rule: ">= 0",
+            });
+        }
+        if self.identifying > 1 || self.reset_param > 2 {
+            return Err(PayloadError::OutOfRange {
+                payload: P,
+                field: if self.identifying > 1 {
+                    "identifying"
+                } else {
+                    "reset_param"
+                },
+                value: f64::from(self.identifying.max(self.reset_param)),
+                rule: "identifying 0 or 1, reset_param 0..=2",
+            });
+        }
+        let reason = (reason != ModelResetReason::None).then_some(reason);
+        Ok((reason, source))
+    }
+}
+
 // The layout, fixed at compile time: a change here is a change of LAYOUT_VERSION. Each size is the
 // sum of its fields (no padding: every field is placed at a multiple of its own alignment).
 const _: () = {
@@ -628,8 +769,11 @@ const _: () = {
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);
-    // header + stance_id + 5 f64 + 2 u32 + the table
-    assert!(size_of::<Plan>() == 8 + 8 + 5 * 8 + 2 * 4 + PLAN_SAMPLES * 7 * 8);
+    // header + stance_id + 5 f64 + 2 u32 + from_cycle + 3 parameters + the table
+    assert!(size_of::<Plan>() == 8 + 8 + 5 * 8 + 2 * 4 + 8 + 3 * 8 + PLAN_SAMPLES * 7 * 8);
+    // header + t, cycle, hops + 3 parameters + 3 deviations + 5 counters + 2 u32 + value + 2 u32
+    assert!(size_of::<ModelEstimate>() == 8 + 3 * 8 + 3 * 8 + 3 * 8 + 5 * 8 + 2 * 4 + 8 + 2 * 4);
+    assert!(align_of::<ModelEstimate>() == 8);
     assert!(size_of::<CommandRequest>() == 8 + 8 + 2 * 4 + 8);
     // header + request id + 4 × u32 + the band
     assert!(size_of::<CommandResponse>() == 8 + 8 + 4 * 4 + 2 * 8);

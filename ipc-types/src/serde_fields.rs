@@ -30,7 +30,8 @@ kinds!(
     Plan => Plan,
     CommandRequest => CommandRequest,
     CommandResponse => CommandResponse,
-    Stats => Stats
+    Stats => Stats,
+    ModelEstimate => Model
 );
 
 /// The header this build writes for the payload `P`: what a payload read from JSON gets.

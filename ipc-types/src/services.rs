@@ -14,7 +14,7 @@
 //! that several hopper systems (parallel tests) share a machine without meeting. Every hopper
 //! process applies the same rule through [`name`].
 
-use crate::{CommandRequest, CommandResponse, Event, Plan, StateSample, Stats};
+use crate::{CommandRequest, CommandResponse, Event, ModelEstimate, Plan, StateSample, Stats};
 use iceoryx2::port::event_id::EventId;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
@@ -36,8 +36,11 @@ pub const COMMAND: &str = "hopper/command";
 /// hopperd → tools: [`crate::Stats`] every second.
 pub const STATS: &str = "hopper/stats";
 
+/// planner → tools: one [`crate::ModelEstimate`] after every hop (and at a reset).
+pub const MODEL: &str = "hopper/model";
+
 /// Every service, for tools that list or clean them.
-pub const ALL: [&str; 6] = [STATE, EVENTS, EVENTS_WAKE, PLAN, COMMAND, STATS];
+pub const ALL: [&str; 7] = [STATE, EVENTS, EVENTS_WAKE, PLAN, COMMAND, STATS, MODEL];
 
 /// The iceoryx2 service type of every hopper channel.
 pub type Ipc = ipc_threadsafe::Service;
@@ -62,6 +65,8 @@ pub const EVENTS_QUEUE: usize = 256;
 pub const PLAN_QUEUE: usize = 4;
 /// hopper/stats: one per second; a late subscriber gets the last one (history 1).
 pub const STATS_QUEUE: usize = 4;
+/// hopper/model: one per hop; a late subscriber (`hopper tap`) gets the last one (history 1).
+pub const MODEL_QUEUE: usize = 16;
 /// hopper/command: requests queued at hopperd, per client, and clients at once.
 pub const COMMAND_QUEUE: usize = 8;
 pub const MAX_CLIENTS: usize = 8;
@@ -161,6 +166,10 @@ pub fn open_stats(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, Stats, ()>, Ser
     open_stats_in(node, env_prefix().as_deref())
 }
 
+pub fn open_model(node: &Node<Ipc>) -> Result<PubSubFactory<Ipc, ModelEstimate, ()>, ServiceError> {
+    open_model_in(node, env_prefix().as_deref())
+}
+
 pub fn open_events_wake(node: &Node<Ipc>) -> Result<EventFactory<Ipc>, ServiceError> {
     open_events_wake_in(node, env_prefix().as_deref())
 }
@@ -195,6 +204,13 @@ pub fn open_stats_in(
     prefix: Option<&str>,
 ) -> Result<PubSubFactory<Ipc, Stats, ()>, ServiceError> {
     pub_sub(node, prefix, STATS, STATS_QUEUE, 1)
+}
+
+pub fn open_model_in(
+    node: &Node<Ipc>,
+    prefix: Option<&str>,
+) -> Result<PubSubFactory<Ipc, ModelEstimate, ()>, ServiceError> {
+    pub_sub(node, prefix, MODEL, MODEL_QUEUE, 1)
 }
 
 pub fn open_events_wake_in(

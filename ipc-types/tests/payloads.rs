@@ -158,6 +158,78 @@ fn plans_check_sizes_period_and_every_used_sample() {
     assert!(p.validate().is_ok());
     p.validity = 9;
     assert!(matches!(p.validate(), Err(PayloadError::UnknownCode(_))));
+    let mut p = usable_plan();
+    p.f1_n = f64::NAN;
+    assert!(matches!(
+        p.validate(),
+        Err(PayloadError::NonFinite { field: "f1_n", .. })
+    ));
+}
+
+#[test]
+fn model_estimates_check_codes_finiteness_and_deviations() {
+    let m = ModelEstimate {
+        gamma_n_per_a: 46.0,
+        gamma_std_n_per_a: 0.1,
+        reset_reason: ModelResetReason::OutOfBounds.code(),
+        reset_param: 2,
+        reset_value: 17.0,
+        source: BeliefSource::SavedFile.code(),
+        identifying: 1,
+        ..ModelEstimate::zeroed()
+    };
+    assert_eq!(
+        m.validate(),
+        Ok((Some(ModelResetReason::OutOfBounds), BeliefSource::SavedFile))
+    );
+    assert_eq!(
+        ModelEstimate::zeroed().validate(),
+        Ok((None, BeliefSource::Config))
+    );
+    let bad = |f: fn(&mut ModelEstimate)| {
+        let mut b = m;
+        f(&mut b);
+        b.validate()
+    };
+    assert!(matches!(
+        bad(|b| b.f1_std_n = -1.0),
+        Err(PayloadError::OutOfRange {
+            field: "f1_std_n",
+            ..
+        })
+    ));
+    assert!(matches!(
+        bad(|b| b.b1_n_s_per_m = f64::INFINITY),
+        Err(PayloadError::NonFinite {
+            field: "b1_n_s_per_m",
+            ..
+        })
+    ));
+    assert!(matches!(
+        bad(|b| b.reset_reason = 7),
+        Err(PayloadError::UnknownCode(_))
+    ));
+    assert!(matches!(
+        bad(|b| b.source = 0),
+        Err(PayloadError::UnknownCode(_))
+    ));
+    assert!(matches!(
+        bad(|b| b.identifying = 2),
+        Err(PayloadError::OutOfRange {
+            field: "identifying",
+            ..
+        })
+    ));
+    assert!(matches!(
+        bad(|b| b.reset_param = 3),
+        Err(PayloadError::OutOfRange {
+            field: "reset_param",
+            ..
+        })
+    ));
+    let mut other = m;
+    other.header.layout_version += 1;
+    assert!(matches!(other.validate(), Err(PayloadError::Layout(_))));
 }
 
 #[test]
