@@ -271,6 +271,17 @@ impl Controller {
     /// sampled table the daemon receives): the one place the laws FF, EFL and FF+EFL and the
     /// saturation are written.
     pub fn command_on(&self, reference: &PlanReference, x: &StanceState) -> CurrentCommand {
+        self.command_on_with(&self.efl, reference, x)
+    }
+
+    /// [`Controller::command_on`] with the EFL `efl` (the same law on other believed
+    /// parameters: those a plan was solved with) in place of the controller's own.
+    pub fn command_on_with(
+        &self,
+        efl: &Efl,
+        reference: &PlanReference,
+        x: &StanceState,
+    ) -> CurrentCommand {
         let finite = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s]
             .iter()
             .all(|v| v.is_finite());
@@ -279,8 +290,8 @@ impl Controller {
         }
         let (u_ff_a, u_efl_a) = match self.kind {
             ControllerKind::Ff => (reference.u_ff_a, 0.0),
-            ControllerKind::Efl => (0.0, self.efl.command(&EflState::from(x), &reference.leg)),
-            ControllerKind::FfEfl => (reference.u_ff_a, self.efl_correction(&reference.state, x)),
+            ControllerKind::Efl => (0.0, efl.command(&EflState::from(x), &reference.leg)),
+            ControllerKind::FfEfl => (reference.u_ff_a, efl_correction(efl, &reference.state, x)),
         };
         self.saturate(u_ff_a, u_efl_a)
     }
@@ -317,26 +328,26 @@ impl Controller {
             invalid_state: false,
         }
     }
+}
 
-    /// [v_fb − (ε(X) − ε(X_ref))]/β: the EFL's correction relative to the plan. The errors of L''
-    /// and L''' are taken against the smoothed model at X_ref (not the exact closed form), so that
-    /// the correction is exactly 0 on the plan also where the smoothing differs from sgn.
-    fn efl_correction(&self, x_ref: &StanceState, x: &StanceState) -> f64 {
-        let model = self.efl.model();
-        let d = model.derivatives(&EflState::from(x));
-        let d_ref = model.derivatives(&EflState::from(x_ref));
-        let reference = LegReference {
-            derivatives: [
-                d_ref.l_m,
-                d_ref.dl_m_per_s,
-                d_ref.ddl_m_per_s2,
-                d_ref.dddl_m_per_s3,
-                0.0,
-            ],
-        };
-        let v_fb = self.efl.feedback(&d, &reference);
-        (v_fb - (d.epsilon_m_per_s4 - d_ref.epsilon_m_per_s4)) / d.beta_m_per_s4_per_a
-    }
+/// [v_fb − (ε(X) − ε(X_ref))]/β of `efl`: the EFL's correction relative to the plan. The errors
+/// of L'' and L''' are taken against the smoothed model at X_ref (not the exact closed form), so
+/// that the correction is exactly 0 on the plan also where the smoothing differs from sgn.
+fn efl_correction(efl: &Efl, x_ref: &StanceState, x: &StanceState) -> f64 {
+    let model = efl.model();
+    let d = model.derivatives(&EflState::from(x));
+    let d_ref = model.derivatives(&EflState::from(x_ref));
+    let reference = LegReference {
+        derivatives: [
+            d_ref.l_m,
+            d_ref.dl_m_per_s,
+            d_ref.ddl_m_per_s2,
+            d_ref.dddl_m_per_s3,
+            0.0,
+        ],
+    };
+    let v_fb = efl.feedback(&d, &reference);
+    (v_fb - (d.epsilon_m_per_s4 - d_ref.epsilon_m_per_s4)) / d.beta_m_per_s4_per_a
 }
 
 /// What a stance command needs of the plan at one instant: its constant current, the reference

@@ -182,6 +182,44 @@ pub struct IdentSample {
     pub current_a: f64,
 }
 
+/// The current in the actuator modelled from the commands, for an estimator that is not given
+/// the drive's measured current (hopper-planner: hopper/state carries the command): a
+/// first-order current loop of the drive's bandwidth, exact over each period of held command —
+/// the model hopperd's state observer predicts with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandedCurrent {
+    /// Fraction of the step towards the command taken over one period: 1 − e^(−ω·dt).
+    step: f64,
+    /// The modelled current at the last sample, and the command sent at it.
+    current_a: f64,
+    commanded_a: f64,
+}
+
+impl CommandedCurrent {
+    /// A loop of `bandwidth_rad_per_s` sampled every `dt_s`, at rest at 0 A.
+    pub fn new(bandwidth_rad_per_s: f64, dt_s: f64) -> Self {
+        Self {
+            step: 1.0 - (-bandwidth_rad_per_s * dt_s).exp(),
+            current_a: 0.0,
+            commanded_a: 0.0,
+        }
+    }
+
+    /// The current at a sample one period after the last, where `commanded_a` is sent (it acts
+    /// from the next sample on).
+    pub fn next(&mut self, commanded_a: f64) -> f64 {
+        self.current_a += self.step * (self.commanded_a - self.current_a);
+        self.commanded_a = commanded_a;
+        self.current_a
+    }
+
+    /// After a gap the loop is taken to have settled on the command sent now.
+    pub fn restart(&mut self, commanded_a: f64) {
+        self.current_a = commanded_a;
+        self.commanded_a = commanded_a;
+    }
+}
+
 /// Why the estimate went back to the config's values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ResetReason {
@@ -353,16 +391,7 @@ impl Estimator {
             });
         }
         let start = Vector3::new(model.gamma_n_per_a, model.b1_n_s_per_m, model.f1_n);
-        for (i, [lo, hi]) in p.bounds.iter().enumerate() {
-            if !(start[i] >= *lo && start[i] <= *hi) {
-                return Err(IdentError::StartOutOfBounds {
-                    name: PARAM_NAMES[i],
-                    value: start[i],
-                    min: *lo,
-                    max: *hi,
-                });
-            }
-        }
+        check_within(&p, &start)?;
         let coeffs = SvfCoeffs::new(p.filter_rad_per_s, dt_s).ok_or(IdentError::Param {
             name: "filter_rad_per_s",
             value: p.filter_rad_per_s,
@@ -406,6 +435,25 @@ impl Estimator {
         &self.p
     }
 
+    /// The same estimator starting its estimate at `believed`'s γ, b1 and f1 (a saved estimate)
+    /// instead of the config's, which stay what a reset returns to. `believed` must lie within
+    /// the bounds too.
+    pub fn starting_at(mut self, believed: &ModelParams) -> Result<Self, IdentError> {
+        let theta = Vector3::new(believed.gamma_n_per_a, believed.b1_n_s_per_m, believed.f1_n);
+        check_within(&self.p, &theta)?;
+        self.theta = theta;
+        self.publish();
+        Ok(self)
+    }
+
+    /// The samples stop being consecutive (lost samples, a restart of hopperd, the robot not
+    /// hopping): the segment in progress ends and the rate starts again from the next sample.
+    pub fn gap(&mut self) {
+        self.history = 0;
+        self.last_current_a = f64::NAN;
+        self.end_segment();
+    }
+
     /// The current estimate.
     pub fn estimate(&self) -> &Estimate {
         &self.est
@@ -415,9 +463,7 @@ impl Estimator {
     pub fn update(&mut self, s: &IdentSample) -> bool {
         if !self.plausible(s) {
             self.est.samples_skipped += 1;
-            self.history = 0;
-            self.last_current_a = f64::NAN;
-            self.end_segment();
+            self.gap();
             return false;
         }
         // The second-order backward difference: the rate at this sample, not half a period
@@ -614,6 +660,21 @@ impl Estimator {
             self.est.std[i] = cov[(i, i)].max(0.0).sqrt();
         }
     }
+}
+
+/// Every parameter of `theta` within `p.bounds`.
+fn check_within(p: &EstimatorParams, theta: &Vector3<f64>) -> Result<(), IdentError> {
+    for (i, [lo, hi]) in p.bounds.iter().enumerate() {
+        if !(theta[i] >= *lo && theta[i] <= *hi) {
+            return Err(IdentError::StartOutOfBounds {
+                name: PARAM_NAMES[i],
+                value: theta[i],
+                min: *lo,
+                max: *hi,
+            });
+        }
+    }
+    Ok(())
 }
 
 fn prior_info(p: &EstimatorParams) -> Matrix3<f64> {

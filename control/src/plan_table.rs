@@ -9,8 +9,10 @@
 //! the plan's period is the loop's).
 
 use crate::controller::{Controller, CurrentCommand, PlanReference};
-use crate::efl::LegReference;
+use crate::efl::{Efl, LegReference};
 use crate::ff::{FfPlan, Reach};
+use crate::identify::PARAM_NAMES;
+use crate::params::ModelParams;
 use crate::stance::StanceState;
 use ipc_types::{PLAN_SAMPLES, Plan, PlanValidity, RefSample};
 
@@ -27,9 +29,11 @@ pub fn samples_for(stance_s: f64, dt_s: f64) -> usize {
     (stance_s / dt_s).ceil() as usize + 1
 }
 
-/// Writes `ff` for stance `stance_id` into `out`, sampled every `dt_s` from the planning state.
+/// Writes `ff` for stance `stance_id` into `out`, sampled every `dt_s` from the planning state,
+/// with the actuator parameters it was solved on (`believed`: hopperd's EFL follows it on them).
 pub fn fill_plan(
     ff: &FfPlan,
+    believed: &ModelParams,
     stance_id: u64,
     dt_s: f64,
     out: &mut Plan,
@@ -46,6 +50,9 @@ pub fn fill_plan(
     out.ground_m = ff.ground_m;
     out.dt_s = dt_s;
     out.n_samples = n as u32;
+    out.gamma_n_per_a = believed.gamma_n_per_a;
+    out.b1_n_s_per_m = believed.b1_n_s_per_m;
+    out.f1_n = believed.f1_n;
     out.validity = match ff.reach {
         Reach::Reached => PlanValidity::Reached,
         Reach::TooHigh { .. } => PlanValidity::TooHigh,
@@ -92,9 +99,59 @@ pub fn sample_at(plan: &Plan, t_s: f64) -> RefSample {
     }
 }
 
-/// `Controller::command` on the table: the same laws and saturation ([`crate::controller`], the
-/// one place they are written), on the table's reference instead of the closed form. Allocation-free.
+/// The actuator parameters of `plan` out of its physical bounds (control::identify's), or not
+/// finite: hopperd refuses such a plan.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("plan: {name} = {value} is not a finite value in [{min}, {max}]")]
+pub struct PlanParamsOutOfBounds {
+    pub name: &'static str,
+    pub value: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+/// `config` with γ, b1 and f1 replaced by those `plan` was solved with, each checked to be finite
+/// and within [`crate::identify::EstimatorParams::DEFAULT`]'s physical bounds.
+pub fn plan_believed(
+    plan: &Plan,
+    config: &ModelParams,
+) -> Result<ModelParams, PlanParamsOutOfBounds> {
+    let values = [plan.gamma_n_per_a, plan.b1_n_s_per_m, plan.f1_n];
+    let bounds = crate::identify::EstimatorParams::DEFAULT.bounds;
+    for ((name, value), [min, max]) in PARAM_NAMES.into_iter().zip(values).zip(bounds) {
+        if !(value.is_finite() && (min..=max).contains(&value)) {
+            return Err(PlanParamsOutOfBounds {
+                name,
+                value,
+                min,
+                max,
+            });
+        }
+    }
+    Ok(ModelParams {
+        gamma_n_per_a: plan.gamma_n_per_a,
+        b1_n_s_per_m: plan.b1_n_s_per_m,
+        f1_n: plan.f1_n,
+        ..*config
+    })
+}
+
+/// `Controller::command` on the table's reference at `t_s` (linear between samples, the last
+/// sample held after the end), with the controller's own EFL: the same laws and saturation
+/// ([`crate::controller`], the one place they are written). Allocation-free.
 pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) -> CurrentCommand {
+    command_on_table_with(c, c.efl(), plan, t_s, x)
+}
+
+/// [`command_on_table`] with the EFL `efl` (hopperd's, rebuilt on the parameters the plan came
+/// with) in place of the controller's.
+pub fn command_on_table_with(
+    c: &Controller,
+    efl: &Efl,
+    plan: &Plan,
+    t_s: f64,
+    x: &StanceState,
+) -> CurrentCommand {
     if !t_s.is_finite() {
         return c.invalid_state_command();
     }
@@ -117,7 +174,7 @@ pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) 
             ],
         },
     };
-    c.command_on(&reference, x)
+    c.command_on_with(efl, &reference, x)
 }
 
 #[cfg(test)]
@@ -148,7 +205,7 @@ mod tests {
     fn planned(c: &Controller, from_m: f64, to_m: f64) -> (FfPlan, Box<Plan>) {
         let ff = c.on_touchdown(&touchdown(from_m), 0.0, to_m).unwrap();
         let mut table = Box::new(Plan::zeroed());
-        fill_plan(&ff, 7, DT_S, &mut table).unwrap();
+        fill_plan(&ff, c.planner().params(), 7, DT_S, &mut table).unwrap();
         (ff, table)
     }
 
@@ -215,7 +272,7 @@ mod tests {
         let ff = c.on_touchdown(&touchdown(0.634), 0.0, 0.714).unwrap();
         let mut p = Box::new(Plan::zeroed());
         let dt = ff.stance_time_s() / (PLAN_SAMPLES as f64 + 10.0);
-        assert!(fill_plan(&ff, 1, dt, &mut p).is_err());
+        assert!(fill_plan(&ff, c.planner().params(), 1, dt, &mut p).is_err());
     }
 
     #[test]
@@ -231,5 +288,46 @@ mod tests {
         let u = command_on_table(&c, &table, 0.0, &x);
         assert!(u.invalid_state);
         assert_eq!(u.u_a, HopperConfig::HOPPER_C.limits.u_min_a);
+    }
+
+    #[test]
+    fn a_plan_carries_its_parameters_and_is_followed_on_them() {
+        let c = controller(ControllerKind::FfEfl);
+        let (_, mut table) = planned(&c, 0.634, 0.674);
+        let p = c.planner().params();
+        assert_eq!(
+            [table.gamma_n_per_a, table.b1_n_s_per_m, table.f1_n],
+            [p.gamma_n_per_a, p.b1_n_s_per_m, p.f1_n]
+        );
+        assert_eq!(plan_believed(&table, p), Ok(*p));
+        // Off the plan, an EFL believing other friction commands another current.
+        let believed = ModelParams {
+            f1_n: p.f1_n + 1.0,
+            ..*p
+        };
+        let efl = c.efl().with_params(&believed).unwrap();
+        let mut x = table_state(&table, 20);
+        x.dla_m_per_s += 0.05;
+        let own = command_on_table(&c, &table, 0.02, &x);
+        let other = command_on_table_with(&c, &efl, &table, 0.02, &x);
+        assert!((own.u_a - other.u_a).abs() > 1e-6, "{own:?} vs {other:?}");
+        assert_eq!(command_on_table_with(&c, c.efl(), &table, 0.02, &x), own);
+        // Parameters out of bounds or NaN are refused, naming the parameter.
+        table.f1_n = f64::NAN;
+        assert_eq!(plan_believed(&table, p).unwrap_err().name, "f1_n");
+        table.f1_n = p.f1_n;
+        table.gamma_n_per_a = 1e4;
+        assert_eq!(plan_believed(&table, p).unwrap_err().name, "gamma_n_per_a");
+    }
+
+    /// The table's planned state at sample `i`.
+    fn table_state(plan: &Plan, i: usize) -> StanceState {
+        let s = plan.samples[i];
+        StanceState {
+            la_m: s.la_m,
+            l_m: s.l_m,
+            dla_m_per_s: s.dla_m_per_s,
+            dl_m_per_s: s.dl_m_per_s,
+        }
     }
 }

@@ -241,3 +241,47 @@ fn an_update_allocates_nothing() {
     assert!(n > 100);
     assert_eq!(counts.thread_allocations, 0);
 }
+
+#[test]
+fn a_saved_start_is_the_estimate_and_a_reset_goes_back_to_the_config() {
+    let config = [51.1, 3.333, 1.52];
+    let saved = [46.0, 3.0, 1.4];
+    let mut e = estimator_from(config).starting_at(&model(saved)).unwrap();
+    assert_eq!(theta(&e), saved);
+    e.reset(ResetReason::Covariance);
+    assert_eq!(
+        theta(&e),
+        config,
+        "a reset returns to the config, not the file"
+    );
+    let far = estimator_from(config).starting_at(&model([51.1, 3.3, 50.0]));
+    assert!(far.unwrap_err().to_string().contains("f1_n"));
+}
+
+#[test]
+fn a_gap_ends_the_segment_so_the_rate_is_not_taken_across_it() {
+    let data = synthetic(TRUE, 20.0);
+    let mut e = estimator_from([60.0, 15.0, 0.3]);
+    let mut used_after_gap = None;
+    for (i, s) in data.iter().enumerate() {
+        if i % 500 == 0 {
+            e.gap();
+        }
+        let used = e.update(s);
+        if i % 500 == 1 {
+            // The sample after a gap starts the rate's history again: never regressed.
+            assert!(!used, "sample {i}");
+        }
+        if i % 500 == 250 {
+            used_after_gap = Some(used_after_gap.unwrap_or(false) | used);
+        }
+    }
+    assert_eq!(
+        used_after_gap,
+        Some(true),
+        "samples between gaps are regressed"
+    );
+    assert_eq!(e.estimate().samples_skipped, 0, "a gap is no bad sample");
+    let got = theta(&e);
+    assert!((got[0] - TRUE[0]).abs() / TRUE[0] < 0.01, "{got:?}");
+}

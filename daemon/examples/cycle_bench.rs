@@ -100,7 +100,7 @@ fn bench(
         let stance_id = k / HOP + 1;
         let with_plan = i == 106;
         if with_plan {
-            fill_plan(&ff, stance_id, cfg.rt.period_s, &mut plan)?;
+            fill_plan(&ff, &model.model, stance_id, cfg.rt.period_s, &mut plan)?;
         }
         let inputs = CycleInputs {
             t_s: k as f64 * cfg.rt.period_s,

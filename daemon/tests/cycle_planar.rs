@@ -67,6 +67,7 @@ fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_sta
     let mut plan = Box::new(Plan::zeroed());
     fill_plan(
         &pp.plan,
+        &HopperConfig::HOPPER_2D.model,
         out.state.stance_id,
         rig.cfg.rt.period_s,
         &mut plan,

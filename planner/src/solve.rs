@@ -80,6 +80,28 @@ impl StancePlanner {
         self.controller.limits()
     }
 
+    /// The parameters the plans are solved with (and carry).
+    pub fn believed(&self) -> &control::ModelParams {
+        self.controller.planner().params()
+    }
+
+    /// The same planner solving on `believed` (the online estimate): the 1D controller is
+    /// rebuilt on it; the planar one, which is never identified, is kept.
+    pub fn with_params(&self, believed: &control::ModelParams) -> Result<Self, ControllerError> {
+        if believed == self.believed() {
+            return Ok(Self {
+                controller: self.controller.clone(),
+                planar: self.planar.clone(),
+                ..*self
+            });
+        }
+        Ok(Self {
+            controller: self.controller.with_params(believed)?,
+            planar: self.planar.clone(),
+            ..*self
+        })
+    }
+
     /// The ground under the foot at touchdown: the hip height less the leg's vertical extent
     /// L·cos θ (θ = 0 on the 1D robot: y − L exactly).
     pub fn ground_m(td: &StateSample) -> f64 {
@@ -92,6 +114,7 @@ impl StancePlanner {
         let r = self.try_plan(td, out);
         if r.is_err() {
             *out = invalid_plan(td.stance_id);
+            out.from_cycle = td.cycle;
         }
         r
     }
@@ -117,8 +140,9 @@ impl StancePlanner {
         let ff = self
             .solve(td, ground_m)
             .map_err(|source| PlanError::Solve { stance_id, source })?;
-        fill_plan(&ff, stance_id, self.period_s, out)
+        fill_plan(&ff, self.believed(), stance_id, self.period_s, out)
             .map_err(|source| PlanError::TooLong { stance_id, source })?;
+        out.from_cycle = td.cycle;
         // The planar plan aimed the 1D stance at the corrected target; the stance's own target
         // is the desired apex.
         out.h_des_m = td.apex_target_m;

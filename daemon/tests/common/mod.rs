@@ -201,7 +201,14 @@ impl Rig {
         };
         let ff = ctl.on_touchdown(&td, 0.0, 0.7).unwrap();
         let mut p = Box::new(Plan::zeroed());
-        fill_plan(&ff, stance_id, self.cfg.rt.period_s, &mut p).unwrap();
+        fill_plan(
+            &ff,
+            &self.model.model,
+            stance_id,
+            self.cfg.rt.period_s,
+            &mut p,
+        )
+        .unwrap();
         (ctl, p)
     }
 }

@@ -270,7 +270,7 @@ mod tests {
         };
         let ff = c.on_touchdown(&td, 0.0, 0.7).unwrap();
         let mut plan = Box::new(Plan::zeroed());
-        fill_plan(&ff, 1, DT_S, &mut plan).unwrap();
+        fill_plan(&ff, &m, 1, DT_S, &mut plan).unwrap();
         assert_ne!(plan.validity, PlanValidity::Invalid.code());
         let mut t = Timeline::default();
         t.states
