@@ -49,7 +49,8 @@ use can_driver::layout::CanLayout;
 use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_for};
-use control::plan_table::command_on_table;
+use control::efl::Efl;
+use control::plan_table::{command_on_table_with, plan_believed};
 use control::planar::StanceState2d;
 use control::planar::controller::{PlanarController, planar_controller_for};
 use control::reach::{ReachBands, ReachError};
@@ -167,6 +168,9 @@ pub struct Cycle {
     fallbacks_in_a_row: u32,
     max_fallback_hops: u32,
     controller: Controller,
+    /// The controller's EFL on the parameters the plan in effect was solved with (the plan's
+    /// γ, b1, f1: the planner's belief, online-identified or the config's).
+    plan_efl: Efl,
     /// The planar robot's controller (its flight law and the stance state it sees).
     planar: Option<PlanarController>,
     apex_target_m: f64,
@@ -264,6 +268,7 @@ impl Cycle {
             brake: Brake::new(model.model.gamma_n_per_a, limits.u_max_a),
             fallbacks_in_a_row: 0,
             max_fallback_hops: cfg.controller.max_fallback_hops,
+            plan_efl: *controller.efl(),
             controller,
             planar,
             apex_target_m: cfg.controller.initial_apex_m,
@@ -641,6 +646,9 @@ impl Cycle {
                 None
             }
             Ok(_) => {
+                if let Err(f) = self.follow_plan_params(plan) {
+                    return Some(f);
+                }
                 *self.plan = *plan;
                 self.plan_state = PlanState::Active;
                 self.last_u_ff_a = plan.u_ff_a;
@@ -653,6 +661,29 @@ impl Cycle {
                 None
             }
         }
+    }
+
+    /// The EFL (and the observer's model) on the parameters `plan` was solved with; a plan whose
+    /// parameters are not finite or out of their physical bounds is refused (PlanOutOfRange,
+    /// the offending value). Allocation-free: the EFL and the smoothed model are plain values.
+    fn follow_plan_params(&mut self, plan: &Plan) -> Result<(), Fault> {
+        let refused = |value: f64| Fault {
+            reason: FaultReason::PlanOutOfRange,
+            node: NodeCode::None,
+            value,
+        };
+        let believed = plan_believed(plan, self.controller.planner().params())
+            .map_err(|e| refused(e.value))?;
+        let efl = self
+            .controller
+            .efl()
+            .with_params(&believed)
+            .map_err(|_| refused(plan.gamma_n_per_a))?;
+        self.plan_efl = efl;
+        if let Some(o) = self.observer.as_mut() {
+            o.set_model(*efl.model());
+        }
+        Ok(())
     }
 
     fn fall_back(&mut self) {
@@ -711,8 +742,9 @@ impl Cycle {
         }
         let stance = self.stance_state(x);
         match self.plan_state {
-            PlanState::Active => command_on_table(
+            PlanState::Active => command_on_table_with(
                 &self.controller,
+                &self.plan_efl,
                 &self.plan,
                 self.since_touchdown_s(),
                 &stance,

@@ -52,6 +52,14 @@ impl CycleObserver {
         }))
     }
 
+    /// The observer predicts on `model` from now on (the parameters of the plan in effect).
+    pub fn set_model(&mut self, model: SmoothedModel) {
+        self.model = model;
+        if let Some(o) = self.observer.as_mut() {
+            o.set_model(model);
+        }
+    }
+
     /// Forget the state: the next [`CycleObserver::observe`] starts from its reading.
     pub fn restart(&mut self) {
         self.observer = None;

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{Rig, Truth, in_flight, in_stance, with_command, with_plan};
-use control::plan_table::command_on_table;
+use control::plan_table::{command_on_table, command_on_table_with, plan_believed};
 use control::stance::StanceState;
 use ipc_types::*;
 
@@ -261,6 +261,52 @@ fn a_heartbeat_axis_error_is_a_fault() {
         f64::from(can_driver::cansimple::AXIS_ERROR_WATCHDOG_TIMER_EXPIRED)
     );
     expect_fault(&mut rig, out, FaultReason::AxisError, NodeCode::Actuator);
+}
+
+#[test]
+fn the_efl_follows_the_parameters_the_plan_came_with() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    rig.step(&in_stance(0.003));
+    let (ctl, mut plan) = rig.plan(1);
+    // The planner's online estimate: other friction than hopperd's config.
+    plan.f1_n += 1.0;
+    plan.b1_n_s_per_m += 5.0;
+    // Off the plan, so that the EFL's correction (and its model) matters.
+    let mut x = on_plan(&plan.samples[1]);
+    x.dla_m_per_s += 0.05;
+    let out = rig.step_with(&x, with_plan(&plan));
+    let est = StanceState::from(&out.state);
+    let dt = rig.cfg.rt.period_s;
+    let believed = plan_believed(&plan, ctl.planner().params()).unwrap();
+    let efl = ctl.efl().with_params(&believed).unwrap();
+    assert_eq!(
+        out.u_a,
+        command_on_table_with(&ctl, &efl, &plan, dt, &est).u_a
+    );
+    let own = command_on_table(&ctl, &plan, dt, &est).u_a;
+    assert!((out.u_a - own).abs() > 1e-6, "{} vs {own}", out.u_a);
+}
+
+#[test]
+fn a_plan_whose_parameters_are_out_of_bounds_is_refused() {
+    let params: [(fn(&mut Plan), f64); 3] = [
+        (|p| p.f1_n = 50.0, 50.0),
+        (|p| p.gamma_n_per_a = 1.0, 1.0),
+        (|p| p.b1_n_s_per_m = -1.0, -1.0),
+    ];
+    for (spoil, value) in params {
+        let mut rig = Rig::new(|_| {});
+        flying(&mut rig);
+        rig.step(&in_stance(0.003));
+        let (_, mut plan) = rig.plan(1);
+        spoil(&mut plan);
+        let out = rig.step_with(&in_stance(0.004), with_plan(&plan));
+        let ev = out.event.unwrap();
+        assert_eq!(ev.value, value, "the event names the offending value");
+        expect_fault(&mut rig, out, FaultReason::PlanOutOfRange, NodeCode::None);
+        assert_eq!(rig.cycle.counters().plans_applied, 0);
+    }
 }
 
 #[test]
