@@ -79,6 +79,17 @@ fn the_units_have_the_required_settings_and_pass_systemd_analyze() {
             assert!(text.lines().any(|l| l.starts_with(key)), "{unit}: no {key}");
         }
     }
+    // The planner's unit names the state directory its identified.toml is read from and saved in.
+    let planner = std::fs::read_to_string(dir.join("hopper-planner.service")).unwrap();
+    let exec = planner
+        .lines()
+        .find(|l| l.starts_with("ExecStart="))
+        .unwrap();
+    assert!(
+        exec.contains("--identify on") && exec.contains("--state-dir /var/lib/hopper"),
+        "{exec}"
+    );
+    assert!(planner.lines().any(|l| l == "StateDirectory=hopper"));
     let Ok(out) = Command::new("systemd-analyze")
         .arg("verify")
         .arg(dir.join("hopperd.service"))

@@ -2,11 +2,14 @@
 //! The binary feeds it what it receives and publishes what it returns; tests feed it scripts.
 
 use crate::config::PlannerConfig;
+use crate::online_model::{Belief, ModelUpdate, OnlineModel};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
 use control::controller::ControllerError;
-use ipc_types::{Event, EventKind, PayloadError, Plan, PlanValidity, StateSample};
+use ipc_types::{
+    BeliefSource, Event, EventKind, ModelEstimate, PayloadError, Plan, PlanValidity, StateSample,
+};
 use std::time::Instant;
 
 /// What one received sample led to.
@@ -19,10 +22,28 @@ pub enum Outcome {
     Publish { error: Option<PlanError> },
 }
 
+/// Why the core could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CoreError {
+    #[error("the believed model cannot be planned on: {0}")]
+    Controller(#[from] ControllerError),
+    #[error("online identification: {0}")]
+    Identify(#[from] control::identify::IdentError),
+    #[error(
+        "online identification is the 1D robot's: the planar model config cannot be identified \
+         (run hopper-planner with --identify off)"
+    )]
+    PlanarIdentify,
+}
+
 /// Tracker, stance planner, the plan being published, and the counters.
 pub struct PlannerCore {
     tracker: TouchdownTracker,
     planner: StancePlanner,
+    /// The belief the plans are solved on, and the online estimate.
+    model: OnlineModel,
+    /// A hop ended or the estimate reset since [`PlannerCore::take_model`] was last called.
+    model_due: Option<ModelUpdate>,
     plan: Box<Plan>,
     stats: PlannerStats,
     /// The touchdown sample the current plan was made from, and when it was received.
@@ -30,10 +51,38 @@ pub struct PlannerCore {
 }
 
 impl PlannerCore {
-    pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
+    /// Plans on the config's model, without identification.
+    pub fn new(cfg: &PlannerConfig) -> Result<Self, CoreError> {
+        let belief = Belief {
+            params: cfg.model.model,
+            source: BeliefSource::Config,
+        };
+        Self::with_belief(cfg, &belief, false)
+    }
+
+    /// Plans on `belief` (the config's model or a saved estimate); with `identify`, learns γ, b1
+    /// and f1 online from hopper/state and plans each stance on the estimate at the last apex.
+    pub fn with_belief(
+        cfg: &PlannerConfig,
+        belief: &Belief,
+        identify: bool,
+    ) -> Result<Self, CoreError> {
+        if identify && cfg.model.planar.is_some() {
+            return Err(CoreError::PlanarIdentify);
+        }
+        let model = OnlineModel::new(
+            &cfg.model.model,
+            belief,
+            identify,
+            cfg.period_s,
+            cfg.daemon.observer.current_bandwidth_rad_per_s,
+        )?;
+        let planner = StancePlanner::new(cfg)?.with_params(model.believed())?;
         Ok(Self {
             tracker: TouchdownTracker::new(),
-            planner: StancePlanner::new(cfg)?,
+            planner,
+            model,
+            model_due: None,
             plan: Box::new(Plan::zeroed()),
             stats: PlannerStats::default(),
             planned_from: None,
@@ -47,6 +96,17 @@ impl PlannerCore {
 
     pub fn stats(&self) -> &PlannerStats {
         &self.stats
+    }
+
+    /// The belief and the online estimate.
+    pub fn model(&self) -> &OnlineModel {
+        &self.model
+    }
+
+    /// What hopper/model should say now, if a hop ended or the estimate reset since the last
+    /// call (and why), else None.
+    pub fn take_model(&mut self) -> Option<(ModelUpdate, ModelEstimate)> {
+        self.model_due.take().map(|u| (u, self.model.sample()))
     }
 
     /// The plan of the last [`Outcome::Publish`].
@@ -64,16 +124,52 @@ impl PlannerCore {
         now_ns: u64,
         newest: bool,
     ) -> Result<Outcome, PayloadError> {
-        let phase = s
-            .validate()
-            .inspect_err(|_| self.stats.rejected_samples += 1)?;
+        let phase = s.validate().inspect_err(|_| {
+            self.stats.rejected_samples += 1;
+            self.model.on_refused();
+        })?;
         self.stats.state_samples += 1;
+        self.follow_model(s, phase);
         if newest && let Some(ns) = since_release_ns(now_ns, s.t_s) {
             self.stats.state_latency.record(ns);
         }
         let touchdown = self.tracker.on_state(s, phase);
         self.stats.hopperd_restarts = self.tracker.restarts();
         Ok(self.plan_from(touchdown, now_ns))
+    }
+
+    /// The estimator reads `s`; at an apex whose estimate changed, the stance planner is rebuilt
+    /// on it (between stances: a touchdown's plan never waits for a rebuild).
+    fn follow_model(&mut self, s: &StateSample, phase: ipc_types::Phase) {
+        let start = Instant::now();
+        let update = self.model.on_state(s, phase);
+        if self.model.identifying() {
+            self.stats.identify.record(elapsed_ns(start));
+        }
+        match update {
+            ModelUpdate::Nothing => return,
+            ModelUpdate::Hop { rebuild: true } => self.rebuild(),
+            ModelUpdate::Hop { rebuild: false } | ModelUpdate::Reset(_) => {}
+        }
+        if matches!(update, ModelUpdate::Reset(_)) {
+            self.stats.model_resets += 1;
+        }
+        // A reset reported before the hop's publish is not lost by the hop's.
+        if !matches!(self.model_due, Some(ModelUpdate::Reset(_))) {
+            self.model_due = Some(update);
+        }
+    }
+
+    fn rebuild(&mut self) {
+        let start = Instant::now();
+        match self.planner.with_params(self.model.believed()) {
+            Ok(p) => {
+                self.planner = p;
+                self.stats.model_rebuilds += 1;
+            }
+            Err(_) => self.stats.model_rebuild_failures += 1,
+        }
+        self.stats.rebuild.record(elapsed_ns(start));
     }
 
     /// A received event.
@@ -95,9 +191,7 @@ impl PlannerCore {
         };
         let start = Instant::now();
         let result = self.planner.plan(&td, &mut self.plan);
-        self.stats
-            .solve
-            .record(start.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64);
+        self.stats.solve.record(elapsed_ns(start));
         self.planned_from = Some((td, now_ns));
         match result {
             Ok(PlanValidity::Reached) => Outcome::Publish { error: None },
@@ -124,6 +218,10 @@ impl PlannerCore {
             }
         }
     }
+}
+
+fn elapsed_ns(start: Instant) -> u64 {
+    start.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64
 }
 
 #[cfg(test)]

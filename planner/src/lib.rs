@@ -5,11 +5,15 @@
 //! - [`config`]: period and believed model from hopperd.toml;
 //! - [`tracker`]: which state sample is a touchdown to plan from;
 //! - [`solve`]: the FF solve and the plan table for one stance;
+//! - [`online_model`]: the belief of γ, b1, f1 and its online estimate (hopper/model);
+//! - [`persist`]: the saved estimate (`identified.toml` in the state directory);
 //! - [`core`]: samples in, plans out, counted;
 //! - [`stats`]: the counters and the `--stats-json` line.
 
 pub mod config;
 pub mod core;
+pub mod online_model;
+pub mod persist;
 pub mod solve;
 pub mod stats;
 pub mod tracker;

@@ -13,15 +13,24 @@
 //! Under systemd (`NOTIFY_SOCKET`) it sends READY=1 once its ports are open and WATCHDOG=1 while
 //! its loop goes round (proc_rt::watchdog, as hopperd).
 //!
+//! With `--identify on` it also learns the actuator's γ, b1 and f1 from hopper/state
+//! (planner::online_model), plans every stance on the estimate at the last apex and publishes the
+//! estimate on hopper/model after every hop (and at once when the estimator resets, saying why on
+//! stderr). It starts from the state directory's `identified.toml` (`--state-dir`, else
+//! `$STATE_DIRECTORY`) when that is valid, the config's values otherwise (stderr says which and
+//! why), and saves the estimate there every `--save-every-hops` hops and on a clean stop.
+//!
 //! Exit codes: 0 after SIGINT/SIGTERM, 2 bad input (arguments, config), 1 a failure while running.
 
 use clap::Parser;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use ipc_types::services::{self, Ipc};
-use ipc_types::{Event, PayloadError, Plan, StateSample};
+use ipc_types::{Event, ModelEstimate, PayloadError, Plan, StateSample};
 use planner::config::PlannerConfig;
 use planner::core::{Outcome, PlannerCore};
+use planner::online_model::ModelUpdate;
+use planner::persist;
 use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
 use proc_rt::signals;
@@ -44,8 +53,27 @@ struct Args {
     /// hopperd's config (period, model config); default: the embedded config/hopperd.toml.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Learn the actuator's γ, b1 and f1 online from hopper/state and plan on the estimate
+    /// (published on hopper/model); off: plan on the starting belief throughout.
+    #[arg(long, value_enum, default_value_t = OnOff::Off, value_name = "on|off")]
+    identify: OnOff,
+    /// The state directory: the starting belief is its identified.toml when valid (else the
+    /// config's values), and the estimate is saved there [default: $STATE_DIRECTORY, else none:
+    /// nothing is read or saved].
+    #[arg(long, value_name = "DIR")]
+    state_dir: Option<PathBuf>,
+    /// With --identify on and a state directory: save the estimate every this many hops (and on
+    /// a clean stop); 0: only on a clean stop.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    save_every_hops: u64,
     #[command(flatten)]
     helper: HelperArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum OnOff {
+    On,
+    Off,
 }
 
 fn main() -> ExitCode {
@@ -60,6 +88,7 @@ struct Ports {
     events: iceoryx2::port::subscriber::Subscriber<Ipc, Event, ()>,
     wake: iceoryx2::port::listener::Listener<Ipc>,
     plan: iceoryx2::port::publisher::Publisher<Ipc, Plan, ()>,
+    model: iceoryx2::port::publisher::Publisher<Ipc, ModelEstimate, ()>,
     _node: Node<Ipc>,
 }
 
@@ -99,11 +128,17 @@ fn open_ports() -> Result<Ports, Failure> {
         .publisher_builder()
         .create()
         .map_err(Failure::runtime_debug("hopper/plan publisher"))?;
+    let model = services::open_model(&node)
+        .map_err(Failure::runtime)?
+        .publisher_builder()
+        .create()
+        .map_err(Failure::runtime_debug("hopper/model publisher"))?;
     Ok(Ports {
         state,
         events,
         wake,
         plan,
+        model,
         _node: node,
     })
 }
@@ -154,9 +189,44 @@ struct Planner {
     /// Type=notify with WatchdogSec): READY=1 once the ports are open, WATCHDOG=1 only while the
     /// loop goes round (it does at least every [`WAIT`]), STOPPING=1 at the end.
     alive: Arc<Heartbeat>,
+    /// Where the estimate is saved, and every how many hops (0: only at the end).
+    state_dir: Option<PathBuf>,
+    save_every_hops: u64,
 }
 
 impl Planner {
+    /// Publishes hopper/model after a hop or a reset, and saves the estimate when due.
+    fn publish_model(&mut self) -> Result<(), Failure> {
+        let Some((update, sample)) = self.core.take_model() else {
+            return Ok(());
+        };
+        if let ModelUpdate::Reset(why) = update {
+            eprintln!(
+                "hopper-planner: the estimator went back to the config's γ, b1, f1 (reset {}): {why}",
+                sample.resets
+            );
+        }
+        self.ports
+            .model
+            .send_copy(sample)
+            .map_err(Failure::runtime_debug("hopper/model: send failed"))?;
+        let n = self.save_every_hops;
+        if matches!(update, ModelUpdate::Hop { .. }) && n > 0 && sample.hops.is_multiple_of(n) {
+            self.save();
+        }
+        Ok(())
+    }
+
+    /// Saves the estimate, when identifying into a state directory; a failure is said, not fatal.
+    fn save(&self) {
+        let (Some(dir), Some(est)) = (&self.state_dir, self.core.model().estimate()) else {
+            return;
+        };
+        if let Err(e) = persist::save(dir, est, persist::now_unix_s()) {
+            eprintln!("hopper-planner: {e}");
+        }
+    }
+
     fn publish(&mut self, outcome: Outcome) -> Result<(), Failure> {
         let Outcome::Publish { error } = outcome else {
             return Ok(());
@@ -201,6 +271,7 @@ impl Planner {
                     Ok(outcome) => self.publish(outcome)?,
                     Err(e) => self.refusals.report(services::STATE, &e),
                 }
+                self.publish_model()?;
             }
             match next {
                 Some(s) => held = Some(s),
@@ -227,17 +298,22 @@ impl Planner {
 fn run(args: &Args) -> Result<(), Failure> {
     let cfg =
         PlannerConfig::load(args.config.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
-    let core = PlannerCore::new(&cfg)
-        .map_err(|e| Failure::Input(format!("the believed model cannot be planned on: {e}")))?;
+    let identify = args.identify == OnOff::On;
+    let state_dir = persist::state_dir(args.state_dir.as_deref());
+    let (belief, said) = persist::load_belief(&cfg.model.model, state_dir.as_deref());
+    eprintln!("hopper-planner: {said}");
+    let core = PlannerCore::with_belief(&cfg, &belief, identify)
+        .map_err(|e| Failure::Input(e.to_string()))?;
     signals::install().map_err(Failure::Runtime)?;
     args.helper.enter_fifo()?;
     let ports = open_ports()?;
     eprintln!(
-        "hopper-planner: planning on {} (period {} s, current {}..{} A)",
+        "hopper-planner: planning on {} (period {} s, current {}..{} A), identification {}",
         services::name(services::PLAN),
         cfg.period_s,
         core.limits().u_min_a,
-        core.limits().u_max_a
+        core.limits().u_max_a,
+        if identify { "on" } else { "off" },
     );
     let alive = Arc::new(Heartbeat::default());
     let watchdog = watchdog::spawn(Arc::clone(&alive));
@@ -246,8 +322,11 @@ fn run(args: &Args) -> Result<(), Failure> {
         ports,
         refusals: Refusals::default(),
         alive: Arc::clone(&alive),
+        state_dir,
+        save_every_hops: args.save_every_hops,
     };
     let outcome = planner.run();
+    planner.save();
     alive.finish();
     if let Some(w) = watchdog {
         let _ = w.join();

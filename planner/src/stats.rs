@@ -37,6 +37,15 @@ pub struct PlannerStats {
     pub hopperd_restarts: u64,
     /// FF solve + table fill.
     pub solve: LatencyHistogram,
+    /// One state sample through the online estimator (`--identify on`).
+    pub identify: LatencyHistogram,
+    /// Rebuilding the stance planner on a changed estimate (at an apex).
+    pub rebuild: LatencyHistogram,
+    pub model_rebuilds: u64,
+    /// Estimates the planner could not be built on (it kept the last belief).
+    pub model_rebuild_failures: u64,
+    /// Times the estimator went back to the config's values.
+    pub model_resets: u64,
     /// now − t_s of the newest state sample when hopperd's notification woke the planner (real
     /// time only): release → publish → receive.
     pub state_latency: LatencyHistogram,
@@ -71,7 +80,15 @@ impl PlannerStats {
         m.insert("state_samples".into(), json!(self.state_samples));
         m.insert("events".into(), json!(self.events));
         m.insert("hopperd_restarts".into(), json!(self.hopperd_restarts));
+        m.insert("model_rebuilds".into(), json!(self.model_rebuilds));
+        m.insert(
+            "model_rebuild_failures".into(),
+            json!(self.model_rebuild_failures),
+        );
+        m.insert("model_resets".into(), json!(self.model_resets));
         summary("solve", &self.solve, &mut m);
+        summary("identify", &self.identify, &mut m);
+        summary("rebuild", &self.rebuild, &mut m);
         summary("state_latency", &self.state_latency, &mut m);
         summary("plan_latency", &self.plan_latency, &mut m);
         summary("turnaround", &self.turnaround, &mut m);

@@ -1,0 +1,223 @@
+//! The planner's belief of the actuator (γ, b1, f1) and, with `--identify on`, its online
+//! estimate from the hopper/state samples (control::identify), reported on hopper/model.
+//!
+//! The estimator reads every validated sample of a hopping robot (flight and stance): the
+//! carriage and leg positions as hopperd publishes them, and the current. hopper/state carries
+//! the current *commanded* (hopperd reads the drive's Get_Iq only every 10 ms), so the current in
+//! the actuator is modelled from it as hopperd's observer does: a first-order current loop of
+//! `[observer] current_bandwidth_rad_per_s`, exact over each period, driven by the commands of the
+//! previous samples (control::identify::CommandedCurrent). Samples that are not consecutive (lost, a hopperd restart, the robot not
+//! hopping) end the estimator's segment: its rates are never taken across a gap.
+//!
+//! The estimate is adopted at each apex (dy turning from > 0 to ≤ 0 in flight after a stance,
+//! as hopperd's phase machine reports it), like the in-process loop
+//! (`plant_sim::closed_loop::run_apex_schedule_identifying`): the next touchdown is planned on
+//! it. A reset of the estimator (an estimate far out of its bounds, a covariance no longer
+//! positive definite) returns it to the config's values and is reported at once.
+
+use control::ModelParams;
+use control::identify::{
+    CommandedCurrent, Estimate, Estimator, EstimatorParams, IdentError, IdentSample, ResetReason,
+};
+use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSample};
+
+/// Where the planner's starting belief comes from, and what it is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Belief {
+    /// The model config with γ, b1, f1 as believed at the start.
+    pub params: ModelParams,
+    pub source: BeliefSource,
+}
+
+/// What a state sample changed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ModelUpdate {
+    Nothing,
+    /// A hop ended (an apex); `rebuild`: the belief changed, the next plan is solved on it.
+    Hop {
+        rebuild: bool,
+    },
+    /// The estimator went back to the config's values, for this reason.
+    Reset(ResetReason),
+}
+
+/// The belief, the estimator (when identifying) and the hop tracking.
+pub struct OnlineModel {
+    estimator: Option<Estimator>,
+    current: CommandedCurrent,
+    /// The belief plans are solved with now.
+    believed: ModelParams,
+    source: BeliefSource,
+    /// (cycle, dy) of the last validated sample.
+    last: Option<(u64, f64)>,
+    stance_since_apex: bool,
+    hops: u64,
+    /// Samples refused by `validate` (NaN, another layout, …): skipped before the estimator.
+    refused: u64,
+    /// The estimate's (windows, resets) the belief was last built on, and resets reported.
+    adopted: (u64, u64),
+    reported_resets: u64,
+    last_t_s: f64,
+    last_cycle: u64,
+}
+
+impl OnlineModel {
+    /// Plans on `belief`; with `identify`, the estimator starts there and resets to `config`'s
+    /// values. `dt_s`: hopperd's period; `current_bandwidth_rad_per_s`: its drives' current loop.
+    pub fn new(
+        config: &ModelParams,
+        belief: &Belief,
+        identify: bool,
+        dt_s: f64,
+        current_bandwidth_rad_per_s: f64,
+    ) -> Result<Self, IdentError> {
+        let estimator = identify
+            .then(|| {
+                Estimator::new(config, EstimatorParams::DEFAULT, dt_s)?.starting_at(&belief.params)
+            })
+            .transpose()?;
+        Ok(Self {
+            estimator,
+            current: CommandedCurrent::new(current_bandwidth_rad_per_s, dt_s),
+            believed: belief.params,
+            source: belief.source,
+            last: None,
+            stance_since_apex: false,
+            hops: 0,
+            refused: 0,
+            adopted: (0, 0),
+            reported_resets: 0,
+            last_t_s: 0.0,
+            last_cycle: 0,
+        })
+    }
+
+    /// The parameters the next plan is solved with.
+    pub fn believed(&self) -> &ModelParams {
+        &self.believed
+    }
+
+    pub fn identifying(&self) -> bool {
+        self.estimator.is_some()
+    }
+
+    pub fn hops(&self) -> u64 {
+        self.hops
+    }
+
+    /// The estimator's estimate, when identifying.
+    pub fn estimate(&self) -> Option<&Estimate> {
+        self.estimator.as_ref().map(Estimator::estimate)
+    }
+
+    /// A sample `validate` refused: skipped and counted, and the next one starts after a gap.
+    pub fn on_refused(&mut self) {
+        self.refused += 1;
+        self.last = None;
+    }
+
+    /// A validated sample (`phase` from its `validate`).
+    pub fn on_state(&mut self, s: &StateSample, phase: Phase) -> ModelUpdate {
+        let consecutive = matches!(self.last, Some((c, _)) if c + 1 == s.cycle);
+        let rising = matches!(self.last, Some((_, dy)) if dy > 0.0);
+        self.last = Some((s.cycle, s.dy_m_per_s));
+        self.last_t_s = s.t_s;
+        self.last_cycle = s.cycle;
+        self.identify(s, phase, consecutive);
+        if let Some(reason) = self.new_reset() {
+            return ModelUpdate::Reset(reason);
+        }
+        match phase {
+            Phase::Stance => self.stance_since_apex = true,
+            Phase::Flight if self.stance_since_apex && rising && s.dy_m_per_s <= 0.0 => {
+                self.stance_since_apex = false;
+                self.hops += 1;
+                return ModelUpdate::Hop {
+                    rebuild: self.adopt(),
+                };
+            }
+            _ => {}
+        }
+        ModelUpdate::Nothing
+    }
+
+    /// The estimator reads the sample (hopping only; anything else is a gap).
+    fn identify(&mut self, s: &StateSample, phase: Phase, consecutive: bool) {
+        let Some(e) = self.estimator.as_mut() else {
+            return;
+        };
+        let hopping = matches!(phase, Phase::Flight | Phase::Stance);
+        if !(consecutive && hopping) {
+            e.gap();
+            self.current.restart(s.u_a);
+            return;
+        }
+        let current_a = self.current.next(s.u_a);
+        e.update(&IdentSample {
+            la_m: s.la_m,
+            l_m: s.l_m,
+            current_a,
+        });
+    }
+
+    fn new_reset(&mut self) -> Option<ResetReason> {
+        let est = *self.estimate()?;
+        if est.resets == self.reported_resets {
+            return None;
+        }
+        self.reported_resets = est.resets;
+        est.last_reset
+    }
+
+    /// The belief follows the estimate when it changed since it was last adopted.
+    fn adopt(&mut self) -> bool {
+        let Some(est) = self.estimate().copied() else {
+            return false;
+        };
+        if (est.windows, est.resets) == self.adopted {
+            return false;
+        }
+        self.adopted = (est.windows, est.resets);
+        self.believed = est.apply_to(&self.believed);
+        true
+    }
+
+    /// The hopper/model sample of the belief and the estimate now.
+    pub fn sample(&self) -> ModelEstimate {
+        let b = &self.believed;
+        let mut m = ModelEstimate {
+            t_s: self.last_t_s,
+            cycle: self.last_cycle,
+            hops: self.hops,
+            gamma_n_per_a: b.gamma_n_per_a,
+            b1_n_s_per_m: b.b1_n_s_per_m,
+            f1_n: b.f1_n,
+            samples_skipped: self.refused,
+            source: self.source.code(),
+            ..ModelEstimate::zeroed()
+        };
+        let Some(e) = self.estimate() else {
+            return m;
+        };
+        m.identifying = 1;
+        m.gamma_n_per_a = e.gamma_n_per_a;
+        m.b1_n_s_per_m = e.b1_n_s_per_m;
+        m.f1_n = e.f1_n;
+        [m.gamma_std_n_per_a, m.b1_std_n_s_per_m, m.f1_std_n] = e.std;
+        m.samples_used = e.samples_used;
+        m.samples_skipped += e.samples_skipped;
+        m.windows = e.windows;
+        m.windows_dropped = e.windows_dropped;
+        m.resets = e.resets;
+        (m.reset_reason, m.reset_param, m.reset_value) = match e.last_reset {
+            None => (ModelResetReason::None.code(), 0, 0.0),
+            Some(ResetReason::Covariance) => (ModelResetReason::Covariance.code(), 0, 0.0),
+            Some(ResetReason::OutOfBounds { param, value }) => (
+                ModelResetReason::OutOfBounds.code(),
+                param as u32,
+                if value.is_finite() { value } else { 0.0 },
+            ),
+        };
+        m
+    }
+}
