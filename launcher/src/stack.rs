@@ -90,6 +90,9 @@ pub struct StackSpec {
     pub ipc_prefix: Option<String>,
     /// Extra arguments for hopper-sim (e.g. `--inject KIND@SECONDS`).
     pub sim_args: Vec<String>,
+    /// Extra arguments for hopper-planner (e.g. `--identify on --state-dir DIR`); a restarted
+    /// planner gets them too.
+    pub planner_args: Vec<String>,
 }
 
 /// The priorities a real-time run gives the simulator and the planner: below hopperd's loop
@@ -131,6 +134,7 @@ impl StackSpec {
             planner_rt_priority,
             ipc_prefix: None,
             sim_args: Vec::new(),
+            planner_args: Vec::new(),
         }
     }
 
@@ -461,6 +465,7 @@ impl Stack {
         if let Some(p) = self.spec.planner_rt_priority {
             args.extend([arg("--rt-priority"), p.to_string()]);
         }
+        args.extend(self.spec.planner_args.iter().cloned());
         let mut planner =
             ChildProcess::spawn("hopper-planner", &self.bins.planner, &args, &self.env())?;
         planner.wait_for_stderr(PLANNER_READY, START_TIMEOUT)?;

@@ -15,7 +15,7 @@
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
 use control::ff::Reach;
-use control::identify::{Estimate, Estimator, IdentSample};
+use control::identify::{CommandedCurrent, Estimate, Estimator, IdentSample};
 use control::observer::{Observer, ObserverParams, Reading};
 use control::planar::controller::{PlanarController, PlanarPlan};
 use control::planar::{FlightState, StanceState2d};
@@ -163,6 +163,18 @@ pub struct IdentifiedRun {
     pub rebuild_failures: usize,
 }
 
+/// What the estimator of an identifying run reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IdentInputs {
+    /// The carriage and leg as the drives measure them and the drive's actual current (what
+    /// its Iq reports): the most the robot can know.
+    Drive,
+    /// What hopper-planner reads on hopper/state: the positions the controller sees (the
+    /// observer's, when there is one) and the current modelled from the commands by a
+    /// first-order loop of this bandwidth (control::identify::CommandedCurrent).
+    Published { current_bandwidth_rad_per_s: f64 },
+}
+
 /// [`run_apex_schedule`] with online identification (the 1D robot): `estimator` reads every
 /// sample (the measured carriage and leg, the drive's actual current: what the drive's Iq
 /// reports), and at each apex the controller is rebuilt believing its estimate of γ, b1 and f1,
@@ -174,8 +186,37 @@ pub fn run_apex_schedule_identifying(
     schedule: &[f64],
     settings: &LoopSettings,
 ) -> Result<IdentifiedRun, ClosedLoopError> {
+    run_apex_schedule_identifying_on(
+        cfg,
+        controller,
+        estimator,
+        IdentInputs::Drive,
+        schedule,
+        settings,
+    )
+}
+
+/// [`run_apex_schedule_identifying`] with the estimator reading `inputs`.
+pub fn run_apex_schedule_identifying_on(
+    cfg: &HopperConfig,
+    controller: &Controller,
+    estimator: Estimator,
+    inputs: IdentInputs,
+    schedule: &[f64],
+    settings: &LoopSettings,
+) -> Result<IdentifiedRun, ClosedLoopError> {
+    let published = match inputs {
+        IdentInputs::Drive => None,
+        IdentInputs::Published {
+            current_bandwidth_rad_per_s,
+        } => Some(CommandedCurrent::new(
+            current_bandwidth_rad_per_s,
+            settings.control_period_s,
+        )),
+    };
     let ident = Ident {
         estimator,
+        published,
         current: None,
         estimates: Vec::with_capacity(schedule.len()),
         seen: (0, 0),
@@ -201,6 +242,8 @@ pub fn run_apex_schedule_identifying(
 /// The identification a run carries: the estimator and the controller built on its estimate.
 struct Ident {
     estimator: Estimator,
+    /// With [`IdentInputs::Published`]: the modelled current (else the drive's is read).
+    published: Option<CommandedCurrent>,
     /// The controller believing the latest estimate (`None`: the run's own, until the first).
     current: Option<Controller>,
     estimates: Vec<Estimate>,
@@ -231,6 +274,7 @@ fn run_loop<'a>(
         settings.start_apex_m,
     )?;
     let observer = observer_for(controller, settings, &robot)?;
+    let robot_state = robot.measured();
     let mut run = Run {
         robot,
         controller,
@@ -248,6 +292,7 @@ fn run_loop<'a>(
         detection: settings.detection,
         observer,
         last_u_a: 0.0,
+        seen: robot_state,
         ident,
     };
     let stalled_at = run.run(trace)?;
@@ -427,6 +472,8 @@ struct Run<'a> {
     observer: Option<Observer>,
     /// The current commanded at the last sample (what the observer's prediction drives with).
     last_u_a: f64,
+    /// The state the controller saw at the last sample (the observer's, if there is one).
+    seen: PlantState,
     ident: Option<Ident>,
 }
 
@@ -439,14 +486,33 @@ impl Run<'_> {
         }
     }
 
-    /// The estimator reads the sample (the 1D robot's carriage and leg as measured, the
-    /// drive's actual current).
+    /// With [`IdentInputs::Drive`] the estimator reads the sample before the controller: the
+    /// 1D robot's carriage and leg as measured, the drive's actual current.
     fn identify(&mut self, measured: &PlantState) {
         let current_a = self.robot.actual_current_a();
-        if let Some(i) = self.ident.as_mut() {
+        if let Some(i) = self.ident.as_mut()
+            && i.published.is_none()
+        {
             i.estimator.update(&IdentSample {
                 la_m: measured.la_m,
                 l_m: measured.l_m,
+                current_a,
+            });
+        }
+    }
+
+    /// With [`IdentInputs::Published`] it reads it after, as hopper-planner reads hopper/state:
+    /// the positions the controller saw and the current modelled from the commands before
+    /// this one (`u_a` is this sample's).
+    fn identify_published(&mut self, u_a: f64) {
+        let seen = self.seen;
+        if let Some(i) = self.ident.as_mut()
+            && let Some(current) = i.published.as_mut()
+        {
+            let current_a = current.next(u_a);
+            i.estimator.update(&IdentSample {
+                la_m: seen.la_m,
+                l_m: seen.l_m,
                 current_a,
             });
         }
@@ -487,6 +553,7 @@ impl Run<'_> {
             let measured = self.robot.measured();
             self.identify(&measured);
             let (command, tau_n_m, reference) = self.sample(&state, measured)?;
+            self.identify_published(command.u_a);
             self.last_u_a = command.u_a;
             trace(&Sample {
                 hop: self.hops.len(),
@@ -522,6 +589,7 @@ impl Run<'_> {
     ) -> Result<(CurrentCommand, f64, Option<SampleReference>), ClosedLoopError> {
         self.detect();
         let measured = &self.observe(measured);
+        self.seen = *measured;
         if let Stage::Flight { touched_down: true } = self.stage {
             self.plan_stance(measured)?;
         }

@@ -1,0 +1,216 @@
+//! Online identification on the stack: hopper-planner `--identify on`, starting from a saved
+//! belief with the wrong friction, in lock-step with hopper-sim on config/realism/robot.toml,
+//! against the in-process identifying study from the same belief (and the same belief without
+//! learning). Its own test binary: the IPC namespace is per process.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use control::controller::{Controller, ControllerKind};
+use control::identified::{FILE_NAME, Identified};
+use control::identify::{Estimator, EstimatorParams};
+use control::observer::ObserverParams;
+use control::{HopperConfig, ModelParams};
+use launcher::StackSpec;
+use plant_sim::closed_loop::{IdentInputs, run_apex_schedule, run_apex_schedule_identifying_on};
+use std::time::Duration;
+use studies::closed_loop::{LoopSetup, loop_settings, observer_for};
+use studies::identify::{ae_from_pct, learn};
+use studies::schedule::Schedule;
+
+/// The robustness grid's far corner, `hopper study identify`'s default start.
+const WRONG_F1_N: f64 = 1.75;
+const WRONG_B1_N_S_PER_M: f64 = 30.0;
+
+fn wrong_belief() -> ModelParams {
+    ModelParams {
+        f1_n: WRONG_F1_N,
+        b1_n_s_per_m: WRONG_B1_N_S_PER_M,
+        ..HopperConfig::HOPPER_C.model
+    }
+}
+
+/// A state directory whose identified.toml holds the wrong belief (γ the config's).
+fn state_dir_with_wrong_belief() -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("identify-stack-{}-state", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let m = wrong_belief();
+    let saved = Identified {
+        format_version: control::identified::FORMAT_VERSION,
+        saved_unix_s: 0.0,
+        gamma_n_per_a: m.gamma_n_per_a,
+        b1_n_s_per_m: m.b1_n_s_per_m,
+        f1_n: m.f1_n,
+        gamma_std_n_per_a: 0.0,
+        b1_std_n_s_per_m: 0.0,
+        f1_std_n: 0.0,
+        windows: 0,
+    };
+    std::fs::write(dir.join(FILE_NAME), saved.to_toml()).unwrap();
+    dir
+}
+
+/// The in-process setup of the stack's run: Hopper C on the nominal robot.toml with hopperd's
+/// observer, the study schedule's first `n` hops.
+fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (LoopSetup, Schedule) {
+    let cfg = HopperConfig::HOPPER_C;
+    let (initial_apex_m, apex_m) = common::study_schedule();
+    let setup = LoopSetup {
+        cfg,
+        believed: wrong_belief(),
+        kind,
+        jounce_ff: false,
+        seed: cfg.sim.seed,
+        realism,
+        observer: observer_for(&realism, true),
+    };
+    let schedule = Schedule {
+        initial_apex_m,
+        apex_m: apex_m[..common::HOPS].to_vec(),
+    };
+    (setup, schedule)
+}
+
+#[test]
+fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
+    common::namespace("identify-stack");
+    let bins = common::binaries();
+    let kind = ControllerKind::Ff;
+    let label = "identify robot.toml ff";
+    let dir = state_dir_with_wrong_belief();
+    let mut spec = common::study_spec(StackSpec::new(&common::bus("identify-stack")), kind);
+    spec.config = Some(common::tolerant_config("identify-stack", 5, 0.5));
+    let profile = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/realism/robot.toml");
+    spec.realism = Some(profile.into());
+    spec.observer = None;
+    spec.planner_args = [
+        "--identify",
+        "on",
+        "--state-dir",
+        &dir.display().to_string(),
+    ]
+    .map(String::from)
+    .to_vec();
+    let (report, _) = common::run_stack(label, &spec, &bins, Duration::from_secs(300));
+
+    let realism = plant_sim::realism::Profile::load(std::path::Path::new(profile))
+        .unwrap()
+        .nominal();
+    let (setup, schedule) = setup(kind, realism);
+    // The study's identifying run (the drive's measured positions and actual current) ...
+    let learning = learn(&setup, &schedule, kind, wrong_belief()).unwrap();
+    let cfg = setup.cfg;
+    let wrong_controller =
+        Controller::new(kind, &wrong_belief(), cfg.limits, &cfg.efl, false).unwrap();
+    let settings = loop_settings(&setup, &schedule).unwrap();
+    // ... the same on what the planner reads on hopper/state, with its estimator ...
+    let estimator = Estimator::new(
+        &cfg.model,
+        EstimatorParams::DEFAULT,
+        settings.control_period_s,
+    )
+    .unwrap()
+    .starting_at(&wrong_belief())
+    .unwrap();
+    let inputs = IdentInputs::Published {
+        current_bandwidth_rad_per_s: ObserverParams::DEFAULT.current_bandwidth_rad_per_s,
+    };
+    let published = run_apex_schedule_identifying_on(
+        &cfg,
+        &wrong_controller,
+        estimator,
+        inputs,
+        &schedule.apex_m,
+        &settings,
+    )
+    .unwrap();
+    // ... and the wrong belief without learning.
+    let fixed = run_apex_schedule(&cfg, &wrong_controller, &schedule.apex_m, &settings).unwrap();
+
+    let ae =
+        |r: &plant_sim::closed_loop::RunResult, i: usize| 100.0 * r.hops[i].relative_error().abs();
+    let (mut worst_study_pp, mut worst_published_pp) = (0.0f64, 0.0f64);
+    for (i, h) in report.hops.iter().enumerate() {
+        let stack = 100.0 * h.record.relative_error().abs();
+        let (study, same, without) = (
+            ae(&learning.result, i),
+            ae(&published.result, i),
+            ae(&fixed, i),
+        );
+        worst_study_pp = worst_study_pp.max((stack - study).abs());
+        worst_published_pp = worst_published_pp.max((stack - same).abs());
+        let est = &published.estimates[i];
+        eprintln!(
+            "hop {:2}: AE stack {stack:7.3} %  in process on hopper/state's inputs {same:7.3} %  \
+             study (drive's inputs) {study:7.3} %  not learning {without:7.3} %   in-process f1 \
+             {:.3} b1 {:.3}",
+            i + 1,
+            est.f1_n,
+            est.b1_n_s_per_m,
+        );
+    }
+    let stack_tail = ae_from_pct(&report_as_run(&report), 11);
+    let published_tail = ae_from_pct(&published.result, 11);
+    let learning_tail = ae_from_pct(&learning.result, 11);
+    let fixed_tail = ae_from_pct(&fixed, 11);
+    eprintln!(
+        "{label}: AE from hop 11: stack {stack_tail:.3} %, in process on hopper/state's inputs \
+         {published_tail:.3} %, study {learning_tail:.3} %, not learning {fixed_tail:.3} %; worst \
+         per-hop difference of the stack from the first {worst_published_pp:.3} pp, from the \
+         study {worst_study_pp:.3} pp"
+    );
+    eprintln!("planner: {:?}", report.planner_stats());
+    assert_eq!(report.hops.len(), common::HOPS);
+    // Learning pays on the stack: from hop 11 the apex error is well below the same belief's
+    // without learning (measured: see docs/realism.md).
+    assert!(
+        stack_tail < 0.5 * fixed_tail,
+        "{label}: {stack_tail} % against {fixed_tail} % without learning"
+    );
+    // ... and is the in-process identifying run's on the same inputs: over hops 11–30 within the
+    // 0.1 pp the issue asks (measured 0.006 pp), each hop within 1 pp (measured 0.47 pp at
+    // most: the estimate is adopted at the measured apex, not the plant's, and hopperd's observer
+    // takes the plan's parameters at touchdown, not at the apex); the three hops before the first
+    // estimate is adopted to 0.05 pp (measured 0.023).
+    common::assert_ae_within(label, stack_tail, published_tail, 0.1);
+    assert!(worst_published_pp < 1.0, "{label}: {worst_published_pp} pp");
+    for i in 0..3 {
+        let d = 100.0 * report.hops[i].record.relative_error().abs() - ae(&published.result, i);
+        assert!(d.abs() < 0.05, "{label}: hop {}: {d} pp", i + 1);
+    }
+    let hopperd = common::clean_hopperd_stats(&report, label);
+    assert_eq!(hopperd["faults"], 0, "{hopperd}");
+    let planner = report.planner_stats().unwrap();
+    assert_eq!(planner["invalid_plans"], 0, "{planner}");
+    assert!(planner["model_rebuilds"].as_u64().unwrap() > 0, "{planner}");
+    assert_eq!(planner["model_resets"], 0, "{planner}");
+    // The planner saved its estimate on the clean stop: γ and b1 nearer the truth than the start
+    // (f1 is the least well seen on this robot: docs/realism.md).
+    let text = std::fs::read_to_string(dir.join(FILE_NAME)).unwrap();
+    let saved = Identified::parse(
+        &text,
+        FILE_NAME,
+        &control::identify::EstimatorParams::DEFAULT.bounds,
+    )
+    .unwrap();
+    let truth = studies::identify::truth(&cfg.model, &realism);
+    eprintln!("saved: {saved:?}; truth γ {:.3}", truth.gamma_n_per_a);
+    assert!(saved.windows > 0, "{saved:?}");
+    assert!(
+        (saved.gamma_n_per_a - truth.gamma_n_per_a).abs()
+            < (cfg.model.gamma_n_per_a - truth.gamma_n_per_a).abs()
+            && (saved.b1_n_s_per_m - truth.b1_n_s_per_m).abs()
+                < (WRONG_B1_N_S_PER_M - truth.b1_n_s_per_m).abs(),
+        "{saved:?}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The stack's hops as a run result, for the study's metrics.
+fn report_as_run(r: &launcher::StackReport) -> plant_sim::closed_loop::RunResult {
+    plant_sim::closed_loop::RunResult {
+        kind: r.kind,
+        hops: r.hops.iter().map(|h| h.record).collect(),
+        stalled_at: None,
+    }
+}
