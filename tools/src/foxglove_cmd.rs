@@ -18,7 +18,8 @@ use crate::cli_error::CliError;
 use crate::diag::feed::{self, Item, Ports, Tally};
 use crate::diag::ipc;
 use crate::diag::recording::{
-    self, MESSAGE_ENCODING, SCHEMA_ENCODING, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS,
+    self, MESSAGE_ENCODING, SCHEMA_ENCODING, TOPIC_EVENTS, TOPIC_MODEL, TOPIC_PLAN, TOPIC_STATE,
+    TOPIC_STATS,
 };
 use clap::Args;
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
@@ -31,7 +32,13 @@ use std::time::{Duration, Instant};
 pub const DEFAULT_PORT: u16 = 8765;
 
 /// The topics served: hopperd's four channels (raw CAN frames stay with `log record --can`).
-const TOPICS: [&str; 4] = [TOPIC_STATE, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATS];
+const TOPICS: [&str; 5] = [
+    TOPIC_STATE,
+    TOPIC_EVENTS,
+    TOPIC_PLAN,
+    TOPIC_STATS,
+    TOPIC_MODEL,
+];
 
 /// How long the loop sleeps when nothing was waiting: 2 ms of samples (≈ 2 state samples in
 /// real time) per batch keeps this process's wake-ups at 500 Hz on the robot's computer.

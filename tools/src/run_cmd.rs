@@ -105,6 +105,21 @@ pub struct RunArgs {
     /// are its state).
     #[arg(long)]
     pub no_observer: bool,
+    /// hopper-planner's online identification of the actuator (γ, b1, f1 from hopper/state): on,
+    /// each stance is planned, and followed by hopperd's EFL, on the estimate at the last apex;
+    /// the estimate is published on hopper/model (`hopper tap` shows it).
+    #[arg(long, value_enum, default_value_t = OnOff::Off, value_name = "on|off")]
+    pub identify: OnOff,
+    /// The planner's starting belief of γ, b1 and f1: an identified.toml (the format `hopper
+    /// model show-identified` reads), e.g. a wrong friction to watch --identify on converge.
+    /// Checked here, then copied into the run's own state directory (the file is not changed).
+    /// Default: the model config's values.
+    #[arg(long, value_name = "FILE", conflicts_with = "state_dir")]
+    pub model_file: Option<PathBuf>,
+    /// The planner's state directory: its identified.toml is the starting belief (when valid)
+    /// and the estimate is saved there (with --identify on). Default: none.
+    #[arg(long, value_name = "DIR")]
+    pub state_dir: Option<PathBuf>,
     /// Give up when the hops are not made within this many seconds (default: 60 + 2 per hop).
     #[arg(long)]
     pub timeout_s: Option<f64>,
@@ -114,6 +129,47 @@ pub struct RunArgs {
     /// Print the summary's figures as one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+/// hopper-planner's arguments for `--identify`, `--model-file` and `--state-dir`; a model file
+/// is checked (a clear error naming it and the key) and copied into `scratch`'s state directory.
+fn planner_args(args: &RunArgs, scratch: &Path) -> Result<Vec<String>, CliError> {
+    let on_off = if args.identify == OnOff::On {
+        "on"
+    } else {
+        "off"
+    };
+    let mut out = vec!["--identify".to_string(), on_off.to_string()];
+    let dir = match (&args.model_file, &args.state_dir) {
+        (Some(file), _) => {
+            let shown = file.display().to_string();
+            let text = std::fs::read_to_string(file)
+                .map_err(|e| CliError::Input(format!("--model-file {shown}: {e}")))?;
+            control::identified::Identified::parse(
+                &text,
+                &shown,
+                &control::identify::EstimatorParams::DEFAULT.bounds,
+            )
+            .map_err(|e| CliError::Input(format!("--model-file: {e}")))?;
+            let dir = scratch.join("planner-state");
+            std::fs::create_dir_all(&dir)
+                .and_then(|_| std::fs::write(dir.join(control::identified::FILE_NAME), text))
+                .map_err(|e| CliError::Runtime(format!("copying --model-file: {e}")))?;
+            Some(dir)
+        }
+        (None, Some(dir)) => Some(dir.clone()),
+        (None, None) => None,
+    };
+    if let Some(d) = dir {
+        out.extend(["--state-dir".to_string(), d.display().to_string()]);
+    }
+    Ok(out)
 }
 
 /// Against the simulator on the embedded configs: the simulated drives' watchdog and, in real
@@ -320,6 +376,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     }
     spec.realism = realism(args, on_robot)?;
     spec.observer = observer(args, &spec);
+    spec.planner_args = planner_args(args, scratch)?;
     targets_m.truncate(args.hops as usize);
     Ok(RunPlan {
         spec,

@@ -1,10 +1,13 @@
 //! `hopper tap`: a live view of hopperd — phase, L, La and u as sparklines, the last apexes
 //! against their targets, the wake-up latency histogram (hopper/stats), faults (hopper/events);
 //! q, Esc or Ctrl-C quits and restores the terminal. `hopper tap --json` prints one JSON line per
-//! state sample (every `--every`-th), per event and per stats message instead, each with a
-//! `"type"` of `state`, `event` or `stats` and the payload's fields (see `diag::json`).
+//! state sample (every `--every`-th), per event, per stats message and per model estimate instead,
+//! each with a `"type"` of `state`, `event`, `stats` or `model` and the payload's fields (see
+//! `diag::json`). The live view shows hopper-planner's estimate of γ, b1, f1 (hopper/model) with
+//! their standard deviations, when the planner publishes one.
 //!
-//! Tap is one more subscriber on hopper/state, hopper/events and hopper/stats; the services
+//! Tap is one more subscriber on hopper/state, hopper/events, hopper/stats and hopper/model; the
+//! services
 //! have safe overflow (checked on attach), so a slow or stopped tap loses its oldest samples and
 //! hopperd never waits for it: attaching and detaching never disturb the daemon.
 
@@ -14,7 +17,7 @@ use crate::diag::json;
 use clap::Args;
 use iceoryx2::port::subscriber::Subscriber;
 use ipc_types::services;
-use ipc_types::{Event, StateSample, Stats};
+use ipc_types::{Event, ModelEstimate, StateSample, Stats};
 use serde_json::Value;
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -38,11 +41,12 @@ pub struct TapArgs {
     duration_s: Option<f64>,
 }
 
-/// The three subscriptions of a tap.
+/// The four subscriptions of a tap.
 pub struct Ports {
     pub state: Subscriber<Ipc, StateSample, ()>,
     pub events: Subscriber<Ipc, Event, ()>,
     pub stats: Subscriber<Ipc, Stats, ()>,
+    pub model: Subscriber<Ipc, ModelEstimate, ()>,
 }
 
 impl Ports {
@@ -55,6 +59,8 @@ impl Ports {
                 .map_err(CliError::Runtime)?,
             stats: ipc::subscriber(&services::open_stats(node).map_err(rt)?, services::STATS)
                 .map_err(CliError::Runtime)?,
+            model: ipc::subscriber(&services::open_model(node).map_err(rt)?, services::MODEL)
+                .map_err(CliError::Runtime)?,
         })
     }
 }
@@ -64,6 +70,7 @@ pub enum Received {
     State(StateSample),
     Event(Event),
     Stats(Box<Stats>),
+    Model(ModelEstimate),
 }
 
 /// Takes everything waiting (invalid samples are skipped and counted in `refused`).
@@ -90,6 +97,12 @@ pub fn drain(ports: &Ports, out: &mut Vec<Received>, refused: &mut u64) -> Resul
     while let Some(s) = ports.stats.receive().map_err(|e| rx("hopper/stats", &e))? {
         match s.payload().validate() {
             Ok(()) => out.push(Received::Stats(Box::new(*s.payload()))),
+            Err(_) => *refused += 1,
+        }
+    }
+    while let Some(s) = ports.model.receive().map_err(|e| rx("hopper/model", &e))? {
+        match s.payload().validate() {
+            Ok(_) => out.push(Received::Model(*s.payload())),
             Err(_) => *refused += 1,
         }
     }
@@ -173,6 +186,7 @@ fn json_lines(a: &TapArgs, ports: &Ports, limit: Option<Duration>) -> Result<(),
                 }
                 Received::Event(e) => typed("event", json::event(&e)),
                 Received::Stats(s) => typed("stats", json::stats(&s)),
+                Received::Model(m) => typed("model", json::model(&m)),
             };
             // A closed pipe (e.g. `| head`) ends the tap quietly.
             if writeln!(out, "{line}").is_err() {

@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 mod support;
 
-use support::{HOPPER, Recorder, binaries, hopper, last_json, start_stack, text, wait_hops};
+use support::{HOPPER, Recorder, binaries, hopper, last_json, text, wait_hops};
 
 /// 100 times: a subscriber on hopper/state attached, one sample taken, detached (one node:
 /// what tap does to the daemon's service is the subscriber's connect and disconnect).
@@ -136,6 +136,36 @@ fn csv_rows(path: &Path) -> (String, usize) {
 /// raised from 50 ms to 1 s of wall time: in lock-step hopper-sim trips the watchdog after that
 /// much wall-clock silence, and on 2 busy cores a debug-built stack with a recorder, a tap and
 /// 100 attaches beside it can stall that long (a fault would end the run, not test the tools).
+/// The JSON of every message of `topic` in the recording at `path`.
+fn topic_values(path: &Path, topic: &str) -> Vec<Value> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .collect()
+}
+
+/// The friction the planner starts from in this run (the robustness grid's far corner): its
+/// plans carry other parameters than hopperd's config, which replay must follow too.
+const WRONG_F1_N: f64 = 1.75;
+
+/// A state directory whose identified.toml believes [`WRONG_F1_N`] and a wrong b1.
+fn wrong_belief_dir(dir: &Path) -> PathBuf {
+    let state = dir.join("planner-state");
+    std::fs::create_dir_all(&state).unwrap();
+    let m = control::HopperConfig::HOPPER_C.model;
+    let text = format!(
+        "format_version = 1\nsaved_unix_s = 0.0\ngamma_n_per_a = {}\nb1_n_s_per_m = 30.0\n\
+         f1_n = {WRONG_F1_N}\ngamma_std_n_per_a = 0.0\nb1_std_n_s_per_m = 0.0\nf1_std_n = 0.0\n\
+         windows = 0\n",
+        m.gamma_n_per_a
+    );
+    std::fs::write(state.join("identified.toml"), text).unwrap();
+    state
+}
+
 fn configs(dir: &Path) -> PathBuf {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config");
     for f in ["hopperd.toml", "hopper-c.toml"] {
@@ -186,7 +216,16 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
             config_arg,
         ],
     );
-    let mut stack = start_stack(&bus, &config, &bins);
+    // The planner learns online from a wrong friction: its plans carry the parameters they were
+    // solved with (not hopperd's config's), and it publishes hopper/model.
+    let mut spec = launcher::StackSpec::new(&bus);
+    spec.config = Some(config.clone());
+    spec.schedule = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/study-apex.toml"));
+    let state = wrong_belief_dir(&dir);
+    spec.planner_args = ["--identify", "on", "--state-dir", state.to_str().unwrap()]
+        .map(String::from)
+        .to_vec();
+    let mut stack = launcher::Stack::start(&spec, &bins).unwrap();
     let tap = Command::new(HOPPER)
         .args([
             "tap",
@@ -286,6 +325,7 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
         "hopper/events",
         "hopper/plan",
         "hopper/stats",
+        "hopper/model",
         "hopper/can",
     ] {
         assert!(
@@ -293,6 +333,19 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
             "{topic}: {counts:?}"
         );
     }
+    // hopper/model: the planner's estimate after each hop, identifying from the saved file.
+    let models = topic_values(&rec, "hopper/model");
+    assert!(
+        models
+            .iter()
+            .all(|m| m["identifying"] == 1 && m["source_name"] == "savedfile"),
+        "{models:?}"
+    );
+    assert!(models.iter().all(|m| m["f1_std_n"].as_f64().unwrap() >= 0.0));
+    // The plans carry the belief they were solved on: the first ones the saved wrong friction.
+    let plans = topic_values(&rec, "hopper/plan");
+    assert_eq!(plans[0]["f1_n"], WRONG_F1_N, "{}", plans[0]["f1_n"]);
+    assert!(plans.iter().all(|p| p["from_cycle"].as_u64().unwrap() > 0));
 
     // tap --json.
     let lines: Vec<Value> = text(&tap.stdout)

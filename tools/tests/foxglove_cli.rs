@@ -4,8 +4,8 @@
 //!
 //! - the client connects with the Foxglove SDK's subprotocol `foxglove.sdk.v1` (the older
 //!   ws-protocol name `foxglove.websocket.v1` alone is refused by the foxglove 0.30 server);
-//! - it is advertised hopper/state, hopper/events, hopper/plan and hopper/stats with JSON
-//!   messages and exactly the JSON Schemas of a `hopper log record` recording;
+//! - it is advertised hopper/state, hopper/events, hopper/plan, hopper/stats and hopper/model
+//!   with JSON messages and exactly the JSON Schemas of a `hopper log record` recording;
 //! - it subscribes to hopper/state and hopper/events and receives state samples whose JSON
 //!   decodes, field for field and bit for bit, to the samples hopperd published (this test is a
 //!   subscriber of its own on hopper/state), in cycle order, stamped with the receive time, and
@@ -30,11 +30,12 @@ mod support;
 
 use support::{HOPPER, KillOnDrop, Recorder, binaries, start_stack, wait_hops};
 
-const TOPICS: [&str; 4] = [
+const TOPICS: [&str; 5] = [
     "hopper/state",
     "hopper/events",
     "hopper/plan",
     "hopper/stats",
+    "hopper/model",
 ];
 
 /// State samples the client must receive and check.

@@ -271,6 +271,18 @@ fn bad_input_is_refused_with_exit_2_before_anything_starts() {
             ][..],
             "nonpositive_mass.toml:9",
         ),
+        (&["--identify", "maybe"][..], "possible values"),
+        (
+            &["--model-file", "/nonexistent/identified.toml"][..],
+            "--model-file /nonexistent/identified.toml",
+        ),
+        (
+            &[
+                "--model-file",
+                concat!(env!("CARGO_MANIFEST_DIR"), "/../config/can.toml"),
+            ][..],
+            "not a valid identified-parameters file",
+        ),
     ] {
         let out = Command::new(HOPPER)
             .arg("run")

@@ -1,5 +1,6 @@
 //! What `hopper log record` and `hopper foxglove` both do with hopperd's channels: attach to
-//! hopper/state, hopper/events, hopper/plan and hopper/stats (and optionally a CAN bus), take
+//! hopper/state, hopper/events, hopper/plan, hopper/stats and hopper/model (and optionally a CAN
+//! bus), take
 //! everything waiting, stamped with its receive time and validated ([`drain`]), and turn each
 //! message into the JSON of the recordings ([`Item::encode`]), so a recording and the live view
 //! carry the same topics, schemas ([`super::recording::channel_schema`]) and messages.
@@ -7,13 +8,13 @@
 use crate::diag::ipc::{self, Ipc};
 use crate::diag::json;
 use crate::diag::recording::{
-    TOPIC_CAN, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS, ns_of_s,
+    TOPIC_CAN, TOPIC_EVENTS, TOPIC_MODEL, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS, ns_of_s,
 };
 use can_driver::{CanBus, CanFrame};
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use ipc_types::services;
-use ipc_types::{Event, Plan, StateSample, Stats};
+use ipc_types::{Event, ModelEstimate, Plan, StateSample, Stats};
 
 /// The channel subscribers (and, for `log record --can`, the bus).
 pub struct Ports {
@@ -21,11 +22,12 @@ pub struct Ports {
     events: Subscriber<Ipc, Event, ()>,
     plan: Subscriber<Ipc, Plan, ()>,
     stats: Subscriber<Ipc, Stats, ()>,
+    model: Subscriber<Ipc, ModelEstimate, ()>,
     pub bus: Option<Box<dyn CanBus>>,
 }
 
 impl Ports {
-    /// Subscribes to the four channels with ipc-types' settings (safe overflow checked: hopperd
+    /// Subscribes to the five channels with ipc-types' settings (safe overflow checked: hopperd
     /// never waits for us).
     pub fn attach(node: &Node<Ipc>, bus: Option<Box<dyn CanBus>>) -> Result<Self, String> {
         let rt = |e: services::ServiceError| e.to_string();
@@ -34,6 +36,7 @@ impl Ports {
             events: ipc::subscriber(&services::open_events(node).map_err(rt)?, services::EVENTS)?,
             plan: ipc::subscriber(&services::open_plan(node).map_err(rt)?, services::PLAN)?,
             stats: ipc::subscriber(&services::open_stats(node).map_err(rt)?, services::STATS)?,
+            model: ipc::subscriber(&services::open_model(node).map_err(rt)?, services::MODEL)?,
             bus,
         })
     }
@@ -45,6 +48,7 @@ pub enum Item {
     Event(Event, u64),
     Plan(Box<Plan>, u64),
     Stats(Box<Stats>, u64),
+    Model(ModelEstimate, u64),
     Can(CanFrame, f64, u64),
 }
 
@@ -64,6 +68,7 @@ impl Item {
             Item::Event(..) => TOPIC_EVENTS,
             Item::Plan(..) => TOPIC_PLAN,
             Item::Stats(..) => TOPIC_STATS,
+            Item::Model(..) => TOPIC_MODEL,
             Item::Can(..) => TOPIC_CAN,
         }
     }
@@ -88,6 +93,10 @@ impl Item {
             }
             Item::Stats(p, t) => {
                 serde_json::to_writer(&mut *buf, &json::stats(p)).map_err(json_err)?;
+                (*t, ns_of_s(p.t_s))
+            }
+            Item::Model(p, t) => {
+                serde_json::to_writer(&mut *buf, &json::model(p)).map_err(json_err)?;
                 (*t, ns_of_s(p.t_s))
             }
             Item::Can(f, t_s, t) => {
@@ -159,6 +168,12 @@ pub fn drain(ports: &mut Ports, out: &mut Vec<Item>, tally: &mut Tally) -> Resul
             Err(_) => tally.rejected += 1,
         }
     }
+    while let Some(s) = ports.model.receive().map_err(|e| rx_err(TOPIC_MODEL, e))? {
+        match s.payload().validate() {
+            Ok(_) => out.push(Item::Model(*s.payload(), now())),
+            Err(_) => tally.rejected += 1,
+        }
+    }
     if let Some(bus) = ports.bus.as_mut() {
         while let Some(ev) = bus.try_recv().map_err(|e| format!("the bus: {e}"))? {
             out.push(Item::Can(*ev.frame(), ipc::monotonic_s(), now()));
@@ -198,5 +213,21 @@ mod tests {
         assert_eq!((stamp.topic, stamp.publish_time_ns), (TOPIC_PLAN, 0));
         let v: serde_json::Value = serde_json::from_slice(&buf).unwrap();
         assert_eq!(v, json::plan(&p));
+        let m = ipc_types::ModelEstimate {
+            t_s: 2.0,
+            f1_n: 1.39,
+            f1_std_n: 0.1,
+            ..ipc_types::ModelEstimate::zeroed()
+        };
+        let stamp = Item::Model(m, 11).encode(&mut buf).unwrap();
+        assert_eq!(
+            (stamp.topic, stamp.publish_time_ns),
+            (TOPIC_MODEL, 2_000_000_000)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&buf).unwrap();
+        assert_eq!(v["f1_n"], 1.39);
+        assert_eq!(v["f1_std_n"], 0.1);
+        assert_eq!(v["reset_reason_name"], "none");
+        assert_eq!(v["source_name"], "config");
     }
 }

@@ -8,8 +8,8 @@
 
 use can_driver::CanFrame;
 use ipc_types::{
-    CommandResponse, Event, EventKind, FaultReason, NodeCode, PLAN_SAMPLES, Phase, Plan,
-    PlanValidity, RefSample, StateSample, Stats,
+    BeliefSource, CommandResponse, Event, EventKind, FaultReason, ModelEstimate, ModelResetReason,
+    NodeCode, PLAN_SAMPLES, Phase, Plan, PlanValidity, RefSample, StateSample, Stats,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -109,6 +109,24 @@ pub fn plan(p: &Plan) -> Value {
         plan: p,
         validity_name: name_of(PlanValidity::from_code(p.validity), p.validity),
         samples: &p.samples[..n],
+    };
+    serde_json::to_value(named).unwrap_or(Value::Null)
+}
+
+/// A model estimate's JSON (hopper/model): its derived fields and the codes by name.
+#[derive(Serialize)]
+struct ModelJson<'a> {
+    #[serde(flatten)]
+    model: &'a ModelEstimate,
+    reset_reason_name: String,
+    source_name: String,
+}
+
+pub fn model(m: &ModelEstimate) -> Value {
+    let named = ModelJson {
+        model: m,
+        reset_reason_name: name_of(ModelResetReason::from_code(m.reset_reason), m.reset_reason),
+        source_name: name_of(BeliefSource::from_code(m.source), m.source),
     };
     serde_json::to_value(named).unwrap_or(Value::Null)
 }

@@ -18,6 +18,7 @@ pub const TOPIC_STATE: &str = ipc_types::services::STATE;
 pub const TOPIC_EVENTS: &str = ipc_types::services::EVENTS;
 pub const TOPIC_PLAN: &str = ipc_types::services::PLAN;
 pub const TOPIC_STATS: &str = ipc_types::services::STATS;
+pub const TOPIC_MODEL: &str = ipc_types::services::MODEL;
 pub const TOPIC_CAN: &str = "hopper/can";
 
 /// The metadata record's name. Keys: `layout_version` (ipc-types), `recorder` (hopper's
@@ -44,6 +45,10 @@ fn channel_spec(topic: &str) -> Option<(&'static str, Value)> {
         ),
         TOPIC_PLAN => ("hopper.Plan", json::example_plan()),
         TOPIC_STATS => ("hopper.Stats", json::example_stats()),
+        TOPIC_MODEL => (
+            "hopper.ModelEstimate",
+            json::model(&ipc_types::ModelEstimate::zeroed()),
+        ),
         TOPIC_CAN => {
             let f = can_driver::CanFrame::new(0, &[0]).ok()?;
             ("hopper.CanFrame", json::can_frame(&f, 0.0))

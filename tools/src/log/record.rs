@@ -1,4 +1,5 @@
-//! `hopper log record`: hopper/state, hopper/events, hopper/plan and hopper/stats (and with
+//! `hopper log record`: hopper/state, hopper/events, hopper/plan, hopper/stats and hopper/model
+//! (the planner's online estimate; and with
 //! `--can` every frame of the bus) into an MCAP file until Ctrl-C or `--duration-s`, with a
 //! progress line on stderr; the file is finished (summary and indexes) on every clean stop.
 //!
@@ -18,7 +19,7 @@ use crate::diag::daemon_config::ConfigTexts;
 use crate::diag::feed::{self, Item, Ports, Tally};
 use crate::diag::ipc;
 use crate::diag::recording::{
-    RecordingWriter, TOPIC_CAN, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS,
+    RecordingWriter, TOPIC_CAN, TOPIC_EVENTS, TOPIC_MODEL, TOPIC_PLAN, TOPIC_STATE, TOPIC_STATS,
 };
 use clap::Args;
 use std::collections::BTreeMap;
@@ -91,7 +92,13 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
     if let Some(c) = &a.controller {
         meta.insert("controller".into(), c.clone());
     }
-    let mut topics = vec![TOPIC_STATE, TOPIC_EVENTS, TOPIC_PLAN, TOPIC_STATS];
+    let mut topics = vec![
+        TOPIC_STATE,
+        TOPIC_EVENTS,
+        TOPIC_PLAN,
+        TOPIC_STATS,
+        TOPIC_MODEL,
+    ];
     let bus = if a.can {
         let spec = a.bus.clone().unwrap_or(daemon_cfg.bus.spec.clone());
         // The long receive queue: the recorder thread is one of several on a loaded machine.
@@ -248,13 +255,14 @@ fn write_item(w: &mut RecordingWriter, item: &Item, buf: &mut Vec<u8>) -> Result
 fn progress(out: &std::path::Path, w: &RecordingWriter, losses: &Losses, t: Duration, tty: bool) {
     let c = |topic: &str| w.counts().get(topic).copied().unwrap_or(0);
     let line = format!(
-        "recording {}: {:.0} s, state {}, events {}, plans {}, stats {}, can {}, lost: state {} can {}",
+        "recording {}: {:.0} s, state {}, events {}, plans {}, stats {}, model {}, can {}, lost: state {} can {}",
         out.display(),
         t.as_secs_f64(),
         c(TOPIC_STATE),
         c(TOPIC_EVENTS),
         c(TOPIC_PLAN),
         c(TOPIC_STATS),
+        c(TOPIC_MODEL),
         c(TOPIC_CAN),
         losses.state.load(Ordering::Relaxed),
         losses.can.load(Ordering::Relaxed)

@@ -1,12 +1,15 @@
 //! The live view of `hopper tap` (ratatui): what it keeps of the streams ([`Model`]) and how it
 //! draws them ([`draw`]). The model holds the last [`HISTORY`] state samples, the apex target
 //! each stance was planned to (the touchdown sample's `apex_target_m`), the last apexes and
-//! faults, and the last stats message.
+//! faults, the last stats message and the planner's last model estimate.
 
 use super::{Ports, Received, drain};
 use crate::cli_error::CliError;
 use crate::diag::{ipc, json};
-use ipc_types::{Event, EventKind, FaultReason, Phase, StateSample, Stats, state_flags};
+use ipc_types::{
+    BeliefSource, Event, EventKind, FaultReason, ModelEstimate, ModelResetReason, Phase,
+    StateSample, Stats, state_flags,
+};
 use ratatui::Frame;
 use ratatui::crossterm::event::{self, KeyCode, KeyEventKind, KeyModifiers};
 use ratatui::layout::{Constraint, Direction, Layout, Rect};
@@ -32,6 +35,8 @@ pub struct Model {
     pub apexes: VecDeque<(u64, Option<f64>, f64)>,
     pub faults: VecDeque<String>,
     pub stats: Option<Box<Stats>>,
+    /// hopper-planner's last estimate of the actuator (hopper/model).
+    pub model: Option<ModelEstimate>,
     /// Cycles missing in the received stream (the tap fell behind, or attached late).
     pub lost: u64,
     pub refused: u64,
@@ -43,7 +48,49 @@ impl Model {
             Received::State(s) => self.on_state(s),
             Received::Event(e) => self.on_event(&e),
             Received::Stats(s) => self.stats = Some(s),
+            Received::Model(e) => self.model = Some(e),
         }
+    }
+
+    /// The planner's estimate of γ, b1, f1 with their standard deviations (the confidence).
+    pub fn model_line(&self) -> String {
+        let Some(e) = self.model.as_ref() else {
+            return "model: no estimate yet (hopper/model, after each hop)".into();
+        };
+        let source = match BeliefSource::from_code(e.source) {
+            Ok(BeliefSource::SavedFile) => "from the saved file",
+            _ => "from the config",
+        };
+        let reset = match ModelResetReason::from_code(e.reset_reason) {
+            Ok(ModelResetReason::OutOfBounds) => format!(
+                ", last: {} out of bounds at {:.3}",
+                control::identify::PARAM_NAMES
+                    .get(e.reset_param as usize)
+                    .unwrap_or(&"?"),
+                e.reset_value
+            ),
+            Ok(ModelResetReason::Covariance) => ", last: covariance".into(),
+            _ => String::new(),
+        };
+        format!(
+            "model {} ({source}): γ {:.3} ± {:.3} N/A  b1 {:.3} ± {:.3} N·s/m  f1 {:.3} ± {:.3} N  \
+             hops {}  samples {} used {} skipped  resets {}{reset}",
+            if e.identifying == 1 {
+                "identifying"
+            } else {
+                "fixed"
+            },
+            e.gamma_n_per_a,
+            e.gamma_std_n_per_a,
+            e.b1_n_s_per_m,
+            e.b1_std_n_s_per_m,
+            e.f1_n,
+            e.f1_std_n,
+            e.hops,
+            e.samples_used,
+            e.samples_skipped,
+            e.resets,
+        )
     }
 
     fn on_state(&mut self, s: StateSample) {
@@ -174,7 +221,7 @@ pub fn draw(f: &mut Frame, m: &Model) {
     let rows = split(
         Direction::Vertical,
         &[
-            Constraint::Length(3),
+            Constraint::Length(4),
             Constraint::Length(5),
             Constraint::Length(5),
             Constraint::Length(5),
@@ -183,7 +230,7 @@ pub fn draw(f: &mut Frame, m: &Model) {
         f.area(),
     );
     f.render_widget(
-        Paragraph::new(m.header()).block(
+        Paragraph::new(vec![Line::from(m.header()), Line::from(m.model_line())]).block(
             Block::default()
                 .borders(Borders::ALL)
                 .title("hopper tap — q quits"),
@@ -377,6 +424,18 @@ mod tests {
         st.latency_bins[12] = 100;
         st.deadline_misses = 3;
         m.take(Received::Stats(Box::new(st)));
+        assert!(m.model_line().contains("no estimate yet"));
+        m.take(Received::Model(ModelEstimate {
+            gamma_n_per_a: 45.99,
+            gamma_std_n_per_a: 0.021,
+            f1_n: 1.39,
+            f1_std_n: 0.12,
+            hops: 12,
+            identifying: 1,
+            resets: 1,
+            reset_reason: ModelResetReason::Covariance.code(),
+            ..ModelEstimate::zeroed()
+        }));
         assert_eq!(m.lost, 10);
         assert_eq!(m.apexes[0], (3, Some(0.7), 0.7021));
         assert_eq!(m.apexes[1].1, None, "stance 99 was not seen");
@@ -399,6 +458,10 @@ mod tests {
             "+2.1",
             "LaOutOfLimits",
             "p50 13",
+            "model identifying (from the config): γ 45.990 ± 0.021 N/A",
+            "f1 1.390 ± 0.120 N",
+            "hops 12",
+            "last: covariance",
         ] {
             assert!(text.contains(want), "{want:?} not on screen");
         }
