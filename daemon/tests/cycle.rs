@@ -290,17 +290,20 @@ fn the_efl_follows_the_parameters_the_plan_came_with() {
 
 #[test]
 fn a_plan_whose_parameters_are_out_of_bounds_is_refused() {
-    let params: [(fn(&mut Plan), f64); 3] = [
-        (|p| p.f1_n = 50.0, 50.0),
-        (|p| p.gamma_n_per_a = 1.0, 1.0),
-        (|p| p.b1_n_s_per_m = -1.0, -1.0),
-    ];
-    for (spoil, value) in params {
+    for (param, value) in [
+        ("f1_n", 50.0),
+        ("gamma_n_per_a", 1.0),
+        ("b1_n_s_per_m", -1.0),
+    ] {
         let mut rig = Rig::new(|_| {});
         flying(&mut rig);
         rig.step(&in_stance(0.003));
         let (_, mut plan) = rig.plan(1);
-        spoil(&mut plan);
+        match param {
+            "f1_n" => plan.f1_n = value,
+            "gamma_n_per_a" => plan.gamma_n_per_a = value,
+            _ => plan.b1_n_s_per_m = value,
+        }
         let out = rig.step_with(&in_stance(0.004), with_plan(&plan));
         let ev = out.event.unwrap();
         assert_eq!(ev.value, value, "the event names the offending value");

@@ -111,6 +111,11 @@ fn planner_thread(prefix: String, stop: Arc<AtomicBool>) -> std::thread::JoinHan
                 plan.h_des_m = 0.7;
                 plan.dt_s = 0.001;
                 plan.n_samples = 250;
+                // Solved on the config's parameters, as hopper-planner without --identify.
+                let m = control::HopperConfig::HOPPER_C.model;
+                plan.gamma_n_per_a = m.gamma_n_per_a;
+                plan.b1_n_s_per_m = m.b1_n_s_per_m;
+                plan.f1_n = m.f1_n;
                 plans.send_copy(plan).unwrap();
                 sent += 1;
                 if e.stance_id == 3 {
