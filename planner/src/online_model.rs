@@ -57,6 +57,8 @@ pub struct OnlineModel {
     /// The estimate's (windows, resets) the belief was last built on, and resets reported.
     adopted: (u64, u64),
     reported_resets: u64,
+    /// A reset not reported yet (it came with an apex sample, which reports the hop).
+    pending_reset: Option<ResetReason>,
     last_t_s: f64,
     last_cycle: u64,
 }
@@ -87,6 +89,7 @@ impl OnlineModel {
             refused: 0,
             adopted: (0, 0),
             reported_resets: 0,
+            pending_reset: None,
             last_t_s: 0.0,
             last_cycle: 0,
         })
@@ -124,9 +127,7 @@ impl OnlineModel {
         self.last_t_s = s.t_s;
         self.last_cycle = s.cycle;
         self.identify(s, phase, consecutive);
-        if let Some(reason) = self.new_reset() {
-            return ModelUpdate::Reset(reason);
-        }
+        self.note_reset();
         match phase {
             Phase::Stance => self.stance_since_apex = true,
             Phase::Flight if self.stance_since_apex && rising && s.dy_m_per_s <= 0.0 => {
@@ -138,7 +139,11 @@ impl OnlineModel {
             }
             _ => {}
         }
-        ModelUpdate::Nothing
+        // A reset at an apex sample is reported with the next sample: the hop comes first.
+        match self.pending_reset.take() {
+            Some(reason) => ModelUpdate::Reset(reason),
+            None => ModelUpdate::Nothing,
+        }
     }
 
     /// The estimator reads the sample (hopping only; anything else is a gap).
@@ -160,13 +165,15 @@ impl OnlineModel {
         });
     }
 
-    fn new_reset(&mut self) -> Option<ResetReason> {
-        let est = *self.estimate()?;
-        if est.resets == self.reported_resets {
-            return None;
+    /// A reset of the estimator since the last sample is kept to be reported.
+    fn note_reset(&mut self) {
+        let Some(est) = self.estimate().copied() else {
+            return;
+        };
+        if est.resets != self.reported_resets {
+            self.reported_resets = est.resets;
+            self.pending_reset = est.last_reset.or(self.pending_reset);
         }
-        self.reported_resets = est.resets;
-        est.last_reset
     }
 
     /// The belief follows the estimate when it changed since it was last adopted.

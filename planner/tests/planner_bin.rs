@@ -1,7 +1,9 @@
 //! The hopper-planner binary against a fake hopperd in this process (its state samples, events
 //! and wake-ups under a private HOPPER_IPC_PREFIX): it plans a touchdown to the sample's target,
 //! refuses another layout naming both versions, plans again after hopperd restarts, and a
-//! planner restarted after SIGKILL plans again.
+//! planner restarted after SIGKILL plans again; with `--identify on --state-dir` it refuses a
+//! corrupt saved estimate saying so, starts from a valid one (its plans carry it) and saves the
+//! estimate on a clean stop.
 #![allow(clippy::unwrap_used)]
 
 use control::HopperConfig;
@@ -100,14 +102,35 @@ fn plan_subscriber(node: &Node<Ipc>) -> Subscriber<Ipc, Plan, ()> {
         .unwrap()
 }
 
-fn spawn_planner(prefix: &str) -> ChildProcess {
+fn spawn_planner(prefix: &str, extra: &[&str]) -> ChildProcess {
+    let mut args = vec!["--stats-json".to_string()];
+    args.extend(extra.iter().map(|a| a.to_string()));
     ChildProcess::spawn(
         "hopper-planner",
         env!("CARGO_BIN_EXE_hopper-planner").as_ref(),
-        &["--stats-json".to_string()],
+        &args,
         &[(services::PREFIX_ENV.to_string(), prefix.to_string())],
     )
     .unwrap()
+}
+
+/// A state directory of this test's own holding `text` as its identified.toml.
+fn state_dir(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("planner-bin-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("identified.toml"), text).unwrap();
+    dir
+}
+
+/// A saved estimate with the friction f1 = 1.75 N (γ and b1 the config's).
+fn saved_estimate() -> String {
+    let m = HopperConfig::HOPPER_C.model;
+    format!(
+        "format_version = 1\nsaved_unix_s = 0.0\ngamma_n_per_a = {}\nb1_n_s_per_m = {}\n\
+         f1_n = 1.75\ngamma_std_n_per_a = 0.0\nb1_std_n_s_per_m = 0.0\nf1_std_n = 0.0\n\
+         windows = 0\n",
+        m.gamma_n_per_a, m.b1_n_s_per_m
+    )
 }
 
 /// Touchdowns of stances `first..` (a new one every 50 ms, the planner may still be starting)
@@ -165,7 +188,7 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     let mut cycle = 100;
 
     // 1. A touchdown is planned for its stance towards the sample's target.
-    let planner = spawn_planner(&prefix);
+    let planner = spawn_planner(&prefix, &[]);
     let p = plan_for_next_touchdown(&hopperd, &plans, &mut cycle, 1, 0.674);
     assert_eq!(p.validate(), Ok(PlanValidity::Reached));
     assert_eq!(p.h_des_m, 0.674);
@@ -188,14 +211,25 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     let p = plan_for_next_touchdown(&hopperd, &plans, &mut cycle, 1, 0.66);
     assert_eq!(p.h_des_m, 0.66);
 
-    // 4. SIGKILL: the planner's ports are left behind; a new one cleans them up and plans.
+    // 4. SIGKILL: the planner's ports are left behind; a new one cleans them up and plans. It
+    //    identifies, from a state directory whose saved estimate is corrupt: refused, saying
+    //    why, and the config's values are planned on.
     planner.kill();
-    let planner = spawn_planner(&prefix);
+    let corrupt = state_dir("corrupt", "format_version = 1\nf1_n = \"a lot\"\n");
+    let corrupt_arg = corrupt.to_str().unwrap();
+    let planner = spawn_planner(&prefix, &["--identify", "on", "--state-dir", corrupt_arg]);
     let p = plan_for_next_touchdown(&hopperd, &plans, &mut cycle, 5000, 0.68);
     assert_eq!(p.h_des_m, 0.68);
+    assert_eq!(p.f1_n, HopperConfig::HOPPER_C.model.f1_n, "the config's");
+    assert!(p.from_cycle > 0);
 
     let (code, out, err) = stop(planner);
     assert_eq!(code, 0, "stderr: {err}");
+    assert!(
+        err.contains("refusing the saved estimate") && err.contains("identified.toml"),
+        "stderr: {err}"
+    );
+    assert!(err.contains("identification on"), "stderr: {err}");
     let line = out.lines().last().unwrap();
     eprintln!("{line}");
     let v: serde_json::Value = serde_json::from_str(line).unwrap();
@@ -204,10 +238,14 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     assert!(v["solve_p50_us"].as_f64().unwrap() > 0.0, "{line}");
 
     // The first planner saw the alien sample: its stderr is gone with it, so check the message
-    // with a planner that sees one now.
-    let mut planner = spawn_planner(&prefix);
+    // with a planner that sees one now. It starts from a valid saved estimate: its plans carry
+    // that friction, and it saves the estimate again when stopped.
+    let saved = state_dir("saved", &saved_estimate());
+    let saved_arg = saved.to_str().unwrap();
+    let mut planner = spawn_planner(&prefix, &["--identify", "on", "--state-dir", saved_arg]);
     let start = Instant::now();
-    let _ = plan_for_next_touchdown(&hopperd, &plans, &mut cycle, 9000, 0.67);
+    let p = plan_for_next_touchdown(&hopperd, &plans, &mut cycle, 9000, 0.67);
+    assert_eq!(p.f1_n, 1.75, "the saved estimate");
     hopperd.state.send_copy(alien).unwrap();
     std::thread::sleep(Duration::from_millis(100));
     assert!(planner.exited().is_none(), "the planner must keep running");
@@ -221,4 +259,20 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     let v: serde_json::Value = serde_json::from_str(out.lines().last().unwrap()).unwrap();
     assert_eq!(v["rejected_samples"], 1, "{out}");
     assert!(start.elapsed() < Duration::from_secs(30));
+    assert!(
+        err.contains("starting from the saved estimate"),
+        "stderr: {err}"
+    );
+    let text = std::fs::read_to_string(saved.join("identified.toml")).unwrap();
+    let again = control::identified::Identified::parse(
+        &text,
+        "identified.toml",
+        &control::identify::EstimatorParams::DEFAULT.bounds,
+    )
+    .unwrap();
+    assert!(again.saved_unix_s > 0.0, "saved at the stop: {text}");
+    assert_eq!(again.f1_n, 1.75, "nothing learned from a few touchdowns");
+    for d in [corrupt, saved] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
 }
