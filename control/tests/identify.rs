@@ -6,6 +6,7 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
 use control::ModelParams;
+use control::carriage_sim::{hopper_c_with as model, wandering_drive as leg_and_current};
 use control::identify::{Estimator, EstimatorParams, IdentSample, ResetReason};
 
 #[global_allocator]
@@ -14,67 +15,16 @@ static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::n
 const DT_S: f64 = 0.001;
 const TRUE: [f64; 3] = [45.99, 3.333, 1.52];
 
-/// The model with γ, b1, f1 = `theta`.
-fn model(theta: [f64; 3]) -> ModelParams {
-    ModelParams {
-        gamma_n_per_a: theta[0],
-        b1_n_s_per_m: theta[1],
-        f1_n: theta[2],
-        ..ModelParams::HOPPER_C
-    }
-}
-
-/// Leg length and current at time t: the leg compresses and extends, the current wanders, so
-/// that the carriage slides back and forth under a varying current.
-fn leg_and_current(t: f64) -> (f64, f64) {
-    let p = ModelParams::HOPPER_C;
-    let l = p.l0_m - 0.01 * (1.0 - (5.0 * t).cos());
-    let i = 4.5 + 0.8 * (7.0 * t).sin() + 0.4 * (2.3 * t).sin();
-    (l, i)
-}
-
-/// me·La'' of the carriage equation with parameters `m`.
-fn carriage_force(m: &ModelParams, la: f64, dla: f64, l: f64, i: f64) -> f64 {
-    m.k_n_per_m * (l - la - m.l0_m - m.c_m) - m.b1_n_s_per_m * dla + m.gamma_n_per_a * i
-        - m.f1_n * dla.signum()
-}
-
-/// `seconds` of samples of the carriage of true parameters `truth`, RK4 at 10 µs.
+/// `seconds` of samples of the carriage of true parameters `truth`.
 fn synthetic(truth: [f64; 3], seconds: f64) -> Vec<IdentSample> {
-    let m = model(truth);
-    let h = 1e-5;
-    let per_sample = (DT_S / h).round() as usize;
-    let (mut la, mut dla) = (0.066, 0.0);
-    let mut t = 0.0;
-    let mut out = Vec::new();
-    let accel = |t: f64, la: f64, dla: f64| {
-        let (l, i) = leg_and_current(t);
-        carriage_force(&m, la, dla, l, i) / m.me_kg
-    };
-    for _ in 0..(seconds / DT_S) as usize {
-        let (l, i) = leg_and_current(t);
-        out.push(IdentSample {
-            la_m: la,
-            l_m: l,
-            current_a: i,
-        });
-        for _ in 0..per_sample {
-            let k1 = (dla, accel(t, la, dla));
-            let k2 = (
-                dla + h / 2.0 * k1.1,
-                accel(t + h / 2.0, la + h / 2.0 * k1.0, dla + h / 2.0 * k1.1),
-            );
-            let k3 = (
-                dla + h / 2.0 * k2.1,
-                accel(t + h / 2.0, la + h / 2.0 * k2.0, dla + h / 2.0 * k2.1),
-            );
-            let k4 = (dla + h * k3.1, accel(t + h, la + h * k3.0, dla + h * k3.1));
-            la += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
-            dla += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
-            t += h;
-        }
-    }
-    out
+    control::carriage_sim::simulate(&model(truth), 0.066, seconds, DT_S, leg_and_current)
+        .into_iter()
+        .map(|s| IdentSample {
+            la_m: s.la_m,
+            l_m: s.l_m,
+            current_a: s.current_a,
+        })
+        .collect()
 }
 
 fn estimator_from(start: [f64; 3]) -> Estimator {

@@ -3,6 +3,7 @@
 //! (the positions, the current commanded), with a hop (stance, rise, apex) every second.
 #![allow(clippy::unwrap_used)]
 
+use control::carriage_sim::{hopper_c_with as model, wandering_drive as leg_and_current};
 use control::{HopperConfig, ModelParams};
 use ipc_types::{BeliefSource, ModelResetReason, Phase, StateSample};
 use planner::config::PlannerConfig;
@@ -14,72 +15,32 @@ const TRUE: [f64; 3] = [45.99, 3.333, 1.52];
 /// A current loop so fast that the current at a sample is the command of the one before.
 const INSTANT_LOOP_RAD_PER_S: f64 = 1e9;
 
-fn model(theta: [f64; 3]) -> ModelParams {
-    ModelParams {
-        gamma_n_per_a: theta[0],
-        b1_n_s_per_m: theta[1],
-        f1_n: theta[2],
-        ..ModelParams::HOPPER_C
-    }
-}
-
-fn leg_and_current(t: f64) -> (f64, f64) {
-    let p = ModelParams::HOPPER_C;
-    let l = p.l0_m - 0.01 * (1.0 - (5.0 * t).cos());
-    let i = 4.5 + 0.8 * (7.0 * t).sin() + 0.4 * (2.3 * t).sin();
-    (l, i)
-}
-
-/// `seconds` of state samples of the carriage of parameters `truth` (RK4 at 10 µs). Each sample
-/// commands the current of the next one (so that the modelled loop has it in effect there),
-/// scaled by `current_scale` (a drive that reports amperes wrongly).
+/// `seconds` of state samples of the carriage of parameters `truth`, a hop (stance, rise, apex)
+/// a second. Each sample commands the current of the next one (so that the modelled loop has it
+/// in effect there), scaled by `current_scale` (a drive that reports amperes wrongly).
 fn samples(truth: [f64; 3], seconds: f64, current_scale: f64) -> Vec<StateSample> {
-    let m = model(truth);
-    let h = 1e-5;
-    let accel = |t: f64, la: f64, dla: f64| {
-        let (l, i) = leg_and_current(t);
-        (m.k_n_per_m * (l - la - m.l0_m - m.c_m) - m.b1_n_s_per_m * dla + m.gamma_n_per_a * i
-            - m.f1_n * f64::signum(dla))
-            / m.me_kg
-    };
-    let (mut la, mut dla, mut t) = (0.066, 0.0, 0.0);
-    let mut out = Vec::new();
-    for k in 0..(seconds / DT_S) as u64 {
-        let (l, _) = leg_and_current(t);
-        let in_hop = k % 1000;
-        let (phase, dy) = match in_hop {
-            0..200 => (Phase::Stance, -1.0),
-            200..600 => (Phase::Flight, 1.0),
-            _ => (Phase::Flight, -1.0),
-        };
-        out.push(StateSample {
-            cycle: k + 1,
-            t_s: t,
-            phase: phase.code(),
-            stance_id: k / 1000 + 1,
-            la_m: la,
-            l_m: l,
-            dy_m_per_s: dy,
-            u_a: leg_and_current(t + DT_S).1 * current_scale,
-            ..StateSample::zeroed()
-        });
-        for _ in 0..100 {
-            let k1 = (dla, accel(t, la, dla));
-            let k2 = (
-                dla + h / 2.0 * k1.1,
-                accel(t + h / 2.0, la + h / 2.0 * k1.0, dla + h / 2.0 * k1.1),
-            );
-            let k3 = (
-                dla + h / 2.0 * k2.1,
-                accel(t + h / 2.0, la + h / 2.0 * k2.0, dla + h / 2.0 * k2.1),
-            );
-            let k4 = (dla + h * k3.1, accel(t + h, la + h * k3.0, dla + h * k3.1));
-            la += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
-            dla += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
-            t += h;
-        }
-    }
-    out
+    let run = control::carriage_sim::simulate(&model(truth), 0.066, seconds, DT_S, leg_and_current);
+    run.iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let (phase, dy) = match k % 1000 {
+                0..200 => (Phase::Stance, -1.0),
+                200..600 => (Phase::Flight, 1.0),
+                _ => (Phase::Flight, -1.0),
+            };
+            StateSample {
+                cycle: k as u64 + 1,
+                t_s: s.t_s,
+                phase: phase.code(),
+                stance_id: k as u64 / 1000 + 1,
+                la_m: s.la_m,
+                l_m: s.l_m,
+                dy_m_per_s: dy,
+                u_a: leg_and_current(s.t_s + DT_S).1 * current_scale,
+                ..StateSample::zeroed()
+            }
+        })
+        .collect()
 }
 
 fn online(start: [f64; 3]) -> OnlineModel {

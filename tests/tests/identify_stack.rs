@@ -11,7 +11,6 @@ use control::identified::{FILE_NAME, Identified};
 use control::identify::{Estimator, EstimatorParams};
 use control::observer::ObserverParams;
 use control::{HopperConfig, ModelParams};
-use launcher::StackSpec;
 use plant_sim::closed_loop::{IdentInputs, run_apex_schedule, run_apex_schedule_identifying_on};
 use std::time::Duration;
 use studies::closed_loop::{LoopSetup, loop_settings, observer_for};
@@ -78,11 +77,7 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     let kind = ControllerKind::Ff;
     let label = "identify robot.toml ff";
     let dir = state_dir_with_wrong_belief();
-    let mut spec = common::study_spec(StackSpec::new(&common::bus("identify-stack")), kind);
-    spec.config = Some(common::tolerant_config("identify-stack", 5, 0.5));
-    let profile = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/realism/robot.toml");
-    spec.realism = Some(profile.into());
-    spec.observer = None;
+    let (mut spec, realism) = common::robot_profile_spec("identify-stack", kind);
     spec.planner_args = [
         "--identify",
         "on",
@@ -93,9 +88,6 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     .to_vec();
     let (report, _) = common::run_stack(label, &spec, &bins, Duration::from_secs(300));
 
-    let realism = plant_sim::realism::Profile::load(std::path::Path::new(profile))
-        .unwrap()
-        .nominal();
     let (setup, schedule) = setup(kind, realism);
     // The study's identifying run (the drive's measured positions and actual current) ...
     let learning = learn(&setup, &schedule, kind, wrong_belief()).unwrap();

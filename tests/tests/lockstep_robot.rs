@@ -6,7 +6,6 @@
 mod common;
 
 use control::controller::ControllerKind;
-use launcher::StackSpec;
 use std::time::Duration;
 
 /// The stack with hopper-sim on config/realism/robot.toml (the drives' current loop, their PLL
@@ -22,16 +21,8 @@ fn lockstep_on_the_robot_profile_matches_the_in_process_study() {
     let bins = common::binaries();
     let kind = ControllerKind::FfEfl;
     let label = "lockstep robot.toml ffefl";
-    let mut spec = common::study_spec(StackSpec::new(&common::bus("lockstep-robot")), kind);
-    spec.config = Some(common::tolerant_config("lockstep-robot", 5, 0.5));
-    let profile = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/realism/robot.toml");
-    spec.realism = Some(profile.into());
-    // hopperd's own observer setting (on), as the in-process study has it on this profile.
-    spec.observer = None;
+    let (spec, realism) = common::robot_profile_spec("lockstep-robot", kind);
     let (report, _) = common::run_stack(label, &spec, &bins, Duration::from_secs(240));
-    let realism = plant_sim::realism::Profile::load(std::path::Path::new(profile))
-        .unwrap()
-        .nominal();
     let reference = common::in_process_on(kind, common::HOPS, realism);
     common::print_hops(&report, &reference);
     let (multi, single) = (report.ae_pct(common::HOPS), reference.ae_pct());

@@ -124,6 +124,27 @@ pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     spec
 }
 
+/// config/realism/robot.toml (the file, as hopper-sim reads it).
+pub const ROBOT_PROFILE: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../config/realism/robot.toml");
+
+/// The study on hopper-sim's robot.toml in lock-step for `test`: [`study_spec`] on a bus of its
+/// own, the relaxed config, hopperd's own observer setting (on, as the in-process study has it
+/// on this profile); and the profile's nominal robot for the in-process reference.
+pub fn robot_profile_spec(
+    test: &str,
+    kind: ControllerKind,
+) -> (StackSpec, plant_sim::realism::Realism) {
+    let mut spec = study_spec(StackSpec::new(&bus(test)), kind);
+    spec.config = Some(tolerant_config(test, 5, 0.5));
+    spec.realism = Some(ROBOT_PROFILE.into());
+    spec.observer = None;
+    let realism = plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
+        .unwrap()
+        .nominal();
+    (spec, realism)
+}
+
 /// Starts `spec`, waits for [`HOPS`] hops (at most `timeout`), stops. Returns the report and
 /// the wall time, or what went wrong with every child's stderr.
 pub fn try_run_stack(
