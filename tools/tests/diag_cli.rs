@@ -341,7 +341,11 @@ fn every_diagnostic_subcommand_on_a_short_lockstep_run() {
             .all(|m| m["identifying"] == 1 && m["source_name"] == "savedfile"),
         "{models:?}"
     );
-    assert!(models.iter().all(|m| m["f1_std_n"].as_f64().unwrap() >= 0.0));
+    assert!(
+        models
+            .iter()
+            .all(|m| m["f1_std_n"].as_f64().unwrap() >= 0.0)
+    );
     // The plans carry the belief they were solved on: the first ones the saved wrong friction.
     let plans = topic_values(&rec, "hopper/plan");
     assert_eq!(plans[0]["f1_n"], WRONG_F1_N, "{}", plans[0]["f1_n"]);
