@@ -136,6 +136,22 @@ pub fn plan_believed(
     })
 }
 
+/// `c`'s EFL on the parameters `plan` was solved with (checked by [`plan_believed`]): the law
+/// hopperd follows the plan's stance with, and `hopper replay` recomputes it with.
+/// Allocation-free.
+pub fn plan_efl(c: &Controller, plan: &Plan) -> Result<Efl, PlanParamsOutOfBounds> {
+    let believed = plan_believed(plan, c.planner().params())?;
+    // Within the bounds every parameter the EFL checks is positive or non-negative.
+    c.efl()
+        .with_params(&believed)
+        .map_err(|_| PlanParamsOutOfBounds {
+            name: "gamma_n_per_a",
+            value: plan.gamma_n_per_a,
+            min: 0.0,
+            max: f64::INFINITY,
+        })
+}
+
 /// `Controller::command` on the table's reference at `t_s` (linear between samples, the last
 /// sample held after the end), with the controller's own EFL: the same laws and saturation
 /// ([`crate::controller`], the one place they are written). Allocation-free.
@@ -300,6 +316,7 @@ mod tests {
             [p.gamma_n_per_a, p.b1_n_s_per_m, p.f1_n]
         );
         assert_eq!(plan_believed(&table, p), Ok(*p));
+        assert_eq!(plan_efl(&c, &table).unwrap(), *c.efl());
         // Off the plan, an EFL believing other friction commands another current.
         let believed = ModelParams {
             f1_n: p.f1_n + 1.0,

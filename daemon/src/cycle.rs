@@ -50,7 +50,7 @@ use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_for};
 use control::efl::Efl;
-use control::plan_table::{command_on_table_with, plan_believed};
+use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
 use control::planar::controller::{PlanarController, planar_controller_for};
 use control::reach::{ReachBands, ReachError};
@@ -672,13 +672,7 @@ impl Cycle {
             node: NodeCode::None,
             value,
         };
-        let believed = plan_believed(plan, self.controller.planner().params())
-            .map_err(|e| refused(e.value))?;
-        let efl = self
-            .controller
-            .efl()
-            .with_params(&believed)
-            .map_err(|_| refused(plan.gamma_n_per_a))?;
+        let efl = plan_efl(&self.controller, plan).map_err(|e| refused(e.value))?;
         self.plan_efl = efl;
         if let Some(o) = self.observer.as_mut() {
             o.set_model(*efl.model());

@@ -13,15 +13,16 @@
 //! it (and on the planar robot `control::planar::controller::planar_controller_for`'s, which gives the stance
 //! law the leg state it sees and the flight hip torque), and per cycle the law hopperd applies in
 //! that phase: zero current (idle, fault),
-//! `Controller::flight_command` (armed, flight, stance before its plan), `command_on_table` on
-//! the stance's plan (stance with a plan), `Controller::fallback_command` at the last applied
+//! `Controller::flight_command` (armed, flight, stance before its plan), `command_on_table_with`
+//! on the stance's plan with the EFL on the parameters the plan came with (`plan_efl`, as
+//! hopperd's cycle) (stance with a plan), `Controller::fallback_command` at the last applied
 //! plan's u_FF (fallback). Compared: `u_a`, `u_ff_a`, `u_efl_a`, the hip torque `tau_n_m` (0 on
 //! the 1D robot) bit for bit, and the SATURATED flag. Not re-run: the estimator and the phase machine themselves (they need the raw CAN
 //! frames), and the safety checks.
 
 use crate::diag::timeline::Timeline;
 use control::controller::{Controller, CurrentCommand};
-use control::plan_table::command_on_table;
+use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
 use control::stance::StanceState;
@@ -137,10 +138,17 @@ fn expected(
                     s.cycle
                 )
             })?;
+            // As daemon::cycle::Cycle: the EFL on the parameters the plan came with.
+            let efl = plan_efl(c, plan).map_err(|e| {
+                format!(
+                    "cycle {}: the plan of stance {}: {e} (hopperd refuses it)",
+                    s.cycle, s.stance_id
+                )
+            })?;
             out.on_plan += 1;
             // As daemon::cycle::Cycle::since_touchdown_s.
             let t_s = since_td as f64 * period_s;
-            command_on_table(c, plan, t_s, &stance_state(laws, s))
+            command_on_table_with(c, &efl, plan, t_s, &stance_state(laws, s))
         }
         Phase::Stance if s.flags & state_flags::PLAN_FALLBACK != 0 => {
             let Some(u) = last_u_ff else {
@@ -210,7 +218,7 @@ mod tests {
     use super::*;
     use control::HopperConfig;
     use control::controller::controller_for;
-    use control::plan_table::fill_plan;
+    use control::plan_table::{command_on_table, fill_plan};
     use ipc_types::{Plan, PlanValidity};
     use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
@@ -272,6 +280,10 @@ mod tests {
         let mut plan = Box::new(Plan::zeroed());
         fill_plan(&ff, &m, 1, DT_S, &mut plan).unwrap();
         assert_ne!(plan.validity, PlanValidity::Invalid.code());
+        // The plan carries another γ than the config's (the planner's online estimate: the
+        // screw's efficiency): hopperd's EFL follows the stance on it, so replay must too.
+        plan.gamma_n_per_a *= 0.9;
+        let efl = plan_efl(c, &plan).unwrap();
         let mut t = Timeline::default();
         t.states
             .push(state(0, Phase::Idle, 0, 0, &CurrentCommand::default()));
@@ -280,7 +292,12 @@ mod tests {
         for cycle in 2..8 {
             let mut x = ff.reference_state_at((cycle - 2) as f64 * DT_S);
             x.l_m -= 0.001;
-            let cmd = command_on_table(c, &plan, (cycle - 2) as f64 * DT_S, &x);
+            let cmd = command_on_table_with(c, &efl, &plan, (cycle - 2) as f64 * DT_S, &x);
+            let own = command_on_table(c, &plan, (cycle - 2) as f64 * DT_S, &x);
+            assert_ne!(
+                cmd.u_efl_a, own.u_efl_a,
+                "the plan's parameters matter here"
+            );
             let mut s = state(cycle, Phase::Stance, 1, state_flags::PLAN_ACTIVE, &cmd);
             (s.la_m, s.l_m, s.dla_m_per_s, s.dl_m_per_s) =
                 (x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s);
