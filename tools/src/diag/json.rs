@@ -436,6 +436,10 @@ mod tests {
             "n_samples",
             "validity",
             "validity_name",
+            "from_cycle",
+            "gamma_n_per_a",
+            "b1_n_s_per_m",
+            "f1_n",
             "samples",
         ];
         assert_eq!(keys(&example_plan()), sorted(&plan_keys));
@@ -477,6 +481,30 @@ mod tests {
             "latency_bins",
         ];
         assert_eq!(keys(&example_stats()), sorted(&stats_keys));
+        let model_keys = [
+            "t_s",
+            "cycle",
+            "hops",
+            "gamma_n_per_a",
+            "b1_n_s_per_m",
+            "f1_n",
+            "gamma_std_n_per_a",
+            "b1_std_n_s_per_m",
+            "f1_std_n",
+            "samples_used",
+            "samples_skipped",
+            "windows",
+            "windows_dropped",
+            "resets",
+            "reset_reason",
+            "reset_reason_name",
+            "reset_param",
+            "reset_value",
+            "source",
+            "source_name",
+            "identifying",
+        ];
+        assert_eq!(keys(&model(&ModelEstimate::zeroed())), sorted(&model_keys));
     }
 
     #[test]

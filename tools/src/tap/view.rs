@@ -52,10 +52,14 @@ impl Model {
         }
     }
 
-    /// The planner's estimate of γ, b1, f1 with their standard deviations (the confidence).
-    pub fn model_line(&self) -> String {
+    /// The planner's estimate of γ, b1, f1 with their standard deviations (the confidence), and
+    /// a second line with its counts.
+    pub fn model_lines(&self) -> [String; 2] {
         let Some(e) = self.model.as_ref() else {
-            return "model: no estimate yet (hopper/model, after each hop)".into();
+            return [
+                "model: no estimate yet (hopper/model, after each hop)".into(),
+                String::new(),
+            ];
         };
         let source = match BeliefSource::from_code(e.source) {
             Ok(BeliefSource::SavedFile) => "from the saved file",
@@ -72,25 +76,26 @@ impl Model {
             Ok(ModelResetReason::Covariance) => ", last: covariance".into(),
             _ => String::new(),
         };
-        format!(
-            "model {} ({source}): γ {:.3} ± {:.3} N/A  b1 {:.3} ± {:.3} N·s/m  f1 {:.3} ± {:.3} N  \
-             hops {}  samples {} used {} skipped  resets {}{reset}",
-            if e.identifying == 1 {
-                "identifying"
-            } else {
-                "fixed"
-            },
-            e.gamma_n_per_a,
-            e.gamma_std_n_per_a,
-            e.b1_n_s_per_m,
-            e.b1_std_n_s_per_m,
-            e.f1_n,
-            e.f1_std_n,
-            e.hops,
-            e.samples_used,
-            e.samples_skipped,
-            e.resets,
-        )
+        [
+            format!(
+                "model {} ({source}): γ {:.3} ± {:.3} N/A  b1 {:.3} ± {:.3} N·s/m  f1 {:.3} ± {:.3} N",
+                if e.identifying == 1 {
+                    "identifying"
+                } else {
+                    "fixed"
+                },
+                e.gamma_n_per_a,
+                e.gamma_std_n_per_a,
+                e.b1_n_s_per_m,
+                e.b1_std_n_s_per_m,
+                e.f1_n,
+                e.f1_std_n,
+            ),
+            format!(
+                "      hops {}  samples {} used {} skipped  windows {} ({} dropped)  resets {}{reset}",
+                e.hops, e.samples_used, e.samples_skipped, e.windows, e.windows_dropped, e.resets,
+            ),
+        ]
     }
 
     fn on_state(&mut self, s: StateSample) {
@@ -221,7 +226,7 @@ pub fn draw(f: &mut Frame, m: &Model) {
     let rows = split(
         Direction::Vertical,
         &[
-            Constraint::Length(4),
+            Constraint::Length(5),
             Constraint::Length(5),
             Constraint::Length(5),
             Constraint::Length(5),
@@ -230,7 +235,15 @@ pub fn draw(f: &mut Frame, m: &Model) {
         f.area(),
     );
     f.render_widget(
-        Paragraph::new(vec![Line::from(m.header()), Line::from(m.model_line())]).block(
+        Paragraph::new({
+            let [estimate, counts] = m.model_lines();
+            vec![
+                Line::from(m.header()),
+                Line::from(estimate),
+                Line::from(counts),
+            ]
+        })
+        .block(
             Block::default()
                 .borders(Borders::ALL)
                 .title("hopper tap — q quits"),
@@ -424,7 +437,7 @@ mod tests {
         st.latency_bins[12] = 100;
         st.deadline_misses = 3;
         m.take(Received::Stats(Box::new(st)));
-        assert!(m.model_line().contains("no estimate yet"));
+        assert!(m.model_lines()[0].contains("no estimate yet"));
         m.take(Received::Model(ModelEstimate {
             gamma_n_per_a: 45.99,
             gamma_std_n_per_a: 0.021,
