@@ -125,9 +125,17 @@ fn the_json_line_has_the_keys_and_plausible_values() {
     let _one = serial();
     let (stdout, v) = run_json("json", &["--hops", "5", "--json", "--realism", "ideal"]);
     let line = stdout.lines().last().unwrap();
-    for key in ["hops", "ae_pct", "deadline_misses", "cycles"] {
+    for key in [
+        "hops",
+        "ae_pct",
+        "deadline_misses",
+        "cycles",
+        "planner_solve_p50_us",
+        "planner_invalid_plans",
+    ] {
         assert!(v.get(key).is_some_and(Value::is_number), "{key} in {line}");
     }
+    assert_eq!(v["planner_invalid_plans"], 0, "{line}");
     // Lock-step has no wake-up or plan latency: null in the JSON, "n/a" in the summary.
     for key in [
         "wakeup_p50_us",

@@ -46,8 +46,28 @@ pub fn figures(
     if let Some(speed) = forward_m_per_s {
         v["mean_forward_speed_m_s"] = json!(speed);
     }
+    // The planner's figures (its --stats-json line), `planner_` in front; null without one.
+    let p = report.planner_stats().unwrap_or(Value::Null);
+    for key in PLANNER_FIGURES {
+        v[format!("planner_{key}")] = p[key].clone();
+    }
     Ok(v)
 }
+
+/// The planner's figures the summary carries: its plan time (solve, touchdown sample received →
+/// plan published, the touchdown's release → published in real time), the online estimator's
+/// time per sample and the rebuild on a changed estimate (`--identify on`), its invalid plans.
+const PLANNER_FIGURES: [&str; 9] = [
+    "solve_p50_us",
+    "solve_p99_us",
+    "turnaround_p99_us",
+    "plan_latency_p50_us",
+    "plan_latency_p99_us",
+    "identify_p99_us",
+    "rebuild_max_us",
+    "model_rebuilds",
+    "invalid_plans",
+];
 
 /// The figures a lock-step run cannot have (see [`figures`]).
 const LOCKSTEP_HAS_NO: [&str; 4] = [
