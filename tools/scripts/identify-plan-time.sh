@@ -44,9 +44,12 @@ for ((i = 1; i <= RUNS; i++)); do
         export HOPPER_IPC_PREFIX="identplan-$$-$tag"
         args=(--identify "$mode")
         [[ $mode == on ]] && args+=(--model-file "$OUT/wrong.toml")
-        "$BIN/hopper" run --no-build --realtime --controller ff --bus "shm:identplan-$$-$tag" \
-            --hops "$HOPS" --json "${args[@]}" >"$OUT/$tag.json" 2>"$OUT/$tag.err" ||
-            { echo "identify-plan-time: hopper run failed:" >&2; tail "$OUT/$tag.err" >&2; exit 1; }
+        if ! "$BIN/hopper" run --no-build --realtime --controller ff --bus "shm:identplan-$$-$tag" \
+            --hops "$HOPS" --json "${args[@]}" >"$OUT/$tag.json" 2>"$OUT/$tag.err"; then
+            # A run that faulted (this VM's stalls can trip hopperd's checks) is said, not hidden.
+            printf '%-4s %-9s failed: %s\n' "$i" "$mode" "$(grep -o 'fault: [^(]*' "$OUT/$tag.err" | head -1)"
+            continue
+        fi
         f="$OUT/$tag.json"
         printf '%-4s %-9s %9s %6s %9s %9s %10s %9s %9s %11s %10s %8.3f\n' "$i" "$mode" \
             "$(field "$f" plan_fallbacks)" "$(field "$f" deadline_misses)" \
