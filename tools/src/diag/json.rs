@@ -8,8 +8,8 @@
 
 use can_driver::CanFrame;
 use ipc_types::{
-    CommandResponse, Event, EventKind, FaultReason, NodeCode, PLAN_SAMPLES, Phase, Plan,
-    PlanValidity, RefSample, StateSample, Stats,
+    BeliefSource, CommandResponse, Event, EventKind, FaultReason, ModelEstimate, ModelResetReason,
+    NodeCode, PLAN_SAMPLES, Phase, Plan, PlanValidity, RefSample, StateSample, Stats,
 };
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -109,6 +109,24 @@ pub fn plan(p: &Plan) -> Value {
         plan: p,
         validity_name: name_of(PlanValidity::from_code(p.validity), p.validity),
         samples: &p.samples[..n],
+    };
+    serde_json::to_value(named).unwrap_or(Value::Null)
+}
+
+/// A model estimate's JSON (hopper/model): its derived fields and the codes by name.
+#[derive(Serialize)]
+struct ModelJson<'a> {
+    #[serde(flatten)]
+    model: &'a ModelEstimate,
+    reset_reason_name: String,
+    source_name: String,
+}
+
+pub fn model(m: &ModelEstimate) -> Value {
+    let named = ModelJson {
+        model: m,
+        reset_reason_name: name_of(ModelResetReason::from_code(m.reset_reason), m.reset_reason),
+        source_name: name_of(BeliefSource::from_code(m.source), m.source),
     };
     serde_json::to_value(named).unwrap_or(Value::Null)
 }
@@ -418,6 +436,10 @@ mod tests {
             "n_samples",
             "validity",
             "validity_name",
+            "from_cycle",
+            "gamma_n_per_a",
+            "b1_n_s_per_m",
+            "f1_n",
             "samples",
         ];
         assert_eq!(keys(&example_plan()), sorted(&plan_keys));
@@ -459,6 +481,30 @@ mod tests {
             "latency_bins",
         ];
         assert_eq!(keys(&example_stats()), sorted(&stats_keys));
+        let model_keys = [
+            "t_s",
+            "cycle",
+            "hops",
+            "gamma_n_per_a",
+            "b1_n_s_per_m",
+            "f1_n",
+            "gamma_std_n_per_a",
+            "b1_std_n_s_per_m",
+            "f1_std_n",
+            "samples_used",
+            "samples_skipped",
+            "windows",
+            "windows_dropped",
+            "resets",
+            "reset_reason",
+            "reset_reason_name",
+            "reset_param",
+            "reset_value",
+            "source",
+            "source_name",
+            "identifying",
+        ];
+        assert_eq!(keys(&model(&ModelEstimate::zeroed())), sorted(&model_keys));
     }
 
     #[test]
