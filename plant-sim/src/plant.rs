@@ -12,7 +12,7 @@ use control::{HopperConfig, ModelParams};
 use crate::dynamics::validate_params;
 use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
-use crate::ground::{FloorState, GroundContact, HybridGround, onto_floor};
+use crate::ground::{FloorState, GroundContact, GroundField, HybridGround, onto_floor};
 use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, Hybrid1d, HybridField, ROD_STOP_REST_RISE_M};
 use crate::modes::{CarriageFriction, CarriageMode, LegMode, Phase};
 use crate::planar::{FALLEN_LEG_RAD, Hybrid2d, PlanarStart};
@@ -323,7 +323,9 @@ impl Plant {
     /// contact (its touchdown and lift-off maps pin the foot), so it is refused.
     pub fn set_ground_contact(&mut self, contact: GroundContact) -> Result<(), PlantError> {
         let on_floor = match &self.robot {
-            Robot::OneD(sim) => onto_floor(sim, contact)?,
+            Robot::OneD(sim) => {
+                onto_floor(sim, contact, |rigid, floor| GroundField { rigid, floor })?
+            }
             Robot::Planar(_) => {
                 return Err(PlantError::InvalidParam {
                     name: "ground",
