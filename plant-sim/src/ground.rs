@@ -23,8 +23,8 @@ use control::ModelParams;
 /// The floor's numbers at the end of a robot's state on the floor, as offsets after the
 /// robot's own ones. In stance: the foot's height above the floor's rest surface (−p on the
 /// floor) and its vertical velocity.
-const FOOT_AT: usize = 0;
-const DFOOT_AT: usize = 1;
+pub(crate) const FOOT_AT: usize = 0;
+pub(crate) const DFOOT_AT: usize = 1;
 /// While the foot is off the floor (in flight, or in the air in stance): how deep the floor's
 /// surface still is, recovering from the last contact (its massless spring and damper).
 const SURFACE_AT: usize = 2;
@@ -248,6 +248,11 @@ pub(crate) trait FloorField<const NG: usize>: HybridField<NG> {
     fn floor_mut(&mut self) -> &mut Floor;
     /// Into flight from stance with the rod on its stop (the floor let go).
     fn take_off(&mut self, x: &mut [f64; NG]) -> Fired;
+    /// The foot pressing the floor grips it: what the rod's stop left of the foot's velocity
+    /// along the floor is stopped; returns the energy that loses (the 1D foot has none).
+    fn grip(&mut self, _x: &mut [f64; NG]) -> f64 {
+        0.0
+    }
 }
 
 /// The floor's numbers of a state.
@@ -259,9 +264,10 @@ pub(crate) fn tail_mut<const NG: usize>(x: &mut [f64; NG]) -> &mut [f64] {
     &mut x[NG - FLOOR_NUMBERS..]
 }
 
-/// The rod reaches its stop on the floor: the robot's own map (the rod drags the foot along),
-/// then on the floor the rod rests on its stop while the floor still pushes; in the air, or if
-/// the floor no longer pushes, the robot lifts off.
+/// The rod reaches its stop on the floor: the robot's own map (the rod drags the foot along;
+/// neither the floor nor the foot's grip takes an impulse, a friction impulse needing a normal
+/// one), then on the floor the rod rests on its stop while the floor still pushes, the foot
+/// gripping it again; in the air, or if the floor no longer pushes, the robot lifts off.
 pub(crate) fn rod_stop_event<F: FloorField<NG>, const NG: usize>(
     field: &mut F,
     x: &mut [f64; NG],
@@ -272,7 +278,12 @@ pub(crate) fn rod_stop_event<F: FloorField<NG>, const NG: usize>(
     field.floor_mut().rod_stop_dl_m_per_s = dl;
     let phase = field.mode().phase;
     if field.floor().on_floor && field.floor().raw_normal_n(phase, tail(x)) > 0.0 {
-        field.mode_mut().leg = field.leg_at_stop(x);
+        impacts.liftoff_j += field.grip(x);
+        // The grip may push the rod back into the body.
+        field.mode_mut().leg = match x[F::LEG_RATE] < 0.0 {
+            true => LegMode::Compress,
+            false => field.leg_at_stop(x),
+        };
         Fired::Mode
     } else {
         field.take_off(x)

@@ -28,6 +28,7 @@ mod hybrid;
 mod integrator;
 pub mod modes;
 pub mod planar;
+mod planar_ground;
 mod plant;
 pub mod realism;
 mod run_result;

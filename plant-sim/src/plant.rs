@@ -16,6 +16,7 @@ use crate::ground::{FloorState, GroundContact, GroundField, HybridGround, onto_f
 use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, Hybrid1d, HybridField, ROD_STOP_REST_RISE_M};
 use crate::modes::{CarriageFriction, CarriageMode, LegMode, Phase};
 use crate::planar::{FALLEN_LEG_RAD, Hybrid2d, PlanarStart};
+use crate::planar_ground::{HybridPlanarGround, PlanarGroundField};
 use crate::terrain::Terrain;
 
 /// What the plant reports about its state (all SI, world frame where not said otherwise). The
@@ -160,6 +161,8 @@ enum Robot {
     Planar(Hybrid2d),
     /// The 1D robot on a compliant floor (`ground`).
     OnFloor(HybridGround),
+    /// The planar robot on a compliant floor (`planar_ground`).
+    PlanarOnFloor(HybridPlanarGround),
 }
 
 /// `$body` on the robot's integrator `$sim`, whichever robot it is (the two integrators are of
@@ -170,6 +173,7 @@ macro_rules! on_either {
             Robot::OneD($sim) => $body,
             Robot::Planar($sim) => $body,
             Robot::OnFloor($sim) => $body,
+            Robot::PlanarOnFloor($sim) => $body,
         }
     };
 }
@@ -314,27 +318,23 @@ impl Plant {
             Robot::OneD(sim) => sim.field.friction = friction,
             Robot::Planar(sim) => sim.field.friction = friction,
             Robot::OnFloor(sim) => sim.field.rigid.friction = friction,
+            Robot::PlanarOnFloor(sim) => sim.field.rigid.friction = friction,
         }
     }
 
     /// Puts the robot on a compliant floor (a realism profile's `[ground]`): the foot keeps
-    /// its own height and velocity in stance on a Kelvin–Voigt floor (docs/realism.md). Only
-    /// before the first touchdown, and only the 1D robot: the planar plant keeps the rigid
-    /// contact (its touchdown and lift-off maps pin the foot), so it is refused.
+    /// its own height and velocity in stance on a Kelvin–Voigt floor (docs/realism.md); the
+    /// planar robot's foot keeps its grip horizontally (`planar_ground`). Only before the
+    /// first touchdown.
     pub fn set_ground_contact(&mut self, contact: GroundContact) -> Result<(), PlantError> {
-        let on_floor = match &self.robot {
-            Robot::OneD(sim) => {
-                onto_floor(sim, contact, |rigid, floor| GroundField { rigid, floor })?
-            }
-            Robot::Planar(_) => {
-                return Err(PlantError::InvalidParam {
-                    name: "ground",
-                    value: contact.stiffness_n_per_m,
-                    rule: "the planar plant has the rigid ground contact only (no compliant \
-                           floor for the planar robot yet): switch the profile's [ground] off",
-                });
-            }
-            Robot::OnFloor(_) => {
+        self.robot = match &self.robot {
+            Robot::OneD(sim) => Robot::OnFloor(onto_floor(sim, contact, |rigid, floor| {
+                GroundField { rigid, floor }
+            })?),
+            Robot::Planar(sim) => Robot::PlanarOnFloor(onto_floor(sim, contact, |rigid, floor| {
+                PlanarGroundField { rigid, floor }
+            })?),
+            Robot::OnFloor(_) | Robot::PlanarOnFloor(_) => {
                 return Err(PlantError::InvalidParam {
                     name: "ground",
                     value: contact.stiffness_n_per_m,
@@ -342,7 +342,6 @@ impl Plant {
                 });
             }
         };
-        self.robot = Robot::OnFloor(on_floor);
         Ok(())
     }
 
@@ -350,7 +349,8 @@ impl Plant {
     pub fn floor(&self) -> Option<FloorState> {
         match &self.robot {
             Robot::OnFloor(sim) => Some(sim.field.floor_state(&sim.x)),
-            _ => None,
+            Robot::PlanarOnFloor(sim) => Some(sim.field.floor_state(&sim.x)),
+            Robot::OneD(_) | Robot::Planar(_) => None,
         }
     }
 
@@ -368,6 +368,7 @@ impl Plant {
             Robot::OneD(sim) => &sim.field.p,
             Robot::Planar(sim) => &sim.field.p.model,
             Robot::OnFloor(sim) => &sim.field.rigid.p,
+            Robot::PlanarOnFloor(sim) => &sim.field.rigid.p.model,
         }
     }
 
@@ -376,11 +377,12 @@ impl Plant {
         match &self.robot {
             Robot::OneD(_) | Robot::OnFloor(_) => None,
             Robot::Planar(sim) => Some(&sim.field.p),
+            Robot::PlanarOnFloor(sim) => Some(&sim.field.rigid.p),
         }
     }
 
     pub fn is_planar(&self) -> bool {
-        matches!(self.robot, Robot::Planar(_))
+        matches!(self.robot, Robot::Planar(_) | Robot::PlanarOnFloor(_))
     }
 
     pub fn terrain(&self) -> &Terrain {

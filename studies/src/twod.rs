@@ -68,7 +68,7 @@ pub fn load_config(path: Option<&std::path::Path>) -> Result<HopperConfig, Study
 }
 
 /// Runs the 2D study and the 1D yardstick (no files written), both on the robot `realism`
-/// describes (the planar one on the rigid ground: [`Realism::for_planar`]).
+/// describes (its floor too).
 pub fn simulate(
     cfg: &HopperConfig,
     schedule: &Schedule,
@@ -86,13 +86,12 @@ pub fn simulate(
         .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
     let terrain = Terrain::new(seed, cfg.sim.terrain_amplitude_m)
         .map_err(|e| StudyError::Input(format!("terrain: {e}")))?;
-    let (planar_realism, _) = realism.for_planar();
     let settings = LoopSettings {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule.initial_apex_m,
         terrain,
-        realism: planar_realism,
-        detection: closed_loop::detection(&planar_realism),
+        realism: *realism,
+        detection: closed_loop::detection(realism),
         observer: None,
     };
     let mut trace = Vec::new();
@@ -145,10 +144,6 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
     let progress = Progress::new("2d hops", schedule.apex_m.len());
     let seed = args.seed.unwrap_or(cfg.sim.seed);
     let realism = closed_loop::load_realism(args.realism.as_deref())?;
-    let rigid_notice = realism.for_planar().1;
-    if let Some(notice) = rigid_notice {
-        eprintln!("study 2d: {notice}");
-    }
     let r = simulate(&cfg, &schedule, seed, target, &realism, Some(&progress))?;
     if let Some(hop) = r.run.stalled_at {
         eprintln!(
@@ -179,9 +174,6 @@ pub fn run(args: &TwoDOptions) -> Result<(), StudyError> {
             args.realism.as_deref(),
             Some(r.run.fallbacks()),
         );
-        if rigid_notice.is_some() {
-            summary["ground"] = json!("rigid");
-        }
         output::print_json(&summary);
     }
     Ok(())

@@ -346,9 +346,9 @@ fn arm_on_real_bus(args: &RunArgs, plan: &mut RunPlan) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Which robot the run drives: the simulated one with its realism profile (a planar one on the
-/// rigid ground, said), or the real one.
-fn robot_line(spec: &StackSpec, planar: bool) -> String {
+/// Which robot the run drives: the simulated one with its realism profile (one started from rest
+/// on the rigid ground, said), or the real one.
+fn robot_line(spec: &StackSpec) -> String {
     if !spec.start_sim {
         return "the real robot".into();
     }
@@ -358,11 +358,11 @@ fn robot_line(spec: &StackSpec, planar: bool) -> String {
         .map_or(plant_sim::realism::DEFAULT_PROFILE.into(), |p| {
             p.display().to_string()
         });
-    // hopper-sim's own choice (its stderr is not shown): the rigid ground where its plant has
-    // no compliant floor.
+    // hopper-sim's own choice (its stderr is not shown): the rigid ground under a robot started
+    // from rest.
     let notice = plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
         .ok()
-        .and_then(|r| r.for_start(planar, spec.from_rest).1);
+        .and_then(|r| r.for_start(spec.from_rest).1);
     let ground = notice.map_or(String::new(), |n| format!(" ({n})"));
     format!("simulated robot, realism profile {profile}{ground}")
 }
@@ -585,7 +585,7 @@ fn run_in(args: &RunArgs, scratch: &Path) -> Result<(), CliError> {
         spec.bus,
         want,
         args.controller,
-        robot_line(&spec, model.planar.is_some())
+        robot_line(&spec)
     );
     let mut stack = Stack::start(&spec, &bins).map_err(launch_error)?;
     let ending = hop(&mut stack, want, timeout);

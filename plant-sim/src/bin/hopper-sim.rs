@@ -176,8 +176,9 @@ fn setup(args: &Args) -> Result<Setup, Failure> {
         |e: plant_sim::PlantError| Failure::Input(format!("plant (--config, --start-apex-m): {e}"));
     let mut realism =
         Profile::nominal_at(args.realism.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
-    // The plants that have the rigid ground only take the profile's other effects, and say so.
-    let (rigid, notice) = realism.for_start(model.planar.is_some(), args.from_rest);
+    // A robot started from rest stands on the rigid ground: it takes the profile's other
+    // effects, and says so.
+    let (rigid, notice) = realism.for_start(args.from_rest);
     if let Some(notice) = notice {
         eprintln!("hopper-sim: {notice}");
     }

@@ -119,10 +119,6 @@ impl GroundEffects {
     }
 }
 
-/// What a planar run on a profile with the compliant floor says: it runs on the rigid ground.
-pub const PLANAR_RIGID_GROUND: &str = "the planar plant has the rigid ground contact only (no \
-    compliant floor for the planar robot yet): the profile's [ground] is not applied";
-
 /// What a start from rest on a profile with the compliant floor says.
 pub const AT_REST_RIGID_GROUND: &str = "a start from rest stands on the rigid ground (the \
     compliant floor under a resting robot is not built yet): the profile's [ground] is not applied";
@@ -151,28 +147,15 @@ impl Realism {
         !on.contains(&true)
     }
 
-    /// The effects as they apply to the planar robot, whose plant has the rigid ground contact
-    /// only: with the profile's `[ground]` on, the same effects on the rigid ground and the
-    /// notice a caller must show ([`PLANAR_RIGID_GROUND`]); unchanged otherwise.
-    pub fn for_planar(&self) -> (Realism, Option<&'static str>) {
-        self.on_rigid_ground(PLANAR_RIGID_GROUND)
-    }
-
-    /// The effects for a start from rest, which stands on the rigid ground (the floor's static
-    /// compression under a resting robot is not built): as [`Realism::for_planar`], with
-    /// [`AT_REST_RIGID_GROUND`].
-    pub fn for_start_at_rest(&self) -> (Realism, Option<&'static str>) {
-        self.on_rigid_ground(AT_REST_RIGID_GROUND)
-    }
-
-    /// The effects for the plant a run starts (the planar one, or the 1D robot from rest or from
-    /// an apex), with the notice to show when the profile's floor is not applied: the one
+    /// The effects for the plant a run starts: from an apex either robot stands on the
+    /// profile's floor; a start from rest stands on the rigid ground (the floor's static
+    /// compression under a resting robot is not built), so it gets the same effects on the
+    /// rigid ground and the notice a caller must show ([`AT_REST_RIGID_GROUND`]). The one
     /// decision hopper-sim makes and `hopper run` reports.
-    pub fn for_start(&self, planar: bool, from_rest: bool) -> (Realism, Option<&'static str>) {
-        match (planar, from_rest) {
-            (true, _) => self.for_planar(),
-            (false, true) => self.for_start_at_rest(),
-            (false, false) => (*self, None),
+    pub fn for_start(&self, from_rest: bool) -> (Realism, Option<&'static str>) {
+        match from_rest {
+            true => self.on_rigid_ground(AT_REST_RIGID_GROUND),
+            false => (*self, None),
         }
     }
 
