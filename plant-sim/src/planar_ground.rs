@@ -20,8 +20,8 @@
 
 use control::ModelParams;
 use control::planar::PlanarParams;
-use control::planar::dynamics::{StanceState2d, stance_energy, stance_hip};
 use control::planar::dynamics::{MechanicalEnergy, stance_leg_force_n};
+use control::planar::dynamics::{StanceState2d, stance_energy, stance_hip};
 
 use crate::dynamics::{Guard, MAX_GUARDS, ModeField};
 use crate::energy::EnergyAccount;
@@ -248,7 +248,8 @@ impl ModeField<NP> for PlanarGroundField {
     }
 
     fn floor_value(&self, guard: Guard, x: &PlanarGroundState) -> f64 {
-        self.floor.guard_value(guard, self.rigid.mode.phase, tail(x))
+        self.floor
+            .guard_value(guard, self.rigid.mode.phase, tail(x))
     }
 }
 
@@ -328,11 +329,7 @@ impl HybridField<NP> for PlanarGroundField {
         (dl, before_j - self.stance_mechanical(x).kinetic_j)
     }
 
-    fn rod_stop_map(
-        &mut self,
-        x: &mut PlanarGroundState,
-        impacts: &mut Impacts,
-    ) -> Option<Fired> {
+    fn rod_stop_map(&mut self, x: &mut PlanarGroundState, impacts: &mut Impacts) -> Option<Fired> {
         Some(rod_stop_event(self, x, impacts))
     }
 

@@ -331,9 +331,11 @@ impl Plant {
             Robot::OneD(sim) => Robot::OnFloor(onto_floor(sim, contact, |rigid, floor| {
                 GroundField { rigid, floor }
             })?),
-            Robot::Planar(sim) => Robot::PlanarOnFloor(onto_floor(sim, contact, |rigid, floor| {
-                PlanarGroundField { rigid, floor }
-            })?),
+            Robot::Planar(sim) => {
+                Robot::PlanarOnFloor(onto_floor(sim, contact, |rigid, floor| {
+                    PlanarGroundField { rigid, floor }
+                })?)
+            }
             Robot::OnFloor(_) | Robot::PlanarOnFloor(_) => {
                 return Err(PlantError::InvalidParam {
                     name: "ground",

@@ -45,7 +45,9 @@ impl Robot {
     fn started(self, start: PlanarStart) -> Plant {
         match self {
             Robot::OneD => Plant::new(P, Terrain::flat(), start.apex_m).unwrap(),
-            Robot::Planar => Plant::planar(PlanarParams::HOPPER_2D, Terrain::flat(), start).unwrap(),
+            Robot::Planar => {
+                Plant::planar(PlanarParams::HOPPER_2D, Terrain::flat(), start).unwrap()
+            }
         }
     }
 
@@ -177,7 +179,10 @@ fn drop_onto_the_floor(robot: Robot) {
     // The foot's own ½·mf·v² ≈ 0.95 J is the rigid ground's touchdown loss; the bounces and
     // the push-off add to it.
     assert!(booked_j > 0.5, "{robot:?}: {booked_j} J");
-    assert!(releases >= 2, "{robot:?}: the foot bounced {releases} times");
+    assert!(
+        releases >= 2,
+        "{robot:?}: the foot bounced {releases} times"
+    );
     assert!(
         (booked_j - predicted_j).abs() < 1e-3 * booked_j,
         "{robot:?}: booked {booked_j} J, ∫cg ṗ² {predicted_j} J"
@@ -307,7 +312,10 @@ fn a_bad_floor_or_a_second_floor_is_refused() {
         }
         plant.set_ground_contact(floor(1e5, 100.0)).unwrap();
         let e = plant.set_ground_contact(floor(1e5, 100.0)).unwrap_err();
-        assert!(e.to_string().contains("on a compliant floor already"), "{e}");
+        assert!(
+            e.to_string().contains("on a compliant floor already"),
+            "{e}"
+        );
     }
 }
 
@@ -360,7 +368,10 @@ fn undamped_floor(robot: Robot) {
     assert!(liftoffs >= 2, "{robot:?}: {liftoffs} lift-offs");
     // The planar robot's foot, whose pad the inclined leg unloads sooner, is in the air when
     // the rod arrives: it lifts off at once.
-    assert!(pushed_off || robot == Robot::Planar, "{robot:?} never pushed off");
+    assert!(
+        pushed_off || robot == Robot::Planar,
+        "{robot:?} never pushed off"
+    );
     assert!(
         plant.energy().ground_damping_j.abs() < 1e-9,
         "{:?}",

@@ -1,6 +1,7 @@
 //! The planar closed loop of Section V on the base apex schedule and the seeded terrain of the 1D
 //! study: the corrected FF+EFL tracks within 0.5 percentage point of the 1D FF+EFL's AE, the
-//! naive one shows a clearly larger steady offset (Figs. 13–14).
+//! naive one shows a clearly larger steady offset (Figs. 13–14); the ideal profile is that run
+//! to the last bit, and on the compliant floor the planar robot hops the whole schedule.
 
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
@@ -8,7 +9,8 @@ use control::HopperConfig;
 use control::controller::{Controller, ControllerKind};
 use control::planar::controller::{EnergyTarget, PlanarController};
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::closed_loop::{Detection, LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::realism::{Profile, Realism};
 
 /// The base schedule of the 1D study (`config/study-apex.toml`): its initial apex and targets.
 fn schedule() -> (f64, Vec<f64>) {
@@ -29,21 +31,29 @@ fn schedule() -> (f64, Vec<f64>) {
 }
 
 fn settings(cfg: &HopperConfig) -> LoopSettings {
+    settings_on(cfg, Realism::IDEAL, Detection::PlantEvents)
+}
+
+fn settings_on(cfg: &HopperConfig, realism: Realism, detection: Detection) -> LoopSettings {
     LoopSettings {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: schedule().0,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-        realism: plant_sim::realism::Realism::IDEAL,
-        detection: plant_sim::closed_loop::Detection::PlantEvents,
+        realism,
+        detection,
         observer: None,
     }
 }
 
 fn run_2d(cfg: &HopperConfig, target: EnergyTarget) -> RunResult {
+    run_2d_on(cfg, target, &settings(cfg))
+}
+
+fn run_2d_on(cfg: &HopperConfig, target: EnergyTarget, settings: &LoopSettings) -> RunResult {
     let p = cfg.planar_params().unwrap();
     let flight = cfg.planar.unwrap().flight;
     let c = PlanarController::new(&p, cfg.limits, &cfg.efl, flight, target).unwrap();
-    run_apex_schedule(cfg, &c, &schedule().1, &settings(cfg)).unwrap()
+    run_apex_schedule(cfg, &c, &schedule().1, settings).unwrap()
 }
 
 /// The 1D FF+EFL on the 1D part of `cfg`.
@@ -108,4 +118,57 @@ fn corrected_tracks_like_1d_and_naive_shows_the_offset() {
     assert!(-naive.mean_error_pct() > 4.0 * corrected.ae_pct().max(0.5));
     // The paper's estimates (19)–(20) remove that offset on average (the scatter stays).
     assert!(paper.mean_error_pct().abs() < 0.25 * naive.mean_error_pct().abs());
+}
+
+/// `config/realism/ideal.toml` is the planar robot of the paper's study, to the last bit of
+/// every hop (so `hopper study 2d --realism ideal` keeps its figures), and its AE is the
+/// corrected controller's 0.42 % of docs/model-2d.md §8.
+#[test]
+fn the_ideal_profile_is_the_idealised_planar_loop_to_the_last_bit() {
+    let cfg = HopperConfig::HOPPER_2D;
+    let ideal = Profile::ideal().nominal();
+    assert!(ideal.is_ideal());
+    let on_profile = run_2d_on(
+        &cfg,
+        EnergyTarget::Corrected,
+        &settings_on(&cfg, ideal, Detection::PlantEvents),
+    );
+    let idealised = run_2d(&cfg, EnergyTarget::Corrected);
+    assert_eq!(on_profile, idealised);
+    assert!(
+        (idealised.ae_pct() - 0.42).abs() < 0.01,
+        "{}",
+        idealised.ae_pct()
+    );
+}
+
+/// On robot.toml's floor alone (the pad's stiffness and damping, every other effect off) the
+/// planar robot hops the whole schedule, its touchdowns and lift-offs detected from the rod's
+/// compression as hopperd does, and the floor shows in its apexes.
+#[test]
+fn on_the_compliant_floor_the_planar_robot_hops_the_schedule() {
+    let cfg = HopperConfig::HOPPER_2D;
+    let mut floor = Realism::IDEAL;
+    floor.ground = Profile::robot().nominal().ground;
+    assert!(floor.ground.enabled);
+    let detection = Detection::Compression {
+        touchdown_m: 0.002,
+        liftoff_m: 0.0005,
+    };
+    let r = run_2d_on(
+        &cfg,
+        EnergyTarget::Corrected,
+        &settings_on(&cfg, floor, detection),
+    );
+    let rigid = run_2d(&cfg, EnergyTarget::Corrected);
+    eprintln!(
+        "floor: AE {:.3} %, speed {:.3} m/s; rigid: AE {:.3} %",
+        r.ae_pct(),
+        r.mean_forward_speed_m_per_s(),
+        rigid.ae_pct()
+    );
+    assert_eq!(r.stalled_at, None);
+    assert_eq!(r.hops.len(), schedule().1.len());
+    assert_ne!(r.ae_pct(), rigid.ae_pct());
+    assert!((r.mean_forward_speed_m_per_s() - 0.72).abs() < 0.1);
 }

@@ -12,6 +12,7 @@ use control::planar::controller::{EnergyTarget, PlanarController};
 use launcher::{Stack, StackSpec};
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::realism::{Profile, Realism};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -38,6 +39,12 @@ fn tolerant_2d_config() -> PathBuf {
 
 /// `hopper study 2d --corrected` in process over the first `n` hops of the study schedule.
 fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
+    in_process_on(cfg, n, Realism::IDEAL)
+}
+
+/// `hopper study 2d --corrected --realism` on `realism`'s robot (its touchdown and lift-off
+/// detected as hopperd does on a realistic profile, no observer: hopperd-2d.toml has none).
+fn in_process_on(cfg: &HopperConfig, n: usize, realism: Realism) -> RunResult {
     let (initial_apex_m, apex_m) = common::study_schedule();
     let (params, flight) = (cfg.planar_params().unwrap(), cfg.planar.unwrap().flight);
     let controller = PlanarController::new(
@@ -52,8 +59,8 @@ fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
         control_period_s: cfg.sim.control_period_s,
         start_apex_m: initial_apex_m,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-        realism: plant_sim::realism::Realism::IDEAL,
-        detection: plant_sim::closed_loop::Detection::PlantEvents,
+        realism,
+        detection: studies::closed_loop::detection(&realism),
         observer: None,
     };
     run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
@@ -161,4 +168,39 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     common::assert_ae_within("stack_2d", multi, single, 0.05);
     let hopperd = common::clean_hopperd_stats(&report, "stack_2d");
     assert_eq!(hopperd["faults"], 0, "{hopperd}");
+}
+
+/// The planar robot on config/realism/robot.toml (the drives, their PLL estimates, the bus, the
+/// mechanics and the compliant floor) on the stack against `hopper study 2d --realism` on the
+/// same profile: the same robot in both, so the AE agrees within the 0.1 pp the realism issue
+/// asks for (hopperd-2d.toml runs no observer, nor does the planar study).
+#[test]
+fn the_planar_robot_on_the_robot_profile_matches_the_in_process_study() {
+    common::namespace("stack2d-robot");
+    let bins = common::binaries();
+    let cfg = control::config::parse_config(MODEL_2D, "config/hopper-2d.toml").unwrap();
+    let label = "stack_2d robot.toml";
+    let mut spec = StackSpec::new(&common::bus("stack2d-robot"));
+    spec.config = Some(tolerant_2d_config());
+    spec.schedule = Some(common::study_schedule_file("stack2d-robot"));
+    spec.seed = Some(cfg.sim.seed);
+    spec.start_apex_m = Some(common::study_schedule().0);
+    spec.realism = Some("robot".into());
+    let (report, _) = common::run_stack(label, &spec, &bins, Duration::from_secs(240));
+    let reference = in_process_on(&cfg, HOPS, Profile::robot().nominal());
+    for (i, (h, r)) in report.hops.iter().zip(&reference.hops).enumerate() {
+        eprintln!(
+            "hop {i:2}: desired {:.4}  achieved {:.6} / {:.6} ({:+.3} mm)",
+            h.record.desired_apex_m,
+            h.record.achieved_apex_m,
+            r.achieved_apex_m,
+            1e3 * (h.record.achieved_apex_m - r.achieved_apex_m),
+        );
+    }
+    let (multi, single) = (report.ae_pct(HOPS), reference.ae_pct());
+    eprintln!(
+        "{label}: AE stack {multi:.4} %, in-process {single:.4} %, in-process forward speed {:.4} m/s",
+        reference.mean_forward_speed_m_per_s()
+    );
+    common::assert_ae_within(label, multi, single, 0.1);
 }

@@ -77,8 +77,8 @@ fn a_bad_config_is_refused_with_exit_code_2() {
 
 /// `--realism`: the embedded `ideal` is the file config/realism/ideal.toml; the default is the
 /// robot profile, on which the planar hopper does far worse (it nearly stops: the leg drive's
-/// lagged velocity), on the rigid ground, said in the summary (the planar plant has no
-/// compliant floor).
+/// lagged velocity), on the profile's compliant floor like the 1D robot (the summary no longer
+/// says "ground": "rigid").
 #[test]
 fn the_planar_study_on_a_realism_profile() {
     let run = |name: &str, realism: Option<&str>| -> serde_json::Value {
@@ -112,7 +112,7 @@ fn the_planar_study_on_a_realism_profile() {
     );
     let robot = run("robot", None);
     assert_eq!(robot["realism"], "robot", "{robot}");
-    assert_eq!(robot["ground"], "rigid", "{robot}");
+    assert!(robot.get("ground").is_none(), "{robot}");
     assert!(ideal.get("ground").is_none(), "{ideal}");
     assert!(
         robot["ae_pct"].as_f64().unwrap() > 10.0 * ideal["ae_pct"].as_f64().unwrap(),
