@@ -12,7 +12,7 @@
 //! [`Floor`] is the floor itself (force law, events, ledger), shared with the planar robot's
 //! field on the floor (`planar_ground`); [`GroundField`] is the 1D robot on it.
 
-use crate::dynamics::{DLA, DY, Field, Guard, LA, MAX_GUARDS, ModeField, N, State, Y, flows};
+use crate::dynamics::{DLA, DY, Field, Guard, LA, MAX_GUARDS, ModeField, N, Y, flows};
 use crate::energy::EnergyAccount;
 use crate::error::PlantError;
 use crate::hybrid::{Fired, Hybrid, HybridField, Impacts};
@@ -321,18 +321,112 @@ pub(crate) fn floor_guards(mode: &Mode, floor: &Floor) -> ([Guard; MAX_GUARDS], 
     (list, n)
 }
 
-/// The 1D robot's field on a compliant floor.
+/// The methods a robot's field on the floor takes unchanged from its rigid field (`rigid`,
+/// whose state is the head of the field's, `head(x)` in the calling module) and the floor
+/// (`floor`): a trait's part of them, for a state `$state` (of `$nf` numbers, the robot's own
+/// `$n` first). Written once for both robots.
+macro_rules! on_floor_as_rigid {
+    (ModeField, $state:ty, $n:expr, $nf:expr) => {
+        /// The carriage in either phase and the flight are the rigid field's (the foot rides
+        /// along in flight); the stance leg is this field's own (`stance_deriv`, which returns
+        /// the foot's acceleration), the floor's flows the floor's.
+        fn deriv(&self, x: &$state) -> $state {
+            let mut d = [0.0; $nf];
+            d[..$n].copy_from_slice(&self.rigid.deriv(&head(x)));
+            let phase = self.rigid.mode.phase;
+            let ddfoot = match phase {
+                Phase::Flight => 0.0,
+                Phase::Stance => self.stance_deriv(x, &mut d),
+            };
+            self.floor.flows(phase, tail(x), ddfoot, tail_mut(&mut d));
+            d
+        }
+
+        fn model(&self) -> &ModelParams {
+            self.rigid.model()
+        }
+
+        fn mode(&self) -> &Mode {
+            &self.rigid.mode
+        }
+
+        fn friction(&self) -> Option<&CarriageFriction> {
+            self.rigid.friction.as_ref()
+        }
+
+        /// In stance the leg coordinate holds ground + L (the foot's own height is the floor's).
+        fn leg_length(&self, x: &$state) -> f64 {
+            self.rigid.leg_length(&head(x))
+        }
+
+        fn carriage_force(&self, x: &$state) -> f64 {
+            self.rigid.carriage_force(&head(x))
+        }
+
+        /// The foot reaches the floor's surface, which may still be recovering from the last
+        /// contact.
+        fn touchdown_value(&self, x: &$state) -> f64 {
+            self.rigid.touchdown_value(&head(x)) - Floor::surface_depth_m(tail(x))
+        }
+
+        fn guards(&self) -> ([Guard; MAX_GUARDS], usize) {
+            floor_guards(&self.rigid.mode, &self.floor)
+        }
+
+        fn floor_value(&self, guard: Guard, x: &$state) -> f64 {
+            self.floor
+                .guard_value(guard, self.rigid.mode.phase, tail(x))
+        }
+    };
+    (HybridField, $state:ty) => {
+        fn mode_mut(&mut self) -> &mut Mode {
+            &mut self.rigid.mode
+        }
+
+        fn hold(&mut self, u_a: f64, tau_n_m: f64) {
+            self.rigid.hold(u_a, tau_n_m);
+        }
+
+        fn rod_stop_map(&mut self, x: &mut $state, impacts: &mut Impacts) -> Option<Fired> {
+            Some(rod_stop_event(self, x, impacts))
+        }
+
+        fn floor_map(&mut self, guard: Guard, x: &mut $state) -> Fired {
+            floor_event(self, guard, x)
+        }
+
+        fn foot_height_m(&self, x: &$state) -> f64 {
+            self.rigid.foot_height_m(&head(x))
+        }
+    };
+    (FloorField) => {
+        fn floor(&self) -> &Floor {
+            &self.floor
+        }
+
+        fn floor_mut(&mut self) -> &mut Floor {
+            &mut self.floor
+        }
+    };
+}
+
+pub(crate) use on_floor_as_rigid;
+
+/// A robot's field `F` on a compliant floor: the robot's own field (the carriage, the flight,
+/// the leg's modes) and the floor under its foot.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct GroundField {
-    /// The robot's own field: the carriage, the flight, the leg's modes.
-    pub rigid: Field,
+pub(crate) struct OnFloor<F> {
+    pub rigid: F,
     pub floor: Floor,
 }
 
-/// The entries of the 1D robot's own state.
-fn head(x: &GroundState) -> State {
-    let mut h = [0.0; N];
-    h.copy_from_slice(&x[..N]);
+/// The 1D robot's field on a compliant floor.
+pub(crate) type GroundField = OnFloor<Field>;
+
+/// The entries of the robot's own state (the head of its state on the floor).
+pub(crate) fn head<const N0: usize, const NF: usize>(x: &[f64; NF]) -> [f64; N0] {
+    let mut h = [0.0; N0];
+    h.copy_from_slice(&x[..N0]);
     h
 }
 
@@ -376,45 +470,12 @@ impl GroundField {
 }
 
 impl ModeField<NG> for GroundField {
+    on_floor_as_rigid!(ModeField, GroundState, N, NG);
+
     const CARRIAGE: usize = LA;
     const CARRIAGE_RATE: usize = DLA;
     const LEG: usize = Y;
     const LEG_RATE: usize = DY;
-
-    fn deriv(&self, x: &GroundState) -> GroundState {
-        let mut d = [0.0; NG];
-        // The carriage in either phase and the flight are the rigid field's (the foot rides
-        // along in flight); the stance leg is this field's own.
-        d[..N].copy_from_slice(&self.rigid.deriv(&head(x)));
-        let phase = self.rigid.mode.phase;
-        let ddfoot = match phase {
-            Phase::Flight => 0.0,
-            Phase::Stance => self.stance_deriv(x, &mut d),
-        };
-        self.floor.flows(phase, tail(x), ddfoot, tail_mut(&mut d));
-        d
-    }
-
-    fn model(&self) -> &ModelParams {
-        &self.rigid.p
-    }
-
-    fn mode(&self) -> &Mode {
-        &self.rigid.mode
-    }
-
-    fn friction(&self) -> Option<&CarriageFriction> {
-        self.rigid.friction.as_ref()
-    }
-
-    /// L = y − y_f: in stance `Y` holds ground + L (the foot's own height is `FOOT`).
-    fn leg_length(&self, x: &GroundState) -> f64 {
-        self.rigid.leg_length(&head(x))
-    }
-
-    fn carriage_force(&self, x: &GroundState) -> f64 {
-        self.rigid.carriage_force(&head(x))
-    }
 
     /// What drives L besides the leg's friction, scaled to a force on the body:
     /// μ·L̈ = k·s − (ms/(ms+mf))·N (gravity acts on both ends alike). On a rigid floor at rest
@@ -423,30 +484,10 @@ impl ModeField<NG> for GroundField {
         let (ms, _, m) = self.masses();
         self.spring_n(x) - ms / m * self.normal_n(x)
     }
-
-    /// The foot reaches the floor's surface, which may still be recovering from the last contact.
-    fn touchdown_value(&self, x: &GroundState) -> f64 {
-        self.rigid.touchdown_value(&head(x)) - Floor::surface_depth_m(tail(x))
-    }
-
-    fn guards(&self) -> ([Guard; MAX_GUARDS], usize) {
-        floor_guards(&self.rigid.mode, &self.floor)
-    }
-
-    fn floor_value(&self, guard: Guard, x: &GroundState) -> f64 {
-        self.floor
-            .guard_value(guard, self.rigid.mode.phase, tail(x))
-    }
 }
 
 impl FloorField<NG> for GroundField {
-    fn floor(&self) -> &Floor {
-        &self.floor
-    }
-
-    fn floor_mut(&mut self) -> &mut Floor {
-        &mut self.floor
-    }
+    on_floor_as_rigid!(FloorField);
 
     /// Into flight: the state's flight layout (hip height and velocity).
     fn take_off(&mut self, x: &mut GroundState) -> Fired {
@@ -463,13 +504,7 @@ impl FloorField<NG> for GroundField {
 }
 
 impl HybridField<NG> for GroundField {
-    fn mode_mut(&mut self) -> &mut Mode {
-        &mut self.rigid.mode
-    }
-
-    fn hold(&mut self, u_a: f64, tau_n_m: f64) {
-        self.rigid.hold(u_a, tau_n_m);
-    }
+    on_floor_as_rigid!(HybridField, GroundState);
 
     /// The foot meets the floor with the body's velocity: no impact. The leg is at L0 with
     /// L̇ = 0; the floor's force then picks its mode.
@@ -492,18 +527,6 @@ impl HybridField<NG> for GroundField {
         x[DFOOT] += ms / m * dl;
         x[DY] = 0.0;
         (dl, 0.5 * ms * mf / m * dl * dl)
-    }
-
-    fn rod_stop_map(&mut self, x: &mut GroundState, impacts: &mut Impacts) -> Option<Fired> {
-        Some(rod_stop_event(self, x, impacts))
-    }
-
-    fn floor_map(&mut self, guard: Guard, x: &mut GroundState) -> Fired {
-        floor_event(self, guard, x)
-    }
-
-    fn foot_height_m(&self, x: &GroundState) -> f64 {
-        self.rigid.foot_height_m(&head(x))
     }
 
     fn state(&self, x: &GroundState, t_s: f64, step: usize) -> PlantState {

@@ -26,12 +26,12 @@ use control::planar::dynamics::{StanceState2d, stance_energy, stance_hip};
 use crate::dynamics::{Guard, MAX_GUARDS, ModeField};
 use crate::energy::EnergyAccount;
 use crate::ground::{
-    DFOOT_AT, FLOOR_NUMBERS, Floor, FloorField, FloorState, floor_event, floor_guards,
-    rod_stop_event, tail, tail_mut,
+    DFOOT_AT, FLOOR_NUMBERS, Floor, FloorField, FloorState, OnFloor, floor_event, floor_guards,
+    head, on_floor_as_rigid, rod_stop_event, tail, tail_mut,
 };
 use crate::hybrid::{Fired, Hybrid, HybridField, Impacts};
 use crate::modes::{CarriageFriction, Mode, Phase};
-use crate::planar::{DLA, DR, DTH, DX, Field, LA, N, R, State, X};
+use crate::planar::{DLA, DR, DTH, DX, Field, LA, N, R, X};
 
 /// In stance on the floor `DX` holds the foot's horizontal velocity: 0 while it grips, the
 /// rod stop's share for the instant before the grip takes it or the robot takes off.
@@ -44,20 +44,8 @@ const DFOOT: usize = N + DFOOT_AT;
 
 pub(crate) type PlanarGroundState = [f64; NP];
 
-/// The planar robot's field on a compliant floor.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct PlanarGroundField {
-    /// The robot's own field: the carriage, the flight, the leg's modes, the foot's x.
-    pub rigid: Field,
-    pub floor: Floor,
-}
-
-/// The entries of the planar robot's own state.
-fn head(x: &PlanarGroundState) -> State {
-    let mut h = [0.0; N];
-    h.copy_from_slice(&x[..N]);
-    h
-}
+/// The planar robot's field on a compliant floor (its own field holds the foot's x).
+pub(crate) type PlanarGroundField = OnFloor<Field>;
 
 /// How the foot's vertical motion couples to the leg at length L and angle θ, from the
 /// stance's mass matrix in (y_f, L, θ): [[M, m_s c, −A s], [m_s c, m_s, 0], [−A s, 0, I3]].
@@ -193,42 +181,12 @@ impl PlanarGroundField {
 }
 
 impl ModeField<NP> for PlanarGroundField {
+    on_floor_as_rigid!(ModeField, PlanarGroundState, N, NP);
+
     const CARRIAGE: usize = LA;
     const CARRIAGE_RATE: usize = DLA;
     const LEG: usize = R;
     const LEG_RATE: usize = DR;
-
-    fn deriv(&self, x: &PlanarGroundState) -> PlanarGroundState {
-        let mut d = [0.0; NP];
-        d[..N].copy_from_slice(&self.rigid.deriv(&head(x)));
-        let phase = self.rigid.mode.phase;
-        let ddfoot = match phase {
-            Phase::Flight => 0.0,
-            Phase::Stance => self.stance_deriv(x, &mut d),
-        };
-        self.floor.flows(phase, tail(x), ddfoot, tail_mut(&mut d));
-        d
-    }
-
-    fn model(&self) -> &ModelParams {
-        &self.rigid.p.model
-    }
-
-    fn mode(&self) -> &Mode {
-        &self.rigid.mode
-    }
-
-    fn friction(&self) -> Option<&CarriageFriction> {
-        self.rigid.friction.as_ref()
-    }
-
-    fn leg_length(&self, x: &PlanarGroundState) -> f64 {
-        self.rigid.leg_length(&head(x))
-    }
-
-    fn carriage_force(&self, x: &PlanarGroundState) -> f64 {
-        self.rigid.carriage_force(&head(x))
-    }
 
     /// What the leg's friction must hold with the rod held: the pinned foot's net radial force
     /// less m_s cos θ · ÿ_f (the body rides on the accelerating foot); on a floor at rest with
@@ -238,29 +196,10 @@ impl ModeField<NP> for PlanarGroundField {
         let ddth = control::planar::dynamics::stance_theta_accel(self.p(), &s, self.rigid.tau_n_m);
         stance_leg_force_n(self.p(), &s) - c.ms * c.cos * self.held_foot_accel(x, ddth)
     }
-
-    fn touchdown_value(&self, x: &PlanarGroundState) -> f64 {
-        self.rigid.touchdown_value(&head(x)) - Floor::surface_depth_m(tail(x))
-    }
-
-    fn guards(&self) -> ([Guard; MAX_GUARDS], usize) {
-        floor_guards(&self.rigid.mode, &self.floor)
-    }
-
-    fn floor_value(&self, guard: Guard, x: &PlanarGroundState) -> f64 {
-        self.floor
-            .guard_value(guard, self.rigid.mode.phase, tail(x))
-    }
 }
 
 impl FloorField<NP> for PlanarGroundField {
-    fn floor(&self) -> &Floor {
-        &self.floor
-    }
-
-    fn floor_mut(&mut self) -> &mut Floor {
-        &mut self.floor
-    }
+    on_floor_as_rigid!(FloorField);
 
     /// Into flight with the rod on its stop: the hip from the foot, L0 and θ (no impulse: the
     /// foot's grip lets go as the floor does).
@@ -287,13 +226,7 @@ impl FloorField<NP> for PlanarGroundField {
 }
 
 impl HybridField<NP> for PlanarGroundField {
-    fn mode_mut(&mut self) -> &mut Mode {
-        &mut self.rigid.mode
-    }
-
-    fn hold(&mut self, u_a: f64, tau_n_m: f64) {
-        self.rigid.hold(u_a, tau_n_m);
-    }
+    on_floor_as_rigid!(HybridField, PlanarGroundState);
 
     /// The foot meets the floor with the leg's velocity, then grips it (`grip_foot`).
     /// Returns the kinetic energy lost.
@@ -327,18 +260,6 @@ impl HybridField<NP> for PlanarGroundField {
         x[DFOOT] += share * c.cos;
         x[DR] = 0.0;
         (dl, before_j - self.stance_mechanical(x).kinetic_j)
-    }
-
-    fn rod_stop_map(&mut self, x: &mut PlanarGroundState, impacts: &mut Impacts) -> Option<Fired> {
-        Some(rod_stop_event(self, x, impacts))
-    }
-
-    fn floor_map(&mut self, guard: Guard, x: &mut PlanarGroundState) -> Fired {
-        floor_event(self, guard, x)
-    }
-
-    fn foot_height_m(&self, x: &PlanarGroundState) -> f64 {
-        self.rigid.foot_height_m(&head(x))
     }
 
     fn fallen(&self, x: &PlanarGroundState) -> bool {

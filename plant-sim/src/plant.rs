@@ -12,11 +12,11 @@ use control::{HopperConfig, ModelParams};
 use crate::dynamics::validate_params;
 use crate::energy::EnergyAccount;
 use crate::error::{PlantError, check_input};
-use crate::ground::{FloorState, GroundContact, GroundField, HybridGround, onto_floor};
+use crate::ground::{FloorState, GroundContact, HybridGround, OnFloor, onto_floor};
 use crate::hybrid::{DEFAULT_STEP_S, Fired, Hybrid, Hybrid1d, HybridField, ROD_STOP_REST_RISE_M};
 use crate::modes::{CarriageFriction, CarriageMode, LegMode, Phase};
 use crate::planar::{FALLEN_LEG_RAD, Hybrid2d, PlanarStart};
-use crate::planar_ground::{HybridPlanarGround, PlanarGroundField};
+use crate::planar_ground::HybridPlanarGround;
 use crate::terrain::Terrain;
 
 /// What the plant reports about its state (all SI, world frame where not said otherwise). The
@@ -328,12 +328,14 @@ impl Plant {
     /// first touchdown.
     pub fn set_ground_contact(&mut self, contact: GroundContact) -> Result<(), PlantError> {
         self.robot = match &self.robot {
-            Robot::OneD(sim) => Robot::OnFloor(onto_floor(sim, contact, |rigid, floor| {
-                GroundField { rigid, floor }
+            Robot::OneD(sim) => Robot::OnFloor(onto_floor(sim, contact, |rigid, floor| OnFloor {
+                rigid,
+                floor,
             })?),
             Robot::Planar(sim) => {
-                Robot::PlanarOnFloor(onto_floor(sim, contact, |rigid, floor| {
-                    PlanarGroundField { rigid, floor }
+                Robot::PlanarOnFloor(onto_floor(sim, contact, |rigid, floor| OnFloor {
+                    rigid,
+                    floor,
                 })?)
             }
             Robot::OnFloor(_) | Robot::PlanarOnFloor(_) => {

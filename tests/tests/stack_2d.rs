@@ -7,76 +7,17 @@
 
 mod common;
 
-use control::HopperConfig;
-use control::planar::controller::{EnergyTarget, PlanarController};
-use launcher::{Stack, StackSpec};
-use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
-use plant_sim::realism::{Profile, Realism};
-use std::path::PathBuf;
+use launcher::Stack;
 use std::time::Duration;
 
 /// Hops compared (the study schedule has 37; the issue asks for ≥ 10).
 const HOPS: usize = 30;
 
-const HOPPERD_2D: &str = include_str!("../../config/hopperd-2d.toml");
-const MODEL_2D: &str = include_str!("../../config/hopper-2d.toml");
-const CAN_2D: &str = include_str!("../../config/can-2d.toml");
-
-/// config/hopperd-2d.toml and the files it names in a directory of this test's own, with the
-/// simulated drive watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is
-/// silent, but the watchdog runs on the wall clock, and a shared VM stalls processes for 50 ms
-/// at times: tests/tests/lockstep.rs does the same for 1D). Nothing else changes.
-fn tolerant_2d_config() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("stack-2d-{}-config", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let can = launcher::config::relaxed_can(CAN_2D, 0.5).unwrap();
-    std::fs::write(dir.join("hopperd-2d.toml"), HOPPERD_2D).unwrap();
-    std::fs::write(dir.join("hopper-2d.toml"), MODEL_2D).unwrap();
-    std::fs::write(dir.join("can-2d.toml"), can).unwrap();
-    dir.join("hopperd-2d.toml")
-}
-
-/// `hopper study 2d --corrected` in process over the first `n` hops of the study schedule.
-fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
-    in_process_on(cfg, n, Realism::IDEAL)
-}
-
-/// `hopper study 2d --corrected --realism` on `realism`'s robot (its touchdown and lift-off
-/// detected as hopperd does on a realistic profile, no observer: hopperd-2d.toml has none).
-fn in_process_on(cfg: &HopperConfig, n: usize, realism: Realism) -> RunResult {
-    let (initial_apex_m, apex_m) = common::study_schedule();
-    let (params, flight) = (cfg.planar_params().unwrap(), cfg.planar.unwrap().flight);
-    let controller = PlanarController::new(
-        &params,
-        cfg.limits,
-        &cfg.efl,
-        flight,
-        EnergyTarget::Corrected,
-    )
-    .unwrap();
-    let settings = LoopSettings {
-        control_period_s: cfg.sim.control_period_s,
-        start_apex_m: initial_apex_m,
-        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-        realism,
-        detection: studies::closed_loop::detection(&realism),
-        observer: None,
-    };
-    run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
-}
-
 #[test]
 fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     common::namespace("stack2d");
     let bins = common::binaries();
-    let cfg = control::config::parse_config(MODEL_2D, "config/hopper-2d.toml").unwrap();
-    let mut spec = StackSpec::new(&common::bus("stack2d"));
-    spec.config = Some(tolerant_2d_config());
-    spec.schedule = Some(common::study_schedule_file("stack2d"));
-    spec.seed = Some(cfg.sim.seed);
-    spec.start_apex_m = Some(common::study_schedule().0);
-    spec.realism = Some("ideal".into());
+    let (cfg, spec) = common::planar::study_2d_stack("stack2d", "ideal");
 
     let mut stack = Stack::start(&spec, &bins).unwrap();
     let waited = stack.wait_for_hops(
@@ -98,7 +39,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
         panic!("{e}\n{}", common::stderr_of(&report));
     }
     let last = last.expect("a state sample");
-    let reference = in_process(&cfg, HOPS);
+    let reference = common::planar::in_process(&cfg, HOPS);
     assert_eq!(
         reference.stalled_at, None,
         "the in-process run made every hop"
@@ -168,39 +109,4 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     common::assert_ae_within("stack_2d", multi, single, 0.05);
     let hopperd = common::clean_hopperd_stats(&report, "stack_2d");
     assert_eq!(hopperd["faults"], 0, "{hopperd}");
-}
-
-/// The planar robot on config/realism/robot.toml (the drives, their PLL estimates, the bus, the
-/// mechanics and the compliant floor) on the stack against `hopper study 2d --realism` on the
-/// same profile: the same robot in both, so the AE agrees within the 0.1 pp the realism issue
-/// asks for (hopperd-2d.toml runs no observer, nor does the planar study).
-#[test]
-fn the_planar_robot_on_the_robot_profile_matches_the_in_process_study() {
-    common::namespace("stack2d-robot");
-    let bins = common::binaries();
-    let cfg = control::config::parse_config(MODEL_2D, "config/hopper-2d.toml").unwrap();
-    let label = "stack_2d robot.toml";
-    let mut spec = StackSpec::new(&common::bus("stack2d-robot"));
-    spec.config = Some(tolerant_2d_config());
-    spec.schedule = Some(common::study_schedule_file("stack2d-robot"));
-    spec.seed = Some(cfg.sim.seed);
-    spec.start_apex_m = Some(common::study_schedule().0);
-    spec.realism = Some("robot".into());
-    let (report, _) = common::run_stack(label, &spec, &bins, Duration::from_secs(240));
-    let reference = in_process_on(&cfg, HOPS, Profile::robot().nominal());
-    for (i, (h, r)) in report.hops.iter().zip(&reference.hops).enumerate() {
-        eprintln!(
-            "hop {i:2}: desired {:.4}  achieved {:.6} / {:.6} ({:+.3} mm)",
-            h.record.desired_apex_m,
-            h.record.achieved_apex_m,
-            r.achieved_apex_m,
-            1e3 * (h.record.achieved_apex_m - r.achieved_apex_m),
-        );
-    }
-    let (multi, single) = (report.ae_pct(HOPS), reference.ae_pct());
-    eprintln!(
-        "{label}: AE stack {multi:.4} %, in-process {single:.4} %, in-process forward speed {:.4} m/s",
-        reference.mean_forward_speed_m_per_s()
-    );
-    common::assert_ae_within(label, multi, single, 0.1);
 }
