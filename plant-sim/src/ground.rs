@@ -324,9 +324,15 @@ pub(crate) fn floor_guards(mode: &Mode, floor: &Floor) -> ([Guard; MAX_GUARDS], 
 /// The methods a robot's field on the floor takes unchanged from its rigid field (`rigid`,
 /// whose state is the head of the field's, `head(x)` in the calling module) and the floor
 /// (`floor`): a trait's part of them, for a state `$state` (of `$nf` numbers, the robot's own
-/// `$n` first). Written once for both robots.
+/// `$n` first, its carriage, carriage rate, leg coordinate and leg rate at the four indices
+/// given). Written once for both robots.
 macro_rules! on_floor_as_rigid {
-    (ModeField, $state:ty, $n:expr, $nf:expr) => {
+    (ModeField, $state:ty, $n:expr, $nf:expr, [$la:expr, $dla:expr, $leg:expr, $dleg:expr]) => {
+        const CARRIAGE: usize = $la;
+        const CARRIAGE_RATE: usize = $dla;
+        const LEG: usize = $leg;
+        const LEG_RATE: usize = $dleg;
+
         /// The carriage in either phase and the flight are the rigid field's (the foot rides
         /// along in flight); the stance leg is this field's own (`stance_deriv`, which returns
         /// the foot's acceleration), the floor's flows the floor's.
@@ -397,6 +403,15 @@ macro_rules! on_floor_as_rigid {
 
         fn foot_height_m(&self, x: &$state) -> f64 {
             self.rigid.foot_height_m(&head(x))
+        }
+
+        /// The hip rides on the foot: its height and vertical velocity by the foot's.
+        fn state(&self, x: &$state, t_s: f64, step: usize) -> PlantState {
+            let mut s = self.rigid.state(&head(x), t_s, step);
+            let (foot, dfoot) = Floor::foot(tail(x));
+            s.hip_y_m += foot;
+            s.hip_dy_m_per_s += dfoot;
+            s
         }
     };
     (FloorField) => {
@@ -470,12 +485,7 @@ impl GroundField {
 }
 
 impl ModeField<NG> for GroundField {
-    on_floor_as_rigid!(ModeField, GroundState, N, NG);
-
-    const CARRIAGE: usize = LA;
-    const CARRIAGE_RATE: usize = DLA;
-    const LEG: usize = Y;
-    const LEG_RATE: usize = DY;
+    on_floor_as_rigid!(ModeField, GroundState, N, NG, [LA, DLA, Y, DY]);
 
     /// What drives L besides the leg's friction, scaled to a force on the body:
     /// μ·L̈ = k·s − (ms/(ms+mf))·N (gravity acts on both ends alike). On a rigid floor at rest
@@ -527,14 +537,6 @@ impl HybridField<NG> for GroundField {
         x[DFOOT] += ms / m * dl;
         x[DY] = 0.0;
         (dl, 0.5 * ms * mf / m * dl * dl)
-    }
-
-    fn state(&self, x: &GroundState, t_s: f64, step: usize) -> PlantState {
-        let mut s = self.rigid.state(&head(x), t_s, step);
-        let (foot, dfoot) = Floor::foot(tail(x));
-        s.hip_y_m += foot;
-        s.hip_dy_m_per_s += dfoot;
-        s
     }
 
     fn energy(&self, x: &GroundState, impacts: &Impacts) -> EnergyAccount {

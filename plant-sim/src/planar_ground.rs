@@ -181,12 +181,7 @@ impl PlanarGroundField {
 }
 
 impl ModeField<NP> for PlanarGroundField {
-    on_floor_as_rigid!(ModeField, PlanarGroundState, N, NP);
-
-    const CARRIAGE: usize = LA;
-    const CARRIAGE_RATE: usize = DLA;
-    const LEG: usize = R;
-    const LEG_RATE: usize = DR;
+    on_floor_as_rigid!(ModeField, PlanarGroundState, N, NP, [LA, DLA, R, DR]);
 
     /// What the leg's friction must hold with the rod held: the pinned foot's net radial force
     /// less m_s cos θ · ÿ_f (the body rides on the accelerating foot); on a floor at rest with
@@ -264,15 +259,6 @@ impl HybridField<NP> for PlanarGroundField {
 
     fn fallen(&self, x: &PlanarGroundState) -> bool {
         self.rigid.fallen(&head(x))
-    }
-
-    /// The hip rides on the foot: its height and vertical velocity by the foot's.
-    fn state(&self, x: &PlanarGroundState, t_s: f64, step: usize) -> PlantState {
-        let mut s = self.rigid.state(&head(x), t_s, step);
-        let (foot, dfoot) = Floor::foot(tail(x));
-        s.hip_y_m += foot;
-        s.hip_dy_m_per_s += dfoot;
-        s
     }
 
     fn energy(&self, x: &PlanarGroundState, impacts: &Impacts) -> EnergyAccount {

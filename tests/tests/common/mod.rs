@@ -94,15 +94,27 @@ pub fn in_process_on(
     let cfg = HopperConfig::HOPPER_C;
     let (initial_apex_m, apex_m) = study_schedule();
     let controller = Controller::new(kind, &cfg.model, cfg.limits, &cfg.efl, false).unwrap();
-    let settings = LoopSettings {
+    let observer = studies::closed_loop::observer_for(&realism, true);
+    let settings = study_settings(&cfg, initial_apex_m, realism, observer);
+    run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
+}
+
+/// The study's loop from the apex `start_apex_m` on `cfg`'s seeded terrain and the robot
+/// `realism` describes, touchdown detected as hopperd does on it, with `observer`.
+pub fn study_settings(
+    cfg: &HopperConfig,
+    start_apex_m: f64,
+    realism: plant_sim::realism::Realism,
+    observer: Option<control::observer::ObserverParams>,
+) -> LoopSettings {
+    LoopSettings {
         control_period_s: cfg.sim.control_period_s,
-        start_apex_m: initial_apex_m,
+        start_apex_m,
         terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
         realism,
         detection: studies::closed_loop::detection(&realism),
-        observer: studies::closed_loop::observer_for(&realism, true),
-    };
-    run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
+        observer,
+    }
 }
 
 /// launcher::config's relaxed config (staleness `stale_cycles`, drive watchdog `watchdog_s`) in

@@ -3,8 +3,7 @@
 use control::HopperConfig;
 use control::planar::controller::{EnergyTarget, PlanarController};
 use launcher::StackSpec;
-use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule};
+use plant_sim::closed_loop::{RunResult, run_apex_schedule};
 use plant_sim::realism::Realism;
 use std::path::PathBuf;
 
@@ -44,14 +43,7 @@ pub fn in_process_on(cfg: &HopperConfig, n: usize, realism: Realism) -> RunResul
         EnergyTarget::Corrected,
     )
     .unwrap();
-    let settings = LoopSettings {
-        control_period_s: cfg.sim.control_period_s,
-        start_apex_m: initial_apex_m,
-        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-        realism,
-        detection: studies::closed_loop::detection(&realism),
-        observer: None,
-    };
+    let settings = super::study_settings(cfg, initial_apex_m, realism, None);
     run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
 
