@@ -7,71 +7,17 @@
 
 mod common;
 
-use control::HopperConfig;
-use control::planar::controller::{EnergyTarget, PlanarController};
-use launcher::{Stack, StackSpec};
-use plant_sim::Terrain;
-use plant_sim::closed_loop::{LoopSettings, Replan, RunResult, run_apex_schedule};
-use std::path::PathBuf;
+use launcher::Stack;
 use std::time::Duration;
 
 /// Hops compared (the study schedule has 37; the issue asks for ≥ 10).
 const HOPS: usize = 30;
 
-const HOPPERD_2D: &str = include_str!("../../config/hopperd-2d.toml");
-const MODEL_2D: &str = include_str!("../../config/hopper-2d.toml");
-const CAN_2D: &str = include_str!("../../config/can-2d.toml");
-
-/// config/hopperd-2d.toml and the files it names in a directory of this test's own, with the
-/// simulated drive watchdog at 0.5 s instead of 50 ms (lock-step stands still while hopperd is
-/// silent, but the watchdog runs on the wall clock, and a shared VM stalls processes for 50 ms
-/// at times: tests/tests/lockstep.rs does the same for 1D). Nothing else changes.
-fn tolerant_2d_config() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("stack-2d-{}-config", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let can = launcher::config::relaxed_can(CAN_2D, 0.5).unwrap();
-    std::fs::write(dir.join("hopperd-2d.toml"), HOPPERD_2D).unwrap();
-    std::fs::write(dir.join("hopper-2d.toml"), MODEL_2D).unwrap();
-    std::fs::write(dir.join("can-2d.toml"), can).unwrap();
-    dir.join("hopperd-2d.toml")
-}
-
-/// `hopper study 2d --corrected` in process over the first `n` hops of the study schedule.
-fn in_process(cfg: &HopperConfig, n: usize) -> RunResult {
-    let (initial_apex_m, apex_m) = common::study_schedule();
-    let (params, flight) = (cfg.planar_params().unwrap(), cfg.planar.unwrap().flight);
-    let controller = PlanarController::new(
-        &params,
-        cfg.limits,
-        &cfg.efl,
-        flight,
-        EnergyTarget::Corrected,
-    )
-    .unwrap();
-    let settings = LoopSettings {
-        control_period_s: cfg.sim.control_period_s,
-        start_apex_m: initial_apex_m,
-        terrain: Terrain::new(cfg.sim.seed, cfg.sim.terrain_amplitude_m).unwrap(),
-        realism: plant_sim::realism::Realism::IDEAL,
-        detection: plant_sim::closed_loop::Detection::PlantEvents,
-        observer: None,
-        replan: Replan::Off,
-        sink_weight: None,
-    };
-    run_apex_schedule(cfg, &controller, &apex_m[..n], &settings).unwrap()
-}
-
 #[test]
 fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
     common::namespace("stack2d");
     let bins = common::binaries();
-    let cfg = control::config::parse_config(MODEL_2D, "config/hopper-2d.toml").unwrap();
-    let mut spec = StackSpec::new(&common::bus("stack2d"));
-    spec.config = Some(tolerant_2d_config());
-    spec.schedule = Some(common::study_schedule_file("stack2d"));
-    spec.seed = Some(cfg.sim.seed);
-    spec.start_apex_m = Some(common::study_schedule().0);
-    spec.realism = Some("ideal".into());
+    let (cfg, spec) = common::planar::study_2d_stack("stack2d", "ideal");
 
     let mut stack = Stack::start(&spec, &bins).unwrap();
     let waited = stack.wait_for_hops(
@@ -93,7 +39,7 @@ fn the_planar_robot_hops_forward_on_the_stack_as_in_process() {
         panic!("{e}\n{}", common::stderr_of(&report));
     }
     let last = last.expect("a state sample");
-    let reference = in_process(&cfg, HOPS);
+    let reference = common::planar::in_process(&cfg, HOPS);
     assert_eq!(
         reference.stalled_at, None,
         "the in-process run made every hop"
