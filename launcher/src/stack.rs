@@ -69,6 +69,8 @@ pub struct StackSpec {
     /// hopperd's state observer on or off (`--observer`; `None`: its config's
     /// `observer.enabled`).
     pub observer: Option<bool>,
+    /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, on).
+    pub learn_sink: Option<bool>,
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,
     pub start_planner: bool,
@@ -125,6 +127,7 @@ impl StackSpec {
             from_rest: false,
             realism: None,
             observer: None,
+            learn_sink: None,
             start_sim: true,
             start_planner: true,
             arming: Arming::Auto,
@@ -464,6 +467,9 @@ impl Stack {
         }
         if let Some(p) = self.spec.planner_rt_priority {
             args.extend([arg("--rt-priority"), p.to_string()]);
+        }
+        if let Some(on) = self.spec.learn_sink {
+            args.extend([arg("--learn-sink"), arg(if on { "on" } else { "off" })]);
         }
         args.extend(self.spec.planner_args.iter().cloned());
         let mut planner =

@@ -2,6 +2,7 @@
 //! The binary feeds it what it receives and publishes what it returns; tests feed it scripts.
 
 use crate::config::PlannerConfig;
+use crate::footing::Footing;
 use crate::online_model::{Belief, ModelUpdate, OnlineModel};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
@@ -48,6 +49,8 @@ pub struct PlannerCore {
     stats: PlannerStats,
     /// The touchdown sample the current plan was made from, and when it was received.
     planned_from: Option<(StateSample, u64)>,
+    /// The learned foot sink the plans' ground is raised by, if it is learned.
+    footing: Option<Footing>,
 }
 
 impl PlannerCore {
@@ -86,7 +89,16 @@ impl PlannerCore {
             plan: Box::new(Plan::zeroed()),
             stats: PlannerStats::default(),
             planned_from: None,
+            footing: None,
         })
+    }
+
+    /// Plans each stance on the ground raised by the foot's sink `footing` learns from the
+    /// stances before (`None`: on the ground as the touchdown sample reads it).
+    pub fn with_footing(mut self, footing: Option<Footing>) -> Self {
+        self.stats.foot_sink_m = footing.as_ref().map(|f| f.sink().sink_m());
+        self.footing = footing;
+        self
     }
 
     /// The current range the plans keep to.
@@ -130,6 +142,7 @@ impl PlannerCore {
         })?;
         self.stats.state_samples += 1;
         self.follow_model(s, phase);
+        self.follow_footing(s, phase);
         if newest && let Some(ns) = since_release_ns(now_ns, s.t_s) {
             self.stats.state_latency.record(ns);
         }
@@ -158,6 +171,16 @@ impl PlannerCore {
         if !matches!(self.model_due, Some(ModelUpdate::Reset(_))) {
             self.model_due = Some(update);
         }
+    }
+
+    fn follow_footing(&mut self, s: &StateSample, phase: ipc_types::Phase) {
+        let Some(f) = self.footing.as_mut() else {
+            return;
+        };
+        f.on_state(s, phase);
+        let sink = f.sink();
+        self.stats.foot_sink_m = Some(sink.sink_m());
+        (self.stats.foot_sink_stances, self.stats.foot_sink_refused) = sink.counts();
     }
 
     fn rebuild(&mut self) {
@@ -190,7 +213,11 @@ impl PlannerCore {
             return Outcome::Nothing;
         };
         let start = Instant::now();
-        let result = self.planner.plan(&td, &mut self.plan);
+        let ground_m = self
+            .footing
+            .as_ref()
+            .map_or_else(|| StancePlanner::ground_m(&td), |f| f.ground_m(&td));
+        let result = self.planner.plan_on(&td, ground_m, &mut self.plan);
         self.stats.solve.record(elapsed_ns(start));
         self.planned_from = Some((td, now_ns));
         match result {
@@ -277,6 +304,28 @@ mod tests {
         assert_eq!(c.stats().solve.count(), 1);
         // Lock-step times (0.1 s since "boot") give no real-time latency.
         assert_eq!(c.stats().plan_latency.count(), 0);
+    }
+
+    #[test]
+    fn with_the_learned_sink_the_next_stance_is_planned_on_the_raised_ground() {
+        let footing = Footing::new(1.0).unwrap();
+        let mut c = core().with_footing(Some(footing));
+        c.on_state(&flight(99), 0, true).unwrap();
+        c.on_state(&touchdown(100, 1), 0, true).unwrap();
+        assert!((c.plan().ground_m - 0.003).abs() < 1e-12, "nothing learned yet");
+        c.published(0);
+        // By lift-off the foot is 2 mm above the touchdown's reading: the pad had given 2 mm.
+        let mut last = touchdown(101, 1);
+        last.y_m += 0.002;
+        c.on_state(&last, 0, true).unwrap();
+        c.on_state(&flight(102), 0, true).unwrap();
+        assert_eq!(c.stats().foot_sink_stances, 1);
+        assert!((c.stats().foot_sink_m.unwrap() - 0.002).abs() < 1e-12);
+        c.on_state(&flight(199), 0, true).unwrap();
+        c.on_state(&touchdown(200, 2), 0, true).unwrap();
+        assert!((c.plan().ground_m - 0.005).abs() < 1e-12, "{}", c.plan().ground_m);
+        let mm = c.stats().to_json()["foot_sink_mm"].as_f64().unwrap();
+        assert!((mm - 2.0).abs() < 1e-9, "{mm}");
     }
 
     #[test]

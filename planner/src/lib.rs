@@ -5,6 +5,7 @@
 //! - [`config`]: period and believed model from hopperd.toml;
 //! - [`tracker`]: which state sample is a touchdown to plan from;
 //! - [`solve`]: the FF solve and the plan table for one stance;
+//! - [`footing`]: the ground a stance is planned on, the foot's sink into the floor learned;
 //! - [`online_model`]: the belief of γ, b1, f1 and its online estimate (hopper/model);
 //! - [`persist`]: the saved estimate (`identified.toml` in the state directory);
 //! - [`core`]: samples in, plans out, counted;
@@ -12,6 +13,7 @@
 
 pub mod config;
 pub mod core;
+pub mod footing;
 pub mod online_model;
 pub mod persist;
 pub mod solve;

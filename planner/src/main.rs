@@ -28,7 +28,9 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use ipc_types::services::{self, Ipc};
 use ipc_types::{Event, ModelEstimate, PayloadError, Plan, StateSample};
 use planner::config::PlannerConfig;
+use control::footing::PadSink;
 use planner::core::{Outcome, PlannerCore};
+use planner::footing::Footing;
 use planner::online_model::ModelUpdate;
 use planner::persist;
 use proc_rt::args::HelperArgs;
@@ -66,6 +68,10 @@ struct Args {
     /// a clean stop); 0: only on a clean stop.
     #[arg(long, value_name = "N", default_value_t = 10)]
     save_every_hops: u64,
+    /// Learn the foot's sink into a compliant floor (a rubber foot pad) from each stance and plan
+    /// the next on the ground raised by it; off: plan on the ground the touchdown sample reads.
+    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
+    learn_sink: OnOff,
     #[command(flatten)]
     helper: HelperArgs,
 }
@@ -302,18 +308,29 @@ fn run(args: &Args) -> Result<(), Failure> {
     let state_dir = persist::state_dir(args.state_dir.as_deref());
     let (belief, said) = persist::load_belief(&cfg.model.model, state_dir.as_deref());
     eprintln!("hopper-planner: {said}");
-    let core = PlannerCore::with_belief(&cfg, &belief, identify)
+    let footing = (args.learn_sink == OnOff::On)
+        .then(|| Footing::new(PadSink::DEFAULT_WEIGHT))
+        .transpose()
         .map_err(|e| Failure::Input(e.to_string()))?;
+    let core = PlannerCore::with_belief(&cfg, &belief, identify)
+        .map_err(|e| Failure::Input(e.to_string()))?
+        .with_footing(footing);
     signals::install().map_err(Failure::Runtime)?;
     args.helper.enter_fifo()?;
     let ports = open_ports()?;
     eprintln!(
-        "hopper-planner: planning on {} (period {} s, current {}..{} A), identification {}",
+        "hopper-planner: planning on {} (period {} s, current {}..{} A), identification {}, \
+         foot sink {}",
         services::name(services::PLAN),
         cfg.period_s,
         core.limits().u_min_a,
         core.limits().u_max_a,
         if identify { "on" } else { "off" },
+        if args.learn_sink == OnOff::On {
+            "learned"
+        } else {
+            "not learned"
+        },
     );
     let alive = Arc::new(Heartbeat::default());
     let watchdog = watchdog::spawn(Arc::clone(&alive));

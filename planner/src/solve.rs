@@ -111,7 +111,18 @@ impl StancePlanner {
     /// Plans the stance that `td` (its touchdown sample) begins towards `td.apex_target_m` and
     /// writes the plan into `out`. On an error `out` holds an `Invalid` plan for that stance.
     pub fn plan(&self, td: &StateSample, out: &mut Plan) -> Result<PlanValidity, PlanError> {
-        let r = self.try_plan(td, out);
+        self.plan_on(td, Self::ground_m(td), out)
+    }
+
+    /// [`StancePlanner::plan`] on the ground `ground_m` (world frame) instead of the one `td`
+    /// reads (hopper-planner raises it by the learned foot sink: crate::footing).
+    pub fn plan_on(
+        &self,
+        td: &StateSample,
+        ground_m: f64,
+        out: &mut Plan,
+    ) -> Result<PlanValidity, PlanError> {
+        let r = self.try_plan(td, ground_m, out);
         if r.is_err() {
             *out = invalid_plan(td.stance_id);
             out.from_cycle = td.cycle;
@@ -119,7 +130,12 @@ impl StancePlanner {
         r
     }
 
-    fn try_plan(&self, td: &StateSample, out: &mut Plan) -> Result<PlanValidity, PlanError> {
+    fn try_plan(
+        &self,
+        td: &StateSample,
+        ground_m: f64,
+        out: &mut Plan,
+    ) -> Result<PlanValidity, PlanError> {
         let stance_id = td.stance_id;
         if td.phase != Phase::Stance.code() {
             return Err(PlanError::NotStance {
@@ -127,7 +143,6 @@ impl StancePlanner {
                 cycle: td.cycle,
             });
         }
-        let ground_m = Self::ground_m(td);
         let floor_m = ground_m + self.l0_m;
         // NaN targets fail this too.
         if td.apex_target_m.is_nan() || td.apex_target_m <= floor_m {

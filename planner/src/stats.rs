@@ -46,6 +46,10 @@ pub struct PlannerStats {
     pub model_rebuild_failures: u64,
     /// Times the estimator went back to the config's values.
     pub model_resets: u64,
+    /// The learned foot sink (m; None: not learned) and the stances folded into it / refused.
+    pub foot_sink_m: Option<f64>,
+    pub foot_sink_stances: u64,
+    pub foot_sink_refused: u64,
     /// now − t_s of the newest state sample when hopperd's notification woke the planner (real
     /// time only): release → publish → receive.
     pub state_latency: LatencyHistogram,
@@ -86,6 +90,12 @@ impl PlannerStats {
             json!(self.model_rebuild_failures),
         );
         m.insert("model_resets".into(), json!(self.model_resets));
+        m.insert(
+            "foot_sink_mm".into(),
+            json!(self.foot_sink_m.map(|v| v * 1e3)),
+        );
+        m.insert("foot_sink_stances".into(), json!(self.foot_sink_stances));
+        m.insert("foot_sink_refused".into(), json!(self.foot_sink_refused));
         summary("solve", &self.solve, &mut m);
         summary("identify", &self.identify, &mut m);
         summary("rebuild", &self.rebuild, &mut m);
@@ -146,5 +156,7 @@ mod tests {
         assert_eq!(v["solve_p50_us"], 9.0, "upper edge of the 8 µs bin");
         assert!(v["plan_latency_p99_us"].is_null());
         assert!(v["state_latency_p50_us"].is_null());
+        assert!(v["foot_sink_mm"].is_null(), "not learned");
+        assert_eq!(v["foot_sink_stances"], 0);
     }
 }

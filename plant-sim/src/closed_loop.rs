@@ -653,7 +653,7 @@ impl Run<'_> {
         self.since_apex.samples += 1;
         self.replan(state.t_s, measured);
         if let Stage::Stance { .. } = self.stage {
-            self.stance.last_foot_m = measured.hip_y_m - measured.l_m;
+            self.stance.last_foot_m = measured.hip_y_m - measured.l_m * measured.theta_rad.cos();
         }
         match (&self.stage, &self.plan) {
             (Stage::Stance { t_plan_s, .. }, Some(plan)) => {

@@ -64,9 +64,10 @@ fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (LoopSet
         seed: cfg.sim.seed,
         realism,
         observer: observer_for(&realism, true),
-        // The stack's planner plans once, at touchdown, on the ground as read.
+        // The stack's planner plans once, at touchdown, on the ground raised by the foot sink
+        // it learns.
         replan: ReplanChoice::Always(Replan::Off),
-        sink_weight: None,
+        sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
     };
     let schedule = Schedule {
         initial_apex_m,

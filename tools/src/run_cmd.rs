@@ -105,6 +105,11 @@ pub struct RunArgs {
     /// are its state).
     #[arg(long)]
     pub no_observer: bool,
+    /// hopper-planner without the learned foot sink: each stance planned on the ground its
+    /// touchdown sample reads (an ablation; on the `ideal` robot it is off anyway, its touchdown
+    /// is seen on the floor itself).
+    #[arg(long)]
+    pub no_learn_sink: bool,
     /// hopper-planner's online identification of the actuator (γ, b1, f1 from hopper/state): on,
     /// each stance is planned, and followed by hopperd's EFL, on the estimate at the last apex;
     /// the estimate is published on hopper/model (`hopper tap` shows it).
@@ -376,6 +381,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     }
     spec.realism = realism(args, on_robot)?;
     spec.observer = observer(args, &spec);
+    spec.learn_sink = learn_sink(args, &spec);
     spec.planner_args = planner_args(args, scratch)?;
     targets_m.truncate(args.hops as usize);
     Ok(RunPlan {
@@ -427,10 +433,20 @@ fn robot_line(spec: &StackSpec) -> String {
 /// hopperd's observer: off with `--no-observer` and on the idealised simulated robot (whose
 /// readings are its state, as the in-process study has it), else hopperd.toml's.
 fn observer(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
-    let ideal = spec.start_sim
+    (args.no_observer || simulates_ideal(spec)).then_some(false)
+}
+
+/// The planner's learned foot sink: off with `--no-learn-sink` and on the idealised simulated
+/// robot (as the in-process study has it), else the planner's default (on).
+fn learn_sink(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
+    (args.no_learn_sink || simulates_ideal(spec)).then_some(false)
+}
+
+/// The stack runs the simulator on the idealised robot.
+fn simulates_ideal(spec: &StackSpec) -> bool {
+    spec.start_sim
         && plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
-            .is_ok_and(|r| r.is_ideal());
-    (args.no_observer || ideal).then_some(false)
+            .is_ok_and(|r| r.is_ideal())
 }
 
 /// `--realism`, read and checked before anything starts (hopper-sim reads it again).

@@ -114,9 +114,10 @@ pub fn study_settings(
         realism,
         detection: studies::closed_loop::detection(&realism),
         observer,
-        // The stack's planner plans once, at touchdown, on the ground as read.
+        // The stack's planner plans once, at touchdown (the receding FF is in process only),
+        // on the ground raised by the foot sink it learns on a realistic robot.
         replan: Replan::Off,
-        sink_weight: None,
+        sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
     }
 }
 
@@ -133,8 +134,10 @@ pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     // The paper's idealised robot, which the in-process reference runs on (hopper-sim's default
     // is the robot profile; a test that wants it says so).
     spec.realism = Some("ideal".into());
-    // ... whose readings are its state: no observer, as in the in-process study.
+    // ... whose readings are its state: no observer, and touchdown seen on the floor itself:
+    // no foot sink to learn, as in the in-process study.
     spec.observer = Some(false);
+    spec.learn_sink = Some(false);
     spec.schedule = Some(study_schedule_file("study"));
     spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
     spec.start_apex_m = Some(study_schedule().0);
@@ -156,6 +159,7 @@ pub fn robot_profile_spec(
     spec.config = Some(tolerant_config(test, 5, 0.5));
     spec.realism = Some(ROBOT_PROFILE.into());
     spec.observer = None;
+    spec.learn_sink = None;
     let realism = plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
         .unwrap()
         .nominal();
