@@ -48,6 +48,16 @@
 //! The event time is the Newton estimate at the smallest |g| seen, so the quantity snapped at the
 //! event (a velocity set to 0, a position set to a stop) moves by rounding only.
 //!
+//! # The current loop
+//!
+//! [`StanceModel::with_current_loop`] models the drive's current as a first-order lag of the
+//! command, di/dt = ω_c(u − i): over a stance at constant command u from a touchdown current i0,
+//! i(t) = u + (i0 − u)·e^{−ω_c t}. That forcing is one more exponential, so every piece gains a
+//! basis term e^{−ω_c τ} (its coefficient the current's distance from u at the piece's start) and
+//! the solution stays piecewise closed form; a stick/slip decision at an event sees the current
+//! of that instant (docs/model.md §5). Without the loop (or ω_c infinite) the current is u at
+//! once and every number is today's, bit for bit.
+//!
 //! [`StanceModel::solve`] and [`StanceModel::solve_into`] allocate nothing: the solution has a fixed
 //! capacity of [`MAX_PIECES`] (the grid 0.55–0.80 m × 0–20 A needs at most 6).
 
@@ -142,6 +152,9 @@ pub struct Piece {
     pub(crate) bracket_s: (f64, f64),
     /// ½·me·dLa² lost in a stop impact just before this piece starts (0 if none).
     pub(crate) impact_loss_j: f64,
+    /// The actuator's current minus its command at the piece's start (0 without a current loop):
+    /// the coefficient of the piece's e^{μτ} in the current.
+    pub(crate) current_lag_a: f64,
 }
 
 impl Piece {
@@ -183,6 +196,8 @@ impl Piece {
 pub struct StanceModel {
     params: ModelParams,
     kinds: Kinds,
+    /// μ = −ω_c of the current loop; 0 without one.
+    lag: f64,
 }
 
 /// A whole stance, touchdown to lift-off, as closed-form pieces. Fixed capacity, no heap.
@@ -190,6 +205,9 @@ pub struct StanceModel {
 pub struct StanceSolution {
     params: ModelParams,
     u_a: f64,
+    /// The actuator's current at touchdown (u_a without a current loop) and μ = −ω_c (0: none).
+    i0_a: f64,
+    lag: f64,
     touchdown: StanceState,
     /// The first `n_pieces` slots are initialised. Left uninitialised beyond so that a solve does
     /// not pay for writing the whole capacity (8 KB) every time.
@@ -215,11 +233,46 @@ impl StanceModel {
     /// Validates the parameters and decomposes the state matrix of every kind of mode once.
     pub fn new(params: &ModelParams) -> Result<StanceModel, StanceError> {
         validate_params(params)?;
-        let kinds = Kinds::new(params)?;
+        let kinds = Kinds::new(params, 0.0)?;
         Ok(StanceModel {
             params: *params,
             kinds,
+            lag: 0.0,
         })
+    }
+
+    /// [`StanceModel::new`] with the drive's first-order current loop of bandwidth
+    /// `omega_c_rad_per_s` (> 0; infinite: the current is the command at once, as `new`).
+    pub fn with_current_loop(
+        params: &ModelParams,
+        omega_c_rad_per_s: f64,
+    ) -> Result<StanceModel, StanceError> {
+        if omega_c_rad_per_s.is_nan() || omega_c_rad_per_s <= 0.0 {
+            return Err(StanceError::InvalidParams {
+                what: "omega_c_rad_per_s",
+                value: omega_c_rad_per_s,
+                rule: "must be > 0 (infinite: no current loop)",
+            });
+        }
+        if omega_c_rad_per_s.is_infinite() {
+            return StanceModel::new(params);
+        }
+        validate_params(params)?;
+        let lag = -omega_c_rad_per_s;
+        Ok(StanceModel {
+            params: *params,
+            kinds: Kinds::new(params, lag)?,
+            lag,
+        })
+    }
+
+    /// The current loop's bandwidth, rad/s (infinite without one).
+    pub fn omega_c_rad_per_s(&self) -> f64 {
+        if self.lag == 0.0 {
+            f64::INFINITY
+        } else {
+            -self.lag
+        }
     }
 
     /// The parameters this model was built for.
@@ -230,10 +283,21 @@ impl StanceModel {
     /// The whole stance from a touchdown state and a constant current `u_a` to lift-off.
     /// Allocates nothing.
     pub fn solve(&self, touchdown: &StanceState, u_a: f64) -> Result<StanceSolution, StanceError> {
+        self.solve_from_current(touchdown, u_a, u_a)
+    }
+
+    /// [`StanceModel::solve`] with the actuator's current `i0_a` at touchdown, which the current
+    /// loop carries towards the command `u_a` (ignored without a current loop). Allocates nothing.
+    pub fn solve_from_current(
+        &self,
+        touchdown: &StanceState,
+        i0_a: f64,
+        u_a: f64,
+    ) -> Result<StanceSolution, StanceError> {
         // One result value built in place (no 8 KB move on return).
         let mut out = Ok(StanceSolution::empty(&self.params, touchdown, u_a));
         if let Ok(sol) = &mut out
-            && let Err(e) = self.solve_into(touchdown, u_a, sol)
+            && let Err(e) = self.solve_into_from_current(touchdown, i0_a, u_a, sol)
         {
             out = Err(e);
         }
@@ -248,9 +312,31 @@ impl StanceModel {
         u_a: f64,
         out: &mut StanceSolution,
     ) -> Result<(), StanceError> {
+        self.solve_into_from_current(touchdown, u_a, u_a, out)
+    }
+
+    /// [`StanceModel::solve_from_current`] into an existing solution. Allocates nothing.
+    pub fn solve_into_from_current(
+        &self,
+        touchdown: &StanceState,
+        i0_a: f64,
+        u_a: f64,
+        out: &mut StanceSolution,
+    ) -> Result<(), StanceError> {
+        // Without a loop the current is the command from the first instant.
+        let i0_a = if self.lag == 0.0 { u_a } else { i0_a };
         out.reset(&self.params, touchdown, u_a);
+        out.i0_a = i0_a;
+        out.lag = self.lag;
         validate_input(&self.params, touchdown, u_a)?;
-        let result = self.fill(touchdown, u_a, out);
+        if !i0_a.is_finite() {
+            return Err(StanceError::InvalidInput {
+                what: "i0_a",
+                value: i0_a,
+                rule: "must be finite",
+            });
+        }
+        let result = self.fill(touchdown, i0_a, u_a, out);
         if result.is_err() {
             out.n_pieces = 0;
         }
@@ -263,6 +349,8 @@ impl StanceSolution {
         StanceSolution {
             params: *params,
             u_a,
+            i0_a: u_a,
+            lag: 0.0,
             touchdown: *touchdown,
             pieces: [const { MaybeUninit::uninit() }; MAX_PIECES],
             n_pieces: 0,
@@ -274,6 +362,8 @@ impl StanceSolution {
     fn reset(&mut self, params: &ModelParams, touchdown: &StanceState, u_a: f64) {
         self.params = *params;
         self.u_a = u_a;
+        self.i0_a = u_a;
+        self.lag = 0.0;
         self.touchdown = *touchdown;
         self.n_pieces = 0;
         self.liftoff = *touchdown;
@@ -298,6 +388,27 @@ impl StanceSolution {
     /// The current the stance was solved for.
     pub fn current_a(&self) -> f64 {
         self.u_a
+    }
+
+    /// The actuator's current at touchdown (the command without a current loop).
+    pub fn touchdown_current_a(&self) -> f64 {
+        self.i0_a
+    }
+
+    /// The actuator's current at `t_s` from touchdown: u + (i0 − u)·e^{−ω_c t} (t clamped to the
+    /// stance).
+    pub fn current_at(&self, t_s: f64) -> f64 {
+        self.u_a + self.current_lag_at(self.clamp_time(t_s))
+    }
+
+    /// i(t) − u at `t_s` (not clamped): exactly 0 without a current loop.
+    pub(crate) fn current_lag_at(&self, t_s: f64) -> f64 {
+        let lag_a = self.i0_a - self.u_a;
+        if lag_a == 0.0 {
+            0.0
+        } else {
+            lag_a * (self.lag * t_s).exp()
+        }
     }
 
     /// The touchdown state the stance started from (before any initial stop impact).

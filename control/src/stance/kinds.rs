@@ -4,6 +4,11 @@
 //! modal coordinates z = V⁻¹ x, each non-zero eigenvalue gives z_j(τ) = (z_j0 + c_j/λ_j) e^{λ_j τ} − c_j/λ_j
 //! (c = V⁻¹ b) and the zero eigenvalue of the 4-D kind gives z_0(τ) = z_00 + c_0 τ: the `A + B t` terms.
 //! Complex-conjugate pairs are folded into real form e^{στ}(P cos ωτ + Q sin ωτ).
+//!
+//! With the current loop a piece is also forced by b_e·e^{μτ} (μ = −ω_c, b_e the current's
+//! deviation from its command, through γ/m_e): each modal coordinate gains
+//! q_j(e^{μτ} − e^{λ_j τ}), q_j = c_ej/(μ − λ_j), and the zero eigenvalue (c_e0/μ)(e^{μτ} − 1)
+//! (docs/model.md §5). μ must not be an eigenvalue (resonance: the form would need τ·e^{μτ}).
 
 use nalgebra::{Matrix3, Matrix4};
 use num_complex::Complex64;
@@ -48,10 +53,10 @@ pub(crate) struct Kind {
     vinv: [[Complex64; 4]; 4],
     pub basis: Basis,
     pub step: StepFactors,
-    /// The real linear map [x0, b] → [La or x coefficients, L coefficients] that
+    /// The real linear map [x0, b, b_e] → [La or x coefficients, L coefficients] that
     /// [`Kind::positions_complex`] computes, tabulated once (column-major) so a piece costs at most
-    /// 14×6 multiply-adds.
-    response: [[f64; 2 * NB]; 8],
+    /// 16×7 multiply-adds.
+    response: [[f64; 2 * NB]; 12],
 }
 
 /// The three kinds of moving modes of a parameter set.
@@ -66,20 +71,23 @@ pub(crate) struct Kinds {
 }
 
 impl Kinds {
-    pub fn new(p: &ModelParams) -> Result<Kinds, StanceError> {
+    /// `lag` is μ = −ω_c of the current loop, 0 without one.
+    pub fn new(p: &ModelParams, lag: f64) -> Result<Kinds, StanceError> {
         Ok(Kinds {
-            free: Kind::free(p)?,
+            free: Kind::free(p, lag)?,
             carriage_held: Kind::oscillator(
                 p.ms_kg,
                 p.b2_n_s_per_m,
                 p.k_n_per_m,
                 "leg oscillator",
+                lag,
             )?,
             leg_held: Kind::oscillator(
                 p.me_kg,
                 p.b1_n_s_per_m,
                 p.k_n_per_m,
                 "carriage oscillator",
+                lag,
             )?,
         })
     }
@@ -90,7 +98,7 @@ const ONE: Complex64 = Complex64::new(1.0, 0.0);
 
 impl Kind {
     /// The 4-D kind: both masses move.
-    fn free(p: &ModelParams) -> Result<Kind, StanceError> {
+    fn free(p: &ModelParams, lag: f64) -> Result<Kind, StanceError> {
         let (me, ms, k, b1, b2) = (
             p.me_kg,
             p.ms_kg,
@@ -139,11 +147,17 @@ impl Kind {
             slot[j + 1] = slots[j];
         }
         // The slowest real eigenvalue (sorted first) goes into the ψ slot, see `signal`.
-        Kind::assemble(4, lambda, slot, v, true)
+        Kind::assemble(4, lambda, slot, v, true, lag)
     }
 
     /// A 2-D kind m·x'' = −k·x − b·x' + F in (x, x').
-    fn oscillator(m: f64, b: f64, k: f64, name: &'static str) -> Result<Kind, StanceError> {
+    fn oscillator(
+        m: f64,
+        b: f64,
+        k: f64,
+        name: &'static str,
+        lag: f64,
+    ) -> Result<Kind, StanceError> {
         let disc = b * b - 4.0 * m * k;
         if disc.abs() <= 1e-12 * (b * b + 4.0 * m * k) {
             return Err(StanceError::Degenerate {
@@ -181,7 +195,7 @@ impl Kind {
         // Padding so that the 4×4 inverse is well defined.
         v[2][2] = ONE;
         v[3][3] = ONE;
-        Kind::assemble(2, lambda, slot, v, false)
+        Kind::assemble(2, lambda, slot, v, false, lag)
     }
 
     fn assemble(
@@ -190,6 +204,7 @@ impl Kind {
         slot: [Slot; 4],
         v: [[Complex64; 4]; 4],
         psi: bool,
+        lag: f64,
     ) -> Result<Kind, StanceError> {
         let vm = Matrix4::from_fn(|i, j| v[i][j]);
         let inv = vm.try_inverse().ok_or(StanceError::Degenerate {
@@ -209,10 +224,18 @@ impl Kind {
         }
         let mut basis = Basis {
             psi,
+            lag,
             ..Basis::STATIC
         };
+        // The bracketing step follows the mode's own eigenvalues: the current's term is monotone
+        // and its fast start is covered by the dip check's error bound, which includes it.
         let mut fastest: f64 = 0.0;
         for j in 0..dim {
+            if lag != 0.0 && (lambda[j] - lag).norm() <= DISTINCT_TOLERANCE * lag.abs() {
+                return Err(StanceError::Degenerate {
+                    what: "the current loop's rate equals an eigenvalue of a stance mode (resonance)",
+                });
+            }
             fastest = fastest.max(lambda[j].norm());
             match slot[j] {
                 Slot::Real(s) => {
@@ -236,17 +259,13 @@ impl Kind {
             vinv,
             basis,
             step,
-            response: [[0.0; 2 * NB]; 8],
+            response: [[0.0; 2 * NB]; 12],
         };
-        for col in 0..8 {
-            let mut x0 = [0.0; 4];
-            let mut b = [0.0; 4];
-            if col < 4 {
-                x0[col] = 1.0;
-            } else {
-                b[col - 4] = 1.0;
-            }
-            let sig = kind.positions_complex(&x0, &b);
+        for col in 0..12 {
+            let mut input = [[0.0; 4]; 3];
+            input[col / 4][col % 4] = 1.0;
+            let [x0, b, b_lag] = input;
+            let sig = kind.positions_complex(&x0, &b, &b_lag);
             for row in 0..2 * NB {
                 kind.response[col][row] = sig[row / NB].0[row % NB];
             }
@@ -255,10 +274,14 @@ impl Kind {
     }
 
     /// The position signals of the kind's first `dim/2` coordinates (τ from the piece start) for a
-    /// start state `x0` and a constant forcing `b` (both in this kind's coordinates; entries past `dim`
-    /// are ignored). For the 2-D kinds only `[0]` is meaningful.
-    pub fn positions(&self, x0: &[f64; 4], b: &[f64; 4]) -> [Signal; 2] {
-        let input = [x0[0], x0[1], x0[2], x0[3], b[0], b[1], b[2], b[3]];
+    /// start state `x0`, a constant forcing `b` and the current loop's forcing `b_lag`·e^{μτ} (all in
+    /// this kind's coordinates; entries past `dim` are ignored). For the 2-D kinds only `[0]` is
+    /// meaningful.
+    pub fn positions(&self, x0: &[f64; 4], b: &[f64; 4], b_lag: &[f64; 4]) -> [Signal; 2] {
+        let input = [
+            x0[0], x0[1], x0[2], x0[3], b[0], b[1], b[2], b[3], b_lag[0], b_lag[1], b_lag[2],
+            b_lag[3],
+        ];
         // Column-wise axpy over the non-zero inputs (a piece has at most six).
         let mut acc = [0.0; 2 * NB];
         for (col, x) in self.response.iter().zip(input) {
@@ -275,14 +298,16 @@ impl Kind {
     }
 
     /// [`Kind::positions`] from the modal decomposition (complex arithmetic).
-    fn positions_complex(&self, x0: &[f64; 4], b: &[f64; 4]) -> [Signal; 2] {
+    fn positions_complex(&self, x0: &[f64; 4], b: &[f64; 4], b_lag: &[f64; 4]) -> [Signal; 2] {
         let n = self.dim;
         let mut z0 = [ZERO; 4];
         let mut c = [ZERO; 4];
+        let mut c_lag = [ZERO; 4];
         for j in 0..n {
             for i in 0..n {
                 z0[j] += self.vinv[j][i] * x0[i];
                 c[j] += self.vinv[j][i] * b[i];
+                c_lag[j] += self.vinv[j][i] * b_lag[i];
             }
         }
         let mut out = [Signal::default(); 2];
@@ -316,12 +341,54 @@ impl Kind {
                     }
                     Slot::PairNegative | Slot::Unused => {}
                 }
+                self.add_lag_response(&mut s, j, vij, c_lag[j]);
             }
             *sig = Signal(s);
         }
         out
     }
 }
+
+impl Kind {
+    /// Adds to `s` modal coordinate j's response to c_lag·e^{μτ} from rest, times its eigenvector
+    /// entry `vij`: q(e^{μτ} − e^{λτ}), q = c_lag/(μ − λ), with e^{λτ} in the basis' own form.
+    fn add_lag_response(&self, s: &mut [f64; NB], j: usize, vij: Complex64, c_lag: Complex64) {
+        let mu = self.basis.lag;
+        if mu == 0.0 || c_lag == ZERO {
+            return;
+        }
+        let l = self.lambda[j];
+        let w = vij * c_lag / (mu - l);
+        match self.slot[j] {
+            Slot::Zero => {
+                // (c/μ)(e^{μτ} − 1): the same with λ = 0.
+                s[0] -= w.re;
+                s[LAG] += w.re;
+            }
+            Slot::Real(0) if self.basis.psi => {
+                // e^{λτ} = 1 + λτ + λ²ψ(τ).
+                s[0] -= w.re;
+                s[1] -= (w * l).re;
+                s[2] -= (w * l * l).re;
+                s[LAG] += w.re;
+            }
+            Slot::Real(r) => {
+                s[2 + r] -= w.re;
+                s[LAG] += w.re;
+            }
+            Slot::PairPositive => {
+                // Both members: 2·Re(w·e^{λτ}) = e^{στ}(2 w.re cos ωτ − 2 w.im sin ωτ).
+                s[5] -= 2.0 * w.re;
+                s[6] += 2.0 * w.im;
+                s[LAG] += 2.0 * w.re;
+            }
+            Slot::PairNegative | Slot::Unused => {}
+        }
+    }
+}
+
+/// The basis slot of the current loop's e^{μτ}.
+const LAG: usize = NB - 1;
 
 /// Newton on the monic cubic `λ³ + a2 λ² + a1 λ + a0` (`a = [a0, a1, a2]`) from a companion-matrix
 /// estimate.

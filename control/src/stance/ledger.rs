@@ -3,6 +3,7 @@
 //! pieces' private signals: `energy` then needs only the state types of `crate::stance_state`.
 
 use super::StanceSolution;
+use super::signal::{NB, Signal};
 use crate::energy::{EnergyLedger, kinetic, spring};
 use crate::stance_state::{CarriageMode, LegMode};
 
@@ -47,6 +48,12 @@ pub(crate) fn ledger_until(sol: &StanceSolution, t_s: f64) -> EnergyLedger {
         e.loss_f1_j += p.f1_n * carriage_dir * (s1.la_m - s0.la_m);
         e.loss_f2_j += p.f2_n * leg_dir * (s1.l_m - s0.l_m);
         e.carriage_on_leg_work_j += p.k_n_per_m * b.integral_of_product(&piece.la, &dl, tau);
+        // The current's part beyond u: γ∫(i − u)·dLa, i − u = lag·e^{μτ} over the piece.
+        if piece.current_lag_a != 0.0 {
+            let mut lag = Signal::default();
+            lag.0[NB - 1] = piece.current_lag_a;
+            e.actuator_work_j += p.gamma_n_per_a * b.integral_of_product(&lag, &dla, tau);
+        }
     }
     e.aed_j = e.carriage_on_leg_work_j - e.loss_b2_j - e.loss_f2_j;
     e

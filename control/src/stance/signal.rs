@@ -11,14 +11,21 @@
 //! solution along that mode is ~ acceleration/λ0²). So that kind uses, in slot 2,
 //! ψ(τ) = (e^{λ0 τ} − 1 − λ0 τ)/λ0² ≈ τ²/2 instead of e^{λ0 τ}: the same function space with
 //! coefficients of physical size (`psi = true`). ψ' = τ + λ0 ψ and ψ(τ + h) = e^{λ0 h}ψ(τ) + ψ(h) + τ ψ'(h).
+//!
+//! With the drive's first-order current loop in the model (docs/model.md §5) the current's
+//! approach to its command, (i − u)·e^{−ω_c τ}, forces every mode: slot 7 holds e^{μτ}, μ = −ω_c
+//! (`lag`; 0 and a zero coefficient without the loop, so a loop-less signal is the 7-slot one
+//! with an exact +0 added).
 
 use num_complex::Complex64;
 
 /// Number of basis functions.
-pub(crate) const NB: usize = 7;
+pub(crate) const NB: usize = 8;
 const SLOT_REAL: usize = 2;
 const SLOT_COS: usize = 5;
 const SLOT_SIN: usize = 6;
+/// The current loop's e^{μτ}.
+const SLOT_LAG: usize = 7;
 
 /// The eigenvalues a mode's signals are built from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,6 +37,8 @@ pub(crate) struct Basis {
     pub omega: f64,
     /// Slot 2 holds ψ(λ0, τ) instead of e^{λ0 τ} (see the module docs).
     pub psi: bool,
+    /// μ = −ω_c of the current loop's slot 7; 0 without a current loop (slot unused).
+    pub lag: f64,
 }
 
 /// Coefficients on a [`Basis`].
@@ -45,6 +54,7 @@ impl Basis {
         sigma: 0.0,
         omega: 0.0,
         psi: false,
+        lag: 0.0,
     };
 
     /// `values(0.0)` without evaluating anything: ψ(0) = 0, every exponential 1 (unused slots
@@ -80,6 +90,9 @@ impl Basis {
             v[SLOT_COS] = e * c;
             v[SLOT_SIN] = e * s;
         }
+        if self.lag != 0.0 {
+            v[SLOT_LAG] = (self.lag * tau).exp();
+        }
         v
     }
 
@@ -93,7 +106,7 @@ impl Basis {
         if self.has_pair {
             r = r.max(self.sigma * self.sigma + self.omega * self.omega);
         }
-        r
+        r.max(self.lag * self.lag)
     }
 
     /// Whether [`Basis::values_near`] takes a shift of `delta` by series.
@@ -137,6 +150,9 @@ impl Basis {
             v[SLOT_COS] = v0[SLOT_COS] * ec - v0[SLOT_SIN] * es;
             v[SLOT_SIN] = v0[SLOT_SIN] * ec + v0[SLOT_COS] * es;
         }
+        if self.lag != 0.0 {
+            v[SLOT_LAG] = v0[SLOT_LAG] + v0[SLOT_LAG] * small_expm1(self.lag * delta);
+        }
         v
     }
 
@@ -160,6 +176,7 @@ impl Basis {
             real,
             cos: e * c,
             sin: e * s,
+            lag: (self.lag * h).exp(),
             psi: self.psi,
             psi_h,
             dpsi_h,
@@ -184,6 +201,7 @@ impl Basis {
             d[SLOT_COS] = self.sigma * p + self.omega * q;
             d[SLOT_SIN] = self.sigma * q - self.omega * p;
         }
+        d[SLOT_LAG] = self.lag * c[SLOT_LAG];
         Signal(d)
     }
 
@@ -211,10 +229,11 @@ impl Basis {
             let eb = (vb[SLOT_COS] * vb[SLOT_COS] + vb[SLOT_SIN] * vb[SLOT_SIN]).sqrt();
             bound += amp * mu4 * ea.max(eb);
         }
-        bound
+        let lag4 = self.lag.powi(4);
+        bound + c[SLOT_LAG].abs() * lag4 * va[SLOT_LAG].abs().max(vb[SLOT_LAG].abs())
     }
 
-    /// The signal as complex terms `a · τ^n · ψ^p · e^{μ τ}` (p ∈ {0, 1}); at most 7 terms.
+    /// The signal as complex terms `a · τ^n · ψ^p · e^{μ τ}` (p ∈ {0, 1}); at most 8 terms.
     fn terms(&self, s: &Signal) -> ([Term; NB], usize) {
         let c = &s.0;
         let zero = Complex64::new(0.0, 0.0);
@@ -248,6 +267,7 @@ impl Basis {
             push(Complex64::new(0.5 * p, -0.5 * q), 0, 0, mu);
             push(Complex64::new(0.5 * p, 0.5 * q), 0, 0, mu.conj());
         }
+        push(re(c[SLOT_LAG]), 0, 0, re(self.lag));
         (out, k)
     }
 
@@ -279,6 +299,7 @@ pub(crate) struct StepFactors {
     real: [f64; 3],
     cos: f64,
     sin: f64,
+    lag: f64,
     psi: bool,
     psi_h: f64,
     dpsi_h: f64,
@@ -299,6 +320,7 @@ impl StepFactors {
         // (c + i s)·(C + i S): rotation and decay of the pair.
         w[SLOT_COS] = v[SLOT_COS] * self.cos - v[SLOT_SIN] * self.sin;
         w[SLOT_SIN] = v[SLOT_SIN] * self.cos + v[SLOT_COS] * self.sin;
+        w[SLOT_LAG] = v[SLOT_LAG] * self.lag;
         w
     }
 }
@@ -322,6 +344,7 @@ impl Signal {
             + c[4] * v[4]
             + c[5] * v[5]
             + c[6] * v[6]
+            + c[7] * v[7]
     }
 
     /// `self·a + other·b + c`: event functions are linear combinations of La, L and their derivatives.
@@ -495,6 +518,7 @@ mod tests {
             sigma: -0.2,
             omega: 25.0,
             psi: false,
+            lag: 0.0,
         }
     }
 
@@ -513,6 +537,36 @@ mod tests {
             s += f(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
         }
         s * h / 3.0
+    }
+
+    /// The ψ basis with a current loop at 1000 rad/s in slot 7.
+    fn lag_basis() -> Basis {
+        Basis {
+            lag: -1000.0,
+            ..psi_basis()
+        }
+    }
+
+    #[test]
+    fn lag_basis_derivative_step_and_integral_are_exact() {
+        let b = lag_basis();
+        let s = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02, 1e-4]);
+        assert_derivative_matches_finite_difference(&b, &s);
+        assert_steps_match_fresh_values(&b);
+        let y = Signal([-0.4, 0.5, 0.7, 0.0, 0.0, -0.1, 0.3, -2e-3]);
+        for t in [0.004, 0.2] {
+            let exact = b.integral_of_product(&s, &y, t);
+            let num = simpson(|tau| s.at(&b.values(tau)) * y.at(&b.values(tau)), t);
+            assert!(
+                (exact - num).abs() < 1e-11 * (1.0 + num.abs()),
+                "T {t}: {exact} vs {num}"
+            );
+        }
+        // The lag slot's term is the one exponential of the signal's fourth derivative here.
+        let (va, vb) = (b.values(0.0), b.values(0.001));
+        let lag_only = Signal([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-4]);
+        let bound = b.fourth_derivative_bound(&lag_only, &va, &vb);
+        assert!((bound - 1e-4 * 1e12).abs() < 1e-3, "{bound}");
     }
 
     #[test]
@@ -561,7 +615,7 @@ mod tests {
     #[test]
     fn psi_basis_derivative_and_step_are_exact() {
         let b = psi_basis();
-        let s = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02]);
+        let s = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02, 0.0]);
         assert_derivative_matches_finite_difference(&b, &s);
         assert_steps_match_fresh_values(&b);
     }
@@ -574,8 +628,8 @@ mod tests {
                 real: [l, 0.0, 0.0],
                 ..psi_basis()
             };
-            let x = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02]);
-            let y = Signal([-0.4, 0.5, 0.7, 0.0, 0.0, -0.1, 0.3]);
+            let x = Signal([0.1, 0.2, -3.0, 0.0, 0.0, 0.05, -0.02, 0.0]);
+            let y = Signal([-0.4, 0.5, 0.7, 0.0, 0.0, -0.1, 0.3, 0.0]);
             let exact = b.integral_of_product(&x, &y, t);
             let num = simpson(|tau| x.at(&b.values(tau)) * y.at(&b.values(tau)), t);
             assert!(
@@ -587,7 +641,7 @@ mod tests {
 
     #[test]
     fn derivative_matches_finite_difference() {
-        let s = Signal([0.1, 0.2, -0.3, 0.0, 0.0, 0.05, -0.02]);
+        let s = Signal([0.1, 0.2, -0.3, 0.0, 0.0, 0.05, -0.02, 0.0]);
         assert_derivative_matches_finite_difference(&pair_basis(), &s);
     }
 
@@ -600,7 +654,7 @@ mod tests {
     fn values_near_matches_fresh_values() {
         // Shifts from rounding size to past the series' range (where it evaluates afresh), both
         // signs, on the ψ basis and on the plain one.
-        for b in [pair_basis(), psi_basis()] {
+        for b in [pair_basis(), psi_basis(), lag_basis()] {
             let tau0 = 0.137;
             let v0 = b.values(tau0);
             for delta in [1e-15, -3e-12, 5e-9, -2e-6, 3.9e-5, -4.1e-5, 1e-3] {
@@ -629,8 +683,8 @@ mod tests {
     #[test]
     fn product_integral_matches_simpson() {
         let b = pair_basis();
-        let x = Signal([0.1, 0.2, -0.3, 0.0, 0.0, 0.05, -0.02]);
-        let y = Signal([-0.4, 0.0, 0.7, 0.0, 0.0, -0.1, 0.3]);
+        let x = Signal([0.1, 0.2, -0.3, 0.0, 0.0, 0.05, -0.02, 0.0]);
+        let y = Signal([-0.4, 0.0, 0.7, 0.0, 0.0, -0.1, 0.3, 0.0]);
         let t = 0.9;
         let num = simpson(|tau| x.at(&b.values(tau)) * y.at(&b.values(tau)), t);
         let exact = b.integral_of_product(&x, &y, t);

@@ -3,7 +3,7 @@
 
 use super::events::{EventFn, EventSet, Found};
 use super::kinds::Kind;
-use super::signal::{Basis, Signal, StepFactors};
+use super::signal::{Basis, NB, Signal, StepFactors};
 use super::{
     CarriageMode, LegMode, MAX_PIECES, MAX_STANCE_TIME_S, Mode, Piece, PieceEnd, StanceError,
     StanceModel, StanceSolution, StanceState,
@@ -37,14 +37,29 @@ struct Next {
 
 const EMPTY_EVENT: EventFn = EventFn {
     end: PieceEnd::Liftoff,
-    g: Signal([0.0; 7]),
-    dg: Signal([0.0; 7]),
-    d2g: Signal([0.0; 7]),
+    g: Signal([0.0; NB]),
+    dg: Signal([0.0; NB]),
+    d2g: Signal([0.0; NB]),
 };
 
-/// Net carriage force without friction: k(L − La − L0 − c) + γu.
-fn carriage_force(p: &ModelParams, x: &StanceState, u_a: f64) -> f64 {
-    p.k_n_per_m * (x.l_m - x.la_m - p.l0_m - p.c_m) + p.gamma_n_per_a * u_a
+/// The actuator's current over a piece: `u_a + lag_a·e^{μτ}` (docs/model.md §5), `lag_a` the
+/// current's distance from its command at the piece's start (0 without a current loop).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Current {
+    pub u_a: f64,
+    pub lag_a: f64,
+}
+
+impl Current {
+    /// The current now (at the piece's start): what a stick/slip decision sees.
+    fn now_a(&self) -> f64 {
+        self.u_a + self.lag_a
+    }
+}
+
+/// Net carriage force without friction: k(L − La − L0 − c) + γi.
+fn carriage_force(p: &ModelParams, x: &StanceState, i_a: f64) -> f64 {
+    p.k_n_per_m * (x.l_m - x.la_m - p.l0_m - p.c_m) + p.gamma_n_per_a * i_a
 }
 
 /// Net leg force without friction: k(La − L + L0 + c) − ms·g.
@@ -108,8 +123,8 @@ fn stop_impact(p: &ModelParams, x: &mut StanceState) -> f64 {
     }
 }
 
-/// The mode of a touchdown state.
-fn initial(p: &ModelParams, touchdown: &StanceState, u_a: f64) -> Next {
+/// The mode of a touchdown state with the actuator's current `i_a`.
+fn initial(p: &ModelParams, touchdown: &StanceState, i_a: f64) -> Next {
     let mut x = *touchdown;
     let impact_loss_j = stop_impact(p, &mut x);
     let carriage = if x.dla_m_per_s > 0.0 {
@@ -117,7 +132,7 @@ fn initial(p: &ModelParams, touchdown: &StanceState, u_a: f64) -> Next {
     } else if x.dla_m_per_s < 0.0 {
         CarriageMode::SlidingNegative
     } else {
-        carriage_from_rest(p, x.la_m, carriage_force(p, &x, u_a))
+        carriage_from_rest(p, x.la_m, carriage_force(p, &x, i_a))
     };
     let leg = if x.dl_m_per_s > 0.0 {
         LegMode::Extending
@@ -133,14 +148,14 @@ fn initial(p: &ModelParams, touchdown: &StanceState, u_a: f64) -> Next {
     }
 }
 
-/// The state and mode right after `end` happened in state `x`.
-fn transition(p: &ModelParams, end: PieceEnd, mode: Mode, mut x: StanceState, u_a: f64) -> Next {
+/// The state and mode right after `end` happened in state `x` with the actuator's current `i_a`.
+fn transition(p: &ModelParams, end: PieceEnd, mode: Mode, mut x: StanceState, i_a: f64) -> Next {
     let mut next = mode;
     let mut impact_loss_j = 0.0;
     match end {
         PieceEnd::CarriageReversal => {
             x.dla_m_per_s = 0.0;
-            next.carriage = carriage_from_rest(p, x.la_m, carriage_force(p, &x, u_a));
+            next.carriage = carriage_from_rest(p, x.la_m, carriage_force(p, &x, i_a));
         }
         PieceEnd::HomeStop | PieceEnd::TravelStop => {
             x.la_m = if end == PieceEnd::HomeStop {
@@ -150,7 +165,7 @@ fn transition(p: &ModelParams, end: PieceEnd, mode: Mode, mut x: StanceState, u_
             };
             impact_loss_j = 0.5 * p.me_kg * x.dla_m_per_s * x.dla_m_per_s;
             x.dla_m_per_s = 0.0;
-            next.carriage = carriage_from_rest(p, x.la_m, carriage_force(p, &x, u_a));
+            next.carriage = carriage_from_rest(p, x.la_m, carriage_force(p, &x, i_a));
         }
         PieceEnd::CarriageBreakawayPositive => next.carriage = CarriageMode::SlidingPositive,
         PieceEnd::CarriageBreakawayNegative => next.carriage = CarriageMode::SlidingNegative,
@@ -173,33 +188,37 @@ impl StanceModel {
     /// The closed form of one piece and its event functions, or None when nothing moves.
     /// Writes the closed form of one piece and its event functions into `d` (reused across the
     /// pieces of a stance, so nothing large is moved); false when nothing moves.
-    fn draft(&self, d: &mut Draft, mode: Mode, x: &StanceState, u_a: f64) -> bool {
+    fn draft(&self, d: &mut Draft, mode: Mode, x: &StanceState, cur: &Current) -> bool {
         let p = &self.params;
         let (k, l0c) = (p.k_n_per_m, p.l0_m + p.c_m);
         let s1 = carriage_sign(mode.carriage);
         let s2 = leg_sign(mode.leg);
         // Constant parts of the accelerations of the carriage and the leg.
-        let acc_la = |l_term: f64| (l_term + p.gamma_n_per_a * u_a - p.f1_n * s1) / p.me_kg;
+        let acc_la = |l_term: f64| (l_term + p.gamma_n_per_a * cur.u_a - p.f1_n * s1) / p.me_kg;
         let acc_l = |la_term: f64| (la_term - p.ms_kg * p.g_m_per_s2 - p.f2_n * s2) / p.ms_kg;
+        // The carriage's acceleration from the current's approach to its command.
+        let acc_lag = p.gamma_n_per_a * cur.lag_a / p.me_kg;
         let (kind, la, l): (&Kind, Signal, Signal) =
             match (mode.carriage.is_moving(), mode.leg.is_moving()) {
                 (true, true) => {
                     let kind = &self.kinds.free;
                     let x0 = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s];
                     let b = [0.0, 0.0, acc_la(-k * l0c), acc_l(k * l0c)];
-                    let [la, l] = kind.positions(&x0, &b);
+                    let [la, l] = kind.positions(&x0, &b, &[0.0, 0.0, acc_lag, 0.0]);
                     (kind, la, l)
                 }
                 (false, true) => {
                     let kind = &self.kinds.carriage_held;
                     let b = [0.0, acc_l(k * (x.la_m + l0c)), 0.0, 0.0];
-                    let [l, _] = kind.positions(&[x.l_m, x.dl_m_per_s, 0.0, 0.0], &b);
+                    let x0 = [x.l_m, x.dl_m_per_s, 0.0, 0.0];
+                    let [l, _] = kind.positions(&x0, &b, &[0.0; 4]);
                     (kind, Signal::constant(x.la_m), l)
                 }
                 (true, false) => {
                     let kind = &self.kinds.leg_held;
                     let b = [0.0, acc_la(k * (x.l_m - l0c)), 0.0, 0.0];
-                    let [la, _] = kind.positions(&[x.la_m, x.dla_m_per_s, 0.0, 0.0], &b);
+                    let x0 = [x.la_m, x.dla_m_per_s, 0.0, 0.0];
+                    let [la, _] = kind.positions(&x0, &b, &[0.0, acc_lag, 0.0, 0.0]);
                     (kind, la, Signal::constant(x.l_m))
                 }
                 (false, false) => return false,
@@ -209,19 +228,20 @@ impl StanceModel {
         d.la = la;
         d.l = l;
         d.n_events = 0;
-        self.add_carriage_events(d, mode.carriage, x, u_a);
+        self.add_carriage_events(d, mode.carriage, x, cur);
         self.add_leg_events(d, mode.leg, x);
         true
     }
 
-    fn add_carriage_events(&self, d: &mut Draft, c: CarriageMode, x: &StanceState, u_a: f64) {
+    fn add_carriage_events(&self, d: &mut Draft, c: CarriageMode, x: &StanceState, cur: &Current) {
         let p = &self.params;
         let dla = d.basis.derivative(&d.la);
-        // Net force on a held carriage: k(L − La − L0 − c) + γu with La fixed.
-        let force = d.l.affine(
+        // Net force on a held carriage: k(L − La − L0 − c) + γi with La fixed.
+        let mut force = d.l.affine(
             p.k_n_per_m,
-            p.k_n_per_m * (-x.la_m - p.l0_m - p.c_m) + p.gamma_n_per_a * u_a,
+            p.k_n_per_m * (-x.la_m - p.l0_m - p.c_m) + p.gamma_n_per_a * cur.u_a,
         );
+        force.0[NB - 1] += p.gamma_n_per_a * cur.lag_a;
         match c {
             CarriageMode::SlidingPositive => {
                 d.add_event(PieceEnd::CarriageReversal, dla);
@@ -281,11 +301,16 @@ impl StanceModel {
     pub(super) fn fill(
         &self,
         touchdown: &StanceState,
+        i0_a: f64,
         u_a: f64,
         sol: &mut StanceSolution,
     ) -> Result<(), StanceError> {
         let p = &self.params;
-        let mut next = initial(p, touchdown, u_a);
+        let mut cur = Current {
+            u_a,
+            lag_a: i0_a - u_a,
+        };
+        let mut next = initial(p, touchdown, cur.now_a());
         let mut t = 0.0;
         let mut draft = Draft {
             basis: Basis::STATIC,
@@ -300,7 +325,7 @@ impl StanceModel {
                 return Err(StanceError::TooManyPieces { max: MAX_PIECES });
             }
             let x = next.state;
-            if !self.draft(&mut draft, next.mode, &x, u_a) {
+            if !self.draft(&mut draft, next.mode, &x, &cur) {
                 return Err(StanceError::NoLiftoff { t_s: t });
             }
             let found = if next.mode.leg == LegMode::Extending && x.l_m >= p.l0_m {
@@ -332,6 +357,7 @@ impl StanceModel {
                 end: found.end,
                 bracket_s: (t + found.bracket_s.0, t + found.bracket_s.1),
                 impact_loss_j: next.impact_loss_j,
+                current_lag_a: cur.lag_a,
             });
             let tau_end = piece.t_end_s - piece.t_start_s;
             let at_end = match &found.anchor {
@@ -343,7 +369,8 @@ impl StanceModel {
             };
             t = piece.t_end_s;
             sol.la_max_m = sol.la_max_m.max(at_end.la_m);
-            next = transition(p, found.end, next.mode, at_end, u_a);
+            cur.lag_a = sol.current_lag_at(t);
+            next = transition(p, found.end, next.mode, at_end, cur.now_a());
             if found.end == PieceEnd::Liftoff {
                 sol.liftoff = next.state;
                 return Ok(());
