@@ -23,7 +23,16 @@
 //! error dynamics, as in EFL alone. (The smoothed friction's error near L' = 0 and the stops the
 //! EFL model does not know cancel in ε(X) − ε(X_ref) instead of entering u.) The jounce
 //! feed-forward option does not change FF+EFL: L''''_ref cancels in the difference.
+//!
+//! # The drive's current loop ([`Controller::with_current_loop`], docs/model.md §5)
+//!
+//! Two measures, each switched on alone: the FF plans on the stance solution with the lagged
+//! current, and the EFL linearises to L⁽⁵⁾ with the actuator's current i as a state. The
+//! fifth-order law needs i ([`Controller::command_with_current`]: the observer's estimate, or the
+//! lag of the commands sent); FF+EFL then reads the plan's current at that instant beside its
+//! state, so that on the plan the command is still exactly u_FF.
 
+use crate::current_loop::CurrentLoopUse;
 use crate::efl::{Efl, EflError, EflState, LegReference};
 use crate::ff::{FfError, FfPlan, FfPlanner, SearchMethod};
 use crate::params::{CurrentLimits, EflParams, HopperConfig, ModelParams};
@@ -155,6 +164,16 @@ pub fn onto_stance_domain(x: &StanceState, p: &ModelParams) -> StanceState {
     y
 }
 
+/// [`controller_for`] with the current-loop measures of `current_loop`.
+pub fn controller_with_loop_for(
+    kind: ControllerKind,
+    model: &HopperConfig,
+    limits: CurrentLimits,
+    current_loop: &CurrentLoopUse,
+) -> Result<Controller, ControllerError> {
+    controller_for(kind, model, limits)?.with_current_loop(&model.efl, current_loop)
+}
+
 /// FF, EFL or FF+EFL on the parameters the controller believes.
 #[derive(Debug, Clone)]
 pub struct Controller {
@@ -162,6 +181,7 @@ pub struct Controller {
     planner: FfPlanner,
     efl: Efl,
     limits: CurrentLimits,
+    current_loop: CurrentLoopUse,
 }
 
 impl Controller {
@@ -179,7 +199,42 @@ impl Controller {
             planner: FfPlanner::new(believed, limits, SearchMethod::default())?,
             efl: Efl::new(believed, efl, jounce_ff)?,
             limits,
+            current_loop: CurrentLoopUse::NONE,
         })
+    }
+
+    /// The same controller with the current-loop measures of `current_loop` (`efl`: the EFL's
+    /// pole parameters, for the fifth-order gains).
+    pub fn with_current_loop(
+        self,
+        efl: &EflParams,
+        current_loop: &CurrentLoopUse,
+    ) -> Result<Self, ControllerError> {
+        let w = current_loop.omega_c_rad_per_s;
+        Ok(Self {
+            planner: self
+                .planner
+                .with_current_loop(current_loop.ff_omega_c_rad_per_s())?,
+            efl: self.efl.with_order(efl, current_loop.efl_order, w)?,
+            current_loop: *current_loop,
+            ..self
+        })
+    }
+
+    /// The current-loop measures in use.
+    pub fn current_loop(&self) -> &CurrentLoopUse {
+        &self.current_loop
+    }
+
+    /// The current the plan of `u_ff_a` assumes `t_since_plan_s` after it was made: the lagged
+    /// current when the FF models the loop, else u_FF itself.
+    pub fn planned_current_a(&self, u_ff_a: f64, t_since_plan_s: f64) -> f64 {
+        let w = self.planner.omega_c_rad_per_s();
+        if w.is_infinite() {
+            return u_ff_a;
+        }
+        let i0_a = self.planner.touchdown_current_a();
+        u_ff_a + (i0_a - u_ff_a) * (-w * t_since_plan_s.max(0.0)).exp()
     }
 
     pub fn kind(&self) -> ControllerKind {
@@ -189,11 +244,14 @@ impl Controller {
     /// The same controller (law, limits, gains, search) believing `believed` instead: what the
     /// loop builds when the identified parameters change between hops.
     pub fn with_params(&self, believed: &ModelParams) -> Result<Self, ControllerError> {
+        let planner = FfPlanner::new(believed, self.limits, self.planner.method())?
+            .with_current_loop(self.planner.omega_c_rad_per_s())?;
         Ok(Self {
             kind: self.kind,
-            planner: FfPlanner::new(believed, self.limits, self.planner.method())?,
+            planner,
             efl: self.efl.with_params(believed)?,
             limits: self.limits,
+            current_loop: self.current_loop,
         })
     }
 
@@ -246,8 +304,21 @@ impl Controller {
         }
     }
 
-    /// The stance command `t_since_plan_s` after the plan was made, from the measured state.
+    /// The stance command `t_since_plan_s` after the plan was made, from the measured state
+    /// (without the actuator's current: the fifth-order EFL falls back to the fourth order).
     pub fn command(&self, plan: &FfPlan, t_since_plan_s: f64, x: &StanceState) -> CurrentCommand {
+        self.command_with_current(plan, t_since_plan_s, x, f64::NAN)
+    }
+
+    /// [`Controller::command`] with the actuator's current `i_a` (the observer's estimate or the
+    /// lag of the commands sent), which the fifth-order EFL reads.
+    pub fn command_with_current(
+        &self,
+        plan: &FfPlan,
+        t_since_plan_s: f64,
+        x: &StanceState,
+        i_a: f64,
+    ) -> CurrentCommand {
         if !t_since_plan_s.is_finite() {
             return self.invalid_state_command();
         }
@@ -263,14 +334,26 @@ impl Controller {
                 ControllerKind::Efl => plan.reference_at(t),
                 ControllerKind::Ff | ControllerKind::FfEfl => LegReference::default(),
             },
+            current_a: plan.solution().current_at(t),
         };
-        self.command_on(&reference, x)
+        self.command_on_with_current(&reference, x, i_a)
     }
 
     /// The stance command on a reference taken from anywhere (the plan's closed form, or the
     /// sampled table the daemon receives): the one place the laws FF, EFL and FF+EFL and the
     /// saturation are written.
     pub fn command_on(&self, reference: &PlanReference, x: &StanceState) -> CurrentCommand {
+        self.command_on_with_current(reference, x, f64::NAN)
+    }
+
+    /// [`Controller::command_on`] with the actuator's current `i_a` for the fifth-order EFL (not
+    /// finite: the fourth-order law).
+    pub fn command_on_with_current(
+        &self,
+        reference: &PlanReference,
+        x: &StanceState,
+        i_a: f64,
+    ) -> CurrentCommand {
         let finite = [x.la_m, x.l_m, x.dla_m_per_s, x.dl_m_per_s]
             .iter()
             .all(|v| v.is_finite());
@@ -279,8 +362,16 @@ impl Controller {
         }
         let (u_ff_a, u_efl_a) = match self.kind {
             ControllerKind::Ff => (reference.u_ff_a, 0.0),
-            ControllerKind::Efl => (0.0, self.efl.command(&EflState::from(x), &reference.leg)),
-            ControllerKind::FfEfl => (reference.u_ff_a, self.efl_correction(&reference.state, x)),
+            ControllerKind::Efl => (
+                0.0,
+                self.efl
+                    .command_with_current(&EflState::from(x), i_a, &reference.leg),
+            ),
+            ControllerKind::FfEfl => (
+                reference.u_ff_a,
+                self.efl_correction5(reference, x, i_a)
+                    .unwrap_or_else(|| self.efl_correction(&reference.state, x)),
+            ),
         };
         self.saturate(u_ff_a, u_efl_a)
     }
@@ -337,13 +428,33 @@ impl Controller {
         let v_fb = self.efl.feedback(&d, &reference);
         (v_fb - (d.epsilon_m_per_s4 - d_ref.epsilon_m_per_s4)) / d.beta_m_per_s4_per_a
     }
+
+    /// The fifth-order [`Controller::efl_correction`]: against the smoothed model at X_ref with
+    /// the plan's current, [v₅ − (ε₅(X, i) − ε₅(X_ref, i_ref))]/β₅. None without the fifth-order
+    /// law or a finite current.
+    fn efl_correction5(&self, r: &PlanReference, x: &StanceState, i_a: f64) -> Option<f64> {
+        if !i_a.is_finite() {
+            return None;
+        }
+        let d = self.efl.derivatives5(&EflState::from(x), i_a)?;
+        let d_ref = self
+            .efl
+            .derivatives5(&EflState::from(&r.state), r.current_a)?;
+        let reference = LegReference {
+            derivatives: d_ref.values(),
+        };
+        let v_fb = self.efl.feedback5(&d, &reference);
+        Some((v_fb - (d.epsilon_m_per_s5 - d_ref.epsilon_m_per_s5)) / d.beta_m_per_s5_per_a)
+    }
 }
 
 /// What a stance command needs of the plan at one instant: its constant current, the reference
-/// state X_ref (for FF+EFL's correction) and L_ref … L''''_ref (for the EFL alone).
+/// state X_ref (for FF+EFL's correction), L_ref … L''''_ref (for the EFL alone) and the current
+/// the plan assumes then ([`Controller::planned_current_a`], for the fifth-order FF+EFL).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanReference {
     pub u_ff_a: f64,
     pub state: StanceState,
     pub leg: LegReference,
+    pub current_a: f64,
 }

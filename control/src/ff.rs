@@ -37,6 +37,16 @@
 //!
 //! The paper bisects [0, 20] A directly; that is only right while the apex rises monotonically,
 //! which it does not (see above), hence the scan in front of both.
+//!
+//! # The drive's current loop
+//!
+//! The paper's FF assumes the constant current is there from touchdown on. A drive's current
+//! loop delivers it as a first-order lag, i(t) = u + (i0 − u)·e^{−ω_c t}: up to 1/ω_c of the
+//! stance's push is missing, and the model's apex for a given u is too high.
+//! [`FfPlanner::with_current_loop`] plans on the stance solution with that lag
+//! ([`StanceModel::with_current_loop`]), from the current the drive carries at the planning
+//! instant: the flight command's (0 A clamped to the limits), which a flight of hundreds of
+//! milliseconds has settled at ([`FfPlanner::touchdown_current_a`]).
 
 use crate::efl::LegReference;
 use crate::params::{CurrentLimits, ModelParams};
@@ -136,6 +146,12 @@ pub struct FfPlanner {
     table: Option<ApexTable>,
 }
 
+/// The current a drive carries after a flight at the flight command: 0 A within the limits
+/// (what [`crate::controller::Controller::flight_command`] sends).
+pub fn flight_current_a(limits: CurrentLimits) -> f64 {
+    0.0f64.clamp(limits.u_min_a, limits.u_max_a)
+}
+
 impl FfPlanner {
     pub fn new(
         believed: &ModelParams,
@@ -173,10 +189,35 @@ impl FfPlanner {
         self.method
     }
 
+    /// The same planner on the stance model with the drive's current loop of bandwidth
+    /// `omega_c_rad_per_s` (infinite: none, today's planner); the apex table is rebuilt on it.
+    pub fn with_current_loop(self, omega_c_rad_per_s: f64) -> Result<Self, FfError> {
+        let model = StanceModel::with_current_loop(self.model.params(), omega_c_rad_per_s)
+            .map_err(FfError::Params)?;
+        Ok(Self {
+            model,
+            table: None,
+            ..self
+        }
+        .with_method(self.method))
+    }
+
+    /// The current loop's bandwidth the planner models, rad/s (infinite: none).
+    pub fn omega_c_rad_per_s(&self) -> f64 {
+        self.model.omega_c_rad_per_s()
+    }
+
+    /// The current every plan starts from: [`flight_current_a`] (with a current loop; without
+    /// one the command acts at once and this is not used).
+    pub fn touchdown_current_a(&self) -> f64 {
+        flight_current_a(self.limits)
+    }
+
     /// The same planner with another search method (building the apex table if it needs it).
     pub fn with_method(mut self, method: SearchMethod) -> Self {
         if method == SearchMethod::Table && self.table.is_none() {
-            self.table = Some(ApexTable::build(&self.model, self.limits));
+            let i0_a = self.touchdown_current_a();
+            self.table = Some(ApexTable::build(&self.model, self.limits, i0_a));
         }
         self.method = method;
         self
@@ -189,7 +230,7 @@ impl FfPlanner {
 
     fn solve(&self, start: &StanceState, u_a: f64) -> Result<StanceSolution, FfError> {
         self.model
-            .solve(start, u_a)
+            .solve_from_current(start, self.touchdown_current_a(), u_a)
             .map_err(|source| FfError::Stance { u_a, source })
     }
 
@@ -568,7 +609,7 @@ struct ApexTable {
 }
 
 impl ApexTable {
-    fn build(model: &StanceModel, limits: CurrentLimits) -> Self {
+    fn build(model: &StanceModel, limits: CurrentLimits, i0_a: f64) -> Self {
         let p = model.params();
         let du_a = (limits.u_max_a - limits.u_min_a) / (TABLE_COLS - 1) as f64;
         let mut apex_rel_m = vec![f64::NAN; TABLE_ROWS * TABLE_COLS].into_boxed_slice();
@@ -582,7 +623,7 @@ impl ApexTable {
             };
             for c in 0..TABLE_COLS {
                 let u_a = limits.u_min_a + du_a * c as f64;
-                if let Ok(s) = model.solve(&td, u_a) {
+                if let Ok(s) = model.solve_from_current(&td, i0_a, u_a) {
                     apex_rel_m[r * TABLE_COLS + c] = s.next_apex_m(0.0);
                 }
             }

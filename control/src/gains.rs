@@ -59,3 +59,38 @@ impl EflGains {
         [self.kddd, self.kdd, self.kd, self.kp]
     }
 }
+
+/// The five gains of the fifth-order EFL (docs/model.md §5), on the errors of L … L'''': the
+/// closed-loop error polynomial is eq. (15)'s times (s + p5),
+/// `s⁵ + k4·s⁴ + k3·s³ + k2·s² + k1·s + k0 = (s² + 2ζω_n·s + ω_n²)(s + p3)(s + p4)(s + p5)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EflGains5 {
+    /// `[k0, k1, k2, k3, k4]`: k_i multiplies L_ref⁽ⁱ⁾ − L⁽ⁱ⁾.
+    pub k: [f64; 5],
+}
+
+impl EflGains5 {
+    /// Eq. (15)'s poles and a fifth real pole at −`p5_rad_per_s`.
+    pub fn from_poles(p: &EflParams, p5_rad_per_s: f64) -> Result<Self, GainError> {
+        let g = EflGains::from_poles(p)?;
+        if !(p5_rad_per_s.is_finite() && p5_rad_per_s > 0.0) {
+            return Err(GainError::NotPositive {
+                name: "p5_rad_per_s",
+                value: p5_rad_per_s,
+            });
+        }
+        // (s⁴ + a3 s³ + a2 s² + a1 s + a0)(s + p5), coefficient by coefficient.
+        let [a3, a2, a1, a0] = g.characteristic();
+        let p5 = p5_rad_per_s;
+        Ok(Self {
+            k: [p5 * a0, a0 + p5 * a1, a1 + p5 * a2, a2 + p5 * a3, a3 + p5],
+        })
+    }
+
+    /// Coefficients of the monic characteristic polynomial, highest power first after the
+    /// leading 1: `[k4, k3, k2, k1, k0]`.
+    pub fn characteristic(&self) -> [f64; 5] {
+        let [k0, k1, k2, k3, k4] = self.k;
+        [k4, k3, k2, k1, k0]
+    }
+}

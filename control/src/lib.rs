@@ -4,6 +4,7 @@
 
 pub mod config;
 pub mod controller;
+pub mod current_loop;
 pub mod efl;
 pub mod energy;
 pub mod ff;

@@ -189,12 +189,12 @@ impl Observer {
     /// The current after `h` of a first-order loop towards `commanded_a`, exact over the step.
     fn next_current(&self, commanded_a: f64, h: f64) -> f64 {
         let w = self.params.current_bandwidth_rad_per_s;
-        let k = if w.is_infinite() {
-            1.0
-        } else {
-            1.0 - (-w * h).exp()
-        };
-        self.current_a + k * (commanded_a - self.current_a)
+        crate::current_loop::lag_step_a(self.current_a, commanded_a, w, h)
+    }
+
+    /// The drive's current as the prediction models it, A: what the fifth-order EFL reads.
+    pub fn current_a(&self) -> f64 {
+        self.current_a
     }
 
     fn rk4(&self, x: EflState, u_a: f64, h: f64) -> EflState {

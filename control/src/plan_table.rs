@@ -95,6 +95,18 @@ pub fn sample_at(plan: &Plan, t_s: f64) -> RefSample {
 /// `Controller::command` on the table: the same laws and saturation ([`crate::controller`], the
 /// one place they are written), on the table's reference instead of the closed form. Allocation-free.
 pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) -> CurrentCommand {
+    command_on_table_with_current(c, plan, t_s, x, f64::NAN)
+}
+
+/// [`command_on_table`] with the actuator's current `i_a`, which the fifth-order EFL reads (not
+/// finite: the fourth-order law). Allocation-free.
+pub fn command_on_table_with_current(
+    c: &Controller,
+    plan: &Plan,
+    t_s: f64,
+    x: &StanceState,
+    i_a: f64,
+) -> CurrentCommand {
     if !t_s.is_finite() {
         return c.invalid_state_command();
     }
@@ -116,8 +128,9 @@ pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) 
                 r.ddddl_m_per_s4,
             ],
         },
+        current_a: c.planned_current_a(plan.u_ff_a, t_s),
     };
-    c.command_on(&reference, x)
+    c.command_on_with_current(&reference, x, i_a)
 }
 
 #[cfg(test)]

@@ -2,22 +2,27 @@
 
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
-use control::gains::{EflGains, GainError};
+use control::gains::{EflGains, EflGains5, GainError};
 use control::{EflParams, HopperConfig};
-use nalgebra::{Complex, Matrix4};
+use nalgebra::{Complex, DMatrix};
 
-/// Roots of s⁴ + a3·s³ + a2·s² + a1·s + a0, as the eigenvalues of its companion matrix.
-fn roots(c: [f64; 4]) -> Vec<Complex<f64>> {
-    let [a3, a2, a1, a0] = c;
-    let m = Matrix4::new(
-        -a3, -a2, -a1, -a0, //
-        1.0, 0.0, 0.0, 0.0, //
-        0.0, 1.0, 0.0, 0.0, //
-        0.0, 0.0, 1.0, 0.0,
-    );
+/// Roots of the monic polynomial sⁿ + c[0]·sⁿ⁻¹ + … + c[n−1], as the eigenvalues of its
+/// companion matrix.
+fn roots(c: &[f64]) -> Vec<Complex<f64>> {
+    let n = c.len();
+    let m = DMatrix::from_fn(n, n, |i, j| {
+        if i == 0 {
+            -c[j]
+        } else if i == j + 1 {
+            1.0
+        } else {
+            0.0
+        }
+    });
     m.complex_eigenvalues().iter().copied().collect()
 }
 
+/// Eq. (15)'s four chosen roots.
 fn chosen_roots(p: &EflParams) -> Vec<Complex<f64>> {
     let (w, z) = (p.omega_n_rad_per_s, p.zeta);
     let im = w * (1.0 - z * z).sqrt();
@@ -29,14 +34,13 @@ fn chosen_roots(p: &EflParams) -> Vec<Complex<f64>> {
     ]
 }
 
-fn assert_same_roots(p: &EflParams) {
-    let gains = EflGains::from_poles(p).unwrap();
-    let got = roots(gains.characteristic());
-    let want = chosen_roots(p);
+/// Every wanted root is matched by a distinct root of the polynomial `c`.
+fn assert_roots_are(c: &[f64], want: &[Complex<f64>]) {
+    let got = roots(c);
+    assert_eq!(got.len(), want.len());
     let scale = want.iter().map(|r| r.norm()).fold(1.0, f64::max);
-    // Every chosen root is matched by a distinct computed root.
-    let mut used = [false; 4];
-    for w in &want {
+    let mut used = vec![false; got.len()];
+    for w in want {
         let (i, d) = got
             .iter()
             .enumerate()
@@ -46,6 +50,45 @@ fn assert_same_roots(p: &EflParams) {
             .unwrap();
         used[i] = true;
         assert!(d <= 1e-9 * scale, "root {w} missed by {d} in {got:?}");
+    }
+}
+
+fn assert_same_roots(p: &EflParams) {
+    let gains = EflGains::from_poles(p).unwrap();
+    assert_roots_are(&gains.characteristic(), &chosen_roots(p));
+}
+
+/// The fifth-order gains: eq. (15)'s four roots and −p5.
+#[test]
+fn fifth_order_gains_place_the_chosen_poles_and_p5() {
+    let base = HopperConfig::HOPPER_C.efl;
+    for (p, p5) in [
+        (base, 1000.0),
+        (base, 150.0),
+        (
+            EflParams {
+                omega_n_rad_per_s: 5.0,
+                zeta: 0.3,
+                p3_rad_per_s: 40.0,
+                p4_rad_per_s: 60.0,
+                ..base
+            },
+            800.0,
+        ),
+    ] {
+        let gains = EflGains5::from_poles(&p, p5).unwrap();
+        let mut want = chosen_roots(&p);
+        want.push(Complex::new(-p5, 0.0));
+        assert_roots_are(&gains.characteristic(), &want);
+    }
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            EflGains5::from_poles(&base, bad),
+            Err(GainError::NotPositive {
+                name: "p5_rad_per_s",
+                ..
+            })
+        ));
     }
 }
 
