@@ -8,6 +8,11 @@
 
 use crate::efl::EflOrder;
 
+/// Whether `omega_c_rad_per_s` is a current-loop bandwidth: > 0 (infinite: no loop), not NaN.
+pub fn is_bandwidth(omega_c_rad_per_s: f64) -> bool {
+    omega_c_rad_per_s > 0.0
+}
+
 /// The current after holding the command `u_a` for `h_s` from `i_a`, exact for a first-order
 /// loop of bandwidth `omega_c_rad_per_s` (infinite: the command at once).
 pub fn lag_step_a(i_a: f64, u_a: f64, omega_c_rad_per_s: f64, h_s: f64) -> f64 {
@@ -36,9 +41,14 @@ impl CommandLag {
         }
     }
 
-    /// The command `u_a` was held for `h_s`.
+    /// The command `u_a` was held for `h_s`: in the observer's prediction substeps, so that
+    /// this is bit for bit the observer's current (`Observer::current_a`) and `hopper replay`
+    /// can re-run the fifth-order law from the commands recorded.
     pub fn hold(&mut self, u_a: f64, h_s: f64) {
-        self.i_a = lag_step_a(self.i_a, u_a, self.omega_c_rad_per_s, h_s);
+        let h = h_s / crate::observer::PREDICTION_SUBSTEPS as f64;
+        for _ in 0..crate::observer::PREDICTION_SUBSTEPS {
+            self.i_a = lag_step_a(self.i_a, u_a, self.omega_c_rad_per_s, h);
+        }
     }
 
     /// The modelled actuator current, A.
@@ -46,6 +56,12 @@ impl CommandLag {
         self.i_a
     }
 }
+
+/// The EFL order the studies and hopperd use unless told otherwise (chosen by measurement on
+/// config/realism/robot.toml, docs/realism.md).
+pub const DEFAULT_EFL_ORDER: EflOrder = EflOrder::Five;
+/// Whether the FF models the current loop unless told otherwise (chosen by measurement too).
+pub const DEFAULT_FF_CURRENT_LOOP: bool = true;
 
 /// Which parts of a controller model the drive's current loop, and its bandwidth. The default
 /// is the paper's controller: the current acts at once.

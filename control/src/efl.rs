@@ -381,7 +381,7 @@ impl Efl {
         order: EflOrder,
         omega_c_rad_per_s: f64,
     ) -> Result<Self, EflError> {
-        if omega_c_rad_per_s.is_nan() || omega_c_rad_per_s <= 0.0 {
+        if !crate::current_loop::is_bandwidth(omega_c_rad_per_s) {
             return Err(EflError::NotPositive {
                 name: "omega_c_rad_per_s",
                 value: omega_c_rad_per_s,

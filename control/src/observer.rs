@@ -89,7 +89,7 @@ pub struct Observer {
 
 /// RK4 substeps of a prediction over one sample (the stance model's fastest mode, the carriage
 /// on the spring, has a period of ≈ 10 ms: a quarter-millisecond step resolves it).
-const SUBSTEPS: usize = 4;
+pub const PREDICTION_SUBSTEPS: usize = 4;
 
 impl Observer {
     /// An observer on `model` (the controller's belief) sampled every `dt_s`, started at
@@ -169,9 +169,9 @@ impl Observer {
     }
 
     fn predict(&mut self, commanded_a: f64) {
-        let h = self.dt_s / SUBSTEPS as f64;
+        let h = self.dt_s / PREDICTION_SUBSTEPS as f64;
         let g = self.model.params().g_m_per_s2;
-        for _ in 0..SUBSTEPS {
+        for _ in 0..PREDICTION_SUBSTEPS {
             self.current_a = self.next_current(commanded_a, h);
             self.x = self.rk4(self.x, self.current_a, h);
             self.hold_at_stops();

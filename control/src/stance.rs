@@ -247,7 +247,7 @@ impl StanceModel {
         params: &ModelParams,
         omega_c_rad_per_s: f64,
     ) -> Result<StanceModel, StanceError> {
-        if omega_c_rad_per_s.is_nan() || omega_c_rad_per_s <= 0.0 {
+        if !crate::current_loop::is_bandwidth(omega_c_rad_per_s) {
             return Err(StanceError::InvalidParams {
                 what: "omega_c_rad_per_s",
                 value: omega_c_rad_per_s,
