@@ -14,6 +14,7 @@
 
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
+use control::current_loop::CommandLag;
 use control::ff::Reach;
 use control::identify::{Estimate, Estimator, IdentSample};
 use control::observer::{Observer, ObserverParams, Reading};
@@ -248,6 +249,7 @@ fn run_loop<'a>(
         detection: settings.detection,
         observer,
         last_u_a: 0.0,
+        command_lag: CommandLag::new(controller.omega_c_rad_per_s()),
         ident,
     };
     let stalled_at = run.run(trace)?;
@@ -346,10 +348,28 @@ impl LoopController<'_> {
         }
     }
 
-    /// The stance command and hip torque `t_s` after the plan was made.
-    fn stance_command(self, plan: &PlanarPlan, t_s: f64, s: &PlantState) -> (CurrentCommand, f64) {
+    /// The drive's current-loop bandwidth the controller models (infinite: none).
+    fn omega_c_rad_per_s(self) -> f64 {
         match self {
-            LoopController::OneD(c) => (c.command(&plan.plan, t_s, &leg_state(s)), 0.0),
+            LoopController::OneD(c) => c.current_loop().omega_c_rad_per_s,
+            LoopController::Planar(_) => f64::INFINITY,
+        }
+    }
+
+    /// The stance command and hip torque `t_s` after the plan was made, with the actuator's
+    /// current `i_a` as the controller knows it (for the fifth-order EFL).
+    fn stance_command(
+        self,
+        plan: &PlanarPlan,
+        t_s: f64,
+        s: &PlantState,
+        i_a: f64,
+    ) -> (CurrentCommand, f64) {
+        match self {
+            LoopController::OneD(c) => (
+                c.command_with_current(&plan.plan, t_s, &leg_state(s), i_a),
+                0.0,
+            ),
             LoopController::Planar(c) => c.stance_command(plan, t_s, &stance_state_2d(s)),
         }
     }
@@ -427,6 +447,8 @@ struct Run<'a> {
     observer: Option<Observer>,
     /// The current commanded at the last sample (what the observer's prediction drives with).
     last_u_a: f64,
+    /// The lag model of the commands sent: the actuator's current when there is no observer.
+    command_lag: CommandLag,
     ident: Option<Ident>,
 }
 
@@ -496,6 +518,7 @@ impl Run<'_> {
                 tau_n_m,
             });
             let report = self.robot.advance(command.u_a, tau_n_m, self.dt_s);
+            self.command_lag.hold(command.u_a, self.dt_s);
             if let Some(e) = report.rejected {
                 return Err(e.into());
             }
@@ -536,7 +559,8 @@ impl Run<'_> {
         match (&self.stage, &self.plan) {
             (Stage::Stance { t_plan_s, .. }, Some(plan)) => {
                 let t_s = state.t_s - t_plan_s;
-                let (c, tau_n_m) = self.ctl().stance_command(plan, t_s, measured);
+                let i_a = self.actuator_current_a();
+                let (c, tau_n_m) = self.ctl().stance_command(plan, t_s, measured, i_a);
                 let reference = SampleReference {
                     derivatives: plan.plan.reference_at(t_s).derivatives,
                     t_since_plan_s: t_s,
@@ -614,6 +638,15 @@ impl Run<'_> {
         s.samples += 1;
         s.saturated += usize::from(c.saturated);
         s.takeoff_theta = [state.theta_rad, state.dtheta_rad_per_s];
+    }
+
+    /// The actuator's current as the controller knows it: the observer's estimate when there is
+    /// one, else the lag model of the commands sent (hopperd's cycle does the same).
+    fn actuator_current_a(&self) -> f64 {
+        match &self.observer {
+            Some(o) => o.current_a(),
+            None => self.command_lag.current_a(),
+        }
     }
 
     /// The measured state with La, L, their rates and the hip's from the observer, if there is
