@@ -10,7 +10,9 @@ use crate::schedule::Schedule;
 use crate::{Common, StudyError};
 use control::HopperConfig;
 use control::ModelParams;
-use control::controller::{Controller, ControllerKind};
+use control::controller::{Controller, ControllerError, ControllerKind};
+use control::current_loop::CurrentLoopUse;
+use control::efl::EflOrder;
 use control::observer::ObserverParams;
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
@@ -34,6 +36,10 @@ pub struct ScheduleRun {
     /// Put the model-based state observer between the readings and the controller, as hopperd
     /// does (`control::observer`; the 1D robot on a realistic profile: see [`observer_for`]).
     pub observer: bool,
+    /// The EFL's order: the paper's 4, or 5 with the drive's current loop (docs/model.md §5).
+    pub efl_order: EflOrder,
+    /// The FF plans with the drive's lagged current (docs/model.md §5).
+    pub ff_current_loop: bool,
     pub common: Common,
 }
 
@@ -51,6 +57,8 @@ pub struct LoopSetup {
     pub realism: Realism,
     /// The state observer between the readings and the controller, if any.
     pub observer: Option<ObserverParams>,
+    /// Which controller parts model the drive's current loop, and its believed bandwidth.
+    pub current_loop: CurrentLoopUse,
 }
 
 impl LoopSetup {
@@ -64,7 +72,20 @@ impl LoopSetup {
             seed,
             realism: Realism::IDEAL,
             observer: None,
+            current_loop: CurrentLoopUse::NONE,
         }
+    }
+
+    /// The controller of this setup: `kind` on `believed` with the current-loop measures.
+    pub fn controller(
+        &self,
+        kind: ControllerKind,
+        believed: &ModelParams,
+    ) -> Result<Controller, StudyError> {
+        let cfg = &self.cfg;
+        Controller::new(kind, believed, cfg.limits, &cfg.efl, self.jounce_ff)
+            .and_then(|c| c.with_current_loop(&cfg.efl, &self.current_loop))
+            .map_err(|e: ControllerError| StudyError::Input(format!("controller: {e}")))
     }
 
     /// The setup and schedule an apex or robustness study asks for, controller believing the
@@ -87,8 +108,24 @@ impl LoopSetup {
             seed: args.seed.unwrap_or(cfg.sim.seed),
             realism,
             observer: observer_for(&realism, args.observer),
+            current_loop: CurrentLoopUse {
+                omega_c_rad_per_s: believed_current_bandwidth_rad_per_s(&realism),
+                ff: args.ff_current_loop,
+                efl_order: args.efl_order,
+            },
         };
         Ok((setup, schedule))
+    }
+}
+
+/// The drive's current-loop bandwidth the controller believes on `realism`: hopperd's
+/// (config/hopperd.toml's `[observer]`, ODrive's default) when the robot has a current loop
+/// (its `[drive]` on), none (infinite) on a robot whose drive makes the command at once.
+pub fn believed_current_bandwidth_rad_per_s(realism: &Realism) -> f64 {
+    if realism.drive.enabled {
+        ObserverParams::DEFAULT.current_bandwidth_rad_per_s
+    } else {
+        f64::INFINITY
     }
 }
 
@@ -143,14 +180,7 @@ pub const HOPPERD_LIFTOFF_COMPRESSION_M: f64 = 0.0005;
 /// hopping is not an error: its remaining hops count as reaching only ground + L0.
 pub fn run(setup: &LoopSetup, schedule: &Schedule) -> Result<RunResult, StudyError> {
     let cfg = &setup.cfg;
-    let controller = Controller::new(
-        setup.kind,
-        &setup.believed,
-        cfg.limits,
-        &cfg.efl,
-        setup.jounce_ff,
-    )
-    .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
+    let controller = setup.controller(setup.kind, &setup.believed)?;
     let settings = loop_settings(setup, schedule)?;
     run_apex_schedule(cfg, &controller, &schedule.apex_m, &settings)
         .map_err(|e| StudyError::Runtime(e.to_string()))

@@ -12,7 +12,7 @@ use crate::plot::{self, Legend, Panel, Series, Style};
 use crate::progress::Progress;
 use crate::schedule::Schedule;
 use control::ModelParams;
-use control::controller::{Controller, ControllerKind};
+use control::controller::ControllerKind;
 use control::identify::{Estimate, Estimator, EstimatorParams};
 use plant_sim::closed_loop::{RunResult, run_apex_schedule_identifying};
 use plant_sim::realism::Realism;
@@ -139,8 +139,7 @@ pub fn learn(
     believed: ModelParams,
 ) -> Result<Learned, StudyError> {
     let cfg = &setup.cfg;
-    let controller = Controller::new(kind, &believed, cfg.limits, &cfg.efl, setup.jounce_ff)
-        .map_err(|e| StudyError::Input(format!("controller: {e}")))?;
+    let controller = setup.controller(kind, &believed)?;
     let estimator = Estimator::new(
         &believed,
         estimator_params(&setup.realism),

@@ -15,6 +15,8 @@
 use crate::CliError;
 use clap::{Args, Subcommand};
 use control::controller::ControllerKind;
+use control::current_loop::{DEFAULT_EFL_ORDER, DEFAULT_FF_CURRENT_LOOP};
+use control::efl::EflOrder;
 use control::planar::controller::EnergyTarget;
 use std::path::PathBuf;
 use studies::closed_loop::ScheduleRun;
@@ -67,6 +69,8 @@ pub struct MonteCarloArgs {
     /// Run each robot without the model-based state observer (see `study apex --no-observer`).
     #[arg(long)]
     no_observer: bool,
+    #[command(flatten)]
+    current_loop: CurrentLoopArgs,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
@@ -126,6 +130,25 @@ pub struct RealismArg {
     pub realism: Option<PathBuf>,
 }
 
+/// The two measures for the drive's current loop (docs/model.md §5), each switched alone for the
+/// ablation. On a robot without a current loop (`--realism ideal`, or its `[drive]` off) neither
+/// changes anything: the controller then believes the current is the command at once.
+#[derive(Args, Clone, Copy)]
+pub struct CurrentLoopArgs {
+    /// The EFL's order: 4 linearises L to L'''' (the paper's, the current acting at once); 5 to
+    /// L⁽⁵⁾ with the drive's current as a state (the observer's estimate, else the lag of the
+    /// commands sent), the fifth pole at the drive's bandwidth.
+    #[arg(long, value_enum, value_name = "4|5", default_value_t = DEFAULT_EFL_ORDER)]
+    pub efl_order: EflOrder,
+    /// on: the FF plans on the stance solution with the drive's lagged current
+    /// (i = u + (i0 − u)·e^{−ω_c t}, ω_c from config/hopperd.toml's [observer]); off: with the
+    /// current stepping to u at touchdown (the paper's).
+    #[arg(long, value_name = "on|off", action = clap::ArgAction::Set,
+          value_parser = clap::builder::BoolishValueParser::new(),
+          default_value = if DEFAULT_FF_CURRENT_LOOP { "on" } else { "off" })]
+    pub ff_current_loop: bool,
+}
+
 /// The apex schedule and the terrain a closed-loop study runs on.
 #[derive(Args)]
 pub struct ScheduleArgs {
@@ -157,6 +180,8 @@ pub struct ScheduleRunArgs {
     /// state).
     #[arg(long)]
     pub no_observer: bool,
+    #[command(flatten)]
+    pub current_loop: CurrentLoopArgs,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -303,6 +328,8 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             efl_jounce_ff: a.efl_jounce_ff,
             realism: a.realism.realism,
             observer: !a.no_observer,
+            efl_order: a.current_loop.efl_order,
+            ff_current_loop: a.current_loop.ff_current_loop,
             common: a.common.into(),
         }
     }
@@ -391,6 +418,8 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 efl_jounce_ff: false,
                 realism: a.realism.realism,
                 observer: !a.no_observer,
+                efl_order: DEFAULT_EFL_ORDER,
+                ff_current_loop: DEFAULT_FF_CURRENT_LOOP,
                 common: a.common.into(),
             },
         }),
@@ -440,6 +469,8 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             efl_jounce_ff: false,
             realism: a.realism,
             observer: !a.no_observer,
+            efl_order: a.current_loop.efl_order,
+            ff_current_loop: a.current_loop.ff_current_loop,
             common: a.common.into(),
         },
     })
