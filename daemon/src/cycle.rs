@@ -48,8 +48,9 @@ use can_driver::cansimple::DecodeError;
 use can_driver::layout::CanLayout;
 use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
-use control::controller::{Controller, ControllerError, CurrentCommand, controller_for};
-use control::plan_table::command_on_table;
+use control::controller::{Controller, ControllerError, CurrentCommand, controller_with_loop_for};
+use control::current_loop::{CommandLag, CurrentLoopUse};
+use control::plan_table::command_on_table_with_current;
 use control::planar::StanceState2d;
 use control::planar::controller::{PlanarController, planar_controller_for};
 use control::reach::{ReachBands, ReachError};
@@ -193,6 +194,9 @@ pub struct Cycle {
     /// (what its prediction drives with).
     observer: Option<CycleObserver>,
     last_u_a: f64,
+    /// The lag model of the currents sent: the drives' current the fifth-order EFL reads when
+    /// the observer is off (advanced where the observer is, with the last cycle's command).
+    command_lag: CommandLag,
     counters: CycleCounters,
 }
 
@@ -231,7 +235,17 @@ impl Cycle {
         planar: Option<PlanarController>,
     ) -> Result<Self, CycleError> {
         let s = cfg.safety;
-        let controller = controller_for(cfg.controller.kind, model, cfg.current_limits())?;
+        // The planar robot's stance law is PlanarController's, without the current loop (yet).
+        let current_loop = match planar {
+            None => cfg.current_loop(),
+            Some(_) => CurrentLoopUse::NONE,
+        };
+        let controller = controller_with_loop_for(
+            cfg.controller.kind,
+            model,
+            cfg.current_limits(),
+            &current_loop,
+        )?;
         let limits = controller.limits();
         let observer = match (&planar, cfg.observer.enabled) {
             (Some(_), true) => {
@@ -280,6 +294,7 @@ impl Cycle {
             touchdown_open: false,
             observer,
             last_u_a: 0.0,
+            command_lag: CommandLag::new(current_loop.omega_c_rad_per_s),
             counters: CycleCounters::default(),
         })
     }
@@ -711,11 +726,12 @@ impl Cycle {
         }
         let stance = self.stance_state(x);
         match self.plan_state {
-            PlanState::Active => command_on_table(
+            PlanState::Active => command_on_table_with_current(
                 &self.controller,
                 &self.plan,
                 self.since_touchdown_s(),
                 &stance,
+                self.actuator_current_a(),
             ),
             PlanState::Fallback { u_a } => self.controller.fallback_command(u_a),
             PlanState::Waiting | PlanState::None => self.controller.flight_command(),
@@ -751,6 +767,7 @@ impl Cycle {
         // models it standing, and a launch from rest begins from the stance it has observed.
         let stance = self.phase.on_ground(x.compression_m);
         let complete = self.estimator.all_heard();
+        self.command_lag.hold(self.last_u_a, self.period_s);
         let Some(o) = self.observer.as_mut() else {
             return (*x, None);
         };
@@ -760,6 +777,15 @@ impl Cycle {
             c.observer_residual_max_m = c.observer_residual_max_m.max(o.residual_m());
         }
         seen
+    }
+
+    /// The drives' current as the cycle knows it: the observer's estimate when it runs, else the
+    /// lag of the currents sent (docs/model.md §5).
+    fn actuator_current_a(&self) -> f64 {
+        self.observer
+            .as_ref()
+            .and_then(CycleObserver::current_a)
+            .unwrap_or_else(|| self.command_lag.current_a())
     }
 
     /// The hip torque: the flight leg-angle law in flight on the planar robot, else 0.

@@ -99,6 +99,11 @@ impl CycleObserver {
         self.observer.map_or(0.0, |o| o.residual_m())
     }
 
+    /// The drives' current as the observer's prediction models it, once it runs.
+    pub fn current_a(&self) -> Option<f64> {
+        self.observer.map(|o| o.current_a())
+    }
+
     /// Whether the observer is running (the state sample's `OBSERVED` flag).
     pub fn running(&self) -> bool {
         self.observer.is_some()

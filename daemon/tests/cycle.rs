@@ -4,7 +4,7 @@
 mod common;
 
 use common::{Rig, Truth, in_flight, in_stance, with_command, with_plan};
-use control::plan_table::command_on_table;
+use control::plan_table::command_on_table_with_current;
 use control::stance::StanceState;
 use ipc_types::*;
 
@@ -79,7 +79,8 @@ fn a_hop_touchdown_plan_liftoff_apex() {
     );
     // One cycle after the touchdown cycle, from the estimate the frames carried.
     let est = StanceState::from(&out.state);
-    let want = command_on_table(&ctl, &plan, rig.cfg.rt.period_s, &est);
+    // The drives' current is still 0 A: every command before this one was 0.
+    let want = command_on_table_with_current(&ctl, &plan, rig.cfg.rt.period_s, &est, 0.0);
     assert_eq!(out.u_a, want.u_a);
     assert_eq!(out.state.u_ff_a, plan.u_ff_a);
     assert!(out.u_a > 0.0);
@@ -404,7 +405,7 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
     // The command of the plan at t = 0 from the touchdown cycle's estimate.
     let est = StanceState::from(&out.state);
-    let want = command_on_table(&ctl, &plan, 0.0, &est);
+    let want = command_on_table_with_current(&ctl, &plan, 0.0, &est, 0.0);
     assert_eq!(out.u_a, want.u_a);
     assert!(out.u_a > 0.0);
     assert_eq!(out.state.u_a, want.u_a);

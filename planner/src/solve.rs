@@ -10,7 +10,7 @@
 use crate::config::PlannerConfig;
 use control::controller::Controller;
 use control::controller::ControllerError;
-use control::controller::controller_for;
+use control::controller::controller_with_loop_for;
 use control::ff::FfPlan;
 use control::plan_table::{StanceTooLong, fill_plan};
 use control::planar::StanceState2d;
@@ -61,10 +61,11 @@ impl StancePlanner {
     /// The controller is built as hopperd builds its own, so the plan's u_FF lies within the
     /// limits hopperd checks it against. Only its FF planner is used (hopperd applies its law).
     pub fn new(cfg: &PlannerConfig) -> Result<Self, ControllerError> {
-        let controller = controller_for(
+        let controller = controller_with_loop_for(
             cfg.daemon.controller.kind,
             &cfg.model,
             cfg.daemon.current_limits(),
+            &cfg.daemon.current_loop(),
         )?;
         let planar = planar_controller_for(&cfg.model, cfg.daemon.current_limits())?;
         Ok(Self {
@@ -194,15 +195,23 @@ mod tests {
             "{}",
             out.predicted_apex_m
         );
-        // Independent check: the stance model at the plan's current from the same state.
-        let model = StanceModel::new(&HopperConfig::HOPPER_C.model).unwrap();
+        // Independent check: the stance model at the plan's current from the same state, with
+        // the drive's current loop the planner believes (hopperd.toml's), from its touchdown
+        // current.
+        let ff = p.controller.planner();
+        let model =
+            StanceModel::with_current_loop(&HopperConfig::HOPPER_C.model, ff.omega_c_rad_per_s())
+                .unwrap();
         let x = StanceState {
             la_m: td.la_m,
             l_m: td.l_m,
             dla_m_per_s: 0.0,
             dl_m_per_s: td.dl_m_per_s,
         };
-        let apex = model.solve(&x, out.u_ff_a).unwrap().next_apex_m(0.004);
+        let apex = model
+            .solve_from_current(&x, ff.touchdown_current_a(), out.u_ff_a)
+            .unwrap()
+            .next_apex_m(0.004);
         assert!((apex - 0.674).abs() < 1e-5, "{apex}");
         assert_eq!(out.dt_s, 0.001);
         assert!((out.samples[0].l_m - td.l_m).abs() < 1e-12);

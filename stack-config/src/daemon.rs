@@ -72,6 +72,29 @@ pub struct ControllerSection {
     pub plan_deadline_s: f64,
     /// Stances in a row on the fallback that stop the robot (a `FallbackLimit` fault).
     pub max_fallback_hops: u32,
+    /// The EFL's order, 4 (the paper's) or 5 (with the drives' current loop, docs/model.md §5).
+    /// Optional (default `control::current_loop::DEFAULT_EFL_ORDER`).
+    #[serde(default)]
+    pub efl_order: Option<i64>,
+    /// The FF plans with the drives' lagged current (docs/model.md §5). Optional (default
+    /// `control::current_loop::DEFAULT_FF_CURRENT_LOOP`).
+    #[serde(default)]
+    pub ff_current_loop: Option<bool>,
+}
+
+impl ControllerSection {
+    /// `efl_order`, or its default (a validated config has 4 or 5).
+    pub fn efl_order(&self) -> control::efl::EflOrder {
+        self.efl_order
+            .and_then(control::efl::EflOrder::from_number)
+            .unwrap_or(control::current_loop::DEFAULT_EFL_ORDER)
+    }
+
+    /// `ff_current_loop`, or its default.
+    pub fn ff_current_loop(&self) -> bool {
+        self.ff_current_loop
+            .unwrap_or(control::current_loop::DEFAULT_FF_CURRENT_LOOP)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -132,6 +155,16 @@ impl ObserverSection {
 }
 
 impl DaemonConfig {
+    /// The current-loop measures of `[controller]` with the drives' bandwidth of `[observer]`
+    /// (`current_bandwidth_rad_per_s`, which the observer's prediction assumes too).
+    pub fn current_loop(&self) -> control::current_loop::CurrentLoopUse {
+        control::current_loop::CurrentLoopUse {
+            omega_c_rad_per_s: self.observer.current_bandwidth_rad_per_s,
+            ff: self.controller.ff_current_loop(),
+            efl_order: self.controller.efl_order(),
+        }
+    }
+
     /// Read, parse and validate a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         check::load_valid(path, &Schema::of::<DaemonConfig>(), Self::rules)
@@ -300,6 +333,13 @@ impl DaemonConfig {
             c.max_fallback_hops >= 1,
             || "must be >= 1, got 0".to_string(),
         )?;
+        if let Some(n) = c.efl_order {
+            require(
+                "controller.efl_order",
+                control::efl::EflOrder::from_number(n).is_some(),
+                || format!("must be 4 (the paper's EFL) or 5 (with the current loop), got {n}"),
+            )?;
+        }
         require(
             "controller.plan_deadline_s",
             c.plan_deadline_s >= self.rt.period_s,
@@ -534,9 +574,39 @@ mod tests {
                 "max_fallback_hops = 0",
                 "controller.max_fallback_hops",
             ),
+            ("efl_order = 5", "efl_order = 6", "controller.efl_order"),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }
+        // The current-loop measures: optional, the defaults when left out, 4 or 5 and a bool.
+        let c = with("efl_order = 5", "efl_order = 4").unwrap();
+        assert_eq!(c.controller.efl_order(), control::efl::EflOrder::Four);
+        let c = with("ff_current_loop = true\n", "").unwrap();
+        assert_eq!(c.controller.ff_current_loop, None);
+        assert_eq!(
+            c.current_loop().ff,
+            control::current_loop::DEFAULT_FF_CURRENT_LOOP
+        );
+        // The shipped file says what the studies' defaults are.
+        let shipped = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "hopperd.toml").unwrap();
+        assert_eq!(
+            (
+                shipped.controller.efl_order,
+                shipped.controller.ff_current_loop
+            ),
+            (
+                Some(i64::from(control::current_loop::DEFAULT_EFL_ORDER.number())),
+                Some(control::current_loop::DEFAULT_FF_CURRENT_LOOP)
+            )
+        );
+        let e = with("ff_current_loop = true", "ff_current_loop = 1").unwrap_err();
+        assert_eq!(e.key, "controller.ff_current_loop");
+        assert!(matches!(e.kind, K::WrongType { .. }), "{e:?}");
+        let e = with("efl_order = 5", "efl_order = 3").unwrap_err();
+        assert!(
+            e.to_string().contains("must be 4 (the paper's EFL) or 5"),
+            "{e}"
+        );
         for (name, kind) in [("ff", ControllerKind::Ff), ("efl", ControllerKind::Efl)] {
             let c = with("kind = \"ffefl\"", &format!("kind = \"{name}\"")).unwrap();
             assert_eq!(c.controller.kind, kind);

@@ -10,7 +10,7 @@ use crate::diag::daemon_config::ConfigTexts;
 use crate::diag::recording;
 use crate::diag::timeline::Timeline;
 use clap::Args;
-use control::controller::controller_for;
+use control::controller::controller_with_loop_for;
 use control::planar::controller::planar_controller_for;
 use serde_json::json;
 use std::path::PathBuf;
@@ -46,10 +46,11 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
             CliError::Input(format!("controller {kind:?}: must be ff, efl or ffefl"))
         })?;
     }
-    let controller = controller_for(
+    let controller = controller_with_loop_for(
         daemon_cfg.controller.kind,
         &model,
         daemon_cfg.current_limits(),
+        &daemon_cfg.current_loop(),
     )
     .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
     let planar = planar_controller_for(&model, daemon_cfg.current_limits())
@@ -96,16 +97,21 @@ fn other_controller(
         .find(|k| {
             let mut c = cfg.clone();
             c.controller.kind = *k;
-            controller_for(c.controller.kind, model, c.current_limits())
-                .ok()
-                .and_then(|ctl| {
-                    let laws = check::Laws {
-                        controller: &ctl,
-                        planar,
-                    };
-                    check::replay(t, laws, c.rt.period_s).ok()
-                })
-                .is_some_and(|o| o.first_difference.is_none() && o.on_plan > 0)
+            controller_with_loop_for(
+                c.controller.kind,
+                model,
+                c.current_limits(),
+                &c.current_loop(),
+            )
+            .ok()
+            .and_then(|ctl| {
+                let laws = check::Laws {
+                    controller: &ctl,
+                    planar,
+                };
+                check::replay(t, laws, c.rt.period_s).ok()
+            })
+            .is_some_and(|o| o.first_difference.is_none() && o.on_plan > 0)
         })
         .map(|k| k.name())
 }

@@ -6,7 +6,7 @@ use can_driver::CanFrame;
 use can_driver::cansimple::Message;
 use can_driver::layout::CanLayout;
 use control::HopperConfig;
-use control::controller::{Controller, controller_for};
+use control::controller::{Controller, controller_with_loop_for};
 use control::plan_table::fill_plan;
 use control::stance::StanceState;
 use daemon::cycle::{Cycle, CycleInputs, CycleOutput};
@@ -187,10 +187,11 @@ impl Rig {
     /// The stance controller hopperd runs, and a plan for stance `stance_id` made with it: from
     /// a touchdown at L0 falling at 1.4 m/s, towards a 0.7 m apex.
     pub fn plan(&self, stance_id: u64) -> (Controller, Box<Plan>) {
-        let ctl = controller_for(
+        let ctl = controller_with_loop_for(
             self.cfg.controller.kind,
             &self.model,
             self.cfg.current_limits(),
+            &self.cfg.current_loop(),
         )
         .unwrap();
         let td = StanceState {

@@ -21,7 +21,8 @@
 
 use crate::diag::timeline::Timeline;
 use control::controller::{Controller, CurrentCommand};
-use control::plan_table::command_on_table;
+use control::current_loop::CommandLag;
+use control::plan_table::command_on_table_with_current;
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
 use control::stance::StanceState;
@@ -73,13 +74,21 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
         Some(s) if s.stance_id == 0 => Some(0.0),
         _ => None,
     };
-    let mut prev_cycle: Option<u64> = None;
+    // hopperd's lag model of the currents it sent (what its fifth-order EFL reads): 0 A before
+    // any command, followed while no cycle is missing.
+    let mut lag =
+        last_u_ff.map(|_| CommandLag::new(laws.controller.current_loop().omega_c_rad_per_s));
+    let mut prev: Option<&StateSample> = None;
     let mut prev_stance: Option<u64> = None;
     for s in &t.states {
-        if let Some(p) = prev_cycle {
-            out.missing_cycles += s.cycle - p - 1;
+        if let Some(p) = prev {
+            out.missing_cycles += s.cycle - p.cycle - 1;
+            lag = lag.filter(|_| s.cycle == p.cycle + 1).map(|mut l| {
+                l.hold(p.u_a, period_s);
+                l
+            });
         }
-        prev_cycle = Some(s.cycle);
+        prev = Some(s);
         // Entering a new stance: the previous one's applied plan is now the last one applied.
         if prev_stance != Some(s.stance_id) {
             if let Some(prev) = prev_stance
@@ -90,7 +99,8 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
             }
             prev_stance = Some(s.stance_id);
         }
-        let Some(cmd) = expected(t, laws, period_s, s, last_u_ff, &mut out)? else {
+        let current_a = lag.map_or(f64::NAN, |l| l.current_a());
+        let Some(cmd) = expected(t, laws, period_s, s, (last_u_ff, current_a), &mut out)? else {
             continue;
         };
         out.checked += 1;
@@ -115,7 +125,7 @@ fn expected(
     laws: Laws<'_>,
     period_s: f64,
     s: &StateSample,
-    last_u_ff: Option<f64>,
+    (last_u_ff, current_a): (Option<f64>, f64),
     out: &mut Outcome,
 ) -> Result<Option<CurrentCommand>, String> {
     let c = laws.controller;
@@ -137,10 +147,15 @@ fn expected(
                     s.cycle
                 )
             })?;
+            // The fifth-order law reads the current hopperd knew: unknown once a cycle is missing.
+            if c.efl().fifth().is_some() && !current_a.is_finite() {
+                out.unknown_plan += 1;
+                return Ok(None);
+            }
             out.on_plan += 1;
             // As daemon::cycle::Cycle::since_touchdown_s.
             let t_s = since_td as f64 * period_s;
-            command_on_table(c, plan, t_s, &stance_state(laws, s))
+            command_on_table_with_current(c, plan, t_s, &stance_state(laws, s), current_a)
         }
         Phase::Stance if s.flags & state_flags::PLAN_FALLBACK != 0 => {
             let Some(u) = last_u_ff else {
