@@ -581,7 +581,8 @@ mod tests {
         // The current-loop measures: optional, the defaults when left out, 4 or 5 and a bool.
         let c = with("efl_order = 5", "efl_order = 4").unwrap();
         assert_eq!(c.controller.efl_order(), control::efl::EflOrder::Four);
-        let c = with("ff_current_loop = true\n", "").unwrap();
+        // Left out (the line commented out).
+        let c = with("ff_current_loop = true", "#").unwrap();
         assert_eq!(c.controller.ff_current_loop, None);
         assert_eq!(
             c.current_loop().ff,
