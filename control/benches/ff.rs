@@ -38,12 +38,19 @@ fn bench_ff(c: &mut Criterion) {
     };
     let cases = cases(&check);
     let mut group = c.benchmark_group("ff_solve");
-    for (name, method) in [
-        ("table_secant", SearchMethod::Table),
-        ("scan_illinois", SearchMethod::Illinois),
-        ("scan_bisection", SearchMethod::Bisection),
+    // The last: the drive's current loop in the stance solution (docs/model.md §5) at ODrive's
+    // default bandwidth, from 0 A at touchdown, with the default table-guided search.
+    let plain = |m| FfPlanner::new(&cfg.model, cfg.limits, m);
+    for (name, planner) in [
+        ("table_secant", plain(SearchMethod::Table)),
+        ("scan_illinois", plain(SearchMethod::Illinois)),
+        ("scan_bisection", plain(SearchMethod::Bisection)),
+        (
+            "table_secant_current_loop",
+            plain(SearchMethod::Table).and_then(|f| f.with_current_loop(1000.0)),
+        ),
     ] {
-        let Ok(planner) = FfPlanner::new(&cfg.model, cfg.limits, method) else {
+        let Ok(planner) = planner else {
             continue;
         };
         let mut i = 0usize;
