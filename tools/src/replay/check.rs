@@ -225,7 +225,7 @@ mod tests {
     use super::*;
     use control::HopperConfig;
     use control::controller::controller_for;
-    use control::plan_table::fill_plan;
+    use control::plan_table::{command_on_table, fill_plan};
     use ipc_types::{Plan, PlanValidity};
     use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
 
