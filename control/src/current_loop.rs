@@ -57,9 +57,10 @@ impl CommandLag {
     }
 }
 
-/// The EFL order the studies and hopperd use unless told otherwise (chosen by measurement on
-/// config/realism/robot.toml, docs/realism.md).
-pub const DEFAULT_EFL_ORDER: EflOrder = EflOrder::Five;
+/// The EFL order the studies and hopperd use unless told otherwise: the paper's. The fifth
+/// order measures better on config/realism/robot.toml (docs/realism.md) but `hopper replay` does
+/// not yet reproduce hopperd's fifth-order currents bit for bit, so it is not the default yet.
+pub const DEFAULT_EFL_ORDER: EflOrder = EflOrder::Four;
 /// Whether the FF models the current loop unless told otherwise (chosen by measurement too).
 pub const DEFAULT_FF_CURRENT_LOOP: bool = true;
 
