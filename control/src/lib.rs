@@ -5,6 +5,7 @@
 pub mod carriage_sim;
 pub mod config;
 pub mod controller;
+pub mod current_loop;
 pub mod efl;
 pub mod energy;
 pub mod ff;

@@ -156,17 +156,19 @@ pub fn plan_efl(c: &Controller, plan: &Plan) -> Result<Efl, PlanParamsOutOfBound
 /// sample held after the end), with the controller's own EFL: the same laws and saturation
 /// ([`crate::controller`], the one place they are written). Allocation-free.
 pub fn command_on_table(c: &Controller, plan: &Plan, t_s: f64, x: &StanceState) -> CurrentCommand {
-    command_on_table_with(c, c.efl(), plan, t_s, x)
+    command_on_table_with(c, c.efl(), plan, t_s, x, f64::NAN)
 }
 
 /// [`command_on_table`] with the EFL `efl` (hopperd's, rebuilt on the parameters the plan came
-/// with) in place of the controller's.
+/// with) in place of the controller's, and the actuator's current `i_a`, which the fifth-order
+/// EFL reads (not finite: the fourth-order law). Allocation-free.
 pub fn command_on_table_with(
     c: &Controller,
     efl: &Efl,
     plan: &Plan,
     t_s: f64,
     x: &StanceState,
+    i_a: f64,
 ) -> CurrentCommand {
     if !t_s.is_finite() {
         return c.invalid_state_command();
@@ -189,8 +191,9 @@ pub fn command_on_table_with(
                 r.ddddl_m_per_s4,
             ],
         },
+        current_a: c.planned_current_a(plan.u_ff_a, t_s),
     };
-    c.command_on_with(efl, &reference, x)
+    c.command_on_with(efl, &reference, x, i_a)
 }
 
 #[cfg(test)]
@@ -326,9 +329,12 @@ mod tests {
         let mut x = table_state(&table, 20);
         x.dla_m_per_s += 0.05;
         let own = command_on_table(&c, &table, 0.02, &x);
-        let other = command_on_table_with(&c, &efl, &table, 0.02, &x);
+        let other = command_on_table_with(&c, &efl, &table, 0.02, &x, f64::NAN);
         assert!((own.u_a - other.u_a).abs() > 1e-6, "{own:?} vs {other:?}");
-        assert_eq!(command_on_table_with(&c, c.efl(), &table, 0.02, &x), own);
+        assert_eq!(
+            command_on_table_with(&c, c.efl(), &table, 0.02, &x, f64::NAN),
+            own
+        );
         // Parameters out of bounds or NaN are refused, naming the parameter.
         table.f1_n = f64::NAN;
         assert_eq!(plan_believed(&table, p).unwrap_err().name, "f1_n");

@@ -79,7 +79,8 @@ fn a_hop_touchdown_plan_liftoff_apex() {
     );
     // One cycle after the touchdown cycle, from the estimate the frames carried.
     let est = StanceState::from(&out.state);
-    let want = command_on_table(&ctl, &plan, rig.cfg.rt.period_s, &est);
+    // The drives' current is still 0 A: every command before this one was 0.
+    let want = command_on_table_with(&ctl, ctl.efl(), &plan, rig.cfg.rt.period_s, &est, 0.0);
     assert_eq!(out.u_a, want.u_a);
     assert_eq!(out.state.u_ff_a, plan.u_ff_a);
     assert!(out.u_a > 0.0);
@@ -282,7 +283,7 @@ fn the_efl_follows_the_parameters_the_plan_came_with() {
     let efl = ctl.efl().with_params(&believed).unwrap();
     assert_eq!(
         out.u_a,
-        command_on_table_with(&ctl, &efl, &plan, dt, &est).u_a
+        command_on_table_with(&ctl, &efl, &plan, dt, &est, 0.0).u_a
     );
     let own = command_on_table(&ctl, &plan, dt, &est).u_a;
     assert!((out.u_a - own).abs() > 1e-6, "{} vs {own}", out.u_a);
@@ -453,7 +454,7 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
     // The command of the plan at t = 0 from the touchdown cycle's estimate.
     let est = StanceState::from(&out.state);
-    let want = command_on_table(&ctl, &plan, 0.0, &est);
+    let want = command_on_table_with(&ctl, ctl.efl(), &plan, 0.0, &est, 0.0);
     assert_eq!(out.u_a, want.u_a);
     assert!(out.u_a > 0.0);
     assert_eq!(out.state.u_a, want.u_a);

@@ -312,7 +312,10 @@ mod tests {
         let mut c = core().with_footing(Some(footing));
         c.on_state(&flight(99), 0, true).unwrap();
         c.on_state(&touchdown(100, 1), 0, true).unwrap();
-        assert!((c.plan().ground_m - 0.003).abs() < 1e-12, "nothing learned yet");
+        assert!(
+            (c.plan().ground_m - 0.003).abs() < 1e-12,
+            "nothing learned yet"
+        );
         c.published(0);
         // By lift-off the foot is 2 mm above the touchdown's reading: the pad had given 2 mm.
         let mut last = touchdown(101, 1);
@@ -323,7 +326,11 @@ mod tests {
         assert!((c.stats().foot_sink_m.unwrap() - 0.002).abs() < 1e-12);
         c.on_state(&flight(199), 0, true).unwrap();
         c.on_state(&touchdown(200, 2), 0, true).unwrap();
-        assert!((c.plan().ground_m - 0.005).abs() < 1e-12, "{}", c.plan().ground_m);
+        assert!(
+            (c.plan().ground_m - 0.005).abs() < 1e-12,
+            "{}",
+            c.plan().ground_m
+        );
         let mm = c.stats().to_json()["foot_sink_mm"].as_f64().unwrap();
         assert!((mm - 2.0).abs() < 1e-9, "{mm}");
     }

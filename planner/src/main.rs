@@ -23,12 +23,12 @@
 //! Exit codes: 0 after SIGINT/SIGTERM, 2 bad input (arguments, config), 1 a failure while running.
 
 use clap::Parser;
+use control::footing::PadSink;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use ipc_types::services::{self, Ipc};
 use ipc_types::{Event, ModelEstimate, PayloadError, Plan, StateSample};
 use planner::config::PlannerConfig;
-use control::footing::PadSink;
 use planner::core::{Outcome, PlannerCore};
 use planner::footing::Footing;
 use planner::online_model::ModelUpdate;

@@ -68,6 +68,7 @@ fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (LoopSet
         // it learns.
         replan: ReplanChoice::Always(Replan::Off),
         sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
+        current_loop: common::current_loop_for(&realism),
     };
     let schedule = Schedule {
         initial_apex_m,

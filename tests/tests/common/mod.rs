@@ -93,10 +93,23 @@ pub fn in_process_on(
 ) -> RunResult {
     let cfg = HopperConfig::HOPPER_C;
     let (initial_apex_m, apex_m) = study_schedule();
-    let controller = Controller::new(kind, &cfg.model, cfg.limits, &cfg.efl, false).unwrap();
+    let controller = Controller::new(kind, &cfg.model, cfg.limits, &cfg.efl, false)
+        .and_then(|c| c.with_current_loop(&cfg.efl, &current_loop_for(&realism)))
+        .unwrap();
     let observer = studies::closed_loop::observer_for(&realism, true);
     let settings = study_settings(&cfg, initial_apex_m, realism, observer);
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
+}
+
+/// The current-loop measures the study (and hopperd.toml) has by default on `realism`.
+pub fn current_loop_for(
+    realism: &plant_sim::realism::Realism,
+) -> control::current_loop::CurrentLoopUse {
+    control::current_loop::CurrentLoopUse {
+        omega_c_rad_per_s: studies::closed_loop::believed_current_bandwidth_rad_per_s(realism),
+        ff: control::current_loop::DEFAULT_FF_CURRENT_LOOP,
+        efl_order: control::current_loop::DEFAULT_EFL_ORDER,
+    }
 }
 
 /// The study's loop from the apex `start_apex_m` on `cfg`'s seeded terrain and the robot

@@ -22,6 +22,7 @@
 
 use crate::diag::timeline::Timeline;
 use control::controller::{Controller, CurrentCommand};
+use control::current_loop::CommandLag;
 use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
@@ -74,13 +75,21 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
         Some(s) if s.stance_id == 0 => Some(0.0),
         _ => None,
     };
-    let mut prev_cycle: Option<u64> = None;
+    // hopperd's lag model of the currents it sent (what its fifth-order EFL reads): 0 A before
+    // any command, followed while no cycle is missing.
+    let mut lag =
+        last_u_ff.map(|_| CommandLag::new(laws.controller.current_loop().omega_c_rad_per_s));
+    let mut prev: Option<&StateSample> = None;
     let mut prev_stance: Option<u64> = None;
     for s in &t.states {
-        if let Some(p) = prev_cycle {
-            out.missing_cycles += s.cycle - p - 1;
+        if let Some(p) = prev {
+            out.missing_cycles += s.cycle - p.cycle - 1;
+            lag = lag.filter(|_| s.cycle == p.cycle + 1).map(|mut l| {
+                l.hold(p.u_a, period_s);
+                l
+            });
         }
-        prev_cycle = Some(s.cycle);
+        prev = Some(s);
         // Entering a new stance: the previous one's applied plan is now the last one applied.
         if prev_stance != Some(s.stance_id) {
             if let Some(prev) = prev_stance
@@ -91,7 +100,8 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
             }
             prev_stance = Some(s.stance_id);
         }
-        let Some(cmd) = expected(t, laws, period_s, s, last_u_ff, &mut out)? else {
+        let current_a = lag.map_or(f64::NAN, |l| l.current_a());
+        let Some(cmd) = expected(t, laws, period_s, s, (last_u_ff, current_a), &mut out)? else {
             continue;
         };
         out.checked += 1;
@@ -116,7 +126,7 @@ fn expected(
     laws: Laws<'_>,
     period_s: f64,
     s: &StateSample,
-    last_u_ff: Option<f64>,
+    (last_u_ff, current_a): (Option<f64>, f64),
     out: &mut Outcome,
 ) -> Result<Option<CurrentCommand>, String> {
     let c = laws.controller;
@@ -145,10 +155,15 @@ fn expected(
                     s.cycle, s.stance_id
                 )
             })?;
+            // The fifth-order law reads the current hopperd knew: unknown once a cycle is missing.
+            if c.efl().fifth().is_some() && !current_a.is_finite() {
+                out.unknown_plan += 1;
+                return Ok(None);
+            }
             out.on_plan += 1;
             // As daemon::cycle::Cycle::since_touchdown_s.
             let t_s = since_td as f64 * period_s;
-            command_on_table_with(c, &efl, plan, t_s, &stance_state(laws, s))
+            command_on_table_with(c, &efl, plan, t_s, &stance_state(laws, s), current_a)
         }
         Phase::Stance if s.flags & state_flags::PLAN_FALLBACK != 0 => {
             let Some(u) = last_u_ff else {
@@ -292,7 +307,8 @@ mod tests {
         for cycle in 2..8 {
             let mut x = ff.reference_state_at((cycle - 2) as f64 * DT_S);
             x.l_m -= 0.001;
-            let cmd = command_on_table_with(c, &efl, &plan, (cycle - 2) as f64 * DT_S, &x);
+            let cmd =
+                command_on_table_with(c, &efl, &plan, (cycle - 2) as f64 * DT_S, &x, f64::NAN);
             let own = command_on_table(c, &plan, (cycle - 2) as f64 * DT_S, &x);
             assert_ne!(
                 cmd.u_efl_a, own.u_efl_a,
