@@ -61,8 +61,12 @@ impl CommandLag {
 /// order measures better on config/realism/robot.toml (docs/realism.md) but `hopper replay` does
 /// not yet reproduce hopperd's fifth-order currents bit for bit, so it is not the default yet.
 pub const DEFAULT_EFL_ORDER: EflOrder = EflOrder::Four;
-/// Whether the FF models the current loop unless told otherwise (chosen by measurement too).
-pub const DEFAULT_FF_CURRENT_LOOP: bool = true;
+/// Whether the FF models the current loop unless told otherwise, chosen by measurement: with the
+/// learned foot sink and the receding FF it does worse on config/realism/robot.toml than the
+/// FF on the instant current (FF 2.35 % against 1.57 %, FF+EFL 1.01 % against 0.89 %; over 200
+/// Monte Carlo robots FF's median 1.94 % against 1.67 %, FF+EFL's the same), and its plan costs
+/// ≈ 35 % more (docs/realism.md).
+pub const DEFAULT_FF_CURRENT_LOOP: bool = false;
 
 /// Which parts of a controller model the drive's current loop, and its bandwidth. The default
 /// is the paper's controller: the current acts at once.

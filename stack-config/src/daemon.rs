@@ -582,7 +582,7 @@ mod tests {
         let c = with("efl_order = 4", "efl_order = 5").unwrap();
         assert_eq!(c.controller.efl_order(), control::efl::EflOrder::Five);
         // Left out (the line commented out).
-        let c = with("ff_current_loop = true", "#").unwrap();
+        let c = with("ff_current_loop = false", "#").unwrap();
         assert_eq!(c.controller.ff_current_loop, None);
         assert_eq!(
             c.current_loop().ff,
@@ -600,7 +600,7 @@ mod tests {
                 Some(control::current_loop::DEFAULT_FF_CURRENT_LOOP)
             )
         );
-        let e = with("ff_current_loop = true", "ff_current_loop = 1").unwrap_err();
+        let e = with("ff_current_loop = false", "ff_current_loop = 1").unwrap_err();
         assert_eq!(e.key, "controller.ff_current_loop");
         assert!(matches!(e.kind, K::WrongType { .. }), "{e:?}");
         let e = with("efl_order = 4", "efl_order = 3").unwrap_err();

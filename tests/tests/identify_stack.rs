@@ -6,7 +6,7 @@
 
 mod common;
 
-use control::controller::{Controller, ControllerKind};
+use control::controller::ControllerKind;
 use control::identified::{FILE_NAME, Identified};
 use control::identify::{Estimator, EstimatorParams};
 use control::observer::ObserverParams;
@@ -99,8 +99,8 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     // The study's identifying run (the drive's measured positions and actual current) ...
     let learning = learn(&setup, &schedule, kind, wrong_belief()).unwrap();
     let cfg = setup.cfg;
-    let wrong_controller =
-        Controller::new(kind, &wrong_belief(), cfg.limits, &cfg.efl, false).unwrap();
+    // Built as the study builds it (the current-loop measures hopperd.toml has by default).
+    let wrong_controller = setup.controller(kind, &wrong_belief()).unwrap();
     let settings = loop_settings(&setup, &schedule).unwrap();
     // ... the same on what the planner reads on hopper/state, with its estimator ...
     let estimator = Estimator::new(
