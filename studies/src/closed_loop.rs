@@ -144,7 +144,7 @@ impl LoopSetup {
             seed: args.seed.unwrap_or(cfg.sim.seed),
             realism,
             observer: observer_for(&realism, args.observer),
-            replan: args.replan,
+            replan: replan_for(&realism, args.replan),
             sink_weight: sink_weight_for(&realism, args.learn_sink),
             current_loop: CurrentLoopUse {
                 omega_c_rad_per_s: believed_current_bandwidth_rad_per_s(&realism),
@@ -190,6 +190,15 @@ pub fn loop_settings(setup: &LoopSetup, schedule: &Schedule) -> Result<LoopSetti
 /// on the idealised one, whose readings are its state (the paper's figures stay exact).
 pub fn observer_for(realism: &Realism, wanted: bool) -> Option<ObserverParams> {
     (wanted && !realism.is_ideal()).then_some(ObserverParams::DEFAULT)
+}
+
+/// What `choice` means on `realism`: `Auto` is the one-shot FF on the idealised robot (the
+/// paper's study, its figures bit for bit), else as chosen.
+pub fn replan_for(realism: &Realism, choice: ReplanChoice) -> ReplanChoice {
+    match choice {
+        ReplanChoice::Auto(_) if realism.is_ideal() => ReplanChoice::Always(Replan::Off),
+        c => c,
+    }
 }
 
 /// The learned foot sink a run on `realism` gets unless it is switched off (`wanted` false):
@@ -269,6 +278,26 @@ mod tests {
         let always = ReplanChoice::Always(r);
         assert_eq!(always.for_kind(ControllerKind::FfEfl), r);
         assert_eq!(always.for_kind(ControllerKind::Efl), Replan::Off);
+    }
+
+    #[test]
+    fn auto_is_the_papers_one_shot_ff_on_the_idealised_robot() {
+        let r = Replan::Receding {
+            after_s: 0.02,
+            every_s: 0.005,
+            until_remaining_s: 0.02,
+        };
+        let robot = Profile::robot().nominal();
+        assert_eq!(
+            replan_for(&Realism::IDEAL, ReplanChoice::Auto(r)),
+            ReplanChoice::Always(Replan::Off)
+        );
+        assert_eq!(
+            replan_for(&robot, ReplanChoice::Auto(r)),
+            ReplanChoice::Auto(r)
+        );
+        let always = ReplanChoice::Always(r);
+        assert_eq!(replan_for(&Realism::IDEAL, always), always);
     }
 
     #[test]
