@@ -676,7 +676,7 @@ impl Run<'_> {
         self.since_apex.samples += 1;
         self.replan(state.t_s, measured);
         if let Stage::Stance { .. } = self.stage {
-            self.stance.last_foot_m = measured.hip_y_m - measured.l_m * measured.theta_rad.cos();
+            self.stance.last_foot_m = measured.foot_y_m();
         }
         match (&self.stage, &self.plan) {
             (Stage::Stance { t_plan_s, .. }, Some(plan)) => {
@@ -762,11 +762,7 @@ impl Run<'_> {
         let LoopController::OneD(c) = self.ctl() else {
             return;
         };
-        let s = PlantState {
-            ground_m,
-            ..*measured
-        };
-        let Ok(p) = c.on_touchdown(&leg_state(&s), ground_m, target_m) else {
+        let Ok(p) = c.on_touchdown(&leg_state(measured), ground_m, target_m) else {
             return;
         };
         if let (Stage::Stance { t_plan_s, .. }, Some(plan)) = (&mut self.stage, &mut self.plan) {

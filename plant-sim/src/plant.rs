@@ -53,6 +53,14 @@ pub struct PlantState {
     pub leg: Option<LegMode>,
 }
 
+impl PlantState {
+    /// The foot's height as the hip and the leg place it, y − L cos θ: the ground under the foot
+    /// in stance (hopper-planner's `ground_m` from the same readings).
+    pub fn foot_y_m(&self) -> f64 {
+        self.hip_y_m - self.l_m * self.theta_rad.cos()
+    }
+}
+
 /// An event of the hybrid plant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PlantEvent {

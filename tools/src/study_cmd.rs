@@ -210,13 +210,13 @@ pub struct ReplanArgs {
     #[arg(long, value_enum, default_value_t = FfHorizon::Auto)]
     pub ff: FfHorizon,
     /// Receding FF: the first re-solve this long after touchdown, ms (once the foot has settled).
-    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_positive_ms)]
+    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_non_negative_ms)]
     pub replan_after_ms: f64,
     /// Receding FF: a re-solve every this long, ms.
-    #[arg(long, value_name = "MS", default_value_t = 5.0, value_parser = parse_positive_ms)]
+    #[arg(long, value_name = "MS", default_value_t = 5.0, value_parser = parse_non_negative_ms)]
     pub replan_every_ms: f64,
     /// Receding FF: no re-solve once the plan leaves less stance than this, ms.
-    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_positive_ms)]
+    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_non_negative_ms)]
     pub replan_until_ms: f64,
 }
 
@@ -243,7 +243,7 @@ impl From<ReplanArgs> for ReplanChoice {
 }
 
 /// A duration in ms: finite and ≥ 0.
-fn parse_positive_ms(s: &str) -> Result<f64, String> {
+fn parse_non_negative_ms(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
         _ => Err(format!("{s:?}: expected a duration in ms, finite and >= 0")),

@@ -205,7 +205,7 @@ impl RealRobot {
         // In stance the ground under the foot is what the planner estimates it to be, y − L cos θ
         // from the same readings (hopper-planner's `ground_m`), not the terrain's true height.
         if s.leg.is_some() {
-            s.ground_m = s.hip_y_m - s.l_m * s.theta_rad.cos();
+            s.ground_m = s.foot_y_m();
         }
         s
     }
