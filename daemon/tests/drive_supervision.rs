@@ -122,7 +122,7 @@ fn a_restarted_hopperd_waits_for_a_heartbeat_and_never_closes_the_loop_on_a_driv
     assert_eq!(r.status, CommandStatus::Accepted.code());
     drives.serve_torques(T, 3);
     assert!(drives.saw_clear_errors());
-    drives.axis_error = 0;
+    assert_eq!(drives.axis_error, 0, "Clear_Errors cleared the drive");
     assert!(
         drives.serve_until(T, |d| closed_loop_requests(d) > 0),
         "never armed after the reset"

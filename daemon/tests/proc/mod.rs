@@ -145,6 +145,11 @@ impl Drives {
             };
             let Ok((_, m)) = decode(&f) else { continue };
             self.seen.push(m);
+            // Clear_Errors clears the latched error, as ODrive does (a test that set it by hand
+            // and cleared it later raced hopperd reading the old heartbeat after its reset).
+            if matches!(m, Message::ClearErrors { .. }) {
+                self.axis_error = 0;
+            }
             // A drive with an error latched refuses closed loop, as ODrive does.
             if let Message::SetAxisState { state } = m
                 && (state != 8 || self.axis_error == 0)
