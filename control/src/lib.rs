@@ -20,6 +20,7 @@ pub mod params;
 pub mod plan_table;
 pub mod planar;
 pub mod reach;
+pub mod receding;
 pub mod stance;
 pub mod stance_state;
 

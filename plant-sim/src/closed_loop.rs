@@ -19,6 +19,7 @@ use control::ff::Reach;
 use control::footing::PadSink;
 use control::identify::{CommandedCurrent, Estimate, Estimator, IdentSample};
 use control::observer::{Observer, ObserverParams, Reading};
+use control::plan_table::samples_for;
 use control::planar::controller::{PlanarController, PlanarPlan};
 use control::planar::{FlightState, StanceState2d};
 use control::stance::StanceState;
@@ -89,12 +90,9 @@ pub enum Replan {
     /// The paper's one-shot FF: one plan, at touchdown.
     Off,
     /// A new plan every `every_s` from `after_s` after touchdown on, while the current plan
-    /// leaves more than `until_remaining_s` of stance.
-    Receding {
-        after_s: f64,
-        every_s: f64,
-        until_remaining_s: f64,
-    },
+    /// leaves more than `until_remaining_s` of stance (in whole control cycles, as hopperd
+    /// schedules the re-solves: [`control::receding::RecedingCycles`]).
+    Receding(control::receding::Receding),
 }
 
 /// How the loop's controller knows that the foot is on the ground.
@@ -775,12 +773,7 @@ impl Run<'_> {
 
     /// The ground and target of the plan in force when a receding re-solve is due at `t_s`.
     fn replan_due(&self, t_s: f64) -> Option<(f64, f64)> {
-        let Replan::Receding {
-            after_s,
-            every_s,
-            until_remaining_s,
-        } = self.replan
-        else {
+        let Replan::Receding(schedule) = self.replan else {
             return None;
         };
         let (
@@ -794,16 +787,15 @@ impl Run<'_> {
         else {
             return None;
         };
-        let samples = |d_s: f64| (d_s / self.dt_s).round() as i64;
-        let (since, after, every) = (
-            samples(t_s - t_touchdown_s),
-            samples(after_s),
-            samples(every_s),
+        let cycles = |d_s: f64| (d_s / self.dt_s).round().max(0.0) as u64;
+        // The plan's span as hopper/plan's table has it (its last sample).
+        let plan_cycles = samples_for(plan.plan.stance_time_s(), self.dt_s) as u64 - 1;
+        let due = schedule.in_cycles(self.dt_s).due(
+            cycles(t_s - t_touchdown_s),
+            cycles(t_s - t_plan_s),
+            plan_cycles,
         );
-        let remaining_s = plan.plan.stance_time_s() - (t_s - t_plan_s);
-        let due = since >= after && (since - after) % every.max(1) == 0;
-        (due && remaining_s > until_remaining_s)
-            .then_some((plan.plan.ground_m, plan.planned_target_m))
+        due.then_some((plan.plan.ground_m, plan.planned_target_m))
     }
 
     /// Into stance at `state` under `plan` (`None`: the fallback), the stance's record begun.

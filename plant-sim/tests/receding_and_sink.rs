@@ -16,11 +16,11 @@ const CFG: HopperConfig = HopperConfig::HOPPER_C;
 const SCHEDULE: [f64; 10] = [
     0.674, 0.714, 0.754, 0.784, 0.784, 0.739, 0.704, 0.674, 0.674, 0.674,
 ];
-const RECEDING: Replan = Replan::Receding {
+const RECEDING: Replan = Replan::Receding(control::receding::Receding {
     after_s: 0.020,
     every_s: 0.005,
     until_remaining_s: 0.020,
-};
+});
 
 /// `kind` on `realism`, observed and detected as hopperd does.
 fn run(kind: ControllerKind, realism: Realism, replan: Replan, sink: bool) -> RunResult {

@@ -15,6 +15,7 @@ use control::current_loop::CurrentLoopUse;
 use control::efl::EflOrder;
 use control::footing::PadSink;
 use control::observer::ObserverParams;
+use control::receding::FfHorizon;
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
 use plant_sim::closed_loop::{Detection, LoopSettings, Replan, run_apex_schedule};
@@ -65,10 +66,15 @@ impl ReplanChoice {
     /// plan: the paper's law has no L⁗_ref term, so a reference re-based every few ms leaves
     /// it tracking the jounce it never feeds forward (the hopper climbs without bound).
     pub fn for_kind(self, kind: ControllerKind) -> Replan {
-        match (self, kind) {
-            (_, ControllerKind::Efl) => Replan::Off,
-            (ReplanChoice::Always(r), _) | (ReplanChoice::Auto(r), ControllerKind::Ff) => r,
-            (ReplanChoice::Auto(_), ControllerKind::FfEfl) => Replan::Off,
+        let (horizon, r) = match self {
+            ReplanChoice::Always(Replan::Off) => (FfHorizon::OneShot, Replan::Off),
+            ReplanChoice::Always(r) => (FfHorizon::Receding, r),
+            ReplanChoice::Auto(r) => (FfHorizon::Auto, r),
+        };
+        if horizon.recedes_for(kind) {
+            r
+        } else {
+            Replan::Off
         }
     }
 }
@@ -266,11 +272,7 @@ mod tests {
 
     #[test]
     fn auto_re_solves_the_ff_alone_and_nothing_re_solves_the_efl_alone() {
-        let r = Replan::Receding {
-            after_s: 0.02,
-            every_s: 0.005,
-            until_remaining_s: 0.02,
-        };
+        let r = Replan::Receding(control::receding::Receding::default());
         let auto = ReplanChoice::Auto(r);
         assert_eq!(auto.for_kind(ControllerKind::Ff), r);
         assert_eq!(auto.for_kind(ControllerKind::FfEfl), Replan::Off);
@@ -282,11 +284,7 @@ mod tests {
 
     #[test]
     fn auto_is_the_papers_one_shot_ff_on_the_idealised_robot() {
-        let r = Replan::Receding {
-            after_s: 0.02,
-            every_s: 0.005,
-            until_remaining_s: 0.02,
-        };
+        let r = Replan::Receding(control::receding::Receding::default());
         let robot = Profile::robot().nominal();
         assert_eq!(
             replan_for(&Realism::IDEAL, ReplanChoice::Auto(r)),

@@ -18,6 +18,7 @@ use control::controller::ControllerKind;
 use control::current_loop::{DEFAULT_EFL_ORDER, DEFAULT_FF_CURRENT_LOOP};
 use control::efl::EflOrder;
 use control::planar::controller::EnergyTarget;
+use control::receding::{self, FfHorizon, Receding};
 use plant_sim::closed_loop::Replan;
 use std::path::PathBuf;
 use studies::closed_loop::{ReplanChoice, ScheduleRun};
@@ -210,30 +211,30 @@ pub struct ReplanArgs {
     #[arg(long, value_enum, default_value_t = FfHorizon::Auto)]
     pub ff: FfHorizon,
     /// Receding FF: the first re-solve this long after touchdown, ms (once the foot has settled).
-    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_non_negative_ms)]
+    #[arg(long, value_name = "MS", default_value_t = receding::DEFAULT_AFTER_S * 1e3, value_parser = parse_non_negative_ms)]
     pub replan_after_ms: f64,
     /// Receding FF: a re-solve every this long, ms.
-    #[arg(long, value_name = "MS", default_value_t = 5.0, value_parser = parse_non_negative_ms)]
+    #[arg(long, value_name = "MS", default_value_t = receding::DEFAULT_EVERY_S * 1e3, value_parser = parse_non_negative_ms)]
     pub replan_every_ms: f64,
     /// Receding FF: no re-solve once the plan leaves less stance than this, ms.
-    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = parse_non_negative_ms)]
+    #[arg(long, value_name = "MS", default_value_t = receding::DEFAULT_UNTIL_REMAINING_S * 1e3, value_parser = parse_non_negative_ms)]
     pub replan_until_ms: f64,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum FfHorizon {
-    Auto,
-    OneShot,
-    Receding,
+impl ReplanArgs {
+    /// The receding FF's schedule these give.
+    pub fn schedule(&self) -> Receding {
+        Receding {
+            after_s: self.replan_after_ms * 1e-3,
+            every_s: self.replan_every_ms * 1e-3,
+            until_remaining_s: self.replan_until_ms * 1e-3,
+        }
+    }
 }
 
 impl From<ReplanArgs> for ReplanChoice {
     fn from(a: ReplanArgs) -> Self {
-        let receding = Replan::Receding {
-            after_s: a.replan_after_ms * 1e-3,
-            every_s: a.replan_every_ms * 1e-3,
-            until_remaining_s: a.replan_until_ms * 1e-3,
-        };
+        let receding = Replan::Receding(a.schedule());
         match a.ff {
             FfHorizon::Auto => ReplanChoice::Auto(receding),
             FfHorizon::OneShot => ReplanChoice::Always(Replan::Off),
