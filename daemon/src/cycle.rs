@@ -17,12 +17,24 @@
 //! any), counted in `plan_fallbacks`; a plan that arrives after that is ignored for that stance,
 //! so the current does not switch law mid-stance.
 //!
+//! # The receding FF
+//!
+//! With `controller.ff_horizon` receding for the controller kind (config/hopperd.toml), the
+//! stance's FF is solved again during the stance: in the cycles `control::receding` schedules
+//! (the in-process study's), the state sample carries `REPLAN_DUE` and hopper-planner answers
+//! with a plan whose `from_cycle` is that sample's cycle. Such a plan, for the stance in
+//! progress and solved from a cycle newer than the plan in force, replaces it, its reference
+//! time counted from `from_cycle` (so a plan that arrives a cycle late is followed where it
+//! belongs); one no newer is discarded (`replans_stale`); an `Invalid` answer keeps the plan in
+//! force (`replans_failed`). The sample's `plan_from_cycle` says which plan is in force.
+//!
 //! # Lock-step
 //!
 //! In lock-step the plan of a stance is awaited inside its touchdown cycle, after the state
-//! sample went out and before the torque is sent: [`Cycle::take_touchdown_plan`] takes it as if
+//! sample went out and before the torque is sent: [`Cycle::take_awaited_plan`] takes it as if
 //! it had come with that cycle's inputs and makes the cycle's command again (plan latency 0), so
-//! the FF is in effect from the touchdown sample as in `plant_sim::closed_loop`.
+//! the FF is in effect from the touchdown sample as in `plant_sim::closed_loop`. A receding
+//! re-solve is awaited the same way in the cycle that asked for it.
 //!
 //! # The planar robot
 //!
@@ -55,6 +67,7 @@ use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
 use control::planar::controller::{PlanarController, planar_controller_for};
 use control::reach::{ReachBands, ReachError};
+use control::receding::RecedingCycles;
 use control::stance::StanceState;
 use ipc_types::{
     CommandKind, CommandRequest, CommandResponse, CommandStatus, Event, EventKind, FaultReason,
@@ -83,6 +96,11 @@ pub struct CycleCounters {
     pub plans_applied: u64,
     pub plan_fallbacks: u64,
     pub plans_ignored: u64,
+    /// The receding FF's re-solves: followed, discarded as no newer than the plan in force,
+    /// and failed (an `Invalid` answer: the plan in force kept).
+    pub replans_applied: u64,
+    pub replans_stale: u64,
+    pub replans_failed: u64,
     /// Frames the decoder refused.
     pub frames_rejected: u64,
     /// Fault events raised (a `Stop` is one).
@@ -187,13 +205,20 @@ pub struct Cycle {
     /// samples, events and the time since touchdown count in.
     now: u64,
     touchdown_cycle: u64,
+    /// The cycle the plan in force starts at: the touchdown's, or a re-solve's `from_cycle`.
+    plan_cycle: u64,
+    /// The receding FF's schedule, None for the one-shot FF (and on the planar robot).
+    receding: Option<RecedingCycles>,
+    /// This cycle's sample asks for a re-solve (`REPLAN_DUE`).
+    replan_due: bool,
     /// The apex schedule (`--schedule`): target of stance n is entry n − 1, the last one held.
     /// Empty: the target only changes on `SetApex`.
     schedule: Vec<f64>,
-    /// The estimate of the last step, for [`Cycle::take_touchdown_plan`].
+    /// The estimate of the last step, for [`Cycle::take_awaited_plan`].
     last_x: Estimate,
-    /// The last step reported a touchdown and its plan may still be taken in that cycle.
-    touchdown_open: bool,
+    /// The last step reported a touchdown, or asked for a re-solve, and its plan may still be
+    /// taken in that cycle (lock-step).
+    plan_open: bool,
     /// The state observer (`[observer]`), if enabled, and the current sent in the last cycle
     /// (what its prediction drives with).
     observer: Option<CycleObserver>,
@@ -263,6 +288,11 @@ impl Cycle {
                 .map_err(CycleError::Observer)?,
         };
         let reach = ReachBands::new(&model.model, limits.u_max_a)?;
+        // The planar robot's FF is the corrected one-shot plan (the study re-solves none).
+        let receding = match planar {
+            None => cfg.controller.receding_cycles(cfg.rt.period_s),
+            Some(_) => None,
+        };
         Ok(Self {
             period_s: cfg.rt.period_s,
             plan_deadline_s: cfg.controller.plan_deadline_s,
@@ -294,9 +324,12 @@ impl Cycle {
             last_u_ff_a: 0.0,
             now: 0,
             touchdown_cycle: 0,
+            plan_cycle: 0,
+            receding,
+            replan_due: false,
             schedule: Vec::new(),
             last_x: Estimate::default(),
-            touchdown_open: false,
+            plan_open: false,
             observer,
             last_u_a: 0.0,
             command_lag: CommandLag::new(current_loop.omega_c_rad_per_s),
@@ -373,18 +406,25 @@ impl Cycle {
         self.estimator.all_fresh()
     }
 
-    /// Lock-step: the plan for the stance whose touchdown the last [`Cycle::step`] reported,
-    /// received before that cycle's command was sent. It is taken as if it had come with the
-    /// cycle's inputs and `out`'s command (u_a, drives_enabled, the state sample's currents and
-    /// flags) is made again from the same estimate, so the FF is in effect from the touchdown
-    /// sample, as in the in-process study. Returns the fault event when the plan is refused
-    /// (out of range, another stance): `out.event` keeps the touchdown. Outside the touchdown
-    /// cycle, or once a plan was taken, it does nothing and returns None.
-    pub fn take_touchdown_plan(&mut self, plan: &Plan, out: &mut CycleOutput) -> Option<Event> {
-        if !self.touchdown_open {
+    /// Whether the last [`Cycle::step`] awaits a plan in its own cycle (lock-step): it reported
+    /// a touchdown, or its sample asked for a receding re-solve (`REPLAN_DUE`).
+    pub fn plan_awaited(&self) -> bool {
+        self.plan_open
+    }
+
+    /// Lock-step: the plan the last [`Cycle::step`] awaits ([`Cycle::plan_awaited`]: the
+    /// touchdown's, or the re-solve its sample asked for), received before that cycle's command
+    /// was sent. It is taken as if it had come with the cycle's inputs and `out`'s command
+    /// (u_a, drives_enabled, the state sample's currents, flags and plan cycle) is made again
+    /// from the same estimate, so the plan is in effect from the sample it was solved from, as
+    /// in the in-process study. Returns the fault event when the plan is refused (out of range,
+    /// another stance): `out.event` keeps the touchdown. When no plan is awaited, or once one
+    /// was taken, it does nothing and returns None.
+    pub fn take_awaited_plan(&mut self, plan: &Plan, out: &mut CycleOutput) -> Option<Event> {
+        if !self.plan_open {
             return None;
         }
-        self.touchdown_open = false;
+        self.plan_open = false;
         let mut fault = None;
         if let Some(f) = self.take_plan(plan).and_then(|f| self.safety.report(f)) {
             fault = self.enter_fault(f);
@@ -421,7 +461,7 @@ impl Cycle {
 
     pub fn step(&mut self, inp: &CycleInputs<'_>) -> CycleOutput {
         self.now = self.counters.cycles;
-        self.touchdown_open = false;
+        self.plan_open = false;
         let x = self.estimator.estimate();
         let input_fault = self.safety.check_inputs(&self.estimator, &x);
         let not_heard = (!self.estimator.all_heard()).then(|| Fault {
@@ -495,8 +535,9 @@ impl Cycle {
         }
         self.track_stance(event, &x);
         let cmd = self.command(&x, diverged, &mut event);
-        self.touchdown_open =
-            event == Some(PhaseEvent::Touchdown) && self.plan_state == PlanState::Waiting;
+        self.replan_due = self.replan_is_due();
+        self.plan_open = self.replan_due
+            || (event == Some(PhaseEvent::Touchdown) && self.plan_state == PlanState::Waiting);
         if let (Some(r), Some(status)) = (inp.command, out.response) {
             response = Some(self.respond(r.request_id, status));
         }
@@ -522,8 +563,26 @@ impl Cycle {
         out
     }
 
-    /// The command tail of a cycle (of [`Cycle::step`], and again of the touchdown cycle in
-    /// [`Cycle::take_touchdown_plan`]): the current for `x` in the phase and plan state as they
+    /// The receding FF asks for a re-solve in this cycle: in stance on a plan, on the schedule
+    /// (not in the touchdown cycle itself, whose plan was solved from this very sample).
+    fn replan_is_due(&self) -> bool {
+        let Some(r) = self.receding else {
+            return false;
+        };
+        let since_touchdown = self.now - self.touchdown_cycle;
+        self.phase.phase() == Phase::Stance
+            && !self.phase.landing()
+            && self.plan_state == PlanState::Active
+            && since_touchdown > 0
+            && r.due(
+                since_touchdown,
+                self.now - self.plan_cycle,
+                u64::from(self.plan.n_samples.saturating_sub(1)),
+            )
+    }
+
+    /// The command tail of a cycle (of [`Cycle::step`], and again of the awaited plan's cycle in
+    /// [`Cycle::take_awaited_plan`]): the current for `x` in the phase and plan state as they
     /// now are, checked against the limits (out of them, or with the observer `diverged` by
     /// that residual: the fault is entered, the current is 0 and the fault's event replaces
     /// `event`), the hip torque and the drives' state.
@@ -571,13 +630,20 @@ impl Cycle {
         out.drives_enabled = c.drives_enabled;
         let s = &mut out.state;
         let kept = s.flags
-            & (state_flags::ESTIMATE_VALID | state_flags::DEADLINE_MISSED | state_flags::OBSERVED);
+            & (state_flags::ESTIMATE_VALID
+                | state_flags::DEADLINE_MISSED
+                | state_flags::OBSERVED
+                | state_flags::REPLAN_DUE);
         s.flags = kept | self.plan_flags(cmd);
         s.phase = self.phase.phase().code();
         s.u_a = cmd.u_a;
         s.u_ff_a = finite_or_zero(cmd.u_ff_a);
         s.u_efl_a = finite_or_zero(cmd.u_efl_a);
         s.tau_n_m = c.tau_n_m;
+        s.plan_from_cycle = match self.plan_state {
+            PlanState::Active => self.plan_cycle,
+            _ => 0,
+        };
     }
 
     /// The phase machine's command, or the response to a command it does not see.
@@ -652,6 +718,9 @@ impl Cycle {
         }
         match self.safety.check_plan(plan, id) {
             Err(f) => Some(f),
+            Ok(v) if self.plan_state == PlanState::Active && self.receding.is_some() => {
+                self.take_replan(plan, v)
+            }
             Ok(_) if self.plan_state != PlanState::Waiting => {
                 self.counters.plans_ignored += 1;
                 None
@@ -666,6 +735,7 @@ impl Cycle {
                 }
                 *self.plan = *plan;
                 self.plan_state = PlanState::Active;
+                self.plan_cycle = self.touchdown_cycle;
                 self.last_u_ff_a = plan.u_ff_a;
                 self.fallbacks_in_a_row = 0;
                 let latency_s = self.since_touchdown_s();
@@ -676,6 +746,29 @@ impl Cycle {
                 None
             }
         }
+    }
+
+    /// A receding re-solve for the stance in progress (checked by the caller): followed from its
+    /// `from_cycle` if that is newer than the plan in force and not in the future, else
+    /// discarded; an `Invalid` one keeps the plan in force. Both counted.
+    fn take_replan(&mut self, plan: &Plan, validity: PlanValidity) -> Option<Fault> {
+        let c = &mut self.counters;
+        if plan.from_cycle <= self.plan_cycle || plan.from_cycle > self.now {
+            c.replans_stale += 1;
+            return None;
+        }
+        if validity == PlanValidity::Invalid {
+            c.replans_failed += 1;
+            return None;
+        }
+        if let Err(f) = self.follow_plan_params(plan) {
+            return Some(f);
+        }
+        *self.plan = *plan;
+        self.plan_cycle = plan.from_cycle;
+        self.last_u_ff_a = plan.u_ff_a;
+        self.counters.replans_applied += 1;
+        None
     }
 
     /// The EFL (and the observer's model) on the parameters `plan` was solved with; a plan whose
@@ -755,7 +848,7 @@ impl Cycle {
                 &self.controller,
                 &self.plan_efl,
                 &self.plan,
-                self.since_touchdown_s(),
+                (self.now - self.plan_cycle) as f64 * self.period_s,
                 &stance,
                 self.actuator_current_a(),
             ),
@@ -831,7 +924,8 @@ impl Cycle {
         let observed = self.observer.as_ref().is_some_and(|o| o.running());
         let flags = set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID)
             | set(inp.deadline_missed, state_flags::DEADLINE_MISSED)
-            | set(observed, state_flags::OBSERVED);
+            | set(observed, state_flags::OBSERVED)
+            | set(self.replan_due, state_flags::REPLAN_DUE);
         // A non-finite estimate is published as 0 (the fault event says which node).
         let f = finite_or_zero;
         StateSample {

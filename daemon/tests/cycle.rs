@@ -444,14 +444,14 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     // Not a touchdown cycle: nothing is taken.
     let mut out = rig.step(&in_flight(-1.0));
     let before = out;
-    assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
+    assert_eq!(rig.cycle.take_awaited_plan(&plan, &mut out), None);
     assert_eq!(out, before);
     // At touchdown on the plan's first reference sample.
     let x = on_plan(&plan.samples[0]);
     let mut out = rig.step(&x);
     assert_eq!(out.event.unwrap().kind, EventKind::Touchdown.code());
     assert_eq!(out.u_a, 0.0, "no plan with the cycle's inputs");
-    assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
+    assert_eq!(rig.cycle.take_awaited_plan(&plan, &mut out), None);
     // The command of the plan at t = 0 from the touchdown cycle's estimate.
     let est = StanceState::from(&out.state);
     let want = command_on_table_with(&ctl, ctl.efl(), &plan, 0.0, &est, 0.0);
@@ -466,7 +466,7 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     assert_eq!(c.cycles, 5, "the touchdown cycle is counted once");
     // Taken once: a second call does nothing.
     let again = out;
-    assert_eq!(rig.cycle.take_touchdown_plan(&plan, &mut out), None);
+    assert_eq!(rig.cycle.take_awaited_plan(&plan, &mut out), None);
     assert_eq!(out, again);
 }
 
@@ -476,7 +476,7 @@ fn a_plan_for_another_stance_in_the_touchdown_cycle_is_a_fault_event() {
     flying(&mut rig);
     let (_, plan) = rig.plan(5);
     let mut out = rig.step(&in_stance(0.003));
-    let ev = rig.cycle.take_touchdown_plan(&plan, &mut out).unwrap();
+    let ev = rig.cycle.take_awaited_plan(&plan, &mut out).unwrap();
     assert_eq!(
         ev.validate(),
         Ok((EventKind::Fault, Some(FaultReason::PlanWrongStance)))

@@ -59,8 +59,12 @@ pub mod state_flags {
     /// La, L, the hip's height and their rates are the state observer's (hopperd.toml's
     /// `[observer]`), not the drives' estimates as they came.
     pub const OBSERVED: u32 = 1 << 5;
+    /// The receding FF (hopperd.toml's `controller.ff_horizon`) asks hopper-planner to solve
+    /// the stance's FF again from this sample; its answer is a plan with `from_cycle` = this
+    /// sample's cycle (an `Invalid` one when the solve fails: the plan in force stays).
+    pub const REPLAN_DUE: u32 = 1 << 6;
     /// Every defined bit.
-    pub const ALL: u32 = (1 << 6) - 1;
+    pub const ALL: u32 = (1 << 7) - 1;
 }
 
 /// hopper/state: one sample per control cycle.
@@ -109,6 +113,12 @@ pub struct StateSample {
     pub dx_m_per_s: f64,
     /// The hip torque sent to the leg-angle axis; 0 on the 1D robot and in stance.
     pub tau_n_m: f64,
+    /// The cycle the reference in force starts at (its time 0): the touchdown's for the stance's
+    /// first plan, a receding re-solve's `from_cycle` after it; 0 with no plan in force. What
+    /// `hopper replay` needs to know which recorded plan hopperd followed. (Recordings made
+    /// before it read as 0.)
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub plan_from_cycle: u64,
 }
 
 impl StateSample {
@@ -136,6 +146,7 @@ impl StateSample {
             x_m: 0.0,
             dx_m_per_s: 0.0,
             tau_n_m: 0.0,
+            plan_from_cycle: 0,
         }
     }
 
@@ -324,9 +335,10 @@ pub struct Plan {
     pub n_samples: u32,
     /// A [`PlanValidity`] code.
     pub validity: u32,
-    /// The `cycle` of the hopper/state sample the plan was solved from (the touchdown sample).
-    /// hopperd does not use it yet: it is for a receding-horizon FF that re-plans during the
-    /// stance and must know which state each plan started from.
+    /// The `cycle` of the hopper/state sample the plan was solved from: the touchdown sample,
+    /// or for a receding FF's re-solve the sample marked `REPLAN_DUE`. hopperd follows a
+    /// re-solved plan from that cycle on (its sample 0 is that cycle's state) and discards one no
+    /// newer than the plan in force.
     pub from_cycle: u64,
     /// The actuator parameters the plan was solved with (the planner's belief: the config's, or
     /// its online estimate). hopperd's EFL follows this stance on them; hopperd refuses a plan
@@ -565,6 +577,14 @@ pub struct Stats {
     pub plan_fallbacks: u64,
     /// Plans received that were not for the stance in progress (late, early, duplicate).
     pub plans_ignored: u64,
+    /// Receding FF: plans re-solved during a stance and followed from their `from_cycle` on.
+    pub replans_applied: u64,
+    /// Receding FF: re-solved plans discarded because they were solved from a cycle no newer
+    /// than the plan in force (late, reordered, duplicate).
+    pub replans_stale: u64,
+    /// Receding FF: re-solves the planner could not make (an `Invalid` answer): the plan in force
+    /// was kept.
+    pub replans_failed: u64,
     /// From touchdown to the cycle whose command first used the stance's plan (0 when the plan
     /// was in effect in the touchdown cycle itself, as in lock-step), largest and sum over the
     /// plans applied (mean = sum / plans_applied).
@@ -599,6 +619,9 @@ impl Stats {
             plans_applied: 0,
             plan_fallbacks: 0,
             plans_ignored: 0,
+            replans_applied: 0,
+            replans_stale: 0,
+            replans_failed: 0,
             plan_latency_max_s: 0.0,
             plan_latency_sum_s: 0.0,
             faults: 0,
@@ -764,8 +787,8 @@ const _: () = {
     // 2 × u32
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
-    // + apex target + the planar θ, θ̇, x, ẋ and hip torque
-    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8);
+    // + apex target + the planar θ, θ̇, x, ẋ and hip torque + the plan's start cycle
+    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8);
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);
@@ -778,10 +801,10 @@ const _: () = {
     // header + request id + 4 × u32 + the band
     assert!(size_of::<CommandResponse>() == 8 + 8 + 4 * 4 + 2 * 8);
     // header + t,cycles,misses + bins + overflow + max + 3 compute + 7 counters + plans_ignored
-    // + 2 plan latencies + faults, skipped releases, dropped
+    // + 3 replan counters + 2 plan latencies + faults, skipped releases, dropped
     assert!(
         size_of::<Stats>()
-            == 8 + 3 * 8 + LATENCY_BINS * 8 + 8 + 8 + 3 * 8 + 7 * 8 + 8 + 2 * 8 + 3 * 8
+            == 8 + 3 * 8 + LATENCY_BINS * 8 + 8 + 8 + 3 * 8 + 7 * 8 + 8 + 3 * 8 + 2 * 8 + 3 * 8
     );
     assert!(align_of::<StateSample>() == 8 && align_of::<Plan>() == 8 && align_of::<Stats>() == 8);
     assert!(align_of::<Event>() == 8 && align_of::<CommandRequest>() == 8);

@@ -71,6 +71,8 @@ pub struct StackSpec {
     pub observer: Option<bool>,
     /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, on).
     pub learn_sink: Option<bool>,
+    /// hopperd's FF horizon (`--ff-horizon`; `None`: its config's `controller.ff_horizon`).
+    pub ff_horizon: Option<control::receding::FfHorizon>,
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,
     pub start_planner: bool,
@@ -128,6 +130,7 @@ impl StackSpec {
             realism: None,
             observer: None,
             learn_sink: None,
+            ff_horizon: None,
             start_sim: true,
             start_planner: true,
             arming: Arming::Auto,
@@ -501,6 +504,9 @@ impl Stack {
         }
         if let Some(on) = s.observer {
             args.extend([arg("--observer"), arg(if on { "on" } else { "off" })]);
+        }
+        if let Some(h) = s.ff_horizon {
+            args.extend([arg("--ff-horizon"), arg(h.name())]);
         }
         if let Some(c) = &s.config {
             args.extend([arg("--config"), c.display().to_string()]);

@@ -10,6 +10,7 @@ use crate::tracker::TouchdownTracker;
 use control::controller::ControllerError;
 use ipc_types::{
     BeliefSource, Event, EventKind, ModelEstimate, PayloadError, Plan, PlanValidity, StateSample,
+    state_flags,
 };
 use std::time::Instant;
 
@@ -51,6 +52,9 @@ pub struct PlannerCore {
     planned_from: Option<(StateSample, u64)>,
     /// The learned foot sink the plans' ground is raised by, if it is learned.
     footing: Option<Footing>,
+    /// The stance planned last and the ground its plan stands on (the receding FF's re-solves
+    /// keep it, as the in-process loop keeps its plan's); None until a valid plan.
+    planned_stance: Option<(u64, f64)>,
 }
 
 impl PlannerCore {
@@ -90,6 +94,7 @@ impl PlannerCore {
             stats: PlannerStats::default(),
             planned_from: None,
             footing: None,
+            planned_stance: None,
         })
     }
 
@@ -148,7 +153,33 @@ impl PlannerCore {
         }
         let touchdown = self.tracker.on_state(s, phase);
         self.stats.hopperd_restarts = self.tracker.restarts();
+        if touchdown.is_none() && s.flags & state_flags::REPLAN_DUE != 0 {
+            return Ok(self.replan_from(s, phase, now_ns));
+        }
         Ok(self.plan_from(touchdown, now_ns))
+    }
+
+    /// The receding FF's re-solve hopperd asked for with `s` (marked `REPLAN_DUE`): from its
+    /// state, on the ground and towards the target of its stance's plan; `Invalid` if it cannot
+    /// be made (hopperd keeps the plan in force), nothing for a stance not planned here.
+    fn replan_from(&mut self, s: &StateSample, phase: ipc_types::Phase, now_ns: u64) -> Outcome {
+        let planned = self.planned_stance.filter(|&(id, _)| id == s.stance_id);
+        let (Some((_, ground_m)), ipc_types::Phase::Stance) = (planned, phase) else {
+            self.stats.replans_unplanned += 1;
+            return Outcome::Nothing;
+        };
+        let start = Instant::now();
+        let result = self.planner.plan_on(s, ground_m, &mut self.plan);
+        self.stats.solve.record(elapsed_ns(start));
+        self.planned_from = Some((*s, now_ns));
+        self.stats.replans += 1;
+        match result {
+            Ok(_) => Outcome::Publish { error: None },
+            Err(e) => {
+                self.stats.replan_failures += 1;
+                Outcome::Publish { error: Some(e) }
+            }
+        }
     }
 
     /// The estimator reads `s`; at an apex whose estimate changed, the stance planner is rebuilt
@@ -220,6 +251,7 @@ impl PlannerCore {
         let result = self.planner.plan_on(&td, ground_m, &mut self.plan);
         self.stats.solve.record(elapsed_ns(start));
         self.planned_from = Some((td, now_ns));
+        self.planned_stance = result.is_ok().then_some((td.stance_id, ground_m));
         match result {
             Ok(PlanValidity::Reached) => Outcome::Publish { error: None },
             Ok(_) => {
@@ -333,6 +365,72 @@ mod tests {
         );
         let mm = c.stats().to_json()["foot_sink_mm"].as_f64().unwrap();
         assert!((mm - 2.0).abs() < 1e-9, "{mm}");
+    }
+
+    /// A stance sample hopperd marked for the receding FF, `dt` cycles after `touchdown(100, id)`.
+    fn marked(dt: u64, stance_id: u64) -> StateSample {
+        let mut s = touchdown(100 + dt, stance_id);
+        s.flags |= state_flags::REPLAN_DUE;
+        s.l_m -= 0.01;
+        s.y_m -= 0.01;
+        s.dl_m_per_s = -0.3;
+        s.dy_m_per_s = -0.3;
+        s
+    }
+
+    #[test]
+    fn a_marked_sample_is_re_solved_from_its_state_on_the_stances_ground() {
+        let mut c = core();
+        c.on_state(&flight(99), 0, true).unwrap();
+        c.on_state(&touchdown(100, 7), 0, true).unwrap();
+        let first = *c.plan();
+        c.published(0);
+        // Unmarked stance samples are not planned again.
+        assert_eq!(
+            c.on_state(&touchdown(101, 7), 0, true),
+            Ok(Outcome::Nothing)
+        );
+        let s = marked(20, 7);
+        assert_eq!(
+            c.on_state(&s, 0, true),
+            Ok(Outcome::Publish { error: None })
+        );
+        let p = c.plan();
+        assert_eq!((p.stance_id, p.from_cycle), (7, 120));
+        assert_eq!(p.ground_m, first.ground_m, "the touchdown plan's ground");
+        assert_eq!(p.h_des_m, first.h_des_m);
+        // From the marked sample's state: its table starts there.
+        assert!((p.samples[0].l_m - s.l_m).abs() < 1e-12);
+        assert_ne!(p.u_ff_a, first.u_ff_a);
+        assert_eq!((c.stats().replans, c.stats().replan_failures), (1, 0));
+    }
+
+    #[test]
+    fn a_re_solve_that_fails_is_an_invalid_plan_for_its_cycle_and_an_unplanned_stance_none() {
+        let mut c = core();
+        c.on_state(&flight(99), 0, true).unwrap();
+        c.on_state(&touchdown(100, 7), 0, true).unwrap();
+        c.published(0);
+        let mut s = marked(20, 7);
+        s.apex_target_m = 0.1; // below the leg: no plan
+        let out = c.on_state(&s, 0, true).unwrap();
+        assert!(
+            matches!(out, Outcome::Publish { error: Some(_) }),
+            "{out:?}"
+        );
+        let p = c.plan();
+        assert_eq!(p.validity, PlanValidity::Invalid.code());
+        assert_eq!((p.stance_id, p.from_cycle), (7, 120));
+        assert_eq!(c.stats().replan_failures, 1);
+        // A marked sample of a stance this planner has no plan for (it started mid-stance).
+        c.on_state(&flight(199), 0, true).unwrap();
+        let mut td = touchdown(200, 8);
+        td.apex_target_m = 0.1;
+        c.on_state(&td, 0, true).unwrap();
+        let mut s = marked(120, 8);
+        s.apex_target_m = 0.674;
+        assert_eq!(c.on_state(&s, 0, true), Ok(Outcome::Nothing));
+        assert_eq!(c.stats().replans_unplanned, 1);
     }
 
     #[test]

@@ -29,6 +29,12 @@ pub struct PlannerStats {
     pub invalid_plans: u64,
     /// Valid plans whose target was out of reach (TooHigh / TooLow).
     pub unreachable_plans: u64,
+    /// Of the plans, receding re-solves (answers to samples marked `REPLAN_DUE`), and those
+    /// that could not be made (published `Invalid`: hopperd keeps the plan in force).
+    pub replans: u64,
+    pub replan_failures: u64,
+    /// Samples marked `REPLAN_DUE` for a stance without a valid plan here (not answered).
+    pub replans_unplanned: u64,
     /// State samples and events received and refused by `validate`.
     pub rejected_samples: u64,
     pub state_samples: u64,
@@ -53,7 +59,8 @@ pub struct PlannerStats {
     /// now − t_s of the newest state sample when hopperd's notification woke the planner (real
     /// time only): release → publish → receive.
     pub state_latency: LatencyHistogram,
-    /// Touchdown cycle's release time t_s → plan published (real time only).
+    /// The planning sample's release time t_s (the touchdown's, or a re-solve's) → plan
+    /// published (real time only).
     pub plan_latency: LatencyHistogram,
     /// Touchdown sample received → plan published (any clock).
     pub turnaround: LatencyHistogram,
@@ -80,6 +87,9 @@ impl PlannerStats {
         m.insert("plans".into(), json!(self.plans));
         m.insert("invalid_plans".into(), json!(self.invalid_plans));
         m.insert("unreachable_plans".into(), json!(self.unreachable_plans));
+        m.insert("replans".into(), json!(self.replans));
+        m.insert("replan_failures".into(), json!(self.replan_failures));
+        m.insert("replans_unplanned".into(), json!(self.replans_unplanned));
         m.insert("rejected_samples".into(), json!(self.rejected_samples));
         m.insert("state_samples".into(), json!(self.state_samples));
         m.insert("events".into(), json!(self.events));
@@ -112,11 +122,12 @@ impl PlannerStats {
                 .map_or("-".to_string(), |ns| format!("{:.1}", ns as f64 * 1e-3))
         };
         format!(
-            "hopper-planner: {} plans ({} invalid, {} unreachable), {} samples refused; solve p50 {} µs \
-             p99 {} µs; touchdown→plan p99 {} µs; state latency p99 {} µs",
+            "hopper-planner: {} plans ({} invalid, {} unreachable, {} receding re-solves), {} samples \
+             refused; solve p50 {} µs p99 {} µs; touchdown→plan p99 {} µs; state latency p99 {} µs",
             self.plans,
             self.invalid_plans,
             self.unreachable_plans,
+            self.replans,
             self.rejected_samples,
             p(&self.solve, 0.5),
             p(&self.solve, 0.99),
@@ -158,5 +169,6 @@ mod tests {
         assert!(v["state_latency_p50_us"].is_null());
         assert!(v["foot_sink_mm"].is_null(), "not learned");
         assert_eq!(v["foot_sink_stances"], 0);
+        assert_eq!(v["replans"], 0);
     }
 }

@@ -7,6 +7,7 @@ use config_check::rules::{Broken, PHYSICAL_CURRENT_MAX_A, broken, number, requir
 use config_check::{ConfigError, Rule, Schema, check};
 use control::CurrentLimits;
 use control::controller::ControllerKind;
+use control::receding::{FfHorizon, Receding, RecedingCycles};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -21,6 +22,9 @@ pub const PERIOD_RANGE_S: (f64, f64) = config_check::rules::CONTROL_PERIOD_RANGE
 pub const DEFAULT_LANDING_TIMEOUT_S: f64 = 15.0;
 /// What `safety.landing_timeout_s` may be: 0 (no landing) to a minute.
 pub const LANDING_TIMEOUT_RANGE_S: (f64, f64) = (0.0, 60.0);
+
+/// The longest any of the receding FF's durations may be: a stance lasts ≈ 0.06 s.
+pub const REPLAN_DURATION_MAX_S: f64 = 1.0;
 
 /// The window error frames are counted over.
 pub const ERROR_FRAME_WINDOW_S: f64 = 0.1;
@@ -80,6 +84,20 @@ pub struct ControllerSection {
     /// `control::current_loop::DEFAULT_FF_CURRENT_LOOP`).
     #[serde(default)]
     pub ff_current_loop: Option<bool>,
+    /// How the FF plans a stance: `one-shot`, `receding` (hopper-planner solves it again during
+    /// the stance from the samples hopperd marks), or `auto` (receding for `kind = "ff"` only).
+    /// Optional (default `auto`); the planar robot is always one-shot.
+    #[serde(default)]
+    pub ff_horizon: Option<FfHorizon>,
+    /// The receding FF's schedule: the first re-solve this long after touchdown, then one every
+    /// `replan_every_s` while the plan in force leaves more than `replan_until_remaining_s` of
+    /// stance. Optional (defaults `control::receding`: 0.020, 0.005, 0.020 s).
+    #[serde(default)]
+    pub replan_after_s: Option<f64>,
+    #[serde(default)]
+    pub replan_every_s: Option<f64>,
+    #[serde(default)]
+    pub replan_until_remaining_s: Option<f64>,
 }
 
 impl ControllerSection {
@@ -94,6 +112,29 @@ impl ControllerSection {
     pub fn ff_current_loop(&self) -> bool {
         self.ff_current_loop
             .unwrap_or(control::current_loop::DEFAULT_FF_CURRENT_LOOP)
+    }
+
+    /// `ff_horizon`, or its default.
+    pub fn ff_horizon(&self) -> FfHorizon {
+        self.ff_horizon.unwrap_or(FfHorizon::Auto)
+    }
+
+    /// The receding FF's schedule (the `replan_*_s` keys, or their defaults).
+    pub fn receding(&self) -> Receding {
+        let d = Receding::default();
+        Receding {
+            after_s: self.replan_after_s.unwrap_or(d.after_s),
+            every_s: self.replan_every_s.unwrap_or(d.every_s),
+            until_remaining_s: self.replan_until_remaining_s.unwrap_or(d.until_remaining_s),
+        }
+    }
+
+    /// The re-solve schedule in control cycles of `period_s` when `kind` recedes under
+    /// `ff_horizon`, else None (the one-shot FF).
+    pub fn receding_cycles(&self, period_s: f64) -> Option<RecedingCycles> {
+        self.ff_horizon()
+            .recedes_for(self.kind)
+            .then(|| self.receding().in_cycles(period_s))
     }
 }
 
@@ -333,6 +374,19 @@ impl DaemonConfig {
             c.max_fallback_hops >= 1,
             || "must be >= 1, got 0".to_string(),
         )?;
+        for (key, v) in [
+            ("controller.replan_after_s", c.replan_after_s),
+            ("controller.replan_every_s", c.replan_every_s),
+            (
+                "controller.replan_until_remaining_s",
+                c.replan_until_remaining_s,
+            ),
+        ] {
+            if let Some(v) = v {
+                number(key, v, Rule::NonNegative)?;
+                within(key, v, (0.0, REPLAN_DURATION_MAX_S), "s")?;
+            }
+        }
         if let Some(n) = c.efl_order {
             require(
                 "controller.efl_order",
@@ -600,6 +654,46 @@ mod tests {
                 Some(control::current_loop::DEFAULT_FF_CURRENT_LOOP)
             )
         );
+        // The receding FF: its schedule as shipped is control::receding's defaults; auto recedes
+        // for the FF alone; bad durations and horizons are refused by key.
+        assert_eq!(
+            shipped.controller.receding(),
+            control::receding::Receding::default()
+        );
+        assert_eq!(shipped.controller.ff_horizon(), FfHorizon::Auto);
+        assert_eq!(shipped.controller.receding_cycles(1e-3), None, "ffefl");
+        let c = with("kind = \"ffefl\"", "kind = \"ff\"").unwrap();
+        let every = c.controller.receding_cycles(1e-3).map(|r| r.every);
+        assert_eq!(every, Some(5));
+        let c = with("ff_horizon = \"auto\"", "ff_horizon = \"receding\"").unwrap();
+        assert!(c.controller.receding_cycles(1e-3).is_some());
+        for (from, to, key) in [
+            (
+                "replan_after_s = 0.020",
+                "replan_after_s = 1.5",
+                "controller.replan_after_s",
+            ),
+            (
+                "replan_every_s = 0.005",
+                "replan_every_s = 2.0",
+                "controller.replan_every_s",
+            ),
+            (
+                "replan_until_remaining_s = 0.020",
+                "replan_until_remaining_s = nan",
+                "controller.replan_until_remaining_s",
+            ),
+            (
+                "ff_horizon = \"auto\"",
+                "ff_horizon = \"rolling\"",
+                "controller.ff_horizon",
+            ),
+        ] {
+            assert_eq!(key_of(with(from, to)), key, "{to}");
+        }
+        let e = with("replan_every_s = 0.005", "replan_every_s = -0.001").unwrap_err();
+        assert_eq!(e.key, "controller.replan_every_s");
+        assert!(matches!(e.kind, K::Negative { .. }), "{e:?}");
         let e = with("ff_current_loop = false", "ff_current_loop = 1").unwrap_err();
         assert_eq!(e.key, "controller.ff_current_loop");
         assert!(matches!(e.kind, K::WrongType { .. }), "{e:?}");

@@ -29,6 +29,7 @@ use crate::cli_error::CliError;
 use clap::Args;
 use control::HopperConfig;
 use control::controller::ControllerKind;
+use control::receding::FfHorizon;
 use launcher::arming::{Arming, BusKind};
 use launcher::binaries::{BUILD_COMMAND, Binaries};
 use launcher::config::{ModelText, write_relaxed_config_with_model};
@@ -110,6 +111,12 @@ pub struct RunArgs {
     /// is seen on the floor itself).
     #[arg(long)]
     pub no_learn_sink: bool,
+    /// How the FF plans a stance (hopperd's `controller.ff_horizon`): `one-shot` (the paper:
+    /// at touchdown), `receding` (hopper-planner solves it again during the stance from the
+    /// state hopperd observes), or `auto`: receding for the FF alone, one-shot under the EFL
+    /// [default: hopperd.toml's, auto; on the `ideal` robot one-shot, as the study has it].
+    #[arg(long, value_enum, value_name = "auto|one-shot|receding")]
+    pub ff: Option<FfHorizon>,
     /// hopper-planner's online identification of the actuator (γ, b1, f1 from hopper/state): on,
     /// each stance is planned, and followed by hopperd's EFL, on the estimate at the last apex;
     /// the estimate is published on hopper/model (`hopper tap` shows it).
@@ -382,6 +389,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     spec.realism = realism(args, on_robot)?;
     spec.observer = observer(args, &spec);
     spec.learn_sink = learn_sink(args, &spec);
+    spec.ff_horizon = ff_horizon(args, &spec);
     spec.planner_args = planner_args(args, scratch)?;
     targets_m.truncate(args.hops as usize);
     Ok(RunPlan {
@@ -440,6 +448,13 @@ fn observer(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
 /// robot (as the in-process study has it), else the planner's default (on).
 fn learn_sink(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
     (args.no_learn_sink || simulates_ideal(spec)).then_some(false)
+}
+
+/// hopperd's FF horizon: `--ff`, else one-shot on the idealised simulated robot (the paper's
+/// FF, as `hopper study --ff auto` has it there), else hopperd.toml's.
+fn ff_horizon(args: &RunArgs, spec: &StackSpec) -> Option<FfHorizon> {
+    args.ff
+        .or_else(|| simulates_ideal(spec).then_some(FfHorizon::OneShot))
 }
 
 /// The stack runs the simulator on the idealised robot.

@@ -110,6 +110,9 @@ impl Accounting {
         out.plans_applied = c.plans_applied;
         out.plan_fallbacks = c.plan_fallbacks;
         out.plans_ignored = c.plans_ignored;
+        out.replans_applied = c.replans_applied;
+        out.replans_stale = c.replans_stale;
+        out.replans_failed = c.replans_failed;
         out.plan_latency_max_s = c.plan_latency_max_s;
         out.plan_latency_sum_s = c.plan_latency_sum_s;
         out.faults = c.faults;
@@ -161,6 +164,9 @@ impl Accounting {
             "plans_applied": c.plans_applied,
             "plan_fallbacks": c.plan_fallbacks,
             "plans_ignored": c.plans_ignored,
+            "replans_applied": c.replans_applied,
+            "replans_stale": c.replans_stale,
+            "replans_failed": c.replans_failed,
             "plan_latency_max_ms": c.plan_latency_max_s * 1e3,
             "plan_latency_mean_ms": mean_ms,
             "faults": c.faults,

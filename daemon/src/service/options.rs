@@ -27,6 +27,11 @@ pub struct Options {
     /// readings are its state).
     #[arg(long, value_name = "on|off")]
     pub observer: Option<String>,
+    /// How the FF plans a stance: one-shot (at touchdown), receding (hopper-planner solves it
+    /// again during the stance from the samples hopperd marks), or auto (receding for the FF
+    /// alone) (default: controller.ff_horizon of the config).
+    #[arg(long, value_name = "auto|one-shot|receding")]
+    pub ff_horizon: Option<String>,
     /// Lock-step with `hopper-sim --lockstep`: after each torque command wait for one fresh
     /// estimate of every node; time is cycle × period; the touchdown cycle waits for its plan.
     #[arg(long)]

@@ -10,9 +10,10 @@
 //!   ([`Periodic`]); t_s is the release time; wake-up latency, compute time, misses accounted.
 //! - **Lock-step** ([`Loop::run_lockstep`]): t_s = cycle × period. After the frames are sent the
 //!   loop waits (up to the wall timeout) for one fresh estimate of every node; in a touchdown
-//!   cycle it first publishes the state and the touchdown, waits for the plan of that stance
-//!   and takes it with [`Cycle::take_touchdown_plan`] before sending, so the FF is in effect from
-//!   the touchdown sample (as in plant_sim::closed_loop). No deadline misses by construction.
+//!   cycle, or one whose sample asks for a receding re-solve, it first publishes the state (and
+//!   the touchdown), waits for the plan solved from that sample and takes it with
+//!   [`Cycle::take_awaited_plan`] before sending, so the plan is in effect from the sample it
+//!   was solved from (as in plant_sim::closed_loop). No deadline misses by construction.
 
 use crate::cycle::{Cycle, CycleInputs, CycleOutput};
 use crate::service::accounting::{Accounting, CyclePart};
@@ -21,7 +22,7 @@ use crate::service::outlet::{Notice, RtSide};
 use can_driver::{BusEvent, CanBus};
 use iceoryx2::port::subscriber::Subscriber;
 use ipc_types::services::Ipc;
-use ipc_types::{CommandKind, CommandRequest, EventKind, Phase, Plan, Stats};
+use ipc_types::{CommandKind, CommandRequest, Phase, Plan, Stats};
 use proc_rt::rt::clock::{ClockError, Periodic, Wake, now_ns};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -346,19 +347,17 @@ impl Loop {
             let start = now_ns()?;
             t_s = self.cycle.counters().cycles as f64 * self.period_s;
             let mut out = self.step(t_s, 0.0, false);
-            let touchdown = out
-                .event
-                .is_some_and(|e| e.kind == EventKind::Touchdown.code());
+            let awaited = self.cycle.plan_awaited();
             let mut extra = None;
             let mut waited_ns = 0;
-            if touchdown {
+            if awaited {
                 self.publish(&out);
                 self.out.flush();
                 let w0 = now_ns()?;
-                extra = self.await_touchdown_plan(&mut out, stop);
+                extra = self.await_plan(&mut out, stop);
                 waited_ns = now_ns()?.saturating_sub(w0);
             }
-            self.act(&out, extra, touchdown);
+            self.act(&out, extra, awaited);
             self.out.cycle_done();
             // Compute time is the cycle's own work, not the wait for the planner.
             let busy_ns = now_ns()?.saturating_sub(start).saturating_sub(waited_ns);
@@ -369,23 +368,23 @@ impl Loop {
         Ok(())
     }
 
-    /// Lock-step touchdown: the plan for this stance, within the wall timeout.
-    fn await_touchdown_plan(
-        &mut self,
-        out: &mut CycleOutput,
-        stop: &AtomicBool,
-    ) -> Option<ipc_types::Event> {
+    /// Lock-step: the plan this cycle awaits (its stance's, solved from this cycle's sample for
+    /// a re-solve), within the wall timeout.
+    fn await_plan(&mut self, out: &mut CycleOutput, stop: &AtomicBool) -> Option<ipc_types::Event> {
         let deadline = Instant::now() + self.plan_timeout;
         let id = out.state.stance_id;
+        let replan = out.state.flags & ipc_types::state_flags::REPLAN_DUE != 0;
         while Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
             match self.plans.receive() {
                 Ok(Some(sample)) => {
                     if let Err(e) = sample.validate() {
                         self.out.notice(Notice::PlanRefused(e));
-                    } else if sample.stance_id < id {
-                        continue; // a late plan of an earlier stance: not this one's
+                    } else if sample.stance_id < id
+                        || (replan && sample.from_cycle < out.state.cycle)
+                    {
+                        continue; // a late plan of an earlier stance or cycle: not this one's
                     }
-                    return self.cycle.take_touchdown_plan(&sample, out);
+                    return self.cycle.take_awaited_plan(&sample, out);
                 }
                 _ => std::thread::sleep(PLAN_POLL),
             }

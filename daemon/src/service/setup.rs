@@ -87,6 +87,10 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
             _ => return Err(format!("--observer: must be on or off, got {on:?}")),
         };
     }
+    if let Some(h) = &opts.ff_horizon {
+        let horizon = h.parse().map_err(|e| format!("--ff-horizon: {e}"))?;
+        cfg.controller.ff_horizon = Some(horizon);
+    }
     let bus = match &opts.bus {
         Some(spec) => spec.parse().map_err(|e| format!("--bus: {e}"))?,
         None => cfg.bus_spec().map_err(|e| format!("bus.spec: {e}"))?,

@@ -410,6 +410,7 @@ mod tests {
             "x_m",
             "dx_m_per_s",
             "tau_n_m",
+            "plan_from_cycle",
         ];
         assert_eq!(keys(&state(&StateSample::zeroed())), sorted(&state_keys));
         let event_keys = [
@@ -473,6 +474,9 @@ mod tests {
             "plans_applied",
             "plan_fallbacks",
             "plans_ignored",
+            "replans_applied",
+            "replans_stale",
+            "replans_failed",
             "plan_latency_max_s",
             "plan_latency_sum_s",
             "faults",

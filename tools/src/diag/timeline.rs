@@ -14,6 +14,8 @@ pub struct Timeline {
     pub events: Vec<Event>,
     /// The first plan recorded for each stance id (hopperd takes the first one that arrives).
     pub plans: BTreeMap<u64, Box<Plan>>,
+    /// The receding FF's re-solves: every later plan of a stance, by (stance id, from_cycle).
+    pub replans: BTreeMap<(u64, u64), Box<Plan>>,
     /// The cycle each stance began in: its Touchdown event's, else its first stance sample's.
     pub touchdowns: BTreeMap<u64, u64>,
 }
@@ -39,7 +41,14 @@ impl Timeline {
         t.events.sort_by_key(|e| e.cycle);
         for (i, m) in rec.topic(TOPIC_PLAN).enumerate() {
             let p = json::plan_from(&m.value).map_err(|e| format!("plan message {i}: {e}"))?;
-            t.plans.entry(p.stance_id).or_insert(p);
+            match t.plans.entry(p.stance_id) {
+                std::collections::btree_map::Entry::Vacant(v) => {
+                    v.insert(p);
+                }
+                std::collections::btree_map::Entry::Occupied(_) => {
+                    t.replans.insert((p.stance_id, p.from_cycle), p);
+                }
+            }
         }
         for e in &t.events {
             if e.kind == EventKind::Touchdown.code() {
@@ -60,6 +69,20 @@ impl Timeline {
             .get(&id)
             .map(|p| &**p)
             .filter(|p| p.validity != PlanValidity::Invalid.code())
+    }
+
+    /// The plan hopperd followed in sample `s` (one flagged `PLAN_ACTIVE`) and the cycle its
+    /// reference starts at: the receding re-solve the sample's `plan_from_cycle` names, else
+    /// the stance's first plan from its touchdown (recordings before `plan_from_cycle` have 0
+    /// there). None when the recording does not hold it.
+    pub fn plan_in_force(&self, s: &StateSample) -> Option<(&Plan, u64)> {
+        let td = *self.touchdowns.get(&s.stance_id)?;
+        let from = s.plan_from_cycle;
+        if from != 0 && from != td {
+            let p = self.replans.get(&(s.stance_id, from))?;
+            return (p.validity != PlanValidity::Invalid.code()).then_some((&**p, from));
+        }
+        Some((self.usable_plan(s.stance_id)?, td))
     }
 
     /// (stance id, t_s, achieved apex, desired apex) of each Apex event whose stance has a plan.

@@ -43,11 +43,10 @@ fn references(t: &Timeline, t0: f64) -> Vec<Vec<RefPoint>> {
         if s.flags & state_flags::PLAN_ACTIVE == 0 {
             continue;
         }
-        let (Some(plan), Some(&td)) = (t.usable_plan(s.stance_id), t.touchdowns.get(&s.stance_id))
-        else {
+        let Some((plan, from)) = t.plan_in_force(s) else {
             continue;
         };
-        let since_s = s.cycle.saturating_sub(td) as f64 * plan.dt_s;
+        let since_s = s.cycle.saturating_sub(from) as f64 * plan.dt_s;
         let r = control::plan_table::sample_at(plan, since_s);
         let point = (s.t_s - t0, r.l_m, r.la_m);
         match runs.last_mut() {

@@ -92,11 +92,8 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
         prev = Some(s);
         // Entering a new stance: the previous one's applied plan is now the last one applied.
         if prev_stance != Some(s.stance_id) {
-            if let Some(prev) = prev_stance
-                && stance_had_plan(t, prev)
-                && let Some(p) = t.usable_plan(prev)
-            {
-                last_u_ff = Some(p.u_ff_a);
+            if let Some(u) = prev_stance.and_then(|prev| last_applied_u_ff(t, prev)) {
+                last_u_ff = Some(u);
             }
             prev_stance = Some(s.stance_id);
         }
@@ -113,11 +110,14 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
     Ok(out)
 }
 
-/// Some sample of stance `id` ran on its plan.
-fn stance_had_plan(t: &Timeline, id: u64) -> bool {
-    t.states
+/// The u_FF of the plan stance `id` last ran on (the last receding re-solve it followed, else
+/// its first plan), if it ran on one the recording holds: hopperd's fallback current after it.
+fn last_applied_u_ff(t: &Timeline, id: u64) -> Option<f64> {
+    let last = t
+        .states
         .iter()
-        .any(|s| s.stance_id == id && s.flags & state_flags::PLAN_ACTIVE != 0)
+        .rfind(|s| s.stance_id == id && s.flags & state_flags::PLAN_ACTIVE != 0)?;
+    t.plan_in_force(last).map(|(p, _)| p.u_ff_a)
 }
 
 /// The command hopperd's code gives for sample `s`; None when it cannot be known.
@@ -135,16 +135,16 @@ fn expected(
         Phase::Idle | Phase::Fault => CurrentCommand::default(),
         Phase::Armed | Phase::Flight => c.flight_command(),
         Phase::Stance if s.flags & state_flags::PLAN_ACTIVE != 0 => {
-            let Some(plan) = t.usable_plan(s.stance_id) else {
-                out.unknown_plan += 1;
-                return Ok(None);
-            };
             let td = t.touchdowns.get(&s.stance_id).copied().ok_or_else(|| {
                 format!("cycle {}: stance {} has no touchdown", s.cycle, s.stance_id)
             })?;
-            let since_td = s.cycle.checked_sub(td).ok_or_else(|| {
+            let Some((plan, from)) = t.plan_in_force(s) else {
+                out.unknown_plan += 1;
+                return Ok(None);
+            };
+            let since_plan = s.cycle.checked_sub(from).ok_or_else(|| {
                 format!(
-                    "cycle {}: before its stance's touchdown (cycle {td})",
+                    "cycle {}: before its plan's start (cycle {from}; touchdown {td})",
                     s.cycle
                 )
             })?;
@@ -161,8 +161,8 @@ fn expected(
                 return Ok(None);
             }
             out.on_plan += 1;
-            // As daemon::cycle::Cycle::since_touchdown_s.
-            let t_s = since_td as f64 * period_s;
+            // As daemon::cycle::Cycle: the time since the plan in force starts.
+            let t_s = since_plan as f64 * period_s;
             command_on_table_with(c, &efl, plan, t_s, &stance_state(laws, s), current_a)
         }
         Phase::Stance if s.flags & state_flags::PLAN_FALLBACK != 0 => {
@@ -374,8 +374,71 @@ mod tests {
         assert!(
             replay(&t, laws(&c), DT_S)
                 .unwrap_err()
-                .contains("before its stance's touchdown")
+                .contains("before its plan's start")
         );
+    }
+
+    /// `t` (of [`timeline`]) with stance 1 re-solved from cycle 5 (the receding FF): cycles 5–7
+    /// on the re-solve, the fallback of stance 2 at its u_FF.
+    fn with_replan(c: &Controller, t: &mut Timeline) -> Box<Plan> {
+        let m = HopperConfig::HOPPER_C.model;
+        let x5 = StanceState {
+            la_m: 0.002,
+            l_m: m.l0_m - 0.004,
+            dla_m_per_s: 0.1,
+            dl_m_per_s: -1.5,
+        };
+        let ff = c.on_touchdown(&x5, 0.0, 0.72).unwrap();
+        let mut plan = Box::new(Plan::zeroed());
+        fill_plan(&ff, &m, 1, DT_S, &mut plan).unwrap();
+        plan.from_cycle = 5;
+        let efl = plan_efl(c, &plan).unwrap();
+        for s in &mut t.states[2..8] {
+            s.plan_from_cycle = 2;
+        }
+        for s in &mut t.states[5..8] {
+            let x = StanceState::from(&*s);
+            let cmd = command_on_table_with(c, &efl, &plan, (s.cycle - 5) as f64 * DT_S, &x, 0.0);
+            (s.u_a, s.u_ff_a, s.u_efl_a) = (cmd.u_a, cmd.u_ff_a, cmd.u_efl_a);
+            s.flags = state_flags::PLAN_ACTIVE
+                | if cmd.saturated {
+                    state_flags::SATURATED
+                } else {
+                    0
+                };
+            s.plan_from_cycle = 5;
+        }
+        let fb = c.fallback_command(plan.u_ff_a);
+        for s in &mut t.states[9..12] {
+            (s.u_a, s.u_ff_a, s.u_efl_a) = (fb.u_a, fb.u_ff_a, fb.u_efl_a);
+        }
+        t.replans.insert((1, 5), plan.clone());
+        plan
+    }
+
+    #[test]
+    fn a_receding_re_solve_is_replayed_from_its_cycle_and_its_u_ff_is_the_fallbacks() {
+        let c = controller();
+        let mut t = timeline(&c);
+        let plan = with_replan(&c, &mut t);
+        assert_ne!(plan.u_ff_a, t.plans[&1].u_ff_a);
+        let o = replay(&t, laws(&c), DT_S).unwrap();
+        assert_eq!(o.first_difference, None);
+        assert_eq!((o.checked, o.on_plan, o.on_fallback), (12, 6, 3));
+        // Read as the first plan (a replay that ignored plan_from_cycle): differs at cycle 5.
+        let mut wrong = timeline(&c);
+        with_replan(&c, &mut wrong);
+        wrong.replans.clear();
+        let o = replay(&wrong, laws(&c), DT_S).unwrap();
+        assert_eq!(o.unknown_plan, 3, "the re-solve is not recorded");
+        for s in &mut wrong.states[5..8] {
+            s.plan_from_cycle = 2;
+        }
+        let d = replay(&wrong, laws(&c), DT_S)
+            .unwrap()
+            .first_difference
+            .unwrap();
+        assert_eq!(d.cycle, 5);
     }
 
     #[test]
