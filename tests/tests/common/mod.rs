@@ -91,13 +91,26 @@ pub fn in_process_on(
     n: usize,
     realism: plant_sim::realism::Realism,
 ) -> RunResult {
+    in_process_replanning(kind, n, realism, Replan::Off)
+}
+
+/// [`in_process_on`] with the FF re-solved during the stance as `replan` says.
+pub fn in_process_replanning(
+    kind: ControllerKind,
+    n: usize,
+    realism: plant_sim::realism::Realism,
+    replan: Replan,
+) -> RunResult {
     let cfg = HopperConfig::HOPPER_C;
     let (initial_apex_m, apex_m) = study_schedule();
     let controller = Controller::new(kind, &cfg.model, cfg.limits, &cfg.efl, false)
         .and_then(|c| c.with_current_loop(&cfg.efl, &current_loop_for(&realism)))
         .unwrap();
     let observer = studies::closed_loop::observer_for(&realism, true);
-    let settings = study_settings(&cfg, initial_apex_m, realism, observer);
+    let settings = LoopSettings {
+        replan,
+        ..study_settings(&cfg, initial_apex_m, realism, observer)
+    };
     run_apex_schedule(&cfg, &controller, &apex_m[..n], &settings).unwrap()
 }
 
@@ -127,8 +140,8 @@ pub fn study_settings(
         realism,
         detection: studies::closed_loop::detection(&realism),
         observer,
-        // The stack's planner plans once, at touchdown (the receding FF is in process only),
-        // on the ground raised by the foot sink it learns on a realistic robot.
+        // The one-shot FF (hopperd's `auto` under the EFL), on the ground raised by the foot
+        // sink the planner learns on a realistic robot.
         replan: Replan::Off,
         sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
     }
@@ -151,6 +164,8 @@ pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     // no foot sink to learn, as in the in-process study.
     spec.observer = Some(false);
     spec.learn_sink = Some(false);
+    // ... and the paper's one-shot FF (`--ff auto` is that on the idealised robot).
+    spec.ff_horizon = Some(control::receding::FfHorizon::OneShot);
     spec.schedule = Some(study_schedule_file("study"));
     spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
     spec.start_apex_m = Some(study_schedule().0);
@@ -173,6 +188,7 @@ pub fn robot_profile_spec(
     spec.realism = Some(ROBOT_PROFILE.into());
     spec.observer = None;
     spec.learn_sink = None;
+    spec.ff_horizon = None;
     let realism = plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
         .unwrap()
         .nominal();
