@@ -146,7 +146,8 @@ pub fn learn(
         cfg.sim.control_period_s,
     )
     .map_err(|e| StudyError::Input(e.to_string()))?;
-    let settings = closed_loop::loop_settings(setup, schedule)?;
+    // The loop of `kind` (its FF horizon: the receding FF is the FF alone's).
+    let settings = closed_loop::loop_settings(&believing(setup, kind, believed), schedule)?;
     let run =
         run_apex_schedule_identifying(cfg, &controller, estimator, &schedule.apex_m, &settings)
             .map_err(|e| StudyError::Runtime(e.to_string()))?;

@@ -93,6 +93,10 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     ]
     .map(String::from)
     .to_vec();
+    // The one-shot FF, whose wrong friction the identification has to put right (the receding
+    // FF, hopperd's default for the FF alone, absorbs a wrong friction by itself; identifying
+    // under it is measured in docs/realism.md).
+    spec.ff_horizon = Some(control::receding::FfHorizon::OneShot);
     let (report, _) = common::run_stack(label, &spec, &bins, Duration::from_secs(300));
 
     let (setup, schedule) = setup(kind, realism);

@@ -289,6 +289,8 @@ pub struct IdentifyArgs {
     #[arg(long)]
     pub no_learn_sink: bool,
     #[command(flatten)]
+    pub replan: ReplanArgs,
+    #[command(flatten)]
     pub common: CommonArgs,
 }
 
@@ -488,7 +490,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 efl_jounce_ff: false,
                 realism: a.realism.realism,
                 observer: !a.no_observer,
-                replan: ReplanChoice::Always(Replan::Off),
+                replan: a.replan.into(),
                 learn_sink: !a.no_learn_sink,
                 efl_order: DEFAULT_EFL_ORDER,
                 ff_current_loop: DEFAULT_FF_CURRENT_LOOP,
