@@ -28,7 +28,15 @@ pub struct ObserverParams {
     /// Bandwidth of the drive's current loop the prediction assumes, rad/s (> 0; infinite: the
     /// command acts at once).
     pub current_bandwidth_rad_per_s: f64,
+    /// Latency compensation: [`Observer::update`] returns the state predicted this far ahead
+    /// (the command's latency), s, in [0, [`PREDICT_AHEAD_MAX_S`]]; 0: the state at the
+    /// reading. Off by default: measured, it makes every controller worse on robot.toml
+    /// (docs/realism.md, "Latency compensation").
+    pub predict_ahead_s: f64,
 }
+
+/// The longest look-ahead [`ObserverParams::predict_ahead_s`] may ask for: ten control periods.
+pub const PREDICT_AHEAD_MAX_S: f64 = 0.01;
 
 impl ObserverParams {
     /// config/hopperd.toml's `[observer]` (a test checks that they agree): gains for FF+EFL on
@@ -39,6 +47,7 @@ impl ObserverParams {
         position_gain: 0.8,
         rate_gain_per_s: 400.0,
         current_bandwidth_rad_per_s: 1000.0,
+        predict_ahead_s: 0.0,
     };
 }
 
@@ -106,6 +115,7 @@ impl Observer {
             position_gain: a,
             rate_gain_per_s: b,
             current_bandwidth_rad_per_s: w,
+            predict_ahead_s: ahead,
         } = params;
         if !(a > 0.0 && a <= 1.0) {
             return bad("position_gain", a, "in (0, 1]");
@@ -118,6 +128,9 @@ impl Observer {
         }
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return bad("dt_s", dt_s, "finite and > 0");
+        }
+        if !(0.0..=PREDICT_AHEAD_MAX_S).contains(&ahead) {
+            return bad("predict_ahead_s", ahead, "in [0, 0.01] s");
         }
         let x = EflState {
             la_m: reading.la_m,
@@ -140,14 +153,15 @@ impl Observer {
 
     /// One sample: predicts from the last estimate over a period in which the drive followed
     /// `commanded_a` (the command sent at the last sample), hands the state over if the phase
-    /// changed (`stance`: the controller's phase now), corrects with `reading`.
+    /// changed (`stance`: the controller's phase now), corrects with `reading`. Returns the
+    /// corrected state, or with `predict_ahead_s` the state that far ahead of it.
     pub fn update(&mut self, reading: &Reading, commanded_a: f64, stance: bool) -> Observed {
         self.predict(commanded_a);
         if stance != self.stance {
             self.hand_over(reading, stance);
         }
         self.correct(reading);
-        self.observed()
+        self.ahead(self.params.predict_ahead_s, commanded_a)
     }
 
     /// The model the prediction runs on, replaced (an identified belief), the state kept.
@@ -166,6 +180,20 @@ impl Observer {
             hip_y_m: self.hip_y_m,
             hip_dy_m_per_s: self.hip_dy_m_per_s,
         }
+    }
+
+    /// The state `horizon_s` ahead of the last update, the drive following `commanded_a` over
+    /// it and no reading to correct with: latency compensation, the state at which a command
+    /// computed now takes effect (the phase held: no touchdown or lift-off within it). The
+    /// observer itself is not moved.
+    pub fn ahead(&self, horizon_s: f64, commanded_a: f64) -> Observed {
+        if !(horizon_s.is_finite() && horizon_s > 0.0) {
+            return self.observed();
+        }
+        let mut o = *self;
+        o.dt_s = horizon_s;
+        o.predict(commanded_a);
+        o.observed()
     }
 
     fn predict(&mut self, commanded_a: f64) {

@@ -43,6 +43,32 @@ fn a_ballistic_fall_from_the_apex_is_followed_exactly() {
     }
 }
 
+/// Latency compensation: with `predict_ahead_s` the update gives the fall that far ahead (the
+/// flight is ballistic, so exactly), while the observer's own state stays at the reading.
+#[test]
+fn the_look_ahead_is_the_fall_predicted_that_far_and_moves_nothing() {
+    let ahead_s = 7.5e-4;
+    let params = ObserverParams {
+        predict_ahead_s: ahead_s,
+        ..ObserverParams::DEFAULT
+    };
+    let (mut o, mut plain) = (
+        observer(params, 0.8),
+        observer(ObserverParams::DEFAULT, 0.8),
+    );
+    let g = P.g_m_per_s2;
+    for k in 1..=100 {
+        let t = k as f64 * DT_S;
+        let r = reading(0.8 - 0.5 * g * t * t);
+        let seen = o.update(&r, 0.0, false);
+        let now = plain.update(&r, 0.0, false);
+        assert_eq!(o.observed(), now, "the filter itself is the plain one");
+        let t_ahead = t + ahead_s;
+        assert!((seen.hip_dy_m_per_s + g * t_ahead).abs() < 1e-9, "{seen:?}");
+        assert!((seen.hip_y_m - (0.8 - 0.5 * g * t_ahead * t_ahead)).abs() < 1e-9);
+    }
+}
+
 #[test]
 fn a_wrong_start_converges_to_the_fall() {
     // Started at rest while the hip already falls at 1 m/s: the positions pull the rate in.
@@ -152,6 +178,27 @@ fn bad_gains_are_refused_by_name() {
                 ..d
             },
             "current_bandwidth_rad_per_s",
+        ),
+        (
+            ObserverParams {
+                predict_ahead_s: -1e-4,
+                ..d
+            },
+            "predict_ahead_s",
+        ),
+        (
+            ObserverParams {
+                predict_ahead_s: 0.011,
+                ..d
+            },
+            "predict_ahead_s",
+        ),
+        (
+            ObserverParams {
+                predict_ahead_s: f64::NAN,
+                ..d
+            },
+            "predict_ahead_s",
         ),
     ] {
         let e = Observer::new(model, params, DT_S, &reading(0.8), false).unwrap_err();

@@ -182,6 +182,10 @@ pub struct ObserverSection {
     pub current_bandwidth_rad_per_s: f64,
     /// A position residual above this is the observer losing the robot: a fault while armed.
     pub innovation_max_m: f64,
+    /// Latency compensation: the controller gets the state predicted this far ahead, s
+    /// (`control::observer::ObserverParams::predict_ahead_s`). Optional (default 0: off).
+    #[serde(default)]
+    pub predict_ahead_s: Option<f64>,
 }
 
 impl ObserverSection {
@@ -191,6 +195,7 @@ impl ObserverSection {
             position_gain: self.position_gain,
             rate_gain_per_s: self.rate_gain_per_s,
             current_bandwidth_rad_per_s: self.current_bandwidth_rad_per_s,
+            predict_ahead_s: self.predict_ahead_s.unwrap_or(0.0),
         }
     }
 }
@@ -339,7 +344,13 @@ impl DaemonConfig {
             "observer.innovation_max_m",
             o.innovation_max_m,
             Rule::Positive,
-        )
+        )?;
+        if let Some(s) = o.predict_ahead_s {
+            number("observer.predict_ahead_s", s, Rule::NonNegative)?;
+            let max_s = control::observer::PREDICT_AHEAD_MAX_S;
+            within("observer.predict_ahead_s", s, (0.0, max_s), "s")?;
+        }
+        Ok(())
     }
 
     fn rt_rules(&self) -> Result<(), Broken> {
@@ -573,9 +584,23 @@ mod tests {
                 "innovation_max_m = 0.0",
                 "observer.innovation_max_m",
             ),
+            (
+                "predict_ahead_s = 0.0",
+                "predict_ahead_s = 0.02",
+                "observer.predict_ahead_s",
+            ),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }
+        // The look-ahead: off as shipped and when left out; given, it reaches the observer.
+        let shipped = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "d").unwrap();
+        assert_eq!(shipped.observer.params().predict_ahead_s, 0.0);
+        let c = with("predict_ahead_s = 0.0", "#").unwrap();
+        assert_eq!(c.observer.predict_ahead_s, None);
+        let c = with("predict_ahead_s = 0.0", "predict_ahead_s = 0.00075").unwrap();
+        assert_eq!(c.observer.params().predict_ahead_s, 0.00075);
+        let e = with("predict_ahead_s = 0.0", "predict_ahead_s = -0.001").unwrap_err();
+        assert_eq!(e.key, "observer.predict_ahead_s");
     }
 
     #[test]

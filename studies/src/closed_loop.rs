@@ -47,6 +47,9 @@ pub struct ScheduleRun {
     pub efl_order: EflOrder,
     /// The FF plans with the drive's lagged current (docs/model.md §5).
     pub ff_current_loop: bool,
+    /// Latency compensation: the observer's state predicted this far ahead, s (0: off;
+    /// [`ObserverParams::predict_ahead_s`]).
+    pub predict_ahead_s: f64,
     pub common: Common,
 }
 
@@ -149,7 +152,10 @@ impl LoopSetup {
             jounce_ff: args.efl_jounce_ff,
             seed: args.seed.unwrap_or(cfg.sim.seed),
             realism,
-            observer: observer_for(&realism, args.observer),
+            observer: observer_for(&realism, args.observer).map(|o| ObserverParams {
+                predict_ahead_s: args.predict_ahead_s,
+                ..o
+            }),
             replan: replan_for(&realism, args.replan),
             sink_weight: sink_weight_for(&realism, args.learn_sink),
             current_loop: CurrentLoopUse {

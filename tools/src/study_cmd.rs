@@ -78,6 +78,11 @@ pub struct MonteCarloArgs {
     replan: ReplanArgs,
     #[command(flatten)]
     current_loop: CurrentLoopArgs,
+    /// Latency compensation: the controller gets the observer's state predicted this far
+    /// ahead, ms (the command's latency; 0: off, the default — measured, it makes every
+    /// controller worse on robot.toml: docs/realism.md). Without an observer it does nothing.
+    #[arg(long, value_name = "MS", default_value_t = 0.0, value_parser = parse_predict_ahead_ms)]
+    predict_ahead_ms: f64,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
@@ -196,6 +201,11 @@ pub struct ScheduleRunArgs {
     pub replan: ReplanArgs,
     #[command(flatten)]
     pub current_loop: CurrentLoopArgs,
+    /// Latency compensation: the controller gets the observer's state predicted this far
+    /// ahead, ms (the command's latency; 0: off, the default — measured, it makes every
+    /// controller worse on robot.toml: docs/realism.md). Without an observer it does nothing.
+    #[arg(long, value_name = "MS", default_value_t = 0.0, value_parser = parse_predict_ahead_ms)]
+    pub predict_ahead_ms: f64,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -240,6 +250,17 @@ impl From<ReplanArgs> for ReplanChoice {
             FfHorizon::OneShot => ReplanChoice::Always(Replan::Off),
             FfHorizon::Receding => ReplanChoice::Always(receding),
         }
+    }
+}
+
+/// The observer's look-ahead in ms: finite, in [0, 10] (control::observer::PREDICT_AHEAD_MAX_S).
+fn parse_predict_ahead_ms(s: &str) -> Result<f64, String> {
+    let max_ms = control::observer::PREDICT_AHEAD_MAX_S * 1e3;
+    match parse_non_negative_ms(s) {
+        Ok(v) if v <= max_ms => Ok(v),
+        _ => Err(format!(
+            "{s:?}: expected a look-ahead in ms, in [0, {max_ms}]"
+        )),
     }
 }
 
@@ -402,6 +423,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             learn_sink: !a.no_learn_sink,
             efl_order: a.current_loop.efl_order,
             ff_current_loop: a.current_loop.ff_current_loop,
+            predict_ahead_s: a.predict_ahead_ms * 1e-3,
             common: a.common.into(),
         }
     }
@@ -494,6 +516,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 learn_sink: !a.no_learn_sink,
                 efl_order: DEFAULT_EFL_ORDER,
                 ff_current_loop: DEFAULT_FF_CURRENT_LOOP,
+                predict_ahead_s: 0.0,
                 common: a.common.into(),
             },
         }),
@@ -547,6 +570,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             learn_sink: !a.no_learn_sink,
             efl_order: a.current_loop.efl_order,
             ff_current_loop: a.current_loop.ff_current_loop,
+            predict_ahead_s: a.predict_ahead_ms * 1e-3,
             common: a.common.into(),
         },
     })

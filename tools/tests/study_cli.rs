@@ -231,6 +231,19 @@ fn bad_arguments_exit_2_and_say_what_is_wrong() {
         "grid",
     );
     assert_input_error(&["study", "apex", "--controller", "pid"], "pid");
+    for ms in ["11", "-0.5", "nan"] {
+        let args = [
+            "study",
+            "apex",
+            "--controller",
+            "ff",
+            "--predict-ahead-ms",
+            ms,
+        ];
+        assert_input_error(&args, "--predict-ahead-ms");
+    }
+    let args = ["study", "identify", "--ff", "rolling"];
+    assert_input_error(&args, "--ff");
     assert_input_error(&["study", "apex"], "--controller");
     for (schedule, names) in [
         ("/nonexistent/s.toml", "/nonexistent/s.toml"),
