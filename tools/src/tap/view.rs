@@ -148,6 +148,7 @@ impl Model {
             (state_flags::SATURATED, "saturated"),
             (state_flags::DEADLINE_MISSED, "DEADLINE-MISS"),
             (state_flags::OBSERVED, "observed"),
+            (state_flags::REPLAN_DUE, "re-solve"),
         ] {
             if s.flags & bit != 0 {
                 flags.push(name);
@@ -416,6 +417,12 @@ mod tests {
         s.flags = state_flags::OBSERVED;
         m.take(Received::State(s));
         assert!(m.header().contains("observed"), "{}", m.header());
+        assert!(!m.header().contains("re-solve"), "{}", m.header());
+        // A sample the receding FF re-solves from says so.
+        s.cycle = 3;
+        s.flags |= state_flags::REPLAN_DUE;
+        m.take(Received::State(s));
+        assert!(m.header().contains("re-solve"), "{}", m.header());
     }
 
     #[test]
