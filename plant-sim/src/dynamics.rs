@@ -205,6 +205,10 @@ impl HybridField<N> for Field {
         x[Y] - self.p.l0_m
     }
 
+    fn foot_rate_m_per_s(&self, x: &State) -> f64 {
+        x[DY]
+    }
+
     /// The 1D robot hops in place with its leg upright: x, ẋ, θ, θ̇ and the foot's x are 0.
     fn state(&self, x: &State, t_s: f64, step: usize) -> PlantState {
         let m = &self.mode;

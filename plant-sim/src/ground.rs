@@ -405,6 +405,10 @@ macro_rules! on_floor_as_rigid {
             self.rigid.foot_height_m(&head(x))
         }
 
+        fn foot_rate_m_per_s(&self, x: &$state) -> f64 {
+            self.rigid.foot_rate_m_per_s(&head(x))
+        }
+
         /// The hip rides on the foot: its height and vertical velocity by the foot's.
         fn state(&self, x: &$state, t_s: f64, step: usize) -> PlantState {
             let mut s = self.rigid.state(&head(x), t_s, step);

@@ -102,6 +102,8 @@ pub(crate) trait HybridField<const N: usize>: ModeField<N> + Copy {
     fn liftoff_map(&self, x: &mut [f64; N]) -> (f64, f64);
     /// The foot's height in flight (where a step too high for the hop lands it).
     fn foot_height_m(&self, x: &[f64; N]) -> f64;
+    /// The foot's vertical velocity in flight (upwards positive).
+    fn foot_rate_m_per_s(&self, x: &[f64; N]) -> f64;
     /// The stance leg has fallen over (never, for the 1D robot).
     fn fallen(&self, _x: &[f64; N]) -> bool {
         false

@@ -260,6 +260,11 @@ impl HybridField<N> for Field {
         x[R] - self.p.model.l0_m * x[TH].cos()
     }
 
+    /// ẏ + L0 sin θ · θ̇: the hip's fall and the leg's swing.
+    fn foot_rate_m_per_s(&self, x: &State) -> f64 {
+        x[DR] + self.p.model.l0_m * x[TH].sin() * x[DTH]
+    }
+
     fn fallen(&self, x: &State) -> bool {
         x[TH].abs() > FALLEN_LEG_RAD
     }

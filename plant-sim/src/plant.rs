@@ -462,13 +462,19 @@ impl Period<'_> {
     }
 
     /// At an apex the foot moves over the next step. A hop too low to clear it lands on it at
-    /// once, the step's top taken at the foot's height (reported in the touchdown event).
+    /// once, the step's top taken at the foot's height (reported in the touchdown event) — unless
+    /// the foot is rising there (the planar leg swinging up faster than the hip falls): then the
+    /// top is taken at the foot's height and the foot lands when it comes back down onto it. A
+    /// landing of a rising foot would leave a compliant floor at once, and the apex that follows
+    /// at once (the hip is falling) would land it again: a cascade with no time passing.
     fn next_step<F: HybridField<N>, const N: usize>(&mut self, sim: &mut Hybrid<F, N>) {
         *self.step += 1;
         let ground = self.terrain.ground_m(*self.step);
         let foot_m = sim.field.foot_height_m(&sim.x);
         if ground < foot_m {
             sim.field.mode_mut().ground_m = ground;
+        } else if sim.field.foot_rate_m_per_s(&sim.x) > 0.0 {
+            sim.field.mode_mut().ground_m = foot_m;
         } else {
             sim.touch_down_now(foot_m);
             self.report.push(PlantEvent::Touchdown {

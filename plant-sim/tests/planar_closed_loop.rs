@@ -174,3 +174,51 @@ fn on_the_compliant_floor_the_planar_robot_hops_the_schedule() {
     assert_ne!(r.ae_pct(), rigid.ae_pct());
     assert!((r.mean_forward_speed_m_per_s() - 0.72).abs() < 0.1);
 }
+
+/// The planar robot on the whole of robot.toml (the corrected controller reading the drives'
+/// PLL estimates, the learned sink as the stack plans it) loses its leg angle around hop 10 and
+/// ends apexes with its foot below the next step while the swinging leg lifts it. Such an apex
+/// used to land the rising foot on the floor, which let it go at once, whose apex followed at
+/// once: a cascade in which each control period moved the plant by ~0.1 µs (the run, and
+/// hopper-sim's lock-step, crawled with no hop and no fault). Now every control period moves
+/// the plant by one period until it has fallen or the schedule is done.
+#[test]
+fn a_foot_rising_inside_the_next_step_does_not_land_at_once() {
+    let cfg = HopperConfig::HOPPER_2D;
+    let settings = LoopSettings {
+        sink_weight: Some(control::footing::PadSink::DEFAULT_WEIGHT),
+        ..settings_on(
+            &cfg,
+            Profile::robot().nominal(),
+            Detection::Compression {
+                touchdown_m: 0.002,
+                liftoff_m: 0.0005,
+            },
+        )
+    };
+    let p = cfg.planar_params().unwrap();
+    let flight = cfg.planar.unwrap().flight;
+    let c =
+        PlanarController::new(&p, cfg.limits, &cfg.efl, flight, EnergyTarget::Corrected).unwrap();
+    let dt_s = cfg.sim.control_period_s;
+    let (mut last_t_s, mut samples) = (None::<f64>, 0usize);
+    let mut check = |s: &plant_sim::closed_loop::Sample| {
+        if let Some(t0) = last_t_s {
+            let moved_s = s.state.t_s - t0;
+            assert!(
+                (moved_s - dt_s).abs() < 1e-9,
+                "sample {samples} (hop {}): the plant moved {moved_s} s in one period",
+                s.hop
+            );
+        }
+        last_t_s = Some(s.state.t_s);
+        samples += 1;
+    };
+    let schedule = &schedule().1[..16];
+    let r =
+        plant_sim::closed_loop::run_apex_schedule_traced(&cfg, &c, schedule, &settings, &mut check)
+            .unwrap();
+    // The cascade came at hop 13 of this run; the leg falls before the schedule's end.
+    assert!(samples > 5_000, "{samples} samples");
+    assert!(r.stalled_at.is_some_and(|h| h > 8), "{:?}", r.stalled_at);
+}
