@@ -8,17 +8,24 @@ use plant_sim::realism::Profile;
 use std::time::Duration;
 
 /// The planar robot on config/realism/robot.toml (the drives, their PLL estimates, the bus, the
-/// mechanics and the compliant floor) on the stack against `hopper study 2d --realism` on the
-/// same profile: the same robot in both, so the AE agrees within the 0.1 pp the realism issue
-/// asks for (hopperd-2d.toml runs no observer, nor does the planar study).
+/// mechanics and the compliant floor) on the stack against the in-process loop on the same
+/// profile (`hopper study 2d --corrected --realism`'s, with the foot sink learned as the stack's
+/// planner learns it): the same robot in both, so the AE should agree within the 0.1 pp the
+/// realism issue asks for (hopperd-2d.toml runs no observer, nor does the planar study).
 ///
-/// Not met yet, so ignored (`cargo test -p stack-tests --test stack_2d_robot -- --ignored`):
-/// measured with the release binaries, the stack's planar robot on robot.toml stopped hopping
-/// after 9 of the 30 hops (28666 cycles, no fault; in a debug run the 0.5 s drive watchdog
-/// tripped first, AxisError 0x800, under a load average of 8), while `hopper study 2d` on the
-/// same profile hops all 37 (AE 58.6 %). Why the two part is not found yet.
+/// Ignored (`cargo test -p stack-tests --test stack_2d_robot -- --ignored`): on this profile the
+/// planar controller is chaotic, so the two cannot agree. Measured (release binaries, lock-step;
+/// docs/realism.md "Not built yet" has the trace): in process a start apex 1 nm higher moves the
+/// 30-hop AE from 44.5 % to 50.0 % and 100 nm makes the leg fall at hop 10; the learned sink's
+/// run falls at hop 11 (92.9 %); the stack's leg falls over at hop 9 (AE 56.8 % over 9 hops),
+/// after which hopper-sim's plant stands still and the test waits out its 240 s. The two differ
+/// from the first cycle (hopperd sends no hip torque until its phase machine is in flight, at
+/// cycle 11; the loop runs the leg-angle law from its first sample) and the planar lock-step
+/// stack does not repeat run to run (hop 3 0.8156 or 0.8260 m). What it used to show, the stack
+/// "stopping with no fault" after 9 hops and the reference never returning, was a cascade of
+/// the plant's (a rising foot landed at once at an apex), fixed in `Plant::next_step`.
 #[test]
-#[ignore = "the planar stack on robot.toml stops after 9 hops where study 2d hops all 37"]
+#[ignore = "the planar controller is chaotic on robot.toml (1 nm of start apex moves its AE 5 pp; the stack's leg falls at hop 9)"]
 fn the_planar_robot_on_the_robot_profile_matches_the_in_process_study() {
     common::namespace("stack2d-robot");
     let bins = common::binaries();
