@@ -218,7 +218,7 @@ fn a_foot_rising_inside_the_next_step_does_not_land_at_once() {
     let r =
         plant_sim::closed_loop::run_apex_schedule_traced(&cfg, &c, schedule, &settings, &mut check)
             .unwrap();
-    // The cascade came at hop 13 of this run; the leg falls before the schedule's end.
+    // The cascade came in hop index 13 of this run; the leg falls before the schedule's end.
     assert!(samples > 5_000, "{samples} samples");
     assert!(r.stalled_at.is_some_and(|h| h > 8), "{:?}", r.stalled_at);
 }
