@@ -814,10 +814,19 @@ impl Cycle {
             .unwrap_or_else(|| self.command_lag.current_a())
     }
 
-    /// The hip torque: the flight leg-angle law in flight on the planar robot, else 0.
+    /// The hip torque: the flight leg-angle law in flight on the planar robot, else 0. Armed in
+    /// the air counts as flight: the drives have been told closed loop and the actuator has its
+    /// flight command already, and waiting for their heartbeat to confirm it would start the
+    /// leg's placement at a cycle the heartbeat's timing decides (in lock-step, wall-clock
+    /// heartbeats while hopperd is silent), where the in-process loop places it from its first.
     fn hip_torque_n_m(&self, x: &Estimate) -> f64 {
-        match (&self.planar, self.phase.phase()) {
-            (Some(p), Phase::Flight) => {
+        let in_the_air = match self.phase.phase() {
+            Phase::Flight => true,
+            Phase::Armed => !self.phase.on_ground(x.compression_m),
+            _ => false,
+        };
+        match &self.planar {
+            Some(p) if in_the_air => {
                 p.leg_law()
                     .torque_n_m(x.theta_rad, x.dtheta_rad_per_s, x.dx_m_per_s)
             }

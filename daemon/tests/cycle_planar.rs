@@ -1,6 +1,6 @@
 //! The planar robot's cycle (config/hopperd-2d.toml's model and CAN layout): it arms only when the
-//! leg-angle axis and the boom are heard too, commands the flight leg-angle law in flight and no
-//! hip torque in stance, runs the stance law on the state the corrected controller sees, and
+//! leg-angle axis and the boom are heard too, commands the flight leg-angle law in flight (and
+//! armed in the air) and no hip torque in stance or armed on the ground, runs the stance law on the state the corrected controller sees, and
 //! publishes θ, θ̇, x, ẋ and the hip torque.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
@@ -28,10 +28,16 @@ fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_sta
     rig.planar_nodes_send(true);
     let out = rig.step_with(&planar_flight(-0.05, 0.5), with_command(&a));
     assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
-    assert_eq!(out.tau_n_m, 0.0, "armed: no hip torque yet");
-    // Both drives' heartbeats confirm closed loop in the next cycle; flight starts after it.
+    // Armed in the air, before the drives' heartbeats confirm closed loop (in the next cycle;
+    // flight starts after it): the leg is placed already, as the in-process loop places it.
+    let law = |s: &ipc_types::StateSample| {
+        pc.leg_law()
+            .torque_n_m(s.theta_rad, s.dtheta_rad_per_s, s.dx_m_per_s)
+    };
+    assert_eq!(out.tau_n_m, law(&out.state), "the arming cycle");
     let out = rig.step_with(&planar_flight(-0.05, 0.5), CycleInputs::default());
-    assert_eq!((rig.cycle.phase(), out.tau_n_m), (Phase::Armed, 0.0));
+    assert_eq!(rig.cycle.phase(), Phase::Armed);
+    assert!(out.tau_n_m != 0.0 && out.tau_n_m == law(&out.state));
     // In flight: the law on the decoded estimates, which the sample carries.
     let mut torques = Vec::new();
     for k in 0..20 {
@@ -85,4 +91,23 @@ fn flight_commands_the_leg_angle_law_and_stance_none_on_the_corrected_stance_sta
     );
     // The corrected stance state differs from the plain 1D one (θ̇ ≠ 0 shifts the carriage).
     assert!(seen.la_m > out.state.la_m);
+}
+
+/// Armed with the foot on the ground (the rod compressed beyond the touchdown threshold) the
+/// leg is not swung: the law is for a leg in the air.
+#[test]
+fn armed_on_the_ground_commands_no_hip_torque() {
+    let mut rig = Rig::planar();
+    rig.planar_nodes_send(true);
+    let standing = Truth {
+        compression_m: 0.003,
+        y_m: 0.534 * (-0.05f64).cos() - 0.003,
+        ..planar_flight(-0.05, 0.0)
+    };
+    let out = rig.step_with(&standing, with_command(&arm()));
+    assert_eq!(out.response.unwrap().status, CommandStatus::Accepted.code());
+    for _ in 0..3 {
+        let out = rig.step_with(&standing, CycleInputs::default());
+        assert_eq!((rig.cycle.phase(), out.tau_n_m), (Phase::Armed, 0.0));
+    }
 }
