@@ -28,7 +28,8 @@
 //!
 //! [`Cycle::new`] with a planar model config (`config/hopper-2d.toml`) also reads the leg angle
 //! θ and the boom's x (estimator), and commands the hip torque: in flight the leg-angle law of
-//! eq. (17) with PFL (`control::planar::leg_angle`), in stance and every other phase 0 (the leg
+//! eq. (17) with PFL (`control::planar::leg_angle`) — armed in the air too, as the in-process loop
+//! places the leg from its first sample — in stance and every other phase 0 (the leg
 //! is passive). The stance law is the 1D one on the plan's table, given
 //! `PlanarController::leg_state_seen` of the 2D state (the corrected controller of
 //! `hopper study 2d --corrected`); the planner plans with the corrected target.

@@ -1,7 +1,7 @@
 //! The planar robot's cycle (config/hopperd-2d.toml's model and CAN layout): it arms only when the
 //! leg-angle axis and the boom are heard too, commands the flight leg-angle law in flight (and
-//! armed in the air) and no hip torque in stance or armed on the ground, runs the stance law on the state the corrected controller sees, and
-//! publishes θ, θ̇, x, ẋ and the hip torque.
+//! armed in the air) and no hip torque in stance or armed on the ground, runs the stance law on
+//! the state the corrected controller sees, and publishes θ, θ̇, x, ẋ and the hip torque.
 #![allow(clippy::unwrap_used)] // tests may unwrap (COMMON.md)
 
 mod common;

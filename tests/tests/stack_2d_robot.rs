@@ -17,13 +17,14 @@ use std::time::Duration;
 /// planar controller is chaotic, so the two cannot agree. Measured (release binaries, lock-step;
 /// docs/realism.md "Not built yet" has the trace): in process a start apex 1 nm higher moves the
 /// 30-hop AE from 44.5 % to 50.0 % and 100 nm makes the leg fall in hop 11; the learned sink's
-/// run falls in hop 12 (92.9 %); the stack's leg falls over in hop 9 (AE 56.8 % over 9 hops),
-/// after which hopper-sim's plant stands still and the test waits out its 240 s. The two differ
-/// from the first cycle (hopperd sends no hip torque until its phase machine is in flight, at
-/// cycle 11; the loop runs the leg-angle law from its first sample) and the planar lock-step
-/// stack does not repeat run to run (hop 3 0.8156 or 0.8260 m). What it used to show, the stack
-/// "stopping with no fault" after 9 hops and the reference never returning, was a cascade of
-/// the plant's (a rising foot landed at once at an apex), fixed in `Plant::next_step`.
+/// run falls in hop 12 (92.9 %); the stack's leg falls over in hop 9 (AE 52.2 % over 9 hops),
+/// after which hopper-sim's plant stands still and the test waits out its 240 s. Since hopperd
+/// places the leg armed in the air, as the loop does from its first sample, the stack repeats
+/// run to run and its first four hops are the loop's within 3 mm; from hop 5 on they part as
+/// the loop parts from itself. What the test used to show, the stack "stopping with no fault"
+/// after 9 hops and the reference never returning, was a cascade of the plant's (a rising foot
+/// landed at once at an apex), fixed in `Plant::next_step`. What would make it pass: a planar
+/// controller stable on this profile (an observer; without `[sensing]` study 2d is at 5.07 %).
 #[test]
 #[ignore = "the planar controller is chaotic on robot.toml (1 nm of start apex moves its AE 5 pp; the stack's leg falls in hop 9)"]
 fn the_planar_robot_on_the_robot_profile_matches_the_in_process_study() {
