@@ -58,6 +58,7 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
     let laws = check::Laws {
         controller: &controller,
         planar: planar.as_ref(),
+        touchdown_compression_m: daemon_cfg.phase.touchdown_compression_m,
     };
     let timeline = Timeline::from_recording(&rec)
         .map_err(|e| CliError::Runtime(format!("{}: {e}", a.file.display())))?;
@@ -108,6 +109,7 @@ fn other_controller(
                 let laws = check::Laws {
                     controller: &ctl,
                     planar,
+                    touchdown_compression_m: c.phase.touchdown_compression_m,
                 };
                 check::replay(t, laws, c.rt.period_s).ok()
             })

@@ -64,6 +64,9 @@ pub struct Outcome {
 pub struct Laws<'a> {
     pub controller: &'a Controller,
     pub planar: Option<&'a PlanarController>,
+    /// hopperd's `phase.touchdown_compression_m`: armed, the rod compressed beyond it is on the
+    /// ground (no hip torque), else in the air (the leg-angle law, as in flight).
+    pub touchdown_compression_m: f64,
 }
 
 /// Recomputes the currents of every sample of `t` (stopping at the first difference).
@@ -187,10 +190,18 @@ fn stance_state(laws: Laws<'_>, s: &StateSample) -> StanceState {
     }
 }
 
-/// As daemon::cycle::Cycle::hip_torque_n_m: the flight leg-angle law on the planar robot, else 0.
+/// As daemon::cycle::Cycle::hip_torque_n_m: the flight leg-angle law on the planar robot in
+/// flight and armed in the air, else 0.
 fn hip_torque_n_m(laws: Laws<'_>, s: &StateSample) -> f64 {
-    match (laws.planar, Phase::from_code(s.phase)) {
-        (Some(p), Ok(Phase::Flight)) => {
+    let in_the_air = match Phase::from_code(s.phase) {
+        Ok(Phase::Flight) => true,
+        Ok(Phase::Armed) => {
+            laws.controller.planner().params().l0_m - s.l_m <= laws.touchdown_compression_m
+        }
+        _ => false,
+    };
+    match laws.planar {
+        Some(p) if in_the_air => {
             p.leg_law()
                 .torque_n_m(s.theta_rad, s.dtheta_rad_per_s, s.dx_m_per_s)
         }
@@ -243,6 +254,7 @@ mod tests {
         Laws {
             controller: c,
             planar: None,
+            touchdown_compression_m: 0.002,
         }
     }
 
