@@ -40,7 +40,8 @@
 //!
 //! [`Cycle::new`] with a planar model config (`config/hopper-2d.toml`) also reads the leg angle
 //! θ and the boom's x (estimator), and commands the hip torque: in flight the leg-angle law of
-//! eq. (17) with PFL (`control::planar::leg_angle`), in stance and every other phase 0 (the leg
+//! eq. (17) with PFL (`control::planar::leg_angle`) — armed in the air too, as the in-process loop
+//! places the leg from its first sample — in stance and every other phase 0 (the leg
 //! is passive). The stance law is the 1D one on the plan's table, given
 //! `PlanarController::leg_state_seen` of the 2D state (the corrected controller of
 //! `hopper study 2d --corrected`); the planner plans with the corrected target.
@@ -907,10 +908,19 @@ impl Cycle {
             .unwrap_or_else(|| self.command_lag.current_a())
     }
 
-    /// The hip torque: the flight leg-angle law in flight on the planar robot, else 0.
+    /// The hip torque: the flight leg-angle law in flight on the planar robot, else 0. Armed in
+    /// the air counts as flight: the drives have been told closed loop and the actuator has its
+    /// flight command already, and waiting for their heartbeat to confirm it would start the
+    /// leg's placement at a cycle the heartbeat's timing decides (in lock-step, wall-clock
+    /// heartbeats while hopperd is silent), where the in-process loop places it from its first.
     fn hip_torque_n_m(&self, x: &Estimate) -> f64 {
-        match (&self.planar, self.phase.phase()) {
-            (Some(p), Phase::Flight) => {
+        let in_the_air = match self.phase.phase() {
+            Phase::Flight => true,
+            Phase::Armed => !self.phase.on_ground(x.compression_m),
+            _ => false,
+        };
+        match &self.planar {
+            Some(p) if in_the_air => {
                 p.leg_law()
                     .torque_n_m(x.theta_rad, x.dtheta_rad_per_s, x.dx_m_per_s)
             }
