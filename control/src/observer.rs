@@ -61,6 +61,23 @@ pub struct Reading {
     pub hip_y_m: f64,
 }
 
+/// Which positions of a [`Reading`] are new this sample (a drive whose estimate did not come
+/// leaves its last one in the reading).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fresh {
+    pub la: bool,
+    pub l: bool,
+    pub hip_y: bool,
+}
+
+impl Fresh {
+    pub const ALL: Fresh = Fresh {
+        la: true,
+        l: true,
+        hip_y: true,
+    };
+}
+
 /// What the observer believes at one sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observed {
@@ -90,6 +107,10 @@ pub struct Observer {
 /// RK4 substeps of a prediction over one sample (the stance model's fastest mode, the carriage
 /// on the spring, has a period of ≈ 10 ms: a quarter-millisecond step resolves it).
 pub const PREDICTION_SUBSTEPS: usize = 4;
+
+/// The most sample periods one [`Observer::update_after`] predicts over: 100 ms, far beyond any
+/// stall a running robot survives (the drives' watchdog), at ≈ 1 µs a period.
+pub const MAX_PREDICTED_PERIODS: u32 = 100;
 
 impl Observer {
     /// An observer on `model` (the controller's belief) sampled every `dt_s`, started at
@@ -142,11 +163,30 @@ impl Observer {
     /// `commanded_a` (the command sent at the last sample), hands the state over if the phase
     /// changed (`stance`: the controller's phase now), corrects with `reading`.
     pub fn update(&mut self, reading: &Reading, commanded_a: f64, stance: bool) -> Observed {
-        self.predict(commanded_a);
+        self.update_after(reading, Fresh::ALL, 1, commanded_a, stance)
+    }
+
+    /// [`Observer::update`] for a sample `periods` sample periods after the last one (more than
+    /// one when the caller's cycles ran late: the robot moved on meanwhile, under the held
+    /// command), corrected only with the positions `fresh` says are new. A position the caller
+    /// had no new estimate of is the last one again: taking it would pull the estimate back to
+    /// where the robot was and make its next real reading look like a jump. `periods` is taken
+    /// within [1, [`MAX_PREDICTED_PERIODS`]], so the work stays bounded.
+    pub fn update_after(
+        &mut self,
+        reading: &Reading,
+        fresh: Fresh,
+        periods: u32,
+        commanded_a: f64,
+        stance: bool,
+    ) -> Observed {
+        for _ in 0..periods.clamp(1, MAX_PREDICTED_PERIODS) {
+            self.predict(commanded_a);
+        }
         if stance != self.stance {
             self.hand_over(reading, stance);
         }
-        self.correct(reading);
+        self.correct(reading, fresh);
         self.observed()
     }
 
@@ -248,12 +288,16 @@ impl Observer {
         self.stance = stance;
     }
 
-    /// α–β correction with the reported positions: the carriage always, the leg in stance,
-    /// the hip in flight (in stance it is the leg's).
-    fn correct(&mut self, r: &Reading) {
+    /// α–β correction with the reported positions that are `fresh`: the carriage always, the
+    /// leg in stance, the hip in flight (in stance it is the leg's). The residual is the largest
+    /// over the positions corrected (0 when none was new).
+    fn correct(&mut self, r: &Reading, fresh: Fresh) {
         let (a, b) = (self.params.position_gain, self.params.rate_gain_per_s);
         let mut residual_m: f64 = 0.0;
-        let mut fix = |pos: &mut f64, rate: &mut f64, meas: f64| {
+        let mut fix = |new: bool, pos: &mut f64, rate: &mut f64, meas: f64| {
+            if !new {
+                return;
+            }
             let e = meas - *pos;
             // f64::max drops a NaN: keep it, so that a NaN reading is seen.
             residual_m = if e.is_nan() || residual_m.is_nan() {
@@ -264,13 +308,20 @@ impl Observer {
             *pos += a * e;
             *rate += b * e;
         };
-        fix(&mut self.x.la_m, &mut self.x.dla_m_per_s, r.la_m);
+        fix(fresh.la, &mut self.x.la_m, &mut self.x.dla_m_per_s, r.la_m);
         if self.stance {
-            fix(&mut self.x.l_m, &mut self.x.dl_m_per_s, r.l_m);
-            self.hip_y_m = r.hip_y_m;
+            fix(fresh.l, &mut self.x.l_m, &mut self.x.dl_m_per_s, r.l_m);
+            if fresh.hip_y {
+                self.hip_y_m = r.hip_y_m;
+            }
             self.hip_dy_m_per_s = self.x.dl_m_per_s;
         } else {
-            fix(&mut self.hip_y_m, &mut self.hip_dy_m_per_s, r.hip_y_m);
+            fix(
+                fresh.hip_y,
+                &mut self.hip_y_m,
+                &mut self.hip_dy_m_per_s,
+                r.hip_y_m,
+            );
         }
         self.residual_m = residual_m;
     }

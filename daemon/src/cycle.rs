@@ -44,13 +44,14 @@ use crate::observing::CycleObserver;
 use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
 use crate::safety::{Safety, SafetyLimits};
 use crate::supervision::{DriveWatch, WatchLimits};
-use can_driver::cansimple::DecodeError;
+use can_driver::cansimple::{DecodeError, NodeRole};
 use can_driver::layout::CanLayout;
 use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_with_loop_for};
 use control::current_loop::{CommandLag, CurrentLoopUse};
 use control::efl::Efl;
+use control::observer::Fresh;
 use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
 use control::planar::controller::{PlanarController, planar_controller_for};
@@ -478,7 +479,7 @@ impl Cycle {
                 o.restart();
             }
         }
-        let (x, diverged) = self.observe(&x);
+        let (x, diverged) = self.observe(&x, inp.t_s + inp.wakeup_latency_s);
         self.last_x = x;
         match (enabled_before, self.drives_enabled()) {
             (false, true) => {
@@ -786,8 +787,9 @@ impl Cycle {
     }
 
     /// The estimate the controller and the state sample get: the observer's, if there is one
-    /// (in the phase just decided on), and its residual if it diverged.
-    fn observe(&mut self, x: &Estimate) -> (Estimate, Option<f64>) {
+    /// (in the phase just decided on; `woke_s`: when this cycle woke and read the estimate), and
+    /// its residual if it diverged.
+    fn observe(&mut self, x: &Estimate, woke_s: f64) -> (Estimate, Option<f64>) {
         let enabled = self.drives_enabled();
         // Not hopping, the rod's compression says: the observer of a robot standing on its foot
         // models it standing, and a launch from rest begins from the stance it has observed.
@@ -797,7 +799,13 @@ impl Cycle {
         let Some(o) = self.observer.as_mut() else {
             return (*x, None);
         };
-        let seen = o.observe(x, complete, stance, self.last_u_a);
+        let e = &self.estimator;
+        let fresh = Fresh {
+            la: e.estimated_this_cycle(NodeRole::Actuator),
+            l: e.estimated_this_cycle(NodeRole::LegEncoder),
+            hip_y: e.estimated_this_cycle(NodeRole::BodyEncoder),
+        };
+        let seen = o.observe(x, woke_s, fresh, complete, stance, self.last_u_a);
         if enabled {
             let c = &mut self.counters;
             c.observer_residual_max_m = c.observer_residual_max_m.max(o.residual_m());

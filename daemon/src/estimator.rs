@@ -315,6 +315,13 @@ impl Estimator {
         self.slots[..self.n].iter().all(|s| s.heard && s.answered)
     }
 
+    /// `role` gave an accepted estimate since the last [`Estimator::end_cycle`] (a missed,
+    /// late or rejected one leaves the last value in the estimate).
+    pub fn estimated_this_cycle(&self, role: NodeRole) -> bool {
+        self.slot_of(role)
+            .is_some_and(|i| self.slots[i].heard && self.slots[i].age_cycles == 0)
+    }
+
     /// The first node whose last `k` estimates or more were all rejected: its role, and the
     /// last rejected value (0 for a NaN).
     pub fn implausible(&self, k: u32) -> Option<(NodeRole, f64)> {

@@ -128,3 +128,66 @@ fn the_planar_robot_refuses_the_observer_by_name() {
         .unwrap();
     assert!(e.to_string().contains("observer.enabled = false"), "{e}");
 }
+
+/// 150 ms into the fall the hip drops at ≈ 1.5 m/s: a few milliseconds unseen are many mm.
+const FALLING_CYCLES: usize = 150;
+
+#[test]
+fn a_stalled_cycle_predicts_the_time_that_passed_instead_of_diverging() {
+    let mut rig = observed_rig(true);
+    let dt = rig.cfg.rt.period_s;
+    arm_and_drop(&mut rig, FALLING_CYCLES);
+    // hopperd misses 20 releases (the machine stalled it) while the robot falls on: the next
+    // cycle reads the hip 21 periods on, ≈ 32 mm lower than one period's prediction.
+    let stall = 20;
+    rig.t_s += stall as f64 * dt;
+    for k in 1..=10 {
+        let t = (FALLING_CYCLES + stall + k) as f64 * dt;
+        let out = rig.step(&fall(t));
+        assert!(
+            out.event.is_none(),
+            "cycle {k} after the stall: {:?}",
+            out.event
+        );
+        assert_eq!(out.state.validate(), Ok(Phase::Flight));
+        assert!(
+            (out.state.dy_m_per_s + G * t).abs() < 2e-3,
+            "{}",
+            out.state.dy_m_per_s
+        );
+    }
+    // Predicted over the stall, the reading after it was within a millimetre.
+    let residual = rig.cycle.counters().observer_residual_max_m;
+    assert!(residual < 1e-3, "{residual}");
+}
+
+#[test]
+fn a_drive_silent_for_some_cycles_is_predicted_not_pulled_back() {
+    // hopper run's relaxed staleness for a loaded machine (the simulator stalls too).
+    let mut rig = Rig::new(|c| {
+        c.observer.enabled = true;
+        c.safety.stale_encoder_cycles = 50;
+    });
+    let dt = rig.cfg.rt.period_s;
+    arm_and_drop(&mut rig, FALLING_CYCLES);
+    // No estimate comes for 12 cycles (the estimator keeps the last ones), then they come again:
+    // taken as readings, the stale ones would pull the observer back and the first new one
+    // would be ≈ 18 mm off.
+    let silent = 12;
+    for k in 1..=silent + 10 {
+        rig.sending[..3].fill(k > silent);
+        let t = (FALLING_CYCLES + k) as f64 * dt;
+        let out = rig.step(&fall(t));
+        assert!(out.event.is_none(), "cycle {k}: {:?}", out.event);
+        assert_eq!(out.state.validate(), Ok(Phase::Flight));
+        if k > silent {
+            assert!(
+                (out.state.dy_m_per_s + G * t).abs() < 2e-3,
+                "{}",
+                out.state.dy_m_per_s
+            );
+        }
+    }
+    let residual = rig.cycle.counters().observer_residual_max_m;
+    assert!(residual < 1e-3, "{residual}");
+}

@@ -36,6 +36,7 @@ pub fn figures(
         "wakeup_max_us": d["wakeup_max_us"],
         "plan_latency_max_ms": d["plan_latency_max_ms"],
         "plan_fallbacks": d["plan_fallbacks"],
+        "observer_residual_max_mm": d["observer_residual_max_mm"],
         "controller": report.kind.name(),
     });
     if timing == Timing::Lockstep {
