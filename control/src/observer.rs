@@ -168,10 +168,11 @@ impl Observer {
 
     /// [`Observer::update`] for a sample `periods` sample periods after the last one (more than
     /// one when the caller's cycles ran late: the robot moved on meanwhile, under the held
-    /// command), corrected only with the positions `fresh` says are new. A position the caller
-    /// had no new estimate of is the last one again: taking it would pull the estimate back to
-    /// where the robot was and make its next real reading look like a jump. `periods` is taken
-    /// within [1, [`MAX_PREDICTED_PERIODS`]], so the work stays bounded.
+    /// command; 0 when its data did not move on), corrected only with the positions `fresh`
+    /// says are new. A position the caller had no new estimate of is the last one again: taking
+    /// it would pull the estimate back to where the robot was and make its next real reading
+    /// look like a jump. At most [`MAX_PREDICTED_PERIODS`] are predicted, so the work stays
+    /// bounded.
     pub fn update_after(
         &mut self,
         reading: &Reading,
@@ -180,7 +181,7 @@ impl Observer {
         commanded_a: f64,
         stance: bool,
     ) -> Observed {
-        for _ in 0..periods.clamp(1, MAX_PREDICTED_PERIODS) {
+        for _ in 0..periods.min(MAX_PREDICTED_PERIODS) {
             self.predict(commanded_a);
         }
         if stance != self.stance {

@@ -479,7 +479,7 @@ impl Cycle {
                 o.restart();
             }
         }
-        let (x, diverged) = self.observe(&x, inp.t_s + inp.wakeup_latency_s);
+        let (x, diverged) = self.observe(&x);
         self.last_x = x;
         match (enabled_before, self.drives_enabled()) {
             (false, true) => {
@@ -787,9 +787,8 @@ impl Cycle {
     }
 
     /// The estimate the controller and the state sample get: the observer's, if there is one
-    /// (in the phase just decided on; `woke_s`: when this cycle woke and read the estimate), and
-    /// its residual if it diverged.
-    fn observe(&mut self, x: &Estimate, woke_s: f64) -> (Estimate, Option<f64>) {
+    /// (in the phase just decided on), and its residual if it diverged.
+    fn observe(&mut self, x: &Estimate) -> (Estimate, Option<f64>) {
         let enabled = self.drives_enabled();
         // Not hopping, the rod's compression says: the observer of a robot standing on its foot
         // models it standing, and a launch from rest begins from the stance it has observed.
@@ -805,7 +804,8 @@ impl Cycle {
             l: e.estimated_this_cycle(NodeRole::LegEncoder),
             hip_y: e.estimated_this_cycle(NodeRole::BodyEncoder),
         };
-        let seen = o.observe(x, woke_s, fresh, complete, stance, self.last_u_a);
+        let ticks = e.estimate_ticks();
+        let seen = o.observe(x, ticks, fresh, complete, stance, self.last_u_a);
         if enabled {
             let c = &mut self.counters;
             c.observer_residual_max_m = c.observer_residual_max_m.max(o.residual_m());

@@ -138,6 +138,8 @@ struct NodeSlot {
     rejected_value: f64,
     /// The last heartbeat's axis error (0 = none).
     axis_error: u32,
+    /// Estimate frames received (accepted or rejected) since start.
+    estimates: u64,
 }
 
 /// Why the estimator could not be built.
@@ -276,6 +278,7 @@ impl Estimator {
         };
         match d.message {
             Message::EncoderEstimates { pos_rev, vel_rev_s } => {
+                self.slots[i].estimates += 1;
                 let u = &self.units[i];
                 let pos = u.m_from_rev(f64::from(pos_rev));
                 let vel = u.m_per_s_from_rev_per_s(f64::from(vel_rev_s));
@@ -313,6 +316,18 @@ impl Estimator {
     /// rejected (lock-step waits for this before the next cycle).
     pub fn all_fresh(&self) -> bool {
         self.slots[..self.n].iter().all(|s| s.heard && s.answered)
+    }
+
+    /// The drives' clock: the most estimate frames any node has sent since start. Each drive
+    /// sends one a control period (`encoder_msg_rate_ms = 1`, docs/hardware.md), so its growth
+    /// over a cycle is the robot's time that passed in the data read, whatever the wall clock
+    /// did (a backlog after hopperd ran late; nothing while the robot's side was silent).
+    pub fn estimate_ticks(&self) -> u64 {
+        self.slots[..self.n]
+            .iter()
+            .map(|s| s.estimates)
+            .max()
+            .unwrap_or(0)
     }
 
     /// `role` gave an accepted estimate since the last [`Estimator::end_cycle`] (a missed,

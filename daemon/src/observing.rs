@@ -11,7 +11,7 @@
 
 use crate::estimator::Estimate;
 use control::efl::SmoothedModel;
-use control::observer::{Fresh, MAX_PREDICTED_PERIODS, Observer, ObserverParams, Reading};
+use control::observer::{Fresh, Observer, ObserverParams, Reading};
 use stack_config::daemon::ObserverSection;
 
 /// The observer of a cycle and what it needs to (re)start.
@@ -23,8 +23,9 @@ pub struct CycleObserver {
     innovation_max_m: f64,
     /// `None` until the first complete estimate, and after a divergence or a reset.
     observer: Option<Observer>,
-    /// The periods each update predicts over (kept across restarts: it is the cycle's clock).
-    clock: SampleClock,
+    /// The drives' clock at the last update (the estimate frames counted): what each update
+    /// predicts over (kept across restarts).
+    last_ticks: Option<u64>,
 }
 
 impl CycleObserver {
@@ -51,7 +52,7 @@ impl CycleObserver {
             period_s,
             innovation_max_m: section.innovation_max_m,
             observer: None,
-            clock: SampleClock::default(),
+            last_ticks: None,
         }))
     }
 
@@ -68,15 +69,16 @@ impl CycleObserver {
         self.observer = None;
     }
 
-    /// This cycle's estimate `x` as the observer sees it (`woke_s`: when the cycle woke and read
-    /// it; `fresh`: which of its positions are new this cycle; `complete`: every node has
+    /// This cycle's estimate `x` as the observer sees it (`ticks`: the drives' clock, see
+    /// [`crate::estimator::Estimator::estimate_ticks`]; `fresh`: which of its positions are new
+    /// this cycle; `complete`: every node has
     /// reported; `stance`: the phase is stance; `last_u_a`: the current sent in the last cycle),
     /// and the residual if the observer diverged (it restarts at the next call). Before the
     /// observer has started, `x` as it is.
     pub fn observe(
         &mut self,
         x: &Estimate,
-        woke_s: f64,
+        ticks: u64,
         fresh: Fresh,
         complete: bool,
         stance: bool,
@@ -87,7 +89,12 @@ impl CycleObserver {
             l_m: x.l_m,
             hip_y_m: x.y_m,
         };
-        let periods = self.clock.periods_to(woke_s, self.period_s);
+        // The drives' periods since the last update: 1 normally; more when hopperd ran late and
+        // took a backlog of estimates (the robot moved on meanwhile); 0 when none came (the
+        // robot's data did not move on: a simulator stalled with the machine, say).
+        let periods = self.last_ticks.map_or(1, |t| ticks.saturating_sub(t));
+        self.last_ticks = Some(ticks);
+        let periods = u32::try_from(periods).unwrap_or(u32::MAX);
         let Some(o) = self.observer.as_mut() else {
             self.start(&reading, complete, stance);
             return (*x, None);
@@ -132,82 +139,5 @@ impl CycleObserver {
             self.observer =
                 Observer::new(self.model, self.params, self.period_s, reading, stance).ok();
         }
-    }
-}
-
-/// How many control periods the observer predicts over in each cycle: the reading is taken when
-/// the cycle wakes (its release time plus the wake-up latency), so a late wake-up or skipped
-/// releases (the machine stalled hopperd while the robot moved on) are several periods. Whole
-/// periods, because the drives' estimates come at their own 1 kHz; the rounding's remainder is
-/// carried to the next cycle, so that jitter neither gains nor loses time. Every cycle predicts
-/// one period at least (its command acted for one), so after a late wake-up the prediction may
-/// run ahead of the wake-up times, by one period at most.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SampleClock {
-    /// The last cycle's wake-up time, s (None before the first).
-    last_s: Option<f64>,
-    /// Time not yet predicted over (negative: predicted ahead), s, in [−period, period/2].
-    carry_s: f64,
-}
-
-impl SampleClock {
-    /// The periods (in [1, MAX_PREDICTED_PERIODS]) from the last cycle's wake-up to this one's
-    /// at `woke_s`; 1 for the first cycle and for a time that is not finite.
-    pub fn periods_to(&mut self, woke_s: f64, period_s: f64) -> u32 {
-        let Some(last_s) = self.last_s.replace(woke_s) else {
-            return 1;
-        };
-        let due = (woke_s - last_s) / period_s + self.carry_s / period_s;
-        if !due.is_finite() {
-            self.carry_s = 0.0;
-            return 1;
-        }
-        let max = f64::from(MAX_PREDICTED_PERIODS);
-        let n = due.round().clamp(1.0, max);
-        self.carry_s = if due > max {
-            0.0 // beyond the bound the rest is given up (the residual then says it)
-        } else {
-            ((due - n) * period_s).max(-period_s)
-        };
-        n as u32
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    const P: f64 = 1e-3;
-
-    #[test]
-    fn on_time_cycles_are_one_period_each() {
-        let mut c = SampleClock::default();
-        let n: Vec<u32> = (0..5)
-            .map(|k| c.periods_to(100.0 + k as f64 * P, P))
-            .collect();
-        assert_eq!(n, [1, 1, 1, 1, 1]);
-    }
-
-    #[test]
-    fn a_stall_is_the_periods_it_lasted_and_jitter_adds_no_time() {
-        let mut c = SampleClock::default();
-        // Released every period; woke 0.6 ms late every other cycle, then 20.4 ms late once,
-        // then the releases it missed skipped (the next wake is on time, 21 periods later).
-        let woke = [0.0, 1.6, 2.0, 3.6, 4.0, 25.4, 26.0, 27.0];
-        let n: Vec<u32> = woke.iter().map(|w| c.periods_to(50.0 + w * P, P)).collect();
-        // 1.6 ms is 2 periods; the 0.4 ms predicted ahead then is taken back from the stall.
-        assert_eq!(n, [1, 2, 1, 1, 1, 20, 1, 1]);
-        let predicted: u32 = n[1..].iter().sum();
-        assert_eq!(predicted, 27, "as many periods as the wake-ups span");
-    }
-
-    #[test]
-    fn the_prediction_is_bounded_and_a_bad_time_is_one_period() {
-        let mut c = SampleClock::default();
-        c.periods_to(0.0, P);
-        assert_eq!(c.periods_to(1.0, P), MAX_PREDICTED_PERIODS);
-        assert_eq!(c.periods_to(1.001, P), 1, "the rest was given up");
-        assert_eq!(c.periods_to(f64::NAN, P), 1);
-        assert_eq!(c.periods_to(f64::NAN, P), 1);
     }
 }

@@ -132,23 +132,35 @@ fn the_planar_robot_refuses_the_observer_by_name() {
 /// 150 ms into the fall the hip drops at ≈ 1.5 m/s: a few milliseconds unseen are many mm.
 const FALLING_CYCLES: usize = 150;
 
+/// The frames the drives sent at each of `times_s` (a backlog hopperd takes in one cycle).
+fn queue_estimates(rig: &mut Rig, times_s: impl Iterator<Item = f64>) {
+    for t in times_s {
+        rig.measure(&fall(t));
+        for i in 0..3 {
+            let f = rig.frames[i];
+            rig.cycle.on_frame(&f).unwrap();
+        }
+    }
+}
+
 #[test]
-fn a_stalled_cycle_predicts_the_time_that_passed_instead_of_diverging() {
+fn after_a_late_cycle_the_backlog_of_estimates_is_predicted_over() {
     let mut rig = observed_rig(true);
     let dt = rig.cfg.rt.period_s;
     arm_and_drop(&mut rig, FALLING_CYCLES);
-    // hopperd misses 20 releases (the machine stalled it) while the robot falls on: the next
-    // cycle reads the hip 21 periods on, ≈ 32 mm lower than one period's prediction.
-    let stall = 20;
-    rig.t_s += stall as f64 * dt;
-    for k in 1..=10 {
-        let t = (FALLING_CYCLES + stall + k) as f64 * dt;
+    // hopperd slept through 20 periods (the machine stalled it) while the drives went on
+    // sending: it takes their 21 estimates in one cycle, the last ≈ 32 mm below one period's
+    // prediction.
+    let late = 20;
+    rig.t_s += late as f64 * dt;
+    queue_estimates(
+        &mut rig,
+        (1..=late).map(|k| (FALLING_CYCLES + k) as f64 * dt),
+    );
+    for k in late + 1..late + 10 {
+        let t = (FALLING_CYCLES + k) as f64 * dt;
         let out = rig.step(&fall(t));
-        assert!(
-            out.event.is_none(),
-            "cycle {k} after the stall: {:?}",
-            out.event
-        );
+        assert!(out.event.is_none(), "cycle {k}: {:?}", out.event);
         assert_eq!(out.state.validate(), Ok(Phase::Flight));
         assert!(
             (out.state.dy_m_per_s + G * t).abs() < 2e-3,
@@ -156,13 +168,12 @@ fn a_stalled_cycle_predicts_the_time_that_passed_instead_of_diverging() {
             out.state.dy_m_per_s
         );
     }
-    // Predicted over the stall, the reading after it was within a millimetre.
     let residual = rig.cycle.counters().observer_residual_max_m;
     assert!(residual < 1e-3, "{residual}");
 }
 
 #[test]
-fn a_drive_silent_for_some_cycles_is_predicted_not_pulled_back() {
+fn while_the_drives_send_nothing_the_observer_waits_for_their_data() {
     // hopper run's relaxed staleness for a loaded machine (the simulator stalls too).
     let mut rig = Rig::new(|c| {
         c.observer.enabled = true;
@@ -170,23 +181,31 @@ fn a_drive_silent_for_some_cycles_is_predicted_not_pulled_back() {
     });
     let dt = rig.cfg.rt.period_s;
     arm_and_drop(&mut rig, FALLING_CYCLES);
-    // No estimate comes for 12 cycles (the estimator keeps the last ones), then they come again:
-    // taken as readings, the stale ones would pull the observer back and the first new one
-    // would be ≈ 18 mm off.
+    // The robot's side is silent for 12 cycles (the simulator stalled with the machine: its
+    // time stood still), then sends the 12 estimates it owes at once and goes on. Taken as
+    // readings, the stale estimates would pull the observer back and the first new one would
+    // be ≈ 18 mm off; predicted over wall time, the observer would run 12 periods ahead.
     let silent = 12;
-    for k in 1..=silent + 10 {
-        rig.sending[..3].fill(k > silent);
+    rig.sending[..3].fill(false);
+    for _ in 0..silent {
+        let out = rig.step(&fall(FALLING_CYCLES as f64 * dt));
+        assert!(out.event.is_none(), "{:?}", out.event);
+    }
+    rig.sending[..3].fill(true);
+    queue_estimates(
+        &mut rig,
+        (1..=silent).map(|k| (FALLING_CYCLES + k) as f64 * dt),
+    );
+    for k in silent + 1..silent + 10 {
         let t = (FALLING_CYCLES + k) as f64 * dt;
         let out = rig.step(&fall(t));
         assert!(out.event.is_none(), "cycle {k}: {:?}", out.event);
         assert_eq!(out.state.validate(), Ok(Phase::Flight));
-        if k > silent {
-            assert!(
-                (out.state.dy_m_per_s + G * t).abs() < 2e-3,
-                "{}",
-                out.state.dy_m_per_s
-            );
-        }
+        assert!(
+            (out.state.dy_m_per_s + G * t).abs() < 2e-3,
+            "{}",
+            out.state.dy_m_per_s
+        );
     }
     let residual = rig.cycle.counters().observer_residual_max_m;
     assert!(residual < 1e-3, "{residual}");
