@@ -23,9 +23,9 @@ pub struct CycleObserver {
     innovation_max_m: f64,
     /// `None` until the first complete estimate, and after a divergence or a reset.
     observer: Option<Observer>,
-    /// The drives' clock at the last update (the estimate frames counted): what each update
-    /// predicts over (kept across restarts).
-    last_ticks: Option<u64>,
+    /// Where the observer's state stands on the drives' clock (the estimate frames counted,
+    /// [`crate::estimator::Estimator::estimate_ticks`]); set when it starts.
+    at_tick: u64,
 }
 
 impl CycleObserver {
@@ -52,7 +52,7 @@ impl CycleObserver {
             period_s,
             innovation_max_m: section.innovation_max_m,
             observer: None,
-            last_ticks: None,
+            at_tick: 0,
         }))
     }
 
@@ -89,16 +89,12 @@ impl CycleObserver {
             l_m: x.l_m,
             hip_y_m: x.y_m,
         };
-        // The drives' periods since the last update: 1 normally; more when hopperd ran late and
-        // took a backlog of estimates (the robot moved on meanwhile); 0 when none came (the
-        // robot's data did not move on: a simulator stalled with the machine, say).
-        let periods = self.last_ticks.map_or(1, |t| ticks.saturating_sub(t));
-        self.last_ticks = Some(ticks);
-        let periods = u32::try_from(periods).unwrap_or(u32::MAX);
         let Some(o) = self.observer.as_mut() else {
             self.start(&reading, complete, stance);
+            self.at_tick = ticks;
             return (*x, None);
         };
+        let periods = periods_to(&mut self.at_tick, ticks);
         let seen = o.update_after(&reading, fresh, periods, last_u_a, stance);
         if let Some(r) = o.diverged(self.innovation_max_m) {
             self.observer = None;
@@ -139,5 +135,61 @@ impl CycleObserver {
             self.observer =
                 Observer::new(self.model, self.params, self.period_s, reading, stance).ok();
         }
+    }
+}
+
+/// Prediction may run this many periods ahead of the drives' newest estimate.
+pub const MAX_LEAD_PERIODS: u64 = 1;
+
+/// The periods to predict over to reach the drives' clock `ticks` from `at_tick` (advanced by
+/// them): the estimates the drives sent since (several after hopperd ran late and took their
+/// backlog: the robot moved on meanwhile). When none came, one period all the same, up to
+/// [`MAX_LEAD_PERIODS`] ahead of the newest estimate: a drive's estimate a little later than
+/// hopperd's cycle (the two 1 kHz clocks drift against each other) must not stop the estimate
+/// for a cycle and make it jump the next; beyond that the observer waits for the data (the
+/// robot's side silent: a simulator stalled with the machine, whose time stood still).
+pub fn periods_to(at_tick: &mut u64, ticks: u64) -> u32 {
+    let periods = if ticks > *at_tick {
+        ticks - *at_tick
+    } else if *at_tick - ticks < MAX_LEAD_PERIODS {
+        1
+    } else {
+        0
+    };
+    *at_tick += periods;
+    u32::try_from(periods).unwrap_or(u32::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The periods of each cycle from `at`, the drives' clock growing by `sent[k]` in cycle k.
+    fn periods(sent: &[u64]) -> Vec<u32> {
+        let (mut at, mut ticks) = (0, 0);
+        sent.iter()
+            .map(|n| {
+                ticks += n;
+                periods_to(&mut at, ticks)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn one_estimate_a_cycle_is_one_period() {
+        assert_eq!(periods(&[1, 1, 1, 1]), [1, 1, 1, 1]);
+    }
+
+    #[test]
+    fn an_estimate_a_cycle_late_moves_the_estimate_on_evenly() {
+        // 0 then 2 (the drive's frame just missed the cycle): 1, 1, not 0, 2.
+        assert_eq!(periods(&[1, 0, 2, 0, 2, 1]), [1, 1, 1, 1, 1, 1]);
+    }
+
+    #[test]
+    fn a_backlog_is_predicted_over_and_a_silence_waited_for() {
+        assert_eq!(periods(&[1, 21, 1]), [1, 21, 1]);
+        // Silent for 4 cycles, then the 4 owed and the current one.
+        assert_eq!(periods(&[1, 0, 0, 0, 0, 5, 1]), [1, 1, 0, 0, 0, 4, 1]);
     }
 }
