@@ -21,6 +21,17 @@ use control::identify::{
 };
 use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSample};
 
+/// How much earlier the modelled current is than the positions it is regressed with, s (the
+/// estimator's `position_age_s`: the current is taken this far back). A command reaches the
+/// drive's current loop after the bus's latency, and the positions are the drives' estimates,
+/// older than the frame that carries them; the current modelled from the commands knows
+/// neither. 0.625 ms is config/realism/robot.toml's command latency (0.5 ms) and estimate age
+/// (0.125 ms): in process on hopper/state's inputs (FF, from f1 1.75 N, b1 30 N·s/m) f1 and b1
+/// are then within 1 % of the truth at hop 10, where without it b1 is 7.8 N·s/m (truth 3.33)
+/// and f1 at its bound 0 (docs/realism.md, "Online identification"). A robot's own is its bus
+/// latency plus its drives' estimate age.
+pub const CURRENT_LEAD_S: f64 = 0.000625;
+
 /// Where the planner's starting belief comes from, and what it is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Belief {
@@ -75,7 +86,11 @@ impl OnlineModel {
     ) -> Result<Self, IdentError> {
         let estimator = identify
             .then(|| {
-                Estimator::new(config, EstimatorParams::DEFAULT, dt_s)?.starting_at(&belief.params)
+                let params = EstimatorParams {
+                    position_age_s: CURRENT_LEAD_S,
+                    ..EstimatorParams::DEFAULT
+                };
+                Estimator::new(config, params, dt_s)?.starting_at(&belief.params)
             })
             .transpose()?;
         Ok(Self {

@@ -105,7 +105,10 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     // ... the same on what the planner reads on hopper/state, with its estimator ...
     let estimator = Estimator::new(
         &cfg.model,
-        EstimatorParams::DEFAULT,
+        EstimatorParams {
+            position_age_s: planner::online_model::CURRENT_LEAD_S,
+            ..EstimatorParams::DEFAULT
+        },
         settings.control_period_s,
     )
     .unwrap()
@@ -172,6 +175,13 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     // takes the plan's parameters at touchdown, not at the apex); the three hops before the first
     // estimate is adopted to 0.05 pp (measured 0.023).
     common::assert_ae_within(label, stack_tail, published_tail, 0.1);
+    // ... and converges like the study, whose estimator reads the drive's actual current: the
+    // planner takes its modelled current CURRENT_LEAD_S back, as late as the drive's (measured:
+    // docs/realism.md; without it the stack was 0.32 pp worse in process).
+    assert!(
+        stack_tail < learning_tail + 0.1,
+        "{label}: {stack_tail} % against the study's {learning_tail} %"
+    );
     assert!(worst_published_pp < 1.0, "{label}: {worst_published_pp} pp");
     for i in 0..3 {
         let d = 100.0 * report.hops[i].record.relative_error().abs() - ae(&published.result, i);
