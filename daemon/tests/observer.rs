@@ -143,6 +143,22 @@ fn queue_estimates(rig: &mut Rig, times_s: impl Iterator<Item = f64>) {
     }
 }
 
+/// Ten cycles of the fall from cycle `from` on: no fault, the fall's rate observed, and no
+/// residual of the run above a millimetre.
+fn follows_the_fall_from(rig: &mut Rig, from: usize) {
+    let dt = rig.cfg.rt.period_s;
+    for k in from..from + 10 {
+        let t = k as f64 * dt;
+        let out = rig.step(&fall(t));
+        assert!(out.event.is_none(), "cycle {k}: {:?}", out.event);
+        assert_eq!(out.state.validate(), Ok(Phase::Flight));
+        let dy = out.state.dy_m_per_s;
+        assert!((dy + G * t).abs() < 2e-3, "cycle {k}: {dy}");
+    }
+    let residual = rig.cycle.counters().observer_residual_max_m;
+    assert!(residual < 1e-3, "{residual}");
+}
+
 #[test]
 fn after_a_late_cycle_the_backlog_of_estimates_is_predicted_over() {
     let mut rig = observed_rig(true);
@@ -157,19 +173,7 @@ fn after_a_late_cycle_the_backlog_of_estimates_is_predicted_over() {
         &mut rig,
         (1..=late).map(|k| (FALLING_CYCLES + k) as f64 * dt),
     );
-    for k in late + 1..late + 10 {
-        let t = (FALLING_CYCLES + k) as f64 * dt;
-        let out = rig.step(&fall(t));
-        assert!(out.event.is_none(), "cycle {k}: {:?}", out.event);
-        assert_eq!(out.state.validate(), Ok(Phase::Flight));
-        assert!(
-            (out.state.dy_m_per_s + G * t).abs() < 2e-3,
-            "{}",
-            out.state.dy_m_per_s
-        );
-    }
-    let residual = rig.cycle.counters().observer_residual_max_m;
-    assert!(residual < 1e-3, "{residual}");
+    follows_the_fall_from(&mut rig, FALLING_CYCLES + late + 1);
 }
 
 #[test]
@@ -196,17 +200,5 @@ fn while_the_drives_send_nothing_the_observer_waits_for_their_data() {
         &mut rig,
         (1..=silent).map(|k| (FALLING_CYCLES + k) as f64 * dt),
     );
-    for k in silent + 1..silent + 10 {
-        let t = (FALLING_CYCLES + k) as f64 * dt;
-        let out = rig.step(&fall(t));
-        assert!(out.event.is_none(), "cycle {k}: {:?}", out.event);
-        assert_eq!(out.state.validate(), Ok(Phase::Flight));
-        assert!(
-            (out.state.dy_m_per_s + G * t).abs() < 2e-3,
-            "{}",
-            out.state.dy_m_per_s
-        );
-    }
-    let residual = rig.cycle.counters().observer_residual_max_m;
-    assert!(residual < 1e-3, "{residual}");
+    follows_the_fall_from(&mut rig, FALLING_CYCLES + silent + 1);
 }
