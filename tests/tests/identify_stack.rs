@@ -6,30 +6,13 @@
 
 mod common;
 
+use common::identify::{WRONG_B1_N_S_PER_M, on_published_inputs, setup, wrong_belief};
 use control::controller::ControllerKind;
 use control::identified::{FILE_NAME, Identified};
-use control::identify::{Estimator, EstimatorParams};
-use control::observer::ObserverParams;
-use control::{HopperConfig, ModelParams};
-use plant_sim::closed_loop::{
-    IdentInputs, Replan, run_apex_schedule, run_apex_schedule_identifying_on,
-};
+use plant_sim::closed_loop::run_apex_schedule;
 use std::time::Duration;
-use studies::closed_loop::{LoopSetup, ReplanChoice, loop_settings, observer_for};
+use studies::closed_loop::loop_settings;
 use studies::identify::{ae_from_pct, learn};
-use studies::schedule::Schedule;
-
-/// The robustness grid's far corner, `hopper study identify`'s default start.
-const WRONG_F1_N: f64 = 1.75;
-const WRONG_B1_N_S_PER_M: f64 = 30.0;
-
-fn wrong_belief() -> ModelParams {
-    ModelParams {
-        f1_n: WRONG_F1_N,
-        b1_n_s_per_m: WRONG_B1_N_S_PER_M,
-        ..HopperConfig::HOPPER_C.model
-    }
-}
 
 /// A state directory whose identified.toml holds the wrong belief (γ the config's).
 fn state_dir_with_wrong_belief() -> std::path::PathBuf {
@@ -49,32 +32,6 @@ fn state_dir_with_wrong_belief() -> std::path::PathBuf {
     };
     std::fs::write(dir.join(FILE_NAME), saved.to_toml()).unwrap();
     dir
-}
-
-/// The in-process setup of the stack's run: Hopper C on the nominal robot.toml with hopperd's
-/// observer, the study schedule's first `n` hops.
-fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (LoopSetup, Schedule) {
-    let cfg = HopperConfig::HOPPER_C;
-    let (initial_apex_m, apex_m) = common::study_schedule();
-    let setup = LoopSetup {
-        cfg,
-        believed: wrong_belief(),
-        kind,
-        jounce_ff: false,
-        seed: cfg.sim.seed,
-        realism,
-        observer: observer_for(&realism, true),
-        // The stack's planner plans once, at touchdown, on the ground raised by the foot sink
-        // it learns.
-        replan: ReplanChoice::Always(Replan::Off),
-        sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
-        current_loop: common::current_loop_for(&realism),
-    };
-    let schedule = Schedule {
-        initial_apex_m,
-        apex_m: apex_m[..common::HOPS].to_vec(),
-    };
-    (setup, schedule)
 }
 
 #[test]
@@ -99,33 +56,15 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     // The study's identifying run (the drive's measured positions and actual current) ...
     let learning = learn(&setup, &schedule, kind, wrong_belief()).unwrap();
     let cfg = setup.cfg;
-    // Built as the study builds it (the current-loop measures hopperd.toml has by default).
+    // ... the same on what the planner reads on hopper/state, with its estimator ...
+    let published = on_published_inputs(
+        &setup,
+        &schedule,
+        kind,
+        planner::online_model::CURRENT_LEAD_S,
+    );
     let wrong_controller = setup.controller(kind, &wrong_belief()).unwrap();
     let settings = loop_settings(&setup, &schedule).unwrap();
-    // ... the same on what the planner reads on hopper/state, with its estimator ...
-    let estimator = Estimator::new(
-        &cfg.model,
-        EstimatorParams {
-            position_age_s: planner::online_model::CURRENT_LEAD_S,
-            ..EstimatorParams::DEFAULT
-        },
-        settings.control_period_s,
-    )
-    .unwrap()
-    .starting_at(&wrong_belief())
-    .unwrap();
-    let inputs = IdentInputs::Published {
-        current_bandwidth_rad_per_s: ObserverParams::DEFAULT.current_bandwidth_rad_per_s,
-    };
-    let published = run_apex_schedule_identifying_on(
-        &cfg,
-        &wrong_controller,
-        estimator,
-        inputs,
-        &schedule.apex_m,
-        &settings,
-    )
-    .unwrap();
     // ... and the wrong belief without learning.
     let fixed = run_apex_schedule(&cfg, &wrong_controller, &schedule.apex_m, &settings).unwrap();
 

@@ -19,6 +19,7 @@ use std::path::PathBuf;
 use std::sync::Once;
 use std::time::{Duration, Instant};
 
+pub mod identify;
 pub mod planar;
 
 /// Hops of the study schedule every test compares (the 30).

@@ -1,0 +1,85 @@
+//! Online identification from a wrong friction, in process: shared by the identify stack tests.
+
+use super::{HOPS, current_loop_for, study_schedule};
+use control::controller::ControllerKind;
+use control::identify::{Estimator, EstimatorParams};
+use control::observer::ObserverParams;
+use control::{HopperConfig, ModelParams};
+use plant_sim::closed_loop::{
+    IdentInputs, IdentifiedRun, Replan, run_apex_schedule_identifying_on,
+};
+use studies::closed_loop::{LoopSetup, ReplanChoice, loop_settings, observer_for};
+use studies::schedule::Schedule;
+
+/// The robustness grid's far corner, `hopper study identify`'s default start.
+pub const WRONG_F1_N: f64 = 1.75;
+pub const WRONG_B1_N_S_PER_M: f64 = 30.0;
+
+pub fn wrong_belief() -> ModelParams {
+    ModelParams {
+        f1_n: WRONG_F1_N,
+        b1_n_s_per_m: WRONG_B1_N_S_PER_M,
+        ..HopperConfig::HOPPER_C.model
+    }
+}
+
+/// The in-process setup of the stack's run: Hopper C on `realism` with hopperd's observer, the
+/// study schedule's first [`HOPS`] hops, from the wrong belief.
+pub fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (LoopSetup, Schedule) {
+    let cfg = HopperConfig::HOPPER_C;
+    let (initial_apex_m, apex_m) = study_schedule();
+    let setup = LoopSetup {
+        cfg,
+        believed: wrong_belief(),
+        kind,
+        jounce_ff: false,
+        seed: cfg.sim.seed,
+        realism,
+        observer: observer_for(&realism, true),
+        // The stack's planner plans once, at touchdown, on the ground raised by the foot sink
+        // it learns.
+        replan: ReplanChoice::Always(Replan::Off),
+        sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
+        current_loop: current_loop_for(&realism),
+    };
+    let schedule = Schedule {
+        initial_apex_m,
+        apex_m: apex_m[..HOPS].to_vec(),
+    };
+    (setup, schedule)
+}
+
+/// The identifying run on what hopper-planner reads on hopper/state (the observer's positions,
+/// the current modelled from the commands, taken `lead_s` back), with the planner's estimator
+/// settings, from the wrong belief.
+pub fn on_published_inputs(
+    setup: &LoopSetup,
+    schedule: &Schedule,
+    kind: ControllerKind,
+    lead_s: f64,
+) -> IdentifiedRun {
+    let cfg = setup.cfg;
+    // Built as the study builds it (the current-loop measures hopperd.toml has by default).
+    let controller = setup.controller(kind, &wrong_belief()).unwrap();
+    let settings = loop_settings(setup, schedule).unwrap();
+    let params = EstimatorParams {
+        position_age_s: lead_s,
+        ..EstimatorParams::DEFAULT
+    };
+    let estimator = Estimator::new(&cfg.model, params, settings.control_period_s)
+        .unwrap()
+        .starting_at(&wrong_belief())
+        .unwrap();
+    let inputs = IdentInputs::Published {
+        current_bandwidth_rad_per_s: ObserverParams::DEFAULT.current_bandwidth_rad_per_s,
+    };
+    run_apex_schedule_identifying_on(
+        &cfg,
+        &controller,
+        estimator,
+        inputs,
+        &schedule.apex_m,
+        &settings,
+    )
+    .unwrap()
+}
