@@ -57,13 +57,14 @@ use crate::observing::CycleObserver;
 use crate::phase::{Fault, PhaseEvent, PhaseInputs, PhaseMachine, Thresholds};
 use crate::safety::{Safety, SafetyLimits};
 use crate::supervision::{DriveWatch, WatchLimits};
-use can_driver::cansimple::DecodeError;
+use can_driver::cansimple::{DecodeError, NodeRole};
 use can_driver::layout::CanLayout;
 use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_with_loop_for};
 use control::current_loop::{CommandLag, CurrentLoopUse};
 use control::efl::Efl;
+use control::observer::Fresh;
 use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
 use control::planar::controller::{PlanarController, planar_controller_for};
@@ -891,7 +892,14 @@ impl Cycle {
         let Some(o) = self.observer.as_mut() else {
             return (*x, None);
         };
-        let seen = o.observe(x, complete, stance, self.last_u_a);
+        let e = &self.estimator;
+        let fresh = Fresh {
+            la: e.estimated_this_cycle(NodeRole::Actuator),
+            l: e.estimated_this_cycle(NodeRole::LegEncoder),
+            hip_y: e.estimated_this_cycle(NodeRole::BodyEncoder),
+        };
+        let ticks = e.estimate_ticks();
+        let seen = o.observe(x, ticks, fresh, complete, stance, self.last_u_a);
         if enabled {
             let c = &mut self.counters;
             c.observer_residual_max_m = c.observer_residual_max_m.max(o.residual_m());

@@ -128,3 +128,77 @@ fn the_planar_robot_refuses_the_observer_by_name() {
         .unwrap();
     assert!(e.to_string().contains("observer.enabled = false"), "{e}");
 }
+
+/// 150 ms into the fall the hip drops at ≈ 1.5 m/s: a few milliseconds unseen are many mm.
+const FALLING_CYCLES: usize = 150;
+
+/// The frames the drives sent at each of `times_s` (a backlog hopperd takes in one cycle).
+fn queue_estimates(rig: &mut Rig, times_s: impl Iterator<Item = f64>) {
+    for t in times_s {
+        rig.measure(&fall(t));
+        for i in 0..3 {
+            let f = rig.frames[i];
+            rig.cycle.on_frame(&f).unwrap();
+        }
+    }
+}
+
+/// Ten cycles of the fall from cycle `from` on: no fault, the fall's rate observed, and no
+/// residual of the run above a millimetre.
+fn follows_the_fall_from(rig: &mut Rig, from: usize) {
+    let dt = rig.cfg.rt.period_s;
+    for k in from..from + 10 {
+        let t = k as f64 * dt;
+        let out = rig.step(&fall(t));
+        assert!(out.event.is_none(), "cycle {k}: {:?}", out.event);
+        assert_eq!(out.state.validate(), Ok(Phase::Flight));
+        let dy = out.state.dy_m_per_s;
+        assert!((dy + G * t).abs() < 2e-3, "cycle {k}: {dy}");
+    }
+    let residual = rig.cycle.counters().observer_residual_max_m;
+    assert!(residual < 1e-3, "{residual}");
+}
+
+#[test]
+fn after_a_late_cycle_the_backlog_of_estimates_is_predicted_over() {
+    let mut rig = observed_rig(true);
+    let dt = rig.cfg.rt.period_s;
+    arm_and_drop(&mut rig, FALLING_CYCLES);
+    // hopperd slept through 20 periods (the machine stalled it) while the drives went on
+    // sending: it takes their 21 estimates in one cycle, the last ≈ 32 mm below one period's
+    // prediction.
+    let late = 20;
+    rig.t_s += late as f64 * dt;
+    queue_estimates(
+        &mut rig,
+        (1..=late).map(|k| (FALLING_CYCLES + k) as f64 * dt),
+    );
+    follows_the_fall_from(&mut rig, FALLING_CYCLES + late + 1);
+}
+
+#[test]
+fn while_the_drives_send_nothing_the_observer_waits_for_their_data() {
+    // hopper run's relaxed staleness for a loaded machine (the simulator stalls too).
+    let mut rig = Rig::new(|c| {
+        c.observer.enabled = true;
+        c.safety.stale_encoder_cycles = 50;
+    });
+    let dt = rig.cfg.rt.period_s;
+    arm_and_drop(&mut rig, FALLING_CYCLES);
+    // The robot's side is silent for 12 cycles (the simulator stalled with the machine: its
+    // time stood still), then sends the 12 estimates it owes at once and goes on. Taken as
+    // readings, the stale estimates would pull the observer back and the first new one would
+    // be ≈ 18 mm off; predicted over wall time, the observer would run 12 periods ahead.
+    let silent = 12;
+    rig.sending[..3].fill(false);
+    for _ in 0..silent {
+        let out = rig.step(&fall(FALLING_CYCLES as f64 * dt));
+        assert!(out.event.is_none(), "{:?}", out.event);
+    }
+    rig.sending[..3].fill(true);
+    queue_estimates(
+        &mut rig,
+        (1..=silent).map(|k| (FALLING_CYCLES + k) as f64 * dt),
+    );
+    follows_the_fall_from(&mut rig, FALLING_CYCLES + silent + 1);
+}
