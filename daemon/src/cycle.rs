@@ -851,6 +851,9 @@ impl Cycle {
             dtheta_rad_per_s: f(x.dtheta_rad_per_s),
             x_m: f(x.x_m),
             dx_m_per_s: f(x.dx_m_per_s),
+            // The touchdown cycle's command may be replaced after this sample went out
+            // (lock-step), but never this current: the observer has advanced already.
+            i_est_a: f(self.actuator_current_a()),
             ..StateSample::zeroed()
         }
     }

@@ -109,6 +109,11 @@ pub struct StateSample {
     pub dx_m_per_s: f64,
     /// The hip torque sent to the leg-angle axis; 0 on the 1D robot and in stance.
     pub tau_n_m: f64,
+    /// The actuator's current as hopperd models it this cycle (the state observer's prediction,
+    /// else the lag of the currents sent): what its fifth-order EFL read. Recorded because the
+    /// lock-step touchdown sample goes out before its plan's current replaces the flight
+    /// command, so the lag of the recorded `u_a` is not the lag of what the drive was sent.
+    pub i_est_a: f64,
 }
 
 impl StateSample {
@@ -136,6 +141,7 @@ impl StateSample {
             x_m: 0.0,
             dx_m_per_s: 0.0,
             tau_n_m: 0.0,
+            i_est_a: 0.0,
         }
     }
 
@@ -172,6 +178,7 @@ impl StateSample {
                 ("x_m", self.x_m),
                 ("dx_m_per_s", self.dx_m_per_s),
                 ("tau_n_m", self.tau_n_m),
+                ("i_est_a", self.i_est_a),
             ],
         )?;
         Ok(phase)
@@ -764,8 +771,8 @@ const _: () = {
     // 2 × u32
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
-    // + apex target + the planar θ, θ̇, x, ẋ and hip torque
-    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8);
+    // + apex target + the planar θ, θ̇, x, ẋ and hip torque + the modelled actuator current
+    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8);
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);

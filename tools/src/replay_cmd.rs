@@ -11,6 +11,7 @@ use crate::diag::recording;
 use crate::diag::timeline::Timeline;
 use clap::Args;
 use control::controller::controller_with_loop_for;
+use control::efl::EflOrder;
 use control::planar::controller::planar_controller_for;
 use serde_json::json;
 use std::path::PathBuf;
@@ -29,9 +30,36 @@ pub struct ReplayArgs {
     /// config's controller.kind].
     #[arg(long, value_name = "ff|efl|ffefl")]
     controller: Option<String>,
+    /// hopperd's EFL order [default: the recording's note of hopperd's --efl-order, else the
+    /// config's controller.efl_order].
+    #[arg(long, value_enum, value_name = "4|5")]
+    efl_order: Option<EflOrder>,
     /// Print the outcome as one JSON line.
     #[arg(long)]
     json: bool,
+}
+
+/// `--efl-order`, else the recording's note of hopperd's (checked: 4 or 5), else none.
+fn efl_order(
+    a: &ReplayArgs,
+    meta: &std::collections::BTreeMap<String, String>,
+) -> Result<Option<EflOrder>, CliError> {
+    if a.efl_order.is_some() {
+        return Ok(a.efl_order);
+    }
+    let Some(noted) = meta.get("efl_order") else {
+        return Ok(None);
+    };
+    noted
+        .parse::<i64>()
+        .ok()
+        .and_then(EflOrder::from_number)
+        .map(Some)
+        .ok_or_else(|| {
+            CliError::Input(format!(
+                "the recording's efl_order {noted:?}: must be 4 or 5"
+            ))
+        })
 }
 
 pub fn run(a: ReplayArgs) -> Result<(), CliError> {
@@ -45,6 +73,9 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
         daemon_cfg.controller.kind = kind.parse().map_err(|_| {
             CliError::Input(format!("controller {kind:?}: must be ff, efl or ffefl"))
         })?;
+    }
+    if let Some(order) = efl_order(&a, &rec.metadata)? {
+        daemon_cfg.controller.efl_order = Some(i64::from(order.number()));
     }
     let controller = controller_with_loop_for(
         daemon_cfg.controller.kind,

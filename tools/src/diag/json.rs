@@ -410,6 +410,7 @@ mod tests {
             "x_m",
             "dx_m_per_s",
             "tau_n_m",
+            "i_est_a",
         ];
         assert_eq!(keys(&state(&StateSample::zeroed())), sorted(&state_keys));
         let event_keys = [

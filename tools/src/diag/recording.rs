@@ -22,8 +22,8 @@ pub const TOPIC_MODEL: &str = ipc_types::services::MODEL;
 pub const TOPIC_CAN: &str = "hopper/can";
 
 /// The metadata record's name. Keys: `layout_version` (ipc-types), `recorder` (hopper's
-/// version), and, when `log record` was told, `hopperd_config` (the daemon config's text) and
-/// `controller` (hopperd's `--controller`).
+/// version), and, when `log record` was told, `hopperd_config` (the daemon config's text),
+/// `controller` (hopperd's `--controller`) and `efl_order` (hopperd's `--efl-order`).
 pub const META_NAME: &str = "hopper";
 
 /// (topic, schema title, example message the schema is derived from).

@@ -49,6 +49,10 @@ pub struct RecordArgs {
     /// hopperd's --controller, if it was given one (noted for `hopper replay`).
     #[arg(long, value_name = "ff|efl|ffefl")]
     controller: Option<String>,
+    /// hopperd's --efl-order, if it was given one (noted for `hopper replay`; `hopper run` gives
+    /// 4 on a simulated robot without a current loop, the idealised one).
+    #[arg(long, value_enum, value_name = "4|5")]
+    efl_order: Option<control::efl::EflOrder>,
 }
 
 fn check(a: &RecordArgs) -> Result<(), CliError> {
@@ -91,6 +95,9 @@ pub fn run(a: &RecordArgs) -> Result<(), CliError> {
     texts.to_metadata(&mut meta);
     if let Some(c) = &a.controller {
         meta.insert("controller".into(), c.clone());
+    }
+    if let Some(o) = a.efl_order {
+        meta.insert("efl_order".into(), o.number().to_string());
     }
     let mut topics = vec![
         TOPIC_STATE,

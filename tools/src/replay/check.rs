@@ -2,9 +2,10 @@
 //! code and compared bit for bit.
 //!
 //! **Taken from the recording**, per cycle: the estimate hopperd published (`la_m`, `l_m`,
-//! `dla_m_per_s`, `dl_m_per_s`), the phase, the stance id and the plan flags (`PLAN_ACTIVE`,
-//! `PLAN_FALLBACK`) — i.e. the outcome of the estimator, the phase machine and the plan
-//! bookkeeping; the cycle number (the recorded clock: hopperd's time since touchdown is
+//! `dla_m_per_s`, `dl_m_per_s`) and the actuator current it modelled (`i_est_a`, which the
+//! fifth-order EFL reads), the phase, the stance id and the plan flags (`PLAN_ACTIVE`,
+//! `PLAN_FALLBACK`) — i.e. the outcome of the estimator, the observer, the phase machine and the
+//! plan bookkeeping; the cycle number (the recorded clock: hopperd's time since touchdown is
 //! `(cycle − touchdown cycle) × period_s`, as in `daemon::cycle`); the touchdown cycle of each
 //! stance (its Touchdown event, else its first stance sample); the first plan recorded for each
 //! stance. **Taken from the daemon config** (the recording's copy, or `--config`): the period,
@@ -22,7 +23,6 @@
 
 use crate::diag::timeline::Timeline;
 use control::controller::{Controller, CurrentCommand};
-use control::current_loop::CommandLag;
 use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
 use control::planar::controller::PlanarController;
@@ -75,19 +75,11 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
         Some(s) if s.stance_id == 0 => Some(0.0),
         _ => None,
     };
-    // hopperd's lag model of the currents it sent (what its fifth-order EFL reads): 0 A before
-    // any command, followed while no cycle is missing.
-    let mut lag =
-        last_u_ff.map(|_| CommandLag::new(laws.controller.current_loop().omega_c_rad_per_s));
     let mut prev: Option<&StateSample> = None;
     let mut prev_stance: Option<u64> = None;
     for s in &t.states {
         if let Some(p) = prev {
             out.missing_cycles += s.cycle - p.cycle - 1;
-            lag = lag.filter(|_| s.cycle == p.cycle + 1).map(|mut l| {
-                l.hold(p.u_a, period_s);
-                l
-            });
         }
         prev = Some(s);
         // Entering a new stance: the previous one's applied plan is now the last one applied.
@@ -100,8 +92,7 @@ pub fn replay(t: &Timeline, laws: Laws<'_>, period_s: f64) -> Result<Outcome, St
             }
             prev_stance = Some(s.stance_id);
         }
-        let current_a = lag.map_or(f64::NAN, |l| l.current_a());
-        let Some(cmd) = expected(t, laws, period_s, s, (last_u_ff, current_a), &mut out)? else {
+        let Some(cmd) = expected(t, laws, period_s, s, last_u_ff, &mut out)? else {
             continue;
         };
         out.checked += 1;
@@ -126,7 +117,7 @@ fn expected(
     laws: Laws<'_>,
     period_s: f64,
     s: &StateSample,
-    (last_u_ff, current_a): (Option<f64>, f64),
+    last_u_ff: Option<f64>,
     out: &mut Outcome,
 ) -> Result<Option<CurrentCommand>, String> {
     let c = laws.controller;
@@ -155,15 +146,13 @@ fn expected(
                     s.cycle, s.stance_id
                 )
             })?;
-            // The fifth-order law reads the current hopperd knew: unknown once a cycle is missing.
-            if c.efl().fifth().is_some() && !current_a.is_finite() {
-                out.unknown_plan += 1;
-                return Ok(None);
-            }
             out.on_plan += 1;
             // As daemon::cycle::Cycle::since_touchdown_s.
             let t_s = since_td as f64 * period_s;
-            command_on_table_with(c, &efl, plan, t_s, &stance_state(laws, s), current_a)
+            // The fifth-order law reads the actuator current hopperd modelled, as recorded: the
+            // lag of the recorded commands is not it, since the lock-step touchdown sample is
+            // published with the flight command before the plan's current replaces it.
+            command_on_table_with(c, &efl, plan, t_s, &stance_state(laws, s), s.i_est_a)
         }
         Phase::Stance if s.flags & state_flags::PLAN_FALLBACK != 0 => {
             let Some(u) = last_u_ff else {
@@ -232,7 +221,9 @@ fn compare(s: &StateSample, cmd: &CurrentCommand, tau_n_m: f64) -> Option<Differ
 mod tests {
     use super::*;
     use control::HopperConfig;
-    use control::controller::controller_for;
+    use control::controller::{ControllerKind, controller_for, controller_with_loop_for};
+    use control::current_loop::CurrentLoopUse;
+    use control::efl::EflOrder;
     use control::plan_table::{command_on_table, fill_plan};
     use ipc_types::{Plan, PlanValidity};
     use stack_config::{DEFAULT_HOPPERD_TOML, DaemonConfig};
@@ -344,6 +335,67 @@ mod tests {
         assert_eq!(o.first_difference, None);
         assert_eq!((o.checked, o.on_plan, o.on_fallback), (12, 6, 3));
         assert_ne!(o.on_plan, 0);
+    }
+
+    /// The fifth-order FF+EFL, as hopperd builds it with `controller.efl_order = 5`.
+    fn fifth_order_controller() -> Controller {
+        let cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded").unwrap();
+        let current_loop = CurrentLoopUse {
+            efl_order: EflOrder::Five,
+            ..cfg.current_loop()
+        };
+        let c = controller_with_loop_for(
+            ControllerKind::FfEfl,
+            &HopperConfig::HOPPER_C,
+            cfg.current_limits(),
+            &current_loop,
+        )
+        .unwrap();
+        assert!(c.efl().fifth().is_some());
+        c
+    }
+
+    #[test]
+    fn the_fifth_order_law_is_replayed_on_the_recorded_current() {
+        let c = fifth_order_controller();
+        let mut t = timeline(&c);
+        // hopperd's modelled current is not the lag of the recorded commands (its lock-step
+        // touchdown sample went out with the flight command): the stance's currents made on
+        // other currents than that lag, as hopperd made them, replay identical.
+        let plan = t.plans[&1].clone();
+        let efl = plan_efl(&c, &plan).unwrap();
+        for s in t
+            .states
+            .iter_mut()
+            .filter(|s| s.stance_id == 1 && s.cycle >= 2)
+        {
+            if s.flags & state_flags::PLAN_ACTIVE == 0 {
+                continue;
+            }
+            s.i_est_a = 4.0 + s.cycle as f64;
+            let t_s = (s.cycle - 2) as f64 * DT_S;
+            let cmd =
+                command_on_table_with(&c, &efl, &plan, t_s, &StanceState::from(&*s), s.i_est_a);
+            s.u_a = cmd.u_a;
+            s.u_ff_a = cmd.u_ff_a;
+            s.u_efl_a = cmd.u_efl_a;
+            s.flags = (s.flags & !state_flags::SATURATED)
+                | if cmd.saturated {
+                    state_flags::SATURATED
+                } else {
+                    0
+                };
+        }
+        let o = replay(&t, laws(&c), DT_S).unwrap();
+        assert_eq!(o.first_difference, None);
+        assert_eq!((o.on_plan, o.unknown_plan), (6, 0));
+        // The current matters: one recorded current off by 1 A is a difference at its cycle.
+        t.states[4].i_est_a += 1.0;
+        let d = replay(&t, laws(&c), DT_S)
+            .unwrap()
+            .first_difference
+            .unwrap();
+        assert_eq!(d.cycle, 4);
     }
 
     #[test]
