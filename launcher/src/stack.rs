@@ -69,6 +69,8 @@ pub struct StackSpec {
     /// hopperd's state observer on or off (`--observer`; `None`: its config's
     /// `observer.enabled`).
     pub observer: Option<bool>,
+    /// hopperd's EFL order (`--efl-order`; `None`: its config's `controller.efl_order`).
+    pub efl_order: Option<control::efl::EflOrder>,
     /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, on).
     pub learn_sink: Option<bool>,
     /// Start hopper-sim (never on real hardware).
@@ -127,6 +129,7 @@ impl StackSpec {
             from_rest: false,
             realism: None,
             observer: None,
+            efl_order: None,
             learn_sink: None,
             start_sim: true,
             start_planner: true,
@@ -501,6 +504,9 @@ impl Stack {
         }
         if let Some(on) = s.observer {
             args.extend([arg("--observer"), arg(if on { "on" } else { "off" })]);
+        }
+        if let Some(order) = s.efl_order {
+            args.extend([arg("--efl-order"), order.number().to_string()]);
         }
         if let Some(c) = &s.config {
             args.extend([arg("--config"), c.display().to_string()]);

@@ -29,6 +29,7 @@ use crate::cli_error::CliError;
 use clap::Args;
 use control::HopperConfig;
 use control::controller::ControllerKind;
+use control::efl::EflOrder;
 use launcher::arming::{Arming, BusKind};
 use launcher::binaries::{BUILD_COMMAND, Binaries};
 use launcher::config::{ModelText, write_relaxed_config_with_model};
@@ -110,6 +111,11 @@ pub struct RunArgs {
     /// is seen on the floor itself).
     #[arg(long)]
     pub no_learn_sink: bool,
+    /// hopperd's EFL order: 5 (with the drives' current loop, docs/model.md §5) or 4 (the
+    /// paper's) [default: the config's controller.efl_order, 5; 4 on a simulated robot whose
+    /// drives have no current loop, as `ideal`].
+    #[arg(long, value_enum, value_name = "4|5")]
+    pub efl_order: Option<EflOrder>,
     /// hopper-planner's online identification of the actuator (γ, b1, f1 from hopper/state): on,
     /// each stance is planned, and followed by hopperd's EFL, on the estimate at the last apex;
     /// the estimate is published on hopper/model (`hopper tap` shows it).
@@ -382,6 +388,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     spec.realism = realism(args, on_robot)?;
     spec.observer = observer(args, &spec);
     spec.learn_sink = learn_sink(args, &spec);
+    spec.efl_order = efl_order(args, &spec);
     spec.planner_args = planner_args(args, scratch)?;
     targets_m.truncate(args.hops as usize);
     Ok(RunPlan {
@@ -440,6 +447,16 @@ fn observer(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
 /// robot (as the in-process study has it), else the planner's default (on).
 fn learn_sink(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
     (args.no_learn_sink || simulates_ideal(spec)).then_some(false)
+}
+
+/// hopperd's EFL order: `--efl-order`, else the fourth on a simulated robot whose drives have
+/// no current loop (the idealised one: as the in-process study, whose controller then believes
+/// no lag), else hopperd.toml's.
+fn efl_order(args: &RunArgs, spec: &StackSpec) -> Option<EflOrder> {
+    let no_loop = spec.start_sim
+        && plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
+            .is_ok_and(|r| !r.drive.enabled);
+    args.efl_order.or(no_loop.then_some(EflOrder::Four))
 }
 
 /// The stack runs the simulator on the idealised robot.

@@ -27,6 +27,11 @@ pub struct Options {
     /// readings are its state).
     #[arg(long, value_name = "on|off")]
     pub observer: Option<String>,
+    /// The EFL's order, 4 (the paper's) or 5 (with the drives' current loop, docs/model.md §5)
+    /// (default: controller.efl_order of the config; 4 for the paper's idealised robot, whose
+    /// drives have no current loop).
+    #[arg(long, value_name = "4|5")]
+    pub efl_order: Option<String>,
     /// Lock-step with `hopper-sim --lockstep`: after each torque command wait for one fresh
     /// estimate of every node; time is cycle × period; the touchdown cycle waits for its plan.
     #[arg(long)]

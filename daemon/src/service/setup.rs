@@ -87,6 +87,13 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
             _ => return Err(format!("--observer: must be on or off, got {on:?}")),
         };
     }
+    if let Some(order) = &opts.efl_order {
+        cfg.controller.efl_order = Some(match order.as_str() {
+            "4" => 4,
+            "5" => 5,
+            _ => return Err(format!("--efl-order: must be 4 or 5, got {order:?}")),
+        });
+    }
     let bus = match &opts.bus {
         Some(spec) => spec.parse().map_err(|e| format!("--bus: {e}"))?,
         None => cfg.bus_spec().map_err(|e| format!("bus.spec: {e}"))?,

@@ -151,6 +151,9 @@ pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     // no foot sink to learn, as in the in-process study.
     spec.observer = Some(false);
     spec.learn_sink = Some(false);
+    // ... and whose drives have no current loop: the paper's fourth-order EFL, as the
+    // in-process study's controller, which believes no lag there.
+    spec.efl_order = Some(control::efl::EflOrder::Four);
     spec.schedule = Some(study_schedule_file("study"));
     spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
     spec.start_apex_m = Some(study_schedule().0);
@@ -173,6 +176,7 @@ pub fn robot_profile_spec(
     spec.realism = Some(ROBOT_PROFILE.into());
     spec.observer = None;
     spec.learn_sink = None;
+    spec.efl_order = None;
     let realism = plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
         .unwrap()
         .nominal();
