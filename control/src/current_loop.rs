@@ -57,10 +57,12 @@ impl CommandLag {
     }
 }
 
-/// The EFL order the studies and hopperd use unless told otherwise: the paper's. The fifth
-/// order measures better on config/realism/robot.toml (docs/realism.md) but `hopper replay` does
-/// not yet reproduce hopperd's fifth-order currents bit for bit, so it is not the default yet.
-pub const DEFAULT_EFL_ORDER: EflOrder = EflOrder::Four;
+/// The EFL order the studies and hopperd use unless told otherwise, chosen by measurement: the
+/// fifth, which on config/realism/robot.toml takes EFL from 5.61 % to 0.759 % and FF+EFL from
+/// 0.886 % to 0.835 % (docs/realism.md). On a robot whose drive has no current loop (the
+/// idealised one) the controller believes an infinite bandwidth, and the fifth-order law is
+/// the paper's fourth-order one bit for bit.
+pub const DEFAULT_EFL_ORDER: EflOrder = EflOrder::Five;
 /// Whether the FF models the current loop unless told otherwise, chosen by measurement: with the
 /// learned foot sink and the receding FF it does worse on config/realism/robot.toml than the
 /// FF on the instant current (FF 2.35 % against 1.57 %, FF+EFL 1.01 % against 0.89 %; over 200

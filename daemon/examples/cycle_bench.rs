@@ -1,5 +1,5 @@
-//! Benchmark of one control cycle's compute (frames in → `Cycle::step` → output), FF+EFL, over
-//! scripted hops, without and with the state observer (`[observer]`; its divergence bound out of
+//! Benchmark of one control cycle's compute (frames in → `Cycle::step` → output), FF+EFL with
+//! the fourth- and the fifth-order EFL, over scripted hops, without and with the state observer (`[observer]`; its divergence bound out of
 //! reach, the scripted hops jump as no robot does), in the same run. Prints the median and tail
 //! percentiles; not a test (COMMON.md: no timed tests).
 //!
@@ -28,10 +28,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let layout = CanLayout::embedded()?;
     let mut cfg = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "embedded hopperd.toml")?;
     cfg.observer.innovation_max_m = 1e3;
-    for on in [false, true] {
-        cfg.observer.enabled = on;
-        println!("observer {}:", if on { "on" } else { "off" });
-        bench(&cfg, &layout, cycles)?;
+    // The paper's fourth-order EFL and the fifth (the default) side by side in one run.
+    for order in [4, 5] {
+        cfg.controller.efl_order = Some(order);
+        for on in [false, true] {
+            cfg.observer.enabled = on;
+            println!(
+                "efl order {order}, observer {}:",
+                if on { "on" } else { "off" }
+            );
+            bench(&cfg, &layout, cycles)?;
+        }
     }
     Ok(())
 }

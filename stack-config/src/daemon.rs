@@ -574,12 +574,14 @@ mod tests {
                 "max_fallback_hops = 0",
                 "controller.max_fallback_hops",
             ),
-            ("efl_order = 4", "efl_order = 6", "controller.efl_order"),
+            ("efl_order = 5", "efl_order = 6", "controller.efl_order"),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }
         // The current-loop measures: optional, the defaults when left out, 4 or 5 and a bool.
-        let c = with("efl_order = 4", "efl_order = 5").unwrap();
+        let c = with("efl_order = 5", "efl_order = 4").unwrap();
+        assert_eq!(c.controller.efl_order(), control::efl::EflOrder::Four);
+        let c = with("efl_order = 5", "#").unwrap();
         assert_eq!(c.controller.efl_order(), control::efl::EflOrder::Five);
         // Left out (the line commented out).
         let c = with("ff_current_loop = false", "#").unwrap();
@@ -603,7 +605,7 @@ mod tests {
         let e = with("ff_current_loop = false", "ff_current_loop = 1").unwrap_err();
         assert_eq!(e.key, "controller.ff_current_loop");
         assert!(matches!(e.kind, K::WrongType { .. }), "{e:?}");
-        let e = with("efl_order = 4", "efl_order = 3").unwrap_err();
+        let e = with("efl_order = 5", "efl_order = 3").unwrap_err();
         assert!(
             e.to_string().contains("must be 4 (the paper's EFL) or 5"),
             "{e}"

@@ -143,9 +143,10 @@ pub struct RealismArg {
 pub struct CurrentLoopArgs {
     /// The EFL's order: 4 linearises L to L'''' (the paper's, the current acting at once); 5 to
     /// L⁽⁵⁾ with the drive's current as a state (the observer's estimate, else the lag of the
-    /// commands sent), the fifth pole at the drive's bandwidth.
-    #[arg(long, value_enum, value_name = "4|5", default_value_t = DEFAULT_EFL_ORDER)]
-    pub efl_order: EflOrder,
+    /// commands sent), the fifth pole at the drive's bandwidth [default: 5; 4 with
+    /// `--efl-jounce-ff`, a fourth-order law].
+    #[arg(long, value_enum, value_name = "4|5")]
+    pub efl_order: Option<EflOrder>,
     /// on: the FF plans on the stance solution with the drive's lagged current
     /// (i = u + (i0 − u)·e^{−ω_c t}, ω_c from config/hopperd.toml's [observer]); off: with the
     /// current stepping to u at touchdown (the paper's).
@@ -153,6 +154,18 @@ pub struct CurrentLoopArgs {
           value_parser = clap::builder::BoolishValueParser::new(),
           default_value = if DEFAULT_FF_CURRENT_LOOP { "on" } else { "off" })]
     pub ff_current_loop: bool,
+}
+
+impl CurrentLoopArgs {
+    /// `--efl-order`, or the default: the fifth order, but the fourth for the EFL with the
+    /// jounce feed-forward (`jounce_ff`), which is a fourth-order law (the fifth refuses it).
+    fn efl_order(&self, jounce_ff: bool) -> EflOrder {
+        match self.efl_order {
+            Some(order) => order,
+            None if jounce_ff => EflOrder::Four,
+            None => DEFAULT_EFL_ORDER,
+        }
+    }
 }
 
 /// The apex schedule and the terrain a closed-loop study runs on.
@@ -287,6 +300,9 @@ pub struct IdentifyArgs {
     /// Without the learned foot sink (see `study apex --no-learn-sink`).
     #[arg(long)]
     pub no_learn_sink: bool,
+    /// The EFL's order of FF+EFL (see `study apex --efl-order`) [default: 5].
+    #[arg(long, value_enum, value_name = "4|5")]
+    pub efl_order: Option<EflOrder>,
     #[command(flatten)]
     pub common: CommonArgs,
 }
@@ -397,7 +413,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             observer: !a.no_observer,
             replan: a.replan.into(),
             learn_sink: !a.no_learn_sink,
-            efl_order: a.current_loop.efl_order,
+            efl_order: a.current_loop.efl_order(a.efl_jounce_ff),
             ff_current_loop: a.current_loop.ff_current_loop,
             common: a.common.into(),
         }
@@ -489,7 +505,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 observer: !a.no_observer,
                 replan: ReplanChoice::Always(Replan::Off),
                 learn_sink: !a.no_learn_sink,
-                efl_order: DEFAULT_EFL_ORDER,
+                efl_order: a.efl_order.unwrap_or(DEFAULT_EFL_ORDER),
                 ff_current_loop: DEFAULT_FF_CURRENT_LOOP,
                 common: a.common.into(),
             },
@@ -542,7 +558,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             observer: !a.no_observer,
             replan: a.replan.into(),
             learn_sink: !a.no_learn_sink,
-            efl_order: a.current_loop.efl_order,
+            efl_order: a.current_loop.efl_order(false),
             ff_current_loop: a.current_loop.ff_current_loop,
             common: a.common.into(),
         },
