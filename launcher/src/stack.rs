@@ -73,6 +73,8 @@ pub struct StackSpec {
     pub efl_order: Option<control::efl::EflOrder>,
     /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, on).
     pub learn_sink: Option<bool>,
+    /// hopperd's FF horizon (`--ff-horizon`; `None`: its config's `controller.ff_horizon`).
+    pub ff_horizon: Option<control::receding::FfHorizon>,
     /// Start hopper-sim (never on real hardware).
     pub start_sim: bool,
     pub start_planner: bool,
@@ -131,6 +133,7 @@ impl StackSpec {
             observer: None,
             efl_order: None,
             learn_sink: None,
+            ff_horizon: None,
             start_sim: true,
             start_planner: true,
             arming: Arming::Auto,
@@ -504,6 +507,9 @@ impl Stack {
         }
         if let Some(on) = s.observer {
             args.extend([arg("--observer"), arg(if on { "on" } else { "off" })]);
+        }
+        if let Some(h) = s.ff_horizon {
+            args.extend([arg("--ff-horizon"), arg(h.name())]);
         }
         if let Some(order) = s.efl_order {
             args.extend([arg("--efl-order"), order.number().to_string()]);

@@ -27,6 +27,11 @@ pub struct Options {
     /// readings are its state).
     #[arg(long, value_name = "on|off")]
     pub observer: Option<String>,
+    /// How the FF plans a stance: one-shot (at touchdown), receding (hopper-planner solves it
+    /// again during the stance from the samples hopperd marks), or auto (receding for the FF
+    /// alone) (default: controller.ff_horizon of the config).
+    #[arg(long, value_name = "auto|one-shot|receding")]
+    pub ff_horizon: Option<String>,
     /// The EFL's order, 4 (the paper's) or 5 (with the drives' current loop, docs/model.md §5)
     /// (default: controller.efl_order of the config; 4 for the paper's idealised robot, whose
     /// drives have no current loop).

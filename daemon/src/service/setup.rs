@@ -87,6 +87,10 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
             _ => return Err(format!("--observer: must be on or off, got {on:?}")),
         };
     }
+    if let Some(h) = &opts.ff_horizon {
+        let horizon = h.parse().map_err(|e| format!("--ff-horizon: {e}"))?;
+        cfg.controller.ff_horizon = Some(horizon);
+    }
     if let Some(order) = &opts.efl_order {
         cfg.controller.efl_order = Some(match order.as_str() {
             "4" => 4,
