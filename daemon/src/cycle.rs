@@ -61,7 +61,7 @@ use can_driver::layout::CanLayout;
 use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_with_loop_for};
-use control::current_loop::{CommandLag, CurrentLoopUse};
+use control::current_loop::CommandLag;
 use control::efl::Efl;
 use control::plan_table::{command_on_table_with, plan_efl};
 use control::planar::StanceState2d;
@@ -265,10 +265,7 @@ impl Cycle {
     ) -> Result<Self, CycleError> {
         let s = cfg.safety;
         // The planar robot's stance law is PlanarController's, without the current loop (yet).
-        let current_loop = match planar {
-            None => cfg.current_loop(),
-            Some(_) => CurrentLoopUse::NONE,
-        };
+        let current_loop = cfg.current_loop_for(model);
         let controller = controller_with_loop_for(
             cfg.controller.kind,
             model,

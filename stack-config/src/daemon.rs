@@ -206,6 +206,19 @@ impl DaemonConfig {
         }
     }
 
+    /// The current-loop measures hopperd's controller has for `model`: [`Self::current_loop`],
+    /// but none on the planar robot, whose stance law (`PlanarController`) keeps the paper's
+    /// form. One place for hopperd and `hopper replay`, which must build the same controller.
+    pub fn current_loop_for(
+        &self,
+        model: &control::HopperConfig,
+    ) -> control::current_loop::CurrentLoopUse {
+        match model.planar {
+            None => self.current_loop(),
+            Some(_) => control::current_loop::CurrentLoopUse::NONE,
+        }
+    }
+
     /// Read, parse and validate a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         check::load_valid(path, &Schema::of::<DaemonConfig>(), Self::rules)

@@ -81,7 +81,7 @@ pub fn run(a: ReplayArgs) -> Result<(), CliError> {
         daemon_cfg.controller.kind,
         &model,
         daemon_cfg.current_limits(),
-        &daemon_cfg.current_loop(),
+        &daemon_cfg.current_loop_for(&model),
     )
     .map_err(|e| CliError::Input(format!("building the controller: {e}")))?;
     let planar = planar_controller_for(&model, daemon_cfg.current_limits())
