@@ -10,7 +10,7 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use support::{Recorder, binaries, hopper, last_json, start_stack, text, wait_hops};
+use support::{hopper, last_json, private_namespace, record_hops, text};
 
 fn config_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config")
@@ -31,24 +31,10 @@ fn planar_configs(dir: &Path) -> PathBuf {
 
 #[test]
 fn a_planar_recording_replays_identical_and_not_as_1d() {
-    let pid = std::process::id();
-    let bus = format!("shm:replay2d{pid}");
-    // SAFETY: the only test of this binary; no thread of ours runs yet, and every later reader
-    // (this process's iceoryx2 helpers and the child processes) sees the same value.
-    unsafe { std::env::set_var(ipc_types::services::PREFIX_ENV, format!("replay2d{pid}")) };
-    launcher::quiet_ipc_logs();
-    let dir = std::env::temp_dir().join(format!("hopper-replay-2d-{pid}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let (bus, dir) = private_namespace("replay2d");
     let rec = dir.join("planar.mcap");
     let config = planar_configs(&dir);
-    let bins = binaries();
-
-    let recorder = Recorder::start(&rec, &["--config", config.to_str().unwrap()]);
-    let mut stack = start_stack(&bus, &config, &bins);
-    wait_hops(&mut stack, 4);
-    recorder.stop();
-    let _ = stack.stop();
+    record_hops(&bus, &config, &rec, 4);
 
     // From the recording alone: its copies of hopperd-2d.toml and hopper-2d.toml.
     let rep = hopper(&["replay", "--json", rec.to_str().unwrap()]);

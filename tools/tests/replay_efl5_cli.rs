@@ -13,7 +13,7 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use support::{Recorder, binaries, hopper, last_json, start_stack, text, wait_hops};
+use support::{hopper, last_json, private_namespace, record_hops, text};
 
 fn config_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config")
@@ -49,24 +49,10 @@ fn fifth_order_configs(dir: &Path) -> PathBuf {
 
 #[test]
 fn a_fifth_order_recording_replays_identical() {
-    let pid = std::process::id();
-    let bus = format!("shm:replayefl5{pid}");
-    // SAFETY: the only test of this binary; no thread of ours runs yet, and every later reader
-    // (this process's iceoryx2 helpers and the child processes) sees the same value.
-    unsafe { std::env::set_var(ipc_types::services::PREFIX_ENV, format!("replayefl5{pid}")) };
-    launcher::quiet_ipc_logs();
-    let dir = std::env::temp_dir().join(format!("hopper-replay-efl5-{pid}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let (bus, dir) = private_namespace("replayefl5");
     let rec = dir.join("efl5.mcap");
     let config = fifth_order_configs(&dir);
-    let bins = binaries();
-
-    let recorder = Recorder::start(&rec, &["--config", config.to_str().unwrap()]);
-    let mut stack = start_stack(&bus, &config, &bins);
-    wait_hops(&mut stack, 4);
-    let log = recorder.stop();
-    let _ = stack.stop();
+    let log = record_hops(&bus, &config, &rec, 4);
     assert!(log.contains("state samples lost 0"), "{log}");
 
     // From the recording alone: its copy of the hopperd.toml with efl_order = 5.

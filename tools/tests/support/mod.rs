@@ -122,3 +122,35 @@ pub fn wait_hops(stack: &mut launcher::Stack, hops: usize) {
         )
         .unwrap();
 }
+
+/// The only test of a binary gets its own IPC namespace (`HOPPER_IPC_PREFIX` = `tag` + pid, set
+/// before any thread of it runs) and an empty scratch directory; returns its shm bus and the
+/// directory.
+pub fn private_namespace(tag: &str) -> (String, std::path::PathBuf) {
+    let pid = std::process::id();
+    // SAFETY: called first in the only test of its binary; no thread of ours runs yet, and every
+    // later reader (this process's iceoryx2 helpers and the child processes) sees the same value.
+    unsafe { std::env::set_var(ipc_types::services::PREFIX_ENV, format!("{tag}{pid}")) };
+    launcher::quiet_ipc_logs();
+    let dir = std::env::temp_dir().join(format!("hopper-{tag}-{pid}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    (format!("shm:{tag}{pid}"), dir)
+}
+
+/// `hopper log record --config CONFIG` into `rec` while the stack on `config` hops `hops` times
+/// in lock-step; the recorder's log.
+pub fn record_hops(
+    bus: &str,
+    config: &std::path::Path,
+    rec: &std::path::Path,
+    hops: usize,
+) -> String {
+    let bins = binaries();
+    let recorder = Recorder::start(rec, &["--config", config.to_str().unwrap()]);
+    let mut stack = start_stack(bus, config, &bins);
+    wait_hops(&mut stack, hops);
+    let log = recorder.stop();
+    let _ = stack.stop();
+    log
+}
