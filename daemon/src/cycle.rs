@@ -62,7 +62,7 @@ use can_driver::layout::CanLayout;
 use can_driver::{BusErrorKind, CanFrame};
 use control::HopperConfig;
 use control::controller::{Controller, ControllerError, CurrentCommand, controller_with_loop_for};
-use control::current_loop::{CommandLag, CurrentLoopUse};
+use control::current_loop::CommandLag;
 use control::efl::Efl;
 use control::observer::Fresh;
 use control::plan_table::{command_on_table_with, plan_efl};
@@ -267,10 +267,7 @@ impl Cycle {
     ) -> Result<Self, CycleError> {
         let s = cfg.safety;
         // The planar robot's stance law is PlanarController's, without the current loop (yet).
-        let current_loop = match planar {
-            None => cfg.current_loop(),
-            Some(_) => CurrentLoopUse::NONE,
-        };
+        let current_loop = cfg.current_loop_for(model);
         let controller = controller_with_loop_for(
             cfg.controller.kind,
             model,
@@ -963,6 +960,9 @@ impl Cycle {
             dtheta_rad_per_s: f(x.dtheta_rad_per_s),
             x_m: f(x.x_m),
             dx_m_per_s: f(x.dx_m_per_s),
+            // The touchdown cycle's command may be replaced after this sample went out
+            // (lock-step), but never this current: the observer has advanced already.
+            i_est_a: f(self.actuator_current_a()),
             ..StateSample::zeroed()
         }
     }

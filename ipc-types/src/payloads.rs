@@ -119,6 +119,13 @@ pub struct StateSample {
     /// before it read as 0.)
     #[cfg_attr(feature = "serde", serde(default))]
     pub plan_from_cycle: u64,
+    /// The actuator's current as hopperd models it this cycle (the state observer's prediction,
+    /// else the lag of the currents sent): what its fifth-order EFL read. Recorded because in
+    /// lock-step a sample goes out before a plan taken in its cycle replaces its command, so the
+    /// lag of the recorded `u_a` is not the lag of what the drive was sent. (Recordings made
+    /// before it read as 0.)
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub i_est_a: f64,
 }
 
 impl StateSample {
@@ -147,6 +154,7 @@ impl StateSample {
             dx_m_per_s: 0.0,
             tau_n_m: 0.0,
             plan_from_cycle: 0,
+            i_est_a: 0.0,
         }
     }
 
@@ -183,6 +191,7 @@ impl StateSample {
                 ("x_m", self.x_m),
                 ("dx_m_per_s", self.dx_m_per_s),
                 ("tau_n_m", self.tau_n_m),
+                ("i_est_a", self.i_est_a),
             ],
         )?;
         Ok(phase)
@@ -787,8 +796,9 @@ const _: () = {
     // 2 × u32
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
-    // + apex target + the planar θ, θ̇, x, ẋ and hip torque + the plan's start cycle
-    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8);
+    // + apex target + the planar θ, θ̇, x, ẋ and hip torque + the plan's start cycle + the
+    // modelled actuator current
+    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8 + 8);
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);

@@ -69,6 +69,8 @@ pub struct StackSpec {
     /// hopperd's state observer on or off (`--observer`; `None`: its config's
     /// `observer.enabled`).
     pub observer: Option<bool>,
+    /// hopperd's EFL order (`--efl-order`; `None`: its config's `controller.efl_order`).
+    pub efl_order: Option<control::efl::EflOrder>,
     /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, on).
     pub learn_sink: Option<bool>,
     /// hopperd's FF horizon (`--ff-horizon`; `None`: its config's `controller.ff_horizon`).
@@ -129,6 +131,7 @@ impl StackSpec {
             from_rest: false,
             realism: None,
             observer: None,
+            efl_order: None,
             learn_sink: None,
             ff_horizon: None,
             start_sim: true,
@@ -507,6 +510,9 @@ impl Stack {
         }
         if let Some(h) = s.ff_horizon {
             args.extend([arg("--ff-horizon"), arg(h.name())]);
+        }
+        if let Some(order) = s.efl_order {
+            args.extend([arg("--efl-order"), order.number().to_string()]);
         }
         if let Some(c) = &s.config {
             args.extend([arg("--config"), c.display().to_string()]);

@@ -211,6 +211,19 @@ impl DaemonConfig {
         }
     }
 
+    /// The current-loop measures hopperd's controller has for `model`: [`Self::current_loop`],
+    /// but none on the planar robot, whose stance law (`PlanarController`) keeps the paper's
+    /// form. One place for hopperd and `hopper replay`, which must build the same controller.
+    pub fn current_loop_for(
+        &self,
+        model: &control::HopperConfig,
+    ) -> control::current_loop::CurrentLoopUse {
+        match model.planar {
+            None => self.current_loop(),
+            Some(_) => control::current_loop::CurrentLoopUse::NONE,
+        }
+    }
+
     /// Read, parse and validate a file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         check::load_valid(path, &Schema::of::<DaemonConfig>(), Self::rules)
@@ -653,12 +666,14 @@ mod tests {
                 "max_fallback_hops = 0",
                 "controller.max_fallback_hops",
             ),
-            ("efl_order = 4", "efl_order = 6", "controller.efl_order"),
+            ("efl_order = 5", "efl_order = 6", "controller.efl_order"),
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }
         // The current-loop measures: optional, the defaults when left out, 4 or 5 and a bool.
-        let c = with("efl_order = 4", "efl_order = 5").unwrap();
+        let c = with("efl_order = 5", "efl_order = 4").unwrap();
+        assert_eq!(c.controller.efl_order(), control::efl::EflOrder::Four);
+        let c = with("efl_order = 5", "#").unwrap();
         assert_eq!(c.controller.efl_order(), control::efl::EflOrder::Five);
         // Left out (the line commented out).
         let c = with("ff_current_loop = false", "#").unwrap();
@@ -722,7 +737,7 @@ mod tests {
         let e = with("ff_current_loop = false", "ff_current_loop = 1").unwrap_err();
         assert_eq!(e.key, "controller.ff_current_loop");
         assert!(matches!(e.kind, K::WrongType { .. }), "{e:?}");
-        let e = with("efl_order = 4", "efl_order = 3").unwrap_err();
+        let e = with("efl_order = 5", "efl_order = 3").unwrap_err();
         assert!(
             e.to_string().contains("must be 4 (the paper's EFL) or 5"),
             "{e}"

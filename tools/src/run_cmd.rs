@@ -29,6 +29,7 @@ use crate::cli_error::CliError;
 use clap::Args;
 use control::HopperConfig;
 use control::controller::ControllerKind;
+use control::efl::EflOrder;
 use control::receding::FfHorizon;
 use launcher::arming::{Arming, BusKind};
 use launcher::binaries::{BUILD_COMMAND, Binaries};
@@ -117,6 +118,11 @@ pub struct RunArgs {
     /// [default: hopperd.toml's, auto; on the `ideal` robot one-shot, as the study has it].
     #[arg(long, value_enum, value_name = "auto|one-shot|receding")]
     pub ff: Option<FfHorizon>,
+    /// hopperd's EFL order: 5 (with the drives' current loop, docs/model.md §5) or 4 (the
+    /// paper's) [default: the config's controller.efl_order, 5; 4 on a simulated robot whose
+    /// drives have no current loop, as `ideal`].
+    #[arg(long, value_enum, value_name = "4|5")]
+    pub efl_order: Option<EflOrder>,
     /// hopper-planner's online identification of the actuator (γ, b1, f1 from hopper/state): on,
     /// each stance is planned, and followed by hopperd's EFL, on the estimate at the last apex;
     /// the estimate is published on hopper/model (`hopper tap` shows it).
@@ -390,6 +396,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     spec.observer = observer(args, &spec);
     spec.learn_sink = learn_sink(args, &spec);
     spec.ff_horizon = ff_horizon(args, &spec);
+    spec.efl_order = efl_order(args, &spec);
     spec.planner_args = planner_args(args, scratch)?;
     targets_m.truncate(args.hops as usize);
     Ok(RunPlan {
@@ -455,6 +462,16 @@ fn learn_sink(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
 fn ff_horizon(args: &RunArgs, spec: &StackSpec) -> Option<FfHorizon> {
     args.ff
         .or_else(|| simulates_ideal(spec).then_some(FfHorizon::OneShot))
+}
+
+/// hopperd's EFL order: `--efl-order`, else the fourth on a simulated robot whose drives have
+/// no current loop (the idealised one: as the in-process study, whose controller then believes
+/// no lag), else hopperd.toml's.
+fn efl_order(args: &RunArgs, spec: &StackSpec) -> Option<EflOrder> {
+    let no_loop = spec.start_sim
+        && plant_sim::realism::Profile::nominal_at(spec.realism.as_deref())
+            .is_ok_and(|r| !r.drive.enabled);
+    args.efl_order.or(no_loop.then_some(EflOrder::Four))
 }
 
 /// The stack runs the simulator on the idealised robot.

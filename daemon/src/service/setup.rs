@@ -91,6 +91,13 @@ pub fn load(opts: &Options) -> Result<Setup, String> {
         let horizon = h.parse().map_err(|e| format!("--ff-horizon: {e}"))?;
         cfg.controller.ff_horizon = Some(horizon);
     }
+    if let Some(order) = &opts.efl_order {
+        cfg.controller.efl_order = Some(match order.as_str() {
+            "4" => 4,
+            "5" => 5,
+            _ => return Err(format!("--efl-order: must be 4 or 5, got {order:?}")),
+        });
+    }
     let bus = match &opts.bus {
         Some(spec) => spec.parse().map_err(|e| format!("--bus: {e}"))?,
         None => cfg.bus_spec().map_err(|e| format!("bus.spec: {e}"))?,

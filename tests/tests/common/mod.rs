@@ -167,6 +167,9 @@ pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     spec.learn_sink = Some(false);
     // ... and the paper's one-shot FF (`--ff auto` is that on the idealised robot).
     spec.ff_horizon = Some(control::receding::FfHorizon::OneShot);
+    // ... and whose drives have no current loop: the paper's fourth-order EFL, as the
+    // in-process study's controller, which believes no lag there.
+    spec.efl_order = Some(control::efl::EflOrder::Four);
     spec.schedule = Some(study_schedule_file("study"));
     spec.seed = Some(HopperConfig::HOPPER_C.sim.seed);
     spec.start_apex_m = Some(study_schedule().0);
@@ -190,6 +193,7 @@ pub fn robot_profile_spec(
     spec.observer = None;
     spec.learn_sink = None;
     spec.ff_horizon = None;
+    spec.efl_order = None;
     let realism = plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
         .unwrap()
         .nominal();

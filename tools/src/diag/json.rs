@@ -411,6 +411,7 @@ mod tests {
             "dx_m_per_s",
             "tau_n_m",
             "plan_from_cycle",
+            "i_est_a",
         ];
         assert_eq!(keys(&state(&StateSample::zeroed())), sorted(&state_keys));
         let event_keys = [
