@@ -77,6 +77,7 @@ pub struct OnlineModel {
 impl OnlineModel {
     /// Plans on `belief`; with `identify`, the estimator starts there and resets to `config`'s
     /// values. `dt_s`: hopperd's period; `current_bandwidth_rad_per_s`: its drives' current loop.
+    /// The modelled current is taken [`CURRENT_LEAD_S`] back (hopperd's bus and estimates).
     pub fn new(
         config: &ModelParams,
         belief: &Belief,
@@ -84,10 +85,31 @@ impl OnlineModel {
         dt_s: f64,
         current_bandwidth_rad_per_s: f64,
     ) -> Result<Self, IdentError> {
+        let lead_s = CURRENT_LEAD_S;
+        Self::with_current_lead(
+            config,
+            belief,
+            identify,
+            dt_s,
+            current_bandwidth_rad_per_s,
+            lead_s,
+        )
+    }
+
+    /// [`OnlineModel::new`] with the modelled current taken `current_lead_s` back (0: samples
+    /// whose positions are as new as the current commanded before them, as a synthetic stream).
+    pub fn with_current_lead(
+        config: &ModelParams,
+        belief: &Belief,
+        identify: bool,
+        dt_s: f64,
+        current_bandwidth_rad_per_s: f64,
+        current_lead_s: f64,
+    ) -> Result<Self, IdentError> {
         let estimator = identify
             .then(|| {
                 let params = EstimatorParams {
-                    position_age_s: CURRENT_LEAD_S,
+                    position_age_s: current_lead_s,
                     ..EstimatorParams::DEFAULT
                 };
                 Estimator::new(config, params, dt_s)?.starting_at(&belief.params)

@@ -48,12 +48,14 @@ fn online(start: [f64; 3]) -> OnlineModel {
         params: model(start),
         source: BeliefSource::SavedFile,
     };
-    OnlineModel::new(
+    // The stream's positions are as new as the command before them: no lead to take back.
+    OnlineModel::with_current_lead(
         &ModelParams::HOPPER_C,
         &belief,
         true,
         DT_S,
         INSTANT_LOOP_RAD_PER_S,
+        0.0,
     )
     .unwrap()
 }
