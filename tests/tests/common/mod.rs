@@ -74,7 +74,15 @@ pub fn study_schedule_file(test: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("{test}-{}-schedule", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("study-apex.toml");
-    std::fs::write(&path, STUDY_SCHEDULE).unwrap();
+    // Written aside and renamed over: the tests of one binary share this file, and a hopperd
+    // started by one of them read it empty while another's write had truncated it (`missing
+    // field apex_m`, the fault campaign under load). A rename is atomic: a reader sees a whole
+    // file.
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let aside = dir.join(format!("study-apex.toml.{n}"));
+    std::fs::write(&aside, STUDY_SCHEDULE).unwrap();
+    std::fs::rename(&aside, &path).unwrap();
     path
 }
 
