@@ -751,13 +751,12 @@ impl Cycle {
     /// `from_cycle` if that is newer than the plan in force and not in the future, else
     /// discarded; an `Invalid` one keeps the plan in force. Both counted.
     fn take_replan(&mut self, plan: &Plan, validity: PlanValidity) -> Option<Fault> {
-        let c = &mut self.counters;
         if plan.from_cycle <= self.plan_cycle || plan.from_cycle > self.now {
-            c.replans_stale += 1;
+            self.counters.replans_stale += 1;
             return None;
         }
         if validity == PlanValidity::Invalid {
-            c.replans_failed += 1;
+            self.counters.replans_failed += 1;
             return None;
         }
         if let Err(f) = self.follow_plan_params(plan) {

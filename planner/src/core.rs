@@ -168,10 +168,7 @@ impl PlannerCore {
             self.stats.replans_unplanned += 1;
             return Outcome::Nothing;
         };
-        let start = Instant::now();
-        let result = self.planner.plan_on(s, ground_m, &mut self.plan);
-        self.stats.solve.record(elapsed_ns(start));
-        self.planned_from = Some((*s, now_ns));
+        let result = self.solve(s, ground_m, now_ns);
         self.stats.replans += 1;
         match result {
             Ok(_) => Outcome::Publish { error: None },
@@ -243,14 +240,11 @@ impl PlannerCore {
         let Some(td) = touchdown else {
             return Outcome::Nothing;
         };
-        let start = Instant::now();
         let ground_m = self
             .footing
             .as_ref()
             .map_or_else(|| StancePlanner::ground_m(&td), |f| f.ground_m(&td));
-        let result = self.planner.plan_on(&td, ground_m, &mut self.plan);
-        self.stats.solve.record(elapsed_ns(start));
-        self.planned_from = Some((td, now_ns));
+        let result = self.solve(&td, ground_m, now_ns);
         self.planned_stance = result.is_ok().then_some((td.stance_id, ground_m));
         match result {
             Ok(PlanValidity::Reached) => Outcome::Publish { error: None },
@@ -263,6 +257,20 @@ impl PlannerCore {
                 Outcome::Publish { error: Some(e) }
             }
         }
+    }
+
+    /// Plans from `s` (received at `now_ns`) on `ground_m` into the plan to publish, timed.
+    fn solve(
+        &mut self,
+        s: &StateSample,
+        ground_m: f64,
+        now_ns: u64,
+    ) -> Result<PlanValidity, PlanError> {
+        let start = Instant::now();
+        let result = self.planner.plan_on(s, ground_m, &mut self.plan);
+        self.stats.solve.record(elapsed_ns(start));
+        self.planned_from = Some((*s, now_ns));
+        result
     }
 
     /// The plan of the last [`Outcome::Publish`] went out at `now_ns`.

@@ -10,11 +10,9 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use support::{hopper, last_json, private_namespace, record_hops, text};
-
-fn config_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../config")
-}
+use support::{
+    config_dir, hopper, last_json, private_namespace, record_hops, text, write_slow_can,
+};
 
 /// config/hopperd-2d.toml and its two files in `dir`, the simulated drive watchdog at 1 s of
 /// wall time instead of 50 ms (a debug stack and a recorder on 2 busy cores stall that long).
@@ -23,9 +21,7 @@ fn planar_configs(dir: &Path) -> PathBuf {
     for f in ["hopperd-2d.toml", "hopper-2d.toml"] {
         std::fs::copy(src.join(f), dir.join(f)).unwrap();
     }
-    let can = std::fs::read_to_string(src.join("can-2d.toml")).unwrap();
-    let slow = launcher::config::relaxed_can(&can, 1.0).unwrap();
-    std::fs::write(dir.join("can-2d.toml"), slow).unwrap();
+    write_slow_can("can-2d.toml", dir);
     dir.join("hopperd-2d.toml")
 }
 

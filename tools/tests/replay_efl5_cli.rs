@@ -13,11 +13,9 @@
 mod support;
 
 use std::path::{Path, PathBuf};
-use support::{hopper, last_json, private_namespace, record_hops, text};
-
-fn config_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../config")
-}
+use support::{
+    config_dir, hopper, last_json, private_namespace, record_hops, text, write_slow_can,
+};
 
 /// config/hopperd.toml with `efl_order = 5` and its two files in `dir`, the simulated drive
 /// watchdog at 1 s of wall time instead of 50 ms (a debug stack and a recorder on 2 busy cores
@@ -41,9 +39,7 @@ fn fifth_order_configs(dir: &Path) -> PathBuf {
         "config/hopperd.toml has no `efl_order` line any more"
     );
     std::fs::write(dir.join("hopperd.toml"), lines.join("\n") + "\n").unwrap();
-    let can = std::fs::read_to_string(src.join("can.toml")).unwrap();
-    let slow = launcher::config::relaxed_can(&can, 1.0).unwrap();
-    std::fs::write(dir.join("can.toml"), slow).unwrap();
+    write_slow_can("can.toml", dir);
     dir.join("hopperd.toml")
 }
 

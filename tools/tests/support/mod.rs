@@ -14,6 +14,19 @@ pub fn hopper(args: &[&str]) -> Output {
     Command::new(HOPPER).args(args).output().unwrap()
 }
 
+/// The repository's config/ directory.
+pub fn config_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config")
+}
+
+/// config/`can` written into `dir` with the simulated drive watchdog at 1 s of wall time instead
+/// of 50 ms (a debug stack and a recorder on 2 busy cores stall that long).
+pub fn write_slow_can(can: &str, dir: &std::path::Path) {
+    let text = std::fs::read_to_string(config_dir().join(can)).unwrap();
+    let slow = launcher::config::relaxed_can(&text, 1.0).unwrap();
+    std::fs::write(dir.join(can), slow).unwrap();
+}
+
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
