@@ -2,6 +2,7 @@
 //! the feed-forward search and Extended Feedback Linearization, and the stance reference as the
 //! table hopper/plan carries (`plan_table`: the payload type only, no channel).
 
+pub mod apex_trim;
 pub mod carriage_sim;
 pub mod config;
 pub mod controller;

@@ -1,0 +1,449 @@
+//! The apex trim: what the robot's apexes miss by, learned hop to hop, and the apex the next
+//! stance is aimed at so that it lands on its target.
+//!
+//! The FF plans each stance on the controllers' model, which has no compliant foot pad, a
+//! nominal spring and a nominal force constant. On the robot as it is the apex then misses its
+//! aim by an amount that is nearly a linear function of what the stance was asked to do
+//! (measured on `robot.toml`, docs/realism.md "The apex trim"): a bias, a part proportional to
+//! the apex change asked of the stance (the energy it must add or take out) and a part
+//! proportional to the clearance (the energy of the hop itself). A spring 5 % stiffer than
+//! believed, for one, makes every FF+EFL apex ≈ 7 % of its clearance too high. So after each
+//! apex the miss
+//!
+//! ```text
+//! e = achieved − aimed = θ0 + θ1·(aimed − previous apex) + θ2·(aimed − ground − L0)
+//! ```
+//!
+//! is one sample of a linear regression (recursive least squares in information form, with
+//! forgetting towards a prior at zero, so the trim fades out where the data stop), and the next
+//! stance is aimed where the fitted model lands on the target:
+//!
+//! ```text
+//! aimed = (target − θ0 + θ1·previous + θ2·(ground + L0)) / (1 + θ1 + θ2)
+//! ```
+//!
+//! This is hop-to-hop learning on the outcome, not on a model of the pad: it takes out what is
+//! systematic and leaves the scatter. It never acts on the idealised robot (the studies and
+//! hopper-planner switch it on only with a realism profile / on the robot).
+//!
+//! Bad input is refused and counted: a miss that is not finite or larger than
+//! [`TrimParams::max_miss_m`] (a fall, a stall, a misdetected apex) is not learned from. The
+//! slopes are bounded to ±[`TrimParams::max_slope`] and the aim to within
+//! [`TrimParams::max_trim_m`] of the target, so a wrong fit can never ask for a wild apex.
+//! Pure and allocation-free: a 3×3 matrix and two vectors of state.
+
+use nalgebra::{Matrix3, Vector3};
+use thiserror::Error;
+
+/// How the trim learns and how far it may move an aim.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrimParams {
+    /// Fraction of the fit's information kept at each new apex, in (0, 1] (1: never forget).
+    pub forgetting: f64,
+    /// Prior standard deviations of θ0 (m), θ1 and θ2 (dimensionless) around zero.
+    pub prior_std: [f64; 3],
+    /// The miss's scatter about the fitted model, m: weighs the data against the prior.
+    pub miss_noise_m: f64,
+    /// A miss larger than this is not learned from, m.
+    pub max_miss_m: f64,
+    /// |θ1| and |θ2| are bounded to this (so 1 + θ1 + θ2 stays well away from zero).
+    pub max_slope: f64,
+    /// The aim stays within this of the target, m.
+    pub max_trim_m: f64,
+    /// A miss further from the fit's prediction than this many of its standard deviations
+    /// (the fit's own and the scatter), and than [`TrimParams::outlier_floor_m`], is an
+    /// outlier: not learned from (a frame lost at touchdown, the hops after an overshoot that
+    /// the robot cannot take out at once — it removes no energy actively).
+    pub outlier_sigmas: f64,
+    /// The smallest innovation that counts as an outlier, m.
+    pub outlier_floor_m: f64,
+}
+
+impl TrimParams {
+    /// The defaults hopper-planner and the studies use: a 3 mm bias and 5 % slopes a priori,
+    /// the information of ≈ 20 hops kept (forgetting 0.95), a millimetre's scatter; misses
+    /// beyond 5 cm refused, and those beyond 4 σ of the fit's prediction (at least 1 cm);
+    /// slopes within ±0.3, aims within 3 cm of the target. Chosen by a sweep on `robot.toml`
+    /// and its Monte Carlo robots (docs/realism.md "The apex trim").
+    pub const DEFAULT: TrimParams = TrimParams {
+        forgetting: 0.95,
+        prior_std: [0.003, 0.05, 0.05],
+        miss_noise_m: 0.001,
+        max_miss_m: 0.05,
+        max_slope: 0.3,
+        max_trim_m: 0.03,
+        outlier_sigmas: 4.0,
+        outlier_floor_m: 0.01,
+    };
+
+    fn validate(&self) -> Result<(), TrimError> {
+        let positive = |name: &'static str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(TrimError {
+                    name,
+                    value,
+                    rule: "finite and > 0",
+                })
+            }
+        };
+        if !(self.forgetting.is_finite() && self.forgetting > 0.0 && self.forgetting <= 1.0) {
+            return Err(TrimError {
+                name: "forgetting",
+                value: self.forgetting,
+                rule: "in (0, 1]",
+            });
+        }
+        for (name, v) in ["prior_std[0]", "prior_std[1]", "prior_std[2]"]
+            .into_iter()
+            .zip(self.prior_std)
+        {
+            positive(name, v)?;
+        }
+        positive("miss_noise_m", self.miss_noise_m)?;
+        positive("max_miss_m", self.max_miss_m)?;
+        positive("max_trim_m", self.max_trim_m)?;
+        positive("outlier_sigmas", self.outlier_sigmas)?;
+        positive("outlier_floor_m", self.outlier_floor_m)?;
+        if !(self.max_slope.is_finite() && self.max_slope > 0.0 && self.max_slope < 0.5) {
+            return Err(TrimError {
+                name: "max_slope",
+                value: self.max_slope,
+                rule: "in (0, 0.5)",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A trim parameter out of its range.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+#[error("apex trim: {name} must be {rule}, got {value}")]
+pub struct TrimError {
+    pub name: &'static str,
+    pub value: f64,
+    pub rule: &'static str,
+}
+
+/// What a stance was aimed at, from where: the regressors of its miss.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aim {
+    /// The apex the stance was planned to (world frame), m.
+    pub aimed_m: f64,
+    /// The apex the hop started from (world frame), m.
+    pub previous_apex_m: f64,
+    /// The ground the stance was planned on plus the leg's rest length L0, m.
+    pub ground_plus_l0_m: f64,
+}
+
+impl Aim {
+    fn regressors(&self) -> Vector3<f64> {
+        Vector3::new(
+            1.0,
+            self.aimed_m - self.previous_apex_m,
+            self.aimed_m - self.ground_plus_l0_m,
+        )
+    }
+}
+
+/// The learned model of the apex's miss.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ApexTrim {
+    p: TrimParams,
+    prior_info: Matrix3<f64>,
+    info: Matrix3<f64>,
+    rhs: Vector3<f64>,
+    theta: Vector3<f64>,
+    learned: u64,
+    refused: u64,
+}
+
+impl ApexTrim {
+    /// Nothing learned yet: every aim is its target.
+    pub fn new(p: TrimParams) -> Result<ApexTrim, TrimError> {
+        p.validate()?;
+        let prior_info = Matrix3::from_diagonal(&Vector3::from_iterator(
+            p.prior_std.iter().map(|s| 1.0 / (s * s)),
+        ));
+        Ok(ApexTrim {
+            p,
+            prior_info,
+            info: prior_info,
+            rhs: Vector3::zeros(),
+            theta: Vector3::zeros(),
+            learned: 0,
+            refused: 0,
+        })
+    }
+
+    /// The fitted [θ0 (m), θ1, θ2].
+    pub fn theta(&self) -> [f64; 3] {
+        [self.theta[0], self.theta[1], self.theta[2]]
+    }
+
+    /// (apexes learned from, apexes refused).
+    pub fn counts(&self) -> (u64, u64) {
+        (self.learned, self.refused)
+    }
+
+    /// The apex to plan a stance to so that, by the fitted model, it lands on `target_m`; the
+    /// hop starts from `previous_apex_m` and the stance is planned on `ground_plus_l0_m`. A
+    /// non-finite input gives the target back unchanged.
+    pub fn aim_m(&self, target_m: f64, previous_apex_m: f64, ground_plus_l0_m: f64) -> f64 {
+        let [t0, t1, t2] = self.theta();
+        let aimed =
+            (target_m - t0 + t1 * previous_apex_m + t2 * ground_plus_l0_m) / (1.0 + t1 + t2);
+        if !aimed.is_finite() {
+            return target_m;
+        }
+        aimed.clamp(target_m - self.p.max_trim_m, target_m + self.p.max_trim_m)
+    }
+
+    /// One hop's outcome: the stance `aim`ed as given reached `achieved_m`. Returns whether it
+    /// was learned from.
+    pub fn on_apex(&mut self, aim: &Aim, achieved_m: f64) -> bool {
+        let miss_m = achieved_m - aim.aimed_m;
+        let phi = aim.regressors();
+        let in_range = miss_m.is_finite() && miss_m.abs() <= self.p.max_miss_m;
+        if !in_range || !phi.iter().all(|v| v.is_finite()) {
+            self.refused += 1;
+            return false;
+        }
+        if self.is_outlier(&phi, miss_m) {
+            self.refused += 1;
+            return false;
+        }
+        let w = 1.0 / (self.p.miss_noise_m * self.p.miss_noise_m);
+        let keep = self.p.forgetting;
+        // Forgetting towards the prior (at θ = 0): the information never falls below the
+        // prior's, so a run of unexciting hops cannot wind the fit up.
+        self.info = self.info * keep + self.prior_info * (1.0 - keep) + phi * phi.transpose() * w;
+        self.rhs = self.rhs * keep + phi * (miss_m * w);
+        let Some(chol) = self.info.cholesky() else {
+            self.refused += 1;
+            return false;
+        };
+        let raw = chol.solve(&self.rhs);
+        if !raw.iter().all(|v| v.is_finite()) {
+            self.refused += 1;
+            return false;
+        }
+        let s = self.p.max_slope;
+        self.theta = Vector3::new(raw[0], raw[1].clamp(-s, s), raw[2].clamp(-s, s));
+        self.learned += 1;
+        true
+    }
+
+    /// Whether `miss_m` at regressors `phi` is too far from the fit's prediction to learn from.
+    fn is_outlier(&self, phi: &Vector3<f64>, miss_m: f64) -> bool {
+        let Some(chol) = self.info.cholesky() else {
+            return true;
+        };
+        let fit_var = phi.dot(&chol.solve(phi));
+        let var = fit_var + self.p.miss_noise_m * self.p.miss_noise_m;
+        let gate = (self.p.outlier_sigmas * var.sqrt()).max(self.p.outlier_floor_m);
+        let innovation = miss_m - self.theta.dot(phi);
+        !innovation.is_finite() || innovation.abs() > gate
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
+mod tests {
+    use super::*;
+
+    /// A robot whose apex misses by `bias + g1·Δ + g2·clearance` of what it was aimed at.
+    fn robot(aim: &Aim, [bias, g1, g2]: [f64; 3]) -> f64 {
+        let phi = aim.regressors();
+        aim.aimed_m + bias + g1 * phi[1] + g2 * phi[2]
+    }
+
+    fn schedule(n: usize) -> impl Iterator<Item = (f64, f64)> {
+        // Targets between 0.6 and 0.78 m, ground within ±1 cm: deterministic, not periodic.
+        (0..n).map(|i| {
+            let x = (i as f64 * 0.618_034).fract();
+            let y = (i as f64 * 0.414_214).fract();
+            (0.6 + 0.18 * x, 0.534 + 0.02 * (y - 0.5))
+        })
+    }
+
+    #[test]
+    fn nothing_learned_aims_at_the_target() {
+        let t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
+        assert_eq!(t.aim_m(0.7, 0.65, 0.53), 0.7);
+    }
+
+    #[test]
+    fn a_systematic_miss_is_learned_and_taken_out() {
+        let truth = [0.002, -0.05, 0.07];
+        let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
+        let mut previous = 0.674;
+        let mut misses = Vec::new();
+        for (target, ground_plus_l0) in schedule(30) {
+            let aimed = t.aim_m(target, previous, ground_plus_l0);
+            let aim = Aim {
+                aimed_m: aimed,
+                previous_apex_m: previous,
+                ground_plus_l0_m: ground_plus_l0,
+            };
+            let achieved = robot(&aim, truth);
+            misses.push((achieved - target).abs());
+            assert!(t.on_apex(&aim, achieved));
+            previous = achieved;
+        }
+        // Untrimmed, this robot misses by over a centimetre; trimmed, the last ten hops land
+        // within a twentieth of that (the prior's pull towards zero is what is left).
+        assert!(misses[0] > 0.01, "first miss {}", misses[0]);
+        let worst_late = misses[20..].iter().cloned().fold(0.0, f64::max);
+        assert!(
+            worst_late < 0.05 * misses[0],
+            "late misses up to {worst_late}"
+        );
+        let th = t.theta();
+        for (fit, true_value) in th.iter().zip(truth) {
+            assert!(
+                (fit - true_value).abs() < 0.01,
+                "θ {th:?} against {truth:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_aim_is_the_fitted_models_inverse() {
+        let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
+        t.theta = Vector3::new(0.003, 0.1, -0.05);
+        let (target, previous, g) = (0.70, 0.66, 0.54);
+        let aimed = t.aim_m(target, previous, g);
+        let aim = Aim {
+            aimed_m: aimed,
+            previous_apex_m: previous,
+            ground_plus_l0_m: g,
+        };
+        assert!((robot(&aim, t.theta()) - target).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_aim_stays_near_the_target() {
+        let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
+        t.theta = Vector3::new(0.2, 0.0, 0.0);
+        assert_eq!(
+            t.aim_m(0.7, 0.7, 0.53),
+            0.7 - TrimParams::DEFAULT.max_trim_m
+        );
+        assert!(t.aim_m(f64::NAN, 0.7, 0.53).is_nan());
+    }
+
+    #[test]
+    fn wild_and_non_finite_misses_are_refused_and_counted() {
+        let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
+        let aim = Aim {
+            aimed_m: 0.7,
+            previous_apex_m: 0.68,
+            ground_plus_l0_m: 0.534,
+        };
+        assert!(!t.on_apex(&aim, 0.2)); // a fall
+        assert!(!t.on_apex(&aim, f64::NAN));
+        let bad = Aim {
+            previous_apex_m: f64::INFINITY,
+            ..aim
+        };
+        assert!(!t.on_apex(&bad, 0.7));
+        assert_eq!(t.counts(), (0, 3));
+        assert_eq!(t.theta(), [0.0; 3]);
+        assert!(t.on_apex(&aim, 0.701));
+        assert_eq!(t.counts(), (1, 3));
+    }
+
+    #[test]
+    fn an_outlier_after_a_steady_run_is_not_learned_from() {
+        let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
+        let mut previous = 0.674;
+        let truth = [0.002, 0.0, 0.0];
+        for (target, g) in schedule(15) {
+            let aim = Aim {
+                aimed_m: t.aim_m(target, previous, g),
+                previous_apex_m: previous,
+                ground_plus_l0_m: g,
+            };
+            previous = robot(&aim, truth);
+            assert!(t.on_apex(&aim, previous));
+        }
+        let before = t.theta();
+        // A 4 cm overshoot out of nothing (the robot's doing, not the model's): refused, and
+        // the fit is as it was.
+        let aim = Aim {
+            aimed_m: 0.65,
+            previous_apex_m: previous,
+            ground_plus_l0_m: 0.54,
+        };
+        assert!(!t.on_apex(&aim, 0.69));
+        assert_eq!(t.theta(), before);
+        assert_eq!(t.counts(), (15, 1));
+        // Early on, with little learned, the same miss is within the fit's uncertainty... of
+        // a robot that could miss that much, but not beyond the floor of 1 cm: a new trim
+        // learns a 5 mm first miss.
+        let mut fresh = ApexTrim::new(TrimParams::DEFAULT).unwrap();
+        assert!(fresh.on_apex(&aim, 0.655));
+    }
+
+    #[test]
+    fn slopes_are_bounded() {
+        let p = TrimParams {
+            prior_std: [1.0, 10.0, 10.0],
+            ..TrimParams::DEFAULT
+        };
+        let mut t = ApexTrim::new(p).unwrap();
+        let mut previous = 0.6;
+        for (target, g) in schedule(20) {
+            let aim = Aim {
+                aimed_m: target,
+                previous_apex_m: previous,
+                ground_plus_l0_m: g,
+            };
+            // A robot that lands at 40 % past its clearance: beyond what the trim may believe.
+            let achieved = robot(&aim, [0.0, 0.0, 0.4]).min(target + 0.049);
+            t.on_apex(&aim, achieved);
+            previous = achieved;
+        }
+        let th = t.theta();
+        assert!(th[1].abs() <= 0.3 && th[2].abs() <= 0.3, "{th:?}");
+    }
+
+    #[test]
+    fn bad_parameters_are_refused_by_name() {
+        let cases = [
+            (
+                TrimParams {
+                    forgetting: 0.0,
+                    ..TrimParams::DEFAULT
+                },
+                "forgetting",
+            ),
+            (
+                TrimParams {
+                    prior_std: [0.001, -1.0, 0.02],
+                    ..TrimParams::DEFAULT
+                },
+                "prior_std[1]",
+            ),
+            (
+                TrimParams {
+                    max_slope: 0.7,
+                    ..TrimParams::DEFAULT
+                },
+                "max_slope",
+            ),
+            (
+                TrimParams {
+                    max_trim_m: f64::NAN,
+                    ..TrimParams::DEFAULT
+                },
+                "max_trim_m",
+            ),
+        ];
+        for (p, name) in cases {
+            assert_eq!(ApexTrim::new(p).unwrap_err().name, name);
+        }
+    }
+}
