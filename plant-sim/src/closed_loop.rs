@@ -13,6 +13,7 @@
 //! controller); the plant's are the config's.
 
 use control::HopperConfig;
+use control::apex_trim::{Aim, ApexTrim, TrimParams};
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
 use control::current_loop::CommandLag;
 use control::ff::Reach;
@@ -79,6 +80,9 @@ pub struct LoopSettings {
     /// ([`PadSink`], the weight of each stance's measurement); `None`: plan on the ground as read
     /// at touchdown.
     pub sink_weight: Option<f64>,
+    /// Learn what the apexes miss by and aim each stance so that it lands on its target
+    /// ([`ApexTrim`]); `None`: every stance aimed at its target.
+    pub apex_trim: Option<TrimParams>,
 }
 
 /// The receding-horizon FF (docs/realism.md): during a stance the 1D controller re-solves its
@@ -328,6 +332,18 @@ fn run_loop<'a>(
                 value: e.0,
                 rule: "in (0, 1]",
             })?,
+        trim: settings
+            .apex_trim
+            .map(ApexTrim::new)
+            .transpose()
+            .map_err(|e| ClosedLoopError::Input {
+                what: e.name,
+                value: e.value,
+                rule: e.rule,
+            })?,
+        previous_apex_m: settings.start_apex_m,
+        l0_m: cfg.model.l0_m,
+        aim: None,
     };
     let stalled_at = run.run(trace)?;
     Ok((
@@ -540,6 +556,13 @@ struct Run<'a> {
     ident: Option<Ident>,
     replan: Replan,
     footing: Option<PadSink>,
+    trim: Option<ApexTrim>,
+    /// The apex the hop in progress started from, as the controller measured it.
+    previous_apex_m: f64,
+    /// The believed leg rest length (the trim's clearance regressor).
+    l0_m: f64,
+    /// What the stance in progress was aimed at, for the trim.
+    aim: Option<Aim>,
 }
 
 impl Run<'_> {
@@ -721,7 +744,8 @@ impl Run<'_> {
             touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
             ..StanceStats::default()
         };
-        let plan = match self.ctl().plan(state, self.schedule[hop]) {
+        let target_m = self.aimed_target_m(self.schedule[hop], state.ground_m);
+        let plan = match self.ctl().plan(state, target_m) {
             Ok(plan) => plan,
             Err(_) if self.robot.is_realistic() => {
                 let stats = StanceStats {
@@ -889,6 +913,10 @@ impl Run<'_> {
                 // A lift-off and its apex inside one period leave the stage at Stance.
                 if matches!(self.stage, Stage::Rising | Stage::Stance { .. }) {
                     self.record(height_m);
+                    // The controller's apex: the hip height it saw at the last sample before
+                    // it (within g·dt²/2, 5 µm at 1 kHz, of the plant's), as hopper-planner
+                    // takes the last rising sample's.
+                    self.learn_apex(self.seen.hip_y_m);
                     self.adopt_estimate();
                     self.stage = Stage::Flight {
                         touched_down: false,
@@ -896,6 +924,31 @@ impl Run<'_> {
                 }
             }
         }
+    }
+
+    /// The apex to plan a stance to, on `ground_m`, for the schedule's `target_m`: the target
+    /// itself, or with the apex trim where the learned miss model lands it on the target.
+    fn aimed_target_m(&mut self, target_m: f64, ground_m: f64) -> f64 {
+        let Some(trim) = self.trim.as_ref() else {
+            return target_m;
+        };
+        let ground_plus_l0_m = ground_m + self.l0_m;
+        let aimed_m = trim.aim_m(target_m, self.previous_apex_m, ground_plus_l0_m);
+        self.aim = Some(Aim {
+            aimed_m,
+            previous_apex_m: self.previous_apex_m,
+            ground_plus_l0_m,
+        });
+        aimed_m
+    }
+
+    /// The hop ends at an apex the controller measures as `measured_apex_m`: the trim learns
+    /// from the stance's aim, and the next hop starts from there.
+    fn learn_apex(&mut self, measured_apex_m: f64) {
+        if let (Some(trim), Some(aim)) = (self.trim.as_mut(), self.aim.take()) {
+            trim.on_apex(&aim, measured_apex_m);
+        }
+        self.previous_apex_m = measured_apex_m;
     }
 
     fn record(&mut self, achieved_apex_m: f64) {

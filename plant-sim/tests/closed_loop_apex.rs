@@ -25,6 +25,7 @@ fn settings(amplitude_m: f64) -> LoopSettings {
         observer: None,
         replan: Replan::Off,
         sink_weight: None,
+        apex_trim: None,
     }
 }
 

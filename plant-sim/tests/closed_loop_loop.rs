@@ -26,6 +26,7 @@ fn settings() -> LoopSettings {
         observer: None,
         replan: Replan::Off,
         sink_weight: None,
+        apex_trim: None,
     }
 }
 

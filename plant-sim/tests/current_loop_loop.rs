@@ -52,6 +52,7 @@ fn run(kind: ControllerKind, ff: bool, efl_order: EflOrder) -> RunResult {
         observer: None,
         replan: Replan::Off,
         sink_weight: None,
+        apex_trim: None,
     };
     let r = run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap();
     assert_eq!(r.stalled_at, None, "{kind} ff {ff} order {efl_order}");

@@ -44,6 +44,7 @@ fn settings_on(cfg: &HopperConfig, realism: Realism, detection: Detection) -> Lo
         observer: None,
         replan: Replan::Off,
         sink_weight: None,
+        apex_trim: None,
     }
 }
 
@@ -187,6 +188,7 @@ fn a_foot_rising_inside_the_next_step_does_not_land_at_once() {
     let cfg = HopperConfig::HOPPER_2D;
     let settings = LoopSettings {
         sink_weight: Some(control::footing::PadSink::DEFAULT_WEIGHT),
+        apex_trim: None,
         ..settings_on(
             &cfg,
             Profile::robot().nominal(),

@@ -33,6 +33,7 @@ fn run_observed(
         observer,
         replan: Replan::Off,
         sink_weight: None,
+        apex_trim: None,
     };
     run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()
 }
@@ -238,6 +239,7 @@ fn on_the_compliant_floor_every_hop_is_detected_from_the_compression() {
         observer: None,
         replan: Replan::Off,
         sink_weight: None,
+        apex_trim: None,
     };
     let r = run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap();
     assert_eq!(r.hops.len(), SCHEDULE.len());

@@ -37,6 +37,7 @@ fn run(kind: ControllerKind, realism: Realism, replan: Replan, sink: bool) -> Ru
         observer: Some(ObserverParams::DEFAULT),
         replan,
         sink_weight: sink.then_some(PadSink::DEFAULT_WEIGHT),
+        apex_trim: None,
     };
     run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()
 }
@@ -120,6 +121,7 @@ fn on_the_idealised_robot_the_receding_ff_finds_the_plan_it_had() {
         observer: None,
         replan,
         sink_weight,
+        apex_trim: None,
     };
     let plain = run_apex_schedule(&CFG, &c, &SCHEDULE, &settings(Replan::Off, None)).unwrap();
     let receding = run_apex_schedule(&CFG, &c, &SCHEDULE, &settings(RECEDING, None)).unwrap();

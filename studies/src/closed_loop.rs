@@ -10,6 +10,7 @@ use crate::schedule::Schedule;
 use crate::{Common, StudyError};
 use control::HopperConfig;
 use control::ModelParams;
+use control::apex_trim::TrimParams;
 use control::controller::{Controller, ControllerError, ControllerKind};
 use control::current_loop::CurrentLoopUse;
 use control::efl::EflOrder;
@@ -43,6 +44,9 @@ pub struct ScheduleRun {
     /// Learn the foot's sink into a compliant floor and plan on the ground raised by it, as
     /// hopper-planner does (a realistic robot only: see [`sink_weight_for`]).
     pub learn_sink: bool,
+    /// Learn what the apexes miss by and aim each stance so that it lands on its target, as
+    /// hopper-planner does (a realistic robot only: see [`apex_trim_for`]).
+    pub trim_apex: bool,
     /// The EFL's order: the paper's 4, or 5 with the drive's current loop (docs/model.md §5).
     pub efl_order: EflOrder,
     /// The FF plans with the drive's lagged current (docs/model.md §5).
@@ -100,6 +104,8 @@ pub struct LoopSetup {
     pub replan: ReplanChoice,
     /// The weight of the learned foot sink ([`control::footing::PadSink`]), if it is learned.
     pub sink_weight: Option<f64>,
+    /// The apex trim ([`control::apex_trim::ApexTrim`]), if the misses are learned.
+    pub apex_trim: Option<TrimParams>,
     /// Which controller parts model the drive's current loop, and its believed bandwidth.
     pub current_loop: CurrentLoopUse,
 }
@@ -117,6 +123,7 @@ impl LoopSetup {
             observer: None,
             replan: ReplanChoice::Always(Replan::Off),
             sink_weight: None,
+            apex_trim: None,
             current_loop: CurrentLoopUse::NONE,
         }
     }
@@ -158,6 +165,7 @@ impl LoopSetup {
             }),
             replan: replan_for(&realism, args.replan),
             sink_weight: sink_weight_for(&realism, args.learn_sink),
+            apex_trim: apex_trim_for(&realism, args.trim_apex),
             current_loop: CurrentLoopUse {
                 omega_c_rad_per_s: believed_current_bandwidth_rad_per_s(&realism),
                 ff: args.ff_current_loop,
@@ -194,6 +202,7 @@ pub fn loop_settings(setup: &LoopSetup, schedule: &Schedule) -> Result<LoopSetti
         observer: setup.observer,
         replan: setup.replan.for_kind(setup.kind),
         sink_weight: setup.sink_weight,
+        apex_trim: setup.apex_trim,
     })
 }
 
@@ -218,6 +227,13 @@ pub fn replan_for(realism: &Realism, choice: ReplanChoice) -> ReplanChoice {
 /// one, whose touchdown is detected on the floor itself (the paper's figures stay exact).
 pub fn sink_weight_for(realism: &Realism, wanted: bool) -> Option<f64> {
     (wanted && !realism.is_ideal()).then_some(PadSink::DEFAULT_WEIGHT)
+}
+
+/// The apex trim a run on `realism` gets unless it is switched off (`wanted` false):
+/// hopper-planner's ([`TrimParams::DEFAULT`]) on a realistic robot; none on the idealised one,
+/// where the FF is exact and there is nothing to learn (the paper's figures stay exact).
+pub fn apex_trim_for(realism: &Realism, wanted: bool) -> Option<TrimParams> {
+    (wanted && !realism.is_ideal()).then_some(TrimParams::DEFAULT)
 }
 
 /// The nominal robot of the realism profile `path` names ([`Profile::named`]; the robot as it is

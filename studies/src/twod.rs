@@ -95,6 +95,7 @@ pub fn simulate(
         observer: None,
         replan: Replan::Off,
         sink_weight: None,
+        apex_trim: None,
     };
     let mut trace = Vec::new();
     let mut n = 0usize;

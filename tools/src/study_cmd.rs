@@ -74,6 +74,9 @@ pub struct MonteCarloArgs {
     /// Run each robot without the learned foot sink (see `study apex --no-learn-sink`).
     #[arg(long)]
     no_learn_sink: bool,
+    /// Run each robot without the apex trim (see `study apex --no-trim-apex`).
+    #[arg(long)]
+    no_trim_apex: bool,
     #[command(flatten)]
     replan: ReplanArgs,
     #[command(flatten)]
@@ -210,6 +213,11 @@ pub struct ScheduleRunArgs {
     /// learned: its touchdown is detected on the floor itself).
     #[arg(long)]
     pub no_learn_sink: bool,
+    /// Aim each stance at its target as the model plans it, without the apex trim: the
+    /// systematic part of the apexes' misses learned hop to hop and aimed off (an ablation; on
+    /// the `ideal` robot nothing is learned: its FF is exact).
+    #[arg(long)]
+    pub no_trim_apex: bool,
     #[command(flatten)]
     pub replan: ReplanArgs,
     #[command(flatten)]
@@ -437,6 +445,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             observer: !a.no_observer,
             replan: a.replan.into(),
             learn_sink: !a.no_learn_sink,
+            trim_apex: !a.no_trim_apex,
             efl_order: a.current_loop.efl_order(a.efl_jounce_ff),
             ff_current_loop: a.current_loop.ff_current_loop,
             predict_ahead_s: a.predict_ahead_ms * 1e-3,
@@ -530,6 +539,10 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 observer: !a.no_observer,
                 replan: a.replan.into(),
                 learn_sink: !a.no_learn_sink,
+                // The trim learns the miss of a fixed model; while the model is identified it
+                // changes at every apex and the trim would chase it (hopper-planner has no trim
+                // with --identify on either).
+                trim_apex: false,
                 efl_order: a.efl_order.unwrap_or(DEFAULT_EFL_ORDER),
                 ff_current_loop: DEFAULT_FF_CURRENT_LOOP,
                 predict_ahead_s: 0.0,
@@ -584,6 +597,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             observer: !a.no_observer,
             replan: a.replan.into(),
             learn_sink: !a.no_learn_sink,
+            trim_apex: !a.no_trim_apex,
             efl_order: a.current_loop.efl_order(false),
             ff_current_loop: a.current_loop.ff_current_loop,
             predict_ahead_s: a.predict_ahead_ms * 1e-3,

@@ -40,6 +40,8 @@ pub fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (Loo
         // it learns.
         replan: ReplanChoice::Always(Replan::Off),
         sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
+        // hopper-planner has no apex trim while it identifies.
+        apex_trim: None,
         current_loop: current_loop_for(&realism),
     };
     let schedule = Schedule {

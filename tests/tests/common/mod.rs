@@ -150,9 +150,10 @@ pub fn study_settings(
         detection: studies::closed_loop::detection(&realism),
         observer,
         // The one-shot FF (hopperd's `auto` under the EFL), on the ground raised by the foot
-        // sink the planner learns on a realistic robot.
+        // sink the planner learns on a realistic robot, aimed with the apex trim it learns.
         replan: Replan::Off,
         sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
+        apex_trim: studies::closed_loop::apex_trim_for(&realism, true),
     }
 }
 
@@ -173,6 +174,7 @@ pub fn study_spec(mut spec: StackSpec, kind: ControllerKind) -> StackSpec {
     // no foot sink to learn, as in the in-process study.
     spec.observer = Some(false);
     spec.learn_sink = Some(false);
+    spec.trim_apex = Some(false);
     // ... and the paper's one-shot FF (`--ff auto` is that on the idealised robot).
     spec.ff_horizon = Some(control::receding::FfHorizon::OneShot);
     // ... and whose drives have no current loop: the paper's fourth-order EFL, as the
@@ -200,6 +202,7 @@ pub fn robot_profile_spec(
     spec.realism = Some(ROBOT_PROFILE.into());
     spec.observer = None;
     spec.learn_sink = None;
+    spec.trim_apex = None;
     spec.ff_horizon = None;
     spec.efl_order = None;
     let realism = plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
