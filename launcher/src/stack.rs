@@ -73,6 +73,8 @@ pub struct StackSpec {
     pub efl_order: Option<control::efl::EflOrder>,
     /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, on).
     pub learn_sink: Option<bool>,
+    /// hopper-planner's apex trim on or off (`--trim-apex`; `None`: its default, on).
+    pub trim_apex: Option<bool>,
     /// hopperd's FF horizon (`--ff-horizon`; `None`: its config's `controller.ff_horizon`).
     pub ff_horizon: Option<control::receding::FfHorizon>,
     /// Start hopper-sim (never on real hardware).
@@ -133,6 +135,7 @@ impl StackSpec {
             observer: None,
             efl_order: None,
             learn_sink: None,
+            trim_apex: None,
             ff_horizon: None,
             start_sim: true,
             start_planner: true,
@@ -476,6 +479,9 @@ impl Stack {
         }
         if let Some(on) = self.spec.learn_sink {
             args.extend([arg("--learn-sink"), arg(if on { "on" } else { "off" })]);
+        }
+        if let Some(on) = self.spec.trim_apex {
+            args.extend([arg("--trim-apex"), arg(if on { "on" } else { "off" })]);
         }
         args.extend(self.spec.planner_args.iter().cloned());
         let mut planner =

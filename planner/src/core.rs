@@ -7,6 +7,7 @@ use crate::online_model::{Belief, ModelUpdate, OnlineModel};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
+use crate::trim::Trimming;
 use control::controller::ControllerError;
 use ipc_types::{
     BeliefSource, Event, EventKind, ModelEstimate, PayloadError, Plan, PlanValidity, StateSample,
@@ -38,6 +39,15 @@ pub enum CoreError {
     PlanarIdentify,
 }
 
+/// What the re-solves of a stance keep from its touchdown plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PlannedStance {
+    stance_id: u64,
+    ground_m: f64,
+    target_m: f64,
+    aimed_m: f64,
+}
+
 /// Tracker, stance planner, the plan being published, and the counters.
 pub struct PlannerCore {
     tracker: TouchdownTracker,
@@ -52,9 +62,12 @@ pub struct PlannerCore {
     planned_from: Option<(StateSample, u64)>,
     /// The learned foot sink the plans' ground is raised by, if it is learned.
     footing: Option<Footing>,
-    /// The stance planned last and the ground its plan stands on (the receding FF's re-solves
-    /// keep it, as the in-process loop keeps its plan's); None until a valid plan.
-    planned_stance: Option<(u64, f64)>,
+    /// The apex trim the plans are aimed with, if the misses are learned.
+    trimming: Option<Trimming>,
+    /// The stance planned last, the ground its plan stands on, and the target it was planned
+    /// for and the apex aimed at to land there (the receding FF's re-solves keep them, as the
+    /// in-process loop keeps its plan's); None until a valid plan.
+    planned_stance: Option<PlannedStance>,
 }
 
 impl PlannerCore {
@@ -94,6 +107,7 @@ impl PlannerCore {
             stats: PlannerStats::default(),
             planned_from: None,
             footing: None,
+            trimming: None,
             planned_stance: None,
         })
     }
@@ -103,6 +117,14 @@ impl PlannerCore {
     pub fn with_footing(mut self, footing: Option<Footing>) -> Self {
         self.stats.foot_sink_m = footing.as_ref().map(|f| f.sink().sink_m());
         self.footing = footing;
+        self
+    }
+
+    /// Aims each stance with the apex trim `trimming` learns from the hops before (`None`: at
+    /// the sample's target).
+    pub fn with_trimming(mut self, trimming: Option<Trimming>) -> Self {
+        self.trimming = trimming;
+        self.note_trim();
         self
     }
 
@@ -148,6 +170,10 @@ impl PlannerCore {
         self.stats.state_samples += 1;
         self.follow_model(s, phase);
         self.follow_footing(s, phase);
+        if let Some(t) = self.trimming.as_mut() {
+            t.on_state(s, phase);
+            self.note_trim();
+        }
         if newest && let Some(ns) = since_release_ns(now_ns, s.t_s) {
             self.stats.state_latency.record(ns);
         }
@@ -163,12 +189,23 @@ impl PlannerCore {
     /// state, on the ground and towards the target of its stance's plan; `Invalid` if it cannot
     /// be made (hopperd keeps the plan in force), nothing for a stance not planned here.
     fn replan_from(&mut self, s: &StateSample, phase: ipc_types::Phase, now_ns: u64) -> Outcome {
-        let planned = self.planned_stance.filter(|&(id, _)| id == s.stance_id);
-        let (Some((_, ground_m)), ipc_types::Phase::Stance) = (planned, phase) else {
+        let planned = self.planned_stance.filter(|p| p.stance_id == s.stance_id);
+        let (Some(p), ipc_types::Phase::Stance) = (planned, phase) else {
             self.stats.replans_unplanned += 1;
             return Outcome::Nothing;
         };
-        let result = self.solve(s, ground_m, now_ns);
+        // The touchdown plan's aim, unless hopperd's target changed since: then the new target,
+        // as asked (the trim learned nothing about it).
+        let aimed = StateSample {
+            apex_target_m: if s.apex_target_m == p.target_m {
+                p.aimed_m
+            } else {
+                s.apex_target_m
+            },
+            ..*s
+        };
+        let result = self.solve(&aimed, p.ground_m, now_ns);
+        self.keep_target(&result, s.apex_target_m);
         self.stats.replans += 1;
         match result {
             Ok(_) => Outcome::Publish { error: None },
@@ -211,6 +248,14 @@ impl PlannerCore {
         (self.stats.foot_sink_stances, self.stats.foot_sink_refused) = sink.counts();
     }
 
+    fn note_trim(&mut self) {
+        if let Some(t) = self.trimming.as_ref() {
+            let trim = t.trim();
+            self.stats.apex_trim = Some(trim.theta());
+            (self.stats.apex_trim_hops, self.stats.apex_trim_refused) = trim.counts();
+        }
+    }
+
     fn rebuild(&mut self) {
         let start = Instant::now();
         match self.planner.with_params(self.model.believed()) {
@@ -244,8 +289,22 @@ impl PlannerCore {
             .footing
             .as_ref()
             .map_or_else(|| StancePlanner::ground_m(&td), |f| f.ground_m(&td));
-        let result = self.solve(&td, ground_m, now_ns);
-        self.planned_stance = result.is_ok().then_some((td.stance_id, ground_m));
+        let aimed_m = match self.trimming.as_mut() {
+            Some(t) => t.aim_m(&td, ground_m),
+            None => td.apex_target_m,
+        };
+        let aimed = StateSample {
+            apex_target_m: aimed_m,
+            ..td
+        };
+        let result = self.solve(&aimed, ground_m, now_ns);
+        self.keep_target(&result, td.apex_target_m);
+        self.planned_stance = result.is_ok().then_some(PlannedStance {
+            stance_id: td.stance_id,
+            ground_m,
+            target_m: td.apex_target_m,
+            aimed_m,
+        });
         match result {
             Ok(PlanValidity::Reached) => Outcome::Publish { error: None },
             Ok(_) => {
@@ -271,6 +330,14 @@ impl PlannerCore {
         self.stats.solve.record(elapsed_ns(start));
         self.planned_from = Some((*s, now_ns));
         result
+    }
+
+    /// A valid plan's h_des_m is the apex hopperd asked for, `target_m`, though the trim may have
+    /// aimed its FF elsewhere to land there (the hop's metric is against the target).
+    fn keep_target(&mut self, result: &Result<PlanValidity, PlanError>, target_m: f64) {
+        if result.is_ok() {
+            self.plan.h_des_m = target_m;
+        }
     }
 
     /// The plan of the last [`Outcome::Publish`] went out at `now_ns`.
@@ -373,6 +440,60 @@ mod tests {
         );
         let mm = c.stats().to_json()["foot_sink_mm"].as_f64().unwrap();
         assert!((mm - 2.0).abs() < 1e-9, "{mm}");
+    }
+
+    /// One hop through `c` from `flight(cycle)`: a stance `stance_id` planned at its touchdown,
+    /// the rise to `apex_m` and the sample after it.
+    fn hop_to(c: &mut PlannerCore, cycle: u64, stance_id: u64, apex_m: f64) {
+        c.on_state(&flight(cycle), 0, true).unwrap();
+        c.on_state(&touchdown(cycle + 1, stance_id), 0, true).unwrap();
+        c.published(0);
+        let rising = |k: u64, y_m: f64, dy_m_per_s: f64| StateSample {
+            y_m,
+            dy_m_per_s,
+            stance_id,
+            ..flight(cycle + k)
+        };
+        c.on_state(&rising(2, apex_m - 0.01, 0.5), 0, true).unwrap();
+        c.on_state(&rising(3, apex_m, 0.01), 0, true).unwrap();
+        c.on_state(&rising(4, apex_m - 1e-6, -0.01), 0, true)
+            .unwrap();
+    }
+
+    #[test]
+    fn with_the_apex_trim_an_overshoot_aims_the_next_stance_lower_at_the_same_target() {
+        let l0 = HopperConfig::HOPPER_C.model.l0_m;
+        let trimming = Trimming::new(control::apex_trim::TrimParams::DEFAULT, l0).unwrap();
+        let mut c = core().with_trimming(Some(trimming));
+        let mut plain = core();
+        // Both hops overshoot the 0.674 m target by 6 mm.
+        hop_to(&mut c, 10, 1, 0.680);
+        hop_to(&mut plain, 10, 1, 0.680);
+        assert_eq!(c.stats().apex_trim_hops, 1);
+        for p in [&mut c, &mut plain] {
+            p.on_state(&flight(19), 0, true).unwrap();
+            p.on_state(&touchdown(20, 2), 0, true).unwrap();
+        }
+        let (trimmed, untrimmed) = (*c.plan(), *plain.plan());
+        assert_eq!(trimmed.h_des_m, 0.674, "the target, not the aim");
+        assert_eq!(untrimmed.h_des_m, 0.674);
+        assert!(
+            trimmed.predicted_apex_m < untrimmed.predicted_apex_m - 0.002
+                && trimmed.u_ff_a < untrimmed.u_ff_a,
+            "aimed {} against {}",
+            trimmed.predicted_apex_m,
+            untrimmed.predicted_apex_m
+        );
+        // A re-solve in that stance keeps the target as its h_des too.
+        c.published(0);
+        c.on_state(&marked(120, 2), 0, true).unwrap();
+        let s = marked(120, 2);
+        let again = *c.plan();
+        assert_eq!(again.from_cycle, s.cycle);
+        assert_eq!(again.h_des_m, 0.674);
+        let json = c.stats().to_json();
+        assert_eq!(json["apex_trim_hops"], 1);
+        assert!(json["apex_trim_bias_mm"].as_f64().unwrap() > 0.0);
     }
 
     /// A stance sample hopperd marked for the receding FF, `dt` cycles after `touchdown(100, id)`.

@@ -6,6 +6,7 @@
 //! - [`tracker`]: which state sample is a touchdown to plan from;
 //! - [`solve`]: the FF solve and the plan table for one stance;
 //! - [`footing`]: the ground a stance is planned on, the foot's sink into the floor learned;
+//! - [`trim`]: the apex a stance is aimed at, the apexes' systematic miss learned;
 //! - [`online_model`]: the belief of γ, b1, f1 and its online estimate (hopper/model);
 //! - [`persist`]: the saved estimate (`identified.toml` in the state directory);
 //! - [`core`]: samples in, plans out, counted;
@@ -19,3 +20,4 @@ pub mod persist;
 pub mod solve;
 pub mod stats;
 pub mod tracker;
+pub mod trim;

@@ -23,6 +23,7 @@
 //! Exit codes: 0 after SIGINT/SIGTERM, 2 bad input (arguments, config), 1 a failure while running.
 
 use clap::Parser;
+use control::apex_trim::TrimParams;
 use control::footing::PadSink;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
@@ -33,6 +34,7 @@ use planner::core::{Outcome, PlannerCore};
 use planner::footing::Footing;
 use planner::online_model::ModelUpdate;
 use planner::persist;
+use planner::trim::Trimming;
 use proc_rt::args::HelperArgs;
 use proc_rt::exit::{Failure, exit_code};
 use proc_rt::signals;
@@ -72,6 +74,13 @@ struct Args {
     /// the next on the ground raised by it; off: plan on the ground the touchdown sample reads.
     #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
     learn_sink: OnOff,
+    /// Learn what the apexes miss by (the systematic part: a bias, and parts proportional to the
+    /// apex change asked of the stance and to the hop's clearance) and aim each stance so that
+    /// it lands on hopperd's target; off: plan each stance to the target. The planar robot has
+    /// no trim, and neither has `--identify on` (the model it would learn the miss of changes at
+    /// every apex): it is off there whatever this says.
+    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
+    trim_apex: OnOff,
     #[command(flatten)]
     helper: HelperArgs,
 }
@@ -312,15 +321,24 @@ fn run(args: &Args) -> Result<(), Failure> {
         .then(|| Footing::new(PadSink::DEFAULT_WEIGHT))
         .transpose()
         .map_err(|e| Failure::Input(e.to_string()))?;
+    // The trim learns the miss of a fixed model: while the model is identified it changes at
+    // every apex and the trim would chase it (measured: the identifying stack's FF 4.7 % →
+    // worse, its hops refused as outliers), so identification has none.
+    let trim = args.trim_apex == OnOff::On && cfg.model.planar.is_none() && !identify;
+    let trimming = trim
+        .then(|| Trimming::new(TrimParams::DEFAULT, cfg.model.model.l0_m))
+        .transpose()
+        .map_err(|e| Failure::Input(e.to_string()))?;
     let core = PlannerCore::with_belief(&cfg, &belief, identify)
         .map_err(|e| Failure::Input(e.to_string()))?
-        .with_footing(footing);
+        .with_footing(footing)
+        .with_trimming(trimming);
     signals::install().map_err(Failure::Runtime)?;
     args.helper.enter_fifo()?;
     let ports = open_ports()?;
     eprintln!(
         "hopper-planner: planning on {} (period {} s, current {}..{} A), identification {}, \
-         foot sink {}",
+         foot sink {}, apex trim {}",
         services::name(services::PLAN),
         cfg.period_s,
         core.limits().u_min_a,
@@ -331,6 +349,7 @@ fn run(args: &Args) -> Result<(), Failure> {
         } else {
             "not learned"
         },
+        if trim { "learned" } else { "off" },
     );
     let alive = Arc::new(Heartbeat::default());
     let watchdog = watchdog::spawn(Arc::clone(&alive));

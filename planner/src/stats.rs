@@ -56,6 +56,11 @@ pub struct PlannerStats {
     pub foot_sink_m: Option<f64>,
     pub foot_sink_stances: u64,
     pub foot_sink_refused: u64,
+    /// The apex trim's fit [θ0 m, θ1, θ2] (None: not learned) and the hops learned from /
+    /// refused.
+    pub apex_trim: Option<[f64; 3]>,
+    pub apex_trim_hops: u64,
+    pub apex_trim_refused: u64,
     /// now − t_s of the newest state sample when hopperd's notification woke the planner (real
     /// time only): release → publish → receive.
     pub state_latency: LatencyHistogram,
@@ -106,6 +111,16 @@ impl PlannerStats {
         );
         m.insert("foot_sink_stances".into(), json!(self.foot_sink_stances));
         m.insert("foot_sink_refused".into(), json!(self.foot_sink_refused));
+        m.insert(
+            "apex_trim_bias_mm".into(),
+            json!(self.apex_trim.map(|t| t[0] * 1e3)),
+        );
+        m.insert(
+            "apex_trim_slopes".into(),
+            json!(self.apex_trim.map(|t| [t[1], t[2]])),
+        );
+        m.insert("apex_trim_hops".into(), json!(self.apex_trim_hops));
+        m.insert("apex_trim_refused".into(), json!(self.apex_trim_refused));
         summary("solve", &self.solve, &mut m);
         summary("identify", &self.identify, &mut m);
         summary("rebuild", &self.rebuild, &mut m);

@@ -112,6 +112,10 @@ pub struct RunArgs {
     /// is seen on the floor itself).
     #[arg(long)]
     pub no_learn_sink: bool,
+    /// hopper-planner without the apex trim: each stance aimed at hopperd's target as the model
+    /// plans it (an ablation; on the `ideal` robot it is off anyway, the FF is exact there).
+    #[arg(long)]
+    pub no_trim_apex: bool,
     /// How the FF plans a stance (hopperd's `controller.ff_horizon`): `one-shot` (the paper:
     /// at touchdown), `receding` (hopper-planner solves it again during the stance from the
     /// state hopperd observes), or `auto`: receding for the FF alone, one-shot under the EFL
@@ -395,6 +399,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     spec.realism = realism(args, on_robot)?;
     spec.observer = observer(args, &spec);
     spec.learn_sink = learn_sink(args, &spec);
+    spec.trim_apex = trim_apex(args, &spec);
     spec.ff_horizon = ff_horizon(args, &spec);
     spec.efl_order = efl_order(args, &spec);
     spec.planner_args = planner_args(args, scratch)?;
@@ -455,6 +460,12 @@ fn observer(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
 /// robot (as the in-process study has it), else the planner's default (on).
 fn learn_sink(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
     (args.no_learn_sink || simulates_ideal(spec)).then_some(false)
+}
+
+/// The planner's apex trim: off with `--no-trim-apex` and on the idealised simulated robot (as
+/// the in-process study has it), else the planner's default (on).
+fn trim_apex(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
+    (args.no_trim_apex || simulates_ideal(spec)).then_some(false)
 }
 
 /// hopperd's FF horizon: `--ff`, else one-shot on the idealised simulated robot (the paper's
