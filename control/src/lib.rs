@@ -16,6 +16,7 @@ pub mod identified;
 pub mod identify;
 pub mod launch;
 pub mod observer;
+pub mod observer_noise;
 pub mod params;
 pub mod plan_table;
 pub mod planar;

@@ -7,8 +7,9 @@
 //! that reads its state as the drives do both are far off (docs/realism.md). The observer
 //! predicts each sample with the controller's own model — ballistic flight, the smoothed stance
 //! model of the EFL ([`SmoothedModel`]) driven by a first-order model of the drive's current —
-//! and corrects the prediction with the reported positions only (an α–β correction: the
-//! position by `position_gain` of the residual, the rate by `rate_gain_per_s` of it). At
+//! and corrects the prediction with the reported positions only (an α–β correction per encoder:
+//! the position by `position_gain` of the residual, the rate by `rate_gain_per_s` of it; the
+//! gains fixed, or derived from the sensors' noise by [`crate::observer_noise`]). At
 //! touchdown the leg's rate is taken over from the hip's fall (the foot stops, the sprung mass
 //! keeps its speed); at lift-off the hip's from the leg's, with the momentum map.
 //!
@@ -18,13 +19,36 @@ use crate::efl::{EflState, SmoothedModel};
 use crate::stance_state::StanceState;
 use thiserror::Error;
 
-/// How the observer weighs its prediction against the reported positions.
+/// One position channel's α–β correction: how much of a residual (reading − prediction) goes
+/// to the position and to the rate each sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ObserverParams {
+pub struct ChannelGains {
     /// Fraction of a position residual added to the position each sample, in (0, 1].
     pub position_gain: f64,
     /// Rate correction per metre of position residual, 1/s (≥ 0).
     pub rate_gain_per_s: f64,
+}
+
+impl ChannelGains {
+    /// The swept gains of [`ObserverParams::DEFAULT`] (docs/realism.md: the FF+EFL on
+    /// config/realism/robot.toml wants the positions followed closely).
+    pub const SWEPT: ChannelGains = ChannelGains {
+        position_gain: 0.8,
+        rate_gain_per_s: 400.0,
+    };
+}
+
+/// How the observer weighs its prediction against the reported positions, channel by channel
+/// (each encoder has its own resolution and noise: [`crate::observer_noise`] derives the gains
+/// from them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverParams {
+    /// The carriage La (the actuator's motor encoder through the screw).
+    pub carriage: ChannelGains,
+    /// The leg length L in stance (the rod's linear encoder).
+    pub leg: ChannelGains,
+    /// The hip's height in flight (the boom's height encoder).
+    pub hip: ChannelGains,
     /// Bandwidth of the drive's current loop the prediction assumes, rad/s (> 0; infinite: the
     /// command acts at once).
     pub current_bandwidth_rad_per_s: f64,
@@ -39,16 +63,22 @@ pub struct ObserverParams {
 pub const PREDICT_AHEAD_MAX_S: f64 = 0.01;
 
 impl ObserverParams {
-    /// config/hopperd.toml's `[observer]` (a test checks that they agree): gains for FF+EFL on
-    /// config/realism/robot.toml (a sweep, docs/realism.md: the FF+EFL wants the positions
-    /// followed closely, the EFL alone the model trusted more), for ODrive's default current
-    /// bandwidth.
-    pub const DEFAULT: ObserverParams = ObserverParams {
-        position_gain: 0.8,
-        rate_gain_per_s: 400.0,
-        current_bandwidth_rad_per_s: 1000.0,
-        predict_ahead_s: 0.0,
-    };
+    /// The swept gains ([`ChannelGains::SWEPT`]) on every channel, for ODrive's default current
+    /// bandwidth: what every study ran before the gains were derived from the sensors
+    /// (docs/realism.md, "The observer's gains from the sensors").
+    pub const DEFAULT: ObserverParams = ObserverParams::uniform(ChannelGains::SWEPT, 1000.0);
+
+    /// `gains` on every channel, the drive's current loop at `current_bandwidth_rad_per_s`, no
+    /// look-ahead.
+    pub const fn uniform(gains: ChannelGains, current_bandwidth_rad_per_s: f64) -> ObserverParams {
+        ObserverParams {
+            carriage: gains,
+            leg: gains,
+            hip: gains,
+            current_bandwidth_rad_per_s,
+            predict_ahead_s: 0.0,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -133,16 +163,27 @@ impl Observer {
     ) -> Result<Observer, ObserverError> {
         let bad = |name, value, rule| Err(ObserverError::Param { name, value, rule });
         let ObserverParams {
-            position_gain: a,
-            rate_gain_per_s: b,
+            carriage,
+            leg,
+            hip,
             current_bandwidth_rad_per_s: w,
             predict_ahead_s: ahead,
         } = params;
-        if !(a > 0.0 && a <= 1.0) {
-            return bad("position_gain", a, "in (0, 1]");
-        }
-        if !(b.is_finite() && b >= 0.0) {
-            return bad("rate_gain_per_s", b, "finite and >= 0");
+        for (names, g) in [
+            (
+                ("carriage.position_gain", "carriage.rate_gain_per_s"),
+                carriage,
+            ),
+            (("leg.position_gain", "leg.rate_gain_per_s"), leg),
+            (("hip.position_gain", "hip.rate_gain_per_s"), hip),
+        ] {
+            let (a, b) = (g.position_gain, g.rate_gain_per_s);
+            if !(a > 0.0 && a <= 1.0) {
+                return bad(names.0, a, "in (0, 1]");
+            }
+            if !(b.is_finite() && b >= 0.0) {
+                return bad(names.1, b, "finite and >= 0");
+            }
         }
         if w.is_nan() || w <= 0.0 {
             return bad("current_bandwidth_rad_per_s", w, "> 0");
@@ -321,9 +362,9 @@ impl Observer {
     /// leg in stance, the hip in flight (in stance it is the leg's). The residual is the largest
     /// over the positions corrected (0 when none was new).
     fn correct(&mut self, r: &Reading, fresh: Fresh) {
-        let (a, b) = (self.params.position_gain, self.params.rate_gain_per_s);
+        let p = self.params;
         let mut residual_m: f64 = 0.0;
-        let mut fix = |new: bool, pos: &mut f64, rate: &mut f64, meas: f64| {
+        let mut fix = |new: bool, g: ChannelGains, pos: &mut f64, rate: &mut f64, meas: f64| {
             if !new {
                 return;
             }
@@ -334,12 +375,19 @@ impl Observer {
             } else {
                 residual_m.max(e.abs())
             };
-            *pos += a * e;
-            *rate += b * e;
+            *pos += g.position_gain * e;
+            *rate += g.rate_gain_per_s * e;
         };
-        fix(fresh.la, &mut self.x.la_m, &mut self.x.dla_m_per_s, r.la_m);
+        let x = &mut self.x;
+        fix(
+            fresh.la,
+            p.carriage,
+            &mut x.la_m,
+            &mut x.dla_m_per_s,
+            r.la_m,
+        );
         if self.stance {
-            fix(fresh.l, &mut self.x.l_m, &mut self.x.dl_m_per_s, r.l_m);
+            fix(fresh.l, p.leg, &mut x.l_m, &mut x.dl_m_per_s, r.l_m);
             if fresh.hip_y {
                 self.hip_y_m = r.hip_y_m;
             }
@@ -347,6 +395,7 @@ impl Observer {
         } else {
             fix(
                 fresh.hip_y,
+                p.hip,
                 &mut self.hip_y_m,
                 &mut self.hip_dy_m_per_s,
                 r.hip_y_m,

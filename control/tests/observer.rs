@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 
 use control::efl::SmoothedModel;
-use control::observer::{Observer, ObserverError, ObserverParams, Reading};
+use control::observer::{ChannelGains, Observer, ObserverError, ObserverParams, Reading};
 use control::{HopperConfig, ModelParams};
 
 #[global_allocator]
@@ -146,31 +146,43 @@ fn bad_gains_are_refused_by_name() {
     for (params, name) in [
         (
             ObserverParams {
-                position_gain: 0.0,
+                carriage: ChannelGains {
+                    position_gain: 0.0,
+                    ..d.carriage
+                },
                 ..d
             },
-            "position_gain",
+            "carriage.position_gain",
         ),
         (
             ObserverParams {
-                position_gain: 1.5,
+                leg: ChannelGains {
+                    position_gain: 1.5,
+                    ..d.leg
+                },
                 ..d
             },
-            "position_gain",
+            "leg.position_gain",
         ),
         (
             ObserverParams {
-                rate_gain_per_s: f64::NAN,
+                hip: ChannelGains {
+                    rate_gain_per_s: f64::NAN,
+                    ..d.hip
+                },
                 ..d
             },
-            "rate_gain_per_s",
+            "hip.rate_gain_per_s",
         ),
         (
             ObserverParams {
-                rate_gain_per_s: -1.0,
+                carriage: ChannelGains {
+                    rate_gain_per_s: -1.0,
+                    ..d.carriage
+                },
                 ..d
             },
-            "rate_gain_per_s",
+            "carriage.rate_gain_per_s",
         ),
         (
             ObserverParams {

@@ -191,11 +191,13 @@ pub struct ObserverSection {
 impl ObserverSection {
     /// The observer's parameters.
     pub fn params(&self) -> control::observer::ObserverParams {
-        control::observer::ObserverParams {
+        let gains = control::observer::ChannelGains {
             position_gain: self.position_gain,
             rate_gain_per_s: self.rate_gain_per_s,
-            current_bandwidth_rad_per_s: self.current_bandwidth_rad_per_s,
+        };
+        control::observer::ObserverParams {
             predict_ahead_s: self.predict_ahead_s.unwrap_or(0.0),
+            ..control::observer::ObserverParams::uniform(gains, self.current_bandwidth_rad_per_s)
         }
     }
 }
