@@ -39,7 +39,7 @@ impl CycleObserver {
         if !section.enabled {
             return Ok(None);
         }
-        let params = section.params();
+        let params = section.params(period_s).map_err(|e| e.to_string())?;
         let probe = Reading {
             la_m: 0.0,
             l_m: model.params().l0_m,

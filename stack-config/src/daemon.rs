@@ -171,13 +171,40 @@ pub struct SafetySection {
 }
 
 /// The state observer between the drives' estimates and the controller (`control::observer`).
+/// Its gains come in one of two forms, exactly one given: the gains themselves
+/// (`position_gain`, `rate_gain_per_s`, on every channel), or a description of the robot's
+/// sensors (each encoder's count and noise, and the process noise) that each channel's
+/// steady-state Kalman gain is derived from (`control::observer_noise`).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObserverSection {
     /// Off: the controller and the planner get the drives' estimates as they come.
     pub enabled: bool,
-    pub position_gain: f64,
-    pub rate_gain_per_s: f64,
+    /// The gains form: the fraction of a position residual taken each cycle, (0, 1] ...
+    #[serde(default)]
+    pub position_gain: Option<f64>,
+    /// ... and the rate correction per metre of residual, 1/s.
+    #[serde(default)]
+    pub rate_gain_per_s: Option<f64>,
+    /// The sensors form: the carriage's travel per count of its motor encoder, m ...
+    #[serde(default)]
+    pub carriage_count_m: Option<f64>,
+    /// ... the rod's linear encoder's count, m ...
+    #[serde(default)]
+    pub leg_count_m: Option<f64>,
+    /// ... the boom's height encoder's count, m ...
+    #[serde(default)]
+    pub body_count_m: Option<f64>,
+    /// ... the standard deviation of each reading's noise beyond its count, m ...
+    #[serde(default)]
+    pub carriage_noise_m: Option<f64>,
+    #[serde(default)]
+    pub leg_noise_m: Option<f64>,
+    #[serde(default)]
+    pub body_noise_m: Option<f64>,
+    /// ... and of the acceleration the observer's model misses, m/s².
+    #[serde(default)]
+    pub process_noise_m_per_s2: Option<f64>,
     /// The drives' current loop bandwidth the prediction assumes.
     pub current_bandwidth_rad_per_s: f64,
     /// A position residual above this is the observer losing the robot: a fault while armed.
@@ -188,17 +215,142 @@ pub struct ObserverSection {
     pub predict_ahead_s: Option<f64>,
 }
 
+/// The keys of `[observer]`'s gains form.
+pub const OBSERVER_GAIN_KEYS: [&str; 2] = ["position_gain", "rate_gain_per_s"];
+/// The keys of `[observer]`'s sensors form.
+pub const OBSERVER_SENSOR_KEYS: [&str; 7] = [
+    "carriage_count_m",
+    "leg_count_m",
+    "body_count_m",
+    "carriage_noise_m",
+    "leg_noise_m",
+    "body_noise_m",
+    "process_noise_m_per_s2",
+];
+
+/// How `[observer]` gives the observer's gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObserverGainsForm {
+    /// The same fixed gains on every channel.
+    Gains(control::observer::ChannelGains),
+    /// Each channel's derived from the sensors.
+    Sensors(control::observer_noise::SensorNoise),
+}
+
 impl ObserverSection {
-    /// The observer's parameters.
-    pub fn params(&self) -> control::observer::ObserverParams {
-        let gains = control::observer::ChannelGains {
-            position_gain: self.position_gain,
-            rate_gain_per_s: self.rate_gain_per_s,
+    fn gain_values(&self) -> [Option<f64>; 2] {
+        [self.position_gain, self.rate_gain_per_s]
+    }
+
+    fn sensor_values(&self) -> [Option<f64>; 7] {
+        [
+            self.carriage_count_m,
+            self.leg_count_m,
+            self.body_count_m,
+            self.carriage_noise_m,
+            self.leg_noise_m,
+            self.body_noise_m,
+            self.process_noise_m_per_s2,
+        ]
+    }
+
+    /// The form the section gives its gains in: exactly one of the two, complete; else the
+    /// dotted key at fault and why.
+    pub fn gains_form(&self) -> Result<ObserverGainsForm, Broken> {
+        let key = |k: &str| format!("observer.{k}");
+        let given = |keys: &[&'static str], values: &[Option<f64>]| {
+            keys.iter()
+                .zip(values)
+                .find(|(_, v)| v.is_some())
+                .map(|(k, _)| *k)
         };
-        control::observer::ObserverParams {
-            predict_ahead_s: self.predict_ahead_s.unwrap_or(0.0),
-            ..control::observer::ObserverParams::uniform(gains, self.current_bandwidth_rad_per_s)
+        let missing = |keys: &[&'static str], values: &[Option<f64>]| {
+            keys.iter()
+                .zip(values)
+                .find(|(_, v)| v.is_none())
+                .map(|(k, _)| *k)
+        };
+        let (g, n) = (self.gain_values(), self.sensor_values());
+        match (
+            given(&OBSERVER_GAIN_KEYS, &g),
+            given(&OBSERVER_SENSOR_KEYS, &n),
+        ) {
+            (Some(gain), Some(sensor)) => Err(broken(
+                &key(sensor),
+                format!(
+                    "give the gains (position_gain, rate_gain_per_s) or the sensors \
+                     ({}), not both: `{gain}` is given too",
+                    OBSERVER_SENSOR_KEYS.join(", ")
+                ),
+            )),
+            (None, None) => Err(broken(
+                "observer",
+                format!(
+                    "needs its gains (position_gain, rate_gain_per_s) or its sensors ({})",
+                    OBSERVER_SENSOR_KEYS.join(", ")
+                ),
+            )),
+            (Some(_), None) => match missing(&OBSERVER_GAIN_KEYS, &g) {
+                Some(k) => Err(broken(
+                    &key(k),
+                    "is missing: the gains form needs position_gain and rate_gain_per_s".into(),
+                )),
+                None => Ok(ObserverGainsForm::Gains(control::observer::ChannelGains {
+                    position_gain: self.position_gain.unwrap_or_default(),
+                    rate_gain_per_s: self.rate_gain_per_s.unwrap_or_default(),
+                })),
+            },
+            (None, Some(_)) => match missing(&OBSERVER_SENSOR_KEYS, &n) {
+                Some(k) => Err(broken(
+                    &key(k),
+                    format!(
+                        "is missing: the sensors form needs all of {}",
+                        OBSERVER_SENSOR_KEYS.join(", ")
+                    ),
+                )),
+                None => {
+                    let [cq, lq, bq, cn, ln, bn, pn] = n.map(Option::unwrap_or_default);
+                    let ch = |count_m, noise_m| control::observer_noise::ChannelNoise {
+                        count_m,
+                        noise_m,
+                    };
+                    Ok(ObserverGainsForm::Sensors(
+                        control::observer_noise::SensorNoise {
+                            carriage: ch(cq, cn),
+                            leg: ch(lq, ln),
+                            hip: ch(bq, bn),
+                            process_noise_m_per_s2: pn,
+                        },
+                    ))
+                }
+            },
         }
+    }
+
+    /// The observer's parameters at the control period `period_s` (a validated config's are
+    /// valid).
+    pub fn params(
+        &self,
+        period_s: f64,
+    ) -> Result<control::observer::ObserverParams, control::observer::ObserverError> {
+        let bw = self.current_bandwidth_rad_per_s;
+        let params = match self.gains_form() {
+            Ok(ObserverGainsForm::Sensors(noise)) => noise.params(period_s, bw)?,
+            Ok(ObserverGainsForm::Gains(gains)) => {
+                control::observer::ObserverParams::uniform(gains, bw)
+            }
+            Err(_) => {
+                return Err(control::observer::ObserverError::Param {
+                    name: "gains",
+                    value: f64::NAN,
+                    rule: "given in exactly one form",
+                });
+            }
+        };
+        Ok(control::observer::ObserverParams {
+            predict_ahead_s: self.predict_ahead_s.unwrap_or(0.0),
+            ..params
+        })
     }
 }
 
@@ -341,15 +493,28 @@ impl DaemonConfig {
 
     fn observer_rules(&self) -> Result<(), Broken> {
         let o = &self.observer;
-        number("observer.position_gain", o.position_gain, Rule::Positive)?;
-        require("observer.position_gain", o.position_gain <= 1.0, || {
-            format!("must be in (0, 1], got {}", o.position_gain)
-        })?;
-        number(
-            "observer.rate_gain_per_s",
-            o.rate_gain_per_s,
-            Rule::NonNegative,
-        )?;
+        match o.gains_form()? {
+            ObserverGainsForm::Gains(g) => {
+                number("observer.position_gain", g.position_gain, Rule::Positive)?;
+                require("observer.position_gain", g.position_gain <= 1.0, || {
+                    format!("must be in (0, 1], got {}", g.position_gain)
+                })?;
+                number(
+                    "observer.rate_gain_per_s",
+                    g.rate_gain_per_s,
+                    Rule::NonNegative,
+                )?;
+            }
+            ObserverGainsForm::Sensors(_) => {
+                for (k, v) in OBSERVER_SENSOR_KEYS.iter().zip(o.sensor_values()) {
+                    let rule = match *k {
+                        "process_noise_m_per_s2" => Rule::Positive,
+                        _ => Rule::NonNegative,
+                    };
+                    number(&format!("observer.{k}"), v.unwrap_or_default(), rule)?;
+                }
+            }
+        }
         number(
             "observer.current_bandwidth_rad_per_s",
             o.current_bandwidth_rad_per_s,
@@ -365,7 +530,10 @@ impl DaemonConfig {
             let max_s = control::observer::PREDICT_AHEAD_MAX_S;
             within("observer.predict_ahead_s", s, (0.0, max_s), "s")?;
         }
-        Ok(())
+        // What the observer itself refuses (its rules are the ones above: a safety net).
+        o.params(self.rt.period_s)
+            .map(|_| ())
+            .map_err(|e| broken("observer", e.to_string()))
     }
 
     fn rt_rules(&self) -> Result<(), Broken> {
@@ -609,13 +777,125 @@ mod tests {
         }
         // The look-ahead: off as shipped and when left out; given, it reaches the observer.
         let shipped = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "d").unwrap();
-        assert_eq!(shipped.observer.params().predict_ahead_s, 0.0);
+        assert_eq!(shipped.observer.params(1e-3).unwrap().predict_ahead_s, 0.0);
         let c = with("predict_ahead_s = 0.0", "#").unwrap();
         assert_eq!(c.observer.predict_ahead_s, None);
         let c = with("predict_ahead_s = 0.0", "predict_ahead_s = 0.00075").unwrap();
-        assert_eq!(c.observer.params().predict_ahead_s, 0.00075);
+        assert_eq!(c.observer.params(1e-3).unwrap().predict_ahead_s, 0.00075);
         let e = with("predict_ahead_s = 0.0", "predict_ahead_s = -0.001").unwrap_err();
         assert_eq!(e.key, "observer.predict_ahead_s");
+    }
+
+    /// The shipped file with `[observer]`'s gains replaced by `sensors` (lines of the sensors
+    /// form).
+    fn with_sensors(sensors: &str) -> Result<DaemonConfig, ConfigError> {
+        let text = DEFAULT_HOPPERD_TOML
+            .lines()
+            .filter(|l| !l.starts_with("position_gain") && !l.starts_with("rate_gain_per_s"))
+            .map(|l| match l.starts_with("current_bandwidth_rad_per_s") {
+                true => format!("{sensors}\n{l}"),
+                false => l.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        DaemonConfig::from_toml_str(&text, "t.toml")
+    }
+
+    /// config/realism/robot.toml's encoders, as the sensors form gives them.
+    const ROBOT_SENSORS: &str = "carriage_count_m = 1.220703125e-6\nleg_count_m = 1e-6\n\
+        body_count_m = 1e-5\ncarriage_noise_m = 0.0\nleg_noise_m = 0.0\nbody_noise_m = 0.0\n\
+        process_noise_m_per_s2 = 2.0";
+
+    #[test]
+    fn the_sensors_form_derives_each_channels_gain() {
+        use control::observer_noise::{ChannelNoise, SensorNoise};
+        let c = with_sensors(ROBOT_SENSORS).unwrap();
+        let noise = SensorNoise {
+            carriage: ChannelNoise {
+                count_m: 1.220703125e-6,
+                noise_m: 0.0,
+            },
+            leg: ChannelNoise {
+                count_m: 1e-6,
+                noise_m: 0.0,
+            },
+            hip: ChannelNoise {
+                count_m: 1e-5,
+                noise_m: 0.0,
+            },
+            process_noise_m_per_s2: 2.0,
+        };
+        assert_eq!(
+            c.observer.gains_form(),
+            Ok(ObserverGainsForm::Sensors(noise))
+        );
+        let p = c.observer.params(c.rt.period_s).unwrap();
+        assert_eq!(p, noise.params(c.rt.period_s, 1000.0).unwrap());
+        // The gains form of the shipped file gives its gains on every channel.
+        let shipped = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "d").unwrap();
+        let s = shipped.observer.params(shipped.rt.period_s).unwrap();
+        assert_eq!(s.carriage, s.hip);
+        assert_ne!(
+            p.carriage, p.hip,
+            "10 µm on the boom, 1.2 µm on the carriage"
+        );
+    }
+
+    #[test]
+    fn the_observers_gains_come_in_exactly_one_whole_form() {
+        // Both forms.
+        let both = with(
+            "position_gain = 0.8",
+            "leg_count_m = 1e-6\nposition_gain = 0.8",
+        );
+        let e = both.unwrap_err();
+        assert_eq!(e.key, "observer.leg_count_m");
+        assert!(e.to_string().contains("not both"), "{e}");
+        // Neither.
+        let e = with_sensors("").unwrap_err();
+        assert_eq!(e.key, "observer");
+        assert!(e.to_string().contains("needs its gains"), "{e}");
+        // Half of one.
+        let e = with("rate_gain_per_s = 400.0", "#").unwrap_err();
+        assert_eq!(e.key, "observer.rate_gain_per_s");
+        assert!(e.to_string().contains("missing"), "{e}");
+        let no_process = ROBOT_SENSORS.replace("process_noise_m_per_s2 = 2.0", "");
+        let e = with_sensors(&no_process).unwrap_err();
+        assert_eq!(e.key, "observer.process_noise_m_per_s2");
+        assert!(e.to_string().contains("missing"), "{e}");
+        // Bad values, by key.
+        for (from, to, key) in [
+            (
+                "leg_noise_m = 0.0",
+                "leg_noise_m = -1e-6",
+                "observer.leg_noise_m",
+            ),
+            (
+                "body_count_m = 1e-5",
+                "body_count_m = nan",
+                "observer.body_count_m",
+            ),
+            (
+                "carriage_count_m = 1.220703125e-6",
+                "carriage_count_m = -1e-6",
+                "observer.carriage_count_m",
+            ),
+            (
+                "process_noise_m_per_s2 = 2.0",
+                "process_noise_m_per_s2 = 0.0",
+                "observer.process_noise_m_per_s2",
+            ),
+            (
+                "process_noise_m_per_s2 = 2.0",
+                "process_noise_m_per_s2 = inf",
+                "observer.process_noise_m_per_s2",
+            ),
+        ] {
+            assert!(ROBOT_SENSORS.contains(from), "{from}");
+            let e = with_sensors(&ROBOT_SENSORS.replace(from, to)).unwrap_err();
+            assert_eq!(e.key, key, "{to}: {e}");
+            assert!(e.line.is_some(), "{e}");
+        }
     }
 
     #[test]

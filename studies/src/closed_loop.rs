@@ -15,6 +15,7 @@ use control::current_loop::CurrentLoopUse;
 use control::efl::EflOrder;
 use control::footing::PadSink;
 use control::observer::ObserverParams;
+use control::observer_noise::{ASSUMED_PROCESS_NOISE_M_PER_S2, ChannelNoise, SensorNoise};
 use control::receding::FfHorizon;
 use plant_sim::Terrain;
 pub use plant_sim::closed_loop::RunResult;
@@ -38,6 +39,8 @@ pub struct ScheduleRun {
     /// Put the model-based state observer between the readings and the controller, as hopperd
     /// does (`control::observer`; the 1D robot on a realistic profile: see [`observer_for`]).
     pub observer: bool,
+    /// How the observer's gains are had: derived from the profile's sensors, or the swept ones.
+    pub observer_gains: ObserverGains,
     /// Re-solve the FF during the stance (the receding FF) or not (the paper's one-shot FF).
     pub replan: ReplanChoice,
     /// Learn the foot's sink into a compliant floor and plan on the ground raised by it, as
@@ -152,7 +155,12 @@ impl LoopSetup {
             jounce_ff: args.efl_jounce_ff,
             seed: args.seed.unwrap_or(cfg.sim.seed),
             realism,
-            observer: observer_for(&realism, args.observer).map(|o| ObserverParams {
+            observer: observer_for(
+                &realism,
+                cfg.sim.control_period_s,
+                args.observer.then_some(args.observer_gains),
+            )?
+            .map(|o| ObserverParams {
                 predict_ahead_s: args.predict_ahead_s,
                 ..o
             }),
@@ -168,12 +176,14 @@ impl LoopSetup {
     }
 }
 
-/// The drive's current-loop bandwidth the controller believes on `realism`: hopperd's
-/// (config/hopperd.toml's `[observer]`, ODrive's default) when the robot has a current loop
-/// (its `[drive]` on), none (infinite) on a robot whose drive makes the command at once.
+/// The drive's current-loop bandwidth the controller (and its observer) believes on `realism`:
+/// the profile's own (`drive.current_bandwidth_rad_per_s`, its nominal value: what a robot whose
+/// drives were calibrated would know; config/hopperd.toml's `[observer]` gives the same for
+/// robot.toml) when the robot has a current loop (its `[drive]` on), none (infinite) on a robot
+/// whose drive makes the command at once.
 pub fn believed_current_bandwidth_rad_per_s(realism: &Realism) -> f64 {
     if realism.drive.enabled {
-        ObserverParams::DEFAULT.current_bandwidth_rad_per_s
+        realism.drive.current_bandwidth_rad_per_s
     } else {
         f64::INFINITY
     }
@@ -197,11 +207,76 @@ pub fn loop_settings(setup: &LoopSetup, schedule: &Schedule) -> Result<LoopSetti
     })
 }
 
-/// The observer a run on `realism` gets unless it is switched off (`wanted` false): hopperd's
-/// ([`ObserverParams::DEFAULT`], config/hopperd.toml's `[observer]`) on a realistic robot; none
-/// on the idealised one, whose readings are its state (the paper's figures stay exact).
-pub fn observer_for(realism: &Realism, wanted: bool) -> Option<ObserverParams> {
-    (wanted && !realism.is_ideal()).then_some(ObserverParams::DEFAULT)
+/// How a study's observer gets its gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObserverGains {
+    /// Each channel's steady-state Kalman gain ([`control::observer_noise`]) from the profile's
+    /// `[sensing]` (its counts and noise; exact readings with sensing off) and the control
+    /// period, with this process noise, m/s².
+    Derived { process_noise_m_per_s2: f64 },
+    /// The swept gains of [`ObserverParams::DEFAULT`] on every channel.
+    Swept,
+}
+
+impl ObserverGains {
+    /// What the studies use unless told otherwise, as config/hopperd.toml's `[observer]` does (a
+    /// test checks that they agree): the swept gains, which measured a little better than the
+    /// derived ones on robot.toml (docs/realism.md, "The observer's gains from the sensors").
+    pub const SHIPPED: ObserverGains = ObserverGains::Swept;
+
+    /// The derived gains with the assumed process noise
+    /// ([`ASSUMED_PROCESS_NOISE_M_PER_S2`]).
+    pub const DERIVED: ObserverGains = ObserverGains::Derived {
+        process_noise_m_per_s2: ASSUMED_PROCESS_NOISE_M_PER_S2,
+    };
+}
+
+/// The sensors of `realism` as the observer's gains are derived from them: each encoder's count
+/// and noise (the carriage, the rod, the boom's height), none when its sensing is off (the
+/// readings are the state), with the process noise `process_noise_m_per_s2`.
+pub fn sensor_noise(realism: &Realism, process_noise_m_per_s2: f64) -> SensorNoise {
+    let s = &realism.sensing;
+    let channel = |count_m: f64, noise_m: f64| match s.enabled {
+        true => ChannelNoise { count_m, noise_m },
+        false => ChannelNoise {
+            count_m: 0.0,
+            noise_m: 0.0,
+        },
+    };
+    SensorNoise {
+        carriage: channel(s.carriage_count_m, s.carriage_noise_m),
+        leg: channel(s.leg_count_m, s.leg_noise_m),
+        hip: channel(s.body_count_m, s.body_noise_m),
+        process_noise_m_per_s2,
+    }
+}
+
+/// The observer a run on `realism` at `control_period_s` gets with `gains` (`None`: switched
+/// off): on a realistic robot the gains as `gains` says, the drive's current loop at
+/// [`believed_current_bandwidth_rad_per_s`]; none on the idealised robot, whose readings are its
+/// state (the paper's figures stay exact). An error if the derivation refuses the profile's
+/// sensors or the process noise.
+pub fn observer_for(
+    realism: &Realism,
+    control_period_s: f64,
+    gains: Option<ObserverGains>,
+) -> Result<Option<ObserverParams>, StudyError> {
+    let Some(gains) = gains.filter(|_| !realism.is_ideal()) else {
+        return Ok(None);
+    };
+    let bandwidth = believed_current_bandwidth_rad_per_s(realism);
+    let params = match gains {
+        ObserverGains::Swept => ObserverParams {
+            current_bandwidth_rad_per_s: bandwidth,
+            ..ObserverParams::DEFAULT
+        },
+        ObserverGains::Derived {
+            process_noise_m_per_s2,
+        } => sensor_noise(realism, process_noise_m_per_s2)
+            .params(control_period_s, bandwidth)
+            .map_err(|e| StudyError::Input(format!("observer gains: {e}")))?,
+    };
+    Ok(Some(params))
 }
 
 /// What `choice` means on `realism`: `Auto` is the one-shot FF on the idealised robot (the
@@ -310,5 +385,53 @@ mod tests {
         assert_eq!(sink_weight_for(&Realism::IDEAL, true), None);
         assert_eq!(sink_weight_for(&robot, true), Some(PadSink::DEFAULT_WEIGHT));
         assert_eq!(sink_weight_for(&robot, false), None);
+    }
+
+    #[test]
+    fn the_observer_takes_its_gains_from_the_profiles_sensors() {
+        let robot = Profile::robot().nominal();
+        let derived = Some(ObserverGains::DERIVED);
+        let dt_s = HopperConfig::HOPPER_C.sim.control_period_s;
+        let on_robot = observer_for(&robot, dt_s, derived).unwrap().unwrap();
+        // The rod's encoder with 4 µm counts instead of 1 µm: its channel trusts its readings
+        // less, the others keep theirs.
+        let mut coarse = robot;
+        coarse.sensing.leg_count_m = 4e-6;
+        let on_coarse = observer_for(&coarse, dt_s, derived).unwrap().unwrap();
+        assert!(on_coarse.leg.position_gain < on_robot.leg.position_gain);
+        assert!(on_coarse.leg.rate_gain_per_s < on_robot.leg.rate_gain_per_s);
+        assert_eq!(on_coarse.carriage, on_robot.carriage);
+        assert_eq!(on_coarse.hip, on_robot.hip);
+        // So does additive noise on a reading.
+        let mut noisy = robot;
+        noisy.sensing.carriage_noise_m = 2e-5;
+        let on_noisy = observer_for(&noisy, dt_s, derived).unwrap().unwrap();
+        assert!(on_noisy.carriage.position_gain < on_robot.carriage.position_gain);
+        // The gains are the Kalman gains of the profile's counts at the control period.
+        let q = robot.sensing.leg_count_m;
+        let s = ASSUMED_PROCESS_NOISE_M_PER_S2;
+        let expected = control::observer_noise::steady_state_gains(q * q / 12.0, s, dt_s);
+        assert_eq!(on_robot.leg, expected);
+        // A different period, different gains.
+        let slower = observer_for(&robot, 2.0 * dt_s, derived).unwrap().unwrap();
+        assert_ne!(slower.leg, on_robot.leg);
+        // The drive's bandwidth is the profile's.
+        let mut drive = robot;
+        drive.drive.current_bandwidth_rad_per_s = 1234.0;
+        let on_drive = observer_for(&drive, dt_s, derived).unwrap().unwrap();
+        assert_eq!(on_drive.current_bandwidth_rad_per_s, 1234.0);
+        let swept = observer_for(&drive, dt_s, Some(ObserverGains::Swept))
+            .unwrap()
+            .unwrap();
+        assert_eq!(swept.carriage, ObserverParams::DEFAULT.carriage);
+        assert_eq!(swept.current_bandwidth_rad_per_s, 1234.0);
+        // None on the idealised robot or when switched off; a bad process noise is an error.
+        assert_eq!(observer_for(&Realism::IDEAL, dt_s, derived).unwrap(), None);
+        assert_eq!(observer_for(&robot, dt_s, None).unwrap(), None);
+        let bad = ObserverGains::Derived {
+            process_noise_m_per_s2: -1.0,
+        };
+        let e = observer_for(&robot, dt_s, Some(bad)).unwrap_err();
+        assert!(e.to_string().contains("process_noise_m_per_s2"), "{e}");
     }
 }

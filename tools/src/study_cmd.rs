@@ -21,7 +21,7 @@ use control::planar::controller::EnergyTarget;
 use control::receding::{self, FfHorizon, Receding};
 use plant_sim::closed_loop::Replan;
 use std::path::PathBuf;
-use studies::closed_loop::{ReplanChoice, ScheduleRun};
+use studies::closed_loop::{ObserverGains, ReplanChoice, ScheduleRun};
 use studies::{Common, apex, identify, montecarlo, reach, robustness, tracking, twod};
 
 #[derive(Args)]
@@ -78,6 +78,8 @@ pub struct MonteCarloArgs {
     replan: ReplanArgs,
     #[command(flatten)]
     current_loop: CurrentLoopArgs,
+    #[command(flatten)]
+    observer_gains: ObserverGainsArgs,
     /// Latency compensation: the controller gets the observer's state predicted this far
     /// ahead, ms (the command's latency; 0: off, the default — measured, it makes every
     /// controller worse on robot.toml: docs/realism.md). Without an observer it does nothing.
@@ -214,6 +216,8 @@ pub struct ScheduleRunArgs {
     pub replan: ReplanArgs,
     #[command(flatten)]
     pub current_loop: CurrentLoopArgs,
+    #[command(flatten)]
+    pub observer_gains: ObserverGainsArgs,
     /// Latency compensation: the controller gets the observer's state predicted this far
     /// ahead, ms (the command's latency; 0: off, the default — measured, it makes every
     /// controller worse on robot.toml: docs/realism.md). Without an observer it does nothing.
@@ -221,6 +225,55 @@ pub struct ScheduleRunArgs {
     pub predict_ahead_ms: f64,
     #[command(flatten)]
     pub common: CommonArgs,
+}
+
+/// How the observer's gains are had.
+#[derive(Args, Clone, Copy)]
+pub struct ObserverGainsArgs {
+    /// The observer's gains: `derived`, each encoder's steady-state Kalman gain from the
+    /// profile's [sensing] (counts, noise) and the control period; `swept`, the fixed gains
+    /// found by a sweep on robot.toml (0.8, 400 /s on every channel), the default, as in
+    /// config/hopperd.toml (docs/realism.md, "The observer's gains from the sensors").
+    #[arg(long, value_enum)]
+    pub observer_gains: Option<GainsKind>,
+    /// The derived gains' process noise: the standard deviation of the acceleration the
+    /// observer's model misses, m/s² (> 0; alone it means `--observer-gains derived`; default
+    /// control::observer_noise::ASSUMED_PROCESS_NOISE_M_PER_S2).
+    #[arg(long, value_name = "M_PER_S2", value_parser = parse_process_noise)]
+    pub process_noise_m_per_s2: Option<f64>,
+}
+
+/// `--observer-gains`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum GainsKind {
+    Derived,
+    Swept,
+}
+
+impl ObserverGainsArgs {
+    /// The gains asked for: the shipped ones unless told (a process noise alone means derived).
+    pub fn gains(&self) -> ObserverGains {
+        let derived = |n| ObserverGains::Derived {
+            process_noise_m_per_s2: n,
+        };
+        let assumed = control::observer_noise::ASSUMED_PROCESS_NOISE_M_PER_S2;
+        match (self.observer_gains, self.process_noise_m_per_s2) {
+            (Some(GainsKind::Swept), _) => ObserverGains::Swept,
+            (Some(GainsKind::Derived), n) => derived(n.unwrap_or(assumed)),
+            (None, Some(n)) => derived(n),
+            (None, None) => ObserverGains::SHIPPED,
+        }
+    }
+}
+
+/// A process noise in m/s²: finite and > 0.
+fn parse_process_noise(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!(
+            "{s:?}: expected an acceleration in m/s², finite and > 0"
+        )),
+    }
 }
 
 /// The receding-horizon FF: re-solving the stance's FF from the observed state.
@@ -435,6 +488,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             efl_jounce_ff: a.efl_jounce_ff,
             realism: a.realism.realism,
             observer: !a.no_observer,
+            observer_gains: a.observer_gains.gains(),
             replan: a.replan.into(),
             learn_sink: !a.no_learn_sink,
             efl_order: a.current_loop.efl_order(a.efl_jounce_ff),
@@ -528,6 +582,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 efl_jounce_ff: false,
                 realism: a.realism.realism,
                 observer: !a.no_observer,
+                observer_gains: ObserverGains::SHIPPED,
                 replan: a.replan.into(),
                 learn_sink: !a.no_learn_sink,
                 efl_order: a.efl_order.unwrap_or(DEFAULT_EFL_ORDER),
@@ -582,6 +637,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             efl_jounce_ff: false,
             realism: a.realism,
             observer: !a.no_observer,
+            observer_gains: a.observer_gains.gains(),
             replan: a.replan.into(),
             learn_sink: !a.no_learn_sink,
             efl_order: a.current_loop.efl_order(false),
@@ -605,14 +661,89 @@ mod tests {
 
     #[test]
     fn the_studies_observe_with_hopperds_observer() {
+        use stack_config::daemon::ObserverGainsForm;
+        use studies::closed_loop::{observer_for, sensor_noise};
         let cfg =
             stack_config::DaemonConfig::from_toml_str(stack_config::DEFAULT_HOPPERD_TOML, "t")
                 .unwrap();
         assert!(cfg.observer.enabled);
+        // The study on robot.toml runs the observer hopperd runs, gain for gain ...
+        let robot = plant_sim::realism::Profile::robot().nominal();
+        let period_s = control::HopperConfig::HOPPER_C.sim.control_period_s;
+        assert_eq!(cfg.rt.period_s, period_s);
+        let study = observer_for(&robot, period_s, Some(ObserverGains::SHIPPED))
+            .unwrap()
+            .unwrap();
+        assert_eq!(cfg.observer.params(cfg.rt.period_s).unwrap(), study);
+        // ... because hopperd.toml gives them in the same form: robot.toml's sensors (with the
+        // same process noise), or the swept gains.
+        let form = cfg.observer.gains_form().unwrap();
+        match ObserverGains::SHIPPED {
+            ObserverGains::Derived {
+                process_noise_m_per_s2,
+            } => assert_eq!(
+                form,
+                ObserverGainsForm::Sensors(sensor_noise(&robot, process_noise_m_per_s2))
+            ),
+            ObserverGains::Swept => assert_eq!(
+                form,
+                ObserverGainsForm::Gains(control::observer::ChannelGains::SWEPT)
+            ),
+        }
+        // The sensors form hopperd.toml has commented out (the other one) describes robot.toml's
+        // encoders, with the assumed process noise.
+        let other: String = stack_config::DEFAULT_HOPPERD_TOML
+            .lines()
+            .filter(|l| !l.starts_with("position_gain") && !l.starts_with("rate_gain_per_s"))
+            .map(|l| {
+                let sensor = stack_config::daemon::OBSERVER_SENSOR_KEYS
+                    .iter()
+                    .any(|k| l.strip_prefix("# ").is_some_and(|l| l.starts_with(k)));
+                if sensor { &l[2..] } else { l }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let other = stack_config::DaemonConfig::from_toml_str(&other, "t").unwrap();
+        let assumed = control::observer_noise::ASSUMED_PROCESS_NOISE_M_PER_S2;
         assert_eq!(
-            cfg.observer.params(),
-            control::observer::ObserverParams::DEFAULT
+            other.observer.gains_form().unwrap(),
+            ObserverGainsForm::Sensors(sensor_noise(&robot, assumed))
         );
+        assert_eq!(
+            other.observer.params(period_s).unwrap(),
+            observer_for(&robot, period_s, Some(ObserverGains::DERIVED))
+                .unwrap()
+                .unwrap()
+        );
+    }
+
+    #[test]
+    fn the_observer_gains_options_pick_the_form() {
+        let args = |kind, noise| ObserverGainsArgs {
+            observer_gains: kind,
+            process_noise_m_per_s2: noise,
+        };
+        assert_eq!(args(None, None).gains(), ObserverGains::SHIPPED);
+        assert_eq!(
+            args(Some(GainsKind::Swept), Some(3.0)).gains(),
+            ObserverGains::Swept
+        );
+        let derived = |n| ObserverGains::Derived {
+            process_noise_m_per_s2: n,
+        };
+        assert_eq!(args(None, Some(3.0)).gains(), derived(3.0));
+        assert_eq!(
+            args(Some(GainsKind::Derived), Some(3.0)).gains(),
+            derived(3.0)
+        );
+        assert_eq!(
+            args(Some(GainsKind::Derived), None).gains(),
+            ObserverGains::DERIVED
+        );
+        assert!(parse_process_noise("0").is_err());
+        assert!(parse_process_noise("-1").is_err());
+        assert!(parse_process_noise("nan").is_err());
+        assert_eq!(parse_process_noise("2.5"), Ok(2.5));
     }
 
     #[test]

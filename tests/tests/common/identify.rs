@@ -35,7 +35,12 @@ pub fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (Loo
         jounce_ff: false,
         seed: cfg.sim.seed,
         realism,
-        observer: observer_for(&realism, true),
+        observer: observer_for(
+            &realism,
+            cfg.sim.control_period_s,
+            Some(studies::closed_loop::ObserverGains::SHIPPED),
+        )
+        .unwrap(),
         // The stack's planner plans once, at touchdown, on the ground raised by the foot sink
         // it learns.
         replan: ReplanChoice::Always(Replan::Off),

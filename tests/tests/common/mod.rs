@@ -115,7 +115,12 @@ pub fn in_process_replanning(
     let controller = Controller::new(kind, &cfg.model, cfg.limits, &cfg.efl, false)
         .and_then(|c| c.with_current_loop(&cfg.efl, &current_loop_for(&realism)))
         .unwrap();
-    let observer = studies::closed_loop::observer_for(&realism, true);
+    let observer = studies::closed_loop::observer_for(
+        &realism,
+        cfg.sim.control_period_s,
+        Some(studies::closed_loop::ObserverGains::SHIPPED),
+    )
+    .unwrap();
     let settings = LoopSettings {
         replan,
         ..study_settings(&cfg, initial_apex_m, realism, observer)
