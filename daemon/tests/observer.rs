@@ -62,6 +62,34 @@ fn the_observed_fall_rate_replaces_the_drives_lagging_one() {
     assert!((seen[1] - truth).abs() < 0.2 * G * LAG_S);
 }
 
+/// `[observer]` in its sensors form (robot.toml's encoders): hopperd derives each channel's gains
+/// and observes the fall with them, as closely as with the fixed gains but not identically (the
+/// boom's channel trusts its 10 µm counts less).
+#[test]
+fn the_sensors_form_observes_with_the_derived_gains() {
+    let sensors = |c: &mut stack_config::DaemonConfig| {
+        let o = &mut c.observer;
+        o.enabled = true;
+        (o.position_gain, o.rate_gain_per_s) = (None, None);
+        o.carriage_count_m = Some(1.220703125e-6);
+        o.leg_count_m = Some(1e-6);
+        o.body_count_m = Some(1e-5);
+        o.carriage_noise_m = Some(0.0);
+        o.leg_noise_m = Some(0.0);
+        o.body_noise_m = Some(0.0);
+        o.process_noise_m_per_s2 = Some(1.0);
+    };
+    let mut derived = Rig::new(sensors);
+    let hip = derived.cfg.observer.params(1e-3).unwrap().hip;
+    assert!(hip.position_gain < 0.6, "{hip:?}");
+    let n = 100;
+    let truth = -G * n as f64 * derived.cfg.rt.period_s;
+    let seen = arm_and_drop(&mut derived, n).state.dy_m_per_s;
+    let fixed = arm_and_drop(&mut observed_rig(true), n).state.dy_m_per_s;
+    assert!((seen - truth).abs() < 2e-3, "{seen} vs {truth}");
+    assert_ne!(seen, fixed, "the derived gains are not the fixed ones");
+}
+
 #[test]
 fn a_reading_the_observer_cannot_have_is_a_latched_fault() {
     let mut rig = observed_rig(true);
