@@ -28,6 +28,9 @@ const MAX_DIP_DEPTH: usize = 12;
 const MAX_REFINE: usize = 100;
 /// Halvings of the first step when anchoring a function that starts at zero.
 const MAX_ANCHOR_HALVINGS: usize = 50;
+/// See [`EventSet::narrow_lag`]: the current's term is small enough for the quintic start once its
+/// curvature over the bracket is below this share of the event function's value.
+const LAG_NARROW_SHARE: f64 = 1e-3;
 /// Most events a piece has (two for the carriage, two for the leg).
 pub(crate) const MAX_EVENTS: usize = 4;
 
@@ -347,6 +350,43 @@ impl EventSet<'_> {
         }
     }
 
+    /// With the current loop a crossing's bracket (a step of 1 rad of the mode's own fastest
+    /// eigenvalue) can span tens of radians of the current's e^{μτ}. While that term is large,
+    /// the quintic Hermite interpolant through the bracket's ends is poor (the slope and the
+    /// curvature at `lo` are the current's), and the refinement starts far from the root: ≈ 10
+    /// evaluations instead of 3 for a carriage breaking away from its home stop as the current
+    /// rises, the first event of nearly every stance planned with the loop. So such a bracket is
+    /// first narrowed by probing g at lo + 1, 2, 4, … rad of μ until it crosses, for as long as
+    /// the term's share of the curvature the quintic sees, |c_μ e^{μ lo}|·(μ·width)², is above
+    /// [`LAG_NARROW_SHARE`] of |g(lo)|. Only the start point depends on this: the bracket stays
+    /// a bracket (g(lo) > 0 ≥ g(hi)) and the refinement is the same.
+    fn narrow_lag(&self, mut c: Candidate) -> Candidate {
+        let mu = self.basis.lag;
+        let coefficient = self.events[c.event].g.lag_coefficient();
+        if mu == 0.0 || coefficient == 0.0 {
+            return c;
+        }
+        let origin = c.lo;
+        let mut offset = -1.0 / mu;
+        loop {
+            let radians = -mu * (c.hi - c.lo);
+            let share = (coefficient * (mu * c.lo).exp()).abs() * radians * radians;
+            let x = origin + offset;
+            if radians <= 1.0 || share <= LAG_NARROW_SHARE * c.s_lo.g.abs() || x >= c.hi {
+                return c;
+            }
+            let s = self.sample(c.event, x);
+            if s.g <= 0.0 {
+                c.hi = x;
+                c.s_hi = s;
+                return c;
+            }
+            c.lo = x;
+            c.s_lo = s;
+            offset *= 2.0;
+        }
+    }
+
     fn refine(&self, c: &Candidate) -> Found {
         let e = &self.events[c.event];
         if c.hi <= c.lo {
@@ -357,6 +397,7 @@ impl EventSet<'_> {
                 anchor: None,
             };
         }
+        let c = &self.narrow_lag(*c);
         let start = Quintic::new(c.lo, c.s_lo, c.hi, c.s_hi).root();
         let (lo, hi, root, anchor) = refine_bracket(self.basis, e, c.lo, c.hi, start, TOLERANCE_S);
         Found {

@@ -362,6 +362,11 @@ impl Signal {
         self.combine(a, &Signal::default(), 0.0, c)
     }
 
+    /// The coefficient of the current loop's e^{μτ} (0 without a loop).
+    pub fn lag_coefficient(&self) -> f64 {
+        self.0[SLOT_LAG]
+    }
+
     /// Σ |coefficients|: the scale of the signal's terms (rounding of an evaluation is ~ε times it).
     pub fn magnitude(&self) -> f64 {
         self.0.iter().map(|c| c.abs()).sum()
