@@ -225,12 +225,21 @@ impl FfPlanner {
 
     /// The model's next apex (world frame) for a constant current `u_a` from `start`.
     pub fn apex_for(&self, start: &StanceState, ground_m: f64, u_a: f64) -> Result<f64, FfError> {
-        Ok(self.solve(start, u_a)?.next_apex_m(ground_m))
+        let mut sol = StanceSolution::empty(self.model.params(), start, u_a);
+        self.solve_into(start, u_a, &mut sol)?;
+        Ok(sol.next_apex_m(ground_m))
     }
 
-    fn solve(&self, start: &StanceState, u_a: f64) -> Result<StanceSolution, FfError> {
+    /// One candidate's stance into `out`: a search fills one solution over and over rather than
+    /// moving a fresh 9 KB value out of every solve (≈ 2 copies each, 5 % of a plan's time).
+    fn solve_into(
+        &self,
+        start: &StanceState,
+        u_a: f64,
+        out: &mut StanceSolution,
+    ) -> Result<(), FfError> {
         self.model
-            .solve_from_current(start, self.touchdown_current_a(), u_a)
+            .solve_into_from_current(start, self.touchdown_current_a(), u_a, out)
             .map_err(|source| FfError::Stance { u_a, source })
     }
 
@@ -242,28 +251,62 @@ impl FfPlanner {
         ground_m: f64,
         h_des_m: f64,
     ) -> Result<FfPlan, FfError> {
+        // One result value filled in place (as `StanceModel::solve_from_current` does).
+        let mut out = Ok(FfPlan {
+            u_ff_a: f64::NAN,
+            h_des_m,
+            ground_m,
+            predicted_apex_m: f64::NAN,
+            reach: Reach::Reached,
+            solves: 0,
+            solution: StanceSolution::empty(self.model.params(), start, 0.0),
+        });
+        if let Ok(plan) = &mut out
+            && let Err(e) = self.plan_into(start, ground_m, h_des_m, plan)
+        {
+            out = Err(e);
+        }
+        out
+    }
+
+    /// [`FfPlanner::plan`] into `plan` (its `h_des_m` and `ground_m` already set).
+    fn plan_into(
+        &self,
+        start: &StanceState,
+        ground_m: f64,
+        h_des_m: f64,
+        plan: &mut FfPlan,
+    ) -> Result<(), FfError> {
         for (what, value) in [("ground_m", ground_m), ("h_des_m", h_des_m)] {
             if !value.is_finite() {
                 return Err(FfError::NotFinite { what, value });
             }
         }
-        if let Some(plan) = self.plan_from_table(start, ground_m, h_des_m)? {
-            return Ok(plan);
-        }
-        let mut solves = 0u32;
-        let mut residual = |u_a: f64| {
-            solves += 1;
-            self.apex_for(start, ground_m, u_a).map(|a| a - h_des_m)
-        };
-        let found = find_current(
-            &mut residual,
-            self.limits.u_min_a,
-            self.limits.u_max_a,
-            self.method,
-        )?;
-        let solution = self.solve(start, found.u_a)?;
-        let predicted_apex_m = solution.next_apex_m(ground_m);
-        let reach = match found.reach {
+        let sol = &mut plan.solution;
+        let (u_ff_a, reach, solves) =
+            if let Some((u_a, solves)) = self.plan_from_table(start, ground_m, h_des_m, sol)? {
+                (u_a, RootReach::Reached, solves)
+            } else {
+                let mut solves = 0u32;
+                let mut residual = |u_a: f64| {
+                    solves += 1;
+                    self.solve_into(start, u_a, sol)
+                        .map(|()| sol.next_apex_m(ground_m) - h_des_m)
+                };
+                let found = find_current(
+                    &mut residual,
+                    self.limits.u_min_a,
+                    self.limits.u_max_a,
+                    self.method,
+                )?;
+                self.solve_into(start, found.u_a, sol)?;
+                (found.u_a, found.reach, solves + 1)
+            };
+        let predicted_apex_m = sol.next_apex_m(ground_m);
+        plan.u_ff_a = u_ff_a;
+        plan.predicted_apex_m = predicted_apex_m;
+        plan.solves = solves;
+        plan.reach = match reach {
             RootReach::Reached => Reach::Reached,
             RootReach::TooHigh => Reach::TooHigh {
                 nearest_apex_m: predicted_apex_m,
@@ -272,27 +315,21 @@ impl FfPlanner {
                 nearest_apex_m: predicted_apex_m,
             },
         };
-        Ok(FfPlan {
-            u_ff_a: found.u_a,
-            h_des_m,
-            ground_m,
-            predicted_apex_m,
-            reach,
-            solves: solves + 1,
-            solution,
-        })
+        Ok(())
     }
 
     /// The table-guided search: a guess on the rising branch from the apex table, then secant
-    /// steps on the exact model, kept inside the table's bracket. `None` when there is no table,
-    /// the state is outside it, the table sees no rising crossing (unreachable or a dip target),
-    /// or the steps leave the bracket: the caller then scans.
+    /// steps on the exact model, kept inside the table's bracket. On success `sol` holds the
+    /// stance at the current found, returned with the solves spent. `None` when there is no
+    /// table, the state is outside it, the table sees no rising crossing (unreachable or a dip
+    /// target), or the steps leave the bracket: the caller then scans.
     fn plan_from_table(
         &self,
         start: &StanceState,
         ground_m: f64,
         h_des_m: f64,
-    ) -> Result<Option<FfPlan>, FfError> {
+        sol: &mut StanceSolution,
+    ) -> Result<Option<(f64, u32)>, FfError> {
         let Some(table) = self
             .table
             .as_ref()
@@ -308,18 +345,18 @@ impl FfPlanner {
         let hi_a = table.u_at(c + 1).min(self.limits.u_max_a);
         let inside = |u: f64| u >= lo_a && u <= hi_a;
         let mut a = (u0.clamp(lo_a, hi_a), 0.0);
-        let mut sol = self.solve(start, a.0)?;
+        self.solve_into(start, a.0, sol)?;
         a.1 = sol.next_apex_m(ground_m) - h_des_m;
         let mut next = a.0 - a.1 / slope;
         let mut solves = 1u32;
         for _ in 0..MAX_SECANT_STEPS {
             if a.1.abs() <= APEX_TOL_M {
-                return Ok(Some(self.reached(a.0, h_des_m, ground_m, solves, sol)));
+                return Ok(Some((a.0, solves)));
             }
             if !inside(next) {
                 return Ok(None);
             }
-            sol = self.solve(start, next)?;
+            self.solve_into(start, next, sol)?;
             solves += 1;
             let b = (next, sol.next_apex_m(ground_m) - h_des_m);
             let rise = (b.1 - a.1) / (b.0 - a.0);
@@ -328,31 +365,12 @@ impl FfPlanner {
             }
             let step = -b.1 / rise;
             if step.abs() <= SECANT_TOL_A || b.1.abs() <= APEX_TOL_M {
-                return Ok(Some(self.reached(b.0, h_des_m, ground_m, solves, sol)));
+                return Ok(Some((b.0, solves)));
             }
             next = b.0 + step;
             a = b;
         }
         Ok(None)
-    }
-
-    fn reached(
-        &self,
-        u_ff_a: f64,
-        h_des_m: f64,
-        ground_m: f64,
-        solves: u32,
-        solution: StanceSolution,
-    ) -> FfPlan {
-        FfPlan {
-            u_ff_a,
-            h_des_m,
-            ground_m,
-            predicted_apex_m: solution.next_apex_m(ground_m),
-            reach: Reach::Reached,
-            solves,
-            solution,
-        }
     }
 }
 

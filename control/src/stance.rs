@@ -345,7 +345,8 @@ impl StanceModel {
 }
 
 impl StanceSolution {
-    fn empty(params: &ModelParams, touchdown: &StanceState, u_a: f64) -> StanceSolution {
+    /// A solution holding no pieces yet: the storage a `solve_into` fills.
+    pub(crate) fn empty(params: &ModelParams, touchdown: &StanceState, u_a: f64) -> StanceSolution {
         StanceSolution {
             params: *params,
             u_a,
