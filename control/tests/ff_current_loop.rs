@@ -323,3 +323,46 @@ fn a_lagged_plan_reaches_its_apex_under_rk4() {
     }
     assert!(checked >= 15, "only {checked} plans reached");
 }
+
+/// A carriage creeping forward (2 cm/s) when the command is given, the current still at 0 A:
+/// the spring stops it within half a millisecond, it slides back while the current rises, and
+/// turns forward again. The step that brackets the first reversal holds three roots of La'; the
+/// refinement once converged to the third (one 24 ms piece sliding forward, La' < 0 inside it).
+/// Every piece's mode must hold inside it.
+#[test]
+fn a_creeping_carriage_reverses_before_the_current_has_risen() {
+    use control::stance::StanceModel;
+    let model = StanceModel::with_current_loop(&P, 1000.0).unwrap();
+    let x = state([
+        0.07990406235682596,
+        0.454529389927435,
+        0.01985435480524078,
+        -1.58406145193082,
+    ]);
+    let sol = model
+        .solve_from_current(&x, 0.0, 9.425244901402372)
+        .unwrap();
+    let first = &sol.pieces()[0];
+    assert_eq!(first.end(), PieceEnd::CarriageReversal);
+    assert!(
+        first.t_end_s < 1e-3,
+        "first reversal at {} s",
+        first.t_end_s
+    );
+    for (k, piece) in sol.pieces().iter().enumerate() {
+        let sign = match piece.mode.carriage {
+            CarriageMode::SlidingPositive => 1.0,
+            CarriageMode::SlidingNegative => -1.0,
+            _ => continue,
+        };
+        for j in 1..400 {
+            let t = piece.t_start_s + (piece.t_end_s - piece.t_start_s) * f64::from(j) / 400.0;
+            let dla = piece.state_at(t).dla_m_per_s;
+            assert!(
+                sign * dla > -1e-12,
+                "piece {k} ({}) at {t} s: La' {dla}",
+                piece.mode
+            );
+        }
+    }
+}
