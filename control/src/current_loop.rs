@@ -67,7 +67,7 @@ pub const DEFAULT_EFL_ORDER: EflOrder = EflOrder::Five;
 /// learned foot sink and the receding FF it does worse on config/realism/robot.toml than the
 /// FF on the instant current (FF 2.35 % against 1.57 %, FF+EFL 1.01 % against 0.89 %; over 200
 /// Monte Carlo robots FF's median 1.94 % against 1.67 %, FF+EFL's the same), and its plan costs
-/// ≈ 35 % more (docs/realism.md).
+/// ≈ 40 % more arithmetic, an extra piece in every stance (docs/realism.md).
 pub const DEFAULT_FF_CURRENT_LOOP: bool = false;
 
 /// Which parts of a controller model the drive's current loop, and its bandwidth. The default
