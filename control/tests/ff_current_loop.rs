@@ -7,11 +7,14 @@
 
 use control::ff::{FfPlan, FfPlanner, Reach, SearchMethod};
 use control::flight::apex_after_liftoff;
-use control::stance::{CarriageMode, LegMode, Mode, PieceEnd, StanceState};
+use control::stance::{CarriageMode, LegMode, PieceEnd, StanceState};
 use control::{HopperConfig, ModelParams};
 
 const P: ModelParams = ModelParams::HOPPER_C;
 const N: usize = 18;
+
+mod support;
+use support::rhs;
 
 /// Planning states [La, L, La', L'] and targets (m): touchdowns from apexes 0.58–0.80 m with
 /// targets 3 cm below to 4 cm above (the first unreachable), two touchdowns with the carriage
@@ -218,36 +221,6 @@ fn the_chosen_currents_are_todays_to_1e_9_a() {
     }
 }
 
-/// The carriage's and the leg's ODE in a mode (held coordinates frozen, fixed friction signs)
-/// with the actuator's current i as a fifth state, di/dt = ω_c(u − i), written out independently
-/// of the solver (as control/tests/stance_closed_form.rs does).
-fn rhs(mode: Mode, u: f64, omega: f64, x: [f64; 5]) -> [f64; 5] {
-    let p = &P;
-    let [la, l, dla, dl, i] = x;
-    let s1 = match mode.carriage {
-        CarriageMode::SlidingPositive => 1.0,
-        CarriageMode::SlidingNegative => -1.0,
-        _ => 0.0,
-    };
-    let s2 = match mode.leg {
-        LegMode::Extending => 1.0,
-        LegMode::Compressing => -1.0,
-        LegMode::Stuck => 0.0,
-    };
-    let spring = p.k_n_per_m * (l - la - p.l0_m - p.c_m);
-    let dd_la = if s1 == 0.0 {
-        0.0
-    } else {
-        (spring - p.b1_n_s_per_m * dla + p.gamma_n_per_a * i - p.f1_n * s1) / p.me_kg
-    };
-    let dd_l = if s2 == 0.0 {
-        0.0
-    } else {
-        (-spring - p.b2_n_s_per_m * dl - p.ms_kg * p.g_m_per_s2 - p.f2_n * s2) / p.ms_kg
-    };
-    [dla, dl, dd_la, dd_l, omega * (u - i)]
-}
-
 /// The plan's stance by RK4 (`steps` per piece) through its pieces' modes, the state carried
 /// from piece to piece (a held coordinate's velocity is 0, a carriage at a stop is on it); the
 /// lift-off state.
@@ -272,7 +245,7 @@ fn rk4_liftoff(plan: &FfPlan, start: &StanceState, omega: f64, steps: usize) -> 
             x[3] = 0.0;
         }
         let h = (piece.t_end_s - piece.t_start_s) / steps as f64;
-        let f = |x| rhs(piece.mode, u, omega, x);
+        let f = |x| rhs(&P, piece.mode, u, omega, x);
         let add = |x: [f64; 5], k: [f64; 5], s: f64| std::array::from_fn(|i| x[i] + s * k[i]);
         for _ in 0..steps {
             let k1 = f(x);
