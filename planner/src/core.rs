@@ -446,7 +446,8 @@ mod tests {
     /// the rise to `apex_m` and the sample after it.
     fn hop_to(c: &mut PlannerCore, cycle: u64, stance_id: u64, apex_m: f64) {
         c.on_state(&flight(cycle), 0, true).unwrap();
-        c.on_state(&touchdown(cycle + 1, stance_id), 0, true).unwrap();
+        c.on_state(&touchdown(cycle + 1, stance_id), 0, true)
+            .unwrap();
         c.published(0);
         let rising = |k: u64, y_m: f64, dy_m_per_s: f64| StateSample {
             y_m,
