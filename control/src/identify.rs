@@ -1,13 +1,14 @@
-//! Online identification of the actuator: the force constant γ, the viscous friction b1 and the
-//! Coulomb friction f1 of the carriage equation, from what the robot measures.
+//! Online identification of the actuator and the leg spring: the force constant γ, the viscous
+//! friction b1, the Coulomb friction f1 and the spring rate k of the carriage equation, from what
+//! the robot measures.
 //!
 //! The regression (docs/model.md §4): the carriage equation
 //!
 //! ```text
-//! me·La'' − k(L − La − L0 − c) = γ·i − b1·La' − f1·sgn(La')
+//! me·La'' = γ·i − b1·La' − f1·sgn(La') + k·(L − La − L0 − c)
 //! ```
 //!
-//! is linear in θ = [γ, b1, f1]. Both sides go through the same stable low-pass
+//! is linear in θ = [γ, b1, f1, k]. Both sides go through the same stable low-pass
 //! H(s) = λ²/(s + λ)², so that La'' and La' are never differentiated numerically: H·La'' is
 //! s²H applied to the position, a filter output. The equation holds only while the carriage
 //! slides between its stops (at a stop the stop's force enters, at rest the friction is
@@ -21,7 +22,10 @@
 //! eigenvalue of its scaled information matrix above a bound), it is folded into the estimate
 //! with forgetting, and the window starts again. A window that cannot separate the parameters
 //! (a stroke out under a constant current: γ·i and f1 collinear) is never folded in alone, so
-//! forgetting never winds the covariance up in a direction the data do not see. The result is
+//! forgetting never winds the covariance up in a direction the data do not see; nor is a window
+//! without stance samples (the leg compressed): in flight the spring's deflection −(La + c) moves
+//! only with the carriage itself, so k would be told apart from the carriage's own dynamics and
+//! the constants c and L0, not from the leg. The result is
 //! projected onto the physical bounds; an estimate far outside them or a covariance that is
 //! no longer finite and positive definite resets the estimate to the config's values, with the
 //! reason kept.
@@ -29,11 +33,16 @@
 //! Pure and allocation-free: one [`Estimator::update`] per control sample.
 
 use crate::params::ModelParams;
-use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 use thiserror::Error;
 
+/// How many parameters θ holds.
+pub const N_PARAMS: usize = 4;
 /// The identified parameters, in the order of θ.
-pub const PARAM_NAMES: [&str; 3] = ["gamma_n_per_a", "b1_n_s_per_m", "f1_n"];
+pub const PARAM_NAMES: [&str; N_PARAMS] = ["gamma_n_per_a", "b1_n_s_per_m", "f1_n", "k_n_per_m"];
+
+type Mat = SMatrix<f64, N_PARAMS, N_PARAMS>;
+type Vec4 = SVector<f64, N_PARAMS>;
 
 /// How the estimator filters, gates and weighs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,8 +51,10 @@ pub struct EstimatorParams {
     pub filter_rad_per_s: f64,
     /// Fraction of the estimate's information kept when an excited window is folded in, (0, 1].
     pub forgetting: f64,
-    /// Prior standard deviation of each parameter around the config's value (γ, b1, f1).
+    /// Prior standard deviation of γ, b1 and f1 around the config's value.
     pub prior_std: [f64; 3],
+    /// Prior standard deviation of k, as a fraction of the config's k.
+    pub k_prior_rel_std: f64,
     /// The equation error's scale in N: weighs the data against the prior.
     pub equation_noise_n: f64,
     /// Excitation check: a window is folded in when its information alone gives every
@@ -55,6 +66,11 @@ pub struct EstimatorParams {
     pub stop_margin_m: f64,
     /// Samples of each segment not regressed while the filters fill.
     pub settle_samples: u32,
+    /// A sample is a stance sample when the leg is compressed by more than this (L < L0 − it).
+    pub stance_compression_m: f64,
+    /// Excitation check: a window is folded in only with at least this many stance samples
+    /// regressed (k is told apart from the carriage's own motion by the leg's, in stance).
+    pub min_stance_samples: u32,
     /// How much older the positions are than the current (the drives' estimate frames carry a
     /// state this old, the current is the loop's now): the current is taken this far back,
     /// linearly between samples, so that both sides of the equation are at one time. In
@@ -62,8 +78,10 @@ pub struct EstimatorParams {
     pub position_age_s: f64,
     /// A window not excited after this many samples is dropped.
     pub max_window_samples: u32,
-    /// Physical bounds [min, max] of each parameter; the estimate is projected onto them.
+    /// Physical bounds [min, max] of γ, b1 and f1; the estimate is projected onto them.
     pub bounds: [[f64; 2]; 3],
+    /// Bounds of k as fractions [min, max] of the config's k.
+    pub k_bounds_ratio: [f64; 2],
     /// An unprojected estimate outside its bounds by more than this fraction of their width
     /// resets the estimate.
     pub reset_margin: f64,
@@ -78,14 +96,18 @@ impl EstimatorParams {
         filter_rad_per_s: 40.0,
         forgetting: 0.5,
         prior_std: [10.0, 10.0, 2.0],
+        k_prior_rel_std: 0.05,
         equation_noise_n: 2.0,
         max_window_rel_std: 0.1,
         sliding_speed_m_per_s: 0.02,
         stop_margin_m: 0.0005,
         settle_samples: 5,
+        stance_compression_m: 0.002,
+        min_stance_samples: 20,
         position_age_s: 0.0,
         max_window_samples: 5000,
         bounds: [[10.0, 100.0], [0.0, 40.0], [0.0, 10.0]],
+        k_bounds_ratio: [0.8, 1.2],
         reset_margin: 0.5,
         max_current_a: 120.0,
         max_speed_m_per_s: 20.0,
@@ -112,6 +134,22 @@ impl EstimatorParams {
         positive("max_speed_m_per_s", p.max_speed_m_per_s)?;
         for s in p.prior_std {
             positive("prior_std", s)?;
+        }
+        positive("k_prior_rel_std", p.k_prior_rel_std)?;
+        if !(p.stance_compression_m.is_finite() && p.stance_compression_m >= 0.0) {
+            return Err(IdentError::Param {
+                name: "stance_compression_m",
+                value: p.stance_compression_m,
+                rule: "finite and >= 0",
+            });
+        }
+        let [k_lo, k_hi] = p.k_bounds_ratio;
+        if !(k_lo.is_finite() && k_hi.is_finite() && k_lo > 0.0 && k_lo <= 1.0 && k_hi >= 1.0 && k_hi > k_lo) {
+            return Err(IdentError::Param {
+                name: "k_bounds_ratio",
+                value: k_lo,
+                rule: "finite, 0 < min <= 1 <= max, min < max",
+            });
         }
         if !(p.forgetting > 0.0 && p.forgetting <= 1.0) {
             return Err(IdentError::Param {
@@ -144,6 +182,37 @@ impl EstimatorParams {
             }
         }
         Ok(())
+    }
+
+    /// The bounds [min, max] of every parameter of θ for a robot believed to be `model`: γ, b1
+    /// and f1 absolute, k the config's k times `k_bounds_ratio`.
+    pub fn bounds_for(&self, model: &ModelParams) -> [[f64; 2]; N_PARAMS] {
+        let [g, b, f] = self.bounds;
+        let k = self.k_bounds_ratio.map(|r| r * model.k_n_per_m);
+        [g, b, f, k]
+    }
+
+    /// The prior standard deviations of θ around `model`.
+    fn prior_std_for(&self, model: &ModelParams) -> [f64; N_PARAMS] {
+        let [g, b, f] = self.prior_std;
+        [g, b, f, self.k_prior_rel_std * model.k_n_per_m]
+    }
+}
+
+/// θ of `m`: its γ, b1, f1 and k.
+pub fn theta_of(m: &ModelParams) -> [f64; N_PARAMS] {
+    [m.gamma_n_per_a, m.b1_n_s_per_m, m.f1_n, m.k_n_per_m]
+}
+
+/// `m` with γ, b1, f1 and k replaced by `theta`.
+pub fn with_theta(m: &ModelParams, theta: [f64; N_PARAMS]) -> ModelParams {
+    let [gamma_n_per_a, b1_n_s_per_m, f1_n, k_n_per_m] = theta;
+    ModelParams {
+        gamma_n_per_a,
+        b1_n_s_per_m,
+        f1_n,
+        k_n_per_m,
+        ..*m
     }
 }
 
@@ -224,7 +293,8 @@ impl CommandedCurrent {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ResetReason {
     /// The unprojected estimate of parameter `param` (index into [`PARAM_NAMES`]) was `value`,
-    /// outside its bounds by more than the reset margin.
+    /// outside its bounds by more than the reset margin (of the parameters outside, the one
+    /// furthest in units of its bounds' width).
     OutOfBounds { param: usize, value: f64 },
     /// The covariance was no longer finite and positive definite.
     Covariance,
@@ -249,8 +319,9 @@ pub struct Estimate {
     pub gamma_n_per_a: f64,
     pub b1_n_s_per_m: f64,
     pub f1_n: f64,
+    pub k_n_per_m: f64,
     /// Standard deviation of each, from the covariance (same order).
-    pub std: [f64; 3],
+    pub std: [f64; N_PARAMS],
     /// Windows folded in since the start (or the last reset).
     pub windows: u64,
     /// Samples regressed, skipped as bad (NaN, out of range), and windows dropped unexcited.
@@ -262,14 +333,19 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    /// `believed` with γ, b1 and f1 replaced by the estimate.
+    /// `believed` with γ, b1, f1 and k replaced by the estimate.
     pub fn apply_to(&self, believed: &ModelParams) -> ModelParams {
-        ModelParams {
-            gamma_n_per_a: self.gamma_n_per_a,
-            b1_n_s_per_m: self.b1_n_s_per_m,
-            f1_n: self.f1_n,
-            ..*believed
-        }
+        with_theta(believed, self.theta())
+    }
+
+    /// The estimate as θ = [γ, b1, f1, k].
+    pub fn theta(&self) -> [f64; N_PARAMS] {
+        [
+            self.gamma_n_per_a,
+            self.b1_n_s_per_m,
+            self.f1_n,
+            self.k_n_per_m,
+        ]
     }
 }
 
@@ -338,31 +414,35 @@ struct Segment {
     /// La at the segment's start and its rate there.
     la0_m: f64,
     dla0_m_per_s: f64,
-    /// On La − La0, the spring force, the current, sgn(La'), and a unit step (whose rate is the
-    /// impulse response the initial speed enters through).
+    /// On La − La0, the spring's deflection, the current, sgn(La'), and a unit step (whose rate
+    /// is the impulse response the initial speed enters through).
     dla: Svf,
-    spring: Svf,
+    deflection: Svf,
     current: Svf,
     sign: Svf,
     step: Svf,
     samples: u32,
 }
 
-/// The online estimator of γ, b1 and f1.
+/// The online estimator of γ, b1, f1 and k.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     p: EstimatorParams,
     model: ModelParams,
     coeffs: SvfCoeffs,
+    /// Every parameter's bounds and prior information (from the config's k for k's).
+    bounds: [[f64; 2]; N_PARAMS],
+    prior: Mat,
     /// The config's values: the start and what a reset returns to.
-    start: Vector3<f64>,
-    theta: Vector3<f64>,
+    start: Vec4,
+    theta: Vec4,
     /// Information matrix of θ (inverse covariance).
-    info: Matrix3<f64>,
-    /// The open window: Σ φφᵀ/σ², Σ φ·y/σ².
-    window_info: Matrix3<f64>,
-    window_rhs: Vector3<f64>,
+    info: Mat,
+    /// The open window: Σ φφᵀ/σ², Σ φ·y/σ², its samples and the stance samples among them.
+    window_info: Mat,
+    window_rhs: Vec4,
     window_samples: u32,
+    window_stance_samples: u32,
     segment: Option<Segment>,
     /// The last two plausible samples' La, newest first, and how many of them there are (0
     /// after a bad sample): the rate's backward difference.
@@ -371,13 +451,13 @@ pub struct Estimator {
     /// The last plausible sample's current (`NaN` before one).
     last_current_a: f64,
     dt_s: f64,
-    scale: Vector3<f64>,
+    scale: Vec4,
     est: Estimate,
 }
 
 impl Estimator {
-    /// Starts at the believed `model`'s γ, b1 and f1 (which must lie within `p.bounds`), for
-    /// samples `dt_s` apart.
+    /// Starts at the believed `model`'s γ, b1, f1 and k (which must lie within
+    /// [`EstimatorParams::bounds_for`] `model`), for samples `dt_s` apart.
     pub fn new(model: &ModelParams, p: EstimatorParams, dt_s: f64) -> Result<Self, IdentError> {
         p.check()?;
         if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= 0.1) {
@@ -390,35 +470,40 @@ impl Estimator {
                 rule: "in [0, the control period]",
             });
         }
-        let start = Vector3::new(model.gamma_n_per_a, model.b1_n_s_per_m, model.f1_n);
-        check_within(&p, &start)?;
+        let bounds = p.bounds_for(model);
+        let start = Vec4::from(theta_of(model));
+        check_within(&bounds, &start)?;
         let coeffs = SvfCoeffs::new(p.filter_rad_per_s, dt_s).ok_or(IdentError::Param {
             name: "filter_rad_per_s",
             value: p.filter_rad_per_s,
             rule: "a filter the period can discretise",
         })?;
-        let prior = prior_info(&p);
+        let prior = Mat::from_diagonal(&Vec4::from(p.prior_std_for(model).map(|s| 1.0 / (s * s))));
         let mut e = Self {
             p,
             model: *model,
             coeffs,
+            bounds,
+            prior,
             start,
             theta: start,
             info: prior,
-            window_info: Matrix3::zeros(),
-            window_rhs: Vector3::zeros(),
+            window_info: Mat::zeros(),
+            window_rhs: Vec4::zeros(),
             window_samples: 0,
+            window_stance_samples: 0,
             segment: None,
             last_la_m: [0.0; 2],
             history: 0,
             last_current_a: f64::NAN,
             dt_s,
-            scale: Vector3::new(p.bounds[0][1], p.bounds[1][1], p.bounds[2][1]),
+            scale: Vec4::from(bounds.map(|[_, hi]| hi)),
             est: Estimate {
                 gamma_n_per_a: start[0],
                 b1_n_s_per_m: start[1],
                 f1_n: start[2],
-                std: [0.0; 3],
+                k_n_per_m: start[3],
+                std: [0.0; N_PARAMS],
                 windows: 0,
                 samples_used: 0,
                 samples_skipped: 0,
@@ -435,12 +520,17 @@ impl Estimator {
         &self.p
     }
 
-    /// The same estimator starting its estimate at `believed`'s γ, b1 and f1 (a saved estimate)
-    /// instead of the config's, which stay what a reset returns to. `believed` must lie within
-    /// the bounds too.
+    /// Every parameter's bounds (k's from the config's k).
+    pub fn bounds(&self) -> &[[f64; 2]; N_PARAMS] {
+        &self.bounds
+    }
+
+    /// The same estimator starting its estimate at `believed`'s γ, b1, f1 and k (a saved
+    /// estimate) instead of the config's, which stay what a reset returns to. `believed` must lie
+    /// within the bounds too.
     pub fn starting_at(mut self, believed: &ModelParams) -> Result<Self, IdentError> {
-        let theta = Vector3::new(believed.gamma_n_per_a, believed.b1_n_s_per_m, believed.f1_n);
-        check_within(&self.p, &theta)?;
+        let theta = Vec4::from(theta_of(believed));
+        check_within(&self.bounds, &theta)?;
         self.theta = theta;
         self.publish();
         Ok(self)
@@ -478,14 +568,14 @@ impl Estimator {
             return false;
         };
         let coeffs = self.coeffs;
-        let spring_n = self.spring_force_n(s);
+        let deflection_m = self.deflection_m(s);
         let sign = dla_m_per_s.signum();
         let Some(seg) = self.segment.as_mut() else {
             self.segment = Some(Segment {
                 la0_m: s.la_m,
                 dla0_m_per_s: dla_m_per_s,
                 dla: Svf::start(0.0),
-                spring: Svf::start(spring_n),
+                deflection: Svf::start(deflection_m),
                 current: Svf::start(current_a),
                 sign: Svf::start(sign),
                 step: Svf::start(1.0),
@@ -494,7 +584,7 @@ impl Estimator {
             return false;
         };
         seg.dla.step(&coeffs, s.la_m - seg.la0_m);
-        seg.spring.step(&coeffs, spring_n);
+        seg.deflection.step(&coeffs, deflection_m);
         seg.current.step(&coeffs, current_a);
         seg.sign.step(&coeffs, sign);
         seg.step.step(&coeffs, 1.0);
@@ -502,15 +592,23 @@ impl Estimator {
         if seg.samples <= self.p.settle_samples {
             return false;
         }
-        // me·H[La''] − H[spring] = γ·H[i] − b1·H[La'] − f1·H[sgn La'].
+        // me·H[La''] = γ·H[i] − b1·H[La'] − f1·H[sgn La'] + k·H[L − La − L0 − c].
         let me = self.model.me_kg;
         let h_acc = seg.dla.s2h(&coeffs) - seg.dla0_m_per_s * seg.step.sh();
-        let y = me * h_acc - seg.spring.h();
-        let phi = Vector3::new(seg.current.h(), -seg.dla.sh(), -seg.sign.h());
+        let y = me * h_acc;
+        let phi = Vec4::new(
+            seg.current.h(),
+            -seg.dla.sh(),
+            -seg.sign.h(),
+            seg.deflection.h(),
+        );
         let w = 1.0 / (self.p.equation_noise_n * self.p.equation_noise_n);
         self.window_info += phi * phi.transpose() * w;
         self.window_rhs += phi * (y * w);
         self.window_samples += 1;
+        if s.l_m < self.model.l0_m - self.p.stance_compression_m {
+            self.window_stance_samples += 1;
+        }
         self.est.samples_used += 1;
         if self.window_samples > self.p.max_window_samples {
             self.drop_window();
@@ -550,9 +648,10 @@ impl Estimator {
             && s.la_m < self.model.la_max_m - margin
     }
 
-    fn spring_force_n(&self, s: &IdentSample) -> f64 {
+    /// The spring's deflection L − La − L0 − c (its force is k times it).
+    fn deflection_m(&self, s: &IdentSample) -> f64 {
         let m = &self.model;
-        m.k_n_per_m * (s.l_m - s.la_m - m.l0_m - m.c_m)
+        s.l_m - s.la_m - m.l0_m - m.c_m
     }
 
     /// The segment ends; its samples stay in the window, which is folded in if excited.
@@ -565,9 +664,13 @@ impl Estimator {
         }
     }
 
-    /// Whether the window alone gives every scaled parameter a small enough deviation.
+    /// Whether the window alone gives every scaled parameter a small enough deviation, with
+    /// stance samples among its own (k's information from the leg's motion, not the carriage's).
     fn excited(&self) -> bool {
-        let s = Matrix3::from_diagonal(&self.scale);
+        if self.window_stance_samples < self.p.min_stance_samples {
+            return false;
+        }
+        let s = Mat::from_diagonal(&self.scale);
         let scaled = s * self.window_info * s;
         let min_eig = scaled.symmetric_eigenvalues().min();
         let need = 1.0 / (self.p.max_window_rel_std * self.p.max_window_rel_std);
@@ -580,9 +683,7 @@ impl Estimator {
         let old = self.info * self.p.forgetting;
         let info = old + self.window_info;
         let rhs = old * self.theta + self.window_rhs;
-        self.window_info = Matrix3::zeros();
-        self.window_rhs = Vector3::zeros();
-        self.window_samples = 0;
+        self.clear_window();
         let Some(chol) = info.cholesky() else {
             self.reset(ResetReason::Covariance);
             return;
@@ -592,15 +693,19 @@ impl Estimator {
             self.reset(ResetReason::Covariance);
             return;
         }
-        for (i, [lo, hi]) in self.p.bounds.iter().enumerate() {
-            let margin = self.p.reset_margin * (hi - lo);
-            if raw[i] < lo - margin || raw[i] > hi + margin {
-                self.reset(ResetReason::OutOfBounds {
-                    param: i,
-                    value: raw[i],
-                });
-                return;
-            }
+        // The parameter furthest outside its bounds, in units of their width, names the reset.
+        let (worst, excess) = (0..N_PARAMS)
+            .map(|i| {
+                let [lo, hi] = self.bounds[i];
+                (i, (lo - raw[i]).max(raw[i] - hi) / (hi - lo))
+            })
+            .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        if excess > self.p.reset_margin {
+            self.reset(ResetReason::OutOfBounds {
+                param: worst,
+                value: raw[worst],
+            });
+            return;
         }
         self.info = info;
         self.theta = self.project(raw);
@@ -613,34 +718,37 @@ impl Estimator {
 
     /// Every standard deviation finite and below its bounds' width.
     fn covariance_bounded(&self) -> bool {
-        (0..3).all(|i| {
-            let [lo, hi] = self.p.bounds[i];
+        (0..N_PARAMS).all(|i| {
+            let [lo, hi] = self.bounds[i];
             self.est.std[i].is_finite() && self.est.std[i] <= hi - lo
         })
     }
 
-    fn project(&self, raw: Vector3<f64>) -> Vector3<f64> {
+    fn project(&self, raw: Vec4) -> Vec4 {
         let mut t = raw;
-        for (i, [lo, hi]) in self.p.bounds.iter().enumerate() {
+        for (i, [lo, hi]) in self.bounds.iter().enumerate() {
             t[i] = t[i].clamp(*lo, *hi);
         }
         t
     }
 
     fn drop_window(&mut self) {
-        self.window_info = Matrix3::zeros();
-        self.window_rhs = Vector3::zeros();
-        self.window_samples = 0;
+        self.clear_window();
         self.est.windows_dropped += 1;
+    }
+
+    fn clear_window(&mut self) {
+        self.window_info = Mat::zeros();
+        self.window_rhs = Vec4::zeros();
+        self.window_samples = 0;
+        self.window_stance_samples = 0;
     }
 
     /// Back to the config's values and the prior; the reason is kept in the estimate.
     pub fn reset(&mut self, why: ResetReason) {
         self.theta = self.start;
-        self.info = prior_info(&self.p);
-        self.window_info = Matrix3::zeros();
-        self.window_rhs = Vector3::zeros();
-        self.window_samples = 0;
+        self.info = self.prior;
+        self.clear_window();
         self.segment = None;
         self.est.windows = 0;
         self.est.resets += 1;
@@ -652,19 +760,20 @@ impl Estimator {
         self.est.gamma_n_per_a = self.theta[0];
         self.est.b1_n_s_per_m = self.theta[1];
         self.est.f1_n = self.theta[2];
+        self.est.k_n_per_m = self.theta[3];
         let cov = self
             .info
             .try_inverse()
-            .unwrap_or_else(|| Matrix3::from_element(f64::NAN));
-        for i in 0..3 {
+            .unwrap_or_else(|| Mat::from_element(f64::NAN));
+        for i in 0..N_PARAMS {
             self.est.std[i] = cov[(i, i)].max(0.0).sqrt();
         }
     }
 }
 
-/// Every parameter of `theta` within `p.bounds`.
-fn check_within(p: &EstimatorParams, theta: &Vector3<f64>) -> Result<(), IdentError> {
-    for (i, [lo, hi]) in p.bounds.iter().enumerate() {
+/// Every parameter of `theta` within `bounds`.
+fn check_within(bounds: &[[f64; 2]; N_PARAMS], theta: &Vec4) -> Result<(), IdentError> {
+    for (i, [lo, hi]) in bounds.iter().enumerate() {
         if !(theta[i] >= *lo && theta[i] <= *hi) {
             return Err(IdentError::StartOutOfBounds {
                 name: PARAM_NAMES[i],
@@ -675,9 +784,4 @@ fn check_within(p: &EstimatorParams, theta: &Vector3<f64>) -> Result<(), IdentEr
         }
     }
     Ok(())
-}
-
-fn prior_info(p: &EstimatorParams) -> Matrix3<f64> {
-    let d = Vector3::from_fn(|i, _| 1.0 / (p.prior_std[i] * p.prior_std[i]));
-    Matrix3::from_diagonal(&d)
 }

@@ -53,6 +53,7 @@ pub fn fill_plan(
     out.gamma_n_per_a = believed.gamma_n_per_a;
     out.b1_n_s_per_m = believed.b1_n_s_per_m;
     out.f1_n = believed.f1_n;
+    out.k_n_per_m = believed.k_n_per_m;
     out.validity = match ff.reach {
         Reach::Reached => PlanValidity::Reached,
         Reach::TooHigh { .. } => PlanValidity::TooHigh,
@@ -110,14 +111,15 @@ pub struct PlanParamsOutOfBounds {
     pub max: f64,
 }
 
-/// `config` with γ, b1 and f1 replaced by those `plan` was solved with, each checked to be finite
-/// and within [`crate::identify::EstimatorParams::DEFAULT`]'s physical bounds.
+/// `config` with γ, b1, f1 and k replaced by those `plan` was solved with, each checked to be
+/// finite and within [`crate::identify::EstimatorParams::DEFAULT`]'s physical bounds (k's
+/// around `config`'s k).
 pub fn plan_believed(
     plan: &Plan,
     config: &ModelParams,
 ) -> Result<ModelParams, PlanParamsOutOfBounds> {
-    let values = [plan.gamma_n_per_a, plan.b1_n_s_per_m, plan.f1_n];
-    let bounds = crate::identify::EstimatorParams::DEFAULT.bounds;
+    let values = [plan.gamma_n_per_a, plan.b1_n_s_per_m, plan.f1_n, plan.k_n_per_m];
+    let bounds = crate::identify::EstimatorParams::DEFAULT.bounds_for(config);
     for ((name, value), [min, max]) in PARAM_NAMES.into_iter().zip(values).zip(bounds) {
         if !(value.is_finite() && (min..=max).contains(&value)) {
             return Err(PlanParamsOutOfBounds {
@@ -128,12 +130,7 @@ pub fn plan_believed(
             });
         }
     }
-    Ok(ModelParams {
-        gamma_n_per_a: plan.gamma_n_per_a,
-        b1_n_s_per_m: plan.b1_n_s_per_m,
-        f1_n: plan.f1_n,
-        ..*config
-    })
+    Ok(crate::identify::with_theta(config, values))
 }
 
 /// `c`'s EFL on the parameters `plan` was solved with (checked by [`plan_believed`]): the law
@@ -315,8 +312,13 @@ mod tests {
         let (_, mut table) = planned(&c, 0.634, 0.674);
         let p = c.planner().params();
         assert_eq!(
-            [table.gamma_n_per_a, table.b1_n_s_per_m, table.f1_n],
-            [p.gamma_n_per_a, p.b1_n_s_per_m, p.f1_n]
+            [
+                table.gamma_n_per_a,
+                table.b1_n_s_per_m,
+                table.f1_n,
+                table.k_n_per_m
+            ],
+            crate::identify::theta_of(p)
         );
         assert_eq!(plan_believed(&table, p), Ok(*p));
         assert_eq!(plan_efl(&c, &table).unwrap(), *c.efl());
@@ -341,6 +343,12 @@ mod tests {
         table.f1_n = p.f1_n;
         table.gamma_n_per_a = 1e4;
         assert_eq!(plan_believed(&table, p).unwrap_err().name, "gamma_n_per_a");
+        table.gamma_n_per_a = p.gamma_n_per_a;
+        // k within ±20 % of the config's; beyond, refused.
+        table.k_n_per_m = 1.1 * p.k_n_per_m;
+        assert_eq!(plan_believed(&table, p).unwrap().k_n_per_m, 1.1 * p.k_n_per_m);
+        table.k_n_per_m = 1.3 * p.k_n_per_m;
+        assert_eq!(plan_believed(&table, p).unwrap_err().name, "k_n_per_m");
     }
 
     /// The table's planned state at sample `i`.

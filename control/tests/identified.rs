@@ -7,18 +7,22 @@ use control::ModelParams;
 use control::identified::{Identified, IdentifiedError, starting_belief};
 use control::identify::EstimatorParams;
 
-const B: [[f64; 2]; 3] = EstimatorParams::DEFAULT.bounds;
+fn bounds() -> [[f64; 2]; 4] {
+    EstimatorParams::DEFAULT.bounds_for(&ModelParams::HOPPER_C)
+}
 
 fn saved() -> Identified {
     Identified {
-        format_version: 1,
+        format_version: 2,
         saved_unix_s: 1_766_000_000.0,
         gamma_n_per_a: 45.99,
         b1_n_s_per_m: 3.4,
         f1_n: 1.45,
+        k_n_per_m: Some(2270.0),
         gamma_std_n_per_a: 0.02,
         b1_std_n_s_per_m: 0.9,
         f1_std_n: 0.1,
+        k_std_n_per_m: Some(4.0),
         windows: 12,
     }
 }
@@ -26,14 +30,31 @@ fn saved() -> Identified {
 #[test]
 fn a_saved_file_reads_back_the_same_and_becomes_the_belief() {
     let text = saved().to_toml();
-    assert_eq!(Identified::parse(&text, "f", &B).unwrap(), saved());
+    assert_eq!(Identified::parse(&text, "f", &bounds()).unwrap(), saved());
     let config = ModelParams::HOPPER_C;
     let (belief, why) = starting_belief(&config, Some(&text), "f");
     assert!(why.is_none());
     assert_eq!(belief.gamma_n_per_a, 45.99);
     assert_eq!(belief.f1_n, 1.45);
-    assert_eq!(belief.k_n_per_m, config.k_n_per_m);
+    assert_eq!(belief.k_n_per_m, 2270.0);
     assert_eq!(saved().age_s(1_766_000_060.0), 60.0);
+}
+
+/// A file of format 1 (before k was identified) is still read: its k is the config's.
+#[test]
+fn a_format_1_file_keeps_the_config_s_k() {
+    let v1 = Identified {
+        format_version: 1,
+        k_n_per_m: None,
+        k_std_n_per_m: None,
+        ..saved()
+    };
+    let text = v1.to_toml();
+    assert!(!text.contains("k_n_per_m"), "{text}");
+    let config = ModelParams::HOPPER_C;
+    let (belief, why) = starting_belief(&config, Some(&text), "f");
+    assert!(why.is_none(), "{why:?}");
+    assert_eq!((belief.f1_n, belief.k_n_per_m), (1.45, config.k_n_per_m));
 }
 
 #[test]
@@ -61,7 +82,16 @@ fn a_corrupt_file_is_refused_and_the_config_used() {
         ),
         (
             "version",
-            good.replace("format_version = 1", "format_version = 7"),
+            good.replace("format_version = 2", "format_version = 7"),
+        ),
+        (
+            "k out of bounds",
+            good.replace("k_n_per_m = 2270.0", "k_n_per_m = 3500.0"),
+        ),
+        ("format 2 without k", good.replace("k_n_per_m = 2270.0\n", "")),
+        (
+            "format 1 with k",
+            good.replace("format_version = 2", "format_version = 1"),
         ),
     ];
     for (what, text) in cases {
@@ -71,6 +101,18 @@ fn a_corrupt_file_is_refused_and_the_config_used() {
         let why = why.unwrap_or_else(|| panic!("{what}: accepted"));
         let msg = why.to_string();
         assert!(msg.contains("state/identified.toml"), "{what}: {msg}");
+        if what == "k out of bounds" {
+            assert!(
+                matches!(
+                    why,
+                    IdentifiedError::Value {
+                        key: "k_n_per_m",
+                        ..
+                    }
+                ),
+                "{msg}"
+            );
+        }
         if what == "out of bounds" {
             assert!(
                 matches!(

@@ -7,7 +7,7 @@
 
 use control::ModelParams;
 use control::carriage_sim::{hopper_c_with as model, wandering_drive as leg_and_current};
-use control::identify::{Estimator, EstimatorParams, IdentSample, ResetReason};
+use control::identify::{Estimator, EstimatorParams, IdentSample, ResetReason, with_theta};
 
 #[global_allocator]
 static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
@@ -17,7 +17,16 @@ const TRUE: [f64; 3] = [45.99, 3.333, 1.52];
 
 /// `seconds` of samples of the carriage of true parameters `truth`.
 fn synthetic(truth: [f64; 3], seconds: f64) -> Vec<IdentSample> {
-    control::carriage_sim::simulate(&model(truth), 0.066, seconds, DT_S, leg_and_current)
+    synthetic_of(&model(truth), seconds, leg_and_current)
+}
+
+/// `seconds` of samples of the carriage `m` under `drive`.
+fn synthetic_of(
+    m: &ModelParams,
+    seconds: f64,
+    drive: impl Fn(f64) -> (f64, f64),
+) -> Vec<IdentSample> {
+    control::carriage_sim::simulate(m, 0.066, seconds, DT_S, drive)
         .into_iter()
         .map(|s| IdentSample {
             la_m: s.la_m,
@@ -113,15 +122,15 @@ fn bad_samples_are_skipped_and_counted() {
 
 #[test]
 fn no_update_when_the_data_cannot_separate_the_parameters() {
-    // The carriage driven out at a constant speed under a constant current: γ·i, b1·La' and
-    // f1 all act as one constant force.
+    // The carriage driven out at a constant speed under a constant current, the leg compressed
+    // and still: γ·i, b1·La' and f1 all act as one constant force.
     let p = ModelParams::HOPPER_C;
     let mut e = estimator_from([60.0, 15.0, 0.3]);
     for _ in 0..50 {
         for k in 0..80 {
             let s = IdentSample {
                 la_m: 0.01 + 0.001 * k as f64,
-                l_m: p.l0_m,
+                l_m: p.l0_m - 0.01,
                 current_a: 6.0,
             };
             e.update(&s);
@@ -234,4 +243,106 @@ fn a_gap_ends_the_segment_so_the_rate_is_not_taken_across_it() {
     assert_eq!(e.estimate().samples_skipped, 0, "a gap is no bad sample");
     let got = theta(&e);
     assert!((got[0] - TRUE[0]).abs() / TRUE[0] < 0.01, "{got:?}");
+}
+
+/// The carriage of `TRUE` whose spring is `ratio` times the config's.
+fn spring_of(ratio: f64) -> ModelParams {
+    let m = model(TRUE);
+    ModelParams {
+        k_n_per_m: ratio * m.k_n_per_m,
+        ..m
+    }
+}
+
+/// The leg spring 5 % softer than the config says: k is learned with the rest, each within a
+/// tight tolerance. Believing k (the estimator before k was in θ) the spring's error
+/// 0.05·k·(L − La − L0 − c) is a force of several newtons the other three cannot absorb.
+#[test]
+fn recovers_a_spring_rate_5_percent_off() {
+    let truth = spring_of(0.95);
+    let data = synthetic_of(&truth, 20.0, leg_and_current);
+    let mut e = estimator_from([60.0, 15.0, 0.3]);
+    for s in &data {
+        e.update(s);
+    }
+    let est = e.estimate();
+    assert_eq!(est.resets, 0, "{est:?}");
+    assert!(est.windows >= 3, "{est:?}");
+    let want = control::identify::theta_of(&truth);
+    for (i, tol) in [0.005, 0.03, 0.03, 0.003].iter().enumerate() {
+        let got = est.theta()[i];
+        let rel = (got - want[i]).abs() / want[i];
+        assert!(rel < *tol, "parameter {i}: {got} against {} ({est:?})", want[i]);
+        assert!((got - want[i]).abs() <= 3.0 * est.std[i], "{i}: {est:?}");
+    }
+    // The model the estimate applies to the belief carries the learned k.
+    let applied = est.apply_to(&model([60.0, 15.0, 0.3]));
+    assert_eq!(applied.k_n_per_m, est.k_n_per_m);
+}
+
+/// In flight (the leg at L0) the spring's deflection −(La + c) moves only with the carriage:
+/// even under a current rich enough to separate every parameter, nothing is folded in, k
+/// included, and the window is dropped unexcited.
+#[test]
+fn a_flight_only_stream_does_not_fold_k_in() {
+    let truth = spring_of(0.95);
+    let flight = |t: f64| (ModelParams::HOPPER_C.l0_m, leg_and_current(t).1);
+    let data = synthetic_of(&truth, 20.0, flight);
+    let mut e = estimator_from(TRUE);
+    for s in &data {
+        e.update(s);
+    }
+    let est = e.estimate();
+    assert!(est.samples_used > 5000, "{est:?}");
+    assert_eq!(est.windows, 0, "{est:?}");
+    assert!(est.windows_dropped > 0, "{est:?}");
+    assert_eq!(est.k_n_per_m, model(TRUE).k_n_per_m);
+    // The same stream counted as stance (the check off) would have folded it in: the stance
+    // rule, not the data's rank, is what holds it out.
+    let p = EstimatorParams {
+        min_stance_samples: 0,
+        ..EstimatorParams::DEFAULT
+    };
+    let mut open = Estimator::new(&model(TRUE), p, DT_S).unwrap();
+    for s in &data {
+        open.update(s);
+    }
+    assert!(open.estimate().windows > 0, "{:?}", open.estimate());
+}
+
+/// k is projected onto ±20 % of the config's; a spring the data put far beyond resets with k
+/// named, and a start outside the bounds is refused.
+#[test]
+fn k_is_bounded_and_far_out_resets() {
+    let config = model(TRUE);
+    let b = EstimatorParams::DEFAULT.bounds_for(&config)[3];
+    assert_eq!(b, [0.8 * config.k_n_per_m, 1.2 * config.k_n_per_m]);
+    // A spring 1.15 × the config's: within the bounds, learned.
+    let data = synthetic_of(&spring_of(1.15), 20.0, leg_and_current);
+    let mut e = estimator_from(TRUE);
+    data.iter().for_each(|s| {
+        e.update(s);
+    });
+    let est = e.estimate();
+    assert_eq!(est.resets, 0, "{est:?}");
+    assert!((est.k_n_per_m / config.k_n_per_m - 1.15).abs() < 0.005, "{est:?}");
+    // 1.45 × the config's: beyond the bounds by more than half their width (1.4): reset.
+    let data = synthetic_of(&spring_of(1.45), 20.0, leg_and_current);
+    let mut e = estimator_from(TRUE);
+    let (mut k_max, mut first_reset) = (0.0f64, None);
+    for s in &data {
+        e.update(s);
+        k_max = k_max.max(e.estimate().k_n_per_m);
+        first_reset = first_reset.or(e.estimate().last_reset);
+    }
+    let est = e.estimate();
+    assert!(est.resets > 0, "{est:?}");
+    assert!(
+        matches!(first_reset, Some(ResetReason::OutOfBounds { param: 3, .. })),
+        "{first_reset:?} {est:?}"
+    );
+    assert!(k_max <= b[1], "projected: {k_max}");
+    let far = with_theta(&config, [TRUE[0], TRUE[1], TRUE[2], 1.3 * config.k_n_per_m]);
+    let err = estimator_from(TRUE).starting_at(&far).unwrap_err().to_string();
+    assert!(err.contains("k_n_per_m"), "{err}");
 }

@@ -349,12 +349,14 @@ pub struct Plan {
     /// re-solved plan from that cycle on (its sample 0 is that cycle's state) and discards one no
     /// newer than the plan in force.
     pub from_cycle: u64,
-    /// The actuator parameters the plan was solved with (the planner's belief: the config's, or
-    /// its online estimate). hopperd's EFL follows this stance on them; hopperd refuses a plan
-    /// whose parameters are not finite or outside the physical bounds.
+    /// The actuator and spring parameters the plan was solved with (the planner's belief: the
+    /// config's, or its online estimate). hopperd's EFL and observer follow this stance on them;
+    /// hopperd refuses a plan whose parameters are not finite or outside the physical bounds.
     pub gamma_n_per_a: f64,
     pub b1_n_s_per_m: f64,
     pub f1_n: f64,
+    /// The leg spring's rate (layout 7 on).
+    pub k_n_per_m: f64,
     /// Left out of the derived serde form (see `serde_fields`): a writer adds the used samples.
     #[cfg_attr(
         feature = "serde",
@@ -379,6 +381,7 @@ impl Plan {
             gamma_n_per_a: 0.0,
             b1_n_s_per_m: 0.0,
             f1_n: 0.0,
+            k_n_per_m: 0.0,
             samples: [RefSample::ZERO; PLAN_SAMPLES],
         }
     }
@@ -412,6 +415,7 @@ impl Plan {
                 ("gamma_n_per_a", self.gamma_n_per_a),
                 ("b1_n_s_per_m", self.b1_n_s_per_m),
                 ("f1_n", self.f1_n),
+                ("k_n_per_m", self.k_n_per_m),
             ],
         )?;
         if self.dt_s <= 0.0 {
@@ -666,7 +670,8 @@ impl Stats {
     }
 }
 
-/// hopper/model: hopper-planner's online estimate of the actuator (γ, b1, f1), published after
+/// hopper/model: hopper-planner's online estimate of the actuator and the leg spring (γ, b1, f1,
+/// k), published after
 /// every hop and whenever the estimate resets. The planner cannot publish on hopper/events
 /// (hopperd's alone, and what its phase machine counts), so a reset's reason and count travel
 /// here.
@@ -689,10 +694,13 @@ pub struct ModelEstimate {
     pub gamma_n_per_a: f64,
     pub b1_n_s_per_m: f64,
     pub f1_n: f64,
+    /// The leg spring's rate (layout 7 on).
+    pub k_n_per_m: f64,
     /// Their standard deviations, from the estimate's covariance (the confidence).
     pub gamma_std_n_per_a: f64,
     pub b1_std_n_s_per_m: f64,
     pub f1_std_n: f64,
+    pub k_std_n_per_m: f64,
     /// State samples regressed, and skipped as bad (refused by `validate`, NaN, out of range).
     pub samples_used: u64,
     pub samples_skipped: u64,
@@ -703,7 +711,7 @@ pub struct ModelEstimate {
     pub resets: u64,
     /// A [`ModelResetReason`] code.
     pub reset_reason: u32,
-    /// For `OutOfBounds`: which parameter (0 γ, 1 b1, 2 f1); else 0.
+    /// For `OutOfBounds`: which parameter (0 γ, 1 b1, 2 f1, 3 k); else 0.
     pub reset_param: u32,
     /// For `OutOfBounds`: the unprojected estimate that left the bounds; else 0.
     pub reset_value: f64,
@@ -723,9 +731,11 @@ impl ModelEstimate {
             gamma_n_per_a: 0.0,
             b1_n_s_per_m: 0.0,
             f1_n: 0.0,
+            k_n_per_m: 0.0,
             gamma_std_n_per_a: 0.0,
             b1_std_n_s_per_m: 0.0,
             f1_std_n: 0.0,
+            k_std_n_per_m: 0.0,
             samples_used: 0,
             samples_skipped: 0,
             windows: 0,
@@ -753,9 +763,11 @@ impl ModelEstimate {
                 ("gamma_n_per_a", self.gamma_n_per_a),
                 ("b1_n_s_per_m", self.b1_n_s_per_m),
                 ("f1_n", self.f1_n),
+                ("k_n_per_m", self.k_n_per_m),
                 ("gamma_std_n_per_a", self.gamma_std_n_per_a),
                 ("b1_std_n_s_per_m", self.b1_std_n_s_per_m),
                 ("f1_std_n", self.f1_std_n),
+                ("k_std_n_per_m", self.k_std_n_per_m),
                 ("reset_value", self.reset_value),
             ],
         )?;
@@ -763,6 +775,7 @@ impl ModelEstimate {
             ("gamma_std_n_per_a", self.gamma_std_n_per_a),
             ("b1_std_n_s_per_m", self.b1_std_n_s_per_m),
             ("f1_std_n", self.f1_std_n),
+            ("k_std_n_per_m", self.k_std_n_per_m),
         ];
         if let Some(&(field, value)) = stds.iter().find(|(_, v)| *v < 0.0) {
             return Err(PayloadError::OutOfRange {
@@ -772,7 +785,7 @@ impl ModelEstimate {
                 rule: ">= 0",
             });
         }
-        if self.identifying > 1 || self.reset_param > 2 {
+        if self.identifying > 1 || self.reset_param > 3 {
             return Err(PayloadError::OutOfRange {
                 payload: P,
                 field: if self.identifying > 1 {
@@ -781,7 +794,7 @@ impl ModelEstimate {
                     "reset_param"
                 },
                 value: f64::from(self.identifying.max(self.reset_param)),
-                rule: "identifying 0 or 1, reset_param 0..=2",
+                rule: "identifying 0 or 1, reset_param 0..=3",
             });
         }
         let reason = (reason != ModelResetReason::None).then_some(reason);
@@ -802,10 +815,10 @@ const _: () = {
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);
-    // header + stance_id + 5 f64 + 2 u32 + from_cycle + 3 parameters + the table
-    assert!(size_of::<Plan>() == 8 + 8 + 5 * 8 + 2 * 4 + 8 + 3 * 8 + PLAN_SAMPLES * 7 * 8);
-    // header + t, cycle, hops + 3 parameters + 3 deviations + 5 counters + 2 u32 + value + 2 u32
-    assert!(size_of::<ModelEstimate>() == 8 + 3 * 8 + 3 * 8 + 3 * 8 + 5 * 8 + 2 * 4 + 8 + 2 * 4);
+    // header + stance_id + 5 f64 + 2 u32 + from_cycle + 4 parameters + the table
+    assert!(size_of::<Plan>() == 8 + 8 + 5 * 8 + 2 * 4 + 8 + 4 * 8 + PLAN_SAMPLES * 7 * 8);
+    // header + t, cycle, hops + 4 parameters + 4 deviations + 5 counters + 2 u32 + value + 2 u32
+    assert!(size_of::<ModelEstimate>() == 8 + 3 * 8 + 4 * 8 + 4 * 8 + 5 * 8 + 2 * 4 + 8 + 2 * 4);
     assert!(align_of::<ModelEstimate>() == 8);
     assert!(size_of::<CommandRequest>() == 8 + 8 + 2 * 4 + 8);
     // header + request id + 4 × u32 + the band
