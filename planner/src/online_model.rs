@@ -1,4 +1,4 @@
-//! The planner's belief of the actuator (γ, b1, f1) and, with `--identify on`, its online
+//! The planner's belief of the actuator and the leg spring (γ, b1, f1, k) and, with `--identify on`, its online
 //! estimate from the hopper/state samples (control::identify), reported on hopper/model.
 //!
 //! The estimator reads every validated sample of a hopping robot (flight and stance): the
@@ -35,7 +35,7 @@ pub const CURRENT_LEAD_S: f64 = 0.000625;
 /// Where the planner's starting belief comes from, and what it is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Belief {
-    /// The model config with γ, b1, f1 as believed at the start.
+    /// The model config with γ, b1, f1, k as believed at the start.
     pub params: ModelParams,
     pub source: BeliefSource,
 }
@@ -236,6 +236,7 @@ impl OnlineModel {
             gamma_n_per_a: b.gamma_n_per_a,
             b1_n_s_per_m: b.b1_n_s_per_m,
             f1_n: b.f1_n,
+            k_n_per_m: b.k_n_per_m,
             samples_skipped: self.refused,
             source: self.source.code(),
             ..ModelEstimate::zeroed()
@@ -247,7 +248,13 @@ impl OnlineModel {
         m.gamma_n_per_a = e.gamma_n_per_a;
         m.b1_n_s_per_m = e.b1_n_s_per_m;
         m.f1_n = e.f1_n;
-        [m.gamma_std_n_per_a, m.b1_std_n_s_per_m, m.f1_std_n] = e.std;
+        m.k_n_per_m = e.k_n_per_m;
+        [
+            m.gamma_std_n_per_a,
+            m.b1_std_n_s_per_m,
+            m.f1_std_n,
+            m.k_std_n_per_m,
+        ] = e.std;
         m.samples_used = e.samples_used;
         m.samples_skipped += e.samples_skipped;
         m.windows = e.windows;

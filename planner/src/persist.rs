@@ -58,8 +58,9 @@ pub fn load_belief(config: &ModelParams, dir: Option<&Path>) -> (Belief, String)
                 source: BeliefSource::SavedFile,
             };
             let msg = format!(
-                "starting from the saved estimate {shown}: γ {:.3} N/A, b1 {:.3} N·s/m, f1 {:.3} N",
-                params.gamma_n_per_a, params.b1_n_s_per_m, params.f1_n
+                "starting from the saved estimate {shown}: γ {:.3} N/A, b1 {:.3} N·s/m, f1 {:.3} N, \
+                 k {:.1} N/m",
+                params.gamma_n_per_a, params.b1_n_s_per_m, params.f1_n, params.k_n_per_m
             );
             (b, msg)
         }

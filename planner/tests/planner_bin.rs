@@ -267,7 +267,7 @@ fn the_planner_binary_plans_refuses_other_layouts_and_survives_restarts() {
     let again = control::identified::Identified::parse(
         &text,
         "identified.toml",
-        &control::identify::EstimatorParams::DEFAULT.bounds,
+        &control::identify::EstimatorParams::DEFAULT.bounds_for(&HopperConfig::HOPPER_C.model),
     )
     .unwrap();
     assert!(again.saved_unix_s > 0.0, "saved at the stop: {text}");

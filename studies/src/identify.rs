@@ -1,6 +1,6 @@
 //! `hopper study identify`: the controller starts from a wrong belief of the actuator's friction
-//! and learns γ, b1 and f1 online (`control::identify`), the closed loop rebuilding its FF and
-//! EFL on the estimate at every apex. Per hop: the estimates against the truth and the apex
+//! and learns γ, b1, f1 and the leg spring's k online (`control::identify`), the closed loop
+//! rebuilding its FF, EFL and observer on the estimate at every apex. Per hop: the estimates against the truth and the apex
 //! error; with `--grid`, from every cell of the robustness grid, how many hops until the apex
 //! error stays within its bound. Both FF and FF+EFL run, each against the same controller
 //! believing the true parameters (the best identification can reach on this robot).
@@ -40,15 +40,21 @@ pub struct IdentifyOptions {
 }
 
 /// The parameters the robot really has: the config's friction (the profile's kinetic level),
-/// its γ times the drive's force ratio.
+/// its γ times the drive's force ratio, its k times the plant's spring ratio.
 pub fn truth(cfg: &ModelParams, realism: &Realism) -> ModelParams {
     let ratio = if realism.drive.enabled {
         realism.drive.force_ratio()
     } else {
         1.0
     };
+    let k_ratio = if realism.plant.enabled {
+        realism.plant.spring_k_ratio
+    } else {
+        1.0
+    };
     ModelParams {
         gamma_n_per_a: cfg.gamma_n_per_a * ratio,
+        k_n_per_m: cfg.k_n_per_m * k_ratio,
         ..*cfg
     }
 }
@@ -108,6 +114,16 @@ pub fn friction_error_pct(e: &Estimate, truth: &ModelParams) -> f64 {
     let f1 = (e.f1_n - truth.f1_n).abs() / truth.f1_n;
     let b1 = (e.b1_n_s_per_m - truth.b1_n_s_per_m).abs() / truth.b1_n_s_per_m;
     100.0 * f1.max(b1)
+}
+
+/// The relative error of k (percent) in `e` against `truth`.
+pub fn k_error_pct(e: &Estimate, truth: &ModelParams) -> f64 {
+    100.0 * (e.k_n_per_m - truth.k_n_per_m).abs() / truth.k_n_per_m
+}
+
+/// The worst relative error of f1, b1 and k (percent): the issue's parameter error.
+pub fn param_error_pct(e: &Estimate, truth: &ModelParams) -> f64 {
+    friction_error_pct(e, truth).max(k_error_pct(e, truth))
 }
 
 fn believing(setup: &LoopSetup, kind: ControllerKind, believed: ModelParams) -> LoopSetup {
@@ -211,8 +227,8 @@ fn saved_belief(dir: &std::path::Path, config: &ModelParams) -> Result<ModelPara
         (Some(why), _) => eprintln!("{why}; starting from the config's values"),
         (None, None) => eprintln!("no {name}: starting from the config's values"),
         (None, Some(_)) => eprintln!(
-            "starting from {name}: γ {} N/A, b1 {} N·s/m, f1 {} N",
-            belief.gamma_n_per_a, belief.b1_n_s_per_m, belief.f1_n
+            "starting from {name}: γ {} N/A, b1 {} N·s/m, f1 {} N, k {} N/m",
+            belief.gamma_n_per_a, belief.b1_n_s_per_m, belief.f1_n, belief.k_n_per_m
         ),
     }
     Ok(belief)
@@ -380,6 +396,8 @@ fn grid_csv(cells: &[CellOutcome], truth: &ModelParams) -> Csv {
         "ffefl_ae_pct",
         "ff_friction_error_pct_hop10",
         "ffefl_friction_error_pct_hop10",
+        "ff_k_error_pct_hop10",
+        "ffefl_k_error_pct_hop10",
         "diverged",
     ]);
     for c in cells {
@@ -390,12 +408,14 @@ fn grid_csv(cells: &[CellOutcome], truth: &ModelParams) -> Csv {
                 .map_or(f64::NAN, |h| h as f64)
         };
         let ae = |r: &Result<Learned, String>| r.as_ref().map_or(f64::NAN, |l| l.result.ae_pct());
-        let perr = |r: &Result<Learned, String>| {
+        let at_hop = |r: &Result<Learned, String>, f: fn(&Estimate, &ModelParams) -> f64| {
             r.as_ref()
                 .ok()
                 .and_then(|l| l.estimates.get(PARAM_HOP - 1))
-                .map_or(f64::NAN, |e| friction_error_pct(e, truth))
+                .map_or(f64::NAN, |e| f(e, truth))
         };
+        let perr = |r| at_hop(r, friction_error_pct);
+        let kerr = |r| at_hop(r, k_error_pct);
         csv.row(&[
             c.f1_n,
             c.b1_n_s_per_m,
@@ -405,6 +425,8 @@ fn grid_csv(cells: &[CellOutcome], truth: &ModelParams) -> Csv {
             ae(&c.ffefl),
             perr(&c.ff),
             perr(&c.ffefl),
+            kerr(&c.ff),
+            kerr(&c.ffefl),
             f64::from(u8::from(c.diverged())),
         ]);
     }
@@ -427,7 +449,6 @@ fn worst_hop(cells: &[CellOutcome], ff: bool) -> Option<usize> {
     Some(worst)
 }
 
-/// Worst friction error (f1 or b1, either controller) at hop 10, percent.
 /// The runs of `kind` (`None`: both) over the cells.
 fn runs(
     cells: &[CellOutcome],
@@ -442,35 +463,37 @@ fn runs(
     })
 }
 
-fn worst_param_error(
+/// Worst over the runs of `kind` (`None`: both) of `error` at hop 10 (a failed run: infinite).
+fn worst_at_hop(
     cells: &[CellOutcome],
     truth: &ModelParams,
     kind: Option<ControllerKind>,
+    error: fn(&Estimate, &ModelParams) -> f64,
 ) -> f64 {
     runs(cells, kind)
         .map(|r| {
             r.as_ref()
                 .ok()
                 .and_then(|l| l.estimates.get(PARAM_HOP - 1))
-                .map_or(f64::INFINITY, |e| friction_error_pct(e, truth))
+                .map_or(f64::INFINITY, |e| error(e, truth))
         })
         .fold(0.0, f64::max)
 }
 
+/// Worst parameter error (f1, b1 or k) at hop 10, percent.
+fn worst_param_error(
+    cells: &[CellOutcome],
+    truth: &ModelParams,
+    kind: Option<ControllerKind>,
+) -> f64 {
+    worst_at_hop(cells, truth, kind, param_error_pct)
+}
+
 /// Worst γ error (either controller) at hop 10, percent.
 fn worst_gamma_error(cells: &[CellOutcome], truth: &ModelParams) -> f64 {
-    cells
-        .iter()
-        .flat_map(|c| [&c.ff, &c.ffefl])
-        .map(|r| {
-            r.as_ref()
-                .ok()
-                .and_then(|l| l.estimates.get(PARAM_HOP - 1))
-                .map_or(f64::INFINITY, |e| {
-                    100.0 * (e.gamma_n_per_a - truth.gamma_n_per_a).abs() / truth.gamma_n_per_a
-                })
-        })
-        .fold(0.0, f64::max)
+    worst_at_hop(cells, truth, None, |e, t| {
+        100.0 * (e.gamma_n_per_a - t.gamma_n_per_a).abs() / t.gamma_n_per_a
+    })
 }
 
 fn worst_ae(cells: &[CellOutcome], ff: bool) -> f64 {
@@ -507,6 +530,10 @@ fn summary(
         "ffefl_worst_hop_within_0p5pct": worst_hop(cells, false),
         "worst_param_error_pct_at_hop_10": finite_or_null(worst_param_error(cells, truth, None)),
         "worst_gamma_error_pct_at_hop_10": finite_or_null(worst_gamma_error(cells, truth)),
+        "worst_friction_error_pct_at_hop_10":
+            finite_or_null(worst_at_hop(cells, truth, None, friction_error_pct)),
+        "worst_k_error_pct_at_hop_10":
+            finite_or_null(worst_at_hop(cells, truth, None, k_error_pct)),
         "ff_worst_ae_pct": finite_or_null(worst_ae(cells, true)),
         "ffefl_worst_ae_pct": finite_or_null(worst_ae(cells, false)),
         "ff_worst_ae_from_hop_11_pct": finite_or_null(worst_ae_from(cells, true)),
@@ -548,8 +575,10 @@ fn print_grid(cells: &[CellOutcome], truth: &ModelParams, elapsed_s: f64) {
         worst_ae_from(cells, false)
     );
     println!(
-        "  at hop {PARAM_HOP}: f1/b1 worst error {:.1} %, γ worst error {:.1} %",
-        worst_param_error(cells, truth, None),
+        "  at hop {PARAM_HOP}: f1/b1 worst error {:.1} %, k worst error {:.2} %, γ worst error \
+         {:.1} %",
+        worst_at_hop(cells, truth, None, friction_error_pct),
+        worst_at_hop(cells, truth, None, k_error_pct),
         worst_gamma_error(cells, truth)
     );
 }
@@ -561,45 +590,50 @@ fn hops_csv(ff: &Learned, ffefl: &Learned) -> Csv {
         "ff_gamma_n_per_a",
         "ff_b1_n_s_per_m",
         "ff_f1_n",
+        "ff_k_n_per_m",
         "ffefl_error_pct",
         "ffefl_gamma_n_per_a",
         "ffefl_b1_n_s_per_m",
         "ffefl_f1_n",
+        "ffefl_k_n_per_m",
     ]);
     for (i, (a, b)) in ff.result.hops.iter().zip(&ffefl.result.hops).enumerate() {
         let (ea, eb) = (
             &ff.estimates[i.min(ff.estimates.len().saturating_sub(1))],
             &ffefl.estimates[i.min(ffefl.estimates.len().saturating_sub(1))],
         );
-        let ([a0, a1, a2, a3], [b0, b1, b2, b3]) = (hop_columns(a, ea), hop_columns(b, eb));
-        csv.row(&[(i + 1) as f64, a0, a1, a2, a3, b0, b1, b2, b3]);
+        let ([a0, a1, a2, a3, a4], [b0, b1, b2, b3, b4]) = (hop_columns(a, ea), hop_columns(b, eb));
+        csv.row(&[(i + 1) as f64, a0, a1, a2, a3, a4, b0, b1, b2, b3, b4]);
     }
     csv
 }
 
 /// One controller's columns of a hop in the table and the CSV: the apex error (% of the
-/// clearance), then the estimate after the hop (γ, b1, f1).
-fn hop_columns(hop: &plant_sim::closed_loop::HopRecord, e: &Estimate) -> [f64; 4] {
+/// clearance), then the estimate after the hop (γ, b1, f1, k).
+fn hop_columns(hop: &plant_sim::closed_loop::HopRecord, e: &Estimate) -> [f64; 5] {
     [
         100.0 * hop.relative_error(),
         e.gamma_n_per_a,
         e.b1_n_s_per_m,
         e.f1_n,
+        e.k_n_per_m,
     ]
 }
 
 fn print_table(ff: &Learned, ffefl: &Learned, truth: &ModelParams) {
     println!(
-        " hop   FF err%  γ N/A   b1      f1     | FF+EFL err%  γ N/A   b1      f1    (truth γ {:.2}, b1 {:.3}, f1 {:.3})",
-        truth.gamma_n_per_a, truth.b1_n_s_per_m, truth.f1_n
+        " hop   FF err%  γ N/A   b1      f1      k N/m   | FF+EFL err%  γ N/A   b1      f1      k N/m   \
+         (truth γ {:.2}, b1 {:.3}, f1 {:.3}, k {:.1})",
+        truth.gamma_n_per_a, truth.b1_n_s_per_m, truth.f1_n, truth.k_n_per_m
     );
     for (i, (a, b)) in ff.result.hops.iter().zip(&ffefl.result.hops).enumerate() {
         let (Some(ea), Some(eb)) = (ff.estimates.get(i), ffefl.estimates.get(i)) else {
             continue;
         };
-        let ([a0, a1, a2, a3], [b0, b1, b2, b3]) = (hop_columns(a, ea), hop_columns(b, eb));
+        let ([a0, a1, a2, a3, a4], [b0, b1, b2, b3, b4]) = (hop_columns(a, ea), hop_columns(b, eb));
         println!(
-            "{:4}  {a0:8.2}  {a1:6.2}  {a2:6.3}  {a3:6.3} | {b0:10.2}  {b1:6.2}  {b2:6.3}  {b3:6.3}",
+            "{:4}  {a0:8.2}  {a1:6.2}  {a2:6.3}  {a3:6.3}  {a4:7.1} | {b0:10.2}  {b1:6.2}  \
+             {b2:6.3}  {b3:6.3}  {b4:7.1}",
             i + 1
         );
     }
@@ -633,6 +667,7 @@ fn draw(
     let rel_f1: fn(&Estimate, &ModelParams) -> f64 = |e, t| e.f1_n / t.f1_n;
     let rel_b1: fn(&Estimate, &ModelParams) -> f64 = |e, t| e.b1_n_s_per_m / t.b1_n_s_per_m;
     let rel_g: fn(&Estimate, &ModelParams) -> f64 = |e, t| e.gamma_n_per_a / t.gamma_n_per_a;
+    let rel_k: fn(&Estimate, &ModelParams) -> f64 = |e, t| e.k_n_per_m / t.k_n_per_m;
     let n = ff.estimates.len().max(1) as f64;
     let params = Panel::new(
         &format!("Estimates over the truth, from f1 = {f1} N, b1 = {b1} N·s/m"),
@@ -642,6 +677,7 @@ fn draw(
             Series::new("f1 (FF)", est(ff, rel_f1), Style::LineDot, plot::RED),
             Series::new("b1 (FF)", est(ff, rel_b1), Style::LineDot, plot::ORANGE),
             Series::new("γ (FF)", est(ff, rel_g), Style::LineDot, plot::CYAN),
+            Series::new("k (FF)", est(ff, rel_k), Style::LineDot, plot::BLUE),
             Series::new("f1 (FF+EFL)", est(ffefl, rel_f1), Style::Cross, plot::RED),
             Series::new(
                 "b1 (FF+EFL)",
@@ -650,6 +686,7 @@ fn draw(
                 plot::ORANGE,
             ),
             Series::new("γ (FF+EFL)", est(ffefl, rel_g), Style::Cross, plot::CYAN),
+            Series::new("k (FF+EFL)", est(ffefl, rel_k), Style::Cross, plot::BLUE),
             Series::new(
                 "truth",
                 vec![(0.0, 1.0), (n, 1.0)],

@@ -1,5 +1,6 @@
 //! `hopper study montecarlo`: N robots drawn from a realism profile's ranges, each run on the
-//! base apex schedule under each controller (which keeps believing the model config); the
+//! base apex schedule under each controller (which keeps believing the model config, or with
+//! `identify` learns γ, b1, f1 and k online from it as `hopper study identify` does); the
 //! distribution of AE and SSE per controller, a CDF plot, and what the worst robots drew.
 //!
 //! Robot i is drawn from its own random stream (the profile's seed, stream i), so a robot is the
@@ -28,6 +29,9 @@ pub struct MonteCarloOptions {
     pub controller: Option<ControllerKind>,
     /// `(k, n)`: this is shard k of n (1-based).
     pub shard: Option<(usize, usize)>,
+    /// Each robot learns its parameters online from the config's belief
+    /// ([`crate::identify::learn`]), its controller rebuilt on the estimate at every apex.
+    pub identify: bool,
     /// The schedule, terrain seed and realism profile (`None`: config/realism/robot.toml).
     pub run: ScheduleRun,
 }
@@ -87,7 +91,7 @@ pub fn run(args: &MonteCarloOptions) -> Result<(), StudyError> {
         let runs: Vec<RobotRun> = robots
             .par_iter()
             .map(|&i| {
-                let r = robot_run(&setup, &schedule, &profile, i);
+                let r = robot_run(&setup, &schedule, &profile, i, args.identify);
                 progress.tick();
                 r
             })
@@ -104,7 +108,9 @@ pub fn run(args: &MonteCarloOptions) -> Result<(), StudyError> {
     output::report_files(&files);
     if args.run.common.json {
         for (kind, s) in lines {
-            output::print_json(&summary_json(kind, &s, Some(elapsed_s)));
+            let mut v = summary_json(kind, &s, Some(elapsed_s));
+            v["identify"] = json!(args.identify);
+            output::print_json(&v);
         }
     }
     Ok(())
@@ -124,12 +130,13 @@ fn check(args: &MonteCarloOptions) -> Result<(), StudyError> {
     Ok(())
 }
 
-/// Robot `i` of `profile` under the setup's controller.
+/// Robot `i` of `profile` under the setup's controller, learning with `identify`.
 fn robot_run(
     setup: &LoopSetup,
     schedule: &Schedule,
     profile: &Profile,
     i: usize,
+    identify: bool,
 ) -> Result<RobotRun, StudyError> {
     let mut rng = ChaCha8Rng::seed_from_u64(profile.seed);
     rng.set_stream(i as u64);
@@ -138,7 +145,11 @@ fn robot_run(
         realism: drawn.realism,
         ..*setup
     };
-    let r = closed_loop::run(&setup, schedule)?;
+    let r = if identify {
+        crate::identify::learn(&setup, schedule, setup.kind, setup.believed)?.result
+    } else {
+        closed_loop::run(&setup, schedule)?
+    };
     Ok(RobotRun {
         robot: i,
         ae_pct: r.ae_pct(),

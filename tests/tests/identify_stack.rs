@@ -25,9 +25,11 @@ fn state_dir_with_wrong_belief() -> std::path::PathBuf {
         gamma_n_per_a: m.gamma_n_per_a,
         b1_n_s_per_m: m.b1_n_s_per_m,
         f1_n: m.f1_n,
+        k_n_per_m: Some(m.k_n_per_m),
         gamma_std_n_per_a: 0.0,
         b1_std_n_s_per_m: 0.0,
         f1_std_n: 0.0,
+        k_std_n_per_m: Some(0.0),
         windows: 0,
     };
     std::fs::write(dir.join(FILE_NAME), saved.to_toml()).unwrap();
@@ -142,7 +144,7 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     let saved = Identified::parse(
         &text,
         FILE_NAME,
-        &control::identify::EstimatorParams::DEFAULT.bounds,
+        &control::identify::EstimatorParams::DEFAULT.bounds_for(&cfg.model),
     )
     .unwrap();
     let truth = studies::identify::truth(&cfg.model, &realism);

@@ -32,6 +32,10 @@ enum ModelCommand {
 pub struct ShowIdentifiedArgs {
     #[command(flatten)]
     pub state: StateDirArg,
+    /// Model config whose k the spring rate's bounds are taken around (±20 %); default: the
+    /// embedded config/hopper-c.toml.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
     /// Print one JSON line instead.
     #[arg(long)]
     json: bool,
@@ -169,7 +173,8 @@ fn show_identified(a: &ShowIdentifiedArgs) -> Result<(), CliError> {
             "no identified parameters at {name}: {e} (the config's values are the belief)"
         ))
     })?;
-    let bounds = control::identify::EstimatorParams::DEFAULT.bounds;
+    let cfg = config_load::load(a.config.as_deref())?;
+    let bounds = control::identify::EstimatorParams::DEFAULT.bounds_for(&cfg.model);
     let id = Identified::parse(&text, &name, &bounds)
         .map_err(|e| CliError::Input(format!("{e}; the config's values are used instead")))?;
     let age_s = id.age_s(now_unix_s());
@@ -179,9 +184,11 @@ fn show_identified(a: &ShowIdentifiedArgs) -> Result<(), CliError> {
             "gamma_n_per_a": id.gamma_n_per_a,
             "b1_n_s_per_m": id.b1_n_s_per_m,
             "f1_n": id.f1_n,
+            "k_n_per_m": id.k_n_per_m,
             "gamma_std_n_per_a": id.gamma_std_n_per_a,
             "b1_std_n_s_per_m": id.b1_std_n_s_per_m,
             "f1_std_n": id.f1_std_n,
+            "k_std_n_per_m": id.k_std_n_per_m,
             "windows": id.windows,
             "age_s": age_s,
         });
@@ -201,6 +208,10 @@ fn show_identified(a: &ShowIdentifiedArgs) -> Result<(), CliError> {
         id.b1_n_s_per_m, id.b1_std_n_s_per_m
     );
     println!("  f1_n          = {:.4} ± {:.4}", id.f1_n, id.f1_std_n);
+    match (id.k_n_per_m, id.k_std_n_per_m) {
+        (Some(k), Some(std)) => println!("  k_n_per_m     = {k:.2} ± {std:.2}"),
+        _ => println!("  k_n_per_m     not identified (format 1): the config's {}", cfg.model.k_n_per_m),
+    }
     println!("  from {} excited windows", id.windows);
     Ok(())
 }

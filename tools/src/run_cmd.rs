@@ -157,7 +157,11 @@ pub enum OnOff {
 
 /// hopper-planner's arguments for `--identify`, `--model-file` and `--state-dir`; a model file
 /// is checked (a clear error naming it and the key) and copied into `scratch`'s state directory.
-fn planner_args(args: &RunArgs, scratch: &Path) -> Result<Vec<String>, CliError> {
+fn planner_args(
+    args: &RunArgs,
+    model: &control::ModelParams,
+    scratch: &Path,
+) -> Result<Vec<String>, CliError> {
     let on_off = if args.identify == OnOff::On {
         "on"
     } else {
@@ -172,7 +176,7 @@ fn planner_args(args: &RunArgs, scratch: &Path) -> Result<Vec<String>, CliError>
             control::identified::Identified::parse(
                 &text,
                 &shown,
-                &control::identify::EstimatorParams::DEFAULT.bounds,
+                &control::identify::EstimatorParams::DEFAULT.bounds_for(model),
             )
             .map_err(|e| CliError::Input(format!("--model-file: {e}")))?;
             let dir = scratch.join("planner-state");
@@ -397,7 +401,7 @@ fn spec(args: &RunArgs, scratch: &Path) -> Result<RunPlan, CliError> {
     spec.learn_sink = learn_sink(args, &spec);
     spec.ff_horizon = ff_horizon(args, &spec);
     spec.efl_order = efl_order(args, &spec);
-    spec.planner_args = planner_args(args, scratch)?;
+    spec.planner_args = planner_args(args, &model.model, scratch)?;
     targets_m.truncate(args.hops as usize);
     Ok(RunPlan {
         spec,

@@ -36,9 +36,11 @@ enum Study {
     Apex(ApexArgs),
     /// SSE over the actuator friction (f1, b1) the controller assumes; the plant keeps the true one (Figs. 9–11).
     Robustness(RobustnessArgs),
-    /// FF and FF+EFL learning the actuator's γ, b1 and f1 online from a wrong belief: per hop the
-    /// estimates against the truth and the apex error; `--grid`: from every cell of the
-    /// robustness grid, the hops until the apex error stays within 1 % (FF) / 0.5 % (FF+EFL).
+    /// FF and FF+EFL learning the actuator's γ, b1, f1 and the leg spring's k online from a wrong
+    /// belief: per hop the estimates against the truth and the apex error; `--grid`: from every
+    /// cell of the robustness grid, the hops until the apex error stays within 1 % (FF) / 0.5 %
+    /// (FF+EFL). With `--json` the last line's `worst_param_error_pct_at_hop_10` is the worst of
+    /// f1, b1 and k (each also alone: `worst_friction_…`, `worst_k_error_pct_at_hop_10`).
     Identify(IdentifyArgs),
     /// Reachability map: next apex against current apex, unactuated and at full carriage travel (Fig. 3).
     Reach(ReachArgs),
@@ -87,6 +89,11 @@ pub struct MonteCarloArgs {
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
     shard: Option<(usize, usize)>,
+    /// Each robot learns γ, b1, f1 and k online from the config's belief (as `study identify`
+    /// does), its controller rebuilt on the estimate at every apex [default: off, the belief
+    /// fixed].
+    #[arg(long)]
+    identify: bool,
     #[command(flatten)]
     schedule: ScheduleArgs,
     #[command(flatten)]
@@ -574,6 +581,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
         robots: a.robots,
         controller: a.controller,
         shard: a.shard,
+        identify: a.identify,
         run: ScheduleRun {
             // Replaced by each controller in turn.
             controller: ControllerKind::FfEfl,

@@ -442,6 +442,7 @@ mod tests {
             "gamma_n_per_a",
             "b1_n_s_per_m",
             "f1_n",
+            "k_n_per_m",
             "samples",
         ];
         assert_eq!(keys(&example_plan()), sorted(&plan_keys));
@@ -493,9 +494,11 @@ mod tests {
             "gamma_n_per_a",
             "b1_n_s_per_m",
             "f1_n",
+            "k_n_per_m",
             "gamma_std_n_per_a",
             "b1_std_n_s_per_m",
             "f1_std_n",
+            "k_std_n_per_m",
             "samples_used",
             "samples_skipped",
             "windows",

@@ -52,7 +52,7 @@ impl Model {
         }
     }
 
-    /// The planner's estimate of γ, b1, f1 with their standard deviations (the confidence), and
+    /// The planner's estimate of γ, b1, f1, k with their standard deviations (the confidence), and
     /// a second line with its counts.
     pub fn model_lines(&self) -> [String; 2] {
         let Some(e) = self.model.as_ref() else {
@@ -78,7 +78,8 @@ impl Model {
         };
         [
             format!(
-                "model {} ({source}): γ {:.3} ± {:.3} N/A  b1 {:.3} ± {:.3} N·s/m  f1 {:.3} ± {:.3} N",
+                "model {} ({source}): γ {:.3} ± {:.3} N/A  b1 {:.3} ± {:.3} N·s/m  f1 {:.3} ± {:.3} N  \
+                 k {:.1} ± {:.1} N/m",
                 if e.identifying == 1 {
                     "identifying"
                 } else {
@@ -90,6 +91,8 @@ impl Model {
                 e.b1_std_n_s_per_m,
                 e.f1_n,
                 e.f1_std_n,
+                e.k_n_per_m,
+                e.k_std_n_per_m,
             ),
             format!(
                 "      hops {}  samples {} used {} skipped  windows {} ({} dropped)  resets {}{reset}",
@@ -450,6 +453,8 @@ mod tests {
             gamma_std_n_per_a: 0.021,
             f1_n: 1.39,
             f1_std_n: 0.12,
+            k_n_per_m: 2270.4,
+            k_std_n_per_m: 3.2,
             hops: 12,
             identifying: 1,
             resets: 1,
@@ -480,6 +485,7 @@ mod tests {
             "p50 13",
             "model identifying (from the config): γ 45.990 ± 0.021 N/A",
             "f1 1.390 ± 0.120 N",
+            "k 2270.4 ± 3.2 N/m",
             "hops 12",
             "last: covariance",
         ] {
