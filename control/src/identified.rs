@@ -157,7 +157,10 @@ impl Identified {
     /// `config` with γ, b1, f1 and k (format 1: the config's) replaced by the saved ones.
     pub fn apply_to(&self, config: &ModelParams) -> ModelParams {
         let k = self.k_n_per_m.unwrap_or(config.k_n_per_m);
-        with_theta(config, [self.gamma_n_per_a, self.b1_n_s_per_m, self.f1_n, k])
+        with_theta(
+            config,
+            [self.gamma_n_per_a, self.b1_n_s_per_m, self.f1_n, k],
+        )
     }
 
     /// Seconds since it was saved (negative if saved in the future of `now_unix_s`).

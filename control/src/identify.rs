@@ -144,7 +144,13 @@ impl EstimatorParams {
             });
         }
         let [k_lo, k_hi] = p.k_bounds_ratio;
-        if !(k_lo.is_finite() && k_hi.is_finite() && k_lo > 0.0 && k_lo <= 1.0 && k_hi >= 1.0 && k_hi > k_lo) {
+        if !(k_lo.is_finite()
+            && k_hi.is_finite()
+            && k_lo > 0.0
+            && k_lo <= 1.0
+            && k_hi >= 1.0
+            && k_hi > k_lo)
+        {
             return Err(IdentError::Param {
                 name: "k_bounds_ratio",
                 value: k_lo,

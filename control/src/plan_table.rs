@@ -118,7 +118,12 @@ pub fn plan_believed(
     plan: &Plan,
     config: &ModelParams,
 ) -> Result<ModelParams, PlanParamsOutOfBounds> {
-    let values = [plan.gamma_n_per_a, plan.b1_n_s_per_m, plan.f1_n, plan.k_n_per_m];
+    let values = [
+        plan.gamma_n_per_a,
+        plan.b1_n_s_per_m,
+        plan.f1_n,
+        plan.k_n_per_m,
+    ];
     let bounds = crate::identify::EstimatorParams::DEFAULT.bounds_for(config);
     for ((name, value), [min, max]) in PARAM_NAMES.into_iter().zip(values).zip(bounds) {
         if !(value.is_finite() && (min..=max).contains(&value)) {
@@ -346,7 +351,10 @@ mod tests {
         table.gamma_n_per_a = p.gamma_n_per_a;
         // k within ±20 % of the config's; beyond, refused.
         table.k_n_per_m = 1.1 * p.k_n_per_m;
-        assert_eq!(plan_believed(&table, p).unwrap().k_n_per_m, 1.1 * p.k_n_per_m);
+        assert_eq!(
+            plan_believed(&table, p).unwrap().k_n_per_m,
+            1.1 * p.k_n_per_m
+        );
         table.k_n_per_m = 1.3 * p.k_n_per_m;
         assert_eq!(plan_believed(&table, p).unwrap_err().name, "k_n_per_m");
     }

@@ -88,7 +88,10 @@ fn a_corrupt_file_is_refused_and_the_config_used() {
             "k out of bounds",
             good.replace("k_n_per_m = 2270.0", "k_n_per_m = 3500.0"),
         ),
-        ("format 2 without k", good.replace("k_n_per_m = 2270.0\n", "")),
+        (
+            "format 2 without k",
+            good.replace("k_n_per_m = 2270.0\n", ""),
+        ),
         (
             "format 1 with k",
             good.replace("format_version = 2", "format_version = 1"),

@@ -272,7 +272,11 @@ fn recovers_a_spring_rate_5_percent_off() {
     for (i, tol) in [0.005, 0.03, 0.03, 0.003].iter().enumerate() {
         let got = est.theta()[i];
         let rel = (got - want[i]).abs() / want[i];
-        assert!(rel < *tol, "parameter {i}: {got} against {} ({est:?})", want[i]);
+        assert!(
+            rel < *tol,
+            "parameter {i}: {got} against {} ({est:?})",
+            want[i]
+        );
         assert!((got - want[i]).abs() <= 3.0 * est.std[i], "{i}: {est:?}");
     }
     // The model the estimate applies to the belief carries the learned k.
@@ -325,7 +329,10 @@ fn k_is_bounded_and_far_out_resets() {
     });
     let est = e.estimate();
     assert_eq!(est.resets, 0, "{est:?}");
-    assert!((est.k_n_per_m / config.k_n_per_m - 1.15).abs() < 0.005, "{est:?}");
+    assert!(
+        (est.k_n_per_m / config.k_n_per_m - 1.15).abs() < 0.005,
+        "{est:?}"
+    );
     // 1.45 × the config's: beyond the bounds by more than half their width (1.4): reset.
     let data = synthetic_of(&spring_of(1.45), 20.0, leg_and_current);
     let mut e = estimator_from(TRUE);
@@ -343,6 +350,9 @@ fn k_is_bounded_and_far_out_resets() {
     );
     assert!(k_max <= b[1], "projected: {k_max}");
     let far = with_theta(&config, [TRUE[0], TRUE[1], TRUE[2], 1.3 * config.k_n_per_m]);
-    let err = estimator_from(TRUE).starting_at(&far).unwrap_err().to_string();
+    let err = estimator_from(TRUE)
+        .starting_at(&far)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("k_n_per_m"), "{err}");
 }

@@ -777,6 +777,52 @@ mod tests {
         );
     }
 
+    /// robot.toml with its leg spring 5 % softer than the config says (the Monte Carlo study's
+    /// worst parameter): FF+EFL learning k with the rest brings its apex error down, against the
+    /// same robot believing the config.
+    #[test]
+    fn a_soft_spring_is_learned_and_ffefl_s_apex_error_comes_down() {
+        use crate::Common;
+        use crate::closed_loop::ReplanChoice;
+        use control::receding::Receding;
+        use plant_sim::closed_loop::Replan;
+        let cfg = control::HopperConfig::HOPPER_C;
+        let run = ScheduleRun {
+            controller: ControllerKind::FfEfl,
+            schedule: None,
+            seed: None,
+            efl_jounce_ff: false,
+            realism: None,
+            observer: true,
+            replan: ReplanChoice::Auto(Replan::Receding(Receding::default())),
+            learn_sink: true,
+            efl_order: control::efl::EflOrder::Five,
+            ff_current_loop: false,
+            predict_ahead_s: 0.0,
+            common: Common {
+                config: None,
+                out: None,
+                json: false,
+            },
+        };
+        let (mut setup, schedule) = LoopSetup::from_options(&run, cfg).unwrap();
+        assert!(setup.realism.plant.enabled);
+        setup.realism.plant.spring_k_ratio = 0.95;
+        let truth = truth(&cfg.model, &setup.realism);
+        assert_eq!(truth.k_n_per_m, 0.95 * cfg.model.k_n_per_m);
+        let learned = learn(&setup, &schedule, ControllerKind::FfEfl, cfg.model).unwrap();
+        assert!(!learned.diverged(), "{:?}", learned.estimates.last());
+        let k_err = k_error_pct(&learned.estimates[PARAM_HOP - 1], &truth);
+        assert!(k_err < 1.0, "k error at hop {PARAM_HOP}: {k_err} %");
+        let fixed = closed_loop::run(&setup, &schedule).unwrap();
+        let (with, without) = (
+            ae_from_pct(&learned.result, FFEFL_FROM_HOP),
+            ae_from_pct(&fixed, FFEFL_FROM_HOP),
+        );
+        eprintln!("FF+EFL AE from hop {FFEFL_FROM_HOP}: learning {with} %, not {without} %");
+        assert!(with < 0.5 * without, "learning {with} %, not {without} %");
+    }
+
     #[test]
     fn the_truth_has_the_drive_s_force_ratio() {
         let p = ModelParams::HOPPER_C;

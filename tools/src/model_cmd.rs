@@ -210,7 +210,10 @@ fn show_identified(a: &ShowIdentifiedArgs) -> Result<(), CliError> {
     println!("  f1_n          = {:.4} ± {:.4}", id.f1_n, id.f1_std_n);
     match (id.k_n_per_m, id.k_std_n_per_m) {
         (Some(k), Some(std)) => println!("  k_n_per_m     = {k:.2} ± {std:.2}"),
-        _ => println!("  k_n_per_m     not identified (format 1): the config's {}", cfg.model.k_n_per_m),
+        _ => println!(
+            "  k_n_per_m     not identified (format 1): the config's {}",
+            cfg.model.k_n_per_m
+        ),
     }
     println!("  from {} excited windows", id.windows);
     Ok(())
