@@ -104,27 +104,13 @@ fn a_corrupt_file_is_refused_and_the_config_used() {
         let why = why.unwrap_or_else(|| panic!("{what}: accepted"));
         let msg = why.to_string();
         assert!(msg.contains("state/identified.toml"), "{what}: {msg}");
-        if what == "k out of bounds" {
+        let named = [
+            ("out of bounds", "gamma_n_per_a"),
+            ("k out of bounds", "k_n_per_m"),
+        ];
+        if let Some((_, want)) = named.iter().find(|(w, _)| *w == what) {
             assert!(
-                matches!(
-                    why,
-                    IdentifiedError::Value {
-                        key: "k_n_per_m",
-                        ..
-                    }
-                ),
-                "{msg}"
-            );
-        }
-        if what == "out of bounds" {
-            assert!(
-                matches!(
-                    why,
-                    IdentifiedError::Value {
-                        key: "gamma_n_per_a",
-                        ..
-                    }
-                ),
+                matches!(why, IdentifiedError::Value { key, .. } if key == *want),
                 "{msg}"
             );
         }

@@ -220,8 +220,10 @@ fn model_estimates_check_codes_finiteness_and_deviations() {
             ..
         })
     ));
+    // 3 is k (layout 7); 4 names no parameter.
+    assert!(bad(|b| b.reset_param = 3).is_ok());
     assert!(matches!(
-        bad(|b| b.reset_param = 3),
+        bad(|b| b.reset_param = 4),
         Err(PayloadError::OutOfRange {
             field: "reset_param",
             ..

@@ -812,8 +812,10 @@ mod tests {
         assert_eq!(truth.k_n_per_m, 0.95 * cfg.model.k_n_per_m);
         let learned = learn(&setup, &schedule, ControllerKind::FfEfl, cfg.model).unwrap();
         assert!(!learned.diverged(), "{:?}", learned.estimates.last());
+        // Within 2.5 % of the truth by hop 10 from 5 % off (FF+EFL's estimate is biased by
+        // 1–2 % under the fifth-order EFL: docs/model.md §4).
         let k_err = k_error_pct(&learned.estimates[PARAM_HOP - 1], &truth);
-        assert!(k_err < 1.0, "k error at hop {PARAM_HOP}: {k_err} %");
+        assert!(k_err < 2.5, "k error at hop {PARAM_HOP}: {k_err} %");
         let fixed = closed_loop::run(&setup, &schedule).unwrap();
         let (with, without) = (
             ae_from_pct(&learned.result, FFEFL_FROM_HOP),
