@@ -295,6 +295,10 @@ fn a_plan_whose_parameters_are_out_of_bounds_is_refused() {
         ("f1_n", 50.0),
         ("gamma_n_per_a", 1.0),
         ("b1_n_s_per_m", -1.0),
+        (
+            "k_n_per_m",
+            1.5 * control::HopperConfig::HOPPER_C.model.k_n_per_m,
+        ),
     ] {
         let mut rig = Rig::new(|_| {});
         flying(&mut rig);
@@ -303,6 +307,7 @@ fn a_plan_whose_parameters_are_out_of_bounds_is_refused() {
         match param {
             "f1_n" => plan.f1_n = value,
             "gamma_n_per_a" => plan.gamma_n_per_a = value,
+            "k_n_per_m" => plan.k_n_per_m = value,
             _ => plan.b1_n_s_per_m = value,
         }
         let out = rig.step_with(&in_stance(0.004), with_plan(&plan));

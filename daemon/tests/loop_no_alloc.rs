@@ -116,6 +116,7 @@ fn planner_thread(prefix: String, stop: Arc<AtomicBool>) -> std::thread::JoinHan
                 plan.gamma_n_per_a = m.gamma_n_per_a;
                 plan.b1_n_s_per_m = m.b1_n_s_per_m;
                 plan.f1_n = m.f1_n;
+                plan.k_n_per_m = m.k_n_per_m;
                 plans.send_copy(plan).unwrap();
                 sent += 1;
                 if e.stance_id == 3 {
