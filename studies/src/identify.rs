@@ -14,7 +14,7 @@ use crate::schedule::Schedule;
 use control::ModelParams;
 use control::controller::ControllerKind;
 use control::identify::{Estimate, Estimator, EstimatorParams};
-use plant_sim::closed_loop::{RunResult, run_apex_schedule_identifying};
+use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule_identifying};
 use plant_sim::realism::Realism;
 use rayon::prelude::*;
 use serde_json::json;
@@ -163,7 +163,12 @@ pub fn learn(
     )
     .map_err(|e| StudyError::Input(e.to_string()))?;
     // The loop of `kind` (its FF horizon: the receding FF is the FF alone's).
-    let settings = closed_loop::loop_settings(&believing(setup, kind, believed), schedule)?;
+    // No apex trim while identifying: it would learn the miss of a model that changes at every
+    // apex (hopper-planner has none with --identify on either).
+    let settings = LoopSettings {
+        apex_trim: None,
+        ..closed_loop::loop_settings(&believing(setup, kind, believed), schedule)?
+    };
     let run =
         run_apex_schedule_identifying(cfg, &controller, estimator, &schedule.apex_m, &settings)
             .map_err(|e| StudyError::Runtime(e.to_string()))?;
@@ -794,8 +799,11 @@ mod tests {
             efl_jounce_ff: false,
             realism: None,
             observer: true,
+            observer_gains: crate::closed_loop::ObserverGains::Swept,
             replan: ReplanChoice::Auto(Replan::Receding(Receding::default())),
             learn_sink: true,
+            // The robot not learning believes the config, untrimmed (identification has none).
+            trim_apex: false,
             efl_order: control::efl::EflOrder::Five,
             ff_current_loop: false,
             predict_ahead_s: 0.0,
