@@ -171,8 +171,7 @@ impl PlannerCore {
         self.follow_model(s, phase);
         self.follow_footing(s, phase);
         if let Some(t) = self.trimming.as_mut() {
-            t.on_state(s, phase);
-            self.note_trim();
+            t.on_phase(phase);
         }
         if newest && let Some(ns) = since_release_ns(now_ns, s.t_s) {
             self.stats.state_latency.record(ns);
@@ -274,6 +273,12 @@ impl PlannerCore {
             .validate()
             .inspect_err(|_| self.stats.rejected_samples += 1)?;
         self.stats.events += 1;
+        if kind == EventKind::Apex
+            && let Some(t) = self.trimming.as_mut()
+        {
+            t.on_apex(e.stance_id, e.value);
+            self.note_trim();
+        }
         if kind != EventKind::Touchdown {
             return Ok(Outcome::Nothing);
         }
@@ -459,6 +464,13 @@ mod tests {
         c.on_state(&rising(3, apex_m, 0.01), 0, true).unwrap();
         c.on_state(&rising(4, apex_m - 1e-6, -0.01), 0, true)
             .unwrap();
+        apex_event(c, cycle + 4, stance_id, apex_m);
+    }
+
+    /// hopperd's apex event after stance `stance_id`, at `y_m`.
+    fn apex_event(c: &mut PlannerCore, cycle: u64, stance_id: u64, y_m: f64) {
+        let e = Event::new(EventKind::Apex, cycle, cycle as f64 * 1e-3, stance_id, y_m);
+        assert_eq!(c.on_event(&e, 0), Ok(Outcome::Nothing));
     }
 
     #[test]
@@ -467,7 +479,9 @@ mod tests {
         let trimming = Trimming::new(control::apex_trim::TrimParams::DEFAULT, l0).unwrap();
         let mut c = core().with_trimming(Some(trimming));
         let mut plain = core();
-        // Both hops overshoot the 0.674 m target by 6 mm.
+        // From the start's apex, both hops overshoot the 0.674 m target by 6 mm.
+        apex_event(&mut c, 5, 0, 0.674);
+        apex_event(&mut plain, 5, 0, 0.674);
         hop_to(&mut c, 10, 1, 0.680);
         hop_to(&mut plain, 10, 1, 0.680);
         assert_eq!(c.stats().apex_trim_hops, 1);

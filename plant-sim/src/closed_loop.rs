@@ -341,9 +341,10 @@ fn run_loop<'a>(
                 value: e.value,
                 rule: e.rule,
             })?,
-        previous_apex_m: settings.start_apex_m,
+        previous_apex_m: None,
         l0_m: cfg.model.l0_m,
         aim: None,
+        apex_pending: false,
     };
     let stalled_at = run.run(trace)?;
     Ok((
@@ -557,12 +558,16 @@ struct Run<'a> {
     replan: Replan,
     footing: Option<PadSink>,
     trim: Option<ApexTrim>,
-    /// The apex the hop in progress started from, as the controller measured it.
-    previous_apex_m: f64,
+    /// The apex the hop in progress started from, as the controller measured it; none before
+    /// the first (hopper-planner has the apexes from hopperd's events, and the start is none).
+    previous_apex_m: Option<f64>,
     /// The believed leg rest length (the trim's clearance regressor).
     l0_m: f64,
     /// What the stance in progress was aimed at, for the trim.
     aim: Option<Aim>,
+    /// The plant passed an apex since the last sample: the next sample's height is the
+    /// controller's apex (hopperd reports the first flight sample whose dy ≤ 0).
+    apex_pending: bool,
 }
 
 impl Run<'_> {
@@ -679,6 +684,9 @@ impl Run<'_> {
         self.detect();
         let measured = &self.observe(measured);
         self.seen = *measured;
+        if std::mem::take(&mut self.apex_pending) {
+            self.learn_apex(measured.hip_y_m);
+        }
         if let Stage::Flight { touched_down: true } = self.stage {
             self.plan_stance(measured)?;
         }
@@ -913,10 +921,9 @@ impl Run<'_> {
                 // A lift-off and its apex inside one period leave the stage at Stance.
                 if matches!(self.stage, Stage::Rising | Stage::Stance { .. }) {
                     self.record(height_m);
-                    // The controller's apex: the hip height it saw at the last sample before
-                    // it (within g·dt²/2, 5 µm at 1 kHz, of the plant's), as hopper-planner
-                    // takes the last rising sample's.
-                    self.learn_apex(self.seen.hip_y_m);
+                    // The controller's apex is the next sample's height, as hopperd's apex
+                    // event (which hopper-planner learns from) has the first sample past it.
+                    self.apex_pending = true;
                     self.adopt_estimate();
                     self.stage = Stage::Flight {
                         touched_down: false,
@@ -929,14 +936,14 @@ impl Run<'_> {
     /// The apex to plan a stance to, on `ground_m`, for the schedule's `target_m`: the target
     /// itself, or with the apex trim where the learned miss model lands it on the target.
     fn aimed_target_m(&mut self, target_m: f64, ground_m: f64) -> f64 {
-        let Some(trim) = self.trim.as_ref() else {
+        let (Some(trim), Some(previous_apex_m)) = (self.trim.as_ref(), self.previous_apex_m) else {
             return target_m;
         };
         let ground_plus_l0_m = ground_m + self.l0_m;
-        let aimed_m = trim.aim_m(target_m, self.previous_apex_m, ground_plus_l0_m);
+        let aimed_m = trim.aim_m(target_m, previous_apex_m, ground_plus_l0_m);
         self.aim = Some(Aim {
             aimed_m,
-            previous_apex_m: self.previous_apex_m,
+            previous_apex_m,
             ground_plus_l0_m,
         });
         aimed_m
@@ -948,7 +955,7 @@ impl Run<'_> {
         if let (Some(trim), Some(aim)) = (self.trim.as_mut(), self.aim.take()) {
             trim.on_apex(&aim, measured_apex_m);
         }
-        self.previous_apex_m = measured_apex_m;
+        self.previous_apex_m = Some(measured_apex_m);
     }
 
     fn record(&mut self, achieved_apex_m: f64) {
