@@ -3,7 +3,7 @@
 
 use crate::config::PlannerConfig;
 use crate::footing::Footing;
-use crate::online_model::{Belief, ModelUpdate, OnlineModel};
+use crate::online_model::{Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
@@ -87,15 +87,28 @@ impl PlannerCore {
         belief: &Belief,
         identify: bool,
     ) -> Result<Self, CoreError> {
+        Self::with_belief_and_lead(cfg, belief, identify, CURRENT_LEAD_S)
+    }
+
+    /// [`PlannerCore::with_belief`] with the estimator's modelled current taken
+    /// `current_lead_s` back instead of [`CURRENT_LEAD_S`] (a robot's own bus latency and
+    /// estimate age: hopper-planner's `--current-lead-ms`).
+    pub fn with_belief_and_lead(
+        cfg: &PlannerConfig,
+        belief: &Belief,
+        identify: bool,
+        current_lead_s: f64,
+    ) -> Result<Self, CoreError> {
         if identify && cfg.model.planar.is_some() {
             return Err(CoreError::PlanarIdentify);
         }
-        let model = OnlineModel::new(
+        let model = OnlineModel::with_current_lead(
             &cfg.model.model,
             belief,
             identify,
             cfg.period_s,
             cfg.daemon.observer.current_bandwidth_rad_per_s,
+            current_lead_s,
         )?;
         let planner = StancePlanner::new(cfg)?.with_params(model.believed())?;
         Ok(Self {
@@ -509,6 +522,24 @@ mod tests {
         let json = c.stats().to_json();
         assert_eq!(json["apex_trim_hops"], 1);
         assert!(json["apex_trim_bias_mm"].as_f64().unwrap() > 0.0);
+    }
+
+    #[test]
+    fn the_estimators_current_lead_is_the_one_given() {
+        let cfg = PlannerConfig::load(None).unwrap();
+        let belief = Belief {
+            params: cfg.model.model,
+            source: BeliefSource::Config,
+        };
+        let default = PlannerCore::with_belief(&cfg, &belief, true).unwrap();
+        assert_eq!(default.model().current_lead_s(), Some(CURRENT_LEAD_S));
+        let own = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0008).unwrap();
+        assert_eq!(own.model().current_lead_s(), Some(0.0008));
+        let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008).unwrap();
+        assert_eq!(off.model().current_lead_s(), None);
+        // The estimator interpolates between two samples: no more than a control period.
+        let e = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0011);
+        assert!(e.is_err_and(|e| e.to_string().contains("position_age_s")));
     }
 
     /// A stance sample hopperd marked for the receding FF, `dt` cycles after `touchdown(100, id)`.

@@ -32,7 +32,7 @@ use ipc_types::{Event, ModelEstimate, PayloadError, Plan, StateSample};
 use planner::config::PlannerConfig;
 use planner::core::{Outcome, PlannerCore};
 use planner::footing::Footing;
-use planner::online_model::ModelUpdate;
+use planner::online_model::{CURRENT_LEAD_S, ModelUpdate};
 use planner::persist;
 use planner::trim::Trimming;
 use proc_rt::args::HelperArgs;
@@ -70,6 +70,14 @@ struct Args {
     /// a clean stop); 0: only on a clean stop.
     #[arg(long, value_name = "N", default_value_t = 10)]
     save_every_hops: u64,
+    /// With --identify on: how far back the estimator takes the current it models from the
+    /// commands, ms — the robot's bus latency plus its drives' estimate age, so that the current
+    /// and the positions it regresses are of one time (0.625: config/realism/robot.toml's
+    /// 0.5 ms command latency and 0.125 ms estimate age). In [0, 1]: at most one control
+    /// period, since the estimator interpolates between two samples (a longer period in the
+    /// config allows more, and the start says so when it does not).
+    #[arg(long, value_name = "MS", default_value_t = CURRENT_LEAD_S * 1e3, value_parser = parse_lead_ms)]
+    current_lead_ms: f64,
     /// Learn the foot's sink into a compliant floor (a rubber foot pad) from each stance and plan
     /// the next on the ground raised by it; off: plan on the ground the touchdown sample reads.
     #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
@@ -83,6 +91,18 @@ struct Args {
     trim_apex: OnOff,
     #[command(flatten)]
     helper: HelperArgs,
+}
+
+/// `--current-lead-ms`: finite, in [0, 1] ms (the estimator checks it against the config's
+/// control period too).
+fn parse_lead_ms(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=1.0).contains(&v) => Ok(v),
+        Ok(v) => Err(format!("the current lead must be in [0, 1] ms, got {v}")),
+        Err(_) => Err(format!(
+            "the current lead must be a number of ms, got {s:?}"
+        )),
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -329,10 +349,11 @@ fn run(args: &Args) -> Result<(), Failure> {
         .then(|| Trimming::new(TrimParams::DEFAULT, cfg.model.model.l0_m))
         .transpose()
         .map_err(|e| Failure::Input(e.to_string()))?;
-    let core = PlannerCore::with_belief(&cfg, &belief, identify)
-        .map_err(|e| Failure::Input(e.to_string()))?
-        .with_footing(footing)
-        .with_trimming(trimming);
+    let core =
+        PlannerCore::with_belief_and_lead(&cfg, &belief, identify, args.current_lead_ms * 1e-3)
+            .map_err(|e| Failure::Input(e.to_string()))?
+            .with_footing(footing)
+            .with_trimming(trimming);
     signals::install().map_err(Failure::Runtime)?;
     args.helper.enter_fifo()?;
     let ports = open_ports()?;
@@ -373,4 +394,24 @@ fn run(args: &Args) -> Result<(), Failure> {
         println!("{}", stats.to_json());
     }
     outcome
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn the_current_lead_defaults_to_the_constant_and_bad_values_are_refused() {
+        let a = Args::try_parse_from(["hopper-planner"]).unwrap();
+        assert_eq!(a.current_lead_ms, CURRENT_LEAD_S * 1e3);
+        let a = Args::try_parse_from(["hopper-planner", "--current-lead-ms", "0.8"]).unwrap();
+        assert_eq!(a.current_lead_ms, 0.8);
+        for bad in ["-0.1", "1.5", "NaN", "inf", "soon"] {
+            let arg = format!("--current-lead-ms={bad}");
+            let e = Args::try_parse_from(["hopper-planner", arg.as_str()]).unwrap_err();
+            assert!(e.to_string().contains("current lead"), "{bad}: {e}");
+        }
+    }
 }

@@ -132,6 +132,11 @@ impl OnlineModel {
         })
     }
 
+    /// How far back the estimator takes the modelled current, s (None: not identifying).
+    pub fn current_lead_s(&self) -> Option<f64> {
+        self.estimator.as_ref().map(|e| e.params().position_age_s)
+    }
+
     /// The parameters the next plan is solved with.
     pub fn believed(&self) -> &ModelParams {
         &self.believed
