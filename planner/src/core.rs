@@ -208,16 +208,12 @@ impl PlannerCore {
         };
         // The touchdown plan's aim, unless hopperd's target changed since: then the new target,
         // as asked (the trim learned nothing about it).
-        let aimed = StateSample {
-            apex_target_m: if s.apex_target_m == p.target_m {
-                p.aimed_m
-            } else {
-                s.apex_target_m
-            },
-            ..*s
+        let aim_m = if s.apex_target_m == p.target_m {
+            p.aimed_m
+        } else {
+            s.apex_target_m
         };
-        let result = self.solve(&aimed, p.ground_m, now_ns);
-        self.keep_target(&result, s.apex_target_m);
+        let result = self.solve(s, p.ground_m, aim_m, now_ns);
         self.stats.replans += 1;
         match result {
             Ok(_) => Outcome::Publish { error: None },
@@ -311,12 +307,7 @@ impl PlannerCore {
             Some(t) => t.aim_m(&td, ground_m),
             None => td.apex_target_m,
         };
-        let aimed = StateSample {
-            apex_target_m: aimed_m,
-            ..td
-        };
-        let result = self.solve(&aimed, ground_m, now_ns);
-        self.keep_target(&result, td.apex_target_m);
+        let result = self.solve(&td, ground_m, aimed_m, now_ns);
         self.planned_stance = result.is_ok().then_some(PlannedStance {
             stance_id: td.stance_id,
             ground_m,
@@ -336,26 +327,20 @@ impl PlannerCore {
         }
     }
 
-    /// Plans from `s` (received at `now_ns`) on `ground_m` into the plan to publish, timed.
+    /// Plans from `s` (received at `now_ns`) on `ground_m`, aimed at `aim_m`, into the plan to
+    /// publish, timed.
     fn solve(
         &mut self,
         s: &StateSample,
         ground_m: f64,
+        aim_m: f64,
         now_ns: u64,
     ) -> Result<PlanValidity, PlanError> {
         let start = Instant::now();
-        let result = self.planner.plan_on(s, ground_m, &mut self.plan);
+        let result = self.planner.plan_on(s, ground_m, aim_m, &mut self.plan);
         self.stats.solve.record(elapsed_ns(start));
         self.planned_from = Some((*s, now_ns));
         result
-    }
-
-    /// A valid plan's h_des_m is the apex hopperd asked for, `target_m`, though the trim may have
-    /// aimed its FF elsewhere to land there (the hop's metric is against the target).
-    fn keep_target(&mut self, result: &Result<PlanValidity, PlanError>, target_m: f64) {
-        if result.is_ok() {
-            self.plan.h_des_m = target_m;
-        }
     }
 
     /// The plan of the last [`Outcome::Publish`] went out at `now_ns`.
@@ -461,22 +446,12 @@ mod tests {
     }
 
     /// One hop through `c` from `flight(cycle)`: a stance `stance_id` planned at its touchdown,
-    /// the rise to `apex_m` and the sample after it.
+    /// and hopperd's apex event at `apex_m` (the trim learns from the events).
     fn hop_to(c: &mut PlannerCore, cycle: u64, stance_id: u64, apex_m: f64) {
         c.on_state(&flight(cycle), 0, true).unwrap();
         c.on_state(&touchdown(cycle + 1, stance_id), 0, true)
             .unwrap();
         c.published(0);
-        let rising = |k: u64, y_m: f64, dy_m_per_s: f64| StateSample {
-            y_m,
-            dy_m_per_s,
-            stance_id,
-            ..flight(cycle + k)
-        };
-        c.on_state(&rising(2, apex_m - 0.01, 0.5), 0, true).unwrap();
-        c.on_state(&rising(3, apex_m, 0.01), 0, true).unwrap();
-        c.on_state(&rising(4, apex_m - 1e-6, -0.01), 0, true)
-            .unwrap();
         apex_event(c, cycle + 4, stance_id, apex_m);
     }
 

@@ -112,18 +112,21 @@ impl StancePlanner {
     /// Plans the stance that `td` (its touchdown sample) begins towards `td.apex_target_m` and
     /// writes the plan into `out`. On an error `out` holds an `Invalid` plan for that stance.
     pub fn plan(&self, td: &StateSample, out: &mut Plan) -> Result<PlanValidity, PlanError> {
-        self.plan_on(td, Self::ground_m(td), out)
+        self.plan_on(td, Self::ground_m(td), td.apex_target_m, out)
     }
 
     /// [`StancePlanner::plan`] on the ground `ground_m` (world frame) instead of the one `td`
-    /// reads (hopper-planner raises it by the learned foot sink: crate::footing).
+    /// reads (hopper-planner raises it by the learned foot sink: crate::footing), its FF aimed
+    /// at `aim_m` (hopper-planner's apex trim: crate::trim) while the plan's `h_des_m` stays
+    /// the sample's target.
     pub fn plan_on(
         &self,
         td: &StateSample,
         ground_m: f64,
+        aim_m: f64,
         out: &mut Plan,
     ) -> Result<PlanValidity, PlanError> {
-        let r = self.try_plan(td, ground_m, out);
+        let r = self.try_plan(td, ground_m, aim_m, out);
         if r.is_err() {
             *out = invalid_plan(td.stance_id);
             out.from_cycle = td.cycle;
@@ -135,6 +138,7 @@ impl StancePlanner {
         &self,
         td: &StateSample,
         ground_m: f64,
+        aim_m: f64,
         out: &mut Plan,
     ) -> Result<PlanValidity, PlanError> {
         let stance_id = td.stance_id;
@@ -146,21 +150,21 @@ impl StancePlanner {
         }
         let floor_m = ground_m + self.l0_m;
         // NaN targets fail this too.
-        if td.apex_target_m.is_nan() || td.apex_target_m <= floor_m {
+        if aim_m.is_nan() || aim_m <= floor_m {
             return Err(PlanError::TargetTooLow {
                 stance_id,
-                apex_m: td.apex_target_m,
+                apex_m: aim_m,
                 floor_m,
             });
         }
         let ff = self
-            .solve(td, ground_m)
+            .solve(td, ground_m, aim_m)
             .map_err(|source| PlanError::Solve { stance_id, source })?;
         fill_plan(&ff, self.believed(), stance_id, self.period_s, out)
             .map_err(|source| PlanError::TooLong { stance_id, source })?;
         out.from_cycle = td.cycle;
-        // The planar plan aimed the 1D stance at the corrected target; the stance's own target
-        // is the desired apex.
+        // The planar plan aimed the 1D stance at the corrected target, the trim aims it off the
+        // target; the stance's own target is the desired apex (the hop's metric is against it).
         out.h_des_m = td.apex_target_m;
         out.validate()
             .map_err(|source| PlanError::Unusable { stance_id, source })
@@ -173,13 +177,14 @@ impl StancePlanner {
         &self,
         td: &StateSample,
         ground_m: f64,
+        aim_m: f64,
     ) -> Result<FfPlan, control::controller::ControllerError> {
         let Some(planar) = &self.planar else {
             let x = StanceState::from(td);
-            return self.controller.on_touchdown(&x, ground_m, td.apex_target_m);
+            return self.controller.on_touchdown(&x, ground_m, aim_m);
         };
         let x = StanceState2d::from(td);
-        Ok(planar.on_touchdown(&x, ground_m, td.apex_target_m)?.plan)
+        Ok(planar.on_touchdown(&x, ground_m, aim_m)?.plan)
     }
 }
 
