@@ -248,6 +248,70 @@ impl ApexTrim {
     }
 }
 
+/// The trim as a controller runs it hop by hop: the last apex seen (where the next hop starts),
+/// and the aim of the stance planned last, keyed by its stance, until that stance's apex
+/// teaches the trim. The in-process loop and hopper-planner share it, so they learn alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HopTrim {
+    trim: ApexTrim,
+    /// The believed leg rest length L0 (the clearance regressor's offset).
+    l0_m: f64,
+    /// The last apex seen: where the hop in progress started.
+    previous_apex_m: Option<f64>,
+    /// The stance planned last and what it was aimed at.
+    aim: Option<(u64, Aim)>,
+}
+
+impl HopTrim {
+    /// A trim with `p`, on a leg of rest length `l0_m`.
+    pub fn new(p: TrimParams, l0_m: f64) -> Result<HopTrim, TrimError> {
+        Ok(HopTrim {
+            trim: ApexTrim::new(p)?,
+            l0_m,
+            previous_apex_m: None,
+            aim: None,
+        })
+    }
+
+    pub fn trim(&self) -> &ApexTrim {
+        &self.trim
+    }
+
+    /// The apex to plan stance `stance` to, on `ground_m`, for `target_m`; the aim is kept for
+    /// that stance's apex. Before any apex has been seen: the target, and nothing to learn.
+    pub fn aim_m(&mut self, stance: u64, target_m: f64, ground_m: f64) -> f64 {
+        let Some(previous_apex_m) = self.previous_apex_m else {
+            self.aim = None;
+            return target_m;
+        };
+        let ground_plus_l0_m = ground_m + self.l0_m;
+        let aimed_m = self.trim.aim_m(target_m, previous_apex_m, ground_plus_l0_m);
+        let aim = Aim {
+            aimed_m,
+            previous_apex_m,
+            ground_plus_l0_m,
+        };
+        self.aim = Some((stance, aim));
+        aimed_m
+    }
+
+    /// The apex after stance `stance`, at `y_m`: the trim learns from that stance's aim, and the
+    /// next hop starts here.
+    pub fn on_apex(&mut self, stance: u64, y_m: f64) {
+        if let Some((id, aim)) = self.aim.take()
+            && id == stance
+        {
+            self.trim.on_apex(&aim, y_m);
+        }
+        self.previous_apex_m = Some(y_m);
+    }
+
+    /// The hop in progress teaches nothing (a fault, a disarm).
+    pub fn forget_aim(&mut self) {
+        self.aim = None;
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {

@@ -10,74 +10,40 @@
 //! flight or stance (a fault, a disarm) forgets the stance's aim, so a faulted hop teaches
 //! nothing.
 
-use control::apex_trim::{Aim, ApexTrim, TrimError, TrimParams};
+use control::apex_trim::{ApexTrim, HopTrim, TrimError, TrimParams};
 use ipc_types::{Phase, StateSample};
 
-/// The trim and what it follows.
+/// The trim ([`HopTrim`], the in-process loop's too) fed from hopper/state and hopper/events.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Trimming {
-    trim: ApexTrim,
-    /// The believed leg rest length L0 (the clearance regressor's offset).
-    l0_m: f64,
-    /// The last apex hopperd reported: where the hop in progress started.
-    previous_apex_m: Option<f64>,
-    /// The stance planned last and what it was aimed at.
-    aim: Option<(u64, Aim)>,
-}
+pub struct Trimming(HopTrim);
 
 impl Trimming {
     /// A trim with `p`, on a leg of rest length `l0_m`.
     pub fn new(p: TrimParams, l0_m: f64) -> Result<Trimming, TrimError> {
-        Ok(Trimming {
-            trim: ApexTrim::new(p)?,
-            l0_m,
-            previous_apex_m: None,
-            aim: None,
-        })
+        HopTrim::new(p, l0_m).map(Trimming)
     }
 
     pub fn trim(&self) -> &ApexTrim {
-        &self.trim
+        self.0.trim()
     }
 
     /// The apex to plan the stance of touchdown sample `td` to, on `ground_m`; the aim is kept
     /// for the apex that ends the hop. Before any apex: the target.
     pub fn aim_m(&mut self, td: &StateSample, ground_m: f64) -> f64 {
-        let Some(previous_apex_m) = self.previous_apex_m else {
-            self.aim = None;
-            return td.apex_target_m;
-        };
-        let ground_plus_l0_m = ground_m + self.l0_m;
-        let aimed_m = self
-            .trim
-            .aim_m(td.apex_target_m, previous_apex_m, ground_plus_l0_m);
-        self.aim = Some((
-            td.stance_id,
-            Aim {
-                aimed_m,
-                previous_apex_m,
-                ground_plus_l0_m,
-            },
-        ));
-        aimed_m
+        self.0.aim_m(td.stance_id, td.apex_target_m, ground_m)
     }
 
     /// A validated state sample's phase: anything but hopping forgets the aim.
     pub fn on_phase(&mut self, phase: Phase) {
         if !matches!(phase, Phase::Flight | Phase::Stance) {
-            self.aim = None;
+            self.0.forget_aim();
         }
     }
 
     /// hopperd's apex event after stance `stance_id`, at height `y_m` (validated, so finite):
     /// the trim learns from that stance's aim, and the next hop starts here.
     pub fn on_apex(&mut self, stance_id: u64, y_m: f64) {
-        if let Some((id, aim)) = self.aim.take()
-            && id == stance_id
-        {
-            self.trim.on_apex(&aim, y_m);
-        }
-        self.previous_apex_m = Some(y_m);
+        self.0.on_apex(stance_id, y_m);
     }
 }
 

@@ -13,7 +13,7 @@
 //! controller); the plant's are the config's.
 
 use control::HopperConfig;
-use control::apex_trim::{Aim, ApexTrim, TrimParams};
+use control::apex_trim::{HopTrim, TrimParams};
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
 use control::current_loop::CommandLag;
 use control::ff::Reach;
@@ -334,16 +334,13 @@ fn run_loop<'a>(
             })?,
         trim: settings
             .apex_trim
-            .map(ApexTrim::new)
+            .map(|p| HopTrim::new(p, cfg.model.l0_m))
             .transpose()
             .map_err(|e| ClosedLoopError::Input {
                 what: e.name,
                 value: e.value,
                 rule: e.rule,
             })?,
-        previous_apex_m: None,
-        l0_m: cfg.model.l0_m,
-        aim: None,
         apex_pending: false,
     };
     let stalled_at = run.run(trace)?;
@@ -557,14 +554,9 @@ struct Run<'a> {
     ident: Option<Ident>,
     replan: Replan,
     footing: Option<PadSink>,
-    trim: Option<ApexTrim>,
-    /// The apex the hop in progress started from, as the controller measured it; none before
-    /// the first (hopper-planner has the apexes from hopperd's events, and the start is none).
-    previous_apex_m: Option<f64>,
-    /// The believed leg rest length (the trim's clearance regressor).
-    l0_m: f64,
-    /// What the stance in progress was aimed at, for the trim.
-    aim: Option<Aim>,
+    /// The apex trim, as hopper-planner runs it (none before the first apex: hopperd reports no
+    /// apex for the start).
+    trim: Option<HopTrim>,
     /// The plant passed an apex since the last sample: the next sample's height is the
     /// controller's apex (hopperd reports the first flight sample whose dy ≤ 0).
     apex_pending: bool,
@@ -936,26 +928,20 @@ impl Run<'_> {
     /// The apex to plan a stance to, on `ground_m`, for the schedule's `target_m`: the target
     /// itself, or with the apex trim where the learned miss model lands it on the target.
     fn aimed_target_m(&mut self, target_m: f64, ground_m: f64) -> f64 {
-        let (Some(trim), Some(previous_apex_m)) = (self.trim.as_ref(), self.previous_apex_m) else {
-            return target_m;
-        };
-        let ground_plus_l0_m = ground_m + self.l0_m;
-        let aimed_m = trim.aim_m(target_m, previous_apex_m, ground_plus_l0_m);
-        self.aim = Some(Aim {
-            aimed_m,
-            previous_apex_m,
-            ground_plus_l0_m,
-        });
-        aimed_m
+        let hop = self.hops.len() as u64;
+        self.trim
+            .as_mut()
+            .map_or(target_m, |t| t.aim_m(hop, target_m, ground_m))
     }
 
     /// The hop ends at an apex the controller measures as `measured_apex_m`: the trim learns
     /// from the stance's aim, and the next hop starts from there.
     fn learn_apex(&mut self, measured_apex_m: f64) {
-        if let (Some(trim), Some(aim)) = (self.trim.as_mut(), self.aim.take()) {
-            trim.on_apex(&aim, measured_apex_m);
+        // The hop just recorded is the one whose stance was aimed.
+        let hop = self.hops.len().saturating_sub(1) as u64;
+        if let Some(t) = self.trim.as_mut() {
+            t.on_apex(hop, measured_apex_m);
         }
-        self.previous_apex_m = Some(measured_apex_m);
     }
 
     fn record(&mut self, achieved_apex_m: f64) {
