@@ -18,6 +18,18 @@
 /// The largest sink believed, m: a foot pad that gives more than this is not a foot pad.
 pub const MAX_SINK_M: f64 = 0.02;
 
+/// Whether the sink is learned when nothing says (`choice` `None`): only where the apex trim
+/// is off. The trim ([`crate::apex_trim`]) learns what every apex misses by, the pad's share
+/// of it included, from the outcome itself; a sink learned beside it moves the ground the
+/// trim's regressors are taken from at every stance, and the two chase each other. Measured on
+/// `robot.toml` (docs/realism.md "The apex trim"): with the trim, the sink off makes FF+EFL
+/// 0.369 → 0.257 % on the nominal robot and 0.614/1.69/2.27 → 0.450/1.48/2.18 %
+/// (median/p95/worst) over the 200 Monte Carlo robots. Without the trim (identification, the
+/// planar robot, `--no-trim-apex`) the sink is what takes the pad out, and stays on.
+pub fn sink_learned(choice: Option<bool>, trim_on: bool) -> bool {
+    choice.unwrap_or(!trim_on)
+}
+
 /// The learned sink of the foot into its pad at touchdown detection.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PadSink {
@@ -86,6 +98,16 @@ impl PadSink {
 #[allow(clippy::unwrap_used)] // tests may unwrap: a panic is the failure report
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_sink_is_learned_by_default_only_without_the_trim() {
+        assert!(!sink_learned(None, true));
+        assert!(sink_learned(None, false));
+        for trim in [true, false] {
+            assert!(sink_learned(Some(true), trim));
+            assert!(!sink_learned(Some(false), trim));
+        }
+    }
 
     #[test]
     fn a_rigid_floor_keeps_the_detected_ground() {

@@ -71,7 +71,8 @@ pub struct StackSpec {
     pub observer: Option<bool>,
     /// hopperd's EFL order (`--efl-order`; `None`: its config's `controller.efl_order`).
     pub efl_order: Option<control::efl::EflOrder>,
-    /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, on).
+    /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, auto:
+    /// learned where its apex trim is off).
     pub learn_sink: Option<bool>,
     /// hopper-planner's apex trim on or off (`--trim-apex`; `None`: its default, on).
     pub trim_apex: Option<bool>,

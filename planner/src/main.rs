@@ -24,7 +24,7 @@
 
 use clap::Parser;
 use control::apex_trim::TrimParams;
-use control::footing::PadSink;
+use control::footing::{PadSink, sink_learned};
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use ipc_types::services::{self, Ipc};
@@ -79,9 +79,12 @@ struct Args {
     #[arg(long, value_name = "MS", default_value_t = CURRENT_LEAD_S * 1e3, value_parser = parse_lead_ms)]
     current_lead_ms: f64,
     /// Learn the foot's sink into a compliant floor (a rubber foot pad) from each stance and plan
-    /// the next on the ground raised by it; off: plan on the ground the touchdown sample reads.
-    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
-    learn_sink: OnOff,
+    /// the next on the ground raised by it; off: plan on the ground the touchdown sample reads;
+    /// auto: learned only where the apex trim is off (identification, the planar robot,
+    /// `--trim-apex off`), since the trim learns the pad's share of each miss itself and the
+    /// two fight (measured: docs/realism.md "The apex trim").
+    #[arg(long, value_enum, default_value_t = AutoOnOff::Auto, value_name = "auto|on|off")]
+    learn_sink: AutoOnOff,
     /// Learn what the apexes miss by (the systematic part: a bias, and parts proportional to the
     /// apex change asked of the stance and to the hop's clearance) and aim each stance so that
     /// it lands on hopperd's target; off: plan each stance to the target. The planar robot has
@@ -109,6 +112,24 @@ fn parse_lead_ms(s: &str) -> Result<f64, String> {
 enum OnOff {
     On,
     Off,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum AutoOnOff {
+    Auto,
+    On,
+    Off,
+}
+
+impl AutoOnOff {
+    /// `None` for auto.
+    fn choice(self) -> Option<bool> {
+        match self {
+            AutoOnOff::Auto => None,
+            AutoOnOff::On => Some(true),
+            AutoOnOff::Off => Some(false),
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -337,14 +358,15 @@ fn run(args: &Args) -> Result<(), Failure> {
     let state_dir = persist::state_dir(args.state_dir.as_deref());
     let (belief, said) = persist::load_belief(&cfg.model.model, state_dir.as_deref());
     eprintln!("hopper-planner: {said}");
-    let footing = (args.learn_sink == OnOff::On)
-        .then(|| Footing::new(PadSink::DEFAULT_WEIGHT))
-        .transpose()
-        .map_err(|e| Failure::Input(e.to_string()))?;
     // The trim learns the miss of a fixed model: while the model is identified it changes at
     // every apex and the trim would chase it (measured: the identifying stack's FF 4.7 % →
     // worse, its hops refused as outliers), so identification has none.
     let trim = args.trim_apex == OnOff::On && cfg.model.planar.is_none() && !identify;
+    let sink = sink_learned(args.learn_sink.choice(), trim);
+    let footing = sink
+        .then(|| Footing::new(PadSink::DEFAULT_WEIGHT))
+        .transpose()
+        .map_err(|e| Failure::Input(e.to_string()))?;
     let trimming = trim
         .then(|| Trimming::new(TrimParams::DEFAULT, cfg.model.model.l0_m))
         .transpose()
@@ -365,11 +387,7 @@ fn run(args: &Args) -> Result<(), Failure> {
         core.limits().u_min_a,
         core.limits().u_max_a,
         if identify { "on" } else { "off" },
-        if args.learn_sink == OnOff::On {
-            "learned"
-        } else {
-            "not learned"
-        },
+        if sink { "learned" } else { "not learned" },
         if trim { "learned" } else { "off" },
     );
     let alive = Arc::new(Heartbeat::default());

@@ -8,7 +8,7 @@ use control::HopperConfig;
 use control::apex_trim::TrimParams;
 use control::controller::{Controller, ControllerKind};
 use control::current_loop::{CurrentLoopUse, DEFAULT_EFL_ORDER};
-use control::footing::PadSink;
+use control::footing::{PadSink, sink_learned};
 use control::observer::ObserverParams;
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{Detection, LoopSettings, Replan, RunResult, run_apex_schedule};
@@ -43,7 +43,8 @@ fn run(kind: ControllerKind, realism: Realism, trim: bool, replan: Replan) -> Ru
         },
         observer: Some(ObserverParams::DEFAULT),
         replan,
-        sink_weight: Some(PadSink::DEFAULT_WEIGHT),
+        // The foot sink as the defaults have it: learned only without the trim.
+        sink_weight: sink_learned(None, trim).then_some(PadSink::DEFAULT_WEIGHT),
         apex_trim: trim.then_some(TrimParams::DEFAULT),
     };
     run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()

@@ -14,7 +14,7 @@ use control::apex_trim::TrimParams;
 use control::controller::{Controller, ControllerError, ControllerKind};
 use control::current_loop::CurrentLoopUse;
 use control::efl::EflOrder;
-use control::footing::PadSink;
+use control::footing::{PadSink, sink_learned};
 use control::observer::ObserverParams;
 use control::observer_noise::{ASSUMED_PROCESS_NOISE_M_PER_S2, ChannelNoise, SensorNoise};
 use control::receding::FfHorizon;
@@ -45,8 +45,9 @@ pub struct ScheduleRun {
     /// Re-solve the FF during the stance (the receding FF) or not (the paper's one-shot FF).
     pub replan: ReplanChoice,
     /// Learn the foot's sink into a compliant floor and plan on the ground raised by it, as
-    /// hopper-planner does (a realistic robot only: see [`sink_weight_for`]).
-    pub learn_sink: bool,
+    /// hopper-planner does (a realistic robot only: see [`sink_weight_for`]); `None`: where the
+    /// apex trim is off ([`control::footing::sink_learned`]).
+    pub learn_sink: Option<bool>,
     /// Learn what the apexes miss by and aim each stance so that it lands on its target, as
     /// hopper-planner does (a realistic robot only: see [`apex_trim_for`]).
     pub trim_apex: bool,
@@ -172,7 +173,7 @@ impl LoopSetup {
                 ..o
             }),
             replan: replan_for(&realism, args.replan),
-            sink_weight: sink_weight_for(&realism, args.learn_sink),
+            sink_weight: sink_weight_for(&realism, sink_learned(args.learn_sink, args.trim_apex)),
             apex_trim: apex_trim_for(&realism, args.trim_apex),
             current_loop: CurrentLoopUse {
                 omega_c_rad_per_s: believed_current_bandwidth_rad_per_s(&realism),

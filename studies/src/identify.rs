@@ -801,7 +801,7 @@ mod tests {
             observer: true,
             observer_gains: crate::closed_loop::ObserverGains::Swept,
             replan: ReplanChoice::Auto(Replan::Receding(Receding::default())),
-            learn_sink: true,
+            learn_sink: None,
             // The robot not learning believes the config, untrimmed (identification has none).
             trim_apex: false,
             efl_order: control::efl::EflOrder::Five,

@@ -107,6 +107,11 @@ pub struct RunArgs {
     /// are its state).
     #[arg(long)]
     pub no_observer: bool,
+    /// hopper-planner with the learned foot sink even beside the apex trim (by default it is
+    /// learned only where the trim is off: `--no-trim-apex`, `--identify on`; the trim learns
+    /// the pad's share of each miss itself).
+    #[arg(long, conflicts_with = "no_learn_sink")]
+    pub learn_sink: bool,
     /// hopper-planner without the learned foot sink: each stance planned on the ground its
     /// touchdown sample reads (an ablation; on the `ideal` robot it is off anyway, its touchdown
     /// is seen on the floor itself).
@@ -461,9 +466,14 @@ fn observer(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
 }
 
 /// The planner's learned foot sink: off with `--no-learn-sink` and on the idealised simulated
-/// robot (as the in-process study has it), else the planner's default (on).
+/// robot (as the in-process study has it), on with `--learn-sink`, else the planner's default
+/// (auto: learned where its apex trim is off).
 fn learn_sink(args: &RunArgs, spec: &StackSpec) -> Option<bool> {
-    (args.no_learn_sink || simulates_ideal(spec)).then_some(false)
+    if args.no_learn_sink || simulates_ideal(spec) {
+        Some(false)
+    } else {
+        args.learn_sink.then_some(true)
+    }
 }
 
 /// The planner's apex trim: off with `--no-trim-apex` and on the idealised simulated robot (as

@@ -73,9 +73,8 @@ pub struct MonteCarloArgs {
     /// Run each robot without the model-based state observer (see `study apex --no-observer`).
     #[arg(long)]
     no_observer: bool,
-    /// Run each robot without the learned foot sink (see `study apex --no-learn-sink`).
-    #[arg(long)]
-    no_learn_sink: bool,
+    #[command(flatten)]
+    sink: SinkArgs,
     /// Run each robot without the apex trim (see `study apex --no-trim-apex`).
     #[arg(long)]
     no_trim_apex: bool,
@@ -217,11 +216,8 @@ pub struct ScheduleRunArgs {
     /// state).
     #[arg(long)]
     pub no_observer: bool,
-    /// Plan each stance on the ground as read at touchdown, without the foot's sink into the
-    /// floor learned from the stances before (an ablation; on the `ideal` robot nothing is
-    /// learned: its touchdown is detected on the floor itself).
-    #[arg(long)]
-    pub no_learn_sink: bool,
+    #[command(flatten)]
+    pub sink: SinkArgs,
     /// Aim each stance at its target as the model plans it, without the apex trim: the
     /// systematic part of the apexes' misses learned hop to hop and aimed off (an ablation; on
     /// the `ideal` robot nothing is learned: its FF is exact).
@@ -240,6 +236,32 @@ pub struct ScheduleRunArgs {
     pub predict_ahead_ms: f64,
     #[command(flatten)]
     pub common: CommonArgs,
+}
+
+/// Whether the foot's sink into a compliant floor is learned.
+#[derive(Args, Clone, Copy)]
+pub struct SinkArgs {
+    /// Plan each stance on the ground read at touchdown raised by the foot's sink into the floor,
+    /// learned from the stances before. The default without the apex trim (its
+    /// `--no-trim-apex`, and `study identify`); with the trim, which learns the pad's share of
+    /// each miss itself, the sink is off unless this asks for it (docs/realism.md). On the
+    /// `ideal` robot nothing is learned: its touchdown is detected on the floor itself.
+    #[arg(long, conflicts_with = "no_learn_sink")]
+    pub learn_sink: bool,
+    /// Plan each stance on the ground as read at touchdown, without the learned foot sink.
+    #[arg(long)]
+    pub no_learn_sink: bool,
+}
+
+impl SinkArgs {
+    /// The sink asked for: `None` when neither flag says (control::footing::sink_learned).
+    pub fn choice(&self) -> Option<bool> {
+        match (self.learn_sink, self.no_learn_sink) {
+            (true, _) => Some(true),
+            (_, true) => Some(false),
+            _ => None,
+        }
+    }
 }
 
 /// How the observer's gains are had.
@@ -387,9 +409,8 @@ pub struct IdentifyArgs {
     /// Without the state observer hopperd runs (see `study apex --no-observer`).
     #[arg(long)]
     pub no_observer: bool,
-    /// Without the learned foot sink (see `study apex --no-learn-sink`).
-    #[arg(long)]
-    pub no_learn_sink: bool,
+    #[command(flatten)]
+    pub sink: SinkArgs,
     /// The EFL's order of FF+EFL (see `study apex --efl-order`) [default: 5].
     #[arg(long, value_enum, value_name = "4|5")]
     pub efl_order: Option<EflOrder>,
@@ -505,7 +526,7 @@ impl From<ScheduleRunArgs> for ScheduleRun {
             observer: !a.no_observer,
             observer_gains: a.observer_gains.gains(),
             replan: a.replan.into(),
-            learn_sink: !a.no_learn_sink,
+            learn_sink: a.sink.choice(),
             trim_apex: !a.no_trim_apex,
             efl_order: a.current_loop.efl_order(a.efl_jounce_ff),
             ff_current_loop: a.current_loop.ff_current_loop,
@@ -600,7 +621,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 observer: !a.no_observer,
                 observer_gains: ObserverGains::SHIPPED,
                 replan: a.replan.into(),
-                learn_sink: !a.no_learn_sink,
+                learn_sink: a.sink.choice(),
                 // The trim learns the miss of a fixed model; while the model is identified it
                 // changes at every apex and the trim would chase it (hopper-planner has no trim
                 // with --identify on either).
@@ -660,7 +681,7 @@ fn montecarlo_run(a: MonteCarloArgs) -> Result<(), studies::StudyError> {
             observer: !a.no_observer,
             observer_gains: a.observer_gains.gains(),
             replan: a.replan.into(),
-            learn_sink: !a.no_learn_sink,
+            learn_sink: a.sink.choice(),
             trim_apex: !a.no_trim_apex,
             efl_order: a.current_loop.efl_order(false),
             ff_current_loop: a.current_loop.ff_current_loop,

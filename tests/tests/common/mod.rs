@@ -154,10 +154,14 @@ pub fn study_settings(
         realism,
         detection: studies::closed_loop::detection(&realism),
         observer,
-        // The one-shot FF (hopperd's `auto` under the EFL), on the ground raised by the foot
-        // sink the planner learns on a realistic robot, aimed with the apex trim it learns.
+        // The one-shot FF (hopperd's `auto` under the EFL), aimed with the apex trim the
+        // planner learns on a realistic robot, and the foot sink as its default has it beside
+        // the trim.
         replan: Replan::Off,
-        sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
+        sink_weight: studies::closed_loop::sink_weight_for(
+            &realism,
+            control::footing::sink_learned(None, true),
+        ),
         apex_trim: studies::closed_loop::apex_trim_for(&realism, true),
     }
 }
