@@ -87,11 +87,13 @@ struct Args {
     learn_sink: AutoOnOff,
     /// Learn what the apexes miss by (the systematic part: a bias, and parts proportional to the
     /// apex change asked of the stance and to the hop's clearance) and aim each stance so that
-    /// it lands on hopperd's target; off: plan each stance to the target. The planar robot has
-    /// no trim, and neither has `--identify on` (the model it would learn the miss of changes at
-    /// every apex): it is off there whatever this says.
-    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
-    trim_apex: OnOff,
+    /// it lands on hopperd's target; off: plan each stance to the target; auto: on unless
+    /// `--identify on`. With identification it learns the miss of the model as it is at each
+    /// hop (`on` asks for that): measured in process it makes FF and FF+EFL far better from
+    /// every start, but the one-shot FF on the stack worse at some hops (docs/realism.md). The
+    /// planar robot has no trim: it is off there whatever this says.
+    #[arg(long, value_enum, default_value_t = AutoOnOff::Auto, value_name = "auto|on|off")]
+    trim_apex: AutoOnOff,
     #[command(flatten)]
     helper: HelperArgs,
 }
@@ -351,6 +353,15 @@ impl Planner {
     }
 }
 
+/// Whether the apex trim and the foot sink are learned: the trim unless told otherwise or
+/// identifying (`auto`), never on the planar robot; the sink unless told otherwise only where
+/// the trim is off (control::footing::sink_learned).
+fn learned_corrections(args: &Args, planar: bool) -> (bool, bool) {
+    let identify = args.identify == OnOff::On;
+    let trim = args.trim_apex.choice().unwrap_or(!identify) && !planar;
+    (trim, sink_learned(args.learn_sink.choice(), trim))
+}
+
 fn run(args: &Args) -> Result<(), Failure> {
     let cfg =
         PlannerConfig::load(args.config.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
@@ -358,11 +369,7 @@ fn run(args: &Args) -> Result<(), Failure> {
     let state_dir = persist::state_dir(args.state_dir.as_deref());
     let (belief, said) = persist::load_belief(&cfg.model.model, state_dir.as_deref());
     eprintln!("hopper-planner: {said}");
-    // The trim learns the miss of a fixed model: while the model is identified it changes at
-    // every apex and the trim would chase it (measured: the identifying stack's FF 4.7 % →
-    // worse, its hops refused as outliers), so identification has none.
-    let trim = args.trim_apex == OnOff::On && cfg.model.planar.is_none() && !identify;
-    let sink = sink_learned(args.learn_sink.choice(), trim);
+    let (trim, sink) = learned_corrections(args, cfg.model.planar.is_some());
     let footing = sink
         .then(|| Footing::new(PadSink::DEFAULT_WEIGHT))
         .transpose()
@@ -431,5 +438,24 @@ mod tests {
             let e = Args::try_parse_from(["hopper-planner", arg.as_str()]).unwrap_err();
             assert!(e.to_string().contains("current lead"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn the_trim_is_on_unless_identifying_and_the_sink_only_without_it() {
+        let corrections = |argv: &[&str], planar| {
+            let a = Args::try_parse_from([&["hopper-planner"], argv].concat()).unwrap();
+            learned_corrections(&a, planar)
+        };
+        assert_eq!(corrections(&[], false), (true, false));
+        assert_eq!(corrections(&["--identify", "on"], false), (false, true));
+        assert_eq!(
+            corrections(&["--identify", "on", "--trim-apex", "on"], false),
+            (true, false)
+        );
+        assert_eq!(corrections(&["--trim-apex", "off"], false), (false, true));
+        assert_eq!(corrections(&["--learn-sink", "on"], false), (true, true));
+        assert_eq!(corrections(&["--learn-sink", "off"], false), (true, false));
+        assert_eq!(corrections(&[], true), (false, true));
+        assert!(Args::try_parse_from(["hopper-planner", "--trim-apex", "maybe"]).is_err());
     }
 }

@@ -14,7 +14,7 @@ use crate::schedule::Schedule;
 use control::ModelParams;
 use control::controller::ControllerKind;
 use control::identify::{Estimate, Estimator, EstimatorParams};
-use plant_sim::closed_loop::{LoopSettings, RunResult, run_apex_schedule_identifying};
+use plant_sim::closed_loop::{RunResult, run_apex_schedule_identifying};
 use plant_sim::realism::Realism;
 use rayon::prelude::*;
 use serde_json::json;
@@ -162,13 +162,11 @@ pub fn learn(
         cfg.sim.control_period_s,
     )
     .map_err(|e| StudyError::Input(e.to_string()))?;
-    // The loop of `kind` (its FF horizon: the receding FF is the FF alone's).
-    // No apex trim while identifying: it would learn the miss of a model that changes at every
-    // apex (hopper-planner has none with --identify on either).
-    let settings = LoopSettings {
-        apex_trim: None,
-        ..closed_loop::loop_settings(&believing(setup, kind, believed), schedule)?
-    };
+    // The loop of `kind` (its FF horizon: the receding FF is the FF alone's), with the apex
+    // trim if the setup has one: it learns what the apexes miss by on the model as it is at each
+    // hop, and with its forgetting it follows the estimate as that settles (measured on the
+    // grid, docs/realism.md: FF's worst AE from hop 11 3.14 → 1.17 %).
+    let settings = closed_loop::loop_settings(&believing(setup, kind, believed), schedule)?;
     let run =
         run_apex_schedule_identifying(cfg, &controller, estimator, &schedule.apex_m, &settings)
             .map_err(|e| StudyError::Runtime(e.to_string()))?;
@@ -282,7 +280,7 @@ pub fn run(args: &IdentifyOptions) -> Result<(), StudyError> {
 
 fn print_baseline(ff: &RunResult, ffefl: &RunResult, truth: &ModelParams) {
     println!(
-        "baseline (believing the truth: γ {:.2} N/A, b1 {:.3} N·s/m, f1 {:.3} N, no learning): \
+        "baseline (believing the truth: γ {:.2} N/A, b1 {:.3} N·s/m, f1 {:.3} N, not identifying): \
          FF AE {:.2} % ({:.2} % from hop {FF_FROM_HOP}, within {FF_BOUND_PCT} % from hop {}), \
          FF+EFL AE {:.2} % ({:.2} % from hop {FFEFL_FROM_HOP}, within {FFEFL_BOUND_PCT} % from \
          hop {})",
@@ -782,17 +780,13 @@ mod tests {
         );
     }
 
-    /// robot.toml with its leg spring 5 % softer than the config says (the Monte Carlo study's
-    /// worst parameter): FF+EFL learning k with the rest brings its apex error down, against the
-    /// same robot believing the config.
-    #[test]
-    fn a_soft_spring_is_learned_and_ffefl_s_apex_error_comes_down() {
+    /// The study's run of FF+EFL on the embedded robot.toml, trimmed or not.
+    fn robot_run(trim_apex: bool) -> ScheduleRun {
         use crate::Common;
         use crate::closed_loop::ReplanChoice;
         use control::receding::Receding;
         use plant_sim::closed_loop::Replan;
-        let cfg = control::HopperConfig::HOPPER_C;
-        let run = ScheduleRun {
+        ScheduleRun {
             controller: ControllerKind::FfEfl,
             schedule: None,
             seed: None,
@@ -802,8 +796,7 @@ mod tests {
             observer_gains: crate::closed_loop::ObserverGains::Swept,
             replan: ReplanChoice::Auto(Replan::Receding(Receding::default())),
             learn_sink: None,
-            // The robot not learning believes the config, untrimmed (identification has none).
-            trim_apex: false,
+            trim_apex,
             efl_order: control::efl::EflOrder::Five,
             ff_current_loop: false,
             predict_ahead_s: 0.0,
@@ -812,7 +805,40 @@ mod tests {
                 out: None,
                 json: false,
             },
+        }
+    }
+
+    /// On robot.toml, FF from a wrong friction: identifying with the apex trim beside it (`hopper
+    /// study identify --trim-apex`), its AE from hop 11 is within the issue's 1 %; identifying
+    /// alone it is not (measured 0.28 % against 3.12 %: the pad, the current loop and the
+    /// sensing the model lacks are what is left, and only the trim takes them out).
+    #[test]
+    fn on_the_robot_the_trim_beside_identification_brings_ff_within_1_pct() {
+        let cfg = control::HopperConfig::HOPPER_C;
+        let ae = |trim| {
+            let (setup, schedule) = LoopSetup::from_options(&robot_run(trim), cfg).unwrap();
+            assert_eq!(setup.apex_trim.is_some(), trim);
+            let wrong = start_belief(&setup, 0.5, 15.0);
+            let learned = learn(&setup, &schedule, ControllerKind::Ff, wrong).unwrap();
+            assert!(!learned.diverged(), "{:?}", learned.estimates.last());
+            ae_from_pct(&learned.result, FF_FROM_HOP)
         };
+        let (trimmed, alone) = (ae(true), ae(false));
+        assert!(
+            trimmed < FF_BOUND_PCT && alone > 2.0 * FF_BOUND_PCT,
+            "trimmed {trimmed} %, alone {alone} %"
+        );
+    }
+
+    /// robot.toml with its leg spring 5 % softer than the config says (the Monte Carlo study's
+    /// worst parameter): FF+EFL learning k with the rest brings its apex error down, against the
+    /// same robot believing the config.
+    #[test]
+    fn a_soft_spring_is_learned_and_ffefl_s_apex_error_comes_down() {
+        let cfg = control::HopperConfig::HOPPER_C;
+        // Untrimmed: the test is of what learning k does (the trim takes out much of a wrong
+        // spring's miss itself).
+        let run = robot_run(false);
         let (mut setup, schedule) = LoopSetup::from_options(&run, cfg).unwrap();
         assert!(setup.realism.plant.enabled);
         setup.realism.plant.spring_k_ratio = 0.95;
