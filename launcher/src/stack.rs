@@ -74,8 +74,7 @@ pub struct StackSpec {
     /// hopper-planner's learned foot sink on or off (`--learn-sink`; `None`: its default, auto:
     /// learned where its apex trim is off).
     pub learn_sink: Option<bool>,
-    /// hopper-planner's apex trim on or off (`--trim-apex`; `None`: its default, auto: on
-    /// unless it identifies).
+    /// hopper-planner's apex trim on or off (`--trim-apex`; `None`: its default, on).
     pub trim_apex: Option<bool>,
     /// hopperd's FF horizon (`--ff-horizon`; `None`: its config's `controller.ff_horizon`).
     pub ff_horizon: Option<control::receding::FfHorizon>,

@@ -87,13 +87,12 @@ struct Args {
     learn_sink: AutoOnOff,
     /// Learn what the apexes miss by (the systematic part: a bias, and parts proportional to the
     /// apex change asked of the stance and to the hop's clearance) and aim each stance so that
-    /// it lands on hopperd's target; off: plan each stance to the target; auto: on unless
-    /// `--identify on`. With identification it learns the miss of the model as it is at each
-    /// hop (`on` asks for that): measured in process it makes FF and FF+EFL far better from
-    /// every start, but the one-shot FF on the stack worse at some hops (docs/realism.md). The
-    /// planar robot has no trim: it is off there whatever this says.
-    #[arg(long, value_enum, default_value_t = AutoOnOff::Auto, value_name = "auto|on|off")]
-    trim_apex: AutoOnOff,
+    /// it lands on hopperd's target; off: plan each stance to the target. With `--identify on`
+    /// it learns the miss of the model as it is at each hop, and its forgetting follows the
+    /// estimate as that settles (measured: docs/realism.md, "Identification with the trim").
+    /// The planar robot has no trim: it is off there whatever this says.
+    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
+    trim_apex: OnOff,
     #[command(flatten)]
     helper: HelperArgs,
 }
@@ -353,12 +352,11 @@ impl Planner {
     }
 }
 
-/// Whether the apex trim and the foot sink are learned: the trim unless told otherwise or
-/// identifying (`auto`), never on the planar robot; the sink unless told otherwise only where
-/// the trim is off (control::footing::sink_learned).
+/// Whether the apex trim and the foot sink are learned: the trim unless told otherwise, never
+/// on the planar robot; the sink unless told otherwise only where the trim is off
+/// (control::footing::sink_learned).
 fn learned_corrections(args: &Args, planar: bool) -> (bool, bool) {
-    let identify = args.identify == OnOff::On;
-    let trim = args.trim_apex.choice().unwrap_or(!identify) && !planar;
+    let trim = args.trim_apex == OnOff::On && !planar;
     (trim, sink_learned(args.learn_sink.choice(), trim))
 }
 
@@ -441,17 +439,13 @@ mod tests {
     }
 
     #[test]
-    fn the_trim_is_on_unless_identifying_and_the_sink_only_without_it() {
+    fn the_trim_is_on_and_the_sink_only_without_it() {
         let corrections = |argv: &[&str], planar| {
             let a = Args::try_parse_from([&["hopper-planner"], argv].concat()).unwrap();
             learned_corrections(&a, planar)
         };
         assert_eq!(corrections(&[], false), (true, false));
-        assert_eq!(corrections(&["--identify", "on"], false), (false, true));
-        assert_eq!(
-            corrections(&["--identify", "on", "--trim-apex", "on"], false),
-            (true, false)
-        );
+        assert_eq!(corrections(&["--identify", "on"], false), (true, false));
         assert_eq!(corrections(&["--trim-apex", "off"], false), (false, true));
         assert_eq!(corrections(&["--learn-sink", "on"], false), (true, true));
         assert_eq!(corrections(&["--learn-sink", "off"], false), (true, false));

@@ -808,9 +808,9 @@ mod tests {
         }
     }
 
-    /// On robot.toml, FF from a wrong friction: identifying with the apex trim beside it (`hopper
-    /// study identify --trim-apex`), its AE from hop 11 is within the 1 %; identifying
-    /// alone it is not (measured 0.28 % against 3.12 %: the pad, the current loop and the
+    /// On robot.toml, FF from a wrong friction: identifying with the apex trim beside it (the
+    /// default), its AE from hop 11 is within the 1 %; identifying alone
+    /// (`--no-trim-apex`) it is not (measured 0.28 % against 3.12 %: the pad, the current loop and the
     /// sensing the model lacks are what is left, and only the trim takes them out).
     #[test]
     fn on_the_robot_the_trim_beside_identification_brings_ff_within_1_pct() {

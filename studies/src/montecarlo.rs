@@ -81,12 +81,8 @@ pub fn run(args: &MonteCarloOptions) -> Result<(), StudyError> {
     let mut files = Vec::new();
     let mut lines = Vec::new();
     // The schedule and the setup once; each robot brings its own realism, each pass its kind.
-    // Identifying, the robots have no apex trim (`hopper study identify --trim-apex` measures
-    // it), as hopper-planner has none by default with --identify on; the foot sink is had as
-    // it is without one.
     let scheduled = ScheduleRun {
         realism: None,
-        trim_apex: args.run.trim_apex && !args.identify,
         ..args.run.clone()
     };
     let (base, schedule) = LoopSetup::from_options(&scheduled, cfg)?;

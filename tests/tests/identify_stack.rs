@@ -1,4 +1,4 @@
-//! Online identification on the stack: hopper-planner `--identify on`, starting from a saved
+//! Online identification on the stack: hopper-planner `--identify on --trim-apex off`, starting from a saved
 //! belief with the wrong friction, in lock-step with hopper-sim on config/realism/robot.toml,
 //! against the in-process identifying study from the same belief (and the same belief without
 //! learning). Its own test binary: the IPC namespace is per process.
@@ -44,9 +44,14 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     let label = "identify robot.toml ff";
     let dir = state_dir_with_wrong_belief();
     let (mut spec, realism) = common::robot_profile_spec("identify-stack", kind);
+    // Without the apex trim: this is the estimator's test, on the planner's inputs against the
+    // study's, and the trim's feedback on the outcome would blur it (identification with the
+    // trim, the default: tests/tests/identify_trim_stack.rs).
     spec.planner_args = [
         "--identify",
         "on",
+        "--trim-apex",
+        "off",
         "--state-dir",
         &dir.display().to_string(),
     ]

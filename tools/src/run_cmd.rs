@@ -108,7 +108,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_observer: bool,
     /// hopper-planner with the learned foot sink even beside the apex trim (by default it is
-    /// learned only where the trim is off: `--no-trim-apex`, `--identify on`; the trim learns
+    /// learned only where the trim is off, `--no-trim-apex`; the trim learns
     /// the pad's share of each miss itself).
     #[arg(long, conflicts_with = "no_learn_sink")]
     pub learn_sink: bool,

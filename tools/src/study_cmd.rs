@@ -409,14 +409,11 @@ pub struct IdentifyArgs {
     /// Without the state observer hopperd runs (see `study apex --no-observer`).
     #[arg(long)]
     pub no_observer: bool,
-    /// With the apex trim (see `study apex --no-trim-apex`), as `hopper-planner --identify on
-    /// --trim-apex on` runs: the robot learning, and the baseline believing the truth, aim each
-    /// stance where the miss learned so far lands it on its target (and, beside the trim, learn
-    /// no foot sink unless `--learn-sink`). Off by default, as the planner has it while it
-    /// identifies: measured, it makes the grid's FF and FF+EFL far better, but the one-shot FF
-    /// on the stack worse at some hops and not within 0.1 pp of in process (docs/realism.md).
+    /// Without the apex trim (see `study apex --no-trim-apex`): the robot learning, and the
+    /// baseline believing the truth, aim each stance at its target (and learn the foot sink
+    /// unless `--no-learn-sink`), as `hopper-planner --identify on --trim-apex off` runs.
     #[arg(long)]
-    pub trim_apex: bool,
+    pub no_trim_apex: bool,
     #[command(flatten)]
     pub sink: SinkArgs,
     /// The EFL's order of FF+EFL (see `study apex --efl-order`) [default: 5].
@@ -630,7 +627,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 observer_gains: ObserverGains::SHIPPED,
                 replan: a.replan.into(),
                 learn_sink: a.sink.choice(),
-                trim_apex: a.trim_apex,
+                trim_apex: !a.no_trim_apex,
                 efl_order: a.efl_order.unwrap_or(DEFAULT_EFL_ORDER),
                 ff_current_loop: DEFAULT_FF_CURRENT_LOOP,
                 predict_ahead_s: 0.0,

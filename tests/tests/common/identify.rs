@@ -42,10 +42,9 @@ pub fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (Loo
         )
         .unwrap(),
         // The stack's planner plans once, at touchdown, on the ground raised by the foot sink
-        // it learns.
+        // it learns without the apex trim (`--trim-apex off`: identify_stack.rs).
         replan: ReplanChoice::Always(Replan::Off),
         sink_weight: studies::closed_loop::sink_weight_for(&realism, true),
-        // hopper-planner has no apex trim while it identifies.
         apex_trim: None,
         current_loop: current_loop_for(&realism),
     };
