@@ -6,7 +6,9 @@
 
 mod common;
 
-use common::identify::{WRONG_B1_N_S_PER_M, on_published_inputs, setup, wrong_belief};
+use common::identify::{
+    WRONG_B1_N_S_PER_M, on_published_inputs, setup, state_dir_with_wrong_belief, wrong_belief,
+};
 use control::controller::ControllerKind;
 use control::identified::{FILE_NAME, Identified};
 use plant_sim::closed_loop::run_apex_schedule;
@@ -14,35 +16,13 @@ use std::time::Duration;
 use studies::closed_loop::loop_settings;
 use studies::identify::{ae_from_pct, learn};
 
-/// A state directory whose identified.toml holds the wrong belief (γ the config's).
-fn state_dir_with_wrong_belief() -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("identify-stack-{}-state", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let m = wrong_belief();
-    let saved = Identified {
-        format_version: control::identified::FORMAT_VERSION,
-        saved_unix_s: 0.0,
-        gamma_n_per_a: m.gamma_n_per_a,
-        b1_n_s_per_m: m.b1_n_s_per_m,
-        f1_n: m.f1_n,
-        k_n_per_m: Some(m.k_n_per_m),
-        gamma_std_n_per_a: 0.0,
-        b1_std_n_s_per_m: 0.0,
-        f1_std_n: 0.0,
-        k_std_n_per_m: Some(0.0),
-        windows: 0,
-    };
-    std::fs::write(dir.join(FILE_NAME), saved.to_toml()).unwrap();
-    dir
-}
-
 #[test]
 fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     common::namespace("identify-stack");
     let bins = common::binaries();
     let kind = ControllerKind::Ff;
     let label = "identify robot.toml ff";
-    let dir = state_dir_with_wrong_belief();
+    let dir = state_dir_with_wrong_belief("identify-stack");
     let (mut spec, realism) = common::robot_profile_spec("identify-stack", kind);
     // Without the apex trim: this is the estimator's test, on the planner's inputs against the
     // study's, and the trim's feedback on the outcome would blur it (identification with the

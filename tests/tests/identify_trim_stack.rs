@@ -7,42 +7,20 @@
 
 mod common;
 
-use common::identify::{on_published_inputs, setup, wrong_belief};
+use common::identify::{on_published_inputs, setup, state_dir_with_wrong_belief};
 use control::controller::ControllerKind;
-use control::identified::{FILE_NAME, Identified};
 use control::receding::Receding;
 use plant_sim::closed_loop::Replan;
 use std::time::Duration;
 use studies::closed_loop::{ReplanChoice, apex_trim_for};
 use studies::identify::ae_from_pct;
 
-fn state_dir(test: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("{test}-{}-state", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let m = wrong_belief();
-    let saved = Identified {
-        format_version: control::identified::FORMAT_VERSION,
-        saved_unix_s: 0.0,
-        gamma_n_per_a: m.gamma_n_per_a,
-        b1_n_s_per_m: m.b1_n_s_per_m,
-        f1_n: m.f1_n,
-        k_n_per_m: Some(m.k_n_per_m),
-        gamma_std_n_per_a: 0.0,
-        b1_std_n_s_per_m: 0.0,
-        f1_std_n: 0.0,
-        k_std_n_per_m: Some(0.0),
-        windows: 0,
-    };
-    std::fs::write(dir.join(FILE_NAME), saved.to_toml()).unwrap();
-    dir
-}
-
 fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
     common::namespace("identify-trim");
     let test = format!("identify-trim-{}", kind.name());
     let bins = common::binaries();
     let label = format!("identify+trim robot.toml {}", kind.name());
-    let dir = state_dir(&test);
+    let dir = state_dir_with_wrong_belief(&test);
     let (mut spec, realism) = common::robot_profile_spec(&test, kind);
     spec.planner_args = [
         "--identify",

@@ -23,6 +23,30 @@ pub fn wrong_belief() -> ModelParams {
     }
 }
 
+/// A state directory of `test`'s own whose identified.toml holds the wrong belief (γ the
+/// config's): the planner's starting belief.
+pub fn state_dir_with_wrong_belief(test: &str) -> std::path::PathBuf {
+    use control::identified::{FILE_NAME, FORMAT_VERSION, Identified};
+    let dir = std::env::temp_dir().join(format!("{test}-{}-state", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let m = wrong_belief();
+    let saved = Identified {
+        format_version: FORMAT_VERSION,
+        saved_unix_s: 0.0,
+        gamma_n_per_a: m.gamma_n_per_a,
+        b1_n_s_per_m: m.b1_n_s_per_m,
+        f1_n: m.f1_n,
+        k_n_per_m: Some(m.k_n_per_m),
+        gamma_std_n_per_a: 0.0,
+        b1_std_n_s_per_m: 0.0,
+        f1_std_n: 0.0,
+        k_std_n_per_m: Some(0.0),
+        windows: 0,
+    };
+    std::fs::write(dir.join(FILE_NAME), saved.to_toml()).unwrap();
+    dir
+}
+
 /// The in-process setup of the stack's run: Hopper C on `realism` with hopperd's observer, the
 /// study schedule's first [`HOPS`] hops, from the wrong belief.
 pub fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (LoopSetup, Schedule) {
