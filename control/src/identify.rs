@@ -253,8 +253,176 @@ pub struct IdentSample {
     pub la_m: f64,
     /// Leg length L (L0 in flight).
     pub l_m: f64,
-    /// The current in the actuator (the drive's measured Iq, or a model of the command's).
+    /// The current in the actuator at the sample (the drive's measured Iq, or a model of the
+    /// command's); the regression takes it linearly between samples, `position_age_s` back,
+    /// unless `mean_current_a` is given.
     pub current_a: f64,
+    /// The current's exact mean over the period these positions end, from the last sample's
+    /// positions to these ([`MeanCurrent`]): the regression then takes the current as this
+    /// constant over the period (and `current_a` is only checked for range).
+    pub mean_current_a: Option<f64>,
+}
+
+impl IdentSample {
+    /// A sample whose current is known only at the sample (taken linearly between samples).
+    pub fn at(la_m: f64, l_m: f64, current_a: f64) -> Self {
+        Self {
+            la_m,
+            l_m,
+            current_a,
+            mean_current_a: None,
+        }
+    }
+}
+
+/// When the commands reach the actuator and how its current follows them: what
+/// [`MeanCurrent`] models the current between samples with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveTiming {
+    /// The drive's current loop, first order, rad/s (infinite: the current is the command).
+    pub current_bandwidth_rad_per_s: f64,
+    /// From a sample (where its command is sent) to the command reaching the current loop, s.
+    pub command_latency_s: f64,
+    /// How much older the sample's positions are than the sample (the drives' estimates), s.
+    /// The mean is taken over the positions' period; `command_latency_s + position_age_s`
+    /// must not exceed the control period.
+    pub position_age_s: f64,
+}
+
+impl DriveTiming {
+    /// A drive whose current is the command, at once, on positions of the sample's time.
+    pub const IDEAL: DriveTiming = DriveTiming {
+        current_bandwidth_rad_per_s: f64::INFINITY,
+        command_latency_s: 0.0,
+        position_age_s: 0.0,
+    };
+
+    /// From a command's sending to its reaching the current loop, on the positions' clock.
+    pub fn lead_s(&self) -> f64 {
+        self.command_latency_s + self.position_age_s
+    }
+}
+
+/// Each period's exact mean current in the actuator, for the estimator's regression
+/// ([`IdentSample::mean_current_a`]): the commands are held over a period and each reaches a
+/// first-order current loop `command_latency_s` after the sample that sent it, so between
+/// two samples the current is two exponentials (towards the command before, then towards the
+/// new one), which a straight line between the samples' currents misses by a fraction of a
+/// period's delay. The period is the positions' (`position_age_s` before the samples). It
+/// starts from the current measured at the last sample (the drive's Iq) when there is one,
+/// else from its own model of it (the current modelled from the commands alone).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeanCurrent {
+    timing: DriveTiming,
+    dt_s: f64,
+    /// The current at the start of the next period (the last sample's positions' time).
+    start_a: f64,
+    /// The command in effect there, and the one sent at the last sample (it reaches the loop
+    /// `lead_s` into the next period).
+    held_a: f64,
+    sent_a: f64,
+}
+
+impl MeanCurrent {
+    /// For samples `dt_s` apart, at rest at 0 A.
+    pub fn new(timing: DriveTiming, dt_s: f64) -> Result<Self, IdentError> {
+        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= 0.1) {
+            return Err(IdentError::Period(dt_s));
+        }
+        let t = &timing;
+        if t.current_bandwidth_rad_per_s.is_nan() || t.current_bandwidth_rad_per_s <= 0.0 {
+            return Err(IdentError::Param {
+                name: "current_bandwidth_rad_per_s",
+                value: t.current_bandwidth_rad_per_s,
+                rule: "> 0 (infinite: the current is the command)",
+            });
+        }
+        for (name, value) in [
+            ("command_latency_s", t.command_latency_s),
+            ("position_age_s", t.position_age_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(IdentError::Param {
+                    name,
+                    value,
+                    rule: "finite and >= 0",
+                });
+            }
+        }
+        if t.lead_s() > dt_s {
+            return Err(IdentError::Param {
+                name: "command_latency_s",
+                value: t.command_latency_s,
+                rule: "with position_age_s, at most the control period",
+            });
+        }
+        Ok(Self {
+            timing,
+            dt_s,
+            start_a: 0.0,
+            held_a: 0.0,
+            sent_a: 0.0,
+        })
+    }
+
+    pub fn timing(&self) -> &DriveTiming {
+        &self.timing
+    }
+
+    /// The sample one period after the last: `commanded_a` is sent at it, `measured_a` is the
+    /// current measured at it (None: modelled). Returns the mean current over the period from
+    /// the last sample's positions to this one's.
+    pub fn next(&mut self, commanded_a: f64, measured_a: Option<f64>) -> f64 {
+        let w = self.timing.current_bandwidth_rad_per_s;
+        let lead = self.timing.lead_s().min(self.dt_s);
+        let (switch_a, before) = exp_hold(self.start_a, self.held_a, w, lead);
+        let (end_a, after) = exp_hold(switch_a, self.sent_a, w, self.dt_s - lead);
+        // Over the positions' age before this sample the command sent at the last one holds.
+        self.start_a = match measured_a {
+            Some(i) => exp_back(i, self.sent_a, w, self.timing.position_age_s),
+            None => end_a,
+        };
+        self.held_a = self.sent_a;
+        self.sent_a = commanded_a;
+        (before + after) / self.dt_s
+    }
+
+    /// After a gap: the current is taken to have settled at `current_a`, and `commanded_a` is
+    /// sent now.
+    pub fn restart(&mut self, current_a: f64, commanded_a: f64) {
+        self.start_a = current_a;
+        self.held_a = current_a;
+        self.sent_a = commanded_a;
+    }
+}
+
+/// A first-order loop of bandwidth `w` from `i0_a` holding `u_a` for `t_s`: the current at its
+/// end and its integral, i(t) = u + (i₀ − u)·e^(−w·t) integrated exactly.
+fn exp_hold(i0_a: f64, u_a: f64, w: f64, t_s: f64) -> (f64, f64) {
+    if t_s <= 0.0 {
+        return (i0_a, 0.0);
+    }
+    if !w.is_finite() {
+        return (u_a, u_a * t_s);
+    }
+    let x = w * t_s;
+    let decay = (-x).exp();
+    let mean_decay = -(-x).exp_m1() / x;
+    (
+        u_a + (i0_a - u_a) * decay,
+        t_s * (u_a + (i0_a - u_a) * mean_decay),
+    )
+}
+
+/// The current `t_s` before it was `i_a`, the loop holding `u_a` over that time.
+fn exp_back(i_a: f64, u_a: f64, w: f64, t_s: f64) -> f64 {
+    if t_s <= 0.0 {
+        return i_a;
+    }
+    if !w.is_finite() {
+        return u_a;
+    }
+    u_a + (i_a - u_a) * (w * t_s).exp()
 }
 
 /// The current in the actuator modelled from the commands, for an estimator that is not given
@@ -400,6 +568,13 @@ impl Svf {
     fn step(&mut self, c: &SvfCoeffs, v: f64) {
         self.x = c.a * self.x + c.b * (self.last_v + v);
         self.last_v = v;
+    }
+
+    /// One period of an input that is `mean` over it, constant: the trapezoid's two sample
+    /// values are both the period's mean, so the period's area is exact.
+    fn step_mean(&mut self, c: &SvfCoeffs, mean: f64) {
+        self.x = c.a * self.x + c.b * (2.0 * mean);
+        self.last_v = mean;
     }
 
     /// H·v, s·H·v and s²·H·v at the last input.
@@ -568,7 +743,7 @@ impl Estimator {
         let rate = (self.history >= 2).then(|| (3.0 * s.la_m - 4.0 * l1 + l2) / (2.0 * self.dt_s));
         self.last_la_m = [s.la_m, l1];
         self.history = (self.history + 1).min(2);
-        let current_a = self.aligned_current(s.current_a);
+        let aligned_a = self.aligned_current(s.current_a);
         let Some(dla_m_per_s) = rate.filter(|v| self.sliding(s, *v)) else {
             self.end_segment();
             return false;
@@ -582,7 +757,7 @@ impl Estimator {
                 dla0_m_per_s: dla_m_per_s,
                 dla: Svf::start(0.0),
                 deflection: Svf::start(deflection_m),
-                current: Svf::start(current_a),
+                current: Svf::start(s.mean_current_a.unwrap_or(aligned_a)),
                 sign: Svf::start(sign),
                 step: Svf::start(1.0),
                 samples: 0,
@@ -591,7 +766,10 @@ impl Estimator {
         };
         seg.dla.step(&coeffs, s.la_m - seg.la0_m);
         seg.deflection.step(&coeffs, deflection_m);
-        seg.current.step(&coeffs, current_a);
+        match s.mean_current_a {
+            Some(mean) => seg.current.step_mean(&coeffs, mean),
+            None => seg.current.step(&coeffs, aligned_a),
+        }
         seg.sign.step(&coeffs, sign);
         seg.step.step(&coeffs, 1.0);
         seg.samples += 1;
@@ -635,7 +813,10 @@ impl Estimator {
     fn plausible(&self, s: &IdentSample) -> bool {
         let m = &self.model;
         let slack = 0.01;
-        let finite = s.la_m.is_finite() && s.l_m.is_finite() && s.current_a.is_finite();
+        let mean_ok = s
+            .mean_current_a
+            .is_none_or(|m| m.is_finite() && m.abs() <= self.p.max_current_a);
+        let finite = s.la_m.is_finite() && s.l_m.is_finite() && s.current_a.is_finite() && mean_ok;
         finite
             && s.la_m > -slack
             && s.la_m < m.la_max_m + slack

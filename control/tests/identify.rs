@@ -7,7 +7,9 @@
 
 use control::ModelParams;
 use control::carriage_sim::{hopper_c_with as model, wandering_drive as leg_and_current};
-use control::identify::{Estimator, EstimatorParams, IdentSample, ResetReason, with_theta};
+use control::identify::{
+    DriveTiming, Estimator, EstimatorParams, IdentSample, MeanCurrent, ResetReason, with_theta,
+};
 
 #[global_allocator]
 static ALLOC: alloc_count::CountingAllocator = alloc_count::CountingAllocator::new();
@@ -32,6 +34,7 @@ fn synthetic_of(
             la_m: s.la_m,
             l_m: s.l_m,
             current_a: s.current_a,
+            mean_current_a: None,
         })
         .collect()
 }
@@ -132,6 +135,7 @@ fn no_update_when_the_data_cannot_separate_the_parameters() {
                 la_m: 0.01 + 0.001 * k as f64,
                 l_m: p.l0_m - 0.01,
                 current_a: 6.0,
+                mean_current_a: None,
             };
             e.update(&s);
         }
@@ -140,6 +144,7 @@ fn no_update_when_the_data_cannot_separate_the_parameters() {
             la_m: 0.0,
             l_m: p.l0_m,
             current_a: 0.0,
+            mean_current_a: None,
         });
     }
     let est = e.estimate();
@@ -355,4 +360,158 @@ fn k_is_bounded_and_far_out_resets() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("k_n_per_m"), "{err}");
+}
+
+/// A carriage under a per-period feedback command through the drive: each sample's command (a
+/// feed-forward, a PD on the carriage's position against a reference, a dither) is held over
+/// the period and reaches a first-order current loop `DRIVE.command_latency_s` after it is
+/// sent, as the EFL's does on the robot. Returns each sample's positions, the current at it and
+/// the command sent at it. RK4 at 5 µs on the carriage and the current together, the command's
+/// switch on a step.
+fn fed_back_carriage(
+    m: &ModelParams,
+    drive: &DriveTiming,
+    seconds: f64,
+) -> Vec<(IdentSample, f64)> {
+    const H_S: f64 = 5e-6;
+    let w = drive.current_bandwidth_rad_per_s;
+    let per_sample = (DT_S / H_S).round() as usize;
+    let switch_at = (drive.command_latency_s / H_S).round() as usize;
+    let accel = |t: f64, la: f64, dla: f64, i: f64| {
+        let (l, _) = leg_and_current(t);
+        (m.k_n_per_m * (l - la - m.l0_m - m.c_m) - m.b1_n_s_per_m * dla + m.gamma_n_per_a * i
+            - m.f1_n * dla.signum())
+            / m.me_kg
+    };
+    let (mut la, mut dla, mut i, mut t) = (0.05, 0.0, 0.0, 0.0);
+    let (mut held, mut seed) = (0.0, 12345u64);
+    let n = (seconds / DT_S) as usize;
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let (l, u_ff) = leg_and_current(t);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let dither = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2;
+        let reference = 0.05 + 0.025 * (6.0 * t).sin();
+        let u = u_ff + 200.0 * (reference - la) - 0.5 * dla + dither;
+        out.push((IdentSample::at(la, l, i), u));
+        for step in 0..per_sample {
+            let u_now = if step < switch_at { held } else { u };
+            let f = |la: f64, dla: f64, i: f64, dt: f64| {
+                (dla, accel(t + dt, la, dla, i), w * (u_now - i))
+            };
+            let k1 = f(la, dla, i, 0.0);
+            let k2 = f(
+                la + H_S / 2.0 * k1.0,
+                dla + H_S / 2.0 * k1.1,
+                i + H_S / 2.0 * k1.2,
+                H_S / 2.0,
+            );
+            let k3 = f(
+                la + H_S / 2.0 * k2.0,
+                dla + H_S / 2.0 * k2.1,
+                i + H_S / 2.0 * k2.2,
+                H_S / 2.0,
+            );
+            let k4 = f(la + H_S * k3.0, dla + H_S * k3.1, i + H_S * k3.2, H_S);
+            la += H_S / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+            dla += H_S / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+            i += H_S / 6.0 * (k1.2 + 2.0 * k2.2 + 2.0 * k3.2 + k4.2);
+            t += H_S;
+        }
+        held = u;
+    }
+    out
+}
+
+/// The relative errors of b1 and f1 of `e` against `truth`.
+fn friction_errors(e: &Estimator, truth: [f64; 3]) -> [f64; 2] {
+    let got = theta(e);
+    [1, 2].map(|i| (got[i] - truth[i]).abs() / truth[i])
+}
+
+/// The current of a feedback command changing every period, reaching a fast (10 000 rad/s)
+/// loop 0.1 ms into the period, is nearly a staircase, not the straight line between the
+/// samples' currents: regressed as that line it is a current ≈ 0.4 ms late, whose error
+/// (on a command that follows the position) falls on b1 (measured: 18 % low). Each period's
+/// exact mean ([`MeanCurrent`]) finds b1 and f1 within 0.5 % and 0.1 %. (A 1000 rad/s loop
+/// reached 0.6 ms in is closer to the line: its kink and its exponential's bend nearly cancel,
+/// and the line is within 1 % there too. A dither of ±0.5 A every period instead of ±0.1 A
+/// leaves the mean 6 % off b1: the positions' own trapezoid then.)
+#[test]
+fn each_periods_mean_current_finds_the_friction_under_a_per_period_command() {
+    let drive = DriveTiming {
+        current_bandwidth_rad_per_s: 10_000.0,
+        command_latency_s: 0.0001,
+        position_age_s: 0.0,
+    };
+    let data = fed_back_carriage(&model(TRUE), &drive, 20.0);
+    let la_min = data.iter().map(|s| s.0.la_m).fold(f64::INFINITY, f64::min);
+    let la_max = data.iter().map(|s| s.0.la_m).fold(0.0, f64::max);
+    assert!(la_min > 0.001 && la_max < 0.099, "{la_min} {la_max}");
+    let start = [60.0, 15.0, 0.3];
+    let mut line = estimator_from(start);
+    let mut mean = estimator_from(start);
+    let mut current = MeanCurrent::new(drive, DT_S).unwrap();
+    for (s, u_a) in &data {
+        line.update(s);
+        let m = current.next(*u_a, Some(s.current_a));
+        mean.update(&IdentSample {
+            mean_current_a: Some(m),
+            ..*s
+        });
+    }
+    let (line_err, mean_err) = (friction_errors(&line, TRUE), friction_errors(&mean, TRUE));
+    eprintln!(
+        "straight line: {:?} (b1, f1 errors {line_err:?}); period means: {:?} ({mean_err:?})",
+        theta(&line),
+        theta(&mean)
+    );
+    let est = mean.estimate();
+    assert!(est.windows >= 3 && est.resets == 0, "{est:?}");
+    assert!(mean_err.iter().all(|e| *e < 0.03), "{mean_err:?} {est:?}");
+    let gamma_err = (theta(&mean)[0] - TRUE[0]).abs() / TRUE[0];
+    assert!(gamma_err < 0.005, "{:?}", theta(&mean));
+    // The straight line between the samples' currents is off by far more.
+    assert!(line_err[0] > 0.1, "{line_err:?}");
+}
+
+/// The mean of a current the model knows exactly: a step of the command reaching an instant
+/// loop mid-period, and a first-order loop's exponential against its closed form.
+#[test]
+fn the_mean_current_is_the_exact_integral_over_the_positions_period() {
+    // An instant loop, the command reaching it 0.3 ms into the period, positions 0.1 ms old: a
+    // command stepping 0 → 10 A is in effect for 1 − 0.4 of the period the positions end.
+    let instant = DriveTiming {
+        current_bandwidth_rad_per_s: f64::INFINITY,
+        command_latency_s: 0.0003,
+        position_age_s: 0.0001,
+    };
+    let mut c = MeanCurrent::new(instant, DT_S).unwrap();
+    assert_eq!(c.next(10.0, None), 0.0);
+    assert!((c.next(10.0, None) - 6.0).abs() < 1e-12);
+    assert!((c.next(10.0, None) - 10.0).abs() < 1e-12);
+    // A 1000 rad/s loop from rest, the command reaching it at once: the mean over the first
+    // period is u·(1 − (1 − e^(−ω·dt))/(ω·dt)).
+    let lag = DriveTiming {
+        current_bandwidth_rad_per_s: 1000.0,
+        ..DriveTiming::IDEAL
+    };
+    let mut c = MeanCurrent::new(lag, DT_S).unwrap();
+    c.next(4.0, None);
+    let want = 4.0 * (1.0 - (1.0 - (-1.0f64).exp()));
+    assert!((c.next(4.0, None) - want).abs() < 1e-12);
+    // Restarted on a measured current, and anchored on the measurement: a current measured at
+    // the command's value holds it.
+    c.restart(2.0, 2.0);
+    assert!((c.next(2.0, Some(2.0)) - 2.0).abs() < 1e-12);
+    assert!((c.next(2.0, Some(2.0)) - 2.0).abs() < 1e-12);
+    // A latency with the age beyond the period is refused.
+    let late = DriveTiming {
+        command_latency_s: 0.0009,
+        position_age_s: 0.0002,
+        ..lag
+    };
+    assert!(MeanCurrent::new(late, DT_S).is_err());
 }

@@ -512,7 +512,7 @@ mod tests {
         assert_eq!(own.model().current_lead_s(), Some(0.0008));
         let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008).unwrap();
         assert_eq!(off.model().current_lead_s(), None);
-        // The estimator interpolates between two samples: no more than a control period.
+        // The modelled current's command reaches the loop within the period it is sent in.
         let e = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0011);
         assert!(e.is_err_and(|e| e.to_string().contains("position_age_s")));
     }

@@ -5,9 +5,10 @@
 //! carriage and leg positions as hopperd publishes them, and the current. hopper/state carries
 //! the current *commanded* (hopperd reads the drive's Get_Iq only every 10 ms), so the current in
 //! the actuator is modelled from it as hopperd's observer does: a first-order current loop of
-//! `[observer] current_bandwidth_rad_per_s`, exact over each period, driven by the commands of the
-//! previous samples (control::identify::CommandedCurrent). Samples that are not consecutive (lost, a hopperd restart, the robot not
-//! hopping) end the estimator's segment: its rates are never taken across a gap.
+//! `[observer] current_bandwidth_rad_per_s`, which each command reaches [`CURRENT_LEAD_S`] after
+//! the sample that sent it, on the positions' clock; the estimator regresses each period's exact
+//! mean of that current (control::identify::MeanCurrent). Samples that are not consecutive
+//! (lost, a hopperd restart, the robot not hopping) end the estimator's segment: its rates are never taken across a gap.
 //!
 //! The estimate is adopted at each apex (dy turning from > 0 to ≤ 0 in flight after a stance,
 //! as hopperd's phase machine reports it), like the in-process loop
@@ -17,15 +18,15 @@
 
 use control::ModelParams;
 use control::identify::{
-    CommandedCurrent, Estimate, Estimator, EstimatorParams, IdentError, IdentSample, ResetReason,
+    DriveTiming, Estimate, Estimator, EstimatorParams, IdentError, IdentSample, MeanCurrent,
+    ResetReason,
 };
 use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSample};
 
-/// How much earlier the modelled current is than the positions it is regressed with, s (the
-/// estimator's `position_age_s`: the current is taken this far back). A command reaches the
-/// drive's current loop after the bus's latency, and the positions are the drives' estimates,
-/// older than the frame that carries them; the current modelled from the commands knows
-/// neither. 0.625 ms is config/realism/robot.toml's command latency (0.5 ms) and estimate age
+/// How long after the sample that sends it a command reaches the drive's current loop, on the
+/// positions' clock, s (the modelled current's `DriveTiming::lead_s`). A command reaches the
+/// loop after the bus's latency, and the positions are the drives' estimates, older than the
+/// frame that carries them; the current modelled from the commands knows neither. 0.625 ms is config/realism/robot.toml's command latency (0.5 ms) and estimate age
 /// (0.125 ms): in process on hopper/state's inputs (FF, from f1 1.75 N, b1 30 N·s/m) f1 and b1
 /// are then within 1 % of the truth at hop 10, where without it b1 is 7.8 N·s/m (truth 3.33)
 /// and f1 at its bound 0 (docs/realism.md, "Online identification"). A robot's own is its bus
@@ -55,7 +56,7 @@ pub enum ModelUpdate {
 /// The belief, the estimator (when identifying) and the hop tracking.
 pub struct OnlineModel {
     estimator: Option<Estimator>,
-    current: CommandedCurrent,
+    current: MeanCurrent,
     /// The belief plans are solved with now.
     believed: ModelParams,
     source: BeliefSource,
@@ -108,16 +109,17 @@ impl OnlineModel {
     ) -> Result<Self, IdentError> {
         let estimator = identify
             .then(|| {
-                let params = EstimatorParams {
-                    position_age_s: current_lead_s,
-                    ..EstimatorParams::DEFAULT
-                };
-                Estimator::new(config, params, dt_s)?.starting_at(&belief.params)
+                Estimator::new(config, EstimatorParams::DEFAULT, dt_s)?.starting_at(&belief.params)
             })
             .transpose()?;
+        let timing = DriveTiming {
+            current_bandwidth_rad_per_s,
+            command_latency_s: current_lead_s,
+            position_age_s: 0.0,
+        };
         Ok(Self {
             estimator,
-            current: CommandedCurrent::new(current_bandwidth_rad_per_s, dt_s),
+            current: MeanCurrent::new(timing, dt_s)?,
             believed: belief.params,
             source: belief.source,
             last: None,
@@ -134,7 +136,9 @@ impl OnlineModel {
 
     /// How far back the estimator takes the modelled current, s (None: not identifying).
     pub fn current_lead_s(&self) -> Option<f64> {
-        self.estimator.as_ref().map(|e| e.params().position_age_s)
+        self.estimator
+            .as_ref()
+            .map(|_| self.current.timing().lead_s())
     }
 
     /// The parameters the next plan is solved with.
@@ -196,14 +200,15 @@ impl OnlineModel {
         let hopping = matches!(phase, Phase::Flight | Phase::Stance);
         if !(consecutive && hopping) {
             e.gap();
-            self.current.restart(s.u_a);
+            self.current.restart(s.u_a, s.u_a);
             return;
         }
-        let current_a = self.current.next(s.u_a);
+        let mean_a = self.current.next(s.u_a, None);
         e.update(&IdentSample {
             la_m: s.la_m,
             l_m: s.l_m,
-            current_a,
+            current_a: mean_a,
+            mean_current_a: Some(mean_a),
         });
     }
 

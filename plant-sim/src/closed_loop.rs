@@ -18,7 +18,7 @@ use control::controller::{Controller, ControllerError, ControllerKind, CurrentCo
 use control::current_loop::CommandLag;
 use control::ff::Reach;
 use control::footing::PadSink;
-use control::identify::{CommandedCurrent, Estimate, Estimator, IdentSample};
+use control::identify::{DriveTiming, Estimate, Estimator, IdentSample, MeanCurrent};
 use control::observer::{Observer, ObserverParams, Reading};
 use control::plan_table::samples_for;
 use control::planar::controller::{PlanarController, PlanarPlan};
@@ -194,12 +194,18 @@ pub struct IdentifiedRun {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum IdentInputs {
     /// The carriage and leg as the drives measure them and the drive's actual current (what
-    /// its Iq reports): the most the robot can know.
+    /// its Iq reports): the most the robot can know. Each period's mean current
+    /// (control::identify::MeanCurrent) starts from the current measured at the period's start
+    /// and follows the commands by the profile's drive timing ([`Realism::drive_timing`]).
     Drive,
     /// What hopper-planner reads on hopper/state: the positions the controller sees (the
-    /// observer's, when there is one) and the current modelled from the commands by a
-    /// first-order loop of this bandwidth (control::identify::CommandedCurrent).
-    Published { current_bandwidth_rad_per_s: f64 },
+    /// observer's, when there is one) and each period's mean current modelled from the
+    /// commands alone, by a first-order loop of this bandwidth that each command reaches
+    /// `current_lead_s` into the positions' period (control::identify::MeanCurrent).
+    Published {
+        current_bandwidth_rad_per_s: f64,
+        current_lead_s: f64,
+    },
 }
 
 /// [`run_apex_schedule`] with online identification (the 1D robot): `estimator` reads every
@@ -232,18 +238,31 @@ pub fn run_apex_schedule_identifying_on(
     schedule: &[f64],
     settings: &LoopSettings,
 ) -> Result<IdentifiedRun, ClosedLoopError> {
-    let published = match inputs {
-        IdentInputs::Drive => None,
+    let (timing, measured) = match inputs {
+        IdentInputs::Drive => (settings.realism.drive_timing(), true),
         IdentInputs::Published {
             current_bandwidth_rad_per_s,
-        } => Some(CommandedCurrent::new(
-            current_bandwidth_rad_per_s,
-            settings.control_period_s,
-        )),
+            current_lead_s,
+        } => (
+            DriveTiming {
+                current_bandwidth_rad_per_s,
+                command_latency_s: current_lead_s,
+                position_age_s: 0.0,
+            },
+            false,
+        ),
     };
+    let mean_current = MeanCurrent::new(timing, settings.control_period_s).map_err(|_| {
+        ClosedLoopError::Input {
+            what: "the identifying estimator's command latency with the estimates' age",
+            value: timing.lead_s(),
+            rule: "at most the control period",
+        }
+    })?;
     let ident = Ident {
         estimator,
-        published,
+        mean_current,
+        measured,
         current: None,
         estimates: Vec::with_capacity(schedule.len()),
         seen: (0, 0),
@@ -269,8 +288,11 @@ pub fn run_apex_schedule_identifying_on(
 /// The identification a run carries: the estimator and the controller built on its estimate.
 struct Ident {
     estimator: Estimator,
-    /// With [`IdentInputs::Published`]: the modelled current (else the drive's is read).
-    published: Option<CommandedCurrent>,
+    /// Each period's mean current, for the estimator.
+    mean_current: MeanCurrent,
+    /// [`IdentInputs::Drive`]: the drive's positions and actual current are read (else the
+    /// positions the controller saw and the current modelled from the commands).
+    measured: bool,
     /// The controller believing the latest estimate (`None`: the run's own, until the first).
     current: Option<Controller>,
     estimates: Vec<Estimate>,
@@ -571,36 +593,28 @@ impl Run<'_> {
         }
     }
 
-    /// With [`IdentInputs::Drive`] the estimator reads the sample before the controller: the
-    /// 1D robot's carriage and leg as measured, the drive's actual current.
-    fn identify(&mut self, measured: &PlantState) {
-        let current_a = self.robot.actual_current_a();
-        if let Some(i) = self.ident.as_mut()
-            && i.published.is_none()
-        {
-            i.estimator.update(&IdentSample {
-                la_m: measured.la_m,
-                l_m: measured.l_m,
-                current_a,
-            });
-        }
-    }
-
-    /// With [`IdentInputs::Published`] it reads it after, as hopper-planner reads hopper/state:
-    /// the positions the controller saw and the current modelled from the commands before
-    /// this one (`u_a` is this sample's).
-    fn identify_published(&mut self, u_a: f64) {
+    /// The estimator reads the sample once its command `u_a` is known: with
+    /// [`IdentInputs::Drive`] the 1D robot's carriage and leg as `measured` and the drive's
+    /// actual current now; with [`IdentInputs::Published`], as hopper-planner reads
+    /// hopper/state, the positions the controller saw and the current modelled from the
+    /// commands. Either way the current regressed is the period's mean, from the commands.
+    fn identify(&mut self, measured: &PlantState, u_a: f64) {
+        let actual_a = self.robot.actual_current_a();
         let seen = self.seen;
-        if let Some(i) = self.ident.as_mut()
-            && let Some(current) = i.published.as_mut()
-        {
-            let current_a = current.next(u_a);
-            i.estimator.update(&IdentSample {
-                la_m: seen.la_m,
-                l_m: seen.l_m,
-                current_a,
-            });
-        }
+        let Some(i) = self.ident.as_mut() else {
+            return;
+        };
+        let (positions, now_a) = match i.measured {
+            true => (measured, Some(actual_a)),
+            false => (&seen, None),
+        };
+        let mean_a = i.mean_current.next(u_a, now_a);
+        i.estimator.update(&IdentSample {
+            la_m: positions.la_m,
+            l_m: positions.l_m,
+            current_a: now_a.unwrap_or(mean_a),
+            mean_current_a: Some(mean_a),
+        });
     }
 
     /// At an apex: the estimate recorded, and the controller rebuilt on it when it changed.
@@ -636,9 +650,8 @@ impl Run<'_> {
                 return Ok(Some(self.stall(state.ground_m)));
             }
             let measured = self.robot.measured();
-            self.identify(&measured);
             let (command, tau_n_m, reference) = self.sample(&state, measured)?;
-            self.identify_published(command.u_a);
+            self.identify(&measured, command.u_a);
             self.last_u_a = command.u_a;
             trace(&Sample {
                 hop: self.hops.len(),

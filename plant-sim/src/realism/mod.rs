@@ -28,6 +28,7 @@ pub use timing::TimingEffects;
 
 use crate::modes::CarriageFriction;
 use control::HopperConfig;
+use control::identify::DriveTiming;
 
 /// One robot's effects, drawn (every range resolved to a number).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -178,6 +179,30 @@ impl Realism {
             cfg.model.mf_kg *= p.foot_mass_ratio;
         }
         cfg
+    }
+
+    /// When a command reaches the actuator and how its current follows it, as the online
+    /// estimator models the current between samples (`control::identify::MeanCurrent`): the
+    /// drive's current loop, the bus's latency with its jitter's mean, the estimates' age;
+    /// each instantaneous with its effect off.
+    pub fn drive_timing(&self) -> DriveTiming {
+        DriveTiming {
+            current_bandwidth_rad_per_s: if self.drive.enabled {
+                self.drive.current_bandwidth_rad_per_s
+            } else {
+                f64::INFINITY
+            },
+            command_latency_s: if self.timing.enabled {
+                self.timing.command_latency_s + self.timing.latency_jitter_s / 2.0
+            } else {
+                0.0
+            },
+            position_age_s: if self.sensing.enabled {
+                self.sensing.estimate_age_s
+            } else {
+                0.0
+            },
+        }
     }
 
     /// Drive-loop steps in one control period of `period_s` (at least one).

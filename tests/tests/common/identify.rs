@@ -57,7 +57,7 @@ pub fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (Loo
 }
 
 /// The identifying run on what hopper-planner reads on hopper/state (the observer's positions,
-/// the current modelled from the commands, taken `lead_s` back), with the planner's estimator
+/// the current modelled from the commands, each reaching the loop `lead_s` into the period), with the planner's estimator
 /// settings, from the wrong belief.
 pub fn on_published_inputs(
     setup: &LoopSetup,
@@ -69,16 +69,17 @@ pub fn on_published_inputs(
     // Built as the study builds it (the current-loop measures hopperd.toml has by default).
     let controller = setup.controller(kind, &wrong_belief()).unwrap();
     let settings = loop_settings(setup, schedule).unwrap();
-    let params = EstimatorParams {
-        position_age_s: lead_s,
-        ..EstimatorParams::DEFAULT
-    };
-    let estimator = Estimator::new(&cfg.model, params, settings.control_period_s)
-        .unwrap()
-        .starting_at(&wrong_belief())
-        .unwrap();
+    let estimator = Estimator::new(
+        &cfg.model,
+        EstimatorParams::DEFAULT,
+        settings.control_period_s,
+    )
+    .unwrap()
+    .starting_at(&wrong_belief())
+    .unwrap();
     let inputs = IdentInputs::Published {
         current_bandwidth_rad_per_s: ObserverParams::DEFAULT.current_bandwidth_rad_per_s,
+        current_lead_s: lead_s,
     };
     run_apex_schedule_identifying_on(
         &cfg,
