@@ -425,44 +425,6 @@ fn exp_back(i_a: f64, u_a: f64, w: f64, t_s: f64) -> f64 {
     u_a + (i_a - u_a) * (w * t_s).exp()
 }
 
-/// The current in the actuator modelled from the commands, for an estimator that is not given
-/// the drive's measured current (hopper-planner: hopper/state carries the command): a
-/// first-order current loop of the drive's bandwidth, exact over each period of held command —
-/// the model hopperd's state observer predicts with.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CommandedCurrent {
-    /// Fraction of the step towards the command taken over one period: 1 − e^(−ω·dt).
-    step: f64,
-    /// The modelled current at the last sample, and the command sent at it.
-    current_a: f64,
-    commanded_a: f64,
-}
-
-impl CommandedCurrent {
-    /// A loop of `bandwidth_rad_per_s` sampled every `dt_s`, at rest at 0 A.
-    pub fn new(bandwidth_rad_per_s: f64, dt_s: f64) -> Self {
-        Self {
-            step: 1.0 - (-bandwidth_rad_per_s * dt_s).exp(),
-            current_a: 0.0,
-            commanded_a: 0.0,
-        }
-    }
-
-    /// The current at a sample one period after the last, where `commanded_a` is sent (it acts
-    /// from the next sample on).
-    pub fn next(&mut self, commanded_a: f64) -> f64 {
-        self.current_a += self.step * (self.commanded_a - self.current_a);
-        self.commanded_a = commanded_a;
-        self.current_a
-    }
-
-    /// After a gap the loop is taken to have settled on the command sent now.
-    pub fn restart(&mut self, commanded_a: f64) {
-        self.current_a = commanded_a;
-        self.commanded_a = commanded_a;
-    }
-}
-
 /// Why the estimate went back to the config's values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ResetReason {
