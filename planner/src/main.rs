@@ -70,12 +70,13 @@ struct Args {
     /// a clean stop); 0: only on a clean stop.
     #[arg(long, value_name = "N", default_value_t = 10)]
     save_every_hops: u64,
-    /// With --identify on: how far back the estimator takes the current it models from the
-    /// commands, ms — the robot's bus latency plus its drives' estimate age, so that the current
-    /// and the positions it regresses are of one time (0.625: config/realism/robot.toml's
-    /// 0.5 ms command latency and 0.125 ms estimate age). In [0, 1]: at most one control
-    /// period, since the estimator interpolates between two samples (a longer period in the
-    /// config allows more, and the start says so when it does not).
+    /// With --identify on: how long after the sample that sends it a command reaches the drive's
+    /// current loop, on the positions' clock, ms — the robot's bus latency plus its drives'
+    /// estimate age, so that the current it models from the commands and the positions it
+    /// regresses are of one time (0.75: config/realism/robot.toml's 0.5 ms command latency,
+    /// 0.125 ms of jitter on average and 0.125 ms estimate age). In [0, 1]: at most one control
+    /// period, since the model takes each command to arrive within the period after it is sent
+    /// (a longer period in the config allows more, and the start says so when it does not).
     #[arg(long, value_name = "MS", default_value_t = CURRENT_LEAD_S * 1e3, value_parser = parse_lead_ms)]
     current_lead_ms: f64,
     /// Learn the foot's sink into a compliant floor (a rubber foot pad) from each stance and plan

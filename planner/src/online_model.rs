@@ -26,12 +26,14 @@ use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSampl
 /// How long after the sample that sends it a command reaches the drive's current loop, on the
 /// positions' clock, s (the modelled current's `DriveTiming::lead_s`). A command reaches the
 /// loop after the bus's latency, and the positions are the drives' estimates, older than the
-/// frame that carries them; the current modelled from the commands knows neither. 0.625 ms is config/realism/robot.toml's command latency (0.5 ms) and estimate age
-/// (0.125 ms): in process on hopper/state's inputs (FF, from f1 1.75 N, b1 30 N·s/m) f1 and b1
-/// are then within 1 % of the truth at hop 10, where without it b1 is 7.8 N·s/m (truth 3.33)
-/// and f1 at its bound 0 (docs/realism.md, "Online identification"). A robot's own is its bus
+/// frame that carries them; the current modelled from the commands knows neither. 0.75 ms is
+/// config/realism/robot.toml's command latency (0.5 ms, and 0.125 ms: its 0.25 ms jitter's
+/// mean) and estimate age (0.125 ms), the timing the in-process study's estimator models too:
+/// in process on hopper/state's inputs (FF, from f1 1.75 N, b1 30 N·s/m) f1 and b1 are then
+/// within 4.5 % of the truth at hop 10, where without it b1 is 7.3 N·s/m (truth 3.33) and f1
+/// at its bound 0 (docs/realism.md, "Online identification"). A robot's own is its bus
 /// latency plus its drives' estimate age.
-pub const CURRENT_LEAD_S: f64 = 0.000625;
+pub const CURRENT_LEAD_S: f64 = 0.00075;
 
 /// Where the planner's starting belief comes from, and what it is.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,4 +1,4 @@
-//! Why hopper-planner takes its modelled current `CURRENT_LEAD_S` back: in process, on
+//! Why hopper-planner's modelled current reaches the loop `CURRENT_LEAD_S` into the period: in process, on
 //! config/realism/robot.toml, FF from the wrong friction, the estimator reading what hopper/state
 //! carries (the observer's positions, the current modelled from the commands) with and without
 //! the lead, against the study's estimator (the drive's positions and actual current). Prints
@@ -54,9 +54,9 @@ fn the_lead_makes_the_published_inputs_learn_like_the_drives() {
     let (lagged_ae, lagged_err) = published(0.0);
     let (led_ae, led_err) = published(CURRENT_LEAD_S);
     // With the lead the friction is found by hop 10 as well as the study's estimator finds it
-    // (within 10 %, or within 2 pp of the study where, with the spring rate k in θ too, the
-    // study itself is above 10 %: 12.6 % at hop 10) and the AE is the study's or better;
-    // without the lead neither (measured: docs/realism.md).
+    // (within 10 %, or within 2 pp of the study where it is above 10 %; measured: the study
+    // 7.6 %, the lead 4.5 %) and the AE is the study's or better; without the lead neither
+    // (measured: docs/realism.md).
     assert!(
         led_err < study_err.max(0.1) + 0.02,
         "{led_err} against the study's {study_err}"
