@@ -25,7 +25,10 @@
 //! forgetting never winds the covariance up in a direction the data do not see; nor is a window
 //! without stance samples (the leg compressed): in flight the spring's deflection −(La + c) moves
 //! only with the carriage itself, so k would be told apart from the carriage's own dynamics and
-//! the constants c and L0, not from the leg. The result is
+//! the constants c and L0, not from the leg. The current's filter takes each period's exact
+//! mean current as a constant over the period when it is given ([`MeanCurrent`]: the
+//! commands, their latency and the drive's first-order loop), else the straight line between
+//! two samples' currents. The result is
 //! projected onto the physical bounds; an estimate far outside them or a covariance that is
 //! no longer finite and positive definite resets the estimate to the config's values, with the
 //! reason kept.
@@ -72,9 +75,9 @@ pub struct EstimatorParams {
     /// regressed (k is told apart from the carriage's own motion by the leg's, in stance).
     pub min_stance_samples: u32,
     /// How much older the positions are than the current (the drives' estimate frames carry a
-    /// state this old, the current is the loop's now): the current is taken this far back,
-    /// linearly between samples, so that both sides of the equation are at one time. In
-    /// [0, period].
+    /// state this old, the current is the loop's now): a sample's current (without
+    /// [`IdentSample::mean_current_a`]) is taken this far back, linearly between samples, so
+    /// that both sides of the equation are at one time. In [0, period].
     pub position_age_s: f64,
     /// A window not excited after this many samples is dropped.
     pub max_window_samples: u32,
