@@ -862,7 +862,11 @@ impl Run<'_> {
             Stage::Stance { lifted_off, .. } => !lifted_off,
             Stage::Rising => false,
         };
-        let seen = o.update(&reading(&measured), self.last_u_a, stance);
+        // Corrected only with the estimates that are new, as hopperd's observer is: a lost
+        // frame repeats the last position, and correcting with it pulls the estimate back
+        // (1.8 mm at touchdown speed, 0.7 m/s on the rate with the swept gains).
+        let fresh = self.robot.fresh_estimates();
+        let seen = o.update_after(&reading(&measured), fresh, 1, self.last_u_a, stance);
         PlantState {
             la_m: seen.leg.la_m,
             dla_m_per_s: seen.leg.dla_m_per_s,

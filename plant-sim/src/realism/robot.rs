@@ -9,6 +9,7 @@ use crate::error::PlantError;
 use crate::plant::{Plant, PlantState, StepReport};
 use crate::terrain::Terrain;
 use control::HopperConfig;
+use control::observer::Fresh;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -27,6 +28,9 @@ pub struct RealRobot {
     rng: ChaCha8Rng,
     /// What the controller last received from each encoder.
     received: Estimates,
+    /// Whether each encoder's frame arrived in the last control period (not lost): hopperd's
+    /// observer corrects only with the estimates that are new.
+    fresh: [bool; AXES],
     /// Drive steps since the start.
     step: u64,
 }
@@ -86,6 +90,7 @@ impl RealRobot {
             commands: CommandLine::default(),
             rng: ChaCha8Rng::seed_from_u64(realism.seed),
             received,
+            fresh: [true; AXES],
             step: 0,
         }
     }
@@ -160,16 +165,35 @@ impl RealRobot {
         let reported = self.sensors.reported();
         let t = &self.realism.timing;
         let used = self.sensors.used();
-        for (got, new) in self.received.iter_mut().zip(reported).take(used) {
+        for ((got, fresh), new) in self
+            .received
+            .iter_mut()
+            .zip(self.fresh.iter_mut())
+            .zip(reported)
+            .take(used)
+        {
             let p = if t.enabled {
                 t.estimate_loss_probability
             } else {
                 0.0
             };
-            if !TimingEffects::lost(p, &mut self.rng) {
+            *fresh = !TimingEffects::lost(p, &mut self.rng);
+            if *fresh {
                 *got = new;
             }
         }
+    }
+
+    /// Which of the carriage, leg and body estimates of [`RealRobot::measured`] arrived in the
+    /// last control period: a lost frame leaves the one before in the reading, which hopperd's
+    /// observer does not correct with (its estimator knows which estimates are new). All of
+    /// them without sensing effects.
+    pub fn fresh_estimates(&self) -> Fresh {
+        if !self.realism.sensing.enabled {
+            return Fresh::ALL;
+        }
+        let [la, l, hip_y, ..] = self.fresh;
+        Fresh { la, l, hip_y }
     }
 
     /// The rod compression L0 − L the leg encoder reports (the true one without sensing).
