@@ -248,6 +248,12 @@ impl ApexTrim {
     }
 }
 
+/// The height a body at `y_m` moving at `dy_m_per_s` fell from (or will rise to), ballistic
+/// under `g_m_per_s2`: y + ẏ²/2g. From the touchdown state, where the first hop started.
+pub fn fallen_from_m(y_m: f64, dy_m_per_s: f64, g_m_per_s2: f64) -> f64 {
+    y_m + dy_m_per_s * dy_m_per_s / (2.0 * g_m_per_s2)
+}
+
 /// The trim as a controller runs it hop by hop: the last apex seen (where the next hop starts),
 /// and the aim of the stance planned last, keyed by its stance, until that stance's apex
 /// teaches the trim. The in-process loop and hopper-planner share it, so they learn alike.
@@ -278,10 +284,20 @@ impl HopTrim {
     }
 
     /// The apex to plan stance `stance` to, on `ground_m`, for `target_m`; the aim is kept for
-    /// that stance's apex. Before any apex has been seen: the target, and nothing to learn.
-    pub fn aim_m(&mut self, stance: u64, target_m: f64, ground_m: f64) -> f64 {
+    /// that stance's apex. The hop started at the last apex seen, or before any (the first
+    /// hop: hopperd reports no apex for the start) at `fallen_from_m`, the height its touchdown
+    /// state fell from ([`fallen_from_m`]): aimed at the target, the first hop teaches the trim
+    /// too. With neither (`fallen_from_m` not finite): the target, and nothing to learn.
+    pub fn aim_m(&mut self, stance: u64, target_m: f64, ground_m: f64, fallen_from_m: f64) -> f64 {
         let Some(previous_apex_m) = self.previous_apex_m else {
-            self.aim = None;
+            self.aim = fallen_from_m.is_finite().then_some((
+                stance,
+                Aim {
+                    aimed_m: target_m,
+                    previous_apex_m: fallen_from_m,
+                    ground_plus_l0_m: ground_m + self.l0_m,
+                },
+            ));
             return target_m;
         };
         let ground_plus_l0_m = ground_m + self.l0_m;
@@ -449,6 +465,27 @@ mod tests {
         // learns a 5 mm first miss.
         let mut fresh = ApexTrim::new(TrimParams::DEFAULT).unwrap();
         assert!(fresh.on_apex(&aim, 0.655));
+    }
+
+    #[test]
+    fn the_first_hop_teaches_from_the_height_its_touchdown_fell_from() {
+        // A body at 0.5 m falling at 1 m/s under 10 m/s² fell from 0.55 m.
+        assert!((fallen_from_m(0.5, -1.0, 10.0) - 0.55).abs() < 1e-15);
+        let mut t = HopTrim::new(TrimParams::DEFAULT, 0.534).unwrap();
+        // No apex seen: the first hop is aimed at its target, from where it fell...
+        let fell = fallen_from_m(0.53, -1.26, 9.81);
+        assert_eq!(t.aim_m(0, 0.674, 0.0, fell), 0.674);
+        // ...and its apex, 6 mm high (a stiff spring's first hop), is learned from.
+        t.on_apex(0, 0.680);
+        assert_eq!(t.trim().counts(), (1, 0));
+        let aimed = t.aim_m(1, 0.714, 0.0, f64::NAN);
+        assert!(aimed < 0.714 - 0.002, "the second hop aimed at {aimed}");
+        // Without the touchdown's height, as before: the first hop teaches nothing.
+        let mut blind = HopTrim::new(TrimParams::DEFAULT, 0.534).unwrap();
+        assert_eq!(blind.aim_m(0, 0.674, 0.0, f64::NAN), 0.674);
+        blind.on_apex(0, 0.680);
+        assert_eq!(blind.trim().counts(), (0, 0));
+        assert_eq!(blind.aim_m(1, 0.714, 0.0, f64::NAN), 0.714);
     }
 
     #[test]

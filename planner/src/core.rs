@@ -304,7 +304,7 @@ impl PlannerCore {
             .as_ref()
             .map_or_else(|| StancePlanner::ground_m(&td), |f| f.ground_m(&td));
         let aimed_m = match self.trimming.as_mut() {
-            Some(t) => t.aim_m(&td, ground_m),
+            Some(t) => t.aim_m(&td, ground_m, self.planner.believed().g_m_per_s2),
             None => td.apex_target_m,
         };
         let result = self.solve(&td, ground_m, aimed_m, now_ns);

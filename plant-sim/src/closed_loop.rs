@@ -13,7 +13,7 @@
 //! controller); the plant's are the config's.
 
 use control::HopperConfig;
-use control::apex_trim::{HopTrim, TrimParams};
+use control::apex_trim::{HopTrim, TrimParams, fallen_from_m};
 use control::controller::{Controller, ControllerError, ControllerKind, CurrentCommand};
 use control::current_loop::CommandLag;
 use control::ff::Reach;
@@ -744,7 +744,9 @@ impl Run<'_> {
             touchdown_theta: [state.theta_rad, state.dtheta_rad_per_s],
             ..StanceStats::default()
         };
-        let target_m = self.aimed_target_m(self.schedule[hop], state.ground_m);
+        let g_m_per_s2 = self.robot.plant().params().g_m_per_s2;
+        let fallen_from_m = fallen_from_m(state.hip_y_m, state.hip_dy_m_per_s, g_m_per_s2);
+        let target_m = self.aimed_target_m(self.schedule[hop], state.ground_m, fallen_from_m);
         let plan = match self.ctl().plan(state, target_m) {
             Ok(plan) => plan,
             Err(_) if self.robot.is_realistic() => {
@@ -931,11 +933,12 @@ impl Run<'_> {
 
     /// The apex to plan a stance to, on `ground_m`, for the schedule's `target_m`: the target
     /// itself, or with the apex trim where the learned miss model lands it on the target.
-    fn aimed_target_m(&mut self, target_m: f64, ground_m: f64) -> f64 {
+    /// The hop's touchdown state fell from `fallen_from_m` (where the first hop started).
+    fn aimed_target_m(&mut self, target_m: f64, ground_m: f64, fallen_from_m: f64) -> f64 {
         let hop = self.hops.len() as u64;
-        self.trim
-            .as_mut()
-            .map_or(target_m, |t| t.aim_m(hop, target_m, ground_m))
+        self.trim.as_mut().map_or(target_m, |t| {
+            t.aim_m(hop, target_m, ground_m, fallen_from_m)
+        })
     }
 
     /// The hop ends at an apex the controller measures as `measured_apex_m`: the trim learns
