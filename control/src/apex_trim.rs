@@ -248,9 +248,17 @@ impl ApexTrim {
     }
 }
 
-/// The height a body at `y_m` moving at `dy_m_per_s` fell from (or will rise to), ballistic
-/// under `g_m_per_s2`: y + ẏ²/2g. From the touchdown state, where the first hop started.
+/// The slowest fall [`fallen_from_m`] takes for one from a flight, m/s (a fall of ≈ 5 mm): a
+/// launch from rest "touches down" standing.
+pub const MIN_FALL_M_PER_S: f64 = 0.3;
+
+/// The height a body at `y_m` falling at `dy_m_per_s` fell from, ballistic under `g_m_per_s2`:
+/// y + ẏ²/2g. From the touchdown state, where the first hop started. NaN (unknown) unless it
+/// falls faster than [`MIN_FALL_M_PER_S`]: a stance begun from rest had no flight before it.
 pub fn fallen_from_m(y_m: f64, dy_m_per_s: f64, g_m_per_s2: f64) -> f64 {
+    if dy_m_per_s.is_nan() || dy_m_per_s >= -MIN_FALL_M_PER_S {
+        return f64::NAN;
+    }
     y_m + dy_m_per_s * dy_m_per_s / (2.0 * g_m_per_s2)
 }
 
@@ -471,6 +479,10 @@ mod tests {
     fn the_first_hop_teaches_from_the_height_its_touchdown_fell_from() {
         // A body at 0.5 m falling at 1 m/s under 10 m/s² fell from 0.55 m.
         assert!((fallen_from_m(0.5, -1.0, 10.0) - 0.55).abs() < 1e-15);
+        // Standing (a launch from rest), rising, or not a number: it fell from nowhere known.
+        assert!(fallen_from_m(0.53, -0.01, 10.0).is_nan());
+        assert!(fallen_from_m(0.53, 1.0, 10.0).is_nan());
+        assert!(fallen_from_m(0.53, f64::NAN, 10.0).is_nan());
         let mut t = HopTrim::new(TrimParams::DEFAULT, 0.534).unwrap();
         // No apex seen: the first hop is aimed at its target, from where it fell...
         let fell = fallen_from_m(0.53, -1.26, 9.81);
