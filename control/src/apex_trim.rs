@@ -60,14 +60,16 @@ pub struct TrimParams {
 }
 
 impl TrimParams {
-    /// The defaults hopper-planner and the studies use: a 3 mm bias and 5 % slopes a priori,
+    /// The defaults hopper-planner and the studies use: a 3 mm bias and 15 % slopes a priori,
     /// the information of ≈ 20 hops kept (forgetting 0.95), a millimetre's scatter; misses
     /// beyond 5 cm refused, and those beyond 4 σ of the fit's prediction (at least 1 cm);
     /// slopes within ±0.3, aims within 3 cm of the target. Chosen by a sweep on `robot.toml`
-    /// and its Monte Carlo robots (docs/realism.md "The apex trim").
+    /// and its Monte Carlo robots (docs/realism.md "The apex trim"; the slopes' prior 0.05
+    /// until the Monte Carlo's tail was traced, 0.15 since: the misses are not linear over a
+    /// run, and a looser prior lets the fit follow their local slope).
     pub const DEFAULT: TrimParams = TrimParams {
         forgetting: 0.95,
-        prior_std: [0.003, 0.05, 0.05],
+        prior_std: [0.003, 0.15, 0.15],
         miss_noise_m: 0.001,
         max_miss_m: 0.05,
         max_slope: 0.3,

@@ -1,5 +1,8 @@
-//! Lost estimate frames in the closed loop: the observer corrects only with the estimates that
-//! arrived, as hopperd's does. A lost frame leaves the encoder's last estimate in the reading;
+//! The Monte Carlo's tail (docs/realism.md "The Monte Carlo's tail, traced"), robot by robot in
+//! the closed loop as `hopper study montecarlo --no-learn-sink --predict-ahead-ms 0.5` runs it.
+//!
+//! Lost estimate frames: the observer corrects only with the estimates that arrived, as
+//! hopperd's does. A lost frame leaves the encoder's last estimate in the reading;
 //! correcting with it pulled the observer back by what the robot moved in a period (1.8 mm at
 //! touchdown speed), which the swept rate gain turned into a 0.7 m/s error on the hip's rate,
 //! and a touchdown planned from it overshot its apex by up to half its clearance (the Monte
@@ -13,8 +16,10 @@ use control::controller::{Controller, ControllerKind};
 use control::current_loop::{CurrentLoopUse, DEFAULT_EFL_ORDER};
 use control::observer::{Fresh, ObserverParams};
 use plant_sim::Terrain;
-use plant_sim::closed_loop::{Detection, LoopSettings, Replan, run_apex_schedule};
+use plant_sim::closed_loop::{Detection, LoopSettings, Replan, RunResult, run_apex_schedule};
 use plant_sim::realism::{Profile, RealRobot, Realism};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 const CFG: HopperConfig = HopperConfig::HOPPER_C;
 /// config/study-apex.toml's base schedule.
@@ -26,6 +31,11 @@ const SCHEDULE: [f64; 37] = [
 
 /// FF+EFL on `realism` as the studies run it with the sink off and a 0.5 ms look-ahead.
 fn ae_pct(realism: Realism) -> f64 {
+    run(realism, TrimParams::DEFAULT).ae_pct()
+}
+
+/// [`ae_pct`]'s run, with the trim `trim`.
+fn run(realism: Realism, trim: TrimParams) -> RunResult {
     let current_loop = CurrentLoopUse {
         omega_c_rad_per_s: ObserverParams::DEFAULT.current_bandwidth_rad_per_s,
         ff: false,
@@ -55,11 +65,48 @@ fn ae_pct(realism: Realism) -> f64 {
         }),
         replan: Replan::Off,
         sink_weight: None,
-        apex_trim: Some(TrimParams::DEFAULT),
+        apex_trim: Some(trim),
     };
-    run_apex_schedule(&CFG, &c, &SCHEDULE, &settings)
-        .unwrap()
-        .ae_pct()
+    run_apex_schedule(&CFG, &c, &SCHEDULE, &settings).unwrap()
+}
+
+/// Monte Carlo robot `i` of robot.toml, as `hopper study montecarlo` draws it.
+fn drawn(i: u64) -> Realism {
+    let profile = Profile::robot();
+    let mut rng = ChaCha8Rng::seed_from_u64(profile.seed);
+    rng.set_stream(i);
+    profile.draw(&mut rng, profile.seed.wrapping_add(i)).realism
+}
+
+#[test]
+fn a_stiff_springs_first_hops_are_trimmed() {
+    // Robot 178 (its spring 4.2 % stiffer than believed) missed its first two apexes by +6.2 %
+    // and +7.4 % of the clearance, the trim learning from the second hop's apex on.
+    // Learning from the first (the height its touchdown fell from its start), the second
+    // misses by 2.2 %; the robot's AE 2.00 % → 1.79 %.
+    let r = run(drawn(178), TrimParams::DEFAULT);
+    let rel: Vec<f64> = r.hops[..2]
+        .iter()
+        .map(|h| 100.0 * h.relative_error())
+        .collect();
+    assert!(rel[0] > 5.0, "the first hop, untrimmed, {} %", rel[0]);
+    assert!(rel[1].abs() < 3.0, "the second hop {} %", rel[1]);
+    assert!(r.ae_pct() < 1.9, "AE {} %", r.ae_pct());
+}
+
+#[test]
+fn the_slopes_prior_lets_the_fit_follow_a_stiff_spring() {
+    // Robot 131 (its spring 4.2 % stiffer): 1.124 % with the slopes' prior at 0.05.
+    let narrow = TrimParams {
+        prior_std: [0.003, 0.05, 0.05],
+        ..TrimParams::DEFAULT
+    };
+    let (now, before) = (
+        run(drawn(131), TrimParams::DEFAULT).ae_pct(),
+        run(drawn(131), narrow).ae_pct(),
+    );
+    // 0.877 % with 0.15, the default now.
+    assert!(now < 0.95 && before > 1.05, "{now} % against {before} %");
 }
 
 #[test]
