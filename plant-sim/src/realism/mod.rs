@@ -43,6 +43,12 @@ pub struct Realism {
     pub drive_rate_hz: f64,
     /// Seed of the noise, jitter and frame losses.
     pub seed: u64,
+    /// A lost estimate frame is sent again with the encoder's last estimate, and the controller
+    /// takes it as new (corrects its observer with it): what hopper-sim's emulator does, since
+    /// hopperd in lock-step waits for a frame from every node each cycle. Off (a real bus: the
+    /// frame is missing, and the observer predicts over it) unless a comparison with hopper-sim
+    /// asks for it; not a profile key.
+    pub lost_estimates_resent: bool,
 }
 
 /// The robot's mechanics off the nominal values the controller believes (`config/hopper-c.toml`).
@@ -134,6 +140,7 @@ impl Realism {
         ground: GroundEffects::RIGID,
         drive_rate_hz: 8000.0,
         seed: 1,
+        lost_estimates_resent: false,
     };
 
     /// No effect is on.

@@ -185,6 +185,7 @@ impl Profile {
                 .map_or(GroundEffects::RIGID, |g| g.resolve(pick)),
             drive_rate_hz: self.drive_rate_hz,
             seed: self.seed,
+            lost_estimates_resent: false,
         }
     }
 

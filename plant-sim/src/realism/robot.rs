@@ -189,7 +189,7 @@ impl RealRobot {
     /// observer does not correct with (its estimator knows which estimates are new). All of
     /// them without sensing effects.
     pub fn fresh_estimates(&self) -> Fresh {
-        if !self.realism.sensing.enabled {
+        if !self.realism.sensing.enabled || self.realism.lost_estimates_resent {
             return Fresh::ALL;
         }
         let [la, l, hip_y, ..] = self.fresh;

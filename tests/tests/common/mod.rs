@@ -201,7 +201,8 @@ pub const ROBOT_PROFILE: &str =
 
 /// The study on hopper-sim's robot.toml in lock-step for `test`: [`study_spec`] on a bus of its
 /// own, the relaxed config, hopperd's own observer setting (on, as the in-process study has it
-/// on this profile); and the profile's nominal robot for the in-process reference.
+/// on this profile); and the profile's nominal robot for the in-process reference, with its lost
+/// estimate frames resent as hopper-sim sends them.
 pub fn robot_profile_spec(
     test: &str,
     kind: ControllerKind,
@@ -214,9 +215,14 @@ pub fn robot_profile_spec(
     spec.trim_apex = None;
     spec.ff_horizon = None;
     spec.efl_order = None;
-    let realism = plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
-        .unwrap()
-        .nominal();
+    // hopper-sim sends a lost estimate frame again with the last estimate (hopperd's lock-step
+    // waits for every node's), which hopperd takes as new: the reference does the same.
+    let realism = plant_sim::realism::Realism {
+        lost_estimates_resent: true,
+        ..plant_sim::realism::Profile::load(std::path::Path::new(ROBOT_PROFILE))
+            .unwrap()
+            .nominal()
+    };
     (spec, realism)
 }
 
