@@ -54,10 +54,17 @@ pub struct ObserverParams {
     pub current_bandwidth_rad_per_s: f64,
     /// Latency compensation: [`Observer::update`] returns the state predicted this far ahead
     /// (the command's latency), s, in [0, [`PREDICT_AHEAD_MAX_S`]]; 0: the state at the
-    /// reading. Off by default: measured, it makes every controller worse on robot.toml
-    /// (docs/realism.md, "Latency compensation").
+    /// reading. hopperd.toml and the studies ship [`SHIPPED_PREDICT_AHEAD_S`].
     pub predict_ahead_s: f64,
 }
+
+/// The look-ahead config/hopperd.toml and the studies run with on a realistic robot: none. With
+/// the apex trim, and the sink off beside it, 0.5 ms (robot.toml's command latency) is better in
+/// process for every controller (200 Monte Carlo robots FF+EFL 0.294/1.04/1.94 → 0.290/0.967/
+/// 1.96 % median/p95/worst), but then the lock-step stack lands its first apex 0.7 mm from the
+/// in-process study's (0.1 mm without), not traced yet, so it is not shipped (docs/realism.md
+/// "Latency compensation").
+pub const SHIPPED_PREDICT_AHEAD_S: f64 = 0.0;
 
 /// The longest look-ahead [`ObserverParams::predict_ahead_s`] may ask for: ten control periods.
 pub const PREDICT_AHEAD_MAX_S: f64 = 0.01;

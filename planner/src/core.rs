@@ -3,7 +3,7 @@
 
 use crate::config::PlannerConfig;
 use crate::footing::Footing;
-use crate::online_model::{Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel};
+use crate::online_model::{Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel, estimator_lead_s};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
@@ -90,9 +90,10 @@ impl PlannerCore {
         Self::with_belief_and_lead(cfg, belief, identify, CURRENT_LEAD_S)
     }
 
-    /// [`PlannerCore::with_belief`] with the estimator's modelled current taken
-    /// `current_lead_s` back instead of [`CURRENT_LEAD_S`] (a robot's own bus latency and
-    /// estimate age: hopper-planner's `--current-lead-ms`).
+    /// [`PlannerCore::with_belief`] with the commands reaching the drives `current_lead_s` after
+    /// their sample instead of [`CURRENT_LEAD_S`] (a robot's own bus latency and estimate age:
+    /// hopper-planner's `--current-lead-ms`); the estimator's lead is that less hopperd's
+    /// observer look-ahead in the config ([`estimator_lead_s`]).
     pub fn with_belief_and_lead(
         cfg: &PlannerConfig,
         belief: &Belief,
@@ -102,13 +103,19 @@ impl PlannerCore {
         if identify && cfg.model.planar.is_some() {
             return Err(CoreError::PlanarIdentify);
         }
+        let observer = &cfg.daemon.observer;
+        let look_ahead_s = if observer.enabled {
+            observer.predict_ahead_s.unwrap_or(0.0)
+        } else {
+            0.0
+        };
         let model = OnlineModel::with_current_lead(
             &cfg.model.model,
             belief,
             identify,
             cfg.period_s,
-            cfg.daemon.observer.current_bandwidth_rad_per_s,
-            current_lead_s,
+            observer.current_bandwidth_rad_per_s,
+            estimator_lead_s(current_lead_s, look_ahead_s),
         )?;
         let planner = StancePlanner::new(cfg)?.with_params(model.believed())?;
         Ok(Self {
@@ -506,10 +513,17 @@ mod tests {
             params: cfg.model.model,
             source: BeliefSource::Config,
         };
+        // Less the embedded hopperd.toml's observer look-ahead: hopper/state is that far ahead.
+        let ahead = cfg.daemon.observer.predict_ahead_s.unwrap();
+        assert_eq!(ahead, control::observer::SHIPPED_PREDICT_AHEAD_S);
         let default = PlannerCore::with_belief(&cfg, &belief, true).unwrap();
-        assert_eq!(default.model().current_lead_s(), Some(CURRENT_LEAD_S));
+        let lead = default.model().current_lead_s().unwrap();
+        assert!((lead - (CURRENT_LEAD_S - ahead)).abs() < 1e-15, "{lead}");
         let own = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0008).unwrap();
-        assert_eq!(own.model().current_lead_s(), Some(0.0008));
+        let lead = own.model().current_lead_s().unwrap();
+        assert!((lead - (0.0008 - ahead)).abs() < 1e-15, "{lead}");
+        assert_eq!(estimator_lead_s(0.00075, 0.0005), 0.00025);
+        assert_eq!(estimator_lead_s(0.0002, 0.0005), 0.0);
         let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008).unwrap();
         assert_eq!(off.model().current_lead_s(), None);
         // The modelled current's command reaches the loop within the period it is sent in.

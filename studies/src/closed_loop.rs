@@ -15,7 +15,7 @@ use control::controller::{Controller, ControllerError, ControllerKind};
 use control::current_loop::CurrentLoopUse;
 use control::efl::EflOrder;
 use control::footing::{PadSink, sink_learned};
-use control::observer::ObserverParams;
+use control::observer::{ObserverParams, SHIPPED_PREDICT_AHEAD_S};
 use control::observer_noise::{ASSUMED_PROCESS_NOISE_M_PER_S2, ChannelNoise, SensorNoise};
 use control::receding::FfHorizon;
 use plant_sim::Terrain;
@@ -278,13 +278,17 @@ pub fn observer_for(
     let params = match gains {
         ObserverGains::Swept => ObserverParams {
             current_bandwidth_rad_per_s: bandwidth,
+            predict_ahead_s: SHIPPED_PREDICT_AHEAD_S,
             ..ObserverParams::DEFAULT
         },
         ObserverGains::Derived {
             process_noise_m_per_s2,
-        } => sensor_noise(realism, process_noise_m_per_s2)
-            .params(control_period_s, bandwidth)
-            .map_err(|e| StudyError::Input(format!("observer gains: {e}")))?,
+        } => ObserverParams {
+            predict_ahead_s: SHIPPED_PREDICT_AHEAD_S,
+            ..sensor_noise(realism, process_noise_m_per_s2)
+                .params(control_period_s, bandwidth)
+                .map_err(|e| StudyError::Input(format!("observer gains: {e}")))?
+        },
     };
     Ok(Some(params))
 }

@@ -799,7 +799,7 @@ mod tests {
             trim_apex,
             efl_order: control::efl::EflOrder::Five,
             ff_current_loop: false,
-            predict_ahead_s: 0.0,
+            predict_ahead_s: control::observer::SHIPPED_PREDICT_AHEAD_S,
             common: Common {
                 config: None,
                 out: None,

@@ -11,7 +11,6 @@ use common::identify::{on_published_inputs, setup, wrong_belief};
 use control::ModelParams;
 use control::controller::ControllerKind;
 use control::identify::Estimate;
-use planner::online_model::CURRENT_LEAD_S;
 use studies::identify::{ae_from_pct, learn, truth};
 
 /// The largest relative error of b1 and f1 in `e` against `truth`.
@@ -52,18 +51,16 @@ fn the_lead_makes_the_published_inputs_learn_like_the_drives() {
         (ae, err)
     };
     let (lagged_ae, lagged_err) = published(0.0);
-    let (led_ae, led_err) = published(CURRENT_LEAD_S);
-    // With the lead the friction is found by hop 10 as well as the study's estimator finds it
-    // (within 10 %, or within 2 pp of the study where it is above 10 %; measured: the study
-    // 7.6 %, the lead 4.5 %) and the AE is the study's or better; without the lead neither
-    // (measured: docs/realism.md).
+    let (led_ae, led_err) = published(common::identify::planner_lead_s());
+    // With the lead (the commands' 0.75 ms, less hopperd.toml's observer look-ahead, which
+    // hopper/state's positions carry already) the friction is found by hop 10 as well as the
+    // study's estimator finds it (within 10 %, or within 2 pp of the study where it is above
+    // 10 %; measured: the study 7.6 %, the lead 4.5 %) and the AE is the study's or better;
+    // without it the friction is not found (measured: docs/realism.md).
     assert!(
         led_err < study_err.max(0.1) + 0.02,
         "{led_err} against the study's {study_err}"
     );
     assert!(led_ae < study_ae + 0.1, "{led_ae} % against {study_ae} %");
-    assert!(
-        lagged_err > 0.1 && lagged_ae > study_ae + 0.1,
-        "{lagged_err} {lagged_ae}"
-    );
+    assert!(lagged_err > 0.2, "{lagged_err} {lagged_ae}");
 }

@@ -48,12 +48,8 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     let learning = learn(&setup, &schedule, kind, wrong_belief()).unwrap();
     let cfg = setup.cfg;
     // ... the same on what the planner reads on hopper/state, with its estimator ...
-    let published = on_published_inputs(
-        &setup,
-        &schedule,
-        kind,
-        planner::online_model::CURRENT_LEAD_S,
-    );
+    let published =
+        on_published_inputs(&setup, &schedule, kind, common::identify::planner_lead_s());
     let wrong_controller = setup.controller(kind, &wrong_belief()).unwrap();
     let settings = loop_settings(&setup, &schedule).unwrap();
     // ... and the wrong belief without learning.
@@ -106,7 +102,7 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     // estimate is adopted to 0.05 pp (measured 0.023).
     common::assert_ae_within(label, stack_tail, published_tail, 0.1);
     // ... and converges like the study, whose estimator reads the drive's actual current: the
-    // planner takes its modelled current CURRENT_LEAD_S back, as late as the drive's (measured:
+    // planner takes its modelled current common::identify::planner_lead_s() back, as late as the drive's (measured:
     // docs/realism.md; without it the stack was 0.32 pp worse in process).
     assert!(
         stack_tail < learning_tail + 0.1,

@@ -36,12 +36,8 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
     setup.replan = ReplanChoice::Auto(Replan::Receding(Receding::default()));
     setup.apex_trim = apex_trim_for(&realism, true);
     setup.sink_weight = None;
-    let published = on_published_inputs(
-        &setup,
-        &schedule,
-        kind,
-        planner::online_model::CURRENT_LEAD_S,
-    );
+    let published =
+        on_published_inputs(&setup, &schedule, kind, common::identify::planner_lead_s());
     for (i, h) in report.hops.iter().enumerate() {
         eprintln!(
             "hop {:2}: stack {:7.3} %  in process {:7.3} %",

@@ -17,6 +17,7 @@ use clap::{Args, Subcommand};
 use control::controller::ControllerKind;
 use control::current_loop::{DEFAULT_EFL_ORDER, DEFAULT_FF_CURRENT_LOOP};
 use control::efl::EflOrder;
+use control::observer::SHIPPED_PREDICT_AHEAD_S;
 use control::planar::controller::EnergyTarget;
 use control::receding::{self, FfHorizon, Receding};
 use plant_sim::closed_loop::Replan;
@@ -85,9 +86,10 @@ pub struct MonteCarloArgs {
     #[command(flatten)]
     observer_gains: ObserverGainsArgs,
     /// Latency compensation: the controller gets the observer's state predicted this far
-    /// ahead, ms (the command's latency; 0: off, the default — measured, it makes every
-    /// controller worse on robot.toml: docs/realism.md). Without an observer it does nothing.
-    #[arg(long, value_name = "MS", default_value_t = 0.0, value_parser = parse_predict_ahead_ms)]
+    /// ahead, ms (the command's latency; 0: off; the default is config/hopperd.toml's,
+    /// control::observer::SHIPPED_PREDICT_AHEAD_S: docs/realism.md). Without an observer it
+    /// does nothing.
+    #[arg(long, value_name = "MS", default_value_t = SHIPPED_PREDICT_AHEAD_S * 1e3, value_parser = parse_predict_ahead_ms)]
     predict_ahead_ms: f64,
     /// Run only shard K of N (robots i with i mod N = K − 1) and write its rows; join the shards
     /// with `hopper study montecarlo merge`. For an array job: one shard per task.
@@ -230,9 +232,10 @@ pub struct ScheduleRunArgs {
     #[command(flatten)]
     pub observer_gains: ObserverGainsArgs,
     /// Latency compensation: the controller gets the observer's state predicted this far
-    /// ahead, ms (the command's latency; 0: off, the default — measured, it makes every
-    /// controller worse on robot.toml: docs/realism.md). Without an observer it does nothing.
-    #[arg(long, value_name = "MS", default_value_t = 0.0, value_parser = parse_predict_ahead_ms)]
+    /// ahead, ms (the command's latency; 0: off; the default is config/hopperd.toml's,
+    /// control::observer::SHIPPED_PREDICT_AHEAD_S: docs/realism.md). Without an observer it
+    /// does nothing.
+    #[arg(long, value_name = "MS", default_value_t = SHIPPED_PREDICT_AHEAD_S * 1e3, value_parser = parse_predict_ahead_ms)]
     pub predict_ahead_ms: f64,
     #[command(flatten)]
     pub common: CommonArgs,
@@ -630,7 +633,7 @@ pub fn run(args: StudyArgs) -> Result<(), CliError> {
                 trim_apex: !a.no_trim_apex,
                 efl_order: a.efl_order.unwrap_or(DEFAULT_EFL_ORDER),
                 ff_current_loop: DEFAULT_FF_CURRENT_LOOP,
-                predict_ahead_s: 0.0,
+                predict_ahead_s: SHIPPED_PREDICT_AHEAD_S,
                 common: a.common.into(),
             },
         }),

@@ -23,6 +23,15 @@ pub fn wrong_belief() -> ModelParams {
     }
 }
 
+/// The lead hopper-planner's estimator takes its modelled current with on the embedded
+/// hopperd.toml: the commands' timing less the observer's look-ahead.
+pub fn planner_lead_s() -> f64 {
+    planner::online_model::estimator_lead_s(
+        planner::online_model::CURRENT_LEAD_S,
+        control::observer::SHIPPED_PREDICT_AHEAD_S,
+    )
+}
+
 /// A state directory of `test`'s own whose identified.toml holds the wrong belief (γ the
 /// config's): the planner's starting belief.
 pub fn state_dir_with_wrong_belief(test: &str) -> std::path::PathBuf {
