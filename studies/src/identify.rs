@@ -601,25 +601,26 @@ fn hops_csv(ff: &Learned, ffefl: &Learned) -> Csv {
         "ffefl_k_n_per_m",
     ]);
     for (i, (a, b)) in ff.result.hops.iter().zip(&ffefl.result.hops).enumerate() {
-        let (ea, eb) = (
-            &ff.estimates[i.min(ff.estimates.len().saturating_sub(1))],
-            &ffefl.estimates[i.min(ffefl.estimates.len().saturating_sub(1))],
-        );
-        let ([a0, a1, a2, a3, a4], [b0, b1, b2, b3, b4]) = (hop_columns(a, ea), hop_columns(b, eb));
+        // A hop past the last estimate (the run stalled before its apex) repeats the last one;
+        // a run that stalled before any has no estimate columns (NaN), not a panic.
+        let at = |l: &Learned| l.estimates.get(i).or(l.estimates.last()).copied();
+        let ([a0, a1, a2, a3, a4], [b0, b1, b2, b3, b4]) =
+            (hop_columns(a, at(ff)), hop_columns(b, at(ffefl)));
         csv.row(&[(i + 1) as f64, a0, a1, a2, a3, a4, b0, b1, b2, b3, b4]);
     }
     csv
 }
 
 /// One controller's columns of a hop in the table and the CSV: the apex error (% of the
-/// clearance), then the estimate after the hop (γ, b1, f1, k).
-fn hop_columns(hop: &plant_sim::closed_loop::HopRecord, e: &Estimate) -> [f64; 5] {
+/// clearance), then the estimate after the hop (γ, b1, f1, k; NaN without one).
+fn hop_columns(hop: &plant_sim::closed_loop::HopRecord, e: Option<Estimate>) -> [f64; 5] {
+    let theta = e.map_or([f64::NAN; 4], |e| e.theta());
     [
         100.0 * hop.relative_error(),
-        e.gamma_n_per_a,
-        e.b1_n_s_per_m,
-        e.f1_n,
-        e.k_n_per_m,
+        theta[0],
+        theta[1],
+        theta[2],
+        theta[3],
     ]
 }
 
@@ -633,7 +634,8 @@ fn print_table(ff: &Learned, ffefl: &Learned, truth: &ModelParams) {
         let (Some(ea), Some(eb)) = (ff.estimates.get(i), ffefl.estimates.get(i)) else {
             continue;
         };
-        let ([a0, a1, a2, a3, a4], [b0, b1, b2, b3, b4]) = (hop_columns(a, ea), hop_columns(b, eb));
+        let ([a0, a1, a2, a3, a4], [b0, b1, b2, b3, b4]) =
+            (hop_columns(a, Some(*ea)), hop_columns(b, Some(*eb)));
         println!(
             "{:4}  {a0:8.2}  {a1:6.2}  {a2:6.3}  {a3:6.3}  {a4:7.1} | {b0:10.2}  {b1:6.2}  \
              {b2:6.3}  {b3:6.3}  {b4:7.1}",
@@ -743,6 +745,37 @@ mod tests {
             kind: ControllerKind::Ff,
             hops,
             stalled_at: None,
+        }
+    }
+
+    /// A run that stalled before any estimate (hops recorded, none adopted) writes its hops with
+    /// NaN estimates; one with fewer estimates than hops repeats the last.
+    #[test]
+    fn the_hop_table_takes_runs_with_missing_estimates() {
+        let learned = |estimates: Vec<Estimate>| Learned {
+            result: result(&[1.0, 2.0]),
+            estimates,
+            rebuild_failures: 0,
+        };
+        let cfg = control::HopperConfig::HOPPER_C;
+        let e = *Estimator::new(&cfg.model, EstimatorParams::DEFAULT, 1e-3)
+            .unwrap()
+            .estimate();
+        let path = std::env::temp_dir().join(format!("identify-hops-{}.csv", std::process::id()));
+        hops_csv(&learned(Vec::new()), &learned(vec![e]))
+            .write(&path)
+            .unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        let rows: Vec<Vec<&str>> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect())
+            .collect();
+        assert_eq!(rows.len(), 2, "{text}");
+        for row in &rows {
+            assert!(row[2..6].iter().all(|v| *v == "NaN"), "{text}");
+            assert_eq!(row[7], e.gamma_n_per_a.to_string(), "{text}");
         }
     }
 
