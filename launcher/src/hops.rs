@@ -197,22 +197,22 @@ impl HopBook {
 
     /// The first `n` hops (all, if fewer) as the in-process study's result, for its metrics.
     pub fn run_result(&self, kind: ControllerKind, n: usize) -> RunResult {
-        RunResult {
-            kind,
-            hops: self.hops.iter().take(n).map(|h| h.record).collect(),
-            stalled_at: None,
-        }
+        run_result_of(kind, &self.hops[..n.min(self.hops.len())])
+    }
+}
+
+/// `hops` of a `kind` run as the in-process study's result, for its metrics.
+pub fn run_result_of(kind: ControllerKind, hops: &[Hop]) -> RunResult {
+    RunResult {
+        kind,
+        hops: hops.iter().map(|h| h.record).collect(),
+        stalled_at: None,
     }
 }
 
 /// AE of docs/hopper-model.md §5 over `hops`, in percent (plant_sim's [`RunResult::ae_pct`]).
 pub fn ae_pct(hops: &[Hop]) -> f64 {
-    RunResult {
-        kind: ControllerKind::FfEfl,
-        hops: hops.iter().map(|h| h.record).collect(),
-        stalled_at: None,
-    }
-    .ae_pct()
+    run_result_of(ControllerKind::FfEfl, hops).ae_pct()
 }
 
 #[cfg(test)]

@@ -19,7 +19,7 @@
 use crate::arming::{Arming, BusKindError, HopperdRights, Refusal};
 use crate::binaries::Binaries;
 use crate::collector::{Collector, ReceiveError};
-use crate::hops::{Hop, ae_pct};
+use crate::hops::{Hop, RunResult, ae_pct, run_result_of};
 use control::controller::ControllerKind;
 use ipc_types::Stats;
 use ipc_types::services::ServiceError;
@@ -301,6 +301,11 @@ impl StackReport {
     /// AE over the first `n` hops (docs/hopper-model.md §5).
     pub fn ae_pct(&self, n: usize) -> f64 {
         ae_pct(&self.hops[..n.min(self.hops.len())])
+    }
+
+    /// Every hop as the in-process study's result, for its metrics.
+    pub fn run_result(&self) -> RunResult {
+        run_result_of(self.kind, &self.hops)
     }
 
     /// hopperd's `--stats-json` line.

@@ -1,7 +1,7 @@
-//! Online identification on the stack: hopper-planner `--identify on --trim-apex off`, starting from a saved
-//! belief with the wrong friction, in lock-step with hopper-sim on config/realism/robot.toml,
-//! against the in-process identifying study from the same belief (and the same belief without
-//! learning). Its own test binary: the IPC namespace is per process.
+//! Online identification on the stack: hopper-planner `--identify on --trim-apex off`, starting
+//! from a saved belief with the wrong friction, in lock-step with hopper-sim on
+//! config/realism/robot.toml, against the in-process identifying study from the same belief (and
+//! the same belief without learning). Its own test binary: the IPC namespace is per process.
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -77,7 +77,7 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
             est.b1_n_s_per_m,
         );
     }
-    let stack_tail = ae_from_pct(&report_as_run(&report), 11);
+    let stack_tail = ae_from_pct(&report.run_result(), 11);
     let published_tail = ae_from_pct(&published.result, 11);
     let learning_tail = ae_from_pct(&learning.result, 11);
     let fixed_tail = ae_from_pct(&fixed, 11);
@@ -102,8 +102,9 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
     // estimate is adopted to 0.05 pp (measured 0.023).
     common::assert_ae_within(label, stack_tail, published_tail, 0.1);
     // ... and converges like the study, whose estimator reads the drive's actual current: the
-    // planner takes its modelled current common::identify::planner_lead_s() back, as late as the drive's (measured:
-    // docs/realism.md; without it the stack was 0.32 pp worse in process).
+    // planner takes its modelled current common::identify::planner_lead_s() back, as late as
+    // the drive's (measured: docs/realism.md; without it the stack was 0.32 pp worse in
+    // process).
     assert!(
         stack_tail < learning_tail + 0.1,
         "{label}: {stack_tail} % against the study's {learning_tail} %"
@@ -139,13 +140,4 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
         "{saved:?}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-/// The stack's hops as a run result, for the study's metrics.
-fn report_as_run(r: &launcher::StackReport) -> plant_sim::closed_loop::RunResult {
-    plant_sim::closed_loop::RunResult {
-        kind: r.kind,
-        hops: r.hops.iter().map(|h| h.record).collect(),
-        stalled_at: None,
-    }
 }

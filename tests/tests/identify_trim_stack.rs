@@ -12,7 +12,7 @@ use control::controller::ControllerKind;
 use control::receding::Receding;
 use plant_sim::closed_loop::Replan;
 use std::time::Duration;
-use studies::closed_loop::{ReplanChoice, apex_trim_for};
+use studies::closed_loop::{ReplanChoice, apex_trim_for, sink_weight_for};
 use studies::identify::ae_from_pct;
 
 fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
@@ -32,10 +32,11 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
     .to_vec();
     let (report, _) = common::run_stack(&label, &spec, &bins, Duration::from_secs(300));
     let (mut setup, schedule) = setup(kind, realism);
-    // hopperd's default horizon (receding for the FF alone), the trim and the sink beside it.
+    // hopperd's default horizon (receding for the FF alone), the trim, and the foot sink as
+    // the planner's default has it beside the trim.
     setup.replan = ReplanChoice::Auto(Replan::Receding(Receding::default()));
     setup.apex_trim = apex_trim_for(&realism, true);
-    setup.sink_weight = None;
+    setup.sink_weight = sink_weight_for(&realism, control::footing::sink_learned(None, true));
     let published =
         on_published_inputs(&setup, &schedule, kind, common::identify::planner_lead_s());
     for (i, h) in report.hops.iter().enumerate() {
@@ -46,14 +47,7 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
             100.0 * published.result.hops[i].relative_error()
         );
     }
-    let stack = ae_from_pct(
-        &plant_sim::closed_loop::RunResult {
-            kind: report.kind,
-            hops: report.hops.iter().map(|h| h.record).collect(),
-            stalled_at: None,
-        },
-        from_hop,
-    );
+    let stack = ae_from_pct(&report.run_result(), from_hop);
     let in_process = ae_from_pct(&published.result, from_hop);
     eprintln!("{label}: AE from hop {from_hop}: stack {stack:.4} %, in process {in_process:.4} %");
     eprintln!("planner: {:?}", report.planner_stats());
