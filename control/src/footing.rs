@@ -24,8 +24,8 @@ pub const MAX_SINK_M: f64 = 0.02;
 /// trim's regressors are taken from at every stance, and the two chase each other. Measured on
 /// `robot.toml` (docs/realism.md "The apex trim"): with the trim, the sink off makes FF+EFL
 /// 0.369 → 0.257 % on the nominal robot and 0.614/1.69/2.27 → 0.450/1.48/2.18 %
-/// (median/p95/worst) over the 200 Monte Carlo robots. Without the trim (identification, the
-/// planar robot, `--no-trim-apex`) the sink is what takes the pad out, and stays on.
+/// (median/p95/worst) over the 200 Monte Carlo robots. Without the trim (the planar robot,
+/// `--no-trim-apex`) the sink is what takes the pad out, and stays on.
 pub fn sink_learned(choice: Option<bool>, trim_on: bool) -> bool {
     choice.unwrap_or(!trim_on)
 }

@@ -81,9 +81,9 @@ struct Args {
     current_lead_ms: f64,
     /// Learn the foot's sink into a compliant floor (a rubber foot pad) from each stance and plan
     /// the next on the ground raised by it; off: plan on the ground the touchdown sample reads;
-    /// auto: learned only where the apex trim is off (identification, the planar robot,
-    /// `--trim-apex off`), since the trim learns the pad's share of each miss itself and the
-    /// two fight (measured: docs/realism.md "The apex trim").
+    /// auto: learned only where the apex trim is off (the planar robot, `--trim-apex off`),
+    /// since the trim learns the pad's share of each miss itself and the two fight (measured:
+    /// docs/realism.md "The apex trim").
     #[arg(long, value_enum, default_value_t = AutoOnOff::Auto, value_name = "auto|on|off")]
     learn_sink: AutoOnOff,
     /// Learn what the apexes miss by (the systematic part: a bias, and parts proportional to the

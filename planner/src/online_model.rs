@@ -8,7 +8,8 @@
 //! `[observer] current_bandwidth_rad_per_s`, which each command reaches [`CURRENT_LEAD_S`] after
 //! the sample that sent it, on the positions' clock; the estimator regresses each period's exact
 //! mean of that current (control::identify::MeanCurrent). Samples that are not consecutive
-//! (lost, a hopperd restart, the robot not hopping) end the estimator's segment: its rates are never taken across a gap.
+//! (lost, a hopperd restart, the robot not hopping) end the estimator's segment: its rates are
+//! never taken across a gap.
 //!
 //! The estimate is adopted at each apex (dy turning from > 0 to ≤ 0 in flight after a stance,
 //! as hopperd's phase machine reports it), like the in-process loop

@@ -604,9 +604,10 @@ impl Run<'_> {
         let Some(i) = self.ident.as_mut() else {
             return;
         };
-        let (positions, now_a) = match i.measured {
-            true => (measured, Some(actual_a)),
-            false => (&seen, None),
+        let (positions, now_a) = if i.measured {
+            (measured, Some(actual_a))
+        } else {
+            (&seen, None)
         };
         let mean_a = i.mean_current.next(u_a, now_a);
         i.estimator.update(&IdentSample {

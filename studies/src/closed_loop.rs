@@ -278,19 +278,19 @@ pub fn observer_for(
     let params = match gains {
         ObserverGains::Swept => ObserverParams {
             current_bandwidth_rad_per_s: bandwidth,
-            predict_ahead_s: SHIPPED_PREDICT_AHEAD_S,
             ..ObserverParams::DEFAULT
         },
         ObserverGains::Derived {
             process_noise_m_per_s2,
-        } => ObserverParams {
-            predict_ahead_s: SHIPPED_PREDICT_AHEAD_S,
-            ..sensor_noise(realism, process_noise_m_per_s2)
-                .params(control_period_s, bandwidth)
-                .map_err(|e| StudyError::Input(format!("observer gains: {e}")))?
-        },
+        } => sensor_noise(realism, process_noise_m_per_s2)
+            .params(control_period_s, bandwidth)
+            .map_err(|e| StudyError::Input(format!("observer gains: {e}")))?,
     };
-    Ok(Some(params))
+    // The look-ahead hopperd.toml ships, whichever the gains.
+    Ok(Some(ObserverParams {
+        predict_ahead_s: SHIPPED_PREDICT_AHEAD_S,
+        ..params
+    }))
 }
 
 /// What `choice` means on `realism`: `Auto` is the one-shot FF on the idealised robot (the

@@ -165,7 +165,7 @@ pub fn learn(
     // The loop of `kind` (its FF horizon: the receding FF is the FF alone's), with the apex
     // trim if the setup has one: it learns what the apexes miss by on the model as it is at each
     // hop, and with its forgetting it follows the estimate as that settles (measured on the
-    // grid, docs/realism.md: FF's worst AE from hop 11 3.14 → 1.17 %).
+    // grid, docs/realism.md: FF's worst AE from hop 11 3.17 → 0.373 %).
     let settings = closed_loop::loop_settings(&believing(setup, kind, believed), schedule)?;
     let run =
         run_apex_schedule_identifying(cfg, &controller, estimator, &schedule.apex_m, &settings)
@@ -614,14 +614,8 @@ fn hops_csv(ff: &Learned, ffefl: &Learned) -> Csv {
 /// One controller's columns of a hop in the table and the CSV: the apex error (% of the
 /// clearance), then the estimate after the hop (γ, b1, f1, k; NaN without one).
 fn hop_columns(hop: &plant_sim::closed_loop::HopRecord, e: Option<Estimate>) -> [f64; 5] {
-    let theta = e.map_or([f64::NAN; 4], |e| e.theta());
-    [
-        100.0 * hop.relative_error(),
-        theta[0],
-        theta[1],
-        theta[2],
-        theta[3],
-    ]
+    let [gamma, b1, f1, k] = e.map_or([f64::NAN; 4], |e| e.theta());
+    [100.0 * hop.relative_error(), gamma, b1, f1, k]
 }
 
 fn print_table(ff: &Learned, ffefl: &Learned, truth: &ModelParams) {
@@ -843,8 +837,8 @@ mod tests {
 
     /// On robot.toml, FF from a wrong friction: identifying with the apex trim beside it (the
     /// default), its AE from hop 11 is within the 1 %; identifying alone
-    /// (`--no-trim-apex`) it is not (measured 0.28 % against 3.12 %: the pad, the current loop and the
-    /// sensing the model lacks are what is left, and only the trim takes them out).
+    /// (`--no-trim-apex`) it is not (measured 0.28 % against 3.12 %: the pad, the current loop
+    /// and the sensing the model lacks are what is left, and only the trim takes them out).
     #[test]
     fn on_the_robot_the_trim_beside_identification_brings_ff_within_1_pct() {
         let cfg = control::HopperConfig::HOPPER_C;

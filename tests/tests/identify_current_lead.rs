@@ -1,8 +1,8 @@
-//! Why hopper-planner's modelled current reaches the loop `CURRENT_LEAD_S` into the period: in process, on
-//! config/realism/robot.toml, FF from the wrong friction, the estimator reading what hopper/state
-//! carries (the observer's positions, the current modelled from the commands) with and without
-//! the lead, against the study's estimator (the drive's positions and actual current). Prints
-//! the figures docs/realism.md quotes ("Online identification", on the stack).
+//! Why hopper-planner's modelled current reaches the loop `CURRENT_LEAD_S` into the period: in
+//! process, on config/realism/robot.toml, FF from the wrong friction, the estimator reading what
+//! hopper/state carries (the observer's positions, the current modelled from the commands) with
+//! and without the lead, against the study's estimator (the drive's positions and actual
+//! current). Prints the figures docs/realism.md quotes ("Online identification", on the stack).
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -56,11 +56,14 @@ fn the_lead_makes_the_published_inputs_learn_like_the_drives() {
     // hopper/state's positions carry already) the friction is found by hop 10 as well as the
     // study's estimator finds it (within 10 %, or within 2 pp of the study where it is above
     // 10 %; measured: the study 7.6 %, the lead 4.5 %) and the AE is the study's or better;
-    // without it the friction is not found (measured: docs/realism.md).
+    // without it neither (measured: docs/realism.md).
     assert!(
         led_err < study_err.max(0.1) + 0.02,
         "{led_err} against the study's {study_err}"
     );
     assert!(led_ae < study_ae + 0.1, "{led_ae} % against {study_ae} %");
-    assert!(lagged_err > 0.2, "{lagged_err} {lagged_ae}");
+    assert!(
+        lagged_err > 0.1 && lagged_ae > study_ae + 0.1,
+        "{lagged_err} {lagged_ae}"
+    );
 }

@@ -246,8 +246,8 @@ pub struct ScheduleRunArgs {
 pub struct SinkArgs {
     /// Plan each stance on the ground read at touchdown raised by the foot's sink into the floor,
     /// learned from the stances before. The default without the apex trim (its
-    /// `--no-trim-apex`, and `study identify`); with the trim, which learns the pad's share of
-    /// each miss itself, the sink is off unless this asks for it (docs/realism.md). On the
+    /// `--no-trim-apex`); with the trim, which learns the pad's share of each miss itself, the
+    /// sink is off unless this asks for it (docs/realism.md). On the
     /// `ideal` robot nothing is learned: its touchdown is detected on the floor itself.
     #[arg(long, conflicts_with = "no_learn_sink")]
     pub learn_sink: bool,

@@ -89,8 +89,8 @@ pub fn setup(kind: ControllerKind, realism: plant_sim::realism::Realism) -> (Loo
 }
 
 /// The identifying run on what hopper-planner reads on hopper/state (the observer's positions,
-/// the current modelled from the commands, each reaching the loop `lead_s` into the period), with the planner's estimator
-/// settings, from the wrong belief.
+/// the current modelled from the commands, each reaching the loop `lead_s` into the period),
+/// with the planner's estimator settings, from the wrong belief.
 pub fn on_published_inputs(
     setup: &LoopSetup,
     schedule: &Schedule,
