@@ -58,12 +58,15 @@ pub struct ObserverParams {
     pub predict_ahead_s: f64,
 }
 
-/// The look-ahead config/hopperd.toml and the studies run with on a realistic robot: none. With
-/// the apex trim, and the sink off beside it, 0.5 ms (robot.toml's command latency) is better in
-/// process for every controller (200 Monte Carlo robots FF+EFL 0.294/1.04/1.94 → 0.290/0.967/
-/// 1.96 % median/p95/worst), but then the lock-step stack lands its first apex 0.7 mm from the
-/// in-process study's (0.1 mm without), not traced yet, so it is not shipped (docs/realism.md
-/// "Latency compensation").
+/// The look-ahead config/hopperd.toml and the studies run with on a realistic robot: none.
+/// With the apex trim (and the sink off beside it) 0.5 ms, robot.toml's command latency, is
+/// better in process for every controller (nominal FF 0.281 → 0.257 %, EFL 0.199 → 0.173 %,
+/// FF+EFL 0.1875 → 0.183 %; 200 Monte Carlo robots FF+EFL 0.294/1.04/1.94 → 0.294/0.994/1.95 %
+/// median/p95/worst), and the lock-step stack agrees with it since the prediction moves the hip
+/// with the leg in stance; but beside online identification it predicts on the belief being
+/// corrected, and FF+EFL learning with the trim then misses apexes by 5–9 % on the stack (AE
+/// from hop 6 1.60 % against 0.863 % in process, 0.777 % without it), so it is not shipped
+/// (docs/realism.md "Latency compensation").
 pub const SHIPPED_PREDICT_AHEAD_S: f64 = 0.0;
 
 /// The longest look-ahead [`ObserverParams::predict_ahead_s`] may ask for: ten control periods.
@@ -288,6 +291,7 @@ impl Observer {
     fn predict(&mut self, commanded_a: f64) {
         let h = self.dt_s / PREDICTION_SUBSTEPS as f64;
         let g = self.model.params().g_m_per_s2;
+        let l_before_m = self.x.l_m;
         for _ in 0..PREDICTION_SUBSTEPS {
             self.current_a = self.next_current(commanded_a, h);
             self.x = self.rk4(self.x, self.current_a, h);
@@ -298,7 +302,11 @@ impl Observer {
             }
         }
         if self.stance {
-            // The foot is on the ground: the hip moves with the leg.
+            // The foot is on the ground: the hip moves with the leg, its height too, so that
+            // a state predicted ahead (or over a lost frame) keeps the ground y − L it was
+            // corrected on (held, the hip stood still while the leg shortened, and the
+            // planner's ground read from a look-ahead state rose by its fall: 0.9 mm at 0.5 ms).
+            self.hip_y_m += self.x.l_m - l_before_m;
             self.hip_dy_m_per_s = self.x.dl_m_per_s;
         }
     }

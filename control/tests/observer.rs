@@ -117,6 +117,44 @@ fn at_touchdown_the_leg_takes_the_hips_rate() {
     assert!((seen.leg.l_m - td.l_m).abs() < 1e-3);
 }
 
+/// In stance the foot stands still, so a state predicted ahead moves the hip with the leg and
+/// keeps the ground y − L the readings give (the planner reads the ground from hopper/state's
+/// look-ahead state). With the hip held while the leg shortened, the ground rose by the fall
+/// over the look-ahead: 0.9 mm at 0.5 ms on the lock-step stack's first touchdown.
+#[test]
+fn the_look_ahead_in_stance_keeps_the_ground() {
+    let ahead_s = 5e-4;
+    let params = ObserverParams {
+        predict_ahead_s: ahead_s,
+        ..ObserverParams::DEFAULT
+    };
+    let mut o = observer(params, 0.8);
+    let g = P.g_m_per_s2;
+    let mut t = 0.0;
+    let mut y = 0.8;
+    while y > P.l0_m + 0.001 {
+        t += DT_S;
+        y = 0.8 - 0.5 * g * t * t;
+        o.update(&reading(y), 0.0, false);
+    }
+    let ground_m = 0.0015;
+    for k in 1..=5 {
+        let l_m = P.l0_m - 0.002 * k as f64;
+        let td = Reading {
+            la_m: 0.0,
+            l_m,
+            hip_y_m: ground_m + l_m,
+        };
+        let seen = o.update(&td, 0.0, true);
+        let now = o.observed();
+        // The look-ahead has the leg shortened further (the hip falls at ~1.2 m/s) ...
+        assert!(now.leg.l_m - seen.leg.l_m > 4e-4, "{seen:?} vs {now:?}");
+        // ... and the hip with it, by as much.
+        let (ahead, corrected) = (seen.hip_y_m - seen.leg.l_m, now.hip_y_m - now.leg.l_m);
+        assert!((ahead - corrected).abs() < 1e-12, "{ahead} vs {corrected}");
+    }
+}
+
 #[test]
 fn an_update_allocates_nothing() {
     let mut o = observer(ObserverParams::DEFAULT, 0.8);

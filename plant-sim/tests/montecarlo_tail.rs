@@ -14,7 +14,7 @@ use control::HopperConfig;
 use control::apex_trim::TrimParams;
 use control::controller::{Controller, ControllerKind};
 use control::current_loop::{CurrentLoopUse, DEFAULT_EFL_ORDER};
-use control::observer::{Fresh, ObserverParams};
+use control::observer::{Fresh, ObserverParams, SHIPPED_PREDICT_AHEAD_S};
 use plant_sim::Terrain;
 use plant_sim::closed_loop::{Detection, LoopSettings, Replan, RunResult, run_apex_schedule};
 use plant_sim::realism::{Profile, RealRobot, Realism};
@@ -29,7 +29,7 @@ const SCHEDULE: [f64; 37] = [
     0.704, 0.734, 0.701, 0.672, 0.649, 0.631, 0.616, 0.605, 0.597, 0.634, 0.654,
 ];
 
-/// FF+EFL on `realism` as the studies run it with the sink off and a 0.5 ms look-ahead.
+/// FF+EFL on `realism` as the studies run it with the sink off and the shipped look-ahead.
 fn ae_pct(realism: Realism) -> f64 {
     run(realism, TrimParams::DEFAULT).ae_pct()
 }
@@ -60,7 +60,7 @@ fn run(realism: Realism, trim: TrimParams) -> RunResult {
             liftoff_m: 0.0005,
         },
         observer: Some(ObserverParams {
-            predict_ahead_s: 0.0005,
+            predict_ahead_s: SHIPPED_PREDICT_AHEAD_S,
             ..ObserverParams::DEFAULT
         }),
         replan: Replan::Off,
@@ -105,8 +105,10 @@ fn the_slopes_prior_lets_the_fit_follow_a_stiff_spring() {
         run(drawn(131), TrimParams::DEFAULT).ae_pct(),
         run(drawn(131), narrow).ae_pct(),
     );
-    // 0.877 % with 0.15, the default now.
-    assert!(now < 0.95 && before > 1.05, "{now} % against {before} %");
+    // Measured without the look-ahead (as shipped): 0.823 % with 0.15, the default now, against
+    // 1.020 % (with the 0.5 ms look-ahead 0.877 against 1.124 %, before its prediction moved
+    // the hip with the leg in stance; 0.908 against 0.917 % after).
+    assert!(now < 0.9 && before > 1.0, "{now} % against {before} %");
 }
 
 #[test]

@@ -775,11 +775,13 @@ mod tests {
         ] {
             assert_eq!(key_of(with(from, to)), key, "{to}");
         }
-        // The look-ahead: off as shipped and when left out; given, it reaches the observer.
+        // The look-ahead: the studies' as shipped (off), off when left out; given, it reaches
+        // the observer.
         let shipped = DaemonConfig::from_toml_str(DEFAULT_HOPPERD_TOML, "d").unwrap();
-        assert_eq!(shipped.observer.params(1e-3).unwrap().predict_ahead_s, 0.0);
+        let ahead_s = shipped.observer.params(1e-3).unwrap().predict_ahead_s;
+        assert_eq!(ahead_s, control::observer::SHIPPED_PREDICT_AHEAD_S);
         let c = with("predict_ahead_s = 0.0", "#").unwrap();
-        assert_eq!(c.observer.predict_ahead_s, None);
+        assert_eq!(c.observer.params(1e-3).unwrap().predict_ahead_s, 0.0);
         let c = with("predict_ahead_s = 0.0", "predict_ahead_s = 0.00075").unwrap();
         assert_eq!(c.observer.params(1e-3).unwrap().predict_ahead_s, 0.00075);
         let e = with("predict_ahead_s = 0.0", "predict_ahead_s = -0.001").unwrap_err();

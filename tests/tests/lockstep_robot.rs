@@ -29,10 +29,18 @@ fn lockstep_on_the_robot_profile_matches_the_in_process_study() {
     eprintln!("{label}: AE multi-process {multi:.6} %, in-process {single:.6} %");
     // The first hops to a quarter of a millimetre (the first hop teaches the apex trim from the
     // touchdown state's fall, which hopperd has from f32 frames: measured 0.103 mm at the third
-    // stance); later ones within a millimetre (measured: 0.31 mm at most, where a lost frame or
-    // f32 rounding moved a touchdown by a sample).
+    // stance; with a 0.5 ms look-ahead 0.045 mm), the first ground read to 10 µm (measured: the
+    // same to 1 µm; 0.9 mm off with the look-ahead while the observer's prediction held the hip
+    // in stance), the next two grounds to 0.1 mm (a touchdown a sample later reads the ground
+    // after another millisecond of the pad's sink: measured 0.01 mm, 0.02 mm with the
+    // look-ahead); later ones within a millimetre (measured: 0.45 mm at most, where a lost frame
+    // or f32 rounding moved a touchdown by a sample), their ground within half of one.
     for (i, (h, r)) in report.hops.iter().zip(&reference.hops).enumerate() {
-        let (apex_m, ground_m) = if i < 3 { (2.5e-4, 1e-5) } else { (1e-3, 5e-4) };
+        let (apex_m, ground_m) = match i {
+            0 => (2.5e-4, 1e-5),
+            1 | 2 => (2.5e-4, 1e-4),
+            _ => (1e-3, 5e-4),
+        };
         let (a, b) = (h.record.achieved_apex_m, r.achieved_apex_m);
         assert!(
             (a - b).abs() < apex_m,
