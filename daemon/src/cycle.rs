@@ -517,6 +517,7 @@ impl Cycle {
                 o.restart();
             }
         }
+        let read = x;
         let (x, diverged) = self.observe(&x);
         self.last_x = x;
         match (enabled_before, self.drives_enabled()) {
@@ -547,7 +548,7 @@ impl Cycle {
             closed_loop_again: false,
             ask_errors: self.watch.poll_errors(),
             clear_errors: reset,
-            state: self.sample(inp, &x),
+            state: self.sample(inp, &x, &read),
             event: event.map(|e| self.event(e, inp.t_s)),
             response,
         };
@@ -932,8 +933,9 @@ impl Cycle {
         }
     }
 
-    /// The cycle's state sample but for the command fields ([`Cycle::write_command`] adds them).
-    fn sample(&self, inp: &CycleInputs<'_>, x: &Estimate) -> StateSample {
+    /// The cycle's state sample but for the command fields ([`Cycle::write_command`] adds them):
+    /// `x` as the controller sees it (the observer's), the positions also as `read`.
+    fn sample(&self, inp: &CycleInputs<'_>, x: &Estimate, read: &Estimate) -> StateSample {
         let set = |on: bool, bit: u32| if on { bit } else { 0 };
         let observed = self.observer.as_ref().is_some_and(|o| o.running());
         let flags = set(self.estimator.all_heard(), state_flags::ESTIMATE_VALID)
@@ -962,6 +964,8 @@ impl Cycle {
             // The touchdown cycle's command may be replaced after this sample went out
             // (lock-step), but never this current: the observer has advanced already.
             i_est_a: f(self.actuator_current_a()),
+            la_read_m: f(read.la_m),
+            l_read_m: f(read.l_m),
             ..StateSample::zeroed()
         }
     }

@@ -126,6 +126,14 @@ pub struct StateSample {
     /// before it read as 0.)
     #[cfg_attr(feature = "serde", serde(default))]
     pub i_est_a: f64,
+    /// The carriage and the leg as the drives read them this cycle, before the state observer
+    /// (`la_m`, `l_m` are the observer's, predicted ahead by its look-ahead): what
+    /// hopper-planner's estimator regresses, so that it learns from measurements and never
+    /// from the controller's own prediction. (Recordings made before them read as 0.)
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub la_read_m: f64,
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub l_read_m: f64,
 }
 
 impl StateSample {
@@ -155,6 +163,8 @@ impl StateSample {
             tau_n_m: 0.0,
             plan_from_cycle: 0,
             i_est_a: 0.0,
+            la_read_m: 0.0,
+            l_read_m: 0.0,
         }
     }
 
@@ -192,6 +202,8 @@ impl StateSample {
                 ("dx_m_per_s", self.dx_m_per_s),
                 ("tau_n_m", self.tau_n_m),
                 ("i_est_a", self.i_est_a),
+                ("la_read_m", self.la_read_m),
+                ("l_read_m", self.l_read_m),
             ],
         )?;
         Ok(phase)
@@ -810,8 +822,11 @@ const _: () = {
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
     // + apex target + the planar θ, θ̇, x, ẋ and hip torque + the plan's start cycle + the
-    // modelled actuator current
-    assert!(size_of::<StateSample>() == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8 + 8);
+    // modelled actuator current + La and L as read
+    assert!(
+        size_of::<StateSample>()
+            == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8 + 8 + 2 * 8
+    );
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);
     assert!(size_of::<RefSample>() == 7 * 8);

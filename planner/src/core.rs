@@ -3,7 +3,7 @@
 
 use crate::config::PlannerConfig;
 use crate::footing::Footing;
-use crate::online_model::{Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel, estimator_lead_s};
+use crate::online_model::{Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
@@ -92,8 +92,9 @@ impl PlannerCore {
 
     /// [`PlannerCore::with_belief`] with the commands reaching the drives `current_lead_s` after
     /// their sample instead of [`CURRENT_LEAD_S`] (a robot's own bus latency and estimate age:
-    /// hopper-planner's `--current-lead-ms`); the estimator's lead is that less hopperd's
-    /// observer look-ahead in the config ([`estimator_lead_s`]).
+    /// hopper-planner's `--current-lead-ms`). The estimator regresses the positions as the
+    /// drives read them (hopper/state's `la_read_m`, `l_read_m`), so hopperd's observer
+    /// look-ahead does not enter the lead.
     pub fn with_belief_and_lead(
         cfg: &PlannerConfig,
         belief: &Belief,
@@ -104,18 +105,13 @@ impl PlannerCore {
             return Err(CoreError::PlanarIdentify);
         }
         let observer = &cfg.daemon.observer;
-        let look_ahead_s = if observer.enabled {
-            observer.predict_ahead_s.unwrap_or(0.0)
-        } else {
-            0.0
-        };
         let model = OnlineModel::with_current_lead(
             &cfg.model.model,
             belief,
             identify,
             cfg.period_s,
             observer.current_bandwidth_rad_per_s,
-            estimator_lead_s(current_lead_s, look_ahead_s),
+            current_lead_s,
         )?;
         let planner = StancePlanner::new(cfg)?.with_params(model.believed())?;
         Ok(Self {
@@ -513,17 +509,14 @@ mod tests {
             params: cfg.model.model,
             source: BeliefSource::Config,
         };
-        // Less the embedded hopperd.toml's observer look-ahead: hopper/state is that far ahead.
-        let ahead = cfg.daemon.observer.predict_ahead_s.unwrap();
-        assert_eq!(ahead, control::observer::SHIPPED_PREDICT_AHEAD_S);
+        // Whatever hopperd.toml's observer look-ahead: the estimator reads the positions as the
+        // drives read them, before the observer.
         let default = PlannerCore::with_belief(&cfg, &belief, true).unwrap();
         let lead = default.model().current_lead_s().unwrap();
-        assert!((lead - (CURRENT_LEAD_S - ahead)).abs() < 1e-15, "{lead}");
+        assert!((lead - CURRENT_LEAD_S).abs() < 1e-15, "{lead}");
         let own = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0008).unwrap();
         let lead = own.model().current_lead_s().unwrap();
-        assert!((lead - (0.0008 - ahead)).abs() < 1e-15, "{lead}");
-        assert_eq!(estimator_lead_s(0.00075, 0.0005), 0.00025);
-        assert_eq!(estimator_lead_s(0.0002, 0.0005), 0.0);
+        assert!((lead - 0.0008).abs() < 1e-15, "{lead}");
         let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008).unwrap();
         assert_eq!(off.model().current_lead_s(), None);
         // The modelled current's command reaches the loop within the period it is sent in.

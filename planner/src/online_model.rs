@@ -36,15 +36,6 @@ use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSampl
 /// latency plus its drives' estimate age.
 pub const CURRENT_LEAD_S: f64 = 0.00075;
 
-/// The estimator's lead when the commands reach the drives `bus_lead_s` after their sample and
-/// hopper/state carries hopperd's observer state predicted `look_ahead_s` ahead
-/// (`[observer] predict_ahead_s`): the positions are that much later already, so the lead is
-/// the difference (at least 0). With a 0.5 ms look-ahead, 0.25 ms: in process on
-/// hopper/state's inputs f1 and b1 within 2.1 % at hop 10, against 77.5 % at the bus's 0.75 ms.
-pub fn estimator_lead_s(bus_lead_s: f64, look_ahead_s: f64) -> f64 {
-    (bus_lead_s - look_ahead_s).max(0.0)
-}
-
 /// Where the planner's starting belief comes from, and what it is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Belief {
@@ -216,9 +207,12 @@ impl OnlineModel {
             return;
         }
         let mean_a = self.current.next(s.u_a, None);
+        // The positions as read, not the observer's: those are predicted ahead on the belief
+        // this estimator is to correct (with hopperd's 0.5 ms look-ahead FF+EFL's estimate
+        // from them put its stack 1.8 pp above the in-process study's).
         e.update(&IdentSample {
-            la_m: s.la_m,
-            l_m: s.l_m,
+            la_m: s.la_read_m,
+            l_m: s.l_read_m,
             current_a: mean_a,
             mean_current_a: Some(mean_a),
         });

@@ -33,8 +33,13 @@ fn samples(truth: [f64; 3], seconds: f64, current_scale: f64) -> Vec<StateSample
                 t_s: s.t_s,
                 phase: phase.code(),
                 stance_id: k as u64 / 1000 + 1,
-                la_m: s.la_m,
-                l_m: s.l_m,
+                // The estimator reads the positions as the drives read them; the observer's
+                // (predicted ahead, on the belief) say nothing here, so a test that learns
+                // from these samples fails if it regressed them.
+                la_m: 0.0,
+                l_m: ModelParams::HOPPER_C.l0_m,
+                la_read_m: s.la_m,
+                l_read_m: s.l_m,
                 dy_m_per_s: dy,
                 u_a: leg_and_current(s.t_s + DT_S).1 * current_scale,
                 ..StateSample::zeroed()

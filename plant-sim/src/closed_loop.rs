@@ -198,10 +198,11 @@ pub enum IdentInputs {
     /// (control::identify::MeanCurrent) starts from the current measured at the period's start
     /// and follows the commands by the profile's drive timing ([`Realism::drive_timing`]).
     Drive,
-    /// What hopper-planner reads on hopper/state: the positions the controller sees (the
-    /// observer's, when there is one) and each period's mean current modelled from the
-    /// commands alone, by a first-order loop of this bandwidth that each command reaches
-    /// `current_lead_s` into the positions' period (control::identify::MeanCurrent).
+    /// What hopper-planner reads on hopper/state: the positions as the drives measure them
+    /// (`la_read_m`, `l_read_m`: before the observer, whose state is predicted ahead on the
+    /// belief) and each period's mean current modelled from the commands alone, by a
+    /// first-order loop of this bandwidth that each command reaches `current_lead_s` into the
+    /// positions' period (control::identify::MeanCurrent).
     Published {
         current_bandwidth_rad_per_s: f64,
         current_lead_s: f64,
@@ -290,8 +291,8 @@ struct Ident {
     estimator: Estimator,
     /// Each period's mean current, for the estimator.
     mean_current: MeanCurrent,
-    /// [`IdentInputs::Drive`]: the drive's positions and actual current are read (else the
-    /// positions the controller saw and the current modelled from the commands).
+    /// [`IdentInputs::Drive`]: the drive's actual current is read (else the current is
+    /// modelled from the commands); the positions are the drives' either way.
     measured: bool,
     /// The controller believing the latest estimate (`None`: the run's own, until the first).
     current: Option<Controller>,
@@ -323,7 +324,6 @@ fn run_loop<'a>(
         settings.start_apex_m,
     )?;
     let observer = observer_for(controller, settings, &robot)?;
-    let robot_state = robot.measured();
     let mut run = Run {
         robot,
         controller,
@@ -341,7 +341,6 @@ fn run_loop<'a>(
         detection: settings.detection,
         observer,
         last_u_a: 0.0,
-        seen: robot_state,
         command_lag: CommandLag::new(controller.omega_c_rad_per_s()),
         ident,
         replan: settings.replan,
@@ -569,8 +568,6 @@ struct Run<'a> {
     observer: Option<Observer>,
     /// The current commanded at the last sample (what the observer's prediction drives with).
     last_u_a: f64,
-    /// The state the controller saw at the last sample (the observer's, if there is one).
-    seen: PlantState,
     /// The lag model of the commands sent: the actuator's current when there is no observer.
     command_lag: CommandLag,
     ident: Option<Ident>,
@@ -596,23 +593,18 @@ impl Run<'_> {
     /// The estimator reads the sample once its command `u_a` is known: with
     /// [`IdentInputs::Drive`] the 1D robot's carriage and leg as `measured` and the drive's
     /// actual current now; with [`IdentInputs::Published`], as hopper-planner reads
-    /// hopper/state, the positions the controller saw and the current modelled from the
-    /// commands. Either way the current regressed is the period's mean, from the commands.
+    /// hopper/state, the same positions and the current modelled from the commands. Either way
+    /// the current regressed is the period's mean, from the commands.
     fn identify(&mut self, measured: &PlantState, u_a: f64) {
         let actual_a = self.robot.actual_current_a();
-        let seen = self.seen;
         let Some(i) = self.ident.as_mut() else {
             return;
         };
-        let (positions, now_a) = if i.measured {
-            (measured, Some(actual_a))
-        } else {
-            (&seen, None)
-        };
+        let now_a = i.measured.then_some(actual_a);
         let mean_a = i.mean_current.next(u_a, now_a);
         i.estimator.update(&IdentSample {
-            la_m: positions.la_m,
-            l_m: positions.l_m,
+            la_m: measured.la_m,
+            l_m: measured.l_m,
             current_a: now_a.unwrap_or(mean_a),
             mean_current_a: Some(mean_a),
         });
@@ -633,12 +625,7 @@ impl Run<'_> {
         }
         i.seen = (est.windows, est.resets);
         match start.with_params(&est.apply_to(start.planner().params())) {
-            Ok(c) => {
-                if let Some(o) = self.observer.as_mut() {
-                    o.set_model(*c.efl().model());
-                }
-                i.current = Some(c);
-            }
+            Ok(c) => i.current = Some(c),
             Err(_) => i.rebuild_failures += 1,
         }
     }
@@ -689,7 +676,6 @@ impl Run<'_> {
     ) -> Result<(CurrentCommand, f64, Option<SampleReference>), ClosedLoopError> {
         self.detect();
         let measured = &self.observe(measured);
-        self.seen = *measured;
         if std::mem::take(&mut self.apex_pending) {
             self.learn_apex(measured.hip_y_m);
         }
@@ -776,6 +762,7 @@ impl Run<'_> {
             }
             Err(source) => return Err(ClosedLoopError::Plan { hop, source }),
         };
+        self.observer_takes_the_plans_model();
         let p = &plan.plan;
         self.last_u_ff_a = p.u_ff_a;
         let stats = StanceStats {
@@ -788,6 +775,19 @@ impl Run<'_> {
         };
         self.begin_stance(state, stats, Some(plan));
         Ok(())
+    }
+
+    /// When identifying, the observer predicts on the belief a stance is planned on from the
+    /// sample after it on, as hopperd's takes the parameters the plan carries; not from the
+    /// apex the estimate is adopted at: with the look-ahead the observer's flight prediction
+    /// depends on the carriage's friction, and the stack's FF+EFL then missed by 0.9 pp more.
+    fn observer_takes_the_plans_model(&mut self) {
+        let (Some(i), Some(o)) = (self.ident.as_ref(), self.observer.as_mut()) else {
+            return;
+        };
+        if let Some(c) = i.current.as_ref() {
+            o.set_model(*c.efl().model());
+        }
     }
 
     /// The receding FF's re-solve, when one is due at `t_s`: from the `measured` state, on the

@@ -1,8 +1,8 @@
 //! Why hopper-planner's modelled current reaches the loop `CURRENT_LEAD_S` into the period: in
 //! process, on config/realism/robot.toml, FF from the wrong friction, the estimator reading what
-//! hopper/state carries (the observer's positions, the current modelled from the commands) with
-//! and without the lead, against the study's estimator (the drive's positions and actual
-//! current). Prints the figures docs/realism.md quotes ("Online identification", on the stack).
+//! hopper/state carries (the positions as the drives read them, the current modelled from the
+//! commands) with and without the lead, against the study's estimator (the same positions and
+//! the drive's actual current). Prints the figures docs/realism.md quotes ("Online identification", on the stack).
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -52,8 +52,7 @@ fn the_lead_makes_the_published_inputs_learn_like_the_drives() {
     };
     let (lagged_ae, lagged_err) = published(0.0);
     let (led_ae, led_err) = published(common::identify::planner_lead_s());
-    // With the lead (the commands' 0.75 ms, less hopperd.toml's observer look-ahead, which
-    // hopper/state's positions carry already) the friction is found by hop 10 as well as the
+    // With the lead (the commands' 0.75 ms on the positions' clock) the friction is found by hop 10 as well as the
     // study's estimator finds it (within 10 %, or within 2 pp of the study where it is above
     // 10 %; measured: the study 7.6 %, the lead 4.5 %) and the AE is the study's or better;
     // without it neither (measured: docs/realism.md).

@@ -51,12 +51,12 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
     let in_process = ae_from_pct(&published.result, from_hop);
     eprintln!("{label}: AE from hop {from_hop}: stack {stack:.4} %, in process {in_process:.4} %");
     eprintln!("planner: {:?}", report.planner_stats());
-    // Over the issue's hops within 0.25 pp, not its 0.1 (measured: FF 0.398 % against 0.241 %
-    // from hop 11, FF+EFL see docs/realism.md): the trim feeds each outcome into the next aim,
-    // so a difference of a sample in when the estimate is adopted (at the measured apex on the
-    // stack) moves every later hop; the estimator alone meets the 0.1 pp
-    // (tests/tests/identify_stack.rs) ...
-    common::assert_ae_within(&label, stack, in_process, 0.25);
+    // Over the issue's hops within its 0.1 pp (measured: FF 0.389 % against 0.318 % from hop 11,
+    // FF+EFL 0.584 % against 0.590 % from hop 6), since the in-process observer takes each
+    // plan's belief when hopperd's does (at the plan, not at the apex the estimate is adopted
+    // at: 0.398 against 0.241 % and 0.777 against 0.633 % before) and the estimator reads the
+    // positions as the drives report them ...
+    common::assert_ae_within(&label, stack, in_process, 0.1);
     // ... and within `bound_pct` (untrimmed the one-shot FF's identification was 4.6 %).
     assert!(stack < bound_pct, "{label}: {stack} %");
     let planner = report.planner_stats().unwrap();
@@ -72,7 +72,7 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
 }
 
 /// The FF alone within the issue's 1 % from hop 11; FF+EFL from hop 6 within 1 % (the issue
-/// asks 0.5 %; its estimator is biased under the fifth-order EFL: docs/model.md §4). One test,
+/// asks 0.5 %, measured 0.584 % on this start; its estimator is biased under the fifth-order EFL: docs/model.md §4). One test,
 /// the two stacks one after the other: the file's IPC namespace is its process's.
 #[test]
 fn identifying_with_the_trim_on_the_stack_matches_in_process() {

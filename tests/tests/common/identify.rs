@@ -23,13 +23,11 @@ pub fn wrong_belief() -> ModelParams {
     }
 }
 
-/// The lead hopper-planner's estimator takes its modelled current with on the embedded
-/// hopperd.toml: the commands' timing less the observer's look-ahead.
+/// The lead hopper-planner's estimator takes its modelled current with: the commands' timing
+/// on the positions' clock (it regresses the positions as read, whatever the observer's
+/// look-ahead).
 pub fn planner_lead_s() -> f64 {
-    planner::online_model::estimator_lead_s(
-        planner::online_model::CURRENT_LEAD_S,
-        control::observer::SHIPPED_PREDICT_AHEAD_S,
-    )
+    planner::online_model::CURRENT_LEAD_S
 }
 
 /// A state directory of `test`'s own whose identified.toml holds the wrong belief (γ the

@@ -412,6 +412,8 @@ mod tests {
             "tau_n_m",
             "plan_from_cycle",
             "i_est_a",
+            "la_read_m",
+            "l_read_m",
         ];
         assert_eq!(keys(&state(&StateSample::zeroed())), sorted(&state_keys));
         let event_keys = [
