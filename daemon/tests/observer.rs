@@ -230,3 +230,35 @@ fn while_the_drives_send_nothing_the_observer_waits_for_their_data() {
     );
     follows_the_fall_from(&mut rig, FALLING_CYCLES + silent + 1);
 }
+
+/// The state sample carries the positions as the drives read them beside the observer's
+/// (`la_read_m`, `l_read_m`): hopper-planner's estimator regresses those, since with a
+/// look-ahead the observer's are predicted on the very belief it corrects.
+#[test]
+fn the_sample_carries_the_positions_as_read_beside_the_observers() {
+    let mut rig = Rig::new(|c| {
+        c.observer.enabled = true;
+        c.observer.predict_ahead_s = Some(0.0005);
+    });
+    let dt = rig.cfg.rt.period_s;
+    // Falling, the carriage sliding out at 0.1 m/s.
+    let moving = |t_s: f64| Truth {
+        la_m: 0.01 + 0.1 * t_s,
+        dla_m_per_s: 0.1,
+        ..fall(t_s)
+    };
+    let arm = CommandRequest::new(1, CommandKind::Arm, 0.0);
+    rig.step_with(&moving(0.0), with_command(&arm));
+    let mut out = rig.step(&moving(dt));
+    for k in 2..=100 {
+        out = rig.step(&moving(k as f64 * dt));
+    }
+    let truth = moving(100.0 * dt);
+    let s = out.state;
+    assert_ne!(s.flags & state_flags::OBSERVED, 0);
+    assert!((s.la_read_m - truth.la_m).abs() < 1e-6, "{s:?}");
+    assert_eq!(s.l_read_m, s.l_m, "in flight both are the rod on its stop");
+    // The observer's carriage is 0.5 ms further out (0.05 mm at 0.1 m/s).
+    let ahead_m = s.la_m - s.la_read_m;
+    assert!(ahead_m > 2e-5 && ahead_m < 1e-4, "{ahead_m} m");
+}
