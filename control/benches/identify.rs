@@ -47,6 +47,8 @@ fn bench_update_mean(c: &mut Criterion) {
         current_bandwidth_rad_per_s: 1000.0,
         command_latency_s: 0.000625,
         position_age_s: 0.000125,
+        pll_bandwidth_rad_per_s: 1000.0,
+        pll_rate_hz: 8000.0,
     };
     let Ok(mut current) = MeanCurrent::new(timing, 0.001) else {
         return;

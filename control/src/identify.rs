@@ -27,8 +27,9 @@
 //! only with the carriage itself, so k would be told apart from the carriage's own dynamics and
 //! the constants c and L0, not from the leg. The current's filter takes each period's exact
 //! mean current as a constant over the period when it is given ([`MeanCurrent`]: the
-//! commands, their latency and the drive's first-order loop), else the straight line between
-//! two samples' currents. The result is
+//! commands, their latency and the drive's first-order loop; through the encoders' PLL when
+//! the positions come through one, so that both sides of the equation have seen it), else the
+//! straight line between two samples' currents. The result is
 //! projected onto the physical bounds; an estimate far outside them or a covariance that is
 //! no longer finite and positive definite resets the estimate to the config's values, with the
 //! reason kept.
@@ -36,7 +37,7 @@
 //! Pure and allocation-free: one [`Estimator::update`] per control sample.
 
 use crate::params::ModelParams;
-use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+use nalgebra::{Matrix2, Matrix2x3, SMatrix, SVector, Vector2, Vector3};
 use thiserror::Error;
 
 /// How many parameters θ holds.
@@ -261,8 +262,9 @@ pub struct IdentSample {
     /// unless `mean_current_a` is given.
     pub current_a: f64,
     /// The current's exact mean over the period these positions end, from the last sample's
-    /// positions to these ([`MeanCurrent`]): the regression then takes the current as this
-    /// constant over the period (and `current_a` is only checked for range).
+    /// positions to these ([`MeanCurrent`]), through the encoders' PLL when the positions come
+    /// through one: the regression then takes the current as this constant over the period
+    /// (and `current_a` is only checked for range).
     pub mean_current_a: Option<f64>,
 }
 
@@ -278,6 +280,12 @@ impl IdentSample {
     }
 }
 
+/// ODrive's encoder PLL bandwidth by default (`encoder.config.bandwidth`), rad/s: what
+/// config/realism/robot.toml's drives run.
+pub const ODRIVE_PLL_BANDWIDTH_RAD_PER_S: f64 = 1000.0;
+/// The rate ODrive v3.6 runs its encoder PLL at (its control loop's), Hz.
+pub const ODRIVE_PLL_RATE_HZ: f64 = 8000.0;
+
 /// When the commands reach the actuator and how its current follows them: what
 /// [`MeanCurrent`] models the current between samples with.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -290,6 +298,13 @@ pub struct DriveTiming {
     /// The mean is taken over the positions' period; `command_latency_s + position_age_s`
     /// must not exceed the control period.
     pub position_age_s: f64,
+    /// The bandwidth of the drives' encoder PLL the positions come through, rad/s (ODrive's
+    /// `encoder.config.bandwidth`; infinite: the positions are the truth's). The positions are
+    /// the PLL's P(s) = (2ω·s + ω²)/(s + ω)² of the carriage's, so the mean current is taken
+    /// through the same P: every term of the regressed equation has then been through it.
+    pub pll_bandwidth_rad_per_s: f64,
+    /// The rate the drives run that PLL at, Hz (ODrive v3.6: 8 kHz, its loop's rate).
+    pub pll_rate_hz: f64,
 }
 
 impl DriveTiming {
@@ -298,6 +313,8 @@ impl DriveTiming {
         current_bandwidth_rad_per_s: f64::INFINITY,
         command_latency_s: 0.0,
         position_age_s: 0.0,
+        pll_bandwidth_rad_per_s: f64::INFINITY,
+        pll_rate_hz: ODRIVE_PLL_RATE_HZ,
     };
 
     /// From a command's sending to its reaching the current loop, on the positions' clock.
@@ -313,7 +330,9 @@ impl DriveTiming {
 /// new one), which a straight line between the samples' currents misses by a fraction of a
 /// period's delay. The period is the positions' (`position_age_s` before the samples). It
 /// starts from the current measured at the last sample (the drive's Iq) when there is one,
-/// else from its own model of it (the current modelled from the commands alone).
+/// else from its own model of it (the current modelled from the commands alone). With an
+/// encoder PLL in the timing the mean is of the current through that PLL, sampled at the
+/// drive's steps as the positions are (docs/model.md §4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeanCurrent {
     timing: DriveTiming,
@@ -324,6 +343,10 @@ pub struct MeanCurrent {
     /// `lead_s` into the next period).
     held_a: f64,
     sent_a: f64,
+    /// The encoders' PLL over a period (None: no PLL), and its state [position, velocity] on
+    /// the current (None: settled on the next period's start current).
+    pll: Option<PllPeriod>,
+    pll_x: Option<Vector2<f64>>,
 }
 
 impl MeanCurrent {
@@ -365,6 +388,8 @@ impl MeanCurrent {
             start_a: 0.0,
             held_a: 0.0,
             sent_a: 0.0,
+            pll: PllPeriod::for_timing(&timing, dt_s)?,
+            pll_x: None,
         })
     }
 
@@ -380,6 +405,7 @@ impl MeanCurrent {
         let lead = self.timing.lead_s().min(self.dt_s);
         let (switch_a, before) = exp_hold(self.start_a, self.held_a, w, lead);
         let (end_a, after) = exp_hold(switch_a, self.sent_a, w, self.dt_s - lead);
+        let mean_a = self.through_pll((before + after) / self.dt_s);
         // Over the positions' age before this sample the command sent at the last one holds.
         self.start_a = match measured_a {
             Some(i) => exp_back(i, self.sent_a, w, self.timing.position_age_s),
@@ -387,7 +413,21 @@ impl MeanCurrent {
         };
         self.held_a = self.sent_a;
         self.sent_a = commanded_a;
-        (before + after) / self.dt_s
+        mean_a
+    }
+
+    /// The period's mean current `mean_a` as the regression takes it: through the encoders'
+    /// PLL when there is one (the period's current from its start, before `next` moves on).
+    fn through_pll(&mut self, mean_a: f64) -> f64 {
+        let Some(p) = self.pll.as_ref() else {
+            return mean_a;
+        };
+        let x = self
+            .pll_x
+            .unwrap_or_else(|| Vector2::new(self.start_a, 0.0));
+        let (x_end, seen_a) = p.step(x, Vector3::new(self.start_a, self.held_a, self.sent_a));
+        self.pll_x = Some(x_end);
+        seen_a
     }
 
     /// After a gap: the current is taken to have settled at `current_a`, and `commanded_a` is
@@ -396,6 +436,108 @@ impl MeanCurrent {
         self.start_a = current_a;
         self.held_a = current_a;
         self.sent_a = commanded_a;
+        self.pll_x = None;
+    }
+}
+
+/// Most drive steps per control period the PLL is run over.
+const MAX_PLL_STEPS: f64 = 1000.0;
+
+/// The drives' encoder PLL over one period of [`MeanCurrent`]'s current: the drive's own
+/// recursion (ODrive's `Encoder::update`, plant-sim's `realism::sensing::Pll`: predict the
+/// position by the velocity, correct both by kp = 2ω and ki = ω² times the error, once a drive
+/// step) on the current at each drive step of the period — the two exponentials, not their
+/// mean: the command arrives late in the period (robot.toml: 0.75 ms into 1 ms), and the held
+/// mean would put its change ≈ 0.4 ms early through the PLL. The current at a step is linear in
+/// the period's start current, the command held and the one sent, so the period's steps are one
+/// linear map of the PLL's state and those three, computed once. (The drive also snaps a
+/// velocity below half a count's correction to 0: below the counts, left out.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PllPeriod {
+    /// The state at the period's end: `state`·x + `inputs`·[start, held, sent].
+    state: Matrix2<f64>,
+    inputs: Matrix2x3<f64>,
+    /// The PLL's output averaged over the period (trapezoid over its steps), the same way.
+    mean_state: Vector2<f64>,
+    mean_inputs: Vector3<f64>,
+}
+
+impl PllPeriod {
+    /// The PLL `t` has at the period `dt_s` (None with an infinite bandwidth: no PLL).
+    fn for_timing(t: &DriveTiming, dt_s: f64) -> Result<Option<Self>, IdentError> {
+        let w = t.pll_bandwidth_rad_per_s;
+        if w.is_nan() || w <= 0.0 {
+            return Err(IdentError::Param {
+                name: "pll_bandwidth_rad_per_s",
+                value: w,
+                rule: "> 0 (infinite: no PLL)",
+            });
+        }
+        if w.is_infinite() {
+            return Ok(None);
+        }
+        let steps = (t.pll_rate_hz * dt_s).round();
+        if !(1.0..=MAX_PLL_STEPS).contains(&steps) {
+            return Err(IdentError::Param {
+                name: "pll_rate_hz",
+                value: t.pll_rate_hz,
+                rule: "finite, from one to 1000 steps per control period",
+            });
+        }
+        // `steps` is a whole number in [1, 1000]: the cast is exact.
+        Self::new(t, w, steps as u32, dt_s)
+            .map(Some)
+            .ok_or(IdentError::Param {
+                name: "pll_bandwidth_rad_per_s",
+                value: w,
+                rule: "a loop its rate runs stably (bandwidth well below pll_rate_hz)",
+            })
+    }
+
+    fn new(t: &DriveTiming, w: f64, steps: u32, dt_s: f64) -> Option<Self> {
+        let h = dt_s / f64::from(steps);
+        let (kp, ki) = (2.0 * w, w * w);
+        // p₁ = p + h·v, e = u − p₁; p ← p₁ + h·kp·e, v ← v + h·ki·e.
+        let a = Matrix2::new(1.0 - h * kp, h * (1.0 - h * kp), -h * ki, 1.0 - h * h * ki);
+        let b = Vector2::new(h * kp, h * ki);
+        if !(a.determinant().abs() < 1.0 && a.trace().abs() < 1.0 + a.determinant()) {
+            return None;
+        }
+        let bw = t.current_bandwidth_rad_per_s;
+        let lead = t.lead_s().min(dt_s);
+        // The current `tau` into the period (MeanCurrent's two exponentials).
+        let current = |tau: f64, u: Vector3<f64>| {
+            if tau < lead {
+                exp_hold(u[0], u[1], bw, tau).0
+            } else {
+                let switch_a = exp_hold(u[0], u[1], bw, lead).0;
+                exp_hold(switch_a, u[2], bw, tau - lead).0
+            }
+        };
+        let run = |x0: Vector2<f64>, u: Vector3<f64>| {
+            let (mut x, mut area) = (x0, 0.5 * x0[0]);
+            for j in 1..=steps {
+                x = a * x + b * current(f64::from(j) * h, u);
+                area += if j == steps { 0.5 } else { 1.0 } * x[0];
+            }
+            (x, area / f64::from(steps))
+        };
+        let (zero2, zero3) = (Vector2::zeros(), Vector3::zeros());
+        let state = [Vector2::x(), Vector2::y()].map(|e| run(e, zero3));
+        let inputs = [Vector3::x(), Vector3::y(), Vector3::z()].map(|e| run(zero2, e));
+        Some(Self {
+            state: Matrix2::from_columns(&state.map(|r| r.0)),
+            inputs: Matrix2x3::from_columns(&inputs.map(|r| r.0)),
+            mean_state: Vector2::from(state.map(|r| r.1)),
+            mean_inputs: Vector3::from(inputs.map(|r| r.1)),
+        })
+    }
+
+    /// One period from the state `x` on the period's [start, held, sent] currents: the state
+    /// at its end and the PLL's output averaged over it.
+    fn step(&self, x: Vector2<f64>, u: Vector3<f64>) -> (Vector2<f64>, f64) {
+        let mean = self.mean_state.dot(&x) + self.mean_inputs.dot(&u);
+        (self.state * x + self.inputs * u, mean)
     }
 }
 

@@ -445,6 +445,7 @@ fn each_periods_mean_current_finds_the_friction_under_a_per_period_command() {
         current_bandwidth_rad_per_s: 10_000.0,
         command_latency_s: 0.0001,
         position_age_s: 0.0,
+        ..DriveTiming::IDEAL
     };
     let data = fed_back_carriage(&model(TRUE), &drive, 20.0);
     let la_min = data.iter().map(|s| s.0.la_m).fold(f64::INFINITY, f64::min);
@@ -487,6 +488,7 @@ fn the_mean_current_is_the_exact_integral_over_the_positions_period() {
         current_bandwidth_rad_per_s: f64::INFINITY,
         command_latency_s: 0.0003,
         position_age_s: 0.0001,
+        ..DriveTiming::IDEAL
     };
     let mut c = MeanCurrent::new(instant, DT_S).unwrap();
     assert_eq!(c.next(10.0, None), 0.0);
@@ -514,4 +516,203 @@ fn the_mean_current_is_the_exact_integral_over_the_positions_period() {
         ..lag
     };
     assert!(MeanCurrent::new(late, DT_S).is_err());
+}
+
+/// ODrive's encoder PLL as plant-sim's sensing runs it (`realism::sensing::Pll`, without the
+/// velocity snap): predict by the velocity, correct by kp = 2ω and ki = ω² times the error.
+struct DrivePll {
+    kp: f64,
+    ki: f64,
+    pos_m: f64,
+    vel_m_per_s: f64,
+}
+
+impl DrivePll {
+    fn new(bandwidth_rad_per_s: f64, pos_m: f64) -> Self {
+        Self {
+            kp: 2.0 * bandwidth_rad_per_s,
+            ki: bandwidth_rad_per_s * bandwidth_rad_per_s,
+            pos_m,
+            vel_m_per_s: 0.0,
+        }
+    }
+
+    fn update(&mut self, meas_m: f64, dt_s: f64) {
+        self.pos_m += dt_s * self.vel_m_per_s;
+        let e = meas_m - self.pos_m;
+        self.pos_m += dt_s * self.kp * e;
+        self.vel_m_per_s += dt_s * self.ki * e;
+    }
+}
+
+/// robot.toml's encoders: a 1000 rad/s PLL at 8 kHz.
+const PLL_BANDWIDTH_RAD_PER_S: f64 = 1000.0;
+const PLL_RATE_HZ: f64 = 8000.0;
+
+/// A carriage under an EFL-like command, read through the drives' PLL: each sample's command
+/// cancels the spring force the *reported* positions give, with the friction, and adds a PD on
+/// the reported carriage against a reference and a dither, so that the current changes every
+/// period and nearly cancels the spring (as the EFL's on the robot). The command reaches a
+/// first-order current loop `drive.command_latency_s` after its sample; La and L are read
+/// through [`DrivePll`] at 8 kHz. Returns each sample's reported positions, the current at it
+/// and the command sent at it. RK4 at 5 µs on the carriage and the current.
+fn pll_read_carriage(
+    m: &ModelParams,
+    drive: &DriveTiming,
+    seconds: f64,
+) -> Vec<(IdentSample, f64)> {
+    const H_S: f64 = 5e-6;
+    let per_sample = (DT_S / H_S).round() as usize;
+    let per_pll = (1.0 / (PLL_RATE_HZ * H_S)).round() as usize;
+    let switch_at = (drive.command_latency_s / H_S).round() as usize;
+    let w = drive.current_bandwidth_rad_per_s;
+    let deflection = |l: f64, la: f64| l - la - m.l0_m - m.c_m;
+    let leg = |t: f64| leg_and_current(t).0;
+    let accel = |t: f64, la: f64, dla: f64, i: f64| {
+        let l = leg(t);
+        (m.k_n_per_m * deflection(l, la) - m.b1_n_s_per_m * dla + m.gamma_n_per_a * i
+            - m.f1_n * dla.signum())
+            / m.me_kg
+    };
+    let (mut la, mut dla, mut i, mut t) = (0.05, 0.0, 0.0, 0.0f64);
+    let mut pll_la = DrivePll::new(PLL_BANDWIDTH_RAD_PER_S, la);
+    let mut pll_l = DrivePll::new(PLL_BANDWIDTH_RAD_PER_S, leg(0.0));
+    let (mut held, mut seed) = (0.0, 12345u64);
+    let n = (seconds / DT_S) as usize;
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let (la_m, l_m, v_m) = (pll_la.pos_m, pll_l.pos_m, pll_la.vel_m_per_s);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        // ±1 A a period: the EFL's current jumps from period to period on the robot.
+        let dither = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0;
+        let reference = 0.05 + 0.025 * (6.0 * t).sin();
+        // A critically damped PD at 20 rad/s on the reported carriage.
+        let wanted = m.me_kg * (400.0 * (reference - la_m) - 40.0 * v_m);
+        let force = wanted - m.k_n_per_m * deflection(l_m, la_m)
+            + m.b1_n_s_per_m * v_m
+            + m.f1_n * v_m.signum();
+        let u = force / m.gamma_n_per_a + dither;
+        out.push((IdentSample::at(la_m, l_m, i), u));
+        for step in 0..per_sample {
+            let u_now = if step < switch_at { held } else { u };
+            let f = |la: f64, dla: f64, i: f64, dt: f64| {
+                (dla, accel(t + dt, la, dla, i), w * (u_now - i))
+            };
+            let k1 = f(la, dla, i, 0.0);
+            let k2 = f(
+                la + H_S / 2.0 * k1.0,
+                dla + H_S / 2.0 * k1.1,
+                i + H_S / 2.0 * k1.2,
+                H_S / 2.0,
+            );
+            let k3 = f(
+                la + H_S / 2.0 * k2.0,
+                dla + H_S / 2.0 * k2.1,
+                i + H_S / 2.0 * k2.2,
+                H_S / 2.0,
+            );
+            let k4 = f(la + H_S * k3.0, dla + H_S * k3.1, i + H_S * k3.2, H_S);
+            la += H_S / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+            dla += H_S / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+            i += H_S / 6.0 * (k1.2 + 2.0 * k2.2 + 2.0 * k3.2 + k4.2);
+            t += H_S;
+            if (step + 1) % per_pll == 0 {
+                let pll_dt = per_pll as f64 * H_S;
+                pll_la.update(la, pll_dt);
+                pll_l.update(leg(t), pll_dt);
+            }
+        }
+        held = u;
+    }
+    out
+}
+
+/// Positions read through the drives' 1000 rad/s PLL under a command that nearly cancels the
+/// spring on them and jumps from period to period (the EFL's case, docs/model.md §4), the
+/// command reaching robot.toml's 1000 rad/s current loop 0.75 ms into the period: each
+/// period's mean current regressed as it is, not through the PLL the positions beside it went
+/// through, leaves b1 18.6 % off (f1 4.5 %); the mean of the current through the same PLL
+/// ([`DriveTiming::pll_bandwidth_rad_per_s`]) 6.9 % (f1 1.7 %). Not all of the PLL's error is
+/// gone: the same data with the positions read exactly (no PLL) give b1 within 1.4 % to the
+/// plain regression; what is left is not traced (the friction's sign is not passed through the
+/// PLL, docs/model.md §4). With a ±0.1 A dither the PLL's error is within 0.1 % here either way:
+/// it takes a current that changes fast from period to period.
+#[test]
+fn the_mean_current_through_the_positions_pll_finds_the_friction() {
+    let drive = DriveTiming {
+        current_bandwidth_rad_per_s: 1000.0,
+        command_latency_s: 0.00075,
+        ..DriveTiming::IDEAL
+    };
+    let data = pll_read_carriage(&model(TRUE), &drive, 20.0);
+    let la_min = data.iter().map(|s| s.0.la_m).fold(f64::INFINITY, f64::min);
+    let la_max = data.iter().map(|s| s.0.la_m).fold(0.0, f64::max);
+    assert!(la_min > 0.001 && la_max < 0.099, "{la_min} {la_max}");
+    let through = DriveTiming {
+        pll_bandwidth_rad_per_s: PLL_BANDWIDTH_RAD_PER_S,
+        pll_rate_hz: PLL_RATE_HZ,
+        ..drive
+    };
+    let start = [60.0, 15.0, 0.3];
+    let (mut old, mut new) = (estimator_from(start), estimator_from(start));
+    let mut old_current = MeanCurrent::new(drive, DT_S).unwrap();
+    let mut new_current = MeanCurrent::new(through, DT_S).unwrap();
+    for (s, u_a) in &data {
+        let m = old_current.next(*u_a, Some(s.current_a));
+        old.update(&IdentSample {
+            mean_current_a: Some(m),
+            ..*s
+        });
+        let m = new_current.next(*u_a, Some(s.current_a));
+        new.update(&IdentSample {
+            mean_current_a: Some(m),
+            ..*s
+        });
+    }
+    let (old_err, new_err) = (friction_errors(&old, TRUE), friction_errors(&new, TRUE));
+    eprintln!(
+        "without the PLL: {:?} (b1, f1 errors {old_err:?}); through it: {:?} ({new_err:?})",
+        theta(&old),
+        theta(&new)
+    );
+    let est = new.estimate();
+    assert!(est.windows >= 3 && est.resets == 0, "{est:?}");
+    assert!(
+        new_err[0] < 0.08 && new_err[1] < 0.03,
+        "{new_err:?} {est:?}"
+    );
+    assert!(old_err[0] > 0.15, "{old_err:?}");
+    assert!(
+        new_err[0] < 0.5 * old_err[0],
+        "{new_err:?} against {old_err:?}"
+    );
+}
+
+/// A PLL its drive's rate cannot run, a NaN or non-positive bandwidth and a rate of no step
+/// per period are refused, naming the setting.
+#[test]
+fn bad_pll_settings_are_refused_with_their_name() {
+    let with = |bw: f64, rate: f64| DriveTiming {
+        pll_bandwidth_rad_per_s: bw,
+        pll_rate_hz: rate,
+        ..DriveTiming::IDEAL
+    };
+    for (bw, rate, name) in [
+        (f64::NAN, 8000.0, "pll_bandwidth_rad_per_s"),
+        (0.0, 8000.0, "pll_bandwidth_rad_per_s"),
+        (-1000.0, 8000.0, "pll_bandwidth_rad_per_s"),
+        (20_000.0, 8000.0, "pll_bandwidth_rad_per_s"),
+        (1000.0, 0.0, "pll_rate_hz"),
+        (1000.0, f64::NAN, "pll_rate_hz"),
+        (1000.0, 1e9, "pll_rate_hz"),
+    ] {
+        let e = MeanCurrent::new(with(bw, rate), DT_S)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(name), "{bw} {rate}: {e}");
+    }
+    assert!(MeanCurrent::new(with(1000.0, 8000.0), DT_S).is_ok());
+    assert!(MeanCurrent::new(with(f64::INFINITY, 8000.0), DT_S).is_ok());
 }

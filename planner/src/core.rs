@@ -3,7 +3,9 @@
 
 use crate::config::PlannerConfig;
 use crate::footing::Footing;
-use crate::online_model::{Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel, estimator_lead_s};
+use crate::online_model::{
+    Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel, PLL_BANDWIDTH_RAD_PER_S, estimator_lead_s,
+};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
@@ -87,18 +89,27 @@ impl PlannerCore {
         belief: &Belief,
         identify: bool,
     ) -> Result<Self, CoreError> {
-        Self::with_belief_and_lead(cfg, belief, identify, CURRENT_LEAD_S)
+        Self::with_belief_and_lead(
+            cfg,
+            belief,
+            identify,
+            CURRENT_LEAD_S,
+            PLL_BANDWIDTH_RAD_PER_S,
+        )
     }
 
     /// [`PlannerCore::with_belief`] with the commands reaching the drives `current_lead_s` after
     /// their sample instead of [`CURRENT_LEAD_S`] (a robot's own bus latency and estimate age:
     /// hopper-planner's `--current-lead-ms`); the estimator's lead is that less hopperd's
-    /// observer look-ahead in the config ([`estimator_lead_s`]).
+    /// observer look-ahead in the config ([`estimator_lead_s`]); the modelled current is taken
+    /// through an encoder PLL of `pll_bandwidth_rad_per_s` (hopper-planner's
+    /// `--pll-bandwidth-rad-per-s`: the drives' `encoder.config.bandwidth`).
     pub fn with_belief_and_lead(
         cfg: &PlannerConfig,
         belief: &Belief,
         identify: bool,
         current_lead_s: f64,
+        pll_bandwidth_rad_per_s: f64,
     ) -> Result<Self, CoreError> {
         if identify && cfg.model.planar.is_some() {
             return Err(CoreError::PlanarIdentify);
@@ -116,6 +127,7 @@ impl PlannerCore {
             cfg.period_s,
             observer.current_bandwidth_rad_per_s,
             estimator_lead_s(current_lead_s, look_ahead_s),
+            pll_bandwidth_rad_per_s,
         )?;
         let planner = StancePlanner::new(cfg)?.with_params(model.believed())?;
         Ok(Self {
@@ -519,15 +531,15 @@ mod tests {
         let default = PlannerCore::with_belief(&cfg, &belief, true).unwrap();
         let lead = default.model().current_lead_s().unwrap();
         assert!((lead - (CURRENT_LEAD_S - ahead)).abs() < 1e-15, "{lead}");
-        let own = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0008).unwrap();
+        let own = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0008, 1000.0).unwrap();
         let lead = own.model().current_lead_s().unwrap();
         assert!((lead - (0.0008 - ahead)).abs() < 1e-15, "{lead}");
         assert_eq!(estimator_lead_s(0.00075, 0.0005), 0.00025);
         assert_eq!(estimator_lead_s(0.0002, 0.0005), 0.0);
-        let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008).unwrap();
+        let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008, 1000.0).unwrap();
         assert_eq!(off.model().current_lead_s(), None);
         // The modelled current's command reaches the loop within the period it is sent in.
-        let e = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0011);
+        let e = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0011, 1000.0);
         assert!(e.is_err_and(|e| e.to_string().contains("position_age_s")));
     }
 

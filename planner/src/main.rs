@@ -32,7 +32,7 @@ use ipc_types::{Event, ModelEstimate, PayloadError, Plan, StateSample};
 use planner::config::PlannerConfig;
 use planner::core::{Outcome, PlannerCore};
 use planner::footing::Footing;
-use planner::online_model::{CURRENT_LEAD_S, ModelUpdate};
+use planner::online_model::{CURRENT_LEAD_S, ModelUpdate, PLL_BANDWIDTH_RAD_PER_S};
 use planner::persist;
 use planner::trim::Trimming;
 use proc_rt::args::HelperArgs;
@@ -79,6 +79,13 @@ struct Args {
     /// (a longer period in the config allows more, and the start says so when it does not).
     #[arg(long, value_name = "MS", default_value_t = CURRENT_LEAD_S * 1e3, value_parser = parse_lead_ms)]
     current_lead_ms: f64,
+    /// With --identify on: the bandwidth of the drives' encoder PLL, rad/s (ODrive's
+    /// `encoder.config.bandwidth`; 1000 is its default and config/realism/robot.toml's). The
+    /// positions on hopper/state come through it, so the current modelled from the commands is
+    /// taken through the same PLL before it is regressed beside them (docs/model.md §4).
+    /// Finite and > 0.
+    #[arg(long, value_name = "RAD_PER_S", default_value_t = PLL_BANDWIDTH_RAD_PER_S, value_parser = parse_pll_bandwidth)]
+    pll_bandwidth_rad_per_s: f64,
     /// Learn the foot's sink into a compliant floor (a rubber foot pad) from each stance and plan
     /// the next on the ground raised by it; off: plan on the ground the touchdown sample reads;
     /// auto: learned only where the apex trim is off (the planar robot, `--trim-apex off`),
@@ -106,6 +113,20 @@ fn parse_lead_ms(s: &str) -> Result<f64, String> {
         Ok(v) => Err(format!("the current lead must be in [0, 1] ms, got {v}")),
         Err(_) => Err(format!(
             "the current lead must be a number of ms, got {s:?}"
+        )),
+    }
+}
+
+/// `--pll-bandwidth-rad-per-s`: finite and > 0 (the estimator checks that its drives' rate
+/// runs it stably too).
+fn parse_pll_bandwidth(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!(
+            "the PLL bandwidth (pll-bandwidth-rad-per-s) must be finite and > 0 rad/s, got {v}"
+        )),
+        Err(_) => Err(format!(
+            "the PLL bandwidth (pll-bandwidth-rad-per-s) must be a number of rad/s, got {s:?}"
         )),
     }
 }
@@ -377,11 +398,16 @@ fn run(args: &Args) -> Result<(), Failure> {
         .then(|| Trimming::new(TrimParams::DEFAULT, cfg.model.model.l0_m))
         .transpose()
         .map_err(|e| Failure::Input(e.to_string()))?;
-    let core =
-        PlannerCore::with_belief_and_lead(&cfg, &belief, identify, args.current_lead_ms * 1e-3)
-            .map_err(|e| Failure::Input(e.to_string()))?
-            .with_footing(footing)
-            .with_trimming(trimming);
+    let core = PlannerCore::with_belief_and_lead(
+        &cfg,
+        &belief,
+        identify,
+        args.current_lead_ms * 1e-3,
+        args.pll_bandwidth_rad_per_s,
+    )
+    .map_err(|e| Failure::Input(e.to_string()))?
+    .with_footing(footing)
+    .with_trimming(trimming);
     signals::install().map_err(Failure::Runtime)?;
     args.helper.enter_fifo()?;
     let ports = open_ports()?;
@@ -436,6 +462,24 @@ mod tests {
             let arg = format!("--current-lead-ms={bad}");
             let e = Args::try_parse_from(["hopper-planner", arg.as_str()]).unwrap_err();
             assert!(e.to_string().contains("current lead"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn the_pll_bandwidth_defaults_to_odrives_and_bad_values_are_refused() {
+        let a = Args::try_parse_from(["hopper-planner"]).unwrap();
+        assert_eq!(a.pll_bandwidth_rad_per_s, PLL_BANDWIDTH_RAD_PER_S);
+        assert_eq!(a.pll_bandwidth_rad_per_s, 1000.0);
+        let a =
+            Args::try_parse_from(["hopper-planner", "--pll-bandwidth-rad-per-s", "2000"]).unwrap();
+        assert_eq!(a.pll_bandwidth_rad_per_s, 2000.0);
+        for bad in ["0", "-5", "NaN", "inf", "fast"] {
+            let arg = format!("--pll-bandwidth-rad-per-s={bad}");
+            let e = Args::try_parse_from(["hopper-planner", arg.as_str()]).unwrap_err();
+            assert!(
+                e.to_string().contains("pll-bandwidth-rad-per-s"),
+                "{bad}: {e}"
+            );
         }
     }
 

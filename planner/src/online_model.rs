@@ -20,7 +20,7 @@
 use control::ModelParams;
 use control::identify::{
     DriveTiming, Estimate, Estimator, EstimatorParams, IdentError, IdentSample, MeanCurrent,
-    ResetReason,
+    ODRIVE_PLL_RATE_HZ, ResetReason,
 };
 use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSample};
 
@@ -35,6 +35,12 @@ use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSampl
 /// at its bound 0 (docs/realism.md, "Online identification"). A robot's own is its bus
 /// latency plus its drives' estimate age.
 pub const CURRENT_LEAD_S: f64 = 0.00075;
+
+/// The bandwidth of the drives' encoder PLL the positions come through, rad/s: ODrive's
+/// default `encoder.config.bandwidth`, config/realism/robot.toml's. The modelled current is
+/// taken through the same PLL (control::identify::DriveTiming), so that the current and the
+/// positions regressed beside it have both been through it (docs/model.md §4).
+pub const PLL_BANDWIDTH_RAD_PER_S: f64 = control::identify::ODRIVE_PLL_BANDWIDTH_RAD_PER_S;
 
 /// The estimator's lead when the commands reach the drives `bus_lead_s` after their sample and
 /// hopper/state carries hopperd's observer state predicted `look_ahead_s` ahead
@@ -90,7 +96,8 @@ pub struct OnlineModel {
 impl OnlineModel {
     /// Plans on `belief`; with `identify`, the estimator starts there and resets to `config`'s
     /// values. `dt_s`: hopperd's period; `current_bandwidth_rad_per_s`: its drives' current loop.
-    /// The modelled current is taken [`CURRENT_LEAD_S`] back (hopperd's bus and estimates).
+    /// The modelled current is taken [`CURRENT_LEAD_S`] back (hopperd's bus and estimates),
+    /// through an encoder PLL of [`PLL_BANDWIDTH_RAD_PER_S`].
     pub fn new(
         config: &ModelParams,
         belief: &Belief,
@@ -106,11 +113,14 @@ impl OnlineModel {
             dt_s,
             current_bandwidth_rad_per_s,
             lead_s,
+            PLL_BANDWIDTH_RAD_PER_S,
         )
     }
 
     /// [`OnlineModel::new`] with the modelled current taken `current_lead_s` back (0: samples
-    /// whose positions are as new as the current commanded before them, as a synthetic stream).
+    /// whose positions are as new as the current commanded before them, as a synthetic stream)
+    /// and through an encoder PLL of `pll_bandwidth_rad_per_s` (infinite: positions not read
+    /// through one, as a synthetic stream's).
     pub fn with_current_lead(
         config: &ModelParams,
         belief: &Belief,
@@ -118,6 +128,7 @@ impl OnlineModel {
         dt_s: f64,
         current_bandwidth_rad_per_s: f64,
         current_lead_s: f64,
+        pll_bandwidth_rad_per_s: f64,
     ) -> Result<Self, IdentError> {
         let estimator = identify
             .then(|| {
@@ -128,6 +139,8 @@ impl OnlineModel {
             current_bandwidth_rad_per_s,
             command_latency_s: current_lead_s,
             position_age_s: 0.0,
+            pll_bandwidth_rad_per_s,
+            pll_rate_hz: ODRIVE_PLL_RATE_HZ,
         };
         Ok(Self {
             estimator,

@@ -56,6 +56,7 @@ fn online(start: [f64; 3]) -> OnlineModel {
         DT_S,
         INSTANT_LOOP_RAD_PER_S,
         0.0,
+        f64::INFINITY,
     )
     .unwrap()
 }

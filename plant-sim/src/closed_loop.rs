@@ -18,7 +18,9 @@ use control::controller::{Controller, ControllerError, ControllerKind, CurrentCo
 use control::current_loop::CommandLag;
 use control::ff::Reach;
 use control::footing::PadSink;
-use control::identify::{DriveTiming, Estimate, Estimator, IdentSample, MeanCurrent};
+use control::identify::{
+    DriveTiming, Estimate, Estimator, IdentError, IdentSample, MeanCurrent, ODRIVE_PLL_RATE_HZ,
+};
 use control::observer::{Observer, ObserverParams, Reading};
 use control::plan_table::samples_for;
 use control::planar::controller::{PlanarController, PlanarPlan};
@@ -201,10 +203,13 @@ pub enum IdentInputs {
     /// What hopper-planner reads on hopper/state: the positions the controller sees (the
     /// observer's, when there is one) and each period's mean current modelled from the
     /// commands alone, by a first-order loop of this bandwidth that each command reaches
-    /// `current_lead_s` into the positions' period (control::identify::MeanCurrent).
+    /// `current_lead_s` into the positions' period (control::identify::MeanCurrent), through
+    /// an encoder PLL of `pll_bandwidth_rad_per_s` at ODrive's rate (infinite: none), as
+    /// hopper-planner's `--pll-bandwidth-rad-per-s`.
     Published {
         current_bandwidth_rad_per_s: f64,
         current_lead_s: f64,
+        pll_bandwidth_rad_per_s: f64,
     },
 }
 
@@ -243,22 +248,34 @@ pub fn run_apex_schedule_identifying_on(
         IdentInputs::Published {
             current_bandwidth_rad_per_s,
             current_lead_s,
+            pll_bandwidth_rad_per_s,
         } => (
             DriveTiming {
                 current_bandwidth_rad_per_s,
                 command_latency_s: current_lead_s,
                 position_age_s: 0.0,
+                pll_bandwidth_rad_per_s,
+                pll_rate_hz: ODRIVE_PLL_RATE_HZ,
             },
             false,
         ),
     };
-    let mean_current = MeanCurrent::new(timing, settings.control_period_s).map_err(|_| {
-        ClosedLoopError::Input {
-            what: "the identifying estimator's command latency with the estimates' age",
-            value: timing.lead_s(),
-            rule: "at most the control period",
-        }
-    })?;
+    let mean_current =
+        MeanCurrent::new(timing, settings.control_period_s).map_err(|e| match e {
+            // The PLL's own settings name themselves; the rest is the lead against the period.
+            IdentError::Param { name, value, rule } if name.starts_with("pll_") => {
+                ClosedLoopError::Input {
+                    what: name,
+                    value,
+                    rule,
+                }
+            }
+            _ => ClosedLoopError::Input {
+                what: "the identifying estimator's command latency with the estimates' age",
+                value: timing.lead_s(),
+                rule: "at most the control period",
+            },
+        })?;
     let ident = Ident {
         estimator,
         mean_current,

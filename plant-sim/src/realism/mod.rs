@@ -190,8 +190,9 @@ impl Realism {
 
     /// When a command reaches the actuator and how its current follows it, as the online
     /// estimator models the current between samples (`control::identify::MeanCurrent`): the
-    /// drive's current loop, the bus's latency with its jitter's mean, the estimates' age;
-    /// each instantaneous with its effect off.
+    /// drive's current loop, the bus's latency with its jitter's mean, the estimates' age and
+    /// the encoders' PLL (at the drives' rate) the positions come through; each instantaneous
+    /// with its effect off.
     pub fn drive_timing(&self) -> DriveTiming {
         DriveTiming {
             current_bandwidth_rad_per_s: if self.drive.enabled {
@@ -209,6 +210,12 @@ impl Realism {
             } else {
                 0.0
             },
+            pll_bandwidth_rad_per_s: if self.sensing.enabled {
+                self.sensing.pll_bandwidth_rad_per_s
+            } else {
+                f64::INFINITY
+            },
+            pll_rate_hz: self.drive_rate_hz,
         }
     }
 

@@ -112,6 +112,7 @@ pub fn on_published_inputs(
     let inputs = IdentInputs::Published {
         current_bandwidth_rad_per_s: ObserverParams::DEFAULT.current_bandwidth_rad_per_s,
         current_lead_s: lead_s,
+        pll_bandwidth_rad_per_s: planner::online_model::PLL_BANDWIDTH_RAD_PER_S,
     };
     run_apex_schedule_identifying_on(
         &cfg,
