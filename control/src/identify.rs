@@ -446,18 +446,18 @@ const MAX_PLL_STEPS: f64 = 1000.0;
 /// The drives' encoder PLL over one period of [`MeanCurrent`]'s current: the drive's own
 /// recursion (ODrive's `Encoder::update`, plant-sim's `realism::sensing::Pll`: predict the
 /// position by the velocity, correct both by kp = 2ω and ki = ω² times the error, once a drive
-/// step) on the current at each drive step of the period — the two exponentials, not their
-/// mean: the command arrives late in the period (robot.toml: 0.75 ms into 1 ms), and the held
-/// mean would put its change ≈ 0.4 ms early through the PLL. The current at a step is linear in
-/// the period's start current, the command held and the one sent, so the period's steps are one
-/// linear map of the PLL's state and those three, computed once. (The drive also snaps a
-/// velocity below half a count's correction to 0: below the counts, left out.)
+/// step) on each drive step's mean of the period's current — the two exponentials, not the
+/// period's mean held: the command arrives late in the period (robot.toml: 0.75 ms into 1 ms),
+/// and the held mean would put its change ≈ 0.4 ms early through the PLL. The steps' means are
+/// linear in the period's start current, the command held and the one sent, so the period's
+/// steps are one linear map of the PLL's state and those three, computed once. (The drive also
+/// snaps a velocity below half a count's correction to 0: below the counts, left out.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PllPeriod {
     /// The state at the period's end: `state`·x + `inputs`·[start, held, sent].
     state: Matrix2<f64>,
     inputs: Matrix2x3<f64>,
-    /// The PLL's output averaged over the period (trapezoid over its steps), the same way.
+    /// The PLL's output averaged over the period (its steps' outputs), the same way.
     mean_state: Vector2<f64>,
     mean_inputs: Vector3<f64>,
 }
@@ -505,22 +505,26 @@ impl PllPeriod {
         }
         let bw = t.current_bandwidth_rad_per_s;
         let lead = t.lead_s().min(dt_s);
-        // The current `tau` into the period (MeanCurrent's two exponentials).
-        let current = |tau: f64, u: Vector3<f64>| {
-            if tau < lead {
-                exp_hold(u[0], u[1], bw, tau).0
-            } else {
-                let switch_a = exp_hold(u[0], u[1], bw, lead).0;
-                exp_hold(switch_a, u[2], bw, tau - lead).0
+        // The current's integral from the period's start to `tau` (MeanCurrent's two
+        // exponentials), exact.
+        let area = |tau: f64, u: Vector3<f64>| {
+            if tau <= lead {
+                return exp_hold(u[0], u[1], bw, tau).1;
             }
+            let (switch_a, before) = exp_hold(u[0], u[1], bw, lead);
+            before + exp_hold(switch_a, u[2], bw, tau - lead).1
         };
+        // The recursion is a sum of delays by whole drive steps, so the PLL's output averaged
+        // over the period is exactly the average of its outputs on each step's mean current
+        // (not on the current at the steps: that misses the current's kinks between them).
         let run = |x0: Vector2<f64>, u: Vector3<f64>| {
-            let (mut x, mut area) = (x0, 0.5 * x0[0]);
+            let (mut x, mut sum) = (x0, 0.0);
             for j in 1..=steps {
-                x = a * x + b * current(f64::from(j) * h, u);
-                area += if j == steps { 0.5 } else { 1.0 } * x[0];
+                let step_mean = (area(f64::from(j) * h, u) - area(f64::from(j - 1) * h, u)) / h;
+                x = a * x + b * step_mean;
+                sum += x[0];
             }
-            (x, area / f64::from(steps))
+            (x, sum / f64::from(steps))
         };
         let (zero2, zero3) = (Vector2::zeros(), Vector3::zeros());
         let state = [Vector2::x(), Vector2::y()].map(|e| run(e, zero3));

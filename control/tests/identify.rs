@@ -634,7 +634,7 @@ fn pll_read_carriage(
 /// command reaching robot.toml's 1000 rad/s current loop 0.75 ms into the period: each
 /// period's mean current regressed as it is, not through the PLL the positions beside it went
 /// through, leaves b1 18.6 % off (f1 4.5 %); the mean of the current through the same PLL
-/// ([`DriveTiming::pll_bandwidth_rad_per_s`]) 6.9 % (f1 1.7 %). Not all of the PLL's error is
+/// ([`DriveTiming::pll_bandwidth_rad_per_s`]) 7.0 % (f1 1.7 %). Not all of the PLL's error is
 /// gone: the same data with the positions read exactly (no PLL) give b1 within 1.4 % to the
 /// plain regression; what is left is not traced (the friction's sign is not passed through the
 /// PLL, docs/model.md §4). With a ±0.1 A dither the PLL's error is within 0.1 % here either way:
