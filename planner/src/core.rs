@@ -3,7 +3,9 @@
 
 use crate::config::PlannerConfig;
 use crate::footing::Footing;
-use crate::online_model::{Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel};
+use crate::online_model::{
+    Belief, CURRENT_LEAD_S, ModelUpdate, OnlineModel, PLL_BANDWIDTH_RAD_PER_S,
+};
 use crate::solve::{PlanError, StancePlanner};
 use crate::stats::{PlannerStats, since_release_ns};
 use crate::tracker::TouchdownTracker;
@@ -87,19 +89,28 @@ impl PlannerCore {
         belief: &Belief,
         identify: bool,
     ) -> Result<Self, CoreError> {
-        Self::with_belief_and_lead(cfg, belief, identify, CURRENT_LEAD_S)
+        Self::with_belief_and_lead(
+            cfg,
+            belief,
+            identify,
+            CURRENT_LEAD_S,
+            PLL_BANDWIDTH_RAD_PER_S,
+        )
     }
 
     /// [`PlannerCore::with_belief`] with the commands reaching the drives `current_lead_s` after
     /// their sample instead of [`CURRENT_LEAD_S`] (a robot's own bus latency and estimate age:
-    /// hopper-planner's `--current-lead-ms`). The estimator regresses the positions as the
-    /// drives read them (hopper/state's `la_read_m`, `l_read_m`), so hopperd's observer
-    /// look-ahead does not enter the lead.
+    /// hopper-planner's `--current-lead-ms`), the modelled current taken through an encoder PLL
+    /// of `pll_bandwidth_rad_per_s` (hopper-planner's `--pll-bandwidth-rad-per-s`: the drives'
+    /// `encoder.config.bandwidth`). The estimator regresses the positions as the drives read
+    /// them (hopper/state's `la_read_m`, `l_read_m`), so hopperd's observer look-ahead does not
+    /// enter the lead.
     pub fn with_belief_and_lead(
         cfg: &PlannerConfig,
         belief: &Belief,
         identify: bool,
         current_lead_s: f64,
+        pll_bandwidth_rad_per_s: f64,
     ) -> Result<Self, CoreError> {
         if identify && cfg.model.planar.is_some() {
             return Err(CoreError::PlanarIdentify);
@@ -112,6 +123,7 @@ impl PlannerCore {
             cfg.period_s,
             observer.current_bandwidth_rad_per_s,
             current_lead_s,
+            pll_bandwidth_rad_per_s,
         )?;
         let planner = StancePlanner::new(cfg)?.with_params(model.believed())?;
         Ok(Self {
@@ -514,13 +526,13 @@ mod tests {
         let default = PlannerCore::with_belief(&cfg, &belief, true).unwrap();
         let lead = default.model().current_lead_s().unwrap();
         assert!((lead - CURRENT_LEAD_S).abs() < 1e-15, "{lead}");
-        let own = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0008).unwrap();
+        let own = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0008, 1000.0).unwrap();
         let lead = own.model().current_lead_s().unwrap();
         assert!((lead - 0.0008).abs() < 1e-15, "{lead}");
-        let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008).unwrap();
+        let off = PlannerCore::with_belief_and_lead(&cfg, &belief, false, 0.0008, 1000.0).unwrap();
         assert_eq!(off.model().current_lead_s(), None);
         // The modelled current's command reaches the loop within the period it is sent in.
-        let e = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0011);
+        let e = PlannerCore::with_belief_and_lead(&cfg, &belief, true, 0.0011, 1000.0);
         assert!(e.is_err_and(|e| e.to_string().contains("position_age_s")));
     }
 

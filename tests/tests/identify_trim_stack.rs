@@ -51,11 +51,11 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
     let in_process = ae_from_pct(&published.result, from_hop);
     eprintln!("{label}: AE from hop {from_hop}: stack {stack:.4} %, in process {in_process:.4} %");
     eprintln!("planner: {:?}", report.planner_stats());
-    // Over the issue's hops within its 0.1 pp (measured: FF 0.389 % against 0.318 % from hop 11,
-    // FF+EFL 0.584 % against 0.590 % from hop 6), since the in-process observer takes each
+    // Over the issue's hops within its 0.1 pp (measured: FF 0.309 % against 0.323 % from hop 11,
+    // FF+EFL 0.384 % against 0.387 % from hop 6), since the in-process observer takes each
     // plan's belief when hopperd's does (at the plan, not at the apex the estimate is adopted
     // at: 0.398 against 0.241 % and 0.777 against 0.633 % before) and the estimator reads the
-    // positions as the drives report them ...
+    // positions as the drives report them, its modelled current through their PLL ...
     common::assert_ae_within(&label, stack, in_process, 0.1);
     // ... and within `bound_pct` (untrimmed the one-shot FF's identification was 4.6 %).
     assert!(stack < bound_pct, "{label}: {stack} %");
@@ -71,11 +71,11 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The FF alone within the issue's 1 % from hop 11; FF+EFL from hop 6 within 1 % (the issue
-/// asks 0.5 %, measured 0.584 % on this start; its estimator is biased under the fifth-order EFL: docs/model.md §4). One test,
-/// the two stacks one after the other: the file's IPC namespace is its process's.
+/// The FF alone within the issue's 1 % from hop 11, FF+EFL within its 0.5 % from hop 6
+/// (measured 0.309 % and 0.384 %). One test, the two stacks one after the other: the file's
+/// IPC namespace is its process's.
 #[test]
 fn identifying_with_the_trim_on_the_stack_matches_in_process() {
     check(ControllerKind::Ff, 11, 1.0);
-    check(ControllerKind::FfEfl, 6, 1.0);
+    check(ControllerKind::FfEfl, 6, 0.5);
 }
