@@ -362,6 +362,40 @@ fn k_is_bounded_and_far_out_resets() {
     assert!(err.contains("k_n_per_m"), "{err}");
 }
 
+/// One RK4 step of `h_s` from `t_s` on the carriage (La, L̇a; its acceleration `accel(t, La,
+/// L̇a, i)`) and the drive's current i, a first-order loop of `w_rad_per_s` towards `u_a`.
+fn rk4_carriage_and_current(
+    accel: &impl Fn(f64, f64, f64, f64) -> f64,
+    w_rad_per_s: f64,
+    u_a: f64,
+    t_s: f64,
+    (la, dla, i): (f64, f64, f64),
+    h_s: f64,
+) -> (f64, f64, f64) {
+    let f = |la: f64, dla: f64, i: f64, dt: f64| {
+        (dla, accel(t_s + dt, la, dla, i), w_rad_per_s * (u_a - i))
+    };
+    let k1 = f(la, dla, i, 0.0);
+    let k2 = f(
+        la + h_s / 2.0 * k1.0,
+        dla + h_s / 2.0 * k1.1,
+        i + h_s / 2.0 * k1.2,
+        h_s / 2.0,
+    );
+    let k3 = f(
+        la + h_s / 2.0 * k2.0,
+        dla + h_s / 2.0 * k2.1,
+        i + h_s / 2.0 * k2.2,
+        h_s / 2.0,
+    );
+    let k4 = f(la + h_s * k3.0, dla + h_s * k3.1, i + h_s * k3.2, h_s);
+    (
+        la + h_s / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0),
+        dla + h_s / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1),
+        i + h_s / 6.0 * (k1.2 + 2.0 * k2.2 + 2.0 * k3.2 + k4.2),
+    )
+}
+
 /// A carriage under a per-period feedback command through the drive: each sample's command (a
 /// feed-forward, a PD on the carriage's position against a reference, a dither) is held over
 /// the period and reaches a first-order current loop `DRIVE.command_latency_s` after it is
@@ -398,26 +432,7 @@ fn fed_back_carriage(
         out.push((IdentSample::at(la, l, i), u));
         for step in 0..per_sample {
             let u_now = if step < switch_at { held } else { u };
-            let f = |la: f64, dla: f64, i: f64, dt: f64| {
-                (dla, accel(t + dt, la, dla, i), w * (u_now - i))
-            };
-            let k1 = f(la, dla, i, 0.0);
-            let k2 = f(
-                la + H_S / 2.0 * k1.0,
-                dla + H_S / 2.0 * k1.1,
-                i + H_S / 2.0 * k1.2,
-                H_S / 2.0,
-            );
-            let k3 = f(
-                la + H_S / 2.0 * k2.0,
-                dla + H_S / 2.0 * k2.1,
-                i + H_S / 2.0 * k2.2,
-                H_S / 2.0,
-            );
-            let k4 = f(la + H_S * k3.0, dla + H_S * k3.1, i + H_S * k3.2, H_S);
-            la += H_S / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
-            dla += H_S / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
-            i += H_S / 6.0 * (k1.2 + 2.0 * k2.2 + 2.0 * k3.2 + k4.2);
+            (la, dla, i) = rk4_carriage_and_current(&accel, w, u_now, t, (la, dla, i), H_S);
             t += H_S;
         }
         held = u;
@@ -597,26 +612,7 @@ fn pll_read_carriage(
         out.push((IdentSample::at(la_m, l_m, i), u));
         for step in 0..per_sample {
             let u_now = if step < switch_at { held } else { u };
-            let f = |la: f64, dla: f64, i: f64, dt: f64| {
-                (dla, accel(t + dt, la, dla, i), w * (u_now - i))
-            };
-            let k1 = f(la, dla, i, 0.0);
-            let k2 = f(
-                la + H_S / 2.0 * k1.0,
-                dla + H_S / 2.0 * k1.1,
-                i + H_S / 2.0 * k1.2,
-                H_S / 2.0,
-            );
-            let k3 = f(
-                la + H_S / 2.0 * k2.0,
-                dla + H_S / 2.0 * k2.1,
-                i + H_S / 2.0 * k2.2,
-                H_S / 2.0,
-            );
-            let k4 = f(la + H_S * k3.0, dla + H_S * k3.1, i + H_S * k3.2, H_S);
-            la += H_S / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
-            dla += H_S / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
-            i += H_S / 6.0 * (k1.2 + 2.0 * k2.2 + 2.0 * k3.2 + k4.2);
+            (la, dla, i) = rk4_carriage_and_current(&accel, w, u_now, t, (la, dla, i), H_S);
             t += H_S;
             if (step + 1) % per_pll == 0 {
                 let pll_dt = per_pll as f64 * H_S;
