@@ -22,6 +22,11 @@
 //! aimed = (target − θ0 + θ1·previous + θ2·(ground + L0)) / (1 + θ1 + θ2)
 //! ```
 //!
+//! Each miss is weighed by its clearance c = aimed − ground − L0, its scatter taken as a share
+//! of c ([`TrimParams::miss_scatter_of_clearance`]), as the AE weighs it: where the misses are
+//! not linear in the regressors (a stiff spring's are not) the fit then takes out the low hops'
+//! relative misses as well as the high ones', not the high hops' millimetres first.
+//!
 //! This is hop-to-hop learning on the outcome, not on a model of the pad: it takes out what is
 //! systematic and leaves the scatter. It never acts on the idealised robot (the studies and
 //! hopper-planner switch it on only with a realism profile / on the robot).
@@ -42,8 +47,14 @@ pub struct TrimParams {
     pub forgetting: f64,
     /// Prior standard deviations of θ0 (m), θ1 and θ2 (dimensionless) around zero.
     pub prior_std: [f64; 3],
-    /// The miss's scatter about the fitted model, m: weighs the data against the prior.
-    pub miss_noise_m: f64,
+    /// The miss's scatter about the fitted model as a fraction of the hop's clearance (the
+    /// aim above ground + L0): weighs the data against the prior, and each miss by its
+    /// clearance. The AE counts a miss relative to its clearance, so a millimetre on a 3 cm
+    /// hold weighs as much as five on a 15 cm hop.
+    pub miss_scatter_of_clearance: f64,
+    /// The clearance the scatter is taken at, at least, m (a hop aimed at the ground itself
+    /// would otherwise weigh without bound).
+    pub min_clearance_m: f64,
     /// A miss larger than this is not learned from, m.
     pub max_miss_m: f64,
     /// |θ1| and |θ2| are bounded to this (so 1 + θ1 + θ2 stays well away from zero).
@@ -61,16 +72,19 @@ pub struct TrimParams {
 
 impl TrimParams {
     /// The defaults hopper-planner and the studies use: a 3 mm bias and 15 % slopes a priori,
-    /// the information of ≈ 20 hops kept (forgetting 0.95), a millimetre's scatter; misses
-    /// beyond 5 cm refused, and those beyond 4 σ of the fit's prediction (at least 1 cm);
-    /// slopes within ±0.3, aims within 3 cm of the target. Chosen by a sweep on `robot.toml`
-    /// and its Monte Carlo robots (docs/realism.md "The apex trim"; the slopes' prior 0.05
-    /// until the Monte Carlo's tail was traced, 0.15 since: the misses are not linear over a
-    /// run, and a looser prior lets the fit follow their local slope).
+    /// the information of ≈ 20 hops kept (forgetting 0.95), a scatter of 1 % of the clearance
+    /// (at least 2 cm of it); misses beyond 5 cm refused, and those beyond 4 σ of the fit's
+    /// prediction (at least 1 cm); slopes within ±0.3, aims within 3 cm of the target. Chosen
+    /// by a sweep on `robot.toml` and its Monte Carlo robots (docs/realism.md "The apex trim";
+    /// the slopes' prior 0.05 until the Monte Carlo's tail was traced, 0.15 since: the misses
+    /// are not linear over a run, and a looser prior lets the fit follow their local slope; the
+    /// scatter 1 mm whatever the clearance until the fit was weighed as the AE weighs: a
+    /// linear fit that cannot take out every miss then takes out the low hops' first).
     pub const DEFAULT: TrimParams = TrimParams {
         forgetting: 0.95,
         prior_std: [0.003, 0.15, 0.15],
-        miss_noise_m: 0.001,
+        miss_scatter_of_clearance: 0.01,
+        min_clearance_m: 0.02,
         max_miss_m: 0.05,
         max_slope: 0.3,
         max_trim_m: 0.03,
@@ -103,7 +117,8 @@ impl TrimParams {
         {
             positive(name, v)?;
         }
-        positive("miss_noise_m", self.miss_noise_m)?;
+        positive("miss_scatter_of_clearance", self.miss_scatter_of_clearance)?;
+        positive("min_clearance_m", self.min_clearance_m)?;
         positive("max_miss_m", self.max_miss_m)?;
         positive("max_trim_m", self.max_trim_m)?;
         positive("outlier_sigmas", self.outlier_sigmas)?;
@@ -216,7 +231,8 @@ impl ApexTrim {
             self.refused += 1;
             return false;
         }
-        let w = 1.0 / (self.p.miss_noise_m * self.p.miss_noise_m);
+        let sd_m = self.scatter_m(&phi);
+        let w = 1.0 / (sd_m * sd_m);
         let keep = self.p.forgetting;
         // Forgetting towards the prior (at θ = 0): the information never falls below the
         // prior's, so a run of unexciting hops cannot wind the fit up.
@@ -237,13 +253,19 @@ impl ApexTrim {
         true
     }
 
+    /// The scatter of a miss at regressors `phi`, m: a share of its clearance.
+    fn scatter_m(&self, phi: &Vector3<f64>) -> f64 {
+        self.p.miss_scatter_of_clearance * phi[2].abs().max(self.p.min_clearance_m)
+    }
+
     /// Whether `miss_m` at regressors `phi` is too far from the fit's prediction to learn from.
     fn is_outlier(&self, phi: &Vector3<f64>, miss_m: f64) -> bool {
         let Some(chol) = self.info.cholesky() else {
             return true;
         };
         let fit_var = phi.dot(&chol.solve(phi));
-        let var = fit_var + self.p.miss_noise_m * self.p.miss_noise_m;
+        let sd_m = self.scatter_m(phi);
+        let var = fit_var + sd_m * sd_m;
         let gate = (self.p.outlier_sigmas * var.sqrt()).max(self.p.outlier_floor_m);
         let innovation = miss_m - self.theta.dot(phi);
         !innovation.is_finite() || innovation.abs() > gate
@@ -503,6 +525,53 @@ mod tests {
     }
 
     #[test]
+    fn each_miss_weighs_by_its_clearance_as_the_ae_does() {
+        // A robot whose miss grows with the square of the clearance (7 % of it at 15 cm, 1.4 %
+        // at 3 cm): no line fits it, so the weighing decides which hops are left to miss.
+        let robot = |aim: &Aim| {
+            let c = aim.aimed_m - aim.ground_plus_l0_m;
+            aim.aimed_m + 0.07 * c * c / 0.15
+        };
+        let ae_pct = |p: TrimParams| {
+            let mut t = ApexTrim::new(p).unwrap();
+            let (g, mut previous, mut sum) = (0.534, 0.674, 0.0);
+            for (i, (target, _)) in schedule(80).enumerate() {
+                // Four hops of 15–21 cm between low holds of 3–4 cm, as the base schedule has.
+                let target = if i % 5 == 4 {
+                    g + 0.03 + (target - 0.6) / 18.0
+                } else {
+                    g + 0.15 + (target - 0.6) / 3.0
+                };
+                let aim = Aim {
+                    aimed_m: t.aim_m(target, previous, g),
+                    previous_apex_m: previous,
+                    ground_plus_l0_m: g,
+                };
+                let achieved = robot(&aim);
+                t.on_apex(&aim, achieved);
+                if i >= 40 {
+                    sum += 100.0 * ((achieved - target) / (target - g)).abs();
+                }
+                previous = achieved;
+            }
+            sum / 40.0
+        };
+        let relative = ae_pct(TrimParams::DEFAULT);
+        // A millimetre's scatter whatever the clearance (the trim before): the clearance
+        // floor above every clearance of the run makes the scatter constant.
+        let constant = ae_pct(TrimParams {
+            miss_scatter_of_clearance: 0.001,
+            min_clearance_m: 1.0,
+            ..TrimParams::DEFAULT
+        });
+        // Measured: 0.482 % against 0.600 %.
+        assert!(
+            relative < 0.9 * constant,
+            "AE {relative} % weighed by the clearance against {constant} % at a constant scatter"
+        );
+    }
+
+    #[test]
     fn slopes_are_bounded() {
         let p = TrimParams {
             prior_std: [1.0, 10.0, 10.0],
@@ -555,6 +624,13 @@ mod tests {
                     ..TrimParams::DEFAULT
                 },
                 "max_trim_m",
+            ),
+            (
+                TrimParams {
+                    min_clearance_m: 0.0,
+                    ..TrimParams::DEFAULT
+                },
+                "min_clearance_m",
             ),
         ];
         for (p, name) in cases {

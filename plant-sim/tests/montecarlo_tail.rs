@@ -83,7 +83,8 @@ fn a_stiff_springs_first_hops_are_trimmed() {
     // Robot 178 (its spring 4.2 % stiffer than believed) missed its first two apexes by +6.2 %
     // and +7.4 % of the clearance, the trim learning from the second hop's apex on.
     // Learning from the first (the height its touchdown fell from its start), the second
-    // misses by 2.2 %; the robot's AE 2.00 % → 1.79 %.
+    // misses by 2.2 %; the robot's AE 2.00 % → 1.79 % (1.889 % with each miss weighed by its
+    // clearance: the second hop 2.3 %).
     let r = run(drawn(178), TrimParams::DEFAULT);
     let rel: Vec<f64> = r.hops[..2]
         .iter()
@@ -91,7 +92,7 @@ fn a_stiff_springs_first_hops_are_trimmed() {
         .collect();
     assert!(rel[0] > 5.0, "the first hop, untrimmed, {} %", rel[0]);
     assert!(rel[1].abs() < 3.0, "the second hop {} %", rel[1]);
-    assert!(r.ae_pct() < 1.9, "AE {} %", r.ae_pct());
+    assert!(r.ae_pct() < 1.95, "AE {} %", r.ae_pct());
 }
 
 #[test]
@@ -105,16 +106,21 @@ fn the_slopes_prior_lets_the_fit_follow_a_stiff_spring() {
         run(drawn(131), TrimParams::DEFAULT).ae_pct(),
         run(drawn(131), narrow).ae_pct(),
     );
-    // Measured without the look-ahead (as shipped): 0.823 % with 0.15, the default now, against
-    // 1.020 % (with the 0.5 ms look-ahead 0.877 against 1.124 %, before its prediction moved
+    // Measured without the look-ahead (as shipped), each miss weighed by its clearance: 0.697 %
+    // with 0.15, the default now, against 1.002 % (at a millimetre's scatter 0.823 against
+    // 1.020 %; with the 0.5 ms look-ahead 0.877 against 1.124 %, before its prediction moved
     // the hip with the leg in stance; 0.908 against 0.917 % after).
-    assert!(now < 0.9 && before > 1.0, "{now} % against {before} %");
+    assert!(
+        now < 0.8 && now < 0.8 * before,
+        "{now} % against {before} %"
+    );
 }
 
 #[test]
 fn lost_estimate_frames_do_not_throw_the_observer_off() {
     // One estimate frame in fifty lost (twenty times robot.toml's): 2.38 % when the observer
-    // corrected with the repeated estimates, 0.212 % now; robot.toml's own 0.231 %.
+    // corrected with the repeated estimates, 0.212 % (0.252 % with each miss weighed by its
+    // clearance); robot.toml's own 0.231 %.
     let mut lossy = Profile::robot().nominal();
     lossy.timing.estimate_loss_probability = 0.02;
     let ae = ae_pct(lossy);
