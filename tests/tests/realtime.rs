@@ -2,7 +2,7 @@
 //! the wall clock), 30 hops of the study schedule: the apex AE is within 0.5 percentage point of
 //! the in-process study's (same seed, start apex and terrain).
 //!
-//! A stall of the machine (a vCPU not running for several ms, which this shared VM does even to
+//! A stall of the machine (a vCPU not running for a few ms, which this shared VM does even to
 //! SCHED_FIFO threads: cyclictest sees it too, proc-rt/README-rt.md) leaves the leg uncontrolled,
 //! or the simulated plant stepping on a stale command, and spoils that hop. So:
 //! - the run uses a config that rides out stalls (encoder staleness 200 cycles, drive watchdog
@@ -25,8 +25,10 @@ use std::time::Duration;
 const ATTEMPTS: usize = 3;
 /// |AE_realtime − AE_in-process| allowed, percentage points.
 const BOUND_PP: f64 = 0.5;
-/// A loop wake-up this late (µs) means the machine stalled.
-const STALL_US: f64 = 5000.0;
+/// A loop wake-up this late (µs) means the machine stalled: two periods lost. (5 ms until a
+/// run on a loaded machine woke 4.0 and 2.6 ms late in two hops, which missed by 6.6 and 2.4
+/// mm, and failed the bound as "not stalled".)
+const STALL_US: f64 = 2000.0;
 /// Share of the simulator's ticks that may overrun before the run counts as stalled.
 const SIM_OVERRUN_SHARE: f64 = 0.01;
 
