@@ -430,6 +430,16 @@ impl MeanCurrent {
         seen_a
     }
 
+    /// The command sent at the last sample was in fact `sent_a` (lock-step's stack replaces a
+    /// cycle's command after its sample went out: hopper/state's `u_prev_a`, with the next
+    /// sample). Before [`MeanCurrent::next`]: the period it returns is the first that command
+    /// acts on. A non-finite value changes nothing.
+    pub fn resent(&mut self, sent_a: f64) {
+        if sent_a.is_finite() {
+            self.sent_a = sent_a;
+        }
+    }
+
     /// After a gap: the current is taken to have settled at `current_a`, and `commanded_a` is
     /// sent now.
     pub fn restart(&mut self, current_a: f64, commanded_a: f64) {

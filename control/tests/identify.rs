@@ -533,6 +533,42 @@ fn the_mean_current_is_the_exact_integral_over_the_positions_period() {
     assert!(MeanCurrent::new(late, DT_S).is_err());
 }
 
+#[test]
+fn a_command_replaced_after_its_sample_is_modelled_as_sent() {
+    // Lock-step's stack: the sample of a re-solve's cycle went out with the old command (4 A),
+    // the drive got the re-solve's (9 A), and the next sample says so (`u_prev_a`). Taken
+    // back, the periods are those of the commands as sent, bit for bit.
+    let drive = DriveTiming {
+        current_bandwidth_rad_per_s: 1000.0,
+        command_latency_s: 0.0005,
+        position_age_s: 0.000125,
+        ..DriveTiming::IDEAL
+    };
+    let sent = [4.0, 4.0, 9.0, 9.0, 9.0, 2.0, 2.0];
+    let mut truth = MeanCurrent::new(drive, DT_S).unwrap();
+    let want: Vec<f64> = sent.iter().map(|&u| truth.next(u, None)).collect();
+    let published = [4.0, 4.0, 4.0, 9.0, 9.0, 9.0, 2.0];
+    let mut told = MeanCurrent::new(drive, DT_S).unwrap();
+    let mut fooled = MeanCurrent::new(drive, DT_S).unwrap();
+    let (mut got, mut wrong) = (Vec::new(), Vec::new());
+    for (k, &u) in published.iter().enumerate() {
+        if k > 0 {
+            told.resent(sent[k - 1]);
+        }
+        told.resent(f64::NAN); // not a number: nothing changes
+        got.push(told.next(u, None));
+        wrong.push(fooled.next(u, None));
+    }
+    assert_eq!(got, want);
+    // Unaware, the two switched commands' periods are off by amperes.
+    let worst = wrong
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst > 1.0, "{wrong:?} against {want:?}");
+}
+
 /// ODrive's encoder PLL as plant-sim's sensing runs it (`realism::sensing::Pll`, without the
 /// velocity snap): predict by the velocity, correct by kp = 2ω and ki = ω² times the error.
 struct DrivePll {

@@ -966,6 +966,8 @@ impl Cycle {
             i_est_a: f(self.actuator_current_a()),
             la_read_m: f(read.la_m),
             l_read_m: f(read.l_m),
+            // The last cycle's command as sent, after any plan awaited in it (lock-step).
+            u_prev_a: f(self.last_u_a),
             ..StateSample::zeroed()
         }
     }

@@ -473,6 +473,11 @@ fn lock_step_takes_the_touchdown_plan_in_the_touchdown_cycle() {
     let again = out;
     assert_eq!(rig.cycle.take_awaited_plan(&plan, &mut out), None);
     assert_eq!(out, again);
+    // The touchdown's sample went out with no current; the next one says what was sent in
+    // its place (what hopper-planner's estimator models the drive's current from).
+    let next = rig.step(&on_plan(&plan.samples[1]));
+    assert_eq!(next.state.u_prev_a, want.u_a);
+    assert_ne!(next.state.u_prev_a, 0.0);
 }
 
 #[test]

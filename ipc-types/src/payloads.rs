@@ -134,6 +134,13 @@ pub struct StateSample {
     pub la_read_m: f64,
     #[cfg_attr(feature = "serde", serde(default))]
     pub l_read_m: f64,
+    /// The current sent in the previous cycle as it was finally sent: in lock-step a plan
+    /// taken inside that cycle replaced the command after its sample went out, so that
+    /// sample's `u_a` is not what the drive got (a touchdown's plan, each receding re-solve).
+    /// hopper-planner's estimator models the drive's current from this. (Recordings made
+    /// before it read as 0.)
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub u_prev_a: f64,
 }
 
 impl StateSample {
@@ -164,6 +171,7 @@ impl StateSample {
             plan_from_cycle: 0,
             i_est_a: 0.0,
             la_read_m: 0.0,
+            u_prev_a: 0.0,
             l_read_m: 0.0,
         }
     }
@@ -204,6 +212,7 @@ impl StateSample {
                 ("i_est_a", self.i_est_a),
                 ("la_read_m", self.la_read_m),
                 ("l_read_m", self.l_read_m),
+                ("u_prev_a", self.u_prev_a),
             ],
         )?;
         Ok(phase)
@@ -822,10 +831,10 @@ const _: () = {
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
     // + apex target + the planar θ, θ̇, x, ẋ and hip torque + the plan's start cycle + the
-    // modelled actuator current + La and L as read
+    // modelled actuator current + La and L as read + the last cycle's command as sent
     assert!(
         size_of::<StateSample>()
-            == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8 + 8 + 2 * 8
+            == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8 + 8 + 2 * 8 + 8
     );
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);

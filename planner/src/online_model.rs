@@ -219,6 +219,9 @@ impl OnlineModel {
             self.current.restart(s.u_a, s.u_a);
             return;
         }
+        // The last cycle's command as hopperd finally sent it: in lock-step a plan awaited in
+        // that cycle replaced it after its sample went out (each receding re-solve's cycle).
+        self.current.resent(s.u_prev_a);
         let mean_a = self.current.next(s.u_a, None);
         // The positions as read, not the observer's: those are predicted ahead on the belief
         // this estimator is to correct (with hopperd's 0.5 ms look-ahead FF+EFL's estimate

@@ -42,6 +42,8 @@ fn samples(truth: [f64; 3], seconds: f64, current_scale: f64) -> Vec<StateSample
                 l_read_m: s.l_m,
                 dy_m_per_s: dy,
                 u_a: leg_and_current(s.t_s + DT_S).1 * current_scale,
+                // The command of the sample before, as sent (no plan replaced it here).
+                u_prev_a: leg_and_current(s.t_s).1 * current_scale,
                 ..StateSample::zeroed()
             }
         })

@@ -96,18 +96,19 @@ fn a_wrong_friction_is_learned_on_the_stack_as_in_process() {
         "{label}: {stack_tail} % against {fixed_tail} % without learning"
     );
     // ... and is the in-process identifying run's on the same inputs, and the study's, over hops
-    // 11–30 within 0.2 pp each (measured: the stack 4.450 %, in process on its inputs 4.361 %,
-    // the study 4.331 %; before the modelled current went through the drives' PLL 4.673, 4.521
-    // and 4.600 %). Not the 0.1 pp here: untrimmed, the one-shot FF carries each apex's
+    // 11–30 within the 0.1 pp each (measured: the stack 4.402 %, in process on its
+    // inputs 4.361 %, the study 4.331 %; 4.450 % on the stack until the planner modelled the
+    // touchdown cycle's current from the command as sent, hopper/state's `u_prev_a`, not the
+    // one its sample went out with before the plan; before the modelled current went through
+    // the drives' PLL 4.673, 4.521 and 4.600 %). Untrimmed, the one-shot FF carries each apex's
     // small difference (f32 frames, a touchdown a sample apart) into the next touchdown, each
-    // hop within 1.5 pp (measured 0.86 pp at most) — the default, trimmed, identification meets
-    // the 0.1 pp on the stack (tests/tests/identify_trim_stack.rs). The planner takes its
+    // hop within 1 pp (measured 0.41 pp at most, 0.86 before `u_prev_a`). The planner takes its
     // modelled current common::identify::planner_lead_s() back, as late as the drive's
     // (without it the stack was 0.32 pp worse in process: docs/realism.md); the three hops
     // before the first estimate is adopted to 0.05 pp (measured 0.023).
-    common::assert_ae_within(label, stack_tail, published_tail, 0.2);
-    common::assert_ae_within(label, stack_tail, learning_tail, 0.2);
-    assert!(worst_published_pp < 1.5, "{label}: {worst_published_pp} pp");
+    common::assert_ae_within(label, stack_tail, published_tail, 0.1);
+    common::assert_ae_within(label, stack_tail, learning_tail, 0.1);
+    assert!(worst_published_pp < 1.0, "{label}: {worst_published_pp} pp");
     for i in 0..3 {
         let d = 100.0 * report.hops[i].record.relative_error().abs() - ae(&published.result, i);
         assert!(d.abs() < 0.05, "{label}: hop {}: {d} pp", i + 1);

@@ -15,7 +15,7 @@ use std::time::Duration;
 use studies::closed_loop::{ReplanChoice, apex_trim_for, sink_weight_for};
 use studies::identify::ae_from_pct;
 
-fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64, within_pp: f64) {
+fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64) {
     common::namespace("identify-trim");
     let test = format!("identify-trim-{}", kind.name());
     let bins = common::binaries();
@@ -51,12 +51,12 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64, within_pp: f64) 
     let in_process = ae_from_pct(&published.result, from_hop);
     eprintln!("{label}: AE from hop {from_hop}: stack {stack:.4} %, in process {in_process:.4} %");
     eprintln!("planner: {:?}", report.planner_stats());
-    // Over the hops within `within_pp` (measured: FF 0.386 % against 0.278 % from hop
-    // 11, FF+EFL 0.277 % against 0.313 % from hop 6), since the in-process observer takes each
+    // Over the hops within its 0.1 pp (measured: FF 0.274 % against 0.278 % from hop
+    // 11, FF+EFL 0.243 % against 0.313 % from hop 6), since the in-process observer takes each
     // plan's belief when hopperd's does (at the plan, not at the apex the estimate is adopted
     // at: 0.398 against 0.241 % and 0.777 against 0.633 % before) and the estimator reads the
     // positions as the drives report them, its modelled current through their PLL ...
-    common::assert_ae_within(&label, stack, in_process, within_pp);
+    common::assert_ae_within(&label, stack, in_process, 0.1);
     // ... and within `bound_pct` (untrimmed the one-shot FF's identification was 4.6 %).
     assert!(stack < bound_pct, "{label}: {stack} %");
     let planner = report.planner_stats().unwrap();
@@ -72,18 +72,17 @@ fn check(kind: ControllerKind, from_hop: usize, bound_pct: f64, within_pp: f64) 
 }
 
 /// The FF alone within the 1 % from hop 11, FF+EFL within its 0.5 % from hop 6
-/// (measured 0.386 % and 0.277 %). One test, the two stacks one after the other: the file's
-/// IPC namespace is its process's.
+/// (measured 0.274 % and 0.243 %), both within its 0.1 pp of in-process. One test, the two
+/// stacks one after the other: the file's IPC namespace is its process's.
 ///
-/// FF+EFL is held to the 0.1 pp of in-process; the FF alone, re-solved during each
-/// stance, to 0.15 pp, which is **not** the issue's: its stack parts from the in-process run at
-/// hop 3, the first stance after the first rebuild (0.35 % against 0.98 %; the stack's last
-/// re-solve's current 2–11 % above in-process's on every later hop, while FF+EFL's one-shot
-/// plans agree to 0.1 %), not traced yet (docs/realism.md "Identification with the trim").
-/// With the trim's scatter at a millimetre (before it was weighed by the clearance) the hops
-/// parted the same way and the AE from hop 11 happened to land within 0.014 pp.
+/// The FF alone parted from in-process at hop 3 (0.35 % against 0.98 %; from hop 11 0.386
+/// against 0.278 %) until the planner's estimator modelled the current from each cycle's
+/// command as sent (hopper/state's `u_prev_a`): in lock-step a sample goes out before the plan
+/// awaited in its cycle replaces its command, which for the receding FF is 28 cycles a stance,
+/// and the first windows' friction, ill-conditioned, took that up (b1 6.02 against 2.89 N·s/m
+/// at stance 3).
 #[test]
 fn identifying_with_the_trim_on_the_stack_matches_in_process() {
-    check(ControllerKind::Ff, 11, 1.0, 0.15);
-    check(ControllerKind::FfEfl, 6, 0.5, 0.1);
+    check(ControllerKind::Ff, 11, 1.0);
+    check(ControllerKind::FfEfl, 6, 0.5);
 }

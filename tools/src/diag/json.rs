@@ -414,6 +414,7 @@ mod tests {
             "i_est_a",
             "la_read_m",
             "l_read_m",
+            "u_prev_a",
         ];
         assert_eq!(keys(&state(&StateSample::zeroed())), sorted(&state_keys));
         let event_keys = [
