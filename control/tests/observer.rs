@@ -20,6 +20,19 @@ fn observer(params: ObserverParams, y0_m: f64) -> Observer {
 }
 
 /// In flight: the carriage on its home stop, the rod on its stop, the hip at `y_m`.
+/// The observer fed a hip falling from rest at 0.8 m, sample by sample, until it is at or below
+/// `y_stop_m`; returns the hip height of the last sample fed.
+fn fall_to(o: &mut Observer, y_stop_m: f64) -> f64 {
+    let g = P.g_m_per_s2;
+    let (mut t, mut y) = (0.0, 0.8);
+    while y > y_stop_m {
+        t += DT_S;
+        y = 0.8 - 0.5 * g * t * t;
+        o.update(&reading(y), 0.0, false);
+    }
+    y
+}
+
 fn reading(y_m: f64) -> Reading {
     Reading {
         la_m: 0.0,
@@ -91,14 +104,7 @@ fn a_wrong_start_converges_to_the_fall() {
 #[test]
 fn at_touchdown_the_leg_takes_the_hips_rate() {
     let mut o = observer(ObserverParams::DEFAULT, 0.8);
-    let g = P.g_m_per_s2;
-    let mut t = 0.0;
-    let mut y = 0.8;
-    while y > P.l0_m + 0.05 {
-        t += DT_S;
-        y = 0.8 - 0.5 * g * t * t;
-        o.update(&reading(y), 0.0, false);
-    }
+    let y = fall_to(&mut o, P.l0_m + 0.05);
     let falling = o.observed().hip_dy_m_per_s;
     // The first stance sample: the rod 2 mm in, the hip a step further down.
     let td = Reading {
@@ -129,14 +135,7 @@ fn the_look_ahead_in_stance_keeps_the_ground() {
         ..ObserverParams::DEFAULT
     };
     let mut o = observer(params, 0.8);
-    let g = P.g_m_per_s2;
-    let mut t = 0.0;
-    let mut y = 0.8;
-    while y > P.l0_m + 0.001 {
-        t += DT_S;
-        y = 0.8 - 0.5 * g * t * t;
-        o.update(&reading(y), 0.0, false);
-    }
+    fall_to(&mut o, P.l0_m + 0.001);
     let ground_m = 0.0015;
     for k in 1..=5 {
         let l_m = P.l0_m - 0.002 * k as f64;
