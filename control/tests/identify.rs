@@ -43,6 +43,16 @@ fn estimator_from(start: [f64; 3]) -> Estimator {
     Estimator::new(&model(start), EstimatorParams::DEFAULT, DT_S).unwrap()
 }
 
+/// `e` reads `s` with the period's mean current as `c` models it: `u_a` sent at the sample, the
+/// drive's current measured there.
+fn update_on_mean(e: &mut Estimator, c: &mut MeanCurrent, s: &IdentSample, u_a: f64) {
+    let m = c.next(u_a, Some(s.current_a));
+    e.update(&IdentSample {
+        mean_current_a: Some(m),
+        ..*s
+    });
+}
+
 fn theta(e: &Estimator) -> [f64; 3] {
     let x = e.estimate();
     [x.gamma_n_per_a, x.b1_n_s_per_m, x.f1_n]
@@ -472,11 +482,7 @@ fn each_periods_mean_current_finds_the_friction_under_a_per_period_command() {
     let mut current = MeanCurrent::new(drive, DT_S).unwrap();
     for (s, u_a) in &data {
         line.update(s);
-        let m = current.next(*u_a, Some(s.current_a));
-        mean.update(&IdentSample {
-            mean_current_a: Some(m),
-            ..*s
-        });
+        update_on_mean(&mut mean, &mut current, s, *u_a);
     }
     let (line_err, mean_err) = (friction_errors(&line, TRUE), friction_errors(&mean, TRUE));
     eprintln!(
@@ -692,16 +698,8 @@ fn the_mean_current_through_the_positions_pll_finds_the_friction() {
     let mut old_current = MeanCurrent::new(drive, DT_S).unwrap();
     let mut new_current = MeanCurrent::new(through, DT_S).unwrap();
     for (s, u_a) in &data {
-        let m = old_current.next(*u_a, Some(s.current_a));
-        old.update(&IdentSample {
-            mean_current_a: Some(m),
-            ..*s
-        });
-        let m = new_current.next(*u_a, Some(s.current_a));
-        new.update(&IdentSample {
-            mean_current_a: Some(m),
-            ..*s
-        });
+        update_on_mean(&mut old, &mut old_current, s, *u_a);
+        update_on_mean(&mut new, &mut new_current, s, *u_a);
     }
     let (old_err, new_err) = (friction_errors(&old, TRUE), friction_errors(&new, TRUE));
     eprintln!(
