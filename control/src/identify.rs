@@ -87,8 +87,15 @@ pub struct EstimatorParams {
     /// Bounds of k as fractions [min, max] of the config's k.
     pub k_bounds_ratio: [f64; 2],
     /// An unprojected estimate outside its bounds by more than this fraction of their width
-    /// resets the estimate.
+    /// resets the estimate; an excited window whose own solution is outside them by more is
+    /// refused (its data broke the equation: a lost command frame leaves the drive on the last
+    /// command while the model of the current follows the new one).
     pub reset_margin: f64,
+    /// At most this many such windows in a row are refused; the next is folded in, so that
+    /// data that keep saying the robot is outside the bounds (a wrong config, a drive
+    /// misreporting its current) reset the estimate with their reason rather than be refused
+    /// for ever. 0: none refused.
+    pub max_refused_in_a_row: u32,
     /// Samples beyond these are skipped as out of range: |current|, |La'| (from the positions).
     pub max_current_a: f64,
     pub max_speed_m_per_s: f64,
@@ -113,6 +120,7 @@ impl EstimatorParams {
         bounds: [[10.0, 100.0], [0.0, 40.0], [0.0, 10.0]],
         k_bounds_ratio: [0.8, 1.2],
         reset_margin: 0.5,
+        max_refused_in_a_row: 1,
         max_current_a: 120.0,
         max_speed_m_per_s: 20.0,
     };
@@ -619,10 +627,14 @@ pub struct Estimate {
     pub std: [f64; N_PARAMS],
     /// Windows folded in since the start (or the last reset).
     pub windows: u64,
-    /// Samples regressed, skipped as bad (NaN, out of range), and windows dropped unexcited.
+    /// Samples regressed, skipped as bad (NaN, out of range), windows dropped unexcited, and
+    /// excited windows refused because their own solution is far outside the bounds.
     pub samples_used: u64,
     pub samples_skipped: u64,
     pub windows_dropped: u64,
+    pub windows_refused: u64,
+    /// The last refused window's parameter furthest outside its bounds and its value there.
+    pub last_refused: Option<ResetReason>,
     pub resets: u64,
     pub last_reset: Option<ResetReason>,
 }
@@ -745,6 +757,8 @@ pub struct Estimator {
     window_rhs: Vec4,
     window_samples: u32,
     window_stance_samples: u32,
+    /// Inconsistent windows refused since the last folded one.
+    refused_in_a_row: u32,
     segment: Option<Segment>,
     /// The last two plausible samples' La, newest first, and how many of them there are (0
     /// after a bad sample): the rate's backward difference.
@@ -794,6 +808,7 @@ impl Estimator {
             window_rhs: Vec4::zeros(),
             window_samples: 0,
             window_stance_samples: 0,
+            refused_in_a_row: 0,
             segment: None,
             last_la_m: [0.0; 2],
             history: 0,
@@ -810,6 +825,8 @@ impl Estimator {
                 samples_used: 0,
                 samples_skipped: 0,
                 windows_dropped: 0,
+                windows_refused: 0,
+                last_refused: None,
                 resets: 0,
                 last_reset: None,
             },
@@ -967,9 +984,47 @@ impl Estimator {
         if self.segment.take().is_none() {
             return;
         }
-        if self.window_samples > 0 && self.excited() {
-            self.fold_window();
+        if self.window_samples == 0 || !self.excited() {
+            return;
         }
+        match self.inconsistent_window() {
+            Some(why) if self.refused_in_a_row < self.p.max_refused_in_a_row => {
+                self.clear_window();
+                self.refused_in_a_row += 1;
+                self.est.windows_refused += 1;
+                self.est.last_refused = Some(why);
+            }
+            _ => {
+                self.refused_in_a_row = 0;
+                self.fold_window();
+            }
+        }
+    }
+
+    /// An excited window whose own least-squares solution is outside the bounds by more than
+    /// the reset margin: its samples do not fit the carriage equation with any physical
+    /// parameters (measured on robot.toml: each such window held a lost command frame), so
+    /// folding it would only drag the estimate out and reset it.
+    fn inconsistent_window(&self) -> Option<ResetReason> {
+        let own = self.window_info.cholesky()?.solve(&self.window_rhs);
+        match self.furthest_outside(&own) {
+            (param, excess) if excess > self.p.reset_margin => Some(ResetReason::OutOfBounds {
+                param,
+                value: own[param],
+            }),
+            _ => None,
+        }
+    }
+
+    /// The parameter of `theta` furthest outside its bounds, in units of their width, and how
+    /// far (negative: inside).
+    fn furthest_outside(&self, theta: &Vec4) -> (usize, f64) {
+        (0..N_PARAMS)
+            .map(|i| {
+                let [lo, hi] = self.bounds[i];
+                (i, (lo - theta[i]).max(theta[i] - hi) / (hi - lo))
+            })
+            .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
     }
 
     /// Whether the window alone gives every scaled parameter a small enough deviation, with
@@ -1002,12 +1057,7 @@ impl Estimator {
             return;
         }
         // The parameter furthest outside its bounds, in units of their width, names the reset.
-        let (worst, excess) = (0..N_PARAMS)
-            .map(|i| {
-                let [lo, hi] = self.bounds[i];
-                (i, (lo - raw[i]).max(raw[i] - hi) / (hi - lo))
-            })
-            .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+        let (worst, excess) = self.furthest_outside(&raw);
         if excess > self.p.reset_margin {
             self.reset(ResetReason::OutOfBounds {
                 param: worst,

@@ -185,9 +185,63 @@ fn an_estimate_far_out_of_bounds_resets_to_the_config_values() {
         est.last_reset,
         Some(ResetReason::OutOfBounds { param: 0, .. })
     ));
+    // The first such window was refused as a glitch; the next, saying the same, was folded in.
+    assert!(est.windows_refused >= 1, "{est:?}");
     // Each reset went back to the config's values; whatever was folded in since stays in bounds.
     let got = theta(&e);
     assert!(got[0] <= EstimatorParams::DEFAULT.bounds[0][1], "{got:?}");
+}
+
+/// `data` with the current wrong by `extra_a` for `periods` samples from each of `at`: what
+/// lost command frames do on the robot (the drive stays on the last command, the model of the
+/// current follows the new one).
+fn with_lost_commands(
+    data: &[IdentSample],
+    at: &[usize],
+    periods: usize,
+    extra_a: f64,
+) -> Vec<IdentSample> {
+    let mut out = data.to_vec();
+    for &k in at {
+        for s in out.iter_mut().skip(k).take(periods) {
+            s.current_a += extra_a;
+        }
+    }
+    out
+}
+
+/// A window whose samples fit no physical carriage (its own solution far outside the bounds)
+/// is refused and counted, not folded in: the estimate stays on the truth and never resets,
+/// where folding it (the check off) drags the estimate out and resets it. (Data that keep
+/// saying so still reset it: `an_estimate_far_out_of_bounds_resets_to_the_config_values`.)
+#[test]
+fn a_window_that_fits_no_physical_carriage_is_refused_not_folded() {
+    let data = with_lost_commands(&synthetic(TRUE, 20.0), &[9000, 14000], 40, 15.0);
+    let run = |p: EstimatorParams| {
+        let mut e = Estimator::new(&model(TRUE), p, DT_S).unwrap();
+        for s in &data {
+            e.update(s);
+        }
+        *e.estimate()
+    };
+    let refusing = run(EstimatorParams::DEFAULT);
+    assert!(refusing.windows_refused >= 1, "{refusing:?}");
+    assert!(
+        matches!(refusing.last_refused, Some(ResetReason::OutOfBounds { .. })),
+        "{refusing:?}"
+    );
+    assert_eq!(refusing.resets, 0, "{refusing:?}");
+    let got = refusing.theta();
+    for (i, tol) in [0.005, 0.03, 0.03].iter().enumerate() {
+        let rel = (got[i] - TRUE[i]).abs() / TRUE[i];
+        assert!(rel < *tol, "parameter {i}: {} ({refusing:?})", got[i]);
+    }
+    let folding = run(EstimatorParams {
+        max_refused_in_a_row: 0,
+        ..EstimatorParams::DEFAULT
+    });
+    assert_eq!(folding.windows_refused, 0, "{folding:?}");
+    assert!(folding.resets >= 1, "{folding:?}");
 }
 
 #[test]

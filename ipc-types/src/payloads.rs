@@ -725,7 +725,9 @@ pub struct ModelEstimate {
     /// State samples regressed, and skipped as bad (refused by `validate`, NaN, out of range).
     pub samples_used: u64,
     pub samples_skipped: u64,
-    /// Windows of samples folded into the estimate since the last reset, and dropped unexcited.
+    /// Windows of samples folded into the estimate since the last reset, and not folded in:
+    /// dropped unexcited or refused as inconsistent (their own solution far outside the
+    /// bounds: control::identify's `windows_refused`).
     pub windows: u64,
     pub windows_dropped: u64,
     /// Times the estimate went back to the config's values, and why the last time.

@@ -290,7 +290,8 @@ impl OnlineModel {
         m.samples_used = e.samples_used;
         m.samples_skipped += e.samples_skipped;
         m.windows = e.windows;
-        m.windows_dropped = e.windows_dropped;
+        // hopper/model's dropped windows are those not folded in: unexcited or refused.
+        m.windows_dropped = e.windows_dropped + e.windows_refused;
         m.resets = e.resets;
         (m.reset_reason, m.reset_param, m.reset_value) = match e.last_reset {
             None => (ModelResetReason::None.code(), 0, 0.0),

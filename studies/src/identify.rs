@@ -639,11 +639,14 @@ fn print_table(ff: &Learned, ffefl: &Learned, truth: &ModelParams) {
     for (name, l, bound) in [("FF", ff, FF_BOUND_PCT), ("FF+EFL", ffefl, FFEFL_BOUND_PCT)] {
         let e = l.estimates.last();
         println!(
-            "{name}: AE {:.2} %, within {bound} % from hop {}; estimator: {} windows, {} samples \
-             used, {} skipped, {} resets{}",
+            "{name}: AE {:.2} %, within {bound} % from hop {}; estimator: {} windows ({} refused{}), \
+             {} samples used, {} skipped, {} resets{}",
             l.result.ae_pct(),
             show_hop(hop_within(&l.result, bound)),
             e.map_or(0, |e| e.windows),
+            e.map_or(0, |e| e.windows_refused),
+            e.and_then(|e| e.last_refused)
+                .map_or(String::new(), |r| format!(", the last as {r}")),
             e.map_or(0, |e| e.samples_used),
             e.map_or(0, |e| e.samples_skipped),
             e.map_or(0, |e| e.resets),

@@ -95,7 +95,7 @@ impl Model {
                 e.k_std_n_per_m,
             ),
             format!(
-                "      hops {}  samples {} used {} skipped  windows {} ({} dropped)  resets {}{reset}",
+                "      hops {}  samples {} used {} skipped  windows {} ({} dropped or refused)  resets {}{reset}",
                 e.hops, e.samples_used, e.samples_skipped, e.windows, e.windows_dropped, e.resets,
             ),
         ]
