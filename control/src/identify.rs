@@ -253,6 +253,12 @@ pub enum IdentError {
     },
     #[error("estimator: control period must be finite and in (0, 0.1] s, got {0}")]
     Period(f64),
+    /// The command's latency with the positions' age reaches past the period the mean current
+    /// is taken over.
+    #[error(
+        "estimator: the command latency with the positions' age ({lead_s} s) must be at most the control period ({period_s} s)"
+    )]
+    LeadBeyondPeriod { lead_s: f64, period_s: f64 },
 }
 
 /// One control sample as the estimator reads it.
@@ -384,10 +390,9 @@ impl MeanCurrent {
             }
         }
         if t.lead_s() > dt_s {
-            return Err(IdentError::Param {
-                name: "command_latency_s",
-                value: t.command_latency_s,
-                rule: "with position_age_s, at most the control period",
+            return Err(IdentError::LeadBeyondPeriod {
+                lead_s: t.lead_s(),
+                period_s: dt_s,
             });
         }
         Ok(Self {

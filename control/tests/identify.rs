@@ -8,7 +8,8 @@
 use control::ModelParams;
 use control::carriage_sim::{hopper_c_with as model, wandering_drive as leg_and_current};
 use control::identify::{
-    DriveTiming, Estimator, EstimatorParams, IdentSample, MeanCurrent, ResetReason, with_theta,
+    DriveTiming, Estimator, EstimatorParams, IdentError, IdentSample, MeanCurrent, ResetReason,
+    with_theta,
 };
 
 #[global_allocator]
@@ -799,4 +800,30 @@ fn bad_pll_settings_are_refused_with_their_name() {
     }
     assert!(MeanCurrent::new(with(1000.0, 8000.0), DT_S).is_ok());
     assert!(MeanCurrent::new(with(f64::INFINITY, 8000.0), DT_S).is_ok());
+}
+
+/// A lead past the period is its own error (not a parameter's), carrying the lead and the
+/// period; a bad current loop names itself.
+#[test]
+fn a_lead_past_the_period_and_a_bad_current_loop_are_told_apart() {
+    let late = DriveTiming {
+        command_latency_s: 0.0009,
+        position_age_s: 0.0002,
+        ..DriveTiming::IDEAL
+    };
+    match MeanCurrent::new(late, DT_S) {
+        Err(IdentError::LeadBeyondPeriod { lead_s, period_s }) => {
+            assert!((lead_s - 0.0011).abs() < 1e-12, "{lead_s}");
+            assert_eq!(period_s, DT_S);
+        }
+        other => panic!("{other:?}"),
+    }
+    let stalled = DriveTiming {
+        current_bandwidth_rad_per_s: 0.0,
+        ..DriveTiming::IDEAL
+    };
+    match MeanCurrent::new(stalled, DT_S) {
+        Err(IdentError::Param { name, .. }) => assert_eq!(name, "current_bandwidth_rad_per_s"),
+        other => panic!("{other:?}"),
+    }
 }

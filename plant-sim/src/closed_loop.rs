@@ -263,18 +263,25 @@ pub fn run_apex_schedule_identifying_on(
     };
     let mean_current =
         MeanCurrent::new(timing, settings.control_period_s).map_err(|e| match e {
-            // The PLL's own settings name themselves; the rest is the lead against the period.
-            IdentError::Param { name, value, rule } if name.starts_with("pll_") => {
-                ClosedLoopError::Input {
-                    what: name,
-                    value,
-                    rule,
-                }
-            }
-            _ => ClosedLoopError::Input {
+            IdentError::Param { name, value, rule } => ClosedLoopError::Input {
+                what: name,
+                value,
+                rule,
+            },
+            IdentError::LeadBeyondPeriod { lead_s, .. } => ClosedLoopError::Input {
                 what: "the identifying estimator's command latency with the estimates' age",
-                value: timing.lead_s(),
+                value: lead_s,
                 rule: "at most the control period",
+            },
+            IdentError::Period(value) => ClosedLoopError::Input {
+                what: "control_period_s",
+                value,
+                rule: "finite and in (0, 0.1] s",
+            },
+            IdentError::StartOutOfBounds { name, value, .. } => ClosedLoopError::Input {
+                what: name,
+                value,
+                rule: "within the estimator's bounds",
             },
         })?;
     let ident = Ident {
