@@ -155,6 +155,14 @@ fn an_estimate_far_out_of_bounds_resets_to_the_config_and_says_why() {
     assert_eq!(sample.reset_reason, ModelResetReason::OutOfBounds.code());
     assert_eq!(sample.reset_param, 0);
     assert!(sample.reset_value > 100.0, "{sample:?}");
+    // The first window saying so was refused as a glitch; hopper/model counts it as dropped.
+    let e = m.estimate().expect("identifying");
+    assert!(e.windows_refused >= 1, "{e:?}");
+    assert_eq!(
+        sample.windows_dropped,
+        e.windows_dropped + e.windows_refused,
+        "{sample:?}"
+    );
 }
 
 #[test]
