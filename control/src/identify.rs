@@ -256,7 +256,7 @@ pub enum IdentError {
     /// The command's latency with the positions' age reaches past the period the mean current
     /// is taken over.
     #[error(
-        "estimator: the command latency with the positions' age ({lead_s} s) must be at most the control period ({period_s} s)"
+        "estimator: command_latency_s + position_age_s (the lead, {lead_s} s) must be at most the control period ({period_s} s)"
     )]
     LeadBeyondPeriod { lead_s: f64, period_s: f64 },
 }
