@@ -1008,7 +1008,7 @@ impl Estimator {
 
     /// An excited window whose own least-squares solution is outside the bounds by more than
     /// the reset margin: its samples do not fit the carriage equation with any physical
-    /// parameters (measured on robot.toml: each such window held a lost command frame), so
+    /// parameters (traced on robot.toml to a lost command frame), so
     /// folding it would only drag the estimate out and reset it.
     fn inconsistent_window(&self) -> Option<ResetReason> {
         let own = self.window_info.cholesky()?.solve(&self.window_rhs);

@@ -57,6 +57,9 @@ pub enum ClosedLoopError {
     Plant(#[from] PlantError),
     #[error("closed loop: {0}")]
     Observer(String),
+    /// The identifying run's model of the current could not be made from its drive timing.
+    #[error("closed loop: {0}")]
+    Estimator(#[from] IdentError),
     #[error("closed loop: hop {hop}: the controller could not plan: {source}")]
     Plan { hop: usize, source: ControllerError },
 }
@@ -261,29 +264,9 @@ pub fn run_apex_schedule_identifying_on(
             false,
         ),
     };
-    let mean_current =
-        MeanCurrent::new(timing, settings.control_period_s).map_err(|e| match e {
-            IdentError::Param { name, value, rule } => ClosedLoopError::Input {
-                what: name,
-                value,
-                rule,
-            },
-            IdentError::LeadBeyondPeriod { lead_s, .. } => ClosedLoopError::Input {
-                what: "the identifying estimator's command latency with the estimates' age",
-                value: lead_s,
-                rule: "at most the control period",
-            },
-            IdentError::Period(value) => ClosedLoopError::Input {
-                what: "control_period_s",
-                value,
-                rule: "finite and in (0, 0.1] s",
-            },
-            IdentError::StartOutOfBounds { name, value, .. } => ClosedLoopError::Input {
-                what: name,
-                value,
-                rule: "within the estimator's bounds",
-            },
-        })?;
+    // The estimator's own errors name what is wrong (a drive-timing parameter, the lead against
+    // the period).
+    let mean_current = MeanCurrent::new(timing, settings.control_period_s)?;
     let ident = Ident {
         estimator,
         mean_current,

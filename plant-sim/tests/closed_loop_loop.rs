@@ -175,3 +175,40 @@ fn bad_inputs_are_refused() {
         Err(ClosedLoopError::Robot { .. })
     ));
 }
+
+/// An identifying run on a drive timing its model of the current cannot take is refused with
+/// the estimator's own error: a lead past the period, or the parameter named.
+#[test]
+fn a_bad_drive_timing_of_an_identifying_run_is_the_estimators_error() {
+    use control::identify::{Estimator, EstimatorParams, IdentError};
+    use plant_sim::closed_loop::{IdentInputs, run_apex_schedule_identifying_on};
+    let c = Controller::new(ControllerKind::Ff, &CFG.model, CFG.limits, &CFG.efl, false).unwrap();
+    let run = |current_bandwidth_rad_per_s: f64, current_lead_s: f64| {
+        let estimator = Estimator::new(&CFG.model, EstimatorParams::DEFAULT, 0.001).unwrap();
+        let inputs = IdentInputs::Published {
+            current_bandwidth_rad_per_s,
+            current_lead_s,
+            pll_bandwidth_rad_per_s: f64::INFINITY,
+        };
+        run_apex_schedule_identifying_on(&CFG, &c, estimator, inputs, &SCHEDULE, &settings())
+            .map(|_| ())
+    };
+    assert!(matches!(
+        run(1000.0, 0.002),
+        Err(ClosedLoopError::Estimator(
+            IdentError::LeadBeyondPeriod { .. }
+        ))
+    ));
+    let err = run(0.0, 0.0005).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ClosedLoopError::Estimator(IdentError::Param {
+                name: "current_bandwidth_rad_per_s",
+                ..
+            })
+        ),
+        "{err}"
+    );
+    assert!(run(1000.0, 0.0005).is_ok());
+}
