@@ -37,36 +37,73 @@ fn bench_update(c: &mut Criterion) {
     });
 }
 
-/// The same with each period's mean current modelled from the commands (`MeanCurrent`, robot.toml's
-/// drive timing), as the study and hopper-planner feed it.
-fn bench_update_mean(c: &mut Criterion) {
+/// robot.toml's drive timing, as the study and hopper-planner feed `MeanCurrent`.
+const ROBOT_TIMING: DriveTiming = DriveTiming {
+    current_bandwidth_rad_per_s: 1000.0,
+    command_latency_s: 0.000625,
+    position_age_s: 0.000125,
+    pll_bandwidth_rad_per_s: 1000.0,
+    pll_rate_hz: 8000.0,
+};
+
+/// One update with each period's mean current (`MeanCurrent` on [`ROBOT_TIMING`]) on `data`,
+/// each sample with the command sent at it and the drive's measured current as its
+/// `current_a`.
+fn bench_on_mean(c: &mut Criterion, name: &str, data: &[(IdentSample, f64)]) {
     let Ok(mut e) = Estimator::new(&ModelParams::HOPPER_C, EstimatorParams::DEFAULT, 0.001) else {
         return;
     };
-    let timing = DriveTiming {
-        current_bandwidth_rad_per_s: 1000.0,
-        command_latency_s: 0.000625,
-        position_age_s: 0.000125,
-        pll_bandwidth_rad_per_s: 1000.0,
-        pll_rate_hz: 8000.0,
-    };
-    let Ok(mut current) = MeanCurrent::new(timing, 0.001) else {
+    let Ok(mut current) = MeanCurrent::new(ROBOT_TIMING, 0.001) else {
         return;
     };
-    let data = samples();
     let mut k = 0;
-    c.bench_function("identify_update_mean_current", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             k = (k + 1) % data.len();
-            let s = &data[k];
-            let mean = current.next(black_box(s.current_a), Some(s.current_a));
+            let (s, u_a) = &data[k];
+            let mean = current.next(black_box(*u_a), Some(s.current_a));
             black_box(e.update(black_box(&IdentSample {
                 mean_current_a: Some(mean),
                 ..*s
             })))
         })
     });
+    let (placed, missed) = current.placed_and_missed();
+    eprintln!("{name}: {placed} commands placed, {missed} missed");
 }
 
-criterion_group!(benches, bench_update, bench_update_mean);
+/// The same with each period's mean current modelled from the commands, which follow the
+/// current too slowly to be placed in time.
+fn bench_update_mean(c: &mut Criterion) {
+    let data: Vec<_> = samples().into_iter().map(|s| (s, s.current_a)).collect();
+    bench_on_mean(c, "identify_update_mean_current", &data);
+}
+
+/// A second of commands jumping by ±1 A every period (the EFL's case) and the drive's current
+/// under them (a 1000 rad/s loop, each command arriving 0.75 ms into its period), so that
+/// `MeanCurrent` places every command's arrival from the measured current, through the PLL.
+fn bench_update_placed(c: &mut Criterion) {
+    let (w, dt, lead) = (1000.0f64, 0.001, 0.00075);
+    let (mut i, mut held) = (4.5f64, 4.5f64);
+    let data: Vec<_> = samples()
+        .into_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let u = s.current_a + if k % 2 == 0 { 1.0 } else { -1.0 };
+            let out = (IdentSample { current_a: i, ..s }, u);
+            let switch = held + (i - held) * (-w * lead).exp();
+            i = u + (switch - u) * (-w * (dt - lead)).exp();
+            held = u;
+            out
+        })
+        .collect();
+    bench_on_mean(c, "identify_update_placed", &data);
+}
+
+criterion_group!(
+    benches,
+    bench_update,
+    bench_update_mean,
+    bench_update_placed
+);
 criterion_main!(benches);

@@ -68,7 +68,8 @@ pub struct EstimatorParams {
     pub sliding_speed_m_per_s: f64,
     /// Samples within this of a stop are not used (the stop's force is not in the equation).
     pub stop_margin_m: f64,
-    /// Samples of each segment not regressed while the filters fill.
+    /// Samples of each segment not regressed while the filters fill; at least 2, the samples
+    /// the segment's initial rate is taken over.
     pub settle_samples: u32,
     /// A sample is a stance sample when the leg is compressed by more than this (L < L0 − it).
     pub stance_compression_m: f64,
@@ -148,6 +149,13 @@ impl EstimatorParams {
             positive("prior_std", s)?;
         }
         positive("k_prior_rel_std", p.k_prior_rel_std)?;
+        if p.settle_samples < 2 {
+            return Err(IdentError::Param {
+                name: "settle_samples",
+                value: f64::from(p.settle_samples),
+                rule: ">= 2 (the initial rate's central difference needs two samples after the start)",
+            });
+        }
         if !(p.stance_compression_m.is_finite() && p.stance_compression_m >= 0.0) {
             return Err(IdentError::Param {
                 name: "stance_compression_m",
@@ -299,6 +307,9 @@ impl IdentSample {
 pub const ODRIVE_PLL_BANDWIDTH_RAD_PER_S: f64 = 1000.0;
 /// The rate ODrive v3.6 runs its encoder PLL at (its control loop's), Hz.
 pub const ODRIVE_PLL_RATE_HZ: f64 = 8000.0;
+/// How much older an ODrive's encoder estimate is than its frame: one step of that loop (as
+/// config/realism/robot.toml's `sensing.estimate_age_s` assumes), s.
+pub const ODRIVE_ESTIMATE_AGE_S: f64 = 1.0 / ODRIVE_PLL_RATE_HZ;
 
 /// When the commands reach the actuator and how its current follows them: what
 /// [`MeanCurrent`] models the current between samples with.
@@ -331,6 +342,28 @@ impl DriveTiming {
         pll_rate_hz: ODRIVE_PLL_RATE_HZ,
     };
 
+    /// The timing hopper-planner knows from hopper/state and its flags: a first-order loop of
+    /// `current_bandwidth_rad_per_s`, the commands reaching it `lead_s` after their sample on
+    /// the positions' clock, of which the positions' age is an ODrive's
+    /// ([`ODRIVE_ESTIMATE_AGE_S`], at most the lead), through an encoder PLL of
+    /// `pll_bandwidth_rad_per_s` at ODrive's rate. For the current modelled from the commands
+    /// only the lead counts; the age places the drive's measured current (Iq, now) on the
+    /// positions' clock.
+    pub fn published(
+        current_bandwidth_rad_per_s: f64,
+        lead_s: f64,
+        pll_bandwidth_rad_per_s: f64,
+    ) -> DriveTiming {
+        let age_s = ODRIVE_ESTIMATE_AGE_S.min(lead_s.max(0.0));
+        DriveTiming {
+            current_bandwidth_rad_per_s,
+            command_latency_s: lead_s - age_s,
+            position_age_s: age_s,
+            pll_bandwidth_rad_per_s,
+            pll_rate_hz: ODRIVE_PLL_RATE_HZ,
+        }
+    }
+
     /// From a command's sending to its reaching the current loop, on the positions' clock.
     pub fn lead_s(&self) -> f64 {
         self.command_latency_s + self.position_age_s
@@ -347,6 +380,13 @@ impl DriveTiming {
 /// else from its own model of it (the current modelled from the commands alone). With an
 /// encoder PLL in the timing the mean is of the current through that PLL, sampled at the
 /// drive's steps as the positions are (docs/model.md §4).
+///
+/// With the drive's measured current, each command's arrival is *placed*, not assumed: the
+/// current at the period's end is a known, monotonic function of when the new command reached
+/// the loop, so the measurement gives that time in closed form. The bus's jitter (robot.toml:
+/// 0–0.25 ms per command) is then no error: unplaced, it was the largest left under the EFL,
+/// whose command moves by amperes every period (docs/model.md §4). A measurement saying the
+/// command never arrived in its period (a lost frame) keeps the drive on the command before.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeanCurrent {
     timing: DriveTiming,
@@ -361,6 +401,30 @@ pub struct MeanCurrent {
     /// the current (None: settled on the next period's start current).
     pll: Option<PllPeriod>,
     pll_x: Option<Vector2<f64>>,
+    /// The PLL's period at arrivals `LEAD_GRID` evenly spaced over the period (0 to the whole
+    /// period), for an arrival the measured current placed; None without a PLL.
+    pll_at: Option<[PllPeriod; LEAD_GRID]>,
+    /// Commands whose arrival the measured current placed, and those it found never arrived.
+    placed: u64,
+    missed: u64,
+}
+
+/// Arrivals the PLL's period is precomputed at, over the control period: ODrive v3.6's eight
+/// drive steps a millisecond and both ends, where a command can take effect.
+const LEAD_GRID: usize = 9;
+
+/// A command differing from the one before by less than this is not placed in time: its
+/// arrival moves the period's mean by at most this much, and the measured current's noise
+/// would place it at random.
+pub const MIN_STEP_TO_PLACE_A: f64 = 0.05;
+
+/// When, within a period, the new command reached the current loop, by the measured current.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Arrival {
+    /// This long into the period (on the positions' clock).
+    At(f64),
+    /// Not in this period: the command was lost.
+    Missed,
 }
 
 impl MeanCurrent {
@@ -403,6 +467,9 @@ impl MeanCurrent {
             sent_a: 0.0,
             pll: PllPeriod::for_timing(&timing, dt_s)?,
             pll_x: None,
+            pll_at: PllPeriod::on_lead_grid(&timing, dt_s)?,
+            placed: 0,
+            missed: 0,
         })
     }
 
@@ -413,20 +480,67 @@ impl MeanCurrent {
     /// The sample one period after the last: `commanded_a` is sent at it, `measured_a` is the
     /// current measured at it (None: modelled). Returns the mean current over the period from
     /// the last sample's positions to this one's.
+    ///
+    /// With `measured_a`, the last command's arrival is placed by it ([`MeanCurrent`]).
     pub fn next(&mut self, commanded_a: f64, measured_a: Option<f64>) -> f64 {
         let w = self.timing.current_bandwidth_rad_per_s;
-        let lead = self.timing.lead_s().min(self.dt_s);
+        // Over the positions' age before this sample the command sent at the last one holds
+        // (or, lost, the one before: the age is short against the period, left out).
+        let end_measured_a =
+            measured_a.map(|i| exp_back(i, self.sent_a, w, self.timing.position_age_s));
+        let arrival = end_measured_a.and_then(|end_a| self.arrival(end_a));
+        let lead = match arrival {
+            Some(Arrival::At(t_s)) => t_s,
+            Some(Arrival::Missed) => self.dt_s,
+            None => self.timing.lead_s().min(self.dt_s),
+        };
         let (switch_a, before) = exp_hold(self.start_a, self.held_a, w, lead);
         let (end_a, after) = exp_hold(switch_a, self.sent_a, w, self.dt_s - lead);
-        let mean_a = self.through_pll((before + after) / self.dt_s);
-        // Over the positions' age before this sample the command sent at the last one holds.
-        self.start_a = match measured_a {
-            Some(i) => exp_back(i, self.sent_a, w, self.timing.position_age_s),
-            None => end_a,
+        let mean_a = match arrival {
+            Some(_) => self.through_pll_at(lead, (before + after) / self.dt_s),
+            None => self.through_pll((before + after) / self.dt_s),
         };
-        self.held_a = self.sent_a;
+        self.start_a = end_measured_a.unwrap_or(end_a);
+        match arrival {
+            Some(Arrival::Missed) => self.missed += 1,
+            Some(Arrival::At(_)) => self.placed += 1,
+            None => {}
+        }
+        if arrival != Some(Arrival::Missed) {
+            self.held_a = self.sent_a;
+        }
         self.sent_a = commanded_a;
         mean_a
+    }
+
+    /// When the command sent at the last sample arrived, from the current `end_a` at the
+    /// period's end: i(T) − u = (h − u)·e^(−w(T − t)) + (i₀ − h)·e^(−wT) for a switch at t from
+    /// the held command h to the sent one u, from i₀. None where it cannot tell: an instant
+    /// loop, a command too close to the one before, a measurement no switch time explains.
+    fn arrival(&self, end_a: f64) -> Option<Arrival> {
+        let w = self.timing.current_bandwidth_rad_per_s;
+        let step_a = self.held_a - self.sent_a;
+        if !w.is_finite() || step_a.abs() < MIN_STEP_TO_PLACE_A {
+            return None;
+        }
+        let decay = (-w * self.dt_s).exp();
+        let ratio = (end_a - self.sent_a - (self.start_a - self.held_a) * decay) / (step_a * decay);
+        if !(ratio.is_finite() && ratio > 0.0) {
+            return None;
+        }
+        let t_s = ratio.ln() / w;
+        // Within half a drive step of the period's end it had no effect in the period: not
+        // there (no switch at all is t = T exactly, which rounding puts either side of T).
+        if t_s >= self.dt_s * (1.0 - 0.5 / (LEAD_GRID - 1) as f64) {
+            Some(Arrival::Missed)
+        } else {
+            Some(Arrival::At(t_s.max(0.0)))
+        }
+    }
+
+    /// How many commands' arrivals the measured current placed, and how many it found lost.
+    pub fn placed_and_missed(&self) -> (u64, u64) {
+        (self.placed, self.missed)
     }
 
     /// The period's mean current `mean_a` as the regression takes it: through the encoders'
@@ -441,6 +555,26 @@ impl MeanCurrent {
         let (x_end, seen_a) = p.step(x, Vector3::new(self.start_a, self.held_a, self.sent_a));
         self.pll_x = Some(x_end);
         seen_a
+    }
+
+    /// [`MeanCurrent::through_pll`] with the command arriving `lead_s` into the period, between
+    /// the precomputed arrivals linearly (exact on them).
+    fn through_pll_at(&mut self, lead_s: f64, mean_a: f64) -> f64 {
+        let Some(grid) = self.pll_at.as_ref() else {
+            return mean_a;
+        };
+        let x = self
+            .pll_x
+            .unwrap_or_else(|| Vector2::new(self.start_a, 0.0));
+        let u = Vector3::new(self.start_a, self.held_a, self.sent_a);
+        let pos = (lead_s / self.dt_s).clamp(0.0, 1.0) * (LEAD_GRID - 1) as f64;
+        // `pos` is in [0, LEAD_GRID − 1]: the cast truncates to the grid point at or below.
+        let j = (pos as usize).min(LEAD_GRID - 2);
+        let frac = pos - j as f64;
+        let (x0, m0) = grid[j].step(x, u);
+        let (x1, m1) = grid[j + 1].step(x, u);
+        self.pll_x = Some(x0 * (1.0 - frac) + x1 * frac);
+        m0 * (1.0 - frac) + m1 * frac
     }
 
     /// The command sent at the last sample was in fact `sent_a` (lock-step's stack replaces a
@@ -515,6 +649,25 @@ impl PllPeriod {
                 value: w,
                 rule: "a loop its rate runs stably (bandwidth well below pll_rate_hz)",
             })
+    }
+
+    /// The PLL's period at each of [`LEAD_GRID`] arrivals over the period (None: no PLL).
+    fn on_lead_grid(t: &DriveTiming, dt_s: f64) -> Result<Option<[Self; LEAD_GRID]>, IdentError> {
+        let Some(nominal) = Self::for_timing(t, dt_s)? else {
+            return Ok(None);
+        };
+        let mut grid = [nominal; LEAD_GRID];
+        for (j, g) in grid.iter_mut().enumerate() {
+            let at = DriveTiming {
+                command_latency_s: dt_s * j as f64 / (LEAD_GRID - 1) as f64,
+                position_age_s: 0.0,
+                ..*t
+            };
+            if let Some(p) = Self::for_timing(&at, dt_s)? {
+                *g = p;
+            }
+        }
+        Ok(Some(grid))
     }
 
     fn new(t: &DriveTiming, w: f64, steps: u32, dt_s: f64) -> Option<Self> {
@@ -730,9 +883,12 @@ impl Svf {
 /// The filters of one segment.
 #[derive(Debug, Clone, Copy)]
 struct Segment {
-    /// La at the segment's start and its rate there.
+    /// La at the segment's start and its rate there: the backward difference at first, the
+    /// five-point central one once the second sample after the start is in.
     la0_m: f64,
     dla0_m_per_s: f64,
+    /// La at the two samples before the start (newest first) and at the one after it.
+    la_around_m: [f64; 3],
     /// On La − La0, the spring's deflection, the current, sgn(La'), and a unit step (whose rate
     /// is the impulse response the initial speed enters through).
     dla: Svf,
@@ -741,6 +897,25 @@ struct Segment {
     sign: Svf,
     step: Svf,
     samples: u32,
+}
+
+impl Segment {
+    /// The initial rate from both sides of the start once the second sample after it is in:
+    /// the five-point central difference, whose error is O(dt⁴·La⁽⁵⁾) where the backward
+    /// difference's is dt²/3·La'''. That error enters every sample of the segment through the
+    /// filter's impulse response, and under the EFL's currents, which swing by amperes each
+    /// period through the drive's 1 ms current loop, La''' is large: on robot.toml the
+    /// backward difference put FF+EFL's b1 10 % low over a whole run (docs/model.md §4).
+    fn take_central_rate(&mut self, la_m: f64, dt_s: f64) {
+        match self.samples {
+            1 => self.la_around_m[2] = la_m,
+            2 => {
+                let [m1, m2, p1] = self.la_around_m;
+                self.dla0_m_per_s = (-la_m + 8.0 * p1 - 8.0 * m1 + m2) / (12.0 * dt_s);
+            }
+            _ => {}
+        }
+    }
 }
 
 /// The online estimator of γ, b1, f1 and k.
@@ -875,7 +1050,7 @@ impl Estimator {
 
     /// One control sample. Returns whether it was regressed.
     pub fn update(&mut self, s: &IdentSample) -> bool {
-        if !self.plausible(s) {
+        if !self.plausible(s) || self.repeated(s) {
             self.est.samples_skipped += 1;
             self.gap();
             return false;
@@ -898,6 +1073,7 @@ impl Estimator {
             self.segment = Some(Segment {
                 la0_m: s.la_m,
                 dla0_m_per_s: dla_m_per_s,
+                la_around_m: [l1, l2, 0.0],
                 dla: Svf::start(0.0),
                 deflection: Svf::start(deflection_m),
                 current: Svf::start(s.mean_current_a.unwrap_or(aligned_a)),
@@ -916,6 +1092,7 @@ impl Estimator {
         seg.sign.step(&coeffs, sign);
         seg.step.step(&coeffs, 1.0);
         seg.samples += 1;
+        seg.take_central_rate(s.la_m, self.dt_s);
         if seg.samples <= self.p.settle_samples {
             return false;
         }
@@ -941,6 +1118,22 @@ impl Estimator {
             self.drop_window();
         }
         true
+    }
+
+    /// A carriage reading that repeats the last one exactly, off the stops, where the one
+    /// before differed: the carriage was moving, and a moving carriage's estimate never lands
+    /// on the same value twice (the drives' PLL estimates are not counts), so the frame was
+    /// lost and hopperd held the reading. The rate and the filters would take it as the
+    /// carriage stopping dead. (The leg is not checked: its rod rests on its stop in flight and
+    /// reads the same there, on the stack exactly.)
+    fn repeated(&self, s: &IdentSample) -> bool {
+        let [a1, a2] = self.last_la_m;
+        let margin = self.p.stop_margin_m;
+        self.history >= 2
+            && s.la_m == a1
+            && a1 != a2
+            && s.la_m > margin
+            && s.la_m < self.model.la_max_m - margin
     }
 
     /// The current at the positions' time, `position_age_s` before this sample.

@@ -462,20 +462,32 @@ fn rk4_carriage_and_current(
 }
 
 /// A carriage under a per-period feedback command through the drive: each sample's command (a
-/// feed-forward, a PD on the carriage's position against a reference, a dither) is held over
-/// the period and reaches a first-order current loop `DRIVE.command_latency_s` after it is
-/// sent, as the EFL's does on the robot. Returns each sample's positions, the current at it and
-/// the command sent at it. RK4 at 5 µs on the carriage and the current together, the command's
-/// switch on a step.
+/// feed-forward, a PD on the carriage's position against a reference, a dither of ±0.1 A) is
+/// held over the period and reaches a first-order current loop `DRIVE.command_latency_s`
+/// after it is sent, as the EFL's does on the robot. Returns each sample's positions, the
+/// current at it and the command sent at it.
 fn fed_back_carriage(
     m: &ModelParams,
     drive: &DriveTiming,
     seconds: f64,
 ) -> Vec<(IdentSample, f64)> {
+    fed_back_carriage_on(m, drive, seconds, 0.1, |_| Some(drive.command_latency_s))
+}
+
+/// [`fed_back_carriage`] with a dither of ±`dither_a` and a bus that delivers the command
+/// sent at sample k `bus(k)` after it (less than a period), or loses it (None: the drive keeps
+/// the command before). RK4 at 5 µs on the carriage and the current together, the command's
+/// switch on a step.
+fn fed_back_carriage_on(
+    m: &ModelParams,
+    drive: &DriveTiming,
+    seconds: f64,
+    dither_a: f64,
+    bus: impl Fn(usize) -> Option<f64>,
+) -> Vec<(IdentSample, f64)> {
     const H_S: f64 = 5e-6;
     let w = drive.current_bandwidth_rad_per_s;
     let per_sample = (DT_S / H_S).round() as usize;
-    let switch_at = (drive.command_latency_s / H_S).round() as usize;
     let accel = |t: f64, la: f64, dla: f64, i: f64| {
         let (l, _) = leg_and_current(t);
         (m.k_n_per_m * (l - la - m.l0_m - m.c_m) - m.b1_n_s_per_m * dla + m.gamma_n_per_a * i
@@ -486,23 +498,37 @@ fn fed_back_carriage(
     let (mut held, mut seed) = (0.0, 12345u64);
     let n = (seconds / DT_S) as usize;
     let mut out = Vec::with_capacity(n);
-    for _ in 0..n {
+    for k in 0..n {
         let (l, u_ff) = leg_and_current(t);
         seed = seed
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
-        let dither = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2;
+        let dither = ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * dither_a;
         let reference = 0.05 + 0.025 * (6.0 * t).sin();
         let u = u_ff + 200.0 * (reference - la) - 0.5 * dla + dither;
         out.push((IdentSample::at(la, l, i), u));
+        let switch_at = bus(k).map(|lat_s| (lat_s / H_S).round() as usize);
         for step in 0..per_sample {
-            let u_now = if step < switch_at { held } else { u };
+            let u_now = match switch_at {
+                Some(at) if step >= at => u,
+                _ => held,
+            };
             (la, dla, i) = rk4_carriage_and_current(&accel, w, u_now, t, (la, dla, i), H_S);
             t += H_S;
         }
-        held = u;
+        if switch_at.is_some() {
+            held = u;
+        }
     }
     out
+}
+
+/// A uniform number in [0, 1) from the sample index (splitmix64): the bus's jitter per command.
+fn unit_of(k: usize) -> f64 {
+    let mut z = (k as u64).wrapping_add(0x9e3779b97f4a7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// The relative errors of b1 and f1 of `e` against `truth`.
@@ -726,12 +752,12 @@ fn pll_read_carriage(
 /// spring on them and jumps from period to period (the EFL's case, docs/model.md §4), the
 /// command reaching robot.toml's 1000 rad/s current loop 0.75 ms into the period: each
 /// period's mean current regressed as it is, not through the PLL the positions beside it went
-/// through, leaves b1 18.6 % off (f1 4.5 %); the mean of the current through the same PLL
-/// ([`DriveTiming::pll_bandwidth_rad_per_s`]) 7.0 % (f1 1.7 %). Not all of the PLL's error is
-/// gone: the same data with the positions read exactly (no PLL) give b1 within 1.4 % to the
-/// plain regression; what is left is not traced (the friction's sign is not passed through the
-/// PLL, docs/model.md §4). With a ±0.1 A dither the PLL's error is within 0.1 % here either way:
-/// it takes a current that changes fast from period to period.
+/// through, leaves b1 12.4 % off (f1 3.0 %); the mean of the current through the same PLL
+/// ([`DriveTiming::pll_bandwidth_rad_per_s`]) 0.9 % (f1 0.2 %). (Before each segment's initial
+/// rate was taken by the central difference, 18.6 % and 7.0 %: the backward difference's error
+/// on a carriage whose acceleration jumps every period was most of what the PLL left.) With a
+/// ±0.1 A dither the PLL's error is within 0.1 % here either way: it takes a current that
+/// changes fast from period to period.
 #[test]
 fn the_mean_current_through_the_positions_pll_finds_the_friction() {
     let drive = DriveTiming {
@@ -765,10 +791,10 @@ fn the_mean_current_through_the_positions_pll_finds_the_friction() {
     let est = new.estimate();
     assert!(est.windows >= 3 && est.resets == 0, "{est:?}");
     assert!(
-        new_err[0] < 0.08 && new_err[1] < 0.03,
+        new_err[0] < 0.02 && new_err[1] < 0.01,
         "{new_err:?} {est:?}"
     );
-    assert!(old_err[0] > 0.15, "{old_err:?}");
+    assert!(old_err[0] > 0.08, "{old_err:?}");
     assert!(
         new_err[0] < 0.5 * old_err[0],
         "{new_err:?} against {old_err:?}"
@@ -826,4 +852,127 @@ fn a_lead_past_the_period_and_a_bad_current_loop_are_told_apart() {
         Err(IdentError::Param { name, .. }) => assert_eq!(name, "current_bandwidth_rad_per_s"),
         other => panic!("{other:?}"),
     }
+}
+
+/// The drive of robot.toml: a 1000 rad/s current loop, the command 0.5 ms after its sample.
+const SLOW_LOOP: DriveTiming = DriveTiming {
+    current_bandwidth_rad_per_s: 1000.0,
+    command_latency_s: 0.0005,
+    ..DriveTiming::IDEAL
+};
+
+/// `data` regressed on each period's mean current as `timing` models it, with the drive's
+/// measured current or without; returns the estimator and the model of the current.
+fn regress_on(
+    data: &[(IdentSample, f64)],
+    timing: DriveTiming,
+    measured: bool,
+) -> (Estimator, MeanCurrent) {
+    let mut e = estimator_from([60.0, 15.0, 0.3]);
+    let mut c = MeanCurrent::new(timing, DT_S).unwrap();
+    for (s, u_a) in data {
+        let m = c.next(*u_a, measured.then_some(s.current_a));
+        e.update(&IdentSample {
+            mean_current_a: Some(m),
+            ..*s
+        });
+    }
+    (e, c)
+}
+
+/// Each command reaching robot.toml's slow loop anywhere in 0.4–0.7 ms (a jittering bus)
+/// under a command that jumps by up to ±1 A every period (the EFL's case): modelled at the
+/// mean latency b1 is 7.7 % off (f1 2.3 %); with the measured current each arrival is placed,
+/// and b1 is within 1.6 % (f1 0.4 %), what the same command on a bus without jitter gives
+/// (the positions' own trapezoid under so fast a command).
+#[test]
+fn the_measured_current_places_each_commands_arrival() {
+    let bus = |k: usize| Some(0.0004 + 0.0003 * unit_of(k));
+    let data = fed_back_carriage_on(&model(TRUE), &SLOW_LOOP, 20.0, 1.0, bus);
+    let mean_latency = DriveTiming {
+        command_latency_s: 0.00055,
+        ..SLOW_LOOP
+    };
+    let (placed, c) = regress_on(&data, mean_latency, true);
+    let (modelled, _) = regress_on(&data, mean_latency, false);
+    let (placed_err, modelled_err) = (
+        friction_errors(&placed, TRUE),
+        friction_errors(&modelled, TRUE),
+    );
+    eprintln!("placed: {placed_err:?}; modelled at the mean latency: {modelled_err:?}");
+    let (n_placed, n_missed) = c.placed_and_missed();
+    assert!(
+        n_placed as usize > data.len() * 9 / 10,
+        "{n_placed} of {}",
+        data.len()
+    );
+    assert_eq!(n_missed, 0);
+    assert!(placed_err.iter().all(|e| *e < 0.03), "{placed_err:?}");
+    assert!(
+        modelled_err[0] > 3.0 * placed_err[0],
+        "{modelled_err:?} {placed_err:?}"
+    );
+}
+
+/// Commands lost on the bus (one in 97: the drive keeps the one before) are found by the
+/// measured current, which says the new one never arrived: each is counted, the drive is
+/// modelled on the command it kept, and the friction is as without losses (measured: b1 2.6 %
+/// off against 2.8 % without; the commands jump by ±1 A a period). Taken as arrived, each loss
+/// would put a period's current amperes off (the refused window's case on robot.toml).
+#[test]
+fn a_lost_command_is_found_by_the_measured_current() {
+    let latency = |_| Some(SLOW_LOOP.command_latency_s);
+    let clean = fed_back_carriage_on(&model(TRUE), &SLOW_LOOP, 20.0, 1.0, latency);
+    let bus = |k: usize| (k % 97 != 50).then_some(SLOW_LOOP.command_latency_s);
+    let data = fed_back_carriage_on(&model(TRUE), &SLOW_LOOP, 20.0, 1.0, bus);
+    let lost = (0..data.len()).filter(|k| k % 97 == 50).count() as u64;
+    let (e, c) = regress_on(&data, SLOW_LOOP, true);
+    let (e_clean, _) = regress_on(&clean, SLOW_LOOP, true);
+    let (err, clean_err) = (friction_errors(&e, TRUE), friction_errors(&e_clean, TRUE));
+    let (_, missed) = c.placed_and_missed();
+    eprintln!(
+        "{missed} of {lost} lost commands found; b1, f1 errors {err:?}, {clean_err:?} without losses"
+    );
+    // A lost command within MIN_STEP_TO_PLACE_A of the one before is not placed.
+    assert!(
+        missed <= lost && missed * 10 >= lost * 9,
+        "{missed} of {lost}"
+    );
+    for (got, without) in err.iter().zip(clean_err) {
+        assert!(*got < without + 0.005, "{err:?} against {clean_err:?}");
+    }
+    assert_eq!(e.estimate().resets, 0);
+}
+
+/// A carriage reading that repeats the last one exactly while the carriage moves is a lost
+/// frame (hopperd holds the last reading): skipped and counted, as a gap; the estimate is the
+/// one the same data give with those samples left out. A leg reading that repeats is not
+/// skipped (the rod rests on its stop in flight).
+#[test]
+fn a_repeated_reading_of_a_moving_carriage_is_skipped_as_a_lost_frame() {
+    let clean = synthetic(TRUE, 20.0);
+    let mut held = clean.clone();
+    let carriage_at = [3001, 7003, 12005];
+    for k in carriage_at {
+        held[k].la_m = held[k - 1].la_m;
+    }
+    held[5002].l_m = held[5001].l_m;
+    let mut e = estimator_from(TRUE);
+    let mut gapped = estimator_from(TRUE);
+    for (k, s) in held.iter().enumerate() {
+        e.update(s);
+        if carriage_at.contains(&k) {
+            gapped.gap();
+        } else {
+            gapped.update(s);
+        }
+    }
+    assert_eq!(e.estimate().samples_skipped, 3, "{:?}", e.estimate());
+    assert_eq!(e.estimate().theta(), gapped.estimate().theta());
+    // The clean data skip none: a moving carriage's readings never repeat.
+    let mut c = estimator_from(TRUE);
+    for s in &clean {
+        c.update(s);
+    }
+    assert_eq!(c.estimate().samples_skipped, 0);
 }
