@@ -633,7 +633,8 @@ impl Cycle {
             & (state_flags::ESTIMATE_VALID
                 | state_flags::DEADLINE_MISSED
                 | state_flags::OBSERVED
-                | state_flags::REPLAN_DUE);
+                | state_flags::REPLAN_DUE
+                | state_flags::IQ_MEASURED);
         s.flags = kept | self.plan_flags(cmd);
         s.phase = self.phase.phase().code();
         s.u_a = cmd.u_a;
@@ -942,6 +943,8 @@ impl Cycle {
             | set(inp.deadline_missed, state_flags::DEADLINE_MISSED)
             | set(observed, state_flags::OBSERVED)
             | set(self.replan_due, state_flags::REPLAN_DUE);
+        let iq_a = self.watch.iq_this_cycle_a().filter(|i| i.is_finite());
+        let flags = flags | set(iq_a.is_some(), state_flags::IQ_MEASURED);
         // A non-finite estimate is published as 0 (the fault event says which node).
         let f = finite_or_zero;
         StateSample {
@@ -968,6 +971,8 @@ impl Cycle {
             l_read_m: f(read.l_m),
             // The last cycle's command as sent, after any plan awaited in it (lock-step).
             u_prev_a: f(self.last_u_a),
+            // The drive's measured current, for hopper-planner's estimator (flagged).
+            iq_a: iq_a.unwrap_or(0.0),
             ..StateSample::zeroed()
         }
     }

@@ -367,6 +367,11 @@ impl DriveWatch {
         self.bus_off_new = false;
     }
 
+    /// The actuator's Get_Iq measurement of this cycle (model amperes), if one came in it.
+    pub fn iq_this_cycle_a(&self) -> Option<f64> {
+        self.iq_a
+    }
+
     /// Call once at the end of every cycle with the current commanded in it and whether the
     /// drives were active (armed and confirmed, flight, stance).
     pub fn end_cycle(&mut self, u_a: f64, active: bool) {

@@ -516,3 +516,30 @@ fn the_apex_schedule_sets_each_stances_target_at_its_touchdown() {
     }
     assert_eq!(targets, vec![(1, 0.70), (2, 0.65), (3, 0.65)]);
 }
+
+/// The actuator's Get_Iq of a cycle goes out on that cycle's state sample in the model's
+/// amperes, flagged (hopper-planner's estimator places each command's arrival from it); a
+/// cycle without one says so by the flag, its `iq_a` 0.
+#[test]
+fn the_actuators_measured_current_goes_out_flagged_on_its_cycle() {
+    let mut rig = Rig::new(|_| {});
+    flying(&mut rig);
+    let none = rig.step(&in_flight(-1.0));
+    assert_eq!(none.state.flags & state_flags::IQ_MEASURED, 0);
+    assert_eq!(none.state.iq_a, 0.0);
+    let units = rig.layout.actuator.units().unwrap();
+    let iq = can_driver::cansimple::Message::Iq {
+        setpoint_a: 2.0,
+        measured_a: 1.5,
+    }
+    .encode(rig.layout.actuator.node_id)
+    .unwrap();
+    rig.cycle.on_frame(&iq).unwrap();
+    let out = rig.step(&in_flight(-1.0));
+    assert_ne!(out.state.flags & state_flags::IQ_MEASURED, 0);
+    assert_eq!(out.state.iq_a, units.model_current_a_from_iq_a(1.5));
+    assert!(out.state.validate().is_ok());
+    // Taken in its cycle only.
+    let after = rig.step(&in_flight(-1.0));
+    assert_eq!(after.state.flags & state_flags::IQ_MEASURED, 0);
+}

@@ -5,7 +5,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use thiserror::Error;
 
 /// Bumped whenever any payload of this crate changes field order, type, meaning or size.
-pub const LAYOUT_VERSION: u32 = 9;
+pub const LAYOUT_VERSION: u32 = 10;
 
 code_enum!(
     /// Which payload a sample claims to be (a second guard next to iceoryx2's type name).

@@ -63,8 +63,11 @@ pub mod state_flags {
     /// the stance's FF again from this sample; its answer is a plan with `from_cycle` = this
     /// sample's cycle (an `Invalid` one when the solve fails: the plan in force stays).
     pub const REPLAN_DUE: u32 = 1 << 6;
+    /// `iq_a` is this cycle's measurement of the actuator's current (a Get_Iq frame came in
+    /// the cycle); without it `iq_a` is 0 and means nothing.
+    pub const IQ_MEASURED: u32 = 1 << 7;
     /// Every defined bit.
-    pub const ALL: u32 = (1 << 7) - 1;
+    pub const ALL: u32 = (1 << 8) - 1;
 }
 
 /// hopper/state: one sample per control cycle.
@@ -141,6 +144,12 @@ pub struct StateSample {
     /// before it read as 0.)
     #[cfg_attr(feature = "serde", serde(default))]
     pub u_prev_a: f64,
+    /// The actuator's current as its drive measured it this cycle (Get_Iq's Iq_measured, in
+    /// the model's amperes), where `flags` has [`state_flags::IQ_MEASURED`]: hopper-planner's
+    /// estimator places each command's arrival in time from it. (Recordings made before it
+    /// read as 0, without the flag.)
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub iq_a: f64,
 }
 
 impl StateSample {
@@ -173,6 +182,7 @@ impl StateSample {
             la_read_m: 0.0,
             u_prev_a: 0.0,
             l_read_m: 0.0,
+            iq_a: 0.0,
         }
     }
 
@@ -213,6 +223,7 @@ impl StateSample {
                 ("la_read_m", self.la_read_m),
                 ("l_read_m", self.l_read_m),
                 ("u_prev_a", self.u_prev_a),
+                ("iq_a", self.iq_a),
             ],
         )?;
         Ok(phase)
@@ -833,10 +844,10 @@ const _: () = {
     assert!(size_of::<Header>() == 8 && align_of::<Header>() == 4);
     // header 8 + cycle 8 + t 8 + phase,flags 2×4 + stance_id 8 + 6 state f64 + 3 currents + latency
     // + apex target + the planar θ, θ̇, x, ẋ and hip torque + the plan's start cycle + the
-    // modelled actuator current + La and L as read + the last cycle's command as sent
+    // modelled actuator current + La and L as read + the last cycle's command as sent + Iq
     assert!(
         size_of::<StateSample>()
-            == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8 + 8 + 2 * 8 + 8
+            == 8 + 8 + 8 + 8 + 8 + 6 * 8 + 3 * 8 + 8 + 8 + 5 * 8 + 8 + 8 + 2 * 8 + 8 + 8
     );
     // header + cycle + t + stance_id + 4 × u32 + value
     assert!(size_of::<Event>() == 8 + 8 + 8 + 8 + 4 * 4 + 8);

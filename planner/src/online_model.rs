@@ -20,9 +20,9 @@
 use control::ModelParams;
 use control::identify::{
     DriveTiming, Estimate, Estimator, EstimatorParams, IdentError, IdentSample, MeanCurrent,
-    ODRIVE_PLL_RATE_HZ, ResetReason,
+    ResetReason,
 };
-use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSample};
+use ipc_types::{BeliefSource, ModelEstimate, ModelResetReason, Phase, StateSample, state_flags};
 
 /// How long after the sample that sends it a command reaches the drive's current loop, on the
 /// positions' clock, s (the modelled current's `DriveTiming::lead_s`). A command reaches the
@@ -126,13 +126,11 @@ impl OnlineModel {
                 Estimator::new(config, EstimatorParams::DEFAULT, dt_s)?.starting_at(&belief.params)
             })
             .transpose()?;
-        let timing = DriveTiming {
+        let timing = DriveTiming::published(
             current_bandwidth_rad_per_s,
-            command_latency_s: current_lead_s,
-            position_age_s: 0.0,
+            current_lead_s,
             pll_bandwidth_rad_per_s,
-            pll_rate_hz: ODRIVE_PLL_RATE_HZ,
-        };
+        );
         Ok(Self {
             estimator,
             current: MeanCurrent::new(timing, dt_s)?,
@@ -222,7 +220,10 @@ impl OnlineModel {
         // The last cycle's command as hopperd finally sent it: in lock-step a plan awaited in
         // that cycle replaced it after its sample went out (each receding re-solve's cycle).
         self.current.resent(s.u_prev_a);
-        let mean_a = self.current.next(s.u_a, None);
+        // The drive's measured current where hopperd had one this cycle: it places the
+        // arrival of the command before (docs/model.md §4).
+        let iq_a = (s.flags & state_flags::IQ_MEASURED != 0).then_some(s.iq_a);
+        let mean_a = self.current.next(s.u_a, iq_a);
         // The positions as read, not the observer's: those are predicted ahead on the belief
         // this estimator is to correct (with hopperd's 0.5 ms look-ahead FF+EFL's estimate
         // from them put its stack 1.8 pp above the in-process study's).

@@ -18,9 +18,7 @@ use control::controller::{Controller, ControllerError, ControllerKind, CurrentCo
 use control::current_loop::CommandLag;
 use control::ff::Reach;
 use control::footing::PadSink;
-use control::identify::{
-    DriveTiming, Estimate, Estimator, IdentError, IdentSample, MeanCurrent, ODRIVE_PLL_RATE_HZ,
-};
+use control::identify::{DriveTiming, Estimate, Estimator, IdentError, IdentSample, MeanCurrent};
 use control::observer::{Observer, ObserverParams, Reading};
 use control::plan_table::samples_for;
 use control::planar::controller::{PlanarController, PlanarPlan};
@@ -205,11 +203,13 @@ pub enum IdentInputs {
     Drive,
     /// What hopper-planner reads on hopper/state: the positions as the drives measure them
     /// (`la_read_m`, `l_read_m`: before the observer, whose state is predicted ahead on the
-    /// belief) and each period's mean current modelled from the commands alone, by a
-    /// first-order loop of this bandwidth that each command reaches `current_lead_s` into the
-    /// positions' period (control::identify::MeanCurrent), through an encoder PLL of
-    /// `pll_bandwidth_rad_per_s` at ODrive's rate (infinite: none), as hopper-planner's
-    /// `--pll-bandwidth-rad-per-s`.
+    /// belief), the drive's measured current (`iq_a`, from its Get_Iq: the actual current,
+    /// as the emulated drive reports it) and each period's mean current modelled from the
+    /// commands, by a first-order loop of this bandwidth that each command reaches
+    /// `current_lead_s` into the positions' period (control::identify::MeanCurrent, its
+    /// arrival placed by the measured current; `DriveTiming::published`), through an encoder
+    /// PLL of `pll_bandwidth_rad_per_s` at ODrive's rate (infinite: none), as
+    /// hopper-planner's `--pll-bandwidth-rad-per-s`.
     Published {
         current_bandwidth_rad_per_s: f64,
         current_lead_s: f64,
@@ -254,14 +254,12 @@ pub fn run_apex_schedule_identifying_on(
             current_lead_s,
             pll_bandwidth_rad_per_s,
         } => (
-            DriveTiming {
+            DriveTiming::published(
                 current_bandwidth_rad_per_s,
-                command_latency_s: current_lead_s,
-                position_age_s: 0.0,
+                current_lead_s,
                 pll_bandwidth_rad_per_s,
-                pll_rate_hz: ODRIVE_PLL_RATE_HZ,
-            },
-            false,
+            ),
+            true,
         ),
     };
     // The estimator's own errors name what is wrong (a drive-timing parameter, the lead against
