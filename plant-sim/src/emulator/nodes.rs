@@ -372,11 +372,14 @@ impl Emulator {
             self.stats.plant_rejections += 1;
         }
         self.stats.ticks += 1;
-        if !self.injected.estimates_stopped {
-            self.write_estimates(out);
-        }
+        // Get_Iq before the estimates: hopperd's cycle starts once the estimates are in, and
+        // hopper-planner's estimator takes the Iq of a cycle as measured with them (it places
+        // each command's arrival from it), so it must never slip into the next cycle.
         if self.stats.ticks.is_multiple_of(self.ticks_per_iq) {
             self.write_iq(out);
+        }
+        if !self.injected.estimates_stopped {
+            self.write_estimates(out);
         }
         if self.stats.ticks.is_multiple_of(self.ticks_per_heartbeat) {
             self.write_heartbeats(out);

@@ -415,6 +415,7 @@ mod tests {
             "la_read_m",
             "l_read_m",
             "u_prev_a",
+            "iq_a",
         ];
         assert_eq!(keys(&state(&StateSample::zeroed())), sorted(&state_keys));
         let event_keys = [
