@@ -1128,12 +1128,7 @@ impl Estimator {
     /// reads the same there, on the stack exactly.)
     fn repeated(&self, s: &IdentSample) -> bool {
         let [a1, a2] = self.last_la_m;
-        let margin = self.p.stop_margin_m;
-        self.history >= 2
-            && s.la_m == a1
-            && a1 != a2
-            && s.la_m > margin
-            && s.la_m < self.model.la_max_m - margin
+        self.history >= 2 && s.la_m == a1 && a1 != a2 && self.off_the_stops(s.la_m)
     }
 
     /// The current at the positions' time, `position_age_s` before this sample.
@@ -1165,10 +1160,13 @@ impl Estimator {
 
     /// Sliding off both stops: where the carriage equation holds.
     fn sliding(&self, s: &IdentSample, dla_m_per_s: f64) -> bool {
+        dla_m_per_s.abs() > self.p.sliding_speed_m_per_s && self.off_the_stops(s.la_m)
+    }
+
+    /// La more than `stop_margin_m` inside both stops.
+    fn off_the_stops(&self, la_m: f64) -> bool {
         let margin = self.p.stop_margin_m;
-        dla_m_per_s.abs() > self.p.sliding_speed_m_per_s
-            && s.la_m > margin
-            && s.la_m < self.model.la_max_m - margin
+        la_m > margin && la_m < self.model.la_max_m - margin
     }
 
     /// The spring's deflection L − La − L0 − c (its force is k times it).
