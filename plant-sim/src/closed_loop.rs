@@ -247,19 +247,17 @@ pub fn run_apex_schedule_identifying_on(
     schedule: &[f64],
     settings: &LoopSettings,
 ) -> Result<IdentifiedRun, ClosedLoopError> {
-    let (timing, measured) = match inputs {
-        IdentInputs::Drive => (settings.realism.drive_timing(), true),
+    // Either way the drive's actual current is read (hopper/state carries its Get_Iq).
+    let timing = match inputs {
+        IdentInputs::Drive => settings.realism.drive_timing(),
         IdentInputs::Published {
             current_bandwidth_rad_per_s,
             current_lead_s,
             pll_bandwidth_rad_per_s,
-        } => (
-            DriveTiming::published(
-                current_bandwidth_rad_per_s,
-                current_lead_s,
-                pll_bandwidth_rad_per_s,
-            ),
-            true,
+        } => DriveTiming::published(
+            current_bandwidth_rad_per_s,
+            current_lead_s,
+            pll_bandwidth_rad_per_s,
         ),
     };
     // The estimator's own errors name what is wrong (a drive-timing parameter, the lead against
@@ -268,7 +266,6 @@ pub fn run_apex_schedule_identifying_on(
     let ident = Ident {
         estimator,
         mean_current,
-        measured,
         current: None,
         estimates: Vec::with_capacity(schedule.len()),
         seen: (0, 0),
@@ -296,9 +293,6 @@ struct Ident {
     estimator: Estimator,
     /// Each period's mean current, for the estimator.
     mean_current: MeanCurrent,
-    /// [`IdentInputs::Drive`]: the drive's actual current is read (else the current is
-    /// modelled from the commands); the positions are the drives' either way.
-    measured: bool,
     /// The controller believing the latest estimate (`None`: the run's own, until the first).
     current: Option<Controller>,
     estimates: Vec<Estimate>,
@@ -595,22 +589,20 @@ impl Run<'_> {
         }
     }
 
-    /// The estimator reads the sample once its command `u_a` is known: with
-    /// [`IdentInputs::Drive`] the 1D robot's carriage and leg as `measured` and the drive's
-    /// actual current now; with [`IdentInputs::Published`], as hopper-planner reads
-    /// hopper/state, the same positions and the current modelled from the commands. Either way
-    /// the current regressed is the period's mean, from the commands.
+    /// The estimator reads the sample once its command `u_a` is known: the 1D robot's carriage
+    /// and leg as `measured` and the drive's actual current now (hopper/state's Iq, for
+    /// [`IdentInputs::Published`]); the current regressed is the period's mean, from the
+    /// commands, its arrival placed by that current, on each input's drive timing.
     fn identify(&mut self, measured: &PlantState, u_a: f64) {
         let actual_a = self.robot.actual_current_a();
         let Some(i) = self.ident.as_mut() else {
             return;
         };
-        let now_a = i.measured.then_some(actual_a);
-        let mean_a = i.mean_current.next(u_a, now_a);
+        let mean_a = i.mean_current.next(u_a, Some(actual_a));
         i.estimator.update(&IdentSample {
             la_m: measured.la_m,
             l_m: measured.l_m,
-            current_a: now_a.unwrap_or(mean_a),
+            current_a: actual_a,
             mean_current_a: Some(mean_a),
         });
     }
