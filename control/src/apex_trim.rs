@@ -5,22 +5,22 @@
 //! nominal spring and a nominal force constant. On the robot as it is the apex then misses its
 //! aim by an amount that is nearly a linear function of what the stance was asked to do
 //! (measured on `robot.toml`, docs/realism.md "The apex trim"): a bias, a part proportional to
-//! the apex change asked of the stance (the energy it must add or take out) and a part
-//! proportional to the clearance (the energy of the hop itself). A spring 5 % stiffer than
-//! believed, for one, makes every FF+EFL apex ≈ 7 % of its clearance too high. So after each
-//! apex the miss
+//! the apex change asked of the stance (the energy it must add or take out), a part
+//! proportional to the clearance (the energy of the hop itself) and a part proportional to the
+//! speed change asked of it, touchdown speed less lift-off speed (what the foot pad's damping
+//! and the stance's friction take with the speeds, not with the energies). A spring 5 % stiffer
+//! than believed, for one, makes every FF+EFL apex ≈ 7 % of its clearance too high. So after
+//! each apex, with the fall f = previous apex − ground − L0 and the clearance
+//! c = aimed − ground − L0, the miss
 //!
 //! ```text
-//! e = achieved − aimed = θ0 + θ1·(aimed − previous apex) + θ2·(aimed − ground − L0)
+//! e = achieved − aimed = θ0 + θ1·(aimed − previous apex) + θ2·c + θ3·(√f − √c)
 //! ```
 //!
-//! is one sample of a linear regression (recursive least squares in information form, with
-//! forgetting towards a prior at zero, so the trim fades out where the data stop), and the next
-//! stance is aimed where the fitted model lands on the target:
-//!
-//! ```text
-//! aimed = (target − θ0 + θ1·previous + θ2·(ground + L0)) / (1 + θ1 + θ2)
-//! ```
+//! (√h is a fall's speed over √2g; θ3 in √m) is one sample of a linear regression (recursive
+//! least squares in information form, with forgetting towards a prior at zero, so the trim
+//! fades out where the data stop), and the next stance is aimed where the fitted model lands on
+//! the target: aimed + e(aimed) = target, by Newton from the root of its linear part.
 //!
 //! Each miss is weighed by its clearance c = aimed − ground − L0, its scatter taken as a share
 //! of c ([`TrimParams::miss_scatter_of_clearance`]), as the AE weighs it: where the misses are
@@ -33,11 +33,12 @@
 //!
 //! Bad input is refused and counted: a miss that is not finite or larger than
 //! [`TrimParams::max_miss_m`] (a fall, a stall, a misdetected apex) is not learned from. The
-//! slopes are bounded to ±[`TrimParams::max_slope`] and the aim to within
+//! slopes are bounded to ±[`TrimParams::max_slope`] (θ3 to
+//! ±[`TrimParams::max_speed_coefficient_sqrt_m`]) and the aim to within
 //! [`TrimParams::max_trim_m`] of the target, so a wrong fit can never ask for a wild apex.
-//! Pure and allocation-free: a 3×3 matrix and two vectors of state.
+//! Pure and allocation-free: a 4×4 matrix and two vectors of state.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix4, Vector4};
 use thiserror::Error;
 
 /// How the trim learns and how far it may move an aim.
@@ -45,8 +46,8 @@ use thiserror::Error;
 pub struct TrimParams {
     /// Fraction of the fit's information kept at each new apex, in (0, 1] (1: never forget).
     pub forgetting: f64,
-    /// Prior standard deviations of θ0 (m), θ1 and θ2 (dimensionless) around zero.
-    pub prior_std: [f64; 3],
+    /// Prior standard deviations of θ0 (m), θ1 and θ2 (dimensionless) and θ3 (√m) around zero.
+    pub prior_std: [f64; 4],
     /// The miss's scatter about the fitted model as a fraction of the hop's clearance (the
     /// aim above ground + L0): weighs the data against the prior, and each miss by its
     /// clearance. The AE counts a miss relative to its clearance, so a millimetre on a 3 cm
@@ -59,6 +60,8 @@ pub struct TrimParams {
     pub max_miss_m: f64,
     /// |θ1| and |θ2| are bounded to this (so 1 + θ1 + θ2 stays well away from zero).
     pub max_slope: f64,
+    /// |θ3|, the miss per √m of the speed change, is bounded to this, √m.
+    pub max_speed_coefficient_sqrt_m: f64,
     /// The aim stays within this of the target, m.
     pub max_trim_m: f64,
     /// A miss further from the fit's prediction than this many of its standard deviations
@@ -71,26 +74,45 @@ pub struct TrimParams {
 }
 
 impl TrimParams {
-    /// The defaults hopper-planner and the studies use: a 3 mm bias and 15 % slopes a priori,
-    /// the information of ≈ 20 hops kept (forgetting 0.95), a scatter of 1 % of the clearance
+    /// The defaults hopper-planner and the studies use: a 3 mm bias, 15 % slopes and 0.05 √m
+    /// on the speed change a priori, the information of ≈ 7 hops kept (forgetting 0.85; 0.95,
+    /// ≈ 20 hops, until the speed change was a regressor), a scatter of 1 % of the clearance
     /// (at least 2 cm of it); misses beyond 5 cm refused, and those beyond 4 σ of the fit's
-    /// prediction (at least 1 cm); slopes within ±0.3, aims within 3 cm of the target. Chosen
+    /// prediction (at least 1 cm); slopes within ±0.3 (θ3 ±0.2 √m), aims within 3 cm of the
+    /// target. Chosen
     /// by a sweep on `robot.toml` and its Monte Carlo robots (docs/realism.md "The apex trim";
     /// the slopes' prior 0.05 until the Monte Carlo's tail was traced, 0.15 since: the misses
     /// are not linear over a run, and a looser prior lets the fit follow their local slope; the
     /// scatter 1 mm whatever the clearance until the fit was weighed as the AE weighs: a
-    /// linear fit that cannot take out every miss then takes out the low hops' first).
+    /// linear fit that cannot take out every miss then takes out the low hops' first; the
+    /// speed change and the shorter memory from the identification's grid, its Monte Carlo
+    /// and twelve terrain seeds: docs/realism.md "The speed change").
     pub const DEFAULT: TrimParams = TrimParams {
         forgetting: 0.95,
-        prior_std: [0.003, 0.15, 0.15],
+        prior_std: [0.003, 0.15, 0.15, 0.05],
         miss_scatter_of_clearance: 0.01,
         min_clearance_m: 0.02,
         max_miss_m: 0.05,
         max_slope: 0.3,
+        max_speed_coefficient_sqrt_m: 0.2,
         max_trim_m: 0.03,
         outlier_sigmas: 4.0,
         outlier_floor_m: 0.01,
     };
+
+    /// These parameters for a controller whose model the identification rebuilds hop by hop:
+    /// the information of ≈ 7 hops kept (forgetting 0.85). Each rebuild changes what the model
+    /// misses by, so the misses of the hops before describe a model that is gone; a memory
+    /// shorter than the estimate's settling follows it (docs/realism.md "The speed change":
+    /// on the grid FF+EFL's hops beyond 0.5 % from hop 6 23 → 9, the 200 identifying robots'
+    /// worst FF+EFL 2.62 → 1.79 %), where a model that stays put does better averaging the
+    /// scatter over 20 hops.
+    pub fn identifying(self) -> TrimParams {
+        TrimParams {
+            forgetting: IDENTIFYING_FORGETTING,
+            ..self
+        }
+    }
 
     fn validate(&self) -> Result<(), TrimError> {
         let positive = |name: &'static str, value: f64| {
@@ -111,9 +133,14 @@ impl TrimParams {
                 rule: "in (0, 1]",
             });
         }
-        for (name, v) in ["prior_std[0]", "prior_std[1]", "prior_std[2]"]
-            .into_iter()
-            .zip(self.prior_std)
+        for (name, v) in [
+            "prior_std[0]",
+            "prior_std[1]",
+            "prior_std[2]",
+            "prior_std[3]",
+        ]
+        .into_iter()
+        .zip(self.prior_std)
         {
             positive(name, v)?;
         }
@@ -121,6 +148,10 @@ impl TrimParams {
         positive("min_clearance_m", self.min_clearance_m)?;
         positive("max_miss_m", self.max_miss_m)?;
         positive("max_trim_m", self.max_trim_m)?;
+        positive(
+            "max_speed_coefficient_sqrt_m",
+            self.max_speed_coefficient_sqrt_m,
+        )?;
         positive("outlier_sigmas", self.outlier_sigmas)?;
         positive("outlier_floor_m", self.outlier_floor_m)?;
         if !(self.max_slope.is_finite() && self.max_slope > 0.0 && self.max_slope < 0.5) {
@@ -155,11 +186,14 @@ pub struct Aim {
 }
 
 impl Aim {
-    fn regressors(&self) -> Vector3<f64> {
-        Vector3::new(
+    fn regressors(&self) -> Vector4<f64> {
+        let fall_m = self.previous_apex_m - self.ground_plus_l0_m;
+        let clearance_m = self.aimed_m - self.ground_plus_l0_m;
+        Vector4::new(
             1.0,
             self.aimed_m - self.previous_apex_m,
-            self.aimed_m - self.ground_plus_l0_m,
+            clearance_m,
+            speed_sqrt_m(fall_m) - speed_sqrt_m(clearance_m),
         )
     }
 }
@@ -168,10 +202,10 @@ impl Aim {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ApexTrim {
     p: TrimParams,
-    prior_info: Matrix3<f64>,
-    info: Matrix3<f64>,
-    rhs: Vector3<f64>,
-    theta: Vector3<f64>,
+    prior_info: Matrix4<f64>,
+    info: Matrix4<f64>,
+    rhs: Vector4<f64>,
+    theta: Vector4<f64>,
     learned: u64,
     refused: u64,
 }
@@ -180,23 +214,23 @@ impl ApexTrim {
     /// Nothing learned yet: every aim is its target.
     pub fn new(p: TrimParams) -> Result<ApexTrim, TrimError> {
         p.validate()?;
-        let prior_info = Matrix3::from_diagonal(&Vector3::from_iterator(
+        let prior_info = Matrix4::from_diagonal(&Vector4::from_iterator(
             p.prior_std.iter().map(|s| 1.0 / (s * s)),
         ));
         Ok(ApexTrim {
             p,
             prior_info,
             info: prior_info,
-            rhs: Vector3::zeros(),
-            theta: Vector3::zeros(),
+            rhs: Vector4::zeros(),
+            theta: Vector4::zeros(),
             learned: 0,
             refused: 0,
         })
     }
 
-    /// The fitted [θ0 (m), θ1, θ2].
-    pub fn theta(&self) -> [f64; 3] {
-        [self.theta[0], self.theta[1], self.theta[2]]
+    /// The fitted [θ0 (m), θ1, θ2, θ3 (√m)].
+    pub fn theta(&self) -> [f64; 4] {
+        [self.theta[0], self.theta[1], self.theta[2], self.theta[3]]
     }
 
     /// (apexes learned from, apexes refused).
@@ -208,9 +242,35 @@ impl ApexTrim {
     /// hop starts from `previous_apex_m` and the stance is planned on `ground_plus_l0_m`. A
     /// non-finite input gives the target back unchanged.
     pub fn aim_m(&self, target_m: f64, previous_apex_m: f64, ground_plus_l0_m: f64) -> f64 {
-        let [t0, t1, t2] = self.theta();
-        let aimed =
-            (target_m - t0 + t1 * previous_apex_m + t2 * ground_plus_l0_m) / (1.0 + t1 + t2);
+        let [_, t1, t2, t3] = self.theta();
+        let aim_at = |aimed_m| Aim {
+            aimed_m,
+            previous_apex_m,
+            ground_plus_l0_m,
+        };
+        // The fitted model is linear in the aim but for the lift-off speed's √clearance: Newton
+        // on aimed + miss(aimed) = target from the root with that term frozen at the target,
+        // which its small slope (|θ3|/2√c ≪ 1 + θ1 + θ2) makes converge in two steps.
+        let frozen = self.theta[3] * aim_at(target_m).regressors()[3];
+        let mut aimed =
+            (target_m - self.theta[0] - frozen + t1 * previous_apex_m + t2 * ground_plus_l0_m)
+                / (1.0 + t1 + t2);
+        for _ in 0..AIM_NEWTON_STEPS {
+            let residual = aimed + self.miss_m(&aim_at(aimed)) - target_m;
+            let clearance_m = aimed - ground_plus_l0_m;
+            let d_speed = if clearance_m > SPEED_FLOOR_M {
+                -0.5 / clearance_m.sqrt()
+            } else {
+                0.0
+            };
+            let slope = 1.0 + t1 + t2 + t3 * d_speed;
+            // A fit whose aim barely moves its landing (never within the slopes' bounds): keep
+            // the step before.
+            if slope.is_nan() || slope <= 0.5 {
+                break;
+            }
+            aimed -= residual / slope;
+        }
         if !aimed.is_finite() {
             return target_m;
         }
@@ -247,19 +307,29 @@ impl ApexTrim {
             self.refused += 1;
             return false;
         }
-        let s = self.p.max_slope;
-        self.theta = Vector3::new(raw[0], raw[1].clamp(-s, s), raw[2].clamp(-s, s));
+        let (s, v) = (self.p.max_slope, self.p.max_speed_coefficient_sqrt_m);
+        self.theta = Vector4::new(
+            raw[0],
+            raw[1].clamp(-s, s),
+            raw[2].clamp(-s, s),
+            raw[3].clamp(-v, v),
+        );
         self.learned += 1;
         true
     }
 
     /// The scatter of a miss at regressors `phi`, m: a share of its clearance.
-    fn scatter_m(&self, phi: &Vector3<f64>) -> f64 {
+    fn scatter_m(&self, phi: &Vector4<f64>) -> f64 {
         self.p.miss_scatter_of_clearance * phi[2].abs().max(self.p.min_clearance_m)
     }
 
+    /// The fitted model's miss of a stance aimed as `aim`, m.
+    fn miss_m(&self, aim: &Aim) -> f64 {
+        self.theta.dot(&aim.regressors())
+    }
+
     /// Whether `miss_m` at regressors `phi` is too far from the fit's prediction to learn from.
-    fn is_outlier(&self, phi: &Vector3<f64>, miss_m: f64) -> bool {
+    fn is_outlier(&self, phi: &Vector4<f64>, miss_m: f64) -> bool {
         let Some(chol) = self.info.cholesky() else {
             return true;
         };
@@ -271,6 +341,21 @@ impl ApexTrim {
         !innovation.is_finite() || innovation.abs() > gate
     }
 }
+
+/// The speed a body falling `h_m` reaches, over √2g: √h, in √m (h at least
+/// [`SPEED_FLOOR_M`], so a hop aimed at or below the ground has a finite slope).
+fn speed_sqrt_m(h_m: f64) -> f64 {
+    h_m.max(SPEED_FLOOR_M).sqrt()
+}
+
+/// [`TrimParams::identifying`]'s forgetting.
+const IDENTIFYING_FORGETTING: f64 = 0.85;
+
+/// The smallest height a speed is taken from, m.
+const SPEED_FLOOR_M: f64 = 0.002;
+
+/// Newton steps of the aim (each from a residual of a few µm at most: two make it exact).
+const AIM_NEWTON_STEPS: usize = 3;
 
 /// The slowest fall [`fallen_from_m`] takes for one from a flight, m/s (a fall of ≈ 5 mm): a
 /// launch from rest "touches down" standing.
@@ -365,10 +450,9 @@ impl HopTrim {
 mod tests {
     use super::*;
 
-    /// A robot whose apex misses by `bias + g1·Δ + g2·clearance` of what it was aimed at.
-    fn robot(aim: &Aim, [bias, g1, g2]: [f64; 3]) -> f64 {
-        let phi = aim.regressors();
-        aim.aimed_m + bias + g1 * phi[1] + g2 * phi[2]
+    /// A robot whose apex misses what it was aimed at by `bias + g1·Δ + g2·c + g3·(√f − √c)`.
+    fn robot(aim: &Aim, theta: [f64; 4]) -> f64 {
+        aim.aimed_m + Vector4::from(theta).dot(&aim.regressors())
     }
 
     fn schedule(n: usize) -> impl Iterator<Item = (f64, f64)> {
@@ -388,7 +472,7 @@ mod tests {
 
     #[test]
     fn a_systematic_miss_is_learned_and_taken_out() {
-        let truth = [0.002, -0.05, 0.07];
+        let truth = [0.002, -0.05, 0.07, 0.02];
         let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
         let mut previous = 0.674;
         let mut misses = Vec::new();
@@ -424,21 +508,30 @@ mod tests {
     #[test]
     fn the_aim_is_the_fitted_models_inverse() {
         let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
-        t.theta = Vector3::new(0.003, 0.1, -0.05);
-        let (target, previous, g) = (0.70, 0.66, 0.54);
-        let aimed = t.aim_m(target, previous, g);
-        let aim = Aim {
-            aimed_m: aimed,
-            previous_apex_m: previous,
-            ground_plus_l0_m: g,
-        };
-        assert!((robot(&aim, t.theta()) - target).abs() < 1e-15);
+        // With the speed change's term at its prior's spread (a centimetre's miss on a climb
+        // from a 4 cm hold to 16 cm) the aim is still exact (Newton).
+        let v = TrimParams::DEFAULT.prior_std[3];
+        for (theta3, target, previous) in [(0.0, 0.70, 0.66), (v, 0.70, 0.58), (-v, 0.58, 0.70)] {
+            t.theta = Vector4::new(0.003, 0.1, -0.05, theta3);
+            let g = 0.54;
+            let aim = Aim {
+                aimed_m: t.aim_m(target, previous, g),
+                previous_apex_m: previous,
+                ground_plus_l0_m: g,
+            };
+            let landed = robot(&aim, t.theta());
+            assert!(
+                (landed - target).abs() < 1e-13,
+                "θ3 {theta3}: aimed {} lands at {landed}, not {target}",
+                aim.aimed_m
+            );
+        }
     }
 
     #[test]
     fn the_aim_stays_near_the_target() {
         let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
-        t.theta = Vector3::new(0.2, 0.0, 0.0);
+        t.theta = Vector4::new(0.2, 0.0, 0.0, 0.0);
         assert_eq!(
             t.aim_m(0.7, 0.7, 0.53),
             0.7 - TrimParams::DEFAULT.max_trim_m
@@ -462,7 +555,7 @@ mod tests {
         };
         assert!(!t.on_apex(&bad, 0.7));
         assert_eq!(t.counts(), (0, 3));
-        assert_eq!(t.theta(), [0.0; 3]);
+        assert_eq!(t.theta(), [0.0; 4]);
         assert!(t.on_apex(&aim, 0.701));
         assert_eq!(t.counts(), (1, 3));
     }
@@ -471,7 +564,7 @@ mod tests {
     fn an_outlier_after_a_steady_run_is_not_learned_from() {
         let mut t = ApexTrim::new(TrimParams::DEFAULT).unwrap();
         let mut previous = 0.674;
-        let truth = [0.002, 0.0, 0.0];
+        let truth = [0.002, 0.0, 0.0, 0.0];
         for (target, g) in schedule(15) {
             let aim = Aim {
                 aimed_m: t.aim_m(target, previous, g),
@@ -556,13 +649,20 @@ mod tests {
             }
             sum / 40.0
         };
-        let relative = ae_pct(TrimParams::DEFAULT);
+        // The weighing alone: the three regressors and the memory it was chosen with (the
+        // speed change, a root of the clearance, would fit much of this curve itself).
+        let linear = TrimParams {
+            forgetting: 0.95,
+            prior_std: [0.003, 0.15, 0.15, 1e-9],
+            ..TrimParams::DEFAULT
+        };
+        let relative = ae_pct(linear);
         // A millimetre's scatter whatever the clearance (the trim before): the clearance
         // floor above every clearance of the run makes the scatter constant.
         let constant = ae_pct(TrimParams {
             miss_scatter_of_clearance: 0.001,
             min_clearance_m: 1.0,
-            ..TrimParams::DEFAULT
+            ..linear
         });
         // Measured: 0.482 % against 0.600 %.
         assert!(
@@ -572,9 +672,47 @@ mod tests {
     }
 
     #[test]
+    fn a_miss_in_the_speeds_is_taken_out() {
+        // A robot losing apex with the speed change its stance is asked for (as the foot pad's
+        // damping does): 2 cm per √m of √fall − √clearance, ±4 mm between a 3 cm hold and a
+        // 20 cm hop. No line in the apex change and the clearance fits it.
+        let truth = [0.0, 0.0, 0.0, 0.02];
+        let late_worst_mm = |p: TrimParams| {
+            let mut t = ApexTrim::new(p).unwrap();
+            let (g, mut previous, mut worst) = (0.534, 0.674, 0.0_f64);
+            for (i, (target, _)) in schedule(60).enumerate() {
+                let target = if i % 3 == 2 { g + 0.03 } else { target };
+                let aim = Aim {
+                    aimed_m: t.aim_m(target, previous, g),
+                    previous_apex_m: previous,
+                    ground_plus_l0_m: g,
+                };
+                let achieved = robot(&aim, truth);
+                t.on_apex(&aim, achieved);
+                if i >= 40 {
+                    worst = worst.max((achieved - target).abs() * 1e3);
+                }
+                previous = achieved;
+            }
+            worst
+        };
+        let with_speeds = late_worst_mm(TrimParams::DEFAULT);
+        let without = late_worst_mm(TrimParams {
+            prior_std: [0.003, 0.15, 0.15, 1e-9],
+            ..TrimParams::DEFAULT
+        });
+        // Measured: 0.35 mm against 2.47 mm (what is left is the prior's pull on θ3, which the
+        // short memory keeps at 15 % of the information a hop).
+        assert!(
+            with_speeds < 0.2 * without,
+            "worst late miss {with_speeds} mm with the speed change, {without} mm without"
+        );
+    }
+
+    #[test]
     fn slopes_are_bounded() {
         let p = TrimParams {
-            prior_std: [1.0, 10.0, 10.0],
+            prior_std: [1.0, 10.0, 10.0, 1.0],
             ..TrimParams::DEFAULT
         };
         let mut t = ApexTrim::new(p).unwrap();
@@ -586,7 +724,7 @@ mod tests {
                 ground_plus_l0_m: g,
             };
             // A robot that lands at 40 % past its clearance: beyond what the trim may believe.
-            let achieved = robot(&aim, [0.0, 0.0, 0.4]).min(target + 0.049);
+            let achieved = robot(&aim, [0.0, 0.0, 0.4, 0.0]).min(target + 0.049);
             t.on_apex(&aim, achieved);
             previous = achieved;
         }
@@ -606,7 +744,7 @@ mod tests {
             ),
             (
                 TrimParams {
-                    prior_std: [0.001, -1.0, 0.02],
+                    prior_std: [0.001, -1.0, 0.02, 0.05],
                     ..TrimParams::DEFAULT
                 },
                 "prior_std[1]",

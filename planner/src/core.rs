@@ -512,6 +512,7 @@ mod tests {
         let json = c.stats().to_json();
         assert_eq!(json["apex_trim_hops"], 1);
         assert!(json["apex_trim_bias_mm"].as_f64().unwrap() > 0.0);
+        assert!(json["apex_trim_speed_sqrt_m"].as_f64().is_some());
     }
 
     #[test]

@@ -94,10 +94,11 @@ struct Args {
     #[arg(long, value_enum, default_value_t = AutoOnOff::Auto, value_name = "auto|on|off")]
     learn_sink: AutoOnOff,
     /// Learn what the apexes miss by (the systematic part: a bias, and parts proportional to the
-    /// apex change asked of the stance and to the hop's clearance) and aim each stance so that
-    /// it lands on hopperd's target; off: plan each stance to the target. With `--identify on`
-    /// it learns the miss of the model as it is at each hop, and its forgetting follows the
-    /// estimate as that settles (measured: docs/realism.md, "Identification with the trim").
+    /// apex change asked of the stance, to the hop's clearance and to the speed change asked of
+    /// it) and aim each stance so that it lands on hopperd's target; off: plan each stance to
+    /// the target. With `--identify on` it learns the miss of the model as it is at each hop,
+    /// over a shorter memory (≈ 7 hops against 20) that follows the estimate as that settles
+    /// (measured: docs/realism.md, "Identification with the trim" and "The speed change").
     /// The planar robot has no trim: it is off there whatever this says.
     #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
     trim_apex: OnOff,
@@ -382,6 +383,16 @@ fn learned_corrections(args: &Args, planar: bool) -> (bool, bool) {
     (trim, sink_learned(args.learn_sink.choice(), trim))
 }
 
+/// The apex trim's parameters: beside the identification a shorter memory, since each rebuilt
+/// model misses by its own amount (control::apex_trim::TrimParams::identifying).
+fn trim_params(identify: bool) -> TrimParams {
+    if identify {
+        TrimParams::DEFAULT.identifying()
+    } else {
+        TrimParams::DEFAULT
+    }
+}
+
 fn run(args: &Args) -> Result<(), Failure> {
     let cfg =
         PlannerConfig::load(args.config.as_deref()).map_err(|e| Failure::Input(e.to_string()))?;
@@ -395,7 +406,7 @@ fn run(args: &Args) -> Result<(), Failure> {
         .transpose()
         .map_err(|e| Failure::Input(e.to_string()))?;
     let trimming = trim
-        .then(|| Trimming::new(TrimParams::DEFAULT, cfg.model.model.l0_m))
+        .then(|| Trimming::new(trim_params(identify), cfg.model.model.l0_m))
         .transpose()
         .map_err(|e| Failure::Input(e.to_string()))?;
     let core = PlannerCore::with_belief_and_lead(
@@ -496,5 +507,13 @@ mod tests {
         assert_eq!(corrections(&["--learn-sink", "off"], false), (true, false));
         assert_eq!(corrections(&[], true), (false, true));
         assert!(Args::try_parse_from(["hopper-planner", "--trim-apex", "maybe"]).is_err());
+    }
+
+    #[test]
+    fn beside_the_identification_the_trim_forgets_faster() {
+        // As the in-process study learns (studies::identify), so the stack matches it.
+        assert_eq!(trim_params(false), TrimParams::DEFAULT);
+        assert_eq!(trim_params(true), TrimParams::DEFAULT.identifying());
+        assert!(trim_params(true).forgetting < trim_params(false).forgetting);
     }
 }

@@ -56,9 +56,9 @@ pub struct PlannerStats {
     pub foot_sink_m: Option<f64>,
     pub foot_sink_stances: u64,
     pub foot_sink_refused: u64,
-    /// The apex trim's fit [θ0 m, θ1, θ2] (None: not learned) and the hops learned from /
+    /// The apex trim's fit [θ0 m, θ1, θ2, θ3 √m] (None: not learned) and the hops learned from /
     /// refused.
-    pub apex_trim: Option<[f64; 3]>,
+    pub apex_trim: Option<[f64; 4]>,
     pub apex_trim_hops: u64,
     pub apex_trim_refused: u64,
     /// now − t_s of the newest state sample when hopperd's notification woke the planner (real
@@ -118,6 +118,10 @@ impl PlannerStats {
         m.insert(
             "apex_trim_slopes".into(),
             json!(self.apex_trim.map(|t| [t[1], t[2]])),
+        );
+        m.insert(
+            "apex_trim_speed_sqrt_m".into(),
+            json!(self.apex_trim.map(|t| t[3])),
         );
         m.insert("apex_trim_hops".into(), json!(self.apex_trim_hops));
         m.insert("apex_trim_refused".into(), json!(self.apex_trim_refused));

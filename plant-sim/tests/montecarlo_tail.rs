@@ -99,7 +99,7 @@ fn a_stiff_springs_first_hops_are_trimmed() {
 fn the_slopes_prior_lets_the_fit_follow_a_stiff_spring() {
     // Robot 131 (its spring 4.2 % stiffer): 1.124 % with the slopes' prior at 0.05.
     let narrow = TrimParams {
-        prior_std: [0.003, 0.05, 0.05],
+        prior_std: [0.003, 0.05, 0.05, 0.05],
         ..TrimParams::DEFAULT
     };
     let (now, before) = (
@@ -109,9 +109,10 @@ fn the_slopes_prior_lets_the_fit_follow_a_stiff_spring() {
     // Measured without the look-ahead (as shipped), each miss weighed by its clearance: 0.697 %
     // with 0.15, the default now, against 1.002 % (at a millimetre's scatter 0.823 against
     // 1.020 %; with the 0.5 ms look-ahead 0.877 against 1.124 %, before its prediction moved
-    // the hip with the leg in stance; 0.908 against 0.917 % after).
+    // the hip with the leg in stance; 0.908 against 0.917 % after). With the speed change a
+    // regressor, which takes out part of what the slopes did: 0.676 against 0.832 %.
     assert!(
-        now < 0.8 && now < 0.8 * before,
+        now < 0.75 && now < 0.85 * before,
         "{now} % against {before} %"
     );
 }

@@ -12,6 +12,7 @@ use crate::plot::{self, Legend, Panel, Series, Style};
 use crate::progress::Progress;
 use crate::schedule::Schedule;
 use control::ModelParams;
+use control::apex_trim::TrimParams;
 use control::controller::ControllerKind;
 use control::identify::{Estimate, Estimator, EstimatorParams};
 use plant_sim::closed_loop::{RunResult, run_apex_schedule_identifying};
@@ -164,9 +165,14 @@ pub fn learn(
     .map_err(|e| StudyError::Input(e.to_string()))?;
     // The loop of `kind` (its FF horizon: the receding FF is the FF alone's), with the apex
     // trim if the setup has one: it learns what the apexes miss by on the model as it is at each
-    // hop, and with its forgetting it follows the estimate as that settles (measured on the
-    // grid, docs/realism.md: FF's worst AE from hop 11 3.17 → 0.373 %).
-    let settings = closed_loop::loop_settings(&believing(setup, kind, believed), schedule)?;
+    // hop, and with its forgetting (the shorter memory of `TrimParams::identifying`) it follows
+    // the estimate as that settles (measured on the grid, docs/realism.md: FF's worst AE from
+    // hop 11 3.17 → 0.373 %).
+    let learning = LoopSetup {
+        apex_trim: setup.apex_trim.map(TrimParams::identifying),
+        ..believing(setup, kind, believed)
+    };
+    let settings = closed_loop::loop_settings(&learning, schedule)?;
     let run =
         run_apex_schedule_identifying(cfg, &controller, estimator, &schedule.apex_m, &settings)
             .map_err(|e| StudyError::Runtime(e.to_string()))?;
