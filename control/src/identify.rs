@@ -549,12 +549,20 @@ impl MeanCurrent {
         let Some(p) = self.pll.as_ref() else {
             return mean_a;
         };
+        let (x, u) = self.pll_state_and_input();
+        let (x_end, seen_a) = p.step(x, u);
+        self.pll_x = Some(x_end);
+        seen_a
+    }
+
+    /// The PLL's state at the period's start (at rest on the period's starting current before
+    /// the first) and the period's input: the current at its start, the command held until the
+    /// new one arrives, and the new one.
+    fn pll_state_and_input(&self) -> (Vector2<f64>, Vector3<f64>) {
         let x = self
             .pll_x
             .unwrap_or_else(|| Vector2::new(self.start_a, 0.0));
-        let (x_end, seen_a) = p.step(x, Vector3::new(self.start_a, self.held_a, self.sent_a));
-        self.pll_x = Some(x_end);
-        seen_a
+        (x, Vector3::new(self.start_a, self.held_a, self.sent_a))
     }
 
     /// [`MeanCurrent::through_pll`] with the command arriving `lead_s` into the period, between
@@ -563,10 +571,7 @@ impl MeanCurrent {
         let Some(grid) = self.pll_at.as_ref() else {
             return mean_a;
         };
-        let x = self
-            .pll_x
-            .unwrap_or_else(|| Vector2::new(self.start_a, 0.0));
-        let u = Vector3::new(self.start_a, self.held_a, self.sent_a);
+        let (x, u) = self.pll_state_and_input();
         let pos = (lead_s / self.dt_s).clamp(0.0, 1.0) * (LEAD_GRID - 1) as f64;
         // `pos` is in [0, LEAD_GRID − 1]: the cast truncates to the grid point at or below.
         let j = (pos as usize).min(LEAD_GRID - 2);
