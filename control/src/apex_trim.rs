@@ -75,18 +75,17 @@ pub struct TrimParams {
 
 impl TrimParams {
     /// The defaults hopper-planner and the studies use: a 3 mm bias, 15 % slopes and 0.05 √m
-    /// on the speed change a priori, the information of ≈ 7 hops kept (forgetting 0.85; 0.95,
-    /// ≈ 20 hops, until the speed change was a regressor), a scatter of 1 % of the clearance
-    /// (at least 2 cm of it); misses beyond 5 cm refused, and those beyond 4 σ of the fit's
-    /// prediction (at least 1 cm); slopes within ±0.3 (θ3 ±0.2 √m), aims within 3 cm of the
-    /// target. Chosen
-    /// by a sweep on `robot.toml` and its Monte Carlo robots (docs/realism.md "The apex trim";
-    /// the slopes' prior 0.05 until the Monte Carlo's tail was traced, 0.15 since: the misses
-    /// are not linear over a run, and a looser prior lets the fit follow their local slope; the
-    /// scatter 1 mm whatever the clearance until the fit was weighed as the AE weighs: a
-    /// linear fit that cannot take out every miss then takes out the low hops' first; the
-    /// speed change and the shorter memory from the identification's grid, its Monte Carlo
-    /// and twelve terrain seeds: docs/realism.md "The speed change").
+    /// on the speed change a priori, the information of ≈ 20 hops kept (forgetting 0.95;
+    /// [`TrimParams::identifying`] keeps ≈ 7 beside the identification), a scatter of 1 % of
+    /// the clearance (at least 2 cm of it); misses beyond 5 cm refused, and those beyond 4 σ of
+    /// the fit's prediction (at least 1 cm); slopes within ±0.3 (θ3 ±0.2 √m), aims within 3 cm
+    /// of the target. Chosen by a sweep on `robot.toml` and its Monte Carlo robots
+    /// (docs/realism.md "The apex trim"; the slopes' prior 0.05 until the Monte Carlo's tail
+    /// was traced, 0.15 since: the misses are not linear over a run, and a looser prior lets
+    /// the fit follow their local slope; the scatter 1 mm whatever the clearance until the fit
+    /// was weighed as the AE weighs: a linear fit that cannot take out every miss then takes
+    /// out the low hops' first; the speed change from the identification's grid, its Monte
+    /// Carlo and twelve terrain seeds: docs/realism.md "The speed change").
     pub const DEFAULT: TrimParams = TrimParams {
         forgetting: 0.95,
         prior_std: [0.003, 0.15, 0.15, 0.05],
@@ -242,7 +241,7 @@ impl ApexTrim {
     /// hop starts from `previous_apex_m` and the stance is planned on `ground_plus_l0_m`. A
     /// non-finite input gives the target back unchanged.
     pub fn aim_m(&self, target_m: f64, previous_apex_m: f64, ground_plus_l0_m: f64) -> f64 {
-        let [_, t1, t2, t3] = self.theta();
+        let [t0, t1, t2, t3] = self.theta();
         let aim_at = |aimed_m| Aim {
             aimed_m,
             previous_apex_m,
@@ -251,19 +250,13 @@ impl ApexTrim {
         // The fitted model is linear in the aim but for the lift-off speed's √clearance: Newton
         // on aimed + miss(aimed) = target from the root with that term frozen at the target,
         // which its small slope (|θ3|/2√c ≪ 1 + θ1 + θ2) makes converge in two steps.
-        let frozen = self.theta[3] * aim_at(target_m).regressors()[3];
-        let mut aimed =
-            (target_m - self.theta[0] - frozen + t1 * previous_apex_m + t2 * ground_plus_l0_m)
-                / (1.0 + t1 + t2);
+        let frozen = t3 * aim_at(target_m).regressors()[3];
+        let mut aimed = (target_m - t0 - frozen + t1 * previous_apex_m + t2 * ground_plus_l0_m)
+            / (1.0 + t1 + t2);
         for _ in 0..AIM_NEWTON_STEPS {
             let residual = aimed + self.miss_m(&aim_at(aimed)) - target_m;
-            let clearance_m = aimed - ground_plus_l0_m;
-            let d_speed = if clearance_m > SPEED_FLOOR_M {
-                -0.5 / clearance_m.sqrt()
-            } else {
-                0.0
-            };
-            let slope = 1.0 + t1 + t2 + t3 * d_speed;
+            // The speed change's regressor falls with the aim as √c rises.
+            let slope = 1.0 + t1 + t2 - t3 * speed_slope_per_sqrt_m(aimed - ground_plus_l0_m);
             // A fit whose aim barely moves its landing (never within the slopes' bounds): keep
             // the step before.
             if slope.is_nan() || slope <= 0.5 {
@@ -346,6 +339,15 @@ impl ApexTrim {
 /// [`SPEED_FLOOR_M`], so a hop aimed at or below the ground has a finite slope).
 fn speed_sqrt_m(h_m: f64) -> f64 {
     h_m.max(SPEED_FLOOR_M).sqrt()
+}
+
+/// d[`speed_sqrt_m`]/dh at `h_m`, 1/√m (0 on the floor, where the speed does not move).
+fn speed_slope_per_sqrt_m(h_m: f64) -> f64 {
+    if h_m > SPEED_FLOOR_M {
+        0.5 / h_m.sqrt()
+    } else {
+        0.0
+    }
 }
 
 /// [`TrimParams::identifying`]'s forgetting.
