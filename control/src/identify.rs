@@ -501,13 +501,14 @@ impl MeanCurrent {
             None => self.through_pll((before + after) / self.dt_s),
         };
         self.start_a = end_measured_a.unwrap_or(end_a);
+        // A command that never arrived leaves the drive on the one it held.
         match arrival {
             Some(Arrival::Missed) => self.missed += 1,
-            Some(Arrival::At(_)) => self.placed += 1,
-            None => {}
-        }
-        if arrival != Some(Arrival::Missed) {
-            self.held_a = self.sent_a;
+            Some(Arrival::At(_)) => {
+                self.placed += 1;
+                self.held_a = self.sent_a;
+            }
+            None => self.held_a = self.sent_a,
         }
         self.sent_a = commanded_a;
         mean_a
