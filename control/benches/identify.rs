@@ -37,23 +37,21 @@ fn bench_update(c: &mut Criterion) {
     });
 }
 
-/// robot.toml's drive timing, as the study and hopper-planner feed `MeanCurrent`.
-const ROBOT_TIMING: DriveTiming = DriveTiming {
-    current_bandwidth_rad_per_s: 1000.0,
-    command_latency_s: 0.000625,
-    position_age_s: 0.000125,
-    pll_bandwidth_rad_per_s: 1000.0,
-    pll_rate_hz: 8000.0,
-};
+/// robot.toml's drive timing as hopper-planner feeds `MeanCurrent` by default: a 1000 rad/s
+/// current loop, the command 0.75 ms into the period on the positions' clock (0.625 ms of
+/// latency, ODrive's 0.125 ms estimate age), the encoders' 1000 rad/s PLL at 8 kHz.
+fn robot_timing() -> DriveTiming {
+    DriveTiming::published(1000.0, 0.00075, 1000.0)
+}
 
-/// One update with each period's mean current (`MeanCurrent` on [`ROBOT_TIMING`]) on `data`,
+/// One update with each period's mean current (`MeanCurrent` on [`robot_timing`]) on `data`,
 /// each sample with the command sent at it and the drive's measured current as its
 /// `current_a`.
 fn bench_on_mean(c: &mut Criterion, name: &str, data: &[(IdentSample, f64)]) {
     let Ok(mut e) = Estimator::new(&ModelParams::HOPPER_C, EstimatorParams::DEFAULT, 0.001) else {
         return;
     };
-    let Ok(mut current) = MeanCurrent::new(ROBOT_TIMING, 0.001) else {
+    let Ok(mut current) = MeanCurrent::new(robot_timing(), 0.001) else {
         return;
     };
     let mut k = 0;
