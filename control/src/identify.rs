@@ -55,7 +55,9 @@ pub struct EstimatorParams {
     pub filter_rad_per_s: f64,
     /// Fraction of the estimate's information kept when an excited window is folded in, (0, 1].
     pub forgetting: f64,
-    /// Prior standard deviation of γ, b1 and f1 around the config's value.
+    /// Prior standard deviation of γ, b1 and f1 around the config's value: the spread of the
+    /// belief, which must cover how far off a config may be (the robustness grid's b1 runs to
+    /// 30 N·s/m), or it holds the first estimates back towards a wrong start.
     pub prior_std: [f64; 3],
     /// Prior standard deviation of k, as a fraction of the config's k.
     pub k_prior_rel_std: f64,
@@ -107,7 +109,7 @@ impl EstimatorParams {
     pub const DEFAULT: EstimatorParams = EstimatorParams {
         filter_rad_per_s: 40.0,
         forgetting: 0.5,
-        prior_std: [10.0, 10.0, 2.0],
+        prior_std: [10.0, 20.0, 2.0],
         k_prior_rel_std: 0.05,
         equation_noise_n: 2.0,
         max_window_rel_std: 0.1,

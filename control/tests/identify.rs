@@ -976,3 +976,39 @@ fn a_repeated_reading_of_a_moving_carriage_is_skipped_as_a_lost_frame() {
     }
     assert_eq!(c.estimate().samples_skipped, 0);
 }
+
+/// The friction of the first window an estimator starting at `start` with `prior_std` folds
+/// in, and its relative errors against [`TRUE`]'s b1 and f1.
+fn first_window_friction_errors(start: [f64; 3], prior_std: [f64; 3]) -> [f64; 2] {
+    let p = EstimatorParams {
+        prior_std,
+        ..EstimatorParams::DEFAULT
+    };
+    let mut e = Estimator::new(&model(start), p, DT_S).unwrap();
+    for s in &synthetic(TRUE, 20.0) {
+        e.update(s);
+        if e.estimate().windows > 0 {
+            break;
+        }
+    }
+    assert_eq!(e.estimate().windows, 1, "{:?}", e.estimate());
+    friction_errors(&e, TRUE)
+}
+
+/// The prior is the belief's spread: one that says the config's b1 is within 10 N·s/m pulls
+/// the first estimate from a start 27 N·s/m off a quarter of the way back towards it (on the
+/// robot, FF+EFL's first estimate from the grid's b1 ≥ 17 N·s/m was 4.2 N·s/m for the true
+/// 3.33). At b1's prior of 20 N·s/m the first window's own data decide (measured here: b1
+/// 3.2 % off against 9.1 %, f1 0.9 % against 2.4 %).
+#[test]
+fn the_first_window_is_not_held_back_at_a_far_start() {
+    // The robustness grid's far corner: b1 9× the truth, f1 a tenth of it.
+    let start = [51.1, 30.0, 0.15];
+    let now = first_window_friction_errors(start, EstimatorParams::DEFAULT.prior_std);
+    let narrow = first_window_friction_errors(start, [10.0, 10.0, 2.0]);
+    eprintln!("first window's |b1, f1| error: {now:?} against {narrow:?} at the narrow prior");
+    assert!(now[0] < 0.05, "{now:?}");
+    for i in 0..2 {
+        assert!(now[i] < 0.5 * narrow[i], "{now:?} against {narrow:?}");
+    }
+}
