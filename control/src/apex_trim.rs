@@ -457,6 +457,16 @@ mod tests {
         aim.aimed_m + Vector4::from(theta).dot(&aim.regressors())
     }
 
+    /// The default trim with θ3 held at zero by its prior: the three regressors before the
+    /// speed change.
+    fn without_speed_change() -> TrimParams {
+        let [bias, change, clearance, _] = TrimParams::DEFAULT.prior_std;
+        TrimParams {
+            prior_std: [bias, change, clearance, 1e-9],
+            ..TrimParams::DEFAULT
+        }
+    }
+
     fn schedule(n: usize) -> impl Iterator<Item = (f64, f64)> {
         // Targets between 0.6 and 0.78 m, ground within ±1 cm: deterministic, not periodic.
         (0..n).map(|i| {
@@ -655,8 +665,7 @@ mod tests {
         // speed change, a root of the clearance, would fit much of this curve itself).
         let linear = TrimParams {
             forgetting: 0.95,
-            prior_std: [0.003, 0.15, 0.15, 1e-9],
-            ..TrimParams::DEFAULT
+            ..without_speed_change()
         };
         let relative = ae_pct(linear);
         // A millimetre's scatter whatever the clearance (the trim before): the clearance
@@ -699,10 +708,7 @@ mod tests {
             worst
         };
         let with_speeds = late_worst_mm(TrimParams::DEFAULT);
-        let without = late_worst_mm(TrimParams {
-            prior_std: [0.003, 0.15, 0.15, 1e-9],
-            ..TrimParams::DEFAULT
-        });
+        let without = late_worst_mm(without_speed_change());
         // Measured: 0.35 mm against 2.47 mm (what is left is the prior's pull on θ3, which the
         // short memory keeps at 15 % of the information a hop).
         assert!(
